@@ -1,0 +1,259 @@
+"""Atomic file output.
+
+Every file hydroqft writes goes through these helpers, so that an interrupted
+or failing command never leaves a half-written file behind: data is written to
+a temporary file in the destination directory, flushed to disk and then moved
+over the target with :func:`os.replace`, which is atomic on POSIX and Windows.
+:func:`staged_directory` extends this to a whole set of output files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_csv",
+    "atomic_write_json",
+    "atomic_write_text",
+    "staged_directory",
+]
+
+StrPath = str | os.PathLike[str]
+
+
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# Read once at import (single-threaded then): os.umask can only be read by setting it.
+_NEW_FILE_MODE = 0o666 & ~_read_umask()
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Flush a directory entry to disk (POSIX only; a no-op where unsupported)."""
+    if not hasattr(os, "O_DIRECTORY"):
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def atomic_write_bytes(path: StrPath, data: bytes) -> None:
+    """Write `data` to `path` atomically.
+
+    The bytes go to a hidden temporary file in the same directory, which is
+    fsynced and then moved over `path` with :func:`os.replace`.  Parent
+    directories are created as needed.  If anything fails, the temporary file
+    is removed, `path` keeps its previous content (or stays absent) and the
+    exception propagates.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file.
+    data : bytes
+        Content to write.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = target.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        mode = _NEW_FILE_MODE
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp_name, mode)
+        os.replace(tmp_name, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp_name)
+        raise
+    _fsync_dir(target.parent)
+
+
+def atomic_write_text(path: StrPath, text: str, encoding: str = "utf-8") -> None:
+    """Write `text` to `path` atomically (see :func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file.
+    text : str
+        Content; newlines are written as given (no platform translation).
+    encoding : str, default "utf-8"
+        Text encoding.
+    """
+    atomic_write_bytes(path, text.encode(encoding))
+
+
+def _to_jsonable(obj: Any) -> Any:
+    """Recursively convert numpy values, paths and dataclasses; non-finite floats -> None."""
+    if isinstance(obj, np.ndarray):
+        return _to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _to_jsonable(obj.item())
+    if isinstance(obj, float):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {_to_jsonable(k): _to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_to_jsonable(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return _to_jsonable(dataclasses.asdict(obj))
+    return obj  # str, int, bool, None, or something json will reject with TypeError
+
+
+def atomic_write_json(path: StrPath, obj: Any, *, indent: int = 2, sort_keys: bool = False) -> None:
+    """Serialise `obj` as JSON and write it to `path` atomically.
+
+    numpy scalars and arrays, :class:`os.PathLike` objects and dataclass
+    instances are converted to plain JSON values; NaN and infinities become
+    ``null`` so that the output is strict JSON.  The document is fully
+    serialised before anything is written, so an unserialisable object raises
+    :class:`TypeError` and leaves `path` untouched.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file.
+    obj : object
+        JSON-serialisable data (after the conversions above).
+    indent : int, default 2
+        Indentation of the output.
+    sort_keys : bool, default False
+        Sort mapping keys.
+    """
+    text = json.dumps(_to_jsonable(obj), indent=indent, sort_keys=sort_keys, allow_nan=False)
+    atomic_write_text(path, text + "\n")
+
+
+def atomic_write_csv(
+    path: StrPath, dataframe: pd.DataFrame, *, index: bool = False, **to_csv_kwargs: Any
+) -> None:
+    """Write a pandas DataFrame to `path` as CSV, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file.
+    dataframe : pandas.DataFrame
+        Table to write.
+    index : bool, default False
+        Write the row index as the first column.
+    **to_csv_kwargs
+        Further keyword arguments for :meth:`pandas.DataFrame.to_csv`.
+    """
+    buffer = io.StringIO()
+    to_csv_kwargs.setdefault("lineterminator", "\n")
+    dataframe.to_csv(buffer, index=index, **to_csv_kwargs)
+    atomic_write_text(path, buffer.getvalue())
+
+
+def _missing_ancestors(directory: Path) -> list[Path]:
+    """Return `directory` and those of its parents that do not exist yet, outermost first."""
+    missing = []
+    while not directory.exists() and directory != directory.parent:
+        missing.append(directory)
+        directory = directory.parent
+    return missing[::-1]
+
+
+def _commit(staging: Path, final: Path) -> None:
+    """Move every file under `staging` into `final`, keeping relative paths."""
+    moves: list[tuple[Path, Path]] = []
+    for root, dirs, files in os.walk(staging):
+        rel = Path(root).relative_to(staging)
+        for name in dirs:
+            if (final / rel / name).exists() and not (final / rel / name).is_dir():
+                raise FileExistsError(f"cannot replace file {final / rel / name} by a directory")
+        for name in files:
+            if (final / rel / name).is_dir():
+                raise IsADirectoryError(f"cannot replace directory {final / rel / name} by a file")
+            moves.append((Path(root, name), final / rel / name))
+    final.mkdir(parents=True, exist_ok=True)
+    for src, dst in moves:
+        with contextlib.suppress(OSError), open(src, "rb") as fh:
+            os.fsync(fh.fileno())
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(src, dst)
+    for directory in {dst.parent for _, dst in moves} | {final}:
+        _fsync_dir(directory)
+
+
+@contextlib.contextmanager
+def staged_directory(final_dir: StrPath) -> Iterator[Path]:
+    """Stage output files in a temporary directory and publish them on success.
+
+    Yields a fresh hidden directory next to `final_dir` (same parent, hence
+    same filesystem).  When the ``with`` block finishes normally, every file
+    written there (subdirectories included) is moved into `final_dir` with
+    :func:`os.replace`, creating `final_dir` if needed and overwriting files of
+    the same name; other files already in `final_dir` are kept.  If the block
+    raises, the staging directory is deleted, `final_dir` is left untouched
+    (and not created if it did not exist) and the exception propagates.
+
+    Parameters
+    ----------
+    final_dir : str or os.PathLike
+        Directory that receives the files.
+
+    Yields
+    ------
+    pathlib.Path
+        The staging directory to write into.
+
+    Raises
+    ------
+    NotADirectoryError
+        If `final_dir` exists and is not a directory.
+
+    Examples
+    --------
+    >>> with staged_directory("results/run1") as tmp:  # doctest: +SKIP
+    ...     atomic_write_json(tmp / "summary.json", {"ok": True})
+    """
+    final = Path(final_dir).absolute()
+    if final.exists() and not final.is_dir():
+        raise NotADirectoryError(f"output path {final} exists and is not a directory")
+    created_parents = _missing_ancestors(final.parent)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.staging-"))
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        for directory in reversed(created_parents):
+            with contextlib.suppress(OSError):
+                directory.rmdir()  # only succeeds while still empty
+        raise
+    try:
+        _commit(staging, final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

@@ -1,0 +1,292 @@
+"""Typed, validated physical parameters of the servovalve-cylinder rig (Ch. 2).
+
+Every field is SI and carries the thesis symbol, its unit, a description and
+its valid range as metadata; docs, ``--set`` overrides and error messages are
+generated from that metadata.  The numbers themselves live in the data file
+``params/data/thesis_rig.toml`` next to the reasoning for each value the
+thesis does not give.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import ParameterError
+
+
+def _param(symbol: str, unit: str, description: str, *, lower: float | None = None,
+           upper: float | None = None, lower_open: bool = True, integer: bool = False) -> Any:
+    """Declare a dataclass field with physical metadata (no default: values come from data)."""
+    return field(metadata={
+        "symbol": symbol, "unit": unit, "description": description, "lower": lower,
+        "upper": upper, "lower_open": lower_open, "integer": integer,
+    })
+
+
+@dataclass(frozen=True)
+class ActuatorParameters:
+    """Physical parameters of the actuator, valve, supply, environment and sensors.
+
+    Positions are measured from mid-stroke (``x = 0``), positive in extension.
+    Pressures are gauge pressures.  Construct with :meth:`default`,
+    :meth:`from_toml` or :meth:`with_overrides`; the constructor validates.
+    """
+
+    # --- cylinder and load (2.1), (2.5), (2.14)-(2.15)
+    area_blind: float = _param("A_i", "m^2", "effective piston area, blind (input) side", lower=0)
+    area_rod: float = _param("A_o", "m^2", "effective piston area, rod (output) side", lower=0)
+    mass: float = _param("m_a", "kg", "total mass of piston, rod and sensor", lower=0)
+    viscous_damping: float = _param("d", "N*s/m", "equivalent viscous damping of the actuator",
+                                    lower=0, lower_open=False)
+    coulomb_friction: float = _param("f_c", "N", "Coulomb friction of the Tustin model (2.5)",
+                                     lower=0, lower_open=False)
+    stiction: float = _param("f_s", "N", "stiction force of the Tustin model (2.5)",
+                             lower=0, lower_open=False)
+    lubrication_coefficient: float = _param("C_l", "s/m", "lubrication coefficient of (2.5)",
+                                            lower=0, lower_open=False)
+    gravity: float = _param("g", "m/s^2", "gravity component along the extension direction")
+    x_min: float = _param("x_min", "m", "retracted end stop, measured from mid-stroke")
+    x_max: float = _param("x_max", "m", "extended end stop, measured from mid-stroke")
+    volume_blind: float = _param("V_i0", "m^3", "blind-side fluid volume at x = 0 incl. line",
+                                 lower=0)
+    volume_rod: float = _param("V_o0", "m^3", "rod-side fluid volume at x = 0 incl. line",
+                               lower=0)
+    end_stop_stiffness: float = _param("k_stop", "N/m", "stiffness of the cushioned end stops",
+                                       lower=0)
+    end_stop_damping: float = _param("d_stop", "N*s/m", "damping of the end stops",
+                                     lower=0, lower_open=False)
+    # --- servovalve (2.6)-(2.13)
+    spool_gain: float = _param("k_sp", "m/V", "servovalve spool gain k_sp = k_a k_2 / k_w",
+                               lower=0)
+    valve_time_constant: float = _param("tau", "s", "time constant of the first-order valve (2.11)",
+                                        lower=0)
+    valve_natural_frequency: float = _param("omega_v", "rad/s",
+                                            "flapper natural frequency of the third-order valve "
+                                            "(2.9)", lower=0)
+    valve_damping_ratio: float = _param("xi_v", "1", "flapper damping ratio of (2.9)", lower=0)
+    area_gradient: float = _param("w", "m", "orifice area gradient (2.13)", lower=0)
+    discharge_coefficient: float = _param("c_d", "1", "orifice discharge coefficient (2.12)",
+                                          lower=0, upper=1)
+    density: float = _param("rho", "kg/m^3", "hydraulic fluid density", lower=0)
+    deadband: float = _param("deadband", "V", "valve dead-band (spool overlap) in input volts",
+                             lower=0, lower_open=False)
+    u_max: float = _param("u_max", "V", "valve input saturation, symmetric", lower=0)
+    transition_pressure: float = _param("dp_tr", "Pa",
+                                        "laminar/turbulent transition pressure drop of the "
+                                        "regularized orifice law", lower=0)
+    # --- supply and fluid
+    supply_pressure: float = _param("p_s", "Pa", "supply (pump) pressure", lower=0)
+    return_pressure: float = _param("p_e", "Pa", "return (tank) pressure")
+    bulk_modulus: float = _param("beta", "Pa", "effective bulk modulus of the fluid", lower=0)
+    cavitation_pressure: float = _param("p_cav", "Pa", "lowest chamber pressure (gauge) before "
+                                        "the fluid cavitates")
+    pump_flow: float = _param("Q_p", "m^3/s", "pump delivery of the pump + relief supply model",
+                              lower=0)
+    relief_override: float = _param("dp_rv", "Pa", "relief valve pressure override: rise from "
+                                    "cracking to passing the whole pump flow", lower=0)
+    supply_volume: float = _param("V_s", "m^3", "fluid volume between pump and valve", lower=0)
+    # --- environment and force sensor (2.2)-(2.3)
+    environment_stiffness: float = _param("k_e", "N/m", "environment stiffness", lower=0)
+    environment_damping: float = _param("d_e", "N*s/m", "environment damping",
+                                        lower=0, lower_open=False)
+    environment_mass: float = _param("m_e", "kg", "environment mass (full contact model)",
+                                     lower=0)
+    environment_position: float = _param("x_star", "m", "initial location x* of the environment")
+    sensor_stiffness: float = _param("k_s", "N/m", "force sensor stiffness (full contact model)",
+                                     lower=0)
+    sensor_damping: float = _param("d_s", "N*s/m", "force sensor damping (full contact model)",
+                                   lower=0, lower_open=False)
+    # --- instrumentation
+    encoder_resolution: float = _param("enc_res", "m", "encoder quantization step", lower=0,
+                                       lower_open=False)
+    force_range: float = _param("f_range", "N", "force channel span (full scale)", lower=0)
+    force_bits: float = _param("f_bits", "1", "force ADC resolution in bits (0: ideal)",
+                               lower=0, lower_open=False, upper=32, integer=True)
+    pressure_range: float = _param("p_range", "Pa", "pressure transducer full scale", lower=0)
+    pressure_bits: float = _param("p_bits", "1", "pressure ADC resolution in bits (0: ideal)",
+                                  lower=0, lower_open=False, upper=32, integer=True)
+    position_noise: float = _param("sigma_x", "m", "std. dev. of position noise",
+                                   lower=0, lower_open=False)
+    force_noise: float = _param("sigma_f", "N", "std. dev. of force noise",
+                                lower=0, lower_open=False)
+    pressure_noise: float = _param("sigma_p", "Pa", "std. dev. of pressure noise",
+                                   lower=0, lower_open=False)
+    sampling_rate: float = _param("f_samp", "Hz", "controller sampling rate", lower=0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_field(f, getattr(self, f.name))
+        self._check_consistency()
+
+    # ------------------------------------------------------------------ checks
+    def _check_consistency(self) -> None:
+        def fail(symbol: str, value: float, rule: str) -> None:
+            raise ParameterError(f"parameter {symbol} = {value:.6g} is invalid: {rule}")
+
+        if self.supply_pressure <= self.return_pressure:
+            fail("p_s", self.supply_pressure,
+                 f"it must exceed the return pressure p_e = {self.return_pressure:.6g} Pa")
+        if self.deadband >= self.u_max:
+            fail("deadband", self.deadband, f"it must be below u_max = {self.u_max:.6g} V")
+        if self.x_min >= self.x_max:
+            fail("x_min", self.x_min, f"it must be below x_max = {self.x_max:.6g} m")
+        if not self.x_min <= 0.0 <= self.x_max:
+            fail("x_min", self.x_min, "x = 0 (mid-stroke reference) must lie between the stops")
+        v_blind_min = self.volume_blind + self.area_blind * self.x_min
+        if v_blind_min <= 0:
+            fail("V_i0", self.volume_blind,
+                 f"the stroke empties the blind chamber at x_min: need V_i0 > "
+                 f"{-self.area_blind * self.x_min:.6g} m^3")
+        v_rod_min = self.volume_rod - self.area_rod * self.x_max
+        if v_rod_min <= 0:
+            fail("V_o0", self.volume_rod,
+                 f"the stroke empties the rod chamber at x_max: need V_o0 > "
+                 f"{self.area_rod * self.x_max:.6g} m^3")
+        if self.cavitation_pressure >= self.return_pressure:
+            fail("p_cav", self.cavitation_pressure,
+                 f"it must be below the return pressure p_e = {self.return_pressure:.6g} Pa")
+
+    # ------------------------------------------------------------ construction
+    @classmethod
+    def default(cls) -> ActuatorParameters:
+        """The thesis's rig (Ch. 2, Table 4.2 nominal values) with documented choices."""
+        text = resources.files("hydroqft.params").joinpath("data/thesis_rig.toml").read_text()
+        return cls.from_mapping(_values_from_document(tomllib.loads(text), "thesis_rig.toml"))
+
+    @classmethod
+    def from_mapping(cls, values: dict[str, Any]) -> ActuatorParameters:
+        """Build from a complete mapping of field names or symbols to values (units allowed)."""
+        resolved: dict[str, float] = {}
+        for key, value in values.items():
+            f = field_by_key(key)
+            resolved[f.name] = _to_si(f, value)
+        missing = [f.metadata["symbol"] for f in fields(cls) if f.name not in resolved]
+        if missing:
+            raise ParameterError(f"missing parameters: {', '.join(missing)}; give a value for "
+                                 "each or start from ActuatorParameters.default()")
+        return cls(**resolved)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, base: ActuatorParameters | None = None
+                  ) -> ActuatorParameters:
+        """Read parameters from a TOML file, on top of ``base`` (default: the thesis rig).
+
+        The file holds either a ``[parameters]`` table of ``symbol = value`` pairs (a
+        value may be a number in SI, a string with a unit such as ``"1500 psi"``, or a
+        table with ``value = ...``) or such pairs at top level under ``[actuator]``.
+        """
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ParameterError(f"parameter file not found: {path}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"malformed TOML in {path}: {exc}") from None
+        values = _values_from_document(doc, str(path))
+        return (base or cls.default()).with_overrides(**values)
+
+    def with_overrides(self, **overrides: Any) -> ActuatorParameters:
+        """Return a copy with some values replaced (keys: field names or thesis symbols)."""
+        changes: dict[str, float] = {}
+        for key, value in overrides.items():
+            f = field_by_key(key)
+            changes[f.name] = _to_si(f, value)
+        return replace(self, **changes)
+
+    # -------------------------------------------------------------- reporting
+    def to_symbol_dict(self) -> dict[str, float]:
+        """SI values keyed by thesis symbol (``A_i``, ``p_s``, ...)."""
+        return {f.metadata["symbol"]: float(getattr(self, f.name)) for f in fields(self)}
+
+    def volume_blind_at(self, x: float) -> float:
+        """Blind-side volume V_i(x) = V_i0 + A_i x (2.15a), m^3."""
+        return self.volume_blind + self.area_blind * x
+
+    def volume_rod_at(self, x: float) -> float:
+        """Rod-side volume V_o(x) = V_o0 - A_o x (2.15b), m^3."""
+        return self.volume_rod - self.area_rod * x
+
+    @property
+    def breakaway_force(self) -> float:
+        """Largest friction force at rest, f_c + f_s, N."""
+        return self.coulomb_friction + self.stiction
+
+
+def parameter_table() -> list[dict[str, Any]]:
+    """Metadata of every parameter: name, symbol, unit, description, range."""
+    rows = []
+    for f in fields(ActuatorParameters):
+        rows.append({"name": f.name, **{k: f.metadata[k] for k in
+                                         ("symbol", "unit", "description", "lower", "upper")}})
+    return rows
+
+
+_BY_KEY: dict[str, Any] = {}
+
+
+def field_by_key(key: str) -> Any:
+    """The dataclass field for a field name or thesis symbol; clear error if unknown."""
+    if not _BY_KEY:
+        for f in fields(ActuatorParameters):
+            _BY_KEY[f.name] = f
+            _BY_KEY[f.metadata["symbol"]] = f
+    try:
+        return _BY_KEY[key]
+    except KeyError:
+        import difflib
+
+        close = difflib.get_close_matches(key, list(_BY_KEY), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else \
+            "; run `hydroqft parameters` for the list"
+        raise ParameterError(f"unknown parameter '{key}'{hint}") from None
+
+
+def _to_si(f: Any, value: Any) -> float:
+    from ..units import parse_quantity
+
+    if isinstance(value, dict):
+        if "value" not in value:
+            raise ParameterError(f"parameter {f.metadata['symbol']}: table needs a 'value' key")
+        value = value["value"]
+    if isinstance(value, bool):
+        raise ParameterError(f"parameter {f.metadata['symbol']}: expected a number, got {value}")
+    try:
+        unit = f.metadata["unit"]
+        return float(parse_quantity(value, None if unit == "1" else unit))
+    except (ValueError, TypeError) as exc:
+        raise ParameterError(f"parameter {f.metadata['symbol']}: {exc}") from None
+
+
+def _check_field(f: Any, value: float) -> None:
+    m = f.metadata
+    sym, unit = m["symbol"], m["unit"]
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ParameterError(f"parameter {sym} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParameterError(f"parameter {sym} = {value} is not finite; give a finite value "
+                             f"in {unit}")
+    lo, hi = m["lower"], m["upper"]
+    if lo is not None and (value < lo or (m["lower_open"] and value == lo)):
+        op = ">" if m["lower_open"] else ">="
+        raise ParameterError(f"parameter {sym} = {value:.6g} {unit} is out of range: "
+                             f"{m['description']} must be {op} {lo:g}")
+    if hi is not None and value > hi:
+        raise ParameterError(f"parameter {sym} = {value:.6g} {unit} is out of range: "
+                             f"{m['description']} must be <= {hi:g}")
+    if m["integer"] and value != int(value):
+        raise ParameterError(f"parameter {sym} = {value} must be a whole number")
+
+
+def _values_from_document(doc: dict[str, Any], source: str) -> dict[str, Any]:
+    for key in ("parameters", "actuator"):
+        if key in doc:
+            table = doc[key]
+            if not isinstance(table, dict):
+                raise ParameterError(f"{source}: [{key}] must be a table")
+            return dict(table)
+    raise ParameterError(f"{source}: no [parameters] or [actuator] table found")

@@ -1,0 +1,30 @@
+"""Tustin friction (2.5) with a true stick state.
+
+While sliding, the dry part is [f_c + f_s exp(-C_l |v|)] sign(v); the viscous
+part d v is applied separately in the body equation.  At v = 0 the friction
+force balances the applied force up to the breakaway level f_c + f_s (the
+thesis's sign(0) = alpha in (-1, 1)); the integrator then holds the piston in
+a stick state (v = 0 exactly, x frozen) until the applied force exceeds the
+breakaway level, so the piston cannot creep under stiction.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def dry_friction(v: float, f_applied: float, fc: float, fs: float, cl: float) -> float:
+    """Dry friction force opposing motion (positive opposes extension), N."""
+    if v > 0.0:
+        return fc + fs * math.exp(-cl * v)
+    if v < 0.0:
+        return -(fc + fs * math.exp(cl * v))
+    limit = fc + fs
+    if f_applied > limit:
+        return limit
+    if f_applied < -limit:
+        return -limit
+    return f_applied

@@ -1,0 +1,81 @@
+"""Two-stage servovalve: spool dynamics (2.9)/(2.11) and port flows (2.12)-(2.13).
+
+Spool dynamics
+    first order (2.11):  tau x_sp' + x_sp = k_sp u
+    third order (2.9):   x_sp'''/w^2 + 2 xi x_sp''/w + x_sp' + K_v x_sp = K_v k_sp u,
+                         with K_v chosen so the real pole is -1/tau (see layout).
+
+Port flows of the critically lapped four-way spool, extension x_sp >= 0:
+    q_i = Q(A, p_s - p_i)   (supply -> blind chamber)
+    q_o = Q(A, p_o - p_e)   (rod chamber -> tank)
+retraction x_sp < 0:
+    q_i = -Q(A, p_i - p_e)  (blind chamber -> tank)
+    q_o = -Q(A, p_s - p_o)  (supply -> rod chamber)
+with A = w * max(|x_sp| - x_ovl, 0): the dead-band is a spool overlap x_ovl =
+k_sp * deadband, so no port opens while |x_sp| < x_ovl.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from .layout import (
+    P_CD,
+    P_DPTR,
+    P_KSP,
+    P_KV,
+    P_PE,
+    P_SQRT2RHO,
+    P_TAU,
+    P_VALVE_ORDER,
+    P_W,
+    P_WV,
+    P_XIV,
+    P_XOVL,
+    XSP,
+    XSP_D,
+    XSP_DD,
+)
+from .orifice import orifice_flow
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def open_area(x_sp: float, w: float, x_ovl: float) -> float:
+    """Port opening area (2.13) with spool overlap, m^2."""
+    a = abs(x_sp) - x_ovl
+    return w * a if a > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def port_flows(x_sp: float, p_i: float, p_o: float, p_s: float, p):
+    """Return (q_i, q_o, q_supply): flow into the blind chamber, out of the rod chamber,
+    and drawn from the supply line, m^3/s."""
+    area = open_area(x_sp, p[P_W], p[P_XOVL])
+    if area == 0.0:
+        return 0.0, 0.0, 0.0
+    k = p[P_CD] * area * p[P_SQRT2RHO]
+    dp_tr = p[P_DPTR]
+    pe = p[P_PE]
+    if x_sp >= 0.0:
+        q_i = orifice_flow(k, p_s - p_i, dp_tr)
+        q_o = orifice_flow(k, p_o - pe, dp_tr)
+        return q_i, q_o, q_i
+    q_i = -orifice_flow(k, p_i - pe, dp_tr)
+    q_o = -orifice_flow(k, p_s - p_o, dp_tr)
+    return q_i, q_o, -q_o
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def spool_derivatives(y, u: float, p, dy) -> None:
+    """Write the spool-state derivatives for the applied (saturated) input ``u`` in volts."""
+    target = p[P_KSP] * u
+    if p[P_VALVE_ORDER] == 3.0:
+        wv = p[P_WV]
+        kv = p[P_KV]
+        dy[XSP] = y[XSP_D]
+        dy[XSP_D] = y[XSP_DD]
+        dy[XSP_DD] = wv * wv * (kv * (target - y[XSP]) - y[XSP_D]) - 2.0 * p[P_XIV] * wv * y[XSP_DD]
+    else:
+        dy[XSP] = (target - y[XSP]) / p[P_TAU]
+        dy[XSP_D] = 0.0
+        dy[XSP_DD] = 0.0

@@ -1,0 +1,1 @@
+"""Virtual test rig: sampled-data closed loop, scenarios, metrics."""

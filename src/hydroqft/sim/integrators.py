@@ -1,0 +1,178 @@
+"""Fixed-step integration of the plant between controller samples.
+
+Classical fourth-order Runge-Kutta on :func:`hydroqft.plant.model.derivatives`.
+
+Step size
+---------
+The number of RK4 steps in each controller period is computed at the start
+of the period from the fastest linear modes at the current state
+(:func:`local_substeps`), so it is deterministic (a function of the state)
+and never a guess:
+
+* accuracy, for modes always present: omega h <= ``accuracy`` (default
+  :data:`ACCURACY_LIMIT`), with omega the largest of the hydraulic natural
+  frequency at the current stroke position (with the environment spring in
+  contact), the valve poles and, in the full contact model, the sensor mode;
+* stability, for modes that appear only in some states: |lambda| h <=
+  :data:`STABILITY_LIMIT` (RK4's real-axis limit is 2.78), with lambda the
+  laminar-orifice pressure mode for the spool opening the period can reach
+  (bounded as if the pressure drop were zero) and the end-stop mode when
+  the piston is at, or can reach, a stop within the period.
+
+``tests/test_integrator.py`` validates this choice against scipy's Radau at
+tight tolerance in free space, in contact, at stall and through stick-slip.
+
+Hybrid events, handled between steps
+------------------------------------
+* stick-slip: a sliding piston whose velocity reaches or crosses zero in a
+  step is stopped (v = 0 exactly) when the applied force is within the
+  breakaway level f_c + f_s; a stuck piston starts sliding at the first step
+  whose applied force exceeds it.  Event times are resolved to one step.
+* cavitation: pressures are projected back to p_cav after each step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..params.actuator import ActuatorParameters
+from ..plant.layout import (
+    CONTACT_FULL,
+    CONTACT_LUMPED,
+    N_STATES,
+    P_AI,
+    P_AO,
+    P_BETA,
+    P_CD,
+    P_CONTACT,
+    P_DPTR,
+    P_DS,
+    P_DSTOP,
+    P_FC,
+    P_FRICTION,
+    P_FS,
+    P_KE,
+    P_KS,
+    P_KSP,
+    P_KSTOP,
+    P_MA,
+    P_ME,
+    P_PCAV,
+    P_SQRT2RHO,
+    P_TAU,
+    P_VALVE_ORDER,
+    P_VI0,
+    P_VO0,
+    P_W,
+    P_WV,
+    P_XMAX,
+    P_XMIN,
+    PI,
+    PO,
+    PS,
+    XSP,
+    V,
+    X,
+)
+from ..plant.model import derivatives
+
+#: accuracy target omega*h for the modes that are always present
+ACCURACY_LIMIT = 0.5
+#: stability target |lambda|*h for modes present only in some states
+STABILITY_LIMIT = 2.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def local_substeps(y, u, p, period, accuracy, stability):
+    """RK4 steps needed for the next controller period from state y with input u."""
+    x = y[X]
+    vi = p[P_VI0] + p[P_AI] * x
+    vo = p[P_VO0] - p[P_AO] * x
+    vi = max(vi, 0.01 * p[P_VI0])
+    vo = max(vo, 0.01 * p[P_VO0])
+    mass = p[P_MA]
+    beta = p[P_BETA]
+    k_h = beta * (p[P_AI] * p[P_AI] / vi + p[P_AO] * p[P_AO] / vo)
+    if p[P_CONTACT] == CONTACT_LUMPED:
+        k_h += p[P_KE]
+    omega = math.sqrt(k_h / mass)
+    omega = max(omega, 1.0 / p[P_TAU])
+    if p[P_VALVE_ORDER] == 3.0:
+        omega = max(omega, p[P_WV])
+    if p[P_CONTACT] == CONTACT_FULL:
+        omega = max(omega, math.sqrt((p[P_KS] + p[P_KE]) / p[P_ME]), p[P_DS] / p[P_ME])
+    # laminar orifice mode: spool opening reachable within the period (first-order bound)
+    x_reach = 1.25 * max(abs(y[XSP]), p[P_KSP] * abs(u))  # 25 % for third-order overshoot
+    g = p[P_CD] * p[P_W] * x_reach * p[P_SQRT2RHO] / math.sqrt(p[P_DPTR])
+    lam = beta / min(vi, vo) * g
+    # end stops reachable within the period
+    reach = abs(y[V]) * period
+    if x - reach < p[P_XMIN] or x + reach > p[P_XMAX]:
+        lam = max(lam, math.sqrt((p[P_KSTOP] + k_h) / mass), p[P_DSTOP] / mass)
+    h = min(accuracy / omega, stability / lam) if lam > 0.0 else accuracy / omega
+    return max(1, int(math.ceil(period / h - 1e-9)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
+    """Applied force on the piston at rest (v = 0), N."""
+    return derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, scratch)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp):
+    """Integrate ``n_steps`` RK4 steps of size h from t with constant input u (zero-order
+    hold), handling stick-slip and cavitation; returns the stick flag at the end."""
+    friction = p[P_FRICTION] != 0.0
+    breakaway = p[P_FC] + p[P_FS]
+    pcav = p[P_PCAV]
+    n = y.shape[0]
+    for j in range(n_steps):
+        tj = t + j * h
+        f_app = derivatives(tj, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
+        if stuck and abs(f_app) > breakaway:
+            stuck = False
+            derivatives(tj, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
+        v_old = y[V]
+        for i in range(n):
+            ytmp[i] = y[i] + 0.5 * h * k1[i]
+        derivatives(tj + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k2)
+        for i in range(n):
+            ytmp[i] = y[i] + 0.5 * h * k2[i]
+        derivatives(tj + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k3)
+        for i in range(n):
+            ytmp[i] = y[i] + h * k3[i]
+        derivatives(tj + h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k4)
+        for i in range(n):
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if y[PI] < pcav:
+            y[PI] = pcav
+        if y[PO] < pcav:
+            y[PO] = pcav
+        if y[PS] < pcav:
+            y[PS] = pcav
+        if friction and not stuck and v_old * y[V] <= 0.0:
+            f_rest = applied_force(tj + h, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)
+            if abs(f_rest) <= breakaway:
+                y[V] = 0.0
+                stuck = True
+    return stuck
+
+
+def base_substeps(params: ActuatorParameters, *, valve_order: int, contact: int,
+                  period: float, accuracy: float = ACCURACY_LIMIT) -> int:
+    """Steps per period at mid-stroke at rest (the least the kernel will take there);
+    for reporting and for choosing a fixed count."""
+    from ..plant.layout import pack_parameters
+
+    p = pack_parameters(params, valve_order=valve_order, contact=contact)
+    y = np.zeros(N_STATES)
+    return int(local_substeps(y, 0.0, p, period, accuracy, STABILITY_LIMIT))
+
+
+def scratch_arrays() -> tuple[np.ndarray, ...]:
+    """Work arrays for :func:`advance` (k1..k4, ytmp)."""
+    return tuple(np.zeros(N_STATES) for _ in range(5))

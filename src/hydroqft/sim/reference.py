@@ -1,0 +1,108 @@
+"""Reference integration of the same closed loop with scipy's ``solve_ivp``.
+
+Same model (:func:`hydroqft.plant.model.derivatives`), same controller and
+sensors (:func:`hydroqft.sim.loop.control_sample`), same zero-order hold; only
+the integration differs: an adaptive implicit (Radau, BDF) or LSODA solver
+between samples, with event location for stick-slip (the sliding piston stops
+exactly where v = 0 and the applied force is within breakaway; a stuck piston
+breaks away exactly where the applied force reaches f_c + f_s).
+
+Used by the tests to validate the compiled fixed-step integrator and by the
+benchmark as its baseline.  Cavitation is not projected here (the derivative
+cut alone holds the pressure near p_cav), so compare on runs that do not
+cavitate.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..errors import ScenarioError
+from ..plant import layout as L
+from ..plant.model import derivatives
+from . import loop
+from .closed_loop import MAX_FILTER_ORDER, RigSetup, prepare
+from .result import SimulationResult
+
+#: absolute tolerances per state (position, velocity, pressures, spool, ...)
+ATOL = np.array([1e-10, 1e-9, 1e-2, 1e-2, 1e-13, 1e-10, 1e-7, 1e-10, 1e-9, 1e-2])
+
+
+def _slide_direction(t: float, y: np.ndarray, u: float, tables: tuple, scratch: np.ndarray
+                     ) -> float:
+    """Direction of sliding: sign of v, or at v = 0 the sign of the applied force."""
+    if y[L.V] != 0.0:
+        return float(np.sign(y[L.V]))
+    return float(np.sign(derivatives(t, y, u, True, *tables, scratch))) or 1.0
+
+
+def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 1e-9,
+                       atol: np.ndarray | float | None = None) -> SimulationResult:
+    """Run ``setup`` with ``solve_ivp(method=...)`` between samples (see module doc)."""
+    run = prepare(setup)
+    y = run.y0.copy()
+    out = np.zeros((setup.n_samples, loop.N_OUT))
+    cs, zc = loop.new_controller_state(MAX_FILTER_ORDER + 1)
+    tables = (run.p, run.sup_t, run.sup_v, run.ext_t, run.ext_v)
+    atol = ATOL if atol is None else atol
+    friction = setup.friction
+    breakaway = setup.params.breakaway_force
+    stuck = bool(loop.initial_stick(y, *tables))
+    scratch = np.zeros(L.N_STATES)
+    period = setup.period
+    start = time.perf_counter()
+    for k in range(setup.n_samples):
+        t0 = k * period
+        u = loop.control_sample(k, t0, y, *tables, *run.control_args(), cs, zc, out[k])
+        out[k, loop.OUT_STUCK] = 1.0 if stuck else 0.0
+        t_end = t0 + period
+        t = t0
+        while t < t_end - 1e-15:
+            slide = 0.0 if (stuck or not friction) else _slide_direction(t, y, u, tables,
+                                                                            scratch)
+
+            def rhs(tt, yy, _stuck=stuck, _slide=slide, u=u):
+                dy = np.empty(L.N_STATES)
+                derivatives(tt, yy, u, _stuck, *tables, dy, _slide)
+                return dy
+
+            events = []
+            if friction and stuck:
+                def up(tt, yy, u=u):
+                    return derivatives(tt, yy, u, True, *tables, scratch) - breakaway
+
+                def down(tt, yy, u=u):
+                    return -derivatives(tt, yy, u, True, *tables, scratch) - breakaway
+
+                for ev in (up, down):
+                    ev.terminal = True
+                    ev.direction = 1.0
+                    events.append(ev)
+            elif friction:
+                def vzero(tt, yy):
+                    return yy[L.V]
+
+                vzero.terminal = True
+                vzero.direction = -slide
+                events.append(vzero)
+            sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol,
+                            events=events or None)
+            if sol.status < 0:
+                raise ScenarioError(f"reference solver failed at t = {t:.6g} s (u = {u:.4g} V, "
+                                    f"stuck = {stuck}): {sol.message}")
+            y = sol.y[:, -1].copy()
+            t = sol.t[-1]
+            if sol.status == 1:   # an event ended the segment
+                if stuck:
+                    stuck = False
+                else:
+                    y[L.V] = 0.0
+                    f_rest = derivatives(t, y, u, True, *tables, scratch)
+                    stuck = abs(f_rest) <= breakaway
+        out[k, loop.OUT_NSUB] = 0
+    wall = time.perf_counter() - start
+    return SimulationResult.from_array(setup, out, wall_time=wall,
+                                       switches=int(cs[loop.C_SWITCHES]))

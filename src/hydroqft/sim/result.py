@@ -1,0 +1,70 @@
+"""Frozen result of a virtual-rig run: signals by name, with pandas export and plots."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import loop
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from .closed_loop import RigSetup
+
+#: unit of every recorded channel, SI
+UNITS = {"t": "s", "x": "m", "v": "m/s", "p_i": "Pa", "p_o": "Pa", "p_s": "Pa", "x_sp": "m",
+         "f": "N", "x_meas": "m", "f_meas": "N", "p_i_meas": "Pa", "p_o_meas": "Pa",
+         "p_s_meas": "Pa", "u_cmd": "V", "u": "V", "mode": "-", "r_x": "m", "r_f": "N",
+         "r_filtered": "m or N", "stuck": "-", "x_e": "m", "f_ext": "N", "substeps": "-"}
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Signals of one run, sampled at the controller rate.
+
+    ``mode`` is 1 in position control, 2 in force control, -1 in open loop;
+    ``r_filtered`` is the prefiltered reference of the active loop; ``f`` is the
+    true contact force and ``f_meas`` what the quantized, noisy sensor read.
+    """
+
+    setup: RigSetup
+    signals: dict[str, np.ndarray]
+    wall_time: float
+    switches: int = 0
+
+    @classmethod
+    def from_array(cls, setup: RigSetup, out: np.ndarray, **kw: Any) -> SimulationResult:
+        signals = {name: out[:, i].copy() for i, name in enumerate(loop.CHANNELS)}
+        for arr in signals.values():
+            arr.setflags(write=False)
+        return cls(setup, signals, **kw)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal '{name}'; available: {', '.join(self.signals)}") from None
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.signals["t"]
+
+    @property
+    def rhs_evaluations(self) -> int:
+        """Right-hand-side evaluations of the run (4 per RK4 step)."""
+        return int(4 * self.signals["substeps"].sum())
+
+    def to_pandas(self) -> pd.DataFrame:
+        """All signals as a DataFrame, column names with their SI unit."""
+        import pandas as pd
+
+        return pd.DataFrame({f"{k} [{UNITS[k]}]": v for k, v in self.signals.items()})
+
+    def plot(self, **kwargs: Any) -> Any:
+        """Plot in the style of the thesis figures (see :mod:`hydroqft.plotting.rig`)."""
+        from ..plotting.rig import plot_run
+
+        return plot_run(self, **kwargs)
