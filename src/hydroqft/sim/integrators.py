@@ -79,8 +79,10 @@ from ..plant.layout import (
 )
 from ..plant.model import derivatives
 
-#: accuracy target omega*h for the modes that are always present
-ACCURACY_LIMIT = 0.5
+#: accuracy target omega*h for the modes that are always present (validated against
+#: Radau in tests/test_integrator.py: at 1.0 the force error is below 0.01 N, far under
+#: the 11 N ADC resolution)
+ACCURACY_LIMIT = 1.0
 #: stability target |lambda|*h for modes present only in some states
 STABILITY_LIMIT = 2.0
 
@@ -123,42 +125,82 @@ def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp):
+def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp):
+    """One RK4 step in place on y; k1 must hold the derivative at (t, y)."""
+    n = y.shape[0]
+    for i in range(n):
+        ytmp[i] = y[i] + 0.5 * h * k1[i]
+    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k2)
+    for i in range(n):
+        ytmp[i] = y[i] + 0.5 * h * k2[i]
+    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k3)
+    for i in range(n):
+        ytmp[i] = y[i] + h * k3[i]
+    derivatives(t + h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k4)
+    for i in range(n):
+        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    pcav = p[P_PCAV]
+    if y[PI] < pcav:
+        y[PI] = pcav
+    if y[PO] < pcav:
+        y[PO] = pcav
+    if y[PS] < pcav:
+        y[PS] = pcav
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
+            ysave):
     """Integrate ``n_steps`` RK4 steps of size h from t with constant input u (zero-order
-    hold), handling stick-slip and cavitation; returns the stick flag at the end."""
+    hold), handling stick-slip and cavitation; returns the stick flag at the end.
+
+    Stick events are located inside the step by linear interpolation (of v for a stop,
+    of the applied force for a breakaway) and the step is split there, so event times
+    are second-order accurate in h.
+    """
     friction = p[P_FRICTION] != 0.0
     breakaway = p[P_FC] + p[P_FS]
-    pcav = p[P_PCAV]
     n = y.shape[0]
+    f_prev = 0.0
     for j in range(n_steps):
         tj = t + j * h
         f_app = derivatives(tj, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
         if stuck and abs(f_app) > breakaway:
             stuck = False
-            derivatives(tj, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
+            if j > 0 and abs(f_prev) <= breakaway:
+                # breakaway happened inside the previous (stuck) step: redo it split
+                theta = (breakaway - abs(f_prev)) / (abs(f_app) - abs(f_prev))
+                for i in range(n):
+                    y[i] = ysave[i]
+                t_prev = tj - h
+                derivatives(t_prev, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+                _rk4(t_prev, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v,
+                     k1, k2, k3, k4, ytmp)
+                derivatives(t_prev + theta * h, y, u, False, p, sup_t, sup_v, ext_t, ext_v,
+                            k1)
+                _rk4(t_prev + theta * h, y, (1.0 - theta) * h, u, False, p, sup_t, sup_v,
+                     ext_t, ext_v, k1, k2, k3, k4, ytmp)
+            derivatives(tj, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1)
+        for i in range(n):
+            ysave[i] = y[i]
+        f_prev = f_app
         v_old = y[V]
-        for i in range(n):
-            ytmp[i] = y[i] + 0.5 * h * k1[i]
-        derivatives(tj + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k2)
-        for i in range(n):
-            ytmp[i] = y[i] + 0.5 * h * k2[i]
-        derivatives(tj + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k3)
-        for i in range(n):
-            ytmp[i] = y[i] + h * k3[i]
-        derivatives(tj + h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k4)
-        for i in range(n):
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        if y[PI] < pcav:
-            y[PI] = pcav
-        if y[PO] < pcav:
-            y[PO] = pcav
-        if y[PS] < pcav:
-            y[PS] = pcav
-        if friction and not stuck and v_old * y[V] <= 0.0:
-            f_rest = applied_force(tj + h, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)
-            if abs(f_rest) <= breakaway:
-                y[V] = 0.0
-                stuck = True
+        _rk4(tj, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp)
+        if friction and not stuck and v_old != 0.0 and v_old * y[V] <= 0.0:
+            # the piston stopped inside the step: integrate to the stop, then decide
+            theta = v_old / (v_old - y[V])
+            for i in range(n):
+                y[i] = ysave[i]
+            _rk4(tj, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v,
+                 k1, k2, k3, k4, ytmp)
+            y[V] = 0.0
+            t_stop = tj + theta * h
+            stuck = abs(applied_force(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)) \
+                <= breakaway
+            derivatives(t_stop, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
+            _rk4(t_stop, y, (1.0 - theta) * h, u, stuck, p, sup_t, sup_v, ext_t, ext_v,
+                 k1, k2, k3, k4, ytmp)
+            f_prev = breakaway + 1.0    # no breakaway interpolation across a split step
     return stuck
 
 
@@ -174,5 +216,5 @@ def base_substeps(params: ActuatorParameters, *, valve_order: int, contact: int,
 
 
 def scratch_arrays() -> tuple[np.ndarray, ...]:
-    """Work arrays for :func:`advance` (k1..k4, ytmp)."""
-    return tuple(np.zeros(N_STATES) for _ in range(5))
+    """Work arrays for :func:`advance` (k1..k4, ytmp, ysave)."""
+    return tuple(np.zeros(N_STATES) for _ in range(6))

@@ -302,6 +302,7 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
     k3 = np.zeros(N_STATES)
     k4 = np.zeros(N_STATES)
     ytmp = np.zeros(N_STATES)
+    ysave = np.zeros(N_STATES)
     stuck = initial_stick(y, p, sup_t, sup_v, ext_t, ext_v)
     for k in range(n_samples):
         t = k * period
@@ -315,4 +316,4 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
         out[k, OUT_NSUB] = n_sub
         h = period / n_sub
         stuck = advance(t, y, h, n_sub, u, stuck, p, sup_t, sup_v, ext_t, ext_v,
-                        k1, k2, k3, k4, ytmp)
+                        k1, k2, k3, k4, ytmp, ysave)

@@ -39,9 +39,41 @@ def _slide_direction(t: float, y: np.ndarray, u: float, tables: tuple, scratch: 
     return float(np.sign(derivatives(t, y, u, True, *tables, scratch))) or 1.0
 
 
+def _first_crossing(sol, g, direction: float) -> float | None:
+    """Earliest time after the start where g(t, y(t)) crosses zero in ``direction``
+    (+1 upward, -1 downward) along a dense solution; None if it does not.
+
+    The start itself never counts (a phase starts on its switching surface); the
+    crossing is bracketed at the solver's step points and refined by bisection on
+    the dense output.
+    """
+    ts = sol.t
+    gs = np.array([g(ti, sol.y[:, i]) for i, ti in enumerate(ts)]) * direction
+    gs[0] = min(gs[0], -1e-300)
+    for i in np.nonzero((gs[:-1] < 0.0) & (gs[1:] >= 0.0))[0]:
+        lo, hi = float(ts[i]), float(ts[i + 1])
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if direction * g(mid, sol.sol(mid)) >= 0.0:
+                hi = mid
+            else:
+                lo = mid
+        if hi > ts[0] + 1e-13:
+            return hi
+    return None
+
+
 def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 1e-9,
                        atol: np.ndarray | float | None = None) -> SimulationResult:
-    """Run ``setup`` with ``solve_ivp(method=...)`` between samples (see module doc)."""
+    """Run ``setup`` with ``solve_ivp(method=...)`` between samples (see module doc).
+
+    Events are located on the dense output with Brent's method (not with
+    ``solve_ivp(events=...)``, whose bracketing fails when a segment starts on
+    the switching surface); each event restarts the integration with the
+    right-hand side of the new phase.
+    """
     run = prepare(setup)
     y = run.y0.copy()
     out = np.zeros((setup.n_samples, loop.N_OUT))
@@ -53,6 +85,7 @@ def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 
     stuck = bool(loop.initial_stick(y, *tables))
     scratch = np.zeros(L.N_STATES)
     period = setup.period
+    events = 0
     start = time.perf_counter()
     for k in range(setup.n_samples):
         t0 = k * period
@@ -62,46 +95,41 @@ def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 
         t = t0
         while t < t_end - 1e-15:
             slide = 0.0 if (stuck or not friction) else _slide_direction(t, y, u, tables,
-                                                                            scratch)
+                                                                        scratch)
 
             def rhs(tt, yy, _stuck=stuck, _slide=slide, u=u):
                 dy = np.empty(L.N_STATES)
                 derivatives(tt, yy, u, _stuck, *tables, dy, _slide)
                 return dy
 
-            events = []
-            if friction and stuck:
-                def up(tt, yy, u=u):
-                    return derivatives(tt, yy, u, True, *tables, scratch) - breakaway
-
-                def down(tt, yy, u=u):
-                    return -derivatives(tt, yy, u, True, *tables, scratch) - breakaway
-
-                for ev in (up, down):
-                    ev.terminal = True
-                    ev.direction = 1.0
-                    events.append(ev)
-            elif friction:
-                def vzero(tt, yy):
-                    return yy[L.V]
-
-                vzero.terminal = True
-                vzero.direction = -slide
-                events.append(vzero)
             sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol,
-                            events=events or None)
+                            dense_output=friction)
             if sol.status < 0:
                 raise ScenarioError(f"reference solver failed at t = {t:.6g} s (u = {u:.4g} V, "
                                     f"stuck = {stuck}): {sol.message}")
-            y = sol.y[:, -1].copy()
-            t = sol.t[-1]
-            if sol.status == 1:   # an event ended the segment
-                if stuck:
-                    stuck = False
-                else:
-                    y[L.V] = 0.0
-                    f_rest = derivatives(t, y, u, True, *tables, scratch)
-                    stuck = abs(f_rest) <= breakaway
+            t_event = None
+            if friction and stuck:
+                def f_app(tt, yy, u=u):
+                    return derivatives(tt, yy, u, True, *tables, scratch)
+
+                hits = [_first_crossing(sol, lambda tt, yy: f_app(tt, yy) - breakaway, 1.0),
+                        _first_crossing(sol, lambda tt, yy: -f_app(tt, yy) - breakaway, 1.0)]
+                hits = [h for h in hits if h is not None]
+                t_event = min(hits) if hits else None
+            elif friction:
+                t_event = _first_crossing(sol, lambda tt, yy: yy[L.V], -slide)
+            if t_event is None:
+                y = sol.y[:, -1].copy()
+                t = float(sol.t[-1])
+                continue
+            events += 1
+            y = np.asarray(sol.sol(t_event), dtype=float).copy()
+            t = t_event
+            if stuck:
+                stuck = False
+            else:
+                y[L.V] = 0.0
+                stuck = abs(derivatives(t, y, u, True, *tables, scratch)) <= breakaway
         out[k, loop.OUT_NSUB] = 0
     wall = time.perf_counter() - start
     return SimulationResult.from_array(setup, out, wall_time=wall,

@@ -1,0 +1,319 @@
+"""Plots of virtual-rig runs in the style of the thesis's experiment figures.
+
+:func:`plot_run` chooses the panels by the run's control mode:
+
+=============  ==============================================================
+``force``      force (measured, true, set-point, envelope; Figs 4.20, 5.7),
+               control signal, position, pressures
+``position``   position (measured, set-point, envelope), velocity, control
+               signal, pressures
+``contact``    (a) force, (b) position with the environment location x*,
+               (c) velocity, (d) control signal shaded where the force loop is
+               active (Fig. 6.2)
+``open_loop``  velocity, position, control signal
+=============  ==============================================================
+
+Signals are SI inside hydroqft; the figures show mm, mm/s, psi, N and V.
+Only the object API is used (:class:`matplotlib.figure.Figure`, no pyplot), so
+plotting works without a display and never changes the global backend.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .._io import atomic_write_bytes
+from ..units import MM, PSI
+
+__all__ = ["plot_run", "plot_steady_velocity", "save_figure"]
+
+_MODES = ("open_loop", "position", "force", "contact")
+_FORCE_MODE = 2  # value of the ``mode`` channel while the force loop is active
+_SAVE_FORMATS = {".png": "png", ".svg": "svg"}
+
+_MEAS = {"color": "k", "lw": 1.2}
+_TRUE = {"color": "tab:blue", "lw": 0.6}
+_SETPOINT = {"color": "tab:red", "lw": 0.9, "ls": "--", "drawstyle": "steps-post"}
+_ENVELOPE = {"color": "0.35", "lw": 1.0, "ls": ":"}
+_LIMIT = {"color": "0.5", "lw": 0.8, "ls": "--"}
+
+
+# ---------------------------------------------------------------- helpers
+def _signal(result: Any, name: str) -> np.ndarray | None:
+    """A channel as a float array, or None where the result does not have it."""
+    value = result.signals.get(name)
+    return None if value is None else np.asarray(value, dtype=float)
+
+
+def _require(result: Any, name: str) -> np.ndarray:
+    value = _signal(result, name)
+    if value is None:
+        raise KeyError(f"the result has no signal '{name}' needed for this plot; "
+                       f"available: {', '.join(result.signals)}")
+    return value
+
+
+def _has_values(a: np.ndarray | None) -> bool:
+    return a is not None and bool(np.any(np.isfinite(a)))
+
+
+def _new_figure(figure: Figure | None, n_panels: int, height: float) -> tuple[Figure, list[Axes]]:
+    if figure is None:
+        figure = Figure(figsize=(7.0, height), layout="constrained")
+    elif not isinstance(figure, Figure):
+        raise TypeError(f"figure must be a matplotlib.figure.Figure, not {type(figure).__name__}")
+    else:
+        figure.clear()
+    axes = figure.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
+    for ax in axes:
+        ax.grid(True, lw=0.3, color="0.85")
+    return figure, list(axes)
+
+
+def _envelope(envelope: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    try:
+        t, lower, upper = (np.asarray(envelope[k], dtype=float).ravel()
+                           for k in ("t", "lower", "upper"))
+    except (KeyError, TypeError) as exc:
+        raise ValueError("envelope must be a mapping with arrays 't', 'lower' and 'upper'") \
+            from exc
+    if not (t.size == lower.size == upper.size) or t.size == 0:
+        raise ValueError(f"envelope arrays 't', 'lower', 'upper' must have one equal, nonzero "
+                         f"length (got {t.size}, {lower.size}, {upper.size})")
+    return t, lower, upper
+
+
+def _draw_envelope(ax: Axes, envelope: Mapping[str, Any] | None, scale: float) -> None:
+    if envelope is None:
+        return
+    t, lower, upper = _envelope(envelope)
+    ax.plot(t, lower * scale, label="bounds $T_l$, $T_u$", **_ENVELOPE)
+    ax.plot(t, upper * scale, **_ENVELOPE)
+
+
+def _draw_control(ax: Axes, t: np.ndarray, u: np.ndarray, u_max: float | None) -> None:
+    ax.plot(t, u, label="u", **_MEAS)
+    if u_max is not None and np.isfinite(u_max) and u_max > 0:
+        ax.axhline(u_max, label=r"$\pm u_{max}$", **_LIMIT)
+        ax.axhline(-u_max, **_LIMIT)
+    ax.set_ylabel("control signal [V]")
+
+
+def _draw_pressures(ax: Axes, result: Any, t: np.ndarray) -> None:
+    styles = {"p_i": ("$p_i$", "k", "-"), "p_o": ("$p_o$", "tab:blue", "--"),
+              "p_s": ("$p_s$", "tab:red", ":")}
+    for name, (label, color, ls) in styles.items():
+        p = _signal(result, name)
+        if p is not None:
+            ax.plot(t, p / PSI, label=label, color=color, ls=ls, lw=1.0)
+    ax.set_ylabel("pressure [psi]")
+
+
+def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Mapping[str, Any] | None) -> None:
+    f_meas = _signal(result, "f_meas")
+    f_true = _signal(result, "f")
+    if f_meas is None and f_true is None:
+        raise KeyError("the result has neither 'f_meas' nor 'f' to plot the force")
+    if f_meas is not None:
+        ax.plot(t, f_meas, label="measured", **_MEAS)
+    if f_true is not None:
+        ax.plot(t, f_true, label="true", **_TRUE)
+    r_f = _signal(result, "r_f")
+    if _has_values(r_f):
+        ax.plot(t, r_f, label="set-point", **_SETPOINT)
+    _draw_envelope(ax, envelope, 1.0)
+    ax.set_ylabel("force [N]")
+
+
+def _draw_position(ax: Axes, result: Any, t: np.ndarray, *, setpoint: bool,
+                   envelope: Mapping[str, Any] | None = None) -> None:
+    ax.plot(t, _require(result, "x") / MM, label="x", **_MEAS)
+    r_x = _signal(result, "r_x")
+    if setpoint and _has_values(r_x):
+        ax.plot(t, r_x / MM, label="set-point", **_SETPOINT)
+    _draw_envelope(ax, envelope, 1.0 / MM)
+    ax.set_ylabel("position [mm]")
+
+
+def _draw_velocity(ax: Axes, result: Any, t: np.ndarray) -> None:
+    ax.plot(t, _require(result, "v") / MM, label="v", **_MEAS)
+    ax.set_ylabel("velocity [mm/s]")
+
+
+def _shade_runs(ax: Axes, t: np.ndarray, active: np.ndarray, label: str) -> None:
+    """Shade the sample-and-hold intervals [t_k, t_k+1) where ``active`` is true."""
+    if t.size == 0 or not np.any(active):
+        return
+    edges = np.diff(np.concatenate(([0], active.astype(np.int8), [0])))
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1)  # exclusive
+    dt = float(t[-1] - t[-2]) if t.size > 1 else 0.0
+    for i, (k0, k1) in enumerate(zip(starts, stops, strict=True)):
+        t1 = t[k1] if k1 < t.size else t[-1] + dt
+        ax.axvspan(t[k0], t1, color="0.88", lw=0, zorder=0, label=label if i == 0 else None)
+
+
+def _label_panels(axes: Sequence[Axes]) -> None:
+    for i, ax in enumerate(axes):
+        ax.text(0.01, 0.95, f"({chr(ord('a') + i)})", transform=ax.transAxes,
+                ha="left", va="top", fontsize=9)
+
+
+def _finish(fig: Figure, axes: Sequence[Axes], title: str | None) -> None:
+    for ax in axes:
+        if len(ax.get_legend_handles_labels()[1]) > 1:
+            ax.legend(loc="best", fontsize=7, frameon=False)
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=10)
+
+
+# ---------------------------------------------------------------- public API
+def plot_run(result: Any, *, envelope: Mapping[str, Any] | None = None,
+             title: str | None = None, figure: Figure | None = None) -> Figure:
+    """Plot one run of the virtual rig; the panels depend on ``result.setup.control``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run; only ``result.signals`` and ``result.setup.control``, ``.name`` and
+        ``.params.u_max`` / ``.params.environment_position`` are read.
+    envelope : mapping, optional
+        Tracking bounds to draw dotted around the response: arrays ``t`` [s],
+        ``lower`` and ``upper`` (the step responses of T_l and T_u, already scaled to
+        the set-point), in SI units of the tracked quantity: N for force and contact
+        runs (drawn on the force panel), m for position runs.  Not allowed for
+        open-loop runs.
+    title : str, optional
+        Figure title; by default the run's name and control mode.
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into (it is cleared first); by default a new one.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    setup = result.setup
+    control = getattr(setup, "control", None)
+    if control not in _MODES:
+        raise ValueError(f"cannot plot control mode {control!r}; expected one of "
+                         f"{', '.join(_MODES)}")
+    if envelope is not None and control == "open_loop":
+        raise ValueError("an open-loop run has no set-point to draw an envelope around")
+    if envelope is not None:
+        _envelope(envelope)  # validate before drawing anything
+    params = getattr(setup, "params", None)
+    u_max = getattr(params, "u_max", None)
+    if title is None:
+        name = getattr(setup, "name", None)
+        label = control.replace("_", " ")
+        title = f"{name} ({label})" if name else label
+
+    t = _require(result, "t")
+    u = _require(result, "u")
+    if control == "force":
+        fig, axes = _new_figure(figure, 4, 8.5)
+        _draw_force(axes[0], result, t, envelope)
+        _draw_control(axes[1], t, u, u_max)
+        _draw_position(axes[2], result, t, setpoint=False)
+        _draw_pressures(axes[3], result, t)
+    elif control == "position":
+        fig, axes = _new_figure(figure, 4, 8.5)
+        _draw_position(axes[0], result, t, setpoint=True, envelope=envelope)
+        _draw_velocity(axes[1], result, t)
+        _draw_control(axes[2], t, u, u_max)
+        _draw_pressures(axes[3], result, t)
+    elif control == "contact":
+        fig, axes = _new_figure(figure, 4, 8.5)
+        _draw_force(axes[0], result, t, envelope)
+        _draw_position(axes[1], result, t, setpoint=True)
+        x_star = getattr(params, "environment_position", None)
+        if x_star is not None and np.isfinite(x_star):
+            axes[1].axhline(x_star / MM, color="tab:green", lw=0.9, ls="-.",
+                            label="environment $x^*$")
+        _draw_velocity(axes[2], result, t)
+        mode = _signal(result, "mode")
+        if mode is not None:
+            _shade_runs(axes[3], t, mode == _FORCE_MODE, "force control")
+        _draw_control(axes[3], t, u, u_max)
+        _label_panels(axes)
+    else:  # open loop
+        fig, axes = _new_figure(figure, 3, 6.5)
+        _draw_velocity(axes[0], result, t)
+        _draw_position(axes[1], result, t, setpoint=False)
+        _draw_control(axes[2], t, u, u_max)
+    _finish(fig, axes, title)
+    return fig
+
+
+def plot_steady_velocity(voltages: Any, velocities: Any,
+                         fitted: tuple[Any, Any] | None = None, *, title: str | None = None,
+                         figure: Figure | None = None) -> Figure:
+    """Steady piston velocity against valve input (Fig. 2.4).
+
+    Parameters
+    ----------
+    voltages : array_like, V
+        Valve inputs of the measured (or simulated) points.
+    velocities : array_like, m/s
+        Steady velocities at those inputs (SI; shown in mm/s).
+    fitted : (u, v) pair of array_like, optional
+        Model curve, u in V and v in m/s, drawn as a line.
+    title : str, optional
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); by default a new one.
+    """
+    u = np.asarray(voltages, dtype=float).ravel()
+    v = np.asarray(velocities, dtype=float).ravel()
+    if u.shape != v.shape:
+        raise ValueError(f"voltages and velocities must have equal length "
+                         f"(got {u.size} and {v.size})")
+    fig, (ax,) = _new_figure(figure, 1, 4.5)
+    ax.plot(u, v / MM, ls="none", marker="o", mfc="none", color="k", label="measured")
+    if fitted is not None:
+        try:
+            uf, vf = (np.asarray(a, dtype=float).ravel() for a in fitted)
+        except (TypeError, ValueError) as exc:
+            raise ValueError("fitted must be a pair (u_array, v_array)") from exc
+        if uf.shape != vf.shape:
+            raise ValueError(f"fitted u and v must have equal length (got {uf.size} and "
+                             f"{vf.size})")
+        order = np.argsort(uf, kind="stable")
+        ax.plot(uf[order], vf[order] / MM, color="tab:red", lw=1.0, label="model")
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.axvline(0.0, color="0.6", lw=0.5)
+    ax.set_xlabel("input [V]")
+    ax.set_ylabel("steady velocity [mm/s]")
+    if fitted is not None:
+        ax.legend(loc="best", fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write ``fig`` as PNG or SVG (chosen by the suffix of ``path``) atomically.
+
+    The figure is rendered to memory first and then written with
+    :func:`hydroqft._io.atomic_write_bytes`, so a failure never leaves a partial file.
+    Returns the path written.
+    """
+    target = Path(path)
+    fmt = _SAVE_FORMATS.get(target.suffix.lower())
+    if fmt is None:
+        raise ValueError(f"cannot save a figure as '{target.suffix or target.name}'; "
+                         f"use one of {', '.join(_SAVE_FORMATS)}")
+    buf = io.BytesIO()
+    # no creation date in the file, so that equal figures give equal bytes
+    metadata = {"Date": None} if fmt == "svg" else None
+    fig.savefig(buf, format=fmt, dpi=150, metadata=metadata)
+    atomic_write_bytes(target, buf.getvalue())
+    return target
