@@ -317,3 +317,33 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     fig.savefig(buf, format=fmt, dpi=150, metadata=metadata)
     atomic_write_bytes(target, buf.getvalue())
     return target
+
+
+def plot_scenario(scenario_result: Any, *, figure: Figure | None = None) -> Figure:
+    """Overlay the runs of a multi-run scenario (e.g. Fig. 4.20: two stiffnesses).
+
+    Top panel: the controlled quantity of every run (force, or position), with the
+    first run's tracking envelope when the scenario asks for one; bottom panel: the
+    control signals.
+    """
+    from ..sim.runner import scenario_envelope
+
+    scen = scenario_result.scenario
+    results = scenario_result.results
+    control = results[0][1].setup.control
+    fig, axes = _new_figure(figure, 2, 6.0)
+    quantity = "force" if control in ("force",) else "position"
+    for label, res in results:
+        t = _require(res, "t")
+        if quantity == "force":
+            axes[0].plot(t, _require(res, "f_meas"), lw=1.2, label=label)
+        else:
+            axes[0].plot(t, _require(res, "x_meas") / MM, lw=1.2, label=label)
+        axes[1].plot(t, _require(res, "u"), lw=0.9, label=label)
+    env = scenario_envelope(scen, results[0][1])
+    if env is not None:
+        _draw_envelope(axes[0], env, 1.0 if quantity == "force" else 1.0 / MM)
+    axes[0].set_ylabel("force [N]" if quantity == "force" else "position [mm]")
+    axes[1].set_ylabel("control signal [V]")
+    _finish(fig, axes, scen.title)
+    return fig

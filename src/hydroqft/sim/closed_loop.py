@@ -164,7 +164,8 @@ class PreparedRun:
 
 def initial_state(setup: RigSetup) -> np.ndarray:
     """Initial state: at rest at ``initial_position``; rod-side pressure at the mean of
-    supply and return, blind side from the static force balance (unless given)."""
+    supply and return, blind side from the static force balance with gravity, contact
+    and external force (unless ``initial_pressures`` is given)."""
     pr = setup.params
     y = np.zeros(L.N_STATES)
     x0 = setup.initial_position
@@ -179,8 +180,9 @@ def initial_state(setup: RigSetup) -> np.ndarray:
             f0 = pr.environment_stiffness * (x0 - pr.environment_position)
         p_s0 = (setup.supply_profile(0.0).item() if setup.supply == "profile"
                 else pr.supply_pressure)
+        f_ext0 = setup.external_force(0.0).item() if setup.external_force is not None else 0.0
         p_o = 0.5 * (p_s0 + pr.return_pressure)
-        p_i = (p_o * pr.area_rod - pr.mass * pr.gravity + f0) / pr.area_blind
+        p_i = (p_o * pr.area_rod - pr.mass * pr.gravity + f0 + f_ext0) / pr.area_blind
         y[L.PI] = min(max(p_i, pr.return_pressure), p_s0)
         y[L.PO] = p_o
     return y

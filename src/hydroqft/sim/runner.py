@@ -1,0 +1,212 @@
+"""Run a scenario, compute its metrics, write its data, plot and metrics.
+
+Metrics (all SI):
+
+* every run: ``peak_control_voltage`` (max |u|, V), ``saturation_time`` (time
+  with |u_cmd| >= u_max, s), ``stuck_fraction``;
+* a single set-point step (force or position): ``rise_time`` (10-90 %),
+  ``settling_time`` (2 %), ``overshoot_percent``, ``steady_state_error``
+  (set-point minus the mean of the last 5 %), computed on the true signal (the
+  measured one is quantized: one ADC count is 11 N, 1 % of a 1000 N step),
+  and, with ``envelope = true``, the largest excursion above Tu / below Tl
+  (``envelope_above``, ``envelope_below``, in N or m);
+* a schedule of several steps: the same per step (``steps``), on the force
+  when the step ends in force control and on the position otherwise;
+* contact: ``contact_time`` (first touch, s), ``switch_time`` (first switch to
+  force control), ``approach_velocity`` (velocity at first touch, m/s),
+  ``rebounds`` (contact losses while in force control), ``switches``;
+* characterization (``voltages``): ``steady_velocity`` as [voltage, velocity]
+  pairs, velocity averaged over the last quarter of each run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_csv, atomic_write_json, staged_directory
+from ..control.library import tracking_bounds
+from . import metrics as M
+from .closed_loop import RigSetup, simulate
+from .result import SimulationResult
+from .scenario import Scenario
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioResult:
+    """All runs of a scenario with their metrics."""
+
+    scenario: Scenario
+    results: tuple[tuple[str, SimulationResult], ...]
+    metrics: dict[str, Any]
+    wall_time: float
+
+    def plot(self) -> Any:
+        """The scenario's figure (runs overlaid when there are several)."""
+        from ..plotting.rig import plot_run, plot_scenario, plot_steady_velocity
+
+        if self.scenario.voltages:
+            pairs = np.array(self.metrics["steady_velocity"])
+            return plot_steady_velocity(pairs[:, 0], pairs[:, 1], title=self.scenario.title)
+        if len(self.results) == 1:
+            label, res = self.results[0]
+            return plot_run(res, envelope=scenario_envelope(self.scenario, res),
+                            title=self.scenario.title)
+        return plot_scenario(self)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"scenario": self.scenario.name, "title": self.scenario.title,
+                "figure": self.scenario.figure, "metrics": self.metrics,
+                "wall_time_s": self.wall_time}
+
+    def save(self, out_dir: str | Path, *, plot: bool = True) -> list[str]:
+        """Write one CSV per run, ``metrics.json`` and the figure (PNG) into out_dir,
+        atomically: on any failure nothing is left half-written. Returns file paths."""
+        out_dir = Path(out_dir)
+        names = []
+        with staged_directory(out_dir) as tmp:
+            tmp = Path(tmp)
+            for label, res in self.results:
+                name = f"{self.scenario.name}_{_slug(label)}.csv" if len(self.results) > 1 \
+                    else f"{self.scenario.name}.csv"
+                atomic_write_csv(tmp / name, res.to_pandas())
+                names.append(name)
+            atomic_write_json(tmp / "metrics.json", self.to_json())
+            names.append("metrics.json")
+            if plot:
+                from ..plotting.rig import save_figure
+
+                fig = self.plot()
+                save_figure(fig, tmp / f"{self.scenario.name}.png")
+                names.append(f"{self.scenario.name}.png")
+        return [str(out_dir / n) for n in names]
+
+
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_") or "run"
+
+
+def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResult:
+    """Simulate every run of the scenario and compute the metrics."""
+    start = time.perf_counter()
+    results = []
+    runs = scenario.runs
+    iterator: Any = runs
+    if progress and len(runs) > 1:
+        from tqdm import tqdm
+
+        iterator = tqdm(runs, desc=scenario.name, unit="run", leave=False)
+    for label, setup in iterator:
+        results.append((label, simulate(setup)))
+    run_metrics = {label: run_metrics_for(scenario, res) for label, res in results}
+    metrics: dict[str, Any] = {"runs": run_metrics}
+    if scenario.voltages:
+        metrics["steady_velocity"] = [
+            [v, run_metrics[label]["steady_velocity"]]
+            for v, (label, _) in zip(scenario.voltages, results, strict=True)]
+    return ScenarioResult(scenario, tuple(results), metrics, time.perf_counter() - start)
+
+
+def scenario_envelope(scenario: Scenario, res: SimulationResult) -> dict[str, np.ndarray] | None:
+    setup = res.setup
+    if not scenario.envelope or len(setup.schedule) != 1:
+        return None
+    seg = setup.schedule[0]
+    amplitude = seg.force if setup.control == "force" else seg.position
+    if amplitude is None:
+        return None
+    y0 = 0.0 if setup.control == "force" else setup.initial_position
+    tu, tl = tracking_bounds()
+    t = res.t
+    lower, upper = M.tracking_envelope(tu, tl, t - seg.start, amplitude - y0)
+    return {"t": t, "lower": lower + y0, "upper": upper + y0}
+
+
+def run_metrics_for(scenario: Scenario, res: SimulationResult) -> dict[str, Any]:
+    """Metrics of one run (see module docstring)."""
+    setup = res.setup
+    t = res.t
+    u = res["u"]
+    out: dict[str, Any] = {
+        "peak_control_voltage": float(np.max(np.abs(u))),
+        "saturation_time": float(np.sum(np.abs(res["u_cmd"]) >= setup.params.u_max)
+                                 * setup.period),
+        "stuck_fraction": float(np.mean(res["stuck"])),
+        "wall_time_s": res.wall_time,
+    }
+    if setup.control == "open_loop":
+        tail = t >= 0.75 * t[-1]
+        out["steady_velocity"] = float(np.mean(res["v"][tail]))
+        return out
+    if setup.control == "contact":
+        out.update(_contact_metrics(res))
+    segments = sorted(setup.schedule, key=lambda s: s.start)
+    if len(segments) == 1 and setup.control in ("force", "position"):
+        out.update(_step(res, segments[0], setup.duration, setup))
+        env = scenario_envelope(scenario, res)
+        if env is not None:
+            y = res["f"] if setup.control == "force" else res["x"]
+            v = M.envelope_violation(t, y, env["lower"], env["upper"])
+            out["envelope_above"] = v["max_above"]
+            out["envelope_below"] = v["max_below"]
+    else:
+        steps = []
+        for i, seg in enumerate(segments):
+            end = segments[i + 1].start if i + 1 < len(segments) else setup.duration
+            steps.append({"start": seg.start, "end": end,
+                          **_step(res, seg, end, setup, previous=segments[:i])})
+        out["steps"] = steps
+    return out
+
+
+def _step(res: SimulationResult, seg: Any, end: float, setup: RigSetup,
+          previous: list | None = None) -> dict[str, Any]:
+    t = res.t
+    inside = (t >= seg.start - 1e-12) & (t <= end + 1e-12)
+    idx = np.nonzero(inside)[0]
+    mode_end = res["mode"][idx[-1]]
+    use_force = (setup.control == "force" or (setup.control == "contact" and mode_end == 2)) \
+        and seg.force is not None
+    if use_force:
+        y, target, kind = res["f"], seg.force, "force"
+    elif seg.position is not None:
+        y, target, kind = res["x"], seg.position, "position"
+    else:
+        return {"controlled": "none"}
+    y0 = float(y[idx[0]])
+    out: dict[str, Any] = {"controlled": kind, "target": target,
+                           "final_value": float(np.mean(y[idx[-max(2, len(idx) // 20):]]))}
+    out["final_error"] = target - out["final_value"]
+    if abs(target - y0) > 1e-12 and len(idx) > 3:
+        m = M.step_metrics(t[idx], y[idx], target, y0=y0, t0=seg.start)
+        out.update({k: (None if isinstance(v, float) and math.isnan(v) else v)
+                    for k, v in m.items()})
+    return out
+
+
+def _contact_metrics(res: SimulationResult) -> dict[str, Any]:
+    t, f, v, mode = res.t, res["f"], res["v"], res["mode"]
+    touching = f > 0.0
+    out: dict[str, Any] = {"switches": res.switches, "contact_time": None,
+                           "approach_velocity": None, "switch_time": None, "rebounds": 0}
+    if np.any(touching):
+        i = int(np.argmax(touching))
+        out["contact_time"] = float(t[i])
+        out["approach_velocity"] = float(v[i - 1] if i > 0 else v[i])
+        in_force = mode == 2
+        lost = (~touching[1:]) & touching[:-1] & in_force[1:]
+        out["rebounds"] = int(np.sum(lost))
+    if np.any(mode == 2):
+        out["switch_time"] = float(t[int(np.argmax(mode == 2))])
+    return out
+
+
+def metrics_json(result: ScenarioResult) -> str:
+    return json.dumps(result.to_json(), indent=2, default=float)
