@@ -70,16 +70,37 @@ def _fallback_setup():
                     name=SCENARIO)
 
 
+def _differences(a, b) -> list[str]:
+    """Fields (other than the name) in which two RigSetups differ."""
+    from dataclasses import fields
+
+    diff = []
+    for f in fields(a):
+        if f.name == "name":
+            continue
+        try:
+            same = bool(getattr(a, f.name) == getattr(b, f.name))
+        except Exception:  # e.g. array-valued fields that do not compare to a bool
+            same = False
+        if not same:
+            diff.append(f.name)
+    return diff
+
+
 def build_setup():
     """(setup, source): the built-in scenario file if it loads, else the code above."""
+    reference = _fallback_setup()
     try:
         from hydroqft.sim.scenario import load_scenario
 
-        scenario = load_scenario(SCENARIO)
-        return scenario.runs[0][1], f"load_scenario('{SCENARIO}').runs[0][1]"
+        setup = load_scenario(SCENARIO).runs[0][1]
     except Exception as exc:  # any failure: use the fallback
-        reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:80]
-        return _fallback_setup(), f"built in bench_rig.py (load_scenario failed: {reason})"
+        return reference, (f"built in bench_rig.py (load_scenario('{SCENARIO}') unavailable: "
+                           f"{type(exc).__name__})")
+    diff = _differences(setup, reference)
+    check = ("same as the issue's definition" if not diff
+             else f"DIFFERS from the issue's definition in: {', '.join(diff)}")
+    return setup, f"load_scenario('{SCENARIO}').runs[0][1] ({check})"
 
 
 # ----------------------------------------------------------------- helpers
@@ -215,7 +236,8 @@ def time_baseline(setup, repeats: int):
     ref = None
     for _ in range(repeats):
         out, dt = _timed(simulate_reference, setup, method="LSODA", rtol=LSODA_RTOL)
-        ref = ref or out
+        if ref is None:
+            ref = out
         loop_s.append(out.wall_time)
         full.append(dt)
     return ref, {
@@ -288,7 +310,7 @@ def format_table(res: dict) -> str:
     sc = res["scenario"]
     rows = [
         ("kernel median", _ms(k["kernel_median_s"]),
-         f"r.wall_time (integration loop only), {k['repeats']} runs after {k['warmup']} "
+         f"r.wall_time: integration loop only; {k['repeats']} runs after {k['warmup']} "
          "warm-up"),
         ("kernel min", _ms(k["kernel_min_s"]), ""),
         ("full call median", _ms(k["full_median_s"]),
@@ -303,10 +325,10 @@ def format_table(res: dict) -> str:
          f"kernel median <= {_ms(sc['duration_s'] / RT_TARGET)}"),
         (f"target >= {SPEEDUP_TARGET:.0f}x vs LSODA", _pf(res["targets"]["speedup_pass"]), ""),
         ("compile, cold cache", _s(c["cold_first_call_s"]),
-         f"1st simulate() in fresh process, empty NUMBA_CACHE_DIR, median of {c['repeats']}"),
+         f"1st simulate(), fresh process, empty NUMBA_CACHE_DIR; median of {c['repeats']}"),
         ("compile, warm cache", _s(c["warm_first_call_s"]),
-         f"1st simulate() in fresh process, default cache, median of {c['repeats']}"),
-        ("import hydroqft", _s(c["import_s"]), "not included in the compile times"),
+         f"1st simulate(), fresh process, default (warm) cache; median of {c['repeats']}"),
+        ("import + build setup", _s(c["import_s"]), "fresh process; not in the compile times"),
         ("peak RSS, cold compile", f"{c['cold_peak_rss_mib']:.0f} MiB",
          f"fresh process (after import: {c['cold_rss_before_first_call_mib']:.0f} MiB)"),
         ("peak RSS, this process", f"{m['peak_rss_mib']:.0f} MiB",

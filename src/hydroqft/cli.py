@@ -1,0 +1,177 @@
+"""The ``hydroqft`` command.
+
+    hydroqft scenarios                      list the built-in scenarios
+    hydroqft parameters [--json]            list every actuator parameter
+    hydroqft simulate NAME_OR_FILE [--out DIR] [--set SYMBOL=VALUE ...]
+                      [--config RIG.toml] [--json] [--no-plot]
+
+Bad input (unknown scenario or parameter, a value out of range, malformed
+TOML) prints one line on stderr and exits with code 2; nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .errors import HydroqftError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"hydroqft: error: {message} (see hydroqft --help)", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _parse_sets(items: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip() or not value.strip():
+            raise HydroqftError(f"--set expects SYMBOL=VALUE (e.g. --set p_s=1500psi), got "
+                                f"'{item}'")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: NaN/inf -> None, numpy scalars -> float."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, str):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from .sim.scenario import builtin_names, load_scenario
+
+    rows = []
+    for name in builtin_names():
+        sc = load_scenario(name)
+        rows.append((name, sc.title))
+    if args.json:
+        print(json.dumps([{"name": n, "title": t} for n, t in rows], indent=2))
+        return 0
+    width = max(len(n) for n, _ in rows)
+    for name, title in rows:
+        print(f"{name:<{width}}  {title}")
+    return 0
+
+
+def cmd_parameters(args: argparse.Namespace) -> int:
+    from .params.actuator import ActuatorParameters, parameter_table
+
+    values = ActuatorParameters.default().to_symbol_dict()
+    rows = parameter_table()
+    if args.json:
+        print(json.dumps([{**r, "default": values[r["symbol"]]} for r in rows], indent=2))
+        return 0
+    for r in rows:
+        print(f"{r['symbol']:<9} {values[r['symbol']]:<12.6g} {r['unit']:<7} {r['description']}")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .params.actuator import ActuatorParameters
+    from .sim.runner import run_scenario
+    from .sim.scenario import load_scenario
+
+    start = time.perf_counter()
+    overrides = _parse_sets(args.set or [])
+    base = ActuatorParameters.from_toml(args.config) if args.config else None
+    scenario = load_scenario(args.scenario, overrides=overrides, base=base)
+    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty())
+    out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+    files = result.save(out_dir, plot=not args.no_plot)
+    metrics = dict(result.metrics)
+    if len(result.results) == 1:
+        metrics = {**metrics["runs"][result.results[0][0]], **metrics}
+    payload = {
+        "scenario": scenario.name,
+        "title": scenario.title,
+        "parameters": scenario.runs[0][1].params.to_symbol_dict(),
+        "runs": [{"label": label, "parameters": setup.params.to_symbol_dict()}
+                 for label, setup in scenario.runs] if len(scenario.runs) > 1 else None,
+        "metrics": metrics,
+        "files": files,
+        "wall_time_s": time.perf_counter() - start,
+    }
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        print(f"{scenario.name}: {scenario.title}")
+        for label, rm in result.metrics["runs"].items():
+            shown = {k: v for k, v in rm.items() if k in (
+                "rise_time", "settling_time", "overshoot_percent", "steady_state_error",
+                "peak_control_voltage", "contact_time", "approach_velocity", "rebounds")}
+            text = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                             for k, v in shown.items() if v is not None)
+            print(f"  {label}: {text}")
+            for step in rm.get("steps", []):
+                print(f"    step at {step['start']:g} s: {step['controlled']} -> "
+                      f"{step.get('target')}, final {step.get('final_value', float('nan')):.4g}"
+                      f", settling {step.get('settling_time') or float('nan'):.3g} s")
+        if "steady_velocity" in result.metrics:
+            for v, vel in result.metrics["steady_velocity"]:
+                print(f"  u = {v:+.2f} V: v = {vel * 1e3:+.1f} mm/s")
+        print(f"wrote {len(files)} files to {out_dir}/ in {payload['wall_time_s']:.2f} s")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
+                     "actuators: virtual test rig of Niksefat (2002).")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"hydroqft {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_scenarios)
+    p = sub.add_parser("parameters", help="list actuator parameters (symbol, default, unit)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_parameters)
+    p = sub.add_parser("simulate", help="run a scenario on the virtual rig")
+    p.add_argument("scenario", help="built-in scenario name (see `hydroqft scenarios`) or a "
+                   ".toml file")
+    p.add_argument("--out", help="output folder (default runs/NAME)")
+    p.add_argument("--set", action="append", metavar="SYMBOL=VALUE",
+                   help="override a parameter, units allowed: --set p_s=1500psi")
+    p.add_argument("--config", help="TOML file of actuator parameters (your rig)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.set_defaults(func=cmd_simulate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except HydroqftError as exc:
+        print(f"hydroqft: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("hydroqft: interrupted; no partial output was kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
