@@ -1,0 +1,80 @@
+"""The command line: outputs, JSON, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hydroqft.cli import main
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "hydroqft.cli", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_scenarios_lists_every_builtin(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 16 and out[-1].startswith("table6.1")
+
+
+def test_simulate_json_has_the_documented_keys(tmp_path, capsys):
+    assert main(["simulate", "fig2.4", "--json", "--out", str(tmp_path / "o")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    for key in ("scenario", "parameters", "metrics", "files", "wall_time_s"):
+        assert key in payload
+    for sym in ("A_i", "A_o", "m_a", "d", "f_c", "f_s", "C_l", "k_sp", "tau", "p_s", "p_e",
+                "w", "beta", "c_d", "rho", "k_e", "deadband", "u_max"):
+        assert sym in payload["parameters"]
+    assert payload["parameters"]["p_s"] == pytest.approx(6894757.29, rel=1e-9)
+    pairs = payload["metrics"]["steady_velocity"]
+    assert len(pairs) == 14 and pairs[0][0] == -1.0 and pairs[0][1] < 0
+    for f in payload["files"]:
+        assert (tmp_path / "o").joinpath(f.split("/")[-1]).exists()
+
+
+def test_simulate_set_override_with_units(tmp_path, capsys):
+    assert main(["simulate", "fig5.7", "--set", "p_s=1500psi", "--json", "--no-plot",
+                 "--out", str(tmp_path)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["parameters"]["p_s"] == pytest.approx(1500 * 6894.757293168361)
+    assert payload["metrics"]["settling_time"] < 1.5
+
+
+def test_main_job_writes_plot_data_and_metrics(tmp_path):
+    proc = run_cli("simulate", "table6.1", "--out", str(tmp_path / "t"))
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in (tmp_path / "t").iterdir())
+    assert names == ["metrics.json", "table6.1.csv", "table6.1.png"]
+    m = json.loads((tmp_path / "t" / "metrics.json").read_text())
+    assert len(m["metrics"]["runs"]["table6.1"]["steps"]) == 4
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "nope"], "unknown scenario 'nope'"),
+    (["simulate", "fig4.20", "--set", "zz=1"], "unknown parameter 'zz'"),
+    (["simulate", "fig4.20", "--set", "p_s=-5psi"], "p_s"),
+    (["simulate", "fig4.20", "--set", "deadband=4V"], "deadband"),
+    (["simulate", "fig4.20", "--set", "f_samp=0"], "f_samp"),
+    (["simulate", "fig4.20", "--set", "p_s"], "SYMBOL=VALUE"),
+    (["simulate", "fig4.20", "--set", "p_s=12 kg"], "p_s"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, message):
+    out = tmp_path / "out"
+    proc = run_cli(*args, "--out", str(out))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_malformed_toml_scenario(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration = [\n")
+    proc = run_cli("simulate", str(bad), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2 and "malformed TOML" in proc.stderr
+    assert not (tmp_path / "o").exists()
