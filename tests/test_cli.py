@@ -32,7 +32,7 @@ def test_simulate_json_has_the_documented_keys(tmp_path, capsys):
         assert sym in payload["parameters"]
     assert payload["parameters"]["p_s"] == pytest.approx(6894757.29, rel=1e-9)
     pairs = payload["metrics"]["steady_velocity"]
-    assert len(pairs) == 14 and pairs[0][0] == -1.0 and pairs[0][1] < 0
+    assert len(pairs) == 18 and pairs[0][0] == -1.5 and pairs[0][1] < 0
     for f in payload["files"]:
         assert (tmp_path / "o").joinpath(f.split("/")[-1]).exists()
 

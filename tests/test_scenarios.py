@@ -71,13 +71,45 @@ def test_pump_pressure_dips_during_the_position_step(results):
 
 @pytest.mark.parametrize("name", ["fig6.2", "fig6.3"])
 def test_contact_is_stable_and_reaches_1000N(results, name):
-    m = results[name].metrics["runs"][name]
-    assert m["rebounds"] == 0
-    assert m["switches"] == 1
-    assert 0.08 < m["approach_velocity"] < 0.16      # thesis: about 0.12 m/s
-    step = m["steps"][0]
-    assert step["controlled"] == "force"
-    assert abs(step["final_value"] - 1000.0) < 20.0
+    # fig6.2 also runs the full contact model and the third-order valve
+    runs = results[name].metrics["runs"]
+    assert len(runs) == (3 if name == "fig6.2" else 1)
+    for label, m in runs.items():
+        assert m["rebounds"] == 0, label
+        assert m["switches"] == 1, label
+        assert 0.08 < m["approach_velocity"] < 0.16, label     # thesis: about 0.12 m/s
+        step = m["steps"][0]
+        assert step["controlled"] == "force"
+        assert abs(step["final_value"] - 1000.0) < 20.0, label
+
+
+def test_friction_from_steady_runs_follows_tustin(results):
+    """Fig. 2.5: friction from (2.4) at steady velocity equals the Tustin law (2.5)."""
+    pr = results["fig2.4"].results[0][1].setup.params
+    runs = list(results["fig2.4"].metrics["runs"].values())
+    steady = 0
+    for (v, friction), m in zip(results["fig2.4"].metrics["steady_friction"], runs,
+                                strict=True):
+        if m["velocity_std"] > 0.01 * abs(v):
+            # stick-slip below ~60 mm/s: the Tustin slope f_s*C_l = 2e4 N s/m beats the damping
+            assert abs(v) < 0.07
+            continue
+        steady += 1
+        tustin = (pr.coulomb_friction + pr.stiction * np.exp(-pr.lubrication_coefficient
+                                                              * abs(v))) * np.sign(v) \
+            + pr.viscous_damping * v
+        assert friction == pytest.approx(tustin, abs=3.0), v
+    assert steady >= 4
+
+
+def test_supply_ramp_does_not_change_the_position_response(results):
+    runs = results["fig5.12"].metrics["runs"]
+    assert len(runs) == 3
+    times = [m["settling_time"] for m in runs.values()]
+    assert max(times) - min(times) < 0.2
+    ramp = results["fig5.12"].results[2][1]
+    assert ramp["p_s"][0] == pytest.approx(1500 * 6894.757293168361)
+    assert ramp["p_s"][-1] == pytest.approx(750 * 6894.757293168361)
 
 
 def test_table_6_1_reaches_each_set_point(results):

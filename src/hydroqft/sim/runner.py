@@ -16,7 +16,8 @@ Metrics (all SI):
   force control), ``approach_velocity`` (velocity at first touch, m/s),
   ``rebounds`` (contact losses while in force control), ``switches``;
 * characterization (``voltages``): ``steady_velocity`` as [voltage, velocity]
-  pairs, velocity averaged over the last quarter of each run.
+  pairs (Fig. 2.4), velocity averaged over the last quarter of each run, and
+  ``steady_friction`` as [velocity, friction force] pairs from (2.4) (Fig. 2.5).
 """
 
 from __future__ import annotations
@@ -111,6 +112,9 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResul
         metrics["steady_velocity"] = [
             [v, run_metrics[label]["steady_velocity"]]
             for v, (label, _) in zip(scenario.voltages, results, strict=True)]
+        metrics["steady_friction"] = [
+            [run_metrics[label]["steady_velocity"], run_metrics[label]["steady_friction"]]
+            for label, _ in results]
     return ScenarioResult(scenario, tuple(results), metrics, time.perf_counter() - start)
 
 
@@ -143,7 +147,14 @@ def run_metrics_for(scenario: Scenario, res: SimulationResult) -> dict[str, Any]
     }
     if setup.control == "open_loop":
         tail = t >= 0.75 * t[-1]
+        pr = setup.params
         out["steady_velocity"] = float(np.mean(res["v"][tail]))
+        # large when the piston stick-slips instead of sliding steadily
+        out["velocity_std"] = float(np.std(res["v"][tail]))
+        # (2.4): friction force = p_i A_i - p_o A_o + m_a g in steady free-space motion
+        out["steady_friction"] = float(np.mean(res["p_i"][tail] * pr.area_blind
+                                               - res["p_o"][tail] * pr.area_rod)
+                                       + pr.mass * pr.gravity)
         return out
     if setup.control == "contact":
         out.update(_contact_metrics(res))
