@@ -237,8 +237,9 @@ def prepare(setup: RigSetup) -> PreparedRun:
         else 0.0
     sensor[loop.S_PRANGE] = pr.pressure_range
     rng = np.random.default_rng(setup.seed)
-    noise = rng.standard_normal((n, 3)) * np.array(
-        [pr.position_noise, pr.force_noise, pr.pressure_noise])
+    noise = rng.standard_normal((n, 5)) * np.array(
+        [pr.position_noise, pr.force_noise, pr.pressure_noise, pr.pressure_noise,
+         pr.pressure_noise])
     return PreparedRun(setup, initial_state(setup), p, sup.times, sup.values, ext.times,
                        ext.values, int(n_sub), _CONTROL[setup.control], u_open, seg_t, seg_x,
                        seg_f, cb, ca, cn, sensor, noise)

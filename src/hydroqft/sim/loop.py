@@ -194,8 +194,8 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
     fm = _quantize(_clip(f_true + noise[k, 1], -sensor[S_FHALF], sensor[S_FHALF]),
                    sensor[S_FLSB])
     pim = _quantize(_clip(y[PI] + noise[k, 2], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
-    pom = _quantize(_clip(y[PO] + noise[k, 2], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
-    psm = _quantize(_clip(p_s + noise[k, 2], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
+    pom = _quantize(_clip(y[PO] + noise[k, 3], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
+    psm = _quantize(_clip(p_s + noise[k, 4], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
     # --- schedule: segment k holds from seg_t[k]; NaN = no set-point of that kind
     n_seg = seg_t.shape[0]
     seg = int(cs[C_SEG])
@@ -292,7 +292,7 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
     """Simulate ``n_samples`` controller periods; ``out`` gets one row per sample.
 
     ``y`` is the initial state (modified in place to the final state); ``noise`` is an
-    (n_samples, 3) array of additive sensor noise (position, force, pressure); ``cs`` and
+    (n_samples, 5) array of additive sensor noise (position, force, p_i, p_o, p_s); ``cs`` and
     ``zc`` are the controller states from :func:`new_controller_state`. ``fixed_sub`` > 0
     fixes the RK4 steps per period; 0 chooses them per period by :func:`local_substeps`
     with the given ``accuracy`` (omega h).
