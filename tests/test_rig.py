@@ -45,7 +45,8 @@ def test_contact_and_release_repeatedly(contact):
     if contact == "lumped":
         k = touching & (np.abs(r["v"]) < 1e-9)             # at rest: f = k_e * penetration
         assert np.allclose(r["f"][k], params.environment_stiffness * pen[k], rtol=1e-9)
-    assert r["f"].max() == pytest.approx(350.0, rel=0.05)
+    for t_hold in (0.99, 2.99, 4.99):       # end of each push: k_e * 10 mm = 350 N
+        assert r["f"][int(round(t_hold * 200))] == pytest.approx(350.0, rel=0.03)
 
 
 def test_encoder_and_force_adc_quantize_as_specified():
