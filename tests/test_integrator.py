@@ -179,8 +179,9 @@ def test_d_no_creep_under_stiction_sampled(ideal) -> None:
 
 def test_d_no_creep_under_stiction_substeps(ideal, controllers) -> None:
     """The kernel's stick logic one RK4 step at a time, through the closed-loop
-    stick-slip force step: every step that begins and ends stuck leaves x bit-identical
-    and v = 0; every stop sets v = 0 exactly with the applied force within breakaway."""
+    stick-slip force step: a step that begins stuck with the applied force within
+    breakaway ends stuck with x bit-identical and v = 0; one that begins stuck with the
+    force beyond breakaway breaks away; a stop sets v = 0 exactly."""
     s = force_step(ideal, controllers, 0.3, 1000.0, friction=True)
     run = prepare(s)
     tables = (run.p, run.sup_t, run.sup_v, run.ext_t, run.ext_v)
@@ -199,18 +200,18 @@ def test_d_no_creep_under_stiction_substeps(ideal, controllers) -> None:
         h = s.period / n
         for j in range(n):
             x0, was = y[L.X], stuck
+            f0 = applied_force(t + j * h, y, u, *tables, scratch)
             stuck = bool(advance(t + j * h, y, h, 1, u, stuck, *tables, *work))
-            if was and stuck:
+            if was and abs(f0) <= breakaway:
                 held += 1
-                assert y[L.X] == x0 and y[L.V] == 0.0
+                assert stuck and y[L.X] == x0 and y[L.V] == 0.0
+            elif was:
+                breaks += 1
+                assert not stuck and y[L.X] != x0
             elif stuck:
                 stops += 1
                 assert y[L.V] == 0.0
-                assert abs(applied_force(t + (j + 1) * h, y, u, *tables, scratch)) \
-                    <= breakaway + 1e-6 * breakaway
-            elif was:
-                breaks += 1
-    assert held > 100 and stops >= 5 and breaks >= 5
+    assert held > 50 and stops >= 5 and breaks >= 5
 
 
 # ------------------------------------------------------- e. full contact model

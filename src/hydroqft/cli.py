@@ -113,7 +113,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(_clean(payload), indent=2))
     else:
         print(f"{scenario.name}: {scenario.title}")
-        for label, rm in result.metrics["runs"].items():
+        run_items = [] if scenario.voltages else result.metrics["runs"].items()
+        for label, rm in run_items:
             shown = {k: v for k, v in rm.items() if k in (
                 "rise_time", "settling_time", "overshoot_percent", "steady_state_error",
                 "peak_control_voltage", "contact_time", "approach_velocity", "rebounds")}
@@ -125,8 +126,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                       f"{step.get('target')}, final {step.get('final_value', float('nan')):.4g}"
                       f", settling {step.get('settling_time') or float('nan'):.3g} s")
         if "steady_velocity" in result.metrics:
-            for v, vel in result.metrics["steady_velocity"]:
-                print(f"  u = {v:+.2f} V: v = {vel * 1e3:+.1f} mm/s")
+            for (v, vel), rm in zip(result.metrics["steady_velocity"],
+                                    result.metrics["runs"].values(), strict=True):
+                note = "  (stick-slip)" if rm["velocity_std"] > 0.01 * abs(vel) else ""
+                print(f"  u = {v:+.2f} V: v = {vel * 1e3:+.1f} mm/s{note}")
         print(f"wrote {len(files)} files to {out_dir}/ in {payload['wall_time_s']:.2f} s")
     return 0
 
