@@ -171,6 +171,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HydroqftError as exc:
         print(f"hydroqft: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:          # output piped into e.g. `head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print("hydroqft: interrupted; no partial output was kept", file=sys.stderr)
         return 130
