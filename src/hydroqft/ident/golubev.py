@@ -1,0 +1,302 @@
+"""Golubev-Horowitz (1982) identification of a rational transfer function.
+
+Niksefat (2002), section 4.2.1, fits ``R(s) = P_m(s) / Q_n(s)`` with
+
+    P_m(s) = sum_{k=0}^m p_k s^k,      Q_n(s) = sum_{k=0}^n q_k s^k,   q_n = 1,
+
+to a finite record ``(x(t), y(t))`` on ``[0, T]`` that starts at rest.  The ODE
+``Q(d/dt) y = P(d/dt) x`` is integrated ``n`` times from 0 (zero initial
+conditions), which gives an equation that involves only repeated integrals
+``y^(-j)`` and ``x^(-j)`` of the data:
+
+    y(t) = - sum_{k=0}^{n-1} q_k y^(k-n)(t) + sum_{k=0}^{m} p_k x^(k-n)(t).
+
+The equation error is linear in the coefficients, so minimizing
+
+    I = h * sum_i [ sum_k q_k y^(k-n)(t_i) - sum_k p_k x^(k-n)(t_i) ]^2
+
+is a linear least-squares problem.  Only integration is applied to the data,
+never differentiation, so the method is robust to measurement noise.
+
+The repeated integrals are computed iteratively by the cumulative trapezoid
+rule on the given (possibly uneven) time grid; the integration error is
+``O(h^2)``.  The regression columns (powers of ``t`` in magnitude) are scaled
+to unit norm before :func:`numpy.linalg.lstsq` and unscaled afterwards.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from scipy import signal
+from scipy.integrate import cumulative_trapezoid
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction
+
+__all__ = ["GolubevEstimator", "MIN_SAMPLES_PER_PARAMETER"]
+
+#: A record must hold at least this many samples per estimated coefficient
+#: (``num_order + den_order + 1`` coefficients).
+MIN_SAMPLES_PER_PARAMETER = 10
+
+_FORMS = ("rational", "alpha")
+
+
+def _check_order(value, name: str) -> int:
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+        raise HydroqftError(f"{name} must be an integer, got {value!r}")
+    value = int(value)
+    if value < 0:
+        raise HydroqftError(f"{name} must be >= 0, got {value}; use a non-negative order")
+    return value
+
+
+def _as_signal(x, name: str, index: int | None) -> np.ndarray:
+    where = name if index is None else f"record {index}: {name}"
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise HydroqftError(f"{where} must be a 1-D array of real numbers") from exc
+    if arr.ndim != 1:
+        raise HydroqftError(f"{where} must be 1-D, got shape {arr.shape}; pass a flat array")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr)))
+        raise HydroqftError(
+            f"{where} contains {bad} NaN or inf value(s); remove or interpolate them before fitting"
+        )
+    return arr
+
+
+def _validate_record(t, u, y, n_params: int, index: int | None):
+    where = "" if index is None else f"record {index}: "
+    t = _as_signal(t, "t", index)
+    u = _as_signal(u, "u", index)
+    y = _as_signal(y, "y", index)
+    if not (t.size == u.size == y.size):
+        raise HydroqftError(
+            f"{where}mismatched lengths: len(t)={t.size}, len(u)={u.size}, len(y)={y.size}; "
+            "t, u and y must have one sample each per time"
+        )
+    need = MIN_SAMPLES_PER_PARAMETER * n_params
+    if t.size < need:
+        raise HydroqftError(
+            f"{where}too few samples: {t.size} < {need} "
+            f"(= {MIN_SAMPLES_PER_PARAMETER} x {n_params} coefficients); "
+            "use a longer or finer record or lower orders"
+        )
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.flatnonzero(dt <= 0)[0])
+        raise HydroqftError(
+            f"{where}t is not strictly increasing (t[{k + 1}]={t[k + 1]!r} <= t[{k}]={t[k]!r}); "
+            "sort the record and drop duplicate times"
+        )
+    if np.ptp(u) == 0.0:
+        raise HydroqftError(
+            f"{where}input u is flat (constant {u[0]!r}); the record carries no information, "
+            "use an exciting input such as a ramp-step"
+        )
+    if not np.any(y):
+        raise HydroqftError(
+            f"{where}output y is identically zero; check the measurement channel"
+        )
+    return t, u, y
+
+
+def _regression(t: np.ndarray, u: np.ndarray, y: np.ndarray, m: int, n: int):
+    """Regressor matrix and regressand of one record.
+
+    Column order matches the parameter vector ``[q_{n-1}, ..., q_0, p_m, ..., p_0]``:
+    the column of ``q_k`` is ``-y^(k-n)`` and the column of ``p_k`` is ``x^(k-n)``.
+    """
+    cols = np.empty((t.size, m + n + 1))
+    iy = y
+    ix = u
+    if n - m == 0:
+        cols[:, n] = u  # p_m with m == n multiplies x itself
+    for j in range(1, n + 1):  # j-fold integrals
+        iy = cumulative_trapezoid(iy, t, initial=0.0)
+        ix = cumulative_trapezoid(ix, t, initial=0.0)
+        cols[:, j - 1] = -iy  # q_{n-j}
+        k = n - j  # p_k with k - n = -j
+        if k <= m:
+            cols[:, n + (m - k)] = ix
+    return cols, y
+
+
+class GolubevEstimator:
+    """Golubev-Horowitz integral least-squares fit of ``P_m(s) / Q_n(s)``.
+
+    Parameters
+    ----------
+    num_order, den_order:
+        Degrees ``m`` and ``n`` of numerator and denominator (``m <= n``).
+    form:
+        ``"rational"`` (default) or ``"alpha"``: the thesis's parametric form
+        ``alpha_1 / ((s + alpha_2)(s + alpha_3))`` (requires ``num_order=0``,
+        ``den_order=2`` and real fitted poles), reported as :attr:`alphas_`.
+
+    Fitted attributes
+    -----------------
+    num_, den_:
+        Coefficients in descending powers of ``s``; ``den_[0] == 1`` (monic).
+    tf_:
+        :class:`hydroqft.lti.TransferFunction` ``(num_, den_)``.
+    residual_:
+        RMS of the equation error divided by RMS of the regressand ``y``.
+    fit_percent_:
+        ``100 (1 - ||y - y_sim|| / ||y - mean(y)||)`` where ``y_sim`` is the
+        response of :attr:`tf_` to ``u`` from :func:`scipy.signal.lsim` on the
+        record's time grid (MATLAB ``compare``).  Computed on first access and
+        cached, because ``lsim`` costs far more than the fit itself.  For
+        :meth:`fit_many` it aggregates all records (each with its own mean);
+        :attr:`fit_percents_` gives one value per record.
+    n_samples_:
+        Number of samples used (summed over records).
+    alphas_:
+        ``(alpha_1, alpha_2, alpha_3)`` with ``alpha_2 <= alpha_3``; only for
+        ``form="alpha"``.
+    """
+
+    def __init__(self, num_order: int, den_order: int, *, form: str = "rational") -> None:
+        self.num_order = num_order
+        self.den_order = den_order
+        self.form = form
+
+    def __repr__(self) -> str:
+        return (
+            f"GolubevEstimator(num_order={self.num_order!r}, den_order={self.den_order!r}, "
+            f"form={self.form!r})"
+        )
+
+    # ------------------------------------------------------------------ checks
+    def _check_params(self) -> tuple[int, int]:
+        m = _check_order(self.num_order, "num_order")
+        n = _check_order(self.den_order, "den_order")
+        if m > n:
+            raise HydroqftError(
+                f"num_order={m} > den_order={n} gives an improper model; "
+                "use num_order <= den_order"
+            )
+        if self.form not in _FORMS:
+            raise HydroqftError(f"form must be one of {_FORMS}, got {self.form!r}")
+        if self.form == "alpha" and (m, n) != (0, 2):
+            raise HydroqftError(
+                f'form="alpha" needs num_order=0 and den_order=2, got {m} and {n}; '
+                'use form="rational" for other orders'
+            )
+        return m, n
+
+    # --------------------------------------------------------------------- fit
+    def fit(self, t, u, y) -> GolubevEstimator:
+        """Fit to one record ``(t, u, y)`` that starts at rest; returns ``self``."""
+        m, n = self._check_params()
+        rec = _validate_record(t, u, y, m + n + 1, None)
+        return self._fit_records([rec], m, n)
+
+    def fit_many(self, records: Iterable[Sequence]) -> GolubevEstimator:
+        """Joint fit to several records ``[(t1, u1, y1), (t2, u2, y2), ...]``.
+
+        The regressions of the records (each integrated from its own start, at
+        rest) are stacked into one least-squares problem.  Returns ``self``.
+        """
+        m, n = self._check_params()
+        try:
+            records = list(records)
+        except TypeError as exc:
+            raise HydroqftError("records must be a sequence of (t, u, y) tuples") from exc
+        if not records:
+            raise HydroqftError("fit_many needs at least one (t, u, y) record")
+        recs = []
+        for i, r in enumerate(records):
+            try:
+                t, u, y = r
+            except (TypeError, ValueError) as exc:
+                raise HydroqftError(
+                    f"record {i} must be a (t, u, y) triple; got {type(r).__name__}"
+                ) from exc
+            recs.append(_validate_record(t, u, y, m + n + 1, i))
+        return self._fit_records(recs, m, n)
+
+    def _fit_records(self, recs, m: int, n: int) -> GolubevEstimator:
+        if len(recs) == 1:
+            a, b = _regression(*recs[0], m, n)
+        else:
+            parts = [_regression(*r, m, n) for r in recs]
+            a = np.vstack([p[0] for p in parts])
+            b = np.concatenate([p[1] for p in parts])
+        scale = np.sqrt(np.einsum("ij,ij->j", a, a))
+        scale[scale == 0.0] = 1.0
+        theta, *_ = np.linalg.lstsq(a / scale, b, rcond=None)
+        theta = theta / scale
+        err = b - a @ theta
+        den = np.concatenate(([1.0], theta[:n]))
+        num = theta[n:].copy()
+
+        self.num_ = num
+        self.den_ = den
+        self.tf_ = TransferFunction(num, den)
+        self.residual_ = float(np.sqrt(np.dot(err, err) / np.dot(b, b)))
+        self.n_samples_ = int(sum(r[0].size for r in recs))
+        self._records = recs
+        self.__dict__.pop("_fit_percents", None)
+        self.__dict__.pop("alphas_", None)
+        if self.form == "alpha":
+            self.alphas_ = self._alphas()
+        return self
+
+    def _alphas(self) -> tuple[float, float, float]:
+        poles = np.roots(self.den_)
+        if np.any(np.abs(poles.imag) > 1e-12 * np.max(np.abs(poles))):
+            raise HydroqftError(
+                f"fitted poles {np.array2string(poles, precision=6)} are complex, so the model "
+                "has no real form alpha_1/((s+alpha_2)(s+alpha_3)); use form=\"rational\""
+            )
+        a2, a3 = sorted(-poles.real)
+        return (float(self.num_[0]), float(a2), float(a3))
+
+    # ------------------------------------------------------------ fit quality
+    def _require_fitted(self) -> None:
+        if not hasattr(self, "tf_"):
+            raise HydroqftError("this GolubevEstimator is not fitted yet; call fit() first")
+
+    def _compute_fit_percents(self) -> tuple[float, float]:
+        """Aggregate and per-record fit percentages (cached)."""
+        cached = self.__dict__.get("_fit_percents")
+        if cached is not None:
+            return cached
+        self._require_fitted()
+        sys = (self.num_, self.den_)
+        num_sq = den_sq = 0.0
+        per = []
+        for t, u, y in self._records:
+            with np.errstate(all="ignore"):
+                _, ysim, _ = signal.lsim(sys, u, t)
+                ysim = np.asarray(ysim, dtype=float).reshape(-1)
+                e2 = float(np.sum((y - ysim) ** 2))
+            d2 = float(np.sum((y - y.mean()) ** 2))
+            per.append(_percent(e2, d2))
+            num_sq += e2
+            den_sq += d2
+        result = (_percent(num_sq, den_sq), np.array(per))
+        self._fit_percents = result
+        return result
+
+    @property
+    def fit_percent_(self) -> float:
+        return self._compute_fit_percents()[0]
+
+    @property
+    def fit_percents_(self) -> np.ndarray:
+        return self._compute_fit_percents()[1].copy()
+
+
+def _percent(e2: float, d2: float) -> float:
+    if not np.isfinite(e2):
+        return -np.inf
+    if d2 == 0.0:
+        return 100.0 if e2 == 0.0 else -np.inf
+    return float(100.0 * (1.0 - np.sqrt(e2 / d2)))
