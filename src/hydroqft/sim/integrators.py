@@ -38,7 +38,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..params.actuator import ActuatorParameters
 from ..plant.layout import (
     CONTACT_FULL,
     CONTACT_LUMPED,
@@ -202,17 +201,6 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
                  k1, k2, k3, k4, ytmp)
             f_prev = breakaway + 1.0    # no breakaway interpolation across a split step
     return stuck
-
-
-def base_substeps(params: ActuatorParameters, *, valve_order: int, contact: int,
-                  period: float, accuracy: float = ACCURACY_LIMIT) -> int:
-    """Steps per period at mid-stroke at rest (the least the kernel will take there);
-    for reporting and for choosing a fixed count."""
-    from ..plant.layout import pack_parameters
-
-    p = pack_parameters(params, valve_order=valve_order, contact=contact)
-    y = np.zeros(N_STATES)
-    return int(local_substeps(y, 0.0, p, period, accuracy, STABILITY_LIMIT))
 
 
 def scratch_arrays() -> tuple[np.ndarray, ...]:

@@ -22,7 +22,6 @@ Metrics (all SI):
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -217,7 +216,3 @@ def _contact_metrics(res: SimulationResult) -> dict[str, Any]:
     if np.any(mode == 2):
         out["switch_time"] = float(t[int(np.argmax(mode == 2))])
     return out
-
-
-def metrics_json(result: ScenarioResult) -> str:
-    return json.dumps(result.to_json(), indent=2, default=float)

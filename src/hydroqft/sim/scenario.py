@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -56,7 +56,7 @@ from .profiles import Profile, Segment
 _TOP_KEYS = {"name", "title", "figure", "description", "duration", "control", "controller",
              "controllers", "model", "parameters", "schedule", "runs", "supply_profile",
              "external_force", "voltage", "voltages", "switching", "initial_position", "seed",
-             "envelope", "metrics"}
+             "envelope"}
 _RUN_KEYS = {"label", "parameters", "schedule", "supply_profile", "external_force", "voltage",
              "initial_position", "seed", "switching", "model"}
 
@@ -81,7 +81,6 @@ class Scenario:
     envelope: bool = False
     voltages: tuple[float, ...] = ()
     source: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def builtin_dir() -> Path:
@@ -312,4 +311,4 @@ def _build(doc: dict[str, Any], source: str, overrides: dict[str, Any],
                     figure=str(doc.get("figure", "")), description=str(doc.get("description",
                                                                                  "")),
                     runs=tuple(runs), envelope=bool(doc.get("envelope", False)),
-                    voltages=voltages, source=source, extra=dict(doc.get("metrics", {})))
+                    voltages=voltages, source=source)
