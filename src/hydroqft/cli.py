@@ -4,6 +4,7 @@
     hydroqft parameters [--json]            list every actuator parameter
     hydroqft simulate NAME_OR_FILE [--out DIR] [--set SYMBOL=VALUE ...]
                       [--config RIG.toml] [--json] [--no-plot]
+    hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
 TOML) prints one line on stderr and exits with code 2; nothing is written.
@@ -134,6 +135,36 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export_c(args: argparse.Namespace) -> int:
+    from .control.c_export import LoopDesign, export_c
+    from .control.library import PAIRS, get
+
+    def pair(name: str) -> LoopDesign:
+        if name not in PAIRS:
+            raise HydroqftError(f"unknown controller pair '{name}'; use one of "
+                                f"{', '.join(PAIRS)}")
+        g, f = PAIRS[name]
+        return LoopDesign(get(g), get(f))
+
+    from .units import parse_quantity
+
+    def q(text: str, unit: str, what: str) -> float:
+        try:
+            return float(parse_quantity(text, unit))
+        except ValueError as exc:
+            raise HydroqftError(f"{what}: {exc}") from None
+
+    files = export_c(args.out, position=pair(args.position), force=pair(args.force),
+                     sampling_rate=q(args.rate, "Hz", "--rate"),
+                     u_max=q(args.u_max, "V", "--u-max"),
+                     threshold=q(args.threshold, "N", "--threshold"),
+                     hysteresis=q(args.hysteresis, "N", "--hysteresis"),
+                     bumpless=args.bumpless)
+    for f in files:
+        print(f)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -157,6 +188,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
+    p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
+    p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")
+    p.add_argument("--position", default="position", help="position controller pair")
+    p.add_argument("--force", default="force-nonlinear", help="force controller pair")
+    p.add_argument("--u-max", default="3 V", help="output saturation (default 3 V)")
+    p.add_argument("--threshold", default="50 N", help="contact switching force f_sw")
+    p.add_argument("--hysteresis", default="20 N", help="switch-back hysteresis")
+    p.add_argument("--bumpless", action="store_true", help="bumpless switching")
+    p.set_defaults(func=cmd_export_c)
     return parser
 
 
