@@ -30,7 +30,7 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy import signal
+from scipy import linalg, signal
 from scipy.integrate import cumulative_trapezoid
 
 from hydroqft.errors import HydroqftError
@@ -100,9 +100,7 @@ def _validate_record(t, u, y, n_params: int, index: int | None):
             "use an exciting input such as a ramp-step"
         )
     if not np.any(y):
-        raise HydroqftError(
-            f"{where}output y is identically zero; check the measurement channel"
-        )
+        raise HydroqftError(f"{where}output y is identically zero; check the measurement channel")
     return t, u, y
 
 
@@ -178,8 +176,7 @@ class GolubevEstimator:
         n = _check_order(self.den_order, "den_order")
         if m > n:
             raise HydroqftError(
-                f"num_order={m} > den_order={n} gives an improper model; "
-                "use num_order <= den_order"
+                f"num_order={m} > den_order={n} gives an improper model; use num_order <= den_order"
             )
         if self.form not in _FORMS:
             raise HydroqftError(f"form must be one of {_FORMS}, got {self.form!r}")
@@ -253,7 +250,7 @@ class GolubevEstimator:
         if np.any(np.abs(poles.imag) > 1e-12 * np.max(np.abs(poles))):
             raise HydroqftError(
                 f"fitted poles {np.array2string(poles, precision=6)} are complex, so the model "
-                "has no real form alpha_1/((s+alpha_2)(s+alpha_3)); use form=\"rational\""
+                'has no real form alpha_1/((s+alpha_2)(s+alpha_3)); use form="rational"'
             )
         a2, a3 = sorted(-poles.real)
         return (float(self.num_[0]), float(a2), float(a3))
@@ -269,13 +266,11 @@ class GolubevEstimator:
         if cached is not None:
             return cached
         self._require_fitted()
-        sys = (self.num_, self.den_)
         num_sq = den_sq = 0.0
         per = []
         for t, u, y in self._records:
             with np.errstate(all="ignore"):
-                _, ysim, _ = signal.lsim(sys, u, t)
-                ysim = np.asarray(ysim, dtype=float).reshape(-1)
+                ysim = _simulate(self.num_, self.den_, u, t)
                 e2 = float(np.sum((y - ysim) ** 2))
             d2 = float(np.sum((y - y.mean()) ** 2))
             per.append(_percent(e2, d2))
@@ -292,6 +287,38 @@ class GolubevEstimator:
     @property
     def fit_percents_(self) -> np.ndarray:
         return self._compute_fit_percents()[1].copy()
+
+
+def _simulate(num, den, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Response from rest of ``num/den`` to ``u`` on the grid ``t`` (input linear between samples).
+
+    Uses :func:`scipy.signal.lsim` on an evenly spaced grid.  ``lsim`` refuses
+    uneven grids, so there the same first-order-hold algorithm (exact for a
+    piecewise-linear input) is applied with one matrix exponential per step.
+    """
+    try:
+        _, y, _ = signal.lsim((num, den), u, t)
+        return np.asarray(y, dtype=float).reshape(-1)
+    except ValueError as exc:
+        if "equally spaced" not in str(exc):
+            raise
+    a, b, c, d = signal.tf2ss(num, den)
+    ns = a.shape[0]
+    dt = np.diff(t)
+    if ns == 0:
+        return (d[0, 0] * u).astype(float)
+    m = np.zeros((dt.size, ns + 2, ns + 2))
+    m[:, :ns, :ns] = a[None] * dt[:, None, None]
+    m[:, :ns, ns] = b[:, 0][None] * dt[:, None]
+    m[:, ns, ns + 1] = 1.0
+    e = linalg.expm(m)
+    ad = e[:, :ns, :ns]
+    bd1 = e[:, :ns, ns + 1]
+    bd0 = e[:, :ns, ns] - bd1
+    x = np.zeros((t.size, ns))
+    for i in range(dt.size):
+        x[i + 1] = ad[i] @ x[i] + bd0[i] * u[i] + bd1[i] * u[i + 1]
+    return x @ c[0] + d[0, 0] * u
 
 
 def _percent(e2: float, d2: float) -> float:
