@@ -4,6 +4,8 @@
     hydroqft parameters [--json]            list every actuator parameter
     hydroqft simulate NAME_OR_FILE [--out DIR] [--set SYMBOL=VALUE ...]
                       [--config RIG.toml] [--json] [--no-plot]
+    hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
+                      --num-order M --den-order N [--out DIR] [--json]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
@@ -165,6 +167,89 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_records(paths: Sequence[str], time_col: str | None, in_col: str, out_col: str,
+                  record_col: str | None) -> list[tuple[str, Any, Any, Any]]:
+    import numpy as np
+    import pandas as pd
+
+    records = []
+    for path in paths:
+        try:
+            df = pd.read_csv(path)
+        except FileNotFoundError:
+            raise HydroqftError(f"data file not found: {path}") from None
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            raise HydroqftError(f"cannot read {path} as CSV: {str(exc).splitlines()[0]}") \
+                from None
+        needed = [c for c in (time_col, in_col, out_col, record_col) if c]
+        missing = [c for c in needed if c not in df.columns]
+        if missing:
+            raise HydroqftError(f"{path}: no column(s) {', '.join(missing)}; columns are "
+                                f"{', '.join(map(str, df.columns))}")
+        groups = df.groupby(record_col, sort=False) if record_col else [(Path(path).stem, df)]
+        for key, part in groups:
+            try:
+                u = part[in_col].to_numpy(dtype=float)
+                y = part[out_col].to_numpy(dtype=float)
+                t = (part[time_col].to_numpy(dtype=float) if time_col
+                     else np.arange(len(part), dtype=float))
+            except ValueError:
+                raise HydroqftError(f"{path}: non-numeric values in the data columns") \
+                    from None
+            records.append((f"{Path(path).name}:{key}", t, u, y))
+    return records
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from .ident import GolubevEstimator
+
+    records = _read_records(args.data, args.time, args.input, args.output, args.record)
+    est = GolubevEstimator(args.num_order, args.den_order)
+    try:
+        est.fit_many([(t, u, y) for _, t, u, y in records])
+    except HydroqftError as exc:
+        raise HydroqftError(f"identification failed: {exc}") from None
+    files: list[str] = []
+    if args.out:
+        files = _identify_plot(args.out, est, records)
+    payload = {"num": list(map(float, est.num_)), "den": list(map(float, est.den_)),
+               "fit_percent": float(est.fit_percent_), "residual": float(est.residual_),
+               "records": len(records),
+               "fit_percent_per_record": list(map(float, est.fit_percents_)),
+               "transfer_function": str(est.tf_), "files": files}
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        print(f"P(s) = {est.tf_}")
+        print(f"fit {est.fit_percent_:.2f} % over {len(records)} record(s), "
+              f"residual {est.residual_:.3g}")
+        for f in files:
+            print(f"wrote {f}")
+    return 0
+
+
+def _identify_plot(out: str, est: Any, records: list) -> list[str]:
+    from matplotlib.figure import Figure
+
+    from ._io import staged_directory
+    from .ident.golubev import _simulate
+    from .plotting.rig import save_figure
+
+    fig = Figure(figsize=(8, 2.6 * len(records[:6])))
+    axes = fig.subplots(len(records[:6]), 1, squeeze=False)[:, 0]
+    for ax, (name, t, u, y) in zip(axes, records[:6], strict=False):
+        ax.plot(t, y, color="k", lw=1.2, label="measured")
+        ax.plot(t, _simulate(est.num_, est.den_, u, t), color="tab:red", lw=1.0, ls="--",
+                label="fitted")
+        ax.set_title(name, fontsize=8)
+        ax.legend(fontsize=7, frameon=False)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    with staged_directory(Path(out)) as tmp:
+        save_figure(fig, Path(tmp) / "identify.png")
+    return [str(Path(out) / "identify.png")]
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -188,6 +273,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("identify", help="fit a transfer function to measured I/O records "
+                       "(Golubev's method)")
+    p.add_argument("data", nargs="+", help="CSV file(s), one record each unless --record")
+    p.add_argument("--input", required=True, help="input column (e.g. valve voltage)")
+    p.add_argument("--output", required=True, help="output column (e.g. force)")
+    p.add_argument("--time", help="time column in s (default: sample index)")
+    p.add_argument("--record", help="column naming the record of each row")
+    p.add_argument("--num-order", type=int, required=True)
+    p.add_argument("--den-order", type=int, required=True)
+    p.add_argument("--out", help="folder for the measured-vs-fitted plot")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_identify)
     p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
     p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
     p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")
