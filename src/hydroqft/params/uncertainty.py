@@ -1,0 +1,244 @@
+"""Parametric uncertainty boxes: the thesis's Tables 4.1, 4.2 and 5.1.
+
+A box maps thesis symbols to ``(nominal, low, high)`` in SI units.  The tables
+live in ``params/data/table_4_1.toml`` (linear transfer function (4.18)),
+``table_4_2.toml`` (nonlinear model, force control) and ``table_5_1.toml``
+(nonlinear model, position control); each entry has ``nominal``,
+``range = [low, high]``, ``unit`` (as printed, converted with
+:func:`hydroqft.units.parse_quantity`) and ``source``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from ..errors import HydroqftError, ParameterError
+from ..units import parse_quantity
+from .actuator import ActuatorParameters, field_by_key
+
+__all__ = ["BOXES", "Interval", "UncertaintyBox", "load_box"]
+
+#: Built-in boxes: name -> data file.
+BOXES = {"table_4_1": "table_4_1.toml", "table_4_2": "table_4_2.toml",
+         "table_5_1": "table_5_1.toml"}
+
+_ALIASES = {"4.1": "table_4_1", "4.2": "table_4_2", "5.1": "table_5_1"}
+
+
+@dataclass(frozen=True)
+class Interval:
+    """One uncertain parameter: nominal value and range in SI, and its printed unit."""
+
+    nominal: float
+    low: float
+    high: float
+    unit: str = "1"
+    source: str = ""
+    note: str = ""
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.nominal, self.low, self.high)
+
+
+def _is_physical(symbol: str) -> bool:
+    try:
+        field_by_key(symbol)
+    except ParameterError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class UncertaintyBox:
+    """Frozen mapping ``symbol -> Interval`` (SI) with vertex and grid enumeration.
+
+    Validation: each value finite, ``low <= nominal <= high``.  Symbols of
+    :class:`ActuatorParameters` (``k_e``, ``p_s``, ...) can be applied to a
+    parameter set with :meth:`apply`; others (``K_s``, ``K_p``, ``C`` of Table 4.1)
+    are lumped coefficients of the linear model.
+    """
+
+    entries: Mapping[str, Interval]
+    name: str = ""
+    source: str = ""
+    _order: tuple[str, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.entries:
+            raise HydroqftError(f"uncertainty box {self.name!r}: no parameters")
+        clean: dict[str, Interval] = {}
+        for sym, iv in self.entries.items():
+            if not isinstance(iv, Interval):
+                try:
+                    nom, lo, hi = iv
+                except (TypeError, ValueError):
+                    raise HydroqftError(f"uncertainty box {self.name!r}: {sym} needs "
+                                        f"(nominal, low, high), got {iv!r}") from None
+                iv = Interval(float(nom), float(lo), float(hi))
+            _validate(self.name, sym, iv)
+            clean[sym] = iv
+        object.__setattr__(self, "entries", MappingProxyType(clean))
+        object.__setattr__(self, "_order", tuple(clean))
+
+    # ------------------------------------------------------------- mapping access
+    @property
+    def symbols(self) -> tuple[str, ...]:
+        return self._order
+
+    def __getitem__(self, symbol: str) -> Interval:
+        try:
+            return self.entries[symbol]
+        except KeyError:
+            raise HydroqftError(f"uncertainty box {self.name!r} has no parameter {symbol!r}; "
+                                f"it has {', '.join(self._order)}") from None
+
+    def __contains__(self, symbol: object) -> bool:
+        return symbol in self.entries
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._order)
+
+    def __len__(self) -> int:
+        return len(self._order)
+
+    # -------------------------------------------------------------- enumeration
+    def nominal(self) -> dict[str, float]:
+        """Nominal values (SI) of every parameter."""
+        return {s: self.entries[s].nominal for s in self._order}
+
+    def vertices(self) -> list[dict[str, float]]:
+        """All 2^n corners of the box (SI), in lexicographic low/high order."""
+        axes = [(self.entries[s].low, self.entries[s].high) for s in self._order]
+        return [dict(zip(self._order, combo, strict=True)) for combo in itertools.product(*axes)]
+
+    def grid(self, n_per_axis: int) -> list[dict[str, float]]:
+        """Uniform grid with ``n_per_axis`` points per parameter (``n_per_axis ** n`` points);
+        ``n_per_axis = 1`` gives the nominal point, 2 the vertices."""
+        if isinstance(n_per_axis, bool) or not isinstance(n_per_axis, int) or n_per_axis < 1:
+            raise HydroqftError(f"grid: n_per_axis must be a positive integer, got {n_per_axis!r}")
+        axes = []
+        for s in self._order:
+            iv = self.entries[s]
+            if n_per_axis == 1:
+                axes.append((iv.nominal,))
+            else:
+                step = (iv.high - iv.low) / (n_per_axis - 1)
+                axes.append(tuple(iv.low + k * step for k in range(n_per_axis - 1)) + (iv.high,))
+        return [dict(zip(self._order, combo, strict=True)) for combo in itertools.product(*axes)]
+
+    def contains(self, values: Mapping[str, float], rtol: float = 1e-12) -> bool:
+        """Whether every given value lies in its range (unknown symbols raise)."""
+        for sym, val in values.items():
+            iv = self[sym]
+            tol = rtol * max(abs(iv.low), abs(iv.high))
+            if not iv.low - tol <= val <= iv.high + tol:
+                return False
+        return True
+
+    # ----------------------------------------------------------------- applying
+    def physical_symbols(self) -> tuple[str, ...]:
+        """Symbols that are fields of :class:`ActuatorParameters`."""
+        return tuple(s for s in self._order if _is_physical(s))
+
+    def apply(self, params: ActuatorParameters, values: Mapping[str, float] | None = None
+              ) -> ActuatorParameters:
+        """``params`` with the physical symbols of ``values`` (SI; default: the nominal
+        point) overridden.  Lumped coefficients of the box (K_s, K_p, C) are skipped;
+        a symbol neither in the box nor a parameter raises."""
+        values = self.nominal() if values is None else values
+        overrides: dict[str, float] = {}
+        for sym, val in values.items():
+            if _is_physical(sym):
+                overrides[sym] = float(val)
+            elif sym not in self.entries:
+                raise HydroqftError(f"cannot apply {sym!r}: not a parameter of box "
+                                    f"{self.name!r} nor an actuator parameter")
+        return params.with_overrides(**overrides)
+
+
+def _validate(name: str, sym: str, iv: Interval) -> None:
+    where = f"uncertainty box {name!r}, parameter {sym}"
+    for label, v in (("nominal", iv.nominal), ("low", iv.low), ("high", iv.high)):
+        if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+            raise HydroqftError(f"{where}: {label} value {v!r} is not a finite number")
+    if iv.low > iv.high:
+        raise HydroqftError(f"{where}: range [{iv.low:.6g}, {iv.high:.6g}] is reversed "
+                            "(low > high)")
+    if not iv.low <= iv.nominal <= iv.high:
+        raise HydroqftError(f"{where}: nominal {iv.nominal:.6g} lies outside its range "
+                            f"[{iv.low:.6g}, {iv.high:.6g}]")
+
+
+def _to_si(value: Any, unit: str, target: str | None, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise HydroqftError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise HydroqftError(f"{where}: value {value!r} is not finite")
+    if unit in ("", "1"):
+        return float(value)
+    return float(parse_quantity(f"{float(value)!r} {unit}", target))
+
+
+def _box_from_document(doc: Mapping[str, Any], name: str) -> UncertaintyBox:
+    table = doc.get("parameters")
+    if not isinstance(table, dict) or not table:
+        raise HydroqftError(f"uncertainty box {name!r}: no [parameters.SYMBOL] tables")
+    entries: dict[str, Interval] = {}
+    for sym, ent in table.items():
+        where = f"uncertainty box {name!r}, parameter {sym}"
+        if not isinstance(ent, dict):
+            raise HydroqftError(f"{where}: expected a table with nominal, range, unit")
+        for key in ("nominal", "range"):
+            if key not in ent:
+                raise HydroqftError(f"{where}: missing '{key}'")
+        rng = ent["range"]
+        if not isinstance(rng, list) or len(rng) != 2:
+            raise HydroqftError(f"{where}: range must be [low, high], got {rng!r}")
+        unit = str(ent.get("unit", "1"))
+        target = None
+        if _is_physical(sym):
+            fu = field_by_key(sym).metadata["unit"]
+            target = None if fu == "1" else fu
+        try:
+            nom, lo, hi = (_to_si(v, unit, target, where) for v in (ent["nominal"], *rng))
+        except (ValueError, TypeError) as exc:
+            if str(exc).startswith(where):
+                raise
+            raise HydroqftError(f"{where}: {exc}") from None
+        entries[sym] = Interval(nom, lo, hi, unit, str(ent.get("source", "")),
+                                str(ent.get("note", "")))
+    meta = doc.get("meta", {})
+    return UncertaintyBox(entries, name=name, source=str(meta.get("source", "")))
+
+
+def load_box(name_or_path: str | Path) -> UncertaintyBox:
+    """Load a built-in box (``"table_4_1"``, ``"table_4_2"``, ``"table_5_1"``, or ``"4.1"``
+    etc.) or a TOML file of the same layout."""
+    key = str(name_or_path)
+    key = _ALIASES.get(key, key)
+    if key in BOXES:
+        text = resources.files("hydroqft.params").joinpath(f"data/{BOXES[key]}").read_text()
+        name = key
+    else:
+        path = Path(name_or_path)
+        if path.suffix != ".toml" and not path.exists():
+            raise HydroqftError(f"unknown uncertainty box {key!r}; built-in: "
+                                f"{', '.join(BOXES)}, or give a .toml path")
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise HydroqftError(f"uncertainty box file not found: {path}") from None
+        name = path.stem
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise HydroqftError(f"malformed TOML in uncertainty box {name!r}: {exc}") from None
+    return _box_from_document(doc, name)
