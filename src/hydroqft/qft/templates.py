@@ -1,0 +1,301 @@
+"""Plant families and their frequency-response templates (QFT step 1).
+
+A :class:`PlantFamily` is a finite set of plants ``P_k`` plus a nominal
+plant ``P_0``.  It is built from
+
+* a parametric function ``make_tf(**params) -> TransferFunction`` and a
+  :class:`ParameterBox` (``{name: (low, high)}``) sampled on a grid, at the
+  vertices, along the edges or at random (:meth:`PlantFamily.from_box`);
+* a list of transfer functions (:meth:`PlantFamily.from_transfer_functions`);
+* measured frequency-response data (:meth:`PlantFamily.from_frequency_data`).
+
+``templates(omega)`` returns ``P_k(j omega)`` as an ``(n_freq, n_plants)``
+complex array.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction
+
+__all__ = ["ParameterBox", "PlantFamily"]
+
+
+def _as_omega(omega) -> np.ndarray:
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    if w.ndim != 1 or w.size == 0:
+        raise HydroqftError("omega must be a non-empty 1-D array of frequencies in rad/s")
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise HydroqftError("omega must be finite and > 0 rad/s; drop zero/NaN frequencies")
+    return w
+
+
+class ParameterBox:
+    """Box ``{name: (low, high)}`` of independently varying uncertain parameters."""
+
+    def __init__(self, box: Mapping[str, tuple[float, float]]):
+        if not box:
+            raise HydroqftError("parameter box is empty; give at least one {name: (low, high)}")
+        names, lows, highs = [], [], []
+        for name, bounds in box.items():
+            try:
+                lo, hi = (float(v) for v in bounds)
+            except (TypeError, ValueError):
+                raise HydroqftError(
+                    f"box entry {name!r} must be a (low, high) pair of numbers"
+                ) from None
+            if not (np.isfinite(lo) and np.isfinite(hi)):
+                raise HydroqftError(f"box entry {name!r} has a non-finite bound; use finite values")
+            if lo > hi:
+                raise HydroqftError(f"box entry {name!r} has low > high ({lo} > {hi}); swap them")
+            names.append(str(name))
+            lows.append(lo)
+            highs.append(hi)
+        self.names = tuple(names)
+        self.low = np.array(lows)
+        self.high = np.array(highs)
+
+    @property
+    def center(self) -> dict[str, float]:
+        return dict(zip(self.names, 0.5 * (self.low + self.high), strict=True))
+
+    def _axis(self, i: int, n: int) -> np.ndarray:
+        if self.low[i] == self.high[i]:
+            return np.array([self.low[i]])
+        return np.linspace(self.low[i], self.high[i], n)
+
+    def _dicts(self, pts) -> list[dict[str, float]]:
+        return [dict(zip(self.names, map(float, p), strict=True)) for p in pts]
+
+    def grid(self, n: int | Sequence[int]) -> list[dict[str, float]]:
+        """Full tensor grid, ``n`` points per axis (an int or one int per axis)."""
+        ns = self._counts(n)
+        axes = [self._axis(i, k) for i, k in enumerate(ns)]
+        return self._dicts(itertools.product(*axes))
+
+    def vertices(self) -> list[dict[str, float]]:
+        """The ``2**p`` corners (degenerate axes counted once)."""
+        return self.grid(2)
+
+    def edges(self, n: int) -> list[dict[str, float]]:
+        """Points on the box edges: one parameter swept over ``n`` points, others at corners."""
+        n = self._counts(n)[0]
+        p = len(self.names)
+        seen: set[tuple[float, ...]] = set()
+        out = []
+        corners = [self._axis(i, 2) for i in range(p)]
+        for i in range(p):
+            sweep = self._axis(i, n)
+            others = [corners[j] if j != i else sweep for j in range(p)]
+            for pt in itertools.product(*others):
+                if pt not in seen:
+                    seen.add(pt)
+                    out.append(pt)
+        return self._dicts(out)
+
+    def random(self, n: int, seed=None) -> list[dict[str, float]]:
+        """``n`` points drawn uniformly in the box (``numpy.random.default_rng(seed)``)."""
+        n = self._counts(n)[0]
+        rng = np.random.default_rng(seed)
+        pts = self.low + (self.high - self.low) * rng.random((n, len(self.names)))
+        return self._dicts(pts)
+
+    def _counts(self, n) -> list[int]:
+        ns = [n] * len(self.names) if np.isscalar(n) else list(n)
+        if len(ns) != len(self.names):
+            raise HydroqftError(f"give one point count per parameter ({len(self.names)})")
+        out = []
+        for k in ns:
+            if int(k) != k or k < 1:
+                raise HydroqftError(f"point counts must be positive integers, got {k!r}")
+            out.append(int(k))
+        return out
+
+
+def _phase_db_steps(resp: np.ndarray, axis: int) -> tuple[float, float]:
+    """Largest phase (deg) and magnitude (dB) step between neighbours along ``axis``."""
+    if resp.shape[axis] < 2:
+        return 0.0, 0.0
+    a = np.take(resp, np.arange(resp.shape[axis] - 1), axis=axis)
+    b = np.take(resp, np.arange(1, resp.shape[axis]), axis=axis)
+    ratio = b / a
+    return float(np.max(np.abs(np.angle(ratio, deg=True)))), float(
+        np.max(np.abs(20.0 * np.log10(np.abs(ratio))))
+    )
+
+
+class PlantFamily:
+    """Finite plant set ``{P_k}`` with a nominal plant ``P_0``.
+
+    Use the ``from_*`` constructors.  ``nominal`` is an index into the family,
+    or (for transfer-function families) a :class:`TransferFunction`, or (for
+    parametric families) a parameter dict; it defaults to plant 0 (for a box:
+    the box centre).
+    """
+
+    def __init__(self, *, tfs=None, data_omega=None, data_resp=None, params=None,
+                 nominal=0, refinement=None):
+        self._tfs = tfs
+        self._data_omega = data_omega
+        self._data_resp = data_resp
+        self.params = params
+        self.refinement = refinement
+        n = len(tfs) if tfs is not None else (0 if data_resp is None else data_resp.shape[0])
+        if n == 0:
+            raise HydroqftError("plant family is empty; give at least one plant")
+        self._n = n
+        self.nominal_index: int | None = None
+        self._nominal_tf: TransferFunction | None = None
+        if isinstance(nominal, TransferFunction):
+            if tfs is None:
+                raise HydroqftError("a TransferFunction nominal needs a TF family; pass an index")
+            self._nominal_tf = nominal
+        else:
+            if isinstance(nominal, bool) or int(nominal) != nominal:
+                raise HydroqftError(f"nominal must be a plant index or a TransferFunction, "
+                                    f"got {nominal!r}")
+            idx = int(nominal)
+            if not -n <= idx < n:
+                raise HydroqftError(f"nominal index {idx} out of range for {n} plants")
+            self.nominal_index = idx % n
+
+    # ---------------------------------------------------------------- constructors
+    @classmethod
+    def from_transfer_functions(cls, tfs: Sequence[TransferFunction], nominal=0):
+        tfs = list(tfs)
+        for k, tf in enumerate(tfs):
+            if not isinstance(tf, TransferFunction):
+                raise HydroqftError(f"plant {k} is a {type(tf).__name__}, not a TransferFunction")
+        return cls(tfs=tfs, nominal=nominal)
+
+    @classmethod
+    def from_frequency_data(cls, omega, responses, nominal=0):
+        """``responses``: one complex array per plant, each aligned with ``omega``."""
+        w = _as_omega(omega)
+        resp = np.asarray(responses, dtype=complex)
+        if resp.ndim == 1:
+            resp = resp[None, :]
+        if resp.size == 0 or resp.shape[0] == 0:
+            raise HydroqftError("plant family is empty; give at least one response array")
+        if resp.ndim != 2 or resp.shape[1] != w.size:
+            raise HydroqftError(f"responses must be (n_plants, {w.size}) to match omega, "
+                                f"got shape {resp.shape}")
+        if not np.all(np.isfinite(resp)):
+            raise HydroqftError("frequency-response data contain NaN/inf; remove those points")
+        if np.any(resp == 0):
+            raise HydroqftError("frequency-response data contain zeros; QFT templates need "
+                                "P(jw) != 0")
+        return cls(data_omega=w, data_resp=resp, nominal=nominal)
+
+    @classmethod
+    def from_box(cls, make_tf: Callable[..., TransferFunction], box, sampling: str = "grid",
+                 n: int | Sequence[int] = 5, seed=None, nominal=None, refine_omega=None,
+                 max_deg: float = 5.0, max_db: float = 1.0, max_per_axis: int = 65,
+                 max_plants: int = 20000):
+        """Sample ``box`` (``grid``/``vertices``/``edges``/``random``) and build the family.
+
+        With ``refine_omega`` (grid sampling only) the per-axis grid density is
+        raised (``n -> 2n-1``, keeping old points) until neighbouring template
+        points along every axis differ by at most ``max_deg`` degrees and
+        ``max_db`` dB at every frequency of ``refine_omega``, or until
+        ``max_per_axis`` / ``max_plants`` is reached.  ``family.refinement``
+        then reports the counts and the steps achieved.
+
+        ``nominal``: a parameter dict (default: the box centre) or a plant index.
+        """
+        pbox = box if isinstance(box, ParameterBox) else ParameterBox(box)
+        refinement = None
+        if sampling == "grid":
+            ns = pbox._counts(n)
+            if refine_omega is not None:
+                ns, refinement = cls._refine(make_tf, pbox, ns, _as_omega(refine_omega),
+                                             max_deg, max_db, max_per_axis, max_plants)
+            pts = pbox.grid(ns)
+        elif refine_omega is not None:
+            raise HydroqftError("refine_omega works with sampling='grid' only")
+        elif sampling == "vertices":
+            pts = pbox.vertices()
+        elif sampling == "edges":
+            pts = pbox.edges(n)
+        elif sampling == "random":
+            pts = pbox.random(n, seed)
+        else:
+            raise HydroqftError(f"unknown sampling {sampling!r}; use grid, vertices, edges "
+                                "or random")
+        tfs = [make_tf(**p) for p in pts]
+        if nominal is None:
+            nominal = pbox.center
+        if isinstance(nominal, Mapping):
+            nominal = make_tf(**nominal)
+        fam = cls.from_transfer_functions(tfs, nominal=nominal)
+        fam.params = pts
+        fam.refinement = refinement
+        return fam
+
+    @staticmethod
+    def _refine(make_tf, pbox, ns, omega, max_deg, max_db, max_per_axis, max_plants):
+        ns = list(ns)
+        while True:
+            pts = pbox.grid(ns)
+            resp = np.array([make_tf(**p).freqresp(omega) for p in pts])
+            shape = [len(pbox._axis(i, k)) for i, k in enumerate(ns)]
+            resp = resp.reshape(*shape, omega.size)
+            steps = [_phase_db_steps(resp, i) for i in range(len(ns))]
+            grow = False
+            new = list(ns)
+            for i, (dp, dm) in enumerate(steps):
+                if (dp > max_deg or dm > max_db) and shape[i] > 1 and ns[i] < max_per_axis:
+                    new[i] = min(2 * ns[i] - 1, max_per_axis)
+                    grow = True
+            if not grow or int(np.prod(new)) > max_plants:
+                rep = {"n_per_axis": dict(zip(pbox.names, ns, strict=True)),
+                       "max_step_deg": max(s[0] for s in steps),
+                       "max_step_db": max(s[1] for s in steps),
+                       "converged": all(s[0] <= max_deg and s[1] <= max_db for s in steps)}
+                return ns, rep
+            ns = new
+
+    # ---------------------------------------------------------------- evaluation
+    def __len__(self) -> int:
+        return self._n
+
+    def _eval(self, omega: np.ndarray) -> np.ndarray:
+        if self._tfs is not None:
+            out = np.empty((omega.size, self._n), dtype=complex)
+            for k, tf in enumerate(self._tfs):
+                out[:, k] = tf.freqresp(omega)
+            return out
+        idx = []
+        for w in omega:
+            hit = np.flatnonzero(np.isclose(self._data_omega, w, rtol=1e-9, atol=0.0))
+            if hit.size == 0:
+                raise HydroqftError(f"frequency {w:g} rad/s is not in the measured data; "
+                                    "use the data's frequencies")
+            idx.append(hit[0])
+        return self._data_resp[:, idx].T.copy()
+
+    def templates(self, omega) -> np.ndarray:
+        """``P_k(j omega)``: complex ``(n_freq, n_plants)``."""
+        w = _as_omega(omega)
+        out = self._eval(w)
+        if not np.all(np.isfinite(out)) or np.any(out == 0):
+            raise HydroqftError("a plant response is zero, infinite or NaN at a design "
+                                "frequency (pole/zero on the jw axis?); move that frequency")
+        return out
+
+    def nominal_response(self, omega) -> np.ndarray:
+        """``P_0(j omega)`` (complex, ``(n_freq,)``)."""
+        w = _as_omega(omega)
+        if self._nominal_tf is not None:
+            out = self._nominal_tf.freqresp(w)
+        else:
+            out = self._eval(w)[:, self.nominal_index]
+        if not np.all(np.isfinite(out)) or np.any(out == 0):
+            raise HydroqftError("nominal plant response is zero, infinite or NaN at a design "
+                                "frequency; choose another nominal or frequency")
+        return out
