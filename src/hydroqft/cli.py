@@ -250,6 +250,39 @@ def _identify_plot(out: str, est: Any, records: list) -> list[str]:
     return [str(Path(out) / "identify.png")]
 
 
+def cmd_equivalent(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_json
+    from .ident.equivalent import model_based_family
+
+    if args.method != "model":
+        raise HydroqftError(f"--method {args.method} is not available yet; use --method model")
+    kind = args.family
+    if kind not in ("force", "position"):
+        raise HydroqftError(f"family '{kind}' is not available yet; use force or position")
+    if args.samples < 1:
+        raise HydroqftError(f"--samples {args.samples} must be >= 1")
+    fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
+                             seed=args.seed)
+    payload = fam.to_json()
+    files = []
+    if args.out:
+        path = Path(args.out) / f"{kind}_family.json"
+        atomic_write_json(path, {**payload, "alphas": fam.alphas.tolist(),
+                                 "fit_percent": fam.fit_percent.tolist()})
+        files.append(str(path))
+    payload["files"] = files
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        print(f"{kind} family: {payload['pairs']} pairs, worst fit "
+              f"{payload['worst_fit_percent']:.1f} %")
+        for row in fam.comparison():
+            lo, hi = row["hydroqft"]
+            tlo, thi = row["thesis"]
+            print(f"  {row['coefficient']}: [{lo:.4g}, {hi:.4g}]   thesis [{tlo:.4g}, {thi:.4g}]")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -285,6 +318,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for the measured-vs-fitted plot")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)
+    p = sub.add_parser("equivalent", help="LTI-equivalent plant family (inverse model + "
+                       "Golubev)")
+    p.add_argument("family", choices=["force", "position", "force-disturbance",
+                                      "position-disturbance"])
+    p.add_argument("--method", default="model", choices=["model", "experiment"])
+    p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
+    p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="folder for the family file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_equivalent)
     p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
     p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
     p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")
