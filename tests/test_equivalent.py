@@ -21,7 +21,9 @@ def test_force_family_has_the_thesis_form_and_sane_ranges():
     thesis = THESIS_RANGES["force"]
     assert thesis["alpha_1"][0] / thesis["alpha_3"][1] / 10 < ratio.min()
     assert ratio.max() < thesis["alpha_1"][1] / thesis["alpha_3"][0] * 10
-    assert np.all(fam.fit_percent > 0.0)
+    assert np.all(fam.fit_percent > 95.0)       # the thesis's model: no dead-band
+    # the valve pole dominates alpha_3, as in the thesis (1/tau over tau = 20-40 ms)
+    assert 15.0 < r["alpha_3"][0] and r["alpha_3"][1] < 55.0
     for tf in fam.transfer_functions:
         assert tf.is_strictly_proper
 

@@ -77,18 +77,25 @@ def _conditions(box: UncertaintyBox, samples: int, seed: int) -> list[dict[str, 
 def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sample: int = 4,
                        duration: float = 2.0, n_points: int = 2001, seed: int = 0,
                        params: ActuatorParameters | None = None,
-                       box: UncertaintyBox | None = None) -> EquivalentFamily:
+                       box: UncertaintyBox | None = None,
+                       include_deadband: bool = False) -> EquivalentFamily:
     """Build the family: ``samples`` parameter sets x ``outputs_per_sample`` acceptable
     outputs (k, a drawn over their ranges), each inverted and fitted.
 
-    Friction is not part of the inverse model (as in the thesis); the environment is a
-    pure stiffness (d_e = 0) for the force family.
+    As in the thesis, the inverse model has no friction and the environment is a pure
+    stiffness (d_e = 0). The thesis's model (2.1)-(2.15) also has no valve dead-band (its
+    effect is left to the controller's integrator), so by default it is removed here too;
+    ``include_deadband=True`` keeps it, and the fits then degrade markedly: the 0.05 V
+    overlap is a large, nonlinear part of the small inputs of a force step (measured with
+    8 x 3 pairs: worst fit 60 % with it, 99 % without).
     """
     if kind not in ("force", "position"):
         raise HydroqftError(f"unknown family '{kind}'; use force or position")
     if samples < 1 or outputs_per_sample < 1:
         raise HydroqftError("samples and outputs_per_sample must be >= 1")
     base = (params or ActuatorParameters.default()).with_overrides(d_e=0.0)
+    if not include_deadband:
+        base = base.with_overrides(deadband=0.0)
     box = box or load_box("4.2" if kind == "force" else "5.1")
     rng = np.random.default_rng(seed + 1)
     t = np.linspace(0.0, duration, n_points)
