@@ -15,3 +15,27 @@ from hydroqft.qft.templates import ParameterBox, PlantFamily
 __all__ = ["BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound", "ParameterBox",
            "PlantFamily", "RobustStability", "SensorNoise", "Sensitivity", "Tracking",
            "compute_bounds", "weight_magnitude"]
+
+from hydroqft.qft.analysis import (  # noqa: E402
+    FamilyStability,
+    FamilyStepResponses,
+    SpecCheck,
+    StabilityReport,
+    VerificationResult,
+    family_stability,
+    family_step_responses,
+    loop_check,
+    nominal_stability,
+    verify,
+)
+from hydroqft.qft.prefilter import (  # noqa: E402
+    PrefilterBand,
+    PrefilterFit,
+    fit_prefilter,
+    prefilter_band,
+)
+
+__all__ += ["FamilyStability", "FamilyStepResponses", "PrefilterBand", "PrefilterFit",
+            "SpecCheck", "StabilityReport", "VerificationResult", "family_stability",
+            "family_step_responses", "fit_prefilter", "loop_check", "nominal_stability",
+            "prefilter_band", "verify"]

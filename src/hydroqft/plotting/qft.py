@@ -1,0 +1,309 @@
+"""QFT figures: Nichols chart with bounds, templates, closed-loop envelopes, time responses.
+
+Matplotlib object API only (``Figure``), safe under ``Agg``; save with
+:func:`hydroqft.plotting.rig.save_figure`.  Thesis figures: Nichols chart with
+bounds and ``L0`` (Figs. 4.2, 4.16), closed-loop Bode envelopes (Figs. 4.3,
+4.17), family time responses (Fig. 4.4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction
+
+from .rig import save_figure
+
+__all__ = ["m_contour", "plot_closed_loop_envelopes", "plot_family_time_responses",
+           "plot_nichols", "plot_templates", "save_figure"]
+
+#: default closed-loop |T| contours (dB); 2.92 dB is M = 1.4 of the thesis
+DEFAULT_M_CONTOURS_DB = (0.5, 1.0, 20.0 * np.log10(1.4), 3.0, 6.0, -1.0, -3.0, -6.0, -12.0)
+
+
+def m_contour(m_db: float, phases=None) -> tuple[np.ndarray, np.ndarray]:
+    """Nichols-chart curve ``|L/(1+L)| = M`` (``M`` in dB): ``(phase_deg, gain_db)``.
+
+    With ``L = g e^{j phi}``: ``(1 - M^2) g^2 - 2 M^2 cos(phi) g - M^2 = 0``.
+    ``M > 1`` gives a closed curve around (-180 deg, 0 dB) (NaN-free, returned
+    as one closed polyline); ``M < 1`` an open curve over all phases; ``M = 1``
+    the line ``g = -1/(2 cos phi)``.
+    """
+    ph = np.linspace(-360.0, 0.0, 1441) if phases is None else np.asarray(phases, float)
+    c = np.cos(np.radians(ph))
+    m2 = 10.0 ** (m_db / 10.0)
+    a = 1.0 - m2
+    if abs(a) < 1e-12:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.where(c < 0, -1.0 / (2.0 * c), np.nan)
+        return ph, 20.0 * np.log10(g)
+    disc = 4.0 * m2 * m2 * c * c + 4.0 * a * m2
+    with np.errstate(invalid="ignore"):
+        sq = np.sqrt(disc)
+    g1 = (2.0 * m2 * c + sq) / (2.0 * a)
+    g2 = (2.0 * m2 * c - sq) / (2.0 * a)
+    if a > 0:  # M < 1: exactly one positive root
+        g = np.where(g1 > 0, g1, g2)
+        return ph, 20.0 * np.log10(g)
+    ok = (disc >= 0) & (g1 > 0) & (g2 > 0)
+    if not np.any(ok):
+        return np.array([]), np.array([])
+    # closed curve: one branch forward, the other back, joined
+    x = np.concatenate([ph[ok], ph[ok][::-1], ph[ok][:1]])
+    y = 20.0 * np.log10(np.concatenate([g1[ok], g2[ok][::-1], g1[ok][:1]]))
+    return x, y
+
+
+def _wrap(ph):
+    """Phase (deg) into ``[-360, 0)``."""
+    ph = np.asarray(ph, dtype=float)
+    return ph - 360.0 * np.floor((ph + 360.0) / 360.0)
+
+
+def _template_phase(values: np.ndarray, ref: complex) -> np.ndarray:
+    """Phases of ``values`` kept within 180 deg of the (wrapped) phase of ``ref``."""
+    p0 = float(_wrap(np.degrees(np.angle(ref))))
+    ph = np.degrees(np.angle(values))
+    return p0 + ((ph - p0 + 180.0) % 360.0 - 180.0)
+
+
+def _nichols_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unwrapped phase (deg; the first sample in ``[-360, 0)``) and gain (dB)."""
+    v = np.asarray(values, dtype=complex)
+    ph = np.degrees(np.unwrap(np.angle(v)))
+    if ph.size:
+        ph = ph - 360.0 * np.floor((ph[0] + 360.0) / 360.0)
+    return ph, 20.0 * np.log10(np.abs(v))
+
+
+def _broken(x: np.ndarray, y: np.ndarray, breaks: np.ndarray):
+    """Insert NaN before each index in ``breaks`` (a bool mask over points)."""
+    idx = np.flatnonzero(breaks)
+    return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
+
+
+def _draw_bound(ax, bounds, f: int, color, label: str) -> None:
+    b = bounds.composite
+    ph = np.asarray(bounds.phases, dtype=float)
+    cnt = np.asarray(b.count[f])
+    change = np.concatenate([[False], cnt[1:] != cnt[:-1]])
+    first = True
+    for i in range(b.lo.shape[2]):
+        for edge in (b.lo[f, :, i], b.hi[f, :, i]):
+            y = np.where((cnt > i) & np.isfinite(edge), edge, np.nan)
+            if not np.any(np.isfinite(y)):
+                continue
+            x, yy = _broken(ph, y, change)
+            ax.plot(x, yy, color=color, lw=1.2, label=label if first else None,
+                    gid=f"bound:{bounds.omega[f]:g}")
+            first = False
+    if first:  # nothing finite: either everything or nothing allowed
+        if np.all(cnt == 0):
+            ax.plot([], [], color=color, label=f"{label} (infeasible)")
+
+
+def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
+                 family_templates=None, *, omega_L0=None, ylim=(-60.0, 60.0),
+                 figure: Figure | None = None, title: str | None = None) -> Figure:
+    """Nichols chart (x: phase of ``L`` deg, -360..0; y: dB) with QFT bounds and ``L0``.
+
+    ``bounds``: a :class:`~hydroqft.qft.bounds.BoundSet`; the composite
+    boundary at each design frequency is drawn as curves across phases (one per
+    interval edge, so multi-valued bounds give several curves), labelled by
+    frequency.  ``L0``: a :class:`TransferFunction` (drawn on ``omega_L0``,
+    default 1e-3..1e3 rad/s) or complex samples; ``design_omega`` (default the
+    bounds' frequencies) are marked on it.  ``m_contours``: closed-loop
+    ``|T| = M`` contours in dB.  ``family_templates``: a
+    :class:`~hydroqft.qft.templates.PlantFamily` whose templates at
+    ``design_omega`` are scattered.
+    """
+    fig = figure if figure is not None else Figure(figsize=(7.0, 5.5))
+    ax = fig.add_subplot(1, 1, 1)
+    for m in m_contours or ():
+        x, y = m_contour(float(m))
+        if x.size:
+            ax.plot(x, y, color="0.75", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
+            k = int(np.nanargmax(y)) if m > 0 else int(np.argmin(np.abs(x + 90.0)))
+            ax.annotate(f"{float(m):.3g} dB", (x[k], y[k]), fontsize=6, color="0.5")
+    if design_omega is None and bounds is not None:
+        design_omega = np.asarray(bounds.omega)
+    colors = None
+    if design_omega is not None:
+        design_omega = np.atleast_1d(np.asarray(design_omega, dtype=float))
+        cmap = matplotlib.colormaps["viridis"]
+        colors = [cmap(v) for v in np.linspace(0.0, 0.9, max(design_omega.size, 1))]
+    if bounds is not None:
+        for f, w in enumerate(bounds.omega):
+            col = colors[f] if colors is not None and f < len(colors) else f"C{f % 10}"
+            _draw_bound(ax, bounds, f, col, f"B({w:g})")
+    if family_templates is not None:
+        if design_omega is None:
+            raise HydroqftError("give design_omega (or bounds) to draw the family templates")
+        tmpl = family_templates.templates(design_omega)
+        for f, w in enumerate(design_omega):
+            x = _template_phase(tmpl[f], tmpl[f][0])
+            y = 20.0 * np.log10(np.abs(tmpl[f]))
+            ax.plot(x, y, ls="none", marker=".", ms=3, color=colors[f],
+                    gid=f"template:{w:g}")
+    if L0 is not None:
+        if isinstance(L0, TransferFunction):
+            wl = np.geomspace(1e-3, 1e3, 1000) if omega_L0 is None else np.asarray(omega_L0)
+            if design_omega is not None:
+                wl = np.unique(np.concatenate([wl, design_omega]))
+            vals = L0.freqresp(wl)
+            x, y = _nichols_xy(vals)
+            ax.plot(x, y, color="k", lw=1.5, label="L0", gid="L0")
+            if design_omega is not None:
+                idx = np.searchsorted(wl, design_omega)
+                for j, (i, w) in enumerate(zip(idx, design_omega, strict=True)):
+                    ax.plot(x[i], y[i], marker="o", ms=5, color=colors[j], mec="k",
+                            ls="none", gid=f"L0_marker:{w:g}")
+        else:
+            vals = np.atleast_1d(np.asarray(L0, dtype=complex))
+            x, y = _nichols_xy(vals)
+            ax.plot(x, y, color="k", lw=1.5, marker="o", ms=4, label="L0", gid="L0")
+    ax.set_xlim(-360.0, 0.0)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.set_xlabel("Open-loop phase (deg)")
+    ax.set_ylabel("Open-loop gain (dB)")
+    ax.grid(True, lw=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def plot_templates(family, omega, *, figure: Figure | None = None,
+                   title: str | None = None) -> Figure:
+    """Plant templates ``P_k(j omega)`` on the Nichols chart, nominal plant marked."""
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    tmpl = family.templates(w)
+    nom = family.nominal_response(w)
+    fig = figure if figure is not None else Figure(figsize=(6.5, 5.0))
+    ax = fig.add_subplot(1, 1, 1)
+    for f, wf in enumerate(w):
+        pts = np.concatenate([[nom[f]], tmpl[f]])
+        ph = _template_phase(pts, nom[f])  # contiguous across the -360/0 seam
+        db = 20.0 * np.log10(np.abs(pts))
+        line = ax.plot(ph[1:], db[1:], ls="none", marker=".", ms=4, label=f"{wf:g} rad/s",
+                       gid=f"template:{wf:g}")[0]
+        ax.plot(ph[0], db[0], marker="x", ms=7, color=line.get_color(), ls="none",
+                gid=f"nominal:{wf:g}")
+    ax.set_xlabel("Phase (deg)")
+    ax.set_ylabel("Magnitude (dB)")
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="best", fontsize=7, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def _mag_db(x, omega, name):
+    if isinstance(x, TransferFunction):
+        return 20.0 * np.log10(np.abs(x.freqresp(omega)))
+    if x is None:
+        return None
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        return np.full(omega.shape, 20.0 * np.log10(float(arr)))
+    if arr.shape != omega.shape:
+        raise HydroqftError(f"{name} needs one magnitude per frequency")
+    return 20.0 * np.log10(arr)
+
+
+def plot_closed_loop_envelopes(verification, Tu=None, Tl=None, *, omega=None,
+                               figure: Figure | None = None,
+                               title: str | None = None) -> Figure:
+    """Bode magnitude of every ``|F T_k|`` against ``Tu``/``Tl`` (thesis Figs. 4.3, 4.17).
+
+    ``verification``: a :class:`~hydroqft.qft.analysis.VerificationResult` with
+    a tracking check (its ``|F T_k|`` and bounds are drawn; ``Tu``/``Tl`` then
+    optional), or an ``(omega, magnitudes)`` pair with magnitudes ``(n_freq,
+    n_plants)`` (linear, not dB) plus ``Tu``/``Tl`` (TFs or magnitudes).
+    """
+    upper = lower = None
+    if hasattr(verification, "checks"):
+        tr = [c for c in verification.checks if c.kind == "tracking"]
+        if not tr:
+            raise HydroqftError("the verification has no tracking spec; pass (omega, |F T|)")
+        c = tr[0]
+        w, mag = c.omega, c.magnitude
+        upper = 20.0 * np.log10(c.upper) if c.upper.size else None
+        lower = 20.0 * np.log10(c.lower) if c.lower is not None and c.lower.size else None
+    else:
+        try:
+            w, mag = verification
+        except (TypeError, ValueError):
+            raise HydroqftError("give a VerificationResult or an (omega, magnitudes) "
+                                "pair") from None
+    w = np.asarray(w, dtype=float)
+    mag = np.asarray(mag, dtype=float)
+    if mag.ndim == 1:
+        mag = mag[:, None]
+    if mag.shape[0] != w.size:
+        raise HydroqftError("magnitudes must be (n_freq, n_plants) aligned with omega")
+    if Tu is not None:
+        upper = _mag_db(Tu, w, "Tu")
+    if Tl is not None:
+        lower = _mag_db(Tl, w, "Tl")
+    fig = figure if figure is not None else Figure(figsize=(6.5, 4.5))
+    ax = fig.add_subplot(1, 1, 1)
+    for k in range(mag.shape[1]):
+        ax.semilogx(w, 20.0 * np.log10(mag[:, k]), color="C0", lw=0.8,
+                    label="|F T_k|" if k == 0 else None, gid=f"closed_loop:{k}")
+    if upper is not None:
+        ax.semilogx(w, upper, color="k", ls="--", lw=1.3, label="Tu", gid="Tu")
+    if lower is not None:
+        ax.semilogx(w, lower, color="k", ls="-.", lw=1.3, label="Tl", gid="Tl")
+    ax.set_xlabel("Frequency (rad/s)")
+    ax.set_ylabel("Magnitude (dB)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(loc="lower left", fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def plot_family_time_responses(responses, *, reference_step: float = 1.0,
+                               disturbance_step: float = 1.0, unit: str = "N",
+                               envelopes: Sequence | None = None,
+                               figure: Figure | None = None,
+                               title: str | None = None) -> Figure:
+    """Step-input and step-disturbance responses of every plant (thesis Fig. 4.4).
+
+    ``responses``: a :class:`~hydroqft.qft.analysis.FamilyStepResponses` (unit
+    steps, scaled here by ``reference_step`` / ``disturbance_step``, e.g. 1000 N).
+    ``envelopes``: optional ``(Tu, Tl)`` transfer functions whose step
+    responses are drawn on the reference panel.
+    """
+    t = np.asarray(responses.t, dtype=float)
+    fig = figure if figure is not None else Figure(figsize=(6.5, 6.0))
+    ax_r = fig.add_subplot(2, 1, 1)
+    ax_d = fig.add_subplot(2, 1, 2, sharex=ax_r)
+    for k, y in enumerate(np.asarray(responses.reference)):
+        ax_r.plot(t, reference_step * y, color="C0", lw=0.8,
+                  label="F T_k" if k == 0 else None, gid=f"reference:{k}")
+    for k, y in enumerate(np.asarray(responses.disturbance)):
+        ax_d.plot(t, disturbance_step * y, color="C3", lw=0.8,
+                  label="P2_k/(1+L_k)" if k == 0 else None, gid=f"disturbance:{k}")
+    if envelopes is not None:
+        Tu, Tl = envelopes
+        ax_r.plot(t, reference_step * Tu.step(t), "k--", lw=1.2, label="Tu", gid="Tu")
+        ax_r.plot(t, reference_step * Tl.step(t), "k-.", lw=1.2, label="Tl", gid="Tl")
+    ax_r.set_ylabel(f"(a) step input response ({unit})")
+    ax_d.set_ylabel(f"(b) step disturbance response ({unit})")
+    ax_d.set_xlabel("Time (s)")
+    for ax in (ax_r, ax_d):
+        ax.grid(True, lw=0.3)
+        ax.legend(loc="best", fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig

@@ -1,0 +1,195 @@
+"""Prefilter design (QFT step 4, Niksefat 2002 Sec. 3.3 and 4.1.2).
+
+Once ``L0`` satisfies the bounds, the closed loops ``T_k = L_k/(1+L_k)`` vary
+by at most ``|Tu|/|Tl|``; the prefilter ``F`` places them inside the band::
+
+    |Tl| / min_k |T_k|  <=  |F|  <=  |Tu| / max_k |T_k|
+
+(in dB: ``Tl_dB - min_k T_dB <= F_dB <= Tu_dB - max_k T_dB``).
+:func:`prefilter_band` computes the band; :func:`fit_prefilter` searches a
+low-order, stable, minimum-phase ``F`` with unit DC gain inside it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.qft.specs import weight_magnitude
+from hydroqft.qft.templates import PlantFamily, _as_omega
+
+__all__ = ["PrefilterBand", "PrefilterFit", "STRUCTURES", "fit_prefilter", "prefilter_band"]
+
+#: supported prefilter structures -> (number of zeros, number of real poles)
+STRUCTURES = {"2 real poles": (0, 2), "1 zero 2 poles": (1, 2), "1 real pole": (0, 1),
+              "3 real poles": (0, 3), "1 zero 3 poles": (1, 3)}
+
+
+@dataclass(frozen=True, eq=False)
+class PrefilterBand:
+    """Allowed ``|F|`` (dB) per frequency; unpacks as ``lower_db, upper_db = band``."""
+
+    omega: np.ndarray
+    lower_db: np.ndarray
+    upper_db: np.ndarray
+
+    def __iter__(self):
+        yield self.lower_db
+        yield self.upper_db
+
+    @property
+    def width_db(self) -> np.ndarray:
+        return self.upper_db - self.lower_db
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """Per-frequency: ``lower <= upper``."""
+        return self.lower_db <= self.upper_db
+
+    @property
+    def infeasible_frequencies(self) -> np.ndarray:
+        """Frequencies where no ``|F|`` fits (``L0`` lets the ``T_k`` spread too much)."""
+        return self.omega[~self.feasible]
+
+    def margin_db(self, F) -> np.ndarray:
+        """Per frequency, dB by which ``|F|`` lies inside (+) or outside (-) the band."""
+        if isinstance(F, TransferFunction):
+            fdb = 20.0 * np.log10(np.abs(F.freqresp(self.omega)))
+        else:
+            fdb = np.asarray(F, dtype=float)
+            if fdb.shape != self.omega.shape:
+                raise HydroqftError("give |F| in dB with one value per band frequency")
+        return np.minimum(fdb - self.lower_db, self.upper_db - fdb)
+
+    def contains(self, F, tol_db: float = 0.0) -> np.ndarray:
+        """Per-frequency boolean: ``|F|`` inside the band (to ``tol_db``)."""
+        return self.margin_db(F) >= -tol_db
+
+
+def prefilter_band(family, G: TransferFunction, Tu, Tl, omega) -> PrefilterBand:
+    """Band on ``|F|`` from the closed loops of ``family`` with controller ``G``.
+
+    ``family``: a :class:`PlantFamily` or a list of transfer functions; ``Tu``,
+    ``Tl``: transfer functions, numbers or arrays aligned with ``omega``.
+    """
+    if not isinstance(family, PlantFamily):
+        family = PlantFamily.from_transfer_functions(list(family))
+    w = _as_omega(omega)
+    if not isinstance(G, TransferFunction):
+        raise HydroqftError("G must be a TransferFunction")
+    L = family.templates(w) * G.freqresp(w)[:, None]
+    with np.errstate(divide="ignore"):
+        tdb = 20.0 * np.log10(np.abs(L / (1.0 + L)))
+    if not np.all(np.isfinite(tdb)):
+        raise HydroqftError("a closed loop T_k is zero or infinite at a band frequency; "
+                            "move that frequency")
+    tu = 20.0 * np.log10(weight_magnitude(Tu, w, "Tu"))
+    tl = 20.0 * np.log10(weight_magnitude(Tl, w, "Tl"))
+    return PrefilterBand(w, tl - tdb.min(axis=1), tu - tdb.max(axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class PrefilterFit:
+    """Result of :func:`fit_prefilter`.
+
+    ``F``: best prefilter of the structure found (also when it does not fit);
+    ``worst_margin_db``: min over the band frequencies of :meth:`PrefilterBand.margin_db`;
+    ``feasible``: ``worst_margin_db >= -tol_db``; ``binding_frequency``: where
+    the worst margin occurs; ``zeros``/``poles``: corner frequencies (rad/s).
+    """
+
+    F: TransferFunction
+    feasible: bool
+    worst_margin_db: float
+    binding_frequency: float
+    structure: str
+    zeros: tuple[float, ...]
+    poles: tuple[float, ...]
+    margins_db: np.ndarray
+
+    def __str__(self) -> str:
+        state = "fits" if self.feasible else "does NOT fit"
+        return (f"F ({self.structure}) {state}: worst margin {self.worst_margin_db:.4g} dB at "
+                f"{self.binding_frequency:.4g} rad/s; zeros {self.zeros}, poles {self.poles}")
+
+
+def _corner_db(omega: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``10 log10(1 + (omega/c)^2)`` for corners ``(..., n)`` -> ``(..., n, F)``."""
+    return 10.0 * np.log10(1.0 + (omega / corners[..., None]) ** 2)
+
+
+def _fdb(omega, logc, nz) -> np.ndarray:
+    c = 10.0 ** np.asarray(logc)
+    d = _corner_db(omega, c)
+    return d[..., :nz, :].sum(axis=-2) - d[..., nz:, :].sum(axis=-2)
+
+
+def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real poles", *,
+                  corner_range=None, n_grid: int = 24, tol_db: float = 0.0) -> PrefilterFit:
+    """Fit ``F = prod(s/z+1) / prod(s/p+1)`` (DC gain 1, ``z, p > 0``) into ``band``.
+
+    Maximises the worst band margin over the corner frequencies (log scale):
+    a coarse grid search (``n_grid`` points per corner over ``corner_range``,
+    default ``[omega_min/10, 10 omega_max]``) refined by Nelder-Mead.  Never
+    raises for a band it cannot meet: returns ``feasible=False`` with the best
+    ``F`` found and the binding frequency.  ``omega`` defaults to ``band.omega``
+    (give it to check only a subset of the band's frequencies: it must be a
+    subset).  Frequencies where the band itself is infeasible make every ``F``
+    infeasible.
+    """
+    from scipy.optimize import minimize
+
+    if structure not in STRUCTURES:
+        raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
+                            f"{list(STRUCTURES)}")
+    nz, npole = STRUCTURES[structure]
+    if omega is None:
+        w, lo, hi = band.omega, band.lower_db, band.upper_db
+    else:
+        w = _as_omega(omega)
+        idx = [np.flatnonzero(np.isclose(band.omega, x, rtol=1e-9, atol=0.0)) for x in w]
+        if any(i.size == 0 for i in idx):
+            raise HydroqftError("omega must be a subset of the band's frequencies")
+        ii = np.array([i[0] for i in idx])
+        w, lo, hi = band.omega[ii], band.lower_db[ii], band.upper_db[ii]
+    if corner_range is None:
+        corner_range = (w.min() / 10.0, w.max() * 10.0)
+    clo, chi = (float(np.log10(v)) for v in corner_range)
+    if not clo < chi:
+        raise HydroqftError("corner_range must be (low, high) with 0 < low < high")
+
+    def worst(logc):
+        f = _fdb(w, logc, nz)
+        return np.min(np.minimum(f - lo, hi - f), axis=-1)
+
+    axis = np.linspace(clo, chi, int(n_grid))
+    n = nz + npole
+    # zeros: any; poles: sorted (p1 <= p2 <= ...) to skip permutations
+    mesh = np.stack(np.meshgrid(*([axis] * n), indexing="ij"), axis=-1).reshape(-1, n)
+    if npole > 1:
+        mesh = mesh[np.all(np.diff(mesh[:, nz:], axis=1) >= 0, axis=1)]
+    scores = np.concatenate([worst(chunk) for chunk in np.array_split(
+        mesh, max(1, mesh.shape[0] // 4096))])
+    best_x, best_s = None, -np.inf
+    for j in np.argsort(scores)[::-1][:5]:
+        res = minimize(lambda x: -worst(np.clip(x, clo - 1, chi + 1)), mesh[j],
+                       method="Nelder-Mead",
+                       options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
+        x = np.clip(res.x, clo - 1, chi + 1)
+        s = float(worst(x))
+        if s < scores[j]:
+            x, s = mesh[j], float(scores[j])
+        if s > best_s:
+            best_x, best_s = x, s
+    c = 10.0 ** best_x
+    zeros = tuple(float(v) for v in c[:nz])
+    poles = tuple(sorted(float(v) for v in c[nz:]))
+    F = normalized(1.0, zeros=zeros, poles=poles)
+    margins = band.margin_db(F)
+    m = (np.minimum(_fdb(w, best_x, nz) - lo, hi - _fdb(w, best_x, nz)))
+    k = int(np.argmin(m))
+    return PrefilterFit(F, bool(m[k] >= -tol_db), float(m[k]), float(w[k]), structure,
+                        zeros, poles, margins)
