@@ -6,6 +6,9 @@
                       [--config RIG.toml] [--json] [--no-plot]
     hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
                       --num-order M --den-order N [--out DIR] [--json]
+    hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
+                   [--out DIR] [--resume] [--json]
+    hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
@@ -283,6 +286,48 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import sweep_main
+
+    if args.workers < 1:
+        raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    code, payload = sweep_main(args.scenario, args.samples, args.method, args.seed,
+                               args.workers, args.scheduler, args.out, args.resume, args.json,
+                               box=args.box, metric=args.metric, plots=args.out is not None)
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        worst = payload.get("worst") or {}
+        print(f"{payload['samples']} samples, {payload['passed']} passed "
+              f"({100 * payload['pass_rate']:.1f} %) in {payload['wall_time_s']:.1f} s")
+        if worst:
+            print(f"worst: sample {worst.get('sample')} {worst.get('metric')} = "
+                  f"{worst.get('value')}  {worst.get('parameters')}")
+        for f in payload.get("files", []):
+            print(f"wrote {f}")
+    return code
+
+
+def cmd_worst_case(args: argparse.Namespace) -> int:
+    import time as _time
+
+    from .sweep import worst_case
+
+    start = _time.perf_counter()
+    wc = worst_case(args.scenario, args.box, args.metric, n_starts=args.starts,
+                    maxiter=args.maxiter, seed=args.seed)
+    payload = {**wc.to_json(), "wall_time_s": _time.perf_counter() - start}
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        print(f"worst {wc.metric} = {wc.value:.6g} after {wc.evaluations} runs at")
+        for k, v in wc.parameters.items():
+            print(f"  {k} = {v:.6g}")
+        sets = " ".join(f"--set {k}={v:.6g}" for k, v in wc.parameters.items())
+        print(f"replay: hydroqft simulate {args.scenario} {sets}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -329,6 +374,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for the family file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_equivalent)
+    p = sub.add_parser("sweep", help="Monte Carlo / grid sweep of a scenario over an "
+                       "uncertainty box")
+    p.add_argument("scenario")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--method", default="lhs",
+                   choices=["sobol", "lhs", "random", "grid", "vertices"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
+    p.add_argument("--workers", type=int, default=1, help="local processes")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--metric", help="metric that ranks the worst sample")
+    p.add_argument("--out", help="folder for Parquet chunks, results and plots")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("worst-case", help="search the box for the worst value of a metric")
+    p.add_argument("scenario")
+    p.add_argument("--metric", required=True)
+    p.add_argument("--box", default="4.2")
+    p.add_argument("--starts", type=int, default=3)
+    p.add_argument("--maxiter", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_worst_case)
     p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
     p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
     p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")

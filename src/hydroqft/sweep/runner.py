@@ -1,0 +1,496 @@
+"""Batch runner: simulate a scenario at every sample of a parameter box.
+
+Every sample takes the *first* run of the scenario, overrides the sampled
+parameters (``ActuatorParameters.with_overrides``), simulates it and computes the
+same metrics as :func:`hydroqft.sim.runner.run_metrics_for` (less the
+non-deterministic ``wall_time_s``), plus ``passed`` against a :class:`PassSpec`.
+
+Samples are cut into chunks of ``chunk_size`` consecutive samples.  A chunk runs
+in-process (``workers=1``), in a pool of local processes (``workers=K``, each
+worker compiles the simulator once), or on a dask.distributed cluster
+(``scheduler="tcp://host:port"``).  With ``out_dir`` every finished chunk is
+written at once, atomically, to ``out_dir/chunk-00012.parquet`` next to a
+manifest ``sweep.json``; ``resume=True`` keeps the chunks already on disk and
+computes only the others.  The final table (also ``results.parquet``) is the
+concatenation of all chunks sorted by sample index: it is the same whatever the
+execution mode, chunk size or interruption history.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .._io import atomic_write_bytes, atomic_write_json
+from ..errors import HydroqftError
+from .samplers import BoxLike, normalize_box, sample_box
+from .spec import PassSpec
+
+__all__ = ["DEFAULT_CHUNK_SIZE", "SweepOutcome", "run_samples", "run_sweep", "sample_metrics",
+           "summarize"]
+
+DEFAULT_CHUNK_SIZE = 250
+#: Seconds to wait for a dask scheduler before giving up.
+SCHEDULER_TIMEOUT_S = 5.0
+MANIFEST = "sweep.json"
+RESULTS = "results.parquet"
+_FORMAT = "hydroqft-sweep/1"
+
+
+# ------------------------------------------------------------------ one sample
+_ENVELOPES: dict[tuple, dict[str, np.ndarray] | None] = {}
+
+
+def _resolve_scenario(scenario: Any) -> Any:
+    from ..sim.scenario import Scenario, load_scenario
+
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str | Path):
+        return load_scenario(scenario)
+    raise HydroqftError(f"expected a scenario name, path or Scenario, got "
+                        f"{type(scenario).__name__}")
+
+
+def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
+    """``run_metrics_for`` with the (parameter-independent) Tu/Tl envelope cached."""
+    from ..sim import metrics as M
+    from ..sim.runner import run_metrics_for, scenario_envelope
+
+    setup = res.setup
+    if not scenario.envelope:
+        out = run_metrics_for(scenario, res)
+    else:
+        out = run_metrics_for(replace(scenario, envelope=False), res)
+        if len(setup.schedule) == 1 and setup.control in ("force", "position"):
+            seg, t = setup.schedule[0], res.t
+            key = (scenario.name, setup.control, seg.start, seg.force, seg.position,
+                   setup.initial_position, t.size, float(t[0]), float(t[-1]))
+            if key not in _ENVELOPES:
+                _ENVELOPES[key] = scenario_envelope(scenario, res)
+            env = _ENVELOPES[key]
+            if env is not None:
+                y = res["f"] if setup.control == "force" else res["x"]
+                v = M.envelope_violation(t, y, env["lower"], env["upper"])
+                out["envelope_above"] = v["max_above"]
+                out["envelope_below"] = v["max_below"]
+    out.pop("wall_time_s", None)
+    return out
+
+
+def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, Any]:
+    """Metrics of the scenario's first run with ``overrides`` (symbol -> SI value)."""
+    from ..sim.closed_loop import simulate
+
+    scenario = _resolve_scenario(scenario)
+    _, setup = scenario.runs[0]
+    params = setup.params.with_overrides(**{k: float(v) for k, v in overrides.items()})
+    return _run_metrics(scenario, simulate(replace(setup, params=params)))
+
+
+def _scalar(v: Any) -> float | None:
+    if v is None:
+        return math.nan
+    if isinstance(v, bool | int | float | np.number):
+        return float(v)
+    return None
+
+
+def _flatten(metrics: Mapping[str, Any]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for key, v in metrics.items():
+        if key == "steps" and isinstance(v, list):
+            for i, step in enumerate(v, 1):
+                for k2, v2 in step.items():
+                    s = _scalar(v2)
+                    if s is not None:
+                        out[f"step{i}_{k2}"] = s
+            continue
+        s = _scalar(v)
+        if s is not None:
+            out[key] = s
+    return out
+
+
+@dataclass(frozen=True)
+class _Job:
+    scenario: Any
+    names: tuple[str, ...]
+    spec: PassSpec
+
+
+def _run_chunk(job: _Job, start: int, values: np.ndarray) -> pd.DataFrame:
+    rows = []
+    for i, row in enumerate(np.asarray(values, dtype=float)):
+        overrides = dict(zip(job.names, (float(x) for x in row), strict=True))
+        rec: dict[str, Any] = {"sample": start + i, **overrides}
+        try:
+            m = sample_metrics(job.scenario, overrides)
+        except Exception as exc:  # a sample that cannot be simulated fails, the sweep goes on
+            rec.update(passed=False, failed="error", error=f"{type(exc).__name__}: {exc}")
+        else:
+            fails = job.spec.failures(m)
+            rec.update(_flatten(m))
+            rec.update(passed=not fails, failed=";".join(fails), error="")
+        rows.append(rec)
+    return _canonical(pd.DataFrame(rows), job.names)
+
+
+def _canonical(df: pd.DataFrame, names: Sequence[str]) -> pd.DataFrame:
+    """Fixed column order and dtypes, so every execution mode gives the same table."""
+    fixed = ["sample", *names, "passed", "failed", "error"]
+    metrics = sorted(c for c in df.columns if c not in fixed)
+    for c in fixed:
+        if c not in df.columns:
+            df[c] = "" if c in ("failed", "error") else math.nan
+    df = df[["sample", *names, *metrics, "passed", "failed", "error"]].copy()
+    df["sample"] = df["sample"].astype("int64")
+    for c in (*names, *metrics):
+        df[c] = df[c].astype("float64")
+    df["passed"] = df["passed"].astype(bool)
+    for c in ("failed", "error"):
+        df[c] = df[c].fillna("").astype(str)
+    return df.sort_values("sample", kind="stable").reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- execution
+_WORKER_JOB: _Job | None = None
+
+
+def _init_worker(job: _Job) -> None:
+    global _WORKER_JOB
+    _WORKER_JOB = job
+
+
+def _worker_chunk(start: int, values: np.ndarray) -> pd.DataFrame:
+    assert _WORKER_JOB is not None
+    return _run_chunk(_WORKER_JOB, start, values)
+
+
+Chunk = tuple[int, int, np.ndarray]  # (chunk id, first sample index, values)
+Done = Callable[[int, pd.DataFrame], None]
+
+
+def _execute_inprocess(job: _Job, chunks: list[Chunk], done: Done) -> None:
+    for cid, start, values in chunks:
+        done(cid, _run_chunk(job, start, values))
+
+
+def _start_method() -> str:
+    """fork (Linux, no other threads) starts workers with hydroqft already imported; spawn
+    is the safe choice elsewhere (macOS, Windows, or threads that fork could corrupt)."""
+    return "fork" if sys.platform == "linux" and threading.active_count() == 1 else "spawn"
+
+
+def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
+                       method: str = "spawn") -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = multiprocessing.get_context(method)
+    attempts = {c[0]: 0 for c in chunks}
+    pending = list(chunks)
+    while pending:
+        failed: list[Chunk] = []
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
+                                   initializer=_init_worker, initargs=(job,))
+        try:
+            futures = {pool.submit(_worker_chunk, start, values): (cid, start, values)
+                       for cid, start, values in pending}
+            for fut in as_completed(futures):
+                chunk = futures[fut]
+                try:
+                    df = fut.result()
+                except BrokenProcessPool:
+                    failed.append(chunk)
+                    continue
+                done(chunk[0], df)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        for cid, _, _ in failed:
+            attempts[cid] += 1
+            if attempts[cid] > 1:
+                raise HydroqftError(f"sweep chunk {cid} failed twice: a worker process died "
+                                    "(out of memory?)")
+        pending = sorted(failed, key=lambda c: c[0])
+
+
+def _connect(scheduler: Any) -> Any:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise HydroqftError("a dask scheduler needs the 'distributed' package "
+                            "(pip install dask distributed)") from None
+    if isinstance(scheduler, Client):
+        return scheduler
+    try:
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise HydroqftError(f"cannot reach dask scheduler {scheduler!r} within "
+                            f"{SCHEDULER_TIMEOUT_S:g} s: {msg}") from None
+
+
+def _execute_dask(job: _Job, chunks: list[Chunk], client: Any, done: Done) -> None:
+    from distributed import as_completed
+
+    if not chunks:
+        return
+    with client.as_current():
+        job_future = client.scatter(job, broadcast=True)
+        futures = {client.submit(_run_chunk, job_future, start, values, retries=2,
+                                 pure=False): cid for cid, start, values in chunks}
+        try:
+            for fut in as_completed(list(futures)):
+                done(futures[fut], fut.result())
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+
+
+# ----------------------------------------------------------------- the sweep
+@dataclass
+class SweepOutcome:
+    """A finished sweep: the table, the files written and the wall time."""
+
+    table: pd.DataFrame
+    names: tuple[str, ...]
+    files: list[str] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    computed_chunks: int = 0
+    resumed_chunks: int = 0
+
+
+def _chunk_path(out_dir: Path, cid: int) -> Path:
+    return out_dir / f"chunk-{cid:05d}.parquet"
+
+
+def _read_chunk(path: Path, start: int, n: int) -> pd.DataFrame | None:
+    try:
+        df = pd.read_parquet(path)
+    except Exception:  # unreadable: compute it again
+        return None
+    if len(df) != n or "sample" not in df or int(df["sample"].min()) != start:
+        return None
+    return df
+
+
+def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
+                spec: PassSpec | None = None, workers: int = 1, scheduler: Any = None,
+                out_dir: str | Path | None = None, resume: bool = False,
+                chunk_size: int = DEFAULT_CHUNK_SIZE, progress: bool | None = None,
+                manifest: Mapping[str, Any] | None = None) -> SweepOutcome:
+    """Simulate the given samples (``values`` is ``(N, len(names))``); see :func:`run_sweep`."""
+    t0 = time.perf_counter()
+    scenario = _resolve_scenario(scenario)
+    names = tuple(names)
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(names):
+        raise HydroqftError(f"samples must be an (N, {len(names)}) array, got {values.shape}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise HydroqftError(f"workers must be a positive integer, got {workers!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise HydroqftError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    if resume and out_dir is None:
+        raise HydroqftError("resume needs an output directory")
+    if scheduler is not None and workers != 1:
+        raise HydroqftError("give either workers (local processes) or a dask scheduler")
+    spec = spec or PassSpec()
+    job = _Job(scenario, names, spec)
+    n = len(values)
+    chunks: list[Chunk] = [(cid, s, values[s:s + chunk_size])
+                           for cid, s in enumerate(range(0, n, chunk_size))]
+
+    # connect first: an unreachable scheduler must leave nothing behind
+    client = _connect(scheduler) if scheduler is not None else None
+    own_client = client is not None and client is not scheduler
+    try:
+        return _run(job, chunks, values, workers, client, out_dir, resume, chunk_size,
+                    progress, manifest, t0)
+    finally:
+        if own_client:
+            client.close()
+
+
+def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, client: Any,
+         out_dir: str | Path | None, resume: bool, chunk_size: int, progress: bool | None,
+         manifest: Mapping[str, Any] | None, t0: float) -> SweepOutcome:
+    frames: dict[int, pd.DataFrame] = {}
+    files: list[str] = []
+    out = Path(out_dir) if out_dir is not None else None
+    resumed = 0
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise HydroqftError(f"output path {out} exists and is not a directory")
+        doc = {"format": _FORMAT, "scenario": job.scenario.name, "parameters": list(job.names),
+               "samples": len(values), "chunk_size": chunk_size,
+               "samples_sha256": hashlib.sha256(values.tobytes()).hexdigest(),
+               "spec": asdict(job.spec), **(manifest or {})}
+        mpath = out / MANIFEST
+        existing = sorted(out.glob("chunk-*.parquet")) if out.is_dir() else []
+        if resume and mpath.exists():
+            try:
+                old = json.loads(mpath.read_text())
+            except (OSError, ValueError):
+                raise HydroqftError(f"cannot read {mpath}; cannot resume") from None
+            keys = ("format", "scenario", "parameters", "samples", "chunk_size",
+                    "samples_sha256", "spec")
+            diff = [k for k in keys if old.get(k) != doc[k]]
+            if diff:
+                raise HydroqftError(f"{out} holds a different sweep ({', '.join(diff)} differ); "
+                                    "cannot resume it")
+            for cid, start, vals in chunks:
+                path = _chunk_path(out, cid)
+                if path.exists():
+                    df = _read_chunk(path, start, len(vals))
+                    if df is not None:
+                        frames[cid] = df
+            resumed = len(frames)
+        elif mpath.exists() or existing:
+            raise HydroqftError(f"{out} already holds a sweep; pass resume=True to continue it "
+                                "or choose another directory")
+        else:
+            atomic_write_json(mpath, doc)
+    todo = [c for c in chunks if c[0] not in frames]
+
+    start_method = _start_method()  # before tqdm starts its monitor thread
+    bar = None
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(values), initial=sum(len(f) for f in frames.values()),
+                   desc=f"sweep {job.scenario.name}", unit="run", smoothing=0.1)
+
+    def done(cid: int, df: pd.DataFrame) -> None:
+        if out is not None:
+            buf = io.BytesIO()
+            df.to_parquet(buf, index=False, engine="pyarrow")
+            atomic_write_bytes(_chunk_path(out, cid), buf.getvalue())
+        frames[cid] = df
+        if bar is not None:
+            bar.update(len(df))
+
+    try:
+        if client is not None:
+            _execute_dask(job, todo, client, done)
+        elif workers > 1 and len(todo) > 1:
+            _execute_processes(job, todo, workers, done, start_method)
+        else:
+            _execute_inprocess(job, todo, done)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    parts = [frames[c[0]] for c in chunks]
+    table = _canonical(pd.concat(parts, ignore_index=True), job.names) if parts else \
+        _canonical(pd.DataFrame({"sample": []}), job.names)
+    if out is not None:
+        files = [str(_chunk_path(out, c[0])) for c in chunks]
+        buf = io.BytesIO()
+        table.to_parquet(buf, index=False, engine="pyarrow")
+        atomic_write_bytes(out / RESULTS, buf.getvalue())
+        files = [str(out / MANIFEST), *files, str(out / RESULTS)]
+    return SweepOutcome(table, job.names, files, time.perf_counter() - t0,
+                        computed_chunks=len(todo), resumed_chunks=resumed)
+
+
+def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method: str = "lhs",
+              seed: int | None = 0, *, workers: int = 1, scheduler: Any = None,
+              out_dir: str | Path | None = None, resume: bool = False,
+              chunk_size: int = DEFAULT_CHUNK_SIZE, spec: PassSpec | None = None,
+              progress: bool | None = None) -> pd.DataFrame:
+    """Sample ``box`` and simulate the scenario's first run at every sample.
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        Built-in scenario name, scenario file, or a loaded scenario.
+    box : dict symbol -> (low, high), UncertaintyBox or box name ("4.2")
+        The parameters to vary (SI units).
+    n_samples, method, seed
+        See :func:`hydroqft.sweep.samplers.sample_box` (``grid``: points per axis).
+    workers : int
+        1 runs in-process; K > 1 uses K local processes.
+    scheduler : str or distributed.Client, optional
+        Address of a dask.distributed scheduler (``"tcp://host:port"``); an
+        unreachable one raises :class:`HydroqftError` within a few seconds, before
+        anything is written.
+    out_dir : path, optional
+        Stream chunks to ``out_dir/chunk-NNNNN.parquet`` (each written atomically),
+        then write ``results.parquet``.
+    resume : bool
+        Keep the chunks of the same sweep already in ``out_dir``.
+    chunk_size : int
+        Samples per chunk (also the unit of resumption).
+    spec : PassSpec
+        Pass/fail limits (default :class:`PassSpec()`).
+    progress : bool, optional
+        tqdm progress bar on stderr (default: when stderr is a terminal).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per sample, sorted by ``sample``: the parameters, every scalar
+        metric, ``passed``, ``failed`` (names of the failed checks, ``;``-joined)
+        and ``error`` (empty unless the simulation raised).
+    """
+    return _sweep(scenario, box, n_samples, method, seed, workers=workers, scheduler=scheduler,
+                  out_dir=out_dir, resume=resume, chunk_size=chunk_size, spec=spec,
+                  progress=progress).table
+
+
+def _sweep(scenario: Any, box: BoxLike, n_samples: int | None, method: str,
+           seed: int | None, **kw: Any) -> SweepOutcome:
+    scenario = _resolve_scenario(scenario)
+    b = normalize_box(box)
+    values, names = sample_box(b, n_samples, method, seed)
+    manifest = {"method": method, "seed": seed,
+                "box": {k: list(v) for k, v in b.items()}}
+    return run_samples(scenario, names, values, manifest=manifest, **kw)
+
+
+def summarize(table: pd.DataFrame, metric: str | None = None,
+              names: Sequence[str] | None = None) -> dict[str, Any]:
+    """Samples, passed, pass_rate and the worst sample by ``metric`` (largest value;
+    a sample where the metric is undefined, e.g. never settled, counts as worst).
+    Default metric: ``settling_time`` when present."""
+    n = int(len(table))
+    passed = int(table["passed"].sum()) if n else 0
+    out: dict[str, Any] = {"samples": n, "passed": passed,
+                           "pass_rate": passed / n if n else math.nan, "worst": None}
+    fixed = {"sample", "passed", "failed", "error"}
+    metric_cols = [c for c in table.columns if c not in fixed
+                   and pd.api.types.is_float_dtype(table[c])]
+    if metric is None:
+        metric = "settling_time" if "settling_time" in table.columns else None
+    if metric is not None and metric not in table.columns:
+        raise HydroqftError(f"no metric {metric!r} in the sweep; it has "
+                            f"{', '.join(metric_cols)}")
+    if n and metric is not None:
+        ranked = table[metric].fillna(math.inf)
+        i = int(ranked.to_numpy().argmax())
+        row = table.iloc[i]
+        value = row[metric]
+        out["worst"] = {"sample": int(row["sample"]), "metric": metric,
+                        "value": None if pd.isna(value) else float(value),
+                        "passed": bool(row["passed"])}
+        if names is not None:
+            out["worst"]["parameters"] = {k: float(row[k]) for k in names}
+    return out

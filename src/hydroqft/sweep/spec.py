@@ -1,0 +1,72 @@
+"""Pass/fail specification of one sweep sample."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["PassSpec"]
+
+
+def _bad(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+@dataclass(frozen=True)
+class PassSpec:
+    """Limits a run must meet to pass; ``None`` disables a check.
+
+    A check applies only when the run has that metric (e.g. ``envelope_*`` only
+    for scenarios with ``envelope = true``, ``rebounds`` only for contact runs);
+    a metric the run has but could not compute (``None``/NaN, e.g. a response
+    that never settles) fails.  A sample whose simulation raised fails.
+
+    Attributes
+    ----------
+    settling_time : float
+        Largest 2 % settling time, s (default 1.5 s).
+    overshoot_percent : float
+        Largest overshoot, % (default 5 %).
+    steady_state_error_fraction : float
+        Largest ``|steady_state_error|`` as a fraction of ``|target|`` (default 2 %).
+    envelope_tolerance_fraction : float
+        Largest excursion outside the Tu/Tl envelope (either side) as a fraction of
+        ``|target|`` (default 2 %).
+    max_rebounds : int
+        Largest number of contact losses in force control (default 0).
+    """
+
+    settling_time: float | None = 1.5
+    overshoot_percent: float | None = 5.0
+    steady_state_error_fraction: float | None = 0.02
+    envelope_tolerance_fraction: float | None = 0.02
+    max_rebounds: int | None = 0
+
+    def failures(self, metrics: dict[str, Any]) -> list[str]:
+        """Names of the checks that ``metrics`` (one run's metrics dict) fails."""
+        out = []
+        target = metrics.get("target")
+        scale = abs(target) if isinstance(target, int | float) and target else 1.0
+
+        def check(key: str, limit: float | None, transform=lambda v: v) -> None:
+            if limit is None or key not in metrics:
+                return
+            v = metrics[key]
+            if _bad(v) or not transform(v) <= limit:
+                out.append(key)
+
+        check("settling_time", self.settling_time)
+        check("overshoot_percent", self.overshoot_percent)
+        if self.steady_state_error_fraction is not None:
+            check("steady_state_error", self.steady_state_error_fraction * scale, abs)
+        if self.envelope_tolerance_fraction is not None:
+            tol = self.envelope_tolerance_fraction * scale
+            check("envelope_above", tol)
+            check("envelope_below", tol)
+        check("rebounds", self.max_rebounds)
+        return out
+
+    def passes(self, metrics: dict[str, Any]) -> bool:
+        """Whether one run's metrics meet every applicable limit."""
+        return not self.failures(metrics)
