@@ -267,3 +267,21 @@ def test_plots(reference):
 def test_grid_of_one_is_the_midpoint():
     g, _ = sample_box(BOX, 1, "grid")
     assert g.tolist() == [[(lo + hi) / 2 for lo, hi in BOX.values()]]
+
+
+def test_supply_pressure_time_variation_in_a_sweep():
+    """The pseudo-parameter p_s_drop ramps the supply down during each run."""
+    from hydroqft.sweep import run_sweep, sample_metrics
+
+    box = {"p_s_drop": (0.0, 0.5), "k_e": (3e4, 1e5)}
+    df = run_sweep("fig4.20", box, 4, "lhs", seed=5)
+    assert list(df["p_s_drop"].between(0.0, 0.5)) == [True] * 4
+    one = sample_metrics("fig4.20", {"p_s_drop": 0.5, "k_e": 7e4})
+    none = sample_metrics("fig4.20", {"p_s_drop": 0.0, "k_e": 7e4})
+    assert one["settling_time"] is not None and none["settling_time"] is not None
+    import pytest as _pytest
+
+    from hydroqft.errors import HydroqftError
+
+    with _pytest.raises(HydroqftError, match="p_s_drop"):
+        run_sweep("fig4.20", {"p_s_drop": (0.0, 1.5)}, 2, "random")

@@ -93,11 +93,21 @@ def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
 def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, Any]:
     """Metrics of the scenario's first run with ``overrides`` (symbol -> SI value)."""
     from ..sim.closed_loop import simulate
+    from ..sim.profiles import Profile
+    from .samplers import SUPPLY_DROP
 
     scenario = _resolve_scenario(scenario)
     _, setup = scenario.runs[0]
-    params = setup.params.with_overrides(**{k: float(v) for k, v in overrides.items()})
-    return _run_metrics(scenario, simulate(replace(setup, params=params)))
+    values = {k: float(v) for k, v in overrides.items()}
+    drop = values.pop(SUPPLY_DROP, None)
+    params = setup.params.with_overrides(**values)
+    setup = replace(setup, params=params)
+    if drop is not None:
+        # time variation of the supply during the run: p_s ramps down by `drop`
+        p0 = params.supply_pressure
+        setup = replace(setup, supply="profile",
+                        supply_profile=Profile([0.0, setup.duration], [p0, p0 * (1 - drop)]))
+    return _run_metrics(scenario, simulate(setup))
 
 
 def _scalar(v: Any) -> float | None:

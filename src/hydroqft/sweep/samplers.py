@@ -30,6 +30,11 @@ METHODS = ("vertices", "grid", "random", "sobol", "lhs")
 BoxLike = Mapping[str, Any] | str | Any
 
 
+#: pseudo-parameter of a sweep box: fraction of the supply pressure lost during a run
+#: (a linear ramp from p_s at t = 0 to (1 - p_s_drop) p_s at the end of the run)
+SUPPLY_DROP = "p_s_drop"
+
+
 def normalize_box(box: BoxLike, names: Iterable[str] | None = None,
                   check_parameters: bool = True) -> dict[str, tuple[float, float]]:
     """Validated ``{symbol: (low, high)}`` from a dict, an UncertaintyBox or a box name.
@@ -70,6 +75,13 @@ def normalize_box(box: BoxLike, names: Iterable[str] | None = None,
         from ..params.actuator import field_by_key
 
         for sym in out:
+            if sym == SUPPLY_DROP:
+                lo, hi = out[sym]
+                if not 0.0 <= lo <= hi < 1.0:
+                    raise HydroqftError(f"{SUPPLY_DROP} is the fraction of supply pressure "
+                                        f"lost during a run; its range must lie in [0, 1), "
+                                        f"got [{lo}, {hi}]")
+                continue
             field_by_key(sym)  # ParameterError (a HydroqftError) with a hint if unknown
     if names is not None:
         names = list(names)
