@@ -328,6 +328,47 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_qft(args: argparse.Namespace) -> int:
+    from .qft import design as qd
+
+    if args.qft_command == "analyze":
+        G = F = None
+        if args.controller:
+            from .control.library import get
+
+            G = get(args.controller)
+            F = get(args.prefilter) if args.prefilter else None
+        payload = qd.analyze(args.file, G=G, F=F)
+    else:
+        payload = qd.design(args.file)
+    files: list[str] = []
+    if getattr(args, "out", None):
+        from ._io import atomic_write_json
+
+        path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
+        atomic_write_json(path, payload)
+        files.append(str(path))
+    payload = {**payload, "files": files}
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        ctrl = payload.get("controller") or {}
+        pre = payload.get("prefilter") or {}
+        print(f"G(s) = {ctrl.get('normalized', ctrl)}")
+        print(f"F(s) = {pre.get('normalized', pre)}")
+        print(f"nominal closed loop stable: {payload.get('nominal_stable')}")
+        for spec in payload.get("specs", []):
+            mark = "ok " if spec["satisfied"] else "VIOLATED"
+            margin = spec["worst_margin_db"]
+            where = spec.get("worst_frequency")
+            print(f"  {mark:8} {spec['name']:<24} worst margin "
+                  f"{margin if margin is None else round(margin, 2)} dB"
+                  f"{'' if where is None else f' at {where:.3g} rad/s'}")
+        for f in files:
+            print(f"wrote {f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -398,6 +439,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_worst_case)
+    p = sub.add_parser("qft", help="QFT design files: analyze a given G/F or design them")
+    qsub = p.add_subparsers(dest="qft_command", parser_class=_Parser, required=True)
+    q = qsub.add_parser("analyze", help="verify G and F (the file's, or --controller) over "
+                        "the family")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, position")
+    q.add_argument("--controller", help="library controller, e.g. G_4.54")
+    q.add_argument("--prefilter", help="library prefilter, e.g. F_4.55")
+    q.add_argument("--out", help="folder for the JSON report")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_qft)
+    q = qsub.add_parser("design", help="design G and F automatically, then verify")
+    q.add_argument("file")
+    q.add_argument("--out", help="folder for the JSON report")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_qft)
     p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
     p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
     p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")

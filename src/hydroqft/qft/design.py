@@ -1,0 +1,417 @@
+"""QFT design files (TOML): load a design problem, analyse a given design or run one.
+
+A design file states the plant family, the specifications, the design
+frequencies, the controller and prefilter structures and, optionally, the
+thesis's own controller and prefilter (by :mod:`hydroqft.control.library`
+name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
+``position``, ``force_linear``.  Schema::
+
+    name = "force_nonlinear"
+    description = "..."
+
+    [plant]                       # form "alpha":     a1 / ((s + a2)(s + a3))
+    form = "alpha"                # form "quadratic": a1 / (s^2 + a2 s + a3)
+    sampling = "grid"             # grid | vertices | edges | random
+    n = 3
+    a1 = [1.7e4, 2.59e5]          # [low, high] or a fixed number
+    a2 = [-0.0025, 0.048]
+    a3 = [17.3, 45.6]
+    nominal = {a1 = ..., ...}     # optional, default the box centre
+    # or: tfs = [{num = [...], den = [...]}, ...] with nominal = <index>
+
+    [disturbance]                 # optional: P2 family for input_disturbance specs
+    form = "quadratic"            # (same keys as [plant]); every plant is paired
+    ...                           # with every disturbance plant (independent ranges)
+
+    [[specs]]
+    kind = "stability"            # stability | sensitivity | input_disturbance |
+    M = 1.4                       # tracking | control_effort | sensor_noise
+    # weights: number, library name, {num, den} or {gain, integrators, zeros,
+    # poles, complex_zeros, complex_poles} (normalized form); w_lo / w_hi optional
+    # tracking: Tu, Tl; input_disturbance: W (+ disturbance = false to use P2 = P)
+    # bounds_w_lo: lowest frequency at which design() computes this spec's bound
+    # (verification always checks the spec's full range)
+
+    [design]
+    frequencies = [...]           # design frequencies (rad/s)
+    extra_frequencies = [...]     # optional, bound frequencies used by design() only
+    seed = 0
+
+    [controller]                  # structure of G (see ControllerStructure)
+    integrators = 1
+    real_zeros = 2
+    complex_poles = 1
+    thesis = "G_4.54"
+
+    [prefilter]
+    structure = "2 real poles"    # see hydroqft.qft.prefilter.STRUCTURES
+    thesis = "F_4.55"
+
+:func:`analyze` verifies a controller/prefilter pair (default the thesis's)
+over the family with :func:`hydroqft.qft.analysis.verify`; :func:`design`
+computes the bounds, shapes the loop (:func:`~hydroqft.qft.loopshaping.shape_loop`),
+fits the prefilter and then verifies the result the same way.  Both return
+the same JSON-ready keys; the verdict is always the verification's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.qft.analysis import nominal_stability, verify
+from hydroqft.qft.bounds import compute_bounds
+from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
+from hydroqft.qft.specs import (
+    ControlEffort,
+    InputDisturbance,
+    RobustStability,
+    Sensitivity,
+    SensorNoise,
+    Tracking,
+)
+from hydroqft.qft.templates import PlantFamily
+
+__all__ = ["DATA_DIR", "Design", "analyze", "available_designs", "design", "load_design"]
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+_FORMS = {
+    "alpha": (("a1", "a2", "a3"), "a1 / ((s + a2)(s + a3))"),
+    "quadratic": (("a1", "a2", "a3"), "a1 / (s^2 + a2 s + a3)"),
+}
+
+
+def _form_tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
+    if form == "alpha":
+        return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
+    return TransferFunction([a1], [1.0, a2, a3])
+
+
+def available_designs() -> list[str]:
+    """Names of the design files shipped with hydroqft."""
+    return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A loaded design problem (see the module docstring for the file format)."""
+
+    name: str
+    description: str
+    family: PlantFamily
+    nominal: TransferFunction
+    specs: tuple
+    omega: np.ndarray
+    extra_omega: np.ndarray
+    structure: ControllerStructure
+    prefilter_structure: str
+    thesis_G: str | None = None
+    thesis_F: str | None = None
+    tracking: Tracking | None = None
+    seed: int = 0
+    maxiter: int = 150
+    bounds_w_lo: tuple = ()
+    path: str | None = None
+    raw: dict = field(default_factory=dict, repr=False)
+
+
+# --------------------------------------------------------------------------- parsing
+def _library_tf(name: str) -> TransferFunction:
+    from hydroqft.control.library import get
+
+    try:
+        return get(name)
+    except Exception as exc:  # ScenarioError -> HydroqftError with the design context
+        raise HydroqftError(str(exc)) from None
+
+
+def _tf(value, what: str):
+    """A weight/TF: number, library name, {num, den} or normalized-form table."""
+    if isinstance(value, bool):
+        raise HydroqftError(f"{what}: expected a number or a transfer function, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        return _library_tf(value)
+    if isinstance(value, Mapping):
+        if "num" in value or "den" in value:
+            if set(value) - {"num", "den"}:
+                raise HydroqftError(f"{what}: a {{num, den}} table takes no other keys")
+            try:
+                return TransferFunction(value["num"], value["den"])
+            except KeyError as exc:
+                raise HydroqftError(f"{what}: give both num and den") from exc
+        keys = {"gain", "integrators", "zeros", "poles", "complex_zeros", "complex_poles",
+                "differentiators"}
+        if set(value) - keys:
+            raise HydroqftError(f"{what}: unknown keys {sorted(set(value) - keys)}; use "
+                                f"num/den or {sorted(keys)}")
+        kw = dict(value)
+        try:
+            return normalized(float(kw.pop("gain", 1.0)), **kw)
+        except (TypeError, ValueError) as exc:
+            raise HydroqftError(f"{what}: {exc}") from None
+    raise HydroqftError(f"{what}: expected a number, a library name, {{num, den}} or a "
+                        "normalized-form table")
+
+
+def _family(sec: Mapping, what: str) -> tuple[list[TransferFunction], TransferFunction]:
+    """(plants, nominal) of a [plant]/[disturbance] table."""
+    if "tfs" in sec:
+        tfs = [_tf(t, f"{what}.tfs[{k}]") for k, t in enumerate(sec["tfs"])]
+        if not tfs or not all(isinstance(t, TransferFunction) for t in tfs):
+            raise HydroqftError(f"{what}.tfs must be a non-empty list of {{num, den}} tables")
+        nom = sec.get("nominal", 0)
+        if isinstance(nom, bool) or not isinstance(nom, int) or not -len(tfs) <= nom < len(tfs):
+            raise HydroqftError(f"{what}.nominal must be an index into tfs")
+        return tfs, tfs[nom]
+    form = sec.get("form", "alpha")
+    if form not in _FORMS:
+        raise HydroqftError(f"{what}.form {form!r} unknown; use one of {sorted(_FORMS)} "
+                            "or give tfs")
+    names = _FORMS[form][0]
+    fixed, box = {}, {}
+    for n in names:
+        if n not in sec:
+            raise HydroqftError(f"{what}: parameter {n} of {_FORMS[form][1]} missing")
+        v = sec[n]
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            fixed[n] = float(v)
+        elif isinstance(v, list) and len(v) == 2:
+            box[n] = (float(v[0]), float(v[1]))
+        else:
+            raise HydroqftError(f"{what}.{n} must be a number or [low, high]")
+
+    def make(**p):
+        return _form_tf(form, **fixed, **p)
+
+    nom = sec.get("nominal")
+    if nom is not None and not isinstance(nom, Mapping):
+        raise HydroqftError(f"{what}.nominal must be a table of parameter values")
+    if not box:
+        tf = make()
+        return [tf], (make(**{k: v for k, v in nom.items() if k not in fixed})
+                      if nom else tf)
+    fam = PlantFamily.from_box(make, box, sampling=sec.get("sampling", "grid"),
+                               n=sec.get("n", 3), seed=sec.get("seed"))
+    center = {k: 0.5 * (a + b) for k, (a, b) in box.items()}
+    if nom:
+        unknown = set(nom) - set(box) - set(fixed)
+        if unknown:
+            raise HydroqftError(f"{what}.nominal: unknown parameters {sorted(unknown)}")
+        center.update({k: float(v) for k, v in nom.items() if k in box})
+    return list(fam._tfs), make(**center)
+
+
+_SPEC_KEYS = {"kind", "M", "W", "weight", "Tu", "Tl", "w_lo", "w_hi", "disturbance", "name",
+              "bounds_w_lo"}
+
+
+def _specs(items, p2_family) -> list:
+    out = []
+    for i, s in enumerate(items):
+        what = f"specs[{i}]"
+        if not isinstance(s, Mapping) or "kind" not in s:
+            raise HydroqftError(f"{what} needs a kind")
+        unknown = set(s) - _SPEC_KEYS
+        if unknown:
+            raise HydroqftError(f"{what}: unknown keys {sorted(unknown)}")
+        kw = {k: float(s[k]) for k in ("w_lo", "w_hi") if k in s}
+        kind = s["kind"]
+        wt = s.get("M", s.get("W", s.get("weight")))
+        if kind == "tracking":
+            if "Tu" not in s or "Tl" not in s:
+                raise HydroqftError(f"{what}: tracking needs Tu and Tl")
+            out.append(Tracking(Tu=_tf(s["Tu"], f"{what}.Tu"), Tl=_tf(s["Tl"], f"{what}.Tl"),
+                                **kw))
+            continue
+        if wt is None:
+            raise HydroqftError(f"{what}: {kind} needs M (or W / weight)")
+        w = _tf(wt, f"{what}.weight")
+        if kind == "stability":
+            out.append(RobustStability(M=w, **kw))
+        elif kind == "sensitivity":
+            out.append(Sensitivity(M=w, **kw))
+        elif kind == "input_disturbance":
+            use = s.get("disturbance", True)
+            out.append(InputDisturbance(W=w, disturbance_plant=p2_family if use else None,
+                                        **kw))
+        elif kind == "control_effort":
+            out.append(ControlEffort(W=w, **kw))
+        elif kind == "sensor_noise":
+            out.append(SensorNoise(W=w, **kw))
+        else:
+            raise HydroqftError(f"{what}: unknown kind {kind!r}; use stability, sensitivity, "
+                                "input_disturbance, tracking, control_effort or sensor_noise")
+    if not out:
+        raise HydroqftError("design file has no [[specs]]")
+    return out
+
+
+def _freqs(v, what: str) -> np.ndarray:
+    w = np.asarray(v if v is not None else [], dtype=float)
+    if w.ndim != 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise HydroqftError(f"{what} must be a list of frequencies > 0 (rad/s)")
+    return np.unique(w)
+
+
+def load_design(path_or_name) -> Design:
+    """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``)."""
+    p = Path(os.fspath(path_or_name))
+    if not p.suffix and not p.exists():
+        p = DATA_DIR / f"{p.name}.toml"
+    if not p.exists():
+        raise HydroqftError(f"design file {path_or_name!s} not found; shipped designs: "
+                            f"{', '.join(available_designs())}")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise HydroqftError(f"{p}: invalid TOML: {exc}") from None
+    if "plant" not in raw:
+        raise HydroqftError(f"{p}: no [plant] table")
+    plants, nominal = _family(raw["plant"], "plant")
+    p2 = None
+    if "disturbance" in raw:
+        dist, _ = _family(raw["disturbance"], "disturbance")
+        # independent ranges: pair every plant with every disturbance plant
+        p2 = PlantFamily.from_transfer_functions([d for _ in plants for d in dist])
+        plants = [pl for pl in plants for _ in dist]
+    family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
+    specs = _specs(raw.get("specs", []), p2)
+    des = raw.get("design", {})
+    omega = _freqs(des.get("frequencies"), "design.frequencies")
+    if omega.size == 0:
+        raise HydroqftError(f"{p}: design.frequencies is empty")
+    extra = _freqs(des.get("extra_frequencies", []), "design.extra_frequencies")
+    ctrl = dict(raw.get("controller", {}))
+    thesis_G = ctrl.pop("thesis", None)
+    structure = ControllerStructure.from_mapping(ctrl)
+    pf = dict(raw.get("prefilter", {}))
+    thesis_F = pf.pop("thesis", None)
+    pstruct = pf.pop("structure", "2 real poles")
+    if pstruct not in STRUCTURES:
+        raise HydroqftError(f"prefilter.structure {pstruct!r} unknown; use one of "
+                            f"{list(STRUCTURES)}")
+    for lib in (thesis_G, thesis_F):
+        if lib is not None:
+            _library_tf(lib)
+    tracking = next((s for s in specs if isinstance(s, Tracking)), None)
+    bwlo = tuple(None if "bounds_w_lo" not in s else float(s["bounds_w_lo"])
+                 for s in raw.get("specs", []))
+    return Design(name=str(raw.get("name", p.stem)), description=str(raw.get("description", "")),
+                  family=family, nominal=nominal, specs=tuple(specs), omega=omega,
+                  extra_omega=extra, structure=structure, prefilter_structure=pstruct,
+                  thesis_G=thesis_G, thesis_F=thesis_F, tracking=tracking,
+                  seed=int(des.get("seed", 0)), maxiter=int(des.get("maxiter", 150)),
+                  bounds_w_lo=bwlo, path=str(p), raw=raw)
+
+
+# --------------------------------------------------------------------------- running
+def _tf_json(tf: TransferFunction | None):
+    if tf is None:
+        return None
+    return {"num": [float(v) for v in tf.num], "den": [float(v) for v in tf.den],
+            "normalized": str(tf)}
+
+
+def _report(d: Design, G: TransferFunction, F: TransferFunction | None, source: str) -> dict:
+    res = verify(d.family, G, F, d.specs)
+    nom = nominal_stability(d.nominal, G)
+    stab = res.stability
+    return {
+        "design": d.name,
+        "source": source,
+        "controller": _tf_json(G),
+        "prefilter": _tf_json(F),
+        "nominal_stable": bool(nom.ok),
+        "family_stable": None if stab is None else bool(stab.stable),
+        "satisfied": bool(res.satisfied),
+        "ok": bool(res.ok),
+        "specs": res.to_json(),
+    }
+
+
+def _as_design(d) -> Design:
+    return d if isinstance(d, Design) else load_design(d)
+
+
+def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = None,
+            F: TransferFunction | None = None) -> dict:
+    """Verify ``G``/``F`` (default the design file's thesis pair) over the family.
+
+    Returns ``{design, source, controller, prefilter, nominal_stable,
+    family_stable, satisfied, ok, specs}``; ``controller``/``prefilter`` are
+    ``{num, den, normalized}`` (descending powers), ``specs`` the list of
+    ``{name, satisfied, worst_margin_db, worst_frequency}`` of
+    :meth:`VerificationResult.to_json`.
+    """
+    d = _as_design(design)
+    source = "given"
+    if G is None:
+        if d.thesis_G is None:
+            raise HydroqftError(f"design {d.name!r} names no thesis controller; pass G")
+        G = _library_tf(d.thesis_G)
+        source = "thesis"
+    if F is None and d.thesis_F is not None and source == "thesis":
+        F = _library_tf(d.thesis_F)
+    return _report(d, G, F, source)
+
+
+def design(design: Design | str | os.PathLike, *, seed: int | None = None,
+           maxiter: int | None = None) -> dict:
+    """Bounds -> loop shaping -> prefilter fit -> :func:`verify` (same keys as :func:`analyze`).
+
+    The extra key ``optimizer`` holds the loop shaper's and prefilter fit's own
+    view (design-frequency margins); the verdict (``satisfied``, ``ok``,
+    ``specs``) comes from the dense-grid verification only.
+    """
+    d = _as_design(design)
+    w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega]))
+    specs0 = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
+              for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
+    bounds = compute_bounds(d.family, specs0, w_bounds)
+    # A spec whose bound is empty at every phase at its lowest frequencies (tracking at
+    # very low omega: |Tu|/|Tl| -> 1 needs |L0| beyond the bound grid) would make every
+    # controller infeasible; drop it there for the bounds only (verify still checks it).
+    specs_b, dropped = [], {}
+    for (name, ib), spec in zip(bounds.specs.items(), specs0, strict=True):
+        empty = np.all(ib.count == 0, axis=1) & ib.active
+        k = 0
+        while k < empty.size and empty[k]:
+            k += 1
+        if 0 < k < empty.size and not np.any(empty[k:]):
+            spec = dataclasses.replace(spec, w_lo=float(np.sqrt(w_bounds[k - 1] * w_bounds[k])))
+            dropped[name] = [float(v) for v in w_bounds[:k]]
+        specs_b.append(spec)
+    if dropped:
+        bounds = compute_bounds(d.family, specs_b, w_bounds)
+    shaped = shape_loop(bounds, d.nominal, d.structure, seed=d.seed if seed is None else seed,
+                        maxiter=d.maxiter if maxiter is None else maxiter,
+                        w_hf=10.0 * float(d.omega.max()))
+    G = shaped.G
+    F = None
+    fit = None
+    if d.tracking is not None:
+        w_band = np.geomspace(1e-2, 1e3, 61)
+        band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
+        fit = fit_prefilter(band, structure=d.prefilter_structure)
+        F = fit.F
+    out = _report(d, G, F, "design")
+    out["optimizer"] = {
+        "bounds_dropped": dropped,
+        "loop": shaped.to_json(),
+        "prefilter_fit": None if fit is None else {
+            "feasible": bool(fit.feasible), "worst_margin_db": float(fit.worst_margin_db),
+            "binding_frequency": float(fit.binding_frequency), "F": str(fit.F)},
+    }
+    return out

@@ -1,0 +1,314 @@
+"""Automatic loop shaping (QFT step 3, Niksefat 2002 Sec. 3.3).
+
+:func:`shape_loop` searches the free parameters of a fixed controller
+structure (thesis normalized form)::
+
+    G(s) = k prod(s/z_i + 1) / [s^r prod(s/p_i + 1) prod(s^2/wn_j^2 + 2 zeta_j s/wn_j + 1)]
+
+so that the nominal loop ``L0 = P0 G``
+
+(a) lies inside every composite bound at every design frequency
+    (:meth:`BoundSet.margin_db` ``>= 0``; that method maps the phase of ``L0``
+    into the bound's phase grid, ``-360..0`` by default, so no unwrapping is
+    needed here),
+(b) gives a stable nominal closed loop (:func:`~hydroqft.qft.analysis.nominal_stability`),
+(c) has minimal cost of feedback: the high-frequency gain ``|G(j w_hf)|`` (dB),
+    ``w_hf = 10 x`` the highest design frequency.
+
+Penalty formulation: ``cost = hf_gain_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
+with ``v = max(0, target - margin)`` (a small positive ``target`` keeps the
+optimum strictly inside the bounds).  Parameters are log10 of the gain and
+of the corner frequencies (bounded, default 0.1..1000 rad/s) and the
+dampings (0.2..1.5).  Optimiser: seeded :func:`scipy.optimize.differential_evolution`
+(deterministic) followed by a Nelder-Mead polish.
+
+The result is re-checked on the returned ``G`` (margins and stability are
+recomputed, not copied from the optimiser).  When no controller of the
+structure meets the bounds, ``feasible`` is False and ``binding_frequency``
+names the design frequency with the worst margin; nothing is raised.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.qft.analysis import StabilityReport, nominal_stability
+from hydroqft.qft.bounds import BoundSet
+
+__all__ = ["ControllerStructure", "LoopShapingResult", "shape_loop"]
+
+#: penalty weight of bound violations (per dB) and of instability
+BIG = 1.0e4
+#: margin (dB) the optimiser aims for; the feasibility test itself uses 0 dB
+TARGET_DB = 0.05
+_MARGIN_FLOOR = -200.0
+#: instability penalty (times BIG), larger than any bound-violation penalty
+UNSTABLE = 1.0e6
+
+
+@dataclass(frozen=True)
+class ControllerStructure:
+    """Controller form: free gain, fixed integrators, free real zeros/poles, complex pole pairs.
+
+    ``corner_range`` (rad/s) bounds every corner and natural frequency,
+    ``damping_range`` the damping of the complex pole pairs, ``gain_decades``
+    the search range of the gain around an automatic reference (see
+    :func:`shape_loop`).  Thesis (4.54): ``ControllerStructure(integrators=1,
+    real_zeros=2, complex_poles=1)``.
+    """
+
+    integrators: int = 0
+    real_zeros: int = 0
+    real_poles: int = 0
+    complex_poles: int = 0
+    corner_range: tuple[float, float] = (0.1, 1000.0)
+    damping_range: tuple[float, float] = (0.2, 1.5)
+    gain_decades: float = 6.0
+
+    def __post_init__(self):
+        for name in ("integrators", "real_zeros", "real_poles", "complex_poles"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v or v < 0:
+                raise HydroqftError(f"controller structure: {name} must be an integer >= 0, "
+                                    f"got {v!r}")
+            object.__setattr__(self, name, int(v))
+        lo, hi = (float(v) for v in self.corner_range)
+        if not 0 < lo < hi:
+            raise HydroqftError("controller structure: corner_range must be (low, high) with "
+                                "0 < low < high")
+        dlo, dhi = (float(v) for v in self.damping_range)
+        if not 0 < dlo <= dhi:
+            raise HydroqftError("controller structure: damping_range must be (low, high) with "
+                                "0 < low <= high")
+        object.__setattr__(self, "corner_range", (lo, hi))
+        object.__setattr__(self, "damping_range", (dlo, dhi))
+        if self.real_zeros > self.integrators + self.real_poles + 2 * self.complex_poles:
+            raise HydroqftError("controller structure is improper (more zeros than poles); "
+                                "add poles or remove zeros")
+        if not self.gain_decades > 0:
+            raise HydroqftError("controller structure: gain_decades must be > 0")
+
+    @classmethod
+    def from_mapping(cls, m: Mapping) -> ControllerStructure:
+        keys = {"integrators", "real_zeros", "real_poles", "complex_poles", "corner_range",
+                "damping_range", "gain_decades"}
+        unknown = set(m) - keys
+        if unknown:
+            raise HydroqftError(f"unknown controller structure keys {sorted(unknown)}; "
+                                f"use {sorted(keys)}")
+        kw = dict(m)
+        for k in ("corner_range", "damping_range"):
+            if k in kw:
+                kw[k] = tuple(kw[k])
+        return cls(**kw)
+
+    @property
+    def n_params(self) -> int:
+        return 1 + self.real_zeros + self.real_poles + 2 * self.complex_poles
+
+    @property
+    def relative_degree(self) -> int:
+        return self.integrators + self.real_poles + 2 * self.complex_poles - self.real_zeros
+
+    def build(self, x) -> TransferFunction:
+        """``G`` from ``[log10 k, log10 z.., log10 p.., log10 wn.., zeta..]``."""
+        x = np.asarray(x, dtype=float)
+        nz, npl, nc = self.real_zeros, self.real_poles, self.complex_poles
+        k = 10.0 ** x[0]
+        z = tuple(sorted(10.0 ** x[1:1 + nz]))
+        p = tuple(sorted(10.0 ** x[1 + nz:1 + nz + npl]))
+        wn = 10.0 ** x[1 + nz + npl:1 + nz + npl + nc]
+        zeta = x[1 + nz + npl + nc:]
+        cp = tuple(sorted((float(a), float(b)) for a, b in zip(wn, zeta, strict=True)))
+        return normalized(float(k), integrators=self.integrators, zeros=z, poles=p,
+                          complex_poles=cp)
+
+    def describe(self) -> str:
+        parts = [f"{self.integrators} integrator(s)", f"{self.real_zeros} real zero(s)",
+                 f"{self.real_poles} real pole(s)", f"{self.complex_poles} complex pole pair(s)"]
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True, eq=False)
+class LoopShapingResult:
+    """Outcome of :func:`shape_loop` (all numbers recomputed on ``G``).
+
+    ``margins_db`` ``(F,)``: composite-bound margin of ``L0 = P0 G`` at
+    ``omega`` (the enforced design frequencies); ``worst_margin_db`` /
+    ``binding_frequency``: their minimum and where it occurs;
+    ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``:
+    ``20 log10 |G(j w_hf)|``; ``feasible``: every margin ``>= 0``, the nominal
+    loop stable and (if asked) the crossover limit met.
+    """
+
+    G: TransferFunction
+    feasible: bool
+    omega: np.ndarray
+    margins_db: np.ndarray
+    worst_margin_db: float
+    binding_frequency: float
+    nominal: StabilityReport
+    hf_gain_db: float
+    w_hf: float
+    structure: ControllerStructure
+    crossover_ok: bool
+    cost: float
+    n_evaluations: int
+
+    @property
+    def nominal_stable(self) -> bool:
+        return self.nominal.ok
+
+    @property
+    def message(self) -> str:
+        if self.feasible:
+            return (f"feasible: G = {self.G}; worst bound margin {self.worst_margin_db:.3g} dB "
+                    f"at {self.binding_frequency:g} rad/s; |G(j{self.w_hf:g})| = "
+                    f"{self.hf_gain_db:.2f} dB")
+        why = []
+        if self.worst_margin_db < 0:
+            why.append(f"bound violated by {-self.worst_margin_db:.3g} dB at "
+                       f"{self.binding_frequency:g} rad/s (binding frequency)")
+        if not self.nominal.ok:
+            why.append(f"nominal closed loop {self.nominal}")
+        if not self.crossover_ok:
+            why.append("crossover above w_cross_max")
+        return ("NO controller of the structure (" + self.structure.describe() + ") meeting "
+                "the bounds was found; best candidate G = " + str(self.G) + ": "
+                + "; ".join(why))
+
+    def __str__(self) -> str:
+        return self.message
+
+    def to_json(self) -> dict:
+        def num(v):
+            v = float(v)
+            return v if np.isfinite(v) else None
+
+        return {"feasible": bool(self.feasible), "G": str(self.G),
+                "worst_margin_db": num(self.worst_margin_db),
+                "binding_frequency": num(self.binding_frequency),
+                "margins_db": [num(m) for m in self.margins_db],
+                "omega": [float(w) for w in self.omega],
+                "nominal_stable": bool(self.nominal.ok), "hf_gain_db": num(self.hf_gain_db),
+                "w_hf": float(self.w_hf), "message": self.message}
+
+
+def _as_structure(structure) -> ControllerStructure:
+    if isinstance(structure, ControllerStructure):
+        return structure
+    if isinstance(structure, Mapping):
+        return ControllerStructure.from_mapping(structure)
+    raise HydroqftError("structure must be a ControllerStructure or a mapping like "
+                        "{'integrators': 1, 'real_zeros': 2, 'complex_poles': 1}")
+
+
+def _design_indices(bounds: BoundSet, design_omega) -> np.ndarray:
+    if design_omega is None:
+        return np.arange(bounds.omega.size)
+    w = np.atleast_1d(np.asarray(design_omega, dtype=float))
+    idx = []
+    for x in w:
+        hit = np.flatnonzero(np.isclose(bounds.omega, x, rtol=1e-9, atol=0.0))
+        if hit.size == 0:
+            raise HydroqftError(f"design frequency {x:g} rad/s is not one of the bounds' "
+                                "frequencies; compute the bounds there")
+        idx.append(int(hit[0]))
+    return np.array(sorted(set(idx)))
+
+
+def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omega=None,
+               w_cross_max: float | None = None, seed: int = 0, maxiter: int = 150,
+               popsize: int = 12, w_hf: float | None = None) -> LoopShapingResult:
+    """Optimise a controller of ``structure`` against ``bounds`` (see module docstring).
+
+    ``design_omega``: the bound frequencies to enforce (default all of
+    ``bounds.omega``; must be a subset).  ``w_cross_max``: optional upper
+    limit on the gain-crossover frequency (``|L0| <= 1`` on
+    ``[w_cross_max, 100 w_cross_max]``).  ``w_hf``: frequency of the cost
+    (default 10 x the highest enforced frequency).  Deterministic for a given
+    ``seed``.
+    """
+    from scipy.optimize import differential_evolution, minimize
+
+    if not isinstance(bounds, BoundSet):
+        raise HydroqftError("bounds must be a BoundSet from compute_bounds")
+    if not isinstance(P0, TransferFunction):
+        raise HydroqftError("P0 must be a TransferFunction (the nominal plant)")
+    st = _as_structure(structure)
+    idx = _design_indices(bounds, design_omega)
+    omega = bounds.omega[idx]
+    w_hf = float(10.0 * omega.max() if w_hf is None else w_hf)
+    p0 = P0.freqresp(omega)
+    if not np.all(np.isfinite(p0)) or np.any(p0 == 0):
+        raise HydroqftError("nominal plant is zero or infinite at a design frequency")
+    w_cross = None
+    if w_cross_max is not None:
+        w_cross = np.geomspace(float(w_cross_max), 100.0 * float(w_cross_max), 20)
+        p0_cross = P0.freqresp(w_cross)
+
+    # gain reference: |L0| = 1 at the geometric-mean design frequency with unit shape
+    w_ref = float(np.exp(np.mean(np.log(omega))))
+    p_ref = abs(P0.freqresp(np.array([w_ref]))[0])
+    lk0 = float(np.log10(w_ref ** st.integrators / p_ref))
+    clo, chi = (float(np.log10(v)) for v in st.corner_range)
+    dlo, dhi = st.damping_range
+    nz, npl, nc = st.real_zeros, st.real_poles, st.complex_poles
+    lims = ([(lk0 - st.gain_decades, lk0 + st.gain_decades)]
+            + [(clo, chi)] * (nz + npl + nc) + [(dlo, dhi)] * nc)
+    lo_b = np.array([a for a, _ in lims])
+    hi_b = np.array([b for _, b in lims])
+    n_eval = [0]
+
+    def evaluate(x):
+        G = st.build(x)
+        L = p0 * G.freqresp(omega)
+        m = np.empty(omega.size)
+        for j, (f, v) in enumerate(zip(idx, L, strict=True)):
+            if v == 0 or not np.isfinite(v):
+                m[j] = _MARGIN_FLOOR
+            else:
+                m[j] = max(bounds.margin_db(int(f), v), _MARGIN_FLOOR)
+        rep = nominal_stability(P0, G)
+        hf = float(20.0 * np.log10(abs(G.freqresp(np.array([w_hf]))[0])))
+        cross_v = 0.0
+        if w_cross is not None:
+            lc = 20.0 * np.log10(np.abs(p0_cross * G.freqresp(w_cross)))
+            cross_v = float(np.max(np.maximum(lc, 0.0)))
+        return G, m, rep, hf, cross_v
+
+    def cost(x):
+        n_eval[0] += 1
+        x = np.clip(x, lo_b, hi_b)
+        try:
+            _, m, rep, hf, cross_v = evaluate(x)
+        except (HydroqftError, ValueError, np.linalg.LinAlgError):
+            return 1e12
+        v = np.maximum(0.0, TARGET_DB - m)
+        pen = float(np.sum(v) + np.sum(v * v))
+        if not rep.ok:  # dominates any bound violation: stability first
+            mr = rep.max_real_part if np.isfinite(rep.max_real_part) else 0.0
+            pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
+        pen += cross_v + cross_v * cross_v
+        return hf + BIG * pen
+
+    de = differential_evolution(cost, lims, seed=seed, popsize=popsize, maxiter=maxiter,
+                                tol=1e-8, polish=False, init="sobol", updating="immediate")
+    x_best, f_best = de.x, float(de.fun)
+    res = minimize(cost, x_best, method="Nelder-Mead",
+                   options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
+    if float(res.fun) < f_best:
+        x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
+    G, m, rep, hf, cross_v = evaluate(x_best)
+    j = int(np.argmin(m))
+    feasible = bool(np.all(m >= 0.0) and rep.ok and cross_v <= 0.0)
+    return LoopShapingResult(G=G, feasible=feasible, omega=omega.copy(), margins_db=m,
+                             worst_margin_db=float(m[j]), binding_frequency=float(omega[j]),
+                             nominal=rep, hf_gain_db=hf, w_hf=w_hf, structure=st,
+                             crossover_ok=bool(cross_v <= 0.0), cost=f_best,
+                             n_evaluations=int(n_eval[0]))
