@@ -68,19 +68,22 @@ def _feed(exe, rows, *args):
     return np.array([float(v) for v in out.split()])
 
 
-def _recorded_rows(name):
-    res = run_scenario(load_scenario(name))
-    run = res.results[0][1]
+def _rows(run):
+    """Driver input recorded from a run: time, schedule set-points, measurements."""
     prep = prepare(run.setup)
-    seg_t, seg_x, seg_f = prep.seg_t, prep.seg_x, prep.seg_f
     rows = []
     for k, t in enumerate(run.t):
-        j = int(np.searchsorted(seg_t, t + 1e-12, side="right") - 1)
-        sx, sf = seg_x[j], seg_f[j]
+        j = int(np.searchsorted(prep.seg_t, t + 1e-12, side="right") - 1)
+        sx, sf = prep.seg_x[j], prep.seg_f[j]
         rows.append((float(t), int(not math.isnan(sx)), 0.0 if math.isnan(sx) else float(sx),
                      int(not math.isnan(sf)), 0.0 if math.isnan(sf) else float(sf),
                      float(run["x_meas"][k]), float(run["f_meas"][k])))
-    return run, rows
+    return rows
+
+
+def _recorded_rows(name):
+    run = run_scenario(load_scenario(name)).results[0][1]
+    return run, _rows(run)
 
 
 def test_contact_controller_reproduces_the_simulator(tmp_path):
@@ -102,15 +105,7 @@ def test_bumpless_contact_controller_matches(tmp_path):
     scen = load_scenario("table6.1")
     setup = replace(scen.runs[0][1], switching=SwitchingConfig(bumpless=True))
     run = simulate(setup)
-    prep = prepare(setup)
-    rows = []
-    for k, t in enumerate(run.t):
-        j = int(np.searchsorted(prep.seg_t, t + 1e-12, side="right") - 1)
-        sx, sf = prep.seg_x[j], prep.seg_f[j]
-        rows.append((float(t), int(not math.isnan(sx)), 0.0 if math.isnan(sx) else float(sx),
-                     int(not math.isnan(sf)), 0.0 if math.isnan(sf) else float(sf),
-                     float(run["x_meas"][k]), float(run["f_meas"][k])))
-    u_c = _feed(_build(tmp_path, bumpless=True), rows)
+    u_c = _feed(_build(tmp_path, bumpless=True), _rows(run))
     assert np.max(np.abs(u_c - run["u"]) / np.maximum(np.abs(run["u"]), 1e-3)) <= 1e-12
 
 
