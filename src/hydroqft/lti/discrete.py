@@ -1,0 +1,366 @@
+"""Discrete SISO transfer functions and Tustin discretization.
+
+Coefficient convention: ``b`` / ``a`` in *ascending* powers of ``z^-1``
+(``scipy.signal.lfilter`` convention), equal length, ``a[0] == 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from .transfer import (
+    _EPS,
+    _STEADY_RTOL,
+    TransferFunction,
+    _as_coeffs,
+    _readonly,
+    _strip_leading,
+    _trailing_zeros,
+)
+
+__all__ = ["DiscreteTransferFunction", "tustin"]
+
+
+# --------------------------------------------------------------------------- discrete TF
+@dataclass(frozen=True, eq=False)
+class DiscreteTransferFunction:
+    """Discrete-time SISO filter ``H(z) = B(z^-1) / A(z^-1)``.
+
+    ``b`` and ``a`` hold coefficients of ascending powers of ``z^-1``
+    (``b[0] + b[1] z^-1 + ... + b[n] z^-n``), are stored with equal length
+    ``n + 1`` (``b`` or ``a`` zero-padded at the end) and are normalised so that
+    ``a[0] == 1``.  ``dt`` is the sampling period in seconds.
+
+    State convention (direct form II transposed, identical to
+    ``scipy.signal.lfilter``'s ``zi``/``zf``), state vector
+    ``z = [z_1, ..., z_n]`` (python index ``z[i-1]``), for every sample ``k``::
+
+        y[k] = b_0 e[k] + z_1
+        z_i <- b_i e[k] - a_i y[k] + z_{i+1}     for i = 1 .. n-1
+        z_n <- b_n e[k] - a_n y[k]
+
+    where all right-hand sides use the state *before* the update (i.e. update
+    in order i = 1, 2, ..., n).  In floating point the middle line is evaluated
+    as ``(z_{i+1} + b_i*e[k]) - a_i*y[k]`` and the first as ``b_0*e[k] + z_1``,
+    exactly like ``scipy.signal.lfilter``, so results agree bit for bit.
+
+    Conditioning note: a single high-order direct-form section with poles
+    clustered near ``z = 1`` (high sampling rate) is numerically sensitive --
+    e.g. ``B(1)/A(1)`` of the thesis 4th-order Tl at 1 kHz is only good to ~1e-8.
+
+    The vectors returned by :meth:`steady_state`, :meth:`bumpless_state` and
+    :meth:`dc_state` are in exactly this convention and are the state *before*
+    the first sample is processed.
+    """
+
+    b: np.ndarray
+    a: np.ndarray
+    dt: float = field(default=1.0)
+
+    def __post_init__(self) -> None:
+        b = _as_coeffs(self.b, "b")
+        a = _as_coeffs(self.a, "a")
+        if not np.any(a):
+            raise ValueError("denominator a is identically zero")
+        if a[0] == 0:
+            raise ValueError("a[0] must be non-zero (non-causal or unnormalised filter)")
+        try:
+            dt = float(self.dt)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"dt must be a positive number, got {self.dt!r}") from exc
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {self.dt!r}")
+        n = max(a.size, b.size)
+        b = np.pad(b, (0, n - b.size)) / a[0]
+        a = np.pad(a, (0, n - a.size)) / a[0]
+        # drop trailing positions where both are zero (keep at least one coefficient)
+        while n > 1 and a[n - 1] == 0 and b[n - 1] == 0:
+            n -= 1
+        object.__setattr__(self, "b", _readonly(b[:n]))
+        object.__setattr__(self, "a", _readonly(a[:n]))
+        object.__setattr__(self, "dt", dt)
+
+    @property
+    def order(self) -> int:
+        """State dimension ``n = len(a) - 1``."""
+        return self.a.size - 1
+
+    @property
+    def fs(self) -> float:
+        return 1.0 / self.dt
+
+    def evaluate(self, z):
+        """Evaluate ``H(z)`` at complex ``z`` (scalar or array)."""
+        w = 1.0 / np.asarray(z, dtype=complex)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return P.polyval(w, self.b) / P.polyval(w, self.a)
+
+    __call__ = evaluate
+
+    def freqresp(self, omega):
+        """Complex frequency response at ``z = exp(j omega dt)``, ``omega`` in rad/s."""
+        w = np.exp(-1j * np.asarray(omega, dtype=float) * self.dt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return P.polyval(w, self.b) / P.polyval(w, self.a)
+
+    @property
+    def has_unit_pole(self) -> bool:
+        """True when ``A(1) == 0`` to rounding (a pole at ``z = 1``: discrete integrator).
+
+        The test is ``|sum(a)| <= 8 (n+1) eps sum|a|`` -- i.e. ``A(1)`` is
+        indistinguishable from the rounding noise of the coefficients.  (A
+        strict, larger tolerance would misclassify legitimate filters: for a
+        Tustin filter ``A(1) ~ prod(p_i dt)``, which is ~1e-8 for the thesis Tl
+        at 1 kHz.)  :func:`tustin` stores exact integrators with ``sum(a) == 0``.
+        """
+        tol = 8.0 * (self.order + 1) * _EPS * float(np.sum(np.abs(self.a)))
+        return abs(math.fsum(self.a)) <= tol
+
+    def dcgain(self) -> float:
+        """``H(1)``; ``inf`` (signed) if the filter has a pole at ``z = 1``."""
+        bs, as_ = math.fsum(self.b), math.fsum(self.a)
+        if self.has_unit_pole:
+            if bs == 0:
+                return math.nan
+            return math.copysign(math.inf, bs)
+        return bs / as_
+
+    def poles(self) -> np.ndarray:
+        return np.roots(self.a)
+
+    def zeros(self) -> np.ndarray:
+        if not np.any(self.b):
+            return np.array([], dtype=complex)
+        return np.roots(self.b)
+
+    # ----------------------------------------------------------------- simulation
+    def simulate(self, e, zi=None, return_state: bool = False):
+        """Run the DF2T difference equation (see class docstring) over input ``e``.
+
+        ``zi`` is the initial state (length ``order``; default zeros).  Returns the
+        output array, or ``(y, zf)`` with the final state if ``return_state``.
+        Matches ``scipy.signal.lfilter(b, a, e, zi=zi)``.
+        """
+        e = np.asarray(e, dtype=float)
+        if e.ndim != 1:
+            raise ValueError("e must be a 1-D array")
+        n = self.order
+        if zi is None:
+            z = [0.0] * n
+        else:
+            zi = np.asarray(zi, dtype=float)
+            if zi.shape != (n,):
+                raise ValueError(f"zi must have shape ({n},), got {zi.shape}")
+            z = [float(v) for v in zi]
+        b = [float(v) for v in self.b]
+        a = [float(v) for v in self.a]
+        b0 = b[0]
+        y = np.empty(e.size)
+        for k in range(e.size):
+            ek = float(e[k])
+            if n == 0:
+                yk = b0 * ek
+            else:
+                yk = b0 * ek + z[0]
+                for i in range(1, n):
+                    z[i - 1] = z[i] + b[i] * ek - a[i] * yk
+                z[n - 1] = b[n] * ek - a[n] * yk
+            y[k] = yk
+        if return_state:
+            return y, np.array(z, dtype=float)
+        return y
+
+    def _stationary(self, u0: float, y: float) -> list[float]:
+        """Backward recursion z_n, ..., z_1 in exactly the float order of simulate()."""
+        n = self.order
+        b = [float(v) for v in self.b]
+        a = [float(v) for v in self.a]
+        z = [0.0] * n
+        zi = b[n] * u0 - a[n] * y
+        z[n - 1] = zi
+        for i in range(n - 1, 0, -1):
+            zi = zi + b[i] * u0 - a[i] * y
+            z[i - 1] = zi
+        return z
+
+    def steady_state(
+        self, u0: float, y0: float, search_ulps: int = 1024, rtol: float = _STEADY_RTOL
+    ) -> np.ndarray:
+        """Stationary DF2T state for constant input ``u0`` and constant output ``y0``.
+
+        Mathematically ``z_i = sum_{j>=i} (b_j u0 - a_j y0)``; such a state exists
+        only when ``B(1) u0 == A(1) y0`` (to ``rtol`` relative to
+        ``sum|b| |u0| + sum|a| |y0|``), otherwise ``ValueError``.
+
+        Floating point: the sums are accumulated from ``j = n`` down in exactly the
+        operation order of :meth:`simulate` (``z_i = (z_{i+1} + b_i*u) - a_i*y``,
+        ``z_n = b_n*u - a_n*y``, ``y = b_0*u + z_1``), and the output level is
+        nudged by at most ``search_ulps`` ulps (default 1024, i.e. <= 2.3e-13
+        relative) from ``y0`` to the nearest value for
+        which the state is an *exact* fixed point of that floating-point recursion.
+        A kernel that evaluates the documented recursion in this order (no FMA /
+        fastmath) then holds the output bit-for-bit constant, which matters for
+        filters with repeated poles at ``z = 1``.  If no exact fixed point is found
+        the plain sums (exact to rounding) are returned.
+        """
+        u0, y0 = float(u0), float(y0)
+        if not (math.isfinite(u0) and math.isfinite(y0)):
+            raise ValueError("u0 and y0 must be finite")
+        resid = math.fsum(self.b) * u0 - math.fsum(self.a) * y0
+        scale = float(np.sum(np.abs(self.b))) * abs(u0) + float(np.sum(np.abs(self.a))) * abs(y0)
+        if abs(resid) > rtol * scale:
+            raise ValueError(f"no stationary state: B(1)*u0 - A(1)*y0 = {resid:g} != 0")
+        if self.order == 0:
+            return np.zeros(0)
+        b0u = float(self.b[0]) * u0
+
+        def candidates():
+            yield y0
+            up = down = y0
+            for _ in range(int(search_ulps)):
+                up = math.nextafter(up, math.inf)
+                down = math.nextafter(down, -math.inf)
+                yield up
+                yield down
+
+        for y in candidates():
+            z = self._stationary(u0, y)
+            if b0u + z[0] == y:
+                return np.array(z)
+        return np.array(self._stationary(u0, y0))
+
+    def bumpless_state(self, y0: float) -> np.ndarray:
+        """State for which, with zero input, the output stays at ``y0``.
+
+        Requires a pole at ``z = 1`` (``A(1) == 0``); ``z_i = -y0 sum_{j>=i} a_j``
+        (see :meth:`steady_state` for the floating-point treatment: the held
+        output may differ from ``y0`` by a few ulps).  Used for bumpless transfer
+        of integrating controllers.
+        """
+        if not self.has_unit_pole and float(y0) != 0.0:
+            raise ValueError(
+                "bumpless_state needs a pole at z = 1 (integrating filter); "
+                f"A(1) = {math.fsum(self.a):g}"
+            )
+        return self.steady_state(0.0, y0)
+
+    def dc_state(self, x0: float) -> np.ndarray:
+        """State for constant input ``x0`` with the output at its DC value ``H(1) x0``.
+
+        Requires no pole at ``z = 1``; otherwise ``ValueError``.
+        """
+        if self.has_unit_pole:
+            raise ValueError("dc_state is undefined for a filter with a pole at z = 1")
+        x0 = float(x0)
+        y0 = math.fsum(self.b) / math.fsum(self.a) * x0
+        return self.steady_state(x0, y0)
+
+    # ----------------------------------------------------------------- conversions
+    def to_control(self):
+        """Equivalent discrete ``control.TransferFunction`` (powers of z, same dt)."""
+        import control
+
+        return control.tf(self.b, self.a, self.dt)
+
+    @classmethod
+    def from_control(cls, sys) -> DiscreteTransferFunction:
+        """Build from a discrete SISO ``control.TransferFunction`` with numeric dt."""
+        import control
+
+        if isinstance(sys, control.StateSpace):
+            sys = control.ss2tf(sys)
+        if not isinstance(sys, control.TransferFunction):
+            raise TypeError(f"expected a control.TransferFunction, got {type(sys).__name__}")
+        if sys.ninputs != 1 or sys.noutputs != 1:
+            raise ValueError(f"only SISO systems are supported, got {sys.noutputs}x{sys.ninputs}")
+        dt = sys.dt
+        if isinstance(dt, bool) or dt is None or dt == 0:
+            raise ValueError(f"system must be discrete-time with a numeric dt, got dt={dt!r}")
+        num, den = control.tfdata(sys)
+        num = _strip_leading(_as_coeffs(num[0][0], "numerator"))
+        den = _strip_leading(_as_coeffs(den[0][0], "denominator"))
+        if num.size > den.size:
+            raise ValueError("non-causal discrete system (numerator degree > denominator)")
+        num = np.pad(num, (den.size - num.size, 0))
+        return cls(num, den, float(dt))
+
+
+# --------------------------------------------------------------------------- Tustin
+def tustin(
+    tf: TransferFunction, fs: float, prewarp: float | None = None
+) -> DiscreteTransferFunction:
+    """Bilinear (Tustin) discretisation of a proper continuous transfer function.
+
+    ``fs`` is the sampling *frequency* in Hz (``dt = 1/fs``).  The map is
+    ``s = c (1 - z^-1)/(1 + z^-1)`` with ``c = 2/dt``, or, with ``prewarp``
+    (rad/s, below Nyquist ``pi*fs``), ``c = prewarp / tan(prewarp*dt/2)`` so that
+    the discrete response equals the continuous one exactly at ``prewarp``.
+    Implemented with polynomial algebra in ``w = z^-1``::
+
+        B(w) = sum_k num_k c^(k-n) (1-w)^k (1+w)^(n-k),   (same for A with den_k)
+
+    with ``n`` the denominator degree, then normalised so ``a[0] == 1``.
+    Exact continuous integrators (trailing zero coefficients of ``den``) are
+    mapped to exact ``(1 - z^-1)`` factors: the other denominator factor is
+    rounded to a grid of a few ulps so that the product is exact, hence
+    ``sum(a) == 0.0`` exactly and :meth:`DiscreteTransferFunction.bumpless_state`
+    holds its output.  Improper ``tf`` raises ``ValueError``.
+    """
+    if not isinstance(tf, TransferFunction):
+        raise TypeError(f"tustin expects a TransferFunction, got {type(tf).__name__}")
+    try:
+        fs = float(fs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"fs must be a positive number, got {fs!r}") from exc
+    if not (math.isfinite(fs) and fs > 0):
+        raise ValueError(f"fs must be finite and > 0, got {fs}")
+    if not tf.is_proper:
+        raise ValueError("tustin requires a proper transfer function")
+    dt = 1.0 / fs
+    if prewarp is None:
+        c = 2.0 * fs
+    else:
+        wp = float(prewarp)
+        if not (math.isfinite(wp) and 0 < wp < math.pi * fs):
+            raise ValueError(f"prewarp must be in (0, pi*fs) = (0, {math.pi * fs:g}) rad/s")
+        c = wp / math.tan(wp * dt / 2.0)
+    n = tf.den_degree
+    kint = _trailing_zeros(tf.den)  # exact integrators -> exact (1 - z^-1) factors
+
+    def mapped(desc: np.ndarray, drop: int) -> np.ndarray:
+        # sum_k coef_k c^(k-n) (1-w)^(k-drop) (1+w)^(n-k); terms with k < drop are zero
+        asc = desc[::-1]
+        out = np.zeros(n - drop + 1)
+        for k, coef in enumerate(asc):
+            if coef == 0:
+                continue
+            term = P.polymul(P.polypow([1.0, -1.0], k - drop), P.polypow([1.0, 1.0], n - k))
+            out[: term.size] += coef * c ** (k - n) * term
+        return out
+
+    b = mapped(tf.num, 0)
+    a_rest = mapped(tf.den, kint)
+    a0 = a_rest[0]
+    if a0 == 0:
+        raise ValueError(f"tustin map is singular: denominator has a root at s = {c:g}")
+    b = b / a0
+    a_rest = a_rest / a0
+    if kint:
+        # Put the integrator poles *exactly* at z = 1: quantise the remaining factor to
+        # a power-of-two grid fine enough (a few ulps) that multiplying by (1 - w)^kint
+        # is exact in floating point.  Then sum(a) == 0 (and the derivative conditions)
+        # hold exactly for the stored coefficients, so bumpless_state() does not drift.
+        bound = float(np.max(np.abs(a_rest))) * 2.0**kint * a_rest.size
+        q = 2.0 ** (math.ceil(math.log2(bound)) - 52)
+        a = np.round(a_rest / q) * q
+        a[0] = 1.0
+        for _ in range(kint):
+            a = np.concatenate([a, [0.0]]) - np.concatenate([[0.0], a])
+    else:
+        a = a_rest
+    return DiscreteTransferFunction(b, a, dt)
+
