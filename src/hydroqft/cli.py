@@ -257,15 +257,20 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json
     from .ident.equivalent import model_based_family
 
-    if args.method != "model":
-        raise HydroqftError(f"--method {args.method} is not available yet; use --method model")
     kind = args.family
     if kind not in ("force", "position"):
         raise HydroqftError(f"family '{kind}' is not available yet; use force or position")
     if args.samples < 1:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
-    fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
-                             seed=args.seed)
+    if args.method == "experiment":
+        if kind != "force":
+            raise HydroqftError("--method experiment is available for the force family only")
+        from .ident.experiment import experimental_family
+
+        fam = experimental_family(seed=args.seed)
+    else:
+        fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
+                                 seed=args.seed)
     payload = fam.to_json()
     files = []
     if args.out:

@@ -1,0 +1,254 @@
+"""LTI-equivalent plant families (thesis Sec. 4.2.2), experimental route.
+
+The thesis records closed-loop runs on the rig with a *proportional* force controller
+and a second-order prefilter, the gain tuned per operating condition (by trial and
+error) to a settling time of about 1 s and less than 5 % overshoot, over
+k_e 30-100 kN/m, p_s 500-1500 psi and set-points 500-1000 N; Golubev's method then fits
+``alpha_1 / ((s + alpha_2)(s + alpha_3))`` to every (valve voltage, force reading) pair,
+giving (4.36): alpha_1 in 1e4 [2.1, 21.5], alpha_2 in [0.01, 0.5], alpha_3 in [15.6, 44].
+
+Here the rig is the virtual one (:func:`hydroqft.sim.closed_loop.simulate`, friction,
+valve dead-band and quantized force sensor included) and the trial and error is a
+deterministic search over the gain (:func:`tune_proportional`).
+
+Choices (documented, not in the thesis):
+
+* Prefilter ``F(s) = 1 / (s/p + 1)^2`` (unit DC gain, critically damped). Its own 2 %
+  settling time is ``5.834 / p``, so by default ``p = 5.834 / target_settling``
+  (5.83 rad/s for 1 s): the filtered reference settles in the target time, and the loop
+  gain is then what decides how closely the force follows it.
+* Step figures are taken on the *measured* force ``f_meas`` (what the operator sees),
+  relative to its own final value: friction / stick-slip and the dead-band make a pure
+  P loop stop short of the set-point, an error the thesis accepted; it is reported as
+  ``steady_state_error`` (set-point minus final value).
+* The fit uses the measured, quantized force ``f_meas`` (as on the real rig) over the
+  first ``fit_window`` seconds (1.5 s by default) of the record. After the transient the
+  voltage sits inside the dead-band while friction holds the force: that part carries no
+  information about the linear dynamics and, fitted with the near-integrating form,
+  gives complex or negative poles (whole 4 s records: most fits fail or score < 0 %).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import HydroqftError
+from ..lti import TransferFunction
+from ..params.actuator import ActuatorParameters
+from ..sim.closed_loop import Controllers, RigSetup, simulate
+from ..sim.metrics import step_metrics
+from ..sim.profiles import Segment
+from ..sim.result import SimulationResult
+from .equivalent import EquivalentFamily
+from .golubev import GolubevEstimator
+
+#: p * t_s of a critically damped double pole at the 2 % band: (1 + x) exp(-x) = 0.02
+CRITICAL_SETTLING_PRODUCT = 5.8335
+#: the thesis's operating range (Sec. 4.2.2): k_e (N/m), p_s (Pa), set-point (N)
+PSI = 6894.757293168361
+K_E_RANGE = (30e3, 100e3)
+P_S_RANGE = (500 * PSI, 1500 * PSI)
+SET_POINT_RANGE = (500.0, 1000.0)
+#: gain search: log grid over [KP_MIN, KP_MAX] V/N, then a finer grid about the best
+KP_MIN, KP_MAX = 1e-3, 1.0
+_COARSE_PER_DECADE = 4
+_REFINE_POINTS = 7
+_SETTLING_TIE = 0.02        # s: settling times this close count as equally fast
+
+
+def prefilter(pole: float) -> TransferFunction:
+    """Second-order prefilter ``1 / (s/p + 1)^2`` with double pole at ``-pole`` rad/s."""
+    if not (math.isfinite(pole) and pole > 0):
+        raise HydroqftError(f"prefilter pole = {pole} rad/s must be a positive number")
+    return TransferFunction([pole ** 2], [1.0, 2.0 * pole, pole ** 2])
+
+
+def default_prefilter_pole(target_settling: float = 1.0) -> float:
+    """The pole that makes the prefilter alone settle (2 %) in ``target_settling`` s."""
+    if not (math.isfinite(target_settling) and target_settling > 0):
+        raise HydroqftError(f"target_settling = {target_settling} s must be positive")
+    return CRITICAL_SETTLING_PRODUCT / target_settling
+
+
+@dataclass(frozen=True)
+class TunedLoop:
+    """Result of :func:`tune_proportional` (figures on the measured force)."""
+
+    kp: float                       # V/N
+    prefilter_pole: float           # rad/s
+    settling_time: float            # s, 2 % band about the final value
+    overshoot_percent: float        # about the final value
+    steady_state_error: float       # N, set-point minus final value
+    u_peak: float                   # V
+    meets_spec: bool                # overshoot < max and settling <= 1.5 x target
+    evaluations: int                # simulations run by the search
+    result: SimulationResult = field(repr=False, compare=False)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"kp": self.kp, "prefilter_pole": self.prefilter_pole,
+                "settling_time": self.settling_time,
+                "overshoot_percent": self.overshoot_percent,
+                "steady_state_error": self.steady_state_error, "u_peak": self.u_peak}
+
+
+def _run(params: ActuatorParameters, set_point: float, kp: float, pole: float,
+         duration: float, seed: int) -> SimulationResult:
+    setup = RigSetup(params, duration, control="force",
+                     schedule=(Segment(0.0, force=float(set_point)),),
+                     controllers=Controllers(force=TransferFunction([kp], [1.0]),
+                                             force_prefilter=prefilter(pole)),
+                     seed=seed, name=f"experiment kp={kp:.4g}")
+    return simulate(setup)
+
+
+def _figures(res: SimulationResult, set_point: float) -> dict[str, float]:
+    y = res["f_meas"]
+    final = float(step_metrics(res.t, y, set_point, y0=0.0)["final_value"])
+    m = step_metrics(res.t, y, final, y0=0.0) if final > 0 else {
+        "settling_time": math.nan, "overshoot_percent": math.inf}
+    return {"settling_time": float(m["settling_time"]),
+            "overshoot_percent": float(m["overshoot_percent"]),
+            "steady_state_error": float(set_point - final),
+            "u_peak": float(np.max(np.abs(res["u"])))}
+
+
+def tune_proportional(params: ActuatorParameters, set_point: float,
+                      prefilter_pole: float | None = None, *, target_settling: float = 1.0,
+                      max_overshoot: float = 5.0, duration: float = 4.0,
+                      seed: int = 0) -> TunedLoop:
+    """The thesis's trial and error, made deterministic.
+
+    Candidate gains: a log grid of ``KP_MIN..KP_MAX`` V/N (4 per decade), then 7 points
+    between the best coarse gain's neighbours (about 20 simulations). A gain qualifies if
+    the measured force settles (2 % about its final value) within the record, overshoots
+    less than ``max_overshoot`` % and the voltage stays below saturation (the prefilter
+    is there to prevent it). Of those, the fastest settling wins; settling times within
+    0.02 s are ties, broken towards the lower gain (more margin, less noise).
+    """
+    if not (math.isfinite(set_point) and set_point > 0):
+        raise HydroqftError(f"set_point = {set_point} N must be a positive force")
+    if not max_overshoot > 0:
+        raise HydroqftError(f"max_overshoot = {max_overshoot} % must be positive")
+    pole = default_prefilter_pole(target_settling) if prefilter_pole is None \
+        else float(prefilter_pole)
+    prefilter(pole)                                     # validates the pole
+    tried: dict[float, tuple[dict[str, float], SimulationResult]] = {}
+
+    def evaluate(kp: float) -> None:
+        if kp not in tried:
+            res = _run(params, set_point, kp, pole, duration, seed)
+            tried[kp] = (_figures(res, set_point), res)
+
+    def feasible(kp: float) -> bool:
+        f = tried[kp][0]
+        return (math.isfinite(f["settling_time"]) and f["overshoot_percent"] < max_overshoot
+                and f["u_peak"] < 0.999 * params.u_max)
+
+    def best() -> float | None:
+        ok = sorted(k for k in tried if feasible(k))
+        if not ok:
+            return None
+        fastest = min(tried[k][0]["settling_time"] for k in ok)
+        return next(k for k in ok if tried[k][0]["settling_time"] <= fastest + _SETTLING_TIE)
+
+    n = int(round(math.log10(KP_MAX / KP_MIN) * _COARSE_PER_DECADE)) + 1
+    coarse = list(np.geomspace(KP_MIN, KP_MAX, n))
+    for kp in coarse:
+        evaluate(float(kp))
+    kp0 = best()
+    if kp0 is None:
+        raise HydroqftError(f"no proportional gain in [{KP_MIN}, {KP_MAX}] V/N meets "
+                            f"overshoot < {max_overshoot} % without saturating at "
+                            f"set-point {set_point} N")
+    i = coarse.index(kp0)
+    lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, n - 1)]
+    for kp in np.geomspace(lo, hi, _REFINE_POINTS + 2)[1:-1]:
+        evaluate(float(kp))
+    kp = best()
+    assert kp is not None
+    figs, res = tried[kp]
+    meets = (figs["overshoot_percent"] < max_overshoot
+             and figs["settling_time"] <= 1.5 * target_settling)
+    return TunedLoop(kp, pole, figs["settling_time"], figs["overshoot_percent"],
+                     figs["steady_state_error"], figs["u_peak"], bool(meets), len(tried), res)
+
+
+@dataclass(frozen=True)
+class ExperimentalFamily(EquivalentFamily):
+    """An :class:`EquivalentFamily` plus what was skipped on the way."""
+
+    skipped: tuple[dict[str, Any], ...] = field(default=(), repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        out = super().to_json()
+        out["skipped"] = len(self.skipped)
+        return out
+
+
+def default_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
+    """Grid over the thesis's range: ``n_per_axis`` values of k_e (N/m), p_s (Pa) and
+    set-point (N) each, ends included (2: the 8 vertices, "the extreme conditions")."""
+    if n_per_axis < 2:
+        raise HydroqftError(f"n_per_axis = {n_per_axis}: use >= 2 (the range's ends)")
+    axes = [np.linspace(*r, n_per_axis) for r in (K_E_RANGE, P_S_RANGE, SET_POINT_RANGE)]
+    return [{"k_e": float(k), "p_s": float(p), "set_point": float(f)}
+            for k, p, f in itertools.product(*axes)]
+
+
+def experimental_family(conditions: list[dict[str, float]] | None = None, *,
+                        n_per_axis: int = 2, seed: int = 0,
+                        params: ActuatorParameters | None = None,
+                        target_settling: float = 1.0, max_overshoot: float = 5.0,
+                        duration: float = 4.0, fit_window: float = 1.5,
+                        min_fit_percent: float = 50.0) -> ExperimentalFamily:
+    """Tune, record and fit every condition (dicts with ``k_e`` in N/m, ``p_s`` in Pa and
+    ``set_point`` in N; default :func:`default_conditions`).
+
+    The fit is Golubev's alpha form on ``(t, u, f_meas)`` over ``[0, fit_window]``.
+    A condition is skipped (and listed in ``skipped`` with the reason) when no gain meets
+    the overshoot limit, when the fitted poles are complex or not of the thesis form
+    (alpha_1, alpha_3 > 0, finite), or when the fit scores below ``min_fit_percent``.
+    ``seed`` seeds the sensor noise of every run; the result is deterministic.
+    """
+    base = params or ActuatorParameters.default()
+    conditions = default_conditions(n_per_axis) if conditions is None else list(conditions)
+    if not fit_window > 0:
+        raise HydroqftError(f"fit_window = {fit_window} s must be positive")
+    est = GolubevEstimator(0, 2, form="alpha")
+    alphas, fits, conds, skipped = [], [], [], []
+    for cond in conditions:
+        pr = base.with_overrides(k_e=cond["k_e"], p_s=cond["p_s"])
+        try:
+            tuned = tune_proportional(pr, cond["set_point"], target_settling=target_settling,
+                                      max_overshoot=max_overshoot, duration=duration,
+                                      seed=seed)
+        except HydroqftError as exc:
+            skipped.append({**cond, "reason": f"tuning: {exc}"})
+            continue
+        res = tuned.result
+        keep = res.t <= fit_window + 1e-9
+        try:
+            est.fit(res.t[keep], res["u"][keep], res["f_meas"][keep])
+        except HydroqftError as exc:
+            skipped.append({**cond, **tuned.as_dict(), "reason": f"fit: {exc}"})
+            continue
+        a = np.asarray(est.alphas_, dtype=float)
+        fp = float(est.fit_percent_)
+        if not (np.all(np.isfinite(a)) and a[0] > 0 and a[2] > 0):
+            skipped.append({**cond, **tuned.as_dict(), "reason": f"not of the form: {a}"})
+            continue
+        if not fp >= min_fit_percent:
+            skipped.append({**cond, **tuned.as_dict(), "reason": f"fit {fp:.1f} %"})
+            continue
+        alphas.append(a)
+        fits.append(fp)
+        conds.append({**cond, **tuned.as_dict()})
+    if not alphas:
+        raise HydroqftError("no operating condition gave a fit of the thesis's form")
+    return ExperimentalFamily("force-experiment", np.array(alphas), np.array(fits), conds,
+                              skipped=tuple(skipped))
