@@ -125,3 +125,21 @@ def test_user_rig_config_file(tmp_path, capsys):
     assert par["A_i"] == pytest.approx(1.5e-3)
     assert par["p_s"] == pytest.approx(1e7)
     assert par["k_e"] == pytest.approx(6e4)       # --set wins over the file and scenario
+
+
+def test_hysteresis_and_dwell_prevent_chattering():
+    """Provoke chattering: the schedule asks for free space (force 0 N) with a position
+    target 20 mm inside the spring and a noisy load cell. The plain threshold switch
+    chatters (about 260 switches in 4 s here); hysteresis and a dwell time bound it."""
+    params = P.with_overrides(x_star=0.03, k_e=35e3, sigma_f=5.0)
+    sched = (Segment(0.0, 0.05, 0.0),)
+
+    def switches(hyst, dwell):
+        sw = SwitchingConfig(threshold=50.0, hysteresis=hyst, min_dwell=dwell)
+        return simulate(RigSetup(params, 4.0, control="contact", schedule=sched,
+                                 controllers=C, switching=sw, seed=2)).switches
+
+    plain, hyst, dwell = switches(0.0, 0.0), switches(20.0, 0.0), switches(0.0, 0.5)
+    assert plain > 100
+    assert hyst < plain / 5
+    assert dwell <= 2 * (4.0 / 0.5) + 1       # at most one switch pair per dwell time

@@ -181,3 +181,13 @@ def test_user_copy_of_a_scenario_runs(tmp_path):
     res = run_scenario(load_scenario(mine))
     for m in res.metrics["runs"].values():
         assert abs(m["final_value"] - 600.0) < 12.0
+
+
+def test_filippov_condition_is_reported_per_contact_event(results):
+    for name in ("fig6.2", "table6.1"):
+        for label, m in results[name].metrics["runs"].items():
+            events = m["contact_events"]
+            assert len(events) == 1, (name, label)
+            ev = events[0]
+            assert ev["filippov_unique"] == (ev["approach_velocity"] > ev["desired_velocity"])
+            assert ev["approach_velocity"] > 0.0

@@ -14,7 +14,10 @@ Metrics (all SI):
   when the step ends in force control and on the position otherwise;
 * contact: ``contact_time`` (first touch, s), ``switch_time`` (first switch to
   force control), ``approach_velocity`` (velocity at first touch, m/s),
-  ``rebounds`` (contact losses while in force control), ``switches``;
+  ``rebounds`` (contact losses while in force control), ``switches``, and
+  ``contact_events``: per switch to force control its time, velocity, the desired
+  (prefiltered) velocity and whether the Filippov uniqueness condition of Sec. 6.2.2
+  (approach faster than desired, xdot > xdot_d) holds;
 * characterization (``voltages``): ``steady_velocity`` as [voltage, velocity]
   pairs (Fig. 2.4), velocity averaged over the last quarter of each run, and
   ``steady_friction`` as [velocity, friction force] pairs from (2.4) (Fig. 2.5).
@@ -215,4 +218,25 @@ def _contact_metrics(res: SimulationResult) -> dict[str, Any]:
         out["rebounds"] = int(np.sum(lost))
     if np.any(mode == 2):
         out["switch_time"] = float(t[int(np.argmax(mode == 2))])
+    out["contact_events"] = _switch_events(res)
     return out
+
+
+def _switch_events(res: SimulationResult) -> list[dict[str, Any]]:
+    """Every switch from position to force control, with the Filippov uniqueness
+    condition of Sec. 6.2.2: at the switching surface the actuator must approach faster
+    than the desired (prefiltered) position moves, xdot > xdot_d (Theorem 14 applies)."""
+    t, x, mode, rf = res.t, res["x"], res["mode"], res["r_filtered"]
+    events = []
+    for k in np.nonzero((mode[1:] == 2) & (mode[:-1] == 1))[0] + 1:
+        if k < 2:
+            continue
+        # velocities over the last sample period before the switch (stick-slip makes the
+        # instantaneous velocity at a sample instant meaningless): actual from the piston
+        # travel, desired from the prefiltered position reference
+        dt = t[k] - t[k - 1]
+        v_sw = float((x[k] - x[k - 1]) / dt)
+        v_d = float((rf[k - 1] - rf[k - 2]) / dt)
+        events.append({"time": float(t[k]), "approach_velocity": v_sw,
+                       "desired_velocity": v_d, "filippov_unique": bool(v_sw > v_d)})
+    return events
