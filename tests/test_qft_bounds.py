@@ -152,6 +152,70 @@ def test_tracking_many_plants_default_grid():
         check_match(bs.intervals(0, p, "tracking"), tracking_brute(P[0], P0[0], ph, 2.0))
 
 
+def check_match_on(xg, intervals, mask, tol=0.05):
+    """As :func:`check_match` on the dB grid ``xg``."""
+    got = member(intervals, xg)
+    bnd = np.array([e for iv in intervals for e in iv if np.isfinite(e)])
+    away = (np.min(np.abs(xg[:, None] - bnd[None, :]), axis=1) > tol if bnd.size
+            else np.ones_like(xg, dtype=bool))
+    np.testing.assert_array_equal(got[away], mask[away])
+    i = np.flatnonzero(np.diff(mask.astype(int)) != 0)
+    be = 0.5 * (xg[i] + xg[i + 1])
+    inside = (bnd >= xg[0] + tol) & (bnd <= xg[-1] - tol)
+    assert be.size == np.count_nonzero(inside)
+    for e in be:
+        assert np.min(np.abs(bnd - e)) <= tol
+
+
+def tracking_brute_on(xg, plants, p0, phi_deg, delta):
+    L = (10.0 ** (xg / 20.0) * np.exp(1j * np.radians(phi_deg)))[:, None] * (plants / p0)[None, :]
+    T = np.abs(L / (1 + L))
+    return T.max(axis=1) / T.min(axis=1) <= delta
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tracking_boundary_above_the_initial_grid(seed):
+    # delta = 1.0005 (0.004 dB): allowed only for |L0| far above +60 dB - min|p_k|
+    fam = random_family(3, 60 + seed)
+    spec = Tracking(Tu=1.0005, Tl=1.0)
+    phases = np.sort(np.random.default_rng(seed).uniform(-360, 0, 8))
+    omega = np.array([0.7])
+    bs = compute_bounds(fam, [spec], omega, phases, tracking_step_db=0.05)
+    P, P0 = fam.templates(omega), fam.nominal_response(omega)
+    rmin = 20 * np.log10(np.abs(P[0] / P0[0])).min()
+    highest = []
+    for p, ph in enumerate(phases):
+        iv = bs.intervals(0, p, "tracking")
+        assert iv and iv[-1][1] == np.inf  # never empty: high |L0| always tracks
+        highest.append(iv[-1][0])
+        check_match(iv, tracking_brute(P[0], P0[0], ph, 1.0005))
+    assert max(highest) > 60.0 - rmin  # the case the old fixed grid missed
+
+
+def test_tracking_force_family_low_frequencies_vs_brute_force():
+    """Thesis force family (4.46) with Tu/Tl of (4.22): boundaries at 80..140 dB."""
+    from hydroqft.control.library import get
+
+    def mk(a1, a2, a3):
+        return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
+
+    fam = PlantFamily.from_box(mk, {"a1": (1.7e4, 2.59e5), "a2": (-0.0025, 0.048),
+                                    "a3": (17.3, 45.6)}, n=3)
+    spec = Tracking(Tu=get("Tu_4.22a"), Tl=get("Tl_4.22b"))
+    omega = np.array([0.01, 0.05, 0.1])
+    phases = np.arange(-355.0, 0.0, 25.0)
+    bs = compute_bounds(fam, [spec], omega, phases)
+    assert np.all(bs.specs["tracking"].count >= 1)
+    P, P0 = fam.templates(omega), fam.nominal_response(omega)
+    d = spec.delta(omega)
+    xg = np.linspace(40.0, 200.0, 16001)
+    for f in range(omega.size):
+        for p, ph in enumerate(phases):
+            iv = bs.intervals(f, p, "tracking")
+            assert iv[-1][0] > 60.0 and iv[-1][1] == np.inf
+            check_match_on(xg, iv, tracking_brute_on(xg, P[f], P0[f], ph, d[f]))
+
+
 def test_margin_db_and_pandas():
     fam = PlantFamily.from_transfer_functions([TransferFunction([1.0], [1.0, 1.0])])
     bs = compute_bounds(fam, [Sensitivity(M=2.0)], [1.0])

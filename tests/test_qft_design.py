@@ -81,3 +81,21 @@ def test_design_position_is_verified():
     assert [c["worst_margin_db"] for c in res.to_json()] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
     assert r["nominal_stable"]
+
+
+def test_vectorised_margins_match_margin_db():
+    from hydroqft.qft import _kernels as K
+
+    fam = PlantFamily.from_transfer_functions([P, TransferFunction([2.0], [1.0, 3.0, 0.0])])
+    w = np.array([0.1, 1.0, 10.0])
+    b = compute_bounds(fam, [RobustStability(M=1.3), Sensitivity(M=0.5, w_hi=0.2)], w,
+                       np.arange(-350.0, -10.0, 7.0))
+    rng = np.random.default_rng(0)
+    L = 10 ** rng.uniform(-2, 2, 300) * np.exp(1j * rng.uniform(-4 * np.pi, 4 * np.pi, 300))
+    fidx = rng.integers(0, w.size, 300)
+    out = np.empty(300)
+    c = b.composite
+    K.bound_margins(c.lo, c.hi, c.count, b.phases, fidx, 20 * np.log10(np.abs(L)),
+                    np.degrees(np.angle(L)), out)
+    ref = [b.margin_db(int(f), v) for f, v in zip(fidx, L, strict=True)]
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)

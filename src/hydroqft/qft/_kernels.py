@@ -268,32 +268,38 @@ def intersect_allowed(los, his, cnts, cap):
 
 
 @nb.njit(cache=True, inline="always")
-def _spread_excess(x, r, c, delta2):
-    """``max_k |T_k|^2 - delta^2 min_k |T_k|^2`` at ``|L0| = x`` dB (<= 0: allowed)."""
-    g = 10.0 ** (x / 20.0)
-    tmax = 0.0
-    tmin = _INF
+def _spread_excess(x, r, c, dm1):
+    """Sign of ``max_k |T_k|^2 - delta^2 min_k |T_k|^2`` at ``|L0| = x`` dB (<= 0: allowed).
+
+    Evaluated as ``D_max - delta^2 D_min`` with ``D_k = 1/|T_k|^2 = 1 + e_k``,
+    ``e_k = v_k^2 + 2 c_k v_k``, ``v_k = 1/(g r_k)`` and ``dm1 = delta^2 - 1``:
+    ``(e_max - e_min) - dm1 (1 + e_min)``; free of the cancellation of ``|T_k| -> 1``
+    at large ``g`` (where tracking is decided when ``delta -> 1``).
+    """
+    vg = 10.0 ** (-x / 20.0)
+    emax = -_INF
+    emin = _INF
     for k in range(r.size):
-        u = g * r[k]
-        d = 1.0 + 2.0 * u * c[k] + u * u
-        if d <= 0.0:
-            return _INF
-        t = u * u / d
-        if t > tmax:
-            tmax = t
-        if t < tmin:
-            tmin = t
-        if tmax > delta2 * tmin:  # the excess only grows with more plants
+        v = vg / r[k]
+        e = v * (v + 2.0 * c[k])
+        if e > emax:
+            emax = e
+        if e < emin:
+            emin = e
+        if emax - emin > dm1 * (1.0 + emin):  # the excess only grows with more plants
             break
-    return tmax - delta2 * tmin
+    return (emax - emin) - dm1 * (1.0 + emin)
 
 
 @nb.njit(cache=True)
-def tracking_bounds(r, theta, phi, delta2, xlo, xhi, step, tol, active, cap):
+def tracking_bounds(r, theta, phi, dm1, xlo, xhi, xcap, step, tol, active, cap):
     """Allowed ``|L0|`` (dB) for the tracking spread: grid of ``step`` dB then bisection.
 
-    ``r, theta``: ``(F, K)`` magnitude/phase (rad) of ``P_k/P_0``; ``xlo, xhi``:
-    ``(F,)`` grid range in dB; each sign change is bisected to ``tol`` dB.
+    ``r, theta``: ``(F, K)`` magnitude/phase (rad) of ``P_k/P_0``; ``dm1``: ``(F,)``
+    ``delta^2 - 1``; ``xlo, xhi``: ``(F,)`` grid range in dB; each sign change is
+    bisected to ``tol`` dB.  While the state at the upper end is forbidden the
+    scan goes on in chunks of 60 dB up to ``xcap`` dB (for ``delta > 1`` the
+    spread tends to 1 as ``|L0| -> inf``, so a high enough ``|L0|`` is allowed).
     """
     F, K = r.shape
     P = phi.size
@@ -304,7 +310,9 @@ def tracking_bounds(r, theta, phi, delta2, xlo, xhi, step, tol, active, cap):
     rr = np.empty(K)
     for f in range(F):
         n = int(math.ceil((xhi[f] - xlo[f]) / step)) + 1
-        xs = np.linspace(xlo[f], xhi[f], n)
+        h = (xhi[f] - xlo[f]) / (n - 1) if n > 1 else step
+        n_ext = int(math.ceil(60.0 / h))
+        d = dm1[f]
         for k in range(K):
             rr[k] = r[f, k]
         for p in range(P):
@@ -316,16 +324,23 @@ def tracking_bounds(r, theta, phi, delta2, xlo, xhi, step, tol, active, cap):
             for k in range(K):
                 c[k] = math.cos(phi[p] + theta[f, k])
             m = 0
-            prev_ok = _spread_excess(xs[0], rr, c, delta2[f]) <= 0.0
+            prev_ok = _spread_excess(xlo[f], rr, c, d) <= 0.0
             start = -_INF if prev_ok else 0.0
-            for i in range(1, n):
-                ok = _spread_excess(xs[i], rr, c, delta2[f]) <= 0.0
+            n_end = n
+            i = 1
+            while True:
+                if i >= n_end:
+                    if prev_ok or d <= 0.0 or xlo[f] + (n_end - 1) * h >= xcap:
+                        break
+                    n_end += n_ext  # top still forbidden: extend the scan by 60 dB
+                x1 = xlo[f] + i * h
+                ok = _spread_excess(x1, rr, c, d) <= 0.0
                 if ok != prev_ok:
-                    a = xs[i - 1]
-                    b = xs[i]
+                    a = x1 - h
+                    b = x1
                     while b - a > tol:
                         mid = 0.5 * (a + b)
-                        if (_spread_excess(mid, rr, c, delta2[f]) <= 0.0) == prev_ok:
+                        if (_spread_excess(mid, rr, c, d) <= 0.0) == prev_ok:
                             a = mid
                         else:
                             b = mid
@@ -338,6 +353,7 @@ def tracking_bounds(r, theta, phi, delta2, xlo, xhi, step, tol, active, cap):
                             hi[f, p, m] = edge
                         m += 1
                     prev_ok = ok
+                i += 1
             if prev_ok:
                 if m < cap:
                     lo[f, p, m] = start
@@ -345,3 +361,52 @@ def tracking_bounds(r, theta, phi, delta2, xlo, xhi, step, tol, active, cap):
                 m += 1
             cnt[f, p] = m
     return lo, hi, cnt
+
+
+@nb.njit(cache=True, inline="always")
+def _margin_at(lo, hi, n, x):
+    if n == 0:
+        return -_INF
+    best = -_INF
+    for i in range(n):
+        a = lo[i]
+        b = hi[i]
+        if a <= x <= b:
+            return min(x - a, b - x)
+        d = -(a - x) if x < a else -(x - b)
+        if d > best:
+            best = d
+    return best
+
+
+@nb.njit(cache=True)
+def bound_margins(lo, hi, cnt, phases, fidx, x, ph, out):
+    """Vectorised :meth:`BoundSet.margin_db`: ``out[j]`` for ``|L0| = x[j]`` dB, phase
+    ``ph[j]`` deg at bound frequency ``fidx[j]`` (same phase mapping and interpolation)."""
+    P = phases.size
+    p0 = phases[0]
+    p1 = phases[P - 1]
+    span = p1 - p0
+    for j in range(fidx.size):
+        f = fidx[j]
+        q = p0 + np.mod(ph[j] - p0, 360.0)
+        if q > p1:
+            if span >= 360.0 - 1e-9 or q - p1 > 360.0 - (q - p0):
+                q = p0 if q - p1 > 360.0 - (q - p0) else p1
+            else:
+                q = p1
+        k = np.searchsorted(phases, q)
+        k = min(max(k, 1), P - 1)
+        pa = phases[k - 1]
+        pb = phases[k]
+        ma = _margin_at(lo[f, k - 1], hi[f, k - 1], cnt[f, k - 1], x[j])
+        mb = _margin_at(lo[f, k], hi[f, k], cnt[f, k], x[j])
+        w = 0.0 if pb == pa else min(max((q - pa) / (pb - pa), 0.0), 1.0)
+        if w == 0.0:
+            out[j] = ma
+        elif w == 1.0:
+            out[j] = mb
+        elif math.isinf(ma) or math.isinf(mb):
+            out[j] = ma if w < 0.5 else mb
+        else:
+            out[j] = (1.0 - w) * ma + w * mb

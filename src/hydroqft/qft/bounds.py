@@ -15,8 +15,14 @@ with ``p_k = P_k/P_0``.
   are accurate to ``tracking_tol_db``; an allowed or forbidden sliver narrower
   than the grid step can be missed.  The grid spans
   ``[-60 dB - max_k |p_k|dB, +60 dB - min_k |p_k|dB]`` where the loops are
-  far below/above 1 and the spread is constant to ~0.02 dB; the end states
-  are extended to ``-inf`` / ``+inf``.
+  far below/above 1.  Below the grid the spread is constant (``max|p_k|/min|p_k|``)
+  and the lower end state is extended to ``-inf``.  Above it the spread tends
+  to 1 only like ``1/|L0|``; where ``|Tu|/|Tl|`` is close to 1 (low
+  frequencies) the allowed set starts far above the grid, so while the top
+  state is forbidden the scan is extended in 60 dB chunks (up to 300 dB,
+  i.e. until ``|L0|`` reaches ``1e15``); the final top state is extended to
+  ``+inf``.  The spread is evaluated as ``D_max - delta^2 D_min`` with
+  ``D_k = |1 + L_k|^2/|L_k|^2``, without the cancellation of ``|T_k| -> 1``.
 
 The allowed set per (frequency, phase) is a sorted list of disjoint dB
 intervals ``[lo, hi]`` (``-inf``/``+inf`` for unbounded ends); multi-valued
@@ -45,6 +51,9 @@ from hydroqft.qft.specs import (
 from hydroqft.qft.templates import PlantFamily, _as_omega
 
 __all__ = ["BoundSet", "IntervalBound", "compute_bounds"]
+
+#: highest ``|L0|`` (dB) the tracking scan extends to while its top state is forbidden
+_TRACKING_CAP_DB = 300.0
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -254,10 +263,12 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
             # extremes of |p_k| first so that forbidden points exit early
             order = np.argsort(rdb.max(axis=0) + rdb.min(axis=0), kind="stable")
             order = np.ravel(np.column_stack([order, order[::-1]]))[: order.size]
+            # delta^2 - 1 without cancellation (delta -> 1 at low frequencies)
+            dm1 = np.ascontiguousarray((delta - 1.0) * (delta + 1.0), dtype=float)
             lo, hi, cnt = _run_with_cap(
                 K.tracking_bounds, np.ascontiguousarray(r[:, order]),
-                np.ascontiguousarray(theta[:, order]), phi, delta * delta, xlo, xhi,
-                float(tracking_step_db), float(tracking_tol_db), active)
+                np.ascontiguousarray(theta[:, order]), phi, dm1, xlo, xhi,
+                _TRACKING_CAP_DB, float(tracking_step_db), float(tracking_tol_db), active)
         else:
             a, b, c = (np.ascontiguousarray(v, dtype=float)
                        for v in _quadratic_coeffs(spec, w, r, np.abs(p0), plants))

@@ -35,6 +35,10 @@ name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
     [design]
     frequencies = [...]           # design frequencies (rad/s)
     extra_frequencies = [...]     # optional, bound frequencies used by design() only
+    dense_ratio = 1.1             # optional: design() also bounds a geometric grid of this
+                                  # ratio from max(frequencies)/100 to 10 max(frequencies)
+                                  # (resonances cannot slip between bound frequencies);
+                                  # 0 turns it off
     seed = 0
 
     [controller]                  # structure of G (see ControllerStructure)
@@ -120,6 +124,7 @@ class Design:
     tracking: Tracking | None = None
     seed: int = 0
     maxiter: int = 150
+    dense_ratio: float = 1.1
     bounds_w_lo: tuple = ()
     path: str | None = None
     raw: dict = field(default_factory=dict, repr=False)
@@ -293,6 +298,11 @@ def load_design(path_or_name) -> Design:
     if omega.size == 0:
         raise HydroqftError(f"{p}: design.frequencies is empty")
     extra = _freqs(des.get("extra_frequencies", []), "design.extra_frequencies")
+    dense_ratio = des.get("dense_ratio", 1.1)
+    if (isinstance(dense_ratio, bool) or not isinstance(dense_ratio, (int, float))
+            or not (dense_ratio == 0 or 1.0 < dense_ratio <= 10.0)):
+        raise HydroqftError("design.dense_ratio must be 0 (off) or a number in (1, 10]")
+    dense_ratio = float(dense_ratio)
     ctrl = dict(raw.get("controller", {}))
     thesis_G = ctrl.pop("thesis", None)
     structure = ControllerStructure.from_mapping(ctrl)
@@ -313,6 +323,7 @@ def load_design(path_or_name) -> Design:
                   extra_omega=extra, structure=structure, prefilter_structure=pstruct,
                   thesis_G=thesis_G, thesis_F=thesis_F, tracking=tracking,
                   seed=int(des.get("seed", 0)), maxiter=int(des.get("maxiter", 150)),
+                  dense_ratio=dense_ratio,
                   bounds_w_lo=bwlo, path=str(p), raw=raw)
 
 
@@ -376,25 +387,15 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     ``specs``) comes from the dense-grid verification only.
     """
     d = _as_design(design)
-    w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega]))
+    w_dense = np.empty(0)
+    if d.dense_ratio > 0:
+        wmax = float(d.omega.max())
+        n = int(np.ceil(np.log(1000.0) / np.log(d.dense_ratio))) + 1
+        w_dense = np.geomspace(wmax / 100.0, 10.0 * wmax, n)
+    w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega, w_dense]))
     specs0 = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
               for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
     bounds = compute_bounds(d.family, specs0, w_bounds)
-    # A spec whose bound is empty at every phase at its lowest frequencies (tracking at
-    # very low omega: |Tu|/|Tl| -> 1 needs |L0| beyond the bound grid) would make every
-    # controller infeasible; drop it there for the bounds only (verify still checks it).
-    specs_b, dropped = [], {}
-    for (name, ib), spec in zip(bounds.specs.items(), specs0, strict=True):
-        empty = np.all(ib.count == 0, axis=1) & ib.active
-        k = 0
-        while k < empty.size and empty[k]:
-            k += 1
-        if 0 < k < empty.size and not np.any(empty[k:]):
-            spec = dataclasses.replace(spec, w_lo=float(np.sqrt(w_bounds[k - 1] * w_bounds[k])))
-            dropped[name] = [float(v) for v in w_bounds[:k]]
-        specs_b.append(spec)
-    if dropped:
-        bounds = compute_bounds(d.family, specs_b, w_bounds)
     shaped = shape_loop(bounds, d.nominal, d.structure, seed=d.seed if seed is None else seed,
                         maxiter=d.maxiter if maxiter is None else maxiter,
                         w_hf=10.0 * float(d.omega.max()))
@@ -402,13 +403,12 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     F = None
     fit = None
     if d.tracking is not None:
-        w_band = np.geomspace(1e-2, 1e3, 61)
+        w_band = np.geomspace(1e-2, 1e3, 181)
         band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
         fit = fit_prefilter(band, structure=d.prefilter_structure)
         F = fit.F
     out = _report(d, G, F, "design")
     out["optimizer"] = {
-        "bounds_dropped": dropped,
         "loop": shaped.to_json(),
         "prefilter_fit": None if fit is None else {
             "feasible": bool(fit.feasible), "worst_margin_db": float(fit.worst_margin_db),

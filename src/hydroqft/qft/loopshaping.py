@@ -19,8 +19,9 @@ Penalty formulation: ``cost = hf_gain_db + BIG * (sum v + sum v^2) + BIG * UNSTA
 with ``v = max(0, target - margin)`` (a small positive ``target`` keeps the
 optimum strictly inside the bounds).  Parameters are log10 of the gain and
 of the corner frequencies (bounded, default 0.1..1000 rad/s) and the
-dampings (0.2..1.5).  Optimiser: seeded :func:`scipy.optimize.differential_evolution`
-(deterministic) followed by a Nelder-Mead polish.
+dampings (0.35..1.5; lightly damped controller poles let resonances
+slip between the bound frequencies).  Optimiser: seeded
+:func:`scipy.optimize.differential_evolution` (deterministic) followed by a Nelder-Mead polish.
 
 The result is re-checked on the returned ``G`` (margins and stability are
 recomputed, not copied from the optimiser).  When no controller of the
@@ -37,6 +38,7 @@ import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.qft import _kernels as K
 from hydroqft.qft.analysis import StabilityReport, nominal_stability
 from hydroqft.qft.bounds import BoundSet
 
@@ -67,7 +69,7 @@ class ControllerStructure:
     real_poles: int = 0
     complex_poles: int = 0
     corner_range: tuple[float, float] = (0.1, 1000.0)
-    damping_range: tuple[float, float] = (0.2, 1.5)
+    damping_range: tuple[float, float] = (0.35, 1.5)
     gain_decades: float = 6.0
 
     def __post_init__(self):
@@ -264,16 +266,22 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     lo_b = np.array([a for a, _ in lims])
     hi_b = np.array([b for _, b in lims])
     n_eval = [0]
+    comp = bounds.composite
+    idx = np.ascontiguousarray(idx, dtype=np.int64)
+    if bounds.phases.size < 2:
+        raise HydroqftError("the bounds' phase grid needs at least 2 phases for loop shaping")
 
     def evaluate(x):
         G = st.build(x)
         L = p0 * G.freqresp(omega)
-        m = np.empty(omega.size)
-        for j, (f, v) in enumerate(zip(idx, L, strict=True)):
-            if v == 0 or not np.isfinite(v):
-                m[j] = _MARGIN_FLOOR
-            else:
-                m[j] = max(bounds.margin_db(int(f), v), _MARGIN_FLOOR)
+        good = (L != 0) & np.isfinite(L)
+        m = np.full(omega.size, _MARGIN_FLOOR)
+        if np.any(good):
+            Lg = L[good]
+            mg = np.empty(Lg.size)
+            K.bound_margins(comp.lo, comp.hi, comp.count, bounds.phases, idx[good],
+                            20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
+            m[good] = np.maximum(mg, _MARGIN_FLOOR)
         rep = nominal_stability(P0, G)
         hf = float(20.0 * np.log10(abs(G.freqresp(np.array([w_hf]))[0])))
         cross_v = 0.0
