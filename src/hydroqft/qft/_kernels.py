@@ -94,10 +94,11 @@ def _forbidden(A, B, C, tlo, thi, m):
 
 
 @nb.njit(cache=True)
-def _emit_allowed(tlo, thi, m, out_lo, out_hi, cap):
-    """Complement of the union of ``m`` forbidden intervals; returns the count."""
+def _emit_allowed(tlo, thi, m, out_lo, out_hi, cap, floor):
+    """Complement in ``(floor, inf)`` of the union of ``m`` forbidden intervals; returns
+    the count. ``floor`` is ``-inf`` on a dB axis and ``0`` on linear gains."""
     cnt = 0
-    a = -_INF
+    a = floor
     if m > 0:
         # fast path: all forbidden intervals overlap -> their union is one interval
         mxlo = tlo[0]
@@ -110,65 +111,8 @@ def _emit_allowed(tlo, thi, m, out_lo, out_hi, cap):
             mnlo = min(mnlo, tlo[j])
             mxhi = max(mxhi, thi[j])
         if mxlo <= mnhi:
-            if mnlo > -_INF:
-                out_lo[0] = -_INF
-                out_hi[0] = mnlo
-                cnt = 1
-            if mxhi < _INF:
-                if cnt < cap:
-                    out_lo[cnt] = mxhi
-                    out_hi[cnt] = _INF
-                cnt += 1
-            return cnt
-        order = np.argsort(tlo[:m])
-        cur_lo = tlo[order[0]]
-        cur_hi = thi[order[0]]
-        for j in range(1, m + 1):
-            if j < m:
-                lo = tlo[order[j]]
-                hi = thi[order[j]]
-                if lo <= cur_hi:
-                    if hi > cur_hi:
-                        cur_hi = hi
-                    continue
-            # close the merged forbidden interval [cur_lo, cur_hi]
-            if cur_lo > a:
-                if cnt < cap:
-                    out_lo[cnt] = a
-                    out_hi[cnt] = cur_lo
-                cnt += 1
-            if cur_hi > a:
-                a = cur_hi
-            if j < m:
-                cur_lo = lo
-                cur_hi = hi
-    if a < _INF:
-        if cnt < cap:
-            out_lo[cnt] = a
-            out_hi[cnt] = _INF
-        cnt += 1
-    return cnt
-
-
-@nb.njit(cache=True)
-def _emit_allowed_lin(tlo, thi, m, out_lo, out_hi, cap):
-    """As :func:`_emit_allowed` on linear gains ``(0, inf)``."""
-    cnt = 0
-    a = 0.0
-    if m > 0:
-        # fast path: all forbidden intervals overlap -> their union is one interval
-        mxlo = tlo[0]
-        mnhi = thi[0]
-        mnlo = tlo[0]
-        mxhi = thi[0]
-        for j in range(1, m):
-            mxlo = max(mxlo, tlo[j])
-            mnhi = min(mnhi, thi[j])
-            mnlo = min(mnlo, tlo[j])
-            mxhi = max(mxhi, thi[j])
-        if mxlo <= mnhi:
-            if mnlo > 0.0:
-                out_lo[0] = 0.0
+            if mnlo > floor:
+                out_lo[0] = floor
                 out_hi[0] = mnlo
                 cnt = 1
             if mxhi < _INF:
@@ -233,7 +177,7 @@ def quadratic_bounds(alpha, beta, gamma, theta, phi, active, cap):
                     B = bc[f, k] * cp - bs[f, k] * sp
                     m = _forbidden(alpha[f, k], B, gamma[f, k], tlo, thi, m)
             # linear gains here: g in (0, inf)
-            cnt[f, p] = _emit_allowed_lin(tlo, thi, m, lo[f, p], hi[f, p], cap)
+            cnt[f, p] = _emit_allowed(tlo, thi, m, lo[f, p], hi[f, p], cap, 0.0)
     _to_db(lo, hi, cnt)
     return lo, hi, cnt
 
@@ -263,7 +207,7 @@ def intersect_allowed(los, his, cnts, cap):
                     tlo[m] = a
                     thi[m] = _INF
                     m += 1
-            cnt[f, p] = _emit_allowed(tlo, thi, m, lo[f, p], hi[f, p], cap)
+            cnt[f, p] = _emit_allowed(tlo, thi, m, lo[f, p], hi[f, p], cap, -_INF)
     return lo, hi, cnt
 
 
