@@ -18,6 +18,7 @@ from .transfer import (
     TransferFunction,
     _as_coeffs,
     _readonly,
+    _siso_control_tf,
     _strip_leading,
     _trailing_zeros,
 )
@@ -271,12 +272,7 @@ class DiscreteTransferFunction:
         """Build from a discrete SISO ``control.TransferFunction`` with numeric dt."""
         import control
 
-        if isinstance(sys, control.StateSpace):
-            sys = control.ss2tf(sys)
-        if not isinstance(sys, control.TransferFunction):
-            raise TypeError(f"expected a control.TransferFunction, got {type(sys).__name__}")
-        if sys.ninputs != 1 or sys.noutputs != 1:
-            raise ValueError(f"only SISO systems are supported, got {sys.noutputs}x{sys.ninputs}")
+        sys = _siso_control_tf(sys)
         dt = sys.dt
         if isinstance(dt, bool) or dt is None or dt == 0:
             raise ValueError(f"system must be discrete-time with a numeric dt, got dt={dt!r}")

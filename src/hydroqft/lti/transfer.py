@@ -537,12 +537,7 @@ class TransferFunction:
         """Build from a continuous SISO ``control.TransferFunction`` (or ``StateSpace``)."""
         import control
 
-        if isinstance(sys, control.StateSpace):
-            sys = control.ss2tf(sys)
-        if not isinstance(sys, control.TransferFunction):
-            raise TypeError(f"expected a control.TransferFunction, got {type(sys).__name__}")
-        if sys.ninputs != 1 or sys.noutputs != 1:
-            raise ValueError(f"only SISO systems are supported, got {sys.noutputs}x{sys.ninputs}")
+        sys = _siso_control_tf(sys)
         if not control.isctime(sys, strict=True):
             raise ValueError("system is discrete-time; use DiscreteTransferFunction.from_control")
         num, den = control.tfdata(sys)
@@ -585,6 +580,19 @@ class TransferFunction:
 
     def __str__(self) -> str:
         return str(self.to_normalized())
+
+
+def _siso_control_tf(sys):
+    """A python-control SISO TransferFunction from a TransferFunction or StateSpace."""
+    import control
+
+    if isinstance(sys, control.StateSpace):
+        sys = control.ss2tf(sys)
+    if not isinstance(sys, control.TransferFunction):
+        raise TypeError(f"expected a control.TransferFunction, got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f"only SISO systems are supported, got {sys.noutputs}x{sys.ninputs}")
+    return sys
 
 
 def _as_tf(x) -> TransferFunction:
