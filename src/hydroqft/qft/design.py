@@ -85,7 +85,8 @@ from hydroqft.qft.specs import (
 )
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["DATA_DIR", "Design", "analyze", "available_designs", "design", "load_design"]
+__all__ = ["DATA_DIR", "Design", "analyze", "available_designs", "design", "load_design",
+           "with_family"]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -126,6 +127,7 @@ class Design:
     maxiter: int = 150
     dense_ratio: float = 1.1
     bounds_w_lo: tuple = ()
+    disturbance_tfs: tuple = ()
     path: str | None = None
     raw: dict = field(default_factory=dict, repr=False)
 
@@ -170,8 +172,27 @@ def _tf(value, what: str):
                         "normalized-form table")
 
 
-def _family(sec: Mapping, what: str) -> tuple[list[TransferFunction], TransferFunction]:
+def _family(sec: Mapping, what: str, base: Path | None = None
+            ) -> tuple[list[TransferFunction], TransferFunction]:
     """(plants, nominal) of a [plant]/[disturbance] table."""
+    if "file" in sec:
+        if set(sec) - {"file", "nominal"}:
+            raise HydroqftError(f"{what}: a family file table takes only file (and nominal)")
+        fp = Path(str(sec["file"]))
+        if not fp.is_absolute() and base is not None:
+            fp = base / fp
+        if not fp.exists():
+            raise HydroqftError(f"{what}.file {sec['file']!s} not found (paths are relative "
+                                "to the design file); write one with `hydroqft equivalent "
+                                "KIND --out DIR`")
+        try:
+            doc = tomllib.loads(fp.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise HydroqftError(f"{fp}: invalid TOML: {exc}") from None
+        if "tfs" not in doc:
+            raise HydroqftError(f"{fp}: not a plant family file (no [[tfs]])")
+        sub = {"tfs": doc["tfs"], "nominal": sec.get("nominal", doc.get("nominal", 0))}
+        return _family(sub, f"{what} ({fp.name})")
     if "tfs" in sec:
         tfs = [_tf(t, f"{what}.tfs[{k}]") for k, t in enumerate(sec["tfs"])]
         if not tfs or not all(isinstance(t, TransferFunction) for t in tfs):
@@ -284,10 +305,11 @@ def load_design(path_or_name) -> Design:
         raise HydroqftError(f"{p}: invalid TOML: {exc}") from None
     if "plant" not in raw:
         raise HydroqftError(f"{p}: no [plant] table")
-    plants, nominal = _family(raw["plant"], "plant")
+    plants, nominal = _family(raw["plant"], "plant", p.parent)
     p2 = None
+    dist: list = []
     if "disturbance" in raw:
-        dist, _ = _family(raw["disturbance"], "disturbance")
+        dist, _ = _family(raw["disturbance"], "disturbance", p.parent)
         # independent ranges: pair every plant with every disturbance plant
         p2 = PlantFamily.from_transfer_functions([d for _ in plants for d in dist])
         plants = [pl for pl in plants for _ in dist]
@@ -324,7 +346,59 @@ def load_design(path_or_name) -> Design:
                   thesis_G=thesis_G, thesis_F=thesis_F, tracking=tracking,
                   seed=int(des.get("seed", 0)), maxiter=int(des.get("maxiter", 150)),
                   dense_ratio=dense_ratio,
-                  bounds_w_lo=bwlo, path=str(p), raw=raw)
+                  bounds_w_lo=bwlo, disturbance_tfs=tuple(dist), path=str(p), raw=raw)
+
+
+def _median_member(tfs: list[TransferFunction], omega: np.ndarray) -> int:
+    """Index of the plant closest (log magnitude and phase) to the family's median response."""
+    r = np.array([t.freqresp(omega) for t in tfs])
+    feat = np.concatenate([20.0 * np.log10(np.abs(r)), np.unwrap(np.angle(r), axis=1)
+                           * (20.0 / np.pi)], axis=1)
+    return int(np.argmin(np.sum((feat - np.median(feat, axis=0)) ** 2, axis=1)))
+
+
+def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
+                disturbance=None, name: str | None = None) -> Design:
+    """The design problem of ``design`` over another plant family (same specs, frequencies,
+    structures).
+
+    ``plants``: transfer functions (for example ``EquivalentFamily.transfer_functions``)
+    or a :class:`PlantFamily` of them; ``nominal``: a transfer function, an index into
+    ``plants`` or ``None`` (the member closest to the family's median frequency response at
+    the design frequencies).  ``disturbance``: the ``P2`` family of input-disturbance specs
+    (default: the design file's); as in :func:`load_design`, every plant is paired with
+    every disturbance plant.
+    """
+    d = _as_design(design)
+    if isinstance(plants, PlantFamily):
+        plants = list(plants._tfs or [])
+    plants = list(plants)
+    if not plants or not all(isinstance(t, TransferFunction) for t in plants):
+        raise HydroqftError("with_family: plants must be a non-empty list of TransferFunction")
+    if nominal is None:
+        nominal = plants[_median_member(plants, d.omega)]
+    elif not isinstance(nominal, TransferFunction):
+        if isinstance(nominal, bool) or not isinstance(nominal, (int, np.integer)) \
+                or not -len(plants) <= int(nominal) < len(plants):
+            raise HydroqftError("with_family: nominal must be a TransferFunction or an index "
+                                "into plants")
+        nominal = plants[int(nominal)]
+    dist = list(d.disturbance_tfs if disturbance is None else disturbance)
+    if disturbance is not None and (not dist or not all(isinstance(t, TransferFunction)
+                                                        for t in dist)):
+        raise HydroqftError("with_family: disturbance must be a non-empty list of "
+                            "TransferFunction")
+    p2 = None
+    if dist:
+        p2 = PlantFamily.from_transfer_functions([q for _ in plants for q in dist])
+        plants = [pl for pl in plants for _ in dist]
+    specs = tuple(dataclasses.replace(s, disturbance_plant=p2)
+                  if isinstance(s, InputDisturbance) and s.disturbance_plant is not None
+                  else s for s in d.specs)
+    family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
+    tracking = next((s for s in specs if isinstance(s, Tracking)), None)
+    return dataclasses.replace(d, name=name or d.name, family=family, nominal=nominal,
+                               specs=specs, tracking=tracking, disturbance_tfs=tuple(dist))
 
 
 # --------------------------------------------------------------------------- running
