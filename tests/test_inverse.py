@@ -135,3 +135,70 @@ def test_disturbance_generators():
     assert np.allclose(np.gradient(x, t)[1:-1], dx[1:-1], atol=1e-2 * np.max(np.abs(dx)))
     with pytest.raises(ValueError):
         force_disturbance_acceptable(1.0, 1.0, t, order=3)
+
+
+def _disturbance_forward(pr, det, t, contact):
+    from hydroqft.sim.profiles import Profile
+
+    setup = RigSetup(pr, float(t[-1]), control="open_loop", voltage=Profile.constant(0.0),
+                     contact_model=contact, friction=False, external_force=Profile(t, det["f_bar"]),
+                     initial_position=det["initial_position"],
+                     initial_pressures=det["initial_pressures"])
+    return simulate(setup)
+
+
+T_DIST = np.linspace(0.0, 0.5, 5001)
+DIST_TOL = 0.002   # achieved: < 3e-4 of the peak on these cases
+
+
+@pytest.mark.parametrize("ps,ke,beta", PARAM_SETS)
+@pytest.mark.parametrize("k,xi", [(0.2, 1.0), (0.2, 1.3)])
+def test_force_disturbance_inverse_reproduces_output_forward(ps, ke, beta, k, xi):
+    # f_bar of (4.52) as external_force, valve closed (u = 0, no dead-band needed), started
+    # from the pre-disturbance equilibrium: the nonlinear model gives back f_des
+    pr = _params(ps, ke, beta).with_overrides(deadband=0.0)
+    y = force_disturbance_acceptable(k, xi, T_DIST)
+    det = inverse_force_disturbance(pr, *y, details=True)
+    assert det["valid"]
+    assert np.array_equal(det["f_bar"], inverse_force_disturbance(pr, *y))
+    res = _disturbance_forward(pr, det, T_DIST, "lumped")
+    peak = np.max(np.abs(y[0]))
+    assert peak > 5.0
+    assert np.max(np.abs(res["f"] - np.interp(res.t, T_DIST, y[0]))) < DIST_TOL * peak
+    # and the chamber pressures agree with the closed-chamber law used by the inverse
+    assert np.allclose(res["p_i"], np.interp(res.t, T_DIST, det["p_i"]), rtol=0, atol=2e3)
+
+
+@pytest.mark.parametrize("ps,ke,beta", PARAM_SETS)
+@pytest.mark.parametrize("k,xi", [(0.1, 1.3), (-0.25, 1.7)])
+def test_position_disturbance_inverse_reproduces_output_forward(ps, ke, beta, k, xi):
+    pr = _params(ps, ke, beta).with_overrides(deadband=0.0)
+    y = position_disturbance_acceptable(k, xi, T_DIST)
+    det = inverse_position_disturbance(pr, *y, details=True)
+    assert det["valid"]
+    res = _disturbance_forward(pr, det, T_DIST, "none")
+    peak = np.max(np.abs(y[0]))
+    assert np.max(np.abs(res["x"] - np.interp(res.t, T_DIST, y[0]))) < DIST_TOL * peak
+
+
+def test_disturbance_initial_state_matters_and_validity_flag():
+    # the simulator's default start balances f_ext(0) = f_bar(0+) = -m x''(0+) statically;
+    # the disturbance acts only from 0+, so that start is off (the bug of the first check)
+    from hydroqft.sim.profiles import Profile
+
+    pr = ActuatorParameters.default().with_overrides(f_samp=FS, environment_damping=0.0,
+                                                     deadband=0.0)
+    y = force_disturbance_acceptable(0.465, 1.0, T_DIST)        # 17 N peak, nominal set
+    det = inverse_force_disturbance(pr, *y, details=True)
+    assert det["f_bar"][0] == pytest.approx(-pr.mass * y[2][0] / pr.environment_stiffness)
+    naive = simulate(RigSetup(pr, 0.5, control="open_loop", voltage=Profile.constant(0.0),
+                              contact_model="lumped", friction=False,
+                              external_force=Profile(T_DIST, det["f_bar"])))
+    good = _disturbance_forward(pr, det, T_DIST, "lumped")
+    ref = np.interp(good.t, T_DIST, y[0])
+    assert np.max(np.abs(naive["f"] - ref)) > 0.2 * 17.0
+    assert np.max(np.abs(good["f"] - ref)) < DIST_TOL * 17.0
+    # the thesis's largest disturbance output needs chamber pressures below p_cav
+    big = inverse_force_disturbance(pr, *force_disturbance_acceptable(27.0, 1.0, T_DIST),
+                                    details=True)
+    assert not big["valid"] and np.min(big["p_i"]) < pr.cavitation_pressure

@@ -37,7 +37,26 @@ The disturbance force (our ``external_force``, + opposing extension) is then
 
 i.e. -[int beta A_i^2/V_i x' dt + int beta A_o^2/V_o x' dt + ...]. The thesis prints a minus
 between the two integrals in (4.52)/(5.14); both chambers stiffen the piston, so the signs
-above (consistent with (4.51)/(5.13)) are used.
+above (consistent with (4.51)/(5.13)) are used. The logarithms are the exact integrals of
+the model's constant-bulk-modulus chamber law (2.14), :mod:`hydroqft.plant.chambers`.
+
+Initial state. The disturbance outputs (4.47)-(4.48), (5.10)-(5.11) have relative degree 2,
+so x'' jumps at t = 0+ and so does f_bar: f_bar(0+) = -m x''(0+) (-38.6 kN for k = 27 at
+the nominal force set). The actuator is at rest *before* the disturbance acts, i.e. in the
+static equilibrium with f_ext = 0: p_o0 = (p_s + p_e)/2, p_i0 = (p_o0 A_o - m g + f_c0)/A_i.
+The simulator's default initial state balances f_ext(0) = f_bar(0+) statically instead,
+which shifts p_i0 by m x''(0+)/A_i; a forward check started there misses the desired
+output (7.3 N on a 17 N force peak at the nominal set, the blind chamber cavitates). Pass
+the ``initial_pressures`` returned with ``details=True`` to :class:`~hydroqft.sim.
+closed_loop.RigSetup`; the forward model then reproduces the output to ~1e-4 of its peak.
+
+Validity. Our chambers are small (V_i0 = 154 mL, V_o0 = 103 mL, hydraulic stiffness
+beta (A_i^2/V_i + A_o^2/V_o) = 1.2e7 N/m at the nominal set, about 100x the thesis's, whose
+(5.15) implies ~1e5 N/m), so the closed-chamber pressure swing beta A_i dx/V_i is large:
+disturbance outputs above roughly 20 N (force, nominal set) or 2 mm need chamber pressures
+below the cavitation limit p_cav or far above supply. (4.52)/(5.14) ignore that, as the
+thesis does; ``details=True`` reports the pressures and a ``valid`` flag (both chambers above
+p_cav) so the forward check can be restricted to the outputs the model can reproduce.
 """
 
 from __future__ import annotations
@@ -218,31 +237,49 @@ def inverse_position(params: ActuatorParameters, t, x_des, dx_des, ddx_des, dddx
                    zero, zero, rtol, method, substeps)
 
 
-def _closed_chamber_force(pr: ActuatorParameters, x, dx, ddx, stiffness: float) -> np.ndarray:
+def _closed_chamber(pr: ActuatorParameters, x, dx, ddx, stiffness: float,
+                    contact_force0: float, details: bool):
     x = np.asarray(x, float)
     x0 = x[0]
     vi = (pr.volume_blind + pr.area_blind * x) / (pr.volume_blind + pr.area_blind * x0)
     vo = (pr.volume_rod - pr.area_rod * x) / (pr.volume_rod - pr.area_rod * x0)
     beta = pr.bulk_modulus
-    return -(beta * pr.area_blind * np.log(vi) - beta * pr.area_rod * np.log(vo)
-             + pr.mass * np.asarray(ddx, float) + pr.viscous_damping * np.asarray(dx, float)
-             + stiffness * (x - x0))
+    f_bar = -(beta * pr.area_blind * np.log(vi) - beta * pr.area_rod * np.log(vo)
+              + pr.mass * np.asarray(ddx, float) + pr.viscous_damping * np.asarray(dx, float)
+              + stiffness * (x - x0))
+    if not details:
+        return f_bar
+    p_o0 = 0.5 * (pr.supply_pressure + pr.return_pressure)
+    p_i0 = (p_o0 * pr.area_rod - pr.mass * pr.gravity + contact_force0) / pr.area_blind
+    p_i = p_i0 - beta * np.log(vi)
+    p_o = p_o0 - beta * np.log(vo)
+    valid = bool(np.all(p_i > pr.cavitation_pressure) and np.all(p_o > pr.cavitation_pressure))
+    return {"f_bar": f_bar, "x": x, "p_i": p_i, "p_o": p_o,
+            "initial_pressures": (float(p_i0), float(p_o0)), "initial_position": float(x0),
+            "valid": valid}
 
 
-def inverse_force_disturbance(params: ActuatorParameters, f_des, df_des, ddf_des
-                              ) -> np.ndarray:
+def inverse_force_disturbance(params: ActuatorParameters, f_des, df_des, ddf_des, *,
+                              details: bool = False):
     """Disturbance force f_bar(t) (4.49)-(4.52) producing the contact force f_des with the
-    valve closed (u = 0, inside the dead-band); + opposes extension (``external_force``)."""
+    valve closed (u = 0, inside the dead-band); + opposes extension (``external_force``).
+
+    With ``details=True`` a dict is returned instead: f_bar, x, the closed-chamber pressures
+    p_i, p_o, the pre-disturbance equilibrium ``initial_pressures`` (p_i0, p_o0) and
+    ``initial_position`` the forward model must start from, and ``valid`` (no cavitation).
+    """
     ke = params.environment_stiffness
-    x = params.environment_position + np.asarray(f_des, float) / ke
-    return _closed_chamber_force(params, x, np.asarray(df_des, float) / ke,
-                                 np.asarray(ddf_des, float) / ke, ke)
+    f = np.asarray(f_des, float)
+    x = params.environment_position + f / ke
+    return _closed_chamber(params, x, np.asarray(df_des, float) / ke,
+                           np.asarray(ddf_des, float) / ke, ke, float(f[0]), details)
 
 
-def inverse_position_disturbance(params: ActuatorParameters, x_des, dx_des, ddx_des
-                                 ) -> np.ndarray:
-    """Disturbance force f_bar(t) (5.12)-(5.14) producing x_des in free space, valve closed."""
-    return _closed_chamber_force(params, x_des, dx_des, ddx_des, 0.0)
+def inverse_position_disturbance(params: ActuatorParameters, x_des, dx_des, ddx_des, *,
+                                 details: bool = False):
+    """Disturbance force f_bar(t) (5.12)-(5.14) producing x_des in free space, valve closed;
+    see :func:`inverse_force_disturbance` for ``details``."""
+    return _closed_chamber(params, x_des, dx_des, ddx_des, 0.0, 0.0, details)
 
 
 def voltage_profile(inv: dict, dt: float, pulse_amplitude: float = 1.0) -> Profile:
