@@ -163,6 +163,11 @@ def _plant_list(plants: Any) -> list[TransferFunction]:
     if not plants:
         raise HydroqftError("plant family is empty; give at least one plant")
     for k, tf in enumerate(plants):
+        if isinstance(tf, tuple) and len(tf) == 2:       # (num, den), descending powers
+            try:
+                tf = plants[k] = TransferFunction(*tf)
+            except (TypeError, ValueError) as exc:
+                raise HydroqftError(f"plant {k}: {exc}") from None
         if not isinstance(tf, TransferFunction):
             raise HydroqftError(f"plant {k} is a {type(tf).__name__}, not a TransferFunction")
         _check_tf(tf, f"plant {k}")
@@ -276,7 +281,7 @@ def mode_poles(G: TransferFunction, F: TransferFunction | None, plants: Any, *,
     F : TransferFunction or None
         The prefilter; outside the loop, so it does not move the closed-loop poles.
         It is only checked (finite, proper), so a (G, F) pair can be passed as is.
-    plants : TransferFunction, sequence of them, or a PlantFamily
+    plants : TransferFunction, sequence of them (or of (num, den) pairs), or a PlantFamily
         The plant set, each ZOH-sampled at ``fs``.
     fs : float
         Sampling rate, Hz (the rig's 200 Hz by default).
