@@ -254,14 +254,17 @@ def _identify_plot(out: str, est: Any, records: list) -> list[str]:
 
 
 def cmd_equivalent(args: argparse.Namespace) -> int:
-    from ._io import atomic_write_json
-    from .ident.equivalent import model_based_family
+    from ._io import atomic_write_json, staged_directory
+    from .ident.equivalent import KINDS, model_based_family
+    from .ident.family_file import write_family_file
 
     kind = args.family
-    if kind not in ("force", "position"):
-        raise HydroqftError(f"family '{kind}' is not available yet; use force or position")
+    if kind not in KINDS:
+        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
     if args.samples < 1:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
+    if args.outputs < 1:
+        raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
     if args.method == "experiment":
         if kind != "force":
             raise HydroqftError("--method experiment is available for the force family only")
@@ -274,10 +277,23 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     payload = fam.to_json()
     files = []
     if args.out:
-        path = Path(args.out) / f"{kind}_family.json"
-        atomic_write_json(path, {**payload, "alphas": fam.alphas.tolist(),
-                                 "fit_percent": fam.fit_percent.tolist()})
-        files.append(str(path))
+        from .plotting.ident import plot_family_bode, plot_family_pairs
+        from .plotting.rig import save_figure
+
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise HydroqftError(f"--out {out} exists and is not a folder; pick a folder path")
+        names = [f"{kind}_family.toml", f"{kind}_family.json", f"{kind}_bode.png"]
+        with staged_directory(out) as tmp:
+            write_family_file(tmp / names[0], fam,
+                              source="experiment" if args.method == "experiment" else "model")
+            atomic_write_json(tmp / names[1], {**payload, "alphas": fam.alphas.tolist(),
+                                               "fit_percent": fam.fit_percent.tolist()})
+            save_figure(plot_family_bode(fam), tmp / names[2])
+            if getattr(fam, "examples", ()):
+                names.append(f"{kind}_pairs.png")
+                save_figure(plot_family_pairs(fam), tmp / names[3])
+        files = [str(out / n) for n in names]
     payload["files"] = files
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
@@ -288,6 +304,8 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
             lo, hi = row["hydroqft"]
             tlo, thi = row["thesis"]
             print(f"  {row['coefficient']}: [{lo:.4g}, {hi:.4g}]   thesis [{tlo:.4g}, {thi:.4g}]")
+        for f in files:
+            print(f"  wrote {f}")
     return 0
 
 
@@ -417,7 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", help="folder for the family file")
+    p.add_argument("--out", help="folder for the family file (<kind>_family.toml), the JSON "
+                   "summary and the plots")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_equivalent)
     p = sub.add_parser("sweep", help="Monte Carlo / grid sweep of a scenario over an "

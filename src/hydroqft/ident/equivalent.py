@@ -5,6 +5,14 @@ parameter set of the uncertainty box (Table 4.2 / 5.1), the inverse model
 computes the plant input that produces it (:mod:`hydroqft.plant.inverse`), and
 Golubev's method fits ``alpha_1 / ((s + alpha_2)(s + alpha_3))`` to the pair.
 The fitted models form the equivalent family used by the QFT design.
+
+Disturbance families (4.47)-(4.53), (5.10)-(5.15): the acceptable disturbance outputs are
+inverted with the valve closed (:func:`~hydroqft.plant.inverse.inverse_force_disturbance`,
+:func:`~hydroqft.plant.inverse.inverse_position_disturbance`) and Golubev's method fits
+the "quadratic" form ``alpha_1 / (s^2 + alpha_2 s + alpha_3)`` from the disturbance force
+to the output. The input of the fit is the disturbance force acting in the extension
+direction, -f_bar (f_bar, our ``external_force``, opposes extension), so that alpha_1 is
+positive as printed in (4.53) (k_e/m_a) and (5.15) (0.1 = 1/m_a).
 """
 
 from __future__ import annotations
@@ -18,7 +26,12 @@ from ..errors import HydroqftError
 from ..lti import TransferFunction
 from ..params.actuator import ActuatorParameters
 from ..params.uncertainty import UncertaintyBox, load_box
-from ..plant.inverse import inverse_force, inverse_position
+from ..plant.inverse import (
+    inverse_force,
+    inverse_force_disturbance,
+    inverse_position,
+    inverse_position_disturbance,
+)
 from . import acceptable
 from .golubev import GolubevEstimator
 
@@ -30,7 +43,24 @@ THESIS_RANGES = {
                          "alpha_3": (15.6, 44.0)},                        # (4.36)
     "position": {"alpha_1": (0.77, 4.1), "alpha_2": (-0.0076, 0.027),
                  "alpha_3": (16.7, 44.3)},                                # (5.9)
+    # quadratic form alpha_1/(s^2 + alpha_2 s + alpha_3)
+    "force-disturbance": {"alpha_1": (3.0e3, 10.0e3), "alpha_2": (30.0, 50.0),
+                          "alpha_3": (8.7e3, 27.2e3)},                    # (4.53)
+    "position-disturbance": {"alpha_1": (0.1, 0.1), "alpha_2": (30.0, 50.0),
+                             "alpha_3": (5.7e3, 17.2e3)},                 # (5.15), 0.1 fixed
 }
+
+#: the kinds :func:`model_based_family` builds, and the form of each
+KINDS = ("force", "position", "force-disturbance", "position-disturbance")
+FORMS = {"force": "alpha", "position": "alpha", "force-experiment": "alpha",
+         "force-disturbance": "quadratic", "position-disturbance": "quadratic"}
+FORM_TEXT = {"alpha": "a1/((s+a2)(s+a3))", "quadratic": "a1/(s^2+a2 s+a3)"}
+
+
+def _tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
+    if form == "quadratic":
+        return TransferFunction([a1], [1.0, a2, a3])
+    return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
 
 
 @dataclass(frozen=True)
@@ -41,24 +71,32 @@ class EquivalentFamily:
     alphas: np.ndarray                    # (n, 3): alpha_1, alpha_2, alpha_3
     fit_percent: np.ndarray               # (n,)
     conditions: list[dict[str, float]] = field(repr=False)
+    #: "alpha": alpha_1/((s+alpha_2)(s+alpha_3)); "quadratic": alpha_1/(s^2+alpha_2 s+alpha_3)
+    form: str = "alpha"
+    #: a few input-output pairs (dicts with t, u, y) for plots; not part of the family
+    examples: tuple = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.form not in FORM_TEXT:
+            raise HydroqftError(f"unknown family form '{self.form}'; use alpha or quadratic")
 
     @property
     def transfer_functions(self) -> list[TransferFunction]:
-        return [TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
-                for a1, a2, a3 in self.alphas]
+        return [_tf(self.form, a1, a2, a3) for a1, a2, a3 in self.alphas]
 
     def ranges(self) -> dict[str, list[float]]:
         return {f"alpha_{i + 1}": [float(self.alphas[:, i].min()),
                                    float(self.alphas[:, i].max())] for i in range(3)}
 
     def comparison(self) -> list[dict[str, Any]]:
-        """Our ranges next to the thesis's (4.46) / (5.9)."""
+        """Our ranges next to the thesis's (4.36), (4.46), (4.53), (5.9), (5.15)."""
         thesis = THESIS_RANGES[self.kind]
         return [{"coefficient": k, "hydroqft": v, "thesis": list(thesis[k])}
                 for k, v in self.ranges().items()]
 
     def to_json(self) -> dict[str, Any]:
-        return {"kind": self.kind, "ranges": self.ranges(), "pairs": int(len(self.alphas)),
+        return {"kind": self.kind, "form": self.form, "ranges": self.ranges(),
+                "pairs": int(len(self.alphas)),
                 "worst_fit_percent": float(self.fit_percent.min()),
                 "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES[self.kind].items()}}
 
@@ -74,37 +112,74 @@ def _conditions(box: UncertaintyBox, samples: int, seed: int) -> list[dict[str, 
     return rows
 
 
+_N_EXAMPLES = 6       # input-output pairs kept for the plots
+#: default scale of the thesis's disturbance gains k (4.47), (5.10); see model_based_family
+DISTURBANCE_GAIN_SCALE = 0.01
+
+
 def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sample: int = 4,
-                       duration: float = 2.0, n_points: int = 2001, seed: int = 0,
-                       params: ActuatorParameters | None = None,
+                       duration: float | None = None, n_points: int | None = None,
+                       seed: int = 0, params: ActuatorParameters | None = None,
                        box: UncertaintyBox | None = None,
-                       include_deadband: bool = False) -> EquivalentFamily:
+                       include_deadband: bool = False,
+                       disturbance_gain_scale: float = DISTURBANCE_GAIN_SCALE
+                       ) -> EquivalentFamily:
     """Build the family: ``samples`` parameter sets x ``outputs_per_sample`` acceptable
-    outputs (k, a drawn over their ranges), each inverted and fitted.
+    outputs ((k, a) or (k, xi) drawn over their ranges), each inverted and fitted.
 
     As in the thesis, the inverse model has no friction and the environment is a pure
     stiffness (d_e = 0). The thesis's model (2.1)-(2.15) also has no valve dead-band (its
     effect is left to the controller's integrator), so by default it is removed here too;
     ``include_deadband=True`` keeps it, and the fits then degrade markedly: the 0.05 V
     overlap is a large, nonlinear part of the small inputs of a force step (measured with
-    8 x 3 pairs: worst fit 60 % with it, 99 % without).
+    8 x 3 pairs: worst fit 60 % with it, 99 % without). The disturbance kinds have the valve
+    closed, so the dead-band plays no part there.
+
+    Disturbance gains: the thesis sized k of (4.47) / (5.10) for its rig, whose chambers are
+    about 100x more compliant than ours (hydraulic stiffness ~1e5 N/m implied by (5.15) vs
+    1.2e7 N/m here, see :mod:`hydroqft.plant.inverse`). Over the thesis's full k range our
+    closed chambers would have to swing by hundreds of MPa and the piston stroke makes the
+    chamber law strongly nonlinear (at the nominal set, k = 27 gives a fit of -2000 %, k = 5
+    97 %, k = 0.1 99.97 %). So k is drawn over the thesis's range times
+    ``disturbance_gain_scale`` (default 0.01, the stiffness ratio), which keeps the
+    disturbance *forces* comparable to the thesis's; 1.0 gives the thesis's outputs.
+
+    Record: 2 s on 2001 points for force / position; the disturbance outputs settle in
+    0.1 s / 0.25 s and our model's hydraulic mode is near 1100 rad/s (lightly damped), so
+    those use 0.5 s on 2501 points (0.2 ms; on 20001 points the fitted coefficients change
+    by < 0.5 %). ``duration`` / ``n_points`` override either.
     """
-    if kind not in ("force", "position"):
-        raise HydroqftError(f"unknown family '{kind}'; use force or position")
+    if kind not in KINDS:
+        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
     if samples < 1 or outputs_per_sample < 1:
         raise HydroqftError("samples and outputs_per_sample must be >= 1")
+    if not (np.isfinite(disturbance_gain_scale) and disturbance_gain_scale > 0):
+        raise HydroqftError(f"disturbance_gain_scale = {disturbance_gain_scale} must be a "
+                            "positive number")
+    disturbance = kind.endswith("-disturbance")
+    if duration is None:
+        duration = 0.5 if disturbance else 2.0
+    if n_points is None:
+        n_points = 2501 if disturbance else 2001
     base = (params or ActuatorParameters.default()).with_overrides(d_e=0.0)
     if not include_deadband:
         base = base.with_overrides(deadband=0.0)
-    box = box or load_box("4.2" if kind == "force" else "5.1")
+    box = box or load_box("4.2" if kind.startswith("force") else "5.1")
     rng = np.random.default_rng(seed + 1)
     t = np.linspace(0.0, duration, n_points)
-    if kind == "force":
-        k_range, a_range = acceptable.FORCE_GAIN_RANGE, acceptable.FORCE_POLE_RANGE
-    else:
-        k_range, a_range = acceptable.POSITION_GAIN_RANGE, acceptable.POSITION_POLE_RANGE
-    alphas, fits, conds = [], [], []
-    est = GolubevEstimator(0, 2, form="alpha")
+    k_range, a_range = {
+        "force": (acceptable.FORCE_GAIN_RANGE, acceptable.FORCE_POLE_RANGE),
+        "position": (acceptable.POSITION_GAIN_RANGE, acceptable.POSITION_POLE_RANGE),
+        "force-disturbance": (acceptable.FORCE_DISTURBANCE_GAIN_RANGE,
+                              acceptable.FORCE_DISTURBANCE_DAMPING_RANGE),
+        "position-disturbance": (acceptable.POSITION_DISTURBANCE_GAIN_RANGE,
+                                 acceptable.POSITION_DISTURBANCE_DAMPING_RANGE),
+    }[kind]
+    if disturbance:
+        k_range = (k_range[0] * disturbance_gain_scale, k_range[1] * disturbance_gain_scale)
+    form = FORMS[kind]
+    alphas, fits, conds, examples = [], [], [], []
+    est = GolubevEstimator(0, 2, form="alpha" if form == "alpha" else "rational")
     for cond in _conditions(box, samples, seed):
         pr = box.apply(base, cond)
         for _ in range(outputs_per_sample):
@@ -112,17 +187,34 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
             a = float(rng.uniform(*a_range))
             if kind == "force":
                 y, dy, ddy, dddy = acceptable.force_acceptable(k, a, t, order=3)
-                inv = inverse_force(pr, t, y, dy, ddy, dddy)
-            else:
+                u = inverse_force(pr, t, y, dy, ddy, dddy)["u"]
+            elif kind == "position":
                 y, dy, ddy, dddy = acceptable.position_acceptable(k, a, t, order=3)
-                inv = inverse_position(pr, t, y, dy, ddy, dddy)
+                u = inverse_position(pr, t, y, dy, ddy, dddy)["u"]
+            elif kind == "force-disturbance":
+                y, dy, ddy = acceptable.force_disturbance_acceptable(k, a, t)
+                u = -inverse_force_disturbance(pr, y, dy, ddy)
+            else:
+                y, dy, ddy = acceptable.position_disturbance_acceptable(k, a, t)
+                u = -inverse_position_disturbance(pr, y, dy, ddy)
+            if not np.any(y):
+                continue            # k = 0: no output, nothing to fit
             try:
-                est.fit(t, inv["u"], y)
+                est.fit(t, u, y)
             except HydroqftError:
                 continue            # complex poles: not of the thesis's form; skip it
-            alphas.append(est.alphas_)
+            if form == "alpha":
+                alpha = est.alphas_
+            else:
+                alpha = (float(est.num_[0]), float(est.den_[1]), float(est.den_[2]))
+            alphas.append(alpha)
             fits.append(est.fit_percent_)
-            conds.append({**cond, "k": k, "a": a})
+            conds.append({**cond, "k": k, ("a" if form == "alpha" else "xi"): a})
+            if len(examples) < _N_EXAMPLES:
+                step = max(1, (n_points - 1) // 1000)
+                examples.append({"t": t[::step].copy(), "u": np.asarray(u)[::step].copy(),
+                                 "y": np.asarray(y)[::step].copy()})
     if not alphas:
         raise HydroqftError("no input-output pair could be fitted by the thesis's form")
-    return EquivalentFamily(kind, np.array(alphas), np.array(fits), conds)
+    return EquivalentFamily(kind, np.array(alphas), np.array(fits), conds, form=form,
+                            examples=tuple(examples))

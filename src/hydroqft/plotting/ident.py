@@ -1,0 +1,61 @@
+"""Plots of LTI-equivalent plant families in the style of the thesis's identification
+figures: Bode plots of every member (Figs. 4.12, 4.14, 5.2) and acceptable input-output
+pairs (Figs. 4.13, 4.15, 5.1).
+
+Only the object API is used (:class:`matplotlib.figure.Figure`, no pyplot); write the
+figures with :func:`hydroqft.plotting.rig.save_figure`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+_UNITS = {"force": ("N", "V"), "force-experiment": ("N", "V"), "position": ("mm", "V"),
+          "force-disturbance": ("N", "N"), "position-disturbance": ("mm", "N")}
+_SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
+
+
+def plot_family_bode(family, *, omega=None, figure: Figure | None = None) -> Figure:
+    """Magnitude (dB) and phase (deg) of every member of ``family``."""
+    if omega is None:
+        hi = 1e4 if family.kind.endswith("disturbance") else 1e3
+        omega = np.logspace(-2, np.log10(hi), 400)
+    omega = np.asarray(omega, dtype=float)
+    fig = figure or Figure(figsize=(7.0, 6.0))
+    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    for k, tf in enumerate(family.transfer_functions):
+        h = np.asarray(tf.freqresp(omega))
+        ax_m.semilogx(omega, 20 * np.log10(np.abs(h)), color="C0", lw=0.6, alpha=0.6,
+                      gid=f"member:{k}")
+        ax_p.semilogx(omega, np.degrees(np.unwrap(np.angle(h))), color="C0", lw=0.6,
+                      alpha=0.6)
+    ax_m.set_ylabel("magnitude (dB)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("frequency (rad/s)")
+    for ax in (ax_m, ax_p):
+        ax.grid(True, which="both", lw=0.3)
+    ax_m.set_title(f"{family.kind} family: {len(family.alphas)} members")
+    fig.tight_layout()
+    return fig
+
+
+def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:
+    """Acceptable outputs (a) and the computed plant inputs (b) of the stored example
+    pairs (``family.examples``)."""
+    fig = figure or Figure(figsize=(7.0, 6.0))
+    ax_y, ax_u = fig.subplots(2, 1, sharex=True)
+    y_unit, u_unit = _UNITS.get(family.kind, ("", ""))
+    for k, ex in enumerate(family.examples):
+        ax_y.plot(ex["t"], np.asarray(ex["y"]) * _SCALE.get(y_unit, 1.0), lw=0.8,
+                  gid=f"output:{k}")
+        ax_u.plot(ex["t"], np.asarray(ex["u"]) * _SCALE.get(u_unit, 1.0), lw=0.8,
+                  gid=f"input:{k}")
+    dist = family.kind.endswith("disturbance")
+    ax_y.set_ylabel(f"(a) acceptable output ({y_unit})")
+    ax_u.set_ylabel(f"(b) {'disturbance force' if dist else 'valve input'} ({u_unit})")
+    ax_u.set_xlabel("time (s)")
+    for ax in (ax_y, ax_u):
+        ax.grid(True, lw=0.3)
+    fig.tight_layout()
+    return fig
