@@ -1,10 +1,12 @@
 """Loop shaping and TOML design files (hydroqft.qft.loopshaping / hydroqft.qft.design)."""
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
 from hydroqft.qft.design import analyze, available_designs, design, load_design
@@ -81,6 +83,60 @@ def test_design_position_is_verified():
     assert [c["worst_margin_db"] for c in res.to_json()] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
     assert r["nominal_stable"]
+    # the automatic design meets every spec of (5.16)-(5.19) over the whole family
+    assert r["satisfied"] and r["ok"], r["specs"]
+    assert res.ok
+    # and an independent, denser check (4000 points) agrees
+    dense = verify(d.family, G, F, d.specs, omega=np.geomspace(1e-3, 1e3, 4000))
+    assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
+    assert r["optimizer"]["rounds"][-1]["violated"] == []
+
+
+def test_design_force_nonlinear_meets_all_specs():
+    d = load_design("force_nonlinear")
+    r = design(d)
+    assert r["satisfied"] and r["ok"] and r["nominal_stable"], r["specs"]
+    G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
+    F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
+    dense = verify(d.family, G, F, d.specs, omega=np.geomspace(1e-3, 1e3, 4000))
+    assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
+    # the thesis's own pair over the same family is reported, not bent: it violates
+    t = analyze(d)
+    assert not t["satisfied"]
+
+
+def test_direct_checks_match_verification():
+    from hydroqft.qft.loopshaping import DirectChecks
+
+    d = load_design("force_nonlinear")
+    G = d.structure.build(np.array([-1.1, 0.29, 1.5, 3.1, 0.5]))
+    w = np.array([0.5, 7.0, 91.7, 300.0])
+    specs = [s for s in d.specs if s.kind != "tracking"]
+    dc = DirectChecks(d.family, specs, w)
+    res = verify(d.family, G, None, specs, omega=w, check_stability=False)
+    ref = np.min([np.min(c.margin_db, axis=1) for c in res.checks], axis=0)
+    np.testing.assert_allclose(dc.margins(G.freqresp(w)), ref, rtol=1e-10, atol=1e-10)
+    # tracking: spread margin = allowed spread - actual spread (brute force)
+    tr = next(s for s in d.specs if s.kind == "tracking")
+    dct = DirectChecks(d.family, [tr], w)
+    T = d.family.templates(w) * G.freqresp(w)[:, None]
+    tdb = 20 * np.log10(np.abs(T / (1 + T)))
+    allowed = 20 * np.log10(np.abs(tr.Tu.freqresp(w)) / np.abs(tr.Tl.freqresp(w)))
+    np.testing.assert_allclose(dct.margins(G.freqresp(w)),
+                               np.maximum(allowed, 0) - (tdb.max(1) - tdb.min(1)), atol=1e-9)
+
+
+def test_tracking_slack_narrows_only_the_bounds():
+    from hydroqft.qft.specs import Tracking
+
+    d = load_design("position")
+    tr = next(s for s in d.specs if s.kind == "tracking")
+    w = np.array([1e-3, 1.0, 10.0])
+    base = 20 * np.log10(tr.delta(w))
+    tight = 20 * np.log10(dataclasses.replace(tr, slack_db=0.5).delta(w))
+    np.testing.assert_allclose(tight, base - np.minimum(0.5, base / 2), atol=1e-12)
+    with pytest.raises(HydroqftError, match="slack_db"):
+        Tracking(Tu=tr.Tu, Tl=tr.Tl, slack_db=-1.0)
 
 
 def test_vectorised_margins_match_margin_db():

@@ -73,7 +73,7 @@ from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft.analysis import nominal_stability, verify
 from hydroqft.qft.bounds import compute_bounds
-from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.loopshaping import ControllerStructure, DirectChecks, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
 from hydroqft.qft.specs import (
     ControlEffort,
@@ -452,15 +452,65 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
     return _report(d, G, F, source)
 
 
-def design(design: Design | str | os.PathLike, *, seed: int | None = None,
-           maxiter: int | None = None) -> dict:
-    """Bounds -> loop shaping -> prefilter fit -> :func:`verify` (same keys as :func:`analyze`).
+#: prefilter structures tried after the design file's own, simplest first
+_PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles")
+#: step (dB) by which design() narrows the tracking band when no prefilter fits
+TRACKING_SLACK_STEP_DB = 0.25
 
-    The extra key ``optimizer`` holds the loop shaper's and prefilter fit's own
-    view (design-frequency margins); the verdict (``satisfied``, ``ok``,
-    ``specs``) comes from the dense-grid verification only.
+
+def _tightened(specs, slack_db: float):
+    """Tracking specs whose bounds ask for ``slack_db`` less spread (see ``Tracking``)."""
+    if slack_db <= 0:
+        return list(specs)
+    return [dataclasses.replace(s, slack_db=slack_db) if isinstance(s, Tracking) else s
+            for s in specs]
+
+
+def _local_minima(check, limit: int = 4) -> list[float]:
+    """Up to ``limit`` frequencies of the deepest local minima of a failed check's margin."""
+    m = np.min(check.margin_db, axis=1)
+    w = check.omega
+    idx = [i for i in range(m.size) if m[i] < 0
+           and (i == 0 or m[i] <= m[i - 1]) and (i == m.size - 1 or m[i] <= m[i + 1])]
+    idx.sort(key=lambda i: m[i])
+    return [float(w[i]) for i in idx[:limit]]
+
+
+def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
+    band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
+    order = [d.prefilter_structure] + [s for s in _PREFILTER_FALLBACK
+                                       if s != d.prefilter_structure]
+    best = None
+    for st in order:
+        fit = fit_prefilter(band, structure=st)
+        if fit.feasible:
+            return band, fit
+        if best is None or fit.worst_margin_db > best.worst_margin_db:
+            best = fit
+    return band, best
+
+
+def design(design: Design | str | os.PathLike, *, seed: int | None = None,
+           maxiter: int | None = None, refine_rounds: int = 5) -> dict:
+    """Bounds -> loop shaping -> prefilter fit -> :func:`verify`, refined until verified.
+
+    Bounds are exact only at their frequencies, so a loop can still violate a spec
+    between them (near a lightly damped disturbance resonance, say).  After each round
+    the result is verified on the dense grid; the deepest violations of each failed
+    spec are added to the bound frequencies and the loop is re-shaped from the previous
+    optimum (at most ``refine_rounds`` times).  When the tracking band is wide enough
+    but no prefilter of the file's structure fits it, the other structures of
+    :data:`_PREFILTER_FALLBACK` are tried, and then the loop is re-shaped against a
+    tracking band narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
+    prefilter room.  Same keys as :func:`analyze`; the extra key ``optimizer`` holds the
+    shaper's and prefilter fit's own view and the ``rounds``.  The verdict
+    (``satisfied``, ``ok``, ``specs``) comes from the dense-grid verification only.
     """
+    from hydroqft.qft.analysis import default_verification_grid
+
     d = _as_design(design)
+    seed = d.seed if seed is None else seed
+    maxiter = d.maxiter if maxiter is None else maxiter
     w_dense = np.empty(0)
     if d.dense_ratio > 0:
         wmax = float(d.omega.max())
@@ -469,23 +519,58 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega, w_dense]))
     specs0 = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
               for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
-    bounds = compute_bounds(d.family, specs0, w_bounds)
-    shaped = shape_loop(bounds, d.nominal, d.structure, seed=d.seed if seed is None else seed,
-                        maxiter=d.maxiter if maxiter is None else maxiter,
-                        w_hf=10.0 * float(d.omega.max()))
-    G = shaped.G
-    F = None
-    fit = None
-    if d.tracking is not None:
-        w_band = np.geomspace(1e-2, 1e3, 181)
-        band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
-        fit = fit_prefilter(band, structure=d.prefilter_structure)
-        F = fit.F
+    w_band = default_verification_grid(800)
+    slack = 0.0
+    x0 = None
+    rounds = []
+    w_direct = np.empty(0)
+    bounds = None
+    for rnd in range(refine_rounds + 1):
+        specs_r = _tightened(specs0, slack)
+        if bounds is None or rounds[-1]["tracking_slack_db"] != slack:
+            bounds = compute_bounds(d.family, specs_r, w_bounds)
+        direct = DirectChecks(d.family, specs_r, w_direct) if w_direct.size else None
+        kw = dict(seed=seed, maxiter=maxiter, w_hf=10.0 * float(d.omega.max()), direct=direct)
+        shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
+                            **kw)
+        if x0 is not None and not shaped.feasible:      # polish not enough: search again
+            shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
+        G, F, fit, band = shaped.G, None, None, None
+        if d.tracking is not None:
+            band, fit = _fit_prefilter(d, G, w_band)
+            F = fit.F
+        res = verify(d.family, G, F, d.specs)
+        rounds.append({"round": rnd, "bound_frequencies": int(w_bounds.size),
+                       "direct_frequencies": int(w_direct.size),
+                       "tracking_slack_db": slack, "loop_feasible": bool(shaped.feasible),
+                       "violated": res.violated})
+        if res.ok or rnd == refine_rounds:
+            break
+        add: list[float] = []
+        for c in res.checks:
+            if c.satisfied:
+                continue
+            if c.kind == "tracking" and band is not None:
+                bad = band.infeasible_frequencies
+                if bad.size:
+                    add.extend(float(w) for w in bad[np.argsort(band.width_db[~band.feasible])]
+                               [:4])
+                else:
+                    slack += TRACKING_SLACK_STEP_DB
+            else:
+                add.extend(_local_minima(c))
+        new = np.setdiff1d(np.asarray(add, dtype=float), w_direct)
+        if new.size == 0 and rounds[-1]["tracking_slack_db"] == slack:
+            break
+        w_direct = np.unique(np.concatenate([w_direct, new]))
+        x0 = shaped.x
     out = _report(d, G, F, "design")
     out["optimizer"] = {
         "loop": shaped.to_json(),
         "prefilter_fit": None if fit is None else {
             "feasible": bool(fit.feasible), "worst_margin_db": float(fit.worst_margin_db),
-            "binding_frequency": float(fit.binding_frequency), "F": str(fit.F)},
+            "binding_frequency": float(fit.binding_frequency), "F": str(fit.F),
+            "structure": fit.structure},
+        "rounds": rounds,
     }
     return out

@@ -42,7 +42,7 @@ from hydroqft.qft import _kernels as K
 from hydroqft.qft.analysis import StabilityReport, nominal_stability
 from hydroqft.qft.bounds import BoundSet
 
-__all__ = ["ControllerStructure", "LoopShapingResult", "shape_loop"]
+__all__ = ["ControllerStructure", "DirectChecks", "LoopShapingResult", "shape_loop"]
 
 #: penalty weight of bound violations (per dB) and of instability
 BIG = 1.0e4
@@ -161,6 +161,7 @@ class LoopShapingResult:
     crossover_ok: bool
     cost: float
     n_evaluations: int
+    x: np.ndarray | None = None
 
     @property
     def nominal_stable(self) -> bool:
@@ -201,6 +202,75 @@ class LoopShapingResult:
                 "w_hf": float(self.w_hf), "message": self.message}
 
 
+class DirectChecks:
+    """Exact closed-loop checks of the specs at a few frequencies, for :func:`shape_loop`.
+
+    Bounds are exact per phase of their grid but interpolated between phases, which near a
+    steep bound (a lightly damped disturbance resonance) can be off by a few hundredths of
+    a dB.  At the frequencies given here the margin is instead computed directly from every
+    plant's closed loop (``min`` over plants and specs, dB): stability, sensitivity, input
+    disturbance, control effort, sensor noise as in :func:`~hydroqft.qft.analysis.verify`;
+    tracking as the spread margin ``delta_dB - min(slack, delta_dB/2) - spread_dB``.
+    :func:`~hydroqft.qft.design.design` adds the frequencies where verification failed.
+    """
+
+    def __init__(self, family, specs, omega):
+        from hydroqft.qft.analysis import _p2
+        from hydroqft.qft.specs import (ControlEffort, InputDisturbance, RobustStability,
+                                        Sensitivity, SensorNoise, Tracking, weight_magnitude)
+
+        w = np.unique(np.asarray(omega, dtype=float))
+        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise HydroqftError("DirectChecks: omega must be frequencies > 0 (rad/s)")
+        self.omega = w
+        self._P = family.templates(w)                         # (F, K)
+        self._terms = []
+        for spec in specs:
+            act = spec.active(w)
+            if not np.any(act):
+                continue
+            if isinstance(spec, Tracking):
+                ddb = 20.0 * np.log10(spec.delta(w))
+                self._terms.append(("tracking", act, ddb, None))
+                continue
+            if isinstance(spec, RobustStability):
+                kind, wt = "T", spec.M
+            elif isinstance(spec, SensorNoise):
+                kind, wt = "T", spec.W
+            elif isinstance(spec, Sensitivity):
+                kind, wt = "S", spec.M
+            elif isinstance(spec, InputDisturbance):
+                kind, wt = "D", spec.W
+            elif isinstance(spec, ControlEffort):
+                kind, wt = "U", spec.W
+            else:
+                raise HydroqftError(f"unsupported spec type {type(spec).__name__}")
+            wdb = 20.0 * np.log10(weight_magnitude(wt, w, spec.kind))
+            extra = (20.0 * np.log10(np.abs(_p2(spec, w, self._P))) if kind == "D" else None)
+            self._terms.append((kind, act, wdb, extra))
+
+    def margins(self, g: np.ndarray) -> np.ndarray:
+        """Worst margin (dB) per frequency for controller response ``g`` at :attr:`omega`."""
+        L = self._P * g[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sdb = -20.0 * np.log10(np.abs(1.0 + L))
+            ldb = 20.0 * np.log10(np.abs(L))
+        m = np.full(self.omega.size, np.inf)
+        for kind, act, wdb, extra in self._terms:
+            if kind == "tracking":
+                t = ldb + sdb
+                v = wdb - (t.max(axis=1) - t.min(axis=1))
+            else:
+                f = {"T": ldb + sdb, "S": sdb, "U": sdb + 20.0 * np.log10(np.abs(g))[:, None],
+                     "D": None}[kind]
+                if kind == "D":
+                    f = extra + sdb
+                v = wdb - f.max(axis=1)
+            v = np.where(np.isnan(v), -np.inf, v)
+            m = np.where(act, np.minimum(m, v), m)
+        return m
+
+
 def _as_structure(structure) -> ControllerStructure:
     if isinstance(structure, ControllerStructure):
         return structure
@@ -226,7 +296,9 @@ def _design_indices(bounds: BoundSet, design_omega) -> np.ndarray:
 
 def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omega=None,
                w_cross_max: float | None = None, seed: int = 0, maxiter: int = 150,
-               popsize: int = 12, w_hf: float | None = None) -> LoopShapingResult:
+               popsize: int = 12, w_hf: float | None = None, x0=None,
+               polish_only: bool = False, direct: DirectChecks | None = None
+               ) -> LoopShapingResult:
     """Optimise a controller of ``structure`` against ``bounds`` (see module docstring).
 
     ``design_omega``: the bound frequencies to enforce (default all of
@@ -234,7 +306,12 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     limit on the gain-crossover frequency (``|L0| <= 1`` on
     ``[w_cross_max, 100 w_cross_max]``).  ``w_hf``: frequency of the cost
     (default 10 x the highest enforced frequency).  Deterministic for a given
-    ``seed``.
+    ``seed``.  ``x0``: a starting parameter vector (:attr:`LoopShapingResult.x` of an
+    earlier run with the same structure), added to the initial population;
+    ``polish_only=True`` skips the global search and only polishes ``x0`` (Nelder-Mead),
+    which is how :func:`~hydroqft.qft.design.design` re-shapes after adding frequencies.
+    ``direct``: :class:`DirectChecks` enforced like the bounds (their frequencies join
+    ``omega``/``margins_db`` of the result).
     """
     from scipy.optimize import differential_evolution, minimize
 
@@ -282,6 +359,9 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             K.bound_margins(comp.lo, comp.hi, comp.count, bounds.phases, idx[good],
                             20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
             m[good] = np.maximum(mg, _MARGIN_FLOOR)
+        if direct is not None:
+            m = np.concatenate([m, np.maximum(direct.margins(G.freqresp(direct.omega)),
+                                              _MARGIN_FLOOR)])
         rep = nominal_stability(P0, G)
         hf = float(20.0 * np.log10(abs(G.freqresp(np.array([w_hf]))[0])))
         cross_v = 0.0
@@ -305,18 +385,31 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         pen += cross_v + cross_v * cross_v
         return hf + BIG * pen
 
-    de = differential_evolution(cost, lims, seed=seed, popsize=popsize, maxiter=maxiter,
-                                tol=1e-8, polish=False, init="sobol", updating="immediate")
-    x_best, f_best = de.x, float(de.fun)
+    if x0 is not None:
+        x0 = np.clip(np.asarray(x0, dtype=float), lo_b, hi_b)
+        if x0.shape != lo_b.shape:
+            raise HydroqftError(f"x0 has {x0.size} parameters; the structure has "
+                                f"{lo_b.size}")
+    if polish_only:
+        if x0 is None:
+            raise HydroqftError("polish_only needs x0")
+        x_best, f_best = x0, float(cost(x0))
+    else:
+        de = differential_evolution(cost, lims, seed=seed, popsize=popsize, maxiter=maxiter,
+                                    tol=1e-8, polish=False, init="sobol",
+                                    updating="immediate", x0=x0)
+        x_best, f_best = de.x, float(de.fun)
     res = minimize(cost, x_best, method="Nelder-Mead",
                    options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
     if float(res.fun) < f_best:
         x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
     G, m, rep, hf, cross_v = evaluate(x_best)
+    if direct is not None:
+        omega = np.concatenate([omega, direct.omega])
     j = int(np.argmin(m))
     feasible = bool(np.all(m >= 0.0) and rep.ok and cross_v <= 0.0)
     return LoopShapingResult(G=G, feasible=feasible, omega=omega.copy(), margins_db=m,
                              worst_margin_db=float(m[j]), binding_frequency=float(omega[j]),
                              nominal=rep, hf_gain_db=hf, w_hf=w_hf, structure=st,
                              crossover_ok=bool(cross_v <= 0.0), cost=f_best,
-                             n_evaluations=int(n_eval[0]))
+                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float))

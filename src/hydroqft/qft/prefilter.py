@@ -23,6 +23,11 @@ from hydroqft.qft.templates import PlantFamily, _as_omega
 
 __all__ = ["PrefilterBand", "PrefilterFit", "STRUCTURES", "fit_prefilter", "prefilter_band"]
 
+#: band width (dB) above which fit_prefilter also maximizes the margin (secondary objective)
+WIDE_BAND_DB = 0.2
+#: weight of that secondary objective
+CENTERING_WEIGHT = 0.1
+
 #: supported prefilter structures -> (number of zeros, number of real poles)
 STRUCTURES = {"2 real poles": (0, 2), "1 zero 2 poles": (1, 2), "1 real pole": (0, 1),
               "3 real poles": (0, 3), "1 zero 3 poles": (1, 3)}
@@ -131,7 +136,10 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
                   corner_range=None, n_grid: int = 24, tol_db: float = 0.0) -> PrefilterFit:
     """Fit ``F = prod(s/z+1) / prod(s/p+1)`` (DC gain 1, ``z, p > 0``) into ``band``.
 
-    Maximises the worst band margin over the corner frequencies (log scale):
+    Maximises the worst band margin over the corner frequencies (log scale), plus
+    ``CENTERING_WEIGHT`` x the worst margin where the band is wider than
+    ``WIDE_BAND_DB`` (so that ``F`` keeps clear of the band edges between the checked
+    frequencies, not only at the binding one):
     a coarse grid search (``n_grid`` points per corner over ``corner_range``,
     default ``[omega_min/10, 10 omega_max]``) refined by Nelder-Mead.  Never
     raises for a band it cannot meet: returns ``feasible=False`` with the best
@@ -165,21 +173,34 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
         f = _fdb(w, logc, nz)
         return np.min(np.minimum(f - lo, hi - f), axis=-1)
 
+    # secondary objective: where the band is wide, stay well inside it (the worst margin is
+    # usually pinned near 0 dB at low frequency where |Tu| = |Tl|, which leaves F free to
+    # graze the band elsewhere, between the frequencies checked)
+    wide = (hi - lo) > WIDE_BAND_DB
+
+    def score(logc):
+        f = _fdb(w, logc, nz)
+        m = np.minimum(f - lo, hi - f)
+        s = np.min(m, axis=-1)
+        if np.any(wide):
+            s = s + CENTERING_WEIGHT * np.min(m[..., wide], axis=-1)
+        return s
+
     axis = np.linspace(clo, chi, int(n_grid))
     n = nz + npole
     # zeros: any; poles: sorted (p1 <= p2 <= ...) to skip permutations
     mesh = np.stack(np.meshgrid(*([axis] * n), indexing="ij"), axis=-1).reshape(-1, n)
     if npole > 1:
         mesh = mesh[np.all(np.diff(mesh[:, nz:], axis=1) >= 0, axis=1)]
-    scores = np.concatenate([worst(chunk) for chunk in np.array_split(
+    scores = np.concatenate([score(chunk) for chunk in np.array_split(
         mesh, max(1, mesh.shape[0] // 4096))])
     best_x, best_s = None, -np.inf
     for j in np.argsort(scores)[::-1][:5]:
-        res = minimize(lambda x: -worst(np.clip(x, clo - 1, chi + 1)), mesh[j],
+        res = minimize(lambda x: -score(np.clip(x, clo - 1, chi + 1)), mesh[j],
                        method="Nelder-Mead",
                        options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
         x = np.clip(res.x, clo - 1, chi + 1)
-        s = float(worst(x))
+        s = float(score(x))
         if s < scores[j]:
             x, s = mesh[j], float(scores[j])
         if s > best_s:

@@ -155,15 +155,20 @@ class Tracking(_Spec):
     """``Tl <= |F T| <= Tu`` (eq. 3.3).
 
     The bound on ``L0`` limits the spread ``max_k |T_k| / min_k |T_k| <=
-    |Tu|/|Tl|``; the prefilter ``F`` then places the band.
+    |Tu|/|Tl|``; the prefilter ``F`` then places the band.  ``slack_db`` (bounds
+    only) asks the loop for a spread smaller by ``min(slack_db, delta_dB / 2)``, which
+    leaves a low-order prefilter room; verification always uses ``Tu``/``Tl`` as given.
     """
 
     Tu: object = 1.0
     Tl: object = 1.0
+    slack_db: float = field(default=0.0, kw_only=True)
     kind = "tracking"
 
     def __post_init__(self):
         super().__post_init__()
+        if not (np.isfinite(self.slack_db) and self.slack_db >= 0):
+            raise HydroqftError("Tracking.slack_db must be a finite number >= 0 (dB)")
         object.__setattr__(self, "Tu", _check_weight(self.Tu, "Tracking.Tu"))
         object.__setattr__(self, "Tl", _check_weight(self.Tl, "Tracking.Tl"))
         a, b = self.Tu, self.Tl
@@ -198,4 +203,8 @@ class Tracking(_Spec):
             w = np.asarray(omega, dtype=float)[bad][0]
             raise HydroqftError(f"Tracking: |Tl| > |Tu| at {w:g} rad/s; the lower bound must "
                                 "not exceed the upper bound")
-        return np.maximum(tu / tl, 1.0)
+        d = np.maximum(tu / tl, 1.0)
+        if self.slack_db > 0:
+            ddb = 20.0 * np.log10(d)
+            d = 10.0 ** ((ddb - np.minimum(self.slack_db, 0.5 * ddb)) / 20.0)
+        return d
