@@ -51,3 +51,71 @@ def test_unknown_family(kind):
 
     with pytest.raises(HydroqftError, match="unknown family"):
         model_based_family(kind)
+
+
+def _true_disturbance_coefficients(pr):
+    # linearization of the closed-valve model about mid-stroke: m x'' + d x' + (k_e + k_h) x
+    # = disturbance, k_h = beta (A_i^2/V_i + A_o^2/V_o) (the 1/m_a of (5.15), k_e/m_a of (4.53))
+    kh = pr.bulk_modulus * (pr.area_blind**2 / pr.volume_blind + pr.area_rod**2 / pr.volume_rod)
+    return kh
+
+
+def test_disturbance_families_match_the_linearized_closed_chamber_model():
+    from hydroqft.params.actuator import ActuatorParameters
+
+    pr = ActuatorParameters.default()
+    kh = _true_disturbance_coefficients(pr)
+    fam = model_based_family("force-disturbance", samples=1, outputs_per_sample=2, seed=2)
+    assert fam.form == "quadratic"
+    a1, a2, a3 = fam.alphas[0]            # first set is the nominal one
+    m, ke, d = pr.mass, pr.environment_stiffness, pr.viscous_damping
+    assert a1 == pytest.approx(ke / m, rel=0.01)
+    # the hydraulic mode is very lightly damped (zeta ~ 0.02): its damping is the least
+    # well-determined coefficient (trapezoid integration on 0.2 ms), a few %
+    assert a2 == pytest.approx(d / m, rel=0.05)
+    assert a3 == pytest.approx((ke + kh) / m, rel=0.01)
+    assert np.all(fam.fit_percent > 99.0)
+    tf = fam.transfer_functions[0]
+    np.testing.assert_allclose(tf.den, [1.0, a2, a3])
+    np.testing.assert_allclose(tf.num, [a1])
+    pos = model_based_family("position-disturbance", samples=1, outputs_per_sample=2, seed=2)
+    b1, b2, b3 = pos.alphas[0]
+    assert b1 == pytest.approx(1.0 / m, rel=0.01)     # the 0.1 of (5.15)
+    assert b2 == pytest.approx(d / m, rel=0.05)
+    assert b3 == pytest.approx(kh / m, rel=0.01)
+
+
+def test_disturbance_family_ranges_against_thesis():
+    fam = model_based_family("force-disturbance", samples=3, outputs_per_sample=2, seed=0)
+    r = fam.ranges()
+    thesis = THESIS_RANGES["force-disturbance"]
+    assert set(r) == {"alpha_1", "alpha_2", "alpha_3"}
+    # alpha_1 = k_e/m and alpha_2 = d/m inside the thesis's (4.53) ranges (same Table 4.2)
+    assert thesis["alpha_1"][0] * 0.95 <= r["alpha_1"][0]
+    assert r["alpha_1"][1] <= thesis["alpha_1"][1] * 1.05
+    assert thesis["alpha_2"][0] * 0.9 <= r["alpha_2"][0] and r["alpha_2"][1] <= 55.0
+    # alpha_3: our chambers are ~100x stiffer than the thesis's
+    assert 20 * thesis["alpha_3"][1] < r["alpha_3"][0]
+    js = fam.to_json()
+    assert js["form"] == "quadratic" and js["pairs"] == len(fam.alphas)
+    rows = fam.comparison()
+    assert [row["coefficient"] for row in rows] == ["alpha_1", "alpha_2", "alpha_3"]
+    assert rows[2]["thesis"] == [8.7e3, 27.2e3]
+
+
+def test_force_family_form_and_examples():
+    fam = model_based_family("force", samples=2, outputs_per_sample=2, seed=1)
+    assert fam.form == "alpha" and 1 <= len(fam.examples) <= 6
+    ex = fam.examples[0]
+    assert ex["t"].shape == ex["u"].shape == ex["y"].shape
+    a1, a2, a3 = fam.alphas[0]
+    tf = fam.transfer_functions[0]
+    np.testing.assert_allclose(tf.den, np.polymul([1, a2], [1, a3]))
+
+
+def test_bad_disturbance_gain_scale():
+    from hydroqft.errors import HydroqftError
+
+    with pytest.raises(HydroqftError, match="disturbance_gain_scale"):
+        model_based_family("force-disturbance", samples=1, outputs_per_sample=1,
+                           disturbance_gain_scale=0.0)

@@ -77,6 +77,11 @@ def family_toml(family, *, source: str = "model") -> str:
     if source not in SOURCES:
         raise HydroqftError(f"source '{source}' is not one of {', '.join(SOURCES)}")
     form = getattr(family, "form", "alpha")
+    alphas = np.asarray(family.alphas, dtype=float)
+    bad = np.flatnonzero(~np.all(np.isfinite(alphas), axis=1)) if alphas.ndim == 2 else []
+    if len(bad):
+        raise HydroqftError(f"cannot write non-finite coefficients (member {int(bad[0])}) to "
+                            "a family file; drop the member that produced them")
     tfs = family.transfer_functions
     if not tfs:
         raise HydroqftError("the family is empty; nothing to write")
