@@ -1,0 +1,13 @@
+"""``hydroqft reproduce``: the thesis's method end to end on one actuator, with a report.
+
+:func:`reproduce` builds the LTI-equivalent families from the nonlinear model,
+designs and verifies the QFT controllers, runs the thesis's scenarios and the
+contact task with the thesis's controllers and ours, and writes one
+self-contained HTML report with the data behind it (see :mod:`.pipeline`,
+the config schema in :mod:`.config`, and docs/reproduce.md).
+"""
+
+from .config import ReproduceConfig, load_config
+from .pipeline import STEPS, ReproduceResult, reproduce
+
+__all__ = ["STEPS", "ReproduceConfig", "ReproduceResult", "load_config", "reproduce"]

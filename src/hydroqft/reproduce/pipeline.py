@@ -1,0 +1,682 @@
+"""``hydroqft reproduce``: the thesis's whole method on one actuator, end to end.
+
+Five steps, each writing its outputs into its own folder of ``out_dir`` as it
+finishes (atomically: a failing step leaves no half-written files and the
+earlier steps' files stay):
+
+1. ``families/``  LTI-equivalent families from the nonlinear model (force, position,
+   their disturbance families when available, and the experimental force route);
+2. ``qft/``       QFT designs of the force and position controllers + prefilters over our
+   families, verified, next to the thesis's own G/F (over our family and the thesis's);
+3. ``scenarios/`` the thesis's experiments on the virtual rig, thesis controllers vs ours;
+4. ``contact/``   the contact task of Ch. 6 (Figs. 6.2-6.4, Table 6.1): targets, contact
+   events with the Filippov condition, rebounds, reset vs bumpless switching, mode poles;
+5. ``report.html`` + ``summary.json`` (+ ``thesis_vs_hydroqft.csv``).
+
+``summary.json`` is rewritten after every step; ``report.html`` is written at the end
+whatever happened, with what exists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from ..errors import HydroqftError
+from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
+
+__all__ = ["STEPS", "ReproduceResult", "reproduce"]
+
+#: (name, title, function name in this module); looked up at run time
+STEPS = (("families", "LTI-equivalent families", "_step_families"),
+         ("qft", "QFT designs", "_step_qft"),
+         ("scenarios", "thesis scenarios", "_step_scenarios"),
+         ("contact", "contact task", "_step_contact"),
+         ("report", "report", "_step_report"))
+
+#: (name, design file, family kind, disturbance family kind)
+MODES = (("force", "force_nonlinear", "force", "force-disturbance"),
+         ("position", "position", "position", "position-disturbance"))
+
+_QUICK = {"samples": 4, "outputs": 2, "maxiter": 30}
+_FULL = {"samples": 25, "outputs": 4, "maxiter": None}
+#: Table 6.1 tolerances: force within 2 % of the set-point, position within 0.5 mm
+FORCE_TOL = 0.02
+POSITION_TOL = 0.5e-3
+
+
+@dataclass
+class ReproduceResult:
+    """What :func:`reproduce` did: per-step status, the summary and the files."""
+
+    out_dir: Path
+    ok: bool
+    steps: list[dict[str, Any]]
+    summary: dict[str, Any]
+    report: Path | None
+    failed_step: str | None = None
+    error: str | None = None
+    wall_time: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"ok": self.ok, "out_dir": str(self.out_dir),
+                "report": None if self.report is None else str(self.report),
+                "summary": str(self.out_dir / "summary.json"),
+                "failed_step": self.failed_step, "error": self.error,
+                "steps": self.steps, "headline": self.summary.get("headline", {}),
+                "wall_time_s": self.wall_time}
+
+
+@dataclass
+class _Ctx:
+    out: Path
+    cfg: ReproduceConfig
+    quick: bool
+    progress: bool
+    samples: int
+    outputs: int
+    maxiter: int | None
+    summary: dict[str, Any]
+    step: str = ""
+    index: int = 0
+    families: dict[str, Any] = field(default_factory=dict)
+    controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    runs: dict[tuple[str, str], Any] = field(default_factory=dict)
+
+    def log(self, text: str, seconds: float | None = None) -> None:
+        if self.progress:
+            tail = "" if seconds is None else f" ... {seconds:.1f} s"
+            print(f"[{self.index}/{len(STEPS)}] {text}{tail}", file=sys.stderr, flush=True)
+
+    def bar(self, items, desc: str):
+        from tqdm import tqdm
+
+        return tqdm(items, desc=f"[{self.index}/{len(STEPS)}] {desc}", leave=False,
+                    disable=not (self.progress and sys.stderr.isatty()), file=sys.stderr)
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe: numpy -> python, NaN/inf -> None, tuples -> lists, drop wall times."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items() if k not in ("wall_time_s",
+                                                                       "wall_time")}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, complex):
+        return [_clean(obj.real), _clean(obj.imag)]
+    if hasattr(obj, "item") and not isinstance(obj, str):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return text if isinstance(exc, HydroqftError) else f"{type(exc).__name__}: {text}"
+
+
+# ----------------------------------------------------------------------- step 1
+def _optional_family(kind: str, fn: Callable[[], Any]) -> tuple[Any, str | None]:
+    """Run a family builder whose kind may not exist yet; (family, skip reason)."""
+    try:
+        return fn(), None
+    except HydroqftError as exc:
+        if "unknown family" in str(exc):
+            return None, _one_line(exc)
+        raise
+
+
+def _family_file_writer():
+    try:
+        from ..ident.family_file import write_family_file
+    except ImportError:
+        return None
+    return write_family_file
+
+
+def _thesis_ranges(kind: str) -> dict[str, Any]:
+    from .thesis import THESIS_VALUES
+
+    out: dict[str, Any] = {}
+    for row in THESIS_VALUES:
+        prefix = f"families.{kind}.ranges."
+        if row["key"].startswith(prefix):
+            out[row["key"][len(prefix):]] = row["value"]
+    return out
+
+
+def _step_families(ctx: _Ctx) -> dict[str, Any]:
+    from ..ident.equivalent import model_based_family
+    from ..ident.experiment import experimental_family
+    from . import figures
+
+    params = ctx.cfg.params()
+    kinds = [("force", False), ("position", False), ("force-disturbance", True),
+             ("position-disturbance", True), ("force-experiment", False)]
+    writer = _family_file_writer()
+    out: dict[str, Any] = {}
+    skipped = []
+    with staged_directory(ctx.out / "families") as tmp:
+        for kind, optional in ctx.bar(kinds, "families"):
+            t0 = time.perf_counter()
+            box = ctx.cfg.boxes.get(kind.split("-")[0])
+            if kind == "force-experiment":
+                fam = experimental_family(seed=ctx.cfg.family_seed)
+                reason = None
+            else:
+                def build(kind=kind, box=box):
+                    return model_based_family(kind, samples=ctx.samples,
+                                              outputs_per_sample=ctx.outputs,
+                                              seed=ctx.cfg.family_seed, params=params,
+                                              box=box)
+                if optional:
+                    fam, reason = _optional_family(kind, build)
+                else:
+                    fam, reason = build(), None
+            if fam is None:
+                skipped.append({"item": kind, "reason": reason})
+                out[kind] = {"status": "skipped", "reason": reason,
+                             "thesis_ranges": _thesis_ranges(kind)}
+                ctx.log(f"families: {kind} skipped ({reason})")
+                continue
+            ctx.families[kind] = fam
+            payload = fam.to_json()
+            payload["thesis_ranges"] = _thesis_ranges(kind) or payload.get("thesis_ranges")
+            payload["status"] = "ok"
+            atomic_write_json(tmp / f"{kind}_family.json",
+                              _clean({**payload, "alphas": fam.alphas.tolist(),
+                                      "fit_percent": fam.fit_percent.tolist(),
+                                      "conditions": fam.conditions}))
+            payload["files"] = [f"families/{kind}_family.json"]
+            if writer is not None:
+                writer(tmp / f"{kind}_family.toml", fam)
+                payload["files"].append(f"families/{kind}_family.toml")
+            atomic_write_bytes(tmp / f"{kind}_bode.png", figures.png_bytes(
+                figures.bode_family(fam.transfer_functions, f"{kind} family")))
+            payload["files"].append(f"families/{kind}_bode.png")
+            out[kind] = payload
+            ctx.log(f"families: {kind} ({payload['pairs']} models)", time.perf_counter() - t0)
+    return {"families": out, "_skipped": skipped}
+
+
+# ----------------------------------------------------------------------- step 2
+def _tf(d: dict[str, Any] | None):
+    from ..lti import TransferFunction
+
+    return None if d is None else TransferFunction(d["num"], d["den"])
+
+
+def coefficients(tf) -> dict[str, Any] | None:
+    """Thesis normalized form of a controller or prefilter, plus the (wn, zeta) of its
+    two non-origin poles when it has exactly two (the form of (4.54), (5.20))."""
+    if tf is None:
+        return None
+    nf = tf.to_normalized()
+    out: dict[str, Any] = {"gain": float(nf.gain), "integrators": int(nf.integrators),
+                           "zeros": sorted(float(z) for z in nf.zeros),
+                           "poles": sorted(float(p) for p in nf.poles),
+                           "complex_poles": [list(map(float, c)) for c in nf.complex_poles],
+                           "normalized": str(nf)}
+    p = np.asarray(tf.poles())
+    p = p[np.abs(p) > 1e-9 * max(1.0, float(np.max(np.abs(p))) if p.size else 1.0)]
+    if p.size == 2:
+        c = np.real(np.poly(p))
+        wn = float(np.sqrt(c[2]))
+        out["wn"], out["zeta"] = wn, float(c[1] / (2.0 * wn))
+    return out
+
+
+def _spread_members(fam, n: int = 4) -> list:
+    """Up to ``n`` family members spanning its ranges (extremes of each coefficient)."""
+    a = fam.alphas
+    idx: list[int] = []
+    for j in range(a.shape[1]):
+        for k in (int(np.argmin(a[:, j])), int(np.argmax(a[:, j]))):
+            if k not in idx:
+                idx.append(k)
+    tfs = fam.transfer_functions
+    return [tfs[i] for i in idx[:n]]
+
+
+def _nichols_png(d, G) -> bytes:
+    from ..plotting.qft import plot_nichols
+    from ..qft.bounds import compute_bounds
+    from . import figures
+
+    bounds = compute_bounds(d.family, list(d.specs), d.omega)
+    fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
+    return figures.png_bytes(fig)
+
+
+def _brief(rep: dict[str, Any]) -> dict[str, Any]:
+    return {k: rep.get(k) for k in ("source", "nominal_stable", "family_stable",
+                                   "satisfied", "ok", "specs", "controller", "prefilter")}
+
+
+def _design_kwargs(ctx: _Ctx) -> dict[str, Any]:
+    """--quick: one refinement round of the automatic design (where design() has them)."""
+    import inspect
+
+    from ..qft.design import design
+
+    if ctx.quick and "refine_rounds" in inspect.signature(design).parameters:
+        return {"refine_rounds": 1}
+    return {}
+
+
+def _step_qft(ctx: _Ctx) -> dict[str, Any]:
+    from ..control.library import get
+    from ..qft.design import analyze, available_designs, design, load_design, with_family
+
+    qft: dict[str, Any] = {}
+    coeffs: dict[str, Any] = {}
+    skipped = []
+    seed = ctx.cfg.qft_seed
+    with staged_directory(ctx.out / "qft") as tmp:
+        for mode, file, kind, dkind in MODES:
+            t0 = time.perf_counter()
+            base = load_design(file)
+            fam = ctx.families.get(kind)
+            if fam is None:
+                raise HydroqftError(f"no {kind} family from step 1")
+            dist = ctx.families.get(dkind)
+            d = with_family(base, fam.transfer_functions,
+                            disturbance=None if dist is None else _spread_members(dist),
+                            name=f"{file}@hydroqft-family")
+            ours = design(d, seed=seed, maxiter=ctx.maxiter, **_design_kwargs(ctx))
+            entry = {"design_file": file, "family": kind,
+                     "disturbance_family": dkind if dist is not None else
+                     f"{file} file's (no {dkind} family)",
+                     "ours": ours,
+                     "thesis_on_our_family": analyze(d),
+                     "thesis_on_thesis_family": analyze(base)}
+            if not ctx.quick:
+                entry["ours_on_thesis_family"] = design(base, seed=seed)
+            G, F = _tf(ours["controller"]), _tf(ours["prefilter"])
+            ctx.controllers[mode] = {"G": G, "F": F}
+            thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
+            coeffs[mode] = {"G": coefficients(G), "F": coefficients(F),
+                            "thesis_G": coefficients(thesis_G),
+                            "thesis_F": coefficients(thesis_F),
+                            "thesis_names": [base.thesis_G, base.thesis_F]}
+            for variant, rep in entry.items():
+                if isinstance(rep, dict):
+                    atomic_write_json(tmp / f"{mode}_{variant}.json", _clean(rep))
+            try:
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
+                entry["nichols"] = f"qft/{mode}_nichols.png"
+            except Exception as exc:  # a figure is not worth failing the step for
+                entry["nichols"] = None
+                skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
+            qft[mode] = {k: (_brief(v) if isinstance(v, dict) else v) for k, v in entry.items()}
+            ctx.log(f"QFT designs: {mode} (satisfied: {ours['satisfied']})",
+                    time.perf_counter() - t0)
+        if "force_linear" in available_designs():
+            t0 = time.perf_counter()
+            base = load_design("force_linear")
+            entry = {"design_file": "force_linear",
+                     "thesis_on_thesis_family": analyze(base)}
+            if not ctx.quick:
+                entry["ours_on_thesis_family"] = design(base, seed=seed)
+            for variant, rep in entry.items():
+                if isinstance(rep, dict):
+                    atomic_write_json(tmp / f"force_linear_{variant}.json", _clean(rep))
+            qft["force_linear"] = {k: (_brief(v) if isinstance(v, dict) else v)
+                                   for k, v in entry.items()}
+            ctx.log("QFT designs: force_linear", time.perf_counter() - t0)
+        else:
+            skipped.append({"item": "force_linear", "reason": "design file force_linear is "
+                            "not shipped in hydroqft/qft/data"})
+        controllers = {m: {k: (None if v is None else {"num": list(map(float, v.num)),
+                                                         "den": list(map(float, v.den)),
+                                                         "normalized": str(v)})
+                           for k, v in c.items()} for m, c in ctx.controllers.items()}
+        atomic_write_json(tmp / "controllers.json", controllers)
+    return {"qft": qft, "coefficients": coeffs, "controllers": controllers,
+            "_skipped": skipped}
+
+
+# ----------------------------------------------------------------------- step 3
+def _with_ours(sc, ours: dict[str, dict[str, Any]]):
+    runs = []
+    for label, setup in sc.runs:
+        c = setup.controllers
+        changes: dict[str, Any] = {}
+        if c.force is not None and "force" in ours:
+            changes["force"], changes["force_prefilter"] = ours["force"]["G"], \
+                ours["force"]["F"]
+        if c.position is not None and "position" in ours:
+            changes["position"], changes["position_prefilter"] = ours["position"]["G"], \
+                ours["position"]["F"]
+        runs.append((label, dataclasses.replace(
+            setup, controllers=dataclasses.replace(c, **changes))))
+    return dataclasses.replace(sc, runs=tuple(runs))
+
+
+_HEAD = ("rise_time", "settling_time", "overshoot_percent", "steady_state_error",
+         "peak_control_voltage")
+
+
+def headline(metrics: dict[str, Any], res) -> dict[str, Any]:
+    """Settling time, overshoot, steady-state error (worst over a schedule's steps)."""
+    out: dict[str, Any] = {k: metrics.get(k) for k in _HEAD}
+    steps = [s for s in metrics.get("steps", []) if s.get("controlled") != "none"]
+    if steps:
+        def worst(key, absolute=False):
+            vals = [s.get(key) for s in steps if "rise_time" in s or key == "final_error"]
+            if any(v is None for v in vals) or not vals:
+                return None
+            return max(vals, key=abs) if absolute else max(vals)
+        out["settling_time"] = worst("settling_time")
+        out["overshoot_percent"] = worst("overshoot_percent")
+        out["steady_state_error"] = worst("final_error", absolute=True)
+        out["rise_time"] = worst("rise_time")
+        out["steps"] = steps
+    out["peak_velocity"] = float(np.max(np.abs(res["v"])))
+    for k in ("contact_time", "approach_velocity", "switch_time", "rebounds", "switches",
+              "contact_events"):
+        if k in metrics:
+            out[k] = metrics[k]
+    return out
+
+
+def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
+    from ..sim.runner import run_scenario
+    from ..sim.scenario import load_scenario
+
+    sc = load_scenario(name, base=ctx.cfg.params())
+    variants = {"thesis": sc}
+    if ctx.controllers:
+        variants["hydroqft"] = _with_ours(sc, ctx.controllers)
+    results = {}
+    for v, s in variants.items():
+        key = (name, v)
+        if key not in ctx.runs:
+            ctx.runs[key] = run_scenario(s)
+        results[v] = ctx.runs[key]
+    return sc, results
+
+
+def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict[str, Any]:
+    from ..sim.runner import _slug
+    from . import figures
+
+    control = sc.runs[0][1].control
+    entry: dict[str, Any] = {"title": sc.title, "figure": sc.figure, "control": control,
+                             "runs": [label for label, _ in sc.runs]}
+    folder = tmp / name
+    files = []
+    for v, result in results.items():
+        per_run = {}
+        for label, res in result.results:
+            fname = f"{v}_{_slug(label)}.csv"
+            atomic_write_csv(folder / fname, res.to_pandas())
+            files.append(f"{name}/{fname}")
+            per_run[label] = headline(result.metrics["runs"][label], res)
+        first = result.results[0][0]
+        entry["ours" if v == "hydroqft" else "thesis"] = per_run[first]
+        entry[f"{'ours' if v == 'hydroqft' else 'thesis'}_runs"] = per_run
+        atomic_write_json(folder / f"{v}_metrics.json", _clean(result.metrics))
+        files.append(f"{name}/{v}_metrics.json")
+    labels = {("hydroqft" if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
+    atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
+        figures.scenario_overlay(sc.title, control, labels)))
+    files.append(f"{name}/{name}.png")
+    entry["plot"] = f"{name}/{name}.png"
+    entry["files"] = files
+    return _clean(entry)
+
+
+def _scenario_names(ctx: _Ctx) -> list[str]:
+    from ..sim.scenario import builtin_names, load_scenario
+
+    if ctx.cfg.scenarios is not None:
+        return list(ctx.cfg.scenarios)
+    if ctx.quick:
+        return list(QUICK_SCENARIOS)
+    return [n for n in builtin_names() if load_scenario(n).runs[0][1].control != "open_loop"]
+
+
+def _step_scenarios(ctx: _Ctx) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    rows = []
+    with staged_directory(ctx.out / "scenarios") as tmp:
+        for name in ctx.bar(_scenario_names(ctx), "scenarios"):
+            t0 = time.perf_counter()
+            sc, results = _run_pair(ctx, name)
+            entry = _scenario_outputs(tmp, name, sc, results)
+            entry["files"] = [f"scenarios/{f}" for f in entry["files"]]
+            entry["plot"] = f"scenarios/{entry['plot']}"
+            out[name] = entry
+            for v in ("thesis", "ours"):
+                if v in entry:
+                    rows.append({"scenario": name, "controllers": v,
+                                 **{k: entry[v].get(k) for k in (*_HEAD, "peak_velocity")}})
+            ctx.log(f"scenarios: {name}", time.perf_counter() - t0)
+        import pandas as pd
+
+        atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
+    return {"scenarios": out}
+
+
+# ----------------------------------------------------------------------- step 4
+def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Table 6.1: every step's set-point reached (force within 2 %, position 0.5 mm)."""
+    checks = []
+    for i, s in enumerate(metrics.get("steps", [])):
+        target, final = s.get("target"), s.get("final_value")
+        if target is None or final is None:
+            checks.append({"step": i + 1, "met": False, "controlled": s.get("controlled")})
+            continue
+        if s["controlled"] == "force":
+            tol = FORCE_TOL * abs(target)
+        else:
+            tol = POSITION_TOL
+        err = final - target
+        checks.append({"step": i + 1, "controlled": s["controlled"], "target": target,
+                       "final_value": final, "error": err, "tolerance": tol,
+                       "met": bool(abs(err) <= tol)})
+    return {"steps": checks, "all_met": bool(checks) and all(c["met"] for c in checks)}
+
+
+def _contact_module():
+    try:
+        from ..control import contact
+    except ImportError:
+        return None
+    if not all(hasattr(contact, n) for n in ("contact_mode_poles", "compare_switching")):
+        return None
+    return contact
+
+
+def _step_contact(ctx: _Ctx) -> dict[str, Any]:
+    from ..control.library import PAIRS, get
+
+    names = list(ctx.cfg.contact_scenarios or CONTACT_SCENARIOS)
+    out: dict[str, Any] = {}
+    skipped = []
+    rebounds, filippov = 0, True
+    with staged_directory(ctx.out / "contact") as tmp:
+        for name in ctx.bar(names, "contact"):
+            t0 = time.perf_counter()
+            sc, results = _run_pair(ctx, name)
+            entry = _scenario_outputs(tmp, name, sc, results)
+            entry["files"] = [f"contact/{f}" for f in entry["files"]]
+            entry["plot"] = f"contact/{entry['plot']}"
+            for v in ("thesis", "ours"):
+                if v not in entry:
+                    continue
+                for rm in entry[f"{v}_runs"].values():
+                    if v == "thesis":
+                        rebounds += int(rm.get("rebounds") or 0)
+                        filippov = filippov and all(e["filippov_unique"]
+                                                    for e in rm.get("contact_events", []))
+                if name == "table6.1":
+                    label = sc.runs[0][0]
+                    src = results["hydroqft" if v == "ours" else "thesis"]
+                    entry[v]["targets"] = _clean(table61_targets(
+                        src.metrics["runs"][label]))
+            out[name] = entry
+            ctx.log(f"contact task: {name}", time.perf_counter() - t0)
+        out["total_rebounds"] = rebounds
+        out["filippov_all"] = filippov
+        contact = _contact_module()
+        if contact is None:
+            reason = "hydroqft.control.contact (mode poles, reset vs bumpless) not available"
+            out["switching"] = {"status": "pending", "reason": reason}
+            out["mode_poles"] = {"status": "pending", "reason": reason}
+            skipped.append({"item": "switching and mode poles", "reason": reason})
+        else:
+            t0 = time.perf_counter()
+            sw = contact.compare_switching("table6.1", **ctx.cfg.parameters)
+            out["switching"] = _clean(sw.to_json())
+            atomic_write_json(tmp / "switching.json", out["switching"])
+            poles: dict[str, Any] = {}
+            pos_f = ctx.families.get("position")
+            frc_f = ctx.families.get("force")
+            if pos_f is not None and frc_f is not None:
+                pairs = {"thesis": (tuple(get(n) for n in PAIRS["position"]),
+                                    tuple(get(n) for n in PAIRS["force-nonlinear"]))}
+                if ctx.controllers:
+                    c = ctx.controllers
+                    pairs["hydroqft"] = ((c["position"]["G"], c["position"]["F"]),
+                                         (c["force"]["G"], c["force"]["F"]))
+                for v, (pp, fp) in pairs.items():
+                    poles[v] = _clean(contact.contact_mode_poles(
+                        pp, fp, pos_f.transfer_functions, frc_f.transfer_functions
+                    ).to_json())
+            out["mode_poles"] = poles
+            atomic_write_json(tmp / "mode_poles.json", poles)
+            ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
+    return {"contact": _clean(out), "_skipped": skipped}
+
+
+# ----------------------------------------------------------------------- step 5
+def _headline(summary: dict[str, Any]) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    for mode in ("force", "position"):
+        q = summary.get("qft", {}).get(mode)
+        if not q:
+            continue
+        for v in ("ours", "thesis_on_our_family", "thesis_on_thesis_family",
+                  "ours_on_thesis_family"):
+            rep = q.get(v)
+            if isinstance(rep, dict):
+                specs = rep.get("specs") or []
+                h[f"{mode}.{v}"] = {
+                    "satisfied": rep.get("satisfied"),
+                    "specs_satisfied": f"{sum(bool(s['satisfied']) for s in specs)}/"
+                                       f"{len(specs)}",
+                    "worst_margin_db": min((s["worst_margin_db"] for s in specs
+                                            if s.get("worst_margin_db") is not None),
+                                           default=None)}
+    t61 = summary.get("contact", {}).get("table6.1", {})
+    for v in ("thesis", "ours"):
+        if "targets" in t61.get(v, {}):
+            h[f"table6.1.{v}.targets_met"] = t61[v]["targets"]["all_met"]
+    return h
+
+
+def _write_summary(ctx: _Ctx) -> None:
+    from .thesis import compare
+
+    s = ctx.summary
+    s["headline"] = _headline(s)
+    s["thesis_vs_hydroqft"] = _clean(compare(s))
+    atomic_write_json(ctx.out / "summary.json", _clean(s))
+
+
+def _step_report(ctx: _Ctx) -> dict[str, Any]:
+    from .report import write_report
+
+    ctx.summary["steps"][-1]["status"] = "ok"      # as the report shows it
+    _write_summary(ctx)
+    import pandas as pd
+
+    rows = [{**r, "thesis": str(r["thesis"]), "hydroqft": str(r["hydroqft"])}
+            for r in ctx.summary["thesis_vs_hydroqft"]]
+    atomic_write_csv(ctx.out / "thesis_vs_hydroqft.csv", pd.DataFrame(rows))
+    write_report(ctx.out, ctx.summary)
+    return {}
+
+
+# ----------------------------------------------------------------------- driver
+def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
+              config: str | Path | ReproduceConfig | None = None,
+              progress: bool = True) -> ReproduceResult:
+    """Run the five steps (see the module docstring) into ``out_dir``.
+
+    A bad config raises :class:`~hydroqft.errors.HydroqftError` before anything is
+    written. A step that fails stops the run: its status is ``failed`` with a one-line
+    error, later steps ``not run``; the report is still written. Same inputs, same
+    outputs (the seeds are fixed); only the timings differ between runs.
+    """
+    from .. import __version__
+
+    start = time.perf_counter()
+    cfg = config if isinstance(config, ReproduceConfig) else load_config(config)
+    mode = _QUICK if quick else _FULL
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise HydroqftError(f"--out {out} exists and is not a directory")
+    steps = [{"index": i + 1, "name": n, "title": t, "status": "not run", "error": None,
+              "seconds": None, "skipped": []} for i, (n, t, _) in enumerate(STEPS)]
+    summary: dict[str, Any] = {
+        "hydroqft_version": __version__, "quick": quick, "config": cfg.to_json(),
+        "settings": {"samples": cfg.samples or mode["samples"],
+                     "outputs": cfg.outputs or mode["outputs"],
+                     "maxiter": cfg.maxiter or mode["maxiter"], "seed": cfg.family_seed},
+        "steps": steps}
+    ctx = _Ctx(out=out, cfg=cfg, quick=quick, progress=progress,
+               samples=summary["settings"]["samples"], outputs=summary["settings"]["outputs"],
+               maxiter=summary["settings"]["maxiter"], summary=summary)
+    failed = error = None
+    module = sys.modules[__name__]
+    for i, (name, title, fn_name) in enumerate(STEPS):
+        st = steps[i]
+        ctx.index, ctx.step = i + 1, name
+        if failed is not None and name != "report":
+            continue
+        t0 = time.perf_counter()
+        try:
+            result = getattr(module, fn_name)(ctx)
+        except Exception as exc:
+            import traceback
+
+            st["status"], st["error"] = "failed", _one_line(exc)
+            st["traceback"] = traceback.format_exc(limit=-4).splitlines()[-8:]
+            st["seconds"] = time.perf_counter() - t0
+            if failed is None:
+                failed, error = name, st["error"]
+            ctx.log(f"{title}: FAILED: {st['error']}")
+            if name == "report":
+                break
+            continue
+        st["skipped"] = result.pop("_skipped", [])
+        summary.update(result)
+        st["status"] = "ok"
+        st["seconds"] = time.perf_counter() - t0
+        ctx.log(f"{title}: ok", st["seconds"])
+        if name != "report":
+            _write_summary(ctx)
+    if failed is not None and steps[-1]["status"] == "ok":
+        _write_summary(ctx)          # the final status of every step
+    if failed is None:
+        _write_summary(ctx)
+    summary["timings"] = {s["name"]: s["seconds"] for s in steps}
+    report = out / "report.html"
+    return ReproduceResult(out_dir=out, ok=failed is None, steps=steps, summary=summary,
+                           report=report if report.exists() else None, failed_step=failed,
+                           error=error, wall_time=time.perf_counter() - start)

@@ -1,0 +1,302 @@
+"""The self-contained HTML report of ``hydroqft reproduce`` (inline CSS, PNGs as base64
+data URIs, no external resources: it opens offline)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_write_text
+
+__all__ = ["SECTIONS", "render", "write_report"]
+
+#: section headings, in order (the tests check each is present)
+SECTIONS = ("Steps", "Families", "QFT designs", "Scenarios", "Contact task",
+            "Thesis vs hydroqft")
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;
+max-width:1100px;color:#222;line-height:1.4;padding:0 1em}
+h1{font-size:1.6em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
+h3{margin-top:1.4em}table{border-collapse:collapse;margin:.6em 0;font-size:.85em}
+th,td{border:1px solid #ccc;padding:.25em .55em;text-align:left;vertical-align:top}
+th{background:#f2f2f2}td.num{text-align:right;font-family:ui-monospace,monospace}
+.ok{color:#1a7f37;font-weight:600}.bad{color:#c62828;font-weight:600}
+.skip{color:#8a6d00;font-weight:600}code{font-size:.9em}img{max-width:100%;height:auto}
+.note{color:#555;font-size:.9em}.figs{display:flex;flex-wrap:wrap;gap:1em}
+.figs figure{margin:0;flex:1 1 480px}figcaption{font-size:.8em;color:#555}
+"""
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "&ndash;"
+    if isinstance(v, bool):
+        return '<span class="ok">yes</span>' if v else '<span class="bad">no</span>'
+    if isinstance(v, float):
+        return _e(f"{v:.4g}")
+    if isinstance(v, list) and len(v) <= 4 and all(isinstance(x, int | float) for x in v):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return _e(v)
+
+
+def _status(s: str) -> str:
+    cls = {"ok": "ok", "failed": "bad", "skipped": "skip", "pending": "skip"}.get(s, "skip")
+    return f'<span class="{cls}">{_e(s)}</span>'
+
+
+def _table(header: list[str], rows: list[list[Any]], raw: bool = False) -> str:
+    h = "".join(f"<th>{_e(c)}</th>" for c in header)
+    body = []
+    for r in rows:
+        cells = []
+        for c in r:
+            text = c if raw and isinstance(c, str) and c.startswith("<") else _fmt(c)
+            cls = ' class="num"' if isinstance(c, int | float) and not isinstance(c, bool) \
+                else ""
+            cells.append(f"<td{cls}>{text}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{h}</tr>{''.join(body)}</table>"
+
+
+def _img(out: Path, rel: str | None, caption: str = "") -> str:
+    if not rel:
+        return ""
+    p = out / rel
+    if not p.is_file():
+        return f'<p class="note">(figure {_e(rel)} missing)</p>'
+    data = base64.b64encode(p.read_bytes()).decode("ascii")
+    return (f'<figure><img alt="{_e(caption or rel)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{_e(caption or rel)}</figcaption></figure>")
+
+
+def _pending(summary: dict[str, Any], step: str) -> str | None:
+    st = next((s for s in summary.get("steps", []) if s["name"] == step), None)
+    if st is None or st["status"] == "ok":
+        return None
+    why = f": {st['error']}" if st.get("error") else ""
+    return f'<p class="bad">Step {st["index"]} ({_e(st["title"])}) {_e(st["status"])}{_e(why)}.</p>'
+
+
+def _steps(summary: dict[str, Any]) -> str:
+    rows = []
+    for s in summary.get("steps", []):
+        skipped = "; ".join(f"{k['item']}: {k['reason']}" for k in s.get("skipped", []))
+        rows.append([s["index"], s["title"], _status(s["status"]),
+                     None if s.get("seconds") is None else round(s["seconds"], 1),
+                     s.get("error") or skipped or ""])
+    return _table(["#", "step", "status", "time [s]", "error / skipped items"], rows, raw=True)
+
+
+def _families(out: Path, summary: dict[str, Any]) -> str:
+    fams = summary.get("families")
+    if not fams:
+        return _pending(summary, "families") or ""
+    rows, figs = [], []
+    for kind, f in fams.items():
+        thesis = f.get("thesis_ranges") or {}
+        if f.get("status") != "ok":
+            rows.append([kind, "", _status(f.get("status", "?")), f.get("reason", ""), ""])
+            continue
+        for coef, rng in (f.get("ranges") or {}).items():
+            rows.append([kind, coef, _fmt(rng), _fmt(thesis.get(coef)),
+                         f"{f['pairs']} models, worst fit {f['worst_fit_percent']:.1f} %"])
+        figs.append(_img(out, f"families/{kind}_bode.png", f"Bode plot, {kind} family"))
+    return (_table(["family", "coefficient", "hydroqft range", "thesis range", "note"], rows,
+                   raw=True) + f'<div class="figs">{"".join(figs)}</div>')
+
+
+def _spec_rows(rep: dict[str, Any] | None) -> str:
+    if not rep:
+        return "&ndash;"
+    parts = []
+    for s in rep.get("specs") or []:
+        m = s.get("worst_margin_db")
+        parts.append(f"{_e(s['name'])}: {'ok' if s['satisfied'] else 'VIOLATED'} "
+                     f"({'&ndash;' if m is None else f'{m:+.3g} dB'})")
+    return "<br>".join(parts)
+
+
+def _qft(out: Path, summary: dict[str, Any]) -> str:
+    q = summary.get("qft")
+    if not q:
+        return _pending(summary, "qft") or ""
+    coeffs = summary.get("coefficients", {})
+    parts = []
+    labels = {"ours": "hydroqft design over our family",
+              "thesis_on_our_family": "thesis G/F over our family",
+              "thesis_on_thesis_family": "thesis G/F over the thesis family",
+              "ours_on_thesis_family": "hydroqft design over the thesis family"}
+    for mode, entry in q.items():
+        parts.append(f"<h3>{_e(mode)} ({_e(entry.get('design_file'))})</h3>")
+        if entry.get("disturbance_family"):
+            parts.append(f'<p class="note">disturbance family: '
+                         f"{_e(entry['disturbance_family'])}</p>")
+        rows = []
+        for v, label in labels.items():
+            rep = entry.get(v)
+            if not isinstance(rep, dict):
+                continue
+            g = (rep.get("controller") or {}).get("normalized")
+            f = (rep.get("prefilter") or {}).get("normalized")
+            rows.append([label, f"<code>G = {_e(g)}</code><br><code>F = {_e(f)}</code>",
+                         _fmt(rep.get("nominal_stable")), _fmt(rep.get("family_stable")),
+                         _fmt(rep.get("satisfied")), _spec_rows(rep)])
+        parts.append(_table(["design", "controller / prefilter (thesis normalized form)",
+                             "nominal stable", "family stable", "all specs satisfied",
+                             "per spec: worst margin"], rows, raw=True))
+        c = coeffs.get(mode)
+        if c:
+            crow = []
+            for key in ("gain", "zeros", "wn", "zeta"):
+                crow.append([f"G {key}", (c.get("thesis_G") or {}).get(key),
+                             (c.get("G") or {}).get(key)])
+            for key in ("zeros", "poles"):
+                crow.append([f"F {key}", (c.get("thesis_F") or {}).get(key),
+                             (c.get("F") or {}).get(key)])
+            names = " / ".join(c.get("thesis_names", []))
+            parts.append(_table(["coefficient", f"thesis {names}", "hydroqft"], crow))
+        parts.append(_img(out, entry.get("nichols"),
+                          f"Nichols chart, {mode}: bounds over our family, our L0"))
+    return "".join(parts)
+
+
+def _scenarios(out: Path, summary: dict[str, Any]) -> str:
+    sc = summary.get("scenarios")
+    if not sc:
+        return _pending(summary, "scenarios") or ""
+    rows, figs = [], []
+    for name, e in sc.items():
+        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
+            m = e.get(v)
+            if m is None:
+                continue
+            rows.append([name, e.get("control"), label, m.get("settling_time"),
+                         m.get("overshoot_percent"), m.get("steady_state_error"),
+                         m.get("peak_control_voltage")])
+        figs.append(_img(out, e.get("plot"), f"{name}: {e.get('title', '')}"))
+    note = ('<p class="note">Settling time (2 %) and overshoot of the step (the worst over '
+            "a schedule's steps), steady-state error in N (force) or m (position), first run "
+            "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
+    return (note + _table(["scenario", "control", "controllers", "settling time [s]",
+                           "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
+            + f'<div class="figs">{"".join(figs)}</div>')
+
+
+def _contact(out: Path, summary: dict[str, Any]) -> str:
+    c = summary.get("contact")
+    if not c:
+        return _pending(summary, "contact") or ""
+    parts = []
+    t61 = c.get("table6.1", {})
+    for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
+        tg = (t61.get(v) or {}).get("targets")
+        if not tg:
+            continue
+        parts.append(f"<h3>Table 6.1 targets, {label}: "
+                     f"{'met' if tg['all_met'] else 'NOT met'}</h3>")
+        parts.append(_table(["step", "controlled", "target", "final value", "error",
+                             "tolerance", "met"],
+                            [[s["step"], s.get("controlled"), s.get("target"),
+                              s.get("final_value"), s.get("error"), s.get("tolerance"),
+                              s["met"]] for s in tg["steps"]]))
+    rows = []
+    for name, e in c.items():
+        if not isinstance(e, dict) or "control" not in e:
+            continue
+        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
+            for run, m in (e.get(f"{v}_runs") or {}).items():
+                events = m.get("contact_events") or []
+                ev = "; ".join(f"t={x['time']:.3g} s, v={x['approach_velocity']:.3g} m/s, "
+                               f"v_d={x['desired_velocity']:.3g} m/s, Filippov "
+                               f"{'holds' if x['filippov_unique'] else 'FAILS'}"
+                               for x in events)
+                rows.append([name, run, label, m.get("approach_velocity"),
+                             m.get("rebounds"), m.get("switches"), ev or "no switch"])
+    parts.append("<h3>Contact events</h3>")
+    parts.append(_table(["scenario", "run", "controllers", "approach velocity [m/s]",
+                         "rebounds", "switches", "contact events (switch to force control)"],
+                        rows))
+    parts.append(f"<p>Rebounds over the thesis-controller contact runs: "
+                 f"{_fmt(c.get('total_rebounds'))}; Filippov uniqueness at every switch: "
+                 f"{_fmt(c.get('filippov_all'))}</p>")
+    for key, title in (("switching", "Reset vs bumpless transfer (Table 6.1)"),
+                       ("mode_poles", "Closed-loop poles of each mode's sampled loop")):
+        val = c.get(key)
+        parts.append(f"<h3>{_e(title)}</h3>")
+        if isinstance(val, dict) and val.get("status") == "pending":
+            parts.append(f'<p class="skip">pending: {_e(val.get("reason"))}</p>')
+        elif val is not None:
+            parts.append(_json_block(val))
+    figs = [_img(out, e.get("plot"), f"{n}: {e.get('title', '')}") for n, e in c.items()
+            if isinstance(e, dict) and e.get("plot")]
+    parts.append(f'<div class="figs">{"".join(figs)}</div>')
+    return "".join(parts)
+
+
+def _json_block(val: Any) -> str:
+    if isinstance(val, dict) and "variants" in val:
+        rows = []
+        for v in val["variants"]:
+            rows.append([v.get("name"), v.get("run"), v.get("switches"), v.get("rebounds"),
+                         v.get("max_u_jump"), v.get("targets_met")])
+        return _table(["variant", "run", "switches", "rebounds", "max control jump [V]",
+                       "targets met"], rows)
+    text = json.dumps(val, indent=1)
+    if len(text) > 6000:
+        text = text[:6000] + "\n... (full data in contact/*.json)"
+    return f"<pre>{_e(text)}</pre>"
+
+
+def _compare(summary: dict[str, Any]) -> str:
+    rows = summary.get("thesis_vs_hydroqft") or []
+    out = []
+    for r in rows:
+        t = r["thesis"]
+        if isinstance(t, list) and len(t) == 2 and isinstance(t[0], str):
+            t = f"{t[0]} {t[1]:g}"
+        out.append([r["ref"], r["quantity"], t, r["hydroqft"], r.get("hydroqft_designed"),
+                    r.get("unit", "")])
+    return ('<p class="note">Every number of the thesis that this run reproduces, with ours '
+            "next to it: families and controller coefficients are hydroqft's; for the "
+            "experiments, the thesis's controllers on the virtual rig, and in the last "
+            "column the same with hydroqft's designed controllers (&ndash;: not computed in "
+            "this run).</p>"
+            + _table(["reference", "quantity", "thesis", "hydroqft",
+                      "hydroqft, designed G/F", "unit"], out))
+
+
+def render(out_dir: str | Path, summary: dict[str, Any]) -> str:
+    out = Path(out_dir)
+    body = {"Steps": _steps(summary), "Families": _families(out, summary),
+            "QFT designs": _qft(out, summary), "Scenarios": _scenarios(out, summary),
+            "Contact task": _contact(out, summary), "Thesis vs hydroqft": _compare(summary)}
+    sections = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'
+                       for k in SECTIONS)
+    mode = "quick" if summary.get("quick") else "full"
+    cfg = (summary.get("config") or {}).get("source") or "built-in thesis rig"
+    st = summary.get("settings", {})
+    failed = [s for s in summary.get("steps", []) if s["status"] == "failed"]
+    banner = "" if not failed else (
+        f'<p class="bad">Step {failed[0]["index"]} ({_e(failed[0]["title"])}) failed: '
+        f"{_e(failed[0]['error'])}. The sections below show what exists.</p>")
+    return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
+            f"<title>hydroqft reproduce</title><style>{_CSS}</style></head><body>"
+            f"<h1>hydroqft reproduce: Niksefat (2002) on the virtual rig</h1>"
+            f'<p class="note">hydroqft {_e(summary.get("hydroqft_version"))}, {mode} mode, '
+            f"actuator: {_e(cfg)}; families of {_e(st.get('samples'))} parameter sets x "
+            f"{_e(st.get('outputs'))} acceptable outputs, seed {_e(st.get('seed'))}.</p>"
+            f"{banner}{sections}</body></html>")
+
+
+def write_report(out_dir: str | Path, summary: dict[str, Any]) -> Path:
+    path = Path(out_dir) / "report.html"
+    atomic_write_text(path, render(out_dir, summary))
+    return path
