@@ -392,6 +392,29 @@ def cmd_qft(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    res = reproduce(args.out, quick=args.quick, config=args.config, progress=True)
+    payload = res.to_json()
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+    else:
+        for st in res.steps:
+            secs = "" if st["seconds"] is None else f" ({st['seconds']:.1f} s)"
+            print(f"  {st['index']}. {st['title']}: {st['status']}{secs}")
+        for key, val in payload["headline"].items():
+            print(f"  {key}: {val}")
+        if res.report is not None:
+            print(f"report: {res.report}")
+    if not res.ok:
+        idx = next(s["index"] for s in res.steps if s["name"] == res.failed_step)
+        print(f"hydroqft: error: reproduce step {idx} ({res.failed_step}) failed: "
+              f"{res.error}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -478,6 +501,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="folder for the JSON report")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
+    p = sub.add_parser("reproduce", help="the thesis end to end: families, QFT designs, "
+                       "scenarios, contact task, HTML report")
+    p.add_argument("--quick", action="store_true", help="small families, one design per "
+                   "mode, a subset of the scenarios (under a minute)")
+    p.add_argument("--config", help="TOML file: your actuator parameters, uncertainty boxes, "
+                   "family sizes, scenarios (see docs/reproduce.md)")
+    p.add_argument("--out", default="reproduce_out", help="output folder (default "
+                   "reproduce_out)")
+    p.add_argument("--json", action="store_true", help="print a summary JSON on stdout")
+    p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("export-c", help="write the discrete controllers as C99 source")
     p.add_argument("--out", default="hqft_c", help="output folder (default hqft_c)")
     p.add_argument("--rate", default="200 Hz", help="sampling rate (default 200 Hz)")
