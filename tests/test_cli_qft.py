@@ -30,3 +30,32 @@ def test_qft_analyze_with_another_controller(capsys):
 def test_qft_bad_file(capsys):
     assert main(["qft", "analyze", "nope"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_qft_design_writes_side_by_side_report_and_figures(tmp_path, capsys):
+    assert main(["qft", "design", "position", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # the automatic design meets every spec; the thesis pair is reported as verified
+    assert out["satisfied"] is True and out["nominal_stable"] is True
+    assert set(out["controller"]) >= {"num", "den"} and set(out["prefilter"]) >= {"num", "den"}
+    assert out["thesis"]["controller"]["num"][-1] == 470.0
+    assert {r["spec"] for r in out["table"]} == {s["name"] for s in out["specs"]}
+    assert any(r["thesis_satisfied"] is False for r in out["table"])
+    for name in ("position_design.json", "position_table.txt", "position_templates.png",
+                 "position_thesis_nichols.png", "position_hydroqft_nichols.png",
+                 "position_hydroqft_closed_loop.png", "position_hydroqft_time_responses.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    table = (tmp_path / "position_table.txt").read_text()
+    assert "FAIL" in table and "hydroqft G =" in table
+    assert not list(tmp_path.glob(".*"))          # no staging leftovers
+
+
+def test_qft_design_bad_file_no_output(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[plant]\nmodel = "nope"\n[[specs]]\nkind = "stability"\nM = 1.4\n'
+                   '[design]\nfrequencies = [1.0]\n')
+    out = tmp_path / "out"
+    assert main(["qft", "design", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "model" in err and "force_linear" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -155,3 +155,39 @@ def test_vectorised_margins_match_margin_db():
                     np.degrees(np.angle(L)), out)
     ref = [b.margin_db(int(f), v) for f, v in zip(fidx, L, strict=True)]
     np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_force_linear_family_is_table_4_1_with_its_own_disturbance_path():
+    from hydroqft.params.uncertainty import load_box
+    from hydroqft.plant.linearized import force_disturbance_plant, force_plant
+
+    d = load_design("force_linear")
+    assert d.thesis_G == "G_4.24" and d.thesis_F == "F_4.25" and d.omega.size == 11
+    assert len(d.family) == 3 * 2 * 3 * 2 * 3 * 2 * 3
+    box = load_box("4.1")
+    nom = {k: e.nominal for k, e in box.entries.items()}
+    w = np.array([1.0, 30.0, 135.0])
+    np.testing.assert_allclose(d.nominal.freqresp(w), force_plant(**nom).freqresp(w),
+                               rtol=1e-12)
+    # member 0 is the all-low corner of the uncertain parameters; P2 is (4.20) there
+    low = {**nom, **{k: box.entries[k].low for k in
+                     ("k_e", "d", "K_s", "K_p", "C", "k_sp", "tau")}}
+    np.testing.assert_allclose(d.family.templates(w)[:, 0], force_plant(**low).freqresp(w),
+                               rtol=1e-12)
+    p2 = next(s for s in d.specs if s.kind == "input_disturbance").disturbance_plant
+    np.testing.assert_allclose(p2.templates(w)[:, 0],
+                               force_disturbance_plant(**low).freqresp(w), rtol=1e-12)
+    # DC gain of (4.18): k_sp K_s k_e (A_i + A_o) / (K_p k_e) with K_p > 0
+    hi_kp = {**nom, "K_p": 4e-12}
+    dc = abs(force_plant(**hi_kp).freqresp(np.array([1e-9]))[0])
+    ref = nom["k_sp"] * nom["K_s"] * (nom["A_i"] + nom["A_o"]) / 4e-12
+    assert dc == pytest.approx(ref, rel=1e-6)
+
+
+def test_thesis_linear_force_design_is_reported_against_its_specs():
+    r = analyze("force_linear")
+    assert r["source"] == "thesis" and r["controller"]["normalized"].startswith("0.052")
+    margins = {s["name"]: s["worst_margin_db"] for s in r["specs"]}
+    # our analysis of (4.24)/(4.25) over Table 4.1: the lightly damped hydraulic resonance
+    # (about 135 rad/s, zeta 0.15 at the nominal point) breaks the stability spec
+    assert margins["stability"] < -10.0

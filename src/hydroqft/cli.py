@@ -362,18 +362,33 @@ def cmd_qft(args: argparse.Namespace) -> int:
             G = get(args.controller)
             F = get(args.prefilter) if args.prefilter else None
         payload = qd.analyze(args.file, G=G, F=F)
-    else:
-        payload = qd.design(args.file)
-    files: list[str] = []
-    if getattr(args, "out", None):
-        from ._io import atomic_write_json
+        files: list[str] = []
+        if getattr(args, "out", None):
+            from ._io import atomic_write_json
 
-        path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
-        atomic_write_json(path, payload)
-        files.append(str(path))
+            path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
+            atomic_write_json(path, payload)
+            files.append(str(path))
+    else:
+        from .qft import report
+
+        problem = qd.load_design(args.file)
+        if not args.json:
+            print(f"designing {problem.name} ({len(problem.family)} plants) ...",
+                  file=sys.stderr, flush=True)
+        result = report.compare(problem)
+        files = []
+        if args.out:
+            files = report.write_outputs(problem, result, args.out, plots=not args.no_plot)
+        payload = {**result["hydroqft"], "thesis": result["thesis"], "table": result["table"]}
+        if not args.json:
+            print(report.format_table(result))
     payload = {**payload, "files": files}
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
+    elif args.qft_command == "design":
+        for f in files:
+            print(f"wrote {f}")
     else:
         ctrl = payload.get("controller") or {}
         pre = payload.get("prefilter") or {}
@@ -496,9 +511,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="folder for the JSON report")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
-    q = qsub.add_parser("design", help="design G and F automatically, then verify")
-    q.add_argument("file")
-    q.add_argument("--out", help="folder for the JSON report")
+    q = qsub.add_parser("design", help="design G and F automatically, verify them and the "
+                        "thesis's pair side by side")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_linear, "
+                   "force_nonlinear, position")
+    q.add_argument("--out", help="folder for the JSON report, the table and the figures")
+    q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
     p = sub.add_parser("reproduce", help="the thesis end to end: families, QFT designs, "

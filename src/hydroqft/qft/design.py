@@ -10,6 +10,9 @@ name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
     description = "..."
 
     [plant]                       # form "alpha":     a1 / ((s + a2)(s + a3))
+    # or: file = "force_family.toml" (a family file of `hydroqft equivalent --out`)
+    # or: model = "force_linear" (4.18), box = "4.1", uncertain = [...], sampling, n
+    #     (n: a count or {symbol = count}); its disturbance path (4.20) gives P2
     form = "alpha"                # form "quadratic": a1 / (s^2 + a2 s + a3)
     sampling = "grid"             # grid | vertices | edges | random
     n = 3
@@ -40,6 +43,7 @@ name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
                                   # (resonances cannot slip between bound frequencies);
                                   # 0 turns it off
     seed = 0
+    output_unit = "N"             # optional, for figures (qft design --out)
 
     [controller]                  # structure of G (see ControllerStructure)
     integrators = 1
@@ -100,6 +104,66 @@ def _form_tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
     if form == "alpha":
         return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
     return TransferFunction([a1], [1.0, a2, a3])
+
+
+#: linear plant models a design file can sample over an uncertainty box:
+#: name -> (plant, its own input-disturbance plant), both f(**coefficients)
+def _linear_models():
+    from hydroqft.plant import linearized as lin
+
+    return {"force_linear": (lin.force_plant, lin.force_disturbance_plant)}
+
+
+def _model_family(sec: Mapping, what: str):
+    """(plants, nominal, own disturbance plants) of a ``[plant] model = ...`` table."""
+    from hydroqft.params.uncertainty import load_box
+
+    allowed = {"model", "box", "uncertain", "sampling", "n", "seed"}
+    if set(sec) - allowed:
+        raise HydroqftError(f"{what}: unknown keys {sorted(set(sec) - allowed)} for a model "
+                            f"family; use {sorted(allowed)}")
+    models = _linear_models()
+    name = sec["model"]
+    if name not in models:
+        raise HydroqftError(f"{what}.model {name!r} unknown; use one of {sorted(models)}")
+    make_p, make_d = models[name]
+    try:
+        box = load_box(str(sec.get("box", "4.1")))
+    except Exception as exc:
+        raise HydroqftError(f"{what}.box: {exc}") from None
+    entries = box.entries
+    uncertain = list(sec.get("uncertain", list(entries)))
+    unknown = [u for u in uncertain if u not in entries]
+    if unknown:
+        raise HydroqftError(f"{what}.uncertain: {unknown} not in the box; use some of "
+                            f"{sorted(entries)}")
+    fixed = {k: e.nominal for k, e in entries.items() if k not in uncertain}
+    ranges = {k: (entries[k].low, entries[k].high) for k in uncertain}
+    n = sec.get("n", 3)
+    if isinstance(n, Mapping):
+        if set(n) - set(uncertain):
+            raise HydroqftError(f"{what}.n: unknown parameters {sorted(set(n) - set(uncertain))}")
+        n = [int(n.get(k, 2)) for k in uncertain]
+
+    from hydroqft.qft.templates import ParameterBox
+
+    pbox = ParameterBox(ranges)
+    sampling = sec.get("sampling", "grid")
+    if sampling == "grid":
+        points = pbox.grid(n)
+    elif sampling == "vertices":
+        points = pbox.vertices()
+    elif sampling == "edges":
+        points = pbox.edges(int(n))
+    elif sampling == "random":
+        points = pbox.random(int(n), sec.get("seed"))
+    else:
+        raise HydroqftError(f"{what}.sampling {sampling!r} unknown; use grid, vertices, "
+                            "edges or random")
+    plants = [make_p(**fixed, **pt) for pt in points]
+    dist = [make_d(**fixed, **pt) for pt in points]
+    nominal = make_p(**{k: e.nominal for k, e in entries.items()})
+    return plants, nominal, dist
 
 
 def available_designs() -> list[str]:
@@ -305,9 +369,16 @@ def load_design(path_or_name) -> Design:
         raise HydroqftError(f"{p}: invalid TOML: {exc}") from None
     if "plant" not in raw:
         raise HydroqftError(f"{p}: no [plant] table")
-    plants, nominal = _family(raw["plant"], "plant", p.parent)
     p2 = None
     dist: list = []
+    own = None
+    if "model" in raw["plant"]:
+        plants, nominal, own = _model_family(raw["plant"], "plant")
+    else:
+        plants, nominal = _family(raw["plant"], "plant", p.parent)
+    if own is not None and "disturbance" not in raw:
+        # the model's own disturbance path, one P2 per plant (same parameters)
+        p2 = PlantFamily.from_transfer_functions(own)
     if "disturbance" in raw:
         dist, _ = _family(raw["disturbance"], "disturbance", p.parent)
         # independent ranges: pair every plant with every disturbance plant
@@ -544,8 +615,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                        "direct_frequencies": int(w_direct.size),
                        "tracking_slack_db": slack, "loop_feasible": bool(shaped.feasible),
                        "violated": res.violated})
-        if res.ok or rnd == refine_rounds:
-            break
+        if res.ok or rnd == refine_rounds or not shaped.feasible:
+            break           # (an infeasible loop cannot be rescued by more frequencies)
         add: list[float] = []
         for c in res.checks:
             if c.satisfied:

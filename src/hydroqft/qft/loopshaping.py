@@ -386,10 +386,14 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         return hf + BIG * pen
 
     if x0 is not None:
-        x0 = np.clip(np.asarray(x0, dtype=float), lo_b, hi_b)
+        x0 = np.asarray(x0, dtype=float)
         if x0.shape != lo_b.shape:
             raise HydroqftError(f"x0 has {x0.size} parameters; the structure has "
                                 f"{lo_b.size}")
+        # strictly inside the box (differential_evolution rejects a point on its edge
+        # after its own rescaling)
+        span = hi_b - lo_b
+        x0 = lo_b + span * np.clip((x0 - lo_b) / span, 1e-9, 1.0 - 1e-9)
     if polish_only:
         if x0 is None:
             raise HydroqftError("polish_only needs x0")
