@@ -241,7 +241,32 @@ def _contact(out: Path, summary: dict[str, Any]) -> str:
     return "".join(parts)
 
 
+def _mode_poles_table(val: dict[str, Any]) -> str | None:
+    rows = []
+    for pair, modes in val.items():
+        if not isinstance(modes, dict):
+            return None
+        for mode in ("position", "force"):
+            m = modes.get(mode)
+            if not isinstance(m, dict) or "all_stable" not in m:
+                return None
+            ld = m.get("least_damped") or {}
+            rows.append([pair, mode, m.get("n_plants"), m.get("all_stable"),
+                         m.get("max_spectral_radius"), ld.get("damping"),
+                         ld.get("frequency")])
+    if not rows:
+        return None
+    return ('<p class="note">Controller by Tustin, plant by zero-order hold at the rig\'s '
+            "sampling rate; spectral radius below 1 = stable sampled loop.</p>"
+            + _table(["controllers", "mode", "plants", "all stable",
+                      "max spectral radius", "least damping", "at [rad/s]"], rows))
+
+
 def _json_block(val: Any) -> str:
+    if isinstance(val, dict) and "variants" not in val:
+        table = _mode_poles_table(val)
+        if table is not None:
+            return table
     if isinstance(val, dict) and "variants" in val:
         rows = []
         for v in val["variants"]:
