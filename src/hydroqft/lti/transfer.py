@@ -538,7 +538,7 @@ class TransferFunction:
         import control
 
         sys = _siso_control_tf(sys)
-        if not control.isctime(sys, strict=True):
+        if sys.dt is not None and not control.isctime(sys, strict=True):
             raise ValueError("system is discrete-time; use DiscreteTransferFunction.from_control")
         num, den = control.tfdata(sys)
         return cls(np.asarray(num[0][0], dtype=float), np.asarray(den[0][0], dtype=float))
@@ -601,3 +601,31 @@ def _as_tf(x) -> TransferFunction:
     if _is_real_scalar(x):
         return TransferFunction([float(x)], [1.0])
     raise TypeError(f"cannot interpret {type(x).__name__} as a TransferFunction")
+
+
+def _is_control_system(x) -> bool:
+    mod = type(x).__module__ or ""
+    return mod.startswith("control") and hasattr(x, "ninputs")
+
+
+def as_transfer_function(x, what: str = "system") -> TransferFunction:
+    """``x`` as a hydroqft :class:`TransferFunction`.
+
+    Accepts a :class:`TransferFunction`, a continuous SISO python-control
+    ``TransferFunction`` or ``StateSpace`` (converted with :meth:`TransferFunction.from_control`)
+    or a real number (a static gain).  Anything else raises
+    :class:`~hydroqft.errors.HydroqftError` naming ``what``.
+    """
+    from hydroqft.errors import HydroqftError
+
+    if isinstance(x, TransferFunction):
+        return x
+    if _is_control_system(x):
+        try:
+            return TransferFunction.from_control(x)
+        except (TypeError, ValueError) as exc:
+            raise HydroqftError(f"{what}: {exc}") from None
+    if _is_real_scalar(x):
+        return TransferFunction([float(x)], [1.0])
+    raise HydroqftError(f"{what} must be a hydroqft or python-control TransferFunction (or a "
+                        f"number), got {type(x).__name__}")

@@ -39,3 +39,8 @@ __all__ += ["FamilyStability", "FamilyStepResponses", "PrefilterBand", "Prefilte
             "SpecCheck", "StabilityReport", "VerificationResult", "family_stability",
             "family_step_responses", "fit_prefilter", "loop_check", "nominal_stability",
             "prefilter_band", "verify"]
+from hydroqft.qft.loopshaping import ControllerStructure, LoopShapingResult, shape_loop  # noqa: E402
+from hydroqft.qft.time_specs import step_figures, tracking_models  # noqa: E402
+
+__all__ += ["ControllerStructure", "LoopShapingResult", "shape_loop", "step_figures",
+            "tracking_models"]

@@ -59,12 +59,9 @@ def default_verification_grid(n: int = 400, w_min: float = 1e-3, w_max: float = 
 
 # --------------------------------------------------------------------------- stability
 def _as_tf(x, name: str) -> TransferFunction:
-    if isinstance(x, TransferFunction):
-        return x
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
-        return TransferFunction([float(x)], [1.0])
-    raise HydroqftError(f"{name} must be a TransferFunction or a number, "
-                        f"got {type(x).__name__}")
+    from hydroqft.lti.transfer import as_transfer_function
+
+    return as_transfer_function(x, name)
 
 
 def _cancellations(poles: np.ndarray, zeros: np.ndarray, rtol: float) -> list[complex]:

@@ -440,12 +440,21 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     (default: the design file's); as in :func:`load_design`, every plant is paired with
     every disturbance plant.
     """
+    from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+
     d = _as_design(design)
     if isinstance(plants, PlantFamily):
         plants = list(plants._tfs or [])
-    plants = list(plants)
-    if not plants or not all(isinstance(t, TransferFunction) for t in plants):
-        raise HydroqftError("with_family: plants must be a non-empty list of TransferFunction")
+    plants = [as_transfer_function(t, f"with_family: plant {k}")
+              for k, t in enumerate(list(plants))]
+    if not plants:
+        raise HydroqftError("with_family: plants must be a non-empty list of transfer "
+                            "functions")
+    if _is_control_system(nominal):
+        nominal = as_transfer_function(nominal, "with_family: nominal")
+    if disturbance is not None:
+        disturbance = [as_transfer_function(t, f"with_family: disturbance plant {k}")
+                       for k, t in enumerate(list(disturbance))]
     if nominal is None:
         nominal = plants[_median_member(plants, d.omega)]
     elif not isinstance(nominal, TransferFunction):
@@ -511,8 +520,12 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
     ``{name, satisfied, worst_margin_db, worst_frequency}`` of
     :meth:`VerificationResult.to_json`.
     """
+    from hydroqft.lti.transfer import as_transfer_function
+
     d = _as_design(design)
     source = "given"
+    G = None if G is None else as_transfer_function(G, "G")
+    F = None if F is None else as_transfer_function(F, "F")
     if G is None:
         if d.thesis_G is None:
             raise HydroqftError(f"design {d.name!r} names no thesis controller; pass G")

@@ -317,8 +317,9 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
 
     if not isinstance(bounds, BoundSet):
         raise HydroqftError("bounds must be a BoundSet from compute_bounds")
-    if not isinstance(P0, TransferFunction):
-        raise HydroqftError("P0 must be a TransferFunction (the nominal plant)")
+    from hydroqft.lti.transfer import as_transfer_function
+
+    P0 = as_transfer_function(P0, "P0 (the nominal plant)")
     st = _as_structure(structure)
     idx = _design_indices(bounds, design_omega)
     omega = bounds.omega[idx]

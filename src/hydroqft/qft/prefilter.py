@@ -83,8 +83,9 @@ def prefilter_band(family, G: TransferFunction, Tu, Tl, omega) -> PrefilterBand:
     if not isinstance(family, PlantFamily):
         family = PlantFamily.from_transfer_functions(list(family))
     w = _as_omega(omega)
-    if not isinstance(G, TransferFunction):
-        raise HydroqftError("G must be a TransferFunction")
+    from hydroqft.lti.transfer import as_transfer_function
+
+    G = as_transfer_function(G, "G")
     L = family.templates(w) * G.freqresp(w)[:, None]
     with np.errstate(divide="ignore"):
         tdb = 20.0 * np.log10(np.abs(L / (1.0 + L)))

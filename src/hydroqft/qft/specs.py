@@ -20,6 +20,10 @@ __all__ = ["ControlEffort", "InputDisturbance", "RobustStability", "SensorNoise"
 
 
 def _check_weight(w, name: str):
+    from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+
+    if _is_control_system(w):
+        w = as_transfer_function(w, name)
     if isinstance(w, TransferFunction):
         if not np.any(w.num):
             raise HydroqftError(f"{name} transfer function is identically zero; give a "

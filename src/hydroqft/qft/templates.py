@@ -129,6 +129,10 @@ def _phase_db_steps(resp: np.ndarray, axis: int) -> tuple[float, float]:
     )
 
 
+def _not_a_plant(k, tf):
+    raise HydroqftError(f"plant {k} is a {type(tf).__name__}, not a transfer function")
+
+
 class PlantFamily:
     """Finite plant set ``{P_k}`` with a nominal plant ``P_0``.
 
@@ -167,10 +171,14 @@ class PlantFamily:
     # ---------------------------------------------------------------- constructors
     @classmethod
     def from_transfer_functions(cls, tfs: Sequence[TransferFunction], nominal=0):
-        tfs = list(tfs)
-        for k, tf in enumerate(tfs):
-            if not isinstance(tf, TransferFunction):
-                raise HydroqftError(f"plant {k} is a {type(tf).__name__}, not a TransferFunction")
+        """Family of the given plants (hydroqft or python-control transfer functions);
+        ``nominal``: an index or a transfer function."""
+        from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+
+        tfs = [as_transfer_function(tf, f"plant {k}") if not isinstance(tf, (int, float))
+               else _not_a_plant(k, tf) for k, tf in enumerate(list(tfs))]
+        if _is_control_system(nominal):
+            nominal = as_transfer_function(nominal, "nominal")
         return cls(tfs=tfs, nominal=nominal)
 
     @classmethod
