@@ -160,3 +160,46 @@ def test_failure_in_a_later_step_keeps_earlier_outputs(tmp_path, capsys, monkeyp
                       "contact": "not run", "report": "ok"}
     html = (out / "report.html").read_text()
     assert "injected failure" in html and ">Families</h2>" in html
+
+
+def test_optional_family_kind_is_skipped_not_fatal():
+    from hydroqft.errors import HydroqftError
+
+    def unknown():
+        raise HydroqftError("unknown family 'force-disturbance'; use force or position")
+
+    fam, reason = pipeline._optional_family("force-disturbance", unknown)
+    assert fam is None and "unknown family" in reason
+
+    def other():
+        raise HydroqftError("no input-output pair could be fitted")
+
+    with pytest.raises(HydroqftError):
+        pipeline._optional_family("force-disturbance", other)
+
+
+def test_report_marks_missing_parts_pending(tmp_path):
+    from hydroqft.reproduce.report import render
+
+    summary = {"steps": [{"index": 4, "name": "contact", "title": "contact task",
+                          "status": "ok", "error": None, "seconds": 1.0, "skipped": []}],
+               "contact": {"switching": {"status": "pending", "reason": "no module"},
+                           "mode_poles": {"status": "pending", "reason": "no module"}}}
+    html = render(tmp_path, summary)
+    assert "pending: no module" in html
+    for heading in SECTIONS:
+        assert f">{heading}</h2>" in html
+
+
+def test_families_step_is_deterministic(tmp_path):
+    from hydroqft.reproduce.config import ReproduceConfig
+
+    def run(name):
+        ctx = pipeline._Ctx(out=tmp_path / name, cfg=ReproduceConfig(), quick=True,
+                            progress=False, samples=2, outputs=1, maxiter=5, summary={})
+        return pipeline._step_families(ctx)["families"]
+
+    a, b = run("a"), run("b")
+    assert a == b
+    for f in (tmp_path / "a" / "families").iterdir():
+        assert f.read_bytes() == (tmp_path / "b" / "families" / f.name).read_bytes(), f.name

@@ -173,7 +173,7 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
             t0 = time.perf_counter()
             box = ctx.cfg.boxes.get(kind.split("-")[0])
             if kind == "force-experiment":
-                fam = experimental_family(seed=ctx.cfg.family_seed)
+                fam = experimental_family(seed=ctx.cfg.family_seed, params=params)
                 reason = None
             else:
                 def build(kind=kind, box=box):
