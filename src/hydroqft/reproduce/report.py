@@ -121,7 +121,7 @@ def _spec_rows(rep: dict[str, Any] | None) -> str:
         m = s.get("worst_margin_db")
         parts.append(f"{_e(s['name'])}: {'ok' if s['satisfied'] else 'VIOLATED'} "
                      f"({'&ndash;' if m is None else f'{m:+.3g} dB'})")
-    return "<br>".join(parts)
+    return "<span>" + "<br>".join(parts) + "</span>"
 
 
 def _qft(out: Path, summary: dict[str, Any]) -> str:
