@@ -38,8 +38,22 @@ def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
     d = _as_design(problem)
     ours = design(d, seed=seed, maxiter=maxiter)
     thesis = analyze(d) if d.thesis_G is not None else None
-    return {"design": d.name, "thesis": thesis, "hydroqft": ours,
-            "table": comparison_rows(thesis, ours)}
+    out = {"design": d.name, "thesis": thesis, "hydroqft": ours,
+           "table": comparison_rows(thesis, ours)}
+    # the thesis's own view: composite-bound margins of L0 at its design frequencies only
+    bounds = compute_bounds(d.family, list(d.specs), d.omega)
+    out["design_frequency_margins_db"] = {
+        "omega": [float(w) for w in d.omega],
+        **{tag: [_num(bounds.margin_db(i, v)) for i, v in
+                 enumerate((d.nominal * _tf(r["controller"])).freqresp(d.omega))]
+           for tag, r in (("thesis", thesis), ("hydroqft", ours)) if r is not None}}
+    return out
+
+
+def _num(x: float):
+    """JSON-safe margin: a float, or "inf"/"-inf" (no boundary / nothing allowed)."""
+    x = float(x)
+    return x if np.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
 def comparison_rows(thesis: dict | None, ours: dict) -> list[dict]:
@@ -79,6 +93,14 @@ def format_table(result: dict) -> str:
         lines.append(f"  {r['spec']:<20}"
                      f"{cell(r['thesis_margin_db'], r['thesis_frequency'], r['thesis_satisfied']):>26}"
                      f"{cell(r['hydroqft_margin_db'], r['hydroqft_frequency'], r['hydroqft_satisfied']):>28}")
+    dm = result.get("design_frequency_margins_db")
+    if dm:
+        lines.append("  composite-bound margin of L0 at the design frequencies (dB):")
+        lines.append("    w      " + " ".join(f"{w:>7g}" for w in dm["omega"]))
+        for tag in ("thesis", "hydroqft"):
+            if tag in dm:
+                lines.append(f"    {tag:<7}" + " ".join(
+                    f"{v:>7}" if isinstance(v, str) else f"{v:>7.2f}" for v in dm[tag]))
     loop = (ours.get("optimizer") or {}).get("loop") or {}
     if not ours["satisfied"] and loop.get("message"):
         lines.append("  " + loop["message"])
