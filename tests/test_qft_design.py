@@ -191,3 +191,12 @@ def test_thesis_linear_force_design_is_reported_against_its_specs():
     # our analysis of (4.24)/(4.25) over Table 4.1: the lightly damped hydraulic resonance
     # (about 135 rad/s, zeta 0.15 at the nominal point) breaks the stability spec
     assert margins["stability"] < -10.0
+
+
+def test_design_frequency_outside_every_spec_is_refused(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text('[plant]\nform = "alpha"\na1 = 1.0\na2 = 1.0\na3 = 2.0\n'
+                 '[[specs]]\nkind = "sensitivity"\nM = 1.2\nw_hi = 10.0\n'
+                 '[design]\nfrequencies = [1.0, 50.0]\n')
+    with pytest.raises(HydroqftError, match="50 rad/s is outside"):
+        load_design(f)

@@ -390,6 +390,11 @@ def load_design(path_or_name) -> Design:
     omega = _freqs(des.get("frequencies"), "design.frequencies")
     if omega.size == 0:
         raise HydroqftError(f"{p}: design.frequencies is empty")
+    for w in omega:
+        if not any(s.w_lo <= w <= s.w_hi for s in specs):
+            raise HydroqftError(f"{p.name}: design frequency {w:g} rad/s is outside the "
+                                "frequency range of every spec; remove it or widen a spec's "
+                                "w_lo/w_hi")
     extra = _freqs(des.get("extra_frequencies", []), "design.extra_frequencies")
     dense_ratio = des.get("dense_ratio", 1.1)
     if (isinstance(dense_ratio, bool) or not isinstance(dense_ratio, (int, float))
