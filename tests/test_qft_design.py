@@ -9,7 +9,7 @@ import pytest
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
-from hydroqft.qft.design import analyze, available_designs, design, load_design
+from hydroqft.qft.design import DATA_DIR, analyze, available_designs, design, load_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
 
 P = TransferFunction([1.0], [1.0, 1.0, 0.0])  # 1/(s(s+1))
@@ -200,3 +200,26 @@ def test_design_frequency_outside_every_spec_is_refused(tmp_path):
                  '[design]\nfrequencies = [1.0, 50.0]\n')
     with pytest.raises(HydroqftError, match="50 rad/s is outside"):
         load_design(f)
+
+
+def test_design_file_can_use_an_equivalent_family_file(tmp_path):
+    from hydroqft.ident.equivalent import EquivalentFamily
+    from hydroqft.ident.family_file import write_family_file
+
+    alphas = np.array([[2.0e4, 0.01, 20.0], [1.0e5, 0.02, 30.0], [2.0e5, 0.03, 40.0]])
+    fam = EquivalentFamily("force", alphas, np.full(3, 99.0), [{}, {}, {}])
+    write_family_file(tmp_path / "force_family.toml", fam)
+    text = (DATA_DIR / "force_nonlinear.toml").read_text()
+    start = text.index("[plant]")
+    end = text.index("[disturbance]")
+    (tmp_path / "d.toml").write_text(text[:start] + '[plant]\nfile = "force_family.toml"\n\n'
+                                     + text[end:])
+    d = load_design(tmp_path / "d.toml")
+    assert len(d.family) == 3 * 8                       # each plant with each P2 corner
+    w = np.array([1.0, 10.0])
+    ref = [TransferFunction([a1], np.polymul([1, a2], [1, a3])).freqresp(w) for a1, a2, a3
+           in alphas]
+    np.testing.assert_allclose(d.family.templates(w)[:, ::8].T, ref, rtol=1e-12)
+    np.testing.assert_allclose(d.nominal.freqresp(w), ref[1], rtol=1e-12)   # median member
+    r = analyze(d)
+    assert len(r["specs"]) == 4
