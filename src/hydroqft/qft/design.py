@@ -545,6 +545,9 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
 _PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles")
 #: step (dB) by which design() narrows the tracking band when no prefilter fits
 TRACKING_SLACK_STEP_DB = 0.25
+#: tracking spread design() leaves unused from the start (``Tracking.slack_db``, bounds
+#: only; at most half the allowed spread): room for the prefilter between grid points
+TRACKING_SAFETY_DB = 0.05
 
 
 def _tightened(specs, slack_db: float):
@@ -589,8 +592,10 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     spec are added to the bound frequencies and the loop is re-shaped from the previous
     optimum (at most ``refine_rounds`` times).  When the tracking band is wide enough
     but no prefilter of the file's structure fits it, the other structures of
-    :data:`_PREFILTER_FALLBACK` are tried, and then the loop is re-shaped against a
-    tracking band narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
+    :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best prefilter found is fixed
+    and the loop is re-shaped with exact ``|F T_k|`` checks at the violated frequencies
+    (it adapts its closed-loop shape to that ``F``); from the third round on the tracking
+    band is also narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
     prefilter room.  Same keys as :func:`analyze`; the extra key ``optimizer`` holds the
     shaper's and prefilter fit's own view and the ``rounds``.  The verdict
     (``satisfied``, ``ok``, ``specs``) comes from the dense-grid verification only.
@@ -609,16 +614,25 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     specs0 = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
               for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
     w_band = default_verification_grid(800)
-    slack = 0.0
+    slack = TRACKING_SAFETY_DB
     x0 = None
     rounds = []
     w_direct = np.empty(0)
+    F_direct = None
     bounds = None
+    best = None
+
+    def quality(res):
+        worst = min((c.worst_margin_db for c in res.checks), default=np.inf)
+        return (bool(res.ok), float(worst))
+
     for rnd in range(refine_rounds + 1):
         specs_r = _tightened(specs0, slack)
         if bounds is None or rounds[-1]["tracking_slack_db"] != slack:
             bounds = compute_bounds(d.family, specs_r, w_bounds)
-        direct = DirectChecks(d.family, specs_r, w_direct) if w_direct.size else None
+        direct = None
+        if w_direct.size:
+            direct = DirectChecks(d.family, specs_r, w_direct, F=F_direct)
         kw = dict(seed=seed, maxiter=maxiter, w_hf=10.0 * float(d.omega.max()), direct=direct)
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             **kw)
@@ -631,21 +645,35 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         res = verify(d.family, G, F, d.specs)
         rounds.append({"round": rnd, "bound_frequencies": int(w_bounds.size),
                        "direct_frequencies": int(w_direct.size),
+                       "prefilter_fixed": F_direct is not None,
                        "tracking_slack_db": slack, "loop_feasible": bool(shaped.feasible),
                        "violated": res.violated})
-        if res.ok or rnd == refine_rounds or not shaped.feasible:
-            break           # (an infeasible loop cannot be rescued by more frequencies)
+        if best is None or quality(res) > best[0]:
+            best = (quality(res), shaped, G, F, fit)
+        if res.ok or rnd == refine_rounds:
+            break
+        if not shaped.feasible:
+            if F_direct is None:
+                break       # the bounds themselves cannot be met: more frequencies won't help
+            # the loop cannot follow that fixed prefilter: back to spread checks + slack
+            F_direct = None
+            slack += TRACKING_SLACK_STEP_DB
+            x0 = best[1].x
+            continue
         add: list[float] = []
         for c in res.checks:
             if c.satisfied:
                 continue
             if c.kind == "tracking" and band is not None:
                 bad = band.infeasible_frequencies
-                if bad.size:
+                if bad.size:        # the loop lets the closed loops spread too much there
                     add.extend(float(w) for w in bad[np.argsort(band.width_db[~band.feasible])]
                                [:4])
-                else:
-                    slack += TRACKING_SLACK_STEP_DB
+                else:               # no prefilter of the structures fits the band's shape:
+                    F_direct = F    # let the loop adapt its shape to the best F found
+                    add.extend(_local_minima(c))
+                    if rnd >= 2:
+                        slack += TRACKING_SLACK_STEP_DB
             else:
                 add.extend(_local_minima(c))
         new = np.setdiff1d(np.asarray(add, dtype=float), w_direct)
@@ -653,6 +681,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             break
         w_direct = np.unique(np.concatenate([w_direct, new]))
         x0 = shaped.x
+    _, shaped, G, F, fit = best
     out = _report(d, G, F, "design")
     out["optimizer"] = {
         "loop": shaped.to_json(),

@@ -210,11 +210,13 @@ class DirectChecks:
     a dB.  At the frequencies given here the margin is instead computed directly from every
     plant's closed loop (``min`` over plants and specs, dB): stability, sensitivity, input
     disturbance, control effort, sensor noise as in :func:`~hydroqft.qft.analysis.verify`;
-    tracking as the spread margin ``delta_dB - min(slack, delta_dB/2) - spread_dB``.
+    tracking as the spread margin ``delta_dB - min(slack, delta_dB/2) - spread_dB`` or, when
+    a prefilter ``F`` is given, as the margin of every ``|F T_k|`` inside ``[Tl, Tu]`` (the
+    loop then adapts its closed-loop shape to that ``F``).
     :func:`~hydroqft.qft.design.design` adds the frequencies where verification failed.
     """
 
-    def __init__(self, family, specs, omega):
+    def __init__(self, family, specs, omega, F=None):
         from hydroqft.qft.analysis import _p2
         from hydroqft.qft.specs import (ControlEffort, InputDisturbance, RobustStability,
                                         Sensitivity, SensorNoise, Tracking, weight_magnitude)
@@ -230,8 +232,14 @@ class DirectChecks:
             if not np.any(act):
                 continue
             if isinstance(spec, Tracking):
-                ddb = 20.0 * np.log10(spec.delta(w))
-                self._terms.append(("tracking", act, ddb, None))
+                if F is None:
+                    ddb = 20.0 * np.log10(spec.delta(w))
+                    self._terms.append(("tracking", act, ddb, None))
+                else:
+                    fdb = 20.0 * np.log10(np.abs(F.freqresp(w)))
+                    tu = 20.0 * np.log10(weight_magnitude(spec.Tu, w, "Tracking.Tu")) - fdb
+                    tl = 20.0 * np.log10(weight_magnitude(spec.Tl, w, "Tracking.Tl")) - fdb
+                    self._terms.append(("tracking_F", act, tu, tl))
                 continue
             if isinstance(spec, RobustStability):
                 kind, wt = "T", spec.M
@@ -260,6 +268,9 @@ class DirectChecks:
             if kind == "tracking":
                 t = ldb + sdb
                 v = wdb - (t.max(axis=1) - t.min(axis=1))
+            elif kind == "tracking_F":
+                t = ldb + sdb
+                v = np.minimum(wdb - t.max(axis=1), t.min(axis=1) - extra)
             else:
                 f = {"T": ldb + sdb, "S": sdb, "U": sdb + 20.0 * np.log10(np.abs(g))[:, None],
                      "D": None}[kind]

@@ -28,9 +28,13 @@ WIDE_BAND_DB = 0.2
 #: weight of that secondary objective
 CENTERING_WEIGHT = 0.1
 
-#: supported prefilter structures -> (number of zeros, number of real poles)
-STRUCTURES = {"2 real poles": (0, 2), "1 zero 2 poles": (1, 2), "1 real pole": (0, 1),
-              "3 real poles": (0, 3), "1 zero 3 poles": (1, 3)}
+#: supported prefilter structures -> (real zeros, real poles, complex pole pairs)
+STRUCTURES = {"2 real poles": (0, 2, 0), "1 zero 2 poles": (1, 2, 0), "1 real pole": (0, 1, 0),
+              "3 real poles": (0, 3, 0), "1 zero 3 poles": (1, 3, 0),
+              "complex poles": (0, 0, 1), "1 pole complex poles": (0, 1, 1),
+              "1 zero 1 pole complex poles": (1, 1, 1)}
+#: damping range of a prefilter's complex pole pair
+PREFILTER_DAMPING = (0.3, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +119,7 @@ class PrefilterFit:
     zeros: tuple[float, ...]
     poles: tuple[float, ...]
     margins_db: np.ndarray
+    complex_poles: tuple[tuple[float, float], ...] = ()
 
     def __str__(self) -> str:
         state = "fits" if self.feasible else "does NOT fit"
@@ -127,15 +132,24 @@ def _corner_db(omega: np.ndarray, corners: np.ndarray) -> np.ndarray:
     return 10.0 * np.log10(1.0 + (omega / corners[..., None]) ** 2)
 
 
-def _fdb(omega, logc, nz) -> np.ndarray:
-    c = 10.0 ** np.asarray(logc)
-    d = _corner_db(omega, c)
-    return d[..., :nz, :].sum(axis=-2) - d[..., nz:, :].sum(axis=-2)
+def _fdb(omega, logc, nz, nc: int = 0) -> np.ndarray:
+    """|F| in dB for parameters ``[log z.., log p.., log wn.., zeta..]`` (..., n)."""
+    x = np.asarray(logc, dtype=float)
+    nr = x.shape[-1] - 2 * nc
+    d = _corner_db(omega, 10.0 ** x[..., :nr])
+    out = d[..., :nz, :].sum(axis=-2) - d[..., nz:, :].sum(axis=-2)
+    for j in range(nc):
+        wn = 10.0 ** x[..., nr + j][..., None]
+        zeta = x[..., nr + nc + j][..., None]
+        r = omega / wn
+        out = out - 10.0 * np.log10((1.0 - r * r) ** 2 + (2.0 * zeta * r) ** 2)
+    return out
 
 
 def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real poles", *,
                   corner_range=None, n_grid: int = 24, tol_db: float = 0.0) -> PrefilterFit:
-    """Fit ``F = prod(s/z+1) / prod(s/p+1)`` (DC gain 1, ``z, p > 0``) into ``band``.
+    """Fit ``F = prod(s/z+1) / [prod(s/p+1) prod(s^2/wn^2 + 2 zeta s/wn + 1)]`` (DC gain 1,
+    ``z, p, wn > 0``, ``zeta`` in :data:`PREFILTER_DAMPING`) into ``band``.
 
     Maximises the worst band margin over the corner frequencies (log scale), plus
     ``CENTERING_WEIGHT`` x the worst margin where the band is wider than
@@ -154,7 +168,7 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     if structure not in STRUCTURES:
         raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
                             f"{list(STRUCTURES)}")
-    nz, npole = STRUCTURES[structure]
+    nz, npole, nc = STRUCTURES[structure]
     if omega is None:
         w, lo, hi = band.omega, band.lower_db, band.upper_db
     else:
@@ -170,17 +184,23 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     if not clo < chi:
         raise HydroqftError("corner_range must be (low, high) with 0 < low < high")
 
-    def worst(logc):
-        f = _fdb(w, logc, nz)
-        return np.min(np.minimum(f - lo, hi - f), axis=-1)
 
     # secondary objective: where the band is wide, stay well inside it (the worst margin is
     # usually pinned near 0 dB at low frequency where |Tu| = |Tl|, which leaves F free to
     # graze the band elsewhere, between the frequencies checked)
     wide = (hi - lo) > WIDE_BAND_DB
 
+    dlo, dhi = PREFILTER_DAMPING
+    nr = nz + npole
+
+    def clip(x):
+        x = np.array(x, dtype=float)
+        x[..., :nr + nc] = np.clip(x[..., :nr + nc], clo - 1, chi + 1)
+        x[..., nr + nc:] = np.clip(x[..., nr + nc:], dlo, dhi)
+        return x
+
     def score(logc):
-        f = _fdb(w, logc, nz)
+        f = _fdb(w, logc, nz, nc)
         m = np.minimum(f - lo, hi - f)
         s = np.min(m, axis=-1)
         if np.any(wide):
@@ -188,30 +208,31 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
         return s
 
     axis = np.linspace(clo, chi, int(n_grid))
-    n = nz + npole
-    # zeros: any; poles: sorted (p1 <= p2 <= ...) to skip permutations
-    mesh = np.stack(np.meshgrid(*([axis] * n), indexing="ij"), axis=-1).reshape(-1, n)
+    axes = [axis] * (nr + nc) + [np.linspace(dlo, dhi, 6)] * nc
+    # zeros: any; real poles: sorted (p1 <= p2 <= ...) to skip permutations
+    mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
     if npole > 1:
-        mesh = mesh[np.all(np.diff(mesh[:, nz:], axis=1) >= 0, axis=1)]
+        mesh = mesh[np.all(np.diff(mesh[:, nz:nr], axis=1) >= 0, axis=1)]
     scores = np.concatenate([score(chunk) for chunk in np.array_split(
         mesh, max(1, mesh.shape[0] // 4096))])
     best_x, best_s = None, -np.inf
     for j in np.argsort(scores)[::-1][:5]:
-        res = minimize(lambda x: -score(np.clip(x, clo - 1, chi + 1)), mesh[j],
-                       method="Nelder-Mead",
+        res = minimize(lambda x: -score(clip(x)), mesh[j], method="Nelder-Mead",
                        options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
-        x = np.clip(res.x, clo - 1, chi + 1)
+        x = clip(res.x)
         s = float(score(x))
         if s < scores[j]:
             x, s = mesh[j], float(scores[j])
         if s > best_s:
             best_x, best_s = x, s
-    c = 10.0 ** best_x
+    c = 10.0 ** best_x[:nr + nc]
     zeros = tuple(float(v) for v in c[:nz])
-    poles = tuple(sorted(float(v) for v in c[nz:]))
-    F = normalized(1.0, zeros=zeros, poles=poles)
+    poles = tuple(sorted(float(v) for v in c[nz:nr]))
+    cpoles = tuple(sorted((float(c[nr + j]), float(best_x[nr + nc + j])) for j in range(nc)))
+    F = normalized(1.0, zeros=zeros, poles=poles, complex_poles=cpoles)
     margins = band.margin_db(F)
-    m = (np.minimum(_fdb(w, best_x, nz) - lo, hi - _fdb(w, best_x, nz)))
+    fdb = _fdb(w, best_x, nz, nc)
+    m = np.minimum(fdb - lo, hi - fdb)
     k = int(np.argmin(m))
     return PrefilterFit(F, bool(m[k] >= -tol_db), float(m[k]), float(w[k]), structure,
-                        zeros, poles, margins)
+                        zeros, poles, margins, cpoles)

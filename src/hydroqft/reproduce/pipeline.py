@@ -265,17 +265,6 @@ def _brief(rep: dict[str, Any]) -> dict[str, Any]:
                                    "satisfied", "ok", "specs", "controller", "prefilter")}
 
 
-def _design_kwargs(ctx: _Ctx) -> dict[str, Any]:
-    """--quick: one refinement round of the automatic design (where design() has them)."""
-    import inspect
-
-    from ..qft.design import design
-
-    if ctx.quick and "refine_rounds" in inspect.signature(design).parameters:
-        return {"refine_rounds": 1}
-    return {}
-
-
 def _step_qft(ctx: _Ctx) -> dict[str, Any]:
     from ..control.library import get
     from ..qft.design import analyze, available_designs, design, load_design, with_family
@@ -295,7 +284,7 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
             d = with_family(base, fam.transfer_functions,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
-            ours = design(d, seed=seed, maxiter=ctx.maxiter, **_design_kwargs(ctx))
+            ours = design(d, seed=seed, maxiter=ctx.maxiter)
             entry = {"design_file": file, "family": kind,
                      "disturbance_family": dkind if dist is not None else
                      f"{file} file's (no {dkind} family)",
