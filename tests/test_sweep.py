@@ -248,7 +248,7 @@ def test_worst_case_on_the_rig_replays(reference):
 
 # --------------------------------------------------------------------- plots
 def test_plots(reference):
-    from hydroqft.sweep.plots import (
+    from hydroqft.plotting.sweep import (
         influence,
         plot_histograms,
         plot_metric_vs_parameters,

@@ -232,22 +232,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _identify_plot(out: str, est: Any, records: list) -> list[str]:
-    from matplotlib.figure import Figure
-
     from ._io import staged_directory
-    from .ident.golubev import _simulate
+    from .plotting.ident import plot_identification
     from .plotting.rig import save_figure
 
-    fig = Figure(figsize=(8, 2.6 * len(records[:6])))
-    axes = fig.subplots(len(records[:6]), 1, squeeze=False)[:, 0]
-    for ax, (name, t, u, y) in zip(axes, records[:6], strict=False):
-        ax.plot(t, y, color="k", lw=1.2, label="measured")
-        ax.plot(t, _simulate(est.num_, est.den_, u, t), color="tab:red", lw=1.0, ls="--",
-                label="fitted")
-        ax.set_title(name, fontsize=8)
-        ax.legend(fontsize=7, frameon=False)
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    fig = plot_identification(est, records)
     with staged_directory(Path(out)) as tmp:
         save_figure(fig, Path(tmp) / "identify.png")
     return [str(Path(out) / "identify.png")]

@@ -24,7 +24,7 @@ from ..errors import HydroqftError, ParameterError
 from ..units import parse_quantity
 from .actuator import ActuatorParameters, field_by_key
 
-__all__ = ["BOXES", "Interval", "UncertaintyBox", "load_box"]
+__all__ = ["BOXES", "Interval", "UncertaintyBox", "box_from_document", "load_box"]
 
 #: Built-in boxes: name -> data file.
 BOXES = {"table_4_1": "table_4_1.toml", "table_4_2": "table_4_2.toml",
@@ -187,7 +187,9 @@ def _to_si(value: Any, unit: str, target: str | None, where: str) -> float:
     return float(parse_quantity(f"{float(value)!r} {unit}", target))
 
 
-def _box_from_document(doc: Mapping[str, Any], name: str) -> UncertaintyBox:
+def box_from_document(doc: Mapping[str, Any], name: str) -> UncertaintyBox:
+    """An :class:`UncertaintyBox` from a parsed TOML document with ``[parameters.SYMBOL]``
+    tables (the format of the shipped ``table_4_*.toml``); ``name`` labels errors."""
     table = doc.get("parameters")
     if not isinstance(table, dict) or not table:
         raise HydroqftError(f"uncertainty box {name!r}: no [parameters.SYMBOL] tables")
@@ -241,4 +243,4 @@ def load_box(name_or_path: str | Path) -> UncertaintyBox:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise HydroqftError(f"malformed TOML in uncertainty box {name!r}: {exc}") from None
-    return _box_from_document(doc, name)
+    return box_from_document(doc, name)

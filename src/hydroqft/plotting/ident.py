@@ -59,3 +59,23 @@ def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:
         ax.grid(True, lw=0.3)
     fig.tight_layout()
     return fig
+
+
+def plot_identification(estimator, records, *, max_records: int = 6,
+                        figure: Figure | None = None) -> Figure:
+    """Measured against fitted response of a fitted :class:`GolubevEstimator`, one panel per
+    record (the first ``max_records``); ``records``: ``(name, t, u, y)`` tuples."""
+    from hydroqft.ident.golubev import _simulate
+
+    recs = list(records)[:max_records]
+    fig = figure if figure is not None else Figure(figsize=(8, 2.6 * len(recs)))
+    axes = fig.subplots(len(recs), 1, squeeze=False)[:, 0]
+    for ax, (name, t, u, y) in zip(axes, recs, strict=True):
+        ax.plot(t, y, color="k", lw=1.2, label="measured")
+        ax.plot(t, _simulate(estimator.num_, estimator.den_, u, t), color="tab:red", lw=1.0,
+                ls="--", label="fitted")
+        ax.set_title(name, fontsize=8)
+        ax.legend(fontsize=7, frameon=False)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig

@@ -112,7 +112,7 @@ def _names(value: Any, where: str) -> tuple[str, ...]:
 
 
 def _box(value: Any, kind: str, base_dir: Path):
-    from ..params.uncertainty import _box_from_document, load_box
+    from ..params.uncertainty import box_from_document, load_box
 
     where = f"[uncertainty] {kind}"
     if isinstance(value, str):
@@ -121,7 +121,7 @@ def _box(value: Any, kind: str, base_dir: Path):
             path = base_dir / path
         return load_box(str(path) if path.suffix == ".toml" else value)
     if isinstance(value, dict):
-        return _box_from_document({"parameters": value}, f"config:{kind}")
+        return box_from_document({"parameters": value}, f"config:{kind}")
     raise ConfigError(f"{where}: expected a box name, a .toml path or a table of entries")
 
 

@@ -160,7 +160,7 @@ def _thesis_ranges(kind: str) -> dict[str, Any]:
 def _step_families(ctx: _Ctx) -> dict[str, Any]:
     from ..ident.equivalent import model_based_family
     from ..ident.experiment import experimental_family
-    from . import figures
+    from ..plotting import reproduce as figures
 
     params = ctx.cfg.params()
     kinds = [("force", False), ("position", False), ("force-disturbance", True),
@@ -253,7 +253,7 @@ def _spread_members(fam, n: int = 4) -> list:
 def _nichols_png(d, G) -> bytes:
     from ..plotting.qft import plot_nichols
     from ..qft.bounds import compute_bounds
-    from . import figures
+    from ..plotting import reproduce as figures
 
     bounds = compute_bounds(d.family, list(d.specs), d.omega)
     fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
@@ -400,7 +400,7 @@ def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
 
 def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict[str, Any]:
     from ..sim.runner import _slug
-    from . import figures
+    from ..plotting import reproduce as figures
 
     control = sc.runs[0][1].control
     entry: dict[str, Any] = {"title": sc.title, "figure": sc.figure, "control": control,

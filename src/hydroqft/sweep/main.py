@@ -46,7 +46,7 @@ def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: in
     if out is not None:
         out = Path(out)
         if plots:
-            from .plots import plot_histograms, plot_pass_fail_map
+            from ..plotting.sweep import plot_histograms, plot_pass_fail_map
 
             m = summary["worst"]["metric"] if summary["worst"] else None
             figs = {"histograms.png": plot_histograms(outcome.table)}
