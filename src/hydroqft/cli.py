@@ -1,5 +1,7 @@
 """The ``hydroqft`` command.
 
+    hydroqft reproduce [--quick] [--config RIG.toml] [--out DIR] [--json]
+                                            the thesis end to end, one HTML report
     hydroqft scenarios                      list the built-in scenarios
     hydroqft parameters [--json]            list every actuator parameter
     hydroqft simulate NAME_OR_FILE [--out DIR] [--set SYMBOL=VALUE ...]
@@ -9,6 +11,10 @@
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
+    hydroqft equivalent {force,position,force-disturbance,position-disturbance}
+                        [--method model|experiment] [--samples N] [--out DIR] [--json]
+    hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
+    hydroqft qft design FILE [--out DIR] [--no-plot] [--json]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
