@@ -203,3 +203,23 @@ def test_families_step_is_deterministic(tmp_path):
     assert a == b
     for f in (tmp_path / "a" / "families").iterdir():
         assert f.read_bytes() == (tmp_path / "b" / "families" / f.name).read_bytes(), f.name
+
+
+def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
+    from hydroqft.control.c_export import discrete_coefficients
+    from hydroqft.lti import TransferFunction
+
+    _, out, summary = quick_run
+    for mode in ("force", "position"):
+        assert summary["qft"][mode]["ours"]["satisfied"], summary["qft"][mode]["ours"]["specs"]
+    ce = summary["contact"]["c_export"]
+    src = (out / "contact" / "c" / "hqft_controllers.c").read_text()
+    assert {"contact/c/hqft_controllers.h", "contact/c/hqft_controllers.c",
+            "contact/c/example.c"} == set(ce["files"])
+    ctrl = json.loads((out / "qft" / "controllers.json").read_text())
+    for mode in ("force", "position"):
+        g = ctrl[mode]["G"]
+        b, a = discrete_coefficients(TransferFunction(g["num"], g["den"]),
+                                     ce["sampling_rate_hz"])
+        for v in list(b) + list(a)[1:]:
+            assert repr(float(v)) in src, (mode, v)

@@ -549,7 +549,29 @@ def _step_contact(ctx: _Ctx) -> dict[str, Any]:
             out["mode_poles"] = poles
             atomic_write_json(tmp / "mode_poles.json", poles)
             ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
+        if ctx.controllers:
+            out["c_export"] = _export_c(ctx, tmp)
     return {"contact": _clean(out), "_skipped": skipped}
+
+
+def _export_c(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
+    """Our designed force/position controllers and the contact switching logic of the
+    Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
+    from ..control.c_export import LoopDesign, export_c
+    from ..sim.scenario import load_scenario
+
+    setup = load_scenario("table6.1", base=ctx.cfg.params()).runs[0][1]
+    sw, pr = setup.switching, setup.params
+    c = ctx.controllers
+    files = export_c(tmp / "c", position=LoopDesign(c["position"]["G"], c["position"]["F"]),
+                     force=LoopDesign(c["force"]["G"], c["force"]["F"]),
+                     sampling_rate=pr.sampling_rate, u_max=pr.u_max, threshold=sw.threshold,
+                     hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless)
+    ctx.log("contact task: C99 export of our controllers", 0.0)
+    return {"files": [f"contact/c/{p.name}" for p in files],
+            "sampling_rate_hz": float(pr.sampling_rate), "u_max_v": float(pr.u_max),
+            "threshold_n": float(sw.threshold), "hysteresis_n": float(sw.hysteresis),
+            "min_dwell_s": float(sw.min_dwell), "bumpless": bool(sw.bumpless)}
 
 
 # ----------------------------------------------------------------------- step 5

@@ -235,6 +235,16 @@ def _contact(out: Path, summary: dict[str, Any]) -> str:
             parts.append(f'<p class="skip">pending: {_e(val.get("reason"))}</p>')
         elif val is not None:
             parts.append(_json_block(val))
+    ce = c.get("c_export")
+    if isinstance(ce, dict) and ce.get("files"):
+        parts.append("<h3>C99 code of our controllers</h3>")
+        parts.append(f"<p>Discrete force, position and contact-switching controllers at "
+                     f"{_e(_fmt(ce.get('sampling_rate_hz')))} Hz (saturation "
+                     f"&plusmn;{_e(_fmt(ce.get('u_max_v')))} V, f_sw "
+                     f"{_e(_fmt(ce.get('threshold_n')))} N, hysteresis "
+                     f"{_e(_fmt(ce.get('hysteresis_n')))} N, bumpless "
+                     f"{_e(_fmt(ce.get('bumpless')))}): "
+                     + ", ".join(f"<code>{_e(f)}</code>" for f in ce["files"]) + "</p>")
     figs = [_img(out, e.get("plot"), f"{n}: {e.get('title', '')}") for n, e in c.items()
             if isinstance(e, dict) and e.get("plot")]
     parts.append(f'<div class="figs">{"".join(figs)}</div>')
