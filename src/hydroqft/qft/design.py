@@ -236,6 +236,13 @@ def _tf(value, what: str):
                         "normalized-form table")
 
 
+def _read_toml(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise HydroqftError(f"{path}: invalid TOML: {exc}") from None
+
+
 def _family(sec: Mapping, what: str, base: Path | None = None
             ) -> tuple[list[TransferFunction], TransferFunction]:
     """(plants, nominal) of a [plant]/[disturbance] table."""
@@ -249,10 +256,7 @@ def _family(sec: Mapping, what: str, base: Path | None = None
             raise HydroqftError(f"{what}.file {sec['file']!s} not found (paths are relative "
                                 "to the design file); write one with `hydroqft equivalent "
                                 "KIND --out DIR`")
-        try:
-            doc = tomllib.loads(fp.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise HydroqftError(f"{fp}: invalid TOML: {exc}") from None
+        doc = _read_toml(fp)
         if "tfs" not in doc:
             raise HydroqftError(f"{fp}: not a plant family file (no [[tfs]])")
         sub = {"tfs": doc["tfs"], "nominal": sec.get("nominal", doc.get("nominal", 0))}
@@ -363,10 +367,7 @@ def load_design(path_or_name) -> Design:
     if not p.exists():
         raise HydroqftError(f"design file {path_or_name!s} not found; shipped designs: "
                             f"{', '.join(available_designs())}")
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise HydroqftError(f"{p}: invalid TOML: {exc}") from None
+    raw = _read_toml(p)
     if "plant" not in raw:
         raise HydroqftError(f"{p}: no [plant] table")
     p2 = None
