@@ -253,7 +253,7 @@ def _factor_poly(
         z = float(z)
         if not math.isfinite(z) or z == 0:
             raise ValueError(f"{what} corner frequency must be finite and non-zero, got {z}")
-        poly = np.polymul(poly, [1.0 / z, 1.0])
+        poly = np.convolve(poly, [1.0 / z, 1.0])
     for pair in cplx:
         try:
             wn, zeta = (float(v) for v in pair)
@@ -263,7 +263,7 @@ def _factor_poly(
             raise ValueError(f"complex {what} natural frequency must be finite and > 0, got {wn}")
         if not math.isfinite(zeta):
             raise ValueError(f"complex {what} damping must be finite, got {zeta}")
-        poly = np.polymul(poly, [1.0 / wn**2, 2.0 * zeta / wn, 1.0])
+        poly = np.convolve(poly, [1.0 / wn**2, 2.0 * zeta / wn, 1.0])
     if integ:
         poly = np.concatenate([poly, np.zeros(integ)])
     return poly
@@ -378,18 +378,28 @@ class TransferFunction:
         return float(n0 / d0)
 
     def poles(self) -> np.ndarray:
-        return np.roots(self.den)
+        cache = self.__dict__.get("_poles")
+        if cache is None:                      # immutable coefficients: compute once
+            cache = np.roots(self.den)
+            cache.flags.writeable = False
+            object.__setattr__(self, "_poles", cache)
+        return cache.copy()
 
     def zeros(self) -> np.ndarray:
         if not np.any(self.num):
             return np.array([], dtype=complex)
-        return np.roots(self.num)
+        cache = self.__dict__.get("_zeros")
+        if cache is None:
+            cache = np.roots(self.num)
+            cache.flags.writeable = False
+            object.__setattr__(self, "_zeros", cache)
+        return cache.copy()
 
     def isclose(self, other: TransferFunction, rtol: float = 1e-9, atol: float = 0.0) -> bool:
         """Compare as rational functions (cross-multiplied coefficients, scale-free)."""
         other = _as_tf(other)
-        lhs = np.polymul(self.num, other.den)
-        rhs = np.polymul(other.num, self.den)
+        lhs = np.convolve(self.num, other.den)
+        rhs = np.convolve(other.num, self.den)
         n = max(lhs.size, rhs.size)
         lhs = np.pad(lhs, (n - lhs.size, 0))
         rhs = np.pad(rhs, (n - rhs.size, 0))
@@ -400,7 +410,7 @@ class TransferFunction:
     def __mul__(self, other):
         if isinstance(other, TransferFunction):
             return TransferFunction(
-                np.polymul(self.num, other.num), np.polymul(self.den, other.den)
+                np.convolve(self.num, other.num), np.convolve(self.den, other.den)
             )
         if _is_real_scalar(other):
             return TransferFunction(self.num * float(other), self.den)
@@ -416,7 +426,7 @@ class TransferFunction:
             if not np.any(other.num):
                 raise ZeroDivisionError("division by a zero transfer function")
             return TransferFunction(
-                np.polymul(self.num, other.den), np.polymul(self.den, other.num)
+                np.convolve(self.num, other.den), np.convolve(self.den, other.num)
             )
         if _is_real_scalar(other):
             if other == 0:
@@ -433,8 +443,8 @@ class TransferFunction:
         if isinstance(other, TransferFunction) or _is_real_scalar(other):
             o = _as_tf(other)
             return TransferFunction(
-                np.polyadd(np.polymul(self.num, o.den), np.polymul(o.num, self.den)),
-                np.polymul(self.den, o.den),
+                np.polyadd(np.convolve(self.num, o.den), np.convolve(o.num, self.den)),
+                np.convolve(self.den, o.den),
             )
         return NotImplemented
 
@@ -459,8 +469,8 @@ class TransferFunction:
         o = _as_tf(other)
         if sign not in (-1, 1):
             raise ValueError(f"sign must be -1 or +1, got {sign!r}")
-        num = np.polymul(self.num, o.den)
-        den = np.polysub(np.polymul(self.den, o.den), sign * np.polymul(self.num, o.num))
+        num = np.convolve(self.num, o.den)
+        den = np.polysub(np.convolve(self.den, o.den), sign * np.convolve(self.num, o.num))
         if not np.any(den):
             raise ValueError("closed loop is ill-posed (1 + L(s) is identically zero)")
         return TransferFunction(num, den)

@@ -114,7 +114,7 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
     """Closed-loop poles of ``1 + P0 G``: roots of ``den_P den_G + num_P num_G``."""
     P0 = _as_tf(P0, "P0")
     G = _as_tf(G, "G")
-    char = np.polyadd(np.polymul(P0.den, G.den), np.polymul(P0.num, G.num))
+    char = np.polyadd(np.convolve(P0.den, G.den), np.convolve(P0.num, G.num))
     nz = np.flatnonzero(char)
     if nz.size == 0:
         raise HydroqftError("characteristic polynomial 1 + P G is identically zero")
