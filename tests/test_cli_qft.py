@@ -42,6 +42,7 @@ def test_qft_design_writes_side_by_side_report_and_figures(tmp_path, capsys):
     assert {r["spec"] for r in out["table"]} == {s["name"] for s in out["specs"]}
     assert any(r["thesis_satisfied"] is False for r in out["table"])
     for name in ("position_design.json", "position_table.txt", "position_templates.png",
+                 "position_family_bode.png",
                  "position_thesis_nichols.png", "position_hydroqft_nichols.png",
                  "position_hydroqft_closed_loop.png", "position_hydroqft_time_responses.png"):
         assert (tmp_path / name).stat().st_size > 0, name

@@ -18,26 +18,13 @@ _SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
 
 def plot_family_bode(family, *, omega=None, figure: Figure | None = None) -> Figure:
     """Magnitude (dB) and phase (deg) of every member of ``family``."""
+    from hydroqft.plotting.reproduce import bode_family
+
     if omega is None:
         hi = 1e4 if family.kind.endswith("disturbance") else 1e3
         omega = np.logspace(-2, np.log10(hi), 400)
-    omega = np.asarray(omega, dtype=float)
-    fig = figure or Figure(figsize=(7.0, 6.0))
-    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
-    for k, tf in enumerate(family.transfer_functions):
-        h = np.asarray(tf.freqresp(omega))
-        ax_m.semilogx(omega, 20 * np.log10(np.abs(h)), color="C0", lw=0.6, alpha=0.6,
-                      gid=f"member:{k}")
-        ax_p.semilogx(omega, np.degrees(np.unwrap(np.angle(h))), color="C0", lw=0.6,
-                      alpha=0.6)
-    ax_m.set_ylabel("magnitude (dB)")
-    ax_p.set_ylabel("phase (deg)")
-    ax_p.set_xlabel("frequency (rad/s)")
-    for ax in (ax_m, ax_p):
-        ax.grid(True, which="both", lw=0.3)
-    ax_m.set_title(f"{family.kind} family: {len(family.alphas)} members")
-    fig.tight_layout()
-    return fig
+    return bode_family(family.transfer_functions, f"{family.kind} family",
+                       np.asarray(omega, dtype=float), figure=figure)
 
 
 def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:

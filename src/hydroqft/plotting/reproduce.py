@@ -18,13 +18,16 @@ def png_bytes(fig: Figure, dpi: int = 80) -> bytes:
     return buf.getvalue()
 
 
-def bode_family(tfs: list, title: str, omega: np.ndarray | None = None) -> Figure:
+def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
+                figure: Figure | None = None) -> Figure:
+    """Bode magnitude and phase of every transfer function of ``tfs`` (Figs. 4.1, 4.12)."""
     w = np.geomspace(1e-2, 1e3, 300) if omega is None else omega
-    fig = Figure(figsize=(6.4, 4.6))
+    fig = figure if figure is not None else Figure(figsize=(6.4, 4.6))
     ax_m, ax_p = fig.subplots(2, 1, sharex=True)
-    for tf in tfs:
+    for k, tf in enumerate(tfs):
         h = tf.freqresp(w)
-        ax_m.semilogx(w, 20 * np.log10(np.abs(h)), lw=0.6, color="tab:blue", alpha=0.6)
+        ax_m.semilogx(w, 20 * np.log10(np.abs(h)), lw=0.6, color="tab:blue", alpha=0.6,
+                      gid=f"member:{k}")
         ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(h))), lw=0.6, color="tab:blue",
                       alpha=0.6)
     ax_m.set_ylabel("magnitude [dB]")

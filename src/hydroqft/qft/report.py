@@ -149,6 +149,7 @@ def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
     the figures into ``out_dir`` atomically; returns the written paths."""
     from hydroqft._io import atomic_write_json, staged_directory
     from hydroqft.plotting.qft import plot_templates
+    from hydroqft.plotting.reproduce import bode_family
     from hydroqft.plotting.rig import save_figure
 
     d = _as_design(problem)
@@ -162,6 +163,11 @@ def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
         if plots:
             figs = {"templates.png": plot_templates(d.family, d.omega,
                                                     title=f"{d.name}: plant templates")}
+            tfs = d.family._tfs
+            if tfs is not None:       # Bode plot of the distinct plants (Figs. 4.1, 4.14)
+                uniq = list({(tuple(t.num), tuple(t.den)): t for t in tfs}.values())
+                figs["family_bode.png"] = bode_family(
+                    uniq, f"{d.name}: plant family", np.geomspace(1e-2, 1e3, 400))
             for tag in ("thesis", "hydroqft"):
                 if result.get(tag) is not None:
                     figs.update(_figures(d, result[tag], tag))
