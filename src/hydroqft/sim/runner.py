@@ -212,7 +212,11 @@ def _contact_metrics(res: SimulationResult) -> dict[str, Any]:
     if np.any(touching):
         i = int(np.argmax(touching))
         out["contact_time"] = float(t[i])
-        out["approach_velocity"] = float(v[i - 1] if i > 0 else v[i])
+        # mean velocity over the sample period into contact (as the contact events'
+        # approach velocity; an instantaneous sample can catch a stick-slip pause)
+        x = res["x"]
+        out["approach_velocity"] = (float((x[i] - x[i - 1]) / (t[i] - t[i - 1])) if i > 0
+                                    else float(v[i]))
         in_force = mode == 2
         lost = (~touching[1:]) & touching[:-1] & in_force[1:]
         out["rebounds"] = int(np.sum(lost))
