@@ -218,8 +218,15 @@ class DirectChecks:
 
     def __init__(self, family, specs, omega, F=None):
         from hydroqft.qft.analysis import _p2
-        from hydroqft.qft.specs import (ControlEffort, InputDisturbance, RobustStability,
-                                        Sensitivity, SensorNoise, Tracking, weight_magnitude)
+        from hydroqft.qft.specs import (
+            ControlEffort,
+            InputDisturbance,
+            RobustStability,
+            Sensitivity,
+            SensorNoise,
+            Tracking,
+            weight_magnitude,
+        )
 
         w = np.unique(np.asarray(omega, dtype=float))
         if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):

@@ -90,9 +90,10 @@ def format_table(result: dict) -> str:
         return f"{m:+.3f}{where} {'ok' if ok else 'FAIL'}"
 
     for r in result["table"]:
-        lines.append(f"  {r['spec']:<20}"
-                     f"{cell(r['thesis_margin_db'], r['thesis_frequency'], r['thesis_satisfied']):>26}"
-                     f"{cell(r['hydroqft_margin_db'], r['hydroqft_frequency'], r['hydroqft_satisfied']):>28}")
+        th_cell = cell(r["thesis_margin_db"], r["thesis_frequency"], r["thesis_satisfied"])
+        our_cell = cell(r["hydroqft_margin_db"], r["hydroqft_frequency"],
+                        r["hydroqft_satisfied"])
+        lines.append(f"  {r['spec']:<20}{th_cell:>26}{our_cell:>28}")
     dm = result.get("design_frequency_margins_db")
     if dm:
         lines.append("  composite-bound margin of L0 at the design frequencies (dB):")
@@ -113,8 +114,11 @@ def format_table(result: dict) -> str:
 
 def _figures(d: Design, payload: dict, tag: str) -> dict:
     """Figures for one (G, F) of design problem ``d`` -> {filename: Figure}."""
-    from hydroqft.plotting.qft import (plot_closed_loop_envelopes, plot_family_time_responses,
-                                       plot_nichols)
+    from hydroqft.plotting.qft import (
+        plot_closed_loop_envelopes,
+        plot_family_time_responses,
+        plot_nichols,
+    )
 
     G, F = _tf(payload["controller"]), _tf(payload["prefilter"])
     L0 = d.nominal * G

@@ -251,9 +251,9 @@ def _spread_members(fam, n: int = 4) -> list:
 
 
 def _nichols_png(d, G) -> bytes:
+    from ..plotting import reproduce as figures
     from ..plotting.qft import plot_nichols
     from ..qft.bounds import compute_bounds
-    from ..plotting import reproduce as figures
 
     bounds = compute_bounds(d.family, list(d.specs), d.omega)
     fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
@@ -399,8 +399,8 @@ def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
 
 
 def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict[str, Any]:
-    from ..sim.runner import _slug
     from ..plotting import reproduce as figures
+    from ..sim.runner import _slug
 
     control = sc.runs[0][1].control
     entry: dict[str, Any] = {"title": sc.title, "figure": sc.figure, "control": control,
