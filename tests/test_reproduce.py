@@ -223,3 +223,24 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
                                      ce["sampling_rate_hz"])
         for v in list(b) + list(a)[1:]:
             assert repr(float(v)) in src, (mode, v)
+
+
+def test_user_rig_config_end_to_end(tmp_path, quick_run):
+    """The same command designs for another actuator: a lower supply and a stiffer, narrower
+    environment range give other families and their own verified designs."""
+    _, _, default = quick_run
+    (tmp_path / "box.toml").write_text(
+        '[parameters.k_e]\nnominal = 80\nrange = [60, 100]\nunit = "kN/m"\n')
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text('[parameters]\np_s = "1000 psi"\n[uncertainty]\nforce = "box.toml"\n'
+                   '[scenarios]\nnames = ["fig4.20"]\n[contact]\nscenarios = ["table6.1"]\n')
+    out = tmp_path / "out"
+    assert main(["reproduce", "--quick", "--config", str(cfg), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert all(step["status"] == "ok" for step in s["steps"])
+    assert s["config"]["parameters"]["p_s"] == "1000 psi"
+    ours, theirs = (x["families"]["force"]["ranges"]["alpha_1"] for x in (s, default))
+    assert ours != theirs
+    assert s["qft"]["force"]["ours"]["satisfied"] and s["qft"]["position"]["ours"]["satisfied"]
+    assert list(s["scenarios"]) == ["fig4.20"]
+    assert s["contact"]["table6.1"]["thesis"]["targets"]["all_met"]
