@@ -40,3 +40,55 @@ def test_cli_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line for line in err)
     assert blocker.read_text() == "x"
+
+
+def _log_records(tmp_path):
+    """Three step tests of known a1/((s+a2)(s+a3)) plants in one CSV (record column)."""
+    import numpy as np
+    import pandas as pd
+    from scipy import signal
+
+    truth = [(2.0e4, 0.03, 20.0), (8.0e4, 0.05, 30.0), (1.5e5, 0.02, 40.0)]
+    t = np.linspace(0.0, 2.0, 2001)
+    u = np.where(t > 0.05, 0.2, 0.0) + 0.05 * np.sin(7.0 * t)
+    rows = []
+    for k, (a1, a2, a3) in enumerate(truth):
+        _, y, _ = signal.lsim(([a1], np.polymul([1, a2], [1, a3])), u, t)
+        rows.append(pd.DataFrame({"run": f"cond{k}", "time": t, "volt": u, "force": y}))
+    path = tmp_path / "logs.csv"
+    pd.concat(rows).to_csv(path, index=False)
+    return path, np.array(truth)
+
+
+def test_family_from_measured_logs(tmp_path, capsys):
+    import numpy as np
+
+    from hydroqft.qft.design import load_design
+
+    path, truth = _log_records(tmp_path)
+    out = tmp_path / "fam"
+    assert main(["equivalent", "force", "--method", "logs", "--logs", str(path), "--input",
+                 "volt", "--output", "force", "--time", "time", "--record", "run", "--json",
+                 "--out", str(out)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["pairs"] == 3 and payload["worst_fit_percent"] > 99.9
+    for i, name in enumerate(("alpha_1", "alpha_2", "alpha_3")):
+        lo, hi = payload["ranges"][name]
+        assert lo == pytest.approx(truth[:, i].min(), rel=2e-2)
+        assert hi == pytest.approx(truth[:, i].max(), rel=2e-2)
+    text = (out / "force_family.toml").read_text()
+    assert 'source = "logs"' in text
+    design = tmp_path / "d.toml"
+    design.write_text('[plant]\nfile = "fam/force_family.toml"\n[[specs]]\nkind = "stability"\n'
+                      'M = 1.4\n[design]\nfrequencies = [1.0, 10.0]\n')
+    d = load_design(design)
+    assert len(d.family) == 3
+    np.testing.assert_allclose(sorted(t.num[0] for t in d.family._tfs), truth[:, 0], rtol=2e-2)
+
+
+def test_logs_route_needs_its_columns(tmp_path, capsys):
+    path, _ = _log_records(tmp_path)
+    assert main(["equivalent", "force", "--method", "logs", "--logs", str(path)]) == 2
+    assert "--input" in capsys.readouterr().err
+    assert main(["equivalent", "force", "--logs", str(path)]) == 2
+    assert "--method logs" in capsys.readouterr().err

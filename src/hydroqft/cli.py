@@ -260,7 +260,17 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
     if args.outputs < 1:
         raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
-    if args.method == "experiment":
+    if args.method == "logs":
+        from .ident.equivalent import family_from_records
+
+        if not args.logs or not args.input or not args.output:
+            raise HydroqftError("--method logs needs --logs FILE [FILE ...], --input COL and "
+                                "--output COL (and --time COL, --record COL as for identify)")
+        fam = family_from_records(kind, _read_records(args.logs, args.time, args.input,
+                                                      args.output, args.record))
+    elif args.logs:
+        raise HydroqftError("--logs goes with --method logs")
+    elif args.method == "experiment":
         if kind != "force":
             raise HydroqftError("--method experiment is available for the force family only")
         from .ident.experiment import experimental_family
@@ -280,8 +290,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
             raise HydroqftError(f"--out {out} exists and is not a folder; pick a folder path")
         names = [f"{kind}_family.toml", f"{kind}_family.json", f"{kind}_bode.png"]
         with staged_directory(out) as tmp:
-            write_family_file(tmp / names[0], fam,
-                              source="experiment" if args.method == "experiment" else "model")
+            write_family_file(tmp / names[0], fam, source=args.method)
             atomic_write_json(tmp / names[1], {**payload, "alphas": fam.alphas.tolist(),
                                                "fit_percent": fam.fit_percent.tolist()})
             save_figure(plot_family_bode(fam), tmp / names[2])
@@ -464,7 +473,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "Golubev)")
     p.add_argument("family", choices=["force", "position", "force-disturbance",
                                       "position-disturbance"])
-    p.add_argument("--method", default="model", choices=["model", "experiment"])
+    p.add_argument("--method", default="model", choices=["model", "experiment", "logs"],
+                   help="model: inverse model + Golubev; experiment: P loop on the virtual "
+                   "rig; logs: your measured records (--logs)")
+    p.add_argument("--logs", nargs="+", metavar="CSV", help="with --method logs: measured "
+                   "records, one per file unless --record")
+    p.add_argument("--input", help="with --logs: input column (valve voltage, or the "
+                   "disturbance force)")
+    p.add_argument("--output", help="with --logs: output column (force or position)")
+    p.add_argument("--time", help="with --logs: time column in s (default: sample index)")
+    p.add_argument("--record", help="with --logs: column naming the record of each row")
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)

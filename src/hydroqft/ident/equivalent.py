@@ -218,3 +218,41 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
         raise HydroqftError("no input-output pair could be fitted by the thesis's form")
     return EquivalentFamily(kind, np.array(alphas), np.array(fits), conds, form=form,
                             examples=tuple(examples))
+
+
+def family_from_records(kind: str, records) -> EquivalentFamily:
+    """Equivalent family from measured input-output records (the "logs" route).
+
+    ``records``: ``(name, t, u, y)`` tuples, one per experiment (for example one
+    closed-loop step test per operating condition, as in Sec. 4.2.1: valve voltage ``u``,
+    measured force or position ``y``; for the disturbance kinds ``u`` is the disturbance
+    force). Each record is fitted on its own by Golubev's method in the kind's form
+    (``alpha_1/((s+alpha_2)(s+alpha_3))`` or ``alpha_1/(s^2+alpha_2 s+alpha_3)``); records
+    that the form cannot fit (complex poles for the alpha form, or a failed fit) raise,
+    naming the record, rather than being dropped silently.
+    """
+    if kind not in KINDS:
+        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
+    records = list(records)
+    if not records:
+        raise HydroqftError("no records given; pass at least one (name, t, u, y) record")
+    form = FORMS[kind]
+    est = GolubevEstimator(0, 2, form="alpha" if form == "alpha" else "rational")
+    alphas, fits, conds, examples = [], [], [], []
+    for name, t, u, y in records:
+        try:
+            est.fit(t, u, y)
+        except HydroqftError as exc:
+            raise HydroqftError(f"record {name}: {exc}") from None
+        if form == "alpha":
+            alpha = est.alphas_
+        else:
+            alpha = (float(est.num_[0]), float(est.den_[1]), float(est.den_[2]))
+        alphas.append(alpha)
+        fits.append(est.fit_percent_)
+        conds.append({"record": str(name)})
+        if len(examples) < _N_EXAMPLES:
+            examples.append({"t": np.asarray(t, float), "u": np.asarray(u, float),
+                             "y": np.asarray(y, float)})
+    return EquivalentFamily(kind, np.array(alphas, dtype=float), np.array(fits, dtype=float),
+                            conds, form=form, examples=tuple(examples))
