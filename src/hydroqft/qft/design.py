@@ -195,6 +195,51 @@ class Design:
     path: str | None = None
     raw: dict = field(default_factory=dict, repr=False)
 
+    @classmethod
+    def from_parts(cls, family, specs, frequencies, structure, *, nominal=None,
+                   prefilter_structure: str = "2 real poles", extra_frequencies=(),
+                   name: str = "design", description: str = "", seed: int = 0,
+                   maxiter: int = 150, dense_ratio: float = 1.1) -> Design:
+        """A design problem from Python objects (the notebook route; same meaning as the
+        TOML keys): ``family`` a :class:`PlantFamily` of transfer functions (or a list of
+        hydroqft / python-control transfer functions), ``specs`` spec objects,
+        ``frequencies`` the design frequencies, ``structure`` a
+        :class:`ControllerStructure` or a mapping such as ``{"integrators": 1,
+        "real_zeros": 2, "complex_poles": 1}``; ``nominal`` defaults to the family's."""
+        from hydroqft.lti.transfer import as_transfer_function
+
+        if not isinstance(family, PlantFamily):
+            family = PlantFamily.from_transfer_functions(list(family))
+        if family.transfer_functions is None:
+            raise HydroqftError("Design.from_parts needs a family of transfer functions "
+                                "(the nominal-stability check needs P0 as a rational TF)")
+        nominal = (family.nominal_plant if nominal is None
+                   else as_transfer_function(nominal, "nominal"))
+        specs = tuple(specs)
+        if not specs:
+            raise HydroqftError("no specifications given; pass at least one spec")
+        omega = _freqs(frequencies, "frequencies")
+        if omega.size == 0:
+            raise HydroqftError("give at least one design frequency")
+        for w in omega:
+            if not any(sp.w_lo <= w <= sp.w_hi for sp in specs):
+                raise HydroqftError(f"design frequency {w:g} rad/s is outside the frequency "
+                                    "range of every spec; remove it or widen a spec's range")
+        if prefilter_structure not in STRUCTURES:
+            raise HydroqftError(f"prefilter structure {prefilter_structure!r} unknown; use "
+                                f"one of {list(STRUCTURES)}")
+        if not (dense_ratio == 0 or 1.0 < float(dense_ratio) <= 10.0):
+            raise HydroqftError("dense_ratio must be 0 (off) or a number in (1, 10]")
+        st = (structure if isinstance(structure, ControllerStructure)
+              else ControllerStructure.from_mapping(structure))
+        return cls(name=name, description=description, family=family, nominal=nominal,
+                   specs=specs, omega=omega,
+                   extra_omega=_freqs(list(extra_frequencies), "extra_frequencies"),
+                   structure=st, prefilter_structure=prefilter_structure,
+                   tracking=next((sp for sp in specs if isinstance(sp, Tracking)), None),
+                   seed=int(seed), maxiter=int(maxiter), dense_ratio=float(dense_ratio),
+                   bounds_w_lo=(None,) * len(specs))
+
 
 # --------------------------------------------------------------------------- parsing
 def _library_tf(name: str) -> TransferFunction:

@@ -144,6 +144,12 @@ class PlantFamily:
 
     def __init__(self, *, tfs=None, data_omega=None, data_resp=None, params=None,
                  nominal=0, refinement=None):
+        from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+
+        if tfs is not None:
+            tfs = [as_transfer_function(t, f"plant {k}") for k, t in enumerate(tfs)]
+        if _is_control_system(nominal):
+            nominal = as_transfer_function(nominal, "nominal")
         self._tfs = tfs
         self._data_omega = data_omega
         self._data_resp = data_resp
@@ -286,6 +292,18 @@ class PlantFamily:
                                     "use the data's frequencies")
             idx.append(hit[0])
         return self._data_resp[:, idx].T.copy()
+
+    @property
+    def transfer_functions(self) -> list[TransferFunction] | None:
+        """The plants as transfer functions (``None`` for a measured-frequency-data family)."""
+        return None if self._tfs is None else list(self._tfs)
+
+    @property
+    def nominal_plant(self) -> TransferFunction | None:
+        """The nominal plant ``P_0`` as a transfer function (``None`` for measured data)."""
+        if self._nominal_tf is not None:
+            return self._nominal_tf
+        return None if self._tfs is None else self._tfs[self.nominal_index]
 
     def templates(self, omega) -> np.ndarray:
         """``P_k(j omega)``: complex ``(n_freq, n_plants)``."""
