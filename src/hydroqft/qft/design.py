@@ -349,7 +349,7 @@ def _family(sec: Mapping, what: str, base: Path | None = None
         if unknown:
             raise HydroqftError(f"{what}.nominal: unknown parameters {sorted(unknown)}")
         center.update({k: float(v) for k, v in nom.items() if k in box})
-    return list(fam._tfs), make(**center)
+    return fam.transfer_functions, make(**center)
 
 
 _SPEC_KEYS = {"kind", "M", "W", "weight", "Tu", "Tl", "w_lo", "w_hi", "disturbance", "name",
@@ -495,7 +495,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
 
     d = _as_design(design)
     if isinstance(plants, PlantFamily):
-        plants = list(plants._tfs or [])
+        plants = plants.transfer_functions or []
     plants = [as_transfer_function(t, f"with_family: plant {k}")
               for k, t in enumerate(list(plants))]
     if not plants:

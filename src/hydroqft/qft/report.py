@@ -131,14 +131,15 @@ def _figures(d: Design, payload: dict, tag: str) -> dict:
     if d.tracking is not None:
         figs[f"{tag}_closed_loop.png"] = plot_closed_loop_envelopes(
             res, title=f"{d.name}: |F T| of the family against Tu, Tl ({tag})")
-    tfs = d.family._tfs
+    tfs = d.family.transfer_functions
     if tfs is not None:
         idx = np.unique(np.linspace(0, len(tfs) - 1, min(len(tfs), MAX_PLANTS_PLOTTED))
                         .astype(int))
         p2 = None
         for s in d.specs:
             if s.kind == "input_disturbance" and s.disturbance_plant is not None:
-                p2 = [s.disturbance_plant._tfs[i] for i in idx]
+                p2_all = s.disturbance_plant.transfer_functions
+                p2 = [p2_all[i] for i in idx]
         t = np.linspace(0.0, 3.0, 601)
         resp = family_step_responses([tfs[i] for i in idx], G, F, t, disturbance_plants=p2)
         unit = str(d.raw.get("design", {}).get("output_unit", "N"))
@@ -167,7 +168,7 @@ def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
         if plots:
             figs = {"templates.png": plot_templates(d.family, d.omega,
                                                     title=f"{d.name}: plant templates")}
-            tfs = d.family._tfs
+            tfs = d.family.transfer_functions
             if tfs is not None:       # Bode plot of the distinct plants (Figs. 4.1, 4.14)
                 uniq = list({(tuple(t.num), tuple(t.den)): t for t in tfs}.values())
                 figs["family_bode.png"] = bode_family(
