@@ -60,3 +60,15 @@ def test_qft_design_bad_file_no_output(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "model" in err and "force_linear" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused_before_any_work(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    for argv in (["qft", "design", "position", "--out", str(f / "sub")],
+                 ["qft", "design", "position", "--out", str(f)],
+                 ["equivalent", "force", "--out", str(f)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "not a folder" in err and len(err.strip().splitlines()) == 1
+    assert f.read_text() == "x"

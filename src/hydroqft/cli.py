@@ -555,6 +555,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_out_dir(out) -> None:
+    """``--out`` must be a folder or creatable as one (checked before the work starts)."""
+    import os
+
+    p = Path(out)
+    if p.exists():
+        if not p.is_dir():
+            raise HydroqftError(f"--out {p} exists and is not a folder; pick a folder path")
+        if not os.access(p, os.W_OK):
+            raise HydroqftError(f"--out {p} is not writable; pick another folder")
+        return
+    parent = p.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise HydroqftError(f"--out {p}: {parent} is not a folder; pick a folder path")
+    if not os.access(parent, os.W_OK):
+        raise HydroqftError(f"--out {p}: cannot create it under {parent} (not writable)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -562,6 +582,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
+        out = getattr(args, "out", None)
+        if out:
+            _check_out_dir(out)      # before any long computation
         return int(args.func(args))
     except HydroqftError as exc:
         print(f"hydroqft: error: {exc}", file=sys.stderr)
@@ -571,6 +594,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:           # disk full, permissions, ...: one line, no traceback
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"hydroqft: error: cannot write or read {where}{exc.strerror or exc}; check "
+              "the path and free space", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("hydroqft: interrupted; no partial output was kept", file=sys.stderr)
         return 130
