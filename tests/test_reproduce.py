@@ -244,3 +244,22 @@ def test_user_rig_config_end_to_end(tmp_path, quick_run):
     assert s["qft"]["force"]["ours"]["satisfied"] and s["qft"]["position"]["ours"]["satisfied"]
     assert list(s["scenarios"]) == ["fig4.20"]
     assert s["contact"]["table6.1"]["thesis"]["targets"]["all_met"]
+
+
+def test_robustness_sweeps_on_the_rig(quick_run):
+    import pandas as pd
+
+    _, out, summary = quick_run
+    rb = summary["robustness"]
+    assert set(rb["runs"]) == {"fig4.20", "fig5.7"} and rb["samples"] == 40
+    for name, e in rb["runs"].items():
+        for v in ("thesis", "ours"):
+            table = pd.read_csv(out / e[v]["file"])
+            assert len(table) == 40 and (table["error"].isna() | (table["error"] == "")).all()
+            assert e[v]["pass_rate"] == pytest.approx(table["passed"].mean())
+            assert e[v]["worst_overshoot_percent"] == pytest.approx(
+                table["overshoot_percent"].max())
+        # the thesis's controllers on the nonlinear rig over Table 4.2 / 5.1
+        assert e["thesis"]["pass_rate"] >= 0.9, (name, e["thesis"])
+    html = (out / "report.html").read_text()
+    assert "Robustness on the nonlinear rig" in html

@@ -457,7 +457,62 @@ def _step_scenarios(ctx: _Ctx) -> dict[str, Any]:
         import pandas as pd
 
         atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
-    return {"scenarios": out}
+        robustness = _robustness(ctx, tmp)
+    return {"scenarios": out, "robustness": robustness}
+
+
+#: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)
+ROBUSTNESS = (("fig4.20", "force"), ("fig5.7", "position"))
+_DEFAULT_BOXES = {"force": "4.2", "position": "5.1"}
+
+
+def _robustness(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
+    """The thesis's controllers and ours on the nonlinear rig over the uncertainty boxes
+    (Latin hypercube, the sweep's default pass/fail limits: 2 % settling <= 1.5 s,
+    overshoot <= 5 %, steady-state error <= 2 %, Tu/Tl envelope within 2 %)."""
+    from ..sim.scenario import load_scenario
+    from ..sweep import PassSpec, run_sweep
+
+    n = 40 if ctx.quick else 400
+    spec = PassSpec()
+    out: dict[str, Any] = {"samples": n, "method": "lhs", "seed": ctx.cfg.family_seed,
+                           "limits": dataclasses.asdict(spec), "runs": {}}
+    for name, kind in ROBUSTNESS:
+        t0 = time.perf_counter()
+        box = ctx.cfg.boxes.get(kind) or _DEFAULT_BOXES[kind]
+        sc = load_scenario(name, base=ctx.cfg.params())
+        variants = {"thesis": sc}
+        if ctx.controllers:
+            variants["ours"] = _with_ours(sc, ctx.controllers)
+        entry: dict[str, Any] = {"box": getattr(box, "name", str(box))}
+        for v, scv in variants.items():
+            table = run_sweep(scv, box, n, "lhs", seed=ctx.cfg.family_seed, spec=spec,
+                              progress=False)
+            fname = f"{name}_{v}_sweep.csv"
+            atomic_write_csv(tmp / fname, table)
+            failed = table["failed"].astype(str)
+            checks = sorted({c for f in failed for c in f.split(";") if c})
+            entry[v] = {
+                "pass_rate": float(table["passed"].mean()),
+                "worst_settling_time": _max(table, "settling_time"),
+                "never_settled": int(table["settling_time"].isna().sum())
+                if "settling_time" in table.columns else None,
+                "worst_overshoot_percent": _max(table, "overshoot_percent"),
+                "failed_checks": {c: int(sum(c in f.split(";") for f in failed))
+                                  for c in checks},
+                "errors": int((table["error"].astype(str) != "").sum()),
+                "file": f"scenarios/{fname}"}
+        out["runs"][name] = entry
+        ctx.log(f"scenarios: robustness sweep {name} ({n} samples per controller pair)",
+                time.perf_counter() - t0)
+    return out
+
+
+def _max(table, col: str) -> float | None:
+    if col not in table.columns:
+        return None
+    v = table[col].astype(float)
+    return None if v.isna().all() else float(v.max())
 
 
 # ----------------------------------------------------------------------- step 4

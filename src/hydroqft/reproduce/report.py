@@ -187,7 +187,35 @@ def _scenarios(out: Path, summary: dict[str, Any]) -> str:
             "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
     return (note + _table(["scenario", "control", "controllers", "settling time [s]",
                            "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
-            + f'<div class="figs">{"".join(figs)}</div>')
+            + f'<div class="figs">{"".join(figs)}</div>' + _robustness(summary))
+
+
+def _robustness(summary: dict[str, Any]) -> str:
+    rb = summary.get("robustness")
+    if not rb or not rb.get("runs"):
+        return ""
+    lim = rb.get("limits", {})
+    rows = []
+    for name, e in rb["runs"].items():
+        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
+            m = e.get(v)
+            if m is None:
+                continue
+            fails = ", ".join(f"{k}: {n}" for k, n in m.get("failed_checks", {}).items())
+            rows.append([name, e.get("box"), label, m.get("pass_rate"),
+                         m.get("worst_settling_time"), m.get("never_settled"),
+                         m.get("worst_overshoot_percent"), fails or "-"])
+    note = (f'<h3>Robustness on the nonlinear rig</h3><p class="note">{rb.get("samples")} '
+            f"Latin-hypercube samples of the uncertainty box per controller pair (seed "
+            f"{rb.get('seed')}); a run passes with 2 % settling within "
+            f"{_fmt(lim.get('settling_time'))} s, overshoot at most "
+            f"{_fmt(lim.get('overshoot_percent'))} %, steady-state error within "
+            f"{_fmt(100 * (lim.get('steady_state_error_fraction') or 0))} % and the Tu/Tl "
+            f"envelope within {_fmt(100 * (lim.get('envelope_tolerance_fraction') or 0))} %"
+            " of the step. Every sample's metrics: scenarios/*_sweep.csv.</p>")
+    return note + _table(["scenario", "box", "controllers", "pass rate", "worst settling [s]",
+                          "never settled", "worst overshoot [%]", "failed checks (runs)"],
+                         rows)
 
 
 def _contact(out: Path, summary: dict[str, Any]) -> str:
