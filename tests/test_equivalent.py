@@ -42,7 +42,7 @@ def test_cli_equivalent_json(tmp_path, capsys):
     assert out["pairs"] >= 3 and out["worst_fit_percent"] > 0
     assert (tmp_path / "force_family.json").exists()
     assert main(["equivalent", "force", "--samples", "0"]) == 2
-    assert main(["equivalent", "position", "--method", "experiment"]) == 2
+    assert main(["equivalent", "position-disturbance", "--method", "experiment"]) == 2
 
 
 @pytest.mark.parametrize("kind", ["bogus"])

@@ -86,3 +86,21 @@ def test_family_is_deterministic(family):
 def test_explicit_condition_list():
     fam = experimental_family([{"k_e": 65e3, "p_s": 1000 * 6894.757, "set_point": 750.0}])
     assert len(fam.alphas) == 1 and fam.conditions[0]["k_e"] == 65e3
+
+
+def test_position_experimental_route():
+    """The experimental route in free space: P position loops tuned per condition, fitted on
+    the measured position; every member in the thesis's form with a good fit."""
+    from hydroqft.ident.experiment import default_position_conditions
+
+    conds = default_position_conditions(2)
+    assert len(conds) == 8 and {c["set_point"] for c in conds} == {0.01, 0.05}
+    fam = experimental_family(conds[:2], kind="position")
+    assert fam.kind == "position-experiment" and len(fam.alphas) == 2
+    assert fam.fit_percent.min() > 95.0
+    a1, a2, a3 = fam.alphas.T
+    assert np.all(a1 > 0) and np.all(a3 > 10) and np.all(a3 < 60)
+    for c in fam.conditions:
+        assert c["overshoot_percent"] < 5.0 and c["settling_time"] < 1.5
+    # the valve-and-area gain of the rig: alpha_1/alpha_3 ~ k_sp K_s / A in m/(V s)
+    assert np.all((a1 / a3 > 0.01) & (a1 / a3 < 1.0))

@@ -271,11 +271,12 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     elif args.logs:
         raise HydroqftError("--logs goes with --method logs")
     elif args.method == "experiment":
-        if kind != "force":
-            raise HydroqftError("--method experiment is available for the force family only")
+        if kind not in ("force", "position"):
+            raise HydroqftError("--method experiment is available for the force and position "
+                                "families")
         from .ident.experiment import experimental_family
 
-        fam = experimental_family(seed=args.seed)
+        fam = experimental_family(seed=args.seed, kind=kind)
     else:
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
                                  seed=args.seed)

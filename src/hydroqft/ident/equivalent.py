@@ -43,6 +43,9 @@ THESIS_RANGES = {
                          "alpha_3": (15.6, 44.0)},                        # (4.36)
     "position": {"alpha_1": (0.77, 4.1), "alpha_2": (-0.0076, 0.027),
                  "alpha_3": (16.7, 44.3)},                                # (5.9)
+    # the thesis has no experimental position family; its model-based (5.9) for comparison
+    "position-experiment": {"alpha_1": (0.77, 4.1), "alpha_2": (-0.0076, 0.027),
+                            "alpha_3": (16.7, 44.3)},
     # quadratic form alpha_1/(s^2 + alpha_2 s + alpha_3)
     "force-disturbance": {"alpha_1": (3.0e3, 10.0e3), "alpha_2": (30.0, 50.0),
                           "alpha_3": (8.7e3, 27.2e3)},                    # (4.53)
@@ -53,6 +56,7 @@ THESIS_RANGES = {
 #: the kinds :func:`model_based_family` builds, and the form of each
 KINDS = ("force", "position", "force-disturbance", "position-disturbance")
 FORMS = {"force": "alpha", "position": "alpha", "force-experiment": "alpha",
+         "position-experiment": "alpha",
          "force-disturbance": "quadratic", "position-disturbance": "quadratic"}
 FORM_TEXT = {"alpha": "a1/((s+a2)(s+a3))", "quadratic": "a1/(s^2+a2 s+a3)"}
 

@@ -54,8 +54,16 @@ PSI = 6894.757293168361
 K_E_RANGE = (30e3, 100e3)
 P_S_RANGE = (500 * PSI, 1500 * PSI)
 SET_POINT_RANGE = (500.0, 1000.0)
-#: gain search: log grid over [KP_MIN, KP_MAX] V/N, then a finer grid about the best
+#: position route (beyond the thesis, same procedure in free space): p_s (Pa), bulk
+#: modulus (Pa, Table 5.1's range), step size (m, the range of k in (5.1))
+BETA_RANGE = (0.5e9, 1.5e9)
+POSITION_SET_POINT_RANGE = (0.01, 0.05)
+#: gain search: log grid over [KP_MIN, KP_MAX] V/N (force) or V/m (position), then a finer
+#: grid about the best
 KP_MIN, KP_MAX = 1e-3, 1.0
+KP_RANGE = {"force": (KP_MIN, KP_MAX), "position": (1.0, 1.0e4)}
+#: the measured output of each route and its unit
+_MEASURED = {"force": ("f_meas", "N"), "position": ("x_meas", "m")}
 _COARSE_PER_DECADE = 4
 _REFINE_POINTS = 7
 _SETTLING_TIE = 0.02        # s: settling times this close count as equally fast
@@ -97,17 +105,24 @@ class TunedLoop:
 
 
 def _run(params: ActuatorParameters, set_point: float, kp: float, pole: float,
-         duration: float, seed: int) -> SimulationResult:
-    setup = RigSetup(params, duration, control="force",
-                     schedule=(Segment(0.0, force=float(set_point)),),
-                     controllers=Controllers(force=TransferFunction([kp], [1.0]),
-                                             force_prefilter=prefilter(pole)),
-                     seed=seed, name=f"experiment kp={kp:.4g}")
+         duration: float, seed: int, kind: str = "force") -> SimulationResult:
+    if kind == "force":
+        setup = RigSetup(params, duration, control="force",
+                         schedule=(Segment(0.0, force=float(set_point)),),
+                         controllers=Controllers(force=TransferFunction([kp], [1.0]),
+                                                 force_prefilter=prefilter(pole)),
+                         seed=seed, name=f"experiment kp={kp:.4g}")
+    else:       # free space (no contact), a step from mid-stroke
+        setup = RigSetup(params, duration, control="position", contact_model="none",
+                         schedule=(Segment(0.0, position=float(set_point)),),
+                         controllers=Controllers(position=TransferFunction([kp], [1.0]),
+                                                 position_prefilter=prefilter(pole)),
+                         seed=seed, name=f"experiment kp={kp:.4g}")
     return simulate(setup)
 
 
-def _figures(res: SimulationResult, set_point: float) -> dict[str, float]:
-    y = res["f_meas"]
+def _figures(res: SimulationResult, set_point: float, kind: str = "force") -> dict[str, float]:
+    y = res[_MEASURED[kind][0]]
     final = float(step_metrics(res.t, y, set_point, y0=0.0)["final_value"])
     m = step_metrics(res.t, y, final, y0=0.0) if final > 0 else {
         "settling_time": math.nan, "overshoot_percent": math.inf}
@@ -120,7 +135,7 @@ def _figures(res: SimulationResult, set_point: float) -> dict[str, float]:
 def tune_proportional(params: ActuatorParameters, set_point: float,
                       prefilter_pole: float | None = None, *, target_settling: float = 1.0,
                       max_overshoot: float = 5.0, duration: float = 4.0,
-                      seed: int = 0) -> TunedLoop:
+                      seed: int = 0, kind: str = "force") -> TunedLoop:
     """The thesis's trial and error, made deterministic.
 
     Candidate gains: a log grid of ``KP_MIN..KP_MAX`` V/N (4 per decade), then 7 points
@@ -129,9 +144,14 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
     less than ``max_overshoot`` % and the voltage stays below saturation (the prefilter
     is there to prevent it). Of those, the fastest settling wins; settling times within
     0.02 s are ties, broken towards the lower gain (more margin, less noise).
+    ``kind="position"``: the same in free space on the measured position (gain in V/m,
+    grid over :data:`KP_RANGE`), ``set_point`` a step in m from mid-stroke.
     """
+    if kind not in _MEASURED:
+        raise HydroqftError(f"kind {kind!r}: use force or position")
+    unit = _MEASURED[kind][1]
     if not (math.isfinite(set_point) and set_point > 0):
-        raise HydroqftError(f"set_point = {set_point} N must be a positive force")
+        raise HydroqftError(f"set_point = {set_point} {unit} must be positive")
     if not max_overshoot > 0:
         raise HydroqftError(f"max_overshoot = {max_overshoot} % must be positive")
     pole = default_prefilter_pole(target_settling) if prefilter_pole is None \
@@ -141,8 +161,8 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
 
     def evaluate(kp: float) -> None:
         if kp not in tried:
-            res = _run(params, set_point, kp, pole, duration, seed)
-            tried[kp] = (_figures(res, set_point), res)
+            res = _run(params, set_point, kp, pole, duration, seed, kind)
+            tried[kp] = (_figures(res, set_point, kind), res)
 
     def feasible(kp: float) -> bool:
         f = tried[kp][0]
@@ -156,15 +176,16 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
         fastest = min(tried[k][0]["settling_time"] for k in ok)
         return next(k for k in ok if tried[k][0]["settling_time"] <= fastest + _SETTLING_TIE)
 
-    n = int(round(math.log10(KP_MAX / KP_MIN) * _COARSE_PER_DECADE)) + 1
-    coarse = list(np.geomspace(KP_MIN, KP_MAX, n))
+    kmin, kmax = KP_RANGE[kind]
+    n = int(round(math.log10(kmax / kmin) * _COARSE_PER_DECADE)) + 1
+    coarse = list(np.geomspace(kmin, kmax, n))
     for kp in coarse:
         evaluate(float(kp))
     kp0 = best()
     if kp0 is None:
-        raise HydroqftError(f"no proportional gain in [{KP_MIN}, {KP_MAX}] V/N meets "
+        raise HydroqftError(f"no proportional gain in [{kmin}, {kmax}] V/{unit} meets "
                             f"overshoot < {max_overshoot} % without saturating at "
-                            f"set-point {set_point} N")
+                            f"set-point {set_point} {unit}")
     i = coarse.index(kp0)
     lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, n - 1)]
     for kp in np.geomspace(lo, hi, _REFINE_POINTS + 2)[1:-1]:
@@ -200,12 +221,23 @@ def default_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
             for k, p, f in itertools.product(*axes)]
 
 
+def default_position_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
+    """Grid for the position route: p_s (Pa), bulk modulus beta (Pa) and step (m)."""
+    if n_per_axis < 2:
+        raise HydroqftError(f"n_per_axis = {n_per_axis}: use >= 2 (the range's ends)")
+    axes = [np.linspace(*r, n_per_axis) for r in (P_S_RANGE, BETA_RANGE,
+                                                   POSITION_SET_POINT_RANGE)]
+    return [{"p_s": float(p), "beta": float(b), "set_point": float(x)}
+            for p, b, x in itertools.product(*axes)]
+
+
 def experimental_family(conditions: list[dict[str, float]] | None = None, *,
                         n_per_axis: int = 2, seed: int = 0,
                         params: ActuatorParameters | None = None,
                         target_settling: float = 1.0, max_overshoot: float = 5.0,
                         duration: float = 4.0, fit_window: float = 1.5,
-                        min_fit_percent: float = 50.0) -> ExperimentalFamily:
+                        min_fit_percent: float = 50.0,
+                        kind: str = "force") -> ExperimentalFamily:
     """Tune, record and fit every condition (dicts with ``k_e`` in N/m, ``p_s`` in Pa and
     ``set_point`` in N; default :func:`default_conditions`).
 
@@ -214,26 +246,37 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
     the overshoot limit, when the fitted poles are complex or not of the thesis form
     (alpha_1, alpha_3 > 0, finite), or when the fit scores below ``min_fit_percent``.
     ``seed`` seeds the sensor noise of every run; the result is deterministic.
+
+    ``kind="position"`` (beyond the thesis, which identified its position family from the
+    model only): the same procedure in free space with a proportional position loop,
+    conditions with ``p_s``, ``beta`` (Pa) and ``set_point`` (m; default
+    :func:`default_position_conditions`), fitted on ``(t, u, x_meas)``; the family is
+    ``"position-experiment"``. Its members carry the rig's dead-band and friction.
     """
+    if kind not in _MEASURED:
+        raise HydroqftError(f"kind {kind!r}: use force or position")
     base = params or ActuatorParameters.default()
-    conditions = default_conditions(n_per_axis) if conditions is None else list(conditions)
+    if conditions is None:
+        conditions = (default_conditions(n_per_axis) if kind == "force"
+                      else default_position_conditions(n_per_axis))
+    conditions = list(conditions)
     if not fit_window > 0:
         raise HydroqftError(f"fit_window = {fit_window} s must be positive")
     est = GolubevEstimator(0, 2, form="alpha")
     alphas, fits, conds, skipped = [], [], [], []
     for cond in conditions:
-        pr = base.with_overrides(k_e=cond["k_e"], p_s=cond["p_s"])
+        pr = base.with_overrides(**{k: v for k, v in cond.items() if k != "set_point"})
         try:
             tuned = tune_proportional(pr, cond["set_point"], target_settling=target_settling,
                                       max_overshoot=max_overshoot, duration=duration,
-                                      seed=seed)
+                                      seed=seed, kind=kind)
         except HydroqftError as exc:
             skipped.append({**cond, "reason": f"tuning: {exc}"})
             continue
         res = tuned.result
         keep = res.t <= fit_window + 1e-9
         try:
-            est.fit(res.t[keep], res["u"][keep], res["f_meas"][keep])
+            est.fit(res.t[keep], res["u"][keep], res[_MEASURED[kind][0]][keep])
         except HydroqftError as exc:
             skipped.append({**cond, **tuned.as_dict(), "reason": f"fit: {exc}"})
             continue
@@ -250,5 +293,5 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
         conds.append({**cond, **tuned.as_dict()})
     if not alphas:
         raise HydroqftError("no operating condition gave a fit of the thesis's form")
-    return ExperimentalFamily("force-experiment", np.array(alphas), np.array(fits), conds,
+    return ExperimentalFamily(f"{kind}-experiment", np.array(alphas), np.array(fits), conds,
                               skipped=tuple(skipped))

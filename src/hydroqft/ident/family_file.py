@@ -70,7 +70,7 @@ def _array(values) -> str:
 
 def family_toml(family, *, source: str = "model") -> str:
     """The family-file text of ``family`` (see the module docstring)."""
-    kind = "force" if family.kind == "force-experiment" else family.kind
+    kind = family.kind.removesuffix("-experiment")
     if kind not in KINDS:
         raise HydroqftError(f"family kind '{family.kind}' cannot be written; use one of "
                             f"{', '.join(KINDS)}")

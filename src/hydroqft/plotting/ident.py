@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 _UNITS = {"force": ("N", "V"), "force-experiment": ("N", "V"), "position": ("mm", "V"),
+          "position-experiment": ("mm", "V"),
           "force-disturbance": ("N", "N"), "position-disturbance": ("mm", "N")}
 _SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
 

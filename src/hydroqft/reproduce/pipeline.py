@@ -46,6 +46,10 @@ STEPS = (("families", "LTI-equivalent families", "_step_families"),
 #: (name, design file, family kind, disturbance family kind)
 MODES = (("force", "force_nonlinear", "force", "force-disturbance"),
          ("position", "position", "position", "position-disturbance"))
+#: families designed over together with a mode's model-based family: the experimental
+#: route's members were identified from closed-loop runs on the rig with its dead-band and
+#: friction, which the model-based route (as the thesis's) leaves out
+EXTRA_DESIGN_FAMILIES = {"force": ("force-experiment",), "position": ("position-experiment",)}
 
 _QUICK = {"samples": 4, "outputs": 2, "maxiter": 30}
 _FULL = {"samples": 25, "outputs": 4, "maxiter": None}
@@ -164,7 +168,8 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
 
     params = ctx.cfg.params()
     kinds = [("force", False), ("position", False), ("force-disturbance", True),
-             ("position-disturbance", True), ("force-experiment", False)]
+             ("position-disturbance", True), ("force-experiment", False),
+             ("position-experiment", False)]
     writer = _family_file_writer()
     out: dict[str, Any] = {}
     skipped = []
@@ -172,8 +177,9 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
         for kind, optional in ctx.bar(kinds, "families"):
             t0 = time.perf_counter()
             box = ctx.cfg.boxes.get(kind.split("-")[0])
-            if kind == "force-experiment":
-                fam = experimental_family(seed=ctx.cfg.family_seed, params=params)
+            if kind.endswith("-experiment"):
+                fam = experimental_family(seed=ctx.cfg.family_seed, params=params,
+                                          kind=kind.split("-")[0])
                 reason = None
             else:
                 def build(kind=kind, box=box):
@@ -281,11 +287,15 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
             if fam is None:
                 raise HydroqftError(f"no {kind} family from step 1")
             dist = ctx.families.get(dkind)
-            d = with_family(base, fam.transfer_functions,
+            extra = [k for k in EXTRA_DESIGN_FAMILIES.get(mode, ()) if k in ctx.families]
+            plants = list(fam.transfer_functions)
+            for k in extra:
+                plants += ctx.families[k].transfer_functions
+            d = with_family(base, plants,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
             ours = design(d, seed=seed, maxiter=ctx.maxiter)
-            entry = {"design_file": file, "family": kind,
+            entry = {"design_file": file, "family": "+".join([kind, *extra]),
                      "disturbance_family": dkind if dist is not None else
                      f"{file} file's (no {dkind} family)",
                      "ours": ours,
