@@ -105,6 +105,13 @@ class EquivalentFamily:
                 "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES[self.kind].items()}}
 
 
+def _coefficients(est: GolubevEstimator, form: str) -> tuple[float, float, float]:
+    """(alpha_1, alpha_2, alpha_3) of a fitted estimator in the family's form."""
+    if form == "alpha":
+        return tuple(float(v) for v in est.alphas_)
+    return float(est.num_[0]), float(est.den_[1]), float(est.den_[2])
+
+
 def _conditions(box: UncertaintyBox, samples: int, seed: int) -> list[dict[str, float]]:
     symbols = box.physical_symbols()
     rng = np.random.default_rng(seed)
@@ -207,11 +214,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
                 est.fit(t, u, y)
             except HydroqftError:
                 continue            # complex poles: not of the thesis's form; skip it
-            if form == "alpha":
-                alpha = est.alphas_
-            else:
-                alpha = (float(est.num_[0]), float(est.den_[1]), float(est.den_[2]))
-            alphas.append(alpha)
+            alphas.append(_coefficients(est, form))
             fits.append(est.fit_percent_)
             conds.append({**cond, "k": k, ("a" if form == "alpha" else "xi"): a})
             if len(examples) < _N_EXAMPLES:
@@ -248,11 +251,7 @@ def family_from_records(kind: str, records) -> EquivalentFamily:
             est.fit(t, u, y)
         except HydroqftError as exc:
             raise HydroqftError(f"record {name}: {exc}") from None
-        if form == "alpha":
-            alpha = est.alphas_
-        else:
-            alpha = (float(est.num_[0]), float(est.den_[1]), float(est.den_[2]))
-        alphas.append(alpha)
+        alphas.append(_coefficients(est, form))
         fits.append(est.fit_percent_)
         conds.append({"record": str(name)})
         if len(examples) < _N_EXAMPLES:
