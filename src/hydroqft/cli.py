@@ -286,9 +286,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         from .plotting.ident import plot_family_bode, plot_family_pairs
         from .plotting.rig import save_figure
 
-        out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise HydroqftError(f"--out {out} exists and is not a folder; pick a folder path")
+        out = Path(args.out)             # (checked by main before the work)
         names = [f"{kind}_family.toml", f"{kind}_family.json", f"{kind}_bode.png"]
         with staged_directory(out) as tmp:
             write_family_file(tmp / names[0], fam, source=args.method)

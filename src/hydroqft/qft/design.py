@@ -219,17 +219,7 @@ class Design:
         if not specs:
             raise HydroqftError("no specifications given; pass at least one spec")
         omega = _freqs(frequencies, "frequencies")
-        if omega.size == 0:
-            raise HydroqftError("give at least one design frequency")
-        for w in omega:
-            if not any(sp.w_lo <= w <= sp.w_hi for sp in specs):
-                raise HydroqftError(f"design frequency {w:g} rad/s is outside the frequency "
-                                    "range of every spec; remove it or widen a spec's range")
-        if prefilter_structure not in STRUCTURES:
-            raise HydroqftError(f"prefilter structure {prefilter_structure!r} unknown; use "
-                                f"one of {list(STRUCTURES)}")
-        if not (dense_ratio == 0 or 1.0 < float(dense_ratio) <= 10.0):
-            raise HydroqftError("dense_ratio must be 0 (off) or a number in (1, 10]")
+        dense_ratio = _check_problem(specs, omega, prefilter_structure, dense_ratio)
         st = (structure if isinstance(structure, ControllerStructure)
               else ControllerStructure.from_mapping(structure))
         return cls(name=name, description=description, family=family, nominal=nominal,
@@ -237,7 +227,7 @@ class Design:
                    extra_omega=_freqs(list(extra_frequencies), "extra_frequencies"),
                    structure=st, prefilter_structure=prefilter_structure,
                    tracking=next((sp for sp in specs if isinstance(sp, Tracking)), None),
-                   seed=int(seed), maxiter=int(maxiter), dense_ratio=float(dense_ratio),
+                   seed=int(seed), maxiter=int(maxiter), dense_ratio=dense_ratio,
                    bounds_w_lo=(None,) * len(specs))
 
 
@@ -279,6 +269,31 @@ def _tf(value, what: str):
             raise HydroqftError(f"{what}: {exc}") from None
     raise HydroqftError(f"{what}: expected a number, a library name, {{num, den}} or a "
                         "normalized-form table")
+
+
+def _paired(plants: list, dist: list) -> tuple[list, PlantFamily]:
+    """Every plant with every disturbance plant (independent ranges): (plants, P2 family)."""
+    p2 = PlantFamily.from_transfer_functions([q for _ in plants for q in dist])
+    return [pl for pl in plants for _ in dist], p2
+
+
+def _check_problem(specs, omega: np.ndarray, prefilter_structure: str, dense_ratio,
+                   where: str = "") -> float:
+    """Checks shared by design files and :meth:`Design.from_parts`; returns dense_ratio."""
+    if omega.size == 0:
+        raise HydroqftError(f"{where}no design frequencies; give at least one")
+    for w in omega:
+        if not any(sp.w_lo <= w <= sp.w_hi for sp in specs):
+            raise HydroqftError(f"{where}design frequency {w:g} rad/s is outside the "
+                                "frequency range of every spec; remove it or widen a spec's "
+                                "w_lo/w_hi")
+    if prefilter_structure not in STRUCTURES:
+        raise HydroqftError(f"{where}prefilter structure {prefilter_structure!r} unknown; use "
+                            f"one of {list(STRUCTURES)}")
+    if (isinstance(dense_ratio, bool) or not isinstance(dense_ratio, (int, float))
+            or not (dense_ratio == 0 or 1.0 < dense_ratio <= 10.0)):
+        raise HydroqftError(f"{where}dense_ratio must be 0 (off) or a number in (1, 10]")
+    return float(dense_ratio)
 
 
 def _read_toml(path: Path) -> dict:
@@ -427,35 +442,20 @@ def load_design(path_or_name) -> Design:
         p2 = PlantFamily.from_transfer_functions(own)
     if "disturbance" in raw:
         dist, _ = _family(raw["disturbance"], "disturbance", p.parent)
-        # independent ranges: pair every plant with every disturbance plant
-        p2 = PlantFamily.from_transfer_functions([d for _ in plants for d in dist])
-        plants = [pl for pl in plants for _ in dist]
+        plants, p2 = _paired(plants, dist)
     family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
     specs = _specs(raw.get("specs", []), p2)
     des = raw.get("design", {})
     omega = _freqs(des.get("frequencies"), "design.frequencies")
-    if omega.size == 0:
-        raise HydroqftError(f"{p}: design.frequencies is empty")
-    for w in omega:
-        if not any(s.w_lo <= w <= s.w_hi for s in specs):
-            raise HydroqftError(f"{p.name}: design frequency {w:g} rad/s is outside the "
-                                "frequency range of every spec; remove it or widen a spec's "
-                                "w_lo/w_hi")
     extra = _freqs(des.get("extra_frequencies", []), "design.extra_frequencies")
-    dense_ratio = des.get("dense_ratio", 1.1)
-    if (isinstance(dense_ratio, bool) or not isinstance(dense_ratio, (int, float))
-            or not (dense_ratio == 0 or 1.0 < dense_ratio <= 10.0)):
-        raise HydroqftError("design.dense_ratio must be 0 (off) or a number in (1, 10]")
-    dense_ratio = float(dense_ratio)
     ctrl = dict(raw.get("controller", {}))
     thesis_G = ctrl.pop("thesis", None)
     structure = ControllerStructure.from_mapping(ctrl)
     pf = dict(raw.get("prefilter", {}))
     thesis_F = pf.pop("thesis", None)
     pstruct = pf.pop("structure", "2 real poles")
-    if pstruct not in STRUCTURES:
-        raise HydroqftError(f"prefilter.structure {pstruct!r} unknown; use one of "
-                            f"{list(STRUCTURES)}")
+    dense_ratio = _check_problem(specs, omega, pstruct, des.get("dense_ratio", 1.1),
+                                 f"{p.name}: ")
     for lib in (thesis_G, thesis_F):
         if lib is not None:
             _library_tf(lib)
@@ -521,8 +521,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
                             "TransferFunction")
     p2 = None
     if dist:
-        p2 = PlantFamily.from_transfer_functions([q for _ in plants for q in dist])
-        plants = [pl for pl in plants for _ in dist]
+        plants, p2 = _paired(plants, dist)
     specs = tuple(dataclasses.replace(s, disturbance_plant=p2)
                   if isinstance(s, InputDisturbance) and s.disturbance_plant is not None
                   else s for s in d.specs)
