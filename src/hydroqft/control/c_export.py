@@ -17,6 +17,7 @@ import numpy as np
 from .._io import atomic_write_text, staged_directory
 from ..errors import HydroqftError
 from ..lti import TransferFunction, tustin
+from .modes import Mode
 
 MAX_ORDER = 8
 
@@ -67,8 +68,8 @@ HEADER = """\
 typedef HQFT_REAL hqft_real;
 
 #define HQFT_MAX_ORDER {max_order}
-#define HQFT_MODE_POSITION 1
-#define HQFT_MODE_FORCE 2
+#define HQFT_MODE_POSITION {mode_position}
+#define HQFT_MODE_FORCE {mode_force}
 
 typedef struct {{
     int n;                              /* order */
@@ -310,7 +311,8 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
     fmt = {"fs": sampling_rate, "max_order": MAX_ORDER, "coefficients": coefficients,
            "u_max": float(u_max), "threshold": float(threshold),
            "hysteresis": float(hysteresis), "min_dwell": float(min_dwell),
-           "bumpless": 1 if bumpless else 0}
+           "bumpless": 1 if bumpless else 0, "mode_position": int(Mode.POSITION),
+           "mode_force": int(Mode.FORCE)}
     out = Path(out_dir)
     files = {"hqft_controllers.h": HEADER, "hqft_controllers.c": SOURCE, "example.c": EXAMPLE}
     with staged_directory(out) as tmp:

@@ -69,7 +69,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from ..params.actuator import ActuatorParameters
-from ..sim.profiles import Profile
+from ..signals import Profile
 
 
 def _q(dp, dp_tr):

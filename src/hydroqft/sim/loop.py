@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..control.modes import Mode
 from ..plant.contact import contact_force
 from ..plant.layout import (
     N_STATES,
@@ -151,9 +152,9 @@ def _has_integrator(a, n):
 @njit(cache=True, error_model="numpy")
 def _enter_mode(mode, meas_x, meas_f, u_last, bumpless, cb, ca, cn, zc):
     """Initialise prefilter and controller states of the loop being switched in."""
-    g = G_POS if mode == 1 else G_FORCE
-    fslot = F_POS if mode == 1 else F_FORCE
-    meas = meas_x if mode == 1 else meas_f
+    g = G_POS if mode == Mode.POSITION else G_FORCE
+    fslot = F_POS if mode == Mode.POSITION else F_FORCE
+    meas = meas_x if mode == Mode.POSITION else meas_f
     dc = filter_dc_gain(cb[fslot], ca[fslot], cn[fslot])
     filter_set_steady(cb[fslot], ca[fslot], cn[fslot], zc[fslot], meas / dc, meas)
     for i in range(zc.shape[1]):
@@ -213,32 +214,32 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
     rfilt = math.nan
     if control_mode == OPEN_LOOP:
         u_cmd = u_open[k]
-        mode = -1
+        mode = Mode.OPEN_LOOP
     else:
         if k == 0:
             if control_mode == POSITION:
-                mode = 1
+                mode = Mode.POSITION
             elif control_mode == FORCE:
-                mode = 2
+                mode = Mode.FORCE
             else:
-                mode = 2 if (not math.isnan(sf) and fm >= f_sw) else 1
+                mode = Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
             _enter_mode(mode, xm, fm, 0.0, bumpless, cb, ca, cn, zc)
             cs[C_SINCE] = t
         elif control_mode == CONTACT:
             new_mode = mode
-            if mode == 1:
+            if mode == Mode.POSITION:
                 if not math.isnan(sf) and fm >= f_sw:
-                    new_mode = 2
+                    new_mode = Mode.FORCE
             else:
                 wants_free = not math.isnan(sx) and (math.isnan(sf) or sf <= f_sw)
                 if wants_free and fm < f_sw - hysteresis and t - cs[C_SINCE] >= min_dwell:
-                    new_mode = 1
+                    new_mode = Mode.POSITION
             if new_mode != mode:
                 mode = new_mode
                 _enter_mode(mode, xm, fm, cs[C_ULAST], bumpless, cb, ca, cn, zc)
                 cs[C_SINCE] = t
                 cs[C_SWITCHES] += 1
-        if mode == 1:
+        if mode == Mode.POSITION:
             ref = cs[C_RX] if not math.isnan(cs[C_RX]) else xm
             rfilt = filter_step(cb[F_POS], ca[F_POS], cn[F_POS], zc[F_POS], ref)
             u_cmd = filter_step(cb[G_POS], ca[G_POS], cn[G_POS], zc[G_POS], rfilt - xm)

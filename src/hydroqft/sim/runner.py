@@ -36,6 +36,7 @@ import numpy as np
 
 from .._io import atomic_write_csv, atomic_write_json, staged_directory
 from ..control.library import tracking_bounds
+from ..control.modes import Mode
 from . import metrics as M
 from .closed_loop import RigSetup, simulate
 from .result import SimulationResult
@@ -185,7 +186,7 @@ def _step(res: SimulationResult, seg: Any, end: float, setup: RigSetup,
     inside = (t >= seg.start - 1e-12) & (t <= end + 1e-12)
     idx = np.nonzero(inside)[0]
     mode_end = res["mode"][idx[-1]]
-    use_force = (setup.control == "force" or (setup.control == "contact" and mode_end == 2)) \
+    use_force = (setup.control == "force" or (setup.control == "contact" and mode_end == Mode.FORCE)) \
         and seg.force is not None
     if use_force:
         y, target, kind = res["f"], seg.force, "force"
@@ -217,11 +218,11 @@ def _contact_metrics(res: SimulationResult) -> dict[str, Any]:
         x = res["x"]
         out["approach_velocity"] = (float((x[i] - x[i - 1]) / (t[i] - t[i - 1])) if i > 0
                                     else float(v[i]))
-        in_force = mode == 2
+        in_force = mode == Mode.FORCE
         lost = (~touching[1:]) & touching[:-1] & in_force[1:]
         out["rebounds"] = int(np.sum(lost))
-    if np.any(mode == 2):
-        out["switch_time"] = float(t[int(np.argmax(mode == 2))])
+    if np.any(mode == Mode.FORCE):
+        out["switch_time"] = float(t[int(np.argmax(mode == Mode.FORCE))])
     out["contact_events"] = _switch_events(res)
     return out
 
@@ -232,7 +233,7 @@ def _switch_events(res: SimulationResult) -> list[dict[str, Any]]:
     than the desired (prefiltered) position moves, xdot > xdot_d (Theorem 14 applies)."""
     t, x, mode, rf = res.t, res["x"], res["mode"], res["r_filtered"]
     events = []
-    for k in np.nonzero((mode[1:] == 2) & (mode[:-1] == 1))[0] + 1:
+    for k in np.nonzero((mode[1:] == Mode.FORCE) & (mode[:-1] == Mode.POSITION))[0] + 1:
         if k < 2:
             continue
         # velocities over the last sample period before the switch (stick-slip makes the
