@@ -186,8 +186,9 @@ def _step(res: SimulationResult, seg: Any, end: float, setup: RigSetup,
     inside = (t >= seg.start - 1e-12) & (t <= end + 1e-12)
     idx = np.nonzero(inside)[0]
     mode_end = res["mode"][idx[-1]]
-    use_force = (setup.control == "force" or (setup.control == "contact" and mode_end == Mode.FORCE)) \
-        and seg.force is not None
+    in_force = setup.control == "force" or (setup.control == "contact"
+                                            and mode_end == Mode.FORCE)
+    use_force = in_force and seg.force is not None
     if use_force:
         y, target, kind = res["f"], seg.force, "force"
     elif seg.position is not None:
