@@ -24,7 +24,7 @@ from hydroqft.sweep import (
     sweep_main,
     worst_case,
 )
-from hydroqft.sweep.runner import _flatten
+from hydroqft.sweep.runner import flatten_metrics
 
 BOX = {"k_e": (30e3, 100e3), "tau": (0.02, 0.04), "p_s": (3.5e6, 10.3e6)}
 
@@ -110,7 +110,7 @@ def test_batch_equals_single_runs(scenario, reference):
         res = simulate(replace(setup, params=setup.params.with_overrides(**overrides)))
         m = run_metrics_for(scenario, res)
         m.pop("wall_time_s")
-        flat = _flatten(m)
+        flat = flatten_metrics(m)
         got = reference.iloc[i]
         for k, v in overrides.items():
             assert got[k] == v
@@ -249,18 +249,19 @@ def test_worst_case_on_the_rig_replays(reference):
 # --------------------------------------------------------------------- plots
 def test_plots(reference):
     from hydroqft.plotting.sweep import (
-        influence,
         plot_histograms,
         plot_metric_vs_parameters,
         plot_pass_fail_map,
     )
+    from hydroqft.sweep.influence import influence
 
     names = list(BOX)
     inf = influence(reference, "settling_time", names)
     assert list(inf.index) != [] and inf.is_monotonic_decreasing
+    top = inf.index[:2]
     for fig in (plot_histograms(reference, ["settling_time", "overshoot_percent"]),
                 plot_metric_vs_parameters(reference, "settling_time", names),
-                plot_pass_fail_map(reference, "settling_time", names)):
+                plot_pass_fail_map(reference, top, metric="settling_time")):
         fig.canvas.draw()
 
 

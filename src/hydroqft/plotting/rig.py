@@ -15,7 +15,10 @@
 
 Signals are SI inside hydroqft; the figures show mm, mm/s, psi, N and V.
 Only the object API is used (:class:`matplotlib.figure.Figure`, no pyplot), so
-plotting works without a display and never changes the global backend.
+plotting works without a display and never changes the global backend.  The
+functions draw what the results carry (signals, the run's tracking envelope) and
+compute nothing; each takes ``figure=`` (a figure to draw into) or ``ax=`` (the
+caller's axes, one per panel) and returns the figure.
 """
 
 from __future__ import annotations
@@ -31,12 +34,13 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .._io import atomic_write_bytes
+from ..control.modes import Mode
 from ..units import MM, PSI
+from ._axes import caller_axes
 
 __all__ = ["plot_run", "plot_steady_velocity", "save_figure"]
 
 _MODES = ("open_loop", "position", "force", "contact")
-_FORCE_MODE = 2  # value of the ``mode`` channel while the force loop is active
 _SAVE_FORMATS = {".png": "png", ".svg": "svg"}
 
 _MEAS = {"color": "k", "lw": 1.2}
@@ -65,7 +69,13 @@ def _has_values(a: np.ndarray | None) -> bool:
     return a is not None and bool(np.any(np.isfinite(a)))
 
 
-def _new_figure(figure: Figure | None, n_panels: int, height: float) -> tuple[Figure, list[Axes]]:
+def _new_figure(figure: Figure | None, n_panels: int, height: float,
+                ax: Axes | Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    if ax is not None:
+        axes = caller_axes(ax, n_panels, figure)
+        for a in axes:
+            a.grid(True, lw=0.3, color="0.85")
+        return axes[0].figure, axes
     if figure is None:
         figure = Figure(figsize=(7.0, height), layout="constrained")
     elif not isinstance(figure, Figure):
@@ -78,20 +88,24 @@ def _new_figure(figure: Figure | None, n_panels: int, height: float) -> tuple[Fi
     return figure, list(axes)
 
 
-def _envelope(envelope: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _envelope(envelope: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, lower, upper) of a TrackingEnvelope or of a mapping with those keys."""
+    def get(key: str) -> Any:
+        return envelope[key] if isinstance(envelope, Mapping) else getattr(envelope, key)
+
     try:
-        t, lower, upper = (np.asarray(envelope[k], dtype=float).ravel()
+        t, lower, upper = (np.asarray(get(k), dtype=float).ravel()
                            for k in ("t", "lower", "upper"))
-    except (KeyError, TypeError) as exc:
-        raise ValueError("envelope must be a mapping with arrays 't', 'lower' and 'upper'") \
-            from exc
+    except (KeyError, AttributeError, TypeError) as exc:
+        raise ValueError("envelope must be a TrackingEnvelope or a mapping with arrays 't', "
+                         "'lower' and 'upper'") from exc
     if not (t.size == lower.size == upper.size) or t.size == 0:
         raise ValueError(f"envelope arrays 't', 'lower', 'upper' must have one equal, nonzero "
                          f"length (got {t.size}, {lower.size}, {upper.size})")
     return t, lower, upper
 
 
-def _draw_envelope(ax: Axes, envelope: Mapping[str, Any] | None, scale: float) -> None:
+def _draw_envelope(ax: Axes, envelope: Any, scale: float) -> None:
     if envelope is None:
         return
     t, lower, upper = _envelope(envelope)
@@ -117,7 +131,7 @@ def _draw_pressures(ax: Axes, result: Any, t: np.ndarray) -> None:
     ax.set_ylabel("pressure [psi]")
 
 
-def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Mapping[str, Any] | None) -> None:
+def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Any) -> None:
     f_meas = _signal(result, "f_meas")
     f_true = _signal(result, "f")
     if f_meas is None and f_true is None:
@@ -134,7 +148,7 @@ def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Mapping[str, Any
 
 
 def _draw_position(ax: Axes, result: Any, t: np.ndarray, *, setpoint: bool,
-                   envelope: Mapping[str, Any] | None = None) -> None:
+                   envelope: Any = None) -> None:
     ax.plot(t, _require(result, "x") / MM, label="x", **_MEAS)
     r_x = _signal(result, "r_x")
     if setpoint and _has_values(r_x):
@@ -167,18 +181,21 @@ def _label_panels(axes: Sequence[Axes]) -> None:
                 ha="left", va="top", fontsize=9)
 
 
-def _finish(fig: Figure, axes: Sequence[Axes], title: str | None) -> None:
+def _finish(fig: Figure, axes: Sequence[Axes], title: str | None, *,
+            own_figure: bool = True) -> None:
     for ax in axes:
         if len(ax.get_legend_handles_labels()[1]) > 1:
             ax.legend(loc="best", fontsize=7, frameon=False)
     axes[-1].set_xlabel("time [s]")
-    if title:
+    if title and own_figure:
         fig.suptitle(title, fontsize=10)
+    elif title:  # the caller's axes: the title goes on the first panel, not their figure
+        axes[0].set_title(title, fontsize=10)
 
 
 # ---------------------------------------------------------------- public API
-def plot_run(result: Any, *, envelope: Mapping[str, Any] | None = None,
-             title: str | None = None, figure: Figure | None = None) -> Figure:
+def plot_run(result: Any, *, envelope: Any = None, title: str | None = None,
+             figure: Figure | None = None, ax: Sequence[Axes] | None = None) -> Figure:
     """Plot one run of the virtual rig; the panels depend on ``result.setup.control``.
 
     Parameters
@@ -186,16 +203,20 @@ def plot_run(result: Any, *, envelope: Mapping[str, Any] | None = None,
     result : SimulationResult
         The run; only ``result.signals`` and ``result.setup.control``, ``.name`` and
         ``.params.u_max`` / ``.params.environment_position`` are read.
-    envelope : mapping, optional
-        Tracking bounds to draw dotted around the response: arrays ``t`` [s],
-        ``lower`` and ``upper`` (the step responses of T_l and T_u, already scaled to
-        the set-point), in SI units of the tracked quantity: N for force and contact
-        runs (drawn on the force panel), m for position runs.  Not allowed for
-        open-loop runs.
+    envelope : TrackingEnvelope or mapping, optional
+        Tracking bounds to draw dotted around the response
+        (:class:`hydroqft.sim.result.TrackingEnvelope`, or a mapping with the same
+        arrays): ``t`` [s], ``lower`` and ``upper`` (the step responses of T_l and T_u,
+        already scaled to the set-point), in SI units of the tracked quantity: N for
+        force and contact runs (drawn on the force panel), m for position runs.  Not
+        allowed for open-loop runs.
     title : str, optional
         Figure title; by default the run's name and control mode.
     figure : matplotlib.figure.Figure, optional
         Figure to draw into (it is cleared first); by default a new one.
+    ax : sequence of matplotlib.axes.Axes, optional
+        The caller's axes instead, one per panel (4, or 3 for open-loop runs); the
+        title then goes on the first panel.
 
     Returns
     -------
@@ -220,19 +241,19 @@ def plot_run(result: Any, *, envelope: Mapping[str, Any] | None = None,
     t = _require(result, "t")
     u = _require(result, "u")
     if control == "force":
-        fig, axes = _new_figure(figure, 4, 8.5)
+        fig, axes = _new_figure(figure, 4, 8.5, ax)
         _draw_force(axes[0], result, t, envelope)
         _draw_control(axes[1], t, u, u_max)
         _draw_position(axes[2], result, t, setpoint=False)
         _draw_pressures(axes[3], result, t)
     elif control == "position":
-        fig, axes = _new_figure(figure, 4, 8.5)
+        fig, axes = _new_figure(figure, 4, 8.5, ax)
         _draw_position(axes[0], result, t, setpoint=True, envelope=envelope)
         _draw_velocity(axes[1], result, t)
         _draw_control(axes[2], t, u, u_max)
         _draw_pressures(axes[3], result, t)
     elif control == "contact":
-        fig, axes = _new_figure(figure, 4, 8.5)
+        fig, axes = _new_figure(figure, 4, 8.5, ax)
         _draw_force(axes[0], result, t, envelope)
         _draw_position(axes[1], result, t, setpoint=True)
         x_star = getattr(params, "environment_position", None)
@@ -242,21 +263,21 @@ def plot_run(result: Any, *, envelope: Mapping[str, Any] | None = None,
         _draw_velocity(axes[2], result, t)
         mode = _signal(result, "mode")
         if mode is not None:
-            _shade_runs(axes[3], t, mode == _FORCE_MODE, "force control")
+            _shade_runs(axes[3], t, mode == Mode.FORCE, "force control")
         _draw_control(axes[3], t, u, u_max)
         _label_panels(axes)
     else:  # open loop
-        fig, axes = _new_figure(figure, 3, 6.5)
+        fig, axes = _new_figure(figure, 3, 6.5, ax)
         _draw_velocity(axes[0], result, t)
         _draw_position(axes[1], result, t, setpoint=False)
         _draw_control(axes[2], t, u, u_max)
-    _finish(fig, axes, title)
+    _finish(fig, axes, title, own_figure=ax is None)
     return fig
 
 
 def plot_steady_velocity(voltages: Any, velocities: Any,
                          fitted: tuple[Any, Any] | None = None, *, title: str | None = None,
-                         figure: Figure | None = None) -> Figure:
+                         figure: Figure | None = None, ax: Axes | None = None) -> Figure:
     """Steady piston velocity against valve input (Fig. 2.4).
 
     Parameters
@@ -270,13 +291,20 @@ def plot_steady_velocity(voltages: Any, velocities: Any,
     title : str, optional
     figure : matplotlib.figure.Figure, optional
         Figure to draw into (cleared first); by default a new one.
+    ax : matplotlib.axes.Axes, optional
+        The caller's axes instead (the title then goes on them).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     u = np.asarray(voltages, dtype=float).ravel()
     v = np.asarray(velocities, dtype=float).ravel()
     if u.shape != v.shape:
         raise ValueError(f"voltages and velocities must have equal length "
                          f"(got {u.size} and {v.size})")
-    fig, (ax,) = _new_figure(figure, 1, 4.5)
+    own_figure = ax is None
+    fig, (ax,) = _new_figure(figure, 1, 4.5, ax)
     ax.plot(u, v / MM, ls="none", marker="o", mfc="none", color="k", label="measured")
     if fitted is not None:
         try:
@@ -294,8 +322,10 @@ def plot_steady_velocity(voltages: Any, velocities: Any,
     ax.set_ylabel("steady velocity [mm/s]")
     if fitted is not None:
         ax.legend(loc="best", fontsize=8, frameon=False)
-    if title:
+    if title and own_figure:
         fig.suptitle(title, fontsize=10)
+    elif title:
+        ax.set_title(title, fontsize=10)
     return fig
 
 
@@ -319,19 +349,32 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     return target
 
 
-def plot_scenario(scenario_result: Any, *, figure: Figure | None = None) -> Figure:
+def plot_scenario(scenario_result: Any, *, figure: Figure | None = None,
+                  ax: Sequence[Axes] | None = None) -> Figure:
     """Overlay the runs of a multi-run scenario (e.g. Fig. 4.20: two stiffnesses).
 
     Top panel: the controlled quantity of every run (force, or position), with the
     first run's tracking envelope when the scenario asks for one; bottom panel: the
     control signals.
-    """
-    from ..sim.runner import scenario_envelope
 
+    Parameters
+    ----------
+    scenario_result : ScenarioResult
+        The runs (``.results``), their envelopes (``.envelopes``, the first one is
+        drawn) and the scenario (``.scenario.title``).
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); by default a new one.
+    ax : sequence of two matplotlib.axes.Axes, optional
+        The caller's axes instead (the title then goes on the first).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     scen = scenario_result.scenario
     results = scenario_result.results
     control = results[0][1].setup.control
-    fig, axes = _new_figure(figure, 2, 6.0)
+    fig, axes = _new_figure(figure, 2, 6.0, ax)
     quantity = "force" if control in ("force",) else "position"
     for label, res in results:
         t = _require(res, "t")
@@ -340,10 +383,10 @@ def plot_scenario(scenario_result: Any, *, figure: Figure | None = None) -> Figu
         else:
             axes[0].plot(t, _require(res, "x_meas") / MM, lw=1.2, label=label)
         axes[1].plot(t, _require(res, "u"), lw=0.9, label=label)
-    env = scenario_envelope(scen, results[0][1])
+    env = scenario_result.envelopes[0]
     if env is not None:
         _draw_envelope(axes[0], env, 1.0 if quantity == "force" else 1.0 / MM)
     axes[0].set_ylabel("force [N]" if quantity == "force" else "position [mm]")
     axes[1].set_ylabel("control signal [V]")
-    _finish(fig, axes, scen.title)
+    _finish(fig, axes, scen.title, own_figure=ax is None)
     return fig

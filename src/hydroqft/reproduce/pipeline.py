@@ -53,9 +53,6 @@ EXTRA_DESIGN_FAMILIES = {"force": ("force-experiment",), "position": ("position-
 
 _QUICK = {"samples": 4, "outputs": 2, "maxiter": 30}
 _FULL = {"samples": 25, "outputs": 4, "maxiter": None}
-#: Table 6.1 tolerances: force within 2 % of the set-point, position within 0.5 mm
-FORCE_TOL = 0.02
-POSITION_TOL = 0.5e-3
 
 
 @dataclass
@@ -410,7 +407,7 @@ def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
 
 def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict[str, Any]:
     from ..plotting import reproduce as figures
-    from ..sim.runner import _slug
+    from ..sim.runner import slugify
 
     control = sc.runs[0][1].control
     entry: dict[str, Any] = {"title": sc.title, "figure": sc.figure, "control": control,
@@ -420,7 +417,7 @@ def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict
     for v, result in results.items():
         per_run = {}
         for label, res in result.results:
-            fname = f"{v}_{_slug(label)}.csv"
+            fname = f"{v}_{slugify(label)}.csv"
             atomic_write_csv(folder / fname, res.to_pandas())
             files.append(f"{name}/{fname}")
             per_run[label] = headline(result.metrics["runs"][label], res)
@@ -528,6 +525,8 @@ def _max(table, col: str) -> float | None:
 # ----------------------------------------------------------------------- step 4
 def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
     """Table 6.1: every step's set-point reached (force within 2 %, position 0.5 mm)."""
+    from ..control.contact import FORCE_TOLERANCE, POSITION_TOLERANCE
+
     checks = []
     for i, s in enumerate(metrics.get("steps", [])):
         target, final = s.get("target"), s.get("final_value")
@@ -535,9 +534,9 @@ def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
             checks.append({"step": i + 1, "met": False, "controlled": s.get("controlled")})
             continue
         if s["controlled"] == "force":
-            tol = FORCE_TOL * abs(target)
+            tol = FORCE_TOLERANCE * abs(target)
         else:
-            tol = POSITION_TOL
+            tol = POSITION_TOLERANCE
         err = final - target
         checks.append({"step": i + 1, "controlled": s["controlled"], "target": target,
                        "final_value": final, "error": err, "tolerance": tol,

@@ -1,4 +1,5 @@
-"""Frozen result of a virtual-rig run: signals by name, with pandas export and plots."""
+"""Frozen results of a virtual-rig run: signals by name (with pandas export and plots) and
+the tracking envelope drawn around a set-point step."""
 
 from __future__ import annotations
 
@@ -19,6 +20,35 @@ UNITS = {"t": "s", "x": "m", "v": "m/s", "p_i": "Pa", "p_o": "Pa", "p_s": "Pa", 
          "f": "N", "x_meas": "m", "f_meas": "N", "p_i_meas": "Pa", "p_o_meas": "Pa",
          "p_s_meas": "Pa", "u_cmd": "V", "u": "V", "mode": "-", "r_x": "m", "r_f": "N",
          "r_filtered": "m or N", "stuck": "-", "x_e": "m", "f_ext": "N", "substeps": "-"}
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingEnvelope:
+    """The QFT tracking bounds around one run's set-point step, sampled on the run's grid.
+
+    ``lower`` and ``upper`` are the step responses of T_l and T_u scaled to the step
+    (the offset and amplitude of the set-point change; for a negative step the two
+    swap roles so that ``lower <= upper``), from
+    :func:`hydroqft.sim.metrics.tracking_envelope`.
+
+    Attributes
+    ----------
+    t : ndarray, s
+        Sample times (those of the run).
+    lower, upper : ndarray, N or m
+        The bounds, in the SI unit of the tracked quantity (N for force and contact
+        runs, m for position runs).
+    """
+
+    t: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("t", "lower", "upper"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,31 +39,56 @@ from ..control.library import tracking_bounds
 from ..control.modes import Mode
 from . import metrics as M
 from .closed_loop import RigSetup, simulate
-from .result import SimulationResult
+from .result import SimulationResult, TrackingEnvelope
 from .scenario import Scenario
+
+__all__ = ["ScenarioResult", "run_metrics", "run_metrics_for", "run_scenario",
+           "scenario_envelope", "slugify"]
 
 
 @dataclass(frozen=True, eq=False)
 class ScenarioResult:
-    """All runs of a scenario with their metrics."""
+    """All runs of a scenario with their metrics and what their figures draw.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario that was run.
+    results : tuple of (str, SimulationResult)
+        Every run with its label, in the scenario's order.
+    metrics : dict
+        ``{"runs": {label: run metrics}}`` (see the module docstring), plus
+        ``steady_velocity`` and ``steady_friction`` for a characterization.
+    wall_time : float, s
+        Time taken by :func:`run_scenario`.
+    envelopes : tuple of (TrackingEnvelope or None)
+        Per run (same order as ``results``), the tracking envelope the scenario asks
+        for (:func:`scenario_envelope`), or None.
+    """
 
     scenario: Scenario
     results: tuple[tuple[str, SimulationResult], ...]
     metrics: dict[str, Any]
     wall_time: float
+    envelopes: tuple[TrackingEnvelope | None, ...]
 
-    def plot(self) -> Any:
-        """The scenario's figure (runs overlaid when there are several)."""
+    def plot(self, **kwargs: Any) -> Any:
+        """The scenario's figure (runs overlaid when there are several).
+
+        ``kwargs`` (``figure`` or ``ax``) go to the plotting function of
+        :mod:`hydroqft.plotting.rig`; returns the matplotlib figure.
+        """
         from ..plotting.rig import plot_run, plot_scenario, plot_steady_velocity
 
         if self.scenario.voltages:
             pairs = np.array(self.metrics["steady_velocity"])
-            return plot_steady_velocity(pairs[:, 0], pairs[:, 1], title=self.scenario.title)
+            return plot_steady_velocity(pairs[:, 0], pairs[:, 1], title=self.scenario.title,
+                                        **kwargs)
         if len(self.results) == 1:
             label, res = self.results[0]
-            return plot_run(res, envelope=scenario_envelope(self.scenario, res),
-                            title=self.scenario.title)
-        return plot_scenario(self)
+            return plot_run(res, envelope=self.envelopes[0], title=self.scenario.title,
+                            **kwargs)
+        return plot_scenario(self, **kwargs)
 
     def to_json(self) -> dict[str, Any]:
         return {"scenario": self.scenario.name, "title": self.scenario.title,
@@ -78,7 +103,7 @@ class ScenarioResult:
         with staged_directory(out_dir) as tmp:
             tmp = Path(tmp)
             for label, res in self.results:
-                name = f"{self.scenario.name}_{_slug(label)}.csv" if len(self.results) > 1 \
+                name = f"{self.scenario.name}_{slugify(label)}.csv" if len(self.results) > 1 \
                     else f"{self.scenario.name}.csv"
                 atomic_write_csv(tmp / name, res.to_pandas())
                 names.append(name)
@@ -93,7 +118,10 @@ class ScenarioResult:
         return [str(out_dir / n) for n in names]
 
 
-def _slug(label: str) -> str:
+def slugify(label: str) -> str:
+    """A run label as a file-name part: every run of characters other than ASCII
+    letters, digits and ``.`` becomes one ``_``, leading/trailing ``_`` are dropped
+    (``"k_e = 35 kN/m"`` -> ``"k_e_35_kN_m"``); ``"run"`` when nothing is left."""
     return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_") or "run"
 
 
@@ -109,7 +137,9 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResul
         iterator = tqdm(runs, desc=scenario.name, unit="run", leave=False)
     for label, setup in iterator:
         results.append((label, simulate(setup)))
-    run_metrics = {label: run_metrics_for(scenario, res) for label, res in results}
+    envelopes = tuple(scenario_envelope(scenario, res) for _, res in results)
+    run_metrics = {label: run_metrics(res, env)
+                   for (label, res), env in zip(results, envelopes, strict=True)}
     metrics: dict[str, Any] = {"runs": run_metrics}
     if scenario.voltages:
         metrics["steady_velocity"] = [
@@ -118,10 +148,29 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResul
         metrics["steady_friction"] = [
             [run_metrics[label]["steady_velocity"], run_metrics[label]["steady_friction"]]
             for label, _ in results]
-    return ScenarioResult(scenario, tuple(results), metrics, time.perf_counter() - start)
+    return ScenarioResult(scenario, tuple(results), metrics, time.perf_counter() - start,
+                          envelopes)
 
 
-def scenario_envelope(scenario: Scenario, res: SimulationResult) -> dict[str, np.ndarray] | None:
+def scenario_envelope(scenario: Scenario, res: SimulationResult) -> TrackingEnvelope | None:
+    """The tracking envelope of a run, when its scenario asks for one.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario; only ``scenario.envelope`` is read.
+    res : SimulationResult
+        A force or position run with a single set-point step.
+
+    Returns
+    -------
+    TrackingEnvelope or None
+        The thesis's T_u/T_l bounds (:func:`hydroqft.control.library.tracking_bounds`)
+        around the step, on the run's time grid, in N (force) or m (position, offset
+        by the initial position); None when the scenario does not ask for an envelope,
+        the schedule has more than one step or the step sets no value of the
+        controlled quantity.
+    """
     setup = res.setup
     if not scenario.envelope or len(setup.schedule) != 1:
         return None
@@ -133,11 +182,33 @@ def scenario_envelope(scenario: Scenario, res: SimulationResult) -> dict[str, np
     tu, tl = tracking_bounds()
     t = res.t
     lower, upper = M.tracking_envelope(tu, tl, t - seg.start, amplitude - y0)
-    return {"t": t, "lower": lower + y0, "upper": upper + y0}
+    return TrackingEnvelope(t, lower + y0, upper + y0)
 
 
 def run_metrics_for(scenario: Scenario, res: SimulationResult) -> dict[str, Any]:
-    """Metrics of one run (see module docstring)."""
+    """Metrics of one run of ``scenario`` (see the module docstring): :func:`run_metrics`
+    with the envelope the scenario asks for (:func:`scenario_envelope`)."""
+    return run_metrics(res, scenario_envelope(scenario, res))
+
+
+def run_metrics(res: SimulationResult, envelope: TrackingEnvelope | None = None
+                ) -> dict[str, Any]:
+    """Metrics of one run (see the module docstring).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    envelope : TrackingEnvelope, optional
+        Tracking bounds of a single-step force or position run; when given, the
+        largest excursions above T_u / below T_l of the true force (N) or position
+        (m) are reported as ``envelope_above`` / ``envelope_below``.
+
+    Returns
+    -------
+    dict
+        Metric name -> value (SI; see the module docstring).
+    """
     setup = res.setup
     t = res.t
     u = res["u"]
@@ -164,10 +235,9 @@ def run_metrics_for(scenario: Scenario, res: SimulationResult) -> dict[str, Any]
     segments = sorted(setup.schedule, key=lambda s: s.start)
     if len(segments) == 1 and setup.control in ("force", "position"):
         out.update(_step(res, segments[0], setup.duration, setup))
-        env = scenario_envelope(scenario, res)
-        if env is not None:
+        if envelope is not None:
             y = res["f"] if setup.control == "force" else res["x"]
-            v = M.envelope_violation(t, y, env["lower"], env["upper"])
+            v = M.envelope_violation(t, y, envelope.lower, envelope.upper)
             out["envelope_above"] = v["max_above"]
             out["envelope_below"] = v["max_below"]
     else:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_bytes, atomic_write_json
-from .runner import DEFAULT_CHUNK_SIZE, _sweep, summarize
+from .runner import DEFAULT_CHUNK_SIZE, run_sweep_outcome, summarize
 from .spec import PassSpec
 
 __all__ = ["sweep_main"]
@@ -38,20 +38,23 @@ def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: in
     ``json`` only turns the progress bar off (the caller prints the payload);
     otherwise the bar shows when stderr is a terminal.
     """
-    outcome = _sweep(scenario, box, samples, method, seed, workers=workers,
-                     scheduler=scheduler, out_dir=out, resume=resume, chunk_size=chunk_size,
-                     spec=spec, progress=False if json else None)
+    outcome = run_sweep_outcome(scenario, box, samples, method, seed, workers=workers,
+                                scheduler=scheduler, out_dir=out, resume=resume,
+                                chunk_size=chunk_size, spec=spec,
+                                progress=False if json else None)
     summary = summarize(outcome.table, metric, outcome.names)
     files = list(outcome.files)
     if out is not None:
         out = Path(out)
         if plots:
             from ..plotting.sweep import plot_histograms, plot_pass_fail_map
+            from .influence import influence
 
             m = summary["worst"]["metric"] if summary["worst"] else None
             figs = {"histograms.png": plot_histograms(outcome.table)}
             if m is not None and len(outcome.names) >= 2:
-                figs["pass_fail.png"] = plot_pass_fail_map(outcome.table, m, outcome.names)
+                top = influence(outcome.table, m, outcome.names).index[:2]
+                figs["pass_fail.png"] = plot_pass_fail_map(outcome.table, top, metric=m)
             for name, fig in figs.items():
                 buf = io.BytesIO()
                 fig.savefig(buf, format="png", dpi=120)

@@ -38,8 +38,8 @@ from ..errors import HydroqftError
 from .samplers import BoxLike, normalize_box, sample_box
 from .spec import PassSpec
 
-__all__ = ["DEFAULT_CHUNK_SIZE", "SweepOutcome", "run_samples", "run_sweep", "sample_metrics",
-           "summarize"]
+__all__ = ["DEFAULT_CHUNK_SIZE", "SweepOutcome", "flatten_metrics", "resolve_scenario",
+           "run_samples", "run_sweep", "run_sweep_outcome", "sample_metrics", "summarize"]
 
 DEFAULT_CHUNK_SIZE = 250
 #: Seconds to wait for a dask scheduler before giving up.
@@ -53,7 +53,19 @@ _FORMAT = "hydroqft-sweep/1"
 _ENVELOPES: dict[tuple, dict[str, np.ndarray] | None] = {}
 
 
-def _resolve_scenario(scenario: Any) -> Any:
+def resolve_scenario(scenario: Any) -> Any:
+    """The scenario to sweep: a :class:`~hydroqft.sim.scenario.Scenario` as it is, a
+    built-in scenario name or a scenario file loaded with
+    :func:`~hydroqft.sim.scenario.load_scenario`.
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+
+    Returns
+    -------
+    Scenario
+    """
     from ..sim.scenario import Scenario, load_scenario
 
     if isinstance(scenario, Scenario):
@@ -83,7 +95,7 @@ def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
             env = _ENVELOPES[key]
             if env is not None:
                 y = res["f"] if setup.control == "force" else res["x"]
-                v = M.envelope_violation(t, y, env["lower"], env["upper"])
+                v = M.envelope_violation(t, y, env.lower, env.upper)
                 out["envelope_above"] = v["max_above"]
                 out["envelope_below"] = v["max_below"]
     out.pop("wall_time_s", None)
@@ -96,7 +108,7 @@ def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, A
     from ..sim.profiles import Profile
     from .samplers import SUPPLY_DROP
 
-    scenario = _resolve_scenario(scenario)
+    scenario = resolve_scenario(scenario)
     _, setup = scenario.runs[0]
     values = {k: float(v) for k, v in overrides.items()}
     drop = values.pop(SUPPLY_DROP, None)
@@ -118,7 +130,21 @@ def _scalar(v: Any) -> float | None:
     return None
 
 
-def _flatten(metrics: Mapping[str, Any]) -> dict[str, float]:
+def flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, float]:
+    """One run's metrics as the flat scalar columns of a sweep table.
+
+    Parameters
+    ----------
+    metrics : mapping
+        Metrics of one run (:func:`hydroqft.sim.runner.run_metrics_for`).
+
+    Returns
+    -------
+    dict of str to float
+        Every scalar metric (bools and ints as floats, None as NaN); the per-step
+        metrics of a schedule become ``step1_<name>``, ``step2_<name>``, ...; lists
+        and other non-scalars are left out.
+    """
     out: dict[str, float] = {}
     for key, v in metrics.items():
         if key == "steps" and isinstance(v, list):
@@ -152,7 +178,7 @@ def _run_chunk(job: _Job, start: int, values: np.ndarray) -> pd.DataFrame:
             rec.update(passed=False, failed="error", error=f"{type(exc).__name__}: {exc}")
         else:
             fails = job.spec.failures(m)
-            rec.update(_flatten(m))
+            rec.update(flatten_metrics(m))
             rec.update(passed=not fails, failed=";".join(fails), error="")
         rows.append(rec)
     return _canonical(pd.DataFrame(rows), job.names)
@@ -307,7 +333,7 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
                 manifest: Mapping[str, Any] | None = None) -> SweepOutcome:
     """Simulate the given samples (``values`` is ``(N, len(names))``); see :func:`run_sweep`."""
     t0 = time.perf_counter()
-    scenario = _resolve_scenario(scenario)
+    scenario = resolve_scenario(scenario)
     names = tuple(names)
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(names):
@@ -461,14 +487,17 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
         metric, ``passed``, ``failed`` (names of the failed checks, ``;``-joined)
         and ``error`` (empty unless the simulation raised).
     """
-    return _sweep(scenario, box, n_samples, method, seed, workers=workers, scheduler=scheduler,
-                  out_dir=out_dir, resume=resume, chunk_size=chunk_size, spec=spec,
-                  progress=progress).table
+    return run_sweep_outcome(scenario, box, n_samples, method, seed, workers=workers,
+                             scheduler=scheduler, out_dir=out_dir, resume=resume,
+                             chunk_size=chunk_size, spec=spec, progress=progress).table
 
 
-def _sweep(scenario: Any, box: BoxLike, n_samples: int | None, method: str,
-           seed: int | None, **kw: Any) -> SweepOutcome:
-    scenario = _resolve_scenario(scenario)
+def run_sweep_outcome(scenario: Any, box: BoxLike, n_samples: int | None, method: str,
+                      seed: int | None, **kw: Any) -> SweepOutcome:
+    """:func:`run_sweep`, returning the whole :class:`SweepOutcome` (the table, the
+    parameter names, the files written, wall time and chunk counts); ``kw`` are
+    :func:`run_sweep`'s keyword arguments."""
+    scenario = resolve_scenario(scenario)
     b = normalize_box(box)
     values, names = sample_box(b, n_samples, method, seed)
     manifest = {"method": method, "seed": seed,

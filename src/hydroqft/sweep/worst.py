@@ -43,12 +43,12 @@ class WorstCase:
 
 
 def _metric_objective(scenario: Any, metric: str) -> Callable[[dict[str, float]], float]:
-    from .runner import _flatten, _resolve_scenario, sample_metrics
+    from .runner import flatten_metrics, resolve_scenario, sample_metrics
 
-    scenario = _resolve_scenario(scenario)
+    scenario = resolve_scenario(scenario)
 
     def objective(values: dict[str, float]) -> float:
-        m = _flatten(sample_metrics(scenario, values))
+        m = flatten_metrics(sample_metrics(scenario, values))
         if metric not in m:
             raise HydroqftError(f"scenario {scenario.name!r} has no metric {metric!r}; it has "
                                 f"{', '.join(sorted(m))}")
