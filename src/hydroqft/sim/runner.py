@@ -126,7 +126,20 @@ def slugify(label: str) -> str:
 
 
 def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResult:
-    """Simulate every run of the scenario and compute the metrics."""
+    """Simulate every run of the scenario, compute the metrics and the tracking envelopes.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (:func:`hydroqft.sim.scenario.load_scenario`).
+    progress : bool
+        Show a tqdm progress bar over the runs (when there are several).
+
+    Returns
+    -------
+    ScenarioResult
+        The runs, their metrics and envelopes (what ``.plot()`` draws).
+    """
     start = time.perf_counter()
     results = []
     runs = scenario.runs
@@ -138,15 +151,15 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResul
     for label, setup in iterator:
         results.append((label, simulate(setup)))
     envelopes = tuple(scenario_envelope(scenario, res) for _, res in results)
-    run_metrics = {label: run_metrics(res, env)
-                   for (label, res), env in zip(results, envelopes, strict=True)}
-    metrics: dict[str, Any] = {"runs": run_metrics}
+    per_run = {label: run_metrics(res, env)
+               for (label, res), env in zip(results, envelopes, strict=True)}
+    metrics: dict[str, Any] = {"runs": per_run}
     if scenario.voltages:
         metrics["steady_velocity"] = [
-            [v, run_metrics[label]["steady_velocity"]]
+            [v, per_run[label]["steady_velocity"]]
             for v, (label, _) in zip(scenario.voltages, results, strict=True)]
         metrics["steady_friction"] = [
-            [run_metrics[label]["steady_velocity"], run_metrics[label]["steady_friction"]]
+            [per_run[label]["steady_velocity"], per_run[label]["steady_friction"]]
             for label, _ in results]
     return ScenarioResult(scenario, tuple(results), metrics, time.perf_counter() - start,
                           envelopes)
