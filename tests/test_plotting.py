@@ -146,3 +146,61 @@ def test_import_hydroqft_does_not_import_matplotlib():
     code = "import sys, hydroqft; sys.exit(1 if 'matplotlib' in sys.modules else 0)"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr or "import hydroqft imported matplotlib"
+
+
+def test_plot_run_into_caller_axes():
+    from hydroqft.errors import HydroqftError
+
+    fig = Figure()
+    axes = fig.subplots(4, 1)
+    out = plot_run(fake_result("force"), envelope=ENVELOPE, title="mine", ax=axes)
+    assert out is fig
+    assert ylabels(fig) == ["force [N]", "control signal [V]", "position [mm]",
+                            "pressure [psi]"]
+    assert axes[0].get_title() == "mine" and fig._suptitle is None
+    with pytest.raises(HydroqftError, match="4 panel"):
+        plot_run(fake_result("force"), ax=axes[:3])
+    with pytest.raises(HydroqftError, match="either figure= or ax="):
+        plot_run(fake_result("force"), ax=axes, figure=fig)
+    with pytest.raises(HydroqftError, match="Axes"):
+        plot_run(fake_result("force"), ax=[1, 2, 3, 4])
+
+
+def test_steady_velocity_into_caller_axes():
+    fig = Figure()
+    ax = fig.add_subplot()
+    u = np.linspace(-1, 1, 5)
+    assert plot_steady_velocity(u, 0.01 * u, title="Fig. 2.4", ax=ax) is fig
+    assert ax.get_title() == "Fig. 2.4"
+    assert np.max(ax.lines[0].get_ydata()) == pytest.approx(10.0)
+
+
+def test_envelope_object():
+    from hydroqft.sim.result import TrackingEnvelope
+
+    env = TrackingEnvelope(ENVELOPE["t"], ENVELOPE["lower"], ENVELOPE["upper"])
+    fig = plot_run(fake_result("force"), envelope=env)
+    dotted = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]
+    assert np.allclose(dotted[0].get_ydata(), ENVELOPE["lower"])
+
+
+def test_reproduce_figures_into_caller_axes():
+    from hydroqft.lti import TransferFunction
+    from hydroqft.plotting.reproduce import bode_family, scenario_overlay
+
+    fig = Figure()
+    axes = fig.subplots(2, 1)
+    w = np.array([1.0, 10.0, 100.0])
+    out = bode_family([TransferFunction([10.0], [1.0, 1.0])], "P", w, ax=axes)
+    assert out is fig
+    # |10/(jw+1)| in dB, the phase in degrees
+    mag = 20 * np.log10(10.0 / np.sqrt(w**2 + 1))
+    assert np.allclose(axes[0].lines[0].get_ydata(), mag)
+    assert np.allclose(axes[1].lines[0].get_ydata(), -np.degrees(np.arctan(w)))
+    run = fake_result("force")
+    variants = {"thesis": types.SimpleNamespace(results=(("a", run),))}
+    fig2 = Figure()
+    (ax,) = np.atleast_1d(fig2.subplots(1, 1))
+    assert scenario_overlay("t", "force", variants, ax=[ax]) is fig2
+    assert ax.get_ylabel() == "force [N]"
+    assert np.allclose(ax.lines[0].get_ydata(), run["f"])

@@ -55,7 +55,8 @@ class TrackingEnvelope:
 class SimulationResult:
     """Signals of one run, sampled at the controller rate.
 
-    ``mode`` is 1 in position control, 2 in force control, -1 in open loop;
+    ``mode`` is the active loop, a :class:`hydroqft.control.modes.Mode` value (1 in
+    position control, 2 in force control, -1 in open loop);
     ``r_filtered`` is the prefiltered reference of the active loop; ``f`` is the
     true contact force and ``f_meas`` what the quantized, noisy sensor read.
     """

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import pandas as pd
@@ -33,6 +34,8 @@ def influence(table: pd.DataFrame, metric: str, names: Sequence[str]) -> pd.Seri
     if missing:
         raise HydroqftError(f"sweep table has no column {', '.join(map(repr, missing))}")
     y = table[metric]
-    corr = {n: table[n].corr(y, method="spearman") for n in names}
+    with warnings.catch_warnings():   # a constant column: NaN, counted as 0 below
+        warnings.simplefilter("ignore")
+        corr = {n: table[n].corr(y, method="spearman") for n in names}
     s = pd.Series(corr, dtype=float).abs().fillna(0.0)
     return s.sort_values(ascending=False, kind="stable")
