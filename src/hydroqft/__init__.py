@@ -26,7 +26,7 @@ _LAZY = {
     "simulate": "hydroqft.sim.closed_loop",
     "simulate_reference": "hydroqft.sim.reference",
     "Segment": "hydroqft.sim.profiles",
-    "Profile": "hydroqft.sim.profiles",
+    "Profile": "hydroqft.signals",
     "load_scenario": "hydroqft.sim.scenario",
     "builtin_names": "hydroqft.sim.scenario",
     "run_scenario": "hydroqft.sim.runner",
