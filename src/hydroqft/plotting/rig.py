@@ -27,7 +27,7 @@ import io
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -37,6 +37,9 @@ from .._io import atomic_write_bytes
 from ..control.modes import Mode
 from ..units import MM, PSI
 from ._axes import caller_axes
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..sim.result import TrackingEnvelope
 
 __all__ = ["plot_run", "plot_steady_velocity", "save_figure"]
 
@@ -88,7 +91,8 @@ def _new_figure(figure: Figure | None, n_panels: int, height: float,
     return figure, list(axes)
 
 
-def _envelope(envelope: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _envelope(envelope: TrackingEnvelope | Mapping[str, Any]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, lower, upper) of a TrackingEnvelope or of a mapping with those keys."""
     def get(key: str) -> Any:
         return envelope[key] if isinstance(envelope, Mapping) else getattr(envelope, key)
@@ -105,7 +109,8 @@ def _envelope(envelope: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, lower, upper
 
 
-def _draw_envelope(ax: Axes, envelope: Any, scale: float) -> None:
+def _draw_envelope(ax: Axes, envelope: TrackingEnvelope | Mapping[str, Any] | None,
+                   scale: float) -> None:
     if envelope is None:
         return
     t, lower, upper = _envelope(envelope)
@@ -131,7 +136,8 @@ def _draw_pressures(ax: Axes, result: Any, t: np.ndarray) -> None:
     ax.set_ylabel("pressure [psi]")
 
 
-def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Any) -> None:
+def _draw_force(ax: Axes, result: Any, t: np.ndarray,
+                envelope: TrackingEnvelope | Mapping[str, Any] | None) -> None:
     f_meas = _signal(result, "f_meas")
     f_true = _signal(result, "f")
     if f_meas is None and f_true is None:
@@ -148,7 +154,7 @@ def _draw_force(ax: Axes, result: Any, t: np.ndarray, envelope: Any) -> None:
 
 
 def _draw_position(ax: Axes, result: Any, t: np.ndarray, *, setpoint: bool,
-                   envelope: Any = None) -> None:
+                   envelope: TrackingEnvelope | Mapping[str, Any] | None = None) -> None:
     ax.plot(t, _require(result, "x") / MM, label="x", **_MEAS)
     r_x = _signal(result, "r_x")
     if setpoint and _has_values(r_x):
@@ -194,8 +200,9 @@ def _finish(fig: Figure, axes: Sequence[Axes], title: str | None, *,
 
 
 # ---------------------------------------------------------------- public API
-def plot_run(result: Any, *, envelope: Any = None, title: str | None = None,
-             figure: Figure | None = None, ax: Sequence[Axes] | None = None) -> Figure:
+def plot_run(result: Any, *, envelope: TrackingEnvelope | Mapping[str, Any] | None = None,
+             title: str | None = None, figure: Figure | None = None,
+             ax: Sequence[Axes] | None = None) -> Figure:
     """Plot one run of the virtual rig; the panels depend on ``result.setup.control``.
 
     Parameters
