@@ -7,10 +7,10 @@ import pytest
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction
+from hydroqft.params.uncertainty import UncertaintyBox
 from hydroqft.qft import (
     ControlEffort,
     InputDisturbance,
-    ParameterBox,
     PlantFamily,
     RobustStability,
     Sensitivity,
@@ -230,7 +230,7 @@ def test_margin_db_and_pandas():
 
 
 def test_box_sampling_and_refine():
-    box = ParameterBox({"k": (1.0, 4.0), "a": (1.0, 3.0)})
+    box = UncertaintyBox.from_ranges({"k": (1.0, 4.0), "a": (1.0, 3.0)})
     assert len(box.grid(3)) == 9 and len(box.vertices()) == 4
     assert len(box.edges(4)) == 12 and len(box.random(7, seed=1)) == 7
 

@@ -64,12 +64,12 @@ def test_vertices_and_grid():
 
 
 @pytest.mark.parametrize("box,n,method,match", [
-    ({"k_e": (2.0, 1.0)}, 5, "lhs", "min .* > max"),
+    ({"k_e": (2.0, 1.0)}, 5, "lhs", "reversed"),
     (BOX, 0, "lhs", "positive integer"),
     (BOX, -3, "random", "positive integer"),
     ({"no_such": (0.0, 1.0)}, 5, "lhs", "unknown parameter"),
     (BOX, 5, "halton", "unknown sampling method"),
-    ({"k_e": (math.nan, 1.0)}, 5, "lhs", "not finite"),
+    ({"k_e": (math.nan, 1.0)}, 5, "lhs", "not a finite"),
 ])
 def test_sampler_bad_input(box, n, method, match):
     with pytest.raises(HydroqftError, match=match):
@@ -77,13 +77,13 @@ def test_sampler_bad_input(box, n, method, match):
 
 
 def test_bad_input_of_the_runner(tmp_path):
-    with pytest.raises(HydroqftError, match="min .* > max"):
+    with pytest.raises(HydroqftError, match="reversed"):
         run_sweep("fig4.20", {"k_e": (2e5, 1e5)}, 4)
     with pytest.raises(HydroqftError, match="positive integer"):
         run_sweep("fig4.20", BOX, 0)
     with pytest.raises(HydroqftError, match="not in the box"):
-        from hydroqft.sweep import normalize_box
-        normalize_box(BOX, names=["k_e", "beta"])
+        from hydroqft.sweep import sweep_box
+        sweep_box(BOX, names=["k_e", "beta"])
     with pytest.raises(HydroqftError, match="resume"):
         run_sweep("fig4.20", BOX, 2, resume=True)
 

@@ -55,7 +55,7 @@ def test_vertices_count(name, n):
 
 def test_grid():
     box = load_box("table_5_1")
-    assert box.grid(1) == [box.nominal()]
+    assert box.grid(1).mappings() == [box.nominal()]
     assert len(box.grid(3)) == 3 ** len(box)
     g2 = box.grid(2)
     assert sorted(map(tuple, (v.values() for v in g2))) == \

@@ -113,13 +113,11 @@ def _coefficients(est: GolubevEstimator, form: str) -> tuple[float, float, float
 
 
 def _conditions(box: UncertaintyBox, samples: int, seed: int) -> list[dict[str, float]]:
-    symbols = box.physical_symbols()
-    rng = np.random.default_rng(seed)
-    rows = [{s: box.entries[s].nominal for s in symbols}]
-    # the box's vertices in the most influential directions first, then random points
-    for _ in range(samples - 1):
-        rows.append({s: float(rng.uniform(box.entries[s].low, box.entries[s].high))
-                     for s in symbols})
+    # the nominal point of the box's physical parameters, then uniform random points
+    physical = box.subset(box.physical_symbols())
+    rows = [physical.nominal()]
+    if samples > 1:
+        rows += physical.random(samples - 1, seed).mappings()
     return rows
 
 

@@ -1,11 +1,35 @@
-"""Parametric uncertainty boxes: the thesis's Tables 4.1, 4.2 and 5.1.
+"""Uncertainty boxes and their samplers: the one box type of hydroqft.
 
-A box maps thesis symbols to ``(nominal, low, high)`` in SI units.  The tables
+A box maps parameter symbols to :class:`Interval` ``(nominal, low, high)`` in SI
+units, in a fixed order (the columns of every sample).  The thesis's tables
 live in ``params/data/table_4_1.toml`` (linear transfer function (4.18)),
 ``table_4_2.toml`` (nonlinear model, force control) and ``table_5_1.toml``
 (nonlinear model, position control); each entry has ``nominal``,
 ``range = [low, high]``, ``unit`` (as printed, converted with
-:func:`hydroqft.units.parse_quantity`) and ``source``.
+:func:`hydroqft.units.parse_quantity`) and ``source``.  A box given as bare
+``{symbol: (low, high)}`` ranges (:meth:`UncertaintyBox.from_ranges`) has its
+nominal at the midpoint of each range.
+
+Samplers (methods of the box; :data:`METHODS` names them for
+:meth:`UncertaintyBox.sample`) return :class:`BoxSamples`: an ``(N, d)``
+array of SI values that is also a sequence of ``{symbol: value}`` mappings.
+
+Conventions (the same for templates, equivalent families and sweeps):
+
+* **grid(n)**: the tensor product, in :func:`itertools.product` order (first
+  symbol slowest, last fastest), of one axis per parameter:
+  ``numpy.linspace(low, high, n)`` for ``n >= 2`` (both ends included exactly);
+  the **nominal value** for ``n == 1``.  ``n`` is one count for every axis or
+  one count per axis.  An axis of zero width (``low == high``) contributes one
+  point whatever its count.
+* **vertices()**: ``grid(2)``, the ``2^d`` corners (zero-width axes once).
+* **edges(n)**: each parameter in turn on its ``grid`` axis of ``n`` points,
+  the others at their corners; repeated points dropped, first occurrence kept.
+* **random(n, seed)**, **sobol(n, seed)**, **lhs(n, seed)**: ``n`` points
+  drawn in the unit cube (``numpy.random.default_rng(seed).random``, scrambled
+  Sobol' and Latin hypercube of :mod:`scipy.stats.qmc` with that generator) and
+  mapped to the box by :meth:`UncertaintyBox.scale`.  The same seed gives the
+  same points, run after run.
 """
 
 from __future__ import annotations
@@ -13,24 +37,37 @@ from __future__ import annotations
 import itertools
 import math
 import tomllib
-from collections.abc import Iterator, Mapping
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, overload
+
+import numpy as np
+import pandas as pd
 
 from ..errors import HydroqftError, ParameterError
 from ..units import parse_quantity
 from .actuator import ActuatorParameters, field_by_key
 
-__all__ = ["BOXES", "Interval", "UncertaintyBox", "box_from_document", "load_box"]
+__all__ = ["BOXES", "METHODS", "BoxSamples", "Interval", "UncertaintyBox", "as_box",
+           "box_from_document", "load_box"]
 
 #: Built-in boxes: name -> data file.
 BOXES = {"table_4_1": "table_4_1.toml", "table_4_2": "table_4_2.toml",
          "table_5_1": "table_5_1.toml"}
 
 _ALIASES = {"4.1": "table_4_1", "4.2": "table_4_2", "5.1": "table_5_1"}
+
+#: Sampling methods of :meth:`UncertaintyBox.sample`.
+METHODS = ("vertices", "grid", "edges", "random", "sobol", "lhs")
+
+#: Most points a grid, vertex or edge enumeration may produce.
+MAX_POINTS = 10_000_000
+
+Seed = int | np.random.Generator | None
 
 
 @dataclass(frozen=True)
@@ -45,6 +82,7 @@ class Interval:
     note: str = ""
 
     def as_tuple(self) -> tuple[float, float, float]:
+        """``(nominal, low, high)`` in SI."""
         return (self.nominal, self.low, self.high)
 
 
@@ -56,14 +94,106 @@ def _is_physical(symbol: str) -> bool:
     return True
 
 
+@dataclass(frozen=True, eq=False)
+class BoxSamples(Sequence[dict[str, float]]):
+    """Sample points of a box: a read-only ``(N, d)`` array and a sequence of mappings.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Parameter symbols, the columns of ``values``.
+    values : array_like, SI units
+        One row per sample point, shape ``(N, len(names))``.
+
+    Indexing with an integer gives ``{symbol: value}`` (Python floats); iterating
+    yields those mappings in row order, so ``for p in box.grid(3): make_tf(**p)``.
+    """
+
+    names: tuple[str, ...]
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        names = tuple(str(n) for n in self.names)
+        values = np.array(self.values, dtype=float).reshape(-1, len(names))
+        values.setflags(write=False)
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "values", values)
+
+    def __len__(self) -> int:
+        return self.values.shape[0]
+
+    @overload
+    def __getitem__(self, index: int) -> dict[str, float]: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> BoxSamples: ...
+
+    def __getitem__(self, index: int | slice) -> dict[str, float] | BoxSamples:
+        if isinstance(index, slice):
+            return BoxSamples(self.names, self.values[index])
+        row = self.values[index]
+        return dict(zip(self.names, map(float, row), strict=True))
+
+    def __iter__(self) -> Iterator[dict[str, float]]:
+        for row in self.values:
+            yield dict(zip(self.names, map(float, row), strict=True))
+
+    def mappings(self) -> list[dict[str, float]]:
+        """The points as a list of ``{symbol: value}`` (SI)."""
+        return list(self)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per point, one column per symbol (SI)."""
+        return pd.DataFrame(self.values, columns=list(self.names))
+
+
+def _count(n: Any, what: str) -> int:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise HydroqftError(f"{what} must be a positive integer, got {n!r}")
+    return int(n)
+
+
+def _check_size(count: int, what: str) -> None:
+    if count > MAX_POINTS:
+        raise HydroqftError(f"{what}: {count} points is too many (at most {MAX_POINTS}); "
+                            "use fewer points per axis or a random, sobol or lhs sample")
+
+
+def _generator(seed: Seed) -> np.random.Generator:
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
+                             or seed < 0):
+        raise HydroqftError(f"seed must be a non-negative integer, a numpy Generator or "
+                            f"None, got {seed!r}")
+    return np.random.default_rng(seed)
+
+
+def _qmc(engine: Any, d: int, seed: Seed) -> Any:
+    try:
+        return engine(d, rng=_generator(seed))
+    except TypeError:  # scipy < 1.15
+        return engine(d, seed=seed)
+
+
 @dataclass(frozen=True)
 class UncertaintyBox:
-    """Frozen mapping ``symbol -> Interval`` (SI) with vertex and grid enumeration.
+    """Frozen, ordered mapping ``symbol -> Interval`` (SI) with its samplers.
+
+    Parameters
+    ----------
+    entries : mapping of str to Interval or (nominal, low, high)
+        The parameters, in sample-column order; tuples are SI values.
+    name : str
+        Label used in error messages (``"table_4_2"``).
+    source : str
+        Where the values come from.
 
     Validation: each value finite, ``low <= nominal <= high``.  Symbols of
     :class:`ActuatorParameters` (``k_e``, ``p_s``, ...) can be applied to a
-    parameter set with :meth:`apply`; others (``K_s``, ``K_p``, ``C`` of Table 4.1)
-    are lumped coefficients of the linear model.
+    parameter set with :meth:`apply`; others (``K_s``, ``K_p``, ``C`` of Table 4.1,
+    the coefficients of a template) are plain labels.  Sampling conventions: see
+    the module docstring.
     """
 
     entries: Mapping[str, Interval]
@@ -79,19 +209,96 @@ class UncertaintyBox:
             if not isinstance(iv, Interval):
                 try:
                     nom, lo, hi = iv
+                    iv = Interval(float(nom), float(lo), float(hi))
                 except (TypeError, ValueError):
                     raise HydroqftError(f"uncertainty box {self.name!r}: {sym} needs "
                                         f"(nominal, low, high), got {iv!r}") from None
-                iv = Interval(float(nom), float(lo), float(hi))
             _validate(self.name, sym, iv)
-            clean[sym] = iv
+            clean[str(sym)] = iv
         object.__setattr__(self, "entries", MappingProxyType(clean))
         object.__setattr__(self, "_order", tuple(clean))
+
+    # ------------------------------------------------------------ constructors
+    @classmethod
+    def from_ranges(cls, ranges: Mapping[str, Any], *, name: str = "",
+                    nominal: Mapping[str, float] | None = None) -> UncertaintyBox:
+        """A box from ``{symbol: (low, high)}`` (SI) or ``{symbol: Interval}``.
+
+        Parameters
+        ----------
+        ranges : mapping of str to (low, high) or Interval, SI units
+            The parameters, in sample-column order.
+        name : str
+            Label for error messages.
+        nominal : mapping of str to float, optional, SI units
+            Nominal values of some of the ranged symbols; the others (default: all)
+            sit at the midpoint ``(low + high) / 2``.
+
+        Returns
+        -------
+        UncertaintyBox
+        """
+        if not isinstance(ranges, Mapping):
+            raise HydroqftError(f"uncertainty box {name!r}: give a mapping symbol -> "
+                                f"(low, high), got {type(ranges).__name__}")
+        nominal = dict(nominal or {})
+        unknown = [s for s in nominal if s not in ranges]
+        if unknown:
+            raise HydroqftError(f"uncertainty box {name!r}: nominal for "
+                                f"{', '.join(map(repr, unknown))}, which has no range; "
+                                f"the box has {', '.join(map(str, ranges))}")
+        entries: dict[str, Interval] = {}
+        for sym, rng in ranges.items():
+            if isinstance(rng, Interval):
+                entries[sym] = rng if sym not in nominal else Interval(
+                    float(nominal[sym]), rng.low, rng.high, rng.unit, rng.source, rng.note)
+                continue
+            try:
+                lo, hi = rng
+            except (TypeError, ValueError):
+                raise HydroqftError(f"uncertainty box {name!r}: {sym} needs (low, high), "
+                                    f"got {rng!r}") from None
+            lo, hi = _number(lo, name, sym, "low"), _number(hi, name, sym, "high")
+            if lo > hi:
+                raise HydroqftError(f"uncertainty box {name!r}, parameter {sym}: range "
+                                    f"[{lo:.6g}, {hi:.6g}] is reversed (low > high); swap them")
+            nom = _number(nominal[sym], name, sym, "nominal") if sym in nominal \
+                else 0.5 * (lo + hi)
+            entries[sym] = Interval(nom, lo, hi)
+        return cls(entries, name=name)
+
+    @classmethod
+    def unit(cls, symbols: Sequence[str]) -> UncertaintyBox:
+        """The normalized box ``[0, 1]^d`` (nominal 0.5) over ``symbols``.
+
+        Parameters
+        ----------
+        symbols : sequence of str
+            Parameter symbols, in column order.
+
+        Returns
+        -------
+        UncertaintyBox
+            Sample it and map the points with another box's :meth:`scale` to sample
+            that box in normalized coordinates (what sweeps and the worst-case search do).
+        """
+        return cls({s: Interval(0.5, 0.0, 1.0) for s in symbols}, name="unit")
 
     # ------------------------------------------------------------- mapping access
     @property
     def symbols(self) -> tuple[str, ...]:
+        """Parameter symbols in column order."""
         return self._order
+
+    @property
+    def low(self) -> np.ndarray:
+        """Lower bounds (SI) in column order."""
+        return np.array([self.entries[s].low for s in self._order])
+
+    @property
+    def high(self) -> np.ndarray:
+        """Upper bounds (SI) in column order."""
+        return np.array([self.entries[s].high for s in self._order])
 
     def __getitem__(self, symbol: str) -> Interval:
         try:
@@ -109,30 +316,23 @@ class UncertaintyBox:
     def __len__(self) -> int:
         return len(self._order)
 
-    # -------------------------------------------------------------- enumeration
+    def items(self) -> Iterator[tuple[str, Interval]]:
+        """``(symbol, Interval)`` pairs in column order."""
+        return ((s, self.entries[s]) for s in self._order)
+
+    def subset(self, symbols: Sequence[str]) -> UncertaintyBox:
+        """The box restricted to ``symbols`` (each must be in it), in that order."""
+        symbols = list(symbols)
+        missing = [s for s in symbols if s not in self.entries]
+        if missing:
+            raise HydroqftError(f"parameter {', '.join(map(repr, missing))} not in the box "
+                                f"{self.name!r}; it has {', '.join(self._order)}")
+        return UncertaintyBox({s: self.entries[s] for s in symbols}, name=self.name,
+                              source=self.source)
+
     def nominal(self) -> dict[str, float]:
         """Nominal values (SI) of every parameter."""
         return {s: self.entries[s].nominal for s in self._order}
-
-    def vertices(self) -> list[dict[str, float]]:
-        """All 2^n corners of the box (SI), in lexicographic low/high order."""
-        axes = [(self.entries[s].low, self.entries[s].high) for s in self._order]
-        return [dict(zip(self._order, combo, strict=True)) for combo in itertools.product(*axes)]
-
-    def grid(self, n_per_axis: int) -> list[dict[str, float]]:
-        """Uniform grid with ``n_per_axis`` points per parameter (``n_per_axis ** n`` points);
-        ``n_per_axis = 1`` gives the nominal point, 2 the vertices."""
-        if isinstance(n_per_axis, bool) or not isinstance(n_per_axis, int) or n_per_axis < 1:
-            raise HydroqftError(f"grid: n_per_axis must be a positive integer, got {n_per_axis!r}")
-        axes = []
-        for s in self._order:
-            iv = self.entries[s]
-            if n_per_axis == 1:
-                axes.append((iv.nominal,))
-            else:
-                step = (iv.high - iv.low) / (n_per_axis - 1)
-                axes.append(tuple(iv.low + k * step for k in range(n_per_axis - 1)) + (iv.high,))
-        return [dict(zip(self._order, combo, strict=True)) for combo in itertools.product(*axes)]
 
     def contains(self, values: Mapping[str, float], rtol: float = 1e-12) -> bool:
         """Whether every given value lies in its range (unknown symbols raise)."""
@@ -142,6 +342,228 @@ class UncertaintyBox:
             if not iv.low - tol <= val <= iv.high + tol:
                 return False
         return True
+
+    # -------------------------------------------------------- normalized coordinates
+    def scale(self, unit: np.ndarray) -> np.ndarray:
+        """Map points of the unit cube to the box: ``low + z (high - low)``.
+
+        Parameters
+        ----------
+        unit : array_like, 1
+            Points ``z`` of ``[0, 1]^d``, last axis in column order (clipped to the cube).
+
+        Returns
+        -------
+        numpy.ndarray, SI units
+            The points in the box (clipped to it against rounding).
+        """
+        lo, hi = self.low, self.high
+        z = np.clip(np.asarray(unit, dtype=float), 0.0, 1.0)
+        return np.clip(lo + z * (hi - lo), lo, hi)
+
+    def unscale(self, values: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`scale`: ``(x - low) / (high - low)``; zero-width axes map to 0.5.
+
+        Parameters
+        ----------
+        values : array_like, SI units
+            Points, last axis in column order.
+
+        Returns
+        -------
+        numpy.ndarray, 1
+        """
+        lo, hi = self.low, self.high
+        width = hi - lo
+        safe = np.where(width > 0, width, 1.0)
+        return np.where(width > 0, (np.asarray(values, dtype=float) - lo) / safe, 0.5)
+
+    # ---------------------------------------------------------------- samplers
+    def _samples(self, values: Any) -> BoxSamples:
+        return BoxSamples(self._order, np.asarray(values, dtype=float).reshape(-1, len(self)))
+
+    def _axis(self, symbol: str, n: int) -> np.ndarray:
+        iv = self.entries[symbol]
+        if iv.low == iv.high:
+            return np.array([iv.low])
+        if n == 1:
+            return np.array([iv.nominal])
+        return np.linspace(iv.low, iv.high, n)
+
+    def _product(self, axes: Sequence[np.ndarray], what: str) -> BoxSamples:
+        _check_size(math.prod(a.size for a in axes), what)
+        return self._samples(list(itertools.product(*axes)))
+
+    def grid_axes(self, n: int | Sequence[int]) -> tuple[np.ndarray, ...]:
+        """The per-parameter axes of :meth:`grid` (SI), in column order.
+
+        Parameters
+        ----------
+        n : int or sequence of int
+            Points per axis: one count for all or one per parameter.
+
+        Returns
+        -------
+        tuple of numpy.ndarray, SI units
+            ``linspace(low, high, n_i)``; the nominal for ``n_i = 1``; one point for a
+            zero-width axis.
+        """
+        if np.ndim(n) > 0:
+            counts = list(n)  # type: ignore[arg-type]
+            if len(counts) != len(self):
+                raise HydroqftError(f"grid: give one point count per parameter ({len(self)}: "
+                                    f"{', '.join(self._order)}), got {len(counts)}")
+        else:
+            counts = [n] * len(self)
+        counts = [_count(k, "grid points per axis") for k in counts]
+        return tuple(self._axis(s, k) for s, k in zip(self._order, counts, strict=True))
+
+    def grid(self, n: int | Sequence[int]) -> BoxSamples:
+        """Tensor grid, ``n`` points per axis (one count, or one per parameter).
+
+        Parameters
+        ----------
+        n : int or sequence of int
+            Points per axis (>= 1).
+
+        Returns
+        -------
+        BoxSamples
+            ``prod(n_i)`` points (zero-width axes count once) in
+            :func:`itertools.product` order: ``numpy.linspace(low, high, n_i)`` per axis,
+            the nominal value where ``n_i = 1``.
+        """
+        axes = self.grid_axes(n)
+        return self._product(axes, "grid")
+
+    def vertices(self) -> BoxSamples:
+        """The ``2^d`` corners (zero-width axes once), low before high, first symbol slowest.
+
+        Returns
+        -------
+        BoxSamples
+        """
+        axes = self.grid_axes(2)
+        return self._product(axes, "vertices")
+
+    def edges(self, n: int) -> BoxSamples:
+        """Points on the edges of the box: one parameter on its ``n``-point grid axis, the
+        others at their corners, for each parameter in turn; repeats dropped.
+
+        Parameters
+        ----------
+        n : int
+            Points along each edge (>= 1).
+
+        Returns
+        -------
+        BoxSamples
+        """
+        n = _count(n, "points per edge")
+        corners = self.grid_axes(2)
+        count = sum(math.prod(a.size for a in corners) // corners[i].size
+                    * self._axis(s, n).size for i, s in enumerate(self._order))
+        _check_size(count, "edges")
+        seen: set[tuple[float, ...]] = set()
+        out: list[tuple[float, ...]] = []
+        for i, s in enumerate(self._order):
+            axes = list(corners)
+            axes[i] = self._axis(s, n)
+            for pt in itertools.product(*axes):
+                if pt not in seen:
+                    seen.add(pt)
+                    out.append(pt)
+        return self._samples(out)
+
+    def random(self, n: int, seed: Seed = 0) -> BoxSamples:
+        """``n`` points uniform in the box: ``scale(default_rng(seed).random((n, d)))``.
+
+        Parameters
+        ----------
+        n : int
+            Number of points (>= 1).
+        seed : int, numpy.random.Generator or None
+            Seed of :func:`numpy.random.default_rng` (None: fresh entropy).
+
+        Returns
+        -------
+        BoxSamples
+        """
+        n = _count(n, "number of samples")
+        return self._samples(self.scale(_generator(seed).random((n, len(self)))))
+
+    def sobol(self, n: int, seed: Seed = 0) -> BoxSamples:
+        """The first ``n`` points of a scrambled Sobol' sequence, scaled to the box.
+
+        Parameters
+        ----------
+        n : int
+            Number of points (>= 1; balanced when a power of 2).
+        seed : int, numpy.random.Generator or None
+            Seed of the scrambling (:class:`scipy.stats.qmc.Sobol`).
+
+        Returns
+        -------
+        BoxSamples
+        """
+        return self._qmc_sample("sobol", n, seed)
+
+    def lhs(self, n: int, seed: Seed = 0) -> BoxSamples:
+        """A Latin hypercube of ``n`` points (one per stratum of width 1/n on every axis).
+
+        Parameters
+        ----------
+        n : int
+            Number of points (>= 1).
+        seed : int, numpy.random.Generator or None
+            Seed of :class:`scipy.stats.qmc.LatinHypercube`.
+
+        Returns
+        -------
+        BoxSamples
+        """
+        return self._qmc_sample("lhs", n, seed)
+
+    def _qmc_sample(self, method: str, n: int, seed: Seed) -> BoxSamples:
+        from scipy.stats import qmc
+
+        n = _count(n, "number of samples")
+        engine = _qmc(qmc.Sobol if method == "sobol" else qmc.LatinHypercube, len(self), seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Sobol' balance warning for n not a power of 2
+            unit = engine.random(n)
+        return self._samples(self.scale(unit))
+
+    def sample(self, method: str, n: int | Sequence[int] | None = None,
+               seed: Seed = 0) -> BoxSamples:
+        """Sample by method name (one of :data:`METHODS`).
+
+        Parameters
+        ----------
+        method : str
+            ``vertices`` (``n`` ignored), ``grid`` (``n`` per axis), ``edges`` (``n``
+            per edge), ``random``, ``sobol`` or ``lhs`` (``n`` points).
+        n : int or sequence of int, optional
+            Count, see ``method``.
+        seed : int, numpy.random.Generator or None
+            Seed of the random methods.
+
+        Returns
+        -------
+        BoxSamples
+        """
+        if method == "vertices":
+            return self.vertices()
+        if method == "grid":
+            return self.grid(n)  # type: ignore[arg-type]
+        if method == "edges":
+            return self.edges(n)  # type: ignore[arg-type]
+        if method == "random":
+            return self.random(n, seed)  # type: ignore[arg-type]
+        if method in ("sobol", "lhs"):
+            return self._qmc_sample(method, n, seed)  # type: ignore[arg-type]
+        raise HydroqftError(f"unknown sampling method {method!r}; use one of "
+                            f"{', '.join(METHODS)}")
 
     # ----------------------------------------------------------------- applying
     def physical_symbols(self) -> tuple[str, ...]:
@@ -164,6 +586,17 @@ class UncertaintyBox:
         return params.with_overrides(**overrides)
 
 
+def _number(value: Any, name: str, sym: str, label: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise HydroqftError(f"uncertainty box {name!r}, parameter {sym}: {label} value "
+                            f"{value!r} is not a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise HydroqftError(f"uncertainty box {name!r}, parameter {sym}: {label} value "
+                            f"{value!r} is not a finite number")
+    return value
+
+
 def _validate(name: str, sym: str, iv: Interval) -> None:
     where = f"uncertainty box {name!r}, parameter {sym}"
     for label, v in (("nominal", iv.nominal), ("low", iv.low), ("high", iv.high)):
@@ -171,10 +604,36 @@ def _validate(name: str, sym: str, iv: Interval) -> None:
             raise HydroqftError(f"{where}: {label} value {v!r} is not a finite number")
     if iv.low > iv.high:
         raise HydroqftError(f"{where}: range [{iv.low:.6g}, {iv.high:.6g}] is reversed "
-                            "(low > high)")
+                            "(low > high); swap them")
     if not iv.low <= iv.nominal <= iv.high:
         raise HydroqftError(f"{where}: nominal {iv.nominal:.6g} lies outside its range "
                             f"[{iv.low:.6g}, {iv.high:.6g}]")
+
+
+def as_box(box: UncertaintyBox | Mapping[str, Any] | str | Path, *,
+           name: str = "") -> UncertaintyBox:
+    """An :class:`UncertaintyBox` from a box, a built-in box name or TOML path, or ranges.
+
+    Parameters
+    ----------
+    box : UncertaintyBox, str, Path or mapping of str to (low, high), SI units
+        A box (returned as is), a name or file for :func:`load_box`, or ranges for
+        :meth:`UncertaintyBox.from_ranges` (nominal at the midpoints).
+    name : str
+        Label of a box built from ranges.
+
+    Returns
+    -------
+    UncertaintyBox
+    """
+    if isinstance(box, UncertaintyBox):
+        return box
+    if isinstance(box, str | Path):
+        return load_box(box)
+    if isinstance(box, Mapping):
+        return UncertaintyBox.from_ranges(box, name=name)
+    raise HydroqftError(f"an uncertainty box must be an UncertaintyBox, a box name or a "
+                        f"mapping symbol -> (low, high), got {type(box).__name__}")
 
 
 def _to_si(value: Any, unit: str, target: str | None, where: str) -> float:

@@ -10,9 +10,9 @@ from hydroqft.qft.specs import (
     Tracking,
     weight_magnitude,
 )
-from hydroqft.qft.templates import ParameterBox, PlantFamily
+from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound", "ParameterBox",
+__all__ = ["BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound",
            "PlantFamily", "RobustStability", "SensorNoise", "Sensitivity", "Tracking",
            "compute_bounds", "weight_magnitude"]
 

@@ -138,28 +138,19 @@ def _model_family(sec: Mapping, what: str):
         raise HydroqftError(f"{what}.uncertain: {unknown} not in the box; use some of "
                             f"{sorted(entries)}")
     fixed = {k: e.nominal for k, e in entries.items() if k not in uncertain}
-    ranges = {k: (entries[k].low, entries[k].high) for k in uncertain}
     n = sec.get("n", 3)
     if isinstance(n, Mapping):
         if set(n) - set(uncertain):
             raise HydroqftError(f"{what}.n: unknown parameters {sorted(set(n) - set(uncertain))}")
         n = [int(n.get(k, 2)) for k in uncertain]
 
-    from hydroqft.qft.templates import ParameterBox
+    from hydroqft.params.uncertainty import METHODS
 
-    pbox = ParameterBox(ranges)
     sampling = sec.get("sampling", "grid")
-    if sampling == "grid":
-        points = pbox.grid(n)
-    elif sampling == "vertices":
-        points = pbox.vertices()
-    elif sampling == "edges":
-        points = pbox.edges(int(n))
-    elif sampling == "random":
-        points = pbox.random(int(n), sec.get("seed"))
-    else:
-        raise HydroqftError(f"{what}.sampling {sampling!r} unknown; use grid, vertices, "
-                            "edges or random")
+    if sampling not in METHODS:
+        raise HydroqftError(f"{what}.sampling {sampling!r} unknown; use one of "
+                            f"{', '.join(METHODS)}")
+    points = box.subset(uncertain).sample(sampling, n, sec.get("seed"))
     plants = [make_p(**fixed, **pt) for pt in points]
     dist = [make_d(**fixed, **pt) for pt in points]
     nominal = make_p(**{k: e.nominal for k, e in entries.items()})

@@ -3,9 +3,10 @@
 A :class:`PlantFamily` is a finite set of plants ``P_k`` plus a nominal
 plant ``P_0``.  It is built from
 
-* a parametric function ``make_tf(**params) -> TransferFunction`` and a
-  :class:`ParameterBox` (``{name: (low, high)}``) sampled on a grid, at the
-  vertices, along the edges or at random (:meth:`PlantFamily.from_box`);
+* a parametric function ``make_tf(**params) -> TransferFunction`` and an
+  uncertainty box (:class:`~hydroqft.params.uncertainty.UncertaintyBox` or
+  ``{name: (low, high)}``) sampled with the box's samplers: grid, vertices,
+  edges, random, Sobol' or Latin hypercube (:meth:`PlantFamily.from_box`);
 * a list of transfer functions (:meth:`PlantFamily.from_transfer_functions`);
 * measured frequency-response data (:meth:`PlantFamily.from_frequency_data`).
 
@@ -15,15 +16,16 @@ complex array.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
+from hydroqft.params.uncertainty import METHODS, UncertaintyBox, as_box
 
-__all__ = ["ParameterBox", "PlantFamily"]
+__all__ = ["PlantFamily"]
 
 
 def _as_omega(omega) -> np.ndarray:
@@ -33,88 +35,6 @@ def _as_omega(omega) -> np.ndarray:
     if not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise HydroqftError("omega must be finite and > 0 rad/s; drop zero/NaN frequencies")
     return w
-
-
-class ParameterBox:
-    """Box ``{name: (low, high)}`` of independently varying uncertain parameters."""
-
-    def __init__(self, box: Mapping[str, tuple[float, float]]):
-        if not box:
-            raise HydroqftError("parameter box is empty; give at least one {name: (low, high)}")
-        names, lows, highs = [], [], []
-        for name, bounds in box.items():
-            try:
-                lo, hi = (float(v) for v in bounds)
-            except (TypeError, ValueError):
-                raise HydroqftError(
-                    f"box entry {name!r} must be a (low, high) pair of numbers"
-                ) from None
-            if not (np.isfinite(lo) and np.isfinite(hi)):
-                raise HydroqftError(f"box entry {name!r} has a non-finite bound; use finite values")
-            if lo > hi:
-                raise HydroqftError(f"box entry {name!r} has low > high ({lo} > {hi}); swap them")
-            names.append(str(name))
-            lows.append(lo)
-            highs.append(hi)
-        self.names = tuple(names)
-        self.low = np.array(lows)
-        self.high = np.array(highs)
-
-    @property
-    def center(self) -> dict[str, float]:
-        return dict(zip(self.names, 0.5 * (self.low + self.high), strict=True))
-
-    def _axis(self, i: int, n: int) -> np.ndarray:
-        if self.low[i] == self.high[i]:
-            return np.array([self.low[i]])
-        return np.linspace(self.low[i], self.high[i], n)
-
-    def _dicts(self, pts) -> list[dict[str, float]]:
-        return [dict(zip(self.names, map(float, p), strict=True)) for p in pts]
-
-    def grid(self, n: int | Sequence[int]) -> list[dict[str, float]]:
-        """Full tensor grid, ``n`` points per axis (an int or one int per axis)."""
-        ns = self._counts(n)
-        axes = [self._axis(i, k) for i, k in enumerate(ns)]
-        return self._dicts(itertools.product(*axes))
-
-    def vertices(self) -> list[dict[str, float]]:
-        """The ``2**p`` corners (degenerate axes counted once)."""
-        return self.grid(2)
-
-    def edges(self, n: int) -> list[dict[str, float]]:
-        """Points on the box edges: one parameter swept over ``n`` points, others at corners."""
-        n = self._counts(n)[0]
-        p = len(self.names)
-        seen: set[tuple[float, ...]] = set()
-        out = []
-        corners = [self._axis(i, 2) for i in range(p)]
-        for i in range(p):
-            sweep = self._axis(i, n)
-            others = [corners[j] if j != i else sweep for j in range(p)]
-            for pt in itertools.product(*others):
-                if pt not in seen:
-                    seen.add(pt)
-                    out.append(pt)
-        return self._dicts(out)
-
-    def random(self, n: int, seed=None) -> list[dict[str, float]]:
-        """``n`` points drawn uniformly in the box (``numpy.random.default_rng(seed)``)."""
-        n = self._counts(n)[0]
-        rng = np.random.default_rng(seed)
-        pts = self.low + (self.high - self.low) * rng.random((n, len(self.names)))
-        return self._dicts(pts)
-
-    def _counts(self, n) -> list[int]:
-        ns = [n] * len(self.names) if np.isscalar(n) else list(n)
-        if len(ns) != len(self.names):
-            raise HydroqftError(f"give one point count per parameter ({len(self.names)})")
-        out = []
-        for k in ns:
-            if int(k) != k or k < 1:
-                raise HydroqftError(f"point counts must be positive integers, got {k!r}")
-            out.append(int(k))
-        return out
 
 
 def _phase_db_steps(resp: np.ndarray, axis: int) -> tuple[float, float]:
@@ -207,57 +127,76 @@ class PlantFamily:
         return cls(data_omega=w, data_resp=resp, nominal=nominal)
 
     @classmethod
-    def from_box(cls, make_tf: Callable[..., TransferFunction], box, sampling: str = "grid",
+    def from_box(cls, make_tf: Callable[..., TransferFunction],
+                 box: UncertaintyBox | Mapping[str, Any] | str, sampling: str = "grid",
                  n: int | Sequence[int] = 5, seed=None, nominal=None, refine_omega=None,
                  max_deg: float = 5.0, max_db: float = 1.0, max_per_axis: int = 65,
                  max_plants: int = 20000):
-        """Sample ``box`` (``grid``/``vertices``/``edges``/``random``) and build the family.
+        """Sample ``box`` and build the family of ``make_tf(**point)``.
 
-        With ``refine_omega`` (grid sampling only) the per-axis grid density is
-        raised (``n -> 2n-1``, keeping old points) until neighbouring template
-        points along every axis differ by at most ``max_deg`` degrees and
-        ``max_db`` dB at every frequency of ``refine_omega``, or until
-        ``max_per_axis`` / ``max_plants`` is reached.  ``family.refinement``
-        then reports the counts and the steps achieved.
+        Parameters
+        ----------
+        make_tf : callable
+            ``make_tf(**point) -> TransferFunction`` (or a python-control system).
+        box : UncertaintyBox, mapping of str to (low, high), or box name
+            The parameters of ``make_tf`` that vary (see
+            :func:`hydroqft.params.uncertainty.as_box`).
+        sampling : str
+            A method of :meth:`UncertaintyBox.sample`: ``grid`` (``n`` per axis, an int
+            or one per parameter; the nominal where a count is 1), ``vertices``,
+            ``edges`` (``n`` per edge), ``random``, ``sobol`` or ``lhs`` (``n`` points).
+        n : int or sequence of int
+            Point count, see ``sampling``.
+        seed : int, numpy.random.Generator or None
+            Seed of the random methods.
+        nominal : mapping or int, optional
+            A parameter dict or a plant index (default: the box's nominal point, the
+            centre of a box given as ranges).
+        refine_omega : array_like, rad/s, optional
+            With ``grid`` sampling, raise the per-axis density (``n -> 2n-1``, keeping old
+            points) until neighbouring template points along every axis differ by at most
+            ``max_deg`` degrees and ``max_db`` dB at every frequency of ``refine_omega``,
+            or until ``max_per_axis`` / ``max_plants`` is reached; ``family.refinement``
+            then reports the counts and the steps achieved.
+        max_deg : float, deg
+        max_db : float, dB
+        max_per_axis, max_plants : int
 
-        ``nominal``: a parameter dict (default: the box centre) or a plant index.
+        Returns
+        -------
+        PlantFamily
+            ``family.params`` lists the sampled points (``{name: value}``).
         """
-        pbox = box if isinstance(box, ParameterBox) else ParameterBox(box)
+        ubox = as_box(box, name="template")
         refinement = None
-        if sampling == "grid":
-            ns = pbox._counts(n)
-            if refine_omega is not None:
-                ns, refinement = cls._refine(make_tf, pbox, ns, _as_omega(refine_omega),
-                                             max_deg, max_db, max_per_axis, max_plants)
-            pts = pbox.grid(ns)
-        elif refine_omega is not None:
-            raise HydroqftError("refine_omega works with sampling='grid' only")
-        elif sampling == "vertices":
-            pts = pbox.vertices()
-        elif sampling == "edges":
-            pts = pbox.edges(n)
-        elif sampling == "random":
-            pts = pbox.random(n, seed)
-        else:
-            raise HydroqftError(f"unknown sampling {sampling!r}; use grid, vertices, edges "
-                                "or random")
+        if refine_omega is not None:
+            if sampling != "grid":
+                raise HydroqftError("refine_omega works with sampling='grid' only")
+            n, refinement = cls._refine(make_tf, ubox, n, _as_omega(refine_omega),
+                                        max_deg, max_db, max_per_axis, max_plants)
+        if sampling not in METHODS:
+            raise HydroqftError(f"unknown sampling {sampling!r}; use one of "
+                                f"{', '.join(METHODS)}")
+        pts = ubox.sample(sampling, n, seed)
         tfs = [make_tf(**p) for p in pts]
         if nominal is None:
-            nominal = pbox.center
+            nominal = ubox.nominal()
         if isinstance(nominal, Mapping):
             nominal = make_tf(**nominal)
         fam = cls.from_transfer_functions(tfs, nominal=nominal)
-        fam.params = pts
+        fam.params = pts.mappings()
         fam.refinement = refinement
         return fam
 
     @staticmethod
-    def _refine(make_tf, pbox, ns, omega, max_deg, max_db, max_per_axis, max_plants):
-        ns = list(ns)
+    def _refine(make_tf, box: UncertaintyBox, n, omega, max_deg, max_db, max_per_axis,
+                max_plants):
+        ns = list(n) if np.ndim(n) > 0 else [n] * len(box)
         while True:
-            pts = pbox.grid(ns)
+            axes = box.grid_axes(ns)
+            pts = box.grid(ns)
             resp = np.array([make_tf(**p).freqresp(omega) for p in pts])
-            shape = [len(pbox._axis(i, k)) for i, k in enumerate(ns)]
+            shape = [a.size for a in axes]
             resp = resp.reshape(*shape, omega.size)
             steps = [_phase_db_steps(resp, i) for i in range(len(ns))]
             grow = False
@@ -267,7 +206,7 @@ class PlantFamily:
                     new[i] = min(2 * ns[i] - 1, max_per_axis)
                     grow = True
             if not grow or int(np.prod(new)) > max_plants:
-                rep = {"n_per_axis": dict(zip(pbox.names, ns, strict=True)),
+                rep = {"n_per_axis": dict(zip(box.symbols, ns, strict=True)),
                        "max_step_deg": max(s[0] for s in steps),
                        "max_step_db": max(s[1] for s in steps),
                        "converged": all(s[0] <= max_deg and s[1] <= max_db for s in steps)}

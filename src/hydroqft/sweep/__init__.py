@@ -9,9 +9,9 @@
 
 from .main import sweep_main
 from .runner import run_samples, run_sweep, sample_metrics, summarize
-from .samplers import METHODS, normalize_box, sample_box
+from .samplers import METHODS, sample_box, sweep_box
 from .spec import PassSpec
 from .worst import WorstCase, worst_case
 
-__all__ = ["METHODS", "PassSpec", "WorstCase", "normalize_box", "run_samples", "run_sweep",
-           "sample_box", "sample_metrics", "summarize", "sweep_main", "worst_case"]
+__all__ = ["METHODS", "PassSpec", "WorstCase", "run_samples", "run_sweep", "sample_box",
+           "sample_metrics", "summarize", "sweep_box", "sweep_main", "worst_case"]

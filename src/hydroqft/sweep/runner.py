@@ -35,7 +35,7 @@ import pandas as pd
 
 from .._io import atomic_write_bytes, atomic_write_json
 from ..errors import HydroqftError
-from .samplers import BoxLike, normalize_box, sample_box
+from .samplers import BoxLike, sample_box, sweep_box
 from .spec import PassSpec
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "SweepOutcome", "run_samples", "run_sweep", "sample_metrics",
@@ -469,10 +469,10 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
 def _sweep(scenario: Any, box: BoxLike, n_samples: int | None, method: str,
            seed: int | None, **kw: Any) -> SweepOutcome:
     scenario = _resolve_scenario(scenario)
-    b = normalize_box(box)
+    b = sweep_box(box)
     values, names = sample_box(b, n_samples, method, seed)
     manifest = {"method": method, "seed": seed,
-                "box": {k: list(v) for k, v in b.items()}}
+                "box": {k: [float(iv.low), float(iv.high)] for k, iv in b.items()}}
     return run_samples(scenario, names, values, manifest=manifest, **kw)
 
 

@@ -17,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import HydroqftError
-from .samplers import BoxLike, normalize_box, sample_box, scale, unscale
+from ..params.uncertainty import UncertaintyBox
+from .samplers import BoxLike, sweep_box
 
 __all__ = ["WorstCase", "worst_case"]
 
@@ -83,8 +84,8 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
     """
     from scipy.optimize import minimize
 
-    b = normalize_box(box, check_parameters=objective is None)
-    names = tuple(b)
+    b = sweep_box(box, check_parameters=objective is None)
+    names = b.symbols
     for what, v in (("n_starts", n_starts), ("maxiter", maxiter)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise HydroqftError(f"worst_case: {what} must be a positive integer, got {v!r}")
@@ -102,10 +103,9 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
         top = start.assign(_rank=start[metric].fillna(-math.inf)) \
             .sort_values(["_rank", "sample"] if "sample" in start else ["_rank"],
                          ascending=[False, True] if "sample" in start else [False])
-        starts = unscale(top[list(names)].to_numpy(dtype=float)[:n_starts], b)
+        starts = b.unscale(top[list(names)].to_numpy(dtype=float)[:n_starts])
     else:
-        unit_box = {n: (0.0, 1.0) for n in names}
-        starts, _ = sample_box(unit_box, n_starts, "lhs", seed, check_parameters=False)
+        starts = UncertaintyBox.unit(names).lhs(n_starts, seed).values
     starts = np.clip(starts, 0.0, 1.0)
 
     best: dict[str, Any] = {"value": -math.inf, "z": None}
@@ -113,7 +113,7 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
 
     def f(z: np.ndarray) -> float:
         z = np.clip(z, 0.0, 1.0)
-        x = scale(z, b)
+        x = b.scale(z)
         value = float(objective(dict(zip(names, (float(v) for v in x), strict=True))))
         count[0] += 1
         if math.isnan(value):
@@ -128,7 +128,7 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
                  options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
     if best["z"] is None:
         raise HydroqftError(f"worst_case: metric {metric!r} was undefined at every point tried")
-    x = scale(best["z"], b)
+    x = b.scale(best["z"])
     return WorstCase({n: float(v) for n, v in zip(names, x, strict=True)}, metric,
                      float(best["value"]), count[0], name)
 
