@@ -3,6 +3,7 @@ worst-case search, plots and bad input."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import replace
@@ -61,6 +62,32 @@ def test_vertices_and_grid():
     g, _ = sample_box(BOX, 4, "grid")
     assert g.shape == (4 ** 3, 3)
     assert g[:, 1].min() == BOX["tau"][0] and g[:, 1].max() == BOX["tau"][1]
+
+
+def test_sweep_samples_the_normalized_box():
+    """Sweeps sample [0, 1]^d and scale: lo + z (hi - lo), z on linspace(0, 1, n) (0.5 for
+    one point) or the qmc/uniform draws; the same numbers as an independent construction."""
+    from scipy.stats import qmc
+
+    lo = np.array([b[0] for b in BOX.values()])
+    hi = np.array([b[1] for b in BOX.values()])
+
+    def scaled(z):
+        return np.clip(lo + np.asarray(z) * (hi - lo), lo, hi)
+
+    for n in (1, 2, 4):
+        axis = [0.5] if n == 1 else np.linspace(0.0, 1.0, n)
+        g, _ = sample_box(BOX, n, "grid")
+        np.testing.assert_array_equal(g, scaled(list(itertools.product(axis, repeat=3))))
+    v, _ = sample_box(BOX, None, "vertices")
+    np.testing.assert_array_equal(v, scaled(list(itertools.product((0.0, 1.0), repeat=3))))
+    x, _ = sample_box(BOX, 9, "random", seed=2)
+    np.testing.assert_array_equal(x, scaled(np.random.default_rng(2).random((9, 3))))
+    x, _ = sample_box(BOX, 6, "lhs", seed=5)
+    np.testing.assert_array_equal(
+        x, scaled(qmc.LatinHypercube(3, rng=np.random.default_rng(5)).random(6)))
+    e, _ = sample_box(BOX, 3, "edges")
+    assert e.shape == (8 + 3 * 4, 3)
 
 
 @pytest.mark.parametrize("box,n,method,match", [
