@@ -269,6 +269,10 @@ def test_from_box_template_points_are_the_product_grid():
     np.testing.assert_array_equal(fam.nominal_response(w),
                                   mk(**{k: 0.5 * (lo + hi) for k, (lo, hi) in box.items()})
                                   .freqresp(w))
+    fam = PlantFamily.from_box(mk, box, n=[1, 3, 2])   # a count of 1: the nominal (centre)
+    ref = itertools.product([0.5 * (1.7e4 + 2.59e5)], np.linspace(-0.0025, 0.048, 3),
+                            [17.3, 45.6])
+    assert [tuple(p.values()) for p in fam.params] == list(ref)
     fam = PlantFamily.from_box(mk, UncertaintyBox({k: (lo, lo, hi) for k, (lo, hi)
                                                    in box.items()}), sampling="lhs", n=5,
                                seed=2)

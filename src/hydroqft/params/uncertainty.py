@@ -46,7 +46,6 @@ from types import MappingProxyType
 from typing import Any, overload
 
 import numpy as np
-import pandas as pd
 
 from ..errors import HydroqftError, ParameterError
 from ..units import parse_quantity
@@ -142,8 +141,10 @@ class BoxSamples(Sequence[dict[str, float]]):
         """The points as a list of ``{symbol: value}`` (SI)."""
         return list(self)
 
-    def to_pandas(self) -> pd.DataFrame:
-        """One row per point, one column per symbol (SI)."""
+    def to_pandas(self) -> Any:
+        """One row per point, one column per symbol (SI): a :class:`pandas.DataFrame`."""
+        import pandas as pd
+
         return pd.DataFrame(self.values, columns=list(self.names))
 
 

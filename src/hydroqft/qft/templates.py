@@ -59,7 +59,7 @@ class PlantFamily:
     Use the ``from_*`` constructors.  ``nominal`` is an index into the family,
     or (for transfer-function families) a :class:`TransferFunction`, or (for
     parametric families) a parameter dict; it defaults to plant 0 (for a box:
-    the box centre).
+    the box's nominal point, the centre of a box given as ranges).
     """
 
     def __init__(self, *, tfs=None, data_omega=None, data_resp=None, params=None,
