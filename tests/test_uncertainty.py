@@ -185,6 +185,7 @@ def test_random_is_a_seeded_uniform_draw():
     np.testing.assert_array_equal(x, ref)
     np.testing.assert_array_equal(box.random(25, seed=7).values, x)
     assert not np.array_equal(box.random(25, seed=8).values, x)
+    np.testing.assert_array_equal(box.random(25, seed=np.random.default_rng(7)).values, x)
     assert np.all((x >= lo) & (x <= hi))
 
 
