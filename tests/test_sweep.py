@@ -3,6 +3,7 @@ worst-case search, plots and bad input."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import replace
@@ -63,13 +64,39 @@ def test_vertices_and_grid():
     assert g[:, 1].min() == BOX["tau"][0] and g[:, 1].max() == BOX["tau"][1]
 
 
+def test_sweep_samples_the_normalized_box():
+    """Sweeps sample [0, 1]^d and scale: lo + z (hi - lo), z on linspace(0, 1, n) (0.5 for
+    one point) or the qmc/uniform draws; the same numbers as an independent construction."""
+    from scipy.stats import qmc
+
+    lo = np.array([b[0] for b in BOX.values()])
+    hi = np.array([b[1] for b in BOX.values()])
+
+    def scaled(z):
+        return np.clip(lo + np.asarray(z) * (hi - lo), lo, hi)
+
+    for n in (1, 2, 4):
+        axis = [0.5] if n == 1 else np.linspace(0.0, 1.0, n)
+        g, _ = sample_box(BOX, n, "grid")
+        np.testing.assert_array_equal(g, scaled(list(itertools.product(axis, repeat=3))))
+    v, _ = sample_box(BOX, None, "vertices")
+    np.testing.assert_array_equal(v, scaled(list(itertools.product((0.0, 1.0), repeat=3))))
+    x, _ = sample_box(BOX, 9, "random", seed=2)
+    np.testing.assert_array_equal(x, scaled(np.random.default_rng(2).random((9, 3))))
+    x, _ = sample_box(BOX, 6, "lhs", seed=5)
+    np.testing.assert_array_equal(
+        x, scaled(qmc.LatinHypercube(3, rng=np.random.default_rng(5)).random(6)))
+    e, _ = sample_box(BOX, 3, "edges")
+    assert e.shape == (8 + 3 * 4, 3)
+
+
 @pytest.mark.parametrize("box,n,method,match", [
-    ({"k_e": (2.0, 1.0)}, 5, "lhs", "min .* > max"),
+    ({"k_e": (2.0, 1.0)}, 5, "lhs", "reversed"),
     (BOX, 0, "lhs", "positive integer"),
     (BOX, -3, "random", "positive integer"),
     ({"no_such": (0.0, 1.0)}, 5, "lhs", "unknown parameter"),
     (BOX, 5, "halton", "unknown sampling method"),
-    ({"k_e": (math.nan, 1.0)}, 5, "lhs", "not finite"),
+    ({"k_e": (math.nan, 1.0)}, 5, "lhs", "not a finite"),
 ])
 def test_sampler_bad_input(box, n, method, match):
     with pytest.raises(HydroqftError, match=match):
@@ -77,13 +104,13 @@ def test_sampler_bad_input(box, n, method, match):
 
 
 def test_bad_input_of_the_runner(tmp_path):
-    with pytest.raises(HydroqftError, match="min .* > max"):
+    with pytest.raises(HydroqftError, match="reversed"):
         run_sweep("fig4.20", {"k_e": (2e5, 1e5)}, 4)
     with pytest.raises(HydroqftError, match="positive integer"):
         run_sweep("fig4.20", BOX, 0)
     with pytest.raises(HydroqftError, match="not in the box"):
-        from hydroqft.sweep import normalize_box
-        normalize_box(BOX, names=["k_e", "beta"])
+        from hydroqft.sweep import sweep_box
+        sweep_box(BOX, names=["k_e", "beta"])
     with pytest.raises(HydroqftError, match="resume"):
         run_sweep("fig4.20", BOX, 2, resume=True)
 
