@@ -16,5 +16,18 @@ class ParameterError(HydroqftError):
     """A physical parameter is missing, unknown, non-finite or out of range."""
 
 
-class ScenarioError(HydroqftError):
+class ConfigError(HydroqftError):
+    """A configuration file is unreadable, malformed or holds an unknown key or a bad value.
+
+    Raised by the config-schema layer (:mod:`hydroqft.schema`) for every TOML file
+    hydroqft reads; the message is one line naming the file, the key path and what
+    was expected.
+    """
+
+
+class ScenarioError(ConfigError):
     """A scenario file is malformed or names something that does not exist."""
+
+
+class ParameterFileError(ConfigError, ParameterError):
+    """A parameter (rig) file is malformed: a :class:`ConfigError` and a :class:`ParameterError`."""

@@ -10,13 +10,25 @@ thesis does not give.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterFileError
+from ..schema import (
+    Custom,
+    Either,
+    Field,
+    Float,
+    Quantity,
+    Schema,
+    Str,
+    Where,
+    described,
+    parse_toml,
+    read_toml,
+)
 
 
 def _param(symbol: str, unit: str, description: str, *, lower: float | None = None,
@@ -155,8 +167,9 @@ class ActuatorParameters:
     @classmethod
     def default(cls) -> ActuatorParameters:
         """The thesis's rig (Ch. 2, Table 4.2 nominal values) with documented choices."""
-        text = resources.files("hydroqft.params").joinpath("data/thesis_rig.toml").read_text()
-        return cls.from_mapping(_values_from_document(tomllib.loads(text), "thesis_rig.toml"))
+        data = resources.files("hydroqft.params").joinpath("data/thesis_rig.toml").read_bytes()
+        doc = parse_toml(data, "thesis_rig.toml", error=ParameterFileError)
+        return cls.from_mapping(_values_from_document(doc, "thesis_rig.toml"))
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> ActuatorParameters:
@@ -176,18 +189,30 @@ class ActuatorParameters:
                   ) -> ActuatorParameters:
         """Read parameters from a TOML file, on top of ``base`` (default: the thesis rig).
 
-        The file holds either a ``[parameters]`` table of ``symbol = value`` pairs (a
-        value may be a number in SI, a string with a unit such as ``"1500 psi"``, or a
-        table with ``value = ...``) or such pairs at top level under ``[actuator]``.
+        The file holds a ``[parameters]`` (or ``[actuator]``) table of ``symbol = value``
+        pairs, validated by :data:`PARAMETERS` (see ``docs/configuration.md``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The TOML file.
+        base : ActuatorParameters, optional
+            Parameters the file's values apply to.
+
+        Returns
+        -------
+        ActuatorParameters
+            ``base`` with the file's values.
+
+        Raises
+        ------
+        ParameterFileError
+            The file is missing, malformed or holds an unknown key or a bad value
+            (one line naming the file and the key).
         """
         path = Path(path)
-        try:
-            doc = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ParameterError(f"parameter file not found: {path}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"malformed TOML in {path}: {exc}") from None
-        values = _values_from_document(doc, str(path))
+        doc = read_toml(path, what="parameter file", error=ParameterFileError)
+        values = _values_from_document(doc, path.name)
         return (base or cls.default()).with_overrides(**values)
 
     def with_overrides(self, **overrides: Any) -> ActuatorParameters:
@@ -282,11 +307,70 @@ def _check_field(f: Any, value: float) -> None:
         raise ParameterError(f"parameter {sym} = {value} must be a whole number")
 
 
-def _values_from_document(doc: dict[str, Any], source: str) -> dict[str, Any]:
-    for key in ("parameters", "actuator"):
-        if key in doc:
-            table = doc[key]
-            if not isinstance(table, dict):
-                raise ParameterError(f"{source}: [{key}] must be a table")
-            return dict(table)
-    raise ParameterError(f"{source}: no [parameters] or [actuator] table found")
+def _parameter_value(f: Any, value: Any, where: Where) -> float:
+    """One ``symbol = value`` of a parameter table, in SI (see :data:`PARAMETERS`)."""
+    unit = f.metadata["unit"]
+    if isinstance(value, dict):
+        entry = _ENTRY.read(value, where)
+        value = entry["value"]
+        if "unit" in entry:
+            if isinstance(value, str):
+                raise (where / "value").fail(f"{value!r} carries its own unit; give a plain "
+                                             "number with 'unit', or drop 'unit'")
+            value = f"{value!r} {entry['unit']}"
+            where = where / "unit"
+    return Quantity(unit).read(value, where)
+
+
+def _read_parameters(table: Any, where: Where) -> dict[str, float]:
+    if not isinstance(table, dict):
+        raise where.fail(f"expected a table of symbol = value, got {described(table)}")
+    out: dict[str, float] = {}
+    seen: dict[str, str] = {}
+    for key, value in table.items():
+        try:
+            f = field_by_key(key)
+        except ParameterError as exc:
+            raise (where / key).fail(str(exc)) from None
+        if f.name in seen:
+            raise (where / key).fail(f"names the same parameter as '{seen[f.name]}'; give it "
+                                     "once")
+        seen[f.name] = key
+        out[key] = _parameter_value(f, value, where / key)
+    return out
+
+
+#: a table of value, optional unit, source and note (the layout of thesis_rig.toml)
+_ENTRY = Schema({
+    "value": Field(Either(Float(), Str()), required=True,
+                   doc="a number (SI, or in 'unit') or a string with a unit"),
+    "unit": Field(Str(nonempty=True), doc="unit of a plain-number value, e.g. 'psi'"),
+    "source": Field(Str(), doc="where the value comes from"),
+    "note": Field(Str(), doc="reasoning behind the value"),
+})
+
+#: ``symbol = value`` pairs (field names or thesis symbols): a number in the parameter's
+#: SI unit, a string with a unit (``"1500 psi"``), or a table ``{value, unit, source, note}``;
+#: values are returned in SI
+PARAMETERS = Custom(_read_parameters, "a table of symbol = value (number in SI or "
+                    "'value unit')", accepts=lambda v: isinstance(v, dict))
+
+#: tables of a ``hydroqft reproduce --config`` file, which may double as the rig file of
+#: ``hydroqft simulate --config``: allowed here, validated by the reproduce reader
+_REPRODUCE_TABLES = ("uncertainty", "families", "qft", "scenarios", "contact")
+_ANY_TABLE = Custom(lambda value, where: value, "a table (read by hydroqft reproduce)",
+                    accepts=lambda v: isinstance(v, dict))
+
+_RIG_FILE = Schema({
+    "parameters": Field(PARAMETERS, doc="symbol = value pairs"),
+    "actuator": Field(PARAMETERS, doc="the same as [parameters]"),
+    **{name: Field(_ANY_TABLE, doc="see hydroqft reproduce") for name in _REPRODUCE_TABLES},
+}, exclusive=[("parameters", "actuator")])
+
+
+def _values_from_document(doc: dict[str, Any], source: str) -> dict[str, float]:
+    if "parameters" not in doc and "actuator" not in doc:
+        raise ParameterFileError(f"{source}: no [parameters] or [actuator] table found; give "
+                                 "[parameters] with symbol = value pairs")
+    values = _RIG_FILE.read(doc, Where(source, error=ParameterFileError))
+    return values["parameters"] if "parameters" in values else values["actuator"]
