@@ -60,11 +60,11 @@ def _rewrite(tmp_path, old, new):
 
 @pytest.mark.parametrize("old,new,match", [
     ("nominal = 1", "nominal = 7", "nominal = 7 is not an index"),
-    ("nominal = 1", "nominal_ = 1", "missing key 'nominal'"),
+    ("nominal = 1", "nominal_ = 1", "nominal_: unknown key \\(did you mean 'nominal'\\?\\)"),
     ("den = [1.0", "den = [nan", "replace NaN"),
-    ('kind = "force"', 'kind = "torque"', "kind 'torque' is unknown"),
-    ("alpha_2 = ", "alpha_x = ", "ranges.alpha_2"),
-    ("pairs = 4", "pairs = 4\n[[[", "not valid TOML"),
+    ('kind = "force"', 'kind = "torque"', "kind: 'torque' is unknown"),
+    ("alpha_2 = ", "alpha_x = ", "ranges.alpha_x: unknown key \\(did you mean 'alpha_2'"),
+    ("pairs = 4", "pairs = 4\n[[[", "malformed TOML"),
 ])
 def test_bad_files(tmp_path, old, new, match):
     path = _rewrite(tmp_path, old, new)
@@ -78,9 +78,9 @@ def test_empty_tfs_and_missing_file(tmp_path):
     text = path.read_text()
     head = text[:text.index("[[tfs]]")]
     path.write_text(head.replace("[ranges]", "tfs = []\n[ranges]"))
-    with pytest.raises(HydroqftError, match="tfs is empty"):
+    with pytest.raises(HydroqftError, match="tfs: expected a non-empty list"):
         read_family_file(path)
-    with pytest.raises(HydroqftError, match="no such family file"):
+    with pytest.raises(HydroqftError, match="family file not found"):
         read_family_file(tmp_path / "nope.toml")
 
 

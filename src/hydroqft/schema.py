@@ -128,10 +128,24 @@ def described(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def suggest(key: str, valid: Sequence[str]) -> str:
-    """``" (did you mean 'x'?)"`` for the nearest valid name, or ``""``."""
-    close = difflib.get_close_matches(key, [str(v) for v in valid], n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+def suggest(key: str, valid: Sequence[str], given: Sequence[str] = ()) -> str:
+    """``" (did you mean 'x'?)"`` for the nearest valid name, or ``""``.
+
+    Parameters
+    ----------
+    key : str
+        The unknown name.
+    valid : sequence of str
+        The valid names.
+    given : sequence of str
+        Names already present: a near miss is first matched against the others.
+    """
+    names = [str(v) for v in valid]
+    for pool in ([n for n in names if n not in given], names):
+        close = difflib.get_close_matches(key, pool, n=1, cutoff=0.6)
+        if close:
+            return f" (did you mean '{close[0]}'?)"
+    return ""
 
 
 # ------------------------------------------------------------------------ field types
@@ -349,7 +363,7 @@ class ListOf(FieldType):
         size = "a non-empty list" if min_len == 1 and max_len is None else "a list"
         if max_len is not None and min_len == max_len:
             size = f"a list of {min_len}"
-        self.expected = f"{size} of {item.expected}"
+        self.expected = f"{size} (each item {item.expected})"
 
     def accepts(self, value: Any) -> bool:
         return isinstance(value, list)
@@ -359,7 +373,8 @@ class ListOf(FieldType):
             raise self.wrong(value, where)
         n = len(value)
         if n < self.min_len or (self.max_len is not None and n > self.max_len):
-            raise where.fail(f"expected {self.expected}, got a list of {n}")
+            got = "an empty list" if n == 0 else f"a list of {n}"
+            raise where.fail(f"expected {self.expected}, got {got}")
         return [self.item.read(v, where / i) for i, v in enumerate(value)]
 
 
@@ -436,7 +451,8 @@ class MapOf(FieldType):
         if self.keys is not None:
             for key in value:
                 if key not in self.keys:
-                    raise (where / key).fail(f"unknown key{suggest(key, self.keys)}; valid "
+                    hint = suggest(key, self.keys, list(value))
+                    raise (where / key).fail(f"unknown key{hint}; valid "
                                              f"keys: {', '.join(self.keys)}")
         return {k: self.value.read(v, where / k) for k, v in value.items()}
 
@@ -584,7 +600,8 @@ class Schema:
         for key in doc:
             if key not in self.fields:
                 ctx = f" {context}" if context else ""
-                raise (where / key).fail(f"unknown key{ctx}{suggest(key, valid)}; valid keys: "
+                hint = suggest(key, valid, list(doc))
+                raise (where / key).fail(f"unknown key{ctx}{hint}; valid keys: "
                                          f"{', '.join(valid) or 'none'}")
         for group in self.exclusive:
             given = [k for k in group if k in doc]

@@ -25,7 +25,6 @@ in units of each coefficient's spread, alpha_1 on a log scale).
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +33,7 @@ import numpy as np
 from .._io import atomic_write_text
 from ..errors import HydroqftError
 from ..lti import TransferFunction
+from ..schema import Choice, Field, Float, Int, ListOf, Schema, Table, Tuple, Where, read_toml
 
 KINDS = ("force", "position", "force-disturbance", "position-disturbance")
 FORMS = ("alpha", "quadratic")
@@ -109,86 +109,75 @@ def write_family_file(path, family, *, source: str = "model") -> Path:
     return Path(path)
 
 
-def _fail(path, problem: str, fix: str) -> HydroqftError:
-    return HydroqftError(f"{path}: {problem}; {fix}")
+def _ranges_ok(values: tuple[float, ...]) -> str | None:
+    return None if values[0] <= values[1] else f"[{values[0]!r}, {values[1]!r}] is not [min, max]"
 
 
-def _finite_list(path, value, name: str) -> list[float]:
-    if not isinstance(value, list) or not value:
-        raise _fail(path, f"{name} must be a non-empty list of numbers", "write e.g. [1.0, 2.0]")
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _fail(path, f"{name} holds {v!r}, not a number", "use plain numbers")
-        if not math.isfinite(v):
-            raise _fail(path, f"{name} holds {v}", "replace NaN / inf by finite numbers")
-        out.append(float(v))
-    return out
+_COEFFS = ListOf(Float(), min_len=1)
+_RANGE = Tuple(Float(), Float(), names=("min", "max"), check=_ranges_ok)
+
+#: the schema of a plant-family file (see the module docstring)
+FAMILY_FILE = Schema({
+    "kind": Field(Choice(KINDS), required=True, doc="which plant the family models"),
+    "form": Field(Choice(FORMS), required=True, doc="coefficient form of the members"),
+    "source": Field(Choice(SOURCES), required=True, doc="how the family was obtained"),
+    "pairs": Field(Int(0), required=True, doc="number of fitted input-output pairs"),
+    "worst_fit_percent": Field(Float(), required=True, doc="worst fit of the members, %"),
+    "nominal": Field(Int(), required=True, doc="index of the nominal member into tfs"),
+    "ranges": Field(Table(Schema({name: Field(_RANGE, required=True, doc=f"[min, max] of "
+                                              f"{name}") for name in ("alpha_1", "alpha_2",
+                                                                      "alpha_3")})),
+                    required=True, doc="coefficient ranges"),
+    "tfs": Field(ListOf(Table(Schema({
+        "num": Field(_COEFFS, required=True, doc="numerator, descending powers of s"),
+        "den": Field(_COEFFS, required=True, doc="denominator, descending powers of s"),
+    })), min_len=1), required=True, doc="the members ([[tfs]])"),
+})
 
 
 def read_family_file(path) -> tuple[list[TransferFunction], int, dict[str, Any]]:
-    """Read a family file; returns ``(transfer functions, nominal index, meta)`` where meta
-    holds kind, form, source, pairs, worst_fit_percent and ranges."""
+    """Read a family file (the one reader of the format, also behind a QFT design file's
+    ``[plant] file = ...``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The family file.
+
+    Returns
+    -------
+    tfs : list of TransferFunction
+        The members.
+    nominal : int
+        Index of the nominal member.
+    meta : dict
+        kind, form, source, pairs, worst_fit_percent and ranges.
+
+    Raises
+    ------
+    ConfigError
+        Missing, unreadable or malformed file, unknown key or bad value (one line).
+    """
     p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise _fail(p, "no such family file", "check the path or run 'hydroqft equivalent "
-                    "KIND --out DIR'") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _fail(p, f"cannot be read ({exc})", "check the file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _fail(p, f"is not valid TOML ({exc})", "fix the syntax") from None
-    for key in ("kind", "form", "source", "pairs", "worst_fit_percent", "nominal", "ranges",
-                "tfs"):
-        if key not in doc:
-            raise _fail(p, f"missing key '{key}'",
-                        "rewrite it with 'hydroqft equivalent KIND --out DIR'")
-    if doc["kind"] not in KINDS:
-        raise _fail(p, f"kind '{doc['kind']}' is unknown", f"use one of {', '.join(KINDS)}")
-    if doc["form"] not in FORMS:
-        raise _fail(p, f"form '{doc['form']}' is unknown", f"use one of {', '.join(FORMS)}")
-    if doc["source"] not in SOURCES:
-        raise _fail(p, f"source '{doc['source']}' is unknown",
-                    f"use one of {', '.join(SOURCES)}")
-    tfs_doc = doc["tfs"]
-    if not isinstance(tfs_doc, list) or not tfs_doc:
-        raise _fail(p, "tfs is empty", "add at least one [[tfs]] table with num and den")
+    doc = read_toml(p, what="family file", hint="check the path or run 'hydroqft equivalent "
+                    "KIND --out DIR'")
+    where = Where(p.name)
+    values = FAMILY_FILE.read(doc, where)
     tfs = []
-    for i, entry in enumerate(tfs_doc):
-        if not isinstance(entry, dict) or "num" not in entry or "den" not in entry:
-            raise _fail(p, f"tfs[{i}] lacks num or den", "give both, descending powers of s")
-        num = _finite_list(p, entry["num"], f"tfs[{i}].num")
-        den = _finite_list(p, entry["den"], f"tfs[{i}].den")
-        if den[0] == 0.0:
-            raise _fail(p, f"tfs[{i}].den has a zero leading coefficient",
-                        "drop leading zeros")
+    for i, entry in enumerate(values["tfs"]):
+        if entry["den"][0] == 0.0:
+            raise (where / "tfs" / i / "den").fail("zero leading coefficient; drop leading "
+                                                   "zeros")
         try:
-            tfs.append(TransferFunction(num, den))
+            tfs.append(TransferFunction(entry["num"], entry["den"]))
         except (ValueError, HydroqftError) as exc:
-            raise _fail(p, f"tfs[{i}] is not a transfer function ({exc})",
-                        "check num and den") from None
-    nominal = doc["nominal"]
-    if isinstance(nominal, bool) or not isinstance(nominal, int) \
-            or not 0 <= nominal < len(tfs):
-        raise _fail(p, f"nominal = {nominal!r} is not an index into the {len(tfs)} tfs",
-                    f"use an integer in 0..{len(tfs) - 1}")
-    ranges = doc["ranges"]
-    if not isinstance(ranges, dict):
-        raise _fail(p, "ranges must be a table", "write [ranges] with alpha_1..alpha_3")
-    out_ranges = {}
-    for name in ("alpha_1", "alpha_2", "alpha_3"):
-        if name not in ranges:
-            raise _fail(p, f"missing key 'ranges.{name}'", "give [min, max]")
-        r = _finite_list(p, ranges[name], f"ranges.{name}")
-        if len(r) != 2 or r[0] > r[1]:
-            raise _fail(p, f"ranges.{name} = {r} is not [min, max]", "give [min, max]")
-        out_ranges[name] = r
-    for key in ("pairs", "worst_fit_percent"):
-        v = doc[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise _fail(p, f"{key} = {v!r} is not a finite number", "give a number")
-    meta = {"kind": doc["kind"], "form": doc["form"], "source": doc["source"],
-            "pairs": int(doc["pairs"]), "worst_fit_percent": float(doc["worst_fit_percent"]),
-            "ranges": out_ranges}
-    return tfs, int(nominal), meta
+            raise (where / "tfs" / i).fail(f"not a transfer function ({exc}); check num and "
+                                           "den") from None
+    nominal = values["nominal"]
+    if not 0 <= nominal < len(tfs):
+        raise (where / "nominal").fail(f"nominal = {nominal} is not an index into the "
+                                       f"{len(tfs)} tfs; use an integer in 0..{len(tfs) - 1}")
+    meta = {"kind": values["kind"], "form": values["form"], "source": values["source"],
+            "pairs": values["pairs"], "worst_fit_percent": values["worst_fit_percent"],
+            "ranges": {k: list(v) for k, v in values["ranges"].items()}}
+    return tfs, nominal, meta

@@ -39,26 +39,34 @@ Profiles (``supply_profile``, ``external_force``, ``voltage``) are tables with
 
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from ..control import library
 from ..errors import HydroqftError, ScenarioError
-from ..params.actuator import ActuatorParameters
-from ..units import parse_quantity
-from .closed_loop import Controllers, RigSetup, SwitchingConfig
+from ..params.actuator import PARAMETERS, ActuatorParameters
+from ..schema import (
+    Bool,
+    Choice,
+    Custom,
+    Either,
+    Field,
+    Float,
+    Int,
+    ListOf,
+    Quantity,
+    Schema,
+    Str,
+    Table,
+    Tagged,
+    Tuple,
+    Where,
+    read_toml,
+)
+from .closed_loop import Controllers, ControlMode, RigSetup, SwitchingConfig
 from .profiles import Profile, Segment
-
-_TOP_KEYS = {"name", "title", "figure", "description", "duration", "control", "controller",
-             "controllers", "model", "parameters", "schedule", "runs", "supply_profile",
-             "external_force", "voltage", "voltages", "switching", "initial_position", "seed",
-             "envelope"}
-_RUN_KEYS = {"label", "parameters", "schedule", "supply_profile", "external_force", "voltage",
-             "initial_position", "seed", "switching", "model"}
 
 
 @dataclass(frozen=True)
@@ -103,8 +111,26 @@ def load_scenario(name_or_path: str | Path, *, overrides: dict[str, Any] | None 
                   base: ActuatorParameters | None = None) -> Scenario:
     """Load a built-in scenario by name or a scenario file by path.
 
-    ``overrides`` (symbol -> value, units allowed) apply on top of the file's own
-    parameters, to every run; ``base`` replaces the default rig.
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        A built-in name (``"fig4.20"``) or the path of a ``.toml`` scenario file.
+    overrides : dict, optional
+        Symbol -> value (units allowed), applied on top of the file's own parameters
+        to every run.
+    base : ActuatorParameters, optional
+        Replaces the default rig.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, unreadable or malformed file, unknown key or bad value (one line
+        naming the file and the key path).
     """
     path = Path(name_or_path)
     if not path.suffix == ".toml" or not path.exists():
@@ -117,198 +143,193 @@ def load_scenario(name_or_path: str | Path, *, overrides: dict[str, Any] | None 
             known = ", ".join(builtin_names())
             raise ScenarioError(f"unknown scenario '{name_or_path}'; built-in: {known} "
                                 "(or give a path to a .toml file)")
+    doc = read_toml(path, what="scenario file", error=ScenarioError)
+    values = SCENARIO.read(doc, Where(path.name, error=ScenarioError))
     try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"malformed TOML in {path}: {exc}") from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot read {path}: {exc.strerror}") from None
-    try:
-        return _build(doc, str(path), overrides or {}, base)
+        return _build(values, str(path), overrides or {}, base)
     except HydroqftError as exc:
         raise type(exc)(f"{path.name}: {exc}") from None
 
 
-# ----------------------------------------------------------------- builders
-def _q(value: Any, unit: str, what: str) -> float:
+# ------------------------------------------------------------------------ the schema
+def _library_tf(value: Any, where: Where) -> Any:
     try:
-        v = float(parse_quantity(value, unit))
-    except (ValueError, TypeError) as exc:
-        raise ScenarioError(f"{what}: {exc}") from None
-    if not math.isfinite(v):
-        raise ScenarioError(f"{what} = {value} is not finite")
-    return v
+        return library.get(value)
+    except HydroqftError as exc:
+        raise where.fail(str(exc)) from None
 
 
-def _profile(spec: Any, unit: str, what: str, duration: float) -> Profile:
-    if not isinstance(spec, dict):
-        return Profile.constant(_q(spec, unit, what))
-    kind = spec.get("kind", "table")
-    try:
-        if kind == "constant":
-            return Profile.constant(_q(spec["value"], unit, what))
-        if kind == "steps":
-            steps = [(_q(s[0], "s", f"{what} step time"), _q(s[1], unit, f"{what} step value"))
-                     for s in spec.get("steps", [])]
-            return Profile.steps(_q(spec["initial"], unit, f"{what} initial"), steps)
-        if kind == "table":
-            times = [_q(t, "s", f"{what} time") for t in spec["times"]]
-            values = [_q(v, unit, f"{what} value") for v in spec["values"]]
-            return Profile(times, values)
-        if kind == "sine":
-            return Profile.sine(_q(spec.get("offset", 0.0), unit, f"{what} offset"),
-                                _q(spec["amplitude"], unit, f"{what} amplitude"),
-                                _q(spec["frequency"], "Hz", f"{what} frequency"),
-                                duration, start=_q(spec.get("start", 0.0), "s", f"{what} start"))
-        if kind == "square":
-            return Profile.square(_q(spec["low"], unit, f"{what} low"),
-                                  _q(spec["high"], unit, f"{what} high"),
-                                  _q(spec["period"], "s", f"{what} period"), duration,
-                                  start_high=bool(spec.get("start_high", True)))
-    except KeyError as exc:
-        raise ScenarioError(f"{what}: profile of kind '{kind}' needs key {exc}") from None
-    except (TypeError, IndexError):
-        raise ScenarioError(f"{what}: malformed '{kind}' profile") from None
-    raise ScenarioError(f"{what}: unknown profile kind '{kind}'; use constant, steps, table, "
-                        "sine or square")
+_CONTROLLER = Custom(_library_tf, "a controller name of hydroqft.control.library "
+                     "(e.g. 'G_4.54')", accepts=lambda v: isinstance(v, str))
 
 
-def _schedule(items: Any) -> tuple[Segment, ...]:
-    if not isinstance(items, list):
-        raise ScenarioError("schedule must be an array of tables ([[schedule]])")
-    segs = []
-    for i, item in enumerate(items):
-        if not isinstance(item, dict):
-            raise ScenarioError(f"schedule step {i + 1} must be a table")
-        unknown = set(item) - {"start", "position", "force"}
-        if unknown:
-            raise ScenarioError(f"schedule step {i + 1}: unknown key(s) {sorted(unknown)}; use "
-                                "start, position, force")
-        segs.append(Segment(
-            _q(item.get("start", 0.0), "s", f"schedule step {i + 1} start"),
-            None if "position" not in item else _q(item["position"], "m",
-                                                    f"schedule step {i + 1} position"),
-            None if "force" not in item else _q(item["force"], "N",
-                                                 f"schedule step {i + 1} force")))
-    return tuple(segs)
+def _profile_type(unit: str) -> Either:
+    """A profile in ``unit``: a constant quantity or a ``kind = ...`` table."""
+    q = Quantity(unit)
+    t = Quantity("s")
+    return Either(q, Tagged("kind", {
+        "constant": Schema({"value": Field(q, required=True, doc="the constant value")}),
+        "steps": Schema({
+            "initial": Field(q, required=True, doc="value before the first step"),
+            "steps": Field(ListOf(Tuple(t, q, names=("time", "value"))), default=[],
+                           doc="[time, value] pairs"),
+        }),
+        "table": Schema({
+            "times": Field(ListOf(t), required=True, doc="breakpoint times"),
+            "values": Field(ListOf(q), required=True, doc="values at the times (linear "
+                            "interpolation)"),
+        }),
+        "sine": Schema({
+            "offset": Field(q, default=0.0, doc="mean value"),
+            "amplitude": Field(q, required=True, doc="amplitude"),
+            "frequency": Field(Quantity("Hz"), required=True, doc="frequency, Hz"),
+            "start": Field(t, default=0.0, doc="start time"),
+        }),
+        "square": Schema({
+            "low": Field(q, required=True, doc="low level"),
+            "high": Field(q, required=True, doc="high level"),
+            "period": Field(t, required=True, doc="period"),
+            "start_high": Field(Bool(), default=True, doc="start at the high level"),
+        }),
+    }, default="table"))
 
 
-def _controllers(doc: dict[str, Any]) -> Controllers:
-    names: dict[str, str] = {}
-    pair = doc.get("controller")
+#: profiles a scenario or a run may give, with the SI unit of their values
+_PROFILES = {"supply_profile": "Pa", "external_force": "N", "voltage": "V"}
+
+_SCHEDULE = ListOf(Table(Schema({
+    "start": Field(Quantity("s"), default=0.0, doc="start time of the step"),
+    "position": Field(Quantity("m"), doc="position set-point"),
+    "force": Field(Quantity("N"), doc="force set-point"),
+})))
+
+_SWITCHING = Table(Schema({
+    "threshold": Field(Quantity("N"), doc="f_sw: switch to force control at this force"),
+    "hysteresis": Field(Quantity("N"), doc="back to position control below f_sw - this"),
+    "min_dwell": Field(Quantity("s"), doc="minimum time in force mode"),
+    "bumpless": Field(Bool(), doc="hold the last output at a switch (false: reset)"),
+}))
+
+#: scenario key -> RigSetup field of the [model] table
+_MODEL_FIELDS = {"valve_order": "valve_order", "contact": "contact_model", "supply": "supply",
+                 "friction": "friction", "accuracy": "accuracy", "substeps": "substeps"}
+_MODEL = Table(Schema({
+    "valve_order": Field(Choice((1, 3)), doc="1: first-order valve (2.11), 3: (2.9)"),
+    "contact": Field(Choice(("none", "lumped", "full")), doc="contact model"),
+    "supply": Field(Choice(("constant", "profile", "pump")), doc="supply model"),
+    "friction": Field(Bool(), doc="Tustin friction on or off"),
+    "accuracy": Field(Float(0.0, 2.0, low_open=True), doc="omega*h of the integrator"),
+    "substeps": Field(Int(1), doc="integrator substeps per controller period"),
+}))
+
+_RUN_FIELDS: dict[str, Field] = {
+    "parameters": Field(PARAMETERS, doc="actuator parameter overrides (symbol = value)"),
+    "schedule": Field(_SCHEDULE, doc="set-point steps ([[schedule]])"),
+    **{key: Field(_profile_type(unit), doc=f"profile in {unit}")
+       for key, unit in _PROFILES.items()},
+    "initial_position": Field(Quantity("m"), doc="initial piston position"),
+    "seed": Field(Int(0), doc="seed of the sensor noise"),
+    "switching": Field(_SWITCHING, doc="contact-task switching (6.1)-(6.2)"),
+    "model": Field(_MODEL, doc="model options"),
+}
+
+_RUN = Schema({"label": Field(Str(), doc="legend label"), **_RUN_FIELDS})
+
+#: the schema of a scenario file (see the module docstring and docs/configuration.md)
+SCENARIO = Schema({
+    "name": Field(Str(nonempty=True), doc="scenario name (default: the file name)"),
+    "title": Field(Str(), doc="figure title"),
+    "figure": Field(Str(), doc="thesis figure number"),
+    "description": Field(Str(), doc="what the experiment shows"),
+    "duration": Field(Quantity("s", 0.0, low_open=True), required=True,
+                      doc='run length, e.g. duration = "5 s"'),
+    "control": Field(Choice(get_args(ControlMode)), default="force", doc="control mode"),
+    "controller": Field(Choice(tuple(library.PAIRS)), doc="a controller + prefilter pair"),
+    "controllers": Field(Table(Schema({
+        key: Field(_CONTROLLER, doc=f"{key.replace('_', ' ')} by library name")
+        for key in ("position", "position_prefilter", "force", "force_prefilter")})),
+        doc="controllers by library name"),
+    "voltages": Field(ListOf(Quantity("V")), default=[],
+                      doc="open-loop characterization: one run per constant voltage"),
+    "envelope": Field(Bool(), default=False, doc="draw and check the Tu/Tl envelope"),
+    "runs": Field(ListOf(Table(_RUN)), doc="labelled runs ([[runs]])"),
+    **_RUN_FIELDS,
+}, exclusive=[("voltages", "runs")])
+
+
+# ----------------------------------------------------------------------- the builder
+def _controllers(values: dict[str, Any]) -> Controllers:
+    tfs: dict[str, Any] = {}
+    pair = values.get("controller")
     if pair is not None:
-        if pair not in library.PAIRS:
-            raise ScenarioError(f"unknown controller pair '{pair}'; use one of "
-                                f"{', '.join(library.PAIRS)} or a [controllers] table")
         g, f = library.PAIRS[pair]
         kind = "position" if pair == "position" else "force"
-        names[kind], names[f"{kind}_prefilter"] = g, f
-    table = doc.get("controllers", {})
-    if not isinstance(table, dict):
-        raise ScenarioError("[controllers] must be a table")
-    for key, value in table.items():
-        if key not in ("position", "position_prefilter", "force", "force_prefilter"):
-            raise ScenarioError(f"[controllers]: unknown key '{key}'; use position, "
-                                "position_prefilter, force, force_prefilter")
-        names[key] = value
-    return Controllers(**{k: library.get(v) for k, v in names.items()})
+        tfs[kind], tfs[f"{kind}_prefilter"] = library.get(g), library.get(f)
+    tfs.update(values.get("controllers", {}))
+    return Controllers(**tfs)
 
 
-def _switching(spec: Any, base: SwitchingConfig) -> SwitchingConfig:
-    if spec is None:
-        return base
+def _profile(spec: Any, duration: float) -> Profile:
     if not isinstance(spec, dict):
-        raise ScenarioError("[switching] must be a table")
-    known = {"threshold": "N", "hysteresis": "N", "min_dwell": "s"}
-    changes: dict[str, Any] = {}
-    for key, value in spec.items():
-        if key == "bumpless":
-            changes[key] = bool(value)
-        elif key in known:
-            changes[key] = _q(value, known[key], f"switching {key}")
-        else:
-            raise ScenarioError(f"[switching]: unknown key '{key}'; use threshold, hysteresis, "
-                                "min_dwell, bumpless")
-    return replace(base, **changes)
+        return Profile.constant(spec)
+    kind = spec["kind"]
+    if kind == "constant":
+        return Profile.constant(spec["value"])
+    if kind == "steps":
+        return Profile.steps(spec["initial"], [tuple(s) for s in spec["steps"]])
+    if kind == "table":
+        return Profile(spec["times"], spec["values"])
+    if kind == "sine":
+        return Profile.sine(spec["offset"], spec["amplitude"], spec["frequency"], duration,
+                            start=spec["start"])
+    return Profile.square(spec["low"], spec["high"], spec["period"], duration,
+                          start_high=spec["start_high"])
 
 
-def _model(spec: Any) -> dict[str, Any]:
-    if spec is None:
-        return {}
-    if not isinstance(spec, dict):
-        raise ScenarioError("[model] must be a table")
-    mapping = {"valve_order": "valve_order", "contact": "contact_model", "supply": "supply",
-               "friction": "friction", "accuracy": "accuracy", "substeps": "substeps"}
-    out = {}
-    for key, value in spec.items():
-        if key not in mapping:
-            raise ScenarioError(f"[model]: unknown key '{key}'; use {', '.join(mapping)}")
-        out[mapping[key]] = value
-    return out
+def _schedule(items: list[dict[str, Any]]) -> tuple[Segment, ...]:
+    return tuple(Segment(item["start"], item.get("position"), item.get("force"))
+                 for item in items)
 
 
-def _check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
-    unknown = set(table) - allowed
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+def _run_options(values: dict[str, Any], duration: float, kw: dict[str, Any]) -> None:
+    """Apply the keys a scenario and a run share (except parameters) to ``kw``."""
+    if "schedule" in values:
+        kw["schedule"] = _schedule(values["schedule"])
+    for key in _PROFILES:
+        if key in values:
+            kw[key] = _profile(values[key], duration)
+    for key in ("initial_position", "seed"):
+        if key in values:
+            kw[key] = values[key]
+    if "switching" in values:
+        kw["switching"] = replace(kw["switching"], **values["switching"])
+    kw.update({_MODEL_FIELDS[k]: v for k, v in values.get("model", {}).items()})
 
 
-def _build(doc: dict[str, Any], source: str, overrides: dict[str, Any],
+def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
            base: ActuatorParameters | None) -> Scenario:
-    _check_keys(doc, _TOP_KEYS, "scenario")
-    name = str(doc.get("name", Path(source).stem))
-    if "duration" not in doc:
-        raise ScenarioError("scenario needs a duration (e.g. duration = \"5 s\")")
-    duration = _q(doc["duration"], "s", "duration")
-    params = (base or ActuatorParameters.default()).with_overrides(**doc.get("parameters", {}))
-    control = doc.get("control", "force")
-    controllers = _controllers(doc)
-    voltages = tuple(_q(v, "V", "voltages") for v in doc.get("voltages", []))
-    common: dict[str, Any] = {
-        "duration": duration, "control": control, "controllers": controllers,
-        "schedule": _schedule(doc.get("schedule", [])),
-        "switching": _switching(doc.get("switching"), SwitchingConfig()),
-        **_model(doc.get("model")),
-    }
-    for key, unit in (("supply_profile", "Pa"), ("external_force", "N"), ("voltage", "V")):
-        if key in doc:
-            common[key] = _profile(doc[key], unit, key, duration)
-    if "initial_position" in doc:
-        common["initial_position"] = _q(doc["initial_position"], "m", "initial_position")
-    if "seed" in doc:
-        common["seed"] = int(doc["seed"])
-
-    run_specs = doc.get("runs") or [{}]
+    name = values.get("name", Path(source).stem)
+    duration = values["duration"]
+    params = (base or ActuatorParameters.default()).with_overrides(**values.get("parameters",
+                                                                                 {}))
+    voltages = tuple(values["voltages"])
+    common: dict[str, Any] = {"duration": duration, "control": values["control"],
+                              "controllers": _controllers(values), "schedule": (),
+                              "switching": SwitchingConfig()}
+    _run_options(values, duration, common)
+    run_specs: list[dict[str, Any]] = values.get("runs") or [{}]
     if voltages:
-        if "runs" in doc:
-            raise ScenarioError("give either voltages (characterization) or runs, not both")
-        run_specs = [{"label": f"u = {v:g} V", "voltage": {"kind": "constant", "value": v}}
-                     for v in voltages]
+        run_specs = [{"label": f"u = {v:g} V", "voltage": v} for v in voltages]
         common["control"] = "open_loop"
     runs = []
-    for i, spec in enumerate(run_specs):
-        if not isinstance(spec, dict):
-            raise ScenarioError(f"run {i + 1} must be a table ([[runs]])")
-        _check_keys(spec, _RUN_KEYS, f"run {i + 1}")
+    for spec in run_specs:
         kw = dict(common)
         run_params = params.with_overrides(**spec.get("parameters", {}))
         run_params = run_params.with_overrides(**overrides)
-        if "schedule" in spec:
-            kw["schedule"] = _schedule(spec["schedule"])
-        for key, unit in (("supply_profile", "Pa"), ("external_force", "N"), ("voltage", "V")):
-            if key in spec:
-                kw[key] = _profile(spec[key], unit, f"run {i + 1} {key}", duration)
-        if "initial_position" in spec:
-            kw["initial_position"] = _q(spec["initial_position"], "m", "initial_position")
-        if "seed" in spec:
-            kw["seed"] = int(spec["seed"])
-        if "switching" in spec:
-            kw["switching"] = _switching(spec["switching"], kw["switching"])
-        kw.update(_model(spec.get("model")))
-        label = str(spec.get("label", name if len(run_specs) == 1 else f"run {i + 1}"))
+        _run_options(spec, duration, kw)
+        label = spec.get("label", name if len(run_specs) == 1 else f"run {len(runs) + 1}")
         runs.append((label, RigSetup(params=run_params, name=f"{name}:{label}", **kw)))
-    return Scenario(name=name, title=str(doc.get("title", name)),
-                    figure=str(doc.get("figure", "")), description=str(doc.get("description",
-                                                                                 "")),
-                    runs=tuple(runs), envelope=bool(doc.get("envelope", False)),
-                    voltages=voltages, source=source)
+    return Scenario(name=name, title=values.get("title", name),
+                    figure=values.get("figure", ""), description=values.get("description", ""),
+                    runs=tuple(runs), envelope=values["envelope"], voltages=voltages,
+                    source=source)
