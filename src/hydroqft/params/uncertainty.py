@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -21,7 +20,8 @@ from types import MappingProxyType
 from typing import Any
 
 from ..errors import HydroqftError, ParameterError
-from ..units import parse_quantity
+from ..schema import Custom, Field, Float, Schema, Str, Table, Tuple, Where, parse_toml, read_toml
+from ..units import UnitError, parse_quantity
 from .actuator import ActuatorParameters, field_by_key
 
 __all__ = ["BOXES", "Interval", "UncertaintyBox", "box_from_document", "load_box"]
@@ -177,70 +177,119 @@ def _validate(name: str, sym: str, iv: Interval) -> None:
                             f"[{iv.low:.6g}, {iv.high:.6g}]")
 
 
-def _to_si(value: Any, unit: str, target: str | None, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise HydroqftError(f"{where}: expected a number, got {value!r}")
-    if not math.isfinite(value):
-        raise HydroqftError(f"{where}: value {value!r} is not finite")
-    if unit in ("", "1"):
-        return float(value)
-    return float(parse_quantity(f"{float(value)!r} {unit}", target))
-
-
-def box_from_document(doc: Mapping[str, Any], name: str) -> UncertaintyBox:
-    """An :class:`UncertaintyBox` from a parsed TOML document with ``[parameters.SYMBOL]``
-    tables (the format of the shipped ``table_4_*.toml``); ``name`` labels errors."""
-    table = doc.get("parameters")
-    if not isinstance(table, dict) or not table:
-        raise HydroqftError(f"uncertainty box {name!r}: no [parameters.SYMBOL] tables")
-    entries: dict[str, Interval] = {}
-    for sym, ent in table.items():
-        where = f"uncertainty box {name!r}, parameter {sym}"
-        if not isinstance(ent, dict):
-            raise HydroqftError(f"{where}: expected a table with nominal, range, unit")
-        for key in ("nominal", "range"):
-            if key not in ent:
-                raise HydroqftError(f"{where}: missing '{key}'")
-        rng = ent["range"]
-        if not isinstance(rng, list) or len(rng) != 2:
-            raise HydroqftError(f"{where}: range must be [low, high], got {rng!r}")
-        unit = str(ent.get("unit", "1"))
-        target = None
-        if _is_physical(sym):
-            fu = field_by_key(sym).metadata["unit"]
-            target = None if fu == "1" else fu
+def _entry_si(values: Mapping[str, Any], sym: str, where: Where) -> Interval:
+    """The :class:`Interval` (SI) of one validated ``[parameters.SYMBOL]`` table."""
+    unit = values["unit"]
+    target = None
+    if _is_physical(sym):
+        fu = field_by_key(sym).metadata["unit"]
+        target = None if fu == "1" else fu
+    si = []
+    for key, value in (("nominal", values["nominal"]), ("range", values["range"][0]),
+                       ("range", values["range"][1])):
+        if unit in ("", "1"):
+            si.append(value)
+            continue
         try:
-            nom, lo, hi = (_to_si(v, unit, target, where) for v in (ent["nominal"], *rng))
-        except (ValueError, TypeError) as exc:
-            if str(exc).startswith(where):
-                raise
-            raise HydroqftError(f"{where}: {exc}") from None
-        entries[sym] = Interval(nom, lo, hi, unit, str(ent.get("source", "")),
-                                str(ent.get("note", "")))
-    meta = doc.get("meta", {})
-    return UncertaintyBox(entries, name=name, source=str(meta.get("source", "")))
+            si.append(float(parse_quantity(f"{value!r} {unit}", target)))
+        except UnitError as exc:
+            raise (where / ("unit" if target else key)).fail(str(exc)) from None
+    return Interval(si[0], si[1], si[2], unit, values["source"], values["note"])
+
+
+_BOX_ENTRY = Schema({
+    "nominal": Field(Float(), required=True, doc="nominal value, in 'unit'"),
+    "range": Field(Tuple(Float(), Float(), names=("low", "high")), required=True,
+                   doc="[low, high], in 'unit'"),
+    "unit": Field(Str(nonempty=True), default="1", doc="unit of nominal and range"),
+    "source": Field(Str(), default="", doc="where the values come from"),
+    "note": Field(Str(), default="", doc="remarks"),
+})
+_BOX_META = Schema({
+    "title": Field(Str(), doc="what the box is"),
+    "source": Field(Str(), doc="where it comes from"),
+})
+
+
+def _read_entries(table: Any, where: Where) -> dict[str, Interval]:
+    if not isinstance(table, dict) or not table:
+        raise where.fail("expected [parameters.SYMBOL] tables with nominal, range, unit")
+    return {sym: _entry_si(_BOX_ENTRY.read(ent, where / sym), sym, where / sym)
+            for sym, ent in table.items()}
+
+
+#: the ``[parameters.SYMBOL]`` tables of a box: ``nominal``, ``range = [low, high]``,
+#: ``unit`` (of both; default "1"), ``source``, ``note``; read as :class:`Interval` (SI)
+BOX_ENTRIES = Custom(_read_entries, "[parameters.SYMBOL] tables with nominal, range, unit",
+                     accepts=lambda v: isinstance(v, dict))
+
+_BOX_FILE = Schema({
+    "meta": Field(Table(_BOX_META), default={}, doc="title and source"),
+    "parameters": Field(BOX_ENTRIES, required=True, doc="one table per uncertain parameter"),
+})
+
+
+def box_from_document(doc: Mapping[str, Any], name: str, where: Where | None = None
+                      ) -> UncertaintyBox:
+    """An :class:`UncertaintyBox` from a parsed TOML document with ``[parameters.SYMBOL]``
+    tables (the format of the shipped ``table_4_*.toml``).
+
+    Parameters
+    ----------
+    doc : mapping
+        The parsed document.
+    name : str
+        Name of the box.
+    where : Where, optional
+        Location of ``doc`` for messages (default: the box name).
+
+    Returns
+    -------
+    UncertaintyBox
+        The box (SI).
+
+    Raises
+    ------
+    ConfigError
+        Unknown key, bad value or unit, or a range that does not hold its nominal.
+    """
+    where = Where(f"uncertainty box {name!r}") if where is None else where
+    values = _BOX_FILE.read(doc, where)
+    try:
+        return UncertaintyBox(values["parameters"], name=name,
+                              source=values["meta"].get("source", ""))
+    except HydroqftError as exc:
+        raise where.fail(str(exc)) from None
 
 
 def load_box(name_or_path: str | Path) -> UncertaintyBox:
     """Load a built-in box (``"table_4_1"``, ``"table_4_2"``, ``"table_5_1"``, or ``"4.1"``
-    etc.) or a TOML file of the same layout."""
+    etc.) or a TOML file of the same layout.
+
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        Built-in name or path of a box file.
+
+    Returns
+    -------
+    UncertaintyBox
+        The box (SI).
+
+    Raises
+    ------
+    HydroqftError
+        Unknown name; missing, malformed or invalid file (one line naming the file).
+    """
     key = str(name_or_path)
     key = _ALIASES.get(key, key)
     if key in BOXES:
-        text = resources.files("hydroqft.params").joinpath(f"data/{BOXES[key]}").read_text()
-        name = key
-    else:
-        path = Path(name_or_path)
-        if path.suffix != ".toml" and not path.exists():
-            raise HydroqftError(f"unknown uncertainty box {key!r}; built-in: "
-                                f"{', '.join(BOXES)}, or give a .toml path")
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise HydroqftError(f"uncertainty box file not found: {path}") from None
-        name = path.stem
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise HydroqftError(f"malformed TOML in uncertainty box {name!r}: {exc}") from None
-    return box_from_document(doc, name)
+        data = resources.files("hydroqft.params").joinpath(f"data/{BOXES[key]}").read_bytes()
+        doc = parse_toml(data, BOXES[key])
+        return box_from_document(doc, key, Where(BOXES[key]))
+    path = Path(name_or_path)
+    if path.suffix != ".toml" and not path.exists():
+        raise HydroqftError(f"unknown uncertainty box {key!r}; built-in: "
+                            f"{', '.join(BOXES)}, or give a .toml path")
+    doc = read_toml(path, what="uncertainty box file")
+    return box_from_document(doc, path.stem, Where(path.name))

@@ -37,27 +37,48 @@ scenarios, contact task).
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import HydroqftError
+from ..errors import ConfigError, HydroqftError
+from ..params.actuator import PARAMETERS
+from ..params.uncertainty import BOX_ENTRIES
+from ..schema import Either, Field, Int, ListOf, Schema, Str, Table, Where, read_toml
 
-__all__ = ["CONTACT_SCENARIOS", "QUICK_SCENARIOS", "ReproduceConfig", "load_config"]
+__all__ = ["CONFIG", "CONTACT_SCENARIOS", "QUICK_SCENARIOS", "ReproduceConfig", "load_config"]
 
 #: step 3 subset of --quick
 QUICK_SCENARIOS = ("fig4.20", "fig5.7", "table6.1")
 #: step 4: the contact task of Ch. 6 (Figs. 6.2-6.4)
 CONTACT_SCENARIOS = ("fig6.2", "fig6.3", "table6.1")
 
-_TOP = {"parameters", "uncertainty", "families", "qft", "scenarios", "contact"}
-_SECTIONS = {"families": {"samples", "outputs", "seed"}, "qft": {"maxiter", "seed"},
-             "scenarios": {"names"}, "contact": {"scenarios"}}
+_BOX = Either(Str(nonempty=True), BOX_ENTRIES)
+_NAMES = ListOf(Str(nonempty=True), min_len=1)
 
-
-class ConfigError(HydroqftError):
-    """A reproduce config file is malformed or holds unknown keys or bad values."""
+#: the schema of a ``reproduce --config`` file (see the module docstring)
+CONFIG = Schema({
+    "parameters": Field(PARAMETERS, doc="actuator overrides on the thesis rig"),
+    "uncertainty": Field(Table(Schema({
+        kind: Field(_BOX, doc=f"the {kind} box: a built-in name, a box .toml path "
+                    "(relative to this file) or the entries inline")
+        for kind in ("force", "position")})), default={}, doc="uncertainty boxes"),
+    "families": Field(Table(Schema({
+        "samples": Field(Int(1), doc="parameter sets per family"),
+        "outputs": Field(Int(1), doc="acceptable outputs per set"),
+        "seed": Field(Int(0), default=0, doc="seed of the family sampling"),
+    })), default={"seed": 0}, doc="equivalent families"),
+    "qft": Field(Table(Schema({
+        "maxiter": Field(Int(1), doc="loop-shaping iterations"),
+        "seed": Field(Int(0), doc="seed of the loop shaping"),
+    })), default={}, doc="QFT designs"),
+    "scenarios": Field(Table(Schema({
+        "names": Field(_NAMES, doc="scenarios of step 3"),
+    })), default={}, doc="closed-loop scenarios"),
+    "contact": Field(Table(Schema({
+        "scenarios": Field(_NAMES, doc="scenarios of the contact task"),
+    })), default={}, doc="contact task"),
+})
 
 
 @dataclass(frozen=True)
@@ -93,92 +114,76 @@ class ReproduceConfig:
                 else list(self.contact_scenarios)}
 
 
-def _int(value: Any, where: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ConfigError(f"{where} must be a whole number >= {low}, got {value!r}")
-    return value
-
-
-def _names(value: Any, where: str) -> tuple[str, ...]:
+def _names(value: list[str] | None, where: Where) -> tuple[str, ...] | None:
     from ..sim.scenario import builtin_names, load_scenario
 
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value) or not value:
-        raise ConfigError(f"{where} must be a non-empty list of scenario names")
+    if value is None:
+        return None
     known = set(builtin_names())
-    for name in value:
+    for i, name in enumerate(value):
         if name not in known:
-            load_scenario(name)  # a path, or the scenario loader's one-line error
+            try:
+                load_scenario(name)  # a path, or the scenario loader's one-line error
+            except HydroqftError as exc:
+                raise (where / i).fail(str(exc)) from None
     return tuple(value)
 
 
-def _box(value: Any, kind: str, base_dir: Path):
-    from ..params.uncertainty import box_from_document, load_box
+def _box(value: Any, kind: str, base_dir: Path, where: Where):
+    from ..params.uncertainty import UncertaintyBox, load_box
 
-    where = f"[uncertainty] {kind}"
     if isinstance(value, str):
         path = Path(value)
         if path.suffix == ".toml" and not path.is_absolute():
             path = base_dir / path
-        return load_box(str(path) if path.suffix == ".toml" else value)
-    if isinstance(value, dict):
-        return box_from_document({"parameters": value}, f"config:{kind}")
-    raise ConfigError(f"{where}: expected a box name, a .toml path or a table of entries")
+        try:
+            return load_box(str(path) if path.suffix == ".toml" else value)
+        except HydroqftError as exc:
+            raise where.fail(str(exc)) from None
+    try:
+        return UncertaintyBox(value, name=f"config:{kind}")
+    except HydroqftError as exc:
+        raise where.fail(str(exc)) from None
 
 
 def load_config(path: str | Path | None) -> ReproduceConfig:
-    """Read and validate a config file (``None``: the built-in thesis rig)."""
+    """Read and validate a config file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike or None
+        The config file; ``None``: the built-in thesis rig.
+
+    Returns
+    -------
+    ReproduceConfig
+        The validated config.
+
+    Raises
+    ------
+    ConfigError
+        Missing or malformed file, unknown key or bad value (one line naming the file
+        and the key path).
+    """
     if path is None:
         return ReproduceConfig()
     path = Path(path)
+    doc = read_toml(path, what="config file")
+    where = Where(path.name)
+    values = CONFIG.read(doc, where)
+    unc = values["uncertainty"]
+    fam, qft = values["families"], values["qft"]
+    cfg = ReproduceConfig(
+        source=str(path), parameters=dict(doc.get("parameters", {})),
+        boxes={k: _box(v, k, path.parent, where / "uncertainty" / k) for k, v in unc.items()},
+        samples=fam.get("samples"), outputs=fam.get("outputs"), family_seed=fam["seed"],
+        maxiter=qft.get("maxiter"), qft_seed=qft.get("seed"),
+        scenarios=_names(values["scenarios"].get("names"), where / "scenarios" / "names"),
+        contact_scenarios=_names(values["contact"].get("scenarios"),
+                                 where / "contact" / "scenarios"),
+    )
     try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {path}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"malformed TOML in {path}: {exc}") from None
-    src = path.name
-    bad = set(doc) - _TOP
-    if bad:
-        raise ConfigError(f"{src}: unknown key(s) {', '.join(sorted(bad))}; use "
-                          f"{', '.join(sorted(_TOP))}")
-    for sec, keys in _SECTIONS.items():
-        table = doc.get(sec, {})
-        if not isinstance(table, dict):
-            raise ConfigError(f"{src}: [{sec}] must be a table")
-        unknown = set(table) - keys
-        if unknown:
-            raise ConfigError(f"{src}: [{sec}] unknown key(s) {', '.join(sorted(unknown))}; "
-                              f"use {', '.join(sorted(keys))}")
-    params = doc.get("parameters", {})
-    if not isinstance(params, dict):
-        raise ConfigError(f"{src}: [parameters] must be a table")
-    unc = doc.get("uncertainty", {})
-    if not isinstance(unc, dict) or set(unc) - {"force", "position"}:
-        raise ConfigError(f"{src}: [uncertainty] holds force and/or position only")
-    try:
-        cfg = ReproduceConfig(
-            source=str(path), parameters=dict(params),
-            boxes={k: _box(v, k, path.parent) for k, v in unc.items()},
-            samples=(None if "samples" not in doc.get("families", {})
-                     else _int(doc["families"]["samples"], "[families] samples", 1)),
-            outputs=(None if "outputs" not in doc.get("families", {})
-                     else _int(doc["families"]["outputs"], "[families] outputs", 1)),
-            family_seed=_int(doc.get("families", {}).get("seed", 0), "[families] seed", 0),
-            maxiter=(None if "maxiter" not in doc.get("qft", {})
-                     else _int(doc["qft"]["maxiter"], "[qft] maxiter", 1)),
-            qft_seed=(None if "seed" not in doc.get("qft", {})
-                      else _int(doc["qft"]["seed"], "[qft] seed", 0)),
-            scenarios=(None if "names" not in doc.get("scenarios", {})
-                       else _names(doc["scenarios"]["names"], "[scenarios] names")),
-            contact_scenarios=(None if "scenarios" not in doc.get("contact", {})
-                               else _names(doc["contact"]["scenarios"],
-                                           "[contact] scenarios")),
-        )
-        cfg.params()      # validates every override (unknown symbol, unit, range)
-    except ConfigError:
-        raise
+        cfg.params()      # validates every override (range, consistency)
     except HydroqftError as exc:
-        raise ConfigError(f"{src}: {exc}") from None
+        raise ConfigError(f"{path.name}: parameters: {exc}") from None
     return cfg
