@@ -2,58 +2,8 @@
 
 A design file states the plant family, the specifications, the design
 frequencies, the controller and prefilter structures and, optionally, the
-thesis's own controller and prefilter (by :mod:`hydroqft.control.library`
-name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
-``position``, ``force_linear``.  Schema::
-
-    name = "force_nonlinear"
-    description = "..."
-
-    [plant]                       # form "alpha":     a1 / ((s + a2)(s + a3))
-    # or: file = "force_family.toml" (a family file of `hydroqft equivalent --out`)
-    # or: model = "force_linear" (4.18), box = "4.1", uncertain = [...], sampling, n
-    #     (n: a count or {symbol = count}); its disturbance path (4.20) gives P2
-    form = "alpha"                # form "quadratic": a1 / (s^2 + a2 s + a3)
-    sampling = "grid"             # grid | vertices | edges | random
-    n = 3
-    a1 = [1.7e4, 2.59e5]          # [low, high] or a fixed number
-    a2 = [-0.0025, 0.048]
-    a3 = [17.3, 45.6]
-    nominal = {a1 = ..., ...}     # optional, default the box centre
-    # or: tfs = [{num = [...], den = [...]}, ...] with nominal = <index>
-
-    [disturbance]                 # optional: P2 family for input_disturbance specs
-    form = "quadratic"            # (same keys as [plant]); every plant is paired
-    ...                           # with every disturbance plant (independent ranges)
-
-    [[specs]]
-    kind = "stability"            # stability | sensitivity | input_disturbance |
-    M = 1.4                       # tracking | control_effort | sensor_noise
-    # weights: number, library name, {num, den} or {gain, integrators, zeros,
-    # poles, complex_zeros, complex_poles} (normalized form); w_lo / w_hi optional
-    # tracking: Tu, Tl; input_disturbance: W (+ disturbance = false to use P2 = P)
-    # bounds_w_lo: lowest frequency at which design() computes this spec's bound
-    # (verification always checks the spec's full range)
-
-    [design]
-    frequencies = [...]           # design frequencies (rad/s)
-    extra_frequencies = [...]     # optional, bound frequencies used by design() only
-    dense_ratio = 1.1             # optional: design() also bounds a geometric grid of this
-                                  # ratio from max(frequencies)/100 to 10 max(frequencies)
-                                  # (resonances cannot slip between bound frequencies);
-                                  # 0 turns it off
-    seed = 0
-    output_unit = "N"             # optional, for figures (qft design --out)
-
-    [controller]                  # structure of G (see ControllerStructure)
-    integrators = 1
-    real_zeros = 2
-    complex_poles = 1
-    thesis = "G_4.54"
-
-    [prefilter]
-    structure = "2 real poles"    # see hydroqft.qft.prefilter.STRUCTURES
-    thesis = "F_4.55"
+thesis's own controller and prefilter; its format and its reader
+(:func:`load_design`) live in :mod:`hydroqft.qft.design_file`.
 
 :func:`analyze` verifies a controller/prefilter pair (default the thesis's)
 over the family with :func:`hydroqft.qft.analysis.verify`; :func:`design`
@@ -66,109 +16,22 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import nominal_stability, verify
 from hydroqft.qft.bounds import compute_bounds
+from hydroqft.qft.design_file import DATA_DIR, available_designs, load_design, pair_plants
 from hydroqft.qft.loopshaping import ControllerStructure, DirectChecks, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
-from hydroqft.qft.specs import (
-    ControlEffort,
-    InputDisturbance,
-    RobustStability,
-    Sensitivity,
-    SensorNoise,
-    Tracking,
-)
+from hydroqft.qft.specs import InputDisturbance, Tracking
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["DATA_DIR", "Design", "analyze", "available_designs", "design", "load_design",
            "with_family"]
-
-DATA_DIR = Path(__file__).resolve().parent / "data"
-
-_FORMS = {
-    "alpha": (("a1", "a2", "a3"), "a1 / ((s + a2)(s + a3))"),
-    "quadratic": (("a1", "a2", "a3"), "a1 / (s^2 + a2 s + a3)"),
-}
-
-
-def _form_tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
-    if form == "alpha":
-        return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))
-    return TransferFunction([a1], [1.0, a2, a3])
-
-
-#: linear plant models a design file can sample over an uncertainty box:
-#: name -> (plant, its own input-disturbance plant), both f(**coefficients)
-def _linear_models():
-    from hydroqft.plant import linearized as lin
-
-    return {"force_linear": (lin.force_plant, lin.force_disturbance_plant)}
-
-
-def _model_family(sec: Mapping, what: str):
-    """(plants, nominal, own disturbance plants) of a ``[plant] model = ...`` table."""
-    from hydroqft.params.uncertainty import load_box
-
-    allowed = {"model", "box", "uncertain", "sampling", "n", "seed"}
-    if set(sec) - allowed:
-        raise HydroqftError(f"{what}: unknown keys {sorted(set(sec) - allowed)} for a model "
-                            f"family; use {sorted(allowed)}")
-    models = _linear_models()
-    name = sec["model"]
-    if name not in models:
-        raise HydroqftError(f"{what}.model {name!r} unknown; use one of {sorted(models)}")
-    make_p, make_d = models[name]
-    try:
-        box = load_box(str(sec.get("box", "4.1")))
-    except Exception as exc:
-        raise HydroqftError(f"{what}.box: {exc}") from None
-    entries = box.entries
-    uncertain = list(sec.get("uncertain", list(entries)))
-    unknown = [u for u in uncertain if u not in entries]
-    if unknown:
-        raise HydroqftError(f"{what}.uncertain: {unknown} not in the box; use some of "
-                            f"{sorted(entries)}")
-    fixed = {k: e.nominal for k, e in entries.items() if k not in uncertain}
-    ranges = {k: (entries[k].low, entries[k].high) for k in uncertain}
-    n = sec.get("n", 3)
-    if isinstance(n, Mapping):
-        if set(n) - set(uncertain):
-            raise HydroqftError(f"{what}.n: unknown parameters {sorted(set(n) - set(uncertain))}")
-        n = [int(n.get(k, 2)) for k in uncertain]
-
-    from hydroqft.qft.templates import ParameterBox
-
-    pbox = ParameterBox(ranges)
-    sampling = sec.get("sampling", "grid")
-    if sampling == "grid":
-        points = pbox.grid(n)
-    elif sampling == "vertices":
-        points = pbox.vertices()
-    elif sampling == "edges":
-        points = pbox.edges(int(n))
-    elif sampling == "random":
-        points = pbox.random(int(n), sec.get("seed"))
-    else:
-        raise HydroqftError(f"{what}.sampling {sampling!r} unknown; use grid, vertices, "
-                            "edges or random")
-    plants = [make_p(**fixed, **pt) for pt in points]
-    dist = [make_d(**fixed, **pt) for pt in points]
-    nominal = make_p(**{k: e.nominal for k, e in entries.items()})
-    return plants, nominal, dist
-
-
-def available_designs() -> list[str]:
-    """Names of the design files shipped with hydroqft."""
-    return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,42 +104,6 @@ def _library_tf(name: str) -> TransferFunction:
         raise HydroqftError(str(exc)) from None
 
 
-def _tf(value, what: str):
-    """A weight/TF: number, library name, {num, den} or normalized-form table."""
-    if isinstance(value, bool):
-        raise HydroqftError(f"{what}: expected a number or a transfer function, got {value!r}")
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, str):
-        return _library_tf(value)
-    if isinstance(value, Mapping):
-        if "num" in value or "den" in value:
-            if set(value) - {"num", "den"}:
-                raise HydroqftError(f"{what}: a {{num, den}} table takes no other keys")
-            try:
-                return TransferFunction(value["num"], value["den"])
-            except KeyError as exc:
-                raise HydroqftError(f"{what}: give both num and den") from exc
-        keys = {"gain", "integrators", "zeros", "poles", "complex_zeros", "complex_poles",
-                "differentiators"}
-        if set(value) - keys:
-            raise HydroqftError(f"{what}: unknown keys {sorted(set(value) - keys)}; use "
-                                f"num/den or {sorted(keys)}")
-        kw = dict(value)
-        try:
-            return normalized(float(kw.pop("gain", 1.0)), **kw)
-        except (TypeError, ValueError) as exc:
-            raise HydroqftError(f"{what}: {exc}") from None
-    raise HydroqftError(f"{what}: expected a number, a library name, {{num, den}} or a "
-                        "normalized-form table")
-
-
-def _paired(plants: list, dist: list) -> tuple[list, PlantFamily]:
-    """Every plant with every disturbance plant (independent ranges): (plants, P2 family)."""
-    p2 = PlantFamily.from_transfer_functions([q for _ in plants for q in dist])
-    return [pl for pl in plants for _ in dist], p2
-
-
 def _check_problem(specs, omega: np.ndarray, prefilter_structure: str, dense_ratio,
                    where: str = "") -> float:
     """Checks shared by design files and :meth:`Design.from_parts`; returns dense_ratio."""
@@ -296,179 +123,11 @@ def _check_problem(specs, omega: np.ndarray, prefilter_structure: str, dense_rat
     return float(dense_ratio)
 
 
-def _read_toml(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise HydroqftError(f"{path}: invalid TOML: {exc}") from None
-
-
-def _family(sec: Mapping, what: str, base: Path | None = None
-            ) -> tuple[list[TransferFunction], TransferFunction]:
-    """(plants, nominal) of a [plant]/[disturbance] table."""
-    if "file" in sec:
-        if set(sec) - {"file", "nominal"}:
-            raise HydroqftError(f"{what}: a family file table takes only file (and nominal)")
-        fp = Path(str(sec["file"]))
-        if not fp.is_absolute() and base is not None:
-            fp = base / fp
-        if not fp.exists():
-            raise HydroqftError(f"{what}.file {sec['file']!s} not found (paths are relative "
-                                "to the design file); write one with `hydroqft equivalent "
-                                "KIND --out DIR`")
-        doc = _read_toml(fp)
-        if "tfs" not in doc:
-            raise HydroqftError(f"{fp}: not a plant family file (no [[tfs]])")
-        sub = {"tfs": doc["tfs"], "nominal": sec.get("nominal", doc.get("nominal", 0))}
-        return _family(sub, f"{what} ({fp.name})")
-    if "tfs" in sec:
-        tfs = [_tf(t, f"{what}.tfs[{k}]") for k, t in enumerate(sec["tfs"])]
-        if not tfs or not all(isinstance(t, TransferFunction) for t in tfs):
-            raise HydroqftError(f"{what}.tfs must be a non-empty list of {{num, den}} tables")
-        nom = sec.get("nominal", 0)
-        if isinstance(nom, bool) or not isinstance(nom, int) or not -len(tfs) <= nom < len(tfs):
-            raise HydroqftError(f"{what}.nominal must be an index into tfs")
-        return tfs, tfs[nom]
-    form = sec.get("form", "alpha")
-    if form not in _FORMS:
-        raise HydroqftError(f"{what}.form {form!r} unknown; use one of {sorted(_FORMS)} "
-                            "or give tfs")
-    names = _FORMS[form][0]
-    fixed, box = {}, {}
-    for n in names:
-        if n not in sec:
-            raise HydroqftError(f"{what}: parameter {n} of {_FORMS[form][1]} missing")
-        v = sec[n]
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            fixed[n] = float(v)
-        elif isinstance(v, list) and len(v) == 2:
-            box[n] = (float(v[0]), float(v[1]))
-        else:
-            raise HydroqftError(f"{what}.{n} must be a number or [low, high]")
-
-    def make(**p):
-        return _form_tf(form, **fixed, **p)
-
-    nom = sec.get("nominal")
-    if nom is not None and not isinstance(nom, Mapping):
-        raise HydroqftError(f"{what}.nominal must be a table of parameter values")
-    if not box:
-        tf = make()
-        return [tf], (make(**{k: v for k, v in nom.items() if k not in fixed})
-                      if nom else tf)
-    fam = PlantFamily.from_box(make, box, sampling=sec.get("sampling", "grid"),
-                               n=sec.get("n", 3), seed=sec.get("seed"))
-    center = {k: 0.5 * (a + b) for k, (a, b) in box.items()}
-    if nom:
-        unknown = set(nom) - set(box) - set(fixed)
-        if unknown:
-            raise HydroqftError(f"{what}.nominal: unknown parameters {sorted(unknown)}")
-        center.update({k: float(v) for k, v in nom.items() if k in box})
-    return fam.transfer_functions, make(**center)
-
-
-_SPEC_KEYS = {"kind", "M", "W", "weight", "Tu", "Tl", "w_lo", "w_hi", "disturbance", "name",
-              "bounds_w_lo"}
-
-
-def _specs(items, p2_family) -> list:
-    out = []
-    for i, s in enumerate(items):
-        what = f"specs[{i}]"
-        if not isinstance(s, Mapping) or "kind" not in s:
-            raise HydroqftError(f"{what} needs a kind")
-        unknown = set(s) - _SPEC_KEYS
-        if unknown:
-            raise HydroqftError(f"{what}: unknown keys {sorted(unknown)}")
-        kw = {k: float(s[k]) for k in ("w_lo", "w_hi") if k in s}
-        kind = s["kind"]
-        wt = s.get("M", s.get("W", s.get("weight")))
-        if kind == "tracking":
-            if "Tu" not in s or "Tl" not in s:
-                raise HydroqftError(f"{what}: tracking needs Tu and Tl")
-            out.append(Tracking(Tu=_tf(s["Tu"], f"{what}.Tu"), Tl=_tf(s["Tl"], f"{what}.Tl"),
-                                **kw))
-            continue
-        if wt is None:
-            raise HydroqftError(f"{what}: {kind} needs M (or W / weight)")
-        w = _tf(wt, f"{what}.weight")
-        if kind == "stability":
-            out.append(RobustStability(M=w, **kw))
-        elif kind == "sensitivity":
-            out.append(Sensitivity(M=w, **kw))
-        elif kind == "input_disturbance":
-            use = s.get("disturbance", True)
-            out.append(InputDisturbance(W=w, disturbance_plant=p2_family if use else None,
-                                        **kw))
-        elif kind == "control_effort":
-            out.append(ControlEffort(W=w, **kw))
-        elif kind == "sensor_noise":
-            out.append(SensorNoise(W=w, **kw))
-        else:
-            raise HydroqftError(f"{what}: unknown kind {kind!r}; use stability, sensitivity, "
-                                "input_disturbance, tracking, control_effort or sensor_noise")
-    if not out:
-        raise HydroqftError("design file has no [[specs]]")
-    return out
-
-
 def _freqs(v, what: str) -> np.ndarray:
     w = np.asarray(v if v is not None else [], dtype=float)
     if w.ndim != 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise HydroqftError(f"{what} must be a list of frequencies > 0 (rad/s)")
     return np.unique(w)
-
-
-def load_design(path_or_name) -> Design:
-    """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``)."""
-    p = Path(os.fspath(path_or_name))
-    if not p.suffix and not p.exists():
-        p = DATA_DIR / f"{p.name}.toml"
-    if not p.exists():
-        raise HydroqftError(f"design file {path_or_name!s} not found; shipped designs: "
-                            f"{', '.join(available_designs())}")
-    raw = _read_toml(p)
-    if "plant" not in raw:
-        raise HydroqftError(f"{p}: no [plant] table")
-    p2 = None
-    dist: list = []
-    own = None
-    if "model" in raw["plant"]:
-        plants, nominal, own = _model_family(raw["plant"], "plant")
-    else:
-        plants, nominal = _family(raw["plant"], "plant", p.parent)
-    if own is not None and "disturbance" not in raw:
-        # the model's own disturbance path, one P2 per plant (same parameters)
-        p2 = PlantFamily.from_transfer_functions(own)
-    if "disturbance" in raw:
-        dist, _ = _family(raw["disturbance"], "disturbance", p.parent)
-        plants, p2 = _paired(plants, dist)
-    family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
-    specs = _specs(raw.get("specs", []), p2)
-    des = raw.get("design", {})
-    omega = _freqs(des.get("frequencies"), "design.frequencies")
-    extra = _freqs(des.get("extra_frequencies", []), "design.extra_frequencies")
-    ctrl = dict(raw.get("controller", {}))
-    thesis_G = ctrl.pop("thesis", None)
-    structure = ControllerStructure.from_mapping(ctrl)
-    pf = dict(raw.get("prefilter", {}))
-    thesis_F = pf.pop("thesis", None)
-    pstruct = pf.pop("structure", "2 real poles")
-    dense_ratio = _check_problem(specs, omega, pstruct, des.get("dense_ratio", 1.1),
-                                 f"{p.name}: ")
-    for lib in (thesis_G, thesis_F):
-        if lib is not None:
-            _library_tf(lib)
-    tracking = next((s for s in specs if isinstance(s, Tracking)), None)
-    bwlo = tuple(None if "bounds_w_lo" not in s else float(s["bounds_w_lo"])
-                 for s in raw.get("specs", []))
-    return Design(name=str(raw.get("name", p.stem)), description=str(raw.get("description", "")),
-                  family=family, nominal=nominal, specs=tuple(specs), omega=omega,
-                  extra_omega=extra, structure=structure, prefilter_structure=pstruct,
-                  thesis_G=thesis_G, thesis_F=thesis_F, tracking=tracking,
-                  seed=int(des.get("seed", 0)), maxiter=int(des.get("maxiter", 150)),
-                  dense_ratio=dense_ratio,
-                  bounds_w_lo=bwlo, disturbance_tfs=tuple(dist), path=str(p), raw=raw)
 
 
 def _median_member(tfs: list[TransferFunction], omega: np.ndarray) -> int:
@@ -521,7 +180,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
                             "TransferFunction")
     p2 = None
     if dist:
-        plants, p2 = _paired(plants, dist)
+        plants, p2 = pair_plants(plants, dist)
     specs = tuple(dataclasses.replace(s, disturbance_plant=p2)
                   if isinstance(s, InputDisturbance) and s.disturbance_plant is not None
                   else s for s in d.specs)
