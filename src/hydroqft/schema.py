@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -124,7 +125,8 @@ def described(value: Any) -> str:
     if isinstance(value, dict):
         return "a table" if value else "an empty table"
     if isinstance(value, list):
-        return "a list" if value else "an empty list"
+        n = len(value)
+        return f"a list of {n} item{'s' if n != 1 else ''}" if value else "an empty list"
     return f"a {type(value).__name__}"
 
 
@@ -173,7 +175,8 @@ class FieldType:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+    """A real number that is not a boolean (TOML gives int and float; numpy scalars pass)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
@@ -373,8 +376,7 @@ class ListOf(FieldType):
             raise self.wrong(value, where)
         n = len(value)
         if n < self.min_len or (self.max_len is not None and n > self.max_len):
-            got = "an empty list" if n == 0 else f"a list of {n}"
-            raise where.fail(f"expected {self.expected}, got {got}")
+            raise where.fail(f"expected {self.expected}, got {described(value)}")
         return [self.item.read(v, where / i) for i, v in enumerate(value)]
 
 
@@ -395,7 +397,7 @@ class Tuple(FieldType):
                  check: Callable[[tuple[Any, ...]], str | None] | None = None) -> None:
         self.items, self.check = items, check
         inner = ", ".join(names) if names else ", ".join(i.expected for i in items)
-        self.expected = f"[{inner}]" + (f" ({items[0].expected})" if names else "")
+        self.expected = f"[{inner}]" + (f" (each {items[0].expected})" if names else "")
 
     def accepts(self, value: Any) -> bool:
         return isinstance(value, list) and len(value) == len(self.items)
@@ -576,7 +578,8 @@ class Schema:
         self.doc = doc
         self.exclusive = tuple(exclusive)
 
-    def read(self, doc: Any, where: Where, *, context: str = "") -> dict[str, Any]:
+    def read(self, doc: Any, where: Where, *, context: str = "", also: Sequence[str] = ()
+             ) -> dict[str, Any]:
         """Validate the table ``doc`` and return its converted values (defaults filled in).
 
         Parameters
@@ -587,6 +590,9 @@ class Schema:
             Its location (file and key path).
         context : str
             Added to unknown-key messages, e.g. ``"for kind = 'sine'"``.
+        also : sequence of str
+            Further names an unknown key may be a misspelling of (keys of sibling
+            layouts), offered after the valid ones.
 
         Returns
         -------
@@ -600,7 +606,7 @@ class Schema:
         for key in doc:
             if key not in self.fields:
                 ctx = f" {context}" if context else ""
-                hint = suggest(key, valid, list(doc))
+                hint = suggest(key, valid, list(doc)) or suggest(key, also)
                 raise (where / key).fail(f"unknown key{ctx}{hint}; valid keys: "
                                          f"{', '.join(valid) or 'none'}")
         for group in self.exclusive:

@@ -272,19 +272,9 @@ def field_by_key(key: str) -> Any:
 
 
 def _to_si(f: Any, value: Any) -> float:
-    from ..units import parse_quantity
-
-    if isinstance(value, dict):
-        if "value" not in value:
-            raise ParameterError(f"parameter {f.metadata['symbol']}: table needs a 'value' key")
-        value = value["value"]
-    if isinstance(value, bool):
-        raise ParameterError(f"parameter {f.metadata['symbol']}: expected a number, got {value}")
-    try:
-        unit = f.metadata["unit"]
-        return float(parse_quantity(value, None if unit == "1" else unit))
-    except (ValueError, TypeError) as exc:
-        raise ParameterError(f"parameter {f.metadata['symbol']}: {exc}") from None
+    """A Python-API value (``with_overrides``, ``from_mapping``) in SI, read as in files."""
+    return _parameter_value(f, value, Where(f"parameter {f.metadata['symbol']}",
+                                            error=ParameterError))
 
 
 def _check_field(f: Any, value: float) -> None:

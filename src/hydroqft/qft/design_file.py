@@ -252,7 +252,8 @@ def _route(value: dict, where: Where, model_allowed: bool) -> dict[str, Any]:
             return {"route": key, **schema.read(value, where,
                                                 context=f"for a '{key}' family")}
     return {"route": "form", **_FORM_ROUTE.read(value, where, context="for a 'form' family "
-                                                 "(or give file, tfs or model)")}
+                                                 "(or give file, tfs or model)",
+                                                 also=_ROUTE_KEYS)}
 
 
 _PLANT = Custom(lambda v, w: _route(v, w, True), "a plant-family table",
@@ -370,8 +371,8 @@ _SPEC = Tagged("kind", {
                                                          doc="false: P2 = P")}),
     "control_effort": _weighted(),
     "sensor_noise": _weighted(),
-    "tracking": Schema({"Tu": Field(TRANSFER_FUNCTION, required=True, doc="upper bound"),
-                        "Tl": Field(TRANSFER_FUNCTION, required=True, doc="lower bound"),
+    "tracking": Schema({"Tu": Field(WEIGHT, required=True, doc="upper bound"),
+                        "Tl": Field(WEIGHT, required=True, doc="lower bound"),
                         **_SPEC_COMMON}),
 })
 _SPEC_CLASSES = {"stability": RobustStability, "sensitivity": Sensitivity,

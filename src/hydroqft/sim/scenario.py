@@ -35,6 +35,12 @@ drawn together as in the thesis's figures.  Example::
 
 Profiles (``supply_profile``, ``external_force``, ``voltage``) are tables with
 ``kind = "constant" | "steps" | "table" | "sine" | "square"``.
+
+The file is validated by :data:`SCENARIO` (the config schema of
+:mod:`hydroqft.schema`): unknown keys are refused with the nearest valid name,
+booleans must be ``true``/``false``, whole numbers TOML integers, quantities a
+number in SI or a string with a unit; each error is one line naming the file and
+the key path (``docs/configuration.md``).
 """
 
 from __future__ import annotations
