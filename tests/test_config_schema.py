@@ -278,6 +278,27 @@ def test_design_file_values_are_typed(tmp_path, old, new, message):
     assert message in _design(tmp_path, old, new)
 
 
+@pytest.mark.parametrize("old, new, message", [
+    ('uncertain = ["k_e", "d", "K_s", "K_p", "C", "k_sp", "tau"]', 'uncertain = "k_e"',
+     "plant.uncertain: expected a non-empty list (each item a non-empty string), got the "
+     "string 'k_e'"),
+    ("n = { k_e = 3,", "n = { k_e = 2.5,", "plant.n.k_e: expected a whole number >= 1, got "
+     "the float 2.5"),
+    ('uncertain = ["k_e",', 'uncertain = ["k_x",', "plant.uncertain[0]: 'k_x' is not in the "
+     "box"),
+    ('model = "force_linear"', 'model = "force_linera"', "plant.model: 'force_linera' is "
+     "unknown (did you mean 'force_linear'?)"),
+])
+def test_design_model_route_is_typed(tmp_path, old, new, message):
+    text = (DATA_DIR / "force_linear.toml").read_text()
+    assert old in text
+    f = tmp_path / "m.toml"
+    f.write_text(text.replace(old, new, 1))
+    with pytest.raises(ConfigError) as info:
+        load_design(f)
+    assert str(info.value).startswith(f"m.toml: {message}"), str(info.value)
+
+
 def test_design_disturbance_flag_and_family_file_route(tmp_path):
     msg = _design(tmp_path, 'W = { num = [8.75e-3, 0.0], den = [1.0, 3.4, 1.0] }',
                   'W = { num = [8.75e-3, 0.0], den = [1.0, 3.4, 1.0] }\ndisturbance = "no"')
