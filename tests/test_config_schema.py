@@ -19,6 +19,7 @@ from hydroqft.reproduce.config import load_config
 from hydroqft.schema import (
     Bool,
     Choice,
+    Either,
     Field,
     Float,
     Int,
@@ -28,6 +29,7 @@ from hydroqft.schema import (
     Schema,
     Str,
     Table,
+    Tagged,
     Where,
     read_toml,
 )
@@ -411,8 +413,40 @@ def test_box_file_errors(tmp_path, entry, message):
     assert re.fullmatch(r"[^\n]+", str(info.value))
 
 
-def test_docs_describe_every_reader():
+def _keys(t, out: set[str]) -> set[str]:
+    """Every key a schema (or field type) declares, at any depth."""
+    if isinstance(t, Schema):
+        for key, f in t.fields.items():
+            out.add(key)
+            _keys(f.type, out)
+    elif isinstance(t, Table):
+        _keys(t.schema, out)
+    elif isinstance(t, ListOf):
+        _keys(t.item, out)
+    elif isinstance(t, MapOf):
+        _keys(t.value, out)
+    elif isinstance(t, Either):
+        for option in t.options:
+            _keys(option, out)
+    elif isinstance(t, Tagged):
+        out.add(t.tag)
+        for variant in t.variants.values():
+            _keys(variant, out)
+    return out
+
+
+def test_docs_describe_every_reader_and_key():
+    from hydroqft.ident.family_file import FAMILY_FILE
+    from hydroqft.qft.design_file import DESIGN_FILE
+    from hydroqft.reproduce.config import CONFIG
+    from hydroqft.sim.scenario import SCENARIO
+
     doc = (Path(__file__).resolve().parents[1] / "docs" / "configuration.md").read_text()
     for heading in ("Scenario files", "Design files", "Family files", "Rig files",
                     "Uncertainty boxes", "Reproduce config"):
-        assert heading in doc, heading
+        assert f"## {heading}" in doc, heading
+    for schema in (SCENARIO, DESIGN_FILE, FAMILY_FILE, CONFIG):
+        keys = _keys(schema, set())
+        assert len(keys) > 5
+        for key in keys:
+            assert re.search(r"[`\[.]" + re.escape(key) + r"[`\]\s=]", doc), key
