@@ -86,8 +86,9 @@ class Where:
         File name (or another label) that starts every message.
     path : tuple of str or int
         Keys from the document root; integers are list indices.
-    error : type of ConfigError
-        Exception class raised by :meth:`fail` (a reader's own subclass).
+    error : type of HydroqftError
+        Exception class raised by :meth:`fail` (default :class:`ConfigError`; a
+        reader may ask for its own subclass).
     """
 
     source: str
@@ -106,18 +107,40 @@ class Where:
         return out
 
     def fail(self, problem: str) -> HydroqftError:
-        """The one-line error ``"<source>: <key path>: <problem>"`` (to raise)."""
+        """The one-line error ``"<source>: <key path>: <problem>"``.
+
+        Parameters
+        ----------
+        problem : str
+            What is wrong and how to fix it.
+
+        Returns
+        -------
+        HydroqftError
+            An instance of :attr:`error`, for the caller to raise.
+        """
         parts = [p for p in (self.source, self.key) if p]
         text = ": ".join([*parts, problem])
         return self.error(" ".join(text.splitlines()))
 
 
 def described(value: Any) -> str:
-    """How a TOML value is named in messages (``the string 'false'``, ``the float 1.9``)."""
+    """How a TOML value is named in messages.
+
+    Parameters
+    ----------
+    value : object
+        A parsed TOML value.
+
+    Returns
+    -------
+    str
+        E.g. ``"the string 'false'"``, ``"the float 1.9"``, ``"a list of 3 items"``.
+    """
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, str):
-        return f"the string {value!r}"
+        return f"the string {value if len(value) <= 60 else value[:57] + '...'!r}"
     if isinstance(value, int):
         return f"the whole number {value}"
     if isinstance(value, float):
