@@ -119,3 +119,50 @@ def test_bad_disturbance_gain_scale():
     with pytest.raises(HydroqftError, match="disturbance_gain_scale"):
         model_based_family("force-disturbance", samples=1, outputs_per_sample=1,
                            disturbance_gain_scale=0.0)
+
+
+def test_family_result_is_frozen_with_a_row_per_member():
+    import dataclasses
+
+    from hydroqft.ident.equivalent import FamilyResult
+
+    fam = model_based_family("force", samples=2, outputs_per_sample=2, seed=1)
+    assert isinstance(fam, FamilyResult)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fam.kind = "position"
+    df = fam.to_pandas()
+    assert len(df) == len(fam.alphas) == len(fam.conditions)
+    np.testing.assert_array_equal(df[["alpha_1", "alpha_2", "alpha_3"]].to_numpy(), fam.alphas)
+    np.testing.assert_array_equal(df["fit_percent"].to_numpy(), fam.fit_percent)
+    for i, cond in enumerate(fam.conditions):           # the conditions of each member
+        for key, value in cond.items():
+            assert df[key].iloc[i] == value
+    assert df["k_e"].iloc[0] == fam.conditions[0]["k_e"]
+    # to_json: the --json payload (ranges from the members)
+    js = fam.to_json()
+    assert js["ranges"]["alpha_3"] == [df["alpha_3"].min(), df["alpha_3"].max()]
+    assert js["worst_fit_percent"] == df["fit_percent"].min()
+
+
+def test_family_result_transfer_functions_plant_family_and_bode():
+    from hydroqft.qft.templates import PlantFamily
+
+    fam = model_based_family("position", samples=2, outputs_per_sample=1, seed=2)
+    pf = fam.plant_family
+    assert isinstance(pf, PlantFamily) and len(pf) == len(fam.alphas)
+    w, h = fam.frequency_response([1.0, 10.0])
+    a1, a2, a3 = fam.alphas[0]
+    s = 1j * np.array([1.0, 10.0])
+    np.testing.assert_allclose(h[0], a1 / ((s + a2) * (s + a3)), rtol=1e-12)
+    fig = fam.plot()
+    ax_m = fig.axes[0]
+    lines = [ln for ln in ax_m.get_lines() if (ln.get_gid() or "").startswith("member:")]
+    assert len(lines) == len(fam.alphas)
+    w, h = fam.frequency_response()
+    np.testing.assert_allclose(lines[0].get_ydata(), 20 * np.log10(np.abs(h[0])))
+    # into given axes
+    from matplotlib.figure import Figure
+
+    f2 = Figure()
+    axes = f2.subplots(2, 1)
+    assert fam.plot(ax=axes) is f2 and len(axes[1].get_lines()) == len(fam.alphas)

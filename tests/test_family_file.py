@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from hydroqft.errors import HydroqftError
-from hydroqft.ident.equivalent import EquivalentFamily, model_based_family
+from hydroqft.ident.equivalent import FamilyResult, model_based_family
 from hydroqft.ident.family_file import nominal_index, read_family_file, write_family_file
 
 
 def _family(kind="force", form="alpha"):
     alphas = np.array([[1e5, 0.01, 30.0], [2e5, 0.02, 40.0], [4e5, 0.03, 50.0],
                        [8e5, -0.01, 20.0]])
-    return EquivalentFamily(kind, alphas, np.array([99.0, 98.5, 97.1, 99.9]),
+    return FamilyResult(kind, alphas, np.array([99.0, 98.5, 97.1, 99.9]),
                             [{}] * 4, form=form)
 
 

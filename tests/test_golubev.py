@@ -323,3 +323,68 @@ def test_fit_many_bad_records():
         GolubevEstimator(0, 1).fit_many([(t, u, y), (t, u)])
     with pytest.raises(HydroqftError, match=r"^record 1: y contains 1 NaN"):
         GolubevEstimator(0, 1).fit_many([(t, u, y), (t, u, _with(y, 0, np.nan))])
+
+
+# ---------------------------------------------------------------------- predict
+def _second_order_step(k, b, c, t):
+    """Analytic unit-step response from rest of k / ((s + b)(s + c)), b != c."""
+    return k / (b * c) * (1.0 + (b * np.exp(-c * t) - c * np.exp(-b * t)) / (c - b))
+
+
+def test_predict_matches_the_analytic_step_response_of_the_fitted_model():
+    t = np.linspace(0.0, 20.0, 10000)
+    u = ramp_step(t, 1.0)
+    est = GolubevEstimator(0, 2, form="alpha").fit(t, u, simulate(THESIS_NUM, THESIS_DEN, u, t))
+    a1, a2, a3 = est.alphas_
+    tq = np.linspace(0.0, 3.0, 601)
+    y = est.predict(tq, np.ones_like(tq))
+    ref = _second_order_step(a1, a2, a3, tq)
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    # and the fitted model is the true plant, so the step is the plant's (1e-4)
+    true = _second_order_step(1.6e5, 0.03, 33.0, tq)
+    np.testing.assert_allclose(y, true, rtol=0, atol=1e-4 * np.max(np.abs(true)))
+
+
+def test_predict_on_an_uneven_grid_is_exact_for_a_step():
+    t = np.linspace(0.0, 10.0, 3000)
+    u = ramp_step(t, 0.5)
+    est = GolubevEstimator(0, 2, form="alpha").fit(t, u, simulate([8.0], [1.0, 5.0, 4.0], u, t))
+    a1, a2, a3 = est.alphas_
+    tq = np.sort(np.random.default_rng(3).uniform(0.0, 4.0, 400))
+    tq[0] = 0.0
+    y = est.predict(tq, np.ones_like(tq))
+    ref = _second_order_step(a1, a2, a3, tq)
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    assert_rel([a1, a2, a3], [8.0, 1.0, 4.0], 1e-4)
+
+
+def test_predict_reproduces_the_fit_percent():
+    t = np.linspace(0.0, 5.0, 2000)
+    u = ramp_step(t, 0.5)
+    y = simulate([3.0], [1.0, 2.0], u, t)
+    est = GolubevEstimator(0, 1).fit(t, u, y + 1e-3 * np.sin(40 * t))
+    ysim = est.predict(t, u)
+    yy = y + 1e-3 * np.sin(40 * t)
+    expect = 100 * (1 - np.linalg.norm(yy - ysim) / np.linalg.norm(yy - yy.mean()))
+    assert est.fit_percent_ == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize("t, u, pattern", [
+    (np.linspace(0, 1, 10), np.ones(9), "mismatched lengths"),
+    (np.array([0.0, 0.2, 0.2, 0.3]), np.ones(4), "not strictly increasing"),
+    (np.linspace(0, 1, 5), np.array([0, 1, np.nan, 1, 1.0]), "NaN or inf"),
+    (np.zeros((3, 2)), np.ones(3), "must be 1-D"),
+    (np.array([0.0]), np.array([1.0]), "at least 2 samples"),
+])
+def test_predict_bad_input(t, u, pattern):
+    tt = np.linspace(0.0, 5.0, 1000)
+    est = GolubevEstimator(0, 1).fit(tt, ramp_step(tt), simulate([1.0], [1.0, 1.0],
+                                                                  ramp_step(tt), tt))
+    with pytest.raises(HydroqftError, match=pattern):
+        est.predict(t, u)
+
+
+def test_predict_not_fitted_is_one_line():
+    with pytest.raises(HydroqftError, match="not fitted yet; call fit") as info:
+        GolubevEstimator(0, 1).predict(np.linspace(0, 1, 5), np.ones(5))
+    assert "\n" not in str(info.value)

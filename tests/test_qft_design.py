@@ -203,11 +203,11 @@ def test_design_frequency_outside_every_spec_is_refused(tmp_path):
 
 
 def test_design_file_can_use_an_equivalent_family_file(tmp_path):
-    from hydroqft.ident.equivalent import EquivalentFamily
+    from hydroqft.ident.equivalent import FamilyResult
     from hydroqft.ident.family_file import write_family_file
 
     alphas = np.array([[2.0e4, 0.01, 20.0], [1.0e5, 0.02, 30.0], [2.0e5, 0.03, 40.0]])
-    fam = EquivalentFamily("force", alphas, np.full(3, 99.0), [{}, {}, {}])
+    fam = FamilyResult("force", alphas, np.full(3, 99.0), [{}, {}, {}])
     write_family_file(tmp_path / "force_family.toml", fam)
     text = (DATA_DIR / "force_nonlinear.toml").read_text()
     start = text.index("[plant]")

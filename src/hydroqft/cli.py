@@ -242,7 +242,7 @@ def _identify_plot(out: str, est: Any, records: list) -> list[str]:
     from .plotting.ident import plot_identification
     from .plotting.rig import save_figure
 
-    fig = plot_identification(est, records)
+    fig = plot_identification((name, t, y, est.predict(t, u)) for name, t, u, y in records)
     with staged_directory(Path(out)) as tmp:
         save_figure(fig, Path(tmp) / "identify.png")
     return [str(Path(out) / "identify.png")]
@@ -283,7 +283,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     payload = fam.to_json()
     files = []
     if args.out:
-        from .plotting.ident import plot_family_bode, plot_family_pairs
+        from .plotting.ident import plot_family_pairs
         from .plotting.rig import save_figure
 
         out = Path(args.out)             # (checked by main before the work)
@@ -292,7 +292,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
             write_family_file(tmp / names[0], fam, source=args.method)
             atomic_write_json(tmp / names[1], {**payload, "alphas": fam.alphas.tolist(),
                                                "fit_percent": fam.fit_percent.tolist()})
-            save_figure(plot_family_bode(fam), tmp / names[2])
+            save_figure(fam.plot(), tmp / names[2])
             if getattr(fam, "examples", ()):
                 names.append(f"{kind}_pairs.png")
                 save_figure(plot_family_pairs(fam), tmp / names[3])

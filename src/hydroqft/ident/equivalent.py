@@ -18,7 +18,7 @@ positive as printed in (4.53) (k_e/m_a) and (5.15) (0.1 = 1/m_a).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +34,11 @@ from ..plant.inverse import (
 )
 from . import acceptable
 from .golubev import GolubevEstimator
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ..qft.templates import PlantFamily
 
 #: the thesis's published ranges, for comparison
 THESIS_RANGES = {
@@ -68,8 +73,30 @@ def _tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
 
 
 @dataclass(frozen=True)
-class EquivalentFamily:
-    """Fitted equivalent models with the conditions that produced them."""
+class FamilyResult:
+    """An LTI-equivalent plant family: the fitted models with the conditions that produced
+    them (what :func:`model_based_family` and :func:`family_from_records` return).
+
+    Attributes
+    ----------
+    kind : str
+        ``"force"``, ``"position"``, ``"force-disturbance"``, ``"position-disturbance"``,
+        ``"force-experiment"`` or ``"position-experiment"``.
+    alphas : numpy.ndarray, shape (n, 3)
+        ``alpha_1, alpha_2, alpha_3`` of every member (units of the kind's transfer
+        function: N/V or m/V over s^2 for the alpha form, N/N or m/N for the quadratic).
+    fit_percent : numpy.ndarray, shape (n,), %
+        Golubev fit quality of every member.
+    conditions : list of dict
+        Per member, the parameter set and acceptable output (SI units) or the record
+        name it was fitted on.
+    form : str
+        ``"alpha"``: ``alpha_1/((s+alpha_2)(s+alpha_3))``; ``"quadratic"``:
+        ``alpha_1/(s^2+alpha_2 s+alpha_3)``.
+    examples : tuple of dict
+        A few input-output pairs (``t`` in s, ``u``, ``y``) for the plots; not part of
+        the family.
+    """
 
     kind: str
     alphas: np.ndarray                    # (n, 3): alpha_1, alpha_2, alpha_3
@@ -86,7 +113,16 @@ class EquivalentFamily:
 
     @property
     def transfer_functions(self) -> list[TransferFunction]:
+        """The members as :class:`~hydroqft.lti.TransferFunction` (one per row of alphas)."""
         return [_tf(self.form, a1, a2, a3) for a1, a2, a3 in self.alphas]
+
+    @property
+    def plant_family(self) -> PlantFamily:
+        """The members as a :class:`~hydroqft.qft.templates.PlantFamily` (first member
+        nominal), ready for QFT templates and bounds."""
+        from ..qft.templates import PlantFamily
+
+        return PlantFamily.from_transfer_functions(self.transfer_functions)
 
     def ranges(self) -> dict[str, list[float]]:
         return {f"alpha_{i + 1}": [float(self.alphas[:, i].min()),
@@ -99,10 +135,63 @@ class EquivalentFamily:
                 for k, v in self.ranges().items()]
 
     def to_json(self) -> dict[str, Any]:
+        """Kind, form, coefficient ranges, member count, worst fit and the thesis's ranges
+        (the payload of ``hydroqft equivalent --json``, less ``files``)."""
         return {"kind": self.kind, "form": self.form, "ranges": self.ranges(),
                 "pairs": int(len(self.alphas)),
                 "worst_fit_percent": float(self.fit_percent.min()),
                 "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES[self.kind].items()}}
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per member: ``alpha_1``, ``alpha_2``, ``alpha_3``, ``fit_percent`` (%),
+        then the member's conditions (one column per key, SI units)."""
+        import pandas as pd
+
+        coef = pd.DataFrame({"alpha_1": self.alphas[:, 0], "alpha_2": self.alphas[:, 1],
+                             "alpha_3": self.alphas[:, 2], "fit_percent": self.fit_percent})
+        cond = pd.DataFrame(list(self.conditions), index=coef.index)
+        return pd.concat([coef, cond.drop(columns=[c for c in cond.columns
+                                                   if c in coef.columns])], axis=1)
+
+    def frequency_response(self, omega=None) -> tuple[np.ndarray, np.ndarray]:
+        """Frequency response of every member.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s, optional
+            Frequencies (default: 400 points from 0.01 to 1e3 rad/s, 1e4 rad/s for the
+            disturbance kinds).
+
+        Returns
+        -------
+        omega : numpy.ndarray, rad/s
+        response : numpy.ndarray, complex, shape (n_members, len(omega))
+        """
+        if omega is None:
+            hi = 1e4 if self.kind.endswith("disturbance") else 1e3
+            omega = np.logspace(-2, np.log10(hi), 400)
+        w = np.asarray(omega, dtype=float)
+        return w, np.array([tf.freqresp(w) for tf in self.transfer_functions])
+
+    def plot(self, ax=None, *, omega=None):
+        """Bode plot of every member (Figs. 4.12, 4.14, 5.2), via
+        :func:`hydroqft.plotting.ident.plot_family_bode`.
+
+        Parameters
+        ----------
+        ax : (matplotlib.axes.Axes, matplotlib.axes.Axes), optional
+            Magnitude and phase axes to draw into (default: a new figure).
+        omega : array_like, rad/s, optional
+            See :meth:`frequency_response`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..plotting.ident import plot_family_bode
+
+        w, h = self.frequency_response(omega)
+        return plot_family_bode(w, h, f"{self.kind} family", ax=ax)
 
 
 def _coefficients(est: GolubevEstimator, form: str) -> tuple[float, float, float]:
@@ -134,7 +223,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
                        box: UncertaintyBox | None = None,
                        include_deadband: bool = False,
                        disturbance_gain_scale: float = DISTURBANCE_GAIN_SCALE
-                       ) -> EquivalentFamily:
+                       ) -> FamilyResult:
     """Build the family: ``samples`` parameter sets x ``outputs_per_sample`` acceptable
     outputs ((k, a) or (k, xi) drawn over their ranges), each inverted and fitted.
 
@@ -223,11 +312,11 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
                                  "y": np.asarray(y)[::step].copy()})
     if not alphas:
         raise HydroqftError("no input-output pair could be fitted by the thesis's form")
-    return EquivalentFamily(kind, np.array(alphas), np.array(fits), conds, form=form,
+    return FamilyResult(kind, np.array(alphas), np.array(fits), conds, form=form,
                             examples=tuple(examples))
 
 
-def family_from_records(kind: str, records) -> EquivalentFamily:
+def family_from_records(kind: str, records) -> FamilyResult:
     """Equivalent family from measured input-output records (the "logs" route).
 
     ``records``: ``(name, t, u, y)`` tuples, one per experiment (for example one
@@ -257,5 +346,5 @@ def family_from_records(kind: str, records) -> EquivalentFamily:
         if len(examples) < _N_EXAMPLES:
             examples.append({"t": np.asarray(t, float), "u": np.asarray(u, float),
                              "y": np.asarray(y, float)})
-    return EquivalentFamily(kind, np.array(alphas, dtype=float), np.array(fits, dtype=float),
+    return FamilyResult(kind, np.array(alphas, dtype=float), np.array(fits, dtype=float),
                             conds, form=form, examples=tuple(examples))

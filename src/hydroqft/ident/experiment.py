@@ -44,7 +44,7 @@ from ..sim.closed_loop import Controllers, RigSetup, simulate
 from ..sim.metrics import step_metrics
 from ..sim.profiles import Segment
 from ..sim.result import SimulationResult
-from .equivalent import EquivalentFamily
+from .equivalent import FamilyResult
 from .golubev import GolubevEstimator
 
 #: p * t_s of a critically damped double pole at the 2 % band: (1 + x) exp(-x) = 0.02
@@ -200,8 +200,8 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
 
 
 @dataclass(frozen=True)
-class ExperimentalFamily(EquivalentFamily):
-    """An :class:`EquivalentFamily` plus what was skipped on the way."""
+class ExperimentalFamily(FamilyResult):
+    """A :class:`FamilyResult` plus what was skipped on the way."""
 
     skipped: tuple[dict[str, Any], ...] = field(default=(), repr=False)
 

@@ -1,4 +1,4 @@
-"""Plant-family files: an :class:`~hydroqft.ident.equivalent.EquivalentFamily` as TOML.
+"""Plant-family files: an :class:`~hydroqft.ident.equivalent.FamilyResult` as TOML.
 
 The file is what a QFT design file points at (the QFT loader reads the top-level ``tfs``
 and ``nominal``)::

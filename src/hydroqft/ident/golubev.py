@@ -280,6 +280,46 @@ class GolubevEstimator:
         self._fit_percents = result
         return result
 
+    # ---------------------------------------------------------------- predict
+    def predict(self, t, u) -> np.ndarray:
+        """Response of the fitted model :attr:`tf_` to the input ``u``, from rest.
+
+        The input is taken as linear between samples (first-order hold, exact for a
+        piecewise-linear input); the same simulation gives :attr:`fit_percent_`.
+
+        Parameters
+        ----------
+        t : array_like, s
+            Strictly increasing sample times (evenly spaced or not), at least 2.
+        u : array_like, input unit (e.g. V)
+            Input at the times ``t``, same length.
+
+        Returns
+        -------
+        numpy.ndarray, output unit (e.g. N or m)
+            The simulated output at the times ``t``.
+
+        Raises
+        ------
+        HydroqftError
+            When the estimator is not fitted, or ``t`` / ``u`` are not finite 1-D arrays
+            of one length with ``t`` strictly increasing.
+        """
+        self._require_fitted()
+        t = _as_signal(t, "t", None)
+        u = _as_signal(u, "u", None)
+        if t.size != u.size:
+            raise HydroqftError(f"mismatched lengths: len(t)={t.size}, len(u)={u.size}; "
+                                "give one input sample per time")
+        if t.size < 2:
+            raise HydroqftError(f"predict needs at least 2 samples, got {t.size}")
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            k = int(np.flatnonzero(dt <= 0)[0])
+            raise HydroqftError(f"t is not strictly increasing (t[{k + 1}]={t[k + 1]!r} <= "
+                                f"t[{k}]={t[k]!r}); sort the times and drop duplicates")
+        return _simulate(self.num_, self.den_, u, t)
+
     @property
     def fit_percent_(self) -> float:
         return self._compute_fit_percents()[0]

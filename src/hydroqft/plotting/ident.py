@@ -8,6 +8,10 @@ figures with :func:`hydroqft.plotting.rig.save_figure`.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from itertools import islice
+from typing import Any
+
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -17,15 +21,47 @@ _UNITS = {"force": ("N", "V"), "force-experiment": ("N", "V"), "position": ("mm"
 _SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
 
 
-def plot_family_bode(family, *, omega=None, figure: Figure | None = None) -> Figure:
-    """Magnitude (dB) and phase (deg) of every member of ``family``."""
-    from hydroqft.plotting.reproduce import bode_family
+def plot_family_bode(omega, response, title: str, *, ax=None) -> Figure:
+    """Magnitude (dB) and phase (deg) of every member of a family (Figs. 4.12, 4.14, 5.2).
 
-    if omega is None:
-        hi = 1e4 if family.kind.endswith("disturbance") else 1e3
-        omega = np.logspace(-2, np.log10(hi), 400)
-    return bode_family(family.transfer_functions, f"{family.kind} family",
-                       np.asarray(omega, dtype=float), figure=figure)
+    Parameters
+    ----------
+    omega : array_like, rad/s
+        Frequencies.
+    response : array_like, complex, shape (n_members, len(omega))
+        Frequency response of each member, e.g. from
+        :meth:`hydroqft.ident.equivalent.FamilyResult.frequency_response`.
+    title : str
+        Plot title (the member count is appended).
+    ax : (matplotlib.axes.Axes, matplotlib.axes.Axes), optional
+        Magnitude and phase axes to draw into (default: a new figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    w = np.asarray(omega, dtype=float)
+    h = np.atleast_2d(np.asarray(response))
+    if ax is None:
+        fig = Figure(figsize=(6.4, 4.6))
+        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    else:
+        ax_m, ax_p = ax
+        fig = ax_m.figure
+    for k, hk in enumerate(h):
+        ax_m.semilogx(w, 20 * np.log10(np.abs(hk)), lw=0.6, color="tab:blue", alpha=0.6,
+                      gid=f"member:{k}")
+        ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(hk))), lw=0.6, color="tab:blue",
+                      alpha=0.6)
+    ax_m.set_ylabel("magnitude [dB]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel("frequency [rad/s]")
+    ax_m.set_title(f"{title} ({len(h)} models)", fontsize=9)
+    for a in (ax_m, ax_p):
+        a.grid(True, which="both", lw=0.3)
+    if ax is None:
+        fig.tight_layout()
+    return fig
 
 
 def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:
@@ -49,19 +85,31 @@ def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:
     return fig
 
 
-def plot_identification(estimator, records, *, max_records: int = 6,
-                        figure: Figure | None = None) -> Figure:
-    """Measured against fitted response of a fitted :class:`GolubevEstimator`, one panel per
-    record (the first ``max_records``); ``records``: ``(name, t, u, y)`` tuples."""
-    from hydroqft.ident.golubev import _simulate
+def plot_identification(records: Iterable[tuple[str, Any, Any, Any]], *,
+                        max_records: int = 6, figure: Figure | None = None) -> Figure:
+    """Measured against fitted response, one panel per record.
 
-    recs = list(records)[:max_records]
+    Parameters
+    ----------
+    records : iterable of (str, array_like s, array_like, array_like)
+        ``(name, t, y_measured, y_fitted)`` per record, e.g. with ``y_fitted`` from
+        :meth:`hydroqft.ident.GolubevEstimator.predict`; only the first ``max_records``
+        are read (a lazy iterable computes no more than are drawn).
+    max_records : int
+        Panels at most.
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into (default: a new one).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    recs = list(islice(records, max_records))
     fig = figure if figure is not None else Figure(figsize=(8, 2.6 * len(recs)))
     axes = fig.subplots(len(recs), 1, squeeze=False)[:, 0]
-    for ax, (name, t, u, y) in zip(axes, recs, strict=True):
+    for ax, (name, t, y, y_fit) in zip(axes, recs, strict=True):
         ax.plot(t, y, color="k", lw=1.2, label="measured")
-        ax.plot(t, _simulate(estimator.num_, estimator.den_, u, t), color="tab:red", lw=1.0,
-                ls="--", label="fitted")
+        ax.plot(t, y_fit, color="tab:red", lw=1.0, ls="--", label="fitted")
         ax.set_title(name, fontsize=8)
         ax.legend(fontsize=7, frameon=False)
     axes[-1].set_xlabel("time [s]")
