@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from hydroqft.params.uncertainty import load_box
-from hydroqft.sweep import run_sweep, summarize
+from hydroqft.sweep import run_sweep
 
 
 def _peak_mib() -> dict[str, float]:
@@ -32,10 +32,10 @@ def _peak_mib() -> dict[str, float]:
 def _timed(n: int, workers: int, out: Path | None) -> tuple[float, dict]:
     box = load_box("4.2")
     t0 = time.perf_counter()
-    table = run_sweep("fig4.20", box, n, "lhs", seed=0, workers=workers, out_dir=out,
-                      progress=False)
+    result = run_sweep("fig4.20", box, n, "lhs", seed=0, workers=workers, out_dir=out,
+                       progress=False)
     wall = time.perf_counter() - t0
-    return wall, summarize(table)
+    return wall, result.summary()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -97,7 +97,7 @@ def scenario():
 @pytest.fixture(scope="module")
 def reference(scenario):
     """The in-process table of a 6-sample sweep (chunks of 2)."""
-    return run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2)
+    return run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2).to_pandas()
 
 
 def test_batch_equals_single_runs(scenario, reference):
@@ -142,7 +142,8 @@ def test_spec_is_configurable(reference):
 
 def test_process_pool_and_resume(scenario, reference, tmp_path):
     out = tmp_path / "sweep"
-    full = run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2, workers=2, out_dir=out)
+    full = run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2, workers=2,
+                     out_dir=out).to_pandas()
     pd.testing.assert_frame_equal(full, reference)
     chunks = sorted(out.glob("chunk-*.parquet"))
     assert [c.name for c in chunks] == ["chunk-00000.parquet", "chunk-00001.parquet",
@@ -157,15 +158,49 @@ def test_process_pool_and_resume(scenario, reference, tmp_path):
     # "interrupt": the last chunk never made it to disk
     chunks[-1].unlink()
     kept = {c.name: c.stat().st_mtime_ns for c in chunks[:-1]}
-    code, payload = sweep_main(scenario, 6, "lhs", 5, 1, None, out, True, True, box=BOX,
-                               chunk_size=2)
-    assert code == 0
+    payload = sweep_main(scenario, 6, "lhs", 5, 1, None, out, True, True, box=BOX,
+                         chunk_size=2).to_json()
     assert payload["computed_chunks"] == 1 and payload["resumed_chunks"] == 2
     assert {c.name: c.stat().st_mtime_ns for c in chunks[:-1]} == kept
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), reference)
     assert payload["samples"] == 6
     assert payload["pass_rate"] == payload["passed"] / 6
     assert str(out / "summary.json") in payload["files"]
+
+
+def test_sweep_result_carries_the_table_summary_and_plots(scenario, reference, tmp_path):
+    import dataclasses
+    import json
+
+    from hydroqft.sweep import SweepResult
+
+    out = tmp_path / "sr"
+    res = sweep_main(scenario, 6, "lhs", 5, 1, None, out, False, True, box=BOX, chunk_size=2,
+                     metric="overshoot_percent", plots=True)
+    assert isinstance(res, SweepResult) and res.names == tuple(BOX)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.metric = "settling_time"
+    # to_pandas: the table on disk (results.parquet), and a copy
+    pd.testing.assert_frame_equal(res.to_pandas(), pd.read_parquet(out / "results.parquet"))
+    pd.testing.assert_frame_equal(res.to_pandas(), reference)
+    copy = res.to_pandas()
+    copy.loc[0, "k_e"] = -1.0
+    assert res.table.loc[0, "k_e"] == reference.loc[0, "k_e"]
+    # to_json: summary.json less the wall time; the worst sample by the chosen metric
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk == json.loads(json.dumps(res.to_json()))
+    worst = reference["overshoot_percent"].idxmax()
+    assert res.summary()["worst"]["sample"] == int(reference.loc[worst, "sample"])
+    assert res.summary()["worst"]["value"] == reference.loc[worst, "overshoot_percent"]
+    assert res.summary()["passed"] == int(reference["passed"].sum())
+    assert {str(out / n) for n in ("histograms.png", "pass_fail.png", "summary.json")} \
+        <= set(res.files)
+    fig = res.plot("metric_vs_parameters")
+    ax = fig.axes[0]
+    xs = np.concatenate([c.get_offsets()[:, 0] for c in ax.collections])
+    assert sorted(xs) == sorted(reference[list(BOX)[0]])
+    with pytest.raises(HydroqftError, match="unknown sweep plot"):
+        res.plot("bogus")
 
 
 def test_process_pool_resubmits_a_chunk_whose_worker_died(scenario, reference, tmp_path,
@@ -189,7 +224,7 @@ def test_process_pool_resubmits_a_chunk_whose_worker_died(scenario, reference, t
 
     monkeypatch.setattr(R, "sample_metrics", dies_once)
     table = run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2, workers=2,
-                      progress=True)
+                      progress=True).to_pandas()
     assert marker.exists()
     pd.testing.assert_frame_equal(table, reference)
     assert "run" in capsys.readouterr().err  # the tqdm bar
@@ -200,7 +235,8 @@ def test_dask_local_cluster_matches(reference, tmp_path):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
         table = run_sweep("fig4.20", BOX, 6, "lhs", seed=5, chunk_size=2,
-                          scheduler=cluster.scheduler_address, out_dir=tmp_path / "d")
+                          scheduler=cluster.scheduler_address,
+                          out_dir=tmp_path / "d").to_pandas()
     pd.testing.assert_frame_equal(table, reference)
 
 
@@ -274,7 +310,7 @@ def test_supply_pressure_time_variation_in_a_sweep():
     from hydroqft.sweep import run_sweep, sample_metrics
 
     box = {"p_s_drop": (0.0, 0.5), "k_e": (3e4, 1e5)}
-    df = run_sweep("fig4.20", box, 4, "lhs", seed=5)
+    df = run_sweep("fig4.20", box, 4, "lhs", seed=5).to_pandas()
     assert list(df["p_s_drop"].between(0.0, 0.5)) == [True] * 4
     one = sample_metrics("fig4.20", {"p_s_drop": 0.5, "k_e": 7e4})
     none = sample_metrics("fig4.20", {"p_s_drop": 0.0, "k_e": 7e4})

@@ -317,9 +317,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
-    code, payload = sweep_main(args.scenario, args.samples, args.method, args.seed,
-                               args.workers, args.scheduler, args.out, args.resume, args.json,
-                               box=args.box, metric=args.metric, plots=args.out is not None)
+    result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
+                        args.scheduler, args.out, args.resume, args.json, box=args.box,
+                        metric=args.metric, plots=args.out is not None)
+    payload = result.to_json()
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
     else:
@@ -331,7 +332,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                   f"{worst.get('value')}  {worst.get('parameters')}")
         for f in payload.get("files", []):
             print(f"wrote {f}")
-    return code
+    return 0
 
 
 def cmd_worst_case(args: argparse.Namespace) -> int:

@@ -497,7 +497,7 @@ def _robustness(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
         entry: dict[str, Any] = {"box": getattr(box, "name", str(box))}
         for v, scv in variants.items():
             table = run_sweep(scv, box, n, "lhs", seed=ctx.cfg.family_seed, spec=spec,
-                              progress=False)
+                              progress=False).to_pandas()
             fname = f"{name}_{v}_sweep.csv"
             atomic_write_csv(tmp / fname, table)
             failed = table["failed"].astype(str)

@@ -1,17 +1,18 @@
 """Robustness at scale: parameter sweeps, pass/fail statistics and worst-case search.
 
 >>> from hydroqft.sweep import run_sweep, summarize, worst_case   # doctest: +SKIP
->>> table = run_sweep("fig4.20", "4.2", 1000, "lhs", seed=1, workers=2, out_dir="sweep")
->>> summarize(table)["pass_rate"]
+>>> result = run_sweep("fig4.20", "4.2", 1000, "lhs", seed=1, workers=2, out_dir="sweep")
+>>> result.summary()["pass_rate"]
+>>> table = result.to_pandas()
 >>> wc = worst_case("fig4.20", "4.2", "settling_time", start=table)
 >>> load_scenario("fig4.20", overrides=wc.as_overrides())
 """
 
 from .main import sweep_main
-from .runner import run_samples, run_sweep, sample_metrics, summarize
+from .runner import SweepResult, run_samples, run_sweep, sample_metrics, summarize
 from .samplers import METHODS, normalize_box, sample_box
 from .spec import PassSpec
 from .worst import WorstCase, worst_case
 
-__all__ = ["METHODS", "PassSpec", "WorstCase", "normalize_box", "run_samples", "run_sweep",
-           "sample_box", "sample_metrics", "summarize", "sweep_main", "worst_case"]
+__all__ = ["METHODS", "PassSpec", "SweepResult", "WorstCase", "normalize_box", "run_samples",
+           "run_sweep", "sample_box", "sample_metrics", "summarize", "sweep_main", "worst_case"]

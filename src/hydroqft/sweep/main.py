@@ -3,64 +3,54 @@
 from __future__ import annotations
 
 import io
-import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_bytes, atomic_write_json
-from .runner import DEFAULT_CHUNK_SIZE, _sweep, summarize
+from .runner import DEFAULT_CHUNK_SIZE, SweepResult, run_sweep
 from .spec import PassSpec
 
 __all__ = ["sweep_main"]
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    return obj
 
 
 def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: int | None = 0,
                workers: int = 1, scheduler: str | None = None, out: str | Path | None = None,
                resume: bool = False, json: bool = False, *, box: Any = "4.2",
                metric: str | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE,
-               spec: PassSpec | None = None, plots: bool = False) -> tuple[int, dict[str, Any]]:
-    """Run a sweep and summarize it; returns ``(exit_code, payload)``.
+               spec: PassSpec | None = None, plots: bool = False) -> SweepResult:
+    """Run a sweep, write its summary (and plots) under ``out``; returns the
+    :class:`~hydroqft.sweep.runner.SweepResult`.
 
-    ``payload``: ``samples``, ``passed``, ``pass_rate``, ``worst`` (sample index,
-    metric, value, parameters), ``files`` (written under ``out``: manifest,
-    chunks, ``results.parquet``, ``summary.json``, plots) and ``wall_time_s``.
-    The exit code is 0 when the sweep completed (whatever its pass rate); bad
-    input, an unreachable scheduler or an unusable ``out`` raise
+    Its :meth:`~hydroqft.sweep.runner.SweepResult.to_json` is the payload of
+    ``hydroqft sweep --json`` and of ``out/summary.json``: ``samples``, ``passed``,
+    ``pass_rate``, ``worst`` (sample index, metric, value, parameters), ``files``
+    (written under ``out``: manifest, chunks, ``results.parquet``, plots,
+    ``summary.json``), ``wall_time_s`` and the chunk counts. Bad input, an
+    unreachable scheduler or an unusable ``out`` raise
     :class:`~hydroqft.errors.HydroqftError` (one-line message) before any work.
     ``json`` only turns the progress bar off (the caller prints the payload);
     otherwise the bar shows when stderr is a terminal.
     """
-    outcome = _sweep(scenario, box, samples, method, seed, workers=workers,
-                     scheduler=scheduler, out_dir=out, resume=resume, chunk_size=chunk_size,
-                     spec=spec, progress=False if json else None)
-    summary = summarize(outcome.table, metric, outcome.names)
-    files = list(outcome.files)
+    result = run_sweep(scenario, box, samples, method, seed, workers=workers,
+                       scheduler=scheduler, out_dir=out, resume=resume, chunk_size=chunk_size,
+                       spec=spec, progress=False if json else None, metric=metric)
+    summary = result.summary()
+    files = list(result.files)
     if out is not None:
         out = Path(out)
         if plots:
-            from ..plotting.sweep import plot_histograms, plot_pass_fail_map
-
             m = summary["worst"]["metric"] if summary["worst"] else None
-            figs = {"histograms.png": plot_histograms(outcome.table)}
-            if m is not None and len(outcome.names) >= 2:
-                figs["pass_fail.png"] = plot_pass_fail_map(outcome.table, m, outcome.names)
+            figs = {"histograms.png": result.plot("histograms")}
+            if m is not None and len(result.names) >= 2:
+                figs["pass_fail.png"] = result.plot("pass_fail", metric=m)
             for name, fig in figs.items():
                 buf = io.BytesIO()
                 fig.savefig(buf, format="png", dpi=120)
                 atomic_write_bytes(out / name, buf.getvalue())
                 files.append(str(out / name))
         files.append(str(out / "summary.json"))
-    payload = _clean({**summary, "files": files, "wall_time_s": outcome.wall_time_s,
-                      "computed_chunks": outcome.computed_chunks,
-                      "resumed_chunks": outcome.resumed_chunks})
+    result = replace(result, files=tuple(files))
     if out is not None:
-        atomic_write_json(out / "summary.json", payload)
-    return 0, payload
+        atomic_write_json(out / "summary.json", result.to_json())
+    return result

@@ -38,7 +38,7 @@ from ..errors import HydroqftError
 from .samplers import BoxLike, normalize_box, sample_box
 from .spec import PassSpec
 
-__all__ = ["DEFAULT_CHUNK_SIZE", "SweepOutcome", "run_samples", "run_sweep", "sample_metrics",
+__all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "run_samples", "run_sweep", "sample_metrics",
            "summarize"]
 
 DEFAULT_CHUNK_SIZE = 250
@@ -274,16 +274,92 @@ def _execute_dask(job: _Job, chunks: list[Chunk], client: Any, done: Done) -> No
 
 
 # ----------------------------------------------------------------- the sweep
-@dataclass
-class SweepOutcome:
-    """A finished sweep: the table, the files written and the wall time."""
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    return obj
 
-    table: pd.DataFrame
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A finished sweep (what :func:`run_sweep` and :func:`run_samples` return).
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per sample, sorted by ``sample``: the parameters (SI units), every scalar
+        metric, ``passed``, ``failed`` and ``error`` (see :func:`run_sweep`).
+    names : tuple of str
+        The swept parameters (columns of ``table``).
+    files : tuple of str
+        Files written (manifest, chunks, ``results.parquet``; plots and ``summary.json``
+        for :func:`~hydroqft.sweep.main.sweep_main`).
+    wall_time_s : float, s
+        Wall time of the sweep.
+    computed_chunks, resumed_chunks : int
+        Chunks simulated in this call, and kept from an earlier one (``resume``).
+    metric : str, optional
+        The metric that ranks the worst sample in :meth:`summary` (default
+        ``settling_time`` when the table has it).
+    """
+
+    table: pd.DataFrame = field(repr=False)
     names: tuple[str, ...]
-    files: list[str] = field(default_factory=list)
+    files: tuple[str, ...] = ()
     wall_time_s: float = 0.0
     computed_chunks: int = 0
     resumed_chunks: int = 0
+    metric: str | None = None
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The sweep table (a copy; the same as ``results.parquet``)."""
+        return self.table.copy()
+
+    def summary(self) -> dict[str, Any]:
+        """Samples, passed, pass rate and the worst sample (:func:`summarize`)."""
+        return summarize(self.table, self.metric, self.names)
+
+    def to_json(self) -> dict[str, Any]:
+        """:meth:`summary` plus ``files``, ``wall_time_s`` and the chunk counts, JSON-safe
+        (NaN/inf as None): the payload of ``hydroqft sweep --json`` and ``summary.json``."""
+        return _clean({**self.summary(), "files": list(self.files),
+                       "wall_time_s": self.wall_time_s,
+                       "computed_chunks": self.computed_chunks,
+                       "resumed_chunks": self.resumed_chunks})
+
+    def plot(self, kind: str = "histograms", *, metric: str | None = None) -> Any:
+        """A figure of the sweep via :mod:`hydroqft.plotting.sweep`.
+
+        Parameters
+        ----------
+        kind : {"histograms", "pass_fail", "metric_vs_parameters"}
+            Histograms of every varying metric; the pass/fail map on the two parameters
+            most correlated with ``metric``; or ``metric`` against each parameter.
+        metric : str, optional
+            For ``pass_fail`` and ``metric_vs_parameters`` (default: the worst-ranking
+            metric of :meth:`summary`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..plotting import sweep as figures
+
+        if kind == "histograms":
+            return figures.plot_histograms(self.table)
+        if kind not in ("pass_fail", "metric_vs_parameters"):
+            raise HydroqftError(f"unknown sweep plot {kind!r}; use histograms, pass_fail or "
+                                "metric_vs_parameters")
+        if metric is None:
+            worst = self.summary()["worst"]
+            if worst is None:
+                raise HydroqftError("no metric to rank by; pass metric=NAME")
+            metric = worst["metric"]
+        if kind == "pass_fail":
+            return figures.plot_pass_fail_map(self.table, metric, self.names)
+        return figures.plot_metric_vs_parameters(self.table, metric, self.names)
 
 
 def _chunk_path(out_dir: Path, cid: int) -> Path:
@@ -304,7 +380,8 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
                 spec: PassSpec | None = None, workers: int = 1, scheduler: Any = None,
                 out_dir: str | Path | None = None, resume: bool = False,
                 chunk_size: int = DEFAULT_CHUNK_SIZE, progress: bool | None = None,
-                manifest: Mapping[str, Any] | None = None) -> SweepOutcome:
+                manifest: Mapping[str, Any] | None = None,
+                metric: str | None = None) -> SweepResult:
     """Simulate the given samples (``values`` is ``(N, len(names))``); see :func:`run_sweep`."""
     t0 = time.perf_counter()
     scenario = _resolve_scenario(scenario)
@@ -331,7 +408,7 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
     own_client = client is not None and client is not scheduler
     try:
         return _run(job, chunks, values, workers, client, out_dir, resume, chunk_size,
-                    progress, manifest, t0)
+                    progress, manifest, t0, metric)
     finally:
         if own_client:
             client.close()
@@ -339,7 +416,7 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
 
 def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, client: Any,
          out_dir: str | Path | None, resume: bool, chunk_size: int, progress: bool | None,
-         manifest: Mapping[str, Any] | None, t0: float) -> SweepOutcome:
+         manifest: Mapping[str, Any] | None, t0: float, metric: str | None) -> SweepResult:
     frames: dict[int, pd.DataFrame] = {}
     files: list[str] = []
     out = Path(out_dir) if out_dir is not None else None
@@ -417,15 +494,15 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
         table.to_parquet(buf, index=False, engine="pyarrow")
         atomic_write_bytes(out / RESULTS, buf.getvalue())
         files = [str(out / MANIFEST), *files, str(out / RESULTS)]
-    return SweepOutcome(table, job.names, files, time.perf_counter() - t0,
-                        computed_chunks=len(todo), resumed_chunks=resumed)
+    return SweepResult(table, job.names, tuple(files), time.perf_counter() - t0,
+                       computed_chunks=len(todo), resumed_chunks=resumed, metric=metric)
 
 
 def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method: str = "lhs",
               seed: int | None = 0, *, workers: int = 1, scheduler: Any = None,
               out_dir: str | Path | None = None, resume: bool = False,
               chunk_size: int = DEFAULT_CHUNK_SIZE, spec: PassSpec | None = None,
-              progress: bool | None = None) -> pd.DataFrame:
+              progress: bool | None = None, metric: str | None = None) -> SweepResult:
     """Sample ``box`` and simulate the scenario's first run at every sample.
 
     Parameters
@@ -453,21 +530,24 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
         Pass/fail limits (default :class:`PassSpec()`).
     progress : bool, optional
         tqdm progress bar on stderr (default: when stderr is a terminal).
+    metric : str, optional
+        The metric that ranks the worst sample in :meth:`SweepResult.summary`.
 
     Returns
     -------
-    pandas.DataFrame
-        One row per sample, sorted by ``sample``: the parameters, every scalar
-        metric, ``passed``, ``failed`` (names of the failed checks, ``;``-joined)
-        and ``error`` (empty unless the simulation raised).
+    SweepResult
+        Its :meth:`~SweepResult.to_pandas` table has one row per sample, sorted by
+        ``sample``: the parameters, every scalar metric, ``passed``, ``failed`` (names
+        of the failed checks, ``;``-joined) and ``error`` (empty unless the simulation
+        raised).
     """
     return _sweep(scenario, box, n_samples, method, seed, workers=workers, scheduler=scheduler,
                   out_dir=out_dir, resume=resume, chunk_size=chunk_size, spec=spec,
-                  progress=progress).table
+                  progress=progress, metric=metric)
 
 
 def _sweep(scenario: Any, box: BoxLike, n_samples: int | None, method: str,
-           seed: int | None, **kw: Any) -> SweepOutcome:
+           seed: int | None, **kw: Any) -> SweepResult:
     scenario = _resolve_scenario(scenario)
     b = normalize_box(box)
     values, names = sample_box(b, n_samples, method, seed)
