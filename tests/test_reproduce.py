@@ -11,7 +11,16 @@ import pytest
 from hydroqft.cli import main
 from hydroqft.reproduce import load_config, pipeline
 from hydroqft.reproduce.report import SECTIONS
-from hydroqft.reproduce.thesis import THESIS_VALUES, ours
+from hydroqft.reproduce.steps import (
+    ContactStep,
+    FamiliesStep,
+    FamilyEntry,
+    RunInfo,
+    RunSummary,
+    ScenarioEntry,
+    StepStatus,
+)
+from hydroqft.reproduce.thesis import THESIS_VALUES, compare
 
 OPTIONAL_ITEMS = {"force-disturbance", "position-disturbance", "force_linear",
                   "switching and mode poles", "force Nichols chart",
@@ -90,21 +99,66 @@ def test_thesis_table_has_every_row(quick_run):
     for ref in ("(4.36)", "(4.46)", "(4.53)", "(5.9)", "(5.15)", "(4.54)", "(4.55)",
                 "(5.20)", "(5.21)", "Table 6.1 step 2"):
         assert ref in refs
+    by_key = {r["key"]: r for r in rows}
     for key in ("families.force.ranges.alpha_1", "coefficients.force.G.gain",
                 "scenarios.fig4.20.thesis.settling_time",
                 "contact.table6.1.thesis.steps.1.final_value"):
-        assert ours(summary, key) is not None, key
+        assert by_key[key]["hydroqft"] is not None, key
+    # each row's key names where the same value sits in summary.json
+    for r in rows:
+        assert _at(summary, r["key"]) == r["hydroqft"], r["key"]
+        if r.get("alt_key"):
+            assert _at(summary, r["alt_key"]) == r["hydroqft_designed"], r["alt_key"]
+
+
+def _at(node, key):
+    """The value at a dotted path of summary.json (scenario names hold dots, list indices
+    are numbers); raises KeyError when the path does not exist."""
+    parts = key.split(".")
+    i = 0
+    while i < len(parts):
+        if isinstance(node, list):
+            node, i = node[int(parts[i])], i + 1
+            continue
+        for j in range(len(parts), i, -1):
+            if ".".join(parts[i:j]) in node:
+                node, i = node[".".join(parts[i:j])], j
+                break
+        else:
+            raise KeyError(key)
+    return node
 
 
 def test_json_summary_on_stdout(tmp_path, capsys, monkeypatch):
     # --json with a stubbed pipeline: the payload shape only (the real run is above)
     def fake(out_dir, quick, config, progress):
-        return pipeline.ReproduceResult(tmp_path, True, [], {"headline": {"x": 1}},
-                                        None)
+        return pipeline.ReproduceResult(tmp_path, True, _run_with_table61(), None)
     monkeypatch.setattr("hydroqft.reproduce.reproduce", fake)
     assert main(["reproduce", "--quick", "--json", "--out", str(tmp_path)]) == 0
     payload = json.loads(capsys.readouterr().out)
-    assert payload["ok"] is True and payload["headline"] == {"x": 1}
+    assert payload["ok"] is True
+    assert payload["headline"] == {"table6.1.thesis.targets_met": True}
+    assert payload["steps"][0]["name"] == "contact"
+
+
+_INFO = RunInfo(version="0", quick=True, config={}, samples=2, outputs=1, maxiter=5, seed=0)
+
+
+def _run_with_table61(**contact) -> RunSummary:
+    entry = ScenarioEntry(name="table6.1", title="Table 6.1", figure=None, control="contact",
+                          runs=("run",), thesis={"rebounds": 0, "steps": []},
+                          thesis_runs={"run": {"rebounds": 0, "approach_velocity": 0.125,
+                                               "switches": 1, "contact_events": []}},
+                          plot="", files=(),
+                          targets={"thesis": {"all_met": True, "steps": [
+                              {"step": 1, "controlled": "force", "target": 500.0,
+                               "final_value": 499.0, "error": -1.0, "tolerance": 10.0,
+                               "met": True}]}})
+    step = ContactStep({"table6.1": entry}, total_rebounds=0, filippov_all=True,
+                       switching={"status": "pending", "reason": "no module"},
+                       mode_poles={"status": "pending", "reason": "no module"}, **contact)
+    return RunSummary(_INFO, (StepStatus(4, "contact", "contact task", "ok", None, 1.0),),
+                      contact=step)
 
 
 @pytest.mark.parametrize("text, needle", [
@@ -181,14 +235,59 @@ def test_optional_family_kind_is_skipped_not_fatal():
 def test_report_marks_missing_parts_pending(tmp_path):
     from hydroqft.reproduce.report import render
 
-    summary = {"steps": [{"index": 4, "name": "contact", "title": "contact task",
-                          "status": "ok", "error": None, "seconds": 1.0, "skipped": []}],
-               "contact": {"switching": {"status": "pending", "reason": "no module"},
-                           "mode_poles": {"status": "pending", "reason": "no module"}}}
-    html = render(tmp_path, summary)
+    html = render(tmp_path, _run_with_table61())
     assert "pending: no module" in html
     for heading in SECTIONS:
         assert f">{heading}</h2>" in html
+
+
+def test_report_renders_from_step_results(tmp_path):
+    """The report reads the step results' attributes: a family's ranges and fit, the
+    Table 6.1 check and the contact runs appear as computed."""
+    import numpy as np
+
+    from hydroqft.ident.equivalent import FamilyResult
+    from hydroqft.reproduce.report import render
+
+    fam = FamilyResult("force", np.array([[2.0e4, 0.01, 20.0], [3.0e4, 0.02, 40.0]]),
+                       np.array([99.25, 97.5]), [{}, {}])
+    fams = FamiliesStep({"force": FamilyEntry("force", fam, {"alpha_1": [1.7e4, 2.59e5]}),
+                         "position-disturbance": FamilyEntry(
+                             "position-disturbance", None, {}, reason="not of the form")})
+    run = RunSummary(_INFO, (StepStatus(1, "families", "LTI-equivalent families", "ok"),),
+                     families=fams, contact=_run_with_table61().contact)
+    html = render(tmp_path, run)
+    assert "<td>[2e+04, 3e+04]</td><td>[1.7e+04, 2.59e+05]</td>" in html
+    assert "2 models, worst fit 97.5 %" in html
+    assert "not of the form" in html
+    assert "Table 6.1 targets, thesis G/F: met" in html
+    assert '<td class="num">499</td>' in html and '<td class="num">0.125</td>' in html
+    # the thesis table reads the same objects: ours next to the thesis's value
+    rows = {r["key"]: r for r in compare(run)}
+    assert rows["families.force.ranges.alpha_3"]["hydroqft"] == [20.0, 40.0]
+    assert rows["families.position-disturbance.ranges.alpha_1"]["hydroqft"] is None
+    assert rows["contact.total_rebounds"]["hydroqft"] == 0
+    assert rows["qft.force.ours.satisfied"]["hydroqft"] is None      # no QFT step: None
+    summary = run.to_json()
+    assert summary["families"]["force"]["ranges"]["alpha_1"] == [2.0e4, 3.0e4]
+    assert summary["contact"]["table6.1"]["thesis"]["targets"]["all_met"] is True
+
+
+def test_a_renamed_step_attribute_fails_loudly(tmp_path):
+    """No silent None: a step result without the attribute the report reads raises."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hydroqft.reproduce.report import render
+
+    run = _run_with_table61()
+    broken = dataclasses.replace(run, contact=SimpleNamespace(
+        **{k: v for k, v in vars(run.contact).items() if k != "total_rebounds"},
+        rebounds_total=0))
+    with pytest.raises(AttributeError, match="total_rebounds"):
+        compare(broken)
+    with pytest.raises(AttributeError, match="total_rebounds"):
+        render(tmp_path, broken)
 
 
 def test_families_step_is_deterministic(tmp_path):
@@ -196,8 +295,8 @@ def test_families_step_is_deterministic(tmp_path):
 
     def run(name):
         ctx = pipeline._Ctx(out=tmp_path / name, cfg=ReproduceConfig(), quick=True,
-                            progress=False, samples=2, outputs=1, maxiter=5, summary={})
-        return pipeline._step_families(ctx)["families"]
+                            progress=False, samples=2, outputs=1, maxiter=5)
+        return pipeline._step_families(ctx).to_json()["families"]
 
     a, b = run("a"), run("b")
     assert a == b

@@ -420,14 +420,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(json.dumps(_clean(payload), indent=2))
     else:
         for st in res.steps:
-            secs = "" if st["seconds"] is None else f" ({st['seconds']:.1f} s)"
-            print(f"  {st['index']}. {st['title']}: {st['status']}{secs}")
+            secs = "" if st.seconds is None else f" ({st.seconds:.1f} s)"
+            print(f"  {st.index}. {st.title}: {st.status}{secs}")
         for key, val in payload["headline"].items():
             print(f"  {key}: {val}")
         if res.report is not None:
             print(f"report: {res.report}")
     if not res.ok:
-        idx = next(s["index"] for s in res.steps if s["name"] == res.failed_step)
+        idx = res.run.step(res.failed_step).index
         print(f"hydroqft: error: reproduce step {idx} ({res.failed_step}) failed: "
               f"{res.error}", file=sys.stderr)
         return 1

@@ -20,7 +20,6 @@ whatever happened, with what exists.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -33,6 +32,26 @@ import numpy as np
 from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
 from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
+from .steps import (
+    CExport,
+    ContactStep,
+    ControllerCoefficients,
+    FamiliesStep,
+    FamilyEntry,
+    ModeCoefficients,
+    QftDesigns,
+    QftStep,
+    RobustnessEntry,
+    RobustnessRun,
+    RobustnessStep,
+    RunInfo,
+    RunSummary,
+    ScenarioEntry,
+    ScenariosStep,
+    StepStatus,
+    qft_report_json,
+    summary_json_safe,
+)
 
 __all__ = ["STEPS", "ReproduceResult", "reproduce"]
 
@@ -58,26 +77,51 @@ FORCE_TOL = 0.02
 POSITION_TOL = 0.5e-3
 
 
-@dataclass
+@dataclass(frozen=True)
 class ReproduceResult:
-    """What :func:`reproduce` did: per-step status, the summary and the files."""
+    """What :func:`reproduce` did: the typed step results and statuses (``run``), the
+    report written and the first failure.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The output folder.
+    ok : bool
+        Every step succeeded.
+    run : RunSummary
+        Settings, step statuses and step results; ``run.to_json()`` is ``summary.json``.
+    report : pathlib.Path or None
+        ``report.html`` when written.
+    failed_step, error : str or None
+        The first step that failed and its one-line error.
+    wall_time : float, s
+        Wall time of the whole run.
+    """
 
     out_dir: Path
     ok: bool
-    steps: list[dict[str, Any]]
-    summary: dict[str, Any]
+    run: RunSummary
     report: Path | None
     failed_step: str | None = None
     error: str | None = None
     wall_time: float = 0.0
+
+    @property
+    def steps(self) -> tuple[StepStatus, ...]:
+        return self.run.steps
+
+    @property
+    def timings(self) -> dict[str, float | None]:
+        """Wall time of each step (s), by name."""
+        return {s.name: s.seconds for s in self.run.steps}
 
     def to_json(self) -> dict[str, Any]:
         return {"ok": self.ok, "out_dir": str(self.out_dir),
                 "report": None if self.report is None else str(self.report),
                 "summary": str(self.out_dir / "summary.json"),
                 "failed_step": self.failed_step, "error": self.error,
-                "steps": self.steps, "headline": self.summary.get("headline", {}),
-                "wall_time_s": self.wall_time}
+                "steps": [s.to_json() for s in self.run.steps],
+                "headline": self.run.headline(), "wall_time_s": self.wall_time}
 
 
 @dataclass
@@ -89,7 +133,9 @@ class _Ctx:
     samples: int
     outputs: int
     maxiter: int | None
-    summary: dict[str, Any]
+    info: RunInfo | None = None
+    steps: list[StepStatus] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
     step: str = ""
     index: int = 0
     families: dict[str, Any] = field(default_factory=dict)
@@ -107,23 +153,13 @@ class _Ctx:
         return tqdm(items, desc=f"[{self.index}/{len(STEPS)}] {desc}", leave=False,
                     disable=not (self.progress and sys.stderr.isatty()), file=sys.stderr)
 
-
-def _clean(obj: Any) -> Any:
-    """JSON-safe: numpy -> python, NaN/inf -> None, tuples -> lists, drop wall times."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items() if k not in ("wall_time_s",
-                                                                       "wall_time")}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, complex):
-        return [_clean(obj.real), _clean(obj.imag)]
-    if hasattr(obj, "item") and not isinstance(obj, str):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    def snapshot(self) -> RunSummary:
+        """The run so far as a :class:`RunSummary`."""
+        assert self.info is not None
+        r = self.results
+        return RunSummary(self.info, tuple(self.steps), families=r.get("families"),
+                          qft=r.get("qft"), scenarios=r.get("scenarios"),
+                          contact=r.get("contact"))
 
 
 def _one_line(exc: BaseException) -> str:
@@ -153,16 +189,12 @@ def _family_file_writer():
 def _thesis_ranges(kind: str) -> dict[str, Any]:
     from .thesis import THESIS_VALUES
 
-    out: dict[str, Any] = {}
-    for row in THESIS_VALUES:
-        prefix = f"families.{kind}.ranges."
-        if row["key"].startswith(prefix):
-            out[row["key"][len(prefix):]] = row["value"]
-    return out
+    return {row.family_range[1]: row.value for row in THESIS_VALUES
+            if row.family_range is not None and row.family_range[0] == kind}
 
 
-def _step_families(ctx: _Ctx) -> dict[str, Any]:
-    from ..ident.equivalent import model_based_family
+def _step_families(ctx: _Ctx) -> FamiliesStep:
+    from ..ident.equivalent import THESIS_RANGES, model_based_family
     from ..ident.experiment import experimental_family
     from ..plotting import reproduce as figures
 
@@ -171,7 +203,7 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
              ("position-disturbance", True), ("force-experiment", False),
              ("position-experiment", False)]
     writer = _family_file_writer()
-    out: dict[str, Any] = {}
+    out: dict[str, FamilyEntry] = {}
     skipped = []
     with staged_directory(ctx.out / "families") as tmp:
         for kind, optional in ctx.bar(kinds, "families"):
@@ -193,28 +225,27 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
                     fam, reason = build(), None
             if fam is None:
                 skipped.append({"item": kind, "reason": reason})
-                out[kind] = {"status": "skipped", "reason": reason,
-                             "thesis_ranges": _thesis_ranges(kind)}
+                out[kind] = FamilyEntry(kind, None, _thesis_ranges(kind), reason=reason)
                 ctx.log(f"families: {kind} skipped ({reason})")
                 continue
             ctx.families[kind] = fam
-            payload = fam.to_json()
-            payload["thesis_ranges"] = _thesis_ranges(kind) or payload.get("thesis_ranges")
-            payload["status"] = "ok"
+            entry = FamilyEntry(kind, fam, _thesis_ranges(kind) or {
+                k: list(v) for k, v in THESIS_RANGES[fam.kind].items()})
+            payload = {k: v for k, v in entry.to_json().items() if k != "files"}
             atomic_write_json(tmp / f"{kind}_family.json",
-                              _clean({**payload, "alphas": fam.alphas.tolist(),
-                                      "fit_percent": fam.fit_percent.tolist(),
-                                      "conditions": fam.conditions}))
-            payload["files"] = [f"families/{kind}_family.json"]
+                              summary_json_safe({**payload, "alphas": fam.alphas.tolist(),
+                                                 "fit_percent": fam.fit_percent.tolist(),
+                                                 "conditions": fam.conditions}))
+            files = [f"families/{kind}_family.json"]
             if writer is not None:
                 writer(tmp / f"{kind}_family.toml", fam)
-                payload["files"].append(f"families/{kind}_family.toml")
+                files.append(f"families/{kind}_family.toml")
             atomic_write_bytes(tmp / f"{kind}_bode.png", figures.png_bytes(
                 figures.bode_family(fam.transfer_functions, f"{kind} family")))
-            payload["files"].append(f"families/{kind}_bode.png")
-            out[kind] = payload
+            files.append(f"families/{kind}_bode.png")
+            out[kind] = dataclasses.replace(entry, files=tuple(files))
             ctx.log(f"families: {kind} ({payload['pairs']} models)", time.perf_counter() - t0)
-    return {"families": out, "_skipped": skipped}
+    return FamiliesStep(out, tuple(skipped))
 
 
 # ----------------------------------------------------------------------- step 2
@@ -224,24 +255,25 @@ def _tf(d: dict[str, Any] | None):
     return None if d is None else TransferFunction(d["num"], d["den"])
 
 
-def coefficients(tf) -> dict[str, Any] | None:
+def coefficients(tf) -> ControllerCoefficients | None:
     """Thesis normalized form of a controller or prefilter, plus the (wn, zeta) of its
     two non-origin poles when it has exactly two (the form of (4.54), (5.20))."""
     if tf is None:
         return None
     nf = tf.to_normalized()
-    out: dict[str, Any] = {"gain": float(nf.gain), "integrators": int(nf.integrators),
-                           "zeros": sorted(float(z) for z in nf.zeros),
-                           "poles": sorted(float(p) for p in nf.poles),
-                           "complex_poles": [list(map(float, c)) for c in nf.complex_poles],
-                           "normalized": str(nf)}
+    wn = zeta = None
     p = np.asarray(tf.poles())
     p = p[np.abs(p) > 1e-9 * max(1.0, float(np.max(np.abs(p))) if p.size else 1.0)]
     if p.size == 2:
         c = np.real(np.poly(p))
         wn = float(np.sqrt(c[2]))
-        out["wn"], out["zeta"] = wn, float(c[1] / (2.0 * wn))
-    return out
+        zeta = float(c[1] / (2.0 * wn))
+    return ControllerCoefficients(
+        gain=float(nf.gain), integrators=int(nf.integrators),
+        zeros=tuple(sorted(float(z) for z in nf.zeros)),
+        poles=tuple(sorted(float(p) for p in nf.poles)),
+        complex_poles=tuple(tuple(map(float, c)) for c in nf.complex_poles),
+        normalized=str(nf), wn=wn, zeta=zeta)
 
 
 def _spread_members(fam, n: int = 4) -> list:
@@ -266,17 +298,18 @@ def _nichols_png(d, G) -> bytes:
     return figures.png_bytes(fig)
 
 
-def _brief(rep: dict[str, Any]) -> dict[str, Any]:
-    return {k: rep.get(k) for k in ("source", "nominal_stable", "family_stable",
-                                   "satisfied", "ok", "specs", "controller", "prefilter")}
+def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
+    for variant, rep in designs.reports().items():
+        atomic_write_json(tmp / f"{prefix}_{variant}.json",
+                          summary_json_safe(qft_report_json(rep)))
 
 
-def _step_qft(ctx: _Ctx) -> dict[str, Any]:
+def _step_qft(ctx: _Ctx) -> QftStep:
     from ..control.library import get
     from ..qft.design import analyze, available_designs, design, load_design, with_family
 
-    qft: dict[str, Any] = {}
-    coeffs: dict[str, Any] = {}
+    designs: dict[str, QftDesigns] = {}
+    coeffs: dict[str, ModeCoefficients] = {}
     skipped = []
     seed = ctx.cfg.qft_seed
     with staged_directory(ctx.out / "qft") as tmp:
@@ -295,56 +328,46 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
             ours = design(d, seed=seed, maxiter=ctx.maxiter)
-            entry = {"design_file": file, "family": "+".join([kind, *extra]),
-                     "disturbance_family": dkind if dist is not None else
-                     f"{file} file's (no {dkind} family)",
-                     "ours": ours,
-                     "thesis_on_our_family": analyze(d),
-                     "thesis_on_thesis_family": analyze(base)}
-            if not ctx.quick:
-                entry["ours_on_thesis_family"] = design(base, seed=seed)
-            G, F = _tf(ours["controller"]), _tf(ours["prefilter"])
+            entry = QftDesigns(
+                design_file=file, family="+".join([kind, *extra]),
+                disturbance_family=dkind if dist is not None else
+                f"{file} file's (no {dkind} family)",
+                ours=ours, thesis_on_our_family=analyze(d),
+                thesis_on_thesis_family=analyze(base),
+                ours_on_thesis_family=None if ctx.quick else design(base, seed=seed))
+            ours_json = qft_report_json(ours)
+            G, F = _tf(ours_json["controller"]), _tf(ours_json["prefilter"])
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
-            coeffs[mode] = {"G": coefficients(G), "F": coefficients(F),
-                            "thesis_G": coefficients(thesis_G),
-                            "thesis_F": coefficients(thesis_F),
-                            "thesis_names": [base.thesis_G, base.thesis_F]}
-            for variant, rep in entry.items():
-                if isinstance(rep, dict):
-                    atomic_write_json(tmp / f"{mode}_{variant}.json", _clean(rep))
+            coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
+                                            coefficients(thesis_G), coefficients(thesis_F),
+                                            (base.thesis_G, base.thesis_F))
+            _write_reports(tmp, mode, entry)
             try:
                 atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
-                entry["nichols"] = f"qft/{mode}_nichols.png"
+                entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
-                entry["nichols"] = None
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
-            qft[mode] = {k: (_brief(v) if isinstance(v, dict) else v) for k, v in entry.items()}
-            ctx.log(f"QFT designs: {mode} (satisfied: {ours['satisfied']})",
+            designs[mode] = entry
+            ctx.log(f"QFT designs: {mode} (satisfied: {ours_json['satisfied']})",
                     time.perf_counter() - t0)
         if "force_linear" in available_designs():
             t0 = time.perf_counter()
             base = load_design("force_linear")
-            entry = {"design_file": "force_linear",
-                     "thesis_on_thesis_family": analyze(base)}
-            if not ctx.quick:
-                entry["ours_on_thesis_family"] = design(base, seed=seed)
-            for variant, rep in entry.items():
-                if isinstance(rep, dict):
-                    atomic_write_json(tmp / f"force_linear_{variant}.json", _clean(rep))
-            qft["force_linear"] = {k: (_brief(v) if isinstance(v, dict) else v)
-                                   for k, v in entry.items()}
+            entry = QftDesigns(design_file="force_linear",
+                               thesis_on_thesis_family=analyze(base),
+                               ours_on_thesis_family=None if ctx.quick else
+                               design(base, seed=seed))
+            _write_reports(tmp, "force_linear", entry)
+            designs["force_linear"] = entry
             ctx.log("QFT designs: force_linear", time.perf_counter() - t0)
         else:
             skipped.append({"item": "force_linear", "reason": "design file force_linear is "
                             "not shipped in hydroqft/qft/data"})
-        controllers = {m: {k: (None if v is None else {"num": list(map(float, v.num)),
-                                                         "den": list(map(float, v.den)),
-                                                         "normalized": str(v)})
-                           for k, v in c.items()} for m, c in ctx.controllers.items()}
-        atomic_write_json(tmp / "controllers.json", controllers)
-    return {"qft": qft, "coefficients": coeffs, "controllers": controllers,
-            "_skipped": skipped}
+        step = QftStep(designs, coeffs, {m: dict(c) for m, c in ctx.controllers.items()},
+                       tuple(skipped))
+        atomic_write_json(tmp / "controllers.json", step.controllers_json())
+    return step
 
 
 # ----------------------------------------------------------------------- step 3
@@ -408,13 +431,15 @@ def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
     return sc, results
 
 
-def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict[str, Any]:
+def _scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
+                      results: dict[str, Any]) -> ScenarioEntry:
+    """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
+    entry names them under ``folder_name/name``."""
     from ..plotting import reproduce as figures
     from ..sim.runner import _slug
 
     control = sc.runs[0][1].control
-    entry: dict[str, Any] = {"title": sc.title, "figure": sc.figure, "control": control,
-                             "runs": [label for label, _ in sc.runs]}
+    entry: dict[str, Any] = {}
     folder = tmp / name
     files = []
     for v, result in results.items():
@@ -427,15 +452,19 @@ def _scenario_outputs(tmp: Path, name: str, sc, results: dict[str, Any]) -> dict
         first = result.results[0][0]
         entry["ours" if v == "hydroqft" else "thesis"] = per_run[first]
         entry[f"{'ours' if v == 'hydroqft' else 'thesis'}_runs"] = per_run
-        atomic_write_json(folder / f"{v}_metrics.json", _clean(result.metrics))
+        atomic_write_json(folder / f"{v}_metrics.json", summary_json_safe(result.metrics))
         files.append(f"{name}/{v}_metrics.json")
     labels = {("hydroqft" if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
         figures.scenario_overlay(sc.title, control, labels)))
     files.append(f"{name}/{name}.png")
-    entry["plot"] = f"{name}/{name}.png"
-    entry["files"] = files
-    return _clean(entry)
+    entry = summary_json_safe(entry)
+    return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
+                         runs=tuple(label for label, _ in sc.runs), thesis=entry["thesis"],
+                         thesis_runs=entry["thesis_runs"], ours=entry.get("ours"),
+                         ours_runs=entry.get("ours_runs"),
+                         plot=f"{folder_name}/{name}/{name}.png",
+                         files=tuple(f"{folder_name}/{f}" for f in files))
 
 
 def _scenario_names(ctx: _Ctx) -> list[str]:
@@ -448,27 +477,24 @@ def _scenario_names(ctx: _Ctx) -> list[str]:
     return [n for n in builtin_names() if load_scenario(n).runs[0][1].control != "open_loop"]
 
 
-def _step_scenarios(ctx: _Ctx) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+def _step_scenarios(ctx: _Ctx) -> ScenariosStep:
+    out: dict[str, ScenarioEntry] = {}
     rows = []
     with staged_directory(ctx.out / "scenarios") as tmp:
         for name in ctx.bar(_scenario_names(ctx), "scenarios"):
             t0 = time.perf_counter()
             sc, results = _run_pair(ctx, name)
-            entry = _scenario_outputs(tmp, name, sc, results)
-            entry["files"] = [f"scenarios/{f}" for f in entry["files"]]
-            entry["plot"] = f"scenarios/{entry['plot']}"
+            entry = _scenario_outputs(tmp, "scenarios", name, sc, results)
             out[name] = entry
-            for v in ("thesis", "ours"):
-                if v in entry:
-                    rows.append({"scenario": name, "controllers": v,
-                                 **{k: entry[v].get(k) for k in (*_HEAD, "peak_velocity")}})
+            for v, (first, _) in entry.variants().items():
+                rows.append({"scenario": name, "controllers": v,
+                             **{k: first[k] for k in (*_HEAD, "peak_velocity")}})
             ctx.log(f"scenarios: {name}", time.perf_counter() - t0)
         import pandas as pd
 
         atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
         robustness = _robustness(ctx, tmp)
-    return {"scenarios": out, "robustness": robustness}
+    return ScenariosStep(out, robustness)
 
 
 #: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)
@@ -476,7 +502,7 @@ ROBUSTNESS = (("fig4.20", "force"), ("fig5.7", "position"))
 _DEFAULT_BOXES = {"force": "4.2", "position": "5.1"}
 
 
-def _robustness(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
+def _robustness(ctx: _Ctx, tmp: Path) -> RobustnessStep:
     """The thesis's controllers and ours on the nonlinear rig over the uncertainty boxes
     (Latin hypercube, the sweep's default pass/fail limits: 2 % settling <= 1.5 s,
     overshoot <= 5 %, steady-state error <= 2 %, Tu/Tl envelope within 2 %)."""
@@ -485,8 +511,7 @@ def _robustness(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
 
     n = 40 if ctx.quick else 400
     spec = PassSpec()
-    out: dict[str, Any] = {"samples": n, "method": "lhs", "seed": ctx.cfg.family_seed,
-                           "limits": dataclasses.asdict(spec), "runs": {}}
+    runs: dict[str, RobustnessEntry] = {}
     for name, kind in ROBUSTNESS:
         t0 = time.perf_counter()
         box = ctx.cfg.boxes.get(kind) or _DEFAULT_BOXES[kind]
@@ -494,28 +519,31 @@ def _robustness(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
         variants = {"thesis": sc}
         if ctx.controllers:
             variants["ours"] = _with_ours(sc, ctx.controllers)
-        entry: dict[str, Any] = {"box": getattr(box, "name", str(box))}
+        pairs: dict[str, RobustnessRun] = {}
         for v, scv in variants.items():
-            table = run_sweep(scv, box, n, "lhs", seed=ctx.cfg.family_seed, spec=spec,
-                              progress=False).to_pandas()
+            sweep = run_sweep(scv, box, n, "lhs", seed=ctx.cfg.family_seed, spec=spec,
+                              progress=False)
+            table = sweep.to_pandas()
             fname = f"{name}_{v}_sweep.csv"
             atomic_write_csv(tmp / fname, table)
             failed = table["failed"].astype(str)
             checks = sorted({c for f in failed for c in f.split(";") if c})
-            entry[v] = {
-                "pass_rate": float(table["passed"].mean()),
-                "worst_settling_time": _max(table, "settling_time"),
-                "never_settled": int(table["settling_time"].isna().sum())
+            pairs[v] = RobustnessRun(
+                pass_rate=float(table["passed"].mean()),
+                worst_settling_time=_max(table, "settling_time"),
+                never_settled=int(table["settling_time"].isna().sum())
                 if "settling_time" in table.columns else None,
-                "worst_overshoot_percent": _max(table, "overshoot_percent"),
-                "failed_checks": {c: int(sum(c in f.split(";") for f in failed))
-                                  for c in checks},
-                "errors": int((table["error"].astype(str) != "").sum()),
-                "file": f"scenarios/{fname}"}
-        out["runs"][name] = entry
+                worst_overshoot_percent=_max(table, "overshoot_percent"),
+                failed_checks={c: int(sum(c in f.split(";") for f in failed))
+                               for c in checks},
+                errors=int((table["error"].astype(str) != "").sum()),
+                file=f"scenarios/{fname}", sweep=sweep)
+        runs[name] = RobustnessEntry(getattr(box, "name", str(box)), pairs["thesis"],
+                                     pairs.get("ours"))
         ctx.log(f"scenarios: robustness sweep {name} ({n} samples per controller pair)",
                 time.perf_counter() - t0)
-    return out
+    return RobustnessStep(samples=n, method="lhs", seed=ctx.cfg.family_seed,
+                          limits=dataclasses.asdict(spec), runs=runs)
 
 
 def _max(table, col: str) -> float | None:
@@ -555,24 +583,22 @@ def _contact_module():
     return contact
 
 
-def _step_contact(ctx: _Ctx) -> dict[str, Any]:
+def _step_contact(ctx: _Ctx) -> ContactStep:
     from ..control.library import PAIRS, get
 
     names = list(ctx.cfg.contact_scenarios or CONTACT_SCENARIOS)
-    out: dict[str, Any] = {}
+    out: dict[str, ScenarioEntry] = {}
     skipped = []
     rebounds, filippov = 0, True
+    c_export = None
     with staged_directory(ctx.out / "contact") as tmp:
         for name in ctx.bar(names, "contact"):
             t0 = time.perf_counter()
             sc, results = _run_pair(ctx, name)
-            entry = _scenario_outputs(tmp, name, sc, results)
-            entry["files"] = [f"contact/{f}" for f in entry["files"]]
-            entry["plot"] = f"contact/{entry['plot']}"
-            for v in ("thesis", "ours"):
-                if v not in entry:
-                    continue
-                for rm in entry[f"{v}_runs"].values():
+            entry = _scenario_outputs(tmp, "contact", name, sc, results)
+            targets = {}
+            for v, (_, runs) in entry.variants().items():
+                for rm in runs.values():
                     if v == "thesis":
                         rebounds += int(rm.get("rebounds") or 0)
                         filippov = filippov and all(e["filippov_unique"]
@@ -580,24 +606,22 @@ def _step_contact(ctx: _Ctx) -> dict[str, Any]:
                 if name == "table6.1":
                     label = sc.runs[0][0]
                     src = results["hydroqft" if v == "ours" else "thesis"]
-                    entry[v]["targets"] = _clean(table61_targets(
+                    targets[v] = summary_json_safe(table61_targets(
                         src.metrics["runs"][label]))
-            out[name] = entry
+            out[name] = dataclasses.replace(entry, targets=targets)
             ctx.log(f"contact task: {name}", time.perf_counter() - t0)
-        out["total_rebounds"] = rebounds
-        out["filippov_all"] = filippov
         contact = _contact_module()
         if contact is None:
             reason = "hydroqft.control.contact (mode poles, reset vs bumpless) not available"
-            out["switching"] = {"status": "pending", "reason": reason}
-            out["mode_poles"] = {"status": "pending", "reason": reason}
+            switching = {"status": "pending", "reason": reason}
+            poles: dict[str, Any] = {"status": "pending", "reason": reason}
             skipped.append({"item": "switching and mode poles", "reason": reason})
         else:
             t0 = time.perf_counter()
             sw = contact.compare_switching("table6.1", **ctx.cfg.parameters)
-            out["switching"] = _clean(sw.to_json())
-            atomic_write_json(tmp / "switching.json", out["switching"])
-            poles: dict[str, Any] = {}
+            switching = summary_json_safe(sw.to_json())
+            atomic_write_json(tmp / "switching.json", switching)
+            poles = {}
             pos_f = ctx.families.get("position")
             frc_f = ctx.families.get("force")
             if pos_f is not None and frc_f is not None:
@@ -608,18 +632,19 @@ def _step_contact(ctx: _Ctx) -> dict[str, Any]:
                     pairs["hydroqft"] = ((c["position"]["G"], c["position"]["F"]),
                                          (c["force"]["G"], c["force"]["F"]))
                 for v, (pp, fp) in pairs.items():
-                    poles[v] = _clean(contact.contact_mode_poles(
+                    poles[v] = summary_json_safe(contact.contact_mode_poles(
                         pp, fp, pos_f.transfer_functions, frc_f.transfer_functions
                     ).to_json())
-            out["mode_poles"] = poles
             atomic_write_json(tmp / "mode_poles.json", poles)
             ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
         if ctx.controllers:
-            out["c_export"] = _export_c(ctx, tmp)
-    return {"contact": _clean(out), "_skipped": skipped}
+            c_export = _export_c(ctx, tmp)
+    return ContactStep(out, total_rebounds=rebounds, filippov_all=filippov,
+                       switching=switching, mode_poles=poles, c_export=c_export,
+                       skipped=tuple(skipped))
 
 
-def _export_c(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
+def _export_c(ctx: _Ctx, tmp: Path) -> CExport:
     """Our designed force/position controllers and the contact switching logic of the
     Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
     from ..control.c_export import LoopDesign, export_c
@@ -633,59 +658,30 @@ def _export_c(ctx: _Ctx, tmp: Path) -> dict[str, Any]:
                      sampling_rate=pr.sampling_rate, u_max=pr.u_max, threshold=sw.threshold,
                      hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless)
     ctx.log("contact task: C99 export of our controllers", 0.0)
-    return {"files": [f"contact/c/{p.name}" for p in files],
-            "sampling_rate_hz": float(pr.sampling_rate), "u_max_v": float(pr.u_max),
-            "threshold_n": float(sw.threshold), "hysteresis_n": float(sw.hysteresis),
-            "min_dwell_s": float(sw.min_dwell), "bumpless": bool(sw.bumpless)}
+    return CExport(files=tuple(f"contact/c/{p.name}" for p in files),
+                   sampling_rate_hz=float(pr.sampling_rate), u_max_v=float(pr.u_max),
+                   threshold_n=float(sw.threshold), hysteresis_n=float(sw.hysteresis),
+                   min_dwell_s=float(sw.min_dwell), bumpless=bool(sw.bumpless))
 
 
 # ----------------------------------------------------------------------- step 5
-def _headline(summary: dict[str, Any]) -> dict[str, Any]:
-    h: dict[str, Any] = {}
-    for mode in ("force", "position"):
-        q = summary.get("qft", {}).get(mode)
-        if not q:
-            continue
-        for v in ("ours", "thesis_on_our_family", "thesis_on_thesis_family",
-                  "ours_on_thesis_family"):
-            rep = q.get(v)
-            if isinstance(rep, dict):
-                specs = rep.get("specs") or []
-                h[f"{mode}.{v}"] = {
-                    "satisfied": rep.get("satisfied"),
-                    "specs_satisfied": f"{sum(bool(s['satisfied']) for s in specs)}/"
-                                       f"{len(specs)}",
-                    "worst_margin_db": min((s["worst_margin_db"] for s in specs
-                                            if s.get("worst_margin_db") is not None),
-                                           default=None)}
-    t61 = summary.get("contact", {}).get("table6.1", {})
-    for v in ("thesis", "ours"):
-        if "targets" in t61.get(v, {}):
-            h[f"table6.1.{v}.targets_met"] = t61[v]["targets"]["all_met"]
-    return h
+def _write_summary(ctx: _Ctx) -> RunSummary:
+    run = ctx.snapshot()
+    atomic_write_json(ctx.out / "summary.json", run.to_json())
+    return run
 
 
-def _write_summary(ctx: _Ctx) -> None:
-    from .thesis import compare
-
-    s = ctx.summary
-    s["headline"] = _headline(s)
-    s["thesis_vs_hydroqft"] = _clean(compare(s))
-    atomic_write_json(ctx.out / "summary.json", _clean(s))
-
-
-def _step_report(ctx: _Ctx) -> dict[str, Any]:
+def _step_report(ctx: _Ctx) -> None:
     from .report import write_report
 
-    ctx.summary["steps"][-1]["status"] = "ok"      # as the report shows it
-    _write_summary(ctx)
+    ctx.steps[-1] = dataclasses.replace(ctx.steps[-1], status="ok")  # as the report shows it
+    run = _write_summary(ctx)
     import pandas as pd
 
     rows = [{**r, "thesis": str(r["thesis"]), "hydroqft": str(r["hydroqft"])}
-            for r in ctx.summary["thesis_vs_hydroqft"]]
+            for r in run.thesis_vs_hydroqft()]
     atomic_write_csv(ctx.out / "thesis_vs_hydroqft.csv", pd.DataFrame(rows))
-    write_report(ctx.out, ctx.summary)
-    return {}
+    write_report(ctx.out, run)
 
 
 # ----------------------------------------------------------------------- driver
@@ -707,21 +703,15 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise HydroqftError(f"--out {out} exists and is not a directory")
-    steps = [{"index": i + 1, "name": n, "title": t, "status": "not run", "error": None,
-              "seconds": None, "skipped": []} for i, (n, t, _) in enumerate(STEPS)]
-    summary: dict[str, Any] = {
-        "hydroqft_version": __version__, "quick": quick, "config": cfg.to_json(),
-        "settings": {"samples": cfg.samples or mode["samples"],
-                     "outputs": cfg.outputs or mode["outputs"],
-                     "maxiter": cfg.maxiter or mode["maxiter"], "seed": cfg.family_seed},
-        "steps": steps}
-    ctx = _Ctx(out=out, cfg=cfg, quick=quick, progress=progress,
-               samples=summary["settings"]["samples"], outputs=summary["settings"]["outputs"],
-               maxiter=summary["settings"]["maxiter"], summary=summary)
+    info = RunInfo(version=__version__, quick=quick, config=cfg.to_json(),
+                   samples=cfg.samples or mode["samples"], outputs=cfg.outputs or mode["outputs"],
+                   maxiter=cfg.maxiter or mode["maxiter"], seed=cfg.family_seed)
+    ctx = _Ctx(out=out, cfg=cfg, quick=quick, progress=progress, samples=info.samples,
+               outputs=info.outputs, maxiter=info.maxiter, info=info,
+               steps=[StepStatus(i + 1, n, t) for i, (n, t, _) in enumerate(STEPS)])
     failed = error = None
     module = sys.modules[__name__]
     for i, (name, title, fn_name) in enumerate(STEPS):
-        st = steps[i]
         ctx.index, ctx.step = i + 1, name
         if failed is not None and name != "report":
             continue
@@ -731,28 +721,30 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
         except Exception as exc:
             import traceback
 
-            st["status"], st["error"] = "failed", _one_line(exc)
-            st["traceback"] = traceback.format_exc(limit=-4).splitlines()[-8:]
-            st["seconds"] = time.perf_counter() - t0
+            st = dataclasses.replace(
+                ctx.steps[i], status="failed", error=_one_line(exc),
+                traceback=tuple(traceback.format_exc(limit=-4).splitlines()[-8:]),
+                seconds=time.perf_counter() - t0)
+            ctx.steps[i] = st
             if failed is None:
-                failed, error = name, st["error"]
-            ctx.log(f"{title}: FAILED: {st['error']}")
+                failed, error = name, st.error
+            ctx.log(f"{title}: FAILED: {st.error}")
             if name == "report":
                 break
             continue
-        st["skipped"] = result.pop("_skipped", [])
-        summary.update(result)
-        st["status"] = "ok"
-        st["seconds"] = time.perf_counter() - t0
-        ctx.log(f"{title}: ok", st["seconds"])
+        if result is not None:
+            ctx.results[name] = result
+        ctx.steps[i] = st = dataclasses.replace(
+            ctx.steps[i], status="ok", seconds=time.perf_counter() - t0,
+            skipped=tuple(getattr(result, "skipped", ())))
+        ctx.log(f"{title}: ok", st.seconds)
         if name != "report":
             _write_summary(ctx)
-    if failed is not None and steps[-1]["status"] == "ok":
+    if failed is not None and ctx.steps[-1].status == "ok":
         _write_summary(ctx)          # the final status of every step
     if failed is None:
         _write_summary(ctx)
-    summary["timings"] = {s["name"]: s["seconds"] for s in steps}
     report = out / "report.html"
-    return ReproduceResult(out_dir=out, ok=failed is None, steps=steps, summary=summary,
+    return ReproduceResult(out_dir=out, ok=failed is None, run=ctx.snapshot(),
                            report=report if report.exists() else None, failed_step=failed,
                            error=error, wall_time=time.perf_counter() - start)

@@ -1,15 +1,18 @@
 """The self-contained HTML report of ``hydroqft reproduce`` (inline CSS, PNGs as base64
-data URIs, no external resources: it opens offline)."""
+data URIs, no external resources: it opens offline), rendered from the run's typed step
+results (:class:`~hydroqft.reproduce.steps.RunSummary`)."""
 
 from __future__ import annotations
 
 import base64
 import html
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text
+from .steps import RunSummary, qft_report_json
 
 __all__ = ["SECTIONS", "render", "write_report"]
 
@@ -77,43 +80,43 @@ def _img(out: Path, rel: str | None, caption: str = "") -> str:
             f"<figcaption>{_e(caption or rel)}</figcaption></figure>")
 
 
-def _pending(summary: dict[str, Any], step: str) -> str | None:
-    st = next((s for s in summary.get("steps", []) if s["name"] == step), None)
-    if st is None or st["status"] == "ok":
+def _pending(run: RunSummary, step: str) -> str | None:
+    st = next((s for s in run.steps if s.name == step), None)
+    if st is None or st.status == "ok":
         return None
-    why = f": {st['error']}" if st.get("error") else ""
-    return f'<p class="bad">Step {st["index"]} ({_e(st["title"])}) {_e(st["status"])}{_e(why)}.</p>'
+    why = f": {st.error}" if st.error else ""
+    return f'<p class="bad">Step {st.index} ({_e(st.title)}) {_e(st.status)}{_e(why)}.</p>'
 
 
-def _steps(summary: dict[str, Any]) -> str:
+def _steps(run: RunSummary) -> str:
     rows = []
-    for s in summary.get("steps", []):
-        skipped = "; ".join(f"{k['item']}: {k['reason']}" for k in s.get("skipped", []))
-        rows.append([s["index"], s["title"], _status(s["status"]),
-                     None if s.get("seconds") is None else round(s["seconds"], 1),
-                     s.get("error") or skipped or ""])
+    for s in run.steps:
+        skipped = "; ".join(f"{k['item']}: {k['reason']}" for k in s.skipped)
+        rows.append([s.index, s.title, _status(s.status),
+                     None if s.seconds is None else round(s.seconds, 1),
+                     s.error or skipped or ""])
     return _table(["#", "step", "status", "time [s]", "error / skipped items"], rows, raw=True)
 
 
-def _families(out: Path, summary: dict[str, Any]) -> str:
-    fams = summary.get("families")
-    if not fams:
-        return _pending(summary, "families") or ""
+def _families(out: Path, run: RunSummary) -> str:
+    if run.families is None or not run.families.families:
+        return _pending(run, "families") or ""
     rows, figs = [], []
-    for kind, f in fams.items():
-        thesis = f.get("thesis_ranges") or {}
-        if f.get("status") != "ok":
-            rows.append([kind, "", _status(f.get("status", "?")), f.get("reason", ""), ""])
+    for kind, f in run.families.families.items():
+        thesis = f.thesis_ranges or {}
+        if f.family is None:
+            rows.append([kind, "", _status(f.status), f.reason, ""])
             continue
-        for coef, rng in (f.get("ranges") or {}).items():
+        worst = float(f.family.fit_percent.min())
+        for coef, rng in f.family.ranges().items():
             rows.append([kind, coef, _fmt(rng), _fmt(thesis.get(coef)),
-                         f"{f['pairs']} models, worst fit {f['worst_fit_percent']:.1f} %"])
+                         f"{len(f.family.alphas)} models, worst fit {worst:.1f} %"])
         figs.append(_img(out, f"families/{kind}_bode.png", f"Bode plot, {kind} family"))
     return (_table(["family", "coefficient", "hydroqft range", "thesis range", "note"], rows,
                    raw=True) + f'<div class="figs">{"".join(figs)}</div>')
 
 
-def _spec_rows(rep: dict[str, Any] | None) -> str:
+def _spec_rows(rep: Mapping[str, Any] | None) -> str:
     if not rep:
         return "&ndash;"
     parts = []
@@ -124,108 +127,107 @@ def _spec_rows(rep: dict[str, Any] | None) -> str:
     return "<span>" + "<br>".join(parts) + "</span>"
 
 
-def _qft(out: Path, summary: dict[str, Any]) -> str:
-    q = summary.get("qft")
-    if not q:
-        return _pending(summary, "qft") or ""
-    coeffs = summary.get("coefficients", {})
+def _coef(c: Any, key: str) -> Any:
+    v = None if c is None else getattr(c, key)
+    return list(v) if isinstance(v, tuple) else v
+
+
+_QFT_LABELS = {"ours": "hydroqft design over our family",
+               "thesis_on_our_family": "thesis G/F over our family",
+               "thesis_on_thesis_family": "thesis G/F over the thesis family",
+               "ours_on_thesis_family": "hydroqft design over the thesis family"}
+
+
+def _qft(out: Path, run: RunSummary) -> str:
+    if run.qft is None or not run.qft.designs:
+        return _pending(run, "qft") or ""
     parts = []
-    labels = {"ours": "hydroqft design over our family",
-              "thesis_on_our_family": "thesis G/F over our family",
-              "thesis_on_thesis_family": "thesis G/F over the thesis family",
-              "ours_on_thesis_family": "hydroqft design over the thesis family"}
-    for mode, entry in q.items():
-        parts.append(f"<h3>{_e(mode)} ({_e(entry.get('design_file'))})</h3>")
-        if entry.get("disturbance_family"):
+    for mode, entry in run.qft.designs.items():
+        parts.append(f"<h3>{_e(mode)} ({_e(entry.design_file)})</h3>")
+        if entry.disturbance_family:
             parts.append(f'<p class="note">disturbance family: '
-                         f"{_e(entry['disturbance_family'])}</p>")
+                         f"{_e(entry.disturbance_family)}</p>")
         rows = []
-        for v, label in labels.items():
-            rep = entry.get(v)
-            if not isinstance(rep, dict):
-                continue
+        for v, report in entry.reports().items():
+            rep = qft_report_json(report)
             g = (rep.get("controller") or {}).get("normalized")
             f = (rep.get("prefilter") or {}).get("normalized")
-            rows.append([label, f"<code>G = {_e(g)}</code><br><code>F = {_e(f)}</code>",
+            rows.append([_QFT_LABELS[v],
+                         f"<code>G = {_e(g)}</code><br><code>F = {_e(f)}</code>",
                          _fmt(rep.get("nominal_stable")), _fmt(rep.get("family_stable")),
                          _fmt(rep.get("satisfied")), _spec_rows(rep)])
         parts.append(_table(["design", "controller / prefilter (thesis normalized form)",
                              "nominal stable", "family stable", "all specs satisfied",
                              "per spec: worst margin"], rows, raw=True))
-        c = coeffs.get(mode)
-        if c:
+        c = run.qft.coefficients.get(mode)
+        if c is not None:
             crow = []
             for key in ("gain", "zeros", "wn", "zeta"):
-                crow.append([f"G {key}", (c.get("thesis_G") or {}).get(key),
-                             (c.get("G") or {}).get(key)])
+                crow.append([f"G {key}", _coef(c.thesis_G, key), _coef(c.G, key)])
             for key in ("zeros", "poles"):
-                crow.append([f"F {key}", (c.get("thesis_F") or {}).get(key),
-                             (c.get("F") or {}).get(key)])
-            names = " / ".join(c.get("thesis_names", []))
+                crow.append([f"F {key}", _coef(c.thesis_F, key), _coef(c.F, key)])
+            names = " / ".join(c.thesis_names)
             parts.append(_table(["coefficient", f"thesis {names}", "hydroqft"], crow))
-        parts.append(_img(out, entry.get("nichols"),
+        parts.append(_img(out, entry.nichols,
                           f"Nichols chart, {mode}: bounds over our family, our L0"))
     return "".join(parts)
 
 
-def _scenarios(out: Path, summary: dict[str, Any]) -> str:
-    sc = summary.get("scenarios")
-    if not sc:
-        return _pending(summary, "scenarios") or ""
+_VARIANT_LABELS = {"thesis": "thesis G/F", "ours": "hydroqft"}
+
+
+def _scenarios(out: Path, run: RunSummary) -> str:
+    if run.scenarios is None or not run.scenarios.scenarios:
+        return _pending(run, "scenarios") or ""
     rows, figs = [], []
-    for name, e in sc.items():
-        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
-            m = e.get(v)
-            if m is None:
-                continue
-            rows.append([name, e.get("control"), label, m.get("settling_time"),
-                         m.get("overshoot_percent"), m.get("steady_state_error"),
-                         m.get("peak_control_voltage")])
-        figs.append(_img(out, e.get("plot"), f"{name}: {e.get('title', '')}"))
+    for name, e in run.scenarios.scenarios.items():
+        for v, (m, _) in e.variants().items():
+            rows.append([name, e.control, _VARIANT_LABELS[v], m["settling_time"],
+                         m["overshoot_percent"], m["steady_state_error"],
+                         m["peak_control_voltage"]])
+        figs.append(_img(out, e.plot, f"{name}: {e.title}"))
     note = ('<p class="note">Settling time (2 %) and overshoot of the step (the worst over '
             "a schedule's steps), steady-state error in N (force) or m (position), first run "
             "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
     return (note + _table(["scenario", "control", "controllers", "settling time [s]",
                            "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
-            + f'<div class="figs">{"".join(figs)}</div>' + _robustness(summary))
+            + f'<div class="figs">{"".join(figs)}</div>' + _robustness(run))
 
 
-def _robustness(summary: dict[str, Any]) -> str:
-    rb = summary.get("robustness")
-    if not rb or not rb.get("runs"):
+def _robustness(run: RunSummary) -> str:
+    rb = None if run.scenarios is None else run.scenarios.robustness
+    if rb is None or not rb.runs:
         return ""
-    lim = rb.get("limits", {})
+    lim = rb.limits
     rows = []
-    for name, e in rb["runs"].items():
-        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
-            m = e.get(v)
+    for name, e in rb.runs.items():
+        for label, m in (("thesis G/F", e.thesis), ("hydroqft", e.ours)):
             if m is None:
                 continue
-            fails = ", ".join(f"{k}: {n}" for k, n in m.get("failed_checks", {}).items())
-            rows.append([name, e.get("box"), label, m.get("pass_rate"),
-                         m.get("worst_settling_time"), m.get("never_settled"),
-                         m.get("worst_overshoot_percent"), fails or "-"])
-    note = (f'<h3>Robustness on the nonlinear rig</h3><p class="note">{rb.get("samples")} '
+            fails = ", ".join(f"{k}: {n}" for k, n in m.failed_checks.items())
+            rows.append([name, e.box, label, m.pass_rate, m.worst_settling_time,
+                         m.never_settled, m.worst_overshoot_percent, fails or "-"])
+    note = (f'<h3>Robustness on the nonlinear rig</h3><p class="note">{rb.samples} '
             f"Latin-hypercube samples of the uncertainty box per controller pair (seed "
-            f"{rb.get('seed')}); a run passes with 2 % settling within "
-            f"{_fmt(lim.get('settling_time'))} s, overshoot at most "
-            f"{_fmt(lim.get('overshoot_percent'))} %, steady-state error within "
-            f"{_fmt(100 * (lim.get('steady_state_error_fraction') or 0))} % and the Tu/Tl "
-            f"envelope within {_fmt(100 * (lim.get('envelope_tolerance_fraction') or 0))} %"
+            f"{rb.seed}); a run passes with 2 % settling within "
+            f"{_fmt(lim['settling_time'])} s, overshoot at most "
+            f"{_fmt(lim['overshoot_percent'])} %, steady-state error within "
+            f"{_fmt(100 * lim['steady_state_error_fraction'])} % and the Tu/Tl "
+            f"envelope within {_fmt(100 * lim['envelope_tolerance_fraction'])} %"
             " of the step. Every sample's metrics: scenarios/*_sweep.csv.</p>")
     return note + _table(["scenario", "box", "controllers", "pass rate", "worst settling [s]",
                           "never settled", "worst overshoot [%]", "failed checks (runs)"],
                          rows)
 
 
-def _contact(out: Path, summary: dict[str, Any]) -> str:
-    c = summary.get("contact")
-    if not c:
-        return _pending(summary, "contact") or ""
+def _contact(out: Path, run: RunSummary) -> str:
+    c = run.contact
+    if c is None:
+        return _pending(run, "contact") or ""
     parts = []
-    t61 = c.get("table6.1", {})
-    for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
-        tg = (t61.get(v) or {}).get("targets")
+    t61 = c.scenarios.get("table6.1")
+    for v, label in _VARIANT_LABELS.items():
+        tg = None if t61 is None else t61.targets.get(v)
         if not tg:
             continue
         parts.append(f"<h3>Table 6.1 targets, {label}: "
@@ -236,45 +238,41 @@ def _contact(out: Path, summary: dict[str, Any]) -> str:
                               s.get("final_value"), s.get("error"), s.get("tolerance"),
                               s["met"]] for s in tg["steps"]]))
     rows = []
-    for name, e in c.items():
-        if not isinstance(e, dict) or "control" not in e:
-            continue
-        for v, label in (("thesis", "thesis G/F"), ("ours", "hydroqft")):
-            for run, m in (e.get(f"{v}_runs") or {}).items():
+    for name, e in c.scenarios.items():
+        for v, (_, runs) in e.variants().items():
+            for label, m in runs.items():
                 events = m.get("contact_events") or []
                 ev = "; ".join(f"t={x['time']:.3g} s, v={x['approach_velocity']:.3g} m/s, "
                                f"v_d={x['desired_velocity']:.3g} m/s, Filippov "
                                f"{'holds' if x['filippov_unique'] else 'FAILS'}"
                                for x in events)
-                rows.append([name, run, label, m.get("approach_velocity"),
+                rows.append([name, label, _VARIANT_LABELS[v], m.get("approach_velocity"),
                              m.get("rebounds"), m.get("switches"), ev or "no switch"])
     parts.append("<h3>Contact events</h3>")
     parts.append(_table(["scenario", "run", "controllers", "approach velocity [m/s]",
                          "rebounds", "switches", "contact events (switch to force control)"],
                         rows))
     parts.append(f"<p>Rebounds over the thesis-controller contact runs: "
-                 f"{_fmt(c.get('total_rebounds'))}; Filippov uniqueness at every switch: "
-                 f"{_fmt(c.get('filippov_all'))}</p>")
-    for key, title in (("switching", "Reset vs bumpless transfer (Table 6.1)"),
-                       ("mode_poles", "Closed-loop poles of each mode's sampled loop")):
-        val = c.get(key)
+                 f"{_fmt(c.total_rebounds)}; Filippov uniqueness at every switch: "
+                 f"{_fmt(c.filippov_all)}</p>")
+    for val, title in ((c.switching, "Reset vs bumpless transfer (Table 6.1)"),
+                       (c.mode_poles, "Closed-loop poles of each mode's sampled loop")):
         parts.append(f"<h3>{_e(title)}</h3>")
-        if isinstance(val, dict) and val.get("status") == "pending":
+        if val.get("status") == "pending":
             parts.append(f'<p class="skip">pending: {_e(val.get("reason"))}</p>')
-        elif val is not None:
-            parts.append(_json_block(val))
-    ce = c.get("c_export")
-    if isinstance(ce, dict) and ce.get("files"):
+        else:
+            parts.append(_json_block(dict(val)))
+    ce = c.c_export
+    if ce is not None and ce.files:
         parts.append("<h3>C99 code of our controllers</h3>")
         parts.append(f"<p>Discrete force, position and contact-switching controllers at "
-                     f"{_e(_fmt(ce.get('sampling_rate_hz')))} Hz (saturation "
-                     f"&plusmn;{_e(_fmt(ce.get('u_max_v')))} V, f_sw "
-                     f"{_e(_fmt(ce.get('threshold_n')))} N, hysteresis "
-                     f"{_e(_fmt(ce.get('hysteresis_n')))} N, bumpless "
-                     f"{_e(_fmt(ce.get('bumpless')))}): "
-                     + ", ".join(f"<code>{_e(f)}</code>" for f in ce["files"]) + "</p>")
-    figs = [_img(out, e.get("plot"), f"{n}: {e.get('title', '')}") for n, e in c.items()
-            if isinstance(e, dict) and e.get("plot")]
+                     f"{_e(_fmt(ce.sampling_rate_hz))} Hz (saturation "
+                     f"&plusmn;{_e(_fmt(ce.u_max_v))} V, f_sw "
+                     f"{_e(_fmt(ce.threshold_n))} N, hysteresis "
+                     f"{_e(_fmt(ce.hysteresis_n))} N, bumpless "
+                     f"{_e(_fmt(ce.bumpless))}): "
+                     + ", ".join(f"<code>{_e(f)}</code>" for f in ce.files) + "</p>")
+    figs = [_img(out, e.plot, f"{n}: {e.title}") for n, e in c.scenarios.items() if e.plot]
     parts.append(f'<div class="figs">{"".join(figs)}</div>')
     return "".join(parts)
 
@@ -318,15 +316,14 @@ def _json_block(val: Any) -> str:
     return f"<pre>{_e(text)}</pre>"
 
 
-def _compare(summary: dict[str, Any]) -> str:
-    rows = summary.get("thesis_vs_hydroqft") or []
+def _compare(run: RunSummary) -> str:
     out = []
-    for r in rows:
+    for r in run.thesis_vs_hydroqft():
         t = r["thesis"]
         if isinstance(t, list) and len(t) == 2 and isinstance(t[0], str):
             t = f"{t[0]} {t[1]:g}"
-        out.append([r["ref"], r["quantity"], t, r["hydroqft"], r.get("hydroqft_designed"),
-                    r.get("unit", "")])
+        out.append([r["ref"], r["quantity"], t, r["hydroqft"], r["hydroqft_designed"],
+                    r["unit"]])
     return ('<p class="note">Every number of the thesis that this run reproduces, with ours '
             "next to it: families and controller coefficients are hydroqft's; for the "
             "experiments, the thesis's controllers on the virtual rig, and in the last "
@@ -336,30 +333,32 @@ def _compare(summary: dict[str, Any]) -> str:
                       "hydroqft, designed G/F", "unit"], out))
 
 
-def render(out_dir: str | Path, summary: dict[str, Any]) -> str:
+def render(out_dir: str | Path, run: RunSummary) -> str:
+    """The report's HTML for the run ``run`` whose files are under ``out_dir``."""
     out = Path(out_dir)
-    body = {"Steps": _steps(summary), "Families": _families(out, summary),
-            "QFT designs": _qft(out, summary), "Scenarios": _scenarios(out, summary),
-            "Contact task": _contact(out, summary), "Thesis vs hydroqft": _compare(summary)}
+    body = {"Steps": _steps(run), "Families": _families(out, run),
+            "QFT designs": _qft(out, run), "Scenarios": _scenarios(out, run),
+            "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run)}
     sections = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'
                        for k in SECTIONS)
-    mode = "quick" if summary.get("quick") else "full"
-    cfg = (summary.get("config") or {}).get("source") or "built-in thesis rig"
-    st = summary.get("settings", {})
-    failed = [s for s in summary.get("steps", []) if s["status"] == "failed"]
+    info = run.info
+    mode = "quick" if info.quick else "full"
+    cfg = info.config.get("source") or "built-in thesis rig"
+    failed = [s for s in run.steps if s.status == "failed"]
     banner = "" if not failed else (
-        f'<p class="bad">Step {failed[0]["index"]} ({_e(failed[0]["title"])}) failed: '
-        f"{_e(failed[0]['error'])}. The sections below show what exists.</p>")
+        f'<p class="bad">Step {failed[0].index} ({_e(failed[0].title)}) failed: '
+        f"{_e(failed[0].error)}. The sections below show what exists.</p>")
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
             f"<title>hydroqft reproduce</title><style>{_CSS}</style></head><body>"
             f"<h1>hydroqft reproduce: Niksefat (2002) on the virtual rig</h1>"
-            f'<p class="note">hydroqft {_e(summary.get("hydroqft_version"))}, {mode} mode, '
-            f"actuator: {_e(cfg)}; families of {_e(st.get('samples'))} parameter sets x "
-            f"{_e(st.get('outputs'))} acceptable outputs, seed {_e(st.get('seed'))}.</p>"
+            f'<p class="note">hydroqft {_e(info.version)}, {mode} mode, '
+            f"actuator: {_e(cfg)}; families of {_e(info.samples)} parameter sets x "
+            f"{_e(info.outputs)} acceptable outputs, seed {_e(info.seed)}.</p>"
             f"{banner}{sections}</body></html>")
 
 
-def write_report(out_dir: str | Path, summary: dict[str, Any]) -> Path:
+def write_report(out_dir: str | Path, run: RunSummary) -> Path:
+    """Write ``report.html`` of ``run`` into ``out_dir``; returns its path."""
     path = Path(out_dir) / "report.html"
-    atomic_write_text(path, render(out_dir, summary))
+    atomic_write_text(path, render(out_dir, run))
     return path

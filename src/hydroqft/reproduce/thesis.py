@@ -1,147 +1,220 @@
 """Every number of Niksefat (2002) that ``hydroqft reproduce`` reproduces, in one table.
 
-Each row: ``ref`` (equation / figure / table of the thesis), ``quantity``, the
-thesis's ``value`` (a number, a ``[low, high]`` range, or a ``("<=", x)`` /
-``("~", x)`` statement), ``unit`` and ``key``: where :mod:`.pipeline` finds our
-value in the run's summary (a dotted path, see :func:`ours`): for the experiments, the
-thesis's controllers on the virtual rig; ``alt_key`` (optional): the same with
-hydroqft's designed controllers.
+Each :class:`ThesisValue`: ``ref`` (equation / figure / table of the thesis), ``quantity``,
+the thesis's ``value`` (a number, a ``[low, high]`` range, or a ``("<=", x)`` /
+``("~", x)`` statement), ``unit``, ``ours``: how our value is read from the run's typed
+step results (:class:`~hydroqft.reproduce.steps.RunSummary`; for the experiments, the
+thesis's controllers on the virtual rig) and ``key``: where the same value sits in
+``summary.json``; ``designed`` / ``alt_key`` (optional): the same with hydroqft's designed
+controllers. A value is ``None`` only when its step, scenario, family or controller was
+not computed in the run; a renamed attribute raises.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["THESIS_VALUES", "compare", "ours"]
+from .steps import qft_report_json
+
+if TYPE_CHECKING:
+    from .steps import RunSummary, ScenarioEntry
+
+__all__ = ["THESIS_VALUES", "ThesisValue", "compare"]
 
 _R = list  # a [low, high] range
 
-THESIS_VALUES: list[dict[str, Any]] = [
+Getter = Callable[["RunSummary"], Any]
+
+
+@dataclass(frozen=True)
+class ThesisValue:
+    """One published number of the thesis and how to read ours (see the module doc)."""
+
+    ref: str
+    quantity: str
+    value: Any
+    unit: str
+    key: str
+    ours: Getter
+    alt_key: str | None = None
+    designed: Getter | None = None
+    #: (family kind, coefficient) for a family's coefficient range
+    family_range: tuple[str, str] | None = None
+
+    def row(self, run: RunSummary) -> dict[str, Any]:
+        """The row of ``thesis_vs_hydroqft.csv``: ours next to the thesis's value."""
+        out: dict[str, Any] = {"ref": self.ref, "quantity": self.quantity, "unit": self.unit,
+                               "key": self.key}
+        if self.alt_key is not None:
+            out["alt_key"] = self.alt_key
+        out["thesis"] = list(self.value) if isinstance(self.value, tuple) else self.value
+        out["hydroqft"] = self.ours(run)
+        out["hydroqft_designed"] = None if self.designed is None else self.designed(run)
+        return out
+
+
+# ------------------------------------------------------------------ readers
+def _family_range(kind: str, coefficient: str) -> Getter:
+    def get(run: RunSummary) -> Any:
+        entry = None if run.families is None else run.families.families.get(kind)
+        if entry is None or entry.family is None:     # not built, or skipped
+            return None
+        return entry.family.ranges()[coefficient]
+    return get
+
+
+def _coefficient(mode: str, which: str, name: str) -> Getter:
+    def get(run: RunSummary) -> Any:
+        if run.qft is None:
+            return None
+        c = getattr(run.qft.coefficients[mode], which)
+        return None if c is None else getattr(c, name)
+    return get
+
+
+def _satisfied(mode: str) -> Getter:
+    def get(run: RunSummary) -> Any:
+        if run.qft is None:
+            return None
+        return qft_report_json(run.qft.designs[mode].ours)["satisfied"]
+    return get
+
+
+def _first_run(step: str, scenario: str, variant: str) -> Callable[[RunSummary], Any]:
+    """The headline metrics of a scenario's first run (None when it did not run)."""
+    def get(run: RunSummary) -> Any:
+        st = getattr(run, step)
+        entry: ScenarioEntry | None = None if st is None else st.scenarios.get(scenario)
+        if entry is None:
+            return None
+        return entry.thesis if variant == "thesis" else entry.ours
+    return get
+
+
+def _metric(step: str, scenario: str, variant: str, metric: str) -> Getter:
+    first = _first_run(step, scenario, variant)
+
+    def get(run: RunSummary) -> Any:
+        m = first(run)
+        return None if m is None else m[metric]
+    return get
+
+
+def _step_final(scenario: str, variant: str, index: int) -> Getter:
+    first = _first_run("contact", scenario, variant)
+
+    def get(run: RunSummary) -> Any:
+        m = first(run)
+        steps = [] if m is None else m.get("steps", [])    # absent: no set-point steps
+        return steps[index].get("final_value") if index < len(steps) else None
+    return get
+
+
+def _contact(name: str) -> Getter:
+    return lambda run: None if run.contact is None else getattr(run.contact, name)
+
+
+def _scenario_row(ref: str, quantity: str, value: Any, unit: str, scenario: str,
+                  metric: str) -> ThesisValue:
+    return ThesisValue(ref, quantity, value, unit,
+                       f"scenarios.{scenario}.thesis.{metric}",
+                       _metric("scenarios", scenario, "thesis", metric),
+                       alt_key=f"scenarios.{scenario}.ours.{metric}",
+                       designed=_metric("scenarios", scenario, "ours", metric))
+
+
+def _family_rows(ref: str, what: str, kind: str, values) -> list[ThesisValue]:
+    return [ThesisValue(ref, f"{what} {c}", v, "", f"families.{kind}.ranges.{c}",
+                        _family_range(kind, c), family_range=(kind, c)) for c, v in values]
+
+
+def _coef_row(ref: str, quantity: str, value: Any, unit: str, mode: str, which: str,
+              name: str) -> ThesisValue:
+    return ThesisValue(ref, quantity, value, unit, f"coefficients.{mode}.{which}.{name}",
+                       _coefficient(mode, which, name))
+
+
+def _t61_row(ref: str, quantity: str, value: float, unit: str, index: int) -> ThesisValue:
+    return ThesisValue(ref, quantity, value, unit,
+                       f"contact.table6.1.thesis.steps.{index}.final_value",
+                       _step_final("table6.1", "thesis", index),
+                       alt_key=f"contact.table6.1.ours.steps.{index}.final_value",
+                       designed=_step_final("table6.1", "ours", index))
+
+
+THESIS_VALUES: list[ThesisValue] = [
     # ---- equivalent models
-    *({"ref": "(4.36)", "quantity": f"force family (experimental) {c}", "value": v, "unit": "",
-       "key": f"families.force-experiment.ranges.{c}"}
-      for c, v in (("alpha_1", _R((2.1e4, 21.5e4))), ("alpha_2", _R((0.01, 0.5))),
+    *_family_rows("(4.36)", "force family (experimental)", "force-experiment",
+                  (("alpha_1", _R((2.1e4, 21.5e4))), ("alpha_2", _R((0.01, 0.5))),
                    ("alpha_3", _R((15.6, 44.0))))),
-    *({"ref": "(4.46)", "quantity": f"force family (model-based) {c}", "value": v, "unit": "",
-       "key": f"families.force.ranges.{c}"}
-      for c, v in (("alpha_1", _R((1.7e4, 25.9e4))), ("alpha_2", _R((-0.0025, 0.048))),
+    *_family_rows("(4.46)", "force family (model-based)", "force",
+                  (("alpha_1", _R((1.7e4, 25.9e4))), ("alpha_2", _R((-0.0025, 0.048))),
                    ("alpha_3", _R((17.3, 45.6))))),
-    *({"ref": "(4.53)", "quantity": f"force disturbance family {c}", "value": v, "unit": "",
-       "key": f"families.force-disturbance.ranges.{c}"}
-      for c, v in (("alpha_1", _R((3e3, 10e3))), ("alpha_2", _R((30.0, 50.0))),
+    *_family_rows("(4.53)", "force disturbance family", "force-disturbance",
+                  (("alpha_1", _R((3e3, 10e3))), ("alpha_2", _R((30.0, 50.0))),
                    ("alpha_3", _R((8.7e3, 27.2e3))))),
-    *({"ref": "(5.9)", "quantity": f"position family {c}", "value": v, "unit": "",
-       "key": f"families.position.ranges.{c}"}
-      for c, v in (("alpha_1", _R((0.77, 4.1))), ("alpha_2", _R((-0.0076, 0.027))),
+    *_family_rows("(5.9)", "position family", "position",
+                  (("alpha_1", _R((0.77, 4.1))), ("alpha_2", _R((-0.0076, 0.027))),
                    ("alpha_3", _R((16.7, 44.3))))),
     # (5.15): 0.1 / (s^2 + a1 s + a2); hydroqft's form a1/(s^2 + a2 s + a3)
-    *({"ref": "(5.15)", "quantity": f"position disturbance family {c}", "value": v,
-       "unit": "", "key": f"families.position-disturbance.ranges.{c}"}
-      for c, v in (("alpha_1", 0.1), ("alpha_2", _R((30.0, 50.0))),
+    *_family_rows("(5.15)", "position disturbance family", "position-disturbance",
+                  (("alpha_1", 0.1), ("alpha_2", _R((30.0, 50.0))),
                    ("alpha_3", _R((5.7e3, 17.2e3))))),
     # ---- controllers and prefilters, thesis normalized form
-    {"ref": "(4.54)", "quantity": "force controller gain", "value": 0.04, "unit": "V/N",
-     "key": "coefficients.force.G.gain"},
-    {"ref": "(4.54)", "quantity": "force controller zeros", "value": [3.8, 38.0],
-     "unit": "rad/s", "key": "coefficients.force.G.zeros"},
-    {"ref": "(4.54)", "quantity": "force controller pole pair wn", "value": 185.0,
-     "unit": "rad/s", "key": "coefficients.force.G.wn"},
-    {"ref": "(4.54)", "quantity": "force controller pole pair zeta", "value": 1.0, "unit": "",
-     "key": "coefficients.force.G.zeta"},
-    {"ref": "(4.55)", "quantity": "force prefilter poles", "value": [6.5, 6.7],
-     "unit": "rad/s", "key": "coefficients.force.F.poles"},
-    {"ref": "(5.20)", "quantity": "position controller gain", "value": 470.0, "unit": "V/m",
-     "key": "coefficients.position.G.gain"},
-    {"ref": "(5.20)", "quantity": "position controller zeros", "value": [2.9, 38.0],
-     "unit": "rad/s", "key": "coefficients.position.G.zeros"},
-    {"ref": "(5.20)", "quantity": "position controller pole pair wn", "value": 60.0,
-     "unit": "rad/s", "key": "coefficients.position.G.wn"},
-    {"ref": "(5.20)", "quantity": "position controller pole pair zeta", "value": 0.45,
-     "unit": "", "key": "coefficients.position.G.zeta"},
-    {"ref": "(5.21)", "quantity": "position prefilter zero", "value": [65.0],
-     "unit": "rad/s", "key": "coefficients.position.F.zeros"},
-    {"ref": "(5.21)", "quantity": "position prefilter poles", "value": [3.8, 25.0],
-     "unit": "rad/s", "key": "coefficients.position.F.poles"},
-    {"ref": "(4.54)/(4.55)", "quantity": "force design satisfies every spec over the family",
-     "value": True, "unit": "", "key": "qft.force.ours.satisfied"},
-    {"ref": "(5.20)/(5.21)", "quantity": "position design satisfies every spec over the "
-     "family", "value": True, "unit": "", "key": "qft.position.ours.satisfied"},
+    _coef_row("(4.54)", "force controller gain", 0.04, "V/N", "force", "G", "gain"),
+    _coef_row("(4.54)", "force controller zeros", [3.8, 38.0], "rad/s", "force", "G",
+              "zeros"),
+    _coef_row("(4.54)", "force controller pole pair wn", 185.0, "rad/s", "force", "G", "wn"),
+    _coef_row("(4.54)", "force controller pole pair zeta", 1.0, "", "force", "G", "zeta"),
+    _coef_row("(4.55)", "force prefilter poles", [6.5, 6.7], "rad/s", "force", "F", "poles"),
+    _coef_row("(5.20)", "position controller gain", 470.0, "V/m", "position", "G", "gain"),
+    _coef_row("(5.20)", "position controller zeros", [2.9, 38.0], "rad/s", "position", "G",
+              "zeros"),
+    _coef_row("(5.20)", "position controller pole pair wn", 60.0, "rad/s", "position", "G",
+              "wn"),
+    _coef_row("(5.20)", "position controller pole pair zeta", 0.45, "", "position", "G",
+              "zeta"),
+    _coef_row("(5.21)", "position prefilter zero", [65.0], "rad/s", "position", "F", "zeros"),
+    _coef_row("(5.21)", "position prefilter poles", [3.8, 25.0], "rad/s", "position", "F",
+              "poles"),
+    ThesisValue("(4.54)/(4.55)", "force design satisfies every spec over the family", True,
+                "", "qft.force.ours.satisfied", _satisfied("force")),
+    ThesisValue("(5.20)/(5.21)", "position design satisfies every spec over the family",
+                True, "", "qft.position.ours.satisfied", _satisfied("position")),
     # ---- step responses (the tracking bounds (4.22)/(5.17): ~1 s settling, <= 5 % overshoot)
-    {"ref": "Fig. 4.20, (4.22)", "quantity": "force step settling time (2 %)",
-     "value": ("~", 1.0), "unit": "s", "key": "scenarios.fig4.20.thesis.settling_time",
-     "alt_key": "scenarios.fig4.20.ours.settling_time"},
-    {"ref": "Fig. 4.20, (4.22)", "quantity": "force step overshoot", "value": ("<=", 5.0),
-     "unit": "%", "key": "scenarios.fig4.20.thesis.overshoot_percent",
-     "alt_key": "scenarios.fig4.20.ours.overshoot_percent"},
-    {"ref": "Fig. 4.20", "quantity": "force steady-state error ('small')",
-     "value": ("~", 0.0), "unit": "N", "key": "scenarios.fig4.20.thesis.steady_state_error",
-     "alt_key": "scenarios.fig4.20.ours.steady_state_error"},
-    {"ref": "Fig. 5.7, (5.17)", "quantity": "position step settling time (2 %)",
-     "value": ("~", 1.0), "unit": "s", "key": "scenarios.fig5.7.thesis.settling_time",
-     "alt_key": "scenarios.fig5.7.ours.settling_time"},
-    {"ref": "Fig. 5.7, (5.17)", "quantity": "position step overshoot", "value": ("<=", 5.0),
-     "unit": "%", "key": "scenarios.fig5.7.thesis.overshoot_percent",
-     "alt_key": "scenarios.fig5.7.ours.overshoot_percent"},
-    {"ref": "Fig. 5.11", "quantity": "position steady-state error ('no visible')",
-     "value": ("~", 0.0), "unit": "m", "key": "scenarios.fig5.7.thesis.steady_state_error",
-     "alt_key": "scenarios.fig5.7.ours.steady_state_error"},
-    {"ref": "Fig. 5.8", "quantity": "peak velocity of the 30 mm step", "value": 0.075,
-     "unit": "m/s", "key": "scenarios.fig5.7.thesis.peak_velocity",
-     "alt_key": "scenarios.fig5.7.ours.peak_velocity"},
+    _scenario_row("Fig. 4.20, (4.22)", "force step settling time (2 %)", ("~", 1.0), "s",
+                  "fig4.20", "settling_time"),
+    _scenario_row("Fig. 4.20, (4.22)", "force step overshoot", ("<=", 5.0), "%", "fig4.20",
+                  "overshoot_percent"),
+    _scenario_row("Fig. 4.20", "force steady-state error ('small')", ("~", 0.0), "N",
+                  "fig4.20", "steady_state_error"),
+    _scenario_row("Fig. 5.7, (5.17)", "position step settling time (2 %)", ("~", 1.0), "s",
+                  "fig5.7", "settling_time"),
+    _scenario_row("Fig. 5.7, (5.17)", "position step overshoot", ("<=", 5.0), "%", "fig5.7",
+                  "overshoot_percent"),
+    _scenario_row("Fig. 5.11", "position steady-state error ('no visible')", ("~", 0.0), "m",
+                  "fig5.7", "steady_state_error"),
+    _scenario_row("Fig. 5.8", "peak velocity of the 30 mm step", 0.075, "m/s", "fig5.7",
+                  "peak_velocity"),
     # ---- contact task
-    {"ref": "Fig. 6.2c", "quantity": "approach velocity at contact (k_e = 35 kN/m)",
-     "value": ("~", 0.12), "unit": "m/s", "key": "contact.fig6.2.thesis.approach_velocity",
-     "alt_key": "contact.fig6.2.ours.approach_velocity"},
-    {"ref": "Figs. 6.2-6.3", "quantity": "stable contact: rebounds", "value": 0, "unit": "",
-     "key": "contact.total_rebounds"},
-    {"ref": "Table 6.1 step 1", "quantity": "free-space position set-point", "value": 0.02,
-     "unit": "m", "key": "contact.table6.1.thesis.steps.0.final_value",
-     "alt_key": "contact.table6.1.ours.steps.0.final_value"},
-    {"ref": "Table 6.1 step 2", "quantity": "force set-point after contact", "value": 500.0,
-     "unit": "N", "key": "contact.table6.1.thesis.steps.1.final_value",
-     "alt_key": "contact.table6.1.ours.steps.1.final_value"},
-    {"ref": "Table 6.1 step 3", "quantity": "force set-point", "value": 1000.0, "unit": "N",
-     "key": "contact.table6.1.thesis.steps.2.final_value",
-     "alt_key": "contact.table6.1.ours.steps.2.final_value"},
-    {"ref": "Table 6.1 step 4", "quantity": "unload, back to free-space position",
-     "value": 0.02, "unit": "m", "key": "contact.table6.1.thesis.steps.3.final_value",
-     "alt_key": "contact.table6.1.ours.steps.3.final_value"},
-    {"ref": "Sec. 6.2.2", "quantity": "Filippov uniqueness at every switch (xdot > xdot_d)",
-     "value": True, "unit": "", "key": "contact.filippov_all"},
+    ThesisValue("Fig. 6.2c", "approach velocity at contact (k_e = 35 kN/m)", ("~", 0.12),
+                "m/s", "contact.fig6.2.thesis.approach_velocity",
+                _metric("contact", "fig6.2", "thesis", "approach_velocity"),
+                alt_key="contact.fig6.2.ours.approach_velocity",
+                designed=_metric("contact", "fig6.2", "ours", "approach_velocity")),
+    ThesisValue("Figs. 6.2-6.3", "stable contact: rebounds", 0, "", "contact.total_rebounds",
+                _contact("total_rebounds")),
+    _t61_row("Table 6.1 step 1", "free-space position set-point", 0.02, "m", 0),
+    _t61_row("Table 6.1 step 2", "force set-point after contact", 500.0, "N", 1),
+    _t61_row("Table 6.1 step 3", "force set-point", 1000.0, "N", 2),
+    _t61_row("Table 6.1 step 4", "unload, back to free-space position", 0.02, "m", 3),
+    ThesisValue("Sec. 6.2.2", "Filippov uniqueness at every switch (xdot > xdot_d)", True, "",
+                "contact.filippov_all", _contact("filippov_all")),
 ]
 
 
-def ours(summary: dict[str, Any], key: str) -> Any:
-    """Follow a dotted path in the summary (list indices as numbers; the scenario names'
-    dots are matched greedily against dictionary keys)."""
-    node: Any = summary
-    parts = key.split(".")
-    i = 0
-    while i < len(parts):
-        if isinstance(node, list):
-            try:
-                node = node[int(parts[i])]
-            except (ValueError, IndexError):
-                return None
-            i += 1
-            continue
-        if not isinstance(node, dict):
-            return None
-        for j in range(len(parts), i, -1):       # longest key first ("fig4.20")
-            k = ".".join(parts[i:j])
-            if k in node:
-                node = node[k]
-                i = j
-                break
-        else:
-            return None
-    return node
-
-
-def compare(summary: dict[str, Any]) -> list[dict[str, Any]]:
+def compare(run: RunSummary) -> list[dict[str, Any]]:
     """The table rows with our value next to the thesis's."""
-    return [{**{k: v for k, v in row.items() if k != "value"},
-             "thesis": list(row["value"]) if isinstance(row["value"], tuple) else row["value"],
-             "hydroqft": ours(summary, row["key"]),
-             "hydroqft_designed": ours(summary, row["alt_key"]) if "alt_key" in row else None}
-            for row in THESIS_VALUES]
+    return [row.row(run) for row in THESIS_VALUES]

@@ -1,0 +1,475 @@
+"""Typed results of the steps of ``hydroqft reproduce`` (frozen dataclasses).
+
+Each step of :func:`hydroqft.reproduce.reproduce` returns one of
+:class:`FamiliesStep`, :class:`QftStep`, :class:`ScenariosStep` or
+:class:`ContactStep`; :class:`RunSummary` holds them with the run's settings and
+step statuses. The report (:mod:`.report`) and the thesis table (:mod:`.thesis`)
+read their attributes; ``summary.json`` is :meth:`RunSummary.to_json`. Metrics of
+a simulated run stay a mapping ``metric name -> value`` (SI units), as in
+:class:`hydroqft.sim.result.SimulationResult`.
+
+The QFT design and analysis reports are held as :func:`hydroqft.qft.design.design`
+and :func:`~hydroqft.qft.design.analyze` return them, and read only through
+:func:`qft_report_json`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from ..ident.equivalent import FamilyResult
+    from ..lti import TransferFunction
+    from ..sweep import SweepResult
+
+__all__ = ["CExport", "ContactStep", "ControllerCoefficients", "FamiliesStep", "FamilyEntry",
+           "ModeCoefficients", "QftDesigns", "QftStep", "RobustnessEntry", "RobustnessRun",
+           "RobustnessStep", "RunInfo", "RunSummary", "ScenarioEntry", "ScenariosStep",
+           "StepStatus", "qft_report_json", "summary_json_safe"]
+
+
+def summary_json_safe(obj: Any) -> Any:
+    """JSON-safe copy for the summary: numpy -> python, NaN/inf -> None, tuples -> lists,
+    complex -> [re, im], wall times (``wall_time_s``, ``wall_time``) dropped."""
+    if isinstance(obj, dict):
+        return {str(k): summary_json_safe(v) for k, v in obj.items()
+                if k not in ("wall_time_s", "wall_time")}
+    if isinstance(obj, list | tuple):
+        return [summary_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return summary_json_safe(obj.tolist())
+    if isinstance(obj, complex):
+        return [summary_json_safe(obj.real), summary_json_safe(obj.imag)]
+    if hasattr(obj, "item") and not isinstance(obj, str):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def qft_report_json(report: Any) -> dict[str, Any]:
+    """The JSON of a QFT design or analysis report (what ``design()`` / ``analyze()``
+    return): the one place where the reproduce pipeline reads such a report."""
+    return report
+
+
+# ------------------------------------------------------------------- run status
+@dataclass(frozen=True)
+class StepStatus:
+    """Status of one step: ``status`` is ``ok``, ``failed`` or ``not run``; ``seconds``
+    (s) its wall time; ``skipped`` the optional items it left out (item, reason)."""
+
+    index: int
+    name: str
+    title: str
+    status: str = "not run"
+    error: str | None = None
+    seconds: float | None = None
+    skipped: tuple[Mapping[str, Any], ...] = ()
+    traceback: tuple[str, ...] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out = {"index": self.index, "name": self.name, "title": self.title,
+               "status": self.status, "error": self.error, "seconds": self.seconds,
+               "skipped": [dict(s) for s in self.skipped]}
+        if self.traceback is not None:
+            out["traceback"] = list(self.traceback)
+        return out
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """Version, mode, configuration (its JSON) and the family / design settings."""
+
+    version: str
+    quick: bool
+    config: Mapping[str, Any]
+    samples: int
+    outputs: int
+    maxiter: int | None
+    seed: int
+
+    def to_json(self) -> dict[str, Any]:
+        return {"hydroqft_version": self.version, "quick": self.quick,
+                "config": dict(self.config),
+                "settings": {"samples": self.samples, "outputs": self.outputs,
+                             "maxiter": self.maxiter, "seed": self.seed}}
+
+
+# ----------------------------------------------------------------------- step 1
+@dataclass(frozen=True)
+class FamilyEntry:
+    """One family of step 1: the fitted :class:`~hydroqft.ident.equivalent.FamilyResult`,
+    or ``None`` with the ``reason`` it was skipped; the thesis's coefficient ranges to
+    compare with (``{}`` where the thesis has none) and the files written (relative to
+    the output folder)."""
+
+    kind: str
+    family: FamilyResult | None
+    thesis_ranges: Mapping[str, Any] | None
+    reason: str | None = None
+    files: tuple[str, ...] = ()
+
+    @property
+    def status(self) -> str:
+        return "skipped" if self.family is None else "ok"
+
+    def to_json(self) -> dict[str, Any]:
+        if self.family is None:
+            return {"status": "skipped", "reason": self.reason,
+                    "thesis_ranges": self.thesis_ranges}
+        payload = self.family.to_json()
+        payload["thesis_ranges"] = self.thesis_ranges
+        payload["status"] = "ok"
+        payload["files"] = list(self.files)
+        return payload
+
+
+@dataclass(frozen=True)
+class FamiliesStep:
+    """Step 1: every family kind (built or skipped), by kind."""
+
+    families: Mapping[str, FamilyEntry]
+    skipped: tuple[Mapping[str, Any], ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {"families": {k: e.to_json() for k, e in self.families.items()}}
+
+
+# ----------------------------------------------------------------------- step 2
+@dataclass(frozen=True)
+class ControllerCoefficients:
+    """A controller or prefilter in the thesis's normalized form: gain, integrators,
+    real zeros and poles (rad/s), complex pole pairs, the printed form, and ``wn``
+    (rad/s) / ``zeta`` of its two non-origin poles when it has exactly two."""
+
+    gain: float
+    integrators: int
+    zeros: tuple[float, ...]
+    poles: tuple[float, ...]
+    complex_poles: tuple[tuple[float, ...], ...]
+    normalized: str
+    wn: float | None = None
+    zeta: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"gain": self.gain, "integrators": self.integrators,
+                               "zeros": list(self.zeros), "poles": list(self.poles),
+                               "complex_poles": [list(c) for c in self.complex_poles],
+                               "normalized": self.normalized}
+        if self.wn is not None:
+            out["wn"], out["zeta"] = self.wn, self.zeta
+        return out
+
+
+def _coef_json(c: ControllerCoefficients | None) -> dict[str, Any] | None:
+    return None if c is None else c.to_json()
+
+
+@dataclass(frozen=True)
+class ModeCoefficients:
+    """Our designed G and F next to the thesis's (named ``thesis_names``)."""
+
+    G: ControllerCoefficients | None
+    F: ControllerCoefficients | None
+    thesis_G: ControllerCoefficients | None
+    thesis_F: ControllerCoefficients | None
+    thesis_names: tuple[str, str]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"G": _coef_json(self.G), "F": _coef_json(self.F),
+                "thesis_G": _coef_json(self.thesis_G), "thesis_F": _coef_json(self.thesis_F),
+                "thesis_names": list(self.thesis_names)}
+
+
+#: the report variants of a mode, in order, and the keys of the design summary kept
+QFT_VARIANTS = ("ours", "thesis_on_our_family", "thesis_on_thesis_family",
+                "ours_on_thesis_family")
+_BRIEF = ("source", "nominal_stable", "family_stable", "satisfied", "ok", "specs",
+          "controller", "prefilter")
+
+
+@dataclass(frozen=True)
+class QftDesigns:
+    """The QFT reports of one design file: our design over our family (``ours``), the
+    thesis's G/F over our family and over the thesis's, our design over the thesis's
+    family (full mode only); ``None`` where not computed. ``family`` names the families
+    designed over (None for a file checked on its own family only); ``nichols`` the
+    Nichols chart (None when it could not be drawn)."""
+
+    design_file: str
+    thesis_on_thesis_family: Any
+    family: str | None = None
+    disturbance_family: str | None = None
+    ours: Any = None
+    thesis_on_our_family: Any = None
+    ours_on_thesis_family: Any = None
+    nichols: str | None = None
+
+    def reports(self) -> dict[str, Any]:
+        """The computed reports by variant (:data:`QFT_VARIANTS` order)."""
+        return {v: getattr(self, v) for v in QFT_VARIANTS if getattr(self, v) is not None}
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"design_file": self.design_file}
+        if self.family is not None:
+            out["family"] = self.family
+            out["disturbance_family"] = self.disturbance_family
+        for v, rep in self.reports().items():
+            js = qft_report_json(rep)
+            out[v] = {k: js.get(k) for k in _BRIEF}
+        if self.family is not None:
+            out["nichols"] = self.nichols
+        return out
+
+
+def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
+    if tf is None:
+        return None
+    return {"num": list(map(float, tf.num)), "den": list(map(float, tf.den)),
+            "normalized": str(tf)}
+
+
+@dataclass(frozen=True)
+class QftStep:
+    """Step 2: the reports by design (``force``, ``position``, ``force_linear``), the
+    coefficients of each mode's G/F against the thesis's, and our controllers
+    (mode -> {"G": ..., "F": ...})."""
+
+    designs: Mapping[str, QftDesigns]
+    coefficients: Mapping[str, ModeCoefficients]
+    controllers: Mapping[str, Mapping[str, TransferFunction | None]]
+    skipped: tuple[Mapping[str, Any], ...] = ()
+
+    def controllers_json(self) -> dict[str, Any]:
+        return {m: {k: _tf_json(v) for k, v in c.items()} for m, c in self.controllers.items()}
+
+    def to_json(self) -> dict[str, Any]:
+        return {"qft": {m: d.to_json() for m, d in self.designs.items()},
+                "coefficients": {m: c.to_json() for m, c in self.coefficients.items()},
+                "controllers": self.controllers_json()}
+
+
+# ----------------------------------------------------------------------- step 3
+@dataclass(frozen=True)
+class ScenarioEntry:
+    """One scenario run with the thesis's controllers and (when designed) ours.
+
+    ``thesis`` / ``ours``: headline metrics of the first run (settling time in s,
+    overshoot in %, steady-state error in N or m, peak control voltage in V, peak
+    velocity in m/s, the steps of a schedule, contact metrics); ``thesis_runs`` /
+    ``ours_runs``: the same for every run, by label; ``targets``: the Table 6.1
+    check of the first run by variant (``thesis``, ``ours``), for that scenario only.
+    """
+
+    name: str
+    title: str
+    figure: str | None
+    control: str
+    runs: tuple[str, ...]
+    thesis: Mapping[str, Any]
+    thesis_runs: Mapping[str, Mapping[str, Any]]
+    plot: str
+    files: tuple[str, ...]
+    ours: Mapping[str, Any] | None = None
+    ours_runs: Mapping[str, Mapping[str, Any]] | None = None
+    targets: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def variants(self) -> dict[str, tuple[Mapping[str, Any], Mapping[str, Any]]]:
+        """``{"thesis": (first run, runs), "ours": ...}`` for the variants that ran."""
+        out = {"thesis": (self.thesis, self.thesis_runs)}
+        if self.ours is not None:
+            out["ours"] = (self.ours, self.ours_runs or {})
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"title": self.title, "figure": self.figure,
+                               "control": self.control, "runs": list(self.runs)}
+        for v, (first, runs) in self.variants().items():
+            out[v] = {**first, **({"targets": self.targets[v]} if v in self.targets else {})}
+            out[f"{v}_runs"] = dict(runs)
+        out["plot"] = self.plot
+        out["files"] = list(self.files)
+        return out
+
+
+@dataclass(frozen=True)
+class RobustnessRun:
+    """One controller pair swept over a box: pass rate (fraction), worst settling time
+    (s) and overshoot (%), runs that never settled, failures per check, simulation
+    errors, the CSV written and the :class:`~hydroqft.sweep.SweepResult` itself."""
+
+    pass_rate: float
+    worst_settling_time: float | None
+    never_settled: int | None
+    worst_overshoot_percent: float | None
+    failed_checks: Mapping[str, int]
+    errors: int
+    file: str
+    sweep: SweepResult | None = field(default=None, repr=False, compare=False)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"pass_rate": self.pass_rate, "worst_settling_time": self.worst_settling_time,
+                "never_settled": self.never_settled,
+                "worst_overshoot_percent": self.worst_overshoot_percent,
+                "failed_checks": dict(self.failed_checks), "errors": self.errors,
+                "file": self.file}
+
+
+@dataclass(frozen=True)
+class RobustnessEntry:
+    """A scenario's robustness sweeps: the box and each controller pair's result."""
+
+    box: str
+    thesis: RobustnessRun
+    ours: RobustnessRun | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"box": self.box, "thesis": self.thesis.to_json()}
+        if self.ours is not None:
+            out["ours"] = self.ours.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class RobustnessStep:
+    """Latin-hypercube sweeps of the uncertainty boxes on the nonlinear rig: samples per
+    pair, method, seed, the pass/fail limits and the sweeps by scenario."""
+
+    samples: int
+    method: str
+    seed: int
+    limits: Mapping[str, Any]
+    runs: Mapping[str, RobustnessEntry]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"samples": self.samples, "method": self.method, "seed": self.seed,
+                "limits": dict(self.limits),
+                "runs": {k: e.to_json() for k, e in self.runs.items()}}
+
+
+@dataclass(frozen=True)
+class ScenariosStep:
+    """Step 3: the thesis's scenarios by name, and the robustness sweeps."""
+
+    scenarios: Mapping[str, ScenarioEntry]
+    robustness: RobustnessStep
+
+    def to_json(self) -> dict[str, Any]:
+        return {"scenarios": {k: e.to_json() for k, e in self.scenarios.items()},
+                "robustness": self.robustness.to_json()}
+
+
+# ----------------------------------------------------------------------- step 4
+@dataclass(frozen=True)
+class CExport:
+    """The C99 export of our controllers: files (relative to the output folder),
+    sampling rate (Hz), saturation (V), switching threshold and hysteresis (N),
+    minimum dwell (s), bumpless switching."""
+
+    files: tuple[str, ...]
+    sampling_rate_hz: float
+    u_max_v: float
+    threshold_n: float
+    hysteresis_n: float
+    min_dwell_s: float
+    bumpless: bool
+
+    def to_json(self) -> dict[str, Any]:
+        return {"files": list(self.files), "sampling_rate_hz": self.sampling_rate_hz,
+                "u_max_v": self.u_max_v, "threshold_n": self.threshold_n,
+                "hysteresis_n": self.hysteresis_n, "min_dwell_s": self.min_dwell_s,
+                "bumpless": self.bumpless}
+
+
+@dataclass(frozen=True)
+class ContactStep:
+    """Step 4: the contact scenarios by name, rebounds over the thesis-controller runs,
+    Filippov uniqueness at every switch, reset vs bumpless switching and the mode poles
+    (their JSON, or ``{"status": "pending", "reason": ...}``), the C export."""
+
+    scenarios: Mapping[str, ScenarioEntry]
+    total_rebounds: int
+    filippov_all: bool
+    switching: Mapping[str, Any]
+    mode_poles: Mapping[str, Any]
+    c_export: CExport | None = None
+    skipped: tuple[Mapping[str, Any], ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {k: e.to_json() for k, e in self.scenarios.items()}
+        out["total_rebounds"] = self.total_rebounds
+        out["filippov_all"] = self.filippov_all
+        out["switching"] = dict(self.switching)
+        out["mode_poles"] = dict(self.mode_poles)
+        if self.c_export is not None:
+            out["c_export"] = self.c_export.to_json()
+        return {"contact": summary_json_safe(out)}
+
+
+# ------------------------------------------------------------------------- run
+@dataclass(frozen=True)
+class RunSummary:
+    """Everything a reproduce run computed: settings, step statuses and the step results
+    (``None`` for a step that did not run or failed)."""
+
+    info: RunInfo
+    steps: tuple[StepStatus, ...]
+    families: FamiliesStep | None = None
+    qft: QftStep | None = None
+    scenarios: ScenariosStep | None = None
+    contact: ContactStep | None = None
+
+    def step(self, name: str) -> StepStatus:
+        """The status of the step called ``name``."""
+        return next(s for s in self.steps if s.name == name)
+
+    def headline(self) -> dict[str, Any]:
+        """Per design variant: all specs satisfied, specs satisfied (k/n), worst margin
+        (dB); Table 6.1 targets met per controller pair."""
+        h: dict[str, Any] = {}
+        if self.qft is not None:
+            for mode in ("force", "position"):
+                d = self.qft.designs.get(mode)
+                if d is None:
+                    continue
+                for v, rep in d.reports().items():
+                    js = qft_report_json(rep)
+                    specs = js.get("specs") or []
+                    h[f"{mode}.{v}"] = {
+                        "satisfied": js.get("satisfied"),
+                        "specs_satisfied": f"{sum(bool(s['satisfied']) for s in specs)}/"
+                                           f"{len(specs)}",
+                        "worst_margin_db": min((s["worst_margin_db"] for s in specs
+                                                if s.get("worst_margin_db") is not None),
+                                               default=None)}
+        t61 = None if self.contact is None else self.contact.scenarios.get("table6.1")
+        if t61 is not None:
+            for v in ("thesis", "ours"):
+                if v in t61.targets:
+                    h[f"table6.1.{v}.targets_met"] = t61.targets[v]["all_met"]
+        return h
+
+    def thesis_vs_hydroqft(self) -> list[dict[str, Any]]:
+        """The rows of :data:`hydroqft.reproduce.thesis.THESIS_VALUES` with our values."""
+        from .thesis import compare
+
+        return summary_json_safe(compare(self))
+
+    def to_json(self) -> dict[str, Any]:
+        """The content of ``summary.json``."""
+        out: dict[str, Any] = {**self.info.to_json(),
+                               "steps": [s.to_json() for s in self.steps]}
+        if self.families is not None:
+            out.update(self.families.to_json())
+        out["headline"] = self.headline()
+        out["thesis_vs_hydroqft"] = self.thesis_vs_hydroqft()
+        for step in (self.qft, self.scenarios, self.contact):
+            if step is not None:
+                out.update(step.to_json())
+        return summary_json_safe(out)
