@@ -195,6 +195,13 @@ def test_sweep_result_carries_the_table_summary_and_plots(scenario, reference, t
     assert res.summary()["passed"] == int(reference["passed"].sum())
     assert {str(out / n) for n in ("histograms.png", "pass_fail.png", "summary.json")} \
         <= set(res.files)
+    # and the CSV table that reproduce writes of it reads back as the same numbers
+    from hydroqft._io import atomic_write_csv
+
+    atomic_write_csv(tmp_path / "sweep.csv", res.to_pandas())
+    back = pd.read_csv(tmp_path / "sweep.csv", keep_default_na=False, na_values=[""])
+    numeric = [c for c in reference.columns if c not in ("failed", "error")]
+    pd.testing.assert_frame_equal(back[numeric], reference[numeric], check_dtype=False)
     fig = res.plot("metric_vs_parameters")
     ax = fig.axes[0]
     xs = np.concatenate([c.get_offsets()[:, 0] for c in ax.collections])

@@ -3,11 +3,14 @@
 :func:`reproduce` builds the LTI-equivalent families from the nonlinear model,
 designs and verifies the QFT controllers, runs the thesis's scenarios and the
 contact task with the thesis's controllers and ours, and writes one
-self-contained HTML report with the data behind it (see :mod:`.pipeline`,
-the config schema in :mod:`.config`, and docs/reproduce.md).
+self-contained HTML report with the data behind it (see :mod:`.pipeline`, the
+typed step results in :mod:`.steps`, the config schema in :mod:`.config`, and
+docs/reproduce.md).
 """
 
 from .config import ReproduceConfig, load_config
 from .pipeline import STEPS, ReproduceResult, reproduce
+from .steps import RunSummary
 
-__all__ = ["STEPS", "ReproduceConfig", "ReproduceResult", "load_config", "reproduce"]
+__all__ = ["STEPS", "ReproduceConfig", "ReproduceResult", "RunSummary", "load_config",
+           "reproduce"]
