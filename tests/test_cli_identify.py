@@ -71,3 +71,27 @@ def test_identify_missing_column_and_file(tmp_path, capsys):
     assert main(["identify", str(tmp_path / "none.csv"), "--input", "a", "--output", "b",
                  "--num-order", "0", "--den-order", "1"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_identification_plot_draws_the_predicted_arrays():
+    """plotting computes nothing: it draws (name, t, y, y_fit) as given, and reads only the
+    records it draws from a lazy iterable."""
+    from hydroqft.ident import GolubevEstimator
+    from hydroqft.plotting.ident import plot_identification
+
+    df = _record(None)
+    t, u, y = (df[c].to_numpy() for c in ("t", "volt", "force"))
+    est = GolubevEstimator(0, 2).fit(t, u, y)
+    calls = []
+
+    def records():
+        for k in range(10):
+            calls.append(k)
+            yield f"r{k}", t, y, est.predict(t, u)
+
+    fig = plot_identification(records(), max_records=2)
+    assert calls == [0, 1] and len(fig.axes) == 2
+    measured, fitted = fig.axes[0].get_lines()
+    np.testing.assert_array_equal(measured.get_ydata(), y)
+    np.testing.assert_array_equal(fitted.get_ydata(), est.predict(t, u))
+    assert np.max(np.abs(fitted.get_ydata() - y)) < 1e-4 * np.max(np.abs(y))
