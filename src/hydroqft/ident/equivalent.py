@@ -37,6 +37,8 @@ from .golubev import GolubevEstimator
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
+    from numpy.typing import ArrayLike
 
     from ..qft.templates import PlantFamily
 
@@ -153,7 +155,8 @@ class FamilyResult:
         return pd.concat([coef, cond.drop(columns=[c for c in cond.columns
                                                    if c in coef.columns])], axis=1)
 
-    def frequency_response(self, omega=None) -> tuple[np.ndarray, np.ndarray]:
+    def frequency_response(self, omega: ArrayLike | None = None
+                           ) -> tuple[np.ndarray, np.ndarray]:
         """Frequency response of every member.
 
         Parameters
@@ -173,7 +176,7 @@ class FamilyResult:
         w = np.asarray(omega, dtype=float)
         return w, np.array([tf.freqresp(w) for tf in self.transfer_functions])
 
-    def plot(self, ax=None, *, omega=None):
+    def plot(self, ax: Any = None, *, omega: ArrayLike | None = None) -> Figure:
         """Bode plot of every member (Figs. 4.12, 4.14, 5.2), via
         :func:`hydroqft.plotting.ident.plot_family_bode`.
 

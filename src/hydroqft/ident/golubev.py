@@ -30,6 +30,7 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import linalg, signal
 from scipy.integrate import cumulative_trapezoid
 
@@ -281,7 +282,7 @@ class GolubevEstimator:
         return result
 
     # ---------------------------------------------------------------- predict
-    def predict(self, t, u) -> np.ndarray:
+    def predict(self, t: ArrayLike, u: ArrayLike) -> np.ndarray:
         """Response of the fitted model :attr:`tf_` to the input ``u``, from rest.
 
         The input is taken as linear between samples (first-order hold, exact for a

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
 
 _UNITS = {"force": ("N", "V"), "force-experiment": ("N", "V"), "position": ("mm", "V"),
           "position-experiment": ("mm", "V"),
@@ -21,7 +22,8 @@ _UNITS = {"force": ("N", "V"), "force-experiment": ("N", "V"), "position": ("mm"
 _SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
 
 
-def plot_family_bode(omega, response, title: str, *, ax=None) -> Figure:
+def plot_family_bode(omega: ArrayLike, response: ArrayLike, title: str, *,
+                     ax: Any = None) -> Figure:
     """Magnitude (dB) and phase (deg) of every member of a family (Figs. 4.12, 4.14, 5.2).
 
     Parameters
