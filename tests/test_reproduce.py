@@ -244,6 +244,8 @@ def test_report_marks_missing_parts_pending(tmp_path):
 def test_report_renders_from_step_results(tmp_path):
     """The report reads the step results' attributes: a family's ranges and fit, the
     Table 6.1 check and the contact runs appear as computed."""
+    import dataclasses
+
     import numpy as np
 
     from hydroqft.ident.equivalent import FamilyResult
@@ -268,7 +270,25 @@ def test_report_renders_from_step_results(tmp_path):
     assert rows["families.position-disturbance.ranges.alpha_1"]["hydroqft"] is None
     assert rows["contact.total_rebounds"]["hydroqft"] == 0
     assert rows["qft.force.ours.satisfied"]["hydroqft"] is None      # no QFT step: None
+    # a configured run of fig4.20 only: fig5.7's rows are empty, fig4.20's read
+    from hydroqft.reproduce.steps import RobustnessStep, ScenariosStep
+
+    head = {"rise_time": 0.3, "settling_time": 0.75, "overshoot_percent": 1.5,
+            "steady_state_error": 0.5, "peak_control_voltage": 2.0, "peak_velocity": 0.01}
+    sc = ScenarioEntry(name="fig4.20", title="force step", figure="4.20", control="force",
+                       runs=("run",), thesis=head, thesis_runs={"run": head},
+                       plot="scenarios/fig4.20/fig4.20.png", files=())
+    run = dataclasses.replace(run, scenarios=ScenariosStep(
+        {"fig4.20": sc}, RobustnessStep(40, "lhs", 0, {}, {})))
+    rows = {r["key"]: r for r in compare(run)}
+    assert rows["scenarios.fig4.20.thesis.settling_time"]["hydroqft"] == 0.75
+    assert rows["scenarios.fig4.20.thesis.settling_time"]["hydroqft_designed"] is None
+    assert rows["scenarios.fig5.7.thesis.peak_velocity"]["hydroqft"] is None
+    html = render(tmp_path, run)
+    assert ('<td>fig4.20</td><td>force</td><td>thesis G/F</td><td class="num">0.75</td>'
+            '<td class="num">1.5</td><td class="num">0.5</td><td class="num">2</td>') in html
     summary = run.to_json()
+    assert summary["scenarios"]["fig4.20"]["thesis"]["settling_time"] == 0.75
     assert summary["families"]["force"]["ranges"]["alpha_1"] == [2.0e4, 3.0e4]
     assert summary["contact"]["table6.1"]["thesis"]["targets"]["all_met"] is True
 
