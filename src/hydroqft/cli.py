@@ -242,7 +242,7 @@ def _identify_plot(out: str, est: Any, records: list) -> list[str]:
     from .plotting.ident import plot_identification
     from .plotting.rig import save_figure
 
-    fig = plot_identification(est, records)
+    fig = plot_identification((name, t, y, est.predict(t, u)) for name, t, u, y in records)
     with staged_directory(Path(out)) as tmp:
         save_figure(fig, Path(tmp) / "identify.png")
     return [str(Path(out) / "identify.png")]
@@ -283,7 +283,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     payload = fam.to_json()
     files = []
     if args.out:
-        from .plotting.ident import plot_family_bode, plot_family_pairs
+        from .plotting.ident import plot_family_pairs
         from .plotting.rig import save_figure
 
         out = Path(args.out)             # (checked by main before the work)
@@ -292,7 +292,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
             write_family_file(tmp / names[0], fam, source=args.method)
             atomic_write_json(tmp / names[1], {**payload, "alphas": fam.alphas.tolist(),
                                                "fit_percent": fam.fit_percent.tolist()})
-            save_figure(plot_family_bode(fam), tmp / names[2])
+            save_figure(fam.plot(), tmp / names[2])
             if getattr(fam, "examples", ()):
                 names.append(f"{kind}_pairs.png")
                 save_figure(plot_family_pairs(fam), tmp / names[3])
@@ -317,9 +317,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
-    code, payload = sweep_main(args.scenario, args.samples, args.method, args.seed,
-                               args.workers, args.scheduler, args.out, args.resume, args.json,
-                               box=args.box, metric=args.metric, plots=args.out is not None)
+    result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
+                        args.scheduler, args.out, args.resume, args.json, box=args.box,
+                        metric=args.metric, plots=args.out is not None)
+    payload = result.to_json()
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
     else:
@@ -331,7 +332,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                   f"{worst.get('value')}  {worst.get('parameters')}")
         for f in payload.get("files", []):
             print(f"wrote {f}")
-    return code
+    return 0
 
 
 def cmd_worst_case(args: argparse.Namespace) -> int:
@@ -419,14 +420,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(json.dumps(_clean(payload), indent=2))
     else:
         for st in res.steps:
-            secs = "" if st["seconds"] is None else f" ({st['seconds']:.1f} s)"
-            print(f"  {st['index']}. {st['title']}: {st['status']}{secs}")
+            secs = "" if st.seconds is None else f" ({st.seconds:.1f} s)"
+            print(f"  {st.index}. {st.title}: {st.status}{secs}")
         for key, val in payload["headline"].items():
             print(f"  {key}: {val}")
         if res.report is not None:
             print(f"report: {res.report}")
     if not res.ok:
-        idx = next(s["index"] for s in res.steps if s["name"] == res.failed_step)
+        idx = res.run.step(res.failed_step).index
         print(f"hydroqft: error: reproduce step {idx} ({res.failed_step}) failed: "
               f"{res.error}", file=sys.stderr)
         return 1
