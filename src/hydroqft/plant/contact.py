@@ -4,9 +4,11 @@ Lumped (Ch. 4): the sensor and rod are rigid and the environment is a
 massless spring-damper at x*:  f = max(0, k_e (x - x*) + d_e v)  for x > x*.
 
 Full (Volpe and Khosla): the sensor (k_s, d_s) sits between the piston and the
-environment mass m_e, which is held by k_e, d_e at rest position x*:
+environment mass m_e, which is held by k_e, d_e at rest position x*::
+
     f = max(0, k_s (x - x_e) + d_s (v - v_e))   for x > x_e  (sensor touching)
     m_e x_e'' = f - d_e v_e - k_e (x_e - x*)
+
 Contact and release repeat freely; the force never pulls (max(0, .)).
 """
 

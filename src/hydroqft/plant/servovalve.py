@@ -1,16 +1,21 @@
 """Two-stage servovalve: spool dynamics (2.9)/(2.11) and port flows (2.12)-(2.13).
 
-Spool dynamics
+Spool dynamics::
+
     first order (2.11):  tau x_sp' + x_sp = k_sp u
     third order (2.9):   x_sp'''/w^2 + 2 xi x_sp''/w + x_sp' + K_v x_sp = K_v k_sp u,
                          with K_v chosen so the real pole is -1/tau (see layout).
 
-Port flows of the critically lapped four-way spool, extension x_sp >= 0:
+Port flows of the critically lapped four-way spool, extension x_sp >= 0::
+
     q_i = Q(A, p_s - p_i)   (supply -> blind chamber)
     q_o = Q(A, p_o - p_e)   (rod chamber -> tank)
-retraction x_sp < 0:
+
+retraction x_sp < 0::
+
     q_i = -Q(A, p_i - p_e)  (blind chamber -> tank)
     q_o = -Q(A, p_s - p_o)  (supply -> rod chamber)
+
 with A = w * max(|x_sp| - x_ovl, 0): the dead-band is a spool overlap x_ovl =
 k_sp * deadband, so no port opens while |x_sp| < x_ovl.
 """

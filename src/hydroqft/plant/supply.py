@@ -1,8 +1,10 @@
 """Supply pressure: constant, a time profile, or pump + relief valve + line.
 
 Pump model (the mechanism behind Fig. 2.8): a fixed-displacement pump delivers
-Q_p into a line of volume V_s; a direct-acting relief valve set to p_s passes
+Q_p into a line of volume V_s; a direct-acting relief valve set to p_s passes::
+
     q_rv = Q_p * max(0, p - (p_s - dp_rv)) / dp_rv
+
 so that at rest the line sits at p_s, and a flow demand q_d of the servovalve
 lowers it:  p' = beta / V_s (Q_p - q_rv - q_d).  When q_d exceeds Q_p the line
 pressure collapses until the valve's own flow falls to what the pump delivers.

@@ -1,16 +1,16 @@
 """Compiled sampled-data closed loop: sensors -> set-point schedule -> prefilter ->
 controller -> zero-order hold -> plant integration, at the controller rate.
 
-Control modes
--------------
-OPEN_LOOP   the valve input is a given sequence, one value per sample.
-POSITION    u = G_p(F_p r_x - x_m)  (2-DOF loop of Fig. 3.1, position measured by the encoder)
-FORCE       u = G_f(F_f r_f - f_m)  (force measured by the load cell)
-CONTACT     switching controller (6.1)-(6.2): position control in free space, force control
-            once the measured force reaches f_sw while the schedule asks for a force;
-            back to position control when the schedule asks for free-space motion and the
-            measured force has fallen below f_sw - hysteresis (and the force mode has lasted
-            at least ``min_dwell``).
+Control modes::
+
+    OPEN_LOOP   the valve input is a given sequence, one value per sample.
+    POSITION    u = G_p(F_p r_x - x_m)  (2-DOF loop of Fig. 3.1, position measured by the encoder)
+    FORCE       u = G_f(F_f r_f - f_m)  (force measured by the load cell)
+    CONTACT     switching controller (6.1)-(6.2): position control in free space, force control
+                once the measured force reaches f_sw while the schedule asks for a force;
+                back to position control when the schedule asks for free-space motion and the
+                measured force has fallen below f_sw - hysteresis (and the force mode has lasted
+                at least min_dwell).
 
 Controller states at a switch (both documented in docs/controllers.md):
 the incoming loop's prefilter starts at its DC steady state on the current measurement
@@ -19,7 +19,8 @@ is either reset to zero state (``bumpless = False``, the thesis's plain switch: 
 or set to the state that, with zero error, holds the previous output (``bumpless =
 True``; requires an integrator, which all thesis controllers have).
 
-Discrete filters use direct form II transposed with a[0] = 1:
+Discrete filters use direct form II transposed with a[0] = 1::
+
     y = b0 e + z0;  z_i = b_{i+1} e - a_{i+1} y + z_{i+1};  z_{n-1} = b_n e - a_n y.
 """
 

@@ -1,0 +1,177 @@
+"""Sphinx configuration of the hydroqft API reference.
+
+Build (warnings as errors, as CI does in ``tests/test_docs.py``)::
+
+    pip install '.[docs]'
+    sphinx-build -W --keep-going -b html docs/api docs/_build
+
+The package is imported from ``src/`` so the reference builds from a checkout
+without installing it.  Each subpackage page holds one ``hydroqft-modules``
+directive (defined below), which documents every public module of that
+subpackage with ``automodule``; a module added to the package appears in the
+reference without editing these pages.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import re
+import sys
+from pathlib import Path
+
+from docutils import nodes
+from docutils.parsers.rst import directives
+from sphinx.application import Sphinx
+from sphinx.util.docutils import SphinxDirective
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "src"))
+
+import hydroqft  # noqa: E402
+
+project = "hydroqft"
+author = "hydroqft contributors"
+copyright = "hydroqft contributors"  # noqa: A001
+release = hydroqft.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "numpydoc",
+    "myst_parser",
+]
+
+source_suffix = {".rst": "restructuredtext"}
+root_doc = "index"
+exclude_patterns = ["_build"]
+html_theme = "alabaster"
+html_static_path: list[str] = []
+
+autodoc_default_options = {
+    "members": True,
+    "show-inheritance": True,
+    "member-order": "bysource",
+}
+autodoc_typehints = "signature"
+autodoc_mock_imports: list[str] = []
+autosummary_generate = False
+
+# numpydoc: the class docstring documents the constructor; no member tables
+# (autodoc lists the members), no type cross-references (the type lines carry
+# units, e.g. ``omega : array_like, rad/s``, which are not Python names).
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+numpydoc_attributes_as_param_list = True
+# No numpydoc validation checks in the build: most public objects do not pass
+# them yet, and each would be a warning (an error under -W).  Section coverage
+# is measured by benchmarks/docstring_coverage.py instead.
+numpydoc_validation_checks: set[str] = set()
+
+# Docstrings shown verbatim (a literal block) instead of parsed as reST: they
+# are plain-text layouts (command synopses, aligned equations) that reST reads
+# as broken markup.  Listed by the object's full name; remove an entry once that
+# docstring is valid reST.
+VERBATIM_DOCSTRINGS = {
+    "hydroqft.cli",
+    "hydroqft.lti.transfer.NormalizedForm",
+    "hydroqft.plant.inverse",
+}
+
+myst_heading_anchors = 3
+
+
+_ABS = re.compile(r"(?<![\\`])\|(?=[^\s|`])([^|`]*?[^\s|`\\])\|(?![_`])")
+_LITERAL_SPAN = re.compile(r"(`+)(?:.*?)\1")
+
+
+def _escape_bars(text: str) -> str:
+    """Escape ``|x|`` (absolute values) outside backquoted spans of one line."""
+    out, last = [], 0
+    for match in _LITERAL_SPAN.finditer(text):
+        out.append(_ABS.sub(r"\\|\1\\|", text[last:match.start()]))
+        out.append(match.group(0))
+        last = match.end()
+    out.append(_ABS.sub(r"\\|\1\\|", text[last:]))
+    return "".join(out)
+
+
+def plain_docstring(app: Sphinx, what: str, name: str, obj: object, options: object,
+                    lines: list[str]) -> None:
+    """Read ``|v|`` as an absolute value and show the verbatim docstrings verbatim.
+
+    hydroqft defines no reST substitutions, so every ``|...|`` in a docstring is
+    an absolute value (``|v|``, ``|dp|``); it is escaped outside literal blocks,
+    inline literals and doctest lines.  Objects in :data:`VERBATIM_DOCSTRINGS`
+    get their docstring as one literal block.
+    """
+    if name in VERBATIM_DOCSTRINGS:
+        lines[:] = ["::", ""] + [f"    {line}" for line in lines] + [""]
+        return
+    literal_indent: int | None = None
+    for i, line in enumerate(lines):
+        stripped = line.lstrip()
+        indent = len(line) - len(stripped)
+        if literal_indent is not None:
+            if not stripped or indent > literal_indent:
+                continue
+            literal_indent = None
+        if stripped.startswith((">>>", "... ")):
+            continue
+        lines[i] = _escape_bars(line)
+        if stripped.endswith("::"):
+            literal_indent = indent
+
+
+def public_modules(package: str, *, packages: bool) -> list[str]:
+    """The public submodules of ``package`` (one level down), sorted.
+
+    Parameters
+    ----------
+    package : str
+        Dotted name of a hydroqft package.
+    packages : bool
+        Whether to include subpackages as well as plain modules.
+
+    Returns
+    -------
+    list of str
+        Dotted names; names with a leading underscore are left out.
+    """
+    module = importlib.import_module(package)
+    names = []
+    for info in pkgutil.iter_modules(module.__path__, package + "."):
+        if info.name.rsplit(".", 1)[1].startswith("_"):
+            continue
+        if info.ispkg and not packages:
+            continue
+        names.append(info.name)
+    return sorted(names)
+
+
+class HydroqftModules(SphinxDirective):
+    """``.. hydroqft-modules:: hydroqft.plant``: one section per public module.
+
+    Options: ``:exclude:`` (space-separated dotted names to leave out).
+    """
+
+    required_arguments = 1
+    option_spec = {"exclude": directives.unchanged}
+
+    def run(self) -> list[nodes.Node]:
+        package = self.arguments[0]
+        exclude = set(self.options.get("exclude", "").split())
+        lines: list[str] = []
+        for name in public_modules(package, packages=False):
+            if name in exclude:
+                continue
+            lines += [name, "-" * len(name), "", f".. automodule:: {name}", ""]
+        return self.parse_text_to_nodes("\n".join(lines), allow_section_headings=True)
+
+
+def setup(app: Sphinx) -> dict[str, bool]:
+    app.add_directive("hydroqft-modules", HydroqftModules)
+    app.connect("autodoc-process-docstring", plain_docstring, priority=600)
+    return {"parallel_read_safe": True}
