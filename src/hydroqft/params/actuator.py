@@ -35,6 +35,21 @@ class ActuatorParameters:
     Positions are measured from mid-stroke (``x = 0``), positive in extension.
     Pressures are gauge pressures.  Construct with :meth:`default`,
     :meth:`from_toml` or :meth:`with_overrides`; the constructor validates.
+
+    Parameters
+    ----------
+    **fields : float, SI unit of each field
+        One keyword per field, every one required, each in the SI unit its
+        metadata names (``area_blind`` in m^2, ``supply_pressure`` in Pa,
+        ``sampling_rate`` in Hz, ...).  The table of fields with the thesis
+        symbol, unit, description and allowed range is
+        :func:`parameter_table` (``hydroqft parameters`` prints it).
+
+    Raises
+    ------
+    hydroqft.errors.ParameterError
+        A value is outside its allowed range, or the set is inconsistent
+        (``p_s <= p_e``, ``deadband >= u_max``, the stroke empties a chamber, ...).
     """
 
     # --- cylinder and load (2.1), (2.5), (2.14)-(2.15)
@@ -154,13 +169,41 @@ class ActuatorParameters:
     # ------------------------------------------------------------ construction
     @classmethod
     def default(cls) -> ActuatorParameters:
-        """The thesis's rig (Ch. 2, Table 4.2 nominal values) with documented choices."""
+        """The thesis's rig (Ch. 2, Table 4.2 nominal values) with documented choices.
+
+        Read from ``params/data/thesis_rig.toml``, which gives the reasoning for
+        each value the thesis does not give.
+
+        Returns
+        -------
+        ActuatorParameters
+            The default parameter set.
+        """
         text = resources.files("hydroqft.params").joinpath("data/thesis_rig.toml").read_text()
         return cls.from_mapping(_values_from_document(tomllib.loads(text), "thesis_rig.toml"))
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> ActuatorParameters:
-        """Build from a complete mapping of field names or symbols to values (units allowed)."""
+        """A complete parameter set from ``key = value`` pairs.
+
+        Parameters
+        ----------
+        values : dict of str to float or str or dict
+            One entry per field, keyed by field name or thesis symbol (``"p_s"`` or
+            ``"supply_pressure"``).  A value is a number in the field's SI unit, a
+            string with a unit (``"1500 psi"``), or a table ``{"value": ...}``.
+
+        Returns
+        -------
+        ActuatorParameters
+            The validated set.
+
+        Raises
+        ------
+        hydroqft.errors.ParameterError
+            A key is unknown, a value has the wrong unit or is out of range, or a
+            field is missing.
+        """
         resolved: dict[str, float] = {}
         for key, value in values.items():
             f = field_by_key(key)
@@ -174,11 +217,28 @@ class ActuatorParameters:
     @classmethod
     def from_toml(cls, path: str | Path, base: ActuatorParameters | None = None
                   ) -> ActuatorParameters:
-        """Read parameters from a TOML file, on top of ``base`` (default: the thesis rig).
+        """Load parameters from a TOML file, on top of ``base``.
 
         The file holds either a ``[parameters]`` table of ``symbol = value`` pairs (a
         value may be a number in SI, a string with a unit such as ``"1500 psi"``, or a
         table with ``value = ...``) or such pairs at top level under ``[actuator]``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The TOML file.
+        base : ActuatorParameters, optional
+            The values the file does not set; :meth:`default` when omitted.
+
+        Returns
+        -------
+        ActuatorParameters
+            ``base`` with the file's values.
+
+        Raises
+        ------
+        hydroqft.errors.ParameterError
+            The file is missing or malformed, or a key or value is invalid.
         """
         path = Path(path)
         try:
@@ -191,7 +251,24 @@ class ActuatorParameters:
         return (base or cls.default()).with_overrides(**values)
 
     def with_overrides(self, **overrides: Any) -> ActuatorParameters:
-        """Return a copy with some values replaced (keys: field names or thesis symbols)."""
+        """A copy with some parameters changed (validated again).
+
+        Parameters
+        ----------
+        **overrides : float or str or dict
+            ``symbol_or_name=value`` pairs; a value is a number in the field's SI unit,
+            a string with a unit (``p_s="1500 psi"``) or a table ``{"value": ...}``.
+
+        Returns
+        -------
+        ActuatorParameters
+            The new parameter set; ``self`` is unchanged.
+
+        Raises
+        ------
+        hydroqft.errors.ParameterError
+            A key is unknown, or a value has the wrong unit or is out of range.
+        """
         changes: dict[str, float] = {}
         for key, value in overrides.items():
             f = field_by_key(key)
@@ -200,15 +277,43 @@ class ActuatorParameters:
 
     # -------------------------------------------------------------- reporting
     def to_symbol_dict(self) -> dict[str, float]:
-        """SI values keyed by thesis symbol (``A_i``, ``p_s``, ...)."""
+        """Every parameter keyed by its thesis symbol.
+
+        Returns
+        -------
+        dict of str to float
+            ``{symbol: value}``, each value in the field's SI unit.
+        """
         return {f.metadata["symbol"]: float(getattr(self, f.name)) for f in fields(self)}
 
     def volume_blind_at(self, x: float) -> float:
-        """Blind-side volume V_i(x) = V_i0 + A_i x (2.15a), m^3."""
+        """Blind-side fluid volume V_i(x) = V_i0 + A_i x (2.15a) at piston position ``x``.
+
+        Parameters
+        ----------
+        x : float, m
+            Piston position from mid-stroke, positive in extension.
+
+        Returns
+        -------
+        float, m^3
+            The blind-chamber volume including its line.
+        """
         return self.volume_blind + self.area_blind * x
 
     def volume_rod_at(self, x: float) -> float:
-        """Rod-side volume V_o(x) = V_o0 - A_o x (2.15b), m^3."""
+        """Rod-side fluid volume V_o(x) = V_o0 - A_o x (2.15b) at piston position ``x``.
+
+        Parameters
+        ----------
+        x : float, m
+            Piston position from mid-stroke, positive in extension.
+
+        Returns
+        -------
+        float, m^3
+            The rod-chamber volume including its line.
+        """
         return self.volume_rod - self.area_rod * x
 
     @property
@@ -218,7 +323,15 @@ class ActuatorParameters:
 
 
 def parameter_table() -> list[dict[str, Any]]:
-    """Metadata of every parameter: name, symbol, unit, description, range."""
+    """Metadata of every parameter: name, symbol, unit, description, range.
+
+    Returns
+    -------
+    list of dict
+        One row per field, in declaration order, with keys ``name``, ``symbol``,
+        ``unit`` (SI; ``"1"`` for dimensionless), ``description``, ``lower`` and
+        ``upper`` (bounds in that unit, ``None`` where unbounded).
+    """
     rows = []
     for f in fields(ActuatorParameters):
         rows.append({"name": f.name, **{k: f.metadata[k] for k in
@@ -230,7 +343,23 @@ _BY_KEY: dict[str, Any] = {}
 
 
 def field_by_key(key: str) -> Any:
-    """The dataclass field for a field name or thesis symbol; clear error if unknown."""
+    """The dataclass field for a field name or thesis symbol; clear error if unknown.
+
+    Parameters
+    ----------
+    key : str
+        A field name (``"supply_pressure"``) or thesis symbol (``"p_s"``).
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, whose metadata holds symbol, unit, description and range.
+
+    Raises
+    ------
+    hydroqft.errors.ParameterError
+        The key is unknown; the message names the closest valid keys.
+    """
     if not _BY_KEY:
         for f in fields(ActuatorParameters):
             _BY_KEY[f.name] = f

@@ -36,7 +36,36 @@ from .layout import (
 
 @njit(cache=True, error_model="numpy", inline="always")
 def pressure_derivatives(x: float, v: float, p_i: float, p_o: float, q_i: float, q_o: float, p):
-    """Return (p_i', p_o') in Pa/s."""
+    """Chamber pressure derivatives (2.14)-(2.15) with cavitation floor.
+
+    p_i' = beta/V_i (q_i - A_i v), p_o' = beta/V_o (A_o v - q_o); a volume never
+    goes below 1 % of its value at mid-stroke, and a pressure at or below p_cav
+    does not fall further.
+
+    Parameters
+    ----------
+    x : float, m
+        Piston position from mid-stroke.
+    v : float, m/s
+        Piston velocity.
+    p_i : float, Pa
+        Blind-side chamber pressure.
+    p_o : float, Pa
+        Rod-side chamber pressure.
+    q_i : float, m^3/s
+        Flow into the blind chamber.
+    q_o : float, m^3/s
+        Flow out of the rod chamber.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+
+    Returns
+    -------
+    dp_i : float, Pa/s
+        Derivative of ``p_i``.
+    dp_o : float, Pa/s
+        Derivative of ``p_o``.
+    """
     vi = p[P_VI0] + p[P_AI] * x
     vo = p[P_VO0] - p[P_AO] * x
     vi_floor = 0.01 * p[P_VI0]
@@ -58,7 +87,25 @@ def pressure_derivatives(x: float, v: float, p_i: float, p_o: float, q_i: float,
 
 @njit(cache=True, error_model="numpy", inline="always")
 def end_stop_force(x: float, v: float, p) -> float:
-    """Force of the end stops on the piston (+ pushes toward extension), N."""
+    """Force of the end stops on the piston (+ pushes toward extension), N.
+
+    A cushioned stop is a one-sided spring-damper (k_stop, d_stop) beyond
+    x_min or x_max that only pushes.
+
+    Parameters
+    ----------
+    x : float, m
+        Piston position from mid-stroke.
+    v : float, m/s
+        Piston velocity.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+
+    Returns
+    -------
+    float, N
+        Zero between the stops.
+    """
     if x < p[P_XMIN]:
         f = p[P_KSTOP] * (p[P_XMIN] - x) - p[P_DSTOP] * v
         return f if f > 0.0 else 0.0

@@ -35,8 +35,23 @@ from .layout import (
 
 @njit(cache=True, error_model="numpy", inline="always")
 def contact_force(y, p):
-    """Return (f, a_e): contact force on the piston (compression +, N) and the
-    environment-mass acceleration (full model; 0 otherwise)."""
+    """Contact force on the piston and environment-mass acceleration.
+
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        State vector (:mod:`hydroqft.plant.layout`).
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`); its
+        contact option selects none, lumped or full.
+
+    Returns
+    -------
+    f : float, N
+        Contact force on the piston, positive in compression, never negative.
+    a_e : float, m/s^2
+        Acceleration of the environment mass (full model; 0 otherwise).
+    """
     mode = p[P_CONTACT]
     if mode == CONTACT_LUMPED:
         pen = y[X] - p[P_XSTAR]

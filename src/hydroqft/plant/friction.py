@@ -17,7 +17,29 @@ from numba import njit
 
 @njit(cache=True, error_model="numpy", inline="always")
 def dry_friction(v: float, f_applied: float, fc: float, fs: float, cl: float) -> float:
-    """Dry friction force opposing motion (positive opposes extension), N."""
+    """Dry friction force opposing motion (positive opposes extension), N.
+
+    Tustin model (2.5) while sliding, f_c + f_s exp(-C_l |v|) against the motion;
+    at v = 0 it balances the applied force up to the breakaway force f_c + f_s.
+
+    Parameters
+    ----------
+    v : float, m/s
+        Piston velocity.
+    f_applied : float, N
+        Force on the piston other than friction and damping (used at v = 0).
+    fc : float, N
+        Coulomb friction f_c.
+    fs : float, N
+        Stiction f_s.
+    cl : float, s/m
+        Lubrication coefficient C_l.
+
+    Returns
+    -------
+    float, N
+        The friction force, subtracted from the applied force in (2.1).
+    """
     if v > 0.0:
         return fc + fs * math.exp(-cl * v)
     if v < 0.0:

@@ -90,6 +90,20 @@ def third_order_loop_gain(tau: float, omega_v: float, xi_v: float) -> float:
     The characteristic polynomial s^3/w^2 + 2 xi s^2/w + s + K_v vanishes at
     s = -1/tau when K_v = 1/tau - 2 xi/(w tau^2) + 1/(w^2 tau^3); the first-order
     model (2.11) then has the same real pole and DC gain as (2.9).
+
+    Parameters
+    ----------
+    tau : float, s
+        Time constant of the first-order valve (2.11).
+    omega_v : float, rad/s
+        Flapper natural frequency w of (2.9).
+    xi_v : float, -
+        Flapper damping ratio xi of (2.9).
+
+    Returns
+    -------
+    float, 1/s
+        The loop gain K_v.
     """
     kv = 1.0 / tau - 2.0 * xi_v / (omega_v * tau**2) + 1.0 / (omega_v**2 * tau**3)
     if kv <= 0:
@@ -100,7 +114,35 @@ def third_order_loop_gain(tau: float, omega_v: float, xi_v: float) -> float:
 def pack_parameters(params: ActuatorParameters, *, valve_order: int = VALVE_FIRST_ORDER,
                     contact: int = CONTACT_LUMPED, supply: int = SUPPLY_CONSTANT,
                     friction: bool = True) -> np.ndarray:
-    """Flatten parameters and model options into the vector the kernels read."""
+    """Flatten parameters and model options into the vector the kernels read.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The physical parameters (SI).
+    valve_order : int, optional, -
+        :data:`VALVE_FIRST_ORDER` (1, (2.11), default) or :data:`VALVE_THIRD_ORDER`
+        (3, (2.9)).
+    contact : int, optional, -
+        :data:`CONTACT_NONE`, :data:`CONTACT_LUMPED` (default) or
+        :data:`CONTACT_FULL`.
+    supply : int, optional, -
+        :data:`SUPPLY_CONSTANT` (default), :data:`SUPPLY_PROFILE` or
+        :data:`SUPPLY_PUMP`.
+    friction : bool, optional
+        Whether the Tustin dry friction acts (default True).
+
+    Returns
+    -------
+    ndarray, shape (N_PARAMS,)
+        The packed vector; the ``P_*`` constants of this module index it, each
+        entry in the SI unit of its parameter.
+
+    Raises
+    ------
+    ValueError
+        ``valve_order`` is neither 1 nor 3.
+    """
     p = np.zeros(N_PARAMS)
     p[P_AI] = params.area_blind
     p[P_AO] = params.area_rod

@@ -44,7 +44,26 @@ from .supply import interp_table, pump_line_derivative
 
 @njit(cache=True, error_model="numpy", inline="always")
 def supply_pressure(t: float, y, p, sup_t, sup_v) -> float:
-    """Supply pressure at time t for the configured supply model, Pa."""
+    """Supply pressure at time t for the configured supply model, Pa.
+
+    Parameters
+    ----------
+    t : float, s
+        Time.
+    y : ndarray, shape (N_STATES,)
+        State vector; its ``PS`` entry is the line pressure of the pump model.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    sup_t : ndarray, s
+        Times of the supply-pressure profile (profile model).
+    sup_v : ndarray, Pa
+        Values of the supply-pressure profile.
+
+    Returns
+    -------
+    float, Pa
+        p_s constant, from the profile, or the pump line state.
+    """
     mode = p[P_SUPPLY]
     if mode == SUPPLY_PUMP:
         return y[PS]
@@ -61,15 +80,25 @@ def derivatives(t: float, y, u: float, stuck: bool, p, sup_t, sup_v, ext_t, ext_
     Parameters
     ----------
     t : float, s
-    y : ndarray (N_STATES,)
+        Time.
+    y : ndarray, shape (N_STATES,)
+        State vector (:mod:`hydroqft.plant.layout`), SI units.
     u : float, V
         Valve input, already saturated to +-u_max.
     stuck : bool
         Piston held by stiction: x and v do not change.
-    p : ndarray (N_PARAMS,)
+    p : ndarray, shape (N_PARAMS,)
         Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
-    sup_t, sup_v, ext_t, ext_v : ndarray
-        Supply-pressure and external-force tables (time, value).
+    sup_t, sup_v : ndarray, s and Pa
+        Supply-pressure table (time, value).
+    ext_t, ext_v : ndarray, s and N
+        External-force table (time, value).
+    dy : ndarray, shape (N_STATES,)
+        Output: the state derivative, written in place (units of the state per s).
+    slide_dir : float, optional, -
+        0 (default): dry friction from the velocity and the applied force; +1 or
+        -1: the piston is sliding in that direction (the reference integrator's
+        event handling), so friction takes its sliding value against it.
 
     Returns
     -------

@@ -46,15 +46,52 @@ from .orifice import orifice_flow
 
 @njit(cache=True, error_model="numpy", inline="always")
 def open_area(x_sp: float, w: float, x_ovl: float) -> float:
-    """Port opening area (2.13) with spool overlap, m^2."""
+    """Port opening area (2.13) with spool overlap, m^2.
+
+    Parameters
+    ----------
+    x_sp : float, m
+        Spool position (either sign).
+    w : float, m
+        Orifice area gradient.
+    x_ovl : float, m
+        Spool overlap (the dead-band, k_sp * deadband).
+
+    Returns
+    -------
+    float, m^2
+        w * max(|x_sp| - x_ovl, 0).
+    """
     a = abs(x_sp) - x_ovl
     return w * a if a > 0.0 else 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def port_flows(x_sp: float, p_i: float, p_o: float, p_s: float, p):
-    """Return (q_i, q_o, q_supply): flow into the blind chamber, out of the rod chamber,
-    and drawn from the supply line, m^3/s."""
+    """Flows through the four-way spool (2.12)-(2.13) for spool position ``x_sp``.
+
+    Parameters
+    ----------
+    x_sp : float, m
+        Spool position; ``>= 0`` connects supply to the blind chamber.
+    p_i : float, Pa
+        Blind-side (input) chamber pressure.
+    p_o : float, Pa
+        Rod-side (output) chamber pressure.
+    p_s : float, Pa
+        Supply pressure at the valve.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+
+    Returns
+    -------
+    q_i : float, m^3/s
+        Flow into the blind chamber.
+    q_o : float, m^3/s
+        Flow out of the rod chamber.
+    q_supply : float, m^3/s
+        Flow drawn from the supply line.
+    """
     area = open_area(x_sp, p[P_W], p[P_XOVL])
     if area == 0.0:
         return 0.0, 0.0, 0.0
@@ -72,7 +109,22 @@ def port_flows(x_sp: float, p_i: float, p_o: float, p_s: float, p):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def spool_derivatives(y, u: float, p, dy) -> None:
-    """Write the spool-state derivatives for the applied (saturated) input ``u`` in volts."""
+    """Write the spool-state derivatives for the applied (saturated) input ``u`` in volts.
+
+    First order (2.11) or third order (2.9), as ``p`` says.
+
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        State vector (:mod:`hydroqft.plant.layout`); the spool entries are read.
+    u : float, V
+        Valve input, already saturated to +-u_max.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    dy : ndarray, shape (N_STATES,)
+        Output: the entries ``XSP`` (m/s), ``XSP_D`` (m/s^2) and ``XSP_DD``
+        (m/s^3) are written in place.
+    """
     target = p[P_KSP] * u
     if p[P_VALVE_ORDER] == 3.0:
         wv = p[P_WV]

@@ -19,8 +19,24 @@ from .layout import P_BETA, P_DPRV, P_PCAV, P_PS, P_QP, P_VS
 
 @njit(cache=True, error_model="numpy", inline="always")
 def interp_table(t: float, tt, vv) -> float:
-    """Piecewise-linear interpolation, constant outside the table; a repeated time
-    makes a step (the later value wins from that time on)."""
+    """Piecewise-linear interpolation, constant outside the table.
+
+    A repeated time makes a step (the later value wins from that time on).
+
+    Parameters
+    ----------
+    t : float, s
+        Time.
+    tt : ndarray, s
+        Table times, non-decreasing.
+    vv : ndarray, unit of the tabulated signal
+        Table values, same length as ``tt``.
+
+    Returns
+    -------
+    float, unit of ``vv``
+        The interpolated value; 0 for an empty table.
+    """
     n = tt.shape[0]
     if n == 0:
         return 0.0
@@ -44,7 +60,25 @@ def interp_table(t: float, tt, vv) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def pump_line_derivative(p_line: float, q_demand: float, p) -> float:
-    """Line-pressure derivative of the pump + relief model, Pa/s."""
+    """Line-pressure derivative of the pump + relief model, Pa/s.
+
+    p' = beta / V_s (Q_p - q_rv - q_demand), with the relief flow q_rv rising
+    linearly from 0 at p_s - dp_rv to Q_p at p_s; no further fall below p_cav.
+
+    Parameters
+    ----------
+    p_line : float, Pa
+        Line pressure between pump and valve.
+    q_demand : float, m^3/s
+        Flow the servovalve draws from the line.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+
+    Returns
+    -------
+    float, Pa/s
+        Derivative of ``p_line``.
+    """
     dp_rv = p[P_DPRV]
     opening = (p_line - (p[P_PS] - dp_rv)) / dp_rv
     q_rv = p[P_QP] * opening if opening > 0.0 else 0.0
