@@ -62,12 +62,27 @@ def valve_gains(params: ActuatorParameters, x_sp: float, p_i: float, p_o: float,
     """Flow and pressure gains of the linearized valve (4.1), plain turbulent law.
 
     ``q_i = K_s^i x_sp - K_p^i p_i``,  ``q_o = K_s^o x_sp + K_p^o p_o``.
-
-    Returns ``{"K_s_i", "K_s_o", "K_p_i", "K_p_o"}`` in m^2/s and m^3/(Pa s).
     Extension (``x_sp >= 0``) and retraction use the thesis's formulas exactly;
     ``x_sp`` is the spool displacement that sets the opening (with a spool
     overlap pass the opening ``|x_sp| - x_ovl`` with the sign of ``x_sp``).
-    ``p_s`` defaults to ``params.supply_pressure``.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        Valve geometry, fluid and pressures.
+    x_sp : float, m
+        Spool opening at which the gains are evaluated.
+    p_i : float, Pa
+        Blind-side chamber pressure.
+    p_o : float, Pa
+        Rod-side chamber pressure.
+    p_s : float, optional, Pa
+        Supply pressure; ``params.supply_pressure`` by default.
+
+    Returns
+    -------
+    dict of str to float
+        ``{"K_s_i", "K_s_o"}`` in m^2/s and ``{"K_p_i", "K_p_o"}`` in m^3/(Pa s).
     """
     ps = params.supply_pressure if p_s is None else float(p_s)
     pe = params.return_pressure
@@ -95,9 +110,31 @@ def valve_gains(params: ActuatorParameters, x_sp: float, p_i: float, p_o: float,
 class OperatingPoint:
     """Static operating point of the ram pressing on the environment (lumped contact).
 
-    ``force`` N, ``x`` m, ``v`` m/s, ``p_i``/``p_o`` Pa, ``x_sp`` m (the spool opening
-    at which the gains are evaluated), ``C`` m^3/Pa of (4.2), ``C_i``/``C_o`` the
-    per-chamber compliances V_i(x)/beta and V_o(x)/beta, and the gains of (4.1).
+    Built by :func:`operating_point`.
+
+    Attributes
+    ----------
+    force : float, N
+        Contact force, compression > 0.
+    x : float, m
+        Piston position from mid-stroke.
+    v : float, m/s
+        Piston velocity (0 at a static point).
+    p_i : float, Pa
+        Blind-side chamber pressure.
+    p_o : float, Pa
+        Rod-side chamber pressure.
+    x_sp : float, m
+        Spool opening at which the gains are evaluated.
+    C : float, m^3/Pa
+        Chamber compliance of (4.2).
+    C_i : float, m^3/Pa
+        Blind-side compliance V_i(x)/beta.
+    C_o : float, m^3/Pa
+        Rod-side compliance V_o(x)/beta.
+    gains : dict of str to float
+        The valve gains (4.1) from :func:`valve_gains`: ``K_s_i``, ``K_s_o``
+        (m^2/s), ``K_p_i``, ``K_p_o`` (m^3/(Pa s)).
     """
 
     force: float
@@ -122,7 +159,19 @@ class OperatingPoint:
         return 0.5 * (self.gains["K_p_i"] + self.gains["K_p_o"])
 
     def state(self, params: ActuatorParameters) -> np.ndarray:
-        """State vector of the nonlinear model (:mod:`hydroqft.plant.layout`) at this point."""
+        """State vector of the nonlinear model (:mod:`hydroqft.plant.layout`) at this point.
+
+        Parameters
+        ----------
+        params : ActuatorParameters
+            Gives the environment position and the supply pressure.
+
+        Returns
+        -------
+        ndarray, shape (N_STATES,)
+            SI state: x, v, p_i, p_o, x_sp of this point, the environment mass at
+            x*, the supply line at p_s, the other entries 0.
+        """
         y = np.zeros(L.N_STATES)
         y[L.X] = self.x
         y[L.V] = self.v
@@ -154,6 +203,22 @@ def operating_point(params: ActuatorParameters, force: float, x_sp: float = 0.0,
     extension-side K_s).  Note that with the valve open the point is not an
     equilibrium of the nonlinear model (the chambers fill); the thesis
     linearizes there all the same.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        Physical parameters.
+    force : float, N
+        Contact force, compression > 0.
+    x_sp : float, optional, m
+        Spool opening for the gains (default 0).
+    p_i : float, optional, Pa
+        Blind-side pressure; the null condition above when omitted.
+
+    Returns
+    -------
+    OperatingPoint
+        Position, pressures, compliances and gains at that force.
     """
     if not math.isfinite(force):
         raise HydroqftError(f"operating point: force must be finite, got {force}")
@@ -182,8 +247,22 @@ def coefficients(params: ActuatorParameters, op: OperatingPoint | None = None
                  ) -> dict[str, float]:
     """All coefficients of (4.10)-(4.18) from physical parameters and an operating point.
 
-    ``op`` defaults to ``operating_point(params, 0.0)``.  ``K_s``/``K_p`` are the means
-    of the side gains.
+    ``K_s``/``K_p`` are the means of the side gains.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        Physical parameters.
+    op : OperatingPoint, optional
+        Operating point; ``operating_point(params, 0.0)`` by default.
+
+    Returns
+    -------
+    dict of str to float
+        ``K_s``, ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o``
+        (m^3/(Pa s)), ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e``
+        (kg), ``d``, ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp``
+        (m/V), ``tau`` (s).
     """
     if op is None:
         op = operating_point(params, 0.0)
@@ -267,7 +346,34 @@ def _full_parts(c: dict[str, float]):
 def force_tf_full(params: ActuatorParameters | None = None, op: OperatingPoint | None = None,
                   **coeffs: float) -> TransferFunction:
     """F_m/X_sp of (4.10) with sensor (k_s, d_s) and environment (m_e, d_e, k_e) dynamics
-    and separate side gains (K_s_i, K_s_o, K_p_i, K_p_o; default: K_s, K_p)."""
+    and separate side gains (K_s_i, K_s_o, K_p_i, K_p_o; default: K_s, K_p).
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, N/m
+        Measured force per spool displacement.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_FULL, params, op, coeffs, defaults=_DEFAULTS)
     phi, a_i, a_o, delta = _full_parts(c)
     flow = _add(c["K_s_i"] * c["A_i"] * a_o, c["K_s_o"] * c["A_o"] * a_i)
@@ -277,7 +383,34 @@ def force_tf_full(params: ActuatorParameters | None = None, op: OperatingPoint |
 def force_tf_full_disturbance(params: ActuatorParameters | None = None,
                               op: OperatingPoint | None = None, **coeffs: float
                               ) -> TransferFunction:
-    """F_m/(-F_d) of (4.11)."""
+    """F_m/(-F_d) of (4.11).
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, -
+        Measured force per (negated) disturbance force, N/N.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_FULL, params, op, coeffs, defaults=_DEFAULTS)
     phi, a_i, a_o, delta = _full_parts(c)
     return TransferFunction(c["k_s"] * _mul(phi, _mul(a_i, a_o)), delta)
@@ -299,7 +432,34 @@ def _simplified_den(c: dict[str, float]):
 
 def force_tf_simplified(params: ActuatorParameters | None = None,
                         op: OperatingPoint | None = None, **coeffs: float) -> TransferFunction:
-    """F_m/X_sp of (4.12): (4.10) with K_s^i = K_s^o = K_s and K_p^i = K_p^o = K_p."""
+    """F_m/X_sp of (4.12): (4.10) with K_s^i = K_s^o = K_s and K_p^i = K_p^o = K_p.
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, N/m
+        Measured force per spool displacement.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_SIMPLE, params, op, coeffs, defaults=_DEFAULTS)
     phi, _, den = _simplified_den(c)
     return TransferFunction(c["k_s"] * c["K_s"] * (c["A_i"] + c["A_o"]) * phi, den)
@@ -308,7 +468,34 @@ def force_tf_simplified(params: ActuatorParameters | None = None,
 def force_tf_simplified_disturbance(params: ActuatorParameters | None = None,
                                     op: OperatingPoint | None = None, **coeffs: float
                                     ) -> TransferFunction:
-    """F_m/(-F_d) of (4.13)."""
+    """F_m/(-F_d) of (4.13).
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, -
+        Measured force per (negated) disturbance force, N/N.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_SIMPLE, params, op, coeffs, defaults=_DEFAULTS)
     phi, a, den = _simplified_den(c)
     return TransferFunction(c["k_s"] * _mul(phi, a), den)
@@ -338,6 +525,32 @@ def force_tf_rigid(params: ActuatorParameters | None = None, op: OperatingPoint 
     gains it is the exact k_s -> infinity limit of (4.10).  Built from ``params``, m_e and
     d_e are the environment's; the lumped contact model of the simulator (Ch. 4) is a
     massless spring-damper, so pass ``m_e=0`` to linearize that model.
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, N/m
+        Measured force per spool displacement.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
     """
     c = _resolve(_RIGID, params, op, coeffs, defaults=_DEFAULTS)
     phi, mech, a_i, a_o, same = _rigid_parts(c)
@@ -353,7 +566,34 @@ def force_tf_rigid(params: ActuatorParameters | None = None, op: OperatingPoint 
 def force_tf_rigid_disturbance(params: ActuatorParameters | None = None,
                                op: OperatingPoint | None = None, **coeffs: float
                                ) -> TransferFunction:
-    """F_m/(-F_d) of (4.15) (same mass convention as :func:`force_tf_rigid`)."""
+    """F_m/(-F_d) of (4.15) (same mass convention as :func:`force_tf_rigid`).
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, -
+        Measured force per (negated) disturbance force, N/N.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_RIGID, params, op, coeffs, defaults=_DEFAULTS)
     phi, mech, a_i, a_o, same = _rigid_parts(c)
     if same:
@@ -374,7 +614,34 @@ def _spring_den(c: dict[str, float]) -> np.ndarray:
 
 def force_tf_spring(params: ActuatorParameters | None = None, op: OperatingPoint | None = None,
                     **coeffs: float) -> TransferFunction:
-    """F_m/X_sp of (4.16): rigid sensor, pure-stiffness environment."""
+    """F_m/X_sp of (4.16): rigid sensor, pure-stiffness environment.
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, N/m
+        Measured force per spool displacement.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_SPRING, params, op, coeffs)
     return TransferFunction([c["K_s"] * c["k_e"] * (c["A_i"] + c["A_o"])], _spring_den(c))
 
@@ -382,14 +649,68 @@ def force_tf_spring(params: ActuatorParameters | None = None, op: OperatingPoint
 def force_tf_spring_disturbance(params: ActuatorParameters | None = None,
                                 op: OperatingPoint | None = None, **coeffs: float
                                 ) -> TransferFunction:
-    """F_m/(-F_d) of (4.17)."""
+    """F_m/(-F_d) of (4.17).
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, -
+        Measured force per (negated) disturbance force, N/N.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_SPRING, params, op, coeffs)
     return TransferFunction(c["k_e"] * _p(c["C"], c["K_p"]), _spring_den(c))
 
 
 def force_plant(params: ActuatorParameters | None = None, op: OperatingPoint | None = None,
                 **coeffs: float) -> TransferFunction:
-    """P(s) = F_m/U of (4.18)-(4.19): ``k_sp / (tau s + 1)`` times (4.16), N/V."""
+    """P(s) = F_m/U of (4.18)-(4.19): ``k_sp / (tau s + 1)`` times (4.16), N/V.
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, N/V
+        Measured force per valve input voltage.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     c = _resolve(_SPRING + ("k_sp", "tau"), params, op, coeffs)
     valve = TransferFunction([c["k_sp"]], [c["tau"], 1.0])
     rest = {k: c[k] for k in _SPRING}
@@ -399,5 +720,32 @@ def force_plant(params: ActuatorParameters | None = None, op: OperatingPoint | N
 def force_disturbance_plant(params: ActuatorParameters | None = None,
                             op: OperatingPoint | None = None, **coeffs: float
                             ) -> TransferFunction:
-    """P_2(s) of (4.20): minus (4.17), the response of F_m to the disturbance F_d."""
+    """P_2(s) of (4.20): minus (4.17), the response of F_m to the disturbance F_d.
+
+    Parameters
+    ----------
+    params : ActuatorParameters, optional
+        Physical parameters that fill the coefficients through
+        :func:`coefficients`; without it every coefficient used must be given.
+    op : OperatingPoint, optional
+        Operating point of the gains and compliance (needs ``params``; default
+        ``operating_point(params, 0.0)``).
+    **coeffs : float, SI unit of each coefficient
+        Explicit coefficients, overriding those from ``params``: ``K_s``,
+        ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
+        ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
+        ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
+        ``tau`` (s).
+
+    Returns
+    -------
+    TransferFunction, -
+        Measured force per disturbance force, N/N.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An unknown coefficient name, a missing coefficient, or ``op`` without
+        ``params``.
+    """
     return -force_tf_spring_disturbance(params, op, **coeffs)
