@@ -57,7 +57,22 @@ class SwitchingConfig:
 
 @dataclass(frozen=True)
 class Controllers:
-    """Continuous controllers and prefilters of the position and force loops."""
+    """Continuous controllers and prefilters of the position and force loops.
+
+    Each is discretized by Tustin at the rig's sampling rate when the run is
+    prepared (:func:`prepare`); ``None`` means absent (an absent prefilter is 1).
+
+    Parameters
+    ----------
+    position : TransferFunction, optional, V/m
+        Position controller G_p (error in m to valve input in V).
+    position_prefilter : TransferFunction, optional, -
+        Position prefilter F_p (m/m).
+    force : TransferFunction, optional, V/N
+        Force controller G_f (error in N to valve input in V).
+    force_prefilter : TransferFunction, optional, -
+        Force prefilter F_f (N/N).
+    """
 
     position: TransferFunction | None = None
     position_prefilter: TransferFunction | None = None
@@ -67,7 +82,62 @@ class Controllers:
 
 @dataclass(frozen=True)
 class RigSetup:
-    """Everything that defines one run of the virtual rig."""
+    """Everything that defines one run of the virtual rig.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        Physical parameters, SI; the sampling rate ``f_samp`` sets the
+        controller period.
+    duration : float, s
+        Length of the run (``> 0``).
+    control : {"open_loop", "position", "force", "contact"}, optional
+        Control mode (default ``"force"``); ``"contact"`` is the switching
+        controller (6.1)-(6.2).
+    schedule : tuple of Segment, optional
+        Set-point schedule (positions in m, forces in N); required except in
+        open loop.
+    voltage : Profile, optional, V
+        Valve input over time, required in open loop.
+    controllers : Controllers, optional
+        Controllers and prefilters the control mode needs.
+    switching : SwitchingConfig, optional
+        Switching thresholds of the contact mode.
+    valve_order : {1, 3}, optional
+        First-order (2.11, default) or third-order (2.9) servovalve.
+    contact_model : {"none", "lumped", "full"}, optional
+        No environment, the lumped spring-damper of Ch. 4 (default), or the
+        Volpe-Khosla sensor + environment mass (2.2)-(2.3).
+    supply : {"constant", "profile", "pump"}, optional
+        Supply pressure model (default constant p_s).
+    supply_profile : Profile, optional, Pa
+        Supply pressure over time, required with ``supply="profile"``.
+    external_force : Profile, optional, N
+        External force on the piston over time (positive against extension).
+    friction : bool, optional
+        Whether the Tustin dry friction acts (default True).
+    initial_position : float, optional, m
+        Piston position at t = 0, strictly between the end stops (default 0).
+    initial_pressures : tuple of float, optional, Pa
+        (p_i, p_o) at t = 0; by default from the static force balance
+        (:func:`initial_state`).
+    seed : int, optional
+        Seed of the sensor noise (default 0): same seed, same run.
+    substeps : int, optional
+        Fixed number of RK4 steps per sample (``>= 1``); by default chosen per
+        sample from the fastest local modes.
+    accuracy : float, optional, -
+        Target omega*h of the automatic step choice, in (0, 2]
+        (default :data:`hydroqft.sim.integrators.ACCURACY_LIMIT`).
+    name : str, optional
+        Label of the run in results and messages.
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        An unknown mode or model name, a missing controller, schedule or
+        profile, or a value out of range; the message names the field.
+    """
 
     params: ActuatorParameters
     duration: float
@@ -123,16 +193,56 @@ class RigSetup:
 
     @property
     def period(self) -> float:
+        """Controller sampling period 1/f_samp, s."""
         return 1.0 / self.params.sampling_rate
 
     @property
     def n_samples(self) -> int:
+        """Number of samples of the run, t = 0 and t = duration included."""
         return int(round(self.duration * self.params.sampling_rate)) + 1
 
 
 @dataclass(frozen=True, eq=False)
 class PreparedRun:
-    """Flat arrays the compiled kernel (and the scipy reference) read."""
+    """Flat arrays the compiled kernel (and the scipy reference) read.
+
+    Built by :func:`prepare`; the field layouts are those of
+    :mod:`hydroqft.plant.layout` and :mod:`hydroqft.sim.loop`.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run described.
+    y0 : ndarray, shape (N_STATES,)
+        Initial state, SI (:func:`initial_state`).
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    sup_t, sup_v : ndarray, s and Pa
+        Supply-pressure table.
+    ext_t, ext_v : ndarray, s and N
+        External-force table.
+    n_sub : int
+        Fixed RK4 steps per sample; 0 for the automatic choice.
+    control_mode : int
+        :data:`hydroqft.sim.loop.OPEN_LOOP`, ``POSITION``, ``FORCE`` or
+        ``CONTACT``.
+    u_open : ndarray, V
+        Open-loop valve input, one value per sample.
+    seg_t, seg_x, seg_f : ndarray, s, m and N
+        Set-point schedule: start times, positions and forces (NaN: none).
+    cb, ca : ndarray, shape (4, MAX_FILTER_ORDER + 1)
+        Tustin numerator and denominator coefficients (``a[0] = 1``) of the
+        position controller, force controller, position prefilter and force
+        prefilter, in that order.
+    cn : ndarray of int, shape (4,)
+        Orders of those four filters.
+    sensor : ndarray, shape (N_SENSOR,)
+        Encoder step (m), force and pressure quantization steps and ranges
+        (N, Pa).
+    noise : ndarray, shape (n_samples, 5)
+        Seeded sensor noise already scaled: position (m), force (N), three
+        pressures (Pa).
+    """
 
     setup: RigSetup
     y0: np.ndarray
@@ -154,6 +264,14 @@ class PreparedRun:
     noise: np.ndarray
 
     def control_args(self) -> tuple:
+        """The controller arguments of :func:`hydroqft.sim.loop.run_loop`, in its order.
+
+        Returns
+        -------
+        tuple
+            ``(control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn, f_sw (N),
+            hysteresis (N), min_dwell (s), bumpless, u_max (V), sensor, noise)``.
+        """
         s = self.setup
         sw = s.switching
         return (self.control_mode, self.u_open, self.seg_t, self.seg_x, self.seg_f, self.cb,
@@ -163,9 +281,23 @@ class PreparedRun:
 
 
 def initial_state(setup: RigSetup) -> np.ndarray:
-    """Initial state: at rest at ``initial_position``; rod-side pressure at the mean of
-    supply and return, blind side from the static force balance with gravity, contact
-    and external force (unless ``initial_pressures`` is given)."""
+    """Initial state of a run.
+
+    At rest at ``initial_position``; rod-side pressure at the mean of supply and
+    return, blind side from the static force balance with gravity, contact and
+    external force (unless ``initial_pressures`` is given), clipped to
+    [p_e, p_s].
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    ndarray, shape (N_STATES,)
+        SI state vector (:mod:`hydroqft.plant.layout`).
+    """
     pr = setup.params
     y = np.zeros(L.N_STATES)
     x0 = setup.initial_position
@@ -207,7 +339,24 @@ def _filter_slot(tf: TransferFunction | None, fs: float, name: str) -> tuple[np.
 
 
 def prepare(setup: RigSetup) -> PreparedRun:
-    """Discretize controllers, pack parameters and tables, draw seeded noise."""
+    """Discretize controllers, pack parameters and tables, draw seeded noise.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    PreparedRun
+        The flat arrays of the run.
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        A controller or prefilter is improper or above order
+        :data:`MAX_FILTER_ORDER`.
+    """
     pr = setup.params
     fs = pr.sampling_rate
     contact = _CONTACT[setup.contact_model]
@@ -246,7 +395,27 @@ def prepare(setup: RigSetup) -> PreparedRun:
 
 
 def simulate(setup: RigSetup) -> SimulationResult:
-    """Run the sampled-data closed loop on the compiled kernel."""
+    """Run the sampled-data closed loop on the compiled kernel.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    SimulationResult
+        Every signal at the controller rate, SI units.
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        The setup is invalid, or the integration diverged.
+
+    See Also
+    --------
+    hydroqft.sim.reference.simulate_reference : The same loop on scipy's Radau/BDF.
+    """
     run = prepare(setup)
     y = run.y0.copy()
     out = np.zeros((setup.n_samples, loop.N_OUT))

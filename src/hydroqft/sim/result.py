@@ -28,6 +28,19 @@ class SimulationResult:
     ``mode`` is 1 in position control, 2 in force control, -1 in open loop;
     ``r_filtered`` is the prefiltered reference of the active loop; ``f`` is the
     true contact force and ``f_meas`` what the quantized, noisy sensor read.
+    ``result["x"]`` gives one signal; the unit of each is in :data:`UNITS`.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run that produced the signals.
+    signals : dict of str to ndarray
+        One read-only array per channel of :data:`hydroqft.sim.loop.CHANNELS`,
+        in the SI unit of :data:`UNITS`.
+    wall_time : float, s
+        Wall-clock time of the integration.
+    switches : int, optional
+        Number of controller switches (contact mode).
     """
 
     setup: RigSetup
@@ -37,6 +50,22 @@ class SimulationResult:
 
     @classmethod
     def from_array(cls, setup: RigSetup, out: np.ndarray, **kw: Any) -> SimulationResult:
+        """Build a result from the kernel's output array.
+
+        Parameters
+        ----------
+        setup : RigSetup
+            The run.
+        out : ndarray, shape (n_samples, N_OUT)
+            One column per channel of :data:`hydroqft.sim.loop.CHANNELS`, SI.
+        **kw : Any
+            ``wall_time`` (s) and ``switches``, passed to the constructor.
+
+        Returns
+        -------
+        SimulationResult
+            With read-only copies of the columns.
+        """
         signals = {name: out[:, i].copy() for i, name in enumerate(loop.CHANNELS)}
         for arr in signals.values():
             arr.setflags(write=False)
@@ -50,6 +79,7 @@ class SimulationResult:
 
     @property
     def t(self) -> np.ndarray:
+        """Sample times, s."""
         return self.signals["t"]
 
     @property
@@ -58,13 +88,30 @@ class SimulationResult:
         return int(4 * self.signals["substeps"].sum())
 
     def to_pandas(self) -> pd.DataFrame:
-        """All signals as a DataFrame, column names with their SI unit."""
+        """All signals as a DataFrame, column names with their SI unit.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per signal, named ``"x [m]"``, ``"f [N]"``, ...
+        """
         import pandas as pd
 
         return pd.DataFrame({f"{k} [{UNITS[k]}]": v for k, v in self.signals.items()})
 
     def plot(self, **kwargs: Any) -> Any:
-        """Plot in the style of the thesis figures (see :mod:`hydroqft.plotting.rig`)."""
+        """Plot in the style of the thesis figures (see :mod:`hydroqft.plotting.rig`).
+
+        Parameters
+        ----------
+        **kwargs : Any
+            Passed to :func:`hydroqft.plotting.rig.plot_run`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         from ..plotting.rig import plot_run
 
         return plot_run(self, **kwargs)
