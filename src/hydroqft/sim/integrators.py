@@ -88,7 +88,33 @@ STABILITY_LIMIT = 2.0
 
 @njit(cache=True, error_model="numpy", inline="always")
 def local_substeps(y, u, p, period, accuracy, stability):
-    """RK4 steps needed for the next controller period from state y with input u."""
+    """RK4 steps needed for the next controller period from state y with input u.
+
+    The step h is the smaller of ``accuracy / omega`` (omega: the fastest
+    always-present mode, hydraulic stiffness, valve, sensor) and
+    ``stability / lambda`` (lambda: the laminar-orifice pressure mode and the
+    end-stop mode, where they can appear within the period).
+
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        Current state, SI.
+    u : float, V
+        Valve input held over the period.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    period : float, s
+        Controller period.
+    accuracy : float, -
+        Target omega*h (:data:`ACCURACY_LIMIT`).
+    stability : float, -
+        Target lambda*h (:data:`STABILITY_LIMIT`).
+
+    Returns
+    -------
+    int
+        Number of equal RK4 steps for the period, at least 1.
+    """
     x = y[X]
     vi = p[P_VI0] + p[P_AI] * x
     vo = p[P_VO0] - p[P_AO] * x
@@ -119,7 +145,29 @@ def local_substeps(y, u, p, period, accuracy, stability):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
-    """Applied force on the piston at rest (v = 0), N."""
+    """Applied force on the piston at rest (v = 0), N.
+
+    Parameters
+    ----------
+    t : float, s
+        Time.
+    y : ndarray, shape (N_STATES,)
+        State, SI.
+    u : float, V
+        Valve input.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters.
+    sup_t, sup_v, ext_t, ext_v : ndarray, s, Pa, s and N
+        Supply-pressure and external-force tables.
+    scratch : ndarray, shape (N_STATES,)
+        Work array (overwritten with the derivative).
+
+    Returns
+    -------
+    float, N
+        Pressure, gravity, contact, external and end-stop forces: what stiction
+        must balance.
+    """
     return derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, scratch)
 
 
@@ -150,12 +198,38 @@ def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp)
 @njit(cache=True, error_model="numpy", inline="always")
 def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
             ysave):
-    """Integrate ``n_steps`` RK4 steps of size h from t with constant input u (zero-order
-    hold), handling stick-slip and cavitation; returns the stick flag at the end.
+    """Integrate ``n_steps`` RK4 steps of size h from t with constant input u.
 
-    Stick events are located inside the step by linear interpolation (of v for a stop,
-    of the applied force for a breakaway) and the step is split there, so event times
-    are second-order accurate in h.
+    The input is held (zero-order hold); stick-slip and cavitation are handled.
+    Stick events are located inside the step by linear interpolation (of v for a
+    stop, of the applied force for a breakaway) and the step is split there, so
+    event times are second-order accurate in h.
+
+    Parameters
+    ----------
+    t : float, s
+        Start time.
+    y : ndarray, shape (N_STATES,)
+        State, SI; advanced in place.
+    h : float, s
+        Step size.
+    n_steps : int
+        Number of steps.
+    u : float, V
+        Valve input, already saturated.
+    stuck : bool
+        Whether the piston is held by stiction at the start.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters.
+    sup_t, sup_v, ext_t, ext_v : ndarray, s, Pa, s and N
+        Supply-pressure and external-force tables.
+    k1, k2, k3, k4, ytmp, ysave : ndarray, shape (N_STATES,)
+        Work arrays (:func:`scratch_arrays`).
+
+    Returns
+    -------
+    bool
+        Whether the piston is stuck at the end.
     """
     friction = p[P_FRICTION] != 0.0
     breakaway = p[P_FC] + p[P_FS]
@@ -204,5 +278,11 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
 
 
 def scratch_arrays() -> tuple[np.ndarray, ...]:
-    """Work arrays for :func:`advance` (k1..k4, ytmp, ysave)."""
+    """Work arrays for :func:`advance` (k1..k4, ytmp, ysave).
+
+    Returns
+    -------
+    tuple of ndarray
+        Six zero arrays of shape (N_STATES,).
+    """
     return tuple(np.zeros(N_STATES) for _ in range(6))

@@ -60,25 +60,43 @@ def step_metrics(
 ) -> dict:
     """Figures of merit of a step from ``y0`` to set-point ``r`` applied at ``t0``.
 
-    Only samples with ``t >= t0`` are used.  ``y0`` defaults to the first such
-    sample.  Steps may go up or down; all quantities are measured in the
-    direction of the step.  Returned keys:
+    Only samples with ``t >= t0`` are used.  Steps may go up or down; all
+    quantities are measured in the direction of the step.
 
-    ``rise_time``
-        10 %-90 % rise time (s); NaN if 90 % is never reached.
-    ``settling_time``
-        Time from ``t0`` after which ``|y - r| <= settle_band*|r - y0|`` for the
-        rest of the record (interpolated entry time); 0 if always inside; NaN if
-        the last sample is outside the band.
-    ``overshoot_percent``
-        ``max(0, max(sign*(y - r))) / |r - y0| * 100`` with ``sign`` the step
-        direction.
-    ``steady_state_error``
-        ``r - mean(y over the last 5 % of the samples)`` (at least one sample), signed.
-    ``final_value``
-        That mean.
-    ``peak_value`` / ``peak_time``
-        Extreme sample in the step direction and its time measured from ``t0``.
+    Parameters
+    ----------
+    t : array_like, s
+        Sample times, increasing.
+    y : array_like, unit of the response (m or N)
+        Response, same length as ``t``.
+    r : float, unit of ``y``
+        Set-point.
+    y0 : float, optional, unit of ``y``
+        Value before the step; the first sample with ``t >= t0`` by default.
+    t0 : float, optional, s
+        Time of the step (default 0).
+    settle_band : float, optional, -
+        Settling band as a fraction of the step size (default 0.02).
+
+    Returns
+    -------
+    dict of str to float
+        ``rise_time`` (s)
+            10 %-90 % rise time; NaN if 90 % is never reached.
+        ``settling_time`` (s)
+            Time from ``t0`` after which ``|y - r| <= settle_band*|r - y0|`` for the
+            rest of the record (interpolated entry time); 0 if always inside; NaN if
+            the last sample is outside the band.
+        ``overshoot_percent`` (%)
+            ``max(0, max(sign*(y - r))) / |r - y0| * 100`` with ``sign`` the step
+            direction.
+        ``steady_state_error`` (unit of ``y``)
+            ``r - mean(y over the last 5 % of the samples)`` (at least one sample),
+            signed.
+        ``final_value`` (unit of ``y``)
+            That mean.
+        ``peak_value`` (unit of ``y``) / ``peak_time`` (s)
+            Extreme sample in the step direction and its time measured from ``t0``.
     """
     t, y = _check_ty(t, y)
     r = float(r)
@@ -141,11 +159,24 @@ def step_metrics(
 def envelope_violation(t, y, lower, upper, tol: float = 0.0) -> dict:
     """How far ``y`` leaves the band ``[lower - tol, upper + tol]``.
 
-    ``lower`` / ``upper`` are arrays like ``y`` or scalars.  Returns
-    ``max_above`` (``max(y - upper - tol, 0)``), ``max_below``
-    (``max(lower - tol - y, 0)``), ``max_violation`` (the larger),
-    ``time_outside`` (s) and ``fraction_outside`` (of the record duration),
-    both time-weighted with midpoint-rule sample weights.
+    Parameters
+    ----------
+    t : array_like, s
+        Sample times, increasing.
+    y : array_like, unit of the response
+        Response, same length as ``t``.
+    lower, upper : array_like or float, unit of ``y``
+        The band, arrays like ``y`` or scalars.
+    tol : float, optional, unit of ``y``
+        Tolerance added on both sides (default 0).
+
+    Returns
+    -------
+    dict of str to float
+        ``max_above`` (``max(y - upper - tol, 0)``), ``max_below``
+        (``max(lower - tol - y, 0)``), ``max_violation`` (the larger), all in the
+        unit of ``y``; ``time_outside`` (s) and ``fraction_outside`` (of the record
+        duration, -), both time-weighted with midpoint-rule sample weights.
     """
     t, y = _check_ty(t, y)
     lower = np.broadcast_to(np.asarray(lower, dtype=float), y.shape)
@@ -189,6 +220,28 @@ def tracking_envelope(
     step_Tl(t - t0)`` (both equal ``y0`` before ``t0``).  For a negative
     amplitude the two curves swap roles (the Tu curve is then the lower one),
     so ``lower <= upper`` wherever the Tu step response lies above the Tl one.
+
+    Parameters
+    ----------
+    tu : TransferFunction, -
+        Upper tracking model T_u.
+    tl : TransferFunction, -
+        Lower tracking model T_l.
+    t : array_like, s
+        Sample times.
+    amplitude : float, unit of the tracked quantity (m or N)
+        Step size.
+    t0 : float, optional, s
+        Time of the step (default 0).
+    y0 : float, optional, unit of ``amplitude``
+        Value before the step (default 0).
+
+    Returns
+    -------
+    lower : ndarray, unit of ``amplitude``
+        Lower edge of the envelope at ``t``.
+    upper : ndarray, unit of ``amplitude``
+        Upper edge of the envelope at ``t``.
     """
     t = np.asarray(t, dtype=float)
     amplitude = float(amplitude)
@@ -212,6 +265,23 @@ def segment_metrics(
 
     Each segment uses only samples with ``t_start <= t <= t_end``, ``t0 =
     t_start`` and ``y0 = y_start_value``.
+
+    Parameters
+    ----------
+    t : array_like, s
+        Sample times, increasing.
+    y : array_like, unit of the response (m or N)
+        Response, same length as ``t``.
+    segments : sequence of (float, float, float, float)
+        ``(t_start (s), t_end (s), y_start_value, target)``, the last two in the
+        unit of ``y``.
+    settle_band : float, optional, -
+        Settling band as a fraction of each step (default 0.02).
+
+    Returns
+    -------
+    list of dict
+        One :func:`step_metrics` dict per segment.
     """
     t, y = _check_ty(t, y)
     results = []

@@ -73,6 +73,28 @@ def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 
     ``solve_ivp(events=...)``, whose bracketing fails when a segment starts on
     the switching surface); each event restarts the integration with the
     right-hand side of the new phase.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run, as for :func:`hydroqft.sim.closed_loop.simulate`.
+    method : {"Radau", "BDF", "LSODA"}, optional
+        scipy integrator (default ``"Radau"``).
+    rtol : float, optional, -
+        Relative tolerance (default 1e-9).
+    atol : ndarray or float, optional, SI unit of each state
+        Absolute tolerance per state; :data:`ATOL` by default.
+
+    Returns
+    -------
+    SimulationResult
+        The same channels as the compiled loop (``substeps`` holds the number of
+        solver steps per sample).
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        The setup is invalid, or the solver failed.
     """
     run = prepare(setup)
     y = run.y0.copy()
