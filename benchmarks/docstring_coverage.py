@@ -14,7 +14,8 @@ What is counted, for every public module (no ``_`` in its dotted name):
   (``self``/``cls`` not counted; for a class, the arguments of its constructor);
   a class may document them as ``Attributes`` (dataclass style) instead;
 * an object *needs* a ``Returns`` (or ``Yields``) section when it is a function
-  or method, not a property, whose return annotation is not ``None``.
+  or method, not a property, whose return annotation is not ``None`` (without an
+  annotation: whose source has a ``return`` or ``yield`` with a value).
 
 The table gives, per subpackage, how many objects need each section and how
 many have it (parsed with :class:`numpydoc.docscrape.NumpyDocString`).
@@ -24,10 +25,12 @@ many have it (parsed with :class:`numpydoc.docscrape.NumpyDocString`).
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
 import inspect
 import pkgutil
 import sys
+import textwrap
 import warnings
 from collections import defaultdict
 from collections.abc import Iterator
@@ -77,11 +80,19 @@ def _n_arguments(func: object) -> int:
 
 
 def _returns_something(func: object) -> bool:
+    """From the return annotation; without one, whether the body returns a value."""
     try:
         annotation = inspect.signature(func).return_annotation
     except (TypeError, ValueError):
         return True
-    return annotation not in (None, "None", type(None))
+    if annotation is not inspect.Signature.empty:
+        return annotation not in (None, "None", type(None))
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(getattr(func, "py_func", func))))
+    except (OSError, TypeError, SyntaxError):
+        return True
+    return any(isinstance(node, (ast.Return, ast.Yield)) and node.value is not None
+               for node in ast.walk(tree))
 
 
 def _entry(obj: object, qualname: str, subpackage: str, is_class: bool = False,

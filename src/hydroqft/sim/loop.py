@@ -112,7 +112,24 @@ def _clip(value, lo, hi):
 
 @njit(cache=True, error_model="numpy")
 def filter_step(b, a, n, z, e):
-    """One DF2T step of an order-n filter; updates state z in place, returns output."""
+    """One DF2T step of an order-n filter; updates state z in place, returns output.
+
+    Parameters
+    ----------
+    b, a : ndarray, -
+        Numerator and denominator coefficients in powers of z^-1, ``a[0] = 1``.
+    n : int
+        Filter order.
+    z : ndarray, unit of the output
+        Filter state (length >= n), updated in place.
+    e : float, unit of the input
+        Input sample.
+
+    Returns
+    -------
+    float, unit of the output
+        Output sample.
+    """
     y = b[0] * e + (z[0] if n > 0 else 0.0)
     for i in range(n - 1):
         z[i] = b[i + 1] * e - a[i + 1] * y + z[i + 1]
@@ -123,7 +140,21 @@ def filter_step(b, a, n, z, e):
 
 @njit(cache=True, error_model="numpy")
 def filter_set_steady(b, a, n, z, e0, y0):
-    """Set z to the steady state with constant input e0 and output y0."""
+    """Set z to the steady state with constant input e0 and output y0.
+
+    Parameters
+    ----------
+    b, a : ndarray, -
+        Numerator and denominator coefficients, ``a[0] = 1``.
+    n : int
+        Filter order.
+    z : ndarray, unit of the output
+        Filter state, overwritten.
+    e0 : float, unit of the input
+        Constant input.
+    y0 : float, unit of the output
+        Constant output.
+    """
     if n == 0:
         return
     z[n - 1] = b[n] * e0 - a[n] * y0
@@ -133,6 +164,20 @@ def filter_set_steady(b, a, n, z, e0, y0):
 
 @njit(cache=True, error_model="numpy")
 def filter_dc_gain(b, a, n):
+    """DC gain sum(b) / sum(a) of a discrete filter.
+
+    Parameters
+    ----------
+    b, a : ndarray, -
+        Numerator and denominator coefficients, ``a[0] = 1``.
+    n : int
+        Filter order.
+
+    Returns
+    -------
+    float, unit of output per unit of input
+        The gain at z = 1 (infinite for an integrator).
+    """
     sb = 0.0
     sa = 0.0
     for i in range(n + 1):
@@ -175,7 +220,20 @@ N_CSTATE = 7
 
 
 def new_controller_state(n_coeffs: int) -> tuple[np.ndarray, np.ndarray]:
-    """Fresh (scalar state, filter states) for :func:`control_sample`."""
+    """Fresh (scalar state, filter states) for :func:`control_sample`.
+
+    Parameters
+    ----------
+    n_coeffs : int
+        Coefficients per filter slot (maximum order + 1).
+
+    Returns
+    -------
+    cs : ndarray, shape (N_CSTATE,)
+        Scalar controller state (mode, held set-points as NaN, last output, ...).
+    zc : ndarray, shape (4, n_coeffs)
+        Zero DF2T states of the four filter slots.
+    """
     cs = np.zeros(N_CSTATE)
     cs[C_RX] = math.nan
     cs[C_RF] = math.nan
@@ -186,8 +244,63 @@ def new_controller_state(n_coeffs: int) -> tuple[np.ndarray, np.ndarray]:
 def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open, seg_t, seg_x,
                    seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell, bumpless, u_max, sensor,
                    noise, cs, zc, row):
-    """Sample the sensors, run the schedule, mode logic, prefilter and controller for
-    sample k at time t; fill ``row`` (one output record) and return the held input u."""
+    """Sample the sensors, run the schedule, mode logic, prefilter and controller.
+
+    For sample k at time t; fills ``row`` (one output record) and returns the
+    held input u.
+
+    Parameters
+    ----------
+    k : int
+        Sample index.
+    t : float, s
+        Sample time.
+    y : ndarray, shape (N_STATES,)
+        Plant state, SI.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    sup_t, sup_v, ext_t, ext_v : ndarray, s, Pa, s and N
+        Supply-pressure and external-force tables.
+    control_mode : int
+        :data:`OPEN_LOOP`, :data:`POSITION`, :data:`FORCE` or :data:`CONTACT`.
+    u_open : ndarray, V
+        Open-loop valve input, one value per sample.
+    seg_t, seg_x, seg_f : ndarray, s, m and N
+        Set-point schedule: segment start times, positions and forces (NaN: no
+        set-point of that kind).
+    cb, ca : ndarray, shape (4, n_coeffs)
+        DF2T numerator and denominator coefficients (``a[0] = 1``) of the
+        position controller, force controller, position prefilter and force
+        prefilter (slots ``G_POS``, ``G_FORCE``, ``F_POS``, ``F_FORCE``).
+    cn : ndarray of int, shape (4,)
+        Orders of those four filters.
+    f_sw : float, N
+        Contact-mode switching threshold.
+    hysteresis : float, N
+        Switch back to position control only below ``f_sw - hysteresis``.
+    min_dwell : float, s
+        Minimum time in force mode before switching back.
+    bumpless : bool
+        Incoming controller set to hold the last output (True) or reset (False).
+    u_max : float, V
+        Valve input saturation.
+    sensor : ndarray, shape (N_SENSOR,)
+        Encoder step (m), force LSB and half range (N), pressure LSB and range
+        (Pa).
+    noise : ndarray, shape (n_samples, 5)
+        Additive sensor noise: position (m), force (N), p_i, p_o, p_s (Pa).
+    cs, zc : ndarray
+        Controller scalar state and filter states from
+        :func:`new_controller_state`, updated in place.
+    row : ndarray, shape (N_OUT,)
+        Output record of the sample, filled in place (channels of
+        :data:`CHANNELS`, SI).
+
+    Returns
+    -------
+    float, V
+        The saturated valve input held over the next period.
+    """
     # --- sensors
     f_true, _ = contact_force(y, p)
     p_s = supply_pressure(t, y, p, sup_t, sup_v)
@@ -277,7 +390,22 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
 
 @njit(cache=True, error_model="numpy")
 def initial_stick(y, p, sup_t, sup_v, ext_t, ext_v):
-    """Whether a piston starting at rest is held by stiction."""
+    """Whether a piston starting at rest is held by stiction.
+
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        Initial state, SI.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    sup_t, sup_v, ext_t, ext_v : ndarray, s, Pa, s and N
+        Supply-pressure and external-force tables.
+
+    Returns
+    -------
+    bool
+        True when the applied force at rest is within the breakaway force.
+    """
     if p[P_FRICTION] == 0.0 or y[V] != 0.0:
         return False
     scratch = np.zeros(N_STATES)
@@ -292,11 +420,57 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
              u_max, sensor, noise, cs, zc, out):
     """Simulate ``n_samples`` controller periods; ``out`` gets one row per sample.
 
-    ``y`` is the initial state (modified in place to the final state); ``noise`` is an
-    (n_samples, 5) array of additive sensor noise (position, force, p_i, p_o, p_s); ``cs`` and
-    ``zc`` are the controller states from :func:`new_controller_state`. ``fixed_sub`` > 0
-    fixes the RK4 steps per period; 0 chooses them per period by :func:`local_substeps`
-    with the given ``accuracy`` (omega h).
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        Initial state, SI; modified in place to the final state.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+    sup_t, sup_v, ext_t, ext_v : ndarray, s, Pa, s and N
+        Supply-pressure and external-force tables.
+    n_samples : int
+        Number of samples.
+    period : float, s
+        Controller period.
+    fixed_sub : int
+        RK4 steps per period when > 0; 0 chooses them per period by
+        :func:`hydroqft.sim.integrators.local_substeps`.
+    accuracy : float, -
+        omega*h target of that choice.
+    control_mode : int
+        :data:`OPEN_LOOP`, :data:`POSITION`, :data:`FORCE` or :data:`CONTACT`.
+    u_open : ndarray, V
+        Open-loop valve input, one value per sample.
+    seg_t, seg_x, seg_f : ndarray, s, m and N
+        Set-point schedule: segment start times, positions and forces (NaN: no
+        set-point of that kind).
+    cb, ca : ndarray, shape (4, n_coeffs)
+        DF2T numerator and denominator coefficients (``a[0] = 1``) of the
+        position controller, force controller, position prefilter and force
+        prefilter (slots ``G_POS``, ``G_FORCE``, ``F_POS``, ``F_FORCE``).
+    cn : ndarray of int, shape (4,)
+        Orders of those four filters.
+    f_sw : float, N
+        Contact-mode switching threshold.
+    hysteresis : float, N
+        Switch back to position control only below ``f_sw - hysteresis``.
+    min_dwell : float, s
+        Minimum time in force mode before switching back.
+    bumpless : bool
+        Incoming controller set to hold the last output (True) or reset (False).
+    u_max : float, V
+        Valve input saturation.
+    sensor : ndarray, shape (N_SENSOR,)
+        Encoder step (m), force LSB and half range (N), pressure LSB and range
+        (Pa).
+    noise : ndarray, shape (n_samples, 5)
+        Additive sensor noise: position (m), force (N), p_i, p_o, p_s (Pa).
+    cs, zc : ndarray
+        Controller scalar state and filter states from
+        :func:`new_controller_state`, updated in place.
+    out : ndarray, shape (n_samples, N_OUT)
+        Output, one row per sample (channels of :data:`CHANNELS`, SI), filled in
+        place.
     """
     k1 = np.zeros(N_STATES)
     k2 = np.zeros(N_STATES)
