@@ -56,6 +56,16 @@ class DiscreteTransferFunction:
     The vectors returned by :meth:`steady_state`, :meth:`bumpless_state` and
     :meth:`dc_state` are in exactly this convention and are the state *before*
     the first sample is processed.
+
+    Parameters
+    ----------
+    b : array_like, unit of output per unit of input
+        Numerator coefficients in ascending powers of ``z^-1``.
+    a : array_like, -
+        Denominator coefficients in ascending powers of ``z^-1``; normalised to
+        ``a[0] == 1`` (``a[0]`` must not be zero).
+    dt : float, optional, s
+        Sampling period (default 1).
     """
 
     b: np.ndarray
@@ -92,10 +102,22 @@ class DiscreteTransferFunction:
 
     @property
     def fs(self) -> float:
+        """Sampling frequency 1/dt, Hz."""
         return 1.0 / self.dt
 
     def evaluate(self, z):
-        """Evaluate ``H(z)`` at complex ``z`` (scalar or array)."""
+        """Evaluate ``H(z)`` at complex ``z`` (scalar or array).
+
+        Parameters
+        ----------
+        z : complex or array_like of complex, -
+            Points of the z-plane.
+
+        Returns
+        -------
+        complex or ndarray of complex, unit of output per unit of input
+            ``B(z^-1) / A(z^-1)``, shaped like ``z``.
+        """
         w = 1.0 / np.asarray(z, dtype=complex)
         with np.errstate(divide="ignore", invalid="ignore"):
             return P.polyval(w, self.b) / P.polyval(w, self.a)
@@ -103,7 +125,18 @@ class DiscreteTransferFunction:
     __call__ = evaluate
 
     def freqresp(self, omega):
-        """Complex frequency response at ``z = exp(j omega dt)``, ``omega`` in rad/s."""
+        """Complex frequency response at ``z = exp(j omega dt)``, ``omega`` in rad/s.
+
+        Parameters
+        ----------
+        omega : float or array_like, rad/s
+            Frequencies (up to the Nyquist frequency pi/dt for a meaningful answer).
+
+        Returns
+        -------
+        complex or ndarray of complex, unit of output per unit of input
+            ``H(exp(j omega dt))``, shaped like ``omega``.
+        """
         w = np.exp(-1j * np.asarray(omega, dtype=float) * self.dt)
         with np.errstate(divide="ignore", invalid="ignore"):
             return P.polyval(w, self.b) / P.polyval(w, self.a)
@@ -122,7 +155,13 @@ class DiscreteTransferFunction:
         return abs(math.fsum(self.a)) <= tol
 
     def dcgain(self) -> float:
-        """``H(1)``; ``inf`` (signed) if the filter has a pole at ``z = 1``."""
+        """``H(1)``; ``inf`` (signed) if the filter has a pole at ``z = 1``.
+
+        Returns
+        -------
+        float, unit of output per unit of input
+            The DC gain ``B(1)/A(1)``.
+        """
         bs, as_ = math.fsum(self.b), math.fsum(self.a)
         if self.has_unit_pole:
             if bs == 0:
@@ -131,9 +170,23 @@ class DiscreteTransferFunction:
         return bs / as_
 
     def poles(self) -> np.ndarray:
+        """Poles: the roots of ``A`` in the z-plane.
+
+        Returns
+        -------
+        ndarray of complex, -
+            The ``order`` poles.
+        """
         return np.roots(self.a)
 
     def zeros(self) -> np.ndarray:
+        """Zeros: the roots of ``B`` in the z-plane.
+
+        Returns
+        -------
+        ndarray of complex, -
+            The finite zeros.
+        """
         if not np.any(self.b):
             return np.array([], dtype=complex)
         return np.roots(self.b)
@@ -142,9 +195,23 @@ class DiscreteTransferFunction:
     def simulate(self, e, zi=None, return_state: bool = False):
         """Run the DF2T difference equation (see class docstring) over input ``e``.
 
-        ``zi`` is the initial state (length ``order``; default zeros).  Returns the
-        output array, or ``(y, zf)`` with the final state if ``return_state``.
         Matches ``scipy.signal.lfilter(b, a, e, zi=zi)``.
+
+        Parameters
+        ----------
+        e : array_like, unit of the input
+            Input samples.
+        zi : array_like, optional, unit of the output
+            Initial state, length ``order``; zeros by default.
+        return_state : bool, optional
+            Also return the final state.
+
+        Returns
+        -------
+        y : ndarray, unit of the output
+            Output samples, same length as ``e``.
+        zf : ndarray, unit of the output
+            Final state (only if ``return_state``).
         """
         e = np.asarray(e, dtype=float)
         if e.ndim != 1:
@@ -207,6 +274,27 @@ class DiscreteTransferFunction:
         fastmath) then holds the output bit-for-bit constant, which matters for
         filters with repeated poles at ``z = 1``.  If no exact fixed point is found
         the plain sums (exact to rounding) are returned.
+
+        Parameters
+        ----------
+        u0 : float, unit of the input
+            Constant input.
+        y0 : float, unit of the output
+            Constant output.
+        search_ulps : int, optional
+            How far (in ulps of ``y0``) to search for an exact fixed point.
+        rtol : float, optional, -
+            Relative tolerance of the existence condition ``B(1) u0 == A(1) y0``.
+
+        Returns
+        -------
+        ndarray, unit of the output
+            The state ``z`` (length ``order``) before the first sample.
+
+        Raises
+        ------
+        ValueError
+            No stationary state with that input and output.
         """
         u0, y0 = float(u0), float(y0)
         if not (math.isfinite(u0) and math.isfinite(y0)):
@@ -241,6 +329,21 @@ class DiscreteTransferFunction:
         (see :meth:`steady_state` for the floating-point treatment: the held
         output may differ from ``y0`` by a few ulps).  Used for bumpless transfer
         of integrating controllers.
+
+        Parameters
+        ----------
+        y0 : float, unit of the output
+            Output to hold.
+
+        Returns
+        -------
+        ndarray, unit of the output
+            The state ``z`` (length ``order``) before the first sample.
+
+        Raises
+        ------
+        ValueError
+            The filter has no pole at ``z = 1``.
         """
         if not self.has_unit_pole and float(y0) != 0.0:
             raise ValueError(
@@ -253,6 +356,21 @@ class DiscreteTransferFunction:
         """State for constant input ``x0`` with the output at its DC value ``H(1) x0``.
 
         Requires no pole at ``z = 1``; otherwise ``ValueError``.
+
+        Parameters
+        ----------
+        x0 : float, unit of the input
+            Constant input.
+
+        Returns
+        -------
+        ndarray, unit of the output
+            The state ``z`` (length ``order``) before the first sample.
+
+        Raises
+        ------
+        ValueError
+            The filter has a pole at ``z = 1``.
         """
         if self.has_unit_pole:
             raise ValueError("dc_state is undefined for a filter with a pole at z = 1")
@@ -262,14 +380,31 @@ class DiscreteTransferFunction:
 
     # ----------------------------------------------------------------- conversions
     def to_control(self):
-        """Equivalent discrete ``control.TransferFunction`` (powers of z, same dt)."""
+        """Equivalent discrete ``control.TransferFunction`` (powers of z, same dt).
+
+        Returns
+        -------
+        control.TransferFunction
+            Discrete, coefficients in descending powers of z, ``dt`` in s.
+        """
         import control
 
         return control.tf(self.b, self.a, self.dt)
 
     @classmethod
     def from_control(cls, sys) -> DiscreteTransferFunction:
-        """Build from a discrete SISO ``control.TransferFunction`` with numeric dt."""
+        """Build from a discrete SISO ``control.TransferFunction`` with numeric dt.
+
+        Parameters
+        ----------
+        sys : control.TransferFunction
+            Discrete SISO system with a numeric ``dt`` (s).
+
+        Returns
+        -------
+        DiscreteTransferFunction
+            Same filter, coefficients in powers of ``z^-1``.
+        """
         import control
 
         sys = _siso_control_tf(sys)
@@ -304,7 +439,28 @@ def tustin(
     mapped to exact ``(1 - z^-1)`` factors: the other denominator factor is
     rounded to a grid of a few ulps so that the product is exact, hence
     ``sum(a) == 0.0`` exactly and :meth:`DiscreteTransferFunction.bumpless_state`
-    holds its output.  Improper ``tf`` raises ``ValueError``.
+    holds its output.
+
+    Parameters
+    ----------
+    tf : TransferFunction, unit of output per unit of input
+        Proper continuous transfer function.
+    fs : float, Hz
+        Sampling frequency.
+    prewarp : float, optional, rad/s
+        Frequency at which the discrete and continuous responses agree
+        exactly; below the Nyquist frequency ``pi*fs``.
+
+    Returns
+    -------
+    DiscreteTransferFunction, unit of output per unit of input
+        The discrete filter, ``dt = 1/fs``.
+
+    Raises
+    ------
+    ValueError
+        ``tf`` is improper, ``fs`` is not a positive number, or ``prewarp`` is
+        not in (0, pi*fs).
     """
     if not isinstance(tf, TransferFunction):
         raise TypeError(f"tustin expects a TransferFunction, got {type(tf).__name__}")
