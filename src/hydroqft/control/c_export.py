@@ -23,7 +23,15 @@ MAX_ORDER = 8
 
 @dataclass(frozen=True)
 class LoopDesign:
-    """A controller G and prefilter F of one loop (continuous time)."""
+    """A controller G and prefilter F of one loop (continuous time).
+
+    Parameters
+    ----------
+    controller : TransferFunction, V/N or V/m
+        Controller G: force error (N) or position error (m) to valve input (V).
+    prefilter : TransferFunction, optional, -
+        Prefilter F on the set-point; none (F = 1) by default.
+    """
 
     controller: TransferFunction
     prefilter: TransferFunction | None = None
@@ -297,7 +305,41 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
 
     The contact-task controller combines ``position`` and ``force`` with the
     switching parameters of :class:`hydroqft.sim.closed_loop.SwitchingConfig`.
-    Returns the written paths (the folder is written atomically).
+    The folder is written atomically.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        Output folder.
+    position : LoopDesign
+        Position loop (controller in V/m).
+    force : LoopDesign
+        Force loop (controller in V/N).
+    sampling_rate : float, optional, Hz
+        Controller rate of the Tustin discretization (default 200).
+    u_max : float, optional, V
+        Valve input saturation (default 3).
+    threshold : float, optional, N
+        Contact switching threshold f_sw (default 50).
+    hysteresis : float, optional, N
+        Switch back to position control below ``threshold - hysteresis``
+        (default 20).
+    min_dwell : float, optional, s
+        Minimum time in force mode before switching back (default 0).
+    bumpless : bool, optional
+        Incoming controller holds the last output (True) or is reset (False,
+        the thesis's plain switch; default).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The written files.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        A non-positive sampling rate, or a controller that cannot be exported
+        (improper, too high an order).
     """
     if not sampling_rate > 0:
         raise HydroqftError(f"sampling rate {sampling_rate} Hz must be positive")
@@ -320,6 +362,26 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
 
 
 def discrete_coefficients(tf: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) exactly as exported (Tustin at fs)."""
+    """(b, a) exactly as exported (Tustin at fs).
+
+    Parameters
+    ----------
+    tf : TransferFunction, unit of output per unit of input
+        Proper continuous transfer function.
+    fs : float, Hz
+        Sampling frequency.
+
+    Returns
+    -------
+    b : ndarray, unit of output per unit of input
+        Numerator coefficients in ascending powers of z^-1.
+    a : ndarray, -
+        Denominator coefficients in ascending powers of z^-1, ``a[0] = 1``.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        ``tf`` is improper or above the exported maximum order.
+    """
     b, a = _coeffs(tf, fs, "filter")
     return np.array(b), np.array(a)

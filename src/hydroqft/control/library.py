@@ -14,7 +14,20 @@ from ..lti import TransferFunction, normalized
 
 @dataclass(frozen=True)
 class NamedTF:
-    """A transfer function with the thesis equation it comes from."""
+    """A transfer function with the thesis equation it comes from.
+
+    Parameters
+    ----------
+    name : str
+        Library key, e.g. ``"G_4.54"``.
+    equation : str
+        Thesis equation number, e.g. ``"(4.54)"``.
+    description : str
+        What it is, with its unit.
+    tf : TransferFunction, V/N, V/m or -
+        The transfer function: force controllers V/N, position controllers V/m,
+        prefilters and tracking models dimensionless.
+    """
 
     name: str
     equation: str
@@ -58,7 +71,25 @@ PAIRS = {
 
 
 def get(name: str) -> TransferFunction:
-    """A library transfer function by name (e.g. ``"G_4.54"``) or equation (``"4.54"``)."""
+    """A library transfer function by name (e.g. ``"G_4.54"``) or equation (``"4.54"``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`LIBRARY` or a thesis equation number, with or without
+        parentheses.
+
+    Returns
+    -------
+    TransferFunction, V/N, V/m or -
+        The controller (V/N force, V/m position), prefilter or tracking model
+        (dimensionless).
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        Unknown name; the message lists the known ones.
+    """
     key = name if name in LIBRARY else next(
         (k for k, v in LIBRARY.items() if v.equation.strip("()") == name.strip("()")), None)
     if key is None:
@@ -67,5 +98,13 @@ def get(name: str) -> TransferFunction:
 
 
 def tracking_bounds() -> tuple[TransferFunction, TransferFunction]:
-    """(Tu, Tl) of (4.22), also used for the position loop (5.17)."""
+    """(Tu, Tl) of (4.22), also used for the position loop (5.17).
+
+    Returns
+    -------
+    Tu : TransferFunction, -
+        Upper tracking model (4.22a).
+    Tl : TransferFunction, -
+        Lower tracking model (4.22b).
+    """
     return LIBRARY["Tu_4.22a"].tf, LIBRARY["Tl_4.22b"].tf
