@@ -23,8 +23,26 @@ from ..params.actuator import ActuatorParameters
 
 @dataclass(frozen=True)
 class SteadyRuns:
-    """Steady operating points: input u (V), velocity v (m/s), pressures p_i, p_o (Pa),
-    supply p_s (Pa)."""
+    """Steady operating points of free-space runs at constant valve input.
+
+    Parameters
+    ----------
+    u : array_like, V
+        Valve input of each run.
+    v : array_like, m/s
+        Steady piston velocity.
+    p_i : array_like, Pa
+        Steady blind-side chamber pressure.
+    p_o : array_like, Pa
+        Steady rod-side chamber pressure.
+    p_s : array_like, Pa
+        Supply pressure.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        Unequal lengths, no data, or NaN/inf.
+    """
 
     u: np.ndarray
     v: np.ndarray
@@ -47,9 +65,29 @@ class SteadyRuns:
 
     @classmethod
     def from_scenario_result(cls, result, *, steady_std: float = 0.01) -> SteadyRuns:
-        """Steady runs of an open-loop characterization (e.g. the ``fig2.4`` scenario);
-        runs that stick-slip (velocity std above ``steady_std`` of the mean over the last
-        quarter) are left out."""
+        """Steady runs of an open-loop characterization (e.g. the ``fig2.4`` scenario).
+
+        Each run is averaged over its last quarter; runs that stick-slip (velocity
+        std above ``steady_std`` of the mean there) are left out.
+
+        Parameters
+        ----------
+        result : ScenarioResult
+            Result of :func:`hydroqft.sim.runner.run_scenario` on an open-loop
+            scenario (its ``results`` are ``(label, SimulationResult)`` pairs).
+        steady_std : float, optional, -
+            Largest velocity std relative to the mean velocity (default 0.01).
+
+        Returns
+        -------
+        SteadyRuns
+            One point per steady run.
+
+        Raises
+        ------
+        hydroqft.errors.HydroqftError
+            No run is steady.
+        """
         rows = []
         for _label, res in result.results:
             t = res.t
@@ -66,14 +104,43 @@ class SteadyRuns:
 
 
 def friction_force(runs: SteadyRuns, params: ActuatorParameters) -> np.ndarray:
-    """Friction force (2.4) of each steady run, N."""
+    """Friction force (2.4) of each steady run, N.
+
+    F = p_i A_i - p_o A_o + m_a g (moving at constant velocity).
+
+    Parameters
+    ----------
+    runs : SteadyRuns
+        Steady operating points.
+    params : ActuatorParameters
+        Areas, mass and gravity.
+
+    Returns
+    -------
+    ndarray, N
+        Friction (with viscous damping) of each run.
+    """
     return (runs.p_i * params.area_blind - runs.p_o * params.area_rod
             + params.mass * params.gravity)
 
 
 @dataclass(frozen=True)
 class TustinFit:
-    """Fitted Tustin parameters of (2.5) and the fit's RMS residual (N)."""
+    """Fitted Tustin parameters of (2.5) and the fit's RMS residual (N).
+
+    Parameters
+    ----------
+    coulomb_friction : float, N
+        f_c.
+    stiction : float, N
+        f_s.
+    viscous_damping : float, N s/m
+        d.
+    lubrication_coefficient : float, s/m
+        C_l.
+    rms_residual : float, N
+        RMS of the fit residual.
+    """
 
     coulomb_friction: float
     stiction: float
@@ -82,13 +149,44 @@ class TustinFit:
     rms_residual: float
 
     def predict(self, v: np.ndarray) -> np.ndarray:
+        """Friction force of the fitted model (2.5) at velocities ``v``.
+
+        Parameters
+        ----------
+        v : array_like, m/s
+            Velocities.
+
+        Returns
+        -------
+        ndarray, N
+            [f_c + f_s exp(-C_l |v|)] sign(v) + d v.
+        """
         v = np.asarray(v, dtype=float)
         return tustin_force(v, self.coulomb_friction, self.stiction, self.viscous_damping,
                             self.lubrication_coefficient)
 
 
 def tustin_force(v, f_c: float, f_s: float, d: float, c_l: float) -> np.ndarray:
-    """(2.5): [f_c + f_s exp(-C_l |v|)] sign(v) + d v."""
+    """(2.5): [f_c + f_s exp(-C_l |v|)] sign(v) + d v.
+
+    Parameters
+    ----------
+    v : array_like, m/s
+        Velocities.
+    f_c : float, N
+        Coulomb friction.
+    f_s : float, N
+        Stiction.
+    d : float, N s/m
+        Viscous damping.
+    c_l : float, s/m
+        Lubrication coefficient.
+
+    Returns
+    -------
+    ndarray, N
+        Friction force at each velocity.
+    """
     v = np.asarray(v, dtype=float)
     return (f_c + f_s * np.exp(-c_l * np.abs(v))) * np.sign(v) + d * v
 
@@ -98,6 +196,25 @@ def fit_tustin(velocity, friction, *, initial=(20.0, 300.0, 400.0, 50.0)) -> Tus
 
     Needs data on both sides of the Stribeck dip: the stiction part decays with
     exp(-C_l |v|), so velocities well below 1/C_l are needed to identify f_s and C_l.
+
+    Parameters
+    ----------
+    velocity : array_like, m/s
+        Steady velocities, none zero.
+    friction : array_like, N
+        Friction force at each velocity (:func:`friction_force`).
+    initial : tuple of float, optional, N, N, N s/m, s/m
+        Starting point (f_c, f_s, d, C_l).
+
+    Returns
+    -------
+    TustinFit
+        The fitted parameters and RMS residual.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        Unequal lengths, fewer than 4 points, NaN/inf, or a zero velocity.
     """
     v = np.asarray(velocity, dtype=float).ravel()
     f = np.asarray(friction, dtype=float).ravel()
@@ -125,8 +242,21 @@ def fit_tustin(velocity, friction, *, initial=(20.0, 300.0, 400.0, 50.0)) -> Tus
 
 @dataclass(frozen=True)
 class OrificeFit:
-    """Straight-line fit of the orifice area against input (2.13): Delta = slope (|u| - u_db)
-    for |u| > u_db, with slope = w k_sp (m^2/V)."""
+    """Straight-line fit of the orifice area against input (2.13).
+
+    Delta = slope (|u| - u_db) for |u| > u_db, with slope = w k_sp (m^2/V).
+
+    Parameters
+    ----------
+    slope : float, m^2/V
+        Area per volt of input, w k_sp.
+    deadband : float, V
+        Input dead-band u_db where the line crosses zero area.
+    areas : ndarray, m^2
+        Opening area of each run (:func:`orifice_areas`).
+    inputs : ndarray, V
+        Valve input of each run.
+    """
 
     slope: float
     deadband: float
@@ -134,12 +264,41 @@ class OrificeFit:
     inputs: np.ndarray
 
     def area_gradient(self, spool_gain: float) -> float:
-        """w = slope / k_sp, m."""
+        """w = slope / k_sp, m.
+
+        Parameters
+        ----------
+        spool_gain : float, m/V
+            Spool gain k_sp.
+
+        Returns
+        -------
+        float, m
+            Orifice area gradient w of (2.13).
+        """
         return self.slope / spool_gain
 
 
 def orifice_areas(runs: SteadyRuns, params: ActuatorParameters) -> np.ndarray:
-    """Valve opening area of each steady run from (2.12), m^2 (meter-in orifice)."""
+    """Valve opening area of each steady run from (2.12), m^2 (meter-in orifice).
+
+    Parameters
+    ----------
+    runs : SteadyRuns
+        Steady operating points.
+    params : ActuatorParameters
+        Areas, discharge coefficient and density.
+
+    Returns
+    -------
+    ndarray, m^2
+        Opening area of each run.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        A run has no pressure drop across the supply-side orifice.
+    """
     c = params.discharge_coefficient * np.sqrt(2.0 / params.density)
     ext = runs.v > 0
     dp = np.where(ext, runs.p_s - runs.p_i, runs.p_s - runs.p_o)
@@ -151,7 +310,25 @@ def orifice_areas(runs: SteadyRuns, params: ActuatorParameters) -> np.ndarray:
 
 
 def fit_orifice(runs: SteadyRuns, params: ActuatorParameters) -> OrificeFit:
-    """Fit Delta = slope (|u| - deadband) to the areas of the steady runs."""
+    """Fit Delta = slope (|u| - deadband) to the areas of the steady runs.
+
+    Parameters
+    ----------
+    runs : SteadyRuns
+        Steady operating points at two or more input levels.
+    params : ActuatorParameters
+        Areas, discharge coefficient and density.
+
+    Returns
+    -------
+    OrificeFit
+        Slope (m^2/V), dead-band (V) and the data.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        Fewer than two input levels, or an area that does not grow with input.
+    """
     areas = orifice_areas(runs, params)
     u = np.abs(runs.u)
     if np.unique(u).size < 2:
