@@ -70,14 +70,46 @@ _SETTLING_TIE = 0.02        # s: settling times this close count as equally fast
 
 
 def prefilter(pole: float) -> TransferFunction:
-    """Second-order prefilter ``1 / (s/p + 1)^2`` with double pole at ``-pole`` rad/s."""
+    """Second-order prefilter ``1 / (s/p + 1)^2`` with double pole at ``-pole`` rad/s.
+
+    Parameters
+    ----------
+    pole : float, rad/s
+        The pole p, positive.
+
+    Returns
+    -------
+    TransferFunction, -
+        Unit DC gain, critically damped.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        ``pole`` is not a positive number.
+    """
     if not (math.isfinite(pole) and pole > 0):
         raise HydroqftError(f"prefilter pole = {pole} rad/s must be a positive number")
     return TransferFunction([pole ** 2], [1.0, 2.0 * pole, pole ** 2])
 
 
 def default_prefilter_pole(target_settling: float = 1.0) -> float:
-    """The pole that makes the prefilter alone settle (2 %) in ``target_settling`` s."""
+    """The pole that makes the prefilter alone settle (2 %) in ``target_settling`` s.
+
+    Parameters
+    ----------
+    target_settling : float, optional, s
+        Settling time of the filtered reference (default 1).
+
+    Returns
+    -------
+    float, rad/s
+        ``5.834 / target_settling``.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        ``target_settling`` is not positive.
+    """
     if not (math.isfinite(target_settling) and target_settling > 0):
         raise HydroqftError(f"target_settling = {target_settling} s must be positive")
     return CRITICAL_SETTLING_PRODUCT / target_settling
@@ -85,7 +117,29 @@ def default_prefilter_pole(target_settling: float = 1.0) -> float:
 
 @dataclass(frozen=True)
 class TunedLoop:
-    """Result of :func:`tune_proportional` (figures on the measured force)."""
+    """Result of :func:`tune_proportional` (figures on the measured force).
+
+    Parameters
+    ----------
+    kp : float, V/N or V/m
+        The chosen proportional gain (V/m for ``kind="position"``).
+    prefilter_pole : float, rad/s
+        Double pole of the prefilter.
+    settling_time : float, s
+        2 % band about the final value.
+    overshoot_percent : float, %
+        About the final value.
+    steady_state_error : float, N or m
+        Set-point minus final value.
+    u_peak : float, V
+        Largest valve input.
+    meets_spec : bool
+        Overshoot below the limit and settling within 1.5 x the target.
+    evaluations : int
+        Simulations run by the search.
+    result : SimulationResult
+        The run with the chosen gain.
+    """
 
     kp: float                       # V/N
     prefilter_pole: float           # rad/s
@@ -98,6 +152,14 @@ class TunedLoop:
     result: SimulationResult = field(repr=False, compare=False)
 
     def as_dict(self) -> dict[str, float]:
+        """The figures as a JSON-ready dict.
+
+        Returns
+        -------
+        dict of str to float
+            ``kp`` (V/N or V/m), ``prefilter_pole`` (rad/s), ``settling_time`` (s),
+            ``overshoot_percent`` (%), ``steady_state_error`` (N or m), ``u_peak`` (V).
+        """
         return {"kp": self.kp, "prefilter_pole": self.prefilter_pole,
                 "settling_time": self.settling_time,
                 "overshoot_percent": self.overshoot_percent,
@@ -146,6 +208,36 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
     0.02 s are ties, broken towards the lower gain (more margin, less noise).
     ``kind="position"``: the same in free space on the measured position (gain in V/m,
     grid over :data:`KP_RANGE`), ``set_point`` a step in m from mid-stroke.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The rig (operating condition included: k_e, p_s, ...).
+    set_point : float, N or m
+        Force step (N) or position step from mid-stroke (m), positive.
+    prefilter_pole : float, optional, rad/s
+        Prefilter pole; :func:`default_prefilter_pole` of ``target_settling`` by
+        default.
+    target_settling : float, optional, s
+        Target settling time (default 1).
+    max_overshoot : float, optional, %
+        Overshoot limit (default 5).
+    duration : float, optional, s
+        Length of each simulated record (default 4).
+    seed : int, optional
+        Seed of the sensor noise (default 0).
+    kind : {"force", "position"}, optional
+        Which loop (default ``"force"``).
+
+    Returns
+    -------
+    TunedLoop
+        The chosen gain, its figures and its run.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An invalid argument, or no gain on the grid meets the overshoot limit.
     """
     if kind not in _MEASURED:
         raise HydroqftError(f"kind {kind!r}: use force or position")
@@ -201,19 +293,51 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
 
 @dataclass(frozen=True)
 class ExperimentalFamily(EquivalentFamily):
-    """An :class:`EquivalentFamily` plus what was skipped on the way."""
+    """An :class:`EquivalentFamily` plus what was skipped on the way.
+
+    Parameters
+    ----------
+    skipped : tuple of dict
+        One dict per skipped condition, with the condition and the reason; the
+        other fields are those of :class:`EquivalentFamily`.
+    """
 
     skipped: tuple[dict[str, Any], ...] = field(default=(), repr=False)
 
     def to_json(self) -> dict[str, Any]:
+        """The family as JSON-ready data, with the number of skipped conditions.
+
+        Returns
+        -------
+        dict
+            :meth:`EquivalentFamily.to_json` plus ``skipped`` (a count).
+        """
         out = super().to_json()
         out["skipped"] = len(self.skipped)
         return out
 
 
 def default_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
-    """Grid over the thesis's range: ``n_per_axis`` values of k_e (N/m), p_s (Pa) and
-    set-point (N) each, ends included (2: the 8 vertices, "the extreme conditions")."""
+    """Grid over the thesis's range of operating conditions of the force route.
+
+    ``n_per_axis`` values of k_e, p_s and set-point each, ends included (2: the 8
+    vertices, "the extreme conditions").
+
+    Parameters
+    ----------
+    n_per_axis : int, optional
+        Values per axis, at least 2 (default 2).
+
+    Returns
+    -------
+    list of dict of str to float
+        ``{"k_e": N/m, "p_s": Pa, "set_point": N}`` per condition.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        ``n_per_axis < 2``.
+    """
     if n_per_axis < 2:
         raise HydroqftError(f"n_per_axis = {n_per_axis}: use >= 2 (the range's ends)")
     axes = [np.linspace(*r, n_per_axis) for r in (K_E_RANGE, P_S_RANGE, SET_POINT_RANGE)]
@@ -222,7 +346,23 @@ def default_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
 
 
 def default_position_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
-    """Grid for the position route: p_s (Pa), bulk modulus beta (Pa) and step (m)."""
+    """Grid for the position route: p_s (Pa), bulk modulus beta (Pa) and step (m).
+
+    Parameters
+    ----------
+    n_per_axis : int, optional
+        Values per axis, at least 2 (default 2).
+
+    Returns
+    -------
+    list of dict of str to float
+        ``{"p_s": Pa, "beta": Pa, "set_point": m}`` per condition.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        ``n_per_axis < 2``.
+    """
     if n_per_axis < 2:
         raise HydroqftError(f"n_per_axis = {n_per_axis}: use >= 2 (the range's ends)")
     axes = [np.linspace(*r, n_per_axis) for r in (P_S_RANGE, BETA_RANGE,
@@ -238,8 +378,7 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
                         duration: float = 4.0, fit_window: float = 1.5,
                         min_fit_percent: float = 50.0,
                         kind: str = "force") -> ExperimentalFamily:
-    """Tune, record and fit every condition (dicts with ``k_e`` in N/m, ``p_s`` in Pa and
-    ``set_point`` in N; default :func:`default_conditions`).
+    """Tune, record and fit every operating condition.
 
     The fit is Golubev's alpha form on ``(t, u, f_meas)`` over ``[0, fit_window]``.
     A condition is skipped (and listed in ``skipped`` with the reason) when no gain meets
@@ -252,6 +391,40 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
     conditions with ``p_s``, ``beta`` (Pa) and ``set_point`` (m; default
     :func:`default_position_conditions`), fitted on ``(t, u, x_meas)``; the family is
     ``"position-experiment"``. Its members carry the rig's dead-band and friction.
+
+    Parameters
+    ----------
+    conditions : list of dict of str to float, optional
+        Operating conditions: ``k_e`` (N/m), ``p_s`` (Pa) and ``set_point`` (N)
+        for the force route; :func:`default_conditions` by default.
+    n_per_axis : int, optional
+        Grid size of the default conditions (default 2).
+    seed : int, optional
+        Seed of the sensor noise (default 0).
+    params : ActuatorParameters, optional
+        The rig; :meth:`ActuatorParameters.default` by default.
+    target_settling : float, optional, s
+        Target settling time of the tuning (default 1).
+    max_overshoot : float, optional, %
+        Overshoot limit of the tuning (default 5).
+    duration : float, optional, s
+        Length of each record (default 4).
+    fit_window : float, optional, s
+        Length of the record fitted (default 1.5).
+    min_fit_percent : float, optional, %
+        Lowest accepted fit score (default 50).
+    kind : {"force", "position"}, optional
+        Which route (default ``"force"``).
+
+    Returns
+    -------
+    ExperimentalFamily
+        The fitted family and the skipped conditions.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        An invalid argument, or no condition gave a fit of the thesis's form.
     """
     if kind not in _MEASURED:
         raise HydroqftError(f"kind {kind!r}: use force or position")
