@@ -14,6 +14,7 @@ reference without editing these pages.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import pkgutil
 import re
@@ -65,9 +66,11 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_attributes_as_param_list = True
-# No numpydoc validation checks in the build: most public objects do not pass
-# them yet, and each would be a warning (an error under -W).  Section coverage
-# is measured by benchmarks/docstring_coverage.py instead.
+# No numpydoc validation checks in the build: with autodoc, numpydoc also
+# validates the imported names it is shown (``dataclass``, ``njit``, ...), so even
+# PR01/RT01 alone give hundreds of warnings (errors under -W) that say nothing
+# about hydroqft.  Section coverage is measured by
+# benchmarks/docstring_coverage.py instead.
 numpydoc_validation_checks: set[str] = set()
 
 # Docstrings shown verbatim (a literal block) instead of parsed as reST: they
@@ -105,11 +108,14 @@ def plain_docstring(app: Sphinx, what: str, name: str, obj: object, options: obj
     hydroqft defines no reST substitutions, so every ``|...|`` in a docstring is
     an absolute value (``|v|``, ``|dp|``); it is escaped outside literal blocks,
     inline literals and doctest lines.  Objects in :data:`VERBATIM_DOCSTRINGS`
-    get their docstring as one literal block.
+    get their docstring as one literal block; a dataclass of physical
+    parameters gets the table of its fields (:func:`parameter_fields_table`).
     """
     if name in VERBATIM_DOCSTRINGS:
         lines[:] = ["::", ""] + [f"    {line}" for line in lines] + [""]
         return
+    if what == "class":
+        lines.extend(parameter_fields_table(obj))
     literal_indent: int | None = None
     for i, line in enumerate(lines):
         stripped = line.lstrip()
@@ -123,6 +129,51 @@ def plain_docstring(app: Sphinx, what: str, name: str, obj: object, options: obj
         lines[i] = _escape_bars(line)
         if stripped.endswith("::"):
             literal_indent = indent
+
+
+def parameter_fields_table(obj: object) -> list[str]:
+    """reST table of a dataclass's fields from their metadata (symbol, unit, ...).
+
+    Parameters
+    ----------
+    obj : object
+        Any object; only a dataclass whose every field carries ``symbol``,
+        ``unit`` and ``description`` metadata (as
+        :class:`hydroqft.params.actuator.ActuatorParameters`) gets a table.
+
+    Returns
+    -------
+    list of str
+        The lines of a ``list-table`` (empty for any other object), so the
+        reference lists the fields from the same metadata that drives
+        validation, ``--set`` and ``hydroqft parameters``.
+    """
+    if not dataclasses.is_dataclass(obj) or not isinstance(obj, type):
+        return []
+    fields = dataclasses.fields(obj)
+    keys = ("symbol", "unit", "description")
+    if not fields or not all(all(k in f.metadata for k in keys) for f in fields):
+        return []
+
+    def bound(value: float) -> str:
+        return f"{value:g}"
+
+    lines = ["", ".. rubric:: Fields", "", ".. list-table::", "   :header-rows: 1",
+             "   :widths: 22 10 10 42 16", "",
+             "   * - field", "     - symbol", "     - unit", "     - description",
+             "     - range"]
+    for f in fields:
+        meta = f.metadata
+        low, high = meta.get("lower"), meta.get("upper")
+        opening = "(" if low is None or meta.get("lower_open", True) else "["
+        closing = ")" if high is None else "]"
+        span = ("" if low is None and high is None else
+                f"{opening}{'-inf' if low is None else bound(low)}, "
+                f"{'inf' if high is None else bound(high)}{closing}")
+        lines += [f"   * - ``{f.name}``", f"     - ``{meta['symbol']}``",
+                  f"     - {meta['unit']}", f"     - {_escape_bars(meta['description'])}",
+                  f"     - {span}"]
+    return lines + [""]
 
 
 def public_modules(package: str, *, packages: bool) -> list[str]:
