@@ -295,7 +295,7 @@ def parse_quantity(text: str | float | int, unit: str | None = None) -> float:
 
     Returns
     -------
-    float
+    float, SI unit of the quantity (or `unit`)
         The finite value, in SI units (or in `unit`).
 
     Raises
@@ -355,7 +355,7 @@ def format_quantity(value: float, unit: str, precision: int = 4) -> str:
 
     Parameters
     ----------
-    value : float
+    value : float, `unit`
         The value, already expressed in `unit`.
     unit : str
         Unit label appended after a space; ``""`` or ``"1"`` appends nothing.
