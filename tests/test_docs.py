@@ -18,8 +18,16 @@ ROOT = Path(__file__).resolve().parents[1]
 API = ROOT / "docs" / "api"
 README = ROOT / "README.md"
 
+
+def _missing(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is None
+    except (ImportError, ValueError):
+        return True
+
+
 needs_sphinx = pytest.mark.skipif(
-    any(importlib.util.find_spec(name) is None for name in ("sphinx", "numpydoc", "myst_parser")),
+    any(_missing(name) for name in ("sphinx", "numpydoc", "myst_parser")),
     reason="the API reference needs sphinx, numpydoc and myst-parser: pip install '.[docs]'",
 )
 
@@ -60,6 +68,16 @@ def test_every_subpackage_has_a_reference_page() -> None:
     top = (API / "hydroqft.rst").read_text(encoding="utf-8")
     assert ".. hydroqft-modules:: hydroqft" in top
     assert "hydroqft" in toctree_entries
+
+
+def test_every_markdown_guide_is_in_the_reference() -> None:
+    index = (API / "index.rst").read_text(encoding="utf-8")
+    for guide in sorted((ROOT / "docs").glob("*.md")):
+        wrapper = API / "guide" / f"{guide.stem}.rst"
+        assert wrapper.is_file(), (f"docs/{guide.name} is not in the API reference: add "
+                                   f"docs/api/guide/{guide.stem}.rst (an include of it)")
+        assert f"../../{guide.name}" in wrapper.read_text(encoding="utf-8")
+        assert f"   guide/{guide.stem}\n" in index, f"add guide/{guide.stem} to docs/api/index.rst"
 
 
 def test_readme_has_python_examples() -> None:
