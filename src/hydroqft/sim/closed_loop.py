@@ -410,7 +410,8 @@ def simulate(setup: RigSetup) -> SimulationResult:
     Raises
     ------
     hydroqft.errors.ScenarioError
-        The setup is invalid, or the integration diverged.
+        A controller or prefilter cannot be discretized (:func:`prepare`), or
+        the integration diverged (non-finite state).
 
     See Also
     --------

@@ -88,13 +88,13 @@ def simulate_reference(setup: RigSetup, *, method: str = "Radau", rtol: float = 
     Returns
     -------
     SimulationResult
-        The same channels as the compiled loop (``substeps`` holds the number of
-        solver steps per sample).
+        The same channels as the compiled loop (``substeps`` is 0: the solver
+        chooses its own steps).
 
     Raises
     ------
     hydroqft.errors.ScenarioError
-        The setup is invalid, or the solver failed.
+        A controller or prefilter cannot be discretized, or the solver failed.
     """
     run = prepare(setup)
     y = run.y0.copy()
