@@ -83,6 +83,11 @@ def valve_gains(params: ActuatorParameters, x_sp: float, p_i: float, p_o: float,
     -------
     dict of str to float
         ``{"K_s_i", "K_s_o"}`` in m^2/s and ``{"K_p_i", "K_p_o"}`` in m^3/(Pa s).
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        A pressure drop across one of the two open orifices is not positive.
     """
     ps = params.supply_pressure if p_s is None else float(p_s)
     pe = params.return_pressure
