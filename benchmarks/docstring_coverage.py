@@ -19,7 +19,8 @@ What is counted, for every public module (no ``_`` in its dotted name):
 
 The table gives, per subpackage, how many objects need each section and how
 many have it (parsed with :class:`numpydoc.docscrape.NumpyDocString`).
-``--missing`` lists the objects that lack a needed section.
+``--missing`` lists the objects that lack a needed section; ``--only PREFIX``
+restricts the count to objects whose dotted name starts with ``PREFIX``.
 """
 
 from __future__ import annotations
@@ -176,8 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missing", action="store_true",
                         help="list the objects that lack a needed section")
+    parser.add_argument("--only", action="append", default=[], metavar="PREFIX",
+                        help="count only objects whose dotted name starts with PREFIX "
+                             "(repeatable), e.g. --only hydroqft.plant")
     args = parser.parse_args(argv)
-    entries = collect()
+    entries = [entry for entry in collect()
+               if not args.only or entry.qualname.startswith(tuple(args.only))]
     rows: dict[str, list[Entry]] = defaultdict(list)
     for entry in entries:
         rows[entry.subpackage].append(entry)
