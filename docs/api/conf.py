@@ -39,7 +39,6 @@ version = release
 
 extensions = [
     "sphinx.ext.autodoc",
-    "sphinx.ext.autosummary",
     "numpydoc",
     "myst_parser",
 ]
@@ -48,7 +47,6 @@ source_suffix = {".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
-html_static_path: list[str] = []
 
 autodoc_default_options = {
     "members": True,
@@ -56,8 +54,6 @@ autodoc_default_options = {
     "member-order": "bysource",
 }
 autodoc_typehints = "signature"
-autodoc_mock_imports: list[str] = []
-autosummary_generate = False
 
 # numpydoc: the class docstring documents the constructor; no member tables
 # (autodoc lists the members), no type cross-references (the type lines carry
@@ -171,20 +167,18 @@ def parameter_fields_table(obj: object) -> list[str]:
                 f"{opening}{'-inf' if low is None else bound(low)}, "
                 f"{'inf' if high is None else bound(high)}{closing}")
         lines += [f"   * - ``{f.name}``", f"     - ``{meta['symbol']}``",
-                  f"     - {meta['unit']}", f"     - {_escape_bars(meta['description'])}",
+                  f"     - {meta['unit']}", f"     - {meta['description']}",
                   f"     - {span}"]
     return lines + [""]
 
 
-def public_modules(package: str, *, packages: bool) -> list[str]:
-    """The public submodules of ``package`` (one level down), sorted.
+def public_modules(package: str) -> list[str]:
+    """The public modules of ``package`` (one level down, no subpackages), sorted.
 
     Parameters
     ----------
     package : str
         Dotted name of a hydroqft package.
-    packages : bool
-        Whether to include subpackages as well as plain modules.
 
     Returns
     -------
@@ -196,7 +190,7 @@ def public_modules(package: str, *, packages: bool) -> list[str]:
     for info in pkgutil.iter_modules(module.__path__, package + "."):
         if info.name.rsplit(".", 1)[1].startswith("_"):
             continue
-        if info.ispkg and not packages:
+        if info.ispkg:
             continue
         names.append(info.name)
     return sorted(names)
@@ -215,7 +209,7 @@ class HydroqftModules(SphinxDirective):
         package = self.arguments[0]
         exclude = set(self.options.get("exclude", "").split())
         lines: list[str] = []
-        for name in public_modules(package, packages=False):
+        for name in public_modules(package):
             if name in exclude:
                 continue
             lines += [name, "-" * len(name), "", f".. automodule:: {name}", ""]
