@@ -47,6 +47,7 @@ source_suffix = {".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
+html_theme_options = {"page_width": "1200px", "sidebar_width": "260px"}
 
 autodoc_default_options = {
     "members": True,
