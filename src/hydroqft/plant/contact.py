@@ -4,9 +4,11 @@ Lumped (Ch. 4): the sensor and rod are rigid and the environment is a
 massless spring-damper at x*:  f = max(0, k_e (x - x*) + d_e v)  for x > x*.
 
 Full (Volpe and Khosla): the sensor (k_s, d_s) sits between the piston and the
-environment mass m_e, which is held by k_e, d_e at rest position x*:
+environment mass m_e, which is held by k_e, d_e at rest position x*::
+
     f = max(0, k_s (x - x_e) + d_s (v - v_e))   for x > x_e  (sensor touching)
     m_e x_e'' = f - d_e v_e - k_e (x_e - x*)
+
 Contact and release repeat freely; the force never pulls (max(0, .)).
 """
 
@@ -33,8 +35,23 @@ from .layout import (
 
 @njit(cache=True, error_model="numpy", inline="always")
 def contact_force(y, p):
-    """Return (f, a_e): contact force on the piston (compression +, N) and the
-    environment-mass acceleration (full model; 0 otherwise)."""
+    """Contact force on the piston and environment-mass acceleration.
+
+    Parameters
+    ----------
+    y : ndarray, shape (N_STATES,)
+        State vector (:mod:`hydroqft.plant.layout`).
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`); its
+        contact option selects none, lumped or full.
+
+    Returns
+    -------
+    f : float, N
+        Contact force on the piston, positive in compression, never negative.
+    a_e : float, m/s^2
+        Acceleration of the environment mass (full model; 0 otherwise).
+    """
     mode = p[P_CONTACT]
     if mode == CONTACT_LUMPED:
         pen = y[X] - p[P_XSTAR]
