@@ -3,8 +3,9 @@
 Each step of :func:`hydroqft.reproduce.reproduce` returns one of
 :class:`FamiliesStep`, :class:`QftStep`, :class:`ScenariosStep` or
 :class:`ContactStep`; :class:`RunSummary` holds them with the run's settings and
-step statuses. The report (:mod:`.report`) and the thesis table (:mod:`.thesis`)
-read their attributes; ``summary.json`` is :meth:`RunSummary.to_json`. Metrics of
+step statuses. The report (:mod:`hydroqft.reproduce.report`) and the thesis table
+(:mod:`hydroqft.reproduce.thesis`) read their attributes; ``summary.json`` is
+:meth:`RunSummary.to_json`. Metrics of
 a simulated run stay a mapping ``metric name -> value`` (SI units), as in
 :class:`hydroqft.sim.result.SimulationResult`.
 
