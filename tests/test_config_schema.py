@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hydroqft.errors import ConfigError, ParameterError, ScenarioError
-from hydroqft.ident.equivalent import EquivalentFamily
+from hydroqft.ident.equivalent import FamilyResult
 from hydroqft.ident.family_file import read_family_file, write_family_file
 from hydroqft.params.actuator import ActuatorParameters
 from hydroqft.params.uncertainty import load_box
@@ -234,9 +234,9 @@ def test_scenario_values_units_and_profiles(tmp_path):
 
 
 # ----------------------------------------------------------------------- design files
-def _two_member_family() -> EquivalentFamily:
-    return EquivalentFamily("force", np.array([[2e4, 0.01, 20.0], [1e5, 0.02, 30.0]]),
-                            np.full(2, 99.0), [{}, {}])
+def _two_member_family() -> FamilyResult:
+    return FamilyResult("force", np.array([[2e4, 0.01, 20.0], [1e5, 0.02, 30.0]]),
+                        np.full(2, 99.0), [{}, {}])
 
 
 def _design_text() -> str:

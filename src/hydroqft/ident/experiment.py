@@ -310,7 +310,7 @@ class ExperimentalFamily(FamilyResult):
         Returns
         -------
         dict
-            :meth:`EquivalentFamily.to_json` plus ``skipped`` (a count).
+            :meth:`FamilyResult.to_json` plus ``skipped`` (a count).
         """
         out = super().to_json()
         out["skipped"] = len(self.skipped)

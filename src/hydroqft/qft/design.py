@@ -143,7 +143,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     """The design problem of ``design`` over another plant family (same specs, frequencies,
     structures).
 
-    ``plants``: transfer functions (for example ``EquivalentFamily.transfer_functions``)
+    ``plants``: transfer functions (for example ``FamilyResult.transfer_functions``)
     or a :class:`PlantFamily` of them; ``nominal``: a transfer function, an index into
     ``plants`` or ``None`` (the member closest to the family's median frequency response at
     the design frequencies).  ``disturbance``: the ``P2`` family of input-disturbance specs

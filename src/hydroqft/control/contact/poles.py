@@ -130,7 +130,7 @@ def _plant_list(plants: Any) -> list[TransferFunction]:
     if isinstance(plants, TransferFunction):
         plants = [plants]
     elif not isinstance(plants, Sequence):
-        tfs = getattr(plants, "transfer_functions", None)   # PlantFamily, EquivalentFamily
+        tfs = getattr(plants, "transfer_functions", None)   # PlantFamily, FamilyResult
         if tfs is None:
             if hasattr(plants, "templates"):
                 raise HydroqftError("the plant family holds frequency data only; closed-loop "
