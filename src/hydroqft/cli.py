@@ -364,7 +364,7 @@ def cmd_qft(args: argparse.Namespace) -> int:
 
             G = get(args.controller)
             F = get(args.prefilter) if args.prefilter else None
-        payload = qd.analyze(args.file, G=G, F=F)
+        payload = qd.analyze(args.file, G=G, F=F).to_json()
         files: list[str] = []
         if getattr(args, "out", None):
             from ._io import atomic_write_json
@@ -379,13 +379,14 @@ def cmd_qft(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"designing {problem.name} ({len(problem.family)} plants) ...",
                   file=sys.stderr, flush=True)
-        result = report.compare(problem)
+        comparison = report.compare(problem)
         files = []
         if args.out:
-            files = report.write_outputs(problem, result, args.out, plots=not args.no_plot)
+            files = report.write_outputs(comparison, args.out, plots=not args.no_plot)
+        result = comparison.to_json()
         payload = {**result["hydroqft"], "thesis": result["thesis"], "table": result["table"]}
         if not args.json:
-            print(report.format_table(result))
+            print(report.format_table(comparison))
     payload = {**payload, "files": files}
     if args.json:
         print(json.dumps(_clean(payload), indent=2))

@@ -19,8 +19,9 @@ from hydroqft.lti.transfer import TransferFunction
 
 from .rig import save_figure
 
-__all__ = ["m_contour", "plot_closed_loop_envelopes", "plot_family_time_responses",
-           "plot_nichols", "plot_templates", "save_figure"]
+__all__ = ["design_figure", "draw_nichols", "m_contour", "plot_closed_loop_envelopes",
+           "plot_family_time_responses", "plot_margins", "plot_nichols", "plot_templates",
+           "save_figure"]
 
 #: default closed-loop |T| contours (dB); 2.92 dB is M = 1.4 of the thesis
 DEFAULT_M_CONTOURS_DB = (0.5, 1.0, 20.0 * np.log10(1.4), 3.0, 6.0, -1.0, -3.0, -6.0, -12.0)
@@ -107,23 +108,47 @@ def _draw_bound(ax, bounds, f: int, color, label: str) -> None:
             ax.plot([], [], color=color, label=f"{label} (infeasible)")
 
 
-def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
-                 family_templates=None, *, omega_L0=None, ylim=(-60.0, 60.0),
-                 figure: Figure | None = None, title: str | None = None) -> Figure:
+def _new_axes(ax, figsize):
+    if ax is not None:
+        return ax
+    return Figure(figsize=figsize).add_subplot(1, 1, 1)
+
+
+def draw_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
+                 family_templates=None, *, omega_L0=None, ylim=(-60.0, 60.0), ax=None,
+                 title: str | None = None, note: str | None = None):
     """Nichols chart (x: phase of ``L`` deg, -360..0; y: dB) with QFT bounds and ``L0``.
 
-    ``bounds``: a :class:`~hydroqft.qft.bounds.BoundSet`; the composite
-    boundary at each design frequency is drawn as curves across phases (one per
-    interval edge, so multi-valued bounds give several curves), labelled by
-    frequency.  ``L0``: a :class:`TransferFunction` (drawn on ``omega_L0``,
-    default 1e-3..1e3 rad/s) or complex samples; ``design_omega`` (default the
-    bounds' frequencies) are marked on it.  ``m_contours``: closed-loop
-    ``|T| = M`` contours in dB.  ``family_templates``: a
-    :class:`~hydroqft.qft.templates.PlantFamily` whose templates at
-    ``design_omega`` are scattered.
+    Parameters
+    ----------
+    bounds : BoundSet or None
+        Its composite boundary at each frequency is drawn as curves across phases (one
+        per interval edge, so multi-valued bounds give several curves), labelled by
+        frequency.
+    L0 : TransferFunction, array_like or None, complex
+        ``L0`` samples on ``omega_L0`` (rad/s; the design frequencies among them are
+        marked), samples alone (drawn with markers), or a transfer function (evaluated
+        on ``omega_L0``, default 1e-3..1e3 rad/s, plus ``design_omega``).
+    design_omega : array_like or None, rad/s
+        Frequencies marked on ``L0`` and of the templates (default the bounds').
+    m_contours : sequence of float, dB
+        Closed-loop ``|T| = M`` contours.
+    family_templates : PlantFamily or None
+        Templates at ``design_omega`` scattered.
+    omega_L0 : array_like or None, rad/s
+        Frequencies of the ``L0`` samples.
+    ylim : tuple of float or None, dB
+        Gain axis limits.
+    ax : matplotlib.axes.Axes or None
+        Axes to draw into (default: a new figure's).
+    title, note : str or None
+        Axes title; a small note in the lower left corner.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
-    fig = figure if figure is not None else Figure(figsize=(7.0, 5.5))
-    ax = fig.add_subplot(1, 1, 1)
+    ax = _new_axes(ax, (7.0, 5.5))
     for m in m_contours or ():
         x, y = m_contour(float(m))
         if x.size:
@@ -150,23 +175,27 @@ def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_C
             y = 20.0 * np.log10(np.abs(tmpl[f]))
             ax.plot(x, y, ls="none", marker=".", ms=3, color=colors[f],
                     gid=f"template:{w:g}")
+    if isinstance(L0, TransferFunction):
+        wl = np.geomspace(1e-3, 1e3, 1000) if omega_L0 is None else np.asarray(omega_L0)
+        if design_omega is not None:
+            wl = np.unique(np.concatenate([wl, design_omega]))
+        L0, omega_L0 = L0.freqresp(wl), wl
     if L0 is not None:
-        if isinstance(L0, TransferFunction):
-            wl = np.geomspace(1e-3, 1e3, 1000) if omega_L0 is None else np.asarray(omega_L0)
-            if design_omega is not None:
-                wl = np.unique(np.concatenate([wl, design_omega]))
-            vals = L0.freqresp(wl)
-            x, y = _nichols_xy(vals)
+        vals = np.atleast_1d(np.asarray(L0, dtype=complex))
+        x, y = _nichols_xy(vals)
+        if omega_L0 is None:
+            ax.plot(x, y, color="k", lw=1.5, marker="o", ms=4, label="L0", gid="L0")
+        else:
+            wl = np.asarray(omega_L0, dtype=float)
+            if wl.shape != vals.shape:
+                raise HydroqftError("L0 needs one sample per frequency of omega_L0")
             ax.plot(x, y, color="k", lw=1.5, label="L0", gid="L0")
             if design_omega is not None:
                 idx = np.searchsorted(wl, design_omega)
                 for j, (i, w) in enumerate(zip(idx, design_omega, strict=True)):
-                    ax.plot(x[i], y[i], marker="o", ms=5, color=colors[j], mec="k",
-                            ls="none", gid=f"L0_marker:{w:g}")
-        else:
-            vals = np.atleast_1d(np.asarray(L0, dtype=complex))
-            x, y = _nichols_xy(vals)
-            ax.plot(x, y, color="k", lw=1.5, marker="o", ms=4, label="L0", gid="L0")
+                    if i < wl.size and np.isclose(wl[i], w, rtol=1e-9, atol=0.0):
+                        ax.plot(x[i], y[i], marker="o", ms=5, color=colors[j], mec="k",
+                                ls="none", gid=f"L0_marker:{w:g}")
     ax.set_xlim(-360.0, 0.0)
     if ylim is not None:
         ax.set_ylim(*ylim)
@@ -178,7 +207,56 @@ def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_C
         ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=2)
     if title:
         ax.set_title(title, fontsize=10)
+    if note:
+        ax.text(0.01, 0.01, note, transform=ax.transAxes, fontsize=6, va="bottom")
+    return ax
+
+
+def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
+                 family_templates=None, *, omega_L0=None, ylim=(-60.0, 60.0),
+                 figure: Figure | None = None, title: str | None = None) -> Figure:
+    """:func:`draw_nichols` on a new (or the given) figure; returns the ``Figure``."""
+    fig = figure if figure is not None else Figure(figsize=(7.0, 5.5))
+    draw_nichols(bounds, L0, design_omega, m_contours, family_templates, omega_L0=omega_L0,
+                 ylim=ylim, ax=fig.add_subplot(1, 1, 1), title=title)
     return fig
+
+
+def plot_margins(rows, *, ax=None):
+    """Worst-plant margin (dB) of each spec over frequency, 0 dB (the limit) marked.
+
+    Parameters
+    ----------
+    rows : sequence of (str, array_like, array_like)
+        ``(name, omega, margin_db)`` per spec: frequencies in rad/s and the margin in dB
+        (negative = violated).
+    ax : matplotlib.axes.Axes or None
+        Axes to draw into (default: a new figure's).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _new_axes(ax, (6.5, 4.5))
+    for k, (name, w, m) in enumerate(rows):
+        w = np.asarray(w, dtype=float)
+        m = np.asarray(m, dtype=float)
+        if w.size:
+            ax.semilogx(w, np.where(np.isfinite(m), m, np.nan), color=f"C{k % 10}", lw=1.0,
+                        label=name, gid=f"margin:{name}")
+    ax.axhline(0.0, color="k", lw=0.8, ls="--", gid="limit")
+    ax.set_xlabel("Frequency (rad/s)")
+    ax.set_ylabel("Worst-plant margin (dB)")
+    ax.grid(True, which="both", lw=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=7, frameon=False)
+    return ax
+
+
+def design_figure():
+    """An empty figure for a design: ``(figure, (nichols_axes, margins_axes))``."""
+    fig = Figure(figsize=(12.0, 5.0))
+    return fig, (fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2))
 
 
 def plot_templates(family, omega, *, figure: Figure | None = None,

@@ -14,6 +14,19 @@ import numpy as np
 _INF = math.inf
 
 
+def run_with_cap(fn, *args, cap: int = 8):
+    """Call the kernel ``fn(*args, cap)`` again with a larger interval capacity until no
+    count overflows; returns ``lo, hi`` trimmed to the largest count (at least 1) and
+    ``count``."""
+    while True:
+        lo, hi, cnt = fn(*args, cap)
+        need = int(cnt.max()) if cnt.size else 0
+        if need <= cap:
+            n = max(need, 1)
+            return lo[:, :, :n], hi[:, :, :n], cnt
+        cap = need
+
+
 @nb.njit(cache=True, inline="always")
 def _db(g):
     return g

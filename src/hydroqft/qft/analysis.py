@@ -33,15 +33,7 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.bounds import BoundSet
-from hydroqft.qft.specs import (
-    ControlEffort,
-    InputDisturbance,
-    RobustStability,
-    Sensitivity,
-    SensorNoise,
-    Tracking,
-    weight_magnitude,
-)
+from hydroqft.qft.specs import LoopResponse, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["FamilyStability", "FamilyStepResponses", "SpecCheck", "StabilityReport",
@@ -200,6 +192,21 @@ class SpecCheck:
         return int(self.omega.size)
 
     @property
+    def worst_plant_margin_db(self) -> np.ndarray:
+        """``(n,)`` dB: the worst plant's margin at each checked frequency (rad/s in
+        :attr:`omega`); ``worst_frequency`` is the binding frequency, where it is least."""
+        if self.margin_db is None or self.margin_db.size == 0:
+            return np.zeros(0)
+        return np.min(self.margin_db, axis=1)
+
+    def to_json(self) -> dict:
+        """``{name, satisfied, worst_margin_db, worst_frequency}``; infinite or undefined
+        values become ``None``."""
+        return {"name": self.name, "satisfied": bool(self.satisfied),
+                "worst_margin_db": _num(self.worst_margin_db),
+                "worst_frequency": _num(self.worst_frequency)}
+
+    @property
     def violated_frequencies(self) -> np.ndarray:
         """Frequencies at which at least one plant violates the spec."""
         if self.margin_db is None or self.margin_db.size == 0:
@@ -207,12 +214,45 @@ class SpecCheck:
         return self.omega[np.any(self.margin_db < 0, axis=1)]
 
 
+def _num(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _tf_json(tf: TransferFunction | None) -> dict | None:
+    if tf is None:
+        return None
+    return {"num": [float(v) for v in tf.num], "den": [float(v) for v in tf.den],
+            "normalized": str(tf)}
+
+
 @dataclass(frozen=True, eq=False)
 class VerificationResult:
-    """Result of :func:`verify`: one :class:`SpecCheck` per spec, plus stability."""
+    """Result of :func:`verify` (and of :func:`~hydroqft.qft.design.analyze`).
+
+    Parameters
+    ----------
+    checks : tuple of SpecCheck
+        One dense-grid check per spec (margins over frequency and plants, dB).
+    stability : FamilyStability or None
+        Closed-loop stability of every plant (``None``: not checked).
+    controller, prefilter : TransferFunction or None
+        The verified ``G`` and ``F`` (``F`` ``None``: none given, ``F = 1``).
+    nominal : StabilityReport or None
+        Stability of the nominal loop ``1 + P0 G`` where known.
+    design : str or None
+        Name of the design problem.
+    source : str or None
+        Where ``G``/``F`` come from: ``"thesis"``, ``"given"`` or ``"design"``.
+    """
 
     checks: tuple[SpecCheck, ...]
     stability: FamilyStability | None = None
+    controller: TransferFunction | None = None
+    prefilter: TransferFunction | None = None
+    nominal: StabilityReport | None = None
+    design: str | None = None
+    source: str | None = None
 
     def __getitem__(self, name: str) -> SpecCheck:
         for c in self.checks:
@@ -250,18 +290,43 @@ class VerificationResult:
             "worst_plant": c.worst_plant, "worst_side": c.worst_side,
             "n_points": c.n_points} for c in self.checks])
 
-    def to_json(self) -> list[dict]:
-        """JSON-ready list of ``{name, satisfied, worst_margin_db, worst_frequency}``.
+    @property
+    def nominal_stable(self) -> bool | None:
+        """Nominal closed loop stable and free of RHP cancellations (``None``: unknown)."""
+        return None if self.nominal is None else bool(self.nominal.ok)
 
-        Infinite / undefined values become ``None``.
+    def to_json(self) -> dict:
+        """``{design, source, controller, prefilter, nominal_stable, family_stable,
+        satisfied, ok, specs}``; ``controller``/``prefilter`` are ``{num, den,
+        normalized}`` (descending powers), ``specs`` one :meth:`SpecCheck.to_json` each."""
+        return {
+            "design": self.design,
+            "source": self.source,
+            "controller": _tf_json(self.controller),
+            "prefilter": _tf_json(self.prefilter),
+            "nominal_stable": self.nominal_stable,
+            "family_stable": None if self.stability is None else bool(self.stability.stable),
+            "satisfied": bool(self.satisfied),
+            "ok": bool(self.ok),
+            "specs": [c.to_json() for c in self.checks],
+        }
+
+    def plot(self, ax=None):
+        """Worst-plant margin (dB) of every spec over frequency (rad/s), 0 dB marked.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None
+            Axes to draw into (default: a new figure's).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
         """
-        def num(x):
-            x = float(x)
-            return x if np.isfinite(x) else None
+        from hydroqft.plotting.qft import plot_margins
 
-        return [{"name": c.name, "satisfied": bool(c.satisfied),
-                 "worst_margin_db": num(c.worst_margin_db),
-                 "worst_frequency": num(c.worst_frequency)} for c in self.checks]
+        return plot_margins([(c.name, c.omega, c.worst_plant_margin_db) for c in self.checks],
+                            ax=ax)
 
     def __str__(self) -> str:
         lines = []
@@ -281,30 +346,6 @@ def _response_at(x, omega: np.ndarray, name: str) -> np.ndarray:
     if isinstance(x, (int, float)) and not isinstance(x, bool):
         return np.full(omega.shape, complex(x))
     raise HydroqftError(f"{name} must be a TransferFunction or a number")
-
-
-def _weight(w, omega_all: np.ndarray, sel: np.ndarray, user_grid: bool, name: str):
-    """``|W|`` on the selected frequencies; array weights need the user's grid."""
-    if isinstance(w, TransferFunction) or np.ndim(w) == 0:
-        return weight_magnitude(w, omega_all[sel], name)
-    if not user_grid:
-        raise HydroqftError(f"{name} is an array over frequency; pass omega= with one "
-                            "frequency per value to verify it")
-    return weight_magnitude(w, omega_all, name)[sel]
-
-
-def _p2(spec: InputDisturbance, omega: np.ndarray, plants: np.ndarray) -> np.ndarray:
-    d = spec.disturbance_plant
-    if d is None:
-        return plants
-    if isinstance(d, TransferFunction):
-        return d.freqresp(omega)[:, None] * np.ones(plants.shape[1])
-    if isinstance(d, PlantFamily):
-        if len(d) != plants.shape[1]:
-            raise HydroqftError(f"disturbance_plant has {len(d)} plants, the family has "
-                                f"{plants.shape[1]}; give one P2 per plant")
-        return d.templates(omega)
-    raise HydroqftError("disturbance_plant must be None, a TransferFunction or a PlantFamily")
 
 
 def _spec_omega(spec, grid: np.ndarray, user_grid: bool):
@@ -339,7 +380,6 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
     if not isinstance(family, PlantFamily):
         family = PlantFamily.from_transfer_functions(_family_tfs(family))
     G = _as_tf(G, "G")
-    F = TransferFunction([1.0], [1.0]) if F is None else _as_tf(F, "F")
     specs = list(specs)
     if not specs:
         raise HydroqftError("no specifications given; pass at least one spec")
@@ -350,62 +390,31 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
         raise HydroqftError("omega must be a non-empty 1-D array of finite frequencies > 0")
     if not user_grid or np.any(np.diff(grid) <= 0):
         grid = np.unique(grid) if not user_grid else grid
+    F_given = None if F is None else _as_tf(F, "F")
+    F = TransferFunction([1.0], [1.0]) if F_given is None else F_given
     checks: list[SpecCheck] = []
-    names: set[str] = set()
-    for spec in specs:
+    n_p = len(family)
+    for spec, name in zip(specs, spec_names(specs), strict=True):
+        if not isinstance(spec, Spec):
+            raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
+                                "derives from hydroqft.qft.specs.Spec")
+        if spec.frequency_aligned and not user_grid:
+            raise HydroqftError(f"{spec.kind} has a weight array over frequency; pass omega= "
+                                "with one frequency per value to verify it")
         w_all, sel = _spec_omega(spec, grid, user_grid)
         w = w_all[sel]
-        name = spec.kind
-        i = 2
-        while name in names:
-            name = f"{spec.kind}_{i}"
-            i += 1
-        names.add(name)
-        n_p = len(family)
         if w.size == 0:
             empty = np.zeros((0, n_p))
+            lower = spec.lower_weight(w_all, sel)
             checks.append(SpecCheck(name, spec.kind, True, np.inf, np.nan, None, w, empty,
-                                    np.zeros(0), np.zeros(0) if isinstance(spec, Tracking)
-                                    else None, empty))
+                                    np.zeros(0), None if lower is None else np.zeros(0),
+                                    empty))
             continue
-        plants = family.templates(w)
-        g = G.freqresp(w)
-        L = plants * g[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            S = 1.0 / (1.0 + L)
-        lower = None
-        side = None
-        if isinstance(spec, (RobustStability, SensorNoise)):
-            mag = np.abs(L * S)
-            wt = spec.M if isinstance(spec, RobustStability) else spec.W
-            upper = _weight(wt, w_all, sel, user_grid, spec.kind)
-        elif isinstance(spec, Sensitivity):
-            mag = np.abs(S)
-            upper = _weight(spec.M, w_all, sel, user_grid, spec.kind)
-        elif isinstance(spec, InputDisturbance):
-            mag = np.abs(_p2(spec, w, plants) * S)
-            upper = _weight(spec.W, w_all, sel, user_grid, spec.kind)
-        elif isinstance(spec, ControlEffort):
-            mag = np.abs(g[:, None] * S)
-            upper = _weight(spec.W, w_all, sel, user_grid, spec.kind)
-        elif isinstance(spec, Tracking):
-            mag = np.abs(F.freqresp(w)[:, None] * L * S)
-            upper = _weight(spec.Tu, w_all, sel, user_grid, "Tracking.Tu")
-            lower = _weight(spec.Tl, w_all, sel, user_grid, "Tracking.Tl")
-        else:
-            raise HydroqftError(f"unsupported spec type {type(spec).__name__}")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            margin = 20.0 * np.log10(upper[:, None] / mag)
-            if lower is not None:
-                m_lo = 20.0 * np.log10(mag / lower[:, None])
-        # a non-finite closed loop (|1+L| = 0) is a violation, never a pass
-        margin = np.where(np.isnan(margin), -np.inf, margin)
-        if lower is not None:
-            m_lo = np.where(np.isnan(m_lo), -np.inf, m_lo)
-            wu = _worst(margin, w)
-            wl = _worst(m_lo, w)
-            side = "upper" if wu[0] <= wl[0] else "lower"
-            margin = np.minimum(margin, m_lo)
+        loop = LoopResponse(w, family.templates(w), G.freqresp(w), F.freqresp(w))
+        mag = np.abs(spec.closed_loop(loop))
+        upper = spec.weight(w_all, sel)
+        lower = spec.lower_weight(w_all, sel)
+        margin, side = spec.margin_db(mag, upper, lower)
         worst, wf, wk = _worst(margin, w)
         checks.append(SpecCheck(name, spec.kind, bool(worst >= 0.0), worst, wf, wk, w, mag,
                                 upper, lower, margin, side))
@@ -414,7 +423,7 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
         tfs = _family_tfs(family)
         if tfs is not None:
             stab = family_stability(tfs, G)
-    return VerificationResult(tuple(checks), stab)
+    return VerificationResult(tuple(checks), stab, controller=G, prefilter=F_given)
 
 
 # --------------------------------------------------------------------------- time responses

@@ -37,23 +37,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft import _kernels as K
-from hydroqft.qft.specs import (
-    ControlEffort,
-    InputDisturbance,
-    RobustStability,
-    Sensitivity,
-    SensorNoise,
-    Tracking,
-    weight_magnitude,
-)
-from hydroqft.qft.templates import PlantFamily, _as_omega
+from hydroqft.qft.specs import BoundGrid, Spec, spec_names
+from hydroqft.qft.templates import PlantFamily, as_omega
 
 __all__ = ["BoundSet", "IntervalBound", "compute_bounds"]
-
-#: highest ``|L0|`` (dB) the tracking scan extends to while its top state is forbidden
-_TRACKING_CAP_DB = 300.0
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -156,6 +144,35 @@ class BoundSet:
             return ma if abs(w) < 0.5 else mb
         return (1.0 - w) * ma + w * mb
 
+    def at(self, omega) -> BoundSet:
+        """The bounds at some of their frequencies.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies, each one of :attr:`omega` (relative tolerance 1e-9).
+
+        Returns
+        -------
+        BoundSet
+            Same phases and specs, only those frequencies (in the order given).
+        """
+        idx = []
+        for x in as_omega(omega):
+            hit = np.flatnonzero(np.isclose(self.omega, x, rtol=1e-9, atol=0.0))
+            if hit.size == 0:
+                raise HydroqftError(f"{x:g} rad/s is not one of the bounds' frequencies; "
+                                    "compute the bounds there")
+            idx.append(int(hit[0]))
+        sel = np.array(idx, dtype=int)
+
+        def pick(b: IntervalBound) -> IntervalBound:
+            return IntervalBound(b.name, _readonly(b.lo[sel]), _readonly(b.hi[sel]),
+                                 _readonly(b.count[sel]), _readonly(b.active[sel]))
+
+        return BoundSet(_readonly(self.omega[sel]), self.phases,
+                        {k: pick(b) for k, b in self.specs.items()}, pick(self.composite))
+
     def to_pandas(self):
         """Long table: spec, omega, phase_deg, interval, lo_db, hi_db (one row per interval)."""
         import pandas as pd
@@ -178,106 +195,50 @@ class BoundSet:
         return df.sort_values(["spec", "omega", "phase_deg", "interval"], ignore_index=True)
 
 
-def _p2_magnitude(spec: InputDisturbance, omega, plants) -> np.ndarray:
-    d = spec.disturbance_plant
-    if d is None:
-        return np.abs(plants)
-    if isinstance(d, TransferFunction):
-        mag = np.abs(d.freqresp(omega))[:, None] * np.ones(plants.shape[1])
-    elif isinstance(d, PlantFamily):
-        if len(d) != plants.shape[1]:
-            raise HydroqftError(f"disturbance_plant has {len(d)} plants, the family has "
-                                f"{plants.shape[1]}; give one P2 per plant")
-        mag = np.abs(d.templates(omega))
-    else:
-        raise HydroqftError("disturbance_plant must be None, a TransferFunction or a "
-                            "PlantFamily")
-    if not np.all(np.isfinite(mag)):
-        raise HydroqftError("disturbance plant P2 is infinite/NaN at a design frequency")
-    return mag
-
-
-def _quadratic_coeffs(spec, omega, r, p0mag, plants):
-    """``alpha, beta, gamma`` ``(F, K)`` of ``alpha g^2 + beta cos(.) g + gamma >= 0``."""
-    F, Kn = r.shape
-    if isinstance(spec, (RobustStability, SensorNoise)):
-        w = weight_magnitude(spec.M if isinstance(spec, RobustStability) else spec.W,
-                             omega, spec.kind)[:, None]
-        w2 = w * w
-        return (w2 - 1.0) * r * r, 2.0 * w2 * r, np.broadcast_to(w2, (F, Kn))
-    if isinstance(spec, Sensitivity):
-        w = weight_magnitude(spec.M, omega, spec.kind)[:, None]
-        return r * r, 2.0 * r, np.broadcast_to(1.0 - 1.0 / (w * w), (F, Kn))
-    if isinstance(spec, InputDisturbance):
-        w = weight_magnitude(spec.W, omega, spec.kind)[:, None]
-        p2 = _p2_magnitude(spec, omega, plants)
-        return r * r, 2.0 * r, 1.0 - (p2 / w) ** 2
-    if isinstance(spec, ControlEffort):
-        w = weight_magnitude(spec.W, omega, spec.kind)[:, None]
-        w2 = w * w
-        return w2 * r * r - 1.0 / (p0mag[:, None] ** 2), 2.0 * w2 * r, np.broadcast_to(w2, (F, Kn))
-    raise HydroqftError(f"unsupported spec type {type(spec).__name__}")
-
-
-def _run_with_cap(fn, *args, cap=8):
-    while True:
-        lo, hi, cnt = fn(*args, cap)
-        need = int(cnt.max()) if cnt.size else 0
-        if need <= cap:
-            n = max(need, 1)
-            return lo[:, :, :n], hi[:, :, :n], cnt
-        cap = need
-
-
 def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
                    tracking_step_db: float = 2.0, tracking_tol_db: float = 1e-3) -> BoundSet:
     """Bounds on ``L0`` for ``specs`` at the design frequencies ``omega``.
 
-    ``phases``: phase grid of ``L0`` in degrees (default ``-360..0`` at 1 deg).
+    Each spec computes its own bound (:meth:`~hydroqft.qft.specs.Spec.bound`); the
+    composite is their intersection.
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The plant family (its nominal is ``P0``).
+    specs : sequence of Spec
+        The specifications.
+    omega : array_like, rad/s
+        Bound frequencies.
+    phases : array_like or None, deg
+        Phase grid of ``L0`` (default ``-360..0`` at 1 deg).
+    tracking_step_db, tracking_tol_db : float, dB
+        Magnitude step and bisection tolerance of tracking bounds.
+
+    Returns
+    -------
+    BoundSet
     """
     if not isinstance(family, PlantFamily):
         raise HydroqftError("family must be a PlantFamily; build one with PlantFamily.from_*")
     specs = list(specs)
     if not specs:
         raise HydroqftError("no specifications given; pass at least one spec")
-    w = _as_omega(omega)
+    w = as_omega(omega)
     ph = np.arange(-360.0, 0.5, 1.0) if phases is None else np.asarray(phases, dtype=float)
     if ph.ndim != 1 or ph.size < 1 or not np.all(np.isfinite(ph)) or np.any(np.diff(ph) <= 0):
         raise HydroqftError("phases must be a finite, strictly increasing 1-D grid in degrees")
     if not (tracking_step_db > 0 and tracking_tol_db > 0):
         raise HydroqftError("tracking_step_db and tracking_tol_db must be > 0")
-    plants = family.templates(w)
-    p0 = family.nominal_response(w)
-    ratio = plants / p0[:, None]
-    r = np.ascontiguousarray(np.abs(ratio))
-    theta = np.ascontiguousarray(np.angle(ratio))
-    phi = np.radians(ph)
+    grid = BoundGrid(w, np.radians(ph), family.templates(w), family.nominal_response(w),
+                     float(tracking_step_db), float(tracking_tol_db))
     out: dict[str, IntervalBound] = {}
-    for spec in specs:
+    for spec, name in zip(specs, spec_names(specs), strict=True):
+        if not isinstance(spec, Spec):
+            raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
+                                "derives from hydroqft.qft.specs.Spec")
         active = spec.active(w)
-        if isinstance(spec, Tracking):
-            delta = spec.delta(w)
-            rdb = 20.0 * np.log10(r)
-            xlo = np.clip(-60.0 - rdb.max(axis=1), -300.0, 300.0)
-            xhi = np.clip(60.0 - rdb.min(axis=1), -300.0, 300.0)
-            # extremes of |p_k| first so that forbidden points exit early
-            order = np.argsort(rdb.max(axis=0) + rdb.min(axis=0), kind="stable")
-            order = np.ravel(np.column_stack([order, order[::-1]]))[: order.size]
-            # delta^2 - 1 without cancellation (delta -> 1 at low frequencies)
-            dm1 = np.ascontiguousarray((delta - 1.0) * (delta + 1.0), dtype=float)
-            lo, hi, cnt = _run_with_cap(
-                K.tracking_bounds, np.ascontiguousarray(r[:, order]),
-                np.ascontiguousarray(theta[:, order]), phi, dm1, xlo, xhi,
-                _TRACKING_CAP_DB, float(tracking_step_db), float(tracking_tol_db), active)
-        else:
-            a, b, c = (np.ascontiguousarray(v, dtype=float)
-                       for v in _quadratic_coeffs(spec, w, r, np.abs(p0), plants))
-            lo, hi, cnt = _run_with_cap(K.quadratic_bounds, a, b, c, theta, phi, active)
-        name = spec.kind
-        i = 2
-        while name in out:
-            name = f"{spec.kind}_{i}"
-            i += 1
+        lo, hi, cnt = spec.bound(grid, active)
         out[name] = IntervalBound(name, _readonly(lo), _readonly(hi), _readonly(cnt),
                                   _readonly(active))
     cmax = max(b.lo.shape[2] for b in out.values())
@@ -291,7 +252,7 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
         los[s, :, :, :n] = b.lo
         his[s, :, :, :n] = b.hi
         cnts[s] = b.count
-    lo, hi, cnt = _run_with_cap(K.intersect_allowed, los, his, cnts)
+    lo, hi, cnt = K.run_with_cap(K.intersect_allowed, los, his, cnts)
     comp = IntervalBound("composite", _readonly(lo), _readonly(hi), _readonly(cnt),
                          _readonly(np.ones(F, dtype=bool)))
     return BoundSet(_readonly(w), _readonly(ph), out, comp)

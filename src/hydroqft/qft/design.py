@@ -75,22 +75,29 @@ import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
-from hydroqft.qft.analysis import nominal_stability, verify
-from hydroqft.qft.bounds import compute_bounds
-from hydroqft.qft.loopshaping import ControllerStructure, DirectChecks, shape_loop
-from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
+from hydroqft.qft.analysis import VerificationResult, nominal_stability, verify
+from hydroqft.qft.bounds import BoundSet, compute_bounds
+from hydroqft.qft.loopshaping import (
+    ControllerStructure,
+    DirectChecks,
+    LoopShapingResult,
+    shape_loop,
+)
+from hydroqft.qft.prefilter import STRUCTURES, PrefilterFit, fit_prefilter, prefilter_band
 from hydroqft.qft.specs import (
     ControlEffort,
     InputDisturbance,
     RobustStability,
     Sensitivity,
     SensorNoise,
+    Spec,
     Tracking,
+    tracking_spec,
 )
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["DATA_DIR", "Design", "analyze", "available_designs", "design", "load_design",
-           "with_family"]
+__all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "OptimizerInfo", "analyze",
+           "as_design", "available_designs", "design", "load_design", "with_family"]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -186,7 +193,7 @@ class Design:
     prefilter_structure: str
     thesis_G: str | None = None
     thesis_F: str | None = None
-    tracking: Tracking | None = None
+    tracking: Spec | None = None
     seed: int = 0
     maxiter: int = 150
     dense_ratio: float = 1.1
@@ -226,9 +233,8 @@ class Design:
                    specs=specs, omega=omega,
                    extra_omega=_freqs(list(extra_frequencies), "extra_frequencies"),
                    structure=st, prefilter_structure=prefilter_structure,
-                   tracking=next((sp for sp in specs if isinstance(sp, Tracking)), None),
-                   seed=int(seed), maxiter=int(maxiter), dense_ratio=dense_ratio,
-                   bounds_w_lo=(None,) * len(specs))
+                   tracking=tracking_spec(specs), seed=int(seed), maxiter=int(maxiter),
+                   dense_ratio=dense_ratio, bounds_w_lo=(None,) * len(specs))
 
 
 # --------------------------------------------------------------------------- parsing
@@ -493,7 +499,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     """
     from hydroqft.lti.transfer import _is_control_system, as_transfer_function
 
-    d = _as_design(design)
+    d = as_design(design)
     if isinstance(plants, PlantFamily):
         plants = plants.transfer_functions or []
     plants = [as_transfer_function(t, f"with_family: plant {k}")
@@ -522,57 +528,234 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     p2 = None
     if dist:
         plants, p2 = _paired(plants, dist)
-    specs = tuple(dataclasses.replace(s, disturbance_plant=p2)
-                  if isinstance(s, InputDisturbance) and s.disturbance_plant is not None
-                  else s for s in d.specs)
+    specs = tuple(s.with_disturbance_plants(p2) for s in d.specs)
     family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
-    tracking = next((s for s in specs if isinstance(s, Tracking)), None)
     return dataclasses.replace(d, name=name or d.name, family=family, nominal=nominal,
-                               specs=specs, tracking=tracking, disturbance_tfs=tuple(dist))
+                               specs=specs, tracking=tracking_spec(specs),
+                               disturbance_tfs=tuple(dist))
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class DesignRound:
+    """One round of :func:`design`'s refinement.
+
+    Parameters
+    ----------
+    round : int
+        Round number (0 first).
+    bound_frequencies, direct_frequencies : int
+        How many bound frequencies and exact closed-loop check frequencies it used.
+    prefilter_fixed : bool
+        The loop was shaped against a fixed prefilter (exact ``|F T_k|`` checks).
+    tracking_slack_db : float, dB
+        Spread the tracking bounds left unused.
+    loop_feasible : bool
+        The shaped loop met its bounds and checks and was nominally stable.
+    violated : tuple of str
+        Specs the dense-grid verification found violated.
+    """
+
+    round: int
+    bound_frequencies: int
+    direct_frequencies: int
+    prefilter_fixed: bool
+    tracking_slack_db: float
+    loop_feasible: bool
+    violated: tuple[str, ...]
+
+    def to_json(self) -> dict:
+        """The round as a JSON-ready dict (same keys as the fields)."""
+        return {"round": self.round, "bound_frequencies": self.bound_frequencies,
+                "direct_frequencies": self.direct_frequencies,
+                "prefilter_fixed": self.prefilter_fixed,
+                "tracking_slack_db": self.tracking_slack_db,
+                "loop_feasible": self.loop_feasible, "violated": list(self.violated)}
+
+
+@dataclass(frozen=True, eq=False)
+class OptimizerInfo:
+    """The optimisers' own view of a :func:`design` run (the verdict is the verification's).
+
+    Parameters
+    ----------
+    loop : LoopShapingResult
+        The loop shaper's result for the returned controller.
+    prefilter_fit : PrefilterFit or None
+        The prefilter fit (``None`` without a tracking spec).
+    rounds : tuple of DesignRound
+        Every refinement round.
+    """
+
+    loop: LoopShapingResult
+    prefilter_fit: PrefilterFit | None
+    rounds: tuple[DesignRound, ...]
+
+    def to_json(self) -> dict:
+        """``{loop, prefilter_fit, rounds}`` as JSON-ready values."""
+        return {"loop": self.loop.to_json(),
+                "prefilter_fit": None if self.prefilter_fit is None
+                else self.prefilter_fit.to_json(),
+                "rounds": [r.to_json() for r in self.rounds]}
+
+
+#: frequencies (rad/s) of the ``L0`` curve drawn on the Nichols chart (plus the design's)
+NICHOLS_OMEGA = np.geomspace(1e-3, 1e3, 1000)
+
+
+def loop_curve(problem: Design, G: TransferFunction) -> tuple[np.ndarray, np.ndarray]:
+    """``L0 = P0 G`` on :data:`NICHOLS_OMEGA` and the design frequencies, for figures.
+
+    Parameters
+    ----------
+    problem : Design
+        The design problem (``P0`` and the design frequencies).
+    G : TransferFunction
+        The controller.
+
+    Returns
+    -------
+    omega : numpy.ndarray, rad/s
+    L0 : numpy.ndarray, complex
+    """
+    w = np.unique(np.concatenate([NICHOLS_OMEGA, problem.omega]))
+    return w, (problem.nominal * G).freqresp(w)
+
+
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """Result of :func:`design`.
+
+    Parameters
+    ----------
+    problem : Design
+        The design problem.
+    verification : VerificationResult
+        Dense-grid verification of the designed ``G``/``F`` (the verdict).
+    bounds : BoundSet
+        The bounds the returned loop was shaped against (all bound frequencies of the
+        round that produced it, tracking bounds with that round's slack).
+    optimizer : OptimizerInfo
+        Loop shaper, prefilter fit and refinement rounds.
+    """
+
+    problem: Design
+    verification: VerificationResult
+    bounds: BoundSet
+    optimizer: OptimizerInfo
+
+    @property
+    def controller(self) -> TransferFunction:
+        """The designed controller ``G``."""
+        return self.verification.controller
+
+    @property
+    def prefilter(self) -> TransferFunction | None:
+        """The designed prefilter ``F`` (``None`` without a tracking spec)."""
+        return self.verification.prefilter
+
+    @property
+    def nominal_stable(self) -> bool:
+        """Nominal closed loop ``1 + P0 G`` stable, without RHP cancellations."""
+        return bool(self.verification.nominal_stable)
+
+    @property
+    def satisfied(self) -> bool:
+        """Every spec met on the dense verification grid."""
+        return self.verification.satisfied
+
+    @property
+    def ok(self) -> bool:
+        """Every spec met and every closed loop of the family stable."""
+        return self.verification.ok
+
+    def to_json(self) -> dict:
+        """:meth:`VerificationResult.to_json` plus ``optimizer`` (:meth:`OptimizerInfo.to_json`),
+        the JSON of ``hydroqft qft design --json``."""
+        return {**self.verification.to_json(), "optimizer": self.optimizer.to_json()}
+
+    def nichols(self, ax=None, *, title: str | None = None):
+        """Nichols chart of the composite bounds at the design frequencies and ``L0 = P0 G``.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None
+            Axes to draw into (default: a new figure's).
+        title : str or None
+            Axes title (default: the design's name).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from hydroqft.plotting.qft import draw_nichols
+
+        d = self.problem
+        w, L0 = loop_curve(d, self.controller)
+        return draw_nichols(self.bounds.at(d.omega), L0, omega_L0=w, design_omega=d.omega,
+                            ax=ax, title=title or f"{d.name}: bounds and L0",
+                            note=f"G = {self.controller}")
+
+    def plot(self):
+        """Nichols chart next to the verification margins over frequency.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from hydroqft.plotting.qft import design_figure
+
+        fig, (ax_n, ax_m) = design_figure()
+        self.nichols(ax=ax_n)
+        self.verification.plot(ax=ax_m)
+        return fig
 
 
 # --------------------------------------------------------------------------- running
-def _tf_json(tf: TransferFunction | None):
-    if tf is None:
-        return None
-    return {"num": [float(v) for v in tf.num], "den": [float(v) for v in tf.den],
-            "normalized": str(tf)}
-
-
-def _report(d: Design, G: TransferFunction, F: TransferFunction | None, source: str) -> dict:
+def _verification(d: Design, G: TransferFunction, F: TransferFunction | None,
+                  source: str) -> VerificationResult:
     res = verify(d.family, G, F, d.specs)
-    nom = nominal_stability(d.nominal, G)
-    stab = res.stability
-    return {
-        "design": d.name,
-        "source": source,
-        "controller": _tf_json(G),
-        "prefilter": _tf_json(F),
-        "nominal_stable": bool(nom.ok),
-        "family_stable": None if stab is None else bool(stab.stable),
-        "satisfied": bool(res.satisfied),
-        "ok": bool(res.ok),
-        "specs": res.to_json(),
-    }
+    return dataclasses.replace(res, nominal=nominal_stability(d.nominal, G), design=d.name,
+                               source=source)
 
 
-def _as_design(d) -> Design:
-    return d if isinstance(d, Design) else load_design(d)
+def as_design(problem: Design | str | os.PathLike) -> Design:
+    """A :class:`Design` as it is, or the design file loaded by :func:`load_design`.
+
+    Parameters
+    ----------
+    problem : Design, str or path-like
+        A design problem, a design file path or a shipped design's name.
+
+    Returns
+    -------
+    Design
+    """
+    return problem if isinstance(problem, Design) else load_design(problem)
 
 
 def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = None,
-            F: TransferFunction | None = None) -> dict:
+            F: TransferFunction | None = None) -> VerificationResult:
     """Verify ``G``/``F`` (default the design file's thesis pair) over the family.
 
-    Returns ``{design, source, controller, prefilter, nominal_stable,
-    family_stable, satisfied, ok, specs}``; ``controller``/``prefilter`` are
-    ``{num, den, normalized}`` (descending powers), ``specs`` the list of
-    ``{name, satisfied, worst_margin_db, worst_frequency}`` of
-    :meth:`VerificationResult.to_json`.
+    Parameters
+    ----------
+    design : Design, str or path-like
+        The design problem (see :func:`as_design`).
+    G, F : TransferFunction or None
+        Controller and prefilter; default the design file's thesis pair.
+
+    Returns
+    -------
+    VerificationResult
+        With ``design``, ``source`` (``"thesis"`` or ``"given"``), ``controller``,
+        ``prefilter`` and ``nominal`` set; :meth:`VerificationResult.to_json` gives
+        ``{design, source, controller, prefilter, nominal_stable, family_stable,
+        satisfied, ok, specs}``.
     """
     from hydroqft.lti.transfer import as_transfer_function
 
-    d = _as_design(design)
+    d = as_design(design)
     source = "given"
     G = None if G is None else as_transfer_function(G, "G")
     F = None if F is None else as_transfer_function(F, "F")
@@ -583,7 +766,7 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
         source = "thesis"
     if F is None and d.thesis_F is not None and source == "thesis":
         F = _library_tf(d.thesis_F)
-    return _report(d, G, F, source)
+    return _verification(d, G, F, source)
 
 
 #: prefilter structures tried after the design file's own, simplest first
@@ -599,8 +782,7 @@ def _tightened(specs, slack_db: float):
     """Tracking specs whose bounds ask for ``slack_db`` less spread (see ``Tracking``)."""
     if slack_db <= 0:
         return list(specs)
-    return [dataclasses.replace(s, slack_db=slack_db) if isinstance(s, Tracking) else s
-            for s in specs]
+    return [s.with_tracking_slack(slack_db) for s in specs]
 
 
 def _local_minima(check, limit: int = 4) -> list[float]:
@@ -628,7 +810,7 @@ def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
 
 
 def design(design: Design | str | os.PathLike, *, seed: int | None = None,
-           maxiter: int | None = None, refine_rounds: int = 5) -> dict:
+           maxiter: int | None = None, refine_rounds: int = 5) -> DesignResult:
     """Bounds -> loop shaping -> prefilter fit -> :func:`verify`, refined until verified.
 
     Bounds are exact only at their frequencies, so a loop can still violate a spec
@@ -641,13 +823,27 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     and the loop is re-shaped with exact ``|F T_k|`` checks at the violated frequencies
     (it adapts its closed-loop shape to that ``F``); from the third round on the tracking
     band is also narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
-    prefilter room.  Same keys as :func:`analyze`; the extra key ``optimizer`` holds the
-    shaper's and prefilter fit's own view and the ``rounds``.  The verdict
-    (``satisfied``, ``ok``, ``specs``) comes from the dense-grid verification only.
+    prefilter room.  The verdict (:attr:`DesignResult.verification`) comes from the
+    dense-grid verification only; :attr:`DesignResult.optimizer` holds the shaper's and
+    prefilter fit's own view and the rounds.
+
+    Parameters
+    ----------
+    design : Design, str or path-like
+        The design problem (see :func:`as_design`).
+    seed, maxiter : int or None
+        Optimiser seed and iterations (default the design's).
+    refine_rounds : int
+        Most refinement rounds after the first.
+
+    Returns
+    -------
+    DesignResult
+        ``to_json()`` gives the keys of :func:`analyze`'s result plus ``optimizer``.
     """
     from hydroqft.qft.analysis import default_verification_grid
 
-    d = _as_design(design)
+    d = as_design(design)
     seed = d.seed if seed is None else seed
     maxiter = d.maxiter if maxiter is None else maxiter
     w_dense = np.empty(0)
@@ -673,7 +869,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
 
     for rnd in range(refine_rounds + 1):
         specs_r = _tightened(specs0, slack)
-        if bounds is None or rounds[-1]["tracking_slack_db"] != slack:
+        if bounds is None or rounds[-1].tracking_slack_db != slack:
             bounds = compute_bounds(d.family, specs_r, w_bounds)
         direct = None
         if w_direct.size:
@@ -687,14 +883,12 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         if d.tracking is not None:
             band, fit = _fit_prefilter(d, G, w_band)
             F = fit.F
-        res = verify(d.family, G, F, d.specs)
-        rounds.append({"round": rnd, "bound_frequencies": int(w_bounds.size),
-                       "direct_frequencies": int(w_direct.size),
-                       "prefilter_fixed": F_direct is not None,
-                       "tracking_slack_db": slack, "loop_feasible": bool(shaped.feasible),
-                       "violated": res.violated})
+        res = _verification(d, G, F, "design")
+        rounds.append(DesignRound(rnd, int(w_bounds.size), int(w_direct.size),
+                                  F_direct is not None, slack, bool(shaped.feasible),
+                                  tuple(res.violated)))
         if best is None or quality(res) > best[0]:
-            best = (quality(res), shaped, G, F, fit)
+            best = (quality(res), shaped, res, fit, bounds)
         if res.ok or rnd == refine_rounds:
             break
         if not shaped.feasible:
@@ -706,10 +900,10 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             x0 = best[1].x
             continue
         add: list[float] = []
-        for c in res.checks:
+        for spec, c in zip(d.specs, res.checks, strict=True):
             if c.satisfied:
                 continue
-            if c.kind == "tracking" and band is not None:
+            if spec.is_tracking and band is not None:
                 bad = band.infeasible_frequencies
                 if bad.size:        # the loop lets the closed loops spread too much there
                     add.extend(float(w) for w in bad[np.argsort(band.width_db[~band.feasible])]
@@ -722,18 +916,11 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             else:
                 add.extend(_local_minima(c))
         new = np.setdiff1d(np.asarray(add, dtype=float), w_direct)
-        if new.size == 0 and rounds[-1]["tracking_slack_db"] == slack:
+        if new.size == 0 and rounds[-1].tracking_slack_db == slack:
             break
         w_direct = np.unique(np.concatenate([w_direct, new]))
         x0 = shaped.x
-    _, shaped, G, F, fit = best
-    out = _report(d, G, F, "design")
-    out["optimizer"] = {
-        "loop": shaped.to_json(),
-        "prefilter_fit": None if fit is None else {
-            "feasible": bool(fit.feasible), "worst_margin_db": float(fit.worst_margin_db),
-            "binding_frequency": float(fit.binding_frequency), "F": str(fit.F),
-            "structure": fit.structure},
-        "rounds": rounds,
-    }
-    return out
+    _, shaped, res, fit, bounds = best
+    return DesignResult(problem=d, verification=res, bounds=bounds,
+                        optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,
+                                                rounds=tuple(rounds)))

@@ -41,6 +41,7 @@ from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft import _kernels as K
 from hydroqft.qft.analysis import StabilityReport, nominal_stability
 from hydroqft.qft.bounds import BoundSet
+from hydroqft.qft.specs import LoopResponse, Spec
 
 __all__ = ["ControllerStructure", "DirectChecks", "LoopShapingResult", "shape_loop"]
 
@@ -208,82 +209,37 @@ class DirectChecks:
     Bounds are exact per phase of their grid but interpolated between phases, which near a
     steep bound (a lightly damped disturbance resonance) can be off by a few hundredths of
     a dB.  At the frequencies given here the margin is instead computed directly from every
-    plant's closed loop (``min`` over plants and specs, dB): stability, sensitivity, input
-    disturbance, control effort, sensor noise as in :func:`~hydroqft.qft.analysis.verify`;
-    tracking as the spread margin ``delta_dB - min(slack, delta_dB/2) - spread_dB`` or, when
-    a prefilter ``F`` is given, as the margin of every ``|F T_k|`` inside ``[Tl, Tu]`` (the
-    loop then adapts its closed-loop shape to that ``F``).
+    plant's closed loop (``min`` over plants and specs, dB), by each spec's
+    :meth:`~hydroqft.qft.specs.Spec.shaping_check`: ``|f| <= W`` specs as in
+    :func:`~hydroqft.qft.analysis.verify`; tracking as the spread margin ``delta_dB -
+    min(slack, delta_dB/2) - spread_dB`` or, when a prefilter ``F`` is given, as the margin
+    of every ``|F T_k|`` inside ``[Tl, Tu]`` (the loop then adapts its closed-loop shape to
+    that ``F``).
     :func:`~hydroqft.qft.design.design` adds the frequencies where verification failed.
     """
 
     def __init__(self, family, specs, omega, F=None):
-        from hydroqft.qft.analysis import _p2
-        from hydroqft.qft.specs import (
-            ControlEffort,
-            InputDisturbance,
-            RobustStability,
-            Sensitivity,
-            SensorNoise,
-            Tracking,
-            weight_magnitude,
-        )
-
         w = np.unique(np.asarray(omega, dtype=float))
         if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise HydroqftError("DirectChecks: omega must be frequencies > 0 (rad/s)")
         self.omega = w
         self._P = family.templates(w)                         # (F, K)
-        self._terms = []
+        f = None if F is None else F.freqresp(w)
+        self._checks = []
         for spec in specs:
+            if not isinstance(spec, Spec):
+                raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
+                                    "derives from hydroqft.qft.specs.Spec")
             act = spec.active(w)
-            if not np.any(act):
-                continue
-            if isinstance(spec, Tracking):
-                if F is None:
-                    ddb = 20.0 * np.log10(spec.delta(w))
-                    self._terms.append(("tracking", act, ddb, None))
-                else:
-                    fdb = 20.0 * np.log10(np.abs(F.freqresp(w)))
-                    tu = 20.0 * np.log10(weight_magnitude(spec.Tu, w, "Tracking.Tu")) - fdb
-                    tl = 20.0 * np.log10(weight_magnitude(spec.Tl, w, "Tracking.Tl")) - fdb
-                    self._terms.append(("tracking_F", act, tu, tl))
-                continue
-            if isinstance(spec, RobustStability):
-                kind, wt = "T", spec.M
-            elif isinstance(spec, SensorNoise):
-                kind, wt = "T", spec.W
-            elif isinstance(spec, Sensitivity):
-                kind, wt = "S", spec.M
-            elif isinstance(spec, InputDisturbance):
-                kind, wt = "D", spec.W
-            elif isinstance(spec, ControlEffort):
-                kind, wt = "U", spec.W
-            else:
-                raise HydroqftError(f"unsupported spec type {type(spec).__name__}")
-            wdb = 20.0 * np.log10(weight_magnitude(wt, w, spec.kind))
-            extra = (20.0 * np.log10(np.abs(_p2(spec, w, self._P))) if kind == "D" else None)
-            self._terms.append((kind, act, wdb, extra))
+            if np.any(act):
+                self._checks.append((act, spec.shaping_check(w, self._P, f)))
 
     def margins(self, g: np.ndarray) -> np.ndarray:
         """Worst margin (dB) per frequency for controller response ``g`` at :attr:`omega`."""
-        L = self._P * g[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sdb = -20.0 * np.log10(np.abs(1.0 + L))
-            ldb = 20.0 * np.log10(np.abs(L))
+        loop = LoopResponse(self.omega, self._P, g)
         m = np.full(self.omega.size, np.inf)
-        for kind, act, wdb, extra in self._terms:
-            if kind == "tracking":
-                t = ldb + sdb
-                v = wdb - (t.max(axis=1) - t.min(axis=1))
-            elif kind == "tracking_F":
-                t = ldb + sdb
-                v = np.minimum(wdb - t.max(axis=1), t.min(axis=1) - extra)
-            else:
-                f = {"T": ldb + sdb, "S": sdb, "U": sdb + 20.0 * np.log10(np.abs(g))[:, None],
-                     "D": None}[kind]
-                if kind == "D":
-                    f = extra + sdb
-                v = wdb - f.max(axis=1)
+        for act, check in self._checks:
+            v = check(loop)
             v = np.where(np.isnan(v), -np.inf, v)
             m = np.where(act, np.minimum(m, v), m)
         return m

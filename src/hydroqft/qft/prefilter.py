@@ -19,7 +19,7 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft.specs import weight_magnitude
-from hydroqft.qft.templates import PlantFamily, _as_omega
+from hydroqft.qft.templates import PlantFamily, as_omega
 
 __all__ = ["PrefilterBand", "PrefilterFit", "STRUCTURES", "fit_prefilter", "prefilter_band"]
 
@@ -86,7 +86,7 @@ def prefilter_band(family, G: TransferFunction, Tu, Tl, omega) -> PrefilterBand:
     """
     if not isinstance(family, PlantFamily):
         family = PlantFamily.from_transfer_functions(list(family))
-    w = _as_omega(omega)
+    w = as_omega(omega)
     from hydroqft.lti.transfer import as_transfer_function
 
     G = as_transfer_function(G, "G")
@@ -120,6 +120,12 @@ class PrefilterFit:
     poles: tuple[float, ...]
     margins_db: np.ndarray
     complex_poles: tuple[tuple[float, float], ...] = ()
+
+    def to_json(self) -> dict:
+        """``{feasible, worst_margin_db, binding_frequency, F, structure}`` (``F`` as text)."""
+        return {"feasible": bool(self.feasible), "worst_margin_db": float(self.worst_margin_db),
+                "binding_frequency": float(self.binding_frequency), "F": str(self.F),
+                "structure": self.structure}
 
     def __str__(self) -> str:
         state = "fits" if self.feasible else "does NOT fit"
@@ -172,7 +178,7 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     if omega is None:
         w, lo, hi = band.omega, band.lower_db, band.upper_db
     else:
-        w = _as_omega(omega)
+        w = as_omega(omega)
         idx = [np.flatnonzero(np.isclose(band.omega, x, rtol=1e-9, atol=0.0)) for x in w]
         if any(i.size == 0 for i in idx):
             raise HydroqftError("omega must be a subset of the band's frequencies")

@@ -12,42 +12,21 @@ failure leaves nothing half-written.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hydroqft.lti.transfer import TransferFunction
-from hydroqft.qft.analysis import family_step_responses, verify
-from hydroqft.qft.bounds import compute_bounds
-from hydroqft.qft.design import Design, _as_design, analyze, design
+from hydroqft.qft.analysis import VerificationResult, family_step_responses
+from hydroqft.qft.bounds import BoundSet, compute_bounds
+from hydroqft.qft.design import Design, DesignResult, analyze, as_design, design, loop_curve
+from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["compare", "comparison_rows", "write_outputs"]
+__all__ = ["Comparison", "compare", "comparison_rows", "format_table", "write_outputs"]
 
 #: most plants drawn in the time-response figure (an evenly spaced subset beyond that)
 MAX_PLANTS_PLOTTED = 60
-
-
-def _tf(d: dict | None) -> TransferFunction | None:
-    return None if d is None else TransferFunction(d["num"], d["den"])
-
-
-def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
-            maxiter: int | None = None) -> dict:
-    """``{"design": name, "thesis": analyze(...) or None, "hydroqft": design(...),
-    "table": comparison_rows(...)}`` for one design problem."""
-    d = _as_design(problem)
-    ours = design(d, seed=seed, maxiter=maxiter)
-    thesis = analyze(d) if d.thesis_G is not None else None
-    out = {"design": d.name, "thesis": thesis, "hydroqft": ours,
-           "table": comparison_rows(thesis, ours)}
-    # the thesis's own view: composite-bound margins of L0 at its design frequencies only
-    bounds = compute_bounds(d.family, list(d.specs), d.omega)
-    out["design_frequency_margins_db"] = {
-        "omega": [float(w) for w in d.omega],
-        **{tag: [_num(bounds.margin_db(i, v)) for i, v in
-                 enumerate((d.nominal * _tf(r["controller"])).freqresp(d.omega))]
-           for tag, r in (("thesis", thesis), ("hydroqft", ours)) if r is not None}}
-    return out
 
 
 def _num(x: float):
@@ -56,11 +35,95 @@ def _num(x: float):
     return x if np.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
-def comparison_rows(thesis: dict | None, ours: dict) -> list[dict]:
-    """One row per spec: worst margin (dB) and where, for the thesis pair and ours."""
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """The thesis's pair and hydroqft's design of one problem, judged the same way.
+
+    Parameters
+    ----------
+    problem : Design
+        The design problem.
+    thesis : VerificationResult or None
+        :func:`~hydroqft.qft.design.analyze` of the thesis's ``G``/``F`` (``None``: the
+        file names none).
+    hydroqft : DesignResult
+        :func:`~hydroqft.qft.design.design`'s result.
+    bounds : BoundSet
+        The specs' bounds at the design frequencies only (the thesis's own view, with
+        no design-time slack): the design-frequency margins and the thesis's Nichols chart.
+    """
+
+    problem: Design
+    thesis: VerificationResult | None
+    hydroqft: DesignResult
+    bounds: BoundSet
+
+    @property
+    def design_frequency_margins_db(self) -> dict:
+        """``{omega, thesis, hydroqft}``: composite-bound margin (dB; ``"inf"``/``"-inf"``
+        where no boundary / nothing is allowed) of ``L0`` at each design frequency."""
+        d = self.problem
+        pairs = (("thesis", self.thesis), ("hydroqft", self.hydroqft.verification))
+        return {"omega": [float(w) for w in d.omega],
+                **{tag: [_num(self.bounds.margin_db(i, v)) for i, v in
+                         enumerate((d.nominal * r.controller).freqresp(d.omega))]
+                   for tag, r in pairs if r is not None}}
+
+    def table(self) -> list[dict]:
+        """:func:`comparison_rows` of the two results."""
+        return comparison_rows(self.thesis, self.hydroqft.verification)
+
+    def to_json(self) -> dict:
+        """``{design, thesis, hydroqft, table, design_frequency_margins_db}`` (JSON-ready;
+        the ``<name>_design.json`` of ``hydroqft qft design --out``)."""
+        return {"design": self.problem.name,
+                "thesis": None if self.thesis is None else self.thesis.to_json(),
+                "hydroqft": self.hydroqft.to_json(), "table": self.table(),
+                "design_frequency_margins_db": self.design_frequency_margins_db}
+
+
+def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
+            maxiter: int | None = None) -> Comparison:
+    """Design ``problem`` and verify the thesis's pair next to it.
+
+    Parameters
+    ----------
+    problem : Design, str or path-like
+        The design problem (see :func:`~hydroqft.qft.design.as_design`).
+    seed, maxiter : int or None
+        Passed to :func:`~hydroqft.qft.design.design`.
+
+    Returns
+    -------
+    Comparison
+    """
+    d = as_design(problem)
+    ours = design(d, seed=seed, maxiter=maxiter)
+    thesis = analyze(d) if d.thesis_G is not None else None
+    return Comparison(d, thesis, ours, compute_bounds(d.family, list(d.specs), d.omega))
+
+
+def comparison_rows(thesis: VerificationResult | None, ours: VerificationResult) -> list[dict]:
+    """One row per spec: worst margin (dB) and where (rad/s), for the thesis pair and ours.
+
+    Parameters
+    ----------
+    thesis : VerificationResult or None
+        The thesis pair's verification.
+    ours : VerificationResult
+        hydroqft's.
+
+    Returns
+    -------
+    list of dict
+        ``{spec, thesis_margin_db, thesis_frequency, thesis_satisfied,
+        hydroqft_margin_db, hydroqft_frequency, hydroqft_satisfied}`` (``None`` where
+        undefined).
+    """
     rows = []
-    tmap = {s["name"]: s for s in (thesis or {}).get("specs", [])}
-    for s in ours["specs"]:
+    tmap = {} if thesis is None else {c.name: c.to_json() for c in thesis.checks}
+    for c in ours.checks:
+        s = c.to_json()
         t = tmap.get(s["name"])
         rows.append({"spec": s["name"],
                      "thesis_margin_db": None if t is None else t["worst_margin_db"],
@@ -72,8 +135,18 @@ def comparison_rows(thesis: dict | None, ours: dict) -> list[dict]:
     return rows
 
 
-def format_table(result: dict) -> str:
-    """Plain-text side-by-side table of :func:`compare`'s result."""
+def format_table(comparison: Comparison) -> str:
+    """Plain-text side-by-side table of :func:`compare`'s result.
+
+    Parameters
+    ----------
+    comparison : Comparison
+
+    Returns
+    -------
+    str
+    """
+    result = comparison.to_json()
     th, ours = result["thesis"], result["hydroqft"]
     lines = [f"design problem: {result['design']}"]
     if th is not None:
@@ -112,58 +185,86 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _figures(d: Design, payload: dict, tag: str) -> dict:
-    """Figures for one (G, F) of design problem ``d`` -> {filename: Figure}."""
+def _step_responses(d: Design, G: TransferFunction, F: TransferFunction | None):
+    """Step responses of an evenly spaced subset of the family (``None``: no TFs)."""
+    tfs = d.family.transfer_functions
+    if tfs is None:
+        return None
+    idx = np.unique(np.linspace(0, len(tfs) - 1, min(len(tfs), MAX_PLANTS_PLOTTED))
+                    .astype(int))
+    p2 = None
+    for s in d.specs:
+        own = s.disturbance_plants()
+        if isinstance(own, PlantFamily):
+            p2_all = own.transfer_functions
+            p2 = [p2_all[i] for i in idx]
+        elif own is not None:
+            p2 = own
+    t = np.linspace(0.0, 3.0, 601)
+    return family_step_responses([tfs[i] for i in idx], G, F, t, disturbance_plants=p2)
+
+
+def _figures(comparison: Comparison, tag: str) -> dict:
+    """Figures for the thesis's or hydroqft's (G, F) -> {filename: Figure}."""
     from hydroqft.plotting.qft import (
+        draw_nichols,
         plot_closed_loop_envelopes,
         plot_family_time_responses,
-        plot_nichols,
     )
 
-    G, F = _tf(payload["controller"]), _tf(payload["prefilter"])
-    L0 = d.nominal * G
-    bounds = compute_bounds(d.family, list(d.specs), d.omega)
-    fig = plot_nichols(bounds, L0, title=f"{d.name}: bounds and L0 ({tag})")
-    fig.axes[0].text(0.01, 0.01, f"G = {G}", transform=fig.axes[0].transAxes, fontsize=6,
-                     va="bottom")
-    figs = {f"{tag}_nichols.png": fig}
-    res = verify(d.family, G, F, d.specs, check_stability=False)
+    d = comparison.problem
+    title = f"{d.name}: bounds and L0 ({tag})"
+    if tag == "hydroqft":
+        res = comparison.hydroqft.verification
+        ax = comparison.hydroqft.nichols(title=title)
+    else:
+        res = comparison.thesis
+        w, L0 = loop_curve(d, res.controller)
+        ax = draw_nichols(comparison.bounds, L0, omega_L0=w, design_omega=d.omega,
+                          title=title, note=f"G = {res.controller}")
+    figs = {f"{tag}_nichols.png": ax.figure}
     if d.tracking is not None:
         figs[f"{tag}_closed_loop.png"] = plot_closed_loop_envelopes(
             res, title=f"{d.name}: |F T| of the family against Tu, Tl ({tag})")
-    tfs = d.family.transfer_functions
-    if tfs is not None:
-        idx = np.unique(np.linspace(0, len(tfs) - 1, min(len(tfs), MAX_PLANTS_PLOTTED))
-                        .astype(int))
-        p2 = None
-        for s in d.specs:
-            if s.kind == "input_disturbance" and s.disturbance_plant is not None:
-                p2_all = s.disturbance_plant.transfer_functions
-                p2 = [p2_all[i] for i in idx]
-        t = np.linspace(0.0, 3.0, 601)
-        resp = family_step_responses([tfs[i] for i in idx], G, F, t, disturbance_plants=p2)
+    resp = _step_responses(d, res.controller, res.prefilter)
+    if resp is not None:
         unit = str(d.raw.get("design", {}).get("output_unit", "N"))
         figs[f"{tag}_time_responses.png"] = plot_family_time_responses(
             resp, unit=unit, title=f"{d.name}: unit step and unit step disturbance ({tag})")
     return figs
 
 
-def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
-                  *, plots: bool = True) -> list[str]:
-    """Write ``<name>_design.json`` (the :func:`compare` result), ``<name>_table.txt`` and
-    the figures into ``out_dir`` atomically; returns the written paths."""
+def write_outputs(comparison: Comparison, out_dir, *, plots: bool = True) -> list[str]:
+    """Write ``<name>_design.json`` (:meth:`Comparison.to_json`), ``<name>_table.txt`` and
+    the figures into ``out_dir`` atomically.
+
+    Parameters
+    ----------
+    comparison : Comparison
+        :func:`compare`'s result.
+    out_dir : str or path-like
+        Output folder.
+    plots : bool
+        Write the figures too.
+
+    Returns
+    -------
+    list of str
+        The written paths.
+    """
     from hydroqft._io import atomic_write_json, staged_directory
     from hydroqft.plotting.qft import plot_templates
     from hydroqft.plotting.reproduce import bode_family
     from hydroqft.plotting.rig import save_figure
 
-    d = _as_design(problem)
+    d = comparison.problem
     out = Path(out_dir)
     names = []
     with staged_directory(out) as tmp:
         tmp = Path(tmp)
-        atomic_write_json(tmp / f"{d.name}_design.json", result)
-        (tmp / f"{d.name}_table.txt").write_text(format_table(result) + "\n", encoding="utf-8")
+        atomic_write_json(tmp / f"{d.name}_design.json", comparison.to_json())
+        (tmp / f"{d.name}_table.txt").write_text(format_table(comparison) + "\n",
+                                                 encoding="utf-8")
         names += [f"{d.name}_design.json", f"{d.name}_table.txt"]
         if plots:
             figs = {"templates.png": plot_templates(d.family, d.omega,
@@ -174,8 +275,8 @@ def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
                 figs["family_bode.png"] = bode_family(
                     uniq, f"{d.name}: plant family", np.geomspace(1e-2, 1e3, 400))
             for tag in ("thesis", "hydroqft"):
-                if result.get(tag) is not None:
-                    figs.update(_figures(d, result[tag], tag))
+                if tag == "hydroqft" or comparison.thesis is not None:
+                    figs.update(_figures(comparison, tag))
             for fname, fig in figs.items():
                 save_figure(fig, tmp / f"{d.name}_{fname}")
                 names.append(f"{d.name}_{fname}")

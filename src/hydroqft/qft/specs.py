@@ -1,22 +1,59 @@
-"""QFT closed-loop specifications (Niksefat 2002, eqs. 3.2-3.5).
+"""QFT closed-loop specifications (Niksefat 2002, eqs. 3.2-3.5) and their protocol.
 
 Each spec applies on ``w_lo <= omega <= w_hi``.  A weight is a positive
 number, an array aligned with the design frequencies, or a
 :class:`TransferFunction` (its magnitude ``|W(j omega)|`` is used).
+
+Every specification is one class deriving from :class:`Spec`, which states in one
+place what the spec means; bounds (:func:`~hydroqft.qft.bounds.compute_bounds`),
+verification (:func:`~hydroqft.qft.analysis.verify`), loop shaping
+(:class:`~hydroqft.qft.loopshaping.DirectChecks`) and
+:func:`~hydroqft.qft.design.design` only call these methods:
+
+* :meth:`Spec.closed_loop`: the closed-loop function ``f`` of the loop responses
+  (:class:`LoopResponse`: ``P``, ``G``, ``F``, ``H`` and the spec's own
+  disturbance path), plant by plant;
+* :meth:`Spec.weight` (and :meth:`Spec.lower_weight` for a band): the bound on
+  ``|f|`` at ``omega``;
+* :meth:`Spec.bound`: the allowed ``|L0|`` intervals on the Nichols grid
+  (:class:`BoundGrid`), computed by the compiled kernels of :mod:`hydroqft.qft._kernels`;
+* :meth:`Spec.margin_db`: the verification margin (dB, negative = violated) of
+  ``|f|`` against the weights;
+* :meth:`Spec.shaping_check`: the exact per-frequency margin the loop shaper
+  enforces at a few frequencies.
+
+A spec of the form ``|f(L)| <= W`` that reduces to a quadratic inequality in
+``g = |L0|`` derives from :class:`QuadraticSpec` and only gives
+:meth:`QuadraticSpec.quadratic_coefficients`, :meth:`Spec.closed_loop` and its weight.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
+from hydroqft.qft import _kernels as K
 
-__all__ = ["ControlEffort", "InputDisturbance", "RobustStability", "SensorNoise",
-           "Sensitivity", "Tracking", "weight_magnitude"]
+__all__ = ["BoundGrid", "ControlEffort", "InputDisturbance", "LoopResponse", "QuadraticSpec",
+           "RobustStability", "SensorNoise", "Sensitivity", "Spec", "Tracking",
+           "spec_names", "tracking_spec", "weight_magnitude"]
+
+#: highest ``|L0|`` (dB) the tracking scan extends to while its top state is forbidden
+TRACKING_CAP_DB = 300.0
+
+#: (lo, hi, count) allowed-interval arrays of one bound, see :mod:`hydroqft.qft._kernels`
+Intervals = tuple[np.ndarray, np.ndarray, np.ndarray]
+#: a per-frequency margin (dB) of a loop response, see :meth:`Spec.shaping_check`
+ShapingCheck = Callable[["LoopResponse"], np.ndarray]
 
 
 def _check_weight(w, name: str):
@@ -71,12 +108,139 @@ def _check_range(w_lo, w_hi):
     return w_lo, w_hi
 
 
+def _weight_at(w, omega: np.ndarray, select, name: str) -> np.ndarray:
+    """``|w|`` at ``omega[select]``; an array weight is aligned with ``omega`` itself."""
+    if select is None:
+        return weight_magnitude(w, omega, name)
+    if isinstance(w, TransferFunction) or np.ndim(w) == 0:
+        return weight_magnitude(w, omega[select], name)
+    return weight_magnitude(w, omega, name)[select]
+
+
+def _is_aligned(w) -> bool:
+    return not isinstance(w, TransferFunction) and np.ndim(w) > 0
+
+
+# ------------------------------------------------------------------ data the protocol reads
+@dataclass(frozen=True, eq=False)
+class LoopResponse:
+    """Frequency responses of the feedback loop, plant by plant.
+
+    The loop is ``r -> F -> (+) -> G -> P -> y`` with ``H`` in the feedback path
+    (``u = G (F r - H y)``): ``L_k = P_k G H`` and ``S_k = 1/(1 + L_k)``.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray, rad/s
+        ``(n,)`` frequencies.
+    plants : numpy.ndarray, complex
+        ``(n, n_plants)`` ``P_k(j omega)``.
+    controller : numpy.ndarray, complex
+        ``(n,)`` ``G(j omega)``.
+    prefilter : numpy.ndarray or None, complex
+        ``(n,)`` ``F(j omega)``; ``None``: ``F = 1``.
+    sensor : numpy.ndarray or None, complex
+        ``(n,)`` ``H(j omega)``; ``None``: unity feedback (as in the thesis).
+    """
+
+    omega: np.ndarray
+    plants: np.ndarray
+    controller: np.ndarray
+    prefilter: np.ndarray | None = None
+    sensor: np.ndarray | None = None
+
+    @cached_property
+    def forward(self) -> np.ndarray:
+        """``P_k G`` ``(n, n_plants)``."""
+        return self.plants * self.controller[:, None]
+
+    @cached_property
+    def loop(self) -> np.ndarray:
+        """``L_k = P_k G H`` ``(n, n_plants)``."""
+        return self.forward if self.sensor is None else self.forward * self.sensor[:, None]
+
+    @cached_property
+    def sensitivity(self) -> np.ndarray:
+        """``S_k = 1/(1 + L_k)`` ``(n, n_plants)`` (``inf`` where ``1 + L_k = 0``)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / (1.0 + self.loop)
+
+    @cached_property
+    def loop_db(self) -> np.ndarray:
+        """``20 log10 |L_k|`` ``(n, n_plants)``, dB."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 20.0 * np.log10(np.abs(self.loop))
+
+    @cached_property
+    def sensitivity_db(self) -> np.ndarray:
+        """``20 log10 |S_k| = -20 log10 |1 + L_k|`` ``(n, n_plants)``, dB."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return -20.0 * np.log10(np.abs(1.0 + self.loop))
+
+
+@dataclass(frozen=True, eq=False)
+class BoundGrid:
+    """What a bound kernel needs: templates on the Nichols grid of ``L0 = P0 G``.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray, rad/s
+        ``(F,)`` bound frequencies.
+    phases : numpy.ndarray, rad
+        ``(P,)`` phases of ``L0``.
+    plants : numpy.ndarray, complex
+        ``(F, K)`` ``P_k(j omega)``.
+    nominal : numpy.ndarray, complex
+        ``(F,)`` ``P0(j omega)``.
+    tracking_step_db : float, dB
+        Magnitude grid step of the tracking scan.
+    tracking_tol_db : float, dB
+        Bisection tolerance of the tracking boundaries.
+    """
+
+    omega: np.ndarray
+    phases: np.ndarray
+    plants: np.ndarray
+    nominal: np.ndarray
+    tracking_step_db: float = 2.0
+    tracking_tol_db: float = 1e-3
+
+    @cached_property
+    def ratio(self) -> np.ndarray:
+        """``|P_k/P0|`` ``(F, K)`` (contiguous)."""
+        return np.ascontiguousarray(np.abs(self.plants / self.nominal[:, None]))
+
+    @cached_property
+    def ratio_phase(self) -> np.ndarray:
+        """``arg(P_k/P0)`` ``(F, K)``, rad (contiguous)."""
+        return np.ascontiguousarray(np.angle(self.plants / self.nominal[:, None]))
+
+    @cached_property
+    def nominal_magnitude(self) -> np.ndarray:
+        """``|P0|`` ``(F,)``."""
+        return np.abs(self.nominal)
+
+
+# --------------------------------------------------------------------------- the protocol
 @dataclass(frozen=True)
-class _Spec:
+class Spec(ABC):
+    """A closed-loop specification on ``w_lo <= omega <= w_hi`` (rad/s).
+
+    Subclasses state what the spec means (see the module docstring); ``kind`` names
+    it in bounds, verification results and JSON, ``is_tracking`` marks the spec
+    whose band the prefilter places (at most one per design).
+
+    Parameters
+    ----------
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
+    """
+
     w_lo: float = field(default=0.0, kw_only=True)
     w_hi: float = field(default=math.inf, kw_only=True)
 
-    kind = "spec"
+    kind: ClassVar[str] = "spec"
+    is_tracking: ClassVar[bool] = False
 
     def __post_init__(self):
         lo, hi = _check_range(self.w_lo, self.w_hi)
@@ -84,48 +248,230 @@ class _Spec:
         object.__setattr__(self, "w_hi", hi)
 
     def active(self, omega) -> np.ndarray:
+        """Mask of the frequencies (rad/s) inside ``[w_lo, w_hi]``."""
         omega = np.asarray(omega, dtype=float)
         return (omega >= self.w_lo) & (omega <= self.w_hi)
 
+    # ---- what the spec means
+    @abstractmethod
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        """The closed-loop function ``f_k`` ``(n, n_plants)`` (complex) whose magnitude
+        the spec limits."""
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        """``20 log10 |f_k|`` ``(n, n_plants)``, dB (what the loop shaper evaluates)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 20.0 * np.log10(np.abs(self.closed_loop(loop)))
+
+    @abstractmethod
+    def weight(self, omega, select=None) -> np.ndarray:
+        """Upper bound ``|W(j omega)|`` on ``|f|``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies; an array weight is aligned with them (one value each).
+        select : array_like of bool or None
+            Return the values at ``omega[select]`` only.
+        """
+
+    def lower_weight(self, omega, select=None) -> np.ndarray | None:
+        """Lower bound on ``|f|`` (``None``: one-sided spec); arguments as :meth:`weight`."""
+        return None
+
+    @property
+    def frequency_aligned(self) -> bool:
+        """True when a weight is an array over frequency (it then needs its own grid)."""
+        return False
+
+    @abstractmethod
+    def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
+        """Allowed ``|L0|`` (dB) intervals ``lo, hi`` ``(F, P, n)`` and ``count`` ``(F, P)``
+        at every frequency and phase of ``grid`` (everything allowed where not ``active``)."""
+
+    def margin_db(self, magnitude: np.ndarray, upper: np.ndarray,
+                  lower: np.ndarray | None = None) -> tuple[np.ndarray, str | None]:
+        """Verification margin (dB, negative = violated) of ``|f|`` ``(n, n_plants)``.
+
+        Parameters
+        ----------
+        magnitude : numpy.ndarray
+            ``|f_k|`` ``(n, n_plants)``.
+        upper, lower : numpy.ndarray
+            ``(n,)`` bounds from :meth:`weight` / :meth:`lower_weight` (``lower`` may be
+            ``None``).
+
+        Returns
+        -------
+        margin : numpy.ndarray, dB
+            ``20 log10(upper/|f|)``, for a band the smaller of that and
+            ``20 log10(|f|/lower)``; a non-finite closed loop counts as ``-inf``.
+        side : str or None
+            ``"upper"`` or ``"lower"``: the binding side of a band.
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            margin = 20.0 * np.log10(upper[:, None] / magnitude)
+            if lower is not None:
+                m_lo = 20.0 * np.log10(magnitude / lower[:, None])
+        # a non-finite closed loop (|1+L| = 0) is a violation, never a pass
+        margin = np.where(np.isnan(margin), -np.inf, margin)
+        if lower is None:
+            return margin, None
+        m_lo = np.where(np.isnan(m_lo), -np.inf, m_lo)
+        side = "upper" if float(np.min(margin)) <= float(np.min(m_lo)) else "lower"
+        return np.minimum(margin, m_lo), side
+
+    def shaping_check(self, omega: np.ndarray, plants: np.ndarray,
+                      prefilter: np.ndarray | None = None) -> ShapingCheck:
+        """Exact per-frequency margin for the loop shaper at fixed ``omega``.
+
+        Parameters
+        ----------
+        omega : numpy.ndarray, rad/s
+            ``(n,)`` frequencies of the checks.
+        plants : numpy.ndarray, complex
+            ``(n, n_plants)`` ``P_k(j omega)``.
+        prefilter : numpy.ndarray or None, complex
+            ``(n,)`` ``F(j omega)`` when the prefilter is fixed, else ``None``.
+
+        Returns
+        -------
+        callable
+            ``check(loop)`` -> ``(n,)`` worst margin over the plants (dB) for a
+            :class:`LoopResponse` at ``omega``.
+        """
+        wdb = 20.0 * np.log10(self.weight(omega))
+        low = self.lower_weight(omega)
+        ldb = None if low is None else 20.0 * np.log10(low)
+
+        def check(loop: LoopResponse) -> np.ndarray:
+            f = self.closed_loop_db(loop)
+            v = wdb - f.max(axis=1)
+            return v if ldb is None else np.minimum(v, f.min(axis=1) - ldb)
+
+        return check
+
+    # ---- variants used by design()
+    def with_tracking_slack(self, slack_db: float) -> Spec:
+        """This spec with its tracking bounds asking for ``slack_db`` less spread (dB);
+        unchanged for specs without a band."""
+        return self
+
+    def disturbance_plants(self):
+        """The spec's own disturbance path ``P2`` (a :class:`TransferFunction`, a
+        :class:`~hydroqft.qft.templates.PlantFamily` or ``None``)."""
+        return None
+
+    def with_disturbance_plants(self, p2) -> Spec:
+        """This spec with another disturbance family ``p2`` where it has one of its own."""
+        return self
+
+
+class QuadraticSpec(Spec):
+    """``|f| <= W`` specs whose bound is ``alpha g^2 + beta cos(phi + theta_k) g + gamma >= 0``.
+
+    ``g = |L0|``, ``phi`` the phase of ``L0`` and ``theta_k`` that of ``P_k/P0``; the
+    inequality is solved in closed form per plant (:func:`~hydroqft.qft._kernels.
+    quadratic_bounds`).  Subclasses give :meth:`quadratic_coefficients`,
+    :meth:`Spec.closed_loop` and :meth:`Spec.weight`.
+    """
+
+    @abstractmethod
+    def quadratic_coefficients(self, grid: BoundGrid
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``alpha, beta, gamma`` ``(F, K)`` of the quadratic inequality (see the class)."""
+
+    def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
+        a, b, c = (np.ascontiguousarray(v, dtype=float)
+                   for v in self.quadratic_coefficients(grid))
+        return K.run_with_cap(K.quadratic_bounds, a, b, c, grid.ratio_phase,
+                              np.ascontiguousarray(grid.phases), active)
+
 
 @dataclass(frozen=True)
-class RobustStability(_Spec):
+class _SingleWeight(QuadraticSpec):
+    """A :class:`QuadraticSpec` with one weight field, named by ``weight_field``."""
+
+    weight_field: ClassVar[str] = "W"
+
+    def __post_init__(self):
+        super().__post_init__()
+        name = f"{type(self).__name__}.{self.weight_field}"
+        object.__setattr__(self, self.weight_field,
+                           _check_weight(getattr(self, self.weight_field), name))
+
+    def weight(self, omega, select=None) -> np.ndarray:
+        return _weight_at(getattr(self, self.weight_field), np.asarray(omega, dtype=float),
+                          select, self.kind)
+
+    @property
+    def frequency_aligned(self) -> bool:
+        return _is_aligned(getattr(self, self.weight_field))
+
+
+def _complementary_coefficients(w: np.ndarray, r: np.ndarray):
+    w2 = w * w
+    return (w2 - 1.0) * r * r, 2.0 * w2 * r, np.broadcast_to(w2, r.shape)
+
+
+# --------------------------------------------------------------------------- the specs
+@dataclass(frozen=True)
+class RobustStability(_SingleWeight):
     """``|L/(1+L)| <= M`` for every plant (eq. 3.2); gain margin ``>= 1 + 1/M``."""
 
     M: object = 1.2
     kind = "stability"
+    weight_field = "M"
 
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "M", _check_weight(self.M, "RobustStability.M"))
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop * loop.sensitivity
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop_db + loop.sensitivity_db
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        return _complementary_coefficients(self.weight(grid.omega)[:, None], grid.ratio)
 
 
 @dataclass(frozen=True)
-class SensorNoise(_Spec):
+class SensorNoise(_SingleWeight):
     """``|L/(1+L)| <= W`` (complementary sensitivity with a frequency weight)."""
 
     W: object = 1.0
     kind = "sensor_noise"
 
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "W", _check_weight(self.W, "SensorNoise.W"))
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop * loop.sensitivity
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop_db + loop.sensitivity_db
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        return _complementary_coefficients(self.weight(grid.omega)[:, None], grid.ratio)
 
 
 @dataclass(frozen=True)
-class Sensitivity(_Spec):
+class Sensitivity(_SingleWeight):
     """``|1/(1+L)| <= M`` (eq. 3.5, disturbance at the plant output)."""
 
     M: object = 2.0
     kind = "sensitivity"
+    weight_field = "M"
 
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "M", _check_weight(self.M, "Sensitivity.M"))
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return loop.sensitivity
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        return loop.sensitivity_db
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        w = self.weight(grid.omega)[:, None]
+        r = grid.ratio
+        return r * r, 2.0 * r, np.broadcast_to(1.0 - 1.0 / (w * w), r.shape)
 
 
 @dataclass(frozen=True)
-class InputDisturbance(_Spec):
+class InputDisturbance(_SingleWeight):
     """``|P2/(1+L)| <= W`` (eq. 3.4).
 
     ``disturbance_plant``: ``None`` (``P2 = P`` plant by plant), one
@@ -137,25 +483,75 @@ class InputDisturbance(_Spec):
     disturbance_plant: object = None
     kind = "input_disturbance"
 
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "W", _check_weight(self.W, "InputDisturbance.W"))
+    def disturbance_response(self, omega: np.ndarray, plants: np.ndarray) -> np.ndarray:
+        """``P2_k(j omega)`` ``(n, n_plants)`` (complex) next to ``plants`` ``P_k(j omega)``."""
+        from hydroqft.qft.templates import PlantFamily
+
+        d = self.disturbance_plant
+        if d is None:
+            return plants
+        if isinstance(d, TransferFunction):
+            return d.freqresp(omega)[:, None] * np.ones(plants.shape[1])
+        if isinstance(d, PlantFamily):
+            if len(d) != plants.shape[1]:
+                raise HydroqftError(f"disturbance_plant has {len(d)} plants, the family has "
+                                    f"{plants.shape[1]}; give one P2 per plant")
+            return d.templates(omega)
+        raise HydroqftError("disturbance_plant must be None, a TransferFunction or a "
+                            "PlantFamily")
+
+    def disturbance_plants(self):
+        return self.disturbance_plant
+
+    def with_disturbance_plants(self, p2) -> InputDisturbance:
+        if self.disturbance_plant is None:
+            return self
+        return dataclasses.replace(self, disturbance_plant=p2)
+
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return self.disturbance_response(loop.omega, loop.plants) * loop.sensitivity
+
+    def shaping_check(self, omega, plants, prefilter=None) -> ShapingCheck:
+        wdb = 20.0 * np.log10(self.weight(omega))
+        p2db = 20.0 * np.log10(np.abs(self.disturbance_response(omega, plants)))
+
+        def check(loop: LoopResponse) -> np.ndarray:
+            return wdb - (p2db + loop.sensitivity_db).max(axis=1)
+
+        return check
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        w = self.weight(grid.omega)[:, None]
+        p2 = np.abs(self.disturbance_response(grid.omega, grid.plants))
+        if not np.all(np.isfinite(p2)):
+            raise HydroqftError("disturbance plant P2 is infinite/NaN at a design frequency")
+        r = grid.ratio
+        return r * r, 2.0 * r, 1.0 - (p2 / w) ** 2
 
 
 @dataclass(frozen=True)
-class ControlEffort(_Spec):
+class ControlEffort(_SingleWeight):
     """``|G/(1+L)| <= W`` with ``G = L0/P0``."""
 
     W: object = 1.0
     kind = "control_effort"
 
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "W", _check_weight(self.W, "ControlEffort.W"))
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return loop.controller[:, None] * loop.sensitivity
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        return loop.sensitivity_db + 20.0 * np.log10(np.abs(loop.controller))[:, None]
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        w = self.weight(grid.omega)[:, None]
+        w2 = w * w
+        r = grid.ratio
+        return (w2 * r * r - 1.0 / (grid.nominal_magnitude[:, None] ** 2), 2.0 * w2 * r,
+                np.broadcast_to(w2, r.shape))
 
 
 @dataclass(frozen=True)
-class Tracking(_Spec):
+class Tracking(Spec):
     """``Tl <= |F T| <= Tu`` (eq. 3.3).
 
     The bound on ``L0`` limits the spread ``max_k |T_k| / min_k |T_k| <=
@@ -168,6 +564,7 @@ class Tracking(_Spec):
     Tl: object = 1.0
     slack_db: float = field(default=0.0, kw_only=True)
     kind = "tracking"
+    is_tracking = True
 
     def __post_init__(self):
         super().__post_init__()
@@ -198,6 +595,64 @@ class Tracking(_Spec):
             raise HydroqftError("Tracking: Tl > Tu; the lower bound must not exceed "
                                 "the upper bound")
 
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        F = np.ones(loop.omega.shape) if loop.prefilter is None else loop.prefilter
+        return F[:, None] * loop.forward * loop.sensitivity
+
+    def weight(self, omega, select=None) -> np.ndarray:
+        return _weight_at(self.Tu, np.asarray(omega, dtype=float), select, "Tracking.Tu")
+
+    def lower_weight(self, omega, select=None) -> np.ndarray:
+        return _weight_at(self.Tl, np.asarray(omega, dtype=float), select, "Tracking.Tl")
+
+    @property
+    def frequency_aligned(self) -> bool:
+        return _is_aligned(self.Tu) or _is_aligned(self.Tl)
+
+    def with_tracking_slack(self, slack_db: float) -> Tracking:
+        return dataclasses.replace(self, slack_db=slack_db)
+
+    def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
+        """Spread bound: magnitude grid of ``grid.tracking_step_db`` then bisection (see
+        :mod:`hydroqft.qft.bounds`)."""
+        delta = self.delta(grid.omega)
+        r, theta = grid.ratio, grid.ratio_phase
+        rdb = 20.0 * np.log10(r)
+        xlo = np.clip(-60.0 - rdb.max(axis=1), -300.0, 300.0)
+        xhi = np.clip(60.0 - rdb.min(axis=1), -300.0, 300.0)
+        # extremes of |p_k| first so that forbidden points exit early
+        order = np.argsort(rdb.max(axis=0) + rdb.min(axis=0), kind="stable")
+        order = np.ravel(np.column_stack([order, order[::-1]]))[: order.size]
+        # delta^2 - 1 without cancellation (delta -> 1 at low frequencies)
+        dm1 = np.ascontiguousarray((delta - 1.0) * (delta + 1.0), dtype=float)
+        return K.run_with_cap(
+            K.tracking_bounds, np.ascontiguousarray(r[:, order]),
+            np.ascontiguousarray(theta[:, order]), np.ascontiguousarray(grid.phases), dm1,
+            xlo, xhi, TRACKING_CAP_DB, float(grid.tracking_step_db),
+            float(grid.tracking_tol_db), active)
+
+    def shaping_check(self, omega, plants, prefilter=None) -> ShapingCheck:
+        """Without ``prefilter``: the spread margin ``delta_dB - min(slack, delta_dB/2) -
+        spread_dB``; with it, the margin of every ``|F T_k|`` inside ``[Tl, Tu]``."""
+        if prefilter is None:
+            ddb = 20.0 * np.log10(self.delta(omega))
+
+            def spread(loop: LoopResponse) -> np.ndarray:
+                t = loop.loop_db + loop.sensitivity_db
+                return ddb - (t.max(axis=1) - t.min(axis=1))
+
+            return spread
+        fdb = 20.0 * np.log10(np.abs(prefilter))
+        tu = 20.0 * np.log10(self.weight(omega)) - fdb
+        tl = 20.0 * np.log10(self.lower_weight(omega)) - fdb
+
+        def band(loop: LoopResponse) -> np.ndarray:
+            t = loop.loop_db + loop.sensitivity_db
+            return np.minimum(tu - t.max(axis=1), t.min(axis=1) - tl)
+
+        return band
+
+
     def delta(self, omega) -> np.ndarray:
         """Allowed spread ``|Tu|/|Tl|`` (>= 1) at ``omega``."""
         tu = weight_magnitude(self.Tu, omega, "Tracking.Tu")
@@ -212,3 +667,21 @@ class Tracking(_Spec):
             ddb = 20.0 * np.log10(d)
             d = 10.0 ** ((ddb - np.minimum(self.slack_db, 0.5 * ddb)) / 20.0)
         return d
+
+
+def spec_names(specs: Iterable[Spec]) -> list[str]:
+    """Unique names of ``specs``: their ``kind``, then ``kind_2``, ``kind_3`` ... on repeats."""
+    names: list[str] = []
+    for spec in specs:
+        name = spec.kind
+        i = 2
+        while name in names:
+            name = f"{spec.kind}_{i}"
+            i += 1
+        names.append(name)
+    return names
+
+
+def tracking_spec(specs: Iterable[Spec]) -> Spec | None:
+    """The first spec marked ``is_tracking`` (the band the prefilter places), or ``None``."""
+    return next((s for s in specs if s.is_tracking), None)

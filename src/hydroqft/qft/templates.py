@@ -23,10 +23,22 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 
-__all__ = ["ParameterBox", "PlantFamily"]
+__all__ = ["ParameterBox", "PlantFamily", "as_omega"]
 
 
-def _as_omega(omega) -> np.ndarray:
+def as_omega(omega) -> np.ndarray:
+    """A validated frequency grid.
+
+    Parameters
+    ----------
+    omega : array_like, rad/s
+        Frequencies (a scalar or a 1-D array), finite and > 0.
+
+    Returns
+    -------
+    numpy.ndarray, rad/s
+        ``omega`` as a 1-D float array.
+    """
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     if w.ndim != 1 or w.size == 0:
         raise HydroqftError("omega must be a non-empty 1-D array of frequencies in rad/s")
@@ -190,7 +202,7 @@ class PlantFamily:
     @classmethod
     def from_frequency_data(cls, omega, responses, nominal=0):
         """``responses``: one complex array per plant, each aligned with ``omega``."""
-        w = _as_omega(omega)
+        w = as_omega(omega)
         resp = np.asarray(responses, dtype=complex)
         if resp.ndim == 1:
             resp = resp[None, :]
@@ -227,7 +239,7 @@ class PlantFamily:
         if sampling == "grid":
             ns = pbox._counts(n)
             if refine_omega is not None:
-                ns, refinement = cls._refine(make_tf, pbox, ns, _as_omega(refine_omega),
+                ns, refinement = cls._refine(make_tf, pbox, ns, as_omega(refine_omega),
                                              max_deg, max_db, max_per_axis, max_plants)
             pts = pbox.grid(ns)
         elif refine_omega is not None:
@@ -307,7 +319,7 @@ class PlantFamily:
 
     def templates(self, omega) -> np.ndarray:
         """``P_k(j omega)``: complex ``(n_freq, n_plants)``."""
-        w = _as_omega(omega)
+        w = as_omega(omega)
         out = self._eval(w)
         if not np.all(np.isfinite(out)) or np.any(out == 0):
             raise HydroqftError("a plant response is zero, infinite or NaN at a design "
@@ -316,7 +328,7 @@ class PlantFamily:
 
     def nominal_response(self, omega) -> np.ndarray:
         """``P_0(j omega)`` (complex, ``(n_freq,)``)."""
-        w = _as_omega(omega)
+        w = as_omega(omega)
         if self._nominal_tf is not None:
             out = self._nominal_tf.freqresp(w)
         else:

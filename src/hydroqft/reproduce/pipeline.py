@@ -218,12 +218,6 @@ def _step_families(ctx: _Ctx) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------- step 2
-def _tf(d: dict[str, Any] | None):
-    from ..lti import TransferFunction
-
-    return None if d is None else TransferFunction(d["num"], d["den"])
-
-
 def coefficients(tf) -> dict[str, Any] | None:
     """Thesis normalized form of a controller or prefilter, plus the (wn, zeta) of its
     two non-origin poles when it has exactly two (the form of (4.54), (5.20))."""
@@ -256,14 +250,11 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
-def _nichols_png(d, G) -> bytes:
+def _nichols_png(result) -> bytes:
     from ..plotting import reproduce as figures
-    from ..plotting.qft import plot_nichols
-    from ..qft.bounds import compute_bounds
 
-    bounds = compute_bounds(d.family, list(d.specs), d.omega)
-    fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
-    return figures.png_bytes(fig)
+    ax = result.nichols(title=f"{result.problem.name}: bounds and L0 = G P0")
+    return figures.png_bytes(ax.figure)
 
 
 def _brief(rep: dict[str, Any]) -> dict[str, Any]:
@@ -294,16 +285,17 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
             d = with_family(base, plants,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
-            ours = design(d, seed=seed, maxiter=ctx.maxiter)
+            designed = design(d, seed=seed, maxiter=ctx.maxiter)
+            ours = designed.to_json()
             entry = {"design_file": file, "family": "+".join([kind, *extra]),
                      "disturbance_family": dkind if dist is not None else
                      f"{file} file's (no {dkind} family)",
                      "ours": ours,
-                     "thesis_on_our_family": analyze(d),
-                     "thesis_on_thesis_family": analyze(base)}
+                     "thesis_on_our_family": analyze(d).to_json(),
+                     "thesis_on_thesis_family": analyze(base).to_json()}
             if not ctx.quick:
-                entry["ours_on_thesis_family"] = design(base, seed=seed)
-            G, F = _tf(ours["controller"]), _tf(ours["prefilter"])
+                entry["ours_on_thesis_family"] = design(base, seed=seed).to_json()
+            G, F = designed.controller, designed.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
             coeffs[mode] = {"G": coefficients(G), "F": coefficients(F),
@@ -314,7 +306,7 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
                 if isinstance(rep, dict):
                     atomic_write_json(tmp / f"{mode}_{variant}.json", _clean(rep))
             try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(designed))
                 entry["nichols"] = f"qft/{mode}_nichols.png"
             except Exception as exc:  # a figure is not worth failing the step for
                 entry["nichols"] = None
@@ -326,9 +318,9 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
             t0 = time.perf_counter()
             base = load_design("force_linear")
             entry = {"design_file": "force_linear",
-                     "thesis_on_thesis_family": analyze(base)}
+                     "thesis_on_thesis_family": analyze(base).to_json()}
             if not ctx.quick:
-                entry["ours_on_thesis_family"] = design(base, seed=seed)
+                entry["ours_on_thesis_family"] = design(base, seed=seed).to_json()
             for variant, rep in entry.items():
                 if isinstance(rep, dict):
                     atomic_write_json(tmp / f"force_linear_{variant}.json", _clean(rep))
