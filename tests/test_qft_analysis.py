@@ -163,7 +163,10 @@ def test_verify_matches_independent_dense_evaluation():
     res2 = verify(plants, G, F, specs)
     assert res2.to_json() == res.to_json()
     js = json.loads(json.dumps(res.to_json()))
-    assert set(js[0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
+    assert set(js) == {"design", "source", "controller", "prefilter", "nominal_stable",
+                       "family_stable", "satisfied", "ok", "specs"}
+    assert js["controller"]["num"] == list(G.num) and js["nominal_stable"] is None
+    assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
     df = res.table()
     assert list(df["name"]) == res.names
     assert df["worst_margin_db"].tolist() == [c.worst_margin_db for c in res.checks]
@@ -207,7 +210,7 @@ def test_verify_errors_and_empty_range():
     res = verify([P], 1.0, None, [Sensitivity(M=2.0, w_lo=5e3, w_hi=1e4)])
     c = res.checks[0]
     assert c.satisfied and c.n_points == 0 and np.isinf(c.worst_margin_db)
-    assert res.to_json()[0]["worst_margin_db"] is None
+    assert res.to_json()["specs"][0]["worst_margin_db"] is None
     assert res["sensitivity"] is c
     with pytest.raises(HydroqftError):
         res["nope"]

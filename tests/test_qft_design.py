@@ -65,22 +65,28 @@ def _check_payload(r):
 
 
 def test_analyze_force_thesis():
-    r = analyze("force_nonlinear")
+    res = analyze("force_nonlinear")
+    r = res.to_json()
     _check_payload(r)
+    assert res.source == "thesis" and res.nominal_stable and res.prefilter is not None
+    assert [c.to_json() for c in res.checks] == r["specs"]
     assert r["source"] == "thesis" and r["nominal_stable"]
     assert all(isinstance(s["worst_margin_db"], float) for s in r["specs"])
 
 
 def test_design_position_is_verified():
     d = load_design("position")
-    r = design(d)
+    result = design(d)
+    r = result.to_json()
     _check_payload(r)
     # the report is the dense-grid verification of the returned G, F
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
+    np.testing.assert_array_equal(result.controller.num, G.num)
+    np.testing.assert_array_equal(result.prefilter.den, F.den)
     res = verify(d.family, G, F, d.specs)
-    assert res.satisfied == r["satisfied"]
-    assert [c["worst_margin_db"] for c in res.to_json()] == pytest.approx(
+    assert res.satisfied == r["satisfied"] == result.satisfied
+    assert [c["worst_margin_db"] for c in res.to_json()["specs"]] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
     assert r["nominal_stable"]
     # the automatic design meets every spec of (5.16)-(5.19) over the whole family
@@ -90,11 +96,17 @@ def test_design_position_is_verified():
     dense = verify(d.family, G, F, d.specs, omega=np.geomspace(1e-3, 1e3, 4000))
     assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
     assert r["optimizer"]["rounds"][-1]["violated"] == []
+    assert result.optimizer.rounds[-1].violated == ()
+    # the result carries the bounds it was shaped against: L0 lies inside them
+    assert set(d.omega) <= set(result.bounds.omega)
+    m = result.bounds.at(d.omega).margin_db(0, (d.nominal * result.controller)
+                                            .freqresp(d.omega[:1])[0])
+    assert m >= 0.0
 
 
 def test_design_force_nonlinear_meets_all_specs():
     d = load_design("force_nonlinear")
-    r = design(d)
+    r = design(d).to_json()
     assert r["satisfied"] and r["ok"] and r["nominal_stable"], r["specs"]
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
@@ -102,7 +114,7 @@ def test_design_force_nonlinear_meets_all_specs():
     assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
     # the thesis's own pair over the same family is reported, not bent: it violates
     t = analyze(d)
-    assert not t["satisfied"]
+    assert not t.satisfied and not t.to_json()["satisfied"]
 
 
 def test_direct_checks_match_verification():
@@ -185,7 +197,7 @@ def test_force_linear_family_is_table_4_1_with_its_own_disturbance_path():
 
 
 def test_thesis_linear_force_design_is_reported_against_its_specs():
-    r = analyze("force_linear")
+    r = analyze("force_linear").to_json()
     assert r["source"] == "thesis" and r["controller"]["normalized"].startswith("0.052")
     margins = {s["name"]: s["worst_margin_db"] for s in r["specs"]}
     # our analysis of (4.24)/(4.25) over Table 4.1: the lightly damped hydraulic resonance
@@ -222,7 +234,7 @@ def test_design_file_can_use_an_equivalent_family_file(tmp_path):
     np.testing.assert_allclose(d.family.templates(w)[:, ::8].T, ref, rtol=1e-12)
     np.testing.assert_allclose(d.nominal.freqresp(w), ref[1], rtol=1e-12)   # median member
     r = analyze(d)
-    assert len(r["specs"]) == 4
+    assert len(r.to_json()["specs"]) == 4 == len(r.checks)
 
 
 def test_design_from_python_objects():
@@ -241,11 +253,11 @@ def test_design_from_python_objects():
                                                           "corner_range": (0.1, 1e4)},
                           maxiter=40)
     assert d.nominal is fam.nominal_plant and d.tracking is specs[2]
-    r = design(d)
+    r = design(d).to_json()
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
     res = verify(fam, G, F, specs)
-    assert [c["worst_margin_db"] for c in res.to_json()] == pytest.approx(
+    assert [c["worst_margin_db"] for c in res.to_json()["specs"]] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
     assert r["satisfied"], r["specs"]
     with pytest.raises(HydroqftError, match="outside the frequency range"):
