@@ -169,6 +169,14 @@ def test_verify_matches_independent_dense_evaluation():
     assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
     df = res.table()
     assert list(df["name"]) == res.names
+    # per spec: the worst plant's margin over frequency, and its plot
+    for c in res.checks:
+        np.testing.assert_array_equal(c.worst_plant_margin_db, c.margin_db.min(axis=1))
+        assert c.worst_margin_db == np.min(c.worst_plant_margin_db)
+        assert c.worst_frequency == c.omega[np.argmin(c.worst_plant_margin_db)]
+    ax = res.plot()
+    assert [ln.get_gid() for ln in ax.lines][:len(res.names)] == [f"margin:{n}"
+                                                                  for n in res.names]
     assert df["worst_margin_db"].tolist() == [c.worst_margin_db for c in res.checks]
 
 

@@ -102,6 +102,27 @@ def test_design_position_is_verified():
     m = result.bounds.at(d.omega).margin_db(0, (d.nominal * result.controller)
                                             .freqresp(d.omega[:1])[0])
     assert m >= 0.0
+    # figures draw what the result carries: its bounds at the design frequencies and L0
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    ax = result.nichols()
+    assert isinstance(ax, Axes)
+    gids = {ln.get_gid() for ln in ax.lines}
+    assert {f"bound:{w:g}" for w in d.omega} == {g for g in gids if g.startswith("bound:")}
+    assert sum(g.startswith("L0_marker:") for g in gids) == d.omega.size
+    sub = result.bounds.at(d.omega).composite
+    drawn = np.concatenate([ln.get_ydata() for ln in ax.lines
+                            if ln.get_gid() == f"bound:{d.omega[0]:g}"])
+    drawn = drawn[np.isfinite(drawn)]
+    edges = np.concatenate([sub.lo[0].ravel(), sub.hi[0].ravel()])
+    assert np.all(np.isin(drawn, edges[np.isfinite(edges)]))
+    fig = result.plot()
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    margin_lines = [ln for ln in fig.axes[1].lines if ln.get_gid().startswith("margin:")]
+    assert [ln.get_gid() for ln in margin_lines] == [f"margin:{n}" for n in res.names]
+    np.testing.assert_array_equal(margin_lines[0].get_ydata(),
+                                  result.verification.checks[0].worst_plant_margin_db)
 
 
 def test_design_force_nonlinear_meets_all_specs():

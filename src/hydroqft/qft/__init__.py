@@ -2,19 +2,24 @@
 
 from hydroqft.qft.bounds import BoundSet, IntervalBound, compute_bounds
 from hydroqft.qft.specs import (
+    BoundGrid,
     ControlEffort,
     InputDisturbance,
+    LoopResponse,
+    QuadraticSpec,
     RobustStability,
     Sensitivity,
     SensorNoise,
+    Spec,
     Tracking,
     weight_magnitude,
 )
 from hydroqft.qft.templates import ParameterBox, PlantFamily
 
-__all__ = ["BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound", "ParameterBox",
-           "PlantFamily", "RobustStability", "SensorNoise", "Sensitivity", "Tracking",
-           "compute_bounds", "weight_magnitude"]
+__all__ = ["BoundGrid", "BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound",
+           "LoopResponse", "ParameterBox", "PlantFamily", "QuadraticSpec", "RobustStability",
+           "SensorNoise", "Sensitivity", "Spec", "Tracking", "compute_bounds",
+           "weight_magnitude"]
 
 from hydroqft.qft.analysis import (  # noqa: E402
     FamilyStability,
