@@ -54,9 +54,9 @@ def main(argv=None) -> int:
         d = load_design(name)
         t_ver, _ = _median_time(lambda d=d: analyze(d), args.repeats)
         t_des, r = _median_time(lambda d=d: design(d), args.repeats)
-        worst = min(s["worst_margin_db"] for s in r["specs"])
-        rows.append((name, len(d.family), t_des, t_ver, r["satisfied"], worst,
-                     len(r["optimizer"]["rounds"])))
+        worst = min(c.worst_margin_db for c in r.verification.checks)
+        rows.append((name, len(d.family), t_des, t_ver, r.satisfied, worst,
+                     len(r.optimizer.rounds)))
     print(f"{'design':<16}{'plants':>7}{'design [s]':>12}{'verify [s]':>12}{'ratio':>8}"
           f"{'rounds':>8}{'all specs met':>15}{'worst margin dB':>17}{'<= 30 s':>9}")
     ok_all = True
