@@ -409,45 +409,38 @@ class _SingleWeight(QuadraticSpec):
         return _is_aligned(getattr(self, self.weight_field))
 
 
-def _complementary_coefficients(w: np.ndarray, r: np.ndarray):
-    w2 = w * w
-    return (w2 - 1.0) * r * r, 2.0 * w2 * r, np.broadcast_to(w2, r.shape)
+class _Complementary(_SingleWeight):
+    """``|L/(1+L)| <= W``: the complementary sensitivity under one weight."""
+
+    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop * loop.sensitivity
+
+    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
+        return loop.loop_db + loop.sensitivity_db
+
+    def quadratic_coefficients(self, grid: BoundGrid):
+        w = self.weight(grid.omega)[:, None]
+        r = grid.ratio
+        w2 = w * w
+        return (w2 - 1.0) * r * r, 2.0 * w2 * r, np.broadcast_to(w2, r.shape)
 
 
 # --------------------------------------------------------------------------- the specs
 @dataclass(frozen=True)
-class RobustStability(_SingleWeight):
+class RobustStability(_Complementary):
     """``|L/(1+L)| <= M`` for every plant (eq. 3.2); gain margin ``>= 1 + 1/M``."""
 
     M: object = 1.2
     kind = "stability"
     weight_field = "M"
 
-    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
-        return loop.loop * loop.sensitivity
-
-    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
-        return loop.loop_db + loop.sensitivity_db
-
-    def quadratic_coefficients(self, grid: BoundGrid):
-        return _complementary_coefficients(self.weight(grid.omega)[:, None], grid.ratio)
-
 
 @dataclass(frozen=True)
-class SensorNoise(_SingleWeight):
+class SensorNoise(_Complementary):
     """``|L/(1+L)| <= W`` (complementary sensitivity with a frequency weight)."""
 
     W: object = 1.0
     kind = "sensor_noise"
-
-    def closed_loop(self, loop: LoopResponse) -> np.ndarray:
-        return loop.loop * loop.sensitivity
-
-    def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
-        return loop.loop_db + loop.sensitivity_db
-
-    def quadratic_coefficients(self, grid: BoundGrid):
-        return _complementary_coefficients(self.weight(grid.omega)[:, None], grid.ratio)
 
 
 @dataclass(frozen=True)
