@@ -20,6 +20,16 @@ def test_qft_analyze_json_reports_every_spec(tmp_path, capsys):
     assert (tmp_path / "force_nonlinear_analyze.json").exists()
 
 
+def test_qft_analyze_json_is_the_result_objects_json(capsys):
+    from hydroqft.qft.design import analyze
+
+    assert main(["qft", "analyze", "position", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    res = analyze("position")
+    assert out == {**json.loads(json.dumps(res.to_json(), allow_nan=False)), "files": []}
+    assert out["specs"][0]["worst_margin_db"] == res.checks[0].worst_margin_db
+
+
 def test_qft_analyze_with_another_controller(capsys):
     assert main(["qft", "analyze", "position", "--controller", "G_5.20", "--prefilter",
                  "F_5.21", "--json"]) == 0

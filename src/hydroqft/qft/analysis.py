@@ -139,8 +139,7 @@ class FamilyStability:
 
 def _family_tfs(family) -> list[TransferFunction] | None:
     if isinstance(family, PlantFamily):
-        tfs = getattr(family, "_tfs", None)
-        return None if tfs is None else list(tfs)
+        return family.transfer_functions
     if isinstance(family, TransferFunction):
         return [family]
     tfs = list(family)
@@ -370,12 +369,29 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
            ) -> VerificationResult:
     """Check ``specs`` for every plant on a dense grid (see module docstring).
 
-    ``family``: a :class:`PlantFamily` or a list of :class:`TransferFunction`.
-    ``omega``: frequencies (rad/s); default :func:`default_verification_grid`
-    (400 points, 1e-3..1e3) plus each spec's finite ``w_lo``/``w_hi`` inside it.
-    Each spec uses the points within its ``[w_lo, w_hi]``.  ``F`` defaults to 1
-    (tracking then checks ``|T_k|`` itself).  With ``check_stability`` and a
-    transfer-function family, :func:`family_stability` is attached.
+    Each spec states its closed loop, weights and margin
+    (:class:`~hydroqft.qft.specs.Spec`); this function evaluates them plant by plant.
+
+    Parameters
+    ----------
+    family : PlantFamily or list of TransferFunction
+        The plants.
+    G : TransferFunction
+        The controller.
+    F : TransferFunction or None
+        The prefilter (default 1: tracking then checks ``|T_k|`` itself).
+    specs : sequence of Spec
+        The specifications; each uses the grid points within its ``[w_lo, w_hi]``.
+    omega : array_like or None, rad/s
+        Frequencies; default :func:`default_verification_grid` (400 points, 1e-3..1e3)
+        plus each spec's finite ``w_lo``/``w_hi`` inside it.
+    check_stability : bool
+        Attach :func:`family_stability` (transfer-function families only).
+
+    Returns
+    -------
+    VerificationResult
+        With ``controller`` ``G`` and ``prefilter`` ``F`` (``None`` when not given).
     """
     if not isinstance(family, PlantFamily):
         family = PlantFamily.from_transfer_functions(_family_tfs(family))
