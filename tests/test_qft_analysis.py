@@ -167,7 +167,7 @@ def test_verify_matches_independent_dense_evaluation():
                        "family_stable", "satisfied", "ok", "specs"}
     assert js["controller"]["num"] == list(G.num) and js["nominal_stable"] is None
     assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
-    df = res.table()
+    df = res.to_pandas()
     assert list(df["name"]) == res.names
     # per spec: the worst plant's margin over frequency, and its plot
     for c in res.checks:

@@ -278,9 +278,15 @@ class VerificationResult:
     def violated(self) -> list[str]:
         return [c.name for c in self.checks if not c.satisfied]
 
-    def table(self):
-        """``pandas.DataFrame``: name, kind, satisfied, worst_margin_db, worst_frequency,
-        worst_plant, worst_side, n_points."""
+    def to_pandas(self):
+        """One row per spec.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns name, kind, satisfied, worst_margin_db (dB), worst_frequency (rad/s),
+            worst_plant, worst_side, n_points.
+        """
         import pandas as pd
 
         return pd.DataFrame([{

@@ -69,8 +69,8 @@ class Comparison:
                          enumerate((d.nominal * r.controller).freqresp(d.omega))]
                    for tag, r in pairs if r is not None}}
 
-    def table(self) -> list[dict]:
-        """:func:`comparison_rows` of the two results."""
+    def rows(self) -> list[dict]:
+        """:func:`comparison_rows` of the two results (the ``table`` of the JSON)."""
         return comparison_rows(self.thesis, self.hydroqft.verification)
 
     def to_json(self) -> dict:
@@ -78,7 +78,7 @@ class Comparison:
         the ``<name>_design.json`` of ``hydroqft qft design --out``)."""
         return {"design": self.problem.name,
                 "thesis": None if self.thesis is None else self.thesis.to_json(),
-                "hydroqft": self.hydroqft.to_json(), "table": self.table(),
+                "hydroqft": self.hydroqft.to_json(), "table": self.rows(),
                 "design_frequency_margins_db": self.design_frequency_margins_db}
 
 
