@@ -49,7 +49,6 @@ from .steps import (
     ScenarioEntry,
     ScenariosStep,
     StepStatus,
-    qft_report_json,
     summary_json_safe,
 )
 
@@ -246,12 +245,6 @@ def _step_families(ctx: _Ctx) -> FamiliesStep:
 
 
 # ----------------------------------------------------------------------- step 2
-def _tf(d: dict[str, Any] | None):
-    from ..lti import TransferFunction
-
-    return None if d is None else TransferFunction(d["num"], d["den"])
-
-
 def coefficients(tf) -> ControllerCoefficients | None:
     """Thesis normalized form of a controller or prefilter, plus the (wn, zeta) of its
     two non-origin poles when it has exactly two (the form of (4.54), (5.20))."""
@@ -285,20 +278,17 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
-def _nichols_png(d, G) -> bytes:
+def _nichols_png(result) -> bytes:
     from ..plotting import reproduce as figures
-    from ..plotting.qft import plot_nichols
-    from ..qft.bounds import compute_bounds
 
-    bounds = compute_bounds(d.family, list(d.specs), d.omega)
-    fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
-    return figures.png_bytes(fig)
+    ax = result.nichols(title=f"{result.problem.name}: bounds and L0 = G P0")
+    return figures.png_bytes(ax.figure)
 
 
 def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
     for variant, rep in designs.reports().items():
         atomic_write_json(tmp / f"{prefix}_{variant}.json",
-                          summary_json_safe(qft_report_json(rep)))
+                          summary_json_safe(rep.to_json()))
 
 
 def _step_qft(ctx: _Ctx) -> QftStep:
@@ -332,8 +322,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                 ours=ours, thesis_on_our_family=analyze(d),
                 thesis_on_thesis_family=analyze(base),
                 ours_on_thesis_family=None if ctx.quick else design(base, seed=seed))
-            ours_json = qft_report_json(ours)
-            G, F = _tf(ours_json["controller"]), _tf(ours_json["prefilter"])
+            G, F = ours.controller, ours.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
             coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
@@ -341,12 +330,12 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                                             (base.thesis_G, base.thesis_F))
             _write_reports(tmp, mode, entry)
             try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(ours))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
             designs[mode] = entry
-            ctx.log(f"QFT designs: {mode} (satisfied: {ours_json['satisfied']})",
+            ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied})",
                     time.perf_counter() - t0)
         if "force_linear" in available_designs():
             t0 = time.perf_counter()

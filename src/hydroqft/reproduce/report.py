@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text
-from .steps import RunSummary, qft_report_json
+from .steps import RunSummary
 
 __all__ = ["SECTIONS", "render", "write_report"]
 
@@ -149,7 +149,7 @@ def _qft(out: Path, run: RunSummary) -> str:
                          f"{_e(entry.disturbance_family)}</p>")
         rows = []
         for v, report in entry.reports().items():
-            rep = qft_report_json(report)
+            rep = report.to_json()
             g = (rep.get("controller") or {}).get("normalized")
             f = (rep.get("prefilter") or {}).get("normalized")
             rows.append([_QFT_LABELS[v],

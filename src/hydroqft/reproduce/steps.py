@@ -9,9 +9,10 @@ step statuses. The report (:mod:`hydroqft.reproduce.report`) and the thesis tabl
 a simulated run stay a mapping ``metric name -> value`` (SI units), as in
 :class:`hydroqft.sim.result.SimulationResult`.
 
-The QFT design and analysis reports are held as :func:`hydroqft.qft.design.design`
-and :func:`~hydroqft.qft.design.analyze` return them, and read only through
-:func:`qft_report_json`.
+The QFT design and analysis reports are the result objects that
+:func:`hydroqft.qft.design.design` (:class:`~hydroqft.qft.design.DesignResult`) and
+:func:`~hydroqft.qft.design.analyze` (:class:`~hydroqft.qft.analysis.VerificationResult`)
+return.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
 __all__ = ["CExport", "ContactStep", "ControllerCoefficients", "FamiliesStep", "FamilyEntry",
            "ModeCoefficients", "QftDesigns", "QftStep", "RobustnessEntry", "RobustnessRun",
            "RobustnessStep", "RunInfo", "RunSummary", "ScenarioEntry", "ScenariosStep",
-           "StepStatus", "qft_report_json", "summary_json_safe"]
+           "StepStatus", "summary_json_safe"]
 
 
 def summary_json_safe(obj: Any) -> Any:
@@ -51,12 +52,6 @@ def summary_json_safe(obj: Any) -> Any:
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
-
-
-def qft_report_json(report: Any) -> dict[str, Any]:
-    """The JSON of a QFT design or analysis report (what ``design()`` / ``analyze()``
-    return): the one place where the reproduce pipeline reads such a report."""
-    return report
 
 
 # ------------------------------------------------------------------- run status
@@ -222,7 +217,7 @@ class QftDesigns:
             out["family"] = self.family
             out["disturbance_family"] = self.disturbance_family
         for v, rep in self.reports().items():
-            js = qft_report_json(rep)
+            js = rep.to_json()
             out[v] = {k: js.get(k) for k in _BRIEF}
         if self.family is not None:
             out["nichols"] = self.nichols
@@ -440,7 +435,7 @@ class RunSummary:
                 if d is None:
                     continue
                 for v, rep in d.reports().items():
-                    js = qft_report_json(rep)
+                    js = rep.to_json()
                     specs = js.get("specs") or []
                     h[f"{mode}.{v}"] = {
                         "satisfied": js.get("satisfied"),

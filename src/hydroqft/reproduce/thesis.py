@@ -16,8 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .steps import qft_report_json
-
 if TYPE_CHECKING:
     from .steps import RunSummary, ScenarioEntry
 
@@ -78,7 +76,7 @@ def _satisfied(mode: str) -> Getter:
     def get(run: RunSummary) -> Any:
         if run.qft is None:
             return None
-        return qft_report_json(run.qft.designs[mode].ours)["satisfied"]
+        return run.qft.designs[mode].ours.satisfied
     return get
 
 
