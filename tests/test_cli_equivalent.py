@@ -83,7 +83,8 @@ def test_family_from_measured_logs(tmp_path, capsys):
                       'M = 1.4\n[design]\nfrequencies = [1.0, 10.0]\n')
     d = load_design(design)
     assert len(d.family) == 3
-    np.testing.assert_allclose(sorted(t.num[0] for t in d.family._tfs), truth[:, 0], rtol=2e-2)
+    np.testing.assert_allclose(sorted(t.num_coeffs[0] for t in d.family._tfs), truth[:, 0],
+                               rtol=2e-2)
 
 
 def test_logs_route_needs_its_columns(tmp_path, capsys):

@@ -74,7 +74,8 @@ def test_discrete_poles_tend_to_exp_of_continuous_poles(families, which):
     r = mode_poles(G, None, plants, fs=fs)
     worst_z = worst_s = 0.0
     for P, pp in zip(plants, r.plants, strict=True):
-        sc = np.roots(np.polyadd(np.polymul(G.den, P.den), np.polymul(G.num, P.num)))
+        sc = np.roots(np.polyadd(np.polymul(G.den_coeffs, P.den_coeffs),
+                                 np.polymul(G.num_coeffs, P.num_coeffs)))
         zd = np.array(pp.poles)
         assert zd.size == sc.size
         cost = np.abs(np.exp(sc / fs)[:, None] - zd[None, :])
@@ -104,7 +105,7 @@ def _impulse(G: TransferFunction, P: TransferFunction, fs: float, n: int) -> np.
     Tustin coefficients, P by ZOH (scipy), both in direct form II transposed."""
     d = tustin(G, fs)
     bg, ag = np.asarray(d.b), np.asarray(d.a)
-    num, den, _ = cont2discrete((P.num, P.den), 1.0 / fs, method="zoh")
+    num, den, _ = cont2discrete((P.num_coeffs, P.den_coeffs), 1.0 / fs, method="zoh")
     num, den = np.squeeze(num), np.squeeze(den)
     bp, ap = num / den[0], den / den[0]
     assert abs(bp[0]) < 1e-15                  # strictly proper: no algebraic loop
@@ -152,8 +153,8 @@ def test_mode_poles_validates_its_input():
     with pytest.raises(HydroqftError, match="non-finite"):       # overflows when sampled
         mode_poles(G, None, [TransferFunction([1.0], [1e-300, 1.0])])
     # (num, den) pairs are accepted as plants
-    assert mode_poles(G, None, [(_tfs(load_design("force_nonlinear").family)[0].num,
-                                 _tfs(load_design("force_nonlinear").family)[0].den)]
+    assert mode_poles(G, None, [(_tfs(load_design("force_nonlinear").family)[0].num_coeffs,
+                                 _tfs(load_design("force_nonlinear").family)[0].den_coeffs)]
                       ).plants[0].spectral_radius == pytest.approx(0.96676, abs=1e-5)
     with pytest.raises(HydroqftError, match="fs"):
         mode_poles(G, None, [TransferFunction([1.0], [1.0, 1.0])], fs=0.0)

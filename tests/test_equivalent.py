@@ -76,8 +76,8 @@ def test_disturbance_families_match_the_linearized_closed_chamber_model():
     assert a3 == pytest.approx((ke + kh) / m, rel=0.01)
     assert np.all(fam.fit_percent > 99.0)
     tf = fam.transfer_functions[0]
-    np.testing.assert_allclose(tf.den, [1.0, a2, a3])
-    np.testing.assert_allclose(tf.num, [a1])
+    np.testing.assert_allclose(tf.den_coeffs, [1.0, a2, a3])
+    np.testing.assert_allclose(tf.num_coeffs, [a1])
     pos = model_based_family("position-disturbance", samples=1, outputs_per_sample=2, seed=2)
     b1, b2, b3 = pos.alphas[0]
     assert b1 == pytest.approx(1.0 / m, rel=0.01)     # the 0.1 of (5.15)
@@ -110,7 +110,7 @@ def test_force_family_form_and_examples():
     assert ex["t"].shape == ex["u"].shape == ex["y"].shape
     a1, a2, a3 = fam.alphas[0]
     tf = fam.transfer_functions[0]
-    np.testing.assert_allclose(tf.den, np.polymul([1, a2], [1, a3]))
+    np.testing.assert_allclose(tf.den_coeffs, np.polymul([1, a2], [1, a3]))
 
 
 def test_bad_disturbance_gain_scale():

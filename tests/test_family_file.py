@@ -31,8 +31,8 @@ def test_roundtrip_alpha_form(tmp_path):
     tfs, nominal, meta = read_family_file(path)
     assert len(tfs) == 4 and meta["kind"] == "force" and meta["ranges"]["alpha_3"] == [20, 50]
     # descending powers: a1/((s+a2)(s+a3)) = a1/(s^2 + (a2+a3)s + a2 a3)
-    np.testing.assert_allclose(tfs[1].den, [1.0, 40.02, 0.8])
-    np.testing.assert_allclose(tfs[1].num, [2e5])
+    np.testing.assert_allclose(tfs[1].den_coeffs, [1.0, 40.02, 0.8])
+    np.testing.assert_allclose(tfs[1].num_coeffs, [2e5])
     # median: log a1 between 2e5 and 4e5, a2 0.015, a3 35 -> member 1 or 2, 1 is nearer
     assert nominal == 1 == nominal_index(fam.alphas)
     for tf, ref in zip(tfs, fam.transfer_functions, strict=True):
@@ -46,7 +46,7 @@ def test_roundtrip_quadratic_model_family(tmp_path):
     tfs, nominal, meta = read_family_file(path)
     assert meta["form"] == "quadratic" and meta["source"] == "logs"
     assert 0 <= nominal < len(tfs) == len(fam.alphas)
-    np.testing.assert_allclose(tfs[0].den, [1.0, *fam.alphas[0, 1:]], rtol=1e-15)
+    np.testing.assert_allclose(tfs[0].den_coeffs, [1.0, *fam.alphas[0, 1:]], rtol=1e-15)
     assert meta["worst_fit_percent"] == pytest.approx(fam.fit_percent.min())
 
 

@@ -107,8 +107,8 @@ def test_noise_free_recovery(case):
     assert_rel(est.den_[1:], den_t[1:], 1e-4)
     assert_rel(est.num_, num_t, 1e-4)
     assert isinstance(est.tf_, TransferFunction)
-    np.testing.assert_allclose(est.tf_.num, est.num_)
-    np.testing.assert_allclose(est.tf_.den, est.den_)
+    np.testing.assert_allclose(est.tf_.num_coeffs, est.num_)
+    np.testing.assert_allclose(est.tf_.den_coeffs, est.den_)
     assert est.residual_ < 1e-5
     assert est.fit_percent_ > 99.99
     assert est.n_samples_ == N

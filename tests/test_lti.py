@@ -51,12 +51,12 @@ def test_validation_errors():
 
 def test_leading_zeros_stripped_and_readonly():
     g = TransferFunction([0, 0, 2.0], [0, 1.0, 3.0])
-    np.testing.assert_array_equal(g.num, [2.0])
-    np.testing.assert_array_equal(g.den, [1.0, 3.0])
+    np.testing.assert_array_equal(g.num_coeffs, [2.0])
+    np.testing.assert_array_equal(g.den_coeffs, [1.0, 3.0])
     with pytest.raises(ValueError):
-        g.num[0] = 5.0
+        g.num_coeffs[0] = 5.0
     z = TransferFunction([0.0, 0.0], [1.0, 1.0])
-    np.testing.assert_array_equal(z.num, [0.0])
+    np.testing.assert_array_equal(z.num_coeffs, [0.0])
     assert z.dcgain() == 0.0
 
 
@@ -65,8 +65,8 @@ def test_normalized_coefficients_thesis_G():
     # explicit expansion: 0.04 (s/3.8+1)(s/38+1) / (s (s^2/185^2 + 2 s/185 + 1))
     num = 0.04 * np.polymul([1 / 3.8, 1], [1 / 38, 1])
     den = np.polymul([1, 0], [1 / 185**2, 2 / 185, 1])
-    np.testing.assert_allclose(g.num, num, rtol=1e-14)
-    np.testing.assert_allclose(g.den, den, rtol=1e-14)
+    np.testing.assert_allclose(g.num_coeffs, num, rtol=1e-14)
+    np.testing.assert_allclose(g.den_coeffs, den, rtol=1e-14)
     assert g.dcgain() == math.inf
     # velocity constant: lim s->0 s G(s) = 0.04
     assert (g * TransferFunction([1, 0], [1])).dcgain() == pytest.approx(0.04, rel=1e-14)
@@ -88,8 +88,8 @@ def test_normalized_invalid():
 
 
 def _assert_same_tf(a, b, rtol=1e-9):
-    na, nb = _pad_same(a.num, b.num)
-    da, db = _pad_same(a.den, b.den)
+    na, nb = _pad_same(a.num_coeffs, b.num_coeffs)
+    da, db = _pad_same(a.den_coeffs, b.den_coeffs)
     np.testing.assert_allclose(na, nb, rtol=rtol, atol=rtol * np.max(np.abs(nb)))
     np.testing.assert_allclose(da, db, rtol=rtol, atol=rtol * np.max(np.abs(db)))
 
@@ -120,7 +120,7 @@ def test_to_normalized_round_trip_F_and_Tl():
     tl = thesis_Tl()
     # thesis writes the quadratic as s^2/50 + 9.6 s/50 + 1
     np.testing.assert_allclose(
-        tl.den,
+        tl.den_coeffs,
         np.polymul(np.polymul([1 / 4.8, 1], [1 / 80, 1]), [1 / 50, 9.6 / 50, 1]),
         rtol=1e-14,
     )
@@ -206,7 +206,7 @@ def test_algebra_and_feedback():
     cl2 = g.feedback(h)
     np.testing.assert_allclose(cl2(jw), g(jw) / (1 + g(jw) * h(jw)), rtol=1e-12)
     assert cl.dcgain() == pytest.approx(1.0)
-    assert g.isclose(TransferFunction(2 * g.num, 2 * g.den))
+    assert g.isclose(TransferFunction(2 * g.num_coeffs, 2 * g.den_coeffs))
     assert not g.isclose(f)
 
 
@@ -279,7 +279,7 @@ def test_tustin_vs_scipy_and_control(fs, name):
     d = tustin(tf, fs)
     assert d.a[0] == 1.0 and d.b.size == d.a.size
     assert d.dt == pytest.approx(1.0 / fs)
-    nd, dd, _ = signal.cont2discrete((tf.num, tf.den), 1.0 / fs, method="bilinear")
+    nd, dd, _ = signal.cont2discrete((tf.num_coeffs, tf.den_coeffs), 1.0 / fs, method="bilinear")
     nd = np.ravel(nd)
     nd, dd = nd / dd[0], dd / dd[0]
     np.testing.assert_allclose(d.a, dd, rtol=0, atol=1e-12)
@@ -451,7 +451,8 @@ def test_dc_state_and_steady_state():
     y = d10k.simulate(np.full(200, 0.5), zi=d10k.dc_state(0.5))
     np.testing.assert_allclose(y, 0.5, rtol=1e-3)
     # scipy's (rounded) Tustin of the integrating G is recognised as integrating
-    nd, dd, _ = signal.cont2discrete((thesis_G().num, thesis_G().den), 1e-3, method="bilinear")
+    nd, dd, _ = signal.cont2discrete((thesis_G().num_coeffs, thesis_G().den_coeffs), 1e-3,
+                                     method="bilinear")
     assert DiscreteTransferFunction(np.ravel(nd), dd, 1e-3).has_unit_pole
     d = tustin(thesis_F(), 1000.0)
     with pytest.raises(ValueError, match="stationary"):

@@ -81,18 +81,18 @@ def test_family_stability_lists_unstable_members():
 def _independent(plants, G, F, spec_fun, w):
     """Plain numpy: margins (n_w, n_p) of one spec on frequencies w."""
     s = 1j * w
-    g = np.polyval(G.num, s) / np.polyval(G.den, s)
-    f = np.polyval(F.num, s) / np.polyval(F.den, s)
+    g = np.polyval(G.num_coeffs, s) / np.polyval(G.den_coeffs, s)
+    f = np.polyval(F.num_coeffs, s) / np.polyval(F.den_coeffs, s)
     out = []
     for P in plants:
-        p = np.polyval(P.num, s) / np.polyval(P.den, s)
+        p = np.polyval(P.num_coeffs, s) / np.polyval(P.den_coeffs, s)
         L = p * g
         out.append(spec_fun(p, g, f, L, s))
     return np.array(out).T
 
 
 def _mag(h, s):
-    return np.abs(np.polyval(h.num, s) / np.polyval(h.den, s))
+    return np.abs(np.polyval(h.num_coeffs, s) / np.polyval(h.den_coeffs, s))
 
 
 def _grid_for(w_lo, w_hi):
@@ -124,7 +124,7 @@ def _specs_and_reference(Tu, Tl, Wd, P2=None):
         return 20 * np.log10(2.0 / np.abs(1 / (1 + L)))
 
     def dist(p, g, f, L, s):
-        p2 = p if P2 is None else np.polyval(P2.num, s) / np.polyval(P2.den, s)
+        p2 = p if P2 is None else np.polyval(P2.num_coeffs, s) / np.polyval(P2.den_coeffs, s)
         return 20 * np.log10(_mag(Wd, s) / np.abs(p2 / (1 + L)))
 
     def effort(p, g, f, L, s):
@@ -247,7 +247,8 @@ def test_thesis_nonlinear_force_design_against_independent_evaluation():
         assert chk.satisfied == (worst >= 0)
     # closed loops: independent characteristic-polynomial roots
     for P, rep in zip(plants, res.stability.reports, strict=True):
-        char = np.polyadd(np.polymul(P.den, G.den), np.polymul(P.num, G.num))
+        char = np.polyadd(np.polymul(P.den_coeffs, G.den_coeffs),
+                          np.polymul(P.num_coeffs, G.num_coeffs))
         assert rep.max_real_part == pytest.approx(np.max(np.roots(char).real), rel=1e-9)
     assert res.stability.stable
 

@@ -19,7 +19,8 @@ def thesis_family():
 
 
 def _db(h, w):
-    return 20 * np.log10(np.abs(np.polyval(h.num, 1j * w) / np.polyval(h.den, 1j * w)))
+    s = 1j * w
+    return 20 * np.log10(np.abs(np.polyval(h.num_coeffs, s) / np.polyval(h.den_coeffs, s)))
 
 
 def test_band_matches_independent_formula():

@@ -13,7 +13,7 @@ from hydroqft.qft.time_specs import settling_time, step_figures, tracking_models
 def _brute(tf, t_end=10.0):
     """Overshoot and 2 % settling time by plain sampling (no interpolation)."""
     t = np.linspace(0, t_end, 200001)
-    _, y = signal.step((tf.num, tf.den), T=t)
+    _, y = signal.step((tf.num_coeffs, tf.den_coeffs), T=t)
     out = np.flatnonzero(np.abs(y - 1) > 0.02)
     return (y.max() - 1) * 100, t[out[-1] + 1]
 
@@ -31,7 +31,7 @@ def test_tracking_models_hit_the_figures(os_pct, ts, tl):
     assert np.all(np.abs(Tl.freqresp(w)) <= np.abs(Tu.freqresp(w)) * (1 + 1e-9))
     # second-order Tu: damping from the overshoot formula
     zeta = -np.log(os_pct / 100) / np.sqrt(np.pi ** 2 + np.log(os_pct / 100) ** 2)
-    a2, a1, a0 = Tu.den / Tu.den[0]
+    a2, a1, a0 = Tu.den_coeffs / Tu.den_coeffs[0]
     assert a1 / (2 * np.sqrt(a0)) == pytest.approx(zeta, rel=1e-9)
 
 

@@ -31,11 +31,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.signal import cont2discrete, tf2ss
 
 from ..errors import HydroqftError
-from ..lti import TransferFunction, tustin
+from ..lti import TransferFunction, tustin, zoh_matrices
 
 __all__ = [
     "ChatteringDemo",
@@ -177,7 +176,7 @@ def _plant_list(plants: Any) -> list[TransferFunction]:
 def _check_tf(tf: TransferFunction, what: str) -> None:
     if not isinstance(tf, TransferFunction):
         raise HydroqftError(f"{what} is a {type(tf).__name__}, not a TransferFunction")
-    if not (np.all(np.isfinite(tf.num)) and np.all(np.isfinite(tf.den))):
+    if not (np.all(np.isfinite(tf.num_coeffs)) and np.all(np.isfinite(tf.den_coeffs))):
         raise HydroqftError(f"{what} has non-finite coefficients")
     if not tf.is_proper:
         raise HydroqftError(f"{what} is not proper; it cannot be sampled")
@@ -195,7 +194,7 @@ def _check_fs(fs: float) -> float:
 
 def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """ZOH-sampled plant, (num, den) in descending powers of z, equal length."""
-    num, den, _ = cont2discrete((np.asarray(P.num, float), np.asarray(P.den, float)),
+    num, den, _ = cont2discrete((np.asarray(P.num_coeffs, float), np.asarray(P.den_coeffs, float)),
                                 1.0 / fs, method="zoh")
     num = np.atleast_1d(np.squeeze(num))
     den = np.atleast_1d(np.squeeze(den))
@@ -219,7 +218,7 @@ def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) 
 
 
 def _ss(tf: TransferFunction) -> tuple[np.ndarray, ...]:
-    A, B, C, D = tf2ss(np.asarray(tf.num, float), np.asarray(tf.den, float))
+    A, B, C, D = tf2ss(np.asarray(tf.num_coeffs, float), np.asarray(tf.den_coeffs, float))
     return (np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), np.atleast_2d(C).reshape(1, -1),
             float(np.squeeze(D)))
 
@@ -242,8 +241,7 @@ def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> n
     else:
         Agd, Bgd, Cgd, Dgd = Ag, Bg, Cg, Dg
     if n_p:
-        E = expm(np.block([[Ap, Bp], [np.zeros((1, n_p + 1))]]) * T)
-        Apd, Bpd = E[:n_p, :n_p], E[:n_p, n_p:]
+        Apd, Bpd = zoh_matrices(Ap, Bp, T)
     else:
         Apd, Bpd = Ap, Bp
     den = 1.0 + Dgd * Dp

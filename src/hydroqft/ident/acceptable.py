@@ -52,9 +52,9 @@ def step_derivatives(tf: TransferFunction, k: float, t, order: int = 2
                          "exist as functions")
     t = np.asarray(t, dtype=float)
     out = []
-    num = np.asarray(tf.num, dtype=float)
+    num = np.asarray(tf.num_coeffs, dtype=float)
     for _ in range(order + 1):
-        out.append(k * TransferFunction(num, tf.den).step(t))
+        out.append(k * TransferFunction(num, tf.den_coeffs).step(t))
         num = np.append(num, 0.0)   # multiply by s
     return tuple(out)
 

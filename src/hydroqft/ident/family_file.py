@@ -98,7 +98,7 @@ def family_toml(family, *, source: str = "model") -> str:
     ]
     lines += [f"{name} = {_array(ranges[name])}" for name in ("alpha_1", "alpha_2", "alpha_3")]
     for tf in tfs:
-        lines += ["[[tfs]]", f"num = {_array(tf.num)}", f"den = {_array(tf.den)}"]
+        lines += ["[[tfs]]", f"num = {_array(tf.num_coeffs)}", f"den = {_array(tf.den_coeffs)}"]
     return "\n".join(lines) + "\n"
 
 

@@ -30,10 +30,11 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import signal
 from scipy.integrate import cumulative_trapezoid
 
 from hydroqft.errors import HydroqftError
+from hydroqft.lti.hold import foh_matrices
 from hydroqft.lti.transfer import TransferFunction
 
 __all__ = ["GolubevEstimator", "MIN_SAMPLES_PER_PARAMETER"]
@@ -307,14 +308,8 @@ def _simulate(num, den, u: np.ndarray, t: np.ndarray) -> np.ndarray:
     dt = np.diff(t)
     if ns == 0:
         return (d[0, 0] * u).astype(float)
-    m = np.zeros((dt.size, ns + 2, ns + 2))
-    m[:, :ns, :ns] = a[None] * dt[:, None, None]
-    m[:, :ns, ns] = b[:, 0][None] * dt[:, None]
-    m[:, ns, ns + 1] = 1.0
-    e = linalg.expm(m)
-    ad = e[:, :ns, :ns]
-    bd1 = e[:, :ns, ns + 1]
-    bd0 = e[:, :ns, ns] - bd1
+    ad, bd0, bd1 = foh_matrices(a, b, dt)
+    bd0, bd1 = bd0[:, :, 0], bd1[:, :, 0]
     x = np.zeros((t.size, ns))
     for i in range(dt.size):
         x[i + 1] = ad[i] @ x[i] + bd0[i] * u[i] + bd1[i] * u[i + 1]

@@ -1,12 +1,29 @@
-"""Linear time-invariant helpers: transfer functions, normalized form, Tustin."""
+"""Linear time-invariant helpers: transfer functions, normalized form, discretization.
 
-from hydroqft.lti.discrete import DiscreteTransferFunction, tustin
-from hydroqft.lti.transfer import NormalizedForm, TransferFunction, normalized
+:class:`TransferFunction` is a python-control ``TransferFunction``: pass it to
+``control.bode``, ``control.feedback``, ``control.step_response`` as it is
+(``docs/lti.md``).
+"""
+
+from hydroqft.lti.discrete import DiscreteTransferFunction, c2d, tustin
+from hydroqft.lti.hold import foh_matrices, zoh_matrices
+from hydroqft.lti.transfer import (
+    NormalizedForm,
+    TransferFunction,
+    as_transfer_function,
+    is_control_system,
+    normalized,
+)
 
 __all__ = [
     "DiscreteTransferFunction",
     "NormalizedForm",
     "TransferFunction",
+    "as_transfer_function",
+    "c2d",
+    "foh_matrices",
+    "is_control_system",
     "normalized",
     "tustin",
+    "zoh_matrices",
 ]

@@ -1,4 +1,4 @@
-"""Discrete SISO transfer functions and Tustin discretization.
+"""Discrete SISO transfer functions, Tustin discretization and :func:`c2d`.
 
 Coefficient convention: ``b`` / ``a`` in *ascending* powers of ``z^-1``
 (``scipy.signal.lfilter`` convention), equal length, ``a[0] == 1``.
@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from ..errors import HydroqftError
+from .hold import zoh_matrices
 from .transfer import (
     _EPS,
     _STEADY_RTOL,
@@ -21,9 +23,13 @@ from .transfer import (
     _siso_control_tf,
     _strip_leading,
     _trailing_zeros,
+    as_transfer_function,
 )
 
-__all__ = ["DiscreteTransferFunction", "tustin"]
+__all__ = ["DiscreteTransferFunction", "c2d", "tustin"]
+
+#: Discretization methods of :func:`c2d`.
+C2D_METHODS = ("tustin", "zoh")
 
 
 # --------------------------------------------------------------------------- discrete TF
@@ -325,7 +331,7 @@ def tustin(
             raise ValueError(f"prewarp must be in (0, pi*fs) = (0, {math.pi * fs:g}) rad/s")
         c = wp / math.tan(wp * dt / 2.0)
     n = tf.den_degree
-    kint = _trailing_zeros(tf.den)  # exact integrators -> exact (1 - z^-1) factors
+    kint = _trailing_zeros(tf.den_coeffs)  # exact integrators -> exact (1 - z^-1) factors
 
     def mapped(desc: np.ndarray, drop: int) -> np.ndarray:
         # sum_k coef_k c^(k-n) (1-w)^(k-drop) (1+w)^(n-k); terms with k < drop are zero
@@ -338,8 +344,8 @@ def tustin(
             out[: term.size] += coef * c ** (k - n) * term
         return out
 
-    b = mapped(tf.num, 0)
-    a_rest = mapped(tf.den, kint)
+    b = mapped(tf.num_coeffs, 0)
+    a_rest = mapped(tf.den_coeffs, kint)
     a0 = a_rest[0]
     if a0 == 0:
         raise ValueError(f"tustin map is singular: denominator has a root at s = {c:g}")
@@ -360,3 +366,76 @@ def tustin(
         a = a_rest
     return DiscreteTransferFunction(b, a, dt)
 
+
+
+# --------------------------------------------------------------------------- c2d
+def c2d(
+    sys: object, dt: float, method: str = "tustin", prewarp: float | None = None
+) -> DiscreteTransferFunction:
+    """Discretize a continuous SISO system at sampling period ``dt``.
+
+    Parameters
+    ----------
+    sys : TransferFunction, control.TransferFunction, control.StateSpace or float
+        Continuous SISO system (anything :func:`hydroqft.lti.transfer.as_transfer_function`
+        accepts); proper.
+    dt : float, s
+        Sampling period, finite and > 0.
+    method : {"tustin", "zoh"}, optional
+        ``"tustin"`` (default): the bilinear map of :func:`tustin` at
+        ``fs = 1/dt``, the coefficients the simulator and the C export run (for
+        ``dt = 1/fs`` with ``1/(1/fs) == fs``, e.g. 200 Hz, identical to
+        ``tustin(sys, fs)``).  ``"zoh"``: zero-order hold, exact for an input held
+        over each period (:func:`hydroqft.lti.zoh_matrices` on the ``tf2ss``
+        realization, then ``ss2tf``; bit-identical to
+        ``scipy.signal.cont2discrete(..., method="zoh")``).
+    prewarp : float, rad/s, optional
+        Tustin only: frequency below Nyquist ``pi/dt`` where the discrete
+        response equals the continuous one.
+
+    Returns
+    -------
+    DiscreteTransferFunction
+        ``b``/``a`` in ascending powers of ``z^-1``, period ``dt``.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        For an unknown method, a bad ``dt`` or ``prewarp``, a ``prewarp`` with
+        ``"zoh"``, or an improper or non-SISO system.
+
+    Examples
+    --------
+    >>> from hydroqft.lti import TransferFunction, c2d
+    >>> d = c2d(TransferFunction([10.0], [1.0, 10.0]), 0.01, method="zoh")
+    >>> bool(abs(d.a[1] + np.exp(-0.1)) < 1e-15)
+    True
+    """
+    if method not in C2D_METHODS:
+        raise HydroqftError(f"c2d: unknown method {method!r}; use one of {', '.join(C2D_METHODS)}")
+    if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating):
+        raise HydroqftError(f"c2d: dt must be a number of seconds, got {type(dt).__name__}")
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise HydroqftError(f"c2d: dt must be finite and > 0 s, got {dt!r}")
+    tf = as_transfer_function(sys, "c2d: sys")
+    if not tf.is_proper:
+        raise HydroqftError("c2d: the system is improper (more zeros than poles); "
+                            "add poles above the Nyquist frequency")
+    if method == "tustin":
+        try:
+            d = tustin(tf, 1.0 / dt, prewarp)
+        except ValueError as exc:
+            raise HydroqftError(f"c2d: {exc}") from None
+        return DiscreteTransferFunction(d.b, d.a, dt)
+    if prewarp is not None:
+        raise HydroqftError("c2d: prewarp applies to method='tustin' only")
+    from scipy import signal
+
+    num, den = tf.num_coeffs, tf.den_coeffs
+    if tf.den_degree == 0:
+        return DiscreteTransferFunction([num[-1] / den[-1]], [1.0], dt)
+    A, B, C, D = signal.tf2ss(num, den)
+    Ad, Bd = zoh_matrices(A, B, dt)
+    b, a = signal.ss2tf(Ad, Bd, C, D)
+    return DiscreteTransferFunction(b[0], a, dt)

@@ -10,10 +10,14 @@ i.e. every non-origin factor has unit DC value and the scalar ``k`` is the
 :class:`TransferFunction` from that description and
 :meth:`TransferFunction.to_normalized` recovers it.
 
+:class:`TransferFunction` is a ``control.TransferFunction`` (python-control),
+so python-control's functions accept it as it is (``docs/lti.md``).
+
 Coefficient conventions
 -----------------------
-* :class:`TransferFunction`: ``num`` / ``den`` in *descending* powers of ``s``
-  (numpy/scipy/python-control convention).
+* :class:`TransferFunction`: ``num_coeffs`` / ``den_coeffs`` (1-D) in *descending*
+  powers of ``s`` (numpy/scipy convention); ``num`` / ``den`` are python-control's
+  nested lists.
 * :class:`~hydroqft.lti.discrete.DiscreteTransferFunction` (in ``discrete.py``):
   ``b`` / ``a`` in *ascending* powers of ``z^-1`` (``scipy.signal.lfilter``
   convention), equal length, ``a[0] == 1``.
@@ -26,11 +30,17 @@ import numbers
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+import control
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .hold import zoh_matrices
 
 __all__ = [
     "NormalizedForm",
     "TransferFunction",
+    "as_transfer_function",
+    "is_control_system",
     "normalized",
 ]
 
@@ -305,37 +315,100 @@ def normalized(
 
 
 # --------------------------------------------------------------------------- continuous TF
-@dataclass(frozen=True, eq=False)
-class TransferFunction:
+def _is_continuous(sys: control.InputOutputSystem) -> bool:
+    """Continuous (``dt == 0``) or unspecified (``dt is None``) timebase."""
+    return sys.dt is None or (sys.dt is not True and sys.dt == 0)
+
+
+class TransferFunction(control.TransferFunction):
     """Continuous-time SISO rational transfer function ``num(s)/den(s)``.
 
-    ``num`` and ``den`` are real coefficient arrays in descending powers of
-    ``s``.  Leading zeros are stripped; a zero numerator is stored as ``[0.]``.
-    The arrays are read-only.  Coefficients are *not* rescaled (no monic
-    normalisation), so ``TransferFunction([2], [4, 2])`` keeps ``den == [4, 2]``.
-    Use :meth:`isclose` to compare two transfer functions.
+    A :class:`control.TransferFunction` (python-control 0.10) whose coefficients
+    are validated and read-only, so every python-control function accepts it as it
+    is: ``control.bode(G)``, ``control.feedback(G * P)``,
+    ``control.step_response(G)``, ``control.margin(G)``, ``control.tf(...) * G``.
+    See ``docs/lti.md``.
+
+    Parameters
+    ----------
+    num : array_like
+        Numerator coefficients in descending powers of ``s``.
+    den : array_like
+        Denominator coefficients in descending powers of ``s`` (not all zero).
+
+    Notes
+    -----
+    * Leading zeros are stripped; a zero numerator is stored as ``[0.]``.
+      Coefficients are *not* rescaled (no monic normalisation), so
+      ``TransferFunction([2], [4, 2])`` keeps ``den_coeffs == [4, 2]``.  Use
+      :meth:`isclose` to compare two transfer functions.
+    * :attr:`num_coeffs` / :attr:`den_coeffs` are the 1-D coefficient arrays;
+      ``num`` / ``den`` keep python-control's meaning (nested lists,
+      ``G.num[0][0]``), as do ``num_array`` / ``den_array``.
+    * ``str(G)`` is the thesis normalized form (:meth:`to_normalized`).
+    * Algebra with another hydroqft or continuous SISO python-control transfer
+      function, or a real number, returns a hydroqft ``TransferFunction`` computed
+      on the coefficient arrays (``numpy.convolve``/``polyadd``).  It is the same
+      polynomial algebra as python-control's operators, kept here because
+      python-control's results differ in the last bit: a zero numerator gets the
+      denominator ``[1]`` (so ``G - G``, ``0 * G`` and every sum with a zero
+      function change coefficients), its product accumulates into a zero
+      polynomial (``-0.0`` becomes ``+0.0``), it divides by a scalar by scaling
+      the denominator, and its feedback convolves ``den_2 * den_1`` in the other
+      order -- and they return plain python-control objects.  Operations with
+      other python-control systems (state space, discrete time, MIMO) are
+      python-control's, with its result types (a continuous SISO transfer
+      function result comes back as a hydroqft one).
+    * :meth:`freqresp`, :meth:`poles`, :meth:`zeros` and :meth:`dcgain` are
+      hydroqft's (``freqresp`` returns the complex array ``H(j omega)``, not
+      python-control's deprecated ``FrequencyResponseData``); ``G(s)`` with
+      ``squeeze`` left at ``None`` is :meth:`evaluate`.
     """
 
-    num: np.ndarray
-    den: np.ndarray
-
-    def __post_init__(self) -> None:
-        num = _strip_leading(_as_coeffs(self.num, "numerator"))
-        den = _as_coeffs(self.den, "denominator")
+    def __init__(self, num: ArrayLike, den: ArrayLike) -> None:
+        num = _strip_leading(_as_coeffs(num, "numerator"))
+        den = _as_coeffs(den, "denominator")
         if not np.any(den):
             raise ValueError("denominator is identically zero")
         den = _strip_leading(den)
-        object.__setattr__(self, "num", _readonly(num))
-        object.__setattr__(self, "den", _readonly(den))
+        super().__init__(num, den, 0)
+        self.num_array[0, 0] = _readonly(num)
+        self.den_array[0, 0] = _readonly(den)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.num_array[0, 0] = _readonly(self.num_array[0, 0])
+        self.den_array[0, 0] = _readonly(self.den_array[0, 0])
+
+    @classmethod
+    def _wrap(cls, sys):
+        """A python-control result as a hydroqft TransferFunction when it is a continuous
+        SISO transfer function; anything else (state space, MIMO, discrete) unchanged."""
+        if (isinstance(sys, control.TransferFunction) and not isinstance(sys, cls)
+                and sys.issiso() and _is_continuous(sys)):
+            return cls(sys.num_array[0, 0], sys.den_array[0, 0])
+        return sys
 
     # ----------------------------------------------------------------- properties
     @property
+    def num_coeffs(self) -> np.ndarray:
+        """Numerator coefficients, descending powers of ``s`` (read-only 1-D array)."""
+        return self.num_array[0, 0]
+
+    @property
+    def den_coeffs(self) -> np.ndarray:
+        """Denominator coefficients, descending powers of ``s`` (read-only 1-D array)."""
+        return self.den_array[0, 0]
+
+    @property
     def num_degree(self) -> int:
-        return -1 if not np.any(self.num) else self.num.size - 1
+        """Numerator degree; -1 for the zero transfer function."""
+        return -1 if not np.any(self.num_coeffs) else self.num_coeffs.size - 1
 
     @property
     def den_degree(self) -> int:
-        return self.den.size - 1
+        """Denominator degree."""
+        return self.den_coeffs.size - 1
 
     @property
     def order(self) -> int:
@@ -344,33 +417,65 @@ class TransferFunction:
 
     @property
     def is_proper(self) -> bool:
+        """True when the numerator degree does not exceed the denominator degree."""
         return self.num_degree <= self.den_degree
 
     @property
     def is_strictly_proper(self) -> bool:
+        """True when the numerator degree is below the denominator degree."""
         return self.num_degree < self.den_degree
 
     # ----------------------------------------------------------------- evaluation
-    def evaluate(self, s):
-        """Evaluate ``H(s)`` at complex ``s`` (scalar or array); result is complex."""
+    def evaluate(self, s: ArrayLike) -> np.ndarray:
+        """``H(s)`` at complex ``s``.
+
+        Parameters
+        ----------
+        s : complex or array_like, rad/s
+            Points of the complex plane (any shape).
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex values, same shape as ``s``; ``inf``/``nan`` at poles (no warning).
+        """
         s = np.asarray(s, dtype=complex)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.polyval(self.num, s) / np.polyval(self.den, s)
+            return np.polyval(self.num_coeffs, s) / np.polyval(self.den_coeffs, s)
 
-    __call__ = evaluate
+    def __call__(self, x: ArrayLike, squeeze: bool | None = None, warn_infinite: bool = True):
+        """``H(x)``: :meth:`evaluate` unless python-control's ``squeeze`` is given."""
+        if squeeze is None:
+            return self.evaluate(x)
+        return super().__call__(x, squeeze=squeeze, warn_infinite=warn_infinite)
 
-    def freqresp(self, omega):
-        """Complex frequency response ``H(j omega)`` for ``omega`` in rad/s."""
+    def freqresp(self, omega: ArrayLike) -> np.ndarray:
+        """Complex frequency response ``H(j omega)``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, same shape as ``omega``.
+        """
         return self.evaluate(1j * np.asarray(omega, dtype=float))
 
-    def dcgain(self) -> float:
-        """``lim_{s->0} H(s)``: ``inf`` (signed) with net integrators, 0 with net zeros at 0."""
-        kn = _trailing_zeros(self.num) if np.any(self.num) else None
+    def dcgain(self, warn_infinite: bool = False) -> float:
+        """``lim_{s->0} H(s)``: ``inf`` (signed) with net integrators, 0 with net zeros at 0.
+
+        ``warn_infinite`` is accepted for python-control compatibility and ignored.
+        """
+        num, den = self.num_coeffs, self.den_coeffs
+        kn = _trailing_zeros(num) if np.any(num) else None
         if kn is None:
             return 0.0
-        kd = _trailing_zeros(self.den)
-        n0 = self.num[self.num.size - 1 - kn]
-        d0 = self.den[self.den.size - 1 - kd]
+        kd = _trailing_zeros(den)
+        n0 = num[num.size - 1 - kn]
+        d0 = den[den.size - 1 - kd]
         if kd > kn:
             return math.copysign(math.inf, n0 * d0)
         if kn > kd:
@@ -378,28 +483,30 @@ class TransferFunction:
         return float(n0 / d0)
 
     def poles(self) -> np.ndarray:
+        """Roots of the denominator (``numpy.roots``), rad/s."""
         cache = self.__dict__.get("_poles")
         if cache is None:                      # immutable coefficients: compute once
-            cache = np.roots(self.den)
+            cache = np.roots(self.den_coeffs)
             cache.flags.writeable = False
-            object.__setattr__(self, "_poles", cache)
+            self._poles = cache
         return cache.copy()
 
     def zeros(self) -> np.ndarray:
-        if not np.any(self.num):
+        """Roots of the numerator (``numpy.roots``), rad/s; empty for the zero function."""
+        if not np.any(self.num_coeffs):
             return np.array([], dtype=complex)
         cache = self.__dict__.get("_zeros")
         if cache is None:
-            cache = np.roots(self.num)
+            cache = np.roots(self.num_coeffs)
             cache.flags.writeable = False
-            object.__setattr__(self, "_zeros", cache)
+            self._zeros = cache
         return cache.copy()
 
     def isclose(self, other: TransferFunction, rtol: float = 1e-9, atol: float = 0.0) -> bool:
         """Compare as rational functions (cross-multiplied coefficients, scale-free)."""
         other = _as_tf(other)
-        lhs = np.convolve(self.num, other.den)
-        rhs = np.convolve(other.num, self.den)
+        lhs = np.convolve(self.num_coeffs, other.den_coeffs)
+        rhs = np.convolve(other.num_coeffs, self.den_coeffs)
         n = max(lhs.size, rhs.size)
         lhs = np.pad(lhs, (n - lhs.size, 0))
         rhs = np.pad(rhs, (n - rhs.size, 0))
@@ -407,85 +514,133 @@ class TransferFunction:
         return bool(np.all(np.abs(lhs - rhs) <= atol + rtol * scale))
 
     # ----------------------------------------------------------------- algebra
-    def __mul__(self, other):
+    def _operand(self, other) -> TransferFunction | None:
+        """``other`` as a hydroqft TransferFunction when SISO polynomial algebra applies."""
         if isinstance(other, TransferFunction):
-            return TransferFunction(
-                np.convolve(self.num, other.num), np.convolve(self.den, other.den)
-            )
+            return other
         if _is_real_scalar(other):
-            return TransferFunction(self.num * float(other), self.den)
-        return NotImplemented
+            return TransferFunction([float(other)], [1.0])
+        if (isinstance(other, control.TransferFunction) and other.issiso()
+                and _is_continuous(other)):
+            return TransferFunction(other.num_array[0, 0], other.den_array[0, 0])
+        return None
+
+    def __mul__(self, other):
+        if _is_real_scalar(other):
+            return TransferFunction(self.num_coeffs * float(other), self.den_coeffs)
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__mul__(other))
+        return TransferFunction(np.convolve(self.num_coeffs, o.num_coeffs),
+                                np.convolve(self.den_coeffs, o.den_coeffs))
 
     def __rmul__(self, other):
         if _is_real_scalar(other):
-            return TransferFunction(self.num * float(other), self.den)
-        return NotImplemented
+            return TransferFunction(self.num_coeffs * float(other), self.den_coeffs)
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__rmul__(other))
+        return o * self
 
     def __truediv__(self, other):
-        if isinstance(other, TransferFunction):
-            if not np.any(other.num):
-                raise ZeroDivisionError("division by a zero transfer function")
-            return TransferFunction(
-                np.convolve(self.num, other.den), np.convolve(self.den, other.num)
-            )
         if _is_real_scalar(other):
             if other == 0:
                 raise ZeroDivisionError("division of a transfer function by zero")
-            return TransferFunction(self.num / float(other), self.den)
-        return NotImplemented
+            return TransferFunction(self.num_coeffs / float(other), self.den_coeffs)
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__truediv__(other))
+        if not np.any(o.num_coeffs):
+            raise ZeroDivisionError("division by a zero transfer function")
+        return TransferFunction(np.convolve(self.num_coeffs, o.den_coeffs),
+                                np.convolve(self.den_coeffs, o.num_coeffs))
 
     def __rtruediv__(self, other):
-        if _is_real_scalar(other):
-            return _as_tf(other) / self
-        return NotImplemented
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__rtruediv__(other))
+        return o / self
 
     def __add__(self, other):
-        if isinstance(other, TransferFunction) or _is_real_scalar(other):
-            o = _as_tf(other)
-            return TransferFunction(
-                np.polyadd(np.convolve(self.num, o.den), np.convolve(o.num, self.den)),
-                np.convolve(self.den, o.den),
-            )
-        return NotImplemented
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__add__(other))
+        return TransferFunction(
+            np.polyadd(np.convolve(self.num_coeffs, o.den_coeffs),
+                       np.convolve(o.num_coeffs, self.den_coeffs)),
+            np.convolve(self.den_coeffs, o.den_coeffs),
+        )
 
     __radd__ = __add__
 
     def __neg__(self):
-        return TransferFunction(-self.num, self.den)
+        return TransferFunction(-self.num_coeffs, self.den_coeffs)
 
     def __sub__(self, other):
-        if isinstance(other, TransferFunction) or _is_real_scalar(other):
-            return self + (-_as_tf(other))
-        return NotImplemented
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__sub__(other))
+        return self + (-o)
 
     def __rsub__(self, other):
-        if _is_real_scalar(other):
-            return _as_tf(other) + (-self)
-        return NotImplemented
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().__rsub__(other))
+        return o + (-self)
 
-    def feedback(self, other=1, sign: int = -1) -> TransferFunction:
-        """Closed loop ``self / (1 - sign*self*other)``; default negative feedback
-        ``self / (1 + self*other)``.  Computed on polynomials (no cancellation)."""
-        o = _as_tf(other)
+    def feedback(self, other=1, sign: int = -1):
+        """Closed loop ``self / (1 - sign*self*other)``.
+
+        Parameters
+        ----------
+        other : TransferFunction, python-control system or float, optional
+            Feedback path (default 1, unity feedback).
+        sign : {-1, +1}, optional
+            -1 (default) for negative feedback ``self / (1 + self*other)``.
+
+        Returns
+        -------
+        TransferFunction
+            Computed on the polynomials (no cancellation); a python-control
+            state-space ``other`` gives python-control's result.
+        """
+        o = self._operand(other)
+        if o is None:
+            return self._wrap(super().feedback(other, sign))
         if sign not in (-1, 1):
             raise ValueError(f"sign must be -1 or +1, got {sign!r}")
-        num = np.convolve(self.num, o.den)
-        den = np.polysub(np.convolve(self.den, o.den), sign * np.convolve(self.num, o.num))
+        num = np.convolve(self.num_coeffs, o.den_coeffs)
+        den = np.polysub(np.convolve(self.den_coeffs, o.den_coeffs),
+                         sign * np.convolve(self.num_coeffs, o.num_coeffs))
         if not np.any(den):
             raise ValueError("closed loop is ill-posed (1 + L(s) is identically zero)")
         return TransferFunction(num, den)
 
     # ----------------------------------------------------------------- time response
-    def step(self, t) -> np.ndarray:
-        """Unit-step response (step applied at ``t = 0``) sampled at times ``t``.
+    def step(self, t: ArrayLike) -> np.ndarray:
+        """Unit-step response (step applied at ``t = 0``).
 
-        ``t`` must be 1-D, finite and non-decreasing; samples with ``t < 0`` are 0.
         Uniformly spaced grids use ``scipy.signal.lsim`` (exact zero-order-hold
-        propagation, which is exact for a step); other grids are propagated with
-        the same matrix-exponential formula per interval.  Improper transfer
-        functions raise ``ValueError``.
+        propagation, which is exact for a step; on a grid starting at 0 the result
+        equals ``scipy.signal.step`` bit for bit); other grids are propagated with
+        :func:`hydroqft.lti.zoh_matrices` per interval.
+
+        Parameters
+        ----------
+        t : array_like, s
+            1-D, finite, non-decreasing sample times; samples with ``t < 0`` are 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            Step response at ``t`` (a scalar for a scalar ``t``).
+
+        Raises
+        ------
+        ValueError
+            For a bad ``t`` or an improper transfer function.
         """
-        from scipy import linalg, signal
+        from scipy import signal
 
         t = np.asarray(t, dtype=float)
         scalar = t.ndim == 0
@@ -498,22 +653,20 @@ class TransferFunction:
             raise ValueError("t must be non-decreasing")
         if not self.is_proper:
             raise ValueError("step response of an improper transfer function is not defined")
+        num, den = self.num_coeffs, self.den_coeffs
         y = np.zeros(t.size)
         pos = t >= 0
         tp = t[pos]
         if tp.size:
-            if self.den_degree == 0 or not np.any(self.num):
-                y[pos] = self.num[-1] / self.den[-1] if self.den_degree == 0 else 0.0
+            if self.den_degree == 0 or not np.any(num):
+                y[pos] = num[-1] / den[-1] if self.den_degree == 0 else 0.0
             else:
-                A, B, C, D = signal.tf2ss(self.num, self.den)
+                A, B, C, D = signal.tf2ss(num, den)
                 n = A.shape[0]
 
-                def phi(h: float):
-                    M = np.zeros((n + 1, n + 1))
-                    M[:n, :n] = A * h
-                    M[:n, n:] = B * h
-                    E = linalg.expm(M)
-                    return E[:n, :n], E[:n, n]
+                def phi(h: float) -> tuple[np.ndarray, np.ndarray]:
+                    Ad, Bd = zoh_matrices(A, B, h)
+                    return Ad, Bd[:, 0]
 
                 x0 = phi(tp[0])[1] if tp[0] > 0 else np.zeros(n)
                 d = np.diff(tp)
@@ -536,17 +689,18 @@ class TransferFunction:
         return y[0] if scalar else y
 
     # ----------------------------------------------------------------- conversions
-    def to_control(self):
-        """Return an equivalent continuous ``control.TransferFunction``."""
-        import control
+    def to_control(self) -> control.TransferFunction:
+        """A plain ``control.TransferFunction`` copy (same coefficients).
 
-        return control.tf(self.num, self.den)
+        Not needed to call python-control, which accepts a hydroqft
+        ``TransferFunction`` directly; useful to hand the system to code that
+        must not depend on hydroqft (e.g. pickles read elsewhere).
+        """
+        return control.tf(self.num_coeffs, self.den_coeffs)
 
     @classmethod
     def from_control(cls, sys) -> TransferFunction:
         """Build from a continuous SISO ``control.TransferFunction`` (or ``StateSpace``)."""
-        import control
-
         sys = _siso_control_tf(sys)
         if sys.dt is not None and not control.isctime(sys, strict=True):
             raise ValueError("system is discrete-time; use DiscreteTransferFunction.from_control")
@@ -569,12 +723,12 @@ class TransferFunction:
           polynomial.  ``complex_*`` only holds pairs with ``|zeta| < 1``.
         * Corners are sorted by ``|z|``; complex pairs by ``wn``.
         """
-        if not np.any(self.num):
+        if not np.any(self.num_coeffs):
             return NormalizedForm(gain=0.0)
-        kn = _trailing_zeros(self.num)
-        kd = _trailing_zeros(self.den)
-        num = self.num[: self.num.size - kn]
-        den = self.den[: self.den.size - kd]
+        kn = _trailing_zeros(self.num_coeffs)
+        kd = _trailing_zeros(self.den_coeffs)
+        num = self.num_coeffs[: self.num_coeffs.size - kn]
+        den = self.den_coeffs[: self.den_coeffs.size - kd]
         gain = float(num[-1] / den[-1])
         zr, zc = _split_roots(np.roots(num) if num.size > 1 else np.array([]), cluster_rtol)
         pr, pc = _split_roots(np.roots(den) if den.size > 1 else np.array([]), cluster_rtol)
@@ -591,11 +745,12 @@ class TransferFunction:
     def __str__(self) -> str:
         return str(self.to_normalized())
 
+    def __repr__(self) -> str:
+        return f"TransferFunction(num={self.num_coeffs!r}, den={self.den_coeffs!r})"
+
 
 def _siso_control_tf(sys):
     """A python-control SISO TransferFunction from a TransferFunction or StateSpace."""
-    import control
-
     if isinstance(sys, control.StateSpace):
         sys = control.ss2tf(sys)
     if not isinstance(sys, control.TransferFunction):
@@ -613,24 +768,48 @@ def _as_tf(x) -> TransferFunction:
     raise TypeError(f"cannot interpret {type(x).__name__} as a TransferFunction")
 
 
-def _is_control_system(x) -> bool:
-    mod = type(x).__module__ or ""
-    return mod.startswith("control") and hasattr(x, "ninputs")
+def is_control_system(x: object) -> bool:
+    """True when ``x`` is a python-control system (a hydroqft :class:`TransferFunction` too).
+
+    Parameters
+    ----------
+    x : object
+        Anything.
+
+    Returns
+    -------
+    bool
+        ``isinstance(x, control.InputOutputSystem)``.
+    """
+    return isinstance(x, control.InputOutputSystem)
 
 
-def as_transfer_function(x, what: str = "system") -> TransferFunction:
+def as_transfer_function(x: object, what: str = "system") -> TransferFunction:
     """``x`` as a hydroqft :class:`TransferFunction`.
 
-    Accepts a :class:`TransferFunction`, a continuous SISO python-control
-    ``TransferFunction`` or ``StateSpace`` (converted with :meth:`TransferFunction.from_control`)
-    or a real number (a static gain).  Anything else raises
-    :class:`~hydroqft.errors.HydroqftError` naming ``what``.
+    Parameters
+    ----------
+    x : TransferFunction, control.TransferFunction, control.StateSpace or float
+        A hydroqft transfer function (returned as it is), a continuous SISO
+        python-control ``TransferFunction`` or ``StateSpace`` (converted with
+        :meth:`TransferFunction.from_control`) or a real number (a static gain).
+    what : str, optional
+        Name of the argument, used in the error message.
+
+    Returns
+    -------
+    TransferFunction
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        For anything else (naming ``what``).
     """
     from hydroqft.errors import HydroqftError
 
     if isinstance(x, TransferFunction):
         return x
-    if _is_control_system(x):
+    if is_control_system(x):
         try:
             return TransferFunction.from_control(x)
         except (TypeError, ValueError) as exc:

@@ -114,7 +114,8 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
     """Closed-loop poles of ``1 + P0 G``: roots of ``den_P den_G + num_P num_G``."""
     P0 = _as_tf(P0, "P0")
     G = _as_tf(G, "G")
-    char = np.polyadd(np.convolve(P0.den, G.den), np.convolve(P0.num, G.num))
+    char = np.polyadd(np.convolve(P0.den_coeffs, G.den_coeffs),
+                      np.convolve(P0.num_coeffs, G.num_coeffs))
     nz = np.flatnonzero(char)
     if nz.size == 0:
         raise HydroqftError("characteristic polynomial 1 + P G is identically zero")
@@ -456,13 +457,16 @@ def family_step_responses(family_tfs, G: TransferFunction, F: TransferFunction |
         L = P * G
         T = L.feedback(1)
         ref[k] = (F * T).step(t)
-        char = np.polyadd(L.den, L.num)  # den_P den_G + num_P num_G
-        if P2.den.size == P.den.size and np.allclose(P2.den * P.den[0], P.den * P2.den[0],
-                                                    rtol=1e-12, atol=0.0):
+        char = np.polyadd(L.den_coeffs, L.num_coeffs)  # den_P den_G + num_P num_G
+        if P2.den_coeffs.size == P.den_coeffs.size and np.allclose(
+                P2.den_coeffs * P.den_coeffs[0], P.den_coeffs * P2.den_coeffs[0],
+                rtol=1e-12, atol=0.0):
             # P2 shares P's denominator: P2/(1+L) = num_P2 den_G / char (no cancelled poles)
-            Td = TransferFunction(np.polymul(P2.num, G.den) * (P.den[0] / P2.den[0]), char)
+            Td = TransferFunction(np.polymul(P2.num_coeffs, G.den_coeffs)
+                                  * (P.den_coeffs[0] / P2.den_coeffs[0]), char)
         else:
-            Td = TransferFunction(np.polymul(P2.num, L.den), np.polymul(P2.den, char))
+            Td = TransferFunction(np.polymul(P2.num_coeffs, L.den_coeffs),
+                                  np.polymul(P2.den_coeffs, char))
         dist[k] = Td.step(t)
     return FamilyStepResponses(t, ref, dist)
 

@@ -491,7 +491,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     (default: the design file's); as in :func:`load_design`, every plant is paired with
     every disturbance plant.
     """
-    from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+    from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
     d = _as_design(design)
     if isinstance(plants, PlantFamily):
@@ -501,7 +501,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     if not plants:
         raise HydroqftError("with_family: plants must be a non-empty list of transfer "
                             "functions")
-    if _is_control_system(nominal):
+    if is_control_system(nominal):
         nominal = as_transfer_function(nominal, "with_family: nominal")
     if disturbance is not None:
         disturbance = [as_transfer_function(t, f"with_family: disturbance plant {k}")
@@ -535,7 +535,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
 def _tf_json(tf: TransferFunction | None):
     if tf is None:
         return None
-    return {"num": [float(v) for v in tf.num], "den": [float(v) for v in tf.den],
+    return {"num": [float(v) for v in tf.num_coeffs], "den": [float(v) for v in tf.den_coeffs],
             "normalized": str(tf)}
 
 

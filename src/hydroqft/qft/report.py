@@ -170,7 +170,7 @@ def write_outputs(problem: Design | str | os.PathLike, result: dict, out_dir,
                                                     title=f"{d.name}: plant templates")}
             tfs = d.family.transfer_functions
             if tfs is not None:       # Bode plot of the distinct plants (Figs. 4.1, 4.14)
-                uniq = list({(tuple(t.num), tuple(t.den)): t for t in tfs}.values())
+                uniq = list({(tuple(t.num_coeffs), tuple(t.den_coeffs)): t for t in tfs}.values())
                 figs["family_bode.png"] = bode_family(
                     uniq, f"{d.name}: plant family", np.geomspace(1e-2, 1e3, 400))
             for tag in ("thesis", "hydroqft"):

@@ -20,12 +20,12 @@ __all__ = ["ControlEffort", "InputDisturbance", "RobustStability", "SensorNoise"
 
 
 def _check_weight(w, name: str):
-    from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+    from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
-    if _is_control_system(w):
+    if is_control_system(w):
         w = as_transfer_function(w, name)
     if isinstance(w, TransferFunction):
-        if not np.any(w.num):
+        if not np.any(w.num_coeffs):
             raise HydroqftError(f"{name} transfer function is identically zero; give a "
                                 "positive weight")
         return w

@@ -144,11 +144,11 @@ class PlantFamily:
 
     def __init__(self, *, tfs=None, data_omega=None, data_resp=None, params=None,
                  nominal=0, refinement=None):
-        from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+        from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
         if tfs is not None:
             tfs = [as_transfer_function(t, f"plant {k}") for k, t in enumerate(tfs)]
-        if _is_control_system(nominal):
+        if is_control_system(nominal):
             nominal = as_transfer_function(nominal, "nominal")
         self._tfs = tfs
         self._data_omega = data_omega
@@ -179,11 +179,11 @@ class PlantFamily:
     def from_transfer_functions(cls, tfs: Sequence[TransferFunction], nominal=0):
         """Family of the given plants (hydroqft or python-control transfer functions);
         ``nominal``: an index or a transfer function."""
-        from hydroqft.lti.transfer import _is_control_system, as_transfer_function
+        from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
         tfs = [as_transfer_function(tf, f"plant {k}") if not isinstance(tf, (int, float))
                else _not_a_plant(k, tf) for k, tf in enumerate(list(tfs))]
-        if _is_control_system(nominal):
+        if is_control_system(nominal):
             nominal = as_transfer_function(nominal, "nominal")
         return cls(tfs=tfs, nominal=nominal)
 

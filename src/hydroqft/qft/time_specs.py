@@ -28,7 +28,7 @@ def _step(tf: TransferFunction, t_end: float, n: int = 20001):
     from scipy import signal
 
     t = np.linspace(0.0, t_end, n)
-    _, y = signal.step((tf.num, tf.den), T=t)
+    _, y = signal.step((tf.num_coeffs, tf.den_coeffs), T=t)
     return t, y
 
 

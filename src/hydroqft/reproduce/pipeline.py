@@ -338,8 +338,8 @@ def _step_qft(ctx: _Ctx) -> dict[str, Any]:
         else:
             skipped.append({"item": "force_linear", "reason": "design file force_linear is "
                             "not shipped in hydroqft/qft/data"})
-        controllers = {m: {k: (None if v is None else {"num": list(map(float, v.num)),
-                                                         "den": list(map(float, v.den)),
+        controllers = {m: {k: (None if v is None else {"num": list(map(float, v.num_coeffs)),
+                                                         "den": list(map(float, v.den_coeffs)),
                                                          "normalized": str(v)})
                            for k, v in c.items()} for m, c in ctx.controllers.items()}
         atomic_write_json(tmp / "controllers.json", controllers)
