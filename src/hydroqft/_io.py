@@ -1,4 +1,4 @@
-"""Atomic file output.
+"""Atomic file output and the JSON sanitizer.
 
 Every file hydroqft writes goes through these helpers, so that an interrupted
 or failing command never leaves a half-written file behind: data is written to
@@ -17,7 +17,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +31,7 @@ __all__ = [
     "atomic_write_csv",
     "atomic_write_json",
     "atomic_write_text",
+    "json_ready",
     "staged_directory",
 ]
 
@@ -111,31 +112,59 @@ def atomic_write_text(path: StrPath, text: str, encoding: str = "utf-8") -> None
     atomic_write_bytes(path, text.encode(encoding))
 
 
-def _to_jsonable(obj: Any) -> Any:
-    """Recursively convert numpy values, paths and dataclasses; non-finite floats -> None."""
-    if isinstance(obj, np.ndarray):
-        return _to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _to_jsonable(obj.item())
-    if isinstance(obj, float):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {_to_jsonable(k): _to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_to_jsonable(v) for v in obj]
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _to_jsonable(dataclasses.asdict(obj))
-    return obj  # str, int, bool, None, or something json will reject with TypeError
+def json_ready(obj: Any, *, drop_keys: Collection[str] = ()) -> Any:
+    """A strict-JSON copy of ``obj``: the one sanitizer every JSON output goes through.
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists and tuples of numbers, strings, numpy scalars and
+        arrays, paths and dataclass instances.
+    drop_keys : collection of str, optional
+        Mapping keys left out at every level (e.g. wall-clock timings).
+
+    Returns
+    -------
+    object
+        Dicts with ``str`` keys, lists (from tuples and arrays), numpy scalars
+        as Python numbers, complex numbers as ``[real, imag]``, paths as
+        strings, dataclasses as dicts and NaN/inf as ``None``; anything else
+        (str, int, bool, None, or an object :func:`json.dumps` rejects) as it is.
+
+    Examples
+    --------
+    >>> json_ready({"a": np.float64("nan"), 2: (np.arange(2), 1j), "t": 3}, drop_keys={"t"})
+    {'a': None, '2': [[0, 1], [0.0, 1.0]]}
+    """
+    def clean(x: Any) -> Any:
+        if isinstance(x, dict):
+            return {k if isinstance(k, str) else str(k): clean(v)
+                    for k, v in x.items() if k not in drop_keys}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        if isinstance(x, complex | np.complexfloating):
+            return [clean(float(x.real)), clean(float(x.imag))]
+        if isinstance(x, os.PathLike):
+            return os.fspath(x)
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            return clean(dataclasses.asdict(x))
+        if not isinstance(x, str) and hasattr(x, "item"):
+            x = x.item()
+        if isinstance(x, float):
+            return float(x) if math.isfinite(x) else None
+        return x
+
+    return clean(obj)
 
 
 def atomic_write_json(path: StrPath, obj: Any, *, indent: int = 2, sort_keys: bool = False) -> None:
     """Serialise `obj` as JSON and write it to `path` atomically.
 
-    numpy scalars and arrays, :class:`os.PathLike` objects and dataclass
-    instances are converted to plain JSON values; NaN and infinities become
-    ``null`` so that the output is strict JSON.  The document is fully
+    ``obj`` goes through :func:`json_ready` (numpy values, paths, dataclasses
+    and complex numbers to plain JSON values; NaN and infinities become
+    ``null``) so that the output is strict JSON.  The document is fully
     serialised before anything is written, so an unserialisable object raises
     :class:`TypeError` and leaves `path` untouched.
 
@@ -150,7 +179,7 @@ def atomic_write_json(path: StrPath, obj: Any, *, indent: int = 2, sort_keys: bo
     sort_keys : bool, default False
         Sort mapping keys.
     """
-    text = json.dumps(_to_jsonable(obj), indent=indent, sort_keys=sort_keys, allow_nan=False)
+    text = json.dumps(json_ready(obj), indent=indent, sort_keys=sort_keys, allow_nan=False)
     atomic_write_text(path, text + "\n")
 
 

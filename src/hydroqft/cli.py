@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from collections.abc import Sequence
@@ -55,16 +54,10 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
 
 
 def _clean(obj: Any) -> Any:
-    """JSON-safe copy: NaN/inf -> None, numpy scalars -> float."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, str):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    """JSON-safe copy (:func:`hydroqft._io.json_ready`, imported on use)."""
+    from ._io import json_ready
+
+    return json_ready(obj)
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:

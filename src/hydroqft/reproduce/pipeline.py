@@ -20,7 +20,6 @@ whatever happened, with what exists.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -30,7 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from .._io import (
+    atomic_write_bytes,
+    atomic_write_csv,
+    atomic_write_json,
+    json_ready,
+    staged_directory,
+)
 from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 
@@ -109,21 +114,8 @@ class _Ctx:
 
 
 def _clean(obj: Any) -> Any:
-    """JSON-safe: numpy -> python, NaN/inf -> None, tuples -> lists, drop wall times."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items() if k not in ("wall_time_s",
-                                                                       "wall_time")}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, complex):
-        return [_clean(obj.real), _clean(obj.imag)]
-    if hasattr(obj, "item") and not isinstance(obj, str):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    """JSON-safe copy without wall-clock timings (reproducible files)."""
+    return json_ready(obj, drop_keys=("wall_time_s", "wall_time"))
 
 
 def _one_line(exc: BaseException) -> str:

@@ -3,23 +3,14 @@
 from __future__ import annotations
 
 import io
-import math
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_bytes, atomic_write_json
+from .._io import atomic_write_bytes, atomic_write_json, json_ready
 from .runner import DEFAULT_CHUNK_SIZE, _sweep, summarize
 from .spec import PassSpec
 
 __all__ = ["sweep_main"]
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    return obj
 
 
 def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: int | None = 0,
@@ -58,9 +49,9 @@ def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: in
                 atomic_write_bytes(out / name, buf.getvalue())
                 files.append(str(out / name))
         files.append(str(out / "summary.json"))
-    payload = _clean({**summary, "files": files, "wall_time_s": outcome.wall_time_s,
-                      "computed_chunks": outcome.computed_chunks,
-                      "resumed_chunks": outcome.resumed_chunks})
+    payload = json_ready({**summary, "files": files, "wall_time_s": outcome.wall_time_s,
+                          "computed_chunks": outcome.computed_chunks,
+                          "resumed_chunks": outcome.resumed_chunks})
     if out is not None:
         atomic_write_json(out / "summary.json", payload)
     return 0, payload
