@@ -244,8 +244,8 @@ def _connect(scheduler: Any) -> Any:
     try:
         from distributed import Client
     except ImportError:
-        raise HydroqftError("a dask scheduler needs the 'distributed' package "
-                            "(pip install dask distributed)") from None
+        raise HydroqftError("a dask scheduler needs dask: pip install 'hydroqft[dask]'"
+                            ) from None
     if isinstance(scheduler, Client):
         return scheduler
     try:
@@ -441,7 +441,8 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
     scheduler : str or distributed.Client, optional
         Address of a dask.distributed scheduler (``"tcp://host:port"``); an
         unreachable one raises :class:`HydroqftError` within a few seconds, before
-        anything is written.
+        anything is written.  Needs the dask extra (``pip install 'hydroqft[dask]'``);
+        without it, a one-line :class:`HydroqftError` says so.
     out_dir : path, optional
         Stream chunks to ``out_dir/chunk-NNNNN.parquet`` (each written atomically),
         then write ``results.parquet``.
