@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
+from pathlib import Path
 
 import control
 import matplotlib
@@ -247,3 +249,14 @@ def test_hold_helpers_refuse_bad_shapes():
         zoh_matrices([[1.0]], [[1.0], [2.0]], 0.1)
     with pytest.raises(ValueError, match=">= 0"):
         foh_matrices([[1.0]], [[1.0]], -0.1)
+
+
+def test_docs_lti_examples_run():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "lti.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 2
+    for block in blocks:
+        namespace: dict = {}
+        exec(block, namespace)  # noqa: S102 - the documentation's own examples
+    assert isinstance(namespace["Ad"], np.ndarray)
+    matplotlib.pyplot.close("all")
