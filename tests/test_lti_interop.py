@@ -131,8 +131,10 @@ def test_algebra_both_ways_with_control_objects():
     # discrete python-control systems do not mix with a continuous one
     with pytest.raises(ValueError):
         G * control.tf([1.0], [1.0, -0.5], 0.01)
-    # powers come back as hydroqft transfer functions
+    # powers and minimal realizations come back as hydroqft transfer functions
     assert isinstance(G**2, TransferFunction) and (G**2).isclose(G * G)
+    m = control.minreal(G * TransferFunction([1.0, 7.0], [1.0, 7.0]), verbose=False)
+    assert isinstance(m, TransferFunction) and m.isclose(G, rtol=1e-9)
 
 
 def test_margins_ss_and_c2d_of_python_control_accept_it():

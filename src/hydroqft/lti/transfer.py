@@ -616,6 +616,21 @@ class TransferFunction(control.TransferFunction):
             raise ValueError("closed loop is ill-posed (1 + L(s) is identically zero)")
         return TransferFunction(num, den)
 
+    def minreal(self, tol: float | None = None) -> TransferFunction:
+        """python-control's pole-zero cancellation (``control.minreal``), as a hydroqft
+        transfer function.
+
+        Parameters
+        ----------
+        tol : float, optional
+            Cancellation tolerance (python-control's default when ``None``).
+
+        Returns
+        -------
+        TransferFunction
+        """
+        return self._wrap(super().minreal(tol))
+
     # ----------------------------------------------------------------- time response
     def step(self, t: ArrayLike) -> np.ndarray:
         """Unit-step response (step applied at ``t = 0``).
