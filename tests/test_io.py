@@ -16,6 +16,7 @@ from hydroqft._io import (
     atomic_write_csv,
     atomic_write_json,
     atomic_write_text,
+    json_ready,
     staged_directory,
 )
 
@@ -105,6 +106,36 @@ def test_json_numpy_and_nan(tmp_path: Path) -> None:
         "g": {"x": 1.0, "y": 0.5},
         "7": "numpy key",
     }
+
+
+def test_json_ready_is_the_one_sanitizer() -> None:
+    obj = {
+        "nan": np.float32("nan"), "inf": -np.inf, "f32": np.float32(0.1),
+        "nested": [(1, np.int8(2)), {"x": np.array([np.nan, 1.0])}],
+        "z": np.complex128(1 - 2j), "zs": np.array([1j, np.inf]),
+        3: "int key", 2.5: "float key", "scalar": np.array(4.0),
+        "wall_time_s": 0.1, "keep": {"wall_time": 2, "v": 1},
+    }
+    out = json_ready(obj, drop_keys=("wall_time_s", "wall_time"))
+    assert out == {
+        "nan": None, "inf": None, "f32": float(np.float32(0.1)),
+        "nested": [[1, 2], {"x": [None, 1.0]}],
+        "z": [1.0, -2.0], "zs": [[0.0, 1.0], [None, 0.0]],
+        "3": "int key", "2.5": "float key", "scalar": 4.0,
+        "keep": {"v": 1},
+    }
+    assert type(out["nested"][0][1]) is int and type(out["f32"]) is float
+    # strict JSON, and what atomic_write_json writes
+    text = json.dumps(out, allow_nan=False)
+    assert "NaN" not in text
+    assert json_ready(obj)["wall_time_s"] == 0.1     # nothing dropped by default
+    assert json_ready("text") == "text" and json_ready(None) is None
+
+
+def test_json_writer_output_bytes(tmp_path: Path) -> None:
+    target = tmp_path / "b.json"
+    atomic_write_json(target, {"a": (np.float64(0.5), float("nan")), 1: np.int64(2)})
+    assert target.read_bytes() == b'{\n  "a": [\n    0.5,\n    null\n  ],\n  "1": 2\n}\n'
 
 
 def test_json_unserializable_leaves_previous_content(tmp_path: Path) -> None:
