@@ -25,7 +25,8 @@ def fig420():
 def _step(tf, t):
     """Step response by scipy's LTI simulation (an independent reference for hydroqft's
     TransferFunction.step)."""
-    _, y = signal.step(signal.lti(np.asarray(tf.num, float), np.asarray(tf.den, float)), T=t)
+    lti = signal.lti(np.asarray(tf.num_coeffs, float), np.asarray(tf.den_coeffs, float))
+    _, y = signal.step(lti, T=t)
     return y
 
 

@@ -82,8 +82,8 @@ def test_design_position_is_verified():
     # the report is the dense-grid verification of the returned G, F
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
-    np.testing.assert_array_equal(result.controller.num, G.num)
-    np.testing.assert_array_equal(result.prefilter.den, F.den)
+    np.testing.assert_array_equal(result.controller.num_coeffs, G.num_coeffs)
+    np.testing.assert_array_equal(result.prefilter.den_coeffs, F.den_coeffs)
     res = verify(d.family, G, F, d.specs)
     assert res.satisfied == r["satisfied"] == result.satisfied
     assert [c["worst_margin_db"] for c in res.to_json()["specs"]] == pytest.approx(

@@ -49,7 +49,7 @@ USER = BandLimitedT(peak=1.3, bandwidth=8.0)
 
 def _freq(tf: TransferFunction, w: np.ndarray) -> np.ndarray:
     s = 1j * w
-    return np.polyval(tf.num, s) / np.polyval(tf.den, s)
+    return np.polyval(tf.num_coeffs, s) / np.polyval(tf.den_coeffs, s)
 
 
 def _worst_user_margin_db(G: TransferFunction, w: np.ndarray) -> float:

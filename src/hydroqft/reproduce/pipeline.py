@@ -29,7 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from .._io import (
+    atomic_write_bytes,
+    atomic_write_csv,
+    atomic_write_json,
+    staged_directory,
+)
 from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 from .steps import (

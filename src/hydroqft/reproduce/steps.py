@@ -17,12 +17,11 @@ return.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from .._io import json_ready
 
 if TYPE_CHECKING:
     from ..ident.equivalent import FamilyResult
@@ -36,22 +35,9 @@ __all__ = ["CExport", "ContactStep", "ControllerCoefficients", "FamiliesStep", "
 
 
 def summary_json_safe(obj: Any) -> Any:
-    """JSON-safe copy for the summary: numpy -> python, NaN/inf -> None, tuples -> lists,
-    complex -> [re, im], wall times (``wall_time_s``, ``wall_time``) dropped."""
-    if isinstance(obj, dict):
-        return {str(k): summary_json_safe(v) for k, v in obj.items()
-                if k not in ("wall_time_s", "wall_time")}
-    if isinstance(obj, list | tuple):
-        return [summary_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return summary_json_safe(obj.tolist())
-    if isinstance(obj, complex):
-        return [summary_json_safe(obj.real), summary_json_safe(obj.imag)]
-    if hasattr(obj, "item") and not isinstance(obj, str):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    """:func:`hydroqft._io.json_ready` without wall-clock timings (``wall_time_s``,
+    ``wall_time``), so that the summary files are reproducible."""
+    return json_ready(obj, drop_keys=("wall_time_s", "wall_time"))
 
 
 # ------------------------------------------------------------------- run status
@@ -224,13 +210,6 @@ class QftDesigns:
         return out
 
 
-def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
-    if tf is None:
-        return None
-    return {"num": list(map(float, tf.num)), "den": list(map(float, tf.den)),
-            "normalized": str(tf)}
-
-
 @dataclass(frozen=True)
 class QftStep:
     """Step 2: the reports by design (``force``, ``position``, ``force_linear``), the
@@ -243,7 +222,8 @@ class QftStep:
     skipped: tuple[Mapping[str, Any], ...] = ()
 
     def controllers_json(self) -> dict[str, Any]:
-        return {m: {k: _tf_json(v) for k, v in c.items()} for m, c in self.controllers.items()}
+        return {m: {k: (None if v is None else v.to_json()) for k, v in c.items()}
+                for m, c in self.controllers.items()}
 
     def to_json(self) -> dict[str, Any]:
         return {"qft": {m: d.to_json() for m, d in self.designs.items()},

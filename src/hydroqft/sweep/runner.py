@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write_bytes, atomic_write_json
+from .._io import atomic_write_bytes, atomic_write_json, json_ready
 from ..errors import HydroqftError
 from .samplers import BoxLike, sample_box, sweep_box
 from .spec import PassSpec
@@ -270,8 +270,8 @@ def _connect(scheduler: Any) -> Any:
     try:
         from distributed import Client
     except ImportError:
-        raise HydroqftError("a dask scheduler needs the 'distributed' package "
-                            "(pip install dask distributed)") from None
+        raise HydroqftError("a dask scheduler needs dask: pip install 'hydroqft[dask]'"
+                            ) from None
     if isinstance(scheduler, Client):
         return scheduler
     try:
@@ -300,14 +300,6 @@ def _execute_dask(job: _Job, chunks: list[Chunk], client: Any, done: Done) -> No
 
 
 # ----------------------------------------------------------------- the sweep
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    return obj
-
-
 @dataclass(frozen=True)
 class SweepResult:
     """A finished sweep (what :func:`run_sweep` and :func:`run_samples` return).
@@ -350,7 +342,7 @@ class SweepResult:
     def to_json(self) -> dict[str, Any]:
         """:meth:`summary` plus ``files``, ``wall_time_s`` and the chunk counts, JSON-safe
         (NaN/inf as None): the payload of ``hydroqft sweep --json`` and ``summary.json``."""
-        return _clean({**self.summary(), "files": list(self.files),
+        return json_ready({**self.summary(), "files": list(self.files),
                        "wall_time_s": self.wall_time_s,
                        "computed_chunks": self.computed_chunks,
                        "resumed_chunks": self.resumed_chunks})
@@ -550,7 +542,8 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
     scheduler : str or distributed.Client, optional
         Address of a dask.distributed scheduler (``"tcp://host:port"``); an
         unreachable one raises :class:`HydroqftError` within a few seconds, before
-        anything is written.
+        anything is written.  Needs the dask extra (``pip install 'hydroqft[dask]'``);
+        without it, a one-line :class:`HydroqftError` says so.
     out_dir : path, optional
         Stream chunks to ``out_dir/chunk-NNNNN.parquet`` (each written atomically),
         then write ``results.parquet``.
