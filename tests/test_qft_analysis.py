@@ -165,7 +165,7 @@ def test_verify_matches_independent_dense_evaluation():
     js = json.loads(json.dumps(res.to_json()))
     assert set(js) == {"design", "source", "controller", "prefilter", "nominal_stable",
                        "family_stable", "satisfied", "ok", "specs"}
-    assert js["controller"]["num"] == list(G.num) and js["nominal_stable"] is None
+    assert js["controller"]["num"] == list(G.num_coeffs) and js["nominal_stable"] is None
     assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
     df = res.to_pandas()
     assert list(df["name"]) == res.names
