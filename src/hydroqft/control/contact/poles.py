@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import cont2discrete, tf2ss
+from scipy.signal import tf2ss
 
 from ...errors import HydroqftError
-from ...lti import TransferFunction, tustin, zoh_matrices
+from ...lti import TransferFunction, c2d, tustin, zoh_matrices
 
 __all__ = [
     "ContactModePoles",
@@ -173,12 +173,10 @@ def _check_fs(fs: float) -> float:
 
 def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """ZOH-sampled plant, (num, den) in descending powers of z, equal length."""
-    num, den, _ = cont2discrete((np.asarray(P.num_coeffs, float), np.asarray(P.den_coeffs, float)),
-                                1.0 / fs, method="zoh")
-    num = np.atleast_1d(np.squeeze(num))
-    den = np.atleast_1d(np.squeeze(den))
-    n = max(num.size, den.size)
-    return np.pad(num, (n - num.size, 0)), np.pad(den, (n - den.size, 0))
+    d = c2d(P, 1.0 / fs, method="zoh")
+    b, a = np.asarray(d.b, float), np.asarray(d.a, float)   # ascending powers of z^-1
+    n = max(b.size, a.size)
+    return np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
 
 
 def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
