@@ -16,6 +16,7 @@
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
     hydroqft qft design FILE [--out DIR] [--no-plot] [--json]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
+    hydroqft contact certify [--config RIG.toml] [--scenario NAME] [--no-bounce] [--json]
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
 TOML) prints one line on stderr and exits with code 2; nothing is written.
@@ -433,6 +434,35 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_contact_certify(args: argparse.Namespace) -> int:
+    from .control.certificate_report import certify_contact
+    from .params.actuator import ActuatorParameters
+
+    base = ActuatorParameters.from_toml(args.config) if args.config else None
+    cert = certify_contact(params=base, scenario=args.scenario, bounce=not args.no_bounce)
+    j = cert.to_json()
+    if args.json:
+        print(json.dumps(_clean(j), indent=2))
+        return 0
+    for name in ("position", "force"):
+        m = j["modes"][name]
+        common = (f"common P, rho = {m['common']['rho']:.5f}" if m["common"]["feasible"]
+                  else "no common P (per-member P only)")
+        print(f"{name}: {m['n_members']} members, max |z| = {m['max_spectral_radius']:.5f}, "
+              f"{common}, decay {m['decay_rate']:.3g} 1/s")
+    for name, d in j["dwell"].items():
+        print(f"dwell ({name}): {d['dwell_samples']} samples in force mode "
+              f"(symmetric {d['symmetric_dwell_samples']})")
+    c = j["configured"]
+    print(f"{c['scenario']} ({c['switch']}): configured {c['configured_samples']} samples -> "
+          f"{'covered' if c['covered'] else 'NOT covered'}")
+    for label, evs in j["transition"].items():
+        for e in evs:
+            print(f"  {label} t={e['time']:.3f} s: Filippov {e['filippov_unique']}, "
+                  f"nu = {e['nu']:.4g}, hull < 0: {e['hull_negative']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
@@ -551,6 +581,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hysteresis", default="20 N", help="switch-back hysteresis")
     p.add_argument("--bumpless", action="store_true", help="bumpless switching")
     p.set_defaults(func=cmd_export_c)
+    p = sub.add_parser("contact", help="contact task: stability certificate (Sec. 6.2.3)")
+    csub = p.add_subparsers(dest="contact_command", parser_class=_Parser, required=True)
+    q = csub.add_parser("certify", help="Lyapunov certificates per mode, transition checks, "
+                        "dwell time for any contact sequence")
+    q.add_argument("--config", help="TOML file of actuator parameters (your rig)")
+    q.add_argument("--scenario", default="table6.1", help="contact scenario whose switching "
+                   "and contact events are checked (default table6.1)")
+    q.add_argument("--no-bounce", action="store_true", help="skip the bouncing validation")
+    q.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    q.set_defaults(func=cmd_contact_certify)
     return parser
 
 

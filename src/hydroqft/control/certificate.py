@@ -153,12 +153,11 @@ def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     Bc[-1] = 1.0
     Cc = np.zeros(n)
     Cc[: num.size] = num[::-1]
-    O = np.vstack([Cc @ np.linalg.matrix_power(Ac, i) for i in range(n)])
-    if np.linalg.cond(O) > 1e12:
+    obs = np.vstack([Cc @ np.linalg.matrix_power(Ac, i) for i in range(n)])
+    if np.linalg.cond(obs) > 1e12:
         raise HydroqftError("a plant has a pole-zero cancellation (unobservable); simplify it")
-    Oi = np.linalg.inv(O)
-    A = O @ Ac @ Oi
-    B = O @ Bc
+    A = obs @ Ac @ np.linalg.inv(obs)
+    B = obs @ Bc
     E = expm(np.block([[A, B[:, None]], [np.zeros((1, n + 1))]]) / fs)
     return E[:n, :n], E[:n, n]
 
