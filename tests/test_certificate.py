@@ -20,14 +20,15 @@ from hydroqft.control.certificate import (
 )
 from hydroqft.control.certificate_dwell import (
     adversarial_growth,
-    configured_dwell_samples,
     cycle_matrix,
     pair_dwell,
     periodic_divergence,
+    refine_pair_dwell,
     required_dwell,
     switch_matrix,
 )
 from hydroqft.control.certificate_events import bouncing_validation
+from hydroqft.control.certificate_family import configured_dwell_samples
 from hydroqft.control.contact import closed_loop_matrix
 from hydroqft.control.library import get
 from hydroqft.lti import tustin
@@ -148,6 +149,7 @@ def test_dwell_tight_on_scaled_rotations_with_amplifying_switch():
     assert grid[0, exact - 2] > 1.0 > grid[0, exact - 1]
     assert np.all(grid[:, exact - 1:] < 1.0)
     assert adversarial_growth(Aa, Ab, Mab, Mba, dwell_a=1, dwell_b=exact) < 1e-3
+    assert refine_pair_dwell(Aa, Ab, Mab, Mba, upper=30) == exact   # the LMI is tight too
     assert adversarial_growth(Aa, Ab, Mab, Mba, dwell_a=1, dwell_b=exact - 1,
                               sequences=1, cycles=400) > 1e6
 
@@ -167,6 +169,9 @@ def test_dwell_on_stable_modes_whose_fast_switching_diverges():
     assert adversarial_growth(Aa, Ab, Mab, Mba, dwell_a=1, dwell_b=pd.dwell_b) < 1.0
     div_b = np.argwhere(grid > 1.0)[:, 1].max() + 1
     assert div_b < pd.dwell_b                    # a divergent sequence below it exists
+    lmi = refine_pair_dwell(Aa, Ab, Mab, Mba, upper=pd.dwell_b)
+    assert lmi is not None and div_b < lmi <= pd.dwell_b
+    assert np.all(grid[:, lmi - 1:] < 1.0)
 
 
 def test_required_dwell_formula():

@@ -451,8 +451,10 @@ def cmd_contact_certify(args: argparse.Namespace) -> int:
         print(f"{name}: {m['n_members']} members, max |z| = {m['max_spectral_radius']:.5f}, "
               f"{common}, decay {m['decay_rate']:.3g} 1/s")
     for name, d in j["dwell"].items():
-        print(f"dwell ({name}): {d['dwell_samples']} samples in force mode "
-              f"(symmetric {d['symmetric_dwell_samples']})")
+        print(f"dwell ({name}): {d['dwell_samples']} samples in force mode (rate/jump "
+              f"bound {d['rate_jump_dwell_samples']}; worst pair by LMI "
+              f"{d['worst_pair_lmi_dwell_samples']}; periodic switching diverges up to "
+              f"{d['brute_force'].get('longest_divergent_force_samples')})")
     c = j["configured"]
     print(f"{c['scenario']} ({c['switch']}): configured {c['configured_samples']} samples -> "
           f"{'covered' if c['covered'] else 'NOT covered'}")

@@ -45,7 +45,6 @@ from scipy.linalg import eigh
 
 from ..errors import HydroqftError
 from .certificate import (
-    ModeCertificate,
     ModeLoops,
     contraction_factor,
     scaled_member_lyapunov,
@@ -53,15 +52,13 @@ from .certificate import (
 )
 
 __all__ = [
-    "DwellCertificate",
     "PairDwell",
     "adversarial_growth",
-    "certify_dwell",
-    "configured_dwell_samples",
     "cycle_matrix",
     "jump_ratio",
     "pair_dwell",
     "periodic_divergence",
+    "refine_pair_dwell",
     "required_dwell",
     "switch_matrix",
     "symmetric_dwell",
@@ -72,6 +69,10 @@ __all__ = [
 MARGINS = (0.05, 0.15, 0.35, 0.6, 0.85)
 #: samples beyond which a dwell is reported as not certifiable
 MAX_DWELL = 100_000
+#: strict decrease per cycle required by :func:`refine_pair_dwell`
+GC_MARGIN = 1e-6
+#: accepted violation of its LMIs by the returned P (relative to max |P|)
+GC_TOLERANCE = 1e-9
 
 
 def jump_ratio(M: np.ndarray, P_from: np.ndarray, P_to: np.ndarray) -> float:
@@ -375,150 +376,94 @@ def pair_dwell(A_a: np.ndarray, A_b: np.ndarray, M_ab: np.ndarray | Sequence[np.
     return _best(ca, cb, Ms_ab, Ms_ba)
 
 
-@dataclass(frozen=True)
-class DwellCertificate:
-    """Dwell certificate of the contact task over both families.
+def _gc_feasible(A_a: np.ndarray, A_b: np.ndarray, Ms_ab: list[np.ndarray],
+                 Ms_ba: list[np.ndarray], tau: int, solver: str) -> bool:
+    import cvxpy as cp
 
-    ``dwell_samples``: force-mode samples that make every contact sequence stable for
-    every pair (position member, force member) and every k_e of ``stiffness``
-    (position mode one sample); None when not certifiable. ``worst``: the pair that
-    needs it. ``configured_samples``: the switching logic's force-mode minimum
-    (``min_dwell`` fs, at least one sample); ``covered`` whether it is enough.
-    ``brute_force``: periodic cycles of the worst pair below the dwell that diverge.
-    """
+    n_a, n_b = A_a.shape[0], A_b.shape[0]
+    Pa = cp.Variable((n_a, n_a), symmetric=True)
+    Pb = cp.Variable((n_b, n_b), symmetric=True)
+    Ak = np.linalg.matrix_power(A_b, tau - 1)
 
-    bumpless: bool
-    stiffness: tuple[float, ...]
-    dwell_samples: int | None
-    symmetric_samples: int | None
-    worst: dict[str, Any]
-    configured_samples: int
-    hysteresis: float
-    fs: float
-    brute_force: dict[str, Any]
-    common_dwell_samples: int | None = None
+    def sym(X: Any) -> Any:
+        return 0.5 * (X + X.T)
 
-    @property
-    def covered(self) -> bool:
-        return self.dwell_samples is not None and self.configured_samples >= self.dwell_samples
-
-    def to_json(self) -> dict[str, Any]:
-        return {"switch": "bumpless" if self.bumpless else "reset",
-                "stiffness": list(self.stiffness), "dwell_samples": self.dwell_samples,
-                "dwell_seconds": (None if self.dwell_samples is None
-                                  else self.dwell_samples / self.fs),
-                "symmetric_dwell_samples": self.symmetric_samples,
-                "common_p_dwell_samples": self.common_dwell_samples,
-                "configured_samples": self.configured_samples,
-                "configured_hysteresis": self.hysteresis, "covered": self.covered,
-                "worst_pair": self.worst, "brute_force": self.brute_force}
+    cons = [Pa >> np.eye(n_a), Pb >> np.eye(n_b), sym(Pa - A_a.T @ Pa @ A_a) >> 0,
+            sym(Pb - A_b.T @ Pb @ A_b) >> 0]
+    cons += [sym(Pa - M.T @ Pb @ M) >> 0 for M in Ms_ab]
+    cons += [sym((1.0 - GC_MARGIN) * Pb - (M @ Ak).T @ Pa @ (M @ Ak)) >> 0 for M in Ms_ba]
+    prob = cp.Problem(cp.Minimize(0), cons)
+    try:
+        prob.solve(solver=solver)
+    except cp.error.SolverError:
+        return False
+    if prob.status != "optimal" or Pa.value is None or Pb.value is None:
+        return False
+    # a posteriori check of the returned matrices (not the solver's word)
+    Va, Vb = np.asarray(Pa.value), np.asarray(Pb.value)
+    scale = max(np.abs(Va).max(), np.abs(Vb).max())
+    checks = [Va - A_a.T @ Va @ A_a, Vb - A_b.T @ Vb @ A_b]
+    checks += [Va - M.T @ Vb @ M for M in Ms_ab]
+    checks += [Vb - (M @ Ak).T @ Va @ (M @ Ak) for M in Ms_ba]
+    return (min(np.linalg.eigvalsh(Va)[0], np.linalg.eigvalsh(Vb)[0]) > 0 and
+            all(np.linalg.eigvalsh(0.5 * (C + C.T))[0] >= -GC_TOLERANCE * scale
+                for C in checks))
 
 
-def configured_dwell_samples(min_dwell: float, fs: float) -> int:
-    """Force-mode samples the switching logic guarantees (``t - t_switch >= min_dwell``
-    checked every sample, so at least one).
+def refine_pair_dwell(A_a: np.ndarray, A_b: np.ndarray, M_ab: np.ndarray | Sequence[np.ndarray],
+                      M_ba: np.ndarray | Sequence[np.ndarray], *, upper: int,
+                      solver: str | None = None) -> int | None:
+    """Dwell of a two-mode pair by the tau-step LMI of Geromel and Colaneri (2006).
 
-    Parameters
-    ----------
-    min_dwell : float, s
-        The configured minimum force-mode time.
-    fs : float, Hz
-        Sampling rate.
-
-    Returns
-    -------
-    int
-        Samples (>= 1).
-    """
-    return max(1, int(math.ceil(min_dwell * fs - 1e-9)))
-
-
-def certify_dwell(position: ModeCertificate, force: ModeCertificate, *,
-                  stiffness: Sequence[float], bumpless: bool, min_dwell: float = 0.0,
-                  hysteresis: float = 0.0, margins: Sequence[float] = MARGINS,
-                  brute_max: int = 40) -> DwellCertificate:
-    """Minimum force-mode dwell for every contact sequence over both families.
+    Finds P_a, P_b with ``A_i^T P_i A_i <= P_i`` (V non-increasing in each mode),
+    ``M_ab^T P_b M_ab <= P_a`` (the switch into b does not raise V) and
+    ``(M_ba A_b^(tau-1))^T P_a (M_ba A_b^(tau-1)) < P_b`` (after tau samples in b the
+    switch back lands below where b started), so every cycle with at least one sample
+    in a and tau in b contracts. Less conservative than the rate/jump-ratio bound of
+    :func:`required_dwell` (it uses the tau-step map, not its bound rho^tau), one LMI
+    per tried tau; bisection (feasibility is monotone in tau).
 
     Parameters
     ----------
-    position, force : ModeCertificate
-        From :func:`hydroqft.control.certificate.certify_mode`.
-    stiffness : sequence of float, N/m
-        Environment stiffnesses k_e of the jump maps (the extremes of the box and the
-        rig's value).
-    bumpless : bool
-        Switch with bumpless transfer (True) or controller reset (False).
-    min_dwell : float, s
-        Configured force-mode dwell, compared with the certificate.
-    hysteresis : float, N
-        Configured hysteresis (reported; it does not bound the dwell in this analysis).
-    margins : sequence of float
-        Decay margins tried per member (see :func:`pair_dwell`).
-    brute_max : int
-        Largest segment length of the brute-force periodic search.
+    A_a, A_b : ndarray
+        Mode state matrices.
+    M_ab, M_ba : ndarray or sequence of ndarray
+        Switch matrices (alternatives, all certified).
+    upper : int
+        A dwell known to be certifiable (e.g. :func:`pair_dwell`'s), the bisection's top.
+    solver : str, optional
+        cvxpy solver (default Clarabel, else SCS).
 
     Returns
     -------
-    DwellCertificate
-        Dwell, worst pair, comparison with the configuration.
+    int or None
+        The smallest certified dwell in samples of mode b, None if ``upper`` fails too.
     """
-    pm, fm = position.mode, force.mode
-    ks = [float(k) for k in stiffness]
-    if not ks or min(ks) <= 0:
-        raise HydroqftError("stiffness: give positive environment stiffnesses k_e (N/m)")
-    Tp, Tf = scaling(pm.members[pm.nominal].A), scaling(fm.members[fm.nominal].A)
-    cp = [_lyapunov_choices(m.A, Tp, margins) for m in pm.members]
-    cf = [_lyapunov_choices(m.A, Tf, margins) for m in fm.members]
-    Mpf = [[switch_matrix(pm, i, fm, k, bumpless=bumpless) for k in ks]
-           for i in range(len(pm.members))]
-    Mfp = [[switch_matrix(fm, j, pm, 1.0 / k, bumpless=bumpless) for k in ks]
-           for j in range(len(fm.members))]
-    worst: tuple[int, int, PairDwell] | None = None
-    sym_worst = 0
-    for i in range(len(pm.members)):
-        for j in range(len(fm.members)):
-            pd = _best(cp[i], cf[j], Mpf[i], Mfp[j])
-            d = math.inf if pd.dwell_b is None else pd.dwell_b
-            if worst is None or d > (math.inf if worst[2].dwell_b is None
-                                     else worst[2].dwell_b):
-                worst = (i, j, pd)
-            sym_worst = max(sym_worst, math.inf if pd.symmetric is None else pd.symmetric)
-    assert worst is not None
-    i, j, pd = worst
-    common = None
-    if position.common.feasible and force.common.feasible:
-        Pp, Pf = position.common.P, force.common.P
-        mab = max(jump_ratio(M, Pp, Pf) for row in Mpf for M in row)
-        mba = max(jump_ratio(M, Pf, Pp) for row in Mfp for M in row)
-        common = required_dwell(position.common.rho, force.common.rho, mab, mba)
-    dwell = pd.dwell_b
-    if common is not None and (dwell is None or common < dwell):
-        dwell = common
-    # brute force on the worst pair and the k_e that maximizes its jump product
-    kbest = 0
-    brute: dict[str, Any] = {"pair": {"position_member": i, "force_member": j}}
-    if pd.dwell_b is not None:
-        prods = []
-        for kk in range(len(ks)):
-            ra, Pa = min(cp[i], key=lambda c: abs(c[0] - pd.rho_a))
-            rb, Pb = min(cf[j], key=lambda c: abs(c[0] - pd.rho_b))
-            prods.append(jump_ratio(Mpf[i][kk], Pa, Pb) * jump_ratio(Mfp[j][kk], Pb, Pa))
-        kbest = int(np.argmax(prods))
-        nb = max(brute_max, (dwell or 1) + 5)
-        grid = periodic_divergence(pm.members[i].A, fm.members[j].A, Mpf[i][kbest],
-                                   Mfp[j][kbest], max_a=brute_max, max_b=nb)
-        div = np.argwhere(grid > 1.0)
-        brute.update({
-            "k_e": ks[kbest], "max_position_samples": brute_max, "max_force_samples": nb,
-            "max_cycle_spectral_radius_at_or_above_dwell": float(np.max(grid[:, dwell - 1:]))
-            if dwell is not None and dwell <= nb else None,
-            "divergent_cycles": int(div.shape[0]),
-            "longest_divergent_force_samples": (int(div[:, 1].max()) + 1 if div.size
-                                                else None)})
-    return DwellCertificate(
-        bumpless=bumpless, stiffness=tuple(ks), dwell_samples=dwell,
-        symmetric_samples=None if not math.isfinite(sym_worst) else int(sym_worst),
-        worst={"position_member": i, "force_member": j, **pd.to_json()},
-        configured_samples=configured_dwell_samples(min_dwell, pm.fs),
-        hysteresis=float(hysteresis), fs=pm.fs, brute_force=brute,
-        common_dwell_samples=common)
+    import cvxpy as cp
+
+    solver = solver or ("CLARABEL" if "CLARABEL" in cp.installed_solvers() else "SCS")
+    Ms_ab = [M_ab] if isinstance(M_ab, np.ndarray) else list(M_ab)
+    Ms_ba = [M_ba] if isinstance(M_ba, np.ndarray) else list(M_ba)
+    Ta, Tb = scaling(A_a), scaling(A_b)
+    Tai, Tbi = np.linalg.inv(Ta), np.linalg.inv(Tb)
+    Sa, Sb = Ta @ A_a @ Tai, Tb @ A_b @ Tbi
+    Sab = [Tb @ M @ Tai for M in Ms_ab]
+    Sba = [Ta @ M @ Tbi for M in Ms_ba]
+    # balance the two modes' units (e.g. m against N): scale b's coordinates so that the
+    # switch matrices have comparable norms; without it the LMI is badly conditioned
+    c = math.sqrt(max(np.linalg.norm(M, 2) for M in Sba)
+                  / max(max(np.linalg.norm(M, 2) for M in Sab), 1e-300))
+    Sab = [c * M for M in Sab]
+    Sba = [M / c for M in Sba]
+    if not _gc_feasible(Sa, Sb, Sab, Sba, upper, solver):
+        return None
+    if _gc_feasible(Sa, Sb, Sab, Sba, 1, solver):
+        return 1
+    lo, hi = 1, upper
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _gc_feasible(Sa, Sb, Sab, Sba, mid, solver):
+            hi = mid
+        else:
+            lo = mid
+    return hi

@@ -26,8 +26,8 @@ from typing import Any
 
 from ..errors import HydroqftError
 from .certificate import ModeCertificate, certify_mode, sampled_mode
-from .certificate_dwell import DwellCertificate, certify_dwell
 from .certificate_events import bouncing_validation, transition_events
+from .certificate_family import DwellCertificate, certify_dwell
 
 __all__ = ["ContactCertificate", "certificate_html", "certify_contact"]
 
@@ -199,17 +199,17 @@ def certificate_html(cert: ContactCertificate) -> str:
             parts.append(f"<p><b>{name}:</b> {html.escape(c['reason'])}</p>")
     rows = []
     for name, d in j["dwell"].items():
-        w = d["worst_pair"]
-        bf = d["brute_force"]
         rows.append([name, d["dwell_samples"], d["dwell_seconds"],
-                     d["symmetric_dwell_samples"], w["mu_position_to_force"],
-                     d["configured_samples"], d["covered"],
-                     bf.get("longest_divergent_force_samples")])
+                     d["rate_jump_dwell_samples"], d["worst_pair"]["mu_balanced"],
+                     d["worst_pair_lmi_dwell_samples"],
+                     d["brute_force"].get("longest_divergent_force_samples"),
+                     d["configured_samples"], d["covered"]])
     parts.append("<h3>Dwell time for any contact sequence</h3>")
     parts.append(_table(["switch", "certified force-mode dwell (samples)", "(s)",
-                         "symmetric dwell (samples)", "jump ratio mu (balanced)",
-                         "configured (samples)", "covered",
-                         "longest divergent periodic force segment (samples)"], rows))
+                         "rate/jump bound (samples)", "jump ratio mu (worst pair)",
+                         "worst pair by LMI (samples)",
+                         "longest divergent periodic force segment (samples)",
+                         "configured (samples)", "covered"], rows))
     cfg = j["configured"]
     verdict = "covered" if cfg["covered"] else "NOT covered"
     parts.append(f"<p>Scenario {html.escape(cfg['scenario'])}: {cfg['switch']} switch, "
