@@ -136,8 +136,12 @@ def certify_contact(*, params: Any = None, scenario: str = "table6.1",
         cases = {"below (1 sample)": 1, "below (20 samples)": 20}
         if d is not None:
             cases = {"certified": d, **cases}
+        # the environment keeps moving for three certified dwells, so the dwell expires
+        # (and the logic may switch back) several times during the bouncing
+        moving = max(2.0, 3.0 * (d or 1) / fs)
         rows = bouncing_validation(cases, fs=fs, bumpless=sw.bumpless,
-                                   hysteresis=sw.hysteresis, threshold=sw.threshold)
+                                   hysteresis=sw.hysteresis, threshold=sw.threshold,
+                                   moving=moving, duration=moving + 1.0)
     t4 = time.perf_counter()
     return ContactCertificate(
         fs=fs, position=pos, force=frc, dwell=dwell, switch=switch, scenario=sc.name,
