@@ -251,8 +251,28 @@ def test_cli_contact_certify_json(certify_json):
     assert e["filippov_unique"] == e["runner_filippov_unique"]
     assert e["hull_negative"] and e["Vdot_1"] < 0 and e["Vdot_2"] < 0
     assert e["nu"] == pytest.approx(e["V_f_plus"] - e["V_p_minus"])
-    assert any(r["label"] == "certified" for r in j["bouncing"])
+    assert e["jump_ratio"] == pytest.approx(e["V_f_plus"] / e["V_p_minus"])
+    by = {r["label"]: r for r in j["bouncing"]}
+    assert by["certified"]["dwell_samples"] == cfg["certified_samples"]
+    assert by["certified"]["shortest_force_segment"] >= cfg["certified_samples"]
     assert all(r["bounded"] for r in j["bouncing"])
+    # the environment coming to the actuator gives events with x' < x'_d (Filippov's
+    # Theorem 14 not applicable); each still has a negative hull and a unique solution
+    fast = by["below (1 sample)"]
+    assert fast["filippov_violations"] > 0
+    assert all(ev["hull_negative"] and ev["replay_error"] < 1e-9 for ev in fast["transition"])
+    assert all("note" in ev for ev in fast["transition"] if not ev["filippov_unique"])
+
+
+def test_certificate_html_section():
+    from hydroqft.control.certificate_report import certificate_html, certify_contact
+
+    cert = certify_contact(bounce=False)
+    frag = certificate_html(cert)
+    assert frag.startswith("<section") and frag.endswith("</section>")
+    for text in ("common P", "no common quadratic", "certified force-mode dwell",
+                 "NOT covered", "Filippov unique", str(cert.configured.dwell_samples)):
+        assert text in frag
 
 
 def test_cli_contact_certify_bad_config(tmp_path, capsys):

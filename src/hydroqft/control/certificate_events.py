@@ -14,7 +14,10 @@ sampled-data Lyapunov functions of :mod:`hydroqft.control.certificate`:
   difference to the recorded controller output), and just after it in force-mode
   coordinates (``(f - f_d, k_e x')``, the force controller reset or bumpless, its
   prefilter started on the measured force);
-* ``V_p^-``, ``V_f^+`` and ``nu = V_f^+ - V_p^-``;
+* ``V_p^-``, ``V_f^+`` and ``nu = V_f^+ - V_p^-``, with P_f scaled so that the nominal
+  pair's two jump ratios are equal (V_p and V_f in one unit), and the event's jump
+  ratio ``V_f^+ / V_p^-`` beside that pair's ``mu`` (the linear part's bound; set-point
+  offsets make the real jump affine, so an event may exceed it);
 * the limit derivatives ``Vdot_1* = fs (V_p(A_p xi^-) - V_p(xi^-))`` and
   ``Vdot_2* = fs (V_f(A_f xi^+) - V_f(xi^+))`` (one-sample differences: the loop is
   sampled) and the convex hull ``[min, max]`` with its sign, for the nominal members
@@ -39,6 +42,7 @@ import numpy as np
 
 from ..errors import HydroqftError
 from .certificate import ModeCertificate
+from .certificate_dwell import jump_ratio, switch_matrix
 
 __all__ = ["bouncing_run", "bouncing_validation", "transition_events"]
 
@@ -99,6 +103,12 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
     Pp, p_src = _p_of(position)
     Pf, f_src = _p_of(force)
     nom_p, nom_f = pm.members[pm.nominal], fm.members[fm.nominal]
+    # one unit for V_p and V_f: scale P_f so that the nominal pair's two jump ratios are
+    # equal (only their product is coordinate-free); mu is then that common ratio
+    mab = jump_ratio(switch_matrix(pm, pm.nominal, fm, ke, bumpless=bumpless), Pp, Pf)
+    mba = jump_ratio(switch_matrix(fm, fm.nominal, pm, 1.0 / ke, bumpless=bumpless), Pf, Pp)
+    Pf = Pf * math.sqrt(mba / mab)
+    mu = math.sqrt(mab * mba)
     gb, ga = pm.controller
     pb, pa = pm.prefilter
     events = []
@@ -142,6 +152,7 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
         hull = [min(vd1, vd2), max(vd1, vd2)]
         ev = {"time": float(t[k]), "approach_velocity": v_sw, "desired_velocity": v_d,
               "filippov_unique": unique, "V_p_minus": Vp, "V_f_plus": Vf, "nu": Vf - Vp,
+              "jump_ratio": Vf / Vp if Vp > 0 else math.inf, "mu_nominal": mu,
               "Vdot_1": vd1, "Vdot_2": vd2, "hull": hull, "hull_negative": hull[1] < 0,
               "hull_negative_all_members": all_neg, "P_position": p_src, "P_force": f_src,
               "replay_error": err}
@@ -250,6 +261,7 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
 
 
 def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: bool = False,
+                        certificates: tuple[ModeCertificate, ModeCertificate] | None = None,
                         **kwargs: Any) -> list[dict[str, Any]]:
     """Run :func:`bouncing_run` at several force-mode dwells (in samples) and summarize.
 
@@ -261,6 +273,9 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
         Sampling rate (converts samples to ``min_dwell`` seconds).
     bumpless : bool
         Switching with bumpless transfer.
+    certificates : tuple of ModeCertificate, optional
+        (position, force): also evaluate :func:`transition_events` at every contact
+        event of each run (the environment moving in makes events with x' < x'_d).
     **kwargs
         Passed to :func:`bouncing_run`.
 
@@ -286,6 +301,13 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
         finite = bool(np.all(np.isfinite(res["x"])))
         moving = kwargs.get("moving", 2.0)
         tail = res.t >= max(moving + 0.5, 0.0)
+        row: dict[str, Any] = {}
+        if certificates is not None:
+            evs = transition_events(res, *certificates)
+            row = {"events": len(evs),
+                   "filippov_violations": sum(not e["filippov_unique"] for e in evs),
+                   "hull_negative_all_events": all(e["hull_negative"] for e in evs),
+                   "transition": evs}
         rows.append({"label": label, "dwell_samples": int(samples),
                      "switches": int(res.switches),
                      "shortest_force_segment": min(seg) if seg else None,
@@ -294,5 +316,6 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
                      "finite": finite,
                      "bounded": finite and float(np.max(np.abs(f))) < 1e5,
                      "final_force_mean": float(np.mean(f[tail])) if np.any(tail) else None,
-                     "final_force_std": float(np.std(f[tail])) if np.any(tail) else None})
+                     "final_force_std": float(np.std(f[tail])) if np.any(tail) else None,
+                     **row})
     return rows

@@ -141,7 +141,8 @@ def certify_contact(*, params: Any = None, scenario: str = "table6.1",
         moving = max(2.0, 3.0 * (d or 1) / fs)
         rows = bouncing_validation(cases, fs=fs, bumpless=sw.bumpless,
                                    hysteresis=sw.hysteresis, threshold=sw.threshold,
-                                   moving=moving, duration=moving + 1.0)
+                                   moving=moving, duration=moving + 1.0,
+                                   certificates=(pos, frc))
     t4 = time.perf_counter()
     return ContactCertificate(
         fs=fs, position=pos, force=frc, dwell=dwell, switch=switch, scenario=sc.name,
@@ -237,10 +238,13 @@ def certificate_html(cert: ContactCertificate) -> str:
         parts.append("<h3>Forced bouncing (environment moves away and back)</h3>")
         parts.append(_table(["dwell", "samples", "switches", "shortest force segment",
                              "max force (N)", "max |u| (V)", "bounded",
-                             "final force mean (N)", "std (N)"],
+                             "final force mean (N)", "std (N)", "contact events",
+                             "x' < x'_d", "hull < 0 at every event"],
                             [[r["label"], r["dwell_samples"], r["switches"],
                               r["shortest_force_segment"], r["max_force"], r["max_abs_u"],
-                              r["bounded"], r["final_force_mean"], r["final_force_std"]]
+                              r["bounded"], r["final_force_mean"], r["final_force_std"],
+                              r.get("events"), r.get("filippov_violations"),
+                              r.get("hull_negative_all_events")]
                              for r in cert.bouncing]))
     parts.append("</section>")
     return "\n".join(parts)
