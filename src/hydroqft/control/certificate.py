@@ -414,12 +414,6 @@ def scaling(A_nominal: np.ndarray) -> np.ndarray:
     ndarray
         T (n, n), invertible.
     """
-    return _scaling(A_nominal)
-
-
-def _scaling(A_nominal: np.ndarray) -> np.ndarray:
-    """A well-conditioning change of coordinates for the LMI (the nominal member's
-    Lyapunov factor when it is stable, else a diagonal balance)."""
     if np.max(np.abs(np.linalg.eigvals(A_nominal))) < 1.0:
         P0 = member_lyapunov(A_nominal)
         try:
@@ -457,7 +451,7 @@ class CommonLyapunov:
                                      else float(np.linalg.cond(self.P)))}
 
 
-def _solve_lmi(As: list[np.ndarray], rho: float, solver: str) -> np.ndarray | None:
+def _solve_lmi(As: list[np.ndarray], rho: float, solver: str) -> tuple[np.ndarray | None, str]:
     import cvxpy as cp
 
     n = As[0].shape[0]
@@ -470,11 +464,11 @@ def _solve_lmi(As: list[np.ndarray], rho: float, solver: str) -> np.ndarray | No
     prob = cp.Problem(cp.Minimize(t), cons)
     try:
         prob.solve(solver=solver)
-    except cp.error.SolverError:
-        return None
+    except cp.error.SolverError as exc:
+        return None, f"solver error ({exc})"
     if prob.status not in ("optimal", "optimal_inaccurate") or P.value is None:
-        return None
-    return np.asarray(P.value)
+        return None, str(prob.status)
+    return np.asarray(P.value), str(prob.status)
 
 
 def common_lyapunov(matrices: Sequence[np.ndarray], *, tolerance: float = RHO_TOLERANCE,
@@ -509,30 +503,31 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, tolerance: float = RHO_TO
         return CommonLyapunov(False, None, rho_lower, rho_lower, solver, 0, None,
                               f"a member is not stable (spectral radius {rho_lower:.6f} >= 1); "
                               "no Lyapunov function exists")
-    T = _scaling(As[0])
+    T = scaling(As[0])
     Ti = np.linalg.inv(T)
     Ss = [T @ A @ Ti for A in As]
     lo, hi = rho_lower, 1.0
     best: np.ndarray | None = None
     best_rho = math.inf
-    solves = 0
-    # the first try just below 1 decides existence
-    for rho in [1.0 - 1e-7]:
-        solves += 1
-        Ps = _solve_lmi(Ss, rho, solver)
-        if Ps is not None:
-            r = max(contraction_factor(S, Ps) for S in Ss)
-            if r < 1.0:
-                best, best_rho, hi = Ps, r, min(r, rho)
+    # the first try just below 1 decides existence (feasibility is monotone in rho)
+    rho_top = 1.0 - 1e-7
+    solves = 1
+    Ps, status = _solve_lmi(Ss, rho_top, solver)
+    if Ps is not None:
+        r = max(contraction_factor(S, Ps) for S in Ss)
+        if r < 1.0:
+            best, best_rho, hi = Ps, r, min(r, rho_top)
     if best is None:
-        return CommonLyapunov(False, None, rho_lower, rho_lower, solver, solves, None,
-                              "no common quadratic Lyapunov function: the LMI is infeasible "
-                              "for every rho < 1 (each member is stable, but one P does not "
-                              "serve them all; see the per-member certificates)")
+        why = ("no common quadratic Lyapunov function: the LMI is infeasible for every "
+               "rho < 1 - 1e-7 (each member is stable, but one P does not serve them all; "
+               "see the per-member certificates)") if status == "infeasible" else (
+               f"no common P found: the solver returned '{status}' just below rho = 1; "
+               "try another solver (solver='SCS')")
+        return CommonLyapunov(False, None, rho_lower, rho_lower, solver, solves, None, why)
     while hi - lo > tolerance:
         mid = 0.5 * (lo + hi)
         solves += 1
-        Ps = _solve_lmi(Ss, mid, solver)
+        Ps, _ = _solve_lmi(Ss, mid, solver)
         r = math.inf if Ps is None else max(contraction_factor(S, Ps) for S in Ss)
         if r < best_rho:
             best, best_rho = Ps, r
@@ -618,7 +613,7 @@ def certify_mode(mode: ModeLoops, *, solver: str | None = None) -> ModeCertifica
     start = time.perf_counter()
     As = mode.matrices
     radii = np.array([float(np.max(np.abs(np.linalg.eigvals(A)))) for A in As])
-    T = _scaling(As[mode.nominal])
+    T = scaling(As[mode.nominal])
     Ps, rhos = [], []
     for A, r in zip(As, radii, strict=True):
         if r < 1.0:

@@ -119,7 +119,6 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
         prev = np.nonzero(mode[:k] != 1)[0]
         k0 = int(prev[-1]) + 1 if prev.size else 0
         # replay the position loop from its entry (as the simulator's _enter_mode)
-        dc = float(np.sum(pb) / np.sum(pa))
         w = pm.prefilter_state * xm[k0]
         z = (pm.hold_state * (u[k0 - 1] if k0 > 0 else 0.0) if bumpless
              else np.zeros(pm.n_controller))
@@ -132,7 +131,7 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
         xd = float(rx[k]) if math.isfinite(rx[k]) else float(x[k])
         fd = float(rf[k]) if math.isfinite(rf[k]) else float(f[k])
         xi_p = np.concatenate([[x[k] - xd, v[k]], z - pm.hold_state * nom_p.u_per_output * xd,
-                               w - pm.prefilter_state * xd / dc])
+                               w - pm.prefilter_state * xd])
         zf = (fm.hold_state * u[k - 1] if bumpless else np.zeros(fm.n_controller))
         xi_f = np.concatenate([[f[k] - fd, ke * v[k]],
                                zf - fm.hold_state * nom_f.u_per_output * fd,
