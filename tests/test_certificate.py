@@ -264,6 +264,37 @@ def test_cli_contact_certify_json(certify_json):
     assert all("note" in ev for ev in fast["transition"] if not ev["filippov_unique"])
 
 
+def test_thesis_dwell_against_adversarial_switching(certify_json, position_mode):
+    _, j = certify_json
+    force = sampled_mode("force", get("G_4.54"), get("F_4.55"),
+                         load_design("force_nonlinear").family)
+    for d in j["dwell"].values():
+        i, jf = d["worst_pair"]["position_member"], d["worst_pair"]["force_member"]
+        bumpless = d["switch"] == "bumpless"
+        Ap, Af = position_mode.members[i].A, force.members[jf].A
+        for ke in d["stiffness"]:
+            Mpf = switch_matrix(position_mode, i, force, ke, bumpless=bumpless)
+            Mfp = switch_matrix(force, jf, position_mode, 1.0 / ke, bumpless=bumpless)
+            growth = adversarial_growth(Ap, Af, Mpf, Mfp, dwell_a=1,
+                                        dwell_b=d["dwell_samples"], cycles=20,
+                                        sequences=10, spread=50)
+            assert growth < 1.0
+        # below the dwell a divergent periodic sequence exists for bumpless switching
+        if bumpless:
+            n = d["brute_force"]["longest_divergent_force_samples"]
+            assert n is not None and n < d["dwell_samples"]
+            Mpf = switch_matrix(position_mode, i, force, max(d["stiffness"]), bumpless=True)
+            Mfp = switch_matrix(force, jf, position_mode, 1 / max(d["stiffness"]),
+                                bumpless=True)
+            grid = periodic_divergence(Ap, Af, Mpf, Mfp, max_a=40, max_b=n)
+            ia, ib = np.unravel_index(np.argmax(grid), grid.shape)
+            C = cycle_matrix(Ap, Af, Mpf, Mfp, int(ia) + 1, int(ib) + 1)
+            x = np.linalg.svd(C)[2][0]
+            for _ in range(200):
+                x = C @ x
+            assert np.linalg.norm(x) > 1e3
+
+
 def test_certificate_html_section():
     from hydroqft.control.certificate_report import certificate_html, certify_contact
 
