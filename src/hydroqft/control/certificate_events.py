@@ -203,8 +203,7 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
     Returns
     -------
     SimulationResult
-        The run (its ``x_e`` channel is unused by the lumped contact; the
-        environment position is ``x_star`` plus the motion).
+        The run; its ``x_e`` channel records the moving environment position x*.
     """
     from ..control.library import get
     from ..params.actuator import ActuatorParameters

@@ -112,7 +112,8 @@ class DwellCertificate:
                 "reason": self.reason}
 
 
-def _factors(cert: ModeCertificate, margins: Sequence[float]):
+def _factors(cert: ModeCertificate,
+             margins: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per member and margin: rho, R (P = R^T R) and R^-1, as stacked arrays."""
     mode = cert.mode
     T = scaling(mode.members[mode.nominal].A)

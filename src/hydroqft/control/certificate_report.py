@@ -22,12 +22,15 @@ import html
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import HydroqftError
 from .certificate import ModeCertificate, certify_mode, sampled_mode
 from .certificate_events import bouncing_validation, transition_events
 from .certificate_family import DwellCertificate, certify_dwell
+
+if TYPE_CHECKING:
+    from ..params.actuator import ActuatorParameters
 
 __all__ = ["ContactCertificate", "certificate_html", "certify_contact"]
 
@@ -73,7 +76,7 @@ class ContactCertificate:
                 "seconds": self.seconds}
 
 
-def certify_contact(*, params: Any = None, scenario: str = "table6.1",
+def certify_contact(*, params: ActuatorParameters | None = None, scenario: str = "table6.1",
                     bounce: bool = True, solver: str | None = None) -> ContactCertificate:
     """Certify the thesis contact controller over its families.
 
