@@ -221,7 +221,8 @@ def certificate_html(cert: ContactCertificate) -> str:
     cfg = j["configured"]
     verdict = "covered" if cfg["covered"] else "NOT covered"
     parts.append(f"<p>Scenario {html.escape(cfg['scenario'])}: {cfg['switch']} switch, "
-                 f"min_dwell {_f(cfg['min_dwell'])} s ({cfg['configured_samples']} samples), "
+                 f"min_dwell {_f(cfg['min_dwell'])} s (force mode at least "
+                 f"{cfg['configured_samples']} sample(s)), "
                  f"hysteresis {_f(cfg['hysteresis'])} N: <b>{verdict}</b> by the certified "
                  f"{_f(cfg['certified_samples'])} samples. The hysteresis does not bound the "
                  "dwell in this analysis.</p>")
