@@ -43,6 +43,7 @@ import numpy as np
 from ..errors import HydroqftError
 from .certificate import ModeCertificate
 from .certificate_dwell import jump_ratio, switch_matrix
+from .modes import Mode
 
 __all__ = ["bouncing_run", "bouncing_validation", "transition_events"]
 
@@ -112,7 +113,7 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
     gb, ga = pm.controller
     pb, pa = pm.prefilter
     events = []
-    for k in np.nonzero((mode[1:] == 2) & (mode[:-1] == 1))[0] + 1:
+    for k in np.nonzero((mode[1:] == Mode.FORCE) & (mode[:-1] == Mode.POSITION))[0] + 1:
         k = int(k)
         if k < 2:
             continue
@@ -166,7 +167,8 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
 def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float = 20.0,
                  threshold: float = 50.0, amplitude: float = 4e-3, frequency: float = 4.0,
                  moving: float = 2.0, duration: float = 3.0, x_star: float = 0.03,
-                 k_e: float = 35e3, position_target: float = 0.034, seed: int = 0) -> Any:
+                 k_e: float = 35e3, position_target: float = 0.034, seed: int = 0,
+                 params: Any = None) -> Any:
     """A forced bouncing contact task: the environment moves away and back.
 
     The actuator is asked for a position ``position_target`` inside the spring and a
@@ -199,6 +201,8 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
         Free-space position set-point.
     seed : int
         Noise seed.
+    params : ActuatorParameters, optional
+        The rig (default: the thesis rig); ``x_star`` and ``k_e`` override its values.
 
     Returns
     -------
@@ -220,7 +224,8 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
     from ..sim.profiles import Segment
     from ..sim.result import SimulationResult
 
-    params = ActuatorParameters.default().with_overrides(x_star=x_star, k_e=k_e)
+    base = ActuatorParameters.default() if params is None else params
+    params = base.with_overrides(x_star=x_star, k_e=k_e)
     ctrl = Controllers(position=get("G_5.20"), position_prefilter=get("F_5.21"),
                        force=get("G_4.54"), force_prefilter=get("F_4.55"))
     sw = SwitchingConfig(threshold=threshold, hysteresis=hysteresis,
@@ -293,7 +298,7 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
         ks = np.nonzero(mode[1:] != mode[:-1])[0] + 1
         seg = []
         for a, b in zip(ks[:-1], ks[1:], strict=True):
-            if mode[a] == 2:
+            if mode[a] == Mode.FORCE:
                 seg.append(int(b - a))
         f, u = res["f"], res["u"]
         finite = bool(np.all(np.isfinite(res["x"])))

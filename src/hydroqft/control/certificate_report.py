@@ -145,7 +145,7 @@ def certify_contact(*, params: ActuatorParameters | None = None, scenario: str =
         rows = bouncing_validation(cases, fs=fs, bumpless=sw.bumpless,
                                    hysteresis=sw.hysteresis, threshold=sw.threshold,
                                    moving=moving, duration=moving + 1.0,
-                                   certificates=(pos, frc))
+                                   certificates=(pos, frc), params=params)
     t4 = time.perf_counter()
     return ContactCertificate(
         fs=fs, position=pos, force=frc, dwell=dwell, switch=switch, scenario=sc.name,
