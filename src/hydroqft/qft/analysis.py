@@ -45,7 +45,20 @@ CANCEL_RTOL = 1e-6
 
 
 def default_verification_grid(n: int = 400, w_min: float = 1e-3, w_max: float = 1e3):
-    """Dense log grid used by :func:`verify` (default 400 points, 1e-3..1e3 rad/s)."""
+    """Dense log grid used by :func:`verify` (default 400 points, 1e-3..1e3 rad/s).
+
+    Parameters
+    ----------
+    n : int
+        Number of points.
+    w_min, w_max : float, rad/s
+        First and last frequency.
+
+    Returns
+    -------
+    numpy.ndarray, rad/s
+        ``n`` log-spaced frequencies.
+    """
     return np.geomspace(w_min, w_max, int(n))
 
 
@@ -80,6 +93,17 @@ class StabilityReport:
     closed-RHP factor is kept in the characteristic polynomial, so it shows up
     here as an unstable pole).  ``rhp_cancellations``: closed-RHP poles of
     ``P`` or ``G`` cancelled by a zero of the other (QFT theorem (a)).
+
+    Parameters
+    ----------
+    stable : bool
+        All closed-loop poles have negative real part.
+    poles : numpy.ndarray, complex, rad/s
+        Closed-loop poles (roots of ``den_P den_G + num_P num_G``).
+    max_real_part : float, 1/s
+        Largest real part of the poles (``-inf`` without poles).
+    rhp_cancellations : tuple of complex, rad/s
+        Closed-RHP poles cancelled by a zero.
     """
 
     stable: bool
@@ -103,7 +127,22 @@ class StabilityReport:
 
 def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
                       cancel_rtol: float = CANCEL_RTOL) -> StabilityReport:
-    """Closed-loop poles of ``1 + P0 G``: roots of ``den_P den_G + num_P num_G``."""
+    """Closed-loop poles of ``1 + P0 G``: roots of ``den_P den_G + num_P num_G``.
+
+    Parameters
+    ----------
+    P0 : TransferFunction
+        The plant (e.g. m/V; a python-control system is accepted).
+    G : TransferFunction
+        The controller (e.g. V/m).
+    cancel_rtol : float
+        Relative distance below which a pole and a zero count as cancelling.
+
+    Returns
+    -------
+    StabilityReport
+        Closed-loop poles, stability and closed-RHP cancellations.
+    """
     P0 = _as_tf(P0, "P0")
     G = _as_tf(G, "G")
     char = np.polyadd(np.convolve(P0.den_coeffs, G.den_coeffs),
@@ -121,7 +160,13 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
 
 @dataclass(frozen=True)
 class FamilyStability:
-    """Per-plant :class:`StabilityReport` s; ``unstable``: indices failing ``ok``."""
+    """Per-plant :class:`StabilityReport` s; ``unstable``: indices failing ``ok``.
+
+    Parameters
+    ----------
+    reports : tuple of StabilityReport
+        One report per plant, in family order.
+    """
 
     reports: tuple[StabilityReport, ...]
 
@@ -151,7 +196,20 @@ def _family_tfs(family) -> list[TransferFunction] | None:
 
 
 def family_stability(family_tfs, G: TransferFunction) -> FamilyStability:
-    """:func:`nominal_stability` for every plant (a list of TFs or a TF :class:`PlantFamily`)."""
+    """:func:`nominal_stability` for every plant.
+
+    Parameters
+    ----------
+    family_tfs : PlantFamily, TransferFunction or sequence of TransferFunction
+        The plants (a family built from transfer functions, not measured data).
+    G : TransferFunction
+        The controller.
+
+    Returns
+    -------
+    FamilyStability
+        One :class:`StabilityReport` per plant.
+    """
     tfs = _family_tfs(family_tfs)
     if tfs is None:
         raise HydroqftError("family_stability needs transfer functions; a measured "
@@ -172,6 +230,33 @@ class SpecCheck:
     ``None``), ``margin_db`` ``(n, n_plants)``.  ``worst_side`` is ``"upper"``
     or ``"lower"`` for tracking.  With no frequency in range the spec is
     vacuously satisfied (``worst_margin_db = inf``, ``worst_frequency = nan``).
+
+    Parameters
+    ----------
+    name : str
+        Name of the spec (see :func:`~hydroqft.qft.specs.spec_names`).
+    kind : str
+        The spec's ``kind``.
+    satisfied : bool
+        No margin is negative.
+    worst_margin_db : float, dB
+        Least margin over frequency and plants.
+    worst_frequency : float, rad/s
+        Frequency of the least margin (the binding frequency).
+    worst_plant : int or None
+        Index of the plant with the least margin.
+    omega : numpy.ndarray, rad/s
+        ``(n,)`` frequencies checked.
+    magnitude : numpy.ndarray
+        ``(n, n_plants)`` checked ``|f|`` (linear, in the weight's unit).
+    upper : numpy.ndarray
+        ``(n,)`` upper bound (linear).
+    lower : numpy.ndarray or None
+        ``(n,)`` lower bound (linear; tracking only).
+    margin_db : numpy.ndarray, dB
+        ``(n, n_plants)`` margins (negative = violated).
+    worst_side : str or None
+        ``"upper"`` or ``"lower"``: the binding side of a band.
     """
 
     name: str
@@ -200,8 +285,14 @@ class SpecCheck:
         return np.min(self.margin_db, axis=1)
 
     def to_json(self) -> dict:
-        """``{name, satisfied, worst_margin_db, worst_frequency}``; infinite or undefined
-        values become ``None``."""
+        """The check as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{name, satisfied, worst_margin_db (dB), worst_frequency (rad/s)}``;
+            infinite or undefined values become ``None``.
+        """
         return {"name": self.name, "satisfied": bool(self.satisfied),
                 "worst_margin_db": _num(self.worst_margin_db),
                 "worst_frequency": _num(self.worst_frequency)}
@@ -295,9 +386,15 @@ class VerificationResult:
         return None if self.nominal is None else bool(self.nominal.ok)
 
     def to_json(self) -> dict:
-        """``{design, source, controller, prefilter, nominal_stable, family_stable,
-        satisfied, ok, specs}``; ``controller``/``prefilter`` are ``{num, den,
-        normalized}`` (descending powers), ``specs`` one :meth:`SpecCheck.to_json` each."""
+        """The verification as JSON-ready data (the CLI's ``--json`` output).
+
+        Returns
+        -------
+        dict
+            ``{design, source, controller, prefilter, nominal_stable, family_stable,
+            satisfied, ok, specs}``; ``controller``/``prefilter`` are ``{num, den,
+            normalized}`` (descending powers), ``specs`` one :meth:`SpecCheck.to_json` each.
+        """
         return {
             "design": self.design,
             "source": self.source,
@@ -445,8 +542,19 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
 # --------------------------------------------------------------------------- time responses
 @dataclass(frozen=True, eq=False)
 class FamilyStepResponses:
-    """``t`` ``(n_t,)``; ``reference`` ``(n_plants, n_t)`` unit-step responses of ``F T_k``;
-    ``disturbance`` ``(n_plants, n_t)`` unit-step responses of ``P2_k/(1+L_k)``."""
+    """Closed-loop unit-step responses of every plant.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        ``(n_t,)`` time points.
+    reference : numpy.ndarray
+        ``(n_plants, n_t)`` unit-step responses of ``F T_k`` (output per unit
+        reference, e.g. m/m).
+    disturbance : numpy.ndarray
+        ``(n_plants, n_t)`` unit-step responses of ``P2_k/(1+L_k)`` (output per
+        unit disturbance, e.g. m/N).
+    """
 
     t: np.ndarray
     reference: np.ndarray
@@ -459,6 +567,24 @@ def family_step_responses(family_tfs, G: TransferFunction, F: TransferFunction |
 
     ``disturbance_plants``: ``None`` (``P2 = P_k``), one TF, or one TF per plant.
     Responses are to unit steps; scale by the step size (e.g. 1000 N).
+
+    Parameters
+    ----------
+    family_tfs : PlantFamily, TransferFunction or sequence of TransferFunction
+        The plants ``P_k`` (transfer functions).
+    G : TransferFunction
+        The controller.
+    F : TransferFunction or None
+        The prefilter (``None``: ``F = 1``).
+    t : array_like, s
+        Time points, increasing from 0.
+    disturbance_plants : TransferFunction or sequence of TransferFunction, optional
+        The disturbance paths ``P2_k`` (e.g. m/N for a force disturbance).
+
+    Returns
+    -------
+    FamilyStepResponses
+        Reference and disturbance step responses, one row per plant.
     """
     tfs = _family_tfs(family_tfs)
     if not tfs:
@@ -499,8 +625,22 @@ def family_step_responses(family_tfs, G: TransferFunction, F: TransferFunction |
 def loop_check(bounds: BoundSet, L0_at_design_freqs, spec: str | None = None) -> np.ndarray:
     """Margin (dB, + inside) of ``L0`` against the composite (or named) bound per frequency.
 
-    ``L0_at_design_freqs``: complex values aligned with ``bounds.omega`` or a
-    :class:`TransferFunction` (evaluated there).  Uses :meth:`BoundSet.margin_db`.
+    Uses :meth:`BoundSet.margin_db`.
+
+    Parameters
+    ----------
+    bounds : BoundSet
+        The bounds (frequencies in rad/s).
+    L0_at_design_freqs : array_like, complex, or TransferFunction
+        ``L0(j omega)`` aligned with ``bounds.omega``, or ``L0`` as a transfer
+        function (evaluated there).
+    spec : str or None
+        Name of one spec; ``None``: the composite bound.
+
+    Returns
+    -------
+    numpy.ndarray, dB
+        One margin per bound frequency: positive inside, negative outside.
     """
     if isinstance(L0_at_design_freqs, TransferFunction):
         vals = L0_at_design_freqs.freqresp(bounds.omega)

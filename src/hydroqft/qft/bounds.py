@@ -56,6 +56,17 @@ class IntervalBound:
 
     Entries beyond ``count`` are NaN.  ``active[f]`` is False where the spec
     does not apply (then everything is allowed).
+
+    Parameters
+    ----------
+    name : str
+        Name of the spec (``"composite"`` for the intersection).
+    lo, hi : numpy.ndarray, dB
+        ``(F, P, n)`` lower and upper ends of the allowed ``|L0|`` intervals.
+    count : numpy.ndarray of int
+        ``(F, P)`` number of valid intervals per frequency and phase.
+    active : numpy.ndarray of bool
+        ``(F,)`` frequencies where the spec applies.
     """
 
     name: str
@@ -65,6 +76,20 @@ class IntervalBound:
     active: np.ndarray
 
     def intervals(self, f: int, p: int) -> list[tuple[float, float]]:
+        """The allowed intervals at one grid point.
+
+        Parameters
+        ----------
+        f : int
+            Index of the frequency.
+        p : int
+            Index of the phase.
+
+        Returns
+        -------
+        list of tuple of float, dB
+            ``(lo, hi)`` allowed ``|L0|`` intervals, in increasing order.
+        """
         n = int(self.count[f, p])
         return [(float(a), float(b)) for a, b in zip(self.lo[f, p, :n], self.hi[f, p, :n],
                                                      strict=True)]
@@ -85,8 +110,16 @@ def _margin_at(lo, hi, n, x) -> float:
 class BoundSet:
     """Bounds per spec and composite (intersection of all specs).
 
-    ``omega`` ``(F,)`` rad/s, ``phases`` ``(P,)`` deg (phase of ``L0``),
-    ``specs``: name -> :class:`IntervalBound`, ``composite``: :class:`IntervalBound`.
+    Parameters
+    ----------
+    omega : numpy.ndarray, rad/s
+        ``(F,)`` bound frequencies.
+    phases : numpy.ndarray, deg
+        ``(P,)`` phases of ``L0`` on the Nichols grid.
+    specs : dict of str to IntervalBound
+        The bound of each spec, by spec name.
+    composite : IntervalBound
+        The intersection of all specs' bounds.
     """
 
     omega: np.ndarray
@@ -95,7 +128,22 @@ class BoundSet:
     composite: IntervalBound
 
     def intervals(self, omega_index: int, phase_index: int, spec: str | None = None):
-        """Allowed dB intervals at one grid point (composite unless ``spec`` is named)."""
+        """Allowed intervals at one grid point (composite unless ``spec`` is named).
+
+        Parameters
+        ----------
+        omega_index : int
+            Index into :attr:`omega`.
+        phase_index : int
+            Index into :attr:`phases`.
+        spec : str or None
+            Name of one spec; ``None``: the composite bound.
+
+        Returns
+        -------
+        list of tuple of float, dB
+            ``(lo, hi)`` allowed ``|L0|`` intervals.
+        """
         b = self.composite if spec is None else self._spec(spec)
         return b.intervals(omega_index, phase_index)
 
@@ -110,6 +158,20 @@ class BoundSet:
         The distance (along the magnitude axis) to the nearest boundary at the
         two neighbouring grid phases is interpolated linearly in phase.
         ``+inf``: no boundary at that phase; ``-inf``: nothing allowed there.
+
+        Parameters
+        ----------
+        omega_index : int
+            Index into :attr:`omega` of the frequency of ``L0``.
+        L0 : complex
+            ``L0(j omega)`` at that frequency (finite, non-zero).
+        spec : str or None
+            Name of one spec; ``None``: the composite bound.
+
+        Returns
+        -------
+        float, dB
+            Margin: positive inside the allowed region, negative outside.
         """
         b = self.composite if spec is None else self._spec(spec)
         f = int(omega_index)
@@ -174,7 +236,15 @@ class BoundSet:
                         {k: pick(b) for k, b in self.specs.items()}, pick(self.composite))
 
     def to_pandas(self):
-        """Long table: spec, omega, phase_deg, interval, lo_db, hi_db (one row per interval)."""
+        """The bounds as a long table, one row per interval.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``spec``, ``omega`` (rad/s), ``phase_deg`` (deg), ``interval``
+            (index), ``lo_db`` and ``hi_db`` (dB); sorted by spec, frequency,
+            phase and interval.
+        """
         import pandas as pd
 
         rows = []

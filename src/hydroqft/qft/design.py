@@ -44,7 +44,51 @@ __all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "OptimizerInfo",
 
 @dataclass(frozen=True, eq=False)
 class Design:
-    """A loaded design problem (see the module docstring for the file format)."""
+    """A loaded design problem (see the module docstring for the file format).
+
+    Build one with :func:`load_design` or :meth:`from_parts`.
+
+    Parameters
+    ----------
+    name : str
+        Name of the problem.
+    description : str
+        One-line description.
+    family : PlantFamily
+        The plant family (transfer functions, e.g. N/V or m/V).
+    nominal : TransferFunction
+        The nominal plant ``P0``.
+    specs : tuple of Spec
+        The specifications.
+    omega : numpy.ndarray, rad/s
+        Design frequencies.
+    extra_omega : numpy.ndarray, rad/s
+        Bound frequencies used by :func:`design` only.
+    structure : ControllerStructure
+        Form of the controller ``G``.
+    prefilter_structure : str
+        Form of the prefilter ``F`` (a key of ``STRUCTURES``).
+    thesis_G, thesis_F : str or None
+        Names in :mod:`hydroqft.control.library` of the thesis's controller and
+        prefilter.
+    tracking : Spec or None
+        The tracking spec among ``specs``.
+    seed : int
+        Seed of the loop shaper's global search.
+    maxiter : int
+        Iterations of the loop shaper's global search.
+    dense_ratio : float
+        Ratio of the geometric grid :func:`design` also bounds (0: off).
+    bounds_w_lo : tuple of float or None, rad/s
+        Per spec, the lowest frequency at which :func:`design` bounds it
+        (``None``: the spec's own ``w_lo``).
+    disturbance_tfs : tuple of TransferFunction
+        The disturbance paths ``P2`` of input-disturbance specs (e.g. m/N).
+    path : str or None
+        The design file read.
+    raw : dict
+        The file's parsed tables.
+    """
 
     name: str
     description: str
@@ -76,7 +120,37 @@ class Design:
         hydroqft / python-control transfer functions), ``specs`` spec objects,
         ``frequencies`` the design frequencies, ``structure`` a
         :class:`ControllerStructure` or a mapping such as ``{"integrators": 1,
-        "real_zeros": 2, "complex_poles": 1}``; ``nominal`` defaults to the family's."""
+        "real_zeros": 2, "complex_poles": 1}``; ``nominal`` defaults to the family's.
+
+        Parameters
+        ----------
+        family : PlantFamily or sequence of TransferFunction
+            The plants (transfer functions, e.g. N/V).
+        specs : sequence of Spec
+            The specifications (at least one).
+        frequencies : array_like, rad/s
+            The design frequencies.
+        structure : ControllerStructure or mapping
+            Form of the controller ``G``.
+        nominal : TransferFunction, optional
+            The nominal plant (default: the family's).
+        prefilter_structure : str
+            Form of the prefilter (a key of ``STRUCTURES``).
+        extra_frequencies : sequence of float, rad/s
+            Bound frequencies used by :func:`design` only.
+        name, description : str
+            Name and description of the problem.
+        seed, maxiter : int
+            Seed and iterations of the loop shaper's global search.
+        dense_ratio : float
+            0 (off) or the ratio, in (1, 10], of the geometric grid
+            :func:`design` also bounds.
+
+        Returns
+        -------
+        Design
+            The validated problem.
+        """
         from hydroqft.lti.transfer import as_transfer_function
 
         if not isinstance(family, PlantFamily):
@@ -156,6 +230,24 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     the design frequencies).  ``disturbance``: the ``P2`` family of input-disturbance specs
     (default: the design file's); as in :func:`load_design`, every plant is paired with
     every disturbance plant.
+
+    Parameters
+    ----------
+    design : Design, str or path-like
+        A design problem or a design file.
+    plants : sequence of TransferFunction or PlantFamily
+        The new plant family (e.g. N/V).
+    nominal : TransferFunction or int, optional
+        The nominal plant, or an index into ``plants``.
+    disturbance : sequence of TransferFunction, optional
+        The disturbance paths ``P2`` (e.g. m/N).
+    name : str, optional
+        Name of the new problem (default: the old one's).
+
+    Returns
+    -------
+    Design
+        The problem with the new family, nominal and disturbance paths.
     """
     from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
@@ -225,7 +317,13 @@ class DesignRound:
     violated: tuple[str, ...]
 
     def to_json(self) -> dict:
-        """The round as a JSON-ready dict (same keys as the fields)."""
+        """The round as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            The same keys as the fields (``violated`` as a list).
+        """
         return {"round": self.round, "bound_frequencies": self.bound_frequencies,
                 "direct_frequencies": self.direct_frequencies,
                 "prefilter_fixed": self.prefilter_fixed,
@@ -252,7 +350,15 @@ class OptimizerInfo:
     rounds: tuple[DesignRound, ...]
 
     def to_json(self) -> dict:
-        """``{loop, prefilter_fit, rounds}`` as JSON-ready values."""
+        """The optimisers' results as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{loop, prefilter_fit, rounds}``: :meth:`LoopShapingResult.to_json`,
+            :meth:`PrefilterFit.to_json` (or ``None``) and one
+            :meth:`DesignRound.to_json` per round.
+        """
         return {"loop": self.loop.to_json(),
                 "prefilter_fit": None if self.prefilter_fit is None
                 else self.prefilter_fit.to_json(),
@@ -330,8 +436,14 @@ class DesignResult:
         return self.verification.ok
 
     def to_json(self) -> dict:
-        """:meth:`VerificationResult.to_json` plus ``optimizer`` (:meth:`OptimizerInfo.to_json`),
-        the JSON of ``hydroqft qft design --json``."""
+        """The design as JSON-ready data (``hydroqft qft design --json``).
+
+        Returns
+        -------
+        dict
+            :meth:`VerificationResult.to_json` plus ``optimizer``
+            (:meth:`OptimizerInfo.to_json`).
+        """
         return {**self.verification.to_json(), "optimizer": self.optimizer.to_json()}
 
     def nichols(self, ax=None, *, title: str | None = None):

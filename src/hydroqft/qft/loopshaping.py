@@ -63,6 +63,21 @@ class ControllerStructure:
     the search range of the gain around an automatic reference (see
     :func:`shape_loop`).  Thesis (4.54): ``ControllerStructure(integrators=1,
     real_zeros=2, complex_poles=1)``.
+
+    Parameters
+    ----------
+    integrators : int
+        Fixed poles at ``s = 0``.
+    real_zeros, real_poles : int
+        Free real zeros and poles (in the left half plane).
+    complex_poles : int
+        Free complex pole pairs.
+    corner_range : tuple of float, rad/s
+        ``(low, high)`` range of every corner and natural frequency.
+    damping_range : tuple of float
+        ``(low, high)`` damping ratio of the complex pole pairs (dimensionless).
+    gain_decades : float
+        Search range of the gain, decades around the automatic reference.
     """
 
     integrators: int = 0
@@ -98,6 +113,23 @@ class ControllerStructure:
 
     @classmethod
     def from_mapping(cls, m: Mapping) -> ControllerStructure:
+        """A structure from a mapping (e.g. a design file's ``[controller]`` table).
+
+        Parameters
+        ----------
+        m : mapping
+            Keys among the constructor's arguments; ranges as 2-sequences.
+
+        Returns
+        -------
+        ControllerStructure
+            The validated structure.
+
+        Raises
+        ------
+        HydroqftError
+            On an unknown key or an invalid value.
+        """
         keys = {"integrators", "real_zeros", "real_poles", "complex_poles", "corner_range",
                 "damping_range", "gain_decades"}
         unknown = set(m) - keys
@@ -119,7 +151,19 @@ class ControllerStructure:
         return self.integrators + self.real_poles + 2 * self.complex_poles - self.real_zeros
 
     def build(self, x) -> TransferFunction:
-        """``G`` from ``[log10 k, log10 z.., log10 p.., log10 wn.., zeta..]``."""
+        """The controller for one parameter vector.
+
+        Parameters
+        ----------
+        x : array_like
+            ``[log10 k, log10 z.., log10 p.., log10 wn.., zeta..]`` (corners in
+            rad/s, ``zeta`` dimensionless), :attr:`n_params` values.
+
+        Returns
+        -------
+        TransferFunction
+            ``G`` in the normalized (thesis) form, e.g. in V/m.
+        """
         x = np.asarray(x, dtype=float)
         nz, npl, nc = self.real_zeros, self.real_poles, self.complex_poles
         k = 10.0 ** x[0]
@@ -132,6 +176,13 @@ class ControllerStructure:
                           complex_poles=cp)
 
     def describe(self) -> str:
+        """The structure in words.
+
+        Returns
+        -------
+        str
+            E.g. ``"1 integrator(s), 2 real zero(s), 0 real pole(s), 1 complex pole pair(s)"``.
+        """
         parts = [f"{self.integrators} integrator(s)", f"{self.real_zeros} real zero(s)",
                  f"{self.real_poles} real pole(s)", f"{self.complex_poles} complex pole pair(s)"]
         return ", ".join(parts)
@@ -147,6 +198,37 @@ class LoopShapingResult:
     ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``:
     ``20 log10 |G(j w_hf)|``; ``feasible``: every margin ``>= 0``, the nominal
     loop stable and (if asked) the crossover limit met.
+
+    Parameters
+    ----------
+    G : TransferFunction
+        The controller found.
+    feasible : bool
+        All margins >= 0, nominal loop stable, crossover limit met.
+    omega : numpy.ndarray, rad/s
+        ``(F,)`` enforced frequencies.
+    margins_db : numpy.ndarray, dB
+        ``(F,)`` composite-bound margins of ``L0`` at ``omega``.
+    worst_margin_db : float, dB
+        Least margin.
+    binding_frequency : float, rad/s
+        Frequency of the least margin.
+    nominal : StabilityReport
+        Stability of ``1 + P0 G``.
+    hf_gain_db : float, dB
+        ``20 log10 |G(j w_hf)|``.
+    w_hf : float, rad/s
+        Frequency of the high-frequency gain cost.
+    structure : ControllerStructure
+        The structure optimised.
+    crossover_ok : bool
+        The crossover limit is met (True without a limit).
+    cost : float
+        Final value of the optimiser's cost.
+    n_evaluations : int
+        Number of cost evaluations.
+    x : numpy.ndarray or None
+        Parameter vector of ``G`` (see :meth:`ControllerStructure.build`).
     """
 
     G: TransferFunction
@@ -190,6 +272,15 @@ class LoopShapingResult:
         return self.message
 
     def to_json(self) -> dict:
+        """The result as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{feasible, G, worst_margin_db, binding_frequency, margins_db, omega,
+            nominal_stable, hf_gain_db, w_hf, message}`` (dB, rad/s; non-finite
+            numbers become ``None``).
+        """
         def num(v):
             v = float(v)
             return v if np.isfinite(v) else None
@@ -216,6 +307,17 @@ class DirectChecks:
     of every ``|F T_k|`` inside ``[Tl, Tu]`` (the loop then adapts its closed-loop shape to
     that ``F``).
     :func:`~hydroqft.qft.design.design` adds the frequencies where verification failed.
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The plants.
+    specs : sequence of Spec
+        The specifications.
+    omega : array_like, rad/s
+        Frequencies of the checks (> 0; duplicates removed).
+    F : TransferFunction, optional
+        A fixed prefilter (tracking then checks the band, not the spread).
     """
 
     def __init__(self, family, specs, omega, F=None):
@@ -235,7 +337,18 @@ class DirectChecks:
                 self._checks.append((act, spec.shaping_check(w, self._P, f)))
 
     def margins(self, g: np.ndarray) -> np.ndarray:
-        """Worst margin (dB) per frequency for controller response ``g`` at :attr:`omega`."""
+        """Worst margin over plants and specs per frequency.
+
+        Parameters
+        ----------
+        g : numpy.ndarray, complex
+            ``G(j omega)`` at :attr:`omega`.
+
+        Returns
+        -------
+        numpy.ndarray, dB
+            One margin per frequency (``inf`` where no spec applies).
+        """
         loop = LoopResponse(self.omega, self._P, g)
         m = np.full(self.omega.size, np.inf)
         for act, check in self._checks:
@@ -286,6 +399,36 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     which is how :func:`~hydroqft.qft.design.design` re-shapes after adding frequencies.
     ``direct``: :class:`DirectChecks` enforced like the bounds (their frequencies join
     ``omega``/``margins_db`` of the result).
+
+    Parameters
+    ----------
+    bounds : BoundSet
+        Bounds from :func:`~hydroqft.qft.bounds.compute_bounds`.
+    P0 : TransferFunction
+        The nominal plant (e.g. m/V).
+    structure : ControllerStructure or mapping
+        The controller form.
+    design_omega : array_like, rad/s, optional
+        Bound frequencies to enforce (a subset of ``bounds.omega``).
+    w_cross_max : float, rad/s, optional
+        Upper limit on the gain-crossover frequency.
+    seed : int
+        Seed of the global search.
+    maxiter, popsize : int
+        Differential-evolution iterations and population size factor.
+    w_hf : float, rad/s, optional
+        Frequency of the high-frequency gain cost.
+    x0 : array_like, optional
+        Starting parameter vector.
+    polish_only : bool
+        Only polish ``x0`` (Nelder-Mead), no global search.
+    direct : DirectChecks, optional
+        Exact checks enforced like the bounds.
+
+    Returns
+    -------
+    LoopShapingResult
+        The best controller found, feasible or not, and its margins.
     """
     from scipy.optimize import differential_evolution, minimize
 

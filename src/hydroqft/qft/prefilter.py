@@ -39,7 +39,15 @@ PREFILTER_DAMPING = (0.3, 1.0)
 
 @dataclass(frozen=True, eq=False)
 class PrefilterBand:
-    """Allowed ``|F|`` (dB) per frequency; unpacks as ``lower_db, upper_db = band``."""
+    """Allowed ``|F|`` (dB) per frequency; unpacks as ``lower_db, upper_db = band``.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray, rad/s
+        ``(n,)`` band frequencies.
+    lower_db, upper_db : numpy.ndarray, dB
+        ``(n,)`` lowest and highest allowed ``|F(j omega)|``.
+    """
 
     omega: np.ndarray
     lower_db: np.ndarray
@@ -64,7 +72,18 @@ class PrefilterBand:
         return self.omega[~self.feasible]
 
     def margin_db(self, F) -> np.ndarray:
-        """Per frequency, dB by which ``|F|`` lies inside (+) or outside (-) the band."""
+        """Per frequency, dB by which ``|F|`` lies inside (+) or outside (-) the band.
+
+        Parameters
+        ----------
+        F : TransferFunction or array_like
+            The prefilter, or ``|F|`` in dB with one value per band frequency.
+
+        Returns
+        -------
+        numpy.ndarray, dB
+            ``(n,)`` margins: positive inside the band, negative outside.
+        """
         if isinstance(F, TransferFunction):
             fdb = 20.0 * np.log10(np.abs(F.freqresp(self.omega)))
         else:
@@ -74,15 +93,42 @@ class PrefilterBand:
         return np.minimum(fdb - self.lower_db, self.upper_db - fdb)
 
     def contains(self, F, tol_db: float = 0.0) -> np.ndarray:
-        """Per-frequency boolean: ``|F|`` inside the band (to ``tol_db``)."""
+        """Per-frequency boolean: ``|F|`` inside the band (to ``tol_db``).
+
+        Parameters
+        ----------
+        F : TransferFunction or array_like
+            The prefilter, or ``|F|`` in dB with one value per band frequency.
+        tol_db : float, dB
+            How far outside the band still counts as inside.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            ``(n,)`` True where :meth:`margin_db` ``>= -tol_db``.
+        """
         return self.margin_db(F) >= -tol_db
 
 
 def prefilter_band(family, G: TransferFunction, Tu, Tl, omega) -> PrefilterBand:
     """Band on ``|F|`` from the closed loops of ``family`` with controller ``G``.
 
-    ``family``: a :class:`PlantFamily` or a list of transfer functions; ``Tu``,
-    ``Tl``: transfer functions, numbers or arrays aligned with ``omega``.
+    Parameters
+    ----------
+    family : PlantFamily or sequence of TransferFunction
+        The plants ``P_k``.
+    G : TransferFunction
+        The controller.
+    Tu, Tl : TransferFunction, float or array_like
+        Upper and lower tracking bounds on ``|F T|`` (linear), numbers or arrays
+        aligned with ``omega``.
+    omega : array_like, rad/s
+        Band frequencies.
+
+    Returns
+    -------
+    PrefilterBand
+        ``|Tl| - min_k |T_k|`` and ``|Tu| - max_k |T_k|`` (dB) per frequency.
     """
     if not isinstance(family, PlantFamily):
         family = PlantFamily.from_transfer_functions(list(family))
@@ -109,6 +155,26 @@ class PrefilterFit:
     ``worst_margin_db``: min over the band frequencies of :meth:`PrefilterBand.margin_db`;
     ``feasible``: ``worst_margin_db >= -tol_db``; ``binding_frequency``: where
     the worst margin occurs; ``zeros``/``poles``: corner frequencies (rad/s).
+
+    Parameters
+    ----------
+    F : TransferFunction
+        The fitted prefilter (DC gain 1).
+    feasible : bool
+        ``worst_margin_db >= -tol_db``.
+    worst_margin_db : float, dB
+        Least band margin over the checked frequencies.
+    binding_frequency : float, rad/s
+        Frequency of the least margin.
+    structure : str
+        Name of the structure (a key of ``STRUCTURES``).
+    zeros, poles : tuple of float, rad/s
+        Real corner frequencies.
+    margins_db : numpy.ndarray, dB
+        Band margin at each checked frequency.
+    complex_poles : tuple of (float, float)
+        ``(wn, zeta)`` of each complex pole pair (``wn`` in rad/s, ``zeta``
+        dimensionless).
     """
 
     F: TransferFunction
@@ -122,7 +188,14 @@ class PrefilterFit:
     complex_poles: tuple[tuple[float, float], ...] = ()
 
     def to_json(self) -> dict:
-        """``{feasible, worst_margin_db, binding_frequency, F, structure}`` (``F`` as text)."""
+        """The fit as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{feasible, worst_margin_db (dB), binding_frequency (rad/s), F,
+            structure}`` (``F`` as text).
+        """
         return {"feasible": bool(self.feasible), "worst_margin_db": float(self.worst_margin_db),
                 "binding_frequency": float(self.binding_frequency), "F": str(self.F),
                 "structure": self.structure}
@@ -168,6 +241,26 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     (give it to check only a subset of the band's frequencies: it must be a
     subset).  Frequencies where the band itself is infeasible make every ``F``
     infeasible.
+
+    Parameters
+    ----------
+    band : PrefilterBand
+        The band to fit into.
+    omega : array_like, rad/s, optional
+        Frequencies to check, a subset of ``band.omega`` (default: all of them).
+    structure : str
+        A key of ``STRUCTURES`` (e.g. ``"2 real poles"``).
+    corner_range : tuple of float, rad/s, optional
+        ``(low, high)`` range of the corner frequencies searched.
+    n_grid : int
+        Grid points per corner of the coarse search.
+    tol_db : float, dB
+        Margin below zero still counted as feasible.
+
+    Returns
+    -------
+    PrefilterFit
+        The best prefilter found, feasible or not, with its margins.
     """
     from scipy.optimize import minimize
 

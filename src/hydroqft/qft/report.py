@@ -70,12 +70,24 @@ class Comparison:
                    for tag, r in pairs if r is not None}}
 
     def rows(self) -> list[dict]:
-        """:func:`comparison_rows` of the two results (the ``table`` of the JSON)."""
+        """The side-by-side table (the ``table`` of the JSON).
+
+        Returns
+        -------
+        list of dict
+            :func:`comparison_rows` of the two results.
+        """
         return comparison_rows(self.thesis, self.hydroqft.verification)
 
     def to_json(self) -> dict:
-        """``{design, thesis, hydroqft, table, design_frequency_margins_db}`` (JSON-ready;
-        the ``<name>_design.json`` of ``hydroqft qft design --out``)."""
+        """The comparison as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{design, thesis, hydroqft, table, design_frequency_margins_db}``: the
+            ``<name>_design.json`` of ``hydroqft qft design --out``.
+        """
         return {"design": self.problem.name,
                 "thesis": None if self.thesis is None else self.thesis.to_json(),
                 "hydroqft": self.hydroqft.to_json(), "table": self.rows(),

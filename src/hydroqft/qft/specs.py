@@ -84,7 +84,30 @@ def _check_weight(w, name: str):
 
 
 def weight_magnitude(w, omega, name: str = "weight") -> np.ndarray:
-    """``|W(j omega)|`` as a float array of ``omega``'s length."""
+    """``|W(j omega)|`` as a float array of ``omega``'s length.
+
+    Parameters
+    ----------
+    w : float, array_like or TransferFunction
+        The weight: a positive number, one positive value per frequency of
+        ``omega``, or a transfer function (its magnitude is used).
+    omega : array_like, rad/s
+        Frequencies.
+    name : str
+        Name of the weight in error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|W(j omega)|`` (in the weight's own unit, linear, not dB), one value
+        per frequency.
+
+    Raises
+    ------
+    HydroqftError
+        When an array weight has another length than ``omega``, or the
+        magnitude is zero, negative or non-finite somewhere.
+    """
     omega = np.asarray(omega, dtype=float)
     if isinstance(w, TransferFunction):
         mag = np.abs(w.freqresp(omega))
@@ -248,18 +271,50 @@ class Spec(ABC):
         object.__setattr__(self, "w_hi", hi)
 
     def active(self, omega) -> np.ndarray:
-        """Mask of the frequencies (rad/s) inside ``[w_lo, w_hi]``."""
+        """Mask of the frequencies inside ``[w_lo, w_hi]``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            True where ``w_lo <= omega <= w_hi``, same shape as ``omega``.
+        """
         omega = np.asarray(omega, dtype=float)
         return (omega >= self.w_lo) & (omega <= self.w_hi)
 
     # ---- what the spec means
     @abstractmethod
     def closed_loop(self, loop: LoopResponse) -> np.ndarray:
-        """The closed-loop function ``f_k`` ``(n, n_plants)`` (complex) whose magnitude
-        the spec limits."""
+        """The closed-loop function ``f_k`` whose magnitude the spec limits.
+
+        Parameters
+        ----------
+        loop : LoopResponse
+            Frequency responses of the loop at ``loop.omega`` (rad/s), plant by plant.
+
+        Returns
+        -------
+        numpy.ndarray, complex
+            ``f_k(j omega)`` ``(n, n_plants)``, in the unit of the spec's weight.
+        """
 
     def closed_loop_db(self, loop: LoopResponse) -> np.ndarray:
-        """``20 log10 |f_k|`` ``(n, n_plants)``, dB (what the loop shaper evaluates)."""
+        """``20 log10 |f_k|``: what the loop shaper evaluates.
+
+        Parameters
+        ----------
+        loop : LoopResponse
+            Frequency responses of the loop at ``loop.omega`` (rad/s), plant by plant.
+
+        Returns
+        -------
+        numpy.ndarray, dB
+            ``(n, n_plants)`` magnitudes of :meth:`closed_loop`.
+        """
         with np.errstate(divide="ignore", invalid="ignore"):
             return 20.0 * np.log10(np.abs(self.closed_loop(loop)))
 
@@ -273,10 +328,29 @@ class Spec(ABC):
             Frequencies; an array weight is aligned with them (one value each).
         select : array_like of bool or None
             Return the values at ``omega[select]`` only.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``|W(j omega)|`` (linear, not dB), one value per selected frequency.
         """
 
     def lower_weight(self, omega, select=None) -> np.ndarray | None:
-        """Lower bound on ``|f|`` (``None``: one-sided spec); arguments as :meth:`weight`."""
+        """Lower bound on ``|f|``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies; an array weight is aligned with them (one value each).
+        select : array_like of bool or None
+            Return the values at ``omega[select]`` only.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The lower bound (linear, not dB) per selected frequency; ``None`` for a
+            one-sided spec.
+        """
         return None
 
     @property
@@ -286,8 +360,22 @@ class Spec(ABC):
 
     @abstractmethod
     def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
-        """Allowed ``|L0|`` (dB) intervals ``lo, hi`` ``(F, P, n)`` and ``count`` ``(F, P)``
-        at every frequency and phase of ``grid`` (everything allowed where not ``active``)."""
+        """Allowed ``|L0|`` intervals at every frequency and phase of ``grid``.
+
+        Parameters
+        ----------
+        grid : BoundGrid
+            Templates on the Nichols grid: ``F`` frequencies (rad/s), ``P`` phases (rad).
+        active : numpy.ndarray of bool
+            ``(F,)`` frequencies where the spec applies; everything is allowed elsewhere.
+
+        Returns
+        -------
+        lo, hi : numpy.ndarray, dB
+            ``(F, P, n)`` lower and upper ends of the allowed ``|L0|`` intervals.
+        count : numpy.ndarray of int
+            ``(F, P)`` number of valid intervals at each grid point.
+        """
 
     def margin_db(self, magnitude: np.ndarray, upper: np.ndarray,
                   lower: np.ndarray | None = None) -> tuple[np.ndarray, str | None]:
@@ -353,17 +441,46 @@ class Spec(ABC):
 
     # ---- variants used by design()
     def with_tracking_slack(self, slack_db: float) -> Spec:
-        """This spec with its tracking bounds asking for ``slack_db`` less spread (dB);
-        unchanged for specs without a band."""
+        """This spec with its tracking bounds asking for less spread.
+
+        Parameters
+        ----------
+        slack_db : float, dB
+            Spread the bounds ask for below the allowed one (see :class:`Tracking`).
+
+        Returns
+        -------
+        Spec
+            A copy with ``slack_db``; the spec itself for specs without a band.
+        """
         return self
 
     def disturbance_plants(self):
-        """The spec's own disturbance path ``P2`` (a :class:`TransferFunction`, a
-        :class:`~hydroqft.qft.templates.PlantFamily` or ``None``)."""
+        """The spec's own disturbance path ``P2``.
+
+        Returns
+        -------
+        TransferFunction, PlantFamily or None
+            One ``P2`` for all plants, a
+            :class:`~hydroqft.qft.templates.PlantFamily` with one per plant, or
+            ``None`` when the spec has no disturbance path of its own.
+        """
         return None
 
     def with_disturbance_plants(self, p2) -> Spec:
-        """This spec with another disturbance family ``p2`` where it has one of its own."""
+        """This spec with another disturbance family where it has one of its own.
+
+        Parameters
+        ----------
+        p2 : TransferFunction or PlantFamily
+            The new disturbance path (e.g. the same family re-identified).
+
+        Returns
+        -------
+        Spec
+            A copy using ``p2``; the spec itself when it has no disturbance path
+            of its own.
+        """
         return self
 
 
@@ -374,14 +491,47 @@ class QuadraticSpec(Spec):
     inequality is solved in closed form per plant (:func:`~hydroqft.qft._kernels.
     quadratic_bounds`).  Subclasses give :meth:`quadratic_coefficients`,
     :meth:`Spec.closed_loop` and :meth:`Spec.weight`.
+
+    Parameters
+    ----------
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
     """
 
     @abstractmethod
     def quadratic_coefficients(self, grid: BoundGrid
                                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``alpha, beta, gamma`` ``(F, K)`` of the quadratic inequality (see the class)."""
+        """Coefficients of the quadratic inequality in ``g = |L0|`` (see the class).
+
+        Parameters
+        ----------
+        grid : BoundGrid
+            Templates on the Nichols grid: ``F`` frequencies (rad/s), ``K`` plants.
+
+        Returns
+        -------
+        alpha, beta, gamma : numpy.ndarray
+            ``(F, K)`` coefficients of ``alpha g^2 + beta cos(phi + theta_k) g + gamma >= 0``
+            (``g`` linear, not dB).
+        """
 
     def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
+        """Allowed ``|L0|`` intervals from :meth:`quadratic_coefficients`, in closed form.
+
+        Parameters
+        ----------
+        grid : BoundGrid
+            Templates on the Nichols grid: ``F`` frequencies (rad/s), ``P`` phases (rad).
+        active : numpy.ndarray of bool
+            ``(F,)`` frequencies where the spec applies; everything is allowed elsewhere.
+
+        Returns
+        -------
+        lo, hi : numpy.ndarray, dB
+            ``(F, P, n)`` lower and upper ends of the allowed ``|L0|`` intervals.
+        count : numpy.ndarray of int
+            ``(F, P)`` number of valid intervals at each grid point.
+        """
         a, b, c = (np.ascontiguousarray(v, dtype=float)
                    for v in self.quadratic_coefficients(grid))
         return K.run_with_cap(K.quadratic_bounds, a, b, c, grid.ratio_phase,
@@ -428,7 +578,16 @@ class _Complementary(_SingleWeight):
 # --------------------------------------------------------------------------- the specs
 @dataclass(frozen=True)
 class RobustStability(_Complementary):
-    """``|L/(1+L)| <= M`` for every plant (eq. 3.2); gain margin ``>= 1 + 1/M``."""
+    """``|L/(1+L)| <= M`` for every plant (eq. 3.2); gain margin ``>= 1 + 1/M``.
+
+    Parameters
+    ----------
+    M : float, array_like or TransferFunction
+        Bound on ``|T|`` (linear, not dB; > 0): a number, one value per design
+        frequency, or a transfer function whose magnitude is used.
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
+    """
 
     M: object = 1.2
     kind = "stability"
@@ -437,7 +596,16 @@ class RobustStability(_Complementary):
 
 @dataclass(frozen=True)
 class SensorNoise(_Complementary):
-    """``|L/(1+L)| <= W`` (complementary sensitivity with a frequency weight)."""
+    """``|L/(1+L)| <= W`` (complementary sensitivity with a frequency weight).
+
+    Parameters
+    ----------
+    W : float, array_like or TransferFunction
+        Bound on ``|T|`` (linear, not dB; > 0): a number, one value per design
+        frequency, or a transfer function whose magnitude is used.
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
+    """
 
     W: object = 1.0
     kind = "sensor_noise"
@@ -445,7 +613,16 @@ class SensorNoise(_Complementary):
 
 @dataclass(frozen=True)
 class Sensitivity(_SingleWeight):
-    """``|1/(1+L)| <= M`` (eq. 3.5, disturbance at the plant output)."""
+    """``|1/(1+L)| <= M`` (eq. 3.5, disturbance at the plant output).
+
+    Parameters
+    ----------
+    M : float, array_like or TransferFunction
+        Bound on ``|S|`` (linear, not dB; > 0): a number, one value per design
+        frequency, or a transfer function whose magnitude is used.
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
+    """
 
     M: object = 2.0
     kind = "sensitivity"
@@ -467,9 +644,18 @@ class Sensitivity(_SingleWeight):
 class InputDisturbance(_SingleWeight):
     """``|P2/(1+L)| <= W`` (eq. 3.4).
 
-    ``disturbance_plant``: ``None`` (``P2 = P`` plant by plant), one
-    :class:`TransferFunction` for all plants, or a
-    :class:`~hydroqft.qft.templates.PlantFamily` with one ``P2`` per plant.
+    Parameters
+    ----------
+    W : float, array_like or TransferFunction
+        Bound on ``|P2 S|`` in the unit of ``P2`` (e.g. m/N for a force input
+        disturbance; > 0): a number, one value per design frequency, or a
+        transfer function whose magnitude is used.
+    disturbance_plant : TransferFunction, PlantFamily or None
+        ``None`` (``P2 = P`` plant by plant), one :class:`TransferFunction` for
+        all plants, or a :class:`~hydroqft.qft.templates.PlantFamily` with one
+        ``P2`` per plant.
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
     """
 
     W: object = 1.0
@@ -477,7 +663,25 @@ class InputDisturbance(_SingleWeight):
     kind = "input_disturbance"
 
     def disturbance_response(self, omega: np.ndarray, plants: np.ndarray) -> np.ndarray:
-        """``P2_k(j omega)`` ``(n, n_plants)`` (complex) next to ``plants`` ``P_k(j omega)``."""
+        """The disturbance path ``P2_k(j omega)`` next to the plants.
+
+        Parameters
+        ----------
+        omega : numpy.ndarray, rad/s
+            ``(n,)`` frequencies.
+        plants : numpy.ndarray, complex
+            ``(n, n_plants)`` ``P_k(j omega)`` (returned as is when ``P2 = P``).
+
+        Returns
+        -------
+        numpy.ndarray, complex
+            ``(n, n_plants)`` ``P2_k(j omega)``.
+
+        Raises
+        ------
+        HydroqftError
+            When a disturbance family has another number of plants than ``plants``.
+        """
         from hydroqft.qft.templates import PlantFamily
 
         d = self.disturbance_plant
@@ -524,7 +728,17 @@ class InputDisturbance(_SingleWeight):
 
 @dataclass(frozen=True)
 class ControlEffort(_SingleWeight):
-    """``|G/(1+L)| <= W`` with ``G = L0/P0``."""
+    """``|G/(1+L)| <= W`` with ``G = L0/P0``.
+
+    Parameters
+    ----------
+    W : float, array_like or TransferFunction
+        Bound on ``|G S|`` in the unit of the controller (e.g. V/m; > 0): a
+        number, one value per design frequency, or a transfer function whose
+        magnitude is used.
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
+    """
 
     W: object = 1.0
     kind = "control_effort"
@@ -551,6 +765,17 @@ class Tracking(Spec):
     |Tu|/|Tl|``; the prefilter ``F`` then places the band.  ``slack_db`` (bounds
     only) asks the loop for a spread smaller by ``min(slack_db, delta_dB / 2)``, which
     leaves a low-order prefilter room; verification always uses ``Tu``/``Tl`` as given.
+
+    Parameters
+    ----------
+    Tu, Tl : float, array_like or TransferFunction
+        Upper and lower bounds on ``|F T|`` (linear, not dB; > 0, ``Tl <= Tu``):
+        numbers, one value per design frequency, or transfer functions (the
+        tracking models) whose magnitudes are used.
+    slack_db : float, dB
+        Spread the bounds ask for below ``|Tu|/|Tl|`` (>= 0; keyword only).
+    w_lo, w_hi : float, rad/s
+        Frequency range in which the spec applies (keyword only).
     """
 
     Tu: object = 1.0
@@ -606,8 +831,24 @@ class Tracking(Spec):
         return dataclasses.replace(self, slack_db=slack_db)
 
     def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
-        """Spread bound: magnitude grid of ``grid.tracking_step_db`` then bisection (see
-        :mod:`hydroqft.qft.bounds`)."""
+        """Spread bound: magnitude grid of ``grid.tracking_step_db`` then bisection.
+
+        See :mod:`hydroqft.qft.bounds`.
+
+        Parameters
+        ----------
+        grid : BoundGrid
+            Templates on the Nichols grid: ``F`` frequencies (rad/s), ``P`` phases (rad).
+        active : numpy.ndarray of bool
+            ``(F,)`` frequencies where the spec applies; everything is allowed elsewhere.
+
+        Returns
+        -------
+        lo, hi : numpy.ndarray, dB
+            ``(F, P, n)`` lower and upper ends of the allowed ``|L0|`` intervals.
+        count : numpy.ndarray of int
+            ``(F, P)`` number of valid intervals at each grid point.
+        """
         delta = self.delta(grid.omega)
         r, theta = grid.ratio, grid.ratio_phase
         rdb = 20.0 * np.log10(r)
@@ -625,8 +866,26 @@ class Tracking(Spec):
             float(grid.tracking_tol_db), active)
 
     def shaping_check(self, omega, plants, prefilter=None) -> ShapingCheck:
-        """Without ``prefilter``: the spread margin ``delta_dB - min(slack, delta_dB/2) -
-        spread_dB``; with it, the margin of every ``|F T_k|`` inside ``[Tl, Tu]``."""
+        """Exact per-frequency tracking margin for the loop shaper at fixed ``omega``.
+
+        Without ``prefilter``: the spread margin ``delta_dB - min(slack, delta_dB/2) -
+        spread_dB``; with it, the margin of every ``|F T_k|`` inside ``[Tl, Tu]``.
+
+        Parameters
+        ----------
+        omega : numpy.ndarray, rad/s
+            ``(n,)`` frequencies of the checks.
+        plants : numpy.ndarray, complex
+            ``(n, n_plants)`` ``P_k(j omega)``.
+        prefilter : numpy.ndarray or None, complex
+            ``(n,)`` ``F(j omega)`` when the prefilter is fixed, else ``None``.
+
+        Returns
+        -------
+        callable
+            ``check(loop)`` -> ``(n,)`` worst margin over the plants (dB) for a
+            :class:`LoopResponse` at ``omega``.
+        """
         if prefilter is None:
             ddb = 20.0 * np.log10(self.delta(omega))
 
@@ -647,7 +906,24 @@ class Tracking(Spec):
 
 
     def delta(self, omega) -> np.ndarray:
-        """Allowed spread ``|Tu|/|Tl|`` (>= 1) at ``omega``."""
+        """Allowed spread ``|Tu|/|Tl|`` at ``omega``, less the slack.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies.
+
+        Returns
+        -------
+        numpy.ndarray
+            Spread ratio (linear, >= 1) per frequency, reduced by
+            ``min(slack_db, delta_dB / 2)``.
+
+        Raises
+        ------
+        HydroqftError
+            When ``|Tl| > |Tu|`` at some frequency.
+        """
         tu = weight_magnitude(self.Tu, omega, "Tracking.Tu")
         tl = weight_magnitude(self.Tl, omega, "Tracking.Tl")
         bad = tl > tu * (1.0 + 1e-12)
@@ -663,7 +939,18 @@ class Tracking(Spec):
 
 
 def spec_names(specs: Iterable[Spec]) -> list[str]:
-    """Unique names of ``specs``: their ``kind``, then ``kind_2``, ``kind_3`` ... on repeats."""
+    """Unique names of ``specs``: their ``kind``, then ``kind_2``, ``kind_3`` ... on repeats.
+
+    Parameters
+    ----------
+    specs : iterable of Spec
+        Specifications, in design order.
+
+    Returns
+    -------
+    list of str
+        One name per spec, in the same order.
+    """
     names: list[str] = []
     for spec in specs:
         name = spec.kind
@@ -676,5 +963,16 @@ def spec_names(specs: Iterable[Spec]) -> list[str]:
 
 
 def tracking_spec(specs: Iterable[Spec]) -> Spec | None:
-    """The first spec marked ``is_tracking`` (the band the prefilter places), or ``None``."""
+    """The first spec marked ``is_tracking`` (the band the prefilter places).
+
+    Parameters
+    ----------
+    specs : iterable of Spec
+        Specifications, in design order.
+
+    Returns
+    -------
+    Spec or None
+        The tracking spec, or ``None`` when there is none.
+    """
     return next((s for s in specs if s.is_tracking), None)

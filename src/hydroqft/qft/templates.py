@@ -72,6 +72,22 @@ class PlantFamily:
     or (for transfer-function families) a :class:`TransferFunction`, or (for
     parametric families) a parameter dict; it defaults to plant 0 (for a box:
     the box's nominal point, the centre of a box given as ranges).
+
+    Parameters
+    ----------
+    tfs : sequence of TransferFunction, optional
+        The plants as transfer functions (keyword only, as all arguments).
+    data_omega : numpy.ndarray, rad/s, optional
+        Frequencies of measured data (with ``data_resp``).
+    data_resp : numpy.ndarray, complex, optional
+        ``(n_plants, n_freq)`` measured ``P_k(j omega)`` at ``data_omega``.
+    params : list of dict, optional
+        The parameter point of each plant (``{name: value}``, SI units).
+    nominal : int or TransferFunction
+        Index of the nominal plant, or (for a transfer-function family) the
+        nominal plant itself.
+    refinement : dict, optional
+        Report of the template refinement (see :meth:`from_box`).
     """
 
     def __init__(self, *, tfs=None, data_omega=None, data_resp=None, params=None,
@@ -109,8 +125,20 @@ class PlantFamily:
     # ---------------------------------------------------------------- constructors
     @classmethod
     def from_transfer_functions(cls, tfs: Sequence[TransferFunction], nominal=0):
-        """Family of the given plants (hydroqft or python-control transfer functions);
-        ``nominal``: an index or a transfer function."""
+        """Family of the given plants.
+
+        Parameters
+        ----------
+        tfs : sequence of TransferFunction
+            The plants (hydroqft or python-control transfer functions), e.g. in m/V.
+        nominal : int or TransferFunction
+            Index of the nominal plant ``P_0`` in ``tfs``, or a transfer function.
+
+        Returns
+        -------
+        PlantFamily
+            The family, in the order of ``tfs``.
+        """
         from hydroqft.lti.transfer import as_transfer_function, is_control_system
 
         tfs = [as_transfer_function(tf, f"plant {k}") if not isinstance(tf, (int, float))
@@ -121,7 +149,23 @@ class PlantFamily:
 
     @classmethod
     def from_frequency_data(cls, omega, responses, nominal=0):
-        """``responses``: one complex array per plant, each aligned with ``omega``."""
+        """Family of measured frequency responses.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies of the data (finite, > 0).
+        responses : array_like, complex
+            ``(n_plants, n_freq)``: one array per plant, each aligned with
+            ``omega`` (a 1-D array is one plant); finite and non-zero.
+        nominal : int
+            Index of the nominal plant.
+
+        Returns
+        -------
+        PlantFamily
+            A family evaluable only at the frequencies of ``omega``.
+        """
         w = as_omega(omega)
         resp = np.asarray(responses, dtype=complex)
         if resp.ndim == 1:
@@ -257,7 +301,18 @@ class PlantFamily:
         return None if self._tfs is None else self._tfs[self.nominal_index]
 
     def templates(self, omega) -> np.ndarray:
-        """``P_k(j omega)``: complex ``(n_freq, n_plants)``."""
+        """The templates ``P_k(j omega)``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies (for measured data: frequencies of the data).
+
+        Returns
+        -------
+        numpy.ndarray, complex
+            ``(n_freq, n_plants)`` responses, in the plants' unit (e.g. m/V).
+        """
         w = as_omega(omega)
         out = self._eval(w)
         if not np.all(np.isfinite(out)) or np.any(out == 0):
@@ -266,7 +321,18 @@ class PlantFamily:
         return out
 
     def nominal_response(self, omega) -> np.ndarray:
-        """``P_0(j omega)`` (complex, ``(n_freq,)``)."""
+        """The nominal response ``P_0(j omega)``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies (for measured data: frequencies of the data).
+
+        Returns
+        -------
+        numpy.ndarray, complex
+            ``(n_freq,)`` responses, in the plants' unit (e.g. m/V).
+        """
         w = as_omega(omega)
         if self._nominal_tf is not None:
             out = self._nominal_tf.freqresp(w)

@@ -34,7 +34,25 @@ def _step(tf: TransferFunction, t_end: float, n: int = 20001):
 
 def settling_time(t: np.ndarray, y: np.ndarray, band: float = 0.02, final: float = 1.0
                   ) -> float:
-    """Last time ``y`` is outside ``final (1 +- band)`` (linear interpolation)."""
+    """Last time ``y`` is outside ``final (1 +- band)`` (linear interpolation).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Time points.
+    y : numpy.ndarray
+        Response at ``t`` (any unit, the same as ``final``).
+    band : float
+        Relative half-width of the settling band (0.02: 2 %).
+    final : float
+        Final value the response settles to.
+
+    Returns
+    -------
+    float, s
+        Settling time; 0 when ``y`` is always inside, ``inf`` when it is still
+        outside at the last sample.
+    """
     err = np.abs(y - final) > band * abs(final)
     if not np.any(err):
         return 0.0
@@ -49,7 +67,20 @@ def settling_time(t: np.ndarray, y: np.ndarray, band: float = 0.02, final: float
 
 
 def step_figures(tf: TransferFunction, t_end: float) -> dict:
-    """``{"overshoot_percent", "settling_time"}`` of the unit-step response on ``[0, t_end]``."""
+    """Figures of merit of the unit-step response on ``[0, t_end]``.
+
+    Parameters
+    ----------
+    tf : TransferFunction
+        A system with unit DC gain.
+    t_end : float, s
+        Length of the simulated response.
+
+    Returns
+    -------
+    dict
+        ``{"overshoot_percent": float (%), "settling_time": float (s, 2 %)}``.
+    """
     t, y = _step(tf, t_end)
     return {"overshoot_percent": float(max(0.0, (y.max() - 1.0) * 100.0)),
             "settling_time": settling_time(t, y)}
@@ -74,6 +105,22 @@ def tracking_models(overshoot_percent: float = 5.0, settling_time: float = 1.0, 
     (default ``1.5 x settling_time``), poles at ``a``, ``second_pole_ratio a`` and
     ``hf_pole_ratio a`` (the thesis's (4.22b) has its high-frequency pole at 80 = 16.7 x
     4.8).  Raises when ``|Tl| > |Tu|`` at some frequency (ask for a slower ``Tl``).
+
+    Parameters
+    ----------
+    overshoot_percent : float, %
+        Peak overshoot of ``Tu``, in (0, 100).
+    settling_time : float, s
+        2 % settling time of ``Tu``.
+    lower_settling_time : float, s, optional
+        2 % settling time of ``Tl`` (default ``1.5 x settling_time``).
+    second_pole_ratio, hf_pole_ratio : float
+        Second and high-frequency poles of ``Tl`` relative to its first pole.
+
+    Returns
+    -------
+    Tu, Tl : TransferFunction
+        Upper and lower tracking models (unit DC gain).
     """
     for name, v in (("overshoot_percent", overshoot_percent), ("settling_time", settling_time)):
         if not (isinstance(v, (int, float)) and np.isfinite(v)):
