@@ -164,6 +164,11 @@ def suggest(key: str, valid: Sequence[str], given: Sequence[str] = ()) -> str:
         The valid names.
     given : sequence of str
         Names already present: a near miss is first matched against the others.
+
+    Returns
+    -------
+    str
+        The hint to append to a message, or ``""`` when no name is close.
     """
     names = [str(v) for v in valid]
     for pool in ([n for n in names if n not in given], names):
@@ -185,15 +190,59 @@ class FieldType:
     expected = "a value"
 
     def accepts(self, value: Any) -> bool:
-        """Whether ``value`` has the TOML shape of this type (before range checks)."""
+        """Whether ``value`` has the TOML shape of this type (before range checks).
+
+        Parameters
+        ----------
+        value : object
+            A parsed TOML value.
+
+        Returns
+        -------
+        bool
+            True when :meth:`read` would not refuse it for its type (it may still
+            refuse it for its range).
+        """
         return True
 
     def read(self, value: Any, where: Where) -> Any:
-        """The validated (converted) value; raises ``where.fail(...)`` otherwise."""
+        """The validated (converted) value; raises ``where.fail(...)`` otherwise.
+
+        Parameters
+        ----------
+        value : object
+            A parsed TOML value.
+        where : Where
+            Its location (file and key path), for messages.
+
+        Returns
+        -------
+        object
+            The value converted to this type (a :class:`Quantity` in SI).
+
+        Raises
+        ------
+        HydroqftError
+            ``where.error`` (a :class:`~hydroqft.errors.ConfigError` by default) with
+            one line naming the file, the key and the expected type.
+        """
         raise NotImplementedError
 
     def wrong(self, value: Any, where: Where) -> HydroqftError:
-        """The standard "expected ..., got ..." error."""
+        """The standard "expected ..., got ..." error.
+
+        Parameters
+        ----------
+        value : object
+            The refused TOML value.
+        where : Where
+            Its location (file and key path).
+
+        Returns
+        -------
+        HydroqftError
+            The error, for the caller to raise.
+        """
         return where.fail(f"expected {self.expected}, got {described(value)}")
 
 
@@ -436,7 +485,13 @@ class Tuple(FieldType):
 
 
 class Table(FieldType):
-    """A TOML table validated by a :class:`Schema` (returns its dict)."""
+    """A TOML table validated by a :class:`Schema` (returns its dict).
+
+    Parameters
+    ----------
+    schema : Schema
+        The keys of the table.
+    """
 
     def __init__(self, schema: Schema) -> None:
         self.schema = schema
@@ -483,7 +538,13 @@ class MapOf(FieldType):
 
 
 class Either(FieldType):
-    """The first of ``options`` whose shape (:meth:`FieldType.accepts`) fits the value."""
+    """The first of ``options`` whose shape (:meth:`FieldType.accepts`) fits the value.
+
+    Parameters
+    ----------
+    *options : FieldType
+        The alternatives, in the order they are tried.
+    """
 
     def __init__(self, *options: FieldType) -> None:
         self.options = options
@@ -649,7 +710,14 @@ class Schema:
         return out
 
     def describe(self) -> list[tuple[str, str, str, str]]:
-        """Rows ``(key, expected type, default, doc)`` for documentation."""
+        """The fields as rows for documentation.
+
+        Returns
+        -------
+        list of tuple of str
+            One ``(key, expected type, default, doc)`` per field; the default is
+            ``"required"``, ``""`` (none) or its ``repr``.
+        """
         rows = []
         for name, f in self.fields.items():
             default = "required" if f.required else ("" if f.default is ABSENT
