@@ -25,6 +25,19 @@ class Profile:
 
     A time repeated twice makes a step.  ``times`` must be non-decreasing and
     every entry finite.
+
+    Parameters
+    ----------
+    times : array_like, s
+        Breakpoint times, non-decreasing.
+    values : array_like
+        Value at each breakpoint, in the quantity's SI unit (Pa for a supply
+        pressure, N for a force, V for a valve voltage).
+
+    Raises
+    ------
+    ScenarioError
+        On unequal lengths, an empty table, NaN/inf or decreasing times.
     """
 
     times: np.ndarray
@@ -45,11 +58,36 @@ class Profile:
 
     @classmethod
     def constant(cls, value: float) -> Profile:
+        """A profile that never changes.
+
+        Parameters
+        ----------
+        value : float
+            The value, in the quantity's SI unit (Pa, N or V).
+
+        Returns
+        -------
+        Profile
+            One breakpoint at ``t = 0``.
+        """
         return cls(np.array([0.0]), np.array([float(value)]))
 
     @classmethod
     def steps(cls, initial: float, steps: Sequence[tuple[float, float]]) -> Profile:
-        """Start at ``initial``; at each (time, value) jump to value."""
+        """Start at ``initial``; at each (time, value) jump to value.
+
+        Parameters
+        ----------
+        initial : float
+            Value from ``t = 0``, in the quantity's SI unit (Pa, N or V).
+        steps : sequence of (float, float)
+            ``(time in s, new value)`` pairs, in any order.
+
+        Returns
+        -------
+        Profile
+            The staircase (each step a repeated time).
+        """
         t, v = [0.0], [float(initial)]
         for time, value in sorted(steps):
             t += [float(time), float(time)]
@@ -59,7 +97,26 @@ class Profile:
     @classmethod
     def sine(cls, offset: float, amplitude: float, frequency_hz: float, duration: float,
              start: float = 0.0, points_per_period: int = 64) -> Profile:
-        """offset + amplitude sin(2 pi f (t - start)) for t >= start, offset before."""
+        """offset + amplitude sin(2 pi f (t - start)) for t >= start, offset before.
+
+        Parameters
+        ----------
+        offset, amplitude : float
+            Mean and amplitude, in the quantity's SI unit (Pa, N or V).
+        frequency_hz : float, Hz
+            Frequency of the sine (> 0).
+        duration : float, s
+            End time of the table (> 0).
+        start : float, s
+            Time the sine starts.
+        points_per_period : int
+            Breakpoints per period of the piecewise-linear table.
+
+        Returns
+        -------
+        Profile
+            The sampled sine.
+        """
         if frequency_hz <= 0 or duration <= 0:
             raise ScenarioError("sine profile needs frequency > 0 and duration > 0")
         n = max(2, int(math.ceil((duration - start) * frequency_hz * points_per_period)) + 1)
@@ -73,7 +130,24 @@ class Profile:
     @classmethod
     def square(cls, low: float, high: float, period: float, duration: float,
                start_high: bool = True) -> Profile:
-        """A square wave between low and high with the given period."""
+        """A square wave between low and high with the given period.
+
+        Parameters
+        ----------
+        low, high : float
+            The two levels, in the quantity's SI unit (Pa, N or V).
+        period : float, s
+            Period of the wave (> 0).
+        duration : float, s
+            Length of the wave.
+        start_high : bool
+            Start at ``high`` (else at ``low``).
+
+        Returns
+        -------
+        Profile
+            The wave as steps.
+        """
         if period <= 0:
             raise ScenarioError("square wave needs period > 0")
         steps, level, t = [], start_high, period / 2
@@ -84,7 +158,18 @@ class Profile:
         return cls.steps(high if start_high else low, steps)
 
     def __call__(self, t: float | np.ndarray) -> np.ndarray:
-        """Evaluate (a step at a repeated time takes the later value)."""
+        """Evaluate (a step at a repeated time takes the later value).
+
+        Parameters
+        ----------
+        t : float or array_like, s
+            Time(s).
+
+        Returns
+        -------
+        numpy.ndarray
+            The value(s) at ``t``, in the profile's unit.
+        """
         t = np.asarray(t, dtype=float)
         idx = np.searchsorted(self.times, t, side="right")
         out = np.interp(t, self.times, self.values)
