@@ -46,6 +46,19 @@ class PlantPoles:
 
     ``spectral_radius`` is max |z|; ``damping`` and ``frequency`` (rad/s) are those
     of the equivalent continuous pole ``s = ln(z) fs`` of the least damped pole.
+
+    Parameters
+    ----------
+    index : int
+        Index of the plant in its family.
+    poles : tuple of complex
+        Closed-loop poles in the z-plane (dimensionless).
+    spectral_radius : float
+        Largest ``|z|`` (< 1: stable).
+    damping : float
+        Damping ratio of the least damped pole (dimensionless).
+    frequency : float, rad/s
+        Natural frequency of the least damped pole.
     """
 
     index: int
@@ -59,6 +72,14 @@ class PlantPoles:
         return self.spectral_radius < 1.0
 
     def to_json(self) -> dict[str, Any]:
+        """The poles as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{index, spectral_radius, stable, damping, frequency (rad/s), poles}``,
+            each pole as ``[real, imag]``.
+        """
         return {"index": self.index, "spectral_radius": self.spectral_radius,
                 "stable": self.stable, "damping": self.damping, "frequency": self.frequency,
                 "poles": [[float(p.real), float(p.imag)] for p in self.poles]}
@@ -66,7 +87,15 @@ class PlantPoles:
 
 @dataclass(frozen=True)
 class ModePoles:
-    """Closed-loop poles of one mode's sampled loop over a plant family."""
+    """Closed-loop poles of one mode's sampled loop over a plant family.
+
+    Parameters
+    ----------
+    fs : float, Hz
+        Sampling rate.
+    plants : tuple of PlantPoles
+        One entry per plant, in family order.
+    """
 
     fs: float
     plants: tuple[PlantPoles, ...]
@@ -94,6 +123,20 @@ class ModePoles:
         return min(self.plants, key=lambda p: p.damping)
 
     def to_json(self, *, per_plant: bool = False) -> dict[str, Any]:
+        """The mode's poles as JSON-ready data.
+
+        Parameters
+        ----------
+        per_plant : bool
+            Also list every plant's :meth:`PlantPoles.to_json` under ``plants``.
+
+        Returns
+        -------
+        dict
+            ``{fs (Hz), n_plants, all_stable, max_spectral_radius, worst_plant,
+            min_spectral_radius, least_damped: {plant, damping, frequency (rad/s)},
+            spectral_radii}`` (and ``plants``).
+        """
         ld = self.least_damped
         out: dict[str, Any] = {
             "fs": self.fs, "n_plants": len(self.plants), "all_stable": self.all_stable,
@@ -110,7 +153,15 @@ class ModePoles:
 
 @dataclass(frozen=True)
 class ContactModePoles:
-    """Both modes of the contact task: position (free space) and force (contact)."""
+    """Both modes of the contact task: position (free space) and force (contact).
+
+    Parameters
+    ----------
+    position : ModePoles
+        The position loop over the position design family.
+    force : ModePoles
+        The force loop over the force design family.
+    """
 
     position: ModePoles
     force: ModePoles
@@ -120,6 +171,18 @@ class ContactModePoles:
         return self.position.all_stable and self.force.all_stable
 
     def to_json(self, *, per_plant: bool = False) -> dict[str, Any]:
+        """Both modes as JSON-ready data.
+
+        Parameters
+        ----------
+        per_plant : bool
+            Also list every plant's poles.
+
+        Returns
+        -------
+        dict
+            ``{position, force, all_stable}`` with :meth:`ModePoles.to_json` of each mode.
+        """
         return {"position": self.position.to_json(per_plant=per_plant),
                 "force": self.force.to_json(per_plant=per_plant),
                 "all_stable": self.all_stable}
@@ -182,14 +245,30 @@ def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
-    """Characteristic polynomial of ``1 + G_d P_d`` in descending powers of z:
+    """Characteristic polynomial of ``1 + G_d P_d`` in descending powers of z.
+
     ``A_G A_P + B_G B_P`` with G Tustin-sampled (:func:`hydroqft.lti.tustin`, the
     simulator's coefficients) and P ZOH-sampled at ``fs`` Hz.
 
     Its roots are the closed-loop poles; :func:`mode_poles` computes the same poles
     as eigenvalues of a state-space realization, which stays accurate at high
     sampling rates where the roots of this polynomial cluster at z = 1 and lose
-    precision (about 1e-3 in z at 20 kHz)."""
+    precision (about 1e-3 in z at 20 kHz).
+
+    Parameters
+    ----------
+    G : TransferFunction
+        Continuous controller (e.g. V/m or V/N).
+    P : TransferFunction
+        Continuous plant (e.g. m/V or N/V), proper.
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    numpy.ndarray
+        Coefficients in descending powers of z.
+    """
     d = tustin(G, fs)
     bg, ag = np.asarray(d.b, float), np.asarray(d.a, float)   # z^-n..: same as z^n desc.
     bp, ap = _zoh(P, fs)
@@ -203,10 +282,31 @@ def _ss(tf: TransferFunction) -> tuple[np.ndarray, ...]:
 
 
 def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
-    """State matrix of the sampled loop ``u = G_d (r - y)``, ``y = P_d u``: G by
-    Tustin (bilinear map of its state-space realization, the same transfer function
-    as :func:`hydroqft.lti.tustin`), P by zero-order hold (matrix exponential). Its
-    eigenvalues are the roots of :func:`closed_loop_polynomial`."""
+    """State matrix of the sampled loop ``u = G_d (r - y)``, ``y = P_d u``.
+
+    G by Tustin (bilinear map of its state-space realization, the same transfer
+    function as :func:`hydroqft.lti.tustin`), P by zero-order hold (matrix
+    exponential). Its eigenvalues are the roots of :func:`closed_loop_polynomial`.
+
+    Parameters
+    ----------
+    G : TransferFunction
+        Continuous controller (e.g. V/m or V/N).
+    P : TransferFunction
+        Continuous plant (e.g. m/V or N/V), proper.
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n_G + n_P, n_G + n_P)`` state matrix (controller states first).
+
+    Raises
+    ------
+    HydroqftError
+        When the sampled loop is ill-posed (``1 + G_d(inf) P_d(inf) = 0``).
+    """
     T = 1.0 / fs
     Ag, Bg, Cg, Dg = _ss(G)
     Ap, Bp, Cp, Dp = _ss(P)
@@ -260,8 +360,13 @@ def mode_poles(G: TransferFunction, F: TransferFunction | None, plants: Any, *,
         It is only checked (finite, proper), so a (G, F) pair can be passed as is.
     plants : TransferFunction, sequence of them (or of (num, den) pairs), or a PlantFamily
         The plant set, each ZOH-sampled at ``fs``.
-    fs : float
-        Sampling rate, Hz (the rig's 200 Hz by default).
+    fs : float, Hz
+        Sampling rate (the rig's 200 Hz by default).
+
+    Returns
+    -------
+    ModePoles
+        The closed-loop poles of every plant's sampled loop.
     """
     fs = _check_fs(fs)
     _check_tf(G, "controller G")
@@ -283,15 +388,46 @@ def contact_mode_poles(position: tuple[TransferFunction, TransferFunction | None
                        force: tuple[TransferFunction, TransferFunction | None],
                        position_plants: Any, force_plants: Any, *,
                        fs: float = 200.0) -> ContactModePoles:
-    """:func:`mode_poles` of the position loop over ``position_plants`` and of the
-    force loop over ``force_plants``; ``position`` and ``force`` are (G, F) pairs."""
+    """:func:`mode_poles` of the position loop and of the force loop.
+
+    Parameters
+    ----------
+    position : tuple of (TransferFunction, TransferFunction or None)
+        ``(G, F)`` of the position loop (G in V/m).
+    force : tuple of (TransferFunction, TransferFunction or None)
+        ``(G, F)`` of the force loop (G in V/N).
+    position_plants : TransferFunction, sequence or PlantFamily
+        Plants of the position loop (m/V).
+    force_plants : TransferFunction, sequence or PlantFamily
+        Plants of the force loop (N/V).
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    ContactModePoles
+        The poles of both modes.
+    """
     return ContactModePoles(mode_poles(*position, position_plants, fs=fs),
                             mode_poles(*force, force_plants, fs=fs))
 
 
 def thesis_mode_poles(fs: float = 200.0) -> ContactModePoles:
-    """:func:`contact_mode_poles` of the thesis pairs (G_5.20, F_5.21) and
-    (G_4.54, F_4.55) over the position (5.9) and force (4.46) design families."""
+    """:func:`contact_mode_poles` of the thesis pairs.
+
+    (G_5.20, F_5.21) and (G_4.54, F_4.55) over the position (5.9) and force
+    (4.46) design families.
+
+    Parameters
+    ----------
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    ContactModePoles
+        The poles of both modes.
+    """
     from ...qft.design import load_design
     from ..library import PAIRS, get
 

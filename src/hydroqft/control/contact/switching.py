@@ -50,6 +50,39 @@ class SwitchingVariant:
     in force control) and whether the force ends within 2 % of the set-point;
     ``position_segments``: whether free-space positions end within 0.5 mm;
     ``targets_met``: all of those (Table 6.1's targets).
+
+    Parameters
+    ----------
+    name : str
+        ``"reset"`` or ``"bumpless"``.
+    run : str
+        Label of the scenario's run.
+    bumpless : bool
+        Bumpless transfer at the switch (else the incoming controller is reset).
+    hysteresis : float, N
+        Hysteresis of the force threshold.
+    min_dwell : float, s
+        Minimum time between switches.
+    switches : int
+        Number of mode switches.
+    rebounds : int
+        Number of rebounds off the environment.
+    u_jumps : tuple of dict
+        Per switch: ``time`` (s), ``direction``, ``u_jump`` and ``u_jump_window`` (V).
+    max_u_jump : float, V
+        Largest ``u_jump``.
+    max_u_step_elsewhere : float, V
+        Largest sample-to-sample control step away from switches, for scale.
+    force_segments : tuple of dict
+        Per force set-point: overshoot (%), 2 % settling time (s), ``met``.
+    position_segments : tuple of dict
+        Per free-space set-point: final error and ``met`` (within 0.5 mm).
+    contact_events : tuple of dict
+        The runner's ``contact_events`` metric (Filippov condition per event).
+    targets_met : bool
+        Every segment meets Table 6.1's target.
+    metrics : dict
+        The runner's metrics of the run.
     """
 
     name: str
@@ -73,6 +106,13 @@ class SwitchingVariant:
         return all(e["filippov_unique"] for e in self.contact_events)
 
     def to_json(self) -> dict[str, Any]:
+        """The variant as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            The fields (tuples as lists, without ``metrics``) plus ``filippov_unique``.
+        """
         return {"name": self.name, "run": self.run, "bumpless": self.bumpless,
                 "hysteresis": self.hysteresis, "min_dwell": self.min_dwell,
                 "switches": self.switches, "rebounds": self.rebounds,
@@ -86,31 +126,81 @@ class SwitchingVariant:
 
 @dataclass(frozen=True)
 class SwitchingComparison:
-    """Reset vs bumpless switching on one scenario."""
+    """Reset vs bumpless switching on one scenario.
+
+    Parameters
+    ----------
+    scenario : str
+        Name of the scenario.
+    variants : tuple of SwitchingVariant
+        One per (switching variant, run).
+    """
 
     scenario: str
     variants: tuple[SwitchingVariant, ...]
 
     def variant(self, name: str, run: str | None = None) -> SwitchingVariant:
+        """One variant by name.
+
+        Parameters
+        ----------
+        name : str
+            ``"reset"`` or ``"bumpless"``.
+        run : str, optional
+            Label of the run (default: the first run with that variant).
+
+        Returns
+        -------
+        SwitchingVariant
+            The matching variant.
+
+        Raises
+        ------
+        HydroqftError
+            When there is none.
+        """
         for v in self.variants:
             if v.name == name and (run is None or v.run == run):
                 return v
         raise HydroqftError(f"no variant '{name}'" + (f" for run '{run}'" if run else ""))
 
     def to_json(self) -> dict[str, Any]:
+        """The comparison as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{scenario, variants}`` with :meth:`SwitchingVariant.to_json` of each.
+        """
         return {"scenario": self.scenario, "variants": [v.to_json() for v in self.variants]}
 
 
 def compare_switching(scenario: str = "table6.1", *, switching: dict[str, Any] | None = None,
                       **overrides: Any) -> SwitchingComparison:
-    """Run a contact scenario with the switch resetting the incoming controller
-    (``"reset"``, the thesis's plain switch) and with bumpless transfer
-    (``"bumpless"``), every run of the scenario, and collect the switching metrics.
+    """Run a contact scenario with reset and with bumpless switching.
+
+    The switch resets the incoming controller (``"reset"``, the thesis's plain
+    switch) or transfers bumplessly (``"bumpless"``); every run of the scenario is
+    simulated both ways and the switching metrics are collected.
 
     ``overrides`` are rig-parameter overrides (symbol -> value, units allowed, as
     ``load_scenario``); ``switching`` replaces fields of the scenario's
     :class:`~hydroqft.sim.closed_loop.SwitchingConfig` (threshold, hysteresis,
     min_dwell) for both variants.
+
+    Parameters
+    ----------
+    scenario : str
+        A built-in contact scenario name or a scenario file (``table6.1``, ``fig6.2``...).
+    switching : dict, optional
+        ``threshold`` (N), ``hysteresis`` (N) and/or ``min_dwell`` (s).
+    **overrides : float or str
+        Rig-parameter overrides, SI or with a unit (``k_e="35 kN/m"``).
+
+    Returns
+    -------
+    SwitchingComparison
+        Both variants of every run.
     """
     from ...sim.runner import run_scenario
     from ...sim.scenario import load_scenario
@@ -153,7 +243,24 @@ def compare_switching(scenario: str = "table6.1", *, switching: dict[str, Any] |
 # --------------------------------------------------------------------------- chattering
 @dataclass(frozen=True)
 class ChatteringDemo:
-    """Switch counts of the same run under several (hysteresis, min_dwell) settings."""
+    """Switch counts of the same run under several (hysteresis, min_dwell) settings.
+
+    Parameters
+    ----------
+    description : str
+        One line describing the run.
+    threshold : float, N
+        Switching force threshold ``f_sw``.
+    force_setpoint : float, N
+        Force set-point.
+    force_noise : float, N
+        RMS noise of the load cell.
+    duration : float, s
+        Length of each run.
+    cases : tuple of dict
+        Per setting: ``hysteresis`` (N), ``min_dwell`` (s), ``switches``,
+        ``time_in_force_mode`` (s), ``final_force_mean`` and ``final_force_std`` (N).
+    """
 
     description: str
     threshold: float
@@ -163,12 +270,38 @@ class ChatteringDemo:
     cases: tuple[dict[str, Any], ...]
 
     def switches(self, hysteresis: float, min_dwell: float) -> int:
+        """The switch count of one setting.
+
+        Parameters
+        ----------
+        hysteresis : float, N
+            Hysteresis of the case.
+        min_dwell : float, s
+            Dwell time of the case.
+
+        Returns
+        -------
+        int
+            Number of mode switches in that run.
+
+        Raises
+        ------
+        HydroqftError
+            When no case has that setting.
+        """
         for c in self.cases:
             if c["hysteresis"] == hysteresis and c["min_dwell"] == min_dwell:
                 return int(c["switches"])
         raise HydroqftError(f"no case with hysteresis {hysteresis} N, dwell {min_dwell} s")
 
     def to_json(self) -> dict[str, Any]:
+        """The demonstration as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            The fields (``cases`` as a list).
+        """
         return {"description": self.description, "threshold": self.threshold,
                 "force_setpoint": self.force_setpoint, "force_noise": self.force_noise,
                 "duration": self.duration, "cases": list(self.cases)}
@@ -191,6 +324,26 @@ def chattering_demo(*, cases: Sequence[tuple[float, float]] = ((0.0, 0.0), (20.0
     time bounds the rate. ``cases``: (hysteresis N, min_dwell s) pairs.
     (tests/test_rig.py covers the other chattering mechanism: a 0 N set-point with
     the position target inside the spring, a contact limit cycle.)
+
+    Parameters
+    ----------
+    cases : sequence of (float, float)
+        ``(hysteresis in N, min_dwell in s)`` settings to run.
+    force_setpoint : float, N
+        Force set-point.
+    threshold : float, N
+        Switching force threshold ``f_sw``.
+    force_noise : float, N
+        RMS noise of the load cell.
+    duration : float, s
+        Length of each run.
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    ChatteringDemo
+        Switch counts and final forces per case.
     """
     from ...params.actuator import ActuatorParameters
     from ...sim.closed_loop import Controllers, RigSetup, SwitchingConfig, simulate
