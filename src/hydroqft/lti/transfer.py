@@ -151,6 +151,20 @@ class NormalizedForm:
     *net* number of origin roots is kept (``integrators`` and
     ``differentiators`` are never both non-zero when produced by
     :meth:`TransferFunction.to_normalized`).
+
+    Parameters
+    ----------
+    gain : float
+        Low-frequency gain ``lim s^(integrators-differentiators) H(s)``, in the
+        unit of ``H`` (e.g. m/V) times s^(integrators-differentiators).
+    integrators : int
+        Net number of poles at ``s = 0``.
+    zeros, poles : tuple of float, rad/s
+        Real corner frequencies (negative: right half plane).
+    complex_zeros, complex_poles : tuple of (float, float)
+        ``(wn in rad/s, zeta dimensionless)`` of complex root pairs.
+    differentiators : int
+        Net number of zeros at ``s = 0``.
     """
 
     gain: float
@@ -162,6 +176,13 @@ class NormalizedForm:
     differentiators: int = 0
 
     def to_transfer_function(self) -> TransferFunction:
+        """The transfer function of this form.
+
+        Returns
+        -------
+        TransferFunction
+            ``normalized(**self.as_dict())``.
+        """
         return normalized(
             self.gain,
             integrators=self.integrators,
@@ -173,7 +194,14 @@ class NormalizedForm:
         )
 
     def as_dict(self) -> dict:
-        """Keyword arguments for :func:`normalized`."""
+        """Keyword arguments for :func:`normalized`.
+
+        Returns
+        -------
+        dict
+            ``gain``, ``integrators``, ``zeros``, ``poles`` (rad/s),
+            ``complex_zeros``, ``complex_poles`` and ``differentiators``.
+        """
         return {
             "gain": self.gain,
             "integrators": self.integrators,
@@ -263,6 +291,30 @@ def normalized(
     eq. 4.54::
 
         normalized(0.04, integrators=1, zeros=(3.8, 38), complex_poles=[(185, 1.0)])
+
+    Parameters
+    ----------
+    gain : float
+        Gain of the normalized form (finite), in the unit of the system (e.g. V/m)
+        times s^(integrators-differentiators).
+    integrators : int
+        Poles at ``s = 0``.
+    zeros, poles : iterable of float, rad/s
+        Real corner frequencies (finite, non-zero; negative = RHP root).
+    complex_zeros, complex_poles : iterable of (float, float)
+        ``(wn in rad/s, zeta dimensionless)`` pairs (``wn > 0``).
+    differentiators : int
+        Zeros at ``s = 0``.
+
+    Returns
+    -------
+    TransferFunction
+        The expanded ``num(s)/den(s)``.
+
+    Raises
+    ------
+    ValueError
+        On a non-finite gain, a negative count or an invalid corner.
     """
     if not _is_real_scalar(gain) or not math.isfinite(float(gain)):
         raise ValueError(f"gain must be a finite real number, got {gain!r}")
@@ -427,6 +479,16 @@ class TransferFunction(control.TransferFunction):
         """``lim_{s->0} H(s)``: ``inf`` (signed) with net integrators, 0 with net zeros at 0.
 
         ``warn_infinite`` is accepted for python-control compatibility and ignored.
+
+        Parameters
+        ----------
+        warn_infinite : bool
+            Ignored.
+
+        Returns
+        -------
+        float
+            The DC gain, in the unit of the system (e.g. m/V).
         """
         num, den = self.num_coeffs, self.den_coeffs
         kn = trailing_zeros(num) if np.any(num) else None
@@ -442,7 +504,13 @@ class TransferFunction(control.TransferFunction):
         return float(n0 / d0)
 
     def poles(self) -> np.ndarray:
-        """Roots of the denominator (``numpy.roots``), rad/s."""
+        """Roots of the denominator (``numpy.roots``).
+
+        Returns
+        -------
+        numpy.ndarray, complex, rad/s
+            The poles (a copy).
+        """
         cache = self.__dict__.get("_poles")
         if cache is None:                      # immutable coefficients: compute once
             cache = np.roots(self.den_coeffs)
@@ -451,7 +519,13 @@ class TransferFunction(control.TransferFunction):
         return cache.copy()
 
     def zeros(self) -> np.ndarray:
-        """Roots of the numerator (``numpy.roots``), rad/s; empty for the zero function."""
+        """Roots of the numerator (``numpy.roots``).
+
+        Returns
+        -------
+        numpy.ndarray, complex, rad/s
+            The zeros (a copy); empty for the zero function.
+        """
         if not np.any(self.num_coeffs):
             return np.array([], dtype=complex)
         cache = self.__dict__.get("_zeros")
@@ -462,7 +536,22 @@ class TransferFunction(control.TransferFunction):
         return cache.copy()
 
     def isclose(self, other: TransferFunction, rtol: float = 1e-9, atol: float = 0.0) -> bool:
-        """Compare as rational functions (cross-multiplied coefficients, scale-free)."""
+        """Compare as rational functions (cross-multiplied coefficients, scale-free).
+
+        Parameters
+        ----------
+        other : TransferFunction
+            The system to compare with (a python-control system is accepted).
+        rtol : float
+            Tolerance relative to the largest cross-multiplied coefficient.
+        atol : float
+            Absolute tolerance on the cross-multiplied coefficients.
+
+        Returns
+        -------
+        bool
+            True when ``num_a den_b`` and ``num_b den_a`` agree within tolerance.
+        """
         other = _as_tf(other)
         lhs = np.convolve(self.num_coeffs, other.den_coeffs)
         rhs = np.convolve(other.num_coeffs, self.den_coeffs)
@@ -681,12 +770,33 @@ class TransferFunction(control.TransferFunction):
         Not needed to call python-control, which accepts a hydroqft
         ``TransferFunction`` directly; useful to hand the system to code that
         must not depend on hydroqft (e.g. pickles read elsewhere).
+
+        Returns
+        -------
+        control.TransferFunction
+            A continuous-time copy.
         """
         return control.tf(self.num_coeffs, self.den_coeffs)
 
     @classmethod
     def from_control(cls, sys) -> TransferFunction:
-        """Build from a continuous SISO ``control.TransferFunction`` (or ``StateSpace``)."""
+        """Build from a continuous SISO ``control.TransferFunction`` (or ``StateSpace``).
+
+        Parameters
+        ----------
+        sys : control.TransferFunction or control.StateSpace
+            A continuous-time SISO system.
+
+        Returns
+        -------
+        TransferFunction
+            The same coefficients, validated.
+
+        Raises
+        ------
+        ValueError
+            When ``sys`` is discrete-time.
+        """
         sys = siso_control_tf(sys)
         if sys.dt is not None and not control.isctime(sys, strict=True):
             raise ValueError("system is discrete-time; use DiscreteTransferFunction.from_control")
@@ -708,6 +818,16 @@ class TransferFunction(control.TransferFunction):
           ``poles == (185.0, 185.0)``, which ``normalized`` maps to the identical
           polynomial.  ``complex_*`` only holds pairs with ``|zeta| < 1``.
         * Corners are sorted by ``|z|``; complex pairs by ``wn``.
+
+        Parameters
+        ----------
+        cluster_rtol : float
+            Relative distance below which roots are merged into one repeated root.
+
+        Returns
+        -------
+        NormalizedForm
+            The factorisation (corners in rad/s).
         """
         if not np.any(self.num_coeffs):
             return NormalizedForm(gain=0.0)
