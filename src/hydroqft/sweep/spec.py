@@ -44,7 +44,21 @@ class PassSpec:
     max_rebounds: int | None = 0
 
     def failures(self, metrics: dict[str, Any]) -> list[str]:
-        """Names of the checks that ``metrics`` (one run's metrics dict) fails."""
+        """Names of the checks that one run's metrics fail.
+
+        Parameters
+        ----------
+        metrics : dict
+            One run's metrics (SI: ``settling_time`` in s, ``steady_state_error``
+            and ``envelope_*`` in the unit of ``target``, m or N).
+
+        Returns
+        -------
+        list of str
+            Names of the failed metrics (``settling_time``, ``overshoot_percent``,
+            ``steady_state_error``, ``envelope_above``, ``envelope_below``,
+            ``rebounds``); empty when the run passes.
+        """
         out = []
         target = metrics.get("target")
         scale = abs(target) if isinstance(target, int | float) and target else 1.0
@@ -68,5 +82,16 @@ class PassSpec:
         return out
 
     def passes(self, metrics: dict[str, Any]) -> bool:
-        """Whether one run's metrics meet every applicable limit."""
+        """Whether one run's metrics meet every applicable limit.
+
+        Parameters
+        ----------
+        metrics : dict
+            One run's metrics (see :meth:`failures`).
+
+        Returns
+        -------
+        bool
+            True when :meth:`failures` is empty.
+        """
         return not self.failures(metrics)

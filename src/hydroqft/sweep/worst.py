@@ -25,7 +25,21 @@ __all__ = ["WorstCase", "worst_case"]
 
 @dataclass(frozen=True)
 class WorstCase:
-    """The worst parameter set found and its metric value."""
+    """The worst parameter set found and its metric value.
+
+    Parameters
+    ----------
+    parameters : dict of str to float
+        ``{symbol: value}`` in SI units.
+    metric : str
+        The maximized metric.
+    value : float
+        Its largest value found, in the metric's unit (e.g. s for ``settling_time``).
+    evaluations : int
+        Number of objective evaluations.
+    scenario : str
+        Name of the scenario.
+    """
 
     parameters: dict[str, float]
     metric: str
@@ -34,10 +48,24 @@ class WorstCase:
     scenario: str = ""
 
     def as_overrides(self) -> dict[str, float]:
-        """``{symbol: SI value}`` for ``load_scenario(name, overrides=...)``."""
+        """The worst parameters as scenario overrides.
+
+        Returns
+        -------
+        dict of str to float
+            ``{symbol: SI value}`` for ``load_scenario(name, overrides=...)``.
+        """
         return dict(self.parameters)
 
     def to_json(self) -> dict[str, Any]:
+        """The result as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{scenario, metric, value, parameters (SI), evaluations}``; a NaN
+            ``value`` becomes ``None``.
+        """
         return {"scenario": self.scenario, "metric": self.metric,
                 "value": None if math.isnan(self.value) else self.value,
                 "parameters": self.as_overrides(), "evaluations": self.evaluations}
@@ -78,9 +106,21 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
         Number of local searches.
     maxiter : int
         Objective evaluations allowed per local search.
+    seed : int or None
+        Seed of the Latin-hypercube starts (used without ``start``).
     objective : callable, optional
         ``f(values: dict) -> float`` to maximize instead of simulating (for tests or
         custom metrics).  NaN values are ignored (treated as -inf).
+
+    Returns
+    -------
+    WorstCase
+        The best (largest-metric) parameter set found.
+
+    Raises
+    ------
+    HydroqftError
+        When the metric is unknown or undefined at every point tried.
     """
     from scipy.optimize import minimize
 
