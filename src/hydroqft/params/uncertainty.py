@@ -71,7 +71,21 @@ Seed = int | np.random.Generator | None
 
 @dataclass(frozen=True)
 class Interval:
-    """One uncertain parameter: nominal value and range in SI, and its printed unit."""
+    """One uncertain parameter: nominal value and range in SI, and its printed unit.
+
+    Parameters
+    ----------
+    nominal : float
+        Nominal value, SI unit of the parameter.
+    low, high : float
+        Range, SI unit of the parameter.
+    unit : str
+        Unit the parameter is printed in (``"1"``: dimensionless).
+    source : str
+        Where the range comes from (e.g. a thesis table).
+    note : str
+        Free remark.
+    """
 
     nominal: float
     low: float
@@ -81,7 +95,13 @@ class Interval:
     note: str = ""
 
     def as_tuple(self) -> tuple[float, float, float]:
-        """``(nominal, low, high)`` in SI."""
+        """The interval as numbers.
+
+        Returns
+        -------
+        tuple of float
+            ``(nominal, low, high)`` in SI.
+        """
         return (self.nominal, self.low, self.high)
 
 
@@ -138,11 +158,23 @@ class BoxSamples(Sequence[dict[str, float]]):
             yield dict(zip(self.names, map(float, row), strict=True))
 
     def mappings(self) -> list[dict[str, float]]:
-        """The points as a list of ``{symbol: value}`` (SI)."""
+        """The points as mappings.
+
+        Returns
+        -------
+        list of dict of str to float
+            One ``{symbol: value}`` (SI) per point, in row order.
+        """
         return list(self)
 
     def to_pandas(self) -> Any:
-        """One row per point, one column per symbol (SI): a :class:`pandas.DataFrame`."""
+        """The points as a table.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per point, one column per symbol (SI).
+        """
         import pandas as pd
 
         return pd.DataFrame(self.values, columns=list(self.names))
@@ -318,11 +350,33 @@ class UncertaintyBox:
         return len(self._order)
 
     def items(self) -> Iterator[tuple[str, Interval]]:
-        """``(symbol, Interval)`` pairs in column order."""
+        """The parameters and their intervals.
+
+        Returns
+        -------
+        iterator of (str, Interval)
+            ``(symbol, Interval)`` pairs in column order.
+        """
         return ((s, self.entries[s]) for s in self._order)
 
     def subset(self, symbols: Sequence[str]) -> UncertaintyBox:
-        """The box restricted to ``symbols`` (each must be in it), in that order."""
+        """The box restricted to some of its parameters.
+
+        Parameters
+        ----------
+        symbols : sequence of str
+            Symbols of the box, in the order the new box keeps.
+
+        Returns
+        -------
+        UncertaintyBox
+            The same intervals for those symbols only.
+
+        Raises
+        ------
+        HydroqftError
+            When a symbol is not in the box.
+        """
         symbols = list(symbols)
         missing = [s for s in symbols if s not in self.entries]
         if missing:
@@ -332,11 +386,30 @@ class UncertaintyBox:
                               source=self.source)
 
     def nominal(self) -> dict[str, float]:
-        """Nominal values (SI) of every parameter."""
+        """The nominal point.
+
+        Returns
+        -------
+        dict of str to float
+            ``{symbol: nominal value}`` in SI, in column order.
+        """
         return {s: self.entries[s].nominal for s in self._order}
 
     def contains(self, values: Mapping[str, float], rtol: float = 1e-12) -> bool:
-        """Whether every given value lies in its range (unknown symbols raise)."""
+        """Whether every given value lies in its range (unknown symbols raise).
+
+        Parameters
+        ----------
+        values : mapping of str to float
+            ``{symbol: value}`` in SI.
+        rtol : float
+            Tolerance relative to the larger magnitude of the range's ends.
+
+        Returns
+        -------
+        bool
+            True when every value is within ``[low, high]`` (to the tolerance).
+        """
         for sym, val in values.items():
             iv = self[sym]
             tol = rtol * max(abs(iv.low), abs(iv.high))
@@ -568,14 +641,34 @@ class UncertaintyBox:
 
     # ----------------------------------------------------------------- applying
     def physical_symbols(self) -> tuple[str, ...]:
-        """Symbols that are fields of :class:`ActuatorParameters`."""
+        """The symbols that are physical parameters.
+
+        Returns
+        -------
+        tuple of str
+            Symbols that are fields of :class:`ActuatorParameters`, in column order.
+        """
         return tuple(s for s in self._order if _is_physical(s))
 
     def apply(self, params: ActuatorParameters, values: Mapping[str, float] | None = None
               ) -> ActuatorParameters:
-        """``params`` with the physical symbols of ``values`` (SI; default: the nominal
-        point) overridden.  Lumped coefficients of the box (K_s, K_p, C) are skipped;
-        a symbol neither in the box nor a parameter raises."""
+        """``params`` with the physical symbols of ``values`` overridden.
+
+        Lumped coefficients of the box (K_s, K_p, C) are skipped; a symbol neither
+        in the box nor a parameter raises.
+
+        Parameters
+        ----------
+        params : ActuatorParameters
+            The parameters to start from.
+        values : mapping of str to float, optional
+            ``{symbol: value}`` in SI (default: the box's nominal point).
+
+        Returns
+        -------
+        ActuatorParameters
+            A copy with the overrides.
+        """
         values = self.nominal() if values is None else values
         overrides: dict[str, float] = {}
         for sym, val in values.items():
