@@ -98,12 +98,24 @@ class Scenario:
 
 
 def builtin_dir() -> Path:
-    """Folder of the built-in scenario files."""
+    """Folder of the built-in scenario files.
+
+    Returns
+    -------
+    pathlib.Path
+        The package's ``sim/data/scenarios`` folder.
+    """
     return Path(str(resources.files("hydroqft.sim").joinpath("data/scenarios")))
 
 
 def builtin_names() -> list[str]:
-    """Names of the built-in scenarios, sorted the way the thesis numbers its figures."""
+    """Names of the built-in scenarios, sorted the way the thesis numbers its figures.
+
+    Returns
+    -------
+    list of str
+        File stems (``fig5.10``, ``table6.1``...), figures first, tables last.
+    """
     def key(name: str) -> tuple:
         parts = []
         for chunk in name.replace("fig", "").replace("table", "9").replace("-", ".").split("."):
