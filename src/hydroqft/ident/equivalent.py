@@ -127,26 +127,53 @@ class FamilyResult:
         return PlantFamily.from_transfer_functions(self.transfer_functions)
 
     def ranges(self) -> dict[str, list[float]]:
+        """The range of each coefficient over the members.
+
+        Returns
+        -------
+        dict of str to list of float
+            ``{"alpha_1": [min, max], "alpha_2": [...], "alpha_3": [...]}``, in the
+            units of :attr:`alphas`.
+        """
         return {f"alpha_{i + 1}": [float(self.alphas[:, i].min()),
                                    float(self.alphas[:, i].max())] for i in range(3)}
 
     def comparison(self) -> list[dict[str, Any]]:
-        """Our ranges next to the thesis's (4.36), (4.46), (4.53), (5.9), (5.15)."""
+        """Our ranges next to the thesis's (4.36), (4.46), (4.53), (5.9), (5.15).
+
+        Returns
+        -------
+        list of dict
+            One ``{coefficient, hydroqft: [min, max], thesis: [min, max]}`` per
+            coefficient.
+        """
         thesis = THESIS_RANGES[self.kind]
         return [{"coefficient": k, "hydroqft": v, "thesis": list(thesis[k])}
                 for k, v in self.ranges().items()]
 
     def to_json(self) -> dict[str, Any]:
-        """Kind, form, coefficient ranges, member count, worst fit and the thesis's ranges
-        (the payload of ``hydroqft equivalent --json``, less ``files``)."""
+        """The family's summary as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{kind, form, ranges, pairs, worst_fit_percent (%), thesis_ranges}``: the
+            payload of ``hydroqft equivalent --json``, less ``files``.
+        """
         return {"kind": self.kind, "form": self.form, "ranges": self.ranges(),
                 "pairs": int(len(self.alphas)),
                 "worst_fit_percent": float(self.fit_percent.min()),
                 "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES[self.kind].items()}}
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per member: ``alpha_1``, ``alpha_2``, ``alpha_3``, ``fit_percent`` (%),
-        then the member's conditions (one column per key, SI units)."""
+        """The members as a table.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per member: ``alpha_1``, ``alpha_2``, ``alpha_3``, ``fit_percent``
+            (%), then the member's conditions (one column per key, SI units).
+        """
         import pandas as pd
 
         coef = pd.DataFrame({"alpha_1": self.alphas[:, 0], "alpha_2": self.alphas[:, 1],
@@ -225,8 +252,10 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
                        include_deadband: bool = False,
                        disturbance_gain_scale: float = DISTURBANCE_GAIN_SCALE
                        ) -> FamilyResult:
-    """Build the family: ``samples`` parameter sets x ``outputs_per_sample`` acceptable
-    outputs ((k, a) or (k, xi) drawn over their ranges), each inverted and fitted.
+    """Build the family from the model: invert acceptable outputs and fit each.
+
+    ``samples`` parameter sets x ``outputs_per_sample`` acceptable outputs ((k, a) or
+    (k, xi) drawn over their ranges), each inverted and fitted.
 
     As in the thesis, the inverse model has no friction and the environment is a pure
     stiffness (d_e = 0). The thesis's model (2.1)-(2.15) also has no valve dead-band (its
@@ -249,6 +278,35 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     0.1 s / 0.25 s and our model's hydraulic mode is near 1100 rad/s (lightly damped), so
     those use 0.5 s on 2501 points (0.2 ms; on 20001 points the fitted coefficients change
     by < 0.5 %). ``duration`` / ``n_points`` override either.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`: ``"force"``, ``"position"``, ``"force-disturbance"``,
+        ``"position-disturbance"``.
+    samples : int
+        Parameter sets drawn from the box.
+    outputs_per_sample : int
+        Acceptable outputs per parameter set.
+    duration : float, s, optional
+        Length of each record.
+    n_points : int, optional
+        Samples per record.
+    seed : int
+        Seed of the draws.
+    params : ActuatorParameters, optional
+        Base parameters (default: :meth:`ActuatorParameters.default`).
+    box : UncertaintyBox, optional
+        Uncertainty box (default: Table 4.2 for force kinds, 5.1 for position).
+    include_deadband : bool
+        Keep the valve dead-band in the inverse model.
+    disturbance_gain_scale : float
+        Scale of the thesis's range of the disturbance gain ``k`` (dimensionless).
+
+    Returns
+    -------
+    FamilyResult
+        The fitted members and their conditions.
     """
     if kind not in KINDS:
         raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
@@ -327,6 +385,19 @@ def family_from_records(kind: str, records) -> FamilyResult:
     (``alpha_1/((s+alpha_2)(s+alpha_3))`` or ``alpha_1/(s^2+alpha_2 s+alpha_3)``); records
     that the form cannot fit (complex poles for the alpha form, or a failed fit) raise,
     naming the record, rather than being dropped silently.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    records : iterable of (str, array_like, array_like, array_like)
+        ``(name, t, u, y)``: times in s, input (V, or N for the disturbance kinds)
+        and output (N or m).
+
+    Returns
+    -------
+    FamilyResult
+        One fitted member per record.
     """
     if kind not in KINDS:
         raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")

@@ -42,8 +42,21 @@ _FORM_COMMENT = {"alpha": "a1/((s+a2)(s+a3))", "quadratic": "a1/(s^2+a2 s+a3)"}
 
 
 def nominal_index(alphas) -> int:
-    """Index of the member closest to the coefficient-wise median (log scale for alpha_1,
-    each coefficient normalized by its spread)."""
+    """Index of the member closest to the coefficient-wise median.
+
+    ``alpha_1`` is compared on a log scale (when all are positive); each
+    coefficient is normalized by its spread.
+
+    Parameters
+    ----------
+    alphas : array_like
+        ``(n, 3)`` coefficients ``alpha_1, alpha_2, alpha_3`` of the members.
+
+    Returns
+    -------
+    int
+        Index of the nominal member.
+    """
     a = np.array(alphas, dtype=float)
     if a.ndim != 2 or a.shape[0] == 0:
         raise HydroqftError("nominal_index needs a non-empty (n, 3) array of coefficients")
@@ -69,7 +82,20 @@ def _array(values) -> str:
 
 
 def family_toml(family, *, source: str = "model") -> str:
-    """The family-file text of ``family`` (see the module docstring)."""
+    """The family-file text of ``family`` (see the module docstring).
+
+    Parameters
+    ----------
+    family : FamilyResult
+        The family to write (finite coefficients, at least one member).
+    source : str
+        How it was obtained: ``"model"``, ``"experiment"`` or ``"logs"``.
+
+    Returns
+    -------
+    str
+        The TOML text (coefficients in descending powers of s, SI units).
+    """
     kind = family.kind.removesuffix("-experiment")
     if kind not in KINDS:
         raise HydroqftError(f"family kind '{family.kind}' cannot be written; use one of "
@@ -103,7 +129,22 @@ def family_toml(family, *, source: str = "model") -> str:
 
 
 def write_family_file(path, family, *, source: str = "model") -> Path:
-    """Write ``family`` to ``path`` atomically (a failure leaves no partial file)."""
+    """Write ``family`` to ``path`` atomically (a failure leaves no partial file).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    family : FamilyResult
+        The family (see :func:`family_toml`).
+    source : str
+        ``"model"``, ``"experiment"`` or ``"logs"``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     text = family_toml(family, source=source)
     atomic_write_text(path, text)
     return Path(path)

@@ -132,33 +132,35 @@ class GolubevEstimator:
 
     Parameters
     ----------
-    num_order, den_order:
+    num_order, den_order : int
         Degrees ``m`` and ``n`` of numerator and denominator (``m <= n``).
-    form:
+    form : str
         ``"rational"`` (default) or ``"alpha"``: the thesis's parametric form
         ``alpha_1 / ((s + alpha_2)(s + alpha_3))`` (requires ``num_order=0``,
         ``den_order=2`` and real fitted poles), reported as :attr:`alphas_`.
 
-    Fitted attributes
-    -----------------
-    num_, den_:
-        Coefficients in descending powers of ``s``; ``den_[0] == 1`` (monic).
-    tf_:
-        :class:`hydroqft.lti.TransferFunction` ``(num_, den_)``.
-    residual_:
+    Attributes
+    ----------
+    num_, den_ : numpy.ndarray
+        Set by :meth:`fit` / :meth:`fit_many`, as all attributes below:
+        coefficients in descending powers of ``s``; ``den_[0] == 1`` (monic).
+    tf_ : TransferFunction
+        :class:`hydroqft.lti.TransferFunction` ``(num_, den_)``, in output unit
+        per input unit (e.g. N/V).
+    residual_ : float
         RMS of the equation error divided by RMS of the regressand ``y``.
-    fit_percent_:
+    fit_percent_ : float, %
         ``100 (1 - ||y - y_sim|| / ||y - mean(y)||)`` where ``y_sim`` is the
         response of :attr:`tf_` to ``u`` from :func:`scipy.signal.lsim` on the
         record's time grid (MATLAB ``compare``).  Computed on first access and
         cached, because ``lsim`` costs far more than the fit itself.  For
         :meth:`fit_many` it aggregates all records (each with its own mean);
         :attr:`fit_percents_` gives one value per record.
-    n_samples_:
+    n_samples_ : int
         Number of samples used (summed over records).
-    alphas_:
-        ``(alpha_1, alpha_2, alpha_3)`` with ``alpha_2 <= alpha_3``; only for
-        ``form="alpha"``.
+    alphas_ : tuple of float
+        ``(alpha_1, alpha_2, alpha_3)`` with ``alpha_2 <= alpha_3`` (``alpha_2``,
+        ``alpha_3`` in rad/s); only for ``form="alpha"``.
     """
 
     def __init__(self, num_order: int, den_order: int, *, form: str = "rational") -> None:
@@ -191,7 +193,22 @@ class GolubevEstimator:
 
     # --------------------------------------------------------------------- fit
     def fit(self, t, u, y) -> GolubevEstimator:
-        """Fit to one record ``(t, u, y)`` that starts at rest; returns ``self``."""
+        """Fit to one record ``(t, u, y)`` that starts at rest.
+
+        Parameters
+        ----------
+        t : array_like, s
+            Strictly increasing sample times (evenly spaced or not).
+        u : array_like, input unit (e.g. V)
+            Input at the times ``t``, not constant.
+        y : array_like, output unit (e.g. N or m)
+            Output at the times ``t``, not identically zero.
+
+        Returns
+        -------
+        GolubevEstimator
+            ``self``, fitted (see the fitted attributes of the class).
+        """
         m, n = self._check_params()
         rec = _validate_record(t, u, y, m + n + 1, None)
         return self._fit_records([rec], m, n)
@@ -200,7 +217,18 @@ class GolubevEstimator:
         """Joint fit to several records ``[(t1, u1, y1), (t2, u2, y2), ...]``.
 
         The regressions of the records (each integrated from its own start, at
-        rest) are stacked into one least-squares problem.  Returns ``self``.
+        rest) are stacked into one least-squares problem.
+
+        Parameters
+        ----------
+        records : iterable of (t, u, y)
+            Records as in :meth:`fit`: times in s, input (e.g. V) and output
+            (e.g. N or m), each starting at rest.
+
+        Returns
+        -------
+        GolubevEstimator
+            ``self``, fitted.
         """
         m, n = self._check_params()
         try:
