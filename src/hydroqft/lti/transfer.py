@@ -156,7 +156,7 @@ class NormalizedForm:
     ----------
     gain : float
         Low-frequency gain ``lim s^(integrators-differentiators) H(s)``, in the
-        unit of ``H`` (e.g. m/V) times s^(integrators-differentiators).
+        unit of ``H`` (e.g. m/V) times (rad/s)^(integrators - differentiators).
     integrators : int
         Net number of poles at ``s = 0``.
     zeros, poles : tuple of float, rad/s
@@ -296,7 +296,7 @@ def normalized(
     ----------
     gain : float
         Gain of the normalized form (finite), in the unit of the system (e.g. V/m)
-        times s^(integrators-differentiators).
+        times (rad/s)^(integrators - differentiators).
     integrators : int
         Poles at ``s = 0``.
     zeros, poles : iterable of float, rad/s

@@ -134,7 +134,7 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
     P0 : TransferFunction
         The plant (e.g. m/V; a python-control system is accepted).
     G : TransferFunction
-        The controller (e.g. V/m).
+        The controller (e.g. V/m or V/N).
     cancel_rtol : float
         Relative distance below which a pole and a zero count as cancelling.
 
@@ -553,7 +553,7 @@ class FamilyStepResponses:
         reference, e.g. m/m).
     disturbance : numpy.ndarray
         ``(n_plants, n_t)`` unit-step responses of ``P2_k/(1+L_k)`` (output per
-        unit disturbance, e.g. m/N).
+        unit disturbance, e.g. N/N or m/N).
     """
 
     t: np.ndarray
@@ -579,7 +579,7 @@ def family_step_responses(family_tfs, G: TransferFunction, F: TransferFunction |
     t : array_like, s
         Time points, increasing from 0.
     disturbance_plants : TransferFunction or sequence of TransferFunction, optional
-        The disturbance paths ``P2_k`` (e.g. m/N for a force disturbance).
+        The disturbance paths ``P2_k`` (e.g. N/N or m/N for a force disturbance).
 
     Returns
     -------

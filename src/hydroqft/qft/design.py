@@ -83,7 +83,7 @@ class Design:
         Per spec, the lowest frequency at which :func:`design` bounds it
         (``None``: the spec's own ``w_lo``).
     disturbance_tfs : tuple of TransferFunction
-        The disturbance paths ``P2`` of input-disturbance specs (e.g. m/N).
+        The disturbance paths ``P2`` of input-disturbance specs (e.g. N/N or m/N).
     path : str or None
         The design file read.
     raw : dict
@@ -240,7 +240,7 @@ def with_family(design: Design | str | os.PathLike, plants, *, nominal=None,
     nominal : TransferFunction or int, optional
         The nominal plant, or an index into ``plants``.
     disturbance : sequence of TransferFunction, optional
-        The disturbance paths ``P2`` (e.g. m/N).
+        The disturbance paths ``P2`` (e.g. N/N or m/N).
     name : str, optional
         Name of the new problem (default: the old one's).
 

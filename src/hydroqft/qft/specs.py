@@ -472,8 +472,9 @@ class Spec(ABC):
 
         Parameters
         ----------
-        p2 : TransferFunction or PlantFamily
-            The new disturbance path (e.g. the same family re-identified).
+        p2 : TransferFunction, PlantFamily or None
+            The new disturbance path, e.g. the ``P2`` of each plant of a new family
+            (see :func:`~hydroqft.qft.design.with_family`).
 
         Returns
         -------
@@ -647,7 +648,7 @@ class InputDisturbance(_SingleWeight):
     Parameters
     ----------
     W : float, array_like or TransferFunction
-        Bound on ``|P2 S|`` in the unit of ``P2`` (e.g. m/N for a force input
+        Bound on ``|P2 S|`` in the unit of ``P2`` (e.g. N/N or m/N for a force
         disturbance; > 0): a number, one value per design frequency, or a
         transfer function whose magnitude is used.
     disturbance_plant : TransferFunction, PlantFamily or None
