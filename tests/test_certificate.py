@@ -39,7 +39,7 @@ from hydroqft.sim.loop import filter_step
 def _distinct(tfs):
     out, seen = [], set()
     for tf in tfs:
-        key = (tuple(tf.num), tuple(tf.den))
+        key = (tuple(tf.num_coeffs), tuple(tf.den_coeffs))
         if key not in seen:
             seen.add(key)
             out.append(tf)
@@ -105,7 +105,7 @@ def test_member_lyapunov_solves_the_equation_and_certifies_rho(position_mode):
 # --------------------------------------------------------------------------- common P
 def test_common_p_satisfies_lmi_at_every_member_and_fails_destabilized():
     tfs = [tf for tf in _distinct(load_design("position").family.transfer_functions)
-           if tf.num[0] < 1.0]                   # the a1 = 0.77 slice (9 members)
+           if tf.num_coeffs[0] < 1.0]                   # the a1 = 0.77 slice (9 members)
     mode = sampled_mode("position", get("G_5.20"), get("F_5.21"), tfs)
     c = common_lyapunov(mode.matrices)
     assert c.feasible and c.P is not None

@@ -138,8 +138,8 @@ def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
         ``Phi`` (n, n) and ``Gamma`` (n,) with ``x[k+1] = Phi x[k] + Gamma u[k]``,
         ``y = x[0]``; the state is (y, y', ..., y^(n-1)) when P has no zeros.
     """
-    num = np.trim_zeros(np.asarray(P.num, float), "f")
-    den = np.trim_zeros(np.asarray(P.den, float), "f")
+    num = np.trim_zeros(np.asarray(P.num_coeffs, float), "f")
+    den = np.trim_zeros(np.asarray(P.den_coeffs, float), "f")
     n = den.size - 1
     if n < 1 or num.size > n:
         raise HydroqftError("the certificate needs strictly proper plants (no direct "
@@ -246,7 +246,7 @@ def _unique_plants(plants: Any) -> tuple[list[TransferFunction], int]:
         if not isinstance(tf, TransferFunction):
             raise HydroqftError(f"family member is a {type(tf).__name__}, not a "
                                 "TransferFunction")
-        key = (tuple(np.asarray(tf.num, float)), tuple(np.asarray(tf.den, float)))
+        key = (tuple(np.asarray(tf.num_coeffs, float)), tuple(np.asarray(tf.den_coeffs, float)))
         if key not in seen:
             seen[key] = len(out)
             out.append(tf)
@@ -311,8 +311,8 @@ def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, pla
         A[n_p:n_p + nc] = np.outer(Bg, K_e)
         A[n_p:n_p + nc, n_p:n_p + nc] += Ag
         A[n_p + nc:, n_p + nc:] = Af
-        num0 = float(np.asarray(P.num, float)[-1])
-        den0 = float(np.asarray(P.den, float)[-1])
+        num0 = float(np.asarray(P.num_coeffs, float)[-1])
+        den0 = float(np.asarray(P.den_coeffs, float)[-1])
         members.append(SampledLoop(A, K_u, Phi, Gam, den0 / num0 if num0 else 0.0, P))
     if len(orders) > 1:
         raise HydroqftError(f"the {name} family mixes plant orders {sorted(orders)}; the "
