@@ -574,7 +574,7 @@ class ModeCertificate:
 
     @property
     def decay_rate(self) -> float:
-        """-ln(rho) fs, 1/s: ||xi||_P decays at least like exp(-decay_rate t)."""
+        """``-ln(rho) fs``, 1/s: ``||xi||_P`` decays at least like ``exp(-decay_rate t)``."""
         return -math.log(self.rho) * self.mode.fs if 0 < self.rho < 1 else 0.0
 
     def to_json(self) -> dict[str, Any]:
