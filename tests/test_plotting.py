@@ -200,7 +200,13 @@ def test_reproduce_figures_into_caller_axes():
     run = fake_result("force")
     variants = {"thesis": types.SimpleNamespace(results=(("a", run),))}
     fig2 = Figure()
-    (ax,) = np.atleast_1d(fig2.subplots(1, 1))
-    assert scenario_overlay("t", "force", variants, ax=[ax]) is fig2
+    panels = list(np.atleast_1d(fig2.subplots(4, 1)))
+    assert scenario_overlay("t", "force", variants, ax=panels) is fig2
+    ax = panels[0]
     assert ax.get_ylabel() == "force [N]"
     assert np.allclose(ax.lines[0].get_ydata(), run["f"])
+    # the thesis's companion panels: control signal, position, pressures (psi)
+    assert [a.get_ylabel() for a in panels[1:]] == ["control signal [V]", "position [mm]",
+                                                    "pressure [psi]"]
+    assert np.allclose(panels[1].lines[0].get_ydata(), run["u"])
+    assert np.allclose(panels[3].lines[0].get_ydata(), run["p_i"] / 6894.757293168361)

@@ -41,7 +41,7 @@ from ._axes import caller_axes
 if TYPE_CHECKING:  # pragma: no cover
     from ..sim.result import TrackingEnvelope
 
-__all__ = ["plot_run", "plot_steady_velocity", "save_figure"]
+__all__ = ["PAIR_STYLES", "pair_style", "plot_run", "plot_steady_velocity", "save_figure"]
 
 _MODES = ("open_loop", "position", "force", "contact")
 _SAVE_FORMATS = {".png": "png", ".svg": "svg"}
@@ -51,6 +51,37 @@ _TRUE = {"color": "tab:blue", "lw": 0.6}
 _SETPOINT = {"color": "tab:red", "lw": 0.9, "ls": "--", "drawstyle": "steps-post"}
 _ENVELOPE = {"color": "0.35", "lw": 1.0, "ls": ":"}
 _LIMIT = {"color": "0.5", "lw": 0.8, "ls": "--"}
+
+#: the two controller pairs of a comparison, drawn the same way in every figure: the
+#: thesis's G/F solid in dark colours, hydroqft's dashed in warm ones (one colour per run)
+PAIR_STYLES: dict[str, dict[str, Any]] = {
+    "thesis G/F": {"ls": "-", "lw": 1.3,
+                   "colors": ("k", "tab:blue", "tab:green", "tab:purple")},
+    "hydroqft": {"ls": "--", "lw": 1.3,
+                 "colors": ("tab:red", "tab:orange", "tab:olive", "tab:pink")},
+}
+
+
+def pair_style(pair: str, index: int = 0) -> dict[str, Any]:
+    """Line style (``color``, ``ls``, ``lw``) of a controller pair's ``index``-th run.
+
+    Parameters
+    ----------
+    pair : str
+        ``"thesis G/F"`` or ``"hydroqft"`` (a key of :data:`PAIR_STYLES`); any other
+        label gets a dotted grey style.
+    index : int, optional
+        The run's position in the scenario (one colour per run, cycling).
+
+    Returns
+    -------
+    dict
+        Keyword arguments for ``Axes.plot``.
+    """
+    st = PAIR_STYLES.get(pair)
+    if st is None:
+        return {"color": "0.4", "ls": ":", "lw": 1.2}
+    return {"color": st["colors"][index % len(st["colors"])], "ls": st["ls"], "lw": st["lw"]}
 
 
 # ---------------------------------------------------------------- helpers
@@ -284,7 +315,8 @@ def plot_run(result: Any, *, envelope: TrackingEnvelope | Mapping[str, Any] | No
 
 def plot_steady_velocity(voltages: Any, velocities: Any,
                          fitted: tuple[Any, Any] | None = None, *, title: str | None = None,
-                         figure: Figure | None = None, ax: Axes | None = None) -> Figure:
+                         label: str = "measured", figure: Figure | None = None,
+                         ax: Axes | None = None) -> Figure:
     """Steady piston velocity against valve input (Fig. 2.4).
 
     Parameters
@@ -296,6 +328,9 @@ def plot_steady_velocity(voltages: Any, velocities: Any,
     fitted : (u, v) pair of array_like, optional
         Model curve, u in V and v in m/s, drawn as a line.
     title : str, optional
+    label : str, optional
+        Legend label of the points (``"measured"``; e.g. ``"virtual rig"`` for simulated
+        runs).
     figure : matplotlib.figure.Figure, optional
         Figure to draw into (cleared first); by default a new one.
     ax : matplotlib.axes.Axes, optional
@@ -312,7 +347,7 @@ def plot_steady_velocity(voltages: Any, velocities: Any,
                          f"(got {u.size} and {v.size})")
     own_figure = ax is None
     fig, (ax,) = _new_figure(figure, 1, 4.5, ax)
-    ax.plot(u, v / MM, ls="none", marker="o", mfc="none", color="k", label="measured")
+    ax.plot(u, v / MM, ls="none", marker="o", mfc="none", color="k", label=label)
     if fitted is not None:
         try:
             uf, vf = (np.asarray(a, dtype=float).ravel() for a in fitted)
@@ -327,8 +362,7 @@ def plot_steady_velocity(voltages: Any, velocities: Any,
     ax.axvline(0.0, color="0.6", lw=0.5)
     ax.set_xlabel("input [V]")
     ax.set_ylabel("steady velocity [mm/s]")
-    if fitted is not None:
-        ax.legend(loc="best", fontsize=8, frameon=False)
+    ax.legend(loc="best", fontsize=8, frameon=False)
     if title and own_figure:
         fig.suptitle(title, fontsize=10)
     elif title:

@@ -34,6 +34,7 @@ from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 from .steps import (
     CExport,
+    CharacterizationEntry,
     ContactStep,
     ControllerCoefficients,
     FamiliesStep,
@@ -285,13 +286,15 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
-def _nichols_png(d, G) -> bytes:
+def _nichols_png(d, G, thesis_G) -> bytes:
     from ..plotting import reproduce as figures
-    from ..plotting.qft import plot_nichols
+    from ..plotting.nichols import plot_nichols_comparison
     from ..qft.bounds import compute_bounds
 
     bounds = compute_bounds(d.family, list(d.specs), d.omega)
-    fig = plot_nichols(bounds, L0=G * d.nominal, title=f"{d.name}: bounds and L0 = G P0")
+    fig = plot_nichols_comparison(
+        bounds, {"thesis G/F": thesis_G * d.nominal, "hydroqft": G * d.nominal},
+        title=f"{d.name}: bounds, L0 = G P0 of the thesis's G and ours")
     return figures.png_bytes(fig)
 
 
@@ -341,7 +344,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                                             (base.thesis_G, base.thesis_F))
             _write_reports(tmp, mode, entry)
             try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G, thesis_G))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
@@ -491,7 +494,36 @@ def _step_scenarios(ctx: _Ctx) -> ScenariosStep:
 
         atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
         robustness = _robustness(ctx, tmp)
-    return ScenariosStep(out, robustness)
+        characterization = _characterization(ctx, tmp)
+    return ScenariosStep(out, robustness, characterization)
+
+
+def _characterization(ctx: _Ctx, tmp: Path) -> CharacterizationEntry | None:
+    """Fig. 2.4 on the virtual rig: steady velocity against valve input (open loop); run
+    with the default scenario list only (None when ``[scenarios] names`` is set)."""
+    from ..plotting import reproduce as figures
+    from ..plotting.rig import plot_steady_velocity
+    from ..sim.runner import run_scenario
+    from ..sim.scenario import load_scenario
+
+    if ctx.cfg.scenarios is not None:
+        return None
+    t0 = time.perf_counter()
+    sc = load_scenario("fig2.4", base=ctx.cfg.params())
+    res = run_scenario(sc)
+    pairs = tuple((float(u), float(v)) for u, v in res.metrics["steady_velocity"])
+    import pandas as pd
+
+    atomic_write_csv(tmp / "fig2.4" / "steady_velocity.csv",
+                     pd.DataFrame(pairs, columns=["u [V]", "v [m/s]"]))
+    u, v = np.array(pairs).T
+    atomic_write_bytes(tmp / "fig2.4" / "fig2.4.png", figures.png_bytes(
+        plot_steady_velocity(u, v, title=sc.title, label="virtual rig")))
+    ctx.log("scenarios: fig2.4 (open-loop characterization)", time.perf_counter() - t0)
+    return CharacterizationEntry(name="fig2.4", title=sc.title, figure=sc.figure,
+                                 steady_velocity=pairs, plot="scenarios/fig2.4/fig2.4.png",
+                                 files=("scenarios/fig2.4/steady_velocity.csv",
+                                        "scenarios/fig2.4/fig2.4.png"))
 
 
 #: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)

@@ -8,17 +8,23 @@ import base64
 import html
 import json
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text
 from .steps import RunSummary, qft_report_json
+from .thesis import THESIS_VALUES
 
-__all__ = ["SECTIONS", "render", "write_report"]
+__all__ = ["SECTIONS", "VerdictCell", "VerdictRow", "headline_sentence", "render", "verdict",
+           "write_report"]
 
 #: section headings, in order (the tests check each is present)
-SECTIONS = ("Steps", "Families", "QFT designs", "Scenarios", "Contact task",
+SECTIONS = ("Verdict", "Steps", "Families", "QFT designs", "Scenarios", "Contact task",
             "Thesis vs hydroqft")
+
+#: the robustness sweep of each mode on the nonlinear rig (scenario name)
+RIG_SWEEPS = {"force": "fig4.20", "position": "fig5.7"}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;
@@ -31,6 +37,8 @@ th{background:#f2f2f2}td.num{text-align:right;font-family:ui-monospace,monospace
 .skip{color:#8a6d00;font-weight:600}code{font-size:.9em}img{max-width:100%;height:auto}
 .note{color:#555;font-size:.9em}.figs{display:flex;flex-wrap:wrap;gap:1em}
 .figs figure{margin:0;flex:1 1 480px}figcaption{font-size:.8em;color:#555}
+.headline{font-size:1.15em;font-weight:600;background:#f6f8fa;border-left:4px solid #0969da;
+padding:.5em .8em}table.verdict{font-size:.95em}
 """
 
 
@@ -69,6 +77,229 @@ def _table(header: list[str], rows: list[list[Any]], raw: bool = False) -> str:
     return f"<table><tr>{h}</tr>{''.join(body)}</table>"
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %" if abs(100 * x - round(100 * x)) < 1e-9 else f"{100 * x:.1f} %"
+
+
+# ----------------------------------------------------------------------- verdict
+@dataclass(frozen=True)
+class VerdictCell:
+    """One cell of the verdict table: its text and whether the check passed (``None``:
+    not computed in this run)."""
+
+    text: str
+    ok: bool | None
+
+    def html(self) -> str:
+        """The cell's HTML (green when passed, red when not, grey when not computed)."""
+        cls = {True: "ok", False: "bad", None: "skip"}[self.ok]
+        return f'<span class="{cls}">{_e(self.text)}</span>'
+
+
+@dataclass(frozen=True)
+class VerdictRow:
+    """One check of one mode (``force``, ``position``, ``contact``): the thesis's
+    controller pair and ours side by side."""
+
+    mode: str
+    check: str
+    thesis: VerdictCell
+    ours: VerdictCell
+
+
+_NOT_RUN = VerdictCell("not computed in this run", None)
+
+
+def _lti_cell(report: Any, quick: bool = False) -> VerdictCell:
+    if report is None:
+        return VerdictCell("not computed (--quick)" if quick else "not computed", None)
+    rep = qft_report_json(report)
+    specs = rep.get("specs") or []
+    met = sum(bool(s["satisfied"]) for s in specs)
+    margins = [s for s in specs if s.get("worst_margin_db") is not None]
+    text = f"{met}/{len(specs)} specs met"
+    if margins:
+        w = min(margins, key=lambda s: s["worst_margin_db"])
+        text += f", worst margin {w['worst_margin_db']:+.1f} dB"
+        if not w["satisfied"]:
+            text += f" ({w['name']} at {w['worst_frequency']:.3g} rad/s)"
+    return VerdictCell(text, bool(rep.get("satisfied")))
+
+
+def _rig_cell(m: Any, samples: int) -> VerdictCell:
+    if m is None:
+        return _NOT_RUN
+    passed = round(m.pass_rate * samples)
+    text = f"{_pct(m.pass_rate)} pass ({passed}/{samples} runs)"
+    if m.worst_overshoot_percent is not None:
+        text += f", worst overshoot {m.worst_overshoot_percent:.2g} %"
+    return VerdictCell(text, m.pass_rate >= 1.0)
+
+
+def _contact_runs(run: RunSummary, variant: str) -> list[Mapping[str, Any]]:
+    if run.contact is None:
+        return []
+    out = []
+    for e in run.contact.scenarios.values():
+        runs = e.thesis_runs if variant == "thesis" else (e.ours_runs or {})
+        out.extend(runs.values())
+    return out
+
+
+def _contact_rows(run: RunSummary) -> list[VerdictRow]:
+    c = run.contact
+    if c is None:
+        return []
+    rows = []
+    t61 = c.scenarios.get("table6.1")
+    if t61 is not None:
+        cells = []
+        for v in ("thesis", "ours"):
+            tg = t61.targets.get(v)
+            if tg is None:
+                cells.append(_NOT_RUN)
+                continue
+            met = sum(bool(s["met"]) for s in tg["steps"])
+            cells.append(VerdictCell(f"{met}/{len(tg['steps'])} set-points reached",
+                                     bool(tg["all_met"])))
+        rows.append(VerdictRow("contact", "Table 6.1 targets on the rig (force within 2 %, "
+                               "position within 0.5 mm)", *cells))
+    cells, fil = [], []
+    for v in ("thesis", "ours"):
+        runs = _contact_runs(run, v)
+        if not runs:
+            cells.append(_NOT_RUN)
+            fil.append(_NOT_RUN)
+            continue
+        n = sum(int(r.get("rebounds") or 0) for r in runs)
+        cells.append(VerdictCell(f"{n} rebounds over {len(runs)} contact runs", n == 0))
+        events = [e for r in runs for e in r.get("contact_events") or []]
+        good = sum(bool(e["filippov_unique"]) for e in events)
+        fil.append(VerdictCell(f"holds at {good}/{len(events)} switches",
+                               good == len(events) and bool(events)))
+    rows.append(VerdictRow("contact", f"stable contact ({', '.join(c.scenarios)})", *cells))
+    rows.append(VerdictRow("contact", "Filippov uniqueness at the switch (Sec. 6.2.2)", *fil))
+    poles = c.mode_poles
+    if poles.get("status") != "pending" and poles:
+        cells = []
+        for v in ("thesis", "hydroqft"):
+            p = poles.get(v)
+            if not isinstance(p, Mapping):
+                cells.append(_NOT_RUN)
+                continue
+            ok = all(bool((p.get(m) or {}).get("all_stable")) for m in ("position", "force"))
+            rho = max(float((p.get(m) or {}).get("max_spectral_radius") or 0.0)
+                      for m in ("position", "force"))
+            cells.append(VerdictCell(f"{'all' if ok else 'NOT all'} stable, max spectral "
+                                     f"radius {rho:.3f}", ok))
+        rows.append(VerdictRow("contact", "sampled loops of both modes over our families "
+                               "(closed-loop poles)", *cells))
+    return rows
+
+
+def verdict(run: RunSummary) -> list[VerdictRow]:
+    """The verdict per mode: LTI specs over each family and pass rate on the nonlinear
+    rig (force, position), targets, rebounds, the Filippov condition and sampled-loop
+    stability (contact); the thesis's controller pair next to ours.
+
+    Parameters
+    ----------
+    run : RunSummary
+        The run's typed step results.
+
+    Returns
+    -------
+    list of VerdictRow
+        In table order; a check whose step did not run is left out, a variant not
+        computed is a cell with ``ok=None``.
+    """
+    rows: list[VerdictRow] = []
+    rb = None if run.scenarios is None else run.scenarios.robustness
+    for mode in ("force", "position"):
+        d = None if run.qft is None else run.qft.designs.get(mode)
+        if d is not None:
+            fam = d.family or "our family"
+            rows.append(VerdictRow(mode, f"LTI specs over our family ({fam})",
+                                   _lti_cell(d.thesis_on_our_family), _lti_cell(d.ours)))
+            rows.append(VerdictRow(mode, f"LTI specs over the thesis's family "
+                                   f"({d.design_file} design file)",
+                                   _lti_cell(d.thesis_on_thesis_family),
+                                   _lti_cell(d.ours_on_thesis_family, run.info.quick)))
+        e = None if rb is None else rb.runs.get(RIG_SWEEPS[mode])
+        if e is not None:
+            rows.append(VerdictRow(mode, f"nonlinear rig: {RIG_SWEEPS[mode]} over box {e.box}, "
+                                   f"{rb.samples} Latin-hypercube samples",
+                                   _rig_cell(e.thesis, rb.samples),
+                                   _rig_cell(e.ours, rb.samples)))
+    return rows + _contact_rows(run)
+
+
+def headline_sentence(run: RunSummary) -> str | None:
+    """The run's most telling result in one sentence, from the step results: the largest
+    gap in pass rate on the nonlinear rig between the thesis's pair and ours, then the
+    LTI verdict (our designs over our families, the thesis's pairs over the thesis's
+    families, their worst margin in dB); ``None`` when neither was computed."""
+    parts = []
+    rb = None if run.scenarios is None else run.scenarios.robustness
+    gaps = []
+    for mode, name in RIG_SWEEPS.items():
+        e = None if rb is None else rb.runs.get(name)
+        if e is not None and e.ours is not None:
+            gaps.append((abs(e.thesis.pass_rate - e.ours.pass_rate), mode, name, e))
+    if gaps:
+        gap, mode, name, e = max(gaps, key=lambda g: g[0])
+        if gap > 0:
+            parts.append(f"on the nonlinear rig the thesis {mode} pair passes "
+                         f"{_pct(e.thesis.pass_rate)} of the {name} sweep over box {e.box}, "
+                         f"ours {_pct(e.ours.pass_rate)}")
+        else:
+            parts.append("on the nonlinear rig the thesis's pairs and ours pass the same share "
+                         "of every sweep (" + ", ".join(
+                             f"{n}: {_pct(x.thesis.pass_rate)}" for _, _, n, x in gaps) + ")")
+    if run.qft is not None:
+        modes = [m for m in ("force", "position") if m in run.qft.designs]
+        ours = [bool(qft_report_json(run.qft.designs[m].ours)["satisfied"]) for m in modes]
+        worst = []
+        for m in modes:
+            specs = qft_report_json(run.qft.designs[m].thesis_on_thesis_family)["specs"]
+            worst += [s["worst_margin_db"] for s in specs
+                      if s.get("worst_margin_db") is not None]
+        if modes:
+            txt = ("over the LTI families our designs meet every spec" if all(ours) else
+                   "over the LTI families our designs miss some specs")
+            if worst and min(worst) < 0:
+                txt += (f", the thesis's pairs miss theirs over the thesis's own families by "
+                        f"up to {min(worst):+.1f} dB")
+            elif worst:
+                txt += ", and so do the thesis's pairs over the thesis's families"
+            parts.append(txt)
+    if not parts:
+        return None
+    text = "; ".join(parts)
+    return text[0].upper() + text[1:] + "."
+
+
+def _verdict(run: RunSummary) -> str:
+    rows = verdict(run)
+    head = headline_sentence(run)
+    if not rows:
+        return '<p class="skip">No verdict: the QFT and rig steps did not run.</p>'
+    body = []
+    for r in rows:
+        body.append(f"<tr><td>{_e(r.mode)}</td><td>{_e(r.check)}</td><td>{r.thesis.html()}"
+                    f"</td><td>{r.ours.html()}</td></tr>")
+    table = ('<table class="verdict"><tr><th>mode</th><th>check</th>'
+             "<th>thesis G/F ((4.54)/(4.55), (5.20)/(5.21))</th>"
+             "<th>hydroqft G/F (designed over our family)</th></tr>"
+             + "".join(body) + "</table>")
+    note = ('<p class="note">LTI specs: every closed-loop spec checked for every plant of the '
+            "family on a dense frequency grid (margin in dB, negative = violated). Nonlinear "
+            "rig: the share of the robustness sweep's runs that pass every check (details "
+            'under <a href="#scenarios">Scenarios</a>). Contact: every contact run of the Ch. 6 '
+            "scenarios.</p>")
+    return (f'<p class="headline">{_e(head)}</p>' if head else "") + table + note
+
+
 def _img(out: Path, rel: str | None, caption: str = "") -> str:
     if not rel:
         return ""
@@ -98,22 +329,44 @@ def _steps(run: RunSummary) -> str:
     return _table(["#", "step", "status", "time [s]", "error / skipped items"], rows, raw=True)
 
 
+def _family_notes() -> dict[tuple[str, str], Any]:
+    """(family kind, coefficient) -> its row of the thesis table."""
+    return {row.family_range: row for row in THESIS_VALUES if row.family_range is not None}
+
+
 def _families(out: Path, run: RunSummary) -> str:
     if run.families is None or not run.families.families:
         return _pending(run, "families") or ""
     rows, figs = [], []
+    notes = _family_notes()
     for kind, f in run.families.families.items():
         thesis = f.thesis_ranges or {}
         if f.family is None:
-            rows.append([kind, "", _status(f.status), f.reason, ""])
+            rows.append([kind, "", "", _status(f.status), f.reason, ""])
             continue
         worst = float(f.family.fit_percent.min())
         for coef, rng in f.family.ranges().items():
-            rows.append([kind, coef, _fmt(rng), _fmt(thesis.get(coef)),
-                         f"{len(f.family.alphas)} models, worst fit {worst:.1f} %"])
+            row = notes.get((kind, coef))
+            base = notes.get((kind.split("-")[0], coef))
+            if row is not None:
+                src = f"{row.ref}"
+                why = row.note(run) if row.note is not None else None
+            else:      # no row of its own: compared with the same mode's model-based ranges
+                src = (f"{base.ref} model-based: the thesis has no {kind} family"
+                       if base is not None else "")
+                why = None
+            unit = row.shown_unit if row is not None else (
+                base.shown_unit if base is not None else "")
+            rows.append([kind, f"{coef} [{unit}]", _fmt(rng), _fmt(thesis.get(coef)),
+                         _e(src), _e(f"{len(f.family.alphas)} models, worst fit {worst:.1f} %"
+                                     + (f"; {why}" if why else ""))])
         figs.append(_img(out, f"families/{kind}_bode.png", f"Bode plot, {kind} family"))
-    return (_table(["family", "coefficient", "hydroqft range", "thesis range", "note"], rows,
-                   raw=True) + f'<div class="figs">{"".join(figs)}</div>')
+    form = ('<p class="note">Tracking families: alpha_1/((s + alpha_2)(s + alpha_3)) from valve '
+            "voltage to force or position; disturbance families: alpha_1/(s^2 + alpha_2 s + "
+            "alpha_3) from the disturbance force.</p>")
+    return (form + _table(["family", "coefficient [unit]", "hydroqft range", "thesis range",
+                           "thesis source", "note"], rows, raw=True)
+            + f'<div class="figs">{"".join(figs)}</div>')
 
 
 def _spec_rows(rep: Mapping[str, Any] | None) -> str:
@@ -168,9 +421,40 @@ def _qft(out: Path, run: RunSummary) -> str:
                 crow.append([f"F {key}", _coef(c.thesis_F, key), _coef(c.F, key)])
             names = " / ".join(c.thesis_names)
             parts.append(_table(["coefficient", f"thesis {names}", "hydroqft"], crow))
+        if entry.family is None:
+            parts.append(_unmet_note(mode, entry))
         parts.append(_img(out, entry.nichols,
-                          f"Nichols chart, {mode}: bounds over our family, our L0"))
+                          f"Nichols chart, {mode}: bounds over our family, the thesis's "
+                          "L0 = G P0 and ours"))
     return "".join(parts)
+
+
+#: why a design file checked on its own family misses its specs (docs/qft.md)
+_UNMET_REASON = {
+    "force_linear": "(4.18) with Table 4.1's values has a lightly damped mass/oil-compliance "
+                    "resonance (about 135 rad/s, damping 0.15 at the nominal point; 100-170 "
+                    "rad/s across the table), where (4.24) puts |L| close to 1. A loop that "
+                    "stays clear of it cannot also give the low-frequency gain the disturbance "
+                    "spec (4.23) and the tracking spread (K_p from 0) ask for, so no controller "
+                    "of this structure meets every spec (docs/qft.md).",
+}
+
+
+def _unmet_note(mode: str, entry: Any) -> str:
+    """Why the reports of a design file on its own family are not met: the measured
+    worst violation and the documented reason; no chart is drawn for it."""
+    bad = []
+    for v, report in entry.reports().items():
+        for s in qft_report_json(report).get("specs") or []:
+            if not s["satisfied"] and s.get("worst_margin_db") is not None:
+                bad.append((s["worst_margin_db"], s["name"], s["worst_frequency"], v))
+    if not bad:
+        return ""
+    m, name, w, v = min(bad)
+    return (f'<p class="note">Not met: worst violation {m:+.1f} dB ({_e(name)} spec at '
+            f"{w:.3g} rad/s, {_e(_QFT_LABELS[v])}). {_e(_UNMET_REASON.get(mode, ''))} "
+            "This design file is only analysed on its own family, so no Nichols chart over "
+            "our family is drawn for it.</p>")
 
 
 _VARIANT_LABELS = {"thesis": "thesis G/F", "ours": "hydroqft"}
@@ -179,19 +463,34 @@ _VARIANT_LABELS = {"thesis": "thesis G/F", "ours": "hydroqft"}
 def _scenarios(out: Path, run: RunSummary) -> str:
     if run.scenarios is None or not run.scenarios.scenarios:
         return _pending(run, "scenarios") or ""
-    rows, figs = [], []
+    rows, figs, elsewhere = [], [], []
+    in_contact = set() if run.contact is None else set(run.contact.scenarios)
     for name, e in run.scenarios.scenarios.items():
         for v, (m, _) in e.variants().items():
             rows.append([name, e.control, _VARIANT_LABELS[v], m["settling_time"],
                          m["overshoot_percent"], m["steady_state_error"],
                          m["peak_control_voltage"]])
-        figs.append(_img(out, e.plot, f"{name}: {e.title}"))
+        if name in in_contact and run.contact.scenarios[name].plot:
+            elsewhere.append(name)       # its figure is shown once, under Contact task
+        else:
+            figs.append(_img(out, e.plot, f"{name}: {e.title}"))
+    if elsewhere:
+        figs.append(f'<p class="note">Figures of {_e(", ".join(elsewhere))}: under '
+                    '<a href="#contact-task">Contact task</a>.</p>')
+    figs.append(_characterization(out, run))
     note = ('<p class="note">Settling time (2 %) and overshoot of the step (the worst over '
             "a schedule's steps), steady-state error in N (force) or m (position), first run "
             "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
     return (note + _table(["scenario", "control", "controllers", "settling time [s]",
                            "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
             + f'<div class="figs">{"".join(figs)}</div>' + _robustness(run))
+
+
+def _characterization(out: Path, run: RunSummary) -> str:
+    ch = None if run.scenarios is None else run.scenarios.characterization
+    if ch is None:
+        return ""
+    return _img(out, ch.plot, f"{ch.name}: {ch.title}")
 
 
 def _robustness(run: RunSummary) -> str:
@@ -266,11 +565,11 @@ def _contact(out: Path, run: RunSummary) -> str:
     if ce is not None and ce.files:
         parts.append("<h3>C99 code of our controllers</h3>")
         parts.append(f"<p>Discrete force, position and contact-switching controllers at "
-                     f"{_e(_fmt(ce.sampling_rate_hz))} Hz (saturation "
-                     f"&plusmn;{_e(_fmt(ce.u_max_v))} V, f_sw "
-                     f"{_e(_fmt(ce.threshold_n))} N, hysteresis "
-                     f"{_e(_fmt(ce.hysteresis_n))} N, bumpless "
-                     f"{_e(_fmt(ce.bumpless))}): "
+                     f"{_fmt(ce.sampling_rate_hz)} Hz (saturation "
+                     f"&plusmn;{_fmt(ce.u_max_v)} V, f_sw "
+                     f"{_fmt(ce.threshold_n)} N, hysteresis "
+                     f"{_fmt(ce.hysteresis_n)} N, bumpless "
+                     f"{_fmt(ce.bumpless)}): "
                      + ", ".join(f"<code>{_e(f)}</code>" for f in ce.files) + "</p>")
     figs = [_img(out, e.plot, f"{n}: {e.title}") for n, e in c.scenarios.items() if e.plot]
     parts.append(f'<div class="figs">{"".join(figs)}</div>')
@@ -318,25 +617,29 @@ def _json_block(val: Any) -> str:
 
 def _compare(run: RunSummary) -> str:
     out = []
-    for r in run.thesis_vs_hydroqft():
+    for spec, r in zip(THESIS_VALUES, run.thesis_vs_hydroqft(), strict=True):
         t = r["thesis"]
         if isinstance(t, list) and len(t) == 2 and isinstance(t[0], str):
             t = f"{t[0]} {t[1]:g}"
+        note = spec.note(run) if spec.note is not None else None
         out.append([r["ref"], r["quantity"], t, r["hydroqft"], r["hydroqft_designed"],
-                    r["unit"]])
-    return ('<p class="note">Every number of the thesis that this run reproduces, with ours '
-            "next to it: families and controller coefficients are hydroqft's; for the "
-            "experiments, the thesis's controllers on the virtual rig, and in the last "
-            "column the same with hydroqft's designed controllers (&ndash;: not computed in "
-            "this run).</p>"
-            + _table(["reference", "quantity", "thesis", "hydroqft",
-                      "hydroqft, designed G/F", "unit"], out))
+                    spec.shown_unit or "-", spec.compares, note or ""])
+    return ('<p class="note">Every number of the thesis that this run reproduces. Each row '
+            "compares like with like and says what (column &ldquo;compares&rdquo;): "
+            "families with our family of the same route; the thesis's designed controllers "
+            "with ours; the thesis's claim for its own G/F with our verification of that G/F; "
+            "for the experiments, the thesis's measurement with the thesis's controllers on "
+            "the virtual rig. Our own designed G/F is in the column &ldquo;hydroqft, designed "
+            "G/F&rdquo; (&ndash;: not computed in this run). The CSV "
+            "thesis_vs_hydroqft.csv has the same rows.</p>"
+            + _table(["reference", "quantity", "thesis", "hydroqft (same object as the thesis)",
+                      "hydroqft, designed G/F", "unit", "compares", "why ours differs"], out))
 
 
 def render(out_dir: str | Path, run: RunSummary) -> str:
     """The report's HTML for the run ``run`` whose files are under ``out_dir``."""
     out = Path(out_dir)
-    body = {"Steps": _steps(run), "Families": _families(out, run),
+    body = {"Verdict": _verdict(run), "Steps": _steps(run), "Families": _families(out, run),
             "QFT designs": _qft(out, run), "Scenarios": _scenarios(out, run),
             "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run)}
     sections = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'

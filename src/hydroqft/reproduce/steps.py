@@ -28,8 +28,9 @@ if TYPE_CHECKING:
     from ..lti import TransferFunction
     from ..sweep import SweepResult
 
-__all__ = ["CExport", "ContactStep", "ControllerCoefficients", "FamiliesStep", "FamilyEntry",
-           "ModeCoefficients", "QftDesigns", "QftStep", "RobustnessEntry", "RobustnessRun",
+__all__ = ["CExport", "CharacterizationEntry", "ContactStep", "ControllerCoefficients",
+           "FamiliesStep", "FamilyEntry", "ModeCoefficients", "QftDesigns", "QftStep",
+           "RobustnessEntry", "RobustnessRun",
            "RobustnessStep", "RunInfo", "RunSummary", "ScenarioEntry", "ScenariosStep",
            "StepStatus", "qft_report_json", "summary_json_safe"]
 
@@ -355,15 +356,39 @@ class RobustnessStep:
 
 
 @dataclass(frozen=True)
+class CharacterizationEntry:
+    """An open-loop characterization of the rig (Fig. 2.4): ``steady_velocity`` as
+    (valve input in V, steady piston velocity in m/s) pairs, the figure and files written
+    (relative to the output folder)."""
+
+    name: str
+    title: str
+    figure: str | None
+    steady_velocity: tuple[tuple[float, float], ...]
+    plot: str
+    files: tuple[str, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"name": self.name, "title": self.title, "figure": self.figure,
+                "steady_velocity": [list(p) for p in self.steady_velocity],
+                "plot": self.plot, "files": list(self.files)}
+
+
+@dataclass(frozen=True)
 class ScenariosStep:
-    """Step 3: the thesis's scenarios by name, and the robustness sweeps."""
+    """Step 3: the thesis's scenarios by name, the robustness sweeps and the open-loop
+    characterization (Fig. 2.4; None when not run)."""
 
     scenarios: Mapping[str, ScenarioEntry]
     robustness: RobustnessStep
+    characterization: CharacterizationEntry | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return {"scenarios": {k: e.to_json() for k, e in self.scenarios.items()},
-                "robustness": self.robustness.to_json()}
+        out = {"scenarios": {k: e.to_json() for k, e in self.scenarios.items()},
+               "robustness": self.robustness.to_json()}
+        if self.characterization is not None:
+            out["characterization"] = self.characterization.to_json()
+        return out
 
 
 # ----------------------------------------------------------------------- step 4

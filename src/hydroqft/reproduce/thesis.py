@@ -8,24 +8,56 @@ thesis's controllers on the virtual rig) and ``key``: where the same value sits 
 ``summary.json``; ``designed`` / ``alt_key`` (optional): the same with hydroqft's designed
 controllers. A value is ``None`` only when its step, scenario, family or controller was
 not computed in the run; a renamed attribute raises.
+
+Each row also says what it compares (``compares``: the thesis's object and ours are the
+same kind of thing, e.g. the thesis's claim about its own G/F against our verification of
+that same G/F), the unit of a family coefficient (``shown_unit``, for the report; the CSV
+keeps ``unit``) and, where our number differs for a known reason, a one-line ``note``
+with that reason and the measured size of the difference.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from .steps import qft_report_json
 
 if TYPE_CHECKING:
     from .steps import RunSummary, ScenarioEntry
 
-__all__ = ["THESIS_VALUES", "ThesisValue", "compare"]
+__all__ = ["ALPHA_UNITS", "COMPARES", "THESIS_VALUES", "ThesisValue", "compare"]
 
 _R = list  # a [low, high] range
 
 Getter = Callable[["RunSummary"], Any]
+Note = Callable[["RunSummary"], "str | None"]
+
+#: units of alpha_1, alpha_2, alpha_3 by family kind: a1/((s + a2)(s + a3)) from valve
+#: voltage (V) to force (N) or position (m); a1/(s^2 + a2 s + a3) from disturbance force
+#: (N) to force or position
+ALPHA_UNITS: dict[str, tuple[str, str, str]] = {
+    "force": ("N/(V s^2)", "rad/s", "rad/s"),
+    "force-experiment": ("N/(V s^2)", "rad/s", "rad/s"),
+    "position": ("m/(V s^2)", "rad/s", "rad/s"),
+    "position-experiment": ("m/(V s^2)", "rad/s", "rad/s"),
+    "force-disturbance": ("1/s^2", "1/s", "1/s^2"),
+    "position-disturbance": ("m/(N s^2)", "1/s", "1/s^2"),
+}
+
+#: what each kind of row compares (the report's "compares" column)
+COMPARES = {
+    "family": "the thesis's range vs ours, same family (same route, same form)",
+    "coefficient": "the thesis's designed G/F vs our designed G/F (over our family)",
+    "qft": "the thesis's claim for its G/F vs our verification of that G/F over the "
+           "thesis's family; last column: our G/F over our family",
+    "rig": "the thesis's measurement (or its spec) vs the thesis's G/F on our virtual "
+           "rig; last column: our G/F on the rig",
+}
 
 
 @dataclass(frozen=True)
@@ -42,6 +74,23 @@ class ThesisValue:
     designed: Getter | None = None
     #: (family kind, coefficient) for a family's coefficient range
     family_range: tuple[str, str] | None = None
+    #: which kind of comparison (a key of :data:`COMPARES`)
+    kind: str = "rig"
+    #: the reason our value differs, with its measured size (None: nothing to explain)
+    note: Note | None = None
+
+    @property
+    def compares(self) -> str:
+        """What this row compares, in words."""
+        return COMPARES[self.kind]
+
+    @property
+    def shown_unit(self) -> str:
+        """The unit shown in the report: ``unit``, or a family coefficient's unit."""
+        if self.family_range is not None:
+            kind, coef = self.family_range
+            return ALPHA_UNITS[kind][int(coef[-1]) - 1]
+        return self.unit
 
     def row(self, run: RunSummary) -> dict[str, Any]:
         """The row of ``thesis_vs_hydroqft.csv``: ours next to the thesis's value."""
@@ -74,12 +123,60 @@ def _coefficient(mode: str, which: str, name: str) -> Getter:
     return get
 
 
-def _satisfied(mode: str) -> Getter:
+def _satisfied(mode: str, variant: str) -> Getter:
+    """Whether the ``variant`` report of ``mode`` (e.g. ``thesis_on_thesis_family``)
+    satisfies every spec."""
     def get(run: RunSummary) -> Any:
         if run.qft is None:
             return None
-        return qft_report_json(run.qft.designs[mode].ours)["satisfied"]
+        return qft_report_json(getattr(run.qft.designs[mode], variant))["satisfied"]
     return get
+
+
+def _worst_violation(mode: str) -> Note:
+    """The thesis's G/F over the thesis's family: the specs it misses and by how much."""
+    def note(run: RunSummary) -> str | None:
+        if run.qft is None:
+            return None
+        specs = qft_report_json(run.qft.designs[mode].thesis_on_thesis_family)["specs"]
+        bad = [s for s in specs if not s["satisfied"] and s.get("worst_margin_db") is not None]
+        if not bad:
+            return None
+        w = min(bad, key=lambda s: s["worst_margin_db"])
+        return (f"our verification on a dense frequency grid: the thesis's G/F misses "
+                f"{len(bad)} of {len(specs)} specs over its own family, worst {w['name']} "
+                f"{w['worst_margin_db']:+.1f} dB at {w['worst_frequency']:.3g} rad/s "
+                "(the thesis checks its design frequencies only; docs/qft.md)")
+    return note
+
+
+def _disturbance_alpha3(kind: str, thesis: tuple[float, float]) -> Note:
+    def note(run: RunSummary) -> str | None:
+        entry = None if run.families is None else run.families.families.get(kind)
+        if entry is None or entry.family is None:
+            return None
+        lo, hi = entry.family.ranges()["alpha_3"]
+        return (f"ours {lo / thesis[0]:.0f}x-{hi / thesis[1]:.0f}x the thesis's (low and high "
+                "ends): alpha_3 is the oil-column stiffness over the mass; our physically sized "
+                "chamber volumes give a hydraulic mode near 1100 rad/s, the thesis's soft "
+                "Table 4.1 oil column about 110 rad/s (docs/identification.md)")
+    return note
+
+
+def _peak_velocity_note(run: RunSummary) -> str | None:
+    """Fig. 5.8: the prefiltered 30 mm set-point's own peak velocity against the rig's."""
+    from ..control.library import PAIRS, get
+
+    m = _metric("scenarios", "fig5.7", "thesis", "peak_velocity")(run)
+    if m is None:
+        return None
+    t = np.linspace(0.0, 2.0, 4001)
+    ref = 0.03 * get(PAIRS["position"][1]).step(t)
+    v_ref = float(np.max(np.abs(np.gradient(ref, t))))
+    return (f"ours {100 * (m / 0.075 - 1):+.0f} % of the thesis's: the prefiltered 30 mm "
+            f"set-point F (5.21) itself peaks at {v_ref:.3g} m/s (the thesis's piston stays "
+            f"near it); the virtual piston leads it early in the step, where the loop error "
+            "is largest (our rig model's valve and friction; the cause is not isolated)")
 
 
 def _first_run(step: str, scenario: str, variant: str) -> Callable[[RunSummary], Any]:
@@ -126,14 +223,18 @@ def _scenario_row(ref: str, quantity: str, value: Any, unit: str, scenario: str,
 
 
 def _family_rows(ref: str, what: str, kind: str, values) -> list[ThesisValue]:
+    thesis = dict(values).get("alpha_3")
     return [ThesisValue(ref, f"{what} {c}", v, "", f"families.{kind}.ranges.{c}",
-                        _family_range(kind, c), family_range=(kind, c)) for c, v in values]
+                        _family_range(kind, c), family_range=(kind, c), kind="family",
+                        note=_disturbance_alpha3(kind, thesis)
+                        if c == "alpha_3" and kind.endswith("-disturbance") else None)
+            for c, v in values]
 
 
 def _coef_row(ref: str, quantity: str, value: Any, unit: str, mode: str, which: str,
               name: str) -> ThesisValue:
     return ThesisValue(ref, quantity, value, unit, f"coefficients.{mode}.{which}.{name}",
-                       _coefficient(mode, which, name))
+                       _coefficient(mode, which, name), kind="coefficient")
 
 
 def _t61_row(ref: str, quantity: str, value: float, unit: str, index: int) -> ThesisValue:
@@ -179,10 +280,20 @@ THESIS_VALUES: list[ThesisValue] = [
     _coef_row("(5.21)", "position prefilter zero", [65.0], "rad/s", "position", "F", "zeros"),
     _coef_row("(5.21)", "position prefilter poles", [3.8, 25.0], "rad/s", "position", "F",
               "poles"),
-    ThesisValue("(4.54)/(4.55)", "force design satisfies every spec over the family", True,
-                "", "qft.force.ours.satisfied", _satisfied("force")),
-    ThesisValue("(5.20)/(5.21)", "position design satisfies every spec over the family",
-                True, "", "qft.position.ours.satisfied", _satisfied("position")),
+    # the thesis's claim for its own pair vs our verification of that pair over the
+    # thesis's family; our design over our family in the designed column
+    ThesisValue("(4.54)/(4.55)", "thesis force G/F satisfies every spec over the thesis's "
+                "family (designed column: our G/F over our family)", True, "",
+                "qft.force.thesis_on_thesis_family.satisfied",
+                _satisfied("force", "thesis_on_thesis_family"),
+                alt_key="qft.force.ours.satisfied", designed=_satisfied("force", "ours"),
+                kind="qft", note=_worst_violation("force")),
+    ThesisValue("(5.20)/(5.21)", "thesis position G/F satisfies every spec over the thesis's "
+                "family (designed column: our G/F over our family)", True, "",
+                "qft.position.thesis_on_thesis_family.satisfied",
+                _satisfied("position", "thesis_on_thesis_family"),
+                alt_key="qft.position.ours.satisfied", designed=_satisfied("position", "ours"),
+                kind="qft", note=_worst_violation("position")),
     # ---- step responses (the tracking bounds (4.22)/(5.17): ~1 s settling, <= 5 % overshoot)
     _scenario_row("Fig. 4.20, (4.22)", "force step settling time (2 %)", ("~", 1.0), "s",
                   "fig4.20", "settling_time"),
@@ -196,8 +307,9 @@ THESIS_VALUES: list[ThesisValue] = [
                   "overshoot_percent"),
     _scenario_row("Fig. 5.11", "position steady-state error ('no visible')", ("~", 0.0), "m",
                   "fig5.7", "steady_state_error"),
-    _scenario_row("Fig. 5.8", "peak velocity of the 30 mm step", 0.075, "m/s", "fig5.7",
-                  "peak_velocity"),
+    dataclasses.replace(_scenario_row("Fig. 5.8", "peak velocity of the 30 mm step", 0.075,
+                                      "m/s", "fig5.7", "peak_velocity"),
+                        note=_peak_velocity_note),
     # ---- contact task
     ThesisValue("Fig. 6.2c", "approach velocity at contact (k_e = 35 kN/m)", ("~", 0.12),
                 "m/s", "contact.fig6.2.thesis.approach_velocity",

@@ -1,0 +1,224 @@
+"""Nichols chart that compares open loops: QFT bounds with frequency labels, several
+``L0`` (the thesis's and ours) in the controller-pair styles of
+:data:`hydroqft.plotting.rig.PAIR_STYLES`, closed-loop ``|T|`` contours whose labels do
+not overprint, and a window that holds every bound (also the low-frequency ones).
+
+Matplotlib object API only; draws what it is given and computes only the curves it
+draws (frequency responses, contour lines).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .qft import DEFAULT_M_CONTOURS_DB, m_contour
+from .rig import pair_style
+
+__all__ = ["LabelPlacer", "nichols_window", "plot_nichols_comparison"]
+
+
+class LabelPlacer:
+    """Places text labels on an axes so that no two come closer than a minimum distance.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where the labels go.
+    dx : float, deg
+        Minimum horizontal distance (phase) between two labels.
+    dy : float, dB
+        Minimum vertical distance (gain) between two labels.
+    """
+
+    def __init__(self, ax: Axes, dx: float = 22.0, dy: float = 3.0) -> None:
+        self.ax = ax
+        self.dx = dx
+        self.dy = dy
+        self.placed: list[tuple[float, float]] = []
+
+    def free(self, x: float, y: float) -> bool:
+        """Whether a label at ``(x, y)`` keeps its distance from every placed label."""
+        return all(abs(x - a) >= self.dx or abs(y - b) >= self.dy for a, b in self.placed)
+
+    def place(self, candidates: Sequence[tuple[float, float]], text: str,
+              **kwargs: Any) -> tuple[float, float] | None:
+        """Put ``text`` at the first free candidate point; returns it (None: no room)."""
+        for x, y in candidates:
+            if np.isfinite(x) and np.isfinite(y) and self.free(x, y):
+                self.ax.text(x, y, text, **kwargs)
+                self.placed.append((float(x), float(y)))
+                return float(x), float(y)
+        return None
+
+
+def _loop_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unwrapped phase (deg, the first sample in ``[-360, 0)``) and gain (dB)."""
+    v = np.asarray(values, dtype=complex)
+    ph = np.degrees(np.unwrap(np.angle(v)))
+    if ph.size:
+        ph = ph - 360.0 * np.floor((ph[0] + 360.0) / 360.0)
+    return ph, 20.0 * np.log10(np.abs(v))
+
+
+def _bound_edges(bounds: Any, f: int) -> list[np.ndarray]:
+    """The composite bound's interval edges at frequency index ``f`` (NaN where none),
+    each over ``bounds.phases``."""
+    b = bounds.composite
+    cnt = np.asarray(b.count[f])
+    edges = []
+    for i in range(b.lo.shape[2]):
+        for edge in (b.lo[f, :, i], b.hi[f, :, i]):
+            y = np.where((cnt > i) & np.isfinite(edge), edge, np.nan)
+            if np.any(np.isfinite(y)):
+                edges.append(y)
+    return edges
+
+
+def _broken(x: np.ndarray, y: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)`` with a NaN inserted where the number of intervals changes (no line
+    joins two different edges)."""
+    idx = np.flatnonzero(np.concatenate([[False], count[1:] != count[:-1]]))
+    return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
+
+
+def nichols_window(bounds: Any, points_db: Sequence[float] = (), pad_db: float = 6.0,
+                   limits: tuple[float, float] = (-100.0, 160.0)) -> tuple[float, float]:
+    """Gain range (dB) that holds every finite bound edge and ``points_db``.
+
+    Parameters
+    ----------
+    bounds : BoundSet or None
+        Its composite bound's finite interval edges are included.
+    points_db : sequence of float, dB
+        Further gains to include (e.g. the loops at the design frequencies).
+    pad_db : float, dB
+        Margin above and below.
+    limits : (float, float), dB
+        The window never extends past these.
+
+    Returns
+    -------
+    (float, float)
+        ``(bottom, top)`` in dB.
+    """
+    vals = [float(p) for p in points_db if np.isfinite(p)]
+    if bounds is not None:
+        for f in range(len(bounds.omega)):
+            for e in _bound_edges(bounds, f):
+                vals.extend(e[np.isfinite(e)].tolist())
+    if not vals:
+        return -60.0, 60.0
+    lo = max(limits[0], min(vals) - pad_db)
+    hi = min(limits[1], max(vals) + pad_db)
+    return 10.0 * np.floor(lo / 10.0), 10.0 * np.ceil(hi / 10.0)
+
+
+def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
+                            design_omega: Any = None,
+                            m_contours: Sequence[float] = DEFAULT_M_CONTOURS_DB,
+                            omega_loop: Any = None, title: str | None = None,
+                            figure: Figure | None = None) -> Figure:
+    """Nichols chart with QFT bounds and several open loops ``L0 = G P0``.
+
+    Parameters
+    ----------
+    bounds : BoundSet or None
+        Composite bounds, one colour per design frequency, each labelled with its
+        frequency (rad/s) at its highest point.
+    loops : mapping of str to TransferFunction
+        Label -> open loop; ``"thesis G/F"`` and ``"hydroqft"`` get the controller-pair
+        styles, others a neutral one. ``None`` values are skipped.
+    design_omega : array_like, rad/s, optional
+        Frequencies marked on each loop (default: the bounds'), in the bound's colour.
+    m_contours : sequence of float, dB
+        Closed-loop ``|L/(1+L)|`` contours.
+    omega_loop : array_like, rad/s, optional
+        Frequency grid of the loops (default 1e-3 to 1e4 rad/s, 1500 points).
+    title : str, optional
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into; by default a new one.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = figure if figure is not None else Figure(figsize=(9.0, 6.0))
+    ax = fig.add_subplot(1, 1, 1)
+    placer = LabelPlacer(ax)
+    if design_omega is None and bounds is not None:
+        design_omega = np.asarray(bounds.omega, dtype=float)
+    w_design = (np.array([]) if design_omega is None
+                else np.atleast_1d(np.asarray(design_omega, dtype=float)))
+    cmap = matplotlib.colormaps["viridis"]
+    colors = [cmap(v) for v in np.linspace(0.0, 0.9, max(w_design.size, 1))]
+    # the loops first (their values set the window together with the bounds)
+    wl = np.geomspace(1e-3, 1e4, 1500) if omega_loop is None else np.asarray(omega_loop)
+    wl = np.unique(np.concatenate([wl, w_design]))
+    drawn, at_design = [], []
+    for label, L in loops.items():
+        if L is None:
+            continue
+        x, y = _loop_xy(L.freqresp(wl))
+        drawn.append((label, x, y))
+        idx = np.searchsorted(wl, w_design)
+        at_design.extend(y[idx].tolist())
+    ylim = nichols_window(bounds, at_design)
+    # contours, labels kept apart (the thesis's M = 1.4 first)
+    order = sorted(m_contours or (), key=lambda m: abs(float(m) - 20 * np.log10(1.4)))
+    for m in order:
+        x, y = m_contour(float(m))
+        if not x.size:
+            continue
+        ax.plot(x, y, color="0.72", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
+        if m > 0:     # closed curve: the top, then points along it
+            k = int(np.nanargmax(y))
+            cand = [(x[k], y[k] + 0.6)] + [(x[j], y[j]) for j in range(0, x.size, 40)]
+        else:         # open curve: right of the critical point, then along it
+            cand = [(x[j], y[j]) for j in np.argsort(np.abs(x + 100.0))[::25]]
+        cand = [(a, b) for a, b in cand if ylim[0] < b < ylim[1] and -355 < a < -5]
+        text = f"{float(m):.3g} dB" + (" (M = 1.4)" if abs(m - 20 * np.log10(1.4)) < 1e-9
+                                       else "")
+        placer.place(cand, text, fontsize=7, color="0.4", ha="center", va="bottom",
+                     gid=f"m_label:{float(m):g}")
+    ph = None if bounds is None else np.asarray(bounds.phases, dtype=float)
+    if bounds is not None:
+        for f, w in enumerate(bounds.omega):
+            col = colors[f] if f < len(colors) else f"C{f % 10}"
+            edges = _bound_edges(bounds, f)
+            cnt = np.asarray(bounds.composite.count[f])
+            for i, e in enumerate(edges):
+                ax.plot(*_broken(ph, e, cnt), color=col, lw=1.3, gid=f"bound:{float(w):g}",
+                        label=f"bound {float(w):g} rad/s" if i == 0 else None)
+            if not edges:
+                continue
+            top = np.fmax.reduce(np.vstack(edges), axis=0)   # NaN only where no edge
+            cand = [(ph[j], top[j] + 1.0) for j in np.argsort(-np.nan_to_num(top, nan=-1e9))
+                    if np.isfinite(top[j])]
+            placer.place(cand, f"{float(w):g}", fontsize=8, color=col, ha="center",
+                         va="bottom", fontweight="bold", gid=f"bound_label:{float(w):g}")
+    for n, (label, x, y) in enumerate(drawn):
+        st = pair_style(label) if label in ("thesis G/F", "hydroqft") else pair_style(label, n)
+        ax.plot(x, y, **{**st, "lw": 1.8}, label=f"L0, {label}", gid=f"L0:{label}")
+        idx = np.searchsorted(wl, w_design)
+        for j, i in enumerate(idx):
+            ax.plot(x[i], y[i], marker="o" if n == 0 else "s", ms=5, color=colors[j],
+                    mec=st["color"], ls="none", gid=f"L0_marker:{label}:{w_design[j]:g}")
+    ax.set_xlim(-360.0, 0.0)
+    ax.set_ylim(*ylim)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.tick_params(labelsize=8)
+    ax.set_xlabel("open-loop phase [deg]", fontsize=9)
+    ax.set_ylabel("open-loop gain [dB]", fontsize=9)
+    ax.grid(True, lw=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,275 @@
+"""The reproduce report states its verdict: one --quick run (module-scoped), the HTML
+parsed (html.parser) and checked against summary.json and independent references."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from hydroqft.cli import main
+
+
+class Page(HTMLParser):
+    """Tables (rows of cell texts), headings, paragraphs by class, figure captions and
+    image payloads of a report, in document order."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.tables: list[list[list[str]]] = []
+        self.order: list[tuple[str, str]] = []     # ("h2", text) / ("table", index)
+        self.paragraphs: dict[str, list[str]] = {}
+        self.captions: list[str] = []
+        self.images: list[str] = []
+        self.text: list[str] = []
+        self._cell: list[str] | None = None
+        self._row: list[str] | None = None
+        self._grab: tuple[str, list[str]] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "table":
+            self.tables.append([])
+            self.order.append(("table", str(len(self.tables) - 1)))
+        elif tag == "tr":
+            self._row = []
+        elif tag in ("td", "th"):
+            self._cell = []
+        elif tag in ("h2", "figcaption") or (tag == "p" and a.get("class")):
+            self._grab = (tag if tag != "p" else f"p.{a['class']}", [])
+        elif tag == "img":
+            self.images.append(a.get("src", ""))
+        elif tag == "br" and self._cell is not None:
+            self._cell.append("\n")
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "tr" and self._row is not None:
+            self.tables[-1].append(self._row)
+            self._row = None
+        elif self._grab is not None and tag in ("h2", "figcaption", "p"):
+            kind, parts = self._grab
+            text = "".join(parts).strip()
+            if kind == "h2":
+                self.order.append(("h2", text))
+            elif kind == "figcaption":
+                self.captions.append(text)
+            else:
+                self.paragraphs.setdefault(kind[2:], []).append(text)
+            self._grab = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+        if self._cell is not None:
+            self._cell.append(data)
+        if self._grab is not None:
+            self._grab[1].append(data)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "out"
+    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    raw = (out / "report.html").read_text()
+    page = Page()
+    page.feed(raw)
+    return out, summary, raw, page
+
+
+def table_after(page: Page, heading: str, k: int = 0) -> list[list[str]]:
+    """The k-th table after the h2 ``heading``."""
+    seen, n = False, 0
+    for kind, v in page.order:
+        if kind == "h2":
+            seen = v == heading
+        elif seen:
+            if n == k:
+                return page.tables[int(v)]
+            n += 1
+    raise AssertionError(f"no table {k} under {heading}")
+
+
+def pct(x):
+    return f"{100 * x:.0f} %" if abs(100 * x - round(100 * x)) < 1e-9 else f"{100 * x:.1f} %"
+
+
+def lti_text(rep):
+    specs = rep["specs"]
+    met = sum(s["satisfied"] for s in specs)
+    worst = min(s["worst_margin_db"] for s in specs)
+    return f"{met}/{len(specs)} specs met, worst margin {worst:+.1f} dB"
+
+
+def test_verdict_is_the_first_table_with_the_step_numbers(quick_run):
+    _, s, _, page = quick_run
+    assert page.order[0] == ("h2", "Verdict") and page.order[1] == ("table", "0")
+    table = page.tables[0]
+    assert table[0][0:2] == ["mode", "check"]
+    assert table[0][2].startswith("thesis G/F") and table[0][3].startswith("hydroqft G/F")
+    rows = {(r[0], r[1].split(" (")[0].split(":")[0]): r[2:] for r in table[1:]}
+    for mode, sweep, box in (("force", "fig4.20", "4.2"), ("position", "fig5.7", "5.1")):
+        q = s["qft"][mode]
+        thesis, ours = rows[(mode, "LTI specs over our family")]
+        assert thesis.startswith(lti_text(q["thesis_on_our_family"]))
+        assert ours.startswith(lti_text(q["ours"]))
+        thesis, ours = rows[(mode, "LTI specs over the thesis's family")]
+        assert thesis.startswith(lti_text(q["thesis_on_thesis_family"]))
+        assert ours == "not computed (--quick)"          # no design over it in --quick
+        thesis, ours = rows[(mode, "nonlinear rig")]
+        rb = s["robustness"]
+        for cell, v in ((thesis, "thesis"), (ours, "ours")):
+            p = rb["runs"][sweep][v]["pass_rate"]
+            n = rb["samples"]
+            assert cell.startswith(f"{pct(p)} pass ({round(p * n)}/{n} runs)"), cell
+        assert any(r[1].startswith(f"nonlinear rig: {sweep} over box {box}") for r in table)
+    t61 = s["contact"]["table6.1"]
+    thesis, ours = rows[("contact", "Table 6.1 targets on the rig")]
+    for cell, v in ((thesis, "thesis"), (ours, "ours")):
+        steps = t61[v]["targets"]["steps"]
+        assert cell == f"{sum(x['met'] for x in steps)}/{len(steps)} set-points reached"
+    thesis, _ = rows[("contact", "stable contact")]
+    runs = [r for n in ("fig6.2", "fig6.3", "table6.1")
+            for r in s["contact"][n]["thesis_runs"].values()]
+    assert thesis == f"{s['contact']['total_rebounds']} rebounds over {len(runs)} contact runs"
+
+
+def test_headline_names_the_most_telling_result(quick_run):
+    _, s, _, page = quick_run
+    (head,) = page.paragraphs["headline"]
+    runs = s["robustness"]["runs"]
+    gaps = {n: abs(e["thesis"]["pass_rate"] - e["ours"]["pass_rate"]) for n, e in runs.items()}
+    name = max(gaps, key=gaps.get)
+    mode = {"fig4.20": "force", "fig5.7": "position"}[name]
+    e = runs[name]
+    if gaps[name] > 0:
+        assert (f"the thesis {mode} pair passes {pct(e['thesis']['pass_rate'])} of the {name} "
+                f"sweep over box {e['box']}, ours {pct(e['ours']['pass_rate'])}") in head
+    worst = min(sp["worst_margin_db"] for m in ("force", "position")
+                for sp in s["qft"][m]["thesis_on_thesis_family"]["specs"])
+    assert f"by up to {worst:+.1f} dB" in head
+    assert "our designs meet every spec" in head
+    assert all(s["qft"][m]["ours"]["satisfied"] for m in ("force", "position"))
+    assert head.count(".") <= 2 + head.count(" %") + head.count("dB")   # one sentence
+
+
+def test_no_escaped_markup_in_the_text(quick_run):
+    _, _, raw, page = quick_run
+    assert "&lt;span" not in raw and "&lt;" not in raw.split("<body>")[1].replace(
+        "&lt;=", "")
+    text = "".join(page.text)
+    assert "<span" not in text and "</" not in text
+    assert re.search(r'bumpless <span class="(ok|bad)">(yes|no)</span>', raw)
+
+
+def test_each_figure_appears_once_and_fig_2_4_is_there(quick_run):
+    out, s, _, page = quick_run
+    digests = [hashlib.sha256(src.encode()).hexdigest() for src in page.images]
+    assert len(digests) == len(set(digests)), "a figure appears twice"
+    assert len(page.captions) == len(set(page.captions))
+    for name in ("table6.1", "fig6.2", "fig6.3"):
+        assert sum(c.startswith(f"{name}:") for c in page.captions) == 1, name
+    ch = s["characterization"]
+    assert any("Fig. 2.4" in c for c in page.captions)
+    assert (out / ch["plot"]).is_file()
+    u, v = np.array(ch["steady_velocity"]).T
+    assert len(u) == 18
+    # dead-band +-0.05 V: the smallest inputs move little; the largest move fast, in sign
+    assert v[np.argmax(u)] > 0.05 and v[np.argmin(u)] < -0.05
+    big = np.abs(u) >= 0.5
+    assert np.all(np.sign(v[big]) == np.sign(u[big]))
+    assert np.all(np.diff(v[np.argsort(u)][big[np.argsort(u)]]) > 0)   # monotone in u
+
+
+UNITS = {"force-experiment": ["N/(V s^2)", "rad/s", "rad/s"],
+         "force": ["N/(V s^2)", "rad/s", "rad/s"],
+         "position": ["m/(V s^2)", "rad/s", "rad/s"],
+         "position-experiment": ["m/(V s^2)", "rad/s", "rad/s"],
+         "force-disturbance": ["1/s^2", "1/s", "1/s^2"],
+         "position-disturbance": ["m/(N s^2)", "1/s", "1/s^2"]}
+
+
+def test_alpha_rows_carry_units(quick_run):
+    _, _, _, page = quick_run
+    fam = table_after(page, "Families")
+    assert fam[0][:2] == ["family", "coefficient [unit]"]
+    seen = 0
+    for r in fam[1:]:
+        m = re.fullmatch(r"alpha_(\d) \[(.+)\]", r[1])
+        assert m, r
+        assert m.group(2) == UNITS[r[0]][int(m.group(1)) - 1], r
+        seen += 1
+    assert seen == 18
+    # the experimental position family says what it is compared with
+    pos = [r for r in fam[1:] if r[0] == "position-experiment"]
+    assert all("(5.9) model-based" in r[4] and "no position-experiment family" in r[4]
+               for r in pos)
+    cmp_ = table_after(page, "Thesis vs hydroqft")
+    unit = cmp_[0].index("unit")
+    for r in cmp_[1:]:
+        if "alpha_" in r[1]:
+            assert r[unit] in {"N/(V s^2)", "m/(V s^2)", "rad/s", "1/s", "1/s^2",
+                               "m/(N s^2)"}, r
+
+
+def test_thesis_rows_compare_like_with_like(quick_run):
+    _, s, _, page = quick_run
+    rows = {r["ref"]: r for r in s["thesis_vs_hydroqft"]}
+    for ref, mode in (("(4.54)/(4.55)", "force"), ("(5.20)/(5.21)", "position")):
+        r = rows[ref]
+        # the thesis's claim for its pair against our verification of that same pair
+        assert r["key"] == f"qft.{mode}.thesis_on_thesis_family.satisfied"
+        assert r["hydroqft"] is s["qft"][mode]["thesis_on_thesis_family"]["satisfied"]
+        assert r["hydroqft"] is False and r["thesis"] is True
+        # our design over our family in the clearly labelled designed column
+        assert r["alt_key"] == f"qft.{mode}.ours.satisfied"
+        assert r["hydroqft_designed"] is s["qft"][mode]["ours"]["satisfied"] is True
+        assert "thesis" in r["quantity"] and "our G/F over our family" in r["quantity"]
+    table = table_after(page, "Thesis vs hydroqft")
+    head = table[0]
+    assert "compares" in head and "why ours differs" in head
+    cmp_i, why_i = head.index("compares"), head.index("why ours differs")
+    for r in table[1:]:
+        assert r[cmp_i], r                     # every row says what it compares
+        if r[0] == "(4.54)/(4.55)":
+            assert "verification of that G/F over the thesis's family" in r[cmp_i]
+            specs = s["qft"]["force"]["thesis_on_thesis_family"]["specs"]
+            worst = min(specs, key=lambda x: x["worst_margin_db"])
+            assert f"{worst['name']} {worst['worst_margin_db']:+.1f} dB" in r[why_i]
+
+
+def test_explanations_sit_next_to_their_numbers(quick_run):
+    from scipy import signal
+
+    _, s, _, page = quick_run
+    table = table_after(page, "Thesis vs hydroqft")
+    why = table[0].index("why ours differs")
+    by_ref = {}
+    for r in table[1:]:
+        by_ref.setdefault(r[0], []).append(r)
+    # Fig. 5.8: the prefiltered 30 mm step through F (5.21), independently by scipy
+    f = signal.lti([1 / 65, 1], np.polymul([1 / 3.8, 1], [1 / 25, 1]))
+    t = np.linspace(0, 2, 20001)
+    _, y = signal.step(f, T=t)
+    v_ref = np.max(np.gradient(0.03 * y, t))
+    (row,) = by_ref["Fig. 5.8"]
+    peak = s["scenarios"]["fig5.7"]["thesis"]["peak_velocity"]
+    assert f"ours {100 * (peak / 0.075 - 1):+.0f} %" in row[why]
+    assert f"peaks at {v_ref:.3g} m/s" in row[why]
+    # disturbance alpha_3: the measured ratio to the thesis's range
+    lo, hi = s["families"]["force-disturbance"]["ranges"]["alpha_3"]
+    (row,) = [r for r in by_ref["(4.53)"] if "alpha_3" in r[1]]
+    assert f"ours {lo / 8.7e3:.0f}x-{hi / 27.2e3:.0f}x" in row[why]
+    # force_linear: the measured violation and the reason, next to its rows
+    specs = s["qft"]["force_linear"]["thesis_on_thesis_family"]["specs"]
+    worst = min(specs, key=lambda x: x["worst_margin_db"])
+    notes = page.paragraphs["note"]
+    (fl,) = [n for n in notes if n.startswith("Not met")]
+    assert f"worst violation {worst['worst_margin_db']:+.1f} dB ({worst['name']} spec" in fl
+    assert "resonance" in fl
