@@ -165,6 +165,8 @@ def test_no_escaped_markup_in_the_text(quick_run):
         "&lt;=", "")
     text = "".join(page.text)
     assert "<span" not in text and "</" not in text
+    for escaped in ("&#", "&amp;", "&lt;", "&gt;", "&quot;"):   # escaped twice
+        assert escaped not in text, escaped
     assert re.search(r'bumpless <span class="(ok|bad)">(yes|no)</span>', raw)
 
 
@@ -265,7 +267,8 @@ def test_explanations_sit_next_to_their_numbers(quick_run):
     # disturbance alpha_3: the measured ratio to the thesis's range
     lo, hi = s["families"]["force-disturbance"]["ranges"]["alpha_3"]
     (row,) = [r for r in by_ref["(4.53)"] if "alpha_3" in r[1]]
-    assert f"ours {lo / 8.7e3:.0f}x-{hi / 27.2e3:.0f}x" in row[why]
+    r1, r2 = sorted((lo / 8.7e3, hi / 27.2e3))
+    assert f"ours {r1:.0f}x-{r2:.0f}x the thesis's" in row[why]
     # force_linear: the measured violation and the reason, next to its rows
     specs = s["qft"]["force_linear"]["thesis_on_thesis_family"]["specs"]
     worst = min(specs, key=lambda x: x["worst_margin_db"])

@@ -139,3 +139,20 @@ def test_label_placer_keeps_labels_apart():
     assert placer.place([(5.0, 1.0), (5.0, 2.5)], "b") == (5.0, 2.5)
     assert placer.place([(1.0, 0.5)], "c") is None
     assert [t.get_text() for t in ax.texts] == ["a", "b"]
+
+
+def test_thesis_figure_chooses_its_companion_plots():
+    sc = {"thesis G/F": scenario(1.0), "hydroqft": scenario(1.0)}
+    fig = scenario_overlay("5.7", "position", sc, thesis_figure="5.7")
+    # Figs. 5.7-5.10: position, velocity, control signal, pump pressure
+    assert [a.get_ylabel() for a in fig.axes] == ["position [mm]", "velocity [mm/s]",
+                                                  "control signal [V]", "pump pressure [psi]"]
+    fig = scenario_overlay("4.20", "force", sc, thesis_figure="4.20")
+    # Figs. 4.20-4.22: force, actuator position, control signal
+    assert [a.get_ylabel() for a in fig.axes] == ["force [N]", "position [mm]",
+                                                  "control signal [V]"]
+    dist = {"thesis G/F": scenario(1.0, disturbance=True)}
+    fig = scenario_overlay("5.14", "position", dist, thesis_figure="5.14")
+    # Figs. 5.14-5.16: position, disturbance force, control signal
+    assert [a.get_ylabel() for a in fig.axes] == ["position [mm]", "disturbance force [N]",
+                                                  "control signal [V]"]

@@ -269,7 +269,8 @@ def test_report_renders_from_step_results(tmp_path):
     assert rows["families.force.ranges.alpha_3"]["hydroqft"] == [20.0, 40.0]
     assert rows["families.position-disturbance.ranges.alpha_1"]["hydroqft"] is None
     assert rows["contact.total_rebounds"]["hydroqft"] == 0
-    assert rows["qft.force.ours.satisfied"]["hydroqft"] is None      # no QFT step: None
+    qft_row = rows["qft.force.thesis_on_thesis_family.satisfied"]
+    assert qft_row["hydroqft"] is None and qft_row["hydroqft_designed"] is None  # no QFT step
     # a configured run of fig4.20 only: fig5.7's rows are empty, fig4.20's read
     from hydroqft.reproduce.steps import RobustnessStep, ScenariosStep
 

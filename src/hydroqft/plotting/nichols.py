@@ -150,7 +150,6 @@ def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
     """
     fig = figure if figure is not None else Figure(figsize=(9.0, 6.0))
     ax = fig.add_subplot(1, 1, 1)
-    placer = LabelPlacer(ax)
     if design_omega is None and bounds is not None:
         design_omega = np.asarray(bounds.omega, dtype=float)
     w_design = (np.array([]) if design_omega is None
@@ -169,6 +168,8 @@ def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
         idx = np.searchsorted(wl, w_design)
         at_design.extend(y[idx].tolist())
     ylim = nichols_window(bounds, at_design)
+    # labels at least ~one text height apart (8 pt is ~3 % of the window's height)
+    placer = LabelPlacer(ax, dx=22.0, dy=max(3.0, 0.03 * (ylim[1] - ylim[0])))
     # contours, labels kept apart (the thesis's M = 1.4 first)
     order = sorted(m_contours or (), key=lambda m: abs(float(m) - 20 * np.log10(1.4)))
     for m in order:

@@ -18,7 +18,8 @@ from ..units import PSI
 from ._axes import caller_axes
 from .rig import pair_style
 
-__all__ = ["bode_family", "png_bytes", "scenario_overlay"]
+__all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "png_bytes", "scenario_overlay",
+           "scenario_panels"]
 
 
 def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
@@ -73,19 +74,68 @@ def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
     return fig
 
 
-#: panels of a scenario figure by control mode, as in the thesis's experiment figures:
-#: (signal, set-point signal, scale, label); "pressures" draws p_i and p_o
-_PANELS = {
-    "force": (("f", "r_f", 1.0, "force [N]"), ("u", None, 1.0, "control signal [V]"),
-              ("x", None, 1e3, "position [mm]"), ("pressures", None, 1.0, "pressure [psi]")),
-    "position": (("x", "r_x", 1e3, "position [mm]"), ("v", None, 1e3, "velocity [mm/s]"),
-                 ("u", None, 1.0, "control signal [V]"),
-                 ("pressures", None, 1.0, "pressure [psi]")),
-    "contact": (("f", "r_f", 1.0, "force [N]"), ("x", "r_x", 1e3, "position [mm]"),
-                ("v", None, 1e3, "velocity [mm/s]"), ("u", None, 1.0, "control signal [V]")),
+#: the panels: (signal, set-point signal, scale, label); "pressures" draws p_i and p_o
+PANELS = {
+    "force": ("f", "r_f", 1.0, "force [N]"),
+    "position": ("x", "r_x", 1e3, "position [mm]"),
+    "velocity": ("v", None, 1e3, "velocity [mm/s]"),
+    "control": ("u", None, 1.0, "control signal [V]"),
+    "pressures": ("pressures", None, 1.0, "pressure [psi]"),
+    "pump pressure": ("p_s", None, 1.0 / PSI, "pump pressure [psi]"),
+    "disturbance": ("f_ext", None, 1.0, "disturbance force [N]"),
 }
-#: the disturbance force panel, added when a run has a non-zero disturbance
-_DISTURBANCE = ("f_ext", None, 1.0, "disturbance force [N]")
+
+#: the companion plots the thesis shows with each experiment figure (Figs. 4.21-4.22 with
+#: 4.20, 5.8-5.10 with 5.7, 5.15-5.16 with 5.14, ...), by thesis figure number
+THESIS_COMPANIONS: dict[str, tuple[str, ...]] = {
+    "4.5": ("force", "pump pressure"),
+    "4.7": ("force",),
+    "4.8": ("force", "control"),
+    "4.20": ("force", "position", "control"),
+    "4.23": ("force",),
+    "4.24": ("force", "control"),
+    "4.26": ("force", "control"),
+    "4.28": ("force", "control"),
+    "5.7": ("position", "velocity", "control", "pump pressure"),
+    "5.11": ("position",),
+    "5.12": ("position", "control"),
+    "5.14": ("position", "disturbance", "control"),
+    "6.2": ("force", "position", "velocity", "control"),
+    "6.3": ("force", "position"),
+    "6.4": ("force", "position"),
+}
+
+#: panels of a scenario figure without a thesis figure, by control mode
+_BY_MODE = {
+    "force": ("force", "control", "position", "pressures"),
+    "position": ("position", "velocity", "control", "pressures"),
+    "contact": ("force", "position", "velocity", "control"),
+}
+
+
+def scenario_panels(control: str, variants: dict[str, Any],
+                    thesis_figure: str | None = None) -> tuple[str, ...]:
+    """The panels (keys of :data:`PANELS`) of a scenario figure.
+
+    Parameters
+    ----------
+    control : str
+        The runs' control mode (``force``, ``position`` or ``contact``).
+    variants : dict of str to ScenarioResult
+        The runs (a disturbance panel is added when one has a non-zero disturbance).
+    thesis_figure : str, optional
+        The thesis's figure number (e.g. ``"5.7"``): its companion plots
+        (:data:`THESIS_COMPANIONS`); otherwise the panels of the control mode.
+
+    Returns
+    -------
+    tuple of str
+    """
+    panels = THESIS_COMPANIONS.get(thesis_figure or "",
+                                   _BY_MODE.get(control, _BY_MODE["position"]))
+    if "disturbance" not in panels and _has_disturbance(variants):
+        panels = (*panels, "disturbance")
+    return panels
 
 
 def _has_disturbance(variants: dict[str, Any]) -> bool:
@@ -98,33 +148,34 @@ def _has_disturbance(variants: dict[str, Any]) -> bool:
 
 
 def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
+                     thesis_figure: str | None = None,
                      ax: Sequence[Axes] | None = None) -> Figure:
     """Thesis-controller vs hydroqft-controller runs of one scenario, overlaid, with the
-    thesis's companion panels (control signal, velocity or position, chamber pressures,
-    and the disturbance force when there is one).
+    thesis's companion panels (:func:`scenario_panels`: those of the thesis figure, e.g.
+    velocity, control signal and pump pressure with Fig. 5.7; else by control mode; the
+    disturbance force whenever there is one).
 
     Parameters
     ----------
     title : str
         Title of the first panel.
     control : str
-        The runs' control mode: ``"force"`` (force, control signal, position, pressures),
-        ``"position"`` (position, velocity, control signal, pressures) or ``"contact"``
-        (force, position, velocity, control signal).
+        The runs' control mode: ``"force"``, ``"position"`` or ``"contact"``.
     variants : dict of str to ScenarioResult
         Label -> the same runs under each controller pair; the labels ``"thesis G/F"``
         and ``"hydroqft"`` get :data:`~hydroqft.plotting.rig.PAIR_STYLES`.
+    thesis_figure : str, optional
+        The thesis's figure number, which chooses the companion panels.
     ax : sequence of matplotlib.axes.Axes, optional
-        The caller's axes, one per panel (one more when a run has a disturbance force);
-        by default a new figure.
+        The caller's axes, one per panel of :func:`scenario_panels`; by default a new
+        figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    panels = _PANELS.get(control, _PANELS["position"])
-    if _has_disturbance(variants):
-        panels = (*panels, _DISTURBANCE)
+    names = scenario_panels(control, variants, thesis_figure)
+    panels = [PANELS[n] for n in names]
     if ax is not None:
         axes = caller_axes(ax, len(panels))
         fig = axes[0].figure
@@ -160,7 +211,7 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         a.grid(True, lw=0.3)
     axes[0].legend(fontsize=8, frameon=False, ncol=2, loc="best")
     for a, (sig, *_rest) in zip(axes, panels, strict=True):
-        if sig == "pressures":
+        if sig == "pressures" and a is not axes[0]:
             a.legend(fontsize=8, frameon=False, ncol=2, loc="best")
     axes[-1].set_xlabel("time [s]", fontsize=8)
     axes[0].set_title(title, fontsize=9)

@@ -456,7 +456,7 @@ def _scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
         files.append(f"{name}/{v}_metrics.json")
     labels = {("hydroqft" if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
-        figures.scenario_overlay(sc.title, control, labels)))
+        figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure)))
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,

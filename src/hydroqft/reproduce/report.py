@@ -37,6 +37,7 @@ th{background:#f2f2f2}td.num{text-align:right;font-family:ui-monospace,monospace
 .skip{color:#8a6d00;font-weight:600}code{font-size:.9em}img{max-width:100%;height:auto}
 .note{color:#555;font-size:.9em}.figs{display:flex;flex-wrap:wrap;gap:1em}
 .figs figure{margin:0;flex:1 1 480px}figcaption{font-size:.8em;color:#555}
+.wide figure{flex:1 1 100%;max-width:760px}
 .headline{font-size:1.15em;font-weight:600;background:#f6f8fa;border-left:4px solid #0969da;
 padding:.5em .8em}table.verdict{font-size:.95em}
 """
@@ -357,9 +358,9 @@ def _families(out: Path, run: RunSummary) -> str:
                 why = None
             unit = row.shown_unit if row is not None else (
                 base.shown_unit if base is not None else "")
-            rows.append([kind, f"{coef} [{unit}]", _fmt(rng), _fmt(thesis.get(coef)),
-                         _e(src), _e(f"{len(f.family.alphas)} models, worst fit {worst:.1f} %"
-                                     + (f"; {why}" if why else ""))])
+            rows.append([kind, f"{coef} [{unit}]", _fmt(rng), _fmt(thesis.get(coef)), src,
+                         f"{len(f.family.alphas)} models, worst fit {worst:.1f} %"
+                         + (f"; {why}" if why else "")])
         figs.append(_img(out, f"families/{kind}_bode.png", f"Bode plot, {kind} family"))
     form = ('<p class="note">Tracking families: alpha_1/((s + alpha_2)(s + alpha_3)) from valve '
             "voltage to force or position; disturbance families: alpha_1/(s^2 + alpha_2 s + "
@@ -483,7 +484,7 @@ def _scenarios(out: Path, run: RunSummary) -> str:
             "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
     return (note + _table(["scenario", "control", "controllers", "settling time [s]",
                            "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
-            + f'<div class="figs">{"".join(figs)}</div>' + _robustness(run))
+            + f'<div class="figs wide">{"".join(figs)}</div>' + _robustness(run))
 
 
 def _characterization(out: Path, run: RunSummary) -> str:
@@ -572,7 +573,7 @@ def _contact(out: Path, run: RunSummary) -> str:
                      f"{_fmt(ce.bumpless)}): "
                      + ", ".join(f"<code>{_e(f)}</code>" for f in ce.files) + "</p>")
     figs = [_img(out, e.plot, f"{n}: {e.title}") for n, e in c.scenarios.items() if e.plot]
-    parts.append(f'<div class="figs">{"".join(figs)}</div>')
+    parts.append(f'<div class="figs wide">{"".join(figs)}</div>')
     return "".join(parts)
 
 

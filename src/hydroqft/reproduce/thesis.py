@@ -156,7 +156,8 @@ def _disturbance_alpha3(kind: str, thesis: tuple[float, float]) -> Note:
         if entry is None or entry.family is None:
             return None
         lo, hi = entry.family.ranges()["alpha_3"]
-        return (f"ours {lo / thesis[0]:.0f}x-{hi / thesis[1]:.0f}x the thesis's (low and high "
+        ratios = sorted((lo / thesis[0], hi / thesis[1]))
+        return (f"ours {ratios[0]:.0f}x-{ratios[1]:.0f}x the thesis's (its low and high "
                 "ends): alpha_3 is the oil-column stiffness over the mass; our physically sized "
                 "chamber volumes give a hydraulic mode near 1100 rad/s, the thesis's soft "
                 "Table 4.1 oil column about 110 rad/s (docs/identification.md)")
