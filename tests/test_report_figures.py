@@ -60,9 +60,10 @@ def test_overlay_has_the_thesis_companion_panels_in_pair_styles():
     assert axes[1].lines[0].get_ydata()[0] == pytest.approx(10.0)     # mm/s
     p = [ln.get_ydata()[0] for ln in axes[3].lines]
     assert p == pytest.approx([2e6 / PSI, 1e6 / PSI, 4e6 / PSI, 2e6 / PSI])
-    for a in (axes[0], axes[3]):
-        legend = a.get_legend()
-        assert legend is not None
+    (runs_legend,) = fig.legends                    # below the panels
+    assert [t.get_text() for t in runs_legend.get_texts()] == ["thesis G/F", "set-point",
+                                                               "hydroqft"]
+    for legend in (runs_legend, axes[3].get_legend()):
         assert min(t.get_fontsize() for t in legend.get_texts()) >= 8
 
 

@@ -180,7 +180,7 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         axes = caller_axes(ax, len(panels))
         fig = axes[0].figure
     else:
-        fig = Figure(figsize=(7.2, 1.9 * len(panels) + 0.8))
+        fig = Figure(figsize=(7.6, 1.9 * len(panels) + 0.8))
         axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     first_variant = next(iter(variants))
     for a, (sig, ref, scale, label) in zip(axes, panels, strict=True):
@@ -209,12 +209,19 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         a.set_ylabel(label, fontsize=8)
         a.tick_params(labelsize=8)
         a.grid(True, lw=0.3)
-    axes[0].legend(fontsize=8, frameon=False, ncol=2, loc="best")
     for a, (sig, *_rest) in zip(axes, panels, strict=True):
         if sig == "pressures" and a is not axes[0]:
             a.legend(fontsize=8, frameon=False, ncol=2, loc="best")
     axes[-1].set_xlabel("time [s]", fontsize=8)
     axes[0].set_title(title, fontsize=9)
-    if ax is None:
-        fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    if ax is not None:
+        axes[0].legend(fontsize=8, frameon=False, ncol=2, loc="best")
+        return fig
+    # the runs' legend below the panels, where it covers no curve
+    w, h = fig.get_size_inches()
+    extra = 0.2 * int(np.ceil(len(labels) / 2)) + 0.15
+    fig.set_size_inches(w, h + extra)
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, extra / (h + extra), 1.0, 1.0))
     return fig
