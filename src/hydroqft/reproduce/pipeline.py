@@ -39,6 +39,7 @@ from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 from .steps import (
     CExport,
+    CharacterizationEntry,
     ContactStep,
     ControllerCoefficients,
     FamiliesStep,
@@ -283,11 +284,16 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
-def _nichols_png(result) -> bytes:
+def _nichols_png(result, thesis_G) -> bytes:
     from ..plotting import reproduce as figures
+    from ..plotting.nichols import plot_nichols_comparison
 
-    ax = result.nichols(title=f"{result.problem.name}: bounds and L0 = G P0")
-    return figures.png_bytes(ax.figure)
+    d = result.problem
+    fig = plot_nichols_comparison(
+        result.bounds.at(d.omega),
+        {"thesis G/F": thesis_G * d.nominal, "hydroqft": result.controller * d.nominal},
+        title=f"{d.name}: bounds, L0 = G P0 of the thesis's G and ours")
+    return figures.png_bytes(fig)
 
 
 def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
@@ -335,7 +341,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                                             (base.thesis_G, base.thesis_F))
             _write_reports(tmp, mode, entry)
             try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(ours))
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(ours, thesis_G))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
@@ -447,7 +453,7 @@ def _scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
         files.append(f"{name}/{v}_metrics.json")
     labels = {("hydroqft" if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
-        figures.scenario_overlay(sc.title, control, labels)))
+        figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure)))
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
@@ -485,7 +491,36 @@ def _step_scenarios(ctx: _Ctx) -> ScenariosStep:
 
         atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
         robustness = _robustness(ctx, tmp)
-    return ScenariosStep(out, robustness)
+        characterization = _characterization(ctx, tmp)
+    return ScenariosStep(out, robustness, characterization)
+
+
+def _characterization(ctx: _Ctx, tmp: Path) -> CharacterizationEntry | None:
+    """Fig. 2.4 on the virtual rig: steady velocity against valve input (open loop); run
+    with the default scenario list only (None when ``[scenarios] names`` is set)."""
+    from ..plotting import reproduce as figures
+    from ..plotting.rig import plot_steady_velocity
+    from ..sim.runner import run_scenario
+    from ..sim.scenario import load_scenario
+
+    if ctx.cfg.scenarios is not None:
+        return None
+    t0 = time.perf_counter()
+    sc = load_scenario("fig2.4", base=ctx.cfg.params())
+    res = run_scenario(sc)
+    pairs = tuple((float(u), float(v)) for u, v in res.metrics["steady_velocity"])
+    import pandas as pd
+
+    atomic_write_csv(tmp / "fig2.4" / "steady_velocity.csv",
+                     pd.DataFrame(pairs, columns=["u [V]", "v [m/s]"]))
+    u, v = np.array(pairs).T
+    atomic_write_bytes(tmp / "fig2.4" / "fig2.4.png", figures.png_bytes(
+        plot_steady_velocity(u, v, title=sc.title, label="virtual rig")))
+    ctx.log("scenarios: fig2.4 (open-loop characterization)", time.perf_counter() - t0)
+    return CharacterizationEntry(name="fig2.4", title=sc.title, figure=sc.figure,
+                                 steady_velocity=pairs, plot="scenarios/fig2.4/fig2.4.png",
+                                 files=("scenarios/fig2.4/steady_velocity.csv",
+                                        "scenarios/fig2.4/fig2.4.png"))
 
 
 #: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)
