@@ -665,11 +665,29 @@ def _step_contact(ctx: _Ctx) -> ContactStep:
                     ).to_json())
             atomic_write_json(tmp / "mode_poles.json", poles)
             ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
+        certificate = _certificate(ctx, tmp, skipped)
         if ctx.controllers:
             c_export = _export_c(ctx, tmp)
     return ContactStep(out, total_rebounds=rebounds, filippov_all=filippov,
                        switching=switching, mode_poles=poles, c_export=c_export,
-                       skipped=tuple(skipped))
+                       skipped=tuple(skipped), certificate=certificate)
+
+
+def _certificate(ctx: _Ctx, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
+    """The contact-task stability certificate (Sec. 6.2.3) of the thesis controllers on
+    the configured rig, written to ``certificate.json``; None (and a skipped item) when
+    it cannot be computed. Quick runs leave out the bouncing validation."""
+    from ..control.certificate_report import certify_contact
+
+    t0 = time.perf_counter()
+    try:
+        cert = certify_contact(params=ctx.cfg.params(), bounce=not ctx.quick)
+    except (HydroqftError, ImportError) as exc:
+        skipped.append({"item": "stability certificate", "reason": _one_line(exc)})
+        return None
+    atomic_write_json(tmp / "certificate.json", summary_json_safe(cert.to_json()))
+    ctx.log("contact task: stability certificate", time.perf_counter() - t0)
+    return cert
 
 
 def _export_c(ctx: _Ctx, tmp: Path) -> CExport:

@@ -562,6 +562,10 @@ def _contact(out: Path, run: RunSummary) -> str:
             parts.append(f'<p class="skip">pending: {_e(val.get("reason"))}</p>')
         else:
             parts.append(_json_block(dict(val)))
+    if c.certificate is not None:
+        from ..control.certificate_report import certificate_html
+
+        parts.append(certificate_html(c.certificate))
     ce = c.c_export
     if ce is not None and ce.files:
         parts.append("<h3>C99 code of our controllers</h3>")

@@ -392,7 +392,9 @@ class CExport:
 class ContactStep:
     """Step 4: the contact scenarios by name, rebounds over the thesis-controller runs,
     Filippov uniqueness at every switch, reset vs bumpless switching and the mode poles
-    (their JSON, or ``{"status": "pending", "reason": ...}``), the C export."""
+    (their JSON, or ``{"status": "pending", "reason": ...}``), the C export and the
+    stability certificate (:class:`hydroqft.control.certificate_report.ContactCertificate`,
+    Sec. 6.2.3)."""
 
     scenarios: Mapping[str, ScenarioEntry]
     total_rebounds: int
@@ -401,6 +403,7 @@ class ContactStep:
     mode_poles: Mapping[str, Any]
     c_export: CExport | None = None
     skipped: tuple[Mapping[str, Any], ...] = ()
+    certificate: Any = None
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {k: e.to_json() for k, e in self.scenarios.items()}
@@ -410,6 +413,8 @@ class ContactStep:
         out["mode_poles"] = dict(self.mode_poles)
         if self.c_export is not None:
             out["c_export"] = self.c_export.to_json()
+        if self.certificate is not None:
+            out["certificate"] = self.certificate.to_json()
         return {"contact": summary_json_safe(out)}
 
 
