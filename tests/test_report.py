@@ -161,8 +161,8 @@ def test_headline_names_the_most_telling_result(quick_run):
 
 def test_no_escaped_markup_in_the_text(quick_run):
     _, _, raw, page = quick_run
-    assert "&lt;span" not in raw and "&lt;" not in raw.split("<body>")[1].replace(
-        "&lt;=", "")
+    body = raw.split("<body>")[1]
+    assert not re.search(r"&lt;/?[A-Za-z]", body)     # no tag escaped into the text
     text = "".join(page.text)
     assert "<span" not in text and "</" not in text
     for escaped in ("&#", "&amp;", "&lt;", "&gt;", "&quot;"):   # escaped twice
