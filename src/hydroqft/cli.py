@@ -44,13 +44,20 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
+    """``--set SYMBOL=VALUE`` items as a dict; a bare number is refused where the SI unit
+    is not what users type (:func:`hydroqft.units.require_unit`)."""
+    from .params.actuator import field_by_key
+    from .units import require_unit
+
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip() or not value.strip():
             raise HydroqftError(f"--set expects SYMBOL=VALUE (e.g. --set p_s=1500psi), got "
                                 f"'{item}'")
-        out[key.strip()] = value.strip()
+        key, value = key.strip(), value.strip()
+        require_unit(value, field_by_key(key).metadata["unit"], key)
+        out[key] = value
     return out
 
 
@@ -350,7 +357,13 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
         print(f"worst {wc.metric} = {wc.value:.6g} after {wc.evaluations} runs at")
         for k, v in wc.parameters.items():
             print(f"  {k} = {v:.6g}")
-        sets = " ".join(f"--set {k}={v:.6g}" for k, v in wc.parameters.items())
+        from .params.actuator import field_by_key
+
+        def with_unit(key: str, value: float) -> str:
+            unit = field_by_key(key).metadata["unit"]
+            return f"{value:.6g}" if unit == "1" else f"{value:.6g}{unit}"
+
+        sets = " ".join(f"--set {k}={with_unit(k, v)}" for k, v in wc.parameters.items())
         print(f"replay: hydroqft simulate {args.scenario} {sets}")
     return 0
 

@@ -277,6 +277,47 @@ def _message(text: object, unit: str | None, reason: str) -> str:
     return f"cannot read {text!r} as {what}: {reason + '; ' if reason else ''}{hint}"
 
 
+#: SI units in which a bare number typed on the command line (``--set k_e=35000``) means
+#: what users expect: the unit they would type for such a quantity anyway.  For every other
+#: unit (Pa, m^2, m^3, m^3/s, ...) people type psi, bar, mm^2, L or L/min, so a bare
+#: number there is ambiguous and ``hydroqft simulate --set`` refuses it
+#: (:func:`require_unit`); files and the Python API still read bare numbers as SI.
+BARE_NUMBER_UNITS = frozenset({"1", "V", "N", "kg", "s", "Hz", "rad/s", "m", "m/s^2", "N/m",
+                               "N*s/m", "kg/m^3", "m/V", "s/m"})
+
+#: a unit users type, for the hint of :func:`require_unit`
+_TYPED_UNITS = {"Pa": "psi", "m^2": "mm^2", "m^3": "cm^3", "m^3/s": "L/min"}
+
+
+def require_unit(text: str, unit: str, name: str) -> None:
+    """Refuse a bare number for a quantity whose SI unit is not what users type.
+
+    Parameters
+    ----------
+    text : str
+        The value as typed, e.g. ``"1500"`` or ``"1500psi"``.
+    unit : str
+        The SI unit of the quantity, e.g. ``"Pa"``.
+    name : str
+        The quantity as the user named it, e.g. ``"p_s"`` (used in the message).
+
+    Raises
+    ------
+    UnitError
+        ``text`` is a bare number and ``unit`` is not in :data:`BARE_NUMBER_UNITS`; the
+        message gives the fix (``--set p_s=1500psi`` or ``--set p_s=1500Pa``).
+    """
+    match = _NUMBER.fullmatch(text.strip())
+    if unit in BARE_NUMBER_UNITS or match is None or match["unit"]:
+        return
+    num = match["num"]
+    typed = _TYPED_UNITS.get(unit)
+    fix = f"--set {name}={num}{typed} or --set {name}={num}{unit}" if typed else \
+        f"--set {name}={num}{unit}"
+    raise UnitError(f"--set {name}={text}: a bare number is ambiguous for {name}, whose SI "
+                    f"unit is {unit}; give the unit, e.g. {fix}")
+
+
 def parse_quantity(text: str | float | int, unit: str | None = None) -> float:
     """Read a quantity and return its value as a float in SI (or in `unit`).
 

@@ -30,6 +30,9 @@ from ..schema import (
     read_toml,
 )
 
+#: one standard atmosphere, Pa: a gauge pressure cannot lie below -_ATMOSPHERE (vacuum)
+_ATMOSPHERE = 101325.0
+
 
 def _param(symbol: str, unit: str, description: str, *, lower: float | None = None,
            upper: float | None = None, lower_open: bool = True, integer: bool = False) -> Any:
@@ -65,85 +68,102 @@ class ActuatorParameters:
     """
 
     # --- cylinder and load (2.1), (2.5), (2.14)-(2.15)
-    area_blind: float = _param("A_i", "m^2", "effective piston area, blind (input) side", lower=0)
-    area_rod: float = _param("A_o", "m^2", "effective piston area, rod (output) side", lower=0)
-    mass: float = _param("m_a", "kg", "total mass of piston, rod and sensor", lower=0)
+    area_blind: float = _param("A_i", "m^2", "effective piston area, blind (input) side",
+                               lower=0, upper=1.0)
+    area_rod: float = _param("A_o", "m^2", "effective piston area, rod (output) side",
+                             lower=0, upper=1.0)
+    mass: float = _param("m_a", "kg", "total mass of piston, rod and sensor", lower=0, upper=1e5)
     viscous_damping: float = _param("d", "N*s/m", "equivalent viscous damping of the actuator",
-                                    lower=0, lower_open=False)
+                                    lower=0, upper=1e7, lower_open=False)
     coulomb_friction: float = _param("f_c", "N", "Coulomb friction of the Tustin model (2.5)",
-                                     lower=0, lower_open=False)
+                                     lower=0, upper=1e7, lower_open=False)
     stiction: float = _param("f_s", "N", "stiction force of the Tustin model (2.5)",
-                             lower=0, lower_open=False)
+                             lower=0, upper=1e7, lower_open=False)
     lubrication_coefficient: float = _param("C_l", "s/m", "lubrication coefficient of (2.5)",
-                                            lower=0, lower_open=False)
-    gravity: float = _param("g", "m/s^2", "gravity component along the extension direction")
-    x_min: float = _param("x_min", "m", "retracted end stop, measured from mid-stroke")
-    x_max: float = _param("x_max", "m", "extended end stop, measured from mid-stroke")
+                                            lower=0, upper=1e4, lower_open=False)
+    gravity: float = _param("g", "m/s^2", "gravity component along the extension direction",
+                            lower=-100.0, upper=100.0, lower_open=False)
+    x_min: float = _param("x_min", "m", "retracted end stop, measured from mid-stroke",
+                          lower=-10.0, upper=10.0, lower_open=False)
+    x_max: float = _param("x_max", "m", "extended end stop, measured from mid-stroke",
+                          lower=-10.0, upper=10.0, lower_open=False)
     volume_blind: float = _param("V_i0", "m^3", "blind-side fluid volume at x = 0 incl. line",
-                                 lower=0)
+                                 lower=0, upper=1.0)
     volume_rod: float = _param("V_o0", "m^3", "rod-side fluid volume at x = 0 incl. line",
-                               lower=0)
+                               lower=0, upper=1.0)
     end_stop_stiffness: float = _param("k_stop", "N/m", "stiffness of the cushioned end stops",
-                                       lower=0)
+                                       lower=0, upper=1e12)
     end_stop_damping: float = _param("d_stop", "N*s/m", "damping of the end stops",
-                                     lower=0, lower_open=False)
+                                     lower=0, upper=1e9, lower_open=False)
     # --- servovalve (2.6)-(2.13)
     spool_gain: float = _param("k_sp", "m/V", "servovalve spool gain k_sp = k_a k_2 / k_w",
-                               lower=0)
+                               lower=0, upper=1.0)
     valve_time_constant: float = _param("tau", "s", "time constant of the first-order valve (2.11)",
-                                        lower=0)
+                                        lower=1e-5, upper=10.0, lower_open=False)
     valve_natural_frequency: float = _param("omega_v", "rad/s",
                                             "flapper natural frequency of the third-order valve "
-                                            "(2.9)", lower=0)
-    valve_damping_ratio: float = _param("xi_v", "1", "flapper damping ratio of (2.9)", lower=0)
-    area_gradient: float = _param("w", "m", "orifice area gradient (2.13)", lower=0)
+                                            "(2.9)", lower=1.0, upper=1e5, lower_open=False)
+    valve_damping_ratio: float = _param("xi_v", "1", "flapper damping ratio of (2.9)",
+                                        lower=0, upper=10.0)
+    area_gradient: float = _param("w", "m", "orifice area gradient (2.13)", lower=0, upper=1.0)
     discharge_coefficient: float = _param("c_d", "1", "orifice discharge coefficient (2.12)",
                                           lower=0, upper=1)
-    density: float = _param("rho", "kg/m^3", "hydraulic fluid density", lower=0)
+    density: float = _param("rho", "kg/m^3", "hydraulic fluid density",
+                            lower=500.0, upper=2000.0, lower_open=False)
     deadband: float = _param("deadband", "V", "valve dead-band (spool overlap) in input volts",
-                             lower=0, lower_open=False)
-    u_max: float = _param("u_max", "V", "valve input saturation, symmetric", lower=0)
+                             lower=0, upper=100.0, lower_open=False)
+    u_max: float = _param("u_max", "V", "valve input saturation, symmetric", lower=0, upper=100.0)
     transition_pressure: float = _param("dp_tr", "Pa",
                                         "laminar/turbulent transition pressure drop of the "
-                                        "regularized orifice law", lower=0)
+                                        "regularized orifice law",
+                                        lower=1.0, upper=1e7, lower_open=False)
     # --- supply and fluid
-    supply_pressure: float = _param("p_s", "Pa", "supply (pump) pressure", lower=0)
-    return_pressure: float = _param("p_e", "Pa", "return (tank) pressure")
-    bulk_modulus: float = _param("beta", "Pa", "effective bulk modulus of the fluid", lower=0)
+    supply_pressure: float = _param("p_s", "Pa", "supply (pump) pressure", lower=0, upper=1e8)
+    return_pressure: float = _param("p_e", "Pa", "return (tank) pressure",
+                                    lower=-_ATMOSPHERE, upper=1e7, lower_open=False)
+    bulk_modulus: float = _param("beta", "Pa", "effective bulk modulus of the fluid",
+                                 lower=1e6, upper=1e10, lower_open=False)
     cavitation_pressure: float = _param("p_cav", "Pa", "lowest chamber pressure (gauge) before "
-                                        "the fluid cavitates")
+                                        "the fluid cavitates",
+                                        lower=-_ATMOSPHERE, upper=1e7, lower_open=False)
     pump_flow: float = _param("Q_p", "m^3/s", "pump delivery of the pump + relief supply model",
-                              lower=0)
+                              lower=0, upper=1.0)
     relief_override: float = _param("dp_rv", "Pa", "relief valve pressure override: rise from "
-                                    "cracking to passing the whole pump flow", lower=0)
-    supply_volume: float = _param("V_s", "m^3", "fluid volume between pump and valve", lower=0)
+                                    "cracking to passing the whole pump flow", lower=0, upper=1e8)
+    supply_volume: float = _param("V_s", "m^3", "fluid volume between pump and valve",
+                                  lower=0, upper=10.0)
     # --- environment and force sensor (2.2)-(2.3)
-    environment_stiffness: float = _param("k_e", "N/m", "environment stiffness", lower=0)
+    environment_stiffness: float = _param("k_e", "N/m", "environment stiffness",
+                                          lower=0, upper=1e12)
     environment_damping: float = _param("d_e", "N*s/m", "environment damping",
-                                        lower=0, lower_open=False)
+                                        lower=0, upper=1e9, lower_open=False)
     environment_mass: float = _param("m_e", "kg", "environment mass (full contact model)",
-                                     lower=0)
-    environment_position: float = _param("x_star", "m", "initial location x* of the environment")
+                                     lower=0, upper=1e5)
+    environment_position: float = _param("x_star", "m", "initial location x* of the environment",
+                                         lower=-10.0, upper=10.0, lower_open=False)
     sensor_stiffness: float = _param("k_s", "N/m", "force sensor stiffness (full contact model)",
-                                     lower=0)
+                                     lower=0, upper=1e12)
     sensor_damping: float = _param("d_s", "N*s/m", "force sensor damping (full contact model)",
-                                   lower=0, lower_open=False)
+                                   lower=0, upper=1e9, lower_open=False)
     # --- instrumentation
-    encoder_resolution: float = _param("enc_res", "m", "encoder quantization step", lower=0,
-                                       lower_open=False)
-    force_range: float = _param("f_range", "N", "force channel span (full scale)", lower=0)
+    encoder_resolution: float = _param("enc_res", "m", "encoder quantization step",
+                                       lower=0, upper=0.1, lower_open=False)
+    force_range: float = _param("f_range", "N", "force channel span (full scale)",
+                                lower=0, upper=1e8)
     force_bits: float = _param("f_bits", "1", "force ADC resolution in bits (0: ideal)",
                                lower=0, lower_open=False, upper=32, integer=True)
-    pressure_range: float = _param("p_range", "Pa", "pressure transducer full scale", lower=0)
+    pressure_range: float = _param("p_range", "Pa", "pressure transducer full scale",
+                                   lower=0, upper=1e9)
     pressure_bits: float = _param("p_bits", "1", "pressure ADC resolution in bits (0: ideal)",
                                   lower=0, lower_open=False, upper=32, integer=True)
     position_noise: float = _param("sigma_x", "m", "std. dev. of position noise",
-                                   lower=0, lower_open=False)
+                                   lower=0, upper=1.0, lower_open=False)
     force_noise: float = _param("sigma_f", "N", "std. dev. of force noise",
-                                lower=0, lower_open=False)
+                                lower=0, upper=1e6, lower_open=False)
     pressure_noise: float = _param("sigma_p", "Pa", "std. dev. of pressure noise",
-                                   lower=0, lower_open=False)
-    sampling_rate: float = _param("f_samp", "Hz", "controller sampling rate", lower=0)
+                                   lower=0, upper=1e8, lower_open=False)
+    sampling_rate: float = _param("f_samp", "Hz", "controller sampling rate",
+                                  lower=1.0, upper=1e5, lower_open=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -389,6 +409,31 @@ def _to_si(f: Any, value: Any) -> float:
                                             error=ParameterError))
 
 
+def range_text(f: Any) -> str:
+    """The allowed range of a parameter field as text, with its unit.
+
+    Parameters
+    ----------
+    f : dataclasses.Field
+        A field of :class:`ActuatorParameters` (see :func:`field_by_key`).
+
+    Returns
+    -------
+    str
+        For example ``"(0, 1e+08] Pa"``, ``">= 0 N"`` or ``"any finite value in m"``.
+    """
+    m = f.metadata
+    lo, hi, unit = m["lower"], m["upper"], m["unit"]
+    suffix = "" if unit == "1" else f" {unit}"
+    if lo is not None and hi is not None:
+        return f"{'(' if m['lower_open'] else '['}{lo:g}, {hi:g}]{suffix}"
+    if lo is not None:
+        return f"{'>' if m['lower_open'] else '>='} {lo:g}{suffix}"
+    if hi is not None:
+        return f"<= {hi:g}{suffix}"
+    return f"any finite value in {unit}"
+
+
 def _check_field(f: Any, value: float) -> None:
     m = f.metadata
     sym, unit = m["symbol"], m["unit"]
@@ -398,13 +443,10 @@ def _check_field(f: Any, value: float) -> None:
         raise ParameterError(f"parameter {sym} = {value} is not finite; give a finite value "
                              f"in {unit}")
     lo, hi = m["lower"], m["upper"]
-    if lo is not None and (value < lo or (m["lower_open"] and value == lo)):
-        op = ">" if m["lower_open"] else ">="
+    below = lo is not None and (value < lo or (m["lower_open"] and value == lo))
+    if below or (hi is not None and value > hi):
         raise ParameterError(f"parameter {sym} = {value:.6g} {unit} is out of range: "
-                             f"{m['description']} must be {op} {lo:g}")
-    if hi is not None and value > hi:
-        raise ParameterError(f"parameter {sym} = {value:.6g} {unit} is out of range: "
-                             f"{m['description']} must be <= {hi:g}")
+                             f"{m['description']} must be in {range_text(f)}")
     if m["integer"] and value != int(value):
         raise ParameterError(f"parameter {sym} = {value} must be a whole number")
 
