@@ -61,6 +61,26 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
     return out
 
 
+_BYTE_UNITS = {"": 1, "B": 1, "KB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12, "KIB": 2**10,
+               "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
+
+
+def _bytes(text: str) -> float:
+    """``--max-memory`` text (``"2GiB"``, ``"500 MB"``, ``"1e9"``) in bytes."""
+    import re
+
+    match = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([A-Za-z]*)\s*", text)
+    factor = _BYTE_UNITS.get(match[2].upper()) if match else None
+    try:
+        value = float(match[1]) * factor if match and factor else math.nan
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise HydroqftError(f"--max-memory {text!r}: give a size such as 2GiB, 500MB or "
+                            "4e9 (bytes)")
+    return value
+
+
 def _clean(obj: Any) -> Any:
     """JSON-safe copy: NaN/inf -> None, numpy scalars -> float."""
     if isinstance(obj, dict):
@@ -112,7 +132,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set or [])
     base = ActuatorParameters.from_toml(args.config) if args.config else None
     scenario = load_scenario(args.scenario, overrides=overrides, base=base)
-    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty())
+    budget = {}
+    if args.max_steps is not None:
+        if not (math.isfinite(args.max_steps) and args.max_steps > 0):
+            raise HydroqftError(f"--max-steps {args.max_steps:g}: give a positive number of "
+                                "RK4 steps, e.g. 1e9")
+        budget["max_steps"] = args.max_steps
+    if args.max_memory is not None:
+        budget["max_memory"] = _bytes(args.max_memory)
+    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty(), **budget)
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
     files = result.save(out_dir, plot=not args.no_plot)
     metrics = dict(result.metrics)
@@ -469,6 +497,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="TOML file of actuator parameters (your rig)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.add_argument("--max-steps", type=float, metavar="N",
+                   help="budget of each run in RK4 steps (default 2e8, see docs/reliability.md)")
+    p.add_argument("--max-memory", metavar="SIZE",
+                   help="budget of each run's arrays, e.g. 8GiB (default 2GiB)")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("identify", help="fit a transfer function to measured I/O records "
                        "(Golubev's method)")

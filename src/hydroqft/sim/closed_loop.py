@@ -20,6 +20,7 @@ from ..lti import TransferFunction, tustin
 from ..params.actuator import ActuatorParameters
 from ..plant import layout as L
 from . import loop
+from .cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, RunCost, check_budget, estimate_cost
 from .integrators import ACCURACY_LIMIT
 from .profiles import Profile, Segment, schedule_arrays
 from .result import SimulationResult
@@ -338,6 +339,43 @@ def _filter_slot(tf: TransferFunction | None, fs: float, name: str) -> tuple[np.
     return b, a, n
 
 
+def packed_parameters(setup: RigSetup) -> np.ndarray:
+    """The run's parameters packed for the compiled kernel.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    ndarray, shape (N_PARAMS,)
+        :func:`hydroqft.plant.layout.pack_parameters` with the run's model options.
+    """
+    return L.pack_parameters(setup.params, valve_order=setup.valve_order,
+                             contact=_CONTACT[setup.contact_model],
+                             supply=_SUPPLY[setup.supply], friction=setup.friction)
+
+
+def run_cost(setup: RigSetup) -> RunCost:
+    """The estimated cost of a run, before it starts (:func:`hydroqft.sim.cost.estimate_cost`).
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    RunCost
+        Samples, RK4 substeps per sample, RK4 steps and memory of the records.
+    """
+    return estimate_cost(initial_state(setup), packed_parameters(setup),
+                         n_samples=setup.n_samples, period=setup.period,
+                         accuracy=setup.accuracy, substeps=setup.substeps,
+                         u_max=setup.params.u_max)
+
+
 def prepare(setup: RigSetup) -> PreparedRun:
     """Discretize controllers, pack parameters and tables, draw seeded noise.
 
@@ -359,9 +397,7 @@ def prepare(setup: RigSetup) -> PreparedRun:
     """
     pr = setup.params
     fs = pr.sampling_rate
-    contact = _CONTACT[setup.contact_model]
-    p = L.pack_parameters(pr, valve_order=setup.valve_order, contact=contact,
-                          supply=_SUPPLY[setup.supply], friction=setup.friction)
+    p = packed_parameters(setup)
     n_sub = setup.substeps or 0
     sup = setup.supply_profile or Profile.constant(pr.supply_pressure)
     ext = setup.external_force or Profile.constant(0.0)
@@ -394,13 +430,21 @@ def prepare(setup: RigSetup) -> PreparedRun:
                        seg_f, cb, ca, cn, sensor, noise)
 
 
-def simulate(setup: RigSetup) -> SimulationResult:
+def simulate(setup: RigSetup, *, max_steps: float = MAX_RK4_STEPS,
+             max_memory: float = MAX_RECORD_BYTES) -> SimulationResult:
     """Run the sampled-data closed loop on the compiled kernel.
+
+    The cost is estimated first (:func:`run_cost`) and a run above the budget is
+    refused before anything is allocated.
 
     Parameters
     ----------
     setup : RigSetup
         The run.
+    max_steps : float, optional
+        Budget in RK4 steps (default :data:`hydroqft.sim.cost.MAX_RK4_STEPS`).
+    max_memory : float, optional, bytes
+        Budget of the run's arrays (default :data:`hydroqft.sim.cost.MAX_RECORD_BYTES`).
 
     Returns
     -------
@@ -412,11 +456,14 @@ def simulate(setup: RigSetup) -> SimulationResult:
     hydroqft.errors.ScenarioError
         A controller or prefilter cannot be discretized (:func:`prepare`), or
         the integration diverged (non-finite state).
+    hydroqft.sim.cost.BudgetError
+        The estimated cost exceeds ``max_steps`` or ``max_memory``.
 
     See Also
     --------
     hydroqft.sim.reference.simulate_reference : The same loop on scipy's Radau/BDF.
     """
+    check_budget(run_cost(setup), setup.name, max_steps=max_steps, max_memory=max_memory)
     run = prepare(setup)
     y = run.y0.copy()
     out = np.zeros((setup.n_samples, loop.N_OUT))

@@ -38,7 +38,8 @@ from .._io import atomic_write_csv, atomic_write_json, staged_directory
 from ..control.library import tracking_bounds
 from ..control.modes import Mode
 from . import metrics as M
-from .closed_loop import RigSetup, simulate
+from .closed_loop import RigSetup, run_cost, simulate
+from .cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, check_budget
 from .result import SimulationResult, TrackingEnvelope
 from .scenario import Scenario
 
@@ -125,8 +126,13 @@ def slugify(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_") or "run"
 
 
-def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResult:
+def run_scenario(scenario: Scenario, *, progress: bool = False,
+                 max_steps: float = MAX_RK4_STEPS,
+                 max_memory: float = MAX_RECORD_BYTES) -> ScenarioResult:
     """Simulate every run of the scenario, compute the metrics and the tracking envelopes.
+
+    Every run's cost is estimated and checked against the budget before the first
+    one starts (:mod:`hydroqft.sim.cost`).
 
     Parameters
     ----------
@@ -134,22 +140,34 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResul
         The scenario (:func:`hydroqft.sim.scenario.load_scenario`).
     progress : bool
         Show a tqdm progress bar over the runs (when there are several).
+    max_steps : float, optional
+        Budget of each run in RK4 steps (default :data:`hydroqft.sim.cost.MAX_RK4_STEPS`).
+    max_memory : float, optional, bytes
+        Budget of each run's arrays (default :data:`hydroqft.sim.cost.MAX_RECORD_BYTES`).
 
     Returns
     -------
     ScenarioResult
         The runs, their metrics and envelopes (what ``.plot()`` draws).
+
+    Raises
+    ------
+    hydroqft.sim.cost.BudgetError
+        A run's estimated cost exceeds the budget (checked before any run starts).
     """
     start = time.perf_counter()
     results = []
     runs = scenario.runs
+    budget = {"max_steps": max_steps, "max_memory": max_memory}
+    for _, setup in runs:
+        check_budget(run_cost(setup), setup.name, **budget)
     iterator: Any = runs
     if progress and len(runs) > 1:
         from tqdm import tqdm
 
         iterator = tqdm(runs, desc=scenario.name, unit="run", leave=False)
     for label, setup in iterator:
-        results.append((label, simulate(setup)))
+        results.append((label, simulate(setup, **budget)))
     envelopes = tuple(scenario_envelope(scenario, res) for _, res in results)
     per_run = {label: run_metrics(res, env)
                for (label, res), env in zip(results, envelopes, strict=True)}
