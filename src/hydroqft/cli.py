@@ -8,6 +8,7 @@
                       [--config RIG.toml] [--json] [--no-plot]
     hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
                       --num-order M --den-order N [--out DIR] [--json]
+                      [--min-fit PERCENT] [--allow-poor-fit]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -19,6 +20,9 @@
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
 TOML) prints one line on stderr and exits with code 2; nothing is written.
+``identify`` exits with code 3 (one warning line) when the fitted model is unstable,
+the regression ill-conditioned, the fit below the threshold or a joint fit of several
+records much worse than the records fitted one at a time, unless ``--allow-poor-fit``.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ from typing import Any
 from .errors import HydroqftError
 
 EXIT_USAGE = 2
+#: ``identify``: the model is unstable, ill-conditioned or below the fit threshold
+EXIT_POOR_FIT = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -249,6 +255,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     records = _read_records(args.data, args.time, args.input, args.output, args.record)
     est = GolubevEstimator(args.num_order, args.den_order)
+    if args.min_fit is not None:
+        if not (math.isfinite(args.min_fit) and args.min_fit <= 100):
+            raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in "
+                                "percent, at most 100")
+        est.min_fit_percent = args.min_fit
     try:
         est.fit_many([(t, u, y) for _, t, u, y in records])
     except HydroqftError as exc:
@@ -256,19 +267,35 @@ def cmd_identify(args: argparse.Namespace) -> int:
     files: list[str] = []
     if args.out:
         files = _identify_plot(args.out, est, records)
+    issues = est.quality_issues_
     payload = {"num": list(map(float, est.num_)), "den": list(map(float, est.den_)),
                "fit_percent": float(est.fit_percent_), "residual": float(est.residual_),
                "records": len(records),
                "fit_percent_per_record": list(map(float, est.fit_percents_)),
-               "transfer_function": str(est.tf_), "files": files}
+               "separate_fit_percent_per_record": list(map(float,
+                                                           est.separate_fit_percents_)),
+               "stable": est.stable_, "condition_number": est.condition_number_,
+               "joint_consistent": est.joint_consistent_, "acceptable": not issues,
+               "issues": issues, "transfer_function": str(est.tf_), "files": files}
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
     else:
         print(f"P(s) = {est.tf_}")
         print(f"fit {est.fit_percent_:.2f} % over {len(records)} record(s), "
-              f"residual {est.residual_:.3g}")
+              f"residual {est.residual_:.3g}, condition number {est.condition_number_:.3g}, "
+              f"{'stable' if est.stable_ else 'UNSTABLE'}")
+        if len(records) > 1:
+            print("  per record, joint model: " + ", ".join(
+                f"{v:.2f} %" for v in est.fit_percents_) + "; each alone: " + ", ".join(
+                f"{v:.2f} %" for v in est.separate_fit_percents_))
         for f in files:
             print(f"wrote {f}")
+    if issues:
+        print(f"hydroqft: warning: poor fit: {'; '.join(issues)}"
+              f"{'' if args.allow_poor_fit else ' (exit 3; --allow-poor-fit accepts it)'}",
+              file=sys.stderr)
+        if not args.allow_poor_fit:
+            return EXIT_POOR_FIT
     return 0
 
 
@@ -512,6 +539,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-order", type=int, required=True)
     p.add_argument("--den-order", type=int, required=True)
     p.add_argument("--out", help="folder for the measured-vs-fitted plot")
+    p.add_argument("--min-fit", type=float, metavar="PERCENT",
+                   help="fit threshold in percent (default "
+                   "hydroqft.ident.golubev.MIN_FIT_PERCENT, 80)")
+    p.add_argument("--allow-poor-fit", action="store_true", help="exit 0 even when the "
+                   "model is unstable, ill-conditioned or below the fit threshold (exit 3)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)
     p = sub.add_parser("equivalent", help="LTI-equivalent plant family (inverse model + "

@@ -37,11 +37,31 @@ from scipy.integrate import cumulative_trapezoid
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 
-__all__ = ["GolubevEstimator", "MIN_SAMPLES_PER_PARAMETER"]
+__all__ = ["JOINT_TOLERANCE_PERCENT", "MAX_CONDITION", "MIN_FIT_PERCENT",
+           "MIN_SAMPLES_PER_PARAMETER", "POLE_TOLERANCE", "GolubevEstimator"]
 
 #: A record must hold at least this many samples per estimated coefficient
 #: (``num_order + den_order + 1`` coefficients).
 MIN_SAMPLES_PER_PARAMETER = 10
+
+#: Default fit threshold, percent: a fit below it is reported as not acceptable.
+MIN_FIT_PERCENT = 80.0
+
+#: Default limit on the condition number of the (column-scaled) regression: the
+#: least-squares solution loses about log10(cond) significant digits, so above 1e8
+#: fewer than half of float64's 16 digits are left and a measured record's noise
+#: (far above 1e-8 relative) decides the coefficients; typical well-posed fits of
+#: the thesis's orders are 1e1-1e4.
+MAX_CONDITION = 1e8
+
+#: Default tolerance, percentage points: a joint fit of several records more than this
+#: below the median of the records fitted one at a time is flagged (the records do not
+#: share one model, or one of them is corrupted).
+JOINT_TOLERANCE_PERCENT = 10.0
+
+#: A pole counts as stable when its real part is below this fraction of the largest
+#: pole magnitude (a fitted integrator lands at +-1e-12 relative, not exactly at 0).
+POLE_TOLERANCE = 1e-9
 
 _FORMS = ("rational", "alpha")
 
@@ -137,6 +157,13 @@ class GolubevEstimator:
         ``"rational"`` (default) or ``"alpha"``: the thesis's parametric form
         ``alpha_1 / ((s + alpha_2)(s + alpha_3))`` (requires ``num_order=0``,
         ``den_order=2`` and real fitted poles), reported as :attr:`alphas_`.
+    min_fit_percent : float, percent
+        Fit threshold of :attr:`acceptable_` (default :data:`MIN_FIT_PERCENT`).
+    max_condition : float
+        Condition-number limit of :attr:`acceptable_` (default :data:`MAX_CONDITION`).
+    joint_tolerance : float, percentage points
+        How far a joint fit may fall below the median of the records fitted one at a
+        time (default :data:`JOINT_TOLERANCE_PERCENT`).
 
     Fitted attributes
     -----------------
@@ -158,12 +185,35 @@ class GolubevEstimator:
     alphas_:
         ``(alpha_1, alpha_2, alpha_3)`` with ``alpha_2 <= alpha_3``; only for
         ``form="alpha"``.
+    poles_:
+        Poles of :attr:`tf_`, rad/s.
+    stable_:
+        Whether every pole has a negative real part (within :data:`POLE_TOLERANCE`).
+    condition_number_:
+        Condition number of the column-scaled regression matrix (``inf`` when it is
+        rank deficient).
+    separate_fit_percents_:
+        For :meth:`fit_many`: the fit of each record fitted on its own (its own model),
+        to compare with :attr:`fit_percents_`; for :meth:`fit` the one fit.
+    joint_consistent_:
+        False when a joint fit is more than ``joint_tolerance`` below the median of
+        :attr:`separate_fit_percents_`.
+    quality_issues_:
+        One sentence per failed check (unstable, ill-conditioned, below the fit
+        threshold, joint fit worse than the records alone); empty when acceptable.
+    acceptable_:
+        ``not quality_issues_``.
     """
 
-    def __init__(self, num_order: int, den_order: int, *, form: str = "rational") -> None:
+    def __init__(self, num_order: int, den_order: int, *, form: str = "rational",
+                 min_fit_percent: float = MIN_FIT_PERCENT, max_condition: float = MAX_CONDITION,
+                 joint_tolerance: float = JOINT_TOLERANCE_PERCENT) -> None:
         self.num_order = num_order
         self.den_order = den_order
         self.form = form
+        self.min_fit_percent = min_fit_percent
+        self.max_condition = max_condition
+        self.joint_tolerance = joint_tolerance
 
     def __repr__(self) -> str:
         return (
@@ -226,9 +276,15 @@ class GolubevEstimator:
             parts = [_regression(*r, m, n) for r in recs]
             a = np.vstack([p[0] for p in parts])
             b = np.concatenate([p[1] for p in parts])
-        scale = np.sqrt(np.einsum("ij,ij->j", a, a))
+        with np.errstate(over="ignore", invalid="ignore"):
+            scale = np.sqrt(np.einsum("ij,ij->j", a, a))
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(scale))):
+            big = max(float(np.max(np.abs(r[k]))) for r in recs for k in (1, 2))
+            raise HydroqftError(f"the repeated integrals of the record overflow (values up to "
+                                f"{big:.3g}); check the data for a corrupted cell, or rescale "
+                                "the input and output")
         scale[scale == 0.0] = 1.0
-        theta, *_ = np.linalg.lstsq(a / scale, b, rcond=None)
+        theta, _, _, sv = np.linalg.lstsq(a / scale, b, rcond=None)
         theta = theta / scale
         err = b - a @ theta
         den = np.concatenate(([1.0], theta[:n]))
@@ -240,7 +296,13 @@ class GolubevEstimator:
         self.residual_ = float(np.sqrt(np.dot(err, err) / np.dot(b, b)))
         self.n_samples_ = int(sum(r[0].size for r in recs))
         self._records = recs
+        self.condition_number_ = (float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0
+                                  and sv.size == a.shape[1] else float("inf"))
+        self.poles_ = np.roots(den)
+        reach = float(np.max(np.abs(self.poles_))) if self.poles_.size else 0.0
+        self.stable_ = bool(np.all(self.poles_.real < POLE_TOLERANCE * max(reach, 1.0)))
         self.__dict__.pop("_fit_percents", None)
+        self.__dict__.pop("_separate", None)
         self.__dict__.pop("alphas_", None)
         if self.form == "alpha":
             self.alphas_ = self._alphas()
@@ -328,6 +390,55 @@ class GolubevEstimator:
     @property
     def fit_percents_(self) -> np.ndarray:
         return self._compute_fit_percents()[1].copy()
+
+    # ------------------------------------------------------------ fit checks
+    @property
+    def separate_fit_percents_(self) -> np.ndarray:
+        self._require_fitted()
+        cached = self.__dict__.get("_separate")
+        if cached is None:
+            if len(self._records) == 1:
+                cached = self.fit_percents_
+            else:
+                m, n = self._check_params()
+                cached = np.array([
+                    GolubevEstimator(m, n)._fit_records([r], m, n).fit_percent_
+                    for r in self._records])
+            self._separate = cached
+        return cached.copy()
+
+    @property
+    def joint_consistent_(self) -> bool:
+        if len(self._records) < 2:
+            return True
+        median = float(np.median(self.separate_fit_percents_))
+        return bool(self.fit_percent_ >= median - self.joint_tolerance)
+
+    @property
+    def quality_issues_(self) -> list[str]:
+        self._require_fitted()
+        issues = []
+        if not self.stable_:
+            worst = self.poles_[int(np.argmax(self.poles_.real))]
+            issues.append(f"the model is unstable (pole at {complex(worst):.4g} rad/s)")
+        if not self.condition_number_ <= self.max_condition:
+            issues.append(f"the regression is ill-conditioned (condition number "
+                          f"{self.condition_number_:.3g} > {self.max_condition:.3g}): the "
+                          "orders are too high for the record, or the records are too alike")
+        fit = self.fit_percent_
+        if not fit >= self.min_fit_percent:
+            issues.append(f"the fit {fit:.4g} % is below the threshold "
+                          f"{self.min_fit_percent:g} %")
+        if not self.joint_consistent_:
+            median = float(np.median(self.separate_fit_percents_))
+            issues.append(f"the joint fit {fit:.4g} % is more than {self.joint_tolerance:g} "
+                          f"points below the median {median:.4g} % of the records fitted one "
+                          "at a time: they do not share one model")
+        return issues
+
+    @property
+    def acceptable_(self) -> bool:
+        return not self.quality_issues_
 
 
 def _simulate(num, den, u: np.ndarray, t: np.ndarray) -> np.ndarray:
