@@ -146,7 +146,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         budget["max_steps"] = args.max_steps
     if args.max_memory is not None:
         budget["max_memory"] = _bytes(args.max_memory)
-    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty(), **budget)
+    result = run_scenario(scenario, progress=not args.json, **budget)
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
     files = result.save(out_dir, plot=not args.no_plot)
     metrics = dict(result.metrics)

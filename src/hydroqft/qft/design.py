@@ -24,7 +24,13 @@ from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import nominal_stability, verify
 from hydroqft.qft.bounds import compute_bounds
-from hydroqft.qft.design_file import DATA_DIR, available_designs, load_design, pair_plants
+from hydroqft.qft.design_file import (
+    DATA_DIR,
+    available_designs,
+    check_design_frequencies,
+    load_design,
+    pair_plants,
+)
 from hydroqft.qft.loopshaping import ControllerStructure, DirectChecks, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
 from hydroqft.qft.specs import InputDisturbance, Tracking
@@ -81,6 +87,8 @@ class Design:
         specs = tuple(specs)
         if not specs:
             raise HydroqftError("no specifications given; pass at least one spec")
+        check_design_frequencies(frequencies, "frequencies")
+        check_design_frequencies(list(extra_frequencies), "extra_frequencies")
         omega = _freqs(frequencies, "frequencies")
         dense_ratio = _check_problem(specs, omega, prefilter_structure, dense_ratio)
         st = (structure if isinstance(structure, ControllerStructure)

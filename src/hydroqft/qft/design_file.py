@@ -337,11 +337,24 @@ def _model_family(spec: dict[str, Any], where: Where):
     return plants, nominal, dist
 
 
+#: Highest design, bound or spec frequency a design may give, rad/s.  Hydraulic
+#: plants roll off far below it (valve and hydraulic modes of 1e1-1e3 rad/s), and above
+#: it the templates of a strictly proper family shrink to the float noise floor, so the
+#: bounds computed there are meaningless (a frequency of 1e30 rad/s gave an unstable loop
+#: reported as satisfying every spec).  A sampled controller adds its own limit: the
+#: exported discrete controller (Tustin at f_samp) has no bandwidth above the Nyquist
+#: frequency pi f_samp (628 rad/s at 200 Hz); design frequencies above it are accepted
+#: for the continuous design but say nothing about the discrete loop.
+MAX_DESIGN_FREQUENCY = 1e6
+
+
 # -------------------------------------------------------------------------------- specs
 _SPEC_COMMON = {
-    "w_lo": Field(Float(), doc="lowest frequency of the spec, rad/s"),
-    "w_hi": Field(Float(), doc="highest frequency of the spec, rad/s"),
-    "bounds_w_lo": Field(Float(), doc="lowest frequency at which design() bounds it"),
+    "w_lo": Field(Float(0.0, MAX_DESIGN_FREQUENCY), doc="lowest frequency of the spec, rad/s"),
+    "w_hi": Field(Float(0.0, MAX_DESIGN_FREQUENCY, low_open=True),
+                  doc="highest frequency of the spec, rad/s"),
+    "bounds_w_lo": Field(Float(0.0, MAX_DESIGN_FREQUENCY),
+                         doc="lowest frequency at which design() bounds it"),
     "name": Field(Str(), doc="a label for your reference"),
 }
 _WEIGHTS = ("M", "W", "weight")
@@ -396,7 +409,38 @@ def _specs(items: list[dict[str, Any]], p2_family: PlantFamily | None, where: Wh
 
 
 # ------------------------------------------------------------------------------- schema
-_FREQS = ListOf(Float(0.0, low_open=True))
+
+_FREQS = ListOf(Float(0.0, MAX_DESIGN_FREQUENCY, low_open=True))
+
+
+def check_design_frequencies(omega: Any, what: str) -> np.ndarray:
+    """Refuse design frequencies that are not finite, positive and at most the limit.
+
+    Parameters
+    ----------
+    omega : array_like, rad/s
+        The frequencies.
+    what : str
+        Their name in the message (``"frequencies"``).
+
+    Returns
+    -------
+    numpy.ndarray, rad/s
+        ``omega`` as a 1-D float array.
+
+    Raises
+    ------
+    HydroqftError
+        A frequency is NaN, infinite, ``<= 0`` or above :data:`MAX_DESIGN_FREQUENCY`;
+        the message names the first such value and the allowed range.
+    """
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    bad = ~(np.isfinite(w) & (w > 0) & (w <= MAX_DESIGN_FREQUENCY))
+    if np.any(bad):
+        raise HydroqftError(f"{what}: {w[bad][0]:g} rad/s is outside (0, "
+                            f"{MAX_DESIGN_FREQUENCY:g}] rad/s; give finite positive design "
+                            "frequencies up to that limit")
+    return w
 
 #: the schema of a design file (see the module docstring)
 DESIGN_FILE = Schema({

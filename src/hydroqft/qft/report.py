@@ -21,7 +21,7 @@ from hydroqft.qft.analysis import family_step_responses, verify
 from hydroqft.qft.bounds import compute_bounds
 from hydroqft.qft.design import Design, _as_design, analyze, design
 
-__all__ = ["compare", "comparison_rows", "write_outputs"]
+__all__ = ["compare", "comparison_rows", "verdict", "write_outputs"]
 
 #: most plants drawn in the time-response figure (an evenly spaced subset beyond that)
 MAX_PLANTS_PLOTTED = 60
@@ -103,13 +103,36 @@ def format_table(result: dict) -> str:
                 lines.append(f"    {tag:<7}" + " ".join(
                     f"{v:>7}" if isinstance(v, str) else f"{v:>7.2f}" for v in dm[tag]))
     loop = (ours.get("optimizer") or {}).get("loop") or {}
-    if not ours["satisfied"] and loop.get("message"):
+    if not verdict(ours) and loop.get("message"):
         lines.append("  " + loop["message"])
     if th is not None:
         lines.append(f"  nominal stable: thesis {th['nominal_stable']}, hydroqft "
-                     f"{ours['nominal_stable']}; all specs met: thesis {th['satisfied']}, "
-                     f"hydroqft {ours['satisfied']}")
+                     f"{ours['nominal_stable']}; all specs met: thesis {verdict(th)}, "
+                     f"hydroqft {verdict(ours)}")
+    else:
+        lines.append(f"  nominal stable: hydroqft {ours['nominal_stable']}; all specs met: "
+                     f"hydroqft {verdict(ours)}")
     return "\n".join(lines)
+
+
+def verdict(report: dict) -> bool:
+    """Whether a verified design meets its specs: every spec satisfied *and* the nominal
+    loop and every loop of the family stable (a margin computed on an unstable loop
+    means nothing, so "all specs met" is never True for one).
+
+    Parameters
+    ----------
+    report : dict
+        An :func:`~hydroqft.qft.design.analyze` / :func:`~hydroqft.qft.design.design`
+        payload (``satisfied``, ``nominal_stable``, ``family_stable``).
+
+    Returns
+    -------
+    bool
+        The verdict.
+    """
+    return bool(report["satisfied"] and report["nominal_stable"]
+                and report.get("family_stable") is not False)
 
 
 def _figures(d: Design, payload: dict, tag: str) -> dict:

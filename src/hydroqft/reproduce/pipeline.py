@@ -31,6 +31,7 @@ import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
 from ..errors import HydroqftError
+from ..progress import progress_bar
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 from .steps import (
     CExport,
@@ -145,10 +146,8 @@ class _Ctx:
             print(f"[{self.index}/{len(STEPS)}] {text}{tail}", file=sys.stderr, flush=True)
 
     def bar(self, items, desc: str):
-        from tqdm import tqdm
-
-        return tqdm(items, desc=f"[{self.index}/{len(STEPS)}] {desc}", leave=False,
-                    disable=not (self.progress and sys.stderr.isatty()), file=sys.stderr)
+        return progress_bar(items, desc=f"[{self.index}/{len(STEPS)}] {desc}",
+                            enabled=self.progress, leave=False)
 
     def snapshot(self) -> RunSummary:
         """The run so far as a :class:`RunSummary`."""

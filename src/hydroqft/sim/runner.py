@@ -37,6 +37,7 @@ import numpy as np
 from .._io import atomic_write_csv, atomic_write_json, staged_directory
 from ..control.library import tracking_bounds
 from ..control.modes import Mode
+from ..progress import progress_bar
 from . import metrics as M
 from .closed_loop import RigSetup, run_cost, simulate
 from .cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, check_budget
@@ -139,7 +140,8 @@ def run_scenario(scenario: Scenario, *, progress: bool = False,
     scenario : Scenario
         The scenario (:func:`hydroqft.sim.scenario.load_scenario`).
     progress : bool
-        Show a tqdm progress bar over the runs (when there are several).
+        Show the progress over the runs (when there are several): a tqdm bar on a
+        terminal, a line every 10 s elsewhere (:func:`hydroqft.progress.progress_bar`).
     max_steps : float, optional
         Budget of each run in RK4 steps (default :data:`hydroqft.sim.cost.MAX_RK4_STEPS`).
     max_memory : float, optional, bytes
@@ -161,11 +163,8 @@ def run_scenario(scenario: Scenario, *, progress: bool = False,
     budget = {"max_steps": max_steps, "max_memory": max_memory}
     for _, setup in runs:
         check_budget(run_cost(setup), setup.name, **budget)
-    iterator: Any = runs
-    if progress and len(runs) > 1:
-        from tqdm import tqdm
-
-        iterator = tqdm(runs, desc=scenario.name, unit="run", leave=False)
+    iterator = progress_bar(runs, desc=scenario.name, unit="run",
+                            enabled=progress and len(runs) > 1, leave=False)
     for label, setup in iterator:
         results.append((label, simulate(setup, **budget)))
     envelopes = tuple(scenario_envelope(scenario, res) for _, res in results)

@@ -35,6 +35,7 @@ import pandas as pd
 
 from .._io import atomic_write_bytes, atomic_write_json
 from ..errors import HydroqftError
+from ..progress import progress_bar
 from .samplers import BoxLike, sample_box, sweep_box
 from .spec import PassSpec
 
@@ -488,14 +489,9 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
     todo = [c for c in chunks if c[0] not in frames]
 
     start_method = _start_method()  # before tqdm starts its monitor thread
-    bar = None
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(values), initial=sum(len(f) for f in frames.values()),
-                   desc=f"sweep {job.scenario.name}", unit="run", smoothing=0.1)
+    bar = progress_bar(total=len(values), initial=sum(len(f) for f in frames.values()),
+                       desc=f"sweep {job.scenario.name}", unit="run",
+                       enabled=progress is not False, smoothing=0.1)
 
     def done(cid: int, df: pd.DataFrame) -> None:
         if out is not None:
@@ -561,7 +557,8 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
     spec : PassSpec
         Pass/fail limits (default :class:`PassSpec()`).
     progress : bool, optional
-        tqdm progress bar on stderr (default: when stderr is a terminal).
+        Progress on stderr (default True): a tqdm bar on a terminal, a line every 10 s
+        elsewhere (:func:`hydroqft.progress.progress_bar`); False: none.
     metric : str, optional
         The metric that ranks the worst sample in :meth:`SweepResult.summary`.
 
