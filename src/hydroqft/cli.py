@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -73,8 +74,6 @@ _BYTE_UNITS = {"": 1, "B": 1, "KB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12, "KIB"
 
 def _bytes(text: str) -> float:
     """``--max-memory`` text (``"2GiB"``, ``"500 MB"``, ``"1e9"``) in bytes."""
-    import re
-
     match = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([A-Za-z]*)\s*", text)
     factor = _BYTE_UNITS.get(match[2].upper()) if match else None
     try:
@@ -206,12 +205,19 @@ def cmd_export_c(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise HydroqftError(f"{what}: {exc}") from None
 
+    u_max = q(args.u_max, "V", "--u-max")
+    threshold = q(args.threshold, "N", "--threshold")
+    hysteresis = q(args.hysteresis, "N", "--hysteresis")
+    if u_max <= 0:
+        raise HydroqftError(f"--u-max {args.u_max}: the saturation must be > 0 V")
+    if threshold <= 0:
+        raise HydroqftError(f"--threshold {args.threshold}: the switching force must be > 0 N")
+    if not 0 <= hysteresis < threshold:
+        raise HydroqftError(f"--hysteresis {args.hysteresis}: give 0 <= hysteresis < "
+                            f"--threshold ({threshold:g} N)")
     files = export_c(args.out, position=pair(args.position), force=pair(args.force),
-                     sampling_rate=q(args.rate, "Hz", "--rate"),
-                     u_max=q(args.u_max, "V", "--u-max"),
-                     threshold=q(args.threshold, "N", "--threshold"),
-                     hysteresis=q(args.hysteresis, "N", "--hysteresis"),
-                     bumpless=args.bumpless)
+                     sampling_rate=q(args.rate, "Hz", "--rate"), u_max=u_max,
+                     threshold=threshold, hysteresis=hysteresis, bumpless=args.bumpless)
     for f in files:
         print(f)
     return 0
@@ -374,11 +380,20 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     return 0
 
 
+#: a dask scheduler address: [protocol://]host:port (or an in-process address)
+_SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|ws|wss)://)?[A-Za-z0-9._\-]+:[0-9]{1,5}"
+                                r"|(?:tcp|tls|ucx|ws|wss)://\[[0-9A-Fa-f:.]+\]:[0-9]{1,5}"
+                                r"|inproc://\S+")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import sweep_main
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
+        raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
+                            "give e.g. tcp://host:8786 or host:8786")
     result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=args.box,
                         metric=args.metric, plots=args.out is not None)

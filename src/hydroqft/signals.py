@@ -63,6 +63,7 @@ class Profile:
         if frequency_hz <= 0 or duration <= 0:
             raise ScenarioError("sine profile needs frequency > 0 and duration > 0")
         n = max(2, int(math.ceil((duration - start) * frequency_hz * points_per_period)) + 1)
+        _check_points(n, f"sine profile of {frequency_hz:g} Hz over {duration:g} s")
         tt = np.linspace(start, duration, n)
         vv = offset + amplitude * np.sin(2 * np.pi * frequency_hz * (tt - start))
         if start > 0:
@@ -76,6 +77,8 @@ class Profile:
         """A square wave between low and high with the given period."""
         if period <= 0:
             raise ScenarioError("square wave needs period > 0")
+        _check_points(4 * math.ceil(duration / period) + 1,
+                      f"square wave of period {period:g} s over {duration:g} s")
         steps, level, t = [], start_high, period / 2
         while t < duration:
             level = not level
@@ -93,3 +96,13 @@ class Profile:
         if np.any(dup):
             out = np.where(dup, self.values[np.clip(idx - 1, 0, self.values.size - 1)], out)
         return out
+
+
+#: most table points a generated profile (sine, square wave) may hold: 1e7 points, 160 MB
+MAX_PROFILE_POINTS = 10_000_000
+
+
+def _check_points(n: float, what: str) -> None:
+    if n > MAX_PROFILE_POINTS:
+        raise ScenarioError(f"{what} needs {n:.3g} table points, above the limit of "
+                            f"{MAX_PROFILE_POINTS:.0e}; lower the frequency or the duration")

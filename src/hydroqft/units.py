@@ -308,7 +308,8 @@ def require_unit(text: str, unit: str, name: str) -> None:
         message gives the fix (``--set p_s=1500psi`` or ``--set p_s=1500Pa``).
     """
     match = _NUMBER.fullmatch(text.strip())
-    if unit in BARE_NUMBER_UNITS or match is None or match["unit"]:
+    if unit in BARE_NUMBER_UNITS or match is None or match["unit"] \
+            or not math.isfinite(float(match["num"])):
         return
     num = match["num"]
     typed = _TYPED_UNITS.get(unit)

@@ -188,6 +188,12 @@ class RigSetup:
             raise ScenarioError(f"substeps = {self.substeps} must be >= 1")
         if not 0 < self.accuracy <= 2.0:
             raise ScenarioError(f"accuracy = {self.accuracy} (omega*h) must be in (0, 2]")
+        for seg in self.schedule:
+            if seg.position is not None and not self.params.x_min <= seg.position \
+                    <= self.params.x_max:
+                raise ScenarioError(f"position set-point {seg.position:g} m at t = "
+                                    f"{seg.start:g} s is outside the stroke "
+                                    f"[{self.params.x_min}, {self.params.x_max}] m")
         if not self.params.x_min < self.initial_position < self.params.x_max:
             raise ScenarioError(f"initial position {self.initial_position} m is outside the "
                                 f"stroke [{self.params.x_min}, {self.params.x_max}] m")
