@@ -259,12 +259,12 @@ def _read_records(paths: Sequence[str], time_col: str | None, in_col: str, out_c
 def cmd_identify(args: argparse.Namespace) -> int:
     from .ident import GolubevEstimator
 
+    if args.min_fit is not None and not (math.isfinite(args.min_fit) and args.min_fit <= 100):
+        raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in percent, "
+                            "at most 100")
     records = _read_records(args.data, args.time, args.input, args.output, args.record)
     est = GolubevEstimator(args.num_order, args.den_order)
     if args.min_fit is not None:
-        if not (math.isfinite(args.min_fit) and args.min_fit <= 100):
-            raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in "
-                                "percent, at most 100")
         est.min_fit_percent = args.min_fit
     try:
         est.fit_many([(t, u, y) for _, t, u, y in records])
