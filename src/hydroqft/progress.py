@@ -79,7 +79,13 @@ class LineProgress:
         self.close()
 
     def update(self, n: int = 1) -> None:
-        """Count ``n`` more items done; print a line when the interval has passed."""
+        """Count ``n`` more items done; print a line when the interval has passed.
+
+        Parameters
+        ----------
+        n : int
+            Items just finished.
+        """
         self.n += int(n)
         now = self.clock()
         if now - self.last >= self.interval:
@@ -93,7 +99,19 @@ class LineProgress:
         self.closed = True
 
     def line(self, now: float) -> str:
-        """The progress line at clock time ``now``."""
+        """The progress line at clock time ``now``.
+
+        Parameters
+        ----------
+        now : float, s
+            A reading of the clock.
+
+        Returns
+        -------
+        str
+            ``"desc: done/total units (percent), elapsed, ETA"`` (no ETA before the first
+            fresh item or at the end; no total: done and elapsed only).
+        """
         elapsed = now - self.start
         unit = self.unit if self.n == 1 else f"{self.unit}s"
         if self.total:

@@ -72,7 +72,13 @@ class RunCost:
     record_bytes: int
 
     def describe(self) -> str:
-        """One line: samples, substeps, RK4 steps and memory, e.g. for a refusal."""
+        """The estimate as text, for messages.
+
+        Returns
+        -------
+        str
+            Samples, substeps, RK4 steps and memory in one line.
+        """
         return (f"{self.samples:,} samples x {self.substeps:,} RK4 substeps = "
                 f"{self.rk4_steps:.3g} RK4 steps, {_bytes(self.record_bytes)} of records")
 
