@@ -250,3 +250,12 @@ def test_range_text():
     assert range_text(field_by_key("c_d")) == "(0, 1]"
     assert range_text(field_by_key("p_e")) == f"[{-101325.0:g}, 1e+07] Pa"
     assert math.isfinite(field_by_key("beta").metadata["upper"])
+
+
+def test_parameters_command_prints_the_ranges(capsys):
+    assert main(["parameters"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("p_s "))
+    assert "(0, 1e+08] Pa" in line
+    assert main(["parameters", "--json"]) == 0
+    rows = {r["symbol"]: r for r in json.loads(capsys.readouterr().out)}
+    assert (rows["beta"]["lower"], rows["beta"]["upper"]) == (1e6, 1e10)

@@ -116,7 +116,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_parameters(args: argparse.Namespace) -> int:
-    from .params.actuator import ActuatorParameters, parameter_table
+    from .params.actuator import ActuatorParameters, field_by_key, parameter_table, range_text
 
     values = ActuatorParameters.default().to_symbol_dict()
     rows = parameter_table()
@@ -124,7 +124,9 @@ def cmd_parameters(args: argparse.Namespace) -> int:
         print(json.dumps([{**r, "default": values[r["symbol"]]} for r in rows], indent=2))
         return 0
     for r in rows:
-        print(f"{r['symbol']:<9} {values[r['symbol']]:<12.6g} {r['unit']:<7} {r['description']}")
+        allowed = range_text(field_by_key(r["symbol"]))
+        print(f"{r['symbol']:<9} {values[r['symbol']]:<12.6g} {r['unit']:<7} {allowed:<24} "
+              f"{r['description']}")
     return 0
 
 
