@@ -128,6 +128,7 @@ def test_line_progress_every_interval_with_eta():
     bar.close()
     bar.close()
     assert out.getvalue().splitlines() == [
+        "sweep fig4.20: 0/40 runs (0.0 %), 0 s elapsed",
         "sweep fig4.20: 10/40 runs (25.0 %), 10 s elapsed, ETA 30 s",
         "sweep fig4.20: 20/40 runs (50.0 %), 20 s elapsed, ETA 20 s",
         "sweep fig4.20: 30/40 runs (75.0 %), 30 s elapsed, ETA 10 s",
@@ -140,10 +141,13 @@ def test_line_progress_resumed_and_short_work():
     bar = LineProgress(total=100, desc="d", unit="run", initial=50, stream=out, clock=clock)
     clock.now = 12.0
     bar.update(10)                       # 10 fresh runs in 12 s -> 40 left take 48 s
-    assert out.getvalue() == "d: 60/100 runs (60.0 %), 12 s elapsed, ETA 48 s\n"
-    quiet = io.StringIO()
-    items = list(LineProgress(range(5), desc="q", stream=quiet, clock=_Clock()))
-    assert items == [0, 1, 2, 3, 4] and quiet.getvalue() == ""
+    assert out.getvalue().splitlines()[1:] == ["d: 60/100 runs (60.0 %), 12 s elapsed, "
+                                               "ETA 48 s"]
+    short = io.StringIO()                # work under 10 s: a start and an end line
+    items = list(LineProgress(range(5), desc="q", stream=short, clock=_Clock()))
+    assert items == [0, 1, 2, 3, 4]
+    assert short.getvalue().splitlines() == ["q: 0/5 its (0.0 %), 0 s elapsed",
+                                             "q: 5/5 its (100.0 %), 0 s elapsed"]
 
 
 class _Tty(io.StringIO):

@@ -2,17 +2,19 @@
 
 On a terminal :func:`progress_bar` is a tqdm bar.  Elsewhere (CI logs, notebooks,
 ``2> log``) a bar would be redrawn as thousands of carriage returns or not at all,
-so it prints a plain line instead, at most every :data:`LINE_INTERVAL_S` seconds,
-with done/total, the elapsed time and an ETA::
+so it prints plain lines instead: one when the work starts, then at most one every
+:data:`LINE_INTERVAL_S` seconds with done/total, the elapsed time and an ETA, and a last
+one when it ends::
 
+    sweep fig4.20: 0/1000 runs (0.0 %), 0 s elapsed
     sweep fig4.20: 120/1000 runs (12.0 %), 10 s elapsed, ETA 1.2 min
-
-Work that ends before the first interval prints nothing; work that printed lines
-ends with one last line at 100 %.
+    ...
+    sweep fig4.20: 1000/1000 runs (100.0 %), 83 s elapsed
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -62,6 +64,8 @@ class LineProgress:
         self.lines = 0
         self.shown = -1
         self.closed = False
+        if math.isfinite(self.interval):
+            self._print(self.start)
 
     def __iter__(self) -> Iterator[Any]:
         assert self.iterable is not None, "LineProgress has no iterable; call update()"
