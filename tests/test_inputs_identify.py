@@ -130,3 +130,15 @@ def test_fit_threshold_is_adjustable(tmp_path, capsys):
     capsys.readouterr()
     assert main([*argv, "--min-fit", "99"]) == 3
     assert "below the threshold 99 %" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_fitted_integrator_counts_as_stable(seed):
+    t = np.linspace(0.0, 2.0, 2001)
+    u = np.minimum(t / 0.2, 1.0)
+    _, y, _ = signal.lsim(([500.0], [1.0, 33.0, 0.0]), u, t)      # position: 500/(s(s+33))
+    y = y + np.random.default_rng(seed).normal(0.0, 0.01 * np.std(y), y.size)
+    est = GolubevEstimator(0, 2).fit(t, u, y)
+    slow = est.poles_[np.argmin(np.abs(est.poles_))]
+    assert abs(slow) < 5e-3                                       # the integrator, near 0
+    assert est.stable_ and est.acceptable_, est.quality_issues_

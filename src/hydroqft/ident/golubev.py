@@ -38,7 +38,7 @@ from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 
 __all__ = ["JOINT_TOLERANCE_PERCENT", "MAX_CONDITION", "MIN_FIT_PERCENT",
-           "MIN_SAMPLES_PER_PARAMETER", "POLE_TOLERANCE", "GolubevEstimator"]
+           "MIN_SAMPLES_PER_PARAMETER", "MARGINAL_GROWTH", "GolubevEstimator"]
 
 #: A record must hold at least this many samples per estimated coefficient
 #: (``num_order + den_order + 1`` coefficients).
@@ -59,9 +59,11 @@ MAX_CONDITION = 1e8
 #: share one model, or one of them is corrupted).
 JOINT_TOLERANCE_PERCENT = 10.0
 
-#: A pole counts as stable when its real part is below this fraction of the largest
-#: pole magnitude (a fitted integrator lands at +-1e-12 relative, not exactly at 0).
-POLE_TOLERANCE = 1e-9
+#: A pole counts as stable when its real part sigma satisfies ``sigma T <= MARGINAL_GROWTH``
+#: for the longest record duration T: its mode grows by at most 1 % over the record, which
+#: the record cannot tell from an integrator (a fitted integrator of a position plant
+#: lands a little left or right of 0, e.g. at +-7e-4 rad/s with 1 % noise).
+MARGINAL_GROWTH = 0.01
 
 _FORMS = ("rational", "alpha")
 
@@ -188,7 +190,8 @@ class GolubevEstimator:
     poles_:
         Poles of :attr:`tf_`, rad/s.
     stable_:
-        Whether every pole has a negative real part (within :data:`POLE_TOLERANCE`).
+        Whether no pole's mode grows over the record: every real part sigma has
+        ``sigma T <= MARGINAL_GROWTH`` (T the longest record, :data:`MARGINAL_GROWTH`).
     condition_number_:
         Condition number of the column-scaled regression matrix (``inf`` when it is
         rank deficient).
@@ -299,8 +302,8 @@ class GolubevEstimator:
         self.condition_number_ = (float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0
                                   and sv.size == a.shape[1] else float("inf"))
         self.poles_ = np.roots(den)
-        reach = float(np.max(np.abs(self.poles_))) if self.poles_.size else 0.0
-        self.stable_ = bool(np.all(self.poles_.real < POLE_TOLERANCE * max(reach, 1.0)))
+        longest = max(float(r[0][-1] - r[0][0]) for r in recs)
+        self.stable_ = bool(np.all(self.poles_.real * longest <= MARGINAL_GROWTH))
         self.__dict__.pop("_fit_percents", None)
         self.__dict__.pop("_separate", None)
         self.__dict__.pop("alphas_", None)
