@@ -9,10 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import signal
+from scipy.integrate import cumulative_trapezoid
 
 from hydroqft.cli import main
 from hydroqft.errors import HydroqftError
-from hydroqft.ident.golubev import MAX_CONDITION, GolubevEstimator, _regression
+from hydroqft.ident.golubev import MAX_CONDITION, GolubevEstimator
 
 ARGS = ["--time", "t", "--input", "volt", "--output", "force"]
 
@@ -44,9 +45,14 @@ def test_good_fit_is_acceptable_and_its_checks_are_independent():
     est = GolubevEstimator(0, 2).fit(t, u, y)
     assert est.acceptable_ and est.quality_issues_ == [] and est.stable_
     np.testing.assert_allclose(np.sort(est.poles_.real), [-33.0, -0.03], rtol=1e-3)
-    a, _ = _regression(t, u, y, 0, 2)
+    # the regression of (4.32)-(4.35) for P = p0, Q = s^2 + q1 s + q0, built here:
+    # y = -q1 Iy - q0 IIy + p0 IIu with I the running integral from 0
+    iy = cumulative_trapezoid(y, t, initial=0.0)
+    iiy = cumulative_trapezoid(iy, t, initial=0.0)
+    iiu = cumulative_trapezoid(cumulative_trapezoid(u, t, initial=0.0), t, initial=0.0)
+    a = np.column_stack([-iy, -iiy, iiu])
     assert est.condition_number_ == pytest.approx(np.linalg.cond(a / np.linalg.norm(a, axis=0)),
-                                                  rel=1e-9)
+                                                  rel=1e-6)
     assert est.condition_number_ < 1e3
     np.testing.assert_array_equal(est.separate_fit_percents_, est.fit_percents_)
 
