@@ -259,3 +259,15 @@ def test_parameters_command_prints_the_ranges(capsys):
     assert main(["parameters", "--json"]) == 0
     rows = {r["symbol"]: r for r in json.loads(capsys.readouterr().out)}
     assert (rows["beta"]["lower"], rows["beta"]["upper"]) == (1e6, 1e10)
+
+
+def test_box_outside_the_ranges_is_refused_before_a_sweep(tmp_path, capsys, monkeypatch):
+    box = tmp_path / "box.toml"
+    box.write_text('[parameters.beta]\nnominal = 1e9\nrange = [1e9, 1e16]\nunit = "Pa"\n',
+                   encoding="utf-8")
+    with pytest.raises(Exception, match=r"leaves the parameter's allowed range \[1e\+06, "
+                                        r"1e\+10\] Pa"):
+        load_box(str(box))
+    monkeypatch.chdir(tmp_path)
+    _refused(capsys, ["sweep", "fig4.20", "--samples", "4", "--box", str(box)],
+             "beta", "allowed range")

@@ -49,7 +49,7 @@ import numpy as np
 from ..errors import HydroqftError, ParameterError
 from ..schema import Custom, Field, Float, Schema, Str, Table, Tuple, Where, parse_toml, read_toml
 from ..units import UnitError, parse_quantity
-from .actuator import ActuatorParameters, field_by_key
+from .actuator import ActuatorParameters, field_by_key, range_text
 
 __all__ = ["BOXES", "METHODS", "BoxSamples", "Interval", "UncertaintyBox", "as_box",
            "box_from_document", "load_box"]
@@ -266,6 +266,7 @@ class UncertaintyBox:
             nom = _number(nominal[sym], name, sym, "nominal") if sym in nominal \
                 else 0.5 * (lo + hi)
             entries[sym] = Interval(nom, lo, hi)
+            _check_physical_range(name, sym, entries[sym])
         return cls(entries, name=name)
 
     @classmethod
@@ -611,6 +612,21 @@ def _validate(name: str, sym: str, iv: Interval) -> None:
                             f"[{iv.low:.6g}, {iv.high:.6g}]")
 
 
+def _check_physical_range(name: str, sym: str, iv: Interval) -> None:
+    """A box range of an actuator parameter must lie inside the parameter's allowed range
+    (refused when the box is read, not in the middle of a sweep)."""
+    if not _is_physical(sym):
+        return
+    f = field_by_key(sym)
+    m = f.metadata
+    lo, hi = m["lower"], m["upper"]
+    if (lo is not None and (iv.low < lo or (m["lower_open"] and iv.low == lo))) or \
+            (hi is not None and iv.high > hi):
+        raise HydroqftError(f"uncertainty box {name!r}, parameter {sym}: range "
+                            f"[{iv.low:.6g}, {iv.high:.6g}] {m['unit']} leaves the "
+                            f"parameter's allowed range {range_text(f)}")
+
+
 def as_box(box: UncertaintyBox | Mapping[str, Any] | str | Path, *,
            name: str = "") -> UncertaintyBox:
     """An :class:`UncertaintyBox` from a box, a built-in box name or TOML path, or ranges.
@@ -716,6 +732,8 @@ def box_from_document(doc: Mapping[str, Any], name: str, where: Where | None = N
     where = Where(f"uncertainty box {name!r}") if where is None else where
     values = _BOX_FILE.read(doc, where)
     try:
+        for sym, iv in values["parameters"].items():
+            _check_physical_range(name, sym, iv)
         return UncertaintyBox(values["parameters"], name=name,
                               source=values["meta"].get("source", ""))
     except HydroqftError as exc:
