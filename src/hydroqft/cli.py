@@ -537,7 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
                    ".toml file")
     p.add_argument("--out", help="output folder (default runs/NAME)")
     p.add_argument("--set", action="append", metavar="SYMBOL=VALUE",
-                   help="override a parameter, units allowed: --set p_s=1500psi")
+                   help="override a parameter: --set p_s=1500psi; a bare number is SI and "
+                   "is refused for Pa, m^2, m^3, m^3/s (give the unit)")
     p.add_argument("--config", help="TOML file of actuator parameters (your rig)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
