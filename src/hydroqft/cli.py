@@ -8,6 +8,7 @@
                       [--config RIG.toml] [--json] [--no-plot]
     hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
                       --num-order M --den-order N [--out DIR] [--json]
+                      [--min-fit PERCENT] [--allow-poor-fit]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -20,12 +21,17 @@
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
 TOML) prints one line on stderr and exits with code 2; nothing is written.
+``identify`` exits with code 3 (one warning line) when the fitted model is unstable,
+the regression ill-conditioned, the fit below the threshold or a joint fit of several
+records much worse than the records fitted one at a time, unless ``--allow-poor-fit``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -35,6 +41,8 @@ from typing import Any
 from .errors import HydroqftError
 
 EXIT_USAGE = 2
+#: ``identify``: the model is unstable, ill-conditioned or below the fit threshold
+EXIT_POOR_FIT = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,14 +52,39 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
+    """``--set SYMBOL=VALUE`` items as a dict; a bare number is refused where the SI unit
+    is not what users type (:func:`hydroqft.units.require_unit`)."""
+    from .params.actuator import field_by_key
+    from .units import require_unit
+
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip() or not value.strip():
             raise HydroqftError(f"--set expects SYMBOL=VALUE (e.g. --set p_s=1500psi), got "
                                 f"'{item}'")
-        out[key.strip()] = value.strip()
+        key, value = key.strip(), value.strip()
+        require_unit(value, field_by_key(key).metadata["unit"], key)
+        out[key] = value
     return out
+
+
+_BYTE_UNITS = {"": 1, "B": 1, "KB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12, "KIB": 2**10,
+               "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
+
+
+def _bytes(text: str) -> float:
+    """``--max-memory`` text (``"2GiB"``, ``"500 MB"``, ``"1e9"``) in bytes."""
+    match = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([A-Za-z]*)\s*", text)
+    factor = _BYTE_UNITS.get(match[2].upper()) if match else None
+    try:
+        value = float(match[1]) * factor if match and factor else math.nan
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise HydroqftError(f"--max-memory {text!r}: give a size such as 2GiB, 500MB or "
+                            "4e9 (bytes)")
+    return value
 
 
 def _clean(obj: Any) -> Any:
@@ -78,7 +111,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_parameters(args: argparse.Namespace) -> int:
-    from .params.actuator import ActuatorParameters, parameter_table
+    from .params.actuator import ActuatorParameters, field_by_key, parameter_table, range_text
 
     values = ActuatorParameters.default().to_symbol_dict()
     rows = parameter_table()
@@ -86,7 +119,9 @@ def cmd_parameters(args: argparse.Namespace) -> int:
         print(json.dumps([{**r, "default": values[r["symbol"]]} for r in rows], indent=2))
         return 0
     for r in rows:
-        print(f"{r['symbol']:<9} {values[r['symbol']]:<12.6g} {r['unit']:<7} {r['description']}")
+        allowed = range_text(field_by_key(r["symbol"]))
+        print(f"{r['symbol']:<9} {values[r['symbol']]:<12.6g} {r['unit']:<7} {allowed:<24} "
+              f"{r['description']}")
     return 0
 
 
@@ -99,7 +134,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set or [])
     base = ActuatorParameters.from_toml(args.config) if args.config else None
     scenario = load_scenario(args.scenario, overrides=overrides, base=base)
-    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty())
+    budget = {}
+    if args.max_steps is not None:
+        if not (math.isfinite(args.max_steps) and args.max_steps > 0):
+            raise HydroqftError(f"--max-steps {args.max_steps:g}: give a positive number of "
+                                "RK4 steps, e.g. 1e9")
+        budget["max_steps"] = args.max_steps
+    if args.max_memory is not None:
+        budget["max_memory"] = _bytes(args.max_memory)
+    result = run_scenario(scenario, progress=not args.json, **budget)
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
     files = result.save(out_dir, plot=not args.no_plot)
     metrics = dict(result.metrics)
@@ -159,12 +202,19 @@ def cmd_export_c(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise HydroqftError(f"{what}: {exc}") from None
 
+    u_max = q(args.u_max, "V", "--u-max")
+    threshold = q(args.threshold, "N", "--threshold")
+    hysteresis = q(args.hysteresis, "N", "--hysteresis")
+    if u_max <= 0:
+        raise HydroqftError(f"--u-max {args.u_max}: the saturation must be > 0 V")
+    if threshold <= 0:
+        raise HydroqftError(f"--threshold {args.threshold}: the switching force must be > 0 N")
+    if not 0 <= hysteresis < threshold:
+        raise HydroqftError(f"--hysteresis {args.hysteresis}: give 0 <= hysteresis < "
+                            f"--threshold ({threshold:g} N)")
     files = export_c(args.out, position=pair(args.position), force=pair(args.force),
-                     sampling_rate=q(args.rate, "Hz", "--rate"),
-                     u_max=q(args.u_max, "V", "--u-max"),
-                     threshold=q(args.threshold, "N", "--threshold"),
-                     hysteresis=q(args.hysteresis, "N", "--hysteresis"),
-                     bumpless=args.bumpless)
+                     sampling_rate=q(args.rate, "Hz", "--rate"), u_max=u_max,
+                     threshold=threshold, hysteresis=hysteresis, bumpless=args.bumpless)
     for f in files:
         print(f)
     return 0
@@ -206,8 +256,13 @@ def _read_records(paths: Sequence[str], time_col: str | None, in_col: str, out_c
 def cmd_identify(args: argparse.Namespace) -> int:
     from .ident import GolubevEstimator
 
+    if args.min_fit is not None and not (math.isfinite(args.min_fit) and args.min_fit <= 100):
+        raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in percent, "
+                            "at most 100")
     records = _read_records(args.data, args.time, args.input, args.output, args.record)
     est = GolubevEstimator(args.num_order, args.den_order)
+    if args.min_fit is not None:
+        est.min_fit_percent = args.min_fit
     try:
         est.fit_many([(t, u, y) for _, t, u, y in records])
     except HydroqftError as exc:
@@ -215,19 +270,35 @@ def cmd_identify(args: argparse.Namespace) -> int:
     files: list[str] = []
     if args.out:
         files = _identify_plot(args.out, est, records)
+    issues = est.quality_issues_
     payload = {"num": list(map(float, est.num_)), "den": list(map(float, est.den_)),
                "fit_percent": float(est.fit_percent_), "residual": float(est.residual_),
                "records": len(records),
                "fit_percent_per_record": list(map(float, est.fit_percents_)),
-               "transfer_function": str(est.tf_), "files": files}
+               "separate_fit_percent_per_record": list(map(float,
+                                                           est.separate_fit_percents_)),
+               "stable": est.stable_, "condition_number": est.condition_number_,
+               "joint_consistent": est.joint_consistent_, "acceptable": not issues,
+               "issues": issues, "transfer_function": str(est.tf_), "files": files}
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
     else:
         print(f"P(s) = {est.tf_}")
         print(f"fit {est.fit_percent_:.2f} % over {len(records)} record(s), "
-              f"residual {est.residual_:.3g}")
+              f"residual {est.residual_:.3g}, condition number {est.condition_number_:.3g}, "
+              f"{'stable' if est.stable_ else 'UNSTABLE'}")
+        if len(records) > 1:
+            print("  per record, joint model: " + ", ".join(
+                f"{v:.2f} %" for v in est.fit_percents_) + "; each alone: " + ", ".join(
+                f"{v:.2f} %" for v in est.separate_fit_percents_))
         for f in files:
             print(f"wrote {f}")
+    if issues:
+        print(f"hydroqft: warning: poor fit: {'; '.join(issues)}"
+              f"{'' if args.allow_poor_fit else ' (exit 3; --allow-poor-fit accepts it)'}",
+              file=sys.stderr)
+        if not args.allow_poor_fit:
+            return EXIT_POOR_FIT
     return 0
 
 
@@ -306,11 +377,20 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     return 0
 
 
+#: a dask scheduler address: [protocol://]host:port (or an in-process address)
+_SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|ws|wss)://)?[A-Za-z0-9._\-]+:[0-9]{1,5}"
+                                r"|(?:tcp|tls|ucx|ws|wss)://\[[0-9A-Fa-f:.]+\]:[0-9]{1,5}"
+                                r"|inproc://\S+")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import sweep_main
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
+        raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
+                            "give e.g. tcp://host:8786 or host:8786")
     result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=args.box,
                         metric=args.metric, plots=args.out is not None)
@@ -344,7 +424,13 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
         print(f"worst {wc.metric} = {wc.value:.6g} after {wc.evaluations} runs at")
         for k, v in wc.parameters.items():
             print(f"  {k} = {v:.6g}")
-        sets = " ".join(f"--set {k}={v:.6g}" for k, v in wc.parameters.items())
+        from .params.actuator import field_by_key
+
+        def with_unit(key: str, value: float) -> str:
+            unit = field_by_key(key).metadata["unit"]
+            return f"{value:.6g}" if unit == "1" else f"{value:.6g}{unit}"
+
+        sets = " ".join(f"--set {k}={with_unit(k, v)}" for k, v in wc.parameters.items())
         print(f"replay: hydroqft simulate {args.scenario} {sets}")
     return 0
 
@@ -478,10 +564,15 @@ def build_parser() -> argparse.ArgumentParser:
                    ".toml file")
     p.add_argument("--out", help="output folder (default runs/NAME)")
     p.add_argument("--set", action="append", metavar="SYMBOL=VALUE",
-                   help="override a parameter, units allowed: --set p_s=1500psi")
+                   help="override a parameter: --set p_s=1500psi; a bare number is SI and "
+                   "is refused for Pa, m^2, m^3, m^3/s (give the unit)")
     p.add_argument("--config", help="TOML file of actuator parameters (your rig)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.add_argument("--max-steps", type=float, metavar="N",
+                   help="budget of each run in RK4 steps (default 2e8, see docs/reliability.md)")
+    p.add_argument("--max-memory", metavar="SIZE",
+                   help="budget of each run's arrays, e.g. 8GiB (default 2GiB)")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("identify", help="fit a transfer function to measured I/O records "
                        "(Golubev's method)")
@@ -493,6 +584,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-order", type=int, required=True)
     p.add_argument("--den-order", type=int, required=True)
     p.add_argument("--out", help="folder for the measured-vs-fitted plot")
+    p.add_argument("--min-fit", type=float, metavar="PERCENT",
+                   help="fit threshold in percent (default "
+                   "hydroqft.ident.golubev.MIN_FIT_PERCENT, 80)")
+    p.add_argument("--allow-poor-fit", action="store_true", help="exit 0 even when the "
+                   "model is unstable, ill-conditioned or below the fit threshold (exit 3)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)
     p = sub.add_parser("equivalent", help="LTI-equivalent plant family (inverse model + "

@@ -23,7 +23,8 @@ from hydroqft.qft.bounds import BoundSet, compute_bounds
 from hydroqft.qft.design import Design, DesignResult, analyze, as_design, design, loop_curve
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["Comparison", "compare", "comparison_rows", "format_table", "write_outputs"]
+__all__ = ["Comparison", "compare", "comparison_rows", "format_table", "verdict",
+           "write_outputs"]
 
 #: most plants drawn in the time-response figure (an evenly spaced subset beyond that)
 MAX_PLANTS_PLOTTED = 60
@@ -188,12 +189,15 @@ def format_table(comparison: Comparison) -> str:
                 lines.append(f"    {tag:<7}" + " ".join(
                     f"{v:>7}" if isinstance(v, str) else f"{v:>7.2f}" for v in dm[tag]))
     loop = (ours.get("optimizer") or {}).get("loop") or {}
-    if not ours["satisfied"] and loop.get("message"):
+    if not verdict(ours) and loop.get("message"):
         lines.append("  " + loop["message"])
     if th is not None:
         lines.append(f"  nominal stable: thesis {th['nominal_stable']}, hydroqft "
-                     f"{ours['nominal_stable']}; all specs met: thesis {th['satisfied']}, "
-                     f"hydroqft {ours['satisfied']}")
+                     f"{ours['nominal_stable']}; all specs met: thesis {verdict(th)}, "
+                     f"hydroqft {verdict(ours)}")
+    else:
+        lines.append(f"  nominal stable: hydroqft {ours['nominal_stable']}; all specs met: "
+                     f"hydroqft {verdict(ours)}")
     return "\n".join(lines)
 
 
@@ -214,6 +218,26 @@ def _step_responses(d: Design, G: TransferFunction, F: TransferFunction | None):
             p2 = own
     t = np.linspace(0.0, 3.0, 601)
     return family_step_responses([tfs[i] for i in idx], G, F, t, disturbance_plants=p2)
+
+
+def verdict(report: dict) -> bool:
+    """Whether a verified design meets its specs: every spec satisfied *and* the nominal
+    loop and every loop of the family stable (a margin computed on an unstable loop
+    means nothing, so "all specs met" is never True for one).
+
+    Parameters
+    ----------
+    report : dict
+        An :func:`~hydroqft.qft.design.analyze` / :func:`~hydroqft.qft.design.design`
+        payload (``satisfied``, ``nominal_stable``, ``family_stable``).
+
+    Returns
+    -------
+    bool
+        The verdict.
+    """
+    return bool(report["satisfied"] and report["nominal_stable"]
+                and report.get("family_stable") is not False)
 
 
 def _figures(comparison: Comparison, tag: str) -> dict:
