@@ -10,7 +10,7 @@ thesis does not give.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -51,7 +51,9 @@ class ActuatorParameters:
     Parameters
     ----------
     **fields : float, SI unit of each field
-        One keyword per field, every one required, each in the SI unit its
+        One keyword per field, every one required except the leakage
+        coefficients ``internal_leakage`` and ``valve_null_leakage`` (default
+        0, the thesis's model), each in the SI unit its
         metadata names (``area_blind`` in m^2, ``supply_pressure`` in Pa,
         ``sampling_rate`` in Hz, ...).  The table of fields with the thesis
         symbol, unit, description and allowed range is
@@ -144,6 +146,17 @@ class ActuatorParameters:
     pressure_noise: float = _param("sigma_p", "Pa", "std. dev. of pressure noise",
                                    lower=0, lower_open=False)
     sampling_rate: float = _param("f_samp", "Hz", "controller sampling rate", lower=0)
+    # --- leakage (beyond the thesis's model; 0, the default, is the thesis's model)
+    internal_leakage: float = field(default=0.0, metadata={
+        "symbol": "C_ip", "unit": "m^3/(Pa*s)", "lower": 0.0, "upper": None,
+        "lower_open": False, "integer": False, "plausible": (0.0, 1e-11),
+        "description": "internal (cross-piston) leakage coefficient: laminar flow "
+                       "C_ip (p_i - p_o) from the blind to the rod chamber"})
+    valve_null_leakage: float = field(default=0.0, metadata={
+        "symbol": "K_p0", "unit": "m^3/(Pa*s)", "lower": 0.0, "upper": None,
+        "lower_open": False, "integer": False, "plausible": (0.0, 4e-12),
+        "description": "servovalve null leakage as a flow-pressure coefficient per control "
+                       "port: laminar land leakage that adds K_p0 to K_p^i and K_p^o of (4.1)"})
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -221,7 +234,8 @@ class ActuatorParameters:
         for key, value in values.items():
             f = field_by_key(key)
             resolved[f.name] = _to_si(f, value)
-        missing = [f.metadata["symbol"] for f in fields(cls) if f.name not in resolved]
+        missing = [f.metadata["symbol"] for f in fields(cls)
+                   if f.name not in resolved and f.default is MISSING]
         if missing:
             raise ParameterError(f"missing parameters: {', '.join(missing)}; give a value for "
                                  "each or start from ActuatorParameters.default()")

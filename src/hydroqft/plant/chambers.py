@@ -1,7 +1,10 @@
 """Cylinder chambers (2.14)-(2.15) and end stops.
 
-    p_i' = beta / V_i(x) (q_i - A_i x'),   V_i(x) = V_i0 + A_i x
-    p_o' = beta / V_o(x) (A_o x' - q_o),   V_o(x) = V_o0 - A_o x
+    p_i' = beta / V_i(x) (q_i - A_i x' - C_ip (p_i - p_o)),   V_i(x) = V_i0 + A_i x
+    p_o' = beta / V_o(x) (A_o x' - q_o + C_ip (p_i - p_o)),   V_o(x) = V_o0 - A_o x
+
+C_ip is the internal (cross-piston) leakage coefficient, laminar; 0 (the default) is the
+thesis's model, and the leakage term is then not evaluated at all.
 
 Cavitation: a chamber at or below p_cav cannot be pulled lower (its pressure
 derivative is cut to zero and the integrator projects it back to p_cav);
@@ -24,6 +27,7 @@ from .layout import (
     P_AI,
     P_AO,
     P_BETA,
+    P_CIP,
     P_DSTOP,
     P_KSTOP,
     P_PCAV,
@@ -36,9 +40,10 @@ from .layout import (
 
 @njit(cache=True, error_model="numpy", inline="always")
 def pressure_derivatives(x: float, v: float, p_i: float, p_o: float, q_i: float, q_o: float, p):
-    """Chamber pressure derivatives (2.14)-(2.15) with cavitation floor.
+    """Chamber pressure derivatives (2.14)-(2.15) with leakage and cavitation floor.
 
-    p_i' = beta/V_i (q_i - A_i v), p_o' = beta/V_o (A_o v - q_o); a volume never
+    p_i' = beta/V_i (q_i - A_i v - q_l), p_o' = beta/V_o (A_o v - q_o + q_l), with the
+    cross-piston leakage q_l = C_ip (p_i - p_o) (absent when C_ip = 0); a volume never
     goes below 1 % of its value at mid-stroke, and a pressure at or below p_cav
     does not fall further.
 
@@ -75,8 +80,13 @@ def pressure_derivatives(x: float, v: float, p_i: float, p_o: float, q_i: float,
     if vo < vo_floor:
         vo = vo_floor
     beta = p[P_BETA]
-    dpi = beta / vi * (q_i - p[P_AI] * v)
-    dpo = beta / vo * (p[P_AO] * v - q_o)
+    if p[P_CIP] != 0.0:
+        q_leak = p[P_CIP] * (p_i - p_o)
+        dpi = beta / vi * (q_i - p[P_AI] * v - q_leak)
+        dpo = beta / vo * (p[P_AO] * v - q_o + q_leak)
+    else:
+        dpi = beta / vi * (q_i - p[P_AI] * v)
+        dpo = beta / vo * (p[P_AO] * v - q_o)
     pcav = p[P_PCAV]
     if p_i <= pcav and dpi < 0.0:
         dpi = 0.0

@@ -81,7 +81,9 @@ P_CONTACT = 38
 P_SUPPLY = 39
 P_FRICTION = 40    # 1: Tustin friction with sticking; 0: viscous only
 P_SQRT2RHO = 41    # sqrt(2 / rho), precomputed
-N_PARAMS = 42
+P_CIP = 42         # internal (cross-piston) leakage coefficient C_ip, m^3/(Pa s)
+P_KP0 = 43         # servovalve null leakage coefficient per port K_p0, m^3/(Pa s)
+N_PARAMS = 44
 
 
 def third_order_loop_gain(tau: float, omega_v: float, xi_v: float) -> float:
@@ -190,4 +192,6 @@ def pack_parameters(params: ActuatorParameters, *, valve_order: int = VALVE_FIRS
     p[P_SUPPLY] = supply
     p[P_FRICTION] = 1.0 if friction else 0.0
     p[P_SQRT2RHO] = (2.0 / params.density) ** 0.5
+    p[P_CIP] = params.internal_leakage
+    p[P_KP0] = params.valve_null_leakage
     return p

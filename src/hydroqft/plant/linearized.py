@@ -23,6 +23,18 @@ Where the printed thesis and the derivation differ, we follow the derivation
   ``m_a``.  With ``m_e = 0`` (the default here, and (4.16)) they agree.
 * Table 4.1 prints the units of K_s and K_p swapped: K_s is in m^2/s and K_p in
   m^3/(Pa s) (see ``params/data/table_4_1.toml``).
+
+Leakage (beyond the thesis; both 0 by default, which gives the thesis's formulas exactly):
+
+* the servovalve null leakage K_p0 adds to both pressure gains, K_p^i + K_p0 and
+  K_p^o + K_p0 (:func:`valve_gains`);
+* the cross-piston leakage C_ip (coefficient ``C_ip``) couples the chambers,
+  ``(a_i + C_ip) P_i - C_ip P_o = K_s^i X_sp - A_i s X`` and
+  ``(a_o + C_ip) P_o - C_ip P_i = A_o s X - K_s^o X_sp`` with ``a = K_p + Cs``, so every
+  ``a_i a_o`` becomes ``D = a_i a_o + C_ip (a_i + a_o)``, the flow term gains
+  ``C_ip (A_i - A_o)(K_s^i - K_s^o)`` and the hydraulic term ``A_i^2 a_o + A_o^2 a_i`` gains
+  ``C_ip (A_i - A_o)^2``.  With C_ip > 0 the common-gain forms (4.12), (4.16) no longer
+  cancel a factor ``K_p + Cs`` and are one order higher.
 """
 
 from __future__ import annotations
@@ -82,7 +94,8 @@ def valve_gains(params: ActuatorParameters, x_sp: float, p_i: float, p_o: float,
     Returns
     -------
     dict of str to float
-        ``{"K_s_i", "K_s_o"}`` in m^2/s and ``{"K_p_i", "K_p_o"}`` in m^3/(Pa s).
+        ``{"K_s_i", "K_s_o"}`` in m^2/s and ``{"K_p_i", "K_p_o"}`` in m^3/(Pa s); the
+        pressure gains include the valve's null leakage K_p0.
 
     Raises
     ------
@@ -102,12 +115,16 @@ def valve_gains(params: ActuatorParameters, x_sp: float, p_i: float, p_o: float,
     if not (dp_i > 0.0 and dp_o > 0.0):
         raise HydroqftError(f"valve gains undefined at p_i = {p_i:.6g} Pa, p_o = {p_o:.6g} Pa "
                             f"({side})")
-    return {
+    gains = {
         "K_s_i": cw * math.sqrt(2.0 / rho * dp_i),
         "K_s_o": cw * math.sqrt(2.0 / rho * dp_o),
         "K_p_i": sign * cw * x_sp / math.sqrt(2.0 * rho * dp_i),
         "K_p_o": sign * cw * x_sp / math.sqrt(2.0 * rho * dp_o),
     }
+    if params.valve_null_leakage != 0.0:
+        gains["K_p_i"] += params.valve_null_leakage
+        gains["K_p_o"] += params.valve_null_leakage
+    return gains
 
 
 # ------------------------------------------------------------------- operating point
@@ -267,7 +284,7 @@ def coefficients(params: ActuatorParameters, op: OperatingPoint | None = None
         ``K_s``, ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o``
         (m^3/(Pa s)), ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e``
         (kg), ``d``, ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp``
-        (m/V), ``tau`` (s).
+        (m/V), ``tau`` (s), ``C_ip`` (m^3/(Pa s)).
     """
     if op is None:
         op = operating_point(params, 0.0)
@@ -278,13 +295,14 @@ def coefficients(params: ActuatorParameters, op: OperatingPoint | None = None
         "d_e": params.environment_damping, "m_e": params.environment_mass,
         "k_s": params.sensor_stiffness, "d_s": params.sensor_damping,
         "k_sp": params.spool_gain, "tau": params.valve_time_constant,
+        "C_ip": params.internal_leakage,
     }
 
 
 # ---------------------------------------------------------------- coefficient handling
 _DEFAULTS = {"m_e": 0.0, "d_e": 0.0, "d_s": 0.0}
 _KNOWN = {"K_s", "K_p", "K_s_i", "K_s_o", "K_p_i", "K_p_o", "C", "A_i", "A_o", "m_a", "d",
-          "k_e", "d_e", "m_e", "k_s", "d_s", "k_sp", "tau"}
+          "k_e", "d_e", "m_e", "k_s", "d_s", "k_sp", "tau", "C_ip"}
 
 
 def _resolve(needed: tuple[str, ...], params: ActuatorParameters | None,
@@ -320,7 +338,23 @@ def _resolve(needed: tuple[str, ...], params: ActuatorParameters | None,
         if not math.isfinite(v):
             raise HydroqftError(f"coefficient {k} = {v} is not finite")
         out[k] = v
+    c_ip = float(values.get("C_ip", 0.0))
+    if not (math.isfinite(c_ip) and c_ip >= 0.0):
+        raise HydroqftError(f"coefficient C_ip = {c_ip} must be finite and >= 0")
+    out["C_ip"] = c_ip   # optional everywhere: 0 is the thesis's leak-free model
     return out
+
+
+def _leaky(c: dict[str, float], a_i: np.ndarray, a_o: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D, flow, hyd/s) of the chamber equations with cross-piston leakage C_ip > 0."""
+    cl = c["C_ip"]
+    d = _add(_mul(a_i, a_o), cl * _add(a_i, a_o))
+    flow = _add(_add(c["K_s_i"] * c["A_i"] * a_o, c["K_s_o"] * c["A_o"] * a_i),
+                _p(cl * (c["A_i"] - c["A_o"]) * (c["K_s_i"] - c["K_s_o"])))
+    hyd = _add(_add(c["A_i"] ** 2 * a_o, c["A_o"] ** 2 * a_i),
+               _p(cl * (c["A_i"] - c["A_o"]) ** 2))
+    return d, flow, hyd
 
 
 def _p(*coeffs: float) -> np.ndarray:
@@ -343,6 +377,10 @@ def _full_parts(c: dict[str, float]):
     a_i = _p(c["C"], c["K_p_i"])
     a_o = _p(c["C"], c["K_p_o"])
     pi_ = _add(_add(_mul(psi, phi), _mul(zeta, phi)), _mul(psi, zeta))
+    if c["C_ip"] != 0.0:
+        d, _, hyd_s = _leaky(c, a_i, a_o)
+        delta = _add(_mul(d, pi_), _mul(_mul(_p(1.0, 0.0), hyd_s), _add(phi, zeta)))
+        return phi, a_i, a_o, delta
     hyd = _mul(_p(1.0, 0.0), _add(c["A_i"] ** 2 * a_o, c["A_o"] ** 2 * a_i))
     delta = _add(_mul(_mul(a_i, a_o), pi_), _mul(hyd, _add(phi, zeta)))
     return phi, a_i, a_o, delta
@@ -366,7 +404,7 @@ def force_tf_full(params: ActuatorParameters | None = None, op: OperatingPoint |
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -381,7 +419,10 @@ def force_tf_full(params: ActuatorParameters | None = None, op: OperatingPoint |
     """
     c = _resolve(_FULL, params, op, coeffs, defaults=_DEFAULTS)
     phi, a_i, a_o, delta = _full_parts(c)
-    flow = _add(c["K_s_i"] * c["A_i"] * a_o, c["K_s_o"] * c["A_o"] * a_i)
+    if c["C_ip"] != 0.0:
+        flow = _leaky(c, a_i, a_o)[1]
+    else:
+        flow = _add(c["K_s_i"] * c["A_i"] * a_o, c["K_s_o"] * c["A_o"] * a_i)
     return TransferFunction(c["k_s"] * _mul(phi, flow), delta)
 
 
@@ -403,7 +444,7 @@ def force_tf_full_disturbance(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -418,7 +459,8 @@ def force_tf_full_disturbance(params: ActuatorParameters | None = None,
     """
     c = _resolve(_FULL, params, op, coeffs, defaults=_DEFAULTS)
     phi, a_i, a_o, delta = _full_parts(c)
-    return TransferFunction(c["k_s"] * _mul(phi, _mul(a_i, a_o)), delta)
+    d = _leaky(c, a_i, a_o)[0] if c["C_ip"] != 0.0 else _mul(a_i, a_o)
+    return TransferFunction(c["k_s"] * _mul(phi, d), delta)
 
 
 # -------------------------------------------------------------- (4.12)-(4.13)
@@ -431,8 +473,19 @@ def _simplified_den(c: dict[str, float]):
     zeta = _p(c["d_s"], c["k_s"])
     a = _p(c["C"], c["K_p"])
     pi_ = _add(_add(_mul(psi, phi), _mul(zeta, phi)), _mul(psi, zeta))
+    if c["C_ip"] != 0.0:
+        d, hyd_s = _common_leaky(c, a)
+        return phi, d, _add(_mul(d, pi_), _mul(_mul(_p(1.0, 0.0), hyd_s), _add(phi, zeta)))
     hyd = _p(c["A_i"] ** 2 + c["A_o"] ** 2, 0.0)
     return phi, a, _add(_mul(a, pi_), _mul(hyd, _add(phi, zeta)))
+
+
+def _common_leaky(c: dict[str, float], a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(D, hyd/s) with common gains and C_ip > 0; the flow term is K_s (A_i + A_o) a."""
+    cl = c["C_ip"]
+    d = _mul(a, _add(a, _p(2.0 * cl)))
+    hyd = _add((c["A_i"] ** 2 + c["A_o"] ** 2) * a, _p(cl * (c["A_i"] - c["A_o"]) ** 2))
+    return d, hyd
 
 
 def force_tf_simplified(params: ActuatorParameters | None = None,
@@ -452,7 +505,7 @@ def force_tf_simplified(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -467,7 +520,10 @@ def force_tf_simplified(params: ActuatorParameters | None = None,
     """
     c = _resolve(_SIMPLE, params, op, coeffs, defaults=_DEFAULTS)
     phi, _, den = _simplified_den(c)
-    return TransferFunction(c["k_s"] * c["K_s"] * (c["A_i"] + c["A_o"]) * phi, den)
+    num = c["k_s"] * c["K_s"] * (c["A_i"] + c["A_o"]) * phi
+    if c["C_ip"] != 0.0:
+        num = _mul(num, _p(c["C"], c["K_p"]))
+    return TransferFunction(num, den)
 
 
 def force_tf_simplified_disturbance(params: ActuatorParameters | None = None,
@@ -488,7 +544,7 @@ def force_tf_simplified_disturbance(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -502,7 +558,7 @@ def force_tf_simplified_disturbance(params: ActuatorParameters | None = None,
         ``params``.
     """
     c = _resolve(_SIMPLE, params, op, coeffs, defaults=_DEFAULTS)
-    phi, a, den = _simplified_den(c)
+    phi, a, den = _simplified_den(c)   # a is D when C_ip > 0
     return TransferFunction(c["k_s"] * _mul(phi, a), den)
 
 
@@ -516,7 +572,7 @@ def _rigid_parts(c: dict[str, float]):
     mech = _p(c["m_a"] + c["m_e"], c["d"] + c["d_e"], c["k_e"])
     a_i = _p(c["C"], c["K_p_i"])
     a_o = _p(c["C"], c["K_p_o"])
-    same = c["K_p_i"] == c["K_p_o"]
+    same = c["K_p_i"] == c["K_p_o"] and c["C_ip"] == 0.0
     return phi, mech, a_i, a_o, same
 
 
@@ -544,7 +600,7 @@ def force_tf_rigid(params: ActuatorParameters | None = None, op: OperatingPoint 
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -563,6 +619,10 @@ def force_tf_rigid(params: ActuatorParameters | None = None, op: OperatingPoint 
         num = (c["K_s_i"] * c["A_i"] + c["K_s_o"] * c["A_o"]) * phi
         den = _add(_mul(a_i, mech), _p(c["A_i"] ** 2 + c["A_o"] ** 2, 0.0))
         return TransferFunction(num, den)
+    if c["C_ip"] != 0.0:
+        d, flow, hyd_s = _leaky(c, a_i, a_o)
+        return TransferFunction(_mul(phi, flow),
+                                _add(_mul(d, mech), _mul(_p(1.0, 0.0), hyd_s)))
     flow = _add(c["K_s_i"] * c["A_i"] * a_o, c["K_s_o"] * c["A_o"] * a_i)
     hyd = _mul(_p(1.0, 0.0), _add(c["A_i"] ** 2 * a_o, c["A_o"] ** 2 * a_i))
     return TransferFunction(_mul(phi, flow), _add(_mul(_mul(a_i, a_o), mech), hyd))
@@ -586,7 +646,7 @@ def force_tf_rigid_disturbance(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -604,6 +664,9 @@ def force_tf_rigid_disturbance(params: ActuatorParameters | None = None,
     if same:
         den = _add(_mul(a_i, mech), _p(c["A_i"] ** 2 + c["A_o"] ** 2, 0.0))
         return TransferFunction(_mul(phi, a_i), den)
+    if c["C_ip"] != 0.0:
+        d, _, hyd_s = _leaky(c, a_i, a_o)
+        return TransferFunction(_mul(phi, d), _add(_mul(d, mech), _mul(_p(1.0, 0.0), hyd_s)))
     hyd = _mul(_p(1.0, 0.0), _add(c["A_i"] ** 2 * a_o, c["A_o"] ** 2 * a_i))
     return TransferFunction(_mul(phi, _mul(a_i, a_o)), _add(_mul(_mul(a_i, a_o), mech), hyd))
 
@@ -613,6 +676,9 @@ _SPRING = ("K_s", "K_p", "C", "A_i", "A_o", "m_a", "d", "k_e")
 
 
 def _spring_den(c: dict[str, float]) -> np.ndarray:
+    if c["C_ip"] != 0.0:
+        d, hyd_s = _common_leaky(c, _p(c["C"], c["K_p"]))
+        return _add(_mul(d, _p(c["m_a"], c["d"], c["k_e"])), _mul(_p(1.0, 0.0), hyd_s))
     return _add(_mul(_p(c["C"], c["K_p"]), _p(c["m_a"], c["d"], c["k_e"])),
                 _p(c["A_i"] ** 2 + c["A_o"] ** 2, 0.0))
 
@@ -634,7 +700,7 @@ def force_tf_spring(params: ActuatorParameters | None = None, op: OperatingPoint
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -648,6 +714,9 @@ def force_tf_spring(params: ActuatorParameters | None = None, op: OperatingPoint
         ``params``.
     """
     c = _resolve(_SPRING, params, op, coeffs)
+    if c["C_ip"] != 0.0:
+        num = c["K_s"] * c["k_e"] * (c["A_i"] + c["A_o"]) * _p(c["C"], c["K_p"])
+        return TransferFunction(num, _spring_den(c))
     return TransferFunction([c["K_s"] * c["k_e"] * (c["A_i"] + c["A_o"])], _spring_den(c))
 
 
@@ -669,7 +738,7 @@ def force_tf_spring_disturbance(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -683,7 +752,10 @@ def force_tf_spring_disturbance(params: ActuatorParameters | None = None,
         ``params``.
     """
     c = _resolve(_SPRING, params, op, coeffs)
-    return TransferFunction(c["k_e"] * _p(c["C"], c["K_p"]), _spring_den(c))
+    a = _p(c["C"], c["K_p"])
+    if c["C_ip"] != 0.0:
+        a = _common_leaky(c, a)[0]
+    return TransferFunction(c["k_e"] * a, _spring_den(c))
 
 
 def force_plant(params: ActuatorParameters | None = None, op: OperatingPoint | None = None,
@@ -703,7 +775,7 @@ def force_plant(params: ActuatorParameters | None = None, op: OperatingPoint | N
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------
@@ -718,7 +790,7 @@ def force_plant(params: ActuatorParameters | None = None, op: OperatingPoint | N
     """
     c = _resolve(_SPRING + ("k_sp", "tau"), params, op, coeffs)
     valve = TransferFunction([c["k_sp"]], [c["tau"], 1.0])
-    rest = {k: c[k] for k in _SPRING}
+    rest = {k: c[k] for k in _SPRING + ("C_ip",)}
     return valve * force_tf_spring(**rest)
 
 
@@ -740,7 +812,7 @@ def force_disturbance_plant(params: ActuatorParameters | None = None,
         ``K_s_i``, ``K_s_o`` (m^2/s), ``K_p``, ``K_p_i``, ``K_p_o`` (m^3/(Pa s)),
         ``C`` (m^3/Pa), ``A_i``, ``A_o`` (m^2), ``m_a``, ``m_e`` (kg), ``d``,
         ``d_e``, ``d_s`` (N s/m), ``k_e``, ``k_s`` (N/m), ``k_sp`` (m/V),
-        ``tau`` (s).
+        ``tau`` (s), ``C_ip`` (m^3/(Pa s), optional, default 0).
 
     Returns
     -------

@@ -2,7 +2,8 @@
 
     m_a x'' = p_i A_i - p_o A_o + m_a g - f - f_ext + f_stop - d x' - f_dry(x')   (2.1), (2.5)
 
-with the servovalve, chambers, supply and contact of the sibling modules.
+with the servovalve (and its null leakage), chambers (and the cross-piston leakage), supply
+and contact of the sibling modules.
 :func:`derivatives` is the single right-hand side used by every integrator
 (the compiled fixed-step one and the scipy reference), so they integrate
 exactly the same equations.
@@ -24,6 +25,7 @@ from .layout import (
     P_FRICTION,
     P_FS,
     P_G,
+    P_KP0,
     P_MA,
     P_PS,
     P_SUPPLY,
@@ -38,7 +40,7 @@ from .layout import (
     V,
     X,
 )
-from .servovalve import port_flows, spool_derivatives
+from .servovalve import null_leakage_flows, port_flows, spool_derivatives
 from .supply import interp_table, pump_line_derivative
 
 
@@ -114,6 +116,11 @@ def derivatives(t: float, y, u: float, stuck: bool, p, sup_t, sup_v, ext_t, ext_
 
     spool_derivatives(y, u, p, dy)
     q_i, q_o, q_sup = port_flows(y[XSP], p_i, p_o, p_s, p)
+    if p[P_KP0] != 0.0:
+        l_i, l_o, l_sup = null_leakage_flows(p_i, p_o, p_s, p)
+        q_i += l_i
+        q_o += l_o
+        q_sup += l_sup
     dpi, dpo = pressure_derivatives(x, v, p_i, p_o, q_i, q_o, p)
     dy[PI] = dpi
     dy[PO] = dpo

@@ -18,6 +18,15 @@ retraction x_sp < 0::
 
 with A = w * max(|x_sp| - x_ovl, 0): the dead-band is a spool overlap x_ovl =
 k_sp * deadband, so no port opens while |x_sp| < x_ovl.
+
+Null leakage (:func:`null_leakage_flows`): each control port also leaks through its two
+lands, laminar, to supply and tank, with the flow-pressure coefficient K_p0 per port::
+
+    q_i += K_p0 ((p_s + p_e)/2 - p_i),   q_o += K_p0 (p_o - (p_s + p_e)/2)
+
+so K_p0 adds to the pressure gains K_p^i, K_p^o of (4.1).  It is independent of the
+spool position (the leakage of a real valve is largest at null, where it matters; with the
+port open the orifice flow dominates).  K_p0 = 0, the default, is the thesis's valve.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from numba import njit
 from .layout import (
     P_CD,
     P_DPTR,
+    P_KP0,
     P_KSP,
     P_KV,
     P_PE,
@@ -105,6 +115,35 @@ def port_flows(x_sp: float, p_i: float, p_o: float, p_s: float, p):
     q_i = -orifice_flow(k, p_i - pe, dp_tr)
     q_o = -orifice_flow(k, p_s - p_o, dp_tr)
     return q_i, q_o, -q_o
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def null_leakage_flows(p_i: float, p_o: float, p_s: float, p):
+    """Laminar land leakage of the servovalve, to add to :func:`port_flows`.
+
+    Parameters
+    ----------
+    p_i : float, Pa
+        Blind-side (input) chamber pressure.
+    p_o : float, Pa
+        Rod-side (output) chamber pressure.
+    p_s : float, Pa
+        Supply pressure at the valve.
+    p : ndarray, shape (N_PARAMS,)
+        Packed parameters (:func:`hydroqft.plant.layout.pack_parameters`).
+
+    Returns
+    -------
+    q_i : float, m^3/s
+        Leakage flow into the blind chamber, K_p0 ((p_s + p_e)/2 - p_i).
+    q_o : float, m^3/s
+        Leakage flow out of the rod chamber, K_p0 (p_o - (p_s + p_e)/2).
+    q_supply : float, m^3/s
+        Leakage drawn from the supply, K_p0/2 ((p_s - p_i) + (p_s - p_o)).
+    """
+    g = p[P_KP0]
+    mid = 0.5 * (p_s + p[P_PE])
+    return g * (mid - p_i), g * (p_o - mid), 0.5 * g * ((p_s - p_i) + (p_s - p_o))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -16,7 +16,8 @@ and never a guess:
 * stability, for modes that appear only in some states: |lambda| h <=
   :data:`STABILITY_LIMIT` (RK4's real-axis limit is 2.78), with lambda the
   laminar-orifice pressure mode for the spool opening the period can reach
-  (bounded as if the pressure drop were zero) and the end-stop mode when
+  (bounded as if the pressure drop were zero, plus the leakage conductances
+  K_p0 + 2 C_ip) and the end-stop mode when
   the piston is at, or can reach, a stop within the period.
 
 ``tests/test_integrator.py`` validates this choice against scipy's Radau at
@@ -46,6 +47,7 @@ from ..plant.layout import (
     P_AO,
     P_BETA,
     P_CD,
+    P_CIP,
     P_CONTACT,
     P_DPTR,
     P_DS,
@@ -54,6 +56,7 @@ from ..plant.layout import (
     P_FRICTION,
     P_FS,
     P_KE,
+    P_KP0,
     P_KS,
     P_KSP,
     P_KSTOP,
@@ -134,6 +137,8 @@ def local_substeps(y, u, p, period, accuracy, stability):
     # laminar orifice mode: spool opening reachable within the period (first-order bound)
     x_reach = 1.25 * max(abs(y[XSP]), p[P_KSP] * abs(u))  # 25 % for third-order overshoot
     g = p[P_CD] * p[P_W] * x_reach * p[P_SQRT2RHO] / math.sqrt(p[P_DPTR])
+    if p[P_KP0] != 0.0 or p[P_CIP] != 0.0:
+        g += p[P_KP0] + 2.0 * p[P_CIP]   # laminar leakage conductances
     lam = beta / min(vi, vo) * g
     # end stops reachable within the period
     reach = abs(y[V]) * period
