@@ -1,5 +1,7 @@
 """System identification: Golubev's method (Sec. 4.2.1) and rig characterization (Sec. 2.2)."""
 
+from hydroqft.ident.calibrate import CalibrationResult, calibrate
+from hydroqft.ident.calibration_logs import CalibrationRecord, read_log
 from hydroqft.ident.characterization import (
     SteadyRuns,
     TustinFit,
@@ -9,5 +11,6 @@ from hydroqft.ident.characterization import (
 )
 from hydroqft.ident.golubev import MIN_SAMPLES_PER_PARAMETER, GolubevEstimator
 
-__all__ = ["MIN_SAMPLES_PER_PARAMETER", "GolubevEstimator", "SteadyRuns", "TustinFit",
-           "fit_orifice", "fit_tustin", "friction_force"]
+__all__ = ["MIN_SAMPLES_PER_PARAMETER", "CalibrationRecord", "CalibrationResult",
+           "GolubevEstimator", "SteadyRuns", "TustinFit", "calibrate", "fit_orifice",
+           "fit_tustin", "friction_force", "read_log"]

@@ -414,7 +414,7 @@ def initial_stick(y, p, sup_t, sup_v, ext_t, ext_v):
         p[P_FC] + p[P_FS]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, accuracy,
              control_mode,
              u_open, seg_t, seg_x, seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell, bumpless,

@@ -1,0 +1,55 @@
+"""Figure of a calibration: measured vs fitted outputs and residuals, per record.
+
+Draws :class:`hydroqft.ident.calibrate.CalibrationResult` (read by attribute; nothing
+is computed here beyond the difference that is plotted).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from matplotlib.figure import Figure
+
+__all__ = ["plot_calibration"]
+
+_LABELS = {"u": ("u", "V", 1.0), "x": ("x", "mm", 1e3), "f": ("f", "N", 1.0),
+           "p_i": ("p_i", "MPa", 1e-6), "p_o": ("p_o", "MPa", 1e-6)}
+
+
+def plot_calibration(result: Any, *, max_records: int = 8,
+                     figure: Figure | None = None) -> Figure:
+    """Measured against fitted outputs (left) and residuals (right), one row per record
+    and channel.
+
+    Parameters
+    ----------
+    result : CalibrationResult
+        The calibration (its ``records``: name, t in s, measured and fitted channels in SI,
+        fit %).
+    max_records : int, optional
+        Records drawn at most (default 8).
+    figure : matplotlib.figure.Figure, optional
+        Figure to draw into (default: a new one).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    rows = [(rec, c) for rec in result.records[:max_records] for c in rec.measured
+            if c in rec.fitted]
+    fig = figure if figure is not None else Figure(figsize=(10, 2.2 * max(len(rows), 1)))
+    axes = fig.subplots(max(len(rows), 1), 2, squeeze=False)
+    for (ax, axr), (rec, c) in zip(axes, rows, strict=False):
+        label, unit, k = _LABELS[c]
+        ax.plot(rec.t, rec.measured[c] * k, color="k", lw=1.0, label="measured")
+        ax.plot(rec.t, rec.fitted[c] * k, color="tab:red", lw=1.0, ls="--", label="model")
+        ax.set_ylabel(f"{label} [{unit}]")
+        ax.set_title(f"{rec.name}: fit {rec.fit_percent[c]:.1f} %", fontsize=8)
+        ax.legend(fontsize=7, frameon=False)
+        axr.plot(rec.t, (rec.measured[c] - rec.fitted[c]) * k, color="tab:blue", lw=0.8)
+        axr.axhline(0.0, color="0.6", lw=0.6)
+        axr.set_ylabel(f"residual [{unit}]")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig
