@@ -8,6 +8,8 @@
                       [--config RIG.toml] [--json] [--no-plot]
     hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
                       --num-order M --den-order N [--out DIR] [--json]
+    hydroqft calibrate LOG.csv... --fit SYMBOLS [--config RIG.toml] [--out DIR]
+                       [--starts N] [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -207,6 +209,36 @@ def _read_records(paths: Sequence[str], time_col: str | None, in_col: str, out_c
                     from None
             records.append((f"{Path(path).name}:{key}", t, u, y))
     return records
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .ident.calibrate import calibrate
+    from .ident.calibration_logs import read_log
+    from .params.actuator import ActuatorParameters
+
+    params = ActuatorParameters.from_toml(args.config) if args.config else None
+    symbols = [s.strip() for s in args.fit.split(",") if s.strip()]
+    if args.starts < 1:
+        raise HydroqftError(f"--starts {args.starts} must be >= 1")
+    res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
+                    starts=args.starts, seed=args.seed)
+    files = res.write(args.out, sources=[Path(p).name for p in args.logs],
+                      plot=not args.no_plot) if args.out else []
+    if args.json:
+        print(json.dumps(_clean({**res.to_json(), "files": files}), indent=2))
+        return 0
+    for s in res.symbols:
+        iv = res.intervals[s]
+        span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None else "not identifiable")
+        print(f"{s:>10} = {res.estimates[s]:<12.6g} 95 % {span}")
+    print(f"rank {res.rank} of {len(res.symbols)}, condition number "
+          f"{res.condition_number:.3g}; fit " + ", ".join(
+              f"{k} {v:.1f} %" for k, v in res.fit_percent.items()))
+    for note in res.notes:
+        print(f"note: {note}")
+    for f in files:
+        print(f"wrote {f}")
+    return 0
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -469,6 +501,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for the measured-vs-fitted plot")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)
+    p = sub.add_parser("calibrate", help="fit parameters of the nonlinear rig to logged "
+                       "experiments (docs/calibration.md)")
+    p.add_argument("logs", nargs="+", metavar="LOG.csv", help="log file(s): a TOML '#' header "
+                   "naming the experiment, columns 'name [unit]'")
+    p.add_argument("--fit", required=True, help="parameters to fit, comma-separated thesis "
+                   "symbols: --fit k_e,tau,d")
+    p.add_argument("--config", help="TOML file of actuator parameters: the rig and start")
+    p.add_argument("--out", help="folder for rig.toml, box.toml, calibration.json/.png")
+    p.add_argument("--starts", type=int, default=1, help="starting points (start values + "
+                   "Sobol' points), default 1")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points")
+    p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("equivalent", help="LTI-equivalent plant family (inverse model + "
                        "Golubev)")
     p.add_argument("family", choices=["force", "position", "force-disturbance",

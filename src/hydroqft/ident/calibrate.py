@@ -30,9 +30,10 @@ jumps of a stick-slip rig's output error).
   the optimum: the 95 % region is Delta J <= t^2 kappa s^2 + rho, i.e. covariance
   (kappa s^2 + rho / t^2) (J^T J)^+, with s^2 = J_min / (N - p), kappa the AR(1)
   inflation for serially correlated residuals (model error is low-frequency, so the N
-  residuals carry fewer independent errors) and rho the roughness of J (its largest jump
-  under perturbations of 1e-3 in z: stick/slip decisions make J jump, and an optimum is
-  not resolved below its jumps); 95 % intervals with
+  residuals carry fewer independent errors) and rho the roughness of J (its largest
+  departure from the Gauss-Newton model ||r + J dz||^2 within the derivative step:
+  stick/slip decisions make J jump, and an optimum is not resolved below its jumps);
+  95 % intervals with
   Student's t, mapped back through the scaling (asymmetric for log-scaled parameters).
   A parameter is *not identifiable* when it lies along a singular direction of J
   (singular value below 1e-6 of the largest) or its standard error in z exceeds
@@ -349,8 +350,8 @@ class CalibrationResult:
     variance_inflation : float, -
         Factor on the covariance for serially correlated residuals (AR(1), >= 1).
     roughness : float, -
-        Largest jump of the output error under perturbations of 1e-3 in the scaled
-        parameters; added to the 95 % threshold of Delta J.
+        Largest departure of the output error from its Gauss-Newton model within the
+        derivative step (scaled parameters); added to the 95 % threshold of Delta J.
     notes : tuple of str
         Warnings about the fit (rank deficiency, estimates at a bound).
     """
@@ -637,18 +638,21 @@ def _jacobian(problem: _Problem, z: np.ndarray, r0: np.ndarray, step: float) -> 
     return jac
 
 
-def _roughness(problem: _Problem, z: np.ndarray, cost: float, seed: int) -> float:
-    """Largest change of the output error under perturbations of 1e-3 in z, >= 0.
+def _roughness(problem: _Problem, z: np.ndarray, r0: np.ndarray, jac: np.ndarray,
+               seed: int) -> float:
+    """Largest departure of the output error from its Gauss-Newton model, >= 0.
 
-    A smooth cost changes by ~1e-6 of its curvature there; what is left are the jumps
-    of stick/slip decisions, below which the optimum is not resolved.
+    At ``2 p + 2`` seeded random points within +-DIFF_STEP/2 of ``z`` (in the box), the
+    cost is compared with ``||r0 + J dz||^2``; what the smooth model does not explain are
+    the jumps of stick/slip decisions, below which the optimum is not resolved.
     """
     rng = np.random.default_rng(seed)
     hi = 0.0
-    for _ in range(max(4, z.size)):
-        zp = np.clip(z + 1e-3 * rng.choice((-1.0, 1.0), z.size), 0.0, 1.0)
+    for _ in range(2 * z.size + 2):
+        zp = np.clip(z + DIFF_STEP * (rng.random(z.size) - 0.5), 0.0, 1.0)
         r = problem.residuals(zp)
-        hi = max(hi, abs(float(r @ r) - cost))
+        model = r0 + jac @ (zp - z)
+        hi = max(hi, abs(float(r @ r) - float(model @ model)))
     return hi
 
 
@@ -818,7 +822,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     inv = np.zeros_like(sv)
     inv[:rank] = 1.0 / sv[:rank] ** 2
     kappa = _correlation_inflation(problem, r0)
-    roughness = _roughness(problem, z, cost, seed)
+    roughness = _roughness(problem, z, r0, jac, seed)
     unit_cov = (vt.T * inv) @ vt
     tq = float(student_t.ppf(0.975, dof))
     # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
