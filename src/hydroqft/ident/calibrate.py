@@ -31,7 +31,7 @@ jumps of a stick-slip rig's output error).
   (kappa s^2 + rho / t^2) (J^T J)^+, with s^2 = J_min / (N - p), kappa the AR(1)
   inflation for serially correlated residuals (model error is low-frequency, so the N
   residuals carry fewer independent errors) and rho the roughness of J (its largest
-  departure from the Gauss-Newton model ||r + J dz||^2 within the derivative step:
+  departure from the Gauss-Newton model ``||r + J dz||^2`` within the derivative step:
   stick/slip decisions make J jump, and an optimum is not resolved below its jumps);
   95 % intervals with
   Student's t, mapped back through the scaling (asymmetric for log-scaled parameters).
