@@ -205,6 +205,14 @@ def test_cli_calibrate_end_to_end(tmp_path, capsys):
     assert rig.valve_time_constant == data["parameters"]["tau"]["estimate"]
     assert load_box(out / "box.toml").symbols == ("tau",)
     assert "calibrated" in (out / "rig.toml").read_text()
+    # the box drives a robustness sweep of a thesis scenario as it is
+    capsys.readouterr()
+    rc = main(["sweep", "fig4.20", "--box", str(out / "box.toml"), "--samples", "2",
+               "--out", str(tmp_path / "sweep"), "--json"])
+    assert rc == 0
+    sweep = json.loads(capsys.readouterr().out)
+    assert sweep["samples"] == 2
+    assert lo <= sweep["worst"]["parameters"]["tau"] <= hi
 
 
 def test_cli_bad_log_exit_2(tmp_path, capsys):

@@ -196,3 +196,20 @@ def test_zero_leakage_is_the_thesis_model():
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["p_i"], b["p_i"])
     leaky = lin.force_plant(P.with_overrides(C_ip=1e-12), op)
     assert leaky.den.shape == (6,)  # with C_ip it does not
+
+
+def test_compiled_loop_matches_radau_reference_with_leakage(leaky):
+    """The compiled fixed-step rig against scipy's Radau on the same equations, with both
+    leakages, the valve opening and closing (friction off: no events)."""
+    from hydroqft.sim.reference import simulate_reference
+
+    P = leaky.with_overrides(k_e=1e6, C_ip=5e-12, K_p0=3e-12)
+    t = np.array([0.0, 0.1, 0.1001, 0.3])
+    setup = RigSetup(P, 0.3, control="open_loop", friction=False,
+                     voltage=Profile(t, np.array([0.3, 0.3, 0.0, 0.0])))
+    a = simulate(setup)
+    b = simulate_reference(setup)
+    assert np.max(np.abs(a["x"] - b["x"])) < 1e-6      # 1 um, 1/25 of an encoder step
+    assert np.max(np.abs(a["p_i"] - b["p_i"])) < 5e3   # one pressure ADC step (5 kPa)
+    assert np.max(np.abs(a["p_o"] - b["p_o"])) < 5e3
+    assert abs(b["p_i"][-1] - b["p_i"][20]) > 1e4      # the leakage moved the pressures
