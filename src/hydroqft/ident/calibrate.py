@@ -45,6 +45,7 @@ Not yet: bootstrap intervals over records, profile likelihoods (see docs/calibra
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -74,7 +75,13 @@ RANK_TOL = 1e-6
 #: (central differences)
 DIFF_STEP = 0.05
 
-_BOX_CACHE: dict[str, Any] = {}
+
+
+@functools.cache
+def _table_4_2() -> Any:
+    from ..params.uncertainty import load_box
+
+    return load_box("table_4_2")
 
 
 # ----------------------------------------------------------------------- parameter space
@@ -111,11 +118,7 @@ def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, fl
     if rng is None and "plausible_lower" in meta:
         rng = (meta["plausible_lower"], meta["plausible_upper"])
     if rng is None:
-        if "box" not in _BOX_CACHE:
-            from ..params.uncertainty import load_box
-
-            _BOX_CACHE["box"] = load_box("table_4_2")
-        box = _BOX_CACHE["box"]
+        box = _table_4_2()
         if sym in box.symbols:
             rng = (box[sym].low, box[sym].high)
     if rng is None:
@@ -253,12 +256,10 @@ def _noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParame
     y = record.signals[channel]
     d2 = np.diff(y, 2)
     mad = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+    p_lsb = params.pressure_range / 2 ** params.pressure_bits if params.pressure_bits else 0.0
     lsb = {"x": params.encoder_resolution,
            "f": params.force_range / 2 ** params.force_bits if params.force_bits else 0.0,
-           "p_i": params.pressure_range / 2 ** params.pressure_bits
-           if params.pressure_bits else 0.0}.get(channel, 0.0)
-    if channel == "p_o":
-        lsb = params.pressure_range / 2 ** params.pressure_bits if params.pressure_bits else 0.0
+           "p_i": p_lsb, "p_o": p_lsb}.get(channel, 0.0)
     floor = 1e-4 * max(float(np.std(y)), 1e-300)
     return max(mad, lsb / math.sqrt(12.0), floor)
 
