@@ -505,6 +505,9 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         if not lo <= value <= hi:
             raise HydroqftError(f"parameter {sym}: start value {value:.6g} is outside its "
                                 f"bounds [{lo:.6g}, {hi:.6g}]; change the start or the bounds")
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise HydroqftError(f"parameter {sym}: bounds [{lo:.6g}, {hi:.6g}] must be finite "
+                                "with low < high")
         scales.append(_Scale(sym, float(lo), float(hi)))
     n_workers = workers or min(len(recs), os.cpu_count() or 1)
     problem = _Problem(recs, params, scales, n_workers)
@@ -526,7 +529,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     n, p = r0.size, z.size
     dof = max(n - p, 1)
     s2 = cost / dof
-    u_, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     smax = float(sv[0]) if sv.size else 0.0
     rank = int(np.sum(sv > RANK_TOL * smax)) if smax > 0 else 0
     cond = float(smax / sv[-1]) if sv[-1] > 0 else math.inf
@@ -591,6 +594,12 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         at = [s.symbol for j, s in enumerate(scales) if z[j] <= 1e-6 or z[j] >= 1 - 1e-6]
         notes.append(f"estimate(s) at a bound: {', '.join(at)}; the interval is one-sided "
                      "information at best")
+    wide = [s.symbol for s in scales if intervals[s.symbol] is not None
+            and (intervals[s.symbol][0] < s.low or intervals[s.symbol][1] > s.high)]
+    if wide:
+        notes.append(f"the 95 % interval of {', '.join(wide)} reaches beyond the plausible "
+                     "range: the records barely determine it, or the model misses something "
+                     "the data has")
     return CalibrationResult(
         params=calibrated, start=params, symbols=tuple(symbols), estimates=estimates,
         intervals=intervals, std_errors=sds, identifiable=ident, correlation=corr,
