@@ -213,3 +213,27 @@ def test_compiled_loop_matches_radau_reference_with_leakage(leaky):
     assert np.max(np.abs(a["p_i"] - b["p_i"])) < 5e3   # one pressure ADC step (5 kPa)
     assert np.max(np.abs(a["p_o"] - b["p_o"])) < 5e3
     assert abs(b["p_i"][-1] - b["p_i"][20]) > 1e4      # the leakage moved the pressures
+
+
+def test_small_signal_step_matches_linearized_force_plant():
+    """A small valve step from the leaky equilibrium (valve closed, p_i = p_o = (p_s+p_e)/2,
+    piston on the spring): the simulated contact force follows the step response of
+    (4.18) with K_p = K_p0 and the cross-piston term, within 2 % of its final value."""
+    from scipy.signal import lti, step
+
+    P = ActuatorParameters.default().with_overrides(deadband=0.0, d_e=0.0, x_star=0.0,
+                                                    C_ip=C_IP, K_p0=K_P0)
+    mid = 0.5 * (P.supply_pressure + P.return_pressure)
+    force = mid * (P.area_blind - P.area_rod) + P.mass * P.gravity
+    op = lin.operating_point(P, force, x_sp=0.0, p_i=mid)
+    u = 0.002
+    t = np.array([0.0, 1.0])
+    res = simulate(RigSetup(P, 0.6, control="open_loop", friction=False,
+                            voltage=Profile(t, np.array([u, u])), initial_position=op.x,
+                            initial_pressures=(mid, mid)))
+    plant = lin.force_plant(P, op)          # N/V, includes the valve lag
+    _, y = step(lti(np.asarray(plant.num), np.asarray(plant.den)), T=res.t)
+    df = P.environment_stiffness * (res["x"] - op.x)
+    final = u * y[-1]
+    assert abs(final) > 2.0
+    assert np.max(np.abs(df - u * y)) < 0.02 * abs(final)
