@@ -17,6 +17,7 @@ import pytest
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
+from hydroqft.errors import HydroqftError
 from hydroqft.ident import CalibrationRecord, calibrate, read_log
 from hydroqft.ident.calibrate import parameter_bounds, record_setup
 from hydroqft.ident.calibration_logs import CHANNELS, LogError, check_record, write_log
@@ -223,3 +224,20 @@ def test_cli_bad_log_exit_2(tmp_path, capsys):
     assert err.count("\n") == 0 and "record bad.csv: column 'x' has no unit" in err
     rc = main(["calibrate", str(path), "--fit", "nope"])
     assert rc == 2
+
+
+def test_bootstrap_over_records(truth):
+    """Refits on records drawn with replacement: percentile intervals, in the result,
+    its table and its JSON."""
+    res = calibrate(records(truth, 3), params=NOISY, fit=["tau", "k_sp"], bootstrap=4,
+                    seed=1)
+    assert res.bootstrap_draws == 4
+    for sym in ("tau", "k_sp"):
+        lo, hi = res.bootstrap_intervals[sym]
+        b_lo, b_hi = parameter_bounds(sym, NOISY)
+        assert b_lo <= lo <= hi <= b_hi
+    assert res.to_json()["parameters"]["tau"]["bootstrap_95"] == \
+        list(res.bootstrap_intervals["tau"])
+    assert not res.to_pandas()["boot_low_95"].isna().any()
+    with pytest.raises(HydroqftError, match="at least 2 records"):
+        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], bootstrap=2)

@@ -9,7 +9,7 @@
     hydroqft identify DATA.csv... --input COL --output COL [--time COL] [--record COL]
                       --num-order M --den-order N [--out DIR] [--json]
     hydroqft calibrate LOG.csv... --fit SYMBOLS [--config RIG.toml] [--out DIR]
-                       [--starts N] [--no-plot] [--json]
+                       [--starts N] [--bootstrap N] [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -221,7 +221,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise HydroqftError(f"--starts {args.starts} must be >= 1")
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
-                    starts=args.starts, seed=args.seed)
+                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -230,7 +230,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for s in res.symbols:
         iv = res.intervals[s]
         span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None else "not identifiable")
-        print(f"{s:>10} = {res.estimates[s]:<12.6g} 95 % {span}")
+        boot = res.bootstrap_intervals
+        extra = f"; bootstrap [{boot[s][0]:.5g}, {boot[s][1]:.5g}]" if boot else ""
+        print(f"{s:>10} = {res.estimates[s]:<12.6g} 95 % {span}{extra}")
     print(f"rank {res.rank} of {len(res.symbols)}, condition number "
           f"{res.condition_number:.3g}; fit " + ", ".join(
               f"{k} {v:.1f} %" for k, v in res.fit_percent.items()))
@@ -511,7 +513,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for rig.toml, box.toml, calibration.json/.png")
     p.add_argument("--starts", type=int, default=1, help="starting points (start values + "
                    "Sobol' points), default 1")
-    p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points and the "
+                   "bootstrap")
+    p.add_argument("--bootstrap", type=int, default=0, help="bootstrap refits over records "
+                   "(default 0: Jacobian intervals only)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_calibrate)

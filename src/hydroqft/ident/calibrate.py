@@ -40,7 +40,9 @@ jumps of a stick-slip rig's output error).
   :data:`UNDETERMINED_SD` (the interval would span most of the plausible range); it is
   reported without an interval.
 
-Not yet: bootstrap intervals over records, profile likelihoods (see docs/calibration.md).
+Optionally (``bootstrap=B``), percentile intervals from B refits on records drawn with
+replacement, which see what the Jacobian cannot: records that disagree about a parameter
+(model error).  Not yet: bootstrap over segments, profile likelihoods.
 """
 
 from __future__ import annotations
@@ -298,6 +300,16 @@ class _Problem:
         res = simulate(record_setup(record, _ideal_sensors(self.params)))
         return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1
 
+    def subset(self, indices: Sequence[int]) -> _Problem:
+        """The same problem over records ``indices`` (repeats allowed: a bootstrap draw)."""
+        other = object.__new__(_Problem)
+        other.records = [self.records[i] for i in indices]
+        other.params, other.scales, other.workers = self.params, self.scales, self.workers
+        other.evaluations = 0
+        other.sigma = [self.sigma[i] for i in indices]
+        other.substeps = [self.substeps[i] for i in indices]
+        return other
+
     def with_z(self, z: np.ndarray) -> ActuatorParameters:
         return self.params.with_overrides(**{s.symbol: s.to_value(float(zi))
                                              for s, zi in zip(self.scales, z, strict=True)})
@@ -440,7 +452,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
               params: ActuatorParameters | None = None, fit: Sequence[str],
               bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 1,
               seed: int = 0, max_nfev: int = 300, workers: int | None = None,
-              check: bool = True) -> CalibrationResult:
+              check: bool = True, bootstrap: int = 0) -> CalibrationResult:
     """Fit parameters of the nonlinear model to logged experiments (see the module doc).
 
     Parameters
@@ -463,6 +475,10 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         Threads across records (default: the CPU count, at most the record count).
     check : bool, optional
         Check the records against the rig (clipping, saturation, settling time).
+    bootstrap : int, optional
+        Bootstrap draws over records (default 0: none): each draw refits, from the
+        estimate, on as many records drawn with replacement; the 2.5 % and 97.5 %
+        percentiles of the refits are the bootstrap intervals (needs 2 or more records).
 
     Returns
     -------
@@ -594,6 +610,21 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         at = [s.symbol for j, s in enumerate(scales) if z[j] <= 1e-6 or z[j] >= 1 - 1e-6]
         notes.append(f"estimate(s) at a bound: {', '.join(at)}; the interval is one-sided "
                      "information at best")
+    boot: dict[str, tuple[float, float]] | None = None
+    if bootstrap > 0:
+        if len(recs) < 2:
+            raise HydroqftError("bootstrap over records needs at least 2 records")
+        rng = np.random.default_rng(seed)
+        draws = []
+        for _ in range(bootstrap):
+            sub = problem.subset(rng.integers(0, len(recs), len(recs)))
+            zb, _ = _levenberg_marquardt(sub, z.copy(), max(max_nfev // 2, 4 * p + 2))
+            draws.append([sc.to_value(float(v)) for sc, v in zip(scales, zb, strict=True)])
+            problem.evaluations += sub.evaluations
+        arr = np.array(draws)
+        boot = {sc.symbol: (float(np.percentile(arr[:, j], 2.5)),
+                            float(np.percentile(arr[:, j], 97.5)))
+                for j, sc in enumerate(scales)}
     wide = [s.symbol for s in scales if intervals[s.symbol] is not None
             and (intervals[s.symbol][0] < s.low or intervals[s.symbol][1] > s.high)]
     if wide:
@@ -607,4 +638,4 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         bounds={s.symbol: (s.low, s.high) for s in scales}, records=tuple(fits), cost=cost,
         n_residuals=n, evaluations=problem.evaluations, starts=len(candidates),
         wall_time=time.perf_counter() - t_start, variance_inflation=kappa, roughness=roughness,
-        notes=tuple(notes))
+        bootstrap_intervals=boot, bootstrap_draws=bootstrap, notes=tuple(notes))

@@ -97,6 +97,12 @@ class CalibrationResult:
     roughness : float, -
         Largest departure of the output error from its Gauss-Newton model within the
         derivative step (scaled parameters); added to the 95 % threshold of Delta J.
+    bootstrap_intervals : mapping of str to tuple of float, optional, SI unit of each
+        parameter
+        2.5 %-97.5 % percentiles of the refits on records drawn with replacement;
+        None when no bootstrap was run.
+    bootstrap_draws : int
+        Number of bootstrap refits (0: none).
     notes : tuple of str
         Warnings about the fit (rank deficiency, estimates at a bound).
     """
@@ -121,6 +127,8 @@ class CalibrationResult:
     wall_time: float
     variance_inflation: float = 1.0
     roughness: float = 0.0
+    bootstrap_intervals: Mapping[str, tuple[float, float]] | None = None
+    bootstrap_draws: int = 0
     notes: tuple[str, ...] = field(default=())
 
     @property
@@ -146,7 +154,9 @@ class CalibrationResult:
                        "interval_95": list(iv) if iv is not None else None,
                        "std_error": self.std_errors[s],
                        "identifiable": self.identifiable[s],
-                       "bounds": list(self.bounds[s])}
+                       "bounds": list(self.bounds[s]),
+                       "bootstrap_95": (list(self.bootstrap_intervals[s])
+                                        if self.bootstrap_intervals else None)}
         corr = [[None if not math.isfinite(v) else float(v) for v in row]
                 for row in self.correlation]
         return {"parameters": rows, "correlation": {"symbols": list(self.symbols),
@@ -157,6 +167,7 @@ class CalibrationResult:
                 "cost": self.cost, "n_residuals": self.n_residuals,
                 "evaluations": self.evaluations, "starts": self.starts,
                 "variance_inflation": self.variance_inflation, "roughness": self.roughness,
+                "bootstrap_draws": self.bootstrap_draws,
                 "wall_time_s": self.wall_time, "notes": list(self.notes)}
 
     def to_pandas(self) -> Any:
@@ -166,8 +177,9 @@ class CalibrationResult:
         -------
         pandas.DataFrame
             Columns ``estimate``, ``low_95``, ``high_95``, ``std_error``,
-            ``identifiable``, ``unit``, ``start``, ``bound_low``, ``bound_high``
-            (SI), indexed by symbol.
+            ``identifiable``, ``unit``, ``start``, ``bound_low``, ``bound_high``,
+            ``boot_low_95``, ``boot_high_95`` (NaN without bootstrap), SI, indexed by
+            symbol.
         """
         import pandas as pd
 
@@ -182,7 +194,11 @@ class CalibrationResult:
                          "identifiable": self.identifiable[s],
                          "unit": field_by_key(s).metadata["unit"],
                          "start": float(getattr(self.start, field_by_key(s).name)),
-                         "bound_low": self.bounds[s][0], "bound_high": self.bounds[s][1]})
+                         "bound_low": self.bounds[s][0], "bound_high": self.bounds[s][1],
+                         "boot_low_95": self.bootstrap_intervals[s][0]
+                         if self.bootstrap_intervals else math.nan,
+                         "boot_high_95": self.bootstrap_intervals[s][1]
+                         if self.bootstrap_intervals else math.nan})
         return pd.DataFrame(data).set_index("symbol")
 
     def plot(self, **kwargs: Any) -> Any:
