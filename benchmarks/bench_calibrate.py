@@ -19,6 +19,7 @@ run); the fraction of identifiable estimates whose 95 % interval holds the truth
 Usage::
 
     python benchmarks/bench_calibrate.py [--repeats N] [--seeds N] [--skip-speed]
+                                         [--bootstrap N]
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def six_records(truth, seed=0):
     ]
 
 
-def speed(repeats: int) -> None:
+def speed(repeats: int, bootstrap: int) -> None:
     fit = ["k_e", "tau", "k_sp", "d", "beta", "w", "A_i", "A_o"]
     hidden = {"k_e": 55e3, "tau": 0.033, "k_sp": 1.5e-4, "d": 430.0, "beta": 1.2e9,
               "w": 1.02e-2, "A_i": 1.15e-3, "A_o": 0.62e-3}
@@ -93,6 +94,15 @@ def speed(repeats: int) -> None:
           f"{res.evaluations} record simulations")
     print(f"wall time: median {statistics.median(times):.2f} s over {repeats} run(s) "
           f"(target <= 60 s)")
+    if bootstrap:
+        t0 = time.perf_counter()
+        res = calibrate(recs, params=NOISY, fit=fit, workers=2, bootstrap=bootstrap)
+        print(f"bootstrap over records, {bootstrap} draws "
+              f"({time.perf_counter() - t0:.1f} s with the fit):")
+        for s in fit:
+            lo, hi = res.bootstrap_intervals[s]
+            cov = "yes" if lo <= hidden[s] <= hi else "NO"
+            print(f"{s:>6} [{lo:.4g}, {hi:.4g}] covered {cov}")
 
 
 def coverage(seeds: int) -> None:
@@ -142,9 +152,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--bootstrap", type=int, default=0, help="also bootstrap the 8-parameter "
+                    "fit over records with N draws")
     args = ap.parse_args()
     if not args.skip_speed:
-        speed(args.repeats)
+        speed(args.repeats, args.bootstrap)
         print()
     coverage(args.seeds)
 
