@@ -158,7 +158,8 @@ def main() -> None:
     if not args.skip_speed:
         speed(args.repeats, args.bootstrap)
         print()
-    coverage(args.seeds)
+    if args.seeds > 0:
+        coverage(args.seeds)
 
 
 if __name__ == "__main__":
