@@ -152,7 +152,7 @@ def test_bare_number_rule_per_unit():
         if unit in BARE_NUMBER_UNITS:
             require_unit("12", unit, "x")
         else:
-            assert unit in {"Pa", "m^2", "m^3", "m^3/s"}
+            assert unit in {"Pa", "m^2", "m^3", "m^3/s", "m^3/(Pa*s)"}
             with pytest.raises(UnitError, match=re.escape(f"--set x=12{unit}")):
                 require_unit("12", unit, "x")
         require_unit(f"12 {unit}" if unit != "1" else "12", unit, "x")

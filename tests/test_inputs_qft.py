@@ -82,13 +82,25 @@ def test_verdict_needs_stable_loops(satisfied, nominal, family, expected):
     assert verdict(_payload(satisfied, nominal, family)) is expected
 
 
+class _Comparison:
+    """What format_table reads of a :class:`hydroqft.qft.report.Comparison`."""
+
+    def __init__(self, payload):
+        self.payload = payload
+
+    def to_json(self):
+        return self.payload
+
+
 def test_table_does_not_call_an_unstable_loop_all_specs_met():
     # the payload `qft design` produced for frequencies = [.., 1e30] on the old code
     ours = _payload(True, False, False)
     thesis = _payload(False, True, True)
-    text = format_table({"design": "f30", "thesis": thesis, "hydroqft": ours, "table": []})
+    text = format_table(_Comparison({"design": "f30", "thesis": thesis, "hydroqft": ours,
+                                     "table": []}))
     assert text.splitlines()[-1] == ("  nominal stable: thesis True, hydroqft False; all specs "
                                      "met: thesis False, hydroqft False")
-    alone = format_table({"design": "f30", "thesis": None, "hydroqft": ours, "table": []})
+    alone = format_table(_Comparison({"design": "f30", "thesis": None, "hydroqft": ours,
+                                      "table": []}))
     assert alone.splitlines()[-1] == "  nominal stable: hydroqft False; all specs met: " \
         "hydroqft False"

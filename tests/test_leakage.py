@@ -190,12 +190,12 @@ def test_zero_leakage_is_the_thesis_model():
     assert P.internal_leakage == 0.0 and P.valve_null_leakage == 0.0
     op = lin.operating_point(P, 500.0, x_sp=1e-5)
     tf = lin.force_plant(P, op)
-    assert tf.den.shape == (5,)    # valve lag x (4.16): the factor K_p + Cs cancels
+    assert tf.den_coeffs.shape == (5,)    # valve lag x (4.16): the factor K_p + Cs cancels
     a = open_loop(P, 0.2, 0.2)
     b = open_loop(Z, 0.2, 0.2)
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["p_i"], b["p_i"])
     leaky = lin.force_plant(P.with_overrides(C_ip=1e-12), op)
-    assert leaky.den.shape == (6,)  # with C_ip it does not
+    assert leaky.den_coeffs.shape == (6,)  # with C_ip it does not
 
 
 def test_compiled_loop_matches_radau_reference_with_leakage(leaky):
@@ -232,7 +232,7 @@ def test_small_signal_step_matches_linearized_force_plant():
                             voltage=Profile(t, np.array([u, u])), initial_position=op.x,
                             initial_pressures=(mid, mid)))
     plant = lin.force_plant(P, op)          # N/V, includes the valve lag
-    _, y = step(lti(np.asarray(plant.num), np.asarray(plant.den)), T=res.t)
+    _, y = step(lti(np.asarray(plant.num_coeffs), np.asarray(plant.den_coeffs)), T=res.t)
     df = P.environment_stiffness * (res["x"] - op.x)
     final = u * y[-1]
     assert abs(final) > 2.0
