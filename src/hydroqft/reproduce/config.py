@@ -83,7 +83,33 @@ CONFIG = Schema({
 
 @dataclass(frozen=True)
 class ReproduceConfig:
-    """Parsed config; ``None`` fields take the mode's default (quick or full)."""
+    """Parsed config; ``None`` fields take the mode's default (quick or full).
+
+    Attributes
+    ----------
+    source : str
+        The config file read (``""``: the built-in thesis rig).
+    parameters : dict
+        The ``[parameters]`` overrides as written (symbol -> number in SI units or
+        ``"value unit"`` string).
+    boxes : dict
+        The uncertainty box of each family kind (``"force"``, ``"position"``), as
+        :class:`hydroqft.params.uncertainty.UncertaintyBox`.
+    samples : int or None
+        Parameter sets per family.
+    outputs : int or None
+        Acceptable outputs per parameter set.
+    family_seed : int
+        Seed of the family sampling.
+    maxiter : int or None
+        Loop-shaping iterations (``None``: the mode's, else each design file's).
+    qft_seed : int or None
+        Seed of the loop shaping.
+    scenarios : tuple of str or None
+        The scenarios of step 3.
+    contact_scenarios : tuple of str or None
+        The scenarios of the contact task (step 4).
+    """
 
     source: str = ""
     parameters: dict[str, Any] = field(default_factory=dict)
@@ -97,13 +123,31 @@ class ReproduceConfig:
     contact_scenarios: tuple[str, ...] | None = None
 
     def params(self):
-        """The actuator: the thesis rig with ``[parameters]`` applied."""
+        """The actuator: the thesis rig with ``[parameters]`` applied.
+
+        Returns
+        -------
+        ActuatorParameters
+            The thesis rig's parameters (SI units) with the overrides applied.
+
+        Raises
+        ------
+        HydroqftError
+            An override is out of range or inconsistent.
+        """
         from ..params.actuator import ActuatorParameters
 
         base = ActuatorParameters.default()
         return base.with_overrides(**self.parameters) if self.parameters else base
 
     def to_json(self) -> dict[str, Any]:
+        """The config as JSON-ready data (``summary.json``'s ``config``).
+
+        Returns
+        -------
+        dict
+            Every attribute; each box by its name.
+        """
         return {"source": self.source, "parameters": dict(self.parameters),
                 "boxes": {k: getattr(b, "name", str(b)) for k, b in self.boxes.items()},
                 "samples": self.samples, "outputs": self.outputs,

@@ -119,6 +119,14 @@ class ReproduceResult:
         return {s.name: s.seconds for s in self.run.steps}
 
     def to_json(self) -> dict[str, Any]:
+        """The outcome as JSON-ready data (the CLI's ``--json`` output).
+
+        Returns
+        -------
+        dict
+            ``{ok, out_dir, report, summary, failed_step, error, steps, headline,
+            wall_time_s (s)}``; paths as strings.
+        """
         return {"ok": self.ok, "out_dir": str(self.out_dir),
                 "report": None if self.report is None else str(self.report),
                 "summary": str(self.out_dir / "summary.json"),
@@ -739,6 +747,29 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     written. A step that fails stops the run: its status is ``failed`` with a one-line
     error, later steps ``not run``; the report is still written. Same inputs, same
     outputs (the seeds are fixed); only the timings differ between runs.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike, optional
+        The output folder (created; default ``reproduce_out``).
+    quick : bool, optional
+        Quick mode: smaller families, fewer loop-shaping iterations and a subset of
+        the scenarios.
+    config : str or os.PathLike or ReproduceConfig or None, optional
+        The ``--config`` file (see :mod:`hydroqft.reproduce.config`) or an already
+        parsed config; ``None``: the built-in thesis rig.
+    progress : bool, optional
+        Print a line per step and progress bars.
+
+    Returns
+    -------
+    ReproduceResult
+        The typed step results and statuses, the report written and the first failure.
+
+    Raises
+    ------
+    HydroqftError
+        A bad config, or ``out_dir`` exists and is not a directory.
     """
     from .. import __version__
 

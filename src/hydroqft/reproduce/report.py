@@ -86,13 +86,27 @@ def _pct(x: float) -> str:
 @dataclass(frozen=True)
 class VerdictCell:
     """One cell of the verdict table: its text and whether the check passed (``None``:
-    not computed in this run)."""
+    not computed in this run).
+
+    Attributes
+    ----------
+    text : str
+        The cell's text.
+    ok : bool or None
+        Whether the check passed (``None``: not computed in this run).
+    """
 
     text: str
     ok: bool | None
 
     def html(self) -> str:
-        """The cell's HTML (green when passed, red when not, grey when not computed)."""
+        """The cell's HTML (green when passed, red when not, grey when not computed).
+
+        Returns
+        -------
+        str
+            A ``<span>`` with class ``ok``, ``bad`` or ``skip`` around the escaped text.
+        """
         cls = {True: "ok", False: "bad", None: "skip"}[self.ok]
         return f'<span class="{cls}">{_e(self.text)}</span>'
 
@@ -100,7 +114,19 @@ class VerdictCell:
 @dataclass(frozen=True)
 class VerdictRow:
     """One check of one mode (``force``, ``position``, ``contact``): the thesis's
-    controller pair and ours side by side."""
+    controller pair and ours side by side.
+
+    Attributes
+    ----------
+    mode : str
+        ``"force"``, ``"position"`` or ``"contact"``.
+    check : str
+        What is checked, in words.
+    thesis : VerdictCell
+        The result with the thesis's controller pair.
+    ours : VerdictCell
+        The result with ours.
+    """
 
     mode: str
     check: str
@@ -239,7 +265,19 @@ def headline_sentence(run: RunSummary) -> str | None:
     """The run's most telling result in one sentence, from the step results: the largest
     gap in pass rate on the nonlinear rig between the thesis's pair and ours, then the
     LTI verdict (our designs over our families, the thesis's pairs over the thesis's
-    families, their worst margin in dB); ``None`` when neither was computed."""
+    families, their worst margin in dB); ``None`` when neither was computed.
+
+    Parameters
+    ----------
+    run : RunSummary
+        The run's step results.
+
+    Returns
+    -------
+    str or None
+        The sentence (pass rates in %, margins in dB), or ``None`` when neither the
+        robustness sweeps nor the QFT designs were computed.
+    """
     parts = []
     rb = None if run.scenarios is None else run.scenarios.robustness
     gaps = []
@@ -642,7 +680,20 @@ def _compare(run: RunSummary) -> str:
 
 
 def render(out_dir: str | Path, run: RunSummary) -> str:
-    """The report's HTML for the run ``run`` whose files are under ``out_dir``."""
+    """The report's HTML for the run ``run`` whose files are under ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The run's output folder (figures are linked relative to it).
+    run : RunSummary
+        The run's step results.
+
+    Returns
+    -------
+    str
+        The whole HTML document.
+    """
     out = Path(out_dir)
     body = {"Verdict": _verdict(run), "Steps": _steps(run), "Families": _families(out, run),
             "QFT designs": _qft(out, run), "Scenarios": _scenarios(out, run),
@@ -666,7 +717,20 @@ def render(out_dir: str | Path, run: RunSummary) -> str:
 
 
 def write_report(out_dir: str | Path, run: RunSummary) -> Path:
-    """Write ``report.html`` of ``run`` into ``out_dir``; returns its path."""
+    """Write ``report.html`` of ``run`` into ``out_dir``; returns its path.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The run's output folder.
+    run : RunSummary
+        The run's step results.
+
+    Returns
+    -------
+    pathlib.Path
+        The report written (``out_dir/report.html``).
+    """
     path = Path(out_dir) / "report.html"
     atomic_write_text(path, render(out_dir, run))
     return path

@@ -60,7 +60,36 @@ COMPARES = {
 
 @dataclass(frozen=True)
 class ThesisValue:
-    """One published number of the thesis and how to read ours (see the module doc)."""
+    """One published number of the thesis and how to read ours (see the module doc).
+
+    Attributes
+    ----------
+    ref : str
+        Equation, figure or table of the thesis.
+    quantity : str
+        What the number is, in words.
+    value : object
+        The thesis's value: a number, a ``[low, high]`` range, or a ``("<=", x)`` /
+        ``("~", x)`` statement, in ``unit``.
+    unit : str
+        Its unit (``""`` for a family coefficient; see :attr:`shown_unit`).
+    key : str
+        Where our value sits in ``summary.json`` (dotted path).
+    ours : callable
+        Reads our value from a :class:`~hydroqft.reproduce.steps.RunSummary` (the
+        thesis's controllers on the virtual rig, for the experiments).
+    alt_key : str or None
+        The dotted path of the same value with hydroqft's designed controllers.
+    designed : callable or None
+        Reads that value from a run.
+    family_range : tuple of str or None
+        ``(family kind, coefficient)`` for a family's coefficient range.
+    kind : str
+        Which kind of comparison (a key of :data:`COMPARES`; default ``"rig"``).
+    note : callable or None
+        Returns the reason our value differs, with its measured size (``None``: nothing
+        to explain).
+    """
 
     ref: str
     quantity: str
@@ -91,7 +120,20 @@ class ThesisValue:
         return self.unit
 
     def row(self, run: RunSummary) -> dict[str, Any]:
-        """The row of ``thesis_vs_hydroqft.csv``: ours next to the thesis's value."""
+        """The row of ``thesis_vs_hydroqft.csv``: ours next to the thesis's value.
+
+        Parameters
+        ----------
+        run : RunSummary
+            The run's step results.
+
+        Returns
+        -------
+        dict
+            ``{ref, quantity, unit, key, alt_key, thesis, hydroqft, hydroqft_designed}``
+            (``alt_key`` only when set; values in ``unit``, ``None`` where not
+            computed).
+        """
         out: dict[str, Any] = {"ref": self.ref, "quantity": self.quantity, "unit": self.unit,
                                "key": self.key}
         if self.alt_key is not None:
@@ -327,5 +369,16 @@ THESIS_VALUES: list[ThesisValue] = [
 
 
 def compare(run: RunSummary) -> list[dict[str, Any]]:
-    """The table rows with our value next to the thesis's."""
+    """The table rows with our value next to the thesis's.
+
+    Parameters
+    ----------
+    run : RunSummary
+        The run's step results.
+
+    Returns
+    -------
+    list of dict
+        :meth:`ThesisValue.row` of every entry of :data:`THESIS_VALUES`, in order.
+    """
     return [row.row(run) for row in THESIS_VALUES]
