@@ -68,7 +68,21 @@ def plot_family_bode(omega: ArrayLike, response: ArrayLike, title: str, *,
 
 def plot_family_pairs(family, *, figure: Figure | None = None) -> Figure:
     """Acceptable outputs (a) and the computed plant inputs (b) of the stored example
-    pairs (``family.examples``)."""
+    pairs (``family.examples``).
+
+    Parameters
+    ----------
+    family : FamilyResult
+        An equivalent family whose ``examples`` hold ``t`` (s), ``y`` (N or m) and
+        ``u`` (V, or N for a disturbance family) of each pair.
+    figure : matplotlib.figure.Figure or None
+        Figure to draw into (default: a new one).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels over time (s): outputs in N or mm, inputs in V or N.
+    """
     fig = figure or Figure(figsize=(7.0, 6.0))
     ax_y, ax_u = fig.subplots(2, 1, sharex=True)
     y_unit, u_unit = _UNITS.get(family.kind, ("", ""))

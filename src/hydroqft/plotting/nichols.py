@@ -43,12 +43,41 @@ class LabelPlacer:
         self.placed: list[tuple[float, float]] = []
 
     def free(self, x: float, y: float) -> bool:
-        """Whether a label at ``(x, y)`` keeps its distance from every placed label."""
+        """Whether a label at ``(x, y)`` keeps its distance from every placed label.
+
+        Parameters
+        ----------
+        x : float, deg
+            Phase of the label.
+        y : float, dB
+            Gain of the label.
+
+        Returns
+        -------
+        bool
+            True when it is at least ``dx`` or ``dy`` away from every placed label.
+        """
         return all(abs(x - a) >= self.dx or abs(y - b) >= self.dy for a, b in self.placed)
 
     def place(self, candidates: Sequence[tuple[float, float]], text: str,
               **kwargs: Any) -> tuple[float, float] | None:
-        """Put ``text`` at the first free candidate point; returns it (None: no room)."""
+        """Put ``text`` at the first free candidate point; returns it (None: no room).
+
+        Parameters
+        ----------
+        candidates : sequence of (float, float)
+            ``(phase in deg, gain in dB)`` points to try, in order; non-finite ones are
+            skipped.
+        text : str
+            The label.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.text`.
+
+        Returns
+        -------
+        tuple of float or None
+            The ``(phase, gain)`` used (deg, dB), or ``None`` when no candidate is free.
+        """
         for x, y in candidates:
             if np.isfinite(x) and np.isfinite(y) and self.free(x, y):
                 self.ax.text(x, y, text, **kwargs)

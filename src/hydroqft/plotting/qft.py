@@ -34,6 +34,21 @@ def m_contour(m_db: float, phases=None) -> tuple[np.ndarray, np.ndarray]:
     ``M > 1`` gives a closed curve around (-180 deg, 0 dB) (NaN-free, returned
     as one closed polyline); ``M < 1`` an open curve over all phases; ``M = 1``
     the line ``g = -1/(2 cos phi)``.
+
+    Parameters
+    ----------
+    m_db : float, dB
+        The closed-loop magnitude ``M``.
+    phases : array_like or None, deg
+        Phases of ``L`` to evaluate at (default 1441 points over -360..0 deg).
+
+    Returns
+    -------
+    phase_deg : numpy.ndarray, deg
+        Phases of the curve's points.
+    gain_db : numpy.ndarray, dB
+        Open-loop gains ``|L|`` on the curve (NaN where the curve has no point at
+        that phase, ``M <= 1``); both empty when an ``M > 1`` curve has no point.
     """
     ph = np.linspace(-360.0, 0.0, 1441) if phases is None else np.asarray(phases, float)
     c = np.cos(np.radians(ph))
@@ -215,7 +230,34 @@ def draw_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_C
 def plot_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
                  family_templates=None, *, omega_L0=None, ylim=(-60.0, 60.0),
                  figure: Figure | None = None, title: str | None = None) -> Figure:
-    """:func:`draw_nichols` on a new (or the given) figure; returns the ``Figure``."""
+    """:func:`draw_nichols` on a new (or the given) figure; returns the ``Figure``.
+
+    Parameters
+    ----------
+    bounds : BoundSet or None
+        QFT bounds drawn at each of their frequencies.
+    L0 : TransferFunction, array_like or None, complex
+        The nominal loop (see :func:`draw_nichols`).
+    design_omega : array_like or None, rad/s
+        Frequencies marked on ``L0`` and of the templates (default the bounds').
+    m_contours : sequence of float, dB
+        Closed-loop ``|T| = M`` contours.
+    family_templates : PlantFamily or None
+        Templates at ``design_omega`` scattered.
+    omega_L0 : array_like or None, rad/s
+        Frequencies of the ``L0`` samples.
+    ylim : tuple of float or None, dB
+        Gain axis limits.
+    figure : matplotlib.figure.Figure or None
+        Figure to draw into (default: a new one).
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure with one Nichols axes.
+    """
     fig = figure if figure is not None else Figure(figsize=(7.0, 5.5))
     draw_nichols(bounds, L0, design_omega, m_contours, family_templates, omega_L0=omega_L0,
                  ylim=ylim, ax=fig.add_subplot(1, 1, 1), title=title)
@@ -254,14 +296,40 @@ def plot_margins(rows, *, ax=None):
 
 
 def design_figure():
-    """An empty figure for a design: ``(figure, (nichols_axes, margins_axes))``."""
+    """An empty figure for a design: ``(figure, (nichols_axes, margins_axes))``.
+
+    Returns
+    -------
+    figure : matplotlib.figure.Figure
+        A new 12 x 5 in figure.
+    axes : tuple of matplotlib.axes.Axes
+        ``(nichols_axes, margins_axes)``, side by side, for :func:`draw_nichols` and
+        :func:`plot_margins`.
+    """
     fig = Figure(figsize=(12.0, 5.0))
     return fig, (fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2))
 
 
 def plot_templates(family, omega, *, figure: Figure | None = None,
                    title: str | None = None) -> Figure:
-    """Plant templates ``P_k(j omega)`` on the Nichols chart, nominal plant marked."""
+    """Plant templates ``P_k(j omega)`` on the Nichols chart, nominal plant marked.
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The plants; its ``templates`` and ``nominal_response`` are evaluated.
+    omega : float or array_like, rad/s
+        Frequencies of the templates (one colour each).
+    figure : matplotlib.figure.Figure or None
+        Figure to draw into (default: a new one).
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: phase (deg) against magnitude (dB), nominal plant marked ``x``.
+    """
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     tmpl = family.templates(w)
     nom = family.nominal_response(w)
@@ -306,6 +374,33 @@ def plot_closed_loop_envelopes(verification, Tu=None, Tl=None, *, omega=None,
     a tracking check (its ``|F T_k|`` and bounds are drawn; ``Tu``/``Tl`` then
     optional), or an ``(omega, magnitudes)`` pair with magnitudes ``(n_freq,
     n_plants)`` (linear, not dB) plus ``Tu``/``Tl`` (TFs or magnitudes).
+
+    Parameters
+    ----------
+    verification : VerificationResult or tuple of array_like
+        A verification with a tracking check, or ``(omega, magnitudes)``: frequencies
+        in rad/s and linear magnitudes of shape ``(n_freq, n_plants)`` (or
+        ``(n_freq,)``).
+    Tu, Tl : TransferFunction, float, array_like or None
+        Upper and lower tracking bounds: transfer functions, or linear magnitudes (one
+        per frequency, or one for all); default the verification's own.
+    omega : array_like or None, rad/s
+        Not read: the frequencies come from ``verification``.
+    figure : matplotlib.figure.Figure or None
+        Figure to draw into (default: a new one).
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: magnitude (dB) over frequency (rad/s).
+
+    Raises
+    ------
+    HydroqftError
+        The verification has no tracking spec, or the magnitudes do not align with
+        the frequencies.
     """
     upper = lower = None
     if hasattr(verification, "checks"):
@@ -361,6 +456,30 @@ def plot_family_time_responses(responses, *, reference_step: float = 1.0,
     steps, scaled here by ``reference_step`` / ``disturbance_step``, e.g. 1000 N).
     ``envelopes``: optional ``(Tu, Tl)`` transfer functions whose step
     responses are drawn on the reference panel.
+
+    Parameters
+    ----------
+    responses : FamilyStepResponses
+        Unit step responses of every plant: ``t`` (s), ``reference`` and
+        ``disturbance`` of shape ``(n_plants, n_t)``.
+    reference_step : float
+        Size of the reference step, in ``unit`` (e.g. 1000 N).
+    disturbance_step : float
+        Size of the disturbance step (N for a disturbance force).
+    unit : str
+        Unit of the output shown on the axes (default ``"N"``).
+    envelopes : tuple of TransferFunction or None
+        ``(Tu, Tl)`` whose step responses are drawn on the reference panel.
+    figure : matplotlib.figure.Figure or None
+        Figure to draw into (default: a new one).
+    title : str or None
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: (a) step input responses, (b) step disturbance responses, over
+        time (s).
     """
     t = np.asarray(responses.t, dtype=float)
     fig = figure if figure is not None else Figure(figsize=(6.5, 6.0))

@@ -23,7 +23,20 @@ __all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "png_bytes", "scenario_
 
 
 def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
-    """The figure as PNG bytes, without a timestamp (same figure -> same bytes)."""
+    """The figure as PNG bytes, without a timestamp (same figure -> same bytes).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    dpi : int
+        Resolution, dots per inch (default 100).
+
+    Returns
+    -------
+    bytes
+        The PNG file's content.
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     return buf.getvalue()

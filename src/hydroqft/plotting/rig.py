@@ -376,6 +376,23 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     The figure is rendered to memory first and then written with
     :func:`hydroqft._io.atomic_write_bytes`, so a failure never leaves a partial file.
     Returns the path written.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (rendered at 150 dpi; an SVG carries no creation date).
+    path : str or os.PathLike
+        Target file, ending in ``.png`` or ``.svg``.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    ValueError
+        ``path`` has another suffix.
     """
     target = Path(path)
     fmt = _SAVE_FORMATS.get(target.suffix.lower())
