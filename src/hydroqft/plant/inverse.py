@@ -215,6 +215,44 @@ def inverse_force(params: ActuatorParameters, t, f_des, df_des, ddf_des, dddf_de
     ``dddf_des`` (f''') may be given; otherwise it is differentiated numerically from
     ``ddf_des``. Returns a dict of arrays on ``t``: u (V, regular part), x_sp, p_i, p_o, x,
     q_i, psi, plus impulse_times / impulse_areas (V s) and initial_pressures (p_i0, p_o0).
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The actuator (SI units); its environment stiffness ``k_e`` (N/m) and position
+        ``x*`` (m) give ``x = x* + f/k_e``.
+    t : array_like, s
+        Increasing time grid, at least 4 points.
+    f_des, df_des, ddf_des : array_like, N, N/s, N/s^2
+        Desired contact force and its first two derivatives on ``t``.
+    dddf_des : array_like or None, N/s^3
+        Its third derivative (default: differentiated numerically from ``ddf_des``).
+    rtol : float
+        Relative tolerance of the LSODA integration of the pressure ODE (4.43)
+        (``method="lsoda"`` only).
+    method : str
+        ``"rk4"`` (default: fixed-step RK4 with steps of at most 0.1 ms) or
+        ``"lsoda"`` (:func:`scipy.integrate.solve_ivp`).
+    substeps : int or None
+        RK4 substeps per interval of ``t`` (default: enough for 0.1 ms steps).
+
+    Returns
+    -------
+    dict
+        Arrays on ``t``: ``t`` (s), ``u`` (V, regular part of the valve input),
+        ``x_sp`` (m, spool position), ``p_i``, ``p_o`` (Pa, chamber pressures), ``x``
+        (m, piston position), ``q_i`` (m^3/s, blind-chamber flow), ``psi`` (N, net
+        piston force (4.40)); ``impulse_times`` (s) and ``impulse_areas`` (V s) of the
+        impulses at the sign changes of the port opening; ``initial_pressures``
+        ``(p_i0, p_o0)`` (Pa).
+
+    Raises
+    ------
+    ValueError
+        ``t`` is not an increasing 1-D grid of at least 4 points, or ``method`` is
+        unknown.
+    RuntimeError
+        The pressure ODE could not be integrated.
     """
     pr = params
     ke = pr.environment_stiffness
@@ -229,7 +267,45 @@ def inverse_force(params: ActuatorParameters, t, f_des, df_des, ddf_des, dddf_de
 def inverse_position(params: ActuatorParameters, t, x_des, dx_des, ddx_des, dddx_des=None,
                      rtol: float = 1e-10, method: str = "rk4", substeps: int | None = None) -> dict:
     """Valve input for a desired free-space position x_des(t) (5.3)-(5.8); see
-    :func:`inverse_force` for the returned dict."""
+    :func:`inverse_force` for the returned dict.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The actuator (SI units).
+    t : array_like, s
+        Increasing time grid, at least 4 points.
+    x_des, dx_des, ddx_des : array_like, m, m/s, m/s^2
+        Desired piston position and its first two derivatives on ``t``.
+    dddx_des : array_like or None, m/s^3
+        Its third derivative (default: differentiated numerically from ``ddx_des``).
+    rtol : float
+        Relative tolerance of the LSODA integration of the pressure ODE (4.43)
+        (``method="lsoda"`` only).
+    method : str
+        ``"rk4"`` (default: fixed-step RK4 with steps of at most 0.1 ms) or
+        ``"lsoda"`` (:func:`scipy.integrate.solve_ivp`).
+    substeps : int or None
+        RK4 substeps per interval of ``t`` (default: enough for 0.1 ms steps).
+
+    Returns
+    -------
+    dict
+        Arrays on ``t``: ``t`` (s), ``u`` (V, regular part of the valve input),
+        ``x_sp`` (m, spool position), ``p_i``, ``p_o`` (Pa, chamber pressures), ``x``
+        (m, piston position), ``q_i`` (m^3/s, blind-chamber flow), ``psi`` (N, net
+        piston force (4.40)); ``impulse_times`` (s) and ``impulse_areas`` (V s) of the
+        impulses at the sign changes of the port opening; ``initial_pressures``
+        ``(p_i0, p_o0)`` (Pa).
+
+    Raises
+    ------
+    ValueError
+        ``t`` is not an increasing 1-D grid of at least 4 points, or ``method`` is
+        unknown.
+    RuntimeError
+        The pressure ODE could not be integrated.
+    """
     ddx = np.asarray(ddx_des, float)
     dddx = _deriv(t, ddx, dddx_des)
     zero = np.zeros_like(ddx)
@@ -267,6 +343,24 @@ def inverse_force_disturbance(params: ActuatorParameters, f_des, df_des, ddf_des
     With ``details=True`` a dict is returned instead: f_bar, x, the closed-chamber pressures
     p_i, p_o, the pre-disturbance equilibrium ``initial_pressures`` (p_i0, p_o0) and
     ``initial_position`` the forward model must start from, and ``valid`` (no cavitation).
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The actuator (SI units).
+    f_des, df_des, ddf_des : array_like, N, N/s, N/s^2
+        Desired contact force (the first sample is the pre-disturbance force) and its
+        first two derivatives, on the same samples.
+    details : bool
+        Return the dict described above instead of ``f_bar`` alone.
+
+    Returns
+    -------
+    numpy.ndarray or dict
+        ``f_bar`` (N, + opposing extension) on the samples of the desired output; with
+        ``details=True``: ``f_bar`` (N), ``x`` (m), ``p_i``, ``p_o`` (Pa, closed-chamber
+        pressures), ``initial_pressures`` ``(p_i0, p_o0)`` (Pa), ``initial_position``
+        (m) and ``valid`` (bool, both chambers above the cavitation pressure).
     """
     ke = params.environment_stiffness
     f = np.asarray(f_des, float)
@@ -278,7 +372,26 @@ def inverse_force_disturbance(params: ActuatorParameters, f_des, df_des, ddf_des
 def inverse_position_disturbance(params: ActuatorParameters, x_des, dx_des, ddx_des, *,
                                  details: bool = False):
     """Disturbance force f_bar(t) (5.12)-(5.14) producing x_des in free space, valve closed;
-    see :func:`inverse_force_disturbance` for ``details``."""
+    see :func:`inverse_force_disturbance` for ``details``.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The actuator (SI units).
+    x_des, dx_des, ddx_des : array_like, m, m/s, m/s^2
+        Desired piston position (the first sample is the rest position) and its first
+        two derivatives, on the same samples.
+    details : bool
+        Return the dict described above instead of ``f_bar`` alone.
+
+    Returns
+    -------
+    numpy.ndarray or dict
+        ``f_bar`` (N, + opposing extension) on the samples of the desired output; with
+        ``details=True``: ``f_bar`` (N), ``x`` (m), ``p_i``, ``p_o`` (Pa, closed-chamber
+        pressures), ``initial_pressures`` ``(p_i0, p_o0)`` (Pa), ``initial_position``
+        (m) and ``valid`` (bool, both chambers above the cavitation pressure).
+    """
     return _closed_chamber(params, x_des, dx_des, ddx_des, 0.0, 0.0, details)
 
 
@@ -288,6 +401,22 @@ def voltage_profile(inv: dict, dt: float, pulse_amplitude: float = 1.0) -> Profi
     Sample k (held over [t_k, t_k + dt]) gets the regular input at the interval midpoint;
     each impulse is spread, centred on its time, over as many samples as keep its extra
     voltage at most ``pulse_amplitude`` (V), so the valve input stays below saturation.
+
+    Parameters
+    ----------
+    inv : dict
+        The result of :func:`inverse_force` or :func:`inverse_position` (its ``t``,
+        ``u``, ``impulse_times`` and ``impulse_areas`` are read).
+    dt : float, s
+        Sampling period of the zero-order hold.
+    pulse_amplitude : float, V
+        Largest extra voltage of a spread impulse (default 1 V).
+
+    Returns
+    -------
+    Profile
+        The valve voltage samples (V) at ``t[0] + k dt``; a zero-order-hold sampler of
+        period ``dt`` reads exactly these values.
     """
     t = inv["t"]
     n = int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
