@@ -22,7 +22,22 @@ __all__ = ["Profile", "Segment", "schedule_arrays"]
 @dataclass(frozen=True)
 class Segment:
     """One step of a set-point schedule (Table 6.1): from ``start`` (s) hold the
-    position ``position`` (m) and/or force ``force`` (N); None = no set-point of that kind."""
+    position ``position`` (m) and/or force ``force`` (N); None = no set-point of that kind.
+
+    Attributes
+    ----------
+    start : float, s
+        Time from which the step holds.
+    position : float or None, m
+        Position set-point (``None``: none).
+    force : float or None, N
+        Force set-point (``None``: none).
+
+    Raises
+    ------
+    ScenarioError
+        A value is not finite, or the step has neither set-point.
+    """
 
     start: float
     position: float | None = None
@@ -39,7 +54,22 @@ class Segment:
 
 
 def schedule_arrays(schedule: Sequence[Segment]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Segment start times, positions, forces (NaN where absent), sorted by start."""
+    """Segment start times, positions, forces (NaN where absent), sorted by start.
+
+    Parameters
+    ----------
+    schedule : sequence of Segment
+        The set-point schedule, in any order.
+
+    Returns
+    -------
+    t : numpy.ndarray, s
+        Start times, increasing.
+    x : numpy.ndarray, m
+        Position set-points (NaN where a segment has none).
+    f : numpy.ndarray, N
+        Force set-points (NaN where a segment has none).
+    """
     segs = sorted(schedule, key=lambda s: s.start)
     t = np.array([s.start for s in segs], dtype=float)
     x = np.array([math.nan if s.position is None else s.position for s in segs], dtype=float)
