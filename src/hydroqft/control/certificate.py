@@ -202,6 +202,28 @@ class ModeLoops:
     zero error (the bumpless map: state = hold_state * u_last), ``prefilter_state`` the
     prefilter state at a unit steady output (the switch sets the incoming prefilter to
     ``prefilter_state * measurement``); ``members`` are the distinct plants of the family.
+
+    Attributes
+    ----------
+    name : str
+        Mode name for reports (``"position"``, ``"force"``).
+    fs : float, Hz
+        Controller sampling rate.
+    controller : tuple of ndarray
+        ``(b, a)`` DF2T coefficients of the Tustin-discretized controller (ascending
+        powers of ``z^-1``).
+    prefilter : tuple of ndarray
+        ``(b, a)`` of the discretized prefilter (``([1], [1])`` without one).
+    n_plant : int
+        Number of plant states of every member.
+    members : tuple of SampledLoop
+        The sampled closed loop of every distinct member.
+    nominal : int
+        Index of the nominal plant in ``members``.
+    hold_state : ndarray
+        Controller state per unit held input (zero error), the bumpless map.
+    prefilter_state : ndarray
+        Prefilter state per unit steady output.
     """
 
     name: str
@@ -432,6 +454,25 @@ class CommonLyapunov:
     says why); ``rho`` is then the lower bound max spectral radius, reported as such.
     ``residual`` is max over members of the largest eigenvalue of
     ``A_i^T P A_i - rho^2 P`` relative to ``lambda_max(P)`` (<= 0 up to rounding).
+
+    Attributes
+    ----------
+    feasible : bool
+        A common quadratic Lyapunov function was found.
+    P : ndarray or None
+        Its (n, n) matrix in the given coordinates.
+    rho : float
+        Contraction factor per sample: ``V`` shrinks at least by ``rho^2`` each sample.
+    rho_lower : float
+        The lower bound: the largest spectral radius of the members.
+    solver : str
+        The cvxpy solver used.
+    solves : int
+        Number of LMI solves of the bisection.
+    residual : float or None
+        The relative residual above (``None`` when infeasible).
+    reason : str
+        Why no P was found (``""`` when feasible).
     """
 
     feasible: bool
@@ -444,6 +485,14 @@ class CommonLyapunov:
     reason: str = ""
 
     def to_json(self) -> dict[str, Any]:
+        """The result as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{feasible, rho, rho_lower, solver, solves, residual, reason,
+            condition_number}`` (``condition_number`` of P, ``None`` without one).
+        """
         return {"feasible": self.feasible, "rho": self.rho, "rho_lower": self.rho_lower,
                 "solver": self.solver, "solves": self.solves, "residual": self.residual,
                 "reason": self.reason,
@@ -554,6 +603,23 @@ class ModeCertificate:
     ``member_P`` those P (original coordinates); ``common`` the LMI result.
     ``rho`` is the contraction factor the dwell-time analysis uses: the common P's
     when it exists, else the worst member's.
+
+    Attributes
+    ----------
+    mode : ModeLoops
+        The mode's sampled loops.
+    spectral_radii : ndarray
+        Spectral radius of each distinct member's closed loop.
+    member_P : tuple of ndarray
+        Each member's own Lyapunov matrix (original coordinates).
+    member_rho : ndarray
+        Contraction factor per sample of each ``member_P``.
+    common : CommonLyapunov
+        The common Lyapunov function of the mode.
+    seconds : float, s
+        Wall time of the certificate.
+    notes : tuple of str
+        Remarks for the report.
     """
 
     mode: ModeLoops
@@ -578,6 +644,15 @@ class ModeCertificate:
         return -math.log(self.rho) * self.mode.fs if 0 < self.rho < 1 else 0.0
 
     def to_json(self) -> dict[str, Any]:
+        """The certificate as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{mode, fs (Hz), n_members, states, all_stable, max_spectral_radius,
+            member_lyapunov, common, rho, decay_rate (1/s), halving_samples,
+            seconds (s), notes}``.
+        """
         m = self.mode
         return {"mode": m.name, "fs": m.fs, "n_members": len(m.members),
                 "states": {"plant": m.n_plant, "controller": m.n_controller,

@@ -296,6 +296,17 @@ class PairDwell:
     ``symmetric``: the same dwell in both modes; the contraction factors and jump
     ratios of the Lyapunov pair that gave the smallest ``dwell_b``. The jump ratios are
     balanced (P_b scaled so that ``mu_ab = mu_ba``): only their product is invariant.
+
+    Attributes
+    ----------
+    rho_a, rho_b : float
+        Contraction factors per sample of the position (a) and force (b) modes.
+    mu_ab, mu_ba : float
+        Jump ratios of the Lyapunov functions at a switch a to b and b to a.
+    dwell_b : int or None
+        Force-mode dwell (samples) that certifies the pair; ``None``: none does.
+    symmetric : int or None
+        The dwell (samples) that certifies the pair when both modes dwell as long.
     """
 
     rho_a: float
@@ -306,6 +317,14 @@ class PairDwell:
     symmetric: int | None
 
     def to_json(self) -> dict[str, Any]:
+        """The pair's certificate as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{rho_position, rho_force, mu_position_to_force, mu_force_to_position,
+            dwell_force_samples, symmetric_dwell_samples}``.
+        """
         return {"rho_position": self.rho_a, "rho_force": self.rho_b,
                 "mu_position_to_force": self.mu_ab, "mu_force_to_position": self.mu_ba,
                 "dwell_force_samples": self.dwell_b, "symmetric_dwell_samples": self.symmetric}

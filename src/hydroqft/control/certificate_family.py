@@ -76,6 +76,31 @@ class DwellCertificate:
     the tau-step LMI; ``brute_force`` its periodic switching below the bound that
     diverges. ``configured_samples``: the switching logic's force-mode minimum;
     ``covered``: whether it reaches the certified dwell.
+
+    Attributes
+    ----------
+    bumpless : bool
+        Bumpless switching (else the controller states are reset at a switch).
+    stiffness : tuple of float, N/m
+        Environment stiffnesses k_e of the jump maps.
+    fs : float, Hz
+        Controller sampling rate.
+    dwell_samples : int or None
+        The certified force-mode dwell, samples (``None``: not certifiable).
+    rate_jump_samples, symmetric_samples, common_samples : int or None
+        The other bounds, samples.
+    worst : dict
+        The pair that sets the bound, with its rates and balanced jump ratio.
+    refined_samples : int or None
+        The worst pair's dwell by the tau-step LMI, samples.
+    brute_force : dict
+        The worst pair's periodic switching search below the bound.
+    configured_samples : int
+        The switching logic's force-mode minimum dwell, samples.
+    hysteresis : float, N
+        The configured hysteresis (reported only).
+    reason : str
+        Why no dwell was certified (``""`` otherwise).
     """
 
     bumpless: bool
@@ -97,6 +122,16 @@ class DwellCertificate:
         return self.dwell_samples is not None and self.configured_samples >= self.dwell_samples
 
     def to_json(self) -> dict[str, Any]:
+        """The certificate as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{switch, stiffness (N/m), dwell_samples, dwell_seconds (s),
+            rate_jump_dwell_samples, symmetric_dwell_samples, common_p_dwell_samples,
+            worst_pair, worst_pair_lmi_dwell_samples, brute_force, configured_samples,
+            configured_hysteresis (N), covered, reason}``.
+        """
         return {"switch": "bumpless" if self.bumpless else "reset",
                 "stiffness": list(self.stiffness), "dwell_samples": self.dwell_samples,
                 "dwell_seconds": (None if self.dwell_samples is None

@@ -41,6 +41,28 @@ class ContactCertificate:
 
     ``dwell`` holds the reset and bumpless certificates; ``configured`` is the one of
     the scenario's switching (``switch`` says which); ``events`` are per run label.
+
+    Attributes
+    ----------
+    fs : float, Hz
+        Controller sampling rate.
+    position, force : ModeCertificate
+        The Lyapunov certificates of each mode over its family.
+    dwell : dict of str to DwellCertificate
+        The ``"reset"`` and ``"bumpless"`` dwell certificates.
+    switch : str
+        The scenario's switching, ``"reset"`` or ``"bumpless"``.
+    scenario : str
+        The contact scenario checked.
+    switching : dict
+        Its switching configuration: ``threshold`` (N), ``hysteresis`` (N),
+        ``min_dwell`` (s), ``bumpless``.
+    events : dict of str to list of dict
+        The transition checks of every contact event, by run label.
+    bouncing : list of dict
+        The forced bouncing validation, one row per dwell (empty when not run).
+    seconds : dict of str to float, s
+        Wall time of each part and the total.
     """
 
     fs: float
@@ -63,6 +85,14 @@ class ContactCertificate:
         return self.configured.covered
 
     def to_json(self) -> dict[str, Any]:
+        """The certificate as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{fs (Hz), modes: {position, force}, dwell: {reset, bumpless}, configured,
+            transition, bouncing, seconds (s)}``.
+        """
         return {"fs": self.fs,
                 "modes": {"position": self.position.to_json(),
                           "force": self.force.to_json()},
