@@ -133,7 +133,7 @@ def test_tracking_pair_vs_brute_force(seed):
     omega = np.array([0.5, 3.0])
     spec = Tracking(Tu=np.array([1.3, 2.0]), Tl=np.array([1.0, 1.0]))
     phases = np.sort(np.random.default_rng(seed).uniform(-360, 0, 10))
-    bs = compute_bounds(fam, [spec], omega, phases, tracking_step_db=0.25)
+    bs = compute_bounds(fam, [spec], omega, phases)
     P, P0 = fam.templates(omega), fam.nominal_response(omega)
     d = spec.delta(omega)
     for f in range(2):
@@ -180,7 +180,7 @@ def test_tracking_boundary_above_the_initial_grid(seed):
     spec = Tracking(Tu=1.0005, Tl=1.0)
     phases = np.sort(np.random.default_rng(seed).uniform(-360, 0, 8))
     omega = np.array([0.7])
-    bs = compute_bounds(fam, [spec], omega, phases, tracking_step_db=0.05)
+    bs = compute_bounds(fam, [spec], omega, phases)
     P, P0 = fam.templates(omega), fam.nominal_response(omega)
     rmin = 20 * np.log10(np.abs(P[0] / P0[0])).min()
     highest = []
@@ -188,7 +188,9 @@ def test_tracking_boundary_above_the_initial_grid(seed):
         iv = bs.intervals(0, p, "tracking")
         assert iv and iv[-1][1] == np.inf  # never empty: high |L0| always tracks
         highest.append(iv[-1][0])
-        check_match(iv, tracking_brute(P[0], P0[0], ph, 1.0005))
+        # 0.001 dB brute force: the exact bound also finds allowed islands ~0.007 dB wide
+        xg = np.arange(-100.0, 100.0, 1e-3)
+        check_match_on(xg, iv, tracking_brute_on(xg, P[0], P0[0], ph, 1.0005))
     assert max(highest) > 60.0 - rmin  # the case the old fixed grid missed
 
 

@@ -224,54 +224,129 @@ def intersect_allowed(los, his, cnts, cap):
     return lo, hi, cnt
 
 
-@nb.njit(cache=True, inline="always")
-def _spread_excess(x, r, c, dm1):
-    """Sign of ``max_k |T_k|^2 - delta^2 min_k |T_k|^2`` at ``|L0| = x`` dB (<= 0: allowed).
+@nb.njit(cache=True)
+def _upper_envelope(A, B, order, ha, hb, hx):
+    """Upper envelope ``max_k (A_k + B_k v)`` on ``v >= 0`` (convex-hull trick).
 
-    Evaluated as ``D_max - delta^2 D_min`` with ``D_k = 1/|T_k|^2 = 1 + e_k``,
-    ``e_k = v_k^2 + 2 c_k v_k``, ``v_k = 1/(g r_k)`` and ``dm1 = delta^2 - 1``:
-    ``(e_max - e_min) - dm1 (1 + e_min)``; free of the cancellation of ``|T_k| -> 1``
-    at large ``g`` (where tracking is decided when ``delta -> 1``).
+    ``order`` sorts ``B`` ascending.  Writes the ``h`` pieces in increasing ``v``:
+    line ``ha[i] + hb[i] v`` on ``[hx[i], hx[i + 1]]`` (``hx[0] = 0``); returns ``h``.
     """
-    vg = 10.0 ** (-x / 20.0)
-    emax = -_INF
-    emin = _INF
-    for k in range(r.size):
-        v = vg / r[k]
-        e = v * (v + 2.0 * c[k])
-        if e > emax:
-            emax = e
-        if e < emin:
-            emin = e
-        if emax - emin > dm1 * (1.0 + emin):  # the excess only grows with more plants
-            break
-    return (emax - emin) - dm1 * (1.0 + emin)
+    h = 0
+    for j in range(order.size):
+        k = order[j]
+        a = A[k]
+        b = B[k]
+        if h > 0 and b == hb[h - 1]:
+            if a <= ha[h - 1]:
+                continue
+            h -= 1
+        while h > 0:
+            x = (ha[h - 1] - a) / (b - hb[h - 1])
+            if h > 1 and x <= hx[h - 1]:
+                h -= 1
+            else:
+                break
+        hx[h] = -_INF if h == 0 else (ha[h - 1] - a) / (b - hb[h - 1])
+        ha[h] = a
+        hb[h] = b
+        h += 1
+    # keep the pieces on v >= 0
+    i0 = 0
+    while i0 + 1 < h and hx[i0 + 1] <= 0.0:
+        i0 += 1
+    for i in range(i0, h):
+        ha[i - i0] = ha[i]
+        hb[i - i0] = hb[i]
+        hx[i - i0] = max(hx[i], 0.0)
+    return h - i0
+
+
+@nb.njit(cache=True, inline="always")
+def _append(vlo, vhi, n, a, b):
+    """Append ``[a, b]`` to the sorted allowed ``v`` intervals, merging a touching one."""
+    if a >= b:
+        return n
+    if n > 0 and a <= vhi[n - 1] * (1.0 + 1e-12):
+        if b > vhi[n - 1]:
+            vhi[n - 1] = b
+        return n
+    vlo[n] = a
+    vhi[n] = b
+    return n + 1
+
+
+@nb.njit(cache=True, inline="always")
+def _nonpositive(q2, q1, q0, s, e, vlo, vhi, n):
+    """Append ``{v in [s, e] : q2 v^2 + q1 v + q0 <= 0}`` (closed form) to the intervals."""
+    if q2 == 0.0:
+        if q1 == 0.0:
+            if q0 <= 0.0:
+                n = _append(vlo, vhi, n, s, e)
+            return n
+        root = -q0 / q1
+        if q1 > 0.0:
+            return _append(vlo, vhi, n, s, min(e, root))
+        return _append(vlo, vhi, n, max(s, root), e)
+    disc = q1 * q1 - 4.0 * q2 * q0
+    if disc < 0.0:
+        if q2 < 0.0:
+            n = _append(vlo, vhi, n, s, e)
+        return n
+    sq = math.sqrt(disc)
+    qq = -0.5 * (q1 + math.copysign(sq, q1))
+    if qq == 0.0:
+        r1 = 0.0
+        r2 = 0.0
+    else:
+        x1 = qq / q2
+        x2 = q0 / qq
+        r1 = min(x1, x2)
+        r2 = max(x1, x2)
+    if q2 > 0.0:
+        return _append(vlo, vhi, n, max(s, r1), min(e, r2))
+    n = _append(vlo, vhi, n, s, min(e, r1))
+    return _append(vlo, vhi, n, max(s, r2), e)
 
 
 @nb.njit(cache=True)
-def tracking_bounds(r, theta, phi, dm1, xlo, xhi, xcap, step, tol, active, cap):
-    """Allowed ``|L0|`` (dB) for the tracking spread: grid of ``step`` dB then bisection.
+def tracking_bounds(r, theta, phi, dm1, active, cap):
+    """Allowed ``|L0|`` (dB) for the tracking spread, exact (closed form per piece).
 
     ``r, theta``: ``(F, K)`` magnitude/phase (rad) of ``P_k/P_0``; ``dm1``: ``(F,)``
-    ``delta^2 - 1``; ``xlo, xhi``: ``(F,)`` grid range in dB; each sign change is
-    bisected to ``tol`` dB.  While the state at the upper end is forbidden the
-    scan goes on in chunks of 60 dB up to ``xcap`` dB (for ``delta > 1`` the
-    spread tends to 1 as ``|L0| -> inf``, so a high enough ``|L0|`` is allowed).
+    ``delta^2 - 1``.  With ``v = 1/|L0|`` and ``c_k = cos(phi + theta_k)``,
+    ``1/|T_k|^2 = 1 + v l_k(v)`` with the line ``l_k(v) = 2 c_k/r_k + v/r_k^2``; the
+    spread condition ``max_k |T_k| <= delta min_k |T_k|`` is
+    ``v (U - W) - dm1 (1 + v W) <= 0`` with ``U = max_k l_k`` and ``W = min_k l_k``.
+    Both envelopes are piecewise linear (convex-hull trick, ``O(K)`` per phase after one
+    sort per frequency), so on each piece the condition is a quadratic in ``v`` whose
+    roots give the boundaries exactly: no magnitude grid, nothing stepped over.
     """
     F, K = r.shape
     P = phi.size
     lo = np.full((F, P, cap), np.nan)
     hi = np.full((F, P, cap), np.nan)
     cnt = np.zeros((F, P), dtype=np.int64)
-    c = np.empty(K)
-    rr = np.empty(K)
+    ir = np.empty(K)
+    q = np.empty(K)
+    pc = np.empty(K)
+    npc = np.empty(K)
+    nq = np.empty(K)
+    ua = np.empty(K)
+    ub = np.empty(K)
+    ux = np.empty(K)
+    wa = np.empty(K)
+    wb = np.empty(K)
+    wx = np.empty(K)
+    vlo = np.empty(4 * K + 4)
+    vhi = np.empty(4 * K + 4)
     for f in range(F):
-        n = int(math.ceil((xhi[f] - xlo[f]) / step)) + 1
-        h = (xhi[f] - xlo[f]) / (n - 1) if n > 1 else step
-        n_ext = int(math.ceil(60.0 / h))
         d = dm1[f]
         for k in range(K):
-            rr[k] = r[f, k]
+            ir[k] = 1.0 / r[f, k]
+            q[k] = ir[k] * ir[k]
+            nq[k] = -q[k]
+        asc = np.argsort(q)
+        desc = asc[::-1].copy()
         for p in range(P):
             if not active[f]:
                 lo[f, p, 0] = -_INF
@@ -279,42 +354,37 @@ def tracking_bounds(r, theta, phi, dm1, xlo, xhi, xcap, step, tol, active, cap):
                 cnt[f, p] = 1
                 continue
             for k in range(K):
-                c[k] = math.cos(phi[p] + theta[f, k])
-            m = 0
-            prev_ok = _spread_excess(xlo[f], rr, c, d) <= 0.0
-            start = -_INF if prev_ok else 0.0
-            n_end = n
-            i = 1
+                pc[k] = 2.0 * math.cos(phi[p] + theta[f, k]) * ir[k]
+                npc[k] = -pc[k]
+            nu = _upper_envelope(pc, q, asc, ua, ub, ux)
+            nw = _upper_envelope(npc, nq, desc, wa, wb, wx)  # W = -(wa + wb v)
+            n = 0
+            i = 0
+            j = 0
+            s = 0.0
             while True:
-                if i >= n_end:
-                    if prev_ok or d <= 0.0 or xlo[f] + (n_end - 1) * h >= xcap:
-                        break
-                    n_end += n_ext  # top still forbidden: extend the scan by 60 dB
-                x1 = xlo[f] + i * h
-                ok = _spread_excess(x1, rr, c, d) <= 0.0
-                if ok != prev_ok:
-                    a = x1 - h
-                    b = x1
-                    while b - a > tol:
-                        mid = 0.5 * (a + b)
-                        if (_spread_excess(mid, rr, c, d) <= 0.0) == prev_ok:
-                            a = mid
-                        else:
-                            b = mid
-                    edge = 0.5 * (a + b)
-                    if ok:
-                        start = edge
-                    else:
-                        if m < cap:
-                            lo[f, p, m] = start
-                            hi[f, p, m] = edge
-                        m += 1
-                    prev_ok = ok
-                i += 1
-            if prev_ok:
+                eu = ux[i + 1] if i + 1 < nu else _INF
+                ew = wx[j + 1] if j + 1 < nw else _INF
+                e = min(eu, ew)
+                a1 = ua[i]
+                b1 = ub[i]
+                a2 = -wa[j]
+                b2 = -wb[j]
+                n = _nonpositive((b1 - b2) - d * b2, (a1 - a2) - d * a2, -d, s, e,
+                                 vlo, vhi, n)
+                if e == _INF:
+                    break
+                s = e
+                if eu <= ew:
+                    i += 1
+                if ew <= eu:
+                    j += 1
+            # v increasing is |L0| decreasing: emit in reverse, in dB
+            m = 0
+            for t in range(n - 1, -1, -1):
                 if m < cap:
-                    lo[f, p, m] = start
-                    hi[f, p, m] = _INF
+                    lo[f, p, m] = -_INF if vhi[t] == _INF else -20.0 * math.log10(vhi[t])
+                    hi[f, p, m] = _INF if vlo[t] <= 0.0 else -20.0 * math.log10(vlo[t])
                 m += 1
             cnt[f, p] = m
     return lo, hi, cnt

@@ -9,20 +9,20 @@ with ``p_k = P_k/P_0``.
   effort, sensor noise) are quadratic inequalities ``A g^2 + B g + C >= 0``
   per plant, solved **in closed form**; the allowed set is the complement of
   the union of the per-plant forbidden intervals (exact up to rounding).
-* Tracking (spread ``max_k |T_k| / min_k |T_k| <= |Tu|/|Tl|``) is solved on a
-  magnitude grid of ``tracking_step_db`` (default 2 dB) followed by bisection
-  of every sign change to ``tracking_tol_db`` (default 1e-3 dB).  Boundaries
-  are accurate to ``tracking_tol_db``; an allowed or forbidden sliver narrower
-  than the grid step can be missed.  The grid spans
-  ``[-60 dB - max_k |p_k|dB, +60 dB - min_k |p_k|dB]`` where the loops are
-  far below/above 1.  Below the grid the spread is constant (``max|p_k|/min|p_k|``)
-  and the lower end state is extended to ``-inf``.  Above it the spread tends
-  to 1 only like ``1/|L0|``; where ``|Tu|/|Tl|`` is close to 1 (low
-  frequencies) the allowed set starts far above the grid, so while the top
-  state is forbidden the scan is extended in 60 dB chunks (up to 300 dB,
-  i.e. until ``|L0|`` reaches ``1e15``); the final top state is extended to
-  ``+inf``.  The spread is evaluated as ``D_max - delta^2 D_min`` with
-  ``D_k = |1 + L_k|^2/|L_k|^2``, without the cancellation of ``|T_k| -> 1``.
+* Tracking (spread ``max_k |T_k| / min_k |T_k| <= delta = |Tu|/|Tl|``) is
+  solved **exactly**, without a magnitude grid.  With ``v = 1/|L0|`` and
+  ``c_k = cos(phi + theta_k)``, ``1/|T_k|^2 = |1 + L_k|^2/|L_k|^2 = 1 + v l_k(v)``
+  with the straight line ``l_k(v) = 2 c_k/|p_k| + v/|p_k|^2``.  The condition is
+  ``v (U(v) - W(v)) - (delta^2 - 1)(1 + v W(v)) <= 0`` with the upper and lower
+  envelopes ``U = max_k l_k``, ``W = min_k l_k`` of the template's lines.  Both
+  envelopes are piecewise linear (convex-hull trick: one sort of the slopes per
+  frequency, ``O(K)`` per phase), so on every piece of their common breakpoints
+  the condition is a quadratic in ``v`` solved in closed form.  The allowed set
+  (an interval union, islands included, over ``|L0|`` in ``(0, inf)``) is exact
+  up to floating-point rounding (relative 1e-12 in ``v``, i.e. ~1e-10 dB); no
+  forbidden band of any width can be stepped over.  ``delta^2 - 1`` and
+  ``1/|T_k|^2 - 1`` are formed directly, without the cancellation of
+  ``|T_k| -> 1`` at large ``|L0|`` (where tracking is decided when ``delta -> 1``).
 
 The allowed set per (frequency, phase) is a sorted list of disjoint dB
 intervals ``[lo, hi]`` (``-inf``/``+inf`` for unbounded ends); multi-valued
@@ -265,8 +265,7 @@ class BoundSet:
         return df.sort_values(["spec", "omega", "phase_deg", "interval"], ignore_index=True)
 
 
-def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
-                   tracking_step_db: float = 2.0, tracking_tol_db: float = 1e-3) -> BoundSet:
+def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None) -> BoundSet:
     """Bounds on ``L0`` for ``specs`` at the design frequencies ``omega``.
 
     Each spec computes its own bound (:meth:`~hydroqft.qft.specs.Spec.bound`); the
@@ -282,8 +281,6 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
         Bound frequencies.
     phases : array_like or None, deg
         Phase grid of ``L0`` (default ``-360..0`` at 1 deg).
-    tracking_step_db, tracking_tol_db : float, dB
-        Magnitude step and bisection tolerance of tracking bounds.
 
     Returns
     -------
@@ -298,10 +295,7 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
     ph = np.arange(-360.0, 0.5, 1.0) if phases is None else np.asarray(phases, dtype=float)
     if ph.ndim != 1 or ph.size < 1 or not np.all(np.isfinite(ph)) or np.any(np.diff(ph) <= 0):
         raise HydroqftError("phases must be a finite, strictly increasing 1-D grid in degrees")
-    if not (tracking_step_db > 0 and tracking_tol_db > 0):
-        raise HydroqftError("tracking_step_db and tracking_tol_db must be > 0")
-    grid = BoundGrid(w, np.radians(ph), family.templates(w), family.nominal_response(w),
-                     float(tracking_step_db), float(tracking_tol_db))
+    grid = BoundGrid(w, np.radians(ph), family.templates(w), family.nominal_response(w))
     out: dict[str, IntervalBound] = {}
     for spec, name in zip(specs, spec_names(specs), strict=True):
         if not isinstance(spec, Spec):

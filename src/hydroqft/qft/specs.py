@@ -47,9 +47,6 @@ __all__ = ["BoundGrid", "ControlEffort", "InputDisturbance", "LoopResponse", "Qu
            "RobustStability", "SensorNoise", "Sensitivity", "Spec", "Tracking",
            "spec_names", "tracking_spec", "weight_magnitude"]
 
-#: highest ``|L0|`` (dB) the tracking scan extends to while its top state is forbidden
-TRACKING_CAP_DB = 300.0
-
 #: (lo, hi, count) allowed-interval arrays of one bound, see :mod:`hydroqft.qft._kernels`
 Intervals = tuple[np.ndarray, np.ndarray, np.ndarray]
 #: a per-frequency margin (dB) of a loop response, see :meth:`Spec.shaping_check`
@@ -215,18 +212,12 @@ class BoundGrid:
         ``(F, K)`` ``P_k(j omega)``.
     nominal : numpy.ndarray, complex
         ``(F,)`` ``P0(j omega)``.
-    tracking_step_db : float, dB
-        Magnitude grid step of the tracking scan.
-    tracking_tol_db : float, dB
-        Bisection tolerance of the tracking boundaries.
     """
 
     omega: np.ndarray
     phases: np.ndarray
     plants: np.ndarray
     nominal: np.ndarray
-    tracking_step_db: float = 2.0
-    tracking_tol_db: float = 1e-3
 
     @cached_property
     def ratio(self) -> np.ndarray:
@@ -832,7 +823,7 @@ class Tracking(Spec):
         return dataclasses.replace(self, slack_db=slack_db)
 
     def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
-        """Spread bound: magnitude grid of ``grid.tracking_step_db`` then bisection.
+        """Spread bound, exact: closed-form roots on the pieces of the template envelopes.
 
         See :mod:`hydroqft.qft.bounds`.
 
@@ -851,20 +842,10 @@ class Tracking(Spec):
             ``(F, P)`` number of valid intervals at each grid point.
         """
         delta = self.delta(grid.omega)
-        r, theta = grid.ratio, grid.ratio_phase
-        rdb = 20.0 * np.log10(r)
-        xlo = np.clip(-60.0 - rdb.max(axis=1), -300.0, 300.0)
-        xhi = np.clip(60.0 - rdb.min(axis=1), -300.0, 300.0)
-        # extremes of |p_k| first so that forbidden points exit early
-        order = np.argsort(rdb.max(axis=0) + rdb.min(axis=0), kind="stable")
-        order = np.ravel(np.column_stack([order, order[::-1]]))[: order.size]
         # delta^2 - 1 without cancellation (delta -> 1 at low frequencies)
         dm1 = np.ascontiguousarray((delta - 1.0) * (delta + 1.0), dtype=float)
-        return K.run_with_cap(
-            K.tracking_bounds, np.ascontiguousarray(r[:, order]),
-            np.ascontiguousarray(theta[:, order]), np.ascontiguousarray(grid.phases), dm1,
-            xlo, xhi, TRACKING_CAP_DB, float(grid.tracking_step_db),
-            float(grid.tracking_tol_db), active)
+        return K.run_with_cap(K.tracking_bounds, grid.ratio, grid.ratio_phase,
+                              np.ascontiguousarray(grid.phases), dm1, active)
 
     def shaping_check(self, omega, plants, prefilter=None) -> ShapingCheck:
         """Exact per-frequency tracking margin for the loop shaper at fixed ``omega``.
