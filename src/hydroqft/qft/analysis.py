@@ -15,7 +15,13 @@ design frequencies and a phase grid).  The closed-loop functions, with
 
 Margins are ``20 log10(W/|f|)`` dB (negative = violated); for tracking the
 smaller of ``20 log10(|Tu|/|F T|)`` and ``20 log10(|F T|/|Tl|)``.  Nothing is
-rounded: a spec is satisfied iff its worst margin is ``>= 0``.
+rounded.  Verdict rules: a spec's margins are met (:attr:`SpecCheck.margin_met`)
+iff its worst margin is ``>= 0``; a spec is **satisfied** iff its margins are met
+*and* every closed loop whose stability is known (the nominal ``1 + P0 G`` and
+every member of the family) is stable: the frequency response of an unstable
+loop says nothing about its closed loop, so no row reads "satisfied" then
+(:attr:`SpecCheck.reason` says why).  The overall :attr:`VerificationResult.satisfied`
+is the conjunction of the rows, hence False for any unstable loop as well.
 
 :func:`nominal_stability` / :func:`family_stability` check conditions (a) and
 (b) of the QFT stability theorem (closed-loop poles from the characteristic
@@ -25,6 +31,7 @@ cancellations in ``P G``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -238,7 +245,8 @@ class SpecCheck:
     kind : str
         The spec's ``kind``.
     satisfied : bool
-        No margin is negative.
+        No margin is negative and no known closed loop is unstable (see the module
+        docstring).
     worst_margin_db : float, dB
         Least margin over frequency and plants.
     worst_frequency : float, rad/s
@@ -257,6 +265,12 @@ class SpecCheck:
         ``(n, n_plants)`` margins (negative = violated).
     worst_side : str or None
         ``"upper"`` or ``"lower"``: the binding side of a band.
+    margin_met : bool or None
+        No margin is negative (the frequency-domain verdict alone); ``None``: the same
+        as ``satisfied``.
+    reason : str or None
+        Why the spec is not satisfied although its margins are met (unstable closed
+        loops); ``None`` otherwise.
     """
 
     name: str
@@ -271,6 +285,12 @@ class SpecCheck:
     lower: np.ndarray | None = None
     margin_db: np.ndarray = field(default=None, repr=False)
     worst_side: str | None = None
+    margin_met: bool | None = None
+    reason: str | None = None
+
+    def __post_init__(self):
+        if self.margin_met is None:
+            object.__setattr__(self, "margin_met", bool(self.satisfied))
 
     @property
     def n_points(self) -> int:
@@ -291,11 +311,15 @@ class SpecCheck:
         -------
         dict
             ``{name, satisfied, worst_margin_db (dB), worst_frequency (rad/s)}``;
-            infinite or undefined values become ``None``.
+            infinite or undefined values become ``None``; ``reason`` is added when
+            the spec is not satisfied although its margins are met.
         """
-        return {"name": self.name, "satisfied": bool(self.satisfied),
-                "worst_margin_db": _num(self.worst_margin_db),
-                "worst_frequency": _num(self.worst_frequency)}
+        out = {"name": self.name, "satisfied": bool(self.satisfied),
+               "worst_margin_db": _num(self.worst_margin_db),
+               "worst_frequency": _num(self.worst_frequency)}
+        if self.reason is not None:
+            out["reason"] = self.reason
+        return out
 
     @property
     def violated_frequencies(self) -> np.ndarray:
@@ -338,6 +362,34 @@ class VerificationResult:
     design: str | None = None
     source: str | None = None
 
+    def __post_init__(self):
+        why = self.instability
+        checks = tuple(dataclasses.replace(c, satisfied=bool(c.margin_met) and why is None,
+                                           reason=None if why is None or not c.margin_met
+                                           else why) for c in self.checks)
+        object.__setattr__(self, "checks", checks)
+
+    @property
+    def instability(self) -> str | None:
+        """Which known closed loops are unstable (``None``: none known to be).
+
+        Returns
+        -------
+        str or None
+            E.g. ``"closed loop unstable for 32 of 100 plants (first: [0, 3, 4])"``.
+        """
+        why = []
+        if self.nominal is not None and not self.nominal.ok:
+            why.append("nominal closed loop 1 + P0 G unstable")
+        if self.stability is not None and not self.stability.stable:
+            u = self.stability.unstable
+            first = ", ".join(str(k) for k in u[:10]) + (", ..." if len(u) > 10 else "")
+            why.append(f"closed loop unstable for {len(u)} of {len(self.stability.reports)} "
+                       f"plants ([{first}])")
+        if not why:
+            return None
+        return "; ".join(why) + ": its frequency-domain margins do not apply"
+
     def __getitem__(self, name: str) -> SpecCheck:
         for c in self.checks:
             if c.name == name:
@@ -351,8 +403,8 @@ class VerificationResult:
 
     @property
     def satisfied(self) -> bool:
-        """All specs satisfied (stability is reported separately in :attr:`ok`)."""
-        return all(c.satisfied for c in self.checks)
+        """All specs satisfied: False as well when a known closed loop is unstable."""
+        return all(c.satisfied for c in self.checks) and self.instability is None
 
     @property
     def ok(self) -> bool:
@@ -429,7 +481,8 @@ class VerificationResult:
         for c in self.checks:
             flag = "ok  " if c.satisfied else "FAIL"
             lines.append(f"{flag} {c.name}: worst margin {c.worst_margin_db:.4g} dB at "
-                         f"{c.worst_frequency:.4g} rad/s (plant {c.worst_plant})")
+                         f"{c.worst_frequency:.4g} rad/s (plant {c.worst_plant})"
+                         + ("" if c.reason is None else f"; {c.reason}"))
         if self.stability is not None:
             u = self.stability.unstable
             lines.append("closed loops stable" if not u else f"UNSTABLE plants: {u}")

@@ -94,6 +94,11 @@ class IntervalBound:
         return [(float(a), float(b)) for a, b in zip(self.lo[f, p, :n], self.hi[f, p, :n],
                                                      strict=True)]
 
+    @property
+    def empty(self) -> np.ndarray:
+        """``(F, P)`` True where no ``|L0|`` at all satisfies the spec (an empty bound)."""
+        return self.count == 0
+
 
 def _margin_at(lo, hi, n, x) -> float:
     if n == 0:
@@ -205,6 +210,44 @@ class BoundSet:
         if np.isinf(ma) or np.isinf(mb):
             return ma if abs(w) < 0.5 else mb
         return (1.0 - w) * ma + w * mb
+
+    def empty_message(self, omega_index: int, phase_deg: float | None = None,
+                      spec: str | None = None) -> str | None:
+        """Plain statement of an empty bound at one frequency, or ``None``.
+
+        An empty bound is not a violation of some size: no ``|L0|`` meets the spec
+        there, whatever the controller's gain.
+
+        Parameters
+        ----------
+        omega_index : int
+            Index into :attr:`omega`.
+        phase_deg : float or None, deg
+            Phase of ``L0``: report the grid phase nearest to it only; ``None``: any phase.
+        spec : str or None
+            Name of one spec; ``None``: the composite bound (the binding spec is named
+            when one spec alone is empty there).
+
+        Returns
+        -------
+        str or None
+            E.g. ``"no |L0| satisfies tracking at omega = 5 rad/s (phases -250..-180 deg)"``;
+            ``None`` where the bound is not empty.
+        """
+        b = self.composite if spec is None else self._spec(spec)
+        f = int(omega_index)
+        e = b.empty[f]
+        if phase_deg is not None:
+            d = np.abs((self.phases - float(phase_deg) + 180.0) % 360.0 - 180.0)
+            if not e[int(np.argmin(d))]:
+                return None
+        if not e.any():
+            return None
+        names = [k for k, sb in self.specs.items() if (sb.empty[f] & e).any()]
+        what = spec if spec is not None else (" and ".join(names) if names else "the bounds")
+        where = ("any phase" if e.all() else
+                 f"phases {self.phases[e].min():g}..{self.phases[e].max():g} deg")
+        return f"no |L0| satisfies {what} at omega = {self.omega[f]:g} rad/s ({where})"
 
     def at(self, omega) -> BoundSet:
         """The bounds at some of their frequencies.

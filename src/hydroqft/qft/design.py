@@ -673,7 +673,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             continue
         add: list[float] = []
         for spec, c in zip(d.specs, res.checks, strict=True):
-            if c.satisfied:
+            if c.margin_met:
                 continue
             if spec.is_tracking and band is not None:
                 bad = band.infeasible_frequencies

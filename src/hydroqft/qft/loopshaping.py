@@ -257,7 +257,11 @@ class LoopShapingResult:
                     f"at {self.binding_frequency:g} rad/s; |G(j{self.w_hf:g})| = "
                     f"{self.hf_gain_db:.2f} dB")
         why = []
-        if self.worst_margin_db < 0:
+        if self.worst_margin_db <= _MARGIN_FLOOR:
+            why.append(f"no |L0| satisfies the bounds at omega = {self.binding_frequency:g} "
+                       "rad/s (the bound is empty at the loop's phase: an empty bound, "
+                       "not a violation of some size)")
+        elif self.worst_margin_db < 0:
             why.append(f"bound violated by {-self.worst_margin_db:.3g} dB at "
                        f"{self.binding_frequency:g} rad/s (binding frequency)")
         if not self.nominal.ok:
