@@ -1,6 +1,12 @@
 """QFT design engine: plant templates, specifications and bounds on ``L0``."""
 
-from hydroqft.qft.bounds import BoundSet, IntervalBound, compute_bounds
+from hydroqft.qft.bounds import (
+    BoundSet,
+    IntervalBound,
+    bound_change_db,
+    compute_bounds,
+    converged_bounds,
+)
 from hydroqft.qft.specs import (
     BoundGrid,
     ControlEffort,
@@ -18,8 +24,8 @@ from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["BoundGrid", "BoundSet", "ControlEffort", "InputDisturbance", "IntervalBound",
            "LoopResponse", "PlantFamily", "QuadraticSpec", "RobustStability",
-           "SensorNoise", "Sensitivity", "Spec", "Tracking", "compute_bounds",
-           "weight_magnitude"]
+           "SensorNoise", "Sensitivity", "Spec", "Tracking", "bound_change_db",
+           "compute_bounds", "converged_bounds", "weight_magnitude"]
 
 from hydroqft.qft.analysis import (  # noqa: E402
     FamilyStability,

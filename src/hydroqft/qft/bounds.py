@@ -31,6 +31,7 @@ bounds (forbidden islands) are represented exactly.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,7 +42,7 @@ from hydroqft.qft import _kernels as K
 from hydroqft.qft.specs import BoundGrid, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily, as_omega
 
-__all__ = ["BoundSet", "IntervalBound", "compute_bounds"]
+__all__ = ["BoundSet", "IntervalBound", "bound_change_db", "compute_bounds", "converged_bounds"]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -125,12 +126,18 @@ class BoundSet:
         The bound of each spec, by spec name.
     composite : IntervalBound
         The intersection of all specs' bounds.
+    template : dict or None
+        How dense the template had to be for the bounds to converge (set by
+        :func:`converged_bounds`: ``n_plants``, ``n_per_axis``, ``tol_db`` (dB),
+        ``change_db`` (dB, the last refinement's boundary change), ``converged`` and
+        ``rounds``); ``None`` for bounds of a given family.
     """
 
     omega: np.ndarray
     phases: np.ndarray
     specs: dict
     composite: IntervalBound
+    template: dict | None = None
 
     def intervals(self, omega_index: int, phase_index: int, spec: str | None = None):
         """Allowed intervals at one grid point (composite unless ``spec`` is named).
@@ -276,7 +283,8 @@ class BoundSet:
                                  _readonly(b.count[sel]), _readonly(b.active[sel]))
 
         return BoundSet(_readonly(self.omega[sel]), self.phases,
-                        {k: pick(b) for k, b in self.specs.items()}, pick(self.composite))
+                        {k: pick(b) for k, b in self.specs.items()}, pick(self.composite),
+                        self.template)
 
     def to_pandas(self):
         """The bounds as a long table, one row per interval.
@@ -363,3 +371,126 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None) -> 
     comp = IntervalBound("composite", _readonly(lo), _readonly(hi), _readonly(cnt),
                          _readonly(np.ones(F, dtype=bool)))
     return BoundSet(_readonly(w), _readonly(ph), out, comp)
+
+
+# --------------------------------------------------------------------------- template adequacy
+def _dist(x: float, ivs) -> float:
+    return min(a - x if x < a else (x - b if x > b else 0.0) for a, b in ivs)
+
+
+def _directed_change(A, B) -> float:
+    """``sup_{x in A} dist(x, B)`` (dB) for sorted interval lists ``A``, ``B``."""
+    if not A:
+        return 0.0
+    if not B or (A[0][0] == -np.inf and B[0][0] > -np.inf) or (
+            A[-1][1] == np.inf and B[-1][1] < np.inf):
+        return np.inf
+    # dist(., B) is piecewise linear: its maxima on A lie at A's ends or mid-gap of B
+    cand = [e for iv in A for e in iv if np.isfinite(e)]
+    cand += [0.5 * (B[i][1] + B[i + 1][0]) for i in range(len(B) - 1)]
+    best = 0.0
+    for x in cand:
+        if any(a <= x <= b for a, b in A):
+            best = max(best, _dist(x, B))
+    return best
+
+
+def bound_change_db(old: IntervalBound, new: IntervalBound) -> np.ndarray:
+    """How far one bound moved from another, at every frequency and phase (dB).
+
+    The Hausdorff distance of the allowed sets along ``|L0|``: the largest distance
+    from a point allowed by one to the nearest point allowed by the other, either
+    way.  A boundary that moves by ``x`` dB counts ``x``; an allowed island that
+    disappears counts the distance from its points to what stays allowed; an
+    unbounded end lost counts ``inf``.
+
+    Parameters
+    ----------
+    old, new : IntervalBound
+        The same spec on the same frequency and phase grid.
+
+    Returns
+    -------
+    numpy.ndarray, dB
+        ``(F, P)`` distances (0 where the allowed sets are equal).
+    """
+    if old.count.shape != new.count.shape:
+        raise HydroqftError("the two bounds are on different frequency/phase grids; "
+                            "compute them on the same grid")
+    F, P = old.count.shape
+    out = np.zeros((F, P))
+    for f in range(F):
+        for p in range(P):
+            A, B = old.intervals(f, p), new.intervals(f, p)
+            if A != B:
+                out[f, p] = max(_directed_change(A, B), _directed_change(B, A))
+    return out
+
+
+def converged_bounds(make_tf, box, specs: Sequence, omega, phases=None, *, n: int = 3,
+                     tol_db: float = 0.25, nominal=None, max_per_axis: int = 65,
+                     max_plants: int = 20000) -> BoundSet:
+    """Bounds on a grid template refined until they stop moving.
+
+    The template is a grid over ``box`` with ``n`` points per axis, refined
+    ``n -> 2n - 1`` (all old points kept, the nominal fixed) until no bound of any spec
+    nor the composite moves by more than ``tol_db`` between two refinements
+    (:func:`bound_change_db`, islands included) at any frequency and phase.  An
+    allowed island that belongs to the sample, not the family, shrinks under
+    refinement and is closed in the result, which is the bound of the densest
+    template.  The result's :attr:`BoundSet.template` says how dense the template
+    had to be.
+
+    Parameters
+    ----------
+    make_tf : callable
+        ``make_tf(**point) -> TransferFunction``.
+    box : UncertaintyBox, mapping of str to (low, high), or box name
+        The parameters that vary (see :meth:`PlantFamily.from_box`).
+    specs : sequence of Spec
+        The specifications.
+    omega : array_like, rad/s
+        Bound frequencies.
+    phases : array_like or None, deg
+        Phase grid of ``L0`` (default ``-360..0`` at 1 deg).
+    n : int
+        Points per axis of the first template (>= 2).
+    tol_db : float, dB
+        Largest boundary change between two refinements accepted as converged.
+    nominal : mapping or int, optional
+        The nominal point (default: the box's nominal), as in :meth:`PlantFamily.from_box`.
+    max_per_axis, max_plants : int
+        Limits of the refinement; when reached, ``template["converged"]`` is False.
+
+    Returns
+    -------
+    BoundSet
+        The bounds of the densest template, with :attr:`BoundSet.template`.
+    """
+    if isinstance(n, bool) or int(n) != n or n < 2:
+        raise HydroqftError(f"n must be an integer >= 2 points per axis, got {n!r}")
+    if not (np.isfinite(tol_db) and tol_db > 0):
+        raise HydroqftError(f"tol_db must be a finite number > 0 (dB), got {tol_db!r}")
+    k = int(n)
+    prev: BoundSet | None = None
+    rounds: list[dict] = []
+    while True:
+        fam = PlantFamily.from_box(make_tf, box, sampling="grid", n=k, nominal=nominal)
+        bs = compute_bounds(fam, specs, omega, phases)
+        change = np.inf
+        if prev is not None:
+            change = max(float(bound_change_db(a, b).max()) for a, b in zip(
+                [*prev.specs.values(), prev.composite], [*bs.specs.values(), bs.composite],
+                strict=True))
+        rounds.append({"n_plants": len(fam), "n_per_axis": k,
+                       "change_db": None if not np.isfinite(change) else change})
+        converged = change <= tol_db
+        nxt = 2 * k - 1
+        n_axes = len(fam.params[0]) if fam.params else 1
+        if converged or nxt > max_per_axis or nxt ** n_axes > max_plants:
+            info = {"n_plants": len(fam), "n_per_axis": k, "tol_db": float(tol_db),
+                    "change_db": rounds[-1]["change_db"], "converged": bool(converged),
+                    "rounds": rounds}
+            return dataclasses.replace(bs, template=info)
+        prev = bs
+        k = nxt

@@ -1,0 +1,85 @@
+"""Template adequacy: grid templates refined until the bounds stop moving."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import TransferFunction
+from hydroqft.qft import (
+    PlantFamily,
+    RobustStability,
+    Tracking,
+    bound_change_db,
+    compute_bounds,
+    converged_bounds,
+)
+from hydroqft.qft.bounds import IntervalBound
+
+BOX = {"k": (1.0, 4.0), "z": (0.05, 0.6)}
+OMEGA = [1.0, 3.0, 10.0]
+PHASES = np.arange(-360.0, 0.5, 5.0)
+
+
+def mode(k, z):
+    """A gain range and a lightly damped mode at 3 rad/s."""
+    return TransferFunction([k], [1.0, 6.0 * z, 9.0])
+
+
+def one(lo, hi):
+    lo = np.array(lo, dtype=float)[None, None, :]
+    hi = np.array(hi, dtype=float)[None, None, :]
+    return IntervalBound("x", lo, hi, np.array([[lo.shape[2]]]), np.array([True]))
+
+
+def test_bound_change_is_the_hausdorff_distance():
+    a = one([-np.inf, 10.0], [5.0, np.inf])
+    assert bound_change_db(a, one([-np.inf, 10.5], [5.0, np.inf]))[0, 0] == pytest.approx(0.5)
+    # an island [6, 8] in the band (5, 10) that vanishes: its point 7.5 is 2.5 dB from
+    # both 5 and 10; an island [6, 7] 2 dB (its point 7 is 2 dB from 5, 3 from 10)
+    isl = one([-np.inf, 6.0, 10.0], [5.0, 8.0, np.inf])
+    assert bound_change_db(isl, a)[0, 0] == pytest.approx(2.5)
+    assert bound_change_db(one([-np.inf, 6.0, 10.0], [5.0, 7.0, np.inf]), a)[0, 0] == \
+        pytest.approx(2.0)
+    # a forbidden band [6, 9] inside an allowed interval opens: mid-gap point 1.5 dB away
+    assert bound_change_db(one([0.0], [np.inf]), one([0.0, 9.0], [6.0, np.inf]))[0, 0] == \
+        pytest.approx(1.5)
+    assert bound_change_db(a, one([-np.inf], [5.0]))[0, 0] == np.inf  # top end lost
+    assert bound_change_db(a, a)[0, 0] == 0.0
+
+
+def test_refinement_closes_islands_of_the_sample():
+    spec = [Tracking(Tu=10 ** (4 / 20), Tl=1.0), RobustStability(M=1.3)]
+    coarse = compute_bounds(PlantFamily.from_box(mode, BOX, "grid", 5), spec, OMEGA, PHASES)
+    assert (coarse.specs["tracking"].count[0] > 1).any()  # islands at 1 rad/s, 25 plants
+    bs = converged_bounds(mode, BOX, spec, OMEGA, PHASES, n=5, tol_db=0.25)
+    t = bs.template
+    assert t["converged"] and t["change_db"] <= 0.25 and t["tol_db"] == 0.25
+    # the island closes only at 1089 plants (the 33 -> 65 refinement moves < 0.01 dB)
+    assert t["n_per_axis"] == 65 and t["n_plants"] == 65 ** 2
+    assert [r["n_per_axis"] for r in t["rounds"]] == [5, 9, 17, 33, 65]
+    ch = [r["change_db"] for r in t["rounds"]]
+    assert ch[0] is None and min(ch[1:4]) > 1.0 and ch[4] < 0.01
+    assert not (bs.specs["tracking"].count[0] > 1).any()  # closed at 1 rad/s
+    # the result is exactly the bound of the densest template
+    ref = compute_bounds(PlantFamily.from_box(mode, BOX, "grid", 65), spec, OMEGA, PHASES)
+    for name in ref.specs:
+        np.testing.assert_array_equal(bs.specs[name].count, ref.specs[name].count)
+        np.testing.assert_array_equal(bs.specs[name].lo, ref.specs[name].lo)
+    # refinement only removes allowed points (nested grids, fixed nominal)
+    x = 20.0
+    for p in range(PHASES.size):
+        ins = [any(a <= x <= b for a, b in b_.intervals(0, p, "tracking")) for b_ in (coarse, bs)]
+        assert ins[0] or not ins[1]
+    assert bs.at([3.0]).template is t
+
+
+def test_refinement_limit_is_reported():
+    spec = [Tracking(Tu=10 ** (4 / 20), Tl=1.0)]
+    bs = converged_bounds(mode, BOX, spec, OMEGA, PHASES, n=3, tol_db=1e-6, max_per_axis=9)
+    assert not bs.template["converged"] and bs.template["n_per_axis"] == 9
+    with pytest.raises(HydroqftError, match="tol_db"):
+        converged_bounds(mode, BOX, spec, OMEGA, PHASES, tol_db=0.0)
+    with pytest.raises(HydroqftError, match="n must be"):
+        converged_bounds(mode, BOX, spec, OMEGA, PHASES, n=1)
