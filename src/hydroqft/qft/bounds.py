@@ -42,7 +42,8 @@ from hydroqft.qft import _kernels as K
 from hydroqft.qft.specs import BoundGrid, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily, as_omega
 
-__all__ = ["BoundSet", "IntervalBound", "bound_change_db", "compute_bounds", "converged_bounds"]
+__all__ = ["BoundSet", "IntervalBound", "bound_change_db", "compute_bounds", "converged_bounds",
+           "template_density"]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -494,3 +495,25 @@ def converged_bounds(make_tf, box, specs: Sequence, omega, phases=None, *, n: in
             return dataclasses.replace(bs, template=info)
         prev = bs
         k = nxt
+
+
+def template_density(family: PlantFamily, bounds: BoundSet) -> dict:
+    """How dense the template behind ``bounds`` is (JSON-ready).
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The family the bounds were computed on.
+    bounds : BoundSet
+        The bounds.
+
+    Returns
+    -------
+    dict
+        ``{n_plants, refinement, convergence}``: the number of plants, the family's own
+        template refinement report (:meth:`PlantFamily.from_box` with ``refine_omega``,
+        else ``None``) and :attr:`BoundSet.template` (from :func:`converged_bounds`,
+        else ``None``).
+    """
+    return {"n_plants": len(family), "refinement": family.refinement,
+            "convergence": bounds.template}

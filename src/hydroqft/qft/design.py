@@ -23,7 +23,7 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import VerificationResult, nominal_stability, verify
-from hydroqft.qft.bounds import BoundSet, compute_bounds
+from hydroqft.qft.bounds import BoundSet, compute_bounds, template_density
 from hydroqft.qft.design_file import DATA_DIR, available_designs, load_design, pair_plants
 from hydroqft.qft.loopshaping import (
     ControllerStructure,
@@ -442,9 +442,11 @@ class DesignResult:
         -------
         dict
             :meth:`VerificationResult.to_json` plus ``optimizer``
-            (:meth:`OptimizerInfo.to_json`).
+            (:meth:`OptimizerInfo.to_json`) and ``template`` (how dense the template is,
+            :func:`~hydroqft.qft.bounds.template_density`).
         """
-        return {**self.verification.to_json(), "optimizer": self.optimizer.to_json()}
+        return {**self.verification.to_json(), "optimizer": self.optimizer.to_json(),
+                "template": template_density(self.problem.family, self.bounds)}
 
     def nichols(self, ax=None, *, title: str | None = None):
         """Nichols chart of the composite bounds at the design frequencies and ``L0 = P0 G``.
