@@ -11,6 +11,7 @@ allowed set.  Points within ``TOL_DB`` of a computed boundary are the only ones 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hydroqft.qft.specs import BoundGrid, Tracking
 
@@ -124,3 +125,27 @@ def test_tracking_bound_thousand_plants_vs_brute_force():
         got, near = computed_allowed(lo[0, j], hi[0, j], int(cnt[0, j]), xg)
         ref = brute_allowed(P / P0, float(phi), delta, xg)
         np.testing.assert_array_equal(got[~near], ref[~near])
+
+
+def test_forbidden_band_the_magnitude_scan_stepped_over():
+    # force_nonlinear's own template (216 plants) at 50 rad/s, L0 phase -178 deg: the
+    # former 2 dB scan said [3.233, inf) dB; the spread is too large on (17.897, 18.503)
+    from hydroqft.qft import compute_bounds
+    from hydroqft.qft.design import as_design
+
+    d = as_design("force_nonlinear")
+    spec = next(s for s in d.specs if s.is_tracking)
+    bs = compute_bounds(d.family, [spec], [50.0], [-178.0])
+    iv = bs.intervals(0, 0, "tracking")
+    assert len(iv) == 2 and iv[1][1] == np.inf
+    assert iv[0][0] == pytest.approx(3.2331, abs=1e-4)
+    assert iv[0][1] == pytest.approx(17.8974, abs=1e-4)
+    assert iv[1][0] == pytest.approx(18.5032, abs=1e-4)
+    p = d.family.templates([50.0])[0] / d.family.nominal_response([50.0])[0]
+    delta = float(spec.delta([50.0])[0])
+    xg = np.arange(0.0, 40.0, 1e-3)
+    got, near = computed_allowed(bs.specs["tracking"].lo[0, 0], bs.specs["tracking"].hi[0, 0],
+                                 2, xg)
+    ref = brute_allowed(p, np.radians(-178.0), delta, xg)
+    np.testing.assert_array_equal(got[~near], ref[~near])
+    assert not ref[(xg > 17.91) & (xg < 18.49)].any()
