@@ -9,20 +9,20 @@ with ``p_k = P_k/P_0``.
   effort, sensor noise) are quadratic inequalities ``A g^2 + B g + C >= 0``
   per plant, solved **in closed form**; the allowed set is the complement of
   the union of the per-plant forbidden intervals (exact up to rounding).
-* Tracking (spread ``max_k |T_k| / min_k |T_k| <= |Tu|/|Tl|``) is solved on a
-  magnitude grid of ``tracking_step_db`` (default 2 dB) followed by bisection
-  of every sign change to ``tracking_tol_db`` (default 1e-3 dB).  Boundaries
-  are accurate to ``tracking_tol_db``; an allowed or forbidden sliver narrower
-  than the grid step can be missed.  The grid spans
-  ``[-60 dB - max_k |p_k|dB, +60 dB - min_k |p_k|dB]`` where the loops are
-  far below/above 1.  Below the grid the spread is constant (``max|p_k|/min|p_k|``)
-  and the lower end state is extended to ``-inf``.  Above it the spread tends
-  to 1 only like ``1/|L0|``; where ``|Tu|/|Tl|`` is close to 1 (low
-  frequencies) the allowed set starts far above the grid, so while the top
-  state is forbidden the scan is extended in 60 dB chunks (up to 300 dB,
-  i.e. until ``|L0|`` reaches ``1e15``); the final top state is extended to
-  ``+inf``.  The spread is evaluated as ``D_max - delta^2 D_min`` with
-  ``D_k = |1 + L_k|^2/|L_k|^2``, without the cancellation of ``|T_k| -> 1``.
+* Tracking (spread ``max_k |T_k| / min_k |T_k| <= delta = |Tu|/|Tl|``) is
+  solved **exactly**, without a magnitude grid.  With ``v = 1/|L0|`` and
+  ``c_k = cos(phi + theta_k)``, ``1/|T_k|^2 = |1 + L_k|^2/|L_k|^2 = 1 + v l_k(v)``
+  with the straight line ``l_k(v) = 2 c_k/|p_k| + v/|p_k|^2``.  The condition is
+  ``v (U(v) - W(v)) - (delta^2 - 1)(1 + v W(v)) <= 0`` with the upper and lower
+  envelopes ``U = max_k l_k``, ``W = min_k l_k`` of the template's lines.  Both
+  envelopes are piecewise linear (convex-hull trick: one sort of the slopes per
+  frequency, ``O(K)`` per phase), so on every piece of their common breakpoints
+  the condition is a quadratic in ``v`` solved in closed form.  The allowed set
+  (an interval union, islands included, over ``|L0|`` in ``(0, inf)``) is exact
+  up to floating-point rounding (relative 1e-12 in ``v``, i.e. ~1e-10 dB); no
+  forbidden band of any width can be stepped over.  ``delta^2 - 1`` and
+  ``1/|T_k|^2 - 1`` are formed directly, without the cancellation of
+  ``|T_k| -> 1`` at large ``|L0|`` (where tracking is decided when ``delta -> 1``).
 
 The allowed set per (frequency, phase) is a sorted list of disjoint dB
 intervals ``[lo, hi]`` (``-inf``/``+inf`` for unbounded ends); multi-valued
@@ -31,6 +31,7 @@ bounds (forbidden islands) are represented exactly.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,7 +42,8 @@ from hydroqft.qft import _kernels as K
 from hydroqft.qft.specs import BoundGrid, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily, as_omega
 
-__all__ = ["BoundSet", "IntervalBound", "compute_bounds"]
+__all__ = ["BoundSet", "IntervalBound", "bound_change_db", "compute_bounds", "converged_bounds",
+           "template_density"]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -94,6 +96,11 @@ class IntervalBound:
         return [(float(a), float(b)) for a, b in zip(self.lo[f, p, :n], self.hi[f, p, :n],
                                                      strict=True)]
 
+    @property
+    def empty(self) -> np.ndarray:
+        """``(F, P)`` True where no ``|L0|`` at all satisfies the spec (an empty bound)."""
+        return self.count == 0
+
 
 def _margin_at(lo, hi, n, x) -> float:
     if n == 0:
@@ -120,12 +127,18 @@ class BoundSet:
         The bound of each spec, by spec name.
     composite : IntervalBound
         The intersection of all specs' bounds.
+    template : dict or None
+        How dense the template had to be for the bounds to converge (set by
+        :func:`converged_bounds`: ``n_plants``, ``n_per_axis``, ``tol_db`` (dB),
+        ``change_db`` (dB, the last refinement's boundary change), ``converged`` and
+        ``rounds``); ``None`` for bounds of a given family.
     """
 
     omega: np.ndarray
     phases: np.ndarray
     specs: dict
     composite: IntervalBound
+    template: dict | None = None
 
     def intervals(self, omega_index: int, phase_index: int, spec: str | None = None):
         """Allowed intervals at one grid point (composite unless ``spec`` is named).
@@ -206,6 +219,44 @@ class BoundSet:
             return ma if abs(w) < 0.5 else mb
         return (1.0 - w) * ma + w * mb
 
+    def empty_message(self, omega_index: int, phase_deg: float | None = None,
+                      spec: str | None = None) -> str | None:
+        """Plain statement of an empty bound at one frequency, or ``None``.
+
+        An empty bound is not a violation of some size: no ``|L0|`` meets the spec
+        there, whatever the controller's gain.
+
+        Parameters
+        ----------
+        omega_index : int
+            Index into :attr:`omega`.
+        phase_deg : float or None, deg
+            Phase of ``L0``: report the grid phase nearest to it only; ``None``: any phase.
+        spec : str or None
+            Name of one spec; ``None``: the composite bound (the binding spec is named
+            when one spec alone is empty there).
+
+        Returns
+        -------
+        str or None
+            E.g. ``"no |L0| satisfies tracking at omega = 5 rad/s (phases -250..-180 deg)"``;
+            ``None`` where the bound is not empty.
+        """
+        b = self.composite if spec is None else self._spec(spec)
+        f = int(omega_index)
+        e = b.empty[f]
+        if phase_deg is not None:
+            d = np.abs((self.phases - float(phase_deg) + 180.0) % 360.0 - 180.0)
+            if not e[int(np.argmin(d))]:
+                return None
+        if not e.any():
+            return None
+        names = [k for k, sb in self.specs.items() if (sb.empty[f] & e).any()]
+        what = spec if spec is not None else (" and ".join(names) if names else "the bounds")
+        where = ("any phase" if e.all() else
+                 f"phases {self.phases[e].min():g}..{self.phases[e].max():g} deg")
+        return f"no |L0| satisfies {what} at omega = {self.omega[f]:g} rad/s ({where})"
+
     def at(self, omega) -> BoundSet:
         """The bounds at some of their frequencies.
 
@@ -233,7 +284,8 @@ class BoundSet:
                                  _readonly(b.count[sel]), _readonly(b.active[sel]))
 
         return BoundSet(_readonly(self.omega[sel]), self.phases,
-                        {k: pick(b) for k, b in self.specs.items()}, pick(self.composite))
+                        {k: pick(b) for k, b in self.specs.items()}, pick(self.composite),
+                        self.template)
 
     def to_pandas(self):
         """The bounds as a long table, one row per interval.
@@ -265,8 +317,7 @@ class BoundSet:
         return df.sort_values(["spec", "omega", "phase_deg", "interval"], ignore_index=True)
 
 
-def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
-                   tracking_step_db: float = 2.0, tracking_tol_db: float = 1e-3) -> BoundSet:
+def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None) -> BoundSet:
     """Bounds on ``L0`` for ``specs`` at the design frequencies ``omega``.
 
     Each spec computes its own bound (:meth:`~hydroqft.qft.specs.Spec.bound`); the
@@ -282,8 +333,6 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
         Bound frequencies.
     phases : array_like or None, deg
         Phase grid of ``L0`` (default ``-360..0`` at 1 deg).
-    tracking_step_db, tracking_tol_db : float, dB
-        Magnitude step and bisection tolerance of tracking bounds.
 
     Returns
     -------
@@ -298,10 +347,7 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
     ph = np.arange(-360.0, 0.5, 1.0) if phases is None else np.asarray(phases, dtype=float)
     if ph.ndim != 1 or ph.size < 1 or not np.all(np.isfinite(ph)) or np.any(np.diff(ph) <= 0):
         raise HydroqftError("phases must be a finite, strictly increasing 1-D grid in degrees")
-    if not (tracking_step_db > 0 and tracking_tol_db > 0):
-        raise HydroqftError("tracking_step_db and tracking_tol_db must be > 0")
-    grid = BoundGrid(w, np.radians(ph), family.templates(w), family.nominal_response(w),
-                     float(tracking_step_db), float(tracking_tol_db))
+    grid = BoundGrid(w, np.radians(ph), family.templates(w), family.nominal_response(w))
     out: dict[str, IntervalBound] = {}
     for spec, name in zip(specs, spec_names(specs), strict=True):
         if not isinstance(spec, Spec):
@@ -326,3 +372,148 @@ def compute_bounds(family: PlantFamily, specs: Sequence, omega, phases=None, *,
     comp = IntervalBound("composite", _readonly(lo), _readonly(hi), _readonly(cnt),
                          _readonly(np.ones(F, dtype=bool)))
     return BoundSet(_readonly(w), _readonly(ph), out, comp)
+
+
+# --------------------------------------------------------------------------- template adequacy
+def _dist(x: float, ivs) -> float:
+    return min(a - x if x < a else (x - b if x > b else 0.0) for a, b in ivs)
+
+
+def _directed_change(A, B) -> float:
+    """``sup_{x in A} dist(x, B)`` (dB) for sorted interval lists ``A``, ``B``."""
+    if not A:
+        return 0.0
+    if not B or (A[0][0] == -np.inf and B[0][0] > -np.inf) or (
+            A[-1][1] == np.inf and B[-1][1] < np.inf):
+        return np.inf
+    # dist(., B) is piecewise linear: its maxima on A lie at A's ends or mid-gap of B
+    cand = [e for iv in A for e in iv if np.isfinite(e)]
+    cand += [0.5 * (B[i][1] + B[i + 1][0]) for i in range(len(B) - 1)]
+    best = 0.0
+    for x in cand:
+        if any(a <= x <= b for a, b in A):
+            best = max(best, _dist(x, B))
+    return best
+
+
+def bound_change_db(old: IntervalBound, new: IntervalBound) -> np.ndarray:
+    """How far one bound moved from another, at every frequency and phase (dB).
+
+    The Hausdorff distance of the allowed sets along ``|L0|``: the largest distance
+    from a point allowed by one to the nearest point allowed by the other, either
+    way.  A boundary that moves by ``x`` dB counts ``x``; an allowed island that
+    disappears counts the distance from its points to what stays allowed; an
+    unbounded end lost counts ``inf``.
+
+    Parameters
+    ----------
+    old, new : IntervalBound
+        The same spec on the same frequency and phase grid.
+
+    Returns
+    -------
+    numpy.ndarray, dB
+        ``(F, P)`` distances (0 where the allowed sets are equal).
+    """
+    if old.count.shape != new.count.shape:
+        raise HydroqftError("the two bounds are on different frequency/phase grids; "
+                            "compute them on the same grid")
+    F, P = old.count.shape
+    out = np.zeros((F, P))
+    for f in range(F):
+        for p in range(P):
+            A, B = old.intervals(f, p), new.intervals(f, p)
+            if A != B:
+                out[f, p] = max(_directed_change(A, B), _directed_change(B, A))
+    return out
+
+
+def converged_bounds(make_tf, box, specs: Sequence, omega, phases=None, *, n: int = 3,
+                     tol_db: float = 0.25, nominal=None, max_per_axis: int = 65,
+                     max_plants: int = 20000) -> BoundSet:
+    """Bounds on a grid template refined until they stop moving.
+
+    The template is a grid over ``box`` with ``n`` points per axis, refined
+    ``n -> 2n - 1`` (all old points kept, the nominal fixed) until no bound of any spec
+    nor the composite moves by more than ``tol_db`` between two refinements
+    (:func:`bound_change_db`, islands included) at any frequency and phase.  An
+    allowed island that belongs to the sample, not the family, shrinks under
+    refinement and is closed in the result, which is the bound of the densest
+    template.  The result's :attr:`BoundSet.template` says how dense the template
+    had to be.
+
+    Parameters
+    ----------
+    make_tf : callable
+        ``make_tf(**point) -> TransferFunction``.
+    box : UncertaintyBox, mapping of str to (low, high), or box name
+        The parameters that vary (see :meth:`PlantFamily.from_box`).
+    specs : sequence of Spec
+        The specifications.
+    omega : array_like, rad/s
+        Bound frequencies.
+    phases : array_like or None, deg
+        Phase grid of ``L0`` (default ``-360..0`` at 1 deg).
+    n : int
+        Points per axis of the first template (>= 2).
+    tol_db : float, dB
+        Largest boundary change between two refinements accepted as converged.
+    nominal : mapping or int, optional
+        The nominal point (default: the box's nominal), as in :meth:`PlantFamily.from_box`.
+    max_per_axis, max_plants : int
+        Limits of the refinement; when reached, ``template["converged"]`` is False.
+
+    Returns
+    -------
+    BoundSet
+        The bounds of the densest template, with :attr:`BoundSet.template`.
+    """
+    if isinstance(n, bool) or int(n) != n or n < 2:
+        raise HydroqftError(f"n must be an integer >= 2 points per axis, got {n!r}")
+    if not (np.isfinite(tol_db) and tol_db > 0):
+        raise HydroqftError(f"tol_db must be a finite number > 0 (dB), got {tol_db!r}")
+    k = int(n)
+    prev: BoundSet | None = None
+    rounds: list[dict] = []
+    while True:
+        fam = PlantFamily.from_box(make_tf, box, sampling="grid", n=k, nominal=nominal)
+        bs = compute_bounds(fam, specs, omega, phases)
+        change = np.inf
+        if prev is not None:
+            change = max(float(bound_change_db(a, b).max()) for a, b in zip(
+                [*prev.specs.values(), prev.composite], [*bs.specs.values(), bs.composite],
+                strict=True))
+        rounds.append({"n_plants": len(fam), "n_per_axis": k,
+                       "change_db": None if not np.isfinite(change) else change})
+        converged = change <= tol_db
+        nxt = 2 * k - 1
+        n_axes = len(fam.params[0]) if fam.params else 1
+        if converged or nxt > max_per_axis or nxt ** n_axes > max_plants:
+            info = {"n_plants": len(fam), "n_per_axis": k, "tol_db": float(tol_db),
+                    "change_db": rounds[-1]["change_db"], "converged": bool(converged),
+                    "rounds": rounds}
+            return dataclasses.replace(bs, template=info)
+        prev = bs
+        k = nxt
+
+
+def template_density(family: PlantFamily, bounds: BoundSet) -> dict:
+    """How dense the template behind ``bounds`` is (JSON-ready).
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The family the bounds were computed on.
+    bounds : BoundSet
+        The bounds.
+
+    Returns
+    -------
+    dict
+        ``{n_plants, refinement, convergence}``: the number of plants, the family's own
+        template refinement report (:meth:`PlantFamily.from_box` with ``refine_omega``,
+        else ``None``) and :attr:`BoundSet.template` (from :func:`converged_bounds`,
+        else ``None``).
+    """
+    return {"n_plants": len(family), "refinement": family.refinement,
+            "convergence": bounds.template}
