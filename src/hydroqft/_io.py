@@ -81,7 +81,8 @@ def atomic_write_bytes(path: StrPath, data: bytes) -> None:
         mode = target.stat().st_mode & 0o7777
     except FileNotFoundError:
         mode = _NEW_FILE_MODE
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.{os.getpid()}-",
+                                    suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -244,7 +245,8 @@ def staged_directory(final_dir: StrPath) -> Iterator[Path]:
         raise NotADirectoryError(f"output path {final} exists and is not a directory")
     created_parents = _missing_ancestors(final.parent)
     final.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.staging-"))
+    staging = Path(tempfile.mkdtemp(dir=final.parent,
+                                prefix=f".{final.name}.staging-{os.getpid()}-"))
     try:
         yield staging
     except BaseException:

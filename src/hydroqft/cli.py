@@ -35,6 +35,8 @@ from typing import Any
 from .errors import HydroqftError
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -97,6 +99,7 @@ def cmd_parameters(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from ._safety import output_lock
     from .params.actuator import ActuatorParameters
     from .sim.runner import run_scenario
     from .sim.scenario import load_scenario
@@ -105,9 +108,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set or [])
     base = ActuatorParameters.from_toml(args.config) if args.config else None
     scenario = load_scenario(args.scenario, overrides=overrides, base=base)
-    result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty())
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
-    files = result.save(out_dir, plot=not args.no_plot)
+    with output_lock(out_dir, "simulate"):   # the whole command: a second one fails at once
+        result = run_scenario(scenario, progress=not args.json and sys.stderr.isatty())
+        files = result.save(out_dir, plot=not args.no_plot)
     metrics = dict(result.metrics)
     if len(result.results) == 1:
         metrics = {**metrics["runs"][result.results[0][0]], **metrics}
@@ -575,17 +579,69 @@ def _check_out_dir(out) -> None:
         raise HydroqftError(f"--out {p}: cannot create it under {parent} (not writable)")
 
 
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    """One line for Ctrl-C / SIGTERM: what was kept (the notes the code added), exit code."""
+    from ._safety import Terminated
+
+    kept = "; ".join(getattr(exc, "__notes__", ()))
+    what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+    print(f"hydroqft: {what}; {kept or 'nothing half-written'}", file=sys.stderr)
+    return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    from ._safety import Terminated
+
+    raise Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``hydroqft`` command: parse `argv`, run the subcommand, return its exit code.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 1 for a failed reproduce step, 2 for bad input or an output folder
+        in use, 130 on Ctrl-C, 143 on SIGTERM.
+    """
+    import signal
+    import threading
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
+    try:
+        return _run_command(args)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    from ._safety import interrupt_in
+
     try:
         out = getattr(args, "out", None)
         if out:
             _check_out_dir(out)      # before any long computation
-        return int(args.func(args))
+        try:
+            return int(args.func(args))
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:     # Ctrl-C that compiled code wrapped into another error
+            interrupt = interrupt_in(exc)
+            if interrupt is None:
+                raise
+            raise interrupt from None
     except HydroqftError as exc:
         print(f"hydroqft: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -599,9 +655,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hydroqft: error: cannot write or read {where}{exc.strerror or exc}; check "
               "the path and free space", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("hydroqft: interrupted; no partial output was kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

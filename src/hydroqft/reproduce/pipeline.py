@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from .._safety import clean_leftovers, interrupt_in, output_lock, staged_run
 from ..errors import HydroqftError
 from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
 from .steps import (
@@ -69,6 +70,10 @@ MODES = (("force", "force_nonlinear", "force", "force-disturbance"),
 #: route's members were identified from closed-loop runs on the rig with its dead-band and
 #: friction, which the model-based route (as the thesis's) leaves out
 EXTRA_DESIGN_FAMILIES = {"force": ("force-experiment",), "position": ("position-experiment",)}
+
+#: top-level entries of ``out_dir`` that a run writes (and the next run replaces)
+OWNED = (*(name for name, _, _ in STEPS if name != "report"), "report.html", "summary.json",
+         "thesis_vs_hydroqft.csv")
 
 _QUICK = {"samples": 4, "outputs": 2, "maxiter": 30}
 _FULL = {"samples": 25, "outputs": 4, "maxiter": None}
@@ -344,6 +349,9 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                 atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(d, G))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
+                interrupt = interrupt_in(exc)
+                if interrupt is not None:
+                    raise interrupt from None
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
             designs[mode] = entry
             ctx.log(f"QFT designs: {mode} (satisfied: {ours_json['satisfied']})",
@@ -705,9 +713,24 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     info = RunInfo(version=__version__, quick=quick, config=cfg.to_json(),
                    samples=cfg.samples or mode["samples"], outputs=cfg.outputs or mode["outputs"],
                    maxiter=cfg.maxiter or mode["maxiter"], seed=cfg.family_seed)
-    ctx = _Ctx(out=out, cfg=cfg, quick=quick, progress=progress, samples=info.samples,
-               outputs=info.outputs, maxiter=info.maxiter, info=info,
-               steps=[StepStatus(i + 1, n, t) for i, (n, t, _) in enumerate(STEPS)])
+    with output_lock(out, "reproduce"):
+        clean_leftovers(out)            # staging folders of a killed earlier run
+        # the whole run is staged and replaces the previous one's files at the end, so
+        # that an interrupted run leaves the previous results (and their report) intact
+        with staged_run(out, owned=OWNED, last="report.html") as stage:
+            ctx = _Ctx(out=stage, cfg=cfg, quick=quick, progress=progress,
+                       samples=info.samples, outputs=info.outputs, maxiter=info.maxiter,
+                       info=info,
+                       steps=[StepStatus(i + 1, n, t) for i, (n, t, _) in enumerate(STEPS)])
+            failed, error = _run_steps(ctx)
+    report = out / "report.html"
+    return ReproduceResult(out_dir=out, ok=failed is None, run=ctx.snapshot(),
+                           report=report if report.exists() else None, failed_step=failed,
+                           error=error, wall_time=time.perf_counter() - start)
+
+
+def _run_steps(ctx: _Ctx) -> tuple[str | None, str | None]:
+    """Run the steps into ``ctx.out``; the first failed step and its error (or None)."""
     failed = error = None
     module = sys.modules[__name__]
     for i, (name, title, fn_name) in enumerate(STEPS):
@@ -718,6 +741,9 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
         try:
             result = getattr(module, fn_name)(ctx)
         except Exception as exc:
+            interrupt = interrupt_in(exc)   # Ctrl-C inside compiled code: not a failure
+            if interrupt is not None:
+                raise interrupt from None
             import traceback
 
             st = dataclasses.replace(
@@ -743,7 +769,4 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
         _write_summary(ctx)          # the final status of every step
     if failed is None:
         _write_summary(ctx)
-    report = out / "report.html"
-    return ReproduceResult(out_dir=out, ok=failed is None, run=ctx.snapshot(),
-                           report=report if report.exists() else None, failed_step=failed,
-                           error=error, wall_time=time.perf_counter() - start)
+    return failed, error

@@ -25,6 +25,7 @@ Metrics (all SI):
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import time
@@ -35,8 +36,10 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_csv, atomic_write_json, staged_directory
+from .._safety import clean_leftovers, output_lock
 from ..control.library import tracking_bounds
 from ..control.modes import Mode
+from ..errors import HydroqftError
 from . import metrics as M
 from .closed_loop import RigSetup, simulate
 from .result import SimulationResult, TrackingEnvelope
@@ -95,34 +98,108 @@ class ScenarioResult:
                 "figure": self.scenario.figure, "metrics": self.metrics,
                 "wall_time_s": self.wall_time}
 
-    def save(self, out_dir: str | Path, *, plot: bool = True) -> list[str]:
-        """Write one CSV per run, ``metrics.json`` and the figure (PNG) into out_dir,
-        atomically: on any failure nothing is left half-written. Returns file paths."""
-        out_dir = Path(out_dir)
-        names = []
-        with staged_directory(out_dir) as tmp:
-            tmp = Path(tmp)
-            for label, res in self.results:
-                name = f"{self.scenario.name}_{slugify(label)}.csv" if len(self.results) > 1 \
-                    else f"{self.scenario.name}.csv"
-                atomic_write_csv(tmp / name, res.to_pandas())
-                names.append(name)
-            atomic_write_json(tmp / "metrics.json", self.to_json())
-            names.append("metrics.json")
-            if plot:
-                from ..plotting.rig import save_figure
+    def run_file_names(self) -> list[str]:
+        """The CSV file name of every run (same order as ``results``), all distinct.
 
-                fig = self.plot()
-                save_figure(fig, tmp / f"{self.scenario.name}.png")
-                names.append(f"{self.scenario.name}.png")
-        return [str(out_dir / n) for n in names]
+        ``<scenario>.csv`` for a single run, else ``<scenario>_<slugify(label)>.csv``;
+        when two labels give the same slug, every name gets the run's number
+        (``<scenario>_01_<slug>.csv``, ...) so that no run overwrites another.
+        """
+        name = self.scenario.name
+        if len(self.results) == 1:
+            return [f"{name}.csv"]
+        slugs = [slugify(label) for label, _ in self.results]
+        if len(set(slugs)) != len(slugs):
+            width = len(str(len(slugs)))
+            slugs = [f"{i:0{max(2, width)}d}_{slug}" for i, slug in enumerate(slugs, 1)]
+        return [f"{name}_{slug}.csv" for slug in slugs]
+
+    def save(self, out_dir: str | Path, *, plot: bool = True) -> list[str]:
+        """Write one CSV per run, ``metrics.json`` and the figure (PNG) into out_dir.
+
+        The folder is locked while writing (:func:`hydroqft._safety.output_lock`: a
+        concurrent ``save`` into it fails with a one-line error), the files are staged
+        and moved into place together (on any failure nothing is left half-written), and
+        a folder holding another scenario's results is refused rather than mixed.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The output folder (created if needed).
+        plot : bool
+            Also write the figure ``<scenario>.png``.
+
+        Returns
+        -------
+        list of str
+            The paths written, one per file (all distinct).
+
+        Raises
+        ------
+        HydroqftError
+            `out_dir` holds another scenario's ``metrics.json``, or another command is
+            writing into it.
+        """
+        out_dir = Path(out_dir)
+        names = [*self.run_file_names(), "metrics.json"]
+        if plot:
+            names.append(f"{self.scenario.name}.png")
+        if len(set(names)) != len(names):
+            raise HydroqftError(f"run file names of {self.scenario.name} collide: "
+                                f"{', '.join(names)}; give the runs distinct labels")
+        with output_lock(out_dir, "simulate"):
+            _refuse_other_scenario(out_dir, self.scenario.name)
+            clean_leftovers(out_dir.parent, prefix=f".{out_dir.name}.")
+            clean_leftovers(out_dir)
+            with staged_directory(out_dir) as tmp:
+                tmp = Path(tmp)
+                for name, (_, res) in zip(names, self.results, strict=False):
+                    atomic_write_csv(tmp / name, res.to_pandas())
+                atomic_write_json(tmp / "metrics.json", self.to_json())
+                if plot:
+                    from ..plotting.rig import save_figure
+
+                    fig = self.plot()
+                    save_figure(fig, tmp / f"{self.scenario.name}.png")
+            return [str(out_dir / n) for n in names if (out_dir / n).is_file()]
+
+
+def _refuse_other_scenario(out_dir: Path, name: str) -> None:
+    """A folder with another scenario's ``metrics.json`` is not overwritten with this one's."""
+    path = out_dir / "metrics.json"
+    if not path.is_file():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        old = {}
+    other = old.get("scenario") if isinstance(old, dict) else None
+    if other is not None and other != name:
+        raise HydroqftError(f"{out_dir} holds the results of scenario {other!r}; write "
+                            f"{name!r} into another folder (--out) or delete {out_dir}")
 
 
 def slugify(label: str) -> str:
-    """A run label as a file-name part: every run of characters other than ASCII
-    letters, digits and ``.`` becomes one ``_``, leading/trailing ``_`` are dropped
-    (``"k_e = 35 kN/m"`` -> ``"k_e_35_kN_m"``); ``"run"`` when nothing is left."""
-    return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_") or "run"
+    """A run label as a file-name part.
+
+    A sign just before a number is kept as a letter (``-`` or ``\u2212`` -> ``m``,
+    ``+`` -> ``p``: ``"u = -0.07 V"`` -> ``"u_m0.07_V"``, ``"u = +0.07 V"`` ->
+    ``"u_p0.07_V"``, ``"u = 0.07 V"`` -> ``"u_0.07_V"``); then every run of characters
+    other than ASCII letters, digits and ``.`` becomes one ``_`` and leading/trailing
+    ``_`` are dropped (``"k_e = 35 kN/m"`` -> ``"k_e_35_kN_m"``); ``"run"`` when nothing
+    is left.
+
+    Parameters
+    ----------
+    label : str
+        The run label.
+
+    Returns
+    -------
+    str
+    """
+    signed = re.sub(r"\+(?=[0-9.])", "p", re.sub(r"[-\u2212](?=[0-9.])", "m", label))
+    return re.sub(r"[^A-Za-z0-9.]+", "_", signed).strip("_") or "run"
 
 
 def run_scenario(scenario: Scenario, *, progress: bool = False) -> ScenarioResult:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_bytes, atomic_write_json
+from .._safety import output_lock
 from .runner import DEFAULT_CHUNK_SIZE, SweepResult, run_sweep
 from .spec import PassSpec
 
@@ -32,6 +33,18 @@ def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: in
     ``json`` only turns the progress bar off (the caller prints the payload);
     otherwise the bar shows when stderr is a terminal.
     """
+    if out is None:
+        return _sweep(scenario, samples, method, seed, workers, scheduler, None, resume, json,
+                      box, metric, chunk_size, spec, plots)
+    with output_lock(out, "sweep"):  # the plots and summary.json too, not only the chunks
+        return _sweep(scenario, samples, method, seed, workers, scheduler, out, resume, json,
+                      box, metric, chunk_size, spec, plots)
+
+
+def _sweep(scenario: Any, samples: int, method: str, seed: int | None, workers: int,
+           scheduler: str | None, out: str | Path | None, resume: bool, json: bool, box: Any,
+           metric: str | None, chunk_size: int, spec: PassSpec | None,
+           plots: bool) -> SweepResult:
     result = run_sweep(scenario, box, samples, method, seed, workers=workers,
                        scheduler=scheduler, out_dir=out, resume=resume, chunk_size=chunk_size,
                        spec=spec, progress=False if json else None, metric=metric)

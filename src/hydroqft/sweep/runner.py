@@ -18,10 +18,12 @@ execution mode, chunk size or interruption history.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
 import math
+import os
 import sys
 import threading
 import time
@@ -34,12 +36,13 @@ import numpy as np
 import pandas as pd
 
 from .._io import atomic_write_bytes, atomic_write_json
+from .._safety import clean_leftovers, content_sha256, die_with_parent, interrupt_in, output_lock
 from ..errors import HydroqftError
 from .samplers import BoxLike, sample_box, sweep_box
 from .spec import PassSpec
 
-__all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "flatten_metrics", "resolve_scenario",
-           "run_samples", "run_sweep", "sample_metrics", "summarize"]
+__all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "check_metric", "flatten_metrics",
+           "resolve_scenario", "run_samples", "run_sweep", "sample_metrics", "summarize"]
 
 DEFAULT_CHUNK_SIZE = 250
 #: Seconds to wait for a dask scheduler before giving up.
@@ -175,6 +178,9 @@ def _run_chunk(job: _Job, start: int, values: np.ndarray) -> pd.DataFrame:
         try:
             m = sample_metrics(job.scenario, overrides)
         except Exception as exc:  # a sample that cannot be simulated fails, the sweep goes on
+            interrupt = interrupt_in(exc)   # Ctrl-C inside compiled code: not a failed sample
+            if interrupt is not None:
+                raise interrupt from None
             rec.update(passed=False, failed="error", error=f"{type(exc).__name__}: {exc}")
         else:
             fails = job.spec.failures(m)
@@ -205,8 +211,14 @@ def _canonical(df: pd.DataFrame, names: Sequence[str]) -> pd.DataFrame:
 _WORKER_JOB: _Job | None = None
 
 
-def _init_worker(job: _Job) -> None:
+def _init_worker(job: _Job, parent_pid: int) -> None:
+    """Worker start: die with the parent, leave Ctrl-C and SIGTERM to it, keep the job."""
     global _WORKER_JOB
+    import signal
+
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent stops the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)    # not the parent's handler (fork)
     _WORKER_JOB = job
 
 
@@ -230,6 +242,17 @@ def _start_method() -> str:
     return "fork" if sys.platform == "linux" and threading.active_count() == 1 else "spawn"
 
 
+def _stop_workers(pool: Any) -> None:
+    """Kill the pool's worker processes now (not after their current chunk)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.kill()
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.join(5.0)
+
+
 def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
                        method: str = "spawn") -> None:
     import multiprocessing
@@ -242,7 +265,7 @@ def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
     while pending:
         failed: list[Chunk] = []
         pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
-                                   initializer=_init_worker, initargs=(job,))
+                                   initializer=_init_worker, initargs=(job, os.getpid()))
         try:
             futures = {pool.submit(_worker_chunk, start, values): (cid, start, values)
                        for cid, start, values in pending}
@@ -255,6 +278,7 @@ def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
                     continue
                 done(chunk[0], df)
         except BaseException:
+            _stop_workers(pool)
             pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
@@ -436,14 +460,57 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
                            for cid, s in enumerate(range(0, n, chunk_size))]
 
     # connect first: an unreachable scheduler must leave nothing behind
+    if metric is not None:
+        check_metric(scenario, metric, dict(zip(names, values[0], strict=True)) if n else {})
+    if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise HydroqftError(f"output path {out_dir} exists and is not a directory")
     client = _connect(scheduler) if scheduler is not None else None
     own_client = client is not None and client is not scheduler
     try:
-        return _run(job, chunks, values, workers, client, out_dir, resume, chunk_size,
-                    progress, manifest, t0, metric)
+        with output_lock(out_dir, "sweep") if out_dir is not None else contextlib.nullcontext():
+            return _run(job, chunks, values, workers, client, out_dir, resume, chunk_size,
+                        progress, manifest, t0, metric)
     finally:
         if own_client:
             client.close()
+
+
+def check_metric(scenario: Any, metric: str, overrides: Mapping[str, float] | None = None
+                 ) -> None:
+    """Refuse, before a sweep runs, a ranking metric that its table will not have.
+
+    The metric names come from one dry evaluation of the scenario (at ``overrides``,
+    the first sample); when that run itself fails the check is left to the end of the
+    sweep (:func:`summarize`).
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        The swept scenario.
+    metric : str
+        The metric that is to rank the worst sample.
+    overrides : mapping of str to float, optional
+        Parameter values (SI) of the dry run.
+
+    Raises
+    ------
+    HydroqftError
+        No such metric; the message lists the scenario's metrics.
+    """
+    scenario = resolve_scenario(scenario)
+    if metric in ("sample", "passed", "failed", "error"):
+        raise HydroqftError(f"{metric!r} is a column of the sweep table, not a metric; give "
+                            "a metric name with --metric")
+    try:
+        names = sorted(flatten_metrics(sample_metrics(scenario, overrides or {})))
+    except Exception as exc:
+        interrupt = interrupt_in(exc)
+        if interrupt is not None:
+            raise interrupt from None
+        return
+    if metric not in names:
+        raise HydroqftError(f"no metric {metric!r} in sweeps of {scenario.name}; it has "
+                            f"{', '.join(names)}")
 
 
 def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, client: Any,
@@ -454,12 +521,14 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
     out = Path(out_dir) if out_dir is not None else None
     resumed = 0
     if out is not None:
-        if out.exists() and not out.is_dir():
-            raise HydroqftError(f"output path {out} exists and is not a directory")
+        clean_leftovers(out)        # temporary files of a killed earlier run
+        extra = dict(manifest or {})
+        hashes = {"scenario": content_sha256(job.scenario), "spec": content_sha256(job.spec),
+                  **extra.pop("content_sha256", {})}
         doc = {"format": _FORMAT, "scenario": job.scenario.name, "parameters": list(job.names),
                "samples": len(values), "chunk_size": chunk_size,
                "samples_sha256": hashlib.sha256(values.tobytes()).hexdigest(),
-               "spec": asdict(job.spec), **(manifest or {})}
+               "spec": asdict(job.spec), **extra, "content_sha256": hashes}
         mpath = out / MANIFEST
         existing = sorted(out.glob("chunk-*.parquet")) if out.is_dir() else []
         if resume and mpath.exists():
@@ -467,12 +536,11 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
                 old = json.loads(mpath.read_text())
             except (OSError, ValueError):
                 raise HydroqftError(f"cannot read {mpath}; cannot resume") from None
-            keys = ("format", "scenario", "parameters", "samples", "chunk_size",
-                    "samples_sha256", "spec")
-            diff = [k for k in keys if old.get(k) != doc[k]]
+            diff = _manifest_diff(old, doc)
             if diff:
-                raise HydroqftError(f"{out} holds a different sweep ({', '.join(diff)} differ); "
-                                    "cannot resume it")
+                raise HydroqftError(f"{out} holds a different sweep ({'; '.join(diff)} "
+                                    f"changed); cannot resume it: choose a new --out, or "
+                                    f"delete {out} to start over")
             for cid, start, vals in chunks:
                 path = _chunk_path(out, cid)
                 if path.exists():
@@ -513,6 +581,11 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
             _execute_processes(job, todo, workers, done, start_method)
         else:
             _execute_inprocess(job, todo, done)
+    except KeyboardInterrupt as exc:
+        if out is not None:
+            exc.add_note(f"kept {len(frames)} of {len(chunks)} finished chunks and {MANIFEST} "
+                         f"in {out}; run the same command with --resume to continue")
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -528,6 +601,29 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
         files = [str(out / MANIFEST), *files, str(out / RESULTS)]
     return SweepResult(table, job.names, tuple(files), time.perf_counter() - t0,
                        computed_chunks=len(todo), resumed_chunks=resumed, metric=metric)
+
+
+_MANIFEST_LABELS = {
+    "format": "file format", "scenario": "scenario name", "parameters": "swept parameters",
+    "samples": "number of samples", "chunk_size": "chunk size",
+    "samples_sha256": "sampled values", "spec": "pass/fail limits", "method": "method",
+    "seed": "seed", "box": "box"}
+_CONTENT_LABELS = {"scenario": "scenario content (file, parameters or controllers)",
+                   "spec": "pass/fail limits", "box": "box", "sampler": "sampler settings"}
+
+
+def _manifest_diff(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
+    """What differs between a sweep's manifest on disk and the one of this call."""
+    diff = [label for key, label in _MANIFEST_LABELS.items()
+            if key in new and old.get(key) != new[key]]
+    old_hash = old.get("content_sha256")
+    if not isinstance(old_hash, dict):
+        return [*diff, "content hash (absent: written by an older hydroqft)"]
+    for key, value in new["content_sha256"].items():
+        label = _CONTENT_LABELS.get(key, key)
+        if old_hash.get(key) != value and label not in diff:
+            diff.append(label)
+    return diff
 
 
 def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method: str = "lhs",
@@ -576,8 +672,11 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
     scenario = resolve_scenario(scenario)
     b = sweep_box(box)
     values, names = sample_box(b, n_samples, method, seed)
-    manifest = {"method": method, "seed": seed,
-                "box": {k: [float(iv.low), float(iv.high)] for k, iv in b.items()}}
+    box_doc = {k: [float(iv.low), float(iv.high)] for k, iv in b.items()}
+    manifest = {"method": method, "seed": seed, "box": box_doc,
+                "content_sha256": {"box": content_sha256(box_doc), "sampler": content_sha256(
+                    {"method": method, "seed": seed, "n_samples": n_samples,
+                     "chunk_size": chunk_size})}}
     return run_samples(scenario, names, values, manifest=manifest, workers=workers,
                        scheduler=scheduler, out_dir=out_dir, resume=resume,
                        chunk_size=chunk_size, spec=spec, progress=progress, metric=metric)

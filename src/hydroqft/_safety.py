@@ -1,0 +1,446 @@
+"""Data safety: output-folder locks, content hashes, whole-run staging, leftover cleanup,
+worker lifetime and interrupt detection.
+
+* :func:`output_lock` takes an exclusive lock on an output folder for the duration of a
+  command (``fcntl.flock`` on ``.hydroqft.lock``, which the kernel releases when the
+  holder dies, however it dies; an ``O_EXCL`` lock file with stale-pid detection where
+  ``fcntl`` does not exist).  The file names the holder (pid, command, start time), so a
+  second command into the same folder fails at once with one line naming it.
+* :func:`content_sha256` hashes the canonical JSON of any configuration object
+  (dataclasses, numpy arrays, mappings), so a manifest can tell whether the run it
+  describes is the one being resumed.
+* :func:`staged_run` writes a whole run into ``.staging-<pid>`` inside the output folder
+  and publishes it at the end, replacing the previous run's entries; an interrupted run
+  leaves the previous results as they were.
+* :func:`clean_leftovers` removes the staging folders and temporary files of processes
+  that no longer exist (``.staging-<pid>``, ``.<name>.staging-<pid>-*``,
+  ``.<name>.<pid>-*.tmp``).
+* :func:`die_with_parent` makes a worker process exit when its parent does
+  (``prctl(PR_SET_PDEATHSIG)`` on Linux, plus a parent-pid watchdog thread everywhere).
+* :func:`interrupt_in` finds a ``KeyboardInterrupt`` that a library (numba, scipy) wrapped
+  into another exception, so that Ctrl-C is never mistaken for a failure.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import HydroqftError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["LOCK_NAME", "OutputLockedError", "Terminated", "canonical", "clean_leftovers",
+           "content_sha256", "die_with_parent", "interrupt_in", "output_lock", "pid_alive",
+           "staged_run"]
+
+#: Name of the lock file inside a locked output folder.
+LOCK_NAME = ".hydroqft.lock"
+#: Seconds between two checks of the parent pid in a worker.
+WATCHDOG_PERIOD_S = 0.5
+
+_PR_SET_PDEATHSIG = 1
+_STAGING = re.compile(r"^\.staging-(\d+)$|^\.replaced-(\d+)$|^\..+\.staging-(\d+)-[^/]*$")
+_TMP = re.compile(r"^\..+\.(\d+)-[A-Za-z0-9_]+\.tmp$")
+
+
+class OutputLockedError(HydroqftError):
+    """The output folder is being written by another hydroqft command."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that clean-up code runs."""
+
+
+# --------------------------------------------------------------------- processes
+def pid_alive(pid: int) -> bool:
+    """Whether a process with id `pid` exists (a zombie counts as dead).
+
+    Parameters
+    ----------
+    pid : int
+        Process id.
+
+    Returns
+    -------
+    bool
+    """
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OSError:  # pragma: no cover - Windows without the process
+        return False
+    with contextlib.suppress(OSError):
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return stat.rpartition(")")[2].split()[0] != "Z"
+    return True
+
+
+def interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The ``KeyboardInterrupt`` that `exc` is or wraps (``__cause__``/``__context__``).
+
+    numba and some C extensions turn a Ctrl-C that arrives inside them into a
+    ``SystemError`` (or another error) chained to the ``KeyboardInterrupt``; code that
+    catches ``Exception`` must re-raise those.
+
+    Parameters
+    ----------
+    exc : BaseException
+        A caught exception.
+
+    Returns
+    -------
+    KeyboardInterrupt or None
+        The interrupt, or None when `exc` has nothing to do with one.
+    """
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Make the calling (worker) process exit when process `parent_pid` is gone.
+
+    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``); a
+    daemon thread also checks every :data:`WATCHDOG_PERIOD_S` whether the parent pid
+    changed (the portable fallback).  Exits at once if the parent is already gone.
+
+    Parameters
+    ----------
+    parent_pid : int
+        Process id of the parent at the time the worker was started.
+    """
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_PERIOD_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="hydroqft-parent-watchdog", daemon=True).start()
+
+
+# ------------------------------------------------------------------------ locks
+_HELD: dict[Path, int] = {}
+_HELD_GUARD = threading.Lock()
+
+
+def _holder_text(path: Path) -> str:
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return "another hydroqft command"
+    started = info.get("started")
+    when = (time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(started))
+            if isinstance(started, int | float) else "?")
+    return f"pid {info.get('pid')} ({info.get('command', '?')}, started {when})"
+
+
+def _lock_info(command: str) -> bytes:
+    return json.dumps({"pid": os.getpid(), "command": command, "started": time.time(),
+                       "host": os.uname().nodename if hasattr(os, "uname") else ""}).encode()
+
+
+def _busy(directory: Path, path: Path) -> OutputLockedError:
+    return OutputLockedError(f"{directory} is in use by {_holder_text(path)}; wait for it to "
+                             "finish or choose another output folder")
+
+
+def _acquire_flock(directory: Path, path: Path, command: str) -> int:
+    assert fcntl is not None
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise _busy(directory, path) from None
+        except BaseException:
+            os.close(fd)
+            raise
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the holder removed the file between our open and lock: retry
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, _lock_info(command))
+        return fd
+
+
+def _acquire_excl(directory: Path, path: Path, command: str) -> int:  # pragma: no cover
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(json.loads(path.read_text()).get("pid", 0))
+            except (OSError, ValueError, TypeError):
+                pid = 0
+            if pid and pid_alive(pid):
+                raise _busy(directory, path) from None
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()        # stale: its holder is dead
+            continue
+        os.write(fd, _lock_info(command))
+        return fd
+    raise _busy(directory, path)
+
+
+@contextlib.contextmanager
+def output_lock(directory: str | os.PathLike[str], command: str) -> Iterator[Path]:
+    """Hold an exclusive lock on an output folder while the ``with`` block runs.
+
+    The folder is created if needed (and removed again at the end if it is still empty).
+    The lock is re-entrant within a process: nested ``output_lock`` calls on the same
+    folder share the outer lock.  On leaving, the lock file is removed.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        The output folder.
+    command : str
+        What holds the lock (``"sweep"``, ``"simulate"``, ...), named in the message
+        another command gets.
+
+    Yields
+    ------
+    pathlib.Path
+        The folder (absolute).
+
+    Raises
+    ------
+    OutputLockedError
+        Another live process holds the lock; the message names it (pid, command, start
+        time) and the fix.
+    """
+    folder = Path(directory).absolute()
+    with _HELD_GUARD:
+        nested = folder in _HELD
+        if nested:
+            _HELD[folder] += 1
+    if nested:
+        try:
+            yield folder
+        finally:
+            with _HELD_GUARD:
+                _HELD[folder] -= 1
+        return
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    try:
+        fd = (_acquire_flock if fcntl is not None else _acquire_excl)(folder, path, command)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    with _HELD_GUARD:
+        _HELD[folder] = 1
+    try:
+        yield folder
+    finally:
+        with _HELD_GUARD:
+            del _HELD[folder]
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+        os.close(fd)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()   # only succeeds while empty
+
+
+# --------------------------------------------------------------------- leftovers
+def _owner_pid(name: str) -> int | None:
+    m = _STAGING.match(name) or _TMP.match(name)
+    if m is None:
+        return None
+    return int(next(g for g in m.groups() if g is not None))
+
+
+def clean_leftovers(directory: str | os.PathLike[str], prefix: str = ".") -> list[Path]:
+    """Remove staging folders and temporary files of dead processes in `directory`.
+
+    Only names that hydroqft writes and that carry the owner's pid are touched
+    (``.staging-<pid>``, ``.replaced-<pid>``, ``.<name>.staging-<pid>-*``,
+    ``.<name>.<pid>-*.tmp``), and only when that pid no longer runs.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Folder to clean (absent: nothing to do).
+    prefix : str, default "."
+        Only names starting with `prefix` are considered.
+
+    Returns
+    -------
+    list of pathlib.Path
+        What was removed.
+    """
+    folder = Path(directory)
+    removed: list[Path] = []
+    if not folder.is_dir():
+        return removed
+    for entry in folder.iterdir():
+        if not entry.name.startswith(prefix):
+            continue
+        pid = _owner_pid(entry.name)
+        if pid is None or pid == os.getpid() or pid_alive(pid):
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                entry.unlink()
+        removed.append(entry)
+    return removed
+
+
+# ---------------------------------------------------------------------- staging
+@contextlib.contextmanager
+def staged_run(out_dir: str | os.PathLike[str], owned: Iterable[str] = (),
+               last: str | None = None) -> Iterator[Path]:
+    """Write a whole run into ``out_dir/.staging-<pid>`` and publish it at the end.
+
+    On normal exit every top-level entry of the staging folder replaces the entry of the
+    same name in `out_dir`, and the entries named in `owned` that this run did not write
+    are removed (they belong to the previous run).  Old entries are first moved aside
+    (`last`, e.g. the report, first of all), new ones moved in (`last` at the very end),
+    so that an old report never sits next to new results.  If the block raises (or the
+    process is interrupted), the staging folder is removed and `out_dir` keeps the
+    previous run untouched; after a kill, :func:`clean_leftovers` removes it.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The output folder (created if needed).
+    owned : iterable of str
+        Top-level names a run of this kind writes.
+    last : str, optional
+        The entry published last and withdrawn first (the run's index, e.g.
+        ``report.html``).
+
+    Yields
+    ------
+    pathlib.Path
+        The staging folder to write the run into.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    staging = out / f".staging-{os.getpid()}"
+    trash = out / f".replaced-{os.getpid()}"
+    for leftover in (staging, trash):
+        shutil.rmtree(leftover, ignore_errors=True)
+    staging.mkdir()
+    try:
+        yield staging
+        new = sorted(p.name for p in staging.iterdir())
+        old = [n for n in {*new, *owned} if (out / n).exists() or (out / n).is_symlink()]
+        old.sort(key=lambda n: (n != last, n))            # withdraw the index first
+        new.sort(key=lambda n: (n == last, n))            # publish it last
+        trash.mkdir()
+        for name in old:
+            os.replace(out / name, trash / name)
+        for name in new:
+            os.replace(staging / name, out / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        shutil.rmtree(trash, ignore_errors=True)
+
+
+# ------------------------------------------------------------------ content hash
+def canonical(obj: Any) -> Any:
+    """A JSON-ready, canonical copy of a configuration object.
+
+    Dataclasses become ``{"__type__": name, field: value, ...}`` (fields named
+    ``source``, a file's path, are left out: moving a file does not change what it
+    says), numpy arrays lists, floats their exact hexadecimal form, mappings sorted by
+    key.
+
+    Parameters
+    ----------
+    obj : object
+        Dataclasses, mappings, sequences, numpy values, str, int, float, bool, None.
+
+    Returns
+    -------
+    object
+        Plain JSON values.
+    """
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out = {"__type__": type(obj).__name__}
+        for f in dataclasses.fields(obj):
+            if f.name != "source":
+                out[f.name] = canonical(getattr(obj, f.name))
+        return out
+    if isinstance(obj, np.ndarray):
+        return [canonical(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        return canonical(obj.item())
+    if isinstance(obj, bool | int | str) or obj is None:
+        return obj
+    if isinstance(obj, float):
+        return obj.hex() if math.isfinite(obj) else repr(obj)
+    if isinstance(obj, Mapping):
+        return {str(k): canonical(obj[k]) for k in sorted(obj, key=str)}
+    if isinstance(obj, list | tuple):
+        return [canonical(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    raise TypeError(f"cannot hash a {type(obj).__name__}")
+
+
+def content_sha256(obj: Any) -> str:
+    """SHA-256 (hex) of the canonical JSON (:func:`canonical`) of `obj`.
+
+    Parameters
+    ----------
+    obj : object
+        See :func:`canonical`.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    text = json.dumps(canonical(obj), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
