@@ -19,6 +19,10 @@ worker lifetime and interrupt detection.
   (``prctl(PR_SET_PDEATHSIG)`` on Linux, plus a parent-pid watchdog thread everywhere).
 * :func:`interrupt_in` finds a ``KeyboardInterrupt`` that a library (numba, scipy) wrapped
   into another exception, so that Ctrl-C is never mistaken for a failure.
+* :func:`interrupt_handlers` turns Ctrl-C and SIGTERM into exceptions at a safe point: when
+  the signal arrives while compiled numba code is calling back into Python (numba's glue
+  code, which does not survive an exception raised there: a SystemError or a segmentation
+  fault), raising is retried a few milliseconds later, once control is back in Python.
 """
 
 from __future__ import annotations
@@ -49,13 +53,15 @@ except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
 __all__ = ["LOCK_NAME", "OutputLockedError", "Terminated", "canonical", "clean_leftovers",
-           "content_sha256", "die_with_parent", "interrupt_in", "output_lock", "pid_alive",
-           "staged_run"]
+           "content_sha256", "die_with_parent", "interrupt_handlers", "interrupt_in",
+           "output_lock", "pid_alive", "staged_run"]
 
 #: Name of the lock file inside a locked output folder.
 LOCK_NAME = ".hydroqft.lock"
 #: Seconds between two checks of the parent pid in a worker.
 WATCHDOG_PERIOD_S = 0.5
+#: Seconds after which an interrupt that arrived inside numba's glue code is raised again.
+INTERRUPT_RETRY_S = 0.01
 
 _PR_SET_PDEATHSIG = 1
 _STAGING = re.compile(r"^\.staging-(\d+)$|^\.replaced-(\d+)$|^\..+\.staging-(\d+)-[^/]*$")
@@ -124,6 +130,55 @@ def interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
         seen.add(id(cur))
         cur = cur.__cause__ or cur.__context__
     return None
+
+
+def _in_numba_glue(frame: Any) -> bool:
+    """Whether the Python frame a signal interrupted is numba's own code."""
+    numba = sys.modules.get("numba")
+    if frame is None or numba is None or not getattr(numba, "__file__", None):
+        return False
+    return os.path.abspath(frame.f_code.co_filename).startswith(
+        os.path.dirname(os.path.abspath(numba.__file__)) + os.sep)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    if _in_numba_glue(frame):
+        import _thread
+
+        threading.Timer(INTERRUPT_RETRY_S, _thread.interrupt_main, args=(signum,)).start()
+        return
+    if signum == signal.SIGTERM:
+        raise Terminated()
+    raise KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def interrupt_handlers() -> Iterator[None]:
+    """Ctrl-C raises ``KeyboardInterrupt`` and SIGTERM :class:`Terminated`, at a safe point.
+
+    While the ``with`` block runs (main thread only; elsewhere it does nothing), SIGINT
+    and SIGTERM raise in the main thread as usual, except when they interrupt numba's
+    Python glue code called from compiled code: there raising is retried after
+    :data:`INTERRUPT_RETRY_S`.  A SIGINT that the process ignores (started in the
+    background) stays ignored.  The previous handlers are restored on exit.
+
+    Yields
+    ------
+    None
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if previous[signal.SIGINT] is signal.default_int_handler:
+            signal.signal(signal.SIGINT, _raise_interrupt)
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+        yield
+    finally:
+        for sig, handler in previous.items():
+            if handler is not None:
+                signal.signal(sig, handler)
 
 
 def die_with_parent(parent_pid: int) -> None:

@@ -589,12 +589,6 @@ def _interrupted(exc: KeyboardInterrupt) -> int:
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
-def _raise_terminated(signum: int, frame: Any) -> None:
-    from ._safety import Terminated
-
-    raise Terminated()
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``hydroqft`` command: parse `argv`, run the subcommand, return its exit code.
 
@@ -609,21 +603,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success, 1 for a failed reproduce step, 2 for bad input or an output folder
         in use, 130 on Ctrl-C, 143 on SIGTERM.
     """
-    import signal
-    import threading
+    from ._safety import interrupt_handlers
 
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
-    in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
-    try:
+    with interrupt_handlers():
         return _run_command(args)
-    finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def _run_command(args: argparse.Namespace) -> int:
