@@ -4,6 +4,7 @@ QFT maths.  Every command is ``python -m hydroqft.cli ...`` in its own process."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -44,10 +45,35 @@ def short_scenario(tmp_path: Path, duration: float) -> Path:
     return path
 
 
+_STARTED: list[subprocess.Popen] = []
+_ORPHANS: list[int] = []          # descendants known by pid (they outlive a killed parent)
+
+
 def cli(*args: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "hydroqft.cli", *map(str, args)],
+    proc = subprocess.Popen([sys.executable, "-m", "hydroqft.cli", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             **kwargs)
+    _STARTED.append(proc)
+    return proc
+
+
+@pytest.fixture(autouse=True)
+def _no_process_left():
+    """Whatever a test started (and their descendants) is killed when it ends."""
+    yield
+    while _STARTED:
+        proc = _STARTED.pop()
+        for pid in [*children(proc.pid), proc.pid]:
+            if pid_alive(pid):
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(Exception):
+            proc.communicate(timeout=10)
+    while _ORPHANS:
+        pid = _ORPHANS.pop()
+        if pid_alive(pid):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def wait_for(condition, timeout: float = 60.0, what: str = "condition"):
@@ -134,6 +160,7 @@ def _start_pool_sweep(tmp_path: Path) -> tuple[subprocess.Popen, list[int], Path
     proc = cli("sweep", sc, "--samples", "600", "--workers", "2", "--out", out)
     workers = wait_for(lambda: len(children(proc.pid)) >= 2 and children(proc.pid),
                        what="two worker processes")
+    _ORPHANS.extend(workers)
     time.sleep(1.0)                  # let them start their chunks
     assert proc.poll() is None
     return proc, workers, out

@@ -460,13 +460,14 @@ def run_samples(scenario: Any, names: Sequence[str], values: np.ndarray, *,
                            for cid, s in enumerate(range(0, n, chunk_size))]
 
     # connect first: an unreachable scheduler must leave nothing behind
-    if metric is not None:
-        check_metric(scenario, metric, dict(zip(names, values[0], strict=True)) if n else {})
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise HydroqftError(f"output path {out_dir} exists and is not a directory")
     client = _connect(scheduler) if scheduler is not None else None
     own_client = client is not None and client is not scheduler
     try:
+        if metric is not None:      # before any sample runs: a bad name fails at once
+            check_metric(scenario, metric, dict(zip(names, values[0], strict=True)) if n
+                         else {})
         with output_lock(out_dir, "sweep") if out_dir is not None else contextlib.nullcontext():
             return _run(job, chunks, values, workers, client, out_dir, resume, chunk_size,
                         progress, manifest, t0, metric)
