@@ -349,3 +349,22 @@ def test_sweep_metric_bogus_is_refused_before_the_sweep(tmp_path, capsys, monkey
     assert main(["sweep", str(sc), "--samples", "2", "--metric", "overshoot_percent",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["worst"]["metric"] == "overshoot_percent"
+
+
+def test_lock_without_flock_detects_live_and_stale_holders(tmp_path, monkeypatch):
+    import hydroqft._safety as S
+
+    monkeypatch.setattr(S, "fcntl", None)       # as on a system without fcntl
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": holder.pid, "command": "sweep",
+                                                      "started": 0}))
+        with pytest.raises(S.OutputLockedError, match=f"pid {holder.pid} "), \
+                output_lock(tmp_path, "sweep"):
+            pass
+    finally:
+        holder.kill()
+        holder.wait()
+    with output_lock(tmp_path, "sweep"):       # its holder is dead now: stale
+        assert json.loads((tmp_path / LOCK_NAME).read_text())["pid"] == os.getpid()
+    assert not (tmp_path / LOCK_NAME).exists()

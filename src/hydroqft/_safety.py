@@ -246,6 +246,9 @@ def _acquire_flock(directory: Path, path: Path, command: str) -> int:
         except BlockingIOError:
             os.close(fd)
             raise _busy(directory, path) from None
+        except OSError:              # a file system without flock (some network mounts)
+            os.close(fd)
+            return _acquire_excl(directory, path, command)
         except BaseException:
             os.close(fd)
             raise
@@ -261,7 +264,8 @@ def _acquire_flock(directory: Path, path: Path, command: str) -> int:
         return fd
 
 
-def _acquire_excl(directory: Path, path: Path, command: str) -> int:  # pragma: no cover
+def _acquire_excl(directory: Path, path: Path, command: str) -> int:
+    """An ``O_EXCL`` lock file; one whose holder pid is dead (or unreadable) is stale."""
     for _ in range(3):
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
@@ -270,6 +274,9 @@ def _acquire_excl(directory: Path, path: Path, command: str) -> int:  # pragma: 
                 pid = int(json.loads(path.read_text()).get("pid", 0))
             except (OSError, ValueError, TypeError):
                 pid = 0
+            with contextlib.suppress(OSError):
+                if not pid and time.time() - path.stat().st_mtime < 5.0:
+                    raise _busy(directory, path) from None   # being written just now
             if pid and pid_alive(pid):
                 raise _busy(directory, path) from None
             with contextlib.suppress(FileNotFoundError):
