@@ -109,8 +109,10 @@ def finish(proc: subprocess.Popen, timeout: float = 60.0) -> tuple[int, str, str
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
+        for pid in [proc.pid, *_ORPHANS]:    # orphans keep the pipes open
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        proc.communicate()
         raise
     return proc.returncode, out, err
 
@@ -170,7 +172,7 @@ def _start_pool_sweep(tmp_path: Path) -> tuple[subprocess.Popen, list[int], Path
 def test_sweep_workers_die_with_the_parent(tmp_path, sig):
     proc, workers, out = _start_pool_sweep(tmp_path)
     proc.send_signal(sig)
-    code, _, err = finish(proc)
+    code, _, err = finish(proc, 20.0)
     wait_for(lambda: not any(pid_alive(p) for p in workers), timeout=10.0,
              what=f"the workers {workers} to exit")
     if sig == signal.SIGKILL:
