@@ -18,7 +18,10 @@
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
 
 Bad input (unknown scenario or parameter, a value out of range, malformed
-TOML) prints one line on stderr and exits with code 2; nothing is written.
+TOML) prints one line on stderr and exits with code 2; nothing is written.  So does
+an output folder that another hydroqft command is writing into (it is locked while a
+command writes).  Ctrl-C exits with code 130 and SIGTERM with 143, each with one line
+saying what was kept (see docs/reliability.md).
 """
 
 from __future__ import annotations
