@@ -14,7 +14,9 @@ earlier steps' files stay):
 5. ``report.html`` + ``summary.json`` (+ ``thesis_vs_hydroqft.csv``).
 
 ``summary.json`` is rewritten after every step; ``report.html`` is written at the end
-whatever happened, with what exists.
+whatever happened, with what exists.  The whole run goes into ``out_dir/.staging-<pid>``
+and replaces the previous run's outputs when it ends (:func:`hydroqft._safety.staged_run`);
+``out_dir`` is locked meanwhile.
 """
 
 from __future__ import annotations
