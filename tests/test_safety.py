@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -45,6 +46,15 @@ start = "0 s"
 force = "{force} N"
 """
 BOX = {"k_e": (30e3, 100e3)}
+
+#: a progress line of :mod:`hydroqft.progress` (printed when stderr is not a terminal)
+PROGRESS_LINE = re.compile(r"^.+: \d+(/\d+)? \w+( \([0-9.]+ %\))?, [0-9.]+ \w+ elapsed")
+
+
+def messages(err: str) -> list[str]:
+    """The lines of ``err`` other than progress lines."""
+    return [line for line in err.strip().splitlines() if not PROGRESS_LINE.match(line)]
+
 
 
 def short_scenario(path, force=1000):
@@ -103,7 +113,7 @@ def test_cli_sweep_and_simulate_into_a_locked_folder_exit_2(tmp_path, capsys):
         assert main(["sweep", str(sc), "--samples", "2", "--box", "4.2", "--out",
                      str(out)]) == 2
         assert main(["simulate", str(sc), "--no-plot", "--out", str(out)]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
+        err = messages(capsys.readouterr().err)
         assert len(err) == 2
         for line in err:
             assert line.startswith("hydroqft: error:") and f"pid {holder.pid}" in line
@@ -128,9 +138,10 @@ def test_resume_refuses_an_edited_scenario_file(tmp_path, capsys):
     short_scenario(sc, force=3000)   # same name, other target
     with pytest.raises(HydroqftError, match=r"scenario content .* changed.*new --out"):
         run_sweep(sc, BOX, 2, "lhs", seed=0, out_dir=out, resume=True)
+    capsys.readouterr()      # the API sweeps' progress lines (stderr is not a terminal)
     code = main(["sweep", str(sc), "--samples", "2", "--box", "4.2", "--out", str(out),
                  "--resume"])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert code == 2 and len(err) == 1 and "different sweep" in err[0]
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), first)
 
@@ -199,7 +210,7 @@ def test_simulate_refuses_a_folder_with_another_scenario(tmp_path, capsys):
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     capsys.readouterr()
     assert main(["simulate", "fig4.7", "--no-plot", "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and "holds the results of scenario 'fig5.7'" in err[0]
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     # the same scenario again replaces its own results
@@ -290,7 +301,7 @@ def test_ctrl_c_in_a_sweep_exits_130_and_says_what_was_kept(tmp_path, capsys, mo
     monkeypatch.setattr(R, "sample_metrics", _fake_metrics(R.DEFAULT_CHUNK_SIZE, wrapped))
     code = main(["sweep", "fig4.20", "--samples", str(R.DEFAULT_CHUNK_SIZE + 5), "--out",
                  str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert code == 130
     assert err == [f"hydroqft: interrupted; kept 1 of 2 finished chunks and sweep.json in "
                    f"{out}; run the same command with --resume to continue"]
@@ -300,7 +311,7 @@ def test_ctrl_c_in_a_sweep_exits_130_and_says_what_was_kept(tmp_path, capsys, mo
 def test_ctrl_c_without_output_says_nothing_half_written(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(R, "sample_metrics", _fake_metrics(0, True))
     assert main(["sweep", "fig4.20", "--samples", "3"]) == 130
-    assert capsys.readouterr().err.strip().splitlines() == [
+    assert messages(capsys.readouterr().err) == [
         "hydroqft: interrupted; nothing half-written"]
 
 
@@ -323,7 +334,7 @@ def test_ctrl_c_in_a_reproduce_step_is_not_a_failed_step(tmp_path, capsys, monke
     monkeypatch.setattr(pipeline, "_step_families", families)
     monkeypatch.setattr(pipeline, "_step_qft", interrupted)
     code = main(["reproduce", "--quick", "--out", str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert code == 130 and err[-1] == "hydroqft: interrupted; nothing half-written"
     assert not any("failed" in line for line in err)
     # the previous run is untouched, no staging left behind
@@ -340,7 +351,7 @@ def test_sweep_metric_bogus_is_refused_before_the_sweep(tmp_path, capsys, monkey
     real = R.sample_metrics
     monkeypatch.setattr(R, "sample_metrics", lambda s, o: calls.append(o) or real(s, o))
     code = main(["sweep", str(sc), "--samples", "6", "--metric", "bogus", "--out", str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert code == 2 and len(err) == 1
     assert "no metric 'bogus' in sweeps of short" in err[0] and "settling_time" in err[0]
     assert len(calls) == 1           # one dry run, not the sweep

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,6 +38,15 @@ x_star = "0 m"
 start = "0 s"
 force = "1000 N"
 """
+
+#: a progress line of :mod:`hydroqft.progress` (printed when stderr is not a terminal)
+PROGRESS_LINE = re.compile(r"^.+: \d+(/\d+)? \w+( \([0-9.]+ %\))?, [0-9.]+ \w+ elapsed")
+
+
+def messages(err: str) -> list[str]:
+    """The lines of ``err`` other than progress lines."""
+    return [line for line in err.strip().splitlines() if not PROGRESS_LINE.match(line)]
+
 
 
 def short_scenario(tmp_path: Path, duration: float) -> Path:
@@ -127,7 +137,7 @@ def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
         second = cli("sweep", sc, "--samples", "60", "--seed", "1", "--out", out, "--json")
         code, stdout, err = finish(second)
         assert code == 2 and stdout == ""
-        lines = err.strip().splitlines()
+        lines = messages(err)
         assert len(lines) == 1 and f"pid {first.pid} (sweep, started" in lines[0]
         assert first.poll() is None, "the first sweep ended before the second one tried"
     finally:
@@ -148,7 +158,7 @@ def test_concurrent_simulates_of_two_scenarios_do_not_mix(tmp_path):
     codes = sorted(r[0] for r in results)
     assert codes == [0, 2], [r[2] for r in results]
     winner = ("fig2.4", "fig5.7")[[r[0] for r in results].index(0)]
-    loser_err = next(r[2] for r in results if r[0] == 2).strip().splitlines()
+    loser_err = messages(next(r[2] for r in results if r[0] == 2))
     assert len(loser_err) == 1 and loser_err[0].startswith("hydroqft: error:")
     names = {p.name for p in out.iterdir()}
     assert all(n == "metrics.json" or n.startswith(winner) for n in names), names
@@ -178,7 +188,7 @@ def test_sweep_workers_die_with_the_parent(tmp_path, sig):
     if sig == signal.SIGKILL:
         assert code == -signal.SIGKILL
         return
-    lines = err.strip().splitlines()
+    lines = messages(err)
     assert "Traceback" not in err and len(lines) == 1, err
     if sig == signal.SIGTERM:
         assert code == 143 and lines[0].startswith("hydroqft: terminated (SIGTERM); kept ")
@@ -221,7 +231,7 @@ def test_a_killed_reproduce_leaves_the_previous_run_and_the_next_cleans_up(tmp_p
     second.send_signal(signal.SIGINT)
     code, _, err = finish(second)
     assert code == 130 and "Traceback" not in err
-    assert err.strip().splitlines()[-1] == "hydroqft: interrupted; nothing half-written"
+    assert messages(err)[-1] == "hydroqft: interrupted; nothing half-written"
     assert _files(out) == before
     assert sorted(p.name for p in out.iterdir()) == ["families", "report.html", "summary.json"]
 
@@ -235,5 +245,5 @@ def test_ctrl_c_during_the_qft_design_exits_130_in_one_line(tmp_path):
     os.kill(proc.pid, signal.SIGINT)
     code, _, err = finish(proc)
     assert code == 130 and "Traceback" not in err and "SystemError" not in err
-    assert err.strip().splitlines() == ["hydroqft: interrupted; nothing half-written"]
+    assert messages(err) == ["hydroqft: interrupted; nothing half-written"]
     assert not (tmp_path / "q").exists()

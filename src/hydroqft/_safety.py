@@ -474,6 +474,11 @@ def canonical(obj: Any) -> Any:
             if f.name != "source":
                 out[f.name] = canonical(getattr(obj, f.name))
         return out
+    from .lti import TransferFunction
+
+    if isinstance(obj, TransferFunction):      # a control.TransferFunction, not a dataclass
+        return {"__type__": "TransferFunction", "num": canonical(obj.num_coeffs),
+                "den": canonical(obj.den_coeffs)}
     if isinstance(obj, np.ndarray):
         return [canonical(v) for v in obj.tolist()]
     if isinstance(obj, np.generic):
