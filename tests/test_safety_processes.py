@@ -167,9 +167,10 @@ def test_concurrent_simulates_of_two_scenarios_do_not_mix(tmp_path):
 
 # ------------------------------------------------------------------ worker lifetime
 def _start_pool_sweep(tmp_path: Path) -> tuple[subprocess.Popen, list[int], Path]:
-    sc = short_scenario(tmp_path, 0.3)
+    # minutes of work (2000 runs of 2 s), so the signal always lands mid-sweep
+    sc = short_scenario(tmp_path, 2.0)
     out = tmp_path / "sw"
-    proc = cli("sweep", sc, "--samples", "600", "--workers", "2", "--out", out)
+    proc = cli("sweep", sc, "--samples", "2000", "--workers", "2", "--out", out)
     workers = wait_for(lambda: len(children(proc.pid)) >= 2 and children(proc.pid),
                        what="two worker processes")
     _ORPHANS.extend(workers)

@@ -141,12 +141,36 @@ def _in_numba_glue(frame: Any) -> bool:
         os.path.dirname(os.path.abspath(numba.__file__)) + os.sep)
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    if _in_numba_glue(frame):
-        import _thread
+#: the one pending retry of a signal that landed in numba's glue code (or None)
+_retry: threading.Timer | None = None
 
-        threading.Timer(INTERRUPT_RETRY_S, _thread.interrupt_main, args=(signum,)).start()
+
+def _retry_signal(signum: int) -> None:
+    """Deliver `signum` again to the main thread, if our handler is still installed."""
+    global _retry
+    import _thread
+
+    _retry = None
+    if signal.getsignal(signum) is _raise_interrupt:
+        _thread.interrupt_main(signum)
+
+
+def _cancel_retry() -> None:
+    global _retry
+    if _retry is not None:
+        _retry.cancel()
+        _retry = None
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    global _retry
+    if _in_numba_glue(frame):
+        if _retry is None:            # one retry at a time; a later raise cancels it
+            _retry = threading.Timer(INTERRUPT_RETRY_S, _retry_signal, args=(signum,))
+            _retry.daemon = True
+            _retry.start()
         return
+    _cancel_retry()
     if signum == signal.SIGTERM:
         raise Terminated()
     raise KeyboardInterrupt()
@@ -176,6 +200,7 @@ def interrupt_handlers() -> Iterator[None]:
         signal.signal(signal.SIGTERM, _raise_interrupt)
         yield
     finally:
+        _cancel_retry()
         for sig, handler in previous.items():
             if handler is not None:
                 signal.signal(sig, handler)
