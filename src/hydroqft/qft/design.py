@@ -568,6 +568,7 @@ def _local_minima(check, limit: int = 4) -> list[float]:
 
 
 def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
+    w_band = w_band[d.tracking.active(w_band)]      # the band exists where tracking applies
     band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
     order = [d.prefilter_structure] + [s for s in _PREFILTER_FALLBACK
                                        if s != d.prefilter_structure]
@@ -646,7 +647,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         direct = None
         if w_direct.size:
             direct = DirectChecks(d.family, specs_r, w_direct, F=F_direct)
-        kw = dict(seed=seed, maxiter=maxiter, w_hf=10.0 * float(d.omega.max()), direct=direct)
+        kw = dict(seed=seed, maxiter=maxiter, direct=direct,
+                  upper_frequency=d.structure.upper(d.omega))
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             **kw)
         if x0 is not None and not shaped.feasible:      # polish not enough: search again

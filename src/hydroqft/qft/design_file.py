@@ -422,6 +422,9 @@ DESIGN_FILE = Schema({
         "damping_range": Field(Tuple(Float(), Float(), names=("low", "high")),
                                doc="search range of the damping ratios"),
         "gain_decades": Field(Float(), doc="gain search range, decades"),
+        "upper_frequency": Field(Float(), doc="top of the controller-gain cost band "
+                                 "(pi x sample rate), rad/s"),
+        "corner_fraction": Field(Float(), doc="highest corner / upper_frequency"),
         "thesis": Field(Str(nonempty=True), doc="the thesis's controller (library name)"),
     })), default={}, doc="structure of G"),
     "prefilter": Field(Table(Schema({

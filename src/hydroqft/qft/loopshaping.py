@@ -12,10 +12,22 @@ so that the nominal loop ``L0 = P0 G``
     into the bound's phase grid, ``-360..0`` by default, so no unwrapping is
     needed here),
 (b) gives a stable nominal closed loop (:func:`~hydroqft.qft.analysis.nominal_stability`),
-(c) has minimal cost of feedback: the high-frequency gain ``|G(j w_hf)|`` (dB),
-    ``w_hf = 10 x`` the highest design frequency.
+(c) has minimal cost of feedback: the high-frequency gain, the peak of ``|G(j w)|``
+    (dB) over the whole band from the gain crossover of ``L0`` (its last ``|L0| = 1``)
+    to the upper frequency ``w_up`` (the loop's Nyquist frequency ``pi fs`` for a
+    sampled controller, :attr:`ControllerStructure.upper_frequency`; default 10 x the
+    highest design frequency), or the asymptotic gain ``|G(j inf)|`` of a biproper
+    controller where that is larger.  A secondary term, :data:`RMS_WEIGHT` x the mean
+    power of ``G`` over the same band (dB; sensor-noise amplification up to ``w_up``),
+    breaks ties between controllers of equal peak, so that the same problem gives the
+    same controller whatever the template density or seed.
 
-Penalty formulation: ``cost = hf_gain_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
+Every corner (real zero or pole, natural frequency of a complex pair) is kept inside a
+realizable range: ``corner_range`` and at most :attr:`ControllerStructure.corner_fraction`
+x ``w_up`` (default 0.5: a pole the discrete controller can still represent, not parked
+at the search limit).
+
+Penalty formulation: ``cost = hf_cost_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
 with ``v = max(0, target - margin)`` (a small positive ``target`` keeps the
 optimum strictly inside the bounds).  Parameters are log10 of the gain and
 of the corner frequencies (bounded, default 0.1..1000 rad/s) and the
@@ -32,7 +44,7 @@ names the design frequency with the worst margin; nothing is raised.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -52,6 +64,12 @@ TARGET_DB = 0.05
 _MARGIN_FLOOR = -200.0
 #: instability penalty (times BIG), larger than any bound-violation penalty
 UNSTABLE = 1.0e6
+#: weight of the band's mean power of G (dB) next to its peak in the cost
+RMS_WEIGHT = 0.1
+#: points of the log grid on which the high-frequency band of G is evaluated
+HF_GRID_POINTS = 160
+#: default upper frequency of the cost band, times the highest design frequency
+UPPER_FREQUENCY_FACTOR = 10.0
 
 
 @dataclass(frozen=True)
@@ -61,7 +79,11 @@ class ControllerStructure:
     ``corner_range`` (rad/s) bounds every corner and natural frequency,
     ``damping_range`` the damping of the complex pole pairs, ``gain_decades``
     the search range of the gain around an automatic reference (see
-    :func:`shape_loop`).  Thesis (4.54): ``ControllerStructure(integrators=1,
+    :func:`shape_loop`).  ``upper_frequency`` (rad/s) is the top of the band whose
+    controller gain is minimised: the loop's Nyquist frequency ``pi fs`` for a controller
+    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` means 10 x the
+    highest design frequency.  Corners are further limited to ``corner_fraction`` x the
+    upper frequency.  Thesis (4.54): ``ControllerStructure(integrators=1,
     real_zeros=2, complex_poles=1)``.
 
     Parameters
@@ -78,6 +100,12 @@ class ControllerStructure:
         ``(low, high)`` damping ratio of the complex pole pairs (dimensionless).
     gain_decades : float
         Search range of the gain, decades around the automatic reference.
+    upper_frequency : float or None, rad/s
+        Top of the cost band (``pi fs`` for a sampled controller); ``None``: 10 x the
+        highest design frequency.
+    corner_fraction : float
+        Highest corner as a fraction of the upper frequency (> 0; above 1 only for a
+        continuous design whose specs reach past the sampled loop's Nyquist frequency).
     """
 
     integrators: int = 0
@@ -87,6 +115,8 @@ class ControllerStructure:
     corner_range: tuple[float, float] = (0.1, 1000.0)
     damping_range: tuple[float, float] = (0.35, 1.5)
     gain_decades: float = 6.0
+    upper_frequency: float | None = None
+    corner_fraction: float = 0.5
 
     def __post_init__(self):
         for name in ("integrators", "real_zeros", "real_poles", "complex_poles"):
@@ -110,6 +140,60 @@ class ControllerStructure:
                                 "add poles or remove zeros")
         if not self.gain_decades > 0:
             raise HydroqftError("controller structure: gain_decades must be > 0")
+        if self.upper_frequency is not None:
+            uf = float(self.upper_frequency)
+            if not (np.isfinite(uf) and uf > 0):
+                raise HydroqftError("controller structure: upper_frequency must be a "
+                                    "frequency > 0 (rad/s), e.g. pi x the sample rate")
+            object.__setattr__(self, "upper_frequency", uf)
+        cf = float(self.corner_fraction)
+        if not (np.isfinite(cf) and cf > 0):
+            raise HydroqftError("controller structure: corner_fraction must be a number > 0 "
+                                "(0.5: corners up to half the upper frequency)")
+        object.__setattr__(self, "corner_fraction", cf)
+
+    def upper(self, omega) -> float:
+        """The upper frequency of the cost band for design frequencies ``omega``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            The enforced design frequencies.
+
+        Returns
+        -------
+        float, rad/s
+            :attr:`upper_frequency`, or :data:`UPPER_FREQUENCY_FACTOR` x ``max(omega)``.
+        """
+        if self.upper_frequency is not None:
+            return self.upper_frequency
+        return UPPER_FREQUENCY_FACTOR * float(np.max(omega))
+
+    def corner_limits(self, omega) -> tuple[float, float]:
+        """The realizable range of the corners for design frequencies ``omega``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            The enforced design frequencies.
+
+        Returns
+        -------
+        tuple of float, rad/s
+            ``(corner_range[0], min(corner_range[1], corner_fraction x upper))``.
+
+        Raises
+        ------
+        HydroqftError
+            When that range is empty.
+        """
+        lo = self.corner_range[0]
+        hi = min(self.corner_range[1], self.corner_fraction * self.upper(omega))
+        if not lo < hi:
+            raise HydroqftError(f"controller structure: no corner fits between "
+                                f"{lo:g} rad/s and corner_fraction x upper_frequency = "
+                                f"{hi:g} rad/s; lower corner_range or raise upper_frequency")
+        return lo, hi
 
     @classmethod
     def from_mapping(cls, m: Mapping) -> ControllerStructure:
@@ -131,7 +215,7 @@ class ControllerStructure:
             On an unknown key or an invalid value.
         """
         keys = {"integrators", "real_zeros", "real_poles", "complex_poles", "corner_range",
-                "damping_range", "gain_decades"}
+                "damping_range", "gain_decades", "upper_frequency", "corner_fraction"}
         unknown = set(m) - keys
         if unknown:
             raise HydroqftError(f"unknown controller structure keys {sorted(unknown)}; "
@@ -195,9 +279,10 @@ class LoopShapingResult:
     ``margins_db`` ``(F,)``: composite-bound margin of ``L0 = P0 G`` at
     ``omega`` (the enforced design frequencies); ``worst_margin_db`` /
     ``binding_frequency``: their minimum and where it occurs;
-    ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``:
-    ``20 log10 |G(j w_hf)|``; ``feasible``: every margin ``>= 0``, the nominal
-    loop stable and (if asked) the crossover limit met.
+    ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``: the
+    high-frequency gain, ``max |G|`` (dB) from the crossover ``crossover_frequency`` to
+    ``w_hf`` (the upper frequency) or ``|G(j inf)|``; ``feasible``: every margin ``>= 0``,
+    the nominal loop stable and (if asked) the crossover limit met.
 
     Parameters
     ----------
@@ -216,9 +301,9 @@ class LoopShapingResult:
     nominal : StabilityReport
         Stability of ``1 + P0 G``.
     hf_gain_db : float, dB
-        ``20 log10 |G(j w_hf)|``.
+        Peak of ``20 log10 |G|`` from the crossover to ``w_hf``, or the asymptotic gain.
     w_hf : float, rad/s
-        Frequency of the high-frequency gain cost.
+        Upper frequency of the cost band (e.g. the Nyquist frequency ``pi fs``).
     structure : ControllerStructure
         The structure optimised.
     crossover_ok : bool
@@ -229,6 +314,11 @@ class LoopShapingResult:
         Number of cost evaluations.
     x : numpy.ndarray or None
         Parameter vector of ``G`` (see :meth:`ControllerStructure.build`).
+    crossover_frequency : float, rad/s
+        Lower end of the cost band: the last gain crossover ``|L0| = 1`` (the lowest
+        grid frequency when ``|L0| < 1`` throughout).
+    hf_rms_db : float, dB
+        Mean power of ``G`` over the cost band (log-frequency average), dB.
     """
 
     G: TransferFunction
@@ -245,6 +335,8 @@ class LoopShapingResult:
     cost: float
     n_evaluations: int
     x: np.ndarray | None = None
+    crossover_frequency: float = float("nan")
+    hf_rms_db: float = float("nan")
 
     @property
     def nominal_stable(self) -> bool:
@@ -254,7 +346,8 @@ class LoopShapingResult:
     def message(self) -> str:
         if self.feasible:
             return (f"feasible: G = {self.G}; worst bound margin {self.worst_margin_db:.3g} dB "
-                    f"at {self.binding_frequency:g} rad/s; |G(j{self.w_hf:g})| = "
+                    f"at {self.binding_frequency:g} rad/s; max |G| over "
+                    f"[{self.crossover_frequency:.3g}, {self.w_hf:.3g}] rad/s = "
                     f"{self.hf_gain_db:.2f} dB")
         why = []
         if self.worst_margin_db < 0:
@@ -278,8 +371,9 @@ class LoopShapingResult:
         -------
         dict
             ``{feasible, G, worst_margin_db, binding_frequency, margins_db, omega,
-            nominal_stable, hf_gain_db, w_hf, message}`` (dB, rad/s; non-finite
-            numbers become ``None``).
+            nominal_stable, hf_gain_db, w_hf, message, crossover_frequency, hf_rms_db,
+            poles, zeros}`` (dB, rad/s; ``poles``/``zeros`` of ``G`` as ``[re, im]``
+            pairs, rad/s; non-finite numbers become ``None``).
         """
         def num(v):
             v = float(v)
@@ -291,7 +385,11 @@ class LoopShapingResult:
                 "margins_db": [num(m) for m in self.margins_db],
                 "omega": [float(w) for w in self.omega],
                 "nominal_stable": bool(self.nominal.ok), "hf_gain_db": num(self.hf_gain_db),
-                "w_hf": float(self.w_hf), "message": self.message}
+                "w_hf": float(self.w_hf), "message": self.message,
+                "crossover_frequency": num(self.crossover_frequency),
+                "hf_rms_db": num(self.hf_rms_db),
+                "poles": [[float(np.real(r)), float(np.imag(r))] for r in self.G.poles()],
+                "zeros": [[float(np.real(r)), float(np.imag(r))] for r in self.G.zeros()]}
 
 
 class DirectChecks:
@@ -358,6 +456,22 @@ class DirectChecks:
         return m
 
 
+def _hf_cost(G: TransferFunction, w_band: np.ndarray, p0_band: np.ndarray
+             ) -> tuple[float, float, float]:
+    """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``."""
+    g = np.abs(G.freqresp(w_band))
+    above = np.flatnonzero(p0_band * g >= 1.0)
+    i = int(above[-1]) if above.size else 0
+    band = g[i:]
+    peak = float(band.max())
+    num, den = G.num_coeffs, G.den_coeffs
+    if num.size == den.size:                    # biproper: the gain stays at |G(j inf)|
+        peak = max(peak, abs(float(num[0]) / float(den[0])))
+    with np.errstate(divide="ignore"):
+        return (float(20.0 * np.log10(peak)), float(10.0 * np.log10(np.mean(band * band))),
+                float(w_band[i]))
+
+
 def _as_structure(structure) -> ControllerStructure:
     if isinstance(structure, ControllerStructure):
         return structure
@@ -383,7 +497,7 @@ def _design_indices(bounds: BoundSet, design_omega) -> np.ndarray:
 
 def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omega=None,
                w_cross_max: float | None = None, seed: int = 0, maxiter: int = 150,
-               popsize: int = 12, w_hf: float | None = None, x0=None,
+               popsize: int = 12, upper_frequency: float | None = None, x0=None,
                polish_only: bool = False, direct: DirectChecks | None = None
                ) -> LoopShapingResult:
     """Optimise a controller of ``structure`` against ``bounds`` (see module docstring).
@@ -391,8 +505,8 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     ``design_omega``: the bound frequencies to enforce (default all of
     ``bounds.omega``; must be a subset).  ``w_cross_max``: optional upper
     limit on the gain-crossover frequency (``|L0| <= 1`` on
-    ``[w_cross_max, 100 w_cross_max]``).  ``w_hf``: frequency of the cost
-    (default 10 x the highest enforced frequency).  Deterministic for a given
+    ``[w_cross_max, 100 w_cross_max]``).  ``upper_frequency``: top of the cost band
+    (default :meth:`ControllerStructure.upper`).  Deterministic for a given
     ``seed``.  ``x0``: a starting parameter vector (:attr:`LoopShapingResult.x` of an
     earlier run with the same structure), added to the initial population;
     ``polish_only=True`` skips the global search and only polishes ``x0`` (Nelder-Mead),
@@ -416,8 +530,8 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         Seed of the global search.
     maxiter, popsize : int
         Differential-evolution iterations and population size factor.
-    w_hf : float, rad/s, optional
-        Frequency of the high-frequency gain cost.
+    upper_frequency : float, rad/s, optional
+        Top of the cost band; overrides the structure's.
     x0 : array_like, optional
         Starting parameter vector.
     polish_only : bool
@@ -440,7 +554,13 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     st = _as_structure(structure)
     idx = _design_indices(bounds, design_omega)
     omega = bounds.omega[idx]
-    w_hf = float(10.0 * omega.max() if w_hf is None else w_hf)
+    w_hf = float(st.upper(omega) if upper_frequency is None else upper_frequency)
+    if not (np.isfinite(w_hf) and w_hf > 0):
+        raise HydroqftError("upper_frequency must be a frequency > 0 (rad/s)")
+    st_lim = st if upper_frequency is None else replace(st, upper_frequency=w_hf)
+    c_lo, c_hi = st_lim.corner_limits(omega)
+    w_band = np.geomspace(min(float(omega.min()), w_hf / 100.0), w_hf, HF_GRID_POINTS)
+    p0_band = np.abs(P0.freqresp(w_band))
     p0 = P0.freqresp(omega)
     if not np.all(np.isfinite(p0)) or np.any(p0 == 0):
         raise HydroqftError("nominal plant is zero or infinite at a design frequency")
@@ -453,7 +573,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     w_ref = float(np.exp(np.mean(np.log(omega))))
     p_ref = abs(P0.freqresp(np.array([w_ref]))[0])
     lk0 = float(np.log10(w_ref ** st.integrators / p_ref))
-    clo, chi = (float(np.log10(v)) for v in st.corner_range)
+    clo, chi = float(np.log10(c_lo)), float(np.log10(c_hi))
     dlo, dhi = st.damping_range
     nz, npl, nc = st.real_zeros, st.real_poles, st.complex_poles
     lims = ([(lk0 - st.gain_decades, lk0 + st.gain_decades)]
@@ -481,18 +601,18 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             m = np.concatenate([m, np.maximum(direct.margins(G.freqresp(direct.omega)),
                                               _MARGIN_FLOOR)])
         rep = nominal_stability(P0, G)
-        hf = float(20.0 * np.log10(abs(G.freqresp(np.array([w_hf]))[0])))
+        hf, rms, wc = _hf_cost(G, w_band, p0_band)
         cross_v = 0.0
         if w_cross is not None:
             lc = 20.0 * np.log10(np.abs(p0_cross * G.freqresp(w_cross)))
             cross_v = float(np.max(np.maximum(lc, 0.0)))
-        return G, m, rep, hf, cross_v
+        return G, m, rep, (hf, rms, wc), cross_v
 
     def cost(x):
         n_eval[0] += 1
         x = np.clip(x, lo_b, hi_b)
         try:
-            _, m, rep, hf, cross_v = evaluate(x)
+            _, m, rep, (hf, rms, _), cross_v = evaluate(x)
         except (HydroqftError, ValueError, np.linalg.LinAlgError):
             return 1e12
         v = np.maximum(0.0, TARGET_DB - m)
@@ -501,7 +621,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             mr = rep.max_real_part if np.isfinite(rep.max_real_part) else 0.0
             pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
         pen += cross_v + cross_v * cross_v
-        return hf + BIG * pen
+        return hf + RMS_WEIGHT * rms + BIG * pen
 
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
@@ -525,7 +645,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                    options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
     if float(res.fun) < f_best:
         x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
-    G, m, rep, hf, cross_v = evaluate(x_best)
+    G, m, rep, (hf, rms, wc), cross_v = evaluate(x_best)
     if direct is not None:
         omega = np.concatenate([omega, direct.omega])
     j = int(np.argmin(m))
@@ -534,4 +654,5 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                              worst_margin_db=float(m[j]), binding_frequency=float(omega[j]),
                              nominal=rep, hf_gain_db=hf, w_hf=w_hf, structure=st,
                              crossover_ok=bool(cross_v <= 0.0), cost=f_best,
-                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float))
+                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float),
+                             crossover_frequency=wc, hf_rms_db=rms)
