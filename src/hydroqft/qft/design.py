@@ -31,14 +31,21 @@ from hydroqft.qft.loopshaping import (
     LoopShapingResult,
     shape_loop,
 )
-from hydroqft.qft.prefilter import STRUCTURES, PrefilterFit, fit_prefilter, prefilter_band
+from hydroqft.qft.prefilter import (
+    NO_BAND,
+    STRUCTURES,
+    PrefilterFit,
+    fit_prefilter,
+    prefilter_band,
+)
 from hydroqft.qft.specs import (
     Spec,
     tracking_spec,
 )
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "OptimizerInfo", "analyze",
+__all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "Infeasibility",
+           "OptimizerInfo", "analyze",
            "as_design", "available_designs", "design", "load_design", "with_family"]
 
 
@@ -365,6 +372,84 @@ class OptimizerInfo:
                 "rounds": [r.to_json() for r in self.rounds]}
 
 
+@dataclass(frozen=True)
+class Infeasibility:
+    """Why :func:`design` returned a design that does not verify, and where.
+
+    ``reason`` is one of :data:`EMPTY_BOUND` (no ``|L0|`` at any phase satisfies the
+    composite bound at ``binding_frequency``), :data:`LOOP_NOT_FOUND` (the bounds are not
+    empty, but no controller of the structure met them and kept the nominal loop stable),
+    :data:`NO_PREFILTER_BAND` (the loop meets its bounds, but the closed loops spread more
+    than ``|Tu|/|Tl|`` at ``binding_frequency``: no ``F`` exists),
+    :data:`STRUCTURE_TOO_SMALL` (a band exists everywhere, but no prefilter of the
+    structures tried follows it) or :data:`VERIFICATION` (loop and prefilter fit, but the
+    dense-grid verification finds a violation, e.g. between bound frequencies).
+
+    Parameters
+    ----------
+    reason : str
+        One of the constants above.
+    binding_frequency : float, rad/s
+        Where the problem binds.
+    detail : str
+        One line in words.
+    """
+
+    reason: str
+    binding_frequency: float
+    detail: str
+
+    def to_json(self) -> dict:
+        """The reason as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{reason, binding_frequency (rad/s), detail}``.
+        """
+        w = float(self.binding_frequency)
+        return {"reason": self.reason, "binding_frequency": w if np.isfinite(w) else None,
+                "detail": self.detail}
+
+
+#: :attr:`Infeasibility.reason` values
+EMPTY_BOUND = "empty_bound"
+LOOP_NOT_FOUND = "loop_not_found"
+NO_PREFILTER_BAND = "no_prefilter_band"
+STRUCTURE_TOO_SMALL = "structure_too_small"
+VERIFICATION = "verification"
+
+
+def _infeasibility(shaped: LoopShapingResult, bounds: BoundSet, fit: PrefilterFit | None,
+                   res: VerificationResult) -> Infeasibility | None:
+    """The typed reason a design does not verify (``None`` when it does)."""
+    if res.ok:
+        return None
+    if not shaped.feasible:
+        count = bounds.composite.count
+        empty = [float(bounds.omega[f]) for f in range(bounds.omega.size)
+                 if np.all(count[f] == 0)]
+        if empty:
+            return Infeasibility(EMPTY_BOUND, empty[0], f"no |L0| satisfies the composite "
+                                 f"bound at {empty[0]:g} rad/s")
+        return Infeasibility(LOOP_NOT_FOUND, shaped.binding_frequency, shaped.message)
+    if fit is not None and not fit.feasible:
+        reason = NO_PREFILTER_BAND if fit.reason == NO_BAND else STRUCTURE_TOO_SMALL
+        what = ("the closed loops spread more than |Tu|/|Tl|: no F exists"
+                if reason == NO_PREFILTER_BAND else
+                f"no prefilter of the structures tried fits the band (best: {fit.structure}, "
+                f"{fit.worst_margin_db:.3g} dB)")
+        return Infeasibility(reason, fit.binding_frequency,
+                             f"{what} at {fit.binding_frequency:g} rad/s")
+    worst = min(res.checks, key=lambda c: c.worst_margin_db, default=None)
+    if worst is None or worst.satisfied:
+        return Infeasibility(VERIFICATION, float("nan"), "every spec is met on the dense grid, "
+                             "but a closed loop of the family is unstable")
+    w = float(worst.worst_frequency)
+    return Infeasibility(VERIFICATION, w, f"{worst.name} violated by "
+                         f"{-worst.worst_margin_db:.3g} dB at {w:g} rad/s on the dense grid")
+
+
 #: frequencies (rad/s) of the ``L0`` curve drawn on the Nichols chart (plus the design's)
 NICHOLS_OMEGA = np.geomspace(1e-3, 1e3, 1000)
 
@@ -403,12 +488,15 @@ class DesignResult:
         round that produced it, tracking bounds with that round's slack).
     optimizer : OptimizerInfo
         Loop shaper, prefilter fit and refinement rounds.
+    infeasibility : Infeasibility or None
+        Why the design does not verify (``None`` when it does).
     """
 
     problem: Design
     verification: VerificationResult
     bounds: BoundSet
     optimizer: OptimizerInfo
+    infeasibility: Infeasibility | None = None
 
     @property
     def controller(self) -> TransferFunction:
@@ -442,9 +530,12 @@ class DesignResult:
         -------
         dict
             :meth:`VerificationResult.to_json` plus ``optimizer``
-            (:meth:`OptimizerInfo.to_json`).
+            (:meth:`OptimizerInfo.to_json`) and ``infeasibility``
+            (:meth:`Infeasibility.to_json`, ``None`` when the design verifies).
         """
-        return {**self.verification.to_json(), "optimizer": self.optimizer.to_json()}
+        return {**self.verification.to_json(), "optimizer": self.optimizer.to_json(),
+                "infeasibility": None if self.infeasibility is None
+                else self.infeasibility.to_json()}
 
     def nichols(self, ax=None, *, title: str | None = None):
         """Nichols chart of the composite bounds at the design frequencies and ``L0 = P0 G``.
@@ -697,4 +788,5 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     _, shaped, res, fit, bounds = best
     return DesignResult(problem=d, verification=res, bounds=bounds,
                         optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,
-                                                rounds=tuple(rounds)))
+                                                rounds=tuple(rounds)),
+                        infeasibility=_infeasibility(shaped, bounds, fit, res))

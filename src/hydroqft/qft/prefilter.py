@@ -21,7 +21,8 @@ from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft.specs import weight_magnitude
 from hydroqft.qft.templates import PlantFamily, as_omega
 
-__all__ = ["PrefilterBand", "PrefilterFit", "STRUCTURES", "fit_prefilter", "prefilter_band"]
+__all__ = ["NO_BAND", "STRUCTURES", "STRUCTURE_TOO_SMALL", "PrefilterBand", "PrefilterFit",
+           "fit_prefilter", "prefilter_band"]
 
 #: band width (dB) above which fit_prefilter also maximizes the margin (secondary objective)
 WIDE_BAND_DB = 0.2
@@ -35,6 +36,10 @@ STRUCTURES = {"2 real poles": (0, 2, 0), "1 zero 2 poles": (1, 2, 0), "1 real po
               "1 zero 1 pole complex poles": (1, 1, 1)}
 #: damping range of a prefilter's complex pole pair
 PREFILTER_DAMPING = (0.3, 1.0)
+#: :attr:`PrefilterFit.reason`: the band is empty somewhere (no F can exist)
+NO_BAND = "no_band"
+#: :attr:`PrefilterFit.reason`: the band is non-empty but the structure cannot follow it
+STRUCTURE_TOO_SMALL = "structure_too_small"
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,7 +159,7 @@ class PrefilterFit:
     ``F``: best prefilter of the structure found (also when it does not fit);
     ``worst_margin_db``: min over the band frequencies of :meth:`PrefilterBand.margin_db`;
     ``feasible``: ``worst_margin_db >= -tol_db``; ``binding_frequency``: where
-    the worst margin occurs; ``zeros``/``poles``: corner frequencies (rad/s).
+    the worst margin occurs (for :data:`NO_BAND`, where the band is most empty); ``zeros``/``poles``: corner frequencies (rad/s).
 
     Parameters
     ----------
@@ -175,6 +180,11 @@ class PrefilterFit:
     complex_poles : tuple of (float, float)
         ``(wn, zeta)`` of each complex pole pair (``wn`` in rad/s, ``zeta``
         dimensionless).
+    reason : str or None
+        ``None`` when the fit is feasible; else :data:`NO_BAND` (the band is empty at
+        ``binding_frequency``: the closed loops spread more than ``|Tu|/|Tl|``, no ``F``
+        exists) or :data:`STRUCTURE_TOO_SMALL` (the band is non-empty everywhere, but no
+        ``F`` of the structure follows it).
     """
 
     F: TransferFunction
@@ -186,6 +196,7 @@ class PrefilterFit:
     poles: tuple[float, ...]
     margins_db: np.ndarray
     complex_poles: tuple[tuple[float, float], ...] = ()
+    reason: str | None = None
 
     def to_json(self) -> dict:
         """The fit as JSON-ready data.
@@ -194,11 +205,11 @@ class PrefilterFit:
         -------
         dict
             ``{feasible, worst_margin_db (dB), binding_frequency (rad/s), F,
-            structure}`` (``F`` as text).
+            structure, reason}`` (``F`` as text; ``reason`` ``None`` when feasible).
         """
         return {"feasible": bool(self.feasible), "worst_margin_db": float(self.worst_margin_db),
                 "binding_frequency": float(self.binding_frequency), "F": str(self.F),
-                "structure": self.structure}
+                "structure": self.structure, "reason": self.reason}
 
     def __str__(self) -> str:
         state = "fits" if self.feasible else "does NOT fit"
@@ -333,5 +344,14 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     fdb = _fdb(w, best_x, nz, nc)
     m = np.minimum(fdb - lo, hi - fdb)
     k = int(np.argmin(m))
-    return PrefilterFit(F, bool(m[k] >= -tol_db), float(m[k]), float(w[k]), structure,
-                        zeros, poles, margins, cpoles)
+    feasible = bool(m[k] >= -tol_db)
+    reason, w_bind = None, float(w[k])
+    if not feasible:
+        empty = np.flatnonzero(hi < lo)
+        if empty.size:      # binding: where the band is most empty
+            w_bind = float(w[empty[np.argmin((hi - lo)[empty])]])
+            reason = NO_BAND
+        else:
+            reason = STRUCTURE_TOO_SMALL
+    return PrefilterFit(F, feasible, float(m[k]), w_bind, structure,
+                        zeros, poles, margins, cpoles, reason)
