@@ -159,7 +159,8 @@ class PrefilterFit:
     ``F``: best prefilter of the structure found (also when it does not fit);
     ``worst_margin_db``: min over the band frequencies of :meth:`PrefilterBand.margin_db`;
     ``feasible``: ``worst_margin_db >= -tol_db``; ``binding_frequency``: where
-    the worst margin occurs (for :data:`NO_BAND`, where the band is most empty); ``zeros``/``poles``: corner frequencies (rad/s).
+    the worst margin occurs (for :data:`NO_BAND`, where the band is most empty);
+    ``zeros``/``poles``: corner frequencies (rad/s).
 
     Parameters
     ----------
