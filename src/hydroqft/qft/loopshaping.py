@@ -15,7 +15,7 @@ so that the nominal loop ``L0 = P0 G``
 (c) has minimal cost of feedback: the high-frequency gain, the peak of ``|G(j w)|``
     (dB) over the whole band from the gain crossover of ``L0`` (its last ``|L0| = 1``)
     to the upper frequency ``w_up`` (the loop's Nyquist frequency ``pi fs`` for a
-    sampled controller, :attr:`ControllerStructure.upper_frequency`; default 10 x the
+    sampled controller, :attr:`ControllerStructure.upper_frequency`; default 20 x the
     highest design frequency), or the asymptotic gain ``|G(j inf)|`` of a biproper
     controller where that is larger.  A secondary term, :data:`RMS_WEIGHT` x the mean
     power of ``G`` over the same band (dB; sensor-noise amplification up to ``w_up``),
@@ -69,7 +69,7 @@ RMS_WEIGHT = 0.1
 #: points of the log grid on which the high-frequency band of G is evaluated
 HF_GRID_POINTS = 160
 #: default upper frequency of the cost band, times the highest design frequency
-UPPER_FREQUENCY_FACTOR = 10.0
+UPPER_FREQUENCY_FACTOR = 20.0
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class ControllerStructure:
     the search range of the gain around an automatic reference (see
     :func:`shape_loop`).  ``upper_frequency`` (rad/s) is the top of the band whose
     controller gain is minimised: the loop's Nyquist frequency ``pi fs`` for a controller
-    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` means 10 x the
+    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` means 20 x the
     highest design frequency.  Corners are further limited to ``corner_fraction`` x the
     upper frequency.  Thesis (4.54): ``ControllerStructure(integrators=1,
     real_zeros=2, complex_poles=1)``.
@@ -101,7 +101,7 @@ class ControllerStructure:
     gain_decades : float
         Search range of the gain, decades around the automatic reference.
     upper_frequency : float or None, rad/s
-        Top of the cost band (``pi fs`` for a sampled controller); ``None``: 10 x the
+        Top of the cost band (``pi fs`` for a sampled controller); ``None``: 20 x the
         highest design frequency.
     corner_fraction : float
         Highest corner as a fraction of the upper frequency (> 0; above 1 only for a
@@ -258,6 +258,34 @@ class ControllerStructure:
         cp = tuple(sorted((float(a), float(b)) for a, b in zip(wn, zeta, strict=True)))
         return normalized(float(k), integrators=self.integrators, zeros=z, poles=p,
                           complex_poles=cp)
+
+    def coefficients(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator coefficients of :meth:`build` (descending powers).
+
+        Parameters
+        ----------
+        x : array_like
+            The parameter vector (see :meth:`build`).
+
+        Returns
+        -------
+        num, den : numpy.ndarray
+            Polynomial coefficients of ``G`` in ``s`` (highest power first).
+        """
+        x = np.asarray(x, dtype=float)
+        nz, npl, nc = self.real_zeros, self.real_poles, self.complex_poles
+        num = np.array([10.0 ** x[0]])
+        for z in 10.0 ** x[1:1 + nz]:
+            num = np.convolve(num, [1.0 / z, 1.0])
+        den = np.ones(1)
+        for p in 10.0 ** x[1 + nz:1 + nz + npl]:
+            den = np.convolve(den, [1.0 / p, 1.0])
+        for wn, zeta in zip(10.0 ** x[1 + nz + npl:1 + nz + npl + nc],
+                            x[1 + nz + npl + nc:], strict=True):
+            den = np.convolve(den, [1.0 / (wn * wn), 2.0 * zeta / wn, 1.0])
+        if self.integrators:
+            den = np.concatenate([den, np.zeros(self.integrators)])
+        return num, den
 
     def describe(self) -> str:
         """The structure in words.
@@ -456,20 +484,19 @@ class DirectChecks:
         return m
 
 
-def _hf_cost(G: TransferFunction, w_band: np.ndarray, p0_band: np.ndarray
+def _hf_cost(num: np.ndarray, den: np.ndarray, s_band: np.ndarray, p0_band: np.ndarray
              ) -> tuple[float, float, float]:
     """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``."""
-    g = np.abs(G.freqresp(w_band))
+    g = np.abs(np.polyval(num, s_band) / np.polyval(den, s_band))
     above = np.flatnonzero(p0_band * g >= 1.0)
     i = int(above[-1]) if above.size else 0
     band = g[i:]
     peak = float(band.max())
-    num, den = G.num_coeffs, G.den_coeffs
     if num.size == den.size:                    # biproper: the gain stays at |G(j inf)|
         peak = max(peak, abs(float(num[0]) / float(den[0])))
     with np.errstate(divide="ignore"):
         return (float(20.0 * np.log10(peak)), float(10.0 * np.log10(np.mean(band * band))),
-                float(w_band[i]))
+                float(s_band[i].imag))
 
 
 def _as_structure(structure) -> ControllerStructure:
@@ -586,9 +613,27 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     if bounds.phases.size < 2:
         raise HydroqftError("the bounds' phase grid needs at least 2 phases for loop shaping")
 
-    def evaluate(x):
-        G = st.build(x)
-        L = p0 * G.freqresp(omega)
+    pn, pd = P0.num_coeffs, P0.den_coeffs
+    # a closed-RHP cancellation needs a plant zero at s = 0 against the integrators (the
+    # free zeros and poles of G lie in the open left half plane): check those exactly
+    exact_stability = st.integrators > 0 and bool(np.any(np.abs(P0.zeros()) < 1e-9))
+    s_omega = 1j * omega
+    s_band = 1j * w_band
+    s_direct = None if direct is None else 1j * direct.omega
+
+    def evaluate(x, final: bool = False):
+        num, den = st.coefficients(x)
+        if final or exact_stability:
+            G = st.build(x)
+            rep = nominal_stability(P0, G)
+            max_re = rep.max_real_part
+        else:
+            G = None
+            char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
+            char = np.trim_zeros(char, "f")
+            max_re = float(np.max(np.roots(char).real)) if char.size > 1 else -np.inf
+            rep = None
+        L = p0 * (np.polyval(num, s_omega) / np.polyval(den, s_omega))
         good = (L != 0) & np.isfinite(L)
         m = np.full(omega.size, _MARGIN_FLOOR)
         if np.any(good):
@@ -598,27 +643,27 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                             20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
             m[good] = np.maximum(mg, _MARGIN_FLOOR)
         if direct is not None:
-            m = np.concatenate([m, np.maximum(direct.margins(G.freqresp(direct.omega)),
-                                              _MARGIN_FLOOR)])
-        rep = nominal_stability(P0, G)
-        hf, rms, wc = _hf_cost(G, w_band, p0_band)
+            gd = np.polyval(num, s_direct) / np.polyval(den, s_direct)
+            m = np.concatenate([m, np.maximum(direct.margins(gd), _MARGIN_FLOOR)])
+        hf, rms, wc = _hf_cost(num, den, s_band, p0_band)
         cross_v = 0.0
         if w_cross is not None:
-            lc = 20.0 * np.log10(np.abs(p0_cross * G.freqresp(w_cross)))
+            gc = np.polyval(num, 1j * w_cross) / np.polyval(den, 1j * w_cross)
+            lc = 20.0 * np.log10(np.abs(p0_cross * gc))
             cross_v = float(np.max(np.maximum(lc, 0.0)))
-        return G, m, rep, (hf, rms, wc), cross_v
+        return G, m, (rep, max_re), (hf, rms, wc), cross_v
 
     def cost(x):
         n_eval[0] += 1
         x = np.clip(x, lo_b, hi_b)
         try:
-            _, m, rep, (hf, rms, _), cross_v = evaluate(x)
+            _, m, (rep, mr), (hf, rms, _), cross_v = evaluate(x)
         except (HydroqftError, ValueError, np.linalg.LinAlgError):
             return 1e12
         v = np.maximum(0.0, TARGET_DB - m)
         pen = float(np.sum(v) + np.sum(v * v))
-        if not rep.ok:  # dominates any bound violation: stability first
-            mr = rep.max_real_part if np.isfinite(rep.max_real_part) else 0.0
+        if not (rep.ok if rep is not None else mr < 0):  # stability first
+            mr = mr if np.isfinite(mr) else 0.0
             pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
         pen += cross_v + cross_v * cross_v
         return hf + RMS_WEIGHT * rms + BIG * pen
@@ -645,7 +690,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                    options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
     if float(res.fun) < f_best:
         x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
-    G, m, rep, (hf, rms, wc), cross_v = evaluate(x_best)
+    G, m, (rep, _), (hf, rms, wc), cross_v = evaluate(x_best, final=True)
     if direct is not None:
         omega = np.concatenate([omega, direct.omega])
     j = int(np.argmin(m))
