@@ -64,6 +64,8 @@ TARGET_DB = 0.05
 _MARGIN_FLOOR = -200.0
 #: instability penalty (times BIG), larger than any bound-violation penalty
 UNSTABLE = 1.0e6
+#: seed offset between the restarts of the global search
+RESTART_SEED_STEP = 7919
 #: weight of the band's mean power of G (dB) next to its peak in the cost
 RMS_WEIGHT = 0.1
 #: points of the log grid on which the high-frequency band of G is evaluated
@@ -525,8 +527,8 @@ def _design_indices(bounds: BoundSet, design_omega) -> np.ndarray:
 def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omega=None,
                w_cross_max: float | None = None, seed: int = 0, maxiter: int = 150,
                popsize: int = 12, upper_frequency: float | None = None, x0=None,
-               polish_only: bool = False, direct: DirectChecks | None = None
-               ) -> LoopShapingResult:
+               polish_only: bool = False, direct: DirectChecks | None = None,
+               restarts: int = 2) -> LoopShapingResult:
     """Optimise a controller of ``structure`` against ``bounds`` (see module docstring).
 
     ``design_omega``: the bound frequencies to enforce (default all of
@@ -565,6 +567,9 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         Only polish ``x0`` (Nelder-Mead), no global search.
     direct : DirectChecks, optional
         Exact checks enforced like the bounds.
+    restarts : int
+        Further global searches (seeds ``seed + k`` x :data:`RESTART_SEED_STEP`) while the
+        best controller found misses the bounds (not with ``polish_only``).
 
     Returns
     -------
@@ -677,19 +682,36 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         # after its own rescaling)
         span = hi_b - lo_b
         x0 = lo_b + span * np.clip((x0 - lo_b) / span, 1e-9, 1.0 - 1e-9)
-    if polish_only:
-        if x0 is None:
-            raise HydroqftError("polish_only needs x0")
-        x_best, f_best = x0, float(cost(x0))
-    else:
-        de = differential_evolution(cost, lims, seed=seed, popsize=popsize, maxiter=maxiter,
-                                    tol=1e-8, polish=False, init="sobol",
-                                    updating="immediate", x0=x0)
-        x_best, f_best = de.x, float(de.fun)
-    res = minimize(cost, x_best, method="Nelder-Mead",
-                   options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
-    if float(res.fun) < f_best:
-        x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
+    if polish_only and x0 is None:
+        raise HydroqftError("polish_only needs x0")
+
+    def search(k: int) -> tuple[np.ndarray, float]:
+        if polish_only:
+            x, f = x0, float(cost(x0))
+        else:
+            de = differential_evolution(cost, lims, seed=seed + RESTART_SEED_STEP * k,
+                                        popsize=popsize, maxiter=maxiter, tol=1e-8,
+                                        polish=False, init="sobol", updating="immediate",
+                                        x0=x0)
+            x, f = de.x, float(de.fun)
+        res = minimize(cost, x, method="Nelder-Mead",
+                       options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000,
+                                "adaptive": True})
+        if float(res.fun) < f:
+            x, f = np.clip(res.x, lo_b, hi_b), float(res.fun)
+        return x, f
+
+    def meets(x) -> bool:
+        _, m, (_, mr), _, cross_v = evaluate(x)
+        return bool(np.all(m >= 0.0) and mr < 0 and cross_v <= 0.0)
+
+    x_best, f_best = search(0)
+    for k in range(1, 0 if polish_only else restarts + 1):
+        if meets(x_best):
+            break
+        x, f = search(k)      # a local basin that misses the bounds: search again
+        if f < f_best:
+            x_best, f_best = x, f
     G, m, (rep, _), (hf, rms, wc), cross_v = evaluate(x_best, final=True)
     if direct is not None:
         omega = np.concatenate([omega, direct.omega])

@@ -1,0 +1,113 @@
+"""A classic published QFT problem designed automatically and checked by brute force.
+
+QFT Toolbox for MATLAB (Borghesani, Chait, Yaniv), Example 2 (``qftex2``):
+``P = k a/(s (s + a))``, ``k, a in [1, 10]``; ``|T| <= 1.2`` for all ``w``;
+``|Tl| <= |F T| <= |Tu|`` for ``w <= 15`` rad/s.  The published controller and prefilter
+are stated in docs/qft.md.  The check below is plain numpy: closed loops of a 41 x 41
+family on 3000 frequencies and the closed-loop poles of every member.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydroqft.lti import TransferFunction
+from hydroqft.qft.bounds import compute_bounds
+from hydroqft.qft.design import Design, design
+from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.specs import RobustStability, Tracking
+from hydroqft.qft.templates import PlantFamily
+
+TU = TransferFunction([0.6584, 0.6584 * 30.0], [1.0, 4.0, 19.752])
+TL = TransferFunction([120.0], [1.0, 17.0, 82.0, 120.0])
+G_PUBLISHED = TransferFunction([3.0787e6, 3.5365e8, 3.8529e8],
+                               [1.0, 1.5288e3, 1.0636e6, 4.2810e7])
+F_PUBLISHED = TransferFunction([1.0], [1.0 / 16.0, 1.4 / 4.0, 1.0])
+FREQUENCIES = [0.1, 0.5, 1.0, 2.0, 5.0, 15.0, 100.0]
+UPPER = 1000.0
+STRUCTURE = {"real_zeros": 2, "real_poles": 1, "complex_poles": 1, "upper_frequency": UPPER}
+
+
+def _plant(k, a):
+    return TransferFunction([k * a], [1.0, a, 0.0])
+
+
+def _family(n):
+    return PlantFamily.from_box(_plant, {"k": (1.0, 10.0), "a": (1.0, 10.0)}, n=n,
+                                nominal={"k": 1.0, "a": 1.0})
+
+
+def _specs():
+    return [RobustStability(M=1.2), Tracking(Tu=TU, Tl=TL, w_hi=15.0)]
+
+
+def _resp(tf, s):
+    return np.polyval(tf.num_coeffs, s) / np.polyval(tf.den_coeffs, s)
+
+
+def _brute_force(G, F, n=41):
+    """(stability margin dB, tracking margin dB, max closed-loop pole real part)."""
+    w = np.geomspace(1e-2, 1e4, 3000)
+    s = 1j * w
+    g, f = _resp(G, s), _resp(F, s)
+    tu, tl = np.abs(_resp(TU, s)), np.abs(_resp(TL, s))
+    trk = w <= 15.0
+    m_stab = m_trk = np.inf
+    max_re = -np.inf
+    for k in np.linspace(1.0, 10.0, n):
+        for a in np.linspace(1.0, 10.0, n):
+            L = k * a / (s * (s + a)) * g
+            T = L / (1.0 + L)
+            m_stab = min(m_stab, float(np.min(20 * np.log10(1.2 / np.abs(T)))))
+            ft = np.abs(f * T)[trk]
+            m_trk = min(m_trk, float(np.min(20 * np.log10(np.minimum(tu[trk] / ft,
+                                                                      ft / tl[trk])))))
+            char = np.polyadd(np.polymul([1.0, a, 0.0], G.den_coeffs),
+                              k * a * np.asarray(G.num_coeffs))
+            max_re = max(max_re, float(np.max(np.roots(char).real)))
+    return m_stab, m_trk, max_re
+
+
+def _hf_gain_db(G):
+    """Peak |G| (dB) from the nominal loop's last crossover to UPPER."""
+    w = np.geomspace(1e-2, UPPER, 4000)
+    g = np.abs(_resp(G, 1j * w))
+    L = np.abs(_resp(_plant(1.0, 1.0), 1j * w)) * g
+    return float(20 * np.log10(g[int(np.flatnonzero(L >= 1.0)[-1]):].max()))
+
+
+def test_published_pair_meets_the_specs_by_brute_force():
+    m_stab, m_trk, max_re = _brute_force(G_PUBLISHED, F_PUBLISHED)
+    assert m_stab > 0.1 and m_trk > -1e-3 and max_re < 0
+    assert _hf_gain_db(G_PUBLISHED) == pytest.approx(66.375, abs=0.01)
+
+
+def test_automatic_design_meets_every_spec_and_costs_less_than_the_published():
+    problem = Design.from_parts(_family(9), _specs(), FREQUENCIES, STRUCTURE,
+                                prefilter_structure="complex poles", dense_ratio=1.25)
+    r = design(problem, seed=0)
+    assert r.ok and r.infeasibility is None
+    assert r.to_json()["infeasibility"] is None
+    m_stab, m_trk, max_re = _brute_force(r.controller, r.prefilter)
+    assert m_stab >= 0.0 and m_trk >= -1e-4 and max_re < 0
+    hf = _hf_gain_db(r.controller)
+    assert hf <= _hf_gain_db(G_PUBLISHED) - 6.0           # at most half the published gain
+    assert r.optimizer.loop.hf_gain_db == pytest.approx(hf, abs=0.05)
+    # every corner (zeros, real pole, natural frequency of the pair) inside the realizable
+    # range: at most half the upper frequency
+    corners = 10.0 ** r.optimizer.loop.x[1:5]
+    assert np.all(corners <= 0.5 * UPPER * (1 + 1e-9))
+
+
+def test_same_cost_for_every_seed_and_template_density():
+    gains = []
+    for n in (7, 9):
+        specs = [s.with_tracking_slack(0.05) for s in _specs()]
+        w = np.unique(np.concatenate([FREQUENCIES, np.geomspace(1.0, 1000.0, 32)]))
+        b = compute_bounds(_family(n), specs, w)
+        for seed in (0, 1):
+            r = shape_loop(b, _plant(1.0, 1.0), ControllerStructure(**STRUCTURE), seed=seed)
+            assert r.feasible
+            gains.append(r.hf_gain_db)
+    assert max(gains) - min(gains) < 0.5                   # within 6 % of gain
