@@ -11,6 +11,7 @@ from hydroqft.control import library
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, normalized
 from hydroqft.qft import PlantFamily, PrefilterBand, fit_prefilter, prefilter_band
+from hydroqft.qft.prefilter import NO_BAND, STRUCTURE_TOO_SMALL
 
 
 def thesis_family():
@@ -86,6 +87,7 @@ def test_fit_prefilter_reports_infeasible_without_raising():
     assert not fit.feasible and fit.worst_margin_db < 0
     assert fit.binding_frequency in w
     assert isinstance(fit.F, TransferFunction) and "NOT" in str(fit)
+    assert fit.reason == STRUCTURE_TOO_SMALL and fit.to_json()["reason"] == STRUCTURE_TOO_SMALL
     # an empty band at one frequency: no F fits, the binding frequency is that one
     lo2, hi2 = np.full(w.size, -3.0), np.full(w.size, 3.0)
     lo2[5], hi2[5] = 1.0, -1.0
@@ -93,5 +95,23 @@ def test_fit_prefilter_reports_infeasible_without_raising():
     assert list(band.infeasible_frequencies) == [w[5]]
     fit = fit_prefilter(band)
     assert not fit.feasible and fit.binding_frequency == w[5]
+    assert fit.reason == NO_BAND
+    assert fit_prefilter(PrefilterBand(w, lo2 * 0 - 3.0, hi2 * 0 + 3.0)).reason is None
     with pytest.raises(HydroqftError):
         fit_prefilter(band, structure="lead-lag")
+
+
+def test_design_reports_a_typed_reason_when_no_controller_meets_the_bounds():
+    from hydroqft.qft import RobustStability, Sensitivity
+    from hydroqft.qft.design import LOOP_NOT_FOUND, Design, design
+
+    plants = [TransferFunction([k], [1.0, 3.0, 2.0, 0.0]) for k in (1.0, 2.0)]
+    # |S| <= 0.01 up to 50 rad/s needs |L| >= 100 there; a pure gain on k/(s(s+1)(s+2))
+    # is unstable above k g = 6: out of reach
+    d = Design.from_parts(plants, [RobustStability(M=1.1), Sensitivity(M=0.01, w_hi=50.0)],
+                          [1.0, 10.0, 50.0], {"integrators": 0}, maxiter=5)
+    r = design(d)
+    assert not r.ok
+    assert r.infeasibility.reason == LOOP_NOT_FOUND
+    out = r.to_json()["infeasibility"]
+    assert out["reason"] == LOOP_NOT_FOUND and out["binding_frequency"] in (1.0, 10.0, 50.0)

@@ -15,8 +15,8 @@ so that the nominal loop ``L0 = P0 G``
 (c) has minimal cost of feedback: the high-frequency gain, the peak of ``|G(j w)|``
     (dB) over the whole band from the gain crossover of ``L0`` (its last ``|L0| = 1``)
     to the upper frequency ``w_up`` (the loop's Nyquist frequency ``pi fs`` for a
-    sampled controller, :attr:`ControllerStructure.upper_frequency`; default 20 x the
-    highest design frequency), or the asymptotic gain ``|G(j inf)|`` of a biproper
+    sampled controller, :attr:`ControllerStructure.upper_frequency`; default
+    :meth:`ControllerStructure.upper`), or the asymptotic gain ``|G(j inf)|`` of a biproper
     controller where that is larger.  A secondary term, :data:`RMS_WEIGHT` x the mean
     power of ``G`` over the same band (dB; sensor-noise amplification up to ``w_up``),
     breaks ties between controllers of equal peak, so that the same problem gives the
@@ -24,8 +24,9 @@ so that the nominal loop ``L0 = P0 G``
 
 Every corner (real zero or pole, natural frequency of a complex pair) is kept inside a
 realizable range: ``corner_range`` and at most :attr:`ControllerStructure.corner_fraction`
-x ``w_up`` (default 0.5: a pole the discrete controller can still represent, not parked
-at the search limit).
+x ``w_up`` (default 0.5: a pole the discrete controller can still represent; without an
+upper frequency the band reaches ``corner_range[1] / corner_fraction``, so no corner can
+hide above the band at the search limit).
 
 Penalty formulation: ``cost = hf_cost_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
 with ``v = max(0, target - margin)`` (a small positive ``target`` keeps the
@@ -83,9 +84,11 @@ class ControllerStructure:
     the search range of the gain around an automatic reference (see
     :func:`shape_loop`).  ``upper_frequency`` (rad/s) is the top of the band whose
     controller gain is minimised: the loop's Nyquist frequency ``pi fs`` for a controller
-    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` means 20 x the
-    highest design frequency.  Corners are further limited to ``corner_fraction`` x the
-    upper frequency.  Thesis (4.54): ``ControllerStructure(integrators=1,
+    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` (a continuous
+    design) means 20 x the highest design frequency or ``corner_range[1] /
+    corner_fraction``, whichever is larger.  Corners are further limited to
+    ``corner_fraction`` x the upper frequency (with ``None``: to ``corner_range``).
+    Thesis (4.54): ``ControllerStructure(integrators=1,
     real_zeros=2, complex_poles=1)``.
 
     Parameters
@@ -103,8 +106,8 @@ class ControllerStructure:
     gain_decades : float
         Search range of the gain, decades around the automatic reference.
     upper_frequency : float or None, rad/s
-        Top of the cost band (``pi fs`` for a sampled controller); ``None``: 20 x the
-        highest design frequency.
+        Top of the cost band (``pi fs`` for a sampled controller); ``None``: see
+        :meth:`upper`.
     corner_fraction : float
         Highest corner as a fraction of the upper frequency (> 0; above 1 only for a
         continuous design whose specs reach past the sampled loop's Nyquist frequency).
@@ -165,11 +168,14 @@ class ControllerStructure:
         Returns
         -------
         float, rad/s
-            :attr:`upper_frequency`, or :data:`UPPER_FREQUENCY_FACTOR` x ``max(omega)``.
+            :attr:`upper_frequency`; without one (a continuous design), the larger of
+            :data:`UPPER_FREQUENCY_FACTOR` x ``max(omega)`` and ``corner_range[1] /
+            corner_fraction``, so that every allowed corner lies inside the cost band.
         """
         if self.upper_frequency is not None:
             return self.upper_frequency
-        return UPPER_FREQUENCY_FACTOR * float(np.max(omega))
+        return max(UPPER_FREQUENCY_FACTOR * float(np.max(omega)),
+                   self.corner_range[1] / self.corner_fraction)
 
     def corner_limits(self, omega) -> tuple[float, float]:
         """The realizable range of the corners for design frequencies ``omega``.
