@@ -1,117 +1,168 @@
-"""Classic QFT textbook problem: automatic design vs the published controller.
+"""Classic QFT textbook problems: automatic design vs the published controller.
 
-Problem (QFT Toolbox for MATLAB, Borghesani, Chait and Yaniv, Terasoft 1995/2003, Example 2,
-``qftex2.m``): ``P = k a / (s (s + a))``, ``k in [1, 10]``, ``a in [1, 10]``; robust margins
-``|L/(1+L)| <= 1.2`` for all ``w``; tracking ``|Tl| <= |F L/(1+L)| <= |Tu|`` for
-``w <= 15`` rad/s with ``Tu = 0.6584 (s + 30)/(s^2 + 4 s + 19.752)`` and
-``Tl = 120/(s^3 + 17 s^2 + 82 s + 120)``; published ``G = (3.0787e6 s^2 + 3.5365e8 s +
-3.8529e8)/(s^3 + 1.5288e3 s^2 + 1.0636e6 s + 4.2810e7)``, ``F = 1/(s^2/16 + 1.4 s/4 + 1)``.
+Both problems are the worked examples of the QFT Frequency Domain Control Design Toolbox
+for MATLAB (Borghesani, Chait, Yaniv; Terasoft, 1995/2003), stated with their published
+controllers in docs/qft.md:
+
+* ``qftex2`` (Example 2, two degrees of freedom): ``P = k a/(s (s + a))``,
+  ``k, a in [1, 10]``; ``|T| <= 1.2``; ``|Tl| <= |F T| <= |Tu|`` for ``w <= 15`` rad/s.
+* ``qftex1`` (Example 1, main example): ``P = k/((s + a)(s + b))``, ``k in [1, 10]``,
+  ``a in [1, 5]``, ``b in [20, 30]``; ``|T| <= 1.2``; output disturbance
+  ``|S| <= 0.02 |(s^3 + 64 s^2 + 748 s + 2400)/(s^2 + 14.4 s + 169)|`` for ``w <= 10``;
+  input disturbance ``|P S| <= 0.01`` for ``w <= 50``.
 
 For every template density and seed the automatic design is checked by an independent numpy
-verifier (brute-force closed loops of a dense 41 x 41 family on 3000 frequencies, closed-loop
-poles of every member) and its high-frequency gain (peak ``|G|`` from the nominal crossover to
-the upper frequency, 1000 rad/s) is compared with the published controller's.  Design time:
-median of 3 runs, with a baseline (the published pair's verification) timed in the same run.
+verifier (brute-force closed loops of a dense family on 3000 frequencies, 1e-2..1e4 rad/s,
+and the closed-loop poles of every member) and its high-frequency gain (peak ``|G|`` from
+the nominal crossover to the upper frequency, 1000 rad/s) is compared with the published
+controller's.  Design time: median of 3 runs, with a baseline (one verification of the
+published pair) timed in the same run.
 
 Run: ``python benchmarks/bench_qft_textbook.py`` (prints a table).
 """
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.design import Design, analyze, design
-from hydroqft.qft.specs import RobustStability, Tracking
+from hydroqft.qft.specs import InputDisturbance, RobustStability, Sensitivity, Tracking
 from hydroqft.qft.templates import PlantFamily
 
+UPPER = 1000.0
 TU = TransferFunction([0.6584, 0.6584 * 30.0], [1.0, 4.0, 19.752])
 TL = TransferFunction([120.0], [1.0, 17.0, 82.0, 120.0])
-G_PUBLISHED = TransferFunction([3.0787e6, 3.5365e8, 3.8529e8],
-                               [1.0, 1.5288e3, 1.0636e6, 4.2810e7])
-F_PUBLISHED = TransferFunction([1.0], [1.0 / 16.0, 1.4 / 4.0, 1.0])
-#: 7 bound frequencies (the toolbox's 6 plus 5 rad/s), rad/s
-FREQUENCIES = [0.1, 0.5, 1.0, 2.0, 5.0, 15.0, 100.0]
-UPPER = 1000.0
-STRUCTURE = {"real_zeros": 2, "real_poles": 1, "complex_poles": 1}
+W_OUT = TransferFunction([0.02, 0.02 * 64.0, 0.02 * 748.0, 0.02 * 2400.0], [1.0, 14.4, 169.0])
 
 
-def plant(k: float, a: float) -> TransferFunction:
-    """``k a / (s (s + a))``."""
+def _ex2_plant(k: float, a: float) -> TransferFunction:
     return TransferFunction([k * a], [1.0, a, 0.0])
 
 
-def problem(n: int = 5, dense_ratio: float = 1.25) -> Design:
-    """The problem with an ``n x n`` grid template (nominal ``k = a = 1``)."""
-    family = PlantFamily.from_box(plant, {"k": (1.0, 10.0), "a": (1.0, 10.0)}, n=n,
-                                  nominal={"k": 1.0, "a": 1.0})
-    specs = [RobustStability(M=1.2), Tracking(Tu=TU, Tl=TL, w_hi=15.0)]
-    return Design.from_parts(family, specs, FREQUENCIES,
-                             {**STRUCTURE, "upper_frequency": UPPER},
-                             prefilter_structure="complex poles", dense_ratio=dense_ratio,
-                             name="qftex2")
+def _ex1_plant(k: float, a: float, b: float) -> TransferFunction:
+    return TransferFunction([k], [1.0, a + b, a * b])
 
 
-def independent_check(G: TransferFunction, F: TransferFunction, n: int = 41) -> dict:
-    """Worst margins (dB) of the specs over a dense family and grid, plain numpy."""
+@dataclass(frozen=True)
+class Problem:
+    """A textbook problem: plant, box, nominal, specs, published pair, structures."""
+
+    name: str
+    plant: object
+    box: dict
+    nominal: dict
+    specs: tuple
+    frequencies: tuple
+    structure: dict
+    prefilter_structure: str
+    G: TransferFunction
+    F: TransferFunction | None
+
+    def design_problem(self, n: int, dense_ratio: float = 1.25) -> Design:
+        family = PlantFamily.from_box(self.plant, self.box, n=n, nominal=self.nominal)
+        return Design.from_parts(family, self.specs, list(self.frequencies),
+                                 {**self.structure, "upper_frequency": UPPER},
+                                 prefilter_structure=self.prefilter_structure,
+                                 dense_ratio=dense_ratio, name=self.name)
+
+
+QFTEX2 = Problem(
+    "qftex2", _ex2_plant, {"k": (1.0, 10.0), "a": (1.0, 10.0)}, {"k": 1.0, "a": 1.0},
+    (RobustStability(M=1.2), Tracking(Tu=TU, Tl=TL, w_hi=15.0)),
+    (0.1, 0.5, 1.0, 2.0, 5.0, 15.0, 100.0),
+    {"real_zeros": 2, "real_poles": 1, "complex_poles": 1}, "complex poles",
+    TransferFunction([3.0787e6, 3.5365e8, 3.8529e8], [1.0, 1.5288e3, 1.0636e6, 4.2810e7]),
+    TransferFunction([1.0], [1.0 / 16.0, 1.4 / 4.0, 1.0]))
+
+QFTEX1 = Problem(
+    "qftex1", _ex1_plant, {"k": (1.0, 10.0), "a": (1.0, 5.0), "b": (20.0, 30.0)},
+    {"k": 1.0, "a": 1.0, "b": 20.0},
+    (RobustStability(M=1.2), Sensitivity(M=W_OUT, w_hi=10.0),
+     InputDisturbance(W=0.01, w_hi=50.0)),
+    (0.1, 0.5, 1.0, 2.0, 10.0, 15.0, 50.0, 100.0),
+    {"real_zeros": 1, "complex_poles": 1}, "2 real poles",
+    TransferFunction([379.0 / 42.0, 379.0], [1.0 / 247.0 ** 2, 1.0 / 247.0, 1.0]), None)
+
+
+def _resp(tf: TransferFunction, s: np.ndarray) -> np.ndarray:
+    return np.polyval(tf.num_coeffs, s) / np.polyval(tf.den_coeffs, s)
+
+
+def independent_check(p: Problem, G: TransferFunction, F: TransferFunction | None,
+                      n: int = 21) -> dict:
+    """Worst margin (dB) of every spec over a dense family and grid, and the largest
+    closed-loop pole real part, in plain numpy (no hydroqft code but the coefficients)."""
     w = np.geomspace(1e-2, 1e4, 3000)
     s = 1j * w
-    g = np.polyval(G.num_coeffs, s) / np.polyval(G.den_coeffs, s)
-    f = np.polyval(F.num_coeffs, s) / np.polyval(F.den_coeffs, s)
-    tu = np.abs(np.polyval(TU.num_coeffs, s) / np.polyval(TU.den_coeffs, s))
-    tl = np.abs(np.polyval(TL.num_coeffs, s) / np.polyval(TL.den_coeffs, s))
-    track = w <= 15.0
-    m_stab, m_track, max_re = np.inf, np.inf, -np.inf
-    for k in np.linspace(1.0, 10.0, n):
-        for a in np.linspace(1.0, 10.0, n):
-            L = k * a / (s * (s + a)) * g
-            T = L / (1.0 + L)
-            m_stab = min(m_stab, float(np.min(20 * np.log10(1.2 / np.abs(T)))))
-            ft = np.abs(f * T)[track]
-            m_track = min(m_track, float(np.min(20 * np.log10(np.minimum(
-                tu[track] / ft, ft / tl[track])))))
-            char = np.polyadd(np.polymul([1.0, a, 0.0], G.den_coeffs),
-                              k * a * np.asarray(G.num_coeffs))
-            max_re = max(max_re, float(np.max(np.roots(char).real)))
-    return {"stability_db": m_stab, "tracking_db": m_track, "max_pole_re": max_re}
+    g = _resp(G, s)
+    f = None if F is None else _resp(F, s)
+    worst: dict = {}
+    max_re = -np.inf
+    axes = [np.linspace(lo, hi, n) for lo, hi in p.box.values()]
+    for point in itertools.product(*axes):
+        P = p.plant(*point)
+        pj = _resp(P, s)
+        L = pj * g
+        S = 1.0 / (1.0 + L)
+        T = L * S
+        m = {"stability": 1.2 / np.abs(T)}
+        if p is QFTEX2:
+            sel = w <= 15.0
+            ft = np.abs(f * T)
+            m["tracking"] = np.where(sel, np.minimum(np.abs(_resp(TU, s)) / ft,
+                                                     ft / np.abs(_resp(TL, s))), np.inf)
+        else:
+            m["output_disturbance"] = np.where(w <= 10.0, np.abs(_resp(W_OUT, s)) / np.abs(S),
+                                               np.inf)
+            m["input_disturbance"] = np.where(w <= 50.0, 0.01 / np.abs(pj * S), np.inf)
+        for k, v in m.items():
+            worst[k] = min(worst.get(k, np.inf), float(np.min(20 * np.log10(v))))
+        char = np.polyadd(np.polymul(P.den_coeffs, G.den_coeffs),
+                          np.polymul(P.num_coeffs, G.num_coeffs))
+        max_re = max(max_re, float(np.max(np.roots(np.trim_zeros(char, "f")).real)))
+    return {**worst, "max_pole_re": max_re}
 
 
-def hf_gain_db(G: TransferFunction, upper: float = UPPER) -> float:
+def hf_gain_db(p: Problem, G: TransferFunction, upper: float = UPPER) -> float:
     """Peak ``|G|`` (dB) from the nominal loop's last crossover to ``upper``."""
     w = np.geomspace(1e-2, upper, 4000)
-    s = 1j * w
-    g = np.abs(np.polyval(G.num_coeffs, s) / np.polyval(G.den_coeffs, s))
-    L = np.abs(plant(1.0, 1.0).freqresp(w)) * g
-    i = int(np.flatnonzero(L >= 1.0)[-1])
-    return float(20 * np.log10(g[i:].max()))
+    g = np.abs(_resp(G, 1j * w))
+    L = np.abs(_resp(p.plant(*p.nominal.values()), 1j * w)) * g
+    return float(20 * np.log10(g[int(np.flatnonzero(L >= 1.0)[-1]):].max()))
 
 
 def main() -> None:
-    t0 = time.perf_counter()
-    analyze(problem(5), G_PUBLISHED, F_PUBLISHED)
-    t_base = time.perf_counter() - t0
-    ref = independent_check(G_PUBLISHED, F_PUBLISHED)
-    hf_ref = hf_gain_db(G_PUBLISHED)
-    print(f"published G: hf gain {hf_ref:.2f} dB; check {ref}; verify baseline "
-          f"{t_base:.2f} s")
-    print(f"{'n':>3} {'seed':>4} {'ok':>5} {'stab dB':>8} {'track dB':>8} {'max Re':>8} "
-          f"{'hf dB':>7} {'hf/pub':>7} {'time s':>7}  G")
-    for n in (5, 9):
-        for seed in (0, 1, 2):
+    print("| problem | template | seed | ok | worst independent margin [dB] | max Re pole | "
+          "hf gain [dB] | vs published | design [s] | baseline verify [s] | G |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for p in (QFTEX2, QFTEX1):
+        t0 = time.perf_counter()
+        analyze(p.design_problem(5), p.G, p.F)
+        t_base = time.perf_counter() - t0
+        ref = independent_check(p, p.G, p.F)
+        hf_ref = hf_gain_db(p, p.G)
+        print(f"| {p.name} | published | - | - | "
+              f"{min(v for k, v in ref.items() if k != 'max_pole_re'):.3f} | "
+              f"{ref['max_pole_re']:.3f} | {hf_ref:.2f} | 1.000 | - | {t_base:.3f} | {p.G} |")
+        for n, seed in ((5, 0), (5, 1), (5, 2), (9, 0), (9, 1), (9, 2)):
             times = []
-            for _ in range(3 if seed == 0 and n == 5 else 1):
+            for _ in range(3 if (n, seed) == (9, 0) else 1):
                 t0 = time.perf_counter()
-                res = design(problem(n), seed=seed)
+                res = design(p.design_problem(n), seed=seed)
                 times.append(time.perf_counter() - t0)
-            chk = independent_check(res.controller, res.prefilter)
-            hf = hf_gain_db(res.controller)
-            print(f"{n:>3} {seed:>4} {res.ok!s:>5} {chk['stability_db']:8.3f} "
-                  f"{chk['tracking_db']:8.3f} {chk['max_pole_re']:8.3f} {hf:7.2f} "
-                  f"{10 ** ((hf - hf_ref) / 20):7.3f} {statistics.median(times):7.2f}  "
-                  f"{res.controller}")
+            chk = independent_check(p, res.controller, res.prefilter)
+            hf = hf_gain_db(p, res.controller)
+            worst = min(v for k, v in chk.items() if k != "max_pole_re")
+            print(f"| {p.name} | {n}^{len(p.box)} | {seed} | {res.ok} | {worst:.3f} | "
+                  f"{chk['max_pole_re']:.3f} | {hf:.2f} | {10 ** ((hf - hf_ref) / 20):.3f} | "
+                  f"{statistics.median(times):.2f} | {t_base:.3f} | {res.controller} |",
+                  flush=True)
 
 
 if __name__ == "__main__":
