@@ -633,7 +633,8 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
 
 
 #: prefilter structures tried after the design file's own, simplest first
-_PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles")
+_PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles",
+                       "complex poles", "1 pole complex poles")
 #: step (dB) by which design() narrows the tracking band when no prefilter fits
 TRACKING_SLACK_STEP_DB = 0.25
 #: tracking spread design() leaves unused from the start (``Tracking.slack_db``, bounds
