@@ -682,15 +682,18 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     between them (near a lightly damped disturbance resonance, say).  After each round
     the result is verified on the dense grid; the deepest violations of each failed
     spec are added to the bound frequencies and the loop is re-shaped from the previous
-    optimum (at most ``refine_rounds`` times).  When the tracking band is wide enough
-    but no prefilter of the file's structure fits it, the other structures of
-    :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best prefilter found is fixed
-    and the loop is re-shaped with exact ``|F T_k|`` checks at the violated frequencies
-    (it adapts its closed-loop shape to that ``F``); from the third round on the tracking
-    band is also narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
-    prefilter room.  The verdict (:attr:`DesignResult.verification`) comes from the
-    dense-grid verification only; :attr:`DesignResult.optimizer` holds the shaper's and
-    prefilter fit's own view and the rounds.
+    optimum, by a polish and by a global search seeded with it, keeping the cheaper
+    controller that meets the bounds (at most ``refine_rounds`` times).  When the
+    tracking band is wide enough but no prefilter of the file's structure fits it, the
+    other structures of :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best
+    prefilter found is fixed and the loop is re-shaped with exact ``|F T_k|`` checks at
+    the violated frequencies (it adapts its closed-loop shape to that ``F``); from the
+    third round on the tracking band is also narrowed by :data:`TRACKING_SLACK_STEP_DB`
+    per round, which gives the prefilter room.  The verdict
+    (:attr:`DesignResult.verification`) comes from the dense-grid verification only;
+    :attr:`DesignResult.optimizer` holds the shaper's and prefilter fit's own view and
+    the rounds; :attr:`DesignResult.infeasibility` the typed reason when it does not
+    verify.
 
     Parameters
     ----------
@@ -743,8 +746,12 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                   upper_frequency=d.structure.upper(d.omega))
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             **kw)
-        if x0 is not None and not shaped.feasible:      # polish not enough: search again
-            shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
+        if x0 is not None:
+            # the polished optimum may sit in a costlier basin once checks were added: a
+            # global search seeded with it, and the cheaper controller meeting the bounds
+            again = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
+            if (again.feasible, -again.cost) > (shaped.feasible, -shaped.cost):
+                shaped = again
         G, F, fit, band = shaped.G, None, None, None
         if d.tracking is not None:
             band, fit = _fit_prefilter(d, G, w_band)
