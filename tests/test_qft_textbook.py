@@ -111,3 +111,29 @@ def test_same_cost_for_every_seed_and_template_density():
             assert r.feasible
             gains.append(r.hf_gain_db)
     assert max(gains) - min(gains) < 0.5                   # within 6 % of gain
+
+
+def test_upper_frequency_and_realizable_corner_range():
+    from hydroqft.errors import HydroqftError
+
+    sampled = ControllerStructure(integrators=1, upper_frequency=np.pi * 200.0)
+    assert sampled.upper([1.0, 100.0]) == pytest.approx(628.3185, rel=1e-6)
+    assert sampled.corner_limits([1.0, 100.0]) == pytest.approx((0.1, 314.159), rel=1e-5)
+    continuous = ControllerStructure(integrators=1)               # corner_range (0.1, 1000)
+    assert continuous.upper([1.0, 50.0]) == 2000.0                # 1000 / 0.5 > 20 x 50
+    assert continuous.upper([1.0, 500.0]) == 10000.0              # 20 x 500
+    assert continuous.corner_limits([1.0, 50.0]) == (0.1, 1000.0)
+    with pytest.raises(HydroqftError, match="upper_frequency"):
+        ControllerStructure(upper_frequency=-1.0)
+    with pytest.raises(HydroqftError, match="corner_fraction"):
+        ControllerStructure(corner_fraction=0.0)
+    with pytest.raises(HydroqftError, match="no corner fits"):
+        ControllerStructure(corner_range=(400.0, 1000.0), upper_frequency=628.3).corner_limits(
+            [1.0])
+    # the coefficients of the fast path are those of the built controller
+    st = ControllerStructure(integrators=1, real_zeros=2, real_poles=1, complex_poles=1)
+    x = np.array([0.3, 0.5, 1.5, 2.2, 2.6, 0.6])
+    num, den = st.coefficients(x)
+    G = st.build(x)
+    s = 1j * np.geomspace(0.1, 1e3, 7)
+    assert np.allclose(np.polyval(num, s) / np.polyval(den, s), G.freqresp(s.imag), rtol=1e-12)
