@@ -37,14 +37,21 @@ from hydroqft.qft.loopshaping import (
     LoopShapingResult,
     shape_loop,
 )
-from hydroqft.qft.prefilter import STRUCTURES, PrefilterFit, fit_prefilter, prefilter_band
+from hydroqft.qft.prefilter import (
+    NO_BAND,
+    STRUCTURES,
+    PrefilterFit,
+    fit_prefilter,
+    prefilter_band,
+)
 from hydroqft.qft.specs import (
     Spec,
     tracking_spec,
 )
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "OptimizerInfo", "analyze",
+__all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "Infeasibility",
+           "OptimizerInfo", "analyze",
            "as_design", "available_designs", "design", "load_design", "with_family"]
 
 
@@ -373,6 +380,84 @@ class OptimizerInfo:
                 "rounds": [r.to_json() for r in self.rounds]}
 
 
+@dataclass(frozen=True)
+class Infeasibility:
+    """Why :func:`design` returned a design that does not verify, and where.
+
+    ``reason`` is one of :data:`EMPTY_BOUND` (no ``|L0|`` at any phase satisfies the
+    composite bound at ``binding_frequency``), :data:`LOOP_NOT_FOUND` (the bounds are not
+    empty, but no controller of the structure met them and kept the nominal loop stable),
+    :data:`NO_PREFILTER_BAND` (the loop meets its bounds, but the closed loops spread more
+    than ``|Tu|/|Tl|`` at ``binding_frequency``: no ``F`` exists),
+    :data:`STRUCTURE_TOO_SMALL` (a band exists everywhere, but no prefilter of the
+    structures tried follows it) or :data:`VERIFICATION` (loop and prefilter fit, but the
+    dense-grid verification finds a violation, e.g. between bound frequencies).
+
+    Parameters
+    ----------
+    reason : str
+        One of the constants above.
+    binding_frequency : float, rad/s
+        Where the problem binds.
+    detail : str
+        One line in words.
+    """
+
+    reason: str
+    binding_frequency: float
+    detail: str
+
+    def to_json(self) -> dict:
+        """The reason as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{reason, binding_frequency (rad/s), detail}``.
+        """
+        w = float(self.binding_frequency)
+        return {"reason": self.reason, "binding_frequency": w if np.isfinite(w) else None,
+                "detail": self.detail}
+
+
+#: :attr:`Infeasibility.reason` values
+EMPTY_BOUND = "empty_bound"
+LOOP_NOT_FOUND = "loop_not_found"
+NO_PREFILTER_BAND = "no_prefilter_band"
+STRUCTURE_TOO_SMALL = "structure_too_small"
+VERIFICATION = "verification"
+
+
+def _infeasibility(shaped: LoopShapingResult, bounds: BoundSet, fit: PrefilterFit | None,
+                   res: VerificationResult) -> Infeasibility | None:
+    """The typed reason a design does not verify (``None`` when it does)."""
+    if res.ok:
+        return None
+    if not shaped.feasible:
+        count = bounds.composite.count
+        empty = [float(bounds.omega[f]) for f in range(bounds.omega.size)
+                 if np.all(count[f] == 0)]
+        if empty:
+            return Infeasibility(EMPTY_BOUND, empty[0], f"no |L0| satisfies the composite "
+                                 f"bound at {empty[0]:g} rad/s")
+        return Infeasibility(LOOP_NOT_FOUND, shaped.binding_frequency, shaped.message)
+    if fit is not None and not fit.feasible:
+        reason = NO_PREFILTER_BAND if fit.reason == NO_BAND else STRUCTURE_TOO_SMALL
+        what = ("the closed loops spread more than |Tu|/|Tl|: no F exists"
+                if reason == NO_PREFILTER_BAND else
+                f"no prefilter of the structures tried fits the band (best: {fit.structure}, "
+                f"{fit.worst_margin_db:.3g} dB)")
+        return Infeasibility(reason, fit.binding_frequency,
+                             f"{what} at {fit.binding_frequency:g} rad/s")
+    worst = min(res.checks, key=lambda c: c.worst_margin_db, default=None)
+    if worst is None or worst.satisfied:
+        return Infeasibility(VERIFICATION, float("nan"), "every spec is met on the dense grid, "
+                             "but a closed loop of the family is unstable")
+    w = float(worst.worst_frequency)
+    return Infeasibility(VERIFICATION, w, f"{worst.name} violated by "
+                         f"{-worst.worst_margin_db:.3g} dB at {w:g} rad/s on the dense grid")
+
+
 #: frequencies (rad/s) of the ``L0`` curve drawn on the Nichols chart (plus the design's)
 NICHOLS_OMEGA = np.geomspace(1e-3, 1e3, 1000)
 
@@ -411,12 +496,15 @@ class DesignResult:
         round that produced it, tracking bounds with that round's slack).
     optimizer : OptimizerInfo
         Loop shaper, prefilter fit and refinement rounds.
+    infeasibility : Infeasibility or None
+        Why the design does not verify (``None`` when it does).
     """
 
     problem: Design
     verification: VerificationResult
     bounds: BoundSet
     optimizer: OptimizerInfo
+    infeasibility: Infeasibility | None = None
 
     @property
     def controller(self) -> TransferFunction:
@@ -450,11 +538,14 @@ class DesignResult:
         -------
         dict
             :meth:`VerificationResult.to_json` plus ``optimizer``
-            (:meth:`OptimizerInfo.to_json`) and ``template`` (how dense the template is,
-            :func:`~hydroqft.qft.bounds.template_density`).
+            (:meth:`OptimizerInfo.to_json`), ``template`` (how dense the template is,
+            :func:`~hydroqft.qft.bounds.template_density`) and ``infeasibility``
+            (:meth:`Infeasibility.to_json`, ``None`` when the design verifies).
         """
         return {**self.verification.to_json(), "optimizer": self.optimizer.to_json(),
-                "template": template_density(self.problem.family, self.bounds)}
+                "template": template_density(self.problem.family, self.bounds),
+                "infeasibility": None if self.infeasibility is None
+                else self.infeasibility.to_json()}
 
     def nichols(self, ax=None, *, title: str | None = None):
         """Nichols chart of the composite bounds at the design frequencies and ``L0 = P0 G``.
@@ -552,7 +643,8 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
 
 
 #: prefilter structures tried after the design file's own, simplest first
-_PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles")
+_PREFILTER_FALLBACK = ("2 real poles", "1 zero 2 poles", "3 real poles", "1 zero 3 poles",
+                       "complex poles", "1 pole complex poles")
 #: step (dB) by which design() narrows the tracking band when no prefilter fits
 TRACKING_SLACK_STEP_DB = 0.25
 #: tracking spread design() leaves unused from the start (``Tracking.slack_db``, bounds
@@ -578,6 +670,7 @@ def _local_minima(check, limit: int = 4) -> list[float]:
 
 
 def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
+    w_band = w_band[d.tracking.active(w_band)]      # the band exists where tracking applies
     band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
     order = [d.prefilter_structure] + [s for s in _PREFILTER_FALLBACK
                                        if s != d.prefilter_structure]
@@ -599,15 +692,18 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     between them (near a lightly damped disturbance resonance, say).  After each round
     the result is verified on the dense grid; the deepest violations of each failed
     spec are added to the bound frequencies and the loop is re-shaped from the previous
-    optimum (at most ``refine_rounds`` times).  When the tracking band is wide enough
-    but no prefilter of the file's structure fits it, the other structures of
-    :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best prefilter found is fixed
-    and the loop is re-shaped with exact ``|F T_k|`` checks at the violated frequencies
-    (it adapts its closed-loop shape to that ``F``); from the third round on the tracking
-    band is also narrowed by :data:`TRACKING_SLACK_STEP_DB` per round, which gives the
-    prefilter room.  The verdict (:attr:`DesignResult.verification`) comes from the
-    dense-grid verification only; :attr:`DesignResult.optimizer` holds the shaper's and
-    prefilter fit's own view and the rounds.
+    optimum, by a polish and by a global search seeded with it, keeping the cheaper
+    controller that meets the bounds (at most ``refine_rounds`` times).  When the
+    tracking band is wide enough but no prefilter of the file's structure fits it, the
+    other structures of :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best
+    prefilter found is fixed and the loop is re-shaped with exact ``|F T_k|`` checks at
+    the violated frequencies (it adapts its closed-loop shape to that ``F``); from the
+    third round on the tracking band is also narrowed by :data:`TRACKING_SLACK_STEP_DB`
+    per round, which gives the prefilter room.  The verdict
+    (:attr:`DesignResult.verification`) comes from the dense-grid verification only;
+    :attr:`DesignResult.optimizer` holds the shaper's and prefilter fit's own view and
+    the rounds; :attr:`DesignResult.infeasibility` the typed reason when it does not
+    verify.
 
     Parameters
     ----------
@@ -656,11 +752,16 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         direct = None
         if w_direct.size:
             direct = DirectChecks(d.family, specs_r, w_direct, F=F_direct)
-        kw = dict(seed=seed, maxiter=maxiter, w_hf=10.0 * float(d.omega.max()), direct=direct)
+        kw = dict(seed=seed, maxiter=maxiter, direct=direct,
+                  upper_frequency=d.structure.upper(d.omega))
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             **kw)
-        if x0 is not None and not shaped.feasible:      # polish not enough: search again
-            shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
+        if x0 is not None:
+            # the polished optimum may sit in a costlier basin once checks were added: a
+            # global search seeded with it, and the cheaper controller meeting the bounds
+            again = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
+            if (again.feasible, -again.cost) > (shaped.feasible, -shaped.cost):
+                shaped = again
         G, F, fit, band = shaped.G, None, None, None
         if d.tracking is not None:
             band, fit = _fit_prefilter(d, G, w_band)
@@ -705,4 +806,5 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     _, shaped, res, fit, bounds = best
     return DesignResult(problem=d, verification=res, bounds=bounds,
                         optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,
-                                                rounds=tuple(rounds)))
+                                                rounds=tuple(rounds)),
+                        infeasibility=_infeasibility(shaped, bounds, fit, res))

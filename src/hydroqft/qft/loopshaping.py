@@ -12,10 +12,23 @@ so that the nominal loop ``L0 = P0 G``
     into the bound's phase grid, ``-360..0`` by default, so no unwrapping is
     needed here),
 (b) gives a stable nominal closed loop (:func:`~hydroqft.qft.analysis.nominal_stability`),
-(c) has minimal cost of feedback: the high-frequency gain ``|G(j w_hf)|`` (dB),
-    ``w_hf = 10 x`` the highest design frequency.
+(c) has minimal cost of feedback: the high-frequency gain, the peak of ``|G(j w)|``
+    (dB) over the whole band from the gain crossover of ``L0`` (its last ``|L0| = 1``)
+    to the upper frequency ``w_up`` (the loop's Nyquist frequency ``pi fs`` for a
+    sampled controller, :attr:`ControllerStructure.upper_frequency`; default
+    :meth:`ControllerStructure.upper`), or the asymptotic gain ``|G(j inf)|`` of a biproper
+    controller where that is larger.  A secondary term, :data:`RMS_WEIGHT` x the mean
+    power of ``G`` over the same band (dB; sensor-noise amplification up to ``w_up``),
+    breaks ties between controllers of equal peak, so that the same problem gives the
+    same controller whatever the template density or seed.
 
-Penalty formulation: ``cost = hf_gain_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
+Every corner (real zero or pole, natural frequency of a complex pair) is kept inside a
+realizable range: ``corner_range`` and at most :attr:`ControllerStructure.corner_fraction`
+x ``w_up`` (default 0.5: a pole the discrete controller can still represent; without an
+upper frequency the band reaches ``corner_range[1] / corner_fraction``, so no corner can
+hide above the band at the search limit).
+
+Penalty formulation: ``cost = hf_cost_db + BIG * (sum v + sum v^2) + BIG * UNSTABLE * [unstable]``
 with ``v = max(0, target - margin)`` (a small positive ``target`` keeps the
 optimum strictly inside the bounds).  Parameters are log10 of the gain and
 of the corner frequencies (bounded, default 0.1..1000 rad/s) and the
@@ -32,7 +45,7 @@ names the design frequency with the worst margin; nothing is raised.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -52,6 +65,14 @@ TARGET_DB = 0.05
 _MARGIN_FLOOR = -200.0
 #: instability penalty (times BIG), larger than any bound-violation penalty
 UNSTABLE = 1.0e6
+#: seed offset between the restarts of the global search
+RESTART_SEED_STEP = 7919
+#: weight of the band's mean power of G (dB) next to its peak in the cost
+RMS_WEIGHT = 0.1
+#: points of the log grid on which the high-frequency band of G is evaluated
+HF_GRID_POINTS = 160
+#: default upper frequency of the cost band, times the highest design frequency
+UPPER_FREQUENCY_FACTOR = 20.0
 
 
 @dataclass(frozen=True)
@@ -61,7 +82,13 @@ class ControllerStructure:
     ``corner_range`` (rad/s) bounds every corner and natural frequency,
     ``damping_range`` the damping of the complex pole pairs, ``gain_decades``
     the search range of the gain around an automatic reference (see
-    :func:`shape_loop`).  Thesis (4.54): ``ControllerStructure(integrators=1,
+    :func:`shape_loop`).  ``upper_frequency`` (rad/s) is the top of the band whose
+    controller gain is minimised: the loop's Nyquist frequency ``pi fs`` for a controller
+    sampled at ``fs`` (the thesis rig: 200 Hz, 628.3 rad/s); ``None`` (a continuous
+    design) means 20 x the highest design frequency or ``corner_range[1] /
+    corner_fraction``, whichever is larger.  Corners are further limited to
+    ``corner_fraction`` x the upper frequency (with ``None``: to ``corner_range``).
+    Thesis (4.54): ``ControllerStructure(integrators=1,
     real_zeros=2, complex_poles=1)``.
 
     Parameters
@@ -78,6 +105,12 @@ class ControllerStructure:
         ``(low, high)`` damping ratio of the complex pole pairs (dimensionless).
     gain_decades : float
         Search range of the gain, decades around the automatic reference.
+    upper_frequency : float or None, rad/s
+        Top of the cost band (``pi fs`` for a sampled controller); ``None``: see
+        :meth:`upper`.
+    corner_fraction : float
+        Highest corner as a fraction of the upper frequency (> 0; above 1 only for a
+        continuous design whose specs reach past the sampled loop's Nyquist frequency).
     """
 
     integrators: int = 0
@@ -87,6 +120,8 @@ class ControllerStructure:
     corner_range: tuple[float, float] = (0.1, 1000.0)
     damping_range: tuple[float, float] = (0.35, 1.5)
     gain_decades: float = 6.0
+    upper_frequency: float | None = None
+    corner_fraction: float = 0.5
 
     def __post_init__(self):
         for name in ("integrators", "real_zeros", "real_poles", "complex_poles"):
@@ -110,6 +145,63 @@ class ControllerStructure:
                                 "add poles or remove zeros")
         if not self.gain_decades > 0:
             raise HydroqftError("controller structure: gain_decades must be > 0")
+        if self.upper_frequency is not None:
+            uf = float(self.upper_frequency)
+            if not (np.isfinite(uf) and uf > 0):
+                raise HydroqftError("controller structure: upper_frequency must be a "
+                                    "frequency > 0 (rad/s), e.g. pi x the sample rate")
+            object.__setattr__(self, "upper_frequency", uf)
+        cf = float(self.corner_fraction)
+        if not (np.isfinite(cf) and cf > 0):
+            raise HydroqftError("controller structure: corner_fraction must be a number > 0 "
+                                "(0.5: corners up to half the upper frequency)")
+        object.__setattr__(self, "corner_fraction", cf)
+
+    def upper(self, omega) -> float:
+        """The upper frequency of the cost band for design frequencies ``omega``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            The enforced design frequencies.
+
+        Returns
+        -------
+        float, rad/s
+            :attr:`upper_frequency`; without one (a continuous design), the larger of
+            :data:`UPPER_FREQUENCY_FACTOR` x ``max(omega)`` and ``corner_range[1] /
+            corner_fraction``, so that every allowed corner lies inside the cost band.
+        """
+        if self.upper_frequency is not None:
+            return self.upper_frequency
+        return max(UPPER_FREQUENCY_FACTOR * float(np.max(omega)),
+                   self.corner_range[1] / self.corner_fraction)
+
+    def corner_limits(self, omega) -> tuple[float, float]:
+        """The realizable range of the corners for design frequencies ``omega``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            The enforced design frequencies.
+
+        Returns
+        -------
+        tuple of float, rad/s
+            ``(corner_range[0], min(corner_range[1], corner_fraction x upper))``.
+
+        Raises
+        ------
+        HydroqftError
+            When that range is empty.
+        """
+        lo = self.corner_range[0]
+        hi = min(self.corner_range[1], self.corner_fraction * self.upper(omega))
+        if not lo < hi:
+            raise HydroqftError(f"controller structure: no corner fits between "
+                                f"{lo:g} rad/s and corner_fraction x upper_frequency = "
+                                f"{hi:g} rad/s; lower corner_range or raise upper_frequency")
+        return lo, hi
 
     @classmethod
     def from_mapping(cls, m: Mapping) -> ControllerStructure:
@@ -131,7 +223,7 @@ class ControllerStructure:
             On an unknown key or an invalid value.
         """
         keys = {"integrators", "real_zeros", "real_poles", "complex_poles", "corner_range",
-                "damping_range", "gain_decades"}
+                "damping_range", "gain_decades", "upper_frequency", "corner_fraction"}
         unknown = set(m) - keys
         if unknown:
             raise HydroqftError(f"unknown controller structure keys {sorted(unknown)}; "
@@ -175,6 +267,34 @@ class ControllerStructure:
         return normalized(float(k), integrators=self.integrators, zeros=z, poles=p,
                           complex_poles=cp)
 
+    def coefficients(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator coefficients of :meth:`build` (descending powers).
+
+        Parameters
+        ----------
+        x : array_like
+            The parameter vector (see :meth:`build`).
+
+        Returns
+        -------
+        num, den : numpy.ndarray
+            Polynomial coefficients of ``G`` in ``s`` (highest power first).
+        """
+        x = np.asarray(x, dtype=float)
+        nz, npl, nc = self.real_zeros, self.real_poles, self.complex_poles
+        num = np.array([10.0 ** x[0]])
+        for z in 10.0 ** x[1:1 + nz]:
+            num = np.convolve(num, [1.0 / z, 1.0])
+        den = np.ones(1)
+        for p in 10.0 ** x[1 + nz:1 + nz + npl]:
+            den = np.convolve(den, [1.0 / p, 1.0])
+        for wn, zeta in zip(10.0 ** x[1 + nz + npl:1 + nz + npl + nc],
+                            x[1 + nz + npl + nc:], strict=True):
+            den = np.convolve(den, [1.0 / (wn * wn), 2.0 * zeta / wn, 1.0])
+        if self.integrators:
+            den = np.concatenate([den, np.zeros(self.integrators)])
+        return num, den
+
     def describe(self) -> str:
         """The structure in words.
 
@@ -195,9 +315,10 @@ class LoopShapingResult:
     ``margins_db`` ``(F,)``: composite-bound margin of ``L0 = P0 G`` at
     ``omega`` (the enforced design frequencies); ``worst_margin_db`` /
     ``binding_frequency``: their minimum and where it occurs;
-    ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``:
-    ``20 log10 |G(j w_hf)|``; ``feasible``: every margin ``>= 0``, the nominal
-    loop stable and (if asked) the crossover limit met.
+    ``nominal``: :class:`StabilityReport` of ``1 + P0 G``; ``hf_gain_db``: the
+    high-frequency gain, ``max |G|`` (dB) from the crossover ``crossover_frequency`` to
+    ``w_hf`` (the upper frequency) or ``|G(j inf)|``; ``feasible``: every margin ``>= 0``,
+    the nominal loop stable and (if asked) the crossover limit met.
 
     Parameters
     ----------
@@ -216,9 +337,9 @@ class LoopShapingResult:
     nominal : StabilityReport
         Stability of ``1 + P0 G``.
     hf_gain_db : float, dB
-        ``20 log10 |G(j w_hf)|``.
+        Peak of ``20 log10 |G|`` from the crossover to ``w_hf``, or the asymptotic gain.
     w_hf : float, rad/s
-        Frequency of the high-frequency gain cost.
+        Upper frequency of the cost band (e.g. the Nyquist frequency ``pi fs``).
     structure : ControllerStructure
         The structure optimised.
     crossover_ok : bool
@@ -229,6 +350,11 @@ class LoopShapingResult:
         Number of cost evaluations.
     x : numpy.ndarray or None
         Parameter vector of ``G`` (see :meth:`ControllerStructure.build`).
+    crossover_frequency : float, rad/s
+        Lower end of the cost band: the last gain crossover ``|L0| = 1`` (the lowest
+        grid frequency when ``|L0| < 1`` throughout).
+    hf_rms_db : float, dB
+        Mean power of ``G`` over the cost band (log-frequency average), dB.
     """
 
     G: TransferFunction
@@ -245,6 +371,8 @@ class LoopShapingResult:
     cost: float
     n_evaluations: int
     x: np.ndarray | None = None
+    crossover_frequency: float = float("nan")
+    hf_rms_db: float = float("nan")
 
     @property
     def nominal_stable(self) -> bool:
@@ -254,7 +382,8 @@ class LoopShapingResult:
     def message(self) -> str:
         if self.feasible:
             return (f"feasible: G = {self.G}; worst bound margin {self.worst_margin_db:.3g} dB "
-                    f"at {self.binding_frequency:g} rad/s; |G(j{self.w_hf:g})| = "
+                    f"at {self.binding_frequency:g} rad/s; max |G| over "
+                    f"[{self.crossover_frequency:.3g}, {self.w_hf:.3g}] rad/s = "
                     f"{self.hf_gain_db:.2f} dB")
         why = []
         if self.worst_margin_db <= _MARGIN_FLOOR:
@@ -282,8 +411,9 @@ class LoopShapingResult:
         -------
         dict
             ``{feasible, G, worst_margin_db, binding_frequency, margins_db, omega,
-            nominal_stable, hf_gain_db, w_hf, message}`` (dB, rad/s; non-finite
-            numbers become ``None``).
+            nominal_stable, hf_gain_db, w_hf, message, crossover_frequency, hf_rms_db,
+            poles, zeros}`` (dB, rad/s; ``poles``/``zeros`` of ``G`` as ``[re, im]``
+            pairs, rad/s; non-finite numbers become ``None``).
         """
         def num(v):
             v = float(v)
@@ -295,7 +425,11 @@ class LoopShapingResult:
                 "margins_db": [num(m) for m in self.margins_db],
                 "omega": [float(w) for w in self.omega],
                 "nominal_stable": bool(self.nominal.ok), "hf_gain_db": num(self.hf_gain_db),
-                "w_hf": float(self.w_hf), "message": self.message}
+                "w_hf": float(self.w_hf), "message": self.message,
+                "crossover_frequency": num(self.crossover_frequency),
+                "hf_rms_db": num(self.hf_rms_db),
+                "poles": [[float(np.real(r)), float(np.imag(r))] for r in self.G.poles()],
+                "zeros": [[float(np.real(r)), float(np.imag(r))] for r in self.G.zeros()]}
 
 
 class DirectChecks:
@@ -362,6 +496,21 @@ class DirectChecks:
         return m
 
 
+def _hf_cost(num: np.ndarray, den: np.ndarray, s_band: np.ndarray, p0_band: np.ndarray
+             ) -> tuple[float, float, float]:
+    """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``."""
+    g = np.abs(np.polyval(num, s_band) / np.polyval(den, s_band))
+    above = np.flatnonzero(p0_band * g >= 1.0)
+    i = int(above[-1]) if above.size else 0
+    band = g[i:]
+    peak = float(band.max())
+    if num.size == den.size:                    # biproper: the gain stays at |G(j inf)|
+        peak = max(peak, abs(float(num[0]) / float(den[0])))
+    with np.errstate(divide="ignore"):
+        return (float(20.0 * np.log10(peak)), float(10.0 * np.log10(np.mean(band * band))),
+                float(s_band[i].imag))
+
+
 def _as_structure(structure) -> ControllerStructure:
     if isinstance(structure, ControllerStructure):
         return structure
@@ -387,16 +536,16 @@ def _design_indices(bounds: BoundSet, design_omega) -> np.ndarray:
 
 def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omega=None,
                w_cross_max: float | None = None, seed: int = 0, maxiter: int = 150,
-               popsize: int = 12, w_hf: float | None = None, x0=None,
-               polish_only: bool = False, direct: DirectChecks | None = None
-               ) -> LoopShapingResult:
+               popsize: int = 12, upper_frequency: float | None = None, x0=None,
+               polish_only: bool = False, direct: DirectChecks | None = None,
+               restarts: int = 2) -> LoopShapingResult:
     """Optimise a controller of ``structure`` against ``bounds`` (see module docstring).
 
     ``design_omega``: the bound frequencies to enforce (default all of
     ``bounds.omega``; must be a subset).  ``w_cross_max``: optional upper
     limit on the gain-crossover frequency (``|L0| <= 1`` on
-    ``[w_cross_max, 100 w_cross_max]``).  ``w_hf``: frequency of the cost
-    (default 10 x the highest enforced frequency).  Deterministic for a given
+    ``[w_cross_max, 100 w_cross_max]``).  ``upper_frequency``: top of the cost band
+    (default :meth:`ControllerStructure.upper`).  Deterministic for a given
     ``seed``.  ``x0``: a starting parameter vector (:attr:`LoopShapingResult.x` of an
     earlier run with the same structure), added to the initial population;
     ``polish_only=True`` skips the global search and only polishes ``x0`` (Nelder-Mead),
@@ -420,14 +569,17 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         Seed of the global search.
     maxiter, popsize : int
         Differential-evolution iterations and population size factor.
-    w_hf : float, rad/s, optional
-        Frequency of the high-frequency gain cost.
+    upper_frequency : float, rad/s, optional
+        Top of the cost band; overrides the structure's.
     x0 : array_like, optional
         Starting parameter vector.
     polish_only : bool
         Only polish ``x0`` (Nelder-Mead), no global search.
     direct : DirectChecks, optional
         Exact checks enforced like the bounds.
+    restarts : int
+        Further global searches (seeds ``seed + k`` x :data:`RESTART_SEED_STEP`) while the
+        best controller found misses the bounds (not with ``polish_only``).
 
     Returns
     -------
@@ -444,7 +596,13 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     st = _as_structure(structure)
     idx = _design_indices(bounds, design_omega)
     omega = bounds.omega[idx]
-    w_hf = float(10.0 * omega.max() if w_hf is None else w_hf)
+    w_hf = float(st.upper(omega) if upper_frequency is None else upper_frequency)
+    if not (np.isfinite(w_hf) and w_hf > 0):
+        raise HydroqftError("upper_frequency must be a frequency > 0 (rad/s)")
+    st_lim = st if upper_frequency is None else replace(st, upper_frequency=w_hf)
+    c_lo, c_hi = st_lim.corner_limits(omega)
+    w_band = np.geomspace(min(float(omega.min()), w_hf / 100.0), w_hf, HF_GRID_POINTS)
+    p0_band = np.abs(P0.freqresp(w_band))
     p0 = P0.freqresp(omega)
     if not np.all(np.isfinite(p0)) or np.any(p0 == 0):
         raise HydroqftError("nominal plant is zero or infinite at a design frequency")
@@ -457,7 +615,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     w_ref = float(np.exp(np.mean(np.log(omega))))
     p_ref = abs(P0.freqresp(np.array([w_ref]))[0])
     lk0 = float(np.log10(w_ref ** st.integrators / p_ref))
-    clo, chi = (float(np.log10(v)) for v in st.corner_range)
+    clo, chi = float(np.log10(c_lo)), float(np.log10(c_hi))
     dlo, dhi = st.damping_range
     nz, npl, nc = st.real_zeros, st.real_poles, st.complex_poles
     lims = ([(lk0 - st.gain_decades, lk0 + st.gain_decades)]
@@ -470,9 +628,27 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     if bounds.phases.size < 2:
         raise HydroqftError("the bounds' phase grid needs at least 2 phases for loop shaping")
 
-    def evaluate(x):
-        G = st.build(x)
-        L = p0 * G.freqresp(omega)
+    pn, pd = P0.num_coeffs, P0.den_coeffs
+    # a closed-RHP cancellation needs a plant zero at s = 0 against the integrators (the
+    # free zeros and poles of G lie in the open left half plane): check those exactly
+    exact_stability = st.integrators > 0 and bool(np.any(np.abs(P0.zeros()) < 1e-9))
+    s_omega = 1j * omega
+    s_band = 1j * w_band
+    s_direct = None if direct is None else 1j * direct.omega
+
+    def evaluate(x, final: bool = False):
+        num, den = st.coefficients(x)
+        if final or exact_stability:
+            G = st.build(x)
+            rep = nominal_stability(P0, G)
+            max_re = rep.max_real_part
+        else:
+            G = None
+            char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
+            char = np.trim_zeros(char, "f")
+            max_re = float(np.max(np.roots(char).real)) if char.size > 1 else -np.inf
+            rep = None
+        L = p0 * (np.polyval(num, s_omega) / np.polyval(den, s_omega))
         good = (L != 0) & np.isfinite(L)
         m = np.full(omega.size, _MARGIN_FLOOR)
         if np.any(good):
@@ -482,30 +658,30 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                             20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
             m[good] = np.maximum(mg, _MARGIN_FLOOR)
         if direct is not None:
-            m = np.concatenate([m, np.maximum(direct.margins(G.freqresp(direct.omega)),
-                                              _MARGIN_FLOOR)])
-        rep = nominal_stability(P0, G)
-        hf = float(20.0 * np.log10(abs(G.freqresp(np.array([w_hf]))[0])))
+            gd = np.polyval(num, s_direct) / np.polyval(den, s_direct)
+            m = np.concatenate([m, np.maximum(direct.margins(gd), _MARGIN_FLOOR)])
+        hf, rms, wc = _hf_cost(num, den, s_band, p0_band)
         cross_v = 0.0
         if w_cross is not None:
-            lc = 20.0 * np.log10(np.abs(p0_cross * G.freqresp(w_cross)))
+            gc = np.polyval(num, 1j * w_cross) / np.polyval(den, 1j * w_cross)
+            lc = 20.0 * np.log10(np.abs(p0_cross * gc))
             cross_v = float(np.max(np.maximum(lc, 0.0)))
-        return G, m, rep, hf, cross_v
+        return G, m, (rep, max_re), (hf, rms, wc), cross_v
 
     def cost(x):
         n_eval[0] += 1
         x = np.clip(x, lo_b, hi_b)
         try:
-            _, m, rep, hf, cross_v = evaluate(x)
+            _, m, (rep, mr), (hf, rms, _), cross_v = evaluate(x)
         except (HydroqftError, ValueError, np.linalg.LinAlgError):
             return 1e12
         v = np.maximum(0.0, TARGET_DB - m)
         pen = float(np.sum(v) + np.sum(v * v))
-        if not rep.ok:  # dominates any bound violation: stability first
-            mr = rep.max_real_part if np.isfinite(rep.max_real_part) else 0.0
+        if not (rep.ok if rep is not None else mr < 0):  # stability first
+            mr = mr if np.isfinite(mr) else 0.0
             pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
         pen += cross_v + cross_v * cross_v
-        return hf + BIG * pen
+        return hf + RMS_WEIGHT * rms + BIG * pen
 
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
@@ -516,20 +692,37 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         # after its own rescaling)
         span = hi_b - lo_b
         x0 = lo_b + span * np.clip((x0 - lo_b) / span, 1e-9, 1.0 - 1e-9)
-    if polish_only:
-        if x0 is None:
-            raise HydroqftError("polish_only needs x0")
-        x_best, f_best = x0, float(cost(x0))
-    else:
-        de = differential_evolution(cost, lims, seed=seed, popsize=popsize, maxiter=maxiter,
-                                    tol=1e-8, polish=False, init="sobol",
-                                    updating="immediate", x0=x0)
-        x_best, f_best = de.x, float(de.fun)
-    res = minimize(cost, x_best, method="Nelder-Mead",
-                   options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
-    if float(res.fun) < f_best:
-        x_best, f_best = np.clip(res.x, lo_b, hi_b), float(res.fun)
-    G, m, rep, hf, cross_v = evaluate(x_best)
+    if polish_only and x0 is None:
+        raise HydroqftError("polish_only needs x0")
+
+    def search(k: int) -> tuple[np.ndarray, float]:
+        if polish_only:
+            x, f = x0, float(cost(x0))
+        else:
+            de = differential_evolution(cost, lims, seed=seed + RESTART_SEED_STEP * k,
+                                        popsize=popsize, maxiter=maxiter, tol=1e-8,
+                                        polish=False, init="sobol", updating="immediate",
+                                        x0=x0)
+            x, f = de.x, float(de.fun)
+        res = minimize(cost, x, method="Nelder-Mead",
+                       options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000,
+                                "adaptive": True})
+        if float(res.fun) < f:
+            x, f = np.clip(res.x, lo_b, hi_b), float(res.fun)
+        return x, f
+
+    def meets(x) -> bool:
+        _, m, (_, mr), _, cross_v = evaluate(x)
+        return bool(np.all(m >= 0.0) and mr < 0 and cross_v <= 0.0)
+
+    x_best, f_best = search(0)
+    for k in range(1, 0 if polish_only else restarts + 1):
+        if meets(x_best):
+            break
+        x, f = search(k)      # a local basin that misses the bounds: search again
+        if f < f_best:
+            x_best, f_best = x, f
+    G, m, (rep, _), (hf, rms, wc), cross_v = evaluate(x_best, final=True)
     if direct is not None:
         omega = np.concatenate([omega, direct.omega])
     j = int(np.argmin(m))
@@ -538,4 +731,5 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                              worst_margin_db=float(m[j]), binding_frequency=float(omega[j]),
                              nominal=rep, hf_gain_db=hf, w_hf=w_hf, structure=st,
                              crossover_ok=bool(cross_v <= 0.0), cost=f_best,
-                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float))
+                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float),
+                             crossover_frequency=wc, hf_rms_db=rms)
