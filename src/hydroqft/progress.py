@@ -117,7 +117,7 @@ class LineProgress:
             fresh item or at the end; no total: done and elapsed only).
         """
         elapsed = now - self.start
-        unit = self.unit if self.n == 1 else f"{self.unit}s"
+        unit = self.unit if self.n == 1 else _plural(self.unit)
         if self.total:
             text = (f"{self.desc}: {self.n}/{self.total} {unit} "
                     f"({100.0 * self.n / self.total:.1f} %), {_duration(elapsed)} elapsed")
@@ -131,6 +131,13 @@ class LineProgress:
         print(self.line(now), file=self.stream, flush=True)
         self.lines += 1
         self.shown = self.n
+
+
+def _plural(unit: str) -> str:
+    """``run`` -> ``runs``, ``family`` -> ``families``."""
+    if unit.endswith("y") and unit[-2:-1] not in "aeiou":
+        return unit[:-1] + "ies"
+    return unit + "s"
 
 
 def progress_bar(iterable: Iterable | None = None, *, total: int | None = None,

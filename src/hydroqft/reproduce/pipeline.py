@@ -165,8 +165,8 @@ class _Ctx:
             tail = "" if seconds is None else f" ... {seconds:.1f} s"
             print(f"[{self.index}/{len(STEPS)}] {text}{tail}", file=sys.stderr, flush=True)
 
-    def bar(self, items, desc: str):
-        return progress_bar(items, desc=f"[{self.index}/{len(STEPS)}] {desc}",
+    def bar(self, items, desc: str, unit: str):
+        return progress_bar(items, desc=f"[{self.index}/{len(STEPS)}] {desc}", unit=unit,
                             enabled=self.progress, leave=False)
 
     def snapshot(self) -> RunSummary:
@@ -222,7 +222,7 @@ def _step_families(ctx: _Ctx) -> FamiliesStep:
     out: dict[str, FamilyEntry] = {}
     skipped = []
     with staged_directory(ctx.out / "families") as tmp:
-        for kind, optional in ctx.bar(kinds, "families"):
+        for kind, optional in ctx.bar(kinds, "families", "family"):
             t0 = time.perf_counter()
             box = ctx.cfg.boxes.get(kind.split("-")[0])
             if kind.endswith("-experiment"):
@@ -495,7 +495,7 @@ def _step_scenarios(ctx: _Ctx) -> ScenariosStep:
     out: dict[str, ScenarioEntry] = {}
     rows = []
     with staged_directory(ctx.out / "scenarios") as tmp:
-        for name in ctx.bar(_scenario_names(ctx), "scenarios"):
+        for name in ctx.bar(_scenario_names(ctx), "scenarios", "scenario"):
             t0 = time.perf_counter()
             sc, results = _run_pair(ctx, name)
             entry = _scenario_outputs(tmp, "scenarios", name, sc, results)
@@ -637,7 +637,7 @@ def _step_contact(ctx: _Ctx) -> ContactStep:
     rebounds, filippov = 0, True
     c_export = None
     with staged_directory(ctx.out / "contact") as tmp:
-        for name in ctx.bar(names, "contact"):
+        for name in ctx.bar(names, "contact", "scenario"):
             t0 = time.perf_counter()
             sc, results = _run_pair(ctx, name)
             entry = _scenario_outputs(tmp, "contact", name, sc, results)
