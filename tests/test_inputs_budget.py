@@ -165,3 +165,32 @@ def test_progress_bar_picks_tqdm_on_a_terminal_only():
     off = progress_bar(range(3), stream=io.StringIO(), enabled=False)
     off.clock = lambda: 1e9
     assert list(off) == [0, 1, 2] and off.stream.getvalue() == ""
+
+
+def test_line_progress_units_read_as_english():
+    out = io.StringIO()
+    bar = LineProgress(total=6, desc="design position", unit="round", stream=out,
+                       clock=_Clock())
+    bar.update(1)
+    bar.close()
+    assert out.getvalue().splitlines() == [
+        "design position: 0/6 rounds (0.0 %), 0 s elapsed",
+        "design position: 1/6 rounds (16.7 %), 0 s elapsed, ETA 0 s"]
+    fam = io.StringIO()
+    LineProgress(range(2), desc="families", unit="family", stream=fam, clock=_Clock()).close()
+    assert fam.getvalue().splitlines()[0] == "families: 0/2 families (0.0 %), 0 s elapsed"
+
+
+def test_qft_design_reports_its_rounds_off_a_terminal(capsys):
+    from hydroqft.qft.design import design, load_design, with_family
+
+    base = load_design("position")
+    small = with_family(base, base.family.transfer_functions[:8])
+    result = design(small, progress=True, maxiter=20, refine_rounds=1)
+    lines = capsys.readouterr().err.strip().splitlines()
+    n = len(result.optimizer.rounds)
+    assert lines[0].startswith(f"design {small.name}: 0/2 rounds (0.0 %)")
+    assert lines[-1].startswith(f"design {small.name}: {n}/2 round")
+    quiet = design(small, maxiter=20, refine_rounds=1)
+    assert capsys.readouterr().err == ""
+    assert quiet.to_json() == result.to_json()          # progress changes nothing

@@ -156,7 +156,7 @@ def test_headline_names_the_most_telling_result(quick_run):
     assert f"by up to {worst:+.1f} dB" in head
     assert "our designs meet every spec" in head
     assert all(s["qft"][m]["ours"]["satisfied"] for m in ("force", "position"))
-    assert head.count(".") <= 2 + head.count(" %") + head.count("dB")   # one sentence
+    assert len(re.findall(r"[.!?](?:\s|$)", head)) == 1      # one sentence
 
 
 def test_no_escaped_markup_in_the_text(quick_run):

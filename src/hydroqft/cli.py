@@ -501,7 +501,7 @@ def cmd_qft(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"designing {problem.name} ({len(problem.family)} plants) ...",
                   file=sys.stderr, flush=True)
-        comparison = report.compare(problem)
+        comparison = report.compare(problem, progress=not args.json)
         files = []
         if args.out:
             files = report.write_outputs(comparison, args.out, plots=not args.no_plot)

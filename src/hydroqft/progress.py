@@ -117,7 +117,7 @@ class LineProgress:
             fresh item or at the end; no total: done and elapsed only).
         """
         elapsed = now - self.start
-        unit = self.unit if self.n == 1 else _plural(self.unit)
+        unit = self.unit if self.n == 1 and self.total is None else _plural(self.unit)
         if self.total:
             text = (f"{self.desc}: {self.n}/{self.total} {unit} "
                     f"({100.0 * self.n / self.total:.1f} %), {_duration(elapsed)} elapsed")

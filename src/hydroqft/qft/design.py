@@ -685,7 +685,8 @@ def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
 
 
 def design(design: Design | str | os.PathLike, *, seed: int | None = None,
-           maxiter: int | None = None, refine_rounds: int = 5) -> DesignResult:
+           maxiter: int | None = None, refine_rounds: int = 5,
+           progress: bool = False) -> DesignResult:
     """Bounds -> loop shaping -> prefilter fit -> :func:`verify`, refined until verified.
 
     Bounds are exact only at their frequencies, so a loop can still violate a spec
@@ -713,12 +714,16 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         Optimiser seed and iterations (default the design's).
     refine_rounds : int
         Most refinement rounds after the first.
+    progress : bool
+        Report the rounds on stderr (:func:`hydroqft.progress.progress_bar`: a bar on a
+        terminal, a line at most every 10 s elsewhere).
 
     Returns
     -------
     DesignResult
         ``to_json()`` gives the keys of :func:`analyze`'s result plus ``optimizer``.
     """
+    from hydroqft.progress import progress_bar
     from hydroqft.qft.analysis import default_verification_grid
 
     d = as_design(design)
@@ -745,6 +750,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         worst = min((c.worst_margin_db for c in res.checks), default=np.inf)
         return (bool(res.ok), float(worst))
 
+    bar = progress_bar(total=refine_rounds + 1, desc=f"design {d.name}", unit="round",
+                       enabled=progress, leave=False)
     for rnd in range(refine_rounds + 1):
         specs_r = _tightened(specs0, slack)
         if bounds is None or rounds[-1].tracking_slack_db != slack:
@@ -770,6 +777,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         rounds.append(DesignRound(rnd, int(w_bounds.size), int(w_direct.size),
                                   F_direct is not None, slack, bool(shaped.feasible),
                                   tuple(res.violated)))
+        bar.update(1)
         if best is None or quality(res) > best[0]:
             best = (quality(res), shaped, res, fit, bounds)
         if res.ok or rnd == refine_rounds:
@@ -803,6 +811,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             break
         w_direct = np.unique(np.concatenate([w_direct, new]))
         x0 = shaped.x
+    bar.close()
     _, shaped, res, fit, bounds = best
     return DesignResult(problem=d, verification=res, bounds=bounds,
                         optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,

@@ -96,7 +96,7 @@ class Comparison:
 
 
 def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
-            maxiter: int | None = None) -> Comparison:
+            maxiter: int | None = None, progress: bool = False) -> Comparison:
     """Design ``problem`` and verify the thesis's pair next to it.
 
     Parameters
@@ -105,13 +105,15 @@ def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
         The design problem (see :func:`~hydroqft.qft.design.as_design`).
     seed, maxiter : int or None
         Passed to :func:`~hydroqft.qft.design.design`.
+    progress : bool
+        Progress of the design's rounds on stderr.
 
     Returns
     -------
     Comparison
     """
     d = as_design(problem)
-    ours = design(d, seed=seed, maxiter=maxiter)
+    ours = design(d, seed=seed, maxiter=maxiter, progress=progress)
     thesis = analyze(d) if d.thesis_G is not None else None
     return Comparison(d, thesis, ours, compute_bounds(d.family, list(d.specs), d.omega))
 
