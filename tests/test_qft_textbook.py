@@ -137,3 +137,23 @@ def test_upper_frequency_and_realizable_corner_range():
     G = st.build(x)
     s = 1j * np.geomspace(0.1, 1e3, 7)
     assert np.allclose(np.polyval(num, s) / np.polyval(den, s), G.freqresp(s.imag), rtol=1e-12)
+
+
+
+def test_every_controller_pole_lies_within_the_corner_limit():
+    """An overdamped complex pair (zeta > 1) splits into two real poles; the faster one,
+    wn (zeta + sqrt(zeta^2 - 1)), must also stay below the realizable corner limit.  The
+    thesis's position problem sampled at 200 Hz (limit 0.5 x 628 rad/s) shaped without that
+    check parks it at 648 rad/s, beyond the loop's Nyquist frequency."""
+    from hydroqft.qft.design import load_design
+
+    base = load_design("position")
+    st = base.structure
+    _, c_hi = st.corner_limits(base.omega)
+    assert c_hi == pytest.approx(0.5 * 628.3)
+    bounds = compute_bounds(base.family, list(base.specs), base.omega)
+    res = shape_loop(bounds, base.nominal, st, seed=0, maxiter=60,
+                     upper_frequency=st.upper(base.omega))
+    poles = res.G.poles()
+    poles = poles[np.abs(poles) > 1e-9]                      # the integrator is not a corner
+    assert res.feasible and np.max(np.abs(poles)) <= c_hi * (1.0 + 1e-9)

@@ -668,6 +668,18 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             cross_v = float(np.max(np.maximum(lc, 0.0)))
         return G, m, (rep, max_re), (hf, rms, wc), cross_v
 
+    i_wn = 1 + nz + npl
+
+    def pair_excess(x) -> float:
+        """Decades by which an overdamped pair's faster real pole, wn (zeta + sqrt(zeta^2 -
+        1)), lies above the realizable corner limit (the pair's wn alone is bounded)."""
+        if not nc:
+            return 0.0
+        zeta = x[i_wn + nc:]
+        fast = 10.0 ** x[i_wn:i_wn + nc] * np.where(
+            zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
+        return float(np.sum(np.maximum(0.0, np.log10(fast / c_hi))))
+
     def cost(x):
         n_eval[0] += 1
         x = np.clip(x, lo_b, hi_b)
@@ -681,6 +693,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             mr = mr if np.isfinite(mr) else 0.0
             pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
         pen += cross_v + cross_v * cross_v
+        pen += pair_excess(x)
         return hf + RMS_WEIGHT * rms + BIG * pen
 
     if x0 is not None:
