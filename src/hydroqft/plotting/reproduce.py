@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from ..units import PSI
 from ._axes import caller_axes
+from .ident import plot_family_bode
 from .rig import pair_style
 
 __all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "png_bytes", "scenario_overlay",
@@ -65,23 +66,11 @@ def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
     """
     w = np.geomspace(1e-2, 1e3, 300) if omega is None else omega
     if ax is not None:
-        ax_m, ax_p = caller_axes(ax, 2, figure)
-        fig = ax_m.figure
+        axes = caller_axes(ax, 2, figure)
     else:
         fig = figure if figure is not None else Figure(figsize=(6.4, 4.6))
-        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
-    for k, tf in enumerate(tfs):
-        h = tf.freqresp(w)
-        ax_m.semilogx(w, 20 * np.log10(np.abs(h)), lw=0.6, color="tab:blue", alpha=0.6,
-                      gid=f"member:{k}")
-        ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(h))), lw=0.6, color="tab:blue",
-                      alpha=0.6)
-    ax_m.set_ylabel("magnitude [dB]")
-    ax_p.set_ylabel("phase [deg]")
-    ax_p.set_xlabel("frequency [rad/s]")
-    ax_m.set_title(f"{title} ({len(tfs)} models)", fontsize=9)
-    for a in (ax_m, ax_p):
-        a.grid(True, which="both", lw=0.3)
+        axes = fig.subplots(2, 1, sharex=True)
+    fig = plot_family_bode(w, [tf.freqresp(w) for tf in tfs], title, ax=axes)
     if ax is None:
         fig.tight_layout()
     return fig
