@@ -229,12 +229,32 @@ def test_a_killed_reproduce_leaves_the_previous_run_and_the_next_cleans_up(tmp_p
     second = cli("reproduce", "--quick", "--out", out)
     mine = out / f".staging-{second.pid}"
     wait_for(lambda: mine.is_dir() and not staging.exists(), what="the clean-up")
+    # Ctrl-C once the work runs (the first progress line; a signal that lands while
+    # Python is still importing modules is CPython's to lose or to die of, see
+    # docs/reliability.md: the files are safe either way, test below)
+    assert second.stderr.readline().startswith("[1/5]")
     second.send_signal(signal.SIGINT)
     code, _, err = finish(second)
     assert code == 130 and "Traceback" not in err
     assert messages(err)[-1] == "hydroqft: interrupted; nothing half-written"
     assert _files(out) == before
     assert sorted(p.name for p in out.iterdir()) == ["families", "report.html", "summary.json"]
+
+
+def test_ctrl_c_while_reproduce_starts_leaves_the_previous_run(tmp_path):
+    out = tmp_path / "r"
+    before = _old_run(out)
+    proc = cli("reproduce", "--quick", "--out", out)
+    mine = out / f".staging-{proc.pid}"
+    wait_for(lambda: mine.is_dir(), what="the staging folder")
+    proc.send_signal(signal.SIGINT)          # still importing, most of the time
+    code, _, err = finish(proc)
+    # 130 with one line, or (a signal inside CPython's import machinery) ended by SIGINT;
+    # never a published run: the previous one is intact in every case
+    assert code in (130, -signal.SIGINT), err
+    if code == 130:
+        assert messages(err)[-1] == "hydroqft: interrupted; nothing half-written"
+    assert _files(out) == before
 
 
 # ---------------------------------------------------------------- Ctrl-C in the maths

@@ -52,9 +52,9 @@ try:
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["LOCK_NAME", "OutputLockedError", "Terminated", "canonical", "clean_leftovers",
-           "content_sha256", "die_with_parent", "interrupt_handlers", "interrupt_in",
-           "output_lock", "pid_alive", "staged_run"]
+__all__ = ["LOCK_NAME", "OutputLockedError", "Terminated", "canonical", "check_interrupt",
+           "clean_leftovers", "content_sha256", "die_with_parent", "interrupt_handlers",
+           "interrupt_in", "output_lock", "pid_alive", "staged_run"]
 
 #: Name of the lock file inside a locked output folder.
 LOCK_NAME = ".hydroqft.lock"
@@ -143,6 +143,22 @@ def _in_numba_glue(frame: Any) -> bool:
 
 #: the one pending retry of a signal that landed in numba's glue code (or None)
 _retry: threading.Timer | None = None
+#: signals received while :func:`interrupt_handlers` was active (a raised interrupt can be
+#: swallowed by CPython, e.g. inside an ``isinstance`` check or the import machinery)
+_requested: list[int] = []
+
+
+def check_interrupt() -> None:
+    """Raise the interrupt a signal asked for if it was lost on the way (see
+    :func:`interrupt_handlers`); nothing when none came.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        :class:`Terminated` for SIGTERM.
+    """
+    if _requested:
+        raise Terminated() if signal.SIGTERM in _requested else KeyboardInterrupt()
 
 
 def _retry_signal(signum: int) -> None:
@@ -171,6 +187,7 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
             _retry.start()
         return
     _cancel_retry()
+    _requested.append(signum)
     if signum == signal.SIGTERM:
         raise Terminated()
     raise KeyboardInterrupt()
@@ -194,16 +211,27 @@ def interrupt_handlers() -> Iterator[None]:
         yield
         return
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _requested.clear()
     try:
         if previous[signal.SIGINT] is signal.default_int_handler:
             signal.signal(signal.SIGINT, _raise_interrupt)
         signal.signal(signal.SIGTERM, _raise_interrupt)
         yield
     finally:
-        _cancel_retry()
-        for sig, handler in previous.items():
-            if handler is not None:
-                signal.signal(sig, handler)
+        try:
+            pending = _retry
+            _cancel_retry()
+            if pending is not None:
+                # a retry already in flight delivers its signal now, to our handler (which
+                # raises), not later to the restored default handler (which would turn a
+                # clean exit 130 into death by SIGINT)
+                pending.join()
+                for _ in range(16):   # the main thread runs pending handlers at back edges
+                    pass
+        finally:
+            for sig, handler in previous.items():
+                if handler is not None:
+                    signal.signal(sig, handler)
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -460,6 +488,7 @@ def staged_run(out_dir: str | os.PathLike[str], owned: Iterable[str] = (),
     staging.mkdir()
     try:
         yield staging
+        check_interrupt()       # a Ctrl-C that some code swallowed: do not publish
         new = sorted(p.name for p in staging.iterdir())
         old = [n for n in {*new, *owned} if (out / n).exists() or (out / n).is_symlink()]
         old.sort(key=lambda n: (n != last, n))            # withdraw the index first

@@ -796,19 +796,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
-    with interrupt_handlers():
-        return _run_command(args)
+    try:
+        with interrupt_handlers():
+            return _run_command(args)
+    except KeyboardInterrupt as exc:     # delivered late, as the command was ending
+        return _interrupted(exc)
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    from ._safety import interrupt_in
+    from ._safety import check_interrupt, interrupt_in
 
     try:
         out = getattr(args, "out", None)
         if out:
             _check_out_dir(out)      # before any long computation
         try:
-            return int(args.func(args))
+            code = int(args.func(args))
+            check_interrupt()        # a Ctrl-C that some library code swallowed
+            return code
         except KeyboardInterrupt:
             raise
         except Exception as exc:     # Ctrl-C that compiled code wrapped into another error
