@@ -13,7 +13,8 @@
                        [--starts N] [--bootstrap N] [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
-    hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
+    hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--method differential_evolution]
+                        [--seed-samples 200] [--workers 2] [--json]
     hydroqft equivalent {force,position,force-disturbance,position-disturbance}
                         [--method model|experiment] [--samples N] [--out DIR] [--json]
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
@@ -36,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
 import time
@@ -451,18 +453,27 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_worst_case(args: argparse.Namespace) -> int:
-    import time as _time
-
     from .sweep import worst_case
 
-    start = _time.perf_counter()
+    if args.workers < 1:
+        raise HydroqftError(f"--workers {args.workers} must be >= 1")
     wc = worst_case(args.scenario, args.box, args.metric, n_starts=args.starts,
-                    maxiter=args.maxiter, seed=args.seed)
-    payload = {**wc.to_json(), "wall_time_s": _time.perf_counter() - start}
+                    maxiter=args.maxiter, seed=args.seed, method=args.method,
+                    seed_samples=args.seed_samples, generations=args.generations,
+                    workers=args.workers)
+    payload = wc.to_json()
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
     else:
-        print(f"worst {wc.metric} = {wc.value:.6g} after {wc.evaluations} runs at")
+        how = (f"{wc.method.replace('_', ' ')}, {wc.evaluations} runs"
+               + (f", {wc.generations} generations" if wc.generations else "")
+               + f", {wc.starts} starts from the seeding sweep's worst"
+               + (f" of {wc.seed_samples} LHS samples (worst {wc.sweep_worst:.6g})"
+                  if wc.sweep_worst is not None else ""))
+        verdict = "" if wc.passed is None else (
+            ": passes the sweep limits" if wc.passed else
+            f": FAILS the sweep limits ({', '.join(wc.failed)})")
+        print(f"worst {wc.metric} = {wc.value:.6g} ({how}){verdict}; at")
         for k, v in wc.parameters.items():
             print(f"  {k} = {v:.6g}")
         from .params.actuator import field_by_key
@@ -689,9 +700,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--metric", required=True)
     p.add_argument("--box", default="4.2")
-    p.add_argument("--starts", type=int, default=3)
-    p.add_argument("--maxiter", type=int, default=200)
+    p.add_argument("--method", default="differential_evolution",
+                   choices=["differential_evolution", "multistart"],
+                   help="global search (default) or Powell from the sweep's worst samples")
+    p.add_argument("--seed-samples", type=int, default=200,
+                   help="LHS samples of the seeding sweep (default 200; 0: none)")
+    p.add_argument("--starts", type=int, default=3,
+                   help="worst seeding samples that start the search")
+    p.add_argument("--generations", type=int, default=15,
+                   help="differential-evolution generations (default 15)")
+    p.add_argument("--maxiter", type=int, default=200,
+                   help="runs per local search (the polish, or each multistart search)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="local processes (default 2, or 1 on a one-core machine)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_worst_case)
     p = sub.add_parser("qft", help="QFT design files: analyze a given G/F or design them")

@@ -12,7 +12,8 @@ from .main import sweep_main
 from .runner import SweepResult, run_samples, run_sweep, sample_metrics, summarize
 from .samplers import METHODS, sample_box, sweep_box
 from .spec import PassSpec
-from .worst import WorstCase, worst_case
+from .worst import LIMIT_RATIO, SEARCH_METHODS, WorstCase, limit_ratios, worst_case
 
-__all__ = ["METHODS", "PassSpec", "SweepResult", "WorstCase", "run_samples", "run_sweep",
-           "sample_box", "sample_metrics", "summarize", "sweep_box", "sweep_main", "worst_case"]
+__all__ = ["LIMIT_RATIO", "METHODS", "SEARCH_METHODS", "PassSpec", "SweepResult", "WorstCase",
+           "limit_ratios", "run_samples", "run_sweep", "sample_box", "sample_metrics",
+           "summarize", "sweep_box", "sweep_main", "worst_case"]

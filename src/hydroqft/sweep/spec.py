@@ -81,6 +81,67 @@ class PassSpec:
         check("rebounds", self.max_rebounds)
         return out
 
+    def ratios(self, metrics: dict[str, Any]) -> dict[str, float]:
+        """Each applicable check's value over its limit: above 1 fails.
+
+        Parameters
+        ----------
+        metrics : dict
+            One run's metrics (see :meth:`failures`).
+
+        Returns
+        -------
+        dict of str to float
+            By check name (the names of :meth:`failures`): ``value / limit``
+            (``|steady_state_error|`` over its limit in N or m); ``inf`` for a metric
+            the run could not compute (NaN/None) and, for a zero limit, for any value
+            above it (0 otherwise). A check fails when its ratio exceeds 1 (up to
+            rounding at the limit itself).
+        """
+        out: dict[str, float] = {}
+        target = metrics.get("target")
+        scale = abs(target) if isinstance(target, int | float) and target else 1.0
+
+        def ratio(key: str, limit: float | None, transform=lambda v: v) -> None:
+            if limit is None or key not in metrics:
+                return
+            v = metrics[key]
+            if _bad(v):
+                out[key] = math.inf
+                return
+            v = float(transform(v))
+            if limit > 0:
+                out[key] = v / limit
+            else:
+                out[key] = 0.0 if v <= limit else math.inf
+
+        ratio("settling_time", self.settling_time)
+        ratio("overshoot_percent", self.overshoot_percent)
+        if self.steady_state_error_fraction is not None:
+            ratio("steady_state_error", self.steady_state_error_fraction * scale, abs)
+        if self.envelope_tolerance_fraction is not None:
+            tol = self.envelope_tolerance_fraction * scale
+            ratio("envelope_above", tol)
+            ratio("envelope_below", tol)
+        ratio("rebounds", self.max_rebounds)
+        return out
+
+    def limit_ratio(self, metrics: dict[str, Any]) -> float:
+        """The largest of :meth:`ratios`: how close one run comes to failing.
+
+        Parameters
+        ----------
+        metrics : dict
+            One run's metrics (see :meth:`failures`).
+
+        Returns
+        -------
+        float
+            ``max(ratios(metrics).values())`` (0 when no check applies); the run
+            passes when it is at most 1 (``inf``: a metric not computed).
+        """
+        return max(self.ratios(metrics).values(), default=0.0)
+
     def passes(self, metrics: dict[str, Any]) -> bool:
         """Whether one run's metrics meet every applicable limit.
 

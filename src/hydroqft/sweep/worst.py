@@ -1,26 +1,61 @@
 """Worst-case search: maximize a metric over a parameter box.
 
 The search works in the normalized box ``[0, 1]^d`` (each axis scaled to its
-range, points clipped to it) with bounded Powell from several starts: the
-sweep's worst samples by the metric when a sweep table is given, else a Latin
-hypercube.  Every evaluation is remembered; the best one found is returned.
+range, points clipped to it).  It is seeded with a sweep: a sweep table given as
+``start``, or ``seed_samples`` Latin-hypercube samples run here.  The seeding
+samples count as evaluated points, so **the worst case returned is never better
+than the worst seeding sample** (by construction: the search only replaces it by
+a larger value).
+
+Methods (:data:`SEARCH_METHODS`):
+
+``differential_evolution`` (default)
+    scipy's differential evolution, fixed seed, ``updating="deferred"`` (the same
+    result whatever the number of workers), its first population the ``n_starts``
+    worst seeding samples plus Latin-hypercube points, then a bounded Powell polish
+    of the best point found.  A global method: the rig's metrics are not smooth in
+    the parameters (dead-band, friction, saturation, the 2 % band's jumps), so a
+    local search from a few starts stalls on the first plateau it finds.
+``multistart``
+    bounded Powell from each of the ``n_starts`` worst seeding samples (or
+    Latin-hypercube points without a seeding sweep).
+
+A metric that a run cannot compute (NaN, e.g. a response that never settles) and
+a run that fails count as the worst value, ``inf``, as in
+:func:`~hydroqft.sweep.runner.summarize`.  The pseudo-metric :data:`LIMIT_RATIO`
+is :meth:`PassSpec.limit_ratio <hydroqft.sweep.spec.PassSpec.limit_ratio>`: the
+largest ratio of a checked metric to its limit (above 1: the run fails).
+Simulations of a generation run in ``workers`` local processes.
 """
 
 from __future__ import annotations
 
+import contextlib
+import inspect
 import math
-from collections.abc import Callable
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from .._safety import interrupt_in
 from ..errors import HydroqftError
 from ..params.uncertainty import UncertaintyBox
 from .samplers import BoxLike, sweep_box
+from .spec import PassSpec
 
-__all__ = ["WorstCase", "worst_case"]
+__all__ = ["LIMIT_RATIO", "SEARCH_METHODS", "WorstCase", "limit_ratios", "worst_case"]
+
+#: search methods of :func:`worst_case`
+SEARCH_METHODS = ("differential_evolution", "multistart")
+#: pseudo-metric: the largest ratio of a checked metric to its pass/fail limit
+LIMIT_RATIO = "limit_ratio"
 
 
 @dataclass(frozen=True)
@@ -34,11 +69,32 @@ class WorstCase:
     metric : str
         The maximized metric.
     value : float
-        Its largest value found, in the metric's unit (e.g. s for ``settling_time``).
+        Its largest value found, in the metric's unit (e.g. s for ``settling_time``;
+        ``inf``: a run that never settled or failed).
     evaluations : int
-        Number of objective evaluations.
+        Simulations (objective evaluations) run, the seeding samples run here included.
     scenario : str
         Name of the scenario.
+    method : str
+        One of :data:`SEARCH_METHODS`.
+    starts : int
+        Seeding samples that started the search (first population members or local
+        searches).
+    seed_samples : int
+        Samples of the seeding sweep (given table or run here).
+    sweep_worst : float or None
+        The largest metric among the seeding samples (``None``: no seeding sweep);
+        ``value >= sweep_worst`` always.
+    generations : int
+        Differential-evolution generations run (0 for ``multistart``).
+    found_by : str
+        ``"search"`` or ``"sweep sample N"`` (no point beat the seeding sweep's worst).
+    passed : bool or None
+        The worst point passes the pass/fail limits (``None`` for a custom objective).
+    failed : tuple of str
+        The checks it fails.
+    wall_time_s : float, s
+        Wall time of the search.
     """
 
     parameters: dict[str, float]
@@ -46,6 +102,15 @@ class WorstCase:
     value: float
     evaluations: int
     scenario: str = ""
+    method: str = ""
+    starts: int = 0
+    seed_samples: int = 0
+    sweep_worst: float | None = None
+    generations: int = 0
+    found_by: str = "search"
+    passed: bool | None = None
+    failed: tuple[str, ...] = ()
+    wall_time_s: float = 0.0
 
     def as_overrides(self) -> dict[str, float]:
         """The worst parameters as scenario overrides.
@@ -63,32 +128,148 @@ class WorstCase:
         Returns
         -------
         dict
-            ``{scenario, metric, value, parameters (SI), evaluations}``; a NaN
-            ``value`` becomes ``None``.
+            ``{scenario, metric, value, parameters (SI), evaluations, method, starts,
+            seed_samples, sweep_worst, generations, found_by, passed, failed,
+            wall_time_s (s)}``; a NaN or infinite ``value`` becomes ``None``.
         """
-        return {"scenario": self.scenario, "metric": self.metric,
-                "value": None if math.isnan(self.value) else self.value,
-                "parameters": self.as_overrides(), "evaluations": self.evaluations}
+        def num(v: float | None) -> float | None:
+            return None if v is None or not math.isfinite(v) else float(v)
+
+        return {"scenario": self.scenario, "metric": self.metric, "value": num(self.value),
+                "parameters": self.as_overrides(), "evaluations": self.evaluations,
+                "method": self.method, "starts": self.starts,
+                "seed_samples": self.seed_samples, "sweep_worst": num(self.sweep_worst),
+                "generations": self.generations, "found_by": self.found_by,
+                "passed": self.passed, "failed": list(self.failed),
+                "wall_time_s": self.wall_time_s}
 
 
-def _metric_objective(scenario: Any, metric: str) -> Callable[[dict[str, float]], float]:
-    from .runner import flatten_metrics, resolve_scenario, sample_metrics
+def limit_ratios(table: pd.DataFrame, spec: PassSpec | None = None) -> np.ndarray:
+    """:data:`LIMIT_RATIO` of every row of a sweep table.
 
-    scenario = resolve_scenario(scenario)
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table (:meth:`SweepResult.to_pandas <hydroqft.sweep.SweepResult.to_pandas>`).
+    spec : PassSpec, optional
+        The limits (default :class:`PassSpec()`).
 
-    def objective(values: dict[str, float]) -> float:
-        m = flatten_metrics(sample_metrics(scenario, values))
-        if metric not in m:
-            raise HydroqftError(f"scenario {scenario.name!r} has no metric {metric!r}; it has "
-                                f"{', '.join(sorted(m))}")
-        return m[metric]
+    Returns
+    -------
+    numpy.ndarray
+        One ratio per row; ``inf`` for a row whose simulation raised.
+    """
+    spec = spec or PassSpec()
+    fixed = {"sample", "passed", "failed", "error"}
+    cols = [c for c in table.columns if c not in fixed]
+    out = []
+    for rec in table[cols].to_dict("records"):
+        out.append(spec.limit_ratio(rec))
+    ratios = np.asarray(out, dtype=float)
+    if "error" in table.columns:
+        ratios[(table["error"].astype(str) != "").to_numpy()] = math.inf
+    return ratios
 
-    return objective
+
+# --------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class _Job:
+    scenario: Any
+    metric: str
+    spec: PassSpec
+    names: tuple[str, ...]
+
+
+def _value(job: _Job, values: Mapping[str, float]) -> float:
+    """The metric of one simulation; ``inf`` for NaN or a failed run."""
+    from .runner import flatten_metrics, sample_metrics
+
+    try:
+        m = sample_metrics(job.scenario, values)
+    except Exception as exc:       # a run that cannot be simulated is a failure: the worst
+        interrupt = interrupt_in(exc)
+        if interrupt is not None:
+            raise interrupt from None
+        return math.inf
+    v = job.spec.limit_ratio(m) if job.metric == LIMIT_RATIO else \
+        flatten_metrics(m).get(job.metric, math.nan)
+    return math.inf if math.isnan(v) else float(v)
+
+
+_WORKER_JOB: _Job | None = None
+
+
+def _init_worker(job: _Job, parent_pid: int) -> None:
+    global _WORKER_JOB
+    import signal
+
+    from .._safety import die_with_parent
+
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _WORKER_JOB = job
+
+
+def _worker_values(rows: list[dict[str, float]]) -> list[float]:
+    assert _WORKER_JOB is not None
+    return [_value(_WORKER_JOB, r) for r in rows]
+
+
+class _Evaluator:
+    """Evaluates points (SI mappings) one by one or in batches (a process pool)."""
+
+    def __init__(self, one: Callable[[dict[str, float]], float], job: _Job | None,
+                 workers: int) -> None:
+        self.one, self.job, self.workers = one, job, workers
+        self.pool: Any = None
+
+    def __enter__(self) -> _Evaluator:
+        if self.job is not None and self.workers > 1:
+            import multiprocessing
+
+            method = "fork" if sys.platform == "linux" and threading.active_count() == 1 \
+                else "spawn"
+            self.pool = multiprocessing.get_context(method).Pool(
+                self.workers, initializer=_init_worker, initargs=(self.job, os.getpid()))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+
+    def batch(self, rows: list[dict[str, float]]) -> list[float]:
+        if self.pool is None or len(rows) < 2:
+            return [self.one(r) for r in rows]
+        k = self.workers
+        parts = [rows[i::k] for i in range(k)]
+        done = self.pool.map(_worker_values, parts)
+        out = [0.0] * len(rows)
+        for i, vals in enumerate(done):
+            out[i::k] = vals
+        return out
+
+
+def _de_rng_kwargs(seed: int | None) -> dict[str, Any]:
+    from scipy.optimize import differential_evolution
+
+    if "rng" in inspect.signature(differential_evolution).parameters:
+        return {"rng": np.random.default_rng(seed)}
+    return {"seed": seed}       # scipy < 1.15
+
+
+def _positive_int(what: str, v: Any, zero: bool = False) -> None:
+    if isinstance(v, bool) or not isinstance(v, int) or v < (0 if zero else 1):
+        raise HydroqftError(f"worst_case: {what} must be a "
+                            f"{'non-negative' if zero else 'positive'} integer, got {v!r}")
 
 
 def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
-               start: pd.DataFrame | None = None, n_starts: int = 3, maxiter: int = 200,
-               seed: int | None = 0,
+               start: pd.DataFrame | None = None, seed_samples: int = 0,
+               method: str = "differential_evolution", n_starts: int = 3,
+               maxiter: int = 200, generations: int = 15, population: int | None = None,
+               seed: int | None = 0, workers: int = 1, spec: PassSpec | None = None,
                objective: Callable[[dict[str, float]], float] | None = None) -> WorstCase:
     """Largest value of ``metric`` over ``box`` for the scenario's first run.
 
@@ -99,76 +280,194 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
     box : dict symbol -> (low, high), UncertaintyBox or box name
         Search region (SI).
     metric : str
-        Metric to maximize (a column of the sweep table).
+        Metric to maximize (a column of the sweep table) or :data:`LIMIT_RATIO`.
     start : DataFrame, optional
-        A sweep table: the ``n_starts`` samples with the largest metric start the search.
+        A sweep table of the same scenario and box: its rows are the seeding samples.
+    seed_samples : int
+        Without ``start``: Latin-hypercube samples (seed ``seed``) run first as the
+        seeding sweep (0: none).
+    method : str
+        One of :data:`SEARCH_METHODS` (see the module docstring).
     n_starts : int
-        Number of local searches.
+        Worst seeding samples that start the search (population members or local
+        searches).
     maxiter : int
-        Objective evaluations allowed per local search.
+        Objective evaluations allowed per local search (the polish after
+        differential evolution, or each multistart search).
+    generations : int
+        Most differential-evolution generations.
+    population : int, optional
+        Differential-evolution population (default ``max(10, 2 d)`` for ``d``
+        parameters; at least 5).
     seed : int or None
-        Seed of the Latin-hypercube starts (used without ``start``).
+        Seed of the Latin-hypercube points and of differential evolution.
+    workers : int
+        Local processes that simulate a seeding sweep and each generation (1: in
+        process; a custom ``objective`` always runs in process).
+    spec : PassSpec, optional
+        Pass/fail limits of :data:`LIMIT_RATIO` and of the verdict at the worst point
+        (default :class:`PassSpec()`).
     objective : callable, optional
         ``f(values: dict) -> float`` to maximize instead of simulating (for tests or
-        custom metrics).  NaN values are ignored (treated as -inf).
+        custom metrics); NaN counts as ``inf``.
 
     Returns
     -------
     WorstCase
-        The best (largest-metric) parameter set found.
+        The largest-metric parameter set found, never better than the worst seeding
+        sample, with the method, evaluations and starts.
 
     Raises
     ------
     HydroqftError
-        When the metric is unknown or undefined at every point tried.
+        An unknown method or metric, a bad count, or a start table without the
+        parameters or the metric.
     """
-    from scipy.optimize import minimize
+    from scipy.optimize import differential_evolution, minimize
 
+    t0 = time.perf_counter()
     b = sweep_box(box, check_parameters=objective is None)
     names = b.symbols
-    for what, v in (("n_starts", n_starts), ("maxiter", maxiter)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise HydroqftError(f"worst_case: {what} must be a positive integer, got {v!r}")
+    d = len(names)
+    for what, v in (("n_starts", n_starts), ("maxiter", maxiter),
+                    ("generations", generations), ("workers", workers)):
+        _positive_int(what, v)
+    _positive_int("seed_samples", seed_samples, zero=True)
+    if population is not None:
+        _positive_int("population", population)
+    if method not in SEARCH_METHODS:
+        raise HydroqftError(f"worst_case: unknown method {method!r}; use one of "
+                            f"{', '.join(SEARCH_METHODS)}")
+    spec = spec or PassSpec()
+    job = None
     if objective is None:
-        objective = _metric_objective(scenario, metric)
-        name = getattr(scenario, "name", str(scenario))
+        from .runner import check_metric, resolve_scenario, sample_metrics
+
+        sc = resolve_scenario(scenario)
+        name = sc.name
+        nominal = {k: float(iv.nominal) for k, iv in b.items()}
+        if metric == LIMIT_RATIO:
+            sample_metrics(sc, nominal)       # compiles the simulator before any fork
+        else:
+            check_metric(sc, metric, nominal)
+        job = _Job(sc, metric, spec, names)
+
+        def one(values: dict[str, float]) -> float:
+            return _value(job, values)
     else:
         name = getattr(scenario, "name", "" if scenario is None else str(scenario))
 
-    # starting points in the unit cube
-    if start is not None and len(start):
-        missing = [c for c in (*names, metric) if c not in start.columns]
-        if missing:
-            raise HydroqftError(f"worst_case: start table lacks {', '.join(missing)}")
-        top = start.assign(_rank=start[metric].fillna(-math.inf)) \
-            .sort_values(["_rank", "sample"] if "sample" in start else ["_rank"],
-                         ascending=[False, True] if "sample" in start else [False])
-        starts = b.unscale(top[list(names)].to_numpy(dtype=float)[:n_starts])
-    else:
-        starts = UncertaintyBox.unit(names).lhs(n_starts, seed).values
-    starts = np.clip(starts, 0.0, 1.0)
+        def one(values: dict[str, float]) -> float:
+            v = float(objective(values))
+            return math.inf if math.isnan(v) else v
 
-    best: dict[str, Any] = {"value": -math.inf, "z": None}
+    def si(z: np.ndarray) -> dict[str, float]:
+        x = b.scale(np.clip(np.asarray(z, dtype=float), 0.0, 1.0))
+        return {n: float(v) for n, v in zip(names, x, strict=True)}
+
+    best: dict[str, Any] = {"value": -math.inf, "x": None, "by": "search"}
     count = [0]
 
-    def f(z: np.ndarray) -> float:
-        z = np.clip(z, 0.0, 1.0)
-        x = b.scale(z)
-        value = float(objective(dict(zip(names, (float(v) for v in x), strict=True))))
-        count[0] += 1
-        if math.isnan(value):
-            value = -math.inf
+    def record(x: dict[str, float], value: float, by: str = "search") -> float:
         if value > best["value"]:
-            best.update(value=value, z=z.copy())
-        return -value if math.isfinite(value) else 1e300
+            best.update(value=value, x=dict(x), by=by)
+        return -value if math.isfinite(value) else -1e300
 
-    for z0 in starts:
-        f(z0)
-        minimize(f, z0, method="Powell", bounds=[(0.0, 1.0)] * len(names),
-                 options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
-    if best["z"] is None:
-        raise HydroqftError(f"worst_case: metric {metric!r} was undefined at every point tried")
-    x = b.scale(best["z"])
-    return WorstCase({n: float(v) for n, v in zip(names, x, strict=True)}, metric,
-                     float(best["value"]), count[0], name)
+    with _Evaluator(one, job, workers) as ev:
+        # ---------------------------------------------------- the seeding sweep
+        seed_z = np.empty((0, d))
+        seed_v = np.empty(0)
+        if start is not None and len(start):
+            if metric == LIMIT_RATIO and metric not in start.columns:
+                start = start.assign(**{LIMIT_RATIO: limit_ratios(start, spec)})
+            missing = [c for c in (*names, metric) if c not in start.columns]
+            if missing:
+                raise HydroqftError(f"worst_case: start table lacks {', '.join(missing)}")
+            seed_x = start[list(names)].to_numpy(dtype=float)
+            seed_v = start[metric].to_numpy(dtype=float).copy()
+            if "error" in start.columns:
+                seed_v[(start["error"].astype(str) != "").to_numpy()] = math.inf
+            seed_v[np.isnan(seed_v)] = math.inf
+            labels = (start["sample"].to_numpy() if "sample" in start.columns
+                      else np.arange(len(start)))
+            for x, v, lab in zip(seed_x, seed_v, labels, strict=True):
+                record(dict(zip(names, (float(c) for c in x), strict=True)), float(v),
+                       f"sweep sample {int(lab)}")
+            seed_z = np.clip(b.unscale(seed_x), 0.0, 1.0)
+        elif seed_samples:
+            seed_z = UncertaintyBox.unit(names).lhs(seed_samples, seed).values
+            rows = [si(z) for z in seed_z]
+            seed_v = np.asarray(ev.batch(rows), dtype=float)
+            count[0] += len(rows)
+            for i, (x, v) in enumerate(zip(rows, seed_v, strict=True)):
+                record(x, float(v), f"sweep sample {i}")
+        n_seed = len(seed_v)
+        sweep_worst = float(np.max(seed_v)) if n_seed else None
+        order = np.argsort(-seed_v, kind="stable")[:n_starts]
+        starts = seed_z[order]
 
+        def f(z: np.ndarray) -> float:
+            x = si(z)
+            count[0] += 1
+            return record(x, one(x))
+
+        def mapper(_func: Any, zs: Any) -> list[float]:
+            zs = [np.asarray(z, dtype=float) for z in zs]
+            rows = [si(z) for z in zs]
+            vals = ev.batch(rows)
+            count[0] += len(rows)
+            return [record(x, v) for x, v in zip(rows, vals, strict=True)]
+
+        gens = 0
+        if method == "differential_evolution":
+            pop = max(5, population or max(10, 2 * d))
+            fill = pop - min(len(starts), pop)
+            init = np.vstack([starts[:pop], UncertaintyBox.unit(names).lhs(
+                fill, None if seed is None else seed + 1).values if fill else np.empty((0, d))])
+            with _warnings_off():
+                res = differential_evolution(
+                    f, [(0.0, 1.0)] * d, init=init, maxiter=generations, polish=False, tol=0.0,
+                    updating="deferred", workers=mapper, **_de_rng_kwargs(seed))
+            gens = int(res.nit)
+            if best["x"] is not None:
+                z0 = np.clip(b.unscale(np.array([best["x"][n] for n in names])), 0.0, 1.0)
+                minimize(f, z0, method="Powell", bounds=[(0.0, 1.0)] * d,
+                         options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
+            n_used = min(len(starts), pop)
+        else:
+            if not len(starts):
+                starts = UncertaintyBox.unit(names).lhs(n_starts, seed).values
+                for z0 in starts:
+                    f(z0)
+            for z0 in starts:
+                minimize(f, z0, method="Powell", bounds=[(0.0, 1.0)] * d,
+                         options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
+            n_used = len(starts)
+    if best["x"] is None:
+        raise HydroqftError(f"worst_case: no point evaluated for metric {metric!r}")
+    passed, failed = None, ()
+    if job is not None:
+        from .runner import sample_metrics
+
+        try:
+            fails = spec.failures(sample_metrics(job.scenario, best["x"]))
+        except Exception as exc:
+            interrupt = interrupt_in(exc)
+            if interrupt is not None:
+                raise interrupt from None
+            fails = ["error"]
+        passed, failed = not fails, tuple(fails)
+    return WorstCase(dict(best["x"]), metric, float(best["value"]), count[0], name,
+                     method=method, starts=int(n_used), seed_samples=int(n_seed),
+                     sweep_worst=sweep_worst, generations=gens, found_by=best["by"],
+                     passed=passed, failed=failed, wall_time_s=time.perf_counter() - t0)
+
+
+@contextlib.contextmanager
+def _warnings_off() -> Any:
+    """Silence scipy's notes that ``workers`` and ``updating`` interact (by design)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        yield
