@@ -1,0 +1,684 @@
+"""A QFT design loop closed through the nonlinear virtual rig.
+
+:func:`design_on_rig` repeats, at most ``rounds`` times:
+
+1. the LTI design (:func:`hydroqft.qft.design.design`) over the current family;
+2. a rig sweep of the designed ``G``/``F``: the scenario's first run at ``samples``
+   Latin-hypercube points of the box, judged by the sweep's pass/fail limits
+   (:class:`~hydroqft.sweep.PassSpec`), then a global worst-case search of
+   :data:`~hydroqft.sweep.LIMIT_RATIO` seeded with the sweep
+   (:func:`~hydroqft.sweep.worst_case`, differential evolution);
+3. when some sample or the worst case fails: at the failing conditions and the
+   near-failing ones (limit ratio at least ``near``), the worst first, the closed-loop
+   run with the *current* controller is recorded (valve voltage, measured force or
+   position) and Golubev's method fits the thesis's form ``a1/((s+a2)(s+a3))`` to it:
+   the experimental route (:mod:`hydroqft.ident.experiment`) at those parameter
+   points. The fitted plants join the family (:func:`~hydroqft.qft.design.with_family`,
+   same nominal, specs and structures) and the loop goes back to 1.
+
+It stops when the rig passes (every sample and the worst case) or after ``rounds``
+designs. The result keeps every round; when no round passes it says so, with the
+conditions that still fail and the trade-off measured between pass rate and mean
+settling time over the designs tried.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from hydroqft.lti.transfer import TransferFunction
+    from hydroqft.qft.design import Design, DesignResult
+    from hydroqft.sweep import PassSpec, WorstCase
+
+__all__ = ["RigCondition", "RigDesignResult", "RigRound", "design_on_rig", "identify_plants",
+           "with_controllers"]
+
+#: measured output of the loop of each control mode (what the rig's sensor gives)
+MEASURED = {"force": "f_meas", "position": "x_meas"}
+#: record length fitted by Golubev's method, s (the transient; as the experimental route)
+FIT_WINDOW = 1.5
+#: lowest fit accepted for an identified plant, %
+MIN_FIT_PERCENT = 50.0
+
+
+@dataclass(frozen=True)
+class RigCondition:
+    """A parameter point where the rig fails or nearly fails.
+
+    Parameters
+    ----------
+    parameters : dict of str to float
+        ``{symbol: SI value}``.
+    limit_ratio : float
+        Largest ratio of a checked metric to its limit (above 1: fails; ``inf``: a run
+        that never settled or failed).
+    failed : tuple of str
+        The checks it fails.
+    source : str
+        ``"sweep sample N"`` or ``"worst case"``.
+    """
+
+    parameters: dict[str, float]
+    limit_ratio: float
+    failed: tuple[str, ...]
+    source: str
+
+    def to_json(self) -> dict[str, Any]:
+        """The condition as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{parameters (SI), limit_ratio, failed, source}`` (``inf`` as ``None``).
+        """
+        r = self.limit_ratio
+        return {"parameters": dict(self.parameters),
+                "limit_ratio": r if math.isfinite(r) else None,
+                "failed": list(self.failed), "source": self.source}
+
+
+@dataclass(frozen=True, eq=False)
+class RigRound:
+    """One design of :func:`design_on_rig` and what the rig made of it.
+
+    Parameters
+    ----------
+    round : int
+        Round number, 1 first.
+    family_size : int
+        Plants of the family designed over (disturbance pairing not counted).
+    lti_ok : bool
+        The LTI design verifies over its family (every spec, every loop stable).
+    controller, prefilter : TransferFunction
+        The designed ``G`` and ``F`` (``F`` is ``None`` without a tracking spec).
+    samples : int
+        Rig sweep samples.
+    pass_rate : float
+        Fraction of the sweep samples that pass (0 to 1).
+    worst_settling_time : float or None, s
+        Largest 2 % settling time over the sweep (``inf``: one never settled).
+    worst_overshoot_percent : float or None, %
+        Largest overshoot over the sweep.
+    mean_settling_time : float or None, s
+        Mean 2 % settling time over the samples that settled.
+    peak_control_voltage : float or None, V
+        Largest ``|u|`` over the sweep.
+    worst_case : WorstCase
+        The global worst case of the limit ratio, seeded with the sweep.
+    failing : tuple of RigCondition
+        The failing conditions (sweep samples and the worst case), worst first.
+    failed_checks : dict of str to int
+        Sweep samples failing each check.
+    identified : int
+        Plants identified at this round's failing and near-failing conditions and
+        added to the next round's family.
+    skipped : tuple of str
+        Conditions whose record could not be fitted, with the reason.
+    seconds : float, s
+        Wall time of the round (design, sweep, worst case, identification).
+    """
+
+    round: int
+    family_size: int
+    lti_ok: bool
+    controller: TransferFunction
+    prefilter: TransferFunction | None
+    samples: int
+    pass_rate: float
+    worst_settling_time: float | None
+    worst_overshoot_percent: float | None
+    mean_settling_time: float | None
+    peak_control_voltage: float | None
+    worst_case: WorstCase
+    failing: tuple[RigCondition, ...]
+    failed_checks: dict[str, int]
+    identified: int = 0
+    skipped: tuple[str, ...] = ()
+    seconds: float = 0.0
+    design: DesignResult | None = field(default=None, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        """Every sweep sample and the worst case pass."""
+        return self.pass_rate == 1.0 and bool(self.worst_case.passed)
+
+    def to_json(self) -> dict[str, Any]:
+        """The round as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            The fields (controller and prefilter as ``{"normalized", "num", "den"}``,
+            times in s, overshoot in %, |u| in V), ``passed``, the worst case as
+            :meth:`WorstCase.to_json <hydroqft.sweep.WorstCase.to_json>` and the
+            failing conditions as :meth:`RigCondition.to_json`.
+        """
+        from hydroqft._io import json_ready
+
+        return json_ready({
+            "round": self.round, "family_size": self.family_size, "lti_ok": self.lti_ok,
+            "controller": _tf_json(self.controller), "prefilter": _tf_json(self.prefilter),
+            "samples": self.samples, "pass_rate": self.pass_rate, "passed": self.passed,
+            "worst_settling_time": self.worst_settling_time,
+            "worst_overshoot_percent": self.worst_overshoot_percent,
+            "mean_settling_time": self.mean_settling_time,
+            "peak_control_voltage": self.peak_control_voltage,
+            "worst_case": self.worst_case.to_json(),
+            "failing": [c.to_json() for c in self.failing],
+            "failed_checks": dict(self.failed_checks), "identified": self.identified,
+            "skipped": list(self.skipped), "seconds": self.seconds})
+
+
+def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
+    if tf is None:
+        return None
+    return {"normalized": str(tf.to_normalized()),
+            "num": [float(c) for c in tf.num_coeffs], "den": [float(c) for c in tf.den_coeffs]}
+
+
+@dataclass(frozen=True, eq=False)
+class RigDesignResult:
+    """What :func:`design_on_rig` did: every round and the design it keeps.
+
+    Parameters
+    ----------
+    scenario : str
+        The rig scenario.
+    box : str
+        The uncertainty box (name or path, or ``"custom"``).
+    rounds : tuple of RigRound
+        Every round, in order.
+    chosen : int
+        Index into ``rounds`` of the kept design: the first that passes the rig, else
+        the best (highest pass rate, then lowest worst-case limit ratio, then lowest
+        mean settling time).
+    limits : dict
+        The pass/fail limits (:class:`~hydroqft.sweep.PassSpec` fields: s, %, fractions).
+    seed : int
+        Seed of the sweeps, of the worst-case search and of the LTI designs' base.
+    message : str
+        One paragraph in words: passed in round k, or why no controller of the
+        structure passed, with the failing conditions and the trade-off measured.
+    """
+
+    scenario: str
+    box: str
+    rounds: tuple[RigRound, ...]
+    chosen: int
+    limits: dict[str, Any]
+    seed: int
+    message: str
+
+    @property
+    def passed(self) -> bool:
+        """The kept design passes the rig (every sample and the worst case)."""
+        return self.rounds[self.chosen].passed
+
+    @property
+    def design(self) -> DesignResult:
+        """The LTI design result of the kept round."""
+        d = self.rounds[self.chosen].design
+        assert d is not None
+        return d
+
+    @property
+    def controller(self) -> TransferFunction:
+        """The kept controller ``G``."""
+        return self.rounds[self.chosen].controller
+
+    @property
+    def prefilter(self) -> TransferFunction | None:
+        """The kept prefilter ``F``."""
+        return self.rounds[self.chosen].prefilter
+
+    def summary(self) -> str:
+        """The result in one paragraph (:attr:`message`).
+
+        Returns
+        -------
+        str
+        """
+        return self.message
+
+    def tradeoff(self) -> list[dict[str, Any]]:
+        """Pass rate against mean settling time for every design tried.
+
+        Returns
+        -------
+        list of dict
+            One ``{round, pass_rate, mean_settling_time (s), worst_overshoot_percent
+            (%), worst_case_limit_ratio}`` per round.
+        """
+        return [{"round": r.round, "pass_rate": r.pass_rate,
+                 "mean_settling_time": r.mean_settling_time,
+                 "worst_overshoot_percent": r.worst_overshoot_percent,
+                 "worst_case_limit_ratio": r.worst_case.value} for r in self.rounds]
+
+    def to_json(self) -> dict[str, Any]:
+        """The result as JSON-ready data (``hydroqft qft design --rig ... --json``).
+
+        Returns
+        -------
+        dict
+            ``{scenario, box, passed, chosen_round, message, limits, seed, controller,
+            prefilter, rounds: [RigRound.to_json()], tradeoff}``.
+        """
+        from hydroqft._io import json_ready
+
+        return json_ready({
+            "scenario": self.scenario, "box": self.box, "passed": self.passed,
+            "chosen_round": self.rounds[self.chosen].round, "message": self.message,
+            "limits": dict(self.limits), "seed": self.seed,
+            "controller": _tf_json(self.controller), "prefilter": _tf_json(self.prefilter),
+            "rounds": [r.to_json() for r in self.rounds], "tradeoff": self.tradeoff()})
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per round.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``round``, ``family_size``, ``lti_ok``, ``pass_rate``, ``passed``,
+            ``worst_settling_time`` (s), ``worst_overshoot_percent`` (%),
+            ``mean_settling_time`` (s), ``peak_control_voltage`` (V),
+            ``worst_case_limit_ratio``, ``worst_case_passed``, ``failing`` (count),
+            ``identified``, ``controller``, ``prefilter`` (normalized forms),
+            ``seconds`` (s).
+        """
+        import pandas as pd
+
+        rows = [{"round": r.round, "family_size": r.family_size, "lti_ok": r.lti_ok,
+                 "pass_rate": r.pass_rate, "passed": r.passed,
+                 "worst_settling_time": r.worst_settling_time,
+                 "worst_overshoot_percent": r.worst_overshoot_percent,
+                 "mean_settling_time": r.mean_settling_time,
+                 "peak_control_voltage": r.peak_control_voltage,
+                 "worst_case_limit_ratio": r.worst_case.value,
+                 "worst_case_passed": r.worst_case.passed, "failing": len(r.failing),
+                 "identified": r.identified,
+                 "controller": str(r.controller.to_normalized()),
+                 "prefilter": None if r.prefilter is None else str(r.prefilter.to_normalized()),
+                 "seconds": r.seconds} for r in self.rounds]
+        return pd.DataFrame(rows)
+
+    def plot(self, ax: Any = None) -> Figure:
+        """The trade-off: pass rate against mean settling time, one point per round,
+        via :func:`hydroqft.plotting.rig_design.plot_rig_rounds`.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from hydroqft.plotting.rig_design import plot_rig_rounds
+
+        df = self.to_pandas()
+        return plot_rig_rounds(df["round"].to_numpy(), df["pass_rate"].to_numpy(float),
+                               df["mean_settling_time"].to_numpy(float),
+                               df["passed"].to_numpy(bool), chosen=self.chosen,
+                               title=f"{self.scenario} over {self.box}: design rounds", ax=ax)
+
+
+# ------------------------------------------------------------------ the rig side
+def _mode(scenario: Any) -> str:
+    control = scenario.runs[0][1].control
+    if control not in MEASURED:
+        raise HydroqftError(f"scenario {scenario.name!r} runs {control!r} control; the rig "
+                            "design loop needs a force or position scenario")
+    return control
+
+
+def with_controllers(scenario: Any, G: TransferFunction,
+                     F: TransferFunction | None) -> Any:
+    """The scenario with ``G``/``F`` in place of the controller of its control mode.
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        A force or position scenario.
+    G : TransferFunction
+        Controller (V/N for force, V/m for position).
+    F : TransferFunction or None
+        Prefilter (unit DC gain; ``None``: none).
+
+    Returns
+    -------
+    Scenario
+        Every run with the mode's controller and prefilter replaced.
+    """
+    from hydroqft.sweep.runner import resolve_scenario
+
+    sc = resolve_scenario(scenario)
+    mode = _mode(sc)
+    runs = []
+    for label, setup in sc.runs:
+        c = dataclasses.replace(setup.controllers, **{mode: G, f"{mode}_prefilter": F})
+        runs.append((label, dataclasses.replace(setup, controllers=c)))
+    return dataclasses.replace(sc, runs=tuple(runs))
+
+
+def _record(scenario: Any, values: Mapping[str, float]) -> Any:
+    """The simulation of the scenario's first run at ``values`` (as a sweep sample)."""
+    from hydroqft.sim.closed_loop import simulate
+    from hydroqft.sim.profiles import Profile
+    from hydroqft.sweep.samplers import SUPPLY_DROP
+
+    _, setup = scenario.runs[0]
+    values = {k: float(v) for k, v in values.items()}
+    drop = values.pop(SUPPLY_DROP, None)
+    params = setup.params.with_overrides(**values)
+    setup = dataclasses.replace(setup, params=params)
+    if drop is not None:
+        p0 = params.supply_pressure
+        setup = dataclasses.replace(setup, supply="profile", supply_profile=Profile(
+            [0.0, setup.duration], [p0, p0 * (1 - drop)]))
+    return simulate(setup)
+
+
+def identify_plants(scenario: Any, conditions: list[Mapping[str, float]], *,
+                    fit_window: float = FIT_WINDOW,
+                    min_fit_percent: float = MIN_FIT_PERCENT) -> tuple[Any, tuple[str, ...]]:
+    """Equivalent plants of the rig at parameter points, from closed-loop runs.
+
+    At each condition the scenario's first run (with the scenario's controllers) is
+    simulated; Golubev's method fits ``a1/((s+a2)(s+a3))`` from the valve voltage
+    ``u`` to the measured output (``f_meas`` in N or ``x_meas`` in m, less its
+    initial value) over the first ``fit_window`` seconds.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A force or position scenario with the controllers of the closed loop.
+    conditions : list of mapping of str to float
+        Parameter points ``{symbol: SI value}``.
+    fit_window : float, s
+        Record length fitted.
+    min_fit_percent : float, %
+        Fits below this are skipped.
+
+    Returns
+    -------
+    family : FamilyResult or None
+        The fitted plants (kind ``"force-experiment"`` or ``"position-experiment"``,
+        N/V or m/V), their conditions; ``None`` when none could be fitted.
+    skipped : tuple of str
+        Per skipped condition, why.
+    """
+    from hydroqft.ident.equivalent import FamilyResult
+    from hydroqft.ident.golubev import GolubevEstimator
+    from hydroqft.sweep.runner import resolve_scenario
+
+    sc = resolve_scenario(scenario)
+    mode = _mode(sc)
+    est = GolubevEstimator(0, 2, form="alpha")
+    alphas, fits, conds, skipped = [], [], [], []
+    for k, cond in enumerate(conditions):
+        res = _record(sc, cond)
+        keep = res.t <= fit_window + 1e-9
+        y = np.asarray(res[MEASURED[mode]], dtype=float)
+        try:
+            est.fit(res.t[keep], np.asarray(res["u"])[keep], (y - y[0])[keep])
+        except HydroqftError as exc:
+            skipped.append(f"condition {k + 1}: {exc}")
+            continue
+        a = np.asarray(est.alphas_, dtype=float)
+        fp = float(est.fit_percent_)
+        if not (np.all(np.isfinite(a)) and a[0] > 0 and a[2] > 0):
+            skipped.append(f"condition {k + 1}: fit not of the form (alphas {a.tolist()})")
+            continue
+        if not fp >= min_fit_percent:
+            skipped.append(f"condition {k + 1}: fit {fp:.1f} % < {min_fit_percent:g} %")
+            continue
+        alphas.append(a)
+        fits.append(fp)
+        conds.append(dict(cond))
+    if not alphas:
+        return None, tuple(skipped)
+    return FamilyResult(f"{mode}-experiment", np.array(alphas), np.array(fits), conds), \
+        tuple(skipped)
+
+
+# ------------------------------------------------------------------ the loop
+def _base_plants(d: Design) -> list:
+    """The plants of a design problem without its disturbance pairing."""
+    tfs = list(d.family.transfer_functions or [])
+    n = len(d.disturbance_tfs)
+    return tfs[::n] if n else tfs
+
+
+def _finite_max(values: np.ndarray) -> float | None:
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return None
+    if np.isnan(v).any():
+        return math.inf
+    return float(v.max())
+
+
+def _box_label(box: Any) -> str:
+    if isinstance(box, str | os.PathLike):
+        return str(box)
+    return str(getattr(box, "name", None) or "custom")
+
+
+def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
+                wc: WorstCase, near: float, limit: int) -> tuple[list[RigCondition],
+                                                                  list[RigCondition]]:
+    """(failing conditions, conditions to identify at), worst first."""
+    order = np.argsort(-ratios, kind="stable")
+    rows = []
+    for i in order:
+        r = float(ratios[i])
+        if not r >= near:
+            break
+        rec = table.iloc[int(i)]
+        failed = tuple(c for c in str(rec["failed"]).split(";") if c)
+        rows.append(RigCondition({k: float(rec[k]) for k in names}, r, failed,
+                                 f"sweep sample {int(rec['sample'])}"))
+    wc_cond = RigCondition(dict(wc.parameters), float(wc.value), tuple(wc.failed),
+                           "worst case")
+    failing = [c for c in rows if c.failed]
+    if not wc.passed:
+        failing.insert(0, wc_cond)
+    pick = ([wc_cond] if wc.value >= near and wc.found_by == "search" else []) + rows
+    return failing, pick[:limit]
+
+
+def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *,
+                  rounds: int = 4, samples: int = 400, seed: int = 0,
+                  spec: PassSpec | None = None, near: float = 0.9,
+                  max_conditions: int = 6, generations: int = 10, workers: int = 1,
+                  design_seed: int | None = None, maxiter: int | None = None,
+                  progress: bool = False) -> RigDesignResult:
+    """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
+
+    See the module docstring for the loop.
+
+    Parameters
+    ----------
+    design : Design, str or path-like
+        The LTI design problem (a :class:`~hydroqft.qft.design.Design`, a design file
+        or a shipped design's name); its family is the first round's.
+    scenario : str, Path or Scenario
+        A force or position scenario (e.g. ``"fig4.20"``, ``"fig5.7"``); its first
+        run is swept with the designed controller in place of its own.
+    box : UncertaintyBox, str, Path or mapping of str to (low, high)
+        The uncertainty box of the sweep (``"4.2"``, ``"5.1"``, a box TOML or SI
+        ranges).
+    rounds : int
+        Most LTI designs (the first included).
+    samples : int
+        Latin-hypercube samples of each round's rig sweep.
+    seed : int
+        Seed of the sweeps (the same samples every round) and of the worst-case search.
+    spec : PassSpec, optional
+        Pass/fail limits (default :class:`~hydroqft.sweep.PassSpec()`: 2 % settling
+        <= 1.5 s, overshoot <= 5 %, steady-state error and Tu/Tl envelope within 2 %).
+    near : float
+        Conditions whose limit ratio is at least this (fraction of a limit) are
+        identified too, so that the next design keeps its margin there.
+    max_conditions : int
+        Most conditions identified per round.
+    generations : int
+        Differential-evolution generations of each worst-case search.
+    workers : int
+        Local processes of the sweeps and worst-case searches.
+    design_seed, maxiter : int or None
+        Seed and iterations of the loop shaper (default the design's).
+    progress : bool
+        A progress bar over the rounds on stderr.
+
+    Returns
+    -------
+    RigDesignResult
+        Every round; the kept design; the message.
+
+    Raises
+    ------
+    HydroqftError
+        A bad count, a scenario that is not force or position control, or bad
+        design, box or scenario input.
+    """
+    from hydroqft.progress import progress_bar
+    from hydroqft.qft.design import as_design, with_family
+    from hydroqft.qft.design import design as run_design
+    from hydroqft.sweep import (
+        LIMIT_RATIO,
+        PassSpec,
+        limit_ratios,
+        run_sweep,
+        sweep_box,
+        worst_case,
+    )
+    from hydroqft.sweep.runner import resolve_scenario
+
+    for what, v in (("rounds", rounds), ("samples", samples), ("max_conditions",
+                                                               max_conditions),
+                    ("generations", generations), ("workers", workers)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise HydroqftError(f"design_on_rig: {what} must be a positive integer, "
+                                f"got {v!r}")
+    if not (isinstance(near, int | float) and 0 < near <= 1):
+        raise HydroqftError(f"design_on_rig: near must be in (0, 1], got {near!r}")
+    problem = as_design(design)
+    base = resolve_scenario(scenario)
+    mode = _mode(base)
+    b = sweep_box(box)
+    spec = spec or PassSpec()
+    plants = _base_plants(problem)
+    label = _box_label(box)
+    done: list[RigRound] = []
+    reason = f"the round limit ({rounds}) was reached"
+    bar = progress_bar(total=rounds, desc=f"rig design {problem.name} on {base.name}",
+                       unit="round", enabled=progress, leave=False)
+    try:
+        for rnd in range(1, rounds + 1):
+            t0 = time.perf_counter()
+            d = problem if rnd == 1 else with_family(problem, plants, nominal=problem.nominal)
+            res = run_design(d, seed=design_seed, maxiter=maxiter)
+            G, F = res.controller, res.prefilter
+            sc = with_controllers(base, G, F)
+            sweep = run_sweep(sc, b, samples, "lhs", seed, spec=spec, workers=workers,
+                              progress=False)
+            table = sweep.to_pandas()
+            ratios = limit_ratios(table, spec)
+            wc = worst_case(sc, b, LIMIT_RATIO, start=table.assign(**{LIMIT_RATIO: ratios}),
+                            spec=spec, generations=generations, maxiter=100, seed=seed,
+                            workers=workers)
+            failing, pick = _conditions(table, ratios, b.symbols, wc, near, max_conditions)
+            settle = table["settling_time"].to_numpy(float) \
+                if "settling_time" in table else np.empty(0)
+            failed = [c for f in table["failed"].astype(str) for c in f.split(";") if c]
+            rr = RigRound(
+                round=rnd, family_size=len(plants), lti_ok=bool(res.ok), controller=G,
+                prefilter=F, samples=len(table), pass_rate=float(table["passed"].mean()),
+                worst_settling_time=_finite_max(settle),
+                worst_overshoot_percent=_finite_max(table["overshoot_percent"].to_numpy())
+                if "overshoot_percent" in table else None,
+                mean_settling_time=float(np.nanmean(settle)) if np.isfinite(settle).any()
+                else None,
+                peak_control_voltage=_finite_max(np.abs(table["peak_control_voltage"]))
+                if "peak_control_voltage" in table else None,
+                worst_case=wc, failing=tuple(failing),
+                failed_checks={c: failed.count(c) for c in sorted(set(failed))},
+                design=res)
+            if not rr.passed and rnd < rounds:
+                fam, skipped = identify_plants(sc, [c.parameters for c in pick])
+                new = [] if fam is None else fam.transfer_functions
+                plants = plants + new
+                rr = dataclasses.replace(rr, identified=len(new), skipped=skipped)
+            rr = dataclasses.replace(rr, seconds=time.perf_counter() - t0)
+            done.append(rr)
+            if bar is not None:
+                bar.update(1)
+            if rr.passed:
+                reason = "passed"
+                break
+            if rr.identified == 0 and rnd < rounds:
+                reason = "no new plant could be identified at the failing conditions"
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    chosen = _choose(done)
+    return RigDesignResult(base.name, label, tuple(done), chosen,
+                           dataclasses.asdict(spec), int(seed),
+                           _message(done, chosen, problem, mode, reason))
+
+
+def _choose(rounds: list[RigRound]) -> int:
+    for i, r in enumerate(rounds):
+        if r.passed:
+            return i
+
+    def key(i: int) -> tuple:
+        r = rounds[i]
+        ms = r.mean_settling_time if r.mean_settling_time is not None else math.inf
+        return (-r.pass_rate, r.worst_case.value, ms, i)
+
+    return min(range(len(rounds)), key=key)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
+             why: str) -> str:
+    r = rounds[chosen]
+    trade = "; ".join(
+        f"round {q.round}: {_pct(q.pass_rate)}, mean settling "
+        f"{'n/a' if q.mean_settling_time is None else f'{q.mean_settling_time:.3f} s'}"
+        for q in rounds)
+    if r.passed:
+        return (f"round {r.round} of {len(rounds)} passes the rig: {_pct(r.pass_rate)} of "
+                f"{r.samples} samples and the worst case (limit ratio "
+                f"{r.worst_case.value:.3g}); family {r.family_size} plants; pass rate vs "
+                f"mean settling: {trade}")
+    fails = "; ".join(
+        f"{c.source} ({', '.join(c.failed) or 'near'}; ratio {c.limit_ratio:.3g}) at "
+        + ", ".join(f"{k}={v:.4g}" for k, v in c.parameters.items())
+        for c in r.failing[:3])
+    return (f"no {mode} controller of the structure {problem.structure} passed the rig "
+            f"({why}); best: round {r.round}, {_pct(r.pass_rate)} of {r.samples} samples, "
+            f"worst-case limit ratio {r.worst_case.value:.3g}; failing: {fails or 'none'}; "
+            f"pass rate vs mean settling: {trade}")
+
