@@ -19,6 +19,7 @@
                         [--method model|experiment] [--samples N] [--out DIR] [--json]
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
     hydroqft qft design FILE [--out DIR] [--no-plot] [--json]
+    hydroqft qft design FILE --rig SCENARIO --box BOX [--rounds N] [--samples N] [--json]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
     hydroqft contact certify [--config RIG.toml] [--scenario NAME] [--no-bounce] [--json]
 
@@ -505,6 +506,8 @@ def cmd_qft(args: argparse.Namespace) -> int:
             path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
             atomic_write_json(path, payload)
             files.append(str(path))
+    elif args.rig is not None or args.box is not None:
+        return _qft_design_on_rig(args)
     else:
         from .qft import report
 
@@ -541,6 +544,62 @@ def cmd_qft(args: argparse.Namespace) -> int:
                   f"{'' if where is None else f' at {where:.3g} rad/s'}")
         for f in files:
             print(f"wrote {f}")
+    return 0
+
+
+def _qft_design_on_rig(args: argparse.Namespace) -> int:
+    """``qft design FILE --rig SCENARIO --box BOX``: the design loop through the rig."""
+    from .qft.rig_design import design_on_rig
+
+    if args.rig is None or args.box is None:
+        raise HydroqftError("--rig and --box go together: give the rig scenario (e.g. "
+                            "--rig fig5.7) and its uncertainty box (e.g. --box 5.1)")
+    for what, v in (("--rounds", args.rounds), ("--samples", args.samples),
+                    ("--workers", args.workers)):
+        if v < 1:
+            raise HydroqftError(f"{what} {v} must be >= 1")
+    result = design_on_rig(args.file, args.rig, args.box, rounds=args.rounds,
+                           samples=args.samples, seed=args.seed, workers=args.workers,
+                           progress=not args.json)
+    payload = result.to_json()
+    files: list[str] = []
+    if args.out:
+        from ._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
+
+        out = Path(args.out)
+        stem = f"{Path(str(args.file)).stem}_rig"
+        files = [str(out / f"{stem}.json"), str(out / f"{stem}_rounds.csv")]
+        if not args.no_plot:
+            import io
+
+            buf = io.BytesIO()
+            result.plot().savefig(buf, format="png", dpi=120)
+            atomic_write_bytes(out / f"{stem}.png", buf.getvalue())
+            files.append(str(out / f"{stem}.png"))
+        atomic_write_csv(out / f"{stem}_rounds.csv", result.to_pandas())
+        atomic_write_json(out / f"{stem}.json", {**payload, "files": files})
+    payload = {**payload, "files": files}
+    if args.json:
+        print(json.dumps(_clean(payload), indent=2))
+        return 0
+    print(f"{'round':>5} {'plants':>6} {'LTI':>4} {'pass':>7} {'worst Ts':>9} "
+          f"{'worst OS':>9} {'mean Ts':>8} {'|u|max':>7} {'worst case':>11}")
+    for r in result.rounds:
+        def s(v: float | None, fmt: str) -> str:
+            return "n/a" if v is None else format(v, fmt)
+
+        wc = r.worst_case
+        print(f"{r.round:>5} {r.family_size:>6} {'ok' if r.lti_ok else 'no':>4} "
+              f"{100 * r.pass_rate:>6.1f}% {s(r.worst_settling_time, '.3f'):>8}s "
+              f"{s(r.worst_overshoot_percent, '.2f'):>8}% {s(r.mean_settling_time, '.3f'):>7}s "
+              f"{s(r.peak_control_voltage, '.2f'):>6}V "
+              f"{'pass' if wc.passed else 'FAIL':>5} {wc.value:>5.3g}")
+    print(result.message)
+    print(f"G(s) = {result.controller.to_normalized()}")
+    if result.prefilter is not None:
+        print(f"F(s) = {result.prefilter.to_normalized()}")
+    for f in files:
+        print(f"wrote {f}")
     return 0
 
 
@@ -732,6 +791,18 @@ def build_parser() -> argparse.ArgumentParser:
                    "force_nonlinear, position")
     q.add_argument("--out", help="folder for the JSON report, the table and the figures")
     q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
+    q.add_argument("--rig", help="close the loop through the nonlinear rig: a force or "
+                   "position scenario (e.g. fig4.20, fig5.7); needs --box")
+    q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.1, 4.2, "
+                   "5.1 or a box TOML)")
+    q.add_argument("--rounds", type=int, default=4, help="with --rig: most designs "
+                   "(default 4)")
+    q.add_argument("--samples", type=int, default=400, help="with --rig: LHS samples of "
+                   "each rig sweep (default 400)")
+    q.add_argument("--seed", type=int, default=0, help="with --rig: seed of the sweeps and "
+                   "the worst-case search")
+    q.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="with --rig: local processes (default 2)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
     p = sub.add_parser("reproduce", help="the thesis end to end: families, QFT designs, "

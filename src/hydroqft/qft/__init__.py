@@ -55,3 +55,6 @@ from hydroqft.qft.time_specs import step_figures, tracking_models  # noqa: E402
 
 __all__ += ["ControllerStructure", "LoopShapingResult", "shape_loop", "step_figures",
             "tracking_models"]
+from hydroqft.qft.rig_design import RigDesignResult, RigRound, design_on_rig  # noqa: E402
+
+__all__ += ["RigDesignResult", "RigRound", "design_on_rig"]

@@ -203,9 +203,10 @@ class RigDesignResult:
     rounds : tuple of RigRound
         Every round, in order.
     chosen : int
-        Index into ``rounds`` of the kept design: the first that passes the rig, else
-        the best (highest pass rate, then lowest worst-case limit ratio, then lowest
-        mean settling time).
+        Index into ``rounds`` of the kept design: the first that passes the rig (one
+        that also verifies over its LTI family before one that does not), else the
+        best (highest pass rate, then lowest worst-case limit ratio, then lowest mean
+        settling time).
     limits : dict
         The pass/fail limits (:class:`~hydroqft.sweep.PassSpec` fields: s, %, fractions).
     seed : int
@@ -581,6 +582,12 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     problem = as_design(design)
     base = resolve_scenario(scenario)
     mode = _mode(base)
+    unit = (problem.raw.get("design") or {}).get("output_unit") \
+        if isinstance(problem.raw, dict) else None
+    if unit in ("N", "m") and unit != {"force": "N", "position": "m"}[mode]:
+        raise HydroqftError(f"design {problem.name!r} is for an output in {unit} but scenario "
+                            f"{base.name!r} runs {mode} control; pick a "
+                            f"{'position' if unit == 'm' else 'force'} scenario")
     b = sweep_box(box)
     spec = spec or PassSpec()
     plants = _base_plants(problem)
@@ -645,9 +652,9 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
 
 
 def _choose(rounds: list[RigRound]) -> int:
-    for i, r in enumerate(rounds):
-        if r.passed:
-            return i
+    passing = [i for i, r in enumerate(rounds) if r.passed]
+    if passing:         # the first that passes the rig, verified over its family if any is
+        return next((i for i in passing if rounds[i].lti_ok), passing[0])
 
     def key(i: int) -> tuple:
         r = rounds[i]

@@ -339,14 +339,16 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             d = with_family(base, plants,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
-            ours = design(d, seed=seed, maxiter=ctx.maxiter)
+            rig = _design_on_rig(ctx, mode, d)
+            ours = rig.design
             entry = QftDesigns(
                 design_file=file, family="+".join([kind, *extra]),
                 disturbance_family=dkind if dist is not None else
                 f"{file} file's (no {dkind} family)",
                 ours=ours, thesis_on_our_family=analyze(d),
                 thesis_on_thesis_family=analyze(base),
-                ours_on_thesis_family=None if ctx.quick else design(base, seed=seed))
+                ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
+                rig=rig)
             G, F = ours.controller, ours.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
@@ -354,6 +356,8 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                                             coefficients(thesis_G), coefficients(thesis_F),
                                             (base.thesis_G, base.thesis_F))
             _write_reports(tmp, mode, entry)
+            atomic_write_json(tmp / f"{mode}_rig.json", summary_json_safe(rig.to_json()))
+            atomic_write_csv(tmp / f"{mode}_rig_rounds.csv", rig.to_pandas())
             try:
                 atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(ours, thesis_G))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
@@ -363,8 +367,9 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                     raise interrupt from None
                 skipped.append({"item": f"{mode} Nichols chart", "reason": _one_line(exc)})
             designs[mode] = entry
-            ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied})",
-                    time.perf_counter() - t0)
+            ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
+                    f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
+                    "round(s))", time.perf_counter() - t0)
         if "force_linear" in available_designs():
             t0 = time.perf_counter()
             base = load_design("force_linear")
@@ -382,6 +387,27 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                        tuple(skipped))
         atomic_write_json(tmp / "controllers.json", step.controllers_json())
     return step
+
+
+#: the design loop through the rig: most designs per mode (full, quick)
+RIG_ROUNDS = {False: 4, True: 3}
+
+
+def _design_on_rig(ctx: _Ctx, mode: str, problem: Any) -> Any:
+    """Our design of ``mode`` closed through the nonlinear rig: the robustness sweep's
+    scenario, box, samples and seed (:func:`hydroqft.qft.rig_design.design_on_rig`)."""
+    import os
+
+    from ..qft.rig_design import design_on_rig
+    from ..sim.scenario import load_scenario
+
+    name, kind = next((n, k) for n, k in ROBUSTNESS if k == mode)
+    box = ctx.cfg.boxes.get(kind) or _DEFAULT_BOXES[kind]
+    sc = load_scenario(name, base=ctx.cfg.params())
+    return design_on_rig(problem, sc, box, rounds=RIG_ROUNDS[ctx.quick],
+                         samples=_robustness_samples(ctx), seed=ctx.cfg.family_seed,
+                         workers=min(2, os.cpu_count() or 1), design_seed=ctx.cfg.qft_seed,
+                         maxiter=ctx.maxiter)
 
 
 # ----------------------------------------------------------------------- step 3
@@ -552,7 +578,7 @@ def _robustness(ctx: _Ctx, tmp: Path) -> RobustnessStep:
     from ..sim.scenario import load_scenario
     from ..sweep import PassSpec, run_sweep
 
-    n = 40 if ctx.quick else 400
+    n = _robustness_samples(ctx)
     spec = PassSpec()
     runs: dict[str, RobustnessEntry] = {}
     for name, kind in ROBUSTNESS:
@@ -587,6 +613,11 @@ def _robustness(ctx: _Ctx, tmp: Path) -> RobustnessStep:
                 time.perf_counter() - t0)
     return RobustnessStep(samples=n, method="lhs", seed=ctx.cfg.family_seed,
                           limits=dataclasses.asdict(spec), runs=runs)
+
+
+def _robustness_samples(ctx: _Ctx) -> int:
+    """Latin-hypercube samples of each robustness sweep (and of each rig design round)."""
+    return 40 if ctx.quick else 400
 
 
 def _max(table, col: str) -> float | None:

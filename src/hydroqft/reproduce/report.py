@@ -460,12 +460,33 @@ def _qft(out: Path, run: RunSummary) -> str:
                 crow.append([f"F {key}", _coef(c.thesis_F, key), _coef(c.F, key)])
             names = " / ".join(c.thesis_names)
             parts.append(_table(["coefficient", f"thesis {names}", "hydroqft"], crow))
+        if entry.rig is not None:
+            parts.append(_rig_rounds(entry.rig))
         if entry.family is None:
             parts.append(_unmet_note(mode, entry))
         parts.append(_img(out, entry.nichols,
                           f"Nichols chart, {mode}: bounds over our family, the thesis's "
                           "L0 = G P0 and ours"))
     return "".join(parts)
+
+
+def _rig_rounds(rig: Any) -> str:
+    """The design loop through the rig: one row per round and the outcome in words."""
+    rows = []
+    for r in rig.rounds:
+        wc = r.worst_case
+        rows.append([r.round, r.family_size, r.lti_ok, r.pass_rate, r.worst_settling_time,
+                     r.worst_overshoot_percent, r.mean_settling_time, r.peak_control_voltage,
+                     f"{'pass' if wc.passed else 'FAIL'} (ratio {wc.value:.3g}, "
+                     f"{wc.evaluations} runs)", r.identified])
+    return ('<p class="note">Design loop through the nonlinear rig ('
+            f"{_e(rig.scenario)} over {_e(rig.box)}; each round: LTI design, "
+            f"{rig.rounds[0].samples}-sample Latin-hypercube sweep, global worst case of the "
+            "limit ratio, plants identified at the failing and near-failing conditions): "
+            f"{_e(rig.message)}</p>"
+            + _table(["round", "plants", "LTI verified", "pass rate", "worst settling [s]",
+                      "worst overshoot [%]", "mean settling [s]", "peak |u| [V]",
+                      "worst case", "plants identified"], rows))
 
 
 #: why a design file checked on its own family misses its specs (docs/qft.md)

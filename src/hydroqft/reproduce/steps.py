@@ -355,6 +355,9 @@ class QftDesigns:
         Our design run over the thesis's family (full mode only).
     nichols : str or None
         The Nichols chart, relative to the output folder.
+    rig : RigDesignResult or None
+        The design loop through the nonlinear rig that gave ``ours``: every round
+        (:func:`hydroqft.qft.rig_design.design_on_rig`).
     """
 
     design_file: str
@@ -365,6 +368,7 @@ class QftDesigns:
     thesis_on_our_family: Any = None
     ours_on_thesis_family: Any = None
     nichols: str | None = None
+    rig: Any = None
 
     def reports(self) -> dict[str, Any]:
         """The computed reports by variant (:data:`QFT_VARIANTS` order).
@@ -382,7 +386,9 @@ class QftDesigns:
         Returns
         -------
         dict
-            ``{design_file, family, disturbance_family, <variant>..., nichols}``; each
+            ``{design_file, family, disturbance_family, <variant>..., nichols, rig}``
+            (``rig``: :meth:`RigDesignResult.to_json
+            <hydroqft.qft.rig_design.RigDesignResult.to_json>`, when run); each
             variant keeps the report's ``source``, ``nominal_stable``,
             ``family_stable``, ``satisfied``, ``ok``, ``specs``, ``controller`` and
             ``prefilter`` (margins in dB, frequencies in rad/s).
@@ -396,6 +402,8 @@ class QftDesigns:
             out[v] = {k: js.get(k) for k in _BRIEF}
         if self.family is not None:
             out["nichols"] = self.nichols
+        if self.rig is not None:
+            out["rig"] = self.rig.to_json()
         return out
 
 
