@@ -130,6 +130,8 @@ class RigRound:
         Conditions whose record could not be fitted, with the reason.
     seconds : float, s
         Wall time of the round (design, sweep, worst case, identification).
+    design_seconds : float, s
+        Wall time of its LTI design alone.
     """
 
     round: int
@@ -149,6 +151,7 @@ class RigRound:
     identified: int = 0
     skipped: tuple[str, ...] = ()
     seconds: float = 0.0
+    design_seconds: float = 0.0
     design: DesignResult | None = field(default=None, repr=False)
 
     @property
@@ -180,7 +183,8 @@ class RigRound:
             "worst_case": self.worst_case.to_json(),
             "failing": [c.to_json() for c in self.failing],
             "failed_checks": dict(self.failed_checks), "identified": self.identified,
-            "skipped": list(self.skipped), "seconds": self.seconds})
+            "skipped": list(self.skipped), "seconds": self.seconds,
+            "design_seconds": self.design_seconds})
 
 
 def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
@@ -246,6 +250,11 @@ class RigDesignResult:
         """The kept prefilter ``F``."""
         return self.rounds[self.chosen].prefilter
 
+    @property
+    def added_seconds(self) -> float:
+        """Wall time the loop took beyond the first LTI design alone (s)."""
+        return sum(r.seconds for r in self.rounds) - self.rounds[0].design_seconds
+
     def summary(self) -> str:
         """The result in one paragraph (:attr:`message`).
 
@@ -275,8 +284,9 @@ class RigDesignResult:
         Returns
         -------
         dict
-            ``{scenario, box, passed, chosen_round, message, limits, seed, controller,
-            prefilter, rounds: [RigRound.to_json()], tradeoff}``.
+            ``{scenario, box, passed, chosen_round, message, limits, seed,
+            added_seconds (s), controller, prefilter, rounds: [RigRound.to_json()],
+            tradeoff}``.
         """
         from hydroqft._io import json_ready
 
@@ -284,6 +294,7 @@ class RigDesignResult:
             "scenario": self.scenario, "box": self.box, "passed": self.passed,
             "chosen_round": self.rounds[self.chosen].round, "message": self.message,
             "limits": dict(self.limits), "seed": self.seed,
+            "added_seconds": self.added_seconds,
             "controller": _tf_json(self.controller), "prefilter": _tf_json(self.prefilter),
             "rounds": [r.to_json() for r in self.rounds], "tradeoff": self.tradeoff()})
 
@@ -601,6 +612,7 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
             t0 = time.perf_counter()
             d = problem if rnd == 1 else with_family(problem, plants, nominal=problem.nominal)
             res = run_design(d, seed=design_seed, maxiter=maxiter)
+            t_design = time.perf_counter() - t0
             G, F = res.controller, res.prefilter
             sc = with_controllers(base, G, F)
             sweep = run_sweep(sc, b, samples, "lhs", seed, spec=spec, workers=workers,
@@ -626,7 +638,7 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                 if "peak_control_voltage" in table else None,
                 worst_case=wc, failing=tuple(failing),
                 failed_checks={c: failed.count(c) for c in sorted(set(failed))},
-                design=res)
+                design_seconds=t_design, design=res)
             if not rr.passed and rnd < rounds:
                 fam, skipped = identify_plants(sc, [c.parameters for c in pick])
                 new = [] if fam is None else fam.transfer_functions

@@ -1,0 +1,153 @@
+"""The QFT design loop closed through the nonlinear rig (design_on_rig)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hydroqft.cli import main
+from hydroqft.errors import HydroqftError
+from hydroqft.ident.equivalent import model_based_family
+from hydroqft.ident.experiment import experimental_family
+from hydroqft.qft import design_on_rig
+from hydroqft.qft.design import load_design, with_family
+from hydroqft.qft.rig_design import identify_plants, with_controllers
+from hydroqft.sweep import PassSpec, run_sweep, sample_metrics
+
+SAMPLES = 40
+
+
+@pytest.fixture(scope="module")
+def small_position_problem():
+    """The quick reproduce's position problem: 8 model-based + 8 experimental members,
+    the position disturbance file family, 30 loop-shaper iterations."""
+    fam = model_based_family("position", samples=4, outputs_per_sample=2, seed=0)
+    exp = experimental_family(seed=0, kind="position")
+    return with_family(load_design("position"), fam.transfer_functions
+                       + exp.transfer_functions, name="position@small")
+
+
+@pytest.fixture(scope="module")
+def loop(small_position_problem):
+    return design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=3, samples=SAMPLES,
+                         maxiter=30, workers=2)
+
+
+def test_round_one_fails_on_the_rig_and_a_later_round_passes(loop):
+    first, last = loop.rounds[0], loop.rounds[-1]
+    assert first.lti_ok and not first.passed and first.pass_rate < 1.0
+    assert first.failing and first.identified > 0
+    assert last.passed and loop.passed and loop.chosen == len(loop.rounds) - 1
+    assert last.family_size == first.family_size + sum(r.identified for r in loop.rounds[:-1])
+    assert loop.message.startswith(f"round {last.round} of {len(loop.rounds)} passes the rig")
+    # an independent sweep of each round's controller gives the recorded figures
+    for r in (first, last):
+        sc = with_controllers("fig5.7", r.controller, r.prefilter)
+        t = run_sweep(sc, "5.1", SAMPLES, "lhs", seed=0, progress=False).to_pandas()
+        assert r.pass_rate == t["passed"].mean()
+        assert r.worst_overshoot_percent == t["overshoot_percent"].max()
+        assert r.mean_settling_time == pytest.approx(t["settling_time"].mean(), rel=1e-12)
+        assert r.peak_control_voltage == t["peak_control_voltage"].abs().max()
+    # round 1's failing conditions fail when replayed with its controller; round 2's
+    # controller passes there
+    sc1 = with_controllers("fig5.7", first.controller, first.prefilter)
+    sc2 = with_controllers("fig5.7", last.controller, last.prefilter)
+    for c in first.failing:
+        assert PassSpec().failures(sample_metrics(sc1, c.parameters)) == list(c.failed)
+        assert c.failed and c.limit_ratio > 1.0
+        assert PassSpec().passes(sample_metrics(sc2, c.parameters))
+    # the worst case of the kept design passes, and it is no better than the sweep's worst
+    assert last.worst_case.passed and last.worst_case.value <= 1.0
+    assert last.worst_case.value >= last.worst_case.sweep_worst
+
+
+def test_result_conventions(loop):
+    js = loop.to_json()
+    assert json.loads(json.dumps(js)) == js
+    assert [r["round"] for r in js["rounds"]] == [r.round for r in loop.rounds]
+    assert js["passed"] is True and js["chosen_round"] == loop.rounds[-1].round
+    assert js["tradeoff"][0]["pass_rate"] == loop.rounds[0].pass_rate
+    df = loop.to_pandas()
+    assert list(df["round"]) == [r.round for r in loop.rounds]
+    assert list(df["pass_rate"]) == [r.pass_rate for r in loop.rounds]
+    fig = loop.plot()
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "mean 2 % settling time [s]" and ax.get_ylabel() == "pass rate [%]"
+
+
+def test_identified_plants_reproduce_their_records(loop):
+    """Golubev's fit at a failing condition: the fitted plant, driven by the recorded
+    valve voltage, follows the recorded position (fit recomputed here with lsim)."""
+    import dataclasses
+
+    from scipy.signal import lsim
+
+    from hydroqft.qft.rig_design import FIT_WINDOW
+    from hydroqft.sim.closed_loop import simulate
+
+    first = loop.rounds[0]
+    sc = with_controllers("fig5.7", first.controller, first.prefilter)
+    cond = first.failing[0].parameters
+    fam, skipped = identify_plants(sc, [cond])
+    assert fam is not None and not skipped and fam.kind == "position-experiment"
+    setup = sc.runs[0][1]
+    res = simulate(dataclasses.replace(setup, params=setup.params.with_overrides(**cond)))
+    keep = res.t <= FIT_WINDOW + 1e-9
+    t, u, y = res.t[keep], np.asarray(res["u"])[keep], np.asarray(res["x_meas"])[keep]
+    tf = fam.transfer_functions[0]
+    _, yhat, _ = lsim((tf.num_coeffs, tf.den_coeffs), u, t)
+    fit = 100.0 * (1.0 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean()))
+    assert fit == pytest.approx(float(fam.fit_percent[0]), abs=0.5) and fit > 50.0
+
+
+def test_no_controller_message_names_the_failing_conditions_and_the_tradeoff(
+        small_position_problem):
+    r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=1, samples=SAMPLES,
+                      maxiter=30)
+    assert not r.passed and len(r.rounds) == 1
+    msg = r.message
+    assert msg.startswith("no position controller of the structure")
+    assert "the round limit (1) was reached" in msg
+    assert f"round 1: {100 * r.rounds[0].pass_rate:.1f} %" in msg
+    assert r.rounds[0].failing[0].source in msg
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"rounds": 0}, "rounds must be a positive integer"),
+    ({"near": 1.5}, "near must be in (0, 1]"),
+])
+def test_bad_arguments(kwargs, needle):
+    with pytest.raises(HydroqftError, match=needle.replace("(", r"\(").replace(")", r"\)")
+                       .replace("[", r"\[").replace("]", r"\]")):
+        design_on_rig("position", "fig5.7", "5.1", **kwargs)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--rig", "fig5.7"], "--rig and --box go together"),
+    (["--box", "5.1"], "--rig and --box go together"),
+    (["--rig", "fig4.20", "--box", "4.2"], "pick a position scenario"),
+    (["--rig", "nope", "--box", "5.1"], "unknown scenario 'nope'"),
+    (["--rig", "fig5.7", "--box", "no_such_box.toml"], "no_such_box.toml"),
+    (["--rig", "fig5.7", "--box", "5.1", "--rounds", "0"], "--rounds 0 must be >= 1"),
+    (["--rig", "fig5.7", "--box", "5.1", "--samples", "0"], "--samples 0 must be >= 1"),
+])
+def test_cli_bad_input_is_one_line(argv, needle, capsys):
+    assert main(["qft", "design", "position", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hydroqft: error:") and needle in err[0], err
+
+
+def test_cli_json_and_atomic_outputs(tmp_path, capsys):
+    out = tmp_path / "rig"
+    assert main(["qft", "design", "position", "--rig", "fig5.7", "--box", "5.1",
+                 "--rounds", "1", "--samples", "8", "--workers", "1", "--out", str(out),
+                 "--no-plot", "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["scenario"] == "fig5.7" and js["box"] == "5.1" and len(js["rounds"]) == 1
+    assert js["rounds"][0]["samples"] == 8
+    assert sorted(p.name for p in out.iterdir()) == ["position_rig.json",
+                                                     "position_rig_rounds.csv"]
+    on_disk = json.loads((out / "position_rig.json").read_text())
+    assert on_disk["rounds"] == js["rounds"] and on_disk["files"] == js["files"]
