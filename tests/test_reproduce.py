@@ -383,3 +383,32 @@ def test_robustness_sweeps_on_the_rig(quick_run):
         assert e["thesis"]["pass_rate"] >= 0.9, (name, e["thesis"])
     html = (out / "report.html").read_text()
     assert "Robustness on the nonlinear rig" in html
+
+
+def test_designs_are_closed_through_the_rig(quick_run):
+    """Step 2 designs both modes through the rig; its rounds are in the summary, the qft/
+    folder and the report, and the kept round's sweep is the robustness sweep of ours
+    (same samples, seed, limits and controllers)."""
+    import pandas as pd
+
+    _, out, summary = quick_run
+    html = (out / "report.html").read_text()
+    assert html.count("Design loop through the nonlinear rig") == 2
+    for mode, name in (("force", "fig4.20"), ("position", "fig5.7")):
+        rig = summary["qft"][mode]["rig"]
+        assert rig["scenario"] == name and rig["rounds"]
+        assert len(rig["rounds"]) <= pipeline.RIG_ROUNDS[True]
+        kept = next(r for r in rig["rounds"] if r["round"] == rig["chosen_round"])
+        ours = summary["robustness"]["runs"][name]["ours"]
+        assert kept["pass_rate"] == ours["pass_rate"]
+        assert kept["worst_overshoot_percent"] == ours["worst_overshoot_percent"]
+        assert kept["controller"]["num"] == summary["qft"][mode]["ours"]["controller"]["num"]
+        assert kept["worst_case"]["value"] >= kept["worst_case"]["sweep_worst"]
+        rounds = pd.read_csv(out / "qft" / f"{mode}_rig_rounds.csv")
+        assert list(rounds["pass_rate"]) == [r["pass_rate"] for r in rig["rounds"]]
+        assert (out / "qft" / f"{mode}_rig.json").is_file()
+    # the quick run's small-family position design failed part of the rig sweep before
+    # the loop; now a later round passes every sample and the worst case
+    pos = summary["qft"]["position"]["rig"]
+    assert pos["passed"] and pos["rounds"][0]["pass_rate"] < 1.0
+    assert summary["robustness"]["runs"]["fig5.7"]["ours"]["pass_rate"] == 1.0

@@ -165,7 +165,7 @@ class RigRound:
         Returns
         -------
         dict
-            The fields (controller and prefilter as ``{"normalized", "num", "den"}``,
+            The fields (controller and prefilter as ``TransferFunction.to_json()``,
             times in s, overshoot in %, |u| in V), ``passed``, the worst case as
             :meth:`WorstCase.to_json <hydroqft.sweep.WorstCase.to_json>` and the
             failing conditions as :meth:`RigCondition.to_json`.
@@ -188,10 +188,7 @@ class RigRound:
 
 
 def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
-    if tf is None:
-        return None
-    return {"normalized": str(tf.to_normalized()),
-            "num": [float(c) for c in tf.num_coeffs], "den": [float(c) for c in tf.den_coeffs]}
+    return None if tf is None else tf.to_json()
 
 
 @dataclass(frozen=True, eq=False)
