@@ -132,6 +132,8 @@ class RigRound:
         Wall time of the round (design, sweep, worst case, identification).
     design_seconds : float, s
         Wall time of its LTI design alone.
+    design : DesignResult or None
+        The LTI design result itself (not in the JSON).
     """
 
     round: int
