@@ -48,15 +48,19 @@ def plot_rig_rounds(rounds: Any, pass_rate: Any, mean_settling_time: Any, passed
     y = 100.0 * np.asarray(pass_rate, dtype=float)
     ok = np.asarray(passed, dtype=bool)
     ax.plot(x, y, color="0.6", lw=0.8, zorder=1)
-    ax.scatter(x[ok], y[ok], color="tab:green", zorder=2, label="passes the rig")
-    ax.scatter(x[~ok], y[~ok], facecolor="none", edgecolor="tab:red", zorder=2,
-               label="fails on the rig")
+    if ok.any():
+        ax.scatter(x[ok], y[ok], color="tab:green", zorder=2, label="passes the rig")
+    if (~ok).any():
+        ax.scatter(x[~ok], y[~ok], facecolor="none", edgecolor="tab:red", zorder=2,
+                   label="fails on the rig")
     for xi, yi, ri in zip(x, y, r, strict=True):
         ax.annotate(f"{int(ri)}", (xi, yi), textcoords="offset points", xytext=(4, 4),
                     fontsize=8)
     if chosen is not None and 0 <= chosen < len(r):
         ax.scatter([x[chosen]], [y[chosen]], s=160, facecolor="none", edgecolor="k",
                    zorder=3, label="kept")
+    finite = y[np.isfinite(y)]
+    ax.set_ylim(max(0.0, float(finite.min()) - 5.0) if finite.size else 0.0, 102.0)
     ax.set_xlabel("mean 2 % settling time [s]")
     ax.set_ylabel("pass rate [%]")
     ax.set_title(title, fontsize=9)
