@@ -584,10 +584,10 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
         return 0
     print(f"{'round':>5} {'plants':>6} {'LTI':>4} {'pass':>7} {'worst Ts':>9} "
           f"{'worst OS':>9} {'mean Ts':>8} {'|u|max':>7} {'worst case':>11}")
-    for r in result.rounds:
-        def s(v: float | None, fmt: str) -> str:
-            return "n/a" if v is None else format(v, fmt)
+    def s(v: float | None, fmt: str) -> str:
+        return "n/a" if v is None else format(v, fmt)
 
+    for r in result.rounds:
         wc = r.worst_case
         print(f"{r.round:>5} {r.family_size:>6} {'ok' if r.lti_ok else 'no':>4} "
               f"{100 * r.pass_rate:>6.1f}% {s(r.worst_settling_time, '.3f'):>8}s "

@@ -507,9 +507,10 @@ def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
     wc_cond = RigCondition(dict(wc.parameters), float(wc.value), tuple(wc.failed),
                            "worst case")
     failing = [c for c in rows if c.failed]
-    if not wc.passed:
+    found = wc.found_by == "search"        # else the worst case is one of the sweep's rows
+    if not wc.passed and found:
         failing.insert(0, wc_cond)
-    pick = ([wc_cond] if wc.value >= near and wc.found_by == "search" else []) + rows
+    pick = ([wc_cond] if wc.value >= near and found else []) + rows
     return failing, pick[:limit]
 
 
