@@ -129,7 +129,22 @@ def test_cli_reports_method_evaluations_and_starts(capsys):
     assert js["evaluations"] >= 8 + 2 * 18 and isinstance(js["passed"], bool)
 
 
+def test_cli_seeds_with_a_sweep_on_disk(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert main(["sweep", "fig5.7", "--box", "5.1", "--samples", "8", "--out", str(out),
+                 "--json"]) == 0
+    capsys.readouterr()
+    table = pd.read_parquet(out / "results.parquet")
+    assert main(["worst-case", "fig5.7", "--metric", "overshoot_percent", "--box", "5.1",
+                 "--start", str(out / "results.parquet"), "--generations", "1",
+                 "--maxiter", "5", "--workers", "1", "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["seed_samples"] == 8 and js["sweep_worst"] == table["overshoot_percent"].max()
+    assert js["value"] >= js["sweep_worst"]
+
+
 @pytest.mark.parametrize("argv, needle", [
+    (["--start", "no_such_sweep.parquet"], "--start no_such_sweep.parquet: no such file"),
     (["--workers", "0"], "--workers 0 must be >= 1"),
     (["--generations", "0"], "generations must be a positive integer"),
     (["--seed-samples", "-1"], "seed_samples must be a non-negative integer"),

@@ -14,7 +14,7 @@
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--method differential_evolution]
-                        [--seed-samples 200] [--workers 2] [--json]
+                        [--seed-samples 200 | --start results.parquet] [--workers 2] [--json]
     hydroqft equivalent {force,position,force-disturbance,position-disturbance}
                         [--method model|experiment] [--samples N] [--out DIR] [--json]
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
@@ -453,15 +453,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_sweep_table(path: str) -> Any:
+    """A sweep table (``results.parquet`` or a sweep CSV) for ``worst-case --start``."""
+    import pandas as pd
+
+    p = Path(path)
+    if not p.is_file():
+        raise HydroqftError(f"--start {p}: no such file; give the results.parquet (or CSV) "
+                            "of a sweep of the same scenario and box")
+    try:
+        table = pd.read_csv(p) if p.suffix.lower() == ".csv" else pd.read_parquet(p)
+    except Exception as exc:  # unreadable: one line
+        raise HydroqftError(f"--start {p}: cannot read it as a sweep table "
+                            f"({type(exc).__name__}); give a results.parquet or CSV") from None
+    for c in ("failed", "error"):
+        if c in table.columns:
+            table[c] = table[c].astype(object).fillna("").astype(str)
+    return table
+
+
 def cmd_worst_case(args: argparse.Namespace) -> int:
     from .sweep import worst_case
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    start = None
+    if args.start is not None:
+        start = _read_sweep_table(args.start)
     wc = worst_case(args.scenario, args.box, args.metric, n_starts=args.starts,
                     maxiter=args.maxiter, seed=args.seed, method=args.method,
-                    seed_samples=args.seed_samples, generations=args.generations,
-                    workers=args.workers)
+                    seed_samples=0 if start is not None else args.seed_samples,
+                    generations=args.generations, workers=args.workers, start=start)
     payload = wc.to_json()
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
@@ -764,6 +786,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="global search (default) or Powell from the sweep's worst samples")
     p.add_argument("--seed-samples", type=int, default=200,
                    help="LHS samples of the seeding sweep (default 200; 0: none)")
+    p.add_argument("--start", help="seed with a sweep already run over the same scenario "
+                   "and box instead (its results.parquet or CSV)")
     p.add_argument("--starts", type=int, default=3,
                    help="worst seeding samples that start the search")
     p.add_argument("--generations", type=int, default=15,
