@@ -18,6 +18,7 @@
                         [--method model|experiment] [--samples N] [--out DIR] [--json]
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
     hydroqft qft design FILE [--out DIR] [--no-plot] [--json]
+    hydroqft qft shape FILE [--port N] [--no-browser] [--save PATH]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
     hydroqft contact certify [--config RIG.toml] [--scenario NAME] [--no-bounce] [--json]
 
@@ -479,6 +480,8 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
 def cmd_qft(args: argparse.Namespace) -> int:
     from .qft import design as qd
 
+    if args.qft_command == "shape":
+        return _qft_shape(args)
     if args.qft_command == "analyze":
         G = F = None
         if args.controller:
@@ -530,6 +533,23 @@ def cmd_qft(args: argparse.Namespace) -> int:
                   f"{'' if where is None else f' at {where:.3g} rad/s'}")
         for f in files:
             print(f"wrote {f}")
+    return 0
+
+
+def _qft_shape(args: argparse.Namespace) -> int:
+    """``qft shape``: serve the loop shaper until Ctrl-C."""
+    from .shaper import serve
+
+    print(f"opening {args.file} ...", file=sys.stderr, flush=True)
+    handle = serve(args.file, port=args.port, save_path=args.save)
+    try:
+        print(f"hydroqft loop shaper of {handle.session.design.name}: {handle.url}", flush=True)
+        print("(Ctrl-C stops it)", file=sys.stderr, flush=True)
+        if not args.no_browser and not handle.open_browser():
+            print("no web browser found: open the URL above", file=sys.stderr, flush=True)
+        handle.wait()
+    finally:
+        handle.stop()
     return 0
 
 
@@ -711,6 +731,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="folder for the JSON report, the table and the figures")
     q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
     q.add_argument("--json", action="store_true")
+
+    q = qsub.add_parser("shape", help="interactive loop shaping in the browser (a local web "
+                        "app on 127.0.0.1)")
+    q.add_argument("file", help="design file (TOML), family design or shipped name")
+    q.add_argument("--port", type=int, default=0, help="TCP port (default: any free one)")
+    q.add_argument("--no-browser", action="store_true", help="only print the URL")
+    q.add_argument("--save", metavar="PATH", help="where 'save' writes the design file "
+                   "(default NAME_shaped.toml here)")
     q.set_defaults(func=cmd_qft)
     p = sub.add_parser("reproduce", help="the thesis end to end: families, QFT designs, "
                        "scenarios, contact task, HTML report")

@@ -101,6 +101,10 @@ class Design:
         The design file read.
     raw : dict
         The file's parsed tables.
+    G, F : TransferFunction or None
+        The design's own controller and prefilter (``[controller] G``,
+        ``[prefilter] F``, e.g. saved by ``hydroqft qft shape``); :func:`analyze`
+        verifies them by default, before the thesis pair.
     """
 
     name: str
@@ -122,6 +126,8 @@ class Design:
     disturbance_tfs: tuple = ()
     path: str | None = None
     raw: dict = field(default_factory=dict, repr=False)
+    G: TransferFunction | None = None
+    F: TransferFunction | None = None
 
     @classmethod
     def from_parts(cls, family, specs, frequencies, structure, *, nominal=None,
@@ -609,19 +615,20 @@ def as_design(problem: Design | str | os.PathLike) -> Design:
 
 def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = None,
             F: TransferFunction | None = None) -> VerificationResult:
-    """Verify ``G``/``F`` (default the design file's thesis pair) over the family.
+    """Verify ``G``/``F`` (default the design file's own pair, else the thesis's) over the family.
 
     Parameters
     ----------
     design : Design, str or path-like
         The design problem (see :func:`as_design`).
     G, F : TransferFunction or None
-        Controller and prefilter; default the design file's thesis pair.
+        Controller and prefilter; default the design file's own pair
+        (``[controller] G``, ``[prefilter] F``), else its thesis pair.
 
     Returns
     -------
     VerificationResult
-        With ``design``, ``source`` (``"thesis"`` or ``"given"``), ``controller``,
+        With ``design``, ``source`` (``"file"``, ``"thesis"`` or ``"given"``), ``controller``,
         ``prefilter`` and ``nominal`` set; :meth:`VerificationResult.to_json` gives
         ``{design, source, controller, prefilter, nominal_stable, family_stable,
         satisfied, ok, specs}``.
@@ -632,6 +639,9 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
     source = "given"
     G = None if G is None else as_transfer_function(G, "G")
     F = None if F is None else as_transfer_function(F, "F")
+    if G is None and d.G is not None:
+        G, source = d.G, "file"
+        F = d.F if F is None else F
     if G is None:
         if d.thesis_G is None:
             raise HydroqftError(f"design {d.name!r} names no thesis controller; pass G")

@@ -53,10 +53,15 @@ and the key path.  Layout::
     real_zeros = 2
     complex_poles = 1
     thesis = "G_4.54"
+    # G = {gain = 0.04, integrators = 1, zeros = [3.8, 38.0], poles = [185.0, 185.0]}
+    #                             # optional: the design's own G (a library name, {num, den}
+    #                             # or a normalized-form table); qft analyze verifies it
+    #                             # (and F) by default, before the thesis pair
 
     [prefilter]
     structure = "2 real poles"    # see hydroqft.qft.prefilter.STRUCTURES
     thesis = "F_4.55"
+    # F = {...}                   # optional: the design's own F (with G)
 """
 
 from __future__ import annotations
@@ -470,11 +475,15 @@ DESIGN_FILE = Schema({
                                  "(pi x sample rate), rad/s"),
         "corner_fraction": Field(Float(), doc="highest corner / upper_frequency"),
         "thesis": Field(Str(nonempty=True), doc="the thesis's controller (library name)"),
+        "G": Field(TRANSFER_FUNCTION, doc="the design's own controller (qft analyze "
+                   "verifies it by default): a library name, {num, den} or a "
+                   "normalized-form table"),
     })), default={}, doc="structure of G"),
     "prefilter": Field(Table(Schema({
         "structure": Field(Choice(tuple(STRUCTURES)), default="2 real poles",
                            doc="prefilter structure"),
         "thesis": Field(Str(nonempty=True), doc="the thesis's prefilter (library name)"),
+        "F": Field(TRANSFER_FUNCTION, doc="the design's own prefilter (with G)"),
     })), default={"structure": "2 real poles"}, doc="structure of F"),
 })
 
@@ -529,6 +538,7 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
     des = values["design"]
     ctrl = dict(values["controller"])
     thesis_g = ctrl.pop("thesis", None)
+    own_g = ctrl.pop("G", None)
     pf = values["prefilter"]
     for key, lib in (("controller", thesis_g), ("prefilter", pf.get("thesis"))):
         if lib is not None:
@@ -547,4 +557,4 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
     bwlo = tuple(s.get("bounds_w_lo") for s in values["specs"])
     return dataclasses.replace(d, thesis_G=thesis_g, thesis_F=pf.get("thesis"),
                                bounds_w_lo=bwlo, disturbance_tfs=tuple(dist), path=str(p),
-                               raw=raw)
+                               raw=raw, G=own_g, F=pf.get("F"))

@@ -1,0 +1,393 @@
+"""The loop shaper's web server: Python's ``http.server`` and a small JSON API.
+
+Security (a local app that can write files, in the manner of Jupyter):
+
+* binds ``127.0.0.1`` only;
+* a random token (:func:`secrets.token_urlsafe`) is in the URL printed at start; the
+  page is served only for ``/?token=...``, which also sets an HttpOnly, SameSite=Strict
+  cookie; every other request needs the token in the cookie or in the
+  ``X-Hydroqft-Token`` header;
+* the ``Host`` header must be ``127.0.0.1:PORT`` or ``localhost:PORT`` and an
+  ``Origin`` header, when present, the same origin (against DNS rebinding);
+* POST bodies must be ``application/json`` of at most :data:`MAX_BODY` bytes;
+* a bad request gets a 4xx with ``{"error": "<one line>"}``, an unexpected failure a
+  500 with one line; never a traceback;
+* files are written only where the user asked (the ``--save`` path or the path typed
+  in the page's save/export dialog), atomically.
+"""
+
+from __future__ import annotations
+
+import hmac
+import json
+import mimetypes
+import os
+import secrets
+import threading
+import webbrowser
+from http.cookies import SimpleCookie
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+from hydroqft.errors import HydroqftError
+from hydroqft.shaper.state import ShaperSession
+
+__all__ = ["MAX_BODY", "ShaperHandle", "serve"]
+
+#: largest accepted request body, bytes
+MAX_BODY = 1 << 20
+#: name of the token cookie
+COOKIE = "hqft_token"
+#: files served from the package's ``static`` folder
+STATIC_FILES = ("app.js", "app.css")
+
+
+class RequestError(HydroqftError):
+    """A request the server refuses (carries the HTTP status)."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = status
+
+
+def _static(name: str) -> bytes:
+    return resources.files("hydroqft.shaper").joinpath("static", name).read_bytes()
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server_version = "hydroqft-shaper"
+    sys_version = ""
+    protocol_version = "HTTP/1.1"
+
+    # -------------------------------------------------------------- plumbing
+    @property
+    def app(self) -> ShaperHandle:
+        return self.server.app  # type: ignore[attr-defined]
+
+    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - stdlib name
+        if self.app.verbose:
+            super().log_message(format, *args)
+
+    def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.send_header("Referrer-Policy", "no-referrer")
+        self.send_header("Content-Security-Policy",
+                         "default-src 'self'; img-src 'self' data: blob:; "
+                         "style-src 'self'; script-src 'self'; connect-src 'self'; "
+                         "frame-ancestors 'none'")
+        for k, v in (extra or {}).items():
+            self.send_header(k, v)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, status: int, obj: Any) -> None:
+        body = json.dumps(obj, allow_nan=False, separators=(",", ":")).encode()
+        self._send(status, body, "application/json; charset=utf-8")
+
+    def _error(self, status: int, message: str) -> None:
+        line = (message.strip().splitlines() or ["error"])[0][:500]
+        self._json(status, {"error": line})
+
+    # -------------------------------------------------------------- checks
+    def _check_host(self) -> None:
+        port = self.app.port
+        host = self.headers.get("Host", "")
+        allowed = {f"127.0.0.1:{port}", f"localhost:{port}"}
+        if host not in allowed:
+            raise RequestError(403, f"Host {host!r} refused: use http://127.0.0.1:{port}/")
+        origin = self.headers.get("Origin")
+        if origin is not None and origin not in {f"http://{h}" for h in allowed}:
+            raise RequestError(403, f"Origin {origin!r} refused: cross-origin requests are "
+                                    "not allowed")
+
+    def _token_ok(self, query_token: str | None = None) -> bool:
+        want = self.app.token
+        given = [query_token, self.headers.get("X-Hydroqft-Token")]
+        cookie = SimpleCookie()
+        try:
+            cookie.load(self.headers.get("Cookie", ""))
+        except Exception:  # noqa: BLE001 - a malformed cookie is no token
+            cookie = SimpleCookie()
+        if COOKIE in cookie:
+            given.append(cookie[COOKIE].value)
+        return any(g is not None and hmac.compare_digest(g.encode(), want.encode())
+                   for g in given)
+
+    def _body(self) -> dict:
+        ctype = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
+        try:
+            n = int(self.headers.get("Content-Length", "0"))
+        except ValueError:
+            raise RequestError(400, "Content-Length is not a number") from None
+        if n > MAX_BODY:
+            raise RequestError(413, f"request body of {n} bytes is over the limit of "
+                                    f"{MAX_BODY} bytes")
+        if n < 0:
+            raise RequestError(400, "negative Content-Length")
+        raw = self.rfile.read(n) if n else b""
+        if not raw:
+            return {}
+        if ctype != "application/json":
+            raise RequestError(415, "send the request body as application/json")
+        try:
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise RequestError(400, f"bad JSON body: {str(exc).splitlines()[0]}") from None
+        if not isinstance(data, dict):
+            raise RequestError(400, "the JSON body must be an object")
+        return data
+
+    # -------------------------------------------------------------- dispatch
+    def _handle(self, method: str) -> None:
+        try:
+            self._check_host()
+            url = urlsplit(self.path)
+            q = parse_qs(url.query)
+            if method == "GET" and url.path in ("/", "/index.html"):
+                token = (q.get("token") or [None])[0]
+                if not self._token_ok(token):
+                    raise RequestError(403, "missing or wrong token: open the URL printed by "
+                                            "hydroqft qft shape")
+                cookie = (f"{COOKIE}={self.app.token}; HttpOnly; SameSite=Strict; Path=/")
+                self._send(200, _static("index.html"), "text/html; charset=utf-8",
+                           {"Set-Cookie": cookie})
+                return
+            if not self._token_ok():
+                raise RequestError(403, "missing or wrong token: open the URL printed by "
+                                        "hydroqft qft shape")
+            if method == "GET" and url.path.startswith("/static/"):
+                name = url.path[len("/static/"):]
+                if name not in STATIC_FILES:
+                    raise RequestError(404, f"no file {name!r}")
+                ctype = mimetypes.guess_type(name)[0] or "application/octet-stream"
+                if ctype.startswith("text/") or ctype.endswith("javascript"):
+                    ctype += "; charset=utf-8"
+                self._send(200, _static(name), ctype)
+                return
+            if not url.path.startswith("/api/"):
+                raise RequestError(404, f"no page {url.path!r}")
+            route = url.path[len("/api/"):]
+            data = self._body() if method == "POST" else {}
+            self._json(200, self.app.api(method, route, data))
+        except RequestError as exc:
+            self._drain()
+            self._error(exc.status, str(exc))
+        except HydroqftError as exc:
+            self._error(400, str(exc))
+        except (BrokenPipeError, ConnectionResetError):
+            pass
+        except Exception as exc:  # noqa: BLE001 - one line to the page, never a traceback
+            self._error(500, f"internal error: {type(exc).__name__}: {exc}")
+
+    def _drain(self) -> None:
+        """Refused requests close the connection (their body is not read)."""
+        self.close_connection = True
+
+    def do_GET(self) -> None:  # noqa: N802 - stdlib name
+        self._handle("GET")
+
+    def do_HEAD(self) -> None:  # noqa: N802 - stdlib name
+        self._handle("GET")
+
+    def do_POST(self) -> None:  # noqa: N802 - stdlib name
+        self._handle("POST")
+
+    def do_PUT(self) -> None:  # noqa: N802 - stdlib name
+        self._drain()
+        self._error(405, "method not allowed: use GET or POST")
+
+    do_DELETE = do_PATCH = do_PUT
+
+
+class ShaperHandle:
+    """A running loop shaper (what :func:`serve` and :func:`hydroqft.qft.shape` return).
+
+    Parameters
+    ----------
+    session : ShaperSession
+        The design's session.
+    port : int
+        TCP port on 127.0.0.1 (0: a free one).
+    verbose : bool
+        Log every request on stderr.
+
+    Attributes
+    ----------
+    url : str
+        The page's address with its token (open it in a browser).
+    token : str
+        The access token.
+    port : int
+        The port bound.
+    """
+
+    def __init__(self, session: ShaperSession, port: int = 0, verbose: bool = False):
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise HydroqftError(f"port must be an integer in [0, 65535], got {port!r}")
+        self.session = session
+        self.verbose = verbose
+        self.token = secrets.token_urlsafe(24)
+        try:
+            self.httpd = ThreadingHTTPServer(("127.0.0.1", port), _Handler)
+        except OSError as exc:
+            raise HydroqftError(f"cannot listen on 127.0.0.1:{port}: {exc.strerror}; choose "
+                                "another --port (0: any free one)") from None
+        self.httpd.daemon_threads = True
+        self.httpd.app = self  # type: ignore[attr-defined]
+        self.port = int(self.httpd.server_address[1])
+        self.url = f"http://127.0.0.1:{self.port}/?token={self.token}"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, name="hydroqft-shaper",
+                                       daemon=True)
+        self.thread.start()
+
+    def __repr__(self) -> str:
+        return f"<hydroqft loop shaper of {self.session.design.name!r} at {self.url}>"
+
+    def _repr_html_(self) -> str:
+        return f'<a href="{self.url}" target="_blank">hydroqft loop shaper: ' \
+               f'{self.session.design.name}</a>'
+
+    def open_browser(self) -> bool:
+        """Open :attr:`url` in the system's web browser.
+
+        Returns
+        -------
+        bool
+            Whether a browser was found.
+        """
+        return webbrowser.open(self.url)
+
+    def stop(self) -> None:
+        """Stop serving and free the port (a running auto-shape is cancelled)."""
+        job = self.session.job
+        if job is not None:
+            job.cancel()
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self.thread.join(timeout=5)
+
+    def wait(self) -> None:
+        """Block until :meth:`stop` is called (or Ctrl-C)."""
+        while self.thread.is_alive():
+            self.thread.join(timeout=0.5)
+
+    # -------------------------------------------------------------- the API
+    def api(self, method: str, route: str, data: dict) -> Any:
+        """Answer one API request.
+
+        Parameters
+        ----------
+        method : str
+            ``"GET"`` or ``"POST"``.
+        route : str
+            The path after ``/api/``.
+        data : dict
+            The JSON body.
+
+        Returns
+        -------
+        Any
+            JSON-ready answer.
+        """
+        s = self.session
+        get_routes = {"open": lambda: s.open_payload(),
+                      "autoshape": lambda: {"state": "idle"} if s.job is None
+                      else s.job.status()}
+        if method == "GET":
+            if route in get_routes:
+                return get_routes[route]()
+            if route in POST_ROUTES:
+                raise RequestError(405, f"/api/{route} takes POST")
+            raise RequestError(404, f"no API /api/{route}")
+        if route not in POST_ROUTES:
+            if route in get_routes:
+                raise RequestError(405, f"/api/{route} takes GET")
+            raise RequestError(404, f"no API /api/{route}")
+        unknown = set(data) - set(POST_ROUTES[route])
+        if unknown:
+            raise RequestError(400, f"/api/{route}: unknown field {sorted(unknown)[0]!r}; "
+                                    f"fields: {', '.join(POST_ROUTES[route]) or 'none'}")
+        G = s.parse(data, "G", required=route not in ("autoshape/cancel",))
+        F = s.parse(data, "F", required=False)
+        if route == "evaluate":
+            return s.evaluate(G, F, thesis=bool(data.get("thesis", False)))
+        if route == "steps":
+            return s.steps(G, F)
+        if route == "prefilter":
+            return s.prefilter(G, F)
+        if route == "fit_prefilter":
+            st = data.get("structure")
+            if st is not None and not isinstance(st, str):
+                raise RequestError(400, "structure must be a string")
+            return s.fit_prefilter(G, st)
+        if route == "autoshape":
+            return s.start_autoshape(G)
+        if route == "autoshape/cancel":
+            if s.job is None:
+                return {"state": "idle"}
+            s.job.cancel()
+            return s.job.status()
+        if route in ("rig", "sweep"):
+            sc = data.get("scenario")
+            if not isinstance(sc, str):
+                raise RequestError(400, "scenario must be a name, e.g. fig4.20")
+            if route == "rig":
+                return s.rig(G, F, sc)
+            return s.sweep(G, F, sc, samples=data.get("samples", 20),
+                           seed=data.get("seed", 0))
+        if route == "save":
+            path = data.get("path")
+            if path is not None and not isinstance(path, str):
+                raise RequestError(400, "path must be a string")
+            return {"path": s.save(G, F, path or None)}
+        folder = data.get("folder")
+        if not isinstance(folder, str) or not folder.strip():
+            raise RequestError(400, "folder must be a folder path")
+        rate = data.get("rate", 200.0)
+        return {"files": s.export_c(G, F, folder, rate)}
+
+
+#: POST routes and their accepted fields
+POST_ROUTES = {
+    "evaluate": ("G", "F", "thesis"), "steps": ("G", "F"), "prefilter": ("G", "F"),
+    "fit_prefilter": ("G", "structure"), "autoshape": ("G",), "autoshape/cancel": (),
+    "rig": ("G", "F", "scenario"), "sweep": ("G", "F", "scenario", "samples", "seed"),
+    "save": ("G", "F", "path"), "export_c": ("G", "F", "folder", "rate"),
+}
+
+
+def serve(design, *, port: int = 0, open_browser: bool = False,
+          save_path: str | os.PathLike | None = None, verbose: bool = False) -> ShaperHandle:
+    """Open a design in the loop shaper and serve it on 127.0.0.1 (returns at once).
+
+    Parameters
+    ----------
+    design : Design, str or path-like
+        The design problem (a :class:`~hydroqft.qft.design.Design`, a design file or a
+        shipped name).
+    port : int
+        TCP port (0: any free one).
+    open_browser : bool
+        Open the page in the system's browser.
+    save_path : str or path-like, optional
+        Where "save" writes the design file (default ``<name>_shaped.toml`` in the
+        current folder; the page can choose another).
+    verbose : bool
+        Log every request on stderr.
+
+    Returns
+    -------
+    ShaperHandle
+        ``.url`` (with the token) and ``.stop()``.
+    """
+    handle = ShaperHandle(ShaperSession(design, save_path=save_path), port, verbose)
+    if open_browser:
+        handle.open_browser()
+    return handle

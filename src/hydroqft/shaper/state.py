@@ -1,0 +1,879 @@
+"""The loop shaper's session: one design problem, its bounds and every computation the
+page asks for (Nichols data, live verification, prefilter band, rig runs, saving).
+
+The page holds the controller and prefilter (element JSON, see
+:mod:`hydroqft.shaper.controller`) and its undo history; every request carries them,
+so the server keeps no editing state and a reload loses nothing but the history.
+Static data (bounds, closed-loop magnitude contours, templates) is computed once when
+the session opens (:meth:`ShaperSession.open_payload`); an edit only re-evaluates what
+depends on ``G``/``F`` (:meth:`ShaperSession.evaluate`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydroqft._io import atomic_write_text, json_ready
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction
+from hydroqft.qft.bounds import BoundSet, compute_bounds
+from hydroqft.qft.design import NICHOLS_OMEGA, Design, as_design
+from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
+from hydroqft.qft.specs import spec_names
+from hydroqft.shaper.controller import (
+    EditableController,
+    controller_from_json,
+    controller_from_tf,
+)
+from hydroqft.shaper.evaluate import FastVerifier, step_responses
+
+__all__ = ["AutoShapeJob", "ShaperSession", "toml_text"]
+
+#: magnitudes (dB) of the closed-loop |L/(1+L)| contours drawn on the Nichols chart
+M_CONTOURS_DB = (-12.0, -6.0, -3.0, -1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 6.0, 12.0)
+#: points of the L0 curve sent to the page (log-spaced, plus the design frequencies)
+CURVE_POINTS = 500
+#: points of the closed-loop plots (a subsample of the verification grid)
+PLOT_POINTS = 200
+#: built-in scenarios offered for "run on the rig"
+SCENARIOS = ("fig4.20", "fig5.7", "table6.1")
+#: most samples of one rig sweep from the page
+MAX_SWEEP_SAMPLES = 200
+#: points per signal sent back from a rig run
+RIG_POINTS = 1200
+
+
+# ----------------------------------------------------------------------------- TOML
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise HydroqftError(f"cannot write a {type(v).__name__} to TOML")
+
+
+def toml_text(doc: dict, header: str = "") -> str:
+    """A TOML document: top-level keys, ``[tables]`` and ``[[arrays of tables]]``.
+
+    Parameters
+    ----------
+    doc : dict
+        Parsed TOML (tables of scalars, lists and inline tables).
+    header : str
+        Comment lines put first (without ``#``).
+
+    Returns
+    -------
+    str
+        The document; :func:`tomllib.loads` gives ``doc`` back.
+    """
+    lines = [f"# {h}" for h in header.splitlines()]
+    tables = []
+    for k, v in doc.items():
+        if isinstance(v, dict):
+            tables.append((k, v, False))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            tables.append((k, v, True))
+        else:
+            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    for k, v, many in tables:
+        for item in (v if many else [v]):
+            lines.append("")
+            lines.append(f"[[{_toml_key(k)}]]" if many else f"[{_toml_key(k)}]")
+            lines += [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- helpers
+def _db(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(np.abs(x))
+
+
+def _round(a, digits: int = 5) -> list:
+    """A JSON-ready list with NaN/inf as None, to ``digits`` significant digits."""
+    a = np.asarray(a, dtype=float)
+    out = np.where(np.isfinite(a), a, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mag = np.where(out != 0, np.floor(np.log10(np.abs(out))), 0)
+    scale = 10.0 ** (digits - 1 - np.nan_to_num(mag))
+    r = np.round(out * scale) / scale
+    return [None if not np.isfinite(x) else float(x) for x in r.ravel()]
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _polylines(lo: np.ndarray, hi: np.ndarray, count: np.ndarray, phases: np.ndarray
+               ) -> list[list[list[float]]]:
+    """Edges of the allowed ``|L0|`` intervals over phase as polylines ``[[phase, dB]..]``.
+
+    At each phase the finite interval ends are sorted; the k-th edge continues from the
+    previous phase while the number of edges stays the same (a multi-valued bound gives
+    several lines), else every line ends and new ones start.
+    """
+    lines: list[list[list[float]]] = []
+    open_: list[list[list[float]]] = []
+    for p, ph in enumerate(phases):
+        n = int(count[p])
+        ends = np.concatenate([lo[p, :n], hi[p, :n]])
+        ends = np.sort(ends[np.isfinite(ends)])
+        if len(ends) != len(open_):
+            lines += [ln for ln in open_ if len(ln) > 1]
+            open_ = [[] for _ in ends]
+        for ln, e in zip(open_, ends, strict=True):
+            ln.append([float(ph), round(float(e), 3)])
+    lines += [ln for ln in open_ if len(ln) > 1]
+    return lines
+
+
+def _m_contours(phases: np.ndarray) -> list[dict]:
+    """Closed-loop ``|L/(1+L)| = M`` on the Nichols chart, one polyline set per M."""
+    out = []
+    c = np.cos(np.radians(phases))
+    for mdb in M_CONTOURS_DB:
+        m2 = 10.0 ** (mdb / 10.0)
+        a = 1.0 - m2
+        roots = []
+        for ci in c:
+            if abs(a) < 1e-12:
+                g = [-1.0 / (2.0 * ci)] if ci < 0 else []
+            else:
+                disc = (2 * m2 * ci) ** 2 + 4 * a * m2
+                if disc < 0:
+                    g = []
+                else:
+                    sq = math.sqrt(disc)
+                    g = [x for x in ((2 * m2 * ci + sq) / (2 * a), (2 * m2 * ci - sq) / (2 * a))
+                         if x > 0]
+            roots.append(sorted(20.0 * math.log10(x) for x in g))
+        n = max(len(r) for r in roots)
+        lo = np.full((phases.size, 1), np.nan)
+        hi = np.full((phases.size, 1), np.nan)
+        cnt = np.zeros(phases.size, dtype=int)
+        for p, r in enumerate(roots):
+            if r:
+                lo[p, 0] = r[0]
+                hi[p, 0] = r[-1] if len(r) > 1 else np.nan
+                cnt[p] = 1
+        del n
+        out.append({"db": mdb, "lines": _polylines(lo, hi, cnt, phases)})
+    return out
+
+
+def _unwrapped_phase_deg(L: np.ndarray) -> np.ndarray:
+    ph = np.degrees(np.unwrap(np.angle(L)))
+    # the low-frequency end in (-360, 0]: the window of the bounds
+    shift = 360.0 * np.ceil(-ph[0] / 360.0 - 1e-9) if ph[0] > 0 else \
+        -360.0 * np.floor(-ph[0] / 360.0)
+    return ph + shift
+
+
+def _loop_kind(d: Design) -> str:
+    """``"position"`` or ``"force"``: the rig loop a design's controller belongs to."""
+    if d.thesis_G == "G_5.20" or "position" in d.name.lower():
+        return "position"
+    return "force"
+
+
+# ----------------------------------------------------------------------------- auto-shape
+class AutoShapeJob:
+    """One cancellable run of :func:`~hydroqft.qft.loopshaping.shape_loop` in a worker thread.
+
+    The search runs in chunks of differential-evolution iterations, each restarted from
+    the best point so far (``x0``), so that a cancel takes effect between chunks and
+    the page can show the progress.
+
+    Parameters
+    ----------
+    session : ShaperSession
+        The session (bounds, nominal plant).
+    structure : ControllerStructure
+        The controller form to tune.
+    x0 : numpy.ndarray or None
+        Starting parameters (the current controller when it has that form).
+    chunks : int
+        Number of chunks.
+    iterations : int
+        Differential-evolution iterations per chunk.
+    """
+
+    def __init__(self, session: ShaperSession, structure: ControllerStructure,
+                 x0: np.ndarray | None, chunks: int = 4, iterations: int = 30):
+        self.session = session
+        self.structure = structure
+        self.x0 = x0
+        self.chunks = int(chunks)
+        self.iterations = int(iterations)
+        self.done = 0
+        self.state = "running"
+        self.error: str | None = None
+        self.result: dict | None = None
+        self.started = time.monotonic()
+        self._cancel = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="hydroqft-autoshape", daemon=True)
+        self.thread.start()
+
+    def cancel(self) -> None:
+        """Stop after the running chunk (the best controller so far is kept)."""
+        self._cancel.set()
+
+    def _run(self) -> None:
+        s = self.session
+        d = s.design
+        try:
+            best = None
+            x0 = self.x0
+            for k in range(self.chunks):
+                if self._cancel.is_set():
+                    break
+                res = shape_loop(s.bounds, d.nominal, self.structure, seed=d.seed + k,
+                                 maxiter=self.iterations, x0=x0, restarts=0,
+                                 upper_frequency=self.structure.upper(d.omega))
+                if best is None or (res.feasible, -res.cost) > (best.feasible, -best.cost):
+                    best = res
+                x0 = best.x
+                self.done = k + 1
+            if best is None:
+                self.state = "cancelled"
+                return
+            c = controller_from_tf(best.G)
+            self.result = {"controller": c.to_json(), "feasible": bool(best.feasible),
+                           "worst_bound_margin_db": _num(best.worst_margin_db),
+                           "message": best.message}
+            self.state = "cancelled" if self._cancel.is_set() else "done"
+        except HydroqftError as exc:
+            self.error, self.state = str(exc).splitlines()[0], "failed"
+        except Exception as exc:  # noqa: BLE001 - the page gets one line, never a traceback
+            self.error = f"auto-shape failed: {type(exc).__name__}: {exc}".splitlines()[0]
+            self.state = "failed"
+
+    def status(self) -> dict:
+        """Progress as JSON.
+
+        Returns
+        -------
+        dict
+            ``{state, done, total, elapsed_s, result, error}``; ``state`` is
+            ``running``, ``done``, ``cancelled`` or ``failed``.
+        """
+        return {"state": self.state, "done": self.done, "total": self.chunks,
+                "elapsed_s": round(time.monotonic() - self.started, 2),
+                "result": self.result, "error": self.error}
+
+
+# ----------------------------------------------------------------------------- the session
+class ShaperSession:
+    """Everything the loop shaper computes for one design problem.
+
+    Parameters
+    ----------
+    design : Design, str or path-like
+        The design problem (:func:`~hydroqft.qft.design.as_design`).
+    save_path : str or path-like, optional
+        Where "save" writes the design file (default ``<name>_shaped.toml`` in the
+        current folder); the page may choose another path.
+    """
+
+    def __init__(self, design: Design | str | os.PathLike, *,
+                 save_path: str | os.PathLike | None = None):
+        t0 = time.perf_counter()
+        d = as_design(design)
+        self.design = d
+        self.save_path = str(save_path) if save_path is not None else \
+            str(Path.cwd() / f"{d.name}_shaped.toml")
+        self.loop = _loop_kind(d)
+        self.bounds: BoundSet = compute_bounds(d.family, d.specs, d.omega)
+        self.verifier = FastVerifier(d)
+        self.names = spec_names(list(d.specs))
+        self.thesis_G = self.thesis_F = None
+        if d.thesis_G is not None:
+            from hydroqft.control.library import get
+
+            self.thesis_G = get(d.thesis_G)
+            self.thesis_F = None if d.thesis_F is None else get(d.thesis_F)
+        given_G = getattr(d, "G", None)
+        given_F = getattr(d, "F", None)
+        if given_G is not None:
+            self.initial_G, self.initial_F = given_G, given_F
+        elif self.thesis_G is not None:
+            self.initial_G, self.initial_F = self.thesis_G, self.thesis_F
+        else:
+            self.initial_G, self.initial_F = self._starting_controller(), None
+        self.curve_omega = np.unique(np.concatenate(
+            [np.geomspace(NICHOLS_OMEGA[0], NICHOLS_OMEGA[-1], CURVE_POINTS), d.omega]))
+        self.p0_curve = d.nominal.freqresp(self.curve_omega)
+        self.p0_design = d.nominal.freqresp(d.omega)
+        self.design_index = np.searchsorted(self.curve_omega, d.omega)
+        tmpl = d.family.templates(d.omega)
+        self.template_ratio = tmpl / self.p0_design[:, None]
+        self.tfs = d.family.transfer_functions or []
+        t_end = self._step_horizon()
+        self.t_step = np.linspace(0.0, t_end, 301)
+        tr = d.tracking
+        self.tu_step = self.tl_step = None
+        if tr is not None and isinstance(tr.Tu, TransferFunction):
+            self.tu_step, self.tl_step = tr.Tu.step(self.t_step), tr.Tl.step(self.t_step)
+        self.job: AutoShapeJob | None = None
+        self.lock = threading.Lock()
+        self.open_seconds = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ set-up
+    def _starting_controller(self) -> TransferFunction:
+        """The design's structure with every corner at the mean design frequency's
+        decade edges and |L0| = 1 there (a start for a problem without a thesis G)."""
+        d = self.design
+        st = d.structure
+        w_ref = float(np.exp(np.mean(np.log(d.omega))))
+        p_ref = abs(d.nominal.freqresp(np.array([w_ref]))[0])
+        x = ([math.log10(w_ref ** st.integrators / p_ref)]
+             + [math.log10(w_ref / 10)] * st.real_zeros + [math.log10(w_ref * 10)]
+             * st.real_poles + [math.log10(w_ref * 30)] * st.complex_poles
+             + [0.7] * st.complex_poles)
+        return st.build(np.array(x))
+
+    def _step_horizon(self) -> float:
+        w = float(np.min(self.design.omega[self.design.omega > 0]))
+        w = max(w, 0.3)
+        return float(min(max(8.0 / w, 0.5), 10.0)) if self.design.tracking is None else 3.0
+
+    # ------------------------------------------------------------------ parsing
+    @staticmethod
+    def parse(data: dict, key: str, required: bool = True) -> EditableController | None:
+        """The controller or prefilter named ``key`` of a request body.
+
+        Parameters
+        ----------
+        data : dict
+            The request's JSON body.
+        key : str
+            ``"G"`` or ``"F"``.
+        required : bool
+            Refuse a missing value (else ``None``).
+
+        Returns
+        -------
+        EditableController or None
+        """
+        v = data.get(key)
+        if v is None:
+            if required:
+                raise HydroqftError(f"request has no {key}; send {key} = {{gain, integrators, "
+                                    "elements}")
+            return None
+        return controller_from_json(v)
+
+    # ------------------------------------------------------------------ payloads
+    def open_payload(self) -> dict:
+        """Static data of the page: bounds, contours, templates, specs, thesis pair.
+
+        Returns
+        -------
+        dict
+            JSON-ready.
+        """
+        d = self.design
+        b = self.bounds
+        per_spec = {}
+        for name, ib in [("composite", b.composite), *b.specs.items()]:
+            per_spec[name] = [{"omega": float(w),
+                               "lines": _polylines(ib.lo[f], ib.hi[f], ib.count[f], b.phases)
+                               if ib.active[f] else []}
+                              for f, w in enumerate(b.omega)]
+        rat = self.template_ratio
+        templates = [{"omega": float(w), "dphase": _round(np.degrees(np.angle(rat[f])), 4),
+                      "ddb": _round(_db(rat[f]), 4)} for f, w in enumerate(d.omega)]
+        thesis = None
+        if self.thesis_G is not None:
+            thesis = {"G": controller_from_tf(self.thesis_G).to_json(), "name": d.thesis_G,
+                      "F": None if self.thesis_F is None else
+                      controller_from_tf(self.thesis_F).to_json(), "F_name": d.thesis_F}
+        return {
+            "design": {"name": d.name, "description": d.description, "path": d.path,
+                       "n_plants": len(d.family), "omega": [float(w) for w in d.omega],
+                       "specs": self.names, "loop": self.loop,
+                       "structure": {"integrators": d.structure.integrators,
+                                     "real_zeros": d.structure.real_zeros,
+                                     "real_poles": d.structure.real_poles,
+                                     "complex_poles": d.structure.complex_poles},
+                       "prefilter_structure": d.prefilter_structure,
+                       "prefilter_structures": list(STRUCTURES),
+                       "has_tracking": d.tracking is not None},
+            "bounds": per_spec,
+            "phases": [float(p) for p in (b.phases[0], b.phases[-1])],
+            "m_contours": _m_contours(np.arange(-360.0, 0.01, 2.0)),
+            "templates": templates,
+            "initial": {"G": controller_from_tf(self.initial_G).to_json(),
+                        "F": None if self.initial_F is None else
+                        controller_from_tf(self.initial_F).to_json()},
+            "thesis": thesis,
+            "scenarios": list(SCENARIOS),
+            "default_scenario": "fig5.7" if self.loop == "position" else "fig4.20",
+            "save_path": self.save_path,
+            "open_seconds": round(self.open_seconds, 3),
+        }
+
+    def loop_payload(self, G: TransferFunction) -> dict:
+        """``L0 = P0 G`` on the chart's grid and at the design frequencies.
+
+        Parameters
+        ----------
+        G : TransferFunction
+            The controller.
+
+        Returns
+        -------
+        dict
+            ``omega`` (rad/s), ``phase`` (deg, unwrapped), ``db``; ``markers`` at the
+            design frequencies with their bound margins (dB, composite bound).
+        """
+        L = self.p0_curve * G.freqresp(self.curve_omega)
+        ph = _unwrapped_phase_deg(L)
+        db = _db(L)
+        markers = []
+        for f, (i, w) in enumerate(zip(self.design_index, self.design.omega, strict=True)):
+            markers.append({"omega": float(w), "phase": float(ph[i]), "db": float(db[i]),
+                            "margin_db": _num(self.bounds.margin_db(f, complex(L[i])))})
+        return {"omega": _round(self.curve_omega), "phase": _round(ph, 6),
+                "db": _round(db, 6), "markers": markers}
+
+    def evaluate(self, Gc: EditableController, Fc: EditableController | None,
+                 thesis: bool = False) -> dict:
+        """Everything that changes with an edit: ``L0``, the verification, closed loops.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter (``Fc`` ``None``: ``F = 1``).
+        thesis : bool
+            Add the thesis pair's ``L0`` (drawn for comparison).
+
+        Returns
+        -------
+        dict
+            ``loop`` (:meth:`loop_payload`), ``verification`` (``to_json`` of the same
+            :class:`~hydroqft.qft.analysis.VerificationResult` ``qft analyze`` gives, plus
+            per spec the failing frequencies and the closed-loop curves), ``G``/``F`` as
+            transfer functions, ``server_ms``.
+        """
+        t0 = time.perf_counter()
+        G = Gc.tf()
+        F = None if Fc is None else Fc.tf()
+        res = self.verifier.verify(G, F)
+        out = res.to_json()
+        specs = []
+        for c, js in zip(res.checks, out["specs"], strict=True):
+            n = c.omega.size
+            sel = np.unique(np.linspace(0, n - 1, min(PLOT_POINTS, n)).astype(int)) if n else \
+                np.zeros(0, dtype=int)
+            mag = c.magnitude[sel] if n else np.zeros((0, 1))
+            bad = c.violated_frequencies
+            js = {**js, "kind": c.kind, "margin_met": bool(c.margin_met),
+                  "worst_plant": c.worst_plant, "worst_side": c.worst_side,
+                  "failing": {"count": int(bad.size), "omega": _round(bad[:60]),
+                              "from": _num(bad.min()) if bad.size else None,
+                              "to": _num(bad.max()) if bad.size else None},
+                  "plot": {"omega": _round(c.omega[sel]),
+                           "max_db": _round(_db(mag.max(axis=1))) if n else [],
+                           "min_db": _round(_db(mag.min(axis=1))) if n else [],
+                           "upper_db": _round(_db(c.upper[sel])) if n else [],
+                           "lower_db": None if c.lower is None or not n
+                           else _round(_db(c.lower[sel]))}}
+            specs.append(js)
+        out["specs"] = specs
+        stab = res.stability
+        out["stability"] = {"nominal": str(res.nominal), "family_unstable": [] if stab is None
+                            else stab.unstable[:50],
+                            "n_unstable": 0 if stab is None else len(stab.unstable),
+                            "max_real_part": None if stab is None else _num(stab.max_real_part)}
+        payload = {"loop": self.loop_payload(G), "verification": out,
+                   "G_text": str(G), "F_text": "1" if F is None else str(F)}
+        if thesis and self.thesis_G is not None:
+            payload["thesis_loop"] = self.loop_payload(self.thesis_G)
+        self._last_poles = (G, [r.poles for r in stab.reports] if stab is not None else None)
+        payload["server_ms"] = round(1e3 * (time.perf_counter() - t0), 2)
+        return payload
+
+    def steps(self, Gc: EditableController, Fc: EditableController | None) -> dict:
+        """LTI step responses of the family, ``F P_k G / (1 + P_k G)``, with Tu/Tl.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter.
+
+        Returns
+        -------
+        dict
+            ``t`` (s), ``min``/``max`` envelopes and up to 40 plants' responses
+            (``curves``), ``tu``/``tl`` step responses, ``server_ms``.
+        """
+        t0 = time.perf_counter()
+        if not self.tfs:
+            raise HydroqftError("this family is measured frequency data: no step responses")
+        G = Gc.tf()
+        F = None if Fc is None else Fc.tf()
+        stab = self.verifier.stability(G)
+        y = step_responses(self.tfs, G, F, self.t_step, [r.poles for r in stab.reports])
+        y = np.where(np.abs(y) > 1e3, np.nan, y)
+        pick = np.unique(np.linspace(0, len(self.tfs) - 1, min(40, len(self.tfs))).astype(int))
+        with np.errstate(all="ignore"):
+            lo, hi = np.nanmin(y, axis=0), np.nanmax(y, axis=0)
+        return {"t": _round(self.t_step), "min": _round(lo), "max": _round(hi),
+                "curves": [_round(y[k], 4) for k in pick],
+                "tu": None if self.tu_step is None else _round(self.tu_step),
+                "tl": None if self.tl_step is None else _round(self.tl_step),
+                "n_unstable": len(stab.unstable),
+                "server_ms": round(1e3 * (time.perf_counter() - t0), 2)}
+
+    def _band_omega(self) -> np.ndarray:
+        tr = self.design.tracking
+        w = np.geomspace(1e-2, 1e3, 160)
+        return w[tr.active(w)]
+
+    def prefilter(self, Gc: EditableController, Fc: EditableController | None) -> dict:
+        """The allowed ``|F|`` band for ``G`` and ``|F|`` itself.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter.
+
+        Returns
+        -------
+        dict
+            ``omega`` (rad/s), ``lower_db``/``upper_db`` (the band), ``f_db`` (|F|),
+            ``worst_margin_db`` (dB, least margin of |F| in the band).
+        """
+        tr = self.design.tracking
+        if tr is None:
+            raise HydroqftError(f"design {self.design.name!r} has no tracking spec: no "
+                                "prefilter band")
+        G = Gc.tf()
+        w = self._band_omega()
+        band = prefilter_band(self.verifier.family, G, tr.Tu, tr.Tl, w)
+        F = TransferFunction([1.0], [1.0]) if Fc is None else Fc.tf()
+        m = band.margin_db(F)
+        return {"omega": _round(w), "lower_db": _round(band.lower_db),
+                "upper_db": _round(band.upper_db), "f_db": _round(_db(F.freqresp(w))),
+                "worst_margin_db": _num(np.min(m)), "n_infeasible":
+                int(band.infeasible_frequencies.size)}
+
+    def fit_prefilter(self, Gc: EditableController, structure: str | None = None) -> dict:
+        """:func:`~hydroqft.qft.prefilter.fit_prefilter` for ``G``.
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The controller.
+        structure : str or None
+            A key of ``STRUCTURES`` (default the design's).
+
+        Returns
+        -------
+        dict
+            ``F`` (element JSON), ``feasible``, ``worst_margin_db`` (dB).
+        """
+        tr = self.design.tracking
+        if tr is None:
+            raise HydroqftError("no tracking spec: nothing to fit a prefilter to")
+        structure = structure or self.design.prefilter_structure
+        if structure not in STRUCTURES:
+            raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
+                                f"{', '.join(STRUCTURES)}")
+        band = prefilter_band(self.verifier.family, Gc.tf(), tr.Tu, tr.Tl, self._band_omega())
+        fit = fit_prefilter(band, structure=structure)
+        return {"F": controller_from_tf(fit.F).to_json(), "feasible": bool(fit.feasible),
+                "worst_margin_db": _num(fit.worst_margin_db)}
+
+    # ------------------------------------------------------------------ auto-shape
+    def start_autoshape(self, Gc: EditableController, chunks: int = 4,
+                        iterations: int = 30) -> dict:
+        """Start :class:`AutoShapeJob` from the current controller's structure.
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The current controller: its integrators, real zeros/poles and complex pole
+            pairs give the structure (complex zeros and notches cannot be tuned).
+        chunks, iterations : int
+            Chunks and differential-evolution iterations per chunk.
+
+        Returns
+        -------
+        dict
+            The job's :meth:`AutoShapeJob.status`.
+        """
+        with self.lock:
+            if self.job is not None and self.job.state == "running":
+                raise HydroqftError("an auto-shape run is already going; cancel it first")
+            n = Gc.structure_counts()
+            if n["other"]:
+                raise HydroqftError("auto-shape tunes gain, real zeros/poles and complex pole "
+                                    "pairs; remove the complex zeros and notches first")
+            if n["integrators"] < 0:
+                raise HydroqftError("auto-shape needs integrators >= 0")
+            st = replace(self.design.structure, integrators=n["integrators"],
+                         real_zeros=n["real_zeros"], real_poles=n["real_poles"],
+                         complex_poles=n["complex_poles"])
+            f = Gc.factors()
+            x0 = np.array([math.log10(abs(f["gain"]))]
+                          + [math.log10(abs(z)) for z in sorted(f["zeros"])]
+                          + [math.log10(abs(p)) for p in sorted(f["poles"])]
+                          + [math.log10(w) for w, _ in sorted(f["complex_poles"])]
+                          + [z for _, z in sorted(f["complex_poles"])])
+            lo_c, hi_c = st.corner_limits(self.design.omega)
+            corners = x0[1:1 + n["real_zeros"] + n["real_poles"] + n["complex_poles"]]
+            dlo, dhi = st.damping_range
+            zetas = x0[1 + corners.size:]
+            inside = (f["gain"] > 0 and np.all(corners >= math.log10(lo_c))
+                      and np.all(corners <= math.log10(hi_c))
+                      and np.all((zetas >= dlo) & (zetas <= dhi)))
+            self.job = AutoShapeJob(self, st, x0 if inside else None, chunks, iterations)
+            return self.job.status()
+
+    # ------------------------------------------------------------------ files
+    def design_document(self, Gc: EditableController, Fc: EditableController | None,
+                        target: Path) -> dict:
+        """The design file's tables with ``[controller] G`` / ``[prefilter] F`` set.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter to store (normalized-form tables).
+        target : pathlib.Path
+            Where the file goes (relative family-file paths are rewritten for it).
+
+        Returns
+        -------
+        dict
+            Parsed-TOML tables.
+        """
+        d = self.design
+        doc = json.loads(json.dumps(d.raw)) if d.raw else None
+        if doc is None:
+            raise HydroqftError("this design was built in Python (no design file): save "
+                                "needs a problem loaded from a TOML file")
+        src = Path(d.path).resolve().parent if d.path else Path.cwd()
+        for table in ("plant", "disturbance"):
+            t = doc.get(table)
+            if isinstance(t, dict) and isinstance(t.get("file"), str):
+                p = Path(t["file"])
+                if not p.is_absolute():
+                    p = src / p
+                try:
+                    t["file"] = os.path.relpath(p, target.resolve().parent)
+                except ValueError:
+                    t["file"] = str(p)
+        doc.setdefault("controller", {})["G"] = _normalized_table(Gc)
+        if Fc is not None:
+            doc.setdefault("prefilter", {})["F"] = _normalized_table(Fc)
+        else:
+            doc.get("prefilter", {}).pop("F", None)
+        return doc
+
+    def save(self, Gc: EditableController, Fc: EditableController | None,
+             path: str | os.PathLike | None = None) -> str:
+        """Write the design file with ``G``/``F`` (atomically).
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter.
+        path : str or path-like, optional
+            The file (default :attr:`save_path`); must end in ``.toml``.
+
+        Returns
+        -------
+        str
+            The path written.
+        """
+        target = Path(os.path.expanduser(os.fspath(path or self.save_path)))
+        if target.suffix != ".toml":
+            raise HydroqftError(f"save path {target} must end in .toml")
+        if target.is_dir():
+            raise HydroqftError(f"save path {target} is a folder; give a file name")
+        doc = self.design_document(Gc, Fc, target)
+        atomic_write_text(target, toml_text(doc, header=f"{self.design.name}: saved by "
+                                            "hydroqft qft shape (G and F in [controller] G, "
+                                            "[prefilter] F)"))
+        self.save_path = str(target)
+        return str(target)
+
+    def export_c(self, Gc: EditableController, Fc: EditableController | None,
+                 folder: str | os.PathLike, rate_hz: float = 200.0) -> list[str]:
+        """C99 source of the loops (:func:`~hydroqft.control.c_export.export_c`), this
+        design's loop with ``G``/``F``, the other loop the thesis's.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter.
+        folder : str or path-like
+            Output folder (written atomically).
+        rate_hz : float, Hz
+            Sampling rate of the Tustin discretization.
+
+        Returns
+        -------
+        list of str
+            Files written.
+        """
+        from hydroqft.control.c_export import LoopDesign, export_c
+        from hydroqft.control.library import PAIRS, get
+
+        if not (isinstance(rate_hz, int | float) and 0 < rate_hz <= 1e5):
+            raise HydroqftError("rate must be a sampling rate in Hz, 0 < rate <= 1e5")
+        out = Path(os.path.expanduser(os.fspath(folder)))
+        if out.exists() and not out.is_dir():
+            raise HydroqftError(f"export folder {out} is a file; give a folder")
+        mine = LoopDesign(Gc.tf(), None if Fc is None else Fc.tf())
+        other = "force-nonlinear" if self.loop == "position" else "position"
+        g, f = PAIRS[other]
+        theirs = LoopDesign(get(g), get(f))
+        loops = {"position": mine, "force": theirs} if self.loop == "position" else \
+            {"position": theirs, "force": mine}
+        return [str(p) for p in export_c(out, sampling_rate=float(rate_hz), **loops)]
+
+    # ------------------------------------------------------------------ the rig
+    def _scenario(self, name: str, Gc: EditableController, Fc: EditableController | None):
+        from hydroqft.sim.scenario import load_scenario
+
+        if name not in SCENARIOS:
+            raise HydroqftError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+        sc = load_scenario(name)
+        G = Gc.tf()
+        F = TransferFunction([1.0], [1.0]) if Fc is None else Fc.tf()
+        runs = []
+        for label, setup in sc.runs:
+            slot = self.loop
+            ctrl = replace(setup.controllers, **{slot: G, f"{slot}_prefilter": F})
+            if setup.control not in (slot, "contact"):
+                raise HydroqftError(f"scenario {name} runs the {setup.control} loop; this "
+                                    f"design is a {slot} controller")
+            runs.append((label, replace(setup, controllers=ctrl)))
+        return replace(sc, runs=tuple(runs))
+
+    def rig(self, Gc: EditableController, Fc: EditableController | None, name: str) -> dict:
+        """Simulate a built-in scenario on the nonlinear rig with ``G``/``F``.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter of this design's loop.
+        name : str
+            One of :data:`SCENARIOS`.
+
+        Returns
+        -------
+        dict
+            Per run: ``t`` (s), ``y`` (N or m), ``ref``, ``u`` (V), the envelope and
+            the metrics; ``server_ms``.
+        """
+        from hydroqft.sim.runner import run_scenario
+
+        t0 = time.perf_counter()
+        sc = self._scenario(name, Gc, Fc)
+        res = run_scenario(sc)
+        runs = []
+        for (label, r), env in zip(res.results, res.envelopes, strict=True):
+            setup = r.setup
+            ch = "f" if setup.control == "force" else "x"
+            t = r.t
+            step = max(1, t.size // RIG_POINTS)
+            sl = slice(None, None, step)
+            item = {"label": label, "control": setup.control, "t": _round(t[sl]),
+                    "y": _round(r[ch][sl]), "ref": _round(r["r_filtered"][sl]),
+                    "u": _round(r["u"][sl]), "unit": "N" if ch == "f" else "m",
+                    "metrics": json_ready(res.metrics["runs"][label])}
+            if setup.control == "contact":
+                item["f"] = _round(r["f"][sl])
+            if env is not None:
+                item["envelope"] = {"lower": _round(env.lower[sl]), "upper": _round(env.upper[sl])}
+            runs.append(item)
+        return {"scenario": name, "title": sc.title, "runs": runs,
+                "server_ms": round(1e3 * (time.perf_counter() - t0), 2)}
+
+    def sweep(self, Gc: EditableController, Fc: EditableController | None, name: str,
+              samples: int = 20, seed: int = 0) -> dict:
+        """A small LHS sweep of the scenario's first run over the thesis box.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter.
+        name : str
+            One of :data:`SCENARIOS`.
+        samples : int
+            Samples (at most :data:`MAX_SWEEP_SAMPLES`).
+        seed : int
+            Seed of the Latin hypercube.
+
+        Returns
+        -------
+        dict
+            ``samples``, ``passed``, ``pass_rate``, ``box``, the failed checks'
+            counts, ``server_ms``.
+        """
+        from hydroqft.sweep.runner import run_sweep
+
+        if isinstance(samples, bool) or not isinstance(samples, int) or \
+                not 2 <= samples <= MAX_SWEEP_SAMPLES:
+            raise HydroqftError(f"samples must be an integer in [2, {MAX_SWEEP_SAMPLES}]")
+        t0 = time.perf_counter()
+        box = "5.1" if self.loop == "position" and name != "table6.1" else "4.2"
+        sc = self._scenario(name, Gc, Fc)
+        res = run_sweep(sc, box, n_samples=samples, method="lhs", seed=int(seed),
+                        progress=False)
+        s = res.summary()
+        failed: dict[str, int] = {}
+        for f in res.table["failed"]:
+            for name_ in filter(None, str(f).split(";")):
+                failed[name_] = failed.get(name_, 0) + 1
+        return {"samples": s["samples"], "passed": s["passed"],
+                "pass_rate": _num(s["pass_rate"]), "box": box, "failed_checks": failed,
+                "server_ms": round(1e3 * (time.perf_counter() - t0), 2)}
+
+
+def _normalized_table(c: EditableController) -> dict:
+    f = c.factors()
+    out: dict[str, Any] = {"gain": float(f["gain"])}
+    for k in ("integrators", "differentiators"):
+        if f[k]:
+            out[k] = int(f[k])
+    for k in ("zeros", "poles"):
+        if f[k]:
+            out[k] = [float(x) for x in f[k]]
+    for k in ("complex_zeros", "complex_poles"):
+        if f[k]:
+            out[k] = [[float(a), float(b)] for a, b in f[k]]
+    return out
+
