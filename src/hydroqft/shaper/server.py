@@ -127,6 +127,13 @@ class _Handler(BaseHTTPRequestHandler):
         except ValueError:
             raise RequestError(400, "Content-Length is not a number") from None
         if n > MAX_BODY:
+            if n <= 8 * MAX_BODY:      # read it away so that the client sees the answer
+                left = n
+                while left > 0:
+                    chunk = self.rfile.read(min(left, 1 << 16))
+                    if not chunk:
+                        break
+                    left -= len(chunk)
             raise RequestError(413, f"request body of {n} bytes is over the limit of "
                                     f"{MAX_BODY} bytes")
         if n < 0:

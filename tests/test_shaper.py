@@ -1,0 +1,292 @@
+"""The loop shaper without a browser: its verification against ``analyze``, its saved
+files, its step responses and contours against independent formulas, and the HTTP API's
+security checks (token, Host/Origin, body limits, one-line errors)."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydroqft.control.library import get
+from hydroqft.errors import HydroqftError
+from hydroqft.qft.design import analyze, load_design
+from hydroqft.shaper import controller_from_json, controller_from_tf, serve
+from hydroqft.shaper.evaluate import FastVerifier, step_responses
+from hydroqft.shaper.server import MAX_BODY
+from hydroqft.shaper.state import _m_contours, toml_text
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+@pytest.fixture(scope="module")
+def shaper():
+    h = serve("force_nonlinear", save_path=None)
+    yield h
+    h.stop()
+
+
+def _margins(res) -> list[float]:
+    return [c.worst_margin_db for c in res.checks]
+
+
+# ------------------------------------------------------------------ verification
+@pytest.mark.parametrize("name,g,f", [("force_nonlinear", "G_4.54", "F_4.55"),
+                                      ("position", "G_5.20", "F_5.21")])
+def test_fast_verifier_is_analyze(name, g, f):
+    """The same margins (bit for bit) and stability verdicts as qft analyze, for the thesis
+    pair, a detuned copy and a loop unstable for part of the family."""
+    d = load_design(name)
+    fv = FastVerifier(d)
+    base = controller_from_tf(get(g)).to_json()
+    tuned = {**base, "gain": base["gain"] * 1.7,
+             "elements": base["elements"] + [{"kind": "pole", "w": 300.0}]}
+    wild = {**base, "gain": base["gain"] * 300.0}
+    for cj in (base, tuned, wild):
+        G = controller_from_json(cj).tf()
+        ref = analyze(d, G, get(f))
+        ours = fv.verify(G, get(f))
+        assert _margins(ours) == _margins(ref)
+        assert [c.worst_frequency for c in ours.checks] == [c.worst_frequency
+                                                           for c in ref.checks]
+        assert ours.stability.unstable == ref.stability.unstable
+        assert ours.ok == ref.ok and ours.nominal_stable == ref.nominal_stable
+        for a, b in zip(ours.stability.reports, ref.stability.reports, strict=True):
+            np.testing.assert_allclose(np.sort_complex(a.poles), np.sort_complex(b.poles),
+                                       rtol=1e-9, atol=1e-9)
+    assert fv.verify(controller_from_json(wild).tf(), None).stability.unstable
+
+
+def test_controller_round_trip_and_validation():
+    G = get("G_4.54")
+    c = controller_from_tf(G)
+    assert c.integrators == 1 and [e["kind"] for e in c.elements] == ["zero", "zero",
+                                                                      "pole", "pole"]
+    assert [e["w"] for e in c.elements] == [3.8, 38.0, 185.0, 185.0]
+    np.testing.assert_allclose(c.tf().num_coeffs, G.num_coeffs, rtol=1e-12)
+    np.testing.assert_allclose(c.tf().den_coeffs, G.den_coeffs, rtol=1e-12)
+    # a notch and a lead/lag: (s/10 + 1)/(s/100 + 1) * (s^2/50^2 + 0.2 s/50 + 1)/(... 1.4 ...)
+    n = controller_from_json({"gain": 2.0, "integrators": 0, "elements": [
+        {"kind": "leadlag", "wz": 10.0, "wp": 100.0},
+        {"kind": "notch", "wn": 50.0, "zeta_z": 0.1, "zeta_p": 0.7}]}).tf()
+    s = 1j * np.array([1.0, 50.0, 400.0])
+    want = 2 * (s / 10 + 1) / (s / 100 + 1) * (s**2 / 2500 + 0.2 * s / 50 + 1) / (
+        s**2 / 2500 + 1.4 * s / 50 + 1)
+    np.testing.assert_allclose(n.freqresp(s.imag), want, rtol=1e-12)
+    for bad, word in [({"gain": "x"}, "gain"), ({"gain": 0}, "0"),
+                      ({"gain": 1, "elements": [{"kind": "pole"}]}, "w"),
+                      ({"gain": 1, "elements": [{"kind": "spring", "w": 1}]}, "kind"),
+                      ({"gain": 1, "elements": [{"kind": "cpole", "wn": -1, "zeta": .5}]},
+                       "wn"),
+                      ({"gain": 1, "integrators": 9}, "integrators"),
+                      ({"gain": 1, "extra": 1}, "extra")]:
+        with pytest.raises(HydroqftError, match=word):
+            controller_from_json(bad)
+
+
+def test_step_responses_match_lsim():
+    """Partial fractions against scipy's lsim (TransferFunction.step), plant by plant."""
+    d = load_design("position")
+    G, F = get("G_5.20"), get("F_5.21")
+    fv = FastVerifier(d)
+    stab = fv.stability(G)
+    t = np.linspace(0.0, 3.0, 301)
+    tfs = fv.tfs[::9]
+    y = step_responses(tfs, G, F, t, [stab.reports[k].poles for k in range(0, len(fv.tfs), 9)])
+    for k, P in enumerate(tfs):
+        ref = (F * (P * G).feedback(1)).step(t)
+        np.testing.assert_allclose(y[k], ref, atol=1e-7)
+
+
+def test_m_contours_are_closed_loop_magnitudes():
+    ph = np.arange(-358.0, 0.0, 2.0)
+    for mc in _m_contours(ph):
+        pts = [p for ln in mc["lines"] for p in ln]
+        assert pts, mc["db"]
+        for phase, db in pts:
+            L = 10 ** (db / 20) * np.exp(1j * np.radians(phase))
+            assert abs(20 * np.log10(abs(L / (1 + L))) - mc["db"]) < 1e-2   # dB rounded to 1e-3
+
+
+def test_toml_text_round_trip():
+    doc = {"name": "x", "a": 1, "b": [1.5, 2.0], "t": {"k": "v\"q", "f": 1e-300,
+                                                        "m": {"num": [1.0], "den": [1.0, 2.0]}},
+           "specs": [{"kind": "stability", "M": 1.4}, {"kind": "tracking", "Tu": "Tu_4.22a"}]}
+    assert tomllib.loads(toml_text(doc, header="h")) == doc
+
+
+def test_save_is_loadable_and_analyzed(shaper, tmp_path):
+    """The saved file's [controller] G / [prefilter] F are what qft analyze verifies."""
+    s = shaper.session
+    G = controller_from_json({"gain": 0.05, "integrators": 1, "elements": [
+        {"kind": "zero", "w": 4.0}, {"kind": "zero", "w": 40.0},
+        {"kind": "cpole", "wn": 190.0, "zeta": 0.9}]})
+    F = controller_from_tf(get("F_4.55"))
+    path = s.save(G, F, tmp_path / "sub" / "shaped.toml")
+    d = load_design(path)
+    res = analyze(d)
+    assert res.source == "file"
+    assert _margins(res) == _margins(s.verifier.verify(G.tf(), F.tf()))
+    np.testing.assert_array_equal(d.G.num_coeffs, G.tf().num_coeffs)
+    with pytest.raises(HydroqftError, match=".toml"):
+        s.save(G, F, tmp_path / "shaped.txt")
+
+
+def test_save_keeps_a_family_file_reachable(tmp_path):
+    """A design on a family file (relative path) saved elsewhere still loads."""
+    from hydroqft.cli import main
+
+    fam = tmp_path / "fam"
+    assert main(["equivalent", "position", "--samples", "3", "--outputs", "2",
+                 "--out", str(fam), "--json"]) == 0
+    ff = next(fam.glob("*_family.toml"))
+    src = Path(load_design("position").path).read_text()
+    head, _, rest = src.partition("[plant]")
+    rest = rest.split("\n[", 1)[1]
+    (fam / "d.toml").write_text(head + f'[plant]\nfile = "{ff.name}"\n\n[' + rest)
+    h = serve(fam / "d.toml")
+    try:
+        out = h.session.save(controller_from_tf(get("G_5.20")), None,
+                             tmp_path / "elsewhere" / "x.toml")
+        assert analyze(out).source == "file"
+    finally:
+        h.stop()
+
+
+# ------------------------------------------------------------------ HTTP API
+def _req(h, method, path, body=None, headers=None, token=True, host=None):
+    c = http.client.HTTPConnection("127.0.0.1", h.port, timeout=30)
+    hd = {"Host": host or f"127.0.0.1:{h.port}"}
+    if token:
+        hd["X-Hydroqft-Token"] = h.token
+    if body is not None and not isinstance(body, bytes):
+        body = json.dumps(body).encode()
+        hd["Content-Type"] = "application/json"
+    hd.update(headers or {})
+    c.request(method, path, body=body, headers=hd)
+    r = c.getresponse()
+    data = r.read()
+    c.close()
+    return r.status, data
+
+
+def _one_line_error(data: bytes) -> str:
+    obj = json.loads(data)
+    assert set(obj) == {"error"}
+    assert "\n" not in obj["error"] and "Traceback" not in obj["error"]
+    return obj["error"]
+
+
+def test_api_needs_the_token(shaper):
+    st, data = _req(shaper, "GET", "/api/open", token=False)
+    assert st == 403 and "token" in _one_line_error(data)
+    st, _ = _req(shaper, "GET", "/api/open", headers={"X-Hydroqft-Token": "x" * 32},
+                 token=False)
+    assert st == 403
+    st, _ = _req(shaper, "GET", "/", token=False)
+    assert st == 403
+    st, data = _req(shaper, "GET", f"/?token={shaper.token}", token=False)
+    assert st == 200 and b"app.js" in data
+    # the cookie set by the page is accepted
+    c = http.client.HTTPConnection("127.0.0.1", shaper.port, timeout=30)
+    c.request("GET", f"/?token={shaper.token}")
+    r = c.getresponse()
+    r.read()
+    cookie = r.getheader("Set-Cookie").split(";")[0]
+    assert "HttpOnly" in r.getheader("Set-Cookie")
+    c.request("GET", "/static/app.js", headers={"Cookie": cookie})
+    r = c.getresponse()
+    assert r.status == 200 and b"hydroqft" in r.read()
+    c.close()
+
+
+def test_api_refuses_foreign_host_and_origin(shaper):
+    st, data = _req(shaper, "GET", "/api/open", host="evil.example:80")
+    assert st == 403 and "Host" in _one_line_error(data)
+    st, _ = _req(shaper, "GET", "/api/open", host=f"attacker.test:{shaper.port}")
+    assert st == 403
+    st, data = _req(shaper, "GET", "/api/open", headers={"Origin": "http://evil.example"})
+    assert st == 403 and "Origin" in _one_line_error(data)
+    st, _ = _req(shaper, "GET", "/api/autoshape",
+                 headers={"Origin": f"http://localhost:{shaper.port}"},
+                 host=f"localhost:{shaper.port}")
+    assert st == 200
+
+
+def test_api_bad_requests_get_one_line_4xx(shaper):
+    st, data = _req(shaper, "POST", "/api/evaluate", body=b"{not json",
+                    headers={"Content-Type": "application/json"})
+    assert st == 400 and _one_line_error(data).startswith("bad JSON")
+    st, data = _req(shaper, "POST", "/api/evaluate", body=b"[1]",
+                    headers={"Content-Type": "application/json"})
+    assert st == 400
+    big = b'{"G": "' + b"x" * (MAX_BODY + 1) + b'"}'
+    st, data = _req(shaper, "POST", "/api/evaluate", body=big,
+                    headers={"Content-Type": "application/json"})
+    assert st == 413 and "limit" in _one_line_error(data)
+    st, data = _req(shaper, "POST", "/api/evaluate", body={"G": {"gain": "a"}})
+    assert st == 400 and "gain" in _one_line_error(data)
+    st, data = _req(shaper, "POST", "/api/evaluate", body={"G": {"gain": 1}, "zzz": 1})
+    assert st == 400 and "zzz" in _one_line_error(data)
+    st, data = _req(shaper, "POST", "/api/rig", body={"G": {"gain": 1}, "scenario": "nope"})
+    assert st == 400 and "scenario" in _one_line_error(data)
+    st, data = _req(shaper, "POST", "/api/evaluate", body=b"G=1",
+                    headers={"Content-Type": "text/plain"})
+    assert st == 415
+    assert _req(shaper, "GET", "/api/nothing")[0] == 404
+    assert _req(shaper, "GET", "/static/../server.py")[0] == 404
+    assert _req(shaper, "GET", "/api/evaluate")[0] == 405
+    assert _req(shaper, "PUT", "/api/open", body={})[0] == 405
+
+
+def test_api_evaluate_is_analyze(shaper):
+    G = controller_from_tf(get("G_4.54")).to_json()
+    G["gain"] *= 1.3
+    F = controller_from_tf(get("F_4.55")).to_json()
+    st, data = _req(shaper, "POST", "/api/evaluate", body={"G": G, "F": F})
+    assert st == 200
+    out = json.loads(data)
+    ref = analyze("force_nonlinear", controller_from_json(G).tf(), controller_from_json(F).tf())
+    assert [s["worst_margin_db"] for s in out["verification"]["specs"]] == _margins(ref)
+    assert out["verification"]["ok"] == ref.ok
+    assert len(out["loop"]["markers"]) == 11
+
+
+def test_cli_shape_prints_a_working_url(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    p = subprocess.Popen([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "position",
+                          "--no-browser", "--save", str(tmp_path / "x.toml")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         cwd=tmp_path)
+    try:
+        line = p.stdout.readline()
+        assert "http://127.0.0.1:" in line and "token=" in line
+        url = line.split()[-1]
+        port = int(url.split(":")[2].split("/")[0])
+        token = url.split("token=")[1]
+        c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        c.request("GET", "/api/open", headers={"X-Hydroqft-Token": token})
+        r = c.getresponse()
+        body = json.loads(r.read())
+        assert r.status == 200 and body["design"]["name"] == "position"
+        assert body["save_path"] == str(tmp_path / "x.toml")
+    finally:
+        p.terminate()
+        p.wait(timeout=20)
+    assert "Traceback" not in p.stderr.read()
+
+
+def test_cli_shape_bad_file_is_one_line():
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    r = subprocess.run([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "nope.toml",
+                        "--no-browser"], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].startswith("hydroqft: error:")
+    assert "Traceback" not in r.stderr
