@@ -1,0 +1,206 @@
+"""The loop shaper in a real browser (headless Chromium driven by Selenium).
+
+Skipped only where Chromium/chromedriver (or selenium) are missing *and* ``CI`` is not
+set; under CI a missing browser fails (``.ci/run`` installs it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hydroqft.control.library import get
+from hydroqft.qft.design import analyze
+from hydroqft.shaper import controller_from_json, controller_from_tf, serve
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+CHROMEDRIVER = shutil.which("chromedriver")
+CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser",
+                                                        "google-chrome")) if p), None)
+IN_CI = os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
+
+try:
+    import selenium  # noqa: F401
+    HAVE_SELENIUM = True
+except ImportError:
+    HAVE_SELENIUM = False
+
+if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM) and not IN_CI:
+    pytest.skip("headless Chromium, chromedriver or selenium missing (CI installs them)",
+                allow_module_level=True)
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM):
+        pytest.fail("CI is set but chromium/chromedriver/selenium is missing: install "
+                    "chromium chromium-driver (see .ci/run)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    h = serve("force_nonlinear", save_path=tmp_path_factory.mktemp("save") / "shaped.toml")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+              "--window-size=1400,1000", "--no-first-run", "--disable-extensions",
+              "--disable-background-networking", "--disable-component-update",
+              "--disable-sync", "--disable-default-apps", "--metrics-recording-only"):
+        opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    driver.set_page_load_timeout(30)
+    try:
+        yield h, driver
+    finally:
+        driver.quit()
+        h.stop()
+
+
+def _evals(driver) -> int:
+    return int(driver.find_element("tag name", "body").get_attribute("data-evals") or 0)
+
+
+def _wait_idle(driver, after: int, timeout: float = 20.0) -> None:
+    """Until an evaluation newer than ``after`` is drawn and no request is in flight."""
+    end = time.monotonic() + timeout
+    body = driver.find_element("tag name", "body")
+    while time.monotonic() < end:
+        if _evals(driver) > after and body.get_attribute("data-busy") == "0":
+            time.sleep(0.05)
+            if body.get_attribute("data-busy") == "0":
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"page did not finish an evaluation within {timeout} s")
+
+
+def _dom_margins(driver) -> dict[str, float]:
+    rows = driver.find_elements("css selector", "#margins tbody tr")
+    return {r.get_attribute("data-spec"): float(
+        r.find_element("css selector", "td.margin").get_attribute("data-value")) for r in rows}
+
+
+def _page_pair(driver):
+    G = json.loads(driver.execute_script("return JSON.stringify(window.hqft.G)"))
+    F = json.loads(driver.execute_script("return JSON.stringify(window.hqft.F)"))
+    return G, F
+
+
+def _analyze_margins(G, F) -> dict[str, float]:
+    res = analyze("force_nonlinear", controller_from_json(G).tf(),
+                  None if F is None else controller_from_json(F).tf())
+    return {c.name: c.worst_margin_db for c in res.checks}
+
+
+def _assert_same(dom: dict, ref: dict) -> None:
+    assert dom.keys() == ref.keys()
+    for k in ref:
+        assert abs(dom[k] - ref[k]) <= 1e-6, (k, dom[k], ref[k])
+
+
+def test_shape_in_the_browser(app, tmp_path):
+    from selenium.webdriver import ActionChains
+    from selenium.webdriver.support.ui import Select
+
+    h, d = app
+    d.get(h.url)
+    _wait_idle(d, 0)
+    G0, F0 = _page_pair(d)
+    assert G0 == controller_from_tf(get("G_4.54")).to_json()
+    m0 = _dom_margins(d)
+    _assert_same(m0, _analyze_margins(G0, F0))
+    assert d.find_element("id", "thesis-l0")       # the thesis loop is drawn
+
+    # drag the 10 rad/s marker up: the gain rises by the dragged dB
+    marker = d.find_element("id", "dmark-6")
+    n = _evals(d)
+    ActionChains(d).click_and_hold(marker).move_by_offset(0, -30).move_by_offset(0, -30) \
+        .release().perform()
+    _wait_idle(d, n)
+    G1, _ = _page_pair(d)
+    assert G1["gain"] > G0["gain"] * 1.5
+    assert G1["elements"] == G0["elements"]
+    m1 = _dom_margins(d)
+    assert m1 != m0
+    _assert_same(m1, _analyze_margins(G1, F0))
+
+    # add a pole at 300 rad/s with the editor
+    Select(d.find_element("id", "G-add-kind")).select_by_value("pole")
+    w = d.find_element("id", "G-add-w")
+    w.clear()
+    w.send_keys("300")
+    n = _evals(d)
+    d.find_element("id", "G-add-btn").click()
+    _wait_idle(d, n)
+    G2, _ = _page_pair(d)
+    assert G2["elements"][-1] == {"kind": "pole", "w": 300.0}
+    m2 = _dom_margins(d)
+    assert m2 != m1
+    _assert_same(m2, _analyze_margins(G2, F0))
+
+    # undo: back to the dragged controller and its margins
+    n = _evals(d)
+    d.find_element("id", "undo").click()
+    _wait_idle(d, n)
+    assert _page_pair(d)[0] == G1
+    _assert_same(_dom_margins(d), m1)
+    n = _evals(d)
+    d.find_element("id", "redo").click()
+    _wait_idle(d, n)
+    assert _page_pair(d)[0] == G2
+
+    # save, then qft analyze the saved file: the page's margins
+    d.find_element("css selector", "#tabs button[data-tab=files]").click()
+    target = tmp_path / "mine.toml"
+    box = d.find_element("id", "save-path")
+    box.clear()
+    box.send_keys(str(target))
+    d.find_element("id", "save-btn").click()
+    end = time.monotonic() + 10
+    while d.find_element("id", "save-status").get_attribute("data-path") != str(target):
+        assert time.monotonic() < end, "save did not finish"
+        time.sleep(0.05)
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    r = subprocess.run([sys.executable, "-m", "hydroqft.cli", "qft", "analyze", str(target),
+                        "--json"], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["source"] == "file"
+    _assert_same({s["name"]: s["worst_margin_db"] for s in out["specs"]}, m2)
+
+    # run on the rig
+    d.find_element("css selector", "#tabs button[data-tab=rig]").click()
+    d.find_element("id", "rig-run").click()
+    end = time.monotonic() + 20
+    while "done" not in d.find_element("id", "rig-status").text:
+        assert time.monotonic() < end, d.find_element("id", "rig-status").text
+        time.sleep(0.05)
+    cells = d.find_elements("css selector", "#rig-metrics td[data-metric=peak_control_voltage]")
+    from dataclasses import replace
+
+    from hydroqft.sim.runner import run_scenario
+    from hydroqft.sim.scenario import load_scenario
+
+    sc = load_scenario("fig4.20")        # the same runs, built here with the page's G/F
+    Gt, Ft = controller_from_json(G2).tf(), controller_from_json(F0).tf()
+    sc = replace(sc, runs=tuple((lab, replace(st, controllers=replace(
+        st.controllers, force=Gt, force_prefilter=Ft))) for lab, st in sc.runs))
+    ref = run_scenario(sc).metrics["runs"]
+    want = [ref[lab]["peak_control_voltage"] for lab, _ in sc.runs]
+    assert len(cells) == 2
+    for c, v in zip(cells, want, strict=True):
+        assert abs(float(c.text) - v) <= 1e-3 * abs(v), (c.text, v)
+
+    # nothing left the machine, nothing was logged as an error
+    urls = d.execute_script("return performance.getEntriesByType('resource')"
+                            ".map(e => e.name).concat([location.href])")
+    assert urls and all(u.startswith(f"http://127.0.0.1:{h.port}/") or u.startswith("blob:")
+                        or u.startswith("data:") for u in urls), urls
+    errors = [e for e in d.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    assert errors == []
