@@ -21,6 +21,10 @@ Every ``import`` and ``from ... import`` statement of every module under
    import it and its public names; nothing outside that package may.
 5. **matplotlib only in plotting.**  No module outside ``hydroqft.plotting`` imports
    matplotlib (so ``import hydroqft`` and every computation run without it).
+6. **The loop shaper is a front end.**  Nothing imports ``hydroqft.shaper`` except the
+   CLI and the ``hydroqft.qft`` package's own ``shape()`` entry point; the shaper
+   imports neither ``hydroqft.plotting`` (the page draws its own SVG) nor ``cli``, and
+   only the shaper imports ``http.server`` (the one module that serves a socket).
 """
 
 from __future__ import annotations
@@ -234,6 +238,27 @@ def matplotlib_violations(imports: list[Import]) -> list[str]:
             and not _inside(imp.importer, "hydroqft.plotting")]
 
 
+SHAPER_USERS = ("hydroqft.cli", "hydroqft.qft")
+SHAPER_MAY_NOT_USE = ("plotting", "cli")
+
+
+def shaper_violations(imports: list[Import]) -> list[str]:
+    """Rule 6."""
+    bad = []
+    for imp in imports:
+        inside = _inside(imp.importer, "hydroqft.shaper")
+        for target in _targets(imp):
+            if _inside(target, "hydroqft.shaper") and not inside \
+                    and imp.importer not in SHAPER_USERS:
+                bad.append(imp.where())
+            if inside and _hydroqft_part(target) in SHAPER_MAY_NOT_USE:
+                bad.append(imp.where())
+        if imp.module.split(".")[0] == "http" and (imp.module == "http.server"
+                                                   or imp.name == "server") and not inside:
+            bad.append(imp.where() + "  (http.server outside hydroqft.shaper)")
+    return bad
+
+
 def test_plotting_imports_no_computing_code():
     _report(plotting_violations(ALL_IMPORTS), "plotting imports computing code (rule 1)")
 
@@ -256,6 +281,10 @@ def test_no_private_names_across_modules():
 def test_matplotlib_only_in_plotting():
     _report(matplotlib_violations(ALL_IMPORTS),
             "matplotlib imported outside hydroqft.plotting (rule 5)")
+
+
+def test_shaper_is_a_front_end():
+    _report(shaper_violations(ALL_IMPORTS), "hydroqft.shaper layering (rule 6)")
 
 
 # ---------------------------------------------------------- the checker itself
@@ -315,6 +344,13 @@ def test_checker_flags_each_kind_of_violation():
     assert len(matplotlib_violations(imps)) == 1
     _, _, ok = _fake("qft/fake.py", "from . import _kernels\nfrom ._kernels import x\n")
     assert private_import_violations(ok) == []
+    _, _, imps = _fake("sim/fake.py", "from ..shaper import serve\nimport http.server\n")
+    assert len(shaper_violations(imps)) == 2
+    _, _, imps = _fake("shaper/fake.py", "from ..plotting import qft\nimport http.server\n"
+                                         "from ..qft.design import analyze\n")
+    assert len(shaper_violations(imps)) == 1
+    _, _, ok = _fake("cli.py", "from .shaper import serve\n")
+    assert shaper_violations(ok) == []
     path, tree, _ = _fake("sweep/fake.py", "from . import runner as r\nr._scalar(1)\n"
                                            "r.summarize\n")
     assert len(private_attribute_violations(path, tree)) == 1

@@ -11,6 +11,7 @@ depends on ``G``/``F`` (:meth:`ShaperSession.evaluate`).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -140,19 +141,30 @@ def _polylines(lo: np.ndarray, hi: np.ndarray, count: np.ndarray, phases: np.nda
     previous phase while the number of edges stays the same (a multi-valued bound gives
     several lines), else every line ends and new ones start.
     """
+    n = lo.shape[1] if lo.ndim == 2 else 1
+    keep = np.arange(n)[None, :] < np.asarray(count)[:, None]
+    ends = np.concatenate([np.where(keep, lo.reshape(len(phases), n), np.nan),
+                           np.where(keep, hi.reshape(len(phases), n), np.nan)], axis=1)
+    ends = np.where(np.isfinite(ends), ends, np.nan)
+    ends = np.round(np.sort(ends, axis=1), 3)            # NaN sort last
+    counts = np.isfinite(ends).sum(axis=1).tolist()
+    rows = ends.tolist()
+    ph = [float(p) for p in phases]
     lines: list[list[list[float]]] = []
     open_: list[list[list[float]]] = []
-    for p, ph in enumerate(phases):
-        n = int(count[p])
-        ends = np.concatenate([lo[p, :n], hi[p, :n]])
-        ends = np.sort(ends[np.isfinite(ends)])
-        if len(ends) != len(open_):
+    for p, (k, row) in enumerate(zip(counts, rows, strict=True)):
+        if k != len(open_):
             lines += [ln for ln in open_ if len(ln) > 1]
-            open_ = [[] for _ in ends]
-        for ln, e in zip(open_, ends, strict=True):
-            ln.append([float(ph), round(float(e), 3)])
+            open_ = [[] for _ in range(k)]
+        for ln, e in zip(open_, row[:k], strict=True):
+            ln.append([ph[p], e])
     lines += [ln for ln in open_ if len(ln) > 1]
     return lines
+
+
+@functools.lru_cache(maxsize=2)
+def _m_contours_cached(step: float) -> str:
+    return json.dumps(_m_contours(np.arange(-360.0, 0.01, step)))
 
 
 def _m_contours(phases: np.ndarray) -> list[dict]:
@@ -343,6 +355,7 @@ class ShaperSession:
         if tr is not None and isinstance(tr.Tu, TransferFunction):
             self.tu_step, self.tl_step = tr.Tu.step(self.t_step), tr.Tl.step(self.t_step)
         self.job: AutoShapeJob | None = None
+        self._open: dict | None = None
         self.lock = threading.Lock()
         self.open_seconds = time.perf_counter() - t0
 
@@ -400,6 +413,8 @@ class ShaperSession:
         dict
             JSON-ready.
         """
+        if self._open is not None:
+            return self._open
         d = self.design
         b = self.bounds
         per_spec = {}
@@ -416,7 +431,7 @@ class ShaperSession:
             thesis = {"G": controller_from_tf(self.thesis_G).to_json(), "name": d.thesis_G,
                       "F": None if self.thesis_F is None else
                       controller_from_tf(self.thesis_F).to_json(), "F_name": d.thesis_F}
-        return {
+        self._open = {
             "design": {"name": d.name, "description": d.description, "path": d.path,
                        "n_plants": len(d.family), "omega": [float(w) for w in d.omega],
                        "specs": self.names, "loop": self.loop,
@@ -429,7 +444,7 @@ class ShaperSession:
                        "has_tracking": d.tracking is not None},
             "bounds": per_spec,
             "phases": [float(p) for p in (b.phases[0], b.phases[-1])],
-            "m_contours": _m_contours(np.arange(-360.0, 0.01, 2.0)),
+            "m_contours": json.loads(_m_contours_cached(2.0)),
             "templates": templates,
             "initial": {"G": controller_from_tf(self.initial_G).to_json(),
                         "F": None if self.initial_F is None else
@@ -440,6 +455,7 @@ class ShaperSession:
             "save_path": self.save_path,
             "open_seconds": round(self.open_seconds, 3),
         }
+        return self._open
 
     def loop_payload(self, G: TransferFunction) -> dict:
         """``L0 = P0 G`` on the chart's grid and at the design frequencies.
