@@ -290,3 +290,110 @@ def test_cli_shape_bad_file_is_one_line():
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1].startswith("hydroqft: error:")
     assert "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------ more of the session
+def test_design_file_own_controller_forms(tmp_path):
+    """[controller] G as a library name or {num, den}: qft analyze verifies it (source
+    "file") and gets the thesis pair's numbers for the thesis's G."""
+    src = Path(load_design("force_nonlinear").path).read_text()
+    thesis = analyze("force_nonlinear")
+    G = get("G_4.54")
+    for form in ('G = "G_4.54"', f"G = {{num = {G.num_coeffs.tolist()}, den = "
+                 f"{G.den_coeffs.tolist()}}}"):
+        text = src.replace('thesis = "G_4.54"', f'thesis = "G_4.54"\n{form}').replace(
+            'thesis = "F_4.55"', 'thesis = "F_4.55"\nF = "F_4.55"')
+        p = tmp_path / "own.toml"
+        p.write_text(text)
+        res = analyze(p)
+        assert res.source == "file"
+        assert _margins(res) == _margins(thesis)
+    # the default without G stays the thesis pair
+    assert analyze("force_nonlinear").source == "thesis"
+
+
+def test_qft_shape_returns_at_once_and_stops():
+    import hydroqft.qft as q
+
+    h = q.shape("position")
+    try:
+        st, data = _req(h, "GET", "/api/open")
+        assert st == 200 and json.loads(data)["design"]["n_plants"] == 108
+        assert h.url.startswith(f"http://127.0.0.1:{h.port}/?token=")
+        assert h.url in h._repr_html_()
+    finally:
+        h.stop()
+    with pytest.raises(OSError):
+        http.client.HTTPConnection("127.0.0.1", h.port, timeout=2).request("GET", "/")
+
+
+def test_autoshape_meets_the_bounds_and_cancels():
+    """The auto-shaped controller meets the session's bounds at every design frequency
+    (checked with loop_check, apart from the shaper); a cancelled run stops early."""
+    import time
+
+    from hydroqft.qft.analysis import loop_check
+
+    h = serve("position")
+    try:
+        s = h.session
+        start = controller_from_tf(get("G_5.20"))
+        s.start_autoshape(start, chunks=2, iterations=20)
+        while s.job.state == "running":
+            time.sleep(0.1)
+        st = s.job.status()
+        assert st["state"] == "done" and st["done"] == 2, st
+        G = controller_from_json(st["result"]["controller"]).tf()
+        m = loop_check(s.bounds, s.design.nominal.freqresp(s.design.omega) *
+                       G.freqresp(s.design.omega))
+        assert st["result"]["feasible"] == bool(np.all(m >= 0.0))
+        assert st["result"]["feasible"], m
+        assert abs(float(m.min()) - st["result"]["worst_bound_margin_db"]) < 1e-6
+        s.start_autoshape(start, chunks=50, iterations=20)
+        s.job.cancel()
+        s.job.thread.join(timeout=60)
+        st = s.job.status()
+        assert st["state"] in ("cancelled", "done") and st["done"] < 50
+        with pytest.raises(HydroqftError, match="notch"):
+            s.start_autoshape(controller_from_json({"gain": 1.0, "elements": [
+                {"kind": "notch", "wn": 50.0, "zeta_z": 0.1, "zeta_p": 0.7}]}))
+    finally:
+        h.stop()
+
+
+def test_prefilter_rig_sweep_and_export(shaper, tmp_path):
+    from hydroqft.control.c_export import discrete_coefficients
+    from hydroqft.qft.prefilter import fit_prefilter, prefilter_band
+
+    s = shaper.session
+    d = s.design
+    G = controller_from_tf(get("G_4.54"))
+    F = controller_from_tf(get("F_4.55"))
+    band = s.prefilter(G, F)
+    w = np.array(band["omega"])
+    ref = prefilter_band(d.family, G.tf(), d.tracking.Tu, d.tracking.Tl, s._band_omega())
+    np.testing.assert_allclose(w, ref.omega, rtol=1e-4)
+    assert abs(band["worst_margin_db"] - float(np.min(ref.margin_db(F.tf())))) < 1e-9
+    fit = s.fit_prefilter(G)
+    want = fit_prefilter(ref, structure=d.prefilter_structure)
+    np.testing.assert_allclose(controller_from_json(fit["F"]).tf().freqresp(w),
+                               want.F.freqresp(w), rtol=1e-9)
+    # the rig: the scenario's own runs with the page's G/F in the force loop
+    out = s.rig(G, F, "fig4.20")
+    assert [r["label"] for r in out["runs"]] == ["k_e = 35 kN/m", "k_e = 100 kN/m"]
+    assert all(0.3 < r["metrics"]["rise_time"] < 0.7 for r in out["runs"])
+    sw = s.sweep(G, F, "fig4.20", samples=4)
+    assert sw["samples"] == 4 and 0.0 <= sw["pass_rate"] <= 1.0 and sw["box"] == "4.2"
+    with pytest.raises(HydroqftError, match="samples"):
+        s.sweep(G, F, "fig4.20", samples=10**6)
+    with pytest.raises(HydroqftError, match="position"):
+        s.rig(G, F, "fig5.7")
+    # C export: this loop's G discretized exactly as export_c does
+    files = s.export_c(G, F, tmp_path / "c")
+    assert sorted(Path(f).name for f in files) == ["example.c", "hqft_controllers.c",
+                                                   "hqft_controllers.h"]
+    b, _ = discrete_coefficients(G.tf(), 200.0)
+    assert repr(float(b[0])) in (tmp_path / "c" / "hqft_controllers.c").read_text()
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(HydroqftError, match="file"):
+        s.export_c(G, F, tmp_path / "afile")

@@ -155,6 +155,21 @@ def test_shape_in_the_browser(app, tmp_path):
     _wait_idle(d, n)
     assert _page_pair(d)[0] == G2
 
+    # drag the added pole (x on L0 at 300 rad/s) along L0: only its frequency moves
+    pz = d.find_element("css selector", ".pzmark[data-el='4']")
+    n = _evals(d)
+    ActionChains(d).click_and_hold(pz).move_by_offset(-25, 0).move_by_offset(-25, 0) \
+        .release().perform()
+    _wait_idle(d, n)
+    G3, _ = _page_pair(d)
+    assert G3["elements"][4]["w"] != 300.0 and G3["gain"] == G2["gain"]
+    assert G3["elements"][:4] == G2["elements"][:4]
+    _assert_same(_dom_margins(d), _analyze_margins(G3, F0))
+    n = _evals(d)
+    d.find_element("id", "undo").click()
+    _wait_idle(d, n)
+    assert _page_pair(d)[0] == G2
+
     # save, then qft analyze the saved file: the page's margins
     d.find_element("css selector", "#tabs button[data-tab=files]").click()
     target = tmp_path / "mine.toml"

@@ -731,7 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="folder for the JSON report, the table and the figures")
     q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
     q.add_argument("--json", action="store_true")
-
+    q.set_defaults(func=cmd_qft)
     q = qsub.add_parser("shape", help="interactive loop shaping in the browser (a local web "
                         "app on 127.0.0.1)")
     q.add_argument("file", help="design file (TOML), family design or shipped name")
