@@ -244,6 +244,22 @@ def test_api_bad_requests_get_one_line_4xx(shaper):
     assert _req(shaper, "GET", "/static/../server.py")[0] == 404
     assert _req(shaper, "GET", "/api/evaluate")[0] == 405
     assert _req(shaper, "PUT", "/api/open", body={})[0] == 405
+    st, data = _req(shaper, "OPTIONS", "/api/evaluate")
+    assert st == 405 and _one_line_error(data)
+    # a header line over the stdlib's limit: its refusal, as one-line JSON
+    import socket
+
+    with socket.create_connection(("127.0.0.1", shaper.port), timeout=10) as sock:
+        sock.sendall(b"GET /api/open HTTP/1.1\r\nX-Long: " + b"a" * 70000 + b"\r\n\r\n")
+        raw = b""
+        while b"}" not in raw:
+            chunk = sock.recv(65536)
+            if not chunk:
+                break
+            raw += chunk
+    head, _, body = raw.partition(b"\r\n\r\n")
+    assert head.split()[1] == b"431" and b"application/json" in head
+    _one_line_error(body)
 
 
 def test_api_evaluate_is_analyze(shaper):
@@ -290,6 +306,31 @@ def test_cli_shape_bad_file_is_one_line():
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1].startswith("hydroqft: error:")
     assert "Traceback" not in r.stderr
+
+
+def test_static_files_are_package_data():
+    """pyproject's package-data ships every file of the page (``pip install .``)."""
+    import fnmatch
+
+    cfg = tomllib.loads((SRC.parent / "pyproject.toml").read_text())
+    patterns = cfg["tool"]["setuptools"]["package-data"]["hydroqft"]
+    static = sorted((SRC / "hydroqft" / "shaper" / "static").iterdir())
+    assert {p.name for p in static} >= {"index.html", "app.js", "app.css"}
+    for p in static:
+        rel = p.relative_to(SRC / "hydroqft").as_posix()
+        assert any(fnmatch.fnmatch(rel, pat) for pat in patterns), rel
+    assert any(r.startswith("selenium>=") for r in cfg["project"]["optional-dependencies"]
+               ["test"])
+
+
+def test_page_loads_nothing_from_outside():
+    """No URL to another host in the page's files (the browser test checks the requests)."""
+    import re
+
+    for name in ("index.html", "app.js", "app.css"):
+        text = (SRC / "hydroqft" / "shaper" / "static" / name).read_text()
+        urls = re.findall(r"(?:https?:)?//[A-Za-z0-9.-]+\.[A-Za-z]{2,}", text)
+        assert [u for u in urls if u != "http://www.w3.org"] == [], (name, urls)   # SVG ns
 
 
 # ------------------------------------------------------------------ more of the session

@@ -25,6 +25,7 @@ import os
 import secrets
 import threading
 import webbrowser
+from http import HTTPStatus
 from http.cookies import SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -86,6 +87,17 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         if self.command != "HEAD":
             self.wfile.write(body)
+
+    def send_error(self, code: int, message: str | None = None,
+                   explain: str | None = None) -> None:
+        """The stdlib's own refusals (a malformed request line, headers too long) as
+        one-line JSON too."""
+        self.close_connection = True
+        try:
+            phrase = HTTPStatus(code).phrase
+        except ValueError:
+            phrase = "error"
+        self._error(code, message or phrase)
 
     def _json(self, status: int, obj: Any) -> None:
         body = json.dumps(obj, allow_nan=False, separators=(",", ":")).encode()
@@ -210,7 +222,7 @@ class _Handler(BaseHTTPRequestHandler):
         self._drain()
         self._error(405, "method not allowed: use GET or POST")
 
-    do_DELETE = do_PATCH = do_PUT
+    do_DELETE = do_PATCH = do_OPTIONS = do_PUT
 
 
 class ShaperHandle:

@@ -534,7 +534,6 @@ class ShaperSession:
                    "G_text": str(G), "F_text": "1" if F is None else str(F)}
         if thesis and self.thesis_G is not None:
             payload["thesis_loop"] = self.loop_payload(self.thesis_G)
-        self._last_poles = (G, [r.poles for r in stab.reports] if stab is not None else None)
         payload["server_ms"] = round(1e3 * (time.perf_counter() - t0), 2)
         return payload
 
