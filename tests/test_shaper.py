@@ -184,6 +184,11 @@ def _one_line_error(data: bytes) -> str:
     return obj["error"]
 
 
+def test_port_in_use_is_one_line(shaper):
+    with pytest.raises(HydroqftError, match="--port"):
+        serve("position", port=shaper.port)
+
+
 def test_api_needs_the_token(shaper):
     st, data = _req(shaper, "GET", "/api/open", token=False)
     assert st == 403 and "token" in _one_line_error(data)

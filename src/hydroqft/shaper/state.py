@@ -518,6 +518,8 @@ class ShaperSession:
                               "from": _num(bad.min()) if bad.size else None,
                               "to": _num(bad.max()) if bad.size else None},
                   "plot": {"omega": _round(c.omega[sel]),
+                           "fail": (np.min(c.margin_db[sel], axis=1) < 0).astype(int).tolist()
+                           if n else [],
                            "max_db": _round(_db(mag.max(axis=1))) if n else [],
                            "min_db": _round(_db(mag.min(axis=1))) if n else [],
                            "upper_db": _round(_db(c.upper[sel])) if n else [],

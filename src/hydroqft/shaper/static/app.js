@@ -245,11 +245,12 @@
       text(svg, NX(p) - 10, NB + 14, sig(p, 4), { "font-size": 10 });
     }
     for (const d of niceTicks(v.y0, v.y1, 10)) {
+      if (NY(d) < NT + 4) continue;
       el("line", { x1: NL, x2: NR, y1: NY(d), y2: NY(d), stroke: "#eee" }, svg);
       text(svg, 6, NY(d) + 4, sig(d, 4), { "font-size": 10 });
     }
     text(svg, NR - 140, NB + 30, "phase of L0, deg", { "font-size": 11 });
-    text(svg, 6, NT + 10, "|L0|, dB", { "font-size": 11, "text-anchor": "start", dy: -2 });
+    text(svg, NL + 6, NT + 14, "|L0|, dB", { "font-size": 11 });
     const g = el("g", { "clip-path": "url(#nclip)" }, svg);
     const shifts = [];
     for (let k = Math.floor((v.x0 + 360) / 360) - 1; k <= Math.ceil(v.x1 / 360) + 0; k++) shifts.push(360 * k);
@@ -510,8 +511,15 @@
       if (p.lower_db) series.push({ x: p.omega, y: p.lower_db, color: "#d62728", dash: "4,3" });
       const legend = [["family max", "#1f77b4"], ["bound", "#d62728"]];
       if (p.lower_db) legend.splice(1, 0, ["min", "#1f77b4", "4,3"]);
-      plot(svg, { x: (i % cols) * w, y: Math.floor(i / cols) * h, w, h }, series,
+      const ax = plot(svg, { x: (i % cols) * w, y: Math.floor(i / cols) * h, w, h }, series,
         { logx: true, title: `${s.name}: worst ${fmt(s.worst_margin_db, 2)} dB`, xlabel: "ω, rad/s", yclip: [-120, 80], legend });
+      if (ax && s.failing.count) {
+        const x0 = (i % cols) * w, yb = Math.floor(i / cols) * h + h - 30;
+        p.fail.forEach((bad, j) => {
+          if (bad) el("line", { x1: ax.X(p.omega[j]), x2: ax.X(p.omega[j]), y1: yb - 6, y2: yb, stroke: "#d62728", "stroke-width": 2 }, svg);
+        });
+        text(svg, x0 + 60, yb + 26, `fails at ${s.failing.count} grid points (red)`, { fill: "#d62728", "font-size": 10 });
+      }
     });
   }
   function drawSteps() {
