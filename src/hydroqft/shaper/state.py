@@ -125,7 +125,13 @@ def _round(a, digits: int = 5) -> list:
         mag = np.where(out != 0, np.floor(np.log10(np.abs(out))), 0)
     scale = 10.0 ** (digits - 1 - np.nan_to_num(mag))
     r = np.round(out * scale) / scale
-    return [None if not np.isfinite(x) else float(x) for x in r.ravel()]
+    return [x if math.isfinite(x) else None for x in r.ravel().tolist()]
+
+
+def _fixed(a, decimals: int = 3) -> list:
+    """A JSON-ready list rounded to ``decimals`` (dB, degrees), NaN/inf as None."""
+    r = np.round(np.asarray(a, dtype=float), decimals).ravel().tolist()
+    return [x if math.isfinite(x) else None for x in r]
 
 
 def _num(x) -> float | None:
@@ -343,6 +349,7 @@ class ShaperSession:
         self.curve_omega = np.unique(np.concatenate(
             [np.geomspace(NICHOLS_OMEGA[0], NICHOLS_OMEGA[-1], CURVE_POINTS), d.omega]))
         self.p0_curve = d.nominal.freqresp(self.curve_omega)
+        self._curve_omega_json = _round(self.curve_omega)
         self.p0_design = d.nominal.freqresp(d.omega)
         self.design_index = np.searchsorted(self.curve_omega, d.omega)
         tmpl = d.family.templates(d.omega)
@@ -478,8 +485,8 @@ class ShaperSession:
         for f, (i, w) in enumerate(zip(self.design_index, self.design.omega, strict=True)):
             markers.append({"omega": float(w), "phase": float(ph[i]), "db": float(db[i]),
                             "margin_db": _num(self.bounds.margin_db(f, complex(L[i])))})
-        return {"omega": _round(self.curve_omega), "phase": _round(ph, 6),
-                "db": _round(db, 6), "markers": markers}
+        return {"omega": self._curve_omega_json, "phase": _fixed(ph, 4),
+                "db": _fixed(db, 4), "markers": markers}
 
     def evaluate(self, Gc: EditableController, Fc: EditableController | None,
                  thesis: bool = False) -> dict:
@@ -520,11 +527,11 @@ class ShaperSession:
                   "plot": {"omega": _round(c.omega[sel]),
                            "fail": (np.min(c.margin_db[sel], axis=1) < 0).astype(int).tolist()
                            if n else [],
-                           "max_db": _round(_db(mag.max(axis=1))) if n else [],
-                           "min_db": _round(_db(mag.min(axis=1))) if n else [],
-                           "upper_db": _round(_db(c.upper[sel])) if n else [],
+                           "max_db": _fixed(_db(mag.max(axis=1))) if n else [],
+                           "min_db": _fixed(_db(mag.min(axis=1))) if n else [],
+                           "upper_db": _fixed(_db(c.upper[sel])) if n else [],
                            "lower_db": None if c.lower is None or not n
-                           else _round(_db(c.lower[sel]))}}
+                           else _fixed(_db(c.lower[sel]))}}
             specs.append(js)
         out["specs"] = specs
         stab = res.stability
