@@ -40,7 +40,7 @@ class CachedFamily(PlantFamily):
         The family to wrap (its plants, nominal and parameters are shared).
     """
 
-    def __init__(self, base: PlantFamily):  # noqa: D107 - documented on the class
+    def __init__(self, base: PlantFamily):
         self.__dict__.update(base.__dict__)
         self._memo: dict[bytes, np.ndarray] = {}
 
