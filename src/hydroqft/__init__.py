@@ -33,6 +33,7 @@ _LAZY = {
     "TransferFunction": "hydroqft.lti",
     "normalized": "hydroqft.lti",
     "tustin": "hydroqft.lti",
+    "implementation": "hydroqft.lti",
     "GolubevEstimator": "hydroqft.ident",
     "load_box": "hydroqft.params.uncertainty",
 }

@@ -7,6 +7,7 @@
 
 from hydroqft.lti.discrete import DiscreteTransferFunction, c2d, tustin
 from hydroqft.lti.hold import foh_matrices, zoh_matrices
+from hydroqft.lti.sampled import implementation, nyquist_frequency, w_plane, zoh
 from hydroqft.lti.transfer import (
     NormalizedForm,
     TransferFunction,
@@ -22,8 +23,12 @@ __all__ = [
     "as_transfer_function",
     "c2d",
     "foh_matrices",
+    "implementation",
     "is_control_system",
     "normalized",
+    "nyquist_frequency",
     "tustin",
+    "w_plane",
+    "zoh",
     "zoh_matrices",
 ]

@@ -101,6 +101,14 @@ class Design:
         The design file read.
     raw : dict
         The file's parsed tables.
+    sample_rate : float or None, Hz
+        Rate of the sampled loop the controller runs in (``[loop] sample_rate``; a
+        design file's default is the rig's ``f_samp``, 200 Hz); ``None``: a continuous
+        design.  A sampled design is made and verified on the sampled loop
+        (:mod:`hydroqft.qft.sampled`).
+    delay : float, s
+        Computation delay from the sample to the held output (``[loop] delay``; default
+        0, as on the rig, which applies ``u[k]`` at the sample instant ``k T``).
     """
 
     name: str
@@ -122,12 +130,20 @@ class Design:
     disturbance_tfs: tuple = ()
     path: str | None = None
     raw: dict = field(default_factory=dict, repr=False)
+    sample_rate: float | None = None
+    delay: float = 0.0
+
+    @property
+    def sampled(self) -> bool:
+        """True for a sampled-data design (a sample rate is set)."""
+        return self.sample_rate is not None
 
     @classmethod
     def from_parts(cls, family, specs, frequencies, structure, *, nominal=None,
                    prefilter_structure: str = "2 real poles", extra_frequencies=(),
                    name: str = "design", description: str = "", seed: int = 0,
-                   maxiter: int = 150, dense_ratio: float = 1.1) -> Design:
+                   maxiter: int = 150, dense_ratio: float = 1.1,
+                   sample_rate: float | str | None = None, delay: float = 0.0) -> Design:
         """A design problem from Python objects (the notebook route; same meaning as the
         TOML keys): ``family`` a :class:`PlantFamily` of transfer functions (or a list of
         hydroqft / python-control transfer functions), ``specs`` spec objects,
@@ -158,6 +174,11 @@ class Design:
         dense_ratio : float
             0 (off) or the ratio, in (1, 10], of the geometric grid
             :func:`design` also bounds.
+        sample_rate : float, "rig" or None, Hz
+            Rate of the sampled loop (``"rig"``: the rig parameters' ``f_samp``);
+            ``None`` or 0 (default here): a continuous design.
+        delay : float, s
+            Computation delay of the sampled loop (>= 0).
 
         Returns
         -------
@@ -182,8 +203,11 @@ class Design:
         dense_ratio = _check_problem(specs, omega, prefilter_structure, dense_ratio)
         st = (structure if isinstance(structure, ControllerStructure)
               else ControllerStructure.from_mapping(structure))
+        from hydroqft.qft.sampled import check_loop
+
+        fs, tau = check_loop(sample_rate, delay)
         return cls(name=name, description=description, family=family, nominal=nominal,
-                   specs=specs, omega=omega,
+                   sample_rate=fs, delay=tau, specs=specs, omega=omega,
                    extra_omega=_freqs(list(extra_frequencies), "extra_frequencies"),
                    structure=st, prefilter_structure=prefilter_structure,
                    tracking=tracking_spec(specs), seed=int(seed), maxiter=int(maxiter),
@@ -624,7 +648,10 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
         With ``design``, ``source`` (``"thesis"`` or ``"given"``), ``controller``,
         ``prefilter`` and ``nominal`` set; :meth:`VerificationResult.to_json` gives
         ``{design, source, controller, prefilter, nominal_stable, family_stable,
-        satisfied, ok, specs}``.
+        satisfied, ok, specs}``; for a sampled design (:attr:`Design.sampled`) also
+        ``sampled``: the same checks of the implemented discrete loop
+        (:func:`hydroqft.qft.sampled.verify_sampled`, a
+        :class:`~hydroqft.qft.sampled.AnalysisResult`).
     """
     from hydroqft.lti.transfer import as_transfer_function
 
@@ -639,7 +666,12 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
         source = "thesis"
     if F is None and d.thesis_F is not None and source == "thesis":
         F = _library_tf(d.thesis_F)
-    return _verification(d, G, F, source)
+    res = _verification(d, G, F, source)
+    if d.sampled:
+        from hydroqft.qft.sampled import with_sampled
+
+        res = with_sampled(res, d)
+    return res
 
 
 #: prefilter structures tried after the design file's own, simplest first
@@ -704,7 +736,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     (:attr:`DesignResult.verification`) comes from the dense-grid verification only;
     :attr:`DesignResult.optimizer` holds the shaper's and prefilter fit's own view and
     the rounds; :attr:`DesignResult.infeasibility` the typed reason when it does not
-    verify.
+    verify.  A sampled design (:attr:`Design.sampled`) is made in the w-plane and
+    verified on the sampled loop (:func:`hydroqft.qft.sampled.design_sampled`).
 
     Parameters
     ----------
@@ -727,6 +760,11 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     from hydroqft.qft.analysis import default_verification_grid
 
     d = as_design(design)
+    if d.sampled:
+        from hydroqft.qft.sampled import design_sampled
+
+        return design_sampled(d, seed=seed, maxiter=maxiter, refine_rounds=refine_rounds,
+                              progress=progress)
     seed = d.seed if seed is None else seed
     maxiter = d.maxiter if maxiter is None else maxiter
     w_dense = np.empty(0)

@@ -48,6 +48,12 @@ and the key path.  Layout::
     maxiter = 150
     output_unit = "N"             # optional, for figures (qft design --out)
 
+    [loop]                        # the sampled loop the controller runs in (optional)
+    sample_rate = "200 Hz"        # default: the rig parameters' f_samp; 0: a continuous
+                                  # design (no hold, no Nyquist limit)
+    delay = "0 s"                 # computation delay; default 0 (the rig applies u[k]
+                                  # at the sample instant)
+
     [controller]                  # structure of G (see ControllerStructure)
     integrators = 1
     real_zeros = 2
@@ -90,6 +96,7 @@ from hydroqft.schema import (
     Int,
     ListOf,
     MapOf,
+    Quantity,
     Schema,
     Str,
     Table,
@@ -458,6 +465,11 @@ DESIGN_FILE = Schema({
         "maxiter": Field(Int(1), default=150, doc="loop-shaping iterations"),
         "output_unit": Field(Str(), doc="unit of the output, for figures"),
     })), required=True, doc="[design]"),
+    "loop": Field(Table(Schema({
+        "sample_rate": Field(Quantity("Hz", 0.0), doc="rate of the sampled loop (0: a "
+                             "continuous design; default the rig's f_samp)"),
+        "delay": Field(Quantity("s", 0.0), default=0.0, doc="computation delay"),
+    })), default={}, doc="the sampled loop [loop]"),
     "controller": Field(Table(Schema({
         **{k: Field(Int(0), doc=f"number of {k.replace('_', ' ')}")
            for k in ("integrators", "real_zeros", "real_poles", "complex_poles")},
@@ -527,6 +539,13 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
     family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
     specs = _specs(values["specs"], p2, where / "specs")
     des = values["design"]
+    loop = values["loop"]
+    if "sample_rate" in loop:
+        rate = loop["sample_rate"]
+    else:
+        from hydroqft.params.actuator import ActuatorParameters
+
+        rate = ActuatorParameters.default().sampling_rate
     ctrl = dict(values["controller"])
     thesis_g = ctrl.pop("thesis", None)
     pf = values["prefilter"]
@@ -539,7 +558,8 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
                               extra_frequencies=des["extra_frequencies"],
                               name=values.get("name", p.stem),
                               description=values["description"], seed=des["seed"],
-                              maxiter=des["maxiter"], dense_ratio=des["dense_ratio"])
+                              maxiter=des["maxiter"], dense_ratio=des["dense_ratio"],
+                              sample_rate=rate or None, delay=loop.get("delay", 0.0))
     except ConfigError:
         raise
     except HydroqftError as exc:

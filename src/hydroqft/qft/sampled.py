@@ -1,0 +1,710 @@
+"""Sampled-data QFT: design in the w-plane, verify the implemented discrete loop.
+
+A controller that runs at ``fs`` Hz (``T = 1/fs``) closes the loop through a zero-order
+hold and, optionally, a computation delay ``tau``.  What the loop sees at the sample
+instants is the exact discrete equivalent ``P_d(z)`` of every member
+(:func:`hydroqft.lti.zoh`, aliasing included), and what runs is the Tustin filter
+``G_d = implementation(G, fs)`` (:func:`hydroqft.lti.implementation`).
+
+Design (:func:`design_sampled`, which :func:`hydroqft.qft.design.design` calls for a
+:class:`~hydroqft.qft.design.Design` with a sample rate) works in the w-plane of the
+bilinear map: every member becomes the rational ``P_w = w_plane(P_d)``, and at the
+w-plane frequency ``nu = (2/T) tan(omega T/2)``
+
+    ``G(j nu) P_w(j nu) = G_d(e^{j omega T}) P_d(e^{j omega T})``
+
+exactly, so the continuous machinery (templates, bounds, loop shaping, prefilter,
+nominal stability: the left half w-plane is the unit disc) designs the discrete loop
+itself, and the continuous ``G`` it returns is the one whose plain Tustin map runs.
+Design frequencies and spec ranges are warped to ``nu``; those at or above the Nyquist
+frequency ``pi fs`` are dropped (a sampled loop has no response there), with a note.
+Transfer-function weights (``Tu``, ``Tl``, ``W``) and disturbance paths ``P2`` are read
+at the true frequency ``omega = dewarp(nu)`` (:class:`DewarpedWeight`), so the w-plane
+problem is the sampled problem, exactly (``P2`` as a continuous path: its samples are
+``P2(j omega)`` whatever the hold).
+
+Verification (:func:`verify_sampled`) is the verdict and has no approximation: at the
+true frequencies up to the Nyquist frequency, ``L_k = G_d(e^{j omega T})
+P_{d,k}(e^{j omega T})``, ``F_d`` likewise, a continuous disturbance through the
+continuous ``P2(j omega)`` (its samples are exactly ``P2(j omega) S_k``), stability from
+the closed-loop poles ``|z| < 1`` of every member.  Margins hold at the sample instants;
+between them the continuous output's fundamental is ``P(j omega) h(j omega)`` with the
+hold ``h = (1 - e^{-j omega T})/(j omega T) e^{-j omega tau}``, and its largest ratio to
+the sampled response is reported as ``intersample_db`` (the rig integrates the
+continuous plant between samples and shows the rest).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import DiscreteTransferFunction, implementation, nyquist_frequency, zoh
+from hydroqft.lti.sampled import w_plane
+from hydroqft.lti.transfer import TransferFunction, as_transfer_function
+from hydroqft.qft.analysis import (
+    FamilyStability,
+    SpecCheck,
+    StabilityReport,
+    VerificationResult,
+)
+from hydroqft.qft.design import (
+    VERIFICATION,
+    Design,
+    DesignResult,
+    Infeasibility,
+    design,
+    loop_curve,
+)
+from hydroqft.qft.specs import LoopResponse, Spec, spec_names, tracking_spec
+from hydroqft.qft.templates import PlantFamily
+
+__all__ = ["AnalysisResult", "SampledDesignResult", "SampledVerification", "check_loop",
+           "DewarpedWeight", "dewarp", "design_sampled", "realizable_band", "verify_sampled",
+           "w_plane_problem", "warp", "with_sampled"]
+
+#: points of the default sampled verification grid (1e-3 rad/s .. just below Nyquist)
+GRID_POINTS = 400
+#: the grid's last point, as a fraction of the Nyquist frequency
+GRID_TOP = 0.999
+#: fractions of the Nyquist frequency added to the bound frequencies of a sampled design
+NEAR_NYQUIST = (0.5, 0.7, 0.85, 0.95)
+#: top of the loop shaper's cost band in a sampled design, fraction of the Nyquist frequency
+COST_TOP = 0.99
+#: the sampled loop checks a lower tracking bound only where ``|Tl| >= TRACKING_FLOOR``
+#: (-60 dB): a Tustin prefilter is zero at the Nyquist frequency (``s = inf`` maps to
+#: ``z = -1``), so no sampled loop meets a continuous ``Tl`` there, at -120 dB and below
+TRACKING_FLOOR = 1e-3
+#: relative distance below which a pole and a zero count as cancelling
+CANCEL_RTOL = 1e-6
+
+
+# ----------------------------------------------------------------------------- basics
+def check_loop(sample_rate: float | str | None, delay: float = 0.0
+               ) -> tuple[float | None, float]:
+    """Validate a loop's sample rate and delay.
+
+    Parameters
+    ----------
+    sample_rate : float, "rig" or None, Hz
+        The rate; ``"rig"``: the rig parameters' ``f_samp``; ``None`` or 0: continuous.
+    delay : float, s
+        Computation delay (>= 0; only with a sample rate).
+
+    Returns
+    -------
+    sample_rate : float or None, Hz
+    delay : float, s
+
+    Raises
+    ------
+    HydroqftError
+        A negative or non-finite value, or a delay without a sample rate.
+    """
+    if isinstance(sample_rate, str):
+        if sample_rate != "rig":
+            raise HydroqftError(f"sample_rate {sample_rate!r}: give a rate in Hz, 'rig' or "
+                                "None (a continuous design)")
+        from hydroqft.params.actuator import ActuatorParameters
+
+        sample_rate = ActuatorParameters.default().sampling_rate
+    if sample_rate is not None:
+        if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | float):
+            raise HydroqftError("sample_rate must be a number of Hz, 'rig' or None")
+        sample_rate = float(sample_rate)
+        if not (math.isfinite(sample_rate) and sample_rate >= 0):
+            raise HydroqftError(f"sample_rate {sample_rate!r} Hz must be finite and >= 0 "
+                                "(0: a continuous design)")
+        sample_rate = sample_rate or None
+    if isinstance(delay, bool) or not isinstance(delay, int | float):
+        raise HydroqftError("delay must be a number of seconds")
+    delay = float(delay)
+    if not (math.isfinite(delay) and delay >= 0):
+        raise HydroqftError(f"delay {delay!r} s must be finite and >= 0")
+    if delay > 0 and sample_rate is None:
+        raise HydroqftError("a computation delay needs a sampled loop; give [loop] "
+                            "sample_rate or set delay = 0")
+    return sample_rate, delay
+
+
+def warp(omega, fs: float) -> np.ndarray:
+    """w-plane frequency ``nu = 2 fs tan(omega / (2 fs))`` of true frequencies below Nyquist.
+
+    Parameters
+    ----------
+    omega : array_like, rad/s
+        True frequencies, ``< pi fs``.
+    fs : float, Hz
+        Sample rate.
+
+    Returns
+    -------
+    numpy.ndarray, rad/s
+        ``nu`` (``inf`` at and above the Nyquist frequency).
+    """
+    w = np.asarray(omega, dtype=float)
+    with np.errstate(invalid="ignore"):
+        nu = 2.0 * fs * np.tan(np.minimum(w, nyquist_frequency(fs)) / (2.0 * fs))
+    return np.where(w >= nyquist_frequency(fs), np.inf, nu)
+
+
+def dewarp(nu, fs: float) -> np.ndarray:
+    """True frequency ``omega = 2 fs arctan(nu / (2 fs))`` of w-plane frequencies.
+
+    Parameters
+    ----------
+    nu : array_like, rad/s
+        w-plane frequencies.
+    fs : float, Hz
+        Sample rate.
+
+    Returns
+    -------
+    numpy.ndarray, rad/s
+        ``omega`` in ``[0, pi fs]``.
+    """
+    return 2.0 * fs * np.arctan(np.asarray(nu, dtype=float) / (2.0 * fs))
+
+
+class DewarpedWeight(TransferFunction):
+    """A weight or disturbance path given at true frequencies, read in the w-plane.
+
+    Its coefficients are the continuous ``W(s)``'s; :meth:`freqresp` at a w-plane
+    frequency ``nu`` returns ``W(j omega)`` at the true ``omega = dewarp(nu)``, so a spec
+    of the w-plane problem sees its weights exactly where the sampled loop does.  Only
+    the specs of :func:`w_plane_problem` hold one (weights are read through
+    ``freqresp``).
+
+    Parameters
+    ----------
+    tf : TransferFunction
+        The weight (any unit).
+    sample_rate : float, Hz
+        Rate of the sampled loop.
+    """
+
+    def __init__(self, tf: TransferFunction, sample_rate: float) -> None:
+        super().__init__(tf.num_coeffs, tf.den_coeffs)
+        self.sample_rate = float(sample_rate)
+
+    def freqresp(self, omega) -> np.ndarray:
+        """``W(j dewarp(nu))`` at w-plane frequencies ``nu``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            w-plane frequencies ``nu``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, same shape.
+        """
+        return super().freqresp(dewarp(omega, self.sample_rate))
+
+
+def realizable_band(problem: Design) -> float:
+    """Highest corner a sampled design may give its controller (rad/s).
+
+    ``corner_fraction`` x the upper frequency (default the Nyquist frequency ``pi fs``),
+    at most ``corner_range[1]``: 0.5 x 628.3 = 314 rad/s at 200 Hz by default.
+
+    Parameters
+    ----------
+    problem : Design
+        A sampled design problem.
+
+    Returns
+    -------
+    float, rad/s
+        The band's top.
+    """
+    st = problem.structure
+    upper = st.upper_frequency or nyquist_frequency(problem.sample_rate)
+    return float(min(st.corner_range[1], st.corner_fraction * upper))
+
+
+def _tfs(problem: Design) -> list[TransferFunction]:
+    tfs = problem.family.transfer_functions
+    if tfs is None:
+        raise HydroqftError("a sampled design needs a family of transfer functions (the "
+                            "hold is applied to each member); set [loop] sample_rate = 0 "
+                            "for a measured frequency-response family")
+    return list(tfs)
+
+
+class _Cache:
+    """One computation per distinct object (families repeat plants when paired)."""
+
+    def __init__(self, fn):
+        self.fn, self.memo = fn, {}
+
+    def __call__(self, x):
+        key = id(x)
+        if key not in self.memo:
+            self.memo[key] = (x, self.fn(x))
+        return self.memo[key][1]
+
+
+# ---------------------------------------------------------------------- the w-plane
+def _warped_range(spec: Spec, fs: float) -> dict:
+    wn = nyquist_frequency(fs)
+    if spec.w_lo >= wn:
+        raise HydroqftError(f"a {spec.kind} spec applies only from {spec.w_lo:g} rad/s, at "
+                            f"or above the Nyquist frequency {wn:.6g} rad/s of the "
+                            f"{fs:g} Hz loop; remove it or set [loop] sample_rate = 0")
+    return {"w_lo": float(warp(spec.w_lo, fs)), "w_hi": float(warp(spec.w_hi, fs))}
+
+
+def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
+    """The continuous design problem, in the w-plane, of a sampled one.
+
+    Parameters
+    ----------
+    problem : Design
+        A sampled design problem (:attr:`Design.sampled`).
+
+    Returns
+    -------
+    Design
+        Members ``w_plane(zoh(P, T, delay))``, weights and disturbance paths read at the
+        true frequency (:class:`DewarpedWeight`), frequencies warped (:func:`warp`;
+        those at or above the Nyquist frequency dropped, a few near it added to the
+        bound frequencies), controller corners limited to :func:`realizable_band` and
+        the cost band reaching :data:`COST_TOP` x the Nyquist frequency; no sample rate.
+    notes : tuple of str
+        What was dropped, in words.
+    """
+    fs, tau = problem.sample_rate, problem.delay
+    if fs is None:
+        raise HydroqftError("w_plane_problem needs a sampled design (a sample rate)")
+    T, wn = 1.0 / fs, nyquist_frequency(fs)
+    to_w = _Cache(lambda P: w_plane(zoh(P, T, tau)))
+    weight = _Cache(lambda W: DewarpedWeight(W, fs))
+    fam = _Cache(lambda F: PlantFamily.from_transfer_functions(
+        [weight(t) for t in F.transfer_functions]))
+    plants = [to_w(P) for P in _tfs(problem)]
+    nominal = to_w(problem.nominal)
+    notes = []
+
+    def freqs(w: np.ndarray, what: str) -> np.ndarray:
+        keep = w < wn
+        if not np.all(keep):
+            notes.append(f"{what} {', '.join(f'{x:g}' for x in w[~keep])} rad/s at or above "
+                         f"the Nyquist frequency {wn:.4g} rad/s of the {fs:g} Hz loop: "
+                         "dropped (a sampled loop has no response there)")
+        return warp(w[keep], fs)
+
+    omega = freqs(problem.omega, "design frequencies")
+    if omega.size == 0:
+        raise HydroqftError(f"every design frequency is at or above the Nyquist frequency "
+                            f"{wn:.6g} rad/s; give frequencies below it")
+    extra = np.unique(np.concatenate([freqs(problem.extra_omega, "extra frequencies"),
+                                      warp(np.asarray(NEAR_NYQUIST) * wn, fs)]))
+    specs = []
+    for spec in problem.specs:
+        kw = _warped_range(spec, fs)
+        if spec.w_hi > wn:
+            notes.append(f"{spec.kind} spec reaches {spec.w_hi:g} rad/s: checked up to the "
+                         f"Nyquist frequency {wn:.4g} rad/s")
+        for f in dataclasses.fields(spec):
+            v = getattr(spec, f.name)
+            if isinstance(v, TransferFunction):
+                kw[f.name] = weight(v)
+            elif isinstance(v, PlantFamily) and v.transfer_functions is not None:
+                kw[f.name] = fam(v)
+        specs.append(dataclasses.replace(spec, **kw))
+    st = problem.structure
+    band = realizable_band(problem)
+    top = float(warp(COST_TOP * wn, fs))
+    structure = dataclasses.replace(st, upper_frequency=top, corner_fraction=band / top)
+    bwlo = tuple(None if lo is None else float(warp(min(lo, COST_TOP * wn), fs))
+                 for lo in problem.bounds_w_lo)
+    family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
+    d = dataclasses.replace(
+        problem, family=family, nominal=nominal, specs=tuple(specs), omega=omega,
+        extra_omega=extra, structure=structure, tracking=tracking_spec(specs),
+        bounds_w_lo=bwlo, disturbance_tfs=tuple(weight(t) for t in problem.disturbance_tfs),
+        sample_rate=None, delay=0.0)
+    return d, tuple(dict.fromkeys(notes))
+
+
+# ------------------------------------------------------------------- verification
+def _discrete_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction
+                        ) -> StabilityReport:
+    """Closed-loop poles of ``1 + G_d P_d`` in z: roots of ``A_G A_P + B_G B_P``."""
+    n = max(Gd.order + Pd.order, 0)
+    char = np.zeros(n + 1)
+    for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
+        char[:x.size] += x[:n + 1]
+    nz = np.flatnonzero(char)
+    char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
+    poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
+    rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
+    max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
+
+    def cancels(p: np.ndarray, z: np.ndarray) -> list[complex]:
+        out = []
+        for pk in p[np.abs(p) >= 1.0]:
+            if z.size and np.min(np.abs(z - pk)) <= CANCEL_RTOL * max(1.0, abs(pk)):
+                out.append(complex(pk))
+        return out
+
+    canc = cancels(Pd.poles(), Gd.zeros()) + cancels(Gd.poles(), Pd.zeros())
+    return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
+
+
+def _grid(specs, wn: float, omega) -> tuple[np.ndarray, bool]:
+    if omega is not None:
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0) \
+                or np.any(w > wn):
+            raise HydroqftError(f"omega must be frequencies in (0, {wn:.6g}] rad/s (up to "
+                                "the Nyquist frequency)")
+        return np.unique(w), True
+    return np.geomspace(1e-3, GRID_TOP * wn, GRID_POINTS), False
+
+
+@dataclass(frozen=True, eq=False)
+class SampledVerification(VerificationResult):
+    """:func:`verify_sampled`'s result: the specs checked on the implemented sampled loop.
+
+    ``stability`` and ``nominal`` hold closed-loop poles in the z-plane (``stable``:
+    every ``|z| < 1``; ``max_real_part`` is ``ln max|z| / T``, the equivalent s-plane
+    decay rate, 1/s).
+
+    Parameters
+    ----------
+    sample_rate : float, Hz
+        Rate of the loop.
+    delay : float, s
+        Computation delay.
+    controller_d, prefilter_d : DiscreteTransferFunction or None
+        The implemented ``G_d`` and ``F_d`` (:func:`hydroqft.lti.implementation`).
+    band : float or None, rad/s
+        Top of the realizable band of the controller's corners.
+    notes : tuple of str
+        What the sampled loop leaves out (frequencies above Nyquist) or finds (a corner
+        beyond the band), in words.
+    intersample_db : float, dB
+        Largest ratio of the continuous output's fundamental to the sampled response,
+        ``max |P(j w) h(j w)| / |P_d(e^{j w T})|`` over members and the frequencies up
+        to the realizable band (near Nyquist the ratio grows with the hold's zero
+        near ``z = -1`` and says nothing about a loop that has no gain there).
+    intersample_frequency : float, rad/s
+        Where it occurs.
+    """
+
+    sample_rate: float = 0.0
+    delay: float = 0.0
+    controller_d: DiscreteTransferFunction | None = None
+    prefilter_d: DiscreteTransferFunction | None = None
+    band: float | None = None
+    notes: tuple[str, ...] = ()
+    intersample_db: float = 0.0
+    intersample_frequency: float = math.nan
+
+    def loop_json(self) -> dict:
+        """The sampled loop as JSON-ready data (the ``loop`` entry of :meth:`to_json`).
+
+        Returns
+        -------
+        dict
+            ``{sample_rate_hz, delay_s, nyquist_rad_s, band_rad_s, controller_d,
+            prefilter_d, intersample_db, intersample_frequency, notes}``; a discrete
+            filter is ``{b, a, poles}`` (ascending powers of ``z^-1``, poles in z as
+            ``[re, im]``).
+        """
+        def filt(d):
+            if d is None:
+                return None
+            return {"b": [float(v) for v in d.b], "a": [float(v) for v in d.a],
+                    "poles": [[float(p.real), float(p.imag)] for p in d.poles()]}
+
+        f = float(self.intersample_frequency)
+        return {"sample_rate_hz": self.sample_rate, "delay_s": self.delay,
+                "nyquist_rad_s": nyquist_frequency(self.sample_rate),
+                "band_rad_s": self.band, "controller_d": filt(self.controller_d),
+                "prefilter_d": filt(self.prefilter_d),
+                "intersample_db": float(self.intersample_db),
+                "intersample_frequency": f if math.isfinite(f) else None,
+                "notes": list(self.notes)}
+
+    def to_json(self) -> dict:
+        """The verification as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            :meth:`VerificationResult.to_json`'s keys plus ``loop``
+            (:meth:`loop_json`).
+        """
+        return {**super().to_json(), "loop": self.loop_json()}
+
+
+def _corner_notes(G: TransferFunction, band: float | None, what: str) -> list[str]:
+    if band is None:
+        return []
+    roots = [("pole", r) for r in G.poles()] + [("zero", r) for r in G.zeros()]
+    return [f"{what} {kind} at {abs(r):.4g} rad/s lies beyond the realizable band "
+            f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + 1e-9)]
+
+
+def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | None = None,
+                   omega=None, *, source: str | None = None) -> SampledVerification:
+    """Check ``problem``'s specs on the sampled loop that runs ``G`` and ``F``.
+
+    ``G_d = implementation(G, fs)`` and ``F_d`` (the coefficients the rig and the C
+    export run), every member ``P_d = zoh(P, T, delay)`` evaluated at ``e^{j omega T}``,
+    a continuous input disturbance through ``P2(j omega)``; the closed-loop poles of
+    every member in z (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Design
+        A sampled design problem.
+    G, F : TransferFunction
+        Continuous controller and prefilter (``F`` ``None``: 1).
+    omega : array_like or None, rad/s
+        Frequencies up to the Nyquist frequency; default :data:`GRID_POINTS` log-spaced
+        from 1e-3 rad/s to :data:`GRID_TOP` x Nyquist, plus each spec's finite ends.
+    source : str or None
+        Where ``G``/``F`` come from (``"thesis"``, ``"given"``, ``"design"``).
+
+    Returns
+    -------
+    SampledVerification
+
+    Raises
+    ------
+    HydroqftError
+        No sample rate, or a pole of ``G``/``F`` at or above the Nyquist frequency
+        (:func:`hydroqft.lti.implementation`).
+    """
+    fs, tau = problem.sample_rate, problem.delay
+    if fs is None:
+        raise HydroqftError("verify_sampled needs a sampled design; set a sample rate")
+    T, wn = 1.0 / fs, nyquist_frequency(fs)
+    G = as_transfer_function(G, "G")
+    F = None if F is None else as_transfer_function(F, "F")
+    Gd = implementation(G, fs, what="controller")
+    Fd = None if F is None else implementation(F, fs, what="prefilter")
+    tfs = _tfs(problem)
+    disc = _Cache(lambda P: zoh(P, T, tau))
+    pds = [disc(P) for P in tfs]
+    grid, user_grid = _grid(problem.specs, wn, omega)
+    cont = PlantFamily.from_transfer_functions(tfs)
+    checks = []
+    for spec, name in zip(problem.specs, spec_names(problem.specs), strict=True):
+        if spec.kind == "input_disturbance" and spec.disturbance_plants() is None:
+            spec = dataclasses.replace(spec, disturbance_plant=cont)  # P2 = P, continuous
+        if user_grid:
+            w_all = grid
+        else:
+            ends = [w for w in (spec.w_lo, spec.w_hi) if np.isfinite(w)
+                    and grid[0] <= w <= grid[-1]]
+            w_all = np.unique(np.concatenate([grid, ends])) if ends else grid
+        sel = spec.active(w_all)
+        w = w_all[sel]
+        if w.size == 0:
+            lower = spec.lower_weight(w_all, sel)
+            empty = np.zeros((0, len(pds)))
+            checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=True,
+                                    worst_margin_db=np.inf, worst_frequency=np.nan,
+                                    worst_plant=None, omega=w, magnitude=empty,
+                                    upper=np.zeros(0),
+                                    lower=None if lower is None else np.zeros(0),
+                                    margin_db=empty))
+            continue
+        plants = np.column_stack([Pd.freqresp(w) for Pd in pds])
+        loop = LoopResponse(w, plants, Gd.freqresp(w),
+                            None if Fd is None else Fd.freqresp(w))
+        mag = np.abs(spec.closed_loop(loop))
+        upper = spec.weight(w_all, sel)
+        lower = spec.lower_weight(w_all, sel)
+        if lower is not None:
+            lower = np.where(lower >= TRACKING_FLOOR, lower, 0.0)
+        with np.errstate(divide="ignore"):
+            margin, side = spec.margin_db(mag, upper, lower)
+        i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        worst = float(margin[i, k])
+        checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
+                                worst_margin_db=worst, worst_frequency=float(w[i]),
+                                worst_plant=int(k), omega=w, magnitude=mag, upper=upper,
+                                lower=lower, margin_db=margin, worst_side=side))
+    stab = FamilyStability(tuple(_discrete_stability(Gd, Pd) for Pd in pds))
+    nominal = _discrete_stability(Gd, disc(problem.nominal))
+    h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
+    ratio = np.column_stack([np.abs(P.freqresp(grid)) * h / np.abs(Pd.freqresp(grid))
+                             for P, Pd in zip(tfs, pds, strict=True)])
+    band = realizable_band(problem)
+    ratio = np.where((grid <= band)[:, None], ratio, 0.0)
+    i = int(np.argmax(np.max(ratio, axis=1)))
+    notes = _corner_notes(G, band, "controller")
+    if any(s.is_tracking for s in problem.specs):
+        notes.append(f"tracking: the lower bound Tl is checked where |Tl| >= "
+                     f"{20 * math.log10(TRACKING_FLOOR):g} dB (a Tustin prefilter is zero "
+                     "at the Nyquist frequency)")
+    top = max((s.w_hi for s in problem.specs), default=0.0)
+    if top > wn:
+        notes.append(f"specs reach {top:g} rad/s: checked up to the Nyquist frequency "
+                     f"{wn:.4g} rad/s of the {fs:g} Hz loop")
+    return SampledVerification(tuple(checks), stab, controller=G, prefilter=F,
+                               nominal=nominal, design=problem.name, source=source,
+                               sample_rate=fs, delay=tau, controller_d=Gd, prefilter_d=Fd,
+                               band=band, notes=tuple(notes),
+                               intersample_db=float(20.0 * np.log10(np.max(ratio[i]))),
+                               intersample_frequency=float(grid[i]))
+
+
+# ------------------------------------------------------------------------ analysis
+@dataclass(frozen=True, eq=False)
+class AnalysisResult(VerificationResult):
+    """:func:`~hydroqft.qft.design.analyze` of a sampled design: the continuous checks
+    (the verdict's keys, as for a continuous design) next to the sampled loop's.
+
+    Parameters
+    ----------
+    sampled : SampledVerification or None
+        The same specs on the implemented sampled loop (``None`` when ``G``/``F`` cannot
+        be implemented at the sample rate: ``sampled_error`` says why).
+    sampled_error : str or None
+        Why there is no sampled verification.
+    """
+
+    sampled: SampledVerification | None = None
+    sampled_error: str | None = None
+
+    def to_json(self) -> dict:
+        """The analysis as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            :meth:`VerificationResult.to_json`'s keys (the continuous loop) plus
+            ``sampled`` (:meth:`SampledVerification.to_json`, or ``{"error": ...}``).
+        """
+        s = ({"error": self.sampled_error} if self.sampled is None
+             else self.sampled.to_json())
+        return {**super().to_json(), "sampled": s}
+
+
+def with_sampled(res: VerificationResult, problem: Design) -> AnalysisResult:
+    """``res`` (a continuous verification) with the sampled loop's next to it.
+
+    Parameters
+    ----------
+    res : VerificationResult
+        The continuous verification of ``G``/``F``.
+    problem : Design
+        The sampled design problem.
+
+    Returns
+    -------
+    AnalysisResult
+    """
+    base = {f.name: getattr(res, f.name) for f in dataclasses.fields(VerificationResult)}
+    try:
+        s = verify_sampled(problem, res.controller, res.prefilter, source=res.source)
+    except HydroqftError as exc:
+        return AnalysisResult(**base, sampled=None, sampled_error=str(exc))
+    return AnalysisResult(**base, sampled=s)
+
+
+# -------------------------------------------------------------------------- design
+@dataclass(frozen=True, eq=False)
+class SampledDesignResult(DesignResult):
+    """Result of :func:`design_sampled`: a :class:`~hydroqft.qft.design.DesignResult`
+    whose ``verification`` is the sampled loop's (:class:`SampledVerification`).
+
+    Parameters
+    ----------
+    w_problem : Design or None
+        The w-plane problem that was designed (its ``bounds`` are at its frequencies).
+    notes : tuple of str
+        What the w-plane problem dropped, in words.
+    """
+
+    w_problem: Design | None = None
+    notes: tuple[str, ...] = ()
+
+    def nichols(self, ax=None, *, title: str | None = None):
+        """Nichols chart of the w-plane bounds and ``L0 = P0_w G`` (the sampled loop).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None
+            Axes to draw into (default: a new figure's).
+        title : str or None
+            Axes title (default: the design's name).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from hydroqft.plotting.qft import draw_nichols
+
+        d = self.w_problem
+        w, L0 = loop_curve(d, self.controller)
+        return draw_nichols(self.bounds.at(d.omega), L0, omega_L0=w, design_omega=d.omega,
+                            ax=ax, title=title or f"{d.name}: w-plane bounds and L0",
+                            note=f"G = {self.controller} (Tustin at "
+                                 f"{self.problem.sample_rate:g} Hz)")
+
+    def to_json(self) -> dict:
+        """The design as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            :meth:`DesignResult.to_json`'s keys (``loop`` from the sampled verification)
+            plus ``w_plane_notes``.
+        """
+        return {**super().to_json(), "w_plane_notes": list(self.notes)}
+
+
+def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | None = None,
+                   refine_rounds: int = 5, progress: bool = False) -> DesignResult:
+    """A sampled design: :func:`~hydroqft.qft.design.design` in the w-plane, verified
+    on the sampled loop.
+
+    Parameters
+    ----------
+    problem : Design
+        A sampled design problem.
+    seed, maxiter : int or None
+        Optimiser seed and iterations (default the problem's).
+    refine_rounds : int
+        Most refinement rounds after the first.
+    progress : bool
+        Report the rounds on stderr.
+
+    Returns
+    -------
+    SampledDesignResult
+        ``verification``: :func:`verify_sampled` of the designed ``G``/``F`` (the
+        verdict); ``bounds`` and ``w_problem``: the w-plane bounds and problem;
+        ``infeasibility`` also when the sampled loop fails what the w-plane met.
+    """
+    dw, notes = w_plane_problem(problem)
+    res = design(dw, seed=seed, maxiter=maxiter, refine_rounds=refine_rounds,
+                 progress=progress)
+    ver = verify_sampled(problem, res.controller, res.prefilter, source="design")
+    inf = res.infeasibility
+    if inf is None and not ver.ok:
+        bad = [c for c in ver.checks if not c.satisfied]
+        w = bad[0].worst_frequency if bad else math.nan
+        inf = Infeasibility(VERIFICATION, w, "the sampled-loop verification finds "
+                            f"{', '.join(c.name for c in bad) or 'an unstable loop'} "
+                            "violated")
+    if ver.notes and any("beyond the realizable band" in n for n in ver.notes):
+        raise HydroqftError(f"design {problem.name}: {ver.notes[0]} (a loop-shaper bug; "
+                            "report it)")
+    return SampledDesignResult(problem=problem, verification=ver, bounds=res.bounds,
+                               optimizer=res.optimizer, infeasibility=inf, w_problem=dw,
+                               notes=notes)
+
