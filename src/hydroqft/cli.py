@@ -521,13 +521,30 @@ def cmd_qft(args: argparse.Namespace) -> int:
         print(f"G(s) = {ctrl.get('normalized', ctrl)}")
         print(f"F(s) = {pre.get('normalized', pre)}")
         print(f"nominal closed loop stable: {payload.get('nominal_stable')}")
+        sampled = payload.get("sampled") or {}
+        sampled_specs = {sp["name"]: sp for sp in sampled.get("specs", [])}
+        if sampled.get("loop"):
+            lp = sampled["loop"]
+            print(f"sampled loop: {lp['sample_rate_hz']:g} Hz, delay {lp['delay_s']:g} s "
+                  f"(Tustin G x ZOH plant, up to {lp['nyquist_rad_s']:.4g} rad/s): "
+                  f"closed loops stable: {sampled.get('family_stable')}, ok: "
+                  f"{sampled.get('ok')}")
+        elif sampled.get("error"):
+            print(f"sampled loop: not implementable: {sampled['error']}")
         for spec in payload.get("specs", []):
             mark = "ok " if spec["satisfied"] else "VIOLATED"
             margin = spec["worst_margin_db"]
             where = spec.get("worst_frequency")
-            print(f"  {mark:8} {spec['name']:<24} worst margin "
-                  f"{margin if margin is None else round(margin, 2)} dB"
-                  f"{'' if where is None else f' at {where:.3g} rad/s'}")
+            line = (f"  {mark:8} {spec['name']:<24} worst margin "
+                    f"{margin if margin is None else round(margin, 2)} dB"
+                    f"{'' if where is None else f' at {where:.3g} rad/s'}")
+            sp = sampled_specs.get(spec["name"])
+            if sp is not None:
+                m, w = sp["worst_margin_db"], sp.get("worst_frequency")
+                line += (f"; sampled {'ok' if sp['satisfied'] else 'VIOLATED'} "
+                         f"{m if m is None else round(m, 2)} dB"
+                         f"{'' if w is None else f' at {w:.3g} rad/s'}")
+            print(line)
         for f in files:
             print(f"wrote {f}")
     return 0

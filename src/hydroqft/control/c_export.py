@@ -16,7 +16,7 @@ import numpy as np
 
 from .._io import atomic_write_text, staged_directory
 from ..errors import HydroqftError
-from ..lti import TransferFunction, tustin
+from ..lti import TransferFunction, implementation
 from .modes import Mode
 
 MAX_ORDER = 8
@@ -43,7 +43,7 @@ def _coeffs(tf: TransferFunction | None, fs: float, what: str) -> tuple[list[flo
         return [1.0], [1.0]
     if not tf.is_proper:
         raise HydroqftError(f"{what} is improper; it cannot be exported")
-    d = tustin(tf, fs)
+    d = implementation(tf, fs, what=what)
     if len(d.a) - 1 > MAX_ORDER:
         raise HydroqftError(f"{what} has order {len(d.a) - 1}; at most {MAX_ORDER} exported")
     return [float(v) for v in d.b], [float(v) for v in d.a]
@@ -340,7 +340,7 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
     ------
     hydroqft.errors.HydroqftError
         A non-positive sampling rate, or a controller that cannot be exported
-        (improper, too high an order).
+        (improper, a pole at or above the Nyquist frequency, too high an order).
     """
     if not sampling_rate > 0:
         raise HydroqftError(f"sampling rate {sampling_rate} Hz must be positive")
@@ -364,7 +364,7 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
 
 
 def discrete_coefficients(tf: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) exactly as exported (Tustin at fs).
+    """(b, a) exactly as exported (:func:`hydroqft.lti.implementation` at fs).
 
     Parameters
     ----------
@@ -383,7 +383,8 @@ def discrete_coefficients(tf: TransferFunction, fs: float) -> tuple[np.ndarray, 
     Raises
     ------
     hydroqft.errors.HydroqftError
-        ``tf`` is improper or above the exported maximum order.
+        ``tf`` is improper, has a pole at or above the Nyquist frequency ``pi fs`` or
+        is above the exported maximum order.
     """
     b, a = _coeffs(tf, fs, "filter")
     return np.array(b), np.array(a)

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.linalg import cholesky, eigh, expm, matrix_balance, solve_discrete_lyapunov
 
 from ..errors import HydroqftError
-from ..lti import TransferFunction, tustin
+from ..lti import TransferFunction, implementation
 
 __all__ = [
     "CommonLyapunov",
@@ -302,12 +302,12 @@ def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, pla
     if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
         raise HydroqftError(f"fs = {fs!r} must be a positive sampling rate (Hz)")
     tfs, nominal = _unique_plants(plants)
-    g = tustin(G, fs)
+    g = implementation(G, fs, what=f"controller of the {name} mode")
     Ag, Bg, Cg, Dg = df2t_matrices(g.b, g.a)
     if F is None:
         fb, fa = np.ones(1), np.ones(1)
     else:
-        f = tustin(F, fs)
+        f = implementation(F, fs, what=f"prefilter of the {name} mode")
         fb, fa = np.asarray(f.b, float), np.asarray(f.a, float)
     Af, _, Cf, _ = df2t_matrices(fb, fa)
     dc = float(np.sum(fb) / np.sum(fa))

@@ -15,8 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import ScenarioError
-from ..lti import TransferFunction, tustin
+from ..errors import HydroqftError, ScenarioError
+from ..lti import TransferFunction, implementation
 from ..params.actuator import ActuatorParameters
 from ..plant import layout as L
 from . import loop
@@ -336,7 +336,10 @@ def _filter_slot(tf: TransferFunction | None, fs: float, name: str) -> tuple[np.
     if not tf.is_proper:
         raise ScenarioError(f"{name} is not proper (numerator degree above denominator); "
                             "it cannot be implemented")
-    d = tustin(tf, fs)
+    try:
+        d = implementation(tf, fs, what=name)
+    except HydroqftError as exc:
+        raise ScenarioError(str(exc)) from None
     n = len(d.a) - 1
     if n > MAX_FILTER_ORDER:
         raise ScenarioError(f"{name} has order {n}; at most {MAX_FILTER_ORDER} is supported")

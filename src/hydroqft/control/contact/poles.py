@@ -25,7 +25,7 @@ import numpy as np
 from scipy.signal import tf2ss
 
 from ...errors import HydroqftError
-from ...lti import TransferFunction, c2d, tustin, zoh_matrices
+from ...lti import TransferFunction, c2d, implementation, zoh_matrices
 
 __all__ = [
     "ContactModePoles",
@@ -245,7 +245,7 @@ def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
 def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
     """Characteristic polynomial of ``1 + G_d P_d`` in descending powers of z.
 
-    ``A_G A_P + B_G B_P`` with G Tustin-sampled (:func:`hydroqft.lti.tustin`, the
+    ``A_G A_P + B_G B_P`` with G Tustin-sampled (:func:`hydroqft.lti.implementation`, the
     simulator's coefficients) and P ZOH-sampled at ``fs`` Hz.
 
     Its roots are the closed-loop poles; :func:`mode_poles` computes the same poles
@@ -267,7 +267,7 @@ def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) 
     numpy.ndarray
         Coefficients in descending powers of z.
     """
-    d = tustin(G, fs)
+    d = implementation(G, fs)
     bg, ag = np.asarray(d.b, float), np.asarray(d.a, float)   # z^-n..: same as z^n desc.
     bp, ap = _zoh(P, fs)
     return np.polyadd(np.polymul(ag, ap), np.polymul(bg, bp))
