@@ -11,6 +11,7 @@ from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
 from hydroqft.qft.design import DATA_DIR, analyze, available_designs, design, load_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.sampled import verify_sampled
 
 P = TransferFunction([1.0], [1.0, 1.0, 0.0])  # 1/(s(s+1))
 
@@ -84,7 +85,10 @@ def test_design_position_is_verified():
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
     np.testing.assert_array_equal(result.controller.num_coeffs, G.num_coeffs)
     np.testing.assert_array_equal(result.prefilter.den_coeffs, F.den_coeffs)
-    res = verify(d.family, G, F, d.specs)
+    # a sampled design (the file's default loop: 200 Hz, no delay): the report is the
+    # verification of the implemented sampled loop
+    assert d.sample_rate == 200.0
+    res = verify_sampled(d, G, F)
     assert res.satisfied == r["satisfied"] == result.satisfied
     assert [c["worst_margin_db"] for c in res.to_json()["specs"]] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
@@ -92,12 +96,15 @@ def test_design_position_is_verified():
     # the automatic design meets every spec of (5.16)-(5.19) over the whole family
     assert r["satisfied"] and r["ok"], r["specs"]
     assert res.ok
-    # and an independent, denser check (4000 points) agrees
-    dense = verify(d.family, G, F, d.specs, omega=np.geomspace(1e-3, 1e3, 4000))
+    # and an independent, denser check (4000 points up to Nyquist) agrees
+    dense = verify_sampled(d, G, F, omega=np.geomspace(1e-3, 0.999 * np.pi * 200.0, 4000))
     assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
     assert r["optimizer"]["rounds"][-1]["violated"] == []
     assert result.optimizer.rounds[-1].violated == ()
-    # the result carries the bounds it was shaped against: L0 lies inside them
+    # every corner of G inside the realizable band (0.5 x Nyquist)
+    assert max(abs(x) for x in [*G.poles(), *G.zeros()]) <= 0.5 * np.pi * 200.0 * (1 + 1e-9)
+    # the result carries the (w-plane) bounds it was shaped against: L0 lies inside them
+    d = result.w_problem
     assert set(d.omega) <= set(result.bounds.omega)
     m = result.bounds.at(d.omega).margin_db(0, (d.nominal * result.controller)
                                             .freqresp(d.omega[:1])[0])

@@ -706,9 +706,14 @@ def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
     band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
     order = [d.prefilter_structure] + [s for s in _PREFILTER_FALLBACK
                                        if s != d.prefilter_structure]
+    corners = None
+    if d.structure.upper_frequency is not None:
+        # a sampled controller's band holds the prefilter's corners too (it runs at fs)
+        corners = (float(w_band.min()) / 10.0,
+                   min(float(w_band.max()) * 10.0, d.structure.corner_limits(d.omega)[1]))
     best = None
     for st in order:
-        fit = fit_prefilter(band, structure=st)
+        fit = fit_prefilter(band, structure=st, corner_range=corners)
         if fit.feasible:
             return band, fit
         if best is None or fit.worst_margin_db > best.worst_margin_db:

@@ -263,7 +263,9 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     structure : str
         A key of ``STRUCTURES`` (e.g. ``"2 real poles"``).
     corner_range : tuple of float, rad/s, optional
-        ``(low, high)`` range of the corner frequencies searched.
+        ``(low, high)`` range of the corner frequencies, searched and held (a sampled
+        design's realizable band); default: a decade either side of the band's
+        frequencies searched, one more decade allowed to the polish.
     n_grid : int
         Grid points per corner of the coarse search.
     tol_db : float, dB
@@ -289,6 +291,7 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
             raise HydroqftError("omega must be a subset of the band's frequencies")
         ii = np.array([i[0] for i in idx])
         w, lo, hi = band.omega[ii], band.lower_db[ii], band.upper_db[ii]
+    held = corner_range is not None      # a given range is held, not only searched
     if corner_range is None:
         corner_range = (w.min() / 10.0, w.max() * 10.0)
     clo, chi = (float(np.log10(v)) for v in corner_range)
@@ -306,7 +309,8 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
 
     def clip(x):
         x = np.array(x, dtype=float)
-        x[..., :nr + nc] = np.clip(x[..., :nr + nc], clo - 1, chi + 1)
+        x[..., :nr + nc] = np.clip(x[..., :nr + nc], clo - (0 if held else 1),
+                                   chi + (0 if held else 1))
         x[..., nr + nc:] = np.clip(x[..., nr + nc:], dlo, dhi)
         return x
 

@@ -76,9 +76,13 @@ class Comparison:
         Returns
         -------
         list of dict
-            :func:`comparison_rows` of the two results.
+            :func:`comparison_rows` of the two results (for a sampled design, both
+        verified on the sampled loop).
         """
-        return comparison_rows(self.thesis, self.hydroqft.verification)
+        thesis = self.thesis
+        if getattr(thesis, "sampled", None) is not None and self.problem.sampled:
+            thesis = thesis.sampled         # a sampled design: both on the sampled loop
+        return comparison_rows(thesis, self.hydroqft.verification)
 
     def to_json(self) -> dict:
         """The comparison as JSON-ready data.

@@ -52,6 +52,7 @@ from hydroqft.qft.analysis import (
     StabilityReport,
     VerificationResult,
 )
+from hydroqft.qft.bounds import template_density
 from hydroqft.qft.design import (
     VERIFICATION,
     Design,
@@ -662,9 +663,11 @@ class SampledDesignResult(DesignResult):
         -------
         dict
             :meth:`DesignResult.to_json`'s keys (``loop`` from the sampled verification)
-            plus ``w_plane_notes``.
+            plus ``w_plane_notes`` (``template`` describes the w-plane family).
         """
-        return {**super().to_json(), "w_plane_notes": list(self.notes)}
+        return {**super().to_json(),
+                "template": template_density(self.w_problem.family, self.bounds),
+                "w_plane_notes": list(self.notes)}
 
 
 def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | None = None,
