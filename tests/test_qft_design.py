@@ -132,8 +132,14 @@ def test_design_position_is_verified():
                                   result.verification.checks[0].worst_plant_margin_db)
 
 
-def test_design_force_nonlinear_meets_all_specs():
-    d = load_design("force_nonlinear")
+def test_design_force_nonlinear_continuous_meets_all_specs():
+    # the continuous problem (no sample rate) with (4.54)'s structure: as before the
+    # sampled-data design, it meets every spec (its poles lie beyond the 200 Hz Nyquist
+    # frequency, so the rig would refuse it)
+    d = dataclasses.replace(load_design("force_nonlinear"), sample_rate=None,
+                            structure=ControllerStructure(integrators=1, real_zeros=2,
+                                                          complex_poles=1,
+                                                          corner_range=(0.1, 1e4)))
     r = design(d).to_json()
     assert r["satisfied"] and r["ok"] and r["nominal_stable"], r["specs"]
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
@@ -143,6 +149,25 @@ def test_design_force_nonlinear_meets_all_specs():
     # the thesis's own pair over the same family is reported, not bent: it violates
     t = analyze(d)
     assert not t.satisfied and not t.to_json()["satisfied"]
+
+
+def test_design_force_nonlinear_sampled_is_reported_infeasible_but_stable():
+    # at 200 Hz no controller of the structure meets the force specs (the (4.23) bound at
+    # the disturbance resonance, ~94 rad/s, with a 24 dB spread of a1): design() says so,
+    # and its best candidate keeps every member stable in z, inside the realizable band,
+    # and beats the thesis's (4.54)/(4.55) on the sampled loop where both fail
+    d = load_design("force_nonlinear")
+    res = design(d)
+    v = res.verification
+    assert not v.ok and res.infeasibility is not None
+    assert res.infeasibility.reason == "loop_not_found"
+    assert v.stability.stable and v.nominal.stable
+    G = res.controller
+    assert max(abs(x) for x in [*G.poles(), *G.zeros()]) <= 0.5 * np.pi * 200.0 * (1 + 1e-9)
+    ours = {c.name: c.worst_margin_db for c in v.checks}
+    thesis = {c.name: c.worst_margin_db for c in analyze(d).sampled.checks}
+    for name in ("stability", "sensitivity", "input_disturbance"):
+        assert ours[name] > thesis[name] + 1.0, (name, ours, thesis)
 
 
 def test_direct_checks_match_verification():

@@ -164,6 +164,7 @@ def test_continuous_stable_but_sampled_unstable_loop_is_reported_unstable():
 # ------------------------------------------------------------------ design files
 def _file(tmp_path, loop: str):
     text = (DATA_DIR / "position.toml").read_text()
+    text = re.sub(r"\[loop\].*?\n\n", "", text, flags=re.S)   # the shipped [loop] table
     p = tmp_path / "pos.toml"
     p.write_text(text + "\n" + loop)
     return p
@@ -180,6 +181,13 @@ def test_loop_table_and_defaults(tmp_path):
         load_design(_file(tmp_path, '[loop]\nsample_rate = 0\ndelay = "1 ms"\n'))
     with pytest.raises(ConfigError, match="sample_rate"):
         load_design(_file(tmp_path, '[loop]\nsample_rate = "-5 Hz"\n'))
+    # the Python route: continuous by default, "rig" for the rig's f_samp
+    P = TransferFunction([1.0], [1.0, 1.0])
+    assert Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {}).sample_rate is None
+    assert Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {},
+                             sample_rate="rig").sample_rate == 200.0
+    with pytest.raises(HydroqftError, match="delay"):
+        Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {}, sample_rate=FS, delay=-1.0)
 
 
 def test_w_plane_problem_drops_frequencies_above_nyquist_with_a_note():
