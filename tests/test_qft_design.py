@@ -174,7 +174,8 @@ def test_direct_checks_match_verification():
     from hydroqft.qft.loopshaping import DirectChecks
 
     d = load_design("force_nonlinear")
-    G = d.structure.build(np.array([-1.1, 0.29, 1.5, 3.1, 0.5]))
+    G = ControllerStructure(integrators=1, real_zeros=2, complex_poles=1).build(
+        np.array([-1.1, 0.29, 1.5, 3.1, 0.5]))              # (4.54)'s structure
     w = np.array([0.5, 7.0, 91.7, 300.0])
     specs = [s for s in d.specs if s.kind != "tracking"]
     dc = DirectChecks(d.family, specs, w)
