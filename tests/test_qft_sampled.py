@@ -256,3 +256,18 @@ def test_c_export_coefficients_equal_the_verified_and_the_rig_ones(tmp_path):
         assert b == [float(v) for v in d.b] and a == [float(v) for v in d.a], name
         n = int(run.cn[slot])
         assert list(run.cb[slot][: n + 1]) == b and list(run.ca[slot][: n + 1]) == a, name
+
+
+def test_a_given_controller_beyond_the_band_is_analyzed_but_not_ok():
+    # 400 rad/s: below Nyquist (628), beyond the band (314); analysis reports, with a note
+    d = load_design("position")
+    G = normalized(470.0, integrators=1, zeros=(2.9, 38.0), complex_poles=((400.0, 0.7),))
+    res = analyze(d, G=G)
+    s = res.sampled
+    assert s is not None and not s.in_band and not s.ok
+    assert any("pole at 400 rad/s lies beyond the realizable band 314.1" in n for n in s.notes)
+    assert res.to_json()["sampled"]["loop"]["in_band"] is False
+    # at or above Nyquist: the sampled entry holds the one-line refusal
+    bad = analyze(d, G=normalized(470.0, integrators=1, zeros=(2.9,), poles=(700.0,)))
+    assert bad.sampled is None and "at or above the Nyquist frequency" in bad.sampled_error
+    assert bad.to_json()["sampled"] == {"error": bad.sampled_error}

@@ -398,6 +398,8 @@ class SampledVerification(VerificationResult):
         near ``z = -1`` and says nothing about a loop that has no gain there).
     intersample_frequency : float, rad/s
         Where it occurs.
+    in_band : bool
+        Every pole and zero of ``G`` lies inside the realizable band (``ok`` requires it).
     """
 
     sample_rate: float = 0.0
@@ -408,6 +410,12 @@ class SampledVerification(VerificationResult):
     notes: tuple[str, ...] = ()
     intersample_db: float = 0.0
     intersample_frequency: float = math.nan
+    in_band: bool = True
+
+    @property
+    def ok(self) -> bool:
+        """Every spec satisfied, every closed loop stable in z, ``G`` inside the band."""
+        return super().ok and self.in_band
 
     def loop_json(self) -> dict:
         """The sampled loop as JSON-ready data (the ``loop`` entry of :meth:`to_json`).
@@ -415,7 +423,7 @@ class SampledVerification(VerificationResult):
         Returns
         -------
         dict
-            ``{sample_rate_hz, delay_s, nyquist_rad_s, band_rad_s, controller_d,
+            ``{sample_rate_hz, delay_s, nyquist_rad_s, band_rad_s, in_band, controller_d,
             prefilter_d, intersample_db, intersample_frequency, notes}``; a discrete
             filter is ``{b, a, poles}`` (ascending powers of ``z^-1``, poles in z as
             ``[re, im]``).
@@ -429,7 +437,8 @@ class SampledVerification(VerificationResult):
         f = float(self.intersample_frequency)
         return {"sample_rate_hz": self.sample_rate, "delay_s": self.delay,
                 "nyquist_rad_s": nyquist_frequency(self.sample_rate),
-                "band_rad_s": self.band, "controller_d": filt(self.controller_d),
+                "band_rad_s": self.band, "in_band": bool(self.in_band),
+                "controller_d": filt(self.controller_d),
                 "prefilter_d": filt(self.prefilter_d),
                 "intersample_db": float(self.intersample_db),
                 "intersample_frequency": f if math.isfinite(f) else None,
@@ -546,6 +555,7 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
     ratio = np.where((grid <= band)[:, None], ratio, 0.0)
     i = int(np.argmax(np.max(ratio, axis=1)))
     notes = _corner_notes(G, band, "controller")
+    in_band = not notes
     if any(s.is_tracking for s in problem.specs):
         notes.append(f"tracking: the lower bound Tl is checked where |Tl| >= "
                      f"{20 * math.log10(TRACKING_FLOOR):g} dB (a Tustin prefilter is zero "
@@ -557,7 +567,7 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
     return SampledVerification(tuple(checks), stab, controller=G, prefilter=F,
                                nominal=nominal, design=problem.name, source=source,
                                sample_rate=fs, delay=tau, controller_d=Gd, prefilter_d=Fd,
-                               band=band, notes=tuple(notes),
+                               band=band, notes=tuple(notes), in_band=in_band,
                                intersample_db=float(20.0 * np.log10(np.max(ratio[i]))),
                                intersample_frequency=float(grid[i]))
 
@@ -704,9 +714,9 @@ def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | N
         inf = Infeasibility(VERIFICATION, w, "the sampled-loop verification finds "
                             f"{', '.join(c.name for c in bad) or 'an unstable loop'} "
                             "violated")
-    if ver.notes and any("beyond the realizable band" in n for n in ver.notes):
-        raise HydroqftError(f"design {problem.name}: {ver.notes[0]} (a loop-shaper bug; "
-                            "report it)")
+    if not ver.in_band:
+        inf = Infeasibility(VERIFICATION, float(ver.band), next(
+            n for n in ver.notes if "beyond the realizable band" in n))
     return SampledDesignResult(problem=problem, verification=ver, bounds=res.bounds,
                                optimizer=res.optimizer, infeasibility=inf, w_problem=dw,
                                notes=notes)
