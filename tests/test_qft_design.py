@@ -11,7 +11,7 @@ from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
 from hydroqft.qft.design import DATA_DIR, analyze, available_designs, design, load_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
-from hydroqft.qft.sampled import verify_sampled
+from hydroqft.qft.sampled import dewarp, verify_sampled
 
 P = TransferFunction([1.0], [1.0, 1.0, 0.0])  # 1/(s(s+1))
 
@@ -116,11 +116,16 @@ def test_design_position_is_verified():
     ax = result.nichols()
     assert isinstance(ax, Axes)
     gids = {ln.get_gid() for ln in ax.lines}
-    assert {f"bound:{w:g}" for w in d.omega} == {g for g in gids if g.startswith("bound:")}
+    # drawn at the w-plane frequencies, labelled with the true design frequencies
+    true_omega = load_design("position").omega
+    np.testing.assert_allclose(dewarp(d.omega, 200.0), true_omega, rtol=1e-12)
+    assert ({f"bound:{w:g}" for w in dewarp(d.omega, 200.0)}
+            == {g for g in gids if g.startswith("bound:")})
+    assert {f"bound:{w:g}" for w in true_omega} == {g for g in gids if g.startswith("bound:")}
     assert sum(g.startswith("L0_marker:") for g in gids) == d.omega.size
     sub = result.bounds.at(d.omega).composite
     drawn = np.concatenate([ln.get_ydata() for ln in ax.lines
-                            if ln.get_gid() == f"bound:{d.omega[0]:g}"])
+                            if ln.get_gid() == f"bound:{true_omega[0]:g}"])
     drawn = drawn[np.isfinite(drawn)]
     edges = np.concatenate([sub.lo[0].ravel(), sub.hi[0].ravel()])
     assert np.all(np.isin(drawn, edges[np.isfinite(edges)]))

@@ -536,10 +536,9 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
         mag = np.abs(spec.closed_loop(loop))
         upper = spec.weight(w_all, sel)
         lower = spec.lower_weight(w_all, sel)
-        if lower is not None:
-            lower = np.where(lower >= TRACKING_FLOOR, lower, 0.0)
+        checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
         with np.errstate(divide="ignore"):
-            margin, side = spec.margin_db(mag, upper, lower)
+            margin, side = spec.margin_db(mag, upper, checked)
         i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
         worst = float(margin[i, k])
         checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
@@ -644,7 +643,8 @@ class SampledDesignResult(DesignResult):
     notes: tuple[str, ...] = ()
 
     def nichols(self, ax=None, *, title: str | None = None):
-        """Nichols chart of the w-plane bounds and ``L0 = P0_w G`` (the sampled loop).
+        """Nichols chart of the w-plane bounds and ``L0 = P0_w G`` (the sampled loop),
+        labelled with the true frequencies ``omega = dewarp(nu)``.
 
         Parameters
         ----------
@@ -659,10 +659,13 @@ class SampledDesignResult(DesignResult):
         """
         from hydroqft.plotting.qft import draw_nichols
 
-        d = self.w_problem
-        w, L0 = loop_curve(d, self.controller)
-        return draw_nichols(self.bounds.at(d.omega), L0, omega_L0=w, design_omega=d.omega,
-                            ax=ax, title=title or f"{d.name}: w-plane bounds and L0",
+        d, fs = self.w_problem, self.problem.sample_rate
+        nu, L0 = loop_curve(d, self.controller)
+        # drawn at the w-plane frequencies, labelled with the true ones (rad/s)
+        b = self.bounds.at(d.omega)
+        b = dataclasses.replace(b, omega=dewarp(b.omega, fs))
+        return draw_nichols(b, L0, omega_L0=dewarp(nu, fs), design_omega=b.omega,
+                            ax=ax, title=title or f"{d.name}: sampled-loop bounds and L0",
                             note=f"G = {self.controller} (Tustin at "
                                  f"{self.problem.sample_rate:g} Hz)")
 
