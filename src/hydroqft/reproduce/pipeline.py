@@ -339,6 +339,8 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             d = with_family(base, plants,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
+            if d.sampled:       # designed for, and verified on, the rig's own loop rate
+                d = dataclasses.replace(d, sample_rate=ctx.cfg.params().sampling_rate)
             ours = design(d, seed=seed, maxiter=ctx.maxiter)
             entry = QftDesigns(
                 design_file=file, family="+".join([kind, *extra]),
