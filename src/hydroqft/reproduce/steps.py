@@ -272,15 +272,13 @@ class ControllerCoefficients:
         -------
         dict
             ``{gain, integrators, zeros (rad/s), poles (rad/s), complex_poles,
-            normalized}``, plus ``wn`` (rad/s) and ``zeta`` when set.
+            normalized, wn (rad/s), zeta}``; ``wn``/``zeta`` ``None`` without two
+            non-origin poles (e.g. a sampled design with one real pole).
         """
-        out: dict[str, Any] = {"gain": self.gain, "integrators": self.integrators,
-                               "zeros": list(self.zeros), "poles": list(self.poles),
-                               "complex_poles": [list(c) for c in self.complex_poles],
-                               "normalized": self.normalized}
-        if self.wn is not None:
-            out["wn"], out["zeta"] = self.wn, self.zeta
-        return out
+        return {"gain": self.gain, "integrators": self.integrators,
+                "zeros": list(self.zeros), "poles": list(self.poles),
+                "complex_poles": [list(c) for c in self.complex_poles],
+                "normalized": self.normalized, "wn": self.wn, "zeta": self.zeta}
 
 
 def _coef_json(c: ControllerCoefficients | None) -> dict[str, Any] | None:
