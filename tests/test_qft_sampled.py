@@ -72,14 +72,17 @@ def test_w_plane_is_the_inverse_of_tustin_and_matches_on_the_warped_axis():
     assert np.min(np.abs(Pw.zeros() - 2.0 / T)) < 1e-6 * (2.0 / T)
 
 
-def _brute_force_response(P: TransferFunction, w: float, n_periods: int = 40) -> complex:
-    """Sampled response of P behind a ZOH to u[k] = cos(w k T), by simulating P finely."""
+def _brute_force_response(P: TransferFunction, w: float, n_periods: int = 40,
+                          delay_steps: int = 0) -> complex:
+    """Sampled response of P behind a ZOH to u[k] = cos(w k T), by simulating P finely
+    (``delay_steps`` of T/50: the held input reaches the plant that much later)."""
     n = int(max(n_periods * 2 * np.pi / w, 8.0) / T) + 1       # >= 8 s: transient gone
     k = np.arange(n)
     u = np.cos(w * k * T)
     sub = 50
     t = np.arange(n * sub) * (T / sub)
-    y = signal.lsim((P.num_coeffs, P.den_coeffs), np.repeat(u, sub), t, interp=False)[1][::sub]
+    held = np.concatenate([np.zeros(delay_steps), np.repeat(u, sub)])[: n * sub]
+    y = signal.lsim((P.num_coeffs, P.den_coeffs), held, t, interp=False)[1][::sub]
     tail = k > n // 2           # steady state: fit a cos + b sin
     A = np.column_stack([np.cos(w * k[tail] * T), np.sin(w * k[tail] * T)])
     c, s = np.linalg.lstsq(A, y[tail], rcond=None)[0]
@@ -271,3 +274,28 @@ def test_a_given_controller_beyond_the_band_is_analyzed_but_not_ok():
     bad = analyze(d, G=normalized(470.0, integrators=1, zeros=(2.9,), poles=(700.0,)))
     assert bad.sampled is None and "at or above the Nyquist frequency" in bad.sampled_error
     assert bad.to_json()["sampled"] == {"error": bad.sampled_error}
+
+
+def test_computation_delay_matches_a_brute_force_simulation_and_costs_phase():
+    P = TransferFunction([2.5e3], [1.0, 25.0, 100.0])
+    tau = 0.3 * T                                  # 15 of the 50 sub-steps
+    d = zoh(P, T, delay=tau)
+    for w in (5.0, 40.0, 150.0):
+        ref = _brute_force_response(P, w, delay_steps=15)
+        assert complex(d.freqresp(w)) == pytest.approx(ref, rel=1e-5)
+    # the delay's phase: about -w tau against the undelayed hold, same magnitude trend
+    w = 40.0
+    extra = np.angle(d.freqresp(w) / zoh(P, T).freqresp(w))
+    assert extra == pytest.approx(-w * tau, rel=0.02)
+    # on the sampled loop it costs stability margin (measured: -2.75 -> -6.83 dB), and a
+    # higher gain that is stable without the delay (k = 5) is unstable with it
+    G = normalized(2.0, integrators=1, zeros=(10.0,))
+    base = Design.from_parts([P], [RobustStability(M=1.4)], [1.0], {}, sample_rate=FS)
+    late = Design.from_parts([P], [RobustStability(M=1.4)], [1.0], {}, sample_rate=FS,
+                             delay=2 * T)
+    m0 = verify_sampled(base, G).checks[0].worst_margin_db
+    m1 = verify_sampled(late, G).checks[0].worst_margin_db
+    assert m1 < m0 - 3.0
+    hot = normalized(5.0, integrators=1, zeros=(10.0,))
+    assert verify_sampled(base, hot).stability.stable
+    assert not verify_sampled(late, hot).stability.stable
