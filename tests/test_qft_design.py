@@ -11,6 +11,7 @@ from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
 from hydroqft.qft.design import DATA_DIR, analyze, available_designs, design, load_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.sampled import dewarp, verify_sampled
 
 P = TransferFunction([1.0], [1.0, 1.0, 0.0])  # 1/(s(s+1))
 
@@ -84,7 +85,10 @@ def test_design_position_is_verified():
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
     np.testing.assert_array_equal(result.controller.num_coeffs, G.num_coeffs)
     np.testing.assert_array_equal(result.prefilter.den_coeffs, F.den_coeffs)
-    res = verify(d.family, G, F, d.specs)
+    # a sampled design (the file's default loop: 200 Hz, no delay): the report is the
+    # verification of the implemented sampled loop
+    assert d.sample_rate == 200.0
+    res = verify_sampled(d, G, F)
     assert res.satisfied == r["satisfied"] == result.satisfied
     assert [c["worst_margin_db"] for c in res.to_json()["specs"]] == pytest.approx(
         [s["worst_margin_db"] for s in r["specs"]])
@@ -92,12 +96,15 @@ def test_design_position_is_verified():
     # the automatic design meets every spec of (5.16)-(5.19) over the whole family
     assert r["satisfied"] and r["ok"], r["specs"]
     assert res.ok
-    # and an independent, denser check (4000 points) agrees
-    dense = verify(d.family, G, F, d.specs, omega=np.geomspace(1e-3, 1e3, 4000))
+    # and an independent, denser check (4000 points up to Nyquist) agrees
+    dense = verify_sampled(d, G, F, omega=np.geomspace(1e-3, 0.999 * np.pi * 200.0, 4000))
     assert all(c.worst_margin_db > -1e-6 for c in dense.checks), str(dense)
     assert r["optimizer"]["rounds"][-1]["violated"] == []
     assert result.optimizer.rounds[-1].violated == ()
-    # the result carries the bounds it was shaped against: L0 lies inside them
+    # every corner of G inside the realizable band (0.5 x Nyquist)
+    assert max(abs(x) for x in [*G.poles(), *G.zeros()]) <= 0.5 * np.pi * 200.0 * (1 + 1e-9)
+    # the result carries the (w-plane) bounds it was shaped against: L0 lies inside them
+    d = result.w_problem
     assert set(d.omega) <= set(result.bounds.omega)
     m = result.bounds.at(d.omega).margin_db(0, (d.nominal * result.controller)
                                             .freqresp(d.omega[:1])[0])
@@ -109,11 +116,16 @@ def test_design_position_is_verified():
     ax = result.nichols()
     assert isinstance(ax, Axes)
     gids = {ln.get_gid() for ln in ax.lines}
-    assert {f"bound:{w:g}" for w in d.omega} == {g for g in gids if g.startswith("bound:")}
+    # drawn at the w-plane frequencies, labelled with the true design frequencies
+    true_omega = load_design("position").omega
+    np.testing.assert_allclose(dewarp(d.omega, 200.0), true_omega, rtol=1e-12)
+    assert ({f"bound:{w:g}" for w in dewarp(d.omega, 200.0)}
+            == {g for g in gids if g.startswith("bound:")})
+    assert {f"bound:{w:g}" for w in true_omega} == {g for g in gids if g.startswith("bound:")}
     assert sum(g.startswith("L0_marker:") for g in gids) == d.omega.size
     sub = result.bounds.at(d.omega).composite
     drawn = np.concatenate([ln.get_ydata() for ln in ax.lines
-                            if ln.get_gid() == f"bound:{d.omega[0]:g}"])
+                            if ln.get_gid() == f"bound:{true_omega[0]:g}"])
     drawn = drawn[np.isfinite(drawn)]
     edges = np.concatenate([sub.lo[0].ravel(), sub.hi[0].ravel()])
     assert np.all(np.isin(drawn, edges[np.isfinite(edges)]))
@@ -125,8 +137,14 @@ def test_design_position_is_verified():
                                   result.verification.checks[0].worst_plant_margin_db)
 
 
-def test_design_force_nonlinear_meets_all_specs():
-    d = load_design("force_nonlinear")
+def test_design_force_nonlinear_continuous_meets_all_specs():
+    # the continuous problem (no sample rate) with (4.54)'s structure: as before the
+    # sampled-data design, it meets every spec (its poles lie beyond the 200 Hz Nyquist
+    # frequency, so the rig would refuse it)
+    d = dataclasses.replace(load_design("force_nonlinear"), sample_rate=None,
+                            structure=ControllerStructure(integrators=1, real_zeros=2,
+                                                          complex_poles=1,
+                                                          corner_range=(0.1, 1e4)))
     r = design(d).to_json()
     assert r["satisfied"] and r["ok"] and r["nominal_stable"], r["specs"]
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
@@ -138,11 +156,31 @@ def test_design_force_nonlinear_meets_all_specs():
     assert not t.satisfied and not t.to_json()["satisfied"]
 
 
+def test_design_force_nonlinear_sampled_is_reported_infeasible_but_stable():
+    # at 200 Hz no controller of the structure meets the force specs (the (4.23) bound at
+    # the disturbance resonance, ~94 rad/s, with a 24 dB spread of a1): design() says so,
+    # and its best candidate keeps every member stable in z, inside the realizable band,
+    # and beats the thesis's (4.54)/(4.55) on the sampled loop where both fail
+    d = load_design("force_nonlinear")
+    res = design(d)
+    v = res.verification
+    assert not v.ok and res.infeasibility is not None
+    assert res.infeasibility.reason == "loop_not_found"
+    assert v.stability.stable and v.nominal.stable
+    G = res.controller
+    assert max(abs(x) for x in [*G.poles(), *G.zeros()]) <= 0.5 * np.pi * 200.0 * (1 + 1e-9)
+    ours = {c.name: c.worst_margin_db for c in v.checks}
+    thesis = {c.name: c.worst_margin_db for c in analyze(d).sampled.checks}
+    for name in ("stability", "sensitivity", "input_disturbance"):
+        assert ours[name] > thesis[name] + 1.0, (name, ours, thesis)
+
+
 def test_direct_checks_match_verification():
     from hydroqft.qft.loopshaping import DirectChecks
 
     d = load_design("force_nonlinear")
-    G = d.structure.build(np.array([-1.1, 0.29, 1.5, 3.1, 0.5]))
+    G = ControllerStructure(integrators=1, real_zeros=2, complex_poles=1).build(
+        np.array([-1.1, 0.29, 1.5, 3.1, 0.5]))              # (4.54)'s structure
     w = np.array([0.5, 7.0, 91.7, 300.0])
     specs = [s for s in d.specs if s.kind != "tracking"]
     dc = DirectChecks(d.family, specs, w)
