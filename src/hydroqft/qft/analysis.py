@@ -271,6 +271,16 @@ class SpecCheck:
     reason : str or None
         Why the spec is not satisfied although its margins are met (unstable closed
         loops); ``None`` otherwise.
+    required_margin_db : float, dB
+        The margin the spec requires (:attr:`~hydroqft.qft.specs.Spec.required_margin_db`).
+    frequency_margin_db : numpy.ndarray or None, dB
+        ``(n,)`` the margin held against the required one at each frequency
+        (:meth:`~hydroqft.qft.specs.Spec.margin_curve_db`: the worst plant's margin; for
+        tracking the allowed spread less the closed loops' spread).
+    informative : numpy.ndarray of bool or None
+        ``(n,)`` where that margin is informative
+        (:meth:`~hydroqft.qft.specs.Spec.informative`; for tracking where
+        ``|Tu|/|Tl|`` is at least 1 dB, away from the zero-width band at DC).
     """
 
     name: str
@@ -287,10 +297,67 @@ class SpecCheck:
     worst_side: str | None = None
     margin_met: bool | None = None
     reason: str | None = None
+    required_margin_db: float = 0.0
+    frequency_margin_db: np.ndarray | None = field(default=None, repr=False)
+    informative: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.margin_met is None:
             object.__setattr__(self, "margin_met", bool(self.satisfied))
+
+    def _curve(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.frequency_margin_db is None:
+            return self.omega, self.worst_plant_margin_db
+        sel = (np.ones(self.omega.size, bool) if self.informative is None
+               else self.informative)
+        return self.omega[sel], self.frequency_margin_db[sel]
+
+    @property
+    def informative_margin_db(self) -> float:
+        """dB: least margin over the informative frequencies (``inf`` where there are none);
+        it is the one held against :attr:`required_margin_db`."""
+        _, m = self._curve()
+        return float(np.min(m)) if m.size else np.inf
+
+    @property
+    def binding_frequency(self) -> float:
+        """rad/s: where :attr:`informative_margin_db` is least (``nan`` without any)."""
+        w, m = self._curve()
+        return float(w[int(np.argmin(m))]) if m.size else np.nan
+
+    @property
+    def required_met(self) -> bool:
+        """Satisfied, and with :attr:`required_margin_db` to spare at every informative
+        frequency."""
+        return bool(self.satisfied) and self.informative_margin_db >= self.required_margin_db
+
+    def to_pandas(self):
+        """The margins over frequency, one row per checked frequency (for plots).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``omega`` (rad/s), ``worst_plant_margin_db`` (dB, the spec's own
+            margin), ``frequency_margin_db`` (dB, the one held against the required
+            margin), ``informative`` and, for a band, ``allowed_spread_db`` and
+            ``spread_db`` (dB, ``|Tu|/|Tl|`` and ``max_k |F T_k| / min_k |F T_k|``).
+        """
+        import pandas as pd
+
+        n = self.omega.size
+        df = pd.DataFrame({"omega": self.omega,
+                           "worst_plant_margin_db": self.worst_plant_margin_db,
+                           "frequency_margin_db": (self.worst_plant_margin_db
+                                                   if self.frequency_margin_db is None
+                                                   else self.frequency_margin_db),
+                           "informative": (np.ones(n, bool) if self.informative is None
+                                           else self.informative)})
+        if self.lower is not None and n:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                db = 20.0 * np.log10(self.magnitude)
+                df["allowed_spread_db"] = 20.0 * np.log10(self.upper / self.lower)
+                df["spread_db"] = db.max(axis=1) - db.min(axis=1)
+        return df
 
     @property
     def n_points(self) -> int:
@@ -310,13 +377,19 @@ class SpecCheck:
         Returns
         -------
         dict
-            ``{name, satisfied, worst_margin_db (dB), worst_frequency (rad/s)}``;
-            infinite or undefined values become ``None``; ``reason`` is added when
-            the spec is not satisfied although its margins are met.
+            ``{name, satisfied, worst_margin_db (dB), worst_frequency (rad/s),
+            required_margin_db (dB), informative_margin_db (dB), binding_frequency
+            (rad/s), required_margin_met}``; infinite or undefined values become
+            ``None``; ``reason`` is added when the spec is not satisfied although its
+            margins are met.
         """
         out = {"name": self.name, "satisfied": bool(self.satisfied),
                "worst_margin_db": _num(self.worst_margin_db),
-               "worst_frequency": _num(self.worst_frequency)}
+               "worst_frequency": _num(self.worst_frequency),
+               "required_margin_db": float(self.required_margin_db),
+               "informative_margin_db": _num(self.informative_margin_db),
+               "binding_frequency": _num(self.binding_frequency),
+               "required_margin_met": self.required_met}
         if self.reason is not None:
             out["reason"] = self.reason
         return out
@@ -415,6 +488,17 @@ class VerificationResult:
     def violated(self) -> list[str]:
         return [c.name for c in self.checks if not c.satisfied]
 
+    @property
+    def margins_met(self) -> bool:
+        """:attr:`ok`, and every spec keeps its required margin
+        (:attr:`SpecCheck.required_met`)."""
+        return self.ok and all(c.required_met for c in self.checks)
+
+    @property
+    def short_of_margin(self) -> list[str]:
+        """Specs that do not keep their required margin."""
+        return [c.name for c in self.checks if not c.required_met]
+
     def to_pandas(self):
         """One row per spec.
 
@@ -422,7 +506,9 @@ class VerificationResult:
         -------
         pandas.DataFrame
             Columns name, kind, satisfied, worst_margin_db (dB), worst_frequency (rad/s),
-            worst_plant, worst_side, n_points.
+            worst_plant, worst_side, n_points, required_margin_db (dB),
+            informative_margin_db (dB), binding_frequency (rad/s), required_margin_met;
+            :meth:`SpecCheck.to_pandas` gives one spec's margins over frequency.
         """
         import pandas as pd
 
@@ -430,7 +516,10 @@ class VerificationResult:
             "name": c.name, "kind": c.kind, "satisfied": c.satisfied,
             "worst_margin_db": c.worst_margin_db, "worst_frequency": c.worst_frequency,
             "worst_plant": c.worst_plant, "worst_side": c.worst_side,
-            "n_points": c.n_points} for c in self.checks])
+            "n_points": c.n_points, "required_margin_db": c.required_margin_db,
+            "informative_margin_db": c.informative_margin_db,
+            "binding_frequency": c.binding_frequency,
+            "required_margin_met": c.required_met} for c in self.checks])
 
     @property
     def nominal_stable(self) -> bool | None:
@@ -444,8 +533,9 @@ class VerificationResult:
         -------
         dict
             ``{design, source, controller, prefilter, nominal_stable, family_stable,
-            satisfied, ok, specs}``; ``controller``/``prefilter`` are ``{num, den,
-            normalized}`` (descending powers), ``specs`` one :meth:`SpecCheck.to_json` each.
+            satisfied, ok, margins_met, specs}``; ``controller``/``prefilter`` are ``{num,
+            den, normalized}`` (descending powers), ``specs`` one :meth:`SpecCheck.to_json`
+            each.
         """
         return {
             "design": self.design,
@@ -456,6 +546,7 @@ class VerificationResult:
             "family_stable": None if self.stability is None else bool(self.stability.stable),
             "satisfied": bool(self.satisfied),
             "ok": bool(self.ok),
+            "margins_met": bool(self.margins_met),
             "specs": [c.to_json() for c in self.checks],
         }
 
@@ -481,7 +572,10 @@ class VerificationResult:
         for c in self.checks:
             flag = "ok  " if c.satisfied else "FAIL"
             lines.append(f"{flag} {c.name}: worst margin {c.worst_margin_db:.4g} dB at "
-                         f"{c.worst_frequency:.4g} rad/s (plant {c.worst_plant})"
+                         f"{c.worst_frequency:.4g} rad/s (plant {c.worst_plant}); margin "
+                         f"{c.informative_margin_db:.4g} dB at {c.binding_frequency:.4g} "
+                         f"rad/s, required {c.required_margin_db:g} dB: "
+                         + ("met" if c.required_met else "NOT met")
                          + ("" if c.reason is None else f"; {c.reason}"))
         if self.stability is not None:
             u = self.stability.unstable
@@ -574,7 +668,7 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
             lower = spec.lower_weight(w_all, sel)
             checks.append(SpecCheck(name, spec.kind, True, np.inf, np.nan, None, w, empty,
                                     np.zeros(0), None if lower is None else np.zeros(0),
-                                    empty))
+                                    empty, required_margin_db=spec.required_margin_db))
             continue
         loop = LoopResponse(w, family.templates(w), G.freqresp(w), F.freqresp(w))
         mag = np.abs(spec.closed_loop(loop))
@@ -583,7 +677,10 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
         margin, side = spec.margin_db(mag, upper, lower)
         worst, wf, wk = _worst(margin, w)
         checks.append(SpecCheck(name, spec.kind, bool(worst >= 0.0), worst, wf, wk, w, mag,
-                                upper, lower, margin, side))
+                                upper, lower, margin, side,
+                                required_margin_db=spec.required_margin_db,
+                                frequency_margin_db=spec.margin_curve_db(mag, upper, lower),
+                                informative=spec.informative(w_all, sel)))
     stab = None
     if check_stability:
         tfs = _family_tfs(family)

@@ -321,6 +321,11 @@ class DesignRound:
         The shaped loop met its bounds and checks and was nominally stable.
     violated : tuple of str
         Specs the dense-grid verification found violated.
+    n_plants : int
+        Plants of the template the round designed on (:func:`design` refines it when a
+        twice denser template finds a violation).
+    short_of_margin : tuple of str
+        Specs met but short of their required margin.
     """
 
     round: int
@@ -330,6 +335,8 @@ class DesignRound:
     tracking_slack_db: float
     loop_feasible: bool
     violated: tuple[str, ...]
+    n_plants: int = 0
+    short_of_margin: tuple[str, ...] = ()
 
     def to_json(self) -> dict:
         """The round as JSON-ready data.
@@ -343,7 +350,8 @@ class DesignRound:
                 "direct_frequencies": self.direct_frequencies,
                 "prefilter_fixed": self.prefilter_fixed,
                 "tracking_slack_db": self.tracking_slack_db,
-                "loop_feasible": self.loop_feasible, "violated": list(self.violated)}
+                "loop_feasible": self.loop_feasible, "violated": list(self.violated),
+                "n_plants": self.n_plants, "short_of_margin": list(self.short_of_margin)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -498,6 +506,10 @@ class DesignResult:
         Loop shaper, prefilter fit and refinement rounds.
     infeasibility : Infeasibility or None
         Why the design does not verify (``None`` when it does).
+    adequacy : dict or None
+        How dense the template had to be (see :func:`design`): ``refinable``,
+        ``designed_on`` and ``verified_on`` (``{n_plants, n_per_axis}``), ``refinements``
+        and ``adequate`` (the design meets its specs on the denser template too).
     """
 
     problem: Design
@@ -505,6 +517,7 @@ class DesignResult:
     bounds: BoundSet
     optimizer: OptimizerInfo
     infeasibility: Infeasibility | None = None
+    adequacy: dict | None = None
 
     @property
     def controller(self) -> TransferFunction:
@@ -539,11 +552,13 @@ class DesignResult:
         dict
             :meth:`VerificationResult.to_json` plus ``optimizer``
             (:meth:`OptimizerInfo.to_json`), ``template`` (how dense the template is,
-            :func:`~hydroqft.qft.bounds.template_density`) and ``infeasibility``
-            (:meth:`Infeasibility.to_json`, ``None`` when the design verifies).
+            :func:`~hydroqft.qft.bounds.template_density`, with ``adequacy``: how dense
+            it had to be) and ``infeasibility`` (:meth:`Infeasibility.to_json`, ``None``
+            when the design verifies).
         """
         return {**self.verification.to_json(), "optimizer": self.optimizer.to_json(),
-                "template": template_density(self.problem.family, self.bounds),
+                "template": {**template_density(self.problem.family, self.bounds),
+                             "adequacy": self.adequacy},
                 "infeasibility": None if self.infeasibility is None
                 else self.infeasibility.to_json()}
 
@@ -586,8 +601,8 @@ class DesignResult:
 
 # --------------------------------------------------------------------------- running
 def _verification(d: Design, G: TransferFunction, F: TransferFunction | None,
-                  source: str) -> VerificationResult:
-    res = verify(d.family, G, F, d.specs)
+                  source: str, family: PlantFamily | None = None) -> VerificationResult:
+    res = verify(d.family if family is None else family, G, F, d.specs)
     return dataclasses.replace(res, nominal=nominal_stability(d.nominal, G), design=d.name,
                                source=source)
 
@@ -652,6 +667,12 @@ TRACKING_SLACK_STEP_DB = 0.25
 TRACKING_SAFETY_DB = 0.05
 
 
+#: most plants of the denser template :func:`design` verifies its result on
+MAX_ADEQUACY_PLANTS = 5000
+#: most template refinements (``n -> 2n - 1`` per axis) :func:`design` makes
+MAX_TEMPLATE_REFINEMENTS = 3
+
+
 def _tightened(specs, slack_db: float):
     """Tracking specs whose bounds ask for ``slack_db`` less spread (see ``Tracking``)."""
     if slack_db <= 0:
@@ -659,19 +680,33 @@ def _tightened(specs, slack_db: float):
     return [s.with_tracking_slack(slack_db) for s in specs]
 
 
-def _local_minima(check, limit: int = 4) -> list[float]:
-    """Up to ``limit`` frequencies of the deepest local minima of a failed check's margin."""
-    m = np.min(check.margin_db, axis=1)
-    w = check.omega
-    idx = [i for i in range(m.size) if m[i] < 0
+def _local_minima(w: np.ndarray, m: np.ndarray, below: float = 0.0,
+                  limit: int = 4) -> list[float]:
+    """Up to ``limit`` frequencies of the deepest local minima of ``m`` below ``below``."""
+    idx = [i for i in range(m.size) if m[i] < below
            and (i == 0 or m[i] <= m[i - 1]) and (i == m.size - 1 or m[i] <= m[i + 1])]
     idx.sort(key=lambda i: m[i])
     return [float(w[i]) for i in idx[:limit]]
 
 
-def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray):
+def _denser(family: PlantFamily) -> PlantFamily | None:
+    """The twice denser template of a grid family (``None``: none, or too many plants)."""
+    counts = family.grid_counts
+    if counts is None or int(np.prod([2 * k - 1 if k > 1 else 1 for k in counts.values()])
+                             ) > MAX_ADEQUACY_PLANTS:
+        return None
+    return family.refined()
+
+
+def _density(family: PlantFamily | None) -> dict | None:
+    return None if family is None else {"n_plants": len(family),
+                                        "n_per_axis": family.grid_counts}
+
+
+def _fit_prefilter(d: Design, G: TransferFunction, w_band: np.ndarray,
+                   family: PlantFamily):
     w_band = w_band[d.tracking.active(w_band)]      # the band exists where tracking applies
-    band = prefilter_band(d.family, G, d.tracking.Tu, d.tracking.Tl, w_band)
+    band = prefilter_band(family, G, d.tracking.Tu, d.tracking.Tl, w_band)
     order = [d.prefilter_structure] + [s for s in _PREFILTER_FALLBACK
                                        if s != d.prefilter_structure]
     best = None
@@ -689,22 +724,35 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
            progress: bool = False) -> DesignResult:
     """Bounds -> loop shaping -> prefilter fit -> :func:`verify`, refined until verified.
 
-    Bounds are exact only at their frequencies, so a loop can still violate a spec
-    between them (near a lightly damped disturbance resonance, say).  After each round
-    the result is verified on the dense grid; the deepest violations of each failed
-    spec are added to the bound frequencies and the loop is re-shaped from the previous
-    optimum, by a polish and by a global search seeded with it, keeping the cheaper
-    controller that meets the bounds (at most ``refine_rounds`` times).  When the
-    tracking band is wide enough but no prefilter of the file's structure fits it, the
-    other structures of :data:`_PREFILTER_FALLBACK` are tried; if none fits, the best
-    prefilter found is fixed and the loop is re-shaped with exact ``|F T_k|`` checks at
-    the violated frequencies (it adapts its closed-loop shape to that ``F``); from the
-    third round on the tracking band is also narrowed by :data:`TRACKING_SLACK_STEP_DB`
-    per round, which gives the prefilter room.  The verdict
-    (:attr:`DesignResult.verification`) comes from the dense-grid verification only;
-    :attr:`DesignResult.optimizer` holds the shaper's and prefilter fit's own view and
-    the rounds; :attr:`DesignResult.infeasibility` the typed reason when it does not
-    verify.
+    Every spec's bounds are tightened by its required margin
+    (:meth:`~hydroqft.qft.specs.Spec.tightened`: ``|f| <= W 10^(-margin/20)``; tracking
+    asks for that much less spread).  Bounds are exact only at their frequencies, so a
+    loop can still violate a spec between them (near a lightly damped disturbance
+    resonance, say).  After each round the result is verified on the dense grid; the
+    deepest violations of each failed spec (and the deepest shortfalls of a spec met
+    short of its required margin) are added to the bound frequencies as exact checks and
+    the loop is re-shaped from the previous optimum, by a polish and by a global search
+    seeded with it, keeping the cheaper controller that meets the bounds (at most
+    ``refine_rounds`` times).  When the tracking band is wide enough but no prefilter of
+    the file's structure fits it, the other structures of :data:`_PREFILTER_FALLBACK`
+    are tried; if none fits, the best prefilter found is fixed and the loop is re-shaped
+    with exact ``|F T_k|`` checks at the violated frequencies (it adapts its closed-loop
+    shape to that ``F``); from the third round on the tracking band is also narrowed by
+    :data:`TRACKING_SLACK_STEP_DB` per round, which gives the prefilter room.
+
+    Template adequacy: a design is only as safe as its template is dense.  When the
+    family is a grid over a box (:meth:`PlantFamily.from_box`), a design that meets its
+    specs on its template is verified again on the twice denser one
+    (:meth:`PlantFamily.refined`, at most :data:`MAX_ADEQUACY_PLANTS` plants); where that
+    finds a violation or a margin short of the required one, the design continues on
+    the denser template (bounds, exact checks and verification; at most
+    :data:`MAX_TEMPLATE_REFINEMENTS` times), and the verdict is the denser template's.
+    :attr:`DesignResult.adequacy` says how dense the template had to be.
+
+    The verdict (:attr:`DesignResult.verification`) comes from the dense-grid
+    verification only; :attr:`DesignResult.optimizer` holds the shaper's and prefilter
+    fit's own view and the rounds; :attr:`DesignResult.infeasibility` the typed reason
+    when it does not verify.
 
     Parameters
     ----------
@@ -713,7 +761,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     seed, maxiter : int or None
         Optimiser seed and iterations (default the design's).
     refine_rounds : int
-        Most refinement rounds after the first.
+        Most refinement rounds after the first (template refinements come on top).
     progress : bool
         Report the rounds on stderr (:func:`hydroqft.progress.progress_bar`: a bar on a
         terminal, a line at most every 10 s elsewhere).
@@ -735,10 +783,14 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         n = int(np.ceil(np.log(1000.0) / np.log(d.dense_ratio))) + 1
         w_dense = np.geomspace(wmax / 100.0, 10.0 * wmax, n)
     w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega, w_dense]))
-    specs0 = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
+    specs0 = [(s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))).tightened()
               for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
     w_band = default_verification_grid(800)
-    slack = TRACKING_SAFETY_DB
+    slack = max(TRACKING_SAFETY_DB, 0.0 if d.tracking is None
+                else d.tracking.required_margin_db)
+    fam = d.family
+    denser = _denser(fam)
+    refinements = 0
     x0 = None
     rounds = []
     w_direct = np.empty(0)
@@ -747,18 +799,22 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     best = None
 
     def quality(res):
-        worst = min((c.worst_margin_db for c in res.checks), default=np.inf)
-        return (bool(res.ok), float(worst))
+        hard = min((c.worst_margin_db for c in res.checks), default=np.inf)
+        soft = min((c.informative_margin_db - c.required_margin_db for c in res.checks),
+                   default=np.inf)
+        return (bool(res.ok), bool(res.margins_met), float(soft if res.ok else hard))
 
-    bar = progress_bar(total=refine_rounds + 1, desc=f"design {d.name}", unit="round",
+    total = refine_rounds + 1 + (MAX_TEMPLATE_REFINEMENTS if denser is not None else 0)
+    bar = progress_bar(total=total, desc=f"design {d.name}", unit="round",
                        enabled=progress, leave=False)
-    for rnd in range(refine_rounds + 1):
+    used = 0                        # refinement rounds spent on frequencies and slack
+    for rnd in range(total):
         specs_r = _tightened(specs0, slack)
         if bounds is None or rounds[-1].tracking_slack_db != slack:
-            bounds = compute_bounds(d.family, specs_r, w_bounds)
+            bounds = compute_bounds(fam, specs_r, w_bounds)
         direct = None
         if w_direct.size:
-            direct = DirectChecks(d.family, specs_r, w_direct, F=F_direct)
+            direct = DirectChecks(fam, specs_r, w_direct, F=F_direct)
         kw = dict(seed=seed, maxiter=maxiter, direct=direct,
                   upper_frequency=d.structure.upper(d.omega))
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
@@ -771,17 +827,34 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                 shaped = again
         G, F, fit, band = shaped.G, None, None, None
         if d.tracking is not None:
-            band, fit = _fit_prefilter(d, G, w_band)
+            band, fit = _fit_prefilter(d, G, w_band, fam)
             F = fit.F
-        res = _verification(d, G, F, "design")
+        res = _verification(d, G, F, "design", fam)
+        on_denser = None
+        if res.margins_met and denser is not None:
+            on_denser = _verification(d, G, F, "design", denser)
+        verdict = res if on_denser is None else on_denser
         rounds.append(DesignRound(rnd, int(w_bounds.size), int(w_direct.size),
                                   F_direct is not None, slack, bool(shaped.feasible),
-                                  tuple(res.violated)))
+                                  tuple(verdict.violated), len(fam),
+                                  tuple(verdict.short_of_margin)))
         bar.update(1)
-        if best is None or quality(res) > best[0]:
-            best = (quality(res), shaped, res, fit, bounds)
-        if res.ok or rnd == refine_rounds:
+        if best is None or quality(verdict) > best[0]:
+            best = (quality(verdict), shaped, verdict, fit, bounds, fam,
+                    fam if on_denser is None else denser)
+        if verdict.margins_met:
             break
+        if on_denser is not None:
+            # met on its template, not on the twice denser one: the template is too sparse
+            if refinements == MAX_TEMPLATE_REFINEMENTS:
+                break
+            fam, denser, bounds = denser, _denser(denser), None
+            refinements += 1
+            x0 = shaped.x
+            continue
+        if used == refine_rounds:
+            break
+        used += 1
         if not shaped.feasible:
             if F_direct is None:
                 break       # the bounds themselves cannot be met: more frequencies won't help
@@ -792,28 +865,37 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             continue
         add: list[float] = []
         for spec, c in zip(d.specs, res.checks, strict=True):
-            if c.margin_met:
+            if c.required_met:
                 continue
-            if spec.is_tracking and band is not None:
+            if c.margin_met:            # met, short of its required margin
+                inf = np.ones(c.omega.size, bool) if c.informative is None else c.informative
+                add.extend(_local_minima(c.omega[inf], c.frequency_margin_db[inf],
+                                         c.required_margin_db))
+            elif spec.is_tracking and band is not None:
                 bad = band.infeasible_frequencies
                 if bad.size:        # the loop lets the closed loops spread too much there
                     add.extend(float(w) for w in bad[np.argsort(band.width_db[~band.feasible])]
                                [:4])
                 else:               # no prefilter of the structures fits the band's shape:
                     F_direct = F    # let the loop adapt its shape to the best F found
-                    add.extend(_local_minima(c))
-                    if rnd >= 2:
+                    add.extend(_local_minima(c.omega, c.worst_plant_margin_db))
+                    if used >= 3:
                         slack += TRACKING_SLACK_STEP_DB
             else:
-                add.extend(_local_minima(c))
+                add.extend(_local_minima(c.omega, c.worst_plant_margin_db))
         new = np.setdiff1d(np.asarray(add, dtype=float), w_direct)
         if new.size == 0 and rounds[-1].tracking_slack_db == slack:
             break
         w_direct = np.unique(np.concatenate([w_direct, new]))
         x0 = shaped.x
     bar.close()
-    _, shaped, res, fit, bounds = best
+    _, shaped, res, fit, bounds, fam, vfam = best
+    adequacy = {"refinable": d.family.grid_counts is not None,
+                "designed_on": _density(fam), "verified_on": _density(vfam),
+                "refinements": refinements,
+                "adequate": bool(vfam is not fam and res.margins_met)}
     return DesignResult(problem=d, verification=res, bounds=bounds,
                         optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,
                                                 rounds=tuple(rounds)),
-                        infeasibility=_infeasibility(shaped, bounds, fit, res))
+                        infeasibility=_infeasibility(shaped, bounds, fit, res),
+                        adequacy=adequacy)

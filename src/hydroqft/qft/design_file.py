@@ -356,6 +356,8 @@ _SPEC_COMMON = {
     "bounds_w_lo": Field(Float(0.0, MAX_DESIGN_FREQUENCY),
                          doc="lowest frequency at which design() bounds it"),
     "name": Field(Str(), doc="a label for your reference"),
+    "margin_db": Field(Float(0.0, 20.0), doc="margin the spec requires, dB (default 0.5): "
+                       "design bounds are tightened by it, verification reports it"),
 }
 _WEIGHTS = ("M", "W", "weight")
 
@@ -387,6 +389,8 @@ def _specs(items: list[dict[str, Any]], p2_family: PlantFamily | None, where: Wh
         here = where / i
         kind = s["kind"]
         kw = {k: s[k] for k in ("w_lo", "w_hi") if k in s}
+        if "margin_db" in s:
+            kw["required_margin_db"] = s["margin_db"]
         try:
             if kind == "tracking":
                 out.append(Tracking(Tu=s["Tu"], Tl=s["Tl"], **kw))

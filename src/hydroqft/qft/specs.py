@@ -43,9 +43,17 @@ from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft import _kernels as K
 
-__all__ = ["BoundGrid", "ControlEffort", "InputDisturbance", "LoopResponse", "QuadraticSpec",
+__all__ = ["DEFAULT_REQUIRED_MARGIN_DB", "TRACKING_INFORMATIVE_DB", "BoundGrid",
+           "ControlEffort", "InputDisturbance", "LoopResponse", "QuadraticSpec",
            "RobustStability", "SensorNoise", "Sensitivity", "Spec", "Tracking",
            "spec_names", "tracking_spec", "weight_magnitude"]
+
+#: dB: margin a spec requires by default (TOML ``margin_db``); design() tightens the
+#: bounds by it and verification reports whether it is met
+DEFAULT_REQUIRED_MARGIN_DB = 0.5
+#: dB: tracking is informative where the allowed spread ``|Tu|/|Tl|`` is at least this
+#: (near DC the band has zero width and every loop with an integrator meets it exactly)
+TRACKING_INFORMATIVE_DB = 1.0
 
 #: (lo, hi, count) allowed-interval arrays of one bound, see :mod:`hydroqft.qft._kernels`
 Intervals = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -248,10 +256,16 @@ class Spec(ABC):
     ----------
     w_lo, w_hi : float, rad/s
         Frequency range in which the spec applies (keyword only).
+    required_margin_db : float, dB
+        Margin the spec requires (>= 0; keyword only; TOML ``margin_db``, default
+        :data:`DEFAULT_REQUIRED_MARGIN_DB`): :func:`~hydroqft.qft.design.design` bounds
+        :meth:`tightened` and verification reports it met or not (see
+        :meth:`margin_curve_db`).
     """
 
     w_lo: float = field(default=0.0, kw_only=True)
     w_hi: float = field(default=math.inf, kw_only=True)
+    required_margin_db: float = field(default=DEFAULT_REQUIRED_MARGIN_DB, kw_only=True)
 
     kind: ClassVar[str] = "spec"
     is_tracking: ClassVar[bool] = False
@@ -260,6 +274,12 @@ class Spec(ABC):
         lo, hi = _check_range(self.w_lo, self.w_hi)
         object.__setattr__(self, "w_lo", lo)
         object.__setattr__(self, "w_hi", hi)
+        r = self.required_margin_db
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (
+                math.isfinite(r) and 0.0 <= r <= 20.0):
+            raise HydroqftError(f"{self.kind}: margin_db must be a number in [0, 20] dB, "
+                                f"got {r!r}")
+        object.__setattr__(self, "required_margin_db", float(r))
 
     def active(self, omega) -> np.ndarray:
         """Mask of the frequencies inside ``[w_lo, w_hi]``.
@@ -430,6 +450,54 @@ class Spec(ABC):
 
         return check
 
+    # ---- the required margin
+    def informative(self, omega, select=None) -> np.ndarray:
+        """Where the margin of :meth:`margin_curve_db` says something about the loop.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies; an array weight is aligned with them (one value each).
+        select : array_like of bool or None
+            Return the values at ``omega[select]`` only.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            True everywhere for a ``|f| <= W`` spec.
+        """
+        w = np.asarray(omega, dtype=float)
+        return np.ones(int(w.size if select is None else np.count_nonzero(select)), bool)
+
+    def margin_curve_db(self, magnitude: np.ndarray, upper: np.ndarray,
+                        lower: np.ndarray | None = None) -> np.ndarray:
+        """The margin held against :attr:`required_margin_db`, per frequency (dB).
+
+        Parameters
+        ----------
+        magnitude : numpy.ndarray
+            ``|f_k|`` ``(n, n_plants)``.
+        upper, lower : numpy.ndarray
+            ``(n,)`` bounds from :meth:`weight` / :meth:`lower_weight`.
+
+        Returns
+        -------
+        numpy.ndarray, dB
+            ``(n,)`` the worst plant's :meth:`margin_db`.
+        """
+        return np.min(self.margin_db(magnitude, upper, lower)[0], axis=1)
+
+    def tightened(self) -> Spec:
+        """The spec whose bounds hold with :attr:`required_margin_db` to spare.
+
+        Returns
+        -------
+        Spec
+            The spec itself here: a spec defined outside hydroqft overrides this to
+            honour its required margin in the bounds (verification reports it anyway).
+        """
+        return self
+
     # ---- variants used by design()
     def with_tracking_slack(self, slack_db: float) -> Spec:
         """This spec with its tracking bounds asking for less spread.
@@ -549,6 +617,22 @@ class _SingleWeight(QuadraticSpec):
     @property
     def frequency_aligned(self) -> bool:
         return _is_aligned(getattr(self, self.weight_field))
+
+    def tightened(self) -> Spec:
+        """The spec with its weight lowered by :attr:`required_margin_db`.
+
+        Returns
+        -------
+        Spec
+            ``|f| <= W 10^(-margin/20)`` (same range, required margin 0).
+        """
+        if self.required_margin_db == 0.0:
+            return self
+        k = 10.0 ** (-self.required_margin_db / 20.0)
+        w = getattr(self, self.weight_field)
+        w = (TransferFunction(w.num_coeffs * k, w.den_coeffs) if isinstance(w, TransferFunction)
+             else w * k)
+        return dataclasses.replace(self, **{self.weight_field: w}, required_margin_db=0.0)
 
 
 class _Complementary(_SingleWeight):
@@ -821,6 +905,58 @@ class Tracking(Spec):
 
     def with_tracking_slack(self, slack_db: float) -> Tracking:
         return dataclasses.replace(self, slack_db=slack_db)
+
+    def tightened(self) -> Tracking:
+        """The spec whose bounds ask for :attr:`required_margin_db` less spread.
+
+        Returns
+        -------
+        Tracking
+            ``slack_db = max(slack_db, margin)`` (at most half the allowed spread).
+        """
+        return dataclasses.replace(self, slack_db=max(self.slack_db, self.required_margin_db),
+                                   required_margin_db=0.0)
+
+    def informative(self, omega, select=None) -> np.ndarray:
+        """Where the allowed spread ``|Tu|/|Tl|`` is at least :data:`TRACKING_INFORMATIVE_DB`.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies; an array weight is aligned with them (one value each).
+        select : array_like of bool or None
+            Return the values at ``omega[select]`` only.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            One flag per selected frequency.
+        """
+        w = np.asarray(omega, dtype=float)
+        ddb = 20.0 * np.log10(self.weight(w, select) / self.lower_weight(w, select))
+        return ddb >= TRACKING_INFORMATIVE_DB
+
+    def margin_curve_db(self, magnitude: np.ndarray, upper: np.ndarray,
+                        lower: np.ndarray | None = None) -> np.ndarray:
+        """Allowed spread less the closed loops' spread, per frequency (dB).
+
+        Parameters
+        ----------
+        magnitude : numpy.ndarray
+            ``|F T_k|`` ``(n, n_plants)``.
+        upper, lower : numpy.ndarray
+            ``(n,)`` ``|Tu|`` and ``|Tl|``.
+
+        Returns
+        -------
+        numpy.ndarray, dB
+            ``20 log10(|Tu|/|Tl|) - 20 log10(max_k |T_k| / min_k |T_k|)`` (the prefilter
+            cancels); a non-finite closed loop counts as ``-inf``.
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            db = 20.0 * np.log10(magnitude)
+            m = 20.0 * np.log10(upper / lower) - (db.max(axis=1) - db.min(axis=1))
+        return np.where(np.isfinite(m) | (m > 0), m, -np.inf)
 
     def bound(self, grid: BoundGrid, active: np.ndarray) -> Intervals:
         """Spread bound, exact: closed-form roots on the pieces of the template envelopes.

@@ -103,6 +103,7 @@ class PlantFamily:
         self._data_resp = data_resp
         self.params = params
         self.refinement = refinement
+        self._grid: tuple | None = None     # (make_tf, box, counts) of a grid-sampled box
         n = len(tfs) if tfs is not None else (0 if data_resp is None else data_resp.shape[0])
         if n == 0:
             raise HydroqftError("plant family is empty; give at least one plant")
@@ -242,7 +243,32 @@ class PlantFamily:
         fam = cls.from_transfer_functions(tfs, nominal=nominal)
         fam.params = pts.mappings()
         fam.refinement = refinement
+        if sampling == "grid":
+            fam._grid = (make_tf, ubox, list(n) if np.ndim(n) > 0 else [int(n)] * len(ubox))
         return fam
+
+    @property
+    def grid_counts(self) -> dict | None:
+        """Points per axis of a grid-sampled box (``None``: not one, e.g. a list of TFs)."""
+        if self._grid is None:
+            return None
+        return dict(zip(self._grid[1].symbols, self._grid[2], strict=True))
+
+    def refined(self) -> PlantFamily | None:
+        """The same box on a grid twice as dense per axis (``n -> 2n - 1``, the old points
+        kept, the nominal fixed); ``None`` for a family that is not a grid over a box.
+
+        Returns
+        -------
+        PlantFamily or None
+            The denser family (its own :meth:`refined` refines it further).
+        """
+        if self._grid is None:
+            return None
+        make_tf, ubox, ns = self._grid
+        new = [2 * k - 1 if k > 1 else k for k in ns]
+        return PlantFamily.from_box(make_tf, ubox, sampling="grid", n=new,
+                                    nominal=self.nominal_plant)
 
     @staticmethod
     def _refine(make_tf, box: UncertaintyBox, n, omega, max_deg, max_db, max_per_axis,
