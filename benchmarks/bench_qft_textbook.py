@@ -11,7 +11,9 @@ controllers in docs/qft.md:
   ``|S| <= 0.02 |(s^3 + 64 s^2 + 748 s + 2400)/(s^2 + 14.4 s + 169)|`` for ``w <= 10``;
   input disturbance ``|P S| <= 0.01`` for ``w <= 50``.
 
-For every template density and seed the automatic design is checked by an independent numpy
+The specs are the textbook's as published, with no margin required beyond them
+(``required_margin_db = 0``; the published controllers have none to spare either).  For
+every template density and seed the automatic design is checked by an independent numpy
 verifier (brute-force closed loops of a dense family on 3000 frequencies, 1e-2..1e4 rad/s,
 and the closed-loop poles of every member) and its high-frequency gain (peak ``|G|`` from
 the nominal crossover to the upper frequency, 1000 rad/s) is compared with the published
@@ -74,7 +76,8 @@ class Problem:
 
 QFTEX2 = Problem(
     "qftex2", _ex2_plant, {"k": (1.0, 10.0), "a": (1.0, 10.0)}, {"k": 1.0, "a": 1.0},
-    (RobustStability(M=1.2), Tracking(Tu=TU, Tl=TL, w_hi=15.0)),
+    (RobustStability(M=1.2, required_margin_db=0.0),
+     Tracking(Tu=TU, Tl=TL, w_hi=15.0, required_margin_db=0.0)),
     (0.1, 0.5, 1.0, 2.0, 5.0, 15.0, 100.0),
     {"real_zeros": 2, "real_poles": 1, "complex_poles": 1}, "complex poles",
     TransferFunction([3.0787e6, 3.5365e8, 3.8529e8], [1.0, 1.5288e3, 1.0636e6, 4.2810e7]),
@@ -83,8 +86,9 @@ QFTEX2 = Problem(
 QFTEX1 = Problem(
     "qftex1", _ex1_plant, {"k": (1.0, 10.0), "a": (1.0, 5.0), "b": (20.0, 30.0)},
     {"k": 1.0, "a": 1.0, "b": 20.0},
-    (RobustStability(M=1.2), Sensitivity(M=W_OUT, w_hi=10.0),
-     InputDisturbance(W=0.01, w_hi=50.0)),
+    (RobustStability(M=1.2, required_margin_db=0.0),
+     Sensitivity(M=W_OUT, w_hi=10.0, required_margin_db=0.0),
+     InputDisturbance(W=0.01, w_hi=50.0, required_margin_db=0.0)),
     (0.1, 0.5, 1.0, 2.0, 10.0, 15.0, 50.0, 100.0),
     {"real_zeros": 1, "complex_poles": 1}, "2 real poles",
     TransferFunction([379.0 / 42.0, 379.0], [1.0 / 247.0 ** 2, 1.0 / 247.0, 1.0]), None)
@@ -112,7 +116,7 @@ def independent_check(p: Problem, G: TransferFunction, F: TransferFunction | Non
         S = 1.0 / (1.0 + L)
         T = L * S
         m = {"stability": 1.2 / np.abs(T)}
-        if p is QFTEX2:
+        if p.name == "qftex2":
             sel = w <= 15.0
             ft = np.abs(f * T)
             m["tracking"] = np.where(sel, np.minimum(np.abs(_resp(TU, s)) / ft,

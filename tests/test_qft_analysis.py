@@ -164,9 +164,11 @@ def test_verify_matches_independent_dense_evaluation():
     assert res2.to_json() == res.to_json()
     js = json.loads(json.dumps(res.to_json()))
     assert set(js) == {"design", "source", "controller", "prefilter", "nominal_stable",
-                       "family_stable", "satisfied", "ok", "specs"}
+                       "family_stable", "satisfied", "ok", "margins_met", "specs"}
     assert js["controller"]["num"] == list(G.num_coeffs) and js["nominal_stable"] is None
-    assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency"}
+    assert set(js["specs"][0]) == {"name", "satisfied", "worst_margin_db", "worst_frequency",
+                                   "required_margin_db", "informative_margin_db",
+                                   "binding_frequency", "required_margin_met"}
     df = res.to_pandas()
     assert list(df["name"]) == res.names
     # per spec: the worst plant's margin over frequency, and its plot

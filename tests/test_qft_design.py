@@ -60,7 +60,9 @@ def _check_payload(r):
         assert all(isinstance(v, float) for v in r[key]["num"] + r[key]["den"])
     assert isinstance(r["nominal_stable"], bool)
     assert r["specs"] and all(set(s) == {"name", "satisfied", "worst_margin_db",
-                                         "worst_frequency"} for s in r["specs"])
+                                         "worst_frequency", "required_margin_db",
+                                         "informative_margin_db", "binding_frequency",
+                                         "required_margin_met"} for s in r["specs"])
     assert r["satisfied"] == all(s["satisfied"] for s in r["specs"])
 
 

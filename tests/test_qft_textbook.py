@@ -39,7 +39,10 @@ def _family(n):
 
 
 def _specs():
-    return [RobustStability(M=1.2), Tracking(Tu=TU, Tl=TL, w_hi=15.0)]
+    # the textbook's specs as published: no margin required beyond them (with the default
+    # 0.5 dB no controller with corners below 500 rad/s meets |T| <= 1.2 - 0.5 dB)
+    return [RobustStability(M=1.2, required_margin_db=0.0),
+            Tracking(Tu=TU, Tl=TL, w_hi=15.0, required_margin_db=0.0)]
 
 
 def _resp(tf, s):
@@ -98,6 +101,26 @@ def test_automatic_design_meets_every_spec_and_costs_less_than_the_published():
     # range: at most half the upper frequency
     corners = 10.0 ** r.optimizer.loop.x[1:5]
     assert np.all(corners <= 0.5 * UPPER * (1 + 1e-9))
+
+
+def test_sparse_template_design_is_refined_until_it_holds_for_the_family():
+    """On a 5 x 5 template the design met its specs on those 25 plants but missed robust
+    stability on the family by 0.03-0.06 dB (41 x 41 brute force): the template was too
+    sparse.  design() now verifies on the twice denser template, continues on it where that
+    fails, and says how dense the template had to be."""
+    problem = Design.from_parts(_family(5), _specs(), FREQUENCIES, STRUCTURE,
+                                prefilter_structure="complex poles", dense_ratio=1.25)
+    r = design(problem, seed=0)
+    assert r.ok and r.verification.margins_met
+    m_stab, m_trk, max_re = _brute_force(r.controller, r.prefilter)
+    assert m_stab >= 0.0 and m_trk >= -1e-4 and max_re < 0
+    a = r.adequacy
+    assert a["refinable"] and a["adequate"] and a["refinements"] >= 1
+    assert a["designed_on"]["n_plants"] >= 81
+    assert a["verified_on"]["n_per_axis"] == {k: 2 * v - 1 for k, v in
+                                              a["designed_on"]["n_per_axis"].items()}
+    assert len(r.verification.stability.reports) == a["verified_on"]["n_plants"]
+    assert _hf_gain_db(r.controller) <= _hf_gain_db(G_PUBLISHED) - 6.0
 
 
 def test_same_cost_for_every_seed_and_template_density():

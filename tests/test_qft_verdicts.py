@@ -66,7 +66,9 @@ def test_stable_family_rows_unchanged():
     c = res.checks[0]
     assert c.satisfied and c.margin_met and c.reason is None and res.satisfied and res.ok
     assert set(res.to_json()["specs"][0]) == {"name", "satisfied", "worst_margin_db",
-                                               "worst_frequency"}
+                                               "worst_frequency", "required_margin_db",
+                                               "informative_margin_db", "binding_frequency",
+                                               "required_margin_met"}
 
 
 def test_unstable_nominal_makes_every_verdict_false():

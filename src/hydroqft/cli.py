@@ -525,9 +525,15 @@ def cmd_qft(args: argparse.Namespace) -> int:
             mark = "ok " if spec["satisfied"] else "VIOLATED"
             margin = spec["worst_margin_db"]
             where = spec.get("worst_frequency")
+            req, info = spec.get("required_margin_db"), spec.get("informative_margin_db")
+            bind = spec.get("binding_frequency")
+            need = ("" if req is None else
+                    f"; margin {info if info is None else round(info, 2)} dB"
+                    f"{'' if bind is None else f' at {bind:.3g} rad/s'}, required {req:g} dB: "
+                    + ("met" if spec.get("required_margin_met") else "NOT met"))
             print(f"  {mark:8} {spec['name']:<24} worst margin "
                   f"{margin if margin is None else round(margin, 2)} dB"
-                  f"{'' if where is None else f' at {where:.3g} rad/s'}")
+                  f"{'' if where is None else f' at {where:.3g} rad/s'}{need}")
         for f in files:
             print(f"wrote {f}")
     return 0

@@ -496,10 +496,10 @@ class DirectChecks:
         return m
 
 
-def _hf_cost(num: np.ndarray, den: np.ndarray, s_band: np.ndarray, p0_band: np.ndarray
-             ) -> tuple[float, float, float]:
-    """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``."""
-    g = np.abs(np.polyval(num, s_band) / np.polyval(den, s_band))
+def _hf_cost(num: np.ndarray, den: np.ndarray, g: np.ndarray, w_band: np.ndarray,
+             p0_band: np.ndarray) -> tuple[float, float, float]:
+    """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``;
+    ``g`` is ``|G|`` on ``w_band``."""
     above = np.flatnonzero(p0_band * g >= 1.0)
     i = int(above[-1]) if above.size else 0
     band = g[i:]
@@ -508,7 +508,27 @@ def _hf_cost(num: np.ndarray, den: np.ndarray, s_band: np.ndarray, p0_band: np.n
         peak = max(peak, abs(float(num[0]) / float(den[0])))
     with np.errstate(divide="ignore"):
         return (float(20.0 * np.log10(peak)), float(10.0 * np.log10(np.mean(band * band))),
-                float(s_band[i].imag))
+                float(w_band[i]))
+
+
+def _routh_stable(c: np.ndarray) -> bool | None:
+    """Routh's test of a real polynomial (descending powers, leading coefficient != 0):
+    True when every root lies in the open left half plane, False when one does not,
+    ``None`` when a zero pivot leaves it undecided."""
+    c = [float(v) for v in c]
+    if c[0] < 0:
+        c = [-v for v in c]
+    if any(v <= 0.0 for v in c):
+        return False
+    a, b = c[0::2], c[1::2]
+    while b:
+        if b[0] <= 0.0:
+            return None if b[0] == 0.0 else False
+        r = a[0] / b[0]
+        nxt = [a[i + 1] - r * (b[i + 1] if i + 1 < len(b) else 0.0)
+               for i in range(len(a) - 1)]
+        a, b = b, nxt
+    return True
 
 
 def _as_structure(structure) -> ControllerStructure:
@@ -636,6 +656,9 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     s_band = 1j * w_band
     s_direct = None if direct is None else 1j * direct.omega
 
+    s_all = np.concatenate([s_omega, s_band] + ([] if s_direct is None else [s_direct]))
+    n_om, n_band = omega.size, w_band.size
+
     def evaluate(x, final: bool = False):
         num, den = st.coefficients(x)
         if final or exact_stability:
@@ -645,10 +668,18 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         else:
             G = None
             char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
-            char = np.trim_zeros(char, "f")
-            max_re = float(np.max(np.roots(char).real)) if char.size > 1 else -np.inf
+            lead = 0
+            while lead < char.size - 1 and char[lead] == 0.0:
+                lead += 1
+            char = char[lead:]
+            stable = _routh_stable(char) if char.size > 1 else True
+            if stable:      # the value only matters for an unstable loop's penalty
+                max_re = -np.inf if char.size == 1 else -1.0
+            else:
+                max_re = float(np.max(np.roots(char).real)) if char.size > 1 else -np.inf
             rep = None
-        L = p0 * (np.polyval(num, s_omega) / np.polyval(den, s_omega))
+        g_all = np.polyval(num, s_all) / np.polyval(den, s_all)
+        L = p0 * g_all[:n_om]
         good = (L != 0) & np.isfinite(L)
         m = np.full(omega.size, _MARGIN_FLOOR)
         if np.any(good):
@@ -658,9 +689,9 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
                             20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
             m[good] = np.maximum(mg, _MARGIN_FLOOR)
         if direct is not None:
-            gd = np.polyval(num, s_direct) / np.polyval(den, s_direct)
+            gd = g_all[n_om + n_band:]
             m = np.concatenate([m, np.maximum(direct.margins(gd), _MARGIN_FLOOR)])
-        hf, rms, wc = _hf_cost(num, den, s_band, p0_band)
+        hf, rms, wc = _hf_cost(num, den, np.abs(g_all[n_om:n_om + n_band]), w_band, p0_band)
         cross_v = 0.0
         if w_cross is not None:
             gc = np.polyval(num, 1j * w_cross) / np.polyval(den, 1j * w_cross)

@@ -132,8 +132,10 @@ def comparison_rows(thesis: VerificationResult | None, ours: VerificationResult)
     -------
     list of dict
         ``{spec, thesis_margin_db, thesis_frequency, thesis_satisfied,
-        hydroqft_margin_db, hydroqft_frequency, hydroqft_satisfied}`` (``None`` where
-        undefined).
+        hydroqft_margin_db, hydroqft_frequency, hydroqft_satisfied, required_margin_db}``
+        and, for ``thesis`` and ``hydroqft``, ``{tag}_informative_margin_db``,
+        ``{tag}_binding_frequency`` and ``{tag}_required_margin_met`` (see
+        :meth:`~hydroqft.qft.analysis.SpecCheck.to_json`; ``None`` where undefined).
     """
     rows = []
     tmap = {} if thesis is None else {c.name: c.to_json() for c in thesis.checks}
@@ -146,7 +148,12 @@ def comparison_rows(thesis: VerificationResult | None, ours: VerificationResult)
                      "thesis_satisfied": None if t is None else t["satisfied"],
                      "hydroqft_margin_db": s["worst_margin_db"],
                      "hydroqft_frequency": s["worst_frequency"],
-                     "hydroqft_satisfied": s["satisfied"]})
+                     "hydroqft_satisfied": s["satisfied"],
+                     "required_margin_db": s["required_margin_db"],
+                     **{f"{tag}_{k}": None if r is None else r[k]
+                        for tag, r in (("thesis", t), ("hydroqft", s))
+                        for k in ("informative_margin_db", "binding_frequency",
+                                  "required_margin_met")}})
     return rows
 
 
@@ -182,6 +189,13 @@ def format_table(comparison: Comparison) -> str:
         our_cell = cell(r["hydroqft_margin_db"], r["hydroqft_frequency"],
                         r["hydroqft_satisfied"])
         lines.append(f"  {r['spec']:<20}{th_cell:>26}{our_cell:>28}")
+    lines.append(f"  {'required margin':<20}{'thesis margin (dB)':>26}"
+                 f"{'hydroqft margin (dB)':>28}")
+    for r in result["table"]:
+        cells = [cell(r[f"{tag}_informative_margin_db"], r[f"{tag}_binding_frequency"],
+                      r[f"{tag}_required_margin_met"]) for tag in ("thesis", "hydroqft")]
+        lines.append(f"  {r['spec'] + ' >= ' + format(r['required_margin_db'], 'g'):<20}"
+                     f"{cells[0]:>26}{cells[1]:>28}")
     dm = result.get("design_frequency_margins_db")
     if dm:
         lines.append("  composite-bound margin of L0 at the design frequencies (dB):")
