@@ -819,9 +819,9 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                   upper_frequency=d.structure.upper(d.omega))
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             **kw)
-        if x0 is not None:
-            # the polished optimum may sit in a costlier basin once checks were added: a
-            # global search seeded with it, and the cheaper controller meeting the bounds
+        if x0 is not None and not shaped.feasible:
+            # the polished optimum misses the bounds once checks were added: a global
+            # search seeded with it, and the cheaper controller meeting the bounds
             again = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
             if (again.feasible, -again.cost) > (shaped.feasible, -shaped.cost):
                 shaped = again
