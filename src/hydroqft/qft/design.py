@@ -326,6 +326,9 @@ class DesignRound:
         twice denser template finds a violation).
     short_of_margin : tuple of str
         Specs met but short of their required margin.
+    bounds_tightened : bool
+        The bounds were tightened by the specs' required margins (False once no loop met
+        the tightened bounds and :func:`design` fell back to the specs as given).
     """
 
     round: int
@@ -337,6 +340,7 @@ class DesignRound:
     violated: tuple[str, ...]
     n_plants: int = 0
     short_of_margin: tuple[str, ...] = ()
+    bounds_tightened: bool = True
 
     def to_json(self) -> dict:
         """The round as JSON-ready data.
@@ -351,7 +355,8 @@ class DesignRound:
                 "prefilter_fixed": self.prefilter_fixed,
                 "tracking_slack_db": self.tracking_slack_db,
                 "loop_feasible": self.loop_feasible, "violated": list(self.violated),
-                "n_plants": self.n_plants, "short_of_margin": list(self.short_of_margin)}
+                "n_plants": self.n_plants, "short_of_margin": list(self.short_of_margin),
+                "bounds_tightened": self.bounds_tightened}
 
 
 @dataclass(frozen=True, eq=False)
@@ -698,6 +703,11 @@ def _denser(family: PlantFamily) -> PlantFamily | None:
     return family.refined()
 
 
+def _target(v: VerificationResult, tightened: bool) -> bool:
+    """What a round aims at: every required margin with tightened bounds, else the specs."""
+    return bool(v.margins_met if tightened else v.ok)
+
+
 def _density(family: PlantFamily | None) -> dict | None:
     return None if family is None else {"n_plants": len(family),
                                         "n_per_axis": family.grid_counts}
@@ -726,7 +736,10 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
 
     Every spec's bounds are tightened by its required margin
     (:meth:`~hydroqft.qft.specs.Spec.tightened`: ``|f| <= W 10^(-margin/20)``; tracking
-    asks for that much less spread).  Bounds are exact only at their frequencies, so a
+    asks for that much less spread); when no loop of the structure meets the tightened
+    bounds, the design falls back to the specs as given (``DesignRound.bounds_tightened``
+    False) and verification reports the margins it keeps.  Bounds are exact only at their
+    frequencies, so a
     loop can still violate a spec between them (near a lightly damped disturbance
     resonance, say).  After each round the result is verified on the dense grid; the
     deepest violations of each failed spec (and the deepest shortfalls of a spec met
@@ -783,8 +796,10 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         n = int(np.ceil(np.log(1000.0) / np.log(d.dense_ratio))) + 1
         w_dense = np.geomspace(wmax / 100.0, 10.0 * wmax, n)
     w_bounds = np.unique(np.concatenate([d.omega, d.extra_omega, w_dense]))
-    specs0 = [(s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))).tightened()
-              for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
+    given = [s if lo is None else dataclasses.replace(s, w_lo=max(s.w_lo, lo))
+             for s, lo in zip(d.specs, d.bounds_w_lo, strict=True)]
+    specs0 = [s.tightened() for s in given]
+    tightened = any(s.required_margin_db > 0 for s in given)
     w_band = default_verification_grid(800)
     slack = max(TRACKING_SAFETY_DB, 0.0 if d.tracking is None
                 else d.tracking.required_margin_db)
@@ -804,7 +819,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                    default=np.inf)
         return (bool(res.ok), bool(res.margins_met), float(soft if res.ok else hard))
 
-    total = refine_rounds + 1 + (MAX_TEMPLATE_REFINEMENTS if denser is not None else 0)
+    total = (refine_rounds + 1 + (MAX_TEMPLATE_REFINEMENTS if denser is not None else 0)
+             + int(tightened))
     bar = progress_bar(total=total, desc=f"design {d.name}", unit="round",
                        enabled=progress, leave=False)
     used = 0                        # refinement rounds spent on frequencies and slack
@@ -831,26 +847,31 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             F = fit.F
         res = _verification(d, G, F, "design", fam)
         on_denser = None
-        if res.margins_met and denser is not None:
+        if res.ok and denser is not None:
             on_denser = _verification(d, G, F, "design", denser)
         verdict = res if on_denser is None else on_denser
         rounds.append(DesignRound(rnd, int(w_bounds.size), int(w_direct.size),
                                   F_direct is not None, slack, bool(shaped.feasible),
                                   tuple(verdict.violated), len(fam),
-                                  tuple(verdict.short_of_margin)))
+                                  tuple(verdict.short_of_margin), tightened))
         bar.update(1)
         if best is None or quality(verdict) > best[0]:
             best = (quality(verdict), shaped, verdict, fit, bounds, fam,
                     fam if on_denser is None else denser)
-        if verdict.margins_met:
+        if _target(verdict, tightened):
             break
-        if on_denser is not None:
+        if on_denser is not None and (_target(res, tightened) or not on_denser.ok):
             # met on its template, not on the twice denser one: the template is too sparse
             if refinements == MAX_TEMPLATE_REFINEMENTS:
                 break
             fam, denser, bounds = denser, _denser(denser), None
             refinements += 1
             x0 = shaped.x
+            continue
+        if not shaped.feasible and F_direct is None and tightened:
+            # no loop meets the bounds tightened by the required margins: design to the
+            # specs as given (verification still reports every margin short of its own)
+            specs0, tightened, slack, bounds, x0 = given, False, TRACKING_SAFETY_DB, None, None
             continue
         if used == refine_rounds:
             break
@@ -864,8 +885,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             x0 = best[1].x
             continue
         add: list[float] = []
-        for spec, c in zip(d.specs, res.checks, strict=True):
-            if c.required_met:
+        for spec, c in zip(d.specs, verdict.checks, strict=True):
+            if c.required_met or (c.satisfied and not tightened):
                 continue
             if c.margin_met:            # met, short of its required margin
                 inf = np.ones(c.omega.size, bool) if c.informative is None else c.informative
@@ -893,7 +914,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     adequacy = {"refinable": d.family.grid_counts is not None,
                 "designed_on": _density(fam), "verified_on": _density(vfam),
                 "refinements": refinements,
-                "adequate": bool(vfam is not fam and res.margins_met)}
+                "adequate": bool(vfam is not fam and res.ok)}
     return DesignResult(problem=d, verification=res, bounds=bounds,
                         optimizer=OptimizerInfo(loop=shaped, prefilter_fit=fit,
                                                 rounds=tuple(rounds)),
