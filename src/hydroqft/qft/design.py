@@ -833,8 +833,9 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             direct = DirectChecks(fam, specs_r, w_direct, F=F_direct)
         kw = dict(seed=seed, maxiter=maxiter, direct=direct,
                   upper_frequency=d.structure.upper(d.omega))
+        # tightened bounds one global search cannot meet: fall back rather than restart
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
-                            **kw)
+                            restarts=0 if tightened and x0 is None else 2, **kw)
         if x0 is not None and not shaped.feasible:
             # the polished optimum misses the bounds once checks were added: a global
             # search seeded with it, and the cheaper controller meeting the bounds
