@@ -672,6 +672,9 @@ TRACKING_SLACK_STEP_DB = 0.25
 TRACKING_SAFETY_DB = 0.05
 
 
+#: dB: a polished loop costlier than the best one so far by more than this is searched
+#: for again globally (seeded with it) after :func:`design` adds checks
+RESEARCH_DB = 0.1
 #: most plants of the denser template :func:`design` verifies its result on
 MAX_ADEQUACY_PLANTS = 5000
 #: most template refinements (``n -> 2n - 1`` per axis) :func:`design` makes
@@ -836,9 +839,11 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
         # tightened bounds one global search cannot meet: fall back rather than restart
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             restarts=0 if tightened and x0 is None else 2, **kw)
-        if x0 is not None and not shaped.feasible:
-            # the polished optimum misses the bounds once checks were added: a global
-            # search seeded with it, and the cheaper controller meeting the bounds
+        if x0 is not None and (not shaped.feasible
+                               or shaped.hf_gain_db > best[1].hf_gain_db + RESEARCH_DB):
+            # the polished optimum misses the bounds once checks were added, or costs more
+            # than the last one: a global search seeded with it, and the cheaper controller
+            # meeting the bounds
             again = shape_loop(bounds, d.nominal, d.structure, x0=x0, **kw)
             if (again.feasible, -again.cost) > (shaped.feasible, -shaped.cost):
                 shaped = again
