@@ -706,6 +706,10 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         1)), lies above the realizable corner limit (the pair's wn alone is bounded)."""
         if not nc:
             return 0.0
+        if all(10.0 ** float(x[i_wn + i]) * (1.0 if x[i_wn + nc + i] <= 1.0 else float(
+                x[i_wn + nc + i]) + (float(x[i_wn + nc + i]) ** 2 - 1.0) ** 0.5) <= c_hi
+               for i in range(nc)):
+            return 0.0          # the common case, without array operations
         zeta = x[i_wn + nc:]
         fast = 10.0 ** x[i_wn:i_wn + nc] * np.where(
             zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
