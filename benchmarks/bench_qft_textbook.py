@@ -17,8 +17,9 @@ every template density and seed the automatic design is checked by an independen
 verifier (brute-force closed loops of a dense family on 3000 frequencies, 1e-2..1e4 rad/s,
 and the closed-loop poles of every member) and its high-frequency gain (peak ``|G|`` from
 the nominal crossover to the upper frequency, 1000 rad/s) is compared with the published
-controller's.  Design time: median of 3 runs, with a baseline (one verification of the
-published pair) timed in the same run.
+controller's.  Design time: median of 3 runs (wall clock and the process's CPU time, which a
+shared machine inflates less), with a baseline (one verification of the published pair)
+timed in the same run.
 
 Run: ``python benchmarks/bench_qft_textbook.py`` (prints a table).
 """
@@ -141,10 +142,15 @@ def hf_gain_db(p: Problem, G: TransferFunction, upper: float = UPPER) -> float:
     return float(20 * np.log10(g[int(np.flatnonzero(L >= 1.0)[-1]):].max()))
 
 
+def _plants(density: dict | None) -> str:
+    return "-" if density is None else str(density["n_plants"])
+
+
 def main() -> None:
     print("| problem | template | seed | ok | worst independent margin [dB] | max Re pole | "
-          "hf gain [dB] | vs published | design [s] | baseline verify [s] | G |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "hf gain [dB] | vs published | design [s] | design CPU [s] | baseline verify [s] | "
+          "template designed / verified on | G |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for p in (QFTEX2, QFTEX1):
         t0 = time.perf_counter()
         analyze(p.design_problem(5), p.G, p.F)
@@ -153,20 +159,23 @@ def main() -> None:
         hf_ref = hf_gain_db(p, p.G)
         print(f"| {p.name} | published | - | - | "
               f"{min(v for k, v in ref.items() if k != 'max_pole_re'):.3f} | "
-              f"{ref['max_pole_re']:.3f} | {hf_ref:.2f} | 1.000 | - | {t_base:.3f} | {p.G} |")
+              f"{ref['max_pole_re']:.3f} | {hf_ref:.2f} | 1.000 | - | - | {t_base:.3f} | - | "
+              f"{p.G} |")
         for n, seed in ((5, 0), (5, 1), (5, 2), (9, 0), (9, 1), (9, 2)):
-            times = []
+            times, cpu = [], []
             for _ in range(3 if (n, seed) == (9, 0) else 1):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = design(p.design_problem(n), seed=seed)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
             chk = independent_check(p, res.controller, res.prefilter)
             hf = hf_gain_db(p, res.controller)
             worst = min(v for k, v in chk.items() if k != "max_pole_re")
             print(f"| {p.name} | {n}^{len(p.box)} | {seed} | {res.ok} | {worst:.3f} | "
                   f"{chk['max_pole_re']:.3f} | {hf:.2f} | {10 ** ((hf - hf_ref) / 20):.3f} | "
-                  f"{statistics.median(times):.2f} | {t_base:.3f} | {res.controller} |",
-                  flush=True)
+                  f"{statistics.median(times):.2f} | {statistics.median(cpu):.2f} | "
+                  f"{t_base:.3f} | {_plants(res.adequacy['designed_on'])} / "
+                  f"{_plants(res.adequacy['verified_on'])} | {res.controller} |", flush=True)
 
 
 if __name__ == "__main__":
