@@ -824,8 +824,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
 
     total = (refine_rounds + 1 + (MAX_TEMPLATE_REFINEMENTS if denser is not None else 0)
              + int(tightened))
-    bar = progress_bar(total=total, desc=f"design {d.name}", unit="round",
-                       enabled=progress, leave=False)
+    bar = progress_bar(total=refine_rounds + 1, desc=f"design {d.name}", unit="round",
+                       enabled=progress, leave=False)     # one more per extra round
     used = 0                        # refinement rounds spent on frequencies and slack
     for rnd in range(total):
         specs_r = _tightened(specs0, slack)
@@ -872,12 +872,14 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                 break
             fam, denser, bounds = denser, _denser(denser), None
             refinements += 1
+            bar.total += 1
             x0 = shaped.x
             continue
         if not shaped.feasible and F_direct is None and tightened:
             # no loop meets the bounds tightened by the required margins: design to the
             # specs as given (verification still reports every margin short of its own)
             specs0, tightened, slack, bounds, x0 = given, False, TRACKING_SAFETY_DB, None, None
+            bar.total += 1
             continue
         if used == refine_rounds:
             break

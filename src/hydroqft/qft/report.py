@@ -204,6 +204,13 @@ def format_table(comparison: Comparison) -> str:
             if tag in dm:
                 lines.append(f"    {tag:<7}" + " ".join(
                     f"{v:>7}" if isinstance(v, str) else f"{v:>7.2f}" for v in dm[tag]))
+    ad = (ours.get("template") or {}).get("adequacy")
+    if ad:
+        how = (f"designed on {ad['designed_on']['n_plants']} plants, verified on "
+               f"{ad['verified_on']['n_plants']} ({ad['refinements']} refinement(s))"
+               if ad["refinable"] else "the family as given (not a grid over a box: "
+               "not refined)")
+        lines.append(f"  template: {how}")
     loop = (ours.get("optimizer") or {}).get("loop") or {}
     if not verdict(ours) and loop.get("message"):
         lines.append("  " + loop["message"])
