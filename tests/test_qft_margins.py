@@ -163,3 +163,25 @@ def test_shipped_position_design_keeps_the_default_margin():
     # the design is not refinable (a list of loops), and says so
     assert r.adequacy["refinable"] is False and r.adequacy["refinements"] == 0
     assert r.to_json()["template"]["adequacy"] == r.adequacy
+
+
+def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
+    """|T| <= 1.4 with 20 dB to spare is |T| <= 0.14: no loop with an integrator meets it at
+    low frequency, so design() designs to the specs as given and reports the margin missed."""
+    import dataclasses
+
+    from hydroqft.qft.design import design, with_family
+
+    base = load_design("position")
+    small = with_family(base, base.family.transfer_functions[:8])
+    specs = tuple(dataclasses.replace(s, required_margin_db=20.0) if s.kind == "stability"
+                  else s for s in small.specs)
+    r = design(dataclasses.replace(small, specs=specs), maxiter=20, refine_rounds=1)
+    rounds = r.optimizer.rounds
+    assert rounds[0].bounds_tightened and not rounds[0].loop_feasible
+    assert not rounds[-1].bounds_tightened
+    assert r.ok and not r.verification.margins_met
+    assert "stability" in r.verification.short_of_margin     # (the others lose theirs too)
+    stab = r.verification["stability"]
+    assert 0.0 <= stab.informative_margin_db < 20.0 and not stab.required_met
+    assert r.to_json()["optimizer"]["rounds"][-1]["bounds_tightened"] is False
