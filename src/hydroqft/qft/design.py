@@ -675,6 +675,9 @@ TRACKING_SAFETY_DB = 0.05
 #: dB: a polished loop costlier than the best one so far by more than this is searched
 #: for again globally (seeded with it) after :func:`design` adds checks
 RESEARCH_DB = 0.1
+#: dB: a spec's worst margin that drops by more than this from the template to the twice
+#: denser one shows the template too sparse (:func:`design` then continues on the denser)
+TEMPLATE_GAP_DB = 0.02
 #: most plants of the denser template :func:`design` verifies its result on
 MAX_ADEQUACY_PLANTS = 5000
 #: most template refinements (``n -> 2n - 1`` per axis) :func:`design` makes
@@ -704,6 +707,16 @@ def _denser(family: PlantFamily) -> PlantFamily | None:
                              ) > MAX_ADEQUACY_PLANTS:
         return None
     return family.refined()
+
+
+def _gap(sparse: VerificationResult, dense: VerificationResult) -> float:
+    """dB: most a spec's worst margin drops from a template to its denser one, over the
+    specs short of their required margin on the denser one (0 when none is)."""
+    gaps = [a.worst_margin_db - b.worst_margin_db
+            for a, b in zip(sparse.checks, dense.checks, strict=True)
+            if b.worst_margin_db < b.required_margin_db and np.isfinite(a.worst_margin_db)
+            and np.isfinite(b.worst_margin_db)]
+    return max(gaps, default=0.0)
 
 
 def _target(v: VerificationResult, tightened: bool) -> bool:
@@ -853,7 +866,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             F = fit.F
         res = _verification(d, G, F, "design", fam)
         on_denser = None
-        if res.ok and denser is not None:
+        if denser is not None and (res.ok or shaped.feasible):
             on_denser = _verification(d, G, F, "design", denser)
         verdict = res if on_denser is None else on_denser
         rounds.append(DesignRound(rnd, int(w_bounds.size), int(w_direct.size),
@@ -866,8 +879,11 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
                     fam if on_denser is None else denser)
         if _target(verdict, tightened):
             break
-        if on_denser is not None and (_target(res, tightened) or not on_denser.ok):
-            # met on its template, not on the twice denser one: the template is too sparse
+        if on_denser is not None and (
+                (_target(res, tightened) and not _target(on_denser, tightened))
+                or (res.ok and not on_denser.ok) or _gap(res, on_denser) > TEMPLATE_GAP_DB):
+            # met on its template, not on the twice denser one, or that one finds a margin
+            # the template does not see: the template is too sparse
             if refinements == MAX_TEMPLATE_REFINEMENTS:
                 break
             fam, denser, bounds = denser, _denser(denser), None
