@@ -770,11 +770,12 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     :data:`TRACKING_SLACK_STEP_DB` per round, which gives the prefilter room.
 
     Template adequacy: a design is only as safe as its template is dense.  When the
-    family is a grid over a box (:meth:`PlantFamily.from_box`), a design that meets its
-    specs on its template is verified again on the twice denser one
+    family is a grid over a box (:meth:`PlantFamily.from_box`), every round whose loop
+    meets its bounds (or its specs) is verified again on the twice denser template
     (:meth:`PlantFamily.refined`, at most :data:`MAX_ADEQUACY_PLANTS` plants); where that
-    finds a violation or a margin short of the required one, the design continues on
-    the denser template (bounds, exact checks and verification; at most
+    finds a violation or a margin short of the required one that the template does not,
+    or a spec's worst margin lower by more than :data:`TEMPLATE_GAP_DB`, the design
+    continues on the denser template (bounds, exact checks and verification; at most
     :data:`MAX_TEMPLATE_REFINEMENTS` times), and the verdict is the denser template's.
     :attr:`DesignResult.adequacy` says how dense the template had to be.
 
