@@ -189,13 +189,14 @@ def format_table(comparison: Comparison) -> str:
         our_cell = cell(r["hydroqft_margin_db"], r["hydroqft_frequency"],
                         r["hydroqft_satisfied"])
         lines.append(f"  {r['spec']:<20}{th_cell:>26}{our_cell:>28}")
-    lines.append(f"  {'required margin':<20}{'thesis margin (dB)':>26}"
+    labels = [f"{r['spec']} >= {r['required_margin_db']:g}" for r in result["table"]]
+    wl = max([20, *(len(x) + 2 for x in labels)])
+    lines.append(f"  {'required margin':<{wl}}{'thesis margin (dB)':>26}"
                  f"{'hydroqft margin (dB)':>28}")
-    for r in result["table"]:
+    for label, r in zip(labels, result["table"], strict=True):
         cells = [cell(r[f"{tag}_informative_margin_db"], r[f"{tag}_binding_frequency"],
                       r[f"{tag}_required_margin_met"]) for tag in ("thesis", "hydroqft")]
-        lines.append(f"  {r['spec'] + ' >= ' + format(r['required_margin_db'], 'g'):<20}"
-                     f"{cells[0]:>26}{cells[1]:>28}")
+        lines.append(f"  {label:<{wl}}{cells[0]:>26}{cells[1]:>28}")
     dm = result.get("design_frequency_margins_db")
     if dm:
         lines.append("  composite-bound margin of L0 at the design frequencies (dB):")
