@@ -17,6 +17,7 @@ from hydroqft.qft import (
     verify,
 )
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.report import verdict
 
 GRID = np.geomspace(1e-2, 1e2, 300)
 
@@ -56,6 +57,18 @@ def test_no_row_is_satisfied_with_unstable_members():
     assert js["satisfied"] is False and js["family_stable"] is False
     assert all(s["satisfied"] is False and "reason" in s for s in js["specs"])
     assert "unstable for 32 of 100 plants" in str(res)
+    assert res.verdict is False and verdict(js) is False
+
+
+def test_verdict_property_is_the_payload_verdict():
+    plants = unstable_family()[:68]
+    G = TransferFunction([1.0], [1.0])
+    res = verify(plants, G, None, [RobustStability(M=1.1 * peak_T(plants, G, GRID))],
+                 omega=GRID)
+    assert res.ok and res.nominal_stable is None
+    assert res.verdict is False and verdict(res.to_json()) is False   # nominal unknown
+    known = dataclasses.replace(res, nominal=nominal_stability(plants[0], G))
+    assert known.verdict is True and verdict(known.to_json()) is True
 
 
 def test_stable_family_rows_unchanged():

@@ -489,6 +489,14 @@ class VerificationResult:
         return [c.name for c in self.checks if not c.satisfied]
 
     @property
+    def verdict(self) -> bool:
+        """All specs met: every spec satisfied, the nominal loop known stable and every
+        member of the family stable where checked (``qft.report.verdict`` of
+        :meth:`to_json`)."""
+        return bool(self.satisfied and self.nominal_stable
+                    and (self.stability is None or self.stability.stable))
+
+    @property
     def margins_met(self) -> bool:
         """:attr:`ok`, and every spec keeps its required margin
         (:attr:`SpecCheck.required_met`)."""

@@ -549,6 +549,11 @@ class DesignResult:
         """Every spec met and every closed loop of the family stable."""
         return self.verification.ok
 
+    @property
+    def verdict(self) -> bool:
+        """All specs met (:attr:`VerificationResult.verdict`)."""
+        return self.verification.verdict
+
     def to_json(self) -> dict:
         """The design as JSON-ready data (``hydroqft qft design --json``).
 

@@ -247,7 +247,8 @@ def _step_responses(d: Design, G: TransferFunction, F: TransferFunction | None):
 def verdict(report: dict) -> bool:
     """Whether a verified design meets its specs: every spec satisfied *and* the nominal
     loop and every loop of the family stable (a margin computed on an unstable loop
-    means nothing, so "all specs met" is never True for one).
+    means nothing, so "all specs met" is never True for one).  The JSON form of
+    :attr:`~hydroqft.qft.analysis.VerificationResult.verdict`.
 
     Parameters
     ----------
