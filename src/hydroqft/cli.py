@@ -574,15 +574,24 @@ def cmd_qft(args: argparse.Namespace) -> int:
             mark = "ok " if spec["satisfied"] else "VIOLATED"
             margin = spec["worst_margin_db"]
             where = spec.get("worst_frequency")
+            req, info = spec.get("required_margin_db"), spec.get("informative_margin_db")
+            bind = spec.get("binding_frequency")
+            need = ("" if req is None else
+                    f"; margin {info if info is None else round(info, 2)} dB"
+                    f"{'' if bind is None else f' at {bind:.3g} rad/s'}, required {req:g} dB: "
+                    + ("met" if spec.get("required_margin_met") else "NOT met"))
             line = (f"  {mark:8} {spec['name']:<24} worst margin "
                     f"{margin if margin is None else round(margin, 2)} dB"
-                    f"{'' if where is None else f' at {where:.3g} rad/s'}")
+                    f"{'' if where is None else f' at {where:.3g} rad/s'}{need}")
             sp = sampled_specs.get(spec["name"])
             if sp is not None:
                 m, w = sp["worst_margin_db"], sp.get("worst_frequency")
                 line += (f"; sampled {'ok' if sp['satisfied'] else 'VIOLATED'} "
                          f"{m if m is None else round(m, 2)} dB"
                          f"{'' if w is None else f' at {w:.3g} rad/s'}")
+                if sp.get("required_margin_db") is not None:
+                    line += (", margin " + ("met" if sp.get("required_margin_met")
+                                            else "NOT met"))
             print(line)
         for f in files:
             print(f"wrote {f}")

@@ -136,8 +136,10 @@ def comparison_rows(thesis: VerificationResult | None, ours: VerificationResult)
     -------
     list of dict
         ``{spec, thesis_margin_db, thesis_frequency, thesis_satisfied,
-        hydroqft_margin_db, hydroqft_frequency, hydroqft_satisfied}`` (``None`` where
-        undefined).
+        hydroqft_margin_db, hydroqft_frequency, hydroqft_satisfied, required_margin_db}``
+        and, for ``thesis`` and ``hydroqft``, ``{tag}_informative_margin_db``,
+        ``{tag}_binding_frequency`` and ``{tag}_required_margin_met`` (see
+        :meth:`~hydroqft.qft.analysis.SpecCheck.to_json`; ``None`` where undefined).
     """
     rows = []
     tmap = {} if thesis is None else {c.name: c.to_json() for c in thesis.checks}
@@ -150,7 +152,12 @@ def comparison_rows(thesis: VerificationResult | None, ours: VerificationResult)
                      "thesis_satisfied": None if t is None else t["satisfied"],
                      "hydroqft_margin_db": s["worst_margin_db"],
                      "hydroqft_frequency": s["worst_frequency"],
-                     "hydroqft_satisfied": s["satisfied"]})
+                     "hydroqft_satisfied": s["satisfied"],
+                     "required_margin_db": s["required_margin_db"],
+                     **{f"{tag}_{k}": None if r is None else r[k]
+                        for tag, r in (("thesis", t), ("hydroqft", s))
+                        for k in ("informative_margin_db", "binding_frequency",
+                                  "required_margin_met")}})
     return rows
 
 
@@ -186,6 +193,14 @@ def format_table(comparison: Comparison) -> str:
         our_cell = cell(r["hydroqft_margin_db"], r["hydroqft_frequency"],
                         r["hydroqft_satisfied"])
         lines.append(f"  {r['spec']:<20}{th_cell:>26}{our_cell:>28}")
+    labels = [f"{r['spec']} >= {r['required_margin_db']:g}" for r in result["table"]]
+    wl = max([20, *(len(x) + 2 for x in labels)])
+    lines.append(f"  {'required margin':<{wl}}{'thesis margin (dB)':>26}"
+                 f"{'hydroqft margin (dB)':>28}")
+    for label, r in zip(labels, result["table"], strict=True):
+        cells = [cell(r[f"{tag}_informative_margin_db"], r[f"{tag}_binding_frequency"],
+                      r[f"{tag}_required_margin_met"]) for tag in ("thesis", "hydroqft")]
+        lines.append(f"  {label:<{wl}}{cells[0]:>26}{cells[1]:>28}")
     dm = result.get("design_frequency_margins_db")
     if dm:
         lines.append("  composite-bound margin of L0 at the design frequencies (dB):")
@@ -194,6 +209,13 @@ def format_table(comparison: Comparison) -> str:
             if tag in dm:
                 lines.append(f"    {tag:<7}" + " ".join(
                     f"{v:>7}" if isinstance(v, str) else f"{v:>7.2f}" for v in dm[tag]))
+    ad = (ours.get("template") or {}).get("adequacy")
+    if ad:
+        how = (f"designed on {ad['designed_on']['n_plants']} plants, verified on "
+               f"{ad['verified_on']['n_plants']} ({ad['refinements']} refinement(s))"
+               if ad["refinable"] else "the family as given (not a grid over a box: "
+               "not refined)")
+        lines.append(f"  template: {how}")
     loop = (ours.get("optimizer") or {}).get("loop") or {}
     if not verdict(ours) and loop.get("message"):
         lines.append("  " + loop["message"])
@@ -229,7 +251,8 @@ def _step_responses(d: Design, G: TransferFunction, F: TransferFunction | None):
 def verdict(report: dict) -> bool:
     """Whether a verified design meets its specs: every spec satisfied *and* the nominal
     loop and every loop of the family stable (a margin computed on an unstable loop
-    means nothing, so "all specs met" is never True for one).
+    means nothing, so "all specs met" is never True for one).  The JSON form of
+    :attr:`~hydroqft.qft.analysis.VerificationResult.verdict`.
 
     Parameters
     ----------
