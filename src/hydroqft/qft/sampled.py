@@ -528,7 +528,8 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
                                     worst_plant=None, omega=w, magnitude=empty,
                                     upper=np.zeros(0),
                                     lower=None if lower is None else np.zeros(0),
-                                    margin_db=empty))
+                                    margin_db=empty,
+                                    required_margin_db=spec.required_margin_db))
             continue
         plants = np.column_stack([Pd.freqresp(w) for Pd in pds])
         loop = LoopResponse(w, plants, Gd.freqresp(w),
@@ -544,7 +545,10 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
         checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
                                 worst_margin_db=worst, worst_frequency=float(w[i]),
                                 worst_plant=int(k), omega=w, magnitude=mag, upper=upper,
-                                lower=lower, margin_db=margin, worst_side=side))
+                                lower=lower, margin_db=margin, worst_side=side,
+                                required_margin_db=spec.required_margin_db,
+                                frequency_margin_db=spec.margin_curve_db(mag, upper, checked),
+                                informative=spec.informative(w_all, sel)))
     stab = FamilyStability(tuple(_discrete_stability(Gd, Pd) for Pd in pds))
     nominal = _discrete_stability(Gd, disc(problem.nominal))
     h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
