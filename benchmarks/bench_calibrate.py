@@ -62,11 +62,11 @@ def six_records(truth, seed=0):
         synthetic(truth, "x20", "position_step", 5.0, ["x"], seed + 4, set_point=0.02,
                   controller="position"),
         synthetic(truth, "open_a", "open_loop", 5.0, ["x", "p_i", "p_o"], seed + 5,
-                  volts=lambda t: 1.0 * np.sign(np.sin(2 * np.pi * 1.0 * t + 1e-9)),
-                  contact="none", initial_position=-0.03),
+                  volts=lambda t: 1.8 * np.sign(np.sin(2 * np.pi * 1.6 * t + 1e-9)),
+                  contact="none", initial_position=-0.05),
         synthetic(truth, "open_b", "open_loop", 5.0, ["x"], seed + 6,
-                  volts=lambda t: 0.9 * np.sign(np.sin(2 * np.pi * 0.8 * t + 1e-9)),
-                  contact="none", initial_position=-0.03),
+                  volts=lambda t: 1.6 * np.sign(np.sin(2 * np.pi * 1.3 * t + 1e-9)),
+                  contact="none", initial_position=-0.05),
     ]
 
 

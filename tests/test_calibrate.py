@@ -226,18 +226,69 @@ def test_cli_bad_log_exit_2(tmp_path, capsys):
     assert rc == 2
 
 
-def test_bootstrap_over_records(truth):
-    """Refits on records drawn with replacement: percentile intervals, in the result,
-    its table and its JSON."""
-    res = calibrate(records(truth, 3), params=NOISY, fit=["tau", "k_sp"], bootstrap=4,
-                    seed=1)
-    assert res.bootstrap_draws == 4
+def test_block_bootstrap_matches_linear_theory(fitted):
+    """The moving-block bootstrap's one-step refits are linear in the resampled
+    residuals: with white residuals (block length n^(1/3)) their variance must match
+    the Gauss-Newton covariance s_e^2 (J^T J)^-1 of those residuals (independent
+    reference), within the Monte Carlo error of 400 replicates."""
+    from hydroqft.ident.calibrate import _block_length, _block_resample
+
+    rng = np.random.default_rng(0)
+    e = rng.standard_normal(3000)
+    assert _block_length(e) == 15                       # ceil(3000^(1/3)) = 15
+    ar = np.zeros(3000)
+    for k in range(1, 3000):
+        ar[k] = 0.9 * ar[k - 1] + rng.standard_normal()
+    assert _block_length(ar) >= 30                      # 2 (1 + 0.9) / (1 - 0.9) = 38
+    jac = rng.standard_normal((3000, 2))
+    pinv = np.linalg.pinv(jac)
+    steps = np.array([pinv @ _block_resample(e, 15, rng) for _ in range(400)])
+    theory = np.var(e) * np.diag(np.linalg.inv(jac.T @ jac))
+    assert np.allclose(np.var(steps, axis=0), theory, rtol=0.2)
+
+
+def test_bootstrap_and_profile_in_result(truth):
+    """Bootstrap intervals and the profile of tau: in the result, its table and JSON; the
+    profile interval agrees with the Jacobian one where the cost is near quadratic."""
+    res = calibrate(records(truth, 3), params=NOISY, fit=["tau", "k_sp"], bootstrap=200,
+                    seed=1, profile=["tau"])
+    assert res.bootstrap_draws == 200
     for sym in ("tau", "k_sp"):
         lo, hi = res.bootstrap_intervals[sym]
-        b_lo, b_hi = parameter_bounds(sym, NOISY)
-        assert b_lo <= lo <= hi <= b_hi
-    assert res.to_json()["parameters"]["tau"]["bootstrap_95"] == \
-        list(res.bootstrap_intervals["tau"])
-    assert not res.to_pandas()["boot_low_95"].isna().any()
-    with pytest.raises(HydroqftError, match="at least 2 records"):
-        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], bootstrap=2)
+        assert lo < res.estimates[sym] < hi
+        # noise resampled with its correlation plus the same roughness term: within a
+        # factor 2 of the Jacobian width
+        jlo, jhi = res.intervals[sym]
+        assert 0.5 < (hi - lo) / (jhi - jlo) < 2.0
+    prof = res.profiles["tau"]
+    assert prof.verdict == "determined" and res.identifiable["tau"]
+    assert prof.lower < res.estimates["tau"] < prof.upper
+    assert prof.lower <= HIDDEN["tau"] <= prof.upper
+    assert np.all(np.diff(prof.values) > 0)
+    assert prof.cost_increase[list(prof.values).index(res.estimates["tau"])] == 0.0
+    jlo, jhi = res.intervals["tau"]
+    assert 0.3 < (prof.upper - prof.lower) / (jhi - jlo) < 3.0
+    data = res.to_json()["parameters"]["tau"]
+    assert data["bootstrap_95"] == list(res.bootstrap_intervals["tau"])
+    assert data["profile"]["verdict"] == "determined"
+    df = res.to_pandas()
+    assert df.loc["tau", "profile"] == "determined" and df.loc["k_sp", "profile"] == ""
+    assert not df["boot_low_95"].isna().any()
+    with pytest.raises(HydroqftError, match="2 or more replicates"):
+        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], bootstrap=1)
+    with pytest.raises(HydroqftError, match="profile: k_e is not among"):
+        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], profile=["k_e"])
+
+
+def test_flat_profile_is_not_identifiable():
+    """k_s acts only in the full contact model: its profile over the open-loop record is
+    flat (the cost does not change at all), so it is reported as such, without interval."""
+    recs = records(NOISY.with_overrides(tau=HIDDEN["tau"]), 1)[2:]
+    res = calibrate(recs, params=NOISY, fit=["tau", "k_s"], profile=1)
+    prof = res.profiles["k_s"]
+    assert prof.verdict == "flat" and prof.lower is None and prof.upper is None
+    lo, hi = parameter_bounds("k_s", NOISY)
+    assert prof.values[0] == pytest.approx(lo) and prof.values[-1] == pytest.approx(hi)
+    assert np.all(prof.cost_increase <= prof.threshold)
+    assert res.intervals["k_s"] is None and not res.identifiable["k_s"]
+    assert "flat profile" in res.verdicts["k_s"]

@@ -10,7 +10,8 @@
                       --num-order M --den-order N [--out DIR] [--json]
                       [--min-fit PERCENT] [--allow-poor-fit]
     hydroqft calibrate LOG.csv... --fit SYMBOLS [--config RIG.toml] [--out DIR]
-                       [--starts N] [--bootstrap N] [--no-plot] [--json]
+                       [--starts N] [--bootstrap N] [--profile N] [--no-plot]
+                       [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -272,7 +273,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise HydroqftError(f"--starts {args.starts} must be >= 1")
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
-                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap)
+                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
+                    profile=args.profile)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -280,10 +282,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return 0
     for s in res.symbols:
         iv = res.intervals[s]
-        span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None else "not identifiable")
+        span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None
+                else f"not identifiable ({res.verdicts[s]})")
+        if iv is not None and res.interval_sources.get(s) == "profile":
+            span += " (profile)"
         boot = res.bootstrap_intervals
-        extra = f"; bootstrap [{boot[s][0]:.5g}, {boot[s][1]:.5g}]" if boot else ""
+        extra = (f"; bootstrap [{boot[s][0]:.5g}, {boot[s][1]:.5g}]"
+                 if boot and s in boot else "")
         print(f"{s:>10} = {res.estimates[s]:<12.6g} 95 % {span}{extra}")
+    for s, prof in res.profiles.items():
+        ends = ", ".join(f"{side} {v:.5g}" if v is not None else f"{side} open"
+                         for side, v in (("lower", prof.lower), ("upper", prof.upper)))
+        print(f"profile {s}: {prof.verdict} ({ends}; {len(prof.values)} points, threshold "
+              f"Delta J {prof.threshold:.4g})")
     print(f"rank {res.rank} of {len(res.symbols)}, condition number "
           f"{res.condition_number:.3g}; fit " + ", ".join(
               f"{k} {v:.1f} %" for k, v in res.fit_percent.items()))
@@ -644,8 +655,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "Sobol' points), default 1")
     p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points and the "
                    "bootstrap")
-    p.add_argument("--bootstrap", type=int, default=0, help="bootstrap refits over records "
-                   "(default 0: Jacobian intervals only)")
+    p.add_argument("--bootstrap", type=int, default=0, help="replicates of the moving-block "
+                   "residual bootstrap over segments, each a refit (default 0: none; 20 or "
+                   "more for a usable interval)")
+    p.add_argument("--profile", type=int, default=1, help="profile likelihoods of the N "
+                   "worst-determined parameters (default 1; 0: none)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_calibrate)

@@ -40,9 +40,29 @@ jumps of a stick-slip rig's output error).
   :data:`UNDETERMINED_SD` (the interval would span most of the plausible range); it is
   reported without an interval.
 
-Optionally (``bootstrap=B``), percentile intervals from B refits on records drawn with
-replacement, which see what the Jacobian cannot: records that disagree about a parameter
-(model error).  Not yet: bootstrap over segments, profile likelihoods.
+Optionally:
+
+* ``bootstrap=B``: a moving-block residual bootstrap over segments.  Each replicate
+  adds, to the fitted outputs, the fit's residuals resampled in blocks (per record and
+  channel; block length from the residuals' lag-1 autocorrelation, so serially correlated
+  model error is resampled as such) and refits by one Gauss-Newton step from the
+  estimate on the smoothed model (the same central-difference Jacobian).  A full local
+  refit cannot be used: the output error of a stick-slip rig jumps on every scale (a
+  step of 1e-4 of the range in the position-step record changes J by thousands), so
+  refits started at the estimate never accept a step and the intervals collapse to a
+  point.  The bootstrap interval is estimate +- t x sqrt(var of the steps + the
+  roughness term of the Jacobian region), in the scaled coordinates: the block
+  resampling replaces the AR(1) factor, the jumps are accounted for as in the Jacobian
+  region.
+* ``profile=K`` (or a list of symbols): profile likelihoods of the K worst-determined
+  parameters (largest scaled standard error, undetermined ones first).  The parameter
+  is stepped outward from its estimate on a grid and the others are re-optimized at every
+  point; the profile interval is where the cost increase Delta J crosses the same 95 %
+  threshold as the Jacobian region (t^2 kappa s^2 + rho).  A side that does not cross
+  before the bound is *open*; a profile open on both sides is *flat*: the data do not
+  determine the parameter, and it is reported without an interval whatever the
+  Jacobian said.  A profile that closes overrides an undetermined Jacobian verdict (its
+  interval is then the profile's).
 """
 
 from __future__ import annotations
@@ -61,11 +81,11 @@ import numpy as np
 
 from ..errors import HydroqftError
 from ..params.actuator import ActuatorParameters, field_by_key
-from .calibrate_result import CalibrationResult, RecordFit
+from .calibrate_result import CalibrationResult, ParameterProfile, RecordFit
 from .calibration_logs import CHANNELS, CalibrationRecord, LogError, check_record, read_log
 
-__all__ = ["UNDETERMINED_SD", "CalibrationResult", "RecordFit", "calibrate",
-           "parameter_bounds", "record_setup", "simulate_record"]
+__all__ = ["UNDETERMINED_SD", "CalibrationResult", "ParameterProfile", "RecordFit",
+           "calibrate", "parameter_bounds", "record_setup", "simulate_record"]
 
 #: standard error in scaled units (z in [0, 1] across the plausible range) above which a
 #: parameter counts as not determined by the data
@@ -77,7 +97,8 @@ RANK_TOL = 1e-6
 #: see those jumps, not the slope), so the slope is taken over 5 % of the range
 #: (central differences)
 DIFF_STEP = 0.05
-
+#: grid points per side of a profile at most
+PROFILE_POINTS = 8
 
 
 @functools.cache
@@ -300,14 +321,14 @@ class _Problem:
         res = simulate(record_setup(record, _ideal_sensors(self.params)))
         return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1
 
-    def subset(self, indices: Sequence[int]) -> _Problem:
-        """The same problem over records ``indices`` (repeats allowed: a bootstrap draw)."""
+    def with_signals(self, signals: Sequence[Mapping[str, np.ndarray]]) -> _Problem:
+        """The same problem (noise scales, step counts) with other measured outputs."""
         other = object.__new__(_Problem)
-        other.records = [self.records[i] for i in indices]
+        other.records = [replace(r, signals={**r.signals, **sig})
+                         for r, sig in zip(self.records, signals, strict=True)]
         other.params, other.scales, other.workers = self.params, self.scales, self.workers
         other.evaluations = 0
-        other.sigma = [self.sigma[i] for i in indices]
-        other.substeps = [self.substeps[i] for i in indices]
+        other.sigma, other.substeps = self.sigma, self.substeps
         return other
 
     def with_z(self, z: np.ndarray) -> ActuatorParameters:
@@ -331,6 +352,10 @@ class _Problem:
             sims = self.outputs(z)
         except HydroqftError:
             return np.full(self.size, 1e3)       # a diverged run: a large, finite penalty
+        return self.residuals_from(sims)
+
+    def residuals_from(self, sims: Sequence[Mapping[str, np.ndarray]]) -> np.ndarray:
+        """Residuals of given model outputs (no simulation)."""
         parts = []
         for rec, sim, sig in zip(self.records, sims, self.sigma, strict=True):
             w = math.sqrt(rec.weight)
@@ -343,7 +368,7 @@ class _Problem:
         return sum(len(r.t) * len(r.outputs) for r in self.records)
 
 
-def _jacobian(problem: _Problem, z: np.ndarray, r0: np.ndarray, step: float) -> np.ndarray:
+def _jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.ndarray:
     """Central differences in z (one-sided at a bound)."""
     jac = np.zeros((r0.size, z.size))
     for j in range(z.size):
@@ -362,21 +387,31 @@ def _jacobian(problem: _Problem, z: np.ndarray, r0: np.ndarray, step: float) -> 
 
 
 def _roughness(problem: _Problem, z: np.ndarray, r0: np.ndarray, jac: np.ndarray,
-               seed: int) -> float:
-    """Largest departure of the output error from its Gauss-Newton model, >= 0.
+               seed: int) -> tuple[float, dict[str, float]]:
+    """Largest departure of the output error from its Gauss-Newton model, >= 0, and the
+    largest departure of each record's share.
 
     At ``2 p + 2`` seeded random points within +-DIFF_STEP/2 of ``z`` (in the box), the
     cost is compared with ``||r0 + J dz||^2``; what the smooth model does not explain are
     the jumps of stick/slip decisions, below which the optimum is not resolved.
     """
     rng = np.random.default_rng(seed)
+    bounds, start = [], 0
+    for rec in problem.records:
+        stop = start + len(rec.t) * len(rec.outputs)
+        bounds.append((rec.name, start, stop))
+        start = stop
     hi = 0.0
+    per = {name: 0.0 for name, _, _ in bounds}
     for _ in range(2 * z.size + 2):
         zp = np.clip(z + DIFF_STEP * (rng.random(z.size) - 0.5), 0.0, 1.0)
         r = problem.residuals(zp)
         model = r0 + jac @ (zp - z)
         hi = max(hi, abs(float(r @ r) - float(model @ model)))
-    return hi
+        for name, a, b in bounds:
+            per[name] = max(per[name], abs(float(r[a:b] @ r[a:b])
+                                           - float(model[a:b] @ model[a:b])))
+    return hi, per
 
 
 def _correlation_inflation(problem: _Problem, r: np.ndarray) -> float:
@@ -403,7 +438,8 @@ def _correlation_inflation(problem: _Problem, r: np.ndarray) -> float:
     return max(num / den, 1.0) if den > 0 else 1.0
 
 
-def _levenberg_marquardt(problem: _Problem, z: np.ndarray, max_nfev: int
+def _levenberg_marquardt(problem: Any, z: np.ndarray, max_nfev: int, *,
+                         r0: np.ndarray | None = None, jac0: np.ndarray | None = None
                          ) -> tuple[np.ndarray, float]:
     """Bounded Levenberg-Marquardt on the scaled box [0, 1]^p.
 
@@ -411,16 +447,20 @@ def _levenberg_marquardt(problem: _Problem, z: np.ndarray, max_nfev: int
     a step is kept only if it lowers the cost, the damping adapts (x 1/3 on success,
     x 4 on failure); steps are projected onto the box.  Stops when an accepted step
     lowers the cost by less than 1e-6 relative, the step is below 1e-5, or the residual
-    evaluations reach ``max_nfev``.
+    evaluations reach ``max_nfev``.  ``r0`` and ``jac0`` (the residuals and Jacobian at
+    ``z``, when known) save the first evaluations.
     """
-    r = problem.residuals(z)
+    r = problem.residuals(z) if r0 is None else r0
     cost = float(r @ r)
-    nfev = 1
+    nfev = 1 if r0 is None else 0
     lam = 1e-3
     p = z.size
     while nfev < max_nfev:
-        jac = _jacobian(problem, z, r, DIFF_STEP)
-        nfev += 2 * p
+        if jac0 is not None:
+            jac, jac0 = jac0, None
+        else:
+            jac = _jacobian(problem, z, r, DIFF_STEP)
+            nfev += 2 * p
         g = jac.T @ r
         hess = jac.T @ jac
         diag = np.maximum(np.diag(hess), 1e-12 * max(float(np.max(np.diag(hess))), 1e-300))
@@ -448,11 +488,112 @@ def _levenberg_marquardt(problem: _Problem, z: np.ndarray, max_nfev: int
     return z, cost
 
 
+class _Fixed:
+    """The problem with parameter ``j`` held at ``zj`` (a profile point)."""
+
+    def __init__(self, problem: _Problem, j: int, zj: float) -> None:
+        self.problem, self.j, self.zj = problem, j, zj
+
+    def full(self, zs: np.ndarray) -> np.ndarray:
+        return np.insert(zs, self.j, self.zj)
+
+    def residuals(self, zs: np.ndarray) -> np.ndarray:
+        return self.problem.residuals(self.full(zs))
+
+
+def _block_length(seg: np.ndarray) -> int:
+    """Moving-block length for one residual segment: at least n^(1/3) and twice the
+    AR(1) integrated correlation time (1 + rho) / (1 - rho), at most n / 3."""
+    n = seg.size
+    c = seg - seg.mean()
+    rho = float(c[1:] @ c[:-1]) / max(float(c @ c), 1e-300) if n > 2 else 0.0
+    rho = min(max(rho, 0.0), 0.99)
+    return int(min(max(math.ceil(n ** (1.0 / 3.0)), math.ceil(2.0 * (1.0 + rho) / (1.0 - rho))),
+                   max(n // 3, 1)))
+
+
+def _block_resample(e: np.ndarray, length: int, rng: np.random.Generator) -> np.ndarray:
+    """A moving-block bootstrap copy of ``e`` (blocks of ``length`` from random starts)."""
+    n = e.size
+    starts = rng.integers(0, n - length + 1, size=math.ceil(n / length))
+    return np.concatenate([e[k:k + length] for k in starts])[:n]
+
+
+def _bootstrap(problem: _Problem, sims: Sequence[Mapping[str, np.ndarray]],
+               jac: np.ndarray, draws: int, seed: int) -> np.ndarray:
+    """One-step refits on block-resampled residuals: the steps in z, (B, p).
+
+    Each replicate's data are the fitted outputs plus the residuals resampled in blocks;
+    its refit is the Gauss-Newton step from the estimate on the smoothed model (the
+    central-difference Jacobian over :data:`DIFF_STEP`), which needs no simulation.
+    """
+    rng = np.random.default_rng(seed)
+    pinv = np.linalg.pinv(jac, rcond=RANK_TOL)
+    segments = []
+    for rec, sim, sig in zip(problem.records, sims, problem.sigma, strict=True):
+        w = math.sqrt(rec.weight)
+        for c in rec.outputs:
+            e = w * (rec.signals[c] - sim[c]) / sig[c]
+            segments.append((e, _block_length(e)))
+    out = np.empty((draws, jac.shape[1]))
+    for b in range(draws):
+        r_star = -np.concatenate([_block_resample(e, ln, rng) for e, ln in segments])
+        out[b] = -pinv @ r_star
+    return out
+
+
+def _profile(problem: _Problem, z: np.ndarray, cost: float, j: int, step: float,
+             threshold: float, max_nfev: int) -> ParameterProfile:
+    """Profile of parameter ``j``: stepped outward from ``z[j]``, the others re-optimized."""
+    sc = problem.scales[j]
+    offsets = step * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0])[:PROFILE_POINTS]
+    zs: list[float] = [float(z[j])]
+    dj: list[float] = [0.0]
+    crossing: dict[int, float | None] = {}
+    lowest = (cost, float(z[j]))
+    for side in (-1, 1):
+        others = np.delete(z, j)
+        prev_z, prev_d = float(z[j]), 0.0
+        crossing[side] = None
+        for off in offsets:
+            zj = min(max(float(z[j]) + side * float(off), 0.0), 1.0)
+            if zj == prev_z:
+                break
+            fixed = _Fixed(problem, j, zj)
+            if others.size:
+                others, c = _levenberg_marquardt(fixed, others, max_nfev)
+            else:
+                r = fixed.residuals(others)
+                c = float(r @ r)
+            d = c - cost
+            if c < lowest[0]:
+                lowest = (c, zj)
+            zs.append(zj)
+            dj.append(max(d, 0.0))
+            if d > threshold:
+                frac = (threshold - prev_d) / (d - prev_d)
+                crossing[side] = prev_z + frac * (zj - prev_z)
+                break
+            prev_z, prev_d = zj, max(d, 0.0)
+    order = np.argsort(zs)
+    lo, hi = crossing[-1], crossing[1]
+    verdict = ("determined" if lo is not None and hi is not None
+               else "flat" if lo is None and hi is None else "one-sided")
+    return ParameterProfile(
+        symbol=sc.symbol, values=np.array([sc.to_value(zs[k]) for k in order]),
+        cost_increase=np.array([dj[k] for k in order]), threshold=threshold,
+        interval=(sc.to_value(lo), sc.to_value(hi)) if verdict == "determined" else None,
+        lower=sc.to_value(lo) if lo is not None else None,
+        upper=sc.to_value(hi) if hi is not None else None, verdict=verdict,
+        lower_cost=(lowest[0] - cost, sc.to_value(lowest[1])) if lowest[0] < cost else None)
+
+
 def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
               params: ActuatorParameters | None = None, fit: Sequence[str],
               bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 1,
               seed: int = 0, max_nfev: int = 300, workers: int | None = None,
-              check: bool = True, bootstrap: int = 0) -> CalibrationResult:
+              check: bool = True, bootstrap: int = 0,
+              profile: int | Sequence[str] = 0) -> CalibrationResult:
     """Fit parameters of the nonlinear model to logged experiments (see the module doc).
 
     Parameters
@@ -476,9 +617,12 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     check : bool, optional
         Check the records against the rig (clipping, saturation, settling time).
     bootstrap : int, optional
-        Bootstrap draws over records (default 0: none): each draw refits, from the
-        estimate, on as many records drawn with replacement; the 2.5 % and 97.5 %
-        percentiles of the refits are the bootstrap intervals (needs 2 or more records).
+        Replicates of the moving-block residual bootstrap over segments (default 0:
+        none; 2 or more; no simulation, so hundreds are cheap): one-step refits on the
+        fitted outputs plus the residuals resampled in blocks (see the module doc).
+    profile : int or sequence of str, optional
+        Profile likelihoods: of the ``profile`` worst-determined parameters (an int,
+        default 0: none), or of the named ones.
 
     Returns
     -------
@@ -552,47 +696,79 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     inv = np.zeros_like(sv)
     inv[:rank] = 1.0 / sv[:rank] ** 2
     kappa = _correlation_inflation(problem, r0)
-    roughness = _roughness(problem, z, r0, jac, seed)
+    roughness, rough_by_record = _roughness(problem, z, r0, jac, seed)
     unit_cov = (vt.T * inv) @ vt
     tq = float(student_t.ppf(0.975, dof))
     # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
     spread = kappa * s2 + roughness / tq**2
     cov_z = spread * unit_cov
     null = vt[rank:] if rank < p else np.zeros((0, p))
-    estimates, intervals, sds, ident = {}, {}, {}, {}
+    sd_all = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
+    in_null = [bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1 for j in range(p)]
+    reasons: dict[str, str] = {}
+    for j, sc in enumerate(scales):
+        if in_null[j]:
+            reasons[sc.symbol] = "along a singular direction of the sensitivity matrix"
+        elif sd_all[j] > UNDETERMINED_SD:
+            reasons[sc.symbol] = (f"standard error {sd_all[j]:.2f} of its (scaled) range > "
+                                  f"{UNDETERMINED_SD}")
+    calibrated = problem.with_z(z)
+    sims = problem.outputs(z)
+    notes = []
+    # ---- profiles of the worst-determined parameters
+    profiles: dict[str, ParameterProfile] = {}
+    if isinstance(profile, int):
+        order = sorted(range(p), key=lambda j: (not in_null[j], -sd_all[j]))
+        chosen = [scales[j].symbol for j in order[:max(profile, 0)]]
+    else:
+        chosen = [field_by_key(k).metadata["symbol"] for k in profile]
+        for sym in chosen:
+            if sym not in symbols:
+                raise HydroqftError(f"profile: {sym} is not among the fitted parameters "
+                                    f"({', '.join(symbols)})")
+    threshold = tq**2 * kappa * s2 + roughness
+    for sym in chosen:
+        j = symbols.index(sym)
+        step = (0.125 if (in_null[j] or not math.isfinite(sd_all[j]))
+                else float(np.clip(0.5 * tq * sd_all[j], 0.01, 0.125)))
+        prof = _profile(problem, z, cost, j, step, threshold, 4 * (p - 1) + 6)
+        profiles[sym] = prof
+        if prof.lower_cost is not None and prof.lower_cost[0] < -1e-6 * cost:
+            notes.append(f"the profile of {sym} found a lower cost ({prof.lower_cost[0]:.4g}) "
+                         f"at {sym} = {prof.lower_cost[1]:.6g}: the fit stopped in a local "
+                         "minimum; refit with --starts or from that value")
+    estimates, intervals, sds, ident, source = {}, {}, {}, {}, {}
     for j, sc in enumerate(scales):
         sym = sc.symbol
         value = sc.to_value(float(z[j]))
         estimates[sym] = value
-        sd_z = math.sqrt(max(cov_z[j, j], 0.0))
-        in_null = bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1
-        ok = (not in_null) and sd_z <= UNDETERMINED_SD
+        sd_z = float(sd_all[j])
+        prof = profiles.get(sym)
+        ok = sym not in reasons
+        if prof is not None and prof.verdict != "determined":
+            ok = False
+            reasons[sym] = (f"{prof.verdict} profile: the cost rises less than the 95 % "
+                            "threshold " + ("on either side within the range"
+                                            if prof.verdict == "flat" else "on one side"))
+        elif prof is not None and not ok:
+            ok = True                    # the profile closes where the Jacobian doubted
+            reasons.pop(sym)
+            intervals[sym], sds[sym], ident[sym], source[sym] = prof.interval, None, True, \
+                "profile"
+            continue
         ident[sym] = ok
         if not ok:
             intervals[sym] = None
             sds[sym] = None
             continue
-        f = field_by_key(sym)
-        phys_lo = f.metadata["lower"]
-        if sc.log:
-            dlog = math.log(sc.high / sc.low)
-            lo, hi = value * math.exp(-tq * sd_z * dlog), value * math.exp(tq * sd_z * dlog)
-            sds[sym] = value * sd_z * dlog
-        else:
-            width = sc.high - sc.low
-            lo, hi = value - tq * sd_z * width, value + tq * sd_z * width
-            sds[sym] = sd_z * width
-            if phys_lo is not None and lo < phys_lo:
-                lo = float(phys_lo)
-        intervals[sym] = (float(lo), float(hi))
+        source[sym] = "jacobian"
+        intervals[sym], sds[sym] = _interval(sc, value, tq * sd_z, sd_z)
     d = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_z / np.outer(d, d)
     for j, sym in enumerate(symbols):
-        if not ident[sym]:
+        if not ident[sym] or source.get(sym) == "profile":
             corr[j, :] = corr[:, j] = math.nan
-    calibrated = problem.with_z(z)
-    sims = problem.outputs(z)
     fits = []
     for rec, sim in zip(recs, sims, strict=True):
         pct = {}
@@ -602,7 +778,6 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
             pct[c] = 100.0 * (1.0 - float(np.linalg.norm(y - sim[c])) / den) if den > 0 \
                 else math.nan
         fits.append(RecordFit(rec.name, rec.t, dict(rec.signals), sim, pct))
-    notes = []
     if rank < p:
         notes.append(f"the scaled Jacobian has rank {rank} of {p}: the records do not "
                      "separate the parameters marked not identifiable")
@@ -610,21 +785,29 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         at = [s.symbol for j, s in enumerate(scales) if z[j] <= 1e-6 or z[j] >= 1 - 1e-6]
         notes.append(f"estimate(s) at a bound: {', '.join(at)}; the interval is one-sided "
                      "information at best")
+    if roughness > tq**2 * kappa * s2:
+        worst = sorted(rough_by_record, key=rough_by_record.get, reverse=True)[:2]
+        notes.append(f"the output error is rough (jumps of {roughness:.3g} within the "
+                     f"derivative step against a noise threshold of {tq**2 * kappa * s2:.3g}; "
+                     "roughest record(s): " + ", ".join(
+                         f"{k} {rough_by_record[k]:.3g}" for k in worst) + "): stick-slip "
+                     "episodes flip with the parameters; the intervals carry the roughness, "
+                     "and a local fit may stop in a wrong basin (use --starts, and records "
+                     "faster than the stick-slip band, about 0.06 m/s)")
     boot: dict[str, tuple[float, float]] | None = None
-    if bootstrap > 0:
-        if len(recs) < 2:
-            raise HydroqftError("bootstrap over records needs at least 2 records")
-        rng = np.random.default_rng(seed)
-        draws = []
-        for _ in range(bootstrap):
-            sub = problem.subset(rng.integers(0, len(recs), len(recs)))
-            zb, _ = _levenberg_marquardt(sub, z.copy(), max(max_nfev // 2, 4 * p + 2))
-            draws.append([sc.to_value(float(v)) for sc, v in zip(scales, zb, strict=True)])
-            problem.evaluations += sub.evaluations
-        arr = np.array(draws)
-        boot = {sc.symbol: (float(np.percentile(arr[:, j], 2.5)),
-                            float(np.percentile(arr[:, j], 97.5)))
-                for j, sc in enumerate(scales)}
+    if bootstrap:
+        if bootstrap < 2:
+            raise HydroqftError(f"bootstrap = {bootstrap}: give 2 or more replicates "
+                                "(20 or more for a usable interval)")
+        dzb = _bootstrap(problem, sims, jac, bootstrap, seed)
+        dzb -= dzb.mean(axis=0)
+        # the spread of the refits (noise, resampled with its correlation) plus the
+        # roughness term of the Jacobian region, which a smooth refit cannot see
+        var_b = np.var(dzb, axis=0, ddof=1) + roughness / tq**2 * np.diag(unit_cov)
+        boot = {sc.symbol: _interval(sc, sc.to_value(float(z[j])),
+                                     tq * math.sqrt(float(var_b[j])),
+                                     math.sqrt(float(var_b[j])))[0]
+                for j, sc in enumerate(scales) if ident[sc.symbol]}
     wide = [s.symbol for s in scales if intervals[s.symbol] is not None
             and (intervals[s.symbol][0] < s.low or intervals[s.symbol][1] > s.high)]
     if wide:
@@ -638,4 +821,24 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         bounds={s.symbol: (s.low, s.high) for s in scales}, records=tuple(fits), cost=cost,
         n_residuals=n, evaluations=problem.evaluations, starts=len(candidates),
         wall_time=time.perf_counter() - t_start, variance_inflation=kappa, roughness=roughness,
-        bootstrap_intervals=boot, bootstrap_draws=bootstrap, notes=tuple(notes))
+        bootstrap_intervals=boot, bootstrap_draws=bootstrap, notes=tuple(notes),
+        scaled_std_errors={sc.symbol: float(sd_all[j]) for j, sc in enumerate(scales)},
+        verdicts={sc.symbol: reasons.get(sc.symbol, "identifiable") for sc in scales},
+        interval_sources=source, profiles=profiles, threshold=threshold,
+        roughness_by_record=rough_by_record)
+
+
+def _interval(sc: _Scale, value: float, half_z: float, sd_z: float
+              ) -> tuple[tuple[float, float], float]:
+    """A symmetric interval of half-width ``half_z`` in z around ``value`` and its SI
+    standard error (asymmetric in SI for a log-scaled parameter)."""
+    if sc.log:
+        dlog = math.log(sc.high / sc.low)
+        return ((value * math.exp(-half_z * dlog), value * math.exp(half_z * dlog)),
+                value * sd_z * dlog)
+    width = sc.high - sc.low
+    lo, hi = value - half_z * width, value + half_z * width
+    phys_lo = field_by_key(sc.symbol).metadata["lower"]
+    if phys_lo is not None and lo < phys_lo:
+        lo = float(phys_lo)
+    return (float(lo), float(hi)), sd_z * width

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import HydroqftError
 from ..params.actuator import ActuatorParameters, field_by_key
 
-__all__ = ["CalibrationResult", "RecordFit"]
+__all__ = ["CalibrationResult", "ParameterProfile", "RecordFit"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,6 +51,58 @@ class RecordFit:
 
 
 @dataclass(frozen=True, eq=False)
+class ParameterProfile:
+    """Profile likelihood of one parameter: the cost with the others re-optimized.
+
+    Parameters
+    ----------
+    symbol : str
+        The parameter (thesis symbol).
+    values : ndarray, SI unit of the parameter
+        Grid of the profile, increasing (the estimate included).
+    cost_increase : ndarray, -
+        Delta J at each grid value (minimum over the other parameters, minus the fit's
+        cost; clipped at 0).
+    threshold : float, -
+        The 95 % threshold on Delta J (t^2 kappa s^2 + roughness, as the Jacobian region).
+    interval : tuple of float or None, SI unit of the parameter
+        Where the profile crosses the threshold on both sides; None unless determined.
+    lower, upper : float or None, SI unit of the parameter
+        The crossing on each side (None: open on that side within the range profiled).
+    verdict : {"determined", "one-sided", "flat"}
+        Both sides cross, one does, none does (the data do not determine it).
+    lower_cost : tuple of float or None
+        ``(Delta J, value)`` of a point with a cost below the fit's (a local minimum
+        was found), else None.
+    """
+
+    symbol: str
+    values: np.ndarray
+    cost_increase: np.ndarray
+    threshold: float
+    interval: tuple[float, float] | None
+    lower: float | None
+    upper: float | None
+    verdict: str
+    lower_cost: tuple[float, float] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (SI).
+
+        Returns
+        -------
+        dict
+            Grid, Delta J, threshold, interval, one-sided crossings and verdict.
+        """
+        return {"values": [float(v) for v in self.values],
+                "cost_increase": [float(v) for v in self.cost_increase],
+                "threshold": self.threshold,
+                "interval_95": list(self.interval) if self.interval else None,
+                "lower": self.lower, "upper": self.upper, "verdict": self.verdict,
+                "lower_cost": list(self.lower_cost) if self.lower_cost else None}
+
+
+@dataclass(frozen=True, eq=False)
 class CalibrationResult:
     """Outcome of :func:`calibrate`.
 
@@ -65,7 +117,9 @@ class CalibrationResult:
     estimates : mapping of str to float, SI unit of each parameter
         Estimates.
     intervals : mapping of str to tuple of float or None, SI unit of each parameter
-        95 % confidence intervals; None for a parameter that is not identifiable.
+        95 % confidence intervals (Jacobian, or the profile's where only the profile
+        determines the parameter: :attr:`interval_sources`); None for a parameter that
+        is not identifiable.
     std_errors : mapping of str to float or None, SI unit of each parameter
         Linearized standard errors (None where not identifiable).
     identifiable : mapping of str to bool
@@ -99,12 +153,26 @@ class CalibrationResult:
         derivative step (scaled parameters); added to the 95 % threshold of Delta J.
     bootstrap_intervals : mapping of str to tuple of float, optional, SI unit of each
         parameter
-        2.5 %-97.5 % percentiles of the refits on records drawn with replacement;
-        None when no bootstrap was run.
+        95 % intervals of the moving-block residual bootstrap over segments (one-step
+        refits; estimate +- t x their standard deviation with the roughness term, scaled
+        coordinates); None when no bootstrap was run.
     bootstrap_draws : int
         Number of bootstrap refits (0: none).
     notes : tuple of str
-        Warnings about the fit (rank deficiency, estimates at a bound).
+        Warnings about the fit (rank deficiency, estimates at a bound, roughness).
+    scaled_std_errors : mapping of str to float, -
+        Standard error of every parameter in the scaled coordinates (z in [0, 1] across
+        its range), identifiable or not.
+    verdicts : mapping of str to str
+        ``"identifiable"`` or why not (singular direction, standard error, profile).
+    interval_sources : mapping of str to str
+        ``"jacobian"`` or ``"profile"`` per parameter with an interval.
+    profiles : mapping of str to ParameterProfile
+        Profile likelihoods computed (``profile=``).
+    threshold : float, -
+        The 95 % threshold on the cost increase Delta J.
+    roughness_by_record : mapping of str to float, -
+        The roughness of each record's share of the output error.
     """
 
     params: ActuatorParameters
@@ -130,6 +198,12 @@ class CalibrationResult:
     bootstrap_intervals: Mapping[str, tuple[float, float]] | None = None
     bootstrap_draws: int = 0
     notes: tuple[str, ...] = field(default=())
+    scaled_std_errors: Mapping[str, float] = field(default_factory=dict)
+    verdicts: Mapping[str, str] = field(default_factory=dict)
+    interval_sources: Mapping[str, str] = field(default_factory=dict)
+    profiles: Mapping[str, ParameterProfile] = field(default_factory=dict)
+    threshold: float = math.nan
+    roughness_by_record: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def fit_percent(self) -> dict[str, float]:
@@ -156,7 +230,13 @@ class CalibrationResult:
                        "identifiable": self.identifiable[s],
                        "bounds": list(self.bounds[s]),
                        "bootstrap_95": (list(self.bootstrap_intervals[s])
-                                        if self.bootstrap_intervals else None)}
+                                        if self.bootstrap_intervals
+                                        and s in self.bootstrap_intervals else None),
+                       "verdict": self.verdicts.get(s),
+                       "interval_source": self.interval_sources.get(s),
+                       "scaled_std_error": self.scaled_std_errors.get(s),
+                       "profile": (self.profiles[s].to_json() if s in self.profiles
+                                   else None)}
         corr = [[None if not math.isfinite(v) else float(v) for v in row]
                 for row in self.correlation]
         return {"parameters": rows, "correlation": {"symbols": list(self.symbols),
@@ -167,7 +247,8 @@ class CalibrationResult:
                 "cost": self.cost, "n_residuals": self.n_residuals,
                 "evaluations": self.evaluations, "starts": self.starts,
                 "variance_inflation": self.variance_inflation, "roughness": self.roughness,
-                "bootstrap_draws": self.bootstrap_draws,
+                "roughness_by_record": dict(self.roughness_by_record),
+                "bootstrap_draws": self.bootstrap_draws, "threshold_95": self.threshold,
                 "wall_time_s": self.wall_time, "notes": list(self.notes)}
 
     def to_pandas(self) -> Any:
@@ -178,12 +259,15 @@ class CalibrationResult:
         pandas.DataFrame
             Columns ``estimate``, ``low_95``, ``high_95``, ``std_error``,
             ``identifiable``, ``unit``, ``start``, ``bound_low``, ``bound_high``,
-            ``boot_low_95``, ``boot_high_95`` (NaN without bootstrap), SI, indexed by
+            ``boot_low_95``, ``boot_high_95`` (NaN without bootstrap), ``profile``
+            (the profile's verdict, empty when none), ``profile_low_95``,
+            ``profile_high_95`` (NaN where open or none), ``verdict``, SI, indexed by
             symbol.
         """
         import pandas as pd
 
         data = []
+        boot = self.bootstrap_intervals or {}
         for s in self.symbols:
             iv = self.intervals[s]
             data.append({"symbol": s, "estimate": self.estimates[s],
@@ -195,10 +279,12 @@ class CalibrationResult:
                          "unit": field_by_key(s).metadata["unit"],
                          "start": float(getattr(self.start, field_by_key(s).name)),
                          "bound_low": self.bounds[s][0], "bound_high": self.bounds[s][1],
-                         "boot_low_95": self.bootstrap_intervals[s][0]
-                         if self.bootstrap_intervals else math.nan,
-                         "boot_high_95": self.bootstrap_intervals[s][1]
-                         if self.bootstrap_intervals else math.nan})
+                         "boot_low_95": boot.get(s, (math.nan, math.nan))[0],
+                         "boot_high_95": boot.get(s, (math.nan, math.nan))[1],
+                         "profile": self.profiles[s].verdict if s in self.profiles else "",
+                         "profile_low_95": _or_nan(self.profiles.get(s), "lower"),
+                         "profile_high_95": _or_nan(self.profiles.get(s), "upper"),
+                         "verdict": self.verdicts.get(s, "")})
         return pd.DataFrame(data).set_index("symbol")
 
     def plot(self, **kwargs: Any) -> Any:
@@ -246,8 +332,9 @@ class CalibrationResult:
             if sym in self.symbols:
                 iv = self.intervals[sym]
                 why = (f"95 % interval [{iv[0]:.6g}, {iv[1]:.6g}] {f.metadata['unit']}"
-                       if iv is not None else "NOT identifiable from these records: no "
-                       "interval; value kept at the best fit but undetermined")
+                       if iv is not None else "NOT identifiable from these records ("
+                       f"{self.verdicts.get(sym, 'undetermined')}): no interval; value kept "
+                       "at the best fit but undetermined")
                 lines.append(f"# {sym}: calibrated from {len(self.records)} record(s); "
                              f"start {float(getattr(self.start, f.name)):.6g}; {why}")
                 lines.append(f'{_toml_key(sym)} = {{ value = {value!r}, source = "calibrated '
@@ -284,7 +371,8 @@ class CalibrationResult:
             f = field_by_key(s)
             lines += [f"[parameters.{_toml_key(s)}]", f"nominal = {self.estimates[s]!r}",
                       f"range = [{lo!r}, {hi!r}]", f'unit = "{f.metadata["unit"]}"',
-                      'source = "calibrated (95 % Jacobian interval)"', ""]
+                      f'source = "calibrated (95 % {self.interval_sources.get(s, "jacobian")} '
+                      'interval)"', ""]
         return "\n".join(lines)
 
     def write(self, out_dir: str | Path, *, sources: Sequence[str] = (),
@@ -322,6 +410,11 @@ class CalibrationResult:
 
             files.append(save_figure(self.plot(), out / "calibration.png"))
         return [str(f) for f in files]
+
+
+def _or_nan(prof: ParameterProfile | None, side: str) -> float:
+    value = getattr(prof, side) if prof is not None else None
+    return math.nan if value is None else float(value)
 
 
 def _toml_key(symbol: str) -> str:

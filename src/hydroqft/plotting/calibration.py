@@ -19,13 +19,14 @@ _LABELS = {"u": ("u", "V", 1.0), "x": ("x", "mm", 1e3), "f": ("f", "N", 1.0),
 def plot_calibration(result: Any, *, max_records: int = 8,
                      figure: Figure | None = None) -> Figure:
     """Measured against fitted outputs (left) and residuals (right), one row per record
-    and channel.
+    and channel; below them the profile likelihoods (Delta J against the parameter, the
+    95 % threshold dashed), two per row.
 
     Parameters
     ----------
     result : CalibrationResult
         The calibration (its ``records``: name, t in s, measured and fitted channels in SI,
-        fit %).
+        fit %; its ``profiles``: values in SI, Delta J, threshold, verdict).
     max_records : int, optional
         Records drawn at most (default 8).
     figure : matplotlib.figure.Figure, optional
@@ -37,8 +38,11 @@ def plot_calibration(result: Any, *, max_records: int = 8,
     """
     rows = [(rec, c) for rec in result.records[:max_records] for c in rec.measured
             if c in rec.fitted]
-    fig = figure if figure is not None else Figure(figsize=(10, 2.2 * max(len(rows), 1)))
-    axes = fig.subplots(max(len(rows), 1), 2, squeeze=False)
+    profiles = list(getattr(result, "profiles", {}).values())
+    n_prof = (len(profiles) + 1) // 2
+    n_rows = max(len(rows), 1) + n_prof
+    fig = figure if figure is not None else Figure(figsize=(10, 2.2 * n_rows))
+    axes = fig.subplots(n_rows, 2, squeeze=False)
     for (ax, axr), (rec, c) in zip(axes, rows, strict=False):
         label, unit, k = _LABELS[c]
         ax.plot(rec.t, rec.measured[c] * k, color="k", lw=1.0, label="measured")
@@ -49,7 +53,21 @@ def plot_calibration(result: Any, *, max_records: int = 8,
         axr.plot(rec.t, (rec.measured[c] - rec.fitted[c]) * k, color="tab:blue", lw=0.8)
         axr.axhline(0.0, color="0.6", lw=0.6)
         axr.set_ylabel(f"residual [{unit}]")
-    axes[-1, 0].set_xlabel("time [s]")
-    axes[-1, 1].set_xlabel("time [s]")
+    last = max(len(rows), 1) - 1
+    axes[last, 0].set_xlabel("time [s]")
+    axes[last, 1].set_xlabel("time [s]")
+    prof_axes = [ax for row in axes[last + 1:] for ax in row]
+    for ax, prof in zip(prof_axes, profiles, strict=False):
+        ax.plot(prof.values, prof.cost_increase, "o-", color="tab:purple", ms=3, lw=1.0)
+        ax.axhline(prof.threshold, color="0.4", ls="--", lw=0.8, label="95 % threshold")
+        for v in (prof.lower, prof.upper):
+            if v is not None:
+                ax.axvline(v, color="tab:green", lw=0.8)
+        ax.set_xlabel(f"{prof.symbol} [SI]")
+        ax.set_ylabel("Delta J")
+        ax.set_title(f"profile of {prof.symbol}: {prof.verdict}", fontsize=8)
+        ax.legend(fontsize=7, frameon=False)
+    for ax in prof_axes[len(profiles):]:
+        ax.set_visible(False)
     fig.tight_layout()
     return fig
