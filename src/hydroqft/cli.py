@@ -377,6 +377,9 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
     if args.outputs < 1:
         raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
+    if args.config and args.method != "model":
+        raise HydroqftError("--config goes with --method model (the rig the family is "
+                            "computed on)")
     if args.method == "logs":
         from .ident.equivalent import family_from_records
 
@@ -395,8 +398,11 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
 
         fam = experimental_family(seed=args.seed, kind=kind)
     else:
+        from .params.actuator import ActuatorParameters
+
+        rig = ActuatorParameters.from_toml(args.config) if args.config else None
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
-                                 seed=args.seed)
+                                 seed=args.seed, params=rig)
     payload = fam.to_json()
     files = []
     if args.out:
@@ -443,7 +449,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
         raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
                             "give e.g. tcp://host:8786 or host:8786")
-    result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
+    scenario: Any = args.scenario
+    if args.config:
+        from .params.actuator import ActuatorParameters
+        from .sim.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario, base=ActuatorParameters.from_toml(args.config))
+    result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=args.box,
                         metric=args.metric, plots=args.out is not None)
     payload = result.to_json()
@@ -677,6 +689,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", help="with --logs: output column (force or position)")
     p.add_argument("--time", help="with --logs: time column in s (default: sample index)")
     p.add_argument("--record", help="with --logs: column naming the record of each row")
+    p.add_argument("--config", help="with --method model: TOML file of actuator parameters "
+                   "(your rig, e.g. a calibrated rig.toml) or a built-in rig name")
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)
@@ -692,6 +706,8 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["sobol", "lhs", "random", "grid", "vertices"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
+    p.add_argument("--config", help="TOML file of actuator parameters (the rig the box "
+                   "varies, e.g. a calibrated rig.toml) or a built-in rig name")
     p.add_argument("--workers", type=int, default=1, help="local processes")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--metric", help="metric that ranks the worst sample")

@@ -43,6 +43,31 @@ def _param(symbol: str, unit: str, description: str, *, lower: float | None = No
     })
 
 
+#: built-in rigs: name -> file in ``params/data`` (the physical default, and the default
+#: fitted to the thesis's published numbers by ``benchmarks/fit_thesis_rig.py``)
+BUILTIN_RIGS = {"thesis": "thesis_rig.toml", "thesis-calibrated": "thesis_calibrated_rig.toml"}
+
+
+def rig_path(name_or_path: str | Path) -> Path:
+    """The file of a rig: ``name_or_path`` itself, or the shipped file of a built-in name.
+
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        A TOML path, or a key of :data:`BUILTIN_RIGS` (when no such file exists).
+
+    Returns
+    -------
+    pathlib.Path
+        The file to read.
+    """
+    path = Path(name_or_path)
+    name = str(name_or_path)
+    if name in BUILTIN_RIGS and not path.exists():
+        return Path(str(resources.files("hydroqft.params").joinpath("data", BUILTIN_RIGS[name])))
+    return path
+
+
 @dataclass(frozen=True)
 class ActuatorParameters:
     """Physical parameters of the actuator, valve, supply, environment and sensors.
@@ -267,12 +292,14 @@ class ActuatorParameters:
         """Load parameters from a TOML file, on top of ``base``.
 
         The file holds a ``[parameters]`` (or ``[actuator]``) table of ``symbol = value``
-        pairs, validated by :data:`PARAMETERS` (see ``docs/configuration.md``).
+        pairs, validated by :data:`PARAMETERS` (see ``docs/configuration.md``).  A
+        built-in rig name (:data:`BUILTIN_RIGS`: ``thesis``, ``thesis-calibrated``) that
+        is not an existing file reads the shipped file.
 
         Parameters
         ----------
         path : str or os.PathLike
-            The TOML file.
+            The TOML file, or a built-in rig name.
         base : ActuatorParameters, optional
             Parameters the file's values apply to.
 
@@ -287,7 +314,7 @@ class ActuatorParameters:
             The file is missing, malformed or holds an unknown key or a bad value
             (one line naming the file and the key).
         """
-        path = Path(path)
+        path = rig_path(path)
         doc = read_toml(path, what="parameter file", error=ParameterFileError)
         values = _values_from_document(doc, path.name)
         return (base or cls.default()).with_overrides(**values)

@@ -211,7 +211,9 @@ def load_config(path: str | Path | None) -> ReproduceConfig:
     """
     if path is None:
         return ReproduceConfig()
-    path = Path(path)
+    from ..params.actuator import rig_path
+
+    path = rig_path(path)                # a built-in rig name reads the shipped file
     doc = read_toml(path, what="config file")
     where = Where(path.name)
     values = CONFIG.read(doc, where)

@@ -15,7 +15,7 @@ from .spec import PassSpec
 __all__ = ["sweep_main"]
 
 
-def sweep_main(scenario: str, samples: int = 1000, method: str = "lhs", seed: int | None = 0,
+def sweep_main(scenario: Any, samples: int = 1000, method: str = "lhs", seed: int | None = 0,
                workers: int = 1, scheduler: str | None = None, out: str | Path | None = None,
                resume: bool = False, json: bool = False, *, box: Any = "4.2",
                metric: str | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE,
