@@ -377,9 +377,9 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
     if args.outputs < 1:
         raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
-    if args.config and args.method != "model":
-        raise HydroqftError("--config goes with --method model (the rig the family is "
-                            "computed on)")
+    if (args.config or args.box) and args.method != "model":
+        raise HydroqftError("--config and --box go with --method model (the rig the family "
+                            "is computed on, the box its parameters vary over)")
     if args.method == "logs":
         from .ident.equivalent import family_from_records
 
@@ -400,9 +400,12 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     else:
         from .params.actuator import ActuatorParameters
 
+        from .params.uncertainty import load_box
+
         rig = ActuatorParameters.from_toml(args.config) if args.config else None
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
-                                 seed=args.seed, params=rig)
+                                 seed=args.seed, params=rig,
+                                 box=load_box(args.box) if args.box else None)
     payload = fam.to_json()
     files = []
     if args.out:
@@ -691,6 +694,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", help="with --logs: column naming the record of each row")
     p.add_argument("--config", help="with --method model: TOML file of actuator parameters "
                    "(your rig, e.g. a calibrated rig.toml) or a built-in rig name")
+    p.add_argument("--box", help="with --method model: uncertainty box the parameter sets "
+                   "are drawn from: 4.1, 4.2, 5.1 or a TOML file such as a calibrated "
+                   "box.toml (default 4.2 for force, 5.1 for position families)")
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)
