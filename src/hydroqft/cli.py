@@ -399,7 +399,6 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         fam = experimental_family(seed=args.seed, kind=kind)
     else:
         from .params.actuator import ActuatorParameters
-
         from .params.uncertainty import load_box
 
         rig = ActuatorParameters.from_toml(args.config) if args.config else None
