@@ -120,31 +120,80 @@ def to_z(symbol: str, value: float) -> float:
     return (math.log(value) - math.log(lo)) / math.log(hi / lo)
 
 
-def implied(base: ActuatorParameters) -> dict[str, str]:
-    """What single thesis numbers imply, the rest at the default."""
-    out = {}
-    c = coefficients(base)
-    out["beta for Table 4.1's C"] = (f"{base.bulk_modulus * c['C'] / 1.5e-11:.3g} Pa "
-                                     f"(default {base.bulk_modulus:.3g} Pa; C scales as 1/beta)")
-    vol = (base.volume_blind + base.volume_rod) * 1.5e-11 / c["C"]
-    out["chamber volume for Table 4.1's C at the default beta"] = f"{vol * 1e3:.3g} L in all"
-    out["K_p0 for Table 4.1's K_p"] = "2e-12 m^3/(Pa s) (the orifice's K_p is 0 at null)"
-    out["c_d for Table 4.1's K_s"] = f"{base.discharge_coefficient * 0.45 / c['K_s']:.3g}"
-    w2 = base.bulk_modulus * (base.area_blind**2 / base.volume_blind
-                              + base.area_rod**2 / base.volume_rod) / base.mass
-    for ref, (lo, hi) in ALPHA3.items():
-        mid = math.sqrt(lo * hi)
-        out[f"beta for the alpha_3 of {ref}"] = (f"{base.bulk_modulus * mid / w2:.3g} Pa "
-                                                 f"(geometric mid of [{lo:.3g}, {hi:.3g}])")
+def plausible(symbol: str, value: float) -> tuple[bool, str]:
+    """Whether a value is physically plausible for the thesis's rig, and why."""
+    if symbol == "beta":
+        # free air by volume eps at supply pressure: 1/beta = (1 - eps)/beta_oil + eps/beta_air,
+        # beta_oil 1.6 GPa, beta_air = 1.4 p_s (isentropic) at the default 6.9 MPa
+        b_oil, b_air = 1.6e9, 1.4 * 6.894757e6
+        eps = (1.0 / value - 1.0 / b_oil) / (1.0 / b_air - 1.0 / b_oil)
+        if value >= 5e8:
+            return True, "oil with little air and stiff lines: 0.5-1.6 GPa"
+        if eps >= 1.0:
+            return False, (f"{100 * value / b_oil:.2g} % of oil's, below air's own "
+                           f"{b_air / 1e6:.3g} MPa at supply pressure: impossible for a fluid")
+        return False, (f"{100 * value / b_oil:.2g} % of oil's: needs {100 * eps:.2g} % free air "
+                       "by volume at supply pressure, or very compliant lines")
+    if symbol == "c_d":
+        if 0.6 <= value <= 0.75:
+            return True, "sharp-edged orifice: 0.6-0.7"
+        if value >= 0.4:
+            return True, ("low for a sharp-edged port (0.6-0.7); possible as an effective "
+                          "c_d x w (a port narrower than w = 10 mm)")
+        return False, "far below any orifice's (0.6-0.7)"
+    if symbol == "K_p0":
+        q = value * 3.45e6 * 6e4
+        if value <= 2e-12:
+            return True, (f"null leakage {q:.2g} L/min per port at half supply: a servovalve's "
+                          "is 0.1-1 L/min")
+        return False, f"null leakage {q:.2g} L/min per port at half supply: a worn valve"
+    if symbol == "C_ip":
+        q = value * 1e6 * 6e4
+        if value <= 1e-12:
+            return True, f"{q:.2g} L/min across the piston per MPa: a tight to worn seal"
+        return False, f"{q:.2g} L/min across the piston per MPa: a failing seal"
+    if symbol == "volume":
+        return value <= 2e-3, ("the cylinder sweeps 0.23 L; its chambers and lines hold "
+                               "about 0.26 L" + ("" if value <= 2e-3 else
+                                                 ": tens of litres need an accumulator"))
+    raise KeyError(symbol)
 
-    def peak(beta: float) -> float:
-        return measures(base.with_overrides(beta=beta))["peak_velocity_fig5.8"] - 0.075
+
+def implied(base: ActuatorParameters) -> list[dict]:
+    """What single thesis numbers imply (the rest at the default), with plausibility."""
+    out = []
+
+    def add(what: str, symbol: str, value: float | None, unit: str, how: str) -> None:
+        ok, why = (plausible(symbol, value) if value is not None
+                   else (False, "no value in the searched range reproduces it"))
+        out.append({"implied_by": what, "symbol": symbol, "value": value, "unit": unit,
+                    "how": how, "plausible": ok, "why": why})
+
+    c = coefficients(base)
+    add("Table 4.1 C = 1.5e-11 m^3/Pa", "beta", base.bulk_modulus * c["C"] / 1.5e-11, "Pa",
+        "C = (V_i + V_o)/(2 beta) at our volumes")
+    add("Table 4.1 C = 1.5e-11 m^3/Pa", "volume",
+        (base.volume_blind + base.volume_rod) * 1.5e-11 / c["C"], "m^3",
+        "total chamber volume at beta = 1 GPa")
+    add("Table 4.1 K_p = 2e-12 m^3/(Pa s)", "K_p0", 2e-12, "m^3/(Pa s)",
+        "the orifice's K_p is 0 at null: all of it is null leakage")
+    add("Table 4.1 K_s = 0.45 m^2/s", "c_d", base.discharge_coefficient * 0.45 / c["K_s"],
+        "1", "K_s = c_d w sqrt(2 dp / rho) at our operating point")
+    w2 = omega_h2(base)
+    for ref, (lo, hi) in ALPHA3.items():
+        add(f"{ref} alpha_3 in [{lo:.3g}, {hi:.3g}] 1/s^2", "beta",
+            base.bulk_modulus * math.sqrt(lo * hi) / w2, "Pa",
+            "alpha_3 = omega_h^2 = beta (A_i^2/V_i + A_o^2/V_o)/m_a at its geometric mid")
+
+    def peak(lb: float) -> float:
+        return measures(base.with_overrides(beta=math.exp(lb)))["peak_velocity_fig5.8"] - 0.075
 
     try:
-        b = brentq(lambda lb: peak(math.exp(lb)), math.log(2e6), math.log(1.5e9), xtol=0.05)
-        out["beta for Fig. 5.8's peak velocity"] = f"{math.exp(b):.3g} Pa"
+        b = math.exp(brentq(peak, math.log(2e6), math.log(1.5e9), xtol=0.05))
     except ValueError:
-        out["beta for Fig. 5.8's peak velocity"] = "none in [2e6, 1.5e9] Pa"
+        b = None
+    add("Fig. 5.8 peak velocity 0.075 m/s", "beta", b, "Pa",
+        "fig5.7 with (5.20)/(5.21), beta alone moved over [2e6, 1.5e9] Pa")
     return out
 
 
@@ -158,7 +207,14 @@ def write(base: ActuatorParameters, fitted: ActuatorParameters, info: dict) -> N
         lines.append(f"#   {k:<26} thesis {v:<9.4g} default {info['default'][k]:<10.4g} "
                      f"calibrated {info['calibrated'][k]:<10.4g} {src}")
     lines += ["#", "# What single numbers imply (the rest at the default):"]
-    lines += [f"#   {k}: {v}" for k, v in info["implied"].items()]
+    for e in info["implied"]:
+        value = "none" if e["value"] is None else f"{e['value']:.3g} {e['unit']}"
+        lines.append(f"#   {e['implied_by']}: {e['symbol']} = {value} "
+                     f"({'plausible' if e['plausible'] else 'NOT plausible'}: {e['why']})")
+    lines += ["#", "# Plausibility of the fitted values:"]
+    for s, e in info["parameters"].items():
+        lines.append(f"#   {s} = {e['calibrated']:.4g}: "
+                     f"{'plausible' if e['plausible'] else 'NOT plausible'}, {e['why']}")
     lines += ["", "[parameters]"]
     for s in FREE:
         value = float(fitted.to_symbol_dict()[s])
@@ -192,7 +248,10 @@ def main() -> None:
     info = {"targets": {k: {"value": v, "source": s} for k, (v, s) in TARGETS.items()},
             "default": measures(base), "calibrated": measures(fitted),
             "parameters": {s: {"default": base.to_symbol_dict()[s],
-                               "calibrated": fitted.to_symbol_dict()[s]} for s in FREE},
+                               "calibrated": fitted.to_symbol_dict()[s],
+                               **dict(zip(("plausible", "why"),
+                                          plausible(s, fitted.to_symbol_dict()[s]),
+                                          strict=True))} for s in FREE},
             "alpha_3_thesis": {k: list(v) for k, v in ALPHA3.items()},
             "implied": implied(base), "cost": float(sol.cost), "nfev": int(sol.nfev),
             "wall_time_s": time.perf_counter() - t0}

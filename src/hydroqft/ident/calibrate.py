@@ -795,6 +795,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
                      "and a local fit may stop in a wrong basin (use --starts, and records "
                      "faster than the stick-slip band, about 0.06 m/s)")
     boot: dict[str, tuple[float, float]] | None = None
+    boot_ratio: dict[str, float] = {}
     if bootstrap:
         if bootstrap < 2:
             raise HydroqftError(f"bootstrap = {bootstrap}: give 2 or more replicates "
@@ -803,7 +804,11 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         dzb -= dzb.mean(axis=0)
         # the spread of the refits (noise, resampled with its correlation) plus the
         # roughness term of the Jacobian region, which a smooth refit cannot see
-        var_b = np.var(dzb, axis=0, ddof=1) + roughness / tq**2 * np.diag(unit_cov)
+        var_noise = np.var(dzb, axis=0, ddof=1)
+        ar1 = kappa * s2 * np.diag(unit_cov)
+        boot_ratio = {sc.symbol: float(var_noise[j] / ar1[j]) if ar1[j] > 0 else math.nan
+                      for j, sc in enumerate(scales)}
+        var_b = var_noise + roughness / tq**2 * np.diag(unit_cov)
         boot = {sc.symbol: _interval(sc, sc.to_value(float(z[j])),
                                      tq * math.sqrt(float(var_b[j])),
                                      math.sqrt(float(var_b[j])))[0]
@@ -825,7 +830,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         scaled_std_errors={sc.symbol: float(sd_all[j]) for j, sc in enumerate(scales)},
         verdicts={sc.symbol: reasons.get(sc.symbol, "identifiable") for sc in scales},
         interval_sources=source, profiles=profiles, threshold=threshold,
-        roughness_by_record=rough_by_record)
+        roughness_by_record=rough_by_record, bootstrap_variance_ratio=boot_ratio)
 
 
 def _interval(sc: _Scale, value: float, half_z: float, sd_z: float

@@ -173,6 +173,11 @@ class CalibrationResult:
         The 95 % threshold on the cost increase Delta J.
     roughness_by_record : mapping of str to float, -
         The roughness of each record's share of the output error.
+    bootstrap_variance_ratio : mapping of str to float, -
+        Per parameter, the variance of the bootstrap's one-step refits over the
+        Jacobian's noise variance (kappa s^2 (J^T J)^-1, AR(1)): above 1 the block
+        resampling sees more correlated error than the AR(1) factor (empty without
+        bootstrap).
     """
 
     params: ActuatorParameters
@@ -204,6 +209,7 @@ class CalibrationResult:
     profiles: Mapping[str, ParameterProfile] = field(default_factory=dict)
     threshold: float = math.nan
     roughness_by_record: Mapping[str, float] = field(default_factory=dict)
+    bootstrap_variance_ratio: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def fit_percent(self) -> dict[str, float]:
@@ -248,6 +254,7 @@ class CalibrationResult:
                 "evaluations": self.evaluations, "starts": self.starts,
                 "variance_inflation": self.variance_inflation, "roughness": self.roughness,
                 "roughness_by_record": dict(self.roughness_by_record),
+                "bootstrap_variance_ratio": dict(self.bootstrap_variance_ratio),
                 "bootstrap_draws": self.bootstrap_draws, "threshold_95": self.threshold,
                 "wall_time_s": self.wall_time, "notes": list(self.notes)}
 

@@ -21,7 +21,7 @@ __all__ = ["SECTIONS", "VerdictCell", "VerdictRow", "headline_sentence", "render
 
 #: section headings, in order (the tests check each is present)
 SECTIONS = ("Verdict", "Steps", "Families", "QFT designs", "Scenarios", "Contact task",
-            "Thesis vs hydroqft")
+            "Thesis vs hydroqft", "Calibrated thesis rig")
 
 #: the robustness sweep of each mode on the nonlinear rig (scenario name)
 RIG_SWEEPS = {"force": "fig4.20", "position": "fig5.7"}
@@ -679,6 +679,42 @@ def _compare(run: RunSummary) -> str:
                       "hydroqft, designed G/F", "unit", "compares", "why ours differs"], out))
 
 
+def _calibrated_rig() -> str:
+    """The two built-in rigs against the thesis's numbers (the shipped fit's cache,
+    ``params/data/thesis_calibrated_fit.json`` of benchmarks/fit_thesis_rig.py)."""
+    from importlib import resources
+
+    try:
+        data = json.loads(resources.files("hydroqft.params").joinpath(
+            "data", "thesis_calibrated_fit.json").read_text())
+    except (OSError, ValueError):
+        return '<p class="skip">The shipped fit of the thesis-calibrated rig is missing.</p>'
+    rows = [[k, t["source"], t["value"], data["default"][k], data["calibrated"][k]]
+            for k, t in data["targets"].items()]
+    par = [[s, e["default"], e["calibrated"],
+            '<span class="ok">plausible</span>' if e["plausible"]
+            else '<span class="bad">implausible</span>', e["why"]]
+           for s, e in data["parameters"].items()]
+    imp = [[e["implied_by"], e["symbol"], "none" if e["value"] is None else e["value"],
+            e["unit"], e["how"], "plausible" if e["plausible"] else "implausible", e["why"]]
+           for e in data["implied"]]
+    return ('<p class="note">Two built-in rigs: <code>thesis</code>, the physical default '
+            "(values the thesis does not give sized from physics), and "
+            "<code>thesis-calibrated</code> (<code>--config thesis-calibrated</code>), the "
+            "default with beta, K_p0, C_ip and c_d fitted by benchmarks/fit_thesis_rig.py to "
+            "the numbers the thesis publishes (log-ratio least squares, measured behaviour "
+            "weighted 3x the Table 4.1 coefficients). Numbers from the shipped fit; this run "
+            "computed nothing for them.</p>"
+            + _table(["quantity", "thesis source", "thesis", "physical default",
+                      "thesis-calibrated"], rows)
+            + "<h3>Fitted parameters</h3>"
+            + _table(["parameter", "physical default", "thesis-calibrated", "plausible?",
+                      "why"], par, raw=True)
+            + "<h3>What single thesis numbers imply (the rest at the physical default)</h3>"
+            + _table(["thesis number", "parameter", "implied value", "unit", "how",
+                      "plausible?", "why"], imp))
+
+
 def render(out_dir: str | Path, run: RunSummary) -> str:
     """The report's HTML for the run ``run`` whose files are under ``out_dir``.
 
@@ -697,7 +733,8 @@ def render(out_dir: str | Path, run: RunSummary) -> str:
     out = Path(out_dir)
     body = {"Verdict": _verdict(run), "Steps": _steps(run), "Families": _families(out, run),
             "QFT designs": _qft(out, run), "Scenarios": _scenarios(out, run),
-            "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run)}
+            "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run),
+            "Calibrated thesis rig": _calibrated_rig()}
     sections = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'
                        for k in SECTIONS)
     info = run.info
