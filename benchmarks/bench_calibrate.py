@@ -188,7 +188,7 @@ def main() -> None:
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--bootstrap", type=int, default=200, help="bootstrap replicates "
                     "(moving blocks over segments; one-step refits, no simulation)")
-    ap.add_argument("--profile", type=int, default=2, help="profiles of the N worst-"
+    ap.add_argument("--profile", type=int, default=3, help="profiles of the N worst-"
                     "determined parameters in the 8-parameter fit")
     args = ap.parse_args()
     if not args.skip_speed:

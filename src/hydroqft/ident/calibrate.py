@@ -32,7 +32,9 @@ jumps of a stick-slip rig's output error).
   inflation for serially correlated residuals (model error is low-frequency, so the N
   residuals carry fewer independent errors) and rho the roughness of J (its largest
   departure from the Gauss-Newton model ``||r + J dz||^2`` within the derivative step:
-  stick/slip decisions make J jump, and an optimum is not resolved below its jumps);
+  stick/slip decisions make J jump, and an optimum is not resolved below its jumps),
+  measured at random points of the 95 % region itself (the noise-only region, then the
+  region it widens to; each coordinate within the derivative step);
   95 % intervals with
   Student's t, mapped back through the scaling (asymmetric for log-scaled parameters).
   A parameter is *not identifiable* when it lies along a singular direction of J
@@ -387,15 +389,20 @@ def _jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.nd
 
 
 def _roughness(problem: _Problem, z: np.ndarray, r0: np.ndarray, jac: np.ndarray,
-               seed: int) -> tuple[float, dict[str, float]]:
+               seed: int, cov: np.ndarray, radius: float) -> tuple[float, dict[str, float]]:
     """Largest departure of the output error from its Gauss-Newton model, >= 0, and the
     largest departure of each record's share.
 
-    At ``2 p + 2`` seeded random points within +-DIFF_STEP/2 of ``z`` (in the box), the
-    cost is compared with ``||r0 + J dz||^2``; what the smooth model does not explain are
-    the jumps of stick/slip decisions, below which the optimum is not resolved.
+    At ``2 p + 2`` seeded random points of the region ``dz^T cov^+ dz <= radius^2``
+    (uniform in the ellipsoid; each coordinate clipped to +-DIFF_STEP/2, where the
+    Jacobian's slope holds, and to the box), the cost is compared with
+    ``||r0 + J dz||^2``; what the smooth model does not explain are the jumps of
+    stick/slip decisions at the scale of the confidence region, below which the optimum
+    is not resolved.
     """
     rng = np.random.default_rng(seed)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    root = v * np.sqrt(np.clip(w, 0.0, None))
     bounds, start = [], 0
     for rec in problem.records:
         stop = start + len(rec.t) * len(rec.outputs)
@@ -403,8 +410,12 @@ def _roughness(problem: _Problem, z: np.ndarray, r0: np.ndarray, jac: np.ndarray
         start = stop
     hi = 0.0
     per = {name: 0.0 for name, _, _ in bounds}
-    for _ in range(2 * z.size + 2):
-        zp = np.clip(z + DIFF_STEP * (rng.random(z.size) - 0.5), 0.0, 1.0)
+    p = z.size
+    for _ in range(2 * p + 2):
+        g = rng.standard_normal(p)
+        u = g / max(float(np.linalg.norm(g)), 1e-300) * rng.random() ** (1.0 / p)
+        dz = np.clip(radius * (root @ u), -0.5 * DIFF_STEP, 0.5 * DIFF_STEP)
+        zp = np.clip(z + dz, 0.0, 1.0)
         r = problem.residuals(zp)
         model = r0 + jac @ (zp - z)
         hi = max(hi, abs(float(r @ r) - float(model @ model)))
@@ -696,9 +707,16 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     inv = np.zeros_like(sv)
     inv[:rank] = 1.0 / sv[:rank] ** 2
     kappa = _correlation_inflation(problem, r0)
-    roughness, rough_by_record = _roughness(problem, z, r0, jac, seed)
     unit_cov = (vt.T * inv) @ vt
     tq = float(student_t.ppf(0.975, dof))
+    # roughness at the scale of the 95 % region: first the noise-only region, then the
+    # region it widens to (the larger of the two counts)
+    roughness, rough_by_record = _roughness(problem, z, r0, jac, seed, kappa * s2 * unit_cov,
+                                            tq)
+    wider, wider_by_record = _roughness(problem, z, r0, jac, seed + 1,
+                                        (kappa * s2 + roughness / tq**2) * unit_cov, tq)
+    roughness = max(roughness, wider)
+    rough_by_record = {k: max(v, wider_by_record[k]) for k, v in rough_by_record.items()}
     # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
     spread = kappa * s2 + roughness / tq**2
     cov_z = spread * unit_cov
