@@ -117,7 +117,7 @@ def speed(repeats: int, bootstrap: int, profile: int) -> None:
           f"replicates {extra:.1f} s")
 
 
-def coverage(seeds: int, bootstrap: int) -> None:
+def coverage(seeds: int, bootstrap: int, profile: int) -> None:
     box = load_box("table_4_2")
     syms = ("k_e", "tau", "k_sp")
     hits = {s: 0 for s in syms}
@@ -127,6 +127,9 @@ def coverage(seeds: int, bootstrap: int) -> None:
     err = {s: [] for s in syms}
     ratio = {s: [] for s in syms}
     rough = []
+    prof_hits = {s: 0 for s in syms}
+    prof_det = {s: 0 for s in syms}
+    prof_n = {s: 0 for s in syms}
     times = []
     rng = np.random.default_rng(2024)
     for seed in range(seeds):
@@ -146,9 +149,15 @@ def coverage(seeds: int, bootstrap: int) -> None:
                                                                            -1.2)),
                           contact="none", initial_position=-0.08)]
         t0 = time.perf_counter()
-        res = calibrate(recs, params=NOISY, fit=list(syms), bootstrap=bootstrap, seed=seed)
+        res = calibrate(recs, params=NOISY, fit=list(syms), bootstrap=bootstrap, seed=seed,
+                        profile=profile)
         times.append(time.perf_counter() - t0)
         rough.append(res.roughness / res.threshold)
+        for s, pr in res.profiles.items():
+            prof_n[s] += 1
+            if pr.verdict == "determined":
+                prof_det[s] += 1
+                prof_hits[s] += pr.lower <= hidden[s] <= pr.upper
         for s in syms:
             iv = res.intervals[s]
             if iv is not None:
@@ -174,6 +183,9 @@ def coverage(seeds: int, bootstrap: int) -> None:
               f"{med(ratio[s]):13.2f}")
     print(f"roughness share of the 95 % threshold: median {med(rough):.3f}; medians over "
           "the seeds (|err|/half-width: 1 would be an interval just reaching the truth)")
+    print(f"profiles of the {profile} worst-determined parameter(s) per seed: " + ", ".join(
+        f"{s} {prof_n[s]}x ({prof_det[s]} determined, {prof_hits[s]} of them cover)"
+        for s in syms if prof_n[s]))
     tot = max(sum(ident.values()), 1)
     print(f"overall coverage: Jacobian {sum(hits.values())}/{tot} = "
           f"{sum(hits.values()) / tot:.2f}, bootstrap {sum(bhits.values())}/{tot} = "
@@ -190,12 +202,14 @@ def main() -> None:
                     "(moving blocks over segments; one-step refits, no simulation)")
     ap.add_argument("--profile", type=int, default=3, help="profiles of the N worst-"
                     "determined parameters in the 8-parameter fit")
+    ap.add_argument("--coverage-profile", type=int, default=1, help="profiles per seed in "
+                    "the coverage runs")
     args = ap.parse_args()
     if not args.skip_speed:
         speed(args.repeats, args.bootstrap, args.profile)
         print()
     if args.seeds > 0:
-        coverage(args.seeds, args.bootstrap)
+        coverage(args.seeds, args.bootstrap, args.coverage_profile)
 
 
 if __name__ == "__main__":

@@ -64,7 +64,9 @@ Optionally:
   before the bound is *open*; a profile open on both sides is *flat*: the data do not
   determine the parameter, and it is reported without an interval whatever the
   Jacobian said.  A profile that closes overrides an undetermined Jacobian verdict (its
-  interval is then the profile's).
+  interval is then the profile's).  A profile that finds a cost below the fit's restarts
+  the fit from that point once (the Jacobian, the roughness and the profiles are then
+  computed again; a note says so).
 """
 
 from __future__ import annotations
@@ -554,14 +556,15 @@ def _bootstrap(problem: _Problem, sims: Sequence[Mapping[str, np.ndarray]],
 
 
 def _profile(problem: _Problem, z: np.ndarray, cost: float, j: int, step: float,
-             threshold: float, max_nfev: int) -> ParameterProfile:
-    """Profile of parameter ``j``: stepped outward from ``z[j]``, the others re-optimized."""
+             threshold: float, max_nfev: int) -> tuple[ParameterProfile, np.ndarray | None]:
+    """Profile of parameter ``j``: stepped outward from ``z[j]``, the others re-optimized;
+    and the full z of its lowest point when that is below ``cost`` (else None)."""
     sc = problem.scales[j]
     offsets = step * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0])[:PROFILE_POINTS]
     zs: list[float] = [float(z[j])]
     dj: list[float] = [0.0]
     crossing: dict[int, float | None] = {}
-    lowest = (cost, float(z[j]))
+    lowest: tuple[float, np.ndarray | None] = (cost, None)
     for side in (-1, 1):
         others = np.delete(z, j)
         prev_z, prev_d = float(z[j]), 0.0
@@ -578,7 +581,7 @@ def _profile(problem: _Problem, z: np.ndarray, cost: float, j: int, step: float,
                 c = float(r @ r)
             d = c - cost
             if c < lowest[0]:
-                lowest = (c, zj)
+                lowest = (c, _Fixed(problem, j, zj).full(others))
             zs.append(zj)
             dj.append(max(d, 0.0))
             if d > threshold:
@@ -596,7 +599,8 @@ def _profile(problem: _Problem, z: np.ndarray, cost: float, j: int, step: float,
         interval=(sc.to_value(lo), sc.to_value(hi)) if verdict == "determined" else None,
         lower=sc.to_value(lo) if lo is not None else None,
         upper=sc.to_value(hi) if hi is not None else None, verdict=verdict,
-        lower_cost=(lowest[0] - cost, sc.to_value(lowest[1])) if lowest[0] < cost else None)
+        lower_cost=((lowest[0] - cost, sc.to_value(float(lowest[1][j])))
+                    if lowest[1] is not None else None)), lowest[1]
 
 
 def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
@@ -693,68 +697,83 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         zs, cs = _levenberg_marquardt(problem, np.asarray(zc, dtype=float), max_nfev)
         if cs < best_cost:
             best_z, best_cost = zs, cs
-    z = np.asarray(best_z, dtype=float)
-    r0 = problem.residuals(z)
-    jac = _jacobian(problem, z, r0, DIFF_STEP)
-    cost = float(r0 @ r0)
-    n, p = r0.size, z.size
-    dof = max(n - p, 1)
-    s2 = cost / dof
-    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    smax = float(sv[0]) if sv.size else 0.0
-    rank = int(np.sum(sv > RANK_TOL * smax)) if smax > 0 else 0
-    cond = float(smax / sv[-1]) if sv[-1] > 0 else math.inf
-    inv = np.zeros_like(sv)
-    inv[:rank] = 1.0 / sv[:rank] ** 2
-    kappa = _correlation_inflation(problem, r0)
-    unit_cov = (vt.T * inv) @ vt
-    tq = float(student_t.ppf(0.975, dof))
-    # roughness at the scale of the 95 % region: first the noise-only region, then the
-    # region it widens to (the larger of the two counts)
-    roughness, rough_by_record = _roughness(problem, z, r0, jac, seed, kappa * s2 * unit_cov,
-                                            tq)
-    wider, wider_by_record = _roughness(problem, z, r0, jac, seed + 1,
-                                        (kappa * s2 + roughness / tq**2) * unit_cov, tq)
-    roughness = max(roughness, wider)
-    rough_by_record = {k: max(v, wider_by_record[k]) for k, v in rough_by_record.items()}
-    # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
-    spread = kappa * s2 + roughness / tq**2
-    cov_z = spread * unit_cov
-    null = vt[rank:] if rank < p else np.zeros((0, p))
-    sd_all = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
-    in_null = [bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1 for j in range(p)]
-    reasons: dict[str, str] = {}
-    for j, sc in enumerate(scales):
-        if in_null[j]:
-            reasons[sc.symbol] = "along a singular direction of the sensitivity matrix"
-        elif sd_all[j] > UNDETERMINED_SD:
-            reasons[sc.symbol] = (f"standard error {sd_all[j]:.2f} of its (scaled) range > "
-                                  f"{UNDETERMINED_SD}")
-    calibrated = problem.with_z(z)
-    sims = problem.outputs(z)
-    notes = []
-    # ---- profiles of the worst-determined parameters
-    profiles: dict[str, ParameterProfile] = {}
-    if isinstance(profile, int):
-        order = sorted(range(p), key=lambda j: (not in_null[j], -sd_all[j]))
-        chosen = [scales[j].symbol for j in order[:max(profile, 0)]]
-    else:
-        chosen = [field_by_key(k).metadata["symbol"] for k in profile]
+    restart_note = None
+    for attempt in range(2):
+        z = np.asarray(best_z, dtype=float)
+        r0 = problem.residuals(z)
+        jac = _jacobian(problem, z, r0, DIFF_STEP)
+        cost = float(r0 @ r0)
+        n, p = r0.size, z.size
+        dof = max(n - p, 1)
+        s2 = cost / dof
+        _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+        smax = float(sv[0]) if sv.size else 0.0
+        rank = int(np.sum(sv > RANK_TOL * smax)) if smax > 0 else 0
+        cond = float(smax / sv[-1]) if sv[-1] > 0 else math.inf
+        inv = np.zeros_like(sv)
+        inv[:rank] = 1.0 / sv[:rank] ** 2
+        kappa = _correlation_inflation(problem, r0)
+        unit_cov = (vt.T * inv) @ vt
+        tq = float(student_t.ppf(0.975, dof))
+        # roughness at the scale of the 95 % region: first the noise-only region, then the
+        # region it widens to (the larger of the two counts)
+        roughness, rough_by_record = _roughness(problem, z, r0, jac, seed, kappa * s2 * unit_cov,
+                                                tq)
+        wider, wider_by_record = _roughness(problem, z, r0, jac, seed + 1,
+                                            (kappa * s2 + roughness / tq**2) * unit_cov, tq)
+        roughness = max(roughness, wider)
+        rough_by_record = {k: max(v, wider_by_record[k]) for k, v in rough_by_record.items()}
+        # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
+        spread = kappa * s2 + roughness / tq**2
+        cov_z = spread * unit_cov
+        null = vt[rank:] if rank < p else np.zeros((0, p))
+        sd_all = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
+        in_null = [bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1 for j in range(p)]
+        reasons: dict[str, str] = {}
+        for j, sc in enumerate(scales):
+            if in_null[j]:
+                reasons[sc.symbol] = "along a singular direction of the sensitivity matrix"
+            elif sd_all[j] > UNDETERMINED_SD:
+                reasons[sc.symbol] = (f"standard error {sd_all[j]:.2f} of its (scaled) range > "
+                                      f"{UNDETERMINED_SD}")
+        calibrated = problem.with_z(z)
+        sims = problem.outputs(z)
+        notes = []
+        # ---- profiles of the worst-determined parameters
+        profiles: dict[str, ParameterProfile] = {}
+        lows: list[tuple[float, np.ndarray]] = []
+        if isinstance(profile, int):
+            order = sorted(range(p), key=lambda j: (not in_null[j], -sd_all[j]))
+            chosen = [scales[j].symbol for j in order[:max(profile, 0)]]
+        else:
+            chosen = [field_by_key(k).metadata["symbol"] for k in profile]
+            for sym in chosen:
+                if sym not in symbols:
+                    raise HydroqftError(f"profile: {sym} is not among the fitted parameters "
+                                        f"({', '.join(symbols)})")
+        threshold = tq**2 * kappa * s2 + roughness
         for sym in chosen:
-            if sym not in symbols:
-                raise HydroqftError(f"profile: {sym} is not among the fitted parameters "
-                                    f"({', '.join(symbols)})")
-    threshold = tq**2 * kappa * s2 + roughness
-    for sym in chosen:
-        j = symbols.index(sym)
-        step = (0.125 if (in_null[j] or not math.isfinite(sd_all[j]))
-                else float(np.clip(0.5 * tq * sd_all[j], 0.01, 0.125)))
-        prof = _profile(problem, z, cost, j, step, threshold, 4 * (p - 1) + 6)
-        profiles[sym] = prof
-        if prof.lower_cost is not None and prof.lower_cost[0] < -1e-6 * cost:
-            notes.append(f"the profile of {sym} found a lower cost ({prof.lower_cost[0]:.4g}) "
-                         f"at {sym} = {prof.lower_cost[1]:.6g}: the fit stopped in a local "
-                         "minimum; refit with --starts or from that value")
+            j = symbols.index(sym)
+            step = (0.125 if (in_null[j] or not math.isfinite(sd_all[j]))
+                    else float(np.clip(0.5 * tq * sd_all[j], 0.01, 0.125)))
+            prof, z_low = _profile(problem, z, cost, j, step, threshold, 4 * (p - 1) + 6)
+            profiles[sym] = prof
+            if z_low is not None and prof.lower_cost[0] < -1e-6 * cost:
+                lows.append((cost + prof.lower_cost[0], z_low))
+                notes.append(f"the profile of {sym} found a lower cost ({prof.lower_cost[0]:.4g}) "
+                             f"at {sym} = {prof.lower_cost[1]:.6g}: the fit stopped in a local "
+                             "minimum; refit with --starts or from that value")
+        if attempt == 1 or not lows:
+            break
+        # restart once from the lowest point a profile found, and redo the uncertainty
+        old_cost = cost
+        best_z, best_cost = _levenberg_marquardt(problem, min(lows, key=lambda t: t[0])[1],
+                                                 max_nfev)
+        restart_note = (f"a profile found a lower cost; the fit was restarted from there "
+                        f"(cost {old_cost:.6g} -> {best_cost:.6g}) and its uncertainty "
+                        "recomputed")
+    if restart_note is not None:
+        notes.insert(0, restart_note)
     estimates, intervals, sds, ident, source = {}, {}, {}, {}, {}
     for j, sc in enumerate(scales):
         sym = sc.symbol
