@@ -117,7 +117,7 @@ def speed(repeats: int, bootstrap: int, profile: int) -> None:
           f"replicates {extra:.1f} s")
 
 
-def coverage(seeds: int, bootstrap: int, profile: int) -> None:
+def coverage(seeds: int, bootstrap: int, profile: int, loop_sensors: bool = True) -> None:
     box = load_box("table_4_2")
     syms = ("k_e", "tau", "k_sp")
     hits = {s: 0 for s in syms}
@@ -150,7 +150,7 @@ def coverage(seeds: int, bootstrap: int, profile: int) -> None:
                           contact="none", initial_position=-0.08)]
         t0 = time.perf_counter()
         res = calibrate(recs, params=NOISY, fit=list(syms), bootstrap=bootstrap, seed=seed,
-                        profile=profile)
+                        profile=profile, loop_sensors=loop_sensors)
         times.append(time.perf_counter() - t0)
         rough.append(res.roughness / res.threshold)
         for s, pr in res.profiles.items():
@@ -169,7 +169,8 @@ def coverage(seeds: int, bootstrap: int, profile: int) -> None:
                 err[s].append(abs(res.estimates[s] - hidden[s]) / (0.5 * (iv[1] - iv[0])))
                 ratio[s].append(res.bootstrap_variance_ratio[s])
     print(f"coverage of the 95 % intervals over {seeds} seeds (hidden values drawn in the "
-          f"inner half of Table 4.2; bootstrap {bootstrap} replicates)")
+          f"inner half of Table 4.2; bootstrap {bootstrap} replicates; "
+          f"{'sensors in the loop' if loop_sensors else 'ideal sensors'})")
     print(f"{'param':>6} {'identifiable':>12} {'Jacobian':>9} {'rate':>6} {'bootstrap':>10} "
           f"{'rate':>6} {'width boot/Jac':>15} {'|err|/half-width':>17} {'var boot/AR1':>13}")
 
@@ -204,12 +205,14 @@ def main() -> None:
                     "determined parameters in the 8-parameter fit")
     ap.add_argument("--coverage-profile", type=int, default=1, help="profiles per seed in "
                     "the coverage runs")
+    ap.add_argument("--ideal-sensors", action="store_true", help="coverage runs with "
+                    "loop_sensors=False")
     args = ap.parse_args()
     if not args.skip_speed:
         speed(args.repeats, args.bootstrap, args.profile)
         print()
     if args.seeds > 0:
-        coverage(args.seeds, args.bootstrap, args.coverage_profile)
+        coverage(args.seeds, args.bootstrap, args.coverage_profile, not args.ideal_sensors)
 
 
 if __name__ == "__main__":

@@ -292,3 +292,26 @@ def test_flat_profile_is_not_identifiable():
     assert np.all(prof.cost_increase <= prof.threshold)
     assert res.intervals["k_s"] is None and not res.identifiable["k_s"]
     assert "flat profile" in res.verdicts["k_s"]
+
+
+def test_loop_sensors_reproduce_ideal_without_noise(truth):
+    """With no noise and no quantization, running the sensors in the loop changes nothing
+    (the true and measured channels coincide); with the force sensor's noise fed back,
+    the closed-loop trajectory itself moves, while an open-loop run does not."""
+    from hydroqft.ident.calibrate import simulate_record
+
+    recs = records(truth, 4)
+    clean = truth.with_overrides(sigma_f=0.0, sigma_x=0.0, sigma_p=0.0, encoder_resolution=0.0,
+                                 force_bits=0.0, pressure_bits=0.0)
+    for rec in recs:
+        a = simulate_record(rec, clean, substeps=8)
+        b = simulate_record(rec, clean, substeps=8, loop_sensors=True)
+        for c in rec.outputs:
+            assert np.allclose(a[c], b[c], rtol=0, atol=1e-9 * np.max(np.abs(a[c])))
+    force, open_loop = recs[0], recs[2]
+    a = simulate_record(force, truth, substeps=8)["f"]
+    b = simulate_record(force, truth, substeps=8, loop_sensors=True)["f"]
+    assert np.max(np.abs(a - b)) > 1.0                  # N: the noise fed back moved it
+    a = simulate_record(open_loop, truth, substeps=8)["x"]
+    b = simulate_record(open_loop, truth, substeps=8, loop_sensors=True)["x"]
+    assert np.array_equal(a, b)

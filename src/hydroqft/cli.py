@@ -10,8 +10,8 @@
                       --num-order M --den-order N [--out DIR] [--json]
                       [--min-fit PERCENT] [--allow-poor-fit]
     hydroqft calibrate LOG.csv... --fit SYMBOLS [--config RIG.toml] [--out DIR]
-                       [--starts N] [--bootstrap N] [--profile N] [--no-plot]
-                       [--json]
+                       [--starts N] [--bootstrap N] [--profile N] [--ideal-sensors]
+                       [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--json]
@@ -274,7 +274,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--starts {args.starts} must be >= 1")
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
                     starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
-                    profile=args.profile)
+                    profile=args.profile, loop_sensors=not args.ideal_sensors)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -674,6 +674,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "more for a usable interval)")
     p.add_argument("--profile", type=int, default=1, help="profile likelihoods of the N "
                    "worst-determined parameters (default 1; 0: none)")
+    p.add_argument("--ideal-sensors", action="store_true", help="closed-loop records run "
+                   "with ideal sensors (default: the rig's noise and quantization in the "
+                   "feedback path, as the real loop had)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_calibrate)

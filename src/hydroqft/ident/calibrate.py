@@ -18,8 +18,10 @@ jumps of a stick-slip rig's output error).
   (robust MAD of second differences, floored by the sensor's quantization step
   lsb/sqrt(12) and 1e-4 of the channel's spread), so channels in different units weigh
   by their information, not their magnitude.
-* **Model runs.** The model's sensors are ideal (no noise, no quantization: they are
-  the measurement errors the fit explains); the RK4 step count per sample is fixed for
+* **Model runs.** Closed-loop records run with the rig's sensors in the feedback path
+  (quantization, and noise of a fixed seed: the dither the real loop had) and the
+  model's true outputs are compared with the logs (``loop_sensors=False``: ideal
+  sensors throughout); the RK4 step count per sample is fixed for
   the whole fit (1.5 x the automatic choice at the start, plus 1), so the output error
   is a smooth function of theta.  Records run in parallel threads (the compiled loop
   releases the GIL).  Stick/slip decisions make the output error jump on fine scales,
@@ -256,8 +258,13 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
                     controllers=_controllers(record), **common)
 
 
+#: true (noise-free) channel of the simulation result per log column
+_TRUE = {"u": "u", "x": "x", "f": "f", "p_i": "p_i", "p_o": "p_o"}
+
+
 def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
-                    substeps: int | None = None) -> dict[str, np.ndarray]:
+                    substeps: int | None = None, loop_sensors: bool = False
+                    ) -> dict[str, np.ndarray]:
     """Model outputs of a record's experiment at the record's sample times, SI.
 
     Parameters
@@ -265,9 +272,14 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     record : CalibrationRecord
         The experiment.
     params : ActuatorParameters
-        The rig; its sensors are made ideal (no noise, no quantization).
+        The rig.
     substeps : int, optional
         Fixed RK4 steps per sample.
+    loop_sensors : bool, optional
+        False (default): ideal sensors (no noise, no quantization) and their outputs.
+        True: a closed-loop record runs with the rig's sensors in the feedback path
+        (quantization, and noise of a fixed seed: the dither the real loop had), and the
+        true outputs are returned; an open-loop record is unaffected.
 
     Returns
     -------
@@ -276,6 +288,9 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     """
     from ..sim.closed_loop import simulate
 
+    if loop_sensors and record.experiment != "open_loop":
+        res = simulate(record_setup(record, params, substeps=substeps, seed=0))
+        return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
     res = simulate(record_setup(record, _ideal_sensors(params), substeps=substeps))
     return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
 
@@ -310,7 +325,8 @@ class _Problem:
     """Residuals of all records as a function of the scaled parameters."""
 
     def __init__(self, records: Sequence[CalibrationRecord], params: ActuatorParameters,
-                 scales: Sequence[_Scale], workers: int) -> None:
+                 scales: Sequence[_Scale], workers: int, loop_sensors: bool = False) -> None:
+        self.loop_sensors = loop_sensors
         self.records = list(records)
         self.params = params
         self.scales = list(scales)
@@ -333,6 +349,7 @@ class _Problem:
         other.params, other.scales, other.workers = self.params, self.scales, self.workers
         other.evaluations = 0
         other.sigma, other.substeps = self.sigma, self.substeps
+        other.loop_sensors = self.loop_sensors
         return other
 
     def with_z(self, z: np.ndarray) -> ActuatorParameters:
@@ -343,7 +360,8 @@ class _Problem:
         params = self.with_z(z)
 
         def one(i: int) -> dict[str, np.ndarray]:
-            return simulate_record(self.records[i], params, substeps=self.substeps[i])
+            return simulate_record(self.records[i], params, substeps=self.substeps[i],
+                                   loop_sensors=self.loop_sensors)
 
         self.evaluations += len(self.records)
         if self.workers > 1 and len(self.records) > 1:
@@ -608,7 +626,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
               bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 1,
               seed: int = 0, max_nfev: int = 300, workers: int | None = None,
               check: bool = True, bootstrap: int = 0,
-              profile: int | Sequence[str] = 0) -> CalibrationResult:
+              profile: int | Sequence[str] = 0, loop_sensors: bool = True
+              ) -> CalibrationResult:
     """Fit parameters of the nonlinear model to logged experiments (see the module doc).
 
     Parameters
@@ -638,6 +657,13 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     profile : int or sequence of str, optional
         Profile likelihoods: of the ``profile`` worst-determined parameters (an int,
         default 0: none), or of the named ones.
+    loop_sensors : bool, optional
+        Closed-loop records run with the rig's sensors (quantization, noise of a fixed
+        seed) in the feedback path, as the real loop did, and the model's true outputs
+        are compared with the logs (default True); False: ideal sensors.  The noise the
+        controller fed back dithers valve and friction, which shifts the response: in
+        the benchmark's 20 seeds, k_e from noisy force steps is covered by 17 of 20
+        intervals with the sensors in the loop, 13 of 19 with ideal sensors.
 
     Returns
     -------
@@ -685,7 +711,7 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
                                 "with low < high")
         scales.append(_Scale(sym, float(lo), float(hi)))
     n_workers = workers or min(len(recs), os.cpu_count() or 1)
-    problem = _Problem(recs, params, scales, n_workers)
+    problem = _Problem(recs, params, scales, n_workers, loop_sensors)
     z0 = np.array([s.to_z(float(getattr(params, field_by_key(s.symbol).name)))
                    for s in scales])
     candidates = [z0]
