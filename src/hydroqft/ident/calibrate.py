@@ -59,16 +59,18 @@ Optionally:
   resampling replaces the AR(1) factor, the jumps are accounted for as in the Jacobian
   region.
 * ``profile=K`` (or a list of symbols): profile likelihoods of the K worst-determined
-  parameters (largest scaled standard error, undetermined ones first).  The parameter
+  parameters (largest scaled standard error, undetermined ones first), and of every
+  estimate at a bound with the parameters it correlates with (|rho| > 0.8).  The parameter
   is stepped outward from its estimate on a grid and the others are re-optimized at every
   point; the profile interval is where the cost increase Delta J crosses the same 95 %
   threshold as the Jacobian region (t^2 kappa s^2 + rho).  A side that does not cross
   before the bound is *open*; a profile open on both sides is *flat*: the data do not
   determine the parameter, and it is reported without an interval whatever the
   Jacobian said.  A profile that closes overrides an undetermined Jacobian verdict (its
-  interval is then the profile's).  A profile that finds a cost below the fit's restarts
-  the fit from that point once (the Jacobian, the roughness and the profiles are then
-  computed again; a note says so).
+  interval is then the profile's).  A profile that finds a cost below the fit's by more
+  than the 95 % threshold restarts the fit from that point once (the Jacobian, the
+  roughness and the profiles are then computed again; a note says so); a smaller drop
+  is the jitter of a rough output error, statistically the same fit.
 """
 
 from __future__ import annotations
@@ -656,7 +658,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         fitted outputs plus the residuals resampled in blocks (see the module doc).
     profile : int or sequence of str, optional
         Profile likelihoods: of the ``profile`` worst-determined parameters (an int,
-        default 0: none), or of the named ones.
+        default 0: none; with K > 0 also every estimate at a bound and the parameters
+        correlated with it beyond 0.8), or of the named ones.
     loop_sensors : bool, optional
         Closed-loop records run with the rig's sensors (quantization, noise of a fixed
         seed) in the feedback path, as the real loop did, and the model's true outputs
@@ -771,6 +774,17 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         if isinstance(profile, int):
             order = sorted(range(p), key=lambda j: (not in_null[j], -sd_all[j]))
             chosen = [scales[j].symbol for j in order[:max(profile, 0)]]
+            if profile > 0:
+                # an estimate at a bound, and the parameters it trades against, have a
+                # one-sided Jacobian: their verdict comes from their profiles
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    rho = cov_z / np.outer(sd_all, sd_all)
+                for j in range(p):
+                    if z[j] <= 1e-6 or z[j] >= 1 - 1e-6:
+                        for k in range(p):
+                            if (k == j or abs(float(rho[j, k])) > 0.8) \
+                                    and scales[k].symbol not in chosen:
+                                chosen.append(scales[k].symbol)
         else:
             chosen = [field_by_key(k).metadata["symbol"] for k in profile]
             for sym in chosen:
@@ -784,7 +798,9 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
                     else float(np.clip(0.5 * tq * sd_all[j], 0.01, 0.125)))
             prof, z_low = _profile(problem, z, cost, j, step, threshold, 4 * (p - 1) + 6)
             profiles[sym] = prof
-            if z_low is not None and prof.lower_cost[0] < -1e-6 * cost:
+            # a lower cost within the 95 % threshold is the jitter of a rough output
+            # error (statistically the same fit); beyond it, the fit missed its minimum
+            if z_low is not None and prof.lower_cost[0] < -threshold:
                 lows.append((cost + prof.lower_cost[0], z_low))
                 notes.append(f"the profile of {sym} found a lower cost ({prof.lower_cost[0]:.4g}) "
                              f"at {sym} = {prof.lower_cost[1]:.6g}: the fit stopped in a local "
