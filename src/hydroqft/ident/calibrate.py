@@ -866,8 +866,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
                      "information at best")
     if roughness > tq**2 * kappa * s2:
         worst = sorted(rough_by_record, key=rough_by_record.get, reverse=True)[:2]
-        notes.append(f"the output error is rough (jumps of {roughness:.3g} within the "
-                     f"derivative step against a noise threshold of {tq**2 * kappa * s2:.3g}; "
+        notes.append(f"the output error is rough (jumps of {roughness:.3g} within the 95 % "
+                     f"region against a noise threshold of {tq**2 * kappa * s2:.3g}; "
                      "roughest record(s): " + ", ".join(
                          f"{k} {rough_by_record[k]:.3g}" for k in worst) + "): stick-slip "
                      "episodes flip with the parameters; the intervals carry the roughness, "

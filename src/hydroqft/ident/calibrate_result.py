@@ -150,7 +150,8 @@ class CalibrationResult:
         Factor on the covariance for serially correlated residuals (AR(1), >= 1).
     roughness : float, -
         Largest departure of the output error from its Gauss-Newton model within the
-        derivative step (scaled parameters); added to the 95 % threshold of Delta J.
+        95 % region (each coordinate within the derivative step); added to the 95 %
+        threshold of Delta J.
     bootstrap_intervals : mapping of str to tuple of float, optional, SI unit of each
         parameter
         95 % intervals of the moving-block residual bootstrap over segments (one-step
