@@ -274,6 +274,11 @@ def test_bootstrap_and_profile_in_result(truth):
     df = res.to_pandas()
     assert df.loc["tau", "profile"] == "determined" and df.loc["k_sp", "profile"] == ""
     assert not df["boot_low_95"].isna().any()
+    fig = res.plot()
+    ax = next(a for a in fig.axes if a.get_title() == "profile of tau: determined")
+    assert np.array_equal(ax.lines[0].get_xdata(), prof.values)
+    assert np.array_equal(ax.lines[0].get_ydata(), prof.cost_increase)
+    assert ax.lines[1].get_ydata()[0] == prof.threshold
     with pytest.raises(HydroqftError, match="2 or more replicates"):
         calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], bootstrap=1)
     with pytest.raises(HydroqftError, match="profile: k_e is not among"):
