@@ -22,7 +22,11 @@ Table 4.1 coefficients, :data:`WEIGHTS`), the thesis's
 * Figs. 4.20 and 5.7: 2 % settling about 1 s of the force and position steps (an
   unsettled run counts as its whole duration).
 
-It also inverts each target alone (the value of the moved parameter that target implies
+It also computes the four model-based equivalent families (4.46), (4.53), (5.9), (5.15)
+on both rigs (small: ``--family-samples`` sets x 2 outputs; the calibrated rig's over
+Table 4.2 / 5.1 without the fitted parameters, held at their fitted values: Table 4.2's
+own beta range, 0.5-1.5 GPa, contradicts Table 4.1's C) for the comparison, and
+inverts each target alone (the value of the moved parameter that target implies
 with the rest at the default), and reports the equivalent-family indicators the
 linearized model gives at once: the hydraulic natural frequency squared
 omega_h^2 = beta (A_i^2 / V_i0 + A_o^2 / V_o0) / m_a, which is alpha_3 of the
@@ -34,7 +38,8 @@ parameters; read by the reproduce report, which computes nothing for it).
 
 Usage::
 
-    python benchmarks/fit_thesis_rig.py [--max-nfev N] [--dry-run]
+    python benchmarks/fit_thesis_rig.py [--max-nfev N] [--dry-run] [--family-samples N]
+                                        [--families-only]
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ import numpy as np
 from scipy.optimize import brentq, least_squares
 
 from hydroqft import ActuatorParameters
+from hydroqft.ident.equivalent import KINDS, THESIS_RANGES
 from hydroqft.plant.linearized import coefficients
 from hydroqft.sim.runner import run_scenario
 from hydroqft.sim.scenario import load_scenario
@@ -197,6 +203,23 @@ def implied(base: ActuatorParameters) -> list[dict]:
     return out
 
 
+def families(p: ActuatorParameters, samples: int, fixed: tuple[str, ...] = ()
+             ) -> dict[str, dict[str, list[float]]]:
+    """Coefficient ranges of the four model-based equivalent families on rig ``p``
+    (``samples`` parameter sets x 2 outputs, seed 0), over Table 4.2 (force) or 5.1
+    (position) without the parameters ``fixed`` (kept at ``p``'s values)."""
+    from hydroqft.ident.equivalent import model_based_family
+    from hydroqft.params.uncertainty import load_box
+
+    out = {}
+    for kind in KINDS:
+        box = load_box("4.2" if kind.startswith("force") else "5.1")
+        box = box.subset([s for s in box.symbols if s not in fixed])
+        out[kind] = model_based_family(kind, samples=samples, outputs_per_sample=2, seed=0,
+                                       params=p, box=box).ranges()
+    return out
+
+
 def write(base: ActuatorParameters, fitted: ActuatorParameters, info: dict) -> None:
     lines = ["# The thesis's rig, calibrated to the numbers the thesis publishes",
              "# (benchmarks/fit_thesis_rig.py; docs/calibration.md).  Built-in name:",
@@ -230,9 +253,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-nfev", type=int, default=30)
     ap.add_argument("--dry-run", action="store_true", help="print, do not write")
+    ap.add_argument("--family-samples", type=int, default=6, help="parameter sets of the "
+                    "equivalent families computed on both rigs for the comparison")
+    ap.add_argument("--families-only", action="store_true", help="keep the shipped fit; "
+                    "recompute only the families of both rigs into the cache")
     args = ap.parse_args()
     t0 = time.perf_counter()
     base = ActuatorParameters.default()
+    if args.families_only:
+        info = json.loads((DATA / "thesis_calibrated_fit.json").read_text())
+        cal = ActuatorParameters.from_toml(DATA / "thesis_calibrated_rig.toml")
+        info["families"] = {"samples": args.family_samples, "outputs": 2,
+                            "thesis": {k: THESIS_RANGES[k] for k in KINDS},
+                            "default": families(base, args.family_samples),
+                            "calibrated": families(cal, args.family_samples, tuple(FREE)),
+                            "calibrated_fixed": list(FREE)}
+        print(json.dumps(info["families"], indent=1))
+        if not args.dry_run:
+            (DATA / "thesis_calibrated_fit.json").write_text(json.dumps(info, indent=1) + "\n")
+        return
     # starts: the default (leakage at the bottom of its range) and two softer rigs
     starts = [[to_z("beta", 1e9), 0.0, 0.0, to_z("c_d", 0.6)],
               [to_z("beta", 1e8), 0.5, 0.5, to_z("c_d", 0.5)],
@@ -254,6 +293,11 @@ def main() -> None:
                                           strict=True))} for s in FREE},
             "alpha_3_thesis": {k: list(v) for k, v in ALPHA3.items()},
             "implied": implied(base), "cost": float(sol.cost), "nfev": int(sol.nfev),
+            "families": {"samples": args.family_samples, "outputs": 2,
+                         "thesis": {k: THESIS_RANGES[k] for k in KINDS},
+                         "default": families(base, args.family_samples),
+                         "calibrated": families(fitted, args.family_samples, tuple(FREE)),
+                         "calibrated_fixed": list(FREE)},
             "wall_time_s": time.perf_counter() - t0}
     print(json.dumps(info, indent=1))
     if not args.dry_run:

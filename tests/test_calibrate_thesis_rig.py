@@ -54,3 +54,20 @@ def test_report_section_shows_both_rigs(cache):
     assert f"{cache['calibrated']['C']:.4g}" in html and "1.5e-11" in html
     assert f"{cache['parameters']['beta']['calibrated']:.4g}" in html
     assert html.count("implausible") >= 2 and "plausible" in html
+
+
+def test_cached_families_compare_with_the_thesis(cache):
+    from hydroqft.ident.equivalent import KINDS, THESIS_RANGES
+
+    fam = cache["families"]
+    for kind in KINDS:
+        assert {k: tuple(v) for k, v in fam["thesis"][kind].items()} == THESIS_RANGES[kind]
+        for rig in ("default", "calibrated"):
+            for c, (lo, hi) in fam[rig][kind].items():
+                assert lo <= hi, (rig, kind, c)
+    # the softer calibrated oil column lowers the hydraulic alpha_3 of the disturbance
+    # families toward the thesis's
+    for kind in ("force-disturbance", "position-disturbance"):
+        assert fam["calibrated"][kind]["alpha_3"][1] < fam["default"][kind]["alpha_3"][0]
+    html = _calibrated_rig()
+    assert "Equivalent families on each rig" in html

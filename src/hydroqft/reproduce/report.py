@@ -698,6 +698,23 @@ def _calibrated_rig() -> str:
     imp = [[e["implied_by"], e["symbol"], "none" if e["value"] is None else e["value"],
             e["unit"], e["how"], "plausible" if e["plausible"] else "implausible", e["why"]]
            for e in data["implied"]]
+    fam = data.get("families")
+    fam_html = ""
+    if fam:
+        def span(r: Any) -> str:
+            return f"[{r[0]:.3g}, {r[1]:.3g}]"
+
+        frows = [[kind, c, span(fam["thesis"][kind][c]), span(fam["default"][kind][c]),
+                  span(fam["calibrated"][kind][c])]
+                 for kind in fam["thesis"] for c in fam["thesis"][kind]]
+        fam_html = (f"<h3>Equivalent families on each rig ({fam['samples']} parameter sets "
+                    f"x {fam['outputs']} outputs, seed 0)</h3>"
+                    '<p class="note">Over Table 4.2 (force) or 5.1 (position); on the '
+                    "calibrated rig without " + ", ".join(fam.get("calibrated_fixed", []))
+                    + " (held at the fitted values: Table 4.2's own beta range, 0.5-1.5 GPa, "
+                    "contradicts Table 4.1's C).</p>"
+                    + _table(["family", "coefficient", "thesis", "physical default",
+                              "thesis-calibrated"], frows))
     return ('<p class="note">Two built-in rigs: <code>thesis</code>, the physical default '
             "(values the thesis does not give sized from physics), and "
             "<code>thesis-calibrated</code> (<code>--config thesis-calibrated</code>), the "
@@ -712,7 +729,7 @@ def _calibrated_rig() -> str:
                       "why"], par, raw=True)
             + "<h3>What single thesis numbers imply (the rest at the physical default)</h3>"
             + _table(["thesis number", "parameter", "implied value", "unit", "how",
-                      "plausible?", "why"], imp))
+                      "plausible?", "why"], imp) + fam_html)
 
 
 def render(out_dir: str | Path, run: RunSummary) -> str:
