@@ -10,7 +10,8 @@
                       --num-order M --den-order N [--out DIR] [--json]
                       [--min-fit PERCENT] [--allow-poor-fit]
     hydroqft calibrate LOG.csv... --fit SYMBOLS [--config RIG.toml] [--out DIR]
-                       [--starts N] [--bootstrap N] [--no-plot] [--json]
+                       [--starts N] [--bootstrap N] [--profile N] [--ideal-sensors]
+                       [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
                    [--out DIR] [--resume] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--method differential_evolution]
@@ -276,7 +277,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise HydroqftError(f"--starts {args.starts} must be >= 1")
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
-                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap)
+                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
+                    profile=args.profile, loop_sensors=not args.ideal_sensors)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -284,10 +286,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return 0
     for s in res.symbols:
         iv = res.intervals[s]
-        span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None else "not identifiable")
+        span = (f"[{iv[0]:.5g}, {iv[1]:.5g}]" if iv is not None
+                else f"not identifiable ({res.verdicts[s]})")
+        if iv is not None and res.interval_sources.get(s) == "profile":
+            span += " (profile)"
         boot = res.bootstrap_intervals
-        extra = f"; bootstrap [{boot[s][0]:.5g}, {boot[s][1]:.5g}]" if boot else ""
+        extra = (f"; bootstrap [{boot[s][0]:.5g}, {boot[s][1]:.5g}]"
+                 if boot and s in boot else "")
         print(f"{s:>10} = {res.estimates[s]:<12.6g} 95 % {span}{extra}")
+    for s, prof in res.profiles.items():
+        ends = ", ".join(f"{side} {v:.5g}" if v is not None else f"{side} open"
+                         for side, v in (("lower", prof.lower), ("upper", prof.upper)))
+        print(f"profile {s}: {prof.verdict} ({ends}; {len(prof.values)} points, threshold "
+              f"Delta J {prof.threshold:.4g})")
     print(f"rank {res.rank} of {len(res.symbols)}, condition number "
           f"{res.condition_number:.3g}; fit " + ", ".join(
               f"{k} {v:.1f} %" for k, v in res.fit_percent.items()))
@@ -370,6 +381,9 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--samples {args.samples} must be >= 1")
     if args.outputs < 1:
         raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
+    if (args.config or args.box) and args.method != "model":
+        raise HydroqftError("--config and --box go with --method model (the rig the family "
+                            "is computed on, the box its parameters vary over)")
     if args.method == "logs":
         from .ident.equivalent import family_from_records
 
@@ -388,8 +402,13 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
 
         fam = experimental_family(seed=args.seed, kind=kind)
     else:
+        from .params.actuator import ActuatorParameters
+        from .params.uncertainty import load_box
+
+        rig = ActuatorParameters.from_toml(args.config) if args.config else None
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
-                                 seed=args.seed)
+                                 seed=args.seed, params=rig,
+                                 box=load_box(args.box) if args.box else None)
     payload = fam.to_json()
     files = []
     if args.out:
@@ -436,7 +455,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
         raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
                             "give e.g. tcp://host:8786 or host:8786")
-    result = sweep_main(args.scenario, args.samples, args.method, args.seed, args.workers,
+    scenario: Any = args.scenario
+    if args.config:
+        from .params.actuator import ActuatorParameters
+        from .sim.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario, base=ActuatorParameters.from_toml(args.config))
+    result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=args.box,
                         metric=args.metric, plots=args.out is not None)
     payload = result.to_json()
@@ -782,8 +807,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "Sobol' points), default 1")
     p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points and the "
                    "bootstrap")
-    p.add_argument("--bootstrap", type=int, default=0, help="bootstrap refits over records "
-                   "(default 0: Jacobian intervals only)")
+    p.add_argument("--bootstrap", type=int, default=0, help="replicates of the moving-block "
+                   "residual bootstrap over segments, each a refit (default 0: none; 20 or "
+                   "more for a usable interval)")
+    p.add_argument("--profile", type=int, default=1, help="profile likelihoods of the N "
+                   "worst-determined parameters (default 1; 0: none)")
+    p.add_argument("--ideal-sensors", action="store_true", help="closed-loop records run "
+                   "with ideal sensors (default: the rig's noise and quantization in the "
+                   "feedback path, as the real loop had)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_calibrate)
@@ -801,6 +832,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", help="with --logs: output column (force or position)")
     p.add_argument("--time", help="with --logs: time column in s (default: sample index)")
     p.add_argument("--record", help="with --logs: column naming the record of each row")
+    p.add_argument("--config", help="with --method model: TOML file of actuator parameters "
+                   "(your rig, e.g. a calibrated rig.toml) or a built-in rig name")
+    p.add_argument("--box", help="with --method model: uncertainty box the parameter sets "
+                   "are drawn from: 4.1, 4.2, 5.1 or a TOML file such as a calibrated "
+                   "box.toml (default 4.2 for force, 5.1 for position families)")
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)
@@ -816,6 +852,8 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["sobol", "lhs", "random", "grid", "vertices"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
+    p.add_argument("--config", help="TOML file of actuator parameters (the rig the box "
+                   "varies, e.g. a calibrated rig.toml) or a built-in rig name")
     p.add_argument("--workers", type=int, default=1, help="local processes")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--metric", help="metric that ranks the worst sample")
