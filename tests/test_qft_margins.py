@@ -185,3 +185,50 @@ def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
     stab = r.verification["stability"]
     assert 0.0 <= stab.informative_margin_db < 20.0 and not stab.required_met
     assert r.to_json()["optimizer"]["rounds"][-1]["bounds_tightened"] is False
+
+
+def test_w_plane_verification_equals_the_sampled_one_on_the_same_frequencies():
+    """The margins design() sees in the w-plane are the sampled loop's: verify() of the
+    w-plane problem at nu = warp(omega) and verify_sampled() at omega (ZOH members in z,
+    Tustin G/F) agree to rounding, for a G/F at the band's limit."""
+    from hydroqft.qft.sampled import verify_sampled, w_plane_problem, warp
+
+    d = load_design("position")
+    dw, _ = w_plane_problem(d)
+    wn = 314.15
+    G = TransferFunction([3650.0 / (4.77 * 36.6), 3650.0 * (1 / 4.77 + 1 / 36.6), 3650.0],
+                         [1 / wn**2, 2 * 0.45 / wn, 1.0, 0.0])
+    F = TransferFunction([1 / wn, 1.0], [1 / 7.66**2, 2 / 7.66, 1.0])
+    omega = np.geomspace(1e-2, 0.99 * np.pi * 200.0, 300)
+    a = verify(dw.family, G, F, dw.specs, omega=warp(omega, 200.0))
+    b = verify_sampled(d, G, F, omega=omega)
+    for ca, cb in zip(a.checks, b.checks, strict=True):
+        assert ca.name == cb.name
+        assert abs(ca.informative_margin_db - cb.informative_margin_db) < 1e-6, ca.name
+    assert 0.40 < b["stability"].informative_margin_db < 0.5     # short of 0.5 dB
+
+
+def test_margin_shortfall_reports_each_spec_short_of_its_margin():
+    """When no loop of the structure keeps every required margin, the result says which
+    specs fall short and by how much (the same numbers as the sampled verification); the
+    fallback polishes the tightened loop against exact checks of the margins, which keeps
+    the stability margin and leaves the tracking spread less than 0.03 dB short (the loop
+    designed to the tightened bounds alone: stability 0.434 dB, 0.066 dB short)."""
+    from hydroqft.qft.design import design
+    from hydroqft.qft.sampled import verify_sampled
+
+    r = design("position")
+    assert r.ok
+    v = verify_sampled(r.problem, r.controller, r.prefilter)
+    want = {c.name: 0.5 - c.informative_margin_db for c in v.checks
+            if c.informative_margin_db < 0.5}
+    got = {x["spec"]: x["short_db"] for x in r.margin_shortfall}
+    assert got.keys() == want.keys()
+    for k in got:
+        assert abs(got[k] - want[k]) < 1e-12
+    assert r.to_json()["margin_shortfall"] == r.margin_shortfall
+    assert v["stability"].informative_margin_db >= 0.5
+    assert max(got.values(), default=0.0) < 0.03
+    rounds = r.optimizer.rounds
+    assert rounds[0].bounds_tightened and not rounds[0].loop_feasible
+    assert rounds[1].direct_frequencies > 0

@@ -584,6 +584,25 @@ class DesignResult:
         """All specs met (:attr:`VerificationResult.verdict`)."""
         return self.verification.verdict
 
+    @property
+    def margin_shortfall(self) -> list[dict]:
+        """Specs met on the dense grid but short of their required margin, and by how much.
+
+        Empty when every required margin is kept (or a spec is violated outright: then
+        :attr:`infeasibility` says why).  A sampled design's come from the sampled loop.
+
+        Returns
+        -------
+        list of dict
+            ``{spec, margin_db, required_margin_db, short_db, binding_frequency}`` (dB, dB,
+            dB, dB, rad/s) per spec short of its margin.
+        """
+        return [{"spec": c.name, "margin_db": float(c.informative_margin_db),
+                 "required_margin_db": float(c.required_margin_db),
+                 "short_db": float(c.required_margin_db - c.informative_margin_db),
+                 "binding_frequency": float(c.binding_frequency)}
+                for c in self.verification.checks if c.satisfied and not c.required_met]
+
     def to_json(self) -> dict:
         """The design as JSON-ready data (``hydroqft qft design --json``).
 
@@ -593,14 +612,16 @@ class DesignResult:
             :meth:`VerificationResult.to_json` plus ``optimizer``
             (:meth:`OptimizerInfo.to_json`), ``template`` (how dense the template is,
             :func:`~hydroqft.qft.bounds.template_density`, with ``adequacy``: how dense
-            it had to be) and ``infeasibility`` (:meth:`Infeasibility.to_json`, ``None``
-            when the design verifies).
+            it had to be), ``infeasibility`` (:meth:`Infeasibility.to_json`, ``None``
+            when the design verifies) and ``margin_shortfall``
+            (:attr:`margin_shortfall`).
         """
         return {**self.verification.to_json(), "optimizer": self.optimizer.to_json(),
                 "template": {**template_density(self.problem.family, self.bounds),
                              "adequacy": self.adequacy},
                 "infeasibility": None if self.infeasibility is None
-                else self.infeasibility.to_json()}
+                else self.infeasibility.to_json(),
+                "margin_shortfall": self.margin_shortfall}
 
     def nichols(self, ax=None, *, title: str | None = None):
         """Nichols chart of the composite bounds at the design frequencies and ``L0 = P0 G``.
@@ -771,6 +792,30 @@ def _target(v: VerificationResult, tightened: bool) -> bool:
     return bool(v.margins_met if tightened else v.ok)
 
 
+def _shortfalls(v: VerificationResult, checks=None) -> np.ndarray:
+    """rad/s: the deepest local minima of each met spec's margin below its required one
+    (over the frequencies where the margin is informative)."""
+    add: list[float] = []
+    for c in v.checks if checks is None else checks:
+        if not c.margin_met or c.required_met:
+            continue
+        m = c.worst_plant_margin_db if c.frequency_margin_db is None else c.frequency_margin_db
+        inf = np.ones(c.omega.size, bool) if c.informative is None else c.informative
+        add.extend(_local_minima(c.omega[inf], m[inf], c.required_margin_db))
+    return np.asarray(add, dtype=float)
+
+
+def _short_band(v: VerificationResult) -> np.ndarray:
+    """rad/s: every other verification frequency where a spec met short of its required
+    margin is informative, the deepest shortfalls included (exact checks for them)."""
+    short = [c for c in v.checks if c.margin_met and not c.required_met]
+    w = [c.omega if c.informative is None else c.omega[c.informative] for c in short]
+    if not w:
+        return np.empty(0)
+    grid = np.unique(np.concatenate(w))
+    return np.unique(np.concatenate([grid[::2], _shortfalls(v, short)]))
+
+
 def _density(family: PlantFamily | None) -> dict | None:
     return None if family is None else {"n_plants": len(family),
                                         "n_per_axis": family.grid_counts}
@@ -878,6 +923,8 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
     w_band = default_verification_grid(800)
     slack = max(TRACKING_SAFETY_DB, 0.0 if d.tracking is None
                 else d.tracking.required_margin_db)
+    tight = _tightened(specs0, slack)   # the specs whose exact checks keep the margins
+    margin_polish = False           # this round polishes a loop against the required margins
     fam = d.family
     denser = _denser(fam)
     refinements = 0
@@ -905,14 +952,15 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             bounds = compute_bounds(fam, specs_r, w_bounds)
         direct = None
         if w_direct.size:
-            direct = DirectChecks(fam, specs_r, w_direct, F=F_direct)
+            direct = DirectChecks(fam, tight if margin_polish else specs_r, w_direct,
+                                  F=F_direct)
         kw = dict(seed=seed, maxiter=maxiter, direct=direct,
                   upper_frequency=d.structure.upper(d.omega))
         # tightened bounds one global search cannot meet: fall back rather than restart
         shaped = shape_loop(bounds, d.nominal, d.structure, x0=x0, polish_only=x0 is not None,
                             restarts=0 if tightened and x0 is None else 2, **kw)
-        if x0 is not None and (not shaped.feasible
-                               or shaped.hf_gain_db > best[1].hf_gain_db + RESEARCH_DB):
+        if x0 is not None and not margin_polish and (
+                not shaped.feasible or shaped.hf_gain_db > best[1].hf_gain_db + RESEARCH_DB):
             # the polished optimum misses the bounds once checks were added, or costs more
             # than the last one: a global search seeded with it, and the cheaper controller
             # meeting the bounds
@@ -951,11 +999,17 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             x0 = shaped.x
             continue
         if not shaped.feasible and F_direct is None and tightened:
-            # no loop meets the bounds tightened by the required margins: design to the
-            # specs as given (verification still reports every margin short of its own)
+            # no loop meets the bounds tightened by the required margins everywhere (the
+            # bounds are interpolated between phases, off by a few hundredths of a dB, and
+            # err either way): bounds from the specs as given, the required margins kept as
+            # exact checks where this loop falls short of them
             specs0, tightened, slack, bounds, x0 = given, False, TRACKING_SAFETY_DB, None, None
+            if verdict.ok:          # a polish of this loop against them
+                w_direct = np.unique(np.concatenate([w_direct, _short_band(verdict)]))
+                x0, margin_polish = shaped.x, True
             bar.total += 1
             continue
+        margin_polish = False
         if used == refine_rounds:
             break
         used += 1
@@ -972,9 +1026,7 @@ def design(design: Design | str | os.PathLike, *, seed: int | None = None,
             if c.required_met or (c.satisfied and not tightened):
                 continue
             if c.margin_met:            # met, short of its required margin
-                inf = np.ones(c.omega.size, bool) if c.informative is None else c.informative
-                add.extend(_local_minima(c.omega[inf], c.frequency_margin_db[inf],
-                                         c.required_margin_db))
+                add.extend(_shortfalls(verdict, [c]))
             elif spec.is_tracking and band is not None:
                 bad = band.infeasible_frequencies
                 if bad.size:        # the loop lets the closed loops spread too much there

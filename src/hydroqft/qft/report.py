@@ -216,6 +216,13 @@ def format_table(comparison: Comparison) -> str:
                if ad["refinable"] else "the family as given (not a grid over a box: "
                "not refined)")
         lines.append(f"  template: {how}")
+    short = ours.get("margin_shortfall") or []
+    if short:
+        lines.append("  required margins NOT kept (no loop of the controller structure found "
+                     "that keeps them): " + "; ".join(
+                         f"{x['spec']} {x['margin_db']:.3f} dB < {x['required_margin_db']:g} dB "
+                         f"(short {x['short_db']:.3f} dB at {x['binding_frequency']:.3g} rad/s)"
+                         for x in short))
     loop = (ours.get("optimizer") or {}).get("loop") or {}
     if not verdict(ours) and loop.get("message"):
         lines.append("  " + loop["message"])
