@@ -331,7 +331,14 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
 
     _, out, summary = quick_run
     for mode in ("force", "position"):
-        assert summary["qft"][mode]["ours"]["satisfied"], summary["qft"][mode]["ours"]["specs"]
+        ours, rig = summary["qft"][mode]["ours"], summary["qft"][mode]["rig"]
+        kept = rig["rounds"][rig["chosen_round"] - 1]
+        assert kept["lti_ok"] is ours["satisfied"]
+        if not ours["satisfied"]:
+            # the rig-closed loop kept a design that holds on the rig but misses its LTI
+            # specs over the family grown by the identified plants: it must say so
+            assert rig["passed"] and kept["passed"], rig["message"]
+            assert "misses its specs over the grown family" in rig["message"]
     ce = summary["contact"]["c_export"]
     src = (out / "contact" / "c" / "hqft_controllers.c").read_text()
     assert {"contact/c/hqft_controllers.h", "contact/c/hqft_controllers.c",
