@@ -78,3 +78,22 @@ def test_malformed_toml_scenario(tmp_path):
     proc = run_cli("simulate", str(bad), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2 and "malformed TOML" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_python_dash_m_runs_the_cli():
+    """``python -m hydroqft`` is the same command line as ``hydroqft``."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ)
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-m", "hydroqft", "scenarios"], capture_output=True,
+                         text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[0].split()[0] == "fig2.4"
+    bad = subprocess.run([sys.executable, "-m", "hydroqft", "simulate", "no-such-scenario"],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
