@@ -514,10 +514,6 @@ def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
     return failing, pick[:limit]
 
 
-#: further design seeds tried in a round whose grown family's loop the first seed misses
-LTI_RETRIES = 2
-
-
 def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *,
                   rounds: int = 4, samples: int = 400, seed: int = 0,
                   spec: PassSpec | None = None, near: float = 0.9,
@@ -616,13 +612,6 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
             t0 = time.perf_counter()
             d = problem if rnd == 1 else with_family(problem, plants, nominal=problem.nominal)
             res = run_design(d, seed=design_seed, maxiter=maxiter)
-            base_seed = res.problem.seed if design_seed is None else design_seed
-            for k in range(1, LTI_RETRIES + 1 if rnd > 1 and not res.ok else 1):
-                # the grown family's loop was not found from this seed: other starts
-                retry = run_design(d, seed=base_seed + k, maxiter=maxiter)
-                if retry.ok:
-                    res = retry
-                    break
             t_design = time.perf_counter() - t0
             G, F = res.controller, res.prefilter
             sc = with_controllers(base, G, F)
