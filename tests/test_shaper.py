@@ -443,3 +443,76 @@ def test_prefilter_rig_sweep_and_export(shaper, tmp_path):
     (tmp_path / "afile").write_text("")
     with pytest.raises(HydroqftError, match="file"):
         s.export_c(G, F, tmp_path / "afile")
+
+
+# ------------------------------------------------------------------ design through the rig
+def test_rig_design_job_is_design_on_rig():
+    """The page's rig-design job (started over HTTP, tiny budget) keeps the same G/F, pass
+    rate, worst case and message as design_on_rig called directly with its arguments; the
+    editor JSON it returns is that controller."""
+    import time
+
+    from hydroqft.qft import design_on_rig
+
+    h = serve("position")
+    try:
+        assert json.loads(_req(h, "GET", "/api/rigdesign")[1]) == {"state": "idle"}
+        st, data = _req(h, "POST", "/api/rigdesign",
+                        body={"scenario": "fig5.7", "rounds": 1, "samples": 8, "seed": 0})
+        assert st == 200 and json.loads(data)["state"] == "running"
+        t0 = time.perf_counter()
+        h.rig_design.job.thread.join(timeout=600)
+        print(f"tiny rig design job: {time.perf_counter() - t0:.1f} s")
+        st, data = _req(h, "GET", "/api/rigdesign")
+        out = json.loads(data)
+        assert st == 200 and out["state"] == "done", out
+        assert (out["box"], out["done"], out["total"]) == ("5.1", 1, 1)
+    finally:
+        h.stop()
+    ref = design_on_rig("position", "fig5.7", "5.1", rounds=1, samples=8, seed=0)
+    job = h.rig_design.job.result
+    for mine, theirs in ((job.controller, ref.controller), (job.prefilter, ref.prefilter)):
+        np.testing.assert_allclose(mine.num_coeffs, theirs.num_coeffs, rtol=1e-12)
+        np.testing.assert_allclose(mine.den_coeffs, theirs.den_coeffs, rtol=1e-12)
+    for key, tf in (("G", ref.controller), ("F", ref.prefilter)):
+        w = np.geomspace(0.1, 1e3, 50)
+        np.testing.assert_allclose(controller_from_json(out["result"][key]).tf().freqresp(w),
+                                   tf.freqresp(w), rtol=1e-9)
+    r, q = out["rounds"][0], ref.rounds[0]
+    assert r["pass_rate"] == q.pass_rate and r["samples"] == q.samples == 8
+    assert r["worst_case_limit_ratio"] == q.worst_case.value
+    assert r["mean_settling_time"] == q.mean_settling_time
+    assert out["result"]["message"] == ref.message
+    assert out["result"]["passed"] == ref.passed
+
+
+def test_rig_design_job_cancels_and_validates(shaper):
+    """A cancel stops the job at the end of its round (a strict settling limit fails round
+    1, so uncancelled it would go on to round 2); bad requests get a one-line 400."""
+    from hydroqft.sweep import PassSpec
+
+    for body, word in (({"scenario": "nope"}, "scenario"),
+                       ({"scenario": "table6.1"}, "fig4.20"),
+                       ({"scenario": "fig5.7"}, "fig4.20"),
+                       ({"scenario": 3}, "scenario"),
+                       ({"rounds": 0}, "rounds"), ({"rounds": "2"}, "rounds"),
+                       ({"samples": 10**6}, "samples"), ({"seed": -1}, "seed"),
+                       ({"G": {"gain": 1}}, "'G'")):
+        st, data = _req(shaper, "POST", "/api/rigdesign", body=body)
+        assert st == 400 and word in _one_line_error(data), (body, data)
+    assert shaper.rig_design.job is None
+    assert _req(shaper, "GET", "/api/rigdesign/cancel")[0] == 405
+    h = serve("position")
+    try:
+        run = h.rig_design
+        run.start("fig5.7", rounds=3, samples=4, spec=PassSpec(settling_time=0.05))
+        with pytest.raises(HydroqftError, match="already running"):
+            run.start("fig5.7")
+        st, data = _req(h, "POST", "/api/rigdesign/cancel", body={})
+        assert st == 200
+        run.job.thread.join(timeout=600)
+        out = run.status()
+        assert out["state"] == "cancelled" and out["done"] == 1, out
+        assert out["result"] is None and not out["rounds"][0]["passed"]
+    finally:
+        h.stop()

@@ -28,7 +28,7 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -523,7 +523,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                   spec: PassSpec | None = None, near: float = 0.9,
                   max_conditions: int = 6, generations: int = 10, workers: int = 1,
                   design_seed: int | None = None, maxiter: int | None = None,
-                  progress: bool = False) -> RigDesignResult:
+                  progress: bool = False,
+                  callback: Callable[[RigRound], None] | None = None) -> RigDesignResult:
     """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
 
     See the module docstring for the loop.
@@ -561,6 +562,11 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         Seed and iterations of the loop shaper (default the design's).
     progress : bool
         A progress bar over the rounds on stderr.
+    callback : callable, optional
+        Called with each finished :class:`RigRound` (its sweep, worst case and
+        identification done), before the loop decides whether to go on: progress for a
+        caller such as the loop shaper's background job. An exception it raises stops
+        the loop and propagates to the caller (a way to cancel between rounds).
 
     Returns
     -------
@@ -659,6 +665,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
             done.append(rr)
             if bar is not None:
                 bar.update(1)
+            if callback is not None:
+                callback(rr)
             if rr.passed:
                 reason = "passed"
                 break

@@ -33,6 +33,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from hydroqft.errors import HydroqftError
+from hydroqft.shaper.rigjob import RIG_ROUTES, RigDesignRunner
 from hydroqft.shaper.state import ShaperSession
 
 __all__ = ["MAX_BODY", "ShaperHandle", "serve"]
@@ -245,12 +246,15 @@ class ShaperHandle:
         The access token.
     port : int
         The port bound.
+    rig_design : RigDesignRunner
+        The "design through the rig" jobs (:mod:`hydroqft.shaper.rigjob`).
     """
 
     def __init__(self, session: ShaperSession, port: int = 0, verbose: bool = False):
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise HydroqftError(f"port must be an integer in [0, 65535], got {port!r}")
         self.session = session
+        self.rig_design = RigDesignRunner(session)
         self.verbose = verbose
         self.token = secrets.token_urlsafe(24)
         try:
@@ -284,10 +288,12 @@ class ShaperHandle:
         return webbrowser.open(self.url)
 
     def stop(self) -> None:
-        """Stop serving and free the port (a running auto-shape is cancelled)."""
+        """Stop serving and free the port (a running auto-shape or rig design is
+        cancelled)."""
         job = self.session.job
         if job is not None:
             job.cancel()
+        self.rig_design.cancel()
         self.httpd.shutdown()
         self.httpd.server_close()
         self.thread.join(timeout=5)
@@ -318,7 +324,8 @@ class ShaperHandle:
         s = self.session
         get_routes = {"open": lambda: s.open_payload(),
                       "autoshape": lambda: {"state": "idle"} if s.job is None
-                      else s.job.status()}
+                      else s.job.status(),
+                      "rigdesign": self.rig_design.status}
         if method == "GET":
             if route in get_routes:
                 return get_routes[route]()
@@ -333,6 +340,8 @@ class ShaperHandle:
         if unknown:
             raise RequestError(400, f"/api/{route}: unknown field {sorted(unknown)[0]!r}; "
                                     f"fields: {', '.join(POST_ROUTES[route]) or 'none'}")
+        if route in RIG_ROUTES:
+            return self.rig_design.post(route, data)
         G = s.parse(data, "G", required=route not in ("autoshape/cancel",))
         F = s.parse(data, "F", required=False)
         if route == "evaluate":
@@ -378,7 +387,7 @@ POST_ROUTES = {
     "evaluate": ("G", "F", "thesis"), "steps": ("G", "F"), "prefilter": ("G", "F"),
     "fit_prefilter": ("G", "structure"), "autoshape": ("G",), "autoshape/cancel": (),
     "rig": ("G", "F", "scenario"), "sweep": ("G", "F", "scenario", "samples", "seed"),
-    "save": ("G", "F", "path"), "export_c": ("G", "F", "folder", "rate"),
+    "save": ("G", "F", "path"), "export_c": ("G", "F", "folder", "rate"), **RIG_ROUTES,
 }
 
 

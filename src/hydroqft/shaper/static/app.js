@@ -611,6 +611,34 @@
       if (st.result) { commit(st.result.controller, S.F, S.autoshapeBefore); status(`auto-shape ${st.state}: ${st.result.message}`); }
     } catch (e) { clearInterval(pollTimer); showError(e.message); }
   }
+  // design through the rig (rigjob.py): one button that starts and cancels, one status line
+  let rigTimer = null;
+  async function rigDesign() {
+    try {
+      if (rigTimer !== null) return showRigDesign(await api("rigdesign/cancel", {}));
+      const st = await api("rigdesign", { scenario: $("rig-scenario").value });
+      $("rigdesign").textContent = "Cancel rig design";
+      showRigDesign(st);
+      rigTimer = setInterval(pollRigDesign, 1000);
+    } catch (e) { showError(e.message); }
+  }
+  function showRigDesign(st) {
+    const pct = (x) => (x === null || x === undefined ? "–" : (100 * x).toFixed(0) + " %");
+    const rounds = (st.rounds || []).map((r) => `round ${r.round}: pass ${pct(r.pass_rate)} of ${r.samples}, worst-case ratio ${sig(r.worst_case_limit_ratio, 3)}, mean settling ${sig(r.mean_settling_time, 3)} s`).join("; ");
+    const e = $("rigdesign-status");
+    e.hidden = false; e.dataset.state = st.state;
+    e.textContent = `rig design (${st.scenario} over box ${st.box}) ${st.state}: ${st.done}/${st.total} rounds, ${st.elapsed_s} s` + (rounds ? ` · ${rounds}` : "") + (st.result ? ` · ${st.result.message}` : "");
+  }
+  async function pollRigDesign() {
+    try {
+      const st = await api("rigdesign"); showRigDesign(st);
+      if (st.state === "running") return;
+      clearInterval(rigTimer); rigTimer = null;
+      $("rigdesign").textContent = "Design on rig";
+      if (st.state === "failed") return showError(st.error);
+      if (st.result) commit(st.result.G, st.result.F);
+    } catch (e) { clearInterval(rigTimer); rigTimer = null; $("rigdesign").textContent = "Design on rig"; showError(e.message); }
+  }
   async function runRig() {
     $("rig-status").textContent = "running ...";
     try {
@@ -700,6 +728,7 @@
     $("autoshape").addEventListener("click", autoshape);
     $("autoshape-cancel").addEventListener("click", async () => { try { showJob(await api("autoshape/cancel", {})); } catch (e) { showError(e.message); } });
     $("rig-run").addEventListener("click", runRig);
+    $("rigdesign").addEventListener("click", rigDesign);
     $("sweep-run").addEventListener("click", runSweep);
     $("save-btn").addEventListener("click", save);
     $("export-btn").addEventListener("click", exportC);
