@@ -8,27 +8,50 @@ per frequency grid (:class:`CachedFamily`), and the closed-loop poles of the
 whole family are found in one batched eigenvalue call instead of one
 ``numpy.roots`` per plant (RHP pole-zero cancellations are checked per plant
 with :func:`~hydroqft.qft.analysis.nominal_stability` wherever one is possible).
+
+For a sampled design (:attr:`~hydroqft.qft.design.Design.sampled`) the result is, as
+``analyze()``'s, an :class:`~hydroqft.qft.sampled.AnalysisResult` whose ``sampled`` part
+is :func:`~hydroqft.qft.sampled.verify_sampled`'s check of the implemented loop
+(:class:`SampledVerifier`): the ZOH equivalents of the members, their responses on the
+sampled grid, their discrete denominators and numerators (for the closed-loop
+polynomials in z) and the intersample ratio are computed once per design; an edit only
+discretizes ``G``/``F`` (Tustin, :func:`hydroqft.lti.implementation`) and combines.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import DiscreteTransferFunction, implementation, nyquist_frequency, zoh
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import (
     CANCEL_RTOL,
     FamilyStability,
+    SpecCheck,
     StabilityReport,
     VerificationResult,
     nominal_stability,
     verify,
 )
 from hydroqft.qft.design import Design
+from hydroqft.qft.sampled import CANCEL_RTOL as Z_CANCEL_RTOL
+from hydroqft.qft.sampled import (
+    GRID_POINTS,
+    GRID_TOP,
+    TRACKING_FLOOR,
+    AnalysisResult,
+    SampledVerification,
+    realizable_band,
+    verify_sampled,
+)
+from hydroqft.qft.specs import LoopResponse, spec_names
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["CachedFamily", "FastVerifier", "step_responses"]
+__all__ = ["CachedFamily", "FastVerifier", "SampledVerifier", "step_responses"]
 
 
 class CachedFamily(PlantFamily):
@@ -109,6 +132,245 @@ def _near(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray:
     return np.any(d <= 10.0 * rtol * scale, axis=(1, 2))
 
 
+def _z_report(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
+              char: np.ndarray | None = None) -> StabilityReport:
+    """Closed-loop poles in z of ``1 + G_d P_d``: the roots of ``A_G A_P + B_G B_P``
+    (ascending powers of ``z^-1``), as :func:`~hydroqft.qft.sampled.verify_sampled`
+    finds them, with its closed-unit-disc cancellation check."""
+    if char is None:
+        n = max(Gd.order + Pd.order, 0)
+        char = np.zeros(n + 1)
+        for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
+            char[:x.size] += x[:n + 1]
+    nz = np.flatnonzero(char)
+    char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
+    poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
+    return _z_finish(Gd, Pd, poles)
+
+
+def _z_finish(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
+              poles: np.ndarray, cancels: bool = True) -> StabilityReport:
+    rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
+    max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
+    canc: list[complex] = []
+    if cancels:
+        for p, z in ((Pd.poles(), Gd.zeros()), (Gd.poles(), Pd.zeros())):
+            for pk in p[np.abs(p) >= 1.0]:
+                if z.size and np.min(np.abs(z - pk)) <= Z_CANCEL_RTOL * max(1.0, abs(pk)):
+                    canc.append(complex(pk))
+    return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
+
+
+def _z_suspect(poles: np.ndarray, zeros: np.ndarray) -> np.ndarray:
+    """Rows with a pole ``|p| >= 1`` of ``poles`` ``(m, i)`` within the cancellation
+    tolerance of a zero in ``zeros`` ``(m, j)`` or ``(j,)`` (NaN never matches)."""
+    if zeros.ndim == 1:
+        zeros = np.broadcast_to(zeros, (poles.shape[0], zeros.size))
+    if poles.shape[1] == 0 or zeros.shape[1] == 0:
+        return np.zeros(poles.shape[0], dtype=bool)
+    with np.errstate(invalid="ignore"):
+        outside = np.abs(poles) >= 1.0
+        d = np.abs(poles[:, :, None] - zeros[:, None, :])
+        tol = Z_CANCEL_RTOL * np.maximum(1.0, np.abs(poles))[:, :, None]
+        return np.any((d <= tol) & outside[:, :, None], axis=(1, 2))
+
+
+def _corner_notes(G: TransferFunction, band: float) -> list[str]:
+    roots = [("pole", r) for r in G.poles()] + [("zero", r) for r in G.zeros()]
+    return [f"controller {kind} at {abs(r):.4g} rad/s lies beyond the realizable band "
+            f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + 1e-9)]
+
+
+class SampledVerifier:
+    """:func:`~hydroqft.qft.sampled.verify_sampled` of one sampled design for many
+    controllers, on its default grid.
+
+    Everything that does not depend on ``G``/``F`` is computed once: the ZOH equivalent
+    ``P_d = zoh(P, T, delay)`` of every member, its response at ``e^{j omega T}`` on
+    each spec's grid, the weights, the members' discrete ``A_P``/``B_P`` (grouped by
+    order, for the closed-loop polynomials ``A_G A_P + B_G B_P``), their poles outside
+    and zeros (cancellation checks) and the intersample ratio.
+
+    Parameters
+    ----------
+    design : Design
+        A sampled design problem (:attr:`~hydroqft.qft.design.Design.sampled`).
+    """
+
+    def __init__(self, design: Design):
+        if design.sample_rate is None:
+            raise HydroqftError("SampledVerifier needs a sampled design; set a sample rate")
+        self.design = design
+        self.fs, self.delay = float(design.sample_rate), float(design.delay)
+        T, wn = 1.0 / self.fs, nyquist_frequency(self.fs)
+        self.band = realizable_band(design)
+        self.unavailable: str | None = None
+        tfs = design.family.transfer_functions
+        if tfs is None:
+            try:
+                verify_sampled(design, TransferFunction([1.0], [1.0]))
+            except HydroqftError as exc:
+                self.unavailable = str(exc)
+            return
+        tfs = list(tfs)
+        memo: dict[int, DiscreteTransferFunction] = {}
+
+        def disc(P: TransferFunction) -> DiscreteTransferFunction:
+            if id(P) not in memo:
+                memo[id(P)] = zoh(P, T, self.delay)
+            return memo[id(P)]
+
+        self.pds = [disc(P) for P in tfs]
+        self.nominal_d = disc(design.nominal)
+        grid = np.geomspace(1e-3, GRID_TOP * wn, GRID_POINTS)
+        cont = CachedFamily(PlantFamily.from_transfer_functions(tfs))
+        self._specs = []
+        for spec, name in zip(design.specs, spec_names(design.specs), strict=True):
+            if spec.kind == "input_disturbance" and spec.disturbance_plants() is None:
+                spec = dataclasses.replace(spec, disturbance_plant=cont)
+            else:
+                p2 = spec.disturbance_plants()
+                if isinstance(p2, PlantFamily):
+                    spec = spec.with_disturbance_plants(CachedFamily(p2))
+            ends = [w for w in (spec.w_lo, spec.w_hi) if np.isfinite(w)
+                    and grid[0] <= w <= grid[-1]]
+            w_all = np.unique(np.concatenate([grid, ends])) if ends else grid
+            sel = spec.active(w_all)
+            w = w_all[sel]
+            lower = spec.lower_weight(w_all, sel)
+            if w.size == 0:
+                empty = np.zeros((0, len(self.pds)))
+                check = SpecCheck(name=name, kind=spec.kind, satisfied=True,
+                                  worst_margin_db=np.inf, worst_frequency=np.nan,
+                                  worst_plant=None, omega=w, magnitude=empty,
+                                  upper=np.zeros(0),
+                                  lower=None if lower is None else np.zeros(0),
+                                  margin_db=empty, required_margin_db=spec.required_margin_db)
+                self._specs.append((name, spec, w, None, None, None, None, None, check))
+                continue
+            plants = np.column_stack([Pd.freqresp(w) for Pd in self.pds])
+            plants.setflags(write=False)
+            checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
+            self._specs.append((name, spec, w, plants, spec.weight(w_all, sel), lower,
+                                checked, spec.informative(w_all, sel), None))
+        self._groups = []
+        by_order: dict[int, list[int]] = {}
+        for k, Pd in enumerate(self.pds):
+            by_order.setdefault(Pd.order, []).append(k)
+        for idx in by_order.values():
+            self._groups.append((np.array(idx), np.stack([self.pds[k].a for k in idx]),
+                                 np.stack([self.pds[k].b for k in idx])))
+        self._p_poles = _padded([Pd.poles() for Pd in self.pds])
+        self._p_zeros = _padded([Pd.zeros() for Pd in self.pds])
+        h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
+        ratio = np.column_stack([np.abs(P.freqresp(grid)) * h / np.abs(Pd.freqresp(grid))
+                                 for P, Pd in zip(tfs, self.pds, strict=True)])
+        ratio = np.where((grid <= self.band)[:, None], ratio, 0.0)
+        i = int(np.argmax(np.max(ratio, axis=1)))
+        self.intersample_db = float(20.0 * np.log10(np.max(ratio[i])))
+        self.intersample_frequency = float(grid[i])
+        self._static_notes = []
+        if any(s.is_tracking for s in design.specs):
+            self._static_notes.append(
+                f"tracking: the lower bound Tl is checked where |Tl| >= "
+                f"{20 * math.log10(TRACKING_FLOOR):g} dB (a Tustin prefilter is zero "
+                "at the Nyquist frequency)")
+        top = max((s.w_hi for s in design.specs), default=0.0)
+        if top > wn:
+            self._static_notes.append(
+                f"specs reach {top:g} rad/s: checked up to the Nyquist frequency "
+                f"{wn:.4g} rad/s of the {self.fs:g} Hz loop")
+
+    def stability(self, Gd: DiscreteTransferFunction) -> FamilyStability:
+        """Closed-loop stability in z of every member with the discrete controller.
+
+        Parameters
+        ----------
+        Gd : DiscreteTransferFunction
+            The implemented controller (``implementation(G, fs)``).
+
+        Returns
+        -------
+        FamilyStability
+            One :class:`StabilityReport` per member (poles in z).
+        """
+        reports: list[StabilityReport | None] = [None] * len(self.pds)
+        for idx, PA, PB in self._groups:
+            char = _rowconv(PA, Gd.a) + _rowconv(PB, Gd.b)
+            fast = (char[:, 0] != 0) & (char[:, -1] != 0)
+            roots = _companion_roots(char[fast]) if np.any(fast) else None
+            j = 0
+            for row, k in enumerate(idx):
+                if not fast[row]:
+                    reports[k] = _z_report(Gd, self.pds[k], char[row])
+                    continue
+                reports[k] = _z_finish(Gd, self.pds[k], roots[j], cancels=False)
+                j += 1
+        gz, gp = Gd.zeros(), Gd.poles()
+        suspect = _z_suspect(self._p_poles, gz)
+        if np.any(np.abs(gp) >= 1.0):
+            suspect |= _z_suspect(np.broadcast_to(gp, (len(self.pds), gp.size)), self._p_zeros)
+        for k in np.flatnonzero(suspect):
+            reports[k] = _z_finish(Gd, self.pds[k], reports[k].poles)
+        return FamilyStability(tuple(reports))
+
+    def verify(self, G: TransferFunction, F: TransferFunction | None,
+               source: str | None = None) -> SampledVerification:
+        """:func:`~hydroqft.qft.sampled.verify_sampled` ``(design, G, F)``.
+
+        Parameters
+        ----------
+        G, F : TransferFunction
+            Continuous controller and prefilter (``F`` ``None``: 1).
+        source : str or None
+            Recorded as the result's ``source``.
+
+        Returns
+        -------
+        SampledVerification
+
+        Raises
+        ------
+        HydroqftError
+            A pole of ``G``/``F`` at or above the Nyquist frequency
+            (:func:`hydroqft.lti.implementation`), or a family without transfer functions.
+        """
+        d = self.design
+        Gd = implementation(G, self.fs, what="controller")
+        Fd = None if F is None else implementation(F, self.fs, what="prefilter")
+        if self.unavailable is not None:
+            raise HydroqftError(self.unavailable)
+        checks = []
+        for name, spec, w, plants, upper, lower, checked, informative, empty in self._specs:
+            if empty is not None:
+                checks.append(empty)
+                continue
+            loop = LoopResponse(w, plants, Gd.freqresp(w),
+                                None if Fd is None else Fd.freqresp(w))
+            mag = np.abs(spec.closed_loop(loop))
+            with np.errstate(divide="ignore"):
+                margin, side = spec.margin_db(mag, upper, checked)
+            i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+            worst = float(margin[i, k])
+            checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
+                                    worst_margin_db=worst, worst_frequency=float(w[i]),
+                                    worst_plant=int(k), omega=w, magnitude=mag, upper=upper,
+                                    lower=lower, margin_db=margin, worst_side=side,
+                                    required_margin_db=spec.required_margin_db,
+                                    frequency_margin_db=spec.margin_curve_db(mag, upper,
+                                                                             checked),
+                                    informative=informative))
+        notes = _corner_notes(G, self.band)
+        in_band = not notes
+        return SampledVerification(
+            tuple(checks), self.stability(Gd), controller=G, prefilter=F,
+            nominal=_z_report(Gd, self.nominal_d), design=d.name, source=source,
+            sample_rate=self.fs, delay=self.delay, controller_d=Gd, prefilter_d=Fd,
+            band=self.band, notes=tuple(notes + self._static_notes), in_band=in_band,
+            intersample_db=self.intersample_db,
+            intersample_frequency=self.intersample_frequency)
+
+
 class FastVerifier:
     """:func:`~hydroqft.qft.design.analyze` of one design for many controllers.
 
@@ -141,6 +403,7 @@ class FastVerifier:
         self._zeros = _padded([P.zeros() for P in self.tfs])
         one = TransferFunction([1.0], [1.0])
         verify(self.family, one, None, self.specs, check_stability=False)   # fill the memo
+        self.sampled = SampledVerifier(design) if design.sampled else None
 
     def stability(self, G: TransferFunction) -> FamilyStability:
         """:func:`~hydroqft.qft.analysis.family_stability` of the family with ``G``.
@@ -189,6 +452,11 @@ class FastVerifier:
                source: str = "shaper") -> VerificationResult:
         """The verification :func:`~hydroqft.qft.design.analyze` gives for ``G``/``F``.
 
+        For a sampled design, an :class:`~hydroqft.qft.sampled.AnalysisResult`: the
+        continuous checks and, in ``sampled``, the implemented loop's
+        (:meth:`SampledVerifier.verify`; ``sampled_error`` the one-line refusal where
+        ``G``/``F`` cannot be sampled).
+
         Parameters
         ----------
         G : TransferFunction
@@ -206,8 +474,16 @@ class FastVerifier:
         d = self.design
         res = verify(self.family, G, F, self.specs, check_stability=False)
         stab = self.stability(G) if self.tfs else None
-        return dataclasses.replace(res, stability=stab, nominal=nominal_stability(d.nominal, G),
-                                   design=d.name, source=source)
+        res = dataclasses.replace(res, stability=stab, nominal=nominal_stability(d.nominal, G),
+                                  design=d.name, source=source)
+        if self.sampled is None:
+            return res
+        base = {f.name: getattr(res, f.name) for f in dataclasses.fields(VerificationResult)}
+        try:
+            s = self.sampled.verify(G, F, source=source)
+        except HydroqftError as exc:
+            return AnalysisResult(**base, sampled=None, sampled_error=str(exc))
+        return AnalysisResult(**base, sampled=s)
 
 
 def step_responses(tfs: list[TransferFunction], G: TransferFunction,
