@@ -149,15 +149,14 @@ def _z_report(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
 
 
 def _z_finish(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
-              poles: np.ndarray, cancels: bool = True) -> StabilityReport:
+              poles: np.ndarray) -> StabilityReport:
     rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
     max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
     canc: list[complex] = []
-    if cancels:
-        for p, z in ((Pd.poles(), Gd.zeros()), (Gd.poles(), Pd.zeros())):
-            for pk in p[np.abs(p) >= 1.0]:
-                if z.size and np.min(np.abs(z - pk)) <= Z_CANCEL_RTOL * max(1.0, abs(pk)):
-                    canc.append(complex(pk))
+    for p, z in ((Pd.poles(), Gd.zeros()), (Gd.poles(), Pd.zeros())):
+        for pk in p[np.abs(p) >= 1.0]:
+            if z.size and np.min(np.abs(z - pk)) <= Z_CANCEL_RTOL * max(1.0, abs(pk)):
+                canc.append(complex(pk))
     return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
 
 
@@ -223,6 +222,11 @@ class SampledVerifier:
         self.pds = [disc(P) for P in tfs]
         self.nominal_d = disc(design.nominal)
         grid = np.geomspace(1e-3, GRID_TOP * wn, GRID_POINTS)
+        ends = [w for s in design.specs for w in (s.w_lo, s.w_hi)
+                if np.isfinite(w) and grid[0] <= w <= grid[-1]]
+        self.omega = np.unique(np.concatenate([grid, ends])) if ends else grid
+        self._plants = np.column_stack([Pd.freqresp(self.omega) for Pd in self.pds])
+        self._plants.setflags(write=False)
         cont = CachedFamily(PlantFamily.from_transfer_functions(tfs))
         self._specs = []
         for spec, name in zip(design.specs, spec_names(design.specs), strict=True):
@@ -248,10 +252,10 @@ class SampledVerifier:
                                   margin_db=empty, required_margin_db=spec.required_margin_db)
                 self._specs.append((name, spec, w, None, None, None, None, None, check))
                 continue
-            plants = np.column_stack([Pd.freqresp(w) for Pd in self.pds])
-            plants.setflags(write=False)
+            at = np.searchsorted(self.omega, w)
+            at = slice(int(at[0]), int(at[-1]) + 1) if at[-1] - at[0] + 1 == at.size else at
             checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
-            self._specs.append((name, spec, w, plants, spec.weight(w_all, sel), lower,
+            self._specs.append((name, spec, w, at, spec.weight(w_all, sel), lower,
                                 checked, spec.informative(w_all, sel), None))
         self._groups = []
         by_order: dict[int, list[int]] = {}
@@ -299,12 +303,16 @@ class SampledVerifier:
             char = _rowconv(PA, Gd.a) + _rowconv(PB, Gd.b)
             fast = (char[:, 0] != 0) & (char[:, -1] != 0)
             roots = _companion_roots(char[fast]) if np.any(fast) else None
+            rmax = np.max(np.abs(roots), axis=1).tolist() if roots is not None and \
+                roots.shape[1] else [0.0] * int(np.count_nonzero(fast))
             j = 0
             for row, k in enumerate(idx):
                 if not fast[row]:
                     reports[k] = _z_report(Gd, self.pds[k], char[row])
                     continue
-                reports[k] = _z_finish(Gd, self.pds[k], roots[j], cancels=False)
+                r = rmax[j]
+                reports[k] = StabilityReport(r < 1.0, roots[j],
+                                             math.log(r) / Gd.dt if r > 0 else -math.inf, ())
                 j += 1
         gz, gp = Gd.zeros(), Gd.poles()
         suspect = _z_suspect(self._p_poles, gz)
@@ -340,13 +348,20 @@ class SampledVerifier:
         Fd = None if F is None else implementation(F, self.fs, what="prefilter")
         if self.unavailable is not None:
             raise HydroqftError(self.unavailable)
+        ctrl = Gd.freqresp(self.omega)
+        pref = None if Fd is None else Fd.freqresp(self.omega)
+        forward = self._plants * ctrl[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sens = 1.0 / (1.0 + forward)
         checks = []
-        for name, spec, w, plants, upper, lower, checked, informative, empty in self._specs:
+        for name, spec, w, at, upper, lower, checked, informative, empty in self._specs:
             if empty is not None:
                 checks.append(empty)
                 continue
-            loop = LoopResponse(w, plants, Gd.freqresp(w),
-                                None if Fd is None else Fd.freqresp(w))
+            loop = LoopResponse(w, self._plants[at], ctrl[at], None if pref is None
+                                else pref[at])
+            # LoopResponse's cached products, elementwise the same on the common grid
+            vars(loop).update(forward=forward[at], loop=forward[at], sensitivity=sens[at])
             mag = np.abs(spec.closed_loop(loop))
             with np.errstate(divide="ignore"):
                 margin, side = spec.margin_db(mag, upper, checked)
