@@ -64,6 +64,82 @@ def test_fast_verifier_is_analyze(name, g, f):
     assert fv.verify(controller_from_json(wild).tf(), None).stability.unstable
 
 
+def _close_db(a, b, tol: float = 1e-9) -> bool:
+    if a is None or b is None or not (np.isfinite(a) and np.isfinite(b)):
+        return a == b
+    return abs(a - b) <= tol
+
+
+@pytest.mark.parametrize("name,g,f", [("force_nonlinear", "G_4.54", "F_4.55"),
+                                      ("position", "G_5.20", "F_5.21")])
+def test_sampled_verification_is_analyze(name, g, f):
+    """For a sampled design the session's sampled part is analyze()'s ``sampled`` (the
+    Tustin G x ZOH members check of verify_sampled) to 1e-9 dB: the thesis pair, a
+    detuned copy, a pole beyond the realizable band (numbers and its warning), a loop
+    unstable in z for part of the family, and a pole beyond the Nyquist frequency
+    (analyze's one-line refusal instead of numbers)."""
+    from hydroqft.shaper.state import ShaperSession
+
+    d = load_design(name)
+    assert d.sampled and d.sample_rate == 200.0
+    session = ShaperSession(d)
+    base = controller_from_tf(get(g)).to_json()
+    cases = {"thesis": base, "detuned": {**base, "gain": base["gain"] * 0.6},
+             "beyond band": {**base, "elements": base["elements"] + [{"kind": "pole",
+                                                                      "w": 400.0}]},
+             "unstable": {**base, "gain": base["gain"] * 300.0},
+             "beyond Nyquist": {**base, "elements": base["elements"] + [{"kind": "pole",
+                                                                         "w": 700.0}]}}
+    Fc = controller_from_tf(get(f))
+    seen_unstable = False
+    for label, cj in cases.items():
+        Gc = controller_from_json(cj)
+        ref = analyze(d, Gc.tf(), Fc.tf())
+        out = json.loads(json.dumps(session.evaluate(Gc, Fc), allow_nan=False))
+        sj = out["verification"]["sampled"]
+        if label == "beyond Nyquist":
+            assert ref.sampled is None and "Nyquist" in ref.sampled_error
+            assert sj == {"error": ref.sampled_error}
+            assert "\n" not in sj["error"]
+            continue
+        rs = ref.sampled
+        ours = session.verifier.verify(Gc.tf(), Fc.tf()).sampled
+        assert len(sj["specs"]) == len(rs.checks) == len(d.specs)
+        for js, c, o in zip(sj["specs"], rs.checks, ours.checks, strict=True):
+            assert js["name"] == c.name
+            assert _close_db(js["worst_margin_db"], c.worst_margin_db), (label, c.name)
+            assert _close_db(o.worst_margin_db, c.worst_margin_db), (label, c.name)
+            assert _close_db(js["informative_margin_db"], c.informative_margin_db)
+            assert js["binding_frequency"] == pytest.approx(c.binding_frequency, rel=1e-12)
+            assert js["worst_frequency"] == pytest.approx(c.worst_frequency, rel=1e-12)
+            assert js["required_margin_db"] == c.required_margin_db
+            assert js["required_margin_met"] == c.required_met
+            assert js["satisfied"] == c.satisfied
+            np.testing.assert_allclose(o.margin_db, c.margin_db, rtol=0, atol=1e-9)
+        assert sj["family_stable"] == rs.stability.stable
+        assert sj["nominal_stable"] == rs.nominal_stable
+        assert sj["stability"]["n_unstable"] == len(rs.stability.unstable)
+        assert ours.stability.unstable == rs.stability.unstable
+        for a, b in zip(ours.stability.reports, rs.stability.reports, strict=True):
+            np.testing.assert_allclose(np.sort_complex(a.poles), np.sort_complex(b.poles),
+                                       rtol=1e-9, atol=1e-9)
+        mz = max(float(np.max(np.abs(r.poles))) for r in rs.stability.reports)
+        assert sj["stability"]["max_abs_z"] == pytest.approx(mz, rel=1e-9)
+        assert sj["ok"] == rs.ok and sj["margins_met"] == rs.margins_met
+        assert sj["loop"] == json.loads(json.dumps(rs.loop_json()))
+        assert ours.notes == rs.notes
+        assert sj["loop"]["in_band"] == (label != "beyond band")
+        assert sj["warnings"] == [n for n in rs.notes if "realizable" in n]
+        assert bool(sj["warnings"]) == (label == "beyond band")
+        seen_unstable |= not rs.stability.stable
+        # the continuous checks carry their required margins too
+        for js, c in zip(out["verification"]["specs"], ref.checks, strict=True):
+            assert js["worst_margin_db"] == c.worst_margin_db
+            assert _close_db(js["informative_margin_db"], c.informative_margin_db)
+            assert js["required_margin_met"] == c.required_met
+    assert seen_unstable
+
+
 def test_controller_round_trip_and_validation():
     G = get("G_4.54")
     c = controller_from_tf(G)

@@ -504,8 +504,9 @@ class ShaperSession:
         dict
             ``loop`` (:meth:`loop_payload`), ``verification`` (``to_json`` of the same
             :class:`~hydroqft.qft.analysis.VerificationResult` ``qft analyze`` gives, plus
-            per spec the failing frequencies and the closed-loop curves), ``G``/``F`` as
-            transfer functions, ``server_ms``.
+            per spec the failing frequencies and the closed-loop curves; for a sampled
+            design also ``sampled``, see :meth:`_sampled_json`), ``G``/``F`` as transfer
+            functions, ``server_ms``.
         """
         t0 = time.perf_counter()
         G = Gc.tf()
@@ -539,12 +540,31 @@ class ShaperSession:
                             else stab.unstable[:50],
                             "n_unstable": 0 if stab is None else len(stab.unstable),
                             "max_real_part": None if stab is None else _num(stab.max_real_part)}
+        if "sampled" in out:
+            out["sampled"] = self._sampled_json(res, out["sampled"])
         payload = {"loop": self.loop_payload(G), "verification": out,
                    "G_text": str(G), "F_text": "1" if F is None else str(F)}
         if thesis and self.thesis_G is not None:
             payload["thesis_loop"] = self.loop_payload(self.thesis_G)
         payload["server_ms"] = round(1e3 * (time.perf_counter() - t0), 2)
         return payload
+
+    def _sampled_json(self, res, js: dict) -> dict:
+        """The sampled loop's part of the payload: ``analyze()``'s ``sampled`` entry
+        (``{"error": ...}`` where ``G``/``F`` cannot be sampled), plus ``stability``
+        (members unstable in z, the largest closed-loop ``|z|``) and ``warnings`` (the
+        controller's corners beyond the realizable band)."""
+        sv = res.sampled
+        if sv is None:
+            return js
+        stab = sv.stability
+        T = 1.0 / sv.sample_rate
+        js["stability"] = {"n_unstable": len(stab.unstable),
+                           "family_unstable": stab.unstable[:50],
+                           "max_abs_z": _num(math.exp(stab.max_real_part * T)),
+                           "nominal_max_abs_z": _num(math.exp(sv.nominal.max_real_part * T))}
+        js["warnings"] = [n for n in sv.notes if "beyond the realizable band" in n]
+        return js
 
     def steps(self, Gc: EditableController, Fc: EditableController | None) -> dict:
         """LTI step responses of the family, ``F P_k G / (1 + P_k G)``, with Tu/Tl.

@@ -409,9 +409,11 @@
       const tr = document.createElement("tr");
       tr.className = s.satisfied ? "ok" : "fail"; tr.dataset.spec = s.name;
       const fail = s.failing.count ? `${s.failing.count} pts, ${sig(s.failing.from, 3)}–${sig(s.failing.to, 3)} rad/s` : "none";
-      tr.innerHTML = `<td>${s.name}</td><td class="margin" data-value="${s.worst_margin_db === null ? "" : s.worst_margin_db}">${fmt(s.worst_margin_db, 4)}</td><td>${sig(s.worst_frequency, 4)}</td><td class="failing">${fail}</td>`;
+      tr.innerHTML = `<td>${s.name}</td><td class="margin" data-value="${s.worst_margin_db === null ? "" : s.worst_margin_db}">${fmt(s.worst_margin_db, 4)}</td><td>${sig(s.worst_frequency, 4)}</td>` +
+        required(s) + `<td class="failing">${fail}</td>`;
       tb.appendChild(tr);
     }
+    renderSampled(v.sampled);
     const st = v.stability;
     $("stability").innerHTML = `nominal: ${v.nominal_stable ? "stable" : "UNSTABLE"} <span class="small">(${st.nominal})</span><br>family: ` +
       (v.family_stable ? "every closed loop stable" : `<b class="neg">${st.n_unstable} unstable</b> (first: ${st.family_unstable.slice(0, 8).join(", ")})`);
@@ -429,6 +431,47 @@
     if (!S.drag) { const lg = $("l0-group"); if (lg) lg.removeAttribute("transform"); }
     drawNichols();
     if (S.tab === "closed") drawClosed();
+  }
+
+  // the required-margin cells of a spec row: informative margin / required (met or not), binding frequency
+  function required(s) {
+    const met = s.required_margin_met;
+    return `<td class="required ${met ? "pos" : "neg"}" data-met="${met}" data-value="${s.informative_margin_db === null ? "" : s.informative_margin_db}">${fmt(s.informative_margin_db, 2)} / ${fmt(s.required_margin_db, 2)} ${met ? "met" : "NOT met"}</td>` +
+      `<td class="binding">${sig(s.binding_frequency, 4)}</td>`;
+  }
+
+  // the sampled loop (Tustin G x ZOH plants up to Nyquist), or its one-line refusal
+  function renderSampled(sv) {
+    const box = $("sampled-box");
+    box.hidden = !sv;
+    if (!sv) return;
+    const err = $("sampled-error"), body = $("sampled-body"), warn = $("sampled-warning");
+    if (sv.error) {
+      err.hidden = false; err.textContent = sv.error; body.hidden = true; warn.hidden = true;
+      $("sampled-what").textContent = "";
+      return;
+    }
+    err.hidden = true; err.textContent = ""; body.hidden = false;
+    const lp = sv.loop;
+    $("sampled-what").textContent = `(${sig(lp.sample_rate_hz, 4)} Hz: Tustin G × ZOH plants up to ${sig(lp.nyquist_rad_s, 4)} rad/s; realizable band ${sig(lp.band_rad_s, 4)} rad/s)`;
+    warn.hidden = !sv.warnings.length;
+    warn.textContent = sv.warnings.length ? "⚠ " + sv.warnings.join("; ") : "";
+    const ok = sv.ok;
+    const vd = $("sampled-verdict");
+    vd.className = ok ? "ok" : "fail";
+    vd.textContent = ok ? "sampled loop: all specs met, every closed loop stable in z"
+      : "sampled loop not met: " + ([...sv.specs.filter((s) => !s.satisfied).map((s) => s.name), ...(lp.in_band ? [] : ["realizable band"])].join(", ") || "stability");
+    const tb = document.querySelector("#sampled-margins tbody"); tb.innerHTML = "";
+    for (const s of sv.specs) {
+      const tr = document.createElement("tr");
+      tr.className = s.satisfied ? "ok" : "fail"; tr.dataset.spec = s.name;
+      tr.innerHTML = `<td>${s.name}</td><td class="margin" data-value="${s.worst_margin_db === null ? "" : s.worst_margin_db}">${fmt(s.worst_margin_db, 4)}</td><td>${sig(s.worst_frequency, 4)}</td>` + required(s);
+      tb.appendChild(tr);
+    }
+    const st = sv.stability, sst = $("sampled-stability");
+    sst.innerHTML = `nominal: ${sv.nominal_stable ? "stable" : "UNSTABLE"} in z (max |z| ${fmt(st.nominal_max_abs_z, 4)})<br>family: ` +
+      (sv.family_stable ? `every closed loop stable in z (max |z| ${fmt(st.max_abs_z, 4)})` : `<b class="neg">${st.n_unstable} unstable in z</b> (first: ${st.family_unstable.slice(0, 8).join(", ")})`);
+    sst.dataset.family = String(sv.family_stable);
   }
 
   // ------------------------------------------------------------------ editors
