@@ -98,6 +98,30 @@ def _analyze_margins(G, F) -> dict[str, float]:
     return {c.name: c.worst_margin_db for c in res.checks}
 
 
+def _dom_sampled(driver) -> dict[str, tuple[float, str]]:
+    """The sampled loop's table: per spec its worst margin and required-margin verdict."""
+    rows = driver.find_elements("css selector", "#sampled-margins tbody tr")
+    return {r.get_attribute("data-spec"): (
+        float(r.find_element("css selector", "td.margin").get_attribute("data-value")),
+        r.find_element("css selector", "td.required").get_attribute("data-met"))
+        for r in rows}
+
+
+def _assert_sampled_is_analyze(driver, G, F) -> None:
+    res = analyze("force_nonlinear", controller_from_json(G).tf(),
+                  None if F is None else controller_from_json(F).tf())
+    assert res.sampled is not None, res.sampled_error
+    dom = _dom_sampled(driver)
+    assert list(dom) == [c.name for c in res.sampled.checks]
+    for c in res.sampled.checks:
+        margin, met = dom[c.name]
+        assert abs(margin - c.worst_margin_db) <= 1e-9, (c.name, margin, c.worst_margin_db)
+        assert met == str(c.required_met).lower(), c.name
+    assert driver.find_element("id", "sampled-error").get_attribute("hidden") is not None
+    assert driver.find_element("id", "sampled-stability").get_attribute("data-family") == \
+        str(res.sampled.stability.stable).lower()
+
+
 def _assert_same(dom: dict, ref: dict) -> None:
     assert dom.keys() == ref.keys()
     for k in ref:
@@ -115,6 +139,7 @@ def test_shape_in_the_browser(app, tmp_path):
     assert G0 == controller_from_tf(get("G_4.54")).to_json()
     m0 = _dom_margins(d)
     _assert_same(m0, _analyze_margins(G0, F0))
+    _assert_sampled_is_analyze(d, G0, F0)           # the 200 Hz loop next to it
     assert d.find_element("id", "thesis-l0")       # the thesis loop is drawn
 
     # drag the 10 rad/s marker up: the gain rises by the dragged dB
@@ -143,6 +168,7 @@ def test_shape_in_the_browser(app, tmp_path):
     m2 = _dom_margins(d)
     assert m2 != m1
     _assert_same(m2, _analyze_margins(G2, F0))
+    _assert_sampled_is_analyze(d, G2, F0)
 
     # undo: back to the dragged controller and its margins
     n = _evals(d)
@@ -211,6 +237,27 @@ def test_shape_in_the_browser(app, tmp_path):
     assert len(cells) == 2
     for c, v in zip(cells, want, strict=True):
         assert abs(float(c.text) - v) <= 1e-3 * abs(v), (c.text, v)
+
+    # a pole beyond the Nyquist frequency: the sampled part is analyze()'s refusal line
+    Select(d.find_element("id", "G-add-kind")).select_by_value("pole")
+    w = d.find_element("id", "G-add-w")
+    w.clear()
+    w.send_keys("700")
+    n = _evals(d)
+    d.find_element("id", "G-add-btn").click()
+    _wait_idle(d, n)
+    G4, _ = _page_pair(d)
+    ref = analyze("force_nonlinear", controller_from_json(G4).tf(),
+                  controller_from_json(F0).tf())
+    assert ref.sampled is None
+    err = d.find_element("id", "sampled-error")
+    assert err.is_displayed() and err.text == ref.sampled_error
+    assert not d.find_element("id", "sampled-margins").is_displayed()
+    n = _evals(d)
+    d.find_element("id", "undo").click()
+    _wait_idle(d, n)
+    assert not err.is_displayed()
+    _assert_sampled_is_analyze(d, G2, F0)
 
     # nothing left the machine, nothing was logged as an error
     urls = d.execute_script("return performance.getEntriesByType('resource')"
