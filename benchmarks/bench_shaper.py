@@ -7,7 +7,9 @@
 * opening a design (bounds at the design frequencies, everything static): <= 2 s;
 * a rig run (fig4.20's two runs, or fig5.7 for ``position``): <= 0.3 s.
 
-Also: the step-response request (``/api/steps``), and one ``analyze()`` for scale.
+Also: the first edit after an open (for a sampled design it waits for the sampled
+loop's per-design cache, built in the background while the page loads), the
+step-response request (``/api/steps``), and one ``analyze()`` for scale.
 Each number is the median of ``--repeats`` runs after one warm-up (numba compiled);
 the first open (compilation included) is reported separately.
 
@@ -58,9 +60,18 @@ def main() -> int:
         s = ShaperSession(name)
         s.open_payload()
         first_open = time.perf_counter() - t0
-        open_s = _median(lambda n=name: ShaperSession(n).open_payload(), max(3, args.repeats // 5))
         G = controller_from_tf(get(g)).to_json()
         F = controller_from_json(controller_from_tf(get(f)).to_json())
+        opens, firsts = [], []
+        for _ in range(max(3, args.repeats // 5)):
+            t0 = time.perf_counter()
+            s2 = ShaperSession(name)
+            s2.open_payload()
+            t1 = time.perf_counter()
+            s2.evaluate(controller_from_json(G), F)   # waits for the sampled loop's cache
+            opens.append(t1 - t0)
+            firsts.append(time.perf_counter() - t1)
+        open_s, first_edit_s = statistics.median(opens), statistics.median(firsts)
         k = [1.0]
 
         def edit(s=s, G=G, F=F, k=k):
@@ -76,16 +87,18 @@ def main() -> int:
                        max(3, args.repeats // 3))
         rows.append({"design": name, "plants": len(s.design.family),
                      "edit_ms": 1e3 * edit_s, "edit_target_ms": 1e3 * target,
-                     "open_s": open_s, "first_open_s": first_open, "steps_ms": 1e3 * steps_s,
+                     "open_s": open_s, "first_open_s": first_open,
+                     "first_edit_s": first_edit_s, "steps_ms": 1e3 * steps_s,
                      "rig_s": rig_s, "rig_scenario": scenario, "analyze_ms": 1e3 * an_s})
     head = (f"{'design':<16}{'plants':>7}{'edit ms':>9}{'target':>8}{'open s':>8}"
-            f"{'1st open':>10}{'steps ms':>10}{'rig s':>8}{'analyze ms':>12}")
+            f"{'1st open':>10}{'1st edit s':>11}{'steps ms':>10}{'rig s':>8}{'analyze ms':>12}")
     print(head)
     print("-" * len(head))
     ok = True
     for r in rows:
         print(f"{r['design']:<16}{r['plants']:>7}{r['edit_ms']:>9.1f}{r['edit_target_ms']:>8.0f}"
-              f"{r['open_s']:>8.3f}{r['first_open_s']:>10.2f}{r['steps_ms']:>10.1f}"
+              f"{r['open_s']:>8.3f}{r['first_open_s']:>10.2f}{r['first_edit_s']:>11.3f}"
+              f"{r['steps_ms']:>10.1f}"
               f"{r['rig_s']:>8.3f}{r['analyze_ms']:>12.1f}")
         ok &= r["edit_ms"] <= r["edit_target_ms"] and r["open_s"] <= 2.0 and r["rig_s"] <= 0.3
     print(f"medians of {args.repeats} runs; targets: edit as listed, open <= 2 s, rig <= 0.3 s:"

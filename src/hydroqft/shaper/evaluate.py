@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import numpy as np
 
@@ -418,7 +419,39 @@ class FastVerifier:
         self._zeros = _padded([P.zeros() for P in self.tfs])
         one = TransferFunction([1.0], [1.0])
         verify(self.family, one, None, self.specs, check_stability=False)   # fill the memo
-        self.sampled = SampledVerifier(design) if design.sampled else None
+        self._sampled: SampledVerifier | None = None
+        self._sampled_lock = threading.Lock()
+
+    @property
+    def sampled(self) -> SampledVerifier | None:
+        """The sampled loop's verifier of a sampled design (``None`` for a continuous
+        one), built on first use (the ZOH equivalents of a 648-member family take a
+        second or two; :meth:`prepare` builds it in the background)."""
+        if not self.design.sampled:
+            return None
+        with self._sampled_lock:
+            if self._sampled is None:
+                self._sampled = SampledVerifier(self.design)
+            return self._sampled
+
+    def prepare(self) -> threading.Thread:
+        """Build :attr:`sampled` in a background thread (a failure is raised again by
+        the first :meth:`verify`, which waits for the build).
+
+        Returns
+        -------
+        threading.Thread
+            The started daemon thread.
+        """
+        def build() -> None:
+            try:
+                self.sampled  # noqa: B018 - the property builds the cache
+            except Exception:  # noqa: BLE001, S110 - verify() raises it again
+                pass
+
+        t = threading.Thread(target=build, name="hydroqft-sampled-cache", daemon=True)
+        t.start()
+        return t
 
     def stability(self, G: TransferFunction) -> FamilyStability:
         """:func:`~hydroqft.qft.analysis.family_stability` of the family with ``G``.

@@ -331,6 +331,7 @@ class ShaperSession:
         self.loop = _loop_kind(d)
         self.bounds: BoundSet = compute_bounds(d.family, d.specs, d.omega)
         self.verifier = FastVerifier(d)
+        self.verifier.prepare()          # the sampled loop's cache, while the page loads
         self.names = spec_names(list(d.specs))
         self.thesis_G = self.thesis_F = None
         if d.thesis_G is not None:
