@@ -30,6 +30,7 @@ from hydroqft.qft.bounds import BoundSet, compute_bounds
 from hydroqft.qft.design import NICHOLS_OMEGA, Design, as_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
+from hydroqft.qft.sampled import AnalysisResult
 from hydroqft.qft.specs import spec_names
 from hydroqft.shaper.controller import (
     EditableController,
@@ -550,7 +551,7 @@ class ShaperSession:
         payload["server_ms"] = round(1e3 * (time.perf_counter() - t0), 2)
         return payload
 
-    def _sampled_json(self, res, js: dict) -> dict:
+    def _sampled_json(self, res: AnalysisResult, js: dict) -> dict:
         """The sampled loop's part of the payload: ``analyze()``'s ``sampled`` entry
         (``{"error": ...}`` where ``G``/``F`` cannot be sampled), plus ``stability``
         (members unstable in z, the largest closed-loop ``|z|``) and ``warnings`` (the
