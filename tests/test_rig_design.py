@@ -127,6 +127,8 @@ def test_bad_arguments(kwargs, needle):
 @pytest.mark.parametrize("argv, needle", [
     (["--rig", "fig5.7"], "--rig and --box go together"),
     (["--box", "5.1"], "--rig and --box go together"),
+    (["--config", "thesis"], "--rig and --box go together"),
+    (["--rig", "fig5.7", "--box", "5.1", "--config", "no_such_rig.toml"], "no_such_rig.toml"),
     (["--rig", "fig4.20", "--box", "4.2"], "pick a position scenario"),
     (["--rig", "nope", "--box", "5.1"], "unknown scenario 'nope'"),
     (["--rig", "fig5.7", "--box", "no_such_box.toml"], "no_such_box.toml"),
@@ -151,3 +153,24 @@ def test_cli_json_and_atomic_outputs(tmp_path, capsys):
                                                      "position_rig_rounds.csv"]
     on_disk = json.loads((out / "position_rig.json").read_text())
     assert on_disk["rounds"] == js["rounds"] and on_disk["files"] == js["files"]
+
+
+def test_cli_config_is_the_rig_swept(monkeypatch, capsys):
+    """``--config`` makes the rig the design loop sweeps: the scenario handed to
+    design_on_rig carries the calibrated rig's parameters, not the built-in ones."""
+    import hydroqft.qft.rig_design as rd
+    from hydroqft.params.actuator import ActuatorParameters
+
+    seen = {}
+
+    def fake(problem, scenario, box, **kw):
+        seen["scenario"] = scenario
+        raise HydroqftError("stop here")
+
+    monkeypatch.setattr(rd, "design_on_rig", fake)
+    assert main(["qft", "design", "position", "--rig", "fig5.7", "--box", "5.1",
+                 "--config", "thesis-calibrated"]) == 2
+    cal = ActuatorParameters.from_toml("thesis-calibrated")
+    assert cal.bulk_modulus != ActuatorParameters.from_toml("thesis").bulk_modulus
+    setups = [setup for _, setup in seen["scenario"].runs]
+    assert setups and all(s.params.bulk_modulus == cal.bulk_modulus for s in setups)

@@ -20,7 +20,8 @@
                         [--method model|experiment] [--samples N] [--out DIR] [--json]
     hydroqft qft analyze FILE [--controller G] [--prefilter F] [--json]
     hydroqft qft design FILE [--out DIR] [--no-plot] [--json]
-    hydroqft qft design FILE --rig SCENARIO --box BOX [--rounds N] [--samples N] [--json]
+    hydroqft qft design FILE --rig SCENARIO --box BOX [--config RIG.toml] [--rounds N]
+                    [--samples N] [--json]
     hydroqft qft shape FILE [--port N] [--no-browser] [--save PATH]
     hydroqft export-c [--out DIR] [--rate 200Hz] [--bumpless] ...
     hydroqft contact certify [--config RIG.toml] [--scenario NAME] [--no-bounce] [--json]
@@ -556,7 +557,7 @@ def cmd_qft(args: argparse.Namespace) -> int:
             path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
             atomic_write_json(path, payload)
             files.append(str(path))
-    elif args.rig is not None or args.box is not None:
+    elif args.rig is not None or args.box is not None or args.config is not None:
         return _qft_design_on_rig(args)
     else:
         from .qft import report
@@ -628,13 +629,20 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
     from .qft.rig_design import design_on_rig
 
     if args.rig is None or args.box is None:
-        raise HydroqftError("--rig and --box go together: give the rig scenario (e.g. "
-                            "--rig fig5.7) and its uncertainty box (e.g. --box 5.1)")
+        raise HydroqftError("--rig and --box go together (and --config needs them): give the "
+                            "rig scenario (e.g. --rig fig5.7) and its uncertainty box (e.g. "
+                            "--box 5.1)")
     for what, v in (("--rounds", args.rounds), ("--samples", args.samples),
                     ("--workers", args.workers)):
         if v < 1:
             raise HydroqftError(f"{what} {v} must be >= 1")
-    result = design_on_rig(args.file, args.rig, args.box, rounds=args.rounds,
+    rig: Any = args.rig
+    if args.config:
+        from .params.actuator import ActuatorParameters
+        from .sim.scenario import load_scenario
+
+        rig = load_scenario(args.rig, base=ActuatorParameters.from_toml(args.config))
+    result = design_on_rig(args.file, rig, args.box, rounds=args.rounds,
                            samples=args.samples, seed=args.seed, workers=args.workers,
                            progress=not args.json)
     payload = result.to_json()
@@ -903,6 +911,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "position scenario (e.g. fig4.20, fig5.7); needs --box")
     q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.1, 4.2, "
                    "5.1 or a box TOML)")
+    q.add_argument("--config", help="with --rig: TOML file of actuator parameters (the rig "
+                   "swept, e.g. a calibrated rig.toml) or a built-in rig name")
     q.add_argument("--rounds", type=int, default=4, help="with --rig: most designs "
                    "(default 4)")
     q.add_argument("--samples", type=int, default=400, help="with --rig: LHS samples of "
