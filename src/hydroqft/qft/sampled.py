@@ -65,6 +65,7 @@ from hydroqft.qft.specs import LoopResponse, Spec, spec_names, tracking_spec
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["AnalysisResult", "SampledDesignResult", "SampledVerification", "check_loop",
+           "closed_loop_stability", "corner_notes",
            "DewarpedWeight", "dewarp", "design_sampled", "realizable_band", "verify_sampled",
            "w_plane_problem", "warp", "with_sampled"]
 
@@ -335,16 +336,37 @@ def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
 
 
 # ------------------------------------------------------------------- verification
-def _discrete_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction
-                        ) -> StabilityReport:
-    """Closed-loop poles of ``1 + G_d P_d`` in z: roots of ``A_G A_P + B_G B_P``."""
-    n = max(Gd.order + Pd.order, 0)
-    char = np.zeros(n + 1)
-    for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
-        char[:x.size] += x[:n + 1]
-    nz = np.flatnonzero(char)
-    char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
-    poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
+def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction, *,
+                          char: np.ndarray | None = None,
+                          poles: np.ndarray | None = None) -> StabilityReport:
+    """Closed-loop poles in z of ``1 + G_d P_d``: the roots of ``A_G A_P + B_G B_P``.
+
+    Parameters
+    ----------
+    Gd, Pd : DiscreteTransferFunction
+        Discrete controller and plant (same sample time).
+    char : numpy.ndarray or None
+        The characteristic polynomial ``A_G A_P + B_G B_P`` (ascending powers of
+        ``z^-1``) when the caller has it; default computed here.
+    poles : numpy.ndarray or None
+        Its roots when the caller has them (e.g. from a batched eigenvalue call).
+
+    Returns
+    -------
+    StabilityReport
+        Stable when every closed-loop pole lies inside the unit disc; ``max_real_part``
+        is ``ln max|z| / T`` (1/s); cancellations of a pole on or outside the unit
+        circle by a zero within :data:`CANCEL_RTOL` (relative) are listed.
+    """
+    if poles is None:
+        if char is None:
+            n = max(Gd.order + Pd.order, 0)
+            char = np.zeros(n + 1)
+            for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
+                char[:x.size] += x[:n + 1]
+        nz = np.flatnonzero(char)
+        char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
+        poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
     rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
     max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
 
@@ -456,7 +478,24 @@ class SampledVerification(VerificationResult):
         return {**super().to_json(), "loop": self.loop_json()}
 
 
-def _corner_notes(G: TransferFunction, band: float | None, what: str) -> list[str]:
+def corner_notes(G: TransferFunction, band: float | None, what: str = "controller"
+                 ) -> list[str]:
+    """The poles and zeros of ``G`` beyond the realizable band, in words.
+
+    Parameters
+    ----------
+    G : TransferFunction
+        Continuous controller or prefilter.
+    band : float or None, rad/s
+        The realizable band (:func:`realizable_band`); ``None``: no limit.
+    what : str
+        Its name in the notes (``"controller"``, ``"prefilter"``).
+
+    Returns
+    -------
+    list of str
+        One note per pole or zero above ``band``.
+    """
     if band is None:
         return []
     roots = [("pole", r) for r in G.poles()] + [("zero", r) for r in G.zeros()]
@@ -549,15 +588,15 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
                                 required_margin_db=spec.required_margin_db,
                                 frequency_margin_db=spec.margin_curve_db(mag, upper, checked),
                                 informative=spec.informative(w_all, sel)))
-    stab = FamilyStability(tuple(_discrete_stability(Gd, Pd) for Pd in pds))
-    nominal = _discrete_stability(Gd, disc(problem.nominal))
+    stab = FamilyStability(tuple(closed_loop_stability(Gd, Pd) for Pd in pds))
+    nominal = closed_loop_stability(Gd, disc(problem.nominal))
     h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
     ratio = np.column_stack([np.abs(P.freqresp(grid)) * h / np.abs(Pd.freqresp(grid))
                              for P, Pd in zip(tfs, pds, strict=True)])
     band = realizable_band(problem)
     ratio = np.where((grid <= band)[:, None], ratio, 0.0)
     i = int(np.argmax(np.max(ratio, axis=1)))
-    notes = _corner_notes(G, band, "controller")
+    notes = corner_notes(G, band, "controller")
     in_band = not notes
     if any(s.is_tracking for s in problem.specs):
         notes.append(f"tracking: the lower bound Tl is checked where |Tl| >= "

@@ -46,6 +46,8 @@ from hydroqft.qft.sampled import (
     TRACKING_FLOOR,
     AnalysisResult,
     SampledVerification,
+    closed_loop_stability,
+    corner_notes,
     realizable_band,
     verify_sampled,
 )
@@ -133,34 +135,6 @@ def _near(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray:
     return np.any(d <= 10.0 * rtol * scale, axis=(1, 2))
 
 
-def _z_report(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
-              char: np.ndarray | None = None) -> StabilityReport:
-    """Closed-loop poles in z of ``1 + G_d P_d``: the roots of ``A_G A_P + B_G B_P``
-    (ascending powers of ``z^-1``), as :func:`~hydroqft.qft.sampled.verify_sampled`
-    finds them, with its closed-unit-disc cancellation check."""
-    if char is None:
-        n = max(Gd.order + Pd.order, 0)
-        char = np.zeros(n + 1)
-        for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
-            char[:x.size] += x[:n + 1]
-    nz = np.flatnonzero(char)
-    char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
-    poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
-    return _z_finish(Gd, Pd, poles)
-
-
-def _z_finish(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction,
-              poles: np.ndarray) -> StabilityReport:
-    rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
-    max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
-    canc: list[complex] = []
-    for p, z in ((Pd.poles(), Gd.zeros()), (Gd.poles(), Pd.zeros())):
-        for pk in p[np.abs(p) >= 1.0]:
-            if z.size and np.min(np.abs(z - pk)) <= Z_CANCEL_RTOL * max(1.0, abs(pk)):
-                canc.append(complex(pk))
-    return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
-
-
 def _z_suspect(poles: np.ndarray, zeros: np.ndarray) -> np.ndarray:
     """Rows with a pole ``|p| >= 1`` of ``poles`` ``(m, i)`` within the cancellation
     tolerance of a zero in ``zeros`` ``(m, j)`` or ``(j,)`` (NaN never matches)."""
@@ -173,12 +147,6 @@ def _z_suspect(poles: np.ndarray, zeros: np.ndarray) -> np.ndarray:
         d = np.abs(poles[:, :, None] - zeros[:, None, :])
         tol = Z_CANCEL_RTOL * np.maximum(1.0, np.abs(poles))[:, :, None]
         return np.any((d <= tol) & outside[:, :, None], axis=(1, 2))
-
-
-def _corner_notes(G: TransferFunction, band: float) -> list[str]:
-    roots = [("pole", r) for r in G.poles()] + [("zero", r) for r in G.zeros()]
-    return [f"controller {kind} at {abs(r):.4g} rad/s lies beyond the realizable band "
-            f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + 1e-9)]
 
 
 class SampledVerifier:
@@ -309,7 +277,7 @@ class SampledVerifier:
             j = 0
             for row, k in enumerate(idx):
                 if not fast[row]:
-                    reports[k] = _z_report(Gd, self.pds[k], char[row])
+                    reports[k] = closed_loop_stability(Gd, self.pds[k], char=char[row])
                     continue
                 r = rmax[j]
                 reports[k] = StabilityReport(r < 1.0, roots[j],
@@ -320,7 +288,7 @@ class SampledVerifier:
         if np.any(np.abs(gp) >= 1.0):
             suspect |= _z_suspect(np.broadcast_to(gp, (len(self.pds), gp.size)), self._p_zeros)
         for k in np.flatnonzero(suspect):
-            reports[k] = _z_finish(Gd, self.pds[k], reports[k].poles)
+            reports[k] = closed_loop_stability(Gd, self.pds[k], poles=reports[k].poles)
         return FamilyStability(tuple(reports))
 
     def verify(self, G: TransferFunction, F: TransferFunction | None,
@@ -376,11 +344,11 @@ class SampledVerifier:
                                     frequency_margin_db=spec.margin_curve_db(mag, upper,
                                                                              checked),
                                     informative=informative))
-        notes = _corner_notes(G, self.band)
+        notes = corner_notes(G, self.band)
         in_band = not notes
         return SampledVerification(
             tuple(checks), self.stability(Gd), controller=G, prefilter=F,
-            nominal=_z_report(Gd, self.nominal_d), design=d.name, source=source,
+            nominal=closed_loop_stability(Gd, self.nominal_d), design=d.name, source=source,
             sample_rate=self.fs, delay=self.delay, controller_d=Gd, prefilter_d=Fd,
             band=self.band, notes=tuple(notes + self._static_notes), in_band=in_band,
             intersample_db=self.intersample_db,
