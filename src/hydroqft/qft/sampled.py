@@ -65,7 +65,7 @@ from hydroqft.qft.specs import LoopResponse, Spec, spec_names, tracking_spec
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["AnalysisResult", "SampledDesignResult", "SampledVerification", "check_loop",
-           "closed_loop_stability", "corner_notes",
+           "closed_loop_stability", "corner_notes", "sampled_check",
            "DewarpedWeight", "dewarp", "design_sampled", "realizable_band", "verify_sampled",
            "w_plane_problem", "warp", "with_sampled"]
 
@@ -503,6 +503,47 @@ def corner_notes(G: TransferFunction, band: float | None, what: str = "controlle
             f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + 1e-9)]
 
 
+def sampled_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
+                  lower: np.ndarray | None, informative: np.ndarray) -> SpecCheck:
+    """One spec's check of a sampled loop at the frequencies ``loop.omega``.
+
+    The lower tracking weight is checked where ``|Tl| >= TRACKING_FLOOR`` only (a Tustin
+    prefilter is zero at the Nyquist frequency); the record keeps the real ``Tl``.
+
+    Parameters
+    ----------
+    name : str
+        The spec's name in the result.
+    spec : Spec
+        The specification.
+    loop : LoopResponse
+        The sampled loop's responses at the spec's frequencies (``(n_w, n_plants)``).
+    upper : numpy.ndarray
+        The spec's upper weight at those frequencies.
+    lower : numpy.ndarray or None
+        Its lower weight (tracking), or ``None``.
+    informative : numpy.ndarray of bool
+        Where the margin is informative (:meth:`Spec.informative`).
+
+    Returns
+    -------
+    SpecCheck
+    """
+    w = loop.omega
+    mag = np.abs(spec.closed_loop(loop))
+    checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
+    with np.errstate(divide="ignore"):
+        margin, side = spec.margin_db(mag, upper, checked)
+    i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    worst = float(margin[i, k])
+    return SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
+                     worst_margin_db=worst, worst_frequency=float(w[i]), worst_plant=int(k),
+                     omega=w, magnitude=mag, upper=upper, lower=lower, margin_db=margin,
+                     worst_side=side, required_margin_db=spec.required_margin_db,
+                     frequency_margin_db=spec.margin_curve_db(mag, upper, checked),
+                     informative=informative)
+
+
 def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | None = None,
                    omega=None, *, source: str | None = None) -> SampledVerification:
     """Check ``problem``'s specs on the sampled loop that runs ``G`` and ``F``.
@@ -573,21 +614,9 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
         plants = np.column_stack([Pd.freqresp(w) for Pd in pds])
         loop = LoopResponse(w, plants, Gd.freqresp(w),
                             None if Fd is None else Fd.freqresp(w))
-        mag = np.abs(spec.closed_loop(loop))
-        upper = spec.weight(w_all, sel)
-        lower = spec.lower_weight(w_all, sel)
-        checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
-        with np.errstate(divide="ignore"):
-            margin, side = spec.margin_db(mag, upper, checked)
-        i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
-        worst = float(margin[i, k])
-        checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
-                                worst_margin_db=worst, worst_frequency=float(w[i]),
-                                worst_plant=int(k), omega=w, magnitude=mag, upper=upper,
-                                lower=lower, margin_db=margin, worst_side=side,
-                                required_margin_db=spec.required_margin_db,
-                                frequency_margin_db=spec.margin_curve_db(mag, upper, checked),
-                                informative=spec.informative(w_all, sel)))
+        checks.append(sampled_check(name, spec, loop, spec.weight(w_all, sel),
+                                    spec.lower_weight(w_all, sel),
+                                    spec.informative(w_all, sel)))
     stab = FamilyStability(tuple(closed_loop_stability(Gd, Pd) for Pd in pds))
     nominal = closed_loop_stability(Gd, disc(problem.nominal))
     h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))

@@ -49,6 +49,7 @@ from hydroqft.qft.sampled import (
     closed_loop_stability,
     corner_notes,
     realizable_band,
+    sampled_check,
     verify_sampled,
 )
 from hydroqft.qft.specs import LoopResponse, spec_names
@@ -323,7 +324,7 @@ class SampledVerifier:
         with np.errstate(divide="ignore", invalid="ignore"):
             sens = 1.0 / (1.0 + forward)
         checks = []
-        for name, spec, w, at, upper, lower, checked, informative, empty in self._specs:
+        for name, spec, w, at, upper, lower, _checked, informative, empty in self._specs:
             if empty is not None:
                 checks.append(empty)
                 continue
@@ -331,19 +332,7 @@ class SampledVerifier:
                                 else pref[at])
             # LoopResponse's cached products, elementwise the same on the common grid
             vars(loop).update(forward=forward[at], loop=forward[at], sensitivity=sens[at])
-            mag = np.abs(spec.closed_loop(loop))
-            with np.errstate(divide="ignore"):
-                margin, side = spec.margin_db(mag, upper, checked)
-            i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
-            worst = float(margin[i, k])
-            checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
-                                    worst_margin_db=worst, worst_frequency=float(w[i]),
-                                    worst_plant=int(k), omega=w, magnitude=mag, upper=upper,
-                                    lower=lower, margin_db=margin, worst_side=side,
-                                    required_margin_db=spec.required_margin_db,
-                                    frequency_margin_db=spec.margin_curve_db(mag, upper,
-                                                                             checked),
-                                    informative=informative))
+            checks.append(sampled_check(name, spec, loop, upper, lower, informative))
         notes = corner_notes(G, self.band)
         in_band = not notes
         return SampledVerification(
