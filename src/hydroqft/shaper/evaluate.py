@@ -220,13 +220,12 @@ class SampledVerifier:
                                   upper=np.zeros(0),
                                   lower=None if lower is None else np.zeros(0),
                                   margin_db=empty, required_margin_db=spec.required_margin_db)
-                self._specs.append((name, spec, w, None, None, None, None, None, check))
+                self._specs.append((name, spec, w, None, None, None, None, check))
                 continue
             at = np.searchsorted(self.omega, w)
             at = slice(int(at[0]), int(at[-1]) + 1) if at[-1] - at[0] + 1 == at.size else at
-            checked = None if lower is None else np.where(lower >= TRACKING_FLOOR, lower, 0.0)
             self._specs.append((name, spec, w, at, spec.weight(w_all, sel), lower,
-                                checked, spec.informative(w_all, sel), None))
+                                spec.informative(w_all, sel), None))
         self._groups = []
         by_order: dict[int, list[int]] = {}
         for k, Pd in enumerate(self.pds):
@@ -324,7 +323,7 @@ class SampledVerifier:
         with np.errstate(divide="ignore", invalid="ignore"):
             sens = 1.0 / (1.0 + forward)
         checks = []
-        for name, spec, w, at, upper, lower, _checked, informative, empty in self._specs:
+        for name, spec, w, at, upper, lower, informative, empty in self._specs:
             if empty is not None:
                 checks.append(empty)
                 continue
