@@ -30,7 +30,7 @@ from hydroqft.qft.bounds import BoundSet, compute_bounds
 from hydroqft.qft.design import NICHOLS_OMEGA, Design, as_design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
-from hydroqft.qft.sampled import AnalysisResult
+from hydroqft.qft.sampled import AnalysisResult, corner_notes
 from hydroqft.qft.specs import spec_names
 from hydroqft.shaper.controller import (
     EditableController,
@@ -565,7 +565,7 @@ class ShaperSession:
                            "family_unstable": stab.unstable[:50],
                            "max_abs_z": _num(math.exp(stab.max_real_part * T)),
                            "nominal_max_abs_z": _num(math.exp(sv.nominal.max_real_part * T))}
-        js["warnings"] = [n for n in sv.notes if "beyond the realizable band" in n]
+        js["warnings"] = corner_notes(sv.controller, sv.band)
         return js
 
     def steps(self, Gc: EditableController, Fc: EditableController | None) -> dict:
