@@ -437,3 +437,187 @@ def bound_margins(lo, hi, cnt, phases, fidx, x, ph, out):
             out[j] = ma if w < 0.5 else mb
         else:
             out[j] = (1.0 - w) * ma + w * mb
+
+
+# --- loop shaping: one candidate controller, compiled -------------------------------------
+
+@nb.njit(cache=True)
+def _convolve(a, b):
+    out = np.zeros(a.size + b.size - 1)
+    for i in range(a.size):
+        for j in range(b.size):
+            out[i + j] += a[i] * b[j]
+    return out
+
+
+@nb.njit(cache=True)
+def controller_coefficients(x, nz, npl, nc, nint):
+    """Numerator and denominator of the normalized controller of parameter vector ``x``
+    (the compiled twin of ``ControllerStructure.coefficients``, same operation order)."""
+    num = np.array([10.0 ** x[0]])
+    for i in range(nz):
+        num = _convolve(num, np.array([1.0 / 10.0 ** x[1 + i], 1.0]))
+    den = np.ones(1)
+    for i in range(npl):
+        den = _convolve(den, np.array([1.0 / 10.0 ** x[1 + nz + i], 1.0]))
+    for i in range(nc):
+        wn = 10.0 ** x[1 + nz + npl + i]
+        zeta = x[1 + nz + npl + nc + i]
+        den = _convolve(den, np.array([1.0 / (wn * wn), 2.0 * zeta / wn, 1.0]))
+    if nint:
+        den = np.concatenate((den, np.zeros(nint)))
+    return num, den
+
+
+@nb.njit(cache=True)
+def routh_code(c):
+    """Routh's test of ``c`` (descending powers, ``c[0] != 0``): 1 when every root lies in
+    the open left half plane, 0 when one does not, -1 when a zero pivot leaves it open."""
+    n = c.size
+    sign = -1.0 if c[0] < 0 else 1.0
+    for i in range(n):
+        if sign * c[i] <= 0.0:
+            return 0
+    na = (n + 1) // 2
+    nb_ = n // 2
+    a = np.empty(na)
+    b = np.empty(na)
+    for i in range(na):
+        a[i] = sign * c[2 * i]
+    for i in range(nb_):
+        b[i] = sign * c[2 * i + 1]
+    while nb_ > 0:
+        if b[0] <= 0.0:
+            return -1 if b[0] == 0.0 else 0
+        r = a[0] / b[0]
+        nn = na - 1
+        nxt = np.empty(max(nn, 1))
+        for i in range(nn):
+            nxt[i] = a[i + 1] - r * (b[i + 1] if i + 1 < nb_ else 0.0)
+        for i in range(nb_):
+            a[i] = b[i]
+        na = nb_
+        for i in range(nn):
+            b[i] = nxt[i]
+        nb_ = nn
+    return 1
+
+
+@nb.njit(cache=True)
+def _polyval(c, s):
+    y = 0.0 + 0.0j
+    for i in range(c.size):
+        y = y * s + c[i]
+    return y
+
+
+@nb.njit(cache=True)
+def loop_candidate(num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phases, idx,
+                   p0_band, floor):
+    """Everything :func:`~hydroqft.qft.loopshaping.shape_loop` needs of one candidate
+    ``G = num/den``: the characteristic polynomial of ``1 + P0 G`` (leading zeros
+    stripped) and its Routh code, ``G`` at every point of ``s_all`` (design frequencies,
+    cost band, exact checks), the composite-bound margins at the design frequencies
+    (``floor`` where ``L0`` is zero or not finite), and the cost band's peak gain (dB),
+    mean power (dB) and the index of the last crossover ``|P0 G| >= 1``."""
+    a = _convolve(pd, den)
+    b = _convolve(pn, num)
+    n = max(a.size, b.size)
+    char = np.zeros(n)
+    char[n - a.size:] += a
+    char[n - b.size:] += b
+    lead = 0
+    while lead < n - 1 and char[lead] == 0.0:
+        lead += 1
+    char = char[lead:]
+    code = routh_code(char) if char.size > 1 else 1
+    g = np.empty(s_all.size, dtype=np.complex128)
+    for i in range(s_all.size):
+        d = _polyval(den, s_all[i])
+        g[i] = _polyval(num, s_all[i]) / d if d != 0 else complex(math.inf, math.nan)
+    m = np.full(n_om, floor)
+    xs = np.empty(n_om)
+    ps = np.empty(n_om)
+    fi = np.empty(n_om, dtype=np.int64)
+    k = 0
+    for i in range(n_om):
+        L = p0[i] * g[i]
+        if L != 0 and math.isfinite(L.real) and math.isfinite(L.imag):
+            xs[k] = 20.0 * math.log10(abs(L))
+            ps[k] = math.degrees(math.atan2(L.imag, L.real))
+            fi[k] = idx[i]
+            k += 1
+    if k:
+        mg = np.empty(k)
+        bound_margins(lo, hi, cnt, phases, fi[:k], xs[:k], ps[:k], mg)
+        j = 0
+        for i in range(n_om):
+            L = p0[i] * g[i]
+            if L != 0 and math.isfinite(L.real) and math.isfinite(L.imag):
+                m[i] = max(mg[j], floor)
+                j += 1
+    last = 0
+    for i in range(n_band):
+        if p0_band[i] * abs(g[n_om + i]) >= 1.0:
+            last = i
+    peak = 0.0
+    power = 0.0
+    for i in range(last, n_band):
+        v = abs(g[n_om + i])
+        if v > peak:
+            peak = v
+        power += v * v
+    if num.size == den.size:
+        peak = max(peak, abs(num[0] / den[0]))
+    hf = 20.0 * math.log10(peak) if peak > 0 else -_INF
+    mean = power / (n_band - last)
+    rms = 10.0 * math.log10(mean) if mean > 0 else -_INF
+    return char, code, g, m, hf, rms, last
+
+
+@nb.njit(cache=True)
+def max_real_root(char, code):
+    """The largest real part of the roots of ``char`` for the penalty of an unstable loop:
+    ``-1`` (any negative value would do) when Routh's ``code`` says stable, ``-inf`` for
+    a constant, NaN when a coefficient is not finite."""
+    if char.size == 1:
+        return -_INF
+    if code == 1:
+        return -1.0
+    for v in char:
+        if not math.isfinite(v):
+            return math.nan
+    return np.max(np.roots(char.astype(np.complex128)).real)
+
+
+@nb.njit(cache=True)
+def loop_population(X, nz, npl, nc, nint, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt,
+                    phases, idx, p0_band, floor):
+    """:func:`loop_candidate` for every column of ``X`` ``(n_params, S)`` (the vectorized
+    convention of ``scipy.optimize.differential_evolution``): margins ``(S, n_om)``, the
+    largest real part of the closed-loop poles (see :func:`max_real_root`), peak gain and
+    mean power (dB), the crossover index, and ``G`` at ``s_all[n_om + n_band:]`` (the exact
+    checks) ``(S, n_direct)``."""
+    S = X.shape[1]
+    n_d = s_all.size - n_om - n_band
+    m = np.empty((S, n_om))
+    max_re = np.empty(S)
+    hf = np.empty(S)
+    rms = np.empty(S)
+    last = np.empty(S, dtype=np.int64)
+    gd = np.empty((S, n_d), dtype=np.complex128)
+    x = np.empty(X.shape[0])
+    for c in range(S):
+        for i in range(X.shape[0]):
+            x[i] = X[i, c]
+        num, den = controller_coefficients(x, nz, npl, nc, nint)
+        char, code, g, mc, h, r, la = loop_candidate(
+            num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phases, idx, p0_band,
+            floor)
+        m[c] = mc
+        max_re[c] = max_real_root(char, code)
+        hf[c] = h
+        rms[c] = r
+        last[c] = la
+        gd[c] = g[n_om + n_band:]
+    return m, max_re, hf, rms, last, gd

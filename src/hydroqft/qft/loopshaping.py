@@ -71,6 +71,8 @@ RESTART_SEED_STEP = 7919
 RMS_WEIGHT = 0.1
 #: points of the log grid on which the high-frequency band of G is evaluated
 HF_GRID_POINTS = 160
+#: most plant responses one stacked evaluation of the exact checks holds (memory bound)
+_BATCH_ELEMENTS = 200_000
 #: default upper frequency of the cost band, times the highest design frequency
 UPPER_FREQUENCY_FACTOR = 20.0
 
@@ -464,15 +466,42 @@ class DirectChecks:
             raise HydroqftError("DirectChecks: omega must be frequencies > 0 (rad/s)")
         self.omega = w
         self._P = family.templates(w)                         # (F, K)
-        f = None if F is None else F.freqresp(w)
-        self._checks = []
+        self._f = None if F is None else F.freqresp(w)
+        self._specs = []
         for spec in specs:
             if not isinstance(spec, Spec):
                 raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
                                     "derives from hydroqft.qft.specs.Spec")
-            act = spec.active(w)
-            if np.any(act):
-                self._checks.append((act, spec.shaping_check(w, self._P, f)))
+            if np.any(spec.active(w)):
+                self._specs.append(spec)
+        self._checks = self._build(1)
+        self._tiled: dict = {1: self._checks}
+
+    def _build(self, copies: int):
+        """``(omega, plants, [(active, check)])`` for ``copies`` stacked copies of the
+        frequencies (``None`` when a spec cannot be evaluated that way, e.g. a weight
+        given as one value per frequency)."""
+        w = np.tile(self.omega, copies)
+        P = np.tile(self._P, (copies, 1))
+        f = None if self._f is None else np.tile(self._f, copies)
+        try:
+            return w, P, [(spec.active(w), spec.shaping_check(w, P, f))
+                          for spec in self._specs]
+        except HydroqftError:
+            if copies == 1:
+                raise
+            return None
+
+    @staticmethod
+    def _reduce(built, g: np.ndarray) -> np.ndarray:
+        w, P, checks = built
+        loop = LoopResponse(w, P, g)
+        m = np.full(w.size, np.inf)
+        for act, check in checks:
+            v = check(loop)
+            v = np.where(np.isnan(v), -np.inf, v)
+            m = np.where(act, np.minimum(m, v), m)
+        return m
 
     def margins(self, g: np.ndarray) -> np.ndarray:
         """Worst margin over plants and specs per frequency.
@@ -480,55 +509,31 @@ class DirectChecks:
         Parameters
         ----------
         g : numpy.ndarray, complex
-            ``G(j omega)`` at :attr:`omega`.
+            ``G(j omega)`` at :attr:`omega`, ``(n,)``; or ``(S, n)`` for ``S`` controllers
+            at once (evaluated as stacked copies of the frequencies, in chunks).
 
         Returns
         -------
         numpy.ndarray, dB
-            One margin per frequency (``inf`` where no spec applies).
+            One margin per frequency (``inf`` where no spec applies), ``g``'s shape.
         """
-        loop = LoopResponse(self.omega, self._P, g)
-        m = np.full(self.omega.size, np.inf)
-        for act, check in self._checks:
-            v = check(loop)
-            v = np.where(np.isnan(v), -np.inf, v)
-            m = np.where(act, np.minimum(m, v), m)
-        return m
-
-
-def _hf_cost(num: np.ndarray, den: np.ndarray, g: np.ndarray, w_band: np.ndarray,
-             p0_band: np.ndarray) -> tuple[float, float, float]:
-    """(peak dB, mean power dB, crossover rad/s) of ``G`` above the last ``|P0 G| = 1``;
-    ``g`` is ``|G|`` on ``w_band``."""
-    above = np.flatnonzero(p0_band * g >= 1.0)
-    i = int(above[-1]) if above.size else 0
-    band = g[i:]
-    peak = float(band.max())
-    if num.size == den.size:                    # biproper: the gain stays at |G(j inf)|
-        peak = max(peak, abs(float(num[0]) / float(den[0])))
-    with np.errstate(divide="ignore"):
-        return (float(20.0 * np.log10(peak)), float(10.0 * np.log10(np.mean(band * band))),
-                float(w_band[i]))
-
-
-def _routh_stable(c: np.ndarray) -> bool | None:
-    """Routh's test of a real polynomial (descending powers, leading coefficient != 0):
-    True when every root lies in the open left half plane, False when one does not,
-    ``None`` when a zero pivot leaves it undecided."""
-    c = [float(v) for v in c]
-    if c[0] < 0:
-        c = [-v for v in c]
-    if any(v <= 0.0 for v in c):
-        return False
-    a, b = c[0::2], c[1::2]
-    while b:
-        if b[0] <= 0.0:
-            return None if b[0] == 0.0 else False
-        r = a[0] / b[0]
-        nxt = [a[i + 1] - r * (b[i + 1] if i + 1 < len(b) else 0.0)
-               for i in range(len(a) - 1)]
-        a, b = b, nxt
-    return True
+        g = np.asarray(g)
+        if g.ndim == 1:
+            return self._reduce(self._checks, g)
+        S, n = g.shape
+        out = np.empty((S, n))
+        step = max(1, min(S, _BATCH_ELEMENTS // max(1, n * self._P.shape[1])))
+        for a in range(0, S, step):
+            b = min(S, a + step)
+            if b - a not in self._tiled:
+                self._tiled[b - a] = self._build(b - a)
+            built = self._tiled[b - a]
+            if built is None:
+                for c in range(a, b):
+                    out[c] = self._reduce(self._checks, g[c])
+            else:
+                out[a:b] = self._reduce(built, g[a:b].ravel()).reshape(b - a, n)
+        return out
 
 
 def _as_structure(structure) -> ControllerStructure:
@@ -652,84 +657,74 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     # a closed-RHP cancellation needs a plant zero at s = 0 against the integrators (the
     # free zeros and poles of G lie in the open left half plane): check those exactly
     exact_stability = st.integrators > 0 and bool(np.any(np.abs(P0.zeros()) < 1e-9))
-    s_omega = 1j * omega
-    s_band = 1j * w_band
-    s_direct = None if direct is None else 1j * direct.omega
-
-    s_all = np.concatenate([s_omega, s_band] + ([] if s_direct is None else [s_direct]))
+    # G is evaluated at: design frequencies | cost band | exact checks | crossover limit
+    extra = ([] if direct is None else [1j * direct.omega]) + (
+        [] if w_cross is None else [1j * w_cross])
+    s_all = np.ascontiguousarray(np.concatenate([1j * omega, 1j * w_band] + extra),
+                                 dtype=complex)
     n_om, n_band = omega.size, w_band.size
-
-    def evaluate(x, final: bool = False):
-        num, den = st.coefficients(x)
-        if final or exact_stability:
-            G = st.build(x)
-            rep = nominal_stability(P0, G)
-            max_re = rep.max_real_part
-        else:
-            G = None
-            char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
-            lead = 0
-            while lead < char.size - 1 and char[lead] == 0.0:
-                lead += 1
-            char = char[lead:]
-            stable = _routh_stable(char) if char.size > 1 else True
-            if stable:      # the value only matters for an unstable loop's penalty
-                max_re = -np.inf if char.size == 1 else -1.0
-            else:
-                max_re = float(np.max(np.roots(char).real)) if char.size > 1 else -np.inf
-            rep = None
-        g_all = np.polyval(num, s_all) / np.polyval(den, s_all)
-        L = p0 * g_all[:n_om]
-        good = (L != 0) & np.isfinite(L)
-        m = np.full(omega.size, _MARGIN_FLOOR)
-        if np.any(good):
-            Lg = L[good]
-            mg = np.empty(Lg.size)
-            K.bound_margins(comp.lo, comp.hi, comp.count, bounds.phases, idx[good],
-                            20.0 * np.log10(np.abs(Lg)), np.degrees(np.angle(Lg)), mg)
-            m[good] = np.maximum(mg, _MARGIN_FLOOR)
-        if direct is not None:
-            gd = g_all[n_om + n_band:]
-            m = np.concatenate([m, np.maximum(direct.margins(gd), _MARGIN_FLOOR)])
-        hf, rms, wc = _hf_cost(num, den, np.abs(g_all[n_om:n_om + n_band]), w_band, p0_band)
-        cross_v = 0.0
-        if w_cross is not None:
-            gc = np.polyval(num, 1j * w_cross) / np.polyval(den, 1j * w_cross)
-            lc = 20.0 * np.log10(np.abs(p0_cross * gc))
-            cross_v = float(np.max(np.maximum(lc, 0.0)))
-        return G, m, (rep, max_re), (hf, rms, wc), cross_v
-
+    n_d = 0 if direct is None else direct.omega.size
+    kernel_args = (nz, npl, nc, st.integrators, np.ascontiguousarray(pn, dtype=float),
+                   np.ascontiguousarray(pd, dtype=float), s_all, n_om, n_band,
+                   np.ascontiguousarray(p0, dtype=complex), comp.lo, comp.hi, comp.count,
+                   bounds.phases, idx, np.ascontiguousarray(p0_band, dtype=float),
+                   _MARGIN_FLOOR)
     i_wn = 1 + nz + npl
 
-    def pair_excess(x) -> float:
+    def evaluate(X):
+        """Margins ``(S, F)``, largest closed-loop pole real part ``(S,)`` (``-1`` for a
+        stable loop, NaN when undefined), stable ``(S,)``, peak and mean power of ``G`` in
+        the cost band (dB), crossover index and crossover-limit excess (dB) of the columns
+        of ``X`` ``(n_params, S)``."""
+        m, max_re, hf, rms, last, g_tail = K.loop_population(
+            np.ascontiguousarray(X, dtype=float), *kernel_args)
+        stable = max_re < 0
+        if exact_stability:     # a closed-RHP cancellation is only seen by the exact test
+            for c in range(X.shape[1]):
+                try:
+                    rep = nominal_stability(P0, st.build(X[:, c]))
+                except HydroqftError:
+                    stable[c], max_re[c] = False, np.nan
+                    continue
+                stable[c], max_re[c] = rep.ok, rep.max_real_part
+        if direct is not None:
+            dm = np.maximum(direct.margins(g_tail[:, :n_d]), _MARGIN_FLOOR)
+            m = np.concatenate([m, dm], axis=1)
+        cross_v = np.zeros(X.shape[1])
+        if w_cross is not None:
+            with np.errstate(divide="ignore"):
+                lc = 20.0 * np.log10(np.abs(p0_cross * g_tail[:, n_d:]))
+            cross_v = np.max(np.maximum(lc, 0.0), axis=1)
+        return m, max_re, stable, hf, rms, last, cross_v
+
+    def pair_excess(X) -> np.ndarray:
         """Decades by which an overdamped pair's faster real pole, wn (zeta + sqrt(zeta^2 -
         1)), lies above the realizable corner limit (the pair's wn alone is bounded)."""
         if not nc:
-            return 0.0
-        if all(10.0 ** float(x[i_wn + i]) * (1.0 if x[i_wn + nc + i] <= 1.0 else float(
-                x[i_wn + nc + i]) + (float(x[i_wn + nc + i]) ** 2 - 1.0) ** 0.5) <= c_hi
-               for i in range(nc)):
-            return 0.0          # the common case, without array operations
-        zeta = x[i_wn + nc:]
-        fast = 10.0 ** x[i_wn:i_wn + nc] * np.where(
+            return np.zeros(X.shape[1])
+        zeta = X[i_wn + nc:]
+        fast = 10.0 ** X[i_wn:i_wn + nc] * np.where(
             zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
-        return float(np.sum(np.maximum(0.0, np.log10(fast / c_hi))))
+        return np.sum(np.maximum(0.0, np.log10(fast / c_hi)), axis=0)
 
-    def cost(x):
-        n_eval[0] += 1
-        x = np.clip(x, lo_b, hi_b)
-        try:
-            _, m, (rep, mr), (hf, rms, _), cross_v = evaluate(x)
-        except (HydroqftError, ValueError, np.linalg.LinAlgError):
-            return 1e12
+    def cost_batch(X) -> np.ndarray:
+        """The optimiser's cost of every column of ``X`` ``(n_params, S)``."""
+        X = np.clip(np.asarray(X, dtype=float).reshape(lo_b.size, -1), lo_b[:, None],
+                    hi_b[:, None])
+        n_eval[0] += X.shape[1]
+        m, mr, stable, hf, rms, _, cross_v = evaluate(X)
         v = np.maximum(0.0, TARGET_DB - m)
-        pen = float(np.sum(v) + np.sum(v * v))
-        if not (rep.ok if rep is not None else mr < 0):  # stability first
-            mr = mr if np.isfinite(mr) else 0.0
-            pen += UNSTABLE + max(0.0, mr) / (1.0 + abs(mr))
-        pen += cross_v + cross_v * cross_v
-        pen += pair_excess(x)
-        return hf + RMS_WEIGHT * rms + BIG * pen
+        pen = np.sum(v, axis=1) + np.sum(v * v, axis=1)
+        mr_f = np.where(np.isfinite(mr), mr, 0.0)
+        pen += np.where(stable, 0.0, UNSTABLE + np.maximum(0.0, mr_f) / (1.0 + np.abs(mr_f)))
+        pen += cross_v + cross_v * cross_v + pair_excess(X)
+        c = hf + RMS_WEIGHT * rms + BIG * pen
+        # an undefined closed loop (non-finite coefficients, a structure that cannot be
+        # built) is the worst candidate, not a NaN the optimiser would mishandle
+        return np.where(np.isnan(mr) | ~np.isfinite(c), 1e12, c)
+
+    def cost(x) -> float:
+        return float(cost_batch(np.asarray(x, dtype=float)[:, None])[0])
 
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
@@ -747,10 +742,10 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         if polish_only:
             x, f = x0, float(cost(x0))
         else:
-            de = differential_evolution(cost, lims, seed=seed + RESTART_SEED_STEP * k,
+            de = differential_evolution(cost_batch, lims, seed=seed + RESTART_SEED_STEP * k,
                                         popsize=popsize, maxiter=maxiter, tol=1e-8,
-                                        polish=False, init="sobol", updating="immediate",
-                                        x0=x0)
+                                        polish=False, init="sobol", updating="deferred",
+                                        vectorized=True, x0=x0)
             x, f = de.x, float(de.fun)
         res = minimize(cost, x, method="Nelder-Mead",
                        options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000,
@@ -760,8 +755,8 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         return x, f
 
     def meets(x) -> bool:
-        _, m, (_, mr), _, cross_v = evaluate(x)
-        return bool(np.all(m >= 0.0) and mr < 0 and cross_v <= 0.0)
+        m, _, stable, _, _, _, cross_v = evaluate(np.asarray(x, dtype=float)[:, None])
+        return bool(np.all(m >= 0.0) and stable[0] and cross_v[0] <= 0.0)
 
     x_best, f_best = search(0)
     for k in range(1, 0 if polish_only else restarts + 1):
@@ -770,7 +765,12 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         x, f = search(k)      # a local basin that misses the bounds: search again
         if f < f_best:
             x_best, f_best = x, f
-    G, m, (rep, _), (hf, rms, wc), cross_v = evaluate(x_best, final=True)
+    # the result, recomputed on G itself
+    G = st.build(x_best)
+    rep = nominal_stability(P0, G)
+    m, _, _, hf, rms, last, cross_v = evaluate(np.asarray(x_best, dtype=float)[:, None])
+    m, hf, rms, cross_v = m[0], float(hf[0]), float(rms[0]), float(cross_v[0])
+    wc = float(w_band[last[0]])
     if direct is not None:
         omega = np.concatenate([omega, direct.omega])
     j = int(np.argmin(m))

@@ -1,0 +1,105 @@
+"""The loop shaper's compiled candidate evaluation against plain numpy references."""
+
+import numpy as np
+import pytest
+
+from hydroqft.qft import _kernels as K
+from hydroqft.qft.loopshaping import ControllerStructure
+
+
+def _reference_routh(c):
+    """Stability of a real polynomial from its roots (open left half plane)."""
+    return bool(np.all(np.roots(c).real < 0))
+
+
+def test_routh_code_agrees_with_the_roots_on_random_polynomials():
+    rng = np.random.default_rng(3)
+    disagree = undecided = 0
+    for _ in range(20000):
+        deg = int(rng.integers(1, 9))
+        if rng.random() < 0.5:          # stable by construction half of the time
+            roots = -np.abs(rng.normal(size=deg)) * 10.0 ** rng.uniform(-1, 3, deg)
+            roots = roots.astype(complex)
+            if deg >= 2 and rng.random() < 0.5:
+                roots[1] = np.conj(roots[0]) + 0.0j
+                roots[0] = roots[0] + 1j * abs(roots[0])
+                roots[1] = np.conj(roots[0])
+            c = np.real(np.poly(roots)) * rng.uniform(0.1, 10.0)
+        else:
+            c = rng.normal(size=deg + 1)
+        code = K.routh_code(np.ascontiguousarray(c, dtype=float))
+        if code == -1:
+            undecided += 1
+            continue
+        if bool(code) != _reference_routh(c):
+            # a root within round-off of the imaginary axis may go either way
+            if np.min(np.abs(np.roots(c).real)) > 1e-9 * np.max(np.abs(np.roots(c))):
+                disagree += 1
+    assert disagree == 0
+    assert undecided < 20
+
+
+def test_routh_code_simple_cases():
+    assert K.routh_code(np.array([1.0, 3.0, 2.0])) == 1          # (s+1)(s+2)
+    assert K.routh_code(np.array([-1.0, -3.0, -2.0])) == 1       # sign of the polynomial
+    assert K.routh_code(np.array([1.0, -1.0, 2.0])) == 0
+    assert K.routh_code(np.array([1.0, 0.0, 4.0])) == 0          # roots on the axis
+    # s^3 + s^2 + 4 s + 4 = (s + 1)(s^2 + 4): a zero pivot, left undecided
+    assert K.routh_code(np.array([1.0, 1.0, 4.0, 4.0])) == -1
+    # s^3 + 6 s^2 + k s + 6: stable iff k > 1 (Routh)
+    assert K.routh_code(np.array([1.0, 6.0, 1.5, 6.0])) == 1
+    assert K.routh_code(np.array([1.0, 6.0, 0.5, 6.0])) == 0
+
+
+@pytest.mark.parametrize("shape", [dict(integrators=1, real_zeros=2, real_poles=1,
+                                        complex_poles=1),
+                                   dict(integrators=0, real_zeros=1, complex_poles=2),
+                                   dict(integrators=2, real_zeros=0, real_poles=2)])
+def test_controller_coefficients_equal_the_structure(shape):
+    st = ControllerStructure(**shape)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(-2, 3, 1 + st.real_zeros + st.real_poles
+                                        + st.complex_poles),
+                            rng.uniform(0.2, 1.5, st.complex_poles)])
+        num, den = K.controller_coefficients(x, st.real_zeros, st.real_poles,
+                                             st.complex_poles, st.integrators)
+        rn, rd = st.coefficients(x)
+        np.testing.assert_allclose(num, rn, rtol=1e-14, atol=0)
+        np.testing.assert_allclose(den, rd, rtol=1e-14, atol=0)
+        G = st.build(x)
+        s = 1j * np.array([0.3, 7.0, 90.0])
+        np.testing.assert_allclose(np.polyval(num, s) / np.polyval(den, s), G.freqresp(
+            np.imag(s)), rtol=1e-9)
+
+
+def test_loop_candidate_cost_band_and_polynomial_against_numpy():
+    st = ControllerStructure(integrators=1, real_zeros=2, real_poles=1, complex_poles=1)
+    x = np.array([1.2, 0.5, 1.7, 1.4, 2.7, 0.6])
+    num, den = K.controller_coefficients(x, 2, 1, 1, 1)
+    pn, pd = np.array([20.0]), np.array([1.0, 4.0, 0.0])      # P0 = 20/(s (s + 4))
+    w_om = np.array([0.5, 2.0, 10.0])
+    w_band = np.geomspace(1.0, 1000.0, 160)
+    s_all = 1j * np.concatenate([w_om, w_band])
+    p0 = np.polyval(pn, 1j * w_om) / np.polyval(pd, 1j * w_om)
+    p0_band = np.abs(np.polyval(pn, 1j * w_band) / np.polyval(pd, 1j * w_band))
+    # a bound set that allows everything above -100 dB at every phase: margin = x + 100
+    phases = np.linspace(-360.0, 0.0, 73)
+    lo = np.full((3, 73, 1), -100.0)
+    hi = np.full((3, 73, 1), np.inf)
+    cnt = np.ones((3, 73), dtype=np.int64)
+    char, code, g, m, hf, rms, last = K.loop_candidate(
+        num, den, pn, pd, s_all, 3, 160, p0, lo, hi, cnt, phases, np.arange(3, dtype=np.int64),
+        p0_band, -200.0)
+    ref_char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
+    np.testing.assert_allclose(char, ref_char, rtol=1e-14)
+    assert code == int(_reference_routh(ref_char))
+    gr = np.polyval(num, s_all) / np.polyval(den, s_all)
+    np.testing.assert_allclose(g, gr, rtol=1e-13)
+    L = p0 * gr[:3]
+    np.testing.assert_allclose(m, 20 * np.log10(np.abs(L)) + 100.0, rtol=1e-12)
+    gb = np.abs(gr[3:])
+    i = int(np.flatnonzero(p0_band * gb >= 1.0)[-1])
+    assert last == i
+    assert hf == pytest.approx(20 * np.log10(gb[i:].max()), rel=1e-12)
+    assert rms == pytest.approx(10 * np.log10(np.mean(gb[i:] ** 2)), rel=1e-12)
