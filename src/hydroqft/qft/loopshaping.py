@@ -34,7 +34,9 @@ optimum strictly inside the bounds).  Parameters are log10 of the gain and
 of the corner frequencies (bounded, default 0.1..1000 rad/s) and the
 dampings (0.35..1.5; lightly damped controller poles let resonances
 slip between the bound frequencies).  Optimiser: seeded
-:func:`scipy.optimize.differential_evolution` (deterministic) followed by a Nelder-Mead polish.
+:func:`scipy.optimize.differential_evolution` (deterministic; vectorized: one compiled
+kernel, :func:`hydroqft.qft._kernels.loop_population`, evaluates a whole generation)
+followed by a Nelder-Mead polish.
 
 The result is re-checked on the returned ``G`` (margins and stability are
 recomputed, not copied from the optimiser).  When no controller of the
