@@ -148,19 +148,21 @@ def test_design_file_margin_db(tmp_path):
         load_design(path)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the sampled 200 Hz position design with "
-                   "structure (5.20) and the 314 rad/s band keeps stability 0.503 dB but "
-                   "tracking only 0.483 dB of the required 0.5 dB (margin_shortfall reports it)")
 def test_shipped_position_design_keeps_the_default_margin():
     """The default 0.5 dB still lets the shipped position design be found: bounds
     tightened by it, and every spec keeps it on the dense verification grid."""
     from hydroqft.qft.design import design
 
     r = design("position")
-    assert r.ok and r.verification.margins_met
+    assert r.ok and r.verification.margins_met and r.margin_shortfall == []
     for c in r.verification.checks:
         assert c.required_margin_db == 0.5 and c.informative_margin_db >= 0.5, c.name
-    d = r.problem
+    # every corner of the designed controller and prefilter inside the realizable band
+    band = 0.5 * np.pi * 200.0
+    for tf in (r.controller, r.prefilter):
+        for root in np.concatenate([tf.poles(), tf.zeros()]):
+            assert abs(root) <= band * (1 + 1e-9), (tf, root)
+    d = r.w_problem             # a sampled design's bounds are the w-plane problem's
     tight = compute_bounds(d.family, [s.tightened() for s in d.specs], r.bounds.omega)
     np.testing.assert_array_equal(tight.specs["stability"].lo, r.bounds.specs["stability"].lo)
     # the design is not refinable (a list of loops), and says so
@@ -176,6 +178,8 @@ def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
     from hydroqft.qft.design import design, with_family
 
     base = load_design("position")
+    base = dataclasses.replace(base, structure=dataclasses.replace(   # the thesis's (5.20)
+        base.structure, real_zeros=2, real_poles=0))
     small = with_family(base, base.family.transfer_functions[:8])
     specs = tuple(dataclasses.replace(s, required_margin_db=20.0) if s.kind == "stability"
                   else s for s in small.specs)
@@ -218,11 +222,18 @@ def test_margin_shortfall_reports_each_spec_short_of_its_margin():
     specs fall short and by how much (the same numbers as the sampled verification); the
     fallback polishes the tightened loop against exact checks of the margins, which keeps
     the stability margin and leaves the tracking spread less than 0.03 dB short (the loop
-    designed to the tightened bounds alone: stability 0.434 dB, 0.066 dB short)."""
+    designed to the tightened bounds alone: stability 0.434 dB, 0.066 dB short).  The
+    problem: the shipped position file with the thesis's structure (5.20), which at 200 Hz
+    keeps about 0.48 dB of tracking spread (the shipped file adds a real zero/pole pair)."""
+    import dataclasses
+
     from hydroqft.qft.design import design
     from hydroqft.qft.sampled import verify_sampled
 
-    r = design("position")
+    d = load_design("position")
+    d = dataclasses.replace(d, structure=dataclasses.replace(d.structure, real_zeros=2,
+                                                             real_poles=0))
+    r = design(d)
     assert r.ok
     v = verify_sampled(r.problem, r.controller, r.prefilter)
     want = {c.name: 0.5 - c.informative_margin_db for c in v.checks

@@ -53,6 +53,10 @@ MEASURED = {"force": "f_meas", "position": "x_meas"}
 FIT_WINDOW = 1.5
 #: lowest fit accepted for an identified plant, %
 MIN_FIT_PERCENT = 50.0
+#: margin (dB) added to every spec's required margin after each round failing on the rig
+MARGIN_STEP_DB = 0.5
+#: most margin (dB) added that way
+MAX_EXTRA_MARGIN_DB = 1.5
 
 
 @dataclass(frozen=True)
@@ -132,6 +136,12 @@ class RigRound:
         Wall time of the round (design, sweep, worst case, identification).
     design_seconds : float, s
         Wall time of its LTI design alone.
+    extra_margin_db : float, dB
+        Margin this round's design asked of every spec on top of its own required
+        margin (raised by ``margin_step_db`` after each round that fails on the rig).
+    margins_met : bool or None
+        Every spec keeps its own required margin (the design file's, without the extra)
+        over this round's family, on the verification grid; ``None`` without a design.
     design : DesignResult or None
         The LTI design result itself (not in the JSON).
     """
@@ -154,6 +164,8 @@ class RigRound:
     skipped: tuple[str, ...] = ()
     seconds: float = 0.0
     design_seconds: float = 0.0
+    extra_margin_db: float = 0.0
+    margins_met: bool | None = None
     design: DesignResult | None = field(default=None, repr=False)
 
     @property
@@ -186,7 +198,8 @@ class RigRound:
             "failing": [c.to_json() for c in self.failing],
             "failed_checks": dict(self.failed_checks), "identified": self.identified,
             "skipped": list(self.skipped), "seconds": self.seconds,
-            "design_seconds": self.design_seconds})
+            "design_seconds": self.design_seconds, "extra_margin_db": self.extra_margin_db,
+            "margins_met": self.margins_met})
 
 
 def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
@@ -519,7 +532,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                   spec: PassSpec | None = None, near: float = 0.9,
                   max_conditions: int = 6, generations: int = 10, workers: int = 1,
                   design_seed: int | None = None, maxiter: int | None = None,
-                  progress: bool = False,
+                  margin_step_db: float = MARGIN_STEP_DB,
+                  max_extra_margin_db: float = MAX_EXTRA_MARGIN_DB, progress: bool = False,
                   callback: Callable[[RigRound], None] | None = None) -> RigDesignResult:
     """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
 
@@ -556,6 +570,12 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         Local processes of the sweeps and worst-case searches.
     design_seed, maxiter : int or None
         Seed and iterations of the loop shaper (default the design's).
+    margin_step_db, max_extra_margin_db : float, dB
+        After a round fails on the rig, the next round's design asks every spec for
+        ``margin_step_db`` more margin than the last (at most ``max_extra_margin_db`` on
+        top of the spec's own): the LTI family alone does not explain a nonlinear
+        failure, and identified plants at the failing conditions often leave the design
+        where it was. ``0`` keeps the specs' own margins every round.
     progress : bool
         A progress bar over the rounds on stderr.
     callback : callable, optional
@@ -596,6 +616,12 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                                 f"got {v!r}")
     if not (isinstance(near, int | float) and 0 < near <= 1):
         raise HydroqftError(f"design_on_rig: near must be in (0, 1], got {near!r}")
+    for what, v in (("margin_step_db", margin_step_db),
+                    ("max_extra_margin_db", max_extra_margin_db)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                math.isfinite(v) and v >= 0):
+            raise HydroqftError(f"design_on_rig: {what} must be a number of dB >= 0, "
+                                f"got {v!r}")
     problem = as_design(design)
     base = resolve_scenario(scenario)
     mode = _mode(base)
@@ -610,6 +636,7 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     plants = _base_plants(problem)
     label = _box_label(box)
     done: list[RigRound] = []
+    extra = 0.0
     reason = f"the round limit ({rounds}) was reached"
     bar = progress_bar(total=rounds, desc=f"rig design {problem.name} on {base.name}",
                        unit="round", enabled=progress, leave=False)
@@ -617,7 +644,7 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         for rnd in range(1, rounds + 1):
             t0 = time.perf_counter()
             d = problem if rnd == 1 else with_family(problem, plants, nominal=problem.nominal)
-            res = run_design(d, seed=design_seed, maxiter=maxiter)
+            res = run_design(_with_extra_margin(d, extra), seed=design_seed, maxiter=maxiter)
             t_design = time.perf_counter() - t0
             G, F = res.controller, res.prefilter
             sc = with_controllers(base, G, F)
@@ -644,12 +671,14 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                 if "peak_control_voltage" in table else None,
                 worst_case=wc, failing=tuple(failing),
                 failed_checks={c: failed.count(c) for c in sorted(set(failed))},
-                design_seconds=t_design, design=res)
+                design_seconds=t_design, extra_margin_db=extra,
+                margins_met=_margins_met(res, d), design=res)
             if not rr.passed and rnd < rounds:
                 fam, skipped = identify_plants(sc, [c.parameters for c in pick])
                 new = [] if fam is None else fam.transfer_functions
                 plants = plants + new
                 rr = dataclasses.replace(rr, identified=len(new), skipped=skipped)
+                extra = min(extra + margin_step_db, max_extra_margin_db)
             rr = dataclasses.replace(rr, seconds=time.perf_counter() - t0)
             done.append(rr)
             if bar is not None:
@@ -659,7 +688,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
             if rr.passed:
                 reason = "passed"
                 break
-            if rr.identified == 0 and rnd < rounds:
+            if rr.identified == 0 and rnd < rounds and (
+                    margin_step_db == 0 or rr.extra_margin_db >= max_extra_margin_db):
                 reason = "no new plant could be identified at the failing conditions"
                 break
     finally:
@@ -669,6 +699,24 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     return RigDesignResult(base.name, label, tuple(done), chosen,
                            dataclasses.asdict(spec), int(seed),
                            _message(done, chosen, problem, mode, reason))
+
+
+def _with_extra_margin(d: Design, extra: float) -> Design:
+    """``d`` with every spec asking ``extra`` dB more than its own required margin."""
+    if extra <= 0:
+        return d
+    return dataclasses.replace(d, specs=tuple(
+        dataclasses.replace(s, required_margin_db=s.required_margin_db + extra)
+        for s in d.specs))
+
+
+def _margins_met(res: DesignResult, d: Design) -> bool:
+    """Every spec of ``res`` keeps the required margin of ``d``'s own spec of that name
+    (``res`` may have been designed with more)."""
+    own = {s.kind: s.required_margin_db for s in d.specs}
+    return bool(res.ok) and all(
+        c.informative_margin_db >= own.get(c.name, c.required_margin_db) - 1e-9
+        for c in res.verification.checks)
 
 
 def _choose(rounds: list[RigRound]) -> int:

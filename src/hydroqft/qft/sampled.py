@@ -751,7 +751,8 @@ class SampledDesignResult(DesignResult):
             plus ``w_plane_notes`` (``template`` describes the w-plane family).
         """
         return {**super().to_json(),
-                "template": template_density(self.w_problem.family, self.bounds),
+                "template": {**template_density(self.w_problem.family, self.bounds),
+                             "adequacy": self.adequacy},
                 "w_plane_notes": list(self.notes)}
 
 
@@ -794,5 +795,5 @@ def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | N
             n for n in ver.notes if "beyond the realizable band" in n))
     return SampledDesignResult(problem=problem, verification=ver, bounds=res.bounds,
                                optimizer=res.optimizer, infeasibility=inf, w_problem=dw,
-                               notes=notes)
+                               notes=notes, adequacy=res.adequacy)
 
