@@ -14,7 +14,9 @@
    position) and Golubev's method fits the thesis's form ``a1/((s+a2)(s+a3))`` to it:
    the experimental route (:mod:`hydroqft.ident.experiment`) at those parameter
    points. The fitted plants join the family (:func:`~hydroqft.qft.design.with_family`,
-   same nominal, specs and structures) and the loop goes back to 1.
+   same nominal, specs and structures), the next design asks every spec for
+   ``margin_step_db`` more margin (at most ``max_extra_margin_db`` in all), and the loop
+   goes back to 1.
 
 It stops when the rig passes (every sample and the worst case) or after ``rounds``
 designs. The result keeps every round; when no round passes it says so, with the
