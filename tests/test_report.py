@@ -1,17 +1,14 @@
-"""The reproduce report states its verdict: one --quick run (module-scoped), the HTML
+"""The reproduce report states its verdict: one --quick run (shared, tests/conftest.py), the HTML
 parsed (html.parser) and checked against summary.json and independent references."""
 
 from __future__ import annotations
 
 import hashlib
-import json
 import re
 from html.parser import HTMLParser
 
 import numpy as np
 import pytest
-
-from hydroqft.cli import main
 
 
 class Page(HTMLParser):
@@ -73,10 +70,9 @@ class Page(HTMLParser):
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report") / "out"
-    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+def quick_run(quick_reproduce):
+    code, out, summary = quick_reproduce      # tests/conftest.py: one run for the session
+    assert code == 0
     raw = (out / "report.html").read_text()
     page = Page()
     page.feed(raw)

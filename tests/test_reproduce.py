@@ -28,11 +28,8 @@ OPTIONAL_ITEMS = {"force-disturbance", "position-disturbance", "force_linear",
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce") / "out"
-    code = main(["reproduce", "--quick", "--out", str(out)])
-    summary = json.loads((out / "summary.json").read_text())
-    return code, out, summary
+def quick_run(quick_reproduce):
+    return quick_reproduce          # tests/conftest.py: one quick run for the session
 
 
 def test_quick_run_succeeds(quick_run):
