@@ -289,7 +289,7 @@ def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
     weight = _Cache(lambda W: DewarpedWeight(W, fs))
     fam = _Cache(lambda F: PlantFamily.from_transfer_functions(
         [weight(t) for t in F.transfer_functions]))
-    plants = [to_w(P) for P in _tfs(problem)]
+    tfs = _tfs(problem)
     nominal = to_w(problem.nominal)
     notes = []
 
@@ -326,7 +326,11 @@ def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
     structure = dataclasses.replace(st, upper_frequency=top, corner_fraction=band / top)
     bwlo = tuple(None if lo is None else float(warp(min(lo, COST_TOP * wn), fs))
                  for lo in problem.bounds_w_lo)
-    family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
+    if problem.family.grid_counts is not None:
+        # a grid over a box stays one, so that design() can refine the template
+        family = problem.family.mapped(lambda P: w_plane(zoh(P, T, tau)), nominal=nominal)
+    else:
+        family = PlantFamily.from_transfer_functions([to_w(P) for P in tfs], nominal=nominal)
     d = dataclasses.replace(
         problem, family=family, nominal=nominal, specs=tuple(specs), omega=omega,
         extra_omega=extra, structure=structure, tracking=tracking_spec(specs),
@@ -756,6 +760,20 @@ class SampledDesignResult(DesignResult):
                 "w_plane_notes": list(self.notes)}
 
 
+def _on_template(problem: Design, adequacy: dict | None) -> Design:
+    """``problem`` on the grid density of ``adequacy["verified_on"]`` (itself when its
+    family is not a grid, or already that dense)."""
+    target = None if not adequacy else (adequacy.get("verified_on") or {}).get("n_per_axis")
+    fam = problem.family
+    if not target or fam.grid_counts is None:
+        return problem
+    while fam is not None and fam.grid_counts != target:
+        if any(fam.grid_counts[k] > v for k, v in target.items()):
+            return problem          # not a refinement of this grid
+        fam = fam.refined()
+    return problem if fam is None else dataclasses.replace(problem, family=fam)
+
+
 def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | None = None,
                    refine_rounds: int = 5, progress: bool = False) -> DesignResult:
     """A sampled design: :func:`~hydroqft.qft.design.design` in the w-plane, verified
@@ -782,7 +800,10 @@ def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | N
     dw, notes = w_plane_problem(problem)
     res = design(dw, seed=seed, maxiter=maxiter, refine_rounds=refine_rounds,
                  progress=progress)
-    ver = verify_sampled(problem, res.controller, res.prefilter, source="design")
+    # the verdict on the template the w-plane design was verified on (a grid family may
+    # have been refined, docs/qft.md "Template adequacy")
+    ver = verify_sampled(_on_template(problem, res.adequacy), res.controller, res.prefilter,
+                         source="design")
     inf = res.infeasibility
     if inf is None and not ver.ok:
         bad = [c for c in ver.checks if not c.satisfied]

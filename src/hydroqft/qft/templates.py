@@ -270,6 +270,34 @@ class PlantFamily:
         return PlantFamily.from_box(make_tf, ubox, sampling="grid", n=new,
                                     nominal=self.nominal_plant)
 
+    def mapped(self, fn: Callable[[TransferFunction], TransferFunction],
+               nominal: TransferFunction | None = None) -> PlantFamily:
+        """The family of ``fn(P)`` for each member ``P``; a grid over a box stays one (its
+        :meth:`refined` maps the denser members too), so a transformed template, such as
+        the w-plane equivalents of a sampled loop's members, can still be refined.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(P) -> TransferFunction``.
+        nominal : TransferFunction, optional
+            The new nominal plant (default ``fn`` of this family's nominal).
+
+        Returns
+        -------
+        PlantFamily
+        """
+        tfs = self.transfer_functions
+        if tfs is None:
+            raise HydroqftError("mapped() needs a family of transfer functions, not "
+                                "frequency-response data")
+        nominal = fn(self.nominal_plant) if nominal is None else nominal
+        if self._grid is not None:
+            make_tf, ubox, ns = self._grid
+            return PlantFamily.from_box(lambda **p: fn(make_tf(**p)), ubox, sampling="grid",
+                                        n=ns, nominal=nominal)
+        return PlantFamily.from_transfer_functions([fn(P) for P in tfs], nominal=nominal)
+
     @staticmethod
     def _refine(make_tf, box: UncertaintyBox, n, omega, max_deg, max_db, max_per_axis,
                 max_plants):
