@@ -123,3 +123,23 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     for a, b in zip(r.verification.checks, v.checks, strict=True):
         # the denser check finds at most a few hundredths of a dB less margin
         assert b.worst_margin_db >= a.worst_margin_db - 0.05, a.name
+
+
+def test_mapped_family_keeps_the_grid_and_maps_its_refinement():
+    fam = PlantFamily.from_box(mode, BOX, "grid", 3)
+    double = fam.mapped(lambda P: TransferFunction(2.0 * P.num_coeffs, P.den_coeffs))
+    assert double.grid_counts == fam.grid_counts == {"k": 3, "z": 3}
+    w = np.array([0.5, 3.0, 20.0])
+    np.testing.assert_allclose(double.templates(w), 2.0 * fam.templates(w), rtol=1e-14)
+    np.testing.assert_allclose(double.nominal_plant.freqresp(w),
+                               2.0 * fam.nominal_plant.freqresp(w), rtol=1e-14)
+    # refining the mapped family maps the refined members (n -> 2n - 1, same points)
+    np.testing.assert_allclose(double.refined().templates(w), 2.0 * fam.refined().templates(w),
+                               rtol=1e-14)
+    assert double.refined().grid_counts == {"k": 5, "z": 5}
+    # a list family maps member by member and stays a list
+    lst = PlantFamily.from_transfer_functions(fam.transfer_functions[:4])
+    m = lst.mapped(lambda P: TransferFunction(P.num_coeffs, np.polymul(P.den_coeffs, [1.0, 1.0])))
+    assert m.grid_counts is None and len(m) == 4
+    np.testing.assert_allclose(m.templates(w), lst.templates(w) / (1j * w[:, None] + 1.0),
+                               rtol=1e-12)
