@@ -103,3 +103,22 @@ def test_loop_candidate_cost_band_and_polynomial_against_numpy():
     assert last == i
     assert hf == pytest.approx(20 * np.log10(gb[i:].max()), rel=1e-12)
     assert rms == pytest.approx(10 * np.log10(np.mean(gb[i:] ** 2)), rel=1e-12)
+
+
+@pytest.mark.parametrize("nz, npole, nc", [(0, 2, 0), (1, 2, 0), (0, 0, 1), (1, 2, 1)])
+def test_prefilter_score_equals_the_numpy_score(nz, npole, nc):
+    from hydroqft.qft.prefilter import CENTERING_WEIGHT, _fdb
+
+    rng = np.random.default_rng(nz + 3 * npole + 7 * nc)
+    w = np.geomspace(0.01, 300.0, 800)
+    for _ in range(40):
+        x = np.concatenate([rng.uniform(-1.0, 2.5, nz + npole + nc),
+                            rng.uniform(0.4, 1.2, nc)])
+        lo = rng.uniform(-20.0, 0.0, w.size)
+        hi = lo + rng.uniform(0.0, 10.0, w.size)
+        wide = (hi - lo) > 3.0
+        f = _fdb(w, x, nz, nc)
+        m = np.minimum(f - lo, hi - f)
+        ref = np.min(m) + (CENTERING_WEIGHT * np.min(m[wide]) if wide.any() else 0.0)
+        got = K.prefilter_score(w, x, nz, nc, lo, hi, wide, CENTERING_WEIGHT)
+        assert got == pytest.approx(ref, rel=1e-10, abs=1e-10)

@@ -621,3 +621,36 @@ def loop_population(X, nz, npl, nc, nint, pn, pd, s_all, n_om, n_band, p0, lo, h
         last[c] = la
         gd[c] = g[n_om + n_band:]
     return m, max_re, hf, rms, last, gd
+
+
+# --- prefilter fit: the score of one candidate, compiled ----------------------------------
+
+@nb.njit(cache=True)
+def prefilter_score(w, x, nz, nc, lo, hi, wide, weight):
+    """The prefilter fit's score of one parameter vector ``x`` (``[log z.., log p..,
+    log wn.., zeta..]``): the worst band margin of ``|F|`` (dB) over ``w``, plus
+    ``weight`` x the worst margin where ``wide`` (the compiled twin of
+    ``prefilter._fdb`` + ``fit_prefilter``'s score)."""
+    nr = x.size - 2 * nc
+    worst = _INF
+    worst_wide = _INF
+    any_wide = False
+    for i in range(w.size):
+        f = 0.0
+        for j in range(nr):
+            r = w[i] / 10.0 ** x[j]
+            v = 10.0 * math.log10(1.0 + r * r)
+            f += v if j < nz else -v
+        for j in range(nc):
+            r = w[i] / 10.0 ** x[nr + j]
+            zeta = x[nr + nc + j]
+            f -= 10.0 * math.log10((1.0 - r * r) ** 2 + (2.0 * zeta * r) ** 2)
+        m = min(f - lo[i], hi[i] - f)
+        if m < worst:
+            worst = m
+        if wide[i]:
+            any_wide = True
+            if m < worst_wide:
+                worst_wide = m
+    return worst + weight * worst_wide if any_wide else worst
+

@@ -18,6 +18,7 @@ import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
+from hydroqft.qft import _kernels as K
 from hydroqft.qft.specs import weight_magnitude
 from hydroqft.qft.templates import PlantFamily, as_omega
 
@@ -314,8 +315,17 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
         x[..., nr + nc:] = np.clip(x[..., nr + nc:], dlo, dhi)
         return x
 
+    w_c, lo_c, hi_c = (np.ascontiguousarray(a, dtype=float) for a in (w, lo, hi))
+    wide_c = np.ascontiguousarray(wide, dtype=np.bool_)
+
     def score(logc):
-        f = _fdb(w, logc, nz, nc)
+        """The score of one parameter vector (compiled,
+        :func:`hydroqft.qft._kernels.prefilter_score`: the polish) or of every row of a 2-D
+        array (numpy: the grid search, where numpy's vectorized log10 is the faster)."""
+        x = np.ascontiguousarray(logc, dtype=float)
+        if x.ndim == 1:
+            return K.prefilter_score(w_c, x, nz, nc, lo_c, hi_c, wide_c, CENTERING_WEIGHT)
+        f = _fdb(w, x, nz, nc)
         m = np.minimum(f - lo, hi - f)
         s = np.min(m, axis=-1)
         if np.any(wide):
