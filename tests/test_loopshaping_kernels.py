@@ -74,7 +74,6 @@ def test_controller_coefficients_equal_the_structure(shape):
 
 
 def test_loop_candidate_cost_band_and_polynomial_against_numpy():
-    st = ControllerStructure(integrators=1, real_zeros=2, real_poles=1, complex_poles=1)
     x = np.array([1.2, 0.5, 1.7, 1.4, 2.7, 0.6])
     num, den = K.controller_coefficients(x, 2, 1, 1, 1)
     pn, pd = np.array([20.0]), np.array([1.0, 4.0, 0.0])      # P0 = 20/(s (s + 4))
@@ -122,3 +121,20 @@ def test_prefilter_score_equals_the_numpy_score(nz, npole, nc):
         ref = np.min(m) + (CENTERING_WEIGHT * np.min(m[wide]) if wide.any() else 0.0)
         got = K.prefilter_score(w, x, nz, nc, lo, hi, wide, CENTERING_WEIGHT)
         assert got == pytest.approx(ref, rel=1e-10, abs=1e-10)
+
+
+def test_overdamped_pair_is_damped_down_into_the_band():
+    from hydroqft.qft.loopshaping import _pairs_in_band
+
+    st = ControllerStructure(integrators=1, real_zeros=1, complex_poles=2)
+    c_hi = 314.159
+    # pair 1: wn = 200, zeta 1.5 -> fast pole 524 > c_hi: cut; pair 2: wn = 50, zeta 0.7
+    x = np.array([0.0, 1.0, np.log10(200.0), np.log10(50.0), 1.5, 0.7])
+    y = _pairs_in_band(x, 2, 2, c_hi)
+    assert y[5] == 0.7 and np.array_equal(y[:4], x[:4])
+    r = c_hi / 200.0
+    assert y[4] == pytest.approx(0.5 * (r + 1 / r))
+    poles = st.build(y).poles()
+    assert np.max(np.abs(poles)) == pytest.approx(c_hi, rel=1e-6)   # right at the limit
+    # already inside: unchanged
+    np.testing.assert_array_equal(_pairs_in_band(y, 2, 2, c_hi), y)

@@ -23,8 +23,7 @@ from hydroqft.reproduce.steps import (
 from hydroqft.reproduce.thesis import THESIS_VALUES, compare
 
 OPTIONAL_ITEMS = {"force-disturbance", "position-disturbance", "force_linear",
-                  "switching and mode poles", "force Nichols chart",
-                  "position Nichols chart"}
+                  "switching and mode poles"}
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +35,9 @@ def test_quick_run_succeeds(quick_run):
     code, out, summary = quick_run
     assert code == 0
     assert (out / "report.html").is_file()
+    # the Nichols charts of the sampled designs (w-plane bounds and loops) are drawn
+    for mode in ("force", "position"):
+        assert (out / "qft" / f"{mode}_nichols.png").stat().st_size > 10_000
     for step in summary["steps"]:
         assert step["status"] == "ok", step
         for item in step["skipped"]:

@@ -174,3 +174,28 @@ def test_cli_config_is_the_rig_swept(monkeypatch, capsys):
     assert cal.bulk_modulus != ActuatorParameters.from_toml("thesis").bulk_modulus
     setups = [setup for _, setup in seen["scenario"].runs]
     assert setups and all(s.params.bulk_modulus == cal.bulk_modulus for s in setups)
+
+
+def test_each_failing_round_asks_the_next_design_for_more_margin(loop):
+    """Round 1 fails on the rig, so round 2 designs with every spec's required margin
+    raised by 0.5 dB (the position file's 0.5 dB -> 1.0 dB); margins_met judges each round
+    by the file's own 0.5 dB."""
+    first, second = loop.rounds[0], loop.rounds[1]
+    assert first.extra_margin_db == 0.0 and second.extra_margin_db == 0.5
+    assert [c.required_margin_db for c in first.design.verification.checks] == [0.5] * 4
+    assert [c.required_margin_db for c in second.design.verification.checks] == [1.0] * 4
+    for r in (first, second):
+        want = r.design.ok and all(c.informative_margin_db >= 0.5 - 1e-9
+                                   for c in r.design.verification.checks)
+        assert r.margins_met is want
+        js = r.to_json()
+        assert js["extra_margin_db"] == r.extra_margin_db and js["margins_met"] is want
+
+
+@pytest.mark.parametrize("kw, word", [({"margin_step_db": -0.5}, "margin_step_db"),
+                                      ({"margin_step_db": float("nan")}, "margin_step_db"),
+                                      ({"max_extra_margin_db": "1 dB"}, "max_extra_margin_db")])
+def test_bad_margin_step_is_one_line(kw, word):
+    with pytest.raises(HydroqftError, match=word) as e:
+        design_on_rig("position", "fig5.7", "5.1", rounds=2, samples=4, **kw)
+    assert "\n" not in str(e.value)

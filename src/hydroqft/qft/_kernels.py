@@ -539,6 +539,7 @@ def loop_candidate(num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phase
     xs = np.empty(n_om)
     ps = np.empty(n_om)
     fi = np.empty(n_om, dtype=np.int64)
+    at = np.empty(n_om, dtype=np.int64)     # design frequency of each finite, nonzero L0
     k = 0
     for i in range(n_om):
         L = p0[i] * g[i]
@@ -546,16 +547,13 @@ def loop_candidate(num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phase
             xs[k] = 20.0 * math.log10(abs(L))
             ps[k] = math.degrees(math.atan2(L.imag, L.real))
             fi[k] = idx[i]
+            at[k] = i
             k += 1
     if k:
         mg = np.empty(k)
         bound_margins(lo, hi, cnt, phases, fi[:k], xs[:k], ps[:k], mg)
-        j = 0
-        for i in range(n_om):
-            L = p0[i] * g[i]
-            if L != 0 and math.isfinite(L.real) and math.isfinite(L.imag):
-                m[i] = max(mg[j], floor)
-                j += 1
+        for j in range(k):
+            m[at[j]] = max(mg[j], floor)
     last = 0
     for i in range(n_band):
         if p0_band[i] * abs(g[n_om + i]) >= 1.0:

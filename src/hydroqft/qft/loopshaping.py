@@ -538,6 +538,19 @@ class DirectChecks:
         return out
 
 
+def _pairs_in_band(x, i_wn: int, nc: int, c_hi: float) -> np.ndarray:
+    """``x`` (see :meth:`ControllerStructure.build`; pairs' ``log10 wn`` from ``i_wn``, their
+    dampings after them) with each pair's damping at most ``(r + 1/r)/2``, ``r = c_hi/wn``:
+    the damping at which its faster real pole ``wn (zeta + sqrt(zeta^2 - 1))`` reaches the
+    corner limit ``c_hi``."""
+    x = np.array(x, dtype=float)
+    for i in range(nc):
+        r = c_hi / 10.0 ** x[i_wn + i]
+        if r >= 1.0:
+            x[i_wn + nc + i] = min(x[i_wn + nc + i], 0.5 * (r + 1.0 / r))
+    return x
+
+
 def _as_structure(structure) -> ControllerStructure:
     if isinstance(structure, ControllerStructure):
         return structure
@@ -709,16 +722,6 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
             zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
         return np.sum(np.maximum(0.0, np.log10(fast / c_hi)), axis=0)
 
-    def in_band(x) -> np.ndarray:
-        """``x`` with each pair's damping at most ``(r + 1/r)/2``, ``r = c_hi/wn``: the
-        damping at which its faster real pole reaches the corner limit."""
-        x = np.array(x, dtype=float)
-        for i in range(nc):
-            r = c_hi / 10.0 ** x[i_wn + i]
-            if r >= 1.0:
-                x[i_wn + nc + i] = min(x[i_wn + nc + i], 0.5 * (r + 1.0 / r))
-        return x
-
     def cost_batch(X) -> np.ndarray:
         """The optimiser's cost of every column of ``X`` ``(n_params, S)``."""
         X = np.clip(np.asarray(X, dtype=float).reshape(lo_b.size, -1), lo_b[:, None],
@@ -780,7 +783,7 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     # the result, recomputed on G itself, its corners inside the band: an overdamped pair
     # whose faster real pole the penalty could not pull below the limit is damped down to
     # the largest damping that keeps it there
-    x_best = in_band(x_best)
+    x_best = _pairs_in_band(x_best, i_wn, nc, c_hi)
     G = st.build(x_best)
     rep = nominal_stability(P0, G)
     m, _, _, hf, rms, last, cross_v = evaluate(np.asarray(x_best, dtype=float)[:, None])

@@ -302,11 +302,20 @@ def _nichols_png(result, thesis_G) -> bytes:
     from ..plotting import reproduce as figures
     from ..plotting.nichols import plot_nichols_comparison
 
-    d = result.problem
+    # a sampled design's bounds are its w-plane problem's: L0 = G(jnu) P0_w(jnu) there (the
+    # Tustin controllers' response at the warped frequency nu)
+    d = getattr(result, "w_problem", None) or result.problem
+    bounds, where = result.bounds.at(d.omega), ""
+    if d is not result.problem:     # labelled with the true frequencies, drawn at nu
+        from ..qft.sampled import dewarp
+
+        bounds = dataclasses.replace(bounds, omega=dewarp(bounds.omega,
+                                                          result.problem.sample_rate))
+        where = " (w-plane of the sampled loop)"
     fig = plot_nichols_comparison(
-        result.bounds.at(d.omega),
-        {"thesis G/F": thesis_G * d.nominal, "hydroqft": result.controller * d.nominal},
-        title=f"{d.name}: bounds, L0 = G P0 of the thesis's G and ours")
+        bounds, {"thesis G/F": thesis_G * d.nominal, "hydroqft": result.controller * d.nominal},
+        design_omega=d.omega,
+        title=f"{result.problem.name}: bounds, L0 = G P0 of the thesis's G and ours{where}")
     return figures.png_bytes(fig)
 
 
