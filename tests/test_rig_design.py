@@ -41,6 +41,11 @@ def test_round_one_fails_on_the_rig_and_a_later_round_passes(loop):
     assert first.failing and first.identified > 0
     assert last.passed and loop.passed and loop.chosen == len(loop.rounds) - 1
     assert last.family_size == first.family_size + sum(r.identified for r in loop.rounds[:-1])
+    # round 1 keeps its required margins, so "auto" stays on the model family
+    assert first.margins_met and all(r.surveyed == 0 for r in loop.rounds)
+    assert [r.family_source for r in loop.rounds] == \
+        ["model"] + ["model + identified"] * (len(loop.rounds) - 1)
+    assert loop.model_check is None and loop.to_json()["model_check"] is None
     assert loop.message.startswith(f"round {last.round} of {len(loop.rounds)} passes the rig")
     # an independent sweep of each round's controller gives the recorded figures
     for r in (first, last):
@@ -105,7 +110,7 @@ def test_identified_plants_reproduce_their_records(loop):
 def test_no_controller_message_names_the_failing_conditions_and_the_tradeoff(
         small_position_problem):
     r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=1, samples=SAMPLES,
-                      maxiter=30)
+                      maxiter=30, generations=2)
     assert not r.passed and len(r.rounds) == 1
     msg = r.message
     assert msg.startswith("no position controller of the structure")
@@ -117,6 +122,8 @@ def test_no_controller_message_names_the_failing_conditions_and_the_tradeoff(
 @pytest.mark.parametrize("kwargs, needle", [
     ({"rounds": 0}, "rounds must be a positive integer"),
     ({"near": 1.5}, "near must be in (0, 1]"),
+    ({"survey": 0}, "survey must be a positive integer"),
+    ({"family": "models"}, "family must be one of auto, model, rig, got 'models'"),
 ])
 def test_bad_arguments(kwargs, needle):
     with pytest.raises(HydroqftError, match=needle.replace("(", r"\(").replace(")", r"\)")
@@ -199,3 +206,51 @@ def test_bad_margin_step_is_one_line(kw, word):
     with pytest.raises(HydroqftError, match=word) as e:
         design_on_rig("position", "fig5.7", "5.1", rounds=2, samples=4, **kw)
     assert "\n" not in str(e.value)
+
+
+def test_auto_switches_to_the_rig_family_when_round_one_misses_its_margins(
+        small_position_problem, monkeypatch):
+    """When round 1 misses its required margins over the model family (forced here: the
+    small problem keeps them), "auto" designs round 2 over the rig's own plants: the
+    survey's (identified with round 1's controller at LHS points of the box, seed + 1)
+    and those of round 1's failing conditions. The kept controller is checked over the
+    model family too."""
+    from hydroqft.qft import rig_design
+    from hydroqft.qft.design import analyze
+    from hydroqft.sweep import sweep_box
+
+    monkeypatch.setattr(rig_design, "_margins_met", lambda res, d: False)
+    r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=2, samples=SAMPLES,
+                      maxiter=30, survey=6, generations=2)
+    first, second = r.rounds
+    assert not first.margins_met and first.family_source == "model"
+    assert 0 < first.surveyed <= 6 and first.identified > 0
+    assert second.family_source == "rig"
+    assert second.family_size == first.surveyed + first.identified
+    # the survey is the box's LHS (seed + 1) identified with round 1's controller
+    sc = with_controllers("fig5.7", first.controller, first.prefilter)
+    fam, _ = identify_plants(sc, list(sweep_box("5.1").lhs(6, seed=1)))
+    assert len(fam.transfer_functions) == first.surveyed
+    # the model check is an independent verification of the kept pair over the model family
+    kept = r.rounds[r.chosen]
+    if kept.family_source == "rig":
+        res = analyze(small_position_problem, kept.controller, kept.prefilter)
+        checks = res.sampled.checks if getattr(res, "sampled", None) is not None \
+            else res.checks
+        assert r.model_check == {c.name: c.informative_margin_db for c in checks}
+        assert "over the model family:" in r.message
+        assert r.to_json()["model_check"] == r.model_check
+        assert r.to_pandas()["family_source"].tolist() == ["model", "rig"]
+    else:
+        assert r.model_check is None
+
+
+def test_family_model_never_surveys(small_position_problem, monkeypatch):
+    from hydroqft.qft import rig_design
+
+    monkeypatch.setattr(rig_design, "_margins_met", lambda res, d: False)
+    r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=2, samples=SAMPLES,
+                      maxiter=30, family="model", generations=2)
+    assert [q.surveyed for q in r.rounds] == [0, 0]
+    assert r.rounds[1].family_source == "model + identified"
+    assert r.rounds[1].family_size == r.rounds[0].family_size + r.rounds[0].identified

@@ -644,7 +644,7 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
         rig = load_scenario(args.rig, base=ActuatorParameters.from_toml(args.config))
     result = design_on_rig(args.file, rig, args.box, rounds=args.rounds,
                            samples=args.samples, seed=args.seed, workers=args.workers,
-                           progress=not args.json)
+                           family=args.family, progress=not args.json)
     payload = result.to_json()
     files: list[str] = []
     if args.out:
@@ -666,14 +666,15 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
         return 0
-    print(f"{'round':>5} {'plants':>6} {'LTI':>4} {'pass':>7} {'worst Ts':>9} "
-          f"{'worst OS':>9} {'mean Ts':>8} {'|u|max':>7} {'worst case':>11}")
+    print(f"{'round':>5} {'family':>18} {'plants':>6} {'LTI':>4} {'pass':>7} "
+          f"{'worst Ts':>9} {'worst OS':>9} {'mean Ts':>8} {'|u|max':>7} {'worst case':>11}")
     def s(v: float | None, fmt: str) -> str:
         return "n/a" if v is None else format(v, fmt)
 
     for r in result.rounds:
         wc = r.worst_case
-        print(f"{r.round:>5} {r.family_size:>6} {'ok' if r.lti_ok else 'no':>4} "
+        print(f"{r.round:>5} {r.family_source:>18} {r.family_size:>6} "
+              f"{'ok' if r.lti_ok else 'no':>4} "
               f"{100 * r.pass_rate:>6.1f}% {s(r.worst_settling_time, '.3f'):>8}s "
               f"{s(r.worst_overshoot_percent, '.2f'):>8}% {s(r.mean_settling_time, '.3f'):>7}s "
               f"{s(r.peak_control_voltage, '.2f'):>6}V "
@@ -917,6 +918,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 4)")
     q.add_argument("--samples", type=int, default=400, help="with --rig: LHS samples of "
                    "each rig sweep (default 400)")
+    q.add_argument("--family", choices=("auto", "model", "rig"), default="auto",
+                   help="with --rig: what later rounds design over: the model family plus "
+                   "the identified plants, the rig's surveyed and identified plants, or "
+                   "auto (the rig's once round 1 misses its margins; default)")
     q.add_argument("--seed", type=int, default=0, help="with --rig: seed of the sweeps and "
                    "the worst-case search")
     q.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),

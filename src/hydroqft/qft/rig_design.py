@@ -18,6 +18,20 @@
    ``margin_step_db`` more margin (at most ``max_extra_margin_db`` in all), and the loop
    goes back to 1.
 
+**Which family the later rounds design over** (``family``). The first round always
+designs over the problem's own family (the model's LTI-equivalent plants). With
+``family="model"`` the identified plants are added to it. With ``family="rig"`` the
+later rounds design over the rig's own equivalent plants instead: after every failing
+round, ``survey`` Latin-hypercube points of the box (seed ``seed + 1``, not the sweep's
+samples) are identified with the current controller the same way, and the family is
+every surveyed plant so far plus every plant identified at failing conditions. The
+default ``"auto"`` switches to the rig's family when the first round's design does not
+keep its specs' required margins over the model family: the model family then asks
+for more than the sampled loop can give, and designing a compromise over plants the
+actuator does not show only costs gain where it does (the force loop at 200 Hz, see
+``docs/qft.md``). The kept controller is then also verified over the model family
+(:attr:`RigDesignResult.model_check`), so what it gives up there is reported.
+
 It stops when the rig passes (every sample and the worst case) or after ``rounds``
 designs. The result keeps every round; when no round passes it says so, with the
 conditions that still fail and the trade-off measured between pass rate and mean
@@ -59,6 +73,11 @@ MIN_FIT_PERCENT = 50.0
 MARGIN_STEP_DB = 0.5
 #: most margin (dB) added that way
 MAX_EXTRA_MARGIN_DB = 1.5
+#: box points surveyed on the rig (identified with the current controller) per failing
+#: round when the loop designs over the rig's own family
+SURVEY = 24
+#: the families the later rounds can design over (see the module docstring)
+FAMILIES = ("auto", "model", "rig")
 
 
 @dataclass(frozen=True)
@@ -132,6 +151,12 @@ class RigRound:
     identified : int
         Plants identified at this round's failing and near-failing conditions and
         added to the next round's family.
+    surveyed : int
+        Plants identified at the survey's box points after this round (0 unless the
+        loop designs over the rig's family).
+    family_source : str
+        What this round designed over: ``"model"`` (the problem's own family),
+        ``"model + identified"`` or ``"rig"`` (surveyed and identified plants only).
     skipped : tuple of str
         Conditions whose record could not be fitted, with the reason.
     seconds : float, s
@@ -163,6 +188,8 @@ class RigRound:
     failing: tuple[RigCondition, ...]
     failed_checks: dict[str, int]
     identified: int = 0
+    surveyed: int = 0
+    family_source: str = "model"
     skipped: tuple[str, ...] = ()
     seconds: float = 0.0
     design_seconds: float = 0.0
@@ -199,6 +226,7 @@ class RigRound:
             "worst_case": self.worst_case.to_json(),
             "failing": [c.to_json() for c in self.failing],
             "failed_checks": dict(self.failed_checks), "identified": self.identified,
+            "surveyed": self.surveyed, "family_source": self.family_source,
             "skipped": list(self.skipped), "seconds": self.seconds,
             "design_seconds": self.design_seconds, "extra_margin_db": self.extra_margin_db,
             "margins_met": self.margins_met})
@@ -232,6 +260,11 @@ class RigDesignResult:
     message : str
         One paragraph in words: passed in round k, or why no controller of the
         structure passed, with the failing conditions and the trade-off measured.
+    model_check : dict of str to float or None
+        When the kept round designed over another family than the problem's own: per
+        spec, the kept ``G``/``F``'s worst margin (dB, beyond the spec's required
+        margin; negative: short by that much) over the problem's own family, on the
+        sampled loop for a sampled design; ``None`` otherwise.
     """
 
     scenario: str
@@ -241,6 +274,7 @@ class RigDesignResult:
     limits: dict[str, Any]
     seed: int
     message: str
+    model_check: dict[str, float] | None = None
 
     @property
     def passed(self) -> bool:
@@ -299,8 +333,8 @@ class RigDesignResult:
         -------
         dict
             ``{scenario, box, passed, chosen_round, message, limits, seed,
-            added_seconds (s), controller, prefilter, rounds: [RigRound.to_json()],
-            tradeoff}``.
+            added_seconds (s), controller, prefilter, model_check, rounds:
+            [RigRound.to_json()], tradeoff}``.
         """
         from hydroqft._io import json_ready
 
@@ -310,6 +344,7 @@ class RigDesignResult:
             "limits": dict(self.limits), "seed": self.seed,
             "added_seconds": self.added_seconds,
             "controller": _tf_json(self.controller), "prefilter": _tf_json(self.prefilter),
+            "model_check": None if self.model_check is None else dict(self.model_check),
             "rounds": [r.to_json() for r in self.rounds], "tradeoff": self.tradeoff()})
 
     def to_pandas(self) -> pd.DataFrame:
@@ -322,7 +357,7 @@ class RigDesignResult:
             ``worst_settling_time`` (s), ``worst_overshoot_percent`` (%),
             ``mean_settling_time`` (s), ``peak_control_voltage`` (V),
             ``worst_case_limit_ratio``, ``worst_case_passed``, ``failing`` (count),
-            ``identified``, ``controller``, ``prefilter`` (normalized forms),
+            ``identified``, ``surveyed``, ``family_source``, ``controller``, ``prefilter`` (normalized forms),
             ``seconds`` (s).
         """
         import pandas as pd
@@ -335,7 +370,8 @@ class RigDesignResult:
                  "peak_control_voltage": r.peak_control_voltage,
                  "worst_case_limit_ratio": r.worst_case.value,
                  "worst_case_passed": r.worst_case.passed, "failing": len(r.failing),
-                 "identified": r.identified,
+                 "identified": r.identified, "surveyed": r.surveyed,
+                 "family_source": r.family_source,
                  "controller": str(r.controller.to_normalized()),
                  "prefilter": None if r.prefilter is None else str(r.prefilter.to_normalized()),
                  "seconds": r.seconds} for r in self.rounds]
@@ -535,7 +571,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                   max_conditions: int = 6, generations: int = 10, workers: int = 1,
                   design_seed: int | None = None, maxiter: int | None = None,
                   margin_step_db: float = MARGIN_STEP_DB,
-                  max_extra_margin_db: float = MAX_EXTRA_MARGIN_DB, progress: bool = False,
+                  max_extra_margin_db: float = MAX_EXTRA_MARGIN_DB, family: str = "auto",
+                  survey: int = SURVEY, progress: bool = False,
                   callback: Callable[[RigRound], None] | None = None) -> RigDesignResult:
     """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
 
@@ -578,6 +615,13 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         top of the spec's own): the LTI family alone does not explain a nonlinear
         failure, and identified plants at the failing conditions often leave the design
         where it was. ``0`` keeps the specs' own margins every round.
+    family : {"auto", "model", "rig"}
+        What the rounds after the first design over: the problem's family plus the
+        identified plants (``"model"``), the rig's surveyed and identified plants only
+        (``"rig"``), or ``"rig"`` once the first round misses its required margins over
+        the model family (``"auto"``, the default). See the module docstring.
+    survey : int
+        Box points identified per failing round for the rig's family.
     progress : bool
         A progress bar over the rounds on stderr.
     callback : callable, optional
@@ -612,7 +656,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
 
     for what, v in (("rounds", rounds), ("samples", samples), ("max_conditions",
                                                                max_conditions),
-                    ("generations", generations), ("workers", workers)):
+                    ("generations", generations), ("workers", workers),
+                    ("survey", survey)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise HydroqftError(f"design_on_rig: {what} must be a positive integer, "
                                 f"got {v!r}")
@@ -624,6 +669,9 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                 math.isfinite(v) and v >= 0):
             raise HydroqftError(f"design_on_rig: {what} must be a number of dB >= 0, "
                                 f"got {v!r}")
+    if family not in FAMILIES:
+        raise HydroqftError(f"design_on_rig: family must be one of {', '.join(FAMILIES)}, "
+                            f"got {family!r}")
     problem = as_design(design)
     base = resolve_scenario(scenario)
     mode = _mode(base)
@@ -635,7 +683,10 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                             f"{'position' if unit == 'm' else 'force'} scenario")
     b = sweep_box(box)
     spec = spec or PassSpec()
-    plants = _base_plants(problem)
+    model = _base_plants(problem)
+    learned: list = []      # identified at failing and near-failing conditions, all rounds
+    surveyed: list = []     # identified at the survey's box points, all rounds
+    on_rig = family == "rig"
     label = _box_label(box)
     done: list[RigRound] = []
     extra = 0.0
@@ -645,7 +696,12 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     try:
         for rnd in range(1, rounds + 1):
             t0 = time.perf_counter()
-            d = problem if rnd == 1 else with_family(problem, plants, nominal=problem.nominal)
+            if rnd == 1:
+                d, plants, source = problem, model, "model"
+            else:
+                plants = (surveyed if on_rig else model) + learned
+                source = "rig" if on_rig else "model + identified"
+                d = with_family(problem, plants, nominal=problem.nominal)
             res = run_design(_with_extra_margin(d, extra), seed=design_seed, maxiter=maxiter)
             t_design = time.perf_counter() - t0
             G, F = res.controller, res.prefilter
@@ -674,12 +730,21 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
                 worst_case=wc, failing=tuple(failing),
                 failed_checks={c: failed.count(c) for c in sorted(set(failed))},
                 design_seconds=t_design, extra_margin_db=extra,
-                margins_met=_margins_met(res, d), design=res)
+                margins_met=_margins_met(res, d), family_source=source, design=res)
             if not rr.passed and rnd < rounds:
                 fam, skipped = identify_plants(sc, [c.parameters for c in pick])
-                new = [] if fam is None else fam.transfer_functions
-                plants = plants + new
-                rr = dataclasses.replace(rr, identified=len(new), skipped=skipped)
+                new = [] if fam is None else list(fam.transfer_functions)
+                learned = learned + new
+                if family == "auto" and rnd == 1 and not rr.margins_met:
+                    on_rig = True
+                more: list = []
+                if on_rig:
+                    fam, why = identify_plants(sc, list(b.lhs(survey, seed=seed + 1)))
+                    more = [] if fam is None else list(fam.transfer_functions)
+                    surveyed = surveyed + more
+                    skipped = skipped + tuple(f"survey {w}" for w in why)
+                rr = dataclasses.replace(rr, identified=len(new), surveyed=len(more),
+                                         skipped=skipped)
                 extra = min(extra + margin_step_db, max_extra_margin_db)
             rr = dataclasses.replace(rr, seconds=time.perf_counter() - t0)
             done.append(rr)
@@ -690,7 +755,7 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
             if rr.passed:
                 reason = "passed"
                 break
-            if rr.identified == 0 and rnd < rounds and (
+            if rr.identified == 0 and rr.surveyed == 0 and rnd < rounds and (
                     margin_step_db == 0 or rr.extra_margin_db >= max_extra_margin_db):
                 reason = "no new plant could be identified at the failing conditions"
                 break
@@ -698,9 +763,22 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         if bar is not None:
             bar.close()
     chosen = _choose(done)
+    check = None if done[chosen].family_source != "rig" else \
+        _model_check(problem, done[chosen].controller, done[chosen].prefilter)
     return RigDesignResult(base.name, label, tuple(done), chosen,
                            dataclasses.asdict(spec), int(seed),
-                           _message(done, chosen, problem, mode, reason))
+                           _message(done, chosen, problem, mode, reason, check), check)
+
+
+def _model_check(problem: Design, G: TransferFunction,
+                 F: TransferFunction | None) -> dict[str, float]:
+    """Per spec, ``G``/``F``'s worst margin beyond the required one over ``problem``'s
+    own family (the sampled loop's for a sampled design)."""
+    from hydroqft.qft.design import analyze
+
+    res = analyze(problem, G, F)
+    checks = res.sampled.checks if getattr(res, "sampled", None) is not None else res.checks
+    return {c.name: float(c.informative_margin_db) for c in checks}
 
 
 def _with_extra_margin(d: Design, extra: float) -> Design:
@@ -739,16 +817,23 @@ def _pct(x: float) -> str:
 
 
 def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
-             why: str) -> str:
+             why: str, check: Mapping[str, float] | None = None) -> str:
     r = rounds[chosen]
     trade = "; ".join(
         f"round {q.round}: {_pct(q.pass_rate)}, mean settling "
         f"{'n/a' if q.mean_settling_time is None else f'{q.mean_settling_time:.3f} s'}"
         for q in rounds)
+    fam = f"family {r.family_size} plants"
+    if r.family_source == "rig":
+        fam = (f"designed over the rig's own {r.family_size} equivalent plants (round 1 "
+               "missed its required margins over the model family)")
+    if check:
+        fam += "; over the model family: " + ", ".join(
+            f"{k} {v:+.2f} dB" for k, v in check.items())
     if r.passed:
         return (f"round {r.round} of {len(rounds)} passes the rig: {_pct(r.pass_rate)} of "
                 f"{r.samples} samples and the worst case (limit ratio "
-                f"{r.worst_case.value:.3g}); family {r.family_size} plants"
+                f"{r.worst_case.value:.3g}); {fam}"
                 + ("" if r.lti_ok else "; its LTI design misses its specs over the grown "
                    "family (the verification says by how much)")
                 + f"; pass rate vs mean settling: {trade}")
@@ -758,6 +843,5 @@ def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
         for c in r.failing[:3])
     return (f"no {mode} controller of the structure {problem.structure} passed the rig "
             f"({why}); best: round {r.round}, {_pct(r.pass_rate)} of {r.samples} samples, "
-            f"worst-case limit ratio {r.worst_case.value:.3g}; failing: {fails or 'none'}; "
-            f"pass rate vs mean settling: {trade}")
-
+            f"worst-case limit ratio {r.worst_case.value:.3g}, {fam}; failing: "
+            f"{fails or 'none'}; pass rate vs mean settling: {trade}")
