@@ -357,8 +357,8 @@ class RigDesignResult:
             ``worst_settling_time`` (s), ``worst_overshoot_percent`` (%),
             ``mean_settling_time`` (s), ``peak_control_voltage`` (V),
             ``worst_case_limit_ratio``, ``worst_case_passed``, ``failing`` (count),
-            ``identified``, ``surveyed``, ``family_source``, ``controller``, ``prefilter`` (normalized forms),
-            ``seconds`` (s).
+            ``identified``, ``surveyed``, ``family_source``, ``controller``,
+            ``prefilter`` (normalized forms), ``seconds`` (s).
         """
         import pandas as pd
 
