@@ -11,7 +11,7 @@ from hydroqft.control import library
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, normalized
 from hydroqft.qft import PlantFamily, PrefilterBand, fit_prefilter, prefilter_band
-from hydroqft.qft.prefilter import NO_BAND, STRUCTURE_TOO_SMALL
+from hydroqft.qft.prefilter import NO_BAND, STRUCTURE_TOO_SMALL, STRUCTURES
 
 
 def thesis_family():
@@ -115,3 +115,28 @@ def test_design_reports_a_typed_reason_when_no_controller_meets_the_bounds():
     assert r.infeasibility.reason == LOOP_NOT_FOUND
     out = r.to_json()["infeasibility"]
     assert out["reason"] == LOOP_NOT_FOUND and out["binding_frequency"] in (1.0, 10.0, 50.0)
+
+
+@pytest.mark.parametrize("structure", sorted(STRUCTURES))
+def test_grid_score_tables_give_the_direct_score_bit_for_bit(structure):
+    """The grid search's table lookup (_GridScore) against the direct |F| of _fdb on
+    every grid point: the same numbers, so the same grid points start the polish."""
+    from hydroqft.qft import prefilter as PF
+
+    nz, npole, nc = STRUCTURES[structure]
+    rng = np.random.default_rng(3)
+    w = np.logspace(-1, 2, 17)
+    lo = -rng.uniform(0, 30, w.size)
+    hi = lo + rng.uniform(0, 20, w.size)
+    wide = (hi - lo) > PF.WIDE_BAND_DB
+    assert wide.any() and not wide.all()
+    axis, damp = np.linspace(-1, 3, 9), np.linspace(0.3, 1.0, 6)
+    axes = [axis] * (nz + npole + nc) + [damp] * nc
+    idx = np.stack(np.meshgrid(*[np.arange(a.size) for a in axes], indexing="ij"),
+                   -1).reshape(-1, len(axes))
+    mesh = np.column_stack([a[idx[:, k]] for k, a in enumerate(axes)])
+    f = PF._fdb(w, mesh, nz, nc)
+    m = np.minimum(f - lo, hi - f)
+    direct = m.min(-1) + PF.CENTERING_WEIGHT * m[..., wide].min(-1)
+    np.testing.assert_array_equal(PF._GridScore(w, axis, damp, nz, nc, lo, hi, wide)(idx),
+                                  direct)

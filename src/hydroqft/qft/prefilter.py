@@ -238,6 +238,42 @@ def _fdb(omega, logc, nz, nc: int = 0) -> np.ndarray:
     return out
 
 
+class _GridScore:
+    """``fit_prefilter``'s score on its grid, from tables: every corner of the grid takes
+    one of ``axis``'s values (a pair's damping one of ``damp``'s), so each corner's
+    ``|.|`` in dB is computed once per value and frequency and the grid's points add
+    table rows, in the order :func:`_fdb` adds them (the same numbers, without a
+    logarithm per point)."""
+
+    def __init__(self, omega, axis, damp, nz: int, nc: int, lo, hi, wide) -> None:
+        self.nz, self.nc = nz, nc
+        self.lo, self.hi, self.wide = lo, hi, wide
+        self.real = _corner_db(omega, 10.0 ** axis)                      # (n_grid, F)
+        wn = (10.0 ** axis)[:, None, None]
+        zeta = damp[None, :, None]
+        r = omega / wn
+        self.pair = 10.0 * np.log10((1.0 - r * r) ** 2 + (2.0 * zeta * r) ** 2)
+
+    def __call__(self, idx: np.ndarray) -> np.ndarray:
+        """Scores of the grid points whose axis indices are the rows of ``idx``."""
+        nz, nc = self.nz, self.nc
+        nr = idx.shape[1] - 2 * nc
+        zs = 0.0
+        for k in range(nz):
+            zs = zs + self.real[idx[:, k]]
+        ps = 0.0
+        for k in range(nz, nr):
+            ps = ps + self.real[idx[:, k]]
+        f = zs - ps
+        for j in range(nc):
+            f = f - self.pair[idx[:, nr + j], idx[:, nr + nc + j]]
+        m = np.minimum(f - self.lo, self.hi - f)
+        s = np.min(m, axis=-1)
+        if np.any(self.wide):
+            s = s + CENTERING_WEIGHT * np.min(m[..., self.wide], axis=-1)
+        return s
+
+
 def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real poles", *,
                   corner_range=None, n_grid: int = 24, tol_db: float = 0.0) -> PrefilterFit:
     """Fit ``F = prod(s/z+1) / [prod(s/p+1) prod(s^2/wn^2 + 2 zeta s/wn + 1)]`` (DC gain 1,
@@ -333,13 +369,17 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
         return s
 
     axis = np.linspace(clo, chi, int(n_grid))
-    axes = [axis] * (nr + nc) + [np.linspace(dlo, dhi, 6)] * nc
+    damp = np.linspace(dlo, dhi, 6)
+    axes = [axis] * (nr + nc) + [damp] * nc
     # zeros: any; real poles: sorted (p1 <= p2 <= ...) to skip permutations
-    mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
+    idx = np.stack(np.meshgrid(*[np.arange(a.size) for a in axes], indexing="ij"),
+                   axis=-1).reshape(-1, len(axes))
     if npole > 1:
-        mesh = mesh[np.all(np.diff(mesh[:, nz:nr], axis=1) >= 0, axis=1)]
-    scores = np.concatenate([score(chunk) for chunk in np.array_split(
-        mesh, max(1, mesh.shape[0] // 4096))])
+        idx = idx[np.all(np.diff(idx[:, nz:nr], axis=1) >= 0, axis=1)]
+    mesh = np.column_stack([a[idx[:, k]] for k, a in enumerate(axes)])
+    grid_score = _GridScore(w, axis, damp, nz, nc, lo, hi, wide)
+    scores = np.concatenate([grid_score(chunk) for chunk in np.array_split(
+        idx, max(1, idx.shape[0] // 4096))])
     best_x, best_s = None, -np.inf
     for j in np.argsort(scores)[::-1][:5]:
         res = minimize(lambda x: -score(clip(x)), mesh[j], method="Nelder-Mead",
