@@ -261,10 +261,11 @@ class RigDesignResult:
         One paragraph in words: passed in round k, or why no controller of the
         structure passed, with the failing conditions and the trade-off measured.
     model_check : dict of str to float or None
-        When the kept round designed over another family than the problem's own: per
-        spec, the kept ``G``/``F``'s worst margin (dB, beyond the spec's required
-        margin; negative: short by that much) over the problem's own family, on the
-        sampled loop for a sampled design; ``None`` otherwise.
+        When the kept round designed over the rig's family: per spec, the kept
+        ``G``/``F``'s worst margin over the problem's own (model) family at the
+        frequencies where it is informative (dB, against the spec's bound: negative
+        violates it, below the spec's required margin misses that), on the sampled loop
+        for a sampled design; ``None`` otherwise.
     """
 
     scenario: str
@@ -772,8 +773,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
 
 def _model_check(problem: Design, G: TransferFunction,
                  F: TransferFunction | None) -> dict[str, float]:
-    """Per spec, ``G``/``F``'s worst margin beyond the required one over ``problem``'s
-    own family (the sampled loop's for a sampled design)."""
+    """Per spec, ``G``/``F``'s worst informative margin (dB) over ``problem``'s own
+    family (the sampled loop's for a sampled design)."""
     from hydroqft.qft.design import analyze
 
     res = analyze(problem, G, F)
@@ -828,8 +829,10 @@ def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
         fam = (f"designed over the rig's own {r.family_size} equivalent plants (round 1 "
                "missed its required margins over the model family)")
     if check:
-        fam += "; over the model family: " + ", ".join(
-            f"{k} {v:+.2f} dB" for k, v in check.items())
+        req = {q.kind: q.required_margin_db for q in problem.specs}
+        fam += "; worst margins over the model family: " + ", ".join(
+            f"{k} {v:+.2f} dB" + (f" (required {req[k]:g})" if k in req else "")
+            for k, v in check.items())
     if r.passed:
         return (f"round {r.round} of {len(rounds)} passes the rig: {_pct(r.pass_rate)} of "
                 f"{r.samples} samples and the worst case (limit ratio "
