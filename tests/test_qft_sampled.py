@@ -299,3 +299,18 @@ def test_computation_delay_matches_a_brute_force_simulation_and_costs_phase():
     hot = normalized(5.0, integrators=1, zeros=(10.0,))
     assert verify_sampled(base, hot).stability.stable
     assert not verify_sampled(late, hot).stability.stable
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_a_repeated_corner_at_the_band_top_is_inside_the_band(k):
+    """A k-fold pole exactly at the realizable band's top comes back from the polynomial's
+    roots scattered by about eps^(1/k); it is inside the band, and one 1 % above is not."""
+    from hydroqft.lti import normalized
+    from hydroqft.qft.sampled import corner_notes
+
+    band = 0.5 * np.pi * 200.0
+    at = normalized(0.03, 1, zeros=(6.0, 30.0), poles=(band,) * k)
+    assert corner_notes(at, band) == []
+    above = normalized(0.03, 1, zeros=(6.0, 30.0), poles=(1.01 * band,) * k)
+    notes = corner_notes(above, band)
+    assert len(notes) == k and all("beyond the realizable band 314.2" in n for n in notes)

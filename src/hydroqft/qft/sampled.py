@@ -83,6 +83,10 @@ COST_TOP = 0.99
 TRACKING_FLOOR = 1e-3
 #: relative distance below which a pole and a zero count as cancelling
 CANCEL_RTOL = 1e-6
+#: a corner counts as inside the realizable band up to this relative excess: a repeated
+#: corner at the band's top, computed back from the polynomial's roots, scatters by
+#: about eps^(1/k) for a k-fold root (1.5e-8 double, 6e-6 triple)
+BAND_TOLERANCE = 1e-4
 
 
 # ----------------------------------------------------------------------------- basics
@@ -504,7 +508,7 @@ def corner_notes(G: TransferFunction, band: float | None, what: str = "controlle
         return []
     roots = [("pole", r) for r in G.poles()] + [("zero", r) for r in G.zeros()]
     return [f"{what} {kind} at {abs(r):.4g} rad/s lies beyond the realizable band "
-            f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + 1e-9)]
+            f"{band:.4g} rad/s" for kind, r in roots if abs(r) > band * (1 + BAND_TOLERANCE)]
 
 
 def sampled_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
