@@ -44,6 +44,32 @@ def test_quick_run_succeeds(quick_run):
             assert item["item"] in OPTIONAL_ITEMS, item
 
 
+def test_ours_is_the_kept_pair_over_our_family_with_the_files_margins(quick_run):
+    """When the rig loop keeps a later round (designed over a grown or the rig's own
+    family, asking more margin), "ours" is that G/F verified over our family with the
+    design file's own margins, and the round's own verdict is "ours_as_designed"."""
+    from hydroqft.qft.design import load_design
+
+    _, out, summary = quick_run
+    later = 0
+    for mode, file in (("force", "force_nonlinear"), ("position", "position")):
+        q = summary["qft"][mode]
+        own = {s.kind: s.required_margin_db for s in load_design(file).specs}
+        assert {s["name"]: s["required_margin_db"] for s in q["ours"]["specs"]} == own
+        kept = next(r for r in q["rig"]["rounds"] if r["round"] == q["rig"]["chosen_round"])
+        assert q["ours"]["controller"]["num"] == kept["controller"]["num"]
+        if q["rig"]["chosen_round"] == 1:
+            assert "ours_as_designed" not in q
+            continue
+        later += 1
+        asked = q["ours_as_designed"]
+        assert asked["controller"]["num"] == kept["controller"]["num"]
+        assert all(s["required_margin_db"] == own[s["name"]] + kept["extra_margin_db"]
+                   for s in asked["specs"])
+        assert (out / "qft" / f"{mode}_ours_as_designed.json").is_file()
+    assert later >= 1      # the quick run's position loop passes in its second round
+
+
 def test_report_is_self_contained_with_every_section(quick_run):
     _, out, _ = quick_run
     html = (out / "report.html").read_text()

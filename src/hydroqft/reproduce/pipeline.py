@@ -298,6 +298,15 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
+def _verified_over(d: Any, G: Any, F: Any) -> Any:
+    """``G``/``F`` checked over ``d``'s family with ``d``'s own required margins: the
+    sampled loop's verification for a sampled design."""
+    from ..qft.design import analyze
+
+    res = analyze(d, G, F)
+    return res.sampled if getattr(res, "sampled", None) is not None else res
+
+
 def _nichols_png(result, thesis_G) -> bytes:
     from ..plotting import reproduce as figures
     from ..plotting.nichols import plot_nichols_comparison
@@ -351,12 +360,18 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             if d.sampled:       # designed for, and verified on, the rig's own loop rate
                 d = dataclasses.replace(d, sample_rate=ctx.cfg.params().sampling_rate)
             rig = _design_on_rig(ctx, mode, d)
-            ours = rig.design
+            kept = rig.design
+            # a later round designed over another family (grown, or the rig's own) and
+            # asked more margin: "ours" is then its G/F checked over our family with the
+            # file's own margins, the round's own verification "ours_as_designed"
+            first = rig.rounds[rig.chosen].round == 1
+            ours = kept if first else _verified_over(d, kept.controller, kept.prefilter)
             entry = QftDesigns(
                 design_file=file, family="+".join([kind, *extra]),
                 disturbance_family=dkind if dist is not None else
                 f"{file} file's (no {dkind} family)",
-                ours=ours, thesis_on_our_family=analyze(d),
+                ours=ours, ours_as_designed=None if first else kept,
+                thesis_on_our_family=analyze(d),
                 thesis_on_thesis_family=analyze(base),
                 ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
                 rig=rig)
@@ -370,7 +385,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             atomic_write_json(tmp / f"{mode}_rig.json", summary_json_safe(rig.to_json()))
             atomic_write_csv(tmp / f"{mode}_rig_rounds.csv", rig.to_pandas())
             try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(ours, thesis_G))
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(kept, thesis_G))
                 entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
             except Exception as exc:  # a figure is not worth failing the step for
                 interrupt = interrupt_in(exc)

@@ -425,6 +425,8 @@ def _coef(c: Any, key: str) -> Any:
 
 
 _QFT_LABELS = {"ours": "hydroqft design over our family",
+               "ours_as_designed": "hydroqft design over the family of its rig-loop round "
+                                   "(the margins it asked for)",
                "thesis_on_our_family": "thesis G/F over our family",
                "thesis_on_thesis_family": "thesis G/F over the thesis family",
                "ours_on_thesis_family": "hydroqft design over the thesis family"}

@@ -321,8 +321,8 @@ class ModeCoefficients:
 
 
 #: the report variants of a mode, in order, and the keys of the design summary kept
-QFT_VARIANTS = ("ours", "thesis_on_our_family", "thesis_on_thesis_family",
-                "ours_on_thesis_family")
+QFT_VARIANTS = ("ours", "ours_as_designed", "thesis_on_our_family",
+                "thesis_on_thesis_family", "ours_on_thesis_family")
 _BRIEF = ("source", "nominal_stable", "family_stable", "satisfied", "ok", "specs",
           "controller", "prefilter")
 
@@ -345,8 +345,14 @@ class QftDesigns:
         The family kinds designed over, joined by ``+`` (e.g. ``"force"``).
     disturbance_family : str or None
         The disturbance family kind used, or why the design file's own was kept.
-    ours : DesignResult or None
-        Our design over our family.
+    ours : DesignResult, VerificationResult or None
+        Our design over our family: the design result itself when the rig loop kept its
+        first round, else the kept G/F verified over our family with the design file's
+        own margins (the sampled loop's verification for a sampled design).
+    ours_as_designed : DesignResult or None
+        The rig loop's kept round when it is not the first: its design over the family
+        it was made on (grown by identified plants, or the rig's own) with the margins
+        it asked for.
     thesis_on_our_family : VerificationResult or None
         The thesis's G/F verified over our family.
     ours_on_thesis_family : DesignResult or None
@@ -363,6 +369,7 @@ class QftDesigns:
     family: str | None = None
     disturbance_family: str | None = None
     ours: Any = None
+    ours_as_designed: Any = None
     thesis_on_our_family: Any = None
     ours_on_thesis_family: Any = None
     nichols: str | None = None
