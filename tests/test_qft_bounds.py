@@ -273,3 +273,37 @@ def test_frequency_data_family_matches_tf_family():
     b = compute_bounds(data, [RobustStability(M=1.2)], omega)
     np.testing.assert_array_equal(a.composite.count, b.composite.count)
     np.testing.assert_allclose(a.composite.lo, b.composite.lo)
+
+
+def test_overflow_recomputes_only_the_overflowing_frequencies_with_the_same_result():
+    """run_with_cap with rows: an interval overflow recomputes only the overflowing rows;
+    the bounds are those of recomputing the whole grid (the force_linear stability,
+    tracking and disturbance bounds, 648 plants, need up to 54 intervals)."""
+    from hydroqft.qft import _kernels as K
+    from hydroqft.qft.bounds import BoundGrid
+    from hydroqft.qft.design import load_design
+
+    d = load_design("force_linear")
+    w = np.unique(np.concatenate([d.omega, d.extra_omega]))
+    grid = BoundGrid(w, np.radians(np.arange(-360.0, 0.5, 1.0)), d.family.templates(w),
+                     d.family.nominal_response(w))
+    widest = 0
+    for spec in d.specs:
+        act = spec.active(w)
+        if spec.kind == "tracking":
+            delta = spec.delta(w)
+            args = (grid.ratio, grid.ratio_phase, np.ascontiguousarray(grid.phases),
+                    np.ascontiguousarray((delta - 1.0) * (delta + 1.0)), act)
+            fn, rows = K.tracking_bounds, (0, 1, 3, 4)
+        else:
+            a, b, c = (np.ascontiguousarray(v, dtype=float)
+                       for v in spec.quadratic_coefficients(grid))
+            args = (a, b, c, grid.ratio_phase, np.ascontiguousarray(grid.phases), act)
+            fn, rows = K.quadratic_bounds, (0, 1, 2, 3, 5)
+        for cap in (1, 8):
+            whole = K.run_with_cap(fn, *args, cap=cap)
+            part = K.run_with_cap(fn, *args, cap=cap, rows=rows)
+            for x, y in zip(whole, part, strict=True):
+                np.testing.assert_array_equal(x, y)
+        widest = max(widest, whole[0].shape[2])
+    assert widest > 8           # the overflow path ran

@@ -14,17 +14,35 @@ import numpy as np
 _INF = math.inf
 
 
-def run_with_cap(fn, *args, cap: int = 8):
+def run_with_cap(fn, *args, cap: int = 8, rows: tuple[int, ...] = ()):
     """Call the kernel ``fn(*args, cap)`` again with a larger interval capacity until no
     count overflows; returns ``lo, hi`` trimmed to the largest count (at least 1) and
-    ``count``."""
+    ``count``.
+
+    ``rows``: positions of the arguments whose first axis is the kernel's first output
+    axis (frequency), one row per output row computed independently; with them, an
+    overflow recomputes only the overflowing rows (usually a few frequencies), not the
+    whole grid."""
+    lo, hi, cnt = fn(*args, cap)
     while True:
-        lo, hi, cnt = fn(*args, cap)
         need = int(cnt.max()) if cnt.size else 0
         if need <= cap:
             n = max(need, 1)
             return lo[:, :, :n], hi[:, :, :n], cnt
-        cap = need
+        if not rows:
+            cap = need
+            lo, hi, cnt = fn(*args, cap)
+            continue
+        bad = np.flatnonzero((cnt > cap).reshape(cnt.shape[0], -1).any(axis=1))
+        sub = [a[bad] if i in rows else a for i, a in enumerate(args)]
+        lo_b, hi_b, cnt_b = fn(*sub, need)
+        wide = lo.shape[:2] + (need,)
+        lo_w, hi_w = np.full(wide, np.nan), np.full(wide, np.nan)
+        lo_w[:, :, :cap], hi_w[:, :, :cap] = lo, hi
+        lo_w[bad], hi_w[bad] = lo_b, hi_b
+        cnt = cnt.copy()
+        cnt[bad] = cnt_b
+        lo, hi, cap = lo_w, hi_w, need
 
 
 @nb.njit(cache=True, inline="always")

@@ -595,7 +595,7 @@ class QuadraticSpec(Spec):
         a, b, c = (np.ascontiguousarray(v, dtype=float)
                    for v in self.quadratic_coefficients(grid))
         return K.run_with_cap(K.quadratic_bounds, a, b, c, grid.ratio_phase,
-                              np.ascontiguousarray(grid.phases), active)
+                              np.ascontiguousarray(grid.phases), active, rows=(0, 1, 2, 3, 5))
 
 
 @dataclass(frozen=True)
@@ -981,7 +981,8 @@ class Tracking(Spec):
         # delta^2 - 1 without cancellation (delta -> 1 at low frequencies)
         dm1 = np.ascontiguousarray((delta - 1.0) * (delta + 1.0), dtype=float)
         return K.run_with_cap(K.tracking_bounds, grid.ratio, grid.ratio_phase,
-                              np.ascontiguousarray(grid.phases), dm1, active)
+                              np.ascontiguousarray(grid.phases), dm1, active,
+                              rows=(0, 1, 3, 4))
 
     def shaping_check(self, omega, plants, prefilter=None) -> ShapingCheck:
         """Exact per-frequency tracking margin for the loop shaper at fixed ``omega``.
