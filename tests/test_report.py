@@ -274,3 +274,18 @@ def test_explanations_sit_next_to_their_numbers(quick_run):
     (fl,) = [n for n in notes if n.startswith("Not met")]
     assert f"worst violation {worst['worst_margin_db']:+.1f} dB ({worst['name']} spec" in fl
     assert "resonance" in fl
+
+
+def test_rig_rounds_table_names_each_rounds_family(quick_run):
+    """The design loop's table: one row per round of summary.json, with the family the
+    round designed over and the plants identified and surveyed."""
+    _, s, _, page = quick_run
+    tables = [t for t in page.tables if t and t[0][:3] == ["round", "family", "plants"]]
+    assert len(tables) == 2                            # force, position
+    for t, mode in zip(tables, ("force", "position"), strict=True):
+        assert t[0][-2:] == ["plants identified", "plants surveyed"]
+        rounds = s["qft"][mode]["rig"]["rounds"]
+        assert [r[:3] for r in t[1:]] == [[str(q["round"]), q["family_source"],
+                                           str(q["family_size"])] for q in rounds]
+        assert [r[-2:] for r in t[1:]] == [[str(q["identified"]), str(q["surveyed"])]
+                                           for q in rounds]

@@ -477,18 +477,22 @@ def _rig_rounds(rig: Any) -> str:
     rows = []
     for r in rig.rounds:
         wc = r.worst_case
-        rows.append([r.round, r.family_size, r.lti_ok, r.pass_rate, r.worst_settling_time,
-                     r.worst_overshoot_percent, r.mean_settling_time, r.peak_control_voltage,
+        rows.append([r.round, r.family_source, r.family_size, r.lti_ok, r.pass_rate,
+                     r.worst_settling_time, r.worst_overshoot_percent, r.mean_settling_time,
+                     r.peak_control_voltage,
                      f"{'pass' if wc.passed else 'FAIL'} (ratio {wc.value:.3g}, "
-                     f"{wc.evaluations} runs)", r.identified])
+                     f"{wc.evaluations} runs)", r.identified, r.surveyed])
     return ('<p class="note">Design loop through the nonlinear rig ('
             f"{_e(rig.scenario)} over {_e(rig.box)}; each round: LTI design, "
             f"{rig.rounds[0].samples}-sample Latin-hypercube sweep, global worst case of the "
-            "limit ratio, plants identified at the failing and near-failing conditions): "
+            "limit ratio, plants identified at the failing and near-failing conditions; "
+            "family: what the round designed over, the model family, grown by the "
+            "identified plants, or the rig's own surveyed and identified plants): "
             f"{_e(rig.message)}</p>"
-            + _table(["round", "plants", "LTI verified", "pass rate", "worst settling [s]",
-                      "worst overshoot [%]", "mean settling [s]", "peak |u| [V]",
-                      "worst case", "plants identified"], rows))
+            + _table(["round", "family", "plants", "LTI verified", "pass rate",
+                      "worst settling [s]", "worst overshoot [%]", "mean settling [s]",
+                      "peak |u| [V]", "worst case", "plants identified", "plants surveyed"],
+                     rows))
 
 
 #: why a design file checked on its own family misses its specs (docs/qft.md)
