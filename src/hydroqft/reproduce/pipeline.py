@@ -298,13 +298,18 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
+def _sampled_view(res: Any) -> Any:
+    """An ``analyze()`` result as the rig runs it: the sampled loop's verification for a
+    sampled design (the thesis's pairs by Tustin, as ours), else the result itself."""
+    return res.sampled if getattr(res, "sampled", None) is not None else res
+
+
 def _verified_over(d: Any, G: Any, F: Any) -> Any:
     """``G``/``F`` checked over ``d``'s family with ``d``'s own required margins: the
     sampled loop's verification for a sampled design."""
     from ..qft.design import analyze
 
-    res = analyze(d, G, F)
-    return res.sampled if getattr(res, "sampled", None) is not None else res
+    return _sampled_view(analyze(d, G, F))
 
 
 def _nichols_png(result, thesis_G) -> bytes:
@@ -371,8 +376,8 @@ def _step_qft(ctx: _Ctx) -> QftStep:
                 disturbance_family=dkind if dist is not None else
                 f"{file} file's (no {dkind} family)",
                 ours=ours, ours_as_designed=None if first else kept,
-                thesis_on_our_family=analyze(d),
-                thesis_on_thesis_family=analyze(base),
+                thesis_on_our_family=_sampled_view(analyze(d)),
+                thesis_on_thesis_family=_sampled_view(analyze(base)),
                 ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
                 rig=rig)
             G, F = ours.controller, ours.prefilter
@@ -400,7 +405,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             t0 = time.perf_counter()
             base = load_design("force_linear")
             entry = QftDesigns(design_file="force_linear",
-                               thesis_on_thesis_family=analyze(base),
+                               thesis_on_thesis_family=_sampled_view(analyze(base)),
                                ours_on_thesis_family=None if ctx.quick else
                                design(base, seed=seed))
             _write_reports(tmp, "force_linear", entry)

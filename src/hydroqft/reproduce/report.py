@@ -332,7 +332,10 @@ def _verdict(run: RunSummary) -> str:
              "<th>hydroqft G/F (designed over our family)</th></tr>"
              + "".join(body) + "</table>")
     note = ('<p class="note">LTI specs: every closed-loop spec checked for every plant of the '
-            "family on a dense frequency grid (margin in dB, negative = violated). Nonlinear "
+            "family on a dense frequency grid (margin in dB, negative = violated); for a "
+            "sampled design (a [loop] sample rate, the shipped ones at the rig's 200 Hz) on "
+            "the sampled loop the rig runs, for the thesis's pairs as for ours: Tustin G and "
+            "F, zero-order-hold plant, up to the Nyquist frequency. Nonlinear "
             "rig: the share of the robustness sweep's runs that pass every check (details "
             'under <a href="#scenarios">Scenarios</a>). Contact: every contact run of the Ch. 6 '
             "scenarios.</p>")
