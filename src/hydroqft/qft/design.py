@@ -51,7 +51,7 @@ from hydroqft.qft.specs import (
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["DATA_DIR", "Design", "DesignResult", "DesignRound", "Infeasibility",
-           "OptimizerInfo", "analyze",
+           "OptimizerInfo", "analyze", "as_run",
            "as_design", "available_designs", "design", "load_design", "with_family"]
 
 
@@ -728,6 +728,24 @@ def analyze(design: Design | str | os.PathLike, G: TransferFunction | None = Non
 
         res = with_sampled(res, d)
     return res
+
+
+def as_run(res: VerificationResult) -> VerificationResult:
+    """An :func:`analyze` result as the rig runs the pair: the sampled loop's verification
+    (:attr:`~hydroqft.qft.sampled.AnalysisResult.sampled`, Tustin ``G``/``F``, ZOH plant)
+    for a sampled design, else the result itself.
+
+    Parameters
+    ----------
+    res : VerificationResult
+        What :func:`analyze` returned.
+
+    Returns
+    -------
+    VerificationResult
+    """
+    sampled = getattr(res, "sampled", None)
+    return res if sampled is None else sampled
 
 
 #: prefilter structures tried after the design file's own, simplest first

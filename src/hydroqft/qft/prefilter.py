@@ -354,19 +354,12 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     w_c, lo_c, hi_c = (np.ascontiguousarray(a, dtype=float) for a in (w, lo, hi))
     wide_c = np.ascontiguousarray(wide, dtype=np.bool_)
 
-    def score(logc):
-        """The score of one parameter vector (compiled,
-        :func:`hydroqft.qft._kernels.prefilter_score`: the polish) or of every row of a 2-D
-        array (numpy: the grid search, where numpy's vectorized log10 is the faster)."""
+    def score(logc) -> float:
+        """The polish's score of one parameter vector (compiled,
+        :func:`hydroqft.qft._kernels.prefilter_score`; the grid search scores from tables,
+        :class:`_GridScore`)."""
         x = np.ascontiguousarray(logc, dtype=float)
-        if x.ndim == 1:
-            return K.prefilter_score(w_c, x, nz, nc, lo_c, hi_c, wide_c, CENTERING_WEIGHT)
-        f = _fdb(w, x, nz, nc)
-        m = np.minimum(f - lo, hi - f)
-        s = np.min(m, axis=-1)
-        if np.any(wide):
-            s = s + CENTERING_WEIGHT * np.min(m[..., wide], axis=-1)
-        return s
+        return K.prefilter_score(w_c, x, nz, nc, lo_c, hi_c, wide_c, CENTERING_WEIGHT)
 
     axis = np.linspace(clo, chi, int(n_grid))
     damp = np.linspace(dlo, dhi, 6)

@@ -775,11 +775,10 @@ def _model_check(problem: Design, G: TransferFunction,
                  F: TransferFunction | None) -> dict[str, float]:
     """Per spec, ``G``/``F``'s worst informative margin (dB) over ``problem``'s own
     family (the sampled loop's for a sampled design)."""
-    from hydroqft.qft.design import analyze
+    from hydroqft.qft.design import analyze, as_run
 
-    res = analyze(problem, G, F)
-    checks = res.sampled.checks if getattr(res, "sampled", None) is not None else res.checks
-    return {c.name: float(c.informative_margin_db) for c in checks}
+    return {c.name: float(c.informative_margin_db)
+            for c in as_run(analyze(problem, G, F)).checks}
 
 
 def _with_extra_margin(d: Design, extra: float) -> Design:

@@ -298,20 +298,6 @@ def _spread_members(fam, n: int = 4) -> list:
     return [tfs[i] for i in idx[:n]]
 
 
-def _sampled_view(res: Any) -> Any:
-    """An ``analyze()`` result as the rig runs it: the sampled loop's verification for a
-    sampled design (the thesis's pairs by Tustin, as ours), else the result itself."""
-    return res.sampled if getattr(res, "sampled", None) is not None else res
-
-
-def _verified_over(d: Any, G: Any, F: Any) -> Any:
-    """``G``/``F`` checked over ``d``'s family with ``d``'s own required margins: the
-    sampled loop's verification for a sampled design."""
-    from ..qft.design import analyze
-
-    return _sampled_view(analyze(d, G, F))
-
-
 def _nichols_png(result, thesis_G) -> bytes:
     from ..plotting import reproduce as figures
     from ..plotting.nichols import plot_nichols_comparison
@@ -341,7 +327,14 @@ def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
 
 def _step_qft(ctx: _Ctx) -> QftStep:
     from ..control.library import get
-    from ..qft.design import analyze, available_designs, design, load_design, with_family
+    from ..qft.design import (
+        analyze,
+        as_run,
+        available_designs,
+        design,
+        load_design,
+        with_family,
+    )
 
     designs: dict[str, QftDesigns] = {}
     coeffs: dict[str, ModeCoefficients] = {}
@@ -370,14 +363,14 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             # asked more margin: "ours" is then its G/F checked over our family with the
             # file's own margins, the round's own verification "ours_as_designed"
             first = rig.rounds[rig.chosen].round == 1
-            ours = kept if first else _verified_over(d, kept.controller, kept.prefilter)
+            ours = kept if first else as_run(analyze(d, kept.controller, kept.prefilter))
             entry = QftDesigns(
                 design_file=file, family="+".join([kind, *extra]),
                 disturbance_family=dkind if dist is not None else
                 f"{file} file's (no {dkind} family)",
                 ours=ours, ours_as_designed=None if first else kept,
-                thesis_on_our_family=_sampled_view(analyze(d)),
-                thesis_on_thesis_family=_sampled_view(analyze(base)),
+                thesis_on_our_family=as_run(analyze(d)),
+                thesis_on_thesis_family=as_run(analyze(base)),
                 ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
                 rig=rig)
             G, F = ours.controller, ours.prefilter
@@ -405,7 +398,7 @@ def _step_qft(ctx: _Ctx) -> QftStep:
             t0 = time.perf_counter()
             base = load_design("force_linear")
             entry = QftDesigns(design_file="force_linear",
-                               thesis_on_thesis_family=_sampled_view(analyze(base)),
+                               thesis_on_thesis_family=as_run(analyze(base)),
                                ours_on_thesis_family=None if ctx.quick else
                                design(base, seed=seed))
             _write_reports(tmp, "force_linear", entry)
