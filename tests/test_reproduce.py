@@ -356,14 +356,17 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
 
     _, out, summary = quick_run
     for mode in ("force", "position"):
-        ours, rig = summary["qft"][mode]["ours"], summary["qft"][mode]["rig"]
+        q, rig = summary["qft"][mode], summary["qft"][mode]["rig"]
+        ours = q["ours"]
         kept = rig["rounds"][rig["chosen_round"] - 1]
-        assert kept["lti_ok"] is ours["satisfied"]
-        if not ours["satisfied"]:
+        # the kept round's own verdict, over the family it was designed on
+        asked = q.get("ours_as_designed", ours)
+        assert kept["lti_ok"] is asked["ok"]
+        if not kept["lti_ok"]:
             # the rig-closed loop kept a design that holds on the rig but misses its LTI
-            # specs over the family grown by the identified plants: it must say so
+            # specs over the family it was designed on: it must say so
             assert rig["passed"] and kept["passed"], rig["message"]
-            assert "misses its specs over the grown family" in rig["message"]
+            assert "misses its specs over the family it was designed on" in rig["message"]
     ce = summary["contact"]["c_export"]
     src = (out / "contact" / "c" / "hqft_controllers.c").read_text()
     assert {"contact/c/hqft_controllers.h", "contact/c/hqft_controllers.c",

@@ -836,8 +836,8 @@ def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
         return (f"round {r.round} of {len(rounds)} passes the rig: {_pct(r.pass_rate)} of "
                 f"{r.samples} samples and the worst case (limit ratio "
                 f"{r.worst_case.value:.3g}); {fam}"
-                + ("" if r.lti_ok else "; its LTI design misses its specs over the grown "
-                   "family (the verification says by how much)")
+                + ("" if r.lti_ok else "; its LTI design misses its specs over the "
+                   "family it was designed on (the verification says by how much)")
                 + f"; pass rate vs mean settling: {trade}")
     fails = "; ".join(
         f"{c.source} ({', '.join(c.failed) or 'near'}; ratio {c.limit_ratio:.3g}) at "

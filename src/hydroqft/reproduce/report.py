@@ -329,7 +329,7 @@ def _verdict(run: RunSummary) -> str:
                     f"</td><td>{r.ours.html()}</td></tr>")
     table = ('<table class="verdict"><tr><th>mode</th><th>check</th>'
              "<th>thesis G/F ((4.54)/(4.55), (5.20)/(5.21))</th>"
-             "<th>hydroqft G/F (designed over our family)</th></tr>"
+             "<th>hydroqft G/F (designed over our family, then through the rig loop)</th></tr>"
              + "".join(body) + "</table>")
     note = ('<p class="note">LTI specs: every closed-loop spec checked for every plant of the '
             "family on a dense frequency grid (margin in dB, negative = violated); for a "
