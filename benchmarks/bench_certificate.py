@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write the timings to this file")
     args = ap.parse_args(argv)
 
-    from hydroqft.control.certificate_report import certify_contact
+    from hydroqft.contact.certificate.report import certify_contact
 
     certify_contact(bounce=False)                  # warm-up (numba cache, imports)
     runs = [certify_contact(bounce=not args.no_bounce) for _ in range(args.repeats)]

@@ -57,7 +57,7 @@ LSODA_RTOL = 1e-6
 def _fallback_setup():
     """Table 6.1's scenario, built in code (used when no scenario file exists)."""
     from hydroqft import ActuatorParameters
-    from hydroqft.control import get
+    from hydroqft.controllers import get
     from hydroqft.sim.closed_loop import Controllers, RigSetup
     from hydroqft.sim.profiles import Segment
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from hydroqft.control.library import get  # noqa: E402
+from hydroqft.controllers.library import get  # noqa: E402
 from hydroqft.qft.design import analyze  # noqa: E402
 from hydroqft.shaper.controller import controller_from_json, controller_from_tf  # noqa: E402
 from hydroqft.shaper.state import ShaperSession  # noqa: E402

@@ -9,8 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from hydroqft.control import get
-from hydroqft.control.c_export import LoopDesign, export_c
+from hydroqft.controllers import get
+from hydroqft.controllers.c_export import LoopDesign, export_c
 from hydroqft.sim import loop
 from hydroqft.sim.closed_loop import prepare
 from hydroqft.sim.runner import run_scenario

@@ -10,15 +10,8 @@ import numpy as np
 import pytest
 
 from hydroqft.cli import main
-from hydroqft.control.certificate import (
-    common_lyapunov,
-    contraction_factor,
-    df2t_matrices,
-    df2t_steady_state,
-    member_lyapunov,
-    sampled_mode,
-)
-from hydroqft.control.certificate_dwell import (
+from hydroqft.contact import closed_loop_matrix
+from hydroqft.contact.certificate.dwell import (
     adversarial_growth,
     cycle_matrix,
     pair_dwell,
@@ -27,10 +20,17 @@ from hydroqft.control.certificate_dwell import (
     required_dwell,
     switch_matrix,
 )
-from hydroqft.control.certificate_events import bouncing_validation
-from hydroqft.control.certificate_family import configured_dwell_samples
-from hydroqft.control.contact import closed_loop_matrix
-from hydroqft.control.library import get
+from hydroqft.contact.certificate.events import bouncing_validation
+from hydroqft.contact.certificate.family import configured_dwell_samples
+from hydroqft.contact.certificate.modes import (
+    common_lyapunov,
+    contraction_factor,
+    df2t_matrices,
+    df2t_steady_state,
+    member_lyapunov,
+    sampled_mode,
+)
+from hydroqft.controllers.library import get
 from hydroqft.lti import tustin
 from hydroqft.qft.design import load_design
 from hydroqft.sim.loop import filter_step
@@ -296,7 +296,7 @@ def test_thesis_dwell_against_adversarial_switching(certify_json, position_mode)
 
 
 def test_certificate_html_section():
-    from hydroqft.control.certificate_report import certificate_html, certify_contact
+    from hydroqft.contact.certificate.report import certificate_html, certify_contact
 
     cert = certify_contact(bounce=False)
     frag = certificate_html(cert)

@@ -1,4 +1,4 @@
-"""Contact-task analysis (hydroqft.control.contact): closed-loop poles of both modes over
+"""Contact-task analysis (hydroqft.contact): closed-loop poles of both modes over
 the thesis families against independent references, reset vs bumpless switching on
 Table 6.1, and chattering at the threshold (Sec. 6.2)."""
 
@@ -11,7 +11,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 from scipy.signal import cont2discrete
 
-from hydroqft.control.contact import (
+from hydroqft.contact import (
     chattering_demo,
     closed_loop_polynomial,
     compare_switching,
@@ -19,7 +19,7 @@ from hydroqft.control.contact import (
     mode_poles,
     thesis_mode_poles,
 )
-from hydroqft.control.library import PAIRS, get
+from hydroqft.controllers.library import PAIRS, get
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, tustin
 from hydroqft.qft.design import load_design

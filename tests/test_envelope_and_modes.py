@@ -8,10 +8,10 @@ import pytest
 from matplotlib.figure import Figure
 from scipy import signal
 
-from hydroqft.control import get
-from hydroqft.control.c_export import LoopDesign, export_c
-from hydroqft.control.library import tracking_bounds
-from hydroqft.control.modes import Mode
+from hydroqft.controllers import get
+from hydroqft.controllers.c_export import LoopDesign, export_c
+from hydroqft.controllers.library import tracking_bounds
+from hydroqft.controllers.modes import Mode
 from hydroqft.sim.result import TrackingEnvelope
 from hydroqft.sim.runner import run_scenario
 from hydroqft.sim.scenario import load_scenario

@@ -148,7 +148,7 @@ def test_family_result_transfer_functions_plant_family_and_bode():
     from hydroqft.qft.templates import PlantFamily
 
     fam = model_based_family("position", samples=2, outputs_per_sample=1, seed=2)
-    pf = fam.plant_family
+    pf = PlantFamily.from_transfer_functions(fam.transfer_functions)
     assert isinstance(pf, PlantFamily) and len(pf) == len(fam.alphas)
     w, h = fam.frequency_response([1.0, 10.0])
     a1, a2, a3 = fam.alphas[0]

@@ -15,7 +15,7 @@ from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft import RobustStability
 from hydroqft.qft.design import Design, load_design
 from hydroqft.qft.design_file import MAX_DESIGN_FREQUENCY, check_design_frequencies
-from hydroqft.qft.report import format_table, verdict
+from hydroqft.studies.design_report import format_table, verdict
 
 DESIGNS = Path(__file__).resolve().parents[1] / "src" / "hydroqft" / "qft" / "data"
 
@@ -83,7 +83,7 @@ def test_verdict_needs_stable_loops(satisfied, nominal, family, expected):
 
 
 class _Comparison:
-    """What format_table reads of a :class:`hydroqft.qft.report.Comparison`."""
+    """What format_table reads of a :class:`hydroqft.studies.design_report.Comparison`."""
 
     def __init__(self, payload):
         self.payload = payload

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hydroqft import ActuatorParameters
-from hydroqft.control import get
+from hydroqft.controllers import get
 from hydroqft.plant import layout as L
 from hydroqft.sim import loop
 from hydroqft.sim.closed_loop import MAX_FILTER_ORDER, Controllers, RigSetup, prepare, simulate

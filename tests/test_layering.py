@@ -8,7 +8,7 @@ Every ``import`` and ``from ... import`` statement of every module under
    packages (``sim``, ``ident``, ``qft``, ``control``, ``plant``, ``sweep``,
    ``reproduce``, ``report``, ``cli``) except their result-type modules, the modules
    named ``result``, ``results``, ``modes`` or ``types`` (data classes and enums such
-   as :class:`hydroqft.control.modes.Mode`).  Results carry what is plotted.
+   as :class:`hydroqft.controllers.modes.Mode`).  Results carry what is plotted.
 2. **plant is the physics.**  ``hydroqft.plant`` imports nothing from ``sim``, ``qft``,
    ``ident``, ``control``, ``reproduce``, ``sweep``, ``plotting``, ``report`` or ``cli``.
 3. **lti is a leaf.**  ``hydroqft.lti`` imports nothing from hydroqft but itself,
@@ -22,9 +22,18 @@ Every ``import`` and ``from ... import`` statement of every module under
 5. **matplotlib only in plotting.**  No module outside ``hydroqft.plotting`` imports
    matplotlib (so ``import hydroqft`` and every computation run without it).
 6. **The loop shaper is a front end.**  Nothing imports ``hydroqft.shaper`` except the
-   CLI and the ``hydroqft.qft`` package's own ``shape()`` entry point; the shaper
+   CLI; the shaper
    imports neither ``hydroqft.plotting`` (the page draws its own SVG) nor ``cli``, and
    only the shaper imports ``http.server`` (the one module that serves a socket).
+7. **Floors.**  Every package sits on one floor of :data:`FLOORS` (bottom first, the
+   picture in ``docs/architecture.md``) and imports only from its own floor or below;
+   the imports that run up a floor are the ones listed in :data:`UP_FLOOR` with their
+   reason (at most two).
+8. **No circles between packages.**  No two packages import each other, in either
+   direction, at module level or lazily.
+9. **Redirects are only redirects.**  A module that moved in 0.3 leaves a redirect at
+   its old path (``hydroqft._deprecated.redirect``): its file holds that and nothing
+   else, it is exempt from rules 7-8, and nothing in ``src/`` imports it.
 """
 
 from __future__ import annotations
@@ -38,10 +47,11 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 ROOT = SRC / "hydroqft"
 
-COMPUTING = ("sim", "ident", "qft", "control", "plant", "sweep", "reproduce", "report", "cli")
+COMPUTING = ("sim", "ident", "qft", "contact", "studies", "plant", "sweep", "reproduce", "report",
+             "cli")
 RESULT_TYPE_MODULES = ("result", "results", "modes", "types")
-NOT_FOR_PLANT = ("sim", "qft", "ident", "control", "reproduce", "sweep", "plotting", "report",
-                 "cli")
+NOT_FOR_PLANT = ("sim", "qft", "ident", "controllers", "contact", "studies", "reproduce", "sweep",
+                 "plotting", "report", "cli")
 LTI_MAY_USE = ("lti", "errors", "_io", "units")
 
 
@@ -238,7 +248,7 @@ def matplotlib_violations(imports: list[Import]) -> list[str]:
             and not _inside(imp.importer, "hydroqft.plotting")]
 
 
-SHAPER_USERS = ("hydroqft.cli", "hydroqft.qft")
+SHAPER_USERS = ("hydroqft.cli",)
 SHAPER_MAY_NOT_USE = ("plotting", "cli")
 
 
@@ -292,11 +302,11 @@ def test_checker_sees_relative_and_lazy_imports():
     """The scan resolves relative imports and finds imports inside functions."""
     found = {(imp.importer, imp.module, imp.name) for imp in ALL_IMPORTS}
     # module level, relative, two dots
-    assert ("hydroqft.sim.runner", "hydroqft.control.library", "tracking_bounds") in found
+    assert ("hydroqft.sim.runner", "hydroqft.controllers.library", "tracking_bounds") in found
     # inside a function (ScenarioResult.plot draws with plotting.rig)
     assert ("hydroqft.sim.runner", "hydroqft.plotting.rig", "plot_run") in found
     # a package's __init__ importing its own modules
-    assert ("hydroqft.control.contact", "hydroqft.control.contact.poles", "mode_poles") in found
+    assert ("hydroqft.contact", "hydroqft.contact.poles", "mode_poles") in found
     assert _private_module_owner("hydroqft.qft._kernels") == "hydroqft.qft"
     assert _private_module_owner("hydroqft._io") == "hydroqft"
     assert _private_module_owner("hydroqft.sim.runner") is None
@@ -322,10 +332,10 @@ def test_checker_flags_each_kind_of_violation():
     """Every rule catches a planted violation and passes its allowed counterpart."""
     _, _, imps = _fake("plotting/fake.py", "from ..sim.runner import scenario_envelope\n"
                                            "from ..sim.result import TrackingEnvelope\n"
-                                           "from ..control.modes import Mode\n"
-                                           "from ..control import contact\n")
+                                           "from ..controllers.modes import Mode\n"
+                                           "from .. import contact\n")
     assert [v.split(": ", 1)[1] for v in plotting_violations(imps)] == [
-        "hydroqft.sim.runner import scenario_envelope", "hydroqft.control import contact"]
+        "hydroqft.sim.runner import scenario_envelope", "hydroqft import contact"]
     _, _, imps = _fake("plant/fake.py", "from ..sim.profiles import Segment\n"
                                         "from ..signals import Profile\n"
                                         "from . import layout\n")
@@ -354,3 +364,139 @@ def test_checker_flags_each_kind_of_violation():
     path, tree, _ = _fake("sweep/fake.py", "from . import runner as r\nr._scalar(1)\n"
                                            "r.summarize\n")
     assert len(private_attribute_violations(path, tree)) == 1
+
+
+# ------------------------------------------------------------------ floors (rules 7-9)
+#: bottom first; a package may import its own floor and those below it
+FLOORS: tuple[tuple[str, ...], ...] = (
+    ("errors", "units", "_deprecated", "_version"),
+    ("signals", "progress", "_io", "schema"),
+    ("lti",),
+    ("_safety",),
+    ("params",),
+    ("controllers",),
+    ("plant",),
+    ("plotting",),
+    ("sim",),
+    ("ident",),
+    ("sweep",),
+    ("qft",),
+    ("contact",),
+    ("studies",),
+    ("reproduce",),
+    ("shaper",),
+    ("cli", "__main__", ""),
+)
+#: the imports allowed to run up a floor: (importer, imported module) -> why
+UP_FLOOR: dict[tuple[str, str], str] = {}
+
+
+def _floor(part: str) -> int:
+    for i, floor in enumerate(FLOORS):
+        if part in floor:
+            return i
+    raise AssertionError(f"hydroqft.{part} is on no floor: add it to FLOORS")
+
+
+def _is_redirect(path: Path) -> bool:
+    """A moved module's redirect (``hydroqft.qft`` only redirects three names that left
+    it, next to its own contents: it is a package, not a redirect)."""
+    return "= redirect(__name__" in path.read_text(encoding="utf-8") \
+        and _module_name(path) not in ("hydroqft.qft", "hydroqft._deprecated")
+
+
+REDIRECTS = {_module_name(p) for p in _files() if _is_redirect(p)}
+
+
+def _package(module: str) -> str:
+    """The floor-bearing part of a hydroqft module: ``sim`` for ``hydroqft.sim.loop``,
+    ``errors`` for ``hydroqft.errors``, "" for ``hydroqft``."""
+    return _hydroqft_part(module) or ""
+
+
+def floor_violations(imports: list[Import]) -> list[str]:
+    """Rule 7."""
+    bad = []
+    for imp in imports:
+        if imp.importer in REDIRECTS or _hydroqft_part(imp.module) is None:
+            continue
+        for target in _targets(imp):
+            a, b = _package(imp.importer), _package(target)
+            if a != b and _floor(b) > _floor(a) and (imp.importer, target) not in UP_FLOOR:
+                bad.append(f"{imp.where()}  (hydroqft.{b} is above hydroqft.{a})")
+    return bad
+
+
+def circle_violations(imports: list[Import]) -> list[str]:
+    """Rule 8."""
+    edges: dict[tuple[str, str], str] = {}
+    for imp in imports:
+        if imp.importer in REDIRECTS or _hydroqft_part(imp.module) is None:
+            continue
+        for target in _targets(imp):
+            a, b = _package(imp.importer), _package(target)
+            if a != b and a and b:
+                edges.setdefault((a, b), imp.where())
+    return sorted(f"{a} <-> {b}: {edges[(a, b)]} / {edges[(b, a)]}"
+                  for (a, b) in edges if (b, a) in edges and a < b)
+
+
+def redirect_violations(imports: list[Import]) -> list[str]:
+    """Rule 9."""
+    bad = [imp.where() + "  (imports a redirect module: use the new path)"
+           for imp in imports if imp.importer not in REDIRECTS
+           for target in _targets(imp) if target in REDIRECTS]
+    for path in _files():
+        if _module_name(path) not in REDIRECTS:
+            continue
+        body = [n for n in _parse(path).body
+                if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
+        if len(body) != 2:
+            bad.append(f"{path.relative_to(SRC)}: a redirect holds only the redirect")
+    return bad
+
+
+def test_packages_stay_on_their_floors():
+    assert len(UP_FLOOR) <= 2
+    _report(floor_violations(ALL_IMPORTS), "import up a floor (rule 7)")
+
+
+def test_no_two_packages_import_each_other():
+    _report(circle_violations(ALL_IMPORTS), "packages that import each other (rule 8)")
+
+
+def test_redirects_are_only_redirects_and_unused():
+    assert "hydroqft.control.library" in REDIRECTS
+    assert "hydroqft.qft.rig_design" in REDIRECTS
+    _report(redirect_violations(ALL_IMPORTS), "redirect modules (rule 9)")
+
+
+def test_old_import_paths_still_work_and_warn():
+    import importlib
+    import warnings
+
+    from hydroqft.contact.certificate.modes import certify_mode
+    from hydroqft.controllers.library import get
+    from hydroqft.studies.rig_design import design_on_rig
+
+    old = importlib.import_module("hydroqft.control.library")
+    with pytest.warns(DeprecationWarning, match="hydroqft.controllers.library.get"):
+        assert old.get is get
+    with pytest.warns(DeprecationWarning, match="hydroqft.studies.rig_design"):
+        from hydroqft.qft import design_on_rig as old_design_on_rig
+    assert old_design_on_rig is design_on_rig
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from hydroqft.control.certificate import certify_mode as old_certify
+    assert old_certify is certify_mode
+
+
+def test_floor_checker_flags_planted_violations():
+    _, _, imps = _fake("params/fake.py", "from ..sim import loop\nfrom ..lti import tustin\n")
+    assert [v.split(": ", 1)[1].split("  ")[0] for v in floor_violations(imps)] == [
+        "hydroqft.sim import loop"]
+    _, _, a = _fake("sim/fake.py", "from ..qft import design\n")
+    _, _, b = _fake("qft/fake.py", "from ..sim import loop\n")
+    assert len(circle_violations(a + b)) == 1
+    _, _, imps = _fake("sim/fake.py", "from ..control.library import get\n")
+    assert len(redirect_violations(imps)) == 1

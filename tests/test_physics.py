@@ -16,7 +16,7 @@ import pytest
 from scipy.optimize import brentq
 
 from hydroqft import ActuatorParameters
-from hydroqft.control import get
+from hydroqft.controllers import get
 from hydroqft.plant import layout as L
 from hydroqft.plant.model import derivatives
 from hydroqft.sim.closed_loop import Controllers, RigSetup, prepare, simulate

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from hydroqft.control import library
+from hydroqft.controllers import library
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, normalized
 from hydroqft.qft import (

@@ -196,7 +196,7 @@ def test_tracking_boundary_above_the_initial_grid(seed):
 
 def test_tracking_force_family_low_frequencies_vs_brute_force():
     """Thesis force family (4.46) with Tu/Tl of (4.22): boundaries at 80..140 dB."""
-    from hydroqft.control.library import get
+    from hydroqft.controllers.library import get
 
     def mk(a1, a2, a3):
         return TransferFunction([a1], np.polymul([1.0, a2], [1.0, a3]))

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from hydroqft.control import library
+from hydroqft.controllers import library
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, normalized
 from hydroqft.qft import PlantFamily, PrefilterBand, fit_prefilter, prefilter_band

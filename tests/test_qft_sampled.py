@@ -114,7 +114,7 @@ def test_a_pole_beyond_nyquist_is_refused_with_one_line():
     msg = str(exc.value)
     assert "\n" not in msg
     assert "-1666" in msg and "628.319" in msg and "314.159" in msg
-    from hydroqft.control.c_export import LoopDesign, discrete_coefficients, export_c
+    from hydroqft.controllers.c_export import LoopDesign, discrete_coefficients, export_c
 
     with pytest.raises(HydroqftError, match="Nyquist"):
         discrete_coefficients(G, FS)
@@ -236,8 +236,8 @@ def _c_arrays(text: str, name: str) -> tuple[list[float], list[float]]:
 
 
 def test_c_export_coefficients_equal_the_verified_and_the_rig_ones(tmp_path):
-    from hydroqft.control.c_export import LoopDesign, export_c
-    from hydroqft.control.library import get
+    from hydroqft.controllers.c_export import LoopDesign, export_c
+    from hydroqft.controllers.library import get
     from hydroqft.sim.closed_loop import Controllers, prepare
     from hydroqft.sim.scenario import load_scenario
 

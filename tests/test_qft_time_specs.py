@@ -36,7 +36,7 @@ def test_tracking_models_hit_the_figures(os_pct, ts, tl):
 
 
 def test_step_figures_of_the_thesis_bounds():
-    from hydroqft.control.library import get
+    from hydroqft.controllers.library import get
 
     f = step_figures(get("Tu_4.22a"), 10.0)
     # (4.22a): "a 5 % peak overshoot and ~1 s settling time"

@@ -17,7 +17,7 @@ from hydroqft.qft import (
     verify,
 )
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
-from hydroqft.qft.report import verdict
+from hydroqft.studies.design_report import verdict
 
 GRID = np.geomspace(1e-2, 1e2, 300)
 

@@ -351,7 +351,7 @@ def test_families_step_is_deterministic(tmp_path):
 
 
 def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
-    from hydroqft.control.c_export import discrete_coefficients
+    from hydroqft.controllers.c_export import discrete_coefficients
     from hydroqft.lti import TransferFunction
 
     _, out, summary = quick_run

@@ -10,7 +10,7 @@ import pytest
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
-from hydroqft.control import get
+from hydroqft.controllers import get
 from hydroqft.errors import ScenarioError
 from hydroqft.sim.closed_loop import Controllers, RigSetup, SwitchingConfig, simulate
 from hydroqft.sim.profiles import Profile, Segment

@@ -11,9 +11,8 @@ from hydroqft.cli import main
 from hydroqft.errors import HydroqftError
 from hydroqft.ident.equivalent import model_based_family
 from hydroqft.ident.experiment import experimental_family
-from hydroqft.qft import design_on_rig
 from hydroqft.qft.design import load_design, with_family
-from hydroqft.qft.rig_design import identify_plants, with_controllers
+from hydroqft.studies.rig_design import design_on_rig, identify_plants, with_controllers
 from hydroqft.sweep import PassSpec, run_sweep, sample_metrics
 
 SAMPLES = 40
@@ -89,8 +88,8 @@ def test_identified_plants_reproduce_their_records(loop):
 
     from scipy.signal import lsim
 
-    from hydroqft.qft.rig_design import FIT_WINDOW
     from hydroqft.sim.closed_loop import simulate
+    from hydroqft.studies.rig_design import FIT_WINDOW
 
     first = loop.rounds[0]
     sc = with_controllers("fig5.7", first.controller, first.prefilter)
@@ -165,7 +164,7 @@ def test_cli_json_and_atomic_outputs(tmp_path, capsys):
 def test_cli_config_is_the_rig_swept(monkeypatch, capsys):
     """``--config`` makes the rig the design loop sweeps: the scenario handed to
     design_on_rig carries the calibrated rig's parameters, not the built-in ones."""
-    import hydroqft.qft.rig_design as rd
+    import hydroqft.studies.rig_design as rd
     from hydroqft.params.actuator import ActuatorParameters
 
     seen = {}
@@ -215,8 +214,8 @@ def test_auto_switches_to_the_rig_family_when_round_one_misses_its_margins(
     survey's (identified with round 1's controller at LHS points of the box, seed + 1)
     and those of round 1's failing conditions. The kept controller is checked over the
     model family too."""
-    from hydroqft.qft import rig_design
     from hydroqft.qft.design import analyze
+    from hydroqft.studies import rig_design
     from hydroqft.sweep import sweep_box
 
     monkeypatch.setattr(rig_design, "_margins_met", lambda res, d: False)
@@ -246,7 +245,7 @@ def test_auto_switches_to_the_rig_family_when_round_one_misses_its_margins(
 
 
 def test_family_model_never_surveys(small_position_problem, monkeypatch):
-    from hydroqft.qft import rig_design
+    from hydroqft.studies import rig_design
 
     monkeypatch.setattr(rig_design, "_margins_met", lambda res, d: False)
     r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=2, samples=SAMPLES,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydroqft.control.library import get
+from hydroqft.controllers.library import get
 from hydroqft.errors import HydroqftError
 from hydroqft.qft.design import analyze, load_design
 from hydroqft.shaper import controller_from_json, controller_from_tf, serve
@@ -484,7 +484,7 @@ def test_autoshape_meets_the_bounds_and_cancels():
 
 
 def test_prefilter_rig_sweep_and_export(shaper, tmp_path):
-    from hydroqft.control.c_export import discrete_coefficients
+    from hydroqft.controllers.c_export import discrete_coefficients
     from hydroqft.qft.prefilter import fit_prefilter, prefilter_band
 
     s = shaper.session
@@ -528,7 +528,7 @@ def test_rig_design_job_is_design_on_rig():
     editor JSON it returns is that controller."""
     import time
 
-    from hydroqft.qft import design_on_rig
+    from hydroqft.studies.rig_design import design_on_rig
 
     h = serve("position")
     try:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from hydroqft.control.library import get
+from hydroqft.controllers.library import get
 from hydroqft.qft.design import analyze
 from hydroqft.shaper import controller_from_json, controller_from_tf, serve
 

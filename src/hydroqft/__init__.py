@@ -14,10 +14,9 @@ The most used entry points are available here and imported on first use
 from importlib import import_module
 from typing import Any
 
-from .errors import HydroqftError, ParameterError, ScenarioError
-from .params.actuator import ActuatorParameters
-
-__version__ = "0.1.0"
+from hydroqft._version import __version__  # noqa: E402
+from hydroqft.errors import HydroqftError, ParameterError, ScenarioError
+from hydroqft.params.actuator import ActuatorParameters
 
 _LAZY = {
     "RigSetup": "hydroqft.sim.closed_loop",

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import HydroqftError
+from hydroqft.errors import HydroqftError
 
 try:
     import fcntl
@@ -528,7 +528,7 @@ def canonical(obj: Any) -> Any:
             if f.name != "source":
                 out[f.name] = canonical(getattr(obj, f.name))
         return out
-    from .lti import TransferFunction
+    from hydroqft.lti import TransferFunction
 
     if isinstance(obj, TransferFunction):      # a control.TransferFunction, not a dataclass
         return {"__type__": "TransferFunction", "num": canonical(obj.num_coeffs),

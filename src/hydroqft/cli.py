@@ -49,7 +49,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import HydroqftError
+from hydroqft.errors import HydroqftError
 
 EXIT_USAGE = 2
 #: ``identify``: the model is unstable, ill-conditioned or below the fit threshold
@@ -67,8 +67,8 @@ class _Parser(argparse.ArgumentParser):
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
     """``--set SYMBOL=VALUE`` items as a dict; a bare number is refused where the SI unit
     is not what users type (:func:`hydroqft.units.require_unit`)."""
-    from .params.actuator import field_by_key
-    from .units import require_unit
+    from hydroqft.params.actuator import field_by_key
+    from hydroqft.units import require_unit
 
     out = {}
     for item in items:
@@ -102,13 +102,13 @@ def _bytes(text: str) -> float:
 
 def _clean(obj: Any) -> Any:
     """JSON-safe copy (:func:`hydroqft._io.json_ready`, imported on use)."""
-    from ._io import json_ready
+    from hydroqft._io import json_ready
 
     return json_ready(obj)
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from .sim.scenario import builtin_names, load_scenario
+    from hydroqft.sim.scenario import builtin_names, load_scenario
 
     rows = []
     for name in builtin_names():
@@ -124,7 +124,12 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_parameters(args: argparse.Namespace) -> int:
-    from .params.actuator import ActuatorParameters, field_by_key, parameter_table, range_text
+    from hydroqft.params.actuator import (
+        ActuatorParameters,
+        field_by_key,
+        parameter_table,
+        range_text,
+    )
 
     values = ActuatorParameters.default().to_symbol_dict()
     rows = parameter_table()
@@ -139,10 +144,10 @@ def cmd_parameters(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from ._safety import output_lock
-    from .params.actuator import ActuatorParameters
-    from .sim.runner import run_scenario
-    from .sim.scenario import load_scenario
+    from hydroqft._safety import output_lock
+    from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.sim.runner import run_scenario
+    from hydroqft.sim.scenario import load_scenario
 
     start = time.perf_counter()
     overrides = _parse_sets(args.set or [])
@@ -199,8 +204,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_export_c(args: argparse.Namespace) -> int:
-    from .control.c_export import LoopDesign, export_c
-    from .control.library import PAIRS, get
+    from hydroqft.controllers.c_export import LoopDesign, export_c
+    from hydroqft.controllers.library import PAIRS, get
 
     def pair(name: str) -> LoopDesign:
         if name not in PAIRS:
@@ -209,7 +214,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
         g, f = PAIRS[name]
         return LoopDesign(get(g), get(f))
 
-    from .units import parse_quantity
+    from hydroqft.units import parse_quantity
 
     def q(text: str, unit: str, what: str) -> float:
         try:
@@ -269,9 +274,9 @@ def _read_records(paths: Sequence[str], time_col: str | None, in_col: str, out_c
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from .ident.calibrate import calibrate
-    from .ident.calibration_logs import read_log
-    from .params.actuator import ActuatorParameters
+    from hydroqft.ident.calibrate import calibrate
+    from hydroqft.ident.calibration_logs import read_log
+    from hydroqft.params.actuator import ActuatorParameters
 
     params = ActuatorParameters.from_toml(args.config) if args.config else None
     symbols = [s.strip() for s in args.fit.split(",") if s.strip()]
@@ -311,7 +316,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from .ident import GolubevEstimator
+    from hydroqft.ident import GolubevEstimator
 
     if args.min_fit is not None and not (math.isfinite(args.min_fit) and args.min_fit <= 100):
         raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in percent, "
@@ -360,9 +365,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _identify_plot(out: str, est: Any, records: list) -> list[str]:
-    from ._io import staged_directory
-    from .plotting.ident import plot_identification
-    from .plotting.rig import save_figure
+    from hydroqft._io import staged_directory
+    from hydroqft.plotting.ident import plot_identification
+    from hydroqft.plotting.rig import save_figure
 
     fig = plot_identification((name, t, y, est.predict(t, u)) for name, t, u, y in records)
     with staged_directory(Path(out)) as tmp:
@@ -371,9 +376,9 @@ def _identify_plot(out: str, est: Any, records: list) -> list[str]:
 
 
 def cmd_equivalent(args: argparse.Namespace) -> int:
-    from ._io import atomic_write_json, staged_directory
-    from .ident.equivalent import KINDS, model_based_family
-    from .ident.family_file import write_family_file
+    from hydroqft._io import atomic_write_json, staged_directory
+    from hydroqft.ident.equivalent import KINDS, model_based_family
+    from hydroqft.ident.family_file import write_family_file
 
     kind = args.family
     if kind not in KINDS:
@@ -386,7 +391,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         raise HydroqftError("--config and --box go with --method model (the rig the family "
                             "is computed on, the box its parameters vary over)")
     if args.method == "logs":
-        from .ident.equivalent import family_from_records
+        from hydroqft.ident.equivalent import family_from_records
 
         if not args.logs or not args.input or not args.output:
             raise HydroqftError("--method logs needs --logs FILE [FILE ...], --input COL and "
@@ -399,12 +404,12 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
         if kind not in ("force", "position"):
             raise HydroqftError("--method experiment is available for the force and position "
                                 "families")
-        from .ident.experiment import experimental_family
+        from hydroqft.ident.experiment import experimental_family
 
         fam = experimental_family(seed=args.seed, kind=kind)
     else:
-        from .params.actuator import ActuatorParameters
-        from .params.uncertainty import load_box
+        from hydroqft.params.actuator import ActuatorParameters
+        from hydroqft.params.uncertainty import load_box
 
         rig = ActuatorParameters.from_toml(args.config) if args.config else None
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
@@ -413,8 +418,8 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     payload = fam.to_json()
     files = []
     if args.out:
-        from .plotting.ident import plot_family_pairs
-        from .plotting.rig import save_figure
+        from hydroqft.plotting.ident import plot_family_pairs
+        from hydroqft.plotting.rig import save_figure
 
         out = Path(args.out)             # (checked by main before the work)
         names = [f"{kind}_family.toml", f"{kind}_family.json", f"{kind}_bode.png"]
@@ -449,7 +454,7 @@ _SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|ws|wss)://)?[A-Za-z0-9._\-]+
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import sweep_main
+    from hydroqft.sweep import sweep_main
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
@@ -458,8 +463,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                             "give e.g. tcp://host:8786 or host:8786")
     scenario: Any = args.scenario
     if args.config:
-        from .params.actuator import ActuatorParameters
-        from .sim.scenario import load_scenario
+        from hydroqft.params.actuator import ActuatorParameters
+        from hydroqft.sim.scenario import load_scenario
 
         scenario = load_scenario(args.scenario, base=ActuatorParameters.from_toml(args.config))
     result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
@@ -500,7 +505,7 @@ def _read_sweep_table(path: str) -> Any:
 
 
 def cmd_worst_case(args: argparse.Namespace) -> int:
-    from .sweep import worst_case
+    from hydroqft.sweep import worst_case
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")
@@ -526,7 +531,7 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
         print(f"worst {wc.metric} = {wc.value:.6g} ({how}){verdict}; at")
         for k, v in wc.parameters.items():
             print(f"  {k} = {v:.6g}")
-        from .params.actuator import field_by_key
+        from hydroqft.params.actuator import field_by_key
 
         def with_unit(key: str, value: float) -> str:
             unit = field_by_key(key).metadata["unit"]
@@ -538,21 +543,21 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
 
 
 def cmd_qft(args: argparse.Namespace) -> int:
-    from .qft import design as qd
+    from hydroqft import qft as qd
 
     if args.qft_command == "shape":
         return _qft_shape(args)
     if args.qft_command == "analyze":
         G = F = None
         if args.controller:
-            from .control.library import get
+            from hydroqft.controllers.library import get
 
             G = get(args.controller)
             F = get(args.prefilter) if args.prefilter else None
         payload = qd.analyze(args.file, G=G, F=F).to_json()
         files: list[str] = []
         if getattr(args, "out", None):
-            from ._io import atomic_write_json
+            from hydroqft._io import atomic_write_json
 
             path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
             atomic_write_json(path, payload)
@@ -560,7 +565,7 @@ def cmd_qft(args: argparse.Namespace) -> int:
     elif args.rig is not None or args.box is not None or args.config is not None:
         return _qft_design_on_rig(args)
     else:
-        from .qft import report
+        from hydroqft.studies import design_report as report
 
         problem = qd.load_design(args.file)
         if not args.json:
@@ -626,7 +631,7 @@ def cmd_qft(args: argparse.Namespace) -> int:
 
 def _qft_design_on_rig(args: argparse.Namespace) -> int:
     """``qft design FILE --rig SCENARIO --box BOX``: the design loop through the rig."""
-    from .qft.rig_design import design_on_rig
+    from hydroqft.studies.rig_design import design_on_rig
 
     if args.rig is None or args.box is None:
         raise HydroqftError("--rig and --box go together (and --config needs them): give the "
@@ -638,8 +643,8 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
             raise HydroqftError(f"{what} {v} must be >= 1")
     rig: Any = args.rig
     if args.config:
-        from .params.actuator import ActuatorParameters
-        from .sim.scenario import load_scenario
+        from hydroqft.params.actuator import ActuatorParameters
+        from hydroqft.sim.scenario import load_scenario
 
         rig = load_scenario(args.rig, base=ActuatorParameters.from_toml(args.config))
     result = design_on_rig(args.file, rig, args.box, rounds=args.rounds,
@@ -648,7 +653,7 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
     payload = result.to_json()
     files: list[str] = []
     if args.out:
-        from ._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
+        from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
 
         out = Path(args.out)
         stem = f"{Path(str(args.file)).stem}_rig"
@@ -690,7 +695,7 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
 
 def _qft_shape(args: argparse.Namespace) -> int:
     """``qft shape``: serve the loop shaper until Ctrl-C."""
-    from .shaper import serve
+    from hydroqft.shaper import serve
 
     print(f"opening {args.file} ...", file=sys.stderr, flush=True)
     handle = serve(args.file, port=args.port, save_path=args.save)
@@ -706,7 +711,7 @@ def _qft_shape(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from hydroqft.reproduce import reproduce
 
     res = reproduce(args.out, quick=args.quick, config=args.config, progress=True)
     payload = res.to_json()
@@ -729,8 +734,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_contact_certify(args: argparse.Namespace) -> int:
-    from .control.certificate_report import certify_contact
-    from .params.actuator import ActuatorParameters
+    from hydroqft.contact.certificate.report import certify_contact
+    from hydroqft.params.actuator import ActuatorParameters
 
     base = ActuatorParameters.from_toml(args.config) if args.config else None
     cert = certify_contact(params=base, scenario=args.scenario, bounce=not args.no_bounce)
@@ -762,7 +767,7 @@ def cmd_contact_certify(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hydroqft", description="Robust control of electro-hydraulic "
                      "actuators: virtual test rig of Niksefat (2002).")
-    from . import __version__
+    from hydroqft._version import __version__
 
     parser.add_argument("--version", action="version", version=f"hydroqft {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -991,7 +996,7 @@ def _check_out_dir(out) -> None:
 
 def _interrupted(exc: KeyboardInterrupt) -> int:
     """One line for Ctrl-C / SIGTERM: what was kept (the notes the code added), exit code."""
-    from ._safety import Terminated
+    from hydroqft._safety import Terminated
 
     kept = "; ".join(getattr(exc, "__notes__", ()))
     what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
@@ -1013,7 +1018,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success, 1 for a failed reproduce step, 2 for bad input or an output folder
         in use, 130 on Ctrl-C, 143 on SIGTERM.
     """
-    from ._safety import interrupt_handlers
+    from hydroqft._safety import interrupt_handlers
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -1028,7 +1033,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    from ._safety import check_interrupt, interrupt_in
+    from hydroqft._safety import check_interrupt, interrupt_in
 
     try:
         out = getattr(args, "out", None)

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError, HydroqftError
-from .units import UnitError, parse_quantity
+from hydroqft.errors import ConfigError, HydroqftError
+from hydroqft.units import UnitError, parse_quantity
 
 __all__ = [
     "ABSENT",

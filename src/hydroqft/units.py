@@ -19,7 +19,7 @@ import re
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .errors import HydroqftError
+from hydroqft.errors import HydroqftError
 
 __all__ = [
     "BAR",

@@ -1,5 +1,5 @@
-"""Controllers: the thesis's library and (later) design outputs."""
+"""Moved to :mod:`hydroqft.controllers` (0.3); this path is removed in 0.4."""
 
-from .library import LIBRARY, PAIRS, get, tracking_bounds
+from hydroqft._deprecated import redirect
 
-__all__ = ["LIBRARY", "PAIRS", "get", "tracking_bounds"]
+__getattr__, __dir__ = redirect(__name__, "hydroqft.controllers")

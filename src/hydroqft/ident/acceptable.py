@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lti import TransferFunction
+from hydroqft.lti import TransferFunction
 
 #: Parameter ranges printed in the thesis.
 FORCE_GAIN_RANGE = (500.0, 1000.0)              # k of (4.37), N

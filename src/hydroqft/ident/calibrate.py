@@ -1,7 +1,7 @@
 """Calibrate the nonlinear model (the virtual rig) from measured logs.
 
 :func:`calibrate` runs the compiled rig for every record (open-loop voltage input, or a
-closed-loop position or force step with a controller of :mod:`hydroqft.control.library`)
+closed-loop position or force step with a controller of :mod:`hydroqft.controllers.library`)
 and minimizes the weighted output error
 
     J(theta) = sum_records w_r sum_channels sum_k ((y_sim,k(theta) - y_meas,k) / sigma_rc)^2
@@ -87,10 +87,16 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..params.actuator import ActuatorParameters, field_by_key
-from .calibrate_result import CalibrationResult, ParameterProfile, RecordFit
-from .calibration_logs import CHANNELS, CalibrationRecord, LogError, check_record, read_log
+from hydroqft.errors import HydroqftError
+from hydroqft.ident.calibrate_result import CalibrationResult, ParameterProfile, RecordFit
+from hydroqft.ident.calibration_logs import (
+    CHANNELS,
+    CalibrationRecord,
+    LogError,
+    check_record,
+    read_log,
+)
+from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
 __all__ = ["UNDETERMINED_SD", "CalibrationResult", "ParameterProfile", "RecordFit",
            "calibrate", "parameter_bounds", "record_setup", "simulate_record"]
@@ -111,7 +117,7 @@ PROFILE_POINTS = 8
 
 @functools.cache
 def _table_4_2() -> Any:
-    from ..params.uncertainty import load_box
+    from hydroqft.params.uncertainty import load_box
 
     return load_box("table_4_2")
 
@@ -194,8 +200,8 @@ class _Scale:
 
 # ----------------------------------------------------------------------- model runs
 def _controllers(record: CalibrationRecord) -> Any:
-    from ..control.library import PAIRS, get
-    from ..sim.closed_loop import Controllers
+    from hydroqft.controllers.library import PAIRS, get
+    from hydroqft.sim.closed_loop import Controllers
 
     name = record.controller or ""
     if name in PAIRS:
@@ -241,9 +247,9 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
     RigSetup
         The run.
     """
-    from ..signals import Profile
-    from ..sim.closed_loop import RigSetup
-    from ..sim.profiles import Segment
+    from hydroqft.signals import Profile
+    from hydroqft.sim.closed_loop import RigSetup
+    from hydroqft.sim.profiles import Segment
 
     dur = record.duration if duration is None else duration
     common = dict(contact_model=record.contact_model, initial_position=record.initial_position,
@@ -288,7 +294,7 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     dict of str to ndarray
         One array per output channel of the record (:data:`CHANNELS` units).
     """
-    from ..sim.closed_loop import simulate
+    from hydroqft.sim.closed_loop import simulate
 
     if loop_sensors and record.experiment != "open_loop":
         res = simulate(record_setup(record, params, substeps=substeps, seed=0))
@@ -312,8 +318,8 @@ def _noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParame
 def _settling_time(record: CalibrationRecord, params: ActuatorParameters) -> float:
     if record.experiment == "open_loop":
         return 4.0 * params.valve_time_constant
-    from ..sim.closed_loop import simulate
-    from ..sim.metrics import step_metrics
+    from hydroqft.sim.closed_loop import simulate
+    from hydroqft.sim.metrics import step_metrics
 
     res = simulate(record_setup(record, _ideal_sensors(params),
                                 duration=max(2.0 * record.duration, 4.0)))
@@ -338,7 +344,7 @@ class _Problem:
         self.substeps = [self._substeps(r) for r in records]
 
     def _substeps(self, record: CalibrationRecord) -> int:
-        from ..sim.closed_loop import simulate
+        from hydroqft.sim.closed_loop import simulate
 
         res = simulate(record_setup(record, _ideal_sensors(self.params)))
         return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..params.actuator import ActuatorParameters, field_by_key
+from hydroqft.errors import HydroqftError
+from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
 __all__ = ["CalibrationResult", "ParameterProfile", "RecordFit"]
 
@@ -308,7 +308,7 @@ class CalibrationResult:
         matplotlib.figure.Figure
             The figure.
         """
-        from ..plotting.calibration import plot_calibration
+        from hydroqft.plotting.calibration import plot_calibration
 
         return plot_calibration(self, **kwargs)
 
@@ -402,7 +402,7 @@ class CalibrationResult:
         list of str
             Files written.
         """
-        from .._io import atomic_write_json, atomic_write_text
+        from hydroqft._io import atomic_write_json, atomic_write_text
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -414,7 +414,7 @@ class CalibrationResult:
         files.append(out / "calibration.json")
         atomic_write_json(files[-1], self.to_json())
         if plot:
-            from ..plotting.rig import save_figure
+            from hydroqft.plotting.rig import save_figure
 
             files.append(save_figure(self.plot(), out / "calibration.png"))
         return [str(f) for f in files]

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..params.actuator import ActuatorParameters
-from ..schema import Choice, Field, Int, ListOf, Quantity, Schema, Str, Where, parse_toml
-from ..units import UnitError, parse_quantity
+from hydroqft.errors import HydroqftError
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.schema import Choice, Field, Int, ListOf, Quantity, Schema, Str, Where, parse_toml
+from hydroqft.units import UnitError, parse_quantity
 
 __all__ = ["CHANNELS", "EXPERIMENTS", "LOG_HEADER", "CalibrationRecord", "LogError",
            "check_record", "header_fields", "read_log", "write_log"]
@@ -94,7 +94,7 @@ class CalibrationRecord:
     set_point : float, optional, N or m
         Step set-point of a closed-loop record.
     controller : str, optional
-        Controller pair or name (:mod:`hydroqft.control.library`).
+        Controller pair or name (:mod:`hydroqft.controllers.library`).
     prefilter : str, optional
         Prefilter name; the pair's by default.
     contact : {"none", "lumped", "full"}, optional
@@ -375,7 +375,7 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
     pathlib.Path
         The file written.
     """
-    from .._io import atomic_write_text
+    from hydroqft._io import atomic_write_text
 
     lines = [f'# experiment = "{record.experiment}"', f'# name = "{record.name}"']
     if record.controller:

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import HydroqftError
-from ..params.actuator import ActuatorParameters
+from hydroqft.errors import HydroqftError
+from hydroqft.params.actuator import ActuatorParameters
 
 
 @dataclass(frozen=True)

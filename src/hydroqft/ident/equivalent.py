@@ -22,25 +22,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..lti import TransferFunction
-from ..params.actuator import ActuatorParameters
-from ..params.uncertainty import UncertaintyBox, load_box
-from ..plant.inverse import (
+from hydroqft.errors import HydroqftError
+from hydroqft.ident import acceptable
+from hydroqft.ident.golubev import GolubevEstimator
+from hydroqft.lti import TransferFunction
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.params.uncertainty import UncertaintyBox, load_box
+from hydroqft.plant.inverse import (
     inverse_force,
     inverse_force_disturbance,
     inverse_position,
     inverse_position_disturbance,
 )
-from . import acceptable
-from .golubev import GolubevEstimator
 
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
     from numpy.typing import ArrayLike
 
-    from ..qft.templates import PlantFamily
 
 #: the thesis's published ranges, for comparison
 THESIS_RANGES = {
@@ -117,14 +116,6 @@ class FamilyResult:
     def transfer_functions(self) -> list[TransferFunction]:
         """The members as :class:`~hydroqft.lti.TransferFunction` (one per row of alphas)."""
         return [_tf(self.form, a1, a2, a3) for a1, a2, a3 in self.alphas]
-
-    @property
-    def plant_family(self) -> PlantFamily:
-        """The members as a :class:`~hydroqft.qft.templates.PlantFamily` (first member
-        nominal), ready for QFT templates and bounds."""
-        from ..qft.templates import PlantFamily
-
-        return PlantFamily.from_transfer_functions(self.transfer_functions)
 
     def ranges(self) -> dict[str, list[float]]:
         """The range of each coefficient over the members.
@@ -218,7 +209,7 @@ class FamilyResult:
         -------
         matplotlib.figure.Figure
         """
-        from ..plotting.ident import plot_family_bode
+        from hydroqft.plotting.ident import plot_family_bode
 
         w, h = self.frequency_response(omega)
         return plot_family_bode(w, h, f"{self.kind} family", ax=ax)

@@ -37,15 +37,15 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..lti import TransferFunction
-from ..params.actuator import ActuatorParameters
-from ..sim.closed_loop import Controllers, RigSetup, simulate
-from ..sim.metrics import step_metrics
-from ..sim.profiles import Segment
-from ..sim.result import SimulationResult
-from .equivalent import FamilyResult
-from .golubev import GolubevEstimator
+from hydroqft.errors import HydroqftError
+from hydroqft.ident.equivalent import FamilyResult
+from hydroqft.ident.golubev import GolubevEstimator
+from hydroqft.lti import TransferFunction
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.sim.closed_loop import Controllers, RigSetup, simulate
+from hydroqft.sim.metrics import step_metrics
+from hydroqft.sim.profiles import Segment
+from hydroqft.sim.result import SimulationResult
 
 #: p * t_s of a critically damped double pole at the 2 % band: (1 + x) exp(-x) = 0.02
 CRITICAL_SETTLING_PRODUCT = 5.8335

@@ -30,10 +30,21 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text
-from ..errors import HydroqftError
-from ..lti import TransferFunction
-from ..schema import Choice, Field, Float, Int, ListOf, Schema, Table, Tuple, Where, read_toml
+from hydroqft._io import atomic_write_text
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import TransferFunction
+from hydroqft.schema import (
+    Choice,
+    Field,
+    Float,
+    Int,
+    ListOf,
+    Schema,
+    Table,
+    Tuple,
+    Where,
+    read_toml,
+)
 
 KINDS = ("force", "position", "force-disturbance", "position-disturbance")
 FORMS = ("alpha", "quadratic")

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from ..errors import HydroqftError
-from ._coeffs import (
+from hydroqft.errors import HydroqftError
+from hydroqft.lti._coeffs import (
     EPS,
     STEADY_RTOL,
     as_coeffs,
@@ -22,8 +22,8 @@ from ._coeffs import (
     strip_leading,
     trailing_zeros,
 )
-from .hold import zoh_matrices
-from .transfer import TransferFunction, as_transfer_function
+from hydroqft.lti.hold import zoh_matrices
+from hydroqft.lti.transfer import TransferFunction, as_transfer_function
 
 __all__ = ["DiscreteTransferFunction", "c2d", "tustin"]
 

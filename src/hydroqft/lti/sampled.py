@@ -22,10 +22,10 @@ import math
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from ..errors import HydroqftError
-from .discrete import DiscreteTransferFunction, c2d, tustin
-from .hold import zoh_matrices
-from .transfer import TransferFunction, as_transfer_function
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.discrete import DiscreteTransferFunction, c2d, tustin
+from hydroqft.lti.hold import zoh_matrices
+from hydroqft.lti.transfer import TransferFunction, as_transfer_function
 
 __all__ = ["implementation", "nyquist_frequency", "w_plane", "zoh"]
 
@@ -188,7 +188,7 @@ def implementation(G: object, fs: float, *, prewarp: float | None = None,
 
     The one function that turns a continuous controller or prefilter into the
     coefficients that are run: the rig (:mod:`hydroqft.sim.closed_loop`), the C export
-    (:mod:`hydroqft.control.c_export`), the certificates and the sampled-data
+    (:mod:`hydroqft.controllers.c_export`), the certificates and the sampled-data
     verification (:func:`hydroqft.qft.sampled.verify_sampled`) all call it.  A pole at
     or above the Nyquist frequency ``pi fs`` cannot be represented by a sampled filter
     (Tustin folds it onto the negative real axis, a mode at the Nyquist frequency in

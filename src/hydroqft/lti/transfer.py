@@ -35,14 +35,14 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._coeffs import (
+from hydroqft.lti._coeffs import (
     as_coeffs,
     readonly,
     siso_control_tf,
     strip_leading,
     trailing_zeros,
 )
-from .hold import zoh_matrices
+from hydroqft.lti.hold import zoh_matrices
 
 __all__ = [
     "NormalizedForm",

@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..errors import ParameterError, ParameterFileError
-from ..schema import (
+from hydroqft.errors import ParameterError, ParameterFileError
+from hydroqft.schema import (
     Custom,
     Either,
     Field,

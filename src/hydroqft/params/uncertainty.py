@@ -46,10 +46,21 @@ from typing import Any, overload
 
 import numpy as np
 
-from ..errors import HydroqftError, ParameterError
-from ..schema import Custom, Field, Float, Schema, Str, Table, Tuple, Where, parse_toml, read_toml
-from ..units import UnitError, parse_quantity
-from .actuator import ActuatorParameters, field_by_key, range_text
+from hydroqft.errors import HydroqftError, ParameterError
+from hydroqft.params.actuator import ActuatorParameters, field_by_key, range_text
+from hydroqft.schema import (
+    Custom,
+    Field,
+    Float,
+    Schema,
+    Str,
+    Table,
+    Tuple,
+    Where,
+    parse_toml,
+    read_toml,
+)
+from hydroqft.units import UnitError, parse_quantity
 
 __all__ = ["BOXES", "METHODS", "BoxSamples", "Interval", "UncertaintyBox", "as_box",
            "box_from_document", "load_box"]

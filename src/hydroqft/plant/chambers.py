@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .layout import (
+from hydroqft.plant.layout import (
     P_AI,
     P_AO,
     P_BETA,

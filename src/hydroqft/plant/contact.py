@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .layout import (
+from hydroqft.plant.layout import (
     CONTACT_FULL,
     CONTACT_LUMPED,
     P_CONTACT,

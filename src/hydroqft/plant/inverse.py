@@ -68,8 +68,8 @@ from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from ..params.actuator import ActuatorParameters
-from ..signals import Profile
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.signals import Profile
 
 
 def _q(dp, dp_tr):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params.actuator import ActuatorParameters
+from hydroqft.params.actuator import ActuatorParameters
 
 # ------------------------------------------------------------------ state vector
 X = 0          # piston position x, m (from mid-stroke, + = extension)

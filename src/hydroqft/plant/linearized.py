@@ -45,10 +45,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..lti import TransferFunction
-from ..params.actuator import ActuatorParameters
-from . import layout as L
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import TransferFunction
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.plant import layout as L
 
 __all__ = [
     "OperatingPoint",

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from numba import njit
 
-from .chambers import end_stop_force, pressure_derivatives
-from .contact import contact_force
-from .friction import dry_friction
-from .layout import (
+from hydroqft.plant.chambers import end_stop_force, pressure_derivatives
+from hydroqft.plant.contact import contact_force
+from hydroqft.plant.friction import dry_friction
+from hydroqft.plant.layout import (
     P_AI,
     P_AO,
     P_CL,
@@ -40,8 +40,8 @@ from .layout import (
     V,
     X,
 )
-from .servovalve import null_leakage_flows, port_flows, spool_derivatives
-from .supply import interp_table, pump_line_derivative
+from hydroqft.plant.servovalve import null_leakage_flows, port_flows, spool_derivatives
+from hydroqft.plant.supply import interp_table, pump_line_derivative
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .layout import (
+from hydroqft.plant.layout import (
     P_CD,
     P_DPTR,
     P_KP0,
@@ -51,7 +51,7 @@ from .layout import (
     XSP_D,
     XSP_DD,
 )
-from .orifice import orifice_flow
+from hydroqft.plant.orifice import orifice_flow
 
 
 @njit(cache=True, error_model="numpy", inline="always")

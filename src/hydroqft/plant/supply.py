@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .layout import P_BETA, P_DPRV, P_PCAV, P_PS, P_QP, P_VS
+from hydroqft.plant.layout import P_BETA, P_DPRV, P_PCAV, P_PS, P_QP, P_VS
 
 
 @njit(cache=True, error_model="numpy", inline="always")

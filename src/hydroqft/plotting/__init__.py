@@ -4,6 +4,6 @@ This is the only part of hydroqft that imports matplotlib; ``import hydroqft``
 does not import this package.
 """
 
-from .rig import plot_run, plot_scenario, plot_steady_velocity, save_figure
+from hydroqft.plotting.rig import plot_run, plot_scenario, plot_steady_velocity, save_figure
 
 __all__ = ["plot_run", "plot_scenario", "plot_steady_velocity", "save_figure"]

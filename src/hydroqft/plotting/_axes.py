@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 
-from ..errors import HydroqftError
+from hydroqft.errors import HydroqftError
 
 __all__ = ["caller_axes"]
 

@@ -17,8 +17,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .qft import DEFAULT_M_CONTOURS_DB, m_contour
-from .rig import pair_style
+from hydroqft.plotting.qft import DEFAULT_M_CONTOURS_DB, m_contour
+from hydroqft.plotting.rig import pair_style
 
 __all__ = ["LabelPlacer", "nichols_window", "plot_nichols_comparison"]
 

@@ -16,8 +16,7 @@ from matplotlib.figure import Figure
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
-
-from .rig import save_figure
+from hydroqft.plotting.rig import save_figure
 
 __all__ = ["design_figure", "draw_nichols", "m_contour", "plot_closed_loop_envelopes",
            "plot_family_time_responses", "plot_margins", "plot_nichols", "plot_templates",

@@ -14,10 +14,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..units import PSI
-from ._axes import caller_axes
-from .ident import plot_family_bode
-from .rig import pair_style
+from hydroqft.plotting._axes import caller_axes
+from hydroqft.plotting.ident import plot_family_bode
+from hydroqft.plotting.rig import pair_style
+from hydroqft.units import PSI
 
 __all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "png_bytes", "scenario_overlay",
            "scenario_panels"]

@@ -33,13 +33,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .._io import atomic_write_bytes
-from ..control.modes import Mode
-from ..units import MM, PSI
-from ._axes import caller_axes
+from hydroqft._io import atomic_write_bytes
+from hydroqft.controllers.modes import Mode
+from hydroqft.plotting._axes import caller_axes
+from hydroqft.units import MM, PSI
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..sim.result import TrackingEnvelope
+    from hydroqft.sim.result import TrackingEnvelope
 
 __all__ = ["PAIR_STYLES", "pair_style", "plot_run", "plot_steady_velocity", "save_figure"]
 

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._axes import caller_axes
+from hydroqft.plotting._axes import caller_axes
 
 __all__ = ["plot_rig_rounds"]
 

@@ -15,8 +15,8 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..errors import HydroqftError
-from ._axes import caller_axes
+from hydroqft.errors import HydroqftError
+from hydroqft.plotting._axes import caller_axes
 
 __all__ = ["plot_histograms", "plot_metric_vs_parameters", "plot_pass_fail_map"]
 

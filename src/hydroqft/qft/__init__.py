@@ -55,33 +55,17 @@ from hydroqft.qft.time_specs import step_figures, tracking_models  # noqa: E402
 
 __all__ += ["ControllerStructure", "LoopShapingResult", "shape_loop", "step_figures",
             "tracking_models"]
-from hydroqft.qft.rig_design import RigDesignResult, RigRound, design_on_rig  # noqa: E402
+from hydroqft.qft.design import DesignResult, analyze, design  # noqa: E402
+from hydroqft.qft.design_file import load_design  # noqa: E402
 
-__all__ += ["RigDesignResult", "RigRound", "design_on_rig"]
+__all__ += ["DesignResult", "analyze", "design", "load_design"]
 
+# moved in 0.3: the rig-closed design loop is a study, the loop shaper a front end
+from hydroqft._deprecated import redirect  # noqa: E402
 
-def shape(design, *, port: int = 0, open_browser: bool = False, save_path=None):
-    """Open ``design`` in the interactive loop shaper (returns at once; see docs/shaper).
-
-    Parameters
-    ----------
-    design : Design, str or path-like
-        The design problem, a design file or a shipped name (``"force_nonlinear"``).
-    port : int
-        TCP port on 127.0.0.1 (0: any free one).
-    open_browser : bool
-        Open the page in the system's browser.
-    save_path : str or path-like, optional
-        Where "save" writes the design file (default ``<name>_shaped.toml``).
-
-    Returns
-    -------
-    hydroqft.shaper.ShaperHandle
-        ``.url`` (with its token) and ``.stop()``; usable from a notebook.
-    """
-    from hydroqft.shaper.server import serve
-
-    return serve(design, port=port, open_browser=open_browser, save_path=save_path)
-
-
-__all__ += ["shape"]
+__getattr__, _dir = redirect(__name__, "hydroqft.qft.design", names={
+    "design_on_rig": "hydroqft.studies.rig_design",
+    "RigDesignResult": "hydroqft.studies.rig_design",
+    "RigRound": "hydroqft.studies.rig_design",
+    "shape": "hydroqft.shaper"})
+del redirect

@@ -82,7 +82,7 @@ class Design:
     prefilter_structure : str
         Form of the prefilter ``F`` (a key of ``STRUCTURES``).
     thesis_G, thesis_F : str or None
-        Names in :mod:`hydroqft.control.library` of the thesis's controller and
+        Names in :mod:`hydroqft.controllers.library` of the thesis's controller and
         prefilter.
     tracking : Spec or None
         The tracking spec among ``specs``.
@@ -222,7 +222,7 @@ class Design:
 
 # --------------------------------------------------------------------------- parsing
 def _library_tf(name: str) -> TransferFunction:
-    from hydroqft.control.library import get
+    from hydroqft.controllers.library import get
 
     try:
         return get(name)

@@ -2,7 +2,7 @@
 
 A design file states the plant family, the specifications, the design
 frequencies, the controller and prefilter structures and, optionally, the
-thesis's own controller and prefilter (by :mod:`hydroqft.control.library`
+thesis's own controller and prefilter (by :mod:`hydroqft.controllers.library`
 name).  Shipped files (``hydroqft/qft/data``): ``force_nonlinear``,
 ``position``, ``force_linear``.  Every table is validated by the config schema
 (:mod:`hydroqft.schema`): unknown keys are refused with the nearest valid name,
@@ -175,7 +175,7 @@ def _linear_models() -> dict[str, tuple[Any, Any]]:
 
 # ------------------------------------------------------------------- transfer functions
 def _library_tf(value: str, where: Where) -> TransferFunction:
-    from hydroqft.control.library import get
+    from hydroqft.controllers.library import get
 
     try:
         return get(value)

@@ -8,9 +8,9 @@ typed step results in :mod:`.steps`, the config schema in :mod:`.config`, and
 docs/reproduce.md).
 """
 
-from .config import ReproduceConfig, load_config
-from .pipeline import STEPS, ReproduceResult, reproduce
-from .steps import RunSummary
+from hydroqft.reproduce.config import ReproduceConfig, load_config
+from hydroqft.reproduce.pipeline import STEPS, ReproduceResult, reproduce
+from hydroqft.reproduce.steps import RunSummary
 
 __all__ = ["STEPS", "ReproduceConfig", "ReproduceResult", "RunSummary", "load_config",
            "reproduce"]

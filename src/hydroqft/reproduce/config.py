@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, HydroqftError
-from ..params.actuator import PARAMETERS
-from ..params.uncertainty import BOX_ENTRIES
-from ..schema import Either, Field, Int, ListOf, Schema, Str, Table, Where, read_toml
+from hydroqft.errors import ConfigError, HydroqftError
+from hydroqft.params.actuator import PARAMETERS
+from hydroqft.params.uncertainty import BOX_ENTRIES
+from hydroqft.schema import Either, Field, Int, ListOf, Schema, Str, Table, Where, read_toml
 
 __all__ = ["CONFIG", "CONTACT_SCENARIOS", "QUICK_SCENARIOS", "ReproduceConfig", "load_config"]
 
@@ -135,7 +135,7 @@ class ReproduceConfig:
         HydroqftError
             An override is out of range or inconsistent.
         """
-        from ..params.actuator import ActuatorParameters
+        from hydroqft.params.actuator import ActuatorParameters
 
         base = ActuatorParameters.default()
         return base.with_overrides(**self.parameters) if self.parameters else base
@@ -159,7 +159,7 @@ class ReproduceConfig:
 
 
 def _names(value: list[str] | None, where: Where) -> tuple[str, ...] | None:
-    from ..sim.scenario import builtin_names, load_scenario
+    from hydroqft.sim.scenario import builtin_names, load_scenario
 
     if value is None:
         return None
@@ -174,7 +174,7 @@ def _names(value: list[str] | None, where: Where) -> tuple[str, ...] | None:
 
 
 def _box(value: Any, kind: str, base_dir: Path, where: Where):
-    from ..params.uncertainty import UncertaintyBox, load_box
+    from hydroqft.params.uncertainty import UncertaintyBox, load_box
 
     if isinstance(value, str):
         path = Path(value)
@@ -211,7 +211,7 @@ def load_config(path: str | Path | None) -> ReproduceConfig:
     """
     if path is None:
         return ReproduceConfig()
-    from ..params.actuator import rig_path
+    from hydroqft.params.actuator import rig_path
 
     path = rig_path(path)                # a built-in rig name reads the shipped file
     doc = read_toml(path, what="config file")

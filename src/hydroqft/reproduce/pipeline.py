@@ -31,17 +31,22 @@ from typing import Any
 
 import numpy as np
 
-from .._io import (
+from hydroqft._io import (
     atomic_write_bytes,
     atomic_write_csv,
     atomic_write_json,
     staged_directory,
 )
-from .._safety import clean_leftovers, interrupt_in, output_lock, staged_run
-from ..errors import HydroqftError
-from ..progress import progress_bar
-from .config import CONTACT_SCENARIOS, QUICK_SCENARIOS, ReproduceConfig, load_config
-from .steps import (
+from hydroqft._safety import clean_leftovers, interrupt_in, output_lock, staged_run
+from hydroqft.errors import HydroqftError
+from hydroqft.progress import progress_bar
+from hydroqft.reproduce.config import (
+    CONTACT_SCENARIOS,
+    QUICK_SCENARIOS,
+    ReproduceConfig,
+    load_config,
+)
+from hydroqft.reproduce.steps import (
     CExport,
     CharacterizationEntry,
     ContactStep,
@@ -196,23 +201,23 @@ def _optional_family(kind: str, fn: Callable[[], Any]) -> tuple[Any, str | None]
 
 def _family_file_writer():
     try:
-        from ..ident.family_file import write_family_file
+        from hydroqft.ident.family_file import write_family_file
     except ImportError:
         return None
     return write_family_file
 
 
 def _thesis_ranges(kind: str) -> dict[str, Any]:
-    from .thesis import THESIS_VALUES
+    from hydroqft.reproduce.thesis import THESIS_VALUES
 
     return {row.family_range[1]: row.value for row in THESIS_VALUES
             if row.family_range is not None and row.family_range[0] == kind}
 
 
 def _step_families(ctx: _Ctx) -> FamiliesStep:
-    from ..ident.equivalent import THESIS_RANGES, model_based_family
-    from ..ident.experiment import experimental_family
-    from ..plotting import reproduce as figures
+    from hydroqft.ident.equivalent import THESIS_RANGES, model_based_family
+    from hydroqft.ident.experiment import experimental_family
+    from hydroqft.plotting import reproduce as figures
 
     params = ctx.cfg.params()
     kinds = [("force", False), ("position", False), ("force-disturbance", True),
@@ -299,15 +304,15 @@ def _spread_members(fam, n: int = 4) -> list:
 
 
 def _nichols_png(result, thesis_G) -> bytes:
-    from ..plotting import reproduce as figures
-    from ..plotting.nichols import plot_nichols_comparison
+    from hydroqft.plotting import reproduce as figures
+    from hydroqft.plotting.nichols import plot_nichols_comparison
 
     # a sampled design's bounds are its w-plane problem's: L0 = G(jnu) P0_w(jnu) there (the
     # Tustin controllers' response at the warped frequency nu)
     d = getattr(result, "w_problem", None) or result.problem
     bounds, where = result.bounds.at(d.omega), ""
     if d is not result.problem:     # labelled with the true frequencies, drawn at nu
-        from ..qft.sampled import dewarp
+        from hydroqft.qft.sampled import dewarp
 
         bounds = dataclasses.replace(bounds, omega=dewarp(bounds.omega,
                                                           result.problem.sample_rate))
@@ -326,8 +331,8 @@ def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
 
 
 def _step_qft(ctx: _Ctx) -> QftStep:
-    from ..control.library import get
-    from ..qft.design import (
+    from hydroqft.controllers.library import get
+    from hydroqft.qft.design import (
         analyze,
         as_run,
         available_designs,
@@ -419,11 +424,11 @@ RIG_ROUNDS = {False: 4, True: 3}
 
 def _design_on_rig(ctx: _Ctx, mode: str, problem: Any) -> Any:
     """Our design of ``mode`` closed through the nonlinear rig: the robustness sweep's
-    scenario, box, samples and seed (:func:`hydroqft.qft.rig_design.design_on_rig`)."""
+    scenario, box, samples and seed (:func:`hydroqft.studies.rig_design.design_on_rig`)."""
     import os
 
-    from ..qft.rig_design import design_on_rig
-    from ..sim.scenario import load_scenario
+    from hydroqft.sim.scenario import load_scenario
+    from hydroqft.studies.rig_design import design_on_rig
 
     name, kind = next((n, k) for n, k in ROBUSTNESS if k == mode)
     box = ctx.cfg.boxes.get(kind) or _DEFAULT_BOXES[kind]
@@ -479,8 +484,8 @@ def headline(metrics: dict[str, Any], res) -> dict[str, Any]:
 
 
 def _run_pair(ctx: _Ctx, name: str) -> tuple[Any, dict[str, Any]]:
-    from ..sim.runner import run_scenario
-    from ..sim.scenario import load_scenario
+    from hydroqft.sim.runner import run_scenario
+    from hydroqft.sim.scenario import load_scenario
 
     sc = load_scenario(name, base=ctx.cfg.params())
     variants = {"thesis": sc}
@@ -499,8 +504,8 @@ def _scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
                       results: dict[str, Any]) -> ScenarioEntry:
     """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
     entry names them under ``folder_name/name``."""
-    from ..plotting import reproduce as figures
-    from ..sim.runner import slugify
+    from hydroqft.plotting import reproduce as figures
+    from hydroqft.sim.runner import slugify
 
     control = sc.runs[0][1].control
     entry: dict[str, Any] = {}
@@ -532,7 +537,7 @@ def _scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
 
 
 def _scenario_names(ctx: _Ctx) -> list[str]:
-    from ..sim.scenario import builtin_names, load_scenario
+    from hydroqft.sim.scenario import builtin_names, load_scenario
 
     if ctx.cfg.scenarios is not None:
         return list(ctx.cfg.scenarios)
@@ -565,10 +570,10 @@ def _step_scenarios(ctx: _Ctx) -> ScenariosStep:
 def _characterization(ctx: _Ctx, tmp: Path) -> CharacterizationEntry | None:
     """Fig. 2.4 on the virtual rig: steady velocity against valve input (open loop); run
     with the default scenario list only (None when ``[scenarios] names`` is set)."""
-    from ..plotting import reproduce as figures
-    from ..plotting.rig import plot_steady_velocity
-    from ..sim.runner import run_scenario
-    from ..sim.scenario import load_scenario
+    from hydroqft.plotting import reproduce as figures
+    from hydroqft.plotting.rig import plot_steady_velocity
+    from hydroqft.sim.runner import run_scenario
+    from hydroqft.sim.scenario import load_scenario
 
     if ctx.cfg.scenarios is not None:
         return None
@@ -599,8 +604,8 @@ def _robustness(ctx: _Ctx, tmp: Path) -> RobustnessStep:
     """The thesis's controllers and ours on the nonlinear rig over the uncertainty boxes
     (Latin hypercube, the sweep's default pass/fail limits: 2 % settling <= 1.5 s,
     overshoot <= 5 %, steady-state error <= 2 %, Tu/Tl envelope within 2 %)."""
-    from ..sim.scenario import load_scenario
-    from ..sweep import PassSpec, run_sweep
+    from hydroqft.sim.scenario import load_scenario
+    from hydroqft.sweep import PassSpec, run_sweep
 
     n = _robustness_samples(ctx)
     spec = PassSpec()
@@ -654,7 +659,7 @@ def _max(table, col: str) -> float | None:
 # ----------------------------------------------------------------------- step 4
 def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
     """Table 6.1: every step's set-point reached (force within 2 %, position 0.5 mm)."""
-    from ..control.contact import FORCE_TOLERANCE, POSITION_TOLERANCE
+    from hydroqft.contact import FORCE_TOLERANCE, POSITION_TOLERANCE
 
     checks = []
     for i, s in enumerate(metrics.get("steps", [])):
@@ -675,7 +680,7 @@ def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
 
 def _contact_module():
     try:
-        from ..control import contact
+        import hydroqft.contact as contact
     except ImportError:
         return None
     if not all(hasattr(contact, n) for n in ("contact_mode_poles", "compare_switching")):
@@ -684,7 +689,7 @@ def _contact_module():
 
 
 def _step_contact(ctx: _Ctx) -> ContactStep:
-    from ..control.library import PAIRS, get
+    from hydroqft.controllers.library import PAIRS, get
 
     names = list(ctx.cfg.contact_scenarios or CONTACT_SCENARIOS)
     out: dict[str, ScenarioEntry] = {}
@@ -712,7 +717,7 @@ def _step_contact(ctx: _Ctx) -> ContactStep:
             ctx.log(f"contact task: {name}", time.perf_counter() - t0)
         contact = _contact_module()
         if contact is None:
-            reason = "hydroqft.control.contact (mode poles, reset vs bumpless) not available"
+            reason = "hydroqft.contact (mode poles, reset vs bumpless) not available"
             switching = {"status": "pending", "reason": reason}
             poles: dict[str, Any] = {"status": "pending", "reason": reason}
             skipped.append({"item": "switching and mode poles", "reason": reason})
@@ -749,7 +754,7 @@ def _certificate(ctx: _Ctx, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
     """The contact-task stability certificate (Sec. 6.2.3) of the thesis controllers on
     the configured rig, written to ``certificate.json``; None (and a skipped item) when
     it cannot be computed. Quick runs leave out the bouncing validation."""
-    from ..control.certificate_report import certify_contact
+    from hydroqft.contact.certificate.report import certify_contact
 
     t0 = time.perf_counter()
     try:
@@ -765,8 +770,8 @@ def _certificate(ctx: _Ctx, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
 def _export_c(ctx: _Ctx, tmp: Path) -> CExport:
     """Our designed force/position controllers and the contact switching logic of the
     Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
-    from ..control.c_export import LoopDesign, export_c
-    from ..sim.scenario import load_scenario
+    from hydroqft.controllers.c_export import LoopDesign, export_c
+    from hydroqft.sim.scenario import load_scenario
 
     setup = load_scenario("table6.1", base=ctx.cfg.params()).runs[0][1]
     sw, pr = setup.switching, setup.params
@@ -790,7 +795,7 @@ def _write_summary(ctx: _Ctx) -> RunSummary:
 
 
 def _step_report(ctx: _Ctx) -> None:
-    from .report import write_report
+    from hydroqft.reproduce.report import write_report
 
     ctx.steps[-1] = dataclasses.replace(ctx.steps[-1], status="ok")  # as the report shows it
     run = _write_summary(ctx)
@@ -836,7 +841,7 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     HydroqftError
         A bad config, or ``out_dir`` exists and is not a directory.
     """
-    from .. import __version__
+    from hydroqft._version import __version__
 
     start = time.perf_counter()
     cfg = config if isinstance(config, ReproduceConfig) else load_config(config)

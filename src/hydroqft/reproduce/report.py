@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_text
-from .steps import RunSummary
-from .thesis import THESIS_VALUES
+from hydroqft._io import atomic_write_text
+from hydroqft.reproduce.steps import RunSummary
+from hydroqft.reproduce.thesis import THESIS_VALUES
 
 __all__ = ["SECTIONS", "VerdictCell", "VerdictRow", "headline_sentence", "render", "verdict",
            "write_report"]
@@ -631,7 +631,7 @@ def _contact(out: Path, run: RunSummary) -> str:
         else:
             parts.append(_json_block(dict(val)))
     if c.certificate is not None:
-        from ..control.certificate_report import certificate_html
+        from hydroqft.contact.certificate.report import certificate_html
 
         parts.append(certificate_html(c.certificate))
     ce = c.c_export

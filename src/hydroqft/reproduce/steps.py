@@ -21,12 +21,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from .._io import json_ready
+from hydroqft._io import json_ready
 
 if TYPE_CHECKING:
-    from ..ident.equivalent import FamilyResult
-    from ..lti import TransferFunction
-    from ..sweep import SweepResult
+    from hydroqft.ident.equivalent import FamilyResult
+    from hydroqft.lti import TransferFunction
+    from hydroqft.sweep import SweepResult
 
 __all__ = ["CExport", "CharacterizationEntry", "ContactStep", "ControllerCoefficients",
            "FamiliesStep", "FamilyEntry", "ModeCoefficients", "QftDesigns", "QftStep",
@@ -361,7 +361,7 @@ class QftDesigns:
         The Nichols chart, relative to the output folder.
     rig : RigDesignResult or None
         The design loop through the nonlinear rig that gave ``ours``: every round
-        (:func:`hydroqft.qft.rig_design.design_on_rig`).
+        (:func:`hydroqft.studies.rig_design.design_on_rig`).
     """
 
     design_file: str
@@ -393,7 +393,7 @@ class QftDesigns:
         dict
             ``{design_file, family, disturbance_family, <variant>..., nichols, rig}``
             (``rig``: :meth:`RigDesignResult.to_json
-            <hydroqft.qft.rig_design.RigDesignResult.to_json>`, when run); each
+            <hydroqft.studies.rig_design.RigDesignResult.to_json>`, when run); each
             variant keeps the report's ``source``, ``nominal_stable``,
             ``family_stable``, ``satisfied``, ``ok``, ``specs``, ``controller`` and
             ``prefilter`` (margins in dB, frequencies in rad/s).
@@ -796,7 +796,7 @@ class ContactStep:
     """Step 4: the contact scenarios by name, rebounds over the thesis-controller runs,
     Filippov uniqueness at every switch, reset vs bumpless switching and the mode poles
     (their JSON, or ``{"status": "pending", "reason": ...}``), the C export and the
-    stability certificate (:class:`hydroqft.control.certificate_report.ContactCertificate`,
+    stability certificate (:class:`hydroqft.contact.certificate.report.ContactCertificate`,
     Sec. 6.2.3).
 
     Attributes
@@ -942,7 +942,7 @@ class RunSummary:
             One row per thesis value (:meth:`hydroqft.reproduce.thesis.ThesisValue.row`),
             JSON-ready.
         """
-        from .thesis import compare
+        from hydroqft.reproduce.thesis import compare
 
         return summary_json_safe(compare(self))
 

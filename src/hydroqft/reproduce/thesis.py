@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from .steps import RunSummary, ScenarioEntry
+    from hydroqft.reproduce.steps import RunSummary, ScenarioEntry
 
 __all__ = ["ALPHA_UNITS", "COMPARES", "THESIS_VALUES", "ThesisValue", "compare"]
 
@@ -206,7 +206,7 @@ def _disturbance_alpha3(kind: str, thesis: tuple[float, float]) -> Note:
 
 def _peak_velocity_note(run: RunSummary) -> str | None:
     """Fig. 5.8: the prefiltered 30 mm set-point's own peak velocity against the rig's."""
-    from ..control.library import PAIRS, get
+    from hydroqft.controllers.library import PAIRS, get
 
     m = _metric("scenarios", "fig5.7", "thesis", "peak_velocity")(run)
     if m is None:

@@ -199,7 +199,7 @@ def controller_from_tf(tf: TransferFunction) -> EditableController:
     Parameters
     ----------
     tf : TransferFunction
-        E.g. a thesis controller from :mod:`hydroqft.control.library`.
+        E.g. a thesis controller from :mod:`hydroqft.controllers.library`.
 
     Returns
     -------

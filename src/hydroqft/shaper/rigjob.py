@@ -26,8 +26,8 @@ from hydroqft.shaper.controller import controller_from_tf
 from hydroqft.shaper.state import SCENARIOS
 
 if TYPE_CHECKING:
-    from hydroqft.qft.rig_design import RigDesignResult, RigRound
     from hydroqft.shaper.state import ShaperSession
+    from hydroqft.studies.rig_design import RigDesignResult, RigRound
     from hydroqft.sweep import PassSpec
 
 __all__ = ["DEFAULT_ROUNDS", "DEFAULT_SAMPLES", "MAX_ROUNDS", "MAX_SAMPLES", "RIG_BOXES",
@@ -141,7 +141,7 @@ class RigDesignJob:
             raise _Cancelled
 
     def _run(self) -> None:
-        from hydroqft.qft.rig_design import design_on_rig
+        from hydroqft.studies.rig_design import design_on_rig
 
         try:
             res = design_on_rig(self.session.design, self.scenario, self.box,

@@ -336,7 +336,7 @@ class ShaperSession:
         self.names = spec_names(list(d.specs))
         self.thesis_G = self.thesis_F = None
         if d.thesis_G is not None:
-            from hydroqft.control.library import get
+            from hydroqft.controllers.library import get
 
             self.thesis_G = get(d.thesis_G)
             self.thesis_F = None if d.thesis_F is None else get(d.thesis_F)
@@ -776,7 +776,7 @@ class ShaperSession:
 
     def export_c(self, Gc: EditableController, Fc: EditableController | None,
                  folder: str | os.PathLike, rate_hz: float = 200.0) -> list[str]:
-        """C99 source of the loops (:func:`~hydroqft.control.c_export.export_c`), this
+        """C99 source of the loops (:func:`~hydroqft.controllers.c_export.export_c`), this
         design's loop with ``G``/``F``, the other loop the thesis's.
 
         Parameters
@@ -793,8 +793,8 @@ class ShaperSession:
         list of str
             Files written.
         """
-        from hydroqft.control.c_export import LoopDesign, export_c
-        from hydroqft.control.library import PAIRS, get
+        from hydroqft.controllers.c_export import LoopDesign, export_c
+        from hydroqft.controllers.library import PAIRS, get
 
         if not (isinstance(rate_hz, int | float) and 0 < rate_hz <= 1e5):
             raise HydroqftError("rate must be a sampling rate in Hz, 0 < rate <= 1e5")

@@ -15,15 +15,15 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import HydroqftError, ScenarioError
-from ..lti import TransferFunction, implementation
-from ..params.actuator import ActuatorParameters
-from ..plant import layout as L
-from . import loop
-from .cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, RunCost, check_budget, estimate_cost
-from .integrators import ACCURACY_LIMIT
-from .profiles import Profile, Segment, schedule_arrays
-from .result import SimulationResult
+from hydroqft.errors import HydroqftError, ScenarioError
+from hydroqft.lti import TransferFunction, implementation
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.plant import layout as L
+from hydroqft.sim import loop
+from hydroqft.sim.cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, RunCost, check_budget, estimate_cost
+from hydroqft.sim.integrators import ACCURACY_LIMIT
+from hydroqft.sim.profiles import Profile, Segment, schedule_arrays
+from hydroqft.sim.result import SimulationResult
 
 ControlMode = Literal["open_loop", "position", "force", "contact"]
 _CONTROL = {"open_loop": loop.OPEN_LOOP, "position": loop.POSITION, "force": loop.FORCE,

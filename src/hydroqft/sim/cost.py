@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..plant.layout import N_STATES
-from . import loop
-from .integrators import STABILITY_LIMIT, local_substeps
+from hydroqft.errors import HydroqftError
+from hydroqft.plant.layout import N_STATES
+from hydroqft.sim import loop
+from hydroqft.sim.integrators import STABILITY_LIMIT, local_substeps
 
 __all__ = ["MAX_RECORD_BYTES", "MAX_RK4_STEPS", "BudgetError", "RunCost", "check_budget",
            "estimate_cost"]

@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..plant.layout import (
+from hydroqft.plant.layout import (
     CONTACT_FULL,
     CONTACT_LUMPED,
     N_STATES,
@@ -79,7 +79,7 @@ from ..plant.layout import (
     V,
     X,
 )
-from ..plant.model import derivatives
+from hydroqft.plant.model import derivatives
 
 #: accuracy target omega*h for the modes that are always present (validated against
 #: Radau in tests/test_integrator.py: at 1.0 the force error is below 0.01 N, far under

@@ -31,9 +31,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..control.modes import Mode
-from ..plant.contact import contact_force
-from ..plant.layout import (
+from hydroqft.controllers.modes import Mode
+from hydroqft.plant.contact import contact_force
+from hydroqft.plant.layout import (
     N_STATES,
     P_FC,
     P_FRICTION,
@@ -45,9 +45,9 @@ from ..plant.layout import (
     V,
     X,
 )
-from ..plant.model import supply_pressure
-from ..plant.supply import interp_table
-from .integrators import STABILITY_LIMIT, advance, applied_force, local_substeps
+from hydroqft.plant.model import supply_pressure
+from hydroqft.plant.supply import interp_table
+from hydroqft.sim.integrators import STABILITY_LIMIT, advance, applied_force, local_substeps
 
 OPEN_LOOP = 0
 POSITION = 1

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ScenarioError
-from ..signals import Profile
+from hydroqft.errors import ScenarioError
+from hydroqft.signals import Profile
 
 __all__ = ["Profile", "Segment", "schedule_arrays"]
 

@@ -20,12 +20,12 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..errors import ScenarioError
-from ..plant import layout as L
-from ..plant.model import derivatives
-from . import loop
-from .closed_loop import MAX_FILTER_ORDER, RigSetup, prepare
-from .result import SimulationResult
+from hydroqft.errors import ScenarioError
+from hydroqft.plant import layout as L
+from hydroqft.plant.model import derivatives
+from hydroqft.sim import loop
+from hydroqft.sim.closed_loop import MAX_FILTER_ORDER, RigSetup, prepare
+from hydroqft.sim.result import SimulationResult
 
 #: absolute tolerances per state (position, velocity, pressures, spool, ...)
 ATOL = np.array([1e-10, 1e-9, 1e-2, 1e-2, 1e-13, 1e-10, 1e-7, 1e-10, 1e-9, 1e-2])

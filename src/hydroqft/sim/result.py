@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import loop
+from hydroqft.sim import loop
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-    from .closed_loop import RigSetup
+    from hydroqft.sim.closed_loop import RigSetup
 
 #: unit of every recorded channel, SI
 UNITS = {"t": "s", "x": "m", "v": "m/s", "p_i": "Pa", "p_o": "Pa", "p_s": "Pa", "x_sp": "m",
@@ -55,7 +55,7 @@ class TrackingEnvelope:
 class SimulationResult:
     """Signals of one run, sampled at the controller rate.
 
-    ``mode`` is the active loop, a :class:`hydroqft.control.modes.Mode` value (1 in
+    ``mode`` is the active loop, a :class:`hydroqft.controllers.modes.Mode` value (1 in
     position control, 2 in force control, -1 in open loop);
     ``r_filtered`` is the prefiltered reference of the active loop; ``f`` is the
     true contact force and ``f_meas`` what the quantized, noisy sensor read.
@@ -143,6 +143,6 @@ class SimulationResult:
         matplotlib.figure.Figure
             The figure.
         """
-        from ..plotting.rig import plot_run
+        from hydroqft.plotting.rig import plot_run
 
         return plot_run(self, **kwargs)

@@ -35,17 +35,17 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_csv, atomic_write_json, staged_directory
-from .._safety import clean_leftovers, output_lock
-from ..control.library import tracking_bounds
-from ..control.modes import Mode
-from ..errors import HydroqftError
-from ..progress import progress_bar
-from . import metrics as M
-from .closed_loop import RigSetup, run_cost, simulate
-from .cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, check_budget
-from .result import SimulationResult, TrackingEnvelope
-from .scenario import Scenario
+from hydroqft._io import atomic_write_csv, atomic_write_json, staged_directory
+from hydroqft._safety import clean_leftovers, output_lock
+from hydroqft.controllers.library import tracking_bounds
+from hydroqft.controllers.modes import Mode
+from hydroqft.errors import HydroqftError
+from hydroqft.progress import progress_bar
+from hydroqft.sim import metrics as M
+from hydroqft.sim.closed_loop import RigSetup, run_cost, simulate
+from hydroqft.sim.cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, check_budget
+from hydroqft.sim.result import SimulationResult, TrackingEnvelope
+from hydroqft.sim.scenario import Scenario
 
 __all__ = ["ScenarioResult", "run_metrics", "run_metrics_for", "run_scenario",
            "scenario_envelope", "slugify"]
@@ -83,7 +83,7 @@ class ScenarioResult:
         ``kwargs`` (``figure`` or ``ax``) go to the plotting function of
         :mod:`hydroqft.plotting.rig`; returns the matplotlib figure.
         """
-        from ..plotting.rig import plot_run, plot_scenario, plot_steady_velocity
+        from hydroqft.plotting.rig import plot_run, plot_scenario, plot_steady_velocity
 
         if self.scenario.voltages:
             pairs = np.array(self.metrics["steady_velocity"])
@@ -159,7 +159,7 @@ class ScenarioResult:
                     atomic_write_csv(tmp / name, res.to_pandas())
                 atomic_write_json(tmp / "metrics.json", self.to_json())
                 if plot:
-                    from ..plotting.rig import save_figure
+                    from hydroqft.plotting.rig import save_figure
 
                     fig = self.plot()
                     save_figure(fig, tmp / f"{self.scenario.name}.png")
@@ -272,7 +272,7 @@ def scenario_envelope(scenario: Scenario, res: SimulationResult) -> TrackingEnve
     Returns
     -------
     TrackingEnvelope or None
-        The thesis's T_u/T_l bounds (:func:`hydroqft.control.library.tracking_bounds`)
+        The thesis's T_u/T_l bounds (:func:`hydroqft.controllers.library.tracking_bounds`)
         around the step, on the run's time grid, in N (force) or m (position, offset
         by the initial position); None when the scenario does not ask for an envelope,
         the schedule has more than one step or the step sets no value of the

@@ -10,7 +10,7 @@ drawn together as in the thesis's figures.  Example::
     figure = "4.20"
     duration = "5 s"
     control = "force"
-    controller = "force-nonlinear"          # a pair of hydroqft.control.PAIRS ...
+    controller = "force-nonlinear"          # a pair of hydroqft.controllers.PAIRS ...
 
     [controllers]                           # ... or each by library name
     force = "G_4.54"
@@ -50,10 +50,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, get_args
 
-from ..control import library
-from ..errors import HydroqftError, ScenarioError
-from ..params.actuator import PARAMETERS, ActuatorParameters
-from ..schema import (
+from hydroqft.controllers import library
+from hydroqft.errors import HydroqftError, ScenarioError
+from hydroqft.params.actuator import PARAMETERS, ActuatorParameters
+from hydroqft.schema import (
     Bool,
     Choice,
     Custom,
@@ -71,8 +71,8 @@ from ..schema import (
     Where,
     read_toml,
 )
-from .closed_loop import Controllers, ControlMode, RigSetup, SwitchingConfig
-from .profiles import Profile, Segment
+from hydroqft.sim.closed_loop import Controllers, ControlMode, RigSetup, SwitchingConfig
+from hydroqft.sim.profiles import Profile, Segment
 
 
 @dataclass(frozen=True)
@@ -177,7 +177,7 @@ def _library_tf(value: Any, where: Where) -> Any:
         raise where.fail(str(exc)) from None
 
 
-_CONTROLLER = Custom(_library_tf, "a controller name of hydroqft.control.library "
+_CONTROLLER = Custom(_library_tf, "a controller name of hydroqft.controllers.library "
                      "(e.g. 'G_4.54')", accepts=lambda v: isinstance(v, str))
 
 

@@ -8,11 +8,11 @@
 >>> load_scenario("fig4.20", overrides=wc.as_overrides())
 """
 
-from .main import sweep_main
-from .runner import SweepResult, run_samples, run_sweep, sample_metrics, summarize
-from .samplers import METHODS, sample_box, sweep_box
-from .spec import PassSpec
-from .worst import LIMIT_RATIO, SEARCH_METHODS, WorstCase, limit_ratios, worst_case
+from hydroqft.sweep.main import sweep_main
+from hydroqft.sweep.runner import SweepResult, run_samples, run_sweep, sample_metrics, summarize
+from hydroqft.sweep.samplers import METHODS, sample_box, sweep_box
+from hydroqft.sweep.spec import PassSpec
+from hydroqft.sweep.worst import LIMIT_RATIO, SEARCH_METHODS, WorstCase, limit_ratios, worst_case
 
 __all__ = ["LIMIT_RATIO", "METHODS", "SEARCH_METHODS", "PassSpec", "SweepResult", "WorstCase",
            "limit_ratios", "run_samples", "run_sweep", "sample_box", "sample_metrics",

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from ..errors import HydroqftError
+from hydroqft.errors import HydroqftError
 
 __all__ = ["influence"]
 

@@ -7,10 +7,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_bytes, atomic_write_json
-from .._safety import output_lock
-from .runner import DEFAULT_CHUNK_SIZE, SweepResult, run_sweep
-from .spec import PassSpec
+from hydroqft._io import atomic_write_bytes, atomic_write_json
+from hydroqft._safety import output_lock
+from hydroqft.sweep.runner import DEFAULT_CHUNK_SIZE, SweepResult, run_sweep
+from hydroqft.sweep.spec import PassSpec
 
 __all__ = ["sweep_main"]
 

@@ -35,12 +35,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._io import atomic_write_bytes, atomic_write_json, json_ready
-from .._safety import clean_leftovers, content_sha256, die_with_parent, interrupt_in, output_lock
-from ..errors import HydroqftError
-from ..progress import progress_bar
-from .samplers import BoxLike, sample_box, sweep_box
-from .spec import PassSpec
+from hydroqft._io import atomic_write_bytes, atomic_write_json, json_ready
+from hydroqft._safety import (
+    clean_leftovers,
+    content_sha256,
+    die_with_parent,
+    interrupt_in,
+    output_lock,
+)
+from hydroqft.errors import HydroqftError
+from hydroqft.progress import progress_bar
+from hydroqft.sweep.samplers import BoxLike, sample_box, sweep_box
+from hydroqft.sweep.spec import PassSpec
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "check_metric", "flatten_metrics",
            "resolve_scenario", "run_samples", "run_sweep", "sample_metrics", "summarize"]
@@ -70,7 +76,7 @@ def resolve_scenario(scenario: Any) -> Any:
     -------
     Scenario
     """
-    from ..sim.scenario import Scenario, load_scenario
+    from hydroqft.sim.scenario import Scenario, load_scenario
 
     if isinstance(scenario, Scenario):
         return scenario
@@ -82,8 +88,8 @@ def resolve_scenario(scenario: Any) -> Any:
 
 def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
     """``run_metrics_for`` with the (parameter-independent) Tu/Tl envelope cached."""
-    from ..sim import metrics as M
-    from ..sim.runner import run_metrics_for, scenario_envelope
+    from hydroqft.sim import metrics as M
+    from hydroqft.sim.runner import run_metrics_for, scenario_envelope
 
     setup = res.setup
     if not scenario.envelope:
@@ -108,9 +114,9 @@ def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
 
 def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, Any]:
     """Metrics of the scenario's first run with ``overrides`` (symbol -> SI value)."""
-    from ..sim.closed_loop import simulate
-    from ..sim.profiles import Profile
-    from .samplers import SUPPLY_DROP
+    from hydroqft.sim.closed_loop import simulate
+    from hydroqft.sim.profiles import Profile
+    from hydroqft.sweep.samplers import SUPPLY_DROP
 
     scenario = resolve_scenario(scenario)
     _, setup = scenario.runs[0]
@@ -391,7 +397,7 @@ class SweepResult:
         -------
         matplotlib.figure.Figure
         """
-        from ..plotting import sweep as figures
+        from hydroqft.plotting import sweep as figures
 
         if kind == "histograms":
             return figures.plot_histograms(self.table, ax=ax)
@@ -404,7 +410,7 @@ class SweepResult:
                 raise HydroqftError("no metric to rank by; pass metric=NAME")
             metric = worst["metric"]
         if kind == "pass_fail":
-            from .influence import influence
+            from hydroqft.sweep.influence import influence
 
             top = list(influence(self.table, metric, self.names).index[:2])
             return figures.plot_pass_fail_map(self.table, top, metric=metric, ax=ax)

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HydroqftError
-from ..params.uncertainty import METHODS, UncertaintyBox, as_box
+from hydroqft.errors import HydroqftError
+from hydroqft.params.uncertainty import METHODS, UncertaintyBox, as_box
 
 __all__ = ["METHODS", "SUPPLY_DROP", "BoxLike", "sample_box", "sweep_box"]
 
@@ -58,7 +58,7 @@ def sweep_box(box: BoxLike, names: Iterable[str] | None = None,
     """
     b = as_box(box, name="sweep")
     if check_parameters:
-        from ..params.actuator import field_by_key
+        from hydroqft.params.actuator import field_by_key
 
         for sym, iv in b.items():
             if sym == SUPPLY_DROP:

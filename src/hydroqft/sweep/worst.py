@@ -44,11 +44,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._safety import interrupt_in
-from ..errors import HydroqftError
-from ..params.uncertainty import UncertaintyBox
-from .samplers import BoxLike, sweep_box
-from .spec import PassSpec
+from hydroqft._safety import interrupt_in
+from hydroqft.errors import HydroqftError
+from hydroqft.params.uncertainty import UncertaintyBox
+from hydroqft.sweep.samplers import BoxLike, sweep_box
+from hydroqft.sweep.spec import PassSpec
 
 __all__ = ["LIMIT_RATIO", "SEARCH_METHODS", "WorstCase", "limit_ratios", "worst_case"]
 
@@ -182,7 +182,7 @@ class _Job:
 
 def _value(job: _Job, values: Mapping[str, float]) -> float:
     """The metric of one simulation; ``inf`` for NaN or a failed run."""
-    from .runner import flatten_metrics, sample_metrics
+    from hydroqft.sweep.runner import flatten_metrics, sample_metrics
 
     try:
         m = sample_metrics(job.scenario, values)
@@ -203,7 +203,7 @@ def _init_worker(job: _Job, parent_pid: int) -> None:
     global _WORKER_JOB
     import signal
 
-    from .._safety import die_with_parent
+    from hydroqft._safety import die_with_parent
 
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -341,7 +341,7 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
     spec = spec or PassSpec()
     job = None
     if objective is None:
-        from .runner import check_metric, resolve_scenario, sample_metrics
+        from hydroqft.sweep.runner import check_metric, resolve_scenario, sample_metrics
 
         sc = resolve_scenario(scenario)
         name = sc.name
@@ -447,7 +447,7 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
         raise HydroqftError(f"worst_case: no point evaluated for metric {metric!r}")
     passed, failed = None, ()
     if job is not None:
-        from .runner import sample_metrics
+        from hydroqft.sweep.runner import sample_metrics
 
         try:
             fails = spec.failures(sample_metrics(job.scenario, best["x"]))

@@ -1,0 +1,3 @@
+"""The package version (one place; ``hydroqft.__version__`` reads it)."""
+
+__version__ = "0.1.0"

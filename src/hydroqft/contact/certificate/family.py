@@ -1,0 +1,313 @@
+"""The dwell-time certificate over both design families (every member pair).
+
+No common quadratic Lyapunov function exists for the thesis families
+(:func:`hydroqft.contact.certificate.modes.common_lyapunov` proves the LMI infeasible), so
+each pair (position member i, force member j) — one fixed, unknown plant per mode —
+gets its own Lyapunov pair, and the family's dwell is the largest pair's. Per member
+several Lyapunov functions are tried (discrete Lyapunov equation at decay margins
+:data:`~hydroqft.contact.certificate.dwell.MARGINS`), every environment stiffness of
+``stiffness`` is certified, and two bounds are computed for every pair:
+
+* ``rate_jump``: the classical multiple-Lyapunov bound from the contraction factors
+  and the jump ratios (:func:`~hydroqft.contact.certificate.dwell.required_dwell`);
+* ``tau_step``: the same Lyapunov functions with the tau-sample force-mode map instead
+  of its bound ``rho^tau``: ``mu_pf * max V_p(M_fp A_f^(tau-1) xi) / V_f(xi) < 1``
+  (valid for longer dwells because V_f does not increase in force mode). Never
+  larger than ``rate_jump``; the certified dwell.
+
+Jump ratios are squared spectral norms ``||R_to M R_from^-1||^2`` with ``P = R^T R``
+(Cholesky), batched over all pairs. The pair that sets the bound is then re-certified
+by the tau-step LMI of :func:`~hydroqft.contact.certificate.dwell.refine_pair_dwell`
+(how conservative the family bound is for that pair) and searched by brute force for
+divergent periodic switching (how far below the bound instability really starts).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hydroqft.contact.certificate.dwell import (
+    MARGINS,
+    MAX_DWELL,
+    periodic_divergence,
+    refine_pair_dwell,
+    switch_matrix,
+)
+from hydroqft.contact.certificate.modes import ModeCertificate, scaled_member_lyapunov, scaling
+from hydroqft.errors import HydroqftError
+
+__all__ = ["DwellCertificate", "certify_dwell", "configured_dwell_samples"]
+
+
+def configured_dwell_samples(min_dwell: float, fs: float) -> int:
+    """Force-mode samples the switching logic guarantees (``t - t_switch >= min_dwell``
+    checked every sample, so at least one).
+
+    Parameters
+    ----------
+    min_dwell : float, s
+        The configured minimum force-mode time.
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    int
+        Samples (>= 1).
+    """
+    return max(1, int(math.ceil(min_dwell * fs - 1e-9)))
+
+
+@dataclass(frozen=True)
+class DwellCertificate:
+    """Dwell certificate of the contact task over both families.
+
+    ``dwell_samples``: force-mode samples (position mode: one sample, as the switching
+    logic allows) that make every contact sequence stable for every member pair and
+    every k_e of ``stiffness``; None when not certifiable. ``rate_jump_samples``,
+    ``symmetric_samples`` (same dwell in both modes) and ``common_samples`` (common P
+    per mode, when both exist) are the other bounds. ``worst``: the pair that sets
+    the bound, with its rates and balanced jump ratio; ``refined_samples`` its dwell by
+    the tau-step LMI; ``brute_force`` its periodic switching below the bound that
+    diverges. ``configured_samples``: the switching logic's force-mode minimum;
+    ``covered``: whether it reaches the certified dwell.
+
+    Attributes
+    ----------
+    bumpless : bool
+        Bumpless switching (else the controller states are reset at a switch).
+    stiffness : tuple of float, N/m
+        Environment stiffnesses k_e of the jump maps.
+    fs : float, Hz
+        Controller sampling rate.
+    dwell_samples : int or None
+        The certified force-mode dwell, samples (``None``: not certifiable).
+    rate_jump_samples, symmetric_samples, common_samples : int or None
+        The other bounds, samples.
+    worst : dict
+        The pair that sets the bound, with its rates and balanced jump ratio.
+    refined_samples : int or None
+        The worst pair's dwell by the tau-step LMI, samples.
+    brute_force : dict
+        The worst pair's periodic switching search below the bound.
+    configured_samples : int
+        The switching logic's force-mode minimum dwell, samples.
+    hysteresis : float, N
+        The configured hysteresis (reported only).
+    reason : str
+        Why no dwell was certified (``""`` otherwise).
+    """
+
+    bumpless: bool
+    stiffness: tuple[float, ...]
+    fs: float
+    dwell_samples: int | None
+    rate_jump_samples: int | None
+    symmetric_samples: int | None
+    common_samples: int | None
+    worst: dict[str, Any]
+    refined_samples: int | None
+    brute_force: dict[str, Any]
+    configured_samples: int
+    hysteresis: float
+    reason: str = ""
+
+    @property
+    def covered(self) -> bool:
+        return self.dwell_samples is not None and self.configured_samples >= self.dwell_samples
+
+    def to_json(self) -> dict[str, Any]:
+        """The certificate as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{switch, stiffness (N/m), dwell_samples, dwell_seconds (s),
+            rate_jump_dwell_samples, symmetric_dwell_samples, common_p_dwell_samples,
+            worst_pair, worst_pair_lmi_dwell_samples, brute_force, configured_samples,
+            configured_hysteresis (N), covered, reason}``.
+        """
+        return {"switch": "bumpless" if self.bumpless else "reset",
+                "stiffness": list(self.stiffness), "dwell_samples": self.dwell_samples,
+                "dwell_seconds": (None if self.dwell_samples is None
+                                  else self.dwell_samples / self.fs),
+                "rate_jump_dwell_samples": self.rate_jump_samples,
+                "symmetric_dwell_samples": self.symmetric_samples,
+                "common_p_dwell_samples": self.common_samples,
+                "worst_pair": self.worst,
+                "worst_pair_lmi_dwell_samples": self.refined_samples,
+                "brute_force": self.brute_force,
+                "configured_samples": self.configured_samples,
+                "configured_hysteresis": self.hysteresis, "covered": self.covered,
+                "reason": self.reason}
+
+
+def _factors(cert: ModeCertificate,
+             margins: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per member and margin: rho, R (P = R^T R) and R^-1, as stacked arrays."""
+    mode = cert.mode
+    T = scaling(mode.members[mode.nominal].A)
+    n = mode.n_states
+    rho = np.zeros((len(mode.members), len(margins)))
+    R = np.zeros((len(mode.members), len(margins), n, n))
+    for i, m in enumerate(mode.members):
+        r = m.spectral_radius
+        if r >= 1.0:
+            raise HydroqftError(f"{mode.name} member {i} is not stable (spectral radius "
+                                f"{r:.6f}); no dwell time can make the switching stable")
+        for c, mg in enumerate(margins):
+            P = scaled_member_lyapunov(m.A, T, r + mg * (1.0 - r))
+            L = np.linalg.cholesky(P)               # P = L L^T, R = L^T
+            R[i, c] = L.T
+            M = m.A.T @ P @ m.A
+            rho[i, c] = math.sqrt(max(np.max(np.linalg.eigvals(np.linalg.solve(P, M)).real),
+                                      0.0))
+    return rho, R, np.linalg.inv(R)
+
+
+def _sq_norms(X: np.ndarray) -> np.ndarray:
+    """Squared spectral norms of a stack of matrices (last two axes)."""
+    return np.linalg.eigvalsh(np.swapaxes(X, -1, -2) @ X)[..., -1]
+
+
+def _dwell_from(x: np.ndarray) -> np.ndarray:
+    """tau = 1 where x < 0, else floor(x) + 2 (inf beyond MAX_DWELL or for nan)."""
+    out = np.where(x < 0, 1.0, np.floor(x) + 2.0)
+    return np.where(np.isfinite(out) & (out <= MAX_DWELL), out, np.inf)
+
+
+def certify_dwell(position: ModeCertificate, force: ModeCertificate, *,
+                  stiffness: Sequence[float], bumpless: bool, min_dwell: float = 0.0,
+                  hysteresis: float = 0.0, margins: Sequence[float] = MARGINS,
+                  brute_max: int = 40, refine: bool = True) -> DwellCertificate:
+    """Minimum force-mode dwell for every contact sequence over both families.
+
+    Parameters
+    ----------
+    position, force : ModeCertificate
+        From :func:`hydroqft.contact.certificate.modes.certify_mode`.
+    stiffness : sequence of float, N/m
+        Environment stiffnesses k_e of the jump maps (box extremes, the rig's value).
+    bumpless : bool
+        Switch with bumpless transfer (True) or controller reset (False).
+    min_dwell : float, s
+        Configured force-mode dwell, compared with the certificate.
+    hysteresis : float, N
+        Configured hysteresis (reported; it does not bound the dwell here).
+    margins : sequence of float
+        Decay margins of the per-member Lyapunov functions tried.
+    brute_max : int
+        Largest position-mode segment of the brute-force periodic search.
+    refine : bool
+        Re-certify the pair that sets the bound by the tau-step LMI.
+
+    Returns
+    -------
+    DwellCertificate
+        Dwell, bounds, worst pair, brute force and the comparison with the configuration.
+    """
+    pm, fm = position.mode, force.mode
+    ks = [float(k) for k in stiffness]
+    if not ks or min(ks) <= 0:
+        raise HydroqftError("stiffness: give positive environment stiffnesses k_e (N/m)")
+    rho_a, Ra, Ria = _factors(position, margins)
+    rho_b, Rb, Rib = _factors(force, margins)
+    Mpf = np.array([[switch_matrix(pm, i, fm, k, bumpless=bumpless) for k in ks]
+                    for i in range(len(pm.members))])          # (I, K, nb, na)
+    Mfp = np.array([[switch_matrix(fm, j, pm, 1.0 / k, bumpless=bumpless) for k in ks]
+                    for j in range(len(fm.members))])          # (J, K, na, nb)
+    # mu_ab[i, c, j, d, k] = || Rb[j,d] Mpf[i,k] Ria[i,c] ||^2
+    X = np.einsum("ikpq,icqr->ickpr", Mpf, Ria)
+    mu_ab = _sq_norms(np.einsum("jdsp,ickpr->icjdksr", Rb, X))
+    Ab = np.array([m.A for m in fm.members])
+
+    def nu(tau: int) -> np.ndarray:
+        Apow = np.array([np.linalg.matrix_power(A, tau - 1) for A in Ab])
+        Z = np.einsum("jkpq,jqr->jkpr", Mfp, Apow)
+        W = np.einsum("jkpr,jdrs->jdkps", Z, Rib)
+        return _sq_norms(np.einsum("icup,jdkps->icjdkus", Ra, W))
+
+    nu1 = nu(1)
+    prod = np.max(mu_ab * nu1, axis=-1)                          # (I, C, J, D)
+    lb = np.log(rho_b)[None, None, :, :]
+    la = np.log(rho_a)[:, :, None, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rj = _dwell_from(np.log(prod) / (-2.0 * lb))
+        sym = _dwell_from(np.log(prod) / (-2.0 * (la + lb)))
+    rj_pair = rj.min(axis=(1, 3))                                # best choice per pair
+    rate_jump = float(rj_pair.max())
+    symmetric = float(sym.min(axis=(1, 3)).max())
+
+    def passes(tau: int) -> np.ndarray:
+        s = np.max(mu_ab * nu(tau), axis=-1)                     # (I, C, J, D)
+        return np.any(s < 1.0, axis=(1, 3))                      # per pair
+
+    tau_step = math.inf
+    if math.isfinite(rate_jump):
+        hi = int(rate_jump)
+        if passes(1).all():
+            tau_step = 1.0
+        else:
+            lo = 1
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if passes(mid).all():
+                    hi = mid
+                else:
+                    lo = mid
+            tau_step = float(hi)
+    # the pair that sets the bound: fails one sample below it (or the rate-jump worst)
+    if math.isfinite(tau_step) and tau_step > 1:
+        fail = ~passes(int(tau_step) - 1)
+        s = np.max(mu_ab * nu(int(tau_step) - 1), axis=-1).min(axis=(1, 3))
+        i, j = np.unravel_index(np.argmax(np.where(fail, s, -np.inf)), s.shape)
+    else:
+        i, j = np.unravel_index(np.argmax(rj_pair), rj_pair.shape)
+    i, j = int(i), int(j)
+    c, d = np.unravel_index(np.argmin(rj[i, :, j, :]), rj[i, :, j, :].shape)
+    p = float(prod[i, c, j, d])
+    worst = {"position_member": i, "force_member": j, "rho_position": float(rho_a[i, c]),
+             "rho_force": float(rho_b[j, d]), "mu_balanced": math.sqrt(p),
+             "rate_jump_dwell_samples": None if not math.isfinite(rj_pair[i, j])
+             else int(rj_pair[i, j])}
+    common = None
+    if position.common.feasible and force.common.feasible:
+        from hydroqft.contact.certificate.dwell import jump_ratio, required_dwell
+
+        Pp, Pf = position.common.P, force.common.P
+        mab = max(jump_ratio(M, Pp, Pf) for row in Mpf for M in row)
+        mba = max(jump_ratio(M, Pf, Pp) for row in Mfp for M in row)
+        common = required_dwell(position.common.rho, force.common.rho, mab, mba)
+    dwell = None if not math.isfinite(tau_step) else int(tau_step)
+    if common is not None and (dwell is None or common < dwell):
+        dwell = common
+    refined = None
+    if refine and dwell is not None:
+        refined = refine_pair_dwell(pm.members[i].A, fm.members[j].A, list(Mpf[i]),
+                                    list(Mfp[j]), upper=dwell)
+    brute: dict[str, Any] = {"position_member": i, "force_member": j}
+    if dwell is not None:
+        nb = max(brute_max, dwell + 5)
+        grid = np.max([periodic_divergence(pm.members[i].A, fm.members[j].A, Mpf[i, k],
+                                           Mfp[j, k], max_a=brute_max, max_b=nb)
+                       for k in range(len(ks))], axis=0)
+        div = np.argwhere(grid > 1.0)
+        brute.update({
+            "max_position_samples": brute_max, "max_force_samples": nb,
+            "max_cycle_spectral_radius_at_or_above_dwell": float(np.max(grid[:, dwell - 1:])),
+            "divergent_cycles": int(div.shape[0]),
+            "longest_divergent_force_samples": (int(div[:, 1].max()) + 1 if div.size
+                                                else None)})
+    return DwellCertificate(
+        bumpless=bumpless, stiffness=tuple(ks), fs=pm.fs, dwell_samples=dwell,
+        rate_jump_samples=None if not math.isfinite(rate_jump) else int(rate_jump),
+        symmetric_samples=None if not math.isfinite(symmetric) else int(symmetric),
+        common_samples=common, worst=worst, refined_samples=refined, brute_force=brute,
+        configured_samples=configured_dwell_samples(min_dwell, pm.fs),
+        hysteresis=float(hysteresis),
+        reason="" if dwell is not None else "no finite dwell certifies every member pair")
