@@ -500,3 +500,13 @@ def test_floor_checker_flags_planted_violations():
     assert len(circle_violations(a + b)) == 1
     _, _, imps = _fake("sim/fake.py", "from ..control.library import get\n")
     assert len(redirect_violations(imps)) == 1
+
+
+def test_architecture_doc_names_every_package():
+    """docs/architecture.md draws the floors: every package of FLOORS is in it."""
+    doc = (SRC.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    packages = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()}
+    missing = sorted(p for p in packages if f"`{p}`" not in doc and f"{p}/" not in doc)
+    assert not missing, f"docs/architecture.md does not name: {missing}"
+    on_floors = {part for floor in FLOORS for part in floor}
+    assert packages <= on_floors, f"packages on no floor: {sorted(packages - on_floors)}"
