@@ -505,7 +505,8 @@ def test_floor_checker_flags_planted_violations():
 def test_architecture_doc_names_every_package():
     """docs/architecture.md draws the floors: every package of FLOORS is in it."""
     doc = (SRC.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
-    packages = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()}
+    packages = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()
+                and f"hydroqft.{p.name}" not in REDIRECTS}
     missing = sorted(p for p in packages if f"`{p}`" not in doc and f"{p}/" not in doc)
     assert not missing, f"docs/architecture.md does not name: {missing}"
     on_floors = {part for floor in FLOORS for part in floor}
