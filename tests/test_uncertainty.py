@@ -318,3 +318,51 @@ def test_sampler_bad_input_is_one_line(call, match):
     with pytest.raises(HydroqftError, match=match) as err:
         call()
     assert "\n" not in str(err.value)
+
+
+# ------------------------------------------------- a box about the user's own rig
+def test_centred_on_keeps_relative_ranges_about_the_rig():
+    from hydroqft.params import ActuatorParameters
+
+    box = load_box("4.2")
+    rig = ActuatorParameters.default().with_overrides(k_e=1.0e6, m_a=25.0,
+                                                      p_s=2000 * 6894.757293168)
+    moved = box.centred_on(rig)
+    assert moved.symbols == box.symbols
+    # k_e: Table 4.2 is 70 [30, 100] kN/m, so [30/70, 100/70] x 1000 kN/m
+    iv = moved["k_e"]
+    assert iv.nominal == 1.0e6
+    np.testing.assert_allclose([iv.low, iv.high], [1.0e6 * 30 / 70, 1.0e6 * 100 / 70],
+                               rtol=1e-12)
+    # p_s: 1000 [500, 1500] psi -> 2000 [1000, 3000] psi
+    np.testing.assert_allclose([moved["p_s"].low, moved["p_s"].high],
+                               [1000 * 6894.757293168, 3000 * 6894.757293168], rtol=1e-9)
+    # untouched symbols sit on the rig's own value with the table's relative width
+    d = moved["d"]
+    assert d.nominal == rig.viscous_damping
+    np.testing.assert_allclose([d.low / d.nominal, d.high / d.nominal], [0.75, 1.25])
+    assert moved.overrides(rig) == []
+    assert box.relative_ranges()["k_e"] == pytest.approx((30 / 70, 100 / 70))
+
+
+def test_centred_on_zero_nominal_keeps_absolute_offsets():
+    from hydroqft.params import ActuatorParameters
+
+    rig = ActuatorParameters.default().with_overrides(g=-9.81)
+    box = UncertaintyBox({"g": (0.0, -1.0, 2.0), "K_s": (0.45, 0.4, 0.5)}, name="b")
+    moved = box.centred_on(rig)
+    np.testing.assert_allclose(moved["g"].as_tuple(), (-9.81, -10.81, -7.81), rtol=1e-15)
+    assert moved["K_s"].as_tuple() == (0.45, 0.4, 0.5)      # not a rig parameter
+
+
+def test_overrides_name_what_a_thesis_box_replaces():
+    from hydroqft.params import ActuatorParameters
+
+    box = load_box("4.2")
+    assert box.overrides(ActuatorParameters.default()) == []     # Table 4.2 is the thesis rig
+    rig = ActuatorParameters.default().with_overrides(k_e=1.0e6, m_a=25.0)
+    lines = box.overrides(rig)
+    assert lines == ["k_e: box table_4_2 sweeps [30 kN/m, 100 kN/m] about 70 kN/m, the rig "
+                     "has 1000 kN/m",
+                     "m_a: box table_4_2 sweeps [9.9 kg, 10.1 kg] about 10 kg, the rig has "
+                     "25 kg"]

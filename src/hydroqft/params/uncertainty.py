@@ -691,6 +691,101 @@ class UncertaintyBox:
                                     f"{self.name!r} nor an actuator parameter")
         return params.with_overrides(**overrides)
 
+    def centred_on(self, params: ActuatorParameters, *, name: str | None = None
+                   ) -> UncertaintyBox:
+        """This box's relative ranges moved onto the rig ``params``.
+
+        For a user's actuator without a box of its own: each physical symbol keeps the
+        *relative* range of this box around its nominal (Table 4.2's ``k_e`` in
+        ``[30, 100]`` about 70 kN/m, i.e. ``[0.429, 1.43]`` x nominal) but is centred
+        on the rig's own value; a symbol whose box nominal is 0 keeps its absolute
+        offsets (``[v + low, v + high]``).  Symbols that are not actuator parameters
+        (``K_s``, ``K_p``, ``C`` of Table 4.1) are kept as they are.
+
+        Parameters
+        ----------
+        params : ActuatorParameters
+            The rig whose values become the nominals.
+        name : str, optional
+            Name of the new box (default ``"<name> about the rig"``).
+
+        Returns
+        -------
+        UncertaintyBox
+            Same symbols and order; the source says which box it was built from.
+        """
+        entries: dict[str, Interval] = {}
+        for sym, iv in self.entries.items():
+            if not _is_physical(sym):
+                entries[sym] = iv
+                continue
+            value = float(getattr(params, field_by_key(sym).name))
+            if iv.nominal != 0.0:
+                lo, hi = value * iv.low / iv.nominal, value * iv.high / iv.nominal
+                lo, hi = min(lo, hi), max(lo, hi)
+            else:
+                lo, hi = value + iv.low, value + iv.high
+            entries[sym] = Interval(value, lo, hi, iv.unit,
+                                    f"{self.name or 'box'}'s relative range about the rig",
+                                    iv.note)
+        label = name if name is not None else f"{self.name or 'box'} about the rig"
+        return UncertaintyBox(entries, name=label,
+                              source=f"relative ranges of {self.name or 'a box'}, centred "
+                                     "on the rig's parameters")
+
+    def relative_ranges(self) -> dict[str, tuple[float, float]]:
+        """Each physical symbol's range relative to its nominal, ``(low, high) / nominal``.
+
+        Returns
+        -------
+        dict of str to (float, float)
+            Symbols whose nominal is 0 are left out (their ranges are absolute).
+        """
+        return {s: (iv.low / iv.nominal, iv.high / iv.nominal) for s, iv in self.items()
+                if _is_physical(s) and iv.nominal != 0.0}
+
+    def overrides(self, params: ActuatorParameters, *, rtol: float = 1e-9) -> list[str]:
+        """What this box replaces of the rig ``params``: one line per physical symbol
+        whose nominal is not the rig's value.
+
+        A box's samples override the rig's parameters of its symbols; a box that is not
+        centred on the rig therefore studies another actuator for those symbols.  The
+        lines say so (``"k_e: box table_4_2 sweeps [30, 100] kN/m about 70 kN/m, the
+        rig has 1000 kN/m"``), for stderr and the report.
+
+        Parameters
+        ----------
+        params : ActuatorParameters
+            The user's rig.
+        rtol : float, optional
+            Relative tolerance of "the same value".
+
+        Returns
+        -------
+        list of str
+            Empty when the box is centred on the rig.
+        """
+        from hydroqft.units import format_quantity
+
+        def q(x: float, unit: str) -> str:
+            try:
+                return format_quantity(x / parse_quantity(f"1 {unit}"), unit)
+            except (UnitError, ValueError, ZeroDivisionError):
+                return f"{x:.4g}"
+
+        lines = []
+        for sym, iv in self.items():
+            if not _is_physical(sym):
+                continue
+            value = float(getattr(params, field_by_key(sym).name))
+            if math.isclose(value, iv.nominal, rel_tol=rtol, abs_tol=0.0):
+                continue
+            unit = iv.unit if iv.unit not in ("", "1") else field_by_key(sym).metadata["unit"]
+            lines.append(f"{sym}: box {self.name or '(unnamed)'} sweeps [{q(iv.low, unit)}, "
+                         f"{q(iv.high, unit)}] about {q(iv.nominal, unit)}, the rig has "
+                         f"{q(value, unit)}")
+        return lines
+
 
 def _number(value: Any, name: str, sym: str, label: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
