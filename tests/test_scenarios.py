@@ -191,3 +191,64 @@ def test_filippov_condition_is_reported_per_contact_event(results):
             ev = events[0]
             assert ev["filippov_unique"] == (ev["approach_velocity"] > ev["desired_velocity"])
             assert ev["approach_velocity"] > 0.0
+
+
+# ------------------------------------------------ controllers files and the user's rig
+def _write_controllers(path, G, F, rate=None):
+    from hydroqft.controllers.file import ControllerPair, ControllerSet
+
+    return ControllerSet({"force": ControllerPair(G, F)}, sample_rate=rate,
+                         source="test").write(path)
+
+
+def test_a_controllers_file_runs_exactly_as_the_same_library_controllers(tmp_path):
+    from hydroqft.controllers.library import get
+
+    ctl = _write_controllers(tmp_path / "c.json", get("G_4.54"), get("F_4.55"), rate=200.0)
+    src = Path(load_scenario("fig4.20").source).read_text()
+    mine = tmp_path / "mine.toml"
+    mine.write_text(src.replace('controller = "force-nonlinear"', 'controllers_file = "c.json"')
+                    .replace('duration = "5 s"', 'duration = "0.5 s"'))
+    lib = tmp_path / "lib.toml"
+    lib.write_text(src.replace('duration = "5 s"', 'duration = "0.5 s"'))
+    a, b = run_scenario(load_scenario(mine)), run_scenario(load_scenario(lib))
+    assert load_scenario(mine).controllers_source == "test"
+    for (_, ra), (_, rb) in zip(a.results, b.results, strict=True):
+        for k in ra.signals:
+            assert np.array_equal(ra[k], rb[k], equal_nan=True), k
+    # the same file given from outside replaces the scenario's library pair
+    c = run_scenario(load_scenario(lib, controllers=ctl))
+    for (_, ra), (_, rc) in zip(a.results, c.results, strict=True):
+        assert np.array_equal(ra["u"], rc["u"])
+
+
+def test_a_controllers_file_for_another_rate_is_refused(tmp_path):
+    from hydroqft.controllers.library import get
+    from hydroqft.errors import HydroqftError
+
+    ctl = _write_controllers(tmp_path / "c.json", get("G_4.54"), get("F_4.55"), rate=500.0)
+    with pytest.raises(HydroqftError, match="designed for 500 Hz but run 'k_e = 35 kN/m' "
+                                            "runs at 200 Hz"):
+        load_scenario("fig4.20", controllers=ctl)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('duration = "1 s"\ncontroller = "force-linear"\ncontrollers_file = "c.json"\n')
+    with pytest.raises(ScenarioError, match="controllers_file"):
+        load_scenario(bad)
+
+
+def test_scenario_values_that_replace_the_users_rig_are_listed():
+    from hydroqft.params import ActuatorParameters
+
+    rig = ActuatorParameters.default().with_overrides(k_e=1.0e6)
+    s = load_scenario("table6.1", base=rig)
+    assert "k_e: scenario table6.1 35 kN/m overrides rig 1000 kN/m" in s.overrides
+    assert load_scenario("table6.1").overrides == ()        # the thesis rig, no base given
+    assert all(r.params.environment_stiffness == 35e3 for _, r in s.runs)
+
+
+def test_duplicate_run_labels_are_refused(tmp_path):
+    src = Path(load_scenario("fig4.20").source).read_text()
+    mine = tmp_path / "dup.toml"
+    mine.write_text(src.replace('label = "k_e = 100 kN/m"', 'label = "k_e = 35 kN/m"'))
+    with pytest.raises(ScenarioError, match="two runs are labelled 'k_e = 35 kN/m'"):
+        load_scenario(mine)

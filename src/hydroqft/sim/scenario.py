@@ -45,12 +45,14 @@ the key path (``docs/configuration.md``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, get_args
 
 from hydroqft.controllers import library
+from hydroqft.controllers.file import ControllerSet, read_controllers
 from hydroqft.errors import HydroqftError, ScenarioError
 from hydroqft.params.actuator import PARAMETERS, ActuatorParameters
 from hydroqft.schema import (
@@ -85,6 +87,12 @@ class Scenario:
         Draw and check the (4.22) tracking bounds Tu/Tl scaled to the step.
     voltages : tuple of float
         Fig. 2.4-style characterization: one open-loop run per voltage.
+    overrides : tuple of str
+        When loaded onto a user's rig (``base``): one line per rig parameter that the
+        scenario's own values replace (``"k_e: scenario table6.1 35 kN/m overrides rig
+        1000 kN/m"``), for stderr and the report.
+    controllers_source : str
+        The controllers file the runs use ("" for library controllers).
     """
 
     name: str
@@ -95,6 +103,8 @@ class Scenario:
     envelope: bool = False
     voltages: tuple[float, ...] = ()
     source: str = ""
+    overrides: tuple[str, ...] = ()
+    controllers_source: str = ""
 
 
 def builtin_dir() -> Path:
@@ -126,7 +136,8 @@ def builtin_names() -> list[str]:
 
 
 def load_scenario(name_or_path: str | Path, *, overrides: dict[str, Any] | None = None,
-                  base: ActuatorParameters | None = None) -> Scenario:
+                  base: ActuatorParameters | None = None,
+                  controllers: ControllerSet | str | Path | None = None) -> Scenario:
     """Load a built-in scenario by name or a scenario file by path.
 
     Parameters
@@ -137,7 +148,11 @@ def load_scenario(name_or_path: str | Path, *, overrides: dict[str, Any] | None 
         Symbol -> value (units allowed), applied on top of the file's own parameters
         to every run.
     base : ActuatorParameters, optional
-        Replaces the default rig.
+        Replaces the default rig; the scenario's own parameter values that change it
+        are listed in :attr:`Scenario.overrides`.
+    controllers : ControllerSet, str or path-like, optional
+        A controllers file (or its contents) that replaces the scenario's controllers;
+        a file that states another rate than a run's ``f_samp`` is refused.
 
     Returns
     -------
@@ -164,7 +179,7 @@ def load_scenario(name_or_path: str | Path, *, overrides: dict[str, Any] | None 
     doc = read_toml(path, what="scenario file", error=ScenarioError)
     values = SCENARIO.read(doc, Where(path.name, error=ScenarioError))
     try:
-        return _build(values, str(path), overrides or {}, base)
+        return _build(values, str(path), overrides or {}, base, controllers)
     except HydroqftError as exc:
         raise type(exc)(f"{path.name}: {exc}") from None
 
@@ -267,16 +282,42 @@ SCENARIO = Schema({
         key: Field(_CONTROLLER, doc=f"{key.replace('_', ' ')} by library name")
         for key in ("position", "position_prefilter", "force", "force_prefilter")})),
         doc="controllers by library name"),
+    "controllers_file": Field(Str(nonempty=True),
+                              doc="a controllers file (JSON: qft design --out, the shaper's "
+                                  "save, reproduce's qft/controllers.json), relative to the "
+                                  "scenario file"),
     "voltages": Field(ListOf(Quantity("V")), default=[],
                       doc="open-loop characterization: one run per constant voltage"),
     "envelope": Field(Bool(), default=False, doc="draw and check the Tu/Tl envelope"),
     "runs": Field(ListOf(Table(_RUN)), doc="labelled runs ([[runs]])"),
     **_RUN_FIELDS,
-}, exclusive=[("voltages", "runs")])
+}, exclusive=[("voltages", "runs"), ("controllers_file", "controller"),
+              ("controllers_file", "controllers")])
 
 
 # ----------------------------------------------------------------------- the builder
-def _controllers(values: dict[str, Any]) -> Controllers:
+def rig_controllers(ctl: ControllerSet) -> Controllers:
+    """The rig's :class:`Controllers` of a controllers file's pairs.
+
+    Parameters
+    ----------
+    ctl : ControllerSet
+        The controllers (continuous; the rig realizes them at its own rate).
+
+    Returns
+    -------
+    Controllers
+        Modes the file does not hold stay empty.
+    """
+    tfs: dict[str, Any] = {}
+    for mode, pair in ctl.pairs.items():
+        tfs[mode], tfs[f"{mode}_prefilter"] = pair.G, pair.F
+    return Controllers(**tfs)
+
+
+def _controllers(values: dict[str, Any], ctl: ControllerSet | None = None) -> Controllers:
+    if ctl is not None:
+        return rig_controllers(ctl)
     tfs: dict[str, Any] = {}
     pair = values.get("controller")
     if pair is not None:
@@ -324,15 +365,51 @@ def _run_options(values: dict[str, Any], duration: float, kw: dict[str, Any]) ->
     kw.update({_MODEL_FIELDS[k]: v for k, v in values.get("model", {}).items()})
 
 
+def _overridden(name: str, base: ActuatorParameters, params: ActuatorParameters,
+                 where: str) -> list[str]:
+    """One line per parameter that a scenario's values change of the user's rig."""
+    from hydroqft.params.actuator import field_by_key
+    from hydroqft.units import format_quantity, parse_quantity
+
+    lines = []
+    for f in dataclasses.fields(ActuatorParameters):
+        old, new = getattr(base, f.name), getattr(params, f.name)
+        if old == new:
+            continue
+        unit = f.metadata["unit"]
+        shown = {"Pa": "MPa", "N/m": "kN/m", "s": "ms" if max(abs(old), abs(new)) < 1 else "s"
+                 }.get(unit, unit)
+        scale = parse_quantity(f"1 {shown}")
+        sym = field_by_key(f.name).metadata["symbol"]
+        lines.append(f"{sym}: scenario {name}{where} {format_quantity(new / scale, shown)} "
+                     f"overrides rig {format_quantity(old / scale, shown)}")
+    return lines
+
+
+def _file_controllers(values: dict[str, Any], source: str,
+                      controllers: ControllerSet | str | Path | None) -> ControllerSet | None:
+    if controllers is not None:
+        return controllers if isinstance(controllers, ControllerSet) \
+            else read_controllers(controllers)
+    if "controllers_file" not in values:
+        return None
+    path = Path(values["controllers_file"])
+    if not path.is_absolute():
+        path = Path(source).parent / path
+    return read_controllers(path)
+
+
 def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
-           base: ActuatorParameters | None) -> Scenario:
+           base: ActuatorParameters | None,
+           controllers: ControllerSet | str | Path | None = None) -> Scenario:
     name = values.get("name", Path(source).stem)
     duration = values["duration"]
     params = (base or ActuatorParameters.default()).with_overrides(**values.get("parameters",
                                                                                  {}))
     voltages = tuple(values["voltages"])
+    ctl = _file_controllers(values, source, controllers)
     common: dict[str, Any] = {"duration": duration, "control": values["control"],
-                              "controllers": _controllers(values), "schedule": (),
+                              "controllers": _controllers(values, ctl), "schedule": (),
                               "switching": SwitchingConfig()}
     _run_options(values, duration, common)
     run_specs: list[dict[str, Any]] = values.get("runs") or [{}]
@@ -340,14 +417,25 @@ def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
         run_specs = [{"label": f"u = {v:g} V", "voltage": v} for v in voltages]
         common["control"] = "open_loop"
     runs = []
+    replaced: list[str] = []
     for spec in run_specs:
         kw = dict(common)
         run_params = params.with_overrides(**spec.get("parameters", {}))
-        run_params = run_params.with_overrides(**overrides)
-        _run_options(spec, duration, kw)
         label = spec.get("label", name if len(run_specs) == 1 else f"run {len(runs) + 1}")
+        if any(label == other for other, _ in runs):
+            raise ScenarioError(f"two runs are labelled {label!r}; give each [[runs]] entry "
+                                "its own label (metrics and files are keyed by it)")
+        if base is not None:
+            where = f" (run '{label}')" if "parameters" in spec else ""
+            replaced += [ln for ln in _overridden(name, base, run_params, where)
+                         if ln not in replaced]
+        run_params = run_params.with_overrides(**overrides)
+        if ctl is not None:
+            ctl.check_rate(run_params.sampling_rate, f"run '{label}'")
+        _run_options(spec, duration, kw)
         runs.append((label, RigSetup(params=run_params, name=f"{name}:{label}", **kw)))
     return Scenario(name=name, title=values.get("title", name),
                     figure=values.get("figure", ""), description=values.get("description", ""),
                     runs=tuple(runs), envelope=values["envelope"], voltages=voltages,
-                    source=source)
+                    source=source, overrides=tuple(replaced),
+                    controllers_source=ctl.source if ctl is not None else "")
