@@ -412,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {
         "scenario": {"name": setup.name, "source": source, "duration_s": setup.duration,
                      "control": setup.control, "samples": setup.n_samples,
-                     "sampling_rate_hz": setup.params.sampling_rate,
+                     "sampling_rate_hz": setup.params.sample_rate,
                      "rhs_evaluations": r.rhs_evaluations},
         "environment": {"cpu": cpu_model(), "pinned_cpu": cpu,
                         "python": platform.python_version(), "numpy": np.__version__,

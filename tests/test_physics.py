@@ -351,7 +351,7 @@ def test_contact_task_table_6_1(controllers: Controllers) -> None:
                           controllers=controllers))
 
     def at(t: float) -> int:
-        k = int(round(t * p.sampling_rate))
+        k = int(round(t * p.sample_rate))
         assert r.t[k] == pytest.approx(t)
         return k
 

@@ -140,7 +140,7 @@ def test_regression_against_stored_reference_curves(results, name):
     machines; a change of the model moves these curves by much more."""
     ref = np.genfromtxt(REFERENCE / f"{name}.csv", delimiter=",", names=True)
     run = results[name].results[0][1]
-    idx = np.rint(ref["t"] * run.setup.params.sampling_rate).astype(int)
+    idx = np.rint(ref["t"] * run.setup.params.sample_rate).astype(int)
     assert np.allclose(run.t[idx], ref["t"])
     assert np.max(np.abs(run["x"][idx] - ref["x"])) < 0.1e-3
     assert np.all(np.abs(run["f"][idx] - ref["f"]) < 10.0 + 0.01 * np.abs(ref["f"]))

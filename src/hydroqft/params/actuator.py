@@ -83,7 +83,7 @@ class ActuatorParameters:
         coefficients ``internal_leakage`` and ``valve_null_leakage`` (default
         0, the thesis's model), each in the SI unit its
         metadata names (``area_blind`` in m^2, ``supply_pressure`` in Pa,
-        ``sampling_rate`` in Hz, ...).  The table of fields with the thesis
+        ``sample_rate`` in Hz, ...).  The table of fields with the thesis
         symbol, unit, description and allowed range is
         :func:`parameter_table` (``hydroqft parameters`` prints it).
 
@@ -189,8 +189,8 @@ class ActuatorParameters:
                                 lower=0, upper=1e6, lower_open=False)
     pressure_noise: float = _param("sigma_p", "Pa", "std. dev. of pressure noise",
                                    lower=0, upper=1e8, lower_open=False)
-    sampling_rate: float = _param("f_samp", "Hz", "controller sampling rate",
-                                  lower=1.0, upper=1e5, lower_open=False)
+    sample_rate: float = _param("f_samp", "Hz", "controller sample rate",
+                                lower=1.0, upper=1e5, lower_open=False)
     # --- leakage (beyond the thesis's model; 0, the default, is the thesis's model)
     internal_leakage: float = field(default=0.0, metadata={
         "symbol": "C_ip", "unit": "m^3/(Pa*s)", "lower": 0.0, "upper": 1e-9,
@@ -319,6 +319,15 @@ class ActuatorParameters:
         values = _values_from_document(doc, path.name)
         return (base or cls.default()).with_overrides(**values)
 
+    @property
+    def sampling_rate(self) -> float:
+        """Deprecated name of :attr:`sample_rate` (Hz); removed in 0.4."""
+        import warnings
+
+        warnings.warn("ActuatorParameters.sampling_rate is now sample_rate; the old name "
+                      "goes in hydroqft 0.4", DeprecationWarning, stacklevel=2)
+        return self.sample_rate
+
     def with_overrides(self, **overrides: Any) -> ActuatorParameters:
         """A copy with some parameters changed (validated again).
 
@@ -411,6 +420,10 @@ def parameter_table() -> list[dict[str, Any]]:
 _BY_KEY: dict[str, Any] = {}
 
 
+#: field names renamed in 0.3 (old -> new); the old names are still read until 0.4
+RENAMED = {"sampling_rate": "sample_rate"}
+
+
 def field_by_key(key: str) -> Any:
     """The dataclass field for a field name or thesis symbol; clear error if unknown.
 
@@ -433,6 +446,7 @@ def field_by_key(key: str) -> Any:
         for f in fields(ActuatorParameters):
             _BY_KEY[f.name] = f
             _BY_KEY[f.metadata["symbol"]] = f
+        _BY_KEY.update({old: _BY_KEY[new] for old, new in RENAMED.items()})
     try:
         return _BY_KEY[key]
     except KeyError:

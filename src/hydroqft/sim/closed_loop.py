@@ -201,12 +201,12 @@ class RigSetup:
     @property
     def period(self) -> float:
         """Controller sampling period 1/f_samp, s."""
-        return 1.0 / self.params.sampling_rate
+        return 1.0 / self.params.sample_rate
 
     @property
     def n_samples(self) -> int:
         """Number of samples of the run, t = 0 and t = duration included."""
-        return int(round(self.duration * self.params.sampling_rate)) + 1
+        return int(round(self.duration * self.params.sample_rate)) + 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -405,7 +405,7 @@ def prepare(setup: RigSetup) -> PreparedRun:
         :data:`MAX_FILTER_ORDER`.
     """
     pr = setup.params
-    fs = pr.sampling_rate
+    fs = pr.sample_rate
     p = packed_parameters(setup)
     n_sub = setup.substeps or 0
     sup = setup.supply_profile or Profile.constant(pr.supply_pressure)

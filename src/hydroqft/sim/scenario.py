@@ -431,7 +431,7 @@ def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
                          if ln not in replaced]
         run_params = run_params.with_overrides(**overrides)
         if ctl is not None:
-            ctl.check_rate(run_params.sampling_rate, f"run '{label}'")
+            ctl.check_rate(run_params.sample_rate, f"run '{label}'")
         _run_options(spec, duration, kw)
         runs.append((label, RigSetup(params=run_params, name=f"{name}:{label}", **kw)))
     return Scenario(name=name, title=values.get("title", name),
