@@ -224,3 +224,12 @@ def test_from_toml_errors(tmp_path) -> None:
     unknown.write_text("[parameters]\nfoo = 1\n")
     with pytest.raises(ParameterError, match="unknown parameter 'foo'"):
         ActuatorParameters.from_toml(unknown)
+
+
+def test_sample_rate_is_the_one_name_and_the_old_one_still_reads():
+    p = ActuatorParameters.default()
+    assert p.sample_rate == 200.0
+    assert p.with_overrides(f_samp="500 Hz").sample_rate == 500.0
+    with pytest.warns(DeprecationWarning, match="sample_rate"):
+        assert p.sampling_rate == 200.0
+    assert p.with_overrides(sampling_rate=1000.0).sample_rate == 1000.0
