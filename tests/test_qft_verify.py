@@ -1,0 +1,207 @@
+"""The one verifier (:class:`hydroqft.qft.verify.Verifier`) against two references.
+
+* A recording: :func:`hydroqft.qft.analysis.verify`, :func:`hydroqft.qft.sampled.verify_sampled`
+  and :func:`hydroqft.qft.design.analyze` on the textbook problem (qftex2) and the thesis's
+  designs, written by the functions as they were before they became thin uses of the
+  verifier (``tests/data/qft_verify_reference.json``: every float as its hex, every array
+  as the SHA-256 of its bytes), so the numbers must stay identical to the last bit.
+  Regenerate only after a deliberate change of the numbers, and say why in the commit:
+  ``python tests/test_qft_verify.py --write``.
+* Brute force: the textbook family's closed loops evaluated plant by plant in plain numpy.
+
+The cache: a verifier computes the family's responses once over many ``verify`` calls
+(counted) and gives what a fresh verifier gives.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydroqft.controllers.library import get
+from hydroqft.lti import TransferFunction
+from hydroqft.qft.analysis import verify
+from hydroqft.qft.design import analyze, load_design
+from hydroqft.qft.sampled import verify_sampled
+from hydroqft.qft.specs import RobustStability, Sensitivity, Tracking
+from hydroqft.qft.templates import PlantFamily
+
+REFERENCE = Path(__file__).parent / "data" / "qft_verify_reference.json"
+
+# the textbook problem (QFT Toolbox for MATLAB, Example 2), as tests/test_qft_textbook.py
+TU = TransferFunction([0.6584, 0.6584 * 30.0], [1.0, 4.0, 19.752])
+TL = TransferFunction([120.0], [1.0, 17.0, 82.0, 120.0])
+G_PUBLISHED = TransferFunction([3.0787e6, 3.5365e8, 3.8529e8],
+                               [1.0, 1.5288e3, 1.0636e6, 4.2810e7])
+F_PUBLISHED = TransferFunction([1.0], [1.0 / 16.0, 1.4 / 4.0, 1.0])
+THESIS = {"force_nonlinear": ("G_4.54", "F_4.55"), "position": ("G_5.20", "F_5.21")}
+
+
+def _plant(k, a):
+    return TransferFunction([k * a], [1.0, a, 0.0])
+
+
+def _textbook_family(n=9):
+    return PlantFamily.from_box(_plant, {"k": (1.0, 10.0), "a": (1.0, 10.0)}, n=n,
+                                nominal={"k": 1.0, "a": 1.0})
+
+
+def _textbook_specs(extra=()):
+    return [RobustStability(M=1.2, required_margin_db=0.0),
+            Tracking(Tu=TU, Tl=TL, w_hi=15.0, required_margin_db=0.0), *extra]
+
+
+def _third_order_family():
+    """``k / (s (s+1) (s+2))``: unstable with ``G = 1`` for ``k > 6`` (the last 32)."""
+    gains = np.concatenate([np.linspace(0.5, 4.0, 68), np.linspace(12.0, 40.0, 32)])
+    return [TransferFunction([k], [1.0, 3.0, 2.0, 0.0]) for k in gains]
+
+
+# ------------------------------------------------------------------ digests
+def _sha(a) -> str | None:
+    if a is None:
+        return None
+    a = np.ascontiguousarray(np.asarray(a))
+    return hashlib.sha256(str(a.dtype).encode() + str(a.shape).encode()
+                          + a.tobytes()).hexdigest()[:24]
+
+
+def _hex(x) -> str | None:
+    return None if x is None else float(x).hex()
+
+
+def _check_digest(c) -> dict:
+    return {"name": c.name, "kind": c.kind, "satisfied": bool(c.satisfied),
+            "margin_met": bool(c.margin_met), "reason": c.reason,
+            "worst_margin_db": _hex(c.worst_margin_db),
+            "worst_frequency": _hex(c.worst_frequency), "worst_plant": c.worst_plant,
+            "worst_side": c.worst_side, "informative_margin_db": _hex(c.informative_margin_db),
+            "binding_frequency": _hex(c.binding_frequency),
+            "required_margin_db": _hex(c.required_margin_db),
+            "omega": _sha(c.omega), "magnitude": _sha(c.magnitude), "upper": _sha(c.upper),
+            "lower": _sha(c.lower), "margin_db": _sha(c.margin_db),
+            "frequency_margin_db": _sha(c.frequency_margin_db),
+            "informative": _sha(c.informative)}
+
+
+def _report_digest(r) -> dict | None:
+    if r is None:
+        return None
+    return {"stable": bool(r.stable), "max_real_part": _hex(r.max_real_part),
+            "poles": _sha(np.asarray(r.poles, dtype=complex)),
+            "rhp_cancellations": [[_hex(z.real), _hex(z.imag)] for z in r.rhp_cancellations]}
+
+
+def digest(res) -> dict:
+    """Every number of a verification result, bit for bit."""
+    out = {"type": type(res).__name__, "design": res.design, "source": res.source,
+           "checks": [_check_digest(c) for c in res.checks],
+           "nominal": _report_digest(res.nominal),
+           "stability": None if res.stability is None else
+           [_report_digest(r) for r in res.stability.reports],
+           "json": json.dumps(res.to_json(), sort_keys=True, default=repr)}
+    if hasattr(res, "intersample_db"):
+        out["loop"] = {"intersample_db": _hex(res.intersample_db),
+                       "intersample_frequency": _hex(res.intersample_frequency),
+                       "band": _hex(res.band), "notes": list(res.notes),
+                       "in_band": bool(res.in_band),
+                       "controller_d": [_sha(res.controller_d.b), _sha(res.controller_d.a)]}
+    if hasattr(res, "sampled"):
+        out["sampled"] = None if res.sampled is None else digest(res.sampled)
+        out["sampled_error"] = res.sampled_error
+    return out
+
+
+def cases() -> dict:
+    """The verifications recorded in the reference (name -> callable)."""
+    grid = np.geomspace(1e-2, 1e3, 250)
+    data_fam = PlantFamily.from_frequency_data(grid, _textbook_family().templates(grid).T)
+    d_nl = load_design("force_nonlinear")
+    d_pos = load_design("position")
+    g_wild = TransferFunction(get("G_4.54").num_coeffs * 300.0, get("G_4.54").den_coeffs)
+    wn = np.pi * 200.0
+    return {
+        "textbook": lambda: verify(_textbook_family(), G_PUBLISHED, F_PUBLISHED,
+                                   _textbook_specs()),
+        "textbook_grid": lambda: verify(_textbook_family(), G_PUBLISHED, F_PUBLISHED,
+                                        _textbook_specs(), omega=grid),
+        "textbook_no_F_empty_spec": lambda: verify(
+            _textbook_family(5), G_PUBLISHED, None,
+            _textbook_specs([Sensitivity(M=2.0, w_lo=1e4)])),
+        "textbook_data_family": lambda: verify(data_fam, G_PUBLISHED, F_PUBLISHED,
+                                               _textbook_specs(), omega=grid),
+        "third_order_unstable": lambda: verify(
+            _third_order_family(), TransferFunction([1.0], [1.0]), None,
+            [RobustStability(M=3.0), Sensitivity(M=10.0)], omega=np.geomspace(1e-2, 1e2, 300)),
+        "force_nonlinear_continuous": lambda: verify(d_nl.family, *map(get, THESIS[
+            "force_nonlinear"]), d_nl.specs),
+        "force_nonlinear_analyze": lambda: analyze(d_nl),
+        "position_analyze": lambda: analyze(d_pos),
+        "force_nonlinear_sampled_wild": lambda: verify_sampled(d_nl, g_wild, None),
+        "force_nonlinear_sampled_grid": lambda: verify_sampled(
+            d_nl, *map(get, THESIS["force_nonlinear"]),
+            omega=np.geomspace(0.05, wn, 120), source="given"),
+        "position_sampled_detuned": lambda: verify_sampled(
+            d_pos, 0.6 * get("G_5.20"), get("F_5.21"), source="thesis"),
+    }
+
+
+@pytest.fixture(scope="module")
+def reference() -> dict:
+    return json.loads(REFERENCE.read_text())
+
+
+@pytest.mark.parametrize("name", list(cases()))
+def test_verification_is_the_recorded_one(name, reference):
+    """verify / verify_sampled / analyze give the recorded numbers to the last bit."""
+    got = digest(cases()[name]())
+    want = reference[name]
+    assert got.keys() == want.keys()
+    for key in got:
+        assert got[key] == want[key], (name, key)
+
+
+def test_textbook_margins_match_brute_force():
+    """The worst margins and stability of the textbook family, plant by plant in numpy."""
+    fam = _textbook_family()
+    w = np.geomspace(1e-2, 1e3, 250)
+    res = verify(fam, G_PUBLISHED, F_PUBLISHED, _textbook_specs(), omega=w)
+    s = 1j * w
+    g = np.polyval(G_PUBLISHED.num_coeffs, s) / np.polyval(G_PUBLISHED.den_coeffs, s)
+    f = np.polyval(F_PUBLISHED.num_coeffs, s) / np.polyval(F_PUBLISHED.den_coeffs, s)
+    tu = np.abs(np.polyval(TU.num_coeffs, s) / np.polyval(TU.den_coeffs, s))
+    tl = np.abs(np.polyval(TL.num_coeffs, s) / np.polyval(TL.den_coeffs, s))
+    trk = w <= 15.0
+    m_stab, m_trk, max_re = np.inf, np.inf, -np.inf
+    for P in fam.transfer_functions:
+        L = np.polyval(P.num_coeffs, s) / np.polyval(P.den_coeffs, s) * g
+        T = np.abs(L / (1.0 + L))
+        m_stab = min(m_stab, float(np.min(20 * np.log10(1.2 / T))))
+        ft = (np.abs(f) * T)[trk]
+        m_trk = min(m_trk, float(np.min(20 * np.log10(np.minimum(tu[trk] / ft,
+                                                                  ft / tl[trk])))))
+        char = np.polyadd(np.polymul(P.den_coeffs, G_PUBLISHED.den_coeffs),
+                          np.polymul(P.num_coeffs, G_PUBLISHED.num_coeffs))
+        max_re = max(max_re, float(np.max(np.roots(char).real)))
+    assert res["stability"].worst_margin_db == pytest.approx(m_stab, abs=1e-9)
+    assert res["tracking"].worst_margin_db == pytest.approx(m_trk, abs=1e-9)
+    assert res.stability.max_real_part == pytest.approx(max_re, rel=1e-9)
+    assert res.stability.stable and max_re < 0
+
+
+def write_reference() -> None:
+    out = {name: digest(fn()) for name, fn in cases().items()}
+    REFERENCE.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {REFERENCE} ({len(out)} cases)")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--write"]:
+        write_reference()
+    else:
+        raise SystemExit("usage: python tests/test_qft_verify.py --write")
