@@ -34,8 +34,10 @@ import numpy as np
 from hydroqft.contact.certificate.dwell import (
     MARGINS,
     MAX_DWELL,
+    jump_ratio,
     periodic_divergence,
     refine_pair_dwell,
+    required_dwell,
     switch_matrix,
 )
 from hydroqft.contact.certificate.modes import ModeCertificate, scaled_member_lyapunov, scaling
@@ -181,6 +183,208 @@ def _dwell_from(x: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out) & (out <= MAX_DWELL), out, np.inf)
 
 
+@dataclass(frozen=True, eq=False)
+class _PairTensors:
+    """Every member pair's Lyapunov factors and switch matrices, batched.
+
+    Axes: i position member, c its margin, j force member, d its margin, k stiffness.
+
+    Attributes
+    ----------
+    rho_a, rho_b : ndarray
+        (I, C) and (J, D) contraction factors per sample of the position and force
+        members' Lyapunov functions.
+    Ra : ndarray
+        (I, C, na, na) position factors ``R`` of ``P = R^T R``.
+    Rib : ndarray
+        (J, D, nb, nb) inverse force factors ``R^-1``.
+    Mpf, Mfp : ndarray
+        (I, K, nb, na) position-to-force and (J, K, na, nb) force-to-position switch
+        matrices.
+    Ab : ndarray
+        (J, nb, nb) force members' state matrices.
+    mu_ab : ndarray
+        (I, C, J, D, K) jump ratios ``||Rb[j,d] Mpf[i,k] Ria[i,c]||^2`` into force mode.
+    """
+
+    rho_a: np.ndarray
+    rho_b: np.ndarray
+    Ra: np.ndarray
+    Rib: np.ndarray
+    Mpf: np.ndarray
+    Mfp: np.ndarray
+    Ab: np.ndarray
+    mu_ab: np.ndarray
+
+    def nu(self, tau: int) -> np.ndarray:
+        """(I, C, J, D, K) ratios ``||Ra[i,c] Mfp[j,k] A_f[j]^(tau-1) Rib[j,d]||^2`` of
+        tau samples in force mode and the switch back."""
+        Apow = np.array([np.linalg.matrix_power(A, tau - 1) for A in self.Ab])
+        Z = np.einsum("jkpq,jqr->jkpr", self.Mfp, Apow)
+        W = np.einsum("jkpr,jdrs->jdkps", Z, self.Rib)
+        return _sq_norms(np.einsum("icup,jdkps->icjdkus", self.Ra, W))
+
+    def cycle_growth(self, tau: int) -> np.ndarray:
+        """(I, C, J, D) worst-stiffness growth of V_p over a cycle with tau force samples."""
+        return np.max(self.mu_ab * self.nu(tau), axis=-1)
+
+    def passes(self, tau: int) -> np.ndarray:
+        """(I, J) whether some Lyapunov choice certifies the pair at tau force samples."""
+        return np.any(self.cycle_growth(tau) < 1.0, axis=(1, 3))
+
+
+def _stiffnesses(stiffness: Sequence[float]) -> list[float]:
+    """The environment stiffnesses as floats, refused unless all positive (N/m)."""
+    ks = [float(k) for k in stiffness]
+    if not ks or min(ks) <= 0:
+        raise HydroqftError("stiffness: give positive environment stiffnesses k_e (N/m)")
+    return ks
+
+
+def _pair_tensors(position: ModeCertificate, force: ModeCertificate, ks: list[float], *,
+                  bumpless: bool, margins: Sequence[float]) -> _PairTensors:
+    """Lyapunov factors of every member and switch matrices of every pair and k_e."""
+    pm, fm = position.mode, force.mode
+    rho_a, Ra, Ria = _factors(position, margins)
+    rho_b, Rb, Rib = _factors(force, margins)
+    Mpf = np.array([[switch_matrix(pm, i, fm, k, bumpless=bumpless) for k in ks]
+                    for i in range(len(pm.members))])          # (I, K, nb, na)
+    Mfp = np.array([[switch_matrix(fm, j, pm, 1.0 / k, bumpless=bumpless) for k in ks]
+                    for j in range(len(fm.members))])          # (J, K, na, nb)
+    # mu_ab[i, c, j, d, k] = || Rb[j,d] Mpf[i,k] Ria[i,c] ||^2
+    X = np.einsum("ikpq,icqr->ickpr", Mpf, Ria)
+    mu_ab = _sq_norms(np.einsum("jdsp,ickpr->icjdksr", Rb, X))
+    Ab = np.array([m.A for m in fm.members])
+    return _PairTensors(rho_a, rho_b, Ra, Rib, Mpf, Mfp, Ab, mu_ab)
+
+
+@dataclass(frozen=True, eq=False)
+class _RateJump:
+    """The rate/jump-ratio bounds of every pair and Lyapunov choice.
+
+    Attributes
+    ----------
+    product : ndarray
+        (I, C, J, D) ``max over k_e of mu_ab nu(1)``: the balanced jump ratio squared.
+    dwell : ndarray
+        (I, C, J, D) force-mode dwell by :func:`required_dwell`'s formula, samples
+        (inf: none).
+    symmetric : ndarray
+        (I, C, J, D) the same dwell in both modes, samples (inf: none).
+    """
+
+    product: np.ndarray
+    dwell: np.ndarray
+    symmetric: np.ndarray
+
+    @property
+    def per_pair(self) -> np.ndarray:
+        """(I, J) best Lyapunov choice's dwell per pair, samples."""
+        return self.dwell.min(axis=(1, 3))
+
+    @property
+    def bound(self) -> float:
+        """The family's rate/jump dwell (the worst pair's), samples."""
+        return float(self.per_pair.max())
+
+    @property
+    def symmetric_bound(self) -> float:
+        """The family's symmetric dwell, samples."""
+        return float(self.symmetric.min(axis=(1, 3)).max())
+
+
+def _rate_jump(t: _PairTensors) -> _RateJump:
+    """The classical multiple-Lyapunov bounds from the rates and jump ratios."""
+    prod = np.max(t.mu_ab * t.nu(1), axis=-1)                    # (I, C, J, D)
+    lb = np.log(t.rho_b)[None, None, :, :]
+    la = np.log(t.rho_a)[:, :, None, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rj = _dwell_from(np.log(prod) / (-2.0 * lb))
+        sym = _dwell_from(np.log(prod) / (-2.0 * (la + lb)))
+    return _RateJump(prod, rj, sym)
+
+
+def _tau_step_dwell(t: _PairTensors, rate_jump: float) -> float:
+    """Smallest force-mode dwell that passes every pair by the tau-step map, samples
+    (bisection below the rate/jump bound, which passes; inf when that is inf)."""
+    if not math.isfinite(rate_jump):
+        return math.inf
+    hi = int(rate_jump)
+    if t.passes(1).all():
+        return 1.0
+    lo = 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if t.passes(mid).all():
+            hi = mid
+        else:
+            lo = mid
+    return float(hi)
+
+
+def _bound_pair(t: _PairTensors, rate: _RateJump, tau_step: float) -> tuple[int, int]:
+    """(position member, force member) that sets the bound: the pair failing one sample
+    below it with the largest growth, or the rate/jump bound's worst pair."""
+    if math.isfinite(tau_step) and tau_step > 1:
+        growth = t.cycle_growth(int(tau_step) - 1)
+        fail = ~np.any(growth < 1.0, axis=(1, 3))
+        s = growth.min(axis=(1, 3))
+        i, j = np.unravel_index(np.argmax(np.where(fail, s, -np.inf)), s.shape)
+    else:
+        rj_pair = rate.per_pair
+        i, j = np.unravel_index(np.argmax(rj_pair), rj_pair.shape)
+    return int(i), int(j)
+
+
+def _worst_pair(t: _PairTensors, rate: _RateJump, i: int, j: int) -> dict[str, Any]:
+    """The pair's best Lyapunov choice: rates, balanced jump ratio, rate/jump dwell."""
+    rj = rate.dwell[i, :, j, :]
+    c, d = np.unravel_index(np.argmin(rj), rj.shape)
+    p = float(rate.product[i, c, j, d])
+    pair_dwell = rate.per_pair[i, j]
+    return {"position_member": i, "force_member": j, "rho_position": float(t.rho_a[i, c]),
+            "rho_force": float(t.rho_b[j, d]), "mu_balanced": math.sqrt(p),
+            "rate_jump_dwell_samples": _samples(pair_dwell)}
+
+
+def _common_dwell(position: ModeCertificate, force: ModeCertificate,
+                  t: _PairTensors) -> int | None:
+    """Dwell from the common P of each mode (None unless both exist)."""
+    if not (position.common.feasible and force.common.feasible):
+        return None
+    Pp, Pf = position.common.P, force.common.P
+    mab = max(jump_ratio(M, Pp, Pf) for row in t.Mpf for M in row)
+    mba = max(jump_ratio(M, Pf, Pp) for row in t.Mfp for M in row)
+    return required_dwell(position.common.rho, force.common.rho, mab, mba)
+
+
+def _brute_force(position: ModeCertificate, force: ModeCertificate, t: _PairTensors,
+                 i: int, j: int, dwell: int | None, brute_max: int) -> dict[str, Any]:
+    """Periodic switching of pair (i, j) up to ``brute_max`` position samples and past
+    the dwell in force mode: how far below the bound divergence starts."""
+    brute: dict[str, Any] = {"position_member": i, "force_member": j}
+    if dwell is None:
+        return brute
+    A_p, A_f = position.mode.members[i].A, force.mode.members[j].A
+    nb = max(brute_max, dwell + 5)
+    grid = np.max([periodic_divergence(A_p, A_f, t.Mpf[i, k], t.Mfp[j, k], max_a=brute_max,
+                                       max_b=nb)
+                   for k in range(t.Mpf.shape[1])], axis=0)
+    div = np.argwhere(grid > 1.0)
+    brute.update({
+        "max_position_samples": brute_max, "max_force_samples": nb,
+        "max_cycle_spectral_radius_at_or_above_dwell": float(np.max(grid[:, dwell - 1:])),
+        "divergent_cycles": int(div.shape[0]),
+        "longest_divergent_force_samples": (int(div[:, 1].max()) + 1 if div.size
+                                            else None)})
+    return brute
+
+
+def _samples(x: float) -> int | None:
+    """A dwell in samples as int, None when infinite."""
+    return None if not math.isfinite(x) else int(x)
+
+
 def certify_dwell(position: ModeCertificate, force: ModeCertificate, *,
                   stiffness: Sequence[float], bumpless: bool, min_dwell: float = 0.0,
                   hysteresis: float = 0.0, margins: Sequence[float] = MARGINS,
@@ -211,103 +415,25 @@ def certify_dwell(position: ModeCertificate, force: ModeCertificate, *,
     DwellCertificate
         Dwell, bounds, worst pair, brute force and the comparison with the configuration.
     """
-    pm, fm = position.mode, force.mode
-    ks = [float(k) for k in stiffness]
-    if not ks or min(ks) <= 0:
-        raise HydroqftError("stiffness: give positive environment stiffnesses k_e (N/m)")
-    rho_a, Ra, Ria = _factors(position, margins)
-    rho_b, Rb, Rib = _factors(force, margins)
-    Mpf = np.array([[switch_matrix(pm, i, fm, k, bumpless=bumpless) for k in ks]
-                    for i in range(len(pm.members))])          # (I, K, nb, na)
-    Mfp = np.array([[switch_matrix(fm, j, pm, 1.0 / k, bumpless=bumpless) for k in ks]
-                    for j in range(len(fm.members))])          # (J, K, na, nb)
-    # mu_ab[i, c, j, d, k] = || Rb[j,d] Mpf[i,k] Ria[i,c] ||^2
-    X = np.einsum("ikpq,icqr->ickpr", Mpf, Ria)
-    mu_ab = _sq_norms(np.einsum("jdsp,ickpr->icjdksr", Rb, X))
-    Ab = np.array([m.A for m in fm.members])
-
-    def nu(tau: int) -> np.ndarray:
-        Apow = np.array([np.linalg.matrix_power(A, tau - 1) for A in Ab])
-        Z = np.einsum("jkpq,jqr->jkpr", Mfp, Apow)
-        W = np.einsum("jkpr,jdrs->jdkps", Z, Rib)
-        return _sq_norms(np.einsum("icup,jdkps->icjdkus", Ra, W))
-
-    nu1 = nu(1)
-    prod = np.max(mu_ab * nu1, axis=-1)                          # (I, C, J, D)
-    lb = np.log(rho_b)[None, None, :, :]
-    la = np.log(rho_a)[:, :, None, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rj = _dwell_from(np.log(prod) / (-2.0 * lb))
-        sym = _dwell_from(np.log(prod) / (-2.0 * (la + lb)))
-    rj_pair = rj.min(axis=(1, 3))                                # best choice per pair
-    rate_jump = float(rj_pair.max())
-    symmetric = float(sym.min(axis=(1, 3)).max())
-
-    def passes(tau: int) -> np.ndarray:
-        s = np.max(mu_ab * nu(tau), axis=-1)                     # (I, C, J, D)
-        return np.any(s < 1.0, axis=(1, 3))                      # per pair
-
-    tau_step = math.inf
-    if math.isfinite(rate_jump):
-        hi = int(rate_jump)
-        if passes(1).all():
-            tau_step = 1.0
-        else:
-            lo = 1
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                if passes(mid).all():
-                    hi = mid
-                else:
-                    lo = mid
-            tau_step = float(hi)
-    # the pair that sets the bound: fails one sample below it (or the rate-jump worst)
-    if math.isfinite(tau_step) and tau_step > 1:
-        fail = ~passes(int(tau_step) - 1)
-        s = np.max(mu_ab * nu(int(tau_step) - 1), axis=-1).min(axis=(1, 3))
-        i, j = np.unravel_index(np.argmax(np.where(fail, s, -np.inf)), s.shape)
-    else:
-        i, j = np.unravel_index(np.argmax(rj_pair), rj_pair.shape)
-    i, j = int(i), int(j)
-    c, d = np.unravel_index(np.argmin(rj[i, :, j, :]), rj[i, :, j, :].shape)
-    p = float(prod[i, c, j, d])
-    worst = {"position_member": i, "force_member": j, "rho_position": float(rho_a[i, c]),
-             "rho_force": float(rho_b[j, d]), "mu_balanced": math.sqrt(p),
-             "rate_jump_dwell_samples": None if not math.isfinite(rj_pair[i, j])
-             else int(rj_pair[i, j])}
-    common = None
-    if position.common.feasible and force.common.feasible:
-        from hydroqft.contact.certificate.dwell import jump_ratio, required_dwell
-
-        Pp, Pf = position.common.P, force.common.P
-        mab = max(jump_ratio(M, Pp, Pf) for row in Mpf for M in row)
-        mba = max(jump_ratio(M, Pf, Pp) for row in Mfp for M in row)
-        common = required_dwell(position.common.rho, force.common.rho, mab, mba)
-    dwell = None if not math.isfinite(tau_step) else int(tau_step)
+    ks = _stiffnesses(stiffness)
+    t = _pair_tensors(position, force, ks, bumpless=bumpless, margins=margins)
+    rate = _rate_jump(t)
+    tau_step = _tau_step_dwell(t, rate.bound)
+    i, j = _bound_pair(t, rate, tau_step)
+    common = _common_dwell(position, force, t)
+    dwell = _samples(tau_step)
     if common is not None and (dwell is None or common < dwell):
         dwell = common
     refined = None
     if refine and dwell is not None:
-        refined = refine_pair_dwell(pm.members[i].A, fm.members[j].A, list(Mpf[i]),
-                                    list(Mfp[j]), upper=dwell)
-    brute: dict[str, Any] = {"position_member": i, "force_member": j}
-    if dwell is not None:
-        nb = max(brute_max, dwell + 5)
-        grid = np.max([periodic_divergence(pm.members[i].A, fm.members[j].A, Mpf[i, k],
-                                           Mfp[j, k], max_a=brute_max, max_b=nb)
-                       for k in range(len(ks))], axis=0)
-        div = np.argwhere(grid > 1.0)
-        brute.update({
-            "max_position_samples": brute_max, "max_force_samples": nb,
-            "max_cycle_spectral_radius_at_or_above_dwell": float(np.max(grid[:, dwell - 1:])),
-            "divergent_cycles": int(div.shape[0]),
-            "longest_divergent_force_samples": (int(div[:, 1].max()) + 1 if div.size
-                                                else None)})
+        refined = refine_pair_dwell(position.mode.members[i].A, force.mode.members[j].A,
+                                    list(t.Mpf[i]), list(t.Mfp[j]), upper=dwell)
+    fs = position.mode.fs
     return DwellCertificate(
-        bumpless=bumpless, stiffness=tuple(ks), fs=pm.fs, dwell_samples=dwell,
-        rate_jump_samples=None if not math.isfinite(rate_jump) else int(rate_jump),
-        symmetric_samples=None if not math.isfinite(symmetric) else int(symmetric),
-        common_samples=common, worst=worst, refined_samples=refined, brute_force=brute,
-        configured_samples=configured_dwell_samples(min_dwell, pm.fs),
+        bumpless=bumpless, stiffness=tuple(ks), fs=fs, dwell_samples=dwell,
+        rate_jump_samples=_samples(rate.bound), symmetric_samples=_samples(rate.symmetric_bound),
+        common_samples=common, worst=_worst_pair(t, rate, i, j), refined_samples=refined,
+        brute_force=_brute_force(position, force, t, i, j, dwell, brute_max),
+        configured_samples=configured_dwell_samples(min_dwell, fs),
         hysteresis=float(hysteresis),
         reason="" if dwell is not None else "no finite dwell certifies every member pair")
