@@ -12,11 +12,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from hydroqft.plotting._nichols_parts import bound_edges, design_colors, draw_bounds, nichols_xy
 from hydroqft.plotting.qft import DEFAULT_M_CONTOURS_DB, m_contour
 from hydroqft.plotting.rig import pair_style
 
@@ -86,34 +86,84 @@ class LabelPlacer:
         return None
 
 
-def _loop_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unwrapped phase (deg, the first sample in ``[-360, 0)``) and gain (dB)."""
-    v = np.asarray(values, dtype=complex)
-    ph = np.degrees(np.unwrap(np.angle(v)))
-    if ph.size:
-        ph = ph - 360.0 * np.floor((ph[0] + 360.0) / 360.0)
-    return ph, 20.0 * np.log10(np.abs(v))
+def _sampled_loops(loops: Mapping[str, Any], wl: np.ndarray,
+                   w_design: np.ndarray) -> tuple[list[tuple[str, np.ndarray, np.ndarray]],
+                                                  list[float]]:
+    """(label, phase, gain) of each loop on ``wl`` and every loop's gains (dB) at the
+    design frequencies (they set the window with the bounds)."""
+    drawn, at_design = [], []
+    for label, L in loops.items():
+        if L is None:
+            continue
+        x, y = nichols_xy(L.freqresp(wl))
+        drawn.append((label, x, y))
+        idx = np.searchsorted(wl, w_design)
+        at_design.extend(y[idx].tolist())
+    return drawn, at_design
 
 
-def _bound_edges(bounds: Any, f: int) -> list[np.ndarray]:
-    """The composite bound's interval edges at frequency index ``f`` (NaN where none),
-    each over ``bounds.phases``."""
-    b = bounds.composite
-    cnt = np.asarray(b.count[f])
-    edges = []
-    for i in range(b.lo.shape[2]):
-        for edge in (b.lo[f, :, i], b.hi[f, :, i]):
-            y = np.where((cnt > i) & np.isfinite(edge), edge, np.nan)
-            if np.any(np.isfinite(y)):
-                edges.append(y)
-    return edges
+def _placed_m_contours(ax: Axes, placer: LabelPlacer, m_contours: Sequence[float],
+                       ylim: tuple[float, float]) -> None:
+    """The ``|T|`` contours, labels kept apart (the thesis's M = 1.4 first)."""
+    order = sorted(m_contours or (), key=lambda m: abs(float(m) - 20 * np.log10(1.4)))
+    for m in order:
+        x, y = m_contour(float(m))
+        if not x.size:
+            continue
+        ax.plot(x, y, color="0.72", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
+        if m > 0:     # closed curve: the top, then points along it
+            k = int(np.nanargmax(y))
+            cand = [(x[k], y[k] + 0.6)] + [(x[j], y[j]) for j in range(0, x.size, 40)]
+        else:         # open curve: right of the critical point, then along it
+            cand = [(x[j], y[j]) for j in np.argsort(np.abs(x + 100.0))[::25]]
+        cand = [(a, b) for a, b in cand if ylim[0] < b < ylim[1] and -355 < a < -5]
+        text = f"{float(m):.3g} dB" + (" (M = 1.4)" if abs(m - 20 * np.log10(1.4)) < 1e-9
+                                       else "")
+        placer.place(cand, text, fontsize=7, color="0.4", ha="center", va="bottom",
+                     gid=f"m_label:{float(m):g}")
 
 
-def _broken(x: np.ndarray, y: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(x, y)`` with a NaN inserted where the number of intervals changes (no line
-    joins two different edges)."""
-    idx = np.flatnonzero(np.concatenate([[False], count[1:] != count[:-1]]))
-    return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
+def _labelled_bounds(ax: Axes, placer: LabelPlacer, bounds: Any, colors: list[Any]) -> None:
+    """The bounds, each labelled with its frequency at its highest free point."""
+    ph = np.asarray(bounds.phases, dtype=float)
+    drawn = draw_bounds(ax, bounds, colors, lw=1.3,
+                        label=lambda w: f"bound {float(w):g} rad/s")
+    for w, (col, edges) in zip(bounds.omega, drawn, strict=True):
+        if not edges:
+            continue
+        top = np.fmax.reduce(np.vstack(edges), axis=0)   # NaN only where no edge
+        cand = [(ph[j], top[j] + 1.0) for j in np.argsort(-np.nan_to_num(top, nan=-1e9))
+                if np.isfinite(top[j])]
+        placer.place(cand, f"{float(w):g}", fontsize=8, color=col, ha="center",
+                     va="bottom", fontweight="bold", gid=f"bound_label:{float(w):g}")
+
+
+def _styled_loops(ax: Axes, drawn: list[tuple[str, np.ndarray, np.ndarray]], wl: np.ndarray,
+                  w_design: np.ndarray, colors: list[Any]) -> None:
+    """Each loop in its pair style, the design frequencies marked on it."""
+    for n, (label, x, y) in enumerate(drawn):
+        st = pair_style(label) if label in ("thesis G/F", "hydroqft") else pair_style(label, n)
+        ax.plot(x, y, **{**st, "lw": 1.8}, label=f"L0, {label}", gid=f"L0:{label}")
+        idx = np.searchsorted(wl, w_design)
+        for j, i in enumerate(idx):
+            ax.plot(x[i], y[i], marker="o" if n == 0 else "s", ms=5, color=colors[j],
+                    mec=st["color"], ls="none", gid=f"L0_marker:{label}:{w_design[j]:g}")
+
+
+def _finish(fig: Figure, ax: Axes, ylim: tuple[float, float], title: str | None) -> None:
+    """Limits, ticks, labels, grid, legend (right of the chart), title, layout."""
+    ax.set_xlim(-360.0, 0.0)
+    ax.set_ylim(*ylim)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.tick_params(labelsize=8)
+    ax.set_xlabel("open-loop phase [deg]", fontsize=9)
+    ax.set_ylabel("open-loop gain [dB]", fontsize=9)
+    ax.grid(True, lw=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
 
 
 def nichols_window(bounds: Any, points_db: Sequence[float] = (), pad_db: float = 6.0,
@@ -139,7 +189,7 @@ def nichols_window(bounds: Any, points_db: Sequence[float] = (), pad_db: float =
     vals = [float(p) for p in points_db if np.isfinite(p)]
     if bounds is not None:
         for f in range(len(bounds.omega)):
-            for e in _bound_edges(bounds, f):
+            for e in bound_edges(bounds, f):
                 vals.extend(e[np.isfinite(e)].tolist())
     if not vals:
         return -60.0, 60.0
@@ -183,72 +233,16 @@ def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
         design_omega = np.asarray(bounds.omega, dtype=float)
     w_design = (np.array([]) if design_omega is None
                 else np.atleast_1d(np.asarray(design_omega, dtype=float)))
-    cmap = matplotlib.colormaps["viridis"]
-    colors = [cmap(v) for v in np.linspace(0.0, 0.9, max(w_design.size, 1))]
-    # the loops first (their values set the window together with the bounds)
+    colors = design_colors(w_design.size)
     wl = np.geomspace(1e-3, 1e4, 1500) if omega_loop is None else np.asarray(omega_loop)
     wl = np.unique(np.concatenate([wl, w_design]))
-    drawn, at_design = [], []
-    for label, L in loops.items():
-        if L is None:
-            continue
-        x, y = _loop_xy(L.freqresp(wl))
-        drawn.append((label, x, y))
-        idx = np.searchsorted(wl, w_design)
-        at_design.extend(y[idx].tolist())
+    drawn, at_design = _sampled_loops(loops, wl, w_design)
     ylim = nichols_window(bounds, at_design)
     # labels at least ~one text height apart (8 pt is ~3 % of the window's height)
     placer = LabelPlacer(ax, dx=22.0, dy=max(3.0, 0.03 * (ylim[1] - ylim[0])))
-    # contours, labels kept apart (the thesis's M = 1.4 first)
-    order = sorted(m_contours or (), key=lambda m: abs(float(m) - 20 * np.log10(1.4)))
-    for m in order:
-        x, y = m_contour(float(m))
-        if not x.size:
-            continue
-        ax.plot(x, y, color="0.72", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
-        if m > 0:     # closed curve: the top, then points along it
-            k = int(np.nanargmax(y))
-            cand = [(x[k], y[k] + 0.6)] + [(x[j], y[j]) for j in range(0, x.size, 40)]
-        else:         # open curve: right of the critical point, then along it
-            cand = [(x[j], y[j]) for j in np.argsort(np.abs(x + 100.0))[::25]]
-        cand = [(a, b) for a, b in cand if ylim[0] < b < ylim[1] and -355 < a < -5]
-        text = f"{float(m):.3g} dB" + (" (M = 1.4)" if abs(m - 20 * np.log10(1.4)) < 1e-9
-                                       else "")
-        placer.place(cand, text, fontsize=7, color="0.4", ha="center", va="bottom",
-                     gid=f"m_label:{float(m):g}")
-    ph = None if bounds is None else np.asarray(bounds.phases, dtype=float)
+    _placed_m_contours(ax, placer, m_contours, ylim)
     if bounds is not None:
-        for f, w in enumerate(bounds.omega):
-            col = colors[f] if f < len(colors) else f"C{f % 10}"
-            edges = _bound_edges(bounds, f)
-            cnt = np.asarray(bounds.composite.count[f])
-            for i, e in enumerate(edges):
-                ax.plot(*_broken(ph, e, cnt), color=col, lw=1.3, gid=f"bound:{float(w):g}",
-                        label=f"bound {float(w):g} rad/s" if i == 0 else None)
-            if not edges:
-                continue
-            top = np.fmax.reduce(np.vstack(edges), axis=0)   # NaN only where no edge
-            cand = [(ph[j], top[j] + 1.0) for j in np.argsort(-np.nan_to_num(top, nan=-1e9))
-                    if np.isfinite(top[j])]
-            placer.place(cand, f"{float(w):g}", fontsize=8, color=col, ha="center",
-                         va="bottom", fontweight="bold", gid=f"bound_label:{float(w):g}")
-    for n, (label, x, y) in enumerate(drawn):
-        st = pair_style(label) if label in ("thesis G/F", "hydroqft") else pair_style(label, n)
-        ax.plot(x, y, **{**st, "lw": 1.8}, label=f"L0, {label}", gid=f"L0:{label}")
-        idx = np.searchsorted(wl, w_design)
-        for j, i in enumerate(idx):
-            ax.plot(x[i], y[i], marker="o" if n == 0 else "s", ms=5, color=colors[j],
-                    mec=st["color"], ls="none", gid=f"L0_marker:{label}:{w_design[j]:g}")
-    ax.set_xlim(-360.0, 0.0)
-    ax.set_ylim(*ylim)
-    ax.set_xticks(np.arange(-360, 1, 45))
-    ax.tick_params(labelsize=8)
-    ax.set_xlabel("open-loop phase [deg]", fontsize=9)
-    ax.set_ylabel("open-loop gain [dB]", fontsize=9)
-    ax.grid(True, lw=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    if title:
-        ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+        _labelled_bounds(ax, placer, bounds, colors)
+    _styled_loops(ax, drawn, wl, w_design, colors)
+    _finish(fig, ax, ylim, title)
     return fig

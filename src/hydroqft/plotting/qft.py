@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
+from hydroqft.plotting._nichols_parts import design_colors, draw_bounds, nichols_xy
 from hydroqft.plotting.rig import save_figure
 
 __all__ = ["design_figure", "draw_nichols", "m_contour", "plot_closed_loop_envelopes",
@@ -87,45 +87,73 @@ def _template_phase(values: np.ndarray, ref: complex) -> np.ndarray:
     return p0 + ((ph - p0 + 180.0) % 360.0 - 180.0)
 
 
-def _nichols_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unwrapped phase (deg; the first sample in ``[-360, 0)``) and gain (dB)."""
-    v = np.asarray(values, dtype=complex)
-    ph = np.degrees(np.unwrap(np.angle(v)))
-    if ph.size:
-        ph = ph - 360.0 * np.floor((ph[0] + 360.0) / 360.0)
-    return ph, 20.0 * np.log10(np.abs(v))
-
-
-def _broken(x: np.ndarray, y: np.ndarray, breaks: np.ndarray):
-    """Insert NaN before each index in ``breaks`` (a bool mask over points)."""
-    idx = np.flatnonzero(breaks)
-    return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
-
-
-def _draw_bound(ax, bounds, f: int, color, label: str) -> None:
-    b = bounds.composite
-    ph = np.asarray(bounds.phases, dtype=float)
-    cnt = np.asarray(b.count[f])
-    change = np.concatenate([[False], cnt[1:] != cnt[:-1]])
-    first = True
-    for i in range(b.lo.shape[2]):
-        for edge in (b.lo[f, :, i], b.hi[f, :, i]):
-            y = np.where((cnt > i) & np.isfinite(edge), edge, np.nan)
-            if not np.any(np.isfinite(y)):
-                continue
-            x, yy = _broken(ph, y, change)
-            ax.plot(x, yy, color=color, lw=1.2, label=label if first else None,
-                    gid=f"bound:{bounds.omega[f]:g}")
-            first = False
-    if first:  # nothing finite: either everything or nothing allowed
-        if np.all(cnt == 0):
-            ax.plot([], [], color=color, label=f"{label} (infeasible)")
-
-
 def _new_axes(ax, figsize):
     if ax is not None:
         return ax
     return Figure(figsize=figsize).add_subplot(1, 1, 1)
+
+
+def _draw_m_contours(ax, m_contours) -> None:
+    """Closed-loop ``|T| = M`` contours, each annotated with its ``M`` (dB)."""
+    for m in m_contours or ():
+        x, y = m_contour(float(m))
+        if x.size:
+            ax.plot(x, y, color="0.75", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
+            k = int(np.nanargmax(y)) if m > 0 else int(np.argmin(np.abs(x + 90.0)))
+            ax.annotate(f"{float(m):.3g} dB", (x[k], y[k]), fontsize=6, color="0.5")
+
+
+def _draw_templates(ax, family_templates, design_omega, colors) -> None:
+    """The family's templates at ``design_omega``, scattered in the frequency's colour."""
+    if design_omega is None:
+        raise HydroqftError("give design_omega (or bounds) to draw the family templates")
+    tmpl = family_templates.templates(design_omega)
+    for f, w in enumerate(design_omega):
+        x = _template_phase(tmpl[f], tmpl[f][0])
+        y = 20.0 * np.log10(np.abs(tmpl[f]))
+        ax.plot(x, y, ls="none", marker=".", ms=3, color=colors[f], gid=f"template:{w:g}")
+
+
+def _draw_L0(ax, L0, omega_L0, design_omega, colors) -> None:
+    """``L0`` (a transfer function or samples), the design frequencies marked on it."""
+    if isinstance(L0, TransferFunction):
+        wl = np.geomspace(1e-3, 1e3, 1000) if omega_L0 is None else np.asarray(omega_L0)
+        if design_omega is not None:
+            wl = np.unique(np.concatenate([wl, design_omega]))
+        L0, omega_L0 = L0.freqresp(wl), wl
+    vals = np.atleast_1d(np.asarray(L0, dtype=complex))
+    x, y = nichols_xy(vals)
+    if omega_L0 is None:
+        ax.plot(x, y, color="k", lw=1.5, marker="o", ms=4, label="L0", gid="L0")
+        return
+    wl = np.asarray(omega_L0, dtype=float)
+    if wl.shape != vals.shape:
+        raise HydroqftError("L0 needs one sample per frequency of omega_L0")
+    ax.plot(x, y, color="k", lw=1.5, label="L0", gid="L0")
+    if design_omega is None:
+        return
+    idx = np.searchsorted(wl, design_omega)
+    for j, (i, w) in enumerate(zip(idx, design_omega, strict=True)):
+        if i < wl.size and np.isclose(wl[i], w, rtol=1e-9, atol=0.0):
+            ax.plot(x[i], y[i], marker="o", ms=5, color=colors[j], mec="k", ls="none",
+                    gid=f"L0_marker:{w:g}")
+
+
+def _finish_nichols(ax, ylim, title, note) -> None:
+    """Axes limits, ticks, labels, grid, legend, title and note of :func:`draw_nichols`."""
+    ax.set_xlim(-360.0, 0.0)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set_xticks(np.arange(-360, 1, 45))
+    ax.set_xlabel("Open-loop phase (deg)")
+    ax.set_ylabel("Open-loop gain (dB)")
+    ax.grid(True, lw=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=10)
+    if note:
+        ax.text(0.01, 0.01, note, transform=ax.transAxes, fontsize=6, va="bottom")
 
 
 def draw_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_CONTOURS_DB,
@@ -163,66 +191,21 @@ def draw_nichols(bounds=None, L0=None, design_omega=None, m_contours=DEFAULT_M_C
     matplotlib.axes.Axes
     """
     ax = _new_axes(ax, (7.0, 5.5))
-    for m in m_contours or ():
-        x, y = m_contour(float(m))
-        if x.size:
-            ax.plot(x, y, color="0.75", lw=0.7, ls="--", gid=f"m_contour:{float(m):g}")
-            k = int(np.nanargmax(y)) if m > 0 else int(np.argmin(np.abs(x + 90.0)))
-            ax.annotate(f"{float(m):.3g} dB", (x[k], y[k]), fontsize=6, color="0.5")
+    _draw_m_contours(ax, m_contours)
     if design_omega is None and bounds is not None:
         design_omega = np.asarray(bounds.omega)
     colors = None
     if design_omega is not None:
         design_omega = np.atleast_1d(np.asarray(design_omega, dtype=float))
-        cmap = matplotlib.colormaps["viridis"]
-        colors = [cmap(v) for v in np.linspace(0.0, 0.9, max(design_omega.size, 1))]
+        colors = design_colors(design_omega.size)
     if bounds is not None:
-        for f, w in enumerate(bounds.omega):
-            col = colors[f] if colors is not None and f < len(colors) else f"C{f % 10}"
-            _draw_bound(ax, bounds, f, col, f"B({w:g})")
+        draw_bounds(ax, bounds, colors, lw=1.2, label=lambda w: f"B({w:g})",
+                    mark_infeasible=True)
     if family_templates is not None:
-        if design_omega is None:
-            raise HydroqftError("give design_omega (or bounds) to draw the family templates")
-        tmpl = family_templates.templates(design_omega)
-        for f, w in enumerate(design_omega):
-            x = _template_phase(tmpl[f], tmpl[f][0])
-            y = 20.0 * np.log10(np.abs(tmpl[f]))
-            ax.plot(x, y, ls="none", marker=".", ms=3, color=colors[f],
-                    gid=f"template:{w:g}")
-    if isinstance(L0, TransferFunction):
-        wl = np.geomspace(1e-3, 1e3, 1000) if omega_L0 is None else np.asarray(omega_L0)
-        if design_omega is not None:
-            wl = np.unique(np.concatenate([wl, design_omega]))
-        L0, omega_L0 = L0.freqresp(wl), wl
+        _draw_templates(ax, family_templates, design_omega, colors)
     if L0 is not None:
-        vals = np.atleast_1d(np.asarray(L0, dtype=complex))
-        x, y = _nichols_xy(vals)
-        if omega_L0 is None:
-            ax.plot(x, y, color="k", lw=1.5, marker="o", ms=4, label="L0", gid="L0")
-        else:
-            wl = np.asarray(omega_L0, dtype=float)
-            if wl.shape != vals.shape:
-                raise HydroqftError("L0 needs one sample per frequency of omega_L0")
-            ax.plot(x, y, color="k", lw=1.5, label="L0", gid="L0")
-            if design_omega is not None:
-                idx = np.searchsorted(wl, design_omega)
-                for j, (i, w) in enumerate(zip(idx, design_omega, strict=True)):
-                    if i < wl.size and np.isclose(wl[i], w, rtol=1e-9, atol=0.0):
-                        ax.plot(x[i], y[i], marker="o", ms=5, color=colors[j], mec="k",
-                                ls="none", gid=f"L0_marker:{w:g}")
-    ax.set_xlim(-360.0, 0.0)
-    if ylim is not None:
-        ax.set_ylim(*ylim)
-    ax.set_xticks(np.arange(-360, 1, 45))
-    ax.set_xlabel("Open-loop phase (deg)")
-    ax.set_ylabel("Open-loop gain (dB)")
-    ax.grid(True, lw=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=2)
-    if title:
-        ax.set_title(title, fontsize=10)
-    if note:
-        ax.text(0.01, 0.01, note, transform=ax.transAxes, fontsize=6, va="bottom")
+        _draw_L0(ax, L0, omega_L0, design_omega, colors)
+    _finish_nichols(ax, ylim, title, note)
     return ax
 
 

@@ -36,6 +36,13 @@ It stops when the rig passes (every sample and the worst case) or after ``rounds
 designs. The result keeps every round; when no round passes it says so, with the
 conditions that still fail and the trade-off measured between pass rate and mean
 settling time over the designs tried.
+
+The knobs named above (``rounds``, ``samples``, ``near``, ``margin_step_db``, ``family``,
+``survey``, ...) are the fields of one frozen :class:`RigDesignSettings`
+(:mod:`hydroqft.studies.rig_settings`), given as ``settings=`` or as keywords. The loop
+itself is a series of single-purpose steps: the round's problem, its design, the rig
+sweep and worst-case search, the round's record, the learning after a failing round,
+the stopping rule, the result.
 """
 
 from __future__ import annotations
@@ -51,6 +58,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hydroqft.errors import HydroqftError
+from hydroqft.studies.rig_settings import (  # noqa: F401 - the loop's defaults, public here too
+    FAMILIES,
+    FIT_WINDOW,
+    MARGIN_STEP_DB,
+    MAX_EXTRA_MARGIN_DB,
+    MIN_FIT_PERCENT,
+    SURVEY,
+    RigDesignSettings,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -58,26 +74,13 @@ if TYPE_CHECKING:
 
     from hydroqft.lti.transfer import TransferFunction
     from hydroqft.qft.design import Design, DesignResult
-    from hydroqft.sweep import PassSpec, WorstCase
+    from hydroqft.sweep import WorstCase
 
-__all__ = ["RigCondition", "RigDesignResult", "RigRound", "design_on_rig", "identify_plants",
-           "with_controllers"]
+__all__ = ["RigCondition", "RigDesignResult", "RigDesignSettings", "RigRound", "design_on_rig",
+           "identify_plants", "with_controllers"]
 
 #: measured output of the loop of each control mode (what the rig's sensor gives)
 MEASURED = {"force": "f_meas", "position": "x_meas"}
-#: record length fitted by Golubev's method, s (the transient; as the experimental route)
-FIT_WINDOW = 1.5
-#: lowest fit accepted for an identified plant, %
-MIN_FIT_PERCENT = 50.0
-#: margin (dB) added to every spec's required margin after each round failing on the rig
-MARGIN_STEP_DB = 0.5
-#: most margin (dB) added that way
-MAX_EXTRA_MARGIN_DB = 1.5
-#: box points surveyed on the rig (identified with the current controller) per failing
-#: round when the loop designs over the rig's own family
-SURVEY = 24
-#: the families the later rounds can design over (see the module docstring)
-FAMILIES = ("auto", "model", "rig")
 
 
 @dataclass(frozen=True)
@@ -567,14 +570,9 @@ def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
 
 
 def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *,
-                  rounds: int = 4, samples: int = 400, seed: int = 0,
-                  spec: PassSpec | None = None, near: float = 0.9,
-                  max_conditions: int = 6, generations: int = 10, workers: int = 1,
-                  design_seed: int | None = None, maxiter: int | None = None,
-                  margin_step_db: float = MARGIN_STEP_DB,
-                  max_extra_margin_db: float = MAX_EXTRA_MARGIN_DB, family: str = "auto",
-                  survey: int = SURVEY, progress: bool = False,
-                  callback: Callable[[RigRound], None] | None = None) -> RigDesignResult:
+                  settings: RigDesignSettings | None = None, progress: bool = False,
+                  callback: Callable[[RigRound], None] | None = None,
+                  **knobs: Any) -> RigDesignResult:
     """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
 
     See the module docstring for the loop.
@@ -590,39 +588,10 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     box : UncertaintyBox, str, Path or mapping of str to (low, high)
         The uncertainty box of the sweep (``"4.2"``, ``"5.1"``, a box TOML or SI
         ranges).
-    rounds : int
-        Most LTI designs (the first included).
-    samples : int
-        Latin-hypercube samples of each round's rig sweep.
-    seed : int
-        Seed of the sweeps (the same samples every round) and of the worst-case search.
-    spec : PassSpec, optional
-        Pass/fail limits (default :class:`~hydroqft.sweep.PassSpec()`: 2 % settling
-        <= 1.5 s, overshoot <= 5 %, steady-state error and Tu/Tl envelope within 2 %).
-    near : float
-        Conditions whose limit ratio is at least this (fraction of a limit) are
-        identified too, so that the next design keeps its margin there.
-    max_conditions : int
-        Most conditions identified per round.
-    generations : int
-        Differential-evolution generations of each worst-case search.
-    workers : int
-        Local processes of the sweeps and worst-case searches.
-    design_seed, maxiter : int or None
-        Seed and iterations of the loop shaper (default the design's).
-    margin_step_db, max_extra_margin_db : float, dB
-        After a round fails on the rig, the next round's design asks every spec for
-        ``margin_step_db`` more margin than the last (at most ``max_extra_margin_db`` on
-        top of the spec's own): the LTI family alone does not explain a nonlinear
-        failure, and identified plants at the failing conditions often leave the design
-        where it was. ``0`` keeps the specs' own margins every round.
-    family : {"auto", "model", "rig"}
-        What the rounds after the first design over: the problem's family plus the
-        identified plants (``"model"``), the rig's surveyed and identified plants only
-        (``"rig"``), or ``"rig"`` once the first round misses its required margins over
-        the model family (``"auto"``, the default). See the module docstring.
-    survey : int
-        Box points identified per failing round for the rig's family.
+    settings : RigDesignSettings, optional
+        The loop's knobs (rounds, samples, seeds, pass/fail limits, worst-case search,
+        margin steps, family mode, survey, identification); default
+        :class:`RigDesignSettings()`.
     progress : bool
         A progress bar over the rounds on stderr.
     callback : callable, optional
@@ -630,6 +599,9 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
         identification done), before the loop decides whether to go on: progress for a
         caller such as the loop shaper's background job. An exception it raises stops
         the loop and propagates to the caller (a way to cancel between rounds).
+    **knobs
+        The fields of :class:`RigDesignSettings` as keywords (``rounds=2,
+        samples=40``), instead of ``settings``: the settings are built from them.
 
     Returns
     -------
@@ -639,135 +611,184 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
     Raises
     ------
     HydroqftError
-        A bad count, a scenario that is not force or position control, or bad
-        design, box or scenario input.
+        A bad setting, ``settings`` given together with its keywords, a scenario that
+        is not force or position control, or bad design, box or scenario input.
+    TypeError
+        A keyword that is no setting.
     """
     from hydroqft.progress import progress_bar
-    from hydroqft.qft.design import as_design, with_family
-    from hydroqft.qft.design import design as run_design
-    from hydroqft.sweep import (
-        LIMIT_RATIO,
-        PassSpec,
-        limit_ratios,
-        run_sweep,
-        sweep_box,
-        worst_case,
-    )
+    from hydroqft.qft.design import as_design
+    from hydroqft.sweep import sweep_box
     from hydroqft.sweep.runner import resolve_scenario
 
-    for what, v in (("rounds", rounds), ("samples", samples), ("max_conditions",
-                                                               max_conditions),
-                    ("generations", generations), ("workers", workers),
-                    ("survey", survey)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise HydroqftError(f"design_on_rig: {what} must be a positive integer, "
-                                f"got {v!r}")
-    if not (isinstance(near, int | float) and 0 < near <= 1):
-        raise HydroqftError(f"design_on_rig: near must be in (0, 1], got {near!r}")
-    for what, v in (("margin_step_db", margin_step_db),
-                    ("max_extra_margin_db", max_extra_margin_db)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                math.isfinite(v) and v >= 0):
-            raise HydroqftError(f"design_on_rig: {what} must be a number of dB >= 0, "
-                                f"got {v!r}")
-    if family not in FAMILIES:
-        raise HydroqftError(f"design_on_rig: family must be one of {', '.join(FAMILIES)}, "
-                            f"got {family!r}")
+    if settings is not None and knobs:
+        raise HydroqftError(f"design_on_rig: give settings= or its keywords "
+                            f"({', '.join(knobs)}), not both")
+    s = settings if settings is not None else \
+        RigDesignSettings.from_keywords("design_on_rig", **knobs)
     problem = as_design(design)
     base = resolve_scenario(scenario)
     mode = _mode(base)
+    _check_output_unit(problem, base, mode)
+    b = sweep_box(box)
+    state = _LoopState(model=_base_plants(problem), on_rig=s.family == "rig")
+    done: list[RigRound] = []
+    reason = f"the round limit ({s.rounds}) was reached"
+    bar = progress_bar(total=s.rounds, desc=f"rig design {problem.name} on {base.name}",
+                       unit="round", enabled=progress, leave=False)
+    try:
+        for rnd in range(1, s.rounds + 1):
+            rr = _one_round(rnd, problem, base, b, state, s)
+            done.append(rr)
+            if bar is not None:
+                bar.update(1)
+            if callback is not None:
+                callback(rr)
+            stop = _stop_reason(rr, s)
+            if stop is not None:
+                reason = stop
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    return _result(done, problem, base, mode, box, s, reason)
+
+
+@dataclass
+class _LoopState:
+    """What one :func:`design_on_rig` call has learned so far (local to the call).
+
+    ``model``: the problem's own plants; ``learned``: identified at failing and
+    near-failing conditions, all rounds; ``surveyed``: identified at the survey's box
+    points, all rounds; ``on_rig``: the later rounds design over the rig's family;
+    ``extra``: margin (dB) the next design asks on top of each spec's own.
+    """
+
+    model: list
+    learned: list = field(default_factory=list)
+    surveyed: list = field(default_factory=list)
+    on_rig: bool = False
+    extra: float = 0.0
+
+
+def _check_output_unit(problem: Design, base: Any, mode: str) -> None:
+    """A design for force (N) or position (m) swept on a scenario of that mode."""
     unit = (problem.raw.get("design") or {}).get("output_unit") \
         if isinstance(problem.raw, dict) else None
     if unit in ("N", "m") and unit != {"force": "N", "position": "m"}[mode]:
         raise HydroqftError(f"design {problem.name!r} is for an output in {unit} but scenario "
                             f"{base.name!r} runs {mode} control; pick a "
                             f"{'position' if unit == 'm' else 'force'} scenario")
-    b = sweep_box(box)
-    spec = spec or PassSpec()
-    model = _base_plants(problem)
-    learned: list = []      # identified at failing and near-failing conditions, all rounds
-    surveyed: list = []     # identified at the survey's box points, all rounds
-    on_rig = family == "rig"
-    label = _box_label(box)
-    done: list[RigRound] = []
-    extra = 0.0
-    reason = f"the round limit ({rounds}) was reached"
-    bar = progress_bar(total=rounds, desc=f"rig design {problem.name} on {base.name}",
-                       unit="round", enabled=progress, leave=False)
-    try:
-        for rnd in range(1, rounds + 1):
-            t0 = time.perf_counter()
-            if rnd == 1:
-                d, plants, source = problem, model, "model"
-            else:
-                plants = (surveyed if on_rig else model) + learned
-                source = "rig" if on_rig else "model + identified"
-                d = with_family(problem, plants, nominal=problem.nominal)
-            res = run_design(_with_extra_margin(d, extra), seed=design_seed, maxiter=maxiter)
-            t_design = time.perf_counter() - t0
-            G, F = res.controller, res.prefilter
-            sc = with_controllers(base, G, F)
-            sweep = run_sweep(sc, b, samples, "lhs", seed, spec=spec, workers=workers,
-                              progress=False)
-            table = sweep.to_pandas()
-            ratios = limit_ratios(table, spec)
-            wc = worst_case(sc, b, LIMIT_RATIO, start=table.assign(**{LIMIT_RATIO: ratios}),
-                            spec=spec, generations=generations, maxiter=100, seed=seed,
-                            workers=workers)
-            failing, pick = _conditions(table, ratios, b.symbols, wc, near, max_conditions)
-            settle = table["settling_time"].to_numpy(float) \
-                if "settling_time" in table else np.empty(0)
-            failed = [c for f in table["failed"].astype(str) for c in f.split(";") if c]
-            rr = RigRound(
-                round=rnd, family_size=len(plants), lti_ok=bool(res.ok), controller=G,
-                prefilter=F, samples=len(table), pass_rate=float(table["passed"].mean()),
-                worst_settling_time=_finite_max(settle),
-                worst_overshoot_percent=_finite_max(table["overshoot_percent"].to_numpy())
-                if "overshoot_percent" in table else None,
-                mean_settling_time=float(np.nanmean(settle)) if np.isfinite(settle).any()
-                else None,
-                peak_control_voltage=_finite_max(np.abs(table["peak_control_voltage"]))
-                if "peak_control_voltage" in table else None,
-                worst_case=wc, failing=tuple(failing),
-                failed_checks={c: failed.count(c) for c in sorted(set(failed))},
-                design_seconds=t_design, extra_margin_db=extra,
-                margins_met=_margins_met(res, d), family_source=source, design=res)
-            if not rr.passed and rnd < rounds:
-                fam, skipped = identify_plants(sc, [c.parameters for c in pick])
-                new = [] if fam is None else list(fam.transfer_functions)
-                learned = learned + new
-                if family == "auto" and rnd == 1 and not rr.margins_met:
-                    on_rig = True
-                more: list = []
-                if on_rig:
-                    fam, why = identify_plants(sc, list(b.lhs(survey, seed=seed + 1)))
-                    more = [] if fam is None else list(fam.transfer_functions)
-                    surveyed = surveyed + more
-                    skipped = skipped + tuple(f"survey {w}" for w in why)
-                rr = dataclasses.replace(rr, identified=len(new), surveyed=len(more),
-                                         skipped=skipped)
-                extra = min(extra + margin_step_db, max_extra_margin_db)
-            rr = dataclasses.replace(rr, seconds=time.perf_counter() - t0)
-            done.append(rr)
-            if bar is not None:
-                bar.update(1)
-            if callback is not None:
-                callback(rr)
-            if rr.passed:
-                reason = "passed"
-                break
-            if rr.identified == 0 and rr.surveyed == 0 and rnd < rounds and (
-                    margin_step_db == 0 or rr.extra_margin_db >= max_extra_margin_db):
-                reason = "no new plant could be identified at the failing conditions"
-                break
-    finally:
-        if bar is not None:
-            bar.close()
+
+
+def _round_problem(rnd: int, problem: Design, state: _LoopState) -> tuple[Design, list, str]:
+    """(problem designed over, its plants, family source) of round ``rnd``."""
+    from hydroqft.qft.design import with_family
+
+    if rnd == 1:
+        return problem, state.model, "model"
+    plants = (state.surveyed if state.on_rig else state.model) + state.learned
+    source = "rig" if state.on_rig else "model + identified"
+    return with_family(problem, plants, nominal=problem.nominal), plants, source
+
+
+def _one_round(rnd: int, problem: Design, base: Any, b: Any, state: _LoopState,
+               s: RigDesignSettings) -> RigRound:
+    """Round ``rnd``: design, sweep, worst case, and (failing, not last) learning."""
+    from hydroqft.qft.design import design as run_design
+
+    t0 = time.perf_counter()
+    d, plants, source = _round_problem(rnd, problem, state)
+    res = run_design(_with_extra_margin(d, state.extra), seed=s.design_seed,
+                     maxiter=s.maxiter)
+    t_design = time.perf_counter() - t0
+    sc = with_controllers(base, res.controller, res.prefilter)
+    table, ratios, wc = _sweep_and_search(sc, b, s)
+    failing, pick = _conditions(table, ratios, b.symbols, wc, s.near, s.max_conditions)
+    rr = _round_record(rnd, table, wc, failing, res, d, plants, source, t_design,
+                       state.extra)
+    if not rr.passed and rnd < s.rounds:
+        rr = _learn(rr, sc, b, pick, state, s)
+    return dataclasses.replace(rr, seconds=time.perf_counter() - t0)
+
+
+def _sweep_and_search(sc: Any, b: Any, s: RigDesignSettings) -> tuple[pd.DataFrame,
+                                                                       np.ndarray, WorstCase]:
+    """The round's rig sweep, its limit ratios and the worst case seeded with it."""
+    from hydroqft.sweep import LIMIT_RATIO, limit_ratios, run_sweep, worst_case
+
+    sweep = run_sweep(sc, b, s.samples, "lhs", s.seed, spec=s.spec, workers=s.workers,
+                      progress=False)
+    table = sweep.to_pandas()
+    ratios = limit_ratios(table, s.spec)
+    wc = worst_case(sc, b, LIMIT_RATIO, start=table.assign(**{LIMIT_RATIO: ratios}),
+                    spec=s.spec, generations=s.generations, maxiter=s.worst_case_maxiter,
+                    seed=s.seed, workers=s.workers)
+    return table, ratios, wc
+
+
+def _round_record(rnd: int, table: pd.DataFrame, wc: WorstCase,
+                  failing: list[RigCondition], res: DesignResult, d: Design, plants: list,
+                  source: str, t_design: float, extra: float) -> RigRound:
+    """The round's figures from its sweep table, worst case and design."""
+    settle = table["settling_time"].to_numpy(float) \
+        if "settling_time" in table else np.empty(0)
+    failed = [c for f in table["failed"].astype(str) for c in f.split(";") if c]
+    return RigRound(
+        round=rnd, family_size=len(plants), lti_ok=bool(res.ok), controller=res.controller,
+        prefilter=res.prefilter, samples=len(table),
+        pass_rate=float(table["passed"].mean()),
+        worst_settling_time=_finite_max(settle),
+        worst_overshoot_percent=_finite_max(table["overshoot_percent"].to_numpy())
+        if "overshoot_percent" in table else None,
+        mean_settling_time=float(np.nanmean(settle)) if np.isfinite(settle).any()
+        else None,
+        peak_control_voltage=_finite_max(np.abs(table["peak_control_voltage"]))
+        if "peak_control_voltage" in table else None,
+        worst_case=wc, failing=tuple(failing),
+        failed_checks={c: failed.count(c) for c in sorted(set(failed))},
+        design_seconds=t_design, extra_margin_db=extra,
+        margins_met=_margins_met(res, d), family_source=source, design=res)
+
+
+def _learn(rr: RigRound, sc: Any, b: Any, pick: list[RigCondition], state: _LoopState,
+           s: RigDesignSettings) -> RigRound:
+    """After a failing round: identify plants at ``pick`` (and at the survey's points
+    when the loop designs over the rig's family), raise the next round's margin."""
+    fit = {"fit_window": s.fit_window, "min_fit_percent": s.min_fit_percent}
+    fam, skipped = identify_plants(sc, [c.parameters for c in pick], **fit)
+    new = [] if fam is None else list(fam.transfer_functions)
+    state.learned = state.learned + new
+    if s.family == "auto" and rr.round == 1 and not rr.margins_met:
+        state.on_rig = True
+    more: list = []
+    if state.on_rig:
+        fam, why = identify_plants(sc, list(b.lhs(s.survey, seed=s.seed + 1)), **fit)
+        more = [] if fam is None else list(fam.transfer_functions)
+        state.surveyed = state.surveyed + more
+        skipped = skipped + tuple(f"survey {w}" for w in why)
+    state.extra = min(state.extra + s.margin_step_db, s.max_extra_margin_db)
+    return dataclasses.replace(rr, identified=len(new), surveyed=len(more), skipped=skipped)
+
+
+def _stop_reason(rr: RigRound, s: RigDesignSettings) -> str | None:
+    """Why the loop stops after ``rr`` (``None``: it goes on, or ends at the limit)."""
+    if rr.passed:
+        return "passed"
+    if rr.identified == 0 and rr.surveyed == 0 and rr.round < s.rounds and (
+            s.margin_step_db == 0 or rr.extra_margin_db >= s.max_extra_margin_db):
+        return "no new plant could be identified at the failing conditions"
+    return None
+
+
+def _result(done: list[RigRound], problem: Design, base: Any, mode: str, box: Any,
+            s: RigDesignSettings, reason: str) -> RigDesignResult:
+    """The loop's result: the kept round, its model check, the message."""
     chosen = _choose(done)
     check = None if done[chosen].family_source != "rig" else \
         _model_check(problem, done[chosen].controller, done[chosen].prefilter)
-    return RigDesignResult(base.name, label, tuple(done), chosen,
-                           dataclasses.asdict(spec), int(seed),
+    return RigDesignResult(base.name, _box_label(box), tuple(done), chosen,
+                           dataclasses.asdict(s.spec), int(s.seed),
                            _message(done, chosen, problem, mode, reason, check), check)
 
 

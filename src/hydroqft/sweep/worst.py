@@ -265,6 +265,173 @@ def _positive_int(what: str, v: Any, zero: bool = False) -> None:
                             f"{'non-negative' if zero else 'positive'} integer, got {v!r}")
 
 
+def _check_arguments(method: str, counts: Mapping[str, int], seed_samples: int,
+                     population: int | None) -> None:
+    """One-line errors for a bad count or an unknown method."""
+    for what, v in counts.items():
+        _positive_int(what, v)
+    _positive_int("seed_samples", seed_samples, zero=True)
+    if population is not None:
+        _positive_int("population", population)
+    if method not in SEARCH_METHODS:
+        raise HydroqftError(f"worst_case: unknown method {method!r}; use one of "
+                            f"{', '.join(SEARCH_METHODS)}")
+
+
+def _objective(scenario: Any, b: UncertaintyBox, metric: str, spec: PassSpec,
+               objective: Callable[[dict[str, float]], float] | None
+               ) -> tuple[Callable[[dict[str, float]], float], _Job | None, str]:
+    """(one-point objective, the simulation job or ``None``, the scenario's name)."""
+    if objective is not None:
+        name = getattr(scenario, "name", "" if scenario is None else str(scenario))
+
+        def custom(values: dict[str, float]) -> float:
+            v = float(objective(values))
+            return math.inf if math.isnan(v) else v
+
+        return custom, None, name
+    from hydroqft.sweep.runner import check_metric, resolve_scenario, sample_metrics
+
+    sc = resolve_scenario(scenario)
+    nominal = {k: float(iv.nominal) for k, iv in b.items()}
+    if metric == LIMIT_RATIO:
+        sample_metrics(sc, nominal)       # compiles the simulator before any fork
+    else:
+        check_metric(sc, metric, nominal)
+    job = _Job(sc, metric, spec, b.symbols)
+
+    def simulated(values: dict[str, float]) -> float:
+        return _value(job, values)
+
+    return simulated, job, sc.name
+
+
+class _Search:
+    """The running maximum over every point evaluated (seeding samples included), in
+    the normalized box ``[0, 1]^d``; ``f`` and ``mapper`` are what scipy minimizes."""
+
+    def __init__(self, b: UncertaintyBox, one: Callable[[dict[str, float]], float],
+                 ev: _Evaluator) -> None:
+        self.b, self.names, self.one, self.ev = b, b.symbols, one, ev
+        self.value, self.x, self.by = -math.inf, None, "search"
+        self.count = 0
+
+    def si(self, z: np.ndarray) -> dict[str, float]:
+        x = self.b.scale(np.clip(np.asarray(z, dtype=float), 0.0, 1.0))
+        return {n: float(v) for n, v in zip(self.names, x, strict=True)}
+
+    def record(self, x: dict[str, float], value: float, by: str = "search") -> float:
+        if value > self.value:
+            self.value, self.x, self.by = value, dict(x), by
+        return -value if math.isfinite(value) else -1e300
+
+    def f(self, z: np.ndarray) -> float:
+        x = self.si(z)
+        self.count += 1
+        return self.record(x, self.one(x))
+
+    def mapper(self, _func: Any, zs: Any) -> list[float]:
+        zs = [np.asarray(z, dtype=float) for z in zs]
+        rows = [self.si(z) for z in zs]
+        vals = self.ev.batch(rows)
+        self.count += len(rows)
+        return [self.record(x, v) for x, v in zip(rows, vals, strict=True)]
+
+    def powell(self, z0: np.ndarray, maxiter: int) -> None:
+        """A bounded Powell search from ``z0``."""
+        from scipy.optimize import minimize
+
+        minimize(self.f, z0, method="Powell", bounds=[(0.0, 1.0)] * len(self.names),
+                 options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
+
+
+def _seed_from_table(search: _Search, start: pd.DataFrame, metric: str,
+                     spec: PassSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The seeding samples of a sweep table: (normalized points, metric values)."""
+    names = search.names
+    if metric == LIMIT_RATIO and metric not in start.columns:
+        start = start.assign(**{LIMIT_RATIO: limit_ratios(start, spec)})
+    missing = [c for c in (*names, metric) if c not in start.columns]
+    if missing:
+        raise HydroqftError(f"worst_case: start table lacks {', '.join(missing)}")
+    seed_x = start[list(names)].to_numpy(dtype=float)
+    seed_v = start[metric].to_numpy(dtype=float).copy()
+    if "error" in start.columns:
+        seed_v[(start["error"].astype(str) != "").to_numpy()] = math.inf
+    seed_v[np.isnan(seed_v)] = math.inf
+    labels = (start["sample"].to_numpy() if "sample" in start.columns
+              else np.arange(len(start)))
+    for x, v, lab in zip(seed_x, seed_v, labels, strict=True):
+        search.record(dict(zip(names, (float(c) for c in x), strict=True)), float(v),
+                      f"sweep sample {int(lab)}")
+    return np.clip(search.b.unscale(seed_x), 0.0, 1.0), seed_v
+
+
+def _seed_by_sampling(search: _Search, n: int, seed: int | None) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """``n`` Latin-hypercube seeding samples run here: (normalized points, values)."""
+    seed_z = UncertaintyBox.unit(search.names).lhs(n, seed).values
+    rows = [search.si(z) for z in seed_z]
+    seed_v = np.asarray(search.ev.batch(rows), dtype=float)
+    search.count += len(rows)
+    for i, (x, v) in enumerate(zip(rows, seed_v, strict=True)):
+        search.record(x, float(v), f"sweep sample {i}")
+    return seed_z, seed_v
+
+
+def _differential_evolution(search: _Search, starts: np.ndarray, *, generations: int,
+                            population: int | None, maxiter: int,
+                            seed: int | None) -> tuple[int, int]:
+    """Differential evolution from ``starts`` plus LHS points, then a Powell polish of
+    the best point; returns (generations run, starts used)."""
+    from scipy.optimize import differential_evolution
+
+    names = search.names
+    d = len(names)
+    pop = max(5, population or max(10, 2 * d))
+    fill = pop - min(len(starts), pop)
+    init = np.vstack([starts[:pop], UncertaintyBox.unit(names).lhs(
+        fill, None if seed is None else seed + 1).values if fill else np.empty((0, d))])
+    with _warnings_off():
+        res = differential_evolution(
+            search.f, [(0.0, 1.0)] * d, init=init, maxiter=generations, polish=False,
+            tol=0.0, updating="deferred", workers=search.mapper, **_de_rng_kwargs(seed))
+    if search.x is not None:
+        z0 = np.clip(search.b.unscale(np.array([search.x[n] for n in names])), 0.0, 1.0)
+        search.powell(z0, maxiter)
+    return int(res.nit), min(len(starts), pop)
+
+
+def _multistart(search: _Search, starts: np.ndarray, *, n_starts: int, maxiter: int,
+                seed: int | None) -> int:
+    """Bounded Powell from each start (LHS points without any); returns starts used."""
+    if not len(starts):
+        starts = UncertaintyBox.unit(search.names).lhs(n_starts, seed).values
+        for z0 in starts:
+            search.f(z0)
+    for z0 in starts:
+        search.powell(z0, maxiter)
+    return len(starts)
+
+
+def _verdict(job: _Job | None, spec: PassSpec,
+             x: dict[str, float]) -> tuple[bool | None, tuple[str, ...]]:
+    """(passes, failed checks) of the simulated worst point (``None`` for a custom
+    objective)."""
+    if job is None:
+        return None, ()
+    from hydroqft.sweep.runner import sample_metrics
+
+    try:
+        fails = spec.failures(sample_metrics(job.scenario, x))
+    except Exception as exc:
+        interrupt = interrupt_in(exc)
+        if interrupt is not None:
+            raise interrupt from None
+        fails = ["error"]
+    return not fails, tuple(fails)
+
+
 def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
                start: pd.DataFrame | None = None, seed_samples: int = 0,
                method: str = "differential_evolution", n_starts: int = 3,
@@ -323,144 +490,38 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
         An unknown method or metric, a bad count, or a start table without the
         parameters or the metric.
     """
-    from scipy.optimize import differential_evolution, minimize
-
     t0 = time.perf_counter()
     b = sweep_box(box, check_parameters=objective is None)
-    names = b.symbols
-    d = len(names)
-    for what, v in (("n_starts", n_starts), ("maxiter", maxiter),
-                    ("generations", generations), ("workers", workers)):
-        _positive_int(what, v)
-    _positive_int("seed_samples", seed_samples, zero=True)
-    if population is not None:
-        _positive_int("population", population)
-    if method not in SEARCH_METHODS:
-        raise HydroqftError(f"worst_case: unknown method {method!r}; use one of "
-                            f"{', '.join(SEARCH_METHODS)}")
+    _check_arguments(method, {"n_starts": n_starts, "maxiter": maxiter,
+                              "generations": generations, "workers": workers},
+                     seed_samples, population)
     spec = spec or PassSpec()
-    job = None
-    if objective is None:
-        from hydroqft.sweep.runner import check_metric, resolve_scenario, sample_metrics
-
-        sc = resolve_scenario(scenario)
-        name = sc.name
-        nominal = {k: float(iv.nominal) for k, iv in b.items()}
-        if metric == LIMIT_RATIO:
-            sample_metrics(sc, nominal)       # compiles the simulator before any fork
-        else:
-            check_metric(sc, metric, nominal)
-        job = _Job(sc, metric, spec, names)
-
-        def one(values: dict[str, float]) -> float:
-            return _value(job, values)
-    else:
-        name = getattr(scenario, "name", "" if scenario is None else str(scenario))
-
-        def one(values: dict[str, float]) -> float:
-            v = float(objective(values))
-            return math.inf if math.isnan(v) else v
-
-    def si(z: np.ndarray) -> dict[str, float]:
-        x = b.scale(np.clip(np.asarray(z, dtype=float), 0.0, 1.0))
-        return {n: float(v) for n, v in zip(names, x, strict=True)}
-
-    best: dict[str, Any] = {"value": -math.inf, "x": None, "by": "search"}
-    count = [0]
-
-    def record(x: dict[str, float], value: float, by: str = "search") -> float:
-        if value > best["value"]:
-            best.update(value=value, x=dict(x), by=by)
-        return -value if math.isfinite(value) else -1e300
-
+    one, job, name = _objective(scenario, b, metric, spec, objective)
     with _Evaluator(one, job, workers) as ev:
-        # ---------------------------------------------------- the seeding sweep
-        seed_z = np.empty((0, d))
-        seed_v = np.empty(0)
+        search = _Search(b, one, ev)
+        seed_z, seed_v = np.empty((0, len(b.symbols))), np.empty(0)
         if start is not None and len(start):
-            if metric == LIMIT_RATIO and metric not in start.columns:
-                start = start.assign(**{LIMIT_RATIO: limit_ratios(start, spec)})
-            missing = [c for c in (*names, metric) if c not in start.columns]
-            if missing:
-                raise HydroqftError(f"worst_case: start table lacks {', '.join(missing)}")
-            seed_x = start[list(names)].to_numpy(dtype=float)
-            seed_v = start[metric].to_numpy(dtype=float).copy()
-            if "error" in start.columns:
-                seed_v[(start["error"].astype(str) != "").to_numpy()] = math.inf
-            seed_v[np.isnan(seed_v)] = math.inf
-            labels = (start["sample"].to_numpy() if "sample" in start.columns
-                      else np.arange(len(start)))
-            for x, v, lab in zip(seed_x, seed_v, labels, strict=True):
-                record(dict(zip(names, (float(c) for c in x), strict=True)), float(v),
-                       f"sweep sample {int(lab)}")
-            seed_z = np.clip(b.unscale(seed_x), 0.0, 1.0)
+            seed_z, seed_v = _seed_from_table(search, start, metric, spec)
         elif seed_samples:
-            seed_z = UncertaintyBox.unit(names).lhs(seed_samples, seed).values
-            rows = [si(z) for z in seed_z]
-            seed_v = np.asarray(ev.batch(rows), dtype=float)
-            count[0] += len(rows)
-            for i, (x, v) in enumerate(zip(rows, seed_v, strict=True)):
-                record(x, float(v), f"sweep sample {i}")
-        n_seed = len(seed_v)
-        sweep_worst = float(np.max(seed_v)) if n_seed else None
-        order = np.argsort(-seed_v, kind="stable")[:n_starts]
-        starts = seed_z[order]
-
-        def f(z: np.ndarray) -> float:
-            x = si(z)
-            count[0] += 1
-            return record(x, one(x))
-
-        def mapper(_func: Any, zs: Any) -> list[float]:
-            zs = [np.asarray(z, dtype=float) for z in zs]
-            rows = [si(z) for z in zs]
-            vals = ev.batch(rows)
-            count[0] += len(rows)
-            return [record(x, v) for x, v in zip(rows, vals, strict=True)]
-
+            seed_z, seed_v = _seed_by_sampling(search, seed_samples, seed)
+        starts = seed_z[np.argsort(-seed_v, kind="stable")[:n_starts]]
         gens = 0
         if method == "differential_evolution":
-            pop = max(5, population or max(10, 2 * d))
-            fill = pop - min(len(starts), pop)
-            init = np.vstack([starts[:pop], UncertaintyBox.unit(names).lhs(
-                fill, None if seed is None else seed + 1).values if fill else np.empty((0, d))])
-            with _warnings_off():
-                res = differential_evolution(
-                    f, [(0.0, 1.0)] * d, init=init, maxiter=generations, polish=False, tol=0.0,
-                    updating="deferred", workers=mapper, **_de_rng_kwargs(seed))
-            gens = int(res.nit)
-            if best["x"] is not None:
-                z0 = np.clip(b.unscale(np.array([best["x"][n] for n in names])), 0.0, 1.0)
-                minimize(f, z0, method="Powell", bounds=[(0.0, 1.0)] * d,
-                         options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
-            n_used = min(len(starts), pop)
+            gens, n_used = _differential_evolution(
+                search, starts, generations=generations, population=population,
+                maxiter=maxiter, seed=seed)
         else:
-            if not len(starts):
-                starts = UncertaintyBox.unit(names).lhs(n_starts, seed).values
-                for z0 in starts:
-                    f(z0)
-            for z0 in starts:
-                minimize(f, z0, method="Powell", bounds=[(0.0, 1.0)] * d,
-                         options={"maxfev": maxiter, "xtol": 1e-4, "ftol": 1e-8})
-            n_used = len(starts)
-    if best["x"] is None:
+            n_used = _multistart(search, starts, n_starts=n_starts, maxiter=maxiter,
+                                 seed=seed)
+    if search.x is None:
         raise HydroqftError(f"worst_case: no point evaluated for metric {metric!r}")
-    passed, failed = None, ()
-    if job is not None:
-        from hydroqft.sweep.runner import sample_metrics
-
-        try:
-            fails = spec.failures(sample_metrics(job.scenario, best["x"]))
-        except Exception as exc:
-            interrupt = interrupt_in(exc)
-            if interrupt is not None:
-                raise interrupt from None
-            fails = ["error"]
-        passed, failed = not fails, tuple(fails)
-    return WorstCase(dict(best["x"]), metric, float(best["value"]), count[0], name,
+    passed, failed = _verdict(job, spec, search.x)
+    n_seed = len(seed_v)
+    return WorstCase(dict(search.x), metric, float(search.value), search.count, name,
                      method=method, starts=int(n_used), seed_samples=int(n_seed),
-                     sweep_worst=sweep_worst, generations=gens, found_by=best["by"],
-                     passed=passed, failed=failed, wall_time_s=time.perf_counter() - t0)
+                     sweep_worst=float(np.max(seed_v)) if n_seed else None,
+                     generations=gens, found_by=search.by, passed=passed, failed=failed,
+                     wall_time_s=time.perf_counter() - t0)
 
 
 @contextlib.contextmanager

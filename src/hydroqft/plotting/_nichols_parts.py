@@ -1,0 +1,143 @@
+"""The pieces both Nichols drawers share: loop coordinates, bound edges, bound curves,
+the design frequencies' colours.
+
+:func:`hydroqft.plotting.qft.draw_nichols` (the design chart) and
+:func:`hydroqft.plotting.nichols.plot_nichols_comparison` (the report's comparison of
+several loops) differ in what they label and how; what they draw from a bound set and a
+loop is written once here. Matplotlib object API only; computes only the curves drawn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import matplotlib
+import numpy as np
+
+__all__ = ["bound_edges", "broken", "design_colors", "draw_bounds", "nichols_xy"]
+
+
+def nichols_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nichols coordinates of loop samples.
+
+    Parameters
+    ----------
+    values : array_like, complex
+        ``L(j omega)`` samples in frequency order.
+
+    Returns
+    -------
+    phase : numpy.ndarray, deg
+        Unwrapped phase, the first sample in ``[-360, 0)``.
+    gain : numpy.ndarray, dB
+        ``20 log10 |L|``.
+    """
+    v = np.asarray(values, dtype=complex)
+    ph = np.degrees(np.unwrap(np.angle(v)))
+    if ph.size:
+        ph = ph - 360.0 * np.floor((ph[0] + 360.0) / 360.0)
+    return ph, 20.0 * np.log10(np.abs(v))
+
+
+def bound_edges(bounds: Any, f: int) -> list[np.ndarray]:
+    """The composite bound's interval edges at one frequency.
+
+    Parameters
+    ----------
+    bounds : BoundSet
+        The bounds.
+    f : int
+        Index of the frequency in ``bounds.omega``.
+
+    Returns
+    -------
+    list of numpy.ndarray, dB
+        Each edge (every interval's lower, then upper) over ``bounds.phases``, NaN where
+        the interval does not exist; edges with no finite point are left out.
+    """
+    b = bounds.composite
+    cnt = np.asarray(b.count[f])
+    edges = []
+    for i in range(b.lo.shape[2]):
+        for edge in (b.lo[f, :, i], b.hi[f, :, i]):
+            y = np.where((cnt > i) & np.isfinite(edge), edge, np.nan)
+            if np.any(np.isfinite(y)):
+                edges.append(y)
+    return edges
+
+
+def broken(x: np.ndarray, y: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)`` with a NaN inserted where the number of intervals changes.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        The curve (phase in deg, gain in dB).
+    count : numpy.ndarray of int
+        Intervals at each point.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The curve broken so that no line joins two different edges.
+    """
+    idx = np.flatnonzero(np.concatenate([[False], count[1:] != count[:-1]]))
+    return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
+
+
+def design_colors(n: int) -> list[Any]:
+    """One viridis colour per design frequency (at least one).
+
+    Parameters
+    ----------
+    n : int
+        Design frequencies.
+
+    Returns
+    -------
+    list of RGBA tuples
+    """
+    cmap = matplotlib.colormaps["viridis"]
+    return [cmap(v) for v in np.linspace(0.0, 0.9, max(n, 1))]
+
+
+def draw_bounds(ax: Any, bounds: Any, colors: list[Any] | None, *, lw: float,
+                label: Callable[[Any], str],
+                mark_infeasible: bool = False) -> list[tuple[Any, list[np.ndarray]]]:
+    """Every frequency's composite bound, one curve per interval edge.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    bounds : BoundSet
+        The bounds; curve ``gid`` is ``"bound:<omega>"``.
+    colors : list or None
+        Colour per frequency (beyond it, or ``None``: the ``C0``... cycle).
+    lw : float, pt
+        Line width.
+    label : callable
+        ``label(omega)``: legend entry of a frequency's first curve.
+    mark_infeasible : bool
+        A frequency with no finite edge and no allowed interval gets a legend entry
+        ``"<label> (infeasible)"``.
+
+    Returns
+    -------
+    list of (colour, list of numpy.ndarray)
+        Per frequency, its colour and its edges (:func:`bound_edges`).
+    """
+    ph = np.asarray(bounds.phases, dtype=float)
+    out = []
+    for f, w in enumerate(bounds.omega):
+        col = colors[f] if colors is not None and f < len(colors) else f"C{f % 10}"
+        edges = bound_edges(bounds, f)
+        cnt = np.asarray(bounds.composite.count[f])
+        for i, e in enumerate(edges):
+            ax.plot(*broken(ph, e, cnt), color=col, lw=lw, gid=f"bound:{float(w):g}",
+                    label=label(w) if i == 0 else None)
+        if not edges and mark_infeasible and np.all(cnt == 0):
+            ax.plot([], [], color=col, label=f"{label(w)} (infeasible)")
+        out.append((col, edges))
+    return out
