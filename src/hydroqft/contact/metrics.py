@@ -64,7 +64,7 @@ def switch_jumps(res: Any) -> tuple[list[dict[str, Any]], float]:
                       "u_before": float(u[k - 1]), "u_after": float(u[k])})
     # the largest sample-to-sample step away from switches (for scale), over samples
     # where the loop is not being stepped by a new set-point either
-    seg_starts = [int(round(s.start * res.setup.params.sampling_rate))
+    seg_starts = [int(round(s.start * res.setup.params.sample_rate))
                   for s in res.setup.schedule]
     for k in seg_starts:
         near[max(k - 1, 0):k + 3] = True

@@ -139,7 +139,7 @@ def certify_contact(*, params: ActuatorParameters | None = None, scenario: str =
         raise HydroqftError(f"scenario '{sc.name}' is not a contact task (control = "
                             "'contact'); use table6.1, fig6.2 or fig6.3")
     setup0 = sc.runs[0][1]
-    fs = float(setup0.params.sampling_rate)
+    fs = float(setup0.params.sample_rate)
     gp, fp = (get(n) for n in PAIRS["position"])
     gf, ff = (get(n) for n in PAIRS["force-nonlinear"])
     pos = certify_mode(sampled_mode("position", gp, fp, load_design("position").family,
