@@ -158,3 +158,44 @@ def test_cli_bad_input_is_one_line(argv, needle, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hydroqft: error:") and needle in err[0]
+
+
+def test_a_narrow_peak_between_grid_points_is_found_in_1d():
+    """f(a) = exp(-((a - 0.37)/0.03)^2) + a/2 on [0, 1]: a 5-point grid sees only the slope
+    (its worst is f(1) = 0.5 + ...); the search finds the peak near a = 0.37, checked
+    against a brute-force scan of 10^6 + 1 points."""
+    def f(v):
+        return float(np.exp(-((v["a"] - 0.37) / 0.03) ** 2) + 0.5 * v["a"])
+
+    grid = np.linspace(0.0, 1.0, 5)
+    table = pd.DataFrame({"a": grid, "synthetic": [f({"a": x}) for x in grid]})
+    wc = worst_case(None, {"a": (0.0, 1.0)}, "synthetic", objective=f, start=table)
+    xs = np.linspace(0.0, 1.0, 1_000_001)
+    ys = np.exp(-((xs - 0.37) / 0.03) ** 2) + 0.5 * xs
+    assert table["synthetic"].max() < 0.51 and wc.sweep_worst == table["synthetic"].max()
+    assert wc.found_by == "search" and wc.value > 2 * wc.sweep_worst
+    assert wc.value == pytest.approx(ys.max(), abs=1e-8)
+    assert wc.parameters["a"] == pytest.approx(xs[ys.argmax()], abs=1e-4)
+
+
+def test_the_rig_search_beats_the_grid_and_a_dense_scan_in_1d():
+    """Overshoot of fig5.7 (its own controllers) over the area gradient w of box 5.1
+    alone: the search seeded with a 5-point grid finds a worse case than the grid and
+    than a 101-point brute-force scan, and the rig gives that value when replayed."""
+    from hydroqft.sweep import sample_metrics, sweep_box
+
+    lo, hi = sweep_box("5.1")["w"].low, sweep_box("5.1")["w"].high
+    sc = load_scenario("fig5.7")
+
+    def overshoot(x):
+        return sample_metrics(sc, {"w": float(x)})["overshoot_percent"]
+
+    grid = np.linspace(lo, hi, 5)
+    table = pd.DataFrame({"sample": range(5), "w": grid,
+                          "overshoot_percent": [overshoot(x) for x in grid]})
+    dense = max(overshoot(x) for x in np.linspace(lo, hi, 101))
+    wc = worst_case(sc, {"w": (lo, hi)}, "overshoot_percent", start=table, generations=10,
+                    maxiter=40)
+    assert wc.value > table["overshoot_percent"].max() and wc.found_by == "search"
+    assert wc.value >= dense - 1e-3
+    assert overshoot(wc.parameters["w"]) == wc.value

@@ -181,7 +181,7 @@ def _is_number(v: Any) -> bool:
 
 def _check_int(what: str, v: Any, positive: bool = False) -> None:
     if isinstance(v, bool) or not isinstance(v, numbers.Integral) or (positive and v < 1):
-        _fail(f"{what} must be a {'positive ' if positive else ''}integer, got {v!r}")
+        _fail(f"{what} must be {'a positive' if positive else 'an'} integer, got {v!r}")
 
 
 def _fail(msg: str) -> None:
