@@ -357,17 +357,22 @@ def test_discrete_normalisation_and_validation():
 def test_simulate_matches_lfilter():
     rng = np.random.default_rng(0)
     e = rng.standard_normal(2000)
-    for tf in (thesis_G(), thesis_F(), thesis_Tl(), normalized(2.0, zeros=(3.0,), poles=(9.0,))):
+    # lfilter sums (z + b e) - a y, the realization (b e - a y) + z: equal to rounding,
+    # which the poles near z = 1 amplify.  The 4th-order Tl at 1 kHz (B(1)/A(1) good to
+    # ~1e-8, see the class docstring) differs by 7.9e-11 on outputs of 0.067 (1.2e-9
+    # relative); the others by < 2e-14.
+    for tf, tol in ((thesis_G(), 1e-12), (thesis_F(), 1e-12), (thesis_Tl(), 2e-9),
+                    (normalized(2.0, zeros=(3.0,), poles=(9.0,)), 1e-12)):
         d = tustin(tf, 1000.0)
         ref = signal.lfilter(d.b, d.a, e)
         y = d.simulate(e)
-        np.testing.assert_allclose(y, ref, rtol=0, atol=1e-12 * max(1, np.max(np.abs(ref))))
+        np.testing.assert_allclose(y, ref, rtol=0, atol=tol * max(1, np.max(np.abs(ref))))
         zi = rng.standard_normal(d.order)
         ref2, zf_ref = signal.lfilter(d.b, d.a, e, zi=zi)
         y2, zf = d.simulate(e, zi=zi, return_state=True)
-        scale = max(1, np.max(np.abs(ref2)))
-        np.testing.assert_allclose(y2, ref2, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(zf, zf_ref, rtol=0, atol=1e-12 * scale)
+        scale = max(1, np.max(np.abs(ref2)), np.max(np.abs(zf_ref)))
+        np.testing.assert_allclose(y2, ref2, rtol=0, atol=10 * tol * scale)
+        np.testing.assert_allclose(zf, zf_ref, rtol=0, atol=10 * tol * scale)
     static = DiscreteTransferFunction([3.0], [1.0], 0.1)
     np.testing.assert_allclose(static.simulate([1.0, 2.0]), [3.0, 6.0])
     with pytest.raises(ValueError, match="zi"):
@@ -387,7 +392,7 @@ def test_df2t_recursion_written_out():
         yk = b[0] * ek + zz[0]
         new = np.empty(n)
         for i in range(1, n):
-            new[i - 1] = zz[i] + b[i] * ek - a[i] * yk  # float order of lfilter
+            new[i - 1] = b[i] * ek - a[i] * yk + zz[i]  # float order of the rig's kernel
         new[n - 1] = b[n] * ek - a[n] * yk
         zz = new
         y_ref[k] = yk
@@ -413,9 +418,11 @@ def test_bumpless_state_holds_output(fs):
             np.testing.assert_allclose(y, y0, rtol=0, atol=1e-12 * max(1.0, abs(y0)))
             # exact fixed point of the float recursion: bit-for-bit constant
             assert np.all(y == y[0])
+            # a fixed point of the rig's float order; lfilter's order holds it to rounding
             y_lf, zf = signal.lfilter(d.b, d.a, e, zi=zi)
-            np.testing.assert_array_equal(y_lf, y)
-            np.testing.assert_array_equal(zf, zi)
+            np.testing.assert_allclose(y_lf, y, rtol=0, atol=1e-12 * max(1.0, abs(y0)))
+            _, zf_own = d.simulate(e, zi=zi, return_state=True)
+            np.testing.assert_array_equal(zf_own, zi)
     with pytest.raises(ValueError, match="z = 1"):
         tustin(thesis_F(), fs).bumpless_state(1.0)
 

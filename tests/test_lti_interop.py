@@ -196,7 +196,7 @@ def test_c2d_zoh_first_order_is_analytic_and_matches_scipy():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"method": "matched"}, "unknown method 'matched'; use one of tustin, zoh"),
+    ({"method": "bilinear"}, "unknown method 'bilinear'; use one of tustin, zoh, foh, matched"),
     ({"method": "zoh", "prewarp": 10.0}, "prewarp applies to method='tustin' only"),
     ({"prewarp": 1e4}, "prewarp must be in"),
 ])
@@ -262,3 +262,86 @@ def test_docs_lti_examples_run():
         exec(block, namespace)  # noqa: S102 - the documentation's own examples
     assert isinstance(namespace["Ad"], np.ndarray)
     matplotlib.pyplot.close("all")
+
+
+# --------------------------------------------------------------------------- discretize
+def _same(d1, d2):
+    np.testing.assert_array_equal(d1.b, d2.b)
+    np.testing.assert_array_equal(d1.a, d2.a)
+    assert d1.dt == d2.dt
+
+
+def test_discretize_is_the_old_entry_points_bit_for_bit():
+    from hydroqft.lti import discretize, implementation, tustin, zoh
+
+    G, P = thesis_G(), TransferFunction([3.0e4], [1.0, 40.0, 900.0])
+    for fs in (200.0, 1000.0, 333.0):
+        _same(discretize(G, fs), tustin(G, fs))
+        _same(discretize(G, fs), implementation(G, fs))
+        _same(discretize(G, fs, prewarp=50.0), tustin(G, fs, prewarp=50.0))
+        _same(discretize(P, fs, "zoh"), c2d(P, 1.0 / fs, method="zoh"))
+        for tau in (0.0, 0.3 / fs, 1.0 / fs, 2.4 / fs):
+            _same(discretize(P, fs, "zoh", delay=tau), zoh(P, 1.0 / fs, tau))
+    # and the hold is scipy's
+    nd, dd, _ = signal.cont2discrete((P.num_coeffs, P.den_coeffs), 1 / 200.0, method="zoh")
+    d = discretize(P, 200.0, "zoh")
+    np.testing.assert_array_equal(d.b, np.ravel(nd))
+    np.testing.assert_array_equal(d.a, dd)
+
+
+@pytest.mark.parametrize("tf", [TransferFunction([3.0e4], [1.0, 40.0, 900.0]),
+                                TransferFunction([2.0, 5.0], [1.0, 3.0, 0.0]),
+                                TransferFunction([1.0, 2.0, 7.0], [1.0, 9.0, 20.0])])
+def test_discretize_foh_against_scipy(tf):
+    from hydroqft.lti import discretize
+
+    dt = 1 / 200.0
+    nd, dd, _ = signal.cont2discrete((tf.num_coeffs, tf.den_coeffs), dt, method="foh")
+    d = discretize(tf, 200.0, "foh")
+    nd = np.ravel(nd) / dd[0]
+    np.testing.assert_allclose(d.a, dd / dd[0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(d.b, nd[: d.b.size], rtol=0, atol=1e-13 * np.max(np.abs(nd)))
+    # a ramp input is reproduced exactly at the samples (the hold is linear in between)
+    t = np.arange(60) * dt
+    y_c = control.forced_response(tf.to_control(), t, 0.5 * t).outputs
+    y_d = d.simulate(0.5 * t)
+    np.testing.assert_allclose(y_d, y_c, rtol=0, atol=1e-6 * max(1.0, np.max(np.abs(y_c))))
+
+
+def test_discretize_matched():
+    from hydroqft.lti import discretize
+
+    fs, dt = 200.0, 1 / 200.0
+    # no zeros at infinity, no origin roots: python-control's matched map, to rounding
+    bip = TransferFunction([2.0, 6.0], [1.0, 9.0])
+    ref = control.sample_system(bip.to_control(), dt, method="matched")
+    num_c, den_c = (np.ravel(v[0][0]) for v in control.tfdata(ref))
+    d = discretize(bip, fs, "matched")
+    np.testing.assert_allclose(d.a, den_c / den_c[0], rtol=1e-14)
+    np.testing.assert_allclose(d.b, num_c / den_c[0], rtol=1e-13)
+    # strictly proper with an integrator: poles e^{pT}, z = 1 exactly, infinite zeros
+    # to z = -1, and the rest's DC gain kept: H_d(z) (z-1)/T -> k at z = 1
+    tf = TransferFunction([500.0], [1.0, 30.0, 0.0])          # 500 / (s (s + 30))
+    d = discretize(tf, fs, "matched")
+    np.testing.assert_allclose(np.sort(d.poles().real), np.sort([math.exp(-30 * dt), 1.0]),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d.zeros(), [-1.0, -1.0], atol=1e-6)   # a double root
+    z1 = 1.0 + 1e-7
+    np.testing.assert_allclose(d(z1) * (z1 - 1.0) / dt, 500.0 / 30.0, rtol=1e-6)
+    # low frequencies follow the continuous system
+    w = np.array([0.5, 2.0, 5.0])
+    np.testing.assert_allclose(d.freqresp(w), tf.freqresp(w), rtol=3e-2)
+
+
+def test_discretize_refuses_bad_options():
+    from hydroqft.lti import discretize
+
+    with pytest.raises(HydroqftError, match="delay applies to method='zoh' only"):
+        discretize(thesis_G(), 200.0, delay=0.001)
+    with pytest.raises(HydroqftError, match="prewarp applies to method='tustin' only"):
+        discretize(thesis_G(), 200.0, "foh", prewarp=10.0)
+    with pytest.raises(HydroqftError, match="unknown method 'euler'"):
+        discretize(thesis_G(), 200.0, "euler")
+    for fs in (0.0, -5.0, math.nan, True, "200"):
+        with pytest.raises(HydroqftError, match="sample rate"):
+            discretize(thesis_G(), fs)

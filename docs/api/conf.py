@@ -77,6 +77,7 @@ numpydoc_validation_checks: set[str] = set()
 VERBATIM_DOCSTRINGS = {
     "hydroqft.cli",
     "hydroqft.lti.transfer.NormalizedForm",
+    "hydroqft.lti.normalized.NormalizedForm",
     "hydroqft.plant.inverse",
 }
 

@@ -25,7 +25,13 @@ import numpy as np
 from scipy.signal import tf2ss
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti import TransferFunction, c2d, implementation, zoh_matrices
+from hydroqft.lti import (
+    TransferFunction,
+    discretize,
+    implementation,
+    tustin_matrices,
+    zoh_matrices,
+)
 
 __all__ = [
     "ContactModePoles",
@@ -236,7 +242,7 @@ def _check_fs(fs: float) -> float:
 
 def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """ZOH-sampled plant, (num, den) in descending powers of z, equal length."""
-    d = c2d(P, 1.0 / fs, method="zoh")
+    d = discretize(P, fs, method="zoh")
     b, a = np.asarray(d.b, float), np.asarray(d.a, float)   # ascending powers of z^-1
     n = max(b.size, a.size)
     return np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
@@ -282,8 +288,9 @@ def _ss(tf: TransferFunction) -> tuple[np.ndarray, ...]:
 def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
     """State matrix of the sampled loop ``u = G_d (r - y)``, ``y = P_d u``.
 
-    G by Tustin (bilinear map of its state-space realization, the same transfer
-    function as :func:`hydroqft.lti.tustin`), P by zero-order hold (matrix
+    G by Tustin (:func:`hydroqft.lti.tustin_matrices`, the bilinear map of its
+    state-space realization: the same transfer function as
+    :func:`hydroqft.lti.discretize`), P by zero-order hold (matrix
     exponential). Its eigenvalues are the roots of :func:`closed_loop_polynomial`.
 
     Parameters
@@ -308,15 +315,8 @@ def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> n
     T = 1.0 / fs
     Ag, Bg, Cg, Dg = _ss(G)
     Ap, Bp, Cp, Dp = _ss(P)
-    ng, n_p = Ag.shape[0], Ap.shape[0]
-    if ng:
-        M = np.linalg.inv(np.eye(ng) - 0.5 * T * Ag)
-        Agd = M @ (np.eye(ng) + 0.5 * T * Ag)
-        Bgd = M @ Bg * T
-        Cgd = Cg @ M
-        Dgd = Dg + (Cg @ M @ Bg).item() * 0.5 * T
-    else:
-        Agd, Bgd, Cgd, Dgd = Ag, Bg, Cg, Dg
+    n_p = Ap.shape[0]
+    Agd, Bgd, Cgd, Dgd = tustin_matrices(Ag, Bg, Cg, Dg, T)
     if n_p:
         Apd, Bpd = zoh_matrices(Ap, Bp, T)
     else:

@@ -1,10 +1,11 @@
 """Export the discrete force, position and contact controllers as dependency-free C99.
 
 The generated code mirrors :func:`hydroqft.sim.loop.control_sample` operation for
-operation (same direct form II transposed recursion, same evaluation order, same
-switching logic), so compiled with ``-ffp-contract=off`` it reproduces the
-simulator's control sequence to rounding.  ``float`` builds (``-DHQFT_REAL=float``)
-are supported; their error is bounded in the tests.
+operation (the filter functions are the C text of the one DF2T realization,
+:data:`hydroqft.lti.realization.C_SOURCE`; same switching logic), so compiled with
+``-ffp-contract=off`` it reproduces the simulator's control sequence to rounding.
+``float`` builds (``-DHQFT_REAL=float``) are supported; their error is bounded in the
+tests.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from hydroqft._io import atomic_write_text, staged_directory
 from hydroqft.controllers.modes import Mode
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, implementation
+from hydroqft.lti.realization import C_SOURCE as FILTER_SOURCE
+from hydroqft.lti.realization import C_TYPES as FILTER_TYPES
 
 MAX_ORDER = 8
 
@@ -79,12 +82,7 @@ typedef HQFT_REAL hqft_real;
 #define HQFT_MODE_POSITION {mode_position}
 #define HQFT_MODE_FORCE {mode_force}
 
-typedef struct {{
-    int n;                              /* order */
-    const hqft_real *b, *a;             /* numerator, denominator (a[0] = 1) */
-    hqft_real z[HQFT_MAX_ORDER];        /* state */
-}} hqft_filter;
-
+{filter_types}
 typedef struct {{
     hqft_filter controller, prefilter;
     hqft_real u_max;                    /* output saturation, V */
@@ -104,9 +102,6 @@ typedef struct {{
     hqft_real u_last;                   /* last saturated output, V */
     int switches;
 }} hqft_contact;
-
-hqft_real hqft_filter_step(hqft_filter *f, hqft_real e);
-void hqft_filter_set_steady(hqft_filter *f, hqft_real e0, hqft_real y0);
 
 void hqft_position_init(hqft_loop *loop, hqft_real x_meas);
 void hqft_force_init(hqft_loop *loop, hqft_real f_meas);
@@ -140,42 +135,7 @@ static void filter_bind(hqft_filter *f, int n, const hqft_real *b, const hqft_re
     for (i = 0; i < HQFT_MAX_ORDER; ++i) f->z[i] = 0;
 }}
 
-hqft_real hqft_filter_step(hqft_filter *f, hqft_real e)
-{{
-    int i, n = f->n;
-    hqft_real y = f->b[0] * e + (n > 0 ? f->z[0] : (hqft_real)0);
-    for (i = 0; i < n - 1; ++i)
-        f->z[i] = f->b[i + 1] * e - f->a[i + 1] * y + f->z[i + 1];
-    if (n > 0)
-        f->z[n - 1] = f->b[n] * e - f->a[n] * y;
-    return y;
-}}
-
-void hqft_filter_set_steady(hqft_filter *f, hqft_real e0, hqft_real y0)
-{{
-    int i, n = f->n;
-    if (n == 0) return;
-    f->z[n - 1] = f->b[n] * e0 - f->a[n] * y0;
-    for (i = n - 2; i >= 0; --i)
-        f->z[i] = f->b[i + 1] * e0 - f->a[i + 1] * y0 + f->z[i + 1];
-}}
-
-static hqft_real filter_dc(const hqft_filter *f)
-{{
-    int i;
-    hqft_real sb = 0, sa = 0;
-    for (i = 0; i <= f->n; ++i) {{ sb += f->b[i]; sa += f->a[i]; }}
-    return sb / sa;
-}}
-
-static int has_integrator(const hqft_filter *f)
-{{
-    int i;
-    hqft_real s = 0;
-    for (i = 0; i <= f->n; ++i) s += f->a[i];
-    return (s < 0 ? -s : s) < 1e-9;
-}}
-
+{filter_source}
 /* the loop being switched in: prefilter at DC steady state on the measurement; controller
  * reset, or (bumpless) holding the last output */
 static void loop_enter(hqft_loop *loop, hqft_real meas, hqft_real u_last, int bumpless)
@@ -351,6 +311,7 @@ def export_c(out_dir: str | Path, *, position: LoopDesign, force: LoopDesign,
         blocks.append(_filter_init(name, b, a))
     coefficients = "\n".join(blocks)
     fmt = {"fs": sampling_rate, "max_order": MAX_ORDER, "coefficients": coefficients,
+           "filter_types": FILTER_TYPES, "filter_source": FILTER_SOURCE,
            "u_max": float(u_max), "threshold": float(threshold),
            "hysteresis": float(hysteresis), "min_dwell": float(min_dwell),
            "bumpless": 1 if bumpless else 0, "mode_position": int(Mode.POSITION),

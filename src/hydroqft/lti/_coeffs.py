@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import numbers
+
 import control
 import numpy as np
 
 # Relative tolerance of the consistency check B(1) u0 == A(1) y0 in steady_state().
 STEADY_RTOL = 1e-9
 EPS = float(np.finfo(float).eps)
+
+
+def is_real_scalar(x) -> bool:
+    """A real number (not a bool)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 def as_coeffs(x, name: str) -> np.ndarray:

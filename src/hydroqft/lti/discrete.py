@@ -1,4 +1,4 @@
-"""Discrete SISO transfer functions, Tustin discretization and :func:`c2d`.
+"""Discrete SISO transfer functions (the discretization is :mod:`hydroqft.lti.discretization`).
 
 Coefficient convention: ``b`` / ``a`` in *ascending* powers of ``z^-1``
 (``scipy.signal.lfilter`` convention), equal length, ``a[0] == 1``.
@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from hydroqft.errors import HydroqftError
 from hydroqft.lti._coeffs import (
     EPS,
     STEADY_RTOL,
@@ -20,15 +19,9 @@ from hydroqft.lti._coeffs import (
     readonly,
     siso_control_tf,
     strip_leading,
-    trailing_zeros,
 )
-from hydroqft.lti.hold import zoh_matrices
-from hydroqft.lti.transfer import TransferFunction, as_transfer_function
 
-__all__ = ["DiscreteTransferFunction", "c2d", "tustin"]
-
-#: Discretization methods of :func:`c2d`.
-C2D_METHODS = ("tustin", "zoh")
+__all__ = ["DiscreteTransferFunction"]
 
 
 # --------------------------------------------------------------------------- discrete TF
@@ -41,7 +34,7 @@ class DiscreteTransferFunction:
     ``n + 1`` (``b`` or ``a`` zero-padded at the end) and are normalised so that
     ``a[0] == 1``.  ``dt`` is the sampling period in seconds.
 
-    State convention (direct form II transposed, identical to
+    State convention (direct form II transposed, the state of
     ``scipy.signal.lfilter``'s ``zi``/``zf``), state vector
     ``z = [z_1, ..., z_n]`` (python index ``z[i-1]``), for every sample ``k``::
 
@@ -50,9 +43,12 @@ class DiscreteTransferFunction:
         z_n <- b_n e[k] - a_n y[k]
 
     where all right-hand sides use the state *before* the update (i.e. update
-    in order i = 1, 2, ..., n).  In floating point the middle line is evaluated
-    as ``(z_{i+1} + b_i*e[k]) - a_i*y[k]`` and the first as ``b_0*e[k] + z_1``,
-    exactly like ``scipy.signal.lfilter``, so results agree bit for bit.
+    in order i = 1, 2, ..., n).  This is the one realization of
+    :mod:`hydroqft.lti.realization`, run by its compiled kernel: in floating point
+    the middle line is ``(b_i*e[k] - a_i*y[k]) + z_{i+1}``, as in the rig and the C
+    export, so :meth:`simulate` agrees with them bit for bit (and with
+    ``scipy.signal.lfilter``, which sums ``(z_{i+1} + b_i*e[k]) - a_i*y[k]``, to
+    rounding).
 
     Conditioning note: a single high-order direct-form section with poles
     clustered near ``z = 1`` (high sampling rate) is numerically sensitive --
@@ -200,7 +196,8 @@ class DiscreteTransferFunction:
     def simulate(self, e, zi=None, return_state: bool = False):
         """Run the DF2T difference equation (see class docstring) over input ``e``.
 
-        Matches ``scipy.signal.lfilter(b, a, e, zi=zi)``.
+        The rig's kernel (:func:`hydroqft.lti.realization.filter_step`); equal to
+        ``scipy.signal.lfilter(b, a, e, zi=zi)`` to rounding.
 
         Parameters
         ----------
@@ -218,47 +215,20 @@ class DiscreteTransferFunction:
         zf : ndarray, unit of the output
             Final state (only if ``return_state``).
         """
+        from hydroqft.lti.realization import df2t_simulate
+
         e = np.asarray(e, dtype=float)
         if e.ndim != 1:
             raise ValueError("e must be a 1-D array")
         n = self.order
-        if zi is None:
-            z = [0.0] * n
-        else:
+        if zi is not None:
             zi = np.asarray(zi, dtype=float)
             if zi.shape != (n,):
                 raise ValueError(f"zi must have shape ({n},), got {zi.shape}")
-            z = [float(v) for v in zi]
-        b = [float(v) for v in self.b]
-        a = [float(v) for v in self.a]
-        b0 = b[0]
-        y = np.empty(e.size)
-        for k in range(e.size):
-            ek = float(e[k])
-            if n == 0:
-                yk = b0 * ek
-            else:
-                yk = b0 * ek + z[0]
-                for i in range(1, n):
-                    z[i - 1] = z[i] + b[i] * ek - a[i] * yk
-                z[n - 1] = b[n] * ek - a[n] * yk
-            y[k] = yk
+        y, zf = df2t_simulate(self.b, self.a, e, zi)
         if return_state:
-            return y, np.array(z, dtype=float)
+            return y, zf
         return y
-
-    def _stationary(self, u0: float, y: float) -> list[float]:
-        """Backward recursion z_n, ..., z_1 in exactly the float order of simulate()."""
-        n = self.order
-        b = [float(v) for v in self.b]
-        a = [float(v) for v in self.a]
-        z = [0.0] * n
-        zi = b[n] * u0 - a[n] * y
-        z[n - 1] = zi
-        for i in range(n - 1, 0, -1):
-            zi = zi + b[i] * u0 - a[i] * y
-            z[i - 1] = zi
-        return z
 
     def steady_state(
         self, u0: float, y0: float, search_ulps: int = 1024, rtol: float = STEADY_RTOL
@@ -270,8 +240,9 @@ class DiscreteTransferFunction:
         ``sum|b| |u0| + sum|a| |y0|``), otherwise ``ValueError``.
 
         Floating point: the sums are accumulated from ``j = n`` down in exactly the
-        operation order of :meth:`simulate` (``z_i = (z_{i+1} + b_i*u) - a_i*y``,
-        ``z_n = b_n*u - a_n*y``, ``y = b_0*u + z_1``), and the output level is
+        operation order of :meth:`simulate` (``z_i = (b_i*u - a_i*y) + z_{i+1}``,
+        ``z_n = b_n*u - a_n*y``, ``y = b_0*u + z_1``;
+        :func:`hydroqft.lti.realization.df2t_exact_steady_state`), and the output level is
         nudged by at most ``search_ulps`` ulps (default 1024, i.e. <= 2.3e-13
         relative) from ``y0`` to the nearest value for
         which the state is an *exact* fixed point of that floating-point recursion.
@@ -310,22 +281,10 @@ class DiscreteTransferFunction:
             raise ValueError(f"no stationary state: B(1)*u0 - A(1)*y0 = {resid:g} != 0")
         if self.order == 0:
             return np.zeros(0)
-        b0u = float(self.b[0]) * u0
+        from hydroqft.lti.realization import df2t_exact_steady_state, df2t_steady_state
 
-        def candidates():
-            yield y0
-            up = down = y0
-            for _ in range(int(search_ulps)):
-                up = math.nextafter(up, math.inf)
-                down = math.nextafter(down, -math.inf)
-                yield up
-                yield down
-
-        for y in candidates():
-            z = self._stationary(u0, y)
-            if b0u + z[0] == y:
-                return np.array(z)
-        return np.array(self._stationary(u0, y0))
+        z = df2t_exact_steady_state(self.b, self.a, u0, y0, search_ulps)
+        return df2t_steady_state(self.b, self.a, u0, y0) if z is None else z
 
     def bumpless_state(self, y0: float) -> np.ndarray:
         """State for which, with zero input, the output stays at ``y0``.
@@ -425,172 +384,10 @@ class DiscreteTransferFunction:
         return cls(num, den, float(dt))
 
 
-# --------------------------------------------------------------------------- Tustin
-def tustin(
-    tf: TransferFunction, fs: float, prewarp: float | None = None
-) -> DiscreteTransferFunction:
-    """Bilinear (Tustin) discretisation of a proper continuous transfer function.
+def __getattr__(name: str):
+    # tustin and c2d lived here; they are in hydroqft.lti.discretization now
+    if name in ("tustin", "c2d"):
+        from hydroqft.lti import discretization
 
-    ``fs`` is the sampling *frequency* in Hz (``dt = 1/fs``).  The map is
-    ``s = c (1 - z^-1)/(1 + z^-1)`` with ``c = 2/dt``, or, with ``prewarp``
-    (rad/s, below Nyquist ``pi*fs``), ``c = prewarp / tan(prewarp*dt/2)`` so that
-    the discrete response equals the continuous one exactly at ``prewarp``.
-    Implemented with polynomial algebra in ``w = z^-1``::
-
-        B(w) = sum_k num_k c^(k-n) (1-w)^k (1+w)^(n-k),   (same for A with den_k)
-
-    with ``n`` the denominator degree, then normalised so ``a[0] == 1``.
-    Exact continuous integrators (trailing zero coefficients of ``den``) are
-    mapped to exact ``(1 - z^-1)`` factors: the other denominator factor is
-    rounded to a grid of a few ulps so that the product is exact, hence
-    ``sum(a) == 0.0`` exactly and :meth:`DiscreteTransferFunction.bumpless_state`
-    holds its output.
-
-    Parameters
-    ----------
-    tf : TransferFunction, unit of output per unit of input
-        Proper continuous transfer function.
-    fs : float, Hz
-        Sampling frequency.
-    prewarp : float, optional, rad/s
-        Frequency at which the discrete and continuous responses agree
-        exactly; below the Nyquist frequency ``pi*fs``.
-
-    Returns
-    -------
-    DiscreteTransferFunction, unit of output per unit of input
-        The discrete filter, ``dt = 1/fs``.
-
-    Raises
-    ------
-    ValueError
-        ``tf`` is improper, ``fs`` is not a positive number, or ``prewarp`` is
-        not in (0, pi*fs).
-    """
-    if not isinstance(tf, TransferFunction):
-        raise TypeError(f"tustin expects a TransferFunction, got {type(tf).__name__}")
-    try:
-        fs = float(fs)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"fs must be a positive number, got {fs!r}") from exc
-    if not (math.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be finite and > 0, got {fs}")
-    if not tf.is_proper:
-        raise ValueError("tustin requires a proper transfer function")
-    dt = 1.0 / fs
-    if prewarp is None:
-        c = 2.0 * fs
-    else:
-        wp = float(prewarp)
-        if not (math.isfinite(wp) and 0 < wp < math.pi * fs):
-            raise ValueError(f"prewarp must be in (0, pi*fs) = (0, {math.pi * fs:g}) rad/s")
-        c = wp / math.tan(wp * dt / 2.0)
-    n = tf.den_degree
-    kint = trailing_zeros(tf.den_coeffs)  # exact integrators -> exact (1 - z^-1) factors
-
-    def mapped(desc: np.ndarray, drop: int) -> np.ndarray:
-        # sum_k coef_k c^(k-n) (1-w)^(k-drop) (1+w)^(n-k); terms with k < drop are zero
-        asc = desc[::-1]
-        out = np.zeros(n - drop + 1)
-        for k, coef in enumerate(asc):
-            if coef == 0:
-                continue
-            term = P.polymul(P.polypow([1.0, -1.0], k - drop), P.polypow([1.0, 1.0], n - k))
-            out[: term.size] += coef * c ** (k - n) * term
-        return out
-
-    b = mapped(tf.num_coeffs, 0)
-    a_rest = mapped(tf.den_coeffs, kint)
-    a0 = a_rest[0]
-    if a0 == 0:
-        raise ValueError(f"tustin map is singular: denominator has a root at s = {c:g}")
-    b = b / a0
-    a_rest = a_rest / a0
-    if kint:
-        # Put the integrator poles *exactly* at z = 1: quantise the remaining factor to
-        # a power-of-two grid fine enough (a few ulps) that multiplying by (1 - w)^kint
-        # is exact in floating point.  Then sum(a) == 0 (and the derivative conditions)
-        # hold exactly for the stored coefficients, so bumpless_state() does not drift.
-        bound = float(np.max(np.abs(a_rest))) * 2.0**kint * a_rest.size
-        q = 2.0 ** (math.ceil(math.log2(bound)) - 52)
-        a = np.round(a_rest / q) * q
-        a[0] = 1.0
-        for _ in range(kint):
-            a = np.concatenate([a, [0.0]]) - np.concatenate([[0.0], a])
-    else:
-        a = a_rest
-    return DiscreteTransferFunction(b, a, dt)
-
-
-
-# --------------------------------------------------------------------------- c2d
-def c2d(
-    sys: object, dt: float, method: str = "tustin", prewarp: float | None = None
-) -> DiscreteTransferFunction:
-    """Discretize a continuous SISO system at sampling period ``dt``.
-
-    Parameters
-    ----------
-    sys : TransferFunction, control.TransferFunction, control.StateSpace or float
-        Continuous SISO system (anything :func:`hydroqft.lti.transfer.as_transfer_function`
-        accepts); proper.
-    dt : float, s
-        Sampling period, finite and > 0.
-    method : {"tustin", "zoh"}, optional
-        ``"tustin"`` (default): the bilinear map of :func:`tustin` at
-        ``fs = 1/dt``, the coefficients the simulator and the C export run (for
-        ``dt = 1/fs`` with ``1/(1/fs) == fs``, e.g. 200 Hz, identical to
-        ``tustin(sys, fs)``).  ``"zoh"``: zero-order hold, exact for an input held
-        over each period (:func:`hydroqft.lti.zoh_matrices` on the ``tf2ss``
-        realization, then ``ss2tf``; bit-identical to
-        ``scipy.signal.cont2discrete(..., method="zoh")``).
-    prewarp : float, rad/s, optional
-        Tustin only: frequency below Nyquist ``pi/dt`` where the discrete
-        response equals the continuous one.
-
-    Returns
-    -------
-    DiscreteTransferFunction
-        ``b``/``a`` in ascending powers of ``z^-1``, period ``dt``.
-
-    Raises
-    ------
-    hydroqft.errors.HydroqftError
-        For an unknown method, a bad ``dt`` or ``prewarp``, a ``prewarp`` with
-        ``"zoh"``, or an improper or non-SISO system.
-
-    Examples
-    --------
-    >>> from hydroqft.lti import TransferFunction, c2d
-    >>> d = c2d(TransferFunction([10.0], [1.0, 10.0]), 0.01, method="zoh")
-    >>> bool(abs(d.a[1] + np.exp(-0.1)) < 1e-15)
-    True
-    """
-    if method not in C2D_METHODS:
-        raise HydroqftError(f"c2d: unknown method {method!r}; use one of {', '.join(C2D_METHODS)}")
-    if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating):
-        raise HydroqftError(f"c2d: dt must be a number of seconds, got {type(dt).__name__}")
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise HydroqftError(f"c2d: dt must be finite and > 0 s, got {dt!r}")
-    tf = as_transfer_function(sys, "c2d: sys")
-    if not tf.is_proper:
-        raise HydroqftError("c2d: the system is improper (more zeros than poles); "
-                            "add poles above the Nyquist frequency")
-    if method == "tustin":
-        try:
-            d = tustin(tf, 1.0 / dt, prewarp)
-        except ValueError as exc:
-            raise HydroqftError(f"c2d: {exc}") from None
-        return DiscreteTransferFunction(d.b, d.a, dt)
-    if prewarp is not None:
-        raise HydroqftError("c2d: prewarp applies to method='tustin' only")
-    from scipy import signal
-
-    num, den = tf.num_coeffs, tf.den_coeffs
-    if tf.den_degree == 0:
-        return DiscreteTransferFunction([num[-1] / den[-1]], [1.0], dt)
-    A, B, C, D = signal.tf2ss(num, den)
-    Ad, Bd = zoh_matrices(A, B, dt)
-    b, a = signal.ss2tf(Ad, Bd, C, D)
-    return DiscreteTransferFunction(b[0], a, dt)
+        return getattr(discretization, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

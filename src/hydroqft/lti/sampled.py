@@ -4,7 +4,8 @@ A controller run by a computer at ``fs`` Hz sees the plant through a zero-order 
 (the DAC holds ``u[k]`` over one period) and, optionally, a computation delay ``tau``
 (``u[k]`` reaches the DAC ``tau`` seconds after the sample ``y[k]`` was taken):
 
-* :func:`zoh` is the exact discrete equivalent ``P_d(z)`` of ``P(s) e^{-s tau}`` behind
+* :func:`zoh` (in :mod:`hydroqft.lti.discretization`, re-exported here) is the exact
+  discrete equivalent ``P_d(z)`` of ``P(s) e^{-s tau}`` behind
   a zero-order hold (samples of the output at the sample instants, no approximation);
 * :func:`w_plane` maps a discrete transfer function to the w-plane of the bilinear map
   ``z = (1 + w T/2) / (1 - w T/2)``: a rational ``P_w(w)`` with
@@ -23,8 +24,8 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti.discrete import DiscreteTransferFunction, c2d, tustin
-from hydroqft.lti.hold import zoh_matrices
+from hydroqft.lti.discrete import DiscreteTransferFunction
+from hydroqft.lti.discretization import check_sample_rate, discretize, zoh
 from hydroqft.lti.transfer import TransferFunction, as_transfer_function
 
 __all__ = ["implementation", "nyquist_frequency", "w_plane", "zoh"]
@@ -44,97 +45,6 @@ def nyquist_frequency(fs: float) -> float:
         ``pi fs`` (628.3 rad/s at 200 Hz).
     """
     return math.pi * float(fs)
-
-
-def _rate(fs: object, what: str) -> float:
-    if isinstance(fs, bool) or not isinstance(fs, int | float | np.floating):
-        raise HydroqftError(f"{what}: the sample rate must be a number of Hz, got "
-                            f"{type(fs).__name__}")
-    fs = float(fs)
-    if not (math.isfinite(fs) and fs > 0):
-        raise HydroqftError(f"{what}: the sample rate must be finite and > 0 Hz, got {fs!r}")
-    return fs
-
-
-def zoh(sys: object, dt: float, delay: float = 0.0) -> DiscreteTransferFunction:
-    """Exact zero-order-hold equivalent of ``P(s) e^{-s delay}`` at period ``dt``.
-
-    The delay is split into whole periods ``N dt`` (a factor ``z^-N``) and a fraction
-    ``tau_f`` in ``[0, dt)``: over one period the held input is ``u[k-1]`` for
-    ``tau_f`` seconds, then ``u[k]``, which gives ``x[k+1] = A_d x[k] + G_1 u[k-1] +
-    G_0 u[k]`` with ``G_0 = int_0^{dt-tau_f} e^{A s} ds B`` and ``G_1 = e^{A (dt-tau_f)}
-    int_0^{tau_f} e^{A s} ds B`` (both from :func:`hydroqft.lti.zoh_matrices`); the
-    previous input becomes a state.  Without a delay this is :func:`c2d` with
-    ``method="zoh"``, bit for bit.
-
-    Parameters
-    ----------
-    sys : TransferFunction or python-control system
-        Proper continuous SISO plant (e.g. N/V or m/V).
-    dt : float, s
-        Sampling period.
-    delay : float, s
-        Computation (input) delay, ``>= 0``.
-
-    Returns
-    -------
-    DiscreteTransferFunction
-        ``P_d`` in ascending powers of ``z^-1``, period ``dt``.
-
-    Raises
-    ------
-    hydroqft.errors.HydroqftError
-        A bad period or delay, or an improper system.
-
-    Examples
-    --------
-    First-order lag ``a/(s + a)``: pole ``e^{-a dt}``, gain ``1 - e^{-a dt}``.
-
-    >>> from hydroqft.lti import TransferFunction
-    >>> d = zoh(TransferFunction([2.0], [1.0, 2.0]), 0.1)
-    >>> bool(np.isclose(d.poles()[0], np.exp(-0.2)))
-    True
-    """
-    delay = float(delay)
-    if not (math.isfinite(delay) and delay >= 0):
-        raise HydroqftError(f"zoh: the delay must be finite and >= 0 s, got {delay!r}")
-    if delay == 0.0:
-        return c2d(sys, dt, method="zoh")
-    base = c2d(sys, dt, method="zoh")          # validates sys and dt
-    dt = base.dt
-    n_whole = int(math.floor(delay / dt + 1e-9))
-    frac = delay - n_whole * dt
-    if frac <= 1e-9 * dt:
-        frac = 0.0
-    if frac == 0.0:
-        b, a = np.asarray(base.b), np.asarray(base.a)
-    else:
-        from scipy import signal
-
-        tf = as_transfer_function(sys, "zoh: sys")
-        num, den = tf.num_coeffs, tf.den_coeffs
-        if tf.den_degree == 0:
-            # a static gain sees u[k-1] at the sample instant
-            b, a = np.array([0.0, num[-1] / den[-1]]), np.array([1.0, 0.0])
-        else:
-            A, B, C, D = signal.tf2ss(num, den)
-            E0, G0 = zoh_matrices(A, B, dt - frac)
-            E1, I1 = zoh_matrices(A, B, frac)
-            n = A.shape[0]
-            Ad = E0 @ E1
-            Aa = np.zeros((n + 1, n + 1))
-            Aa[:n, :n] = Ad
-            Aa[:n, n:] = E0 @ I1
-            Ba = np.zeros((n + 1, 1))
-            Ba[:n] = G0
-            Ba[n, 0] = 1.0
-            Ca = np.concatenate([np.atleast_2d(C), np.atleast_2d(D)], axis=1)
-            bb, a = signal.ss2tf(Aa, Ba, Ca, np.zeros((1, 1)))
-            b = bb[0]
-    if n_whole:
-        b = np.concatenate([np.zeros(n_whole), b])
-        a = np.concatenate([a, np.zeros(n_whole)])
-    return DiscreteTransferFunction(b, a, dt)
 
 
 def w_plane(d: DiscreteTransferFunction) -> TransferFunction:
@@ -216,7 +126,7 @@ def implementation(G: object, fs: float, *, prewarp: float | None = None,
     hydroqft.errors.HydroqftError
         ``G`` is improper, the sample rate is bad, or a pole has ``|p| >= pi fs``.
     """
-    fs = _rate(fs, what)
+    fs = check_sample_rate(fs, what)
     tf = as_transfer_function(G, what)
     if not tf.is_proper:
         raise HydroqftError(f"{what} is improper (more zeros than poles); it cannot be "
@@ -231,7 +141,4 @@ def implementation(G: object, fs: float, *, prewarp: float | None = None,
             f"the Nyquist frequency {wn:.6g} rad/s of the {fs:g} Hz loop and cannot be "
             f"sampled; redesign it with its corners below {0.5 * wn:.6g} rad/s "
             "([controller] corner_fraction x upper_frequency) or raise the sample rate")
-    try:
-        return tustin(tf, fs, prewarp)
-    except ValueError as exc:
-        raise HydroqftError(f"{what}: {exc}") from None
+    return discretize(tf, fs, "tustin", prewarp, what=what)

@@ -19,7 +19,8 @@ is either reset to zero state (``bumpless = False``, the thesis's plain switch: 
 or set to the state that, with zero error, holds the previous output (``bumpless =
 True``; requires an integrator, which all thesis controllers have).
 
-Discrete filters use direct form II transposed with a[0] = 1::
+Discrete filters run the one direct-form-II-transposed realization of
+:mod:`hydroqft.lti.realization` (``filter_step``, ``filter_set_steady``), with a[0] = 1::
 
     y = b0 e + z0;  z_i = b_{i+1} e - a_{i+1} y + z_{i+1};  z_{n-1} = b_n e - a_n y.
 """
@@ -32,6 +33,12 @@ import numpy as np
 from numba import njit
 
 from hydroqft.controllers.modes import Mode
+from hydroqft.lti.realization import (
+    filter_dc_gain,
+    filter_has_integrator,
+    filter_set_steady,
+    filter_step,
+)
 from hydroqft.plant.contact import contact_force
 from hydroqft.plant.layout import (
     N_STATES,
@@ -112,90 +119,6 @@ def _clip(value, lo, hi):
 
 
 @njit(cache=True, error_model="numpy")
-def filter_step(b, a, n, z, e):
-    """One DF2T step of an order-n filter; updates state z in place, returns output.
-
-    Parameters
-    ----------
-    b, a : ndarray, -
-        Numerator and denominator coefficients in powers of z^-1, ``a[0] = 1``.
-    n : int
-        Filter order.
-    z : ndarray, unit of the output
-        Filter state (length >= n), updated in place.
-    e : float, unit of the input
-        Input sample.
-
-    Returns
-    -------
-    float, unit of the output
-        Output sample.
-    """
-    y = b[0] * e + (z[0] if n > 0 else 0.0)
-    for i in range(n - 1):
-        z[i] = b[i + 1] * e - a[i + 1] * y + z[i + 1]
-    if n > 0:
-        z[n - 1] = b[n] * e - a[n] * y
-    return y
-
-
-@njit(cache=True, error_model="numpy")
-def filter_set_steady(b, a, n, z, e0, y0):
-    """Set z to the steady state with constant input e0 and output y0.
-
-    Parameters
-    ----------
-    b, a : ndarray, -
-        Numerator and denominator coefficients, ``a[0] = 1``.
-    n : int
-        Filter order.
-    z : ndarray, unit of the output
-        Filter state, overwritten.
-    e0 : float, unit of the input
-        Constant input.
-    y0 : float, unit of the output
-        Constant output.
-    """
-    if n == 0:
-        return
-    z[n - 1] = b[n] * e0 - a[n] * y0
-    for i in range(n - 2, -1, -1):
-        z[i] = b[i + 1] * e0 - a[i + 1] * y0 + z[i + 1]
-
-
-@njit(cache=True, error_model="numpy")
-def filter_dc_gain(b, a, n):
-    """DC gain sum(b) / sum(a) of a discrete filter.
-
-    Parameters
-    ----------
-    b, a : ndarray, -
-        Numerator and denominator coefficients, ``a[0] = 1``.
-    n : int
-        Filter order.
-
-    Returns
-    -------
-    float, unit of output per unit of input
-        The gain at z = 1 (infinite for an integrator).
-    """
-    sb = 0.0
-    sa = 0.0
-    for i in range(n + 1):
-        sb += b[i]
-        sa += a[i]
-    return sb / sa
-
-
-@njit(cache=True, error_model="numpy")
-def _has_integrator(a, n):
-    s = 0.0
-    for i in range(n + 1):
-        s += a[i]
-    return abs(s) < 1e-9
-
-
-@njit(cache=True, error_model="numpy")
 def _enter_mode(mode, meas_x, meas_f, u_last, bumpless, cb, ca, cn, zc):
     """Initialise prefilter and controller states of the loop being switched in."""
     g = G_POS if mode == Mode.POSITION else G_FORCE
@@ -205,7 +128,7 @@ def _enter_mode(mode, meas_x, meas_f, u_last, bumpless, cb, ca, cn, zc):
     filter_set_steady(cb[fslot], ca[fslot], cn[fslot], zc[fslot], meas / dc, meas)
     for i in range(zc.shape[1]):
         zc[g, i] = 0.0
-    if bumpless and _has_integrator(ca[g], cn[g]):
+    if bumpless and filter_has_integrator(ca[g], cn[g]):
         filter_set_steady(cb[g], ca[g], cn[g], zc[g], 0.0, u_last)
 
 
@@ -239,6 +162,97 @@ def new_controller_state(n_coeffs: int) -> tuple[np.ndarray, np.ndarray]:
     cs[C_RX] = math.nan
     cs[C_RF] = math.nan
     return cs, np.zeros((4, n_coeffs))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _schedule(t, seg_t, seg_x, seg_f, cs):
+    """Advance the set-point schedule to t (segment k holds from seg_t[k]); hold its
+    set-points in cs; return the segment's (position, force), NaN where it has none."""
+    n_seg = seg_t.shape[0]
+    seg = int(cs[C_SEG])
+    while seg + 1 < n_seg and t >= seg_t[seg + 1] - 1e-12:
+        seg += 1
+    cs[C_SEG] = seg
+    sx = seg_x[seg] if n_seg > 0 else math.nan
+    sf = seg_f[seg] if n_seg > 0 else math.nan
+    if not math.isnan(sx):
+        cs[C_RX] = sx
+    if not math.isnan(sf):
+        cs[C_RF] = sf
+    return sx, sf
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _closed_loop_mode(k, t, control_mode, mode, sx, sf, xm, fm, f_sw, hysteresis, min_dwell,
+                      bumpless, cb, ca, cn, zc, cs):
+    """The mode of closed-loop sample k: the initial one at k = 0, then the contact
+    logic (6.1)-(6.2); the loop switched in is entered (:func:`_enter_mode`)."""
+    if k == 0:
+        if control_mode == POSITION:
+            mode = Mode.POSITION
+        elif control_mode == FORCE:
+            mode = Mode.FORCE
+        else:
+            mode = Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
+        _enter_mode(mode, xm, fm, 0.0, bumpless, cb, ca, cn, zc)
+        cs[C_SINCE] = t
+    elif control_mode == CONTACT:
+        new_mode = mode
+        if mode == Mode.POSITION:
+            if not math.isnan(sf) and fm >= f_sw:
+                new_mode = Mode.FORCE
+        else:
+            wants_free = not math.isnan(sx) and (math.isnan(sf) or sf <= f_sw)
+            if wants_free and fm < f_sw - hysteresis and t - cs[C_SINCE] >= min_dwell:
+                new_mode = Mode.POSITION
+        if new_mode != mode:
+            mode = new_mode
+            _enter_mode(mode, xm, fm, cs[C_ULAST], bumpless, cb, ca, cn, zc)
+            cs[C_SINCE] = t
+            cs[C_SWITCHES] += 1
+    return mode
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _loop_step(mode, xm, fm, cb, ca, cn, zc, cs):
+    """(filtered reference, controller output) of the active 2-DOF loop; a loop without
+    a set-point yet holds the present measurement."""
+    if mode == Mode.POSITION:
+        ref = cs[C_RX] if not math.isnan(cs[C_RX]) else xm
+        rfilt = filter_step(cb[F_POS], ca[F_POS], cn[F_POS], zc[F_POS], ref)
+        u_cmd = filter_step(cb[G_POS], ca[G_POS], cn[G_POS], zc[G_POS], rfilt - xm)
+    else:
+        ref = cs[C_RF] if not math.isnan(cs[C_RF]) else fm
+        rfilt = filter_step(cb[F_FORCE], ca[F_FORCE], cn[F_FORCE], zc[F_FORCE], ref)
+        u_cmd = filter_step(cb[G_FORCE], ca[G_FORCE], cn[G_FORCE], zc[G_FORCE],
+                            rfilt - fm)
+    return rfilt, u_cmd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _record(row, t, y, p_s, f_true, xm, fm, pim, pom, psm, u_cmd, u, mode, rfilt, cs, f_ext):
+    """Fill one output record (the channels of :data:`CHANNELS` but stuck and substeps)."""
+    row[OUT_T] = t
+    row[OUT_X] = y[X]
+    row[OUT_V] = y[V]
+    row[OUT_PI] = y[PI]
+    row[OUT_PO] = y[PO]
+    row[OUT_PS] = p_s
+    row[OUT_XSP] = y[XSP]
+    row[OUT_F] = f_true
+    row[OUT_XM] = xm
+    row[OUT_FM] = fm
+    row[OUT_PIM] = pim
+    row[OUT_POM] = pom
+    row[OUT_PSM] = psm
+    row[OUT_UCMD] = u_cmd
+    row[OUT_U] = u
+    row[OUT_MODE] = mode
+    row[OUT_RX] = cs[C_RX]
+    row[OUT_RF] = cs[C_RF]
+    row[OUT_RFILT] = rfilt
+    row[OUT_XE] = y[XE]
+    row[OUT_FEXT] = f_ext
 
 
 @njit(cache=True, error_model="numpy")
@@ -311,81 +325,21 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
     pim = _quantize(_clip(y[PI] + noise[k, 2], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
     pom = _quantize(_clip(y[PO] + noise[k, 3], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
     psm = _quantize(_clip(p_s + noise[k, 4], 0.0, sensor[S_PRANGE]), sensor[S_PLSB])
-    # --- schedule: segment k holds from seg_t[k]; NaN = no set-point of that kind
-    n_seg = seg_t.shape[0]
-    seg = int(cs[C_SEG])
-    while seg + 1 < n_seg and t >= seg_t[seg + 1] - 1e-12:
-        seg += 1
-    cs[C_SEG] = seg
-    sx = seg_x[seg] if n_seg > 0 else math.nan
-    sf = seg_f[seg] if n_seg > 0 else math.nan
-    if not math.isnan(sx):
-        cs[C_RX] = sx
-    if not math.isnan(sf):
-        cs[C_RF] = sf
+    sx, sf = _schedule(t, seg_t, seg_x, seg_f, cs)
     # --- mode logic, prefilter, controller
-    mode = int(cs[C_MODE])
     rfilt = math.nan
     if control_mode == OPEN_LOOP:
         u_cmd = u_open[k]
         mode = Mode.OPEN_LOOP
     else:
-        if k == 0:
-            if control_mode == POSITION:
-                mode = Mode.POSITION
-            elif control_mode == FORCE:
-                mode = Mode.FORCE
-            else:
-                mode = Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
-            _enter_mode(mode, xm, fm, 0.0, bumpless, cb, ca, cn, zc)
-            cs[C_SINCE] = t
-        elif control_mode == CONTACT:
-            new_mode = mode
-            if mode == Mode.POSITION:
-                if not math.isnan(sf) and fm >= f_sw:
-                    new_mode = Mode.FORCE
-            else:
-                wants_free = not math.isnan(sx) and (math.isnan(sf) or sf <= f_sw)
-                if wants_free and fm < f_sw - hysteresis and t - cs[C_SINCE] >= min_dwell:
-                    new_mode = Mode.POSITION
-            if new_mode != mode:
-                mode = new_mode
-                _enter_mode(mode, xm, fm, cs[C_ULAST], bumpless, cb, ca, cn, zc)
-                cs[C_SINCE] = t
-                cs[C_SWITCHES] += 1
-        if mode == Mode.POSITION:
-            ref = cs[C_RX] if not math.isnan(cs[C_RX]) else xm
-            rfilt = filter_step(cb[F_POS], ca[F_POS], cn[F_POS], zc[F_POS], ref)
-            u_cmd = filter_step(cb[G_POS], ca[G_POS], cn[G_POS], zc[G_POS], rfilt - xm)
-        else:
-            ref = cs[C_RF] if not math.isnan(cs[C_RF]) else fm
-            rfilt = filter_step(cb[F_FORCE], ca[F_FORCE], cn[F_FORCE], zc[F_FORCE], ref)
-            u_cmd = filter_step(cb[G_FORCE], ca[G_FORCE], cn[G_FORCE], zc[G_FORCE],
-                                rfilt - fm)
+        mode = _closed_loop_mode(k, t, control_mode, int(cs[C_MODE]), sx, sf, xm, fm, f_sw,
+                                 hysteresis, min_dwell, bumpless, cb, ca, cn, zc, cs)
+        rfilt, u_cmd = _loop_step(mode, xm, fm, cb, ca, cn, zc, cs)
     cs[C_MODE] = mode
     u = _clip(u_cmd, -u_max, u_max)
     cs[C_ULAST] = u
-    row[OUT_T] = t
-    row[OUT_X] = y[X]
-    row[OUT_V] = y[V]
-    row[OUT_PI] = y[PI]
-    row[OUT_PO] = y[PO]
-    row[OUT_PS] = p_s
-    row[OUT_XSP] = y[XSP]
-    row[OUT_F] = f_true
-    row[OUT_XM] = xm
-    row[OUT_FM] = fm
-    row[OUT_PIM] = pim
-    row[OUT_POM] = pom
-    row[OUT_PSM] = psm
-    row[OUT_UCMD] = u_cmd
-    row[OUT_U] = u
-    row[OUT_MODE] = mode
-    row[OUT_RX] = cs[C_RX]
-    row[OUT_RF] = cs[C_RF]
-    row[OUT_RFILT] = rfilt
-    row[OUT_XE] = y[XE]
-    row[OUT_FEXT] = interp_table(t, ext_t, ext_v)
+    _record(row, t, y, p_s, f_true, xm, fm, pim, pom, psm, u_cmd, u, mode, rfilt, cs,
+            interp_table(t, ext_t, ext_v))
     return u
 
 

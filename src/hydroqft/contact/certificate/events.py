@@ -10,7 +10,8 @@ sampled-data Lyapunov functions of :mod:`hydroqft.contact.certificate.modes`:
 
 * the state just before the switch in position-mode coordinates (plant
   ``(x - x_d, x')``, the position controller and prefilter states replayed from the
-  recorded signals with the simulator's DF2T update: ``replay_error`` is the largest
+  recorded signals with the rig's DF2T kernel,
+  :func:`hydroqft.lti.realization.filter_step`: ``replay_error`` is the largest
   difference to the recorded controller output), and just after it in force-mode
   coordinates (``(f - f_d, k_e x')``, the force controller reset or bumpless, its
   prefilter started on the measured force);
@@ -44,18 +45,9 @@ from hydroqft.contact.certificate.dwell import jump_ratio, switch_matrix
 from hydroqft.contact.certificate.modes import ModeCertificate
 from hydroqft.controllers.modes import Mode
 from hydroqft.errors import HydroqftError
+from hydroqft.lti.realization import filter_step
 
 __all__ = ["bouncing_run", "bouncing_validation", "transition_events"]
-
-
-def _replay(b: np.ndarray, a: np.ndarray, z: np.ndarray, e: float) -> float:
-    n = a.size - 1
-    y = b[0] * e + (z[0] if n > 0 else 0.0)
-    for i in range(n - 1):
-        z[i] = b[i + 1] * e - a[i + 1] * y + z[i + 1]
-    if n > 0:
-        z[n - 1] = b[n] * e - a[n] * y
-    return y
 
 
 def _V(P: np.ndarray, xi: np.ndarray) -> float:
@@ -126,8 +118,8 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
         err = 0.0
         for j in range(k0, k):
             ref = rx[j] if math.isfinite(rx[j]) else xm[j]
-            r_f = _replay(pb, pa, w, ref)
-            uj = _replay(gb, ga, z, r_f - xm[j])
+            r_f = filter_step(pb, pa, pa.size - 1, w, ref)
+            uj = filter_step(gb, ga, ga.size - 1, z, r_f - xm[j])
             err = max(err, abs(uj - ucmd[j]), abs(r_f - rfilt[j]))
         xd = float(rx[k]) if math.isfinite(rx[k]) else float(x[k])
         fd = float(rf[k]) if math.isfinite(rf[k]) else float(f[k])

@@ -4,7 +4,8 @@ The thesis argues from the converse Lyapunov theorem that each mode of the
 switching contact controller has a Lyapunov function (V_p in free space, V_f in
 contact). This module computes them for the loops the rig actually runs: the
 equivalent plant ZOH-sampled at ``fs``, the controller and prefilter by Tustin at
-``fs`` in the simulator's direct-form-II-transposed (DF2T) state coordinates.
+``fs`` in the simulator's direct-form-II-transposed (DF2T) state coordinates
+(:mod:`hydroqft.lti.realization`, the one realization the rig and the C export run).
 
 State of one mode (error coordinates, relative to the equilibrium of a constant
 set-point r)::
@@ -35,10 +36,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cholesky, eigh, expm, matrix_balance, solve_discrete_lyapunov
+from scipy.linalg import cholesky, eigh, matrix_balance, solve_discrete_lyapunov
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti import TransferFunction, implementation
+from hydroqft.lti import TransferFunction, implementation, zoh_matrices
+from hydroqft.lti.realization import df2t_matrices, df2t_steady_state, filter_has_integrator
 
 __all__ = [
     "CommonLyapunov",
@@ -63,65 +65,7 @@ RHO_TOLERANCE = 1e-4
 MEMBER_MARGIN = 0.5
 
 
-# --------------------------------------------------------------------------- realizations
-def df2t_matrices(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
-    """State-space (A, B, C, D) of a DF2T filter in the simulator's state coordinates.
-
-    Parameters
-    ----------
-    b, a : array_like
-        Numerator and denominator coefficients in powers of z^-1, ``a[0] = 1``, equal
-        length n + 1 (as :func:`hydroqft.lti.tustin` returns them).
-
-    Returns
-    -------
-    tuple of ndarray
-        ``A`` (n, n), ``B`` (n,), ``C`` (n,), ``D`` (float) with ``z[k+1] = A z + B e``,
-        ``y = C z + D e``, the update of :func:`hydroqft.sim.loop.filter_step`.
-    """
-    b = np.asarray(b, float)
-    a = np.asarray(a, float)
-    n = a.size - 1
-    A = np.zeros((n, n))
-    A[:, 0] = -a[1:]
-    A[np.arange(n - 1), np.arange(1, n)] = 1.0
-    B = b[1:] - a[1:] * b[0]
-    C = np.zeros(n)
-    if n:
-        C[0] = 1.0
-    return A, B, C, float(b[0])
-
-
-def df2t_steady_state(b: np.ndarray, a: np.ndarray, e0: float, y0: float) -> np.ndarray:
-    """DF2T state with constant input ``e0`` and output ``y0`` (as the simulator's
-    ``filter_set_steady``).
-
-    Parameters
-    ----------
-    b, a : array_like
-        Filter coefficients in powers of z^-1, ``a[0] = 1``.
-    e0 : float
-        Constant input (the unit of the filter's input).
-    y0 : float
-        Constant output (the unit of the filter's output).
-
-    Returns
-    -------
-    ndarray
-        The state vector (length n).
-    """
-    b = np.asarray(b, float)
-    a = np.asarray(a, float)
-    n = a.size - 1
-    z = np.zeros(n)
-    if n == 0:
-        return z
-    z[n - 1] = b[n] * e0 - a[n] * y0
-    for i in range(n - 2, -1, -1):
-        z[i] = b[i + 1] * e0 - a[i + 1] * y0 + z[i + 1]
-    return z
-
-
+# --------------------------------------------------------------------------- plants
 def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """ZOH-sampled strictly proper plant in output-derivative coordinates.
 
@@ -158,8 +102,8 @@ def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
         raise HydroqftError("a plant has a pole-zero cancellation (unobservable); simplify it")
     A = obs @ Ac @ np.linalg.inv(obs)
     B = obs @ Bc
-    E = expm(np.block([[A, B[:, None]], [np.zeros((1, n + 1))]]) / fs)
-    return E[:n, :n], E[:n, n]
+    Phi, Gamma = zoh_matrices(A, B, 1.0 / fs)
+    return Phi, Gamma[:, 0]
 
 
 # --------------------------------------------------------------------------- mode loops
@@ -339,7 +283,7 @@ def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, pla
     if len(orders) > 1:
         raise HydroqftError(f"the {name} family mixes plant orders {sorted(orders)}; the "
                             "certificate needs one order per mode")
-    hold = (df2t_steady_state(g.b, g.a, 0.0, 1.0) if abs(np.sum(g.a)) < 1e-9
+    hold = (df2t_steady_state(g.b, g.a, 0.0, 1.0) if filter_has_integrator(g.a, g.order)
             else np.zeros(nc))
     return ModeLoops(name, float(fs), (np.asarray(g.b, float), np.asarray(g.a, float)),
                      (fb, fa), orders.pop(), tuple(members), nominal, hold,
