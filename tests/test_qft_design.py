@@ -302,17 +302,16 @@ def test_design_from_python_objects():
     import control
 
     from hydroqft.qft import Tracking, tracking_models
-    from hydroqft.qft.design import Design
+    from hydroqft.qft.problem import DesignProblem
 
     fam = PlantFamily.from_box(lambda a1, a3: control.tf([a1], [1, a3 + 0.02, 0.02 * a3]),
                                {"a1": (2e4, 2e5), "a3": (20, 45)}, sampling="grid", n=2)
     assert fam.transfer_functions is not None and len(fam.transfer_functions) == 4
     Tu, Tl = tracking_models(5.0, 1.0)
     specs = [RobustStability(M=1.4), Sensitivity(M=1.2), Tracking(Tu=Tu, Tl=Tl)]
-    d = Design.from_parts(fam, specs, [0.1, 1, 10, 50], {"integrators": 1, "real_zeros": 2,
-                                                          "complex_poles": 1,
-                                                          "corner_range": (0.1, 1e4)},
-                          maxiter=40)
+    d = DesignProblem.from_parts(fam, specs, [0.1, 1, 10, 50],
+                                 {"integrators": 1, "real_zeros": 2, "complex_poles": 1,
+                                  "corner_range": (0.1, 1e4)}, maxiter=40)
     assert d.nominal is fam.nominal_plant and d.tracking is specs[2]
     r = design(d).to_json()
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
@@ -322,6 +321,8 @@ def test_design_from_python_objects():
         [s["worst_margin_db"] for s in r["specs"]])
     assert r["satisfied"], r["specs"]
     with pytest.raises(HydroqftError, match="outside the frequency range"):
-        Design.from_parts(fam, [Sensitivity(M=1.2, w_hi=10.0)], [100.0], {"integrators": 1})
+        DesignProblem.from_parts(fam, [Sensitivity(M=1.2, w_hi=10.0)], [100.0],
+                                 {"integrators": 1})
     with pytest.raises(HydroqftError, match="prefilter structure"):
-        Design.from_parts(fam, specs, [1.0], {"integrators": 1}, prefilter_structure="nope")
+        DesignProblem.from_parts(fam, specs, [1.0], {"integrators": 1},
+                                 prefilter_structure="nope")

@@ -103,13 +103,15 @@ def test_fit_prefilter_reports_infeasible_without_raising():
 
 def test_design_reports_a_typed_reason_when_no_controller_meets_the_bounds():
     from hydroqft.qft import RobustStability, Sensitivity
-    from hydroqft.qft.design import LOOP_NOT_FOUND, Design, design
+    from hydroqft.qft.design import LOOP_NOT_FOUND, design
+    from hydroqft.qft.problem import DesignProblem
 
     plants = [TransferFunction([k], [1.0, 3.0, 2.0, 0.0]) for k in (1.0, 2.0)]
     # |S| <= 0.01 up to 50 rad/s needs |L| >= 100 there; a pure gain on k/(s(s+1)(s+2))
     # is unstable above k g = 6: out of reach
-    d = Design.from_parts(plants, [RobustStability(M=1.1), Sensitivity(M=0.01, w_hi=50.0)],
-                          [1.0, 10.0, 50.0], {"integrators": 0}, maxiter=5)
+    d = DesignProblem.from_parts(plants, [RobustStability(M=1.1),
+                                          Sensitivity(M=0.01, w_hi=50.0)],
+                                 [1.0, 10.0, 50.0], {"integrators": 0}, maxiter=5)
     r = design(d)
     assert not r.ok
     assert r.infeasibility.reason == LOOP_NOT_FOUND

@@ -14,8 +14,9 @@ import pytest
 
 from hydroqft.lti import TransferFunction
 from hydroqft.qft.bounds import compute_bounds
-from hydroqft.qft.design import Design, design
+from hydroqft.qft.design import design
 from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.specs import RobustStability, Tracking
 from hydroqft.qft.templates import PlantFamily
 
@@ -87,8 +88,8 @@ def test_published_pair_meets_the_specs_by_brute_force():
 
 
 def test_automatic_design_meets_every_spec_and_costs_less_than_the_published():
-    problem = Design.from_parts(_family(9), _specs(), FREQUENCIES, STRUCTURE,
-                                prefilter_structure="complex poles", dense_ratio=1.25)
+    problem = DesignProblem.from_parts(_family(9), _specs(), FREQUENCIES, STRUCTURE,
+                                       prefilter_structure="complex poles", dense_ratio=1.25)
     r = design(problem, seed=0)
     assert r.ok and r.infeasibility is None
     assert r.to_json()["infeasibility"] is None
@@ -108,8 +109,8 @@ def test_sparse_template_design_is_refined_until_it_holds_for_the_family():
     stability on the family by 0.03-0.06 dB (41 x 41 brute force): the template was too
     sparse.  design() now verifies on the twice denser template, continues on it where that
     fails, and says how dense the template had to be."""
-    problem = Design.from_parts(_family(5), _specs(), FREQUENCIES, STRUCTURE,
-                                prefilter_structure="complex poles", dense_ratio=1.25)
+    problem = DesignProblem.from_parts(_family(5), _specs(), FREQUENCIES, STRUCTURE,
+                                       prefilter_structure="complex poles", dense_ratio=1.25)
     r = design(problem, seed=0)
     assert r.ok and r.verification.margins_met
     m_stab, m_trk, max_re = _brute_force(r.controller, r.prefilter)

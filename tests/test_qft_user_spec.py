@@ -16,7 +16,8 @@ import pytest
 
 from hydroqft.lti import TransferFunction
 from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, compute_bounds, verify
-from hydroqft.qft.design import Design, design
+from hydroqft.qft.design import design
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.specs import QuadraticSpec
 
 
@@ -97,10 +98,10 @@ def test_design_meets_a_user_defined_spec_over_the_family():
     structure = {"integrators": 0, "real_zeros": 1, "real_poles": 2}
     dense = np.geomspace(1e-3, 1e3, 4000)
     # without the user spec the automatic design violates it: the spec is not vacuous
-    plain = design(Design.from_parts(fam, base, freqs, structure, maxiter=60))
+    plain = design(DesignProblem.from_parts(fam, base, freqs, structure, maxiter=60))
     assert plain.satisfied
     assert _worst_user_margin_db(plain.controller, dense) < -1.0
-    r = design(Design.from_parts(fam, [*base, USER], freqs, structure, maxiter=60))
+    r = design(DesignProblem.from_parts(fam, [*base, USER], freqs, structure, maxiter=60))
     assert r.satisfied and r.ok and r.nominal_stable
     assert r.verification.names == ["stability", "sensitivity", "band_limited_T"]
     assert "band_limited_T" in r.bounds.specs

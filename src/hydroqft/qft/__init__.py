@@ -55,10 +55,14 @@ from hydroqft.qft.time_specs import step_figures, tracking_models  # noqa: E402
 
 __all__ += ["ControllerStructure", "LoopShapingResult", "shape_loop", "step_figures",
             "tracking_models"]
-from hydroqft.qft.design import DesignResult, analyze, design  # noqa: E402
+from hydroqft.qft.design import analyze, design  # noqa: E402
 from hydroqft.qft.design_file import load_design  # noqa: E402
+from hydroqft.qft.problem import DesignProblem  # noqa: E402
+from hydroqft.qft.refine import RefinementSettings  # noqa: E402
+from hydroqft.qft.result import DesignResult  # noqa: E402
 
-__all__ += ["DesignResult", "analyze", "design", "load_design"]
+__all__ += ["DesignProblem", "DesignResult", "RefinementSettings", "analyze", "design",
+            "load_design"]
 
 # moved in 0.3: the rig-closed design loop is a study, the loop shaper a front end
 from hydroqft._deprecated import redirect  # noqa: E402

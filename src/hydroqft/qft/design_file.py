@@ -75,13 +75,19 @@ from __future__ import annotations
 import dataclasses
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from hydroqft.errors import ConfigError, HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft.prefilter import STRUCTURES
+from hydroqft.qft.problem import (
+    MAX_DESIGN_FREQUENCY,
+    DesignProblem,
+    check_design_frequencies,
+    pair_plants,
+)
 from hydroqft.qft.specs import (
     ControlEffort,
     InputDisturbance,
@@ -111,10 +117,8 @@ from hydroqft.schema import (
     read_toml,
 )
 
-if TYPE_CHECKING:
-    from hydroqft.qft.design import Design
-
-__all__ = ["DATA_DIR", "DESIGN_FILE", "available_designs", "load_design", "pair_plants"]
+__all__ = ["DATA_DIR", "DESIGN_FILE", "MAX_DESIGN_FREQUENCY", "as_design", "available_designs",
+           "check_design_frequencies", "load_design", "pair_plants"]
 
 #: folder of the shipped design files
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -136,27 +140,6 @@ def available_designs() -> list[str]:
         Sorted file stems, e.g. ``["force_linear", "force_nonlinear", "position"]``.
     """
     return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
-
-
-def pair_plants(plants: list, dist: list) -> tuple[list, PlantFamily]:
-    """Every plant with every disturbance plant (independent ranges).
-
-    Parameters
-    ----------
-    plants : list of TransferFunction
-        The plant family ``P``.
-    dist : list of TransferFunction
-        The disturbance family ``P2``.
-
-    Returns
-    -------
-    plants : list of TransferFunction
-        Each plant repeated ``len(dist)`` times.
-    p2 : PlantFamily
-        The matching disturbance plants, one per entry of ``plants``.
-    """
-    p2 = PlantFamily.from_transfer_functions([q for _ in plants for q in dist])
-    return [pl for pl in plants for _ in dist], p2
 
 
 def _form_tf(form: str, a1: float, a2: float, a3: float) -> TransferFunction:
@@ -349,16 +332,6 @@ def _model_family(spec: dict[str, Any], where: Where):
     return plants, nominal, dist
 
 
-#: Highest design, bound or spec frequency a design may give, rad/s.  Hydraulic
-#: plants roll off far below it (valve and hydraulic modes of 1e1-1e3 rad/s), and above
-#: it the templates of a strictly proper family shrink to the float noise floor, so the
-#: bounds computed there are meaningless (a frequency of 1e30 rad/s gave an unstable loop
-#: reported as satisfying every spec).  A sampled controller adds its own limit: the
-#: exported discrete controller (Tustin at f_samp) has no bandwidth above the Nyquist
-#: frequency pi f_samp (628 rad/s at 200 Hz); design frequencies above it are accepted
-#: for the continuous design but say nothing about the discrete loop.
-MAX_DESIGN_FREQUENCY = 1e6
-
 
 # -------------------------------------------------------------------------------- specs
 _SPEC_COMMON = {
@@ -429,35 +402,6 @@ def _specs(items: list[dict[str, Any]], p2_family: PlantFamily | None, where: Wh
 _FREQS = ListOf(Float(0.0, MAX_DESIGN_FREQUENCY, low_open=True))
 
 
-def check_design_frequencies(omega: Any, what: str) -> np.ndarray:
-    """Refuse design frequencies that are not finite, positive and at most the limit.
-
-    Parameters
-    ----------
-    omega : array_like, rad/s
-        The frequencies.
-    what : str
-        Their name in the message (``"frequencies"``).
-
-    Returns
-    -------
-    numpy.ndarray, rad/s
-        ``omega`` as a 1-D float array.
-
-    Raises
-    ------
-    HydroqftError
-        A frequency is NaN, infinite, ``<= 0`` or above :data:`MAX_DESIGN_FREQUENCY`;
-        the message names the first such value and the allowed range.
-    """
-    w = np.atleast_1d(np.asarray(omega, dtype=float))
-    bad = ~(np.isfinite(w) & (w > 0) & (w <= MAX_DESIGN_FREQUENCY))
-    if np.any(bad):
-        raise HydroqftError(f"{what}: {w[bad][0]:g} rad/s is outside (0, "
-                            f"{MAX_DESIGN_FREQUENCY:g}] rad/s; give finite positive design "
-                            "frequencies up to that limit")
-    return w
-
 #: the schema of a design file (see the module docstring)
 DESIGN_FILE = Schema({
     "name": Field(Str(nonempty=True), doc="design name (default: the file name)"),
@@ -504,7 +448,7 @@ DESIGN_FILE = Schema({
 })
 
 
-def load_design(path_or_name: str | os.PathLike) -> Design:
+def load_design(path_or_name: str | os.PathLike) -> DesignProblem:
     """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``).
 
     Parameters
@@ -514,7 +458,7 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
 
     Returns
     -------
-    Design
+    DesignProblem
         The validated design problem.
 
     Raises
@@ -524,8 +468,6 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
         hold together (e.g. a design frequency outside every spec); one line naming the
         file and the key path.
     """
-    from hydroqft.qft.design import Design
-
     p = Path(os.fspath(path_or_name))
     if not p.suffix and not p.exists():
         p = DATA_DIR / f"{p.name}.toml"
@@ -567,7 +509,7 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
         if lib is not None:
             _library_tf(lib, where / key / "thesis")
     try:
-        d = Design.from_parts(family, specs, des["frequencies"], ctrl, nominal=nominal,
+        d = DesignProblem.from_parts(family, specs, des["frequencies"], ctrl, nominal=nominal,
                               prefilter_structure=pf["structure"],
                               extra_frequencies=des["extra_frequencies"],
                               name=values.get("name", p.stem),
@@ -582,3 +524,19 @@ def load_design(path_or_name: str | os.PathLike) -> Design:
     return dataclasses.replace(d, thesis_G=thesis_g, thesis_F=pf.get("thesis"),
                                bounds_w_lo=bwlo, disturbance_tfs=tuple(dist), path=str(p),
                                raw=raw, G=own_g, F=pf.get("F"))
+
+
+def as_design(problem: DesignProblem | str | os.PathLike) -> DesignProblem:
+    """A :class:`~hydroqft.qft.problem.DesignProblem` as it is, or the design file loaded by
+    :func:`load_design`.
+
+    Parameters
+    ----------
+    problem : DesignProblem, str or path-like
+        A design problem, a design file path or a shipped design's name.
+
+    Returns
+    -------
+    DesignProblem
+    """
+    return problem if isinstance(problem, DesignProblem) else load_design(problem)

@@ -626,8 +626,6 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     LoopShapingResult
         The best controller found, feasible or not, and its margins.
     """
-    from scipy.optimize import differential_evolution, minimize
-
     if not isinstance(bounds, BoundSet):
         raise HydroqftError("bounds must be a BoundSet from compute_bounds")
     from hydroqft.lti.transfer import as_transfer_function
@@ -640,108 +638,167 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
     if not (np.isfinite(w_hf) and w_hf > 0):
         raise HydroqftError("upper_frequency must be a frequency > 0 (rad/s)")
     st_lim = st if upper_frequency is None else replace(st, upper_frequency=w_hf)
-    c_lo, c_hi = st_lim.corner_limits(omega)
-    w_band = np.geomspace(min(float(omega.min()), w_hf / 100.0), w_hf, HF_GRID_POINTS)
-    p0_band = np.abs(P0.freqresp(w_band))
-    p0 = P0.freqresp(omega)
-    if not np.all(np.isfinite(p0)) or np.any(p0 == 0):
-        raise HydroqftError("nominal plant is zero or infinite at a design frequency")
-    w_cross = None
-    if w_cross_max is not None:
-        w_cross = np.geomspace(float(w_cross_max), 100.0 * float(w_cross_max), 20)
-        p0_cross = P0.freqresp(w_cross)
+    lc = _LoopCost(bounds, P0, st, idx, st_lim.corner_limits(omega), w_hf, w_cross_max,
+                   direct)
+    x0 = lc.inside(x0)
+    if polish_only and x0 is None:
+        raise HydroqftError("polish_only needs x0")
+    de = dict(seed=seed, popsize=popsize, maxiter=maxiter, x0=x0)
+    x_best, f_best = _search(lc, 0, x0 if polish_only else None, de)
+    for k in range(1, 0 if polish_only else restarts + 1):
+        if lc.meets(x_best):
+            break
+        x, f = _search(lc, k, None, de)      # a local basin that misses the bounds: again
+        if f < f_best:
+            x_best, f_best = x, f
+    return lc.result(x_best, f_best)
 
-    # gain reference: |L0| = 1 at the geometric-mean design frequency with unit shape
-    w_ref = float(np.exp(np.mean(np.log(omega))))
-    p_ref = abs(P0.freqresp(np.array([w_ref]))[0])
-    lk0 = float(np.log10(w_ref ** st.integrators / p_ref))
-    clo, chi = float(np.log10(c_lo)), float(np.log10(c_hi))
-    dlo, dhi = st.damping_range
-    nz, npl, nc = st.real_zeros, st.real_poles, st.complex_poles
-    lims = ([(lk0 - st.gain_decades, lk0 + st.gain_decades)]
-            + [(clo, chi)] * (nz + npl + nc) + [(dlo, dhi)] * nc)
-    lo_b = np.array([a for a, _ in lims])
-    hi_b = np.array([b for _, b in lims])
-    n_eval = [0]
-    comp = bounds.composite
-    idx = np.ascontiguousarray(idx, dtype=np.int64)
-    if bounds.phases.size < 2:
-        raise HydroqftError("the bounds' phase grid needs at least 2 phases for loop shaping")
 
-    pn, pd = P0.num_coeffs, P0.den_coeffs
-    # a closed-RHP cancellation needs a plant zero at s = 0 against the integrators (the
-    # free zeros and poles of G lie in the open left half plane): check those exactly
-    exact_stability = st.integrators > 0 and bool(np.any(np.abs(P0.zeros()) < 1e-9))
-    # G is evaluated at: design frequencies | cost band | exact checks | crossover limit
-    extra = ([] if direct is None else [1j * direct.omega]) + (
-        [] if w_cross is None else [1j * w_cross])
-    s_all = np.ascontiguousarray(np.concatenate([1j * omega, 1j * w_band] + extra),
-                                 dtype=complex)
-    n_om, n_band = omega.size, w_band.size
-    n_d = 0 if direct is None else direct.omega.size
-    kernel_args = (nz, npl, nc, st.integrators, np.ascontiguousarray(pn, dtype=float),
-                   np.ascontiguousarray(pd, dtype=float), s_all, n_om, n_band,
-                   np.ascontiguousarray(p0, dtype=complex), comp.lo, comp.hi, comp.count,
-                   bounds.phases, idx, np.ascontiguousarray(p0_band, dtype=float),
-                   _MARGIN_FLOOR)
-    i_wn = 1 + nz + npl
+class _LoopCost:
+    """The loop shaper's cost of controllers of one structure against one set of bounds
+    (what :func:`shape_loop` minimises; parameters as :meth:`ControllerStructure.build`).
 
-    def evaluate(X):
+    Parameters
+    ----------
+    bounds : BoundSet
+        The bounds.
+    P0 : TransferFunction
+        The nominal plant.
+    st : ControllerStructure
+        The controller form.
+    idx : numpy.ndarray of int
+        Indices of the enforced bound frequencies.
+    corners : tuple of float, rad/s
+        Lowest and highest corner frequency of ``G``.
+    w_hf : float, rad/s
+        Top of the cost band.
+    w_cross_max : float or None, rad/s
+        Upper limit on the gain-crossover frequency.
+    direct : DirectChecks or None
+        Exact checks enforced like the bounds.
+    """
+
+    def __init__(self, bounds: BoundSet, P0: TransferFunction, st: ControllerStructure,
+                 idx: np.ndarray, corners: tuple[float, float], w_hf: float,
+                 w_cross_max: float | None, direct: DirectChecks | None) -> None:
+        omega = bounds.omega[idx]
+        self.P0, self.st, self.direct, self.w_hf = P0, st, direct, w_hf
+        c_lo, c_hi = corners
+        self.c_hi = c_hi
+        self.omega = omega
+        w_band = np.geomspace(min(float(omega.min()), w_hf / 100.0), w_hf, HF_GRID_POINTS)
+        self.w_band = w_band
+        p0_band = np.abs(P0.freqresp(w_band))
+        p0 = P0.freqresp(omega)
+        if not np.all(np.isfinite(p0)) or np.any(p0 == 0):
+            raise HydroqftError("nominal plant is zero or infinite at a design frequency")
+        w_cross = None
+        if w_cross_max is not None:
+            w_cross = np.geomspace(float(w_cross_max), 100.0 * float(w_cross_max), 20)
+            self.p0_cross = P0.freqresp(w_cross)
+        self.w_cross = w_cross
+
+        # gain reference: |L0| = 1 at the geometric-mean design frequency with unit shape
+        w_ref = float(np.exp(np.mean(np.log(omega))))
+        p_ref = abs(P0.freqresp(np.array([w_ref]))[0])
+        lk0 = float(np.log10(w_ref ** st.integrators / p_ref))
+        clo, chi = float(np.log10(c_lo)), float(np.log10(c_hi))
+        dlo, dhi = st.damping_range
+        nz, npl, nc = st.real_zeros, st.real_poles, st.complex_poles
+        self.lims = ([(lk0 - st.gain_decades, lk0 + st.gain_decades)]
+                     + [(clo, chi)] * (nz + npl + nc) + [(dlo, dhi)] * nc)
+        self.lo_b = np.array([a for a, _ in self.lims])
+        self.hi_b = np.array([b for _, b in self.lims])
+        self.n_eval = 0
+        comp = bounds.composite
+        idx = np.ascontiguousarray(idx, dtype=np.int64)
+        if bounds.phases.size < 2:
+            raise HydroqftError("the bounds' phase grid needs at least 2 phases for loop "
+                                "shaping")
+
+        pn, pd = P0.num_coeffs, P0.den_coeffs
+        # a closed-RHP cancellation needs a plant zero at s = 0 against the integrators (the
+        # free zeros and poles of G lie in the open left half plane): check those exactly
+        self.exact_stability = st.integrators > 0 and bool(np.any(np.abs(P0.zeros()) < 1e-9))
+        # G is evaluated at: design frequencies | cost band | exact checks | crossover limit
+        extra = ([] if direct is None else [1j * direct.omega]) + (
+            [] if w_cross is None else [1j * w_cross])
+        s_all = np.ascontiguousarray(np.concatenate([1j * omega, 1j * w_band] + extra),
+                                     dtype=complex)
+        n_om, n_band = omega.size, w_band.size
+        self.n_d = 0 if direct is None else direct.omega.size
+        self.kernel_args = (nz, npl, nc, st.integrators, np.ascontiguousarray(pn, dtype=float),
+                            np.ascontiguousarray(pd, dtype=float), s_all, n_om, n_band,
+                            np.ascontiguousarray(p0, dtype=complex), comp.lo, comp.hi,
+                            comp.count, bounds.phases, idx,
+                            np.ascontiguousarray(p0_band, dtype=float), _MARGIN_FLOOR)
+        self.i_wn = 1 + nz + npl
+        self.nc = nc
+
+    def evaluate(self, X):
         """Margins ``(S, F)``, largest closed-loop pole real part ``(S,)`` (``-1`` for a
         stable loop, NaN when undefined), stable ``(S,)``, peak and mean power of ``G`` in
         the cost band (dB), crossover index and crossover-limit excess (dB) of the columns
         of ``X`` ``(n_params, S)``."""
         m, max_re, hf, rms, last, g_tail = K.loop_population(
-            np.ascontiguousarray(X, dtype=float), *kernel_args)
+            np.ascontiguousarray(X, dtype=float), *self.kernel_args)
         stable = max_re < 0
-        if exact_stability:     # a closed-RHP cancellation is only seen by the exact test
+        if self.exact_stability:  # a closed-RHP cancellation is only seen by the exact test
             for c in range(X.shape[1]):
                 try:
-                    rep = nominal_stability(P0, st.build(X[:, c]))
+                    rep = nominal_stability(self.P0, self.st.build(X[:, c]))
                 except HydroqftError:
                     stable[c], max_re[c] = False, np.nan
                     continue
                 stable[c], max_re[c] = rep.ok, rep.max_real_part
-        if direct is not None:
-            dm = np.maximum(direct.margins(g_tail[:, :n_d]), _MARGIN_FLOOR)
+        n_d = self.n_d
+        if self.direct is not None:
+            dm = np.maximum(self.direct.margins(g_tail[:, :n_d]), _MARGIN_FLOOR)
             m = np.concatenate([m, dm], axis=1)
         cross_v = np.zeros(X.shape[1])
-        if w_cross is not None:
+        if self.w_cross is not None:
             with np.errstate(divide="ignore"):
-                lc = 20.0 * np.log10(np.abs(p0_cross * g_tail[:, n_d:]))
+                lc = 20.0 * np.log10(np.abs(self.p0_cross * g_tail[:, n_d:]))
             cross_v = np.max(np.maximum(lc, 0.0), axis=1)
         return m, max_re, stable, hf, rms, last, cross_v
 
-    def pair_excess(X) -> np.ndarray:
+    def pair_excess(self, X) -> np.ndarray:
         """Decades by which an overdamped pair's faster real pole, wn (zeta + sqrt(zeta^2 -
         1)), lies above the realizable corner limit (the pair's wn alone is bounded)."""
+        nc, i_wn = self.nc, self.i_wn
         if not nc:
             return np.zeros(X.shape[1])
         zeta = X[i_wn + nc:]
         fast = 10.0 ** X[i_wn:i_wn + nc] * np.where(
             zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
-        return np.sum(np.maximum(0.0, np.log10(fast / c_hi)), axis=0)
+        return np.sum(np.maximum(0.0, np.log10(fast / self.c_hi)), axis=0)
 
-    def cost_batch(X) -> np.ndarray:
+    def cost_batch(self, X) -> np.ndarray:
         """The optimiser's cost of every column of ``X`` ``(n_params, S)``."""
+        lo_b, hi_b = self.lo_b, self.hi_b
         X = np.clip(np.asarray(X, dtype=float).reshape(lo_b.size, -1), lo_b[:, None],
                     hi_b[:, None])
-        n_eval[0] += X.shape[1]
-        m, mr, stable, hf, rms, _, cross_v = evaluate(X)
+        self.n_eval += X.shape[1]
+        m, mr, stable, hf, rms, _, cross_v = self.evaluate(X)
         v = np.maximum(0.0, TARGET_DB - m)
         pen = np.sum(v, axis=1) + np.sum(v * v, axis=1)
         mr_f = np.where(np.isfinite(mr), mr, 0.0)
         pen += np.where(stable, 0.0, UNSTABLE + np.maximum(0.0, mr_f) / (1.0 + np.abs(mr_f)))
-        pen += cross_v + cross_v * cross_v + pair_excess(X)
+        pen += cross_v + cross_v * cross_v + self.pair_excess(X)
         c = hf + RMS_WEIGHT * rms + BIG * pen
         # an undefined closed loop (non-finite coefficients, a structure that cannot be
         # built) is the worst candidate, not a NaN the optimiser would mishandle
         return np.where(np.isnan(mr) | ~np.isfinite(c), 1e12, c)
 
-    def cost(x) -> float:
-        return float(cost_batch(np.asarray(x, dtype=float)[:, None])[0])
+    def cost(self, x) -> float:
+        """The cost of one parameter vector."""
+        return float(self.cost_batch(np.asarray(x, dtype=float)[:, None])[0])
 
-    if x0 is not None:
+    def inside(self, x0):
+        """``x0`` checked and moved strictly inside the box (``None`` stays ``None``)."""
+        if x0 is None:
+            return None
+        lo_b, hi_b = self.lo_b, self.hi_b
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != lo_b.shape:
             raise HydroqftError(f"x0 has {x0.size} parameters; the structure has "
@@ -749,53 +806,56 @@ def shape_loop(bounds: BoundSet, P0: TransferFunction, structure, *, design_omeg
         # strictly inside the box (differential_evolution rejects a point on its edge
         # after its own rescaling)
         span = hi_b - lo_b
-        x0 = lo_b + span * np.clip((x0 - lo_b) / span, 1e-9, 1.0 - 1e-9)
-    if polish_only and x0 is None:
-        raise HydroqftError("polish_only needs x0")
+        return lo_b + span * np.clip((x0 - lo_b) / span, 1e-9, 1.0 - 1e-9)
 
-    def search(k: int) -> tuple[np.ndarray, float]:
-        if polish_only:
-            x, f = x0, float(cost(x0))
-        else:
-            de = differential_evolution(cost_batch, lims, seed=seed + RESTART_SEED_STEP * k,
-                                        popsize=popsize, maxiter=maxiter, tol=1e-8,
-                                        polish=False, init="sobol", updating="deferred",
-                                        vectorized=True, x0=x0)
-            x, f = de.x, float(de.fun)
-        res = minimize(cost, x, method="Nelder-Mead",
-                       options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000,
-                                "adaptive": True})
-        if float(res.fun) < f:
-            x, f = np.clip(res.x, lo_b, hi_b), float(res.fun)
-        return x, f
-
-    def meets(x) -> bool:
-        m, _, stable, _, _, _, cross_v = evaluate(np.asarray(x, dtype=float)[:, None])
+    def meets(self, x) -> bool:
+        """``x`` meets every bound and check, with a stable loop within the crossover
+        limit."""
+        m, _, stable, _, _, _, cross_v = self.evaluate(np.asarray(x, dtype=float)[:, None])
         return bool(np.all(m >= 0.0) and stable[0] and cross_v[0] <= 0.0)
 
-    x_best, f_best = search(0)
-    for k in range(1, 0 if polish_only else restarts + 1):
-        if meets(x_best):
-            break
-        x, f = search(k)      # a local basin that misses the bounds: search again
-        if f < f_best:
-            x_best, f_best = x, f
-    # the result, recomputed on G itself, its corners inside the band: an overdamped pair
-    # whose faster real pole the penalty could not pull below the limit is damped down to
-    # the largest damping that keeps it there
-    x_best = _pairs_in_band(x_best, i_wn, nc, c_hi)
-    G = st.build(x_best)
-    rep = nominal_stability(P0, G)
-    m, _, _, hf, rms, last, cross_v = evaluate(np.asarray(x_best, dtype=float)[:, None])
-    m, hf, rms, cross_v = m[0], float(hf[0]), float(rms[0]), float(cross_v[0])
-    wc = float(w_band[last[0]])
-    if direct is not None:
-        omega = np.concatenate([omega, direct.omega])
-    j = int(np.argmin(m))
-    feasible = bool(np.all(m >= 0.0) and rep.ok and cross_v <= 0.0)
-    return LoopShapingResult(G=G, feasible=feasible, omega=omega.copy(), margins_db=m,
-                             worst_margin_db=float(m[j]), binding_frequency=float(omega[j]),
-                             nominal=rep, hf_gain_db=hf, w_hf=w_hf, structure=st,
-                             crossover_ok=bool(cross_v <= 0.0), cost=f_best,
-                             n_evaluations=int(n_eval[0]), x=np.array(x_best, dtype=float),
-                             crossover_frequency=wc, hf_rms_db=rms)
+    def result(self, x_best, f_best: float) -> LoopShapingResult:
+        """The result, recomputed on ``G`` itself, its corners inside the band: an
+        overdamped pair whose faster real pole the penalty could not pull below the limit
+        is damped down to the largest damping that keeps it there."""
+        x_best = _pairs_in_band(x_best, self.i_wn, self.nc, self.c_hi)
+        G = self.st.build(x_best)
+        rep = nominal_stability(self.P0, G)
+        m, _, _, hf, rms, last, cross_v = self.evaluate(np.asarray(x_best, dtype=float)[:, None])
+        m, hf, rms, cross_v = m[0], float(hf[0]), float(rms[0]), float(cross_v[0])
+        wc = float(self.w_band[last[0]])
+        omega = self.omega
+        if self.direct is not None:
+            omega = np.concatenate([omega, self.direct.omega])
+        j = int(np.argmin(m))
+        feasible = bool(np.all(m >= 0.0) and rep.ok and cross_v <= 0.0)
+        return LoopShapingResult(G=G, feasible=feasible, omega=omega.copy(), margins_db=m,
+                                 worst_margin_db=float(m[j]),
+                                 binding_frequency=float(omega[j]), nominal=rep,
+                                 hf_gain_db=hf, w_hf=self.w_hf, structure=self.st,
+                                 crossover_ok=bool(cross_v <= 0.0), cost=f_best,
+                                 n_evaluations=int(self.n_eval),
+                                 x=np.array(x_best, dtype=float), crossover_frequency=wc,
+                                 hf_rms_db=rms)
+
+
+def _search(lc: _LoopCost, k: int, x_start, de: dict) -> tuple[np.ndarray, float]:
+    """One search of :func:`shape_loop`: differential evolution (seed ``seed + k`` x
+    :data:`RESTART_SEED_STEP`; skipped when ``x_start`` is given) and a Nelder-Mead polish
+    kept when it improves."""
+    from scipy.optimize import differential_evolution, minimize
+
+    if x_start is not None:
+        x, f = x_start, float(lc.cost(x_start))
+    else:
+        res = differential_evolution(lc.cost_batch, lc.lims,
+                                     seed=de["seed"] + RESTART_SEED_STEP * k,
+                                     popsize=de["popsize"], maxiter=de["maxiter"], tol=1e-8,
+                                     polish=False, init="sobol", updating="deferred",
+                                     vectorized=True, x0=de["x0"])
+        x, f = res.x, float(res.fun)
+    res = minimize(lc.cost, x, method="Nelder-Mead",
+                   options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True})
+    if float(res.fun) < f:
+        x, f = np.clip(res.x, lc.lo_b, lc.hi_b), float(res.fun)
+    return x, f

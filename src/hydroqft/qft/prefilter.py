@@ -313,29 +313,63 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
     PrefilterFit
         The best prefilter found, feasible or not, with its margins.
     """
-    from scipy.optimize import minimize
-
     if structure not in STRUCTURES:
         raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
                             f"{list(STRUCTURES)}")
     nz, npole, nc = STRUCTURES[structure]
-    if omega is None:
-        w, lo, hi = band.omega, band.lower_db, band.upper_db
-    else:
-        w = as_omega(omega)
-        idx = [np.flatnonzero(np.isclose(band.omega, x, rtol=1e-9, atol=0.0)) for x in w]
-        if any(i.size == 0 for i in idx):
-            raise HydroqftError("omega must be a subset of the band's frequencies")
-        ii = np.array([i[0] for i in idx])
-        w, lo, hi = band.omega[ii], band.lower_db[ii], band.upper_db[ii]
+    w, lo, hi = _band_at(band, omega)
     held = corner_range is not None      # a given range is held, not only searched
     if corner_range is None:
         corner_range = (w.min() / 10.0, w.max() * 10.0)
     clo, chi = (float(np.log10(v)) for v in corner_range)
     if not clo < chi:
         raise HydroqftError("corner_range must be (low, high) with 0 < low < high")
+    best_x = _search(w, lo, hi, nz, npole, nc, (clo, chi), held, int(n_grid))
+    nr = nz + npole
+    c = 10.0 ** best_x[:nr + nc]
+    zeros = tuple(float(v) for v in c[:nz])
+    poles = tuple(sorted(float(v) for v in c[nz:nr]))
+    cpoles = tuple(sorted((float(c[nr + j]), float(best_x[nr + nc + j])) for j in range(nc)))
+    F = normalized(1.0, zeros=zeros, poles=poles, complex_poles=cpoles)
+    margins = band.margin_db(F)
+    fdb = _fdb(w, best_x, nz, nc)
+    m = np.minimum(fdb - lo, hi - fdb)
+    k = int(np.argmin(m))
+    feasible = bool(m[k] >= -tol_db)
+    reason, w_bind = None, float(w[k])
+    if not feasible:
+        empty = np.flatnonzero(hi < lo)
+        if empty.size:      # binding: where the band is most empty
+            w_bind = float(w[empty[np.argmin((hi - lo)[empty])]])
+            reason = NO_BAND
+        else:
+            reason = STRUCTURE_TOO_SMALL
+    return PrefilterFit(F, feasible, float(m[k]), w_bind, structure,
+                        zeros, poles, margins, cpoles, reason)
 
 
+def _band_at(band: PrefilterBand, omega) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frequencies (rad/s) and lower/upper band edges (dB) at ``omega`` (a subset of the
+    band's frequencies; ``None``: all of them)."""
+    if omega is None:
+        return band.omega, band.lower_db, band.upper_db
+    w = as_omega(omega)
+    idx = [np.flatnonzero(np.isclose(band.omega, x, rtol=1e-9, atol=0.0)) for x in w]
+    if any(i.size == 0 for i in idx):
+        raise HydroqftError("omega must be a subset of the band's frequencies")
+    ii = np.array([i[0] for i in idx])
+    return band.omega[ii], band.lower_db[ii], band.upper_db[ii]
+
+
+def _search(w, lo, hi, nz: int, npole: int, nc: int, log_range: tuple[float, float],
+            held: bool, n_grid: int) -> np.ndarray:
+    """:func:`fit_prefilter`'s best parameters ``[log z.., log p.., log wn.., zeta..]``:
+    the grid search's five best points, each polished by Nelder-Mead (kept when better).
+    ``log_range``: ``log10`` of the corner range, held by the polish when ``held`` (else
+    one decade more either side)."""
+    from scipy.optimize import minimize
+
+    clo, chi = log_range
     # secondary objective: where the band is wide, stay well inside it (the worst margin is
     # usually pinned near 0 dB at low frequency where |Tu| = |Tl|, which leaves F free to
     # graze the band elsewhere, between the frequencies checked)
@@ -361,7 +395,7 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
         x = np.ascontiguousarray(logc, dtype=float)
         return K.prefilter_score(w_c, x, nz, nc, lo_c, hi_c, wide_c, CENTERING_WEIGHT)
 
-    axis = np.linspace(clo, chi, int(n_grid))
+    axis = np.linspace(clo, chi, n_grid)
     damp = np.linspace(dlo, dhi, 6)
     axes = [axis] * (nr + nc) + [damp] * nc
     # zeros: any; real poles: sorted (p1 <= p2 <= ...) to skip permutations
@@ -383,23 +417,4 @@ def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real pole
             x, s = mesh[j], float(scores[j])
         if s > best_s:
             best_x, best_s = x, s
-    c = 10.0 ** best_x[:nr + nc]
-    zeros = tuple(float(v) for v in c[:nz])
-    poles = tuple(sorted(float(v) for v in c[nz:nr]))
-    cpoles = tuple(sorted((float(c[nr + j]), float(best_x[nr + nc + j])) for j in range(nc)))
-    F = normalized(1.0, zeros=zeros, poles=poles, complex_poles=cpoles)
-    margins = band.margin_db(F)
-    fdb = _fdb(w, best_x, nz, nc)
-    m = np.minimum(fdb - lo, hi - fdb)
-    k = int(np.argmin(m))
-    feasible = bool(m[k] >= -tol_db)
-    reason, w_bind = None, float(w[k])
-    if not feasible:
-        empty = np.flatnonzero(hi < lo)
-        if empty.size:      # binding: where the band is most empty
-            w_bind = float(w[empty[np.argmin((hi - lo)[empty])]])
-            reason = NO_BAND
-        else:
-            reason = STRUCTURE_TOO_SMALL
-    return PrefilterFit(F, feasible, float(m[k]), w_bind, structure,
-                        zeros, poles, margins, cpoles, reason)
+    return best_x

@@ -53,14 +53,10 @@ from hydroqft.qft.analysis import (
     VerificationResult,
 )
 from hydroqft.qft.bounds import template_density
-from hydroqft.qft.design import (
-    VERIFICATION,
-    Design,
-    DesignResult,
-    Infeasibility,
-    design,
-    loop_curve,
-)
+from hydroqft.qft.loop import check_loop
+from hydroqft.qft.problem import DesignProblem as Design
+from hydroqft.qft.refine import RefinementSettings, refine
+from hydroqft.qft.result import VERIFICATION, DesignResult, Infeasibility, loop_curve
 from hydroqft.qft.specs import LoopResponse, Spec, spec_names, tracking_spec
 from hydroqft.qft.templates import PlantFamily
 
@@ -90,53 +86,6 @@ BAND_TOLERANCE = 1e-4
 
 
 # ----------------------------------------------------------------------------- basics
-def check_loop(sample_rate: float | str | None, delay: float = 0.0
-               ) -> tuple[float | None, float]:
-    """Validate a loop's sample rate and delay.
-
-    Parameters
-    ----------
-    sample_rate : float, "rig" or None, Hz
-        The rate; ``"rig"``: the rig parameters' ``f_samp``; ``None`` or 0: continuous.
-    delay : float, s
-        Computation delay (>= 0; only with a sample rate).
-
-    Returns
-    -------
-    sample_rate : float or None, Hz
-    delay : float, s
-
-    Raises
-    ------
-    HydroqftError
-        A negative or non-finite value, or a delay without a sample rate.
-    """
-    if isinstance(sample_rate, str):
-        if sample_rate != "rig":
-            raise HydroqftError(f"sample_rate {sample_rate!r}: give a rate in Hz, 'rig' or "
-                                "None (a continuous design)")
-        from hydroqft.params.actuator import ActuatorParameters
-
-        sample_rate = ActuatorParameters.default().sampling_rate
-    if sample_rate is not None:
-        if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | float):
-            raise HydroqftError("sample_rate must be a number of Hz, 'rig' or None")
-        sample_rate = float(sample_rate)
-        if not (math.isfinite(sample_rate) and sample_rate >= 0):
-            raise HydroqftError(f"sample_rate {sample_rate!r} Hz must be finite and >= 0 "
-                                "(0: a continuous design)")
-        sample_rate = sample_rate or None
-    if isinstance(delay, bool) or not isinstance(delay, int | float):
-        raise HydroqftError("delay must be a number of seconds")
-    delay = float(delay)
-    if not (math.isfinite(delay) and delay >= 0):
-        raise HydroqftError(f"delay {delay!r} s must be finite and >= 0")
-    if delay > 0 and sample_rate is None:
-        raise HydroqftError("a computation delay needs a sampled loop; give [loop] "
-                            "sample_rate or set delay = 0")
-    return sample_rate, delay
-
-
 def warp(omega, fs: float) -> np.ndarray:
     """w-plane frequency ``nu = 2 fs tan(omega / (2 fs))`` of true frequencies below Nyquist.
 
@@ -779,7 +728,8 @@ def _on_template(problem: Design, adequacy: dict | None) -> Design:
 
 
 def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | None = None,
-                   refine_rounds: int = 5, progress: bool = False) -> DesignResult:
+                   refine_rounds: int = 5, progress: bool = False,
+                   settings: RefinementSettings | None = None) -> DesignResult:
     """A sampled design: :func:`~hydroqft.qft.design.design` in the w-plane, verified
     on the sampled loop.
 
@@ -793,6 +743,9 @@ def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | N
         Most refinement rounds after the first.
     progress : bool
         Report the rounds on stderr.
+    settings : RefinementSettings, optional
+        How the w-plane design's rounds proceed (given: ``seed``, ``maxiter`` and
+        ``refine_rounds`` are its fields, not the keywords).
 
     Returns
     -------
@@ -802,8 +755,9 @@ def design_sampled(problem: Design, *, seed: int | None = None, maxiter: int | N
         ``infeasibility`` also when the sampled loop fails what the w-plane met.
     """
     dw, notes = w_plane_problem(problem)
-    res = design(dw, seed=seed, maxiter=maxiter, refine_rounds=refine_rounds,
-                 progress=progress)
+    if settings is None:
+        settings = RefinementSettings(refine_rounds=refine_rounds, seed=seed, maxiter=maxiter)
+    res = refine(dw, settings, progress=progress)
     # the verdict on the template the w-plane design was verified on (a grid family may
     # have been refined, docs/qft.md "Template adequacy")
     ver = verify_sampled(_on_template(problem, res.adequacy), res.controller, res.prefilter,
