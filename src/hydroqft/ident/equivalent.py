@@ -236,6 +236,56 @@ _N_EXAMPLES = 6       # input-output pairs kept for the plots
 DISTURBANCE_GAIN_SCALE = 0.01
 
 
+def _check_kind(kind: str) -> None:
+    if kind not in KINDS:
+        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
+
+
+def _check_family_settings(kind: str, samples: int, outputs_per_sample: int,
+                           disturbance_gain_scale: float) -> None:
+    _check_kind(kind)
+    if samples < 1 or outputs_per_sample < 1:
+        raise HydroqftError("samples and outputs_per_sample must be >= 1")
+    if not (np.isfinite(disturbance_gain_scale) and disturbance_gain_scale > 0):
+        raise HydroqftError(f"disturbance_gain_scale = {disturbance_gain_scale} must be a "
+                            "positive number")
+
+
+def _output_ranges(kind: str, disturbance_gain_scale: float
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Ranges of the acceptable output's gain k and its pole a (or damping xi)."""
+    k_range, a_range = {
+        "force": (acceptable.FORCE_GAIN_RANGE, acceptable.FORCE_POLE_RANGE),
+        "position": (acceptable.POSITION_GAIN_RANGE, acceptable.POSITION_POLE_RANGE),
+        "force-disturbance": (acceptable.FORCE_DISTURBANCE_GAIN_RANGE,
+                              acceptable.FORCE_DISTURBANCE_DAMPING_RANGE),
+        "position-disturbance": (acceptable.POSITION_DISTURBANCE_GAIN_RANGE,
+                                 acceptable.POSITION_DISTURBANCE_DAMPING_RANGE),
+    }[kind]
+    if kind.endswith("-disturbance"):
+        k_range = (k_range[0] * disturbance_gain_scale, k_range[1] * disturbance_gain_scale)
+    return k_range, a_range
+
+
+def _acceptable_pair(kind: str, pr: ActuatorParameters, k: float, a: float, t: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The acceptable output ``y`` of gain ``k`` and pole (or damping) ``a``, and the input
+    ``u`` the inverse model gives for it (the disturbance force for the disturbance kinds)."""
+    if kind == "force":
+        y, dy, ddy, dddy = acceptable.force_acceptable(k, a, t, order=3)
+        u = inverse_force(pr, t, y, dy, ddy, dddy)["u"]
+    elif kind == "position":
+        y, dy, ddy, dddy = acceptable.position_acceptable(k, a, t, order=3)
+        u = inverse_position(pr, t, y, dy, ddy, dddy)["u"]
+    elif kind == "force-disturbance":
+        y, dy, ddy = acceptable.force_disturbance_acceptable(k, a, t)
+        u = -inverse_force_disturbance(pr, y, dy, ddy)
+    else:
+        y, dy, ddy = acceptable.position_disturbance_acceptable(k, a, t)
+        u = -inverse_position_disturbance(pr, y, dy, ddy)
+    return y, u
+
+
 def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sample: int = 4,
                        duration: float | None = None, n_points: int | None = None,
                        seed: int = 0, params: ActuatorParameters | None = None,
@@ -299,13 +349,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     FamilyResult
         The fitted members and their conditions.
     """
-    if kind not in KINDS:
-        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
-    if samples < 1 or outputs_per_sample < 1:
-        raise HydroqftError("samples and outputs_per_sample must be >= 1")
-    if not (np.isfinite(disturbance_gain_scale) and disturbance_gain_scale > 0):
-        raise HydroqftError(f"disturbance_gain_scale = {disturbance_gain_scale} must be a "
-                            "positive number")
+    _check_family_settings(kind, samples, outputs_per_sample, disturbance_gain_scale)
     disturbance = kind.endswith("-disturbance")
     if duration is None:
         duration = 0.5 if disturbance else 2.0
@@ -317,16 +361,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     box = box or load_box("4.2" if kind.startswith("force") else "5.1")
     rng = np.random.default_rng(seed + 1)
     t = np.linspace(0.0, duration, n_points)
-    k_range, a_range = {
-        "force": (acceptable.FORCE_GAIN_RANGE, acceptable.FORCE_POLE_RANGE),
-        "position": (acceptable.POSITION_GAIN_RANGE, acceptable.POSITION_POLE_RANGE),
-        "force-disturbance": (acceptable.FORCE_DISTURBANCE_GAIN_RANGE,
-                              acceptable.FORCE_DISTURBANCE_DAMPING_RANGE),
-        "position-disturbance": (acceptable.POSITION_DISTURBANCE_GAIN_RANGE,
-                                 acceptable.POSITION_DISTURBANCE_DAMPING_RANGE),
-    }[kind]
-    if disturbance:
-        k_range = (k_range[0] * disturbance_gain_scale, k_range[1] * disturbance_gain_scale)
+    k_range, a_range = _output_ranges(kind, disturbance_gain_scale)
     form = FORMS[kind]
     alphas, fits, conds, examples = [], [], [], []
     est = GolubevEstimator(0, 2, form="alpha" if form == "alpha" else "rational")
@@ -335,18 +370,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
         for _ in range(outputs_per_sample):
             k = float(rng.uniform(*k_range))
             a = float(rng.uniform(*a_range))
-            if kind == "force":
-                y, dy, ddy, dddy = acceptable.force_acceptable(k, a, t, order=3)
-                u = inverse_force(pr, t, y, dy, ddy, dddy)["u"]
-            elif kind == "position":
-                y, dy, ddy, dddy = acceptable.position_acceptable(k, a, t, order=3)
-                u = inverse_position(pr, t, y, dy, ddy, dddy)["u"]
-            elif kind == "force-disturbance":
-                y, dy, ddy = acceptable.force_disturbance_acceptable(k, a, t)
-                u = -inverse_force_disturbance(pr, y, dy, ddy)
-            else:
-                y, dy, ddy = acceptable.position_disturbance_acceptable(k, a, t)
-                u = -inverse_position_disturbance(pr, y, dy, ddy)
+            y, u = _acceptable_pair(kind, pr, k, a, t)
             if not np.any(y):
                 continue            # k = 0: no output, nothing to fit
             try:
@@ -390,8 +414,7 @@ def family_from_records(kind: str, records) -> FamilyResult:
     FamilyResult
         One fitted member per record.
     """
-    if kind not in KINDS:
-        raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
+    _check_kind(kind)
     records = list(records)
     if not records:
         raise HydroqftError("no records given; pass at least one (name, t, u, y) record")

@@ -1,0 +1,143 @@
+"""The calibration's least-squares problem: residuals of all records as a function of the
+scaled parameters, the problem with one parameter held, and its finite-difference
+Jacobian."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.ident.calibration.logs import CalibrationRecord
+from hydroqft.ident.calibration.runs import (
+    ideal_sensors,
+    noise_scale,
+    record_setup,
+    simulate_record,
+)
+from hydroqft.ident.calibration.space import ParameterScale
+from hydroqft.params.actuator import ActuatorParameters
+
+__all__ = ["CalibrationProblem", "FixedParameter", "jacobian"]
+
+
+class CalibrationProblem:
+    """Residuals of all records as a function of the scaled parameters.
+
+    Parameters
+    ----------
+    records : sequence of CalibrationRecord
+        The logs.
+    params : ActuatorParameters
+        The rig; the fitted parameters are overridden from z.
+    scales : sequence of ParameterScale
+        One per fitted parameter, in column order.
+    workers : int
+        Threads across records.
+    loop_sensors : bool, optional
+        Closed-loop records run with the rig's sensors in the feedback path.
+
+    Notes
+    -----
+    The noise scale of every record and channel and the fixed RK4 step count of every
+    record (1.5 x the automatic choice at the start, plus 1) are set here, once, so that
+    the output error is a smooth function of z; :attr:`evaluations` counts record
+    simulations.
+    """
+
+    def __init__(self, records: Sequence[CalibrationRecord], params: ActuatorParameters,
+                 scales: Sequence[ParameterScale], workers: int,
+                 loop_sensors: bool = False) -> None:
+        self.loop_sensors = loop_sensors
+        self.records = list(records)
+        self.params = params
+        self.scales = list(scales)
+        self.workers = workers
+        self.evaluations = 0
+        self.sigma = [{c: noise_scale(r, c, params) for c in r.outputs} for r in records]
+        self.substeps = [self._substeps(r) for r in records]
+
+    def _substeps(self, record: CalibrationRecord) -> int:
+        from hydroqft.sim.closed_loop import simulate
+
+        res = simulate(record_setup(record, ideal_sensors(self.params)))
+        return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1
+
+    def with_z(self, z: np.ndarray) -> ActuatorParameters:
+        """The rig at scaled parameters ``z``."""
+        return self.params.with_overrides(**{s.symbol: s.to_value(float(zi))
+                                             for s, zi in zip(self.scales, z, strict=True)})
+
+    def outputs(self, z: np.ndarray) -> list[dict[str, np.ndarray]]:
+        """Model outputs of every record at ``z`` (in parallel threads)."""
+        params = self.with_z(z)
+
+        def one(i: int) -> dict[str, np.ndarray]:
+            return simulate_record(self.records[i], params, substeps=self.substeps[i],
+                                   loop_sensors=self.loop_sensors)
+
+        self.evaluations += len(self.records)
+        if self.workers > 1 and len(self.records) > 1:
+            with ThreadPoolExecutor(self.workers) as pool:
+                return list(pool.map(one, range(len(self.records))))
+        return [one(i) for i in range(len(self.records))]
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        """Scaled residuals at ``z``, every record and channel in turn (a diverged run
+        gives a large, finite penalty)."""
+        try:
+            sims = self.outputs(z)
+        except HydroqftError:
+            return np.full(self.size, 1e3)       # a diverged run: a large, finite penalty
+        return self.residuals_from(sims)
+
+    def residuals_from(self, sims: Sequence[Mapping[str, np.ndarray]]) -> np.ndarray:
+        """Residuals of given model outputs (no simulation)."""
+        parts = []
+        for rec, sim, sig in zip(self.records, sims, self.sigma, strict=True):
+            w = math.sqrt(rec.weight)
+            for c in rec.outputs:
+                parts.append(w * (sim[c] - rec.signals[c]) / sig[c])
+        return np.concatenate(parts)
+
+    @property
+    def size(self) -> int:
+        """Number of residuals."""
+        return sum(len(r.t) * len(r.outputs) for r in self.records)
+
+
+def jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.ndarray:
+    """Central differences in z (one-sided at a bound)."""
+    jac = np.zeros((r0.size, z.size))
+    for j in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        hp = min(step, 1.0 - z[j])
+        hm = min(step, z[j])
+        zp[j] += hp
+        zm[j] -= hm
+        if hp > 0 and hm > 0:
+            jac[:, j] = (problem.residuals(zp) - problem.residuals(zm)) / (hp + hm)
+        elif hp > 0:
+            jac[:, j] = (problem.residuals(zp) - r0) / hp
+        else:
+            jac[:, j] = (r0 - problem.residuals(zm)) / hm
+    return jac
+
+
+class FixedParameter:
+    """The problem with parameter ``j`` held at ``zj`` (a profile point)."""
+
+    def __init__(self, problem: CalibrationProblem, j: int, zj: float) -> None:
+        self.problem, self.j, self.zj = problem, j, zj
+
+    def full(self, zs: np.ndarray) -> np.ndarray:
+        """The full z from the free coordinates."""
+        return np.insert(zs, self.j, self.zj)
+
+    def residuals(self, zs: np.ndarray) -> np.ndarray:
+        """Residuals at the free coordinates ``zs``."""
+        return self.problem.residuals(self.full(zs))

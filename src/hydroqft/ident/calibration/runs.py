@@ -1,0 +1,160 @@
+"""Model runs of the calibration: the rig setup that reproduces a record, its simulated
+outputs, and what the records imply before any fit (noise scales, settling times)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.ident.calibration.logs import CHANNELS, CalibrationRecord, LogError
+from hydroqft.params.actuator import ActuatorParameters
+
+__all__ = ["ideal_sensors", "noise_scale", "record_controllers", "record_setup",
+           "settling_time", "simulate_record"]
+
+def record_controllers(record: CalibrationRecord) -> Any:
+    """The :class:`hydroqft.sim.closed_loop.Controllers` a closed-loop record names.
+
+    Raises
+    ------
+    LogError
+        The record's controller or prefilter is unknown (naming the record).
+    """
+    from hydroqft.controllers.library import PAIRS, get
+    from hydroqft.sim.closed_loop import Controllers
+
+    name = record.controller or ""
+    if name in PAIRS:
+        g, f = PAIRS[name]
+    else:
+        g, f = name, None
+    try:
+        gtf = get(g)
+        ftf = get(record.prefilter) if record.prefilter else (get(f) if f else None)
+    except HydroqftError as exc:
+        raise LogError(f"record {record.name}: controller: {exc}; or a pair: "
+                       f"{', '.join(PAIRS)}") from None
+    if record.experiment == "force_step":
+        return Controllers(force=gtf, force_prefilter=ftf)
+    return Controllers(position=gtf, position_prefilter=ftf)
+
+
+def ideal_sensors(params: ActuatorParameters) -> ActuatorParameters:
+    """The rig with noise-free, unquantized sensors."""
+    return replace(params, position_noise=0.0, force_noise=0.0, pressure_noise=0.0,
+                   encoder_resolution=0.0, force_bits=0.0, pressure_bits=0.0)
+
+
+def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
+                 duration: float | None = None, substeps: int | None = None,
+                 seed: int = 0) -> Any:
+    """The :class:`hydroqft.sim.closed_loop.RigSetup` that reproduces a record.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment.
+    params : ActuatorParameters
+        The rig, sensors included as given (:func:`simulate_record` makes them ideal).
+    duration : float, optional, s
+        Run length (default: the record's).
+    substeps : int, optional
+        Fixed RK4 steps per sample (default: automatic).
+    seed : int, optional
+        Sensor-noise seed.
+
+    Returns
+    -------
+    RigSetup
+        The run.
+    """
+    from hydroqft.signals import Profile
+    from hydroqft.sim.closed_loop import RigSetup
+    from hydroqft.sim.profiles import Segment
+
+    dur = record.duration if duration is None else duration
+    common = dict(contact_model=record.contact_model, initial_position=record.initial_position,
+                  valve_order=record.valve_order, substeps=substeps, seed=seed,
+                  name=record.name)
+    if record.experiment == "open_loop":
+        t = np.append(record.t, max(dur, record.duration) + 1.0)
+        u = np.append(record.signals["u"], record.signals["u"][-1])
+        return RigSetup(params, dur, control="open_loop", voltage=Profile(t, u), **common)
+    seg = (Segment(0.0, force=record.set_point) if record.experiment == "force_step"
+           else Segment(0.0, position=record.set_point))
+    control = "force" if record.experiment == "force_step" else "position"
+    return RigSetup(params, dur, control=control, schedule=(seg,),
+                    controllers=record_controllers(record), **common)
+
+
+#: true (noise-free) channel of the simulation result per log column
+_TRUE = {"u": "u", "x": "x", "f": "f", "p_i": "p_i", "p_o": "p_o"}
+
+
+def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
+                    substeps: int | None = None, loop_sensors: bool = False
+                    ) -> dict[str, np.ndarray]:
+    """Model outputs of a record's experiment at the record's sample times, SI.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment.
+    params : ActuatorParameters
+        The rig.
+    substeps : int, optional
+        Fixed RK4 steps per sample.
+    loop_sensors : bool, optional
+        False (default): ideal sensors (no noise, no quantization) and their outputs.
+        True: a closed-loop record runs with the rig's sensors in the feedback path
+        (quantization, and noise of a fixed seed: the dither the real loop had), and the
+        true outputs are returned; an open-loop record is unaffected.
+
+    Returns
+    -------
+    dict of str to ndarray
+        One array per output channel of the record (:data:`CHANNELS` units).
+    """
+    from hydroqft.sim.closed_loop import simulate
+
+    if loop_sensors and record.experiment != "open_loop":
+        res = simulate(record_setup(record, params, substeps=substeps, seed=0))
+        return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
+    res = simulate(record_setup(record, ideal_sensors(params), substeps=substeps))
+    return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
+
+
+def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParameters) -> float:
+    """Noise level sigma of one channel of a record, in the channel's SI unit.
+
+    The robust MAD of second differences, floored by the sensor's quantization step
+    lsb/sqrt(12) and 1e-4 of the channel's spread.
+    """
+    y = record.signals[channel]
+    d2 = np.diff(y, 2)
+    mad = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+    p_lsb = params.pressure_range / 2 ** params.pressure_bits if params.pressure_bits else 0.0
+    lsb = {"x": params.encoder_resolution,
+           "f": params.force_range / 2 ** params.force_bits if params.force_bits else 0.0,
+           "p_i": p_lsb, "p_o": p_lsb}.get(channel, 0.0)
+    floor = 1e-4 * max(float(np.std(y)), 1e-300)
+    return max(mad, lsb / math.sqrt(12.0), floor)
+
+
+def settling_time(record: CalibrationRecord, params: ActuatorParameters) -> float:
+    """The model's settling time of a record's experiment, s (inf: it does not settle);
+    four valve time constants for an open-loop record."""
+    if record.experiment == "open_loop":
+        return 4.0 * params.valve_time_constant
+    from hydroqft.sim.closed_loop import simulate
+    from hydroqft.sim.metrics import step_metrics
+
+    res = simulate(record_setup(record, ideal_sensors(params),
+                                duration=max(2.0 * record.duration, 4.0)))
+    chan = "f_meas" if record.experiment == "force_step" else "x_meas"
+    st = step_metrics(res.t, res[chan], float(record.set_point))["settling_time"]
+    return float(st) if math.isfinite(st) else math.inf

@@ -1,0 +1,149 @@
+"""The calibration's parameter space: plausible ranges, the scaled box z in [0, 1], and the
+resolution of the fit in it (derivative step, rank tolerance, the undetermined limit)."""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from hydroqft.errors import HydroqftError
+from hydroqft.params.actuator import ActuatorParameters, field_by_key
+
+__all__ = ["DIFF_STEP", "RANK_TOL", "UNDETERMINED_SD", "ParameterScale", "parameter_bounds"]
+
+#: standard error in scaled units (z in [0, 1] across the plausible range) above which a
+#: parameter counts as not determined by the data
+UNDETERMINED_SD = 0.25
+#: singular values below this fraction of the largest span the unidentifiable directions
+RANK_TOL = 1e-6
+#: finite-difference step in z for the Jacobians: the output error of a rig with
+#: stick-slip jumps where a stop/breakaway decision flips (steps below ~1e-3 of the range
+#: see those jumps, not the slope), so the slope is taken over 5 % of the range
+#: (central differences)
+DIFF_STEP = 0.05
+
+
+@functools.cache
+def _table_4_2() -> Any:
+    from hydroqft.params.uncertainty import load_box
+
+    return load_box("table_4_2")
+
+
+def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, float]:
+    """Plausible range (low, high) of a parameter, SI, used as the fit's bounds.
+
+    From the field's metadata ``plausible`` when it has one; else the range of the
+    thesis's Table 4.2 box when the parameter is in it; else a factor 3 either side of
+    the value in ``params`` (within the field's physical limits).
+
+    Parameters
+    ----------
+    symbol : str
+        Thesis symbol or field name.
+    params : ActuatorParameters
+        The start values.
+
+    Returns
+    -------
+    tuple of float, SI unit of the parameter
+        ``(low, high)`` with ``low < high``.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        Unknown parameter, or no finite range can be formed (a zero start value
+        without metadata).
+    """
+    f = field_by_key(symbol)
+    meta = f.metadata
+    sym = meta["symbol"]
+    value = float(getattr(params, f.name))
+    rng = meta.get("plausible")
+    if rng is None and "plausible_lower" in meta:
+        rng = (meta["plausible_lower"], meta["plausible_upper"])
+    if rng is None:
+        box = _table_4_2()
+        if sym in box.symbols:
+            rng = (box[sym].low, box[sym].high)
+    if rng is None:
+        if value == 0.0:
+            raise HydroqftError(f"parameter {sym}: no plausible range is known and its start "
+                                "value is 0; give a non-zero start value")
+        lo, hi = sorted((value / 3.0, value * 3.0))
+        if meta["lower"] is not None:
+            lo = max(lo, meta["lower"])
+        if meta["upper"] is not None:
+            hi = min(hi, meta["upper"])
+        rng = (lo, hi)
+    lo, hi = float(rng[0]), float(rng[1])
+    if not lo < hi:
+        raise HydroqftError(f"parameter {sym}: empty plausible range [{lo:.6g}, {hi:.6g}]")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class ParameterScale:
+    """Map between a parameter's SI value and z in [0, 1] across its bounds.
+
+    Logarithmic for a positive lower bound, linear otherwise.
+
+    Parameters
+    ----------
+    symbol : str
+        Thesis symbol.
+    low, high : float, SI unit of the parameter
+        The fit's bounds (z = 0 and z = 1).
+    """
+
+    symbol: str
+    low: float
+    high: float
+
+    @property
+    def log(self) -> bool:
+        """Whether z is logarithmic in the value (a positive lower bound)."""
+        return self.low > 0.0
+
+    def to_z(self, value: float) -> float:
+        """Scaled coordinate of an SI value."""
+        if self.log:
+            return (math.log(value) - math.log(self.low)) / math.log(self.high / self.low)
+        return (value - self.low) / (self.high - self.low)
+
+    def to_value(self, z: float) -> float:
+        """SI value of a scaled coordinate."""
+        if self.log:
+            return math.exp(math.log(self.low) + z * math.log(self.high / self.low))
+        return self.low + z * (self.high - self.low)
+
+    def interval(self, value: float, half_z: float, sd_z: float
+                 ) -> tuple[tuple[float, float], float]:
+        """A symmetric interval of half-width ``half_z`` in z around ``value`` and its SI
+        standard error.
+
+        Parameters
+        ----------
+        value : float, SI unit of the parameter
+            The centre (the estimate).
+        half_z, sd_z : float, -
+            Half-width and standard error in z.
+
+        Returns
+        -------
+        tuple
+            ``((low, high), standard error)``, SI; asymmetric about ``value`` for a
+            log-scaled parameter; a linear one's low end stops at the physical limit.
+        """
+        if self.log:
+            dlog = math.log(self.high / self.low)
+            return ((value * math.exp(-half_z * dlog), value * math.exp(half_z * dlog)),
+                    value * sd_z * dlog)
+        width = self.high - self.low
+        lo, hi = value - half_z * width, value + half_z * width
+        phys_lo = field_by_key(self.symbol).metadata["lower"]
+        if phys_lo is not None and lo < phys_lo:
+            lo = float(phys_lo)
+        return (float(lo), float(hi)), sd_z * width
