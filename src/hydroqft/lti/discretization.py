@@ -339,10 +339,10 @@ def tustin(
 
     Parameters
     ----------
-    tf : TransferFunction, unit of output per unit of input
-        Proper continuous transfer function.
+    tf : TransferFunction
+        The proper continuous system (unit of output per unit of input).
     fs : float, Hz
-        Sampling frequency.
+        Sample rate.
     prewarp : float, optional, rad/s
         Frequency at which the discrete and continuous responses agree
         exactly; below the Nyquist frequency ``pi*fs``.

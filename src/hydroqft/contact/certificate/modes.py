@@ -40,7 +40,12 @@ from scipy.linalg import cholesky, eigh, matrix_balance, solve_discrete_lyapunov
 
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, implementation, zoh_matrices
-from hydroqft.lti.realization import df2t_matrices, df2t_steady_state, filter_has_integrator
+from hydroqft.lti.realization import (
+    df2t_bumpless_state,
+    df2t_matrices,
+    df2t_steady_state,
+    filter_has_integrator,
+)
 
 __all__ = [
     "CommonLyapunov",
@@ -283,7 +288,7 @@ def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, pla
     if len(orders) > 1:
         raise HydroqftError(f"the {name} family mixes plant orders {sorted(orders)}; the "
                             "certificate needs one order per mode")
-    hold = (df2t_steady_state(g.b, g.a, 0.0, 1.0) if filter_has_integrator(g.a, g.order)
+    hold = (df2t_bumpless_state(g.b, g.a, 1.0) if filter_has_integrator(g.a, g.order)
             else np.zeros(nc))
     return ModeLoops(name, float(fs), (np.asarray(g.b, float), np.asarray(g.a, float)),
                      (fb, fa), orders.pop(), tuple(members), nominal, hold,
