@@ -194,6 +194,109 @@ def test_textbook_margins_match_brute_force():
     assert res.stability.stable and max_re < 0
 
 
+# ------------------------------------------------------------------ the cache
+class _Counter:
+    """Counts the calls of a method on the objects in ``watched`` (by identity)."""
+
+    def __init__(self, monkeypatch, cls, method: str):
+        self.watched: set[int] = set()
+        self.calls = 0
+        orig = getattr(cls, method)
+
+        def counted(obj, *args, **kwargs):
+            if id(obj) in self.watched:
+                self.calls += 1
+            return orig(obj, *args, **kwargs)
+
+        monkeypatch.setattr(cls, method, counted)
+
+
+def _controllers(name: str) -> list:
+    g, f = map(get, THESIS[name])
+    return [(g, f), (TransferFunction(g.num_coeffs * 0.7, g.den_coeffs), f),
+            (TransferFunction(g.num_coeffs * 300.0, g.den_coeffs), None)]
+
+
+@pytest.mark.parametrize("name", list(THESIS))
+def test_continuous_cache_is_computed_once_and_reused(name, monkeypatch):
+    """The family's (and the disturbance family's) responses are computed when the
+    verifier is built, once per distinct spec grid, never by ``verify``; every call gives
+    what a fresh verifier and :func:`verify` give, bit for bit."""
+    from hydroqft.qft.verify import Verifier
+
+    d = load_design(name)
+    templates = _Counter(monkeypatch, PlantFamily, "templates")
+    p2 = [s.disturbance_plants() for s in d.specs if isinstance(s.disturbance_plants(),
+                                                                  PlantFamily)]
+    assert p2, "the thesis designs have a disturbance family"
+    templates.watched = {id(d.family), *map(id, p2)}
+    v = Verifier(d.family, d.specs)
+    built = templates.calls
+    n_grids = len({np.asarray(c.omega).tobytes()
+                   for c in v.verify(*_controllers(name)[0]).checks})
+    assert 2 <= built <= n_grids + len(p2) * len(d.specs)
+    for G, F in _controllers(name):
+        before = templates.calls
+        ours = v.verify(G, F)
+        assert templates.calls == before         # nothing recomputed
+        fresh = Verifier(d.family, d.specs).verify(G, F)
+        assert digest(ours) == digest(fresh) == digest(verify(d.family, G, F, d.specs))
+    assert templates.calls > built               # the fresh ones computed their own
+
+
+@pytest.mark.parametrize("name", list(THESIS))
+def test_sampled_cache_is_computed_once_and_reused(name, monkeypatch):
+    """The ZOH members are discretized once and their responses computed once per spec
+    grid when the verifier is built; ``verify`` only implements ``G``/``F``."""
+    from hydroqft.lti import DiscreteTransferFunction
+    from hydroqft.qft import verify as verify_module
+    from hydroqft.qft.verify import Verifier
+
+    d = load_design(name)
+    calls = {"discretize": 0}
+    orig = verify_module.discretize
+
+    def counted(*args, **kwargs):
+        calls["discretize"] += 1
+        return orig(*args, **kwargs)
+
+    monkeypatch.setattr(verify_module, "discretize", counted)
+    v = Verifier(d, sample_rate=d.sample_rate)
+    n_distinct = len({id(P) for P in d.family.transfer_functions} | {id(d.nominal)})
+    assert calls["discretize"] == n_distinct < len(d.family) + 1
+    responses = _Counter(monkeypatch, DiscreteTransferFunction, "freqresp")
+    responses.watched = {id(P) for P in v.members.unique}
+    for G, F in _controllers(name):
+        before = calls["discretize"]
+        ours = v.verify(G, F, source="given")
+        assert calls["discretize"] == before and responses.calls == 0
+        assert digest(ours) == digest(verify_sampled(d, G, F, source="given"))
+    assert digest(v.verify(*_controllers(name)[1])) == digest(
+        Verifier(d, sample_rate=d.sample_rate).verify(*_controllers(name)[1]))
+
+
+def test_verifier_of_a_family_needs_specs_and_a_valid_grid():
+    from hydroqft.errors import HydroqftError
+    from hydroqft.qft.verify import Verifier
+
+    with pytest.raises(HydroqftError, match="no specifications"):
+        Verifier(_textbook_family(3), [])
+    with pytest.raises(HydroqftError, match="omega must be"):
+        Verifier(_textbook_family(3), _textbook_specs(), omega=[1.0, -2.0])
+    with pytest.raises(HydroqftError, match="Nyquist"):
+        Verifier(_textbook_family(3), _textbook_specs(), omega=[1.0, 1e4], sample_rate=200.0)
+    with pytest.raises(HydroqftError, match="delay"):
+        Verifier(_textbook_family(3), _textbook_specs(), delay=0.001)
+    # a sampled loop of measured responses: refused when verified, after G is checked
+    grid = np.geomspace(1e-2, 1e2, 50)
+    data = PlantFamily.from_frequency_data(grid, _textbook_family(3).templates(grid).T)
+    v = Verifier(data, _textbook_specs(), sample_rate=200.0)
+    with pytest.raises(HydroqftError, match="Nyquist"):
+        v.verify(TransferFunction([1.0], [1.0 / 700.0, 1.0]))
+    with pytest.raises(HydroqftError, match="transfer functions"):
+        v.verify(TransferFunction([1.0], [1.0, 1.0]))
+
+
 def write_reference() -> None:
     out = {name: digest(fn()) for name, fn in cases().items()}
     REFERENCE.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")

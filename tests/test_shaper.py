@@ -140,6 +140,52 @@ def test_sampled_verification_is_analyze(name, g, f):
     assert seen_unstable
 
 
+SPEC_KEYS = ("name", "satisfied", "worst_margin_db", "worst_frequency", "required_margin_db",
+             "informative_margin_db", "binding_frequency", "required_margin_met", "reason")
+
+
+@pytest.mark.parametrize("name", ["force_nonlinear", "position"])
+def test_margins_are_the_clis_to_the_last_digit(name, tmp_path, capsys):
+    """The page's margins are ``hydroqft qft analyze --json``'s, every spec, every digit:
+    the shipped (sampled) design file's continuous and sampled loop, and the same file
+    with a continuous loop; the page's G/F (an edit of the thesis pair) saved into the
+    file that the CLI analyzes."""
+    from hydroqft.cli import main
+    from hydroqft.qft.design import DATA_DIR
+    from hydroqft.shaper.state import ShaperSession
+
+    shipped = Path(DATA_DIR) / f"{name}.toml"
+    text = shipped.read_text()
+    assert 'sample_rate = "200 Hz"' in text
+    continuous = tmp_path / f"{name}_continuous.toml"
+    continuous.write_text(text.replace('sample_rate = "200 Hz"', 'sample_rate = "0 Hz"'))
+    for path, sampled in ((shipped, True), (continuous, False)):
+        session = ShaperSession(path)
+        d = session.design
+        g = controller_from_tf(get(d.thesis_G)).to_json()
+        Gc = controller_from_json({**g, "gain": g["gain"] * 0.9})
+        Fc = controller_from_tf(get(d.thesis_F))
+        page = json.loads(json.dumps(session.evaluate(Gc, Fc), allow_nan=False))["verification"]
+        saved = session.save(Gc, Fc, tmp_path / f"{path.stem}_shaped.toml")
+        assert main(["qft", "analyze", saved, "--json"]) == 0
+        cli = json.loads(capsys.readouterr().out)
+        assert cli["source"] == "file" and page["source"] == "shaper"
+        assert cli["controller"] == page["controller"] and cli["prefilter"] == page["prefilter"]
+        loops = [("continuous", cli, page)]
+        if sampled:
+            loops.append(("sampled", cli["sampled"], page["sampled"]))
+        else:
+            assert "sampled" not in cli and "sampled" not in page
+        for loop, want, got in loops:
+            assert len(want["specs"]) == len(got["specs"]) == len(d.specs)
+            for w, g in zip(want["specs"], got["specs"], strict=True):
+                for key in SPEC_KEYS:
+                    assert g.get(key) == w.get(key), (name, loop, w["name"], key)
+                assert isinstance(g["worst_margin_db"], float)
+            for key in ("satisfied", "ok", "margins_met", "nominal_stable", "family_stable"):
+                assert got[key] == want[key], (name, loop, key)
+
+
 def test_controller_round_trip_and_validation():
     G = get("G_4.54")
     c = controller_from_tf(G)

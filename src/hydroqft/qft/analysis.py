@@ -40,12 +40,12 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.bounds import BoundSet
-from hydroqft.qft.specs import LoopResponse, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["FamilyStability", "FamilyStepResponses", "SpecCheck", "StabilityReport",
            "VerificationResult", "default_verification_grid", "family_stability",
-           "family_step_responses", "loop_check", "nominal_stability", "verify"]
+           "family_step_responses", "family_transfer_functions", "loop_check",
+           "nominal_stability", "verify"]
 
 #: relative distance below which a pole and a zero of ``P G`` count as cancelling
 CANCEL_RTOL = 1e-6
@@ -133,7 +133,8 @@ class StabilityReport:
 
 
 def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
-                      cancel_rtol: float = CANCEL_RTOL) -> StabilityReport:
+                      cancel_rtol: float = CANCEL_RTOL, poles: np.ndarray | None = None,
+                      cancellations: bool = True) -> StabilityReport:
     """Closed-loop poles of ``1 + P0 G``: roots of ``den_P den_G + num_P num_G``.
 
     Parameters
@@ -144,6 +145,12 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
         The controller (e.g. V/m or V/N).
     cancel_rtol : float
         Relative distance below which a pole and a zero count as cancelling.
+    poles : numpy.ndarray or None, rad/s
+        The roots of the characteristic polynomial when the caller has them (e.g. from
+        a batched eigenvalue call, :class:`~hydroqft.qft.verify.Verifier`); default
+        computed here.
+    cancellations : bool
+        Look for closed-RHP cancellations (``False``: the caller knows there are none).
 
     Returns
     -------
@@ -152,16 +159,18 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
     """
     P0 = _as_tf(P0, "P0")
     G = _as_tf(G, "G")
-    char = np.polyadd(np.convolve(P0.den_coeffs, G.den_coeffs),
-                      np.convolve(P0.num_coeffs, G.num_coeffs))
-    nz = np.flatnonzero(char)
-    if nz.size == 0:
-        raise HydroqftError("characteristic polynomial 1 + P G is identically zero")
-    char = char[nz[0]:]
-    poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
+    if poles is None:
+        char = np.polyadd(np.convolve(P0.den_coeffs, G.den_coeffs),
+                          np.convolve(P0.num_coeffs, G.num_coeffs))
+        nz = np.flatnonzero(char)
+        if nz.size == 0:
+            raise HydroqftError("characteristic polynomial 1 + P G is identically zero")
+        char = char[nz[0]:]
+        poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
     max_re = float(np.max(poles.real)) if poles.size else -np.inf
-    canc = (_cancellations(P0.poles(), G.zeros(), cancel_rtol)
-            + _cancellations(G.poles(), P0.zeros(), cancel_rtol))
+    canc = [] if not cancellations else (
+        _cancellations(P0.poles(), G.zeros(), cancel_rtol)
+        + _cancellations(G.poles(), P0.zeros(), cancel_rtol))
     return StabilityReport(bool(max_re < 0), poles, max_re, tuple(canc))
 
 
@@ -190,7 +199,24 @@ class FamilyStability:
         return max(r.max_real_part for r in self.reports)
 
 
-def _family_tfs(family) -> list[TransferFunction] | None:
+def family_transfer_functions(family) -> list[TransferFunction] | None:
+    """The plants of ``family`` as transfer functions.
+
+    Parameters
+    ----------
+    family : PlantFamily, TransferFunction or sequence of TransferFunction
+        The plants.
+
+    Returns
+    -------
+    list of TransferFunction or None
+        ``None`` for a family of measured frequency responses.
+
+    Raises
+    ------
+    HydroqftError
+        A member that is not a :class:`TransferFunction`.
+    """
     if isinstance(family, PlantFamily):
         return family.transfer_functions
     if isinstance(family, TransferFunction):
@@ -217,7 +243,7 @@ def family_stability(family_tfs, G: TransferFunction) -> FamilyStability:
     FamilyStability
         One :class:`StabilityReport` per plant.
     """
-    tfs = _family_tfs(family_tfs)
+    tfs = family_transfer_functions(family_tfs)
     if tfs is None:
         raise HydroqftError("family_stability needs transfer functions; a measured "
                             "frequency-response family has no poles")
@@ -591,38 +617,15 @@ class VerificationResult:
         return "\n".join(lines)
 
 
-def _response_at(x, omega: np.ndarray, name: str) -> np.ndarray:
-    if isinstance(x, TransferFunction):
-        return x.freqresp(omega)
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
-        return np.full(omega.shape, complex(x))
-    raise HydroqftError(f"{name} must be a TransferFunction or a number")
-
-
-def _spec_omega(spec, grid: np.ndarray, user_grid: bool):
-    """(omega_all, selection): the grid points in range (+ finite endpoints by default)."""
-    if user_grid:
-        return grid, spec.active(grid)
-    extra = [w for w in (spec.w_lo, spec.w_hi)
-             if np.isfinite(w) and grid[0] <= w <= grid[-1]]
-    w = np.unique(np.concatenate([grid, extra])) if extra else grid
-    return w, spec.active(w)
-
-
-def _worst(margin: np.ndarray, omega: np.ndarray):
-    if margin.size == 0:
-        return np.inf, np.nan, None
-    i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
-    return float(margin[i, k]), float(omega[i]), int(k)
-
-
 def verify(family, G: TransferFunction, F: TransferFunction | None = None,
            specs: Sequence = (), omega=None, *, check_stability: bool = True
            ) -> VerificationResult:
     """Check ``specs`` for every plant on a dense grid (see module docstring).
 
     Each spec states its closed loop, weights and margin
-    (:class:`~hydroqft.qft.specs.Spec`); this function evaluates them plant by plant.
+    (:class:`~hydroqft.qft.specs.Spec`); this function is one call of
+    :class:`~hydroqft.qft.verify.Verifier` (build one to verify many controllers with
+    the family's responses computed once).
 
     Parameters
     ----------
@@ -645,56 +648,10 @@ def verify(family, G: TransferFunction, F: TransferFunction | None = None,
     VerificationResult
         With ``controller`` ``G`` and ``prefilter`` ``F`` (``None`` when not given).
     """
-    if not isinstance(family, PlantFamily):
-        family = PlantFamily.from_transfer_functions(_family_tfs(family))
+    from hydroqft.qft.verify import Verifier
+
     G = _as_tf(G, "G")
-    specs = list(specs)
-    if not specs:
-        raise HydroqftError("no specifications given; pass at least one spec")
-    user_grid = omega is not None
-    grid = default_verification_grid() if omega is None else np.atleast_1d(
-        np.asarray(omega, dtype=float))
-    if grid.ndim != 1 or grid.size == 0 or not np.all(np.isfinite(grid)) or np.any(grid <= 0):
-        raise HydroqftError("omega must be a non-empty 1-D array of finite frequencies > 0")
-    if not user_grid or np.any(np.diff(grid) <= 0):
-        grid = np.unique(grid) if not user_grid else grid
-    F_given = None if F is None else _as_tf(F, "F")
-    F = TransferFunction([1.0], [1.0]) if F_given is None else F_given
-    checks: list[SpecCheck] = []
-    n_p = len(family)
-    for spec, name in zip(specs, spec_names(specs), strict=True):
-        if not isinstance(spec, Spec):
-            raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
-                                "derives from hydroqft.qft.specs.Spec")
-        if spec.frequency_aligned and not user_grid:
-            raise HydroqftError(f"{spec.kind} has a weight array over frequency; pass omega= "
-                                "with one frequency per value to verify it")
-        w_all, sel = _spec_omega(spec, grid, user_grid)
-        w = w_all[sel]
-        if w.size == 0:
-            empty = np.zeros((0, n_p))
-            lower = spec.lower_weight(w_all, sel)
-            checks.append(SpecCheck(name, spec.kind, True, np.inf, np.nan, None, w, empty,
-                                    np.zeros(0), None if lower is None else np.zeros(0),
-                                    empty, required_margin_db=spec.required_margin_db))
-            continue
-        loop = LoopResponse(w, family.templates(w), G.freqresp(w), F.freqresp(w))
-        mag = np.abs(spec.closed_loop(loop))
-        upper = spec.weight(w_all, sel)
-        lower = spec.lower_weight(w_all, sel)
-        margin, side = spec.margin_db(mag, upper, lower)
-        worst, wf, wk = _worst(margin, w)
-        checks.append(SpecCheck(name, spec.kind, bool(worst >= 0.0), worst, wf, wk, w, mag,
-                                upper, lower, margin, side,
-                                required_margin_db=spec.required_margin_db,
-                                frequency_margin_db=spec.margin_curve_db(mag, upper, lower),
-                                informative=spec.informative(w_all, sel)))
-    stab = None
-    if check_stability:
-        tfs = _family_tfs(family)
-        if tfs is not None:
-            stab = family_stability(tfs, G)
-    return VerificationResult(tuple(checks), stab, controller=G, prefilter=F_given)
+    return Verifier(family, specs, omega, check_stability=check_stability).verify(G, F)
 
 
 # --------------------------------------------------------------------------- time responses
@@ -744,7 +701,7 @@ def family_step_responses(family_tfs, G: TransferFunction, F: TransferFunction |
     FamilyStepResponses
         Reference and disturbance step responses, one row per plant.
     """
-    tfs = _family_tfs(family_tfs)
+    tfs = family_transfer_functions(family_tfs)
     if not tfs:
         raise HydroqftError("family_step_responses needs transfer functions")
     G = _as_tf(G, "G")

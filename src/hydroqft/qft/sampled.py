@@ -43,11 +43,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroqft.errors import HydroqftError
-from hydroqft.lti import DiscreteTransferFunction, implementation, nyquist_frequency, zoh
+from hydroqft.lti import DiscreteTransferFunction, nyquist_frequency, zoh
 from hydroqft.lti.sampled import w_plane
-from hydroqft.lti.transfer import TransferFunction, as_transfer_function
+from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import (
-    FamilyStability,
     SpecCheck,
     StabilityReport,
     VerificationResult,
@@ -57,11 +56,12 @@ from hydroqft.qft.loop import check_loop
 from hydroqft.qft.problem import DesignProblem as Design
 from hydroqft.qft.refine import RefinementSettings, refine
 from hydroqft.qft.result import VERIFICATION, DesignResult, Infeasibility, loop_curve
-from hydroqft.qft.specs import LoopResponse, Spec, spec_names, tracking_spec
+from hydroqft.qft.specs import LoopResponse, Spec, tracking_spec
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["AnalysisResult", "SampledDesignResult", "SampledVerification", "check_loop",
-           "closed_loop_stability", "corner_notes", "sampled_check",
+__all__ = ["AnalysisResult", "SampledDesignResult", "SampledVerification",
+           "characteristic_polynomial", "check_loop", "closed_loop_stability",
+           "corner_notes", "member_transfer_functions", "sampled_check",
            "DewarpedWeight", "dewarp", "design_sampled", "realizable_band", "verify_sampled",
            "w_plane_problem", "warp", "with_sampled"]
 
@@ -162,7 +162,7 @@ class DewarpedWeight(TransferFunction):
         return super().freqresp(dewarp(omega, self.sample_rate))
 
 
-def realizable_band(problem: Design) -> float:
+def realizable_band(problem: Design, sample_rate: float | None = None) -> float:
     """Highest corner a sampled design may give its controller (rad/s).
 
     ``corner_fraction`` x the upper frequency (default the Nyquist frequency ``pi fs``),
@@ -171,7 +171,9 @@ def realizable_band(problem: Design) -> float:
     Parameters
     ----------
     problem : Design
-        A sampled design problem.
+        A design problem (its controller structure).
+    sample_rate : float or None, Hz
+        The loop's rate (default the problem's).
 
     Returns
     -------
@@ -179,12 +181,29 @@ def realizable_band(problem: Design) -> float:
         The band's top.
     """
     st = problem.structure
-    upper = st.upper_frequency or nyquist_frequency(problem.sample_rate)
+    fs = problem.sample_rate if sample_rate is None else sample_rate
+    upper = st.upper_frequency or nyquist_frequency(fs)
     return float(min(st.corner_range[1], st.corner_fraction * upper))
 
 
-def _tfs(problem: Design) -> list[TransferFunction]:
-    tfs = problem.family.transfer_functions
+def member_transfer_functions(family: PlantFamily) -> list[TransferFunction]:
+    """The members of a sampled loop's family as transfer functions.
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The family.
+
+    Returns
+    -------
+    list of TransferFunction
+
+    Raises
+    ------
+    HydroqftError
+        A family of measured frequency responses (the hold is applied to each member).
+    """
+    tfs = family.transfer_functions
     if tfs is None:
         raise HydroqftError("a sampled design needs a family of transfer functions (the "
                             "hold is applied to each member); set [loop] sample_rate = 0 "
@@ -242,7 +261,7 @@ def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
     weight = _Cache(lambda W: DewarpedWeight(W, fs))
     fam = _Cache(lambda F: PlantFamily.from_transfer_functions(
         [weight(t) for t in F.transfer_functions]))
-    tfs = _tfs(problem)
+    tfs = member_transfer_functions(problem.family)
     nominal = to_w(problem.nominal)
     notes = []
 
@@ -293,9 +312,33 @@ def w_plane_problem(problem: Design) -> tuple[Design, tuple[str, ...]]:
 
 
 # ------------------------------------------------------------------- verification
+def characteristic_polynomial(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction
+                              ) -> np.ndarray:
+    """``A_G A_P + B_G B_P`` of the loop ``1 + G_d P_d``, zero ends dropped.
+
+    Parameters
+    ----------
+    Gd, Pd : DiscreteTransferFunction
+        Discrete controller and plant (same sample time).
+
+    Returns
+    -------
+    numpy.ndarray
+        Coefficients in ascending powers of ``z^-1`` (the descending powers of ``z`` whose
+        roots are the closed-loop poles), without leading or trailing zeros (``[0.]``
+        when identically zero).
+    """
+    n = max(Gd.order + Pd.order, 0)
+    char = np.zeros(n + 1)
+    for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
+        char[:x.size] += x[:n + 1]
+    nz = np.flatnonzero(char)
+    return char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
+
+
 def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunction, *,
-                          char: np.ndarray | None = None,
-                          poles: np.ndarray | None = None) -> StabilityReport:
+                          char: np.ndarray | None = None, poles: np.ndarray | None = None,
+                          cancellations: bool = True) -> StabilityReport:
     """Closed-loop poles in z of ``1 + G_d P_d``: the roots of ``A_G A_P + B_G B_P``.
 
     Parameters
@@ -307,6 +350,9 @@ def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunc
         ``z^-1``) when the caller has it; default computed here.
     poles : numpy.ndarray or None
         Its roots when the caller has them (e.g. from a batched eigenvalue call).
+    cancellations : bool
+        Look for cancellations on or outside the unit circle (``False``: the caller
+        knows there are none).
 
     Returns
     -------
@@ -317,10 +363,7 @@ def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunc
     """
     if poles is None:
         if char is None:
-            n = max(Gd.order + Pd.order, 0)
-            char = np.zeros(n + 1)
-            for x in (np.convolve(Gd.a, Pd.a), np.convolve(Gd.b, Pd.b)):
-                char[:x.size] += x[:n + 1]
+            char = characteristic_polynomial(Gd, Pd)
         nz = np.flatnonzero(char)
         char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
         poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
@@ -334,19 +377,9 @@ def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunc
                 out.append(complex(pk))
         return out
 
-    canc = cancels(Pd.poles(), Gd.zeros()) + cancels(Gd.poles(), Pd.zeros())
+    canc = [] if not cancellations else (cancels(Pd.poles(), Gd.zeros())
+                                         + cancels(Gd.poles(), Pd.zeros()))
     return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
-
-
-def _grid(specs, wn: float, omega) -> tuple[np.ndarray, bool]:
-    if omega is not None:
-        w = np.atleast_1d(np.asarray(omega, dtype=float))
-        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0) \
-                or np.any(w > wn):
-            raise HydroqftError(f"omega must be frequencies in (0, {wn:.6g}] rad/s (up to "
-                                "the Nyquist frequency)")
-        return np.unique(w), True
-    return np.geomspace(1e-3, GRID_TOP * wn, GRID_POINTS), False
 
 
 @dataclass(frozen=True, eq=False)
@@ -508,7 +541,9 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
     ``G_d = implementation(G, fs)`` and ``F_d`` (the coefficients the rig and the C
     export run), every member ``P_d = zoh(P, T, delay)`` evaluated at ``e^{j omega T}``,
     a continuous input disturbance through ``P2(j omega)``; the closed-loop poles of
-    every member in z (see the module docstring).
+    every member in z (see the module docstring); one call of
+    :class:`~hydroqft.qft.verify.Verifier` (build one to verify many controllers with the
+    members' responses computed once).
 
     Parameters
     ----------
@@ -532,72 +567,12 @@ def verify_sampled(problem: Design, G: TransferFunction, F: TransferFunction | N
         No sample rate, or a pole of ``G``/``F`` at or above the Nyquist frequency
         (:func:`hydroqft.lti.implementation`).
     """
-    fs, tau = problem.sample_rate, problem.delay
-    if fs is None:
+    from hydroqft.qft.verify import Verifier
+
+    if problem.sample_rate is None:
         raise HydroqftError("verify_sampled needs a sampled design; set a sample rate")
-    T, wn = 1.0 / fs, nyquist_frequency(fs)
-    G = as_transfer_function(G, "G")
-    F = None if F is None else as_transfer_function(F, "F")
-    Gd = implementation(G, fs, what="controller")
-    Fd = None if F is None else implementation(F, fs, what="prefilter")
-    tfs = _tfs(problem)
-    disc = _Cache(lambda P: zoh(P, T, tau))
-    pds = [disc(P) for P in tfs]
-    grid, user_grid = _grid(problem.specs, wn, omega)
-    cont = PlantFamily.from_transfer_functions(tfs)
-    checks = []
-    for spec, name in zip(problem.specs, spec_names(problem.specs), strict=True):
-        if spec.kind == "input_disturbance" and spec.disturbance_plants() is None:
-            spec = dataclasses.replace(spec, disturbance_plant=cont)  # P2 = P, continuous
-        if user_grid:
-            w_all = grid
-        else:
-            ends = [w for w in (spec.w_lo, spec.w_hi) if np.isfinite(w)
-                    and grid[0] <= w <= grid[-1]]
-            w_all = np.unique(np.concatenate([grid, ends])) if ends else grid
-        sel = spec.active(w_all)
-        w = w_all[sel]
-        if w.size == 0:
-            lower = spec.lower_weight(w_all, sel)
-            empty = np.zeros((0, len(pds)))
-            checks.append(SpecCheck(name=name, kind=spec.kind, satisfied=True,
-                                    worst_margin_db=np.inf, worst_frequency=np.nan,
-                                    worst_plant=None, omega=w, magnitude=empty,
-                                    upper=np.zeros(0),
-                                    lower=None if lower is None else np.zeros(0),
-                                    margin_db=empty,
-                                    required_margin_db=spec.required_margin_db))
-            continue
-        plants = np.column_stack([Pd.freqresp(w) for Pd in pds])
-        loop = LoopResponse(w, plants, Gd.freqresp(w),
-                            None if Fd is None else Fd.freqresp(w))
-        checks.append(sampled_check(name, spec, loop, spec.weight(w_all, sel),
-                                    spec.lower_weight(w_all, sel),
-                                    spec.informative(w_all, sel)))
-    stab = FamilyStability(tuple(closed_loop_stability(Gd, Pd) for Pd in pds))
-    nominal = closed_loop_stability(Gd, disc(problem.nominal))
-    h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
-    ratio = np.column_stack([np.abs(P.freqresp(grid)) * h / np.abs(Pd.freqresp(grid))
-                             for P, Pd in zip(tfs, pds, strict=True)])
-    band = realizable_band(problem)
-    ratio = np.where((grid <= band)[:, None], ratio, 0.0)
-    i = int(np.argmax(np.max(ratio, axis=1)))
-    notes = corner_notes(G, band, "controller")
-    in_band = not notes
-    if any(s.is_tracking for s in problem.specs):
-        notes.append(f"tracking: the lower bound Tl is checked where |Tl| >= "
-                     f"{20 * math.log10(TRACKING_FLOOR):g} dB (a Tustin prefilter is zero "
-                     "at the Nyquist frequency)")
-    top = max((s.w_hi for s in problem.specs), default=0.0)
-    if top > wn:
-        notes.append(f"specs reach {top:g} rad/s: checked up to the Nyquist frequency "
-                     f"{wn:.4g} rad/s of the {fs:g} Hz loop")
-    return SampledVerification(tuple(checks), stab, controller=G, prefilter=F,
-                               nominal=nominal, design=problem.name, source=source,
-                               sample_rate=fs, delay=tau, controller_d=Gd, prefilter_d=Fd,
-                               band=band, notes=tuple(notes), in_band=in_band,
-                               intersample_db=float(20.0 * np.log10(np.max(ratio[i]))),
-                               intersample_frequency=float(grid[i]))
+    return Verifier(problem, omega=omega, sample_rate=problem.sample_rate).verify(
+        G, F, source=source)
 
 
 # ------------------------------------------------------------------------ analysis
@@ -632,7 +607,7 @@ class AnalysisResult(VerificationResult):
         return {**super().to_json(), "sampled": s}
 
 
-def with_sampled(res: VerificationResult, problem: Design) -> AnalysisResult:
+def with_sampled(res: VerificationResult, problem: Design, verifier=None) -> AnalysisResult:
     """``res`` (a continuous verification) with the sampled loop's next to it.
 
     Parameters
@@ -641,6 +616,9 @@ def with_sampled(res: VerificationResult, problem: Design) -> AnalysisResult:
         The continuous verification of ``G``/``F``.
     problem : Design
         The sampled design problem.
+    verifier : Verifier or None
+        The sampled loop's :class:`~hydroqft.qft.verify.Verifier` of ``problem`` (default
+        :func:`verify_sampled`'s).
 
     Returns
     -------
@@ -648,7 +626,9 @@ def with_sampled(res: VerificationResult, problem: Design) -> AnalysisResult:
     """
     base = {f.name: getattr(res, f.name) for f in dataclasses.fields(VerificationResult)}
     try:
-        s = verify_sampled(problem, res.controller, res.prefilter, source=res.source)
+        s = (verify_sampled(problem, res.controller, res.prefilter, source=res.source)
+             if verifier is None else
+             verifier.verify(res.controller, res.prefilter, source=res.source))
     except HydroqftError as exc:
         return AnalysisResult(**base, sampled=None, sampled_error=str(exc))
     return AnalysisResult(**base, sampled=s)

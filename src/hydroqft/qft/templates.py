@@ -333,6 +333,8 @@ class PlantFamily:
             for k, tf in enumerate(self._tfs):
                 out[:, k] = tf.freqresp(omega)
             return out
+        if omega.shape == self._data_omega.shape and np.array_equal(omega, self._data_omega):
+            return self._data_resp.T.copy()         # at the data's own frequencies
         idx = []
         for w in omega:
             hit = np.flatnonzero(np.isclose(self._data_omega, w, rtol=1e-9, atol=0.0))

@@ -28,10 +28,11 @@ from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.bounds import BoundSet, compute_bounds
 from hydroqft.qft.design import NICHOLS_OMEGA, Design, as_design
-from hydroqft.qft.loopshaping import ControllerStructure, shape_loop
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
 from hydroqft.qft.sampled import AnalysisResult, corner_notes
 from hydroqft.qft.specs import spec_names
+from hydroqft.qft.templates import PlantFamily
+from hydroqft.shaper.autoshape import AutoShapeJob
 from hydroqft.shaper.controller import (
     EditableController,
     controller_from_json,
@@ -221,92 +222,6 @@ def _loop_kind(d: Design) -> str:
     if d.thesis_G == "G_5.20" or "position" in d.name.lower():
         return "position"
     return "force"
-
-
-# ----------------------------------------------------------------------------- auto-shape
-class AutoShapeJob:
-    """One cancellable run of :func:`~hydroqft.qft.loopshaping.shape_loop` in a worker thread.
-
-    The search runs in chunks of differential-evolution iterations, each restarted from
-    the best point so far (``x0``), so that a cancel takes effect between chunks and
-    the page can show the progress.
-
-    Parameters
-    ----------
-    session : ShaperSession
-        The session (bounds, nominal plant).
-    structure : ControllerStructure
-        The controller form to tune.
-    x0 : numpy.ndarray or None
-        Starting parameters (the current controller when it has that form).
-    chunks : int
-        Number of chunks.
-    iterations : int
-        Differential-evolution iterations per chunk.
-    """
-
-    def __init__(self, session: ShaperSession, structure: ControllerStructure,
-                 x0: np.ndarray | None, chunks: int = 4, iterations: int = 30):
-        self.session = session
-        self.structure = structure
-        self.x0 = x0
-        self.chunks = int(chunks)
-        self.iterations = int(iterations)
-        self.done = 0
-        self.state = "running"
-        self.error: str | None = None
-        self.result: dict | None = None
-        self.started = time.monotonic()
-        self._cancel = threading.Event()
-        self.thread = threading.Thread(target=self._run, name="hydroqft-autoshape", daemon=True)
-        self.thread.start()
-
-    def cancel(self) -> None:
-        """Stop after the running chunk (the best controller so far is kept)."""
-        self._cancel.set()
-
-    def _run(self) -> None:
-        s = self.session
-        d = s.design
-        try:
-            best = None
-            x0 = self.x0
-            for k in range(self.chunks):
-                if self._cancel.is_set():
-                    break
-                res = shape_loop(s.bounds, d.nominal, self.structure, seed=d.seed + k,
-                                 maxiter=self.iterations, x0=x0, restarts=0,
-                                 upper_frequency=self.structure.upper(d.omega))
-                if best is None or (res.feasible, -res.cost) > (best.feasible, -best.cost):
-                    best = res
-                x0 = best.x
-                self.done = k + 1
-            if best is None:
-                self.state = "cancelled"
-                return
-            c = controller_from_tf(best.G)
-            self.result = {"controller": c.to_json(), "feasible": bool(best.feasible),
-                           "worst_bound_margin_db": _num(best.worst_margin_db),
-                           "message": best.message}
-            self.state = "cancelled" if self._cancel.is_set() else "done"
-        except HydroqftError as exc:
-            self.error, self.state = str(exc).splitlines()[0], "failed"
-        except Exception as exc:  # noqa: BLE001 - the page gets one line, never a traceback
-            self.error = f"auto-shape failed: {type(exc).__name__}: {exc}".splitlines()[0]
-            self.state = "failed"
-
-    def status(self) -> dict:
-        """Progress as JSON.
-
-        Returns
-        -------
-        dict
-            ``{state, done, total, elapsed_s, result, error}``; ``state`` is
-            ``running``, ``done``, ``cancelled`` or ``failed``.
-        """
-        return {"state": self.state, "done": self.done, "total": self.chunks,
-                "elapsed_s": round(time.monotonic() - self.started, 2),
-                "result": self.result, "error": self.error}
 
 
 # ----------------------------------------------------------------------------- the session
@@ -605,6 +520,13 @@ class ShaperSession:
         w = np.geomspace(1e-2, 1e3, 160)
         return w[tr.active(w)]
 
+    @functools.cached_property
+    def _band_family(self) -> PlantFamily:
+        """The family's responses on the prefilter band's grid, computed once (a
+        frequency-data family: every ``G`` of the band reuses them)."""
+        w = self._band_omega()
+        return PlantFamily.from_frequency_data(w, self.design.family.templates(w).T)
+
     def prefilter(self, Gc: EditableController, Fc: EditableController | None) -> dict:
         """The allowed ``|F|`` band for ``G`` and ``|F|`` itself.
 
@@ -625,7 +547,7 @@ class ShaperSession:
                                 "prefilter band")
         G = Gc.tf()
         w = self._band_omega()
-        band = prefilter_band(self.verifier.family, G, tr.Tu, tr.Tl, w)
+        band = prefilter_band(self._band_family, G, tr.Tu, tr.Tl, w)
         F = TransferFunction([1.0], [1.0]) if Fc is None else Fc.tf()
         m = band.margin_db(F)
         return {"omega": _round(w), "lower_db": _round(band.lower_db),
@@ -655,7 +577,8 @@ class ShaperSession:
         if structure not in STRUCTURES:
             raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
                                 f"{', '.join(STRUCTURES)}")
-        band = prefilter_band(self.verifier.family, Gc.tf(), tr.Tu, tr.Tl, self._band_omega())
+        band = prefilter_band(self._band_family, Gc.tf(), tr.Tu, tr.Tl,
+                              self._band_omega())
         fit = fit_prefilter(band, structure=structure)
         return {"F": controller_from_tf(fit.F).to_json(), "feasible": bool(fit.feasible),
                 "worst_margin_db": _num(fit.worst_margin_db)}

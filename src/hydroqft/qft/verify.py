@@ -1,0 +1,534 @@
+"""One verifier: a design's specs checked for every member of its family, for many
+controllers.
+
+:class:`Verifier` is the verification of :mod:`hydroqft.qft.analysis` (the continuous loop
+``L_k = P_k G`` on a dense grid) and of :mod:`hydroqft.qft.sampled` (the sampled loop
+that runs: Tustin ``G_d``/``F_d``, ZOH members ``P_{d,k}``, at the true frequencies up to
+the Nyquist frequency).  :func:`~hydroqft.qft.analysis.verify` and
+:func:`~hydroqft.qft.sampled.verify_sampled` are one call of it; the loop shaper keeps one
+per design and calls :meth:`Verifier.verify` after every edit.
+
+What does not depend on ``G``/``F`` is computed once, when the verifier is built (the
+cache, one per family, frequency grid and sample rate): the grid of every spec, the
+members' responses on it (``P_k(j omega)``, or ``P_{d,k}(e^{j omega T})`` with the ZOH
+equivalents themselves), the disturbance paths' responses (held as a
+:meth:`~hydroqft.qft.templates.PlantFamily.from_frequency_data` family on the spec's
+grid), the weights, the members' poles and zeros (cancellation checks) and, sampled, the
+intersample ratio.  Specs on the same grid share one
+:class:`~hydroqft.qft.specs.LoopResponse` per call.  Every number is the one the
+per-call computation gives, operation for operation: the characteristic polynomials are
+formed member by member as :func:`~hydroqft.qft.analysis.nominal_stability` and
+:func:`~hydroqft.qft.sampled.closed_loop_stability` form them, and their roots come from
+one batched eigenvalue call on the very companion matrices :func:`numpy.roots` builds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroqft.errors import HydroqftError
+from hydroqft.lti import DiscreteTransferFunction, discretize, implementation, nyquist_frequency
+from hydroqft.lti.transfer import TransferFunction, as_transfer_function
+from hydroqft.qft.analysis import (
+    CANCEL_RTOL,
+    FamilyStability,
+    SpecCheck,
+    VerificationResult,
+    default_verification_grid,
+    family_transfer_functions,
+    nominal_stability,
+)
+from hydroqft.qft.design import Design
+from hydroqft.qft.sampled import CANCEL_RTOL as Z_CANCEL_RTOL
+from hydroqft.qft.sampled import (
+    GRID_POINTS,
+    GRID_TOP,
+    TRACKING_FLOOR,
+    SampledVerification,
+    characteristic_polynomial,
+    check_loop,
+    closed_loop_stability,
+    corner_notes,
+    member_transfer_functions,
+    realizable_band,
+    sampled_check,
+)
+from hydroqft.qft.specs import LoopResponse, Spec, spec_names
+from hydroqft.qft.templates import PlantFamily
+
+__all__ = ["Verifier"]
+
+
+# ----------------------------------------------------------------------------- roots
+def batched_roots(chars: Sequence[np.ndarray]) -> list[np.ndarray | None]:
+    """:func:`numpy.roots` of each polynomial, in one eigenvalue call per degree.
+
+    The companion matrices are the ones :func:`numpy.roots` builds, so the roots are the
+    same to the bit (real-valued where all of a row's imaginary parts are zero, as
+    :func:`numpy.roots` returns them).
+
+    Parameters
+    ----------
+    chars : sequence of numpy.ndarray
+        Polynomials (descending powers).
+
+    Returns
+    -------
+    list of numpy.ndarray or None
+        The roots of each; ``None`` where the polynomial has a zero leading or trailing
+        coefficient, or no root at all (the caller computes that one itself).
+    """
+    out: list[np.ndarray | None] = [None] * len(chars)
+    by_size: dict[int, list[int]] = {}
+    for k, c in enumerate(chars):
+        if c.size > 1 and c[0] != 0 and c[-1] != 0:
+            by_size.setdefault(c.size, []).append(k)
+    for size, idx in by_size.items():
+        n = size - 1
+        C = np.stack([chars[k] for k in idx])
+        A = np.zeros((len(idx), n, n), dtype=C.dtype)
+        A[:, 0, :] = -C[:, 1:] / C[:, :1]
+        if n > 1:
+            i = np.arange(n - 1)
+            A[:, i + 1, i] = 1.0
+        roots = np.linalg.eigvals(A).astype(complex)
+        for row, k in enumerate(idx):
+            r = roots[row]
+            out[k] = r.real.copy() if not np.any(r.imag) else r
+    return out
+
+
+def _padded(arrays: list[np.ndarray]) -> np.ndarray:
+    width = max((a.size for a in arrays), default=0)
+    out = np.full((len(arrays), max(width, 1)), np.nan + 0j)
+    for k, a in enumerate(arrays):
+        out[k, :a.size] = a
+    return out
+
+
+def _near(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray:
+    """Rows of ``a`` ``(m, i)`` with an entry within ``10 rtol`` (relative) of an entry of
+    ``b`` ``(m, j)`` or ``(j,)``; NaN entries never match."""
+    if b.ndim == 1:
+        b = np.broadcast_to(b, (a.shape[0], b.size))
+    if a.shape[1] == 0 or b.shape[1] == 0:
+        return np.zeros(a.shape[0], dtype=bool)
+    with np.errstate(invalid="ignore"):
+        d = np.abs(a[:, :, None] - b[:, None, :])
+        scale = np.maximum(1.0, np.abs(a))[:, :, None]
+        return np.any(d <= 10.0 * rtol * scale, axis=(1, 2))
+
+
+def _outside(poles: np.ndarray, continuous: bool) -> np.ndarray:
+    """Entries of ``poles`` (padded rows) that can cancel unstably: closed right half plane
+    (continuous) or on/outside the unit circle (sampled); the rest become NaN."""
+    with np.errstate(invalid="ignore"):
+        if continuous:
+            keep = poles.real >= -CANCEL_RTOL * np.maximum(1.0, np.abs(poles))
+        else:
+            keep = np.abs(poles) >= 1.0 - 10.0 * Z_CANCEL_RTOL
+    return np.where(keep, poles, np.nan + 0j)
+
+
+class _Members:
+    """The distinct members of a family (a family repeats a plant when it pairs plants
+    with disturbance paths), with their unstable poles and their zeros padded into rows."""
+
+    def __init__(self, plants: list, continuous: bool):
+        first: dict[int, int] = {}
+        self.unique: list = []
+        self.index = np.empty(len(plants), dtype=int)
+        for k, P in enumerate(plants):
+            if id(P) not in first:
+                first[id(P)] = len(self.unique)
+                self.unique.append(P)
+            self.index[k] = first[id(P)]
+        self.continuous = continuous
+        self.poles = _outside(_padded([P.poles() for P in self.unique]), continuous)
+        self.zeros = _padded([P.zeros() for P in self.unique])
+
+    def suspects(self, c_poles: np.ndarray, c_zeros: np.ndarray, rtol: float) -> np.ndarray:
+        """Distinct members that may cancel an unstable pole with the controller's
+        (poles ``c_poles``, zeros ``c_zeros``): checked exactly by the caller."""
+        c_out = _outside(c_poles[None, :], self.continuous)[0]
+        c_out = c_out[np.isfinite(c_out)]
+        suspect = _near(self.poles, c_zeros, rtol)
+        if c_out.size:
+            suspect |= _near(self.zeros, c_out, rtol)
+        return suspect
+
+    def family(self, reports: list) -> FamilyStability:
+        return FamilyStability(tuple(reports[i] for i in self.index))
+
+
+def continuous_stability(members: _Members, G: TransferFunction) -> FamilyStability:
+    """:func:`~hydroqft.qft.analysis.family_stability` of ``members`` with ``G``, each
+    distinct member once, its roots from :func:`batched_roots`."""
+    gn, gd = G.num_coeffs, G.den_coeffs
+    chars = [np.polyadd(np.convolve(P.den_coeffs, gd), np.convolve(P.num_coeffs, gn))
+             for P in members.unique]
+    suspect = members.suspects(G.poles(), G.zeros(), CANCEL_RTOL)
+    reports = []
+    for k, (P, roots) in enumerate(zip(members.unique, batched_roots(chars), strict=True)):
+        reports.append(nominal_stability(P, G, poles=roots,
+                                         cancellations=roots is None or bool(suspect[k])))
+    return members.family(reports)
+
+
+def sampled_stability(members: _Members, Gd: DiscreteTransferFunction) -> FamilyStability:
+    """The closed-loop stability in z of every ZOH member with ``Gd``
+    (:func:`~hydroqft.qft.sampled.closed_loop_stability`), each distinct member once."""
+    chars = [characteristic_polynomial(Gd, Pd) for Pd in members.unique]
+    suspect = members.suspects(Gd.poles(), Gd.zeros(), Z_CANCEL_RTOL)
+    reports = []
+    for k, (Pd, char, roots) in enumerate(zip(members.unique, chars, batched_roots(chars),
+                                              strict=True)):
+        reports.append(closed_loop_stability(Gd, Pd, char=char, poles=roots,
+                                             cancellations=roots is None or bool(suspect[k])))
+    return members.family(reports)
+
+
+# ----------------------------------------------------------------------------- grids
+def _user_grid(omega, top: float | None) -> np.ndarray:
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    if top is not None:
+        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0) \
+                or np.any(w > top):
+            raise HydroqftError(f"omega must be frequencies in (0, {top:.6g}] rad/s (up to "
+                                "the Nyquist frequency)")
+        return np.unique(w)
+    if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise HydroqftError("omega must be a non-empty 1-D array of finite frequencies > 0")
+    return w
+
+
+def _with_ends(spec: Spec, grid: np.ndarray) -> np.ndarray:
+    """``grid`` with the spec's finite ``w_lo``/``w_hi`` inside it added."""
+    ends = [w for w in (spec.w_lo, spec.w_hi) if np.isfinite(w) and grid[0] <= w <= grid[-1]]
+    return np.unique(np.concatenate([grid, ends])) if ends else grid
+
+
+def _readonly(a):
+    if isinstance(a, np.ndarray):
+        a.setflags(write=False)
+    return a
+
+
+def _empty_check(name: str, spec: Spec, w: np.ndarray, lower, n_plants: int) -> SpecCheck:
+    """The vacuous check of a spec with no frequency in range."""
+    empty = np.zeros((0, n_plants))
+    return SpecCheck(name=name, kind=spec.kind, satisfied=True, worst_margin_db=np.inf,
+                     worst_frequency=np.nan, worst_plant=None, omega=w, magnitude=empty,
+                     upper=np.zeros(0), lower=None if lower is None else np.zeros(0),
+                     margin_db=empty, required_margin_db=spec.required_margin_db)
+
+
+def _continuous_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
+                      lower: np.ndarray | None, informative: np.ndarray) -> SpecCheck:
+    """One spec's check of the continuous loop at ``loop.omega``."""
+    w = loop.omega
+    mag = np.abs(spec.closed_loop(loop))
+    margin, side = spec.margin_db(mag, upper, lower)
+    i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    worst = float(margin[i, k])
+    return SpecCheck(name, spec.kind, bool(worst >= 0.0), worst, float(w[i]), int(k), w, mag,
+                     upper, lower, margin, side, required_margin_db=spec.required_margin_db,
+                     frequency_margin_db=spec.margin_curve_db(mag, upper, lower),
+                     informative=informative)
+
+
+@dataclass(frozen=True, eq=False)
+class _Cell:
+    """One spec on its grid: what its check needs besides ``G``/``F``."""
+
+    name: str
+    spec: Spec
+    omega: np.ndarray
+    grid: int                          # index of its grid in Verifier._grids
+    upper: np.ndarray | None = None
+    lower: np.ndarray | None = None
+    informative: np.ndarray | None = None
+    empty: SpecCheck | None = None
+
+
+def _on_grid(spec: Spec, w: np.ndarray, default: PlantFamily | None) -> Spec:
+    """``spec`` with its disturbance family (or ``default`` where it has none) replaced by
+    that family's responses at ``w`` (a frequency-data family), where they are finite and
+    non-zero (else as it is: the check raises as it did)."""
+    p2 = spec.disturbance_plants()
+    if p2 is None and default is not None and spec.kind == "input_disturbance":
+        spec, p2 = dataclasses.replace(spec, disturbance_plant=default), default
+    if not isinstance(p2, PlantFamily):
+        return spec
+    try:
+        resp = p2.templates(w)
+    except HydroqftError:
+        return spec
+    return spec.with_disturbance_plants(PlantFamily.from_frequency_data(w, resp.T))
+
+
+# ----------------------------------------------------------------------------- verifier
+class Verifier:
+    """The specs of a family checked for many controllers: ``verify(G, F)``.
+
+    Parameters
+    ----------
+    problem_or_family : Design, PlantFamily or sequence of TransferFunction
+        A design problem (its family, specs, nominal plant and name; for a sampled loop
+        also its delay and realizable band) or the plants.
+    specs : sequence of Spec or None
+        The specifications (default the design's; required with a family).
+    omega : array_like or None, rad/s
+        Frequencies; default, continuous: 400 log-spaced from 1e-3 to 1e3 rad/s
+        (:func:`~hydroqft.qft.analysis.default_verification_grid`), sampled: 400 from
+        1e-3 rad/s to 0.999 x the Nyquist frequency; each spec adds its finite
+        ``w_lo``/``w_hi`` inside the default grid.  A given grid is used as it is (a
+        sampled one sorted, and up to the Nyquist frequency).
+    sample_rate : float or None, Hz
+        ``None``: the continuous loop :func:`~hydroqft.qft.analysis.verify` checks (also
+        for a sampled design); a rate: the sampled loop
+        :func:`~hydroqft.qft.sampled.verify_sampled` checks.
+    delay : float or None, s
+        Computation delay of the sampled loop (default the design's, else 0).
+    check_stability : bool
+        Continuous loop: attach the family's closed-loop stability (transfer-function
+        families only).
+
+    Notes
+    -----
+    A continuous verifier of a design also records the nominal loop's stability, the
+    design's name and the ``source`` (what :func:`~hydroqft.qft.design.analyze` reports);
+    of a family it records neither nominal nor name (what
+    :func:`~hydroqft.qft.analysis.verify` reports).
+    """
+
+    def __init__(self, problem_or_family, specs: Sequence | None = None, omega=None, *,
+                 sample_rate: float | None = None, delay: float | None = None,
+                 check_stability: bool = True):
+        x = problem_or_family
+        problem = x if isinstance(x, Design) else None
+        if problem is not None:
+            family, specs = problem.family, problem.specs if specs is None else specs
+        else:
+            family = x if isinstance(x, PlantFamily) else \
+                PlantFamily.from_transfer_functions(family_transfer_functions(x))
+        self.problem, self.family = problem, family
+        self.specs = tuple(() if specs is None else specs)
+        if not self.specs:
+            raise HydroqftError("no specifications given; pass at least one spec")
+        if delay is None:
+            delay = problem.delay if problem is not None and sample_rate is not None else 0.0
+        self.sample_rate, self.delay = check_loop(sample_rate, delay)
+        self.check_stability = bool(check_stability)
+        self.user_grid = omega is not None
+        self.unavailable: str | None = None
+        self.members: _Members | None = None
+        self.nominal = None
+        self.band: float | None = None
+        self.notes: list[str] = []
+        self.intersample_db, self.intersample_frequency = 0.0, math.nan
+        self._grids: list[tuple[np.ndarray, np.ndarray]] = []
+        self._cells: list[_Cell] = []
+        if self.sample_rate is None:
+            self._continuous(omega)
+        else:
+            self._sampled(omega)
+
+    # ---------------------------------------------------------------- set-up
+    @property
+    def sampled(self) -> bool:
+        """Whether this verifier checks the sampled loop."""
+        return self.sample_rate is not None
+
+    @property
+    def name(self) -> str | None:
+        """The design's name (``None`` for a family)."""
+        return None if self.problem is None else self.problem.name
+
+    def _add(self, name: str, spec: Spec, w_all: np.ndarray, respond, n_plants: int,
+             default_p2: PlantFamily | None = None) -> None:
+        """Cache one spec: its grid (shared with specs on the same one), the members'
+        responses there (``respond(w)``), its weights."""
+        sel = spec.active(w_all)
+        w = w_all[sel]
+        lower = spec.lower_weight(w_all, sel)
+        if w.size == 0:
+            self._cells.append(_Cell(name, spec, w, -1,
+                                     empty=_empty_check(name, spec, w, lower, n_plants)))
+            return
+        key = next((g for g, (wg, _) in enumerate(self._grids)
+                    if wg.shape == w.shape and np.array_equal(wg, w)), None)
+        if key is None:
+            key = len(self._grids)
+            self._grids.append((_readonly(w), _readonly(respond(w))))
+        w = self._grids[key][0]
+        self._cells.append(_Cell(name, _on_grid(spec, w, default_p2), w, key,
+                                 _readonly(spec.weight(w_all, sel)), _readonly(lower),
+                                 _readonly(spec.informative(w_all, sel))))
+
+    def _continuous(self, omega) -> None:
+        # a given grid is used as it is; the default one sorted
+        grid = np.unique(default_verification_grid()) if omega is None else \
+            _user_grid(omega, None)
+        self.grid = grid
+        n_p = len(self.family)
+        for spec, name in zip(self.specs, spec_names(self.specs), strict=True):
+            if not isinstance(spec, Spec):
+                raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
+                                    "derives from hydroqft.qft.specs.Spec")
+            if spec.frequency_aligned and not self.user_grid:
+                raise HydroqftError(f"{spec.kind} has a weight array over frequency; pass "
+                                    "omega= with one frequency per value to verify it")
+            w_all = grid if self.user_grid else _with_ends(spec, grid)
+            self._add(name, spec, w_all, self.family.templates, n_p)
+        tfs = family_transfer_functions(self.family)
+        self.members = None if not self.check_stability or tfs is None else \
+            _Members(tfs, continuous=True)
+        self.nominal = None if self.problem is None else self.problem.nominal
+
+    def _sampled(self, omega) -> None:
+        fs = self.sample_rate
+        T, wn = 1.0 / fs, nyquist_frequency(fs)
+        self.band = None if self.problem is None else realizable_band(self.problem, fs)
+        grid = np.geomspace(1e-3, GRID_TOP * wn, GRID_POINTS) if omega is None else \
+            _user_grid(omega, wn)
+        self.grid = grid
+        try:
+            tfs = member_transfer_functions(self.family)
+        except HydroqftError as exc:
+            self.unavailable = str(exc)           # raised by verify(), after G/F
+            return
+        discrete: dict[int, DiscreteTransferFunction] = {}
+
+        def disc(P: TransferFunction) -> DiscreteTransferFunction:
+            if id(P) not in discrete:
+                discrete[id(P)] = discretize(P, fs, "zoh", delay=self.delay)
+            return discrete[id(P)]
+
+        pds = [disc(P) for P in tfs]
+        self.members = _Members(pds, continuous=False)
+
+        def respond(w: np.ndarray) -> np.ndarray:
+            unique = [Pd.freqresp(w) for Pd in self.members.unique]
+            return np.column_stack([unique[i] for i in self.members.index])
+
+        cont = PlantFamily.from_transfer_functions(tfs)
+        for spec, name in zip(self.specs, spec_names(self.specs), strict=True):
+            w_all = grid if self.user_grid else _with_ends(spec, grid)
+            self._add(name, spec, w_all, respond, len(pds), default_p2=cont)
+        nominal = self.family.nominal_plant if self.problem is None else self.problem.nominal
+        self.nominal = disc(nominal)
+        h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
+        ratio = np.column_stack([np.abs(P.freqresp(grid)) * h / np.abs(Pd.freqresp(grid))
+                                 for P, Pd in zip(tfs, pds, strict=True)])
+        if self.band is not None:
+            ratio = np.where((grid <= self.band)[:, None], ratio, 0.0)
+        i = int(np.argmax(np.max(ratio, axis=1)))
+        self.intersample_db = float(20.0 * np.log10(np.max(ratio[i])))
+        self.intersample_frequency = float(grid[i])
+        if any(s.is_tracking for s in self.specs):
+            self.notes.append(f"tracking: the lower bound Tl is checked where |Tl| >= "
+                              f"{20 * math.log10(TRACKING_FLOOR):g} dB (a Tustin prefilter "
+                              "is zero at the Nyquist frequency)")
+        top = max((s.w_hi for s in self.specs), default=0.0)
+        if top > wn:
+            self.notes.append(f"specs reach {top:g} rad/s: checked up to the Nyquist "
+                              f"frequency {wn:.4g} rad/s of the {fs:g} Hz loop")
+
+    # ---------------------------------------------------------------- checks
+    def _checks(self, controller, prefilter, check) -> tuple[SpecCheck, ...]:
+        """Every spec's check, one :class:`LoopResponse` per grid (``controller(w)``,
+        ``prefilter(w)`` the controller's and prefilter's responses there)."""
+        loops: dict[int, LoopResponse] = {}
+        out = []
+        for c in self._cells:
+            if c.empty is not None:
+                out.append(c.empty)
+                continue
+            if c.grid not in loops:
+                w, plants = self._grids[c.grid]
+                loops[c.grid] = LoopResponse(w, plants, controller(w), prefilter(w))
+            out.append(check(c.name, c.spec, loops[c.grid], c.upper, c.lower, c.informative))
+        return tuple(out)
+
+    def stability(self, G: TransferFunction) -> FamilyStability | None:
+        """The family's closed-loop stability with ``G`` (``None`` without transfer
+        functions, or when not checked).
+
+        Parameters
+        ----------
+        G : TransferFunction
+            The controller (a sampled verifier checks its Tustin implementation, poles
+            in z).
+
+        Returns
+        -------
+        FamilyStability or None
+            One :class:`~hydroqft.qft.analysis.StabilityReport` per member.
+        """
+        if self.members is None:
+            return None
+        if self.sampled:
+            return sampled_stability(self.members, implementation(G, self.sample_rate,
+                                                                  what="controller"))
+        return continuous_stability(self.members, as_transfer_function(G, "G"))
+
+    def verify(self, G: TransferFunction, F: TransferFunction | None = None, *,
+               source: str | None = None) -> VerificationResult:
+        """The specs checked with controller ``G`` and prefilter ``F``.
+
+        Parameters
+        ----------
+        G : TransferFunction
+            The controller.
+        F : TransferFunction or None
+            The prefilter (``None``: 1).
+        source : str or None
+            Where ``G``/``F`` come from (recorded in the result).
+
+        Returns
+        -------
+        VerificationResult
+            Continuous: :func:`~hydroqft.qft.analysis.verify`'s result (with ``nominal``
+            and ``design`` for a design); sampled: a
+            :class:`~hydroqft.qft.sampled.SampledVerification`.
+
+        Raises
+        ------
+        HydroqftError
+            Sampled: a pole of ``G``/``F`` at or above the Nyquist frequency, or a family
+            without transfer functions.
+        """
+        G = as_transfer_function(G, "G")
+        F = None if F is None else as_transfer_function(F, "F")
+        if self.sampled:
+            return self._verify_sampled(G, F, source)
+        one = TransferFunction([1.0], [1.0]) if F is None else F
+        checks = self._checks(G.freqresp, one.freqresp, _continuous_check)
+        stab = None if self.members is None else continuous_stability(self.members, G)
+        nominal = None if self.nominal is None else nominal_stability(self.nominal, G)
+        return VerificationResult(checks, stab, controller=G, prefilter=F, nominal=nominal,
+                                  design=self.name, source=source)
+
+    def _verify_sampled(self, G: TransferFunction, F: TransferFunction | None,
+                        source: str | None) -> SampledVerification:
+        fs = self.sample_rate
+        Gd = implementation(G, fs, what="controller")
+        Fd = None if F is None else implementation(F, fs, what="prefilter")
+        if self.unavailable is not None:
+            raise HydroqftError(self.unavailable)
+        checks = self._checks(Gd.freqresp, (lambda w: None) if Fd is None else Fd.freqresp,
+                              sampled_check)
+        notes = corner_notes(G, self.band, "controller")
+        return SampledVerification(
+            checks, sampled_stability(self.members, Gd), controller=G, prefilter=F,
+            nominal=closed_loop_stability(Gd, self.nominal), design=self.name, source=source,
+            sample_rate=fs, delay=self.delay, controller_d=Gd, prefilter_d=Fd, band=self.band,
+            notes=tuple(notes + self.notes), in_band=not notes,
+            intersample_db=self.intersample_db,
+            intersample_frequency=self.intersample_frequency)
