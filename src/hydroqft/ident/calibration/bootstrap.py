@@ -23,8 +23,19 @@ __all__ = ["block_length", "block_resample", "bootstrap_intervals", "one_step_re
 
 
 def block_length(seg: np.ndarray) -> int:
-    """Moving-block length for one residual segment: at least n^(1/3) and twice the
-    AR(1) integrated correlation time (1 + rho) / (1 - rho), at most n / 3."""
+    """Moving-block length for one residual segment.
+
+    Parameters
+    ----------
+    seg : ndarray
+        The residuals of one record and channel.
+
+    Returns
+    -------
+    int
+        At least n^(1/3) and twice the AR(1) integrated correlation time
+        (1 + rho) / (1 - rho), at most n / 3.
+    """
     n = seg.size
     c = seg - seg.mean()
     rho = float(c[1:] @ c[:-1]) / max(float(c @ c), 1e-300) if n > 2 else 0.0
@@ -34,19 +45,53 @@ def block_length(seg: np.ndarray) -> int:
 
 
 def block_resample(e: np.ndarray, length: int, rng: np.random.Generator) -> np.ndarray:
-    """A moving-block bootstrap copy of ``e`` (blocks of ``length`` from random starts)."""
+    """A moving-block bootstrap copy of ``e``.
+
+    Parameters
+    ----------
+    e : ndarray
+        The series.
+    length : int
+        Block length.
+    rng : numpy.random.Generator
+        Draws the blocks' random starts.
+
+    Returns
+    -------
+    ndarray
+        Blocks of ``length`` from random starts, cut to ``e``'s length.
+    """
     n = e.size
     starts = rng.integers(0, n - length + 1, size=math.ceil(n / length))
     return np.concatenate([e[k:k + length] for k in starts])[:n]
 
 
 def one_step_refits(problem: CalibrationProblem, sims: Sequence[Mapping[str, np.ndarray]],
-               jac: np.ndarray, draws: int, seed: int) -> np.ndarray:
-    """One-step refits on block-resampled residuals: the steps in z, (B, p).
+                    jac: np.ndarray, draws: int, seed: int) -> np.ndarray:
+    """One-step refits on block-resampled residuals.
 
     Each replicate's data are the fitted outputs plus the residuals resampled in blocks;
     its refit is the Gauss-Newton step from the estimate on the smoothed model (the
-    central-difference Jacobian over :data:`DIFF_STEP`), which needs no simulation.
+    central-difference Jacobian over :data:`~hydroqft.ident.calibration.space.DIFF_STEP`),
+    which needs no simulation.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        Records, weights and noise scales.
+    sims : sequence of mapping of str to ndarray
+        The fitted outputs of every record.
+    jac : ndarray, shape (N, p)
+        Jacobian of the scaled residuals at the estimate.
+    draws : int
+        Replicates B.
+    seed : int
+        Seed of the resampling.
+
+    Returns
+    -------
+    ndarray, shape (B, p)
+        The steps in z.
     """
     rng = np.random.default_rng(seed)
     pinv = np.linalg.pinv(jac, rcond=RANK_TOL)

@@ -147,8 +147,13 @@ class Calibrator:
                  if getattr(self, k) is not getattr(default, k)]
         return f"Calibrator({', '.join(given)})"
 
-    def get_params(self) -> dict[str, Any]:
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The hyperparameters as given (scikit-learn's ``get_params``).
+
+        Parameters
+        ----------
+        deep : bool, optional
+            Accepted for scikit-learn's ``clone``; a Calibrator holds no estimators.
 
         Returns
         -------

@@ -23,8 +23,24 @@ def levenberg_marquardt(problem: Any, z: np.ndarray, max_nfev: int, *,
     a step is kept only if it lowers the cost, the damping adapts (x 1/3 on success,
     x 4 on failure); steps are projected onto the box.  Stops when an accepted step
     lowers the cost by less than 1e-6 relative, the step is below 1e-5, or the residual
-    evaluations reach ``max_nfev``.  ``r0`` and ``jac0`` (the residuals and Jacobian at
-    ``z``, when known) save the first evaluations.
+    evaluations reach ``max_nfev``.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem or FixedParameter
+        Anything with ``residuals(z)``.
+    z : ndarray
+        Start, scaled.
+    max_nfev : int
+        Residual evaluations at most.
+    r0, jac0 : ndarray, optional
+        The residuals and Jacobian at ``z``, when known (they save the first
+        evaluations).
+
+    Returns
+    -------
+    tuple
+        ``(z, cost)`` at the end.
     """
     r = problem.residuals(z) if r0 is None else r0
     cost = float(r @ r)

@@ -68,12 +68,33 @@ class CalibrationProblem:
         return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1
 
     def with_z(self, z: np.ndarray) -> ActuatorParameters:
-        """The rig at scaled parameters ``z``."""
+        """The rig at scaled parameters ``z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            Scaled parameters, in column order.
+
+        Returns
+        -------
+        ActuatorParameters
+        """
         return self.params.with_overrides(**{s.symbol: s.to_value(float(zi))
                                              for s, zi in zip(self.scales, z, strict=True)})
 
     def outputs(self, z: np.ndarray) -> list[dict[str, np.ndarray]]:
-        """Model outputs of every record at ``z`` (in parallel threads)."""
+        """Model outputs of every record at ``z`` (records in parallel threads).
+
+        Parameters
+        ----------
+        z : ndarray
+            Scaled parameters.
+
+        Returns
+        -------
+        list of dict of str to ndarray
+            Per record, one array per output channel (SI).
+        """
         params = self.with_z(z)
 
         def one(i: int) -> dict[str, np.ndarray]:
@@ -87,8 +108,19 @@ class CalibrationProblem:
         return [one(i) for i in range(len(self.records))]
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
-        """Scaled residuals at ``z``, every record and channel in turn (a diverged run
-        gives a large, finite penalty)."""
+        """Scaled residuals at ``z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            Scaled parameters.
+
+        Returns
+        -------
+        ndarray, shape (N,), -
+            Every record and channel in turn, ``sqrt(w) (y_sim - y) / sigma``; a
+            diverged run gives a large, finite penalty (1e3 each).
+        """
         try:
             sims = self.outputs(z)
         except HydroqftError:
@@ -96,7 +128,17 @@ class CalibrationProblem:
         return self.residuals_from(sims)
 
     def residuals_from(self, sims: Sequence[Mapping[str, np.ndarray]]) -> np.ndarray:
-        """Residuals of given model outputs (no simulation)."""
+        """Residuals of given model outputs (no simulation).
+
+        Parameters
+        ----------
+        sims : sequence of mapping of str to ndarray
+            Per record, the model outputs (SI).
+
+        Returns
+        -------
+        ndarray, shape (N,), -
+        """
         parts = []
         for rec, sim, sig in zip(self.records, sims, self.sigma, strict=True):
             w = math.sqrt(rec.weight)
@@ -111,7 +153,23 @@ class CalibrationProblem:
 
 
 def jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.ndarray:
-    """Central differences in z (one-sided at a bound)."""
+    """Jacobian of the residuals in z by central differences (one-sided at a bound).
+
+    Parameters
+    ----------
+    problem : CalibrationProblem or FixedParameter
+        Anything with ``residuals(z)``.
+    z : ndarray
+        Where, scaled.
+    r0 : ndarray
+        Residuals at ``z``.
+    step : float
+        Difference step in z.
+
+    Returns
+    -------
+    ndarray, shape (N, p)
+    """
     jac = np.zeros((r0.size, z.size))
     for j in range(z.size):
         zp, zm = z.copy(), z.copy()
@@ -129,15 +187,45 @@ def jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.nda
 
 
 class FixedParameter:
-    """The problem with parameter ``j`` held at ``zj`` (a profile point)."""
+    """The problem with parameter ``j`` held at ``zj`` (a profile point).
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The full problem.
+    j : int
+        Column of the held parameter.
+    zj : float
+        Its scaled value.
+    """
 
     def __init__(self, problem: CalibrationProblem, j: int, zj: float) -> None:
         self.problem, self.j, self.zj = problem, j, zj
 
     def full(self, zs: np.ndarray) -> np.ndarray:
-        """The full z from the free coordinates."""
+        """The full z from the free coordinates.
+
+        Parameters
+        ----------
+        zs : ndarray, shape (p - 1,)
+            The free coordinates.
+
+        Returns
+        -------
+        ndarray, shape (p,)
+        """
         return np.insert(zs, self.j, self.zj)
 
     def residuals(self, zs: np.ndarray) -> np.ndarray:
-        """Residuals at the free coordinates ``zs``."""
+        """Residuals at the free coordinates ``zs``.
+
+        Parameters
+        ----------
+        zs : ndarray, shape (p - 1,)
+            The free coordinates.
+
+        Returns
+        -------
+        ndarray, shape (N,), -
+        """
         return self.problem.residuals(self.full(zs))

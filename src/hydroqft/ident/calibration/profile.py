@@ -26,10 +26,35 @@ __all__ = ["PROFILE_POINTS", "Profiles", "profile_parameter", "profiled_symbols"
 PROFILE_POINTS = 8
 
 
-def profile_parameter(problem: CalibrationProblem, z: np.ndarray, cost: float, j: int, step: float,
-             threshold: float, max_nfev: int) -> tuple[ParameterProfile, np.ndarray | None]:
-    """Profile of parameter ``j``: stepped outward from ``z[j]``, the others re-optimized;
-    and the full z of its lowest point when that is below ``cost`` (else None)."""
+def profile_parameter(problem: CalibrationProblem, z: np.ndarray, cost: float, j: int,
+                      step: float, threshold: float, max_nfev: int
+                      ) -> tuple[ParameterProfile, np.ndarray | None]:
+    """Profile of parameter ``j``: stepped outward from ``z[j]``, the others re-optimized.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The residuals.
+    z : ndarray
+        The estimate, scaled.
+    cost : float, -
+        The fit's cost.
+    j : int
+        Column of the profiled parameter.
+    step : float
+        Grid step in z (the grid is 1, 2, 3, 4, 6, 8, 12, 16 steps each side, within the
+        box).
+    threshold : float, -
+        The 95 % threshold on Delta J; a side stops where it is crossed.
+    max_nfev : int
+        Residual evaluations of each re-optimization.
+
+    Returns
+    -------
+    tuple
+        The :class:`ParameterProfile`, and the full z of its lowest point when that is
+        below ``cost`` (else None).
+    """
     sc = problem.scales[j]
     offsets = step * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0])[:PROFILE_POINTS]
     zs: list[float] = [float(z[j])]

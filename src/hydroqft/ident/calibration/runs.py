@@ -17,7 +17,17 @@ __all__ = ["ideal_sensors", "noise_scale", "record_controllers", "record_setup",
            "settling_time", "simulate_record"]
 
 def record_controllers(record: CalibrationRecord) -> Any:
-    """The :class:`hydroqft.sim.closed_loop.Controllers` a closed-loop record names.
+    """The controllers a closed-loop record names.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        A force or position step (``controller``, optional ``prefilter``).
+
+    Returns
+    -------
+    hydroqft.sim.closed_loop.Controllers
+        The controller, by name or as a pair of :mod:`hydroqft.controllers.library`.
 
     Raises
     ------
@@ -44,7 +54,18 @@ def record_controllers(record: CalibrationRecord) -> Any:
 
 
 def ideal_sensors(params: ActuatorParameters) -> ActuatorParameters:
-    """The rig with noise-free, unquantized sensors."""
+    """The rig with noise-free, unquantized sensors.
+
+    Parameters
+    ----------
+    params : ActuatorParameters
+        The rig.
+
+    Returns
+    -------
+    ActuatorParameters
+        The same, with sensor noise, encoder resolution and converter bits zero.
+    """
     return replace(params, position_noise=0.0, force_noise=0.0, pressure_noise=0.0,
                    encoder_resolution=0.0, force_bits=0.0, pressure_bits=0.0)
 
@@ -133,6 +154,19 @@ def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParamet
 
     The robust MAD of second differences, floored by the sensor's quantization step
     lsb/sqrt(12) and 1e-4 of the channel's spread.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The log.
+    channel : str
+        One of its output channels.
+    params : ActuatorParameters
+        The rig (sensor resolutions).
+
+    Returns
+    -------
+    float, SI unit of the channel
     """
     y = record.signals[channel]
     d2 = np.diff(y, 2)
@@ -146,8 +180,21 @@ def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParamet
 
 
 def settling_time(record: CalibrationRecord, params: ActuatorParameters) -> float:
-    """The model's settling time of a record's experiment, s (inf: it does not settle);
-    four valve time constants for an open-loop record."""
+    """The model's settling time of a record's experiment.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The log.
+    params : ActuatorParameters
+        The rig (run with ideal sensors).
+
+    Returns
+    -------
+    float, s
+        The step's settling time (inf: it does not settle); four valve time constants
+        for an open-loop record.
+    """
     if record.experiment == "open_loop":
         return 4.0 * params.valve_time_constant
     from hydroqft.sim.closed_loop import simulate

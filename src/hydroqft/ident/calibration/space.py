@@ -108,13 +108,31 @@ class ParameterScale:
         return self.low > 0.0
 
     def to_z(self, value: float) -> float:
-        """Scaled coordinate of an SI value."""
+        """Scaled coordinate of an SI value.
+
+        Parameters
+        ----------
+        value : float, SI unit of the parameter
+
+        Returns
+        -------
+        float, -
+        """
         if self.log:
             return (math.log(value) - math.log(self.low)) / math.log(self.high / self.low)
         return (value - self.low) / (self.high - self.low)
 
     def to_value(self, z: float) -> float:
-        """SI value of a scaled coordinate."""
+        """SI value of a scaled coordinate.
+
+        Parameters
+        ----------
+        z : float, -
+
+        Returns
+        -------
+        float, SI unit of the parameter
+        """
         if self.log:
             return math.exp(math.log(self.low) + z * math.log(self.high / self.low))
         return self.low + z * (self.high - self.low)

@@ -29,8 +29,9 @@ __all__ = ["JacobianRegion", "ParameterIntervals", "correlation_inflation", "cor
            "error_roughness", "jacobian_region", "parameter_intervals"]
 
 
-def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray, jac: np.ndarray,
-               seed: int, cov: np.ndarray, radius: float) -> tuple[float, dict[str, float]]:
+def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray,
+                    jac: np.ndarray, seed: int, cov: np.ndarray, radius: float
+                    ) -> tuple[float, dict[str, float]]:
     """Largest departure of the output error from its Gauss-Newton model, >= 0, and the
     largest departure of each record's share.
 
@@ -40,6 +41,24 @@ def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray, 
     ``||r0 + J dz||^2``; what the smooth model does not explain are the jumps of
     stick/slip decisions at the scale of the confidence region, below which the optimum
     is not resolved.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The residuals.
+    z, r0, jac : ndarray
+        The estimate (scaled), its residuals and Jacobian.
+    seed : int
+        Seed of the points.
+    cov : ndarray, shape (p, p)
+        Shape of the region (a covariance in z).
+    radius : float
+        Its radius in standard deviations.
+
+    Returns
+    -------
+    tuple
+        ``(roughness, {record: roughness of its share})``, both >= 0.
     """
     rng = np.random.default_rng(seed)
     w, v = np.linalg.eigh(0.5 * (cov + cov.T))
@@ -72,6 +91,17 @@ def correlation_inflation(problem: CalibrationProblem, r: np.ndarray) -> float:
     Per record and channel, the lag-1 autocorrelation rho of the residuals gives the
     AR(1) factor (1 + rho) / (1 - rho) (capped at the segment length); the factors are
     averaged with the segments' squared residuals as weights.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The records (segment lengths and channels).
+    r : ndarray
+        Residuals, every record and channel in turn.
+
+    Returns
+    -------
+    float, -
     """
     num = den = 0.0
     start = 0
@@ -159,8 +189,19 @@ class JacobianRegion:
         return self.tq**2 * self.kappa * self.s2 + self.roughness
 
     def reasons(self, scales: list[ParameterScale]) -> dict[str, str]:
-        """Why each parameter the Jacobian cannot determine is not identifiable (the
-        others are absent)."""
+        """Why each parameter the Jacobian cannot determine is not identifiable.
+
+        Parameters
+        ----------
+        scales : list of ParameterScale
+            The fitted parameters, in column order.
+
+        Returns
+        -------
+        dict of str to str
+            Only the parameters along a singular direction or with a scaled standard
+            error above :data:`~hydroqft.ident.calibration.space.UNDETERMINED_SD`.
+        """
         reasons: dict[str, str] = {}
         for j, sc in enumerate(scales):
             if self.in_null[j]:
@@ -302,8 +343,22 @@ def parameter_intervals(scales: list[ParameterScale], region: JacobianRegion,
 
 def correlation_matrix(region: JacobianRegion, symbols: list[str],
                        intervals: ParameterIntervals) -> np.ndarray:
-    """Correlation of the estimates, NaN rows and columns for the parameters without a
-    Jacobian interval."""
+    """Correlation of the estimates.
+
+    Parameters
+    ----------
+    region : JacobianRegion
+        The region (its covariance).
+    symbols : list of str
+        The fitted parameters, in column order.
+    intervals : ParameterIntervals
+        The verdicts.
+
+    Returns
+    -------
+    ndarray, shape (p, p), -
+        NaN rows and columns for the parameters without a Jacobian interval.
+    """
     d = np.sqrt(np.clip(np.diag(region.cov_z), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = region.cov_z / np.outer(d, d)
