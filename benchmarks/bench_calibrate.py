@@ -41,7 +41,7 @@ import numpy as np
 from hydroqft import ActuatorParameters
 from hydroqft.ident import CalibrationRecord, calibrate
 from hydroqft.ident.calibrate import record_setup
-from hydroqft.ident.calibration_logs import CHANNELS
+from hydroqft.ident.calibration.logs import CHANNELS
 from hydroqft.params.uncertainty import load_box
 from hydroqft.sim.closed_loop import simulate
 
