@@ -22,9 +22,8 @@ from hydroqft.qft.refine import RefinementSettings
 from hydroqft.qft.specs import RobustStability, Sensitivity
 
 QFT = Path(hydroqft.__file__).resolve().parent / "qft"
-#: modules left out of the circle scan: the one verifier (qft/verify.py) is being built
-#: beside this split; take it out of this set once it lands
-_IN_PROGRESS = {"hydroqft.qft.verify"}
+#: modules left out of the circle scan (none: the one verifier, qft/verify.py, has landed)
+_IN_PROGRESS: set[str] = set()
 
 
 def _problem(maxiter: int = 8) -> DesignProblem:

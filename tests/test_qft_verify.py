@@ -16,6 +16,7 @@ The cache: a verifier computes the family's responses once over many ``verify`` 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -249,8 +250,10 @@ def test_sampled_cache_is_computed_once_and_reused(name, monkeypatch):
     """The ZOH members are discretized once and their responses computed once per spec
     grid when the verifier is built; ``verify`` only implements ``G``/``F``."""
     from hydroqft.lti import DiscreteTransferFunction
-    from hydroqft.qft import verify as verify_module
     from hydroqft.qft.verify import Verifier
+
+    # the module (the package's attribute ``verify`` is the function of that name)
+    verify_module = importlib.import_module("hydroqft.qft.verify")
 
     d = load_design(name)
     calls = {"discretize": 0}

@@ -34,7 +34,7 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import DiscreteTransferFunction, discretize, implementation, nyquist_frequency
 from hydroqft.lti.transfer import TransferFunction, as_transfer_function
-from hydroqft.qft.analysis import (
+from hydroqft.qft.checks import (
     CANCEL_RTOL,
     FamilyStability,
     SpecCheck,
@@ -43,15 +43,14 @@ from hydroqft.qft.analysis import (
     family_transfer_functions,
     nominal_stability,
 )
-from hydroqft.qft.design import Design
-from hydroqft.qft.sampled import CANCEL_RTOL as Z_CANCEL_RTOL
-from hydroqft.qft.sampled import (
+from hydroqft.qft.loop import check_loop
+from hydroqft.qft.sampled_loop import CANCEL_RTOL as Z_CANCEL_RTOL
+from hydroqft.qft.sampled_loop import (
     GRID_POINTS,
     GRID_TOP,
     TRACKING_FLOOR,
     SampledVerification,
     characteristic_polynomial,
-    check_loop,
     closed_loop_stability,
     corner_notes,
     member_transfer_functions,
@@ -278,7 +277,7 @@ class Verifier:
 
     Parameters
     ----------
-    problem_or_family : Design, PlantFamily or sequence of TransferFunction
+    problem_or_family : DesignProblem, PlantFamily or sequence of TransferFunction
         A design problem (its family, specs, nominal plant and name; for a sampled loop
         also its delay and realizable band) or the plants.
     specs : sequence of Spec or None
@@ -311,7 +310,9 @@ class Verifier:
                  sample_rate: float | None = None, delay: float | None = None,
                  check_stability: bool = True):
         x = problem_or_family
-        problem = x if isinstance(x, Design) else None
+        # a design problem is what has a family and specs (no import of it here: the
+        # problem's own verification calls this module)
+        problem = x if hasattr(x, "family") and hasattr(x, "specs") else None
         if problem is not None:
             family, specs = problem.family, problem.specs if specs is None else specs
         else:

@@ -2,7 +2,7 @@
 
 :class:`FastVerifier` is :func:`hydroqft.qft.design.analyze` for many controllers: the
 engine's :class:`~hydroqft.qft.verify.Verifier` of the continuous loop and, for a sampled
-design (:attr:`~hydroqft.qft.design.Design.sampled`), of the sampled loop that runs
+design (:attr:`~hydroqft.qft.problem.DesignProblem.sampled`), of the sampled loop that runs
 (Tustin ``G``/``F``, ZOH members), each built once per design (the family's responses on
 the verification grid, the ZOH equivalents, the members' poles and zeros) and called
 after every edit, so the margins are ``qft analyze``'s to the last digit.  The sampled
@@ -17,7 +17,7 @@ import numpy as np
 
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import FamilyStability, VerificationResult
-from hydroqft.qft.design import Design
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.sampled import with_sampled
 from hydroqft.qft.verify import Verifier
 
@@ -29,11 +29,11 @@ class FastVerifier:
 
     Parameters
     ----------
-    design : Design
+    design : DesignProblem
         The design problem.
     """
 
-    def __init__(self, design: Design):
+    def __init__(self, design: DesignProblem):
         self.design = design
         self.continuous = Verifier(design)
         self.tfs = design.family.transfer_functions or []
