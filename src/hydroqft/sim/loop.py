@@ -183,50 +183,24 @@ def _schedule(t, seg_t, seg_x, seg_f, cs):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _closed_loop_mode(k, t, control_mode, mode, sx, sf, xm, fm, f_sw, hysteresis, min_dwell,
-                      bumpless, cb, ca, cn, zc, cs):
-    """The mode of closed-loop sample k: the initial one at k = 0, then the contact
-    logic (6.1)-(6.2); the loop switched in is entered (:func:`_enter_mode`)."""
+def _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis, min_dwell, since):
+    """The mode of closed-loop sample k: the initial one at k = 0, then (contact task)
+    the switching logic (6.1)-(6.2) from the present mode, entered at time ``since``."""
     if k == 0:
         if control_mode == POSITION:
-            mode = Mode.POSITION
-        elif control_mode == FORCE:
-            mode = Mode.FORCE
-        else:
-            mode = Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
-        _enter_mode(mode, xm, fm, 0.0, bumpless, cb, ca, cn, zc)
-        cs[C_SINCE] = t
-    elif control_mode == CONTACT:
-        new_mode = mode
+            return Mode.POSITION
+        if control_mode == FORCE:
+            return Mode.FORCE
+        return Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
+    if control_mode == CONTACT:
         if mode == Mode.POSITION:
             if not math.isnan(sf) and fm >= f_sw:
-                new_mode = Mode.FORCE
+                return Mode.FORCE
         else:
             wants_free = not math.isnan(sx) and (math.isnan(sf) or sf <= f_sw)
-            if wants_free and fm < f_sw - hysteresis and t - cs[C_SINCE] >= min_dwell:
-                new_mode = Mode.POSITION
-        if new_mode != mode:
-            mode = new_mode
-            _enter_mode(mode, xm, fm, cs[C_ULAST], bumpless, cb, ca, cn, zc)
-            cs[C_SINCE] = t
-            cs[C_SWITCHES] += 1
+            if wants_free and fm < f_sw - hysteresis and t - since >= min_dwell:
+                return Mode.POSITION
     return mode
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _loop_step(mode, xm, fm, cb, ca, cn, zc, cs):
-    """(filtered reference, controller output) of the active 2-DOF loop; a loop without
-    a set-point yet holds the present measurement."""
-    if mode == Mode.POSITION:
-        ref = cs[C_RX] if not math.isnan(cs[C_RX]) else xm
-        rfilt = filter_step(cb[F_POS], ca[F_POS], cn[F_POS], zc[F_POS], ref)
-        u_cmd = filter_step(cb[G_POS], ca[G_POS], cn[G_POS], zc[G_POS], rfilt - xm)
-    else:
-        ref = cs[C_RF] if not math.isnan(cs[C_RF]) else fm
-        rfilt = filter_step(cb[F_FORCE], ca[F_FORCE], cn[F_FORCE], zc[F_FORCE], ref)
-        u_cmd = filter_step(cb[G_FORCE], ca[G_FORCE], cn[G_FORCE], zc[G_FORCE],
-                            rfilt - fm)
-    return rfilt, u_cmd
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -332,9 +306,25 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
         u_cmd = u_open[k]
         mode = Mode.OPEN_LOOP
     else:
-        mode = _closed_loop_mode(k, t, control_mode, int(cs[C_MODE]), sx, sf, xm, fm, f_sw,
-                                 hysteresis, min_dwell, bumpless, cb, ca, cn, zc, cs)
-        rfilt, u_cmd = _loop_step(mode, xm, fm, cb, ca, cn, zc, cs)
+        mode = int(cs[C_MODE])
+        new_mode = _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis,
+                              min_dwell, cs[C_SINCE])
+        if k == 0 or new_mode != mode:
+            _enter_mode(new_mode, xm, fm, cs[C_ULAST] if k > 0 else 0.0, bumpless, cb, ca, cn,
+                        zc)
+            cs[C_SINCE] = t
+            if k > 0:
+                cs[C_SWITCHES] += 1
+            mode = new_mode
+        if mode == Mode.POSITION:
+            ref = cs[C_RX] if not math.isnan(cs[C_RX]) else xm
+            rfilt = filter_step(cb[F_POS], ca[F_POS], cn[F_POS], zc[F_POS], ref)
+            u_cmd = filter_step(cb[G_POS], ca[G_POS], cn[G_POS], zc[G_POS], rfilt - xm)
+        else:   # a loop without a set-point yet holds the present measurement
+            ref = cs[C_RF] if not math.isnan(cs[C_RF]) else fm
+            rfilt = filter_step(cb[F_FORCE], ca[F_FORCE], cn[F_FORCE], zc[F_FORCE], ref)
+            u_cmd = filter_step(cb[G_FORCE], ca[G_FORCE], cn[G_FORCE], zc[G_FORCE],
+                                rfilt - fm)
     cs[C_MODE] = mode
     u = _clip(u_cmd, -u_max, u_max)
     cs[C_ULAST] = u
