@@ -42,12 +42,20 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, overload
+from typing import Any
 
 import numpy as np
 
 from hydroqft.errors import HydroqftError, ParameterError
 from hydroqft.params.actuator import ActuatorParameters, field_by_key, range_text
+from hydroqft.params.samples import (
+    BoxSamples,
+    Seed,
+    check_point_count,
+    count_argument,
+    qmc_engine,
+    random_generator,
+)
 from hydroqft.schema import (
     Custom,
     Field,
@@ -74,10 +82,6 @@ _ALIASES = {"4.1": "table_4_1", "4.2": "table_4_2", "5.1": "table_5_1"}
 #: Sampling methods of :meth:`UncertaintyBox.sample`.
 METHODS = ("vertices", "grid", "edges", "random", "sobol", "lhs")
 
-#: Most points a grid, vertex or edge enumeration may produce.
-MAX_POINTS = 10_000_000
-
-Seed = int | np.random.Generator | None
 
 
 @dataclass(frozen=True)
@@ -122,102 +126,6 @@ def _is_physical(symbol: str) -> bool:
     except ParameterError:
         return False
     return True
-
-
-@dataclass(frozen=True, eq=False)
-class BoxSamples(Sequence[dict[str, float]]):
-    """Sample points of a box: a read-only ``(N, d)`` array and a sequence of mappings.
-
-    Parameters
-    ----------
-    names : tuple of str
-        Parameter symbols, the columns of ``values``.
-    values : array_like, SI units
-        One row per sample point, shape ``(N, len(names))``.
-
-    Indexing with an integer gives ``{symbol: value}`` (Python floats); iterating
-    yields those mappings in row order, so ``for p in box.grid(3): make_tf(**p)``.
-    """
-
-    names: tuple[str, ...]
-    values: np.ndarray
-
-    def __post_init__(self) -> None:
-        names = tuple(str(n) for n in self.names)
-        values = np.array(self.values, dtype=float).reshape(-1, len(names))
-        values.setflags(write=False)
-        object.__setattr__(self, "names", names)
-        object.__setattr__(self, "values", values)
-
-    def __len__(self) -> int:
-        return self.values.shape[0]
-
-    @overload
-    def __getitem__(self, index: int) -> dict[str, float]: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> BoxSamples: ...
-
-    def __getitem__(self, index: int | slice) -> dict[str, float] | BoxSamples:
-        if isinstance(index, slice):
-            return BoxSamples(self.names, self.values[index])
-        row = self.values[index]
-        return dict(zip(self.names, map(float, row), strict=True))
-
-    def __iter__(self) -> Iterator[dict[str, float]]:
-        for row in self.values:
-            yield dict(zip(self.names, map(float, row), strict=True))
-
-    def mappings(self) -> list[dict[str, float]]:
-        """The points as mappings.
-
-        Returns
-        -------
-        list of dict of str to float
-            One ``{symbol: value}`` (SI) per point, in row order.
-        """
-        return list(self)
-
-    def to_pandas(self) -> Any:
-        """The points as a table.
-
-        Returns
-        -------
-        pandas.DataFrame
-            One row per point, one column per symbol (SI).
-        """
-        import pandas as pd
-
-        return pd.DataFrame(self.values, columns=list(self.names))
-
-
-def _count(n: Any, what: str) -> int:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise HydroqftError(f"{what} must be a positive integer, got {n!r}")
-    return int(n)
-
-
-def _check_size(count: int, what: str) -> None:
-    if count > MAX_POINTS:
-        raise HydroqftError(f"{what}: {count} points is too many (at most {MAX_POINTS}); "
-                            "use fewer points per axis or a random, sobol or lhs sample")
-
-
-def _generator(seed: Seed) -> np.random.Generator:
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
-                             or seed < 0):
-        raise HydroqftError(f"seed must be a non-negative integer, a numpy Generator or "
-                            f"None, got {seed!r}")
-    return np.random.default_rng(seed)
-
-
-def _qmc(engine: Any, d: int, seed: Seed) -> Any:
-    try:
-        return engine(d, rng=_generator(seed))
-    except TypeError:  # scipy < 1.15
-        return engine(d, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -477,7 +385,7 @@ class UncertaintyBox:
         return np.linspace(iv.low, iv.high, n)
 
     def _product(self, axes: Sequence[np.ndarray], what: str) -> BoxSamples:
-        _check_size(math.prod(a.size for a in axes), what)
+        check_point_count(math.prod(a.size for a in axes), what)
         return self._samples(list(itertools.product(*axes)))
 
     def grid_axes(self, n: int | Sequence[int]) -> tuple[np.ndarray, ...]:
@@ -501,7 +409,7 @@ class UncertaintyBox:
                                     f"{', '.join(self._order)}), got {len(counts)}")
         else:
             counts = [n] * len(self)
-        counts = [_count(k, "grid points per axis") for k in counts]
+        counts = [count_argument(k, "grid points per axis") for k in counts]
         return tuple(self._axis(s, k) for s, k in zip(self._order, counts, strict=True))
 
     def grid(self, n: int | Sequence[int]) -> BoxSamples:
@@ -545,11 +453,11 @@ class UncertaintyBox:
         -------
         BoxSamples
         """
-        n = _count(n, "points per edge")
+        n = count_argument(n, "points per edge")
         corners = self.grid_axes(2)
         count = sum(math.prod(a.size for a in corners) // corners[i].size
                     * self._axis(s, n).size for i, s in enumerate(self._order))
-        _check_size(count, "edges")
+        check_point_count(count, "edges")
         seen: set[tuple[float, ...]] = set()
         out: list[tuple[float, ...]] = []
         for i, s in enumerate(self._order):
@@ -575,8 +483,8 @@ class UncertaintyBox:
         -------
         BoxSamples
         """
-        n = _count(n, "number of samples")
-        return self._samples(self.scale(_generator(seed).random((n, len(self)))))
+        n = count_argument(n, "number of samples")
+        return self._samples(self.scale(random_generator(seed).random((n, len(self)))))
 
     def sobol(self, n: int, seed: Seed = 0) -> BoxSamples:
         """The first ``n`` points of a scrambled Sobol' sequence, scaled to the box.
@@ -613,8 +521,8 @@ class UncertaintyBox:
     def _qmc_sample(self, method: str, n: int, seed: Seed) -> BoxSamples:
         from scipy.stats import qmc
 
-        n = _count(n, "number of samples")
-        engine = _qmc(qmc.Sobol if method == "sobol" else qmc.LatinHypercube, len(self), seed)
+        n = count_argument(n, "number of samples")
+        engine = qmc_engine(qmc.Sobol if method == "sobol" else qmc.LatinHypercube, len(self), seed)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # Sobol' balance warning for n not a power of 2
             unit = engine.random(n)
