@@ -3,13 +3,16 @@ failure injected part-way."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 
 import pytest
 
 from hydroqft.cli import main
-from hydroqft.reproduce import load_config, pipeline
+from hydroqft.reproduce import families, load_config, pipeline
+from hydroqft.reproduce.context import Context
+from hydroqft.reproduce.designs import RIG_ROUNDS
 from hydroqft.reproduce.report import SECTIONS
 from hydroqft.reproduce.steps import (
     ContactStep,
@@ -224,7 +227,8 @@ def test_config_schema(tmp_path):
 def test_failure_in_a_later_step_keeps_earlier_outputs(tmp_path, capsys, monkeypatch):
     def boom(ctx):
         raise RuntimeError("injected failure")
-    monkeypatch.setattr(pipeline, "_step_qft", boom)
+    monkeypatch.setattr(pipeline, "STEPS", tuple(
+        dataclasses.replace(s, run=boom) if s.name == "qft" else s for s in pipeline.STEPS))
     out = tmp_path / "out"
     code = main(["reproduce", "--quick", "--out", str(out)])
     assert code == 1
@@ -247,14 +251,14 @@ def test_optional_family_kind_is_skipped_not_fatal():
     def unknown():
         raise HydroqftError("unknown family 'force-disturbance'; use force or position")
 
-    fam, reason = pipeline._optional_family("force-disturbance", unknown)
+    fam, reason = families.optional_family("force-disturbance", unknown)
     assert fam is None and "unknown family" in reason
 
     def other():
         raise HydroqftError("no input-output pair could be fitted")
 
     with pytest.raises(HydroqftError):
-        pipeline._optional_family("force-disturbance", other)
+        families.optional_family("force-disturbance", other)
 
 
 def test_report_marks_missing_parts_pending(tmp_path):
@@ -340,9 +344,9 @@ def test_families_step_is_deterministic(tmp_path):
     from hydroqft.reproduce.config import ReproduceConfig
 
     def run(name):
-        ctx = pipeline._Ctx(out=tmp_path / name, cfg=ReproduceConfig(), quick=True,
-                            progress=False, samples=2, outputs=1, maxiter=5)
-        return pipeline._step_families(ctx).to_json()["families"]
+        ctx = Context(out=tmp_path / name, cfg=ReproduceConfig(), quick=True,
+                      progress=False, samples=2, outputs=1, maxiter=5)
+        return families.run_families(ctx).to_json()["families"]
 
     a, b = run("a"), run("b")
     assert a == b
@@ -432,7 +436,7 @@ def test_designs_are_closed_through_the_rig(quick_run):
     for mode, name in (("force", "fig4.20"), ("position", "fig5.7")):
         rig = summary["qft"][mode]["rig"]
         assert rig["scenario"] == name and rig["rounds"]
-        assert len(rig["rounds"]) <= pipeline.RIG_ROUNDS[True]
+        assert len(rig["rounds"]) <= RIG_ROUNDS[True]
         kept = next(r for r in rig["rounds"] if r["round"] == rig["chosen_round"])
         ours = summary["robustness"]["runs"][name]["ours"]
         assert kept["pass_rate"] == ours["pass_rate"]
@@ -447,3 +451,23 @@ def test_designs_are_closed_through_the_rig(quick_run):
     pos = summary["qft"]["position"]["rig"]
     assert pos["passed"] and pos["rounds"][0]["pass_rate"] < 1.0
     assert summary["robustness"]["runs"]["fig5.7"]["ours"]["pass_rate"] == 1.0
+
+
+def test_steps_are_typed_callables_in_order():
+    """STEPS names the five steps with their titles and holds the functions themselves
+    (no lookup by name); the output folders a run owns are the steps' names."""
+    from hydroqft.reproduce import STEPS
+    from hydroqft.reproduce.contact_task import run_contact
+    from hydroqft.reproduce.designs import run_qft
+    from hydroqft.reproduce.scenarios import run_scenarios
+
+    assert [(s.name, s.title) for s in STEPS] == [
+        ("families", "LTI-equivalent families"), ("qft", "QFT designs"),
+        ("scenarios", "thesis scenarios"), ("contact", "contact task"), ("report", "report")]
+    assert [s.run for s in STEPS[:4]] == [families.run_families, run_qft, run_scenarios,
+                                          run_contact]
+    assert STEPS[4].run is pipeline.run_report
+    assert isinstance(STEPS[0], pipeline.Step)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        STEPS[0].name = "other"
+    assert pipeline.OWNED[:4] == ("families", "qft", "scenarios", "contact")

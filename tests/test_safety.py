@@ -4,6 +4,7 @@ before the sweep runs.  (Real concurrent and killed processes: test_safety_proce
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -331,8 +332,9 @@ def test_ctrl_c_in_a_reproduce_step_is_not_a_failed_step(tmp_path, capsys, monke
     def interrupted(ctx):            # Ctrl-C inside numba during the QFT maths
         raise SystemError("returned a result with an exception set") from KeyboardInterrupt()
 
-    monkeypatch.setattr(pipeline, "_step_families", families)
-    monkeypatch.setattr(pipeline, "_step_qft", interrupted)
+    fake = {"families": families, "qft": interrupted}
+    monkeypatch.setattr(pipeline, "STEPS", tuple(
+        dataclasses.replace(s, run=fake.get(s.name, s.run)) for s in pipeline.STEPS))
     code = main(["reproduce", "--quick", "--out", str(out)])
     err = messages(capsys.readouterr().err)
     assert code == 130 and err[-1] == "hydroqft: interrupted; nothing half-written"

@@ -1,0 +1,257 @@
+"""Step 4 of ``hydroqft reproduce``: the contact task of Ch. 6 (Figs. 6.2-6.4, Table
+6.1) with the thesis's controllers and ours, reset vs bumpless switching, the mode
+poles, the stability certificate, the C99 export, and their typed results."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hydroqft._io import atomic_write_json, staged_directory
+from hydroqft.errors import HydroqftError
+from hydroqft.reproduce.config import CONTACT_SCENARIOS
+from hydroqft.reproduce.context import Context, one_line
+from hydroqft.reproduce.scenarios import ScenarioEntry, run_pair, scenario_outputs
+from hydroqft.reproduce.status import summary_json_safe
+
+__all__ = ["CExport", "ContactStep", "run_contact", "table61_targets"]
+
+
+@dataclass(frozen=True)
+class CExport:
+    """The C99 export of our controllers: files (relative to the output folder),
+    sampling rate (Hz), saturation (V), switching threshold and hysteresis (N),
+    minimum dwell (s), bumpless switching.
+
+    Attributes
+    ----------
+    files : tuple of str
+        The C files written, relative to the output folder.
+    sampling_rate_hz : float, Hz
+        Sampling rate of the discretized controllers.
+    u_max_v : float, V
+        Saturation of the control voltage.
+    threshold_n : float, N
+        Force threshold of the position-to-force switch.
+    hysteresis_n : float, N
+        Hysteresis of the switch.
+    min_dwell_s : float, s
+        Minimum dwell time in a mode.
+    bumpless : bool
+        Bumpless switching (the new mode's state is initialized from the old).
+    """
+
+    files: tuple[str, ...]
+    sampling_rate_hz: float
+    u_max_v: float
+    threshold_n: float
+    hysteresis_n: float
+    min_dwell_s: float
+    bumpless: bool
+
+    def to_json(self) -> dict[str, Any]:
+        """The export as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{files, sampling_rate_hz (Hz), u_max_v (V), threshold_n (N),
+            hysteresis_n (N), min_dwell_s (s), bumpless}``.
+        """
+        return {"files": list(self.files), "sampling_rate_hz": self.sampling_rate_hz,
+                "u_max_v": self.u_max_v, "threshold_n": self.threshold_n,
+                "hysteresis_n": self.hysteresis_n, "min_dwell_s": self.min_dwell_s,
+                "bumpless": self.bumpless}
+
+
+@dataclass(frozen=True)
+class ContactStep:
+    """Step 4: the contact scenarios by name, rebounds over the thesis-controller runs,
+    Filippov uniqueness at every switch, reset vs bumpless switching and the mode poles
+    (their JSON, or ``{"status": "pending", "reason": ...}``), the C export and the
+    stability certificate (:class:`hydroqft.contact.certificate.report.ContactCertificate`,
+    Sec. 6.2.3).
+
+    Attributes
+    ----------
+    scenarios : mapping of str to ScenarioEntry
+        The contact scenarios by name.
+    total_rebounds : int
+        Contact losses over the thesis-controller runs.
+    filippov_all : bool
+        Filippov uniqueness held at every switch.
+    switching : mapping
+        Reset vs bumpless switching comparison (JSON, SI units).
+    mode_poles : mapping
+        The closed-loop poles of each mode (rad/s), or ``{"status": "pending",
+        "reason": ...}``.
+    c_export : CExport or None
+        The C export (``None`` when not run).
+    skipped : tuple of mapping
+        The optional items left out, each with its ``reason``.
+    certificate : ContactCertificate or None
+        The stability certificate (``None`` when not computed).
+    """
+
+    scenarios: Mapping[str, ScenarioEntry]
+    total_rebounds: int
+    filippov_all: bool
+    switching: Mapping[str, Any]
+    mode_poles: Mapping[str, Any]
+    c_export: CExport | None = None
+    skipped: tuple[Mapping[str, Any], ...] = ()
+    certificate: Any = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The step as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{"contact": {<scenario>..., total_rebounds, filippov_all, switching,
+            mode_poles, c_export, certificate}}`` without wall-clock timings.
+        """
+        out: dict[str, Any] = {k: e.to_json() for k, e in self.scenarios.items()}
+        out["total_rebounds"] = self.total_rebounds
+        out["filippov_all"] = self.filippov_all
+        out["switching"] = dict(self.switching)
+        out["mode_poles"] = dict(self.mode_poles)
+        if self.c_export is not None:
+            out["c_export"] = self.c_export.to_json()
+        if self.certificate is not None:
+            out["certificate"] = self.certificate.to_json()
+        return {"contact": summary_json_safe(out)}
+
+
+def table61_targets(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Table 6.1: every step's set-point reached (force within 2 %, position 0.5 mm)."""
+    from hydroqft.contact import FORCE_TOLERANCE, POSITION_TOLERANCE
+
+    checks = []
+    for i, s in enumerate(metrics.get("steps", [])):
+        target, final = s.get("target"), s.get("final_value")
+        if target is None or final is None:
+            checks.append({"step": i + 1, "met": False, "controlled": s.get("controlled")})
+            continue
+        if s["controlled"] == "force":
+            tol = FORCE_TOLERANCE * abs(target)
+        else:
+            tol = POSITION_TOLERANCE
+        err = final - target
+        checks.append({"step": i + 1, "controlled": s["controlled"], "target": target,
+                       "final_value": final, "error": err, "tolerance": tol,
+                       "met": bool(abs(err) <= tol)})
+    return {"steps": checks, "all_met": bool(checks) and all(c["met"] for c in checks)}
+
+
+def _contact_module():
+    try:
+        import hydroqft.contact as contact
+    except ImportError:
+        return None
+    if not all(hasattr(contact, n) for n in ("contact_mode_poles", "compare_switching")):
+        return None
+    return contact
+
+
+def run_contact(ctx: Context) -> ContactStep:
+    from hydroqft.controllers.library import PAIRS, get
+
+    names = list(ctx.cfg.contact_scenarios or CONTACT_SCENARIOS)
+    out: dict[str, ScenarioEntry] = {}
+    skipped = []
+    rebounds, filippov = 0, True
+    c_export = None
+    with staged_directory(ctx.out / "contact") as tmp:
+        for name in ctx.bar(names, "contact", "scenario"):
+            t0 = time.perf_counter()
+            sc, results = run_pair(ctx, name)
+            entry = scenario_outputs(tmp, "contact", name, sc, results)
+            targets = {}
+            for v, (_, runs) in entry.variants().items():
+                for rm in runs.values():
+                    if v == "thesis":
+                        rebounds += int(rm.get("rebounds") or 0)
+                        filippov = filippov and all(e["filippov_unique"]
+                                                    for e in rm.get("contact_events", []))
+                if name == "table6.1":
+                    label = sc.runs[0][0]
+                    src = results["hydroqft" if v == "ours" else "thesis"]
+                    targets[v] = summary_json_safe(table61_targets(
+                        src.metrics["runs"][label]))
+            out[name] = dataclasses.replace(entry, targets=targets)
+            ctx.log(f"contact task: {name}", time.perf_counter() - t0)
+        contact = _contact_module()
+        if contact is None:
+            reason = "hydroqft.contact (mode poles, reset vs bumpless) not available"
+            switching = {"status": "pending", "reason": reason}
+            poles: dict[str, Any] = {"status": "pending", "reason": reason}
+            skipped.append({"item": "switching and mode poles", "reason": reason})
+        else:
+            t0 = time.perf_counter()
+            sw = contact.compare_switching("table6.1", **ctx.cfg.parameters)
+            switching = summary_json_safe(sw.to_json())
+            atomic_write_json(tmp / "switching.json", switching)
+            poles = {}
+            pos_f = ctx.families.get("position")
+            frc_f = ctx.families.get("force")
+            if pos_f is not None and frc_f is not None:
+                pairs = {"thesis": (tuple(get(n) for n in PAIRS["position"]),
+                                    tuple(get(n) for n in PAIRS["force-nonlinear"]))}
+                if ctx.controllers:
+                    c = ctx.controllers
+                    pairs["hydroqft"] = ((c["position"]["G"], c["position"]["F"]),
+                                         (c["force"]["G"], c["force"]["F"]))
+                for v, (pp, fp) in pairs.items():
+                    poles[v] = summary_json_safe(contact.contact_mode_poles(
+                        pp, fp, pos_f.transfer_functions, frc_f.transfer_functions
+                    ).to_json())
+            atomic_write_json(tmp / "mode_poles.json", poles)
+            ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
+        certificate = _certificate(ctx, tmp, skipped)
+        if ctx.controllers:
+            c_export = _export_c(ctx, tmp)
+    return ContactStep(out, total_rebounds=rebounds, filippov_all=filippov,
+                       switching=switching, mode_poles=poles, c_export=c_export,
+                       skipped=tuple(skipped), certificate=certificate)
+
+
+def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
+    """The contact-task stability certificate (Sec. 6.2.3) of the thesis controllers on
+    the configured rig, written to ``certificate.json``; None (and a skipped item) when
+    it cannot be computed. Quick runs leave out the bouncing validation."""
+    from hydroqft.contact.certificate.report import certify_contact
+
+    t0 = time.perf_counter()
+    try:
+        cert = certify_contact(params=ctx.cfg.params(), bounce=not ctx.quick)
+    except (HydroqftError, ImportError) as exc:
+        skipped.append({"item": "stability certificate", "reason": one_line(exc)})
+        return None
+    atomic_write_json(tmp / "certificate.json", summary_json_safe(cert.to_json()))
+    ctx.log("contact task: stability certificate", time.perf_counter() - t0)
+    return cert
+
+
+def _export_c(ctx: Context, tmp: Path) -> CExport:
+    """Our designed force/position controllers and the contact switching logic of the
+    Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
+    from hydroqft.controllers.c_export import LoopDesign, export_c
+    from hydroqft.sim.scenario import load_scenario
+
+    setup = load_scenario("table6.1", base=ctx.cfg.params()).runs[0][1]
+    sw, pr = setup.switching, setup.params
+    c = ctx.controllers
+    files = export_c(tmp / "c", position=LoopDesign(c["position"]["G"], c["position"]["F"]),
+                     force=LoopDesign(c["force"]["G"], c["force"]["F"]),
+                     sampling_rate=pr.sample_rate, u_max=pr.u_max, threshold=sw.threshold,
+                     hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless)
+    ctx.log("contact task: C99 export of our controllers", 0.0)
+    return CExport(files=tuple(f"contact/c/{p.name}" for p in files),
+                   sampling_rate_hz=float(pr.sample_rate), u_max_v=float(pr.u_max),
+                   threshold_n=float(sw.threshold), hysteresis_n=float(sw.hysteresis),
+                   min_dwell_s=float(sw.min_dwell), bumpless=bool(sw.bumpless))

@@ -1,0 +1,99 @@
+"""The state a ``hydroqft reproduce`` run hands from step to step (:class:`Context`), and
+the settings that more than one step reads (the robustness sweeps' scenarios, boxes and
+sample count)."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hydroqft.errors import HydroqftError
+from hydroqft.progress import progress_bar
+from hydroqft.reproduce.config import ReproduceConfig
+from hydroqft.reproduce.status import RunInfo, StepStatus
+
+__all__ = ["DEFAULT_BOXES", "ROBUSTNESS", "Context", "one_line", "robustness_samples"]
+
+#: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)
+ROBUSTNESS = (("fig4.20", "force"), ("fig5.7", "position"))
+#: the uncertainty box of each family kind when the config names none
+DEFAULT_BOXES = {"force": "4.2", "position": "5.1"}
+
+
+@dataclass
+class Context:
+    """What the steps of one run share: where they write, the config and mode, and what
+    the earlier steps left for the later ones.
+
+    Attributes
+    ----------
+    out : pathlib.Path
+        The (staging) folder the steps write into.
+    cfg : ReproduceConfig
+        The run's config.
+    quick : bool
+        Quick mode.
+    progress : bool
+        Print a line per step and progress bars (stderr).
+    samples, outputs : int
+        Parameter sets per family and acceptable outputs per set.
+    maxiter : int or None
+        Loop-shaping iterations (``None``: each design file's own).
+    info : RunInfo or None
+        The run's settings.
+    steps : list of StepStatus
+        One status per step, in order (its length is the step count of the log lines).
+    results : dict
+        Each finished step's result, by step name.
+    step : str
+        The running step's name.
+    index : int
+        The running step's position, from 1.
+    families : dict
+        Step 1's fitted families, by kind.
+    controllers : dict
+        Step 2's designed ``{"G": ..., "F": ...}``, by mode.
+    runs : dict
+        Scenario runs by (scenario, variant), shared by steps 3 and 4.
+    """
+
+    out: Path
+    cfg: ReproduceConfig
+    quick: bool
+    progress: bool
+    samples: int
+    outputs: int
+    maxiter: int | None
+    info: RunInfo | None = None
+    steps: list[StepStatus] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+    step: str = ""
+    index: int = 0
+    families: dict[str, Any] = field(default_factory=dict)
+    controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    runs: dict[tuple[str, str], Any] = field(default_factory=dict)
+
+    def log(self, text: str, seconds: float | None = None) -> None:
+        """One progress line ``[i/n] text ... seconds`` on stderr (when ``progress``)."""
+        if self.progress:
+            tail = "" if seconds is None else f" ... {seconds:.1f} s"
+            print(f"[{self.index}/{len(self.steps)}] {text}{tail}", file=sys.stderr,
+                  flush=True)
+
+    def bar(self, items, desc: str, unit: str):
+        """A progress bar over ``items`` labelled with the step's position."""
+        return progress_bar(items, desc=f"[{self.index}/{len(self.steps)}] {desc}", unit=unit,
+                            enabled=self.progress, leave=False)
+
+
+def one_line(exc: BaseException) -> str:
+    """A failure as one line: a :class:`HydroqftError`'s message, else ``Type: message``."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return text if isinstance(exc, HydroqftError) else f"{type(exc).__name__}: {text}"
+
+
+def robustness_samples(ctx: Context) -> int:
+    """Latin-hypercube samples of each robustness sweep (and of each rig design round)."""
+    return 40 if ctx.quick else 400

@@ -1,0 +1,439 @@
+"""Step 2 of ``hydroqft reproduce``: the QFT designs of the force and position loops
+over our families (closed through the rig), the thesis's G/F beside them, and their
+typed results (:class:`QftDesigns`, :class:`QftStep`, the coefficients)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from hydroqft._safety import interrupt_in
+from hydroqft.errors import HydroqftError
+from hydroqft.reproduce.context import (
+    DEFAULT_BOXES,
+    ROBUSTNESS,
+    Context,
+    one_line,
+    robustness_samples,
+)
+from hydroqft.reproduce.status import summary_json_safe
+
+if TYPE_CHECKING:
+    from hydroqft.lti import TransferFunction
+
+__all__ = ["EXTRA_DESIGN_FAMILIES", "MODES", "QFT_VARIANTS", "RIG_ROUNDS",
+           "ControllerCoefficients", "ModeCoefficients", "QftDesigns", "QftStep",
+           "coefficients", "run_qft"]
+
+#: (name, design file, family kind, disturbance family kind)
+MODES = (("force", "force_nonlinear", "force", "force-disturbance"),
+         ("position", "position", "position", "position-disturbance"))
+#: families designed over together with a mode's model-based family: the experimental
+#: route's members were identified from closed-loop runs on the rig with its dead-band and
+#: friction, which the model-based route (as the thesis's) leaves out
+EXTRA_DESIGN_FAMILIES = {"force": ("force-experiment",), "position": ("position-experiment",)}
+
+
+@dataclass(frozen=True)
+class ControllerCoefficients:
+    """A controller or prefilter in the thesis's normalized form: gain, integrators,
+    real zeros and poles (rad/s), complex pole pairs, the printed form, and ``wn``
+    (rad/s) / ``zeta`` of its two non-origin poles when it has exactly two.
+
+    Attributes
+    ----------
+    gain : float
+        Gain of the normalized form (in the units of the controller or prefilter).
+    integrators : int
+        Number of poles at the origin.
+    zeros, poles : tuple of float, rad/s
+        Corner frequencies of the real zeros and poles (negative: right half plane).
+    complex_poles : tuple of tuple of float
+        Each complex pole pair as ``(wn in rad/s, zeta dimensionless)``.
+    normalized : str
+        The printed normalized form.
+    wn : float or None, rad/s
+        Natural frequency of the two non-origin poles, when there are exactly two.
+    zeta : float or None
+        Their damping ratio.
+    """
+
+    gain: float
+    integrators: int
+    zeros: tuple[float, ...]
+    poles: tuple[float, ...]
+    complex_poles: tuple[tuple[float, ...], ...]
+    normalized: str
+    wn: float | None = None
+    zeta: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The coefficients as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{gain, integrators, zeros (rad/s), poles (rad/s), complex_poles,
+            normalized, wn (rad/s), zeta}``; ``wn``/``zeta`` ``None`` without two
+            non-origin poles (e.g. a sampled design with one real pole).
+        """
+        return {"gain": self.gain, "integrators": self.integrators,
+                "zeros": list(self.zeros), "poles": list(self.poles),
+                "complex_poles": [list(c) for c in self.complex_poles],
+                "normalized": self.normalized, "wn": self.wn, "zeta": self.zeta}
+
+
+def _coef_json(c: ControllerCoefficients | None) -> dict[str, Any] | None:
+    return None if c is None else c.to_json()
+
+
+@dataclass(frozen=True)
+class ModeCoefficients:
+    """Our designed G and F next to the thesis's (named ``thesis_names``).
+
+    Attributes
+    ----------
+    G, F : ControllerCoefficients or None
+        Our designed controller and prefilter (``None`` when not designed).
+    thesis_G, thesis_F : ControllerCoefficients or None
+        The thesis's controller and prefilter of the same mode.
+    thesis_names : tuple of str
+        The names of the thesis's G and F (the design file's ``thesis_G`` /
+        ``thesis_F``).
+    """
+
+    G: ControllerCoefficients | None
+    F: ControllerCoefficients | None
+    thesis_G: ControllerCoefficients | None
+    thesis_F: ControllerCoefficients | None
+    thesis_names: tuple[str, str]
+
+    def to_json(self) -> dict[str, Any]:
+        """The coefficients as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{G, F, thesis_G, thesis_F, thesis_names}``, each controller as
+            :meth:`ControllerCoefficients.to_json` or ``None``.
+        """
+        return {"G": _coef_json(self.G), "F": _coef_json(self.F),
+                "thesis_G": _coef_json(self.thesis_G), "thesis_F": _coef_json(self.thesis_F),
+                "thesis_names": list(self.thesis_names)}
+
+
+#: the report variants of a mode, in order, and the keys of the design summary kept
+QFT_VARIANTS = ("ours", "ours_as_designed", "thesis_on_our_family",
+                "thesis_on_thesis_family", "ours_on_thesis_family")
+_BRIEF = ("source", "nominal_stable", "family_stable", "satisfied", "ok", "specs",
+          "controller", "prefilter")
+
+
+@dataclass(frozen=True)
+class QftDesigns:
+    """The QFT reports of one design file: our design over our family (``ours``), the
+    thesis's G/F over our family and over the thesis's, our design over the thesis's
+    family (full mode only); ``None`` where not computed. ``family`` names the families
+    designed over (None for a file checked on its own family only); ``nichols`` the
+    Nichols chart (None when it could not be drawn).
+
+    Attributes
+    ----------
+    design_file : str
+        The design file (built-in name or path).
+    thesis_on_thesis_family : VerificationResult
+        The thesis's G/F verified over the thesis's family.
+    family : str or None
+        The family kinds designed over, joined by ``+`` (e.g. ``"force"``).
+    disturbance_family : str or None
+        The disturbance family kind used, or why the design file's own was kept.
+    ours : DesignResult, VerificationResult or None
+        Our design over our family: the design result itself when the rig loop kept its
+        first round, else the kept G/F verified over our family with the design file's
+        own margins (the sampled loop's verification for a sampled design).
+    ours_as_designed : DesignResult or None
+        The rig loop's kept round when it is not the first: its design over the family
+        it was made on (grown by identified plants, or the rig's own) with the margins
+        it asked for.
+    thesis_on_our_family : VerificationResult or None
+        The thesis's G/F verified over our family.
+    ours_on_thesis_family : DesignResult or None
+        Our design run over the thesis's family (full mode only).
+    nichols : str or None
+        The Nichols chart, relative to the output folder.
+    rig : RigDesignResult or None
+        The design loop through the nonlinear rig that gave ``ours``: every round
+        (:func:`hydroqft.studies.rig_design.design_on_rig`).
+    """
+
+    design_file: str
+    thesis_on_thesis_family: Any
+    family: str | None = None
+    disturbance_family: str | None = None
+    ours: Any = None
+    ours_as_designed: Any = None
+    thesis_on_our_family: Any = None
+    ours_on_thesis_family: Any = None
+    nichols: str | None = None
+    rig: Any = None
+
+    def reports(self) -> dict[str, Any]:
+        """The computed reports by variant (:data:`QFT_VARIANTS` order).
+
+        Returns
+        -------
+        dict
+            ``{variant: report}`` for the variants that are not ``None``.
+        """
+        return {v: getattr(self, v) for v in QFT_VARIANTS if getattr(self, v) is not None}
+
+    def to_json(self) -> dict[str, Any]:
+        """The designs as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{design_file, family, disturbance_family, <variant>..., nichols, rig}``
+            (``rig``: :meth:`RigDesignResult.to_json
+            <hydroqft.studies.rig_design.RigDesignResult.to_json>`, when run); each
+            variant keeps the report's ``source``, ``nominal_stable``,
+            ``family_stable``, ``satisfied``, ``ok``, ``specs``, ``controller`` and
+            ``prefilter`` (margins in dB, frequencies in rad/s).
+        """
+        out: dict[str, Any] = {"design_file": self.design_file}
+        if self.family is not None:
+            out["family"] = self.family
+            out["disturbance_family"] = self.disturbance_family
+        for v, rep in self.reports().items():
+            js = rep.to_json()
+            out[v] = {k: js.get(k) for k in _BRIEF}
+        if self.family is not None:
+            out["nichols"] = self.nichols
+        if self.rig is not None:
+            out["rig"] = self.rig.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class QftStep:
+    """Step 2: the reports by design (``force``, ``position``, ``force_linear``), the
+    coefficients of each mode's G/F against the thesis's, and our controllers
+    (mode -> {"G": ..., "F": ...}).
+
+    Attributes
+    ----------
+    designs : mapping of str to QftDesigns
+        The reports by design.
+    coefficients : mapping of str to ModeCoefficients
+        Our G/F against the thesis's, by mode.
+    controllers : mapping of str to mapping of str to TransferFunction or None
+        Our controller ``G`` and prefilter ``F`` by mode (``None`` where not
+        designed).
+    skipped : tuple of mapping
+        The optional designs left out, each with its ``reason``.
+    """
+
+    designs: Mapping[str, QftDesigns]
+    coefficients: Mapping[str, ModeCoefficients]
+    controllers: Mapping[str, Mapping[str, TransferFunction | None]]
+    skipped: tuple[Mapping[str, Any], ...] = ()
+
+    def controllers_json(self) -> dict[str, Any]:
+        """Our controllers as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{mode: {"G": tf_json, "F": tf_json}}``, each transfer function as its
+            ``to_json()`` (coefficients in descending powers of s) or ``None``.
+        """
+        return {m: {k: (None if v is None else v.to_json()) for k, v in c.items()}
+                for m, c in self.controllers.items()}
+
+    def to_json(self) -> dict[str, Any]:
+        """The step as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            ``{qft: {design: QftDesigns.to_json()}, coefficients, controllers}``.
+        """
+        return {"qft": {m: d.to_json() for m, d in self.designs.items()},
+                "coefficients": {m: c.to_json() for m, c in self.coefficients.items()},
+                "controllers": self.controllers_json()}
+
+
+def coefficients(tf) -> ControllerCoefficients | None:
+    """Thesis normalized form of a controller or prefilter, plus the (wn, zeta) of its
+    two non-origin poles when it has exactly two (the form of (4.54), (5.20))."""
+    if tf is None:
+        return None
+    nf = tf.to_normalized()
+    wn = zeta = None
+    p = np.asarray(tf.poles())
+    p = p[np.abs(p) > 1e-9 * max(1.0, float(np.max(np.abs(p))) if p.size else 1.0)]
+    if p.size == 2:
+        c = np.real(np.poly(p))
+        wn = float(np.sqrt(c[2]))
+        zeta = float(c[1] / (2.0 * wn))
+    return ControllerCoefficients(
+        gain=float(nf.gain), integrators=int(nf.integrators),
+        zeros=tuple(sorted(float(z) for z in nf.zeros)),
+        poles=tuple(sorted(float(p) for p in nf.poles)),
+        complex_poles=tuple(tuple(map(float, c)) for c in nf.complex_poles),
+        normalized=str(nf), wn=wn, zeta=zeta)
+
+
+def _spread_members(fam, n: int = 4) -> list:
+    """Up to ``n`` family members spanning its ranges (extremes of each coefficient)."""
+    a = fam.alphas
+    idx: list[int] = []
+    for j in range(a.shape[1]):
+        for k in (int(np.argmin(a[:, j])), int(np.argmax(a[:, j]))):
+            if k not in idx:
+                idx.append(k)
+    tfs = fam.transfer_functions
+    return [tfs[i] for i in idx[:n]]
+
+
+def _nichols_png(result, thesis_G) -> bytes:
+    from hydroqft.plotting import reproduce as figures
+    from hydroqft.plotting.nichols import plot_nichols_comparison
+
+    # a sampled design's bounds are its w-plane problem's: L0 = G(jnu) P0_w(jnu) there (the
+    # Tustin controllers' response at the warped frequency nu)
+    d = getattr(result, "w_problem", None) or result.problem
+    bounds, where = result.bounds.at(d.omega), ""
+    if d is not result.problem:     # labelled with the true frequencies, drawn at nu
+        from hydroqft.qft.sampled import dewarp
+
+        bounds = dataclasses.replace(bounds, omega=dewarp(bounds.omega,
+                                                          result.problem.sample_rate))
+        where = " (w-plane of the sampled loop)"
+    fig = plot_nichols_comparison(
+        bounds, {"thesis G/F": thesis_G * d.nominal, "hydroqft": result.controller * d.nominal},
+        design_omega=d.omega,
+        title=f"{result.problem.name}: bounds, L0 = G P0 of the thesis's G and ours{where}")
+    return figures.png_bytes(fig)
+
+
+def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
+    for variant, rep in designs.reports().items():
+        atomic_write_json(tmp / f"{prefix}_{variant}.json",
+                          summary_json_safe(rep.to_json()))
+
+
+def run_qft(ctx: Context) -> QftStep:
+    from hydroqft.controllers.library import get
+    from hydroqft.qft.design import (
+        analyze,
+        as_run,
+        available_designs,
+        design,
+        load_design,
+        with_family,
+    )
+
+    designs: dict[str, QftDesigns] = {}
+    coeffs: dict[str, ModeCoefficients] = {}
+    skipped = []
+    seed = ctx.cfg.qft_seed
+    with staged_directory(ctx.out / "qft") as tmp:
+        for mode, file, kind, dkind in MODES:
+            t0 = time.perf_counter()
+            base = load_design(file)
+            fam = ctx.families.get(kind)
+            if fam is None:
+                raise HydroqftError(f"no {kind} family from step 1")
+            dist = ctx.families.get(dkind)
+            extra = [k for k in EXTRA_DESIGN_FAMILIES.get(mode, ()) if k in ctx.families]
+            plants = list(fam.transfer_functions)
+            for k in extra:
+                plants += ctx.families[k].transfer_functions
+            d = with_family(base, plants,
+                            disturbance=None if dist is None else _spread_members(dist),
+                            name=f"{file}@hydroqft-family")
+            if d.sampled:       # designed for, and verified on, the rig's own loop rate
+                d = dataclasses.replace(d, sample_rate=ctx.cfg.params().sample_rate)
+            rig = _design_on_rig(ctx, mode, d)
+            kept = rig.design
+            # a later round designed over another family (grown, or the rig's own) and
+            # asked more margin: "ours" is then its G/F checked over our family with the
+            # file's own margins, the round's own verification "ours_as_designed"
+            first = rig.rounds[rig.chosen].round == 1
+            ours = kept if first else as_run(analyze(d, kept.controller, kept.prefilter))
+            entry = QftDesigns(
+                design_file=file, family="+".join([kind, *extra]),
+                disturbance_family=dkind if dist is not None else
+                f"{file} file's (no {dkind} family)",
+                ours=ours, ours_as_designed=None if first else kept,
+                thesis_on_our_family=as_run(analyze(d)),
+                thesis_on_thesis_family=as_run(analyze(base)),
+                ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
+                rig=rig)
+            G, F = ours.controller, ours.prefilter
+            ctx.controllers[mode] = {"G": G, "F": F}
+            thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
+            coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
+                                            coefficients(thesis_G), coefficients(thesis_F),
+                                            (base.thesis_G, base.thesis_F))
+            _write_reports(tmp, mode, entry)
+            atomic_write_json(tmp / f"{mode}_rig.json", summary_json_safe(rig.to_json()))
+            atomic_write_csv(tmp / f"{mode}_rig_rounds.csv", rig.to_pandas())
+            try:
+                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(kept, thesis_G))
+                entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
+            except Exception as exc:  # a figure is not worth failing the step for
+                interrupt = interrupt_in(exc)
+                if interrupt is not None:
+                    raise interrupt from None
+                skipped.append({"item": f"{mode} Nichols chart", "reason": one_line(exc)})
+            designs[mode] = entry
+            ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
+                    f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
+                    "round(s))", time.perf_counter() - t0)
+        if "force_linear" in available_designs():
+            t0 = time.perf_counter()
+            base = load_design("force_linear")
+            entry = QftDesigns(design_file="force_linear",
+                               thesis_on_thesis_family=as_run(analyze(base)),
+                               ours_on_thesis_family=None if ctx.quick else
+                               design(base, seed=seed))
+            _write_reports(tmp, "force_linear", entry)
+            designs["force_linear"] = entry
+            ctx.log("QFT designs: force_linear", time.perf_counter() - t0)
+        else:
+            skipped.append({"item": "force_linear", "reason": "design file force_linear is "
+                            "not shipped in hydroqft/qft/data"})
+        step = QftStep(designs, coeffs, {m: dict(c) for m, c in ctx.controllers.items()},
+                       tuple(skipped))
+        atomic_write_json(tmp / "controllers.json", step.controllers_json())
+    return step
+
+
+#: the design loop through the rig: most designs per mode (full, quick)
+RIG_ROUNDS = {False: 4, True: 3}
+
+
+def _design_on_rig(ctx: Context, mode: str, problem: Any) -> Any:
+    """Our design of ``mode`` closed through the nonlinear rig: the robustness sweep's
+    scenario, box, samples and seed (:func:`hydroqft.studies.rig_design.design_on_rig`)."""
+    import os
+
+    from hydroqft.sim.scenario import load_scenario
+    from hydroqft.studies.rig_design import design_on_rig
+
+    name, kind = next((n, k) for n, k in ROBUSTNESS if k == mode)
+    box = ctx.cfg.boxes.get(kind) or DEFAULT_BOXES[kind]
+    sc = load_scenario(name, base=ctx.cfg.params())
+    return design_on_rig(problem, sc, box, rounds=RIG_ROUNDS[ctx.quick],
+                         samples=robustness_samples(ctx), seed=ctx.cfg.family_seed,
+                         workers=min(2, os.cpu_count() or 1), design_seed=ctx.cfg.qft_seed,
+                         maxiter=ctx.maxiter)
