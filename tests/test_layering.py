@@ -248,7 +248,7 @@ def matplotlib_violations(imports: list[Import]) -> list[str]:
             and not _inside(imp.importer, "hydroqft.plotting")]
 
 
-SHAPER_USERS = ("hydroqft.cli",)
+SHAPER_USERS = ("hydroqft.cli", "hydroqft.cli.qft")
 SHAPER_MAY_NOT_USE = ("plotting", "cli")
 
 

@@ -378,6 +378,24 @@ class SweepResult:
                        "computed_chunks": self.computed_chunks,
                        "resumed_chunks": self.resumed_chunks})
 
+    def summary_lines(self) -> list[str]:
+        """The text ``hydroqft sweep`` prints: samples, passed, pass rate (%) and wall time
+        (s); the worst sample (its metric, value and parameters, SI units); the files.
+
+        Returns
+        -------
+        list of str
+            One line each, from :meth:`to_json` (the values ``--json`` prints).
+        """
+        js = self.to_json()
+        worst = js.get("worst") or {}
+        lines = [f"{js['samples']} samples, {js['passed']} passed "
+                 f"({100 * js['pass_rate']:.1f} %) in {js['wall_time_s']:.1f} s"]
+        if worst:
+            lines.append(f"worst: sample {worst.get('sample')} {worst.get('metric')} = "
+                         f"{worst.get('value')}  {worst.get('parameters')}")
+        return lines + [f"wrote {f}" for f in js.get("files", [])]
+
     def plot(self, kind: str = "histograms", *, metric: str | None = None,
              ax: Any = None) -> Any:
         """A figure of the sweep via :mod:`hydroqft.plotting.sweep`.

@@ -1,0 +1,257 @@
+"""``hydroqft qft analyze|design|shape``: QFT design files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from hydroqft.cli.common import Parser, clean
+from hydroqft.errors import HydroqftError
+
+
+def cmd_qft(args: argparse.Namespace) -> int:
+    """``qft analyze``, ``qft design`` (with ``--rig``: through the rig) and ``qft shape``."""
+    from hydroqft import qft  # noqa: F401  (the engine loaded before any subcommand)
+
+    if args.qft_command == "shape":
+        return _qft_shape(args)
+    if args.qft_command == "analyze":
+        return _qft_analyze(args)
+    if args.rig is not None or args.box is not None or args.config is not None:
+        return _qft_design_on_rig(args)
+    return _qft_design(args)
+
+
+def _qft_analyze(args: argparse.Namespace) -> int:
+    """``qft analyze FILE``: verify the file's G/F (or ``--controller``) over its family."""
+    from hydroqft import qft as qd
+
+    G = F = None
+    if args.controller:
+        from hydroqft.controllers.library import get
+
+        G = get(args.controller)
+        F = get(args.prefilter) if args.prefilter else None
+    payload = qd.analyze(args.file, G=G, F=F).to_json()
+    files: list[str] = []
+    if getattr(args, "out", None):
+        from hydroqft._io import atomic_write_json
+
+        path = Path(args.out) / f"{Path(str(args.file)).stem}_{args.qft_command}.json"
+        atomic_write_json(path, payload)
+        files.append(str(path))
+    payload = {**payload, "files": files}
+    if args.json:
+        print(json.dumps(clean(payload), indent=2))
+        return 0
+    for line in _analysis_lines(payload):
+        print(line)
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _qft_design(args: argparse.Namespace) -> int:
+    """``qft design FILE``: design G/F, verify them and the thesis's pair side by side."""
+    from hydroqft import qft as qd
+    from hydroqft.studies import design_report as report
+
+    problem = qd.load_design(args.file)
+    if not args.json:
+        print(f"designing {problem.name} ({len(problem.family)} plants) ...",
+              file=sys.stderr, flush=True)
+    comparison = report.compare(problem, progress=not args.json)
+    files = []
+    if args.out:
+        files = report.write_outputs(comparison, args.out, plots=not args.no_plot)
+    if args.json:
+        result = comparison.to_json()
+        payload = {**result["hydroqft"], "thesis": result["thesis"], "table": result["table"],
+                   "files": files}
+        print(json.dumps(clean(payload), indent=2))
+        return 0
+    print(report.format_table(comparison))
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _analysis_lines(payload: dict[str, Any]) -> list[str]:
+    """The text of ``qft analyze``: G, F, the nominal loop, the sampled loop, one line per
+    spec (from :meth:`VerificationResult.to_json
+    <hydroqft.qft.analysis.VerificationResult.to_json>`, as ``--json`` prints it)."""
+    ctrl = payload.get("controller") or {}
+    pre = payload.get("prefilter") or {}
+    lines = [f"G(s) = {ctrl.get('normalized', ctrl)}", f"F(s) = {pre.get('normalized', pre)}",
+             f"nominal closed loop stable: {payload.get('nominal_stable')}"]
+    sampled = payload.get("sampled") or {}
+    sampled_specs = {sp["name"]: sp for sp in sampled.get("specs", [])}
+    if sampled.get("loop"):
+        lp = sampled["loop"]
+        lines.append(f"sampled loop: {lp['sample_rate_hz']:g} Hz, delay {lp['delay_s']:g} s "
+                     f"(Tustin G x ZOH plant, up to {lp['nyquist_rad_s']:.4g} rad/s): "
+                     f"closed loops stable: {sampled.get('family_stable')}, ok: "
+                     f"{sampled.get('ok')}")
+    elif sampled.get("error"):
+        lines.append(f"sampled loop: not implementable: {sampled['error']}")
+    for spec in payload.get("specs", []):
+        lines.append(_spec_line(spec, sampled_specs.get(spec["name"])))
+    return lines
+
+
+def _spec_line(spec: dict[str, Any], sp: dict[str, Any] | None) -> str:
+    """One spec of ``qft analyze``: its worst and required margins (dB), and the sampled
+    loop's verdict ``sp`` where there is one."""
+    mark = "ok " if spec["satisfied"] else "VIOLATED"
+    margin = spec["worst_margin_db"]
+    where = spec.get("worst_frequency")
+    req, info = spec.get("required_margin_db"), spec.get("informative_margin_db")
+    bind = spec.get("binding_frequency")
+    need = ("" if req is None else
+            f"; margin {info if info is None else round(info, 2)} dB"
+            f"{'' if bind is None else f' at {bind:.3g} rad/s'}, required {req:g} dB: "
+            + ("met" if spec.get("required_margin_met") else "NOT met"))
+    line = (f"  {mark:8} {spec['name']:<24} worst margin "
+            f"{margin if margin is None else round(margin, 2)} dB"
+            f"{'' if where is None else f' at {where:.3g} rad/s'}{need}")
+    if sp is not None:
+        m, w = sp["worst_margin_db"], sp.get("worst_frequency")
+        line += (f"; sampled {'ok' if sp['satisfied'] else 'VIOLATED'} "
+                 f"{m if m is None else round(m, 2)} dB"
+                 f"{'' if w is None else f' at {w:.3g} rad/s'}")
+        if sp.get("required_margin_db") is not None:
+            line += (", margin " + ("met" if sp.get("required_margin_met") else "NOT met"))
+    return line
+
+
+def _qft_design_on_rig(args: argparse.Namespace) -> int:
+    """``qft design FILE --rig SCENARIO --box BOX``: the design loop through the rig."""
+    from hydroqft.studies.rig_design import design_on_rig
+
+    if args.rig is None or args.box is None:
+        raise HydroqftError("--rig and --box go together (and --config needs them): give the "
+                            "rig scenario (e.g. --rig fig5.7) and its uncertainty box (e.g. "
+                            "--box 5.1)")
+    for what, v in (("--rounds", args.rounds), ("--samples", args.samples),
+                    ("--workers", args.workers)):
+        if v < 1:
+            raise HydroqftError(f"{what} {v} must be >= 1")
+    rig: Any = args.rig
+    if args.config:
+        from hydroqft.params.actuator import ActuatorParameters
+        from hydroqft.sim.scenario import load_scenario
+
+        rig = load_scenario(args.rig, base=ActuatorParameters.from_toml(args.config))
+    result = design_on_rig(args.file, rig, args.box, rounds=args.rounds,
+                           samples=args.samples, seed=args.seed, workers=args.workers,
+                           family=args.family, progress=not args.json)
+    payload = result.to_json()
+    files: list[str] = []
+    if args.out:
+        from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
+
+        out = Path(args.out)
+        stem = f"{Path(str(args.file)).stem}_rig"
+        files = [str(out / f"{stem}.json"), str(out / f"{stem}_rounds.csv")]
+        if not args.no_plot:
+            import io
+
+            buf = io.BytesIO()
+            result.plot().savefig(buf, format="png", dpi=120)
+            atomic_write_bytes(out / f"{stem}.png", buf.getvalue())
+            files.append(str(out / f"{stem}.png"))
+        atomic_write_csv(out / f"{stem}_rounds.csv", result.to_pandas())
+        atomic_write_json(out / f"{stem}.json", {**payload, "files": files})
+    payload = {**payload, "files": files}
+    if args.json:
+        print(json.dumps(clean(payload), indent=2))
+        return 0
+    print(f"{'round':>5} {'family':>18} {'plants':>6} {'LTI':>4} {'pass':>7} "
+          f"{'worst Ts':>9} {'worst OS':>9} {'mean Ts':>8} {'|u|max':>7} {'worst case':>11}")
+    def s(v: float | None, fmt: str) -> str:
+        return "n/a" if v is None else format(v, fmt)
+
+    for r in result.rounds:
+        wc = r.worst_case
+        print(f"{r.round:>5} {r.family_source:>18} {r.family_size:>6} "
+              f"{'ok' if r.lti_ok else 'no':>4} "
+              f"{100 * r.pass_rate:>6.1f}% {s(r.worst_settling_time, '.3f'):>8}s "
+              f"{s(r.worst_overshoot_percent, '.2f'):>8}% {s(r.mean_settling_time, '.3f'):>7}s "
+              f"{s(r.peak_control_voltage, '.2f'):>6}V "
+              f"{'pass' if wc.passed else 'FAIL':>5} {wc.value:>5.3g}")
+    print(result.message)
+    print(f"G(s) = {result.controller.to_normalized()}")
+    if result.prefilter is not None:
+        print(f"F(s) = {result.prefilter.to_normalized()}")
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _qft_shape(args: argparse.Namespace) -> int:
+    """``qft shape``: serve the loop shaper until Ctrl-C."""
+    from hydroqft.shaper import serve
+
+    print(f"opening {args.file} ...", file=sys.stderr, flush=True)
+    handle = serve(args.file, port=args.port, save_path=args.save)
+    try:
+        print(f"hydroqft loop shaper of {handle.session.design.name}: {handle.url}", flush=True)
+        print("(Ctrl-C stops it)", file=sys.stderr, flush=True)
+        if not args.no_browser and not handle.open_browser():
+            print("no web browser found: open the URL above", file=sys.stderr, flush=True)
+        handle.wait()
+    finally:
+        handle.stop()
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``qft`` (its flags and help) to the subcommands ``sub``."""
+    p = sub.add_parser("qft", help="QFT design files: analyze a given G/F or design them")
+    qsub = p.add_subparsers(dest="qft_command", parser_class=Parser, required=True)
+    q = qsub.add_parser("analyze", help="verify G and F (the file's, or --controller) over "
+                        "the family")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, position")
+    q.add_argument("--controller", help="library controller, e.g. G_4.54")
+    q.add_argument("--prefilter", help="library prefilter, e.g. F_4.55")
+    q.add_argument("--out", help="folder for the JSON report")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_qft)
+    q = qsub.add_parser("design", help="design G and F automatically, verify them and the "
+                        "thesis's pair side by side")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_linear, "
+                   "force_nonlinear, position")
+    q.add_argument("--out", help="folder for the JSON report, the table and the figures")
+    q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
+    q.add_argument("--rig", help="close the loop through the nonlinear rig: a force or "
+                   "position scenario (e.g. fig4.20, fig5.7); needs --box")
+    q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.1, 4.2, "
+                   "5.1 or a box TOML)")
+    q.add_argument("--config", help="with --rig: TOML file of actuator parameters (the rig "
+                   "swept, e.g. a calibrated rig.toml) or a built-in rig name")
+    q.add_argument("--rounds", type=int, default=4, help="with --rig: most designs "
+                   "(default 4)")
+    q.add_argument("--samples", type=int, default=400, help="with --rig: LHS samples of "
+                   "each rig sweep (default 400)")
+    q.add_argument("--family", choices=("auto", "model", "rig"), default="auto",
+                   help="with --rig: what later rounds design over: the model family plus "
+                   "the identified plants, the rig's surveyed and identified plants, or "
+                   "auto (the rig's once round 1 misses its margins; default)")
+    q.add_argument("--seed", type=int, default=0, help="with --rig: seed of the sweeps and "
+                   "the worst-case search")
+    q.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="with --rig: local processes (default 2)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_qft)
+    q = qsub.add_parser("shape", help="interactive loop shaping in the browser (a local web "
+                        "app on 127.0.0.1)")
+    q.add_argument("file", help="design file (TOML), family design or shipped name")
+    q.add_argument("--port", type=int, default=0, help="TCP port (default: any free one)")
+    q.add_argument("--no-browser", action="store_true", help="only print the URL")
+    q.add_argument("--save", metavar="PATH", help="where 'save' writes the design file "
+                   "(default NAME_shaped.toml here)")
+    q.set_defaults(func=cmd_qft)

@@ -1,0 +1,62 @@
+"""``hydroqft sweep``: Monte Carlo / grid sweep of a scenario over an uncertainty box."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from typing import Any
+
+from hydroqft.cli.common import clean
+from hydroqft.errors import HydroqftError
+
+#: a dask scheduler address: [protocol://]host:port (or an in-process address)
+_SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|ws|wss)://)?[A-Za-z0-9._\-]+:[0-9]{1,5}"
+                                r"|(?:tcp|tls|ucx|ws|wss)://\[[0-9A-Fa-f:.]+\]:[0-9]{1,5}"
+                                r"|inproc://\S+")
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from hydroqft.sweep import sweep_main
+
+    if args.workers < 1:
+        raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
+        raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
+                            "give e.g. tcp://host:8786 or host:8786")
+    scenario: Any = args.scenario
+    if args.config:
+        from hydroqft.params.actuator import ActuatorParameters
+        from hydroqft.sim.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario, base=ActuatorParameters.from_toml(args.config))
+    result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
+                        args.scheduler, args.out, args.resume, args.json, box=args.box,
+                        metric=args.metric, plots=args.out is not None)
+    if args.json:
+        print(json.dumps(clean(result.to_json()), indent=2))
+    else:
+        for line in result.summary_lines():
+            print(line)
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``sweep`` (its flags and help) to the subcommands ``sub``."""
+    p = sub.add_parser("sweep", help="Monte Carlo / grid sweep of a scenario over an "
+                       "uncertainty box")
+    p.add_argument("scenario")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--method", default="lhs",
+                   choices=["sobol", "lhs", "random", "grid", "vertices"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
+    p.add_argument("--config", help="TOML file of actuator parameters (the rig the box "
+                   "varies, e.g. a calibrated rig.toml) or a built-in rig name")
+    p.add_argument("--workers", type=int, default=1, help="local processes")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--metric", help="metric that ranks the worst sample")
+    p.add_argument("--out", help="folder for Parquet chunks, results and plots")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sweep)
