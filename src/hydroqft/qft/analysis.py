@@ -39,23 +39,19 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, as_transfer_function
 from hydroqft.qft.bounds import BoundSet
-from hydroqft.qft.checks import (
-    CANCEL_RTOL,
-    FamilyStability,
-    SpecCheck,
-    StabilityReport,
-    VerificationResult,
-    default_verification_grid,
-    family_stability,
-    family_transfer_functions,
-    nominal_stability,
-)
+from hydroqft.qft.checks import CANCEL_RTOL as CANCEL_RTOL
+from hydroqft.qft.checks import FamilyStability as FamilyStability
+from hydroqft.qft.checks import SpecCheck as SpecCheck
+from hydroqft.qft.checks import StabilityReport as StabilityReport
+from hydroqft.qft.checks import VerificationResult as VerificationResult
+from hydroqft.qft.checks import default_verification_grid as default_verification_grid
+from hydroqft.qft.checks import family_stability as family_stability
+from hydroqft.qft.checks import family_transfer_functions as family_transfer_functions
+from hydroqft.qft.checks import nominal_stability as nominal_stability
 from hydroqft.qft.verify import Verifier
 
-__all__ = ["CANCEL_RTOL", "FamilyStability", "FamilyStepResponses", "SpecCheck",
-           "StabilityReport", "VerificationResult", "default_verification_grid",
-           "family_stability", "family_step_responses", "family_transfer_functions",
-           "loop_check", "nominal_stability", "verify"]
+# the records and stability functions are hydroqft.qft.checks' (importable from here too)
+__all__ = ["FamilyStepResponses", "family_step_responses", "loop_check", "verify"]
 
 def verify(family, G: TransferFunction, F: TransferFunction | None = None,
            specs: Sequence = (), omega=None, *, check_stability: bool = True

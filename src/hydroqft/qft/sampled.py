@@ -54,30 +54,26 @@ from hydroqft.qft.loop import check_loop
 from hydroqft.qft.problem import DesignProblem as Design
 from hydroqft.qft.refine import RefinementSettings, refine
 from hydroqft.qft.result import VERIFICATION, DesignResult, Infeasibility, loop_curve
-from hydroqft.qft.sampled_loop import (
-    BAND_TOLERANCE,
-    CANCEL_RTOL,
-    GRID_POINTS,
-    GRID_TOP,
-    TRACKING_FLOOR,
-    SampledVerification,
-    characteristic_polynomial,
-    closed_loop_stability,
-    corner_notes,
-    member_transfer_functions,
-    realizable_band,
-    sampled_check,
-)
+from hydroqft.qft.sampled_loop import BAND_TOLERANCE as BAND_TOLERANCE
+from hydroqft.qft.sampled_loop import CANCEL_RTOL as CANCEL_RTOL
+from hydroqft.qft.sampled_loop import GRID_POINTS as GRID_POINTS
+from hydroqft.qft.sampled_loop import GRID_TOP as GRID_TOP
+from hydroqft.qft.sampled_loop import TRACKING_FLOOR as TRACKING_FLOOR
+from hydroqft.qft.sampled_loop import SampledVerification as SampledVerification
+from hydroqft.qft.sampled_loop import characteristic_polynomial as characteristic_polynomial
+from hydroqft.qft.sampled_loop import closed_loop_stability as closed_loop_stability
+from hydroqft.qft.sampled_loop import corner_notes as corner_notes
+from hydroqft.qft.sampled_loop import member_transfer_functions as member_transfer_functions
+from hydroqft.qft.sampled_loop import realizable_band as realizable_band
+from hydroqft.qft.sampled_loop import sampled_check as sampled_check
 from hydroqft.qft.specs import Spec, tracking_spec
 from hydroqft.qft.templates import PlantFamily
 from hydroqft.qft.verify import Verifier
 
-__all__ = ["AnalysisResult", "BAND_TOLERANCE", "CANCEL_RTOL", "GRID_POINTS", "GRID_TOP",
-           "SampledDesignResult", "SampledVerification", "TRACKING_FLOOR",
-           "characteristic_polynomial", "check_loop", "closed_loop_stability",
-           "corner_notes", "member_transfer_functions", "sampled_check",
-           "DewarpedWeight", "dewarp", "design_sampled", "realizable_band", "verify_sampled",
-           "w_plane_problem", "warp", "with_sampled"]
+# the sampled loop's pieces are hydroqft.qft.sampled_loop's (importable from here too)
+__all__ = ["AnalysisResult", "DewarpedWeight", "SampledDesignResult", "check_loop",
+           "design_sampled", "dewarp", "verify_sampled", "w_plane_problem", "warp",
+           "with_sampled"]
 
 #: fractions of the Nyquist frequency added to the bound frequencies of a sampled design
 NEAR_NYQUIST = (0.5, 0.7, 0.85, 0.95)
