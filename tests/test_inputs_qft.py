@@ -13,8 +13,9 @@ from hydroqft.cli import main
 from hydroqft.errors import ConfigError, HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft import RobustStability
-from hydroqft.qft.design import Design, load_design
+from hydroqft.qft.design import load_design
 from hydroqft.qft.design_file import MAX_DESIGN_FREQUENCY, check_design_frequencies
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.studies.design_report import format_table, verdict
 
 DESIGNS = Path(__file__).resolve().parents[1] / "src" / "hydroqft" / "qft" / "data"
@@ -53,12 +54,12 @@ def test_shipped_design_files_are_inside_the_limit():
 def test_from_parts_frequencies(bad):
     plants = [TransferFunction([k], [1.0, 3.0, 0.0]) for k in (1.0, 2.0)]
     spec = RobustStability(M=1.4)
-    ok = Design.from_parts(plants, [spec], [1.0, 1e6], {"integrators": 0})
+    ok = DesignProblem.from_parts(plants, [spec], [1.0, 1e6], {"integrators": 0})
     assert ok.omega.tolist() == [1.0, 1e6]
     with pytest.raises(HydroqftError, match=r"outside \(0, 1e\+06\] rad/s"):
-        Design.from_parts(plants, [spec], [1.0, bad], {"integrators": 0})
+        DesignProblem.from_parts(plants, [spec], [1.0, bad], {"integrators": 0})
     with pytest.raises(HydroqftError, match="extra_frequencies"):
-        Design.from_parts(plants, [spec], [1.0], {"integrators": 0}, extra_frequencies=[bad])
+        DesignProblem.from_parts(plants, [spec], [1.0], {"integrators": 0}, extra_frequencies=[bad])
     with pytest.raises(HydroqftError):
         check_design_frequencies([bad], "frequencies")
 

@@ -90,7 +90,8 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     w_plane(zoh(P))), so design() can refine the template; the sampled verdict is given on
     the template it was verified on, and an independent sampled check of the same G/F on
     a still denser grid (33 x 33) agrees with it."""
-    from hydroqft.qft.design import Design, design
+    from hydroqft.qft.design import design
+    from hydroqft.qft.problem import DesignProblem
     from hydroqft.qft.sampled import verify_sampled, w_plane_problem
 
     def plant(k, a):
@@ -100,7 +101,7 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     fam = PlantFamily.from_box(plant, box, n=5, nominal={"k": 1.0, "a": 1.0})
     tu = TransferFunction([0.6584, 0.6584 * 30.0], [1.0, 4.0, 19.752])
     tl = TransferFunction([120.0], [1.0, 17.0, 82.0, 120.0])
-    d = Design.from_parts(fam, [RobustStability(M=1.2, required_margin_db=0.0),
+    d = DesignProblem.from_parts(fam, [RobustStability(M=1.2, required_margin_db=0.0),
                                 Tracking(Tu=tu, Tl=tl, w_hi=15.0, required_margin_db=0.0)],
                           [0.1, 0.5, 1.0, 2.0, 5.0, 15.0, 100.0],
                           {"real_zeros": 2, "real_poles": 1, "complex_poles": 1},
@@ -114,7 +115,7 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     assert ad["verified_on"]["n_plants"] > ad["designed_on"]["n_plants"] >= 25
     # the verdict's template: the verified-on density, in the s-plane
     n_axis = ad["verified_on"]["n_per_axis"]
-    dense = Design.from_parts(PlantFamily.from_box(plant, box, n=33,
+    dense = DesignProblem.from_parts(PlantFamily.from_box(plant, box, n=33,
                                                    nominal={"k": 1.0, "a": 1.0}),
                               d.specs, list(d.omega), d.structure,
                               prefilter_structure="complex poles", sample_rate=1000.0)

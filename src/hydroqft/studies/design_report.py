@@ -20,7 +20,8 @@ import numpy as np
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import VerificationResult, family_step_responses
 from hydroqft.qft.bounds import BoundSet, compute_bounds
-from hydroqft.qft.design import Design, DesignResult, analyze, as_design, design, loop_curve
+from hydroqft.qft.design import DesignResult, analyze, as_design, design, loop_curve
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["Comparison", "compare", "comparison_rows", "format_table", "verdict",
@@ -42,7 +43,7 @@ class Comparison:
 
     Parameters
     ----------
-    problem : Design
+    problem : DesignProblem
         The design problem.
     thesis : VerificationResult or None
         :func:`~hydroqft.qft.design.analyze` of the thesis's ``G``/``F`` (``None``: the
@@ -54,7 +55,7 @@ class Comparison:
         no design-time slack): the design-frequency margins and the thesis's Nichols chart.
     """
 
-    problem: Design
+    problem: DesignProblem
     thesis: VerificationResult | None
     hydroqft: DesignResult
     bounds: BoundSet
@@ -99,13 +100,13 @@ class Comparison:
                 "design_frequency_margins_db": self.design_frequency_margins_db}
 
 
-def compare(problem: Design | str | os.PathLike, *, seed: int | None = None,
+def compare(problem: DesignProblem | str | os.PathLike, *, seed: int | None = None,
             maxiter: int | None = None, progress: bool = False) -> Comparison:
     """Design ``problem`` and verify the thesis's pair next to it.
 
     Parameters
     ----------
-    problem : Design, str or path-like
+    problem : DesignProblem, str or path-like
         The design problem (see :func:`~hydroqft.qft.design.as_design`).
     seed, maxiter : int or None
         Passed to :func:`~hydroqft.qft.design.design`.
@@ -236,7 +237,7 @@ def format_table(comparison: Comparison) -> str:
     return "\n".join(lines)
 
 
-def _step_responses(d: Design, G: TransferFunction, F: TransferFunction | None):
+def _step_responses(d: DesignProblem, G: TransferFunction, F: TransferFunction | None):
     """Step responses of an evenly spaced subset of the family (``None``: no TFs)."""
     tfs = d.family.transfer_functions
     if tfs is None:

@@ -73,7 +73,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from hydroqft.lti.transfer import TransferFunction
-    from hydroqft.qft.design import Design, DesignResult
+    from hydroqft.qft.problem import DesignProblem
+    from hydroqft.qft.result import DesignResult
     from hydroqft.sweep import WorstCase
 
 __all__ = ["RigCondition", "RigDesignResult", "RigDesignSettings", "RigRound", "design_on_rig",
@@ -523,7 +524,7 @@ def identify_plants(scenario: Any, conditions: list[Mapping[str, float]], *,
 
 
 # ------------------------------------------------------------------ the loop
-def _base_plants(d: Design) -> list:
+def _base_plants(d: DesignProblem) -> list:
     """The plants of a design problem without its disturbance pairing."""
     tfs = list(d.family.transfer_functions or [])
     n = len(d.disturbance_tfs)
@@ -569,7 +570,7 @@ def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
     return failing, pick[:limit]
 
 
-def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *,
+def design_on_rig(design: DesignProblem | str | os.PathLike, scenario: Any, box: Any, *,
                   settings: RigDesignSettings | None = None, progress: bool = False,
                   callback: Callable[[RigRound], None] | None = None,
                   **knobs: Any) -> RigDesignResult:
@@ -579,8 +580,8 @@ def design_on_rig(design: Design | str | os.PathLike, scenario: Any, box: Any, *
 
     Parameters
     ----------
-    design : Design, str or path-like
-        The LTI design problem (a :class:`~hydroqft.qft.design.Design`, a design file
+    design : DesignProblem, str or path-like
+        The LTI design problem (a :class:`~hydroqft.qft.problem.DesignProblem`, a design file
         or a shipped design's name); its family is the first round's.
     scenario : str, Path or Scenario
         A force or position scenario (e.g. ``"fig4.20"``, ``"fig5.7"``); its first
@@ -671,7 +672,7 @@ class _LoopState:
     extra: float = 0.0
 
 
-def _check_output_unit(problem: Design, base: Any, mode: str) -> None:
+def _check_output_unit(problem: DesignProblem, base: Any, mode: str) -> None:
     """A design for force (N) or position (m) swept on a scenario of that mode."""
     unit = (problem.raw.get("design") or {}).get("output_unit") \
         if isinstance(problem.raw, dict) else None
@@ -681,7 +682,8 @@ def _check_output_unit(problem: Design, base: Any, mode: str) -> None:
                             f"{'position' if unit == 'm' else 'force'} scenario")
 
 
-def _round_problem(rnd: int, problem: Design, state: _LoopState) -> tuple[Design, list, str]:
+def _round_problem(rnd: int, problem: DesignProblem, state: _LoopState
+                   ) -> tuple[DesignProblem, list, str]:
     """(problem designed over, its plants, family source) of round ``rnd``."""
     from hydroqft.qft.design import with_family
 
@@ -692,7 +694,7 @@ def _round_problem(rnd: int, problem: Design, state: _LoopState) -> tuple[Design
     return with_family(problem, plants, nominal=problem.nominal), plants, source
 
 
-def _one_round(rnd: int, problem: Design, base: Any, b: Any, state: _LoopState,
+def _one_round(rnd: int, problem: DesignProblem, base: Any, b: Any, state: _LoopState,
                s: RigDesignSettings) -> RigRound:
     """Round ``rnd``: design, sweep, worst case, and (failing, not last) learning."""
     from hydroqft.qft.design import design as run_design
@@ -728,7 +730,7 @@ def _sweep_and_search(sc: Any, b: Any, s: RigDesignSettings) -> tuple[pd.DataFra
 
 
 def _round_record(rnd: int, table: pd.DataFrame, wc: WorstCase,
-                  failing: list[RigCondition], res: DesignResult, d: Design, plants: list,
+                  failing: list[RigCondition], res: DesignResult, d: DesignProblem, plants: list,
                   source: str, t_design: float, extra: float) -> RigRound:
     """The round's figures from its sweep table, worst case and design."""
     settle = table["settling_time"].to_numpy(float) \
@@ -781,7 +783,7 @@ def _stop_reason(rr: RigRound, s: RigDesignSettings) -> str | None:
     return None
 
 
-def _result(done: list[RigRound], problem: Design, base: Any, mode: str, box: Any,
+def _result(done: list[RigRound], problem: DesignProblem, base: Any, mode: str, box: Any,
             s: RigDesignSettings, reason: str) -> RigDesignResult:
     """The loop's result: the kept round, its model check, the message."""
     chosen = _choose(done)
@@ -792,7 +794,7 @@ def _result(done: list[RigRound], problem: Design, base: Any, mode: str, box: An
                            _message(done, chosen, problem, mode, reason, check), check)
 
 
-def _model_check(problem: Design, G: TransferFunction,
+def _model_check(problem: DesignProblem, G: TransferFunction,
                  F: TransferFunction | None) -> dict[str, float]:
     """Per spec, ``G``/``F``'s worst informative margin (dB) over ``problem``'s own
     family (the sampled loop's for a sampled design)."""
@@ -802,7 +804,7 @@ def _model_check(problem: Design, G: TransferFunction,
             for c in as_run(analyze(problem, G, F)).checks}
 
 
-def _with_extra_margin(d: Design, extra: float) -> Design:
+def _with_extra_margin(d: DesignProblem, extra: float) -> DesignProblem:
     """``d`` with every spec asking ``extra`` dB more than its own required margin."""
     if extra <= 0:
         return d
@@ -811,7 +813,7 @@ def _with_extra_margin(d: Design, extra: float) -> Design:
         for s in d.specs))
 
 
-def _margins_met(res: DesignResult, d: Design) -> bool:
+def _margins_met(res: DesignResult, d: DesignProblem) -> bool:
     """Every spec of ``res`` keeps the required margin of ``d``'s own spec of that name
     (``res`` may have been designed with more)."""
     own = {s.kind: s.required_margin_db for s in d.specs}
@@ -837,7 +839,7 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _message(rounds: list[RigRound], chosen: int, problem: Design, mode: str,
+def _message(rounds: list[RigRound], chosen: int, problem: DesignProblem, mode: str,
              why: str, check: Mapping[str, float] | None = None) -> str:
     r = rounds[chosen]
     trade = "; ".join(
