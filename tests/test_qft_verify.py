@@ -152,6 +152,32 @@ def cases() -> dict:
     }
 
 
+def platform_probe() -> str:
+    """A digest of the floating-point kernels the numbers go through (numpy's log10, exp,
+    complex division and an eigenvalue call): where it differs from the recording's, the
+    platform rounds otherwise and only a tolerance can compare."""
+    w = np.geomspace(1e-3, 1e3, 257)
+    z = np.exp(1j * w) / (1.0 + 0.5j * w)
+    A = np.vander(np.linspace(-1.0, 2.0, 6))
+    return _sha(np.concatenate([np.log10(w), np.abs(z), np.linalg.eigvals(A).real]))
+
+
+def _close(got, want, where: str) -> None:
+    """``got`` against ``want`` to 1e-9 (relative) in every float, hashes skipped."""
+    if isinstance(want, dict):
+        for key in want:
+            _close(got[key], want[key], f"{where}.{key}")
+    elif isinstance(want, list):
+        assert len(got) == len(want), where
+        for k, (a, b) in enumerate(zip(got, want, strict=True)):
+            _close(a, b, f"{where}[{k}]")
+    elif isinstance(want, str) and want.startswith(("0x", "-0x")):
+        assert float.fromhex(got) == pytest.approx(float.fromhex(want), rel=1e-9, abs=1e-12), \
+            where
+    elif not (isinstance(want, str) and len(want) == 24) and not where.endswith(".json"):
+        assert got == want, where
+
+
 @pytest.fixture(scope="module")
 def reference() -> dict:
     return json.loads(REFERENCE.read_text())
@@ -159,10 +185,14 @@ def reference() -> dict:
 
 @pytest.mark.parametrize("name", list(cases()))
 def test_verification_is_the_recorded_one(name, reference):
-    """verify / verify_sampled / analyze give the recorded numbers to the last bit."""
+    """verify / verify_sampled / analyze give the recorded numbers: to the last bit on a
+    platform that rounds as the recording's did, else to 1e-9."""
     got = digest(cases()[name]())
-    want = reference[name]
+    want = reference["cases"][name]
     assert got.keys() == want.keys()
+    if reference["platform_probe"] != platform_probe():
+        _close(got, want, name)
+        return
     for key in got:
         assert got[key] == want[key], (name, key)
 
@@ -278,6 +308,47 @@ def test_sampled_cache_is_computed_once_and_reused(name, monkeypatch):
         Verifier(d, sample_rate=d.sample_rate).verify(*_controllers(name)[1]))
 
 
+def test_batched_polynomials_and_roots_are_numpys():
+    """convolve_rows is numpy.convolve row by row and companion_roots numpy.roots, to the
+    bit, for every size pairing (longer rows, longer factor, a tie either way round)."""
+    from hydroqft.qft.verify import companion_roots, convolve_rows
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 8):
+        for q in range(1, 8):
+            X, g = rng.normal(size=(40, n)) * 10.0 ** rng.uniform(-3, 3, (40, 1)), \
+                rng.normal(size=q) * 1e2
+            for rows_first in (True, False):
+                got = convolve_rows(X, g, rows_first)
+                want = np.stack([np.convolve(x, g) if rows_first else np.convolve(g, x)
+                                 for x in X])
+                assert got.tobytes() == want.tobytes(), (n, q, rows_first)
+            if n > 1:
+                roots, stacked = companion_roots(X)
+                assert stacked.shape == (40, n - 1)
+                for x, r in zip(X, roots, strict=True):
+                    ref = np.roots(x)
+                    assert r.dtype == ref.dtype and r.tobytes() == ref.tobytes()
+
+
+def test_family_stability_is_the_per_plant_one():
+    """The verifier's batched stability of the 648-plant force_linear family (distinct
+    members, one eigenvalue call per shape) is family_stability's, bit for bit, for a
+    stable and a partly unstable controller."""
+    from hydroqft.qft.analysis import family_stability
+    from hydroqft.qft.verify import Verifier
+
+    d = load_design("force_linear")
+    v = Verifier(d.family, d.specs)
+    g = get("G_4.24")
+    for G in (g, TransferFunction(g.num_coeffs * 40.0, g.den_coeffs)):
+        ours, ref = v.stability(G), family_stability(d.family, G)
+        assert [_report_digest(r) for r in ours.reports] == \
+            [_report_digest(r) for r in ref.reports]
+        assert [r.poles.dtype for r in ours.reports] == [r.poles.dtype for r in ref.reports]
+    assert not family_stability(d.family, G).stable      # the detuned loop: some unstable
+
+
 def test_verifier_of_a_family_needs_specs_and_a_valid_grid():
     from hydroqft.errors import HydroqftError
     from hydroqft.qft.verify import Verifier
@@ -301,9 +372,10 @@ def test_verifier_of_a_family_needs_specs_and_a_valid_grid():
 
 
 def write_reference() -> None:
-    out = {name: digest(fn()) for name, fn in cases().items()}
+    out = {"platform_probe": platform_probe(),
+           "cases": {name: digest(fn()) for name, fn in cases().items()}}
     REFERENCE.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {REFERENCE} ({len(out)} cases)")
+    print(f"wrote {REFERENCE} ({len(out['cases'])} cases)")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ pole-zero cancellations in ``P G``).  :class:`~hydroqft.qft.verify.Verifier` fil
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +97,28 @@ class StabilityReport:
     max_real_part: float
     rhp_cancellations: tuple[complex, ...] = ()
 
+    @classmethod
+    def of_poles(cls, poles: np.ndarray, max_real_part: float | None = None,
+                 rhp_cancellations=()) -> StabilityReport:
+        """The report of closed-loop poles in s.
+
+        Parameters
+        ----------
+        poles : numpy.ndarray, complex, rad/s
+            The closed-loop poles.
+        max_real_part : float or None, 1/s
+            Their largest real part when the caller has it (default computed here).
+        rhp_cancellations : sequence of complex, rad/s
+            Closed-RHP poles cancelled by a zero.
+
+        Returns
+        -------
+        StabilityReport
+        """
+        if max_real_part is None:
+            max_real_part = float(np.max(poles.real)) if poles.size else -np.inf
+        return cls(bool(max_real_part < 0), poles, max_real_part, tuple(rhp_cancellations))
+
     @property
     def ok(self) -> bool:
         """Stable and free of closed-RHP pole-zero cancellations."""
@@ -145,11 +168,10 @@ def nominal_stability(P0: TransferFunction, G: TransferFunction, *,
             raise HydroqftError("characteristic polynomial 1 + P G is identically zero")
         char = char[nz[0]:]
         poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
-    max_re = float(np.max(poles.real)) if poles.size else -np.inf
     canc = [] if not cancellations else (
         _cancellations(P0.poles(), G.zeros(), cancel_rtol)
         + _cancellations(G.poles(), P0.zeros(), cancel_rtol))
-    return StabilityReport(bool(max_re < 0), poles, max_re, tuple(canc))
+    return StabilityReport.of_poles(poles, rhp_cancellations=canc)
 
 
 @dataclass(frozen=True)
@@ -164,13 +186,18 @@ class FamilyStability:
 
     reports: tuple[StabilityReport, ...]
 
+    @functools.cached_property
+    def _unstable(self) -> tuple[int, ...]:
+        return tuple(k for k, r in enumerate(self.reports) if not r.ok)
+
     @property
     def unstable(self) -> list[int]:
-        return [k for k, r in enumerate(self.reports) if not r.ok]
+        """Indices of the members failing ``ok`` (found once; a new list each time)."""
+        return list(self._unstable)
 
     @property
     def stable(self) -> bool:
-        return not self.unstable
+        return not self._unstable
 
     @property
     def max_real_part(self) -> float:

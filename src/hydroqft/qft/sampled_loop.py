@@ -23,7 +23,8 @@ from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["BAND_TOLERANCE", "CANCEL_RTOL", "GRID_POINTS", "GRID_TOP", "TRACKING_FLOOR",
            "SampledVerification", "characteristic_polynomial", "closed_loop_stability",
-           "corner_notes", "member_transfer_functions", "realizable_band", "sampled_check"]
+           "corner_notes", "member_transfer_functions", "realizable_band", "sampled_check",
+           "z_stability_report"]
 
 #: points of the default sampled verification grid (1e-3 rad/s .. just below Nyquist)
 GRID_POINTS = 400
@@ -145,8 +146,6 @@ def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunc
         nz = np.flatnonzero(char)
         char = char[nz[0]:nz[-1] + 1] if nz.size else np.zeros(1)
         poles = np.roots(char) if char.size > 1 else np.array([], dtype=complex)
-    rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
-    max_re = math.log(rmax) / Gd.dt if rmax > 0 else -math.inf
 
     def cancels(p: np.ndarray, z: np.ndarray) -> list[complex]:
         out = []
@@ -157,7 +156,33 @@ def closed_loop_stability(Gd: DiscreteTransferFunction, Pd: DiscreteTransferFunc
 
     canc = [] if not cancellations else (cancels(Pd.poles(), Gd.zeros())
                                          + cancels(Gd.poles(), Pd.zeros()))
-    return StabilityReport(bool(rmax < 1.0), poles, max_re, tuple(canc))
+    return z_stability_report(poles, Gd.dt, canc)
+
+
+def z_stability_report(poles: np.ndarray, dt: float, cancellations=(),
+                       max_abs: float | None = None) -> StabilityReport:
+    """The report of closed-loop poles in z: stable when every ``|z| < 1``.
+
+    Parameters
+    ----------
+    poles : numpy.ndarray, complex
+        The closed-loop poles in z.
+    dt : float, s
+        Sample period.
+    cancellations : sequence of complex
+        Poles on or outside the unit circle cancelled by a zero.
+    max_abs : float or None
+        The largest ``|z|`` when the caller has it (default computed here).
+
+    Returns
+    -------
+    StabilityReport
+        ``max_real_part`` is ``ln max|z| / dt`` (1/s).
+    """
+    if max_abs is None:
+        max_abs = float(np.max(np.abs(poles))) if poles.size else 0.0
+    max_re = math.log(max_abs) / dt if max_abs > 0 else -math.inf
+    return StabilityReport(bool(max_abs < 1.0), poles, max_re, tuple(cancellations))
 
 
 @dataclass(frozen=True, eq=False)

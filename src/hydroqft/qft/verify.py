@@ -38,6 +38,7 @@ from hydroqft.qft.checks import (
     CANCEL_RTOL,
     FamilyStability,
     SpecCheck,
+    StabilityReport,
     VerificationResult,
     default_verification_grid,
     family_transfer_functions,
@@ -50,12 +51,12 @@ from hydroqft.qft.sampled_loop import (
     GRID_TOP,
     TRACKING_FLOOR,
     SampledVerification,
-    characteristic_polynomial,
     closed_loop_stability,
     corner_notes,
     member_transfer_functions,
     realizable_band,
     sampled_check,
+    z_stability_report,
 )
 from hydroqft.qft.specs import LoopResponse, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily
@@ -64,8 +65,43 @@ __all__ = ["Verifier"]
 
 
 # ----------------------------------------------------------------------------- roots
-def batched_roots(chars: Sequence[np.ndarray]) -> list[np.ndarray | None]:
-    """:func:`numpy.roots` of each polynomial, in one eigenvalue call per degree.
+def convolve_rows(X: np.ndarray, g: np.ndarray, rows_first: bool) -> np.ndarray:
+    """:func:`numpy.convolve` of every row of ``X`` with ``g``, summed in numpy's order.
+
+    :func:`numpy.convolve` sums each coefficient over the longer factor's coefficients
+    in ascending order (on a tie, over its first argument's) from 0; this sums the same
+    products in the same order, for all rows at once, so each row is the one
+    :func:`numpy.convolve` gives, to the bit (tested).
+
+    Parameters
+    ----------
+    X : numpy.ndarray
+        ``(m, n)`` polynomials, one per row.
+    g : numpy.ndarray
+        ``(q,)`` the other factor.
+    rows_first : bool
+        The rows are :func:`numpy.convolve`'s first argument (``convolve(x, g)``), else
+        its second (``convolve(g, x)``).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(m, n + q - 1)`` products.
+    """
+    m, n = X.shape
+    q = g.size
+    out = np.zeros((m, n + q - 1))
+    if n > q or (n == q and rows_first):
+        for i in range(n):
+            out[:, i:i + q] += X[:, i:i + 1] * g
+    else:
+        for i in range(q):
+            out[:, i:i + n] += g[i] * X
+    return out
+
+
+def companion_roots(chars: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """:func:`numpy.roots` of each row of ``chars``, in one eigenvalue call.
 
     The companion matrices are the ones :func:`numpy.roots` builds, so the roots are the
     same to the bit (real-valued where all of a row's imaginary parts are zero, as
@@ -73,33 +109,40 @@ def batched_roots(chars: Sequence[np.ndarray]) -> list[np.ndarray | None]:
 
     Parameters
     ----------
-    chars : sequence of numpy.ndarray
-        Polynomials (descending powers).
+    chars : numpy.ndarray
+        ``(m, n + 1)`` polynomials (descending powers), ``n >= 1``, with non-zero first
+        and last coefficients.
 
     Returns
     -------
-    list of numpy.ndarray or None
-        The roots of each; ``None`` where the polynomial has a zero leading or trailing
-        coefficient, or no root at all (the caller computes that one itself).
+    roots : list of numpy.ndarray
+        The ``n`` roots of each row.
+    all_roots : numpy.ndarray, complex
+        ``(m, n)`` the same, stacked (for row-wise reductions).
     """
-    out: list[np.ndarray | None] = [None] * len(chars)
-    by_size: dict[int, list[int]] = {}
-    for k, c in enumerate(chars):
-        if c.size > 1 and c[0] != 0 and c[-1] != 0:
-            by_size.setdefault(c.size, []).append(k)
-    for size, idx in by_size.items():
-        n = size - 1
-        C = np.stack([chars[k] for k in idx])
-        A = np.zeros((len(idx), n, n), dtype=C.dtype)
-        A[:, 0, :] = -C[:, 1:] / C[:, :1]
-        if n > 1:
-            i = np.arange(n - 1)
-            A[:, i + 1, i] = 1.0
-        roots = np.linalg.eigvals(A).astype(complex)
-        for row, k in enumerate(idx):
-            r = roots[row]
-            out[k] = r.real.copy() if not np.any(r.imag) else r
-    return out
+    m, n1 = chars.shape
+    n = n1 - 1
+    A = np.zeros((m, n, n))
+    A[:, 0, :] = -chars[:, 1:] / chars[:, :1]
+    if n > 1:
+        i = np.arange(n - 1)
+        A[:, i + 1, i] = 1.0
+    roots = np.linalg.eigvals(A).astype(complex)
+    real = ~np.any(roots.imag, axis=1)
+    return [r.real.copy() if real[k] else r for k, r in enumerate(roots)], roots
+
+
+def _fast_rows(char: np.ndarray) -> np.ndarray:
+    """Rows whose roots :func:`companion_roots` finds as :func:`numpy.roots` would."""
+    if char.shape[1] < 2:
+        return np.zeros(char.shape[0], dtype=bool)
+    return (char[:, 0] != 0) & (char[:, -1] != 0)
+
+
+def _left_padded(X: np.ndarray, width: int) -> np.ndarray:
+    if X.shape[1] == width:
+        return X
+    return np.concatenate([np.zeros((X.shape[0], width - X.shape[1])), X], axis=1)
 
 
 def _padded(arrays: list[np.ndarray]) -> np.ndarray:
@@ -150,6 +193,16 @@ class _Members:
         self.continuous = continuous
         self.poles = _outside(_padded([P.poles() for P in self.unique]), continuous)
         self.zeros = _padded([P.zeros() for P in self.unique])
+        coeffs = ((lambda P: (P.num_coeffs, P.den_coeffs)) if continuous else
+                  (lambda Pd: (Pd.b, Pd.a)))
+        by_shape: dict[tuple[int, int], list[int]] = {}
+        for k, P in enumerate(self.unique):
+            num, den = coeffs(P)
+            by_shape.setdefault((num.size, den.size), []).append(k)
+        #: (distinct members, numerators, denominators) of each coefficient shape
+        self.groups = [(np.array(idx), np.stack([coeffs(self.unique[k])[0] for k in idx]),
+                        np.stack([coeffs(self.unique[k])[1] for k in idx]))
+                       for idx in by_shape.values()]
 
     def suspects(self, c_poles: np.ndarray, c_zeros: np.ndarray, rtol: float) -> np.ndarray:
         """Distinct members that may cancel an unstable pole with the controller's
@@ -166,29 +219,55 @@ class _Members:
 
 
 def continuous_stability(members: _Members, G: TransferFunction) -> FamilyStability:
-    """:func:`~hydroqft.qft.analysis.family_stability` of ``members`` with ``G``, each
-    distinct member once, its roots from :func:`batched_roots`."""
+    """:func:`~hydroqft.qft.analysis.family_stability` of ``members`` with ``G``: the
+    characteristic polynomials ``den_P den_G + num_P num_G`` as
+    :func:`~hydroqft.qft.analysis.nominal_stability` forms them, each distinct member
+    once, the roots from one eigenvalue call per coefficient shape."""
     gn, gd = G.num_coeffs, G.den_coeffs
-    chars = [np.polyadd(np.convolve(P.den_coeffs, gd), np.convolve(P.num_coeffs, gn))
-             for P in members.unique]
     suspect = members.suspects(G.poles(), G.zeros(), CANCEL_RTOL)
-    reports = []
-    for k, (P, roots) in enumerate(zip(members.unique, batched_roots(chars), strict=True)):
-        reports.append(nominal_stability(P, G, poles=roots,
-                                         cancellations=roots is None or bool(suspect[k])))
+    reports: list = [None] * len(members.unique)
+    for idx, NUM, DEN in members.groups:
+        den, num = convolve_rows(DEN, gd, True), convolve_rows(NUM, gn, True)
+        width = max(den.shape[1], num.shape[1])
+        char = _left_padded(den, width) + _left_padded(num, width)     # numpy.polyadd
+        fast = _fast_rows(char)
+        roots, top = companion_roots(char[fast]) if np.any(fast) else ([], None)
+        quick = iter(zip(roots, [] if top is None else top.real.max(axis=1).tolist(),
+                         strict=True))
+        for k, ok in zip(idx, fast, strict=True):
+            if ok and not suspect[k]:
+                poles, max_re = next(quick)
+                reports[k] = StabilityReport.of_poles(poles, max_re)
+            else:
+                reports[k] = nominal_stability(members.unique[k], G,
+                                               poles=next(quick)[0] if ok else None)
     return members.family(reports)
 
 
 def sampled_stability(members: _Members, Gd: DiscreteTransferFunction) -> FamilyStability:
     """The closed-loop stability in z of every ZOH member with ``Gd``
-    (:func:`~hydroqft.qft.sampled.closed_loop_stability`), each distinct member once."""
-    chars = [characteristic_polynomial(Gd, Pd) for Pd in members.unique]
+    (:func:`~hydroqft.qft.sampled.closed_loop_stability`): the polynomials
+    ``A_G A_P + B_G B_P`` as :func:`~hydroqft.qft.sampled.characteristic_polynomial`
+    forms them, each distinct member once, the roots in one eigenvalue call per shape."""
     suspect = members.suspects(Gd.poles(), Gd.zeros(), Z_CANCEL_RTOL)
-    reports = []
-    for k, (Pd, char, roots) in enumerate(zip(members.unique, chars, batched_roots(chars),
-                                              strict=True)):
-        reports.append(closed_loop_stability(Gd, Pd, char=char, poles=roots,
-                                             cancellations=roots is None or bool(suspect[k])))
+    reports: list = [None] * len(members.unique)
+    for idx, PB, PA in members.groups:
+        n = max(Gd.order + PA.shape[1] - 1, 0)
+        char = np.zeros((idx.size, n + 1))
+        for x in (convolve_rows(PA, Gd.a, False), convolve_rows(PB, Gd.b, False)):
+            width = min(x.shape[1], n + 1)
+            char[:, :width] += x[:, :width]
+        fast = _fast_rows(char)
+        roots, top = companion_roots(char[fast]) if np.any(fast) else ([], None)
+        quick = iter(zip(roots, [] if top is None else np.abs(top).max(axis=1).tolist(),
+                         strict=True))
+        for k, ok in zip(idx, fast, strict=True):
+            if ok and not suspect[k]:
+                poles, max_abs = next(quick)
+                reports[k] = z_stability_report(poles, Gd.dt, max_abs=max_abs)
+            else:
+                reports[k] = closed_loop_stability(Gd, members.unique[k],
+                                                   poles=next(quick)[0] if ok else None)
     return members.family(reports)
 
 
