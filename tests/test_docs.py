@@ -38,10 +38,16 @@ def readme_blocks(language: str) -> list[str]:
     return re.findall(rf"^```{language}\n(.*?)^```", text, flags=re.S | re.M)
 
 
+def _is_redirect(name: str) -> bool:
+    """A package that moved in 0.3 and only redirects to its new path (docs/architecture.md)."""
+    init = ROOT / "src" / "hydroqft" / name / "__init__.py"
+    return "= redirect(__name__" in init.read_text(encoding="utf-8")
+
+
 def subpackages() -> list[str]:
-    """The public subpackages of hydroqft (``plant``, ``qft``, ...)."""
+    """The public subpackages of hydroqft (``plant``, ``qft``, ...), redirects left out."""
     return sorted(info.name for info in pkgutil.iter_modules(hydroqft.__path__)
-                  if info.ispkg and not info.name.startswith("_"))
+                  if info.ispkg and not info.name.startswith("_") and not _is_redirect(info.name))
 
 
 @needs_sphinx

@@ -23,30 +23,29 @@ from typing import Any
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import VerificationResult
-from hydroqft.qft.design_file import DATA_DIR, as_design, available_designs, load_design
+from hydroqft.qft.design_file import DATA_DIR as DATA_DIR
+from hydroqft.qft.design_file import as_design as as_design
+from hydroqft.qft.design_file import available_designs as available_designs
+from hydroqft.qft.design_file import load_design as load_design
 from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.refine import RefinementSettings, refine
-from hydroqft.qft.result import (
-    EMPTY_BOUND,
-    LOOP_NOT_FOUND,
-    NICHOLS_OMEGA,
-    NO_PREFILTER_BAND,
-    STRUCTURE_TOO_SMALL,
-    VERIFICATION,
-    DesignResult,
-    DesignRound,
-    Infeasibility,
-    OptimizerInfo,
-    loop_curve,
-)
+from hydroqft.qft.result import EMPTY_BOUND as EMPTY_BOUND
+from hydroqft.qft.result import LOOP_NOT_FOUND as LOOP_NOT_FOUND
+from hydroqft.qft.result import NICHOLS_OMEGA as NICHOLS_OMEGA
+from hydroqft.qft.result import NO_PREFILTER_BAND as NO_PREFILTER_BAND
+from hydroqft.qft.result import STRUCTURE_TOO_SMALL as STRUCTURE_TOO_SMALL
+from hydroqft.qft.result import VERIFICATION as VERIFICATION
+from hydroqft.qft.result import DesignResult
+from hydroqft.qft.result import DesignRound as DesignRound
+from hydroqft.qft.result import Infeasibility as Infeasibility
+from hydroqft.qft.result import OptimizerInfo as OptimizerInfo
+from hydroqft.qft.result import loop_curve as loop_curve
 from hydroqft.qft.sampled import design_sampled
 
-# "Design": the deprecated name of DesignProblem (module __getattr__ below)
-__all__ = ["DATA_DIR", "Design", "DesignProblem", "DesignResult", "DesignRound",  # noqa: F822
-           "EMPTY_BOUND", "Infeasibility", "LOOP_NOT_FOUND", "NICHOLS_OMEGA",
-           "NO_PREFILTER_BAND", "OptimizerInfo", "RefinementSettings", "STRUCTURE_TOO_SMALL",
-           "VERIFICATION", "analyze", "as_run", "as_design", "available_designs", "design",
-           "load_design", "loop_curve", "with_family"]
+# the names that moved to problem/result/design_file are re-exported above (X as X) and
+# documented where they live; "Design" is the deprecated name of DesignProblem (module
+# __getattr__ below)
+__all__ = ["analyze", "as_run", "design", "with_family"]
 
 
 # --------------------------------------------------------------------------- running

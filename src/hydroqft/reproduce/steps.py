@@ -1,14 +1,15 @@
 """Typed results of the steps of ``hydroqft reproduce`` (frozen dataclasses).
 
 Each step of :func:`hydroqft.reproduce.reproduce` returns one of
-:class:`FamiliesStep` (:mod:`.families`), :class:`QftStep` (:mod:`.designs`),
-:class:`ScenariosStep` (:mod:`.scenarios`) or :class:`ContactStep`
-(:mod:`.contact_task`), each defined beside the step that makes it;
+:class:`FamiliesStep` (:mod:`hydroqft.reproduce.families`), :class:`QftStep`
+(:mod:`hydroqft.reproduce.designs`), :class:`ScenariosStep`
+(:mod:`hydroqft.reproduce.scenarios`) or :class:`ContactStep`
+(:mod:`hydroqft.reproduce.contact_task`), each defined beside the step that makes it;
 :class:`RunSummary` holds them with the run's settings and step statuses
-(:mod:`.status`). The report (:mod:`hydroqft.reproduce.report`) and the thesis table
-(:mod:`hydroqft.reproduce.thesis`) read their attributes; ``summary.json`` is
-:meth:`RunSummary.to_json`. Metrics of
-a simulated run stay a mapping ``metric name -> value`` (SI units), as in
+(:mod:`hydroqft.reproduce.status`). The report (:mod:`hydroqft.reproduce.report`) and
+the thesis table (:mod:`hydroqft.reproduce.thesis`) read their attributes;
+``summary.json`` is :meth:`RunSummary.to_json`. Metrics of a simulated run stay a
+mapping ``metric name -> value`` (SI units), as in
 :class:`hydroqft.sim.result.SimulationResult`.
 
 The QFT design and analysis reports are the result objects that
