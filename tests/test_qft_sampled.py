@@ -176,8 +176,17 @@ def _file(tmp_path, loop: str):
 def test_loop_table_and_defaults(tmp_path):
     d = load_design("position")
     assert d.sample_rate == 200.0 and d.delay == 0.0        # the rig's f_samp, no delay
-    d = load_design(_file(tmp_path, '[loop]\nsample_rate = "1 kHz"\ndelay = "1 ms"\n'))
+    # the rate is the rig's f_samp: a file may state it only to have it checked
+    from hydroqft.params import ActuatorParameters
+
+    fast = ActuatorParameters.default().with_overrides(f_samp="1 kHz")
+    stated = _file(tmp_path, '[loop]\nsample_rate = "1 kHz"\ndelay = "1 ms"\n')
+    d = load_design(stated, rig=fast)
     assert d.sample_rate == 1000.0 and d.delay == pytest.approx(1e-3)
+    with pytest.raises(ConfigError, match=r"loop.sample_rate: 1000 Hz differs from the rig's "
+                                          r"f_samp 200 Hz"):
+        load_design(stated)
+    assert load_design("position", rig=fast).sample_rate == 1000.0
     d = load_design(_file(tmp_path, "[loop]\nsample_rate = 0\n"))
     assert d.sample_rate is None and not d.sampled
     with pytest.raises(ConfigError, match="delay needs a sampled loop"):
@@ -187,8 +196,9 @@ def test_loop_table_and_defaults(tmp_path):
     # the Python route: continuous by default, "rig" for the rig's f_samp
     P = TransferFunction([1.0], [1.0, 1.0])
     assert Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {}).sample_rate is None
-    assert Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {},
-                             sample_rate="rig").sample_rate == 200.0
+    with pytest.warns(DeprecationWarning, match="built-in default actuator"):
+        assert Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {},
+                                 sample_rate="rig").sample_rate == 200.0
     with pytest.raises(HydroqftError, match="delay"):
         Design.from_parts([P], [Sensitivity(M=2.0)], [1.0], {}, sample_rate=FS, delay=-1.0)
 

@@ -49,8 +49,9 @@ and the key path.  Layout::
     output_unit = "N"             # optional, for figures (qft design --out)
 
     [loop]                        # the sampled loop the controller runs in (optional)
-    sample_rate = "200 Hz"        # default: the rig parameters' f_samp; 0: a continuous
-                                  # design (no hold, no Nyquist limit)
+    sample_rate = "200 Hz"        # the rig's f_samp is the rate; stated here it is only
+                                  # checked against it (a mismatch is an error); 0: a
+                                  # continuous design (no hold, no Nyquist limit)
     delay = "0 s"                 # computation delay; default 0 (the rig applies u[k]
                                   # at the sample instant)
 
@@ -73,6 +74,7 @@ and the key path.  Layout::
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -419,8 +421,8 @@ DESIGN_FILE = Schema({
         "output_unit": Field(Str(), doc="unit of the output, for figures"),
     })), required=True, doc="[design]"),
     "loop": Field(Table(Schema({
-        "sample_rate": Field(Quantity("Hz", 0.0), doc="rate of the sampled loop (0: a "
-                             "continuous design; default the rig's f_samp)"),
+        "sample_rate": Field(Quantity("Hz", 0.0), doc="the rig's f_samp, checked against it "
+                             "(the rate comes from the rig); 0: a continuous design"),
         "delay": Field(Quantity("s", 0.0), default=0.0, doc="computation delay"),
     })), default={}, doc="the sampled loop [loop]"),
     "controller": Field(Table(Schema({
@@ -448,13 +450,56 @@ DESIGN_FILE = Schema({
 })
 
 
-def load_design(path_or_name: str | os.PathLike) -> DesignProblem:
+def loop_rate(loop: dict[str, Any], rig: Any, where: Where) -> float | None:
+    """The sampled loop's rate of a design file: the rig's ``f_samp``, the one source.
+
+    Parameters
+    ----------
+    loop : dict
+        The file's validated ``[loop]`` table.
+    rig : ActuatorParameters or None
+        The actuator the controller will run on (None: the built-in default actuator).
+    where : Where
+        The file, for the message.
+
+    Returns
+    -------
+    float or None, Hz
+        The rig's rate, or None for a continuous design (``sample_rate = 0``).
+
+    Raises
+    ------
+    ConfigError
+        The file states a rate other than the rig's.
+    """
+    if rig is None:
+        from hydroqft.params.actuator import ActuatorParameters
+
+        rig = ActuatorParameters.default()
+    rate = float(rig.sample_rate)
+    stated = loop.get("sample_rate")
+    if stated is None:
+        return rate
+    if stated == 0.0:
+        return None
+    if not math.isclose(stated, rate, rel_tol=1e-9):
+        raise (where / "loop" / "sample_rate").fail(
+            f"{stated:g} Hz differs from the rig's f_samp {rate:g} Hz; the rig's rate is the "
+            "loop's: remove the line, or give the rig that runs at this rate (--config)")
+    return rate
+
+
+def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignProblem:
     """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``).
 
     Parameters
     ----------
     path_or_name : str or os.PathLike
         A ``.toml`` path or the name of a shipped design (:func:`available_designs`).
+    rig : ActuatorParameters, optional
+        The actuator the controller runs on: its ``f_samp`` is the sampled loop's rate
+        (default: the built-in default actuator's).  A ``[loop] sample_rate`` in the file
+        is only checked against it.
 
     Returns
     -------
@@ -495,12 +540,7 @@ def load_design(path_or_name: str | os.PathLike) -> DesignProblem:
     specs = _specs(values["specs"], p2, where / "specs")
     des = values["design"]
     loop = values["loop"]
-    if "sample_rate" in loop:
-        rate = loop["sample_rate"]
-    else:
-        from hydroqft.params.actuator import ActuatorParameters
-
-        rate = ActuatorParameters.default().sampling_rate
+    rate = loop_rate(loop, rig, where)
     ctrl = dict(values["controller"])
     thesis_g = ctrl.pop("thesis", None)
     own_g = ctrl.pop("G", None)

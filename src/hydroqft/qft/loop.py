@@ -21,8 +21,9 @@ def check_loop(sample_rate: float | str | None, delay: float = 0.0
 
     Parameters
     ----------
-    sample_rate : float, "rig" or None, Hz
-        The rate; ``"rig"``: the rig parameters' ``f_samp``; ``None`` or 0: continuous.
+    sample_rate : float or None, Hz
+        The rate (pass the rig's: ``params.sample_rate``); ``None`` or 0: continuous.
+        ``"rig"`` (deprecated, goes in 0.4) is the *built-in default* actuator's rate.
     delay : float, s
         Computation delay (>= 0; only with a sample rate).
 
@@ -40,9 +41,14 @@ def check_loop(sample_rate: float | str | None, delay: float = 0.0
         if sample_rate != "rig":
             raise HydroqftError(f"sample_rate {sample_rate!r}: give a rate in Hz, 'rig' or "
                                 "None (a continuous design)")
+        import warnings
+
         from hydroqft.params.actuator import ActuatorParameters
 
-        sample_rate = ActuatorParameters.default().sampling_rate
+        warnings.warn("sample_rate='rig' is the built-in default actuator's f_samp, not "
+                      "yours; pass your rig's params.sample_rate ('rig' goes in 0.4)",
+                      DeprecationWarning, stacklevel=3)
+        sample_rate = ActuatorParameters.default().sample_rate
     if sample_rate is not None:
         if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | float):
             raise HydroqftError("sample_rate must be a number of Hz, 'rig' or None")

@@ -223,8 +223,9 @@ class DesignProblem:
         dense_ratio : float
             0 (off) or the ratio, in (1, 10], of the geometric grid
             :func:`~hydroqft.qft.design.design` also bounds.
-        sample_rate : float, "rig" or None, Hz
-            Rate of the sampled loop (``"rig"``: the rig parameters' ``f_samp``);
+        sample_rate : float or None, Hz
+            Rate of the sampled loop: the rig's ``params.sample_rate`` (``"rig"``, the
+            built-in default actuator's rate, is deprecated);
             ``None`` or 0 (default here): a continuous design.
         delay : float, s
             Computation delay of the sampled loop (>= 0).

@@ -348,7 +348,7 @@ def run_qft(ctx: Context) -> QftStep:
     with staged_directory(ctx.out / "qft") as tmp:
         for mode, file, kind, dkind in MODES:
             t0 = time.perf_counter()
-            base = load_design(file)
+            base = load_design(file, rig=ctx.cfg.params())     # the loop runs at the rig's rate
             fam = ctx.families.get(kind)
             if fam is None:
                 raise HydroqftError(f"no {kind} family from step 1")
@@ -360,8 +360,6 @@ def run_qft(ctx: Context) -> QftStep:
             d = with_family(base, plants,
                             disturbance=None if dist is None else _spread_members(dist),
                             name=f"{file}@hydroqft-family")
-            if d.sampled:       # designed for, and verified on, the rig's own loop rate
-                d = dataclasses.replace(d, sample_rate=ctx.cfg.params().sample_rate)
             rig = _design_on_rig(ctx, mode, d)
             kept = rig.design
             # a later round designed over another family (grown, or the rig's own) and
