@@ -511,3 +511,17 @@ def test_architecture_doc_names_every_package():
     assert not missing, f"docs/architecture.md does not name: {missing}"
     on_floors = {part for floor in FLOORS for part in floor}
     assert packages <= on_floors, f"packages on no floor: {sorted(packages - on_floors)}"
+
+
+def test_renamed_keywords_still_work_and_warn():
+    from hydroqft._deprecated import renamed_keywords
+
+    @renamed_keywords(fs="sample_rate")
+    def period(x, *, sample_rate=1.0):
+        return x / sample_rate
+
+    assert period(4.0, sample_rate=2.0) == 2.0
+    with pytest.warns(DeprecationWarning, match=r"period\(fs=...\) is now sample_rate"):
+        assert period(4.0, fs=4.0) == 1.0
+    with pytest.raises(TypeError, match="both 'fs' and 'sample_rate'"):
+        period(1.0, fs=1.0, sample_rate=1.0)

@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["redirect", "REMOVED_IN"]
+__all__ = ["REMOVED_IN", "redirect", "renamed_keywords"]
 
 #: the release that drops the redirect modules
 REMOVED_IN = "0.4"
@@ -62,3 +62,41 @@ def redirect(old: str, new: str, names: dict[str, str] | None = None
         return sorted(set(dir(module)) | set(names))
 
     return __getattr__, __dir__
+
+
+def renamed_keywords(**renames: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Decorator: keyword arguments renamed in 0.3 still work, with a DeprecationWarning.
+
+    ``@renamed_keywords(fs="sample_rate")`` lets ``f(x, fs=200.0)`` call
+    ``f(x, sample_rate=200.0)`` (warning once per call site, naming the new keyword);
+    giving both names is a ``TypeError``.  Positional calls are untouched.
+
+    Parameters
+    ----------
+    **renames : str
+        ``old_name="new_name"`` pairs.
+
+    Returns
+    -------
+    callable
+        The decorator.
+    """
+    import functools
+
+    def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            for old, new in renames.items():
+                if old in kwargs:
+                    if new in kwargs:
+                        raise TypeError(f"{func.__name__}() got both {old!r} and {new!r}; "
+                                        f"give {new!r}")
+                    warnings.warn(f"{func.__name__}({old}=...) is now {new}=...; the old "
+                                  f"keyword goes in hydroqft {REMOVED_IN}",
+                                  DeprecationWarning, stacklevel=2)
+                    kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+
+        return wrapper
+
+    return decorate
