@@ -49,7 +49,7 @@ def _distinct(tfs):
 @pytest.fixture(scope="module")
 def position_mode():
     return sampled_mode("position", get("G_5.20"), get("F_5.21"),
-                        load_design("position").family)
+                        load_design("position").family, sample_rate=200.0)
 
 
 def _rot(theta):
@@ -106,7 +106,7 @@ def test_member_lyapunov_solves_the_equation_and_certifies_rho(position_mode):
 def test_common_p_satisfies_lmi_at_every_member_and_fails_destabilized():
     tfs = [tf for tf in _distinct(load_design("position").family.transfer_functions)
            if tf.num_coeffs[0] < 1.0]                   # the a1 = 0.77 slice (9 members)
-    mode = sampled_mode("position", get("G_5.20"), get("F_5.21"), tfs)
+    mode = sampled_mode("position", get("G_5.20"), get("F_5.21"), tfs, sample_rate=200.0)
     c = common_lyapunov(mode.matrices)
     assert c.feasible and c.P is not None
     P = c.P
@@ -119,7 +119,8 @@ def test_common_p_satisfies_lmi_at_every_member_and_fails_destabilized():
         assert worst <= 1e-9 * lam[-1]
         assert contraction_factor(A, P) <= c.rho + 1e-12
     # a destabilized loop (controller gain x40): no Lyapunov function, and this P grows
-    hot = sampled_mode("position", 40.0 * get("G_5.20"), get("F_5.21"), tfs)
+    hot = sampled_mode("position", 40.0 * get("G_5.20"), get("F_5.21"), tfs,
+                       sample_rate=200.0)
     bad = common_lyapunov(hot.matrices)
     assert not bad.feasible and bad.P is None and "not stable" in bad.reason
     assert max(contraction_factor(A, P) for A in hot.matrices) > 1.0
@@ -186,7 +187,7 @@ def test_required_dwell_formula():
 
 def test_switch_matrix_reset_and_bumpless(position_mode):
     force = sampled_mode("force", get("G_4.54"), get("F_4.55"),
-                         load_design("force_nonlinear").family)
+                         load_design("force_nonlinear").family, sample_rate=200.0)
     ke = 35e3
     M0 = switch_matrix(position_mode, 0, force, ke, bumpless=False)
     M1 = switch_matrix(position_mode, 0, force, ke, bumpless=True)
@@ -230,8 +231,9 @@ def certify_json():
 def test_cli_contact_certify_json(certify_json):
     rc, j = certify_json
     assert rc == 0
-    assert set(j) >= {"fs", "modes", "dwell", "configured", "transition", "bouncing",
-                      "seconds"}
+    assert set(j) >= {"certified", "reasons", "overrides", "sample_rate_hz", "family", "modes",
+                      "dwell", "configured", "transition", "bouncing", "seconds"}
+    assert j["certified"] is True and j["reasons"] == [] and j["sample_rate_hz"] == 200.0
     assert set(j["modes"]) == {"position", "force"}
     for m in j["modes"].values():
         assert m["all_stable"] and m["rho"] < 1
@@ -264,10 +266,19 @@ def test_cli_contact_certify_json(certify_json):
     assert all("note" in ev for ev in fast["transition"] if not ev["filippov_unique"])
 
 
-def test_thesis_dwell_against_adversarial_switching(certify_json, position_mode):
+def test_thesis_dwell_against_adversarial_switching(certify_json):
+    # the certificate's own family: the rig's linearized members at table6.1's points
+    from hydroqft.contact.certificate.rig_family import rig_family
+    from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.sim.scenario import load_scenario
+
     _, j = certify_json
+    fam = rig_family(load_scenario("table6.1"), ActuatorParameters.default())
+    position_mode = sampled_mode("position", get("G_5.20"), get("F_5.21"),
+                                 [m.plant for m in fam.position], sample_rate=200.0)
     force = sampled_mode("force", get("G_4.54"), get("F_4.55"),
-                         load_design("force_nonlinear").family)
+                         [m.plant for m in fam.force], sample_rate=200.0)
+    assert len(j["family"]["force"]) == len(force.members)
     for d in j["dwell"].values():
         i, jf = d["worst_pair"]["position_member"], d["worst_pair"]["force_member"]
         bumpless = d["switch"] == "bumpless"
@@ -289,10 +300,7 @@ def test_thesis_dwell_against_adversarial_switching(certify_json, position_mode)
             grid = periodic_divergence(Ap, Af, Mpf, Mfp, max_a=40, max_b=n)
             ia, ib = np.unravel_index(np.argmax(grid), grid.shape)
             C = cycle_matrix(Ap, Af, Mpf, Mfp, int(ia) + 1, int(ib) + 1)
-            x = np.linalg.svd(C)[2][0]
-            for _ in range(200):
-                x = C @ x
-            assert np.linalg.norm(x) > 1e3
+            assert np.max(np.abs(np.linalg.eigvals(C))) > 1.0     # the cycle diverges
 
 
 def test_certificate_html_section():
@@ -301,7 +309,7 @@ def test_certificate_html_section():
     cert = certify_contact(bounce=False)
     frag = certificate_html(cert)
     assert frag.startswith("<section") and frag.endswith("</section>")
-    for text in ("common P", "no common quadratic", "certified force-mode dwell",
+    for text in ("CERTIFIED: both modes stable", "common P", "certified force-mode dwell",
                  "NOT covered", "Filippov unique", str(cert.configured.dwell_samples)):
         assert text in frag
 

@@ -169,9 +169,9 @@ def double_integrators():
     """
     F = TransferFunction([1.0], [0.05, 1.0])
     pos = sampled_mode("position", TransferFunction([1.0, 2.0], [1.0, 0.0]), F,
-                       [TransferFunction([1.0], [1.0, 0.0, 0.0])], fs=FS)
+                       [TransferFunction([1.0], [1.0, 0.0, 0.0])], sample_rate=FS)
     frc = sampled_mode("force", TransferFunction([0.5, 1.0], [1.0, 0.0]), F,
-                       [TransferFunction([2.0], [1.0, 0.0, 0.0])], fs=FS)
+                       [TransferFunction([2.0], [1.0, 0.0, 0.0])], sample_rate=FS)
     return pos, frc
 
 

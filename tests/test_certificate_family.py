@@ -46,7 +46,7 @@ FORCE = dict(G=TF([0.1, 0.1], [1.0, 0.0]), F=TF([1.0], [0.2, 1.0]),
 
 
 def _mode(name, spec, plants=None):
-    return sampled_mode(name, spec["G"], spec["F"], plants or spec["plants"], fs=FS)
+    return sampled_mode(name, spec["G"], spec["F"], plants or spec["plants"], sample_rate=FS)
 
 
 @pytest.fixture(scope="module")
@@ -270,9 +270,17 @@ def test_configured_dwell_and_coverage(certs, dwell):
 # --------------------------------------------------------------------------- report
 @pytest.fixture(scope="module")
 def contact_certificate(certs, dwell):
+    from hydroqft.contact.certificate.rig_family import FamilyMember, RigFamily
+
     pos, frc = certs
+    fam = RigFamily(
+        tuple(FamilyMember("position", {}, {"position": 0.0}, "small", m.plant)
+              for m in pos.mode.members),
+        tuple(FamilyMember("force", {"k_e": KE[0]}, {"force": 0.0}, "small", m.plant)
+              for m in frc.mode.members), FS, "test")
     return ContactCertificate(
-        fs=FS, position=pos, force=frc, dwell=dwell, switch="bumpless", scenario="small",
+        sample_rate=FS, position=pos, force=frc, family=fam, dwell=dwell, switch="bumpless",
+        scenario="small",
         switching={"threshold": 5.0, "hysteresis": 2.0, "min_dwell": 0.35,
                    "bumpless": True},
         events={"small": []}, bouncing=[], seconds={"total": 1.0})
@@ -283,7 +291,9 @@ def test_report_json_round_trips_and_matches_its_objects(contact_certificate):
     j = cert.to_json()
     text = json.dumps(j, allow_nan=False)
     assert json.loads(text) == j
-    assert j["fs"] == FS
+    assert j["sample_rate_hz"] == FS
+    assert j["certified"] is True and j["reasons"] == [] and j["overrides"] == []
+    assert len(j["family"]["force"]) == 2
     for name, mc in (("position", cert.position), ("force", cert.force)):
         m = j["modes"][name]
         assert m["n_members"] == 2

@@ -46,7 +46,7 @@ def _tfs(family):
 # ---------------------------------------------------------------- mode poles
 def test_thesis_controllers_stabilize_both_families_at_200_hz(families):
     pos_fam, frc_fam = families
-    r = contact_mode_poles(POS, FRC, pos_fam, frc_fam, fs=200.0)
+    r = contact_mode_poles(POS, FRC, pos_fam, frc_fam, sample_rate=200.0)
     assert len(r.position.plants) == 108 and len(r.force.plants) == 216
     assert r.all_stable
     # slowest closed-loop pole: the plant's near-integrator pole against the zero at
@@ -71,7 +71,7 @@ def test_discrete_poles_tend_to_exp_of_continuous_poles(families, which):
     G = POS[0] if which == "position" else FRC[0]
     plants = _tfs(families[0] if which == "position" else families[1])
     fs = 20e3
-    r = mode_poles(G, None, plants, fs=fs)
+    r = mode_poles(G, None, plants, sample_rate=fs)
     worst_z = worst_s = 0.0
     for P, pp in zip(plants, r.plants, strict=True):
         sc = np.roots(np.polyadd(np.polymul(G.den_coeffs, P.den_coeffs),
@@ -92,7 +92,7 @@ def test_poles_are_the_roots_of_the_simulators_characteristic_polynomial(familie
     simulator's own Tustin coefficients (hydroqft.lti.tustin) and scipy's ZOH."""
     for G, fam in ((POS[0], families[0]), (FRC[0], families[1])):
         plants = _tfs(fam)[::7]
-        r = mode_poles(G, None, plants)
+        r = mode_poles(G, None, plants, sample_rate=200.0)
         for P, pp in zip(plants, r.plants, strict=True):
             zr = np.roots(closed_loop_polynomial(G, P, 200.0))
             cost = np.abs(zr[:, None] - np.array(pp.poles)[None, :])
@@ -129,11 +129,11 @@ def test_stability_verdict_matches_a_brute_force_impulse_response(families, whic
     response over 450 samples matches the spectral radius."""
     G = (POS[0] if which == "position" else FRC[0]) * gain
     fam = families[0] if which == "position" else families[1]
-    worst = mode_poles(G, None, fam).worst.index
+    worst = mode_poles(G, None, fam, sample_rate=200.0).worst.index
     verdicts = {}
     for k in sorted({worst, 0}):
         P = _tfs(fam)[k]
-        pp = mode_poles(G, None, [P]).plants[0]
+        pp = mode_poles(G, None, [P], sample_rate=200.0).plants[0]
         y = _impulse(G, P, 200.0, 1000)
         a, b = np.max(np.abs(y[500:550])), np.max(np.abs(y[950:1000]))
         rate = (b / a) ** (1.0 / 450)
@@ -141,28 +141,30 @@ def test_stability_verdict_matches_a_brute_force_impulse_response(families, whic
         assert rate == pytest.approx(pp.spectral_radius, abs=3e-3)
         verdicts[k] = pp.stable
     assert verdicts[worst] is (gain == 1.0)
-    assert mode_poles(G, None, fam).all_stable is (gain == 1.0)
+    assert mode_poles(G, None, fam, sample_rate=200.0).all_stable is (gain == 1.0)
 
 
 def test_mode_poles_validates_its_input():
     G = FRC[0]
     with pytest.raises(HydroqftError, match="empty"):
-        mode_poles(G, None, [])
+        mode_poles(G, None, [], sample_rate=200.0)
     with pytest.raises(HydroqftError, match="plant 1: .*NaN or inf"):
-        mode_poles(G, None, [([1.0], [1.0, 1.0]), ([float("nan")], [1.0, 1.0])])
+        mode_poles(G, None, [([1.0], [1.0, 1.0]), ([float("nan")], [1.0, 1.0])],
+                   sample_rate=200.0)
     with pytest.raises(HydroqftError, match="non-finite"):       # overflows when sampled
-        mode_poles(G, None, [TransferFunction([1.0], [1e-300, 1.0])])
+        mode_poles(G, None, [TransferFunction([1.0], [1e-300, 1.0])], sample_rate=200.0)
     # (num, den) pairs are accepted as plants
-    assert mode_poles(G, None, [(_tfs(load_design("force_nonlinear").family)[0].num_coeffs,
-                                 _tfs(load_design("force_nonlinear").family)[0].den_coeffs)]
+    fam0 = _tfs(load_design("force_nonlinear").family)[0]
+    assert mode_poles(G, None, [(fam0.num_coeffs, fam0.den_coeffs)], sample_rate=200.0
                       ).plants[0].spectral_radius == pytest.approx(0.96676, abs=1e-5)
-    with pytest.raises(HydroqftError, match="fs"):
-        mode_poles(G, None, [TransferFunction([1.0], [1.0, 1.0])], fs=0.0)
+    with pytest.raises(HydroqftError, match="sample_rate"):
+        mode_poles(G, None, [TransferFunction([1.0], [1.0, 1.0])], sample_rate=0.0)
     data = PlantFamily.from_frequency_data([1.0, 2.0], [[1.0 + 1j, 2.0]])
     with pytest.raises(HydroqftError, match="frequency data"):
-        mode_poles(G, None, data)
+        mode_poles(G, None, data, sample_rate=200.0)
     with pytest.raises(HydroqftError, match="not proper"):
-        mode_poles(G, TransferFunction([1.0, 0.0, 0.0], [1.0, 1.0]), [POS[0]])
+        mode_poles(G, TransferFunction([1.0, 0.0, 0.0], [1.0, 1.0]), [POS[0]],
+                   sample_rate=200.0)
 
 
 # ---------------------------------------------------------------- switching

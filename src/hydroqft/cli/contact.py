@@ -1,24 +1,38 @@
-"""``hydroqft contact certify``: the contact task's stability certificate."""
+"""``hydroqft contact certify``: the contact task's stability certificate.
+
+Exit codes: 0 certified, 1 not certified (a member of a mode's family has an unstable
+sampled loop), 2 bad input (one line on stderr).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from hydroqft.cli.common import Parser, clean
 
+#: exit code of a certificate that does not hold
+NOT_CERTIFIED = 1
 
-def cmd_contact_certify(args: argparse.Namespace) -> int:
-    from hydroqft.contact.certificate.report import certify_contact
+
+def _box(args: argparse.Namespace, base: Any) -> Any:
+    if not args.box:
+        return None
     from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.params.uncertainty import load_box
 
-    base = ActuatorParameters.from_toml(args.config) if args.config else None
-    cert = certify_contact(params=base, scenario=args.scenario, bounce=not args.no_bounce)
-    j = cert.to_json()
-    if args.json:
-        print(json.dumps(clean(j), indent=2))
-        return 0
+    box = load_box(args.box)
+    if args.box_about_rig:
+        box = box.centred_on(base if base is not None else ActuatorParameters.default())
+    return box
+
+
+def _print_text(cert: Any, j: dict[str, Any]) -> None:
+    print(cert.verdict())
+    for reason in j["reasons"]:
+        print(f"  {reason}")
     for name in ("position", "force"):
         m = j["modes"][name]
         common = (f"common P, rho = {m['common']['rho']:.5f}" if m["common"]["feasible"]
@@ -31,24 +45,55 @@ def cmd_contact_certify(args: argparse.Namespace) -> int:
               f"{d['worst_pair_lmi_dwell_samples']}; periodic switching diverges up to "
               f"{d['brute_force'].get('longest_divergent_force_samples')})")
     c = j["configured"]
-    print(f"{c['scenario']} ({c['switch']}): configured {c['configured_samples']} samples -> "
-          f"{'covered' if c['covered'] else 'NOT covered'}")
+    if j["dwell"]:
+        print(f"{c['scenario']} ({c['switch']}): configured {c['configured_samples']} "
+              f"samples -> {'covered' if c['covered'] else 'NOT covered'}")
     for label, evs in j["transition"].items():
         for e in evs:
             print(f"  {label} t={e['time']:.3f} s: Filippov {e['filippov_unique']}, "
                   f"nu = {e['nu']:.4g}, hull < 0: {e['hull_negative']}")
-    return 0
+
+
+def cmd_contact_certify(args: argparse.Namespace) -> int:
+    from hydroqft.contact.certificate.report import certify_contact
+    from hydroqft.params.actuator import ActuatorParameters
+
+    base = ActuatorParameters.from_toml(args.config) if args.config else None
+    cert = certify_contact(args.scenario, params=base, controllers=args.controllers,
+                           box=_box(args, base), bounce=not args.no_bounce)
+    j = cert.to_json()
+    seen: set[str] = set()
+    for line in j["overrides"]:
+        if line not in seen:
+            seen.add(line)
+            print(f"hydroqft: note: {line}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(clean(j), indent=2))
+    else:
+        _print_text(cert, j)
+    return 0 if cert.certified else NOT_CERTIFIED
 
 
 def add_parser(sub: Any) -> None:
     """Add ``contact`` (its flags and help) to the subcommands ``sub``."""
     p = sub.add_parser("contact", help="contact task: stability certificate (Sec. 6.2.3)")
     csub = p.add_subparsers(dest="contact_command", parser_class=Parser, required=True)
-    q = csub.add_parser("certify", help="Lyapunov certificates per mode, transition checks, "
-                        "dwell time for any contact sequence")
-    q.add_argument("--config", help="TOML file of actuator parameters (your rig)")
-    q.add_argument("--scenario", default="table6.1", help="contact scenario whose switching "
-                   "and contact events are checked (default table6.1)")
+    q = csub.add_parser("certify", help="Lyapunov certificates per mode over the rig's "
+                        "linearized family, transition checks, dwell time for any contact "
+                        "sequence; exit 0 certified, 1 not certified, 2 bad input")
+    q.add_argument("--config", help="TOML file of actuator parameters (your rig); the "
+                   "scenario's own values go on top (each one a note on stderr)")
+    q.add_argument("--scenario", default="table6.1", help="contact scenario whose operating "
+                   "points, controllers, switching and contact events are checked "
+                   "(default table6.1)")
+    q.add_argument("--controllers", metavar="FILE", help="controllers file (JSON of `qft "
+                   "design --out`, the shaper or reproduce) certified instead of the "
+                   "scenario's; its sample_rate_hz must be the rig's f_samp")
+    q.add_argument("--box", help="uncertainty box (built-in name or TOML) whose vertices "
+                   "are the family's parameter points, applied to the rig (default: the "
+                   "rig's own values and the scenario's k_e)")
+    q.add_argument("--box-about-rig", action="store_true", help="the box's relative ranges "
+                   "centred on the rig's own values (UncertaintyBox.centred_on)")
     q.add_argument("--no-bounce", action="store_true", help="skip the bouncing validation")
     q.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     q.set_defaults(func=cmd_contact_certify)

@@ -6,7 +6,7 @@ the force threshold ``f_sw``.
 
 * :func:`mode_poles` / :func:`contact_mode_poles`: the closed-loop poles of each
   mode's linear loop over a plant family, sampled exactly as the virtual rig runs
-  it (controller by Tustin at ``fs``, as :mod:`hydroqft.sim.closed_loop` does;
+  it (controller by Tustin at the rig's ``sample_rate``, as :mod:`hydroqft.sim.closed_loop` does;
   plant by zero-order hold, since the valve input is held for one period and the
   control is applied at the sample instant with no computation delay). Each plant
   gives the characteristic polynomial of ``1 + G_d(z) P_d(z)``.
@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.signal import tf2ss
 
+from hydroqft._deprecated import renamed_keywords
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import (
     TransferFunction,
@@ -234,9 +235,9 @@ def _check_fs(fs: float) -> float:
     try:
         fs = float(fs)
     except (TypeError, ValueError):
-        raise HydroqftError(f"fs = {fs!r} must be a positive number (Hz)") from None
+        raise HydroqftError(f"sample_rate = {fs!r} must be a positive number (Hz)") from None
     if not (math.isfinite(fs) and fs > 0):
-        raise HydroqftError(f"fs = {fs} must be a positive, finite sampling rate (Hz)")
+        raise HydroqftError(f"sample_rate = {fs} must be a positive, finite sampling rate (Hz)")
     return fs
 
 
@@ -248,11 +249,13 @@ def _zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
     return np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
 
 
-def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
+@renamed_keywords(fs="sample_rate")
+def closed_loop_polynomial(G: TransferFunction, P: TransferFunction,
+                           sample_rate: float) -> np.ndarray:
     """Characteristic polynomial of ``1 + G_d P_d`` in descending powers of z.
 
     ``A_G A_P + B_G B_P`` with G Tustin-sampled (:func:`hydroqft.lti.implementation`, the
-    simulator's coefficients) and P ZOH-sampled at ``fs`` Hz.
+    simulator's coefficients) and P ZOH-sampled at ``sample_rate`` Hz.
 
     Its roots are the closed-loop poles; :func:`mode_poles` computes the same poles
     as eigenvalues of a state-space realization, which stays accurate at high
@@ -265,7 +268,7 @@ def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) 
         Continuous controller (e.g. V/m or V/N).
     P : TransferFunction
         Continuous plant (e.g. m/V or N/V), proper.
-    fs : float, Hz
+    sample_rate : float, Hz
         Sampling rate.
 
     Returns
@@ -273,6 +276,7 @@ def closed_loop_polynomial(G: TransferFunction, P: TransferFunction, fs: float) 
     numpy.ndarray
         Coefficients in descending powers of z.
     """
+    fs = sample_rate
     d = implementation(G, fs)
     bg, ag = np.asarray(d.b, float), np.asarray(d.a, float)   # z^-n..: same as z^n desc.
     bp, ap = _zoh(P, fs)
@@ -285,7 +289,9 @@ def _ss(tf: TransferFunction) -> tuple[np.ndarray, ...]:
             float(np.squeeze(D)))
 
 
-def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> np.ndarray:
+@renamed_keywords(fs="sample_rate")
+def closed_loop_matrix(G: TransferFunction, P: TransferFunction,
+                       sample_rate: float) -> np.ndarray:
     """State matrix of the sampled loop ``u = G_d (r - y)``, ``y = P_d u``.
 
     G by Tustin (:func:`hydroqft.lti.tustin_matrices`, the bilinear map of its
@@ -299,7 +305,7 @@ def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> n
         Continuous controller (e.g. V/m or V/N).
     P : TransferFunction
         Continuous plant (e.g. m/V or N/V), proper.
-    fs : float, Hz
+    sample_rate : float, Hz
         Sampling rate.
 
     Returns
@@ -312,7 +318,7 @@ def closed_loop_matrix(G: TransferFunction, P: TransferFunction, fs: float) -> n
     HydroqftError
         When the sampled loop is ill-posed (``1 + G_d(inf) P_d(inf) = 0``).
     """
-    T = 1.0 / fs
+    T = 1.0 / sample_rate
     Ag, Bg, Cg, Dg = _ss(G)
     Ap, Bp, Cp, Dp = _ss(P)
     n_p = Ap.shape[0]
@@ -345,28 +351,30 @@ def _equivalent(z: np.ndarray, fs: float) -> tuple[float, float]:
     return float(zeta[i]), float(wn[i])
 
 
+@renamed_keywords(fs="sample_rate")
 def mode_poles(G: TransferFunction, F: TransferFunction | None, plants: Any, *,
-               fs: float = 200.0) -> ModePoles:
+               sample_rate: float) -> ModePoles:
     """Closed-loop poles of one mode's sampled loop for every plant.
 
     Parameters
     ----------
     G : TransferFunction
-        Continuous controller, Tustin-discretized at ``fs`` (as the simulator does).
+        Continuous controller, Tustin-discretized at ``sample_rate`` (as the simulator
+        does).
     F : TransferFunction or None
         The prefilter; outside the loop, so it does not move the closed-loop poles.
         It is only checked (finite, proper), so a (G, F) pair can be passed as is.
     plants : TransferFunction, sequence of them (or of (num, den) pairs), or a PlantFamily
-        The plant set, each ZOH-sampled at ``fs``.
-    fs : float, Hz
-        Sampling rate (the rig's 200 Hz by default).
+        The plant set, each ZOH-sampled at ``sample_rate``.
+    sample_rate : float, Hz
+        The rig's loop rate (``ActuatorParameters.sample_rate``).
 
     Returns
     -------
     ModePoles
         The closed-loop poles of every plant's sampled loop.
     """
-    fs = _check_fs(fs)
+    fs = _check_fs(sample_rate)
     _check_tf(G, "controller G")
     if F is not None:
         _check_tf(F, "prefilter F")
@@ -385,7 +393,7 @@ def mode_poles(G: TransferFunction, F: TransferFunction | None, plants: Any, *,
 def contact_mode_poles(position: tuple[TransferFunction, TransferFunction | None],
                        force: tuple[TransferFunction, TransferFunction | None],
                        position_plants: Any, force_plants: Any, *,
-                       fs: float = 200.0) -> ContactModePoles:
+                       sample_rate: float) -> ContactModePoles:
     """:func:`mode_poles` of the position loop and of the force loop.
 
     Parameters
@@ -398,19 +406,20 @@ def contact_mode_poles(position: tuple[TransferFunction, TransferFunction | None
         Plants of the position loop (m/V).
     force_plants : TransferFunction, sequence or PlantFamily
         Plants of the force loop (N/V).
-    fs : float, Hz
-        Sampling rate.
+    sample_rate : float, Hz
+        The rig's loop rate.
 
     Returns
     -------
     ContactModePoles
         The poles of both modes.
     """
-    return ContactModePoles(mode_poles(*position, position_plants, fs=fs),
-                            mode_poles(*force, force_plants, fs=fs))
+    return ContactModePoles(mode_poles(*position, position_plants, sample_rate=sample_rate),
+                            mode_poles(*force, force_plants, sample_rate=sample_rate))
 
 
-def thesis_mode_poles(fs: float = 200.0) -> ContactModePoles:
+@renamed_keywords(fs="sample_rate")
+def thesis_mode_poles(sample_rate: float | None = None) -> ContactModePoles:
     """:func:`contact_mode_poles` of the thesis pairs.
 
     (G_5.20, F_5.21) and (G_4.54, F_4.55) over the position (5.9) and force
@@ -418,8 +427,10 @@ def thesis_mode_poles(fs: float = 200.0) -> ContactModePoles:
 
     Parameters
     ----------
-    fs : float, Hz
-        Sampling rate.
+    sample_rate : float, Hz, optional
+        Sampling rate; default the built-in actuator's
+        (``ActuatorParameters.default().sample_rate``, 200 Hz): this function has no
+        rig of its own.
 
     Returns
     -------
@@ -427,9 +438,12 @@ def thesis_mode_poles(fs: float = 200.0) -> ContactModePoles:
         The poles of both modes.
     """
     from hydroqft.controllers.library import PAIRS, get
+    from hydroqft.params.actuator import ActuatorParameters
     from hydroqft.qft.design import load_design
 
     pos = tuple(get(n) for n in PAIRS["position"])
     frc = tuple(get(n) for n in PAIRS["force-nonlinear"])
     return contact_mode_poles(pos, frc, load_design("position").family,
-                              load_design("force_nonlinear").family, fs=fs)
+                              load_design("force_nonlinear").family,
+                              sample_rate=(ActuatorParameters.default().sample_rate
+                                           if sample_rate is None else sample_rate))

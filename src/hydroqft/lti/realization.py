@@ -319,7 +319,8 @@ def df2t_matrices(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
     a = np.asarray(a, float)
     n = a.size - 1
     A = np.zeros((n, n))
-    A[:, 0] = -a[1:]
+    if n:
+        A[:, 0] = -a[1:]
     A[np.arange(n - 1), np.arange(1, n)] = 1.0
     B = b[1:] - a[1:] * b[0]
     C = np.zeros(n)

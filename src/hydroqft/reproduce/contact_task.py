@@ -24,14 +24,14 @@ __all__ = ["CExport", "ContactStep", "run_contact", "table61_targets"]
 @dataclass(frozen=True)
 class CExport:
     """The C99 export of our controllers: files (relative to the output folder),
-    sampling rate (Hz), saturation (V), switching threshold and hysteresis (N),
+    sample rate (Hz), saturation (V), switching threshold and hysteresis (N),
     minimum dwell (s), bumpless switching.
 
     Attributes
     ----------
     files : tuple of str
         The C files written, relative to the output folder.
-    sampling_rate_hz : float, Hz
+    sample_rate_hz : float, Hz
         Sampling rate of the discretized controllers.
     u_max_v : float, V
         Saturation of the control voltage.
@@ -46,7 +46,7 @@ class CExport:
     """
 
     files: tuple[str, ...]
-    sampling_rate_hz: float
+    sample_rate_hz: float
     u_max_v: float
     threshold_n: float
     hysteresis_n: float
@@ -59,10 +59,10 @@ class CExport:
         Returns
         -------
         dict
-            ``{files, sampling_rate_hz (Hz), u_max_v (V), threshold_n (N),
+            ``{files, sample_rate_hz (Hz), u_max_v (V), threshold_n (N),
             hysteresis_n (N), min_dwell_s (s), bumpless}``.
         """
-        return {"files": list(self.files), "sampling_rate_hz": self.sampling_rate_hz,
+        return {"files": list(self.files), "sample_rate_hz": self.sample_rate_hz,
                 "u_max_v": self.u_max_v, "threshold_n": self.threshold_n,
                 "hysteresis_n": self.hysteresis_n, "min_dwell_s": self.min_dwell_s,
                 "bumpless": self.bumpless}
@@ -202,34 +202,48 @@ def run_contact(ctx: Context) -> ContactStep:
             if pos_f is not None and frc_f is not None:
                 pairs = {"thesis": (tuple(get(n) for n in PAIRS["position"]),
                                     tuple(get(n) for n in PAIRS["force-nonlinear"]))}
-                if ctx.controllers:
+                if _both_modes(ctx):
                     c = ctx.controllers
                     pairs["hydroqft"] = ((c["position"]["G"], c["position"]["F"]),
                                          (c["force"]["G"], c["force"]["F"]))
                 for v, (pp, fp) in pairs.items():
                     poles[v] = summary_json_safe(contact.contact_mode_poles(
-                        pp, fp, pos_f.transfer_functions, frc_f.transfer_functions
-                    ).to_json())
+                        pp, fp, pos_f.transfer_functions, frc_f.transfer_functions,
+                        sample_rate=ctx.cfg.params().sample_rate).to_json())
             atomic_write_json(tmp / "mode_poles.json", poles)
             ctx.log("contact task: reset vs bumpless, mode poles", time.perf_counter() - t0)
         certificate = _certificate(ctx, tmp, skipped)
-        if ctx.controllers:
+        if _both_modes(ctx):
             c_export = _export_c(ctx, tmp)
+        elif ctx.controllers:
+            skipped.append({"item": "C99 export", "reason": "the controllers file holds "
+                            f"only {', '.join(ctx.controllers)}; the contact task's C needs "
+                            "position and force"})
     return ContactStep(out, total_rebounds=rebounds, filippov_all=filippov,
                        switching=switching, mode_poles=poles, c_export=c_export,
                        skipped=tuple(skipped), certificate=certificate)
 
 
+def _both_modes(ctx: Context) -> bool:
+    """Our controllers (designs or the controllers file) hold both modes."""
+    return {"position", "force"} <= set(ctx.controllers)
+
+
 def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
     """The contact-task stability certificate (Sec. 6.2.3) of the thesis controllers on
     the configured rig, written to ``certificate.json``; None (and a skipped item) when
-    it cannot be computed. Quick runs leave out the bouncing validation."""
+    it cannot be computed (the reason in the step's skipped items). Quick runs leave out
+    the bouncing validation."""
+    import numpy as np
+
     from hydroqft.contact.certificate.report import certify_contact
 
     t0 = time.perf_counter()
     try:
-        cert = certify_contact(params=ctx.cfg.params(), bounce=not ctx.quick)
-    except (HydroqftError, ImportError) as exc:
+        cert = certify_contact(params=ctx.params, bounce=not ctx.quick)
+    except (HydroqftError, ImportError, np.linalg.LinAlgError) as exc:
+        # LinAlgError: the common-Lyapunov search does not converge on some rigs (e.g.
+        # 25 kg at 2000 psi); the rest of the contact task stands without it
         skipped.append({"item": "stability certificate", "reason": one_line(exc)})
         return None
     atomic_write_json(tmp / "certificate.json", summary_json_safe(cert.to_json()))
@@ -241,17 +255,18 @@ def _export_c(ctx: Context, tmp: Path) -> CExport:
     """Our designed force/position controllers and the contact switching logic of the
     Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
     from hydroqft.controllers.c_export import LoopDesign, export_c
-    from hydroqft.sim.scenario import load_scenario
 
-    setup = load_scenario("table6.1", base=ctx.cfg.params()).runs[0][1]
+    setup = ctx.scenario("table6.1").runs[0][1]
     sw, pr = setup.switching, setup.params
     c = ctx.controllers
     files = export_c(tmp / "c", position=LoopDesign(c["position"]["G"], c["position"]["F"]),
                      force=LoopDesign(c["force"]["G"], c["force"]["F"]),
-                     sampling_rate=pr.sample_rate, u_max=pr.u_max, threshold=sw.threshold,
-                     hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless)
+                     sample_rate=pr.sample_rate, u_max=pr.u_max, threshold=sw.threshold,
+                     hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless,
+                     source=ctx.controller_set.source if ctx.controller_set is not None
+                     else "hydroqft reproduce (qft/controllers.json)")
     ctx.log("contact task: C99 export of our controllers", 0.0)
     return CExport(files=tuple(f"contact/c/{p.name}" for p in files),
-                   sampling_rate_hz=float(pr.sample_rate), u_max_v=float(pr.u_max),
+                   sample_rate_hz=float(pr.sample_rate), u_max_v=float(pr.u_max),
                    threshold_n=float(sw.threshold), hysteresis_n=float(sw.hysteresis),
                    min_dwell_s=float(sw.min_dwell), bumpless=bool(sw.bumpless))

@@ -9,8 +9,11 @@ S lies in the convex hull of the two limit derivatives (6.10), both negative.
 sampled-data Lyapunov functions of :mod:`hydroqft.contact.certificate.modes`:
 
 * the state just before the switch in position-mode coordinates (plant
-  ``(x - x_d, x')``, the position controller and prefilter states replayed from the
-  recorded signals with the rig's DF2T kernel,
+  ``(x - x_d, x')`` for second-order plants; for the fourth-order linearized plants of
+  :mod:`hydroqft.contact.certificate.rig_family` ``(x - x_d, x', x'', x''')``, ``x''``
+  and ``x'''`` from the recorded pressures, spool and velocity through the same
+  linearized model, :func:`plant_coordinates`), the position controller and prefilter
+  states replayed from the recorded signals with the rig's DF2T kernel,
   :func:`hydroqft.lti.realization.filter_step`: ``replay_error`` is the largest
   difference to the recorded controller output), and just after it in force-mode
   coordinates (``(f - f_d, k_e x')``, the force controller reset or bumpless, its
@@ -41,17 +44,73 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._deprecated import renamed_keywords
 from hydroqft.contact.certificate.dwell import jump_ratio, switch_matrix
 from hydroqft.contact.certificate.modes import ModeCertificate
 from hydroqft.controllers.modes import Mode
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.realization import filter_step
 
-__all__ = ["bouncing_run", "bouncing_validation", "transition_events"]
+__all__ = ["bouncing_run", "bouncing_validation", "plant_coordinates", "transition_events"]
 
 
 def _V(P: np.ndarray, xi: np.ndarray) -> float:
     return float(xi @ P @ xi)
+
+
+def plant_coordinates(res: Any, k: int, n_plant: int, *, position: float,
+                      k_e: float | None = None) -> np.ndarray:
+    """The plant part of a mode's error state at sample ``k`` of a recorded run.
+
+    Output-derivative coordinates of :func:`hydroqft.contact.certificate.modes.plant_zoh`:
+    position mode ``(x - x_d, x', x'', x''')``, force mode (``k_e`` given)
+    ``(f - f_d, k_e x', k_e x'', k_e x''')`` with ``f_d = k_e (x_d - x*)``; second-order
+    plants keep the first two. ``x''`` and ``x'''`` follow the linearized model of
+    :mod:`hydroqft.contact.certificate.rig_family` (friction and leakage left out, as
+    there): ``m_a x'' = A_i p_i - A_o p_o + m_a g - d x' - f`` and
+    ``m_a x''' = F_h' - d x'' - k_e x'`` with
+    ``C F_h' = K_s (A_i + A_o) x_sp - K_p (F_h - F_h0) - (A_i^2 + A_o^2) x'``.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run (channels x, v, p_i, p_o, x_sp, f).
+    k : int
+        Sample index.
+    n_plant : int
+        Plant order of the mode (2 or 4).
+    position : float, m
+        The set-point x_d (force mode: the piston position of the force set-point).
+    k_e : float, optional, N/m
+        Environment stiffness: force-mode coordinates.
+
+    Returns
+    -------
+    ndarray
+        ``(n_plant,)`` plant coordinates.
+    """
+    if n_plant not in (2, 4):
+        raise HydroqftError(f"transition checks need plants of order 2 or 4, not {n_plant}")
+    p = res.setup.params
+    x, v = float(res["x"][k]), float(res["v"][k])
+    gain = 1.0 if k_e is None else float(k_e)
+    y0 = x - position if k_e is None else k_e * (x - position)
+    if n_plant == 2:
+        return np.array([y0, gain * v])
+    from hydroqft.plant import linearized
+
+    if k_e is None:
+        op = linearized.operating_point(p.with_overrides(x_star=position), 0.0)
+    else:
+        op = linearized.operating_point(p, k_e * (position - p.environment_position))
+    c = linearized.coefficients(p, op)
+    fh = c["A_i"] * float(res["p_i"][k]) - c["A_o"] * float(res["p_o"][k])
+    fh0 = c["A_i"] * op.p_i - c["A_o"] * op.p_o
+    acc = (fh + p.mass * p.gravity - c["d"] * v - float(res["f"][k])) / c["m_a"]
+    dfh = (c["K_s"] * (c["A_i"] + c["A_o"]) * float(res["x_sp"][k]) - c["K_p"] * (fh - fh0)
+           - (c["A_i"] ** 2 + c["A_o"] ** 2) * v) / c["C"]
+    jerk = (dfh - c["d"] * acc - (0.0 if k_e is None else k_e) * v) / c["m_a"]
+    return np.array([y0, gain * v, gain * acc, gain * jerk])
 
 
 def _p_of(cert: ModeCertificate) -> tuple[np.ndarray, str]:
@@ -82,14 +141,14 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
     if setup.control != "contact":
         raise HydroqftError("transition checks need a contact-task run (control = 'contact')")
     pm, fm = position.mode, force.mode
-    if pm.n_plant != 2 or fm.n_plant != 2:
-        raise HydroqftError("transition checks need second-order equivalent plants (state "
-                            "(y, y') is rebuilt from the recorded position and velocity)")
+    if pm.n_plant not in (2, 4) or fm.n_plant != pm.n_plant:
+        raise HydroqftError("transition checks need plants of order 2 or 4, one order for "
+                            f"both modes (got {pm.n_plant}, {fm.n_plant})")
     fs = pm.fs
     ke = float(setup.params.environment_stiffness if k_e is None else k_e)
     bumpless = bool(setup.switching.bumpless)
     mode = res["mode"]
-    x, v, f = res["x"], res["v"], res["f"]
+    x, f = res["x"], res["f"]
     xm, fmeas = res["x_meas"], res["f_meas"]
     rx, rf, ucmd, u = res["r_x"], res["r_f"], res["u_cmd"], res["u"]
     rfilt, t = res["r_filtered"], res.t
@@ -123,10 +182,14 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
             err = max(err, abs(uj - ucmd[j]), abs(r_f - rfilt[j]))
         xd = float(rx[k]) if math.isfinite(rx[k]) else float(x[k])
         fd = float(rf[k]) if math.isfinite(rf[k]) else float(f[k])
-        xi_p = np.concatenate([[x[k] - xd, v[k]], z - pm.hold_state * nom_p.u_per_output * xd,
+        plant_p = plant_coordinates(res, k, pm.n_plant, position=xd)
+        plant_f = plant_coordinates(res, k, fm.n_plant, k_e=ke,
+                                    position=setup.params.environment_position + fd / ke)
+        plant_f[0] = f[k] - fd
+        xi_p = np.concatenate([plant_p, z - pm.hold_state * nom_p.u_per_output * xd,
                                w - pm.prefilter_state * xd])
         zf = (fm.hold_state * u[k - 1] if bumpless else np.zeros(fm.n_controller))
-        xi_f = np.concatenate([[f[k] - fd, ke * v[k]],
+        xi_f = np.concatenate([plant_f,
                                zf - fm.hold_state * nom_f.u_per_output * fd,
                                fm.prefilter_state * (fmeas[k] - fd)])
         Vp, Vf = _V(Pp, xi_p), _V(Pf, xi_f)
@@ -160,7 +223,7 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
                  threshold: float = 50.0, amplitude: float = 4e-3, frequency: float = 4.0,
                  moving: float = 2.0, duration: float = 3.0, x_star: float = 0.03,
                  k_e: float = 35e3, position_target: float = 0.034, seed: int = 0,
-                 params: Any = None) -> Any:
+                 params: Any = None, controllers: Any = None) -> Any:
     """A forced bouncing contact task: the environment moves away and back.
 
     The actuator is asked for a position ``position_target`` inside the spring and a
@@ -194,7 +257,11 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
     seed : int
         Noise seed.
     params : ActuatorParameters, optional
-        The rig (default: the thesis rig); ``x_star`` and ``k_e`` override its values.
+        The rig (default: the built-in actuator); ``x_star`` and ``k_e`` override its
+        values; the loop runs at its ``sample_rate``.
+    controllers : Controllers, optional
+        The loop's controllers (:class:`hydroqft.sim.closed_loop.Controllers`, e.g. a
+        scenario run's); default the thesis's (G_5.20, F_5.21, G_4.54, F_4.55).
 
     Returns
     -------
@@ -218,8 +285,9 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
 
     base = ActuatorParameters.default() if params is None else params
     params = base.with_overrides(x_star=x_star, k_e=k_e)
-    ctrl = Controllers(position=get("G_5.20"), position_prefilter=get("F_5.21"),
-                       force=get("G_4.54"), force_prefilter=get("F_4.55"))
+    ctrl = controllers if controllers is not None else Controllers(
+        position=get("G_5.20"), position_prefilter=get("F_5.21"), force=get("G_4.54"),
+        force_prefilter=get("F_4.55"))
     sw = SwitchingConfig(threshold=threshold, hysteresis=hysteresis,
                          min_dwell=float(min_dwell), bumpless=bumpless)
     setup = RigSetup(params, duration, control="contact",
@@ -255,7 +323,9 @@ def bouncing_run(min_dwell: float, *, bumpless: bool = False, hysteresis: float 
                                        switches=int(cs[loop.C_SWITCHES]))
 
 
-def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: bool = False,
+@renamed_keywords(fs="sample_rate")
+def bouncing_validation(dwells: dict[str, int], *, sample_rate: float | None = None,
+                        bumpless: bool = False,
                         certificates: tuple[ModeCertificate, ModeCertificate] | None = None,
                         **kwargs: Any) -> list[dict[str, Any]]:
     """Run :func:`bouncing_run` at several force-mode dwells (in samples) and summarize.
@@ -264,8 +334,9 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
     ----------
     dwells : dict of str to int
         Label -> force-mode dwell in samples (e.g. ``{"certified": 705, "below": 1}``).
-    fs : float, Hz
-        Sampling rate (converts samples to ``min_dwell`` seconds).
+    sample_rate : float, Hz, optional
+        The loop rate (converts samples to ``min_dwell`` seconds); default the rig's
+        (``params`` in ``kwargs``, else the built-in actuator's ``sample_rate``).
     bumpless : bool
         Switching with bumpless transfer.
     certificates : tuple of ModeCertificate, optional
@@ -281,6 +352,12 @@ def bouncing_validation(dwells: dict[str, int], *, fs: float = 200.0, bumpless: 
         force and control, whether the state stayed finite and bounded, and the force
         statistics after the environment stops.
     """
+    if sample_rate is None:
+        from hydroqft.params.actuator import ActuatorParameters
+
+        rig = kwargs.get("params") or ActuatorParameters.default()
+        sample_rate = float(rig.sample_rate)
+    fs = sample_rate
     rows = []
     for label, samples in dwells.items():
         # min_dwell just below samples/fs: the logic needs t - t_switch >= min_dwell

@@ -40,7 +40,12 @@ from hydroqft.contact.certificate.dwell import (
     required_dwell,
     switch_matrix,
 )
-from hydroqft.contact.certificate.modes import ModeCertificate, scaled_member_lyapunov, scaling
+from hydroqft.contact.certificate.modes import (
+    ModeCertificate,
+    contraction_factor,
+    member_lyapunov,
+    scaling,
+)
 from hydroqft.errors import HydroqftError
 
 __all__ = ["DwellCertificate", "certify_dwell", "configured_dwell_samples"]
@@ -154,6 +159,7 @@ def _factors(cert: ModeCertificate,
     """Per member and margin: rho, R (P = R^T R) and R^-1, as stacked arrays."""
     mode = cert.mode
     T = scaling(mode.members[mode.nominal].A)
+    Ti = np.linalg.inv(T)
     n = mode.n_states
     rho = np.zeros((len(mode.members), len(margins)))
     R = np.zeros((len(mode.members), len(margins), n, n))
@@ -163,12 +169,11 @@ def _factors(cert: ModeCertificate,
             raise HydroqftError(f"{mode.name} member {i} is not stable (spectral radius "
                                 f"{r:.6f}); no dwell time can make the switching stable")
         for c, mg in enumerate(margins):
-            P = scaled_member_lyapunov(m.A, T, r + mg * (1.0 - r))
-            L = np.linalg.cholesky(P)               # P = L L^T, R = L^T
-            R[i, c] = L.T
-            M = m.A.T @ P @ m.A
-            rho[i, c] = math.sqrt(max(np.max(np.linalg.eigvals(np.linalg.solve(P, M)).real),
-                                      0.0))
+            # in the well-conditioned coordinates T xi: P = T^T P_T T = R^T R
+            S = T @ m.A @ Ti
+            PT = member_lyapunov(S, r + mg * (1.0 - r))
+            R[i, c] = np.linalg.cholesky(PT).T @ T
+            rho[i, c] = contraction_factor(S, PT)
     return rho, R, np.linalg.inv(R)
 
 

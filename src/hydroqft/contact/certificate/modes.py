@@ -3,8 +3,8 @@
 The thesis argues from the converse Lyapunov theorem that each mode of the
 switching contact controller has a Lyapunov function (V_p in free space, V_f in
 contact). This module computes them for the loops the rig actually runs: the
-equivalent plant ZOH-sampled at ``fs``, the controller and prefilter by Tustin at
-``fs`` in the simulator's direct-form-II-transposed (DF2T) state coordinates
+plant ZOH-sampled at the rig's ``sample_rate``, the controller and prefilter by Tustin
+at that rate in the simulator's direct-form-II-transposed (DF2T) state coordinates
 (:mod:`hydroqft.lti.realization`, the one realization the rig and the C export run).
 
 State of one mode (error coordinates, relative to the equilibrium of a constant
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import cholesky, eigh, matrix_balance, solve_discrete_lyapunov
 
+from hydroqft._deprecated import renamed_keywords
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, implementation, zoh_matrices
 from hydroqft.lti.realization import (
@@ -71,15 +72,16 @@ MEMBER_MARGIN = 0.5
 
 
 # --------------------------------------------------------------------------- plants
-def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
+@renamed_keywords(fs="sample_rate")
+def plant_zoh(P: TransferFunction, sample_rate: float) -> tuple[np.ndarray, np.ndarray]:
     """ZOH-sampled strictly proper plant in output-derivative coordinates.
 
     Parameters
     ----------
     P : TransferFunction
         Continuous, strictly proper plant (input: valve voltage).
-    fs : float, Hz
-        Sampling rate.
+    sample_rate : float, Hz
+        Sampling rate (the rig's ``f_samp``).
 
     Returns
     -------
@@ -107,7 +109,7 @@ def plant_zoh(P: TransferFunction, fs: float) -> tuple[np.ndarray, np.ndarray]:
         raise HydroqftError("a plant has a pole-zero cancellation (unobservable); simplify it")
     A = obs @ Ac @ np.linalg.inv(obs)
     B = obs @ Bc
-    Phi, Gamma = zoh_matrices(A, B, 1.0 / fs)
+    Phi, Gamma = zoh_matrices(A, B, 1.0 / sample_rate)
     return Phi, Gamma[:, 0]
 
 
@@ -226,8 +228,9 @@ def _unique_plants(plants: Any) -> tuple[list[TransferFunction], int]:
     return out, nominal
 
 
+@renamed_keywords(fs="sample_rate")
 def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, plants: Any, *,
-                 fs: float = 200.0) -> ModeLoops:
+                 sample_rate: float) -> ModeLoops:
     """Sampled closed loops of one mode (plant x controller x prefilter) over a family.
 
     Parameters
@@ -235,21 +238,23 @@ def sampled_mode(name: str, G: TransferFunction, F: TransferFunction | None, pla
     name : str
         Mode name for reports (``"position"``, ``"force"``).
     G : TransferFunction
-        Continuous controller, Tustin-discretized at ``fs`` as the simulator does.
+        Continuous controller, Tustin-discretized at ``sample_rate`` as the simulator does.
     F : TransferFunction or None
         Prefilter (unit DC gain expected; None: no prefilter).
     plants : PlantFamily, TransferFunction or sequence of TransferFunction
-        Equivalent plants, strictly proper, all of one order; duplicates are dropped.
-    fs : float, Hz
-        Controller sampling rate.
+        Plants (V -> output), strictly proper, all of one order; duplicates are dropped.
+    sample_rate : float, Hz
+        The rig's controller rate (``ActuatorParameters.sample_rate``; ``fs=`` is its
+        deprecated name).
 
     Returns
     -------
     ModeLoops
         The matrices of every distinct member.
     """
+    fs = sample_rate
     if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
-        raise HydroqftError(f"fs = {fs!r} must be a positive sampling rate (Hz)")
+        raise HydroqftError(f"sample_rate = {fs!r} must be a positive sampling rate (Hz)")
     tfs, nominal = _unique_plants(plants)
     g = implementation(G, fs, what=f"controller of the {name} mode")
     Ag, Bg, Cg, Dg = df2t_matrices(g.b, g.a)
@@ -373,7 +378,9 @@ def scaled_member_lyapunov(A: np.ndarray, T: np.ndarray, rho: float) -> np.ndarr
 
 def scaling(A_nominal: np.ndarray) -> np.ndarray:
     """A well-conditioning change of coordinates ``T`` for one mode's Lyapunov problems:
-    the nominal member's Lyapunov factor when it is stable, else a diagonal balance.
+    a diagonal balance ``D`` of the nominal member (output derivatives of a fourth-order
+    plant span ten decades), then, when it is stable, the nominal member's Lyapunov
+    factor in the balanced coordinates (``T = R D``).
 
     Parameters
     ----------
@@ -385,14 +392,15 @@ def scaling(A_nominal: np.ndarray) -> np.ndarray:
     ndarray
         T (n, n), invertible.
     """
+    _, (scale, _) = matrix_balance(A_nominal, separate=True, permute=False)
+    D = np.diag(1.0 / scale)
     if np.max(np.abs(np.linalg.eigvals(A_nominal))) < 1.0:
-        P0 = member_lyapunov(A_nominal)
+        P0 = member_lyapunov(D @ A_nominal @ np.diag(scale))
         try:
-            return cholesky(P0 / np.max(np.abs(P0)))
+            return cholesky(P0 / np.max(np.abs(P0))) @ D
         except np.linalg.LinAlgError:
             pass
-    _, (scale, perm) = matrix_balance(A_nominal, separate=True, permute=False)
-    return np.diag(1.0 / scale)
+    return D
 
 
 @dataclass(frozen=True, eq=False)
@@ -638,11 +646,16 @@ def certify_mode(mode: ModeLoops, *, solver: str | None = None) -> ModeCertifica
     As = mode.matrices
     radii = np.array([float(np.max(np.abs(np.linalg.eigvals(A)))) for A in As])
     T = scaling(As[mode.nominal])
+    Ti = np.linalg.inv(T)
     Ps, rhos = [], []
     for A, r in zip(As, radii, strict=True):
         if r < 1.0:
-            Ps.append(scaled_member_lyapunov(A, T, r + MEMBER_MARGIN * (1.0 - r)))
-            rhos.append(contraction_factor(A, Ps[-1]))
+            # solved and checked in the well-conditioned coordinates T xi
+            S = T @ A @ Ti
+            PT = member_lyapunov(S, r + MEMBER_MARGIN * (1.0 - r))
+            P = T.T @ PT @ T
+            Ps.append(0.5 * (P + P.T))
+            rhos.append(contraction_factor(S, PT))
         else:
             Ps.append(np.full(A.shape, np.nan))
             rhos.append(math.inf)

@@ -1,11 +1,16 @@
 """The contact-task stability certificate end to end, and its report section.
 
-:func:`certify_contact` joins the pieces of Sec. 6.2.3 for the thesis rig (or a
-user's rig parameters):
+:func:`certify_contact` joins the pieces of Sec. 6.2.3 for the rig it is given (the
+user's rig file with the scenario's values on top) and the controllers the scenario
+runs:
 
-1. per mode, the sampled closed loops over the design families (position (5.9) with
-   G (5.20), F (5.21); force (4.46) with G (4.54), F (4.55)) and their Lyapunov
-   certificates (:mod:`hydroqft.contact.certificate.modes`);
+1. per mode, the sampled closed loops over the rig's own family (the linearized model
+   of Ch. 4/5 at every parameter point and operating point,
+   :mod:`hydroqft.contact.certificate.rig_family`, ZOH-sampled at the rig's
+   ``sample_rate``, closed with the scenario's controllers) and their Lyapunov
+   certificates (:mod:`hydroqft.contact.certificate.modes`). A member whose sampled loop
+   has spectral radius >= 1 makes the certificate fail (``certified = False``, the
+   member and its radius in ``reasons``); the later steps are then skipped;
 2. the dwell time for any contact sequence, with reset and with bumpless switching
    (:mod:`hydroqft.contact.certificate.dwell`), against the scenario's configured
    switching;
@@ -27,10 +32,15 @@ from typing import TYPE_CHECKING, Any
 from hydroqft.contact.certificate.events import bouncing_validation, transition_events
 from hydroqft.contact.certificate.family import DwellCertificate, certify_dwell
 from hydroqft.contact.certificate.modes import ModeCertificate, certify_mode, sampled_mode
+from hydroqft.contact.certificate.rig_family import RigFamily, rig_family
 from hydroqft.errors import HydroqftError
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
+    from hydroqft.controllers.file import ControllerSet
     from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.params.uncertainty import UncertaintyBox
 
 __all__ = ["ContactCertificate", "certificate_html", "certify_contact"]
 
@@ -39,15 +49,20 @@ __all__ = ["ContactCertificate", "certificate_html", "certify_contact"]
 class ContactCertificate:
     """Everything :func:`certify_contact` found; ``to_json()`` gives a JSON-ready dict.
 
-    ``dwell`` holds the reset and bumpless certificates; ``configured`` is the one of
-    the scenario's switching (``switch`` says which); ``events`` are per run label.
+    ``certified`` is the verdict: every member of both modes' families has a stable
+    sampled closed loop (so each mode has its Lyapunov functions); ``reasons`` says why
+    not. ``dwell`` holds the reset and bumpless certificates (empty when not certified);
+    ``configured`` is the one of the scenario's switching (``switch`` says which);
+    ``events`` are per run label.
 
     Attributes
     ----------
-    fs : float, Hz
-        Controller sampling rate.
+    sample_rate : float, Hz
+        The rig's controller rate.
     position, force : ModeCertificate
         The Lyapunov certificates of each mode over its family.
+    family : RigFamily
+        The members (parameters, operating points) of both modes.
     dwell : dict of str to DwellCertificate
         The ``"reset"`` and ``"bumpless"`` dwell certificates.
     switch : str
@@ -63,11 +78,16 @@ class ContactCertificate:
         The forced bouncing validation, one row per dwell (empty when not run).
     seconds : dict of str to float, s
         Wall time of each part and the total.
+    overrides : tuple of str
+        The rig parameters the scenario's own values replace (``Scenario.overrides``).
+    controllers : str
+        Where the controllers come from (a controllers file, or the scenario's names).
     """
 
-    fs: float
+    sample_rate: float
     position: ModeCertificate
     force: ModeCertificate
+    family: RigFamily
     dwell: dict[str, DwellCertificate]
     switch: str
     scenario: str
@@ -75,14 +95,52 @@ class ContactCertificate:
     events: dict[str, list[dict[str, Any]]]
     bouncing: list[dict[str, Any]]
     seconds: dict[str, float]
+    overrides: tuple[str, ...] = ()
+    controllers: str = ""
 
     @property
-    def configured(self) -> DwellCertificate:
-        return self.dwell[self.switch]
+    def configured(self) -> DwellCertificate | None:
+        return self.dwell.get(self.switch)
 
     @property
     def covered(self) -> bool:
-        return self.configured.covered
+        return self.configured is not None and self.configured.covered
+
+    @property
+    def certified(self) -> bool:
+        """Every member of both families has a stable sampled loop."""
+        return self.position.all_stable and self.force.all_stable
+
+    @property
+    def reasons(self) -> list[str]:
+        """One line per member whose sampled closed loop is not stable."""
+        out = []
+        for cert in (self.position, self.force):
+            members = self.family.members(cert.mode.name)
+            for m, r in zip(members, cert.spectral_radii, strict=True):
+                if r >= 1.0:
+                    out.append(f"{cert.mode.name} mode not certified: the sampled loop of "
+                               f"member {m.label()} has spectral radius {r:.4f} >= 1 "
+                               f"(unstable at {self.sample_rate:g} Hz)")
+        return out
+
+    def verdict(self) -> str:
+        """The one-line verdict the CLI prints first."""
+        n = len(self.family.position) + len(self.family.force)
+        if not self.certified:
+            return (f"NOT CERTIFIED: {len(self.reasons)} of {n} members have an unstable "
+                    f"sampled loop at {self.sample_rate:g} Hz")
+        cov = ("covered" if self.covered else "NOT covered") if self.configured else "n/a"
+        return (f"CERTIFIED: both modes stable for all {n} members at "
+                f"{self.sample_rate:g} Hz (configured dwell {cov} by the dwell certificate)")
+
+    def _family_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"source": self.family.source}
+        for cert in (self.position, self.force):
+            out[cert.mode.name] = [{**m.to_json(), "spectral_radius": float(r)}
+                                   for m, r in zip(self.family.members(cert.mode.name),
+                                                   cert.spectral_radii, strict=True)]
+        return out
 
     def to_json(self) -> dict[str, Any]:
         """The certificate as JSON-ready data.
@@ -90,33 +148,86 @@ class ContactCertificate:
         Returns
         -------
         dict
-            ``{fs (Hz), modes: {position, force}, dwell: {reset, bumpless}, configured,
-            transition, bouncing, seconds (s)}``.
+            ``{certified, reasons, overrides, sample_rate_hz, controllers, family,
+            modes: {position, force}, dwell: {reset, bumpless}, configured, transition,
+            bouncing, seconds (s)}``.
         """
-        return {"fs": self.fs,
+        cfg = self.configured
+        return {"certified": self.certified, "reasons": self.reasons,
+                "overrides": list(self.overrides), "sample_rate_hz": self.sample_rate,
+                "controllers": self.controllers, "family": self._family_json(),
                 "modes": {"position": self.position.to_json(),
                           "force": self.force.to_json()},
                 "dwell": {k: v.to_json() for k, v in self.dwell.items()},
                 "configured": {"scenario": self.scenario, "switch": self.switch,
                                **self.switching,
-                               "configured_samples": self.configured.configured_samples,
-                               "certified_samples": self.configured.dwell_samples,
+                               "configured_samples": cfg.configured_samples if cfg else None,
+                               "certified_samples": cfg.dwell_samples if cfg else None,
                                "covered": self.covered},
                 "transition": self.events, "bouncing": self.bouncing,
                 "seconds": self.seconds}
 
 
-def certify_contact(*, params: ActuatorParameters | None = None, scenario: str = "table6.1",
-                    bounce: bool = True, solver: str | None = None) -> ContactCertificate:
-    """Certify the thesis contact controller over its families.
+def _contact_scenario(scenario: str | Path, params: ActuatorParameters | None,
+                      controllers: ControllerSet | str | Path | None) -> Any:
+    from hydroqft.sim.scenario import load_scenario
+
+    sc = load_scenario(scenario, base=params, controllers=controllers)
+    if any(s.control != "contact" for _, s in sc.runs):
+        raise HydroqftError(f"scenario '{sc.name}' is not a contact task (control = "
+                            "'contact'); use table6.1, fig6.2 or fig6.3")
+    ctl = sc.runs[0][1].controllers
+    for what in ("position", "force"):
+        if getattr(ctl, what) is None:
+            raise HydroqftError(f"scenario '{sc.name}' has no {what} controller; give one "
+                                "in its [controllers] or with a controllers file")
+    return sc
+
+
+def _bounce(dwell: DwellCertificate, setup: Any, certs: tuple[ModeCertificate, ...],
+            fs: float) -> list[dict[str, Any]]:
+    """The forced bouncing validation at and below the certified dwell, on the run's rig
+    and controllers."""
+    sw = setup.switching
+    d = dwell.dwell_samples
+    cases = {"below (1 sample)": 1, "below (20 samples)": 20}
+    if d is not None:
+        cases = {"certified": d, **cases}
+    # the environment keeps moving for three certified dwells, so the dwell expires
+    # (and the logic may switch back) several times during the bouncing
+    moving = max(2.0, 3.0 * (d or 1) / fs)
+    p = setup.params
+    return bouncing_validation(cases, sample_rate=fs, bumpless=sw.bumpless,
+                               hysteresis=sw.hysteresis, threshold=sw.threshold,
+                               moving=moving, duration=moving + 1.0, certificates=certs,
+                               params=p, k_e=p.environment_stiffness,
+                               x_star=p.environment_position, controllers=setup.controllers)
+
+
+def certify_contact(scenario: str | Path = "table6.1", *,
+                    params: ActuatorParameters | None = None,
+                    controllers: ControllerSet | str | Path | None = None,
+                    box: UncertaintyBox | None = None, box_method: str = "vertices",
+                    box_n: int | None = None, bounce: bool = True,
+                    solver: str | None = None) -> ContactCertificate:
+    """Certify the contact controller the scenario runs, on the rig it is given.
 
     Parameters
     ----------
+    scenario : str or path-like
+        Contact scenario (built-in name or TOML path): its runs give the operating
+        points, the controllers, the switching and the contact events checked.
     params : ActuatorParameters, optional
-        The rig (sampling rate, environment stiffness); default the thesis rig.
-    scenario : str
-        Contact scenario whose switching configuration is checked and whose contact
-        events get the transition checks (built-in name or TOML path).
+        The user's rig (the scenario's values go on top); default the built-in actuator.
+    controllers : ControllerSet or path-like, optional
+        A controllers file replacing the scenario's controllers.
+    box : UncertaintyBox, optional
+        Parameter points of the family (its physical symbols applied to every run's rig);
+        default the runs' rigs and the rig's own k_e.
+    box_method : str
+        Sampler of ``box`` (``"vertices"``, ``"lhs"``, ...).
+    box_n : int, optional
+        Points of the sampler.
     bounce : bool
         Run the forced bouncing validation.
     solver : str, optional
@@ -125,65 +236,57 @@ def certify_contact(*, params: ActuatorParameters | None = None, scenario: str =
     Returns
     -------
     ContactCertificate
-        The certificate.
+        The certificate; ``certified`` is False when a member's sampled loop is unstable
+        (the dwell, transition and bouncing steps are then skipped).
     """
-    from hydroqft.controllers.library import PAIRS, get
-    from hydroqft.params.uncertainty import load_box
-    from hydroqft.qft.design import load_design
+    from hydroqft.params.actuator import ActuatorParameters
     from hydroqft.sim.runner import run_scenario
-    from hydroqft.sim.scenario import load_scenario
 
     t0 = time.perf_counter()
-    sc = load_scenario(scenario, base=params)
-    if any(s.control != "contact" for _, s in sc.runs):
-        raise HydroqftError(f"scenario '{sc.name}' is not a contact task (control = "
-                            "'contact'); use table6.1, fig6.2 or fig6.3")
+    base = params if params is not None else ActuatorParameters.default()
+    sc = _contact_scenario(scenario, params, controllers)
     setup0 = sc.runs[0][1]
-    fs = float(setup0.params.sample_rate)
-    gp, fp = (get(n) for n in PAIRS["position"])
-    gf, ff = (get(n) for n in PAIRS["force-nonlinear"])
-    pos = certify_mode(sampled_mode("position", gp, fp, load_design("position").family,
-                                    fs=fs), solver=solver)
-    frc = certify_mode(sampled_mode("force", gf, ff, load_design("force_nonlinear").family,
-                                    fs=fs), solver=solver)
+    fam = rig_family(sc, base, box=box, box_method=box_method, box_n=box_n)
+    fs = fam.sample_rate
+    ctl = setup0.controllers
+    pos = certify_mode(sampled_mode("position", ctl.position, ctl.position_prefilter,
+                                    [m.plant for m in fam.position], sample_rate=fs),
+                       solver=solver)
+    frc = certify_mode(sampled_mode("force", ctl.force, ctl.force_prefilter,
+                                    [m.plant for m in fam.force], sample_rate=fs),
+                       solver=solver)
     t1 = time.perf_counter()
-    box = load_box("4.2").entries["k_e"]
-    ks = sorted({box.low, box.high, *(float(s.params.environment_stiffness)
-                                      for _, s in sc.runs)})
     sw = setup0.switching
-    dwell = {name: certify_dwell(pos, frc, stiffness=ks, bumpless=b, min_dwell=sw.min_dwell,
-                                 hysteresis=sw.hysteresis)
-             for name, b in (("reset", False), ("bumpless", True))}
-    t2 = time.perf_counter()
-    result = run_scenario(sc)
-    events = {label: transition_events(res, pos, frc) for label, res in result.results}
-    for label, evs in events.items():     # beside the runner's own Filippov check
-        ref = result.metrics["runs"][label].get("contact_events", [])
-        for ev, r in zip(evs, ref, strict=False):
-            ev["runner_filippov_unique"] = r.get("filippov_unique")
-    t3 = time.perf_counter()
     switch = "bumpless" if sw.bumpless else "reset"
+    dwell: dict[str, DwellCertificate] = {}
+    events: dict[str, list[dict[str, Any]]] = {}
     rows: list[dict[str, Any]] = []
-    if bounce:
-        d = dwell[switch].dwell_samples
-        cases = {"below (1 sample)": 1, "below (20 samples)": 20}
-        if d is not None:
-            cases = {"certified": d, **cases}
-        # the environment keeps moving for three certified dwells, so the dwell expires
-        # (and the logic may switch back) several times during the bouncing
-        moving = max(2.0, 3.0 * (d or 1) / fs)
-        rows = bouncing_validation(cases, fs=fs, bumpless=sw.bumpless,
-                                   hysteresis=sw.hysteresis, threshold=sw.threshold,
-                                   moving=moving, duration=moving + 1.0,
-                                   certificates=(pos, frc), params=params)
+    t2 = t3 = t1
+    if pos.all_stable and frc.all_stable:
+        dwell = {name: certify_dwell(pos, frc, stiffness=fam.stiffnesses, bumpless=b,
+                                     min_dwell=sw.min_dwell, hysteresis=sw.hysteresis)
+                 for name, b in (("reset", False), ("bumpless", True))}
+        t2 = time.perf_counter()
+        result = run_scenario(sc)
+        events = {label: transition_events(res, pos, frc) for label, res in result.results}
+        for label, evs in events.items():     # beside the runner's own Filippov check
+            ref = result.metrics["runs"][label].get("contact_events", [])
+            for ev, r in zip(evs, ref, strict=False):
+                ev["runner_filippov_unique"] = r.get("filippov_unique")
+        t3 = time.perf_counter()
+        if bounce:
+            rows = _bounce(dwell[switch], setup0, (pos, frc), fs)
     t4 = time.perf_counter()
     return ContactCertificate(
-        fs=fs, position=pos, force=frc, dwell=dwell, switch=switch, scenario=sc.name,
+        sample_rate=fs, position=pos, force=frc, family=fam, dwell=dwell, switch=switch,
+        scenario=sc.name,
         switching={"threshold": sw.threshold, "hysteresis": sw.hysteresis,
                    "min_dwell": sw.min_dwell, "bumpless": sw.bumpless},
         events=events, bouncing=rows,
         seconds={"modes": t1 - t0, "dwell": t2 - t1, "transition": t3 - t2,
-                 "bouncing": t4 - t3, "total": t4 - t0})
+                 "bouncing": t4 - t3, "total": t4 - t0},
+        overrides=tuple(sc.overrides),
+        controllers=sc.controllers_source or "the scenario's controllers")
 
 
 def _f(v: Any, digits: int = 4) -> str:
@@ -221,7 +324,11 @@ def certificate_html(cert: ContactCertificate) -> str:
     """
     j = cert.to_json()
     parts = ["<section id=\"contact-certificate\"><h2>Contact-task stability certificate "
-             "(Sec. 6.2.3)</h2>"]
+             "(Sec. 6.2.3)</h2>", f"<p><b>{html.escape(cert.verdict())}</b></p>"]
+    if j["reasons"]:
+        parts.append("<ul>" + "".join(f"<li>{html.escape(r)}</li>" for r in j["reasons"])
+                     + "</ul>")
+    parts += [f"<p>{html.escape(line)}</p>" for line in j["overrides"]]
     rows = []
     for name in ("position", "force"):
         m = j["modes"][name]
@@ -235,6 +342,9 @@ def certificate_html(cert: ContactCertificate) -> str:
         c = j["modes"][name]["common"]
         if not c["feasible"]:
             parts.append(f"<p><b>{name}:</b> {html.escape(c['reason'])}</p>")
+    if not j["dwell"]:
+        parts.append("</section>")
+        return "\n".join(parts)
     rows = []
     for name, d in j["dwell"].items():
         rows.append([name, d["dwell_samples"], d["dwell_seconds"],
