@@ -151,9 +151,9 @@ def test_export_is_atomic_and_validates(tmp_path):
         export_c(tmp_path / "x", position=LoopDesign(TransferFunction([1, 0, 0], [1, 1])),
                  force=LoopDesign(get("G_4.54")))
     assert not (tmp_path / "x").exists()
-    with pytest.raises(HydroqftError, match="sampling rate"):
+    with pytest.raises(HydroqftError, match="sample rate"):
         export_c(tmp_path / "y", position=LoopDesign(get("G_5.20")),
-                 force=LoopDesign(get("G_4.54")), sampling_rate=0.0)
+                 force=LoopDesign(get("G_4.54")), sample_rate=0.0)
     assert not (tmp_path / "y").exists()
 
 
@@ -164,7 +164,7 @@ def test_cli_export_c_writes_compilable_code(tmp_path):
                  "--bumpless"]) == 0
     src = tmp_path / "c"
     text = (src / "hqft_controllers.h").read_text()
-    assert "Sampling rate: 500 Hz" in text
+    assert "Sample rate: 500 Hz" in text
     assert "c->bumpless = 1" in (src / "hqft_controllers.c").read_text()
     exe = tmp_path / "ex"
     subprocess.run([CC, "-std=c99", "-Wall", "-Werror", "-pedantic", str(src / "example.c"),
@@ -173,3 +173,101 @@ def test_cli_export_c_writes_compilable_code(tmp_path):
     assert out.count("u=") == 6
     assert main(["export-c", "--out", str(tmp_path / "bad"), "--rate", "0 Hz"]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+STEP = """\
+name = "step"
+duration = "0.5 s"
+control = "position"
+controller = "position"
+[model]
+contact = "none"
+[[schedule]]
+start = "0 s"
+position = "5 mm"
+"""
+
+
+def _designed_file(tmp_path, rate=200.0):
+    """A controllers file with a G/F pair that is no library pair."""
+    from hydroqft.controllers.file import ControllerPair, ControllerSet
+    from hydroqft.lti import TransferFunction
+
+    G = TransferFunction([0.8 * v for v in get("G_5.20").num_coeffs], get("G_5.20").den_coeffs)
+    F = TransferFunction([1.0], [1 / 30.0, 1.0])
+    return ControllerSet({"position": ControllerPair(G, F),
+                          "force": ControllerPair(get("G_4.54"), get("F_4.55"))},
+                         sample_rate=rate, source="test design").write(tmp_path / "c.json"), G, F
+
+
+def test_cli_export_c_controllers_file_records_g_f_and_matches_the_rig_on_a_step(tmp_path):
+    """export-c --controllers: the header names each G/F (normalized form and s-domain
+    coefficients), the rate and the file; compiled, its contact controller gives the
+    rig's u on a 0.5 s position step with the same file, to 1e-12."""
+    from hydroqft.cli import main
+
+    path, G, F = _designed_file(tmp_path)
+    assert main(["export-c", "--out", str(tmp_path / "gen"), "--controllers", str(path)]) == 0
+    header = (tmp_path / "gen" / "hqft_controllers.h").read_text()
+    assert "Sample rate: 200 Hz" in header and "realized by Tustin at 200 Hz" in header
+    assert f"Source: controllers file {path} (test design)" in header
+    assert f"G(s) = {G}" in header and f"F(s) = {F}" in header
+    assert f"G(s) = {get('G_4.54')}" in header
+    for tf in (G, F):
+        assert "num = {" + ", ".join(repr(float(v)) for v in tf.num_coeffs) + "}" in header
+        assert "den = {" + ", ".join(repr(float(v)) for v in tf.den_coeffs) + "}" in header
+    scen = tmp_path / "step.toml"
+    scen.write_text(STEP)
+    run = run_scenario(load_scenario(scen, controllers=path), progress=False).results[0][1]
+    (tmp_path / "gen" / "driver.c").write_text(DRIVER)
+    exe = tmp_path / "drv"
+    subprocess.run([CC, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Werror",
+                    "-pedantic", str(tmp_path / "gen" / "driver.c"),
+                    str(tmp_path / "gen" / "hqft_controllers.c"), "-o", str(exe), "-lm"],
+                   check=True)
+    u_c = _feed(exe, _rows(run))
+    u_py = run["u"]
+    assert np.max(np.abs(u_py)) > 0.05             # the step moves the valve
+    assert np.max(np.abs(u_c - u_py) / np.maximum(np.abs(u_py), 1e-3)) <= 1e-12
+    # the library pair gives another u: the file's G is what the C runs
+    lib = run_scenario(load_scenario(scen), progress=False).results[0][1]
+    assert np.max(np.abs(lib["u"] - u_c)) > 1e-3
+
+
+def test_cli_export_c_refuses_a_file_for_another_rate(tmp_path, capsys):
+    from hydroqft.cli import main
+
+    path, _, _ = _designed_file(tmp_path, rate=200.0)
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[parameters]\nf_samp = "500 Hz"\n')
+    for extra in (["--config", str(rig)], ["--rate", "500 Hz"]):
+        assert main(["export-c", "--out", str(tmp_path / "c"), "--controllers", str(path),
+                     *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "200 Hz" in err[0] and "500 Hz" in err[0], err
+    assert main(["export-c", "--out", str(tmp_path / "c"), "--config", str(rig), "--rate",
+                 "200 Hz"]) == 2
+    assert "differs from the rig's f_samp 500 Hz" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
+    # the rig's rate is the export's: a 500 Hz rig and a 500 Hz file
+    path5, _, _ = _designed_file(tmp_path, rate=500.0)
+    assert main(["export-c", "--out", str(tmp_path / "c"), "--controllers", str(path5),
+                 "--config", str(rig)]) == 0
+    assert "Sample rate: 500 Hz" in (tmp_path / "c" / "hqft_controllers.h").read_text()
+
+
+def test_old_sample_rate_keywords_still_work_with_a_warning(tmp_path):
+    from hydroqft.controllers.c_export import discrete_coefficients
+
+    G = get("G_5.20")
+    with pytest.warns(DeprecationWarning, match="sample_rate"):
+        b, a = discrete_coefficients(G, fs=500.0)
+    b2, a2 = discrete_coefficients(G, sample_rate=500.0)
+    assert np.array_equal(b, b2) and np.array_equal(a, a2)
+    loops = {"position": LoopDesign(G), "force": LoopDesign(get("G_4.54"))}
+    with pytest.warns(DeprecationWarning, match="sample_rate"):
+        export_c(tmp_path / "old", sampling_rate=500.0, **loops)
+    export_c(tmp_path / "new", sample_rate=500.0, **loops)
+    for name in ("hqft_controllers.h", "hqft_controllers.c"):
+        assert (tmp_path / "old" / name).read_text() == (tmp_path / "new" / name).read_text()
+    assert "Sample rate: 500 Hz" in (tmp_path / "new" / "hqft_controllers.h").read_text()

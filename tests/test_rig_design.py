@@ -133,7 +133,7 @@ def test_bad_arguments(kwargs, needle):
 @pytest.mark.parametrize("argv, needle", [
     (["--rig", "fig5.7"], "--rig and --box go together"),
     (["--box", "5.1"], "--rig and --box go together"),
-    (["--config", "thesis"], "--rig and --box go together"),
+    (["--config", "thesis", "--box", "5.1"], "--rig and --box go together"),
     (["--rig", "fig5.7", "--box", "5.1", "--config", "no_such_rig.toml"], "no_such_rig.toml"),
     (["--rig", "fig4.20", "--box", "4.2"], "pick a position scenario"),
     (["--rig", "nope", "--box", "5.1"], "unknown scenario 'nope'"),
@@ -155,7 +155,7 @@ def test_cli_json_and_atomic_outputs(tmp_path, capsys):
     js = json.loads(capsys.readouterr().out)
     assert js["scenario"] == "fig5.7" and js["box"] == "5.1" and len(js["rounds"]) == 1
     assert js["rounds"][0]["samples"] == 8
-    assert sorted(p.name for p in out.iterdir()) == ["position_rig.json",
+    assert sorted(p.name for p in out.iterdir()) == ["controllers.json", "position_rig.json",
                                                      "position_rig_rounds.csv"]
     on_disk = json.loads((out / "position_rig.json").read_text())
     assert on_disk["rounds"] == js["rounds"] and on_disk["files"] == js["files"]

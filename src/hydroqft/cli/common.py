@@ -1,5 +1,6 @@
 """What the subcommands share: exit codes, the one-line-error parser, ``--set`` and
-``--max-memory`` parsing, JSON cleaning and CSV records."""
+``--max-memory`` parsing, the user's rig (``--config``) and controllers
+(``--controllers``), the override lines on stderr, JSON cleaning and CSV records."""
 
 from __future__ import annotations
 
@@ -60,6 +61,84 @@ def parse_bytes(text: str) -> float:
         raise HydroqftError(f"--max-memory {text!r}: give a size such as 2GiB, 500MB or "
                             "4e9 (bytes)")
     return value
+
+
+def rig(config: str | None) -> Any:
+    """The user's rig of ``--config`` (an :class:`~hydroqft.params.actuator.ActuatorParameters`),
+    or None without one (the command's default rig)."""
+    if not config:
+        return None
+    from hydroqft.params.actuator import ActuatorParameters
+
+    return ActuatorParameters.from_toml(config)
+
+
+def controllers(path: str | None) -> Any:
+    """The :class:`~hydroqft.controllers.file.ControllerSet` of ``--controllers``, or None."""
+    if not path:
+        return None
+    from hydroqft.controllers.file import read_controllers
+
+    return read_controllers(path)
+
+
+def user_scenario(name: str, *, config: str | None = None, controllers_file: str | None = None,
+                  overrides: dict[str, Any] | None = None) -> Any:
+    """The scenario ``name`` on the user's rig (``--config``) with the user's controllers
+    (``--controllers``): :func:`~hydroqft.sim.scenario.load_scenario` with ``base`` and
+    ``controllers``.  A controllers file for another rate than a run's ``f_samp``, or
+    without the mode a run needs, is a one-line error."""
+    from hydroqft.sim.scenario import load_scenario
+
+    return load_scenario(name, overrides=overrides, base=rig(config),
+                         controllers=controllers(controllers_file))
+
+
+def warn_overrides(lines: Sequence[str]) -> None:
+    """Print each line of what replaces the user's rig once on stderr (``note: ...``)."""
+    seen: set[str] = set()
+    for line in lines:
+        if line not in seen:
+            seen.add(line)
+            print(f"hydroqft: note: {line}", file=sys.stderr)
+
+
+def add_rig_arguments(p: argparse.ArgumentParser) -> None:
+    """``--config``, ``--controllers`` and ``--box-about-rig`` of ``sweep`` and ``worst-case``."""
+    p.add_argument("--config", help="TOML file of actuator parameters (the rig the box "
+                   "varies, e.g. a calibrated rig.toml) or a built-in rig name")
+    p.add_argument("--controllers", metavar="FILE", help="controllers file (JSON of `qft "
+                   "design --out`, the shaper or reproduce) the runs use instead of the "
+                   "scenario's; its sample_rate_hz must be the rig's f_samp")
+    p.add_argument("--box-about-rig", action="store_true", help="sweep the box's relative "
+                   "ranges centred on the rig's own values (UncertaintyBox.centred_on) instead "
+                   "of its absolute ranges")
+
+
+def rig_scenario(args: argparse.Namespace) -> tuple[Any, Any]:
+    """(scenario, box) of ``sweep`` / ``worst-case``: the scenario on the user's rig with
+    the user's controllers, and the box (centred on the rig with ``--box-about-rig``).
+
+    With ``--config``, every rig parameter that the scenario or the box replaces is one
+    ``note:`` line on stderr (:attr:`Scenario.overrides`, :meth:`UncertaintyBox.overrides`).
+    """
+    from hydroqft.sweep import sweep_box
+
+    scenario: Any = args.scenario
+    if args.config or args.controllers or args.box_about_rig:
+        scenario = user_scenario(args.scenario, config=args.config,
+                                 controllers_file=args.controllers)
+    box: Any = args.box
+    if args.box_about_rig:
+        box = sweep_box(args.box).centred_on(scenario.runs[0][1].params)
+    if args.config:
+        warn_overrides(scenario.overrides)
+        lines = sweep_box(box).overrides(scenario.runs[0][1].params)
+        warn_overrides(lines)
+        if lines:
+            print("hydroqft: note: --box-about-rig sweeps the box's relative ranges about "
+                  "the rig's own values instead", file=sys.stderr)
+    return scenario, box
 
 
 def clean(obj: Any) -> Any:

@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import Parser, clean
+from hydroqft.cli.common import (
+    Parser,
+    clean,
+    controllers,
+    rig,
+    user_scenario,
+    warn_overrides,
+)
 from hydroqft.errors import HydroqftError
 
 
@@ -21,22 +28,59 @@ def cmd_qft(args: argparse.Namespace) -> int:
         return _qft_shape(args)
     if args.qft_command == "analyze":
         return _qft_analyze(args)
-    if args.rig is not None or args.box is not None or args.config is not None:
+    if args.rig is not None or args.box is not None:
         return _qft_design_on_rig(args)
     return _qft_design(args)
 
 
+def _rig_rate(params: Any) -> float:
+    """The rig's ``f_samp`` (the default rig's without ``--config``), Hz."""
+    if params is None:
+        from hydroqft.params.actuator import ActuatorParameters
+
+        params = ActuatorParameters.default()
+    return float(params.sample_rate)
+
+
+def _file_pair(args: argparse.Namespace, problem: Any, params: Any) -> tuple[Any, Any, str]:
+    """(G, F, source) of ``qft analyze --controllers FILE``: the file's pair of the design's
+    mode (the file's only pair when the design does not say), at the rig's rate."""
+    from hydroqft.studies.design_report import design_mode
+
+    if args.controller or args.prefilter:
+        raise HydroqftError("give --controllers FILE or --controller/--prefilter, not both")
+    ctl = controllers(args.controllers)
+    ctl.check_rate(_rig_rate(params))
+    mode = design_mode(problem)
+    if mode is None:
+        if len(ctl.pairs) != 1:
+            raise HydroqftError(f"design {problem.name!r} does not say whether it is a force "
+                                f"or a position design and --controllers {ctl.source} holds "
+                                "both; set [design] output_unit = \"N\" or \"m\"")
+        mode = next(iter(ctl.pairs))
+    pair = ctl.pair(mode)
+    return pair.G, pair.F, f"{ctl.source} ({mode})"
+
+
 def _qft_analyze(args: argparse.Namespace) -> int:
-    """``qft analyze FILE``: verify the file's G/F (or ``--controller``) over its family."""
+    """``qft analyze FILE``: verify the file's G/F (or ``--controller``, or the pair of
+    ``--controllers``) over its family, at the rig's (``--config``) rate."""
     from hydroqft import qft as qd
 
+    params = rig(args.config)
+    problem = qd.load_design(args.file, rig=params)
     G = F = None
-    if args.controller:
+    given = None
+    if args.controllers:
+        G, F, given = _file_pair(args, problem, params)
+    elif args.controller:
         from hydroqft.controllers.library import get
 
         G = get(args.controller)
         F = get(args.prefilter) if args.prefilter else None
-    payload = qd.analyze(args.file, G=G, F=F).to_json()
+    payload = qd.analyze(problem, G=G, F=F).to_json()
+    if given is not None:
+        payload = {**payload, "controllers": given}
     files: list[str] = []
     if getattr(args, "out", None):
         from hydroqft._io import atomic_write_json
@@ -60,14 +104,19 @@ def _qft_design(args: argparse.Namespace) -> int:
     from hydroqft import qft as qd
     from hydroqft.studies import design_report as report
 
-    problem = qd.load_design(args.file)
+    problem = qd.load_design(args.file, rig=rig(args.config))
+    mode = _design_mode(args, problem) if args.out else None
     if not args.json:
         print(f"designing {problem.name} ({len(problem.family)} plants) ...",
               file=sys.stderr, flush=True)
     comparison = report.compare(problem, progress=not args.json)
     files = []
     if args.out:
-        files = report.write_outputs(comparison, args.out, plots=not args.no_plot)
+        ours = comparison.hydroqft
+        ctl = report.designed_controllers(problem, ours.controller, ours.prefilter, mode,
+                                          _design_source(args))
+        files = report.write_outputs(comparison, args.out, plots=not args.no_plot,
+                                     controllers=ctl)
     if args.json:
         result = comparison.to_json()
         payload = {**result["hydroqft"], "thesis": result["thesis"], "table": result["table"],
@@ -78,6 +127,29 @@ def _qft_design(args: argparse.Namespace) -> int:
     for f in files:
         print(f"wrote {f}")
     return 0
+
+
+def _design_mode(args: argparse.Namespace, problem: Any) -> str:
+    """The mode of ``qft design --out``'s controllers file: ``--mode``, else the design's."""
+    from hydroqft.studies.design_report import design_mode
+
+    own = design_mode(problem)
+    if args.mode is not None and own is not None and args.mode != own:
+        raise HydroqftError(f"--mode {args.mode}: design {problem.name!r} is a {own} design "
+                            "(its output unit, model or thesis pair); leave --mode out")
+    mode = args.mode or own
+    if mode is None:
+        raise HydroqftError(f"design {problem.name!r}: cannot tell whether G is a force or a "
+                            "position controller; give --mode force|position or set "
+                            "[design] output_unit = \"N\" or \"m\"")
+    return mode
+
+
+def _design_source(args: argparse.Namespace) -> str:
+    """The ``source`` of a designed controllers file: the command that made it."""
+    flags = [f"--{k} {v}" for k, v in (("config", args.config), ("rig", args.rig),
+                                        ("box", args.box)) if v is not None]
+    return " ".join(["qft design", str(args.file), *flags])
 
 
 def _analysis_lines(payload: dict[str, Any]) -> list[str]:
@@ -130,23 +202,28 @@ def _spec_line(spec: dict[str, Any], sp: dict[str, Any] | None) -> str:
 
 def _qft_design_on_rig(args: argparse.Namespace) -> int:
     """``qft design FILE --rig SCENARIO --box BOX``: the design loop through the rig."""
+    from hydroqft import qft as qd
     from hydroqft.studies.rig_design import design_on_rig
 
     if args.rig is None or args.box is None:
-        raise HydroqftError("--rig and --box go together (and --config needs them): give the "
-                            "rig scenario (e.g. --rig fig5.7) and its uncertainty box (e.g. "
-                            "--box 5.1)")
+        raise HydroqftError("--rig and --box go together: give the rig scenario (e.g. --rig "
+                            "fig5.7) and its uncertainty box (e.g. --box 5.1)")
     for what, v in (("--rounds", args.rounds), ("--samples", args.samples),
                     ("--workers", args.workers)):
         if v < 1:
             raise HydroqftError(f"{what} {v} must be >= 1")
-    rig: Any = args.rig
+    scenario = user_scenario(args.rig, config=args.config)
+    mode = scenario.runs[0][1].control
+    if args.mode is not None and args.mode != mode:
+        raise HydroqftError(f"--mode {args.mode}: --rig {args.rig} runs {mode} control; leave "
+                            "--mode out or pick a scenario of that mode")
+    problem = qd.load_design(args.file, rig=scenario.runs[0][1].params)
     if args.config:
-        from hydroqft.params.actuator import ActuatorParameters
-        from hydroqft.sim.scenario import load_scenario
+        from hydroqft.sweep import sweep_box
 
-        rig = load_scenario(args.rig, base=ActuatorParameters.from_toml(args.config))
-    result = design_on_rig(args.file, rig, args.box, rounds=args.rounds,
+        warn_overrides([*scenario.overrides,
+                        *sweep_box(args.box).overrides(scenario.runs[0][1].params)])
+    result = design_on_rig(problem, scenario, args.box, rounds=args.rounds,
                            samples=args.samples, seed=args.seed, workers=args.workers,
                            family=args.family, progress=not args.json)
     payload = result.to_json()
@@ -165,6 +242,11 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
             atomic_write_bytes(out / f"{stem}.png", buf.getvalue())
             files.append(str(out / f"{stem}.png"))
         atomic_write_csv(out / f"{stem}_rounds.csv", result.to_pandas())
+        from hydroqft.studies.design_report import CONTROLLERS_FILE, designed_controllers
+
+        designed_controllers(problem, result.controller, result.prefilter, mode,
+                             _design_source(args)).write(out / CONTROLLERS_FILE)
+        files.append(str(out / CONTROLLERS_FILE))
         atomic_write_json(out / f"{stem}.json", {**payload, "files": files})
     payload = {**payload, "files": files}
     if args.json:
@@ -218,6 +300,10 @@ def add_parser(sub: Any) -> None:
     q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, position")
     q.add_argument("--controller", help="library controller, e.g. G_4.54")
     q.add_argument("--prefilter", help="library prefilter, e.g. F_4.55")
+    q.add_argument("--controllers", metavar="FILE", help="verify this controllers file's pair "
+                   "(of the design's mode; JSON of qft design --out, the shaper or reproduce)")
+    q.add_argument("--config", help="TOML file of actuator parameters (your rig): its f_samp "
+                   "is the sampled loop's rate")
     q.add_argument("--out", help="folder for the JSON report")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
@@ -225,14 +311,20 @@ def add_parser(sub: Any) -> None:
                         "thesis's pair side by side")
     q.add_argument("file", help="design file (TOML) or shipped name: force_linear, "
                    "force_nonlinear, position")
-    q.add_argument("--out", help="folder for the JSON report, the table and the figures")
+    q.add_argument("--out", help="folder for the JSON report, the table, the figures and "
+                   "controllers.json (the designed G/F, for simulate/sweep/export-c "
+                   "--controllers)")
+    q.add_argument("--mode", choices=("force", "position"), help="the loop G is for, in "
+                   "controllers.json (default: the design's output unit, model or thesis "
+                   "pair; with --rig the scenario's)")
     q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
     q.add_argument("--rig", help="close the loop through the nonlinear rig: a force or "
                    "position scenario (e.g. fig4.20, fig5.7); needs --box")
     q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.1, 4.2, "
                    "5.1 or a box TOML)")
-    q.add_argument("--config", help="with --rig: TOML file of actuator parameters (the rig "
-                   "swept, e.g. a calibrated rig.toml) or a built-in rig name")
+    q.add_argument("--config", help="TOML file of actuator parameters (your rig; its f_samp "
+                   "is the loop's rate; with --rig the rig swept, e.g. a calibrated rig.toml) "
+                   "or a built-in rig name")
     q.add_argument("--rounds", type=int, default=4, help="with --rig: most designs "
                    "(default 4)")
     q.add_argument("--samples", type=int, default=400, help="with --rig: LHS samples of "

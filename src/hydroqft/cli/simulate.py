@@ -9,20 +9,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import clean, parse_bytes, parse_sets
+from hydroqft.cli.common import clean, parse_bytes, parse_sets, user_scenario, warn_overrides
 from hydroqft.errors import HydroqftError
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from hydroqft._safety import output_lock
-    from hydroqft.params.actuator import ActuatorParameters
     from hydroqft.sim.runner import run_scenario
-    from hydroqft.sim.scenario import load_scenario
 
     start = time.perf_counter()
     overrides = parse_sets(args.set or [])
-    base = ActuatorParameters.from_toml(args.config) if args.config else None
-    scenario = load_scenario(args.scenario, overrides=overrides, base=base)
+    scenario = user_scenario(args.scenario, config=args.config,
+                             controllers_file=args.controllers, overrides=overrides)
+    warn_overrides(scenario.overrides)
     budget = {}
     if args.max_steps is not None:
         if not (math.isfinite(args.max_steps) and args.max_steps > 0):
@@ -41,6 +40,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     payload = {
         "scenario": scenario.name,
         "title": scenario.title,
+        "controllers": scenario.controllers_source or None,
+        "overrides": list(scenario.overrides),
         "parameters": scenario.runs[0][1].params.to_symbol_dict(),
         "runs": [{"label": label, "parameters": setup.params.to_symbol_dict()}
                  for label, setup in scenario.runs] if len(scenario.runs) > 1 else None,
@@ -83,6 +84,9 @@ def add_parser(sub: Any) -> None:
                    help="override a parameter: --set p_s=1500psi; a bare number is SI and "
                    "is refused for Pa, m^2, m^3, m^3/s (give the unit)")
     p.add_argument("--config", help="TOML file of actuator parameters (your rig)")
+    p.add_argument("--controllers", metavar="FILE", help="controllers file (JSON of `qft "
+                   "design --out`, the shaper or reproduce) the runs use instead of the "
+                   "scenario's; its sample_rate_hz must be the rig's f_samp")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.add_argument("--max-steps", type=float, metavar="N",

@@ -7,7 +7,7 @@ import json
 import re
 from typing import Any
 
-from hydroqft.cli.common import clean
+from hydroqft.cli.common import add_rig_arguments, clean, rig_scenario
 from hydroqft.errors import HydroqftError
 
 #: a dask scheduler address: [protocol://]host:port (or an in-process address)
@@ -24,14 +24,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
         raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
                             "give e.g. tcp://host:8786 or host:8786")
-    scenario: Any = args.scenario
-    if args.config:
-        from hydroqft.params.actuator import ActuatorParameters
-        from hydroqft.sim.scenario import load_scenario
-
-        scenario = load_scenario(args.scenario, base=ActuatorParameters.from_toml(args.config))
+    scenario, box = rig_scenario(args)
     result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
-                        args.scheduler, args.out, args.resume, args.json, box=args.box,
+                        args.scheduler, args.out, args.resume, args.json, box=box,
                         metric=args.metric, plots=args.out is not None)
     if args.json:
         print(json.dumps(clean(result.to_json()), indent=2))
@@ -51,8 +46,7 @@ def add_parser(sub: Any) -> None:
                    choices=["sobol", "lhs", "random", "grid", "vertices"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
-    p.add_argument("--config", help="TOML file of actuator parameters (the rig the box "
-                   "varies, e.g. a calibrated rig.toml) or a built-in rig name")
+    add_rig_arguments(p)
     p.add_argument("--workers", type=int, default=1, help="local processes")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--metric", help="metric that ranks the worst sample")

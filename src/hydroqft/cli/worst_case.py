@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import clean
+from hydroqft.cli.common import add_rig_arguments, clean, rig_scenario
 from hydroqft.errors import HydroqftError
 
 
@@ -39,7 +40,8 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
     start = None
     if args.start is not None:
         start = _read_sweep_table(args.start)
-    wc = worst_case(args.scenario, args.box, args.metric, n_starts=args.starts,
+    scenario, box = rig_scenario(args)
+    wc = worst_case(scenario, box, args.metric, n_starts=args.starts,
                     maxiter=args.maxiter, seed=args.seed, method=args.method,
                     seed_samples=0 if start is not None else args.seed_samples,
                     generations=args.generations, workers=args.workers, start=start)
@@ -65,7 +67,9 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
             return f"{value:.6g}" if unit == "1" else f"{value:.6g}{unit}"
 
         sets = " ".join(f"--set {k}={with_unit(k, v)}" for k, v in wc.parameters.items())
-        print(f"replay: hydroqft simulate {args.scenario} {sets}")
+        rig = "".join(f" --{flag} {shlex.quote(value)}" for flag, value in (
+            ("config", args.config), ("controllers", args.controllers)) if value)
+        print(f"replay: hydroqft simulate {args.scenario}{rig} {sets}")
     return 0
 
 
@@ -74,7 +78,9 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("worst-case", help="search the box for the worst value of a metric")
     p.add_argument("scenario")
     p.add_argument("--metric", required=True)
-    p.add_argument("--box", default="4.2")
+    p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML "
+                   "file")
+    add_rig_arguments(p)
     p.add_argument("--method", default="differential_evolution",
                    choices=["differential_evolution", "multistart"],
                    help="global search (default) or Powell from the sweep's worst samples")

@@ -433,6 +433,9 @@ def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
         if ctl is not None:
             ctl.check_rate(run_params.sample_rate, f"run '{label}'")
         _run_options(spec, duration, kw)
+        for mode in (m for m in ("position", "force") if ctl is not None
+                     and kw["control"] in (m, "contact")):
+            ctl.pair(mode)      # a file without the mode the run needs: one line naming it
         runs.append((label, RigSetup(params=run_params, name=f"{name}:{label}", **kw)))
     return Scenario(name=name, title=values.get("title", name),
                     figure=values.get("figure", ""), description=values.get("description", ""),

@@ -6,7 +6,9 @@ next to each other, both judged by the same dense-grid verification
 and the figures of the thesis (Nichols chart with bounds and ``L0``, Figs. 3.3/4.2/4.16/
 5.3; templates; closed-loop envelopes against ``Tu``/``Tl``, Figs. 4.3/4.17/5.4; family
 step responses, Fig. 4.4) for every design present, through a staged directory so a
-failure leaves nothing half-written.
+failure leaves nothing half-written; with a :class:`~hydroqft.controllers.file.ControllerSet`
+(:func:`designed_controllers`) it also writes ``controllers.json``, the file that
+``simulate``, ``sweep``, ``worst-case`` and ``export-c --controllers`` read.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hydroqft.controllers.file import ControllerPair, ControllerSet
+from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import VerificationResult, family_step_responses
 from hydroqft.qft.bounds import BoundSet, compute_bounds
@@ -24,8 +28,13 @@ from hydroqft.qft.design import DesignResult, analyze, as_design, design, loop_c
 from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["Comparison", "compare", "comparison_rows", "format_table", "verdict",
-           "write_outputs"]
+__all__ = ["CONTROLLERS_FILE", "Comparison", "compare", "comparison_rows", "design_mode",
+           "designed_controllers", "format_table", "verdict", "write_outputs"]
+
+#: the controllers file of ``qft design --out``
+CONTROLLERS_FILE = "controllers.json"
+#: the control mode of each output unit of a design (``[design] output_unit``)
+_UNIT_MODES = {"N": "force", "m": "position"}
 
 #: most plants drawn in the time-response figure (an evenly spaced subset beyond that)
 MAX_PLANTS_PLOTTED = 60
@@ -98,6 +107,74 @@ class Comparison:
                 "thesis": None if self.thesis is None else self.thesis.to_json(),
                 "hydroqft": self.hydroqft.to_json(), "table": self.rows(),
                 "design_frequency_margins_db": self.design_frequency_margins_db}
+
+
+def design_mode(problem: DesignProblem) -> str | None:
+    """The control mode a design is for: ``"force"`` or ``"position"``, or None when
+    the file does not say.
+
+    Read from ``[design] output_unit`` (``"N"``: force, ``"m"``: position), else the
+    plant model's name (``model = "force_linear"``), else the library pair of the
+    thesis controller (``G_5.20``: the position pair).
+
+    Parameters
+    ----------
+    problem : DesignProblem
+        A loaded design file.
+
+    Returns
+    -------
+    str or None
+    """
+    from hydroqft.controllers.library import PAIRS
+
+    raw = problem.raw if isinstance(problem.raw, dict) else {}
+    unit = (raw.get("design") or {}).get("output_unit")
+    if unit in _UNIT_MODES:
+        return _UNIT_MODES[unit]
+    model = str((raw.get("plant") or {}).get("model", ""))
+    for mode in ("force", "position"):
+        if model.startswith(mode):
+            return mode
+    for pair, (g, _) in PAIRS.items():
+        if problem.thesis_G is not None and g == problem.thesis_G:
+            return "position" if pair == "position" else "force"
+    return None
+
+
+def designed_controllers(problem: DesignProblem, G: TransferFunction,
+                         F: TransferFunction | None, mode: str | None, source: str
+                         ) -> ControllerSet:
+    """The controllers file of a design: ``G``/``F`` under the design's mode.
+
+    Parameters
+    ----------
+    problem : DesignProblem
+        The design problem (its sampled loop's rate becomes ``sample_rate_hz``; a
+        continuous design states none).
+    G, F : TransferFunction, TransferFunction or None
+        The designed controller and prefilter.
+    mode : {"force", "position"} or None
+        The mode; None: :func:`design_mode` of ``problem``.
+    source : str
+        What made them (``"qft design position.toml"``), recorded in the file.
+
+    Returns
+    -------
+    ControllerSet
+
+    Raises
+    ------
+    HydroqftError
+        The mode is not given and the design file does not tell it.
+    """
+    mode = mode or design_mode(problem)
+    if mode is None:
+        raise HydroqftError(f"design {problem.name!r}: cannot tell whether G is a force or a "
+                            "position controller; give --mode force|position or set "
+                            "[design] output_unit = \"N\" or \"m\"")
+    return ControllerSet({mode: ControllerPair(G, F)}, sample_rate=problem.sample_rate,
+                         source=source)
 
 
 def compare(problem: DesignProblem | str | os.PathLike, *, seed: int | None = None,
@@ -307,9 +384,10 @@ def _figures(comparison: Comparison, tag: str) -> dict:
     return figs
 
 
-def write_outputs(comparison: Comparison, out_dir, *, plots: bool = True) -> list[str]:
-    """Write ``<name>_design.json`` (:meth:`Comparison.to_json`), ``<name>_table.txt`` and
-    the figures into ``out_dir`` atomically.
+def write_outputs(comparison: Comparison, out_dir, *, plots: bool = True,
+                  controllers: ControllerSet | None = None) -> list[str]:
+    """Write ``<name>_design.json`` (:meth:`Comparison.to_json`), ``<name>_table.txt``,
+    the figures and ``controllers.json`` into ``out_dir`` atomically.
 
     Parameters
     ----------
@@ -319,6 +397,9 @@ def write_outputs(comparison: Comparison, out_dir, *, plots: bool = True) -> lis
         Output folder.
     plots : bool
         Write the figures too.
+    controllers : ControllerSet, optional
+        Written as ``controllers.json`` (:func:`designed_controllers` of hydroqft's
+        design).
 
     Returns
     -------
@@ -339,6 +420,9 @@ def write_outputs(comparison: Comparison, out_dir, *, plots: bool = True) -> lis
         (tmp / f"{d.name}_table.txt").write_text(format_table(comparison) + "\n",
                                                  encoding="utf-8")
         names += [f"{d.name}_design.json", f"{d.name}_table.txt"]
+        if controllers is not None:
+            controllers.write(tmp / CONTROLLERS_FILE)
+            names.append(CONTROLLERS_FILE)
         if plots:
             figs = {"templates.png": plot_templates(d.family, d.omega,
                                                     title=f"{d.name}: plant templates")}
