@@ -155,13 +155,15 @@ def test_margins_are_the_clis_to_the_last_digit(name, tmp_path, capsys):
     from hydroqft.shaper.state import ShaperSession
 
     shipped = Path(DATA_DIR) / f"{name}.toml"
-    text = shipped.read_text()
-    assert 'sample_rate = "200 Hz"' in text
-    continuous = tmp_path / f"{name}_continuous.toml"
-    continuous.write_text(text.replace('sample_rate = "200 Hz"', 'sample_rate = "0 Hz"'))
+    lines = shipped.read_text().splitlines()
+    at = next(k for k, ln in enumerate(lines) if ln.startswith("[loop]"))
+    continuous = tmp_path / f"{name}_continuous.toml"       # the rig's rate, or 0: continuous
+    continuous.write_text("\n".join([*lines[:at + 1], 'sample_rate = "0 Hz"',
+                                     *lines[at + 1:]]) + "\n")
     for path, sampled in ((shipped, True), (continuous, False)):
         session = ShaperSession(path)
         d = session.design
+        assert d.sampled == sampled
         g = controller_from_tf(get(d.thesis_G)).to_json()
         Gc = controller_from_json({**g, "gain": g["gain"] * 0.9})
         Fc = controller_from_tf(get(d.thesis_F))
