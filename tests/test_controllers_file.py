@@ -78,3 +78,13 @@ def test_missing_file_and_missing_mode(tmp_path):
     ctl = ControllerSet({"force": ControllerPair(get("G_4.54"))}, source="f.json")
     with pytest.raises(HydroqftError, match="no position controller"):
         ctl.pair("position")
+
+
+def test_a_read_file_is_named_by_its_path_and_its_source(tmp_path):
+    path = ControllerSet({"position": ControllerPair(get("G_5.20"))}, sample_rate=200.0,
+                         source="qft design position").write(tmp_path / "c.json")
+    ctl = read_controllers(path)
+    assert ctl.path == str(path) and ctl.label == f"{path} (qft design position)"
+    assert "path" not in json.loads(path.read_text())
+    with pytest.raises(HydroqftError, match=r"c\.json \(qft design position\): no force"):
+        ctl.pair("force")

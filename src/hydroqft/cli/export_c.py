@@ -41,10 +41,10 @@ def _loops(args: argparse.Namespace, ctl: Any) -> dict[str, Any]:
         if ctl is not None and mode in ctl:
             if flag is not None:
                 raise HydroqftError(f"--{mode} {flag}: the {mode} loop is in --controllers "
-                                    f"{ctl.source}; give it once")
+                                    f"{ctl.label}; give it once")
             continue
         if ctl is not None and flag is None:
-            raise HydroqftError(f"--controllers {ctl.source} has no {mode} controller (it has "
+            raise HydroqftError(f"--controllers {ctl.label} has no {mode} controller (it has "
                                 f"{', '.join(ctl.pairs)}); add a {mode!r} entry or give "
                                 f"--{mode} PAIR")
         loops[mode] = _library_pair(flag if flag is not None else DEFAULT_PAIRS[mode])
@@ -71,8 +71,8 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     rate = _rate(args, params)
     ctl = controllers(args.controllers)
     if ctl is not None:
-        ctl.check_rate(rate, f"the rig (--config {args.config})" if args.config and
-                       args.rate is None else f"--rate {args.rate}" if args.rate else
+        ctl.check_rate(rate, f"the export (--rate {args.rate})" if args.rate else
+                       f"the rig (--config {args.config})" if args.config else
                        "the default rig (give your rig: --config)")
     loops = _loops(args, ctl)
     u_max = float(params.u_max) if args.u_max is None else _quantity(args.u_max, "V",
@@ -88,8 +88,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
                             f"--threshold ({threshold:g} N)")
     libs = [f"{m}: library pair {getattr(args, m) or DEFAULT_PAIRS[m]}" for m in loops]
     if ctl is not None:
-        named = "" if ctl.source == args.controllers else f" ({ctl.source})"
-        libs.insert(0, f"controllers file {args.controllers}{named}")
+        libs.insert(0, f"controllers file {ctl.label}")
     source = "; ".join(libs)
     files = export_c(args.out, controllers=ctl, sample_rate=rate, u_max=u_max,
                      threshold=threshold, hysteresis=hysteresis, bumpless=args.bumpless,

@@ -55,11 +55,11 @@ def _file_pair(args: argparse.Namespace, problem: Any, params: Any) -> tuple[Any
     if mode is None:
         if len(ctl.pairs) != 1:
             raise HydroqftError(f"design {problem.name!r} does not say whether it is a force "
-                                f"or a position design and --controllers {ctl.source} holds "
+                                f"or a position design and --controllers {ctl.label} holds "
                                 "both; set [design] output_unit = \"N\" or \"m\"")
         mode = next(iter(ctl.pairs))
     pair = ctl.pair(mode)
-    return pair.G, pair.F, f"{ctl.source} ({mode})"
+    return pair.G, pair.F, f"{ctl.label} ({mode})"
 
 
 def _qft_analyze(args: argparse.Namespace) -> int:

@@ -77,23 +77,34 @@ class ControllerSet:
         The rate the design assumed (None: not stated).
     source : str
         Where the controllers come from (a file, ``qft design ...``).
+    path : str
+        The file they were read from ("" when not read from a file); not written.
     """
 
     pairs: Mapping[str, ControllerPair]
     sample_rate: float | None = None
     source: str = ""
+    path: str = ""
+
+    @property
+    def label(self) -> str:
+        """How messages name the controllers: the file and, where it says more, its
+        source (``"c.json (qft design position)"``)."""
+        if self.path and self.source and self.source != self.path:
+            return f"{self.path} ({self.source})"
+        return self.path or self.source
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.pairs if m not in MODES]
         if unknown:
-            raise HydroqftError(f"controllers {self.source}: unknown mode {unknown[0]!r}; "
+            raise HydroqftError(f"controllers {self.label}: unknown mode {unknown[0]!r}; "
                                 f"use {' or '.join(MODES)}")
         if not self.pairs:
-            raise HydroqftError(f"controllers {self.source}: no mode; give 'position' "
+            raise HydroqftError(f"controllers {self.label}: no mode; give 'position' "
                                 "and/or 'force'")
         if self.sample_rate is not None and not (math.isfinite(self.sample_rate)
                                                  and self.sample_rate > 0):
-            raise HydroqftError(f"controllers {self.source}: sample_rate_hz "
+            raise HydroqftError(f"controllers {self.label}: sample_rate_hz "
                                 f"{self.sample_rate!r} must be a positive number of Hz")
 
     def __contains__(self, mode: object) -> bool:
@@ -114,7 +125,7 @@ class ControllerSet:
             return self.pairs[mode]
         except KeyError:
             have = ", ".join(self.pairs)
-            raise HydroqftError(f"controllers {self.source}: no {mode} controller (the file "
+            raise HydroqftError(f"controllers {self.label}: no {mode} controller (the file "
                                 f"has {have}); add a {mode!r} entry") from None
 
     def check_rate(self, rig_rate: float, what: str = "the rig") -> None:
@@ -135,7 +146,7 @@ class ControllerSet:
         if self.sample_rate is None:
             return
         if not math.isclose(self.sample_rate, rig_rate, rel_tol=RATE_RTOL):
-            raise HydroqftError(f"controllers {self.source}: designed for "
+            raise HydroqftError(f"controllers {self.label}: designed for "
                                 f"{self.sample_rate:g} Hz but {what} runs at {rig_rate:g} Hz; "
                                 f"redesign at {rig_rate:g} Hz or set the rig's f_samp")
 
@@ -262,7 +273,7 @@ def read_controllers(path: str | os.PathLike) -> ControllerSet:
     Returns
     -------
     ControllerSet
-        Its ``source`` is the file's own ``"source"`` or its path.
+        Its ``source`` is the file's own ``"source"`` or its path; ``path`` the file.
 
     Raises
     ------
@@ -283,6 +294,4 @@ def read_controllers(path: str | os.PathLike) -> ControllerSet:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise HydroqftError(f"controllers file {p} is not JSON ({exc}); fix the file") from None
     ctl = controller_set(data, str(p))
-    if not ctl.source:
-        ctl = ControllerSet(ctl.pairs, ctl.sample_rate, str(p))
-    return ctl
+    return ControllerSet(ctl.pairs, ctl.sample_rate, ctl.source or str(p), path=str(p))
