@@ -93,3 +93,38 @@ def test_logs_route_needs_its_columns(tmp_path, capsys):
     assert "--input" in capsys.readouterr().err
     assert main(["equivalent", "force", "--logs", str(path)]) == 2
     assert "--method logs" in capsys.readouterr().err
+
+
+def test_config_without_box_draws_about_the_users_rig(tmp_path, capsys):
+    """--config with no --box: Table 4.2's relative ranges about the rig file's values,
+    said once on stderr; --box 4.2: each value it replaces of the rig said once."""
+    import numpy as np
+
+    from hydroqft.ident.equivalent import model_based_family
+    from hydroqft.params.actuator import ActuatorParameters
+
+    rig = tmp_path / "my_rig.toml"
+    rig.write_text('[parameters]\nm_a = "25 kg"\np_s = "2000 psi"\n')
+    args = ["equivalent", "force", "--config", str(rig), "--samples", "2", "--outputs", "1",
+            "--json"]
+    assert main(args) == 0
+    out, err = capsys.readouterr()
+    lines = err.splitlines()
+    assert lines == ["box: table_4_2's relative ranges about my_rig.toml: k_e x[0.429, 1.43], "
+                     "d x[0.75, 1.25], m_a x[0.99, 1.01], A_i x[0.974, 1.03], A_o x[0.968, "
+                     "1.03], k_sp x[0.897, 1.1], tau x[0.667, 1.33], p_s x[0.5, 1.5], w x[0.95, "
+                     "1.05], beta x[0.5, 1.5]"]
+    mine = json.loads(out)["ranges"]["alpha_1"]
+    params = ActuatorParameters.from_toml(rig)
+    fam = model_based_family("force", samples=2, outputs_per_sample=1, params=params)
+    assert mine == fam.ranges()["alpha_1"]
+    assert all(24.75 <= c["m_a"] <= 25.25 for c in fam.conditions)   # 25 kg x[0.99, 1.01]
+
+    assert main([*args, "--box", "4.2"]) == 0
+    out, err = capsys.readouterr()
+    assert err.splitlines() == [
+        "m_a: box table_4_2 sweeps [9.9 kg, 10.1 kg] about 10 kg, the rig has 25 kg",
+        "p_s: box table_4_2 sweeps [500 psi, 1500 psi] about 1000 psi, the rig has 2000 psi"]
+    theirs = json.loads(out)["ranges"]["alpha_1"]
+    # the thesis's box studies the thesis's 10 kg, 1000 psi actuator: other families
+    assert not np.allclose(mine, theirs, rtol=0.05)

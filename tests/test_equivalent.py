@@ -166,3 +166,75 @@ def test_family_result_transfer_functions_plant_family_and_bode():
     f2 = Figure()
     axes = f2.subplots(2, 1)
     assert fam.plot(ax=axes) is f2 and len(axes[1].get_lines()) == len(fam.alphas)
+
+
+# ------------------------------------------------------------ the user's actuator
+def _hash(a):
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:16]
+
+
+def test_default_rig_families_are_unchanged():
+    """The built-in rig without a box draws from Tables 4.2 / 5.1 as they are: the
+    members are bit-identical to the ones recorded before the default box moved onto the
+    rig (sha256 of the alphas' bytes)."""
+    assert _hash(model_based_family("force", samples=2, outputs_per_sample=1).alphas) \
+        == "4d053834d036078d"
+    assert _hash(model_based_family("position", samples=2, outputs_per_sample=1).alphas) \
+        == "14d002dd57bca69e"
+
+
+def test_default_box_about_a_user_rig_keeps_the_tables_relative_ranges():
+    from hydroqft.ident.equivalent import default_box
+    from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.params.uncertainty import load_box
+
+    rig = ActuatorParameters.default().with_overrides(m_a="25 kg", p_s="2000 psi",
+                                                      k_e="200 kN/m")
+    for kind, table in (("force", "4.2"), ("position", "5.1")):
+        ref, box = load_box(table), default_box(kind, rig)
+        assert box.symbols == ref.symbols
+        rel, ref_rel = box.relative_ranges(), ref.relative_ranges()
+        for sym, (lo, hi) in ref_rel.items():
+            assert rel[sym] == pytest.approx((lo, hi), rel=1e-12), sym
+        assert box["m_a"].as_tuple() == pytest.approx((25.0, 24.75, 25.25))
+        p = 2000 * 6894.757293168361
+        assert box["p_s"].as_tuple() == pytest.approx((p, 0.5 * p, 1.5 * p))
+        assert not box.overrides(rig)          # centred: replaces nothing of the rig
+        assert ref.overrides(rig)              # the thesis table would
+    assert default_box("force", rig)["k_e"].as_tuple() == pytest.approx(
+        (200e3, 200e3 * 30 / 70, 200e3 * 100 / 70))
+    # the built-in rig: the tables themselves
+    assert default_box("force", ActuatorParameters.default()) == load_box("4.2")
+    assert default_box("position") == load_box("5.1")
+
+
+def test_user_rig_family_follows_the_piston_area_as_the_linearized_model_says():
+    """Doubling A_i and A_o of the user's rig (no box given: Table 4.2 about that rig)
+    changes alpha_1 as (4.16)-(4.19) predict. With K_p = 0 the linearized plant has an
+    integrator and alpha_1 = alpha_3 lim_{s->0} s P(s) (alpha_3 ~ 1/tau, the same on both
+    rigs): k_sp K_s k_e (A_i + A_o) / (A_i^2 + A_o^2 + C k_e), ~0.5x for 2x area. Under
+    the thesis's box the area would be overridden and the ratio would be 1.0."""
+    from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.plant import linearized
+
+    one = ActuatorParameters.default().with_overrides(x_min=-0.05, x_max=0.05)
+    two = one.with_overrides(A_i=2 * one.area_blind, A_o=2 * one.area_rod)
+    f1 = model_based_family("force", samples=1, outputs_per_sample=1, params=one)
+    f2 = model_based_family("force", samples=1, outputs_per_sample=1, params=two)
+    assert f2.conditions[0]["A_i"] == 2 * one.area_blind        # the user's area is used
+    force = 0.5 * f1.conditions[0]["k"]       # the middle of the acceptable force step
+
+    def velocity_gain(p):                     # lim_{s->0} s P(s), N/(V s)
+        P = linearized.force_plant(p, linearized.operating_point(p, force))
+        w = 1e-5
+        return abs(1j * w * P.freqresp([w])[0])
+
+    expected = velocity_gain(two) / velocity_gain(one)
+    assert 0.45 < expected < 0.55
+    (a1, _, a3), (b1, _, b3) = f1.alphas[0], f2.alphas[0]
+    # measured: alpha_1 ratio 0.480 against 0.507 (the two-pole fit trades alpha_1 with
+    # alpha_3); the mid-band gain alpha_1/alpha_3 (the plant's force rate per volt) 0.506
+    assert b1 / a1 == pytest.approx(expected, rel=0.06)
+    assert (b1 / b3) / (a1 / a3) == pytest.approx(expected, rel=0.02)

@@ -159,7 +159,8 @@ def _at(node, key):
 
 def test_json_summary_on_stdout(tmp_path, capsys, monkeypatch):
     # --json with a stubbed pipeline: the payload shape only (the real run is above)
-    def fake(out_dir, quick, config, progress):
+    def fake(out_dir, quick, config, box, controllers, progress):
+        assert box is None and controllers is None
         return pipeline.ReproduceResult(tmp_path, True, _run_with_table61(), None)
     monkeypatch.setattr("hydroqft.reproduce.reproduce", fake)
     assert main(["reproduce", "--quick", "--json", "--out", str(tmp_path)]) == 0
@@ -379,7 +380,7 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
     for mode in ("force", "position"):
         g = ctrl[mode]["G"]
         b, a = discrete_coefficients(TransferFunction(g["num"], g["den"]),
-                                     ce["sampling_rate_hz"])
+                                     ce["sample_rate_hz"])
         for v in list(b) + list(a)[1:]:
             assert repr(float(v)) in src, (mode, v)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -44,13 +45,9 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
 
         fam = experimental_family(seed=args.seed, kind=kind)
     else:
-        from hydroqft.params.actuator import ActuatorParameters
-        from hydroqft.params.uncertainty import load_box
-
-        rig = ActuatorParameters.from_toml(args.config) if args.config else None
+        rig, box = _rig_and_box(args)
         fam = model_based_family(kind, samples=args.samples, outputs_per_sample=args.outputs,
-                                 seed=args.seed, params=rig,
-                                 box=load_box(args.box) if args.box else None)
+                                 seed=args.seed, params=rig, box=box)
     payload = fam.to_json()
     files = []
     if args.out:
@@ -83,6 +80,29 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rig_and_box(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The rig of ``--config`` and the box of ``--box`` (or the default box about the
+    rig); what the box replaces of the rig, or the default box's relative ranges, go to
+    stderr once."""
+    from hydroqft.ident.equivalent import default_box, relative_ranges_text
+    from hydroqft.params.actuator import ActuatorParameters, rig_path
+    from hydroqft.params.uncertainty import load_box
+
+    rig = ActuatorParameters.from_toml(args.config) if args.config else None
+    if args.box:
+        box = load_box(args.box)
+        for line in box.overrides(rig or ActuatorParameters.default()):
+            print(line, file=sys.stderr)
+        return rig, box
+    if rig is None:
+        return None, None
+    box = default_box(args.family, rig)
+    table = default_box(args.family)
+    print(f"box: {table.name}'s relative ranges about {rig_path(args.config).name}: "
+          f"{relative_ranges_text(box)}", file=sys.stderr)
+    return rig, box
+
+
 def add_parser(sub: Any) -> None:
     """Add ``equivalent`` (its flags and help) to the subcommands ``sub``."""
     p = sub.add_parser("equivalent", help="LTI-equivalent plant family (inverse model + "
@@ -103,7 +123,8 @@ def add_parser(sub: Any) -> None:
                    "(your rig, e.g. a calibrated rig.toml) or a built-in rig name")
     p.add_argument("--box", help="with --method model: uncertainty box the parameter sets "
                    "are drawn from: 4.1, 4.2, 5.1 or a TOML file such as a calibrated "
-                   "box.toml (default 4.2 for force, 5.1 for position families)")
+                   "box.toml (default 4.2 for force, 5.1 for position families; with "
+                   "--config, their relative ranges about your rig's values)")
     p.add_argument("--samples", type=int, default=25, help="parameter sets (default 25)")
     p.add_argument("--outputs", type=int, default=4, help="acceptable outputs per set")
     p.add_argument("--seed", type=int, default=0)

@@ -59,6 +59,9 @@ THESIS_RANGES = {
                              "alpha_3": (5.7e3, 17.2e3)},                 # (5.15), 0.1 fixed
 }
 
+#: the thesis table a family kind's parameter sets are drawn from when no box is given
+DEFAULT_TABLES = {"force": "4.2", "position": "5.1"}
+
 #: the kinds :func:`model_based_family` builds, and the form of each
 KINDS = ("force", "position", "force-disturbance", "position-disturbance")
 FORMS = {"force": "alpha", "position": "alpha", "force-experiment": "alpha",
@@ -231,6 +234,50 @@ def _conditions(box: UncertaintyBox, samples: int, seed: int) -> list[dict[str, 
     return rows
 
 
+def default_box(kind: str, params: ActuatorParameters | None = None) -> UncertaintyBox:
+    """The box a family of ``kind`` is drawn from when the caller gives none.
+
+    The thesis's table of the kind (Table 4.2 for the force kinds, 5.1 for the position
+    kinds, :data:`DEFAULT_TABLES`) *about the rig* ``params``: each physical symbol keeps
+    the table's relative range (``k_e`` x[0.429, 1.43], ``p_s`` x[0.5, 1.5], ...) but is
+    centred on the rig's own value (:meth:`UncertaintyBox.centred_on`), so that a user's
+    actuator is never silently replaced by the thesis's.  A rig whose values are the
+    table's nominals (the built-in default rig) gets the table itself, unchanged.
+
+    Parameters
+    ----------
+    kind : str
+        A family kind (``"force"``, ``"position"``, ``"force-disturbance"``, ...).
+    params : ActuatorParameters, optional
+        The rig (default: the thesis table as it is).
+
+    Returns
+    -------
+    UncertaintyBox
+        The table, or its relative ranges about ``params``.
+    """
+    table = load_box(DEFAULT_TABLES["force" if kind.startswith("force") else "position"])
+    if params is None or not table.overrides(params):
+        return table
+    return table.centred_on(params, name=f"{table.name} about the rig")
+
+
+def relative_ranges_text(box: UncertaintyBox) -> str:
+    """A box's relative ranges in one line, ``"k_e x[0.429, 1.43], d x[0.75, 1.25], ..."``.
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Any box (symbols whose nominal is 0 are left out).
+
+    Returns
+    -------
+    str
+    """
+    return ", ".join(f"{s} x[{lo:.3g}, {hi:.3g}]" for s, (lo, hi)
+                     in box.relative_ranges().items())
+
+
 _N_EXAMPLES = 6       # input-output pairs kept for the plots
 #: default scale of the thesis's disturbance gains k (4.47), (5.10); see model_based_family
 DISTURBANCE_GAIN_SCALE = 0.01
@@ -338,7 +385,9 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     params : ActuatorParameters, optional
         Base parameters (default: :meth:`ActuatorParameters.default`).
     box : UncertaintyBox, optional
-        Uncertainty box (default: Table 4.2 for force kinds, 5.1 for position).
+        Uncertainty box; its values override ``params`` for the symbols it holds
+        (default: :func:`default_box`, Table 4.2 for force kinds, 5.1 for position,
+        centred on ``params``).
     include_deadband : bool
         Keep the valve dead-band in the inverse model.
     disturbance_gain_scale : float
@@ -358,7 +407,7 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     base = (params or ActuatorParameters.default()).with_overrides(d_e=0.0)
     if not include_deadband:
         base = base.with_overrides(deadband=0.0)
-    box = box or load_box("4.2" if kind.startswith("force") else "5.1")
+    box = box or default_box(kind, params)
     rng = np.random.default_rng(seed + 1)
     t = np.linspace(0.0, duration, n_points)
     k_range, a_range = _output_ranges(kind, disturbance_gain_scale)

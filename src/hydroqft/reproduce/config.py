@@ -31,8 +31,12 @@ Schema (every table optional; unknown keys are errors)::
     scenarios = ["fig6.2", "fig6.3", "table6.1"]
 
 Values of the box override ``[parameters]`` for the symbols the box holds
-while a family is built; the other parameters apply everywhere (families,
-scenarios, contact task).
+while a family is built or a sweep samples; the other parameters apply everywhere
+(families, scenarios, contact task). Every symbol a box replaces of the rig is
+reported (:meth:`ReproduceConfig.notes`). With a config file and no box for a kind, the
+kind's thesis table (4.2 for force, 5.1 for position) is moved onto the rig: its
+*relative* ranges about the rig's own values
+(:func:`hydroqft.ident.equivalent.default_box`).
 """
 
 from __future__ import annotations
@@ -109,6 +113,9 @@ class ReproduceConfig:
         The scenarios of step 3.
     contact_scenarios : tuple of str or None
         The scenarios of the contact task (step 4).
+    controllers : str or None
+        A controllers file (``reproduce --controllers``) whose G/F the scenarios, sweeps
+        and contact task run in place of hydroqft's designs.
     """
 
     source: str = ""
@@ -121,6 +128,71 @@ class ReproduceConfig:
     qft_seed: int | None = None
     scenarios: tuple[str, ...] | None = None
     contact_scenarios: tuple[str, ...] | None = None
+    controllers: str | None = None
+
+    @property
+    def user_rig(self) -> bool:
+        """Whether the run's actuator comes from a file (``--config``), not the built-in
+        thesis rig."""
+        return bool(self.source)
+
+    def box(self, kind: str, params: Any = None) -> Any:
+        """The uncertainty box of the family kind ``kind`` (``"force"``, ``"position"``).
+
+        Parameters
+        ----------
+        kind : str
+            ``"force"`` or ``"position"`` (a longer kind uses its first word).
+        params : ActuatorParameters, optional
+            The run's rig (default :meth:`params`).
+
+        Returns
+        -------
+        UncertaintyBox or None
+            The config's box; else, for a rig of a config file, the thesis table of the
+            kind about the rig (:func:`hydroqft.ident.equivalent.default_box`); ``None``
+            for the built-in rig without a box (each step's thesis table, as it is).
+        """
+        from hydroqft.ident.equivalent import default_box
+
+        kind = kind.split("-")[0]
+        if kind in self.boxes:
+            return self.boxes[kind]
+        if not self.user_rig:
+            return None
+        return default_box(kind, params if params is not None else self.params())
+
+    def notes(self, params: Any = None) -> list[str]:
+        """What the run's boxes do to the rig, one line each (stderr and the report):
+        each symbol a configured box replaces of the rig
+        (:meth:`UncertaintyBox.overrides`), or the relative ranges of the thesis table
+        moved onto a config file's rig.
+
+        Parameters
+        ----------
+        params : ActuatorParameters, optional
+            The run's rig (default :meth:`params`).
+
+        Returns
+        -------
+        list of str
+            No line twice; empty for the built-in rig without a box.
+        """
+        from hydroqft.ident.equivalent import default_box, relative_ranges_text
+
+        params = params if params is not None else self.params()
+        lines: list[str] = []
+        for kind in ("force", "position"):
+            if kind in self.boxes:
+                new = self.boxes[kind].overrides(params)
+            elif self.user_rig:
+                new = [f"box: {default_box(kind).name}'s relative ranges about "
+                       f"{Path(self.source).name} ({kind} families and sweeps): "
+                       f"{relative_ranges_text(default_box(kind, params))}"]
+            else:
+                new = []
+            lines += [ln for ln in new if ln not in lines]
+        return lines
 
     def params(self):
         """The actuator: the thesis rig with ``[parameters]`` applied.
@@ -155,7 +227,7 @@ class ReproduceConfig:
                 "qft_seed": self.qft_seed,
                 "scenarios": None if self.scenarios is None else list(self.scenarios),
                 "contact_scenarios": None if self.contact_scenarios is None
-                else list(self.contact_scenarios)}
+                else list(self.contact_scenarios), "controllers": self.controllers}
 
 
 def _names(value: list[str] | None, where: Where) -> tuple[str, ...] | None:

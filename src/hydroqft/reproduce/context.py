@@ -57,6 +57,11 @@ class Context:
         Step 2's designed ``{"G": ..., "F": ...}``, by mode.
     runs : dict
         Scenario runs by (scenario, variant), shared by steps 3 and 4.
+    controller_set : ControllerSet or None
+        The controllers file of ``reproduce --controllers`` (``None``: our designs).
+    notes : list of str
+        What the run's boxes and scenarios replace of the rig, each line once (printed on
+        stderr when it first appears, shown in the report).
     """
 
     out: Path
@@ -74,6 +79,46 @@ class Context:
     families: dict[str, Any] = field(default_factory=dict)
     controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
     runs: dict[tuple[str, str], Any] = field(default_factory=dict)
+    controller_set: Any = None
+    notes: list[str] = field(default_factory=list)
+    _params: Any = field(default=None, init=False, repr=False)
+
+    @property
+    def params(self) -> Any:
+        """The run's actuator (:meth:`ReproduceConfig.params`, computed once)."""
+        if self._params is None:
+            self._params = self.cfg.params()
+        return self._params
+
+    def box(self, kind: str) -> Any:
+        """The uncertainty box of ``kind`` (:meth:`ReproduceConfig.box`) or ``None`` for
+        the built-in rig without a box."""
+        return self.cfg.box(kind, self.params)
+
+    def sweep_box(self, kind: str) -> Any:
+        """The box a sweep of ``kind`` samples: :meth:`box`, else the thesis table's
+        name (``"4.2"``, ``"5.1"``)."""
+        return self.box(kind) or DEFAULT_BOXES[kind.split("-")[0]]
+
+    def note(self, lines) -> None:
+        """Record what replaces part of the rig: each new line once, on stderr when
+        ``progress``."""
+        for line in lines:
+            if line not in self.notes:
+                self.notes.append(line)
+                if self.progress:
+                    print(line, file=sys.stderr, flush=True)
+
+    def scenario(self, name: str, *, controllers: Any = None) -> Any:
+        """A scenario on the run's rig (``load_scenario(name, base=params)``, with a
+        controllers file when given); the values it replaces of a config file's rig go
+        to :meth:`note` (the built-in rig's are the thesis's experiments themselves)."""
+        from hydroqft.sim.scenario import load_scenario
+
+        sc = load_scenario(name, base=self.params, controllers=controllers)
+        if self.cfg.user_rig:
+            self.note(sc.overrides)
+        return sc
 
     def log(self, text: str, seconds: float | None = None) -> None:
         """One progress line ``[i/n] text ... seconds`` on stderr (when ``progress``)."""

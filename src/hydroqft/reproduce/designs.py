@@ -17,7 +17,6 @@ from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
 from hydroqft._safety import interrupt_in
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.context import (
-    DEFAULT_BOXES,
     ROBUSTNESS,
     Context,
     one_line,
@@ -238,12 +237,16 @@ class QftStep:
         designed).
     skipped : tuple of mapping
         The optional designs left out, each with its ``reason``.
+    controllers_file : str or None
+        The controllers file used in place of our designs (``reproduce --controllers``);
+        ``None``: the controllers are hydroqft's designs.
     """
 
     designs: Mapping[str, QftDesigns]
     coefficients: Mapping[str, ModeCoefficients]
     controllers: Mapping[str, Mapping[str, TransferFunction | None]]
     skipped: tuple[Mapping[str, Any], ...] = ()
+    controllers_file: str | None = None
 
     def controllers_json(self) -> dict[str, Any]:
         """Our controllers as JSON-ready data.
@@ -263,11 +266,15 @@ class QftStep:
         Returns
         -------
         dict
-            ``{qft: {design: QftDesigns.to_json()}, coefficients, controllers}``.
+            ``{qft: {design: QftDesigns.to_json()}, coefficients, controllers}``, and
+            ``controllers_file`` when the controllers came from one.
         """
-        return {"qft": {m: d.to_json() for m, d in self.designs.items()},
-                "coefficients": {m: c.to_json() for m, c in self.coefficients.items()},
-                "controllers": self.controllers_json()}
+        out = {"qft": {m: d.to_json() for m, d in self.designs.items()},
+               "coefficients": {m: c.to_json() for m, c in self.coefficients.items()},
+               "controllers": self.controllers_json()}
+        if self.controllers_file is not None:
+            out["controllers_file"] = self.controllers_file
+        return out
 
 
 def coefficients(tf) -> ControllerCoefficients | None:
@@ -338,9 +345,10 @@ def run_qft(ctx: Context) -> QftStep:
         available_designs,
         design,
         load_design,
-        with_family,
     )
 
+    if ctx.controller_set is not None:
+        return _file_controllers(ctx)
     designs: dict[str, QftDesigns] = {}
     coeffs: dict[str, ModeCoefficients] = {}
     skipped = []
@@ -348,18 +356,7 @@ def run_qft(ctx: Context) -> QftStep:
     with staged_directory(ctx.out / "qft") as tmp:
         for mode, file, kind, dkind in MODES:
             t0 = time.perf_counter()
-            base = load_design(file, rig=ctx.cfg.params())     # the loop runs at the rig's rate
-            fam = ctx.families.get(kind)
-            if fam is None:
-                raise HydroqftError(f"no {kind} family from step 1")
-            dist = ctx.families.get(dkind)
-            extra = [k for k in EXTRA_DESIGN_FAMILIES.get(mode, ()) if k in ctx.families]
-            plants = list(fam.transfer_functions)
-            for k in extra:
-                plants += ctx.families[k].transfer_functions
-            d = with_family(base, plants,
-                            disturbance=None if dist is None else _spread_members(dist),
-                            name=f"{file}@hydroqft-family")
+            base, d, extra, dist = _problems(ctx, file, kind, dkind, mode)
             rig = _design_on_rig(ctx, mode, d)
             kept = rig.design
             # a later round designed over another family (grown, or the rig's own) and
@@ -416,6 +413,69 @@ def run_qft(ctx: Context) -> QftStep:
     return step
 
 
+def _problems(ctx: Context, file: str, kind: str, dkind: str, mode: str
+              ) -> tuple[Any, Any, list[str], Any]:
+    """The design file on the run's rig, the same problem over our families, the extra
+    family kinds joined in and the disturbance family (or None)."""
+    from hydroqft.qft.design import load_design, with_family
+
+    base = load_design(file, rig=ctx.params)     # the loop runs at the rig's rate
+    fam = ctx.families.get(kind)
+    if fam is None:
+        raise HydroqftError(f"no {kind} family from step 1")
+    dist = ctx.families.get(dkind)
+    extra = [k for k in EXTRA_DESIGN_FAMILIES.get(mode, ()) if k in ctx.families]
+    plants = list(fam.transfer_functions)
+    for k in extra:
+        plants += ctx.families[k].transfer_functions
+    d = with_family(base, plants,
+                    disturbance=None if dist is None else _spread_members(dist),
+                    name=f"{file}@hydroqft-family")
+    return base, d, extra, dist
+
+
+def _file_controllers(ctx: Context) -> QftStep:
+    """Step 2 with ``reproduce --controllers FILE``: no design; the file's G/F of each
+    mode it holds, verified over our families beside the thesis's G/F (the mode's design
+    file's specs, at the rig's rate), and written to ``qft/controllers.json``."""
+    from hydroqft.controllers.library import get
+    from hydroqft.qft.design import analyze, as_run
+
+    ctl = ctx.controller_set
+    designs: dict[str, QftDesigns] = {}
+    coeffs: dict[str, ModeCoefficients] = {}
+    with staged_directory(ctx.out / "qft") as tmp:
+        for mode, file, kind, dkind in MODES:
+            t0 = time.perf_counter()
+            base, d, extra, dist = _problems(ctx, file, kind, dkind, mode)
+            pair = ctl.pairs.get(mode)
+            G, F = (None, None) if pair is None else (pair.G, pair.F)
+            entry = QftDesigns(
+                design_file=file, family="+".join([kind, *extra]),
+                disturbance_family=dkind if dist is not None else
+                f"{file} file's (no {dkind} family)",
+                ours=None if G is None else as_run(analyze(d, G, F)),
+                thesis_on_our_family=as_run(analyze(d)),
+                thesis_on_thesis_family=as_run(analyze(base)))
+            if G is not None:
+                ctx.controllers[mode] = {"G": G, "F": F}
+            coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
+                                            coefficients(get(base.thesis_G)),
+                                            coefficients(get(base.thesis_F)),
+                                            (base.thesis_G, base.thesis_F))
+            _write_reports(tmp, mode, entry)
+            designs[mode] = entry
+            ctx.log(f"QFT designs: {mode}: " + (
+                f"no design, the controllers of {ctl.source} (satisfied over our family: "
+                f"{entry.ours.satisfied})" if G is not None else
+                f"no design, {ctl.source} has no {mode} controller"),
+                time.perf_counter() - t0)
+        step = QftStep(designs, coeffs, {m: dict(c) for m, c in ctx.controllers.items()},
+                       controllers_file=ctl.source)
+        atomic_write_json(tmp / "controllers.json", step.controllers_json())
+    return step
+
+
 #: the design loop through the rig: most designs per mode (full, quick)
 RIG_ROUNDS = {False: 4, True: 3}
 
@@ -425,13 +485,11 @@ def _design_on_rig(ctx: Context, mode: str, problem: Any) -> Any:
     scenario, box, samples and seed (:func:`hydroqft.studies.rig_design.design_on_rig`)."""
     import os
 
-    from hydroqft.sim.scenario import load_scenario
     from hydroqft.studies.rig_design import design_on_rig
 
     name, kind = next((n, k) for n, k in ROBUSTNESS if k == mode)
-    box = ctx.cfg.boxes.get(kind) or DEFAULT_BOXES[kind]
-    sc = load_scenario(name, base=ctx.cfg.params())
-    return design_on_rig(problem, sc, box, rounds=RIG_ROUNDS[ctx.quick],
+    sc = ctx.scenario(name)
+    return design_on_rig(problem, sc, ctx.sweep_box(kind), rounds=RIG_ROUNDS[ctx.quick],
                          samples=robustness_samples(ctx), seed=ctx.cfg.family_seed,
                          workers=min(2, os.cpu_count() or 1), design_seed=ctx.cfg.qft_seed,
                          maxiter=ctx.maxiter)

@@ -124,12 +124,56 @@ def _thesis_ranges(kind: str) -> dict[str, Any]:
             if row.family_range is not None and row.family_range[0] == kind}
 
 
+def experiment_conditions(kind: str, box: Any, params: Any) -> list[dict[str, float]] | None:
+    """The operating conditions of the experimental route on a config file's rig.
+
+    The route's own grid (:func:`hydroqft.ident.experiment.default_conditions`: k_e and
+    p_s for force, p_s and beta for position, the ends of the thesis's ranges) is in
+    absolute values; on a user's rig its ends are those of the run's ``box`` instead
+    (the rig's own value where the box has no such symbol), the set points as before.
+
+    Parameters
+    ----------
+    kind : {"force", "position"}
+        The route.
+    box : UncertaintyBox or None
+        The run's box of the kind; ``None``: the route's own grid.
+    params : ActuatorParameters
+        The rig.
+
+    Returns
+    -------
+    list of dict or None
+        The conditions (SI), or ``None`` for the route's own grid.
+    """
+    import itertools
+
+    from hydroqft.ident import experiment
+    from hydroqft.params.actuator import field_by_key
+
+    if box is None:
+        return None
+    if kind == "force":
+        axes = {"k_e": None, "p_s": None, "set_point": experiment.SET_POINT_RANGE}
+    else:
+        axes = {"p_s": None, "beta": None,
+                "set_point": experiment.POSITION_SET_POINT_RANGE}
+    values = {}
+    for sym, rng in axes.items():
+        if rng is None:
+            rng = ((box[sym].low, box[sym].high) if sym in box
+                   else (float(getattr(params, field_by_key(sym).name)),) * 2)
+        values[sym] = sorted({float(rng[0]), float(rng[1])})
+    return [dict(zip(values, combo, strict=True))
+            for combo in itertools.product(*values.values())]
+
+
 def run_families(ctx: Context) -> FamiliesStep:
     from hydroqft.ident.equivalent import THESIS_RANGES, model_based_family
     from hydroqft.ident.experiment import experimental_family
     from hydroqft.plotting import reproduce as figures
 
-    params = ctx.cfg.params()
+    params = ctx.params
     kinds = [("force", False), ("position", False), ("force-disturbance", True),
              ("position-disturbance", True), ("force-experiment", False),
              ("position-experiment", False)]
@@ -139,10 +183,12 @@ def run_families(ctx: Context) -> FamiliesStep:
     with staged_directory(ctx.out / "families") as tmp:
         for kind, optional in ctx.bar(kinds, "families", "family"):
             t0 = time.perf_counter()
-            box = ctx.cfg.boxes.get(kind.split("-")[0])
+            box = ctx.box(kind)
             if kind.endswith("-experiment"):
-                fam = experimental_family(seed=ctx.cfg.family_seed, params=params,
-                                          kind=kind.split("-")[0])
+                route = kind.split("-")[0]
+                fam = experimental_family(experiment_conditions(route, box, params),
+                                          seed=ctx.cfg.family_seed, params=params,
+                                          kind=route)
                 reason = None
             else:
                 def build(kind=kind, box=box):

@@ -75,7 +75,30 @@ def _snapshot(ctx: Context) -> RunSummary:
     r = ctx.results
     return RunSummary(ctx.info, tuple(ctx.steps), families=r.get("families"),
                       qft=r.get("qft"), scenarios=r.get("scenarios"),
-                      contact=r.get("contact"))
+                      contact=r.get("contact"), actuator=_actuator(ctx),
+                      notes=tuple(ctx.notes))
+
+
+def _actuator(ctx: Context) -> dict[str, Any] | None:
+    """A config file's rig for the report: each parameter's value (SI) and the thesis
+    rig's, the file's own symbols first, and each kind's box; ``None`` for the built-in
+    rig."""
+    if not ctx.cfg.user_rig:
+        return None
+    from hydroqft.params.actuator import ActuatorParameters, field_by_key
+
+    mine, thesis = ctx.params.to_symbol_dict(), ActuatorParameters.default().to_symbol_dict()
+    given = [field_by_key(k).metadata["symbol"] for k in ctx.cfg.parameters]
+    rows = [{"symbol": s, "value": mine[s], "thesis": thesis[s],
+             "unit": field_by_key(s).metadata["unit"], "from_file": s in given}
+            for s in [*given, *(s for s in mine if s not in given)]]
+    boxes = {}
+    for kind in ("force", "position"):
+        box = ctx.box(kind)
+        boxes[kind] = {"name": box.name, "relative_ranges": {
+            k: list(v) for k, v in box.relative_ranges().items()}}
+    return {"source": ctx.cfg.source, "parameters": rows, "boxes": boxes,
+            "controllers": ctx.cfg.controllers}
 
 
 def _write_summary(ctx: Context) -> RunSummary:
@@ -195,6 +218,7 @@ class ReproduceResult:
 
 def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
               config: str | Path | ReproduceConfig | None = None,
+              box: str | Path | None = None, controllers: str | Path | None = None,
               progress: bool = True) -> ReproduceResult:
     """Run the five steps (see the module docstring) into ``out_dir``.
 
@@ -213,6 +237,16 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     config : str or os.PathLike or ReproduceConfig or None, optional
         The ``--config`` file (see :mod:`hydroqft.reproduce.config`) or an already
         parsed config; ``None``: the built-in thesis rig.
+    box : str or os.PathLike, optional
+        An uncertainty box (a built-in name or a box TOML) for both the force and the
+        position families and sweeps, in place of the config's ``[uncertainty]``. Without
+        one, a config file's rig gets the thesis tables' relative ranges about its own
+        values (:meth:`ReproduceConfig.box`).
+    controllers : str or os.PathLike, optional
+        A controllers file (JSON, :mod:`hydroqft.controllers.file`) whose G/F the
+        scenarios, sweeps and contact task run in place of hydroqft's designs (step 2
+        then designs nothing and says so); refused when it states another rate than the
+        rig's.
     progress : bool, optional
         Print a line per step and progress bars.
 
@@ -224,12 +258,14 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
     Raises
     ------
     HydroqftError
-        A bad config, or ``out_dir`` exists and is not a directory.
+        A bad config, box or controllers file, a controllers file for another rate than
+        the rig's, or ``out_dir`` exists and is not a directory.
     """
     from hydroqft._version import __version__
 
     start = time.perf_counter()
     cfg = config if isinstance(config, ReproduceConfig) else load_config(config)
+    cfg, ctl = _with_options(cfg, box, controllers)
     mode = _QUICK if quick else _FULL
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -245,9 +281,10 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
             steps = STEPS
             ctx = Context(out=stage, cfg=cfg, quick=quick, progress=progress,
                           samples=info.samples, outputs=info.outputs, maxiter=info.maxiter,
-                          info=info,
+                          info=info, controller_set=ctl,
                           steps=[StepStatus(i + 1, s.name, s.title)
                                  for i, s in enumerate(steps)])
+            ctx.note(cfg.notes(ctx.params))
             failed, error = _run_steps(ctx, steps)
     report = out / "report.html"
     return ReproduceResult(out_dir=out, ok=failed is None, run=_snapshot(ctx),
@@ -255,6 +292,21 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
                            error=error, wall_time=time.perf_counter() - start)
 
 
+def _with_options(cfg: ReproduceConfig, box: str | Path | None,
+                  controllers: str | Path | None) -> tuple[ReproduceConfig, Any]:
+    """The config with ``--box`` for both kinds and ``--controllers`` recorded, and the
+    controllers file read and checked against the rig's rate (or None)."""
+    from hydroqft.controllers.file import read_controllers
+    from hydroqft.params.uncertainty import load_box
+
+    if box is not None:
+        b = load_box(box)
+        cfg = dataclasses.replace(cfg, boxes={"force": b, "position": b})
+    if controllers is None:
+        return cfg, None
+    ctl = read_controllers(controllers)
+    ctl.check_rate(cfg.params().sample_rate, f"the rig ({Path(cfg.source).name or 'thesis'})")
+    return dataclasses.replace(cfg, controllers=str(controllers)), ctl
 
 
 def _run_steps(ctx: Context, steps: tuple[Step, ...]) -> tuple[str | None, str | None]:

@@ -16,12 +16,14 @@ from hydroqft._io import atomic_write_text
 from hydroqft.reproduce.steps import RunSummary
 from hydroqft.reproduce.thesis import THESIS_VALUES
 
-__all__ = ["SECTIONS", "VerdictCell", "VerdictRow", "headline_sentence", "render", "verdict",
-           "write_report"]
+__all__ = ["SECTIONS", "USER_RIG_SECTION", "VerdictCell", "VerdictRow", "headline_sentence",
+           "render", "sections", "verdict", "write_report"]
 
 #: section headings, in order (the tests check each is present)
 SECTIONS = ("Verdict", "Steps", "Families", "QFT designs", "Scenarios", "Contact task",
             "Thesis vs hydroqft", "Calibrated thesis rig")
+#: the last section of a run on a config file's rig: its parameters, not the thesis rig's
+USER_RIG_SECTION = "Your actuator"
 
 #: the robustness sweep of each mode on the nonlinear rig (scenario name)
 RIG_SWEEPS = {"force": "fig4.20", "position": "fig5.7"}
@@ -439,6 +441,12 @@ def _qft(out: Path, run: RunSummary) -> str:
     if run.qft is None or not run.qft.designs:
         return _pending(run, "qft") or ""
     parts = []
+    if run.qft.controllers_file is not None:
+        parts.append(f'<p class="note">No design: the controllers of '
+                     f"<code>{_e(run.qft.controllers_file)}</code> (reproduce --controllers) "
+                     "run the scenarios, sweeps and contact task in place of hydroqft's "
+                     "designs; the rows &ldquo;hydroqft design&rdquo; below are that file's "
+                     "G/F, verified over our family.</p>")
     for mode, entry in run.qft.designs.items():
         parts.append(f"<h3>{_e(mode)} ({_e(entry.design_file)})</h3>")
         if entry.disturbance_family:
@@ -638,7 +646,7 @@ def _contact(out: Path, run: RunSummary) -> str:
     if ce is not None and ce.files:
         parts.append("<h3>C99 code of our controllers</h3>")
         parts.append(f"<p>Discrete force, position and contact-switching controllers at "
-                     f"{_fmt(ce.sampling_rate_hz)} Hz (saturation "
+                     f"{_fmt(ce.sample_rate_hz)} Hz (saturation "
                      f"&plusmn;{_fmt(ce.u_max_v)} V, f_sw "
                      f"{_fmt(ce.threshold_n)} N, hysteresis "
                      f"{_fmt(ce.hysteresis_n)} N, bumpless "
@@ -762,6 +770,53 @@ def _calibrated_rig() -> str:
                       "plausible?", "why"], imp) + fam_html)
 
 
+def _user_rig(run: RunSummary) -> str:
+    """A config file's rig: the parameters of the file (then the rest), the boxes the
+    families and sweeps drew from, and what boxes and scenarios replaced of the rig."""
+    from hydroqft.units import format_quantity
+
+    act = run.actuator
+    rows = [[p["symbol"], format_quantity(p["value"], p["unit"]),
+             format_quantity(p["thesis"], p["unit"]),
+             "your file" if p["from_file"] else "thesis rig (not in your file)"]
+            for p in act["parameters"]]
+    boxes = [[kind, b["name"], ", ".join(f"{k} x[{lo:.3g}, {hi:.3g}]"
+                                         for k, (lo, hi) in b["relative_ranges"].items())]
+             for kind, b in act["boxes"].items()]
+    notes = ("".join(f"<li>{_e(n)}</li>" for n in run.notes) if run.notes
+             else "<li>nothing: no box or scenario value replaces a parameter of your "
+                  "rig</li>")
+    ctl = act.get("controllers")
+    return (f'<p class="note">This run\'s actuator is <code>{_e(act["source"])}</code>: '
+            "every family, design, scenario, sweep, the contact task and the C export use "
+            "these values (SI; the thesis rig beside them for comparison)."
+            + (f" Controllers: <code>{_e(ctl)}</code> in place of hydroqft's designs."
+               if ctl else "") + "</p>"
+            + _table(["parameter", "this run", "thesis rig", "value from"], rows)
+            + "<h3>Uncertainty boxes</h3>"
+            + _table(["families and sweeps", "box", "relative ranges (x nominal)"], boxes)
+            + "<h3>What replaces part of your rig</h3>"
+            + f"<ul>{notes}</ul>")
+
+
+def sections(run: RunSummary) -> tuple[str, ...]:
+    """The report's section headings for ``run``: :data:`SECTIONS`, with the last one
+    :data:`USER_RIG_SECTION` for a config file's rig.
+
+    Parameters
+    ----------
+    run : RunSummary
+        The run.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if run.actuator is None:
+        return SECTIONS
+    return (*SECTIONS[:-1], USER_RIG_SECTION)
+
+
 def render(out_dir: str | Path, run: RunSummary) -> str:
     """The report's HTML for the run ``run`` whose files are under ``out_dir``.
 
@@ -780,10 +835,12 @@ def render(out_dir: str | Path, run: RunSummary) -> str:
     out = Path(out_dir)
     body = {"Verdict": _verdict(run), "Steps": _steps(run), "Families": _families(out, run),
             "QFT designs": _qft(out, run), "Scenarios": _scenarios(out, run),
-            "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run),
-            "Calibrated thesis rig": _calibrated_rig()}
-    sections = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'
-                       for k in SECTIONS)
+            "Contact task": _contact(out, run), "Thesis vs hydroqft": _compare(run)}
+    body[SECTIONS[-1]] = _calibrated_rig() if run.actuator is None else ""
+    if run.actuator is not None:
+        body[USER_RIG_SECTION] = _user_rig(run)
+    html = "".join(f'<h2 id="{_e(k.lower().replace(" ", "-"))}">{_e(k)}</h2>{body[k]}'
+                   for k in sections(run))
     info = run.info
     mode = "quick" if info.quick else "full"
     cfg = info.config.get("source") or "built-in thesis rig"
@@ -797,7 +854,7 @@ def render(out_dir: str | Path, run: RunSummary) -> str:
             f'<p class="note">hydroqft {_e(info.version)}, {mode} mode, '
             f"actuator: {_e(cfg)}; families of {_e(info.samples)} parameter sets x "
             f"{_e(info.outputs)} acceptable outputs, seed {_e(info.seed)}.</p>"
-            f"{banner}{sections}</body></html>")
+            f"{banner}{html}</body></html>")
 
 
 def write_report(out_dir: str | Path, run: RunSummary) -> Path:

@@ -16,7 +16,6 @@ import numpy as np
 from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
 from hydroqft.reproduce.config import QUICK_SCENARIOS
 from hydroqft.reproduce.context import (
-    DEFAULT_BOXES,
     ROBUSTNESS,
     Context,
     robustness_samples,
@@ -27,8 +26,8 @@ if TYPE_CHECKING:
     from hydroqft.sweep import SweepResult
 
 __all__ = ["CharacterizationEntry", "RobustnessEntry", "RobustnessRun", "RobustnessStep",
-           "ScenarioEntry", "ScenariosStep", "headline", "run_pair", "run_scenarios",
-           "scenario_outputs"]
+           "ScenarioEntry", "ScenariosStep", "headline", "ours_variant", "run_pair",
+           "run_scenarios", "scenario_outputs"]
 
 
 @dataclass(frozen=True)
@@ -355,14 +354,32 @@ def headline(metrics: dict[str, Any], res) -> dict[str, Any]:
     return out
 
 
+def _modes(sc) -> set[str]:
+    """The control modes whose controllers a scenario's runs use."""
+    return {m for _, setup in sc.runs for m in ("force", "position")
+            if getattr(setup.controllers, m) is not None}
+
+
+def ours_variant(ctx: Context, sc, name: str):
+    """The scenario ``sc`` with our controllers, or ``None`` when there are none for it:
+    our designs (:func:`_with_ours`), or with ``reproduce --controllers`` the file's
+    (``load_scenario(..., controllers=)``, refused at a run whose rate differs) when it
+    holds every mode the scenario uses."""
+    if ctx.controller_set is None:
+        return _with_ours(sc, ctx.controllers) if ctx.controllers else None
+    if not _modes(sc) <= set(ctx.controller_set.pairs):
+        return None
+    return ctx.scenario(name, controllers=ctx.controller_set)
+
+
 def run_pair(ctx: Context, name: str) -> tuple[Any, dict[str, Any]]:
     from hydroqft.sim.runner import run_scenario
-    from hydroqft.sim.scenario import load_scenario
 
-    sc = load_scenario(name, base=ctx.cfg.params())
+    sc = ctx.scenario(name)
     variants = {"thesis": sc}
-    if ctx.controllers:
-        variants["hydroqft"] = _with_ours(sc, ctx.controllers)
+    ours = ours_variant(ctx, sc, name)
+    if ours is not None:
+        variants["hydroqft"] = ours
     results = {}
     for v, s in variants.items():
         key = (name, v)
@@ -445,12 +462,11 @@ def _characterization(ctx: Context, tmp: Path) -> CharacterizationEntry | None:
     from hydroqft.plotting import reproduce as figures
     from hydroqft.plotting.rig import plot_steady_velocity
     from hydroqft.sim.runner import run_scenario
-    from hydroqft.sim.scenario import load_scenario
 
     if ctx.cfg.scenarios is not None:
         return None
     t0 = time.perf_counter()
-    sc = load_scenario("fig2.4", base=ctx.cfg.params())
+    sc = ctx.scenario("fig2.4")
     res = run_scenario(sc)
     pairs = tuple((float(u), float(v)) for u, v in res.metrics["steady_velocity"])
     import pandas as pd
@@ -471,7 +487,6 @@ def _robustness(ctx: Context, tmp: Path) -> RobustnessStep:
     """The thesis's controllers and ours on the nonlinear rig over the uncertainty boxes
     (Latin hypercube, the sweep's default pass/fail limits: 2 % settling <= 1.5 s,
     overshoot <= 5 %, steady-state error <= 2 %, Tu/Tl envelope within 2 %)."""
-    from hydroqft.sim.scenario import load_scenario
     from hydroqft.sweep import PassSpec, run_sweep
 
     n = robustness_samples(ctx)
@@ -479,11 +494,12 @@ def _robustness(ctx: Context, tmp: Path) -> RobustnessStep:
     runs: dict[str, RobustnessEntry] = {}
     for name, kind in ROBUSTNESS:
         t0 = time.perf_counter()
-        box = ctx.cfg.boxes.get(kind) or DEFAULT_BOXES[kind]
-        sc = load_scenario(name, base=ctx.cfg.params())
+        box = ctx.sweep_box(kind)
+        sc = ctx.scenario(name)
         variants = {"thesis": sc}
-        if ctx.controllers:
-            variants["ours"] = _with_ours(sc, ctx.controllers)
+        ours = ours_variant(ctx, sc, name)
+        if ours is not None:
+            variants["ours"] = ours
         pairs: dict[str, RobustnessRun] = {}
         for v, scv in variants.items():
             sweep = run_sweep(scv, box, n, "lhs", seed=ctx.cfg.family_seed, spec=spec,

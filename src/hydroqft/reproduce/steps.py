@@ -67,6 +67,12 @@ class RunSummary:
         Step 3.
     contact : ContactStep or None
         Step 4.
+    actuator : mapping or None
+        A config file's rig: ``{source, parameters: [{symbol, value (SI), thesis (SI),
+        unit, from_file}], boxes: {kind: {name, relative_ranges}}, controllers}``;
+        ``None`` for the built-in thesis rig.
+    notes : tuple of str
+        What the run's boxes and scenarios replace of the rig, one line each.
     """
 
     info: RunInfo
@@ -75,6 +81,8 @@ class RunSummary:
     qft: QftStep | None = None
     scenarios: ScenariosStep | None = None
     contact: ContactStep | None = None
+    actuator: Any = None
+    notes: tuple[str, ...] = ()
 
     def step(self, name: str) -> StepStatus:
         """The status of the step called ``name``.
@@ -149,11 +157,16 @@ class RunSummary:
         Returns
         -------
         dict
-            Settings, step statuses, every step's JSON, ``headline`` and
-            ``thesis_vs_hydroqft``, without wall-clock timings.
+            Settings, step statuses, ``actuator`` and ``notes`` (a config file's rig),
+            every step's JSON, ``headline`` and ``thesis_vs_hydroqft``, without
+            wall-clock timings.
         """
         out: dict[str, Any] = {**self.info.to_json(),
                                "steps": [s.to_json() for s in self.steps]}
+        if self.actuator is not None:
+            out["actuator"] = self.actuator
+        if self.notes:
+            out["notes"] = list(self.notes)
         if self.families is not None:
             out.update(self.families.to_json())
         out["headline"] = self.headline()

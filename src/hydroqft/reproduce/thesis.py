@@ -169,7 +169,8 @@ def _satisfied(mode: str, variant: str) -> Getter:
     def get(run: RunSummary) -> Any:
         if run.qft is None:
             return None
-        return getattr(run.qft.designs[mode], variant).satisfied
+        report = getattr(run.qft.designs[mode], variant)
+        return None if report is None else report.satisfied
     return get
 
 
