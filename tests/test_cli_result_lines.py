@@ -46,3 +46,34 @@ def test_reproduce_summary_and_failure_lines_by_hand(tmp_path):
     ok = ReproduceResult(Path(tmp_path), True, RunSummary(info, steps[:1]), None)
     assert ok.failure_line() is None
     assert ok.summary_lines() == ["  1. LTI-equivalent families: ok (2.0 s)"]
+
+
+def test_qft_analyze_prints_the_verification_s_own_lines(capsys):
+    from hydroqft.cli import main
+    from hydroqft.qft.design import analyze
+
+    res = analyze("force_linear")
+    lines = res.summary_lines()
+    js = res.to_json()
+    assert lines[0] == f"G(s) = {js['controller']['normalized']}"
+    assert lines[2] == f"nominal closed loop stable: {js['nominal_stable']}"
+    spec_lines = [ln for ln in lines if ln.startswith("  ")]
+    assert len(spec_lines) == len(js["specs"])
+    for ln, spec in zip(spec_lines, js["specs"], strict=True):
+        assert spec["name"] in ln and (("ok " in ln) == spec["satisfied"])
+    assert main(["qft", "analyze", "force_linear"]) == 0
+    assert capsys.readouterr().out.splitlines() == lines
+
+
+def test_equivalent_prints_the_family_s_own_lines(capsys):
+    from hydroqft.cli import main
+    from hydroqft.ident.equivalent import model_based_family
+
+    fam = model_based_family("force", samples=2, outputs_per_sample=1, seed=0)
+    lines = fam.summary_lines()
+    assert lines[0] == (f"force family: {len(fam.alphas)} pairs, worst fit "
+                        f"{float(min(fam.fit_percent)):.1f} %")
+    lo, hi = float(fam.alphas[:, 0].min()), float(fam.alphas[:, 0].max())
+    assert lines[1].startswith(f"  alpha_1: [{lo:.4g}, {hi:.4g}]   thesis [")
+    assert main(["equivalent", "force", "--samples", "2", "--outputs", "1", "--seed", "0"]) == 0
+    assert capsys.readouterr().out.splitlines() == lines

@@ -29,31 +29,6 @@ def _box(args: argparse.Namespace, base: Any) -> Any:
     return box
 
 
-def _print_text(cert: Any, j: dict[str, Any]) -> None:
-    print(cert.verdict())
-    for reason in j["reasons"]:
-        print(f"  {reason}")
-    for name in ("position", "force"):
-        m = j["modes"][name]
-        common = (f"common P, rho = {m['common']['rho']:.5f}" if m["common"]["feasible"]
-                  else "no common P (per-member P only)")
-        print(f"{name}: {m['n_members']} members, max |z| = {m['max_spectral_radius']:.5f}, "
-              f"{common}, decay {m['decay_rate']:.3g} 1/s")
-    for name, d in j["dwell"].items():
-        print(f"dwell ({name}): {d['dwell_samples']} samples in force mode (rate/jump "
-              f"bound {d['rate_jump_dwell_samples']}; worst pair by LMI "
-              f"{d['worst_pair_lmi_dwell_samples']}; periodic switching diverges up to "
-              f"{d['brute_force'].get('longest_divergent_force_samples')})")
-    c = j["configured"]
-    if j["dwell"]:
-        print(f"{c['scenario']} ({c['switch']}): configured {c['configured_samples']} "
-              f"samples -> {'covered' if c['covered'] else 'NOT covered'}")
-    for label, evs in j["transition"].items():
-        for e in evs:
-            print(f"  {label} t={e['time']:.3f} s: Filippov {e['filippov_unique']}, "
-                  f"nu = {e['nu']:.4g}, hull < 0: {e['hull_negative']}")
-
-
 def cmd_contact_certify(args: argparse.Namespace) -> int:
     from hydroqft.contact.certificate.report import certify_contact
     from hydroqft.params.actuator import ActuatorParameters
@@ -70,7 +45,8 @@ def cmd_contact_certify(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(clean(j), indent=2))
     else:
-        _print_text(cert, j)
+        for line in cert.summary_lines():
+            print(line)
     return 0 if cert.certified else NOT_CERTIFIED
 
 

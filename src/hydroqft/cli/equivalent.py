@@ -69,12 +69,8 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(clean(payload), indent=2))
     else:
-        print(f"{kind} family: {payload['pairs']} pairs, worst fit "
-              f"{payload['worst_fit_percent']:.1f} %")
-        for row in fam.comparison():
-            lo, hi = row["hydroqft"]
-            tlo, thi = row["thesis"]
-            print(f"  {row['coefficient']}: [{lo:.4g}, {hi:.4g}]   thesis [{tlo:.4g}, {thi:.4g}]")
+        for line in fam.summary_lines():
+            print(line)
         for f in files:
             print(f"  wrote {f}")
     return 0

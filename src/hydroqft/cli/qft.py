@@ -78,7 +78,8 @@ def _qft_analyze(args: argparse.Namespace) -> int:
 
         G = get(args.controller)
         F = get(args.prefilter) if args.prefilter else None
-    payload = qd.analyze(problem, G=G, F=F).to_json()
+    result = qd.analyze(problem, G=G, F=F)
+    payload = result.to_json()
     if given is not None:
         payload = {**payload, "controllers": given}
     files: list[str] = []
@@ -92,7 +93,7 @@ def _qft_analyze(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(clean(payload), indent=2))
         return 0
-    for line in _analysis_lines(payload):
+    for line in result.summary_lines():
         print(line)
     for f in files:
         print(f"wrote {f}")
@@ -150,54 +151,6 @@ def _design_source(args: argparse.Namespace) -> str:
     flags = [f"--{k} {v}" for k, v in (("config", args.config), ("rig", args.rig),
                                         ("box", args.box)) if v is not None]
     return " ".join(["qft design", str(args.file), *flags])
-
-
-def _analysis_lines(payload: dict[str, Any]) -> list[str]:
-    """The text of ``qft analyze``: G, F, the nominal loop, the sampled loop, one line per
-    spec (from :meth:`VerificationResult.to_json
-    <hydroqft.qft.analysis.VerificationResult.to_json>`, as ``--json`` prints it)."""
-    ctrl = payload.get("controller") or {}
-    pre = payload.get("prefilter") or {}
-    lines = [f"G(s) = {ctrl.get('normalized', ctrl)}", f"F(s) = {pre.get('normalized', pre)}",
-             f"nominal closed loop stable: {payload.get('nominal_stable')}"]
-    sampled = payload.get("sampled") or {}
-    sampled_specs = {sp["name"]: sp for sp in sampled.get("specs", [])}
-    if sampled.get("loop"):
-        lp = sampled["loop"]
-        lines.append(f"sampled loop: {lp['sample_rate_hz']:g} Hz, delay {lp['delay_s']:g} s "
-                     f"(Tustin G x ZOH plant, up to {lp['nyquist_rad_s']:.4g} rad/s): "
-                     f"closed loops stable: {sampled.get('family_stable')}, ok: "
-                     f"{sampled.get('ok')}")
-    elif sampled.get("error"):
-        lines.append(f"sampled loop: not implementable: {sampled['error']}")
-    for spec in payload.get("specs", []):
-        lines.append(_spec_line(spec, sampled_specs.get(spec["name"])))
-    return lines
-
-
-def _spec_line(spec: dict[str, Any], sp: dict[str, Any] | None) -> str:
-    """One spec of ``qft analyze``: its worst and required margins (dB), and the sampled
-    loop's verdict ``sp`` where there is one."""
-    mark = "ok " if spec["satisfied"] else "VIOLATED"
-    margin = spec["worst_margin_db"]
-    where = spec.get("worst_frequency")
-    req, info = spec.get("required_margin_db"), spec.get("informative_margin_db")
-    bind = spec.get("binding_frequency")
-    need = ("" if req is None else
-            f"; margin {info if info is None else round(info, 2)} dB"
-            f"{'' if bind is None else f' at {bind:.3g} rad/s'}, required {req:g} dB: "
-            + ("met" if spec.get("required_margin_met") else "NOT met"))
-    line = (f"  {mark:8} {spec['name']:<24} worst margin "
-            f"{margin if margin is None else round(margin, 2)} dB"
-            f"{'' if where is None else f' at {where:.3g} rad/s'}{need}")
-    if sp is not None:
-        m, w = sp["worst_margin_db"], sp.get("worst_frequency")
-        line += (f"; sampled {'ok' if sp['satisfied'] else 'VIOLATED'} "
-                 f"{m if m is None else round(m, 2)} dB"
-                 f"{'' if w is None else f' at {w:.3g} rad/s'}")
-        if sp.get("required_margin_db") is not None:
-            line += (", margin " + ("met" if sp.get("required_margin_met") else "NOT met"))
-    return line
 
 
 def _qft_design_on_rig(args: argparse.Namespace) -> int:
@@ -279,8 +232,13 @@ def _qft_shape(args: argparse.Namespace) -> int:
     from hydroqft.shaper import serve
 
     print(f"opening {args.file} ...", file=sys.stderr, flush=True)
-    handle = serve(args.file, port=args.port, save_path=args.save)
+    handle = serve(args.file, rig=args.config, box=args.box, port=args.port,
+                   save_path=args.save)
     try:
+        session = handle.session
+        print(f"hydroqft: {session.rig_setup.summary(len(session.design.family))}",
+              file=sys.stderr, flush=True)
+        warn_overrides(session.rig_setup.override_lines())
         print(f"hydroqft loop shaper of {handle.session.design.name}: {handle.url}", flush=True)
         print("(Ctrl-C stops it)", file=sys.stderr, flush=True)
         if not args.no_browser and not handle.open_browser():
@@ -345,5 +303,12 @@ def add_parser(sub: Any) -> None:
     q.add_argument("--port", type=int, default=0, help="TCP port (default: any free one)")
     q.add_argument("--no-browser", action="store_true", help="only print the URL")
     q.add_argument("--save", metavar="PATH", help="where 'save' writes the design file "
-                   "(default NAME_shaped.toml here)")
+                   "(default NAME_shaped.toml here; the controllers file NAME_shaped_"
+                   "controllers.json goes next to it)")
+    q.add_argument("--config", help="TOML file of actuator parameters (your rig) or a "
+                   "built-in rig name: its f_samp is the loop's rate; the rig runs, sweeps, "
+                   "rig design and C export use it (default: the built-in default actuator)")
+    q.add_argument("--box", help="uncertainty box of the sweeps and the rig design (4.1, "
+                   "4.2, 5.1 or a box TOML; default: the thesis table of the loop, with "
+                   "--config its relative ranges about your rig's values)")
     q.set_defaults(func=cmd_qft)

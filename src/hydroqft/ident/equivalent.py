@@ -145,6 +145,25 @@ class FamilyResult:
         return [{"coefficient": k, "hydroqft": v, "thesis": list(thesis[k])}
                 for k, v in self.ranges().items()]
 
+    def summary_lines(self) -> list[str]:
+        """What ``hydroqft equivalent`` prints: the pair count, the worst fit and each
+        coefficient's range beside the thesis's.
+
+        Returns
+        -------
+        list of str
+            One line each (from :meth:`to_json` and :meth:`comparison`).
+        """
+        payload = self.to_json()
+        lines = [f"{self.kind} family: {payload['pairs']} pairs, worst fit "
+                 f"{payload['worst_fit_percent']:.1f} %"]
+        for row in self.comparison():
+            lo, hi = row["hydroqft"]
+            tlo, thi = row["thesis"]
+            lines.append(f"  {row['coefficient']}: [{lo:.4g}, {hi:.4g}]   thesis "
+                         f"[{tlo:.4g}, {thi:.4g}]")
+        return lines
+
     def to_json(self) -> dict[str, Any]:
         """The family's summary as JSON-ready data.
 

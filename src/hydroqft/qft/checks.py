@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -565,6 +566,34 @@ class VerificationResult:
         """Nominal closed loop stable and free of RHP cancellations (``None``: unknown)."""
         return None if self.nominal is None else bool(self.nominal.ok)
 
+    def summary_lines(self) -> list[str]:
+        """The text of ``qft analyze``: G, F, the nominal loop, the sampled loop, one line per
+        spec, from :meth:`to_json` (the numbers ``--json`` prints).
+
+        Returns
+        -------
+        list of str
+            One line each, margins in dB, frequencies in rad/s.
+        """
+        payload = self.to_json()
+        ctrl = payload.get("controller") or {}
+        pre = payload.get("prefilter") or {}
+        lines = [f"G(s) = {ctrl.get('normalized', ctrl)}", f"F(s) = {pre.get('normalized', pre)}",
+                 f"nominal closed loop stable: {payload.get('nominal_stable')}"]
+        sampled = payload.get("sampled") or {}
+        sampled_specs = {sp["name"]: sp for sp in sampled.get("specs", [])}
+        if sampled.get("loop"):
+            lp = sampled["loop"]
+            lines.append(f"sampled loop: {lp['sample_rate_hz']:g} Hz, delay {lp['delay_s']:g} s "
+                         f"(Tustin G x ZOH plant, up to {lp['nyquist_rad_s']:.4g} rad/s): "
+                         f"closed loops stable: {sampled.get('family_stable')}, ok: "
+                         f"{sampled.get('ok')}")
+        elif sampled.get("error"):
+            lines.append(f"sampled loop: not implementable: {sampled['error']}")
+        for spec in payload.get("specs", []):
+            lines.append(spec_line(spec, sampled_specs.get(spec["name"])))
+        return lines
+
     def to_json(self) -> dict:
         """The verification as JSON-ready data (the CLI's ``--json`` output).
 
@@ -620,3 +649,40 @@ class VerificationResult:
             u = self.stability.unstable
             lines.append("closed loops stable" if not u else f"UNSTABLE plants: {u}")
         return "\n".join(lines)
+
+
+def spec_line(spec: dict[str, Any], sp: dict[str, Any] | None) -> str:
+    """One spec of ``qft analyze``: its worst and required margins (dB), and the sampled
+    loop's verdict ``sp`` where there is one.
+
+    Parameters
+    ----------
+    spec, sp : dict
+        The spec's entry of :meth:`VerificationResult.to_json` and of its sampled loop
+        (None: no sampled loop).
+
+    Returns
+    -------
+    str
+        The line.
+    """
+    mark = "ok " if spec["satisfied"] else "VIOLATED"
+    margin = spec["worst_margin_db"]
+    where = spec.get("worst_frequency")
+    req, info = spec.get("required_margin_db"), spec.get("informative_margin_db")
+    bind = spec.get("binding_frequency")
+    need = ("" if req is None else
+            f"; margin {info if info is None else round(info, 2)} dB"
+            f"{'' if bind is None else f' at {bind:.3g} rad/s'}, required {req:g} dB: "
+            + ("met" if spec.get("required_margin_met") else "NOT met"))
+    line = (f"  {mark:8} {spec['name']:<24} worst margin "
+            f"{margin if margin is None else round(margin, 2)} dB"
+            f"{'' if where is None else f' at {where:.3g} rad/s'}{need}")
+    if sp is not None:
+        m, w = sp["worst_margin_db"], sp.get("worst_frequency")
+        line += (f"; sampled {'ok' if sp['satisfied'] else 'VIOLATED'} "
+                 f"{m if m is None else round(m, 2)} dB"
+                 f"{'' if w is None else f' at {w:.3g} rad/s'}")
+        if sp.get("required_margin_db") is not None:
+            line += (", margin " + ("met" if sp.get("required_margin_met") else "NOT met"))
+    return line

@@ -142,6 +142,42 @@ class ContactCertificate:
                                                    cert.spectral_radii, strict=True)]
         return out
 
+    def summary_lines(self) -> list[str]:
+        """What ``hydroqft contact certify`` prints: the verdict first, its reasons, each
+        mode's family, the dwell bounds, the configured switch and the switch events.
+
+        Returns
+        -------
+        list of str
+            One line each (from :meth:`to_json`).
+        """
+        j = self.to_json()
+        lines = [self.verdict()]
+        for reason in j["reasons"]:
+            lines.append(f"  {reason}")
+        for name in ("position", "force"):
+            m = j["modes"][name]
+            common = (f"common P, rho = {m['common']['rho']:.5f}" if m["common"]["feasible"]
+                      else "no common P (per-member P only)")
+            lines.append(f"{name}: {m['n_members']} members, max |z| = "
+                         f"{m['max_spectral_radius']:.5f}, {common}, decay "
+                         f"{m['decay_rate']:.3g} 1/s")
+        for name, d in j["dwell"].items():
+            lines.append(f"dwell ({name}): {d['dwell_samples']} samples in force mode "
+                         f"(rate/jump bound {d['rate_jump_dwell_samples']}; worst pair by LMI "
+                         f"{d['worst_pair_lmi_dwell_samples']}; periodic switching diverges "
+                         f"up to {d['brute_force'].get('longest_divergent_force_samples')})")
+        c = j["configured"]
+        if j["dwell"]:
+            lines.append(f"{c['scenario']} ({c['switch']}): configured "
+                         f"{c['configured_samples']} samples -> "
+                         f"{'covered' if c['covered'] else 'NOT covered'}")
+        for label, evs in j["transition"].items():
+            for e in evs:
+                lines.append(f"  {label} t={e['time']:.3f} s: Filippov {e['filippov_unique']},"
+                             f" nu = {e['nu']:.4g}, hull < 0: {e['hull_negative']}")
+        return lines
+
     def to_json(self) -> dict[str, Any]:
         """The certificate as JSON-ready data.
 
