@@ -266,3 +266,46 @@ def test_shape_in_the_browser(app, tmp_path):
                         or u.startswith("data:") for u in urls), urls
     errors = [e for e in d.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
     assert errors == []
+
+
+def test_page_states_the_rig(app, tmp_path):
+    """On a user's rig (k_e = 1000 kN/m, f_samp = 500 Hz) the page's rig line names the
+    file, its rate, the box about the rig and the plant count, lists what the scenarios
+    replace, and the export names the rig's rate; the built-in session says so too."""
+    from hydroqft.params.actuator import ActuatorParameters
+    from hydroqft.sim.scenario import load_scenario
+
+    h0, d = app
+    d.get(h0.url)
+    _wait_idle(d, 0)
+    line = d.find_element("id", "rig-line")
+    assert line.text.startswith("rig: built-in default actuator, f_samp 200 Hz; box 4.2 "
+                                "(table_4_2): k_e [30, 100] kN/m")
+    assert not d.find_element("id", "overrides").is_displayed()
+    (tmp_path / "stiff500.toml").write_text('[parameters]\nk_e = "1000 kN/m"\n'
+                                            'f_samp = "500 Hz"\n')
+    h = serve("force_nonlinear", rig=tmp_path / "stiff500.toml")
+    try:
+        d.get(h.url)
+        _wait_idle(d, 0)
+        line = d.find_element("id", "rig-line")
+        n = len(h.session.design.family)
+        assert line.text.startswith("rig: stiff500.toml, f_samp 500 Hz; box table_4_2 about "
+                                    "the rig: k_e [428.6, 1429] kN/m"), line.text
+        assert line.text.endswith(f"; {n} plants")
+        assert (line.get_attribute("data-rig"), line.get_attribute("data-rate")) == \
+            ("stiff500.toml", "500")
+        params = ActuatorParameters.from_toml(tmp_path / "stiff500.toml")
+        want = list(dict.fromkeys(o for s in ("fig4.20", "fig5.7", "table6.1")
+                                  for o in load_scenario(s, base=params).overrides))
+        items = [li.text for li in d.find_elements("css selector", "#overrides li")]
+        assert items == [f"replaces the rig: {o}" for o in want]
+        d.find_element("css selector", "#tabs button[data-tab=rig]").click()
+        assert d.find_element("id", "rig-box").text.startswith(
+            "rig stiff500.toml at 500 Hz; sweep box table_4_2 about the rig: k_e [428.6")
+        d.find_element("css selector", "#tabs button[data-tab=files]").click()
+        assert d.find_element("id", "export-rate").text.startswith("500 Hz, u_max 3 V")
+        errors = [e for e in d.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+        assert errors == []
+    finally:
+        h.stop()

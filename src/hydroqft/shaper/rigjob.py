@@ -4,8 +4,10 @@ for the session's design problem in a cancellable background thread.
 The page starts a job with the rig tab's scenario (``fig4.20`` for a force design,
 ``fig5.7`` for a position design) and a small budget (default
 :data:`DEFAULT_ROUNDS` rounds of :data:`DEFAULT_SAMPLES` sweep samples); the sweep
-runs over the design's thesis box (:data:`RIG_BOXES`: Table 4.2 for force, Table 5.1
-for position, as ``hydroqft reproduce`` picks them).  Each finished round is reported
+runs on the session's rig (``--config``: the scenario loaded onto it) over the session's
+box (:meth:`ShaperRig.box_for <hydroqft.shaper.rig.ShaperRig.box_for>`: the user's
+``--box``, else the thesis table of the loop, :data:`RIG_BOXES`, centred on a user's
+rig).  Each finished round is reported
 through ``design_on_rig``'s ``callback``, which the page polls as progress; a cancel
 takes effect at the next round's end (the callback raises a private exception that
 the job catches), so it never waits for more than the round under way.  When the job
@@ -23,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 from hydroqft._io import json_ready
 from hydroqft.errors import HydroqftError
 from hydroqft.shaper.controller import controller_from_tf
-from hydroqft.shaper.state import SCENARIOS
+from hydroqft.shaper.rig import RIG_BOXES, SCENARIOS
 
 if TYPE_CHECKING:
     from hydroqft.shaper.state import ShaperSession
@@ -33,8 +35,6 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_ROUNDS", "DEFAULT_SAMPLES", "MAX_ROUNDS", "MAX_SAMPLES", "RIG_BOXES",
            "RIG_ROUTES", "RigDesignJob", "RigDesignRunner", "round_summary"]
 
-#: uncertainty box of the rig sweep per loop (the thesis's Table 4.2 / Table 5.1)
-RIG_BOXES = {"force": "4.2", "position": "5.1"}
 #: interactive defaults: designs per job and sweep samples per round
 DEFAULT_ROUNDS = 2
 DEFAULT_SAMPLES = 40
@@ -115,7 +115,8 @@ class RigDesignJob:
                  seed: int, spec: PassSpec | None = None):
         self.session = session
         self.scenario = scenario
-        self.box = RIG_BOXES[session.loop]
+        self.box, self._box = session.rig_setup.box_for(scenario)
+        self.rig = session.rig_setup.label
         self.total = rounds
         self.samples = samples
         self.seed = seed
@@ -144,7 +145,8 @@ class RigDesignJob:
         from hydroqft.studies.rig_design import design_on_rig
 
         try:
-            res = design_on_rig(self.session.design, self.scenario, self.box,
+            res = design_on_rig(self.session.design,
+                                self.session.rig_setup.scenario(self.scenario), self._box,
                                 rounds=self.total, samples=self.samples, seed=self.seed,
                                 spec=self.spec, workers=1, callback=self._on_round)
             self.result = res
@@ -166,9 +168,9 @@ class RigDesignJob:
         Returns
         -------
         dict
-            ``{state, done, total, scenario, box, samples, elapsed_s (s), rounds, result,
-            error}``; ``result`` (when done) is ``{G, F (editor element JSON or None),
-            passed, chosen_round, message}``.
+            ``{state, done, total, scenario, box, rig, sample_rate_hz (Hz), samples,
+            elapsed_s (s), rounds, result, error}``; ``result`` (when done) is ``{G, F
+            (editor element JSON or None), passed, chosen_round, message}``.
         """
         out = None
         res = self.result
@@ -180,7 +182,8 @@ class RigDesignJob:
                    "message": res.message}
         end = self.finished if self.finished is not None else time.monotonic()
         return {"state": self.state, "done": len(self.rounds), "total": self.total,
-                "scenario": self.scenario, "box": self.box, "samples": self.samples,
+                "scenario": self.scenario, "box": self.box, "rig": self.rig,
+                "sample_rate_hz": self.session.sample_rate, "samples": self.samples,
                 "elapsed_s": round(end - self.started, 2), "rounds": list(self.rounds),
                 "result": out, "error": self.error}
 
@@ -237,10 +240,9 @@ class RigDesignRunner:
         HydroqftError
             A bad scenario, count or seed, or a job already running.
         """
-        from hydroqft.sim.scenario import load_scenario
-
         loop = self.session.loop
-        mine = tuple(n for n in SCENARIOS if load_scenario(n).runs[0][1].control == loop)
+        rig = self.session.rig_setup
+        mine = tuple(n for n in SCENARIOS if rig.scenario(n).runs[0][1].control == loop)
         if scenario is None:
             scenario = mine[0]
         if not isinstance(scenario, str) or scenario not in mine:

@@ -13,7 +13,8 @@ Security (a local app that can write files, in the manner of Jupyter):
 * a bad request gets a 4xx with ``{"error": "<one line>"}``, an unexpected failure a
   500 with one line; never a traceback;
 * files are written only where the user asked (the ``--save`` path or the path typed
-  in the page's save/export dialog), atomically.
+  in the page's save/export dialog, and the controllers file next to a saved design
+  file), atomically.
 """
 
 from __future__ import annotations
@@ -374,12 +375,14 @@ class ShaperHandle:
             path = data.get("path")
             if path is not None and not isinstance(path, str):
                 raise RequestError(400, "path must be a string")
-            return {"path": s.save(G, F, path or None)}
+            from hydroqft.shaper.state import controllers_path
+
+            saved = s.save(G, F, path or None)
+            return {"path": saved, "controllers_path": str(controllers_path(saved))}
         folder = data.get("folder")
         if not isinstance(folder, str) or not folder.strip():
             raise RequestError(400, "folder must be a folder path")
-        rate = data.get("rate", 200.0)
-        return {"files": s.export_c(G, F, folder, rate)}
+        return {"files": s.export_c(G, F, folder), "sample_rate_hz": s.sample_rate}
 
 
 #: POST routes and their accepted fields
@@ -387,35 +390,47 @@ POST_ROUTES = {
     "evaluate": ("G", "F", "thesis"), "steps": ("G", "F"), "prefilter": ("G", "F"),
     "fit_prefilter": ("G", "structure"), "autoshape": ("G",), "autoshape/cancel": (),
     "rig": ("G", "F", "scenario"), "sweep": ("G", "F", "scenario", "samples", "seed"),
-    "save": ("G", "F", "path"), "export_c": ("G", "F", "folder", "rate"), **RIG_ROUTES,
+    "save": ("G", "F", "path"), "export_c": ("G", "F", "folder"), **RIG_ROUTES,
 }
 
 
-def serve(design, *, port: int = 0, open_browser: bool = False,
-          save_path: str | os.PathLike | None = None, verbose: bool = False) -> ShaperHandle:
+def serve(design, *, rig: Any = None, box: Any = None, port: int = 0,
+          open_browser: bool = False, save_path: str | os.PathLike | None = None,
+          verbose: bool = False, rig_name: str | None = None) -> ShaperHandle:
     """Open a design in the loop shaper and serve it on 127.0.0.1 (returns at once).
 
     Parameters
     ----------
-    design : Design, str or path-like
-        The design problem (a :class:`~hydroqft.qft.design.Design`, a design file or a
-        shipped name).
+    design : DesignProblem, str or path-like
+        The design problem (a :class:`~hydroqft.qft.problem.DesignProblem`, or a design
+        file or shipped name, loaded at the rig's rate).
+    rig : ActuatorParameters, str or path-like, optional
+        The actuator of the rig runs, sweeps, rig design and C export: parameters, a
+        parameter TOML file or a built-in rig name; its ``f_samp`` is the loop's rate
+        (default: the built-in default actuator).
+    box : UncertaintyBox, str, path-like or mapping, optional
+        The box of the sweeps and the rig design (default: the thesis table of the loop,
+        centred on a user's rig).
     port : int
         TCP port (0: any free one).
     open_browser : bool
         Open the page in the system's browser.
     save_path : str or path-like, optional
         Where "save" writes the design file (default ``<name>_shaped.toml`` in the
-        current folder; the page can choose another).
+        current folder; the page can choose another); the controllers file goes next
+        to it.
     verbose : bool
         Log every request on stderr.
+    rig_name : str, optional
+        How the page names the rig (default: the file's name).
 
     Returns
     -------
     ShaperHandle
         ``.url`` (with the token) and ``.stop()``.
     """
-    handle = ShaperHandle(ShaperSession(design, save_path=save_path), port, verbose)
+    session = ShaperSession(design, rig=rig, box=box, save_path=save_path, rig_name=rig_name)
+    handle = ShaperHandle(session, port, verbose)
     if open_browser:
         handle.open_browser()
     return handle

@@ -23,12 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from hydroqft._io import atomic_write_text, json_ready
+from hydroqft._deprecated import renamed_keywords
+from hydroqft._io import atomic_write_text
+from hydroqft.controllers.file import ControllerSet
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.bounds import BoundSet, compute_bounds
-from hydroqft.qft.design import NICHOLS_OMEGA, Design, as_design
+from hydroqft.qft.design import NICHOLS_OMEGA
+from hydroqft.qft.design_file import load_design
 from hydroqft.qft.prefilter import STRUCTURES, fit_prefilter, prefilter_band
+from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.sampled import AnalysisResult, corner_notes
 from hydroqft.qft.specs import spec_names
 from hydroqft.qft.templates import PlantFamily
@@ -39,8 +43,12 @@ from hydroqft.shaper.controller import (
     controller_from_tf,
 )
 from hydroqft.shaper.evaluate import FastVerifier, step_responses
+from hydroqft.shaper.jsonnum import finite as _num
+from hydroqft.shaper.jsonnum import fixed as _fixed
+from hydroqft.shaper.jsonnum import rounded as _round
+from hydroqft.shaper.rig import SCENARIOS, ShaperRig, resolve_rig
 
-__all__ = ["AutoShapeJob", "ShaperSession", "toml_text"]
+__all__ = ["AutoShapeJob", "ShaperSession", "controllers_path", "toml_text"]
 
 #: magnitudes (dB) of the closed-loop |L/(1+L)| contours drawn on the Nichols chart
 M_CONTOURS_DB = (-12.0, -6.0, -3.0, -1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 6.0, 12.0)
@@ -48,12 +56,6 @@ M_CONTOURS_DB = (-12.0, -6.0, -3.0, -1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 6.0, 12.0)
 CURVE_POINTS = 500
 #: points of the closed-loop plots (a subsample of the verification grid)
 PLOT_POINTS = 200
-#: built-in scenarios offered for "run on the rig"
-SCENARIOS = ("fig4.20", "fig5.7", "table6.1")
-#: most samples of one rig sweep from the page
-MAX_SWEEP_SAMPLES = 200
-#: points per signal sent back from a rig run
-RIG_POINTS = 1200
 
 
 # ----------------------------------------------------------------------------- TOML
@@ -113,32 +115,27 @@ def toml_text(doc: dict, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def controllers_path(design_path: str | os.PathLike) -> Path:
+    """The controllers file "save" writes next to a design file: ``NAME.toml`` ->
+    ``NAME_controllers.json`` in the same folder.
+
+    Parameters
+    ----------
+    design_path : str or path-like
+        The saved design file.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    p = Path(os.path.expanduser(os.fspath(design_path)))
+    return p.with_name(f"{p.stem}_controllers.json")
+
+
 # ----------------------------------------------------------------------------- helpers
 def _db(x: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(np.abs(x))
-
-
-def _round(a, digits: int = 5) -> list:
-    """A JSON-ready list with NaN/inf as None, to ``digits`` significant digits."""
-    a = np.asarray(a, dtype=float)
-    out = np.where(np.isfinite(a), a, np.nan)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mag = np.where(out != 0, np.floor(np.log10(np.abs(out))), 0)
-    scale = 10.0 ** (digits - 1 - np.nan_to_num(mag))
-    r = np.round(out * scale) / scale
-    return [x if math.isfinite(x) else None for x in r.ravel().tolist()]
-
-
-def _fixed(a, decimals: int = 3) -> list:
-    """A JSON-ready list rounded to ``decimals`` (dB, degrees), NaN/inf as None."""
-    r = np.round(np.asarray(a, dtype=float), decimals).ravel().tolist()
-    return [x if math.isfinite(x) else None for x in r]
-
-
-def _num(x) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _polylines(lo: np.ndarray, hi: np.ndarray, count: np.ndarray, phases: np.ndarray
@@ -217,7 +214,7 @@ def _unwrapped_phase_deg(L: np.ndarray) -> np.ndarray:
     return ph + shift
 
 
-def _loop_kind(d: Design) -> str:
+def _loop_kind(d: DesignProblem) -> str:
     """``"position"`` or ``"force"``: the rig loop a design's controller belongs to."""
     if d.thesis_G == "G_5.20" or "position" in d.name.lower():
         return "position"
@@ -226,25 +223,47 @@ def _loop_kind(d: Design) -> str:
 
 # ----------------------------------------------------------------------------- the session
 class ShaperSession:
-    """Everything the loop shaper computes for one design problem.
+    """Everything the loop shaper computes for one design problem on one rig.
 
     Parameters
     ----------
-    design : Design, str or path-like
-        The design problem (:func:`~hydroqft.qft.design.as_design`).
+    design : DesignProblem, str or path-like
+        The design problem, or a design file / shipped name loaded with
+        :func:`~hydroqft.qft.design_file.load_design` at the rig's rate.
+    rig : ActuatorParameters, str or path-like, optional
+        The actuator the rig runs, the sweeps and the C export use: parameters, a
+        parameter TOML file (``--config``) or a built-in rig name; its ``f_samp`` is the
+        loop's rate (default: the built-in default actuator).
+    box : UncertaintyBox, str, path-like or mapping, optional
+        The box of the sweeps and the rig design (default: the thesis table of the
+        loop, about the rig's own values on a user's rig; see :mod:`hydroqft.shaper.rig`).
     save_path : str or path-like, optional
         Where "save" writes the design file (default ``<name>_shaped.toml`` in the
         current folder); the page may choose another path.
+    rig_name : str, optional
+        How the page names the rig (default: the file's name).
+
+    Attributes
+    ----------
+    rig_setup : ShaperRig
+        The rig, its rate, scenarios and boxes.
+    sample_rate : float, Hz
+        The rig's ``f_samp``.
     """
 
-    def __init__(self, design: Design | str | os.PathLike, *,
-                 save_path: str | os.PathLike | None = None):
+    def __init__(self, design: DesignProblem | str | os.PathLike, *, rig: Any = None,
+                 box: Any = None, save_path: str | os.PathLike | None = None,
+                 rig_name: str | None = None):
         t0 = time.perf_counter()
-        d = as_design(design)
+        params, label, user = resolve_rig(rig, rig_name)
+        d = design if isinstance(design, DesignProblem) else load_design(design, rig=params)
         self.design = d
         self.save_path = str(save_path) if save_path is not None else \
             str(Path.cwd() / f"{d.name}_shaped.toml")
         self.loop = _loop_kind(d)
+        self.rig_setup = ShaperRig(self.loop, params if user else None, box, rig_name=label)
+        self.rig_setup.check_design(d)
+        self.sample_rate = self.rig_setup.sample_rate
         self.bounds: BoundSet = compute_bounds(d.family, d.specs, d.omega)
         self.verifier = FastVerifier(d)
         self.verifier.prepare()          # the sampled loop's cache, while the page loads
@@ -377,6 +396,8 @@ class ShaperSession:
             "scenarios": list(SCENARIOS),
             "default_scenario": "fig5.7" if self.loop == "position" else "fig4.20",
             "save_path": self.save_path,
+            "controllers_path": str(controllers_path(self.save_path)),
+            "rig": self.rig_setup.to_json(len(d.family)),
             "open_seconds": round(self.open_seconds, 3),
         }
         return self._open
@@ -669,38 +690,69 @@ class ShaperSession:
             doc.get("prefilter", {}).pop("F", None)
         return doc
 
+    def controllers(self, Gc: EditableController, Fc: EditableController | None,
+                    source: str = "") -> ControllerSet:
+        """The controllers file's content: ``G``/``F`` under this design's mode.
+
+        Parameters
+        ----------
+        Gc, Fc : EditableController
+            Controller and prefilter (``Fc`` ``None``: no prefilter).
+        source : str
+            Where they come from (the saved design file).
+
+        Returns
+        -------
+        ControllerSet
+            ``sample_rate`` the rig's for a sampled design, None for a continuous one.
+        """
+        from hydroqft.controllers.file import ControllerPair
+
+        pair = ControllerPair(Gc.tf(), None if Fc is None else Fc.tf())
+        rate = self.sample_rate if self.design.sampled else None
+        return ControllerSet({self.loop: pair}, sample_rate=rate, source=source)
+
     def save(self, Gc: EditableController, Fc: EditableController | None,
              path: str | os.PathLike | None = None) -> str:
-        """Write the design file with ``G``/``F`` (atomically).
+        """Write the design file with ``G``/``F`` and, next to it, the controllers file
+        (:func:`controllers_path`; both atomically).
 
         Parameters
         ----------
         Gc, Fc : EditableController
             Controller and prefilter.
         path : str or path-like, optional
-            The file (default :attr:`save_path`); must end in ``.toml``.
+            The design file (default :attr:`save_path`); must end in ``.toml``.
 
         Returns
         -------
         str
-            The path written.
+            The design file written (the controllers file is ``controllers_path(it)``).
         """
         target = Path(os.path.expanduser(os.fspath(path or self.save_path)))
         if target.suffix != ".toml":
             raise HydroqftError(f"save path {target} must end in .toml")
         if target.is_dir():
             raise HydroqftError(f"save path {target} is a folder; give a file name")
+        ctl_path = controllers_path(target)
+        if ctl_path.is_dir():
+            raise HydroqftError(f"controllers file {ctl_path} is a folder; save the design "
+                                "under another name")
         doc = self.design_document(Gc, Fc, target)
-        atomic_write_text(target, toml_text(doc, header=f"{self.design.name}: saved by "
-                                            "hydroqft qft shape (G and F in [controller] G, "
-                                            "[prefilter] F)"))
+        ctl = self.controllers(Gc, Fc, source=target.name)
+        text = toml_text(doc, header=f"{self.design.name}: saved by hydroqft qft shape (G and "
+                         "F in [controller] G, [prefilter] F)")
+        atomic_write_text(target, text)
+        ctl.write(ctl_path)
         self.save_path = str(target)
         return str(target)
 
+    @renamed_keywords(rate_hz="sample_rate")
     def export_c(self, Gc: EditableController, Fc: EditableController | None,
-                 folder: str | os.PathLike, rate_hz: float = 200.0) -> list[str]:
+                 folder: str | os.PathLike, sample_rate: float | None = None) -> list[str]:
         """C99 source of the loops (:func:`~hydroqft.controllers.c_export.export_c`), this
-        design's loop with ``G``/``F``, the other loop the thesis's.
+        design's loop with ``G``/``F``, the other loop the thesis's, at the rig's rate
+        and saturation.
 
         Parameters
         ----------
@@ -708,8 +760,10 @@ class ShaperSession:
             Controller and prefilter.
         folder : str or path-like
             Output folder (written atomically).
-        rate_hz : float, Hz
-            Sampling rate of the Tustin discretization.
+        sample_rate : float, optional, Hz
+            Rate of the Tustin discretization: the rig's ``f_samp`` (default); another
+            value is refused (open the shaper on the rig that runs at it).  ``rate_hz`` is
+            the deprecated name.
 
         Returns
         -------
@@ -719,8 +773,14 @@ class ShaperSession:
         from hydroqft.controllers.c_export import LoopDesign, export_c
         from hydroqft.controllers.library import PAIRS, get
 
-        if not (isinstance(rate_hz, int | float) and 0 < rate_hz <= 1e5):
-            raise HydroqftError("rate must be a sampling rate in Hz, 0 < rate <= 1e5")
+        rate = self.sample_rate
+        if sample_rate is not None and not (
+                isinstance(sample_rate, int | float) and not isinstance(sample_rate, bool)
+                and math.isclose(float(sample_rate), rate, rel_tol=1e-9)):
+            raise HydroqftError(f"sample_rate {sample_rate!r}: the rig "
+                                f"({self.rig_setup.label}) runs at {rate:g} Hz; export at "
+                                "its rate or open the shaper with --config on the rig of "
+                                "that rate")
         out = Path(os.path.expanduser(os.fspath(folder)))
         if out.exists() and not out.is_dir():
             raise HydroqftError(f"export folder {out} is a file; give a folder")
@@ -730,79 +790,44 @@ class ShaperSession:
         theirs = LoopDesign(get(g), get(f))
         loops = {"position": mine, "force": theirs} if self.loop == "position" else \
             {"position": theirs, "force": mine}
-        return [str(p) for p in export_c(out, sampling_rate=float(rate_hz), **loops)]
+        src = f"qft shape {self.design.name} on {self.rig_setup.label}"
+        return [str(p) for p in export_c(out, sample_rate=rate,
+                                         u_max=float(self.rig_setup.params.u_max),
+                                         source=src, **loops)]
 
     # ------------------------------------------------------------------ the rig
-    def _scenario(self, name: str, Gc: EditableController, Fc: EditableController | None):
-        from hydroqft.sim.scenario import load_scenario
-
-        if name not in SCENARIOS:
-            raise HydroqftError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
-        sc = load_scenario(name)
-        G = Gc.tf()
-        F = TransferFunction([1.0], [1.0]) if Fc is None else Fc.tf()
-        runs = []
-        for label, setup in sc.runs:
-            slot = self.loop
-            ctrl = replace(setup.controllers, **{slot: G, f"{slot}_prefilter": F})
-            if setup.control not in (slot, "contact"):
-                raise HydroqftError(f"scenario {name} runs the {setup.control} loop; this "
-                                    f"design is a {slot} controller")
-            runs.append((label, replace(setup, controllers=ctrl)))
-        return replace(sc, runs=tuple(runs))
-
     def rig(self, Gc: EditableController, Fc: EditableController | None, name: str) -> dict:
-        """Simulate a built-in scenario on the nonlinear rig with ``G``/``F``.
+        """Simulate a built-in scenario on the session's rig with ``G``/``F``
+        (:meth:`ShaperRig.run <hydroqft.shaper.rig.ShaperRig.run>`).
 
         Parameters
         ----------
         Gc, Fc : EditableController
             Controller and prefilter of this design's loop.
         name : str
-            One of :data:`SCENARIOS`.
+            One of :data:`~hydroqft.shaper.rig.SCENARIOS`.
 
         Returns
         -------
         dict
-            Per run: ``t`` (s), ``y`` (N or m), ``ref``, ``u`` (V), the envelope and
-            the metrics; ``server_ms``.
+            Per run: ``t`` (s), ``y`` (N or m), ``ref``, ``u`` (V), the envelope, the
+            metrics and the run's parameters; the rig; ``server_ms``.
         """
-        from hydroqft.sim.runner import run_scenario
-
-        t0 = time.perf_counter()
-        sc = self._scenario(name, Gc, Fc)
-        res = run_scenario(sc)
-        runs = []
-        for (label, r), env in zip(res.results, res.envelopes, strict=True):
-            setup = r.setup
-            ch = "f" if setup.control == "force" else "x"
-            t = r.t
-            step = max(1, t.size // RIG_POINTS)
-            sl = slice(None, None, step)
-            item = {"label": label, "control": setup.control, "t": _round(t[sl]),
-                    "y": _round(r[ch][sl]), "ref": _round(r["r_filtered"][sl]),
-                    "u": _round(r["u"][sl]), "unit": "N" if ch == "f" else "m",
-                    "metrics": json_ready(res.metrics["runs"][label])}
-            if setup.control == "contact":
-                item["f"] = _round(r["f"][sl])
-            if env is not None:
-                item["envelope"] = {"lower": _round(env.lower[sl]), "upper": _round(env.upper[sl])}
-            runs.append(item)
-        return {"scenario": name, "title": sc.title, "runs": runs,
-                "server_ms": round(1e3 * (time.perf_counter() - t0), 2)}
+        return self.rig_setup.run(name, Gc.tf(), None if Fc is None else Fc.tf())
 
     def sweep(self, Gc: EditableController, Fc: EditableController | None, name: str,
               samples: int = 20, seed: int = 0) -> dict:
-        """A small LHS sweep of the scenario's first run over the thesis box.
+        """A small LHS sweep of the scenario's first run over the session's box
+        (:meth:`ShaperRig.sweep <hydroqft.shaper.rig.ShaperRig.sweep>`).
 
         Parameters
         ----------
         Gc, Fc : EditableController
             Controller and prefilter.
         name : str
-            One of :data:`SCENARIOS`.
+            One of :data:`~hydroqft.shaper.rig.SCENARIOS`.
         samples : int
-            Samples (at most :data:`MAX_SWEEP_SAMPLES`).
+            Samples (at most :data:`~hydroqft.shaper.rig.MAX_SWEEP_SAMPLES`).
         seed : int
             Seed of the Latin hypercube.
 
@@ -812,24 +837,8 @@ class ShaperSession:
             ``samples``, ``passed``, ``pass_rate``, ``box``, the failed checks'
             counts, ``server_ms``.
         """
-        from hydroqft.sweep.runner import run_sweep
-
-        if isinstance(samples, bool) or not isinstance(samples, int) or \
-                not 2 <= samples <= MAX_SWEEP_SAMPLES:
-            raise HydroqftError(f"samples must be an integer in [2, {MAX_SWEEP_SAMPLES}]")
-        t0 = time.perf_counter()
-        box = "5.1" if self.loop == "position" and name != "table6.1" else "4.2"
-        sc = self._scenario(name, Gc, Fc)
-        res = run_sweep(sc, box, n_samples=samples, method="lhs", seed=int(seed),
-                        progress=False)
-        s = res.summary()
-        failed: dict[str, int] = {}
-        for f in res.table["failed"]:
-            for name_ in filter(None, str(f).split(";")):
-                failed[name_] = failed.get(name_, 0) + 1
-        return {"samples": s["samples"], "passed": s["passed"],
-                "pass_rate": _num(s["pass_rate"]), "box": box, "failed_checks": failed,
-                "server_ms": round(1e3 * (time.perf_counter() - t0), 2)}
+        return self.rig_setup.sweep(name, Gc.tf(), None if Fc is None else Fc.tf(),
+                                    samples=samples, seed=seed)
 
 
 def _normalized_table(c: EditableController) -> dict:

@@ -44,6 +44,7 @@
   function status(msg) { $("status").textContent = msg; }
 
   // ------------------------------------------------------------------ formatting
+  const esc = (t) => String(t).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
   function fmt(x, d = 4) {
     if (x === null || x === undefined || !isFinite(x)) return "–";
     return Number(x).toFixed(d);
@@ -670,7 +671,7 @@
     const rounds = (st.rounds || []).map((r) => `round ${r.round}: pass ${pct(r.pass_rate)} of ${r.samples}, worst-case ratio ${sig(r.worst_case_limit_ratio, 3)}, mean settling ${sig(r.mean_settling_time, 3)} s`).join("; ");
     const e = $("rigdesign-status");
     e.hidden = false; e.dataset.state = st.state;
-    e.textContent = `rig design (${st.scenario} over box ${st.box}) ${st.state}: ${st.done}/${st.total} rounds, ${st.elapsed_s} s` + (rounds ? ` · ${rounds}` : "") + (st.result ? ` · ${st.result.message}` : "");
+    e.textContent = `rig design (${st.scenario} on ${st.rig} at ${sig(st.sample_rate_hz, 4)} Hz over box ${st.box}) ${st.state}: ${st.done}/${st.total} rounds, ${st.elapsed_s} s` + (rounds ? ` · ${rounds}` : "") + (st.result ? ` · ${st.result.message}` : "");
   }
   async function pollRigDesign() {
     try {
@@ -687,7 +688,7 @@
     try {
       S.rig = await api("rig", { G: S.G, F: S.F, scenario: $("rig-scenario").value });
       drawRig();
-      $("rig-status").textContent = `${S.rig.scenario}: done (server ${S.rig.server_ms} ms)`;
+      $("rig-status").textContent = `${S.rig.scenario} on ${S.rig.rig} (${sig(S.rig.sample_rate_hz, 4)} Hz): done (server ${S.rig.server_ms} ms)`;
     } catch (e) { $("rig-status").textContent = "failed"; showError(e.message); }
   }
   async function runSweep() {
@@ -695,21 +696,22 @@
     try {
       const r = await api("sweep", { G: S.G, F: S.F, scenario: $("rig-scenario").value, samples: parseInt($("sweep-n").value, 10) });
       const failed = Object.entries(r.failed_checks).map(([k, v]) => `${k}: ${v}`).join(", ");
-      $("sweep-result").innerHTML = `LHS sweep over box ${r.box}: <b id="pass-rate" data-value="${r.pass_rate}">${r.passed}/${r.samples} passed (${(100 * r.pass_rate).toFixed(0)} %)</b>` + (failed ? `; failed checks: ${failed}` : "") + ` <span class="small">(server ${r.server_ms} ms)</span>`;
+      $("sweep-result").innerHTML = `LHS sweep on ${esc(r.rig)} over box ${esc(r.box)}: <b id="pass-rate" data-value="${r.pass_rate}">${r.passed}/${r.samples} passed (${(100 * r.pass_rate).toFixed(0)} %)</b>` + (failed ? `; failed checks: ${failed}` : "") + ` <span class="small">(server ${r.server_ms} ms)</span>`;
     } catch (e) { $("sweep-result").textContent = "failed"; showError(e.message); }
   }
   async function save() {
     $("save-status").textContent = "saving ...";
     try {
       const r = await api("save", { G: S.G, F: S.F, path: $("save-path").value });
-      $("save-status").textContent = "saved " + r.path; $("save-status").dataset.path = r.path;
+      $("save-status").textContent = `saved ${r.path} and ${r.controllers_path}`; $("save-status").dataset.path = r.path;
+      $("save-status").dataset.controllers = r.controllers_path;
     } catch (e) { $("save-status").textContent = "not saved"; showError(e.message); }
   }
   async function exportC() {
     $("export-status").textContent = "exporting ...";
     try {
-      const r = await api("export_c", { G: S.G, F: S.F, folder: $("export-folder").value, rate: parseFloat($("export-rate").value) });
-      $("export-status").textContent = "wrote " + r.files.join(", ");
+      const r = await api("export_c", { G: S.G, F: S.F, folder: $("export-folder").value });
+      $("export-status").textContent = `wrote ${r.files.join(", ")} (${sig(r.sample_rate_hz, 4)} Hz)`;
     } catch (e) { $("export-status").textContent = "not exported"; showError(e.message); }
   }
   async function fitPrefilter() {
@@ -718,6 +720,24 @@
       commit(S.G, r.F);
       $("pf-info").textContent = `fit ${r.feasible ? "inside the band" : "misses the band"} (least margin ${fmt(r.worst_margin_db, 3)} dB)`;
     } catch (e) { showError(e.message); }
+  }
+  // the rig every rig run, sweep, rig design and export uses (rig.py), and what replaces it
+  function showRig(o) {
+    const rig = o.rig, line = $("rig-line");
+    line.textContent = rig.summary;
+    line.dataset.rig = rig.label; line.dataset.rate = String(rig.sample_rate_hz);
+    line.dataset.plants = String(o.design.n_plants);
+    const ul = $("overrides");
+    ul.replaceChildren(...rig.overrides.map((t) => { const li = document.createElement("li"); li.textContent = "replaces the rig: " + t; return li; }));
+    ul.hidden = rig.overrides.length === 0;
+    $("export-rate").textContent = `${sig(rig.sample_rate_hz, 4)} Hz, u_max ${sig(rig.u_max_v, 4)} V (${rig.label})`;
+    showRigBox(o);
+  }
+  function showRigBox(o) {
+    const label = o.rig.scenario_boxes[$("rig-scenario").value], b = o.rig.boxes[label];
+    const e = $("rig-box");
+    e.textContent = `rig ${o.rig.label} at ${sig(o.rig.sample_rate_hz, 4)} Hz; sweep box ${label}` + (b.name !== label ? ` (${b.name})` : "") + `: ${b.text}`;
+    e.dataset.box = label;
   }
   function selectTab(name) {
     S.tab = name;
@@ -743,6 +763,8 @@
       const rs = $("rig-scenario");
       for (const s of o.scenarios) { const op = document.createElement("option"); op.value = s; op.textContent = s; rs.appendChild(op); }
       rs.value = o.default_scenario;
+      showRig(o);
+      rs.addEventListener("change", () => showRigBox(o));
       const ps = $("pf-structure");
       for (const s of o.design.prefilter_structures) { const op = document.createElement("option"); op.value = s; op.textContent = s; ps.appendChild(op); }
       ps.value = o.design.prefilter_structure;
