@@ -52,7 +52,7 @@ COMPUTING = ("sim", "ident", "qft", "contact", "studies", "plant", "sweep", "rep
 RESULT_TYPE_MODULES = ("result", "results", "modes", "types")
 NOT_FOR_PLANT = ("sim", "qft", "ident", "controllers", "contact", "studies", "reproduce", "sweep",
                  "plotting", "report", "cli")
-LTI_MAY_USE = ("lti", "errors", "_io", "units")
+LTI_MAY_USE = ("lti", "errors", "_io", "units", "_deprecated")
 
 
 @dataclass(frozen=True)

@@ -339,7 +339,7 @@ def test_discrete_normalisation_and_validation():
     d = DiscreteTransferFunction([2.0, 1.0], [2.0, -1.0, 0.5], 0.01)
     np.testing.assert_array_equal(d.a, [1.0, -0.5, 0.25])
     np.testing.assert_array_equal(d.b, [1.0, 0.5, 0.0])
-    assert d.order == 2 and d.fs == pytest.approx(100.0)
+    assert d.order == 2 and d.sample_rate == pytest.approx(100.0)
     with pytest.raises(ValueError, match="a\\[0\\]"):
         DiscreteTransferFunction([1.0], [0.0, 1.0], 0.01)
     with pytest.raises(ValueError, match="dt"):

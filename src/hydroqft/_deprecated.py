@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["REMOVED_IN", "redirect", "renamed_keywords"]
+__all__ = ["REMOVED_IN", "redirect", "renamed_attribute", "renamed_keywords"]
 
 #: the release that drops the redirect modules
 REMOVED_IN = "0.4"
@@ -100,3 +100,28 @@ def renamed_keywords(**renames: str) -> Callable[[Callable[..., Any]], Callable[
         return wrapper
 
     return decorate
+
+
+def renamed_attribute(new: str, old: str) -> property:
+    """A read-only property ``old`` that returns attribute ``new`` with a DeprecationWarning.
+
+    ``fs = renamed_attribute("sample_rate", "fs")`` in a class body keeps ``obj.fs``
+    working for one release.
+
+    Parameters
+    ----------
+    new, old : str
+        The attribute's new and old names.
+
+    Returns
+    -------
+    property
+        The alias.
+    """
+
+    def getter(self: Any) -> Any:
+        warnings.warn(f"{type(self).__name__}.{old} is now {new}; the old name goes in "
+                      f"hydroqft {REMOVED_IN}", DeprecationWarning, stacklevel=2)
+        return getattr(self, new)
+
+    return property(getter, doc=f"Deprecated name of :attr:`{new}`; removed in {REMOVED_IN}.")

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.signal import tf2ss
 
-from hydroqft._deprecated import renamed_keywords
+from hydroqft._deprecated import renamed_attribute, renamed_keywords
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import (
     TransferFunction,
@@ -98,15 +98,17 @@ class ModePoles:
 
     Parameters
     ----------
-    fs : float, Hz
-        Sampling rate.
+    sample_rate : float, Hz
+        Sample rate of the loop.
     plants : tuple of PlantPoles
         One entry per plant, in family order.
     """
 
-    fs: float
+    sample_rate: float
     plants: tuple[PlantPoles, ...]
 
+
+    fs = renamed_attribute("sample_rate", "fs")
     @property
     def spectral_radii(self) -> np.ndarray:
         return np.array([p.spectral_radius for p in self.plants])
@@ -146,7 +148,8 @@ class ModePoles:
         """
         ld = self.least_damped
         out: dict[str, Any] = {
-            "fs": self.fs, "n_plants": len(self.plants), "all_stable": self.all_stable,
+            "sample_rate_hz": self.sample_rate, "n_plants": len(self.plants),
+            "all_stable": self.all_stable,
             "max_spectral_radius": self.max_spectral_radius, "worst_plant": self.worst.index,
             "min_spectral_radius": float(np.min(self.spectral_radii)),
             "least_damped": {"plant": ld.index, "damping": ld.damping,

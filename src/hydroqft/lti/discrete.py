@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from hydroqft._deprecated import renamed_attribute
 from hydroqft.lti._coeffs import (
     EPS,
     STEADY_RTOL,
@@ -102,9 +103,11 @@ class DiscreteTransferFunction:
         return self.a.size - 1
 
     @property
-    def fs(self) -> float:
-        """Sampling frequency 1/dt, Hz."""
+    def sample_rate(self) -> float:
+        """Sample rate 1/dt, Hz."""
         return 1.0 / self.dt
+
+    fs = renamed_attribute("sample_rate", "fs")
 
     def evaluate(self, z):
         """Evaluate ``H(z)`` at complex ``z`` (scalar or array).

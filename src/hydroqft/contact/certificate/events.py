@@ -144,7 +144,7 @@ def transition_events(res: Any, position: ModeCertificate, force: ModeCertificat
     if pm.n_plant not in (2, 4) or fm.n_plant != pm.n_plant:
         raise HydroqftError("transition checks need plants of order 2 or 4, one order for "
                             f"both modes (got {pm.n_plant}, {fm.n_plant})")
-    fs = pm.fs
+    fs = pm.sample_rate
     ke = float(setup.params.environment_stiffness if k_e is None else k_e)
     bumpless = bool(setup.switching.bumpless)
     mode = res["mode"]

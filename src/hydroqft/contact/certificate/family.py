@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._deprecated import renamed_attribute
 from hydroqft.contact.certificate.dwell import (
     MARGINS,
     MAX_DWELL,
@@ -90,7 +91,7 @@ class DwellCertificate:
         Bumpless switching (else the controller states are reset at a switch).
     stiffness : tuple of float, N/m
         Environment stiffnesses k_e of the jump maps.
-    fs : float, Hz
+    sample_rate : float, Hz
         Controller sampling rate.
     dwell_samples : int or None
         The certified force-mode dwell, samples (``None``: not certifiable).
@@ -112,7 +113,7 @@ class DwellCertificate:
 
     bumpless: bool
     stiffness: tuple[float, ...]
-    fs: float
+    sample_rate: float
     dwell_samples: int | None
     rate_jump_samples: int | None
     symmetric_samples: int | None
@@ -124,6 +125,8 @@ class DwellCertificate:
     hysteresis: float
     reason: str = ""
 
+
+    fs = renamed_attribute("sample_rate", "fs")
     @property
     def covered(self) -> bool:
         return self.dwell_samples is not None and self.configured_samples >= self.dwell_samples
@@ -142,7 +145,7 @@ class DwellCertificate:
         return {"switch": "bumpless" if self.bumpless else "reset",
                 "stiffness": list(self.stiffness), "dwell_samples": self.dwell_samples,
                 "dwell_seconds": (None if self.dwell_samples is None
-                                  else self.dwell_samples / self.fs),
+                                  else self.dwell_samples / self.sample_rate),
                 "rate_jump_dwell_samples": self.rate_jump_samples,
                 "symmetric_dwell_samples": self.symmetric_samples,
                 "common_p_dwell_samples": self.common_samples,
@@ -433,9 +436,9 @@ def certify_dwell(position: ModeCertificate, force: ModeCertificate, *,
     if refine and dwell is not None:
         refined = refine_pair_dwell(position.mode.members[i].A, force.mode.members[j].A,
                                     list(t.Mpf[i]), list(t.Mfp[j]), upper=dwell)
-    fs = position.mode.fs
+    fs = position.mode.sample_rate
     return DwellCertificate(
-        bumpless=bumpless, stiffness=tuple(ks), fs=fs, dwell_samples=dwell,
+        bumpless=bumpless, stiffness=tuple(ks), sample_rate=fs, dwell_samples=dwell,
         rate_jump_samples=_samples(rate.bound), symmetric_samples=_samples(rate.symmetric_bound),
         common_samples=common, worst=_worst_pair(t, rate, i, j), refined_samples=refined,
         brute_force=_brute_force(position, force, t, i, j, dwell, brute_max),

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import cholesky, eigh, matrix_balance, solve_discrete_lyapunov
 
-from hydroqft._deprecated import renamed_keywords
+from hydroqft._deprecated import renamed_attribute, renamed_keywords
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, implementation, zoh_matrices
 from hydroqft.lti.realization import (
@@ -158,7 +158,7 @@ class ModeLoops:
     ----------
     name : str
         Mode name for reports (``"position"``, ``"force"``).
-    fs : float, Hz
+    sample_rate : float, Hz
         Controller sampling rate.
     controller : tuple of ndarray
         ``(b, a)`` DF2T coefficients of the Tustin-discretized controller (ascending
@@ -178,7 +178,7 @@ class ModeLoops:
     """
 
     name: str
-    fs: float
+    sample_rate: float
     controller: tuple[np.ndarray, np.ndarray]
     prefilter: tuple[np.ndarray, np.ndarray]
     n_plant: int
@@ -187,6 +187,8 @@ class ModeLoops:
     hold_state: np.ndarray
     prefilter_state: np.ndarray
 
+
+    fs = renamed_attribute("sample_rate", "fs")
     @property
     def n_controller(self) -> int:
         return self.controller[1].size - 1
@@ -598,7 +600,7 @@ class ModeCertificate:
     @property
     def decay_rate(self) -> float:
         """``-ln(rho) fs``, 1/s: ``||xi||_P`` decays at least like ``exp(-decay_rate t)``."""
-        return -math.log(self.rho) * self.mode.fs if 0 < self.rho < 1 else 0.0
+        return -math.log(self.rho) * self.mode.sample_rate if 0 < self.rho < 1 else 0.0
 
     def to_json(self) -> dict[str, Any]:
         """The certificate as JSON-ready data.
@@ -611,7 +613,7 @@ class ModeCertificate:
             seconds (s), notes}``.
         """
         m = self.mode
-        return {"mode": m.name, "fs": m.fs, "n_members": len(m.members),
+        return {"mode": m.name, "sample_rate_hz": m.sample_rate, "n_members": len(m.members),
                 "states": {"plant": m.n_plant, "controller": m.n_controller,
                            "prefilter": m.n_prefilter},
                 "all_stable": self.all_stable,
