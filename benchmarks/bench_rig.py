@@ -348,7 +348,7 @@ def format_table(res: dict) -> str:
     env = res["environment"]
     head = [
         f"hydroqft virtual-rig benchmark: {sc['name']} ({sc['duration_s']:g} s, "
-        f"{sc['control']} control, {sc['samples']} samples at {sc['sampling_rate_hz']:g} Hz)",
+        f"{sc['control']} control, {sc['samples']} samples at {sc['sample_rate_hz']:g} Hz)",
         f"setup: {sc['source']}",
         f"{env['cpu']}; pinned CPU {env['pinned_cpu']}; NUMBA_NUM_THREADS=1; python "
         f"{env['python']}, numpy {env['numpy']}, numba {env['numba']}, scipy {env['scipy']}",
@@ -412,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {
         "scenario": {"name": setup.name, "source": source, "duration_s": setup.duration,
                      "control": setup.control, "samples": setup.n_samples,
-                     "sampling_rate_hz": setup.params.sample_rate,
+                     "sample_rate_hz": setup.params.sample_rate,
                      "rhs_evaluations": r.rhs_evaluations},
         "environment": {"cpu": cpu_model(), "pinned_cpu": cpu,
                         "python": platform.python_version(), "numpy": np.__version__,

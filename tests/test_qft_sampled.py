@@ -255,7 +255,7 @@ def test_c_export_coefficients_equal_the_verified_and_the_rig_ones(tmp_path):
     vp = verify_sampled(pos, get("G_5.20"), get("F_5.21"))
     vf = verify_sampled(force, get("G_4.54"), get("F_4.55"))
     export_c(tmp_path / "c", position=LoopDesign(vp.controller, vp.prefilter),
-             force=LoopDesign(vf.controller, vf.prefilter), sampling_rate=FS)
+             force=LoopDesign(vf.controller, vf.prefilter), sample_rate=FS)
     text = (tmp_path / "c" / "hqft_controllers.c").read_text()
     setup = load_scenario("table6.1").runs[0][1]
     setup = dataclasses.replace(setup, controllers=Controllers(
