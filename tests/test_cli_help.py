@@ -27,5 +27,6 @@ def test_every_subcommand_module_adds_one_parser():
     sub = next(a for a in parser._actions if a.dest == "command")
     assert list(sub.choices) == ["scenarios", "parameters", "simulate", "identify",
                                  "calibrate", "equivalent", "sweep", "worst-case", "qft",
-                                 "reproduce", "export-c", "contact"]
+                                 "reproduce", "export-c", "contact",
+                                 "commission"]
     assert len(SUBCOMMANDS) == len(sub.choices)

@@ -46,6 +46,7 @@ from pathlib import Path
 
 from hydroqft.cli import (
     calibrate,
+    commission,
     contact,
     equivalent,
     export_c,
@@ -72,7 +73,7 @@ __all__ = ["EXIT_INTERRUPTED", "EXIT_POOR_FIT", "EXIT_TERMINATED", "EXIT_USAGE",
 
 #: the subcommand modules, in the order ``hydroqft --help`` lists them
 SUBCOMMANDS = (scenarios, parameters, simulate, identify, calibrate, equivalent, sweep,
-               worst_case, qft, reproduce, export_c, contact)
+               worst_case, qft, reproduce, export_c, contact, commission)
 
 
 def build_parser() -> argparse.ArgumentParser:
