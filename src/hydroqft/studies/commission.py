@@ -290,7 +290,7 @@ def _rig_toml(res: Any, rig: Any, sources: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _box(inp: _Inputs, res: Any, rig: Any, st: Stage) -> Any:
+def _box(inp: _Inputs, res: Any, rig: Any, st: Stage, note: Callable[[str], None]) -> Any:
     """Stage 2: calibrated intervals merged with the operating ranges."""
     from hydroqft.ident.equivalent import default_box
     from hydroqft.params.uncertainty import UncertaintyBox
@@ -313,7 +313,10 @@ def _box(inp: _Inputs, res: Any, rig: Any, st: Stage) -> Any:
     st.data = {"box": {s: {"nominal": iv.nominal, "low": iv.low, "high": iv.high,
                            "source": iv.source} for s, iv in box.items()},
                "ranges_from": "box file" if inp.box is not None else
-               "thesis Tables 4.2 and 5.1 about the calibrated rig"}
+               "thesis Tables 4.2 and 5.1 about the calibrated rig",
+               "overrides": box.overrides(rig)}
+    for line in st.data["overrides"]:
+        note(f"commission: note: {line}")
     st.status = "ok"
     st.line = (f"{len(box)} parameters ({', '.join(box.symbols)}); calibrated intervals of "
                f"{', '.join(keep) or 'none'} merged with {st.data['ranges_from']}")
@@ -331,13 +334,15 @@ def _designs(inp: _Inputs, rig: Any, box: Any, knobs: dict[str, int], st: Stage,
     for mode, (_, scenario) in SCENARIOS.items():
         problem = inp.designs[mode]
         sc = load_scenario(scenario, base=rig)
+        for line in sc.overrides:
+            note(f"commission: note: {line}")
         r = design_on_rig(problem, sc, box, rounds=knobs["rounds"], samples=knobs["samples"],
                           seed=knobs["seed"], workers=knobs["workers"])
         kept = r.rounds[r.chosen]
         pairs[mode] = ControllerPair(r.controller, r.prefilter)
         data[mode] = {"design": problem.name, "scenario": scenario, "passed": r.passed,
                       "pass_rate": kept.pass_rate, "chosen_round": kept.round,
-                      "rounds": len(r.rounds),
+                      "rounds": len(r.rounds), "scenario_overrides": list(sc.overrides),
                       "G": str(r.controller.to_normalized()),
                       "F": None if r.prefilter is None else str(r.prefilter.to_normalized()),
                       "message": r.message}
@@ -449,7 +454,7 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
         if got is not None:
             res, rig = got
             write("rig.toml", _rig_toml(res, rig, inp.sources))
-            b = _timed(st["box"], say, lambda: _box(inp, res, rig, st["box"]))
+            b = _timed(st["box"], say, lambda: _box(inp, res, rig, st["box"], say))
             if b is not None:
                 write("box.toml", box_toml(b, "commissioning box: calibrated 95 % intervals "
                                               "and operating ranges"))
@@ -535,6 +540,9 @@ def report_html(result: CommissionResult) -> str:
             out.append(f"<p>fit: {html.escape(_fmt(d['fit_percent']))}</p>")
         elif s.name == "box" and d:
             out.append(_table([{"parameter": k, **p} for k, p in d["box"].items()]))
+            out.append("<p>What the box replaces of the rig in the sweeps:</p><ul>"
+                       + "".join(f"<li>{html.escape(x)}</li>" for x in d["overrides"])
+                       + "</ul>" if d["overrides"] else "")
         elif s.name == "designs" and d:
             out.append(_table([{"mode": m, "design": p["design"], "scenario": p["scenario"],
                                 "passed": p["passed"], "pass rate": p["pass_rate"],
