@@ -142,3 +142,31 @@ def test_bad_input_exits_2_and_leaves_no_folder(rig_and_logs, tmp_path, capsys):
     assert "K_s" in err and "not an actuator parameter" in err
     err = _bad(["commission", *map(str, logs), *base[:-4], "--fit", "nosuch"], out, capsys)
     assert "nosuch" in err
+
+
+def test_a_parameter_not_identifiable_keeps_its_start_value(rig_and_logs):
+    """k_e (the environment's stiffness) from free-space runs only: no force, no contact,
+    so the fit cannot see it (a singular direction); rig.toml keeps the start value
+    exactly, whatever value the fit ended at."""
+    import tomllib
+
+    from hydroqft.studies.commission import Stage, _calibrate, _check_inputs, _rig_toml
+
+    rig, logs = rig_and_logs
+    start = ActuatorParameters.from_toml(rig)
+    knobs = {"samples": 1, "rounds": 1, "seed": 0, "workers": 1}
+    inp = _check_inputs([logs[1], logs[2]], rig, None, ["k_e"], {}, knobs, 1)
+    st = Stage("calibrate")
+    res, cal = _calibrate(inp, st)
+    assert res.intervals["k_e"] is None and st.data["parameters"]["k_e"]["identifiable"] is False
+    assert cal.environment_stiffness == start.environment_stiffness
+    assert "not identifiable" in st.line
+    # a fit that wandered off (its rig at 123 kN/m): the start value is still written
+    import dataclasses
+
+    wandered = dataclasses.replace(res, params=res.params.with_overrides(k_e=1.23e5))
+    inp.calibrator.fit = lambda _records: type("Fitted", (), {"result_": wandered})()
+    res2, cal2 = _calibrate(inp, Stage("calibrate"))
+    assert res2.params.environment_stiffness == 1.23e5
+    doc = tomllib.loads(_rig_toml(res2, cal2, inp.sources))
+    assert doc["parameters"]["k_e"] == cal2.environment_stiffness == start.environment_stiffness
