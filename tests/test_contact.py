@@ -230,3 +230,24 @@ def test_hysteresis_or_dwell_remove_chattering_at_a_threshold_setpoint():
     hyst = next(c for c in d.cases if c["hysteresis"] == 20.0 and c["min_dwell"] == 0.0)
     assert hyst["final_force_mean"] == pytest.approx(50.0, abs=2.0)
     json.dumps(d.to_json())
+
+
+def test_compare_switching_runs_on_the_rig_it_is_given(monkeypatch):
+    """The reset-vs-bumpless runs use the given rig under the scenario's own values
+    (reproduce passes the user's --config rig)."""
+    import hydroqft.sim.runner as runner
+    from hydroqft.params import ActuatorParameters
+
+    seen = []
+    real = runner.run_scenario
+
+    def spy(sc, **kw):
+        seen.extend(setup.params for _, setup in sc.runs)
+        return real(sc, **kw)
+
+    monkeypatch.setattr(runner, "run_scenario", spy)
+    rig = ActuatorParameters.default().with_overrides(m_a=25.0, p_s="2000 psi")
+    compare_switching("table6.1", params=rig)
+    assert seen and all(p.mass == 25.0 for p in seen)
+    assert all(p.supply_pressure == pytest.approx(2000 * 6894.757293168) for p in seen)
+    assert all(p.environment_stiffness == 35e3 for p in seen)      # table6.1's own k_e

@@ -176,7 +176,7 @@ class SwitchingComparison:
 
 
 def compare_switching(scenario: str = "table6.1", *, switching: dict[str, Any] | None = None,
-                      **overrides: Any) -> SwitchingComparison:
+                      params: Any = None, **overrides: Any) -> SwitchingComparison:
     """Run a contact scenario with reset and with bumpless switching.
 
     The switch resets the incoming controller (``"reset"``, the thesis's plain
@@ -194,6 +194,9 @@ def compare_switching(scenario: str = "table6.1", *, switching: dict[str, Any] |
         A built-in contact scenario name or a scenario file (``table6.1``, ``fig6.2``...).
     switching : dict, optional
         ``threshold`` (N), ``hysteresis`` (N) and/or ``min_dwell`` (s).
+    params : ActuatorParameters, optional
+        The rig the scenario runs on (``load_scenario(..., base=params)``; default the
+        built-in actuator); the scenario's own values go on top of it.
     **overrides : float or str
         Rig-parameter overrides, SI or with a unit (``k_e="35 kN/m"``).
 
@@ -205,7 +208,7 @@ def compare_switching(scenario: str = "table6.1", *, switching: dict[str, Any] |
     from hydroqft.sim.runner import run_scenario
     from hydroqft.sim.scenario import load_scenario
 
-    sc = load_scenario(scenario, overrides=overrides or None)
+    sc = load_scenario(scenario, overrides=overrides or None, base=params)
     if any(s.control != "contact" for _, s in sc.runs):
         raise HydroqftError(f"scenario '{sc.name}' is not a contact task (control = "
                             "'contact'); use table6.1, fig6.2 or fig6.3")

@@ -193,7 +193,7 @@ def run_contact(ctx: Context) -> ContactStep:
             skipped.append({"item": "switching and mode poles", "reason": reason})
         else:
             t0 = time.perf_counter()
-            sw = contact.compare_switching("table6.1", **ctx.cfg.parameters)
+            sw = contact.compare_switching("table6.1", params=ctx.cfg.params())
             switching = summary_json_safe(sw.to_json())
             atomic_write_json(tmp / "switching.json", switching)
             poles = {}
