@@ -172,3 +172,15 @@ def test_report_shows_the_users_rig_not_the_calibrated_thesis_rig(tmp_path):
     assert run.to_json()["notes"] == list(ctx.notes)
     # the built-in rig keeps its sections
     assert sections(RunSummary(info, ())) == SECTIONS
+
+
+def test_the_verdict_note_states_the_rigs_own_rate():
+    """The report's verdict note names the run's rate, not the built-in 200 Hz."""
+    from types import SimpleNamespace
+
+    from hydroqft.reproduce import report
+
+    user = SimpleNamespace(actuator={"parameters": [{"symbol": "m_a", "value": 25.0},
+                                                    {"symbol": "f_samp", "value": 500.0}]})
+    assert report._rig_rate_hz(user) == 500.0
+    assert report._rig_rate_hz(SimpleNamespace(actuator=None)) == 200.0

@@ -320,6 +320,17 @@ def headline_sentence(run: RunSummary) -> str | None:
     return text[0].upper() + text[1:] + "."
 
 
+def _rig_rate_hz(run: RunSummary) -> float:
+    """The run's sample rate, Hz: the user's rig file's ``f_samp`` (the actuator
+    section's rows), else the built-in actuator's."""
+    for row in (run.actuator or {}).get("parameters", ()):
+        if row["symbol"] == "f_samp":
+            return float(row["value"])
+    from hydroqft.params.actuator import ActuatorParameters
+
+    return float(ActuatorParameters.default().sample_rate)
+
+
 def _verdict(run: RunSummary) -> str:
     rows = verdict(run)
     head = headline_sentence(run)
@@ -335,7 +346,7 @@ def _verdict(run: RunSummary) -> str:
              + "".join(body) + "</table>")
     note = ('<p class="note">LTI specs: every closed-loop spec checked for every plant of the '
             "family on a dense frequency grid (margin in dB, negative = violated); for a "
-            "sampled design (a [loop] sample rate, the shipped ones at the rig's 200 Hz) on "
+            f"sampled design (at the rig's f_samp, {_rig_rate_hz(run):g} Hz) on "
             "the sampled loop the rig runs, for the thesis's pairs as for ours: Tustin G and "
             "F, zero-order-hold plant, up to the Nyquist frequency. Nonlinear "
             "rig: the share of the robustness sweep's runs that pass every check (details "
