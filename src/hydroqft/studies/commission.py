@@ -198,7 +198,8 @@ class _Inputs:
 
 
 def _check_inputs(logs: Sequence[str | Path], config: Any, box: Any, fit: Sequence[str],
-                  designs: dict[str, Any], knobs: dict[str, int], starts: int) -> _Inputs:
+                  designs: dict[str, Any], knobs: dict[str, int], starts: int,
+                  bounds: Any = None) -> _Inputs:
     """Read and check every input; raise HydroqftError (one line) on the first bad one."""
     from hydroqft.errors import ParameterError
     from hydroqft.ident.calibration import Calibrator
@@ -236,7 +237,8 @@ def _check_inputs(logs: Sequence[str | Path], config: Any, box: Any, fit: Sequen
                 raise HydroqftError(f"box {b.name!r}: {sym!r} is not an actuator parameter; "
                                     "an operating range must name one (hydroqft parameters "
                                     "lists them)") from None
-    cal = Calibrator(list(fit), params=rig, starts=starts, seed=knobs["seed"], profile=0)
+    cal = Calibrator(list(fit), params=rig, bounds=dict(bounds) if bounds else None,
+                     starts=starts, seed=knobs["seed"], profile=0)
     validate_settings(**cal.get_params())
     records = prepare_records(records, rig, check=True)
     loaded = {m: load_design(designs.get(m) or SCENARIOS[m][0], rig=rig) for m in SCENARIOS}
@@ -393,7 +395,8 @@ def _timed(st: Stage, note: Callable[[str], None], fn: Callable[[], Any]) -> Any
 
 def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = None,
                box: Any = None, fit: Sequence[str] = DEFAULT_FIT,
-               position: str | Path | None = None, force: str | Path | None = None,
+               bounds: Any = None, position: str | Path | None = None,
+               force: str | Path | None = None,
                samples: int = 100, rounds: int = 3, seed: int = 0, workers: int = 1,
                starts: int = 1, cert_points: int = 8,
                note: Callable[[str], None] | None = None) -> CommissionResult:
@@ -412,6 +415,9 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
         ranges about the calibrated rig.
     fit : sequence of str
         Parameters to fit (thesis symbols); default :data:`DEFAULT_FIT`.
+    bounds : mapping of str to (float, float), optional
+        The fit's range per parameter (SI), over the calibration's default plausible
+        ranges (:class:`~hydroqft.ident.calibration.Calibrator`'s ``bounds``).
     position, force : path, optional
         Design files (default the shipped ``position`` and ``force_nonlinear``).
     samples, rounds, seed, workers : int
@@ -441,7 +447,7 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
     knobs = {"samples": samples, "rounds": rounds, "seed": seed, "workers": workers,
              "starts": starts, "cert_points": cert_points}
     inp = _check_inputs(logs, config, box, fit, {"position": position, "force": force},
-                        knobs, starts)
+                        knobs, starts, bounds)
     stages = [Stage(n) for n in STAGES]
     st = dict(zip(STAGES, stages, strict=True))
     files: list[str] = []
