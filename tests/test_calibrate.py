@@ -40,7 +40,7 @@ def synthetic(truth: ActuatorParameters, name: str, experiment: str, duration: f
         sig["u"] = np.where(t < 0.05, 0.0, np.where(t < 0.5, 1.2, -1.2))
     stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
                              **kw)
-    res = simulate(record_setup(stub, truth, seed=seed))
+    res = simulate(record_setup(stub, truth, seed=seed, substeps=256))   # converged log
     for c in channels:
         sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
     return CalibrationRecord(name, experiment, t, sig, **kw)

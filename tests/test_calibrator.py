@@ -109,18 +109,20 @@ def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record):
 
 
 def test_numbers_unchanged_from_the_single_function(open_record):
-    """Recorded from calibrate() as one 287-line function (before the split): the
-    estimates, intervals, cost, evaluation count and verdicts of a two-parameter fit with
-    a flat profile."""
+    """Pinned numbers of a two-parameter fit with a flat profile (re-recorded when the
+    fit's step count became the converged one of issue 24: cost 257 -> 166, 95 %
+    threshold 188 -> 4.3, the roughness of the unconverged model gone); the hidden
+    tau = 0.034 lies in the interval."""
     res = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
-    assert res.estimates["tau"] == pytest.approx(0.03395834885328731, rel=1e-9)
+    assert res.estimates["tau"] == pytest.approx(0.03401657257636645, rel=1e-9)
     assert res.estimates["k_s"] == pytest.approx(100000000.00000018, rel=1e-9)
-    assert res.intervals["tau"] == pytest.approx((0.03376882302380797, 0.034148938387001004),
+    assert res.intervals["tau"] == pytest.approx((0.03398831183333189, 0.03404485681776129),
                                                  rel=1e-9)
+    assert res.intervals["tau"][0] <= HIDDEN["tau"] <= res.intervals["tau"][1]
     assert res.intervals["k_s"] is None
-    assert res.cost == pytest.approx(257.3054806114598, rel=1e-9)
-    assert res.threshold == pytest.approx(188.10642628384468, rel=1e-9)
-    assert res.n_residuals == 241 and res.evaluations == 149 and res.rank == 1
+    assert res.cost == pytest.approx(165.91072190650195, rel=1e-9)
+    assert res.threshold == pytest.approx(4.268010585984124, rel=1e-9)
+    assert res.n_residuals == 241 and res.evaluations == 139 and res.rank == 1
     assert res.verdicts["k_s"].startswith("flat profile")
 
 

@@ -286,7 +286,7 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
     region, sims, profiles, notes = _uncertainty(problem, best_z, s)
     scales = list(s.scales)
     intervals = parameter_intervals(scales, region, profiles.profiles)
-    notes += _region_notes(region, scales)
+    notes += _region_notes(region, scales) + _accuracy_notes(problem)
     boot: dict[str, tuple[float, float]] | None = None
     boot_ratio: dict[str, float] = {}
     if s.bootstrap:
@@ -300,7 +300,7 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
         correlation=correlation_matrix(region, list(s.symbols), intervals),
         singular_values=region.singular_values, condition_number=region.condition_number,
         rank=region.rank, bounds={sc.symbol: (sc.low, sc.high) for sc in scales},
-        records=_record_fits(recs, sims), cost=region.cost, n_residuals=region.r0.size,
+        records=_record_fits(problem, sims), cost=region.cost, n_residuals=region.r0.size,
         evaluations=problem.evaluations, starts=n_starts,
         wall_time=time.perf_counter() - t_start, variance_inflation=region.kappa,
         roughness=region.roughness, bootstrap_intervals=boot, bootstrap_draws=s.bootstrap,
@@ -374,16 +374,37 @@ def _wide_notes(intervals: ParameterIntervals, scales: list[ParameterScale]) -> 
             "records barely determine it, or the model misses something the data has"]
 
 
-def _record_fits(recs: Sequence[CalibrationRecord],
+def _accuracy_notes(problem: CalibrationProblem) -> list[str]:
+    """A note on records whose step doubling stopped at the cap before the tolerance."""
+    from hydroqft.ident.calibration.runs import SUBSTEP_TOLERANCE
+
+    bad = [f"{r.name} {n} steps/sample, {e:.2g} sigma" for r, n, e in
+           zip(problem.records, problem.substeps, problem.accuracy, strict=True)
+           if e > SUBSTEP_TOLERANCE]
+    if not bad:
+        return []
+    return [f"record simulations not converged to {SUBSTEP_TOLERANCE} sigma at the step cap ("
+            + "; ".join(bad) + "): the model's integration error adds to the residuals"]
+
+
+def _record_fits(problem: CalibrationProblem,
                  sims: Sequence[Mapping[str, np.ndarray]]) -> tuple[RecordFit, ...]:
-    """Measured vs fitted outputs and the fit percentage of every record and channel."""
+    """Measured vs fitted outputs, fit percentage, chi-square per sample and step count
+    of every record."""
     fits = []
-    for rec, sim in zip(recs, sims, strict=True):
+    r_all = problem.residuals_from(sims)
+    start = 0
+    for i, (rec, sim) in enumerate(zip(problem.records, sims, strict=True)):
+        size = len(rec.t) * len(rec.outputs)
+        seg = r_all[start:start + size]
+        start += size
         pct = {}
         for c in rec.outputs:
             y = rec.signals[c]
             den = float(np.linalg.norm(y - y.mean()))
             pct[c] = 100.0 * (1.0 - float(np.linalg.norm(y - sim[c])) / den) if den > 0 \
                 else math.nan
-        fits.append(RecordFit(rec.name, rec.t, dict(rec.signals), sim, pct))
+        fits.append(RecordFit(rec.name, rec.t, dict(rec.signals), sim, pct,
+                              chi2_per_sample=float(seg @ seg) / max(size, 1),
+                              substeps=problem.substeps[i], step_error=problem.accuracy[i]))
     return tuple(fits)

@@ -14,9 +14,8 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.ident.calibration.logs import CalibrationRecord
 from hydroqft.ident.calibration.runs import (
-    ideal_sensors,
+    converged_substeps,
     noise_scale,
-    record_setup,
     simulate_record,
 )
 from hydroqft.ident.calibration.space import ParameterScale
@@ -44,9 +43,12 @@ class CalibrationProblem:
     Notes
     -----
     The noise scale of every record and channel and the fixed RK4 step count of every
-    record (1.5 x the automatic choice at the start, plus 1) are set here, once, so that
-    the output error is a smooth function of z; :attr:`evaluations` counts record
-    simulations.
+    record are set here, once, so that the output error is a smooth function of z; the
+    step count is the one whose step-doubling difference at the start values is at most
+    :data:`~hydroqft.ident.calibration.runs.SUBSTEP_TOLERANCE` of the noise scale on every
+    fitted channel (:func:`~hydroqft.ident.calibration.runs.converged_substeps`;
+    :attr:`accuracy` holds the difference reached per record); :attr:`evaluations`
+    counts record simulations.
     """
 
     def __init__(self, records: Sequence[CalibrationRecord], params: ActuatorParameters,
@@ -59,13 +61,10 @@ class CalibrationProblem:
         self.workers = workers
         self.evaluations = 0
         self.sigma = [{c: noise_scale(r, c, params) for c in r.outputs} for r in records]
-        self.substeps = [self._substeps(r) for r in records]
-
-    def _substeps(self, record: CalibrationRecord) -> int:
-        from hydroqft.sim.closed_loop import simulate
-
-        res = simulate(record_setup(record, ideal_sensors(self.params)))
-        return int(math.ceil(1.5 * float(np.max(res["substeps"])))) + 1
+        chosen = [converged_substeps(r, params, sig, loop_sensors=loop_sensors)
+                  for r, sig in zip(self.records, self.sigma, strict=True)]
+        self.substeps = [n for n, _ in chosen]
+        self.accuracy = [err for _, err in chosen]
 
     def with_z(self, z: np.ndarray) -> ActuatorParameters:
         """The rig at scaled parameters ``z``.

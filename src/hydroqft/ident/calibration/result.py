@@ -36,6 +36,13 @@ class RecordFit:
         Per output channel (:data:`hydroqft.ident.calibration_logs.CHANNELS`).
     fit_percent : mapping of str to float, %
         Per channel ``100 (1 - ||y - y_fit|| / ||y - mean(y)||)``.
+    chi2_per_sample : float, optional, -
+        The record's share of the cost over its residual count (about 1 when the model
+        fits to within the noise scale).
+    substeps : int, optional
+        Fixed RK4 steps per sample of the record's simulations (0: not recorded).
+    step_error : float, optional, -
+        Their step-doubling difference in units of the noise scale.
     """
 
     name: str
@@ -43,6 +50,9 @@ class RecordFit:
     measured: Mapping[str, np.ndarray]
     fitted: Mapping[str, np.ndarray]
     fit_percent: Mapping[str, float]
+    chi2_per_sample: float = math.nan
+    substeps: int = 0
+    step_error: float = math.nan
 
     @property
     def mean_fit_percent(self) -> float:
@@ -251,6 +261,10 @@ class CalibrationResult:
                 "rank": self.rank, "condition_number": self.condition_number,
                 "singular_values": [float(v) for v in self.singular_values],
                 "fit_percent": {r.name: dict(r.fit_percent) for r in self.records},
+                "records": {r.name: {"chi2_per_sample": r.chi2_per_sample,
+                                     "substeps": r.substeps,
+                                     "step_error_sigma": r.step_error}
+                            for r in self.records},
                 "cost": self.cost, "n_residuals": self.n_residuals,
                 "evaluations": self.evaluations, "starts": self.starts,
                 "variance_inflation": self.variance_inflation, "roughness": self.roughness,

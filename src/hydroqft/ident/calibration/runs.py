@@ -13,8 +13,18 @@ from hydroqft.errors import HydroqftError
 from hydroqft.ident.calibration.logs import CHANNELS, CalibrationRecord, LogError
 from hydroqft.params.actuator import ActuatorParameters
 
-__all__ = ["ideal_sensors", "noise_scale", "record_controllers", "record_setup",
-           "settling_time", "simulate_record"]
+__all__ = ["MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps", "ideal_sensors",
+           "noise_scale", "record_controllers", "record_setup", "settling_time",
+           "simulate_record"]
+
+#: accuracy the fit's record simulations must meet: the step doubling stops at the first
+#: n whose difference max |y_n - y_2n| on every fitted channel is at most this fraction of
+#: the channel's noise scale sigma (:func:`noise_scale`, floored by the sensor's
+#: quantization step), and the fit runs at 2n; with the (at worst) first-order
+#: convergence of stick-slip events the error of y_2n is about that difference
+SUBSTEP_TOLERANCE = 0.25
+#: largest RK4 step count per sample the fit runs at
+MAX_SUBSTEPS = 1024
 
 def record_controllers(record: CalibrationRecord) -> Any:
     """The controllers a closed-loop record names.
@@ -147,6 +157,53 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
         return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
     res = simulate(record_setup(record, ideal_sensors(params), substeps=substeps))
     return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
+
+
+def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
+                       sigma: dict[str, float], *, loop_sensors: bool = False,
+                       tolerance: float = SUBSTEP_TOLERANCE, cap: int = MAX_SUBSTEPS
+                       ) -> tuple[int, float]:
+    """The fixed RK4 step count per sample that simulates a record to a stated accuracy.
+
+    Step doubling from the rig's automatic count (its largest over the run): the first
+    n with ``max |y_n - y_2n| / sigma`` over the record's fitted channels at most
+    ``tolerance`` gives the count 2n; the doubling stops at ``cap``.  In stick-slip the
+    events converge irregularly and at first order only (a 0.3 V open-loop run needs
+    more than 1000 steps per sample for 0.25 sigma of a 10 um encoder noise), so such a
+    record can reach the cap; the difference returned says by how much.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment.
+    params : ActuatorParameters
+        The rig at the start values.
+    sigma : dict of str to float, SI unit of each channel
+        Noise scale per fitted channel (:func:`noise_scale`).
+    loop_sensors : bool, optional
+        As :func:`simulate_record`.
+    tolerance : float, optional, -
+        Accepted step-doubling difference in units of sigma.
+    cap : int, optional
+        Largest step count tried.
+
+    Returns
+    -------
+    tuple
+        ``(2n, error)``: the step count and the step-doubling difference of its last
+        halving in units of sigma (above ``tolerance`` only when ``cap`` was reached).
+    """
+    from hydroqft.sim.closed_loop import simulate
+
+    auto = simulate(record_setup(record, ideal_sensors(params)))
+    n = max(2, int(math.ceil(float(np.max(auto["substeps"])))))
+    y_n = simulate_record(record, params, substeps=n, loop_sensors=loop_sensors)
+    while True:
+        y_2n = simulate_record(record, params, substeps=2 * n, loop_sensors=loop_sensors)
+        err = max(float(np.max(np.abs(y_2n[c] - y_n[c]))) / sigma[c] for c in record.outputs)
+        if err <= tolerance or 4 * n > cap:
+            return 2 * n, err
+        n, y_n = 2 * n, y_2n
 
 
 def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParameters) -> float:

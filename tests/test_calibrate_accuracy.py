@@ -1,0 +1,60 @@
+"""The fit's record simulations meet their stated accuracy (issue 24, item 1).
+
+:func:`converged_substeps` picks the RK4 step count by step doubling to
+``SUBSTEP_TOLERANCE`` of the noise scale; checked here against scipy's Radau at tight
+tolerance (sim/reference.py, the same model with event location for stick-slip) on short
+open-loop runs in stick-slip (0.3 V) and out of it (1.5 V).  In stick-slip the events
+converge to first order only and the doubling stops at its cap (``MAX_SUBSTEPS``) short of
+the tolerance; the difference it reports must still bound the true error.  The rig's automatic count
+is not converged in stick-slip (tens of micrometres in x): the test also shows that.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydroqft import ActuatorParameters
+from hydroqft.ident import CalibrationRecord
+from hydroqft.ident.calibration.runs import (
+    MAX_SUBSTEPS,
+    SUBSTEP_TOLERANCE,
+    converged_substeps,
+    ideal_sensors,
+    record_setup,
+    simulate_record,
+)
+from hydroqft.sim.closed_loop import simulate
+from hydroqft.sim.reference import simulate_reference
+
+RIG = ActuatorParameters.default()
+#: noise scales of the fitted channels (encoder and 12-bit pressure quantization level)
+SIGMA = {"x": 1e-5, "p_i": 2e4}
+
+
+def _record(volts: float, duration: float) -> CalibrationRecord:
+    t = np.arange(int(round(duration * 200)) + 1) / 200.0
+    u = np.where(t < 0.05, 0.0, volts)
+    return CalibrationRecord("open", "open_loop", t, {"u": u, "x": 0 * t, "p_i": 0 * t},
+                             contact="none", initial_position=-0.05)
+
+
+@pytest.mark.parametrize("volts", [0.3, 1.5])
+def test_chosen_step_count_meets_its_accuracy_against_radau(volts):
+    rec = _record(volts, 0.3)
+    n, err = converged_substeps(rec, RIG, SIGMA)
+    if volts > 1.0:
+        assert err <= SUBSTEP_TOLERANCE
+    else:
+        assert err > SUBSTEP_TOLERANCE and 512 < n <= MAX_SUBSTEPS   # stick-slip: the cap
+    ref = simulate_reference(record_setup(rec, ideal_sensors(RIG)), rtol=1e-10)
+    ref_y = {"x": np.interp(rec.t, ref.t, ref["x"]), "p_i": np.interp(rec.t, ref.t, ref["p_i"])}
+    fit = simulate_record(rec, RIG, substeps=n)
+    for c in ("x", "p_i"):
+        # first-order convergence: the error of y_n is at most about twice |y_n - y_2n|
+        # (the estimate the fit reports per record is honest)
+        assert np.max(np.abs(fit[c] - ref_y[c])) <= 2.0 * err * SIGMA[c], c
+    if volts == 0.3:
+        # the rig's automatic step count misses by far more in stick-slip
+        auto = simulate(record_setup(rec, ideal_sensors(RIG)))
+        assert np.max(np.abs(np.interp(rec.t, auto.t, auto["x"]) - ref_y["x"])) > 2 * SIGMA["x"]
