@@ -248,15 +248,15 @@ def test_process_pool_resubmits_a_chunk_whose_worker_died(scenario, reference, t
     if sys.platform != "linux" or threading.active_count() != 1:
         pytest.skip("needs fork workers (which inherit the patched sample function)")
     marker = tmp_path / "died-once"
-    real = R.sample_metrics
+    real = R.batch_metrics
 
-    def dies_once(scen, overrides):
-        if overrides["k_e"] == reference.loc[3, "k_e"] and not marker.exists():
+    def dies_once(scen, rows, **kw):
+        if any(r["k_e"] == reference.loc[3, "k_e"] for r in rows) and not marker.exists():
             marker.write_text("x")
             os._exit(3)  # the worker process dies mid-chunk
-        return real(scen, overrides)
+        return real(scen, rows, **kw)
 
-    monkeypatch.setattr(R, "sample_metrics", dies_once)
+    monkeypatch.setattr(R, "batch_metrics", dies_once)
     table = run_sweep(scenario, BOX, 6, "lhs", seed=5, chunk_size=2, workers=2,
                       progress=True).to_pandas()
     assert marker.exists()

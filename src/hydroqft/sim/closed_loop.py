@@ -287,6 +287,22 @@ class PreparedRun:
                 self.noise)
 
 
+def control_code(setup: RigSetup) -> int:
+    """The kernel's code of the run's control mode.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run.
+
+    Returns
+    -------
+    int
+        :data:`hydroqft.sim.loop.OPEN_LOOP`, ``POSITION``, ``FORCE`` or ``CONTACT``.
+    """
+    return _CONTROL[setup.control]
+
+
 def initial_state(setup: RigSetup) -> np.ndarray:
     """Initial state of a run.
 
@@ -415,7 +431,37 @@ def prepare(setup: RigSetup) -> PreparedRun:
     if setup.voltage is not None:
         u_open = setup.voltage(np.arange(n) * setup.period)
     seg_t, seg_x, seg_f = schedule_arrays(setup.schedule)
-    c = setup.controllers
+    cb, ca, cn = filter_arrays(setup.controllers, fs)
+    return PreparedRun(setup, initial_state(setup), p, sup.times, sup.values, ext.times,
+                       ext.values, int(n_sub), _CONTROL[setup.control], u_open, seg_t, seg_x,
+                       seg_f, cb, ca, cn, sensor_vector(pr), sensor_noise(setup))
+
+
+def filter_arrays(controllers: Controllers, fs: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Tustin DF2T coefficients of the four filter slots, as :func:`prepare` packs them.
+
+    Parameters
+    ----------
+    controllers : Controllers
+        The run's controllers and prefilters.
+    fs : float, Hz
+        Sampling rate.
+
+    Returns
+    -------
+    cb, ca : ndarray, shape (4, MAX_FILTER_ORDER + 1)
+        Numerator and denominator coefficients (``a[0] = 1``) of the position
+        controller, force controller, position prefilter and force prefilter.
+    cn : ndarray of int, shape (4,)
+        Their orders.
+
+    Raises
+    ------
+    hydroqft.errors.ScenarioError
+        A controller or prefilter is improper or above order :data:`MAX_FILTER_ORDER`.
+    """
+    c = controllers
     slots = [(c.position, "position controller"), (c.force, "force controller"),
              (c.position_prefilter, "position prefilter"), (c.force_prefilter, "force prefilter")]
     cb = np.zeros((4, MAX_FILTER_ORDER + 1))
@@ -423,6 +469,22 @@ def prepare(setup: RigSetup) -> PreparedRun:
     cn = np.zeros(4, dtype=np.int64)
     for i, (tf, name) in enumerate(slots):
         cb[i], ca[i], cn[i] = _filter_slot(tf, fs, name)
+    return cb, ca, cn
+
+
+def sensor_vector(pr: ActuatorParameters) -> np.ndarray:
+    """The sensor configuration the kernel reads (:data:`hydroqft.sim.loop.N_SENSOR`).
+
+    Parameters
+    ----------
+    pr : ActuatorParameters
+        The rig's parameters.
+
+    Returns
+    -------
+    ndarray, shape (N_SENSOR,)
+        Encoder step (m), force LSB and half range (N), pressure LSB and range (Pa).
+    """
     sensor = np.zeros(loop.N_SENSOR)
     sensor[loop.S_ENC] = pr.encoder_resolution
     sensor[loop.S_FLSB] = pr.force_range / 2 ** pr.force_bits if pr.force_bits > 0 else 0.0
@@ -430,13 +492,27 @@ def prepare(setup: RigSetup) -> PreparedRun:
     sensor[loop.S_PLSB] = pr.pressure_range / 2 ** pr.pressure_bits if pr.pressure_bits > 0 \
         else 0.0
     sensor[loop.S_PRANGE] = pr.pressure_range
+    return sensor
+
+
+def sensor_noise(setup: RigSetup) -> np.ndarray:
+    """The run's seeded sensor noise, one row per sample.
+
+    Parameters
+    ----------
+    setup : RigSetup
+        The run (its ``seed``, sample count and the parameters' noise levels).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 5)
+        Position (m), force (N), p_i, p_o, p_s (Pa).
+    """
+    pr = setup.params
     rng = np.random.default_rng(setup.seed)
-    noise = rng.standard_normal((n, 5)) * np.array(
+    return rng.standard_normal((setup.n_samples, 5)) * np.array(
         [pr.position_noise, pr.force_noise, pr.pressure_noise, pr.pressure_noise,
          pr.pressure_noise])
-    return PreparedRun(setup, initial_state(setup), p, sup.times, sup.values, ext.times,
-                       ext.values, int(n_sub), _CONTROL[setup.control], u_open, seg_t, seg_x,
-                       seg_f, cb, ca, cn, sensor, noise)
 
 
 def simulate(setup: RigSetup, *, max_steps: float = MAX_RK4_STEPS,

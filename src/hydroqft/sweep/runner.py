@@ -48,8 +48,9 @@ from hydroqft.progress import progress_bar
 from hydroqft.sweep.samplers import BoxLike, sample_box, sweep_box
 from hydroqft.sweep.spec import PassSpec
 
-__all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "check_metric", "flatten_metrics",
-           "resolve_scenario", "run_samples", "run_sweep", "sample_metrics", "summarize"]
+__all__ = ["DEFAULT_CHUNK_SIZE", "SweepResult", "batch_metrics", "check_metric",
+           "flatten_metrics", "resolve_scenario", "run_samples", "run_sweep", "sample_metrics",
+           "sample_setup", "summarize"]
 
 DEFAULT_CHUNK_SIZE = 250
 #: Seconds to wait for a dask scheduler before giving up.
@@ -112,9 +113,19 @@ def _run_metrics(scenario: Any, res: Any) -> dict[str, Any]:
     return out
 
 
-def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, Any]:
-    """Metrics of the scenario's first run with ``overrides`` (symbol -> SI value)."""
-    from hydroqft.sim.closed_loop import simulate
+def sample_setup(scenario: Any, overrides: Mapping[str, float]) -> Any:
+    """The scenario's first run with ``overrides`` (symbol -> SI value; the supply drop
+    :data:`~hydroqft.sweep.samplers.SUPPLY_DROP` ramps p_s down over the run).
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+    overrides : mapping of str to float
+
+    Returns
+    -------
+    RigSetup
+    """
     from hydroqft.sim.profiles import Profile
     from hydroqft.sweep.samplers import SUPPLY_DROP
 
@@ -129,7 +140,57 @@ def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, A
         p0 = params.supply_pressure
         setup = replace(setup, supply="profile",
                         supply_profile=Profile([0.0, setup.duration], [p0, p0 * (1 - drop)]))
-    return _run_metrics(scenario, simulate(setup))
+    return setup
+
+
+def sample_metrics(scenario: Any, overrides: Mapping[str, float]) -> dict[str, Any]:
+    """Metrics of the scenario's first run with ``overrides`` (symbol -> SI value)."""
+    from hydroqft.sim.closed_loop import simulate
+
+    scenario = resolve_scenario(scenario)
+    return _run_metrics(scenario, simulate(sample_setup(scenario, overrides)))
+
+
+def batch_metrics(scenario: Any, rows: Sequence[Mapping[str, float]], *,
+                  threads: int | None = None) -> list[dict[str, Any] | Exception]:
+    """:func:`sample_metrics` of many parameter points, the runs simulated together in
+    one compiled call (:func:`hydroqft.sim.batch.simulate_batch`: bit-identical runs).
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+    rows : sequence of mapping of str to float
+        Parameter points (symbol -> SI value).
+    threads : int, optional
+        Threads of the batched kernel (default: all of numba's).
+
+    Returns
+    -------
+    list of dict or Exception
+        Per row, in order: its metrics, or the error its run raised (the other rows
+        go on).
+    """
+    from hydroqft.sim.batch import simulate_batch
+
+    scenario = resolve_scenario(scenario)
+    out: list[Any] = [None] * len(rows)
+    setups, where = [], []
+    for i, row in enumerate(rows):
+        try:
+            setups.append(sample_setup(scenario, row))
+        except Exception as exc:     # a point that cannot be set up fails alone
+            out[i] = exc
+            continue
+        where.append(i)
+    for i, res in zip(where, simulate_batch(setups, threads=threads), strict=True):
+        if isinstance(res, Exception):
+            out[i] = res
+            continue
+        try:
+            out[i] = _run_metrics(scenario, res)
+        except Exception as exc:
+            out[i] = exc
+    return out
 
 
 def _scalar(v: Any) -> float | None:
@@ -177,18 +238,20 @@ class _Job:
     spec: PassSpec
 
 
-def _run_chunk(job: _Job, start: int, values: np.ndarray) -> pd.DataFrame:
+def _run_chunk(job: _Job, start: int, values: np.ndarray,
+               threads: int | None = None) -> pd.DataFrame:
+    values = np.asarray(values, dtype=float)
+    points = [dict(zip(job.names, (float(x) for x in row), strict=True)) for row in values]
     rows = []
-    for i, row in enumerate(np.asarray(values, dtype=float)):
-        overrides = dict(zip(job.names, (float(x) for x in row), strict=True))
+    for i, (overrides, m) in enumerate(zip(points, batch_metrics(job.scenario, points,
+                                                                 threads=threads),
+                                           strict=True)):
         rec: dict[str, Any] = {"sample": start + i, **overrides}
-        try:
-            m = sample_metrics(job.scenario, overrides)
-        except Exception as exc:  # a sample that cannot be simulated fails, the sweep goes on
-            interrupt = interrupt_in(exc)   # Ctrl-C inside compiled code: not a failed sample
+        if isinstance(m, Exception):  # a sample that cannot be simulated fails, the sweep goes on
+            interrupt = interrupt_in(m)   # Ctrl-C inside compiled code: not a failed sample
             if interrupt is not None:
                 raise interrupt from None
-            rec.update(passed=False, failed="error", error=f"{type(exc).__name__}: {exc}")
+            rec.update(passed=False, failed="error", error=f"{type(m).__name__}: {m}")
         else:
             fails = job.spec.failures(m)
             rec.update(flatten_metrics(m))
@@ -231,7 +294,7 @@ def _init_worker(job: _Job, parent_pid: int) -> None:
 
 def _worker_chunk(start: int, values: np.ndarray) -> pd.DataFrame:
     assert _WORKER_JOB is not None
-    return _run_chunk(_WORKER_JOB, start, values)
+    return _run_chunk(_WORKER_JOB, start, values, threads=1)   # the pool has the cores
 
 
 Chunk = tuple[int, int, np.ndarray]  # (chunk id, first sample index, values)

@@ -182,18 +182,38 @@ class _Job:
 
 def _value(job: _Job, values: Mapping[str, float]) -> float:
     """The metric of one simulation; ``inf`` for NaN or a failed run."""
-    from hydroqft.sweep.runner import flatten_metrics, sample_metrics
+    from hydroqft.sweep.runner import sample_metrics
 
     try:
         m = sample_metrics(job.scenario, values)
     except Exception as exc:       # a run that cannot be simulated is a failure: the worst
-        interrupt = interrupt_in(exc)
+        return _metric_value(job, exc)
+    return _metric_value(job, m)
+
+
+def _metric_value(job: _Job, m: Mapping[str, Any] | Exception) -> float:
+    """The metric of one run's metrics, ``inf`` for NaN or an error (re-raising an
+    interrupt)."""
+    from hydroqft.sweep.runner import flatten_metrics
+
+    if isinstance(m, Exception):
+        interrupt = interrupt_in(m)
         if interrupt is not None:
             raise interrupt from None
         return math.inf
     v = job.spec.limit_ratio(m) if job.metric == LIMIT_RATIO else \
         flatten_metrics(m).get(job.metric, math.nan)
     return math.inf if math.isnan(v) else float(v)
+
+
+def _batch_values(job: _Job, rows: list[dict[str, float]],
+                  threads: int | None = None) -> list[float]:
+    """:func:`_value` of many points, simulated together
+    (:func:`hydroqft.sweep.runner.batch_metrics`)."""
+    from hydroqft.sweep.runner import batch_metrics
+
+    return [_metric_value(job, m)
+            for m in batch_metrics(job.scenario, rows, threads=threads)]
 
 
 _WORKER_JOB: _Job | None = None
@@ -213,7 +233,7 @@ def _init_worker(job: _Job, parent_pid: int) -> None:
 
 def _worker_values(rows: list[dict[str, float]]) -> list[float]:
     assert _WORKER_JOB is not None
-    return [_value(_WORKER_JOB, r) for r in rows]
+    return _batch_values(_WORKER_JOB, rows, threads=1)     # the pool has the cores
 
 
 class _Evaluator:
@@ -240,6 +260,8 @@ class _Evaluator:
             self.pool.join()
 
     def batch(self, rows: list[dict[str, float]]) -> list[float]:
+        if self.job is not None and self.pool is None and len(rows) > 1:
+            return _batch_values(self.job, rows)
         if self.pool is None or len(rows) < 2:
             return [self.one(r) for r in rows]
         k = self.workers
