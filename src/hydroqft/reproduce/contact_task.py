@@ -242,8 +242,9 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
     try:
         cert = certify_contact(params=ctx.params, bounce=not ctx.quick)
     except (HydroqftError, ImportError, np.linalg.LinAlgError) as exc:
-        # LinAlgError: the common-Lyapunov search does not converge on some rigs (e.g.
-        # 25 kg at 2000 psi); the rest of the contact task stands without it
+        # LinAlgError: a numerical failure of the LMI's linear algebra (the stiff
+        # 25 kg / 2000 psi family that raised it is now solved in scaled coordinates,
+        # tests/test_certificate_stiff.py); the rest of the contact task stands without it
         skipped.append({"item": "stability certificate", "reason": one_line(exc)})
         return None
     atomic_write_json(tmp / "certificate.json", summary_json_safe(cert.to_json()))

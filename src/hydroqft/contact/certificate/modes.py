@@ -545,10 +545,24 @@ def common_lyapunov(matrices: Sequence[np.ndarray], *, tolerance: float = RHO_TO
             lo = mid
     P = T.T @ best @ T
     P = 0.5 * (P + P.T)
+    try:
+        rho, rel = _rho_and_residual(As, P)
+    except np.linalg.LinAlgError:
+        # the original coordinates can span 1e10 (a stiff plant's scaling): LAPACK's
+        # symmetric eigensolver may not converge there; rho (a generalized eigenvalue)
+        # is invariant under the congruence P = T^T Ps T, so take both in the
+        # well-conditioned coordinates the LMI was solved in
+        rho, rel = _rho_and_residual(Ss, 0.5 * (best + best.T))
+    return CommonLyapunov(True, P, rho, rho_lower, solver, solves, rel)
+
+
+def _rho_and_residual(As: Sequence[np.ndarray], P: np.ndarray) -> tuple[float, float]:
+    """``max contraction_factor(A, P)`` and the largest eigenvalue of
+    ``A^T P A - rho^2 P`` relative to ``lambda_max(P)``."""
     rho = max(contraction_factor(A, P) for A in As)
     lam_max = float(np.max(np.linalg.eigvalsh(P)))
     res = max(float(np.max(np.linalg.eigvalsh(A.T @ P @ A - rho ** 2 * P))) for A in As)
-    return CommonLyapunov(True, P, rho, rho_lower, solver, solves, res / lam_max)
+    return rho, res / lam_max
 
 
 # --------------------------------------------------------------------------- mode result
