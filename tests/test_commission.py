@@ -58,7 +58,8 @@ def commissioned(rig_and_logs, tmp_path_factory) -> tuple[int, Path]:
     rig, logs = rig_and_logs
     out = tmp_path_factory.mktemp("out") / "DIR"
     code = main(["commission", *map(str, logs), "--config", str(rig), "--out", str(out),
-                 "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4"])
+                 "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4",
+                 "--family-samples", "2"])
     return code, out
 
 

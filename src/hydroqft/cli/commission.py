@@ -49,6 +49,7 @@ def cmd_commission(args: argparse.Namespace) -> int:
                         position=args.position, force=args.force, samples=args.samples,
                         rounds=args.rounds, seed=args.seed, workers=args.workers,
                         starts=args.starts, cert_points=args.cert_points,
+                        family_samples=args.family_samples,
                         note=lambda line: print(f"hydroqft: {line}", file=sys.stderr))
     v = result.verdict()
     print(f"verdict: {'ok' if v['ok'] else 'NOT ok'}")
@@ -81,6 +82,8 @@ def add_parser(sub: Any) -> None:
                    "'position')")
     p.add_argument("--force", help="force design file (default: the shipped "
                    "'force_nonlinear')")
+    p.add_argument("--family-samples", type=int, default=25, help="parameter sets per "
+                   "LTI-equivalent family of the calibrated rig (default 25)")
     p.add_argument("--samples", type=int, default=100, help="rig sweep samples per design "
                    "round (default 100)")
     p.add_argument("--rounds", type=int, default=3, help="design rounds through the rig "

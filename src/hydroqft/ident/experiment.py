@@ -468,3 +468,46 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
         raise HydroqftError("no operating condition gave a fit of the thesis's form")
     return ExperimentalFamily(f"{kind}-experiment", np.array(alphas), np.array(fits), conds,
                               skipped=tuple(skipped))
+
+
+def experiment_conditions(kind: str, box: Any, params: Any) -> list[dict[str, float]] | None:
+    """The operating conditions of the experimental route on a config file's rig.
+
+    The route's own grid (:func:`default_conditions`: k_e and
+    p_s for force, p_s and beta for position, the ends of the thesis's ranges) is in
+    absolute values; on a user's rig its ends are those of the run's ``box`` instead
+    (the rig's own value where the box has no such symbol), the set points as before.
+
+    Parameters
+    ----------
+    kind : {"force", "position"}
+        The route.
+    box : UncertaintyBox or None
+        The run's box of the kind; ``None``: the route's own grid.
+    params : ActuatorParameters
+        The rig.
+
+    Returns
+    -------
+    list of dict or None
+        The conditions (SI), or ``None`` for the route's own grid.
+    """
+    import itertools
+
+    from hydroqft.params.actuator import field_by_key
+
+    if box is None:
+        return None
+    if kind == "force":
+        axes = {"k_e": None, "p_s": None, "set_point": SET_POINT_RANGE}
+    else:
+        axes = {"p_s": None, "beta": None,
+                "set_point": POSITION_SET_POINT_RANGE}
+    values = {}
+    for sym, rng in axes.items():
+        if rng is None:
+            rng = ((box[sym].low, box[sym].high) if sym in box
+                   else (float(getattr(params, field_by_key(sym).name)),) * 2)
+        values[sym] = sorted({float(rng[0]), float(rng[1])})
+    return [dict(zip(values, combo, strict=True))
+            for combo in itertools.product(*values.values())]

@@ -23,6 +23,7 @@ from hydroqft.reproduce.context import (
     robustness_samples,
 )
 from hydroqft.reproduce.status import summary_json_safe
+from hydroqft.studies.families import spread_members
 
 if TYPE_CHECKING:
     from hydroqft.lti import TransferFunction
@@ -298,18 +299,6 @@ def coefficients(tf) -> ControllerCoefficients | None:
         normalized=str(nf), wn=wn, zeta=zeta)
 
 
-def _spread_members(fam, n: int = 4) -> list:
-    """Up to ``n`` family members spanning its ranges (extremes of each coefficient)."""
-    a = fam.alphas
-    idx: list[int] = []
-    for j in range(a.shape[1]):
-        for k in (int(np.argmin(a[:, j])), int(np.argmax(a[:, j]))):
-            if k not in idx:
-                idx.append(k)
-    tfs = fam.transfer_functions
-    return [tfs[i] for i in idx[:n]]
-
-
 def _nichols_png(result, thesis_G) -> bytes:
     from hydroqft.plotting import reproduce as figures
     from hydroqft.plotting.nichols import plot_nichols_comparison
@@ -429,7 +418,7 @@ def _problems(ctx: Context, file: str, kind: str, dkind: str, mode: str
     for k in extra:
         plants += ctx.families[k].transfer_functions
     d = with_family(base, plants,
-                    disturbance=None if dist is None else _spread_members(dist),
+                    disturbance=None if dist is None else spread_members(dist),
                     name=f"{file}@hydroqft-family")
     return base, d, extra, dist
 

@@ -12,13 +12,15 @@ from typing import TYPE_CHECKING, Any
 
 from hydroqft._io import atomic_write_bytes, atomic_write_json, staged_directory
 from hydroqft.errors import HydroqftError
+from hydroqft.ident.experiment import experiment_conditions
 from hydroqft.reproduce.context import Context, one_line
 from hydroqft.reproduce.status import summary_json_safe
 
 if TYPE_CHECKING:
     from hydroqft.ident.equivalent import FamilyResult
 
-__all__ = ["FamiliesStep", "FamilyEntry", "optional_family", "run_families"]
+__all__ = ["FamiliesStep", "FamilyEntry", "experiment_conditions", "optional_family",
+           "run_families"]
 
 
 @dataclass(frozen=True)
@@ -122,50 +124,6 @@ def _thesis_ranges(kind: str) -> dict[str, Any]:
 
     return {row.family_range[1]: row.value for row in THESIS_VALUES
             if row.family_range is not None and row.family_range[0] == kind}
-
-
-def experiment_conditions(kind: str, box: Any, params: Any) -> list[dict[str, float]] | None:
-    """The operating conditions of the experimental route on a config file's rig.
-
-    The route's own grid (:func:`hydroqft.ident.experiment.default_conditions`: k_e and
-    p_s for force, p_s and beta for position, the ends of the thesis's ranges) is in
-    absolute values; on a user's rig its ends are those of the run's ``box`` instead
-    (the rig's own value where the box has no such symbol), the set points as before.
-
-    Parameters
-    ----------
-    kind : {"force", "position"}
-        The route.
-    box : UncertaintyBox or None
-        The run's box of the kind; ``None``: the route's own grid.
-    params : ActuatorParameters
-        The rig.
-
-    Returns
-    -------
-    list of dict or None
-        The conditions (SI), or ``None`` for the route's own grid.
-    """
-    import itertools
-
-    from hydroqft.ident import experiment
-    from hydroqft.params.actuator import field_by_key
-
-    if box is None:
-        return None
-    if kind == "force":
-        axes = {"k_e": None, "p_s": None, "set_point": experiment.SET_POINT_RANGE}
-    else:
-        axes = {"p_s": None, "beta": None,
-                "set_point": experiment.POSITION_SET_POINT_RANGE}
-    values = {}
-    for sym, rng in axes.items():
-        if rng is None:
-            rng = ((box[sym].low, box[sym].high) if sym in box
-                   else (float(getattr(params, field_by_key(sym).name)),) * 2)
-        values[sym] = sorted({float(rng[0]), float(rng[1])})
-    return [dict(zip(values, combo, strict=True))
-            for combo in itertools.product(*values.values())]
 
 
 def run_families(ctx: Context) -> FamiliesStep:

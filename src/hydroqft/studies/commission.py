@@ -11,13 +11,18 @@ contact certificate -> C code -> report (``hydroqft commission``, docs/commissio
    relative ranges (Tables 4.2 and 5.1) about the calibrated rig
    (:func:`~hydroqft.ident.equivalent.default_box`); a symbol declared twice gets the
    hull of both ranges.  Written as ``box.toml`` (SI, :func:`load_box` reads it).
-3. **designs**: the position and force designs closed through the rig over the box
-   (:func:`~hydroqft.studies.rig_design.design_on_rig`, scenarios ``fig5.7`` and
+3. **families**: the LTI-equivalent families of the calibrated rig over the box
+   (:func:`~hydroqft.studies.families.design_families`: the model-based route, its
+   disturbance families and the experimental route), so that the designs are made for
+   this actuator and not over the design files' own (thesis rig) families.
+4. **designs**: the position and force design files' specs over those families
+   (:func:`~hydroqft.studies.families.problem_over`), closed through the rig over the
+   box (:func:`~hydroqft.studies.rig_design.design_on_rig`, scenarios ``fig5.7`` and
    ``fig4.20`` loaded onto the rig); ``controllers.json`` holds both kept pairs.
-4. **certificate**: :func:`~hydroqft.contact.certificate.report.certify_contact` of
+5. **certificate**: :func:`~hydroqft.contact.certificate.report.certify_contact` of
    ``table6.1`` on the rig with those controllers over the box.
-5. **C export**: :func:`~hydroqft.controllers.c_export.export_c` at the rig's rate.
-6. **report**: ``report.html`` and ``summary.json``.
+6. **C export**: :func:`~hydroqft.controllers.c_export.export_c` at the rig's rate.
+7. **report**: ``report.html`` and ``summary.json``.
 
 Bad input (a log, the rig, the box, a design file, a setting) raises
 :class:`~hydroqft.errors.HydroqftError` before anything is written.  A stage that
@@ -47,7 +52,7 @@ __all__ = ["DEFAULT_FIT", "SCENARIOS", "CommissionResult", "Stage", "commission"
 DEFAULT_FIT = ("k_e", "tau", "k_sp")
 #: per mode: the shipped design and the rig scenario it is closed through
 SCENARIOS = {"position": ("position", "fig5.7"), "force": ("force_nonlinear", "fig4.20")}
-STAGES = ("calibrate", "box", "designs", "certificate", "c_export", "report")
+STAGES = ("calibrate", "box", "families", "designs", "certificate", "c_export", "report")
 
 
 @dataclass
@@ -57,8 +62,8 @@ class Stage:
     Parameters
     ----------
     name : str
-        ``"calibrate"``, ``"box"``, ``"designs"``, ``"certificate"``, ``"c_export"``,
-        ``"report"``.
+        ``"calibrate"``, ``"box"``, ``"families"``, ``"designs"``, ``"certificate"``,
+        ``"c_export"``, ``"report"``.
     status : str
         ``"ok"``, ``"not passed"`` (ran, its result fails), ``"failed"`` (no output) or
         ``"skipped"`` (an earlier stage failed).
@@ -325,16 +330,37 @@ def _box(inp: _Inputs, res: Any, rig: Any, st: Stage, note: Callable[[str], None
     return box
 
 
-def _designs(inp: _Inputs, rig: Any, box: Any, knobs: dict[str, int], st: Stage,
-             note: Callable[[str], None]) -> Any:
-    """Stage 3: both designs closed through the rig; the controllers file."""
+def _families(rig: Any, box: Any, knobs: dict[str, int], st: Stage,
+              note: Callable[[str], None]) -> dict[str, dict[str, Any]]:
+    """Stage 3: the LTI-equivalent families of the calibrated rig over the box."""
+    from hydroqft.studies.families import design_families
+
+    fams = {mode: design_families(mode, rig, box, samples=knobs["family_samples"],
+                                  outputs=knobs["family_outputs"], seed=knobs["seed"],
+                                  note=lambda line: note(f"commission: families: {line}"))
+            for mode in SCENARIOS}
+    st.data = {kind: {"plants": len(f.transfer_functions),
+                      "worst_fit_percent": float(min(f.fit_percent))
+                      if len(f.fit_percent) else None}
+               for by_mode in fams.values() for kind, f in by_mode.items()}
+    st.status = "ok"
+    st.line = "; ".join(f"{k} {v['plants']} plants" for k, v in st.data.items())
+    return fams
+
+
+def _designs(inp: _Inputs, rig: Any, box: Any, fams: dict[str, dict[str, Any]],
+             knobs: dict[str, int], st: Stage, note: Callable[[str], None]) -> Any:
+    """Stage 4: both designs over the rig's families, closed through the rig; the
+    controllers file."""
     from hydroqft.controllers.file import ControllerPair, ControllerSet
     from hydroqft.sim.scenario import load_scenario
+    from hydroqft.studies.families import problem_over
     from hydroqft.studies.rig_design import design_on_rig
 
     pairs, data, parts, passed = {}, {}, [], True
     for mode, (_, scenario) in SCENARIOS.items():
-        problem = inp.designs[mode]
+        problem = problem_over(inp.designs[mode], mode, fams[mode],
+                               name=f"{inp.designs[mode].name}@commissioned-rig")
         sc = load_scenario(scenario, base=rig)
         for line in sc.overrides:
             note(f"commission: note: {line}")
@@ -342,7 +368,8 @@ def _designs(inp: _Inputs, rig: Any, box: Any, knobs: dict[str, int], st: Stage,
                           seed=knobs["seed"], workers=knobs["workers"])
         kept = r.rounds[r.chosen]
         pairs[mode] = ControllerPair(r.controller, r.prefilter)
-        data[mode] = {"design": problem.name, "scenario": scenario, "passed": r.passed,
+        data[mode] = {"design": problem.name, "plants": len(problem.family),
+                      "scenario": scenario, "passed": r.passed,
                       "pass_rate": kept.pass_rate, "chosen_round": kept.round,
                       "rounds": len(r.rounds), "scenario_overrides": list(sc.overrides),
                       "G": str(r.controller.to_normalized()),
@@ -362,7 +389,7 @@ def _designs(inp: _Inputs, rig: Any, box: Any, knobs: dict[str, int], st: Stage,
 
 
 def _certificate(rig: Any, ctl: Any, box: Any, cert_points: int, st: Stage) -> Any:
-    """Stage 4: the contact certificate of table6.1 on the rig."""
+    """Stage 5: the contact certificate of table6.1 on the rig."""
     from hydroqft.contact.certificate.report import certify_contact
 
     method, n = ("vertices", None) if 2 ** len(box) <= cert_points else ("lhs", cert_points)
@@ -398,7 +425,8 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
                bounds: Any = None, position: str | Path | None = None,
                force: str | Path | None = None,
                samples: int = 100, rounds: int = 3, seed: int = 0, workers: int = 1,
-               starts: int = 1, cert_points: int = 8,
+               starts: int = 1, cert_points: int = 8, family_samples: int = 25,
+               family_outputs: int = 4,
                note: Callable[[str], None] | None = None) -> CommissionResult:
     """Commission an actuator: calibrate, box, design, certify, export, report.
 
@@ -428,6 +456,9 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
     cert_points : int
         Most parameter points of the certificate: the box's vertices when there are
         at most this many, else this many Latin-hypercube points.
+    family_samples, family_outputs : int
+        Parameter sets per model-based family and acceptable outputs per set
+        (:func:`~hydroqft.studies.families.design_families`).
     note : callable, optional
         Called with each progress line.
 
@@ -445,7 +476,8 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
 
     say = note or (lambda _line: None)
     knobs = {"samples": samples, "rounds": rounds, "seed": seed, "workers": workers,
-             "starts": starts, "cert_points": cert_points}
+             "starts": starts, "cert_points": cert_points, "family_samples": family_samples,
+             "family_outputs": family_outputs}
     inp = _check_inputs(logs, config, box, fit, {"position": position, "force": force},
                         knobs, starts, bounds)
     stages = [Stage(n) for n in STAGES]
@@ -464,8 +496,11 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
             if b is not None:
                 write("box.toml", box_toml(b, "commissioning box: calibrated 95 % intervals "
                                               "and operating ranges"))
-                ctl = _timed(st["designs"], say, lambda: _designs(inp, rig, b, knobs,
-                                                                  st["designs"], say))
+                fams = _timed(st["families"], say, lambda: _families(rig, b, knobs,
+                                                                     st["families"], say))
+                ctl = None if fams is None else _timed(
+                    st["designs"], say, lambda: _designs(inp, rig, b, fams, knobs,
+                                                         st["designs"], say))
                 if ctl is not None:
                     ctl.write(tmp / "controllers.json")
                     files.append("controllers.json")
@@ -487,7 +522,7 @@ def commission(logs: Sequence[str | Path], out: str | Path, *, config: Any = Non
 
 
 def _export(tmp: Path, rig: Any, ctl: Any, st: Stage, files: list[str]) -> None:
-    """Stage 5: the C files at the rig's rate and saturation."""
+    """Stage 6: the C files at the rig's rate and saturation."""
     from hydroqft.controllers.c_export import export_c
 
     written = export_c(tmp / "c", controllers=ctl, sample_rate=float(rig.sample_rate),
