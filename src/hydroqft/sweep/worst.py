@@ -25,7 +25,8 @@ a run that fails count as the worst value, ``inf``, as in
 :func:`~hydroqft.sweep.runner.summarize`.  The pseudo-metric :data:`LIMIT_RATIO`
 is :meth:`PassSpec.limit_ratio <hydroqft.sweep.spec.PassSpec.limit_ratio>`: the
 largest ratio of a checked metric to its limit (above 1: the run fails).
-Simulations of a generation run in ``workers`` local processes.
+The simulations of a generation (and of a seeding sweep) run together in the batched
+kernel (:func:`hydroqft.sim.batch.simulate_batch`), threaded over ``workers`` cores.
 """
 
 from __future__ import annotations
@@ -33,9 +34,6 @@ from __future__ import annotations
 import contextlib
 import inspect
 import math
-import os
-import sys
-import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -216,61 +214,27 @@ def _batch_values(job: _Job, rows: list[dict[str, float]],
             for m in batch_metrics(job.scenario, rows, threads=threads)]
 
 
-_WORKER_JOB: _Job | None = None
-
-
-def _init_worker(job: _Job, parent_pid: int) -> None:
-    global _WORKER_JOB
-    import signal
-
-    from hydroqft._safety import die_with_parent
-
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _WORKER_JOB = job
-
-
-def _worker_values(rows: list[dict[str, float]]) -> list[float]:
-    assert _WORKER_JOB is not None
-    return _batch_values(_WORKER_JOB, rows, threads=1)     # the pool has the cores
-
-
 class _Evaluator:
-    """Evaluates points (SI mappings) one by one or in batches (a process pool)."""
+    """Evaluates points (SI mappings) one by one or in batches: the simulations of a
+    batch run together in the batched kernel, over ``workers`` threads (all of numba's
+    when 1); measured faster than a process pool of as many workers
+    (``benchmarks/bench_sweep.py``, issue 27)."""
 
     def __init__(self, one: Callable[[dict[str, float]], float], job: _Job | None,
                  workers: int) -> None:
-        self.one, self.job, self.workers = one, job, workers
-        self.pool: Any = None
+        self.one, self.job = one, job
+        self.threads = workers if workers > 1 else None
 
     def __enter__(self) -> _Evaluator:
-        if self.job is not None and self.workers > 1:
-            import multiprocessing
-
-            method = "fork" if sys.platform == "linux" and threading.active_count() == 1 \
-                else "spawn"
-            self.pool = multiprocessing.get_context(method).Pool(
-                self.workers, initializer=_init_worker, initargs=(self.job, os.getpid()))
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.pool is not None:
-            self.pool.terminate()
-            self.pool.join()
+        return None
 
     def batch(self, rows: list[dict[str, float]]) -> list[float]:
-        if self.job is not None and self.pool is None and len(rows) > 1:
-            return _batch_values(self.job, rows)
-        if self.pool is None or len(rows) < 2:
-            return [self.one(r) for r in rows]
-        k = self.workers
-        parts = [rows[i::k] for i in range(k)]
-        done = self.pool.map(_worker_values, parts)
-        out = [0.0] * len(rows)
-        for i, vals in enumerate(done):
-            out[i::k] = vals
-        return out
+        if self.job is not None and len(rows) > 1:
+            return _batch_values(self.job, rows, self.threads)
+        return [self.one(r) for r in rows]
 
 
 def _de_rng_kwargs(seed: int | None) -> dict[str, Any]:
@@ -491,8 +455,9 @@ def worst_case(scenario: Any, box: BoxLike, metric: str = "settling_time", *,
     seed : int or None
         Seed of the Latin-hypercube points and of differential evolution.
     workers : int
-        Local processes that simulate a seeding sweep and each generation (1: in
-        process; a custom ``objective`` always runs in process).
+        Threads of the batched kernel that simulates a seeding sweep and each
+        generation (1: all of numba's threads, ``NUMBA_NUM_THREADS``); a custom
+        ``objective`` is evaluated point by point.
     spec : PassSpec, optional
         Pass/fail limits of :data:`LIMIT_RATIO` and of the verdict at the worst point
         (default :class:`PassSpec()`).
