@@ -71,7 +71,9 @@ def test_hidden_values_are_inside_table_4_2():
     box = load_box("table_4_2")
     for sym, value in HIDDEN.items():
         assert box[sym].low <= value <= box[sym].high
-        assert parameter_bounds(sym, NOISY) == (box[sym].low, box[sym].high)
+        lo, hi = parameter_bounds(sym, NOISY)
+        # the fit's default ranges hold the thesis's box (k_sp: the box itself)
+        assert lo <= box[sym].low and box[sym].high <= hi
 
 
 def test_synthetic_recovery_within_95_percent_intervals(fitted):

@@ -111,18 +111,19 @@ def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record):
 def test_numbers_unchanged_from_the_single_function(open_record):
     """Pinned numbers of a two-parameter fit with a flat profile (re-recorded when the
     fit's step count became the converged one of issue 24: cost 257 -> 166, 95 %
-    threshold 188 -> 4.3, the roughness of the unconverged model gone); the hidden
+    threshold 188 -> 5.7, the roughness of the unconverged model gone; then with tau's default range
+    1-100 ms instead of Table 4.2's 20-40 ms); the hidden
     tau = 0.034 lies in the interval."""
     res = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
-    assert res.estimates["tau"] == pytest.approx(0.03401657257636645, rel=1e-9)
+    assert res.estimates["tau"] == pytest.approx(0.03401736873444357, rel=1e-9)
     assert res.estimates["k_s"] == pytest.approx(100000000.00000018, rel=1e-9)
-    assert res.intervals["tau"] == pytest.approx((0.03398831183333189, 0.03404485681776129),
+    assert res.intervals["tau"] == pytest.approx((0.033984842717381586, 0.03404992588131818),
                                                  rel=1e-9)
     assert res.intervals["tau"][0] <= HIDDEN["tau"] <= res.intervals["tau"][1]
     assert res.intervals["k_s"] is None
-    assert res.cost == pytest.approx(165.91072190650195, rel=1e-9)
-    assert res.threshold == pytest.approx(4.268010585984124, rel=1e-9)
-    assert res.n_residuals == 241 and res.evaluations == 139 and res.rank == 1
+    assert res.cost == pytest.approx(165.96477598580162, rel=1e-9)
+    assert res.threshold == pytest.approx(5.734284694232498, rel=1e-9)
+    assert res.n_residuals == 241 and res.evaluations == 149 and res.rank == 1
     assert res.verdicts["k_s"].startswith("flat profile")
 
 

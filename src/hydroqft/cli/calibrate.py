@@ -10,19 +10,100 @@ from typing import Any
 from hydroqft.cli.common import clean
 from hydroqft.errors import HydroqftError
 
+#: ranges of calibrate's counts: (option, low, high, what it is)
+LIMITS = (("starts", 1, 64, "starting points"), ("seed", 0, 2**32 - 1, "seed"),
+          ("profile", 0, 32, "profiled parameters"),
+          ("bootstrap", 0, 5000, "bootstrap replicates (0: none, else 2 or more)"))
+
+
+def _check_counts(args: argparse.Namespace) -> None:
+    """One-line refusals of calibrate's counts outside their ranges."""
+    for name, low, high, what in LIMITS:
+        value = getattr(args, name)
+        if not low <= value <= high:
+            raise HydroqftError(f"--{name} {value}: give {what} from {low} to {high}")
+    if args.bootstrap == 1:
+        raise HydroqftError("--bootstrap 1: give 0 (none) or 2 or more replicates")
+
+
+def parse_bounds(texts: list[str], source: str = "--bounds") -> dict[str, tuple[float, float]]:
+    """Fit ranges from ``NAME=LOW:HIGH`` items (units accepted on either end).
+
+    Parameters
+    ----------
+    texts : list of str
+        Items, each one or more comma-separated ``NAME=LOW:HIGH`` (``d=100:2000``,
+        ``beta=0.3 GPa:1.8 GPa``, ``k_e=10 kN/m:1 MN/m``).
+    source : str, optional
+        Where they come from, for messages.
+
+    Returns
+    -------
+    dict of str to tuple of float
+        Thesis symbol to ``(low, high)``, SI.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        One line naming the item and the fix.
+    """
+    from hydroqft.params.actuator import field_by_key
+    from hydroqft.units import parse_quantity
+
+    out: dict[str, tuple[float, float]] = {}
+    for item in (i.strip() for text in texts for i in text.split(",") if i.strip()):
+        name, eq, rng = item.partition("=")
+        low, colon, high = rng.partition(":")
+        if not eq or not colon or not low.strip() or not high.strip():
+            raise HydroqftError(f"{source} '{item}': give NAME=LOW:HIGH, e.g. d=100:2000 or "
+                                "beta=0.3 GPa:1.8 GPa")
+        f = field_by_key(name.strip())
+        unit = f.metadata["unit"]
+        try:
+            lo, hi = (parse_quantity(v.strip(), unit) for v in (low, high))
+        except HydroqftError as exc:
+            raise HydroqftError(f"{source} '{item}': {exc}") from None
+        if not lo < hi:
+            raise HydroqftError(f"{source} '{item}': the low end must be below the high end")
+        out[f.metadata["symbol"]] = (lo, hi)
+    return out
+
+
+def _file_bounds(path: str | None) -> dict[str, tuple[float, float]]:
+    """``[calibration.bounds]`` of the rig file: ``NAME = ["LOW unit", "HIGH unit"]``."""
+    if not path:
+        return {}
+    from hydroqft.errors import ParameterFileError
+    from hydroqft.params.actuator import rig_path
+    from hydroqft.schema import read_toml
+
+    doc = read_toml(rig_path(path), what="parameter file", error=ParameterFileError)
+    table = (doc.get("calibration") or {}).get("bounds") or {}
+    if not isinstance(table, dict):
+        raise HydroqftError(f"{path}: [calibration.bounds] must be a table of NAME = "
+                            "[low, high]")
+    items = []
+    for name, pair in table.items():
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise HydroqftError(f"{path}: calibration.bounds.{name}: give [low, high], e.g. "
+                                '["0.3 GPa", "1.8 GPa"]')
+        items.append(f"{name}={pair[0]}:{pair[1]}")
+    return parse_bounds(items, f"{path}: calibration.bounds")
+
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from hydroqft.ident.calibrate import calibrate
     from hydroqft.ident.calibration import read_log
     from hydroqft.params.actuator import ActuatorParameters
 
+    _check_counts(args)
     params = ActuatorParameters.from_toml(args.config) if args.config else None
     symbols = [s.strip() for s in args.fit.split(",") if s.strip()]
-    if args.starts < 1:
-        raise HydroqftError(f"--starts {args.starts} must be >= 1")
+    bounds = {**_file_bounds(args.config), **parse_bounds(args.bounds or [])}
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
-                    starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
-                    profile=args.profile, loop_sensors=not args.ideal_sensors)
+                    bounds=bounds or None, starts=args.starts, seed=args.seed,
+                    bootstrap=args.bootstrap, profile=args.profile,
+                    loop_sensors=not args.ideal_sensors)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -61,7 +142,12 @@ def add_parser(sub: Any) -> None:
                    "naming the experiment, columns 'name [unit]'")
     p.add_argument("--fit", required=True, help="parameters to fit, comma-separated thesis "
                    "symbols: --fit k_e,tau,d")
-    p.add_argument("--config", help="TOML file of actuator parameters: the rig and start")
+    p.add_argument("--config", help="TOML file of actuator parameters: the rig and start "
+                   "(fit ranges in a [calibration.bounds] table: d = [\"100 N*s/m\", "
+                   "\"2000 N*s/m\"])")
+    p.add_argument("--bounds", action="append", metavar="NAME=LOW:HIGH", help="fit range of "
+                   "a parameter, units accepted (beta=0.3 GPa:1.8 GPa); repeat or separate "
+                   "by commas; default: the plausible ranges of docs/calibration.md")
     p.add_argument("--out", help="folder for rig.toml, box.toml, calibration.json/.png")
     p.add_argument("--starts", type=int, default=1, help="starting points (start values + "
                    "Sobol' points), default 1")

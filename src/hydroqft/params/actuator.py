@@ -564,6 +564,8 @@ _RIG_FILE = Schema({
     "parameters": Field(PARAMETERS, doc="symbol = value pairs"),
     "actuator": Field(PARAMETERS, doc="the same as [parameters]"),
     **{name: Field(_ANY_TABLE, doc="see hydroqft reproduce") for name in _REPRODUCE_TABLES},
+    "calibration": Field(_ANY_TABLE, doc="[calibration.bounds]: fit ranges, read by "
+                         "hydroqft calibrate"),
 }, exclusive=[("parameters", "actuator")])
 
 

@@ -28,6 +28,7 @@ from hydroqft.ident.calibration.profile import Profiles, profiled_symbols, run_p
 from hydroqft.ident.calibration.result import CalibrationResult, RecordFit
 from hydroqft.ident.calibration.settings import (
     CalibrationSettings,
+    check_stated,
     prepare_records,
     validate_settings,
 )
@@ -214,6 +215,7 @@ class Calibrator:
         t_start = time.perf_counter()
         settings = validate_settings(**self.get_params())
         recs = prepare_records(records, settings.params, check=settings.check)
+        check_stated(recs, settings.symbols)
         result = _fit(recs, settings, t_start)
         self.result_ = result
         self.params_ = result.params

@@ -18,6 +18,14 @@ an output of a closed-loop one), ``x`` (position), ``f`` (force), ``p_i``, ``p_o
 (chamber pressures); units are converted to SI with :func:`hydroqft.units.parse_quantity`
 (``x [mm]``, ``p_i [bar]`` ...).  The time column restarts at 0 (it is shifted); samples
 need not be on the controller grid (the simulation is interpolated to them).
+
+Facts of the record's environment: any rig parameter by its thesis symbol or field name,
+with a unit (``k_e = "150 kN/m"``, ``p_s = "17.2 MPa"``, ``f_samp = "500 Hz"``), is
+applied on top of the rig for this record only (:attr:`CalibrationRecord.rig`), so
+records of different environments calibrate together; ``controllers = "ctl.json"`` (a
+controllers file, :func:`hydroqft.controllers.file.read_controllers`, path relative to
+the log) gives a closed-loop record the user's own controller.  A UTF-8 byte-order mark
+is accepted.
 """
 
 from __future__ import annotations
@@ -69,7 +77,15 @@ LOG_HEADER = Schema({
                     doc="relative weight of the record in the fit"),
     "outputs": Field(ListOf(Choice(tuple(CHANNELS))), doc="channels to fit (default: "
                      "all measured but u)"),
+    "controllers": Field(Str(nonempty=True), doc="closed loop: a controllers file (JSON "
+                         "of 'qft design --out'), path relative to the log; instead of "
+                         "'controller'"),
 })
+
+#: what the header may also hold: any rig parameter by symbol or field name, with a unit
+RIG_FACTS_DOC = ("any rig parameter by its symbol or field name with a unit (k_e = "
+                 "'150 kN/m', p_s = '17.2 MPa', f_samp = '500 Hz'): this record's "
+                 "environment, on top of the rig")
 
 
 class LogError(HydroqftError):
@@ -109,6 +125,11 @@ class CalibrationRecord:
         Units of the columns as logged (for messages).
     fit_channels : tuple of str, optional
         Channels to compare with the model (default: see :attr:`outputs`).
+    rig : mapping of str to float, optional, SI unit of each parameter
+        Facts of this record's environment by thesis symbol (``{"k_e": 150e3}``),
+        applied on top of the rig for this record only.
+    controllers_file : str, optional
+        A controllers file for a closed-loop record (instead of ``controller``).
     """
 
     name: str
@@ -124,6 +145,8 @@ class CalibrationRecord:
     weight: float = 1.0
     units: Mapping[str, str] = field(default_factory=dict)
     fit_channels: tuple[str, ...] = ()
+    rig: Mapping[str, float] = field(default_factory=dict)
+    controllers_file: str | None = None
 
     def __post_init__(self) -> None:
         if self.experiment not in EXPERIMENTS:
@@ -138,9 +161,10 @@ class CalibrationRecord:
                 raise LogError(f"record {self.name}: column u: an open-loop record needs the "
                                "valve input u [V]")
         else:
-            if self.controller is None:
+            if self.controller is None and self.controllers_file is None:
                 raise LogError(f"record {self.name}: a {self.experiment} record needs "
-                               "'controller' in its header (e.g. force-nonlinear)")
+                               "'controller' (e.g. force-nonlinear) or 'controllers' (a "
+                               "controllers file) in its header")
             if self.set_point is None:
                 raise LogError(f"record {self.name}: a {self.experiment} record needs "
                                "'set_point' in its header (e.g. '500 N')")
@@ -212,7 +236,7 @@ def read_log(path: str | Path) -> CalibrationRecord:
 
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise LogError(f"log file not found: {path}") from None
     except UnicodeDecodeError:
@@ -220,10 +244,11 @@ def read_log(path: str | Path) -> CalibrationRecord:
     header = "\n".join(line.lstrip()[1:] for line in text.splitlines()
                        if line.lstrip().startswith("#"))
     doc = parse_toml(header, f"{path.name} (header)", error=LogError)
+    facts = _rig_facts(doc, path.name)
     meta = LOG_HEADER.read(doc, Where(f"{path.name} (header)", error=LogError))
     name = meta.get("name", path.name)
     try:
-        df = pd.read_csv(path, comment="#", skip_blank_lines=True)
+        df = pd.read_csv(path, comment="#", skip_blank_lines=True, encoding="utf-8-sig")
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise LogError(f"record {name}: cannot read it as CSV: {str(exc).splitlines()[0]}") \
             from None
@@ -268,7 +293,44 @@ def read_log(path: str | Path) -> CalibrationRecord:
                              contact=meta.get("contact"),
                              initial_position=meta["initial_position"],
                              valve_order=meta["valve_order"], weight=meta["weight"],
-                             units=units, fit_channels=tuple(meta.get("outputs", ())))
+                             units=units, fit_channels=tuple(meta.get("outputs", ())),
+                             rig=facts, controllers_file=_controllers_path(meta, path))
+
+
+def _controllers_path(meta: Mapping[str, object], path: Path) -> str | None:
+    """The header's controllers file, relative to the log, checked to exist."""
+    if "controllers" not in meta:
+        return None
+    where = Path(str(meta["controllers"]))
+    where = where if where.is_absolute() else path.parent / where
+    if not where.is_file():
+        raise LogError(f"{path.name} (header): controllers = '{meta['controllers']}': no such "
+                       "file next to the log; give the path of a controllers JSON relative "
+                       "to the log")
+    return str(where)
+
+
+def _rig_facts(doc: dict, source: str) -> dict[str, float]:
+    """Pop the rig parameters out of a header (symbol -> SI value), validated."""
+    from hydroqft.params.actuator import field_by_key
+
+    facts: dict[str, object] = {}
+    for key in [k for k in doc if k not in LOG_HEADER.fields]:
+        try:
+            f = field_by_key(key)
+        except HydroqftError:
+            continue                     # an unknown key: LOG_HEADER names it
+        sym = f.metadata["symbol"]
+        if sym in facts:
+            raise LogError(f"{source} (header): {key} repeats {sym}; state it once")
+        facts[sym] = doc.pop(key)
+    if not facts:
+        return {}
+    try:
+        rig = ActuatorParameters.default().with_overrides(**facts)
+    except HydroqftError as exc:
+        raise LogError(f"{source} (header): {exc}") from None
+    return {s: float(getattr(rig, field_by_key(s).name)) for s in facts}
 
 
 def _check_samples(name: str, t: np.ndarray, columns: Mapping[str, np.ndarray],
@@ -375,7 +437,10 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
     pathlib.Path
         The file written.
     """
+    import json
+
     from hydroqft._io import atomic_write_text
+    from hydroqft.params.actuator import field_by_key
 
     lines = [f'# experiment = "{record.experiment}"', f'# name = "{record.name}"']
     if record.controller:
@@ -393,6 +458,11 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
         lines.append(f"# valve_order = {record.valve_order}")
     if record.fit_channels:
         lines.append("# outputs = [" + ", ".join(f'"{c}"' for c in record.fit_channels) + "]")
+    if record.controllers_file:
+        lines.append(f"# controllers = {json.dumps(str(record.controllers_file))}")
+    for sym, value in record.rig.items():
+        unit = field_by_key(sym).metadata["unit"]
+        lines.append(f"# {sym} = {value!r}" if unit == "1" else f'# {sym} = "{value!r} {unit}"')
     keys = [k for k in CHANNELS if k in record.signals]
     lines.append(",".join(["t [s]"] + [f"{k} [{CHANNELS[k][0]}]" for k in keys]))
     data = np.column_stack([record.t] + [record.signals[k] for k in keys])

@@ -2,7 +2,8 @@
 
 The parameter is stepped outward from its estimate on a grid and the others are
 re-optimized at every point; the profile interval is where the cost increase Delta J
-crosses the 95 % threshold of the Jacobian region (t^2 kappa s^2 + rho).  A side that does
+crosses the 95 % threshold of the Jacobian region (t^2 kappa s^2 + rho), interpolated
+linearly in sqrt(Delta J) between grid points.  A side that does
 not cross before the bound is *open*; a profile open on both sides is *flat*.
 """
 
@@ -81,7 +82,10 @@ def profile_parameter(problem: CalibrationProblem, z: np.ndarray, cost: float, j
             zs.append(zj)
             dj.append(max(d, 0.0))
             if d > threshold:
-                frac = (threshold - prev_d) / (d - prev_d)
+                # linear in sqrt(Delta J): exact where the profile is quadratic (a coarse
+                # grid step then still gives the right crossing)
+                frac = ((math.sqrt(threshold) - math.sqrt(prev_d))
+                        / (math.sqrt(d) - math.sqrt(prev_d)))
                 crossing[side] = prev_z + frac * (zj - prev_z)
                 break
             prev_z, prev_d = zj, max(d, 0.0)
@@ -181,7 +185,7 @@ def run_profiles(problem: CalibrationProblem, region: JacobianRegion,
     for sym in chosen:
         j = symbols.index(sym)
         step = (0.125 if (in_null[j] or not math.isfinite(sd_all[j]))
-                else float(np.clip(0.5 * tq * sd_all[j], 0.01, 0.125)))
+                else float(np.clip(0.5 * tq * sd_all[j], 0.002, 0.125)))
         prof, z_low = profile_parameter(problem, z, cost, j, step, threshold, 4 * (p - 1) + 6)
         out.profiles[sym] = prof
         # a lower cost within the 95 % threshold is the jitter of a rough output

@@ -353,12 +353,15 @@ class CalibrationResult:
             value = float(getattr(self.params, f.name))
             if sym in self.symbols:
                 iv = self.intervals[sym]
+                start = float(getattr(self.start, f.name))
                 why = (f"95 % interval [{iv[0]:.6g}, {iv[1]:.6g}] {f.metadata['unit']}"
                        if iv is not None else "NOT identifiable from these records ("
-                       f"{self.verdicts.get(sym, 'undetermined')}): no interval; value kept "
-                       "at the best fit but undetermined")
+                       f"{self.verdicts.get(sym, 'undetermined')}): no interval; the start "
+                       f"value is kept (the fit wandered to {value:.6g}, undetermined)")
+                if iv is None:
+                    value = start
                 lines.append(f"# {sym}: calibrated from {len(self.records)} record(s); "
-                             f"start {float(getattr(self.start, f.name)):.6g}; {why}")
+                             f"start {start:.6g}; {why}")
                 lines.append(f'{_toml_key(sym)} = {{ value = {value!r}, source = "calibrated '
                              f'(hydroqft calibrate)", note = "{why}" }}')
             else:

@@ -14,8 +14,8 @@ from hydroqft.ident.calibration.logs import CHANNELS, CalibrationRecord, LogErro
 from hydroqft.params.actuator import ActuatorParameters
 
 __all__ = ["MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps", "ideal_sensors",
-           "noise_scale", "record_controllers", "record_setup", "settling_time",
-           "simulate_record"]
+           "noise_scale", "record_controllers", "record_params", "record_setup",
+           "settling_time", "simulate_record"]
 
 #: accuracy the fit's record simulations must meet: the step doubling stops at the first
 #: n whose difference max |y_n - y_2n| on every fitted channel is at most this fraction of
@@ -47,6 +47,18 @@ def record_controllers(record: CalibrationRecord) -> Any:
     from hydroqft.controllers.library import PAIRS, get
     from hydroqft.sim.closed_loop import Controllers
 
+    mode = "force" if record.experiment == "force_step" else "position"
+    if record.controllers_file:
+        from hydroqft.controllers.file import read_controllers
+
+        try:
+            pair = read_controllers(record.controllers_file).pairs.get(mode)
+        except HydroqftError as exc:
+            raise LogError(f"record {record.name}: controllers: {exc}") from None
+        if pair is None:
+            raise LogError(f"record {record.name}: controllers file {record.controllers_file} "
+                           f"has no {mode} controller; give a file with one")
+        return Controllers(**{mode: pair.G, f"{mode}_prefilter": pair.F})
     name = record.controller or ""
     if name in PAIRS:
         g, f = PAIRS[name]
@@ -61,6 +73,24 @@ def record_controllers(record: CalibrationRecord) -> Any:
     if record.experiment == "force_step":
         return Controllers(force=gtf, force_prefilter=ftf)
     return Controllers(position=gtf, position_prefilter=ftf)
+
+
+def record_params(record: CalibrationRecord, params: ActuatorParameters
+                  ) -> ActuatorParameters:
+    """The rig a record was run on: ``params`` with the record's stated facts on top.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The record (its :attr:`~CalibrationRecord.rig`).
+    params : ActuatorParameters
+        The rig.
+
+    Returns
+    -------
+    ActuatorParameters
+    """
+    return params.with_overrides(**record.rig) if record.rig else params
 
 
 def ideal_sensors(params: ActuatorParameters) -> ActuatorParameters:
@@ -82,7 +112,7 @@ def ideal_sensors(params: ActuatorParameters) -> ActuatorParameters:
 
 def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
                  duration: float | None = None, substeps: int | None = None,
-                 seed: int = 0) -> Any:
+                 seed: int = 0, ideal: bool = False) -> Any:
     """The :class:`hydroqft.sim.closed_loop.RigSetup` that reproduces a record.
 
     Parameters
@@ -97,6 +127,8 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
         Fixed RK4 steps per sample (default: automatic).
     seed : int, optional
         Sensor-noise seed.
+    ideal : bool, optional
+        Run with ideal sensors (:func:`ideal_sensors`, after the record's facts).
 
     Returns
     -------
@@ -108,6 +140,9 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
     from hydroqft.sim.profiles import Segment
 
     dur = record.duration if duration is None else duration
+    params = record_params(record, params)
+    if ideal:
+        params = ideal_sensors(params)
     common = dict(contact_model=record.contact_model, initial_position=record.initial_position,
                   valve_order=record.valve_order, substeps=substeps, seed=seed,
                   name=record.name)
@@ -155,7 +190,7 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     if loop_sensors and record.experiment != "open_loop":
         res = simulate(record_setup(record, params, substeps=substeps, seed=0))
         return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
-    res = simulate(record_setup(record, ideal_sensors(params), substeps=substeps))
+    res = simulate(record_setup(record, params, substeps=substeps, ideal=True))
     return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
 
 
@@ -195,7 +230,7 @@ def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
     """
     from hydroqft.sim.closed_loop import simulate
 
-    auto = simulate(record_setup(record, ideal_sensors(params)))
+    auto = simulate(record_setup(record, params, ideal=True))
     n = max(2, int(math.ceil(float(np.max(auto["substeps"])))))
     y_n = simulate_record(record, params, substeps=n, loop_sensors=loop_sensors)
     while True:
@@ -226,6 +261,7 @@ def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParamet
     float, SI unit of the channel
     """
     y = record.signals[channel]
+    params = record_params(record, params)
     d2 = np.diff(y, 2)
     mad = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
     p_lsb = params.pressure_range / 2 ** params.pressure_bits if params.pressure_bits else 0.0
@@ -253,11 +289,11 @@ def settling_time(record: CalibrationRecord, params: ActuatorParameters) -> floa
         for an open-loop record.
     """
     if record.experiment == "open_loop":
-        return 4.0 * params.valve_time_constant
+        return 4.0 * record_params(record, params).valve_time_constant
     from hydroqft.sim.closed_loop import simulate
     from hydroqft.sim.metrics import step_metrics
 
-    res = simulate(record_setup(record, ideal_sensors(params),
+    res = simulate(record_setup(record, params, ideal=True,
                                 duration=max(2.0 * record.duration, 4.0)))
     chan = "f_meas" if record.experiment == "force_step" else "x_meas"
     st = step_metrics(res.t, res[chan], float(record.set_point))["settling_time"]

@@ -15,11 +15,11 @@ import numpy as np
 
 from hydroqft.errors import HydroqftError
 from hydroqft.ident.calibration.logs import CalibrationRecord, check_record, read_log
-from hydroqft.ident.calibration.runs import settling_time
-from hydroqft.ident.calibration.space import ParameterScale, parameter_bounds
+from hydroqft.ident.calibration.runs import record_params, settling_time
+from hydroqft.ident.calibration.space import NOT_FITTED, ParameterScale, parameter_bounds
 from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
-__all__ = ["CalibrationSettings", "prepare_records", "validate_settings"]
+__all__ = ["CalibrationSettings", "check_stated", "prepare_records", "validate_settings"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,10 @@ def _symbols(fit: Any) -> tuple[str, ...]:
         raise HydroqftError("calibrate needs at least one parameter to fit (fit=[...])")
     symbols: list[str] = []
     for sym in _names("the parameters to fit", fit, "['tau', 'k_e']"):
+        if sym in NOT_FITTED:
+            raise HydroqftError(f"parameter {sym} is not a physical unknown of the rig (a "
+                                "constant, the sample rate or a sensor specification): state "
+                                "it in the rig file or the log header, and fit others")
         if sym in symbols:
             raise HydroqftError(f"parameter {sym} is listed twice in fit")
         symbols.append(sym)
@@ -233,7 +237,39 @@ def prepare_records(records: Any, params: ActuatorParameters, *, check: bool
     names = [r.name for r in recs]
     if len(set(names)) != len(names):
         raise HydroqftError(f"record names repeat ({', '.join(names)}); name each record once")
+    for r in recs:
+        rate = r.rig.get("f_samp")
+        if rate is not None and rate != params.sample_rate:
+            raise HydroqftError(f"record {r.name}: f_samp = {rate:g} Hz differs from the rig's "
+                                f"{params.sample_rate:g} Hz; calibrate records of one sample "
+                                "rate together, with the rig's f_samp set to it (--config)")
     if check:
         for r in recs:
-            check_record(r, params, settling_time(r, params))
+            # a step the model at the start values does not settle (inf) says nothing
+            # about the record's length: only a finite settling time refuses a record
+            st = settling_time(r, params)
+            check_record(r, record_params(r, params), st if math.isfinite(st) else None)
     return recs
+
+
+def check_stated(recs: Sequence[CalibrationRecord], symbols: Sequence[str]) -> None:
+    """Refuse fitting a parameter that a record states as a fact of its environment.
+
+    Parameters
+    ----------
+    recs : sequence of CalibrationRecord
+        The records.
+    symbols : sequence of str
+        The fitted parameters.
+
+    Raises
+    ------
+    hydroqft.errors.HydroqftError
+        One line naming the record and the parameter.
+    """
+    for r in recs:
+        both = [s for s in symbols if s in r.rig]
+        if both:
+            raise HydroqftError(f"record {r.name} states {both[0]} in its header, so it is "
+                                f"known there, not fitted; drop {both[0]} from the fitted "
+                                "parameters or from that header")

@@ -11,7 +11,32 @@ from typing import Any
 from hydroqft.errors import HydroqftError
 from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
-__all__ = ["DIFF_STEP", "RANK_TOL", "UNDETERMINED_SD", "ParameterScale", "parameter_bounds"]
+__all__ = ["DIFF_STEP", "NOT_FITTED", "PLAUSIBLE", "RANK_TOL", "UNDETERMINED_SD",
+           "ParameterScale", "parameter_bounds"]
+
+#: default fit ranges of the parameters a calibration usually fits, wide enough for
+#: servovalve-driven cylinders in general (not a thesis table): ``("abs", low, high)`` in
+#: SI, or ``("rel", a, b)``: a and b times the start value (size-dependent friction and
+#: damping)
+PLAUSIBLE: dict[str, tuple[str, float, float]] = {
+    # mineral oil with much entrained air (0.2 GPa) to stiff pure oil in steel (2 GPa)
+    "beta": ("abs", 0.2e9, 2.0e9),
+    # servovalve first-order time constant, 1 ms (high-response) to 100 ms
+    "tau": ("abs", 1e-3, 0.1),
+    # Stribeck decay 1 / (Stribeck velocity): 1 m/s to 1 mm/s
+    "C_l": ("abs", 1.0, 1000.0),
+    # friction and damping scale with the cylinder: a factor 10 to 20 either side
+    "f_c": ("rel", 0.05, 20.0),
+    "f_s": ("rel", 0.05, 20.0),
+    "d": ("rel", 0.1, 10.0),
+    # environment: soft rubber pads to steel structures
+    "k_e": ("abs", 5e3, 5e6),
+}
+
+#: parameters that are not physical unknowns of a rig: constants, the controller's rate
+#: and the sensors' specifications (stated, never fitted)
+NOT_FITTED = ("g", "f_samp", "enc_res", "f_range", "f_bits", "p_range", "p_bits", "sigma_x",
+              "sigma_f", "sigma_p")
 
 #: standard error in scaled units (z in [0, 1] across the plausible range) above which a
 #: parameter counts as not determined by the data
@@ -35,9 +60,11 @@ def _table_4_2() -> Any:
 def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, float]:
     """Plausible range (low, high) of a parameter, SI, used as the fit's bounds.
 
-    From the field's metadata ``plausible`` when it has one; else the range of the
-    thesis's Table 4.2 box when the parameter is in it; else a factor 3 either side of
-    the value in ``params`` (within the field's physical limits).
+    From the field's metadata ``plausible`` when it has one; else :data:`PLAUSIBLE`
+    (physically plausible ranges of beta, tau, C_l, f_c, f_s, d and k_e); else the range
+    of the thesis's Table 4.2 box when the parameter is in it (k_sp, w, A_i, ...); else a
+    factor 3 either side of the value in ``params`` (within the field's physical
+    limits).
 
     Parameters
     ----------
@@ -64,6 +91,12 @@ def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, fl
     rng = meta.get("plausible")
     if rng is None and "plausible_lower" in meta:
         rng = (meta["plausible_lower"], meta["plausible_upper"])
+    if rng is None and sym in PLAUSIBLE:
+        kind, a, b = PLAUSIBLE[sym]
+        if kind == "abs":
+            rng = (a, b)
+        elif value > 0.0:
+            rng = (a * value, b * value)
     if rng is None:
         box = _table_4_2()
         if sym in box.symbols:

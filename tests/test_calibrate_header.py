@@ -1,0 +1,105 @@
+"""Per-record facts in a log's header (issue 24, item 4): rig parameters by symbol with a
+unit, a controllers file for closed-loop records, records of different environments in
+one calibration, the sample-rate refusal and a UTF-8 byte-order mark."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydroqft import ActuatorParameters
+from hydroqft.controllers.file import ControllerPair, ControllerSet
+from hydroqft.controllers.library import PAIRS, get
+from hydroqft.errors import HydroqftError
+from hydroqft.ident import CalibrationRecord, read_log
+from hydroqft.ident.calibration import Calibrator
+from hydroqft.ident.calibration.logs import LogError, write_log
+from hydroqft.ident.calibration.runs import record_setup, simulate_record
+from hydroqft.ident.calibration.settings import prepare_records
+
+RIG = ActuatorParameters.default()
+CSV = "t [s],f [N]\n" + "\n".join(f"{i / 200:.3f},{0.0}" for i in range(101)) + "\n"
+
+
+def _log(tmp_path, header: str, name: str = "f.csv", bom: bool = False):
+    path = tmp_path / name
+    text = header + CSV
+    path.write_bytes((b"\xef\xbb\xbf" if bom else b"") + text.encode())
+    return path
+
+
+FORCE = '# experiment = "force_step"\n# controller = "force-nonlinear"\n' \
+        '# set_point = "500 N"\n'
+
+
+def test_rig_facts_by_symbol_with_units_and_bom(tmp_path):
+    rec = read_log(_log(tmp_path, FORCE + '# k_e = "150 kN/m"\n# supply_pressure = '
+                        '"17.2 MPa"\n# f_samp = "200 Hz"\n', bom=True))
+    assert rec.rig == {"k_e": pytest.approx(150e3), "p_s": pytest.approx(17.2e6),
+                       "f_samp": pytest.approx(200.0)}
+    setup = record_setup(rec, RIG)
+    assert setup.params.environment_stiffness == pytest.approx(150e3)
+    assert setup.params.supply_pressure == pytest.approx(17.2e6)
+    back = read_log(write_log(tmp_path / "back.csv", rec))
+    assert back.rig == pytest.approx(rec.rig)
+
+
+def test_bad_facts_are_one_line_errors(tmp_path):
+    with pytest.raises(LogError, match=r"k_e.*N/m") as exc:
+        read_log(_log(tmp_path, FORCE + '# k_e = "150 MPa"\n'))
+    assert "\n" not in str(exc.value)
+    with pytest.raises(LogError, match="repeats k_e"):
+        read_log(_log(tmp_path, FORCE + '# k_e = "150 kN/m"\n# environment_stiffness = 1e5\n'))
+    with pytest.raises(LogError, match="no such file"):
+        read_log(_log(tmp_path, FORCE + '# controllers = "nope.json"\n'))
+
+
+def test_sample_rate_other_than_the_rigs_is_refused(tmp_path):
+    rec = read_log(_log(tmp_path, FORCE + '# f_samp = "500 Hz"\n'))
+    with pytest.raises(HydroqftError, match=r"f_samp = 500 Hz differs from the rig's 200 Hz")\
+            as exc:
+        prepare_records([rec], RIG, check=False)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_stated_fact_is_not_fitted(tmp_path):
+    rec = read_log(_log(tmp_path, FORCE + '# k_e = "150 kN/m"\n'))
+    with pytest.raises(HydroqftError, match="states k_e in its header"):
+        Calibrator(["k_e"], check=False).fit([rec])
+
+
+def test_records_of_different_environments_run_each_on_its_own_rig(tmp_path):
+    t = np.arange(201) / 200.0
+    recs = [CalibrationRecord(f"k{k}", "force_step", t, {"f": 0 * t}, set_point=500.0,
+                              controller="force-nonlinear", rig={"k_e": k})
+            for k in (35e3, 100e3)]
+    for rec, k in zip(recs, (35e3, 100e3), strict=True):
+        direct = CalibrationRecord("d", "force_step", t, {"f": 0 * t}, set_point=500.0,
+                                   controller="force-nonlinear")
+        a = simulate_record(rec, RIG, substeps=16)["f"]
+        b = simulate_record(direct, RIG.with_overrides(k_e=k), substeps=16)["f"]
+        np.testing.assert_array_equal(a, b)
+    # the two environments really differ (the test can fail)
+    fa, fb = (simulate_record(r, RIG, substeps=16)["f"] for r in recs)
+    assert np.max(np.abs(fa - fb)) > 20.0
+
+
+def test_controllers_file_runs_the_users_controller(tmp_path):
+    g, f = PAIRS["force-nonlinear"]
+    path = ControllerSet({"force": ControllerPair(get(g), get(f))}, 200.0, "test").write(
+        tmp_path / "ctl.json")
+    rec = read_log(_log(tmp_path, '# experiment = "force_step"\n# controllers = "ctl.json"\n'
+                        '# set_point = "500 N"\n'))
+    assert rec.controllers_file == str(path)
+    named = read_log(_log(tmp_path, FORCE, name="named.csv"))
+    a = simulate_record(rec, RIG, substeps=16)["f"]
+    b = simulate_record(named, RIG, substeps=16)["f"]
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    assert np.ptp(a) > 400.0
+    pos = ControllerSet({"position": ControllerPair(get("G_5.20"))}, 200.0, "x").write(
+        tmp_path / "pos.json")
+    rec2 = read_log(_log(tmp_path, '# experiment = "force_step"\n# controllers = "pos.json"\n'
+                         '# set_point = "500 N"\n', name="p.csv"))
+    assert rec2.controllers_file == str(pos)
+    with pytest.raises(LogError, match="has no force controller"):
+        simulate_record(rec2, RIG, substeps=4)
