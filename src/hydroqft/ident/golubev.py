@@ -30,8 +30,9 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
-from scipy import signal
+from scipy import linalg, signal
 from scipy.integrate import cumulative_trapezoid
 
 from hydroqft.errors import HydroqftError
@@ -476,27 +477,54 @@ class GolubevEstimator:
 def _simulate(num, den, u: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Response from rest of ``num/den`` to ``u`` on the grid ``t`` (input linear between samples).
 
-    Uses :func:`scipy.signal.lsim` on an evenly spaced grid.  ``lsim`` refuses
-    uneven grids, so there the same first-order-hold algorithm (exact for a
-    piecewise-linear input) is applied with one matrix exponential per step.
+    On an evenly spaced grid: :func:`scipy.signal.lsim`'s first-order-hold algorithm, its
+    matrices computed as ``lsim`` computes them (one matrix exponential) and its
+    recurrence ``x[i] = x[i-1] Ad + u[i-1] Bd0 + u[i] Bd1`` run compiled
+    (:func:`_foh_recurrence`) instead of in a Python loop: the same operations, so the
+    output agrees with ``lsim`` to rounding (``tests/test_golubev_fast.py``: within
+    1e-13 of the output's range; a matrix-vector product's summation order is all that
+    can differ).  On an uneven grid (``lsim`` refuses it) the same algorithm with one
+    matrix exponential per step.
     """
-    try:
-        _, y, _ = signal.lsim((num, den), u, t)
-        return np.asarray(y, dtype=float).reshape(-1)
-    except ValueError as exc:
-        if "equally spaced" not in str(exc):
-            raise
-    a, b, c, d = signal.tf2ss(num, den)
+    a, b, c, d = signal.tf2ss(*signal.normalize(num, den))
     ns = a.shape[0]
-    dt = np.diff(t)
     if ns == 0:
         return (d[0, 0] * u).astype(float)
+    dt = np.diff(t)
+    if np.allclose(dt, t[1] - t[0]):
+        h = t[1] - t[0]
+        m = np.zeros((ns + 2, ns + 2))
+        m[:ns, :ns] = a * h
+        m[:ns, ns:ns + 1] = b * h
+        m[ns, ns + 1] = 1.0
+        emt = linalg.expm(m.T)
+        bd1 = emt[ns + 1, :ns].copy()
+        bd0 = emt[ns, :ns] - bd1
+        x = _foh_recurrence(np.ascontiguousarray(emt[:ns, :ns]), bd0, bd1,
+                            np.ascontiguousarray(u, dtype=float))
+        return x @ c[0] + d[0, 0] * u
     ad, bd0, bd1 = foh_matrices(a, b, dt)
     bd0, bd1 = bd0[:, :, 0], bd1[:, :, 0]
     x = np.zeros((t.size, ns))
     for i in range(dt.size):
         x[i + 1] = ad[i] @ x[i] + bd0[i] * u[i] + bd1[i] * u[i + 1]
     return x @ c[0] + d[0, 0] * u
+
+
+@njit(cache=True, error_model="numpy")
+def _foh_recurrence(ad, bd0, bd1, u):
+    """States from rest of ``x[i] = x[i-1] ad + u[i-1] bd0 + u[i] bd1`` (row-vector
+    state, as in :func:`scipy.signal.lsim`)."""
+    n = u.shape[0]
+    ns = ad.shape[0]
+    x = np.zeros((n, ns))
+    for i in range(1, n):
+        for j in range(ns):
+            acc = 0.0
+            for k in range(ns):
+                acc += x[i - 1, k] * ad[k, j]
+            x[i, j] = acc + u[i - 1] * bd0[j] + u[i] * bd1[j]
+    return x
 
 
 def _percent(e2: float, d2: float) -> float:
