@@ -16,6 +16,7 @@ peak RSS and the peak of traced Python allocations of one run.
 Usage::
 
     python benchmarks/bench_rig.py [--repeats N] [--quick] [--json PATH]
+    python benchmarks/bench_rig.py --against REV [--rounds 3]   # kernel vs a git revision
 
 See benchmarks/README.md for what each number means.
 """
@@ -199,6 +200,56 @@ def compile_times(repeats: int) -> dict:
     }
 
 
+# ----------------------------------------------------- against another revision
+def child_kernel(repeats: int) -> None:
+    """Run in a subprocess: kernel and full-call medians of ``repeats`` runs (JSON)."""
+    import hydroqft
+
+    setup, _ = build_setup()
+    _, k = time_kernel(setup, repeats)
+    print(json.dumps({"kernel_median_s": k["kernel_median_s"],
+                      "full_median_s": k["full_median_s"], "module": hydroqft.__file__}))
+
+
+def compare_against(rev: str, rounds: int, repeats: int) -> int:
+    """Single-run kernel of this tree against revision ``rev`` (``git archive`` of its
+    ``src``), alternating fresh subprocesses ``rounds`` times: medians and ratios."""
+    repo = Path(__file__).resolve().parent.parent
+    results: dict[str, list[dict]] = {"this tree": [], rev: []}
+    with tempfile.TemporaryDirectory(prefix="hydroqft-rev-") as tmp:
+        archive = subprocess.run(["git", "-C", str(repo), "archive", rev, "src"],
+                                 capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        trees = {"this tree": str(repo / "src"), rev: str(Path(tmp) / "src")}
+        for _ in range(rounds):
+            for name, src in trees.items():
+                env = dict(os.environ, PYTHONPATH=src)
+                proc = subprocess.run([sys.executable, str(Path(__file__).resolve()),
+                                       "--kernel-child", str(repeats)], env=env,
+                                      capture_output=True, text=True, check=False)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"{name}: kernel subprocess failed:\n"
+                                       f"{proc.stderr[-2000:]}")
+                out = json.loads(proc.stdout.strip().splitlines()[-1])
+                if not out["module"].startswith(src):
+                    raise RuntimeError(f"{name}: imported {out['module']}, not {src}")
+                results[name].append(out)
+    load = os.getloadavg()[0]
+    print(f"single-run kernel, {SCENARIO}, {rounds} alternating rounds of {repeats} runs "
+          f"(median of the round medians), load average {load:.2f}")
+    print("| tree | kernel ms | full call ms |")
+    print("|---|---:|---:|")
+    med = {}
+    for name, rs in results.items():
+        med[name] = (_median([r["kernel_median_s"] for r in rs]),
+                     _median([r["full_median_s"] for r in rs]))
+        print(f"| {name} | {med[name][0] * 1e3:.2f} | {med[name][1] * 1e3:.2f} |")
+    k_ratio = med[rev][0] / med["this tree"][0]
+    f_ratio = med[rev][1] / med["this tree"][1]
+    print(f"speed ratio ({rev} / this tree): kernel {k_ratio:.3f}x, full call {f_ratio:.3f}x")
+    return 0
+
+
 # ----------------------------------------------------------------- timings
 def time_kernel(setup, repeats: int, warmup: int = 3):
     from hydroqft.sim.closed_loop import simulate
@@ -375,12 +426,23 @@ def main(argv: list[str] | None = None) -> int:
                     help="CPU to pin to (default: the first one allowed)")
     ap.add_argument("--no-pin", action="store_true", help="do not pin to one CPU")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="only compare the single-run kernel with git revision REV "
+                         "(alternating fresh processes)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds of --against")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--kernel-child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
     if args.child:
         child_first_call()
         return 0
+    if args.kernel_child is not None:
+        pin_one_core(args.cpu)
+        child_kernel(args.kernel_child)
+        return 0
+    if args.against is not None:
+        return compare_against(args.against, args.rounds, args.repeats)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     n_compile = args.compile_repeats or (1 if args.quick else 3)

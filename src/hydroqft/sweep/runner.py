@@ -323,6 +323,17 @@ def _stop_workers(pool: Any) -> None:
             proc.join(5.0)
 
 
+def _warm_serial_kernel(job: _Job, first: np.ndarray) -> None:
+    """Compile (or load from numba's cache) the workers' batched kernel here, before the
+    fork, so that every forked worker inherits it instead of loading it again: a
+    two-sample run of the first point."""
+    from hydroqft.sim.batch import simulate_batch
+
+    with contextlib.suppress(Exception):   # a failing point fails in its worker, as before
+        setup = sample_setup(job.scenario, dict(zip(job.names, map(float, first), strict=True)))
+        simulate_batch([replace(setup, duration=setup.period)], threads=1)
+
+
 def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
                        method: str = "spawn") -> None:
     import multiprocessing
@@ -330,6 +341,8 @@ def _execute_processes(job: _Job, chunks: list[Chunk], workers: int, done: Done,
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context(method)
+    if method == "fork" and chunks:
+        _warm_serial_kernel(job, chunks[0][2][0])
     attempts = {c[0]: 0 for c in chunks}
     pending = list(chunks)
     while pending:
