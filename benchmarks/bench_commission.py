@@ -56,6 +56,7 @@ from hydroqft.ident.calibration.logs import CHANNELS, write_log
 from hydroqft.ident.calibration.runs import record_setup
 from hydroqft.params.uncertainty import UncertaintyBox
 from hydroqft.sim.closed_loop import simulate
+from hydroqft.studies.commission import STAGES
 
 SCENARIOS = {"position": "fig5.7", "force": "fig4.20"}
 
@@ -70,6 +71,8 @@ class TestActuator:
     stated: dict[str, float]
     hidden: dict[str, float]
     ranges: dict[str, tuple[float, float]]
+    #: open-loop runs: (volts before, volts after the switch at 0.5 s), start position m
+    open_loop: tuple = (((1.2, -1.2), -0.03), ((0.6, -0.9), -0.02), ((-1.0, 1.5), 0.03))
 
     def stated_params(self) -> ActuatorParameters:
         return ActuatorParameters.default().with_overrides(**self.stated)
@@ -94,7 +97,9 @@ ACTUATORS = {
                     x_max=0.05, sigma_f=2.0, sigma_x=5e-6, f_samp=1000.0, tau=0.008,
                     k_sp=1.45e-4, k_e=70e3),
         hidden=dict(tau=0.006, k_sp=2.6e-4, k_e=40e3),
-        ranges={"m_a": (2.5, 4.0), "p_s": (12e6, 15e6), "k_e": (25e3, 80e3)}),
+        ranges={"m_a": (2.5, 4.0), "p_s": (12e6, 15e6), "k_e": (25e3, 80e3)},
+        # a fast valve on a small piston: +-1 V would hit the +-50 mm stops within 0.2 s
+        open_loop=(((0.3, -0.3), -0.02), ((0.2, -0.25), -0.015), ((-0.25, 0.3), 0.02))),
 }
 
 
@@ -126,7 +131,8 @@ def _log(truth: ActuatorParameters, name: str, experiment: str, duration: float,
     return CalibrationRecord(name, experiment, t, sig, **kw)
 
 
-def make_logs(truth: ActuatorParameters, folder: Path, seed: int = 0) -> list[Path]:
+def make_logs(truth: ActuatorParameters, folder: Path, seed: int = 0,
+              open_loop: tuple = ACTUATORS["big500"].open_loop) -> list[Path]:
     """The 10 logs of the module docstring, written in the log format."""
     def square(v1: float, v2: float):
         return lambda t: np.where(t < 0.05, 0.0, np.where(t < 0.5, v1, v2))
@@ -138,8 +144,7 @@ def make_logs(truth: ActuatorParameters, folder: Path, seed: int = 0) -> list[Pa
              for i, x in enumerate((0.02, 0.03, -0.04))]
     recs += [_log(truth, f"open{i}", "open_loop", 1.0, ["x"], seed + 20 + i, volts=square(*v),
                   contact="none", initial_position=x0)
-             for i, (v, x0) in enumerate((((1.2, -1.2), -0.03), ((0.6, -0.9), -0.02),
-                                          ((-1.0, 1.5), 0.03)))]
+             for i, (v, x0) in enumerate(open_loop)]
     folder.mkdir(parents=True, exist_ok=True)
     return [write_log(folder / f"{r.name}.csv", r) for r in recs]
 
@@ -180,7 +185,7 @@ def bench_one(act: TestActuator, folder: Path, args: argparse.Namespace) -> dict
     (folder / "ranges.toml").write_text(box_toml(box, f"{act.name}: declared ranges"))
     truth = act.truth()
     t0 = time.perf_counter()
-    logs = make_logs(truth, folder / "logs", seed=args.seed)
+    logs = make_logs(truth, folder / "logs", seed=args.seed, open_loop=act.open_loop)
     t_logs = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = commission(logs, folder / "out", config=folder / "stated.toml",
@@ -219,14 +224,12 @@ def tables(results: list[dict], args: argparse.Namespace) -> str:
              f"`--samples {args.samples} --rounds {args.rounds} --eval-samples "
              f"{args.eval_samples} --workers {args.workers} --seed {args.seed}"
              + "".join(f" --bounds {b}" for b in args.bounds or []) + "`.", "",
-             "| actuator | logs | calibrate | box | designs | certificate | c_export | "
-             "report | commission total | verdict |", "|---" * 10 + "|"]
+             "| actuator | logs | " + " | ".join(STAGES) + " | commission total | verdict |",
+             "|---" * (len(STAGES) + 4) + "|"]
     for r in results:
         st = r["stages"]
         lines.append(f"| {r['actuator']} | {r['logs']} | "
-                     + " | ".join(f"{st[s]:.1f} s" for s in ("calibrate", "box", "designs",
-                                                             "certificate", "c_export",
-                                                             "report"))
+                     + " | ".join(f"{st[s]:.1f} s" for s in STAGES)
                      + f" | {r['commission_seconds']:.1f} s | "
                      f"{'ok' if r['verdict']['ok'] else 'NOT ok'} |")
     lines += ["", "| actuator | parameter | stated | truth (hidden) | calibrated | 95 % "

@@ -330,6 +330,12 @@ def _box(inp: _Inputs, res: Any, rig: Any, st: Stage, note: Callable[[str], None
     return box
 
 
+def _cert_sampler(box: Any, cert_points: int) -> tuple[str, int | None]:
+    """The certificate's sampler of the box: its vertices when there are at most
+    ``cert_points``, else that many Latin-hypercube points."""
+    return ("vertices", None) if 2 ** len(box) <= cert_points else ("lhs", cert_points)
+
+
 def _families(rig: Any, box: Any, knobs: dict[str, int], st: Stage,
               note: Callable[[str], None]) -> dict[str, dict[str, Any]]:
     """Stage 3: the LTI-equivalent families of the calibrated rig over the box."""
@@ -337,11 +343,12 @@ def _families(rig: Any, box: Any, knobs: dict[str, int], st: Stage,
 
     fams = {mode: design_families(mode, rig, box, samples=knobs["family_samples"],
                                   outputs=knobs["family_outputs"], seed=knobs["seed"],
+                                  certificate_points=_cert_sampler(box, knobs["cert_points"]),
                                   note=lambda line: note(f"commission: families: {line}"))
             for mode in SCENARIOS}
     st.data = {kind: {"plants": len(f.transfer_functions),
                       "worst_fit_percent": float(min(f.fit_percent))
-                      if len(f.fit_percent) else None}
+                      if len(getattr(f, "fit_percent", ())) else None}
                for by_mode in fams.values() for kind, f in by_mode.items()}
     st.status = "ok"
     st.line = "; ".join(f"{k} {v['plants']} plants" for k, v in st.data.items())
@@ -392,7 +399,7 @@ def _certificate(rig: Any, ctl: Any, box: Any, cert_points: int, st: Stage) -> A
     """Stage 5: the contact certificate of table6.1 on the rig."""
     from hydroqft.contact.certificate.report import certify_contact
 
-    method, n = ("vertices", None) if 2 ** len(box) <= cert_points else ("lhs", cert_points)
+    method, n = _cert_sampler(box, cert_points)
     cert = certify_contact("table6.1", params=rig, controllers=ctl, box=box,
                            box_method=method, box_n=n, bounce=False)
     js = cert.to_json()

@@ -4,24 +4,55 @@ what ``hydroqft commission`` designs over (and ``reproduce``'s design step share
 A design file's own family is the thesis rig's (its ``[family]`` table); for another
 actuator the plants must be that actuator's.  :func:`design_families` builds, from the
 nonlinear model of the given rig over the given box, the model-based route's force and
-position families (the inverse model, Ch. 4.2 / 5), their disturbance families, and the
+position families (the inverse model, Ch. 4.2 / 5), their disturbance families, the
 experimental route's (closed-loop runs on the rig with its dead-band and friction,
-Golubev's fit) at the box's corners; :func:`problem_over` puts a design file's specs
-over them.
+Golubev's fit) at the box's corners, and the linearized plants (4.18) / free-space
+position plants at the contact task's set-points over the box's vertices: the members the
+contact certificate checks (:func:`hydroqft.contact.certificate.rig_family.rig_family`),
+so that the loop designed is the loop certified.  Without those, a force loop designed
+over force steps of 500-1000 N alone can be unstable at the contact task's near-zero
+force, where the valve's flow gain is highest (measured on a 90 kg, 500 Hz test actuator:
+spectral radius 1.016 at k_e = 214 kN/m).  :func:`problem_over` puts a design file's
+specs over them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FAMILY_KINDS", "design_families", "problem_over", "spread_members"]
+__all__ = ["CONTACT_SCENARIO", "FAMILY_KINDS", "LinearizedFamily", "design_families",
+           "problem_over", "spread_members"]
 
-#: per mode: (model family, experimental family, disturbance family)
-FAMILY_KINDS = {"force": ("force", "force-experiment", "force-disturbance"),
-                "position": ("position", "position-experiment", "position-disturbance")}
+#: per mode: (model family, experimental family, disturbance family, linearized members)
+FAMILY_KINDS = {"force": ("force", "force-experiment", "force-disturbance",
+                          "force-linearized"),
+                "position": ("position", "position-experiment", "position-disturbance",
+                             "position-linearized")}
+#: the contact scenario whose set-points the linearized members are taken at
+CONTACT_SCENARIO = "table6.1"
+
+
+@dataclass(frozen=True)
+class LinearizedFamily:
+    """The linearized members of one mode (:func:`design_families`).
+
+    Attributes
+    ----------
+    kind : str
+        ``"force-linearized"`` or ``"position-linearized"``.
+    transfer_functions : tuple of TransferFunction
+        The plants.
+    labels : tuple of str
+        Each member's parameter and operating point.
+    """
+
+    kind: str
+    transfer_functions: tuple
+    labels: tuple[str, ...]
 
 
 def spread_members(fam: Any, n: int = 4) -> list:
@@ -50,6 +81,7 @@ def spread_members(fam: Any, n: int = 4) -> list:
 
 def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
                     outputs: int = 4, seed: int = 0,
+                    certificate_points: tuple[str, int | None] | None = None,
                     note: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The families of ``mode`` for ``params`` over ``box``.
 
@@ -66,6 +98,11 @@ def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
         Parameter sets per model-based family and acceptable outputs per set.
     seed : int
         Seed of the draws.
+    certificate_points : (str, int or None), optional
+        The contact certificate's sampler of the box (``("lhs", 8)``, as
+        :func:`~hydroqft.contact.certificate.report.certify_contact`'s ``box_method``,
+        ``box_n``): its points join the vertices in the linearized members, so that every
+        member the certificate checks was designed for.
     note : callable, optional
         Called with one line per family built.
 
@@ -73,14 +110,17 @@ def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
     -------
     dict
         ``{kind: FamilyResult}`` for the kinds of :data:`FAMILY_KINDS` that could be
-        built; an experimental route with no usable condition is left out (and noted).
+        built (a :class:`LinearizedFamily` for the linearized members); an experimental
+        route with no usable condition is left out (and noted).
     """
+    from hydroqft.contact.certificate.rig_family import rig_family
     from hydroqft.errors import HydroqftError
     from hydroqft.ident.equivalent import model_based_family
     from hydroqft.ident.experiment import experiment_conditions, experimental_family
+    from hydroqft.sim.scenario import load_scenario
 
     say = note or (lambda _line: None)
-    model, experiment, disturbance = FAMILY_KINDS[mode]
+    model, experiment, disturbance, linear = FAMILY_KINDS[mode]
     out: dict[str, Any] = {}
     for kind in (model, disturbance):
         out[kind] = model_based_family(kind, samples=samples, outputs_per_sample=outputs,
@@ -97,14 +137,30 @@ def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
             say(f"{experiment}: {len(fam.transfer_functions)} plants")
         else:
             say(f"{experiment}: left out (no condition gave a usable fit)")
+    sc = load_scenario(CONTACT_SCENARIO, base=params)
+    samplers = [("vertices", None)]
+    if certificate_points is not None and certificate_points[0] != "vertices":
+        samplers.append(certificate_points)
+    plants: dict[tuple, Any] = {}
+    for method, n in samplers:
+        for m in rig_family(sc, params, box=box, box_method=method, box_n=n).members(mode):
+            key = (tuple(np.asarray(m.plant.num_coeffs, float)),
+                   tuple(np.asarray(m.plant.den_coeffs, float)))
+            plants.setdefault(key, m)
+    members = list(plants.values())
+    out[linear] = LinearizedFamily(linear, tuple(m.plant for m in members),
+                                   tuple(m.label() for m in members))
+    where = " and ".join("the box's vertices" if m == "vertices" else f"{n} {m} points"
+                         for m, n in samplers)
+    say(f"{linear}: {len(members)} plants ({CONTACT_SCENARIO}'s set-points at {where})")
     return out
 
 
 def problem_over(problem: Any, mode: str, families: Mapping[str, Any],
                  name: str | None = None) -> Any:
-    """``problem``'s specs over the families of :func:`design_families`: the model and
-    experimental plants, and the disturbance family's spread members (the file's own
-    disturbance plants when there is no such family).
+    """``problem``'s specs over the families of :func:`design_families`: the model,
+    experimental and linearized plants, and the disturbance family's spread members (the
+    file's own disturbance plants when there is no such family).
 
     Parameters
     ----------
@@ -123,10 +179,11 @@ def problem_over(problem: Any, mode: str, families: Mapping[str, Any],
     """
     from hydroqft.qft.design import with_family
 
-    model, experiment, disturbance = FAMILY_KINDS[mode]
+    model, experiment, disturbance, linear = FAMILY_KINDS[mode]
     plants = list(families[model].transfer_functions)
-    if experiment in families:
-        plants += families[experiment].transfer_functions
+    for kind in (experiment, linear):
+        if kind in families:
+            plants += families[kind].transfer_functions
     dist = families.get(disturbance)
     return with_family(problem, plants,
                        disturbance=None if dist is None else spread_members(dist),
