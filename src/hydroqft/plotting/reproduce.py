@@ -151,7 +151,8 @@ def _has_disturbance(variants: dict[str, Any]) -> bool:
 
 def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
                      thesis_figure: str | None = None,
-                     ax: Sequence[Axes] | None = None) -> Figure:
+                     ax: Sequence[Axes] | None = None,
+                     styles: dict[str, str] | None = None) -> Figure:
     """Thesis-controller vs hydroqft-controller runs of one scenario, overlaid, with the
     thesis's companion panels (:func:`scenario_panels`: those of the thesis figure, e.g.
     velocity, control signal and pump pressure with Fig. 5.7; else by control mode; the
@@ -171,6 +172,9 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
     ax : sequence of matplotlib.axes.Axes, optional
         The caller's axes, one per panel of :func:`scenario_panels`; by default a new
         figure.
+    styles : dict of str to str, optional
+        Label -> the key of :data:`~hydroqft.plotting.rig.PAIR_STYLES` it is drawn with
+        (e.g. a controllers file's label drawn as ``"hydroqft"``); default the label.
 
     Returns
     -------
@@ -189,7 +193,7 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         for vname, result in variants.items():
             many = len(result.results) > 1
             for i, (run_label, res) in enumerate(result.results[:4]):
-                st = pair_style(vname, i)
+                st = pair_style((styles or {}).get(vname, vname), i)
                 name = f"{vname}: {run_label}" if many else vname
                 if sig == "pressures":
                     if i > 0:

@@ -15,7 +15,7 @@ from hydroqft._io import atomic_write_json, staged_directory
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.config import CONTACT_SCENARIOS
 from hydroqft.reproduce.context import Context, one_line
-from hydroqft.reproduce.scenarios import ScenarioEntry, run_pair, scenario_outputs
+from hydroqft.reproduce.scenarios import ScenarioEntry, ours_label, run_pair, scenario_outputs
 from hydroqft.reproduce.status import summary_json_safe
 
 __all__ = ["CExport", "ContactStep", "run_contact", "table61_targets"]
@@ -170,7 +170,7 @@ def run_contact(ctx: Context) -> ContactStep:
         for name in ctx.bar(names, "contact", "scenario"):
             t0 = time.perf_counter()
             sc, results = run_pair(ctx, name)
-            entry = scenario_outputs(tmp, "contact", name, sc, results)
+            entry = scenario_outputs(tmp, "contact", name, sc, results, ours_label(ctx))
             targets = {}
             for v, (_, runs) in entry.variants().items():
                 for rm in runs.values():

@@ -389,10 +389,20 @@ def run_pair(ctx: Context, name: str) -> tuple[Any, dict[str, Any]]:
     return sc, results
 
 
+def ours_label(ctx: Context) -> str:
+    """The figures' label of the run's own controllers: ``"hydroqft"`` for our designs,
+    ``"controllers <file>"`` for ``reproduce --controllers FILE``."""
+    if ctx.controller_set is None:
+        return "hydroqft"
+    c = ctx.controller_set
+    return f"controllers {Path(c.path).name}" if c.path else f"controllers ({c.source})"
+
+
 def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
-                      results: dict[str, Any]) -> ScenarioEntry:
+                     results: dict[str, Any], ours: str = "hydroqft") -> ScenarioEntry:
     """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
-    entry names them under ``folder_name/name``."""
+    entry names them under ``folder_name/name``; ``ours`` labels the run's own controllers
+    in the figure (:func:`ours_label`)."""
     from hydroqft.plotting import reproduce as figures
     from hydroqft.sim.runner import slugify
 
@@ -412,9 +422,10 @@ def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
         entry[f"{'ours' if v == 'hydroqft' else 'thesis'}_runs"] = per_run
         atomic_write_json(folder / f"{v}_metrics.json", summary_json_safe(result.metrics))
         files.append(f"{name}/{v}_metrics.json")
-    labels = {("hydroqft" if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
+    labels = {(ours if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
-        figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure)))
+        figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure,
+                                 styles={ours: "hydroqft"})))
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
@@ -442,7 +453,7 @@ def run_scenarios(ctx: Context) -> ScenariosStep:
         for name in ctx.bar(_scenario_names(ctx), "scenarios", "scenario"):
             t0 = time.perf_counter()
             sc, results = run_pair(ctx, name)
-            entry = scenario_outputs(tmp, "scenarios", name, sc, results)
+            entry = scenario_outputs(tmp, "scenarios", name, sc, results, ours_label(ctx))
             out[name] = entry
             for v, (first, _) in entry.variants().items():
                 rows.append({"scenario": name, "controllers": v,
