@@ -17,7 +17,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Collection, Iterator
+from collections.abc import Collection, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -29,9 +29,11 @@ if TYPE_CHECKING:
 __all__ = [
     "atomic_write_bytes",
     "atomic_write_csv",
+    "atomic_write_group",
     "atomic_write_json",
     "atomic_write_text",
     "json_ready",
+    "json_text",
     "staged_directory",
 ]
 
@@ -113,6 +115,79 @@ def atomic_write_text(path: StrPath, text: str, encoding: str = "utf-8") -> None
     atomic_write_bytes(path, text.encode(encoding))
 
 
+def atomic_write_group(files: Mapping[StrPath, bytes]) -> None:
+    """Write several files as one: every file gets its new content, or (when anything
+    fails) every file keeps its previous one.
+
+    Each content goes to a hidden temporary file beside its target and is fsynced; only
+    then are the targets replaced, one :func:`os.replace` after another.  When a replace
+    fails, the files already replaced get their previous content back (from hard-link
+    backups taken before the first replace; a file that did not exist is removed) and
+    the exception propagates.  A crash of the machine *between* two replaces can still
+    leave the group mixed; no other failure does.
+
+    Parameters
+    ----------
+    files : mapping of path to bytes
+        Destination -> content.
+    """
+    targets = [Path(t) for t in files]
+    temps: list[str] = []
+    backups: dict[Path, Path | None] = {}
+    done: list[Path] = []
+    try:
+        for target, data in zip(targets, files.values(), strict=True):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=target.parent,
+                                       prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp")
+            temps.append(tmp)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            try:
+                mode = target.stat().st_mode & 0o7777
+            except FileNotFoundError:
+                mode = _NEW_FILE_MODE
+            os.chmod(tmp, mode)
+        for target in targets:
+            backup = None
+            if target.exists():
+                backup = target.with_name(f".{target.name}.{os.getpid()}-backup.tmp")
+                with contextlib.suppress(FileNotFoundError):
+                    backup.unlink()
+                os.link(target, backup)
+            backups[target] = backup
+        for target, tmp in zip(targets, temps, strict=True):
+            os.replace(tmp, target)
+            done.append(target)
+    except BaseException:
+        for target in done:
+            with contextlib.suppress(OSError):
+                b = backups.get(target)
+                if b is None:
+                    target.unlink()
+                else:
+                    os.replace(b, target)
+        for tmp in temps:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        raise
+    finally:
+        for b in backups.values():
+            if b is not None:
+                with contextlib.suppress(OSError):
+                    b.unlink()
+    for d in {t.parent for t in targets}:
+        _fsync_dir(d)
+
+
+def json_text(obj: Any, *, indent: int = 2, sort_keys: bool = False) -> str:
+    """The strict JSON text :func:`atomic_write_json` writes (with its final newline)."""
+    return json.dumps(json_ready(obj), indent=indent, sort_keys=sort_keys,
+                      allow_nan=False) + "\n"
+
+
 def json_ready(obj: Any, *, drop_keys: Collection[str] = ()) -> Any:
     """A strict-JSON copy of ``obj``: the one sanitizer every JSON output goes through.
 
@@ -180,8 +255,7 @@ def atomic_write_json(path: StrPath, obj: Any, *, indent: int = 2, sort_keys: bo
     sort_keys : bool, default False
         Sort mapping keys.
     """
-    text = json.dumps(json_ready(obj), indent=indent, sort_keys=sort_keys, allow_nan=False)
-    atomic_write_text(path, text + "\n")
+    atomic_write_text(path, json_text(obj, indent=indent, sort_keys=sort_keys))
 
 
 def atomic_write_csv(

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from hydroqft._deprecated import renamed_keywords
-from hydroqft._io import atomic_write_text
+from hydroqft._io import atomic_write_group, json_text
 from hydroqft.controllers.file import ControllerSet
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
@@ -715,7 +715,7 @@ class ShaperSession:
     def save(self, Gc: EditableController, Fc: EditableController | None,
              path: str | os.PathLike | None = None) -> str:
         """Write the design file with ``G``/``F`` and, next to it, the controllers file
-        (:func:`controllers_path`; both atomically).
+        (:func:`controllers_path`), as one (:func:`~hydroqft._io.atomic_write_group`).
 
         Parameters
         ----------
@@ -742,8 +742,9 @@ class ShaperSession:
         ctl = self.controllers(Gc, Fc, source=target.name)
         text = toml_text(doc, header=f"{self.design.name}: saved by hydroqft qft shape (G and "
                          "F in [controller] G, [prefilter] F)")
-        atomic_write_text(target, text)
-        ctl.write(ctl_path)
+        # the design file and its controllers file as one: both new, or both as before
+        atomic_write_group({target: text.encode("utf-8"),
+                            ctl_path: json_text(ctl.to_json()).encode("utf-8")})
         self.save_path = str(target)
         return str(target)
 
