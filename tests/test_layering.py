@@ -370,7 +370,7 @@ def test_checker_flags_each_kind_of_violation():
 #: bottom first; a package may import its own floor and those below it
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("errors", "units", "_deprecated", "_version"),
-    ("signals", "progress", "_io", "schema"),
+    ("signals", "progress", "_io", "schema", "budget"),
     ("lti",),
     ("_safety",),
     ("params",),

@@ -63,6 +63,55 @@ def parse_bytes(text: str) -> float:
     return value
 
 
+def max_memory(text: str | None) -> float:
+    """``--max-memory`` in bytes (default :data:`hydroqft.budget.DEFAULT_MEMORY_BUDGET`);
+    a budget over what this process can get (:func:`hydroqft.budget.available_memory`)
+    is refused at once, not after the run has started allocating."""
+    from hydroqft import budget
+
+    if text is None:
+        return float(budget.DEFAULT_MEMORY_BUDGET)
+    value = parse_bytes(text)
+    free = budget.available_memory()
+    if value > free:
+        raise budget.LimitError(f"--max-memory {text}: this process can get at most "
+                                f"{budget.format_bytes(free)} now; give at most that")
+    return value
+
+
+def max_time(text: str | None, default: float) -> float:
+    """``--max-time`` (``"24 h"``, ``"30 min"``, ``"3600"`` s) in seconds, within its
+    documented limit (:data:`hydroqft.budget.LIMITS` ``"sweep --max-time"``)."""
+    from hydroqft import budget
+    from hydroqft.units import parse_quantity
+
+    if text is None:
+        return default
+    try:
+        value = parse_quantity(text, "s")
+    except (HydroqftError, ValueError):
+        raise budget.LimitError(f"--max-time {text!r}: give a duration such as 24h, 30 min "
+                                "or 3600 (s)") from None
+    return budget.check_number("--max-time", value, 1.0,
+                               budget.limit("sweep --max-time").high, "s", low_open=False)
+
+
+def check_counts(args: argparse.Namespace, command: str, names: Sequence[str]) -> None:
+    """Check each flag of `names` (``"samples"``, ``"workers"``, ``"seed"``...) of
+    `args` against its documented limit (:data:`hydroqft.budget.LIMITS`
+    ``"<command> --<flag>"``), before any work."""
+    from hydroqft import budget
+
+    for name in names:
+        value = getattr(args, name.replace("-", "_"), None)
+        if value is None:
+            continue
+        if name == "seed":
+            budget.check_seed(value)
+        else:
+            budget.check_count(f"{command} --{name}", value)
+
+
 def rig(config: str | None) -> Any:
     """The user's rig of ``--config`` (an :class:`~hydroqft.params.actuator.ActuatorParameters`),
     or None without one (the command's default rig)."""
@@ -70,7 +119,23 @@ def rig(config: str | None) -> Any:
         return None
     from hydroqft.params.actuator import ActuatorParameters
 
-    return ActuatorParameters.from_toml(config)
+    params = ActuatorParameters.from_toml(config)
+    check_reproduce_tables(config)
+    return params
+
+
+def check_reproduce_tables(config: str) -> None:
+    """Validate the ``hydroqft reproduce`` tables (``[contact]``, ``[qft]``, ...) a rig
+    file may hold, so that an unknown key there is refused by every command that reads
+    the file, not only by ``reproduce``."""
+    from hydroqft.params.actuator import rig_path
+    from hydroqft.reproduce.config import load_config
+
+    path = rig_path(config)
+    text = path.read_text(encoding="utf-8-sig", errors="replace") if path.is_file() else ""
+    if any(line.lstrip().startswith(f"[{t}") for line in text.splitlines()
+           for t in ("uncertainty", "families", "qft", "scenarios", "contact")):
+        load_config(path)
 
 
 def controllers(path: str | None) -> Any:

@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any
 
-from hydroqft.cli.common import Parser, clean
+from hydroqft.cli.common import Parser, clean, rig
 
 #: exit code of a certificate that does not hold
 NOT_CERTIFIED = 1
@@ -29,14 +29,38 @@ def _box(args: argparse.Namespace, base: Any) -> Any:
     return box
 
 
+def no_contact_warnings(j: dict[str, Any]) -> list[str]:
+    """A warning when the scenario's runs never touched the environment: the certificate's
+    transition section is empty, so the switch events were not checked.
+
+    Parameters
+    ----------
+    j : dict
+        :meth:`~hydroqft.contact.certificate.report.ContactCertificate.to_json`.
+
+    Returns
+    -------
+    list of str
+        Zero or one line.
+    """
+    if not j.get("dwell") or any(j.get("transition", {}).values()):
+        return []
+    return [f"no run of {j.get('configured', {}).get('scenario', 'the scenario')} touched "
+            "the environment (no contact events), so no switch event was checked; move the "
+            "position set-point past x_star or the spring towards the piston"]
+
+
 def cmd_contact_certify(args: argparse.Namespace) -> int:
     from hydroqft.contact.certificate.report import certify_contact
-    from hydroqft.params.actuator import ActuatorParameters
 
-    base = ActuatorParameters.from_toml(args.config) if args.config else None
+    base = rig(args.config)
     cert = certify_contact(args.scenario, params=base, controllers=args.controllers,
                            box=_box(args, base), bounce=not args.no_bounce)
     j = cert.to_json()
+    warnings = no_contact_warnings(j)
+    j = {**j, "warnings": warnings}
+    for line in warnings:
+        print(f"hydroqft: warning: {line}", file=sys.stderr)
     seen: set[str] = set()
     for line in j["overrides"]:
         if line not in seen:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from hydroqft.cli.common import clean, read_records
+from hydroqft.cli.common import rig as common_rig
 from hydroqft.errors import HydroqftError
 
 
@@ -84,7 +85,7 @@ def _rig_and_box(args: argparse.Namespace) -> tuple[Any, Any]:
     from hydroqft.params.actuator import ActuatorParameters, rig_path
     from hydroqft.params.uncertainty import load_box
 
-    rig = ActuatorParameters.from_toml(args.config) if args.config else None
+    rig = common_rig(args.config)
     if args.box:
         box = load_box(args.box)
         for line in box.overrides(rig or ActuatorParameters.default()):

@@ -11,8 +11,11 @@ from typing import Any
 
 from hydroqft.cli.common import (
     Parser,
+    check_counts,
     clean,
     controllers,
+    max_memory,
+    max_time,
     rig,
     user_scenario,
     warn_overrides,
@@ -153,6 +156,18 @@ def _design_source(args: argparse.Namespace) -> str:
     return " ".join(["qft design", str(args.file), *flags])
 
 
+def _check_rig_mode(args: argparse.Namespace, problem: Any, mode: str) -> None:
+    """Refuse, before any work, a design for one loop closed through a rig scenario that
+    runs the other (a force design on a position scenario)."""
+    from hydroqft.studies.design_report import design_mode
+
+    own = design_mode(problem)
+    if own is not None and mode in ("force", "position") and own != mode:
+        raise HydroqftError(f"design {problem.name!r} is a {own} design and --rig {args.rig} "
+                            f"runs {mode} control; pick a {own} scenario (e.g. "
+                            f"{'fig4.20' if own == 'force' else 'fig5.7'}) or a {mode} design")
+
+
 def _qft_design_on_rig(args: argparse.Namespace) -> int:
     """``qft design FILE --rig SCENARIO --box BOX``: the design loop through the rig."""
     from hydroqft import qft as qd
@@ -161,16 +176,20 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
     if args.rig is None or args.box is None:
         raise HydroqftError("--rig and --box go together: give the rig scenario (e.g. --rig "
                             "fig5.7) and its uncertainty box (e.g. --box 5.1)")
-    for what, v in (("--rounds", args.rounds), ("--samples", args.samples),
-                    ("--workers", args.workers)):
-        if v < 1:
-            raise HydroqftError(f"{what} {v} must be >= 1")
+    check_counts(args, "qft design", ("rounds", "samples", "workers", "seed"))
     scenario = user_scenario(args.rig, config=args.config)
     mode = scenario.runs[0][1].control
     if args.mode is not None and args.mode != mode:
         raise HydroqftError(f"--mode {args.mode}: --rig {args.rig} runs {mode} control; leave "
                             "--mode out or pick a scenario of that mode")
     problem = qd.load_design(args.file, rig=scenario.runs[0][1].params)
+    _check_rig_mode(args, problem, mode)
+    from hydroqft.sweep.main import DEFAULT_MAX_TIME, check_sweep_budget
+
+    check_sweep_budget(scenario, args.box, args.samples, "lhs", args.workers,
+                       max_memory=max_memory(args.max_memory),
+                       max_time=max_time(args.max_time, DEFAULT_MAX_TIME),
+                       what="qft design --rig", repeats=args.rounds)
     if args.config:
         from hydroqft.sweep import sweep_box
 
@@ -295,6 +314,10 @@ def add_parser(sub: Any) -> None:
                    "the worst-case search")
     q.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="with --rig: local processes (default 2)")
+    q.add_argument("--max-memory", metavar="SIZE", help="with --rig: memory budget of one "
+                   "round's sweep, e.g. 8GiB (default 2GiB; see docs/robustness.md)")
+    q.add_argument("--max-time", metavar="DURATION", help="with --rig: budget of the "
+                   "estimated wall time of the sweeps, e.g. 48h (default 24h)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
     q = qsub.add_parser("shape", help="interactive loop shaping in the browser (a local web "

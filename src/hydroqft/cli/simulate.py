@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import clean, parse_bytes, parse_sets, user_scenario, warn_overrides
-from hydroqft.errors import HydroqftError
+from hydroqft.budget import check_number, limit
+from hydroqft.cli.common import clean, max_memory, parse_sets, user_scenario, warn_overrides
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -18,18 +17,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from hydroqft.sim.runner import run_scenario
 
     start = time.perf_counter()
+    budget: dict[str, float] = {}
+    if args.max_steps is not None:
+        budget["max_steps"] = check_number("--max-steps", args.max_steps, 1.0,
+                                           limit("simulate --max-steps").high)
+    if args.max_memory is not None:
+        budget["max_memory"] = max_memory(args.max_memory)
     overrides = parse_sets(args.set or [])
     scenario = user_scenario(args.scenario, config=args.config,
                              controllers_file=args.controllers, overrides=overrides)
     warn_overrides(scenario.overrides)
-    budget = {}
-    if args.max_steps is not None:
-        if not (math.isfinite(args.max_steps) and args.max_steps > 0):
-            raise HydroqftError(f"--max-steps {args.max_steps:g}: give a positive number of "
-                                "RK4 steps, e.g. 1e9")
-        budget["max_steps"] = args.max_steps
-    if args.max_memory is not None:
-        budget["max_memory"] = parse_bytes(args.max_memory)
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
     with output_lock(out_dir, "simulate"):   # the whole command: a second one fails at once
         result = run_scenario(scenario, progress=not args.json, **budget)

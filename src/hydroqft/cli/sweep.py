@@ -7,7 +7,14 @@ import json
 import re
 from typing import Any
 
-from hydroqft.cli.common import add_rig_arguments, clean, rig_scenario
+from hydroqft.cli.common import (
+    add_rig_arguments,
+    check_counts,
+    clean,
+    max_memory,
+    max_time,
+    rig_scenario,
+)
 from hydroqft.errors import HydroqftError
 
 #: a dask scheduler address: [protocol://]host:port (or an in-process address)
@@ -18,16 +25,18 @@ _SCHEDULER_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|ws|wss)://)?[A-Za-z0-9._\-]+
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from hydroqft.sweep import sweep_main
+    from hydroqft.sweep.main import DEFAULT_MAX_TIME
 
-    if args.workers < 1:
-        raise HydroqftError(f"--workers {args.workers} must be >= 1")
+    check_counts(args, "sweep", ("samples", "workers", "seed"))
+    budgets = {"max_memory": max_memory(args.max_memory),
+               "max_time": max_time(args.max_time, DEFAULT_MAX_TIME)}
     if args.scheduler is not None and not _SCHEDULER_ADDRESS.fullmatch(args.scheduler):
         raise HydroqftError(f"--scheduler {args.scheduler!r} is not a dask scheduler address; "
                             "give e.g. tcp://host:8786 or host:8786")
     scenario, box = rig_scenario(args)
     result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=box,
-                        metric=args.metric, plots=args.out is not None)
+                        metric=args.metric, plots=args.out is not None, **budgets)
     if args.json:
         print(json.dumps(clean(result.to_json()), indent=2))
     else:
@@ -52,5 +61,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--metric", help="metric that ranks the worst sample")
     p.add_argument("--out", help="folder for Parquet chunks, results and plots")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    p.add_argument("--max-memory", metavar="SIZE", help="memory budget of the sweep's "
+                   "tables, e.g. 8GiB (default 2GiB; see docs/robustness.md)")
+    p.add_argument("--max-time", metavar="DURATION", help="budget of the estimated wall "
+                   "time, e.g. 48h (default 24h)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)

@@ -81,6 +81,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft.budget import LimitError, check_work, limit
 from hydroqft.errors import ConfigError, HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft.prefilter import STRUCTURES
@@ -293,6 +294,7 @@ def _family(spec: dict[str, Any], where: Where, base: Path
     if not box:
         tf = make()
         return [tf], (make(**{k: v for k, v in nom.items() if k not in fixed}) if nom else tf)
+    _check_plant_count(where, spec["sampling"], spec["n"], len(box))
     fam = PlantFamily.from_box(make, box, sampling=spec["sampling"], n=spec["n"],
                                seed=spec.get("seed"))
     center = {k: 0.5 * (a + b) for k, (a, b) in box.items()}
@@ -401,7 +403,9 @@ def _specs(items: list[dict[str, Any]], p2_family: PlantFamily | None, where: Wh
 
 # ------------------------------------------------------------------------------- schema
 
-_FREQS = ListOf(Float(0.0, MAX_DESIGN_FREQUENCY, low_open=True))
+_FREQ = Float(0.0, MAX_DESIGN_FREQUENCY, low_open=True)
+_FREQS = ListOf(_FREQ, max_len=int(limit("[design] frequencies").high))
+_EXTRA_FREQS = ListOf(_FREQ, max_len=int(limit("[design] extra_frequencies").high))
 
 
 #: the schema of a design file (see the module docstring)
@@ -414,16 +418,18 @@ DESIGN_FILE = Schema({
                    "[[specs]]"),
     "design": Field(Table(Schema({
         "frequencies": Field(_FREQS, required=True, doc="design frequencies, rad/s"),
-        "extra_frequencies": Field(_FREQS, default=[], doc="bound frequencies of design()"),
+        "extra_frequencies": Field(_EXTRA_FREQS, default=[], doc="bound frequencies of design()"),
         "dense_ratio": Field(Float(0.0), default=1.1, doc="0 (off) or in (1, 10]"),
         "seed": Field(Int(0), default=0, doc="seed of the loop shaping"),
         "maxiter": Field(Int(1), default=150, doc="loop-shaping iterations"),
         "output_unit": Field(Str(), doc="unit of the output, for figures"),
     })), required=True, doc="[design]"),
     "loop": Field(Table(Schema({
-        "sample_rate": Field(Quantity("Hz", 0.0), doc="the rig's f_samp, checked against it "
-                             "(the rate comes from the rig); 0: a continuous design"),
-        "delay": Field(Quantity("s", 0.0), default=0.0, doc="computation delay"),
+        "sample_rate": Field(Quantity("Hz", 0.0, limit("[loop] sample_rate").high),
+                             doc="the rig's f_samp, checked against it (the rate comes from "
+                             "the rig); 0: a continuous design"),
+        "delay": Field(Quantity("s", 0.0, limit("[loop] delay").high), default=0.0,
+                       doc="computation delay"),
     })), default={}, doc="the sampled loop [loop]"),
     "controller": Field(Table(Schema({
         **{k: Field(Int(0), doc=f"number of {k.replace('_', ' ')}")
@@ -489,6 +495,45 @@ def loop_rate(loop: dict[str, Any], rig: Any, where: Where) -> float | None:
     return rate
 
 
+def _check_plant_count(where: Where, sampling: str, n: Any, dims: int) -> None:
+    """Refuse a grid family of more plants than the documented limit, before building it."""
+    if sampling != "grid":
+        return
+    counts = list(n) if isinstance(n, list | tuple) else [n] * dims
+    plants = math.prod(int(c) for c in counts[:dims]) if counts else 1
+    lim = limit("[plant] plants")
+    if plants > lim.high:
+        raise (where / "n").fail(f"a grid of {' x '.join(map(str, counts[:dims]))} = "
+                                 f"{plants} plants is over the limit of {lim.high:.0f} "
+                                 f"({lim.reason}); give a smaller n")
+
+
+def _check_frequency_counts(name: str, raw: Any) -> None:
+    """Refuse more design frequencies than the documented limit, naming it."""
+    des = raw.get("design") if isinstance(raw, dict) else None
+    for key in ("frequencies", "extra_frequencies"):
+        value = des.get(key) if isinstance(des, dict) else None
+        if isinstance(value, list):
+            lim = limit(f"[design] {key}")
+            if len(value) > lim.high:
+                raise LimitError(f"{name}: [design] {key} has {len(value)} frequencies, over "
+                                 f"the limit of {lim.high:.0f} ({lim.reason}); give fewer")
+
+
+#: the phase grid of the bounds (-360..0 deg at 1 deg), for the work estimate
+BOUND_PHASES = 361
+
+
+def _check_bound_work(name: str, plants: int, frequencies: int, specs: int) -> None:
+    """Refuse a design whose bounds take more than the documented number of evaluations
+    (``plants x frequencies x phases x specs``), before any bound is computed."""
+    lim = limit("design bound evaluations")
+    check_work(f"{name}: bounds of {plants} plants x {frequencies} frequencies x "
+               f"{BOUND_PHASES} phases x {specs} specs", float(plants) * frequencies
+               * BOUND_PHASES * specs, lim.high, "evaluations",
+               fix="give fewer plants ([plant] n, sampling) or frequencies")
+
+
 def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignProblem:
     """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``).
 
@@ -521,6 +566,7 @@ def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignPr
                           f"{', '.join(available_designs())}")
     raw = read_toml(p, what="design file")
     where = Where(p.name)
+    _check_frequency_counts(p.name, raw)
     values = DESIGN_FILE.read(raw, where)
     p2 = None
     dist: list = []
@@ -539,6 +585,8 @@ def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignPr
     family = PlantFamily.from_transfer_functions(plants, nominal=nominal)
     specs = _specs(values["specs"], p2, where / "specs")
     des = values["design"]
+    _check_bound_work(p.name, len(family), len(des["frequencies"])
+                      + len(des["extra_frequencies"]), len(specs))
     loop = values["loop"]
     rate = loop_rate(loop, rig, where)
     ctrl = dict(values["controller"])

@@ -51,6 +51,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, get_args
 
+from hydroqft.budget import limit
 from hydroqft.controllers import library
 from hydroqft.controllers.file import ControllerSet, read_controllers
 from hydroqft.errors import HydroqftError, ScenarioError
@@ -239,7 +240,8 @@ _SCHEDULE = ListOf(Table(Schema({
 _SWITCHING = Table(Schema({
     "threshold": Field(Quantity("N"), doc="f_sw: switch to force control at this force"),
     "hysteresis": Field(Quantity("N"), doc="back to position control below f_sw - this"),
-    "min_dwell": Field(Quantity("s"), doc="minimum time in force mode"),
+    "min_dwell": Field(Quantity("s", 0.0, limit("min_dwell").high),
+                       doc="minimum time in force mode"),
     "bumpless": Field(Bool(), doc="hold the last output at a switch (false: reset)"),
 }))
 
@@ -274,7 +276,8 @@ SCENARIO = Schema({
     "title": Field(Str(), doc="figure title"),
     "figure": Field(Str(), doc="thesis figure number"),
     "description": Field(Str(), doc="what the experiment shows"),
-    "duration": Field(Quantity("s", 0.0, low_open=True), required=True,
+    "duration": Field(Quantity("s", 0.0, limit("duration").high, low_open=True),
+                      required=True,
                       doc='run length, e.g. duration = "5 s"'),
     "control": Field(Choice(get_args(ControlMode)), default="force", doc="control mode"),
     "controller": Field(Choice(tuple(library.PAIRS)), doc="a controller + prefilter pair"),
@@ -354,6 +357,11 @@ def _run_options(values: dict[str, Any], duration: float, kw: dict[str, Any]) ->
     """Apply the keys a scenario and a run share (except parameters) to ``kw``."""
     if "schedule" in values:
         kw["schedule"] = _schedule(values["schedule"])
+        late = [seg.start for seg in kw["schedule"] if not seg.start < duration]
+        if late:
+            raise ScenarioError(f"a [[schedule]] step starts at {late[0]:g} s, at or after "
+                                f"the end of the run (duration {duration:g} s); make the "
+                                "duration longer or remove the step")
     for key in _PROFILES:
         if key in values:
             kw[key] = _profile(values[key], duration)
@@ -399,6 +407,18 @@ def _file_controllers(values: dict[str, Any], source: str,
     return read_controllers(path)
 
 
+#: fewest controller periods a run lasts (a shorter one has no response to measure)
+MIN_PERIODS = 10
+
+
+def _check_duration(source: str, duration: float, rate: float) -> None:
+    """Refuse a run of fewer than :data:`MIN_PERIODS` controller periods."""
+    if duration * rate < MIN_PERIODS:
+        raise ScenarioError(f"duration {duration:g} s is "
+                            f"{duration * rate:.3g} controller periods at {rate:g} Hz; give "
+                            f"at least {MIN_PERIODS} periods ({MIN_PERIODS / rate:g} s)")
+
+
 def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
            base: ActuatorParameters | None,
            controllers: ControllerSet | str | Path | None = None) -> Scenario:
@@ -406,6 +426,7 @@ def _build(values: dict[str, Any], source: str, overrides: dict[str, Any],
     duration = values["duration"]
     params = (base or ActuatorParameters.default()).with_overrides(**values.get("parameters",
                                                                                  {}))
+    _check_duration(source, duration, params.sample_rate)
     voltages = tuple(values["voltages"])
     ctl = _file_controllers(values, source, controllers)
     common: dict[str, Any] = {"duration": duration, "control": values["control"],
