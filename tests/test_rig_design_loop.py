@@ -193,3 +193,31 @@ def test_a_cancel_callback_stops_the_loop(problem, stand_in):
     with pytest.raises(Cancelled):
         design_on_rig(problem, "fig5.7", "5.1", rounds=3, callback=cancel, **SMALL)
     assert seen == [1] and len(stand_in.calls) == 1
+
+
+def test_pinned_plants_are_in_every_rounds_family(problem, stand_in):
+    """``pinned`` plants (a contact certificate's linearized members) stay in the family
+    of every round, also in a rig round that designs over the rig's own plants."""
+    from hydroqft.lti import TransferFunction
+    from hydroqft.studies.rig_design import _base_plants
+
+    pins = [TransferFunction([1.0e-3 * k], [1.0, 30.0 + k, 0.0]) for k in (1, 2)]
+    stand_in.order = ["slow", "good"]
+    stand_in.ok = False                         # round 1 misses: "auto" goes to the rig
+    r = design_on_rig(problem, "fig5.7", "5.1", rounds=2, pinned=pins, **SMALL)
+    first, second = stand_in.calls
+    assert r.rounds[1].family_source == "rig + pinned"
+    assert r.rounds[0].family_source == "model + pinned"
+
+    def coeffs(tfs):
+        return [(tuple(t.num_coeffs), tuple(t.den_coeffs)) for t in tfs]
+
+    own = _base_plants(problem)
+    assert coeffs(_base_plants(first)) == coeffs(own + pins)
+    assert coeffs(_base_plants(second)[-2:]) == coeffs(pins)
+    assert len(_base_plants(second)) == r.rounds[0].surveyed + r.rounds[0].identified + 2
+    # without pins round 1 is the problem itself
+    stand_in.calls.clear()
+    stand_in.order = ["good"]
+    design_on_rig(problem, "fig5.7", "5.1", rounds=1, **SMALL)
+    assert stand_in.calls[0] is problem

@@ -58,7 +58,9 @@ def test_model_family_is_the_rigs(force_families):
 
 def test_problem_over_puts_the_files_specs_over_the_rigs_plants(force_families):
     base = load_design("force_nonlinear", rig=RIG)
-    d = problem_over(base, "force", force_families)
+    d = problem_over(base, "force", force_families, linearized=True)
+    plain = problem_over(base, "force", force_families)
+    n_lin = len(force_families["force-linearized"].transfer_functions)
     expect = [*force_families["force"].transfer_functions,
               *(force_families["force-experiment"].transfer_functions
                 if "force-experiment" in force_families else ()),
@@ -67,6 +69,7 @@ def test_problem_over_puts_the_files_specs_over_the_rigs_plants(force_families):
     # every plant paired with every disturbance plant (the spread members of the
     # disturbance family), the plants in order
     assert len(d.family) == len(expect) * len(dist)
+    assert len(plain.family) == (len(expect) - n_lin) * len(dist)   # by default left out
     assert [_coeffs(p) for p in d.family.transfer_functions[::len(dist)]] == \
         [_coeffs(p) for p in expect]
     assert [_coeffs(p) for p in d.disturbance_tfs] == [_coeffs(p) for p in dist]

@@ -355,37 +355,80 @@ def _families(rig: Any, box: Any, knobs: dict[str, int], st: Stage,
     return fams
 
 
+def _worst_member(r: Any, members: Any, mode: str, rate: float) -> tuple[float, str]:
+    """Largest spectral radius of the kept pair's sampled loop over the linearized
+    members (those the contact certificate checks), and that member's label."""
+    from hydroqft.contact.certificate.modes import sampled_mode
+
+    if not members.transfer_functions:
+        return 0.0, ""
+    loops = sampled_mode(mode, r.controller, r.prefilter, list(members.transfer_functions),
+                         sample_rate=rate)
+    worst = max(loops.members, key=lambda m: m.spectral_radius)
+    label = next((lab for tf, lab in zip(members.transfer_functions, members.labels,
+                                         strict=True) if tf is worst.plant), "")
+    return float(worst.spectral_radius), label
+
+
+def _design_mode(inp: _Inputs, rig: Any, box: Any, fams: dict[str, Any], mode: str,
+                 knobs: dict[str, int], note: Callable[[str], None]) -> tuple[Any, dict]:
+    """One mode: designed over the rig's families and closed through the rig; when the
+    kept pair's sampled loop is unstable on a linearized member of the contact
+    certificate, designed again with those members pinned in every round's family."""
+    from hydroqft.sim.scenario import load_scenario
+    from hydroqft.studies.families import FAMILY_KINDS, problem_over
+    from hydroqft.studies.rig_design import design_on_rig
+
+    scenario = SCENARIOS[mode][1]
+    problem = problem_over(inp.designs[mode], mode, fams,
+                           name=f"{inp.designs[mode].name}@commissioned-rig")
+    sc = load_scenario(scenario, base=rig)
+    for line in sc.overrides:
+        note(f"commission: note: {line}")
+    run = dict(rounds=knobs["rounds"], samples=knobs["samples"], seed=knobs["seed"],
+               workers=knobs["workers"])
+    r = design_on_rig(problem, sc, box, **run)
+    members = fams[FAMILY_KINDS[mode][3]]
+    rho, where = _worst_member(r, members, mode, float(rig.sample_rate))
+    pinned = None
+    if rho >= 1.0:
+        note(f"commission: designs: {mode}: the kept pair's sampled loop is unstable on a "
+             f"linearized member of the certificate (spectral radius {rho:.4f}: {where}); "
+             f"designing again with its {len(members.transfer_functions)} linearized "
+             "members in every round")
+        pinned = {"first_design_spectral_radius": rho, "member": where,
+                  "first_design_G": str(r.controller.to_normalized())}
+        r = design_on_rig(problem, sc, box, pinned=list(members.transfer_functions), **run)
+        rho, where = _worst_member(r, members, mode, float(rig.sample_rate))
+    kept = r.rounds[r.chosen]
+    data = {"design": problem.name, "plants": len(problem.family), "scenario": scenario,
+            "passed": r.passed, "pass_rate": kept.pass_rate, "chosen_round": kept.round,
+            "rounds": len(r.rounds), "scenario_overrides": list(sc.overrides),
+            "linearized_members": len(members.transfer_functions),
+            "max_spectral_radius_on_linearized": rho, "pinned_redesign": pinned,
+            "G": str(r.controller.to_normalized()),
+            "F": None if r.prefilter is None else str(r.prefilter.to_normalized()),
+            "message": r.message}
+    return r, data
+
+
 def _designs(inp: _Inputs, rig: Any, box: Any, fams: dict[str, dict[str, Any]],
              knobs: dict[str, int], st: Stage, note: Callable[[str], None]) -> Any:
     """Stage 4: both designs over the rig's families, closed through the rig; the
     controllers file."""
     from hydroqft.controllers.file import ControllerPair, ControllerSet
-    from hydroqft.sim.scenario import load_scenario
-    from hydroqft.studies.families import problem_over
-    from hydroqft.studies.rig_design import design_on_rig
 
     pairs, data, parts, passed = {}, {}, [], True
-    for mode, (_, scenario) in SCENARIOS.items():
-        problem = problem_over(inp.designs[mode], mode, fams[mode],
-                               name=f"{inp.designs[mode].name}@commissioned-rig")
-        sc = load_scenario(scenario, base=rig)
-        for line in sc.overrides:
-            note(f"commission: note: {line}")
-        r = design_on_rig(problem, sc, box, rounds=knobs["rounds"], samples=knobs["samples"],
-                          seed=knobs["seed"], workers=knobs["workers"])
+    for mode in SCENARIOS:
+        r, data[mode] = _design_mode(inp, rig, box, fams[mode], mode, knobs, note)
         kept = r.rounds[r.chosen]
         pairs[mode] = ControllerPair(r.controller, r.prefilter)
-        data[mode] = {"design": problem.name, "plants": len(problem.family),
-                      "scenario": scenario, "passed": r.passed,
-                      "pass_rate": kept.pass_rate, "chosen_round": kept.round,
-                      "rounds": len(r.rounds), "scenario_overrides": list(sc.overrides),
-                      "G": str(r.controller.to_normalized()),
-                      "F": None if r.prefilter is None else str(r.prefilter.to_normalized()),
-                      "message": r.message}
         passed = passed and r.passed
         parts.append(f"{mode} {'passes' if r.passed else 'does NOT pass'} the rig "
                      f"({100 * kept.pass_rate:.0f} % of {knobs['samples']} samples, round "
-                     f"{kept.round} of {len(r.rounds)})")
+                     f"{kept.round} of {len(r.rounds)}"
+                     + (", redesigned with the certificate's members pinned"
+                        if data[mode]["pinned_redesign"] else "") + ")")
         note(f"commission: designs: {parts[-1]}")
     ctl = ControllerSet(pairs, sample_rate=float(rig.sample_rate),
                         source="hydroqft commission (design_on_rig over the commissioning "

@@ -7,7 +7,8 @@ nonlinear model of the given rig over the given box, the model-based route's for
 position families (the inverse model, Ch. 4.2 / 5), their disturbance families, the
 experimental route's (closed-loop runs on the rig with its dead-band and friction,
 Golubev's fit) at the box's corners, and the linearized plants (4.18) / free-space
-position plants at the contact task's set-points over the box's vertices: the members the
+position plants at the contact task's set-points over the box's vertices (at most
+:data:`MAX_VERTICES`, else as many Latin-hypercube points): the members the
 contact certificate checks (:func:`hydroqft.contact.certificate.rig_family.rig_family`),
 so that the loop designed is the loop certified.  Without those, a force loop designed
 over force steps of 500-1000 N alone can be unstable at the contact task's near-zero
@@ -24,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CONTACT_SCENARIO", "FAMILY_KINDS", "LinearizedFamily", "design_families",
-           "problem_over", "spread_members"]
+__all__ = ["CONTACT_SCENARIO", "FAMILY_KINDS", "MAX_VERTICES", "LinearizedFamily",
+           "design_families", "problem_over", "spread_members"]
 
 #: per mode: (model family, experimental family, disturbance family, linearized members)
 FAMILY_KINDS = {"force": ("force", "force-experiment", "force-disturbance",
@@ -34,6 +35,9 @@ FAMILY_KINDS = {"force": ("force", "force-experiment", "force-disturbance",
                              "position-linearized")}
 #: the contact scenario whose set-points the linearized members are taken at
 CONTACT_SCENARIO = "table6.1"
+#: the linearized members are taken at the box's vertices when it has at most this many
+#: (6 symbols), else at this many Latin-hypercube points (a 10-symbol box has 1024)
+MAX_VERTICES = 64
 
 
 @dataclass(frozen=True)
@@ -138,9 +142,10 @@ def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
         else:
             say(f"{experiment}: left out (no condition gave a usable fit)")
     sc = load_scenario(CONTACT_SCENARIO, base=params)
-    samplers = [("vertices", None)]
-    if certificate_points is not None and certificate_points[0] != "vertices":
-        samplers.append(certificate_points)
+    n_phys = len(box.physical_symbols())
+    samplers = [("vertices", None) if 2 ** n_phys <= MAX_VERTICES else ("lhs", MAX_VERTICES)]
+    if certificate_points is not None and tuple(certificate_points) not in samplers:
+        samplers.append(tuple(certificate_points))
     plants: dict[tuple, Any] = {}
     for method, n in samplers:
         for m in rig_family(sc, params, box=box, box_method=method, box_n=n).members(mode):
@@ -157,10 +162,11 @@ def design_families(mode: str, params: Any, box: Any, *, samples: int = 25,
 
 
 def problem_over(problem: Any, mode: str, families: Mapping[str, Any],
-                 name: str | None = None) -> Any:
-    """``problem``'s specs over the families of :func:`design_families`: the model,
-    experimental and linearized plants, and the disturbance family's spread members (the
-    file's own disturbance plants when there is no such family).
+                 name: str | None = None, *, linearized: bool = False) -> Any:
+    """``problem``'s specs over the families of :func:`design_families`: the model and
+    experimental plants (with ``linearized``, the linearized members too), and the
+    disturbance family's spread members (the file's own disturbance plants when there is
+    no such family).
 
     Parameters
     ----------
@@ -172,6 +178,11 @@ def problem_over(problem: Any, mode: str, families: Mapping[str, Any],
         ``{kind: FamilyResult}``.
     name : str, optional
         The new problem's name (default ``<problem>@rig-family``).
+    linearized : bool
+        Put the linearized members in the family too (they are tracking plants then as
+        well, which can make a position design over free-space members at the null
+        needlessly slow; :func:`~hydroqft.studies.commission.commission` instead pins
+        them in the rig loop only when a design needs them).
 
     Returns
     -------
@@ -181,7 +192,7 @@ def problem_over(problem: Any, mode: str, families: Mapping[str, Any],
 
     model, experiment, disturbance, linear = FAMILY_KINDS[mode]
     plants = list(families[model].transfer_functions)
-    for kind in (experiment, linear):
+    for kind in (experiment, linear) if linearized else (experiment,):
         if kind in families:
             plants += families[kind].transfer_functions
     dist = families.get(disturbance)

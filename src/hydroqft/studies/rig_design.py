@@ -51,7 +51,7 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -573,7 +573,7 @@ def _conditions(table: pd.DataFrame, ratios: np.ndarray, names: tuple[str, ...],
 def design_on_rig(design: DesignProblem | str | os.PathLike, scenario: Any, box: Any, *,
                   settings: RigDesignSettings | None = None, progress: bool = False,
                   callback: Callable[[RigRound], None] | None = None,
-                  **knobs: Any) -> RigDesignResult:
+                  pinned: Sequence[Any] = (), **knobs: Any) -> RigDesignResult:
     """Design ``G``/``F``, check them on the nonlinear rig, learn from its failures.
 
     See the module docstring for the loop.
@@ -595,6 +595,10 @@ def design_on_rig(design: DesignProblem | str | os.PathLike, scenario: Any, box:
         :class:`RigDesignSettings()`.
     progress : bool
         A progress bar over the rounds on stderr.
+    pinned : sequence of TransferFunction, optional
+        Plants in the family of *every* round, whatever the family mode (e.g. the
+        linearized members a contact certificate checks, so that a rig round that
+        designs over the rig's own plants keeps them); none by default.
     callback : callable, optional
         Called with each finished :class:`RigRound` (its sweep, worst case and
         identification done), before the loop decides whether to go on: progress for a
@@ -632,7 +636,8 @@ def design_on_rig(design: DesignProblem | str | os.PathLike, scenario: Any, box:
     mode = _mode(base)
     _check_output_unit(problem, base, mode)
     b = sweep_box(box)
-    state = _LoopState(model=_base_plants(problem), on_rig=s.family == "rig")
+    state = _LoopState(model=_base_plants(problem), on_rig=s.family == "rig",
+                       pinned=list(pinned))
     done: list[RigRound] = []
     reason = f"the round limit ({s.rounds}) was reached"
     bar = progress_bar(total=s.rounds, desc=f"rig design {problem.name} on {base.name}",
@@ -662,7 +667,8 @@ class _LoopState:
     ``model``: the problem's own plants; ``learned``: identified at failing and
     near-failing conditions, all rounds; ``surveyed``: identified at the survey's box
     points, all rounds; ``on_rig``: the later rounds design over the rig's family;
-    ``extra``: margin (dB) the next design asks on top of each spec's own.
+    ``extra``: margin (dB) the next design asks on top of each spec's own; ``pinned``:
+    plants in every round's family.
     """
 
     model: list
@@ -670,6 +676,7 @@ class _LoopState:
     surveyed: list = field(default_factory=list)
     on_rig: bool = False
     extra: float = 0.0
+    pinned: list = field(default_factory=list)
 
 
 def _check_output_unit(problem: DesignProblem, base: Any, mode: str) -> None:
@@ -687,10 +694,14 @@ def _round_problem(rnd: int, problem: DesignProblem, state: _LoopState
     """(problem designed over, its plants, family source) of round ``rnd``."""
     from hydroqft.qft.design import with_family
 
+    pin = " + pinned" if state.pinned else ""
     if rnd == 1:
-        return problem, state.model, "model"
-    plants = (state.surveyed if state.on_rig else state.model) + state.learned
-    source = "rig" if state.on_rig else "model + identified"
+        if not state.pinned:
+            return problem, state.model, "model"
+        plants = state.model + state.pinned
+        return with_family(problem, plants, nominal=problem.nominal), plants, "model" + pin
+    plants = (state.surveyed if state.on_rig else state.model) + state.learned + state.pinned
+    source = ("rig" if state.on_rig else "model + identified") + pin
     return with_family(problem, plants, nominal=problem.nominal), plants, source
 
 
