@@ -1,9 +1,13 @@
 #!/usr/bin/env python
 """Benchmark of :func:`hydroqft.ident.calibrate`: speed and interval coverage.
 
-Targets (from the project's issue 15):
+Targets (issue 24; before it, issue 15):
 
-* calibrating 8 parameters from 6 records of 5 s takes <= 60 s on 2 cores;
+* issue 24 (``--six``): six parameters (beta, f_c, d, tau, f_s, C_l) from four records
+  of 2 s (the coverage study's: position step, force step, square wave, stick-slip run),
+  with the intervals of the default flags (one profile), <= 60 s on 2 cores, median of
+  ``--repeats``; the baseline in the same run is the same calibration with one thread;
+* issue 15: calibrating 8 parameters from 6 records of 5 s takes <= 60 s on 2 cores;
 * over >= 20 seeds, the 95 % intervals cover the truth at about their nominal rate.
 
 Speed: 6 synthetic logs of 5 s (force steps to 300, 800 and 1500 N with the thesis's
@@ -194,8 +198,37 @@ def coverage(seeds: int, bootstrap: int, profile: int, loop_sensors: bool = True
           f"{statistics.median(times):.2f} s")
 
 
+def speed_six(repeats: int) -> None:
+    """Issue 24's speed target: six parameters, four records, intervals, 2 threads."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_calibrate_coverage import SYMBOLS, _rig, draw_truth, make_records
+
+    from hydroqft.ident.calibration import Calibrator
+
+    rig = _rig()
+    recs = make_records(rig.with_overrides(**draw_truth(24, 0)), 24000)
+    rows = []
+    for workers in (1, 2):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            cal = Calibrator(list(SYMBOLS), params=rig, profile=1, workers=workers).fit(recs)
+            times.append(time.perf_counter() - t0)
+        rows.append((workers, statistics.median(times), cal.result_.evaluations))
+    base = rows[0][1]
+    print("six parameters, four records of 2 s, default flags (one profile)")
+    print(f"{'threads':>7} {'median s':>9} {'ratio':>6} {'record sims':>12}")
+    for workers, med, ev in rows:
+        print(f"{workers:>7} {med:9.1f} {med / base:6.2f} {ev:>12}")
+    print(f"target <= 60 s with 2 threads: {'met' if rows[1][1] <= 60 else 'NOT met'}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--six", action="store_true", help="issue 24's speed run only")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--skip-speed", action="store_true")
@@ -208,6 +241,9 @@ def main() -> None:
     ap.add_argument("--ideal-sensors", action="store_true", help="coverage runs with "
                     "loop_sensors=False")
     args = ap.parse_args()
+    if args.six:
+        speed_six(args.repeats)
+        return
     if not args.skip_speed:
         speed(args.repeats, args.bootstrap, args.profile)
         print()

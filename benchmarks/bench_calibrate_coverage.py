@@ -128,7 +128,7 @@ def one_draw(seed: int, k: int) -> dict:
             "chi2_fit": {r.name: r.chi2_per_sample for r in res.records},
             "substeps": {r.name: r.substeps for r in res.records},
             "step_error": {r.name: r.step_error for r in res.records},
-            "wall_s": wall, "notes": list(res.notes)}
+            "wall_s": wall, "evaluations": res.evaluations, "notes": list(res.notes)}
 
 
 def clopper_pearson(k: int, n: int) -> tuple[float, float]:
@@ -175,7 +175,9 @@ def summarize(rows: list[dict]) -> None:
     print("step counts (median): " + ", ".join(
         f"{m} {statistics.median(r['substeps'][m] for r in rows):.0f}" for m in names))
     print(f"wall time per calibration: median {statistics.median(r['wall_s'] for r in rows):.1f}"
-          f" s, max {max(r['wall_s'] for r in rows):.1f} s (one thread each)")
+          f" s, max {max(r['wall_s'] for r in rows):.1f} s (one thread each); record "
+          "simulations: median "
+          f"{statistics.median(r.get('evaluations', 0) for r in rows):.0f}")
 
 
 def main() -> None:

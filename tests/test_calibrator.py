@@ -109,11 +109,11 @@ def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record):
 
 
 def test_numbers_unchanged_from_the_single_function(open_record):
-    """Pinned numbers of a two-parameter fit with a flat profile (re-recorded when the
-    fit's step count became the converged one of issue 24: cost 257 -> 166, 95 %
-    threshold 188 -> 5.7, the roughness of the unconverged model gone; then with tau's default range
-    1-100 ms instead of Table 4.2's 20-40 ms); the hidden
-    tau = 0.034 lies in the interval."""
+    """Pinned numbers of a two-parameter fit with a flat profile, re-recorded in issue 24
+    (before: cost 257, 95 % threshold 188): the converged step count (the roughness of the
+    unconverged model gone), tau's default range 1-100 ms instead of Table 4.2's
+    20-40 ms, the noise scale from the rig's stated sensor noise (chi-square 1.04 per
+    sample); the hidden tau = 0.034 lies in the interval."""
     res = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
     assert res.estimates["tau"] == pytest.approx(0.03401736873444357, rel=1e-9)
     assert res.estimates["k_s"] == pytest.approx(100000000.00000018, rel=1e-9)
@@ -121,8 +121,8 @@ def test_numbers_unchanged_from_the_single_function(open_record):
                                                  rel=1e-9)
     assert res.intervals["tau"][0] <= HIDDEN["tau"] <= res.intervals["tau"][1]
     assert res.intervals["k_s"] is None
-    assert res.cost == pytest.approx(165.96477598580162, rel=1e-9)
-    assert res.threshold == pytest.approx(5.734284694232498, rel=1e-9)
+    assert res.cost == pytest.approx(249.86824120348763, rel=1e-9)
+    assert res.threshold == pytest.approx(8.633251378777732, rel=1e-9)
     assert res.n_residuals == 241 and res.evaluations == 149 and res.rank == 1
     assert res.verdicts["k_s"].startswith("flat profile")
 

@@ -244,8 +244,12 @@ def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
 def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParameters) -> float:
     """Noise level sigma of one channel of a record, in the channel's SI unit.
 
-    The robust MAD of second differences, floored by the sensor's quantization step
-    lsb/sqrt(12) and 1e-4 of the channel's spread.
+    Where the rig states the channel's sensor noise (``sigma_x``, ``sigma_f``,
+    ``sigma_p`` > 0): ``sqrt(sigma^2 + lsb^2 / 12)``, the stated noise with the sensor's
+    quantization.  Else from the data: the robust MAD of second differences, floored by
+    lsb/sqrt(12) and 1e-4 of the channel's spread (in a stick-slip record the signal's
+    own jerks fill the second differences: at 0.5 V open loop the MAD read 0.35 MPa for
+    a 20 kPa pressure noise, so state the sensors' noise in the rig file).
 
     Parameters
     ----------
@@ -268,6 +272,12 @@ def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParamet
     lsb = {"x": params.encoder_resolution,
            "f": params.force_range / 2 ** params.force_bits if params.force_bits else 0.0,
            "p_i": p_lsb, "p_o": p_lsb}.get(channel, 0.0)
+    spec = {"x": params.position_noise, "f": params.force_noise, "p_i": params.pressure_noise,
+            "p_o": params.pressure_noise}.get(channel, 0.0)
+    if spec > 0.0:
+        # the sensor's stated noise and quantization: what the data alone cannot give
+        # where the signal's own curvature fills every sample (stick-slip)
+        return math.sqrt(spec**2 + lsb**2 / 12.0)
     floor = 1e-4 * max(float(np.std(y)), 1e-300)
     return max(mad, lsb / math.sqrt(12.0), floor)
 

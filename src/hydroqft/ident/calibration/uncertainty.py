@@ -322,9 +322,14 @@ def parameter_intervals(scales: list[ParameterScale], region: JacobianRegion,
         ok = sym not in reasons
         if prof is not None and prof.verdict != "determined":
             ok = False
+            one = (f"; the one 95 % bound it has: {sym} >= {prof.lower:.6g}"
+                   if prof.lower is not None else
+                   f"; the one 95 % bound it has: {sym} <= {prof.upper:.6g}"
+                   if prof.upper is not None else "")
             reasons[sym] = (f"{prof.verdict} profile: the cost rises less than the 95 % "
                             "threshold " + ("on either side within the range"
-                                            if prof.verdict == "flat" else "on one side"))
+                                            if prof.verdict == "flat" else "on one side")
+                            + one)
         elif prof is not None and not ok:
             ok = True                    # the profile closes where the Jacobian doubted
             reasons.pop(sym)
