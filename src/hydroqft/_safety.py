@@ -22,7 +22,9 @@ worker lifetime and interrupt detection.
 * :func:`interrupt_handlers` turns Ctrl-C and SIGTERM into exceptions at a safe point: when
   the signal arrives while compiled numba code is calling back into Python (numba's glue
   code, which does not survive an exception raised there: a SystemError or a segmentation
-  fault), raising is retried a few milliseconds later, once control is back in Python.
+  fault), raising is retried a few milliseconds later, once control is back in Python;
+  so is an interrupt that landed in a finalizer or a garbage-collector callback, where
+  CPython would print it as "Exception ignored" and go on.
 """
 
 from __future__ import annotations
@@ -178,13 +180,38 @@ def _cancel_retry() -> None:
         _retry = None
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
+def _lost_interrupt_hook(unraisable: Any) -> None:
+    """``sys.unraisablehook`` while :func:`interrupt_handlers` is active.
+
+    An interrupt raised while Python runs a finalizer (a ``__del__``, a weakref callback, a
+    garbage-collector callback) cannot propagate: CPython reports it as "Exception ignored
+    in ..." with a traceback, and the run goes on.  Here it is delivered again a few
+    milliseconds later, once control is back in ordinary code, and nothing is printed;
+    every other unraisable exception goes to the previous hook.
+    """
+    exc = getattr(unraisable, "exc_value", None)
+    if isinstance(exc, KeyboardInterrupt) and _requested:
+        _schedule_retry(signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT)
+        return
+    (_previous_hook or sys.__unraisablehook__)(unraisable)
+
+
+def _schedule_retry(signum: int) -> None:
+    """Deliver `signum` to the main thread again after :data:`INTERRUPT_RETRY_S`."""
     global _retry
+    if _retry is None:            # one retry at a time; a later raise cancels it
+        _retry = threading.Timer(INTERRUPT_RETRY_S, _retry_signal, args=(signum,))
+        _retry.daemon = True
+        _retry.start()
+
+
+#: the unraisable hook that :func:`interrupt_handlers` replaced
+_previous_hook: Any = None
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
     if _in_numba_glue(frame):
-        if _retry is None:            # one retry at a time; a later raise cancels it
-            _retry = threading.Timer(INTERRUPT_RETRY_S, _retry_signal, args=(signum,))
-            _retry.daemon = True
-            _retry.start()
+        _schedule_retry(signum)
         return
     _cancel_retry()
     _requested.append(signum)
@@ -210,14 +237,21 @@ def interrupt_handlers() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    global _previous_hook
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     _requested.clear()
+    hook = sys.unraisablehook
     try:
         if previous[signal.SIGINT] is signal.default_int_handler:
             signal.signal(signal.SIGINT, _raise_interrupt)
         signal.signal(signal.SIGTERM, _raise_interrupt)
+        if hook is not _lost_interrupt_hook:
+            _previous_hook = hook
+            sys.unraisablehook = _lost_interrupt_hook
         yield
     finally:
+        if sys.unraisablehook is _lost_interrupt_hook and hook is not _lost_interrupt_hook:
+            sys.unraisablehook = hook
         try:
             pending = _retry
             _cancel_retry()

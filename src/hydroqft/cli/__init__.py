@@ -44,29 +44,33 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from hydroqft.cli import (
-    calibrate,
-    commission,
-    contact,
-    equivalent,
-    export_c,
-    identify,
-    parameters,
-    qft,
-    reproduce,
-    scenarios,
-    simulate,
-    sweep,
-    worst_case,
-)
-from hydroqft.cli.common import (
-    EXIT_INTERRUPTED,
-    EXIT_POOR_FIT,
-    EXIT_TERMINATED,
-    EXIT_USAGE,
-    Parser,
-)
-from hydroqft.errors import HydroqftError
+try:    # a Ctrl-C while the command starts: one line and exit 130, as later (no traceback)
+    from hydroqft.cli import (
+        calibrate,
+        commission,
+        contact,
+        equivalent,
+        export_c,
+        identify,
+        parameters,
+        qft,
+        reproduce,
+        scenarios,
+        simulate,
+        sweep,
+        worst_case,
+    )
+    from hydroqft.cli.common import (
+        EXIT_INTERRUPTED,
+        EXIT_POOR_FIT,
+        EXIT_TERMINATED,
+        EXIT_USAGE,
+        Parser,
+    )
+    from hydroqft.errors import HydroqftError
+except KeyboardInterrupt:
+    print("hydroqft: interrupted; nothing half-written", file=sys.stderr)
+    raise SystemExit(130) from None
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_POOR_FIT", "EXIT_TERMINATED", "EXIT_USAGE", "SUBCOMMANDS",
            "build_parser", "main"]
@@ -148,9 +152,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         with interrupt_handlers():
-            return _run_command(args)
+            code = _run_command(args)
     except KeyboardInterrupt as exc:     # delivered late, as the command was ending
-        return _interrupted(exc)
+        code = _interrupted(exc)
+    if argv is None and code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        _exit_now(code)
+    return code
+
+
+def _exit_now(code: int) -> None:
+    """End the process at once after an interrupt (the command's clean-up has run: staging
+    removed, locks released, the one line printed): tearing down a large heap at
+    interpreter exit can take seconds, and Ctrl-C must stop within two."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _run_command(args: argparse.Namespace) -> int:

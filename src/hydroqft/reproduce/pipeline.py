@@ -30,7 +30,13 @@ from pathlib import Path
 from typing import Any
 
 from hydroqft._io import atomic_write_csv, atomic_write_json
-from hydroqft._safety import clean_leftovers, interrupt_in, output_lock, staged_run
+from hydroqft._safety import (
+    check_interrupt,
+    clean_leftovers,
+    interrupt_in,
+    output_lock,
+    staged_run,
+)
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.config import ReproduceConfig, load_config
 from hydroqft.reproduce.contact_task import ContactStep, run_contact
@@ -315,6 +321,7 @@ def _run_steps(ctx: Context, steps: tuple[Step, ...]) -> tuple[str | None, str |
     After a failure the later steps are not run, except the report."""
     failed = error = None
     for i, step in enumerate(steps):
+        check_interrupt()                   # a Ctrl-C some code swallowed: stop here
         ctx.index, ctx.step = i + 1, step.name
         if failed is not None and step.name != "report":
             continue
@@ -325,6 +332,7 @@ def _run_steps(ctx: Context, steps: tuple[Step, ...]) -> tuple[str | None, str |
             interrupt = interrupt_in(exc)   # Ctrl-C inside compiled code: not a failure
             if interrupt is not None:
                 raise interrupt from None
+            check_interrupt()               # an error that a swallowed Ctrl-C caused
             st = dataclasses.replace(
                 ctx.steps[i], status="failed", error=one_line(exc),
                 traceback=tuple(traceback.format_exc(limit=-4).splitlines()[-8:]),

@@ -122,8 +122,8 @@ def sweep_main(scenario: Any, samples: int = 1000, method: str = "lhs", seed: in
     implies are checked first (:func:`check_sweep_budget`, `max_memory` bytes and
     `max_time` seconds).
     """
-    scenario = check_sweep_budget(scenario, box, samples, method, workers,
-                                  max_memory=max_memory, max_time=max_time)
+    check_sweep_budget(scenario, box, samples, method, workers,
+                       max_memory=max_memory, max_time=max_time)
     if out is None:
         return _sweep(scenario, samples, method, seed, workers, scheduler, None, resume, json,
                       box, metric, chunk_size, spec, plots)

@@ -1,0 +1,151 @@
+"""Issue 28: an interrupt that lands in a finalizer or a garbage-collector callback is not
+lost (CPython prints such an exception as "Exception ignored" and goes on); and Ctrl-C at
+random instants of a quick reproduce stops it within 2 s, exit 130, one line, nothing
+half-published."""
+
+from __future__ import annotations
+
+import gc
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydroqft._safety import interrupt_handlers
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class _SignalsInFinalizer:
+    """An object whose finalizer receives SIGINT while it runs (the bug's situation)."""
+
+    def __init__(self) -> None:
+        self.me = self                      # a cycle: only the collector frees it
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 0.05:   # the handler runs here, in __del__
+            pass
+
+
+def _interrupted_after(make_garbage) -> float:
+    """Seconds from the finalizer's signal to the KeyboardInterrupt in ordinary code."""
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt_handlers():
+            t0 = time.perf_counter()
+            make_garbage()
+            while time.perf_counter() - t0 < 5.0:
+                sum(range(100))
+            pytest.fail("the interrupt was lost")
+    return time.perf_counter() - t0
+
+
+def test_interrupt_in_a_gc_finalizer_is_raised_again(capfd):
+    def cycle():
+        _SignalsInFinalizer()
+        gc.collect()
+
+    assert _interrupted_after(cycle) < 2.0
+    assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_interrupt_in_a_gc_callback_is_raised_again(capfd):
+    def callback(phase, info):
+        if phase == "start":
+            os.kill(os.getpid(), signal.SIGINT)
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < 0.05:
+                pass
+
+    def collect():
+        gc.callbacks.append(callback)
+        try:
+            gc.collect()
+        finally:
+            gc.callbacks.remove(callback)
+
+    assert _interrupted_after(collect) < 2.0
+    assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_other_unraisable_exceptions_still_reported(monkeypatch):
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+
+    class Bad:
+        def __del__(self):
+            raise ValueError("boom in __del__")
+
+    with interrupt_handlers():
+        Bad()
+    assert [type(u.exc_value) for u in seen] == [ValueError]
+    assert sys.unraisablehook == seen.append          # restored on leaving
+
+
+def test_without_the_hook_the_interrupt_is_lost(monkeypatch, capfd):
+    """The reference: the situation the tests above build does lose the interrupt."""
+    import hydroqft._safety as safety
+
+    monkeypatch.setattr(safety, "_lost_interrupt_hook", sys.__unraisablehook__)
+    with interrupt_handlers():
+        t0 = time.perf_counter()
+        _SignalsInFinalizer()
+        gc.collect()
+        while time.perf_counter() - t0 < 0.3:
+            sum(range(100))
+        safety._requested.clear()          # what check_interrupt would have raised
+    assert "KeyboardInterrupt" in capfd.readouterr().err
+
+
+def _published(out: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
+            if p.is_file() and not p.name.startswith(".")}
+
+
+def interrupt_reproduce(out: Path, delay: float, timeout: float = 120.0) -> dict:
+    """Start ``hydroqft reproduce --quick --out out``, send SIGINT after `delay` s; what
+    happened (exit code, seconds from signal to exit, stderr)."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDROQFT_NO_PROGRESS": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "hydroqft", "reproduce", "--quick",
+                             "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env, cwd=out.parent)
+    time.sleep(delay)
+    sent = time.perf_counter()
+    finished = proc.poll() is not None
+    if not finished:
+        proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+    return {"code": proc.returncode, "stop_s": time.perf_counter() - sent,
+            "finished_before": finished, "stderr": err.decode(errors="replace")}
+
+
+def check_interrupted(r: dict) -> None:
+    """The contract of an interrupted run: exit 130 within 2 s, one line, no traceback."""
+    if r["finished_before"]:
+        return
+    assert "Traceback" not in r["stderr"] and "Exception ignored" not in r["stderr"], r
+    assert r["code"] == 130, r
+    assert r["stop_s"] < 2.0, r
+    assert "hydroqft: interrupted" in r["stderr"].splitlines()[-1], r
+
+
+@pytest.mark.parametrize("seed", [0])
+def test_sigint_at_random_instants_of_a_quick_reproduce(tmp_path, seed):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("a previous run")
+    before = _published(out)
+    for delay in np.random.default_rng(seed).uniform(1.5, 6.0, size=2):
+        r = interrupt_reproduce(out, float(delay))
+        check_interrupted(r)
+        assert _published(out) == before     # nothing half-published
