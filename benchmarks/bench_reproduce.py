@@ -24,6 +24,9 @@ the JSON of an earlier run and adds a before/after column per stage::
     python benchmarks/bench_reproduce.py --quick                 # ~1 min
     python benchmarks/bench_reproduce.py --full --quick          # both, ~3-5 min
     python benchmarks/bench_reproduce.py --quick --before old.json
+    python benchmarks/bench_reproduce.py --quick --against REV   # REV's src, alternating
+
+The ratio column is before / now (above 1: faster now).
 """
 
 from __future__ import annotations
@@ -239,7 +242,7 @@ def _fmt(v: float | None) -> str:
 
 
 def markdown(results: dict[str, dict[str, Any]], before: dict[str, Any] | None,
-             load: tuple[float, float, float]) -> str:
+             load: tuple[float, float, float], before_label: str = "before") -> str:
     out = ["<!-- written by benchmarks/bench_reproduce.py; do not edit by hand -->", ""]
     out.append(f"Machine: {os.cpu_count()} cores, load average before the run "
                f"{load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (1 / 5 / 15 min).")
@@ -251,13 +254,13 @@ def markdown(results: dict[str, dict[str, Any]], before: dict[str, Any] | None,
         out.append(f"### `reproduce{' --quick' if run['quick'] else ''}`: "
                    f"{run['median_wall_s']:.1f} s (median of {len(run['all_wall_s'])}: "
                    f"{walls} s), {run['rig_runs']} rig runs"
-                   + (f"; before: {old['median_wall_s']:.1f} s, {old['rig_runs']} rig runs"
-                      if old else ""))
+                   + (f"; {before_label}: {old['median_wall_s']:.1f} s (median of "
+                      f"{len(old['all_wall_s'])}), {old['rig_runs']} rig runs" if old else ""))
         out.append("")
         head = "| step | stage | calls | s | rig runs |"
         sep = "|---|---|---:|---:|---:|"
         if old:
-            head += " s before | ratio |"
+            head += f" s {before_label} | speed-up |"
             sep += "---:|---:|"
         out += [head, sep]
         for r in aggregate(run):
@@ -276,6 +279,56 @@ def markdown(results: dict[str, dict[str, Any]], before: dict[str, Any] | None,
     return "\n".join(out) + "\n"
 
 
+def _child_run(src: str, mode: str, out: Path) -> dict[str, Any]:
+    """One profiled run of ``mode`` in a fresh process importing hydroqft from ``src``."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=src)
+    cmd = [sys.executable, str(Path(__file__).resolve()), f"--{mode}", "--md", os.devnull,
+           "--json", str(out)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if not out.exists():
+        raise RuntimeError(f"profile of {src} failed (rc {proc.returncode}):\n"
+                           f"{proc.stderr[-2000:]}")
+    return json.loads(out.read_text())[mode]
+
+
+def against(args: argparse.Namespace) -> int:
+    """This tree against revision ``args.against``, runs alternating (old first), each
+    mode ``--repeats`` times; the revision's median run is the before column."""
+    import subprocess
+
+    repo = HERE.parent
+    modes = [m for m, on in (("full", args.full), ("quick", args.quick)) if on] or ["quick"]
+    load = os.getloadavg()
+    new: dict[str, dict[str, Any]] = {}
+    old: dict[str, dict[str, Any]] = {}
+    with tempfile.TemporaryDirectory(prefix="hydroqft-rev-") as tmp:
+        archive = subprocess.run(["git", "-C", str(repo), "archive", args.against, "src"],
+                                 capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        trees = {args.against: str(Path(tmp) / "src"), "this tree": str(repo / "src")}
+        for mode in modes:
+            runs: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
+            for i in range(args.repeats):
+                for name, src in trees.items():
+                    r = _child_run(src, mode, Path(tmp) / f"{mode}-{i}-{len(runs[name])}"
+                                   f"-{name.replace(' ', '_')}.json")
+                    runs[name].append(r)
+                    print(f"{name} {mode} #{i + 1}: {r['wall_s']:.1f} s, {r['rig_runs']} rig "
+                          f"runs", flush=True)
+            old[mode] = _median_runs(runs[args.against])
+            new[mode] = _median_runs(runs["this tree"])
+    text = markdown(new, old, load, before_label=args.against)
+    args.md.write_text(text)
+    print(text)
+    if args.json is not None:
+        args.json.write_text(json.dumps({"load": load, "this": new, args.against: old},
+                                        indent=1, default=str))
+    return 0 if all(r["ok"] for r in new.values()) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="profile reproduce --quick")
@@ -285,7 +338,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="also write every number")
     ap.add_argument("--before", type=Path, default=None,
                     help="JSON of an earlier run: adds before / ratio columns")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="measure git revision REV's src the same way, alternating with this "
+                         "tree (fresh processes), as the before columns")
+    ap.add_argument("--child", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.against is not None:
+        return against(args)
     modes = [m for m, on in (("full", args.full), ("quick", args.quick)) if on] or ["quick"]
     load = os.getloadavg()
     results: dict[str, dict[str, Any]] = {}
