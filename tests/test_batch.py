@@ -101,3 +101,15 @@ def test_worst_case_batches_give_the_one_by_one_values():
         job = _Job(sc, metric, PassSpec(), ("k_e", "p_s"))
         rows = [{"k_e": ke, "p_s": ps} for ke, ps in ((1e4, 7e6), (1.2e5, 3e6), (5e4, 5e6))]
         assert _batch_values(job, rows) == [_value(job, r) for r in rows]
+
+
+def test_a_batch_larger_than_one_call_is_split_and_unchanged(mixed_setups, monkeypatch):
+    import hydroqft.sim.batch as B
+
+    force = mixed_setups[:5]
+    n = force[0].n_samples
+    assert B.runs_per_call(n) == min(B.MAX_BATCH_RUNS, B.MAX_BATCH_BYTES // (8 * 23 * n))
+    monkeypatch.setattr(B, "MAX_BATCH_BYTES", 2 * 8 * 23 * n)     # two runs per call
+    assert B.runs_per_call(n) == 2 and B.runs_per_call(10 * n) == 1
+    for a, b in zip(force, simulate_batch(force), strict=True):
+        _assert_identical(simulate(a), b)

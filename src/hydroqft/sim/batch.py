@@ -50,10 +50,29 @@ from hydroqft.sim.cost import MAX_RECORD_BYTES, MAX_RK4_STEPS, check_budget
 from hydroqft.sim.profiles import Profile, schedule_arrays
 from hydroqft.sim.result import SimulationResult
 
-__all__ = ["run_batch_kernel", "run_batch_serial", "simulate_batch"]
+__all__ = ["run_batch_kernel", "run_batch_serial", "runs_per_call", "simulate_batch"]
 
-#: runs per kernel call at most (bounds the output array: 23 channels per sample)
+#: runs per kernel call at most
 MAX_BATCH_RUNS = 512
+#: bytes of one kernel call's output array at most (23 channels per sample and run)
+MAX_BATCH_BYTES = 64 * 2 ** 20
+
+
+def runs_per_call(n_samples: int) -> int:
+    """Runs of ``n_samples`` samples that one kernel call takes (its output array within
+    :data:`MAX_BATCH_BYTES`, at most :data:`MAX_BATCH_RUNS`, at least 1).
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per run.
+
+    Returns
+    -------
+    int
+    """
+    per_run = 8 * loop.N_OUT * max(1, int(n_samples))
+    return max(1, min(MAX_BATCH_RUNS, MAX_BATCH_BYTES // per_run))
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -298,8 +317,9 @@ def simulate_batch(setups: Sequence[RigSetup], *, threads: int | None = None,
         set_num_threads(threads)
     try:
         for idx in groups.values():
-            for j in range(0, len(idx), MAX_BATCH_RUNS):
-                part = idx[j:j + MAX_BATCH_RUNS]
+            step = runs_per_call(setups[idx[0]].n_samples)
+            for j in range(0, len(idx), step):
+                part = idx[j:j + step]
                 for i, res in zip(part, _run_group([setups[i] for i in part], shared,
                                                          threads),
                                   strict=True):

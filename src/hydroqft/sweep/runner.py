@@ -170,7 +170,7 @@ def batch_metrics(scenario: Any, rows: Sequence[Mapping[str, float]], *,
         Per row, in order: its metrics, or the error its run raised (the other rows
         go on).
     """
-    from hydroqft.sim.batch import simulate_batch
+    from hydroqft.sim.batch import runs_per_call, simulate_batch
 
     scenario = resolve_scenario(scenario)
     out: list[Any] = [None] * len(rows)
@@ -182,14 +182,18 @@ def batch_metrics(scenario: Any, rows: Sequence[Mapping[str, float]], *,
             out[i] = exc
             continue
         where.append(i)
-    for i, res in zip(where, simulate_batch(setups, threads=threads), strict=True):
-        if isinstance(res, Exception):
-            out[i] = res
-            continue
-        try:
-            out[i] = _run_metrics(scenario, res)
-        except Exception as exc:
-            out[i] = exc
+    # one kernel call's worth at a time: the records of a slice are dropped once measured
+    step = runs_per_call(setups[0].n_samples) if setups else 1
+    for j in range(0, len(setups), step):
+        results = simulate_batch(setups[j:j + step], threads=threads)
+        for i, res in zip(where[j:j + step], results, strict=True):
+            if isinstance(res, Exception):
+                out[i] = res
+                continue
+            try:
+                out[i] = _run_metrics(scenario, res)
+            except Exception as exc:
+                out[i] = exc
     return out
 
 
