@@ -91,8 +91,22 @@ def test_every_file_parses_and_the_rig_is_the_users(commissioned):
     assert set(box.symbols) == set(summary["stages"]["box"]["box"])
     ctl = read_controllers(out / "controllers.json")
     assert set(ctl.pairs) == {"position", "force"} and ctl.sample_rate == rig.sample_rate
+    # the families are the calibrated rig's; the linearized members the designs were
+    # checked on include every member the certificate checks (its points are among them)
+    fams = summary["stages"]["families"]
+    assert {"force", "position", "force-linearized", "position-linearized"} <= set(fams)
+    assert all(f["plants"] > 0 for f in fams.values() if isinstance(f, dict))
     cert = json.loads((out / "certificate.json").read_text())
     assert isinstance(cert["certified"], bool)
+    designs = summary["stages"]["designs"]
+    for mode in ("force", "position"):
+        checked = designs[mode]["max_spectral_radius_on_linearized"]
+        assert cert["modes"][mode]["max_spectral_radius"] <= checked + 1e-9
+        # no redesign means the first design was stable on every linearized member
+        if designs[mode]["pinned_redesign"] is None:
+            assert checked < 1.0
+        else:
+            assert designs[mode]["pinned_redesign"]["first_design_spectral_radius"] >= 1.0
     assert (summary["stages"]["certificate"]["status"] == "ok") == cert["certified"]
     for f in ("hqft_controllers.h", "hqft_controllers.c", "example.c"):
         assert (out / "c" / f).is_file()

@@ -634,9 +634,16 @@ def report_html(result: CommissionResult) -> str:
             out.append("<p>What the box replaces of the rig in the sweeps:</p><ul>"
                        + "".join(f"<li>{html.escape(x)}</li>" for x in d["overrides"])
                        + "</ul>" if d["overrides"] else "")
+        elif s.name == "families" and d:
+            out.append(_table([{"family": k, "plants": v["plants"],
+                                "worst fit %": v["worst_fit_percent"]}
+                               for k, v in d.items()]))
         elif s.name == "designs" and d:
             out.append(_table([{"mode": m, "design": p["design"], "scenario": p["scenario"],
                                 "passed": p["passed"], "pass rate": p["pass_rate"],
+                                "max spectral radius, linearized members":
+                                p["max_spectral_radius_on_linearized"],
+                                "redesigned with them pinned": bool(p["pinned_redesign"]),
                                 "G(s)": p["G"], "F(s)": p["F"]} for m, p in d.items()]))
         elif s.name == "certificate" and d:
             out.append("<ul>" + "".join(f"<li>{html.escape(str(r))}</li>"
