@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroqft import ActuatorParameters
-from hydroqft.cli.commission import parse_bounds
+from hydroqft.cli.calibrate import parse_bounds
 from hydroqft.ident import CalibrationRecord
 from hydroqft.ident.calibration.logs import CHANNELS, write_log
 from hydroqft.ident.calibration.runs import record_setup
@@ -189,7 +189,7 @@ def bench_one(act: TestActuator, folder: Path, args: argparse.Namespace) -> dict
     t_logs = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = commission(logs, folder / "out", config=folder / "stated.toml",
-                     box=folder / "ranges.toml", bounds=parse_bounds(args.bounds),
+                     box=folder / "ranges.toml", bounds=parse_bounds(args.bounds or []) or None,
                      samples=args.samples, rounds=args.rounds,
                      seed=args.seed, workers=args.workers,
                      note=(lambda line: print("  " + line, flush=True)) if args.verbose

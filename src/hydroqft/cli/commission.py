@@ -12,40 +12,16 @@ from typing import Any
 EXIT_NOT_OK = 1
 
 
-def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
-    """``NAME=LOW:HIGH`` items (units accepted: ``k_e=10kN/m:1MN/m``) as SI ranges.
-
-    Raises
-    ------
-    HydroqftError
-        A malformed item, an unknown parameter, a unit of the wrong kind or LOW >= HIGH.
-    """
-    from hydroqft.errors import HydroqftError
-    from hydroqft.params.actuator import field_by_key
-    from hydroqft.units import parse_quantity
-
-    out: dict[str, tuple[float, float]] = {}
-    for item in items or []:
-        name, eq, rng = item.partition("=")
-        lo_text, colon, hi_text = rng.partition(":")
-        if not (eq and colon and name.strip() and lo_text.strip() and hi_text.strip()):
-            raise HydroqftError(f"--bounds {item!r}: write NAME=LOW:HIGH, e.g. "
-                                "k_sp=2e-5:1e-3 or k_e=10kN/m:1MN/m")
-        f = field_by_key(name.strip())
-        unit = f.metadata["unit"]
-        lo, hi = (parse_quantity(v.strip(), unit) for v in (lo_text, hi_text))
-        if not lo < hi:
-            raise HydroqftError(f"--bounds {item!r}: LOW must be below HIGH")
-        out[f.metadata["symbol"]] = (lo, hi)
-    return out
-
-
 def cmd_commission(args: argparse.Namespace) -> int:
+    from hydroqft.cli.calibrate import _file_bounds, parse_bounds
     from hydroqft.studies.commission import commission
 
     fit = [s.strip() for s in args.fit.split(",") if s.strip()]
+    # the fit's ranges as `calibrate` takes them: the rig file's [calibration.bounds],
+    # then --bounds over them
+    bounds = {**_file_bounds(args.config), **parse_bounds(args.bounds or [])}
     result = commission(args.logs, args.out, config=args.config, box=args.box, fit=fit,
-                        bounds=parse_bounds(args.bounds),
+                        bounds=bounds or None,
                         position=args.position, force=args.force, samples=args.samples,
                         rounds=args.rounds, seed=args.seed, workers=args.workers,
                         starts=args.starts, cert_points=args.cert_points,
@@ -76,8 +52,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--fit", default=",".join(DEFAULT_FIT), help="parameters to calibrate, "
                    f"comma-separated thesis symbols (default {','.join(DEFAULT_FIT)})")
     p.add_argument("--bounds", action="append", metavar="NAME=LOW:HIGH", help="the "
-                   "calibration's range of a fitted parameter, units accepted (repeat the "
-                   "flag per parameter; default: the calibration's plausible ranges)")
+                   "calibration's range of a fitted parameter, units accepted (as "
+                   "`calibrate --bounds`; over the rig file's [calibration.bounds]; default: "
+                   "the calibration's plausible ranges)")
     p.add_argument("--position", help="position design file (default: the shipped "
                    "'position')")
     p.add_argument("--force", help="force design file (default: the shipped "
