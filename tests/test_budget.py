@@ -52,7 +52,7 @@ def test_check_count_names_value_limit_and_flag():
     with pytest.raises(budget.LimitError, match=r"^--x 11 is over the limit of 10; --big "
                        r"raises it$"):
         budget.check_count("--x", 11, 10, "--big")
-    with pytest.raises(budget.LimitError, match="at least 1"):
+    with pytest.raises(budget.LimitError, match=">= 1"):
         budget.check_count("--x", 0, 10)
     for bad in (True, 2.5, "3", math.nan, math.inf):
         with pytest.raises(budget.LimitError, match="whole number"):
@@ -69,10 +69,10 @@ def test_check_number_and_seed():
         budget.check_number("[loop] delay", 2.0)
     with pytest.raises(budget.LimitError, match="finite"):
         budget.check_number("d", math.nan, 0, 1)
-    with pytest.raises(budget.LimitError, match="above 0"):
+    with pytest.raises(budget.LimitError, match="> 0"):
         budget.check_number("d", 0.0, 0, 1, low_open=True)
     assert budget.check_seed(0) == 0 and budget.check_seed(2**32 - 1) == 2**32 - 1
-    with pytest.raises(budget.LimitError, match="--seed -1: must be at least 0"):
+    with pytest.raises(budget.LimitError, match="--seed -1 must be >= 0"):
         budget.check_seed(-1)
 
 
@@ -109,11 +109,10 @@ def test_check_work():
 
 def test_every_limit_is_documented():
     text = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    section = text[text.index("## Limits"):]
-    for name, lim in budget.LIMITS.items():
-        row = next((ln for ln in section.splitlines() if ln.startswith(f"| `{name}` |")), None)
-        assert row is not None, f"docs/reliability.md: no row for {name}"
-        assert budget._n(lim.high) in row or f"{lim.high:g}" in row, row
+    table = budget.markdown_table()
+    assert table in text, "regenerate the table: python -c 'from hydroqft.budget import " \
+        "markdown_table; print(markdown_table())'"
+    assert len(table.splitlines()) == len(budget.LIMITS) + 2
 
 
 # ------------------------------------------------------------------ entry points

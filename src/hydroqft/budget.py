@@ -31,7 +31,7 @@ from hydroqft.errors import HydroqftError
 
 __all__ = ["BYTES_PER_FLOAT", "DEFAULT_MEMORY_BUDGET", "LIMITS", "Limit", "LimitError",
            "available_memory", "check_count", "check_memory", "check_number", "check_seed",
-           "check_work", "estimate_bytes", "format_bytes", "limit"]
+           "check_work", "estimate_bytes", "format_bytes", "limit", "markdown_table"]
 
 #: bytes of one float64 value
 BYTES_PER_FLOAT = 8
@@ -78,9 +78,12 @@ def _L(name: str, low: float, high: float, unit: str = "", raised_by: str | None
 LIMITS: dict[str, Limit] = dict([
     _L("sweep --samples", 1, 10_000_000, reason="the samplers' largest enumeration"),
     _L("sweep --workers", 1, 1024, reason="local processes"),
-    _L("worst-case --seed-samples", 1, 1_000_000, reason="a seeding sweep"),
+    _L("worst-case --seed-samples", 0, 1_000_000, reason="a seeding sweep"),
     _L("worst-case --workers", 1, 1024, reason="local processes"),
     _L("worst-case --maxiter", 1, 100_000, reason="optimizer iterations"),
+    _L("worst-case --starts", 1, 1000, reason="local searches, each up to --maxiter runs"),
+    _L("worst-case --generations", 1, 10_000, reason="differential-evolution generations"),
+    _L("equivalent --outputs", 1, 100, reason="acceptable outputs per parameter set"),
     _L("equivalent --samples", 1, 100_000, reason="each sample is a rig run and a fit"),
     _L("qft design --rounds", 1, 50, reason="designs of the rig loop"),
     _L("qft design --samples", 2, 1_000_000, reason="rig runs of one round's sweep"),
@@ -107,6 +110,14 @@ LIMITS: dict[str, Limit] = dict([
     _L("shaper request body", 0, 1 << 20, "B", reason="a design is a few kB of JSON"),
     _L("shaper JSON depth", 0, 64, reason="a design nests a few levels"),
 ])
+
+
+def markdown_table() -> str:
+    """:data:`LIMITS` as the Markdown table of ``docs/reliability.md`` (one row each)."""
+    rows = ["| limit | range | unit | raised by | why |", "| --- | --- | --- | --- | --- |"]
+    rows += [f"| `{name}` | {_n(lim.low)} to {_n(lim.high)} | {lim.unit or '-'} | "
+             f"{lim.raised_by or '-'} | {lim.reason} |" for name, lim in LIMITS.items()]
+    return "\n".join(rows) + "\n"
 
 
 def limit(name: str) -> Limit:
@@ -181,7 +192,7 @@ def check_count(name: str, value: Any, high: float | None = None, flag: str | No
     if not is_int:
         raise LimitError(f"{label} {value!r}: give a whole number in [{_n(low)}, {_n(high)}]")
     if value < low:
-        raise LimitError(f"{label} {value}: must be at least {_n(low)}")
+        raise LimitError(f"{label} {value} must be >= {_n(low)}")
     if value > high:
         raise LimitError(f"{label} {value} is over the limit of {_n(high)}{_raise_hint(flag)}")
     return int(value)
@@ -236,8 +247,8 @@ def check_number(name: str, value: Any, low: float | None = None, high: float | 
     if not math.isfinite(x):
         raise LimitError(f"{name} {_fmt(x, unit)}: give a finite number")
     if x < low or (low_open and x == low):
-        raise LimitError(f"{name} {_fmt(x, unit)}: must be {'above' if low_open else 'at least'}"
-                         f" {_fmt(float(low), unit)}")
+        raise LimitError(f"{name} {_fmt(x, unit)} must be {'>' if low_open else '>='} "
+                         f"{_fmt(float(low), unit)}")
     if x > high:
         raise LimitError(f"{name} {_fmt(x, unit)} is over the limit of "
                          f"{_fmt(float(high), unit)}{_raise_hint(flag)}")

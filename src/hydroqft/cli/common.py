@@ -96,15 +96,20 @@ def max_time(text: str | None, default: float) -> float:
                                budget.limit("sweep --max-time").high, "s", low_open=False)
 
 
-def check_counts(args: argparse.Namespace, command: str, names: Sequence[str]) -> None:
+def check_counts(args: argparse.Namespace, command: str, names: Sequence[str], *,
+                 upper_only: bool = False) -> None:
     """Check each flag of `names` (``"samples"``, ``"workers"``, ``"seed"``...) of
     `args` against its documented limit (:data:`hydroqft.budget.LIMITS`
-    ``"<command> --<flag>"``), before any work."""
+    ``"<command> --<flag>"``), before any work; with `upper_only`, a value below the
+    limit's range is left to the engine's own message."""
     from hydroqft import budget
 
     for name in names:
         value = getattr(args, name.replace("-", "_"), None)
         if value is None:
+            continue
+        key = "seed" if name == "seed" else f"{command} --{name}"
+        if upper_only and isinstance(value, int | float) and value < budget.limit(key).low:
             continue
         if name == "seed":
             budget.check_seed(value)

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import clean, read_records
+from hydroqft.cli.common import check_counts, clean, read_records
 from hydroqft.cli.common import rig as common_rig
 from hydroqft.errors import HydroqftError
 
@@ -21,10 +21,7 @@ def cmd_equivalent(args: argparse.Namespace) -> int:
     kind = args.family
     if kind not in KINDS:
         raise HydroqftError(f"unknown family '{kind}'; use one of {', '.join(KINDS)}")
-    if args.samples < 1:
-        raise HydroqftError(f"--samples {args.samples} must be >= 1")
-    if args.outputs < 1:
-        raise HydroqftError(f"--outputs {args.outputs} must be >= 1")
+    check_counts(args, "equivalent", ("samples", "outputs", "seed"))
     if (args.config or args.box) and args.method != "model":
         raise HydroqftError("--config and --box go with --method model (the rig the family "
                             "is computed on, the box its parameters vary over)")

@@ -9,7 +9,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import add_rig_arguments, clean, rig_scenario
+from hydroqft.cli.common import add_rig_arguments, check_counts, clean, rig_scenario
 from hydroqft.errors import HydroqftError
 
 
@@ -34,6 +34,9 @@ def _read_sweep_table(path: str) -> Any:
 
 def cmd_worst_case(args: argparse.Namespace) -> int:
     from hydroqft.sweep import worst_case
+
+    check_counts(args, "worst-case", ("seed-samples", "starts", "generations", "maxiter",
+                                      "workers", "seed"), upper_only=True)
 
     if args.workers < 1:
         raise HydroqftError(f"--workers {args.workers} must be >= 1")

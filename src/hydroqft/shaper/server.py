@@ -9,9 +9,13 @@ Security (a local app that can write files, in the manner of Jupyter):
   ``X-Hydroqft-Token`` header;
 * the ``Host`` header must be ``127.0.0.1:PORT`` or ``localhost:PORT`` and an
   ``Origin`` header, when present, the same origin (against DNS rebinding);
-* POST bodies must be ``application/json`` of at most :data:`MAX_BODY` bytes;
+* POST bodies must be ``application/json`` of at most :data:`MAX_BODY` bytes, nested at
+  most :data:`MAX_JSON_DEPTH` deep, and arrive within :data:`READ_TIMEOUT_S` seconds (a
+  body shorter than its ``Content-Length`` is a 408, not a hang);
 * a bad request gets a 4xx with ``{"error": "<one line>"}``, an unexpected failure a
-  500 with one line; never a traceback;
+  500 with one line; never a traceback, on the page or on the terminal;
+* a bounded pool of :data:`WORKERS` threads answers the requests; connections beyond
+  it wait in the queue (a listen backlog of :data:`BACKLOG`) instead of being reset;
 * files are written only where the user asked (the ``--save`` path or the path typed
   in the page's save/export dialog, and the controllers file next to a saved design
   file), atomically.
@@ -26,6 +30,7 @@ import os
 import secrets
 import threading
 import webbrowser
+from concurrent.futures import ThreadPoolExecutor
 from http import HTTPStatus
 from http.cookies import SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -33,14 +38,24 @@ from importlib import resources
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
+from hydroqft.budget import limit
 from hydroqft.errors import HydroqftError
 from hydroqft.shaper.rigjob import RIG_ROUTES, RigDesignRunner
 from hydroqft.shaper.state import ShaperSession
 
-__all__ = ["MAX_BODY", "ShaperHandle", "serve"]
+__all__ = ["BACKLOG", "MAX_BODY", "MAX_JSON_DEPTH", "READ_TIMEOUT_S", "WORKERS",
+           "ShaperHandle", "serve"]
 
-#: largest accepted request body, bytes
-MAX_BODY = 1 << 20
+#: largest accepted request body, bytes (:data:`hydroqft.budget.LIMITS`)
+MAX_BODY = int(limit("shaper request body").high)
+#: deepest accepted nesting of a JSON body (:data:`hydroqft.budget.LIMITS`)
+MAX_JSON_DEPTH = int(limit("shaper JSON depth").high)
+#: seconds a connection may stay silent while a request or its body is read
+READ_TIMEOUT_S = 10.0
+#: threads answering requests (more connections queue)
+WORKERS = 8
+#: connections the kernel holds while every worker is busy
+BACKLOG = 128
 #: name of the token cookie
 COOKIE = "hqft_token"
 #: files served from the package's ``static`` folder
@@ -55,6 +70,72 @@ class RequestError(HydroqftError):
         self.status = status
 
 
+def json_depth(raw: bytes) -> int:
+    """How deep the arrays and objects of the JSON text `raw` nest (strings skipped).
+
+    Parameters
+    ----------
+    raw : bytes
+        JSON text.
+
+    Returns
+    -------
+    int
+        0 for a scalar, 1 for ``{}`` or ``[]``, ...
+    """
+    depth = deepest = 0
+    in_string = escaped = False
+    for c in raw.decode("utf-8", errors="replace"):
+        if in_string:
+            if escaped:
+                escaped = False
+            elif c == "\\":
+                escaped = True
+            elif c == '"':
+                in_string = False
+        elif c == '"':
+            in_string = True
+        elif c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth -= 1
+    return deepest
+
+
+class _Server(ThreadingHTTPServer):
+    """A threading HTTP server with a bounded pool: each accepted connection is queued
+    to one of :data:`WORKERS` threads; errors of a connection are one line (verbose
+    only), never a traceback on the terminal."""
+
+    request_queue_size = BACKLOG
+    daemon_threads = True
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self.pool = ThreadPoolExecutor(max_workers=WORKERS,
+                                       thread_name_prefix="hydroqft-shaper-worker")
+        super().__init__(*args, **kwargs)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        try:
+            self.pool.submit(self.process_request_thread, request, client_address)
+        except RuntimeError:             # the pool is shut down: the server is stopping
+            self.shutdown_request(request)
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        app = getattr(self, "app", None)
+        if app is not None and app.verbose:
+            import sys
+
+            exc = sys.exc_info()[1]
+            print(f"hydroqft shaper: connection from {client_address[0]}: "
+                  f"{type(exc).__name__}: {exc}", file=sys.stderr)
+
+    def server_close(self) -> None:
+        super().server_close()
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _static(name: str) -> bytes:
     return resources.files("hydroqft.shaper").joinpath("static", name).read_bytes()
 
@@ -63,6 +144,7 @@ class _Handler(BaseHTTPRequestHandler):
     server_version = "hydroqft-shaper"
     sys_version = ""
     protocol_version = "HTTP/1.1"
+    timeout = READ_TIMEOUT_S        # socket timeout of every read (request line, body)
 
     # -------------------------------------------------------------- plumbing
     @property
@@ -152,14 +234,25 @@ class _Handler(BaseHTTPRequestHandler):
                                     f"{MAX_BODY} bytes")
         if n < 0:
             raise RequestError(400, "negative Content-Length")
-        raw = self.rfile.read(n) if n else b""
+        try:
+            raw = self.rfile.read(n) if n else b""
+        except TimeoutError:
+            raise RequestError(408, f"the request body did not arrive within "
+                                    f"{READ_TIMEOUT_S:g} s (shorter than its Content-Length "
+                                    f"of {n} bytes?)") from None
+        if len(raw) < n:
+            raise RequestError(400, f"the request body has {len(raw)} bytes, fewer than its "
+                                    f"Content-Length of {n}")
         if not raw:
             return {}
         if ctype != "application/json":
             raise RequestError(415, "send the request body as application/json")
+        if json_depth(raw) > MAX_JSON_DEPTH:
+            raise RequestError(400, f"the JSON body nests more than {MAX_JSON_DEPTH} levels "
+                                    "deep")
         try:
             data = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
             raise RequestError(400, f"bad JSON body: {str(exc).splitlines()[0]}") from None
         if not isinstance(data, dict):
             raise RequestError(400, "the JSON body must be an object")
@@ -202,8 +295,10 @@ class _Handler(BaseHTTPRequestHandler):
             self._error(exc.status, str(exc))
         except HydroqftError as exc:
             self._error(400, str(exc))
-        except (BrokenPipeError, ConnectionResetError):
-            pass
+        except (BrokenPipeError, ConnectionResetError, TimeoutError):
+            self.close_connection = True
+        except OSError as exc:    # a file the request names (save, export) cannot be written
+            self._error(500, f"cannot write or read a file: {exc.strerror or exc}")
         except Exception as exc:  # noqa: BLE001 - one line to the page, never a traceback
             self._error(500, f"internal error: {type(exc).__name__}: {exc}")
 
@@ -259,11 +354,10 @@ class ShaperHandle:
         self.verbose = verbose
         self.token = secrets.token_urlsafe(24)
         try:
-            self.httpd = ThreadingHTTPServer(("127.0.0.1", port), _Handler)
+            self.httpd = _Server(("127.0.0.1", port), _Handler)
         except OSError as exc:
             raise HydroqftError(f"cannot listen on 127.0.0.1:{port}: {exc.strerror}; choose "
                                 "another --port (0: any free one)") from None
-        self.httpd.daemon_threads = True
         self.httpd.app = self  # type: ignore[attr-defined]
         self.port = int(self.httpd.server_address[1])
         self.url = f"http://127.0.0.1:{self.port}/?token={self.token}"
@@ -377,12 +471,22 @@ class ShaperHandle:
                 raise RequestError(400, "path must be a string")
             from hydroqft.shaper.state import controllers_path
 
-            saved = s.save(G, F, path or None)
+            try:
+                saved = s.save(G, F, path or None)
+            except OSError as exc:
+                raise RequestError(403, f"cannot save to {path or s.save_path}: "
+                                        f"{exc.strerror or exc}; choose a writable "
+                                        "folder") from None
             return {"path": saved, "controllers_path": str(controllers_path(saved))}
         folder = data.get("folder")
         if not isinstance(folder, str) or not folder.strip():
             raise RequestError(400, "folder must be a folder path")
-        return {"files": s.export_c(G, F, folder), "sample_rate_hz": s.sample_rate}
+        try:
+            files = s.export_c(G, F, folder)
+        except OSError as exc:
+            raise RequestError(403, f"cannot export to {folder}: {exc.strerror or exc}; "
+                                    "choose a writable folder") from None
+        return {"files": files, "sample_rate_hz": s.sample_rate}
 
 
 #: POST routes and their accepted fields
