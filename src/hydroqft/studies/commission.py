@@ -397,9 +397,24 @@ def _design_mode(inp: _Inputs, rig: Any, box: Any, fams: dict[str, Any], mode: s
              f"designing again with its {len(members.transfer_functions)} linearized "
              "members in every round")
         pinned = {"first_design_spectral_radius": rho, "member": where,
-                  "first_design_G": str(r.controller.to_normalized())}
-        r = design_on_rig(problem, sc, box, pinned=list(members.transfer_functions), **run)
-        rho, where = _worst_member(r, members, mode, float(rig.sample_rate))
+                  "first_design_G": str(r.controller.to_normalized()),
+                  "first_design_pass_rate": r.rounds[r.chosen].pass_rate}
+        r2 = design_on_rig(problem, sc, box, pinned=list(members.transfer_functions), **run)
+        rho2, where2 = _worst_member(r2, members, mode, float(rig.sample_rate))
+        pinned.update(pinned_G=str(r2.controller.to_normalized()),
+                      pinned_pass_rate=r2.rounds[r2.chosen].pass_rate,
+                      pinned_passed=r2.passed, pinned_spectral_radius=rho2)
+        # the rig's verdict first: a pinned design that does not pass the rig is kept
+        # only when the first one does not pass either and it passes more samples
+        keep_first = not r2.passed and (r.passed or pinned["first_design_pass_rate"]
+                                        >= pinned["pinned_pass_rate"])
+        pinned["kept"] = "first" if keep_first else "pinned"
+        if keep_first:
+            note(f"commission: designs: {mode}: the redesign with the members pinned passes "
+                 f"{100 * pinned['pinned_pass_rate']:.0f} % of the rig's samples; the first "
+                 "design is kept (its contact loop is not certified there)")
+        else:
+            r, rho, where = r2, rho2, where2
     kept = r.rounds[r.chosen]
     data = {"design": problem.name, "plants": len(problem.family), "scenario": scenario,
             "passed": r.passed, "pass_rate": kept.pass_rate, "chosen_round": kept.round,
@@ -410,6 +425,15 @@ def _design_mode(inp: _Inputs, rig: Any, box: Any, fams: dict[str, Any], mode: s
             "F": None if r.prefilter is None else str(r.prefilter.to_normalized()),
             "message": r.message}
     return r, data
+
+
+def _pinned_words(pinned: dict[str, Any] | None) -> str:
+    if not pinned:
+        return ""
+    if pinned["kept"] == "pinned":
+        return ", redesigned with the certificate's members pinned"
+    return (f"; its redesign with the certificate's members pinned passed only "
+            f"{100 * pinned['pinned_pass_rate']:.0f} %, so the first design is kept")
 
 
 def _designs(inp: _Inputs, rig: Any, box: Any, fams: dict[str, dict[str, Any]],
@@ -427,8 +451,7 @@ def _designs(inp: _Inputs, rig: Any, box: Any, fams: dict[str, dict[str, Any]],
         parts.append(f"{mode} {'passes' if r.passed else 'does NOT pass'} the rig "
                      f"({100 * kept.pass_rate:.0f} % of {knobs['samples']} samples, round "
                      f"{kept.round} of {len(r.rounds)}"
-                     + (", redesigned with the certificate's members pinned"
-                        if data[mode]["pinned_redesign"] else "") + ")")
+                     + _pinned_words(data[mode]["pinned_redesign"]) + ")")
         note(f"commission: designs: {parts[-1]}")
     ctl = ControllerSet(pairs, sample_rate=float(rig.sample_rate),
                         source="hydroqft commission (design_on_rig over the commissioning "
@@ -643,7 +666,8 @@ def report_html(result: CommissionResult) -> str:
                                 "passed": p["passed"], "pass rate": p["pass_rate"],
                                 "max spectral radius, linearized members":
                                 p["max_spectral_radius_on_linearized"],
-                                "redesigned with them pinned": bool(p["pinned_redesign"]),
+                                "redesigned with them pinned":
+                                (p["pinned_redesign"] or {}).get("kept", "no"),
                                 "G(s)": p["G"], "F(s)": p["F"]} for m, p in d.items()]))
         elif s.name == "certificate" and d:
             out.append("<ul>" + "".join(f"<li>{html.escape(str(r))}</li>"
