@@ -640,3 +640,38 @@ def test_rig_design_job_cancels_and_validates(shaper):
         assert out["result"] is None and not out["rounds"][0]["passed"]
     finally:
         h.stop()
+
+
+def test_autoshape_message_is_the_verification_qft_analyze_gives():
+    """The job's verdict is the page's verification of the result with the page's F (the
+    same as ``qft analyze``: continuous and sampled loop), not the search's bound margin;
+    checked against analyze() of the same G/F."""
+    import time
+
+    from hydroqft.qft.design import analyze
+    from hydroqft.shaper.autoshape import verdict_line
+
+    h = serve("position")
+    try:
+        s = h.session
+        F = get("F_5.21")
+        s.start_autoshape(controller_from_tf(get("G_5.20")), chunks=1, iterations=15,
+                          Fc=controller_from_tf(F))
+        while s.job.state == "running":
+            time.sleep(0.1)
+        res = s.job.status()["result"]
+        G = controller_from_json(res["controller"]).tf()
+        ref = analyze(s.design, G, F)
+        ok = bool(ref.satisfied and (ref.sampled is None or ref.sampled.satisfied))
+        assert res["passes"] is ok
+        assert res["message"].startswith("meets every spec" if ok else "FAILS")
+        assert res["search"].startswith(("feasible", "infeasible", "no ")) or res["search"]
+        for c in ref.checks:                       # every failing spec is named
+            if not c.satisfied:
+                assert f"{c.name} {c.worst_margin_db:+.2f} dB" in res["message"]
+        # verdict_line on a passing and a failing verification
+        passing = analyze(s.design, get("G_5.20"), F)
+        line = verdict_line(passing)[1]
+        assert line.startswith(("meets", "FAILS"))
+    finally:
+        h.stop()

@@ -309,3 +309,38 @@ def test_page_states_the_rig(app, tmp_path):
         assert errors == []
     finally:
         h.stop()
+
+
+def test_autoshape_verdict_is_the_pages_and_stays(app):
+    """Auto-shape's line is the verification the page then shows (``qft analyze`` of the
+    page's G/F: a failing result says FAILS and is shown in red), it is not overwritten by
+    the evaluations that follow, and the next action (undo) ends it."""
+    h, d = app
+    d.get(h.url)
+    _wait_idle(d, 0)
+    before = _evals(d)
+    d.find_element("id", "autoshape").click()
+    status = d.find_element("id", "status")
+    end = time.monotonic() + 240
+    while not status.text.startswith(("auto-shape done:", "auto-shape cancelled:")):
+        assert time.monotonic() < end, status.text
+        errs = d.find_element("id", "error")
+        assert errs.get_attribute("hidden") is not None, errs.text
+        time.sleep(0.2)
+    _wait_idle(d, before)
+    time.sleep(1.0)                              # later evaluations leave it on screen
+    text = status.text
+    assert text.startswith("auto-shape done:"), text
+    G, F = _page_pair(d)
+    res = analyze("force_nonlinear", controller_from_json(G).tf(),
+                  None if F is None else controller_from_json(F).tf())
+    ok = bool(res.satisfied and (res.sampled is None or res.sampled.satisfied))
+    assert ("meets every spec" in text) is ok and ("FAILS" in text) is (not ok)
+    assert ("bad" in (status.get_attribute("class") or "").split()) is (not ok)
+    for c in res.checks:
+        if not c.satisfied:
+            assert f"{c.name} {c.worst_margin_db:+.2f} dB" in text
+    n = _evals(d)
+    d.find_element("id", "undo").click()
+    _wait_idle(d, n)
+    assert not status.text.startswith("auto-shape"), status.text

@@ -1,5 +1,12 @@
 """The loop shaper's "auto-shape" action: :func:`~hydroqft.qft.loopshaping.shape_loop` for
-the session's bounds in a cancellable background thread (:class:`AutoShapeJob`)."""
+the session's bounds in a cancellable background thread (:class:`AutoShapeJob`).
+
+The search meets *bounds* at the design frequencies; what the page then shows is the
+verification of the loop over the family on the dense grid, the sampled loop included
+(the session's verifier, that of ``qft analyze``).  The job's message is that
+verification (:func:`verdict_line`), not the search's bound margin: a loop that meets the
+bounds but fails a spec between them, or on the sampled loop, is reported as failing.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +24,47 @@ from hydroqft.shaper.controller import controller_from_tf
 if TYPE_CHECKING:
     from hydroqft.shaper.state import ShaperSession
 
-__all__ = ["AutoShapeJob"]
+__all__ = ["AutoShapeJob", "verdict_line"]
+
+
+def _failures(res) -> list[str]:
+    return [f"{c.name} {c.worst_margin_db:+.2f} dB at {c.worst_frequency:.4g} rad/s"
+            for c in res.checks if not c.satisfied]
+
+
+def verdict_line(res) -> tuple[bool, str]:
+    """The verification the page shows, as (passes, one line).
+
+    Parameters
+    ----------
+    res : VerificationResult or AnalysisResult
+        The session verifier's result (``sampled`` too for a sampled design).
+
+    Returns
+    -------
+    tuple of (bool, str)
+        Whether every spec holds on the continuous loop and (for a sampled design) on the
+        sampled loop, and the line: the worst margin when it passes, else every failing
+        spec with its margin and frequency, and any unstable closed loop.
+    """
+    parts = _failures(res)
+    if res.instability:
+        parts.append(res.instability.split(":")[0])
+    sv = getattr(res, "sampled", None)
+    err = getattr(res, "sampled_error", None)
+    if sv is not None:
+        bad = _failures(sv) + ([sv.instability.split(":")[0]] if sv.instability else [])
+        parts += [f"sampled loop: {b}" for b in bad]
+    elif err:
+        parts.append(f"sampled loop: not implementable ({err.splitlines()[0]})")
+    if parts:
+        return False, "FAILS the page's verification: " + "; ".join(parts)
+    checks = list(res.checks) + (list(sv.checks) if sv is not None else [])
+    worst = min(checks, key=lambda c: c.worst_margin_db)
+    where = "sampled loop " if sv is not None and worst in sv.checks else ""
+    return True, (f"meets every spec{' on both loops' if sv is not None else ''} (worst "
+                  f"margin {where}{worst.name} {worst.worst_margin_db:+.2f} dB at "
+                  f"{worst.worst_frequency:.4g} rad/s)")
 
 
 class AutoShapeJob:
@@ -35,6 +82,8 @@ class AutoShapeJob:
         The controller form to tune.
     x0 : numpy.ndarray or None
         Starting parameters (the current controller when it has that form).
+    prefilter : TransferFunction or None
+        The page's prefilter, with which the result is verified (``None``: ``F = 1``).
     chunks : int
         Number of chunks.
     iterations : int
@@ -42,8 +91,10 @@ class AutoShapeJob:
     """
 
     def __init__(self, session: ShaperSession, structure: ControllerStructure,
-                 x0: np.ndarray | None, chunks: int = 4, iterations: int = 30):
+                 x0: np.ndarray | None, chunks: int = 4, iterations: int = 30,
+                 prefilter=None):
         self.session = session
+        self.prefilter = prefilter
         self.structure = structure
         self.x0 = x0
         self.chunks = int(chunks)
@@ -81,9 +132,10 @@ class AutoShapeJob:
                 self.state = "cancelled"
                 return
             c = controller_from_tf(best.G)
+            passes, line = verdict_line(s.verifier.verify(c.tf(), self.prefilter))
             self.result = {"controller": c.to_json(), "feasible": bool(best.feasible),
                            "worst_bound_margin_db": json_ready(float(best.worst_margin_db)),
-                           "message": best.message}
+                           "passes": passes, "search": best.message, "message": line}
             self.state = "cancelled" if self._cancel.is_set() else "done"
         except HydroqftError as exc:
             self.error, self.state = str(exc).splitlines()[0], "failed"

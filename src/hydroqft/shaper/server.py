@@ -451,7 +451,7 @@ class ShaperHandle:
                 raise RequestError(400, "structure must be a string")
             return s.fit_prefilter(G, st)
         if route == "autoshape":
-            return s.start_autoshape(G)
+            return s.start_autoshape(G, Fc=F)
         if route == "autoshape/cancel":
             if s.job is None:
                 return {"state": "idle"}
@@ -492,7 +492,7 @@ class ShaperHandle:
 #: POST routes and their accepted fields
 POST_ROUTES = {
     "evaluate": ("G", "F", "thesis"), "steps": ("G", "F"), "prefilter": ("G", "F"),
-    "fit_prefilter": ("G", "structure"), "autoshape": ("G",), "autoshape/cancel": (),
+    "fit_prefilter": ("G", "structure"), "autoshape": ("G", "F"), "autoshape/cancel": (),
     "rig": ("G", "F", "scenario"), "sweep": ("G", "F", "scenario", "samples", "seed"),
     "save": ("G", "F", "path"), "export_c": ("G", "F", "folder"), **RIG_ROUTES,
 }

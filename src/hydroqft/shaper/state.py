@@ -606,7 +606,7 @@ class ShaperSession:
 
     # ------------------------------------------------------------------ auto-shape
     def start_autoshape(self, Gc: EditableController, chunks: int = 4,
-                        iterations: int = 30) -> dict:
+                        iterations: int = 30, Fc: EditableController | None = None) -> dict:
         """Start :class:`AutoShapeJob` from the current controller's structure.
 
         Parameters
@@ -616,6 +616,8 @@ class ShaperSession:
             pairs give the structure (complex zeros and notches cannot be tuned).
         chunks, iterations : int
             Chunks and differential-evolution iterations per chunk.
+        Fc : EditableController, optional
+            The page's prefilter: the result is verified with it (``None``: ``F = 1``).
 
         Returns
         -------
@@ -647,7 +649,8 @@ class ShaperSession:
             inside = (f["gain"] > 0 and np.all(corners >= math.log10(lo_c))
                       and np.all(corners <= math.log10(hi_c))
                       and np.all((zetas >= dlo) & (zetas <= dhi)))
-            self.job = AutoShapeJob(self, st, x0 if inside else None, chunks, iterations)
+            self.job = AutoShapeJob(self, st, x0 if inside else None, chunks, iterations,
+                                    prefilter=None if Fc is None else Fc.tf())
             return self.job.status()
 
     # ------------------------------------------------------------------ files

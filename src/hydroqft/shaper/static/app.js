@@ -15,7 +15,7 @@
   const S = {
     open: null, G: null, F: null, undo: [], redo: [], res: null, thesisLoop: null,
     view: null, selFreq: 0, boundSpec: "composite", tab: "nichols", inflight: 0,
-    evalCount: 0, drag: null, steps: null, band: null, rig: null,
+    evalCount: 0, drag: null, steps: null, band: null, rig: null, sticky: null,
   };
   window.hqft = S;
   const $ = (id) => document.getElementById(id);
@@ -41,7 +41,13 @@
     clearTimeout(errTimer);
     errTimer = setTimeout(() => { e.hidden = true; }, 8000);
   }
-  function status(msg) { $("status").textContent = msg; }
+  // a verdict (auto-shape's) stays on the status line until the next action
+  function status(msg) {
+    const el = $("status");
+    if (S.sticky) { el.textContent = S.sticky.text; el.classList.toggle("bad", !S.sticky.ok); return; }
+    el.textContent = msg; el.classList.remove("bad");
+  }
+  function verdict(text, ok) { S.sticky = { text, ok }; status(text); }
 
   // ------------------------------------------------------------------ formatting
   const esc = (t) => String(t).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
@@ -61,6 +67,7 @@
   // ------------------------------------------------------------------ history and evaluation
   function snapshot() { return JSON.stringify({ G: S.G, F: S.F }); }
   function commit(G, F, before) {
+    S.sticky = null;
     S.undo.push(before || snapshot());
     S.redo = [];
     S.G = G; S.F = F;
@@ -73,11 +80,13 @@
     refresh();
   }
   function undo() {
+    S.sticky = null;
     if (!S.undo.length) return;
     S.redo.push(snapshot());
     const s = JSON.parse(S.undo.pop()); S.G = s.G; S.F = s.F; afterChange();
   }
   function redo() {
+    S.sticky = null;
     if (!S.redo.length) return;
     S.undo.push(snapshot());
     const s = JSON.parse(S.redo.pop()); S.G = s.G; S.F = s.F; afterChange();
@@ -352,6 +361,7 @@
       if (dm) S.drag = { ...base, kind: "gain", f: +dm.dataset.f };
       else if (pz) S.drag = { ...base, kind: "pz", el: +pz.dataset.el, param: pz.dataset.param };
       else S.drag = { ...base, kind: "pan", view: { ...S.view } };
+      if (S.drag.kind !== "pan") S.sticky = null;   // an edit ends a shown verdict
       svg.setPointerCapture(ev.pointerId);
       ev.preventDefault();
     });
@@ -634,7 +644,8 @@
   let pollTimer = null;
   async function autoshape() {
     try {
-      const st = await api("autoshape", { G: S.G });
+      S.sticky = null;
+      const st = await api("autoshape", { G: S.G, F: S.F });
       $("autoshape-cancel").hidden = false; $("autoshape-progress").hidden = false; $("autoshape").disabled = true;
       S.autoshapeBefore = snapshot();
       showJob(st);
@@ -652,7 +663,10 @@
       clearInterval(pollTimer);
       $("autoshape-cancel").hidden = true; $("autoshape-progress").hidden = true; $("autoshape").disabled = false;
       if (st.state === "failed") return showError(st.error);
-      if (st.result) { commit(st.result.controller, S.F, S.autoshapeBefore); status(`auto-shape ${st.state}: ${st.result.message}`); }
+      if (st.result) {
+        commit(st.result.controller, S.F, S.autoshapeBefore);
+        verdict(`auto-shape ${st.state}: ${st.result.message}`, !!st.result.passes);
+      }
     } catch (e) { clearInterval(pollTimer); showError(e.message); }
   }
   // design through the rig (rigjob.py): one button that starts and cancels, one status line
