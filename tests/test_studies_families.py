@@ -84,3 +84,14 @@ def test_spread_members_brute_force():
     # extremes of column 0 (rows 3, 1) then of column 1 (rows 1 again, 2)
     assert spread_members(Fam()) == ["d", "b", "c"]
     assert spread_members(Fam(), n=2) == ["d", "b"]
+
+
+def test_reprs_are_short(force_families):
+    from hydroqft.studies.commission import CommissionResult, Stage
+
+    lin = force_families["force-linearized"]
+    assert repr(lin) == f"LinearizedFamily('force-linearized', {len(lin.transfer_functions)} " \
+                        "plants)"
+    big = CommissionResult("out", [Stage("designs", "ok", 1.0, "x" * 5000, {"a": "y" * 5000})],
+                           ["f"] * 3)
+    assert repr(big) == "CommissionResult(ok: designs ok; 3 files in out)"

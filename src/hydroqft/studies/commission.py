@@ -109,6 +109,11 @@ class CommissionResult:
         """Every stage ran and passed."""
         return all(s.status == "ok" for s in self.stages)
 
+    def __repr__(self) -> str:
+        stages = ", ".join(f"{s.name} {s.status}" for s in self.stages)
+        return (f"CommissionResult({'ok' if self.ok else 'NOT ok'}: {stages}; "
+                f"{len(self.files)} files in {self.out})")
+
     def verdict(self) -> dict[str, Any]:
         """``{"ok": bool, "stages": [one line per stage]}``."""
         return {"ok": self.ok, "stages": [s.verdict_line() for s in self.stages]}

@@ -20,7 +20,7 @@ specs over them.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,7 @@ CONTACT_SCENARIO = "table6.1"
 MAX_VERTICES = 64
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class LinearizedFamily:
     """The linearized members of one mode (:func:`design_families`).
 
@@ -55,8 +55,11 @@ class LinearizedFamily:
     """
 
     kind: str
-    transfer_functions: tuple
-    labels: tuple[str, ...]
+    transfer_functions: tuple = field(repr=False)
+    labels: tuple[str, ...] = field(repr=False)
+
+    def __repr__(self) -> str:
+        return f"LinearizedFamily({self.kind!r}, {len(self.transfer_functions)} plants)"
 
 
 def spread_members(fam: Any, n: int = 4) -> list:
