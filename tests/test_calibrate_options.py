@@ -11,7 +11,7 @@ import pytest
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
-from hydroqft.cli.calibrate import _file_bounds, parse_bounds
+from hydroqft.cli.calibrate import file_bounds, parse_bounds
 from hydroqft.errors import HydroqftError
 from hydroqft.ident import CalibrationRecord
 from hydroqft.ident.calibration import Calibrator
@@ -29,7 +29,7 @@ def test_bounds_with_units_and_in_the_rig_file(tmp_path):
     rig = tmp_path / "rig.toml"
     rig.write_text('[parameters]\ntau = 0.03\n\n[calibration.bounds]\n'
                    'd = ["100 N*s/m", "2000 N*s/m"]\ntau = ["5 ms", "80 ms"]\n')
-    assert _file_bounds(str(rig)) == {"d": (100.0, 2000.0), "tau": pytest.approx((5e-3, 0.08))}
+    assert file_bounds(str(rig)) == {"d": (100.0, 2000.0), "tau": pytest.approx((5e-3, 0.08))}
     assert ActuatorParameters.from_toml(rig).valve_time_constant == 0.03
     for bad, msg in (("d=100", "give NAME=LOW:HIGH"), ("d=2000:100", "low end must be below"),
                      ("beta=1 kg:2 kg", "beta=1 kg:2 kg")):

@@ -69,8 +69,19 @@ def parse_bounds(texts: list[str], source: str = "--bounds") -> dict[str, tuple[
     return out
 
 
-def _file_bounds(path: str | None) -> dict[str, tuple[float, float]]:
-    """``[calibration.bounds]`` of the rig file: ``NAME = ["LOW unit", "HIGH unit"]``."""
+def file_bounds(path: str | None) -> dict[str, tuple[float, float]]:
+    """``[calibration.bounds]`` of the rig file: ``NAME = ["LOW unit", "HIGH unit"]``.
+
+    Parameters
+    ----------
+    path : str or None
+        The ``--config`` rig file (None: no bounds).
+
+    Returns
+    -------
+    dict of str to tuple of float
+        Thesis symbol to ``(low, high)``, SI.
+    """
     if not path:
         return {}
     from hydroqft.errors import ParameterFileError
@@ -91,6 +102,9 @@ def _file_bounds(path: str | None) -> dict[str, tuple[float, float]]:
     return parse_bounds(items, f"{path}: calibration.bounds")
 
 
+_file_bounds = file_bounds     # the name cli/commission.py imported first
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from hydroqft.ident.calibrate import calibrate
     from hydroqft.ident.calibration import read_log
@@ -99,7 +113,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     _check_counts(args)
     params = ActuatorParameters.from_toml(args.config) if args.config else None
     symbols = [s.strip() for s in args.fit.split(",") if s.strip()]
-    bounds = {**_file_bounds(args.config), **parse_bounds(args.bounds or [])}
+    bounds = {**file_bounds(args.config), **parse_bounds(args.bounds or [])}
     res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
                     bounds=bounds or None, starts=args.starts, seed=args.seed,
                     bootstrap=args.bootstrap, profile=args.profile,

@@ -13,13 +13,13 @@ EXIT_NOT_OK = 1
 
 
 def cmd_commission(args: argparse.Namespace) -> int:
-    from hydroqft.cli.calibrate import _file_bounds, parse_bounds
+    from hydroqft.cli.calibrate import file_bounds, parse_bounds
     from hydroqft.studies.commission import commission
 
     fit = [s.strip() for s in args.fit.split(",") if s.strip()]
     # the fit's ranges as `calibrate` takes them: the rig file's [calibration.bounds],
     # then --bounds over them
-    bounds = {**_file_bounds(args.config), **parse_bounds(args.bounds or [])}
+    bounds = {**file_bounds(args.config), **parse_bounds(args.bounds or [])}
     result = commission(args.logs, args.out, config=args.config, box=args.box, fit=fit,
                         bounds=bounds or None,
                         position=args.position, force=args.force, samples=args.samples,
