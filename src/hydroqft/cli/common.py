@@ -5,10 +5,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
 import sys
-from collections.abc import Sequence
+import threading
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +118,56 @@ def check_counts(args: argparse.Namespace, command: str, names: Sequence[str], *
             budget.check_seed(value)
         else:
             budget.check_count(f"{command} --{name}", value)
+
+
+@contextlib.contextmanager
+def heartbeat(desc: str, *, enabled: bool = True, interval: float | None = None,
+              stream: Any = None) -> Iterator[None]:
+    """Lines on stderr while a long step without its own progress runs: one every
+    `interval` seconds (default :data:`hydroqft.progress.LINE_INTERVAL_S`) with the
+    elapsed time, and one at the end when any was printed (a step that fails or ends
+    within the first interval prints nothing, so a refusal stays one line).
+
+    Parameters
+    ----------
+    desc : str
+        What runs (the start of every line).
+    enabled : bool
+        False: nothing (``--json``).
+    interval : float, optional, s
+        Seconds between two lines.
+    stream : file-like, optional
+        Default ``sys.stderr``.
+
+    Yields
+    ------
+    None
+    """
+    from hydroqft.progress import LINE_INTERVAL_S
+
+    if not enabled:
+        yield
+        return
+    out = stream if stream is not None else sys.stderr
+    period = LINE_INTERVAL_S if interval is None else interval
+    done = threading.Event()
+    t0 = time.monotonic()
+    beats = [0]
+
+    def beat() -> None:
+        while not done.wait(period):
+            beats[0] += 1
+            print(f"{desc}: {time.monotonic() - t0:.0f} s elapsed", file=out, flush=True)
+
+    thread = threading.Thread(target=beat, name="hydroqft-heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join(timeout=1.0)
+    if beats[0]:
+        print(f"{desc}: done in {time.monotonic() - t0:.1f} s", file=out, flush=True)
 
 
 def rig(config: str | None) -> Any:

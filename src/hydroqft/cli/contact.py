@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any
 
-from hydroqft.cli.common import Parser, clean, rig
+from hydroqft.cli.common import Parser, clean, heartbeat, rig
 
 #: exit code of a certificate that does not hold
 NOT_CERTIFIED = 1
@@ -54,8 +54,10 @@ def cmd_contact_certify(args: argparse.Namespace) -> int:
     from hydroqft.contact.certificate.report import certify_contact
 
     base = rig(args.config)
-    cert = certify_contact(args.scenario, params=base, controllers=args.controllers,
-                           box=_box(args, base), bounce=not args.no_bounce)
+    box = _box(args, base)
+    with heartbeat(f"certifying {args.scenario}", enabled=not args.json):
+        cert = certify_contact(args.scenario, params=base, controllers=args.controllers,
+                               box=box, bounce=not args.no_bounce)
     j = cert.to_json()
     warnings = no_contact_warnings(j)
     j = {**j, "warnings": warnings}
