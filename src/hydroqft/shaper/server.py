@@ -466,27 +466,35 @@ class ShaperHandle:
             return s.sweep(G, F, sc, samples=data.get("samples", 20),
                            seed=data.get("seed", 0))
         if route == "save":
-            path = data.get("path")
-            if path is not None and not isinstance(path, str):
-                raise RequestError(400, "path must be a string")
-            from hydroqft.shaper.state import controllers_path
+            return _save(s, G, F, data.get("path"))
+        return _export(s, G, F, data.get("folder"))
 
-            try:
-                saved = s.save(G, F, path or None)
-            except OSError as exc:
-                raise RequestError(403, f"cannot save to {path or s.save_path}: "
-                                        f"{exc.strerror or exc}; choose a writable "
-                                        "folder") from None
-            return {"path": saved, "controllers_path": str(controllers_path(saved))}
-        folder = data.get("folder")
-        if not isinstance(folder, str) or not folder.strip():
-            raise RequestError(400, "folder must be a folder path")
-        try:
-            files = s.export_c(G, F, folder)
-        except OSError as exc:
-            raise RequestError(403, f"cannot export to {folder}: {exc.strerror or exc}; "
-                                    "choose a writable folder") from None
-        return {"files": files, "sample_rate_hz": s.sample_rate}
+
+def _save(s: ShaperSession, G: Any, F: Any, path: Any) -> dict[str, str]:
+    """``/api/save``: the design file (and its controllers file) at `path`; a path that
+    cannot be written is a 403 naming it."""
+    if path is not None and not isinstance(path, str):
+        raise RequestError(400, "path must be a string")
+    from hydroqft.shaper.state import controllers_path
+
+    try:
+        saved = s.save(G, F, path or None)
+    except OSError as exc:
+        raise RequestError(403, f"cannot save to {path or s.save_path}: "
+                                f"{exc.strerror or exc}; choose a writable folder") from None
+    return {"path": saved, "controllers_path": str(controllers_path(saved))}
+
+
+def _export(s: ShaperSession, G: Any, F: Any, folder: Any) -> dict[str, Any]:
+    """``/api/export_c``: the C files in `folder`; one that cannot be written is a 403."""
+    if not isinstance(folder, str) or not folder.strip():
+        raise RequestError(400, "folder must be a folder path")
+    try:
+        files = s.export_c(G, F, folder)
+    except OSError as exc:
+        raise RequestError(403, f"cannot export to {folder}: {exc.strerror or exc}; "
+                                "choose a writable folder") from None
+    return {"files": files, "sample_rate_hz": s.sample_rate}
 
 
 #: POST routes and their accepted fields
