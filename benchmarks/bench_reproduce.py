@@ -294,10 +294,18 @@ def _child_run(src: str, mode: str, out: Path) -> dict[str, Any]:
     return json.loads(out.read_text())[mode]
 
 
+#: compiles the rig kernels (single and batched) and loads the engines, in a child
+WARM_UP = ("from hydroqft.sweep import run_sweep, worst_case\n"
+           "run_sweep('fig4.20', '4.2', 8, progress=False)\n"
+           "worst_case('fig4.20', '4.2', 'limit_ratio', seed_samples=4, generations=1, "
+           "maxiter=3)\n")
+
+
 def against(args: argparse.Namespace) -> int:
     """This tree against revision ``args.against``, runs alternating (old first), each
     mode ``--repeats`` times; the revision's median run is the before column."""
     import subprocess
+    import sys
 
     repo = HERE.parent
     modes = [m for m, on in (("full", args.full), ("quick", args.quick)) if on] or ["quick"]
@@ -309,6 +317,9 @@ def against(args: argparse.Namespace) -> int:
                                  capture_output=True, check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         trees = {args.against: str(Path(tmp) / "src"), "this tree": str(repo / "src")}
+        for src in trees.values():   # numba's cache of a fresh tree: compile before timing
+            subprocess.run([sys.executable, "-c", WARM_UP], env=dict(os.environ, PYTHONPATH=src),
+                           capture_output=True, check=False)
         for mode in modes:
             runs: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
             for i in range(args.repeats):
