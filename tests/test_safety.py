@@ -295,11 +295,27 @@ def _fake_metrics(stop_after: int, wrapped: bool):
     return fake
 
 
+def _fake_batch(stop_after: int, wrapped: bool):
+    """A stand-in of the sweep's batched metrics: Ctrl-C after ``stop_after`` rows,
+    raised (plain) or, as numba's glue hands it back, a wrapped error per row."""
+    one = _fake_metrics(stop_after, wrapped)
+
+    def fake(scenario, rows, threads=None):
+        out = []
+        for row in rows:
+            try:
+                out.append(one(scenario, row))
+            except SystemError as exc:
+                out.append(exc)
+        return out
+    return fake
+
+
 @pytest.mark.parametrize("wrapped", [False, True])
 def test_ctrl_c_in_a_sweep_exits_130_and_says_what_was_kept(tmp_path, capsys, monkeypatch,
                                                              wrapped):
     out = tmp_path / "sw"
-    monkeypatch.setattr(R, "sample_metrics", _fake_metrics(R.DEFAULT_CHUNK_SIZE, wrapped))
+    monkeypatch.setattr(R, "batch_metrics", _fake_batch(R.DEFAULT_CHUNK_SIZE, wrapped))
     code = main(["sweep", "fig4.20", "--samples", str(R.DEFAULT_CHUNK_SIZE + 5), "--out",
                  str(out)])
     err = messages(capsys.readouterr().err)
@@ -310,7 +326,7 @@ def test_ctrl_c_in_a_sweep_exits_130_and_says_what_was_kept(tmp_path, capsys, mo
 
 
 def test_ctrl_c_without_output_says_nothing_half_written(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(R, "sample_metrics", _fake_metrics(0, True))
+    monkeypatch.setattr(R, "batch_metrics", _fake_batch(0, True))
     assert main(["sweep", "fig4.20", "--samples", "3"]) == 130
     assert messages(capsys.readouterr().err) == [
         "hydroqft: interrupted; nothing half-written"]

@@ -129,9 +129,12 @@ def finish(proc: subprocess.Popen, timeout: float = 60.0) -> tuple[int, str, str
 
 # ------------------------------------------------------------- one folder, two runs
 def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
-    sc = short_scenario(tmp_path, 0.3)
+    sc = short_scenario(tmp_path, 1.5)
     out = tmp_path / "sw"
-    first = cli("sweep", sc, "--samples", "60", "--seed", "0", "--out", out, "--json")
+    # enough samples that the first is still running when the second starts (the batched
+    # kernel runs 60 of the 0.3 s runs this test used in well under a second)
+    n = 4000
+    first = cli("sweep", sc, "--samples", str(n), "--seed", "0", "--out", out, "--json")
     try:
         wait_for(lambda: (out / LOCK_NAME).exists(), what="the first sweep's lock")
         second = cli("sweep", sc, "--samples", "60", "--seed", "1", "--out", out, "--json")
@@ -144,10 +147,10 @@ def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
         code, stdout, err = finish(first, 120)
     assert code == 0, err
     manifest = json.loads((out / "sweep.json").read_text())
-    assert manifest["seed"] == 0 and manifest["samples"] == 60
+    assert manifest["seed"] == 0 and manifest["samples"] == n
     table = pd.read_parquet(out / "results.parquet")
-    assert list(table["sample"]) == list(range(60))
-    assert json.loads(stdout)["samples"] == 60
+    assert list(table["sample"]) == list(range(n))
+    assert json.loads(stdout)["samples"] == n
     assert not (out / LOCK_NAME).exists()
 
 
