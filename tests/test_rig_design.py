@@ -139,7 +139,7 @@ def test_bad_arguments(kwargs, needle):
     (["--rig", "nope", "--box", "5.1"], "unknown scenario 'nope'"),
     (["--rig", "fig5.7", "--box", "no_such_box.toml"], "no_such_box.toml"),
     (["--rig", "fig5.7", "--box", "5.1", "--rounds", "0"], "--rounds 0 must be >= 1"),
-    (["--rig", "fig5.7", "--box", "5.1", "--samples", "0"], "--samples 0 must be >= 1"),
+    (["--rig", "fig5.7", "--box", "5.1", "--samples", "0"], "--samples 0 must be >= 2"),
 ])
 def test_cli_bad_input_is_one_line(argv, needle, capsys):
     assert main(["qft", "design", "position", *argv]) == 2
