@@ -6,6 +6,7 @@ are the benchmark's: docs/commissioning.md)."""
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import sys
 from pathlib import Path
@@ -26,13 +27,20 @@ WIDE = {"k_e": (1e4, 1e6), "tau": (2e-3, 0.1), "k_sp": (2e-5, 1e-3)}
 
 
 @pytest.mark.parametrize("name", ["small1k"])
-def test_calibration_recovers_the_hidden_values(name, tmp_path):
+def test_calibration_recovers_the_hidden_values(name, tmp_path, monkeypatch):
     act = bench.ACTUATORS[name]
     (tmp_path / "stated.toml").write_text(bench._rig_toml(act.stated))
     logs = bench.make_logs(act.truth(), tmp_path / "logs", open_loop=act.open_loop)
     assert len(logs) == 10
     rec = read_log(logs[0])
     assert np.allclose(np.diff(rec.t), 1.0 / act.stated["f_samp"])   # the rig's own rate
+    # the calibration's step doubling (issue 24) goes up to 1024 RK4 steps per sample on
+    # these 1 kHz records and one fit then takes minutes: capped at 32 here (the benchmark
+    # runs the default); the logs themselves are made at the rig's automatic count
+    from hydroqft.ident.calibration import problem, runs
+
+    monkeypatch.setattr(problem, "converged_substeps",
+                        functools.partial(runs.converged_substeps, cap=32))
     inp = _check_inputs(logs, tmp_path / "stated.toml", None, list(act.hidden), {},
                         {"samples": 1, "rounds": 1, "seed": 0, "workers": 1}, 1, WIDE)
     st = Stage("calibrate")
