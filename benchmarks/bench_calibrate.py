@@ -43,26 +43,16 @@ import time
 import numpy as np
 
 from hydroqft import ActuatorParameters
-from hydroqft.ident import CalibrationRecord, calibrate
-from hydroqft.ident.calibrate import record_setup
-from hydroqft.ident.calibration.logs import CHANNELS
+from hydroqft.ident import calibrate
+from hydroqft.ident.calibration.runs import virtual_log
 from hydroqft.params.uncertainty import load_box
-from hydroqft.sim.closed_loop import simulate
 
 NOISY = ActuatorParameters.default().with_overrides(sigma_f=5.0, sigma_x=1e-5, sigma_p=2e4)
 
 
 def synthetic(truth, name, experiment, duration, channels, seed, volts=None, **kw):
-    t = np.arange(int(round(duration * 200)) + 1) / 200.0
-    sig = {}
-    if experiment == "open_loop":
-        sig["u"] = volts(t)
-    stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
-                             **kw)
-    res = simulate(record_setup(stub, truth, seed=seed))
-    for c in channels:
-        sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
-    return CalibrationRecord(name, experiment, t, sig, **kw)
+    return virtual_log(truth, name, experiment, duration, channels, seed=seed, volts=volts,
+                       **kw)
 
 
 def six_records(truth, seed=0):

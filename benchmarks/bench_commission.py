@@ -51,11 +51,9 @@ import numpy as np
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli.calibrate import parse_bounds
-from hydroqft.ident import CalibrationRecord
-from hydroqft.ident.calibration.logs import CHANNELS, write_log
-from hydroqft.ident.calibration.runs import record_setup
+from hydroqft.ident.calibration.logs import write_log
+from hydroqft.ident.calibration.runs import virtual_log
 from hydroqft.params.uncertainty import UncertaintyBox
-from hydroqft.sim.closed_loop import simulate
 from hydroqft.studies.commission import STAGES
 
 SCENARIOS = {"position": "fig5.7", "force": "fig4.20"}
@@ -115,35 +113,20 @@ def _ranges_box(act: TestActuator) -> UncertaintyBox:
                            for s, (lo, hi) in act.ranges.items()}, name=f"{act.name} ranges")
 
 
-def _log(truth: ActuatorParameters, name: str, experiment: str, duration: float,
-         channels: list[str], seed: int, volts=None, **kw) -> CalibrationRecord:
-    """One experiment on the true rig, sampled at its f_samp, with its sensors."""
-    fs = float(truth.sample_rate)
-    t = np.arange(int(round(duration * fs)) + 1) / fs
-    sig = {}
-    if experiment == "open_loop":
-        sig["u"] = volts(t)
-    stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
-                             **kw)
-    res = simulate(record_setup(stub, truth, seed=seed))
-    for c in channels:
-        sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
-    return CalibrationRecord(name, experiment, t, sig, **kw)
-
-
 def make_logs(truth: ActuatorParameters, folder: Path, seed: int = 0,
               open_loop: tuple = ACTUATORS["big500"].open_loop) -> list[Path]:
     """The 10 logs of the module docstring, written in the log format."""
     def square(v1: float, v2: float):
         return lambda t: np.where(t < 0.05, 0.0, np.where(t < 0.5, v1, v2))
 
-    recs = [_log(truth, f"force{f}", "force_step", 2.0, ["f"], seed + i, set_point=float(f),
-                 controller="force-nonlinear") for i, f in enumerate((500, 1000, 1500, 800))]
-    recs += [_log(truth, f"pos{int(1000 * x)}", "position_step", 1.5, ["x"], seed + 10 + i,
-                  set_point=x, controller="position")
+    recs = [virtual_log(truth, f"force{f}", "force_step", 2.0, ["f"], seed=seed + i,
+                        set_point=float(f), controller="force-nonlinear")
+            for i, f in enumerate((500, 1000, 1500, 800))]
+    recs += [virtual_log(truth, f"pos{int(1000 * x)}", "position_step", 1.5, ["x"],
+                         seed=seed + 10 + i, set_point=x, controller="position")
              for i, x in enumerate((0.02, 0.03, -0.04))]
-    recs += [_log(truth, f"open{i}", "open_loop", 1.0, ["x"], seed + 20 + i, volts=square(*v),
-                  contact="none", initial_position=x0)
+    recs += [virtual_log(truth, f"open{i}", "open_loop", 1.0, ["x"], seed=seed + 20 + i,
+                         volts=square(*v), contact="none", initial_position=x0)
              for i, (v, x0) in enumerate(open_loop)]
     folder.mkdir(parents=True, exist_ok=True)
     return [write_log(folder / f"{r.name}.csv", r) for r in recs]

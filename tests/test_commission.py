@@ -14,10 +14,9 @@ from hydroqft import ActuatorParameters
 from hydroqft.cli import main
 from hydroqft.controllers.file import read_controllers
 from hydroqft.ident import CalibrationRecord
-from hydroqft.ident.calibrate import record_setup
-from hydroqft.ident.calibration.logs import CHANNELS, write_log
+from hydroqft.ident.calibration.logs import write_log
+from hydroqft.ident.calibration.runs import virtual_log
 from hydroqft.params.uncertainty import UncertaintyBox, load_box
-from hydroqft.sim.closed_loop import simulate
 from hydroqft.studies.commission import STAGES, merge_boxes
 
 RIG_TOML = "[parameters]\nm_a = 15.0\np_s = 12e6\nsigma_f = 5.0\nsigma_x = 1e-5\n"
@@ -26,16 +25,8 @@ TAU = 0.036          # hidden: the rig file says the default 30 ms
 
 def _log(truth: ActuatorParameters, name: str, experiment: str, duration: float,
          channels: list[str], seed: int, **kw) -> CalibrationRecord:
-    t = np.arange(int(round(duration * 200)) + 1) / 200.0
-    sig = {}
-    if experiment == "open_loop":
-        sig["u"] = np.where(t < 0.05, 0.0, np.where(t < 0.5, 1.2, -1.2))
-    stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
-                             **kw)
-    res = simulate(record_setup(stub, truth, seed=seed))
-    for c in channels:
-        sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
-    return CalibrationRecord(name, experiment, t, sig, **kw)
+    return virtual_log(truth, name, experiment, duration, channels, seed=seed, volts=lambda t:
+                       np.where(t < 0.05, 0.0, np.where(t < 0.5, 1.2, -1.2)), **kw)
 
 
 @pytest.fixture(scope="module")

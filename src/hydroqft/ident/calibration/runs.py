@@ -15,7 +15,7 @@ from hydroqft.params.actuator import ActuatorParameters
 
 __all__ = ["MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps", "ideal_sensors",
            "noise_scale", "record_controllers", "record_params", "record_setup",
-           "settling_time", "simulate_record"]
+           "settling_time", "simulate_record", "virtual_log"]
 
 #: accuracy the fit's record simulations must meet: the step doubling stops at the first
 #: n whose difference max |y_n - y_2n| on every fitted channel is at most this fraction of
@@ -308,3 +308,50 @@ def settling_time(record: CalibrationRecord, params: ActuatorParameters) -> floa
     chan = "f_meas" if record.experiment == "force_step" else "x_meas"
     st = step_metrics(res.t, res[chan], float(record.set_point))["settling_time"]
     return float(st) if math.isfinite(st) else math.inf
+
+
+def virtual_log(truth: ActuatorParameters, name: str, experiment: str, duration: float,
+                channels: list[str], *, seed: int = 0, volts: Any = None,
+                substeps: int | None = None, **kw: Any) -> CalibrationRecord:
+    """A log recorded on the virtual rig: the experiment run on ``truth`` with its sensors
+    (noise, quantization), sampled at its ``f_samp`` (the logs of the benchmarks and
+    tests, made with values the calibration does not know).
+
+    Parameters
+    ----------
+    truth : ActuatorParameters
+        The rig that records.
+    name, experiment : str
+        The record's name and kind (``force_step``, ``position_step``, ``open_loop``).
+    duration : float, s
+        Length of the record.
+    channels : list of str
+        Logged channels (``"f"``, ``"x"``, ...).
+    seed : int
+        Seed of the sensor noise.
+    volts : callable, optional
+        ``u(t)`` (V) of an open-loop record.
+    substeps : int, optional
+        Fixed RK4 steps per sample (default the rig's automatic count).
+    **kw
+        The record's header facts (``set_point``, ``controller``, ``contact``, ...).
+
+    Returns
+    -------
+    CalibrationRecord
+    """
+    from hydroqft.sim.closed_loop import simulate
+
+    fs = float(truth.sample_rate)
+    t = np.arange(int(round(duration * fs)) + 1) / fs
+    sig = {}
+    if experiment == "open_loop":
+        if volts is None:
+            raise HydroqftError(f"virtual_log {name!r}: an open-loop record needs volts(t)")
+        sig["u"] = volts(t)
+    stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
+                             **kw)
+    res = simulate(record_setup(stub, truth, seed=seed, substeps=substeps))
+    for c in channels:
+        sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
+    return CalibrationRecord(name, experiment, t, sig, **kw)
