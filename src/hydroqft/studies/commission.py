@@ -656,7 +656,8 @@ def report_html(result: CommissionResult) -> str:
         d = s.data
         if s.name == "calibrate" and d:
             out.append(_table([{"parameter": k, **p} for k, p in d["parameters"].items()]))
-            out.append(f"<p>fit: {html.escape(_fmt(d['fit_percent']))}</p>")
+            fits = ", ".join(f"{k} {v:.1f} %" for k, v in d["fit_percent"].items())
+            out.append(f"<p>fit per record: {html.escape(fits)}</p>")
         elif s.name == "box" and d:
             out.append(_table([{"parameter": k, **p} for k, p in d["box"].items()]))
             out.append("<p>What the box replaces of the rig in the sweeps:</p><ul>"
