@@ -149,3 +149,29 @@ def test_sigint_at_random_instants_of_a_quick_reproduce(tmp_path, seed):
         r = interrupt_reproduce(out, float(delay))
         check_interrupted(r)
         assert _published(out) == before     # nothing half-published
+
+
+def test_sigint_while_the_command_starts_is_one_line(tmp_path):
+    """A Ctrl-C in the first 0.4 s, while Python imports the command's modules (before the
+    CLI's own handling is in place), is one line and exit 130: before the start guard, 0.03 to
+    0.12 s after the start printed the traceback of the running import (exit -2). The first
+    ~10 ms are Python's own start (site, locating the package), before any hydroqft code."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for delay in np.linspace(0.04, 0.4, 7):
+        r = interrupt_reproduce(out, float(delay), timeout=30.0)
+        check_interrupted(r)
+    assert not any(out.iterdir())
+
+
+def test_a_library_import_keeps_pythons_keyboard_interrupt():
+    """The start guard is the command's only: ``import hydroqft`` in a script or notebook
+    leaves SIGINT to Python (a KeyboardInterrupt), and the command line installs it."""
+    code = ("import signal, hydroqft; "
+            "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
+    lib = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert lib.stdout.strip() == "True"
+    guard = subprocess.run([sys.executable, "-m", "hydroqft", "--version"],
+                           capture_output=True, text=True, check=True)
+    assert guard.stdout.startswith("hydroqft ")

@@ -11,14 +11,47 @@ The most used entry points are available here and imported on first use
     result = hq.run_scenario(hq.load_scenario("fig4.20"))
 """
 
-from importlib import import_module
-from typing import Any
+import sys
+
+
+def _guard_command_start() -> None:
+    """In the ``hydroqft`` command only, make a Ctrl-C during its start one line and exit 130.
+
+    The command's own interrupt handling (:func:`hydroqft.cli.main`) takes over once its
+    modules are imported; until then a Ctrl-C would print the traceback of whatever import
+    was running. Nothing is written before that point, so the line is true. A library
+    import (a notebook, a script, the tests) keeps Python's own ``KeyboardInterrupt``.
+    """
+    import os
+    import signal
+
+    argv = getattr(sys, "orig_argv", sys.argv)
+    command = os.path.basename(sys.argv[0]) == "hydroqft" or any(
+        flag == "-m" and module in ("hydroqft", "hydroqft.cli")
+        for flag, module in zip(argv, argv[1:], strict=False))
+    if not command or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return
+
+    def stop(signum, frame):    # noqa: ARG001 (signal handler signature)
+        os.write(2, b"hydroqft: interrupted; nothing half-written\n")
+        os._exit(130)
+
+    signal.signal(signal.SIGINT, stop)
+
+
+_guard_command_start()
+
+from importlib import import_module  # noqa: E402
+from typing import Any  # noqa: E402
 
 from hydroqft._version import __version__  # noqa: E402
-from hydroqft.errors import HydroqftError, ParameterError, ScenarioError
-from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.errors import HydroqftError, ParameterError, ScenarioError  # noqa: E402
 
+# Everything else is imported on first use: the command line starts with this module, and
+# the shorter it runs before the CLI's interrupt handling, the smaller the window in which
+# a Ctrl-C could print a traceback.
 _LAZY = {
+    "ActuatorParameters": "hydroqft.params.actuator",
     "RigSetup": "hydroqft.sim.closed_loop",
     "Controllers": "hydroqft.sim.closed_loop",
     "SwitchingConfig": "hydroqft.sim.closed_loop",

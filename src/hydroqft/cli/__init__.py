@@ -39,12 +39,13 @@ One module per subcommand (:mod:`hydroqft.cli.simulate`, ...), each with its
 
 from __future__ import annotations
 
-import argparse
 import sys
-from collections.abc import Sequence
-from pathlib import Path
 
 try:    # a Ctrl-C while the command starts: one line and exit 130, as later (no traceback)
+    import argparse
+    from collections.abc import Sequence
+    from pathlib import Path
+
     from hydroqft.cli import (
         calibrate,
         commission,
@@ -143,10 +144,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success, 1 for a failed reproduce step, 2 for bad input or an output folder
         in use, 130 on Ctrl-C, 143 on SIGTERM.
     """
-    from hydroqft._safety import interrupt_handlers
+    try:    # a Ctrl-C while the parser is built (its modules import numpy): one line, 130
+        from hydroqft._safety import interrupt_handlers
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt as exc:
+        code = _interrupted(exc)
+        if argv is None:
+            _exit_now(code)
+        return code
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
