@@ -369,7 +369,7 @@ def test_checker_flags_each_kind_of_violation():
 # ------------------------------------------------------------------ floors (rules 7-9)
 #: bottom first; a package may import its own floor and those below it
 FLOORS: tuple[tuple[str, ...], ...] = (
-    ("errors", "units", "_deprecated", "_version"),
+    ("errors", "units", "_deprecated", "_version", "_display"),
     ("signals", "progress", "_io", "schema", "budget"),
     ("lti",),
     ("_safety",),

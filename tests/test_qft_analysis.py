@@ -176,7 +176,7 @@ def test_verify_matches_independent_dense_evaluation():
         np.testing.assert_array_equal(c.worst_plant_margin_db, c.margin_db.min(axis=1))
         assert c.worst_margin_db == np.min(c.worst_plant_margin_db)
         assert c.worst_frequency == c.omega[np.argmin(c.worst_plant_margin_db)]
-    ax = res.plot()
+    ax = res.plot().axes[0]
     assert [ln.get_gid() for ln in ax.lines][:len(res.names)] == [f"margin:{n}"
                                                                   for n in res.names]
     assert df["worst_margin_db"].tolist() == [c.worst_margin_db for c in res.checks]

@@ -115,7 +115,9 @@ def test_design_position_is_verified():
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    ax = result.nichols()
+    fig = result.nichols()
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
     assert isinstance(ax, Axes)
     gids = {ln.get_gid() for ln in ax.lines}
     # drawn at the w-plane frequencies, labelled with the true design frequencies

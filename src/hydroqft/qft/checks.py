@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._display import html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.templates import PlantFamily
@@ -628,12 +629,20 @@ class VerificationResult:
 
         Returns
         -------
-        matplotlib.axes.Axes
+        matplotlib.figure.Figure
+            The figure of ``ax`` (or the new one).
         """
         from hydroqft.plotting.qft import plot_margins
 
         return plot_margins([(c.name, c.omega, c.worst_plant_margin_db) for c in self.checks],
-                            ax=ax)
+                            ax=ax).figure
+
+    def __repr__(self) -> str:
+        return short_repr(type(self).__name__, verdict_head(self, self.design),
+                          margin_items(self))
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
     def __str__(self) -> str:
         lines = []
@@ -649,6 +658,54 @@ class VerificationResult:
             u = self.stability.unstable
             lines.append("closed loops stable" if not u else f"UNSTABLE plants: {u}")
         return "\n".join(lines)
+
+
+def verdict_head(res: VerificationResult, name: str | None) -> str:
+    """The first words of a verification's ``repr``: its name and verdict.
+
+    Parameters
+    ----------
+    res : VerificationResult
+        The verification.
+    name : str or None
+        The design's name.
+
+    Returns
+    -------
+    str
+        E.g. ``"'force': NOT met (3/4 specs satisfied; violated: sensitivity)"``.
+    """
+    n_ok = sum(bool(c.satisfied) for c in res.checks)
+    head = f"{name!r}: " if name else ""
+    if res.verdict:
+        head += f"all {len(res.checks)} specs met"
+    else:
+        head += (f"NOT met ({n_ok}/{len(res.checks)} specs satisfied"
+                 + (f"; violated: {', '.join(res.violated)}" if res.violated else "")
+                 + ("" if res.instability is None else "; unstable closed loops") + ")")
+    if res.verdict and not res.margins_met:
+        head += f", short of required margin: {', '.join(res.short_of_margin)}"
+    return head
+
+
+def margin_items(res: VerificationResult) -> list[tuple[str, str]]:
+    """Key numbers of a verification's ``repr``: G, F and each spec's informative margin.
+
+    Parameters
+    ----------
+    res : VerificationResult
+        The verification.
+
+    Returns
+    -------
+    list of (str, str)
+        ``("G", ...)``, ``("F", ...)`` and one ``(spec, "x dB at w rad/s")`` per spec
+        (the informative margin, dB, and its binding frequency, rad/s).
+    """
+    items = [("G", res.controller), ("F", res.prefilter)]
+    items += [(c.name, f"{c.informative_margin_db:.3g} dB at {c.binding_frequency:.3g} rad/s")
+              for c in res.checks]
+    return items
 
 
 def spec_line(spec: dict[str, Any], sp: dict[str, Any] | None) -> str:

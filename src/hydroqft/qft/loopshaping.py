@@ -51,6 +51,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hydroqft._display import html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 from hydroqft.qft import _kernels as K
@@ -407,6 +408,29 @@ class LoopShapingResult:
 
     def __str__(self) -> str:
         return self.message
+
+    def __repr__(self) -> str:
+        return short_repr(type(self).__name__, "feasible" if self.feasible else "NOT feasible",
+                          [("G", self.G), ("worst_margin_db", self.worst_margin_db),
+                           ("binding_frequency", self.binding_frequency),
+                           ("nominal_stable", self.nominal_stable),
+                           ("hf_gain_db", self.hf_gain_db), ("frequencies", self.omega.size)])
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame``: ``omega`` (rad/s), ``margin_db`` (dB, of ``L0``)."""
+        import pandas as pd
+
+        return pd.DataFrame({"omega": self.omega, "margin_db": self.margins_db})
+
+    def plot(self, ax=None):
+        """The margin of ``L0`` (dB) over ``omega`` (rad/s) into ``ax`` (matplotlib Axes,
+        default: a new figure's); returns the ``matplotlib.figure.Figure``."""
+        from hydroqft.plotting.qft import plot_margins
+
+        return plot_margins([("bound margin of L0", self.omega, self.margins_db)], ax=ax).figure
 
     def to_json(self) -> dict:
         """The result as JSON-ready data.

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydroqft._display import html_table, panel_axes, short_repr
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.qft.analysis import VerificationResult
 from hydroqft.qft.bounds import BoundSet, template_density
+from hydroqft.qft.checks import margin_items, verdict_head
 from hydroqft.qft.loopshaping import LoopShapingResult
 from hydroqft.qft.prefilter import NO_BAND, PrefilterFit
 from hydroqft.qft.problem import DesignProblem
@@ -346,7 +348,8 @@ class DesignResult:
 
         Returns
         -------
-        matplotlib.axes.Axes
+        matplotlib.figure.Figure
+            The figure of ``ax`` (or the new one).
         """
         from hydroqft.plotting.qft import draw_nichols
 
@@ -354,18 +357,51 @@ class DesignResult:
         w, L0 = loop_curve(d, self.controller)
         return draw_nichols(self.bounds.at(d.omega), L0, omega_L0=w, design_omega=d.omega,
                             ax=ax, title=title or f"{d.name}: bounds and L0",
-                            note=f"G = {self.controller}")
+                            note=f"G = {self.controller}").figure
 
-    def plot(self):
+    def plot(self, ax=None):
         """Nichols chart next to the verification margins over frequency.
+
+        Parameters
+        ----------
+        ax : (matplotlib.axes.Axes, matplotlib.axes.Axes) or None
+            The Nichols and the margins axes to draw into (default: a new figure).
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        from hydroqft.plotting.qft import design_figure
+        if ax is None:
+            from hydroqft.plotting.qft import design_figure
 
-        fig, (ax_n, ax_m) = design_figure()
+            fig, ax = design_figure()
+        ax_n, ax_m = panel_axes(ax, 2, "Nichols chart, margins over frequency")
         self.nichols(ax=ax_n)
-        self.verification.plot(ax=ax_m)
-        return fig
+        return self.verification.plot(ax=ax_m)
+
+    def to_pandas(self):
+        """The margins of every spec over frequency, one row per spec and frequency.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``spec`` then :meth:`~hydroqft.qft.analysis.SpecCheck.to_pandas`'s:
+            ``omega`` (rad/s), ``worst_plant_margin_db`` (dB), ``frequency_margin_db``
+            (dB), ``informative`` (and, for tracking, ``allowed_spread_db``,
+            ``spread_db``, dB); the per-spec digest is ``verification.to_pandas()``.
+        """
+        import pandas as pd
+
+        frames = [c.to_pandas().assign(spec=c.name) for c in self.verification.checks]
+        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"spec": []})
+        return df[["spec", *[k for k in df.columns if k != "spec"]]]
+
+    def __repr__(self) -> str:
+        d = self.problem
+        items = [("plants", len(d.family)), *margin_items(self.verification)]
+        if self.infeasibility is not None:
+            items.append(("infeasibility", self.infeasibility.detail))
+        return short_repr(type(self).__name__, verdict_head(self.verification, d.name), items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self, self.verification.to_pandas())

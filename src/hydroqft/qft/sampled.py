@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydroqft._display import short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import nyquist_frequency, zoh
 from hydroqft.lti.sampled import w_plane
@@ -50,6 +51,7 @@ from hydroqft.qft.analysis import (
     VerificationResult,
 )
 from hydroqft.qft.bounds import template_density
+from hydroqft.qft.checks import margin_items, verdict_head
 from hydroqft.qft.loop import check_loop
 from hydroqft.qft.problem import DesignProblem as Design
 from hydroqft.qft.refine import RefinementSettings, refine
@@ -328,6 +330,12 @@ class AnalysisResult(VerificationResult):
              else self.sampled.to_json())
         return {**super().to_json(), "sampled": s}
 
+    def __repr__(self) -> str:
+        s = (f"not implementable: {self.sampled_error}" if self.sampled is None
+             else verdict_head(self.sampled, None) + f" at {self.sampled.sample_rate:g} Hz")
+        return short_repr(type(self).__name__, verdict_head(self, self.design),
+                          [*margin_items(self), ("sampled loop", s)])
+
 
 def with_sampled(res: VerificationResult, problem: Design, verifier=None) -> AnalysisResult:
     """``res`` (a continuous verification) with the sampled loop's next to it.
@@ -386,7 +394,8 @@ class SampledDesignResult(DesignResult):
 
         Returns
         -------
-        matplotlib.axes.Axes
+        matplotlib.figure.Figure
+            The figure of ``ax`` (or the new one).
         """
         from hydroqft.plotting.qft import draw_nichols
 
@@ -398,7 +407,9 @@ class SampledDesignResult(DesignResult):
         return draw_nichols(b, L0, omega_L0=dewarp(nu, fs), design_omega=b.omega,
                             ax=ax, title=title or f"{d.name}: sampled-loop bounds and L0",
                             note=f"G = {self.controller} (Tustin at "
-                                 f"{self.problem.sample_rate:g} Hz)")
+                                 f"{self.problem.sample_rate:g} Hz)").figure
+
+    __repr__ = DesignResult.__repr__
 
     def to_json(self) -> dict:
         """The design as JSON-ready data.

@@ -14,10 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydroqft._display import short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import DiscreteTransferFunction, nyquist_frequency
 from hydroqft.lti.transfer import TransferFunction
-from hydroqft.qft.checks import SpecCheck, StabilityReport, VerificationResult
+from hydroqft.qft.checks import (
+    SpecCheck,
+    StabilityReport,
+    VerificationResult,
+    margin_items,
+    verdict_head,
+)
 from hydroqft.qft.specs import LoopResponse, Spec
 from hydroqft.qft.templates import PlantFamily
 
@@ -269,6 +276,12 @@ class SampledVerification(VerificationResult):
             (:meth:`loop_json`).
         """
         return {**super().to_json(), "loop": self.loop_json()}
+
+    def __repr__(self) -> str:
+        return short_repr(type(self).__name__, verdict_head(self, self.design)
+                          + f" on the sampled loop at {self.sample_rate:g} Hz",
+                          [*margin_items(self), ("in_band", self.in_band),
+                           ("intersample_db", self.intersample_db)])
 
 
 def corner_notes(G: TransferFunction, band: float | None, what: str = "controller"

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._display import html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction
 from hydroqft.params.uncertainty import METHODS, UncertaintyBox, as_box
@@ -322,6 +323,61 @@ class PlantFamily:
                        "converged": all(s[0] <= max_deg and s[1] <= max_db for s in steps)}
                 return ns, rep
             ns = new
+
+    # ---------------------------------------------------------------- display
+    def __repr__(self) -> str:
+        kind = ("measured frequency data" if self._tfs is None else "transfer functions")
+        items: list[tuple[str, Any]] = [("nominal", "given" if self.nominal_index is None
+                                         else f"plant {self.nominal_index}")]
+        if self.grid_counts:
+            items.append(("grid", " x ".join(f"{k} {v}" for k, v in self.grid_counts.items())))
+        if self.nominal_plant is not None:
+            items.append(("P0", self.nominal_plant))
+        return short_repr(type(self).__name__, f"{self._n} plants, {kind}", items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self):
+        """One row per plant.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``nominal`` (bool), then the plant's parameter point (one column per
+            parameter, SI) when the family was sampled from a box, else
+            ``transfer_function`` (its text; ``None`` for measured data).
+        """
+        import pandas as pd
+
+        df = pd.DataFrame({"nominal": [k == self.nominal_index for k in range(self._n)]})
+        if self.params:
+            return pd.concat([df, pd.DataFrame(list(self.params))], axis=1)
+        df["transfer_function"] = (None if self._tfs is None
+                                   else [str(tf) for tf in self._tfs])
+        return df
+
+    def plot(self, ax=None, *, omega=None):
+        """Bode plot of every member, via :func:`hydroqft.plotting.ident.plot_family_bode`.
+
+        Parameters
+        ----------
+        ax : (matplotlib.axes.Axes, matplotlib.axes.Axes), optional
+            Magnitude and phase axes to draw into (default: a new figure).
+        omega : array_like, rad/s, optional
+            Frequencies (default: 300 from 0.01 to 1000 rad/s; the data's own for
+            measured data).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from hydroqft.plotting.ident import plot_family_bode
+
+        if omega is None:
+            omega = np.logspace(-2, 3, 300) if self._tfs is not None else self._data_omega
+        w = as_omega(omega)
+        return plot_family_bode(w, self.templates(w).T, "plant family", ax=ax)
 
     # ---------------------------------------------------------------- evaluation
     def __len__(self) -> int:

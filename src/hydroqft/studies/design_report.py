@@ -366,7 +366,7 @@ def _figures(comparison: Comparison, tag: str) -> dict:
     title = f"{d.name}: bounds and L0 ({tag})"
     if tag == "hydroqft":
         res = comparison.hydroqft.verification
-        ax = comparison.hydroqft.nichols(title=title)
+        ax = comparison.hydroqft.nichols(title=title).axes[0]
     else:
         res = comparison.thesis
         w, L0 = loop_curve(d, res.controller)
