@@ -16,7 +16,7 @@ from typing import Any
 
 from hydroqft.errors import HydroqftError
 
-__all__ = ["MAX_REPR_CHARS", "MAX_HTML_ROWS", "fmt", "short_repr", "html_table",
+__all__ = ["MAX_REPR_CHARS", "MAX_HTML_ROWS", "fmt", "qty", "short_repr", "html_table",
            "panel_axes"]
 
 #: the longest ``repr`` of a result, characters
@@ -50,7 +50,25 @@ def fmt(value: Any) -> str:
     return text if len(text) <= _MAX_TEXT else text[:_MAX_TEXT - 3] + "..."
 
 
-def short_repr(name: str, head: str, items: Iterable[tuple[str, Any]] = ()) -> str:
+def qty(value: Any, unit: str) -> str:
+    """``value`` through :func:`fmt` with its unit, e.g. ``"0.03 m"``.
+
+    Parameters
+    ----------
+    value : float
+        The number.
+    unit : str
+        Its unit.
+
+    Returns
+    -------
+    str
+    """
+    return f"{fmt(value)} {unit}"
+
+
+def short_repr(name: str, head: str, items: Iterable[tuple[str, Any]] = (), *,
+               sep: str = "=") -> str:
     """``name(head; key=value, ...)``, at most :data:`MAX_REPR_CHARS` characters.
 
     Parameters
@@ -61,12 +79,14 @@ def short_repr(name: str, head: str, items: Iterable[tuple[str, Any]] = ()) -> s
         What it is and its verdict, in words.
     items : iterable of (str, object)
         Key numbers, shown through :func:`fmt`.
+    sep : str
+        Between a key and its value.
 
     Returns
     -------
     str
     """
-    parts = [f"{k}={fmt(v)}" for k, v in items]
+    parts = [f"{k}{sep}{fmt(v)}" for k, v in items]
     text = f"{name}({head}" + ("; " + ", ".join(parts) if parts else "") + ")"
     if len(text) > MAX_REPR_CHARS:
         text = text[:MAX_REPR_CHARS - 5] + " ...)"

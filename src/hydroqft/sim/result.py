@@ -3,11 +3,13 @@ the tracking envelope drawn around a set-point step."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hydroqft._display import html_table, qty, short_repr
 from hydroqft.sim import loop
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -130,13 +132,17 @@ class SimulationResult:
 
         return pd.DataFrame({f"{k} [{UNITS[k]}]": v for k, v in self.signals.items()})
 
-    def plot(self, **kwargs: Any) -> Any:
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
         """Plot in the style of the thesis figures (see :mod:`hydroqft.plotting.rig`).
 
         Parameters
         ----------
+        ax : sequence of matplotlib.axes.Axes, optional
+            One axes per panel (4, or 3 for an open-loop run) to draw into (default: a
+            new figure).
         **kwargs : Any
-            Passed to :func:`hydroqft.plotting.rig.plot_run`.
+            Passed to :func:`hydroqft.plotting.rig.plot_run` (``envelope``, ``title``,
+            ``figure``).
 
         Returns
         -------
@@ -145,4 +151,23 @@ class SimulationResult:
         """
         from hydroqft.plotting.rig import plot_run
 
-        return plot_run(self, **kwargs)
+        return plot_run(self, ax=ax, **kwargs)
+
+    def __repr__(self) -> str:
+        s, t = self.setup, self.signals["t"]
+        u = self.signals["u"]
+        items = [("samples", int(t.size)), ("x_final", qty(_last(self.signals, "x"), "m")),
+                 ("f_final", qty(_last(self.signals, "f"), "N")),
+                 ("peak_u", qty(float(np.max(np.abs(u))) if u.size else math.nan, "V")),
+                 ("switches", self.switches), ("wall_time", qty(self.wall_time, "s"))]
+        return short_repr(type(self).__name__, f"run {s.name!r}, {s.control} control, "
+                          f"{s.duration:g} s", items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+
+def _last(signals: dict[str, np.ndarray], name: str) -> float:
+    """The last sample of a signal (NaN when empty)."""
+    a = signals[name]
+    return float(a[-1]) if a.size else math.nan

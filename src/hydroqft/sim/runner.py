@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._display import html_table, short_repr
 from hydroqft._io import atomic_write_csv, atomic_write_json, staged_directory
 from hydroqft._safety import clean_leftovers, output_lock
 from hydroqft.controllers.library import tracking_bounds
@@ -49,6 +50,18 @@ from hydroqft.sim.scenario import Scenario
 
 __all__ = ["ScenarioResult", "run_metrics", "run_metrics_for", "run_scenario",
            "scenario_envelope", "slugify"]
+
+
+#: the metrics a scenario result's ``repr`` shows per run, where the run has them, and
+#: their units
+_KEY_METRICS = {"settling_time": " s", "overshoot_percent": " %", "steady_state_error": "",
+                "rebounds": "", "peak_control_voltage": " V"}
+
+
+def _scalar(v: Any) -> bool:
+    """A metric that fits one cell: a real number or bool (not a list, dict or None)."""
+    return isinstance(v, (bool, int, float, np.floating, np.integer)) and not isinstance(
+        v, complex)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,23 +90,69 @@ class ScenarioResult:
     wall_time: float
     envelopes: tuple[TrackingEnvelope | None, ...]
 
-    def plot(self, **kwargs: Any) -> Any:
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
         """The scenario's figure (runs overlaid when there are several).
 
-        ``kwargs`` (``figure`` or ``ax``) go to the plotting function of
-        :mod:`hydroqft.plotting.rig`; returns the matplotlib figure.
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or sequence of them, optional
+            The axes to draw into (default: a new figure): one for a characterization
+            (Fig. 2.4), one per panel of :func:`~hydroqft.plotting.rig.plot_run` for a
+            single run (4, or 3 open loop), two for several runs
+            (:func:`~hydroqft.plotting.rig.plot_scenario`).
+        **kwargs : Any
+            ``figure``: a figure to draw into instead.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
         """
         from hydroqft.plotting.rig import plot_run, plot_scenario, plot_steady_velocity
 
         if self.scenario.voltages:
             pairs = np.array(self.metrics["steady_velocity"])
             return plot_steady_velocity(pairs[:, 0], pairs[:, 1], title=self.scenario.title,
-                                        **kwargs)
+                                        ax=ax, **kwargs)
         if len(self.results) == 1:
             label, res = self.results[0]
             return plot_run(res, envelope=self.envelopes[0], title=self.scenario.title,
-                            **kwargs)
-        return plot_scenario(self, **kwargs)
+                            ax=ax, **kwargs)
+        return plot_scenario(self, ax=ax, **kwargs)
+
+    def to_pandas(self) -> Any:
+        """The scalar metrics of every run, one row per run.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Indexed by run label; one column per scalar metric of :attr:`metrics`
+            (SI units: s, %, V, N or m; see the module docstring), NaN where a run
+            lacks it. Per-step lists and contact events stay in :attr:`metrics`; each
+            run's time series is ``results[i][1].to_pandas()``.
+        """
+        import pandas as pd
+
+        rows = {label: {k: v for k, v in m.items() if _scalar(v)}
+                for label, m in self.metrics.get("runs", {}).items()}
+        df = pd.DataFrame.from_dict(rows, orient="index")
+        df.index.name = "run"
+        return df
+
+    def __repr__(self) -> str:
+        sc = self.scenario
+        items: list[tuple[str, Any]] = []
+        controls = {label: res.setup.control for label, res in self.results}
+        for label, m in self.metrics.get("runs", {}).items():
+            units = {**_KEY_METRICS, "steady_state_error":
+                     " m" if controls.get(label) == "position" else " N"}
+            key = [f"{k} {m[k]:.4g}{units[k]}" for k in _KEY_METRICS if _scalar(m.get(k))]
+            items.append((repr(label), ", ".join(key) or "no step metrics"))
+        return short_repr(type(self).__name__, f"scenario {sc.name!r} ({sc.title}), "
+                          f"{len(self.results)} run(s), {self.wall_time:.3g} s", items,
+                          sep=": ")
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
     def to_json(self) -> dict[str, Any]:
         return {"scenario": self.scenario.name, "title": self.scenario.title,
