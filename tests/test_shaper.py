@@ -19,9 +19,10 @@ from hydroqft.controllers.library import get
 from hydroqft.errors import HydroqftError
 from hydroqft.qft.design import analyze, load_design
 from hydroqft.shaper import controller_from_json, controller_from_tf, serve
+from hydroqft.shaper.chart import m_contours
 from hydroqft.shaper.evaluate import FastVerifier, step_responses
+from hydroqft.shaper.files import toml_text
 from hydroqft.shaper.server import MAX_BODY
-from hydroqft.shaper.state import _m_contours, toml_text
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -231,7 +232,7 @@ def test_step_responses_match_lsim():
 
 def test_m_contours_are_closed_loop_magnitudes():
     ph = np.arange(-358.0, 0.0, 2.0)
-    for mc in _m_contours(ph):
+    for mc in m_contours(ph):
         pts = [p for ln in mc["lines"] for p in ln]
         assert pts, mc["db"]
         for phase, db in pts:

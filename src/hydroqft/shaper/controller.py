@@ -13,8 +13,12 @@ Element kinds (frequencies in rad/s, damping ratios dimensionless):
 ``notch`` ``{wn, zeta_z, zeta_p}``: ``(s^2/wn^2 + 2 zeta_z s/wn + 1) /
 (s^2/wn^2 + 2 zeta_p s/wn + 1)``.
 
-``integrators`` may be negative (differentiators).  The same JSON travels between
-the page and the server (:func:`controller_from_json`, :meth:`EditableController.to_json`).
+``integrators`` may be negative (differentiators).  A controller may also carry a pure
+delay ``delay`` (s, ``e^{-s delay}``, the lpshape "delay" element; the prefilter has
+none): :meth:`EditableController.tf` is the rational part, :meth:`EditableController.freqresp`
+the exact response with the delay, and :mod:`hydroqft.shaper.delay` the rational models
+the verification and the rig use for it.  The same JSON travels between the page and
+the server (:func:`controller_from_json`, :meth:`EditableController.to_json`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
+from hydroqft.budget import limit
 from hydroqft.errors import HydroqftError
 from hydroqft.lti.transfer import TransferFunction, normalized
 
@@ -37,6 +44,8 @@ ELEMENT_KINDS: dict[str, tuple[str, ...]] = {
 MAX_ELEMENTS = 40
 #: most integrators (or differentiators)
 MAX_INTEGRATORS = 4
+#: longest delay element, s (the design file's ``[loop] delay`` limit)
+MAX_DELAY = float(limit("[loop] delay").high)
 
 
 @dataclass(frozen=True)
@@ -52,11 +61,14 @@ class EditableController:
         Poles at ``s = 0`` (negative: zeros at ``s = 0``).
     elements : tuple of dict
         The factors (see the module docstring), each ``{"kind": ..., params...}``.
+    delay : float, s
+        Pure delay ``e^{-s delay}`` in series (``>= 0``; 0: none).
     """
 
     gain: float
     integrators: int = 0
     elements: tuple = ()
+    delay: float = 0.0
 
     def factors(self) -> dict:
         """Keyword arguments of :func:`hydroqft.lti.transfer.normalized`.
@@ -89,7 +101,8 @@ class EditableController:
                 "poles": tuple(poles), "complex_zeros": tuple(cz), "complex_poles": tuple(cp)}
 
     def tf(self) -> TransferFunction:
-        """The transfer function (expanded by :func:`hydroqft.lti.transfer.normalized`).
+        """The rational part (expanded by :func:`hydroqft.lti.transfer.normalized`),
+        without the delay.
 
         Returns
         -------
@@ -98,16 +111,35 @@ class EditableController:
         """
         return normalized(**self.factors())
 
+    def freqresp(self, omega) -> np.ndarray:
+        """The exact frequency response, delay included: ``tf()(j w) e^{-j w delay}``.
+
+        Parameters
+        ----------
+        omega : array_like, rad/s
+            Frequencies.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response (the unit of ``G``).
+        """
+        w = np.asarray(omega, dtype=float)
+        return self.tf().freqresp(w) * np.exp(-1j * w * self.delay)
+
     def to_json(self) -> dict:
         """The controller as the JSON the page edits.
 
         Returns
         -------
         dict
-            ``{gain, integrators, elements}``.
+            ``{gain, integrators, elements}`` and ``delay`` (s) where it is not 0.
         """
-        return {"gain": self.gain, "integrators": self.integrators,
-                "elements": [dict(e) for e in self.elements]}
+        out = {"gain": self.gain, "integrators": self.integrators,
+               "elements": [dict(e) for e in self.elements]}
+        if self.delay:
+            out["delay"] = self.delay
+        return out
 
     def structure_counts(self) -> dict:
         """Numbers of free factors by the loop shaper's names.
@@ -135,13 +167,16 @@ def _number(v, what: str, *, positive: bool = False) -> float:
     return x
 
 
-def controller_from_json(data) -> EditableController:
+def controller_from_json(data, *, allow_delay: bool = True) -> EditableController:
     """Validate the page's controller JSON.
 
     Parameters
     ----------
     data : mapping
-        ``{gain, integrators, elements}`` (see the module docstring).
+        ``{gain, integrators, elements}`` and optionally ``delay`` (s; see the module
+        docstring).
+    allow_delay : bool
+        Whether a ``delay`` is accepted (the prefilter has none).
 
     Returns
     -------
@@ -154,10 +189,14 @@ def controller_from_json(data) -> EditableController:
     """
     if not isinstance(data, Mapping):
         raise HydroqftError("controller must be an object {gain, integrators, elements}")
-    unknown = set(data) - {"gain", "integrators", "elements"}
+    keys = {"gain", "integrators", "elements"} | ({"delay"} if allow_delay else set())
+    unknown = set(data) - keys
     if unknown:
-        raise HydroqftError(f"controller: unknown key {sorted(unknown)[0]!r}; use gain, "
-                            "integrators, elements")
+        raise HydroqftError(f"controller: unknown key {sorted(unknown)[0]!r}; use "
+                            f"{', '.join(sorted(keys))}")
+    delay = _number(data.get("delay", 0.0), "delay (s)")
+    if not 0.0 <= delay <= MAX_DELAY:
+        raise HydroqftError(f"delay must be in [0, {MAX_DELAY:g}] s, got {delay!r} s")
     gain = _number(data.get("gain"), "controller gain")
     if gain == 0:
         raise HydroqftError("controller gain must not be 0")
@@ -187,7 +226,7 @@ def controller_from_json(data) -> EditableController:
                 raise HydroqftError(f"{what} must not be 0 (negative: a right-half-plane "
                                     "root; use integrators for s = 0)")
         out.append(item)
-    return EditableController(gain, int(n), tuple(out))
+    return EditableController(gain, int(n), tuple(out), delay)
 
 
 def controller_from_tf(tf: TransferFunction) -> EditableController:

@@ -11,6 +11,7 @@ verifier is built in the background while the page loads (:meth:`FastVerifier.pr
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -21,7 +22,10 @@ from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.sampled import with_sampled
 from hydroqft.qft.verify import Verifier
 
-__all__ = ["FastVerifier", "step_responses"]
+__all__ = ["DELAYED_VERIFIERS", "FastVerifier", "step_responses"]
+
+#: sampled verifiers kept for delays other than the design's own (one per delay value)
+DELAYED_VERIFIERS = 4
 
 
 class FastVerifier:
@@ -39,6 +43,7 @@ class FastVerifier:
         self.tfs = design.family.transfer_functions or []
         self._sampled: Verifier | None = None
         self._sampled_lock = threading.Lock()
+        self._delayed: dict[float, Verifier] = {}
 
     @property
     def sampled(self) -> Verifier | None:
@@ -51,6 +56,33 @@ class FastVerifier:
             if self._sampled is None:
                 self._sampled = Verifier(self.design, sample_rate=self.design.sample_rate)
             return self._sampled
+
+    def sampled_for(self, delay: float = 0.0) -> Verifier | None:
+        """The sampled loop's verifier with an extra loop delay ``delay`` (s) on top of the
+        design's own (the ZOH members with ``e^{-s (design.delay + delay)}``, exact for
+        any delay); built on first use and kept for :data:`DELAYED_VERIFIERS` values.
+
+        Parameters
+        ----------
+        delay : float, s
+            The page's delay element (0: :attr:`sampled`).
+
+        Returns
+        -------
+        Verifier or None
+            ``None`` for a continuous design.
+        """
+        if not delay or not self.design.sampled:
+            return self.sampled
+        with self._sampled_lock:
+            v = self._delayed.get(delay)
+            if v is None:
+                v = Verifier(self.design, sample_rate=self.design.sample_rate,
+                             delay=self.design.delay + delay)
+                if len(self._delayed) >= DELAYED_VERIFIERS:
+                    self._delayed.pop(next(iter(self._delayed)))
+                self._delayed[delay] = v
+            return v
 
     def prepare(self) -> threading.Thread:
         """Build :attr:`sampled` in a background thread (a failure is raised again by
@@ -88,7 +120,8 @@ class FastVerifier:
         return self.continuous.stability(G)
 
     def verify(self, G: TransferFunction, F: TransferFunction | None,
-               source: str = "shaper") -> VerificationResult:
+               source: str = "shaper", *, delay: float = 0.0,
+               delay_model: TransferFunction | None = None) -> VerificationResult:
         """The verification :func:`~hydroqft.qft.design.analyze` gives for ``G``/``F``.
 
         For a sampled design, an :class:`~hydroqft.qft.sampled.AnalysisResult`: the
@@ -98,20 +131,34 @@ class FastVerifier:
         Parameters
         ----------
         G : TransferFunction
-            The controller.
+            The controller (its rational part).
         F : TransferFunction or None
             The prefilter (``None``: ``F = 1``).
         source : str
             Recorded as the result's ``source``.
+        delay : float, s
+            A loop delay in series with ``G``: the sampled loop checks it exactly
+            (:meth:`sampled_for`).
+        delay_model : TransferFunction, optional
+            Its rational model in the continuous loop (a Pade approximant; the
+            continuous checks run with ``G delay_model``).
 
         Returns
         -------
         VerificationResult
             With ``stability``, ``nominal``, ``design`` and ``source`` set.
         """
-        res = self.continuous.verify(G, F, source=source)
-        sampled = self.sampled
-        return res if sampled is None else with_sampled(res, self.design, sampled)
+        if not delay:
+            res = self.continuous.verify(G, F, source=source)
+            sampled = self.sampled
+            return res if sampled is None else with_sampled(res, self.design, sampled)
+        Gm = G if delay_model is None else G * delay_model
+        res = self.continuous.verify(Gm, F, source=source)
+        sampled = self.sampled_for(delay)
+        if sampled is None:
+            return res
+        # the sampled loop runs the rational G, the delay is in its ZOH members
+        return with_sampled(dataclasses.replace(res, controller=G), self.design, sampled)
 
 
 def step_responses(tfs: list[TransferFunction], G: TransferFunction,

@@ -37,82 +37,30 @@ from hydroqft.qft.sampled import AnalysisResult, corner_notes
 from hydroqft.qft.specs import spec_names
 from hydroqft.qft.templates import PlantFamily
 from hydroqft.shaper.autoshape import AutoShapeJob
+from hydroqft.shaper.chart import m_contours_json, polylines
 from hydroqft.shaper.controller import (
     EditableController,
     controller_from_json,
     controller_from_tf,
 )
+from hydroqft.shaper.delay import DelayModel, pade_model, sample_delay
 from hydroqft.shaper.evaluate import FastVerifier, step_responses
+from hydroqft.shaper.files import normalized_table, toml_text
 from hydroqft.shaper.jsonnum import finite as _num
 from hydroqft.shaper.jsonnum import fixed as _fixed
 from hydroqft.shaper.jsonnum import rounded as _round
+from hydroqft.shaper.margins import loop_margins
 from hydroqft.shaper.rig import SCENARIOS, ShaperRig, resolve_rig
+from hydroqft.shaper.start import starting_controller, structure_start
 
-__all__ = ["AutoShapeJob", "ShaperSession", "controllers_path", "toml_text"]
+__all__ = ["AutoShapeJob", "ShaperSession", "controllers_path"]
 
-#: magnitudes (dB) of the closed-loop |L/(1+L)| contours drawn on the Nichols chart
-M_CONTOURS_DB = (-12.0, -6.0, -3.0, -1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 6.0, 12.0)
 #: points of the L0 curve sent to the page (log-spaced, plus the design frequencies)
 CURVE_POINTS = 500
 #: points of the closed-loop plots (a subsample of the verification grid)
 PLOT_POINTS = 200
-
-
-# ----------------------------------------------------------------------------- TOML
-def _toml_key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise HydroqftError(f"cannot write a {type(v).__name__} to TOML")
-
-
-def toml_text(doc: dict, header: str = "") -> str:
-    """A TOML document: top-level keys, ``[tables]`` and ``[[arrays of tables]]``.
-
-    Parameters
-    ----------
-    doc : dict
-        Parsed TOML (tables of scalars, lists and inline tables).
-    header : str
-        Comment lines put first (without ``#``).
-
-    Returns
-    -------
-    str
-        The document; :func:`tomllib.loads` gives ``doc`` back.
-    """
-    lines = [f"# {h}" for h in header.splitlines()]
-    tables = []
-    for k, v in doc.items():
-        if isinstance(v, dict):
-            tables.append((k, v, False))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.append((k, v, True))
-        else:
-            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
-    for k, v, many in tables:
-        for item in (v if many else [v]):
-            lines.append("")
-            lines.append(f"[[{_toml_key(k)}]]" if many else f"[{_toml_key(k)}]")
-            lines += [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in item.items()]
-    return "\n".join(lines) + "\n"
+#: band of the margins readout of the continuous loop, rad/s
+MARGIN_BAND = (1e-4, 1e5)
 
 
 def controllers_path(design_path: str | os.PathLike) -> Path:
@@ -136,74 +84,6 @@ def controllers_path(design_path: str | os.PathLike) -> Path:
 def _db(x: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(np.abs(x))
-
-
-def _polylines(lo: np.ndarray, hi: np.ndarray, count: np.ndarray, phases: np.ndarray
-               ) -> list[list[list[float]]]:
-    """Edges of the allowed ``|L0|`` intervals over phase as polylines ``[[phase, dB]..]``.
-
-    At each phase the finite interval ends are sorted; the k-th edge continues from the
-    previous phase while the number of edges stays the same (a multi-valued bound gives
-    several lines), else every line ends and new ones start.
-    """
-    n = lo.shape[1] if lo.ndim == 2 else 1
-    keep = np.arange(n)[None, :] < np.asarray(count)[:, None]
-    ends = np.concatenate([np.where(keep, lo.reshape(len(phases), n), np.nan),
-                           np.where(keep, hi.reshape(len(phases), n), np.nan)], axis=1)
-    ends = np.where(np.isfinite(ends), ends, np.nan)
-    ends = np.round(np.sort(ends, axis=1), 3)            # NaN sort last
-    counts = np.isfinite(ends).sum(axis=1).tolist()
-    rows = ends.tolist()
-    ph = [float(p) for p in phases]
-    lines: list[list[list[float]]] = []
-    open_: list[list[list[float]]] = []
-    for p, (k, row) in enumerate(zip(counts, rows, strict=True)):
-        if k != len(open_):
-            lines += [ln for ln in open_ if len(ln) > 1]
-            open_ = [[] for _ in range(k)]
-        for ln, e in zip(open_, row[:k], strict=True):
-            ln.append([ph[p], e])
-    lines += [ln for ln in open_ if len(ln) > 1]
-    return lines
-
-
-@functools.lru_cache(maxsize=2)
-def _m_contours_cached(step: float) -> str:
-    return json.dumps(_m_contours(np.arange(-360.0, 0.01, step)))
-
-
-def _m_contours(phases: np.ndarray) -> list[dict]:
-    """Closed-loop ``|L/(1+L)| = M`` on the Nichols chart, one polyline set per M."""
-    out = []
-    c = np.cos(np.radians(phases))
-    for mdb in M_CONTOURS_DB:
-        m2 = 10.0 ** (mdb / 10.0)
-        a = 1.0 - m2
-        roots = []
-        for ci in c:
-            if abs(a) < 1e-12:
-                g = [-1.0 / (2.0 * ci)] if ci < 0 else []
-            else:
-                disc = (2 * m2 * ci) ** 2 + 4 * a * m2
-                if disc < 0:
-                    g = []
-                else:
-                    sq = math.sqrt(disc)
-                    g = [x for x in ((2 * m2 * ci + sq) / (2 * a), (2 * m2 * ci - sq) / (2 * a))
-                         if x > 0]
-            roots.append(sorted(20.0 * math.log10(x) for x in g))
-        n = max(len(r) for r in roots)
-        lo = np.full((phases.size, 1), np.nan)
-        hi = np.full((phases.size, 1), np.nan)
-        cnt = np.zeros(phases.size, dtype=int)
-        for p, r in enumerate(roots):
-            if r:
-                lo[p, 0] = r[0]
-                hi[p, 0] = r[-1] if len(r) > 1 else np.nan
-                cnt[p] = 1
-        del n
-        out.append({"db": mdb, "lines": _polylines(lo, hi, cnt, phases)})
-    return out
 
 
 def _unwrapped_phase_deg(L: np.ndarray) -> np.ndarray:
@@ -276,12 +156,16 @@ class ShaperSession:
             self.thesis_F = None if d.thesis_F is None else get(d.thesis_F)
         given_G = getattr(d, "G", None)
         given_F = getattr(d, "F", None)
+        self.start_note = ""
         if given_G is not None:
             self.initial_G, self.initial_F = given_G, given_F
         elif self.thesis_G is not None:
             self.initial_G, self.initial_F = self.thesis_G, self.thesis_F
         else:
-            self.initial_G, self.initial_F = self._starting_controller(), None
+            self.initial_G, self.start_note = starting_controller(
+                d, self.verifier.stability, structure_start(d))
+            self.initial_F = None
+        self._delay_models: dict[float, DelayModel] = {}
         self.curve_omega = np.unique(np.concatenate(
             [np.geomspace(NICHOLS_OMEGA[0], NICHOLS_OMEGA[-1], CURVE_POINTS), d.omega]))
         self.p0_curve = d.nominal.freqresp(self.curve_omega)
@@ -303,19 +187,6 @@ class ShaperSession:
         self.open_seconds = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ set-up
-    def _starting_controller(self) -> TransferFunction:
-        """The design's structure with every corner at the mean design frequency's
-        decade edges and |L0| = 1 there (a start for a problem without a thesis G)."""
-        d = self.design
-        st = d.structure
-        w_ref = float(np.exp(np.mean(np.log(d.omega))))
-        p_ref = abs(d.nominal.freqresp(np.array([w_ref]))[0])
-        x = ([math.log10(w_ref ** st.integrators / p_ref)]
-             + [math.log10(w_ref / 10)] * st.real_zeros + [math.log10(w_ref * 10)]
-             * st.real_poles + [math.log10(w_ref * 30)] * st.complex_poles
-             + [0.7] * st.complex_poles)
-        return st.build(np.array(x))
-
     def _step_horizon(self) -> float:
         w = float(np.min(self.design.omega[self.design.omega > 0]))
         w = max(w, 0.3)
@@ -345,7 +216,84 @@ class ShaperSession:
                 raise HydroqftError(f"request has no {key}; send {key} = {{gain, integrators, "
                                     "elements}")
             return None
-        return controller_from_json(v)
+        return controller_from_json(v, allow_delay=key == "G")
+
+    # ------------------------------------------------------------------ the delay
+    def delay_model(self, delay: float) -> DelayModel:
+        """The Pade model of a delay element in the continuous loop, accurate to
+        :data:`~hydroqft.shaper.delay.PADE_TOL_DEG` up to ten times the highest design
+        frequency where its order allows (:func:`~hydroqft.shaper.delay.pade_model`).
+
+        Parameters
+        ----------
+        delay : float, s
+            The delay.
+
+        Returns
+        -------
+        DelayModel
+        """
+        m = self._delay_models.get(delay)
+        if m is None:
+            m = pade_model(delay, 10.0 * float(np.max(self.design.omega)))
+            self._delay_models = {**dict(list(self._delay_models.items())[-15:]), delay: m}
+        return m
+
+    def loop_tf(self, Gc: EditableController) -> TransferFunction:
+        """``G`` with its delay's Pade model: what the continuous verification, the step
+        responses and the prefilter band use.
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The controller.
+
+        Returns
+        -------
+        TransferFunction
+        """
+        G = Gc.tf()
+        return G * self.delay_model(Gc.delay).tf() if Gc.delay else G
+
+    def rig_tf(self, Gc: EditableController) -> TransferFunction:
+        """``G`` as the rig runs it: the delay as ``round(delay f_samp)`` whole sample
+        periods (:func:`~hydroqft.shaper.delay.sample_delay`, Tustin ``z^-N``); the rig
+        has no continuous delay.
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The controller.
+
+        Returns
+        -------
+        TransferFunction
+        """
+        G = Gc.tf()
+        if not Gc.delay:
+            return G
+        n, sections = sample_delay(Gc.delay, self.sample_rate)
+        return G * sections if n else G
+
+    def delay_json(self, Gc: EditableController) -> dict | None:
+        """What the page says of the delay element (``None`` without one).
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The controller.
+
+        Returns
+        -------
+        dict or None
+            :meth:`DelayModel.to_json` plus ``rig_samples`` (the whole periods the rig
+            runs) and ``sample_rate_hz``.
+        """
+        if not Gc.delay:
+            return None
+        n, _ = sample_delay(Gc.delay, self.sample_rate)
+        return {**self.delay_model(Gc.delay).to_json(), "rig_samples": n,
+                "sample_rate_hz": self.sample_rate}
 
     # ------------------------------------------------------------------ payloads
     def open_payload(self) -> dict:
@@ -363,7 +311,7 @@ class ShaperSession:
         per_spec = {}
         for name, ib in [("composite", b.composite), *b.specs.items()]:
             per_spec[name] = [{"omega": float(w),
-                               "lines": _polylines(ib.lo[f], ib.hi[f], ib.count[f], b.phases)
+                               "lines": polylines(ib.lo[f], ib.hi[f], ib.count[f], b.phases)
                                if ib.active[f] else []}
                               for f, w in enumerate(b.omega)]
         rat = self.template_ratio
@@ -387,12 +335,13 @@ class ShaperSession:
                        "has_tracking": d.tracking is not None},
             "bounds": per_spec,
             "phases": [float(p) for p in (b.phases[0], b.phases[-1])],
-            "m_contours": json.loads(_m_contours_cached(2.0)),
+            "m_contours": json.loads(m_contours_json(2.0)),
             "templates": templates,
             "initial": {"G": controller_from_tf(self.initial_G).to_json(),
                         "F": None if self.initial_F is None else
                         controller_from_tf(self.initial_F).to_json()},
             "thesis": thesis,
+            "start_note": self.start_note,
             "scenarios": list(SCENARIOS),
             "default_scenario": "fig5.7" if self.loop == "position" else "fig4.20",
             "save_path": self.save_path,
@@ -402,29 +351,68 @@ class ShaperSession:
         }
         return self._open
 
-    def loop_payload(self, G: TransferFunction) -> dict:
-        """``L0 = P0 G`` on the chart's grid and at the design frequencies.
+    def loop_payload(self, Gc: EditableController) -> dict:
+        """``L0 = P0 G`` (its delay exact) on the chart's grid and at the design
+        frequencies, and ``G`` itself (the Bode view).
 
         Parameters
         ----------
-        G : TransferFunction
+        Gc : EditableController
             The controller.
 
         Returns
         -------
         dict
             ``omega`` (rad/s), ``phase`` (deg, unwrapped), ``db``; ``markers`` at the
-            design frequencies with their bound margins (dB, composite bound).
+            design frequencies with their bound margins (dB, composite bound);
+            ``controller``: ``{db, phase}`` of ``G`` on the same grid.
         """
-        L = self.p0_curve * G.freqresp(self.curve_omega)
+        Gw = Gc.freqresp(self.curve_omega)
+        L = self.p0_curve * Gw
         ph = _unwrapped_phase_deg(L)
         db = _db(L)
         markers = []
         for f, (i, w) in enumerate(zip(self.design_index, self.design.omega, strict=True)):
             markers.append({"omega": float(w), "phase": float(ph[i]), "db": float(db[i]),
                             "margin_db": _num(self.bounds.margin_db(f, complex(L[i])))})
+        g_ph = np.degrees(np.unwrap(np.angle(Gw)))
+        g_ph -= 360.0 * np.round(g_ph[0] / 360.0)
         return {"omega": self._curve_omega_json, "phase": _fixed(ph, 4),
-                "db": _fixed(db, 4), "markers": markers}
+                "db": _fixed(db, 4), "markers": markers,
+                "controller": {"db": _fixed(_db(Gw), 4), "phase": _fixed(g_ph, 4)}}
+
+    def margins(self, Gc: EditableController) -> dict:
+        """Gain/phase margins and crossovers of the nominal loop (:func:`loop_margins`):
+        the continuous ``P0 G e^{-sT}`` (delay exact) and, for a sampled design, the
+        sampled loop ``G_d(z) P0_d(z)`` (Tustin ``G``, ZOH nominal with the loop's delay)
+        up to the Nyquist frequency.
+
+        Parameters
+        ----------
+        Gc : EditableController
+            The controller.
+
+        Returns
+        -------
+        dict
+            ``continuous`` and ``sampled`` (``None`` for a continuous design or where
+            ``G`` cannot be sampled), each :func:`loop_margins`'s dict.
+        """
+        P0 = self.design.nominal
+        out = {"continuous": loop_margins(lambda w: P0.freqresp(w) * Gc.freqresp(w),
+                                          *MARGIN_BAND), "sampled": None}
+        sv = self.verifier.sampled_for(Gc.delay)
+        if sv is not None and sv.nominal is not None:
+            from hydroqft.lti.sampled import implementation
+
+            try:
+                Gd = implementation(Gc.tf(), self.sample_rate)
+            except HydroqftError:
+                return out
+            wn = math.pi * self.sample_rate
+            out["sampled"] = loop_margins(lambda w: Gd.freqresp(w) * sv.nominal.freqresp(w),
+                                          MARGIN_BAND[0], wn * (1.0 - 1e-6))
+        return out
 
     def evaluate(self, Gc: EditableController, Fc: EditableController | None,
                  thesis: bool = False) -> dict:
@@ -447,9 +435,11 @@ class ShaperSession:
             functions, ``server_ms``.
         """
         t0 = time.perf_counter()
-        G = Gc.tf()
         F = None if Fc is None else Fc.tf()
-        res = self.verifier.verify(G, F)
+        G = Gc.tf()
+        model = self.delay_model(Gc.delay) if Gc.delay else None
+        res = self.verifier.verify(G, F, delay=Gc.delay,
+                                   delay_model=None if model is None else model.tf())
         out = res.to_json()
         specs = []
         for c, js in zip(res.checks, out["specs"], strict=True):
@@ -480,10 +470,12 @@ class ShaperSession:
                             "max_real_part": None if stab is None else _num(stab.max_real_part)}
         if "sampled" in out:
             out["sampled"] = self._sampled_json(res, out["sampled"])
-        payload = {"loop": self.loop_payload(G), "verification": out,
-                   "G_text": str(G), "F_text": "1" if F is None else str(F)}
+        g_text = str(G) + (f" e^(-{Gc.delay:g} s)" if Gc.delay else "")
+        payload = {"loop": self.loop_payload(Gc), "verification": out,
+                   "margins": _margins_json(self.margins(Gc)), "delay": self.delay_json(Gc),
+                   "G_text": g_text, "F_text": "1" if F is None else str(F)}
         if thesis and self.thesis_G is not None:
-            payload["thesis_loop"] = self.loop_payload(self.thesis_G)
+            payload["thesis_loop"] = self.loop_payload(controller_from_tf(self.thesis_G))
         payload["server_ms"] = round(1e3 * (time.perf_counter() - t0), 2)
         return payload
 
@@ -521,7 +513,7 @@ class ShaperSession:
         t0 = time.perf_counter()
         if not self.tfs:
             raise HydroqftError("this family is measured frequency data: no step responses")
-        G = Gc.tf()
+        G = self.loop_tf(Gc)
         F = None if Fc is None else Fc.tf()
         stab = self.verifier.stability(G)
         y = step_responses(self.tfs, G, F, self.t_step, [r.poles for r in stab.reports])
@@ -566,7 +558,7 @@ class ShaperSession:
         if tr is None:
             raise HydroqftError(f"design {self.design.name!r} has no tracking spec: no "
                                 "prefilter band")
-        G = Gc.tf()
+        G = self.loop_tf(Gc)
         w = self._band_omega()
         band = prefilter_band(self._band_family, G, tr.Tu, tr.Tl, w)
         F = TransferFunction([1.0], [1.0]) if Fc is None else Fc.tf()
@@ -598,7 +590,7 @@ class ShaperSession:
         if structure not in STRUCTURES:
             raise HydroqftError(f"unknown prefilter structure {structure!r}; choose one of "
                                 f"{', '.join(STRUCTURES)}")
-        band = prefilter_band(self._band_family, Gc.tf(), tr.Tu, tr.Tl,
+        band = prefilter_band(self._band_family, self.loop_tf(Gc), tr.Tu, tr.Tl,
                               self._band_omega())
         fit = fit_prefilter(band, structure=structure)
         return {"F": controller_from_tf(fit.F).to_json(), "feasible": bool(fit.feasible),
@@ -628,6 +620,9 @@ class ShaperSession:
             if self.job is not None and self.job.state == "running":
                 raise HydroqftError("an auto-shape run is already going; cancel it first")
             n = Gc.structure_counts()
+            if Gc.delay:
+                raise HydroqftError("auto-shape does not model the delay element: set the "
+                                    "delay to 0 first")
             if n["other"]:
                 raise HydroqftError("auto-shape tunes gain, real zeros/poles and complex pole "
                                     "pairs; remove the complex zeros and notches first")
@@ -686,9 +681,15 @@ class ShaperSession:
                     t["file"] = os.path.relpath(p, target.resolve().parent)
                 except ValueError:
                     t["file"] = str(p)
-        doc.setdefault("controller", {})["G"] = _normalized_table(Gc)
+        doc.setdefault("controller", {})["G"] = normalized_table(Gc)
+        if Gc.delay:
+            if not d.sampled:
+                raise HydroqftError("a continuous design file has no loop delay: set the "
+                                    "delay to 0 before saving (or give the design a "
+                                    "[loop] sample_rate)")
+            doc.setdefault("loop", {})["delay"] = float(d.delay + Gc.delay)
         if Fc is not None:
-            doc.setdefault("prefilter", {})["F"] = _normalized_table(Fc)
+            doc.setdefault("prefilter", {})["F"] = normalized_table(Fc)
         else:
             doc.get("prefilter", {}).pop("F", None)
         return doc
@@ -817,7 +818,7 @@ class ShaperSession:
             Per run: ``t`` (s), ``y`` (N or m), ``ref``, ``u`` (V), the envelope, the
             metrics and the run's parameters; the rig; ``server_ms``.
         """
-        return self.rig_setup.run(name, Gc.tf(), None if Fc is None else Fc.tf())
+        return self.rig_setup.run(name, self.rig_tf(Gc), None if Fc is None else Fc.tf())
 
     def sweep(self, Gc: EditableController, Fc: EditableController | None, name: str,
               samples: int = 20, seed: int = 0) -> dict:
@@ -841,21 +842,16 @@ class ShaperSession:
             ``samples``, ``passed``, ``pass_rate``, ``box``, the failed checks'
             counts, ``server_ms``.
         """
-        return self.rig_setup.sweep(name, Gc.tf(), None if Fc is None else Fc.tf(),
+        return self.rig_setup.sweep(name, self.rig_tf(Gc), None if Fc is None else Fc.tf(),
                                     samples=samples, seed=seed)
 
 
-def _normalized_table(c: EditableController) -> dict:
-    f = c.factors()
-    out: dict[str, Any] = {"gain": float(f["gain"])}
-    for k in ("integrators", "differentiators"):
-        if f[k]:
-            out[k] = int(f[k])
-    for k in ("zeros", "poles"):
-        if f[k]:
-            out[k] = [float(x) for x in f[k]]
-    for k in ("complex_zeros", "complex_poles"):
-        if f[k]:
-            out[k] = [[float(a), float(b)] for a, b in f[k]]
-    return out
+def _margins_json(m: dict) -> dict:
+    """:meth:`ShaperSession.margins` with finite numbers (JSON has no inf/NaN)."""
+    def clean(x: dict | None) -> dict | None:
+        if x is None:
+            return None
+        return {k: ([_num(v) for v in x[k]] if isinstance(x[k], list)
+                    else None if x[k] is None else _num(x[k])) for k in x}
+    return {k: clean(v) for k, v in m.items()}
 
