@@ -4,6 +4,7 @@ parsed (html.parser) and checked against summary.json and independent references
 from __future__ import annotations
 
 import hashlib
+import html
 import re
 from html.parser import HTMLParser
 
@@ -96,65 +97,117 @@ def pct(x):
     return f"{100 * x:.0f} %" if abs(100 * x - round(100 * x)) < 1e-9 else f"{100 * x:.1f} %"
 
 
-def lti_text(rep):
-    specs = rep["specs"]
-    met = sum(s["satisfied"] for s in specs)
-    worst = min(s["worst_margin_db"] for s in specs)
-    return f"{met}/{len(specs)} specs met, worst margin {worst:+.1f} dB"
+def verdict_cells(raw: str) -> list[list[tuple[str, str]]]:
+    """The verdict table's rows as (class, text) per cell (mode and check: class "")."""
+    table = raw.split('<table class="verdict">')[1].split("</table>")[0]
+    rows = []
+    for tr in re.findall(r"<tr>(.*?)</tr>", table)[1:]:
+        cells = []
+        for td in re.findall(r"<td>(.*?)</td>", tr):
+            m = re.fullmatch(r'<span class="(\w+)">(.*)</span>', td)
+            cells.append((m.group(1), html.unescape(m.group(2))) if m else
+                         ("", html.unescape(td)))
+        rows.append(cells)
+    return rows
 
 
-def test_verdict_is_the_first_table_with_the_step_numbers(quick_run):
-    _, s, _, page = quick_run
+def expected_lti(rep) -> tuple[str, str]:
+    """A verification's cell, from its SpecCheck objects: specs met, each failing spec's
+    worst margin and frequency, the least informative margin of the met ones, the loop."""
+    checks = rep.verification.checks if hasattr(rep, "verification") else rep.checks
+    met = [c for c in checks if c.satisfied]
+    bad = [c for c in checks if not c.satisfied]
+    text = f"{len(met)}/{len(checks)} specs met"
+    if bad:
+        text += "; fails " + ", ".join(f"{c.name} {c.worst_margin_db:+.2f} dB at "
+                                       f"{c.worst_frequency:.3g} rad/s" for c in bad)
+    if met:
+        c = min(met, key=lambda c: c.informative_margin_db)
+        text += (f"; least margin {'of the rest ' if bad else ''}{c.name} "
+                 f"{c.informative_margin_db:+.2f} dB at {c.binding_frequency:.3g} rad/s")
+    rate = getattr(rep, "sample_rate", None) or getattr(
+        getattr(rep, "verification", None), "sample_rate", None)
+    text += "; " + (f"sampled loop, {rate:g} Hz" if rate else "continuous loop")
+    return ("ok" if rep.satisfied else "bad"), text
+
+
+def test_verdict_cells_come_from_the_result_objects(quick_run, quick_reproduce_result):
+    """Every verdict cell against the run's result objects (not the summary's strings)."""
+    _, _, raw, page = quick_run
+    run = quick_reproduce_result.run
     assert page.order[0] == ("h2", "Verdict") and page.order[1] == ("table", "0")
-    table = page.tables[0]
-    assert table[0][0:2] == ["mode", "check"]
-    assert table[0][2].startswith("thesis G/F") and table[0][3].startswith("hydroqft G/F")
-    rows = {(r[0], r[1].split(" (")[0].split(":")[0]): r[2:] for r in table[1:]}
+    head = page.tables[0][0]
+    assert head[:2] == ["mode", "check"] and head[2].startswith("thesis G/F")
+    assert head[3].startswith("hydroqft kept G/F")
+    rows = {(r[0][1], r[1][1].split(" (")[0].split(":")[0]): (r[2], r[3])
+            for r in verdict_cells(raw)}
+    rb = run.scenarios.robustness
     for mode, sweep, box in (("force", "fig4.20", "4.2"), ("position", "fig5.7", "5.1")):
-        q = s["qft"][mode]
+        d = run.qft.designs[mode]
+        kept = d.rig.design                  # the round the design loop kept
         thesis, ours = rows[(mode, "LTI specs over our family")]
-        assert thesis.startswith(lti_text(q["thesis_on_our_family"]))
-        assert ours.startswith(lti_text(q["ours"]))
+        assert thesis == expected_lti(d.thesis_on_our_family)
+        assert ours == expected_lti(d.ours)
         thesis, ours = rows[(mode, "LTI specs over the thesis's family")]
-        assert thesis.startswith(lti_text(q["thesis_on_thesis_family"]))
-        assert ours == "not computed (--quick)"          # no design over it in --quick
+        assert thesis == expected_lti(d.thesis_on_thesis_family)
+        assert ours == expected_lti(d.ours_on_thesis_family)
+        # the same kept G/F as over our family, not a separate design
+        for a, b in ((d.ours_on_thesis_family.controller, kept.controller),
+                     (d.ours_on_thesis_family.prefilter, kept.prefilter),
+                     (d.ours.controller, kept.controller)):
+            np.testing.assert_allclose(np.asarray(a.num[0][0], float),
+                                       np.asarray(b.num[0][0], float), rtol=1e-12)
+            np.testing.assert_allclose(np.asarray(a.den[0][0], float),
+                                       np.asarray(b.den[0][0], float), rtol=1e-12)
         thesis, ours = rows[(mode, "nonlinear rig")]
-        rb = s["robustness"]
-        for cell, v in ((thesis, "thesis"), (ours, "ours")):
-            p = rb["runs"][sweep][v]["pass_rate"]
-            n = rb["samples"]
-            assert cell.startswith(f"{pct(p)} pass ({round(p * n)}/{n} runs)"), cell
-        assert any(r[1].startswith(f"nonlinear rig: {sweep} over box {box}") for r in table)
-    t61 = s["contact"]["table6.1"]
-    thesis, ours = rows[("contact", "Table 6.1 targets on the rig")]
-    for cell, v in ((thesis, "thesis"), (ours, "ours")):
-        steps = t61[v]["targets"]["steps"]
+        for (cls, cell), m in ((thesis, rb.runs[sweep].thesis), (ours, rb.runs[sweep].ours)):
+            n = rb.samples
+            assert cell.startswith(f"{pct(m.pass_rate)} pass ({round(m.pass_rate * n)}/{n} "
+                                   "runs)"), cell
+            assert cls == ("ok" if m.pass_rate == 1.0 else "bad")
+        assert any(r[1][1].startswith(f"nonlinear rig: {sweep} over box {box}")
+                   for r in verdict_cells(raw))
+    t61 = run.contact.scenarios["table6.1"]
+    for (cls, cell), v in zip(rows[("contact", "Table 6.1 targets on the rig")],
+                              ("thesis", "ours"), strict=True):
+        steps = t61.targets[v]["steps"]
         assert cell == f"{sum(x['met'] for x in steps)}/{len(steps)} set-points reached"
-    thesis, _ = rows[("contact", "stable contact")]
-    runs = [r for n in ("fig6.2", "fig6.3", "table6.1")
-            for r in s["contact"][n]["thesis_runs"].values()]
-    assert thesis == f"{s['contact']['total_rebounds']} rebounds over {len(runs)} contact runs"
+        assert cls == ("ok" if t61.targets[v]["all_met"] else "bad")
+    for (cls, cell), v in zip(rows[("contact", "stable contact")], ("thesis", "ours"),
+                              strict=True):
+        runs = [m for e in run.contact.scenarios.values()
+                for m in (e.thesis_runs if v == "thesis" else e.ours_runs).values()]
+        n = sum(int(m.get("rebounds") or 0) for m in runs)
+        assert cell.startswith(f"{n} rebound{'s' if n != 1 else ''} over {len(runs)} "
+                               "contact runs"), cell
+        assert cls == ("ok" if n == 0 else "bad")
+    cert = run.contact.certificate.to_json()
+    (cls, cell), (ocls, _) = rows[("contact", "stability certificate of the switched loop")]
+    covered = cert["configured"]["covered"]
+    assert cls == ("ok" if cert["certified"] and covered else "bad") and ocls == "skip"
+    assert ("does NOT cover" in cell) == (not covered)
+    assert f"the certificate needs {cert['configured']['certified_samples']}" in cell
 
 
-def test_headline_names_the_most_telling_result(quick_run):
-    _, s, _, page = quick_run
+def test_headline_is_the_verdict_table_in_words(quick_run, quick_reproduce_result):
+    """The headline counts each column's green cells and names every red one."""
+    from hydroqft.reproduce.verdict import verdict
+
+    _, _, raw, page = quick_run
     (head,) = page.paragraphs["headline"]
-    runs = s["robustness"]["runs"]
-    gaps = {n: abs(e["thesis"]["pass_rate"] - e["ours"]["pass_rate"]) for n, e in runs.items()}
-    name = max(gaps, key=gaps.get)
-    mode = {"fig4.20": "force", "fig5.7": "position"}[name]
-    e = runs[name]
-    if gaps[name] > 0:
-        assert (f"the thesis {mode} pair passes {pct(e['thesis']['pass_rate'])} of the {name} "
-                f"sweep over box {e['box']}, ours {pct(e['ours']['pass_rate'])}") in head
-    worst = min(sp["worst_margin_db"] for m in ("force", "position")
-                for sp in s["qft"][m]["thesis_on_thesis_family"]["specs"])
-    assert f"by up to {worst:+.1f} dB" in head
-    if all(s["qft"][m]["ours"]["satisfied"] for m in ("force", "position")):
-        assert "our designs meet every spec" in head
-    else:
-        assert "our designs miss some specs" in head
-    assert len(re.findall(r"[.!?](?:\s|$)", head)) == 1      # one sentence
+    cells = verdict_cells(raw)
+    rows = verdict(quick_reproduce_result.run)
+    assert [(r[0][1], r[1][1]) for r in cells] == [(r.mode, r.check) for r in rows]
+    for col, name in ((3, "Ours (hydroqft's kept G/F)"),
+                      (2, "The thesis's G/F")):
+        done = [r for r in cells if r[col][0] != "skip"]
+        red = [i for i, r in enumerate(cells) if r[col][0] == "bad"]
+        assert f"{name} passes {len(done) - len(red)} of {len(done)} checks" in head
+        part = head.split(name)[1]
+        for i in red:                                     # every red cell, by mode and check
+            row = rows[i]
+            assert f"{row.mode} {row.short}: " in part, (row.check, part)
+    assert "miss" not in head and "up to -" not in head    # no double negatives
 
 
 def test_no_escaped_markup_in_the_text(quick_run):

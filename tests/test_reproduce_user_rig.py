@@ -131,7 +131,10 @@ def test_controllers_file_replaces_our_designs(tmp_path):
     assert step.to_json()["controllers_file"] == "my design"
     for mode in ("force", "position"):
         d = step.designs[mode]
-        assert d.rig is None and d.ours_on_thesis_family is None        # nothing designed
+        assert d.rig is None                                            # nothing designed
+        # the file's G/F verified over the thesis's family too (the verdict's row)
+        np.testing.assert_array_equal(d.ours_on_thesis_family.controller.num[0][0],
+                                      ctl.pair(mode).G.num[0][0])
         assert list(d.ours.controller.num[0][0]) == list(ctl.pair(mode).G.num[0][0])
         assert step.coefficients[mode].G.gain == pytest.approx(
             ctl.pair(mode).G.to_normalized().gain)

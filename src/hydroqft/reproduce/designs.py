@@ -139,8 +139,8 @@ _BRIEF = ("source", "nominal_stable", "family_stable", "satisfied", "ok", "specs
 @dataclass(frozen=True)
 class QftDesigns:
     """The QFT reports of one design file: our design over our family (``ours``), the
-    thesis's G/F over our family and over the thesis's, our design over the thesis's
-    family (full mode only); ``None`` where not computed. ``family`` names the families
+    thesis's G/F over our family and over the thesis's, our kept G/F over the thesis's
+    family; ``None`` where not computed. ``family`` names the families
     designed over (None for a file checked on its own family only); ``nichols`` the
     Nichols chart (None when it could not be drawn).
 
@@ -164,8 +164,10 @@ class QftDesigns:
         it asked for.
     thesis_on_our_family : VerificationResult or None
         The thesis's G/F verified over our family.
-    ours_on_thesis_family : DesignResult or None
-        Our design run over the thesis's family (full mode only).
+    ours_on_thesis_family : VerificationResult, DesignResult or None
+        The kept G/F of ``ours`` verified over the thesis's family (the loop the rig
+        runs); for a design file checked on its own family only (``force_linear``), a
+        design over it (full mode only).
     nichols : str or None
         The Nichols chart, relative to the output folder.
     rig : RigDesignResult or None
@@ -360,7 +362,7 @@ def run_qft(ctx: Context) -> QftStep:
                 ours=ours, ours_as_designed=None if first else kept,
                 thesis_on_our_family=as_run(analyze(d)),
                 thesis_on_thesis_family=as_run(analyze(base)),
-                ours_on_thesis_family=None if ctx.quick else design(base, seed=seed),
+                ours_on_thesis_family=as_run(analyze(base, kept.controller, kept.prefilter)),
                 rig=rig)
             G, F = ours.controller, ours.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
@@ -445,7 +447,8 @@ def _file_controllers(ctx: Context) -> QftStep:
                 f"{file} file's (no {dkind} family)",
                 ours=None if G is None else as_run(analyze(d, G, F)),
                 thesis_on_our_family=as_run(analyze(d)),
-                thesis_on_thesis_family=as_run(analyze(base)))
+                thesis_on_thesis_family=as_run(analyze(base)),
+                ours_on_thesis_family=None if G is None else as_run(analyze(base, G, F)))
             if G is not None:
                 ctx.controllers[mode] = {"G": G, "F": F}
             coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),

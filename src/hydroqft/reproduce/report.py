@@ -8,13 +8,19 @@ import base64
 import html
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydroqft._io import atomic_write_text
+from hydroqft.reproduce.corner_table import GAIN_UNITS, controller_table
 from hydroqft.reproduce.steps import RunSummary
 from hydroqft.reproduce.thesis import THESIS_VALUES
+from hydroqft.reproduce.verdict import (
+    VerdictCell,
+    VerdictRow,
+    headline_sentence,
+    verdict,
+)
 
 __all__ = ["SECTIONS", "USER_RIG_SECTION", "VerdictCell", "VerdictRow", "headline_sentence",
            "render", "sections", "verdict", "write_report"]
@@ -24,9 +30,6 @@ SECTIONS = ("Verdict", "Steps", "Families", "QFT designs", "Scenarios", "Contact
             "Thesis vs hydroqft", "Calibrated thesis rig")
 #: the last section of a run on a config file's rig: its parameters, not the thesis rig's
 USER_RIG_SECTION = "Your actuator"
-
-#: the robustness sweep of each mode on the nonlinear rig (scenario name)
-RIG_SWEEPS = {"force": "fig4.20", "position": "fig5.7"}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;
@@ -84,242 +87,6 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f} %" if abs(100 * x - round(100 * x)) < 1e-9 else f"{100 * x:.1f} %"
 
 
-# ----------------------------------------------------------------------- verdict
-@dataclass(frozen=True)
-class VerdictCell:
-    """One cell of the verdict table: its text and whether the check passed (``None``:
-    not computed in this run).
-
-    Attributes
-    ----------
-    text : str
-        The cell's text.
-    ok : bool or None
-        Whether the check passed (``None``: not computed in this run).
-    """
-
-    text: str
-    ok: bool | None
-
-    def html(self) -> str:
-        """The cell's HTML (green when passed, red when not, grey when not computed).
-
-        Returns
-        -------
-        str
-            A ``<span>`` with class ``ok``, ``bad`` or ``skip`` around the escaped text.
-        """
-        cls = {True: "ok", False: "bad", None: "skip"}[self.ok]
-        return f'<span class="{cls}">{_e(self.text)}</span>'
-
-
-@dataclass(frozen=True)
-class VerdictRow:
-    """One check of one mode (``force``, ``position``, ``contact``): the thesis's
-    controller pair and ours side by side.
-
-    Attributes
-    ----------
-    mode : str
-        ``"force"``, ``"position"`` or ``"contact"``.
-    check : str
-        What is checked, in words.
-    thesis : VerdictCell
-        The result with the thesis's controller pair.
-    ours : VerdictCell
-        The result with ours.
-    """
-
-    mode: str
-    check: str
-    thesis: VerdictCell
-    ours: VerdictCell
-
-
-_NOT_RUN = VerdictCell("not computed in this run", None)
-
-
-def _lti_cell(report: Any, quick: bool = False) -> VerdictCell:
-    if report is None:
-        return VerdictCell("not computed (--quick)" if quick else "not computed", None)
-    rep = report.to_json()
-    specs = rep.get("specs") or []
-    met = sum(bool(s["satisfied"]) for s in specs)
-    margins = [s for s in specs if s.get("worst_margin_db") is not None]
-    text = f"{met}/{len(specs)} specs met"
-    if margins:
-        w = min(margins, key=lambda s: s["worst_margin_db"])
-        text += f", worst margin {w['worst_margin_db']:+.1f} dB"
-        if not w["satisfied"]:
-            text += f" ({w['name']} at {w['worst_frequency']:.3g} rad/s)"
-    return VerdictCell(text, bool(rep.get("satisfied")))
-
-
-def _rig_cell(m: Any, samples: int) -> VerdictCell:
-    if m is None:
-        return _NOT_RUN
-    passed = round(m.pass_rate * samples)
-    text = f"{_pct(m.pass_rate)} pass ({passed}/{samples} runs)"
-    if m.worst_overshoot_percent is not None:
-        text += f", worst overshoot {m.worst_overshoot_percent:.2g} %"
-    return VerdictCell(text, m.pass_rate >= 1.0)
-
-
-def _contact_runs(run: RunSummary, variant: str) -> list[Mapping[str, Any]]:
-    if run.contact is None:
-        return []
-    out = []
-    for e in run.contact.scenarios.values():
-        runs = e.thesis_runs if variant == "thesis" else (e.ours_runs or {})
-        out.extend(runs.values())
-    return out
-
-
-def _contact_rows(run: RunSummary) -> list[VerdictRow]:
-    c = run.contact
-    if c is None:
-        return []
-    rows = []
-    t61 = c.scenarios.get("table6.1")
-    if t61 is not None:
-        cells = []
-        for v in ("thesis", "ours"):
-            tg = t61.targets.get(v)
-            if tg is None:
-                cells.append(_NOT_RUN)
-                continue
-            met = sum(bool(s["met"]) for s in tg["steps"])
-            cells.append(VerdictCell(f"{met}/{len(tg['steps'])} set-points reached",
-                                     bool(tg["all_met"])))
-        rows.append(VerdictRow("contact", "Table 6.1 targets on the rig (force within 2 %, "
-                               "position within 0.5 mm)", *cells))
-    cells, fil = [], []
-    for v in ("thesis", "ours"):
-        runs = _contact_runs(run, v)
-        if not runs:
-            cells.append(_NOT_RUN)
-            fil.append(_NOT_RUN)
-            continue
-        n = sum(int(r.get("rebounds") or 0) for r in runs)
-        cells.append(VerdictCell(f"{n} rebounds over {len(runs)} contact runs", n == 0))
-        events = [e for r in runs for e in r.get("contact_events") or []]
-        good = sum(bool(e["filippov_unique"]) for e in events)
-        fil.append(VerdictCell(f"holds at {good}/{len(events)} switches",
-                               good == len(events) and bool(events)))
-    rows.append(VerdictRow("contact", f"stable contact ({', '.join(c.scenarios)})", *cells))
-    rows.append(VerdictRow("contact", "Filippov uniqueness at the switch (Sec. 6.2.2)", *fil))
-    poles = c.mode_poles
-    if poles.get("status") != "pending" and poles:
-        cells = []
-        for v in ("thesis", "hydroqft"):
-            p = poles.get(v)
-            if not isinstance(p, Mapping):
-                cells.append(_NOT_RUN)
-                continue
-            ok = all(bool((p.get(m) or {}).get("all_stable")) for m in ("position", "force"))
-            rho = max(float((p.get(m) or {}).get("max_spectral_radius") or 0.0)
-                      for m in ("position", "force"))
-            cells.append(VerdictCell(f"{'all' if ok else 'NOT all'} stable, max spectral "
-                                     f"radius {rho:.3f}", ok))
-        rows.append(VerdictRow("contact", "sampled loops of both modes over our families "
-                               "(closed-loop poles)", *cells))
-    return rows
-
-
-def verdict(run: RunSummary) -> list[VerdictRow]:
-    """The verdict per mode: LTI specs over each family and pass rate on the nonlinear
-    rig (force, position), targets, rebounds, the Filippov condition and sampled-loop
-    stability (contact); the thesis's controller pair next to ours.
-
-    Parameters
-    ----------
-    run : RunSummary
-        The run's typed step results.
-
-    Returns
-    -------
-    list of VerdictRow
-        In table order; a check whose step did not run is left out, a variant not
-        computed is a cell with ``ok=None``.
-    """
-    rows: list[VerdictRow] = []
-    rb = None if run.scenarios is None else run.scenarios.robustness
-    for mode in ("force", "position"):
-        d = None if run.qft is None else run.qft.designs.get(mode)
-        if d is not None:
-            fam = d.family or "our family"
-            rows.append(VerdictRow(mode, f"LTI specs over our family ({fam})",
-                                   _lti_cell(d.thesis_on_our_family), _lti_cell(d.ours)))
-            rows.append(VerdictRow(mode, f"LTI specs over the thesis's family "
-                                   f"({d.design_file} design file)",
-                                   _lti_cell(d.thesis_on_thesis_family),
-                                   _lti_cell(d.ours_on_thesis_family, run.info.quick)))
-        e = None if rb is None else rb.runs.get(RIG_SWEEPS[mode])
-        if e is not None:
-            rows.append(VerdictRow(mode, f"nonlinear rig: {RIG_SWEEPS[mode]} over box {e.box}, "
-                                   f"{rb.samples} Latin-hypercube samples",
-                                   _rig_cell(e.thesis, rb.samples),
-                                   _rig_cell(e.ours, rb.samples)))
-    return rows + _contact_rows(run)
-
-
-def headline_sentence(run: RunSummary) -> str | None:
-    """The run's most telling result in one sentence, from the step results: the largest
-    gap in pass rate on the nonlinear rig between the thesis's pair and ours, then the
-    LTI verdict (our designs over our families, the thesis's pairs over the thesis's
-    families, their worst margin in dB); ``None`` when neither was computed.
-
-    Parameters
-    ----------
-    run : RunSummary
-        The run's step results.
-
-    Returns
-    -------
-    str or None
-        The sentence (pass rates in %, margins in dB), or ``None`` when neither the
-        robustness sweeps nor the QFT designs were computed.
-    """
-    parts = []
-    rb = None if run.scenarios is None else run.scenarios.robustness
-    gaps = []
-    for mode, name in RIG_SWEEPS.items():
-        e = None if rb is None else rb.runs.get(name)
-        if e is not None and e.ours is not None:
-            gaps.append((abs(e.thesis.pass_rate - e.ours.pass_rate), mode, name, e))
-    if gaps:
-        gap, mode, name, e = max(gaps, key=lambda g: g[0])
-        if gap > 0:
-            parts.append(f"on the nonlinear rig the thesis {mode} pair passes "
-                         f"{_pct(e.thesis.pass_rate)} of the {name} sweep over box {e.box}, "
-                         f"ours {_pct(e.ours.pass_rate)}")
-        else:
-            parts.append("on the nonlinear rig the thesis's pairs and ours pass the same share "
-                         "of every sweep (" + ", ".join(
-                             f"{n}: {_pct(x.thesis.pass_rate)}" for _, _, n, x in gaps) + ")")
-    if run.qft is not None:
-        modes = [m for m in ("force", "position") if m in run.qft.designs]
-        ours = [bool(run.qft.designs[m].ours.to_json()["satisfied"]) for m in modes]
-        worst = []
-        for m in modes:
-            specs = run.qft.designs[m].thesis_on_thesis_family.to_json()["specs"]
-            worst += [s["worst_margin_db"] for s in specs
-                      if s.get("worst_margin_db") is not None]
-        if modes:
-            txt = ("over the LTI families our designs meet every spec" if all(ours) else
-                   "over the LTI families our designs miss some specs")
-            if worst and min(worst) < 0:
-                txt += (f", the thesis's pairs miss theirs over the thesis's own families by "
-                        f"up to {min(worst):+.1f} dB")
-            elif worst:
-                txt += ", and so do the thesis's pairs over the thesis's families"
-            parts.append(txt)
-    if not parts:
-        return None
-    text = "; ".join(parts)
-    return text[0].upper() + text[1:] + "."
-
-
 def _rig_rate_hz(run: RunSummary) -> float:
     """The run's sample rate, Hz: the user's rig file's ``f_samp`` (the actuator
     section's rows), else the built-in actuator's."""
@@ -342,16 +109,19 @@ def _verdict(run: RunSummary) -> str:
                     f"</td><td>{r.ours.html()}</td></tr>")
     table = ('<table class="verdict"><tr><th>mode</th><th>check</th>'
              "<th>thesis G/F ((4.54)/(4.55), (5.20)/(5.21))</th>"
-             "<th>hydroqft G/F (designed over our family, then through the rig loop)</th></tr>"
-             + "".join(body) + "</table>")
+             "<th>hydroqft kept G/F (the round the design loop through the rig kept; the "
+             "same G/F in every row)</th></tr>" + "".join(body) + "</table>")
     note = ('<p class="note">LTI specs: every closed-loop spec checked for every plant of the '
-            "family on a dense frequency grid (margin in dB, negative = violated); for a "
-            f"sampled design (at the rig's f_samp, {_rig_rate_hz(run):g} Hz) on "
-            "the sampled loop the rig runs, for the thesis's pairs as for ours: Tustin G and "
-            "F, zero-order-hold plant, up to the Nyquist frequency. Nonlinear "
-            "rig: the share of the robustness sweep's runs that pass every check (details "
-            'under <a href="#scenarios">Scenarios</a>). Contact: every contact run of the Ch. 6 '
-            "scenarios.</p>")
+            "family on a dense frequency grid, on the loop each cell names (a sampled "
+            f"design at the rig's f_samp, {_rig_rate_hz(run):g} Hz: Tustin G and F, "
+            "zero-order-hold plant, up to the Nyquist frequency), for the thesis's pairs as "
+            "for ours. Margins in dB (negative = violated) at the frequency named: a "
+            "violated spec's worst margin; a met spec's informative margin, the least over "
+            "the frequencies where the margin says something about the loop (for tracking "
+            "where |Tu|/|Tl| is at least 1 dB, not the structural 0 dB near DC where |Tu| = "
+            "|Tl|; docs/qft.md). Nonlinear rig: the share of the robustness sweep's runs "
+            'that pass every check (details under <a href="#scenarios">Scenarios</a>). '
+            "Contact: every contact run of the Ch. 6 scenarios.</p>")
     return (f'<p class="headline">{_e(head)}</p>' if head else "") + table + note
 
 
@@ -435,11 +205,6 @@ def _spec_rows(rep: Mapping[str, Any] | None) -> str:
     return "<span>" + "<br>".join(parts) + "</span>"
 
 
-def _coef(c: Any, key: str) -> Any:
-    v = None if c is None else getattr(c, key)
-    return list(v) if isinstance(v, tuple) else v
-
-
 _QFT_LABELS = {"ours": "hydroqft design over our family",
                "ours_as_designed": "hydroqft design over the family of its rig-loop round "
                                    "(the margins it asked for)",
@@ -475,15 +240,8 @@ def _qft(out: Path, run: RunSummary) -> str:
         parts.append(_table(["design", "controller / prefilter (thesis normalized form)",
                              "nominal stable", "family stable", "all specs satisfied",
                              "per spec: worst margin"], rows, raw=True))
-        c = run.qft.coefficients.get(mode)
-        if c is not None:
-            crow = []
-            for key in ("gain", "zeros", "wn", "zeta"):
-                crow.append([f"G {key}", _coef(c.thesis_G, key), _coef(c.G, key)])
-            for key in ("zeros", "poles"):
-                crow.append([f"F {key}", _coef(c.thesis_F, key), _coef(c.F, key)])
-            names = " / ".join(c.thesis_names)
-            parts.append(_table(["coefficient", f"thesis {names}", "hydroqft"], crow))
+        if mode in run.qft.coefficients and mode in GAIN_UNITS:
+            parts.append(controller_table(run, mode))
         if entry.rig is not None:
             parts.append(_rig_rounds(entry.rig))
         if entry.family is None:
