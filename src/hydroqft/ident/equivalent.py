@@ -17,11 +17,13 @@ positive as printed in (4.53) (k_e/m_a) and (5.15) (0.1 = 1/m_a).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.ident import acceptable
 from hydroqft.ident.golubev import GolubevEstimator
@@ -235,6 +237,16 @@ class FamilyResult:
 
         w, h = self.frequency_response(omega)
         return plot_family_bode(w, h, f"{self.kind} family", ax=ax)
+
+    def __repr__(self) -> str:
+        fit = float(np.min(self.fit_percent)) if len(self.fit_percent) else math.nan
+        items = [(k, f"[{fmt(lo)}, {fmt(hi)}]") for k, (lo, hi) in self.ranges().items()] \
+            if len(self.alphas) else []
+        return short_repr(type(self).__name__, f"{self.kind!r}, {len(self.alphas)} members, "
+                          f"{self.form} form, worst fit {fmt(fit)} %", items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
 
 def _coefficients(est: GolubevEstimator, form: str) -> tuple[float, float, float]:

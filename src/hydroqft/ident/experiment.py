@@ -316,6 +316,9 @@ class ExperimentalFamily(FamilyResult):
         out["skipped"] = len(self.skipped)
         return out
 
+    def __repr__(self) -> str:
+        return FamilyResult.__repr__(self)[:-1] + f", skipped={len(self.skipped)})"
+
 
 def default_conditions(n_per_axis: int = 2) -> list[dict[str, float]]:
     """Grid over the thesis's range of operating conditions of the force route.

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
+
+from hydroqft.plotting._axes import caller_axes
 
 __all__ = ["plot_calibration"]
 
@@ -17,7 +20,7 @@ _LABELS = {"u": ("u", "V", 1.0), "x": ("x", "mm", 1e3), "f": ("f", "N", 1.0),
 
 
 def plot_calibration(result: Any, *, max_records: int = 8,
-                     figure: Figure | None = None) -> Figure:
+                     figure: Figure | None = None, ax: Any = None) -> Figure:
     """Measured against fitted outputs (left) and residuals (right), one row per record
     and channel; below them the profile likelihoods (Delta J against the parameter, the
     95 % threshold dashed), two per row.
@@ -31,6 +34,9 @@ def plot_calibration(result: Any, *, max_records: int = 8,
         Records drawn at most (default 8).
     figure : matplotlib.figure.Figure, optional
         Figure to draw into (default: a new one).
+    ax : sequence of matplotlib.axes.Axes, optional
+        The caller's axes instead, two per row (fit, residual; the profiles two per
+        row), row by row; the figure's layout is left to the caller.
 
     Returns
     -------
@@ -41,8 +47,12 @@ def plot_calibration(result: Any, *, max_records: int = 8,
     profiles = list(getattr(result, "profiles", {}).values())
     n_prof = (len(profiles) + 1) // 2
     n_rows = max(len(rows), 1) + n_prof
-    fig = figure if figure is not None else Figure(figsize=(10, 2.2 * n_rows))
-    axes = fig.subplots(n_rows, 2, squeeze=False)
+    if ax is not None:
+        axes = np.array(caller_axes(ax, 2 * n_rows, figure), dtype=object).reshape(n_rows, 2)
+        fig = axes[0, 0].figure
+    else:
+        fig = figure if figure is not None else Figure(figsize=(10, 2.2 * n_rows))
+        axes = fig.subplots(n_rows, 2, squeeze=False)
     for (ax, axr), (rec, c) in zip(axes, rows, strict=False):
         label, unit, k = _LABELS[c]
         ax.plot(rec.t, rec.measured[c] * k, color="k", lw=1.0, label="measured")
@@ -69,5 +79,6 @@ def plot_calibration(result: Any, *, max_records: int = 8,
         ax.legend(fontsize=7, frameon=False)
     for ax in prof_axes[len(profiles):]:
         ax.set_visible(False)
-    fig.tight_layout()
+    if ax is None:
+        fig.tight_layout()
     return fig

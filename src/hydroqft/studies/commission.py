@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from hydroqft._display import html_table, short_repr
 from hydroqft.errors import HydroqftError
 
 __all__ = ["DEFAULT_FIT", "SCENARIOS", "CommissionResult", "Stage", "commission", "merge_boxes",
@@ -111,8 +112,27 @@ class CommissionResult:
 
     def __repr__(self) -> str:
         stages = ", ".join(f"{s.name} {s.status}" for s in self.stages)
-        return (f"CommissionResult({'ok' if self.ok else 'NOT ok'}: {stages}; "
-                f"{len(self.files)} files in {self.out})")
+        return short_repr("CommissionResult", f"{'ok' if self.ok else 'NOT ok'}: {stages}; "
+                          f"{len(self.files)} files in {self.out}")
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """One row per stage.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``stage``, ``status``, ``seconds`` (s) and ``line`` (the stage in words); each
+            stage's numbers stay in :meth:`to_json`.
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"stage": [s.name for s in self.stages],
+                             "status": [s.status for s in self.stages],
+                             "seconds": [float(s.seconds) for s in self.stages],
+                             "line": [s.line for s in self.stages]})
 
     def verdict(self) -> dict[str, Any]:
         """``{"ok": bool, "stages": [one line per stage]}``."""

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._display import html_table
+
 __all__ = ["CONTACT_SCENARIO", "FAMILY_KINDS", "MAX_VERTICES", "LinearizedFamily",
            "design_families", "problem_over", "spread_members"]
 
@@ -60,6 +62,44 @@ class LinearizedFamily:
 
     def __repr__(self) -> str:
         return f"LinearizedFamily({self.kind!r}, {len(self.transfer_functions)} plants)"
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """One row per member.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``label`` (its parameter and operating point), ``order`` (poles) and
+            ``transfer_function`` (its text).
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"label": list(self.labels),
+                             "order": [len(tf.poles()) for tf in self.transfer_functions],
+                             "transfer_function": [str(tf) for tf in self.transfer_functions]})
+
+    def plot(self, ax: Any = None, *, omega: Any = None) -> Any:
+        """Bode plot of every member, via :func:`hydroqft.plotting.ident.plot_family_bode`.
+
+        Parameters
+        ----------
+        ax : (matplotlib.axes.Axes, matplotlib.axes.Axes), optional
+            Magnitude and phase axes to draw into (default: a new figure).
+        omega : array_like, rad/s, optional
+            Frequencies (default: 300 from 0.01 to 1000 rad/s).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from hydroqft.plotting.ident import plot_family_bode
+
+        w = np.logspace(-2, 3, 300) if omega is None else np.asarray(omega, dtype=float)
+        h = np.array([tf.freqresp(w) for tf in self.transfer_functions])
+        return plot_family_bode(w, h, f"{self.kind} family", ax=ax)
 
 
 def spread_members(fam: Any, n: int = 4) -> list:

@@ -57,6 +57,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.studies.rig_settings import (  # noqa: F401 - the loop's defaults, public here too
     FAMILIES,
@@ -402,6 +403,18 @@ class RigDesignResult:
                                df["mean_settling_time"].to_numpy(float),
                                df["passed"].to_numpy(bool), chosen=self.chosen,
                                title=f"{self.scenario} over {self.box}: design rounds", ax=ax)
+
+    def __repr__(self) -> str:
+        k = self.rounds[self.chosen]
+        head = (f"{self.scenario!r} over {self.box!r}: " + ("passed" if self.passed else
+                "NOT passed") + f", kept round {k.round} of {len(self.rounds)}")
+        items = [(f"round {r.round}", f"pass rate {fmt(100 * r.pass_rate)} % of {r.samples}, "
+                  f"mean settling {fmt(r.mean_settling_time)} s") for r in self.rounds]
+        return short_repr(type(self).__name__, head, [("G", k.controller), ("F", k.prefilter),
+                                                      *items])
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
 
 # ------------------------------------------------------------------ the rig side

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hydroqft._display import fmt, html_table, qty, short_repr
 from hydroqft._io import atomic_write_bytes, atomic_write_json, json_ready
 from hydroqft._safety import (
     clean_leftovers,
@@ -445,6 +446,22 @@ class SweepResult:
     def to_pandas(self) -> pd.DataFrame:
         """The sweep table (a copy; the same as ``results.parquet``)."""
         return self.table.copy()
+
+    def __repr__(self) -> str:
+        js = self.summary()
+        worst = js.get("worst") or {}
+        items: list[tuple[str, Any]] = [("parameters", ", ".join(self.names)),
+                                        ("wall_time", qty(self.wall_time_s, "s")),
+                                        ("files", len(self.files))]
+        if worst:
+            items.insert(0, ("worst", f"sample {worst['sample']} {worst['metric']} = "
+                                      f"{fmt(worst['value'])}"))
+        rate = js["pass_rate"]
+        return short_repr(type(self).__name__, f"{js['samples']} samples, {js['passed']} "
+                          f"passed ({fmt(100 * rate)} %)", items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
     def summary(self) -> dict[str, Any]:
         """Samples, passed, pass rate and the worst sample (:func:`summarize`)."""

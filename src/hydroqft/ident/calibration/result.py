@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
@@ -309,13 +310,17 @@ class CalibrationResult:
                          "verdict": self.verdicts.get(s, "")})
         return pd.DataFrame(data).set_index("symbol")
 
-    def plot(self, **kwargs: Any) -> Any:
-        """Measured vs fitted outputs and residuals per record.
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """Measured vs fitted outputs and residuals per record, then the profiles.
 
         Parameters
         ----------
+        ax : sequence of matplotlib.axes.Axes, optional
+            Two axes per row (fit and residual of each record and channel, then the
+            profiles two per row), row by row (default: a new figure).
         **kwargs
-            Passed to :func:`hydroqft.plotting.calibration.plot_calibration`.
+            Passed to :func:`hydroqft.plotting.calibration.plot_calibration`
+            (``max_records``, ``figure``).
 
         Returns
         -------
@@ -324,7 +329,24 @@ class CalibrationResult:
         """
         from hydroqft.plotting.calibration import plot_calibration
 
-        return plot_calibration(self, **kwargs)
+        return plot_calibration(self, ax=ax, **kwargs)
+
+    def __repr__(self) -> str:
+        n_id = sum(bool(v) for v in self.identifiable.values())
+        items: list[tuple[str, Any]] = []
+        for sym in self.symbols:
+            iv = self.intervals.get(sym)
+            unit = field_by_key(sym).metadata["unit"]
+            items.append((sym, f"{fmt(self.estimates[sym])} {unit}" + (
+                f" [{fmt(iv[0])}, {fmt(iv[1])}]" if iv else " (not identifiable)")))
+        items += [("fit", ", ".join(f"{k} {fmt(v)} %" for k, v in self.fit_percent.items())),
+                  ("cost", self.cost), ("rank", self.rank),
+                  ("condition_number", self.condition_number)]
+        return short_repr(type(self).__name__, f"{len(self.symbols)} parameters, {n_id} "
+                          f"identifiable, {len(self.records)} records", items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
     def rig_toml(self, *, sources: Sequence[str] = ()) -> str:
         """The calibrated rig as a parameter TOML (``ActuatorParameters.from_toml`` reads it).
