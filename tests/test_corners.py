@@ -8,7 +8,13 @@ import pytest
 
 from hydroqft.controllers.library import get
 from hydroqft.lti import TransferFunction
-from hydroqft.qft.corners import AT_LIMIT_RTOL, corner_lines, corners, search_limits
+from hydroqft.qft.corners import (
+    AT_LIMIT_RTOL,
+    corner_lines,
+    corner_report,
+    corners,
+    search_limits,
+)
 from hydroqft.qft.design import load_design
 
 
@@ -58,3 +64,21 @@ def test_search_limits_of_a_sampled_design_and_the_flag_in_the_lines():
     _, poles, _ = corners(get("G_4.54"), lim)
     assert [c.frequency for c in poles] == pytest.approx([0.0, 185.0, 185.0], rel=1e-6)
     assert not any(c.flags for c in poles)
+
+
+def test_qft_design_lines_name_thesis_and_ours():
+    from types import SimpleNamespace
+
+    d = load_design("position")
+    band = search_limits(d)["realizable band (corner_fraction x Nyquist frequency)"]
+    ours = SimpleNamespace(controller=TransferFunction([1.0], np.polymul([1, 0],
+                                                                          [1 / band, 1])),
+                           prefilter=None)
+    thesis = SimpleNamespace(controller=get("G_5.20"), prefilter=get("F_5.21"))
+    lines = corner_report(d, SimpleNamespace(hydroqft=ours, thesis=thesis))
+    names = [x.split(":")[0].strip() for x in lines if not x.startswith("    ")][1:]
+    assert names == ["thesis G", "thesis F", "hydroqft G", "hydroqft F"]
+    assert lines[-1] == "  hydroqft F: none"
+    pair = [x for x in lines if "pair" in x]
+    assert pair == ["    pole 60 rad/s, pair, damping 0.450"]     # (5.20): wn 60, zeta 0.45
+    assert sum("AT realizable band" in x for x in lines) == 1

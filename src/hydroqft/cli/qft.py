@@ -106,6 +106,7 @@ def _qft_analyze(args: argparse.Namespace) -> int:
 def _qft_design(args: argparse.Namespace) -> int:
     """``qft design FILE``: design G/F, verify them and the thesis's pair side by side."""
     from hydroqft import qft as qd
+    from hydroqft.qft.corners import corner_report
     from hydroqft.studies import design_report as report
 
     problem = qd.load_design(args.file, rig=rig(args.config))
@@ -128,6 +129,7 @@ def _qft_design(args: argparse.Namespace) -> int:
         print(json.dumps(clean(payload), indent=2))
         return 0
     print(report.format_table(comparison))
+    print("\n".join(corner_report(problem, comparison)))
     for f in files:
         print(f"wrote {f}")
     return 0

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AT_LIMIT_RTOL", "Corner", "corner_lines", "corners", "search_limits"]
+__all__ = ["AT_LIMIT_RTOL", "Corner", "corner_lines", "corner_report", "corners",
+           "search_limits"]
 
 #: a corner within this relative distance of a limit is "at" it
 AT_LIMIT_RTOL = 1e-3
@@ -200,3 +201,34 @@ def corner_lines(name: str, tf: Any, limits: Mapping[str, float] | None = None,
     lines = [f"  {name}: gain {gain:.6g}{' ' + unit if unit else ''} (normalized form)"]
     lines += [f"    {c.text()}" for c in zeros + poles]
     return lines
+
+
+def corner_report(problem: Any, comparison: Any) -> list[str]:
+    """``qft design``'s controller lines: the thesis's G/F and the designed G/F, gain and
+    every pole and zero, corners on a search limit of ``problem`` flagged.
+
+    Parameters
+    ----------
+    problem : DesignProblem
+        The design problem (its search limits, :func:`search_limits`).
+    comparison : object
+        With ``hydroqft`` (the :class:`~hydroqft.qft.result.DesignResult`) and ``thesis``
+        (the thesis pair's verification or ``None``), as
+        :func:`hydroqft.studies.design_report.compare` returns.
+
+    Returns
+    -------
+    list of str
+        A heading line, then :func:`corner_lines` of each controller and prefilter.
+    """
+    lim_g, lim_f = search_limits(problem, "G"), search_limits(problem, "F")
+    out = ["controllers (gain of the normalized form; poles and zeros in rad/s, damping; "
+           "[AT ...]: a corner on a limit of the search):"]
+    th = getattr(comparison, "thesis", None)
+    ours = comparison.hydroqft
+    if th is not None:
+        out += corner_lines("thesis G", th.controller, lim_g)
+        out += corner_lines("thesis F", th.prefilter, lim_f)
+    out += corner_lines("hydroqft G", ours.controller, lim_g)
+    out += corner_lines("hydroqft F", ours.prefilter, lim_f)
+    return out

@@ -46,6 +46,7 @@ from hydroqft.reproduce.families import FamiliesStep, run_families
 from hydroqft.reproduce.scenarios import ScenariosStep, run_scenarios
 from hydroqft.reproduce.status import RunInfo, StepStatus
 from hydroqft.reproduce.steps import RunSummary
+from hydroqft.reproduce.verdict import headline_line
 
 __all__ = ["STEPS", "ReproduceResult", "Step", "StepResult", "reproduce"]
 
@@ -207,10 +208,46 @@ class ReproduceResult:
         lines = [f"  {st.index}. {st.title}: {st.status}"
                  + ("" if st.seconds is None else f" ({st.seconds:.1f} s)")
                  for st in self.steps]
-        lines += [f"  {key}: {val}" for key, val in self.run.headline().items()]
+        lines += [f"  {headline_line(key, val)}" for key, val in self.run.headline().items()]
         if self.report is not None:
             lines.append(f"report: {self.report}")
         return lines
+
+    def to_pandas(self) -> Any:
+        """The verdict table (the report's first table), one row per check and mode.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``mode``, ``check``, then per controller pair (``thesis``, ``ours``) the
+            cell's text and ``thesis_ok`` / ``ours_ok`` (True, False, or None where not
+            computed in this run).
+        """
+        import pandas as pd
+
+        from hydroqft.reproduce.report import verdict
+
+        return pd.DataFrame([{"mode": r.mode, "check": r.check, "thesis": r.thesis.text,
+                              "thesis_ok": r.thesis.ok, "ours": r.ours.text,
+                              "ours_ok": r.ours.ok} for r in verdict(self.run)],
+                            columns=["mode", "check", "thesis", "thesis_ok", "ours", "ours_ok"])
+
+    def __repr__(self) -> str:
+        from hydroqft.reproduce.report import verdict
+
+        rows = verdict(self.run)
+        head = ("ok" if self.ok else f"FAILED at step {self.failed_step}: {self.error}")
+        items: list[tuple[str, Any]] = [("steps", ", ".join(f"{s.name} {s.status}"
+                                                            for s in self.steps))]
+        for v in ("thesis", "ours"):
+            cells = [getattr(r, v).ok for r in rows]
+            items.append((f"verdict {v}", f"{sum(c is True for c in cells)} passed, "
+                          f"{sum(c is False for c in cells)} failed of {len(cells)} checks"))
+        items += [("out_dir", self.out_dir), ("wall_time", f"{fmt(self.wall_time)} s")]
+        return short_repr(type(self).__name__, head, items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
 
     def failure_line(self) -> str | None:
         """The one stderr line of a failed run (``None`` when every step succeeded)."""

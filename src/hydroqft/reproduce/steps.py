@@ -40,6 +40,7 @@ from hydroqft.reproduce.scenarios import (
     ScenariosStep,
 )
 from hydroqft.reproduce.status import RunInfo, StepStatus, summary_json_safe
+from hydroqft.reproduce.verdict import variant_summary
 
 __all__ = ["CExport", "CharacterizationEntry", "ContactStep", "ControllerCoefficients",
            "FamiliesStep", "FamilyEntry", "ModeCoefficients", "QftDesigns", "QftStep",
@@ -106,14 +107,17 @@ class RunSummary:
         return next(s for s in self.steps if s.name == name)
 
     def headline(self) -> dict[str, Any]:
-        """Per design variant: all specs satisfied, specs satisfied (k/n), worst margin
-        (dB); Table 6.1 targets met per controller pair.
+        """Per design variant: all specs satisfied, which controller over which family on
+        which loop, specs satisfied (k/n), the least informative margin (dB) with its spec
+        and frequency (rad/s); Table 6.1 targets met per controller pair.
 
         Returns
         -------
         dict
-            ``{"<mode>.<variant>": {satisfied, specs_satisfied, worst_margin_db (dB)},
-            "table6.1.<pair>.targets_met": bool}`` for what was computed.
+            ``{"<mode>.<variant>": {satisfied, controller, family, loop, specs_satisfied,
+            margin_db (dB), margin_spec, margin_frequency (rad/s)}, "table6.1.<pair>.
+            targets_met": bool}`` for what was computed
+            (:func:`hydroqft.reproduce.verdict.variant_summary`).
         """
         h: dict[str, Any] = {}
         if self.qft is not None:
@@ -122,15 +126,8 @@ class RunSummary:
                 if d is None:
                     continue
                 for v, rep in d.reports().items():
-                    js = rep.to_json()
-                    specs = js.get("specs") or []
-                    h[f"{mode}.{v}"] = {
-                        "satisfied": js.get("satisfied"),
-                        "specs_satisfied": f"{sum(bool(s['satisfied']) for s in specs)}/"
-                                           f"{len(specs)}",
-                        "worst_margin_db": min((s["worst_margin_db"] for s in specs
-                                                if s.get("worst_margin_db") is not None),
-                                               default=None)}
+                    h[f"{mode}.{v}"] = {"satisfied": rep.to_json().get("satisfied"),
+                                        **variant_summary(d, v, rep)}
         t61 = None if self.contact is None else self.contact.scenarios.get("table6.1")
         if t61 is not None:
             for v in ("thesis", "ours"):

@@ -18,8 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["RIG_SWEEPS", "VerdictCell", "VerdictRow", "headline_sentence", "loop_label",
-           "spec_margin", "verdict"]
+__all__ = ["RIG_SWEEPS", "VARIANTS", "VerdictCell", "VerdictRow", "headline_sentence",
+           "headline_line", "loop_label", "spec_margin", "variant_summary", "verdict"]
 
 #: the robustness sweep of each mode on the nonlinear rig (scenario name)
 RIG_SWEEPS = {"force": "fig4.20", "position": "fig5.7"}
@@ -385,3 +385,71 @@ def headline_sentence(run: Any) -> str | None:
             text += f" ({skipped} not computed in this run)"
         out.append(text + ".")
     return " ".join(out) or None
+
+
+#: what each QFT variant of a mode verifies: (controller, family)
+VARIANTS = {"ours": ("hydroqft kept G/F", "our family"),
+            "ours_as_designed": ("hydroqft kept G/F", "the family of its rig-loop round, "
+                                 "with the margins it asked for"),
+            "thesis_on_our_family": ("thesis G/F", "our family"),
+            "thesis_on_thesis_family": ("thesis G/F", "the thesis's family"),
+            "ours_on_thesis_family": ("hydroqft kept G/F", "the thesis's family")}
+
+
+def variant_summary(entry: Any, variant: str, report: Any) -> dict[str, Any]:
+    """One QFT verification of the run in a few labelled numbers (``summary.json``'s
+    headline and the CLI's lines).
+
+    Parameters
+    ----------
+    entry : QftDesigns
+        The mode's designs.
+    variant : str
+        A key of :data:`VARIANTS`.
+    report : VerificationResult or DesignResult
+        ``getattr(entry, variant)``.
+
+    Returns
+    -------
+    dict
+        ``{controller, family, loop, specs_satisfied (k/n), margin_db (dB), margin_spec,
+        margin_frequency (rad/s)}``: the least informative margin over the specs
+        (:func:`spec_margin`), with its spec and frequency.
+    """
+    specs = report.to_json().get("specs") or []
+    margins = [(spec_margin(s), s["name"]) for s in specs if spec_margin(s)[0] is not None]
+    (m, w), name = min(margins, key=lambda x: x[0][0]) if margins else ((None, None), None)
+    ctl, fam = VARIANTS[variant]
+    if entry.family is not None and fam == "our family":
+        fam = f"our family ({entry.family})"
+    elif entry.family is None and variant == "ours_on_thesis_family":
+        ctl = "hydroqft design over it"
+    return {"controller": ctl, "family": fam, "loop": loop_label(report),
+            "specs_satisfied": f"{sum(bool(s['satisfied']) for s in specs)}/{len(specs)}",
+            "margin_db": m, "margin_spec": name, "margin_frequency": w}
+
+
+def headline_line(key: str, val: Any) -> str:
+    """One entry of :meth:`RunSummary.headline <hydroqft.reproduce.steps.RunSummary.headline>`
+    as the CLI prints it.
+
+    Parameters
+    ----------
+    key : str
+        ``"<mode>.<variant>"`` or ``"table6.1.<pair>.targets_met"``.
+    val : object
+        Its value.
+
+    Returns
+    -------
+    str
+        E.g. ``"position.ours: hydroqft kept G/F over our family (position+...), sampled
+        loop, 200 Hz: 4/4 specs met, least margin tracking +0.77 dB at 2.2 rad/s"``.
+    """
+    if not isinstance(val, Mapping) or "controller" not in val:
+        return f"{key}: {val}"
+    m = val.get("margin_db")
+    margin = ("no margin defined" if m is None else "least margin "
+              + _margin_text(val["margin_spec"], m, val.get("margin_frequency")))
+    return (f"{key}: {val['controller']} over {val['family']}, {val['loop']}: "
+            f"{val['specs_satisfied']} specs met, {margin}")
