@@ -342,3 +342,47 @@ def test_rig_rounds_table_names_each_rounds_family(quick_run):
                                            str(q["family_size"])] for q in rounds]
         assert [r[-2:] for r in t[1:]] == [[str(q["identified"]), str(q["surveyed"])]
                                            for q in rounds]
+
+
+def test_csv_has_the_html_rows_units_and_columns(quick_run):
+    import csv
+
+    out, s, _, page = quick_run
+    with open(out / "thesis_vs_hydroqft.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    table = table_after(page, "Thesis vs hydroqft")
+    head = table[0]
+    assert len(rows) == len(table) - 1 == len(s["thesis_vs_hydroqft"])
+    for r, h in zip(rows, table[1:], strict=True):
+        assert (r["ref"], r["quantity"]) == (h[0], h[1])
+        assert r["unit"] and r["unit"] == h[head.index("unit")], r      # a unit on every row
+        assert r["compares"] == h[head.index("compares")]
+        assert r["why_ours_differs"] == h[head.index("why ours differs")]
+    units = {r["quantity"]: r["unit"] for r in rows}
+    assert units["force controller pole pair zeta"] == "1"
+    assert units["stable contact: rebounds"] == "count"
+    assert units["Filippov uniqueness at every switch (xdot > xdot_d)"] == "true/false"
+    assert units["force family (model-based) alpha_1"] == "N/(V s^2)"
+
+
+def test_steady_state_error_columns_keep_n_and_mm_apart(quick_run, quick_reproduce_result):
+    _, _, _, page = quick_run
+    table = next(t for t in page.tables if t and "steady-state error [N]" in t[0])
+    head = table[0]
+    i_n, i_mm = head.index("steady-state error [N]"), head.index("steady-state error [mm]")
+    sc = quick_reproduce_result.run.scenarios.scenarios
+    for r in table[1:]:
+        m = sc[r[0]].thesis if r[2] == "thesis G/F" else sc[r[0]].ours
+        if r[1] == "force":
+            assert float(r[i_n]) == pytest.approx(m["steady_state_error"], rel=1e-3)
+            assert r[i_mm] == "\u2013"
+        elif r[1] == "position":
+            assert float(r[i_mm]) == pytest.approx(1e3 * m["steady_state_error"], rel=1e-3)
+            assert r[i_n] == "\u2013"
+        else:            # a schedule: its force steps in N, its position steps in mm
+            steps = m["steps"]
+            f = max((x["final_error"] for x in steps if x["controlled"] == "force"), key=abs)
+            x = max((x["final_error"] for x in steps if x["controlled"] == "position"),
+                    key=abs)
+            assert float(r[i_n]) == pytest.approx(f, rel=1e-3)
+            assert float(r[i_mm]) == pytest.approx(1e3 * x, rel=1e-3)

@@ -313,8 +313,12 @@ def _scenarios(out: Path, run: RunSummary) -> str:
     in_contact = set() if run.contact is None else set(run.contact.scenarios)
     for name, e in run.scenarios.scenarios.items():
         for v, (m, _) in e.variants().items():
+            sse = m.get("steady_state_error")
+            e_n = m.get("steady_state_error_force", sse if e.control == "force" else None)
+            e_m = m.get("steady_state_error_position",
+                        sse if e.control == "position" else None)
             rows.append([name, e.control, _VARIANT_LABELS[v], m["settling_time"],
-                         m["overshoot_percent"], m["steady_state_error"],
+                         m["overshoot_percent"], e_n, None if e_m is None else 1e3 * e_m,
                          m["peak_control_voltage"]])
         if name in in_contact and run.contact.scenarios[name].plot:
             elsewhere.append(name)       # its figure is shown once, under Contact task
@@ -325,10 +329,12 @@ def _scenarios(out: Path, run: RunSummary) -> str:
                     '<a href="#contact-task">Contact task</a>.</p>')
     figs.append(_characterization(out, run))
     note = ('<p class="note">Settling time (2 %) and overshoot of the step (the worst over '
-            "a schedule's steps), steady-state error in N (force) or m (position), first run "
+            "a schedule's steps), steady-state error of the force steps in N and of the "
+            "position steps in mm (&ndash;: no such step), first run "
             "of each scenario; per-run values in scenarios/*/ and summary.json.</p>")
     return (note + _table(["scenario", "control", "controllers", "settling time [s]",
-                           "overshoot [%]", "steady-state error", "peak |u| [V]"], rows)
+                           "overshoot [%]", "steady-state error [N]",
+                           "steady-state error [mm]", "peak |u| [V]"], rows)
             + f'<div class="figs wide">{"".join(figs)}</div>' + _robustness(run))
 
 
@@ -467,13 +473,12 @@ def _json_block(val: Any) -> str:
 
 def _compare(run: RunSummary) -> str:
     out = []
-    for spec, r in zip(THESIS_VALUES, run.thesis_vs_hydroqft(), strict=True):
+    for r in run.thesis_vs_hydroqft():
         t = r["thesis"]
         if isinstance(t, list) and len(t) == 2 and isinstance(t[0], str):
             t = f"{t[0]} {t[1]:g}"
-        note = spec.note(run) if spec.note is not None else None
         out.append([r["ref"], r["quantity"], t, r["hydroqft"], r["hydroqft_designed"],
-                    spec.shown_unit or "-", spec.compares, note or ""])
+                    r["unit"], r["compares"], r["why_ours_differs"]])
     return ('<p class="note">Every number of the thesis that this run reproduces. Each row '
             "compares like with like and says what (column &ldquo;compares&rdquo;): "
             "families with our family of the same route; the thesis's designed controllers "
@@ -481,7 +486,8 @@ def _compare(run: RunSummary) -> str:
             "for the experiments, the thesis's measurement with the thesis's controllers on "
             "the virtual rig. Our own designed G/F is in the column &ldquo;hydroqft, designed "
             "G/F&rdquo; (&ndash;: not computed in this run). The CSV "
-            "thesis_vs_hydroqft.csv has the same rows.</p>"
+            "thesis_vs_hydroqft.csv has the same rows and columns (and the summary.json "
+            "keys of each value).</p>"
             + _table(["reference", "quantity", "thesis", "hydroqft (same object as the thesis)",
                       "hydroqft, designed G/F", "unit", "compares", "why ours differs"], out))
 

@@ -332,7 +332,9 @@ _HEAD = ("rise_time", "settling_time", "overshoot_percent", "steady_state_error"
 
 
 def headline(metrics: dict[str, Any], res) -> dict[str, Any]:
-    """Settling time, overshoot, steady-state error (worst over a schedule's steps)."""
+    """Settling time, overshoot, steady-state error (worst over a schedule's steps; for a
+    schedule also ``steady_state_error_force`` (N) and ``steady_state_error_position`` (m)
+    over its force and position steps, ``steady_state_error`` ``None`` when it has both)."""
     out: dict[str, Any] = {k: metrics.get(k) for k in _HEAD}
     steps = [s for s in metrics.get("steps", []) if s.get("controlled") != "none"]
     if steps:
@@ -343,7 +345,15 @@ def headline(metrics: dict[str, Any], res) -> dict[str, Any]:
             return max(vals, key=abs) if absolute else max(vals)
         out["settling_time"] = worst("settling_time")
         out["overshoot_percent"] = worst("overshoot_percent")
-        out["steady_state_error"] = worst("final_error", absolute=True)
+        # a schedule's force steps (N) and position steps (m) apart; one worst of both
+        # only when the steps control one quantity
+        for kind in ("force", "position"):
+            errs = [st["final_error"] for st in steps if st.get("controlled") == kind
+                    and st.get("final_error") is not None]
+            out[f"steady_state_error_{kind}"] = max(errs, key=abs) if errs else None
+        kinds = {st.get("controlled") for st in steps}
+        out["steady_state_error"] = (worst("final_error", absolute=True) if len(kinds) == 1
+                                     else None)
         out["rise_time"] = worst("rise_time")
         out["steps"] = steps
     out["peak_velocity"] = float(np.max(np.abs(res["v"])))

@@ -113,11 +113,19 @@ class ThesisValue:
 
     @property
     def shown_unit(self) -> str:
-        """The unit shown in the report: ``unit``, or a family coefficient's unit."""
+        """The unit of the row in the report and the CSV: ``unit``, a family coefficient's
+        unit, ``"true/false"`` for a yes/no statement, ``"count"`` for a count and ``"1"``
+        for another dimensionless number."""
         if self.family_range is not None:
             kind, coef = self.family_range
             return ALPHA_UNITS[kind][int(coef[-1]) - 1]
-        return self.unit
+        if self.unit:
+            return self.unit
+        if isinstance(self.value, bool):
+            return "true/false"
+        if isinstance(self.value, int):
+            return "count"
+        return "1"
 
     def row(self, run: RunSummary) -> dict[str, Any]:
         """The row of ``thesis_vs_hydroqft.csv``: ours next to the thesis's value.
@@ -130,17 +138,20 @@ class ThesisValue:
         Returns
         -------
         dict
-            ``{ref, quantity, unit, key, alt_key, thesis, hydroqft, hydroqft_designed}``
-            (``alt_key`` only when set; values in ``unit``, ``None`` where not
-            computed).
+            ``{ref, quantity, unit, key, alt_key, thesis, hydroqft, hydroqft_designed,
+            compares, why_ours_differs}`` (``alt_key`` only when set; values in ``unit``,
+            :attr:`shown_unit`; ``None`` where not computed; ``why_ours_differs`` ``""``
+            when there is nothing to explain).
         """
-        out: dict[str, Any] = {"ref": self.ref, "quantity": self.quantity, "unit": self.unit,
-                               "key": self.key}
+        out: dict[str, Any] = {"ref": self.ref, "quantity": self.quantity,
+                               "unit": self.shown_unit, "key": self.key}
         if self.alt_key is not None:
             out["alt_key"] = self.alt_key
         out["thesis"] = list(self.value) if isinstance(self.value, tuple) else self.value
         out["hydroqft"] = self.ours(run)
         out["hydroqft_designed"] = None if self.designed is None else self.designed(run)
+        out["compares"] = self.compares
+        out["why_ours_differs"] = (self.note(run) if self.note is not None else None) or ""
         return out
 
 
