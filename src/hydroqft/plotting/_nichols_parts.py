@@ -86,8 +86,13 @@ def broken(x: np.ndarray, y: np.ndarray, count: np.ndarray) -> tuple[np.ndarray,
     return np.insert(x, idx, np.nan), np.insert(y, idx, np.nan)
 
 
+#: tab10's hues for the bounds, in order, without red (3: the hydroqft loop's colour)
+_DISTINCT = (0, 1, 2, 4, 5, 6, 7, 8, 9)
+
+
 def design_colors(n: int) -> list[Any]:
-    """One viridis colour per design frequency (at least one).
+    """One colour per design frequency (at least one): tab10's distinct hues up to 9
+    frequencies (without its red, hydroqft's loop colour), viridis beyond.
 
     Parameters
     ----------
@@ -98,6 +103,9 @@ def design_colors(n: int) -> list[Any]:
     -------
     list of RGBA tuples
     """
+    if n <= len(_DISTINCT):     # distinct hues: neighbouring frequencies must not look alike
+        cmap = matplotlib.colormaps["tab10"]
+        return [cmap(k) for k in _DISTINCT[:max(n, 1)]]
     cmap = matplotlib.colormaps["viridis"]
     return [cmap(v) for v in np.linspace(0.0, 0.9, max(n, 1))]
 

@@ -142,12 +142,24 @@ def _styled_loops(ax: Axes, drawn: list[tuple[str, np.ndarray, np.ndarray]], wl:
                   w_design: np.ndarray, colors: list[Any]) -> None:
     """Each loop in its pair style, the design frequencies marked on it."""
     for n, (label, x, y) in enumerate(drawn):
-        st = pair_style(label) if label in ("thesis G/F", "hydroqft") else pair_style(label, n)
+        key = _pair_key(label)
+        st = pair_style(key) if key is not None else pair_style(label, n)
         ax.plot(x, y, **{**st, "lw": 1.8}, label=f"L0, {label}", gid=f"L0:{label}")
         idx = np.searchsorted(wl, w_design)
         for j, i in enumerate(idx):
             ax.plot(x[i], y[i], marker="o" if n == 0 else "s", ms=5, color=colors[j],
                     mec=st["color"], ls="none", gid=f"L0_marker:{label}:{w_design[j]:g}")
+
+
+def _pair_key(label: str) -> str | None:
+    """The controller-pair style of a loop's label: ``"thesis G/F"`` for the thesis's
+    (``"L0, thesis G"`` too), ``"hydroqft"`` for ours (``"L0, hydroqft G"``), else None."""
+    if label in ("thesis G/F", "hydroqft"):
+        return label
+    if label.startswith("L0, "):
+        who = label[4:].split()[0]
+        return {"thesis": "thesis G/F", "hydroqft": "hydroqft"}.get(who)
+    return None
 
 
 def _finish(fig: Figure, ax: Axes, ylim: tuple[float, float], title: str | None) -> None:
@@ -211,8 +223,9 @@ def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
         Composite bounds, one colour per design frequency, each labelled with its
         frequency (rad/s) at its highest point.
     loops : mapping of str to TransferFunction
-        Label -> open loop; ``"thesis G/F"`` and ``"hydroqft"`` get the controller-pair
-        styles, others a neutral one. ``None`` values are skipped.
+        Label -> open loop; ``"thesis G/F"`` / ``"L0, thesis G"`` and ``"hydroqft"`` /
+        ``"L0, hydroqft G"`` get the controller-pair styles, others a neutral one.
+        ``None`` values are skipped.
     design_omega : array_like, rad/s, optional
         Frequencies marked on each loop (default: the bounds'), in the bound's colour.
     m_contours : sequence of float, dB

@@ -315,10 +315,14 @@ def _nichols_png(result, thesis_G) -> bytes:
         bounds = dataclasses.replace(bounds, omega=dewarp(bounds.omega,
                                                           result.problem.sample_rate))
         where = " (w-plane of the sampled loop)"
+    name = result.problem.name.split("@")[0]
+    human = {"force_nonlinear": "Force loop", "position": "Position loop"}.get(name, name)
     fig = plot_nichols_comparison(
-        bounds, {"thesis G/F": thesis_G * d.nominal, "hydroqft": result.controller * d.nominal},
+        bounds, {"L0, thesis G": thesis_G * d.nominal,
+                 "L0, hydroqft G": result.controller * d.nominal},
         design_omega=d.omega,
-        title=f"{result.problem.name}: bounds, L0 = G P0 of the thesis's G and ours{where}")
+        title=f"{human} over our family: QFT bounds and L0 = G P0 (nominal plant), the "
+              f"thesis's G and hydroqft's kept G{where}")
     return figures.png_bytes(fig)
 
 
