@@ -59,7 +59,7 @@ BACKLOG = 128
 #: name of the token cookie
 COOKIE = "hqft_token"
 #: files served from the package's ``static`` folder
-STATIC_FILES = ("app.js", "app.css")
+STATIC_FILES = ("app.js", "views.js", "app.css")
 
 
 class RequestError(HydroqftError):

@@ -60,7 +60,7 @@ CURVE_POINTS = 500
 #: points of the closed-loop plots (a subsample of the verification grid)
 PLOT_POINTS = 200
 #: band of the margins readout of the continuous loop, rad/s
-MARGIN_BAND = (1e-4, 1e5)
+MARGIN_BAND = (1e-4, 1e4)
 
 
 def controllers_path(design_path: str | os.PathLike) -> Path:

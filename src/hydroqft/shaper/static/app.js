@@ -16,6 +16,7 @@
     open: null, G: null, F: null, undo: [], redo: [], res: null, thesisLoop: null,
     view: null, selFreq: 0, boundSpec: "composite", tab: "nichols", inflight: 0,
     evalCount: 0, drag: null, steps: null, band: null, rig: null, sticky: null,
+    candidates: [], cursor: null, busyAfterMs: 300, busySeen: 0,
   };
   window.hqft = S;
   const $ = (id) => document.getElementById(id);
@@ -100,12 +101,16 @@
       do {
         evalAgain = false;
         const wantThesis = !!S.open.thesis && !S.thesisLoop;
-        const res = await api("evaluate", { G: S.G, F: S.F, thesis: wantThesis });
+        const timer = setTimeout(() => showBusy(true), S.busyAfterMs);
+        let res;
+        try { res = await api("evaluate", { G: S.G, F: S.F, thesis: wantThesis }); }
+        finally { clearTimeout(timer); showBusy(false); }
         if (res.thesis_loop) S.thesisLoop = res.thesis_loop;
         S.res = res;
         S.evalCount++;
         renderResult();
-        status(`server ${res.server_ms} ms`);
+        const n = S.open.design.n_plants;
+        status(res.server_ms > 500 ? `server ${res.server_ms} ms: verifying ${n} plants makes each edit slow (a drag shows the latest finished verification)` : `server ${res.server_ms} ms`);
       } while (evalAgain);
       if (!S.drag) await refreshTab();
     } catch (e) { showError(e.message); }
@@ -114,8 +119,15 @@
       document.body.dataset.evals = String(S.evalCount);
     }
   }
+  // shown while a verification runs longer than S.busyAfterMs
+  function showBusy(on) {
+    const b = $("busy");
+    if (on) { S.busySeen++; b.textContent = `verifying ${S.open.design.n_plants} plants …`; }
+    b.hidden = !on; b.dataset.seen = String(S.busySeen);
+  }
   async function refreshTab() {
     try {
+      if (S.tab === "bode") V.drawBode();
       if (S.tab === "steps") { S.steps = await api("steps", { G: S.G, F: S.F }); drawSteps(); }
       if (S.tab === "prefilter" && S.open.design.has_tracking) {
         S.band = await api("prefilter", { G: S.G, F: S.F }); drawPrefilter();
@@ -159,7 +171,7 @@
   // a generic x-y plot (log x optional) into a box of an svg
   function plot(svg, box, series, opts = {}) {
     const { x, y, w, h } = box;
-    const L = x + 52, R = x + w - 10, T = y + 20, B = y + h - 30;
+    const L = x + (opts.ylabel ? 66 : 52), R = x + w - 10, T = y + 20, B = y + h - 30;
     let xs = [], ys = [];
     for (const s of series) {
       s.x.forEach((v, i) => { if (v !== null && s.y[i] !== null && isFinite(s.y[i])) { xs.push(v); ys.push(s.y[i]); } });
@@ -193,8 +205,9 @@
     }
     for (const v of niceTicks(y0, y1, 5)) {
       el("line", { x1: L, x2: R, y1: Y(v), y2: Y(v), stroke: "#eee" }, svg);
-      text(svg, x + 4, Y(v) + 4, sig(v, 3), { "font-size": 10 });
+      text(svg, x + (opts.ylabel ? 18 : 4), Y(v) + 4, sig(v, 3), { "font-size": 10 });
     }
+    if (opts.ylabel) text(svg, x + 11, (T + B) / 2, opts.ylabel, { "font-size": 11, "text-anchor": "middle", transform: `rotate(-90 ${x + 11} ${(T + B) / 2})`, class: "ylabel" });
     const g = el("g", { "clip-path": `url(#${cid})` }, svg);
     for (const s of series) {
       el("path", { d: pathFrom(s.x, s.y, X, Y), fill: "none", stroke: s.color || "#1f77b4",
@@ -206,7 +219,8 @@
       let lxp = R - 10;
       for (const [name, color, dash] of opts.legend.slice().reverse()) {
         const t = text(svg, lxp, y + 14, name, { "text-anchor": "end", "font-size": 10 });
-        const wd = 7 * name.length + 8; lxp -= wd;
+        let tw = 0; try { tw = t.getComputedTextLength(); } catch (e) { tw = 0; }
+        const wd = (tw > 0 ? tw : 6 * name.length) + 4; lxp -= wd;
         el("line", { x1: lxp - 14, x2: lxp - 2, y1: y + 10, y2: y + 10, stroke: color, "stroke-width": 2, "stroke-dasharray": dash || "none" }, svg);
         lxp -= 22; void t;
       }
@@ -262,6 +276,11 @@
     text(svg, NR - 140, NB + 30, "phase of L0, deg", { "font-size": 11 });
     text(svg, NL + 6, NT + 14, "|L0|, dB", { "font-size": 11 });
     const g = el("g", { "clip-path": "url(#nclip)" }, svg);
+    const area = { x0: NL + 2, x1: NR - 2, y0: NT + 18, y1: NB - 2 };
+    const legendBox = V.drawCandidatesNichols(svg, g, NX, NY, area);
+    const place = V.labelPlacer(area, legendBox ? [legendBox] : []);
+    const lbls = el("g", { id: "labels" }, svg);
+    const mLabels = [];
     const shifts = [];
     for (let k = Math.floor((v.x0 + 360) / 360) - 1; k <= Math.ceil(v.x1 / 360) + 0; k++) shifts.push(360 * k);
     if ($("show-m").checked) {
@@ -270,10 +289,7 @@
           el("path", { d: pathFrom(ln.map((p) => p[0] + sh), ln.map((p) => p[1]), NX, NY), fill: "none", stroke: "#bbb", "stroke-width": 0.8, "stroke-dasharray": "3,3" }, g);
         }
         const best = mc.lines.reduce((a, b) => (b.length > (a ? a.length : 0) ? b : a), null);
-        if (best) {
-          const p = best[Math.floor(best.length * 0.15)];
-          text(g, NX(p[0]), NY(p[1]), mc.db + " dB", { "font-size": 9, fill: "#999" });
-        }
+        if (best) mLabels.push([best, mc.db + " dB"]);
       }
     }
     const bounds = S.open.bounds[S.boundSpec];
@@ -287,15 +303,27 @@
         if (sh === 0 && (!longest || ln.length > longest.length)) longest = ln;
       }
       if (longest) {
-        const p = longest[Math.floor(longest.length / 2)];
-        text(grp, NX(p[0]) + 3, NY(p[1]) - 3, "ω=" + sig(b.omega, 3), { fill: color, "font-size": 10, "font-weight": f === S.selFreq ? "bold" : "normal" });
+        const cands = [];
+        for (const fr of [0.5, 0.38, 0.62, 0.26, 0.74, 0.14, 0.86, 0.05, 0.95]) {
+          const p = longest[Math.floor((longest.length - 1) * fr)];
+          for (const sh of shifts) cands.push([NX(p[0] + sh) + 3, NY(p[1]) - 3], [NX(p[0] + sh) + 3, NY(p[1]) + 12]);
+        }
+        place(lbls, cands, "ω=" + sig(b.omega, 3), { fill: color, "font-size": 10, "font-weight": f === S.selFreq ? "bold" : "normal", "data-kind": "bound" });
       }
     });
+    for (const [ln, s] of mLabels) {
+      const cands = [];
+      for (const fr of [0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 0.05]) {
+        const p = ln[Math.floor((ln.length - 1) * fr)];
+        for (const sh of shifts) cands.push([NX(p[0] + sh), NY(p[1])]);
+      }
+      place(lbls, cands, s, { "font-size": 9, fill: "#999", "data-kind": "m" });
+    }
     if (S.thesisLoop && $("show-thesis").checked) {
       const t = S.thesisLoop;
       el("path", { d: pathFrom(t.phase, t.db, NX, NY), fill: "none", stroke: "#555", "stroke-width": 1.4, "stroke-dasharray": "6,4", id: "thesis-l0" }, g);
-      const p = t.phase[Math.floor(t.phase.length * 0.55)], d = t.db[Math.floor(t.db.length * 0.55)];
-      text(g, NX(p) + 4, NY(d) + 12, "thesis " + (S.open.thesis.name || ""), { fill: "#555", "font-size": 10 });
+      const cands = [0.55, 0.45, 0.65, 0.35, 0.75].map((fr) => { const k = Math.floor(t.phase.length * fr); return [NX(t.phase[k]) + 4, NY(t.db[k]) + 12]; });
+      place(lbls, cands, "thesis " + (S.open.thesis.name || ""), { fill: "#555", "font-size": 10, "data-kind": "thesis" });
     }
     if (!S.res) return;
     const loop = S.res.loop;
@@ -329,6 +357,7 @@
       const m = el("circle", { cx: NX(mk2.phase), cy: NY(mk2.db), r: f === S.selFreq ? 7 : 5.5, fill: color, stroke: "#000", "stroke-width": 1, class: "dmark", "data-f": f, cursor: "ns-resize", id: "dmark-" + f }, lg);
       const t = el("title", {}, m); t.textContent = `ω = ${sig(mk2.omega, 4)} rad/s, bound margin ${fmt(mk2.margin_db, 2)} dB (drag: gain)`;
     });
+    V.drawCursor(lg, NX, NY);
   }
 
   function svgPoint(svg, ev) {
@@ -365,9 +394,15 @@
       svg.setPointerCapture(ev.pointerId);
       ev.preventDefault();
     });
+    svg.addEventListener("pointerleave", () => { if (!S.drag) { V.showCursor(null); V.moveCursor(NX, NY); } });
     svg.addEventListener("pointermove", (ev) => {
-      const d = S.drag; if (!d) return;
+      const d = S.drag;
       const [px, py] = svgPoint(svg, ev);
+      if (!d) {
+        const p = V.nearest(px, py, NX, NY);
+        if (p && (!S.cursor || S.cursor.i !== p.i)) { V.showCursor(p); V.moveCursor(NX, NY); }
+        return;
+      }
       if (Math.abs(px - d.x) + Math.abs(py - d.y) > 2) d.moved = true;
       if (!d.moved) return;
       if (d.kind === "pan") {
@@ -440,8 +475,11 @@
       tr.append(dot, w, mg); fb.appendChild(tr);
     });
     if (!S.drag) { const lg = $("l0-group"); if (lg) lg.removeAttribute("transform"); }
+    V.renderLoopMargins(); V.renderDelayNote();
+    if (S.cursor) { const lp = r.loop, i = S.cursor.i; V.showCursor({ ...S.cursor, omega: lp.omega[i], phase: lp.phase[i], db: lp.db[i] }); }
     drawNichols();
     if (S.tab === "closed") drawClosed();
+    if (S.tab === "bode") V.drawBode();
   }
 
   // the required-margin cells of a spec row: informative margin / required (met or not), binding frequency
@@ -511,6 +549,11 @@
     num(r1, which + "-gain-db", (20 * Math.log10(Math.abs(C.gain))).toFixed(3), (s) => { const x = parseFloat(s); if (!isFinite(x)) return bad("gain in dB must be a number"); edit((c) => { c.gain = Math.sign(c.gain) * Math.pow(10, x / 20); }); }, "0.1", "gain in dB");
     label(r1, "dB   integrators");
     num(r1, which + "-int", C.integrators, (s) => { const n = parseInt(s, 10); if (!(n >= -4 && n <= 4)) return bad("integrators must be an integer in [-4, 4]"); edit((c) => { c.integrators = n; }); }, "1");
+    if (which === "G") {
+      label(r1, "delay");
+      num(r1, "G-delay", +(1000 * (C.delay || 0)).toPrecision(8), (s) => { const x = parseFloat(s); if (!(x >= 0 && x <= 1000)) return bad("delay must be in [0, 1000] ms"); edit((c) => { if (x > 0) c.delay = x / 1000; else delete c.delay; }); }, "any", "pure delay e^(-sT), ms");
+      label(r1, "ms");
+    }
     C.elements.forEach((e, i) => {
       const r = row("el"); r.dataset.el = i;
       const k = document.createElement("span"); k.className = "kind"; k.textContent = e.kind; r.appendChild(k);
@@ -601,18 +644,24 @@
     el("rect", { x: 0, y: 0, width: 900, height: 520, fill: "#fff" }, svg);
     const r = S.rig; if (!r) return;
     const series = [], legend = [];
+    // positions in mm (as the report), forces in N
+    const mm = r.runs.length && r.runs.every((run) => run.unit === "m"), k = mm ? 1000 : 1;
+    const sc = (a) => (a ? a.map((v) => (v === null ? null : k * v)) : a);
     r.runs.forEach((run, i) => {
       const c = COLORS[i % COLORS.length];
-      if (run.envelope) { series.push({ x: run.t, y: run.envelope.lower, color: "#bbb" }, { x: run.t, y: run.envelope.upper, color: "#bbb" }); }
-      series.push({ x: run.t, y: run.ref, color: c, dash: "4,3", width: 1 });
-      series.push({ x: run.t, y: run.y, color: c, width: 1.8 });
+      if (run.envelope) { series.push({ x: run.t, y: sc(run.envelope.lower), color: "#bbb" }, { x: run.t, y: sc(run.envelope.upper), color: "#bbb" }); }
+      series.push({ x: run.t, y: sc(run.ref), color: c, dash: "4,3", width: 1 });
+      series.push({ x: run.t, y: sc(run.y), color: c, width: 1.8 });
       legend.push([run.label, c]);
     });
-    plot(svg, { x: 0, y: 0, w: 900, h: 520 }, series, { title: r.title, xlabel: "t, s", legend });
+    const ylabel = mm ? "position, mm" : (r.runs.every((run) => run.unit === "N") ? "force, N" : "output (N or m)");
+    plot(svg, { x: 0, y: 0, w: 900, h: 520 }, series, { title: r.title, xlabel: "t, s", ylabel, legend });
+    svg.dataset.unit = mm ? "mm" : "N";
     const rows = r.runs.map((run) => {
       const m = run.metrics;
       const keys = ["rise_time", "settling_time", "overshoot_percent", "steady_state_error", "peak_control_voltage", "envelope_above", "envelope_below", "switches", "rebounds"];
-      return `<tr><td>${run.label}</td>` + keys.map((k) => `<td data-metric="${k}">${k in m ? sig(m[k], 4) : "–"}</td>`).join("") + "</tr>";
+      const scale = (key) => (key === "steady_state_error" && run.unit === "m" ? 1000 : 1);
+      return `<tr><td>${run.label}</td>` + keys.map((key) => `<td data-metric="${key}" data-value="${key in m ? m[key] : ""}">${key in m ? sig(scale(key) * m[key], 4) + (key === "steady_state_error" ? (run.unit === "m" ? " mm" : " N") : "") : "–"}</td>`).join("") + "</tr>";
     });
     $("rig-metrics").innerHTML = `<table><thead><tr><th>run</th><th>rise, s</th><th>settling, s</th><th>overshoot, %</th><th>ss error</th><th>max |u|, V</th><th>above env.</th><th>below env.</th><th>switches</th><th>rebounds</th></tr></thead><tbody>${rows.join("")}</tbody></table>`;
   }
@@ -784,6 +833,10 @@
       ps.value = o.design.prefilter_structure;
       $("save-path").value = o.save_path;
       $("use-thesis").disabled = !o.thesis;
+      $("use-thesis").hidden = !o.thesis;
+      $("show-thesis-label").hidden = !o.thesis;
+      if (!o.thesis) $("show-thesis").checked = false;
+      const sn = $("start-note"); sn.textContent = o.start_note || ""; sn.hidden = !o.start_note;
       S.G = o.initial.G; S.F = o.initial.F;
       renderEditors();
       await refresh();
@@ -816,7 +869,10 @@
     document.querySelectorAll("#tabs button").forEach((b) => b.addEventListener("click", () => selectTab(b.dataset.tab)));
     document.querySelectorAll("button.dl").forEach((b) => b.addEventListener("click", () => saveFigure(b.dataset.fig, b.dataset.fmt)));
     setupNicholsEvents();
+    $("cand-store").addEventListener("click", V.storeCandidate);
   }
+  const V = window.hqftViews({ S, $, el, text, plot, sig, fmt, clear, esc, pathFrom, commit: (G, F) => commit(G, F),
+    redraw: () => { drawNichols(); if (S.tab === "bode") V.drawBode(); } });
   wire();
   start();
 })();
