@@ -58,13 +58,15 @@ def test_good_fit_is_acceptable_and_its_checks_are_independent():
 
 
 def test_unstable_fit_of_two_near_identical_records(tmp_path, capsys):
-    est = GolubevEstimator(1, 3).fit_many(_twins())
+    """The thesis's fit (``window=None``, ``--window off``) of an over-parameterized model to
+    two near-twins is unstable, and says so (the default then tries windowed fits)."""
+    est = GolubevEstimator(1, 3, window=None).fit_many(_twins())
     assert not est.stable_ and not est.acceptable_
     assert np.max(est.poles_.real) > 1.0                     # a right-half-plane pole
     assert any("unstable" in s for s in est.quality_issues_)
     path = _csv(tmp_path / "twins.csv", *_twins())
     argv = ["identify", path, *ARGS, "--record", "run", "--num-order", "1", "--den-order", "3",
-            "--json"]
+            "--window", "off", "--json"]
     assert main(argv) == 3
     cap = capsys.readouterr()
     out = json.loads(cap.out)

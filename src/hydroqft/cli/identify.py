@@ -20,7 +20,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in percent, "
                             "at most 100")
     records = read_records(args.data, args.time, args.input, args.output, args.record)
-    est = GolubevEstimator(args.num_order, args.den_order)
+    est = GolubevEstimator(args.num_order, args.den_order, window=_window(args.window))
     if args.min_fit is not None:
         est.min_fit_percent = args.min_fit
     try:
@@ -39,7 +39,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
                                                            est.separate_fit_percents_)),
                "stable": est.stable_, "condition_number": est.condition_number_,
                "joint_consistent": est.joint_consistent_, "acceptable": not issues,
-               "issues": issues, "transfer_function": str(est.tf_), "files": files}
+               "issues": issues, "window_s": est.window_s_,
+               "transfer_function": str(est.tf_), "files": files}
     if args.json:
         print(json.dumps(clean(payload), indent=2))
     else:
@@ -47,6 +48,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
         print(f"fit {est.fit_percent_:.2f} % over {len(records)} record(s), "
               f"residual {est.residual_:.3g}, condition number {est.condition_number_:.3g}, "
               f"{'stable' if est.stable_ else 'UNSTABLE'}")
+        if est.window_s_ is not None:
+            print(f"  fitted over windows of {est.window_s_:.4g} s, each window's initial "
+                  "conditions eliminated (the fit from the record's start was poor)")
         if len(records) > 1:
             print("  per record, joint model: " + ", ".join(
                 f"{v:.2f} %" for v in est.fit_percents_) + "; each alone: " + ", ".join(
@@ -60,6 +64,22 @@ def cmd_identify(args: argparse.Namespace) -> int:
         if not args.allow_poor_fit:
             return EXIT_POOR_FIT
     return 0
+
+
+def _window(text: str) -> float | str | None:
+    """``--window``: ``auto``, ``off`` (the thesis's fit only) or a length in s."""
+    from hydroqft.units import parse_quantity
+
+    if text in ("auto", "off"):
+        return None if text == "off" else "auto"
+    try:
+        value = parse_quantity(text, "s")
+    except HydroqftError as exc:
+        raise HydroqftError(f"--window {text}: {exc}; give auto, off or a length "
+                            "such as '5 s'") from None
+    if not (math.isfinite(value) and value > 0):
+        raise HydroqftError(f"--window {text}: give auto, off or a length > 0 such as '5 s'")
+    return value
 
 
 def _identify_plot(out: str, est: Any, records: list) -> list[str]:
@@ -90,5 +110,10 @@ def add_parser(sub: Any) -> None:
                    "hydroqft.ident.golubev.MIN_FIT_PERCENT, 80)")
     p.add_argument("--allow-poor-fit", action="store_true", help="exit 0 even when the "
                    "model is unstable, ill-conditioned or below the fit threshold (exit 3)")
+    p.add_argument("--window", default="auto", metavar="auto|off|LENGTH",
+                   help="auto (default): the fit from each record's start, and when it is "
+                   "poor (a long record), fits over ever shorter windows with their initial "
+                   "conditions eliminated; off: the former only; or a window length, e.g. "
+                   "'5 s'")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_identify)

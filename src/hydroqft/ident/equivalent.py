@@ -444,7 +444,8 @@ def model_based_family(kind: str = "force", *, samples: int = 50, outputs_per_sa
     k_range, a_range = _output_ranges(kind, disturbance_gain_scale)
     form = FORMS[kind]
     alphas, fits, conds, examples = [], [], [], []
-    est = GolubevEstimator(0, 2, form="alpha" if form == "alpha" else "rational")
+    # the thesis's fit: every acceptable-output record starts at rest and lasts seconds
+    est = GolubevEstimator(0, 2, form="alpha" if form == "alpha" else "rational", window=None)
     for cond in _conditions(box, samples, seed):
         pr = box.apply(base, cond)
         for _ in range(outputs_per_sample):

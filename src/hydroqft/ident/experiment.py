@@ -438,7 +438,7 @@ def experimental_family(conditions: list[dict[str, float]] | None = None, *,
     conditions = list(conditions)
     if not fit_window > 0:
         raise HydroqftError(f"fit_window = {fit_window} s must be positive")
-    est = GolubevEstimator(0, 2, form="alpha")
+    est = GolubevEstimator(0, 2, form="alpha", window=None)   # the thesis's fit: from rest
     alphas, fits, conds, skipped = [], [], [], []
     for cond in conditions:
         pr = base.with_overrides(**{k: v for k, v in cond.items() if k != "set_point"})

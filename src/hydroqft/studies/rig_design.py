@@ -508,7 +508,7 @@ def identify_plants(scenario: Any, conditions: list[Mapping[str, float]], *,
 
     sc = resolve_scenario(scenario)
     mode = _mode(sc)
-    est = GolubevEstimator(0, 2, form="alpha")
+    est = GolubevEstimator(0, 2, form="alpha", window=None)   # the thesis's fit: from rest
     alphas, fits, conds, skipped = [], [], [], []
     for k, cond in enumerate(conditions):
         res = _record(sc, cond)
