@@ -10,7 +10,8 @@ Writes, for the ``force_nonlinear`` design with the thesis's G (4.54) / F (4.55)
 ``shaper_candidates.png`` (two stored candidate loops overlaid, dashed, with their
 legend, and a 5 ms delay in the current G), ``shaper_bode.png`` (the Bode view with the
 candidates), ``shaper_closed.png``, ``shaper_steps.png``, ``shaper_prefilter.png`` and
-``shaper_rig.png``.  Each PNG is checked to stay under 200 kB.
+``shaper_rig.png`` (these four with the thesis pair again).  Each PNG is checked to
+stay under 200 kB.
 """
 
 from __future__ import annotations
@@ -117,8 +118,10 @@ def main() -> int:
         _shot(driver, out, "candidates")
         for tab, action in (("bode", None), ("closed", None), ("steps", None),
                             ("prefilter", None), ("rig", "rig-run")):
-            if tab == "closed":
-                _set(driver, "G-delay", "0")
+            if tab == "closed":                 # the thesis pair again for the rest
+                n = _evals(driver)
+                driver.find_element("id", "use-thesis").click()
+                _idle(driver, n)
             driver.find_element("css selector", f"#tabs button[data-tab={tab}]").click()
             if action:
                 driver.find_element("id", action).click()
