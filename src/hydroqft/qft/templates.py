@@ -327,8 +327,8 @@ class PlantFamily:
     # ---------------------------------------------------------------- display
     def __repr__(self) -> str:
         kind = ("measured frequency data" if self._tfs is None else "transfer functions")
-        items: list[tuple[str, Any]] = [("nominal", "given" if self.nominal_index is None
-                                         else f"plant {self.nominal_index}")]
+        items: list[tuple[str, Any]] = [("nominal", "P0 given apart" if self.nominal_index
+                                         is None else f"plant {self.nominal_index}")]
         if self.grid_counts:
             items.append(("grid", " x ".join(f"{k} {v}" for k, v in self.grid_counts.items())))
         if self.nominal_plant is not None:

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft._io import atomic_write_csv, atomic_write_json
 from hydroqft._safety import (
     check_interrupt,
@@ -237,8 +238,8 @@ class ReproduceResult:
 
         rows = verdict(self.run)
         head = ("ok" if self.ok else f"FAILED at step {self.failed_step}: {self.error}")
-        items: list[tuple[str, Any]] = [("steps", ", ".join(f"{s.name} {s.status}"
-                                                            for s in self.steps))]
+        items: list[tuple[str, Any]] = [("steps", "[" + ", ".join(f"{s.name} {s.status}"
+                                                                  for s in self.steps) + "]")]
         for v in ("thesis", "ours"):
             cells = [getattr(r, v).ok for r in rows]
             items.append((f"verdict {v}", f"{sum(c is True for c in cells)} passed, "

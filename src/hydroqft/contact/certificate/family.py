@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from hydroqft._deprecated import renamed_attribute
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.contact.certificate.dwell import (
     MARGINS,
     MAX_DWELL,
@@ -155,6 +156,39 @@ class DwellCertificate:
                 "configured_samples": self.configured_samples,
                 "configured_hysteresis": self.hysteresis, "covered": self.covered,
                 "reason": self.reason}
+
+    def __repr__(self) -> str:
+        head = (f"{'bumpless' if self.bumpless else 'reset'} switching at "
+                f"{self.sample_rate:g} Hz: " + ("not certifiable" if self.dwell_samples is None
+                                                else f"dwell {self.dwell_samples} samples"))
+        return short_repr(type(self).__name__, head, [
+            ("configured", f"{self.configured_samples} samples"), ("covered", self.covered),
+            ("stiffness", "[" + ", ".join(fmt(k) for k in self.stiffness) + "] N/m")]
+            + ([("reason", self.reason)] if self.reason else []))
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """The dwell bounds, one row each.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Indexed by ``bound`` (``certified``, ``rate_jump``, ``symmetric``,
+            ``common_p``, ``worst_pair_lmi``, ``configured``): ``samples`` (NaN where
+            none) and ``seconds`` (s, at the sample rate).
+        """
+        import pandas as pd
+
+        bounds = {"certified": self.dwell_samples, "rate_jump": self.rate_jump_samples,
+                  "symmetric": self.symmetric_samples, "common_p": self.common_samples,
+                  "worst_pair_lmi": self.refined_samples,
+                  "configured": self.configured_samples}
+        n = [math.nan if v is None else float(v) for v in bounds.values()]
+        df = pd.DataFrame({"samples": n, "seconds": [v / self.sample_rate for v in n]},
+                          index=pd.Index(list(bounds), name="bound"))
+        return df
 
 
 def _factors(cert: ModeCertificate,

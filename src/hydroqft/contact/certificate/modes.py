@@ -39,6 +39,7 @@ import numpy as np
 from scipy.linalg import cholesky, eigh, matrix_balance, solve_discrete_lyapunov
 
 from hydroqft._deprecated import renamed_attribute, renamed_keywords
+from hydroqft._display import fmt, html_table, qty, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction, implementation, zoh_matrices
 from hydroqft.lti.realization import (
@@ -639,6 +640,32 @@ class ModeCertificate:
                 "halving_samples": (math.log(0.5) / math.log(self.rho)
                                     if 0 < self.rho < 1 else None),
                 "seconds": self.seconds, "notes": list(self.notes)}
+
+    def __repr__(self) -> str:
+        m = self.mode
+        head = (f"{m.name} mode, {len(m.members)} members at {m.sample_rate:g} Hz: "
+                + ("all stable" if self.all_stable else "NOT all stable"))
+        return short_repr(type(self).__name__, head, [
+            ("max |z|", float(np.max(self.spectral_radii))),
+            ("common P", f"rho {fmt(self.common.rho)}" if self.common.feasible else "none"),
+            ("rho", self.rho), ("decay_rate", qty(self.decay_rate, "1/s"))])
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """One row per distinct member.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``spectral_radius`` of its sampled closed loop and ``rho`` (its own Lyapunov
+            function's contraction factor per sample, inf when not stable).
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"spectral_radius": np.asarray(self.spectral_radii, float),
+                             "rho": np.asarray(self.member_rho, float)})
 
 
 def certify_mode(mode: ModeLoops, *, solver: str | None = None) -> ModeCertificate:

@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.contact.certificate.events import bouncing_validation, transition_events
 from hydroqft.contact.certificate.family import DwellCertificate, certify_dwell
 from hydroqft.contact.certificate.modes import ModeCertificate, certify_mode, sampled_mode
@@ -133,6 +134,39 @@ class ContactCertificate:
         cov = ("covered" if self.covered else "NOT covered") if self.configured else "n/a"
         return (f"CERTIFIED: both modes stable for all {n} members at "
                 f"{self.sample_rate:g} Hz (configured dwell {cov} by the dwell certificate)")
+
+    def __repr__(self) -> str:
+        cfg = self.configured
+        items = [(name, f"{len(c.spectral_radii)} members, max |z| "
+                        f"{fmt(float(max(c.spectral_radii, default=math.nan)))}")
+                 for name, c in (("position", self.position), ("force", self.force))]
+        items += [("scenario", self.scenario), ("switch", self.switch),
+                  ("dwell", "none" if cfg is None or cfg.dwell_samples is None
+                   else f"{cfg.dwell_samples} samples, configured {cfg.configured_samples}")]
+        return short_repr(type(self).__name__, self.verdict(), items)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """One row per member of each mode.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``mode``, ``member`` (its label: parameters, operating point, run),
+            ``spectral_radius`` of its sampled closed loop (stable below 1) and ``rho``
+            (its own Lyapunov function's contraction factor per sample).
+        """
+        import pandas as pd
+
+        rows = []
+        for cert in (self.position, self.force):
+            members = self.family.members(cert.mode.name)
+            for m, r, rho in zip(members, cert.spectral_radii, cert.member_rho, strict=True):
+                rows.append({"mode": cert.mode.name, "member": m.label(),
+                             "spectral_radius": float(r), "rho": float(rho)})
+        return pd.DataFrame(rows, columns=["mode", "member", "spectral_radius", "rho"])
 
     def _family_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"source": self.family.source}

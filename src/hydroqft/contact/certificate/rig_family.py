@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.errors import HydroqftError
 from hydroqft.lti import TransferFunction
 from hydroqft.plant import linearized
@@ -158,6 +159,30 @@ class RigFamily:
     def stiffnesses(self) -> list[float]:
         """Sorted distinct k_e of the force members, N/m."""
         return sorted({m.parameters["k_e"] for m in self.force})
+
+    def __repr__(self) -> str:
+        return short_repr(type(self).__name__, f"{len(self.position)} position and "
+                          f"{len(self.force)} force members at {self.sample_rate:g} Hz",
+                          [("source", self.source),
+                           ("k_e", "[" + ", ".join(fmt(k) for k in self.stiffnesses) + "] N/m")])
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+    def to_pandas(self) -> Any:
+        """One row per member of either mode.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``mode``, ``run``, ``position`` (m) or ``force`` (N) (the operating point),
+            then the member's parameters (one column per symbol, SI; NaN where a mode
+            has none, e.g. k_e for position).
+        """
+        import pandas as pd
+
+        return pd.DataFrame([{"mode": m.mode, "run": m.run, **m.operating_point,
+                              **m.parameters} for m in (*self.position, *self.force)])
 
 
 def _set_points(setup: Any) -> tuple[list[float], list[float]]:
