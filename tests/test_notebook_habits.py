@@ -425,3 +425,13 @@ def test_design_plot_wants_two_axes(instances):
 
     with pytest.raises(HydroqftError, match="2 panel"):
         instances["DesignResult"].plot(ax=Figure().add_subplot())
+
+
+def test_short_repr_is_cut_at_2048_characters_and_numbers_are_short():
+    from hydroqft._display import MAX_REPR_CHARS, fmt, short_repr
+
+    long = short_repr("X", "y" * 5000)
+    assert len(long) == MAX_REPR_CHARS == 2048 and long.endswith(" ...)")
+    assert short_repr("X", "ok", [("a", 1.23456789), ("b", np.int64(12345))]) \
+        == "X(ok; a=1.235, b=12345)"
+    assert fmt(float("inf")) == "inf" and len(fmt("z" * 1000)) == 160

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import math
+import numbers
 from collections.abc import Iterable
 from typing import Any
 
@@ -39,11 +40,9 @@ def fmt(value: Any) -> str:
     -------
     str
     """
-    if isinstance(value, bool) or value is None:
+    if isinstance(value, (bool, numbers.Integral)) or value is None:
         return str(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float) or hasattr(value, "dtype") and getattr(value, "ndim", 1) == 0:
+    if isinstance(value, numbers.Real):
         v = float(value)
         return f"{v:.4g}" if math.isfinite(v) else str(v)
     text = " ".join(str(value).split())
@@ -130,9 +129,10 @@ def panel_axes(ax: Any, n_panels: int, what: str) -> list[Any]:
     -------
     list
     """
-    axes = list(ax) if isinstance(ax, (list, tuple)) or hasattr(ax, "ravel") else [ax]
-    if hasattr(ax, "ravel"):
+    if hasattr(ax, "ravel"):                    # a numpy array of axes (Figure.subplots)
         axes = list(ax.ravel())
+    else:
+        axes = list(ax) if isinstance(ax, (list, tuple)) else [ax]
     if len(axes) != n_panels:
         raise HydroqftError(f"this plot draws {n_panels} panel(s) ({what}); pass ax= as "
                             f"{n_panels} axes, got {len(axes)}")

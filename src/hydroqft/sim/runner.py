@@ -60,8 +60,7 @@ _KEY_METRICS = {"settling_time": " s", "overshoot_percent": " %", "steady_state_
 
 def _scalar(v: Any) -> bool:
     """A metric that fits one cell: a real number or bool (not a list, dict or None)."""
-    return isinstance(v, (bool, int, float, np.floating, np.integer)) and not isinstance(
-        v, complex)
+    return isinstance(v, (bool, int, float, np.floating, np.integer))
 
 
 @dataclass(frozen=True, eq=False)
