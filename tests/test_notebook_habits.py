@@ -233,6 +233,9 @@ def instances():
 
 # -------------------------------------------------- each table against its object
 def _verification(obj, df):
+    text = repr(obj)
+    for c in obj.checks:        # the informative margin and where, as in the table
+        assert f"{c.name}={c.informative_margin_db:.3g} dB at {c.binding_frequency:.3g}" in text
     assert list(df["name"]) == [c.name for c in obj.checks]
     assert df["worst_margin_db"].tolist() == [float(np.min(c.margin_db)) for c in obj.checks]
     np.testing.assert_array_equal(df["informative_margin_db"],
@@ -241,6 +244,7 @@ def _verification(obj, df):
 
 
 def _design(obj, df):
+    assert f"plants={len(obj.problem.family)}" in repr(obj)
     for c in obj.verification.checks:
         rows = df[df["spec"] == c.name]
         np.testing.assert_array_equal(rows["omega"], c.omega)
@@ -282,16 +286,19 @@ def _scenario(obj, df):
 
 
 def _sweep(obj, df):
+    assert f"{len(df)} samples, {int(df['passed'].sum())} passed" in repr(obj)
     pd.testing.assert_frame_equal(df, obj.table)
     assert df["passed"].sum() == obj.summary()["passed"]
 
 
 def _family(obj, df):
+    assert f"{len(df)} members" in repr(obj)
     np.testing.assert_array_equal(df[["alpha_1", "alpha_2", "alpha_3"]].to_numpy(), obj.alphas)
     np.testing.assert_array_equal(df["fit_percent"], obj.fit_percent)
 
 
 def _calibration(obj, df):
+    assert f"tau={obj.estimates['tau']:.4g} s" in repr(obj)
     for s in obj.symbols:
         assert df.loc[s, "estimate"] == obj.estimates[s]
         assert (df.loc[s, "low_95"], df.loc[s, "high_95"]) == tuple(obj.intervals[s])
@@ -305,6 +312,8 @@ def _rig(obj, df):
 
 
 def _commission(obj, df):
+    assert repr(obj) == "CommissionResult(NOT ok: calibrate ok, box not passed, families " \
+        "skipped; 1 files in out)"
     assert df["stage"].tolist() == [s.name for s in obj.stages]
     assert df["seconds"].tolist() == [1.25, 0.5, 0.0]
     assert df["status"].tolist() == ["ok", "not passed", "skipped"]
@@ -316,6 +325,7 @@ def _linearized(obj, df):
 
 
 def _mode(obj, df):
+    assert f"max |z|={np.max(df['spectral_radius']):.4g}" in repr(obj)
     radii = [float(np.max(np.abs(np.linalg.eigvals(A)))) for A in obj.mode.matrices]
     np.testing.assert_allclose(df["spectral_radius"], radii, rtol=1e-12)
     np.testing.assert_array_equal(df["rho"], obj.member_rho)
@@ -334,6 +344,7 @@ def _rig_family(obj, df):
 
 
 def _contact(obj, df):
+    assert repr(obj).startswith(f"ContactCertificate({obj.verdict()}")
     for cert in (obj.position, obj.force):
         np.testing.assert_array_equal(df[df["mode"] == cert.mode.name]["spectral_radius"],
                                       cert.spectral_radii)
