@@ -1,10 +1,13 @@
-"""Ctrl-C at random instants of ``hydroqft reproduce --quick`` (issue 28): each must stop
-within 2 s with exit 130, one line, no traceback, and leave the output folder as it was.
+"""Ctrl-C at random instants of ``hydroqft reproduce --quick`` or of a calibration (issue
+28): each must stop within 2 s with exit 130, one line, no traceback, and leave the output
+folder as it was.
 
-    python benchmarks/interrupt_reproduce.py [--instants 50] [--seed 0] [--span 45]
+    python benchmarks/interrupt_reproduce.py [--command reproduce|calibrate]
+                                             [--instants 50] [--seed 0] [--span 45]
 
-Prints one row per instant and a summary (median and worst stop time).  The CI test
-(``tests/test_interrupt_gc.py``) runs two instants; this runs as many as asked.
+Prints one row per instant and a summary (median and worst stop time).  The CI tests
+(``tests/test_interrupt_gc.py``) run two instants of a reproduce and three of a
+calibration (two logs of the virtual rig, fitting tau and d); this runs as many as asked.
 """
 
 from __future__ import annotations
@@ -18,11 +21,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_interrupt_gc import _published, check_interrupted, interrupt_reproduce  # noqa: E402
+from test_interrupt_gc import (  # noqa: E402
+    _published,
+    calibration_inputs,
+    check_interrupted,
+    interrupt_command,
+)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--command", choices=("reproduce", "calibrate"), default="reproduce")
     ap.add_argument("--instants", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--span", type=float, default=45.0, help="latest instant, s")
@@ -32,11 +41,13 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
         out.mkdir()
+        argv = (["reproduce", "--quick"] if args.command == "reproduce"
+                else calibration_inputs(Path(tmp)))
         (out / "keep.txt").write_text("a previous run")
         before = _published(out)
         print(f"{'instant s':>9} {'exit':>5} {'stop s':>7}  verdict")
         for delay in delays:
-            r = interrupt_reproduce(out, float(delay))
+            r = interrupt_command([*argv, "--out", str(out)], Path(tmp), float(delay))
             verdict = "ok"
             try:
                 check_interrupted(r)

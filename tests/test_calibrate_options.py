@@ -97,3 +97,62 @@ def test_not_identifiable_keeps_its_start_value_in_rig_toml():
     text = cal.result_.rig_toml()
     line = next(li for li in text.splitlines() if li.startswith("k_s ="))
     assert f"value = {RIG.sensor_stiffness!r}" in line and "start value is kept" in line
+
+
+@pytest.mark.parametrize("header, msg", [
+    ({"set_point": 1e30, "controller": "force-nonlinear"},
+     r"set_point = 1e\+30 N is outside the load cell's range \(force_range\), "
+     r"\[-2.25e\+04, 2.25e\+04\] N"),
+    ({"set_point": 1500.0, "controller": "position"},
+     r"controller = 'position' is a position controller; a force_step record needs a force "
+     r"controller \(force-linear, force-nonlinear, or a controllers file\)"),
+    ({"set_point": 1500.0, "controller": "G_5.20"}, r"'G_5.20' is a position controller"),
+])
+def test_a_force_step_header_that_cannot_be_true_is_refused(tmp_path, capsys, header, msg):
+    """Issue 28's false results: a set-point of 1e30 N and a position controller named on a
+    force step ran to a -1075 % / 65 % fit and exit 0; now one line, exit 2."""
+    t = np.arange(401) / 200.0
+    rec = CalibrationRecord("f", "force_step", t, {"f": np.minimum(t, 1.0) * 1500.0},
+                            **header)
+    log = write_log(tmp_path / "f.csv", rec)
+    assert main(["calibrate", str(log), "--fit", "tau"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    import re
+    assert re.search(msg, err), err
+
+
+def test_a_position_set_point_outside_the_stroke_is_refused(tmp_path, capsys):
+    t = np.arange(401) / 200.0
+    rec = CalibrationRecord("x", "position_step", t, {"x": 0 * t}, set_point=0.5,
+                            controller="position")
+    log = write_log(tmp_path / "x.csv", rec)
+    assert main(["calibrate", str(log), "--fit", "tau"]) == 2
+    err = capsys.readouterr().err
+    assert "0.5 m" in err and "outside the stroke" in err and len(err.splitlines()) == 1
+
+
+def test_starts_that_are_not_a_power_of_two_draw_the_same_points_without_a_warning():
+    """--starts 4 printed scipy's Sobol' balance warning; the draw is now the first points
+    of a power-of-two draw, which are the points sobol.random(3) gave."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    from hydroqft.ident.calibration.optimize import multistart
+
+    seen = []
+
+    class Problem:       # records the starting points multistart tries
+        def residuals(self, z):
+            seen.append(np.array(z))
+            return np.asarray(z) - 0.5
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        multistart(Problem(), np.full(2, 0.5), 4, 7, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        expected = qmc.Sobol(2, scramble=True, seed=7).random(3)
+    starts = [z for z in seen if any(np.allclose(z, e) for e in expected)]
+    assert len({tuple(np.round(z, 12)) for z in starts}) == 3

@@ -111,10 +111,23 @@ def _published(out: Path) -> dict[str, bytes]:
 def interrupt_reproduce(out: Path, delay: float, timeout: float = 120.0) -> dict:
     """Start ``hydroqft reproduce --quick --out out``, send SIGINT after `delay` s; what
     happened (exit code, seconds from signal to exit, stderr)."""
+    return interrupt_command(["reproduce", "--quick", "--out", str(out)], out.parent, delay,
+                             timeout)
+
+
+def _default_sigint() -> None:
+    """In the child: SIGINT's default action, as in a terminal (a background job of a
+    non-interactive shell starts with SIGINT ignored, and Python keeps it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def interrupt_command(argv: list[str], cwd: Path, delay: float, timeout: float = 120.0) -> dict:
+    """Start ``hydroqft ARGV``, send SIGINT after `delay` s; what happened (exit code,
+    seconds from signal to exit, stderr, whether it had finished before the signal)."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDROQFT_NO_PROGRESS": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "hydroqft", "reproduce", "--quick",
-                             "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=env, cwd=out.parent)
+    proc = subprocess.Popen([sys.executable, "-m", "hydroqft", *argv],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=cwd,
+                            preexec_fn=_default_sigint)
     time.sleep(delay)
     sent = time.perf_counter()
     finished = proc.poll() is not None
@@ -175,3 +188,37 @@ def test_a_library_import_keeps_pythons_keyboard_interrupt():
     guard = subprocess.run([sys.executable, "-m", "hydroqft", "--version"],
                            capture_output=True, text=True, check=True)
     assert guard.stdout.startswith("hydroqft ")
+
+
+def calibration_inputs(folder: Path) -> list[str]:
+    """A calibration's command line (two logs of the virtual rig, tau hidden at 36 ms,
+    fitting tau and d: about 30 s) with its rig file and logs written into `folder`."""
+    from hydroqft import ActuatorParameters
+    from hydroqft.ident.calibration.logs import write_log
+    from hydroqft.ident.calibration.runs import virtual_log
+
+    rig = folder / "rig.toml"
+    rig.write_text("[parameters]\nsigma_f = 5.0\nsigma_x = 1e-5\n")
+    truth = ActuatorParameters.from_toml(rig).with_overrides(tau=0.036)
+    logs = [write_log(folder / "f.csv", virtual_log(
+                truth, "f", "force_step", 2.0, ["f"], seed=2, set_point=1500.0,
+                controller="force-nonlinear")),
+            write_log(folder / "x.csv", virtual_log(
+                truth, "x", "position_step", 1.5, ["x"], seed=4, set_point=0.05,
+                controller="position"))]
+    return ["calibrate", *map(str, logs), "--fit", "tau,d", "--config", str(rig)]
+
+
+def test_sigint_at_random_instants_of_a_calibration(tmp_path):
+    """Ctrl-C during a calibration (reading the logs, the converged-step search, the fit,
+    the intervals): exit 130 within 2 s, one line, and the output folder as it was."""
+    argv = calibration_inputs(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("a previous calibration")
+    before = _published(out)
+    for delay in np.random.default_rng(3).uniform(0.5, 8.0, size=3):
+        r = interrupt_command([*argv, "--out", str(out)], tmp_path, float(delay))
+        check_interrupted(r)
+        assert not r["finished_before"]
+        assert _published(out) == before

@@ -62,6 +62,29 @@ def _lib() -> dict[str, NamedTF]:
 
 LIBRARY: dict[str, NamedTF] = _lib()
 
+def controller_mode(name: str) -> str | None:
+    """``"force"`` or ``"position"`` for a library controller or pair name, else ``None``
+    (a prefilter, a tracking bound or an unknown name).
+
+    Parameters
+    ----------
+    name : str
+        A pair (``"force-nonlinear"``) or a library key or equation (``"G_5.20"``, ``"5.20"``).
+
+    Returns
+    -------
+    str or None
+    """
+    key = PAIRS[name][0] if name in PAIRS else name
+    item = LIBRARY.get(key) or LIBRARY.get(f"G_{key.strip('()')}")
+    if item is None:
+        return None
+    for mode in ("force", "position"):
+        if item.description.startswith(f"{mode} controller"):
+            return mode
+    return None
+
+
 #: controller + prefilter pairs of the three designs
 PAIRS = {
     "force-linear": ("G_4.24", "F_4.25"),

@@ -384,6 +384,7 @@ def check_record(record: CalibrationRecord, params: ActuatorParameters,
         "p_o": (-math.inf, params.pressure_range),
         "x": (params.x_min, params.x_max),
     }
+    _check_set_point(record, params)
     for key, values in record.signals.items():
         if key == "u":
             over = np.abs(values) > params.u_max * (1 + 1e-9)
@@ -406,6 +407,23 @@ def check_record(record: CalibrationRecord, params: ActuatorParameters,
         raise LogError(f"record {record.name}: column {col('t')}: {record.duration:.3g} s "
                        f"long, shorter than the model's settling time {settling_time:.3g} s "
                        f"of this experiment (output {out}); record at least that long")
+
+
+def _check_set_point(record: CalibrationRecord, params: ActuatorParameters) -> None:
+    """A step's set-point must lie where the rig can go and its sensor can see it: a force
+    within the load cell's range, a position within the stroke."""
+    sp = record.set_point
+    if sp is None or record.experiment == "open_loop":
+        return
+    if record.experiment == "force_step":
+        lo, hi, what = -0.5 * params.force_range, 0.5 * params.force_range, "N"
+        where = "the load cell's range (force_range)"
+    else:
+        lo, hi, what = params.x_min, params.x_max, "m"
+        where = "the stroke"
+    if not (math.isfinite(sp) and lo <= sp <= hi):
+        raise LogError(f"record {record.name}: set_point = {sp:.4g} {what} is outside "
+                       f"{where}, [{lo:.4g}, {hi:.4g}] {what}; check the value and its unit")
 
 
 def _longest_run(mask: np.ndarray) -> tuple[int, int]:

@@ -108,7 +108,10 @@ def multistart(problem: Any, z0: np.ndarray, starts: int, seed: int, max_nfev: i
     candidates = [z0]
     if starts > 1:
         sobol = qmc.Sobol(len(z0), scramble=True, seed=seed)
-        candidates += list(sobol.random(starts - 1))
+        # the first starts - 1 points of the smallest power-of-two draw: the same points
+        # as sobol.random(starts - 1), without its warning on a count that is not 2^m
+        m = math.ceil(math.log2(starts - 1)) if starts > 2 else 0
+        candidates += list(sobol.random_base2(m)[:starts - 1])
     best_z, best_cost = None, math.inf
     for zc in candidates:
         zs, cs = levenberg_marquardt(problem, np.asarray(zc, dtype=float), max_nfev)

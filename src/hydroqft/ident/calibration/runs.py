@@ -44,7 +44,7 @@ def record_controllers(record: CalibrationRecord) -> Any:
     LogError
         The record's controller or prefilter is unknown (naming the record).
     """
-    from hydroqft.controllers.library import PAIRS, get
+    from hydroqft.controllers.library import PAIRS, controller_mode, get
     from hydroqft.sim.closed_loop import Controllers
 
     mode = "force" if record.experiment == "force_step" else "position"
@@ -60,6 +60,12 @@ def record_controllers(record: CalibrationRecord) -> Any:
                            f"has no {mode} controller; give a file with one")
         return Controllers(**{mode: pair.G, f"{mode}_prefilter": pair.F})
     name = record.controller or ""
+    named = controller_mode(name)
+    if named is not None and named != mode:
+        raise LogError(f"record {record.name}: controller = '{name}' is a {named} controller; "
+                       f"a {record.experiment} record needs a {mode} controller ("
+                       f"{', '.join(k for k in PAIRS if controller_mode(k) == mode)}, or a "
+                       "controllers file)")
     if name in PAIRS:
         g, f = PAIRS[name]
     else:
