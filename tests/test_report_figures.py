@@ -117,10 +117,12 @@ def test_nichols_chart_draws_both_loops_labelled_bounds_in_the_window():
     texts = {t.get_gid(): t for t in ax.texts}
     for w in omega:
         assert texts[f"bound_label:{w:g}"].get_text() == f"{w:g}"
-    pos = [t.get_position() for t in ax.texts]
-    for i, (x1, y1) in enumerate(pos):
-        for x2, y2 in pos[i + 1:]:
-            assert abs(x1 - x2) >= 22.0 or abs(y1 - y2) >= 3.0
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    r = FigureCanvasAgg(fig).get_renderer()
+    boxes = [t.get_window_extent(r) for t in ax.texts]      # drawn boxes, not positions
+    for i, a in enumerate(boxes):
+        assert not any(a.overlaps(b) for b in boxes[i + 1:]), ax.texts[i].get_text()
     # the window holds every finite bound edge, the low-frequency one included
     edges = np.concatenate([bounds.composite.lo.ravel(), bounds.composite.hi.ravel()])
     edges = edges[np.isfinite(edges)]

@@ -23,7 +23,9 @@ _SCALE = {"N": 1.0, "mm": 1e3, "V": 1.0}
 
 
 def plot_family_bode(omega: ArrayLike, response: ArrayLike, title: str, *,
-                     ax: Any = None) -> Figure:
+                     ax: Any = None, unit: str | None = None,
+                     box: tuple[ArrayLike, ArrayLike] | None = None,
+                     box_label: str = "thesis's family box") -> Figure:
     """Magnitude (dB) and phase (deg) of every member of a family (Figs. 4.12, 4.14, 5.2).
 
     Parameters
@@ -37,6 +39,14 @@ def plot_family_bode(omega: ArrayLike, response: ArrayLike, title: str, *,
         Plot title (the member count is appended).
     ax : (matplotlib.axes.Axes, matplotlib.axes.Axes), optional
         Magnitude and phase axes to draw into (default: a new figure).
+    unit : str, optional
+        The members' unit (e.g. ``"N/V"``): the magnitude axis reads ``dB re 1 <unit>``.
+    box : (array_like, array_like), dB, optional
+        Lower and upper magnitude on ``omega`` of a reference box (the thesis's family:
+        :func:`hydroqft.plotting.reproduce.family_box_db`), drawn over the members as a
+        shaded band with black edges (gid ``"box"``).
+    box_label : str
+        The box's legend entry.
 
     Returns
     -------
@@ -55,7 +65,14 @@ def plot_family_bode(omega: ArrayLike, response: ArrayLike, title: str, *,
                       gid=f"member:{k}")
         ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(hk))), lw=0.6, color="tab:blue",
                       alpha=0.6)
-    ax_m.set_ylabel("magnitude [dB]")
+    if box is not None:
+        lo, hi = (np.asarray(b, dtype=float) for b in box)
+        ax_m.fill_between(w, lo, hi, color="0.2", alpha=0.12, lw=0, gid="box")
+        ax_m.semilogx(w, lo, color="k", lw=1.1, ls="--", label=box_label, gid="box:lower")
+        ax_m.semilogx(w, hi, color="k", lw=1.1, ls="--", gid="box:upper")
+        ax_m.plot([], [], lw=0.6, color="tab:blue", label="members")
+        ax_m.legend(fontsize=7, frameon=False, loc="best")
+    ax_m.set_ylabel("magnitude [dB]" if not unit else f"magnitude [dB re 1 {unit}]")
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [rad/s]")
     ax_m.set_title(f"{title} ({len(h)} models)", fontsize=9)

@@ -34,13 +34,42 @@ class LabelPlacer:
         Minimum horizontal distance (phase) between two labels.
     dy : float, dB
         Minimum vertical distance (gain) between two labels.
+    extents : bool
+        Also keep the labels' drawn boxes apart: a candidate is taken only when the
+        text's bounding box (the renderer's, padded by ``pad_px``) overlaps no placed
+        label's and lies inside the axes. Call it after the figure's layout is final
+        (the boxes are in display pixels).
+    pad_px : float, px
+        Padding around each box.
     """
 
-    def __init__(self, ax: Axes, dx: float = 22.0, dy: float = 3.0) -> None:
+    def __init__(self, ax: Axes, dx: float = 22.0, dy: float = 3.0, *,
+                 extents: bool = False, pad_px: float = 2.0) -> None:
         self.ax = ax
         self.dx = dx
         self.dy = dy
         self.placed: list[tuple[float, float]] = []
+        self.extents = extents
+        self.pad_px = pad_px
+        self.boxes: list[Any] = []
+        self._renderer: Any = None
+
+    def _box_free(self, text: Any) -> Any:
+        """The padded display box of ``text`` when it overlaps no placed box and lies
+        inside the axes, else None."""
+        if self._renderer is None:
+            canvas = self.ax.figure.canvas
+            if not hasattr(canvas, "get_renderer"):
+                from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+                canvas = FigureCanvasAgg(self.ax.figure)
+            self._renderer = canvas.get_renderer()
+        box = text.get_window_extent(self._renderer).padded(self.pad_px)
+        inside = self.ax.get_window_extent(self._renderer)
+        if not (inside.x0 <= box.x0 and box.x1 <= inside.x1 and inside.y0 <= box.y0
+                and box.y1 <= inside.y1):
+            return None
+        return None if any(box.overlaps(b) for b in self.boxes) else box
 
     def free(self, x: float, y: float) -> bool:
         """Whether a label at ``(x, y)`` keeps its distance from every placed label.
@@ -80,7 +109,13 @@ class LabelPlacer:
         """
         for x, y in candidates:
             if np.isfinite(x) and np.isfinite(y) and self.free(x, y):
-                self.ax.text(x, y, text, **kwargs)
+                t = self.ax.text(x, y, text, **kwargs)
+                if self.extents:
+                    box = self._box_free(t)
+                    if box is None:
+                        t.remove()
+                        continue
+                    self.boxes.append(box)
                 self.placed.append((float(x), float(y)))
                 return float(x), float(y)
         return None
@@ -102,9 +137,13 @@ def _sampled_loops(loops: Mapping[str, Any], wl: np.ndarray,
     return drawn, at_design
 
 
-def _placed_m_contours(ax: Axes, placer: LabelPlacer, m_contours: Sequence[float],
+_Label = tuple[list[tuple[float, float]], str, dict[str, Any]]
+
+
+def _placed_m_contours(ax: Axes, labels: list[_Label], m_contours: Sequence[float],
                        ylim: tuple[float, float]) -> None:
-    """The ``|T|`` contours, labels kept apart (the thesis's M = 1.4 first)."""
+    """The ``|T|`` contours; their labels (the thesis's M = 1.4 first) appended to
+    ``labels`` as (candidates, text, text kwargs), placed once the layout is final."""
     order = sorted(m_contours or (), key=lambda m: abs(float(m) - 20 * np.log10(1.4)))
     for m in order:
         x, y = m_contour(float(m))
@@ -119,12 +158,13 @@ def _placed_m_contours(ax: Axes, placer: LabelPlacer, m_contours: Sequence[float
         cand = [(a, b) for a, b in cand if ylim[0] < b < ylim[1] and -355 < a < -5]
         text = f"{float(m):.3g} dB" + (" (M = 1.4)" if abs(m - 20 * np.log10(1.4)) < 1e-9
                                        else "")
-        placer.place(cand, text, fontsize=7, color="0.4", ha="center", va="bottom",
-                     gid=f"m_label:{float(m):g}")
+        labels.append((cand, text, {"fontsize": 7, "color": "0.4", "ha": "center",
+                                    "va": "bottom", "gid": f"m_label:{float(m):g}"}))
 
 
-def _labelled_bounds(ax: Axes, placer: LabelPlacer, bounds: Any, colors: list[Any]) -> None:
-    """The bounds, each labelled with its frequency at its highest free point."""
+def _labelled_bounds(ax: Axes, labels: list[_Label], bounds: Any, colors: list[Any]) -> None:
+    """The bounds; each one's frequency label (at its highest free point, then lower
+    ones) appended to ``labels``."""
     ph = np.asarray(bounds.phases, dtype=float)
     drawn = draw_bounds(ax, bounds, colors, lw=1.3,
                         label=lambda w: f"bound {float(w):g} rad/s")
@@ -132,10 +172,13 @@ def _labelled_bounds(ax: Axes, placer: LabelPlacer, bounds: Any, colors: list[An
         if not edges:
             continue
         top = np.fmax.reduce(np.vstack(edges), axis=0)   # NaN only where no edge
-        cand = [(ph[j], top[j] + 1.0) for j in np.argsort(-np.nan_to_num(top, nan=-1e9))
-                if np.isfinite(top[j])]
-        placer.place(cand, f"{float(w):g}", fontsize=8, color=col, ha="center",
-                     va="bottom", fontweight="bold", gid=f"bound_label:{float(w):g}")
+        order = [j for j in np.argsort(-np.nan_to_num(top, nan=-1e9)) if np.isfinite(top[j])]
+        # on the bound's top, highest first; then stacked above it (a crowd of bounds)
+        cand = [(ph[j], top[j] + 1.0 + step) for step in (0.0, 4.0, 8.0, 12.0, 16.0)
+                for j in (order if step == 0.0 else order[::6])]
+        labels.append((cand, f"{float(w):g}", {
+            "fontsize": 8, "color": col, "ha": "center", "va": "bottom",
+            "fontweight": "bold", "gid": f"bound_label:{float(w):g}"}))
 
 
 def _styled_loops(ax: Axes, drawn: list[tuple[str, np.ndarray, np.ndarray]], wl: np.ndarray,
@@ -144,7 +187,8 @@ def _styled_loops(ax: Axes, drawn: list[tuple[str, np.ndarray, np.ndarray]], wl:
     for n, (label, x, y) in enumerate(drawn):
         key = _pair_key(label)
         st = pair_style(key) if key is not None else pair_style(label, n)
-        ax.plot(x, y, **{**st, "lw": 1.8}, label=f"L0, {label}", gid=f"L0:{label}")
+        name = label if label.startswith("L0") else f"L0, {label}"
+        ax.plot(x, y, **{**st, "lw": 1.8}, label=name, gid=f"L0:{label}")
         idx = np.searchsorted(wl, w_design)
         for j, i in enumerate(idx):
             ax.plot(x[i], y[i], marker="o" if n == 0 else "s", ms=5, color=colors[j],
@@ -173,8 +217,10 @@ def _finish(fig: Figure, ax: Axes, ylim: tuple[float, float], title: str | None)
     ax.grid(True, lw=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    if title:
-        ax.set_title(title, fontsize=10)
+    if title:        # wrapped: a long title must not run off the figure
+        import textwrap
+
+        ax.set_title(textwrap.fill(title, 90), fontsize=10)
     fig.tight_layout()
 
 
@@ -251,11 +297,14 @@ def plot_nichols_comparison(bounds: Any, loops: Mapping[str, Any], *,
     wl = np.unique(np.concatenate([wl, w_design]))
     drawn, at_design = _sampled_loops(loops, wl, w_design)
     ylim = nichols_window(bounds, at_design)
-    # labels at least ~one text height apart (8 pt is ~3 % of the window's height)
-    placer = LabelPlacer(ax, dx=22.0, dy=max(3.0, 0.03 * (ylim[1] - ylim[0])))
-    _placed_m_contours(ax, placer, m_contours, ylim)
+    labels: list[_Label] = []
+    _placed_m_contours(ax, labels, m_contours, ylim)
     if bounds is not None:
-        _labelled_bounds(ax, placer, bounds, colors)
+        _labelled_bounds(ax, labels, bounds, colors)
     _styled_loops(ax, drawn, wl, w_design, colors)
     _finish(fig, ax, ylim, title)
+    # after the layout: the labels' drawn boxes (3 px padding) disjoint, inside the axes
+    placer = LabelPlacer(ax, dx=0.0, dy=0.0, extents=True, pad_px=3.0)
+    for cand, text, kw in labels:
+        placer.place(cand, text, **kw)
     return fig

@@ -19,8 +19,8 @@ from hydroqft.plotting.ident import plot_family_bode
 from hydroqft.plotting.rig import pair_style
 from hydroqft.units import PSI
 
-__all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "png_bytes", "scenario_overlay",
-           "scenario_panels"]
+__all__ = ["PANELS", "THESIS_COMPANIONS", "bode_family", "family_box_db", "family_unit",
+           "png_bytes", "scenario_overlay", "scenario_panels"]
 
 
 def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
@@ -43,9 +43,84 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
+def family_unit(kind: str) -> str:
+    """The unit of a family's members, by its kind.
+
+    Parameters
+    ----------
+    kind : str
+        ``"force"``, ``"position"`` (from the valve voltage), ``"force-disturbance"``,
+        ``"position-disturbance"`` (from the disturbance force), a ``-experiment`` or
+        other suffix of either.
+
+    Returns
+    -------
+    str
+        ``"N/V"``, ``"m/V"``, ``"N/N"`` or ``"m/N"``.
+    """
+    out = "N" if kind.startswith("force") else "m"
+    return f"{out}/{'N' if 'disturbance' in kind else 'V'}"
+
+
+def _span(r: Any) -> tuple[float, float]:
+    lo, hi = (float(r), float(r)) if np.isscalar(r) else (float(r[0]), float(r[-1]))
+    return min(lo, hi), max(lo, hi)
+
+
+def family_box_db(kind: str, ranges: dict[str, Any], omega: Any
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Least and largest Bode magnitude over a box of the thesis's coefficients: the
+    envelope of every member of the box, exact per frequency.
+
+    Tracking families ``alpha_1/((s + alpha_2)(s + alpha_3))``: ``|j w + a|`` over
+    ``a in [lo, hi]`` is least at ``a`` nearest 0 and largest at an end. Disturbance
+    families ``alpha_1/(s^2 + alpha_2 s + alpha_3)``: ``|s^2 + alpha_2 s + alpha_3|^2 =
+    (alpha_3 - w^2)^2 + alpha_2^2 w^2`` is a sum of one term per coefficient, each least
+    at the value nearest ``w^2`` (``alpha_3``) or 0 (``alpha_2``), largest at an end.
+
+    Parameters
+    ----------
+    kind : str
+        The family's kind (``"...-disturbance"``: the disturbance form).
+    ranges : dict
+        ``alpha_1``, ``alpha_2``, ``alpha_3`` -> ``[lo, hi]`` (or one number).
+    omega : array_like, rad/s
+        Frequencies.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray), dB
+        Lower and upper magnitude on ``omega``.
+    """
+    w = np.asarray(omega, dtype=float)
+    (k_lo, k_hi), b, c = (_span(ranges[f"alpha_{i}"]) for i in (1, 2, 3))
+    if "disturbance" in kind:
+        near3 = np.clip(w ** 2, *c) - w ** 2
+        far3 = np.maximum(np.abs(c[0] - w ** 2), np.abs(c[1] - w ** 2))
+        near2 = min(abs(v) for v in (np.clip(0.0, *b), *b))
+        far2 = max(abs(v) for v in b)
+        d_min = np.sqrt(near3 ** 2 + (near2 * w) ** 2)
+        d_max = np.sqrt(far3 ** 2 + (far2 * w) ** 2)
+    else:
+        def ends(r: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+            near = abs(float(np.clip(0.0, *r)))
+            far = max(abs(r[0]), abs(r[1]))
+            return np.hypot(w, near), np.hypot(w, far)
+
+        (b_near, b_far), (c_near, c_far) = ends(b), ends(c)
+        d_min, d_max = b_near * c_near, b_far * c_far
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(k_lo / d_max), 20 * np.log10(k_hi / d_min)
+
+
 def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
-                figure: Figure | None = None, ax: Sequence[Axes] | None = None) -> Figure:
-    """Bode magnitude and phase of every transfer function of ``tfs`` (Figs. 4.1, 4.12).
+                figure: Figure | None = None, ax: Sequence[Axes] | None = None,
+                kind: str | None = None, thesis_box: dict[str, Any] | None = None
+                ) -> Figure:
+    """Bode magnitude and phase of every transfer function of ``tfs`` (Figs. 4.1, 4.12),
+    the magnitude in dB of the members' unit (:func:`family_unit` of ``kind``) and, with
+    ``thesis_box``, the envelope of the thesis's family box drawn over it
+    (:func:`family_box_db`).
 
     Parameters
     ----------
@@ -59,6 +134,10 @@ def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
         Figure to add the two panels to; by default a new one.
     ax : pair of matplotlib.axes.Axes, optional
         The caller's (magnitude, phase) axes instead.
+    kind : str, optional
+        The family's kind (``"force"``, ``"position-disturbance"``, ...): the unit.
+    thesis_box : dict, optional
+        The thesis's ranges of ``alpha_1..3`` for this family (needs ``kind``).
 
     Returns
     -------
@@ -70,7 +149,12 @@ def bode_family(tfs: list, title: str, omega: np.ndarray | None = None, *,
     else:
         fig = figure if figure is not None else Figure(figsize=(6.4, 4.6))
         axes = fig.subplots(2, 1, sharex=True)
-    fig = plot_family_bode(w, [tf.freqresp(w) for tf in tfs], title, ax=axes)
+    box = None
+    if kind is not None and thesis_box and all(f"alpha_{i}" in thesis_box for i in (1, 2, 3)):
+        box = family_box_db(kind, thesis_box, w)
+    fig = plot_family_bode(w, [tf.freqresp(w) for tf in tfs], title, ax=axes,
+                           unit=None if kind is None else family_unit(kind), box=box,
+                           box_label="thesis's family box (envelope over its alpha ranges)")
     if ax is None:
         fig.tight_layout()
     return fig
@@ -137,7 +221,60 @@ def scenario_panels(control: str, variants: dict[str, Any],
                                    _BY_MODE.get(control, _BY_MODE["position"]))
     if "disturbance" not in panels and _has_disturbance(variants):
         panels = (*panels, "disturbance")
+    if "pump pressure" in panels and constant_signal(variants, "p_s") is not None:
+        panels = tuple(p for p in panels if p != "pump pressure")   # said in the title
     return panels
+
+
+def constant_signal(variants: dict[str, Any], signal: str) -> float | None:
+    """The value of ``signal`` when it is the same constant in every run, else None.
+
+    Parameters
+    ----------
+    variants : dict of str to ScenarioResult
+        The runs.
+    signal : str
+        A signal name (e.g. ``"p_s"``, Pa).
+
+    Returns
+    -------
+    float or None
+        The constant (the signal's unit), or None when it varies, is missing or there
+        are no runs.
+    """
+    vals = []
+    for result in variants.values():
+        for _, res in result.results:
+            if signal not in res.signals:
+                return None
+            vals.append(np.asarray(res[signal], dtype=float))
+    if not vals:
+        return None
+    allv = np.concatenate(vals)
+    ref = float(allv[0])
+    return ref if np.all(np.abs(allv - ref) <= 1e-9 * max(abs(ref), 1.0)) else None
+
+
+#: the controlled signal of each mode: where the tracking envelope is drawn
+_CONTROLLED = {"force": "f", "position": "x"}
+
+
+def _draw_envelope(a: Axes, variants: dict[str, Any], sig: str, control: str,
+                   scale: float) -> None:
+    """The first run's Tu/Tl envelope (the sweep's pass/fail band) on the controlled
+    signal's panel, when its scenario has one."""
+    if _CONTROLLED.get(control) != sig:
+        return
+    first = next(iter(variants.values()))
+    env = next(iter(getattr(first, "envelopes", ()) or ()), None)
+    if env is None:
+        return
+    t = np.asarray(env.t, dtype=float)
+    lo, hi = (np.asarray(v, dtype=float) * scale for v in (env.lower, env.upper))
+    a.fill_between(t, lo, hi, color="tab:green", alpha=0.13, lw=0, gid="envelope",
+                   label="Tu/Tl envelope (the sweep's pass/fail band)")
+    for y, g in ((lo, "envelope:lower"), (hi, "envelope:upper")):
+        a.plot(t, y, color="tab:green", lw=0.7, alpha=0.8, gid=g)
 
 
 def _has_disturbance(variants: dict[str, Any]) -> bool:
@@ -152,7 +289,8 @@ def _has_disturbance(variants: dict[str, Any]) -> bool:
 def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
                      thesis_figure: str | None = None,
                      ax: Sequence[Axes] | None = None,
-                     styles: dict[str, str] | None = None) -> Figure:
+                     styles: dict[str, str] | None = None,
+                     note: str | None = None) -> Figure:
     """Thesis-controller vs hydroqft-controller runs of one scenario, overlaid, with the
     thesis's companion panels (:func:`scenario_panels`: those of the thesis figure, e.g.
     velocity, control signal and pump pressure with Fig. 5.7; else by control mode; the
@@ -175,6 +313,12 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
     styles : dict of str to str, optional
         Label -> the key of :data:`~hydroqft.plotting.rig.PAIR_STYLES` it is drawn with
         (e.g. a controllers file's label drawn as ``"hydroqft"``); default the label.
+    note : str, optional
+        A line under the title (e.g. which design the hydroqft runs use).
+
+    The controlled signal's panel shows the Tu/Tl envelope of the first run when the
+    scenario has one (what the robustness sweep's pass/fail checks); a pump pressure
+    that is constant in every run is said in the title instead of a flat panel.
 
     Returns
     -------
@@ -190,6 +334,7 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     first_variant = next(iter(variants))
     for a, (sig, ref, scale, label) in zip(axes, panels, strict=True):
+        _draw_envelope(a, variants, sig, control, scale)
         for vname, result in variants.items():
             many = len(result.results) > 1
             for i, (run_label, res) in enumerate(result.results[:4]):
@@ -219,7 +364,11 @@ def scenario_overlay(title: str, control: str, variants: dict[str, Any], *,
         if sig == "pressures" and a is not axes[0]:
             a.legend(fontsize=8, frameon=False, ncol=2, loc="best")
     axes[-1].set_xlabel("time [s]", fontsize=8)
-    axes[0].set_title(title, fontsize=9)
+    lines = [title] + ([note] if note else [])
+    p_s = constant_signal(variants, "p_s")
+    if p_s is not None and "pump pressure" in THESIS_COMPANIONS.get(thesis_figure or "", ()):
+        lines.append(f"pump pressure constant {p_s / PSI:.4g} psi in every run (no panel)")
+    axes[0].set_title("\n".join(lines), fontsize=9)
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is not None:
         axes[0].legend(fontsize=8, frameon=False, ncol=2, loc="best")

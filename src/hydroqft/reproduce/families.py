@@ -176,7 +176,8 @@ def run_families(ctx: Context) -> FamiliesStep:
                 writer(tmp / f"{kind}_family.toml", fam)
                 files.append(f"families/{kind}_family.toml")
             atomic_write_bytes(tmp / f"{kind}_bode.png", figures.png_bytes(
-                figures.bode_family(fam.transfer_functions, f"{kind} family")))
+                figures.bode_family(fam.transfer_functions, f"{kind} family", kind=kind,
+                                    thesis_box=entry.thesis_ranges)))
             files.append(f"families/{kind}_bode.png")
             out[kind] = dataclasses.replace(entry, files=tuple(files))
             ctx.log(f"families: {kind} ({payload['pairs']} models)", time.perf_counter() - t0)

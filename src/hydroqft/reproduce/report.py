@@ -13,6 +13,7 @@ from typing import Any
 
 from hydroqft._io import atomic_write_text
 from hydroqft.reproduce.corner_table import GAIN_UNITS, controller_table
+from hydroqft.reproduce.scenarios import LINEAR_DESIGN_FIGURES, LINEAR_DESIGN_NOTE
 from hydroqft.reproduce.steps import RunSummary
 from hydroqft.reproduce.thesis import THESIS_VALUES
 from hydroqft.reproduce.verdict import (
@@ -323,7 +324,9 @@ def _scenarios(out: Path, run: RunSummary) -> str:
         if name in in_contact and run.contact.scenarios[name].plot:
             elsewhere.append(name)       # its figure is shown once, under Contact task
         else:
-            figs.append(_img(out, e.plot, f"{name}: {e.title}"))
+            note = (f" ({LINEAR_DESIGN_NOTE})" if e.figure in LINEAR_DESIGN_FIGURES
+                    and run.qft is not None and run.qft.controllers_file is None else "")
+            figs.append(_img(out, e.plot, f"{name}: {e.title}{note}"))
     if elsewhere:
         figs.append(f'<p class="note">Figures of {_e(", ".join(elsewhere))}: under '
                     '<a href="#contact-task">Contact task</a>.</p>')

@@ -408,6 +408,14 @@ def ours_label(ctx: Context) -> str:
     return f"controllers {Path(c.path).name}" if c.path else f"controllers ({c.source})"
 
 
+#: thesis figures whose thesis runs use the linear-model force design (4.24)/(4.25), while
+#: the "hydroqft" runs use our force design over the nonlinear-model family
+LINEAR_DESIGN_FIGURES = ("4.5", "4.7", "4.8")
+#: the note drawn under those figures' titles
+LINEAR_DESIGN_NOTE = ("thesis G/F: its linear-model design (4.24)/(4.25); hydroqft: our "
+                      "force design over the nonlinear-model family (as in Fig. 4.20)")
+
+
 def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
                      results: dict[str, Any], ours: str = "hydroqft") -> ScenarioEntry:
     """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
@@ -435,7 +443,9 @@ def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
     labels = {(ours if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
         figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure,
-                                 styles={ours: "hydroqft"})))
+                                 styles={ours: "hydroqft"},
+                                 note=LINEAR_DESIGN_NOTE if sc.figure in LINEAR_DESIGN_FIGURES
+                                 and ours == "hydroqft" and "hydroqft" in results else None)))
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
