@@ -262,7 +262,7 @@ def test_controller_tables_are_the_controllers_roots(page, quick_reproduce_resul
             num = np.asarray(tfn.num[0][0], float)
             den = np.asarray(tfn.den[0][0], float)
             value, unit = gain.split(" ", 1)
-            assert unit == (UNITS[mode] if " G" in name else "1"), (name, gain)
+            assert unit == (UNITS[mode] if " G" in name else "(dimensionless)"), (name, gain)
             np.testing.assert_allclose(float(value), _normalized_gain(num, den), rtol=1e-5)
             limits = [float(x) for x in re.findall(r" ([\d.e+]+)(?:,|$)", checked)]
             for cell, coeffs in ((zeros, num), (poles, den)):

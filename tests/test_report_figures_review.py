@@ -230,3 +230,18 @@ def test_nichols_legend_and_title_read_cleanly():
     (box,) = _boxes(fig, [ax.title])
     assert 0 <= box.x0 and box.x1 <= fig.bbox.width
     assert ax.title.get_text().replace("\n", " ") == title
+
+
+@pytest.mark.parametrize("n", [3, 9, 11, 16])
+def test_bound_colours_are_distinct_hues(n):
+    """Up to 16 design frequencies, every bound a different colour, neighbours far apart
+    in RGB (not viridis's near-identical greens), none the hydroqft loop's red."""
+    from matplotlib.colors import to_rgb
+
+    from hydroqft.plotting._nichols_parts import design_colors
+
+    c = [np.array(to_rgb(x)) for x in design_colors(n)]
+    assert len({tuple(x) for x in c}) == n
+    assert min(np.linalg.norm(c[i] - c[i + 1]) for i in range(n - 1)) > 0.3
+    red = np.array(to_rgb("tab:red"))
+    assert min(np.linalg.norm(x - red) for x in c) > 0.2

@@ -88,11 +88,14 @@ def broken(x: np.ndarray, y: np.ndarray, count: np.ndarray) -> tuple[np.ndarray,
 
 #: tab10's hues for the bounds, in order, without red (3: the hydroqft loop's colour)
 _DISTINCT = (0, 1, 2, 4, 5, 6, 7, 8, 9)
+#: beyond 9 frequencies: tab20's dark then light hues, without its reds (6, 7) and greys
+_DISTINCT20 = (0, 2, 4, 8, 10, 12, 16, 18, 1, 3, 5, 9, 11, 13, 17, 19)
 
 
 def design_colors(n: int) -> list[Any]:
     """One colour per design frequency (at least one): tab10's distinct hues up to 9
-    frequencies (without its red, hydroqft's loop colour), viridis beyond.
+    frequencies (without its red, hydroqft's loop colour), tab20's (without reds and
+    greys) up to 16, viridis beyond.
 
     Parameters
     ----------
@@ -106,6 +109,11 @@ def design_colors(n: int) -> list[Any]:
     if n <= len(_DISTINCT):     # distinct hues: neighbouring frequencies must not look alike
         cmap = matplotlib.colormaps["tab10"]
         return [cmap(k) for k in _DISTINCT[:max(n, 1)]]
+    if n <= len(_DISTINCT20):  # neighbours alternate dark/light of different hues
+        cmap = matplotlib.colormaps["tab20"]
+        dark, light = _DISTINCT20[:8], _DISTINCT20[8:]
+        order = [dark[k // 2] if k % 2 == 0 else light[(k // 2 + 4) % 8] for k in range(n)]
+        return [cmap(k) for k in order]
     cmap = matplotlib.colormaps["viridis"]
     return [cmap(v) for v in np.linspace(0.0, 0.9, max(n, 1))]
 

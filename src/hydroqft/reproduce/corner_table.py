@@ -94,7 +94,7 @@ def controller_table(run: Any, mode: str) -> str:
     """
     rows = []
     for name, tf, lim in controller_rows(run, mode):
-        unit = GAIN_UNITS.get(mode, "") if " G" in name else "1"
+        unit = GAIN_UNITS.get(mode, "") if " G" in name else "(dimensionless)"
         if tf is None:
             rows.append(f"<tr><td>{html.escape(name)}</td><td>&ndash;</td><td>not designed"
                         "</td><td></td><td></td></tr>")
