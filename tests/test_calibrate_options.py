@@ -156,3 +156,58 @@ def test_starts_that_are_not_a_power_of_two_draw_the_same_points_without_a_warni
         expected = qmc.Sobol(2, scramble=True, seed=7).random(3)
     starts = [z for z in seen if any(np.allclose(z, e) for e in expected)]
     assert len({tuple(np.round(z, 12)) for z in starts}) == 3
+
+
+def test_a_record_over_the_sample_limit_is_refused_before_any_simulation(monkeypatch):
+    """A 2 M-row log ran for minutes before; the limit is checked when the records are
+    prepared (hydroqft.budget 'calibrate record samples')."""
+    from hydroqft import budget
+    from hydroqft.ident.calibration import runs
+
+    def no_simulation(*a, **k):
+        raise AssertionError("simulated before the limit was checked")
+
+    monkeypatch.setattr(runs, "simulate_record", no_simulation)
+    most = int(budget.limit("calibrate record samples").high)
+    t = np.arange(most + 1) / 200.0
+    rec = CalibrationRecord("long", "open_loop", t, {"u": np.sin(t), "x": 0 * t},
+                            contact="none")
+    with pytest.raises(budget.LimitError, match=r"record long: 1,000,001 samples, over the "
+                       r"limit of 1,000,000 per record"):
+        prepare_records([rec], RIG, check=True)
+
+
+def test_the_step_search_stays_under_the_per_run_budget(monkeypatch):
+    """A long record's step doubling stops where one simulation of it would exceed
+    MAX_STEPS_PER_RUN RK4 steps (a 200 k-sample record: 64 steps per sample, not 1024)."""
+    from hydroqft.ident.calibration import runs
+
+    t = np.arange(801) / 200.0
+    rec = CalibrationRecord("open", "open_loop", t, {"u": 0.3 * np.sign(np.sin(3 * t)),
+                                                     "x": 0 * t}, contact="none")
+    tried = []
+    real = runs.simulate_record
+
+    def counting(record, params, *, substeps=None, **kw):
+        tried.append(substeps)
+        return real(record, params, substeps=substeps, **kw)
+
+    monkeypatch.setattr(runs, "simulate_record", counting)
+    monkeypatch.setattr(runs, "MAX_STEPS_PER_RUN", 801 * 16)
+    n, _ = runs.converged_substeps(rec, RIG, {"x": 1e-9})    # never converges to 1e-9 m
+    assert n <= 16 and max(tried) * 801 <= 801 * 16
+
+
+def test_calibrate_prints_progress_lines_while_it_runs(tmp_path, capsys, monkeypatch):
+    from hydroqft import progress
+
+    monkeypatch.setattr(progress, "LINE_INTERVAL_S", 0.2)
+    t = np.arange(161) / 200.0
+    rec = CalibrationRecord("open", "open_loop", t, {"u": 0.8 * np.sign(np.sin(4 * t) + 1e-9),
+                                                     "x": 0.01 * np.sin(4 * t)},
+                            contact="none")
+    log = write_log(tmp_path / "open.csv", rec)
+    main(["calibrate", str(log), "--fit", "tau", "--no-plot"])
+    err = capsys.readouterr().err
+    assert "calibrate (1 record(s), fitting tau): " in err and " s elapsed" in err
+    assert "calibrate (1 record(s), fitting tau): done in" in err

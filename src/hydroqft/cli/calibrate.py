@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hydroqft.cli.common import clean
+from hydroqft.cli.common import clean, heartbeat
 from hydroqft.errors import HydroqftError
 
 #: ranges of calibrate's counts: (option, low, high, what it is)
@@ -114,10 +114,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     params = ActuatorParameters.from_toml(args.config) if args.config else None
     symbols = [s.strip() for s in args.fit.split(",") if s.strip()]
     bounds = {**file_bounds(args.config), **parse_bounds(args.bounds or [])}
-    res = calibrate([read_log(p) for p in args.logs], params=params, fit=symbols,
-                    bounds=bounds or None, starts=args.starts, seed=args.seed,
-                    bootstrap=args.bootstrap, profile=args.profile,
-                    loop_sensors=not args.ideal_sensors)
+    logs = [read_log(p) for p in args.logs]
+    with heartbeat(f"calibrate ({len(logs)} record(s), fitting {', '.join(symbols)})",
+                   enabled=not args.json):
+        res = calibrate(logs, params=params, fit=symbols, bounds=bounds or None,
+                        starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
+                        profile=args.profile, loop_sensors=not args.ideal_sensors)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:

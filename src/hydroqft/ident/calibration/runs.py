@@ -13,8 +13,9 @@ from hydroqft.errors import HydroqftError
 from hydroqft.ident.calibration.logs import CHANNELS, CalibrationRecord, LogError
 from hydroqft.params.actuator import ActuatorParameters
 
-__all__ = ["MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps", "ideal_sensors",
-           "noise_scale", "record_controllers", "record_params", "record_setup",
+__all__ = ["MAX_STEPS_PER_RUN", "MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps",
+           "ideal_sensors", "noise_scale", "record_controllers", "record_params",
+           "record_setup",
            "settling_time", "simulate_record", "virtual_log"]
 
 #: accuracy the fit's record simulations must meet: the step doubling stops at the first
@@ -25,6 +26,10 @@ __all__ = ["MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps", "ideal_sen
 SUBSTEP_TOLERANCE = 0.25
 #: largest RK4 step count per sample the fit runs at
 MAX_SUBSTEPS = 1024
+#: largest RK4 steps of one record simulation of the fit (about 2 s of the compiled loop on
+#: one core, and the fit simulates every record tens to hundreds of times): a long record's
+#: step doubling stops below it, converged or not (the note on the result says by how much)
+MAX_STEPS_PER_RUN = 2e7
 
 def record_controllers(record: CalibrationRecord) -> Any:
     """The controllers a closed-loop record names.
@@ -226,7 +231,8 @@ def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
     tolerance : float, optional, -
         Accepted step-doubling difference in units of sigma.
     cap : int, optional
-        Largest step count tried.
+        Largest step count tried; at most :data:`MAX_STEPS_PER_RUN` over the record's
+        samples.
 
     Returns
     -------
@@ -236,8 +242,9 @@ def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
     """
     from hydroqft.sim.closed_loop import simulate
 
+    cap = max(2, min(cap, int(MAX_STEPS_PER_RUN // max(record.t.size, 1))))
     auto = simulate(record_setup(record, params, ideal=True))
-    n = max(2, int(math.ceil(float(np.max(auto["substeps"])))))
+    n = max(2, min(int(math.ceil(float(np.max(auto["substeps"])))), cap // 2))
     y_n = simulate_record(record, params, substeps=n, loop_sensors=loop_sensors)
     while True:
         y_2n = simulate_record(record, params, substeps=2 * n, loop_sensors=loop_sensors)

@@ -237,6 +237,14 @@ def prepare_records(records: Any, params: ActuatorParameters, *, check: bool
     names = [r.name for r in recs]
     if len(set(names)) != len(names):
         raise HydroqftError(f"record names repeat ({', '.join(names)}); name each record once")
+    from hydroqft.budget import LimitError, limit
+
+    most = limit("calibrate record samples").high
+    for r in recs:
+        if r.t.size > most:
+            raise LimitError(f"record {r.name}: {r.t.size:,} samples, over the limit of "
+                             f"{most:,.0f} per record (every residual evaluation simulates "
+                             "each sample); cut the log into shorter records")
     for r in recs:
         rate = r.rig.get("f_samp")
         if rate is not None and rate != params.sample_rate:
