@@ -36,6 +36,7 @@ stops).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -413,7 +414,11 @@ def _gc_feasible(A_a: np.ndarray, A_b: np.ndarray, Ms_ab: list[np.ndarray],
     cons += [sym((1.0 - GC_MARGIN) * Pb - (M @ Ak).T @ Pa @ (M @ Ak)) >> 0 for M in Ms_ba]
     prob = cp.Problem(cp.Minimize(0), cons)
     try:
-        prob.solve(solver=solver)
+        with warnings.catch_warnings():
+            # "Solution may be inaccurate" (status optimal_inaccurate): refused below, and
+            # an optimal answer is checked a posteriori, so the solver's warning adds nothing
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=solver)
     except cp.error.SolverError:
         return False
     if prob.status != "optimal" or Pa.value is None or Pb.value is None:

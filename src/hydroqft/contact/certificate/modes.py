@@ -31,6 +31,7 @@ returned P (generalized eigenvalues), so it does not rest on the solver toleranc
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -472,7 +473,11 @@ def _solve_lmi(As: list[np.ndarray], rho: float, solver: str) -> tuple[np.ndarra
         cons.append(0.5 * (M + M.T) >> 0)
     prob = cp.Problem(cp.Minimize(t), cons)
     try:
-        prob.solve(solver=solver)
+        with warnings.catch_warnings():
+            # "Solution may be inaccurate": the status is returned and P checked by its
+            # caller, so the solver's own warning adds nothing but a traceback-like line
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=solver)
     except cp.error.SolverError as exc:
         return None, f"solver error ({exc})"
     if prob.status not in ("optimal", "optimal_inaccurate") or P.value is None:
