@@ -116,3 +116,17 @@ def test_cli_identify_of_a_long_record_exits_0(tmp_path, capsys, long_record):
     assert json.loads(capsys.readouterr().out)["window_s"] is None
     assert main([*args, "--window", "-2 s"]) == 2
     assert "--window -2 s" in capsys.readouterr().err
+
+
+def test_identify_refuses_records_over_its_sample_limit(tmp_path, capsys, monkeypatch):
+    from hydroqft import budget
+
+    monkeypatch.setitem(budget.LIMITS, "identify samples",
+                        budget.Limit("identify samples", 1, 1000, "", None, "test"))
+    t, u, y = _record(10.0)                   # 2000 samples
+    path = tmp_path / "r.csv"
+    pd.DataFrame({"t": t, "volt": u, "force": y}).to_csv(path, index=False)
+    assert main(["identify", str(path), "--time", "t", "--input", "volt", "--output",
+                 "force", "--num-order", "0", "--den-order", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "2,000 samples, over the limit of 1,000 for identify" in err

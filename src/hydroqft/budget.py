@@ -107,6 +107,9 @@ LIMITS: dict[str, Limit] = dict([
     _L("duration", 0.0, 1e7, "s", reason="about 4 months of rig time (the run's steps and "
        "memory are budgeted too); at least 10 controller periods"),
     _L("min_dwell", 0.0, 3600.0, "s", reason="a dwell is a time, not negative"),
+    _L("identify samples", 1, 10_000_000, raised_by=None,
+       reason="the regression holds one row of num + den + 1 repeated integrals per sample, "
+       "and the long-record fallback refits it per window length"),
     _L("calibrate record samples", 10, 1_000_000, raised_by=None,
        reason="every residual evaluation simulates every sample (a million samples: "
        "seconds per evaluation, minutes to hours per fit); cut a long log into records"),

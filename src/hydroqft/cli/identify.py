@@ -20,6 +20,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise HydroqftError(f"--min-fit {args.min_fit:g}: give a fit threshold in percent, "
                             "at most 100")
     records = read_records(args.data, args.time, args.input, args.output, args.record)
+    _check_samples(records)
     est = GolubevEstimator(args.num_order, args.den_order, window=_window(args.window))
     if args.min_fit is not None:
         est.min_fit_percent = args.min_fit
@@ -64,6 +65,18 @@ def cmd_identify(args: argparse.Namespace) -> int:
         if not args.allow_poor_fit:
             return EXIT_POOR_FIT
     return 0
+
+
+def _check_samples(records: list) -> None:
+    """The records' total length against :data:`hydroqft.budget.LIMITS` ("identify samples"),
+    before the regression is built."""
+    from hydroqft.budget import LimitError, limit
+
+    total = sum(len(t) for _, t, _, _ in records)
+    most = limit("identify samples").high
+    if total > most:
+        raise LimitError(f"the records hold {total:,} samples, over the limit of {most:,.0f} "
+                         "for identify; decimate them or fit a part of the log")
 
 
 def _window(text: str) -> float | str | None:
