@@ -222,3 +222,25 @@ def test_sigint_at_random_instants_of_a_calibration(tmp_path):
         check_interrupted(r)
         assert not r["finished_before"]
         assert _published(out) == before
+
+
+def test_the_command_handles_ctrl_c_itself_once_started(monkeypatch):
+    """After its start the command's own handler holds SIGINT (clean-up, 'kept ...'), not the
+    start guard's immediate exit: the guard is handed back before the subcommand runs."""
+    import hydroqft
+    from hydroqft import _safety, cli
+
+    monkeypatch.setattr(sys, "orig_argv", [sys.executable, "-m", "hydroqft", "scenarios"])
+    old = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        hydroqft._guard_command_start()
+        assert signal.getsignal(signal.SIGINT) is hydroqft._start_guard
+        seen = []
+        monkeypatch.setattr(cli, "_run_command",
+                            lambda args: seen.append(signal.getsignal(signal.SIGINT)) or 0)
+        assert cli.main(["scenarios"]) == 0
+        assert seen == [_safety._raise_interrupt]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -31,12 +31,23 @@ def _guard_command_start() -> None:
         for flag, module in zip(argv, argv[1:], strict=False))
     if not command or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         return
+    signal.signal(signal.SIGINT, _start_guard)
 
-    def stop(signum, frame):    # noqa: ARG001 (signal handler signature)
-        os.write(2, b"hydroqft: interrupted; nothing half-written\n")
-        os._exit(130)
 
-    signal.signal(signal.SIGINT, stop)
+def _start_guard(signum, frame):    # noqa: ARG001 (signal handler signature)
+    import os
+
+    os.write(2, b"hydroqft: interrupted; nothing half-written\n")
+    os._exit(130)
+
+
+def _end_command_start() -> None:
+    """Give SIGINT back to Python (``KeyboardInterrupt``) where the start guard holds it:
+    the command's own handling (clean-up, what was kept) takes over from here."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is _start_guard:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 _guard_command_start()

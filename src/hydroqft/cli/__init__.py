@@ -158,6 +158,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
+        from hydroqft import _end_command_start
+
+        _end_command_start()        # from here a Ctrl-C is the command's to handle
         with interrupt_handlers():
             code = _run_command(args)
     except KeyboardInterrupt as exc:     # delivered late, as the command was ending
