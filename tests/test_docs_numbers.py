@@ -93,3 +93,55 @@ def test_every_generated_page_a_doc_points_to_exists_and_names_its_run():
         assert re.search(r"[Cc]ommit [0-9a-f]{7,}", text), f"{page} names no commit"
         assert re.search(r"\d{4}-\d\d-\d\d", text), f"{page} names no date"
         assert re.search(r"\d+ cores|x86_64|aarch64|arm64", text), f"{page} names no machine"
+
+
+def test_the_linear_force_familys_resonance_is_what_the_docs_say():
+    """docs/qft.md and docs/identification.md: (4.18) over Table 4.1 has a lightly damped
+    mode near 135 rad/s with damping 0.15 at the nominal point, between about 90 and
+    165 rad/s over the family's 648 plants (roots of each denominator, numpy)."""
+    import numpy as np
+
+    from hydroqft.qft.design import load_design
+
+    fam = load_design("force_linear").family
+
+    def pair(P):
+        r = np.roots(P.den_coeffs)
+        c = r[np.abs(r.imag) > 1e-9]
+        assert c.size == 2, P
+        return float(np.abs(c[0])), float(-c[0].real / np.abs(c[0]))
+
+    wn, zeta = pair(fam.nominal_plant)
+    assert 134.0 < wn < 137.0 and 0.14 < zeta < 0.16
+    w = [pair(P)[0] for P in fam.transfer_functions]
+    assert len(w) == 648
+    assert 90.0 < min(w) < 100.0 and 160.0 < max(w) < 170.0
+
+
+#: numbers the docs once narrated that no generated page or test reproduces (measured on
+#: older code, on one loaded machine, or in one-off studies). A doc that quotes one again
+#: has drifted: point to the generated page, state a range a test checks, or leave it out.
+STALE = (
+    # docs/qft.md: the pasted textbook table, template-adequacy and kernel figures, the
+    # continuous-design table and its controllers, the corner-limit and force_linear studies
+    "Measured 2026-12-23", "2.8, 2.3 dB", "29 of 3971", "moves by 10.4 dB", "648-792 rad/s",
+    "48.6 and 313.7", "21.7 dB at 157", "-9.5 to -10.5", "4060 (s/7.131", "0.1688 (s/4.427",
+    "+1.87 @ 4.7", "limit ratio 1.15", "stability +0.013 dB", "0.325-0.332x", "56.61-56.79",
+    "14.6 / 22.9 / 24.0 s", "2.7-3.8 s to 0.5-0.7 s", "about\n1400 rad/s", "basin 0.9 dB",
+    "3947.55", "3122.6", "designed in 5.6 s", "0.10419", "2026-12-24, medians",
+    # docs/commissioning.md: figures retyped from bench_commission's page or from older runs
+    "592 s", "134.9 [94.6", "spectral radius 1.017", "only 85 %", "26 GiB", "0.70 s against",
+    # docs/controllers.md, docs/contact_certificate.md
+    "0.0054 V", "1.19-1.24 V", "1.23 for position", "13-14 of them", "5.7 s for the whole",
+    "1.383, 1.371",
+    # docs/reproduce.md, README.md: timings and design-loop figures of older runs
+    "between 20 s and 120 s", "2 rounds over 30 plants", "round 1 passes 97", "31-54 s",
+    "under a minute", "< 1 min",
+)
+
+
+def test_no_doc_quotes_a_known_stale_number():
+    for doc in DOCS:
+        text = doc.read_text()
+        for stale in STALE:
+            assert stale not in text, f"{doc.name} quotes {stale!r}"
