@@ -134,6 +134,8 @@ STALE = (
     # docs/controllers.md, docs/contact_certificate.md
     "0.0054 V", "1.19-1.24 V", "1.23 for position", "13-14 of them", "5.7 s for the whole",
     "1.383, 1.371",
+    # docs/calibration.md: bench_calibrate / bench_calibrate_coverage figures of one run
+    "14 of 26", "10.6 s median", "56/60", "about 65 um", "from 40-200x", "12 % overshoot",
     # docs/reproduce.md, README.md: timings and design-loop figures of older runs
     "between 20 s and 120 s", "2 rounds over 30 plants", "round 1 passes 97", "31-54 s",
     "under a minute", "< 1 min",
@@ -145,3 +147,67 @@ def test_no_doc_quotes_a_known_stale_number():
         text = doc.read_text()
         for stale in STALE:
             assert stale not in text, f"{doc.name} quotes {stale!r}"
+
+
+# ------------------------------------------------ docs/calibration.md: the thesis rig, calibrated
+
+FIT = ROOT / "src" / "hydroqft" / "params" / "data" / "thesis_calibrated_fit.json"
+
+
+def _rows(text: str, header: str) -> list[list[str]]:
+    block = text[text.index(header):].split("\n\n", 1)[0].splitlines()[2:]
+    return [[c.strip() for c in line.strip("|").split("|")] for line in block]
+
+
+def _close(cell: str, value: float, rel: float | None = None) -> bool:
+    """``cell`` is ``value`` to the digits it prints (or within ``rel``)."""
+    if rel is not None:
+        return abs(float(cell) / value - 1) <= rel
+    digits = len(cell.lower().split("e")[0].replace(".", "").lstrip("-0")) or 1
+    return float(cell) == float(f"{value:.{digits}g}")
+
+
+def test_the_calibrated_thesis_rig_tables_are_the_shipped_fits():
+    """docs/calibration.md, section 4: every number of its two tables and of the 'Fitted'
+    and 'implied' lines is the shipped fit's (thesis_calibrated_fit.json, which
+    benchmarks/fit_thesis_rig.py writes and the report shows), to the printed digits."""
+    import json
+
+    fit = json.loads(FIT.read_text())
+    text = (ROOT / "docs" / "calibration.md").read_text()
+    keys = {"C (Table 4.1)": "C", "K_p (Table 4.1)": "K_p", "K_s (Table 4.1)": "K_s",
+            "peak velocity, Fig. 5.8": "peak_velocity_fig5.8",
+            "approach velocity, Fig. 6.2c": "approach_velocity_fig6.2",
+            "settling, Fig. 4.20": "settling_fig4.20", "settling, Fig. 5.7": "settling_fig5.7"}
+    rows = _rows(text, "| quantity | thesis | physical default | thesis-calibrated |")
+    assert [r[0] for r in rows] == list(keys)
+    for name, _, default, calibrated in rows:
+        assert _close(default, fit["default"][keys[name]]), name
+        assert _close(calibrated, fit["calibrated"][keys[name]]), name
+    fams = {"force (4.46)": "force", "position (5.9)": "position",
+            "force disturbance (4.53)": "force-disturbance",
+            "position disturbance (5.15)": "position-disturbance"}
+    rows = _rows(text, "| family, coefficient | thesis | physical default | thesis-calibrated |")
+    assert len(rows) == 5
+    for name, thesis, default, calibrated in rows:
+        fam, coef = name.rsplit(" ", 1)
+        for cell, who in ((thesis, "thesis"), (default, "default"),
+                          (calibrated, "calibrated")):
+            lo, hi = (x.strip() for x in cell.strip("[]").split(","))
+            ref = fit["families"][who][fams[fam]][coef]
+            assert _close(lo, ref[0]) and _close(hi, ref[1]), (name, who, cell, ref)
+    m = re.search(r"Fitted: beta ([\d.]+) MPa \(default 1 GPa\), K_p0 ([\d.e-]+) m\^3/\(Pa s\), "
+                  r"C_ip ([\d.e-]+) m\^3/\(Pa s\),\s+c_d ([\d.]+) \(default 0.6\)", text)
+    assert m, "the 'Fitted:' line"
+    par = fit["parameters"]
+    assert _close(m[1], par["beta"]["calibrated"] / 1e6, 0.005)
+    assert _close(m[2], par["K_p0"]["calibrated"])
+    assert _close(m[3], par["C_ip"]["calibrated"])
+    assert _close(m[4], par["c_d"]["calibrated"], 0.005)
+    implied = {(x["implied_by"][:10], x["symbol"]): x["value"] for x in fit["implied"]}
+    assert "needs beta = 8.6 MPa" in text and "or 30\n  L of oil" in text
+    assert round(implied[("Table 4.1 ", "beta")] / 1e6, 1) == 8.6
+    assert round(implied[("Table 4.1 ", "volume")] * 1e3) == 30
+    assert "beta 12.5 MPa and 8.1 MPa" in text
+    assert round(implied[("(4.53) alp", "beta")] / 1e6, 1) == 12.5
+    assert round(implied[("(5.15) alp", "beta")] / 1e6, 1) == 8.1
