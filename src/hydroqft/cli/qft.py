@@ -1,4 +1,4 @@
-"""``hydroqft qft analyze|design|shape``: QFT design files."""
+"""``hydroqft qft analyze|design|frontier|shape``: QFT design files."""
 
 from __future__ import annotations
 
@@ -31,6 +31,10 @@ def cmd_qft(args: argparse.Namespace) -> int:
         return _qft_shape(args)
     if args.qft_command == "analyze":
         return _qft_analyze(args)
+    if args.qft_command == "frontier":
+        from hydroqft.cli.qft_frontier import run_frontier
+
+        return run_frontier(args)
     if args.rig is not None or args.box is not None:
         return _qft_design_on_rig(args)
     return _qft_design(args)
@@ -322,6 +326,10 @@ def add_parser(sub: Any) -> None:
                    "estimated wall time of the sweeps, e.g. 48h (default 24h)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_qft)
+    from hydroqft.cli.qft_frontier import add_frontier_parser
+
+    add_frontier_parser(qsub)
+    qsub.choices["frontier"].set_defaults(func=cmd_qft)
     q = qsub.add_parser("shape", help="interactive loop shaping in the browser (a local web "
                         "app on 127.0.0.1)")
     q.add_argument("file", help="design file (TOML), family design or shipped name")

@@ -1,0 +1,464 @@
+"""The performance frontier of a sampled QFT problem: what design() reaches, what no
+controller can, and how much a spec must give.
+
+:func:`frontier` runs :func:`~hydroqft.qft.design.design` at each sample rate (the
+problem's delay kept) with each controller structure, and beside it the limit of
+:func:`~hydroqft.qft.frontier_limit.margin_limit`, which holds for any controller
+(docs/qft.md, "Frontier"); :func:`smallest_relaxation` bisects on one spec's bound (dB)
+for the least relaxation with which design() keeps every required margin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+from hydroqft._display import html_table, short_repr
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction, as_transfer_function
+from hydroqft.qft.design import design
+from hydroqft.qft.design_file import as_design
+from hydroqft.qft.frontier_limit import CellSettings, MarginLimit, margin_limit
+from hydroqft.qft.loopshaping import ControllerStructure
+from hydroqft.qft.specs import spec_names
+
+__all__ = ["FrontierPoint", "FrontierResult", "Relaxation", "at_rate", "frontier",
+           "parse_rates", "parse_structure", "relaxed", "smallest_relaxation"]
+
+#: slack of the limit checks against achieved margins (dB; the grids are the same)
+LIMIT_TOL_DB = 1e-6
+_FIELDS = ("integrators", "real_zeros", "real_poles", "complex_poles")
+
+
+# ----------------------------------------------------------------------- parsing
+def parse_rates(text: str) -> tuple[float, ...]:
+    """Sample rates from ``"200,500,1000"`` (Hz).
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated positive numbers, Hz.
+
+    Returns
+    -------
+    tuple of float, Hz
+
+    Raises
+    ------
+    HydroqftError
+        An empty list, a value that is not a number, or one outside (0, 100000] Hz.
+    """
+    parts = [p.strip().removesuffix("Hz").strip() for p in str(text).split(",")]
+    try:
+        rates = tuple(float(p) for p in parts if p)
+    except ValueError:
+        raise HydroqftError(f"--rates {text!r}: give sample rates in Hz separated by commas, "
+                            "e.g. 200,500,1000") from None
+    if not rates or not all(math.isfinite(r) and 0 < r <= 1e5 for r in rates):
+        raise HydroqftError(f"--rates {text!r}: every rate must be in (0, 100000] Hz, "
+                            "e.g. 200,500,1000")
+    return rates
+
+
+def parse_structure(text: str, base: ControllerStructure) -> ControllerStructure:
+    """A controller structure from ``"I/Z/P/C"`` (integrators, real zeros, real poles,
+    complex pole pairs), ranges as ``base``'s.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"1/2/1/0"``; ``"file"`` is ``base`` itself.
+    base : ControllerStructure
+        The design file's structure (corner and damping ranges are kept).
+
+    Returns
+    -------
+    ControllerStructure
+
+    Raises
+    ------
+    HydroqftError
+        Not four integers >= 0 separated by ``/``.
+    """
+    if text.strip() == "file":
+        return base
+    parts = text.strip().split("/")
+    if len(parts) != 4 or not all(p.strip().isdigit() for p in parts):
+        raise HydroqftError(f"structure {text!r} unknown; give integrators/real zeros/real "
+                            "poles/complex pairs, e.g. 1/2/1/0, or 'file'")
+    kw = dict(zip(_FIELDS, (int(p) for p in parts), strict=True))
+    return dataclasses.replace(base, **kw)
+
+
+def _label(st: ControllerStructure) -> str:
+    return "/".join(str(getattr(st, f)) for f in _FIELDS)
+
+
+def default_structures(base: ControllerStructure) -> tuple[ControllerStructure, ...]:
+    """The file's structure, a poorer one (one real zero and one real pole fewer, or the
+    complex pair dropped) and a richer one (one real zero and one real pole more).
+
+    Parameters
+    ----------
+    base : ControllerStructure
+
+    Returns
+    -------
+    tuple of ControllerStructure
+    """
+    out = [base]
+    if base.real_zeros and base.real_poles:
+        out.append(dataclasses.replace(base, real_zeros=base.real_zeros - 1,
+                                       real_poles=base.real_poles - 1))
+    elif base.complex_poles:
+        out.append(dataclasses.replace(base, complex_poles=base.complex_poles - 1))
+    out.append(dataclasses.replace(base, real_zeros=base.real_zeros + 1,
+                                   real_poles=base.real_poles + 1))
+    return tuple(dict.fromkeys(out))
+
+
+def at_rate(problem, sample_rate: float, structure: ControllerStructure | None = None):
+    """``problem`` on a loop sampled at ``sample_rate`` (its delay kept), the controller's
+    upper frequency that loop's Nyquist frequency.
+
+    Parameters
+    ----------
+    problem : DesignProblem
+    sample_rate : float, Hz
+    structure : ControllerStructure, optional
+        Default the problem's.
+
+    Returns
+    -------
+    DesignProblem
+    """
+    st = problem.structure if structure is None else structure
+    st = dataclasses.replace(st, upper_frequency=None)
+    return dataclasses.replace(problem, sample_rate=float(sample_rate), structure=st)
+
+
+def relaxed(problem, name: str, relax_db: float):
+    """``problem`` with spec ``name``'s bound raised by ``relax_db`` (its weight x
+    ``10^(relax_db/20)``; the required margin kept).
+
+    Parameters
+    ----------
+    problem : DesignProblem
+    name : str
+        A spec name (:func:`~hydroqft.qft.specs.spec_names`), e.g. ``"sensitivity"``.
+    relax_db : float, dB
+        >= 0.
+
+    Returns
+    -------
+    DesignProblem
+
+    Raises
+    ------
+    HydroqftError
+        An unknown spec, a tracking spec or a weight given per design frequency.
+    """
+    names = spec_names(problem.specs)
+    if name not in names:
+        raise HydroqftError(f"--relax {name!r}: no such spec; use one of {', '.join(names)}")
+    j = names.index(name)
+    spec = problem.specs[j]
+    fld = getattr(spec, "weight_field", None)
+    if fld is None or spec.is_tracking or spec.frequency_aligned:
+        raise HydroqftError(f"--relax {name!r}: only a |f| <= W spec with a scalar or "
+                            "transfer-function weight can be relaxed; pick another spec")
+    k = 10.0 ** (relax_db / 20.0)
+    W = getattr(spec, fld)
+    W = as_transfer_function(W * k, fld) if isinstance(W, TransferFunction) else W * k
+    specs = list(problem.specs)
+    specs[j] = dataclasses.replace(spec, **{fld: W})
+    return dataclasses.replace(problem, specs=tuple(specs))
+
+
+# ------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class FrontierPoint:
+    """One design() run of the frontier.
+
+    Attributes
+    ----------
+    sample_rate : float, Hz
+    structure : str
+        ``integrators/real zeros/real poles/complex pairs``.
+    margins_db : dict
+        Per spec, the informative margin on the sampled loop (dB).
+    required_db : dict
+        Per spec, the required margin (dB).
+    margins_met : bool
+        Every spec keeps its required margin (and the loops are stable).
+    seconds : float, s
+        Wall time of the design.
+    controller : TransferFunction
+    """
+
+    sample_rate: float
+    structure: str
+    margins_db: dict
+    required_db: dict
+    margins_met: bool
+    seconds: float
+    controller: object = None
+
+    @property
+    def over_required_db(self) -> float:
+        """Least margin over the required one, over the specs (dB)."""
+        return min(self.margins_db[k] - self.required_db[k] for k in self.margins_db)
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    """The least relaxation of one spec that design() needs at one rate.
+
+    Attributes
+    ----------
+    spec : str
+    sample_rate : float, Hz
+    relax_db : float, dB
+        With this relaxation design() keeps every required margin (``inf``: not within
+        ``max_db``).
+    failed_db : float, dB
+        The largest relaxation tried with which it did not (``nan``: none failed).
+    limit_db : float, dB
+        The least relaxation any controller needs (the limit; <= ``relax_db``).
+    designs : int
+        design() runs.
+    """
+
+    spec: str
+    sample_rate: float
+    relax_db: float
+    failed_db: float
+    limit_db: float
+    designs: int
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class FrontierResult:
+    """The frontier of one problem: design() per rate and structure, and the limit.
+
+    Attributes
+    ----------
+    name : str
+    points : tuple of FrontierPoint
+    limits : tuple of MarginLimit
+        One per rate.
+    relaxations : tuple of Relaxation
+    seconds : float, s
+    """
+
+    name: str
+    points: tuple
+    limits: tuple
+    relaxations: tuple = ()
+    seconds: float = 0.0
+    notes: tuple = field(default=())
+
+    def limit_at(self, rate: float) -> MarginLimit:
+        return next(m for m in self.limits if m.sample_rate == rate)
+
+    @property
+    def violations(self) -> list[str]:
+        """Where an achieved margin lies above the limit (must be empty: the limit holds
+        for any controller)."""
+        bad = []
+        for p in self.points:
+            lim = self.limit_at(p.sample_rate)
+            if p.over_required_db > lim.uniform_db + LIMIT_TOL_DB:
+                bad.append(f"{p.structure} @ {p.sample_rate:g} Hz: least margin over "
+                           f"required {p.over_required_db:.3f} > {lim.uniform_db:.3f} dB")
+            for name, m in p.margins_db.items():
+                others = all(p.margins_db[o] >= p.required_db[o] for o in p.margins_db
+                             if o != name)
+                if others and m > lim.spec_db.get(name, math.inf) + LIMIT_TOL_DB:
+                    bad.append(f"{p.structure} @ {p.sample_rate:g} Hz: {name} {m:.3f} > "
+                               f"{lim.spec_db[name]:.3f} dB")
+        return bad
+
+    def to_pandas(self):
+        """One row per rate and structure (margins per spec, dB), then one ``limit`` row
+        per rate (``structure = "any (limit)"``)."""
+        import pandas as pd
+
+        rows = []
+        for p in self.points:
+            rows.append({"sample_rate_hz": p.sample_rate, "structure": p.structure,
+                         **{f"{k}_db": v for k, v in p.margins_db.items()},
+                         "over_required_db": p.over_required_db,
+                         "margins_met": p.margins_met, "seconds": p.seconds})
+        for m in self.limits:
+            rows.append({"sample_rate_hz": m.sample_rate, "structure": "any (limit)",
+                         **{f"{k}_db": v for k, v in m.spec_db.items()},
+                         "over_required_db": m.uniform_db, "margins_met": None,
+                         "seconds": None})
+        return pd.DataFrame(rows)
+
+    def to_json(self) -> dict:
+        return {"design": self.name, "seconds": self.seconds,
+                "points": [{**{k: v for k, v in dataclasses.asdict(p).items()
+                               if k != "controller"}, "over_required_db": p.over_required_db,
+                            "controller": str(p.controller)} for p in self.points],
+                "limits": [dataclasses.asdict(m) for m in self.limits],
+                "relaxations": [r.to_json() for r in self.relaxations],
+                "violations": self.violations}
+
+    def table(self) -> str:
+        """The frontier as a Markdown table (dB)."""
+        df = self.to_pandas()
+        cols = [c for c in df.columns if c.endswith("_db")]
+        head = "| rate Hz | structure | " + " | ".join(c[:-3] for c in cols) + \
+            " | margins met | s |"
+        lines = [head, "|" + "---|" * (len(cols) + 4)]
+        for _, r in df.sort_values(["sample_rate_hz", "structure"]).iterrows():
+            vals = " | ".join(f"{r[c]:+.2f}" if isinstance(r[c], float) and
+                              math.isfinite(r[c]) else str(r[c]) for c in cols)
+            met = "" if r["margins_met"] is None else ("yes" if r["margins_met"] else "no")
+            sec = "" if r["seconds"] is None or r["seconds"] != r["seconds"] \
+                else f"{r['seconds']:.1f}"
+            lines.append(f"| {r['sample_rate_hz']:g} | {r['structure']} | {vals} | {met} "
+                         f"| {sec} |")
+        return "\n".join(lines)
+
+    def plot(self, ax=None):
+        """Least margin over the required one against rate, one line per structure, the
+        region above the limit shaded.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None
+            Default: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from hydroqft.plotting.frontier import plot_frontier
+
+        return plot_frontier(self, ax=ax)
+
+    def __repr__(self) -> str:
+        met = [p for p in self.points if p.margins_met]
+        head = f"{self.name}: {len(met)}/{len(self.points)} designs keep every margin"
+        lims = [(f"limit@{m.sample_rate:g}Hz", m.uniform_db) for m in self.limits]
+        return short_repr("FrontierResult", head, lims)
+
+    def _repr_html_(self) -> str:
+        return html_table(self)
+
+
+# -------------------------------------------------------------------------- running
+def _point(problem, fs: float, st: ControllerStructure, seed) -> FrontierPoint:
+    t0 = time.perf_counter()
+    res = design(at_rate(problem, fs, st), seed=seed)
+    ver = res.verification
+    names = spec_names(problem.specs)
+    margins = {n: float(c.informative_margin_db) for n, c in zip(names, ver.checks,
+                                                                 strict=True)}
+    req = {n: float(s.required_margin_db) for n, s in zip(names, problem.specs, strict=True)}
+    return FrontierPoint(sample_rate=float(fs), structure=_label(st), margins_db=margins,
+                         required_db=req, margins_met=bool(ver.margins_met),
+                         seconds=time.perf_counter() - t0, controller=res.controller)
+
+
+def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=None,
+             relax_rate: float | None = None, seed: int | None = None,
+             cells: CellSettings | None = None) -> FrontierResult:
+    """design() per rate and structure, the limit per rate, optionally a relaxation.
+
+    Parameters
+    ----------
+    problem : DesignProblem, str or path-like
+        A design problem (its delay is kept at every rate).
+    rates : sequence of float, Hz
+    structures : sequence of ControllerStructure or str, optional
+        Default :func:`default_structures` of the file's; strings as
+        :func:`parse_structure`.
+    relax : str, optional
+        A spec name: also :func:`smallest_relaxation` of it at ``relax_rate``.
+    relax_rate : float, Hz, optional
+        Default the first rate.
+    seed : int, optional
+        design()'s seed (default the problem's).
+    cells : CellSettings, optional
+        The limit's cover.
+
+    Returns
+    -------
+    FrontierResult
+    """
+    t0 = time.perf_counter()
+    d = as_design(problem)
+    rates = tuple(float(r) for r in rates)
+    if not rates:
+        raise HydroqftError("frontier: give at least one sample rate")
+    sts = default_structures(d.structure) if structures is None else tuple(
+        parse_structure(s, d.structure) if isinstance(s, str) else s for s in structures)
+    if relax is not None:
+        relaxed(d, relax, 0.0)                  # one-line error before any design
+    limits = tuple(margin_limit(at_rate(d, fs), cells=cells) for fs in rates)
+    points = tuple(_point(d, fs, st, seed) for fs in rates for st in sts)
+    rel = ()
+    if relax is not None:
+        rate = rates[0] if relax_rate is None else float(relax_rate)
+        rel = (smallest_relaxation(d, relax, rate, seed=seed, cells=cells),)
+    return FrontierResult(name=d.name, points=points, limits=limits, relaxations=rel,
+                          seconds=time.perf_counter() - t0)
+
+
+def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25,
+                        max_db: float = 12.0, seed: int | None = None,
+                        cells: CellSettings | None = None) -> Relaxation:
+    """The least relaxation of ``spec`` (dB, to ``tol_db``) with which design() keeps
+    every required margin at ``rate``, by bisection; beside it the limit's lower bound.
+
+    Parameters
+    ----------
+    problem : DesignProblem, str or path-like
+    spec : str
+        The spec to relax (:func:`relaxed`).
+    rate : float, Hz
+    tol_db : float, dB
+        Width of the final bracket.
+    max_db : float, dB
+        Largest relaxation tried.
+    seed : int, optional
+    cells : CellSettings, optional
+
+    Returns
+    -------
+    Relaxation
+    """
+    d = at_rate(as_design(problem), rate)
+    req = d.specs[spec_names(d.specs).index(spec)].required_margin_db if \
+        spec in spec_names(d.specs) else 0.0
+    relaxed(d, spec, 0.0)
+    limit = margin_limit(d, cells=cells).relaxation_db(spec, req)
+    n = 0
+
+    def ok(x: float) -> bool:
+        nonlocal n
+        n += 1
+        return bool(design(relaxed(d, spec, x), seed=seed).verification.margins_met)
+
+    lo = max(0.0, limit) if math.isfinite(limit) else max_db
+    if ok(lo):
+        return Relaxation(spec, float(rate), lo, math.nan, limit, n)
+    hi = lo + 1.0
+    while not ok(hi):
+        lo = hi
+        if hi >= max_db:
+            return Relaxation(spec, float(rate), math.inf, lo, limit, n)
+        hi = min(max_db, 2.0 * hi)
+    while hi - lo > tol_db:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return Relaxation(spec, float(rate), hi, lo, limit, n)
