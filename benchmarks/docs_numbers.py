@@ -1,14 +1,15 @@
 #!/usr/bin/env python
-"""The numbers docs/contact_certificate.md and docs/controllers.md point to, generated.
+"""The numbers docs/contact_certificate.md, controllers.md and sweeps.md point to, generated.
 
 Writes ``benchmarks/docs_numbers.md``: the contact certificate of the built-in rig
 (``hydroqft contact certify``: modes, dwell, transition, bouncing), the sampled mode
 poles of the thesis's pairs over their design families at 200 Hz
 (:func:`hydroqft.contact.poles.thesis_mode_poles`), Table 6.1 with reset and bumpless
 switching (:func:`hydroqft.contact.switching.compare_switching`) and the chattering demo
-(:func:`hydroqft.contact.switching.chattering_demo`). Every number on the page is the
+(:func:`hydroqft.contact.switching.chattering_demo`) and the default worst-case search of
+Fig. 4.20's overshoot over Table 4.2 (``hydroqft worst-case``). Every number on the page is the
 current code's on the built-in rig; the page states its commit, date, machine and load.
-About 10 s.
+About 20 s.
 
 Usage::
 
@@ -180,17 +181,31 @@ def chattering_section() -> list[str]:
             + [""])
 
 
+def worst_case_section() -> list[str]:
+    """``hydroqft worst-case`` with its defaults on Fig. 4.20's force step over Table 4.2
+    (docs/sweeps.md): the worst overshoot found, its runs and the seeding sweep's worst."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    cmd = [sys.executable, "-m", "hydroqft", "worst-case", "fig4.20", "--metric",
+           "overshoot_percent", "--box", "4.2", "--workers", "1"]
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, cwd=ROOT, text=True, capture_output=True, env=env).stdout
+    wall = time.perf_counter() - t0
+    return ["## Worst case of the thesis's force step (`hydroqft worst-case fig4.20 --metric "
+            "overshoot_percent --box 4.2 --workers 1`)", "", "```", out.rstrip(), "```", "",
+            f"Wall time of the command {wall:.1f} s, one worker (informational).", ""]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     t0 = time.perf_counter()
     body = (certificate_section() + mode_poles_section() + switching_section()
-            + chattering_section())
+            + chattering_section() + worst_case_section())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     head = [HEADER, "# Contact task and switching: the numbers of one run", "",
-            "Regenerate: `python benchmarks/docs_numbers.py` (about 10 s). Quoted by "
-            "docs/contact_certificate.md and docs/controllers.md.", "",
+            "Regenerate: `python benchmarks/docs_numbers.py` (about 20 s). Quoted by "
+            "docs/contact_certificate.md, docs/controllers.md and docs/sweeps.md.", "",
             f"Commit {_commit()}, {time.strftime('%Y-%m-%d')}, {platform.machine()} "
             f"{platform.system()}, {os.cpu_count()} cores, load average {load:.1f} at the "
             f"end; wall time {time.perf_counter() - t0:.1f} s. Built-in rig, 200 Hz.", ""]

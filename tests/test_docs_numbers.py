@@ -136,6 +136,9 @@ STALE = (
     "1.383, 1.371",
     # docs/calibration.md: bench_calibrate / bench_calibrate_coverage figures of one run
     "14 of 26", "10.6 s median", "56/60", "about 65 um", "from 40-200x", "12 % overshoot",
+    # docs/sweeps.md, docs/shaper.md: timings and search results of single runs
+    "22.6 s including", "1.97x faster", "finds 1.247 %", "1.256 % with", "40 ms (50 ms)",
+    "17, 41 and 9 ms",
     # docs/reproduce.md, README.md: timings and design-loop figures of older runs
     "between 20 s and 120 s", "2 rounds over 30 plants", "round 1 passes 97", "31-54 s",
     "under a minute", "< 1 min",
