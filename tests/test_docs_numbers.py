@@ -139,6 +139,8 @@ STALE = (
     # docs/sweeps.md, docs/shaper.md: timings and search results of single runs
     "22.6 s including", "1.97x faster", "finds 1.247 %", "1.256 % with", "40 ms (50 ms)",
     "17, 41 and 9 ms",
+    # docs/identification.md
+    "takes 7.8 s on an idle core", "~9-15 s for 100 pairs", "about 100-170 rad/s",
     # docs/reproduce.md, README.md: timings and design-loop figures of older runs
     "between 20 s and 120 s", "2 rounds over 30 plants", "round 1 passes 97", "31-54 s",
     "under a minute", "< 1 min",
