@@ -416,7 +416,8 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
 
 def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25,
                         max_db: float = 12.0, seed: int | None = None,
-                        cells: CellSettings | None = None) -> Relaxation:
+                        maxiter: int | None = None, cells: CellSettings | None = None
+                        ) -> Relaxation:
     """The least relaxation of ``spec`` (dB, to ``tol_db``) with which design() keeps
     every required margin at ``rate``, by bisection; beside it the limit's lower bound.
 
@@ -430,7 +431,8 @@ def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25
         Width of the final bracket.
     max_db : float, dB
         Largest relaxation tried.
-    seed : int, optional
+    seed, maxiter : int, optional
+        design()'s seed and iterations (default the problem's).
     cells : CellSettings, optional
 
     Returns
@@ -447,7 +449,8 @@ def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25
     def ok(x: float) -> bool:
         nonlocal n
         n += 1
-        return bool(design(relaxed(d, spec, x), seed=seed).verification.margins_met)
+        return bool(design(relaxed(d, spec, x), seed=seed,
+                           maxiter=maxiter).verification.margins_met)
 
     lo = max(0.0, limit) if math.isfinite(limit) else max_db
     if ok(lo):

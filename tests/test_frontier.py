@@ -1,0 +1,135 @@
+"""The performance frontier: the limit holds for any controller, the relaxation found is
+the least one design() needs, the CLI's one-line errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from hydroqft.cli import main
+from hydroqft.errors import HydroqftError
+from hydroqft.lti.transfer import TransferFunction
+from hydroqft.qft import load_design
+from hydroqft.qft.frontier import (
+    at_rate,
+    frontier,
+    parse_rates,
+    parse_structure,
+    relaxed,
+    smallest_relaxation,
+)
+from hydroqft.qft.frontier_limit import CellSettings, margin_limit
+from hydroqft.qft.specs import spec_names
+from hydroqft.qft.verify import Verifier
+
+COARSE = CellSettings(cell_db=1.0, cell_deg=3.0, members=6, every=4)
+
+
+@pytest.fixture(scope="module")
+def position():
+    return load_design("position")
+
+
+@pytest.fixture(scope="module")
+def limit(position):
+    return margin_limit(at_rate(position, 200.0), cells=COARSE)
+
+
+def test_random_controllers_never_beat_the_limit(position, limit):
+    """A second method: 300 random controllers of order up to 3 verified on the sampled
+    loop; none keeps more margin than the limit allows (the per-frequency part for any
+    controller, the integral part for those whose loops are all stable)."""
+    d = at_rate(position, 200.0)
+    ver = Verifier(d, sample_rate=200.0)
+    names = spec_names(d.specs)
+    req = {n: s.required_margin_db for n, s in zip(names, d.specs, strict=True)}
+    rng = np.random.default_rng(1)
+    stable_seen = 0
+    for _ in range(300):
+        k = 10 ** rng.uniform(1, 4.5)
+        z = 10 ** rng.uniform(-0.5, 2.3, size=rng.integers(0, 3))
+        p = 10 ** rng.uniform(0.5, 2.4, size=max(z.size - 1, 0) + rng.integers(0, 2))
+        num = np.poly(-z) * k * np.prod(1 / z) if z.size else np.array([k])
+        den = np.polymul([1.0, 0.0], np.poly(-p) * np.prod(1 / p) if p.size else [1.0])
+        r = ver.verify(TransferFunction(num, den))
+        m = {c.name: c.informative_margin_db for c in r.checks}
+        over = min(m[n] - req[n] for n in names)
+        assert over <= limit.pointwise_db + 1e-9
+        if r.instability is None:
+            stable_seen += 1
+            assert over <= limit.uniform_db + 1e-9
+            for n in names:
+                if all(m[o] >= req[o] for o in names if o != n):
+                    assert m[n] <= limit.spec_db[n] + 1e-9
+    assert stable_seen > 10
+
+
+def test_limit_of_a_tracking_spread_is_the_allowed_spread(position, limit):
+    """Analytic: the tracking margin is the allowed spread less the loops' spread (>= 0),
+    so no controller keeps more than the least allowed spread over the informative
+    frequencies, and the cover's bound reaches it within its cells (high gain)."""
+    tr = next(s for s in position.specs if s.is_tracking)
+    w = np.geomspace(1e-3, 0.999 * math.pi * 200, 400)[::COARSE.every]
+    info = tr.informative(w) & tr.active(w)
+    allowed = 20 * np.log10(tr.weight(w[info]) / tr.lower_weight(w[info]))
+    assert limit.spec_db["tracking"] <= allowed.min() + 1e-9
+    assert limit.spec_db["tracking"] >= allowed.min() - 0.05
+
+
+def test_frontier_designs_stay_below_the_limit(position):
+    res = frontier(position, rates=(200.0,), structures=["file"], cells=COARSE)
+    assert res.violations == []
+    (p,) = res.points
+    assert p.margins_met and p.structure == "1/3/1/1"
+    assert p.over_required_db <= res.limits[0].uniform_db
+    df = res.to_pandas()
+    assert list(df["structure"]) == ["1/3/1/1", "any (limit)"]
+    assert "FrontierResult(position" in repr(res) and len(repr(res)) < 200
+    fig = res.plot()
+    assert fig.axes[0].get_xlabel() == "sample rate (Hz)"
+    assert "| 200 | 1/3/1/1 |" in res.table()
+
+
+def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position):
+    """Stability asked at |T| <= 1.0 (the file asks 1.4) cannot be kept at 200 Hz; the
+    bisection's answer keeps every margin, the bracket's low end does not."""
+    specs = [dataclasses.replace(s, M=1.0) if s.kind == "stability" else s
+             for s in position.specs]
+    hard = dataclasses.replace(position, specs=tuple(specs))
+    r = smallest_relaxation(hard, "stability", 200.0, tol_db=1.0, max_db=4.0, maxiter=40,
+                            cells=COARSE)
+    assert math.isfinite(r.relax_db) and r.relax_db > 0
+    assert r.limit_db <= r.relax_db
+    assert r.failed_db < r.relax_db and r.relax_db - r.failed_db <= 1.0 + 1e-9
+    from hydroqft.qft import design
+
+    ok = design(relaxed(at_rate(hard, 200.0), "stability", r.relax_db), maxiter=40)
+    bad = design(relaxed(at_rate(hard, 200.0), "stability", r.failed_db), maxiter=40)
+    assert ok.verification.margins_met and not bad.verification.margins_met
+
+
+def test_parsing_errors():
+    assert parse_rates("200, 500,1000 Hz") == (200.0, 500.0, 1000.0)
+    with pytest.raises(HydroqftError, match="separated by commas"):
+        parse_rates("200;500")
+    with pytest.raises(HydroqftError, match=r"\(0, 100000\]"):
+        parse_rates("-5")
+    base = load_design("force_nonlinear").structure
+    assert parse_structure("2/1/0/1", base).complex_poles == 1
+    with pytest.raises(HydroqftError, match="integrators/real zeros"):
+        parse_structure("PID", base)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--rates", "fast"], "--rates 'fast'"),
+    (["--structures", "1/2/x/0"], "structure '1/2/x/0' unknown"),
+    (["--relax", "noise"], "no such spec"),
+    (["--relax", "tracking"], "only a |f| <= W spec"),
+])
+def test_cli_errors_are_one_line(argv, message, capsys):
+    assert main(["qft", "frontier", "position", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and "Traceback" not in err
