@@ -60,6 +60,7 @@ GENERATED = {
     "benchmarks/qft_numbers.md": "benchmarks/qft_numbers.py",
     "benchmarks/docs_numbers.md": "benchmarks/docs_numbers.py",
     "benchmarks/commission_results.md": "benchmarks/bench_commission.py",
+    "benchmarks/frontier_numbers.md": "benchmarks/bench_frontier.py",
 }
 
 
