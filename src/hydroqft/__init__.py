@@ -41,14 +41,9 @@ def _start_guard(signum, frame):    # noqa: ARG001 (signal handler signature)
     os._exit(130)
 
 
-def _end_command_start() -> None:
-    """Give SIGINT back to Python (``KeyboardInterrupt``) where the start guard holds it:
-    the command's own handling (clean-up, what was kept) takes over from here."""
-    import signal
-
-    if signal.getsignal(signal.SIGINT) is _start_guard:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-
+#: marks the handler, so that :func:`hydroqft.cli.main` hands SIGINT back to Python before
+#: the subcommand runs (its clean-up and "kept ..." notes need a KeyboardInterrupt)
+_start_guard.hydroqft_start_guard = True
 
 _guard_command_start()
 

@@ -158,8 +158,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        from hydroqft import _end_command_start
-
         _end_command_start()        # from here a Ctrl-C is the command's to handle
         with interrupt_handlers():
             code = _run_command(args)
@@ -168,6 +166,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv is None and code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
         _exit_now(code)
     return code
+
+
+def _end_command_start() -> None:
+    """Give SIGINT back to Python (``KeyboardInterrupt``) where the command's start guard
+    (``hydroqft/__init__.py``: one line, exit 130 while the modules import) holds it: the
+    command's own handling (clean-up, what was kept) takes over from here."""
+    import signal
+
+    if getattr(signal.getsignal(signal.SIGINT), "hydroqft_start_guard", False):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _exit_now(code: int) -> None:
