@@ -93,9 +93,23 @@ def test_frontier_designs_stay_below_the_limit(position):
     assert "| 200 | 1/3/1/1 |" in res.table()
 
 
-def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position):
+def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeypatch):
     """Stability asked at |T| <= 1.0 (the file asks 1.4) cannot be kept at 200 Hz; the
-    bisection's answer keeps every margin, the bracket's low end does not."""
+    bisection's answer keeps every margin, the bracket's low end does not. The designs the
+    bisection made (design() is deterministic, so designing again would repeat them) are
+    verified again by analyze() from their controllers alone."""
+    import hydroqft.qft.frontier as fr
+    from hydroqft.qft import analyze
+
+    made = []
+    real = fr.design
+
+    def recording(problem, **kw):
+        res = real(problem, **kw)
+        made.append((problem, res))
+        return res
+
+    monkeypatch.setattr(fr, "design", recording)
     specs = [dataclasses.replace(s, M=1.0) if s.kind == "stability" else s
              for s in position.specs]
     hard = dataclasses.replace(position, specs=tuple(specs))
@@ -104,11 +118,17 @@ def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position):
     assert math.isfinite(r.relax_db) and r.relax_db > 0
     assert r.limit_db <= r.relax_db
     assert r.failed_db < r.relax_db and r.relax_db - r.failed_db <= 1.0 + 1e-9
-    from hydroqft.qft import design
+    assert r.designs == len(made)
 
-    ok = design(relaxed(at_rate(hard, 200.0), "stability", r.relax_db), maxiter=40)
-    bad = design(relaxed(at_rate(hard, 200.0), "stability", r.failed_db), maxiter=40)
-    assert ok.verification.margins_met and not bad.verification.margins_met
+    def made_at(relax_db):
+        target = relaxed(at_rate(hard, 200.0), "stability", relax_db)
+        (res,) = [res for prob, res in made if prob.specs == target.specs]
+        return target, res
+
+    for relax_db, met in ((r.relax_db, True), (r.failed_db, False)):
+        target, res = made_at(relax_db)
+        again = analyze(target, res.controller, res.prefilter)
+        assert again.margins_met is met and res.verification.margins_met is met
 
 
 def test_parsing_errors():
