@@ -14,7 +14,8 @@ Exit 0 when every file is the same, 1 otherwise (the first differences are print
 ``controllers.json`` is compared byte for byte; ``thesis_vs_hydroqft.csv`` by its numeric
 columns (``thesis``, ``hydroqft``, ``hydroqft_designed``) for every row of the reference,
 keyed by ``ref`` and ``quantity``: a run may add rows and columns (units, "compares",
-"why ours differs") without a new reference. ``--from DIR`` compares an existing run.
+"why ours differs"), and fill a cell the reference left empty, without a new
+reference. ``--from DIR`` compares an existing run.
 """
 
 from __future__ import annotations
@@ -72,6 +73,9 @@ def _same_numbers(ref: Path, new: Path) -> tuple[bool, list[str]]:
             out.append(f"    row {key} missing")
             continue
         for col in NUMERIC:
+            if row.get(col, "") == "":
+                continue      # the reference run did not report it (e.g. our pair's
+                #               rebound count, added later): new, not changed
             if row.get(col, "") != other.get(col, ""):
                 out.append(f"    {key} {col}:\n      ref: {row.get(col)}\n      new: "
                            f"{other.get(col)}")

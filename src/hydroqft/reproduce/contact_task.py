@@ -83,7 +83,12 @@ class ContactStep:
     total_rebounds : int
         Contact losses over the thesis-controller runs.
     filippov_all : bool
-        Filippov uniqueness held at every switch.
+        Filippov uniqueness held at every switch (thesis-controller runs).
+    total_rebounds_ours : int or None
+        Contact losses over the runs with hydroqft's controllers (``None`` when they were
+        not run).
+    filippov_all_ours : bool or None
+        Filippov uniqueness at every switch of those runs.
     switching : mapping
         Reset vs bumpless switching comparison (JSON, SI units).
     mode_poles : mapping
@@ -105,6 +110,8 @@ class ContactStep:
     c_export: CExport | None = None
     skipped: tuple[Mapping[str, Any], ...] = ()
     certificate: Any = None
+    total_rebounds_ours: int | None = None
+    filippov_all_ours: bool | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The step as JSON-ready data.
@@ -118,6 +125,8 @@ class ContactStep:
         out: dict[str, Any] = {k: e.to_json() for k, e in self.scenarios.items()}
         out["total_rebounds"] = self.total_rebounds
         out["filippov_all"] = self.filippov_all
+        out["total_rebounds_ours"] = self.total_rebounds_ours
+        out["filippov_all_ours"] = self.filippov_all_ours
         out["switching"] = dict(self.switching)
         out["mode_poles"] = dict(self.mode_poles)
         if self.c_export is not None:
@@ -164,7 +173,8 @@ def run_contact(ctx: Context) -> ContactStep:
     names = list(ctx.cfg.contact_scenarios or CONTACT_SCENARIOS)
     out: dict[str, ScenarioEntry] = {}
     skipped = []
-    rebounds, filippov = 0, True
+    rebounds, filippov = {"thesis": 0, "ours": 0}, {"thesis": True, "ours": True}
+    ran = set()
     c_export = None
     with staged_directory(ctx.out / "contact") as tmp:
         for name in ctx.bar(names, "contact", "scenario"):
@@ -174,10 +184,11 @@ def run_contact(ctx: Context) -> ContactStep:
             targets = {}
             for v, (_, runs) in entry.variants().items():
                 for rm in runs.values():
-                    if v == "thesis":
-                        rebounds += int(rm.get("rebounds") or 0)
-                        filippov = filippov and all(e["filippov_unique"]
-                                                    for e in rm.get("contact_events", []))
+                    if v in rebounds:
+                        ran.add(v)
+                        rebounds[v] += int(rm.get("rebounds") or 0)
+                        filippov[v] = filippov[v] and all(
+                            e["filippov_unique"] for e in rm.get("contact_events", []))
                 if name == "table6.1":
                     label = sc.runs[0][0]
                     src = results["hydroqft" if v == "ours" else "thesis"]
@@ -219,9 +230,12 @@ def run_contact(ctx: Context) -> ContactStep:
             skipped.append({"item": "C99 export", "reason": "the controllers file holds "
                             f"only {', '.join(ctx.controllers)}; the contact task's C needs "
                             "position and force"})
-    return ContactStep(out, total_rebounds=rebounds, filippov_all=filippov,
+    ours = "ours" in ran
+    return ContactStep(out, total_rebounds=rebounds["thesis"], filippov_all=filippov["thesis"],
                        switching=switching, mode_poles=poles, c_export=c_export,
-                       skipped=tuple(skipped), certificate=certificate)
+                       skipped=tuple(skipped), certificate=certificate,
+                       total_rebounds_ours=rebounds["ours"] if ours else None,
+                       filippov_all_ours=filippov["ours"] if ours else None)
 
 
 def _both_modes(ctx: Context) -> bool:

@@ -409,6 +409,10 @@ def _contact(out: Path, run: RunSummary) -> str:
     parts.append(f"<p>Rebounds over the thesis-controller contact runs: "
                  f"{_fmt(c.total_rebounds)}; Filippov uniqueness at every switch: "
                  f"{_fmt(c.filippov_all)}</p>")
+    if c.total_rebounds_ours is not None:
+        parts.append(f"<p>Rebounds over the contact runs with hydroqft's controllers: "
+                     f"{_fmt(c.total_rebounds_ours)}; Filippov uniqueness at every switch: "
+                     f"{_fmt(c.filippov_all_ours)}</p>")
     for val, title in ((c.switching, "Reset vs bumpless transfer (Table 6.1)"),
                        (c.mode_poles, "Closed-loop poles of each mode's sampled loop")):
         parts.append(f"<h3>{_e(title)}</h3>")

@@ -370,13 +370,15 @@ THESIS_VALUES: list[ThesisValue] = [
                 alt_key="contact.fig6.2.ours.approach_velocity",
                 designed=_metric("contact", "fig6.2", "ours", "approach_velocity")),
     ThesisValue("Figs. 6.2-6.3", "stable contact: rebounds", 0, "", "contact.total_rebounds",
-                _contact("total_rebounds")),
+                _contact("total_rebounds"), alt_key="contact.total_rebounds_ours",
+                designed=_contact("total_rebounds_ours")),
     _t61_row("Table 6.1 step 1", "free-space position set-point", 0.02, "m", 0),
     _t61_row("Table 6.1 step 2", "force set-point after contact", 500.0, "N", 1),
     _t61_row("Table 6.1 step 3", "force set-point", 1000.0, "N", 2),
     _t61_row("Table 6.1 step 4", "unload, back to free-space position", 0.02, "m", 3),
     ThesisValue("Sec. 6.2.2", "Filippov uniqueness at every switch (xdot > xdot_d)", True, "",
-                "contact.filippov_all", _contact("filippov_all")),
+                "contact.filippov_all", _contact("filippov_all"),
+                alt_key="contact.filippov_all_ours", designed=_contact("filippov_all_ours")),
 ]
 
 
