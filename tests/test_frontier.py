@@ -153,3 +153,30 @@ def test_cli_errors_are_one_line(argv, message, capsys):
     assert main(["qft", "frontier", "position", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and "Traceback" not in err
+
+
+def test_reused_bounds_are_the_computed_ones(position):
+    """reuse_bounds: two w-plane problems of other structures (built apart, so no object
+    is shared) get one bound set, equal bit for bit to a fresh compute_bounds; a relaxed
+    spec gets its own; outside the block nothing is kept."""
+    import hydroqft.qft.refine as rf
+    from hydroqft.qft.bounds import compute_bounds
+    from hydroqft.qft.sampled import w_plane_problem
+
+    a, _ = w_plane_problem(at_rate(position, 200.0))
+    b, _ = w_plane_problem(at_rate(position, 200.0, parse_structure("1/4/2/1",
+                                                                     position.structure)))
+    c, _ = w_plane_problem(relaxed(at_rate(position, 200.0), "sensitivity", 1.0))
+    w = a.omega[:3]
+    with rf.reuse_bounds():
+        ba = rf._bounds(a.family, list(a.specs), w)
+        bb = rf._bounds(b.family, list(b.specs), w)
+        bc = rf._bounds(c.family, list(c.specs), w)
+    assert bb is ba and bc is not ba and rf._MEMO is None
+    fresh = compute_bounds(b.family, list(b.specs), w)
+    for name, ib in fresh.specs.items():
+        assert np.array_equal(ib.lo, ba.specs[name].lo, equal_nan=True)
+        assert np.array_equal(ib.count, ba.specs[name].count)
+    assert not np.array_equal(fresh.specs["sensitivity"].lo, bc.specs["sensitivity"].lo,
+                              equal_nan=True)
+    assert rf._bounds(a.family, list(a.specs), w) is not ba

@@ -22,6 +22,7 @@ from hydroqft.qft.design import design
 from hydroqft.qft.design_file import as_design
 from hydroqft.qft.frontier_limit import CellSettings, MarginLimit, margin_limit
 from hydroqft.qft.loopshaping import ControllerStructure
+from hydroqft.qft.refine import reuse_bounds
 from hydroqft.qft.specs import spec_names
 
 __all__ = ["FrontierPoint", "FrontierResult", "Relaxation", "at_rate", "frontier",
@@ -405,7 +406,8 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
     if relax is not None:
         relaxed(d, relax, 0.0)                  # one-line error before any design
     limits = tuple(margin_limit(at_rate(d, fs), cells=cells) for fs in rates)
-    points = tuple(_point(d, fs, st, seed) for fs in rates for st in sts)
+    with reuse_bounds():            # the bounds of one rate serve every structure
+        points = tuple(_point(d, fs, st, seed) for fs in rates for st in sts)
     rel = ()
     if relax is not None:
         rate = rates[0] if relax_rate is None else float(relax_rate)

@@ -193,11 +193,11 @@ def _cells(cs: CellSettings):
 
 
 def _st_bounds(L0c: np.ndarray, rho: float, ratio: np.ndarray, cs: CellSettings):
-    """Bounds ``(S_lo, S_hi, T_lo, T_hi)`` ``(cells + 2, K)`` of every member.
+    """Bounds ``(S_lo, S_hi, T_lo, T_hi)`` ``(K, cells + 2)`` of every member.
 
-    ``ratio`` = ``P_k / P0`` ``(K,)``; the last two rows are the disc around 0 and the
-    outer region."""
-    Lc = L0c[:, None] * ratio[None, :]
+    ``ratio`` = ``P_k / P0`` ``(K,)``; the last two columns are the disc around 0 and the
+    outer region (members first: the reductions over them run on whole rows)."""
+    Lc = ratio[:, None] * L0c[None, :]
     d = np.abs(Lc) * rho
     A, B = np.abs(1 + Lc), np.abs(Lc)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -210,31 +210,33 @@ def _st_bounds(L0c: np.ndarray, rho: float, ratio: np.ndarray, cs: CellSettings)
                 b0 / np.maximum(1 - b0, 0))
         outer = (np.zeros_like(r), 1 / np.maximum(lam - 1, 0), 1 / (1 + 1 / lam),
                  1 / np.maximum(1 - 1 / lam, 0))
-    rows = [np.vstack([a, b[None, :], c[None, :]])
+    rows = [np.hstack([a, b[:, None], c[:, None]])
             for a, b, c in zip((s_lo, s_hi, t_lo, t_hi), disc, outer, strict=True)]
     return rows
 
 
 def _spec_upper(spec, how: str, i: int, omega_i: float, bounds, p_d: np.ndarray,
                 p2: np.ndarray | None) -> np.ndarray:
-    """Upper bound of ``spec``'s margin on every cell ``(cells + 2,)``, dB."""
+    """Upper bound of ``spec``'s margin on every cell ``(cells + 2,)``, dB (``bounds``
+    ``(K, cells + 2)`` each)."""
     s_lo, s_hi, t_lo, t_hi = bounds
     w = np.array([omega_i])
     with np.errstate(divide="ignore", invalid="ignore"):
         if how == "spread":
             allowed = 20 * np.log10(spec.weight(w)[0] / spec.lower_weight(w)[0])
-            spread = np.max(t_lo, axis=1) / np.min(t_hi, axis=1)
+            spread = np.max(t_lo, axis=0) / np.min(t_hi, axis=0)
             return allowed - 20 * np.log10(np.maximum(spread, 1.0))
         W = spec.weight(w)[0]
         if how == "S":
             f = s_lo
         elif how == "P2S":
-            f = s_lo * p2[i][None, :]
+            f = s_lo * p2[i][:, None]
         elif how == "T":
             f = t_lo
         else:                                   # T/P: |G S| = |T| / |P|
-            f = t_lo / np.abs(p_d)[None, :]
-        return np.min(20 * np.log10(W / f), axis=1)
+            f = t_lo / np.abs(p_d)[:, None]
+        # the worst member first, then one logarithm per cell (log10 is monotone)
+        return 20 * np.log10(W / np.max(f, axis=0))
 
 
 def _active(problem, omega: np.ndarray) -> tuple[list, list]:
@@ -273,14 +275,15 @@ def _keys(ub: dict, req: dict, active: dict, names: list) -> dict:
 
 def _sigma(key: np.ndarray, s_hi: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
     """``max |S_k|`` over the cells whose key is at least each threshold ``(X, K)``
-    (0 where no cell is)."""
-    order = np.argsort(-key, kind="stable")
+    (0 where no cell is); ``s_hi`` ``(K, cells)``."""
+    cand = np.flatnonzero(key >= thresholds.min())      # no other cell counts
+    order = cand[np.argsort(-key[cand], kind="stable")]
     ks = key[order]
-    cm = np.maximum.accumulate(s_hi[order], axis=0)
+    cm = np.maximum.accumulate(s_hi[:, order], axis=1)
     cnt = np.searchsorted(-ks, -thresholds, side="right")
-    out = np.zeros((thresholds.size, s_hi.shape[1]))
+    out = np.zeros((thresholds.size, s_hi.shape[0]))
     has = cnt > 0
-    out[has] = cm[cnt[has] - 1]
+    out[has] = cm[:, cnt[has] - 1].T
     return out
 
 

@@ -11,7 +11,11 @@ w-plane problem of a sampled one.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
+from collections import OrderedDict
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -33,7 +37,7 @@ from hydroqft.qft.problem import DesignProblem
 from hydroqft.qft.result import DesignResult, DesignRound, Infeasibility, OptimizerInfo
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["RefinementSettings", "refine"]
+__all__ = ["RefinementSettings", "refine", "reuse_bounds"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,81 @@ class RefinementSettings:
         if unknown:
             raise HydroqftError(f"RefinementSettings.prefilter_fallback: unknown prefilter "
                                 f"structure {unknown[0]!r}; use keys of {list(STRUCTURES)}")
+
+
+# ----------------------------------------------------------------- bounds reuse
+#: the bounds of the :func:`reuse_bounds` block in force (``None``: none is)
+_MEMO: OrderedDict | None = None
+_MEMO_SIZE = 8
+
+
+def _fingerprint(obj, w: np.ndarray, h) -> bool:
+    """Feed what ``obj`` contributes to bounds at ``w`` into the hash ``h`` (False: an
+    object this does not know, so no reuse)."""
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        h.update(repr(obj).encode())
+    elif isinstance(obj, np.ndarray):
+        h.update(np.ascontiguousarray(obj).tobytes())
+    elif isinstance(obj, (tuple, list)):
+        h.update(b"(")
+        return all(_fingerprint(x, w, h) for x in obj)
+    elif isinstance(obj, TransferFunction):
+        h.update(type(obj).__name__.encode())
+        h.update(np.ascontiguousarray(obj.freqresp(w)).tobytes())
+    elif isinstance(obj, PlantFamily):
+        h.update(np.ascontiguousarray(obj.templates(w)).tobytes())
+        h.update(np.ascontiguousarray(obj.nominal_response(w)).tobytes())
+    elif dataclasses.is_dataclass(obj):
+        h.update(type(obj).__qualname__.encode())
+        return all(_fingerprint(getattr(obj, f.name), w, h) for f in dataclasses.fields(obj))
+    else:
+        return False
+    return True
+
+
+def _bounds(family: PlantFamily, specs: list, w: np.ndarray) -> BoundSet:
+    """:func:`compute_bounds`, reused inside :func:`reuse_bounds` when a family with the
+    same responses at ``w`` and equal specs had them computed."""
+    if _MEMO is None:
+        return compute_bounds(family, specs, w)
+    h = hashlib.sha256(np.ascontiguousarray(w, dtype=float).tobytes())
+    key = h.hexdigest() if _fingerprint([family, list(specs)], w, h) else None
+    if key is not None and key in _MEMO:
+        _MEMO.move_to_end(key)
+        return _MEMO[key]
+    out = compute_bounds(family, specs, w)
+    if key is not None:
+        _MEMO[key] = out
+        while len(_MEMO) > _MEMO_SIZE:
+            _MEMO.popitem(last=False)
+    return out
+
+
+@contextlib.contextmanager
+def reuse_bounds() -> Iterator[None]:
+    """Inside the block, :func:`refine` (so :func:`~hydroqft.qft.design.design`) reuses
+    bounds across designs of one family, specs and frequencies (e.g. other controller
+    structures at one sample rate): the bounds do not depend on the controller.
+
+    Two problems share bounds when the members' and the nominal's responses, every
+    spec's fields (weights and disturbance paths by their responses) and the bound
+    frequencies are equal bit for bit, so a reused bound is the one
+    :func:`~hydroqft.qft.bounds.compute_bounds` would return.  The last 8 are kept;
+    nested blocks share the outer one's.
+
+    Yields
+    ------
+    None
+    """
+    global _MEMO
+    if _MEMO is not None:
+        yield
+        return
+    _MEMO = OrderedDict()
+    try:
+        yield
+    finally:
+        _MEMO = None
 
 
 # --------------------------------------------------------------------------- helpers
@@ -280,7 +359,7 @@ class _Refinement:
         d = self.d
         specs_r = _tightened(self.specs0, self.slack)
         if self.bounds is None or self.rounds[-1].tracking_slack_db != self.slack:
-            self.bounds = compute_bounds(self.fam, specs_r, self.w_bounds)
+            self.bounds = _bounds(self.fam, specs_r, self.w_bounds)
         direct = None
         if self.w_direct.size:
             direct = DirectChecks(self.fam, self.tight if self.margin_polish else specs_r,
