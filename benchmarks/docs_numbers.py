@@ -1,15 +1,16 @@
 #!/usr/bin/env python
-"""The numbers docs/contact_certificate.md, controllers.md and sweeps.md point to, generated.
+"""The numbers docs/contact_certificate.md, controllers.md, sweeps.md and model.md point to.
 
 Writes ``benchmarks/docs_numbers.md``: the contact certificate of the built-in rig
 (``hydroqft contact certify``: modes, dwell, transition, bouncing), the sampled mode
 poles of the thesis's pairs over their design families at 200 Hz
 (:func:`hydroqft.contact.poles.thesis_mode_poles`), Table 6.1 with reset and bumpless
 switching (:func:`hydroqft.contact.switching.compare_switching`) and the chattering demo
-(:func:`hydroqft.contact.switching.chattering_demo`) and the default worst-case search of
-Fig. 4.20's overshoot over Table 4.2 (``hydroqft worst-case``). Every number on the page is the
-current code's on the built-in rig; the page states its commit, date, machine and load.
-About 20 s.
+(:func:`hydroqft.contact.switching.chattering_demo`), the default worst-case search of
+Fig. 4.20's overshoot over Table 4.2 (``hydroqft worst-case``), the RK4 kernel against Radau
+(docs/model.md) and the model's hydraulic mode and steady-sliding eigenvalues. Every number
+on the page is the current code's on the built-in rig; the page states its commit, date,
+machine and load. About a minute.
 
 Usage::
 
@@ -195,17 +196,122 @@ def worst_case_section() -> list[str]:
             f"Wall time of the command {wall:.1f} s, one worker (informational).", ""]
 
 
+def _ideal_rig():
+    """The built-in rig with ideal sensors and the thesis's pairs (tests/test_integrator.py's
+    fixtures)."""
+    from hydroqft import ActuatorParameters
+    from hydroqft.controllers import get
+    from hydroqft.sim.closed_loop import Controllers
+
+    p = ActuatorParameters.default().with_overrides(enc_res=0, f_bits=0, p_bits=0)
+    c = Controllers(position=get("G_5.20"), position_prefilter=get("F_5.21"),
+                    force=get("G_4.54"), force_prefilter=get("F_4.55"))
+    return p, c
+
+
+INTEGRATOR_ACCURACIES = (0.25, 0.5, 1.0, 1.5)
+
+
+def _g2(x: float) -> str:
+    """Two significant digits, without an exponent from 10 to 1e5."""
+    return f"{x:.0f}" if 10 <= abs(x) < 1e5 else f"{x:.2g}"
+
+
+def integrator_section() -> list[str]:
+    """RK4 at several accuracies (omega h) against Radau at rtol 1e-9 on 1.5 s runs with ideal
+    sensors (docs/model.md): steps per period and the largest position and force errors;
+    with friction on, the stuck fraction of both."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from hydroqft.sim.closed_loop import RigSetup, simulate
+    from hydroqft.sim.profiles import Segment
+    from hydroqft.sim.reference import simulate_reference
+
+    p, c = _ideal_rig()
+    force = dict(control="force", schedule=(Segment(0.0, force=1000.0),), controllers=c)
+    cases = (("1000 N force step, friction off", RigSetup(p, 1.5, friction=False, **force)),
+             ("30 mm position step, friction off",
+              RigSetup(p, 1.5, control="position", schedule=(Segment(0.0, 0.03),),
+                       controllers=c, contact_model="none", friction=False)),
+             ("1000 N force step, friction on (stick-slip)",
+              RigSetup(p, 1.5, friction=True, **force)))
+    rows = []
+    for name, setup in cases:
+        ref = simulate_reference(setup, rtol=1e-9)
+        for acc in INTEGRATOR_ACCURACIES:
+            r = simulate(replace(setup, accuracy=acc))
+            ex = float(np.max(np.abs(r["x"] - ref["x"])))
+            ef = float(np.max(np.abs(r["f"] - ref["f"])))
+            stuck = (f"{100 * r['stuck'].mean():.1f} % (Radau {100 * ref['stuck'].mean():.1f} %)"
+                     if setup.friction else "-")
+            rows.append([name, f"{acc:g}", f"{r['substeps'][:-1].mean():.1f}",
+                         f"{_g2(1e6 * ex)} um", f"{_g2(ef)} N" if ref["f"].max() > 0 else "-",
+                         stuck])
+    return (["## RK4 against Radau (docs/model.md, `sim/reference.py`)", "",
+             "Built-in rig, ideal sensors, the thesis's pairs G (4.54)/F (4.55) and G (5.20)/"
+             "F (5.21), 1.5 s runs; Radau at rtol 1e-9 with exact stick/breakaway events. "
+             "Steps per period: the mean RK4 steps in a 5 ms period; errors: the largest "
+             "difference to Radau over the run. The default accuracy is 1.0 (position "
+             "step: with the default 0.05 V dead-band).", ""]
+            + _table(["case", "accuracy (omega h)", "steps/period", "max position error",
+                      "max force error", "stuck fraction"], rows) + [""])
+
+
+def stick_slip_section() -> list[str]:
+    """The linearized steady sliding of (2.5) at 0.3 V and -0.7 V open loop: its
+    eigenvalues, from tests/test_physics.py's own reference (steady state solved with
+    scipy, central-difference Jacobian of the equations written out there)."""
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_physics import sliding_eigenvalues, steady_sliding
+
+    p, _ = _ideal_rig()
+    P = p.to_symbol_dict()
+    rows = []
+    for u in (0.3, -0.7, 1.0, 1.5, -1.5):
+        v, p_i, p_o = steady_sliding(P, u, True)
+        ev = sliding_eigenvalues(P, u, v, p_i, p_o, 0.0)
+        ev = ev[np.argsort(-ev.real)]
+        rows.append([f"{u:+g} V", f"{1e3 * v:.1f} mm/s",
+                     ", ".join(f"{z.real:+.4g}" + (f" {z.imag:+.4g}j" if abs(z.imag) > 1e-9
+                                                   else "") for z in ev),
+                     "unstable" if ev.real.max() > 0 else "stable"])
+    slope = P["f_s"] * P["C_l"]
+    k_h = P["beta"] * (P["A_i"] ** 2 / P["V_i0"] + P["A_o"] ** 2 / P["V_o0"])
+    return (["## The model's hydraulic mode and steady sliding (docs/model.md, "
+             "docs/identification.md)", "",
+             f"Mid-stroke trapped volumes V_i0 = {1e6 * P['V_i0']:.0f} mL, V_o0 = "
+             f"{1e6 * P['V_o0']:.0f} mL; hydraulic stiffness k_h = beta (A_i^2/V_i0 + "
+             f"A_o^2/V_o0) = {k_h:.3g} N/m; natural frequency sqrt(k_h/m_a) = "
+             f"{np.sqrt(k_h / P['m_a']):.0f} rad/s (with the {P['k_e'] / 1e3:.0f} kN/m "
+             f"spring {np.sqrt((k_h + P['k_e']) / P['m_a']):.0f} rad/s), the omega of the "
+             "integrator's accuracy target at mid-stroke. Table 4.1's C = 1.5e-11 m^3/Pa "
+             f"stands for A_i^2/C = {P['A_i'] ** 2 / 1.5e-11:.3g} N/m.", "",
+             f"Stribeck slope at rest f_s C_l = {slope:.0f} N s/m against d = {P['d']:.0f} "
+             f"N s/m; the slope falls to d at v = ln(f_s C_l / d) / C_l = "
+             f"{1e3 * np.log(slope / P['d']) / P['C_l']:.0f} mm/s. Eigenvalues (1/s) of the "
+             "(v, p_i, p_o) dynamics linearized about steady sliding at mid-stroke, open loop "
+             "(tests/test_physics.py's reference functions; the test asserts the sign):", ""]
+            + _table(["valve voltage", "steady velocity", "eigenvalues 1/s", "sliding"],
+                     rows) + [""])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     t0 = time.perf_counter()
     body = (certificate_section() + mode_poles_section() + switching_section()
-            + chattering_section() + worst_case_section())
+            + chattering_section() + worst_case_section() + integrator_section()
+            + stick_slip_section())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    head = [HEADER, "# Contact task and switching: the numbers of one run", "",
-            "Regenerate: `python benchmarks/docs_numbers.py` (about 20 s). Quoted by "
-            "docs/contact_certificate.md, docs/controllers.md and docs/sweeps.md.", "",
+    head = [HEADER, "# Contact task, switching, sweeps and the model: the numbers of one run",
+            "", "Regenerate: `python benchmarks/docs_numbers.py` (about a minute). Quoted by "
+            "docs/contact_certificate.md, docs/controllers.md, docs/sweeps.md, docs/model.md "
+            "and docs/identification.md.", "",
             f"Commit {_commit()}, {time.strftime('%Y-%m-%d')}, {platform.machine()} "
             f"{platform.system()}, {os.cpu_count()} cores, load average {load:.1f} at the "
             f"end; wall time {time.perf_counter() - t0:.1f} s. Built-in rig, 200 Hz.", ""]

@@ -61,6 +61,7 @@ GENERATED = {
     "benchmarks/docs_numbers.md": "benchmarks/docs_numbers.py",
     "benchmarks/commission_results.md": "benchmarks/bench_commission.py",
     "benchmarks/frontier_numbers.md": "benchmarks/bench_frontier.py",
+    "benchmarks/family_numbers.md": "benchmarks/family_numbers.py",
 }
 
 
@@ -145,6 +146,13 @@ STALE = (
     # docs/reproduce.md, README.md: timings and design-loop figures of older runs
     "between 20 s and 120 s", "2 rounds over 30 plants", "round 1 passes 97", "31-54 s",
     "under a minute", "< 1 min",
+    # docs/model.md: the pasted RK4-vs-Radau table and stick-slip figures of one run
+    "22 / 11 / 6 / 4", "0.0006 / 0.006", "about 70 % of the time", "+224 and +17.6",
+    "error is 5e-8 m", "h ≈ 0.8 ms", "a thousand\ntimes below",
+    # docs/identification.md: the pasted family table, one-off figures of older runs
+    "[5.86e4, 3.23e5]", "[6.47e4, 5.91e5]", "α1 [1.29, 3.03]", "0.480x", "7.3 N on a",
+    "< 3e-4 of the peak", "k = 5 97 %", "hundreds of MPa", "drop to ~60 %",
+    "is for force\n   only",
 )
 
 
@@ -217,3 +225,51 @@ def test_the_calibrated_thesis_rig_tables_are_the_shipped_fits():
     assert "beta 12.5 MPa and 8.1 MPa" in text
     assert round(implied[("(4.53) alp", "beta")] / 1e6, 1) == 12.5
     assert round(implied[("(5.15) alp", "beta")] / 1e6, 1) == 8.1
+
+
+# ------------------------------------------- docs/model.md, docs/identification.md: stated values
+
+
+def test_the_default_boxes_relative_ranges_are_what_identification_md_lists():
+    """docs/identification.md lists Table 4.2's relative ranges as the CLI prints them
+    (relative_ranges_text of the default box) and Table 5.1's as 'the same without k_e and
+    with w x[0.9, 1.1]'."""
+    from hydroqft.ident.equivalent import default_box, relative_ranges_text
+
+    doc = " ".join((ROOT / "docs" / "identification.md").read_text().split())
+    force = relative_ranges_text(default_box("force"))
+    listed = doc[doc.index("Table 4.2: k_e"):doc.index("; Table 5.1 the same")]
+    assert listed == "Table 4.2: " + force
+    pos = dict(re.findall(r"(\w+) x(\[[^\]]*\])",
+                          relative_ranges_text(default_box("position"))))
+    frc = dict(re.findall(r"(\w+) x(\[[^\]]*\])", force))
+    assert len(frc) == 10 and len(pos) == 9
+    assert "k_e" not in pos and pos["w"] == "[0.9, 1.1]"
+    assert {k: v for k, v in frc.items() if k not in ("k_e", "w")} == {
+        k: v for k, v in pos.items() if k != "w"}
+
+
+def test_model_md_states_the_analytic_values_of_the_rig():
+    """docs/model.md's stated values that follow from the rig's parameters: C beta of Table
+    4.1 is about 15 L, the cylinder holds about 0.23 L over its stroke, the hydraulic mode at
+    mid-stroke is about 1100 rad/s and asks about 6 RK4 steps per 5 ms period at omega h = 1,
+    the Stribeck slope f_s C_l = 19 620 N s/m is about 50 d and falls to d at about 65 mm/s,
+    and the regularized orifice is within 0.25 % of (2.12) above 10 dp_tr."""
+    import math
+
+    from hydroqft import ActuatorParameters
+
+    P = ActuatorParameters.default().to_symbol_dict()
+    doc = (ROOT / "docs" / "model.md").read_text()
+    assert round(1.5e-11 * P["beta"] * 1e3) == 15 and "about 15 L" in doc
+    assert round(P["A_i"] * (P["x_max"] - P["x_min"]) * 1e3, 2) == 0.23 and "0.23 L" in doc
+    k_h = P["beta"] * (P["A_i"] ** 2 / P["V_i0"] + P["A_o"] ** 2 / P["V_o0"])
+    omega = math.sqrt(k_h / P["m_a"])
+    assert 1050 < omega < 1150 and "about 1100 rad/s" in doc
+    assert math.ceil(omega / P["f_samp"] / 1.0) == 6 and "about 6 steps" in doc
+    assert P["f_s"] * P["C_l"] == 19620 and "19 620 N s/m" in doc
+    assert round(P["f_s"] * P["C_l"] / P["d"], -1) == 50 and "about fifty times" in doc
+    assert round(1e3 * math.log(P["f_s"] * P["C_l"] / P["d"]) / P["C_l"]) == 65
+    assert "≈ 65 mm/s" in doc
+    assert P["dp_tr"] == 0.2e5 and "dp_tr = 0.2 bar" in doc
+    assert 1 - (1 + 0.1 ** 2) ** -0.25 < 0.0025 and "within 0.25 % for `abs(dp) > 2 bar`" in doc
