@@ -273,3 +273,55 @@ def test_model_md_states_the_analytic_values_of_the_rig():
     assert "≈ 65 mm/s" in doc
     assert P["dp_tr"] == 0.2e5 and "dp_tr = 0.2 bar" in doc
     assert 1 - (1 + 0.1 ** 2) ** -0.25 < 0.0025 and "within 0.25 % for `abs(dp) > 2 bar`" in doc
+
+
+def test_lti_md_shows_what_the_code_prints():
+    """docs/lti.md's example outputs: the normalized form of (4.54), the ZOH of -10/(s+10)
+    at 5 ms and the one-line refusal of a pole above the Nyquist frequency of 200 Hz."""
+    import math
+
+    import pytest
+
+    from hydroqft.errors import HydroqftError
+    from hydroqft.lti import implementation, normalized, zoh_matrices
+
+    doc = " ".join((ROOT / "docs" / "lti.md").read_text().split())
+    G = normalized(0.04, integrators=1, zeros=(3.8, 38), complex_poles=[(185, 1.0)])
+    assert f"# {G}" in doc
+    Ad, Bd = zoh_matrices([[-10.0]], [[10.0]], 0.005)
+    assert Ad[0, 0] == pytest.approx(math.exp(-0.05), rel=1e-14)
+    assert Bd[0, 0] == pytest.approx(1 - math.exp(-0.05), rel=1e-12)
+    with pytest.raises(HydroqftError) as exc:
+        implementation(normalized(0.05, integrators=1, poles=(1666.0,)), 200.0)
+    shown = doc[doc.index("raises `HydroqftError: ") + len("raises `HydroqftError: "):]
+    shown = shown[:shown.index(" ...`")]
+    assert str(exc.value).startswith(shown), (shown, str(exc.value))
+
+
+def test_configuration_md_states_the_codes_ranges_and_defaults():
+    """docs/configuration.md: the plausible ranges it quotes are the parameters' metadata
+    (what `hydroqft parameters` prints), and the defaults it names are the code's."""
+    from hydroqft.params.actuator import field_by_key, range_text
+    from hydroqft.qft.loopshaping import ControllerStructure
+    from hydroqft.qft.specs.protocol import DEFAULT_REQUIRED_MARGIN_DB
+
+    doc = " ".join((ROOT / "docs" / "configuration.md").read_text().split())
+    for sym in ("p_s", "beta", "tau", "f_samp"):
+        rng, unit = range_text(field_by_key(sym)).rsplit(" ", 1)
+        lo, hi = (float(x) for x in rng.strip("([])").split(","))
+        m = re.search(rf"`{sym}` in ([(\[])([\de.+-]+), ([\de.+-]+)([)\]]) {unit}\b", doc)
+        assert m, sym
+        assert (m[1] + m[4], float(m[2]), float(m[3])) == (rng[0] + rng[-1], lo, hi), sym
+    assert DEFAULT_REQUIRED_MARGIN_DB == 0.5 and "default 0.5; see docs/qft.md" in doc
+    assert ControllerStructure().corner_fraction == 0.5 and "(the largest corner as a fraction " \
+        "of it, default 0.5)" in doc
+
+
+def test_results_md_states_the_display_limits():
+    """docs/results.md: a repr of at most 2048 characters and an HTML table of the first and
+    last 10 rows are hydroqft._display's limits (pandas shows half of max_rows at each end)."""
+    from hydroqft._display import MAX_HTML_ROWS, MAX_REPR_CHARS
+
+    doc = " ".join((ROOT / "docs" / "results.md").read_text().split())
+    assert f"at most {MAX_REPR_CHARS} characters" in doc
+    assert f"its first and last {MAX_HTML_ROWS // 2} rows" in doc
