@@ -9,8 +9,8 @@ in the rig's parameters, the fitted value over that form per member (a second me
 closed-valve model linearized about mid-stroke for the disturbance families, the valve pole
 1/tau for the tracking families' alpha_3). Then the force family with the valve dead-band
 kept, and the disturbance records at the nominal set that show why the thesis's disturbance
-gains are scaled. The page states its commit, date, machine and load. About two minutes on
-two shared cores.
+gains are scaled. The page states its commit, date, machine and load. One to two minutes
+on two shared cores.
 
 Usage::
 
@@ -216,7 +216,7 @@ def main() -> int:
     body = family_section(families()) + deadband_section() + disturbance_records_section()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     head = [HEADER, "# LTI-equivalent families: the numbers of one run", "",
-            "Regenerate: `python benchmarks/family_numbers.py` (about two minutes). Quoted by "
+            "Regenerate: `python benchmarks/family_numbers.py` (one to two minutes). Quoted by "
             "docs/identification.md.", "",
             f"Commit {_commit()}, {time.strftime('%Y-%m-%d')}, {platform.machine()} "
             f"{platform.system()}, {os.cpu_count()} cores, load average {load:.1f} at the "
