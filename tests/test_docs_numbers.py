@@ -325,3 +325,68 @@ def test_results_md_states_the_display_limits():
     doc = " ".join((ROOT / "docs" / "results.md").read_text().split())
     assert f"at most {MAX_REPR_CHARS} characters" in doc
     assert f"its first and last {MAX_HTML_ROWS // 2} rows" in doc
+
+
+# ------------------------------------------- the generated pages' cheap sections are current
+
+
+def _bench(name: str):
+    """A benchmarks/ script as a module (its sections are plain functions)."""
+    import importlib
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+
+
+def _section(page: str, title: str) -> list[str]:
+    text = (ROOT / "benchmarks" / page).read_text()
+    start = text.index(title)
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end > 0 else None].rstrip("\n").split("\n")
+
+
+def test_the_pages_cheap_sections_are_the_current_codes():
+    """Regenerate the page when this fails (python benchmarks/docs_numbers.py,
+    python benchmarks/family_numbers.py): the hydraulic mode and steady-sliding
+    eigenvalues of docs_numbers.md and the disturbance records of family_numbers.md are what
+    their generators give now (about 2 s; the Radau runs and the families are not redone
+    here)."""
+    docs = _bench("docs_numbers").stick_slip_section()
+    assert _section("docs_numbers.md", docs[0]) == docs[:-1]
+    fam = _bench("family_numbers").disturbance_records_section()
+    assert _section("family_numbers.md", fam[0]) == fam[:-1]
+
+
+def test_the_integrator_pages_rk4_columns_are_the_current_codes():
+    """docs_numbers.md's RK4-against-Radau table: its steps per period and RK4 stuck
+    fractions are what the kernel gives now (the RK4 side only: the Radau side is the
+    page's). 12 runs of 1.5 s, about a second."""
+    from dataclasses import replace
+
+    from hydroqft import ActuatorParameters
+    from hydroqft.controllers import get
+    from hydroqft.sim.closed_loop import Controllers, RigSetup, simulate
+    from hydroqft.sim.profiles import Segment
+
+    p = ActuatorParameters.default().with_overrides(enc_res=0, f_bits=0, p_bits=0)
+    c = Controllers(position=get("G_5.20"), position_prefilter=get("F_5.21"),
+                    force=get("G_4.54"), force_prefilter=get("F_4.55"))
+    force = dict(control="force", schedule=(Segment(0.0, force=1000.0),), controllers=c)
+    cases = {"1000 N force step, friction off": RigSetup(p, 1.5, friction=False, **force),
+             "30 mm position step, friction off": RigSetup(
+                 p, 1.5, control="position", schedule=(Segment(0.0, 0.03),), controllers=c,
+                 contact_model="none", friction=False),
+             "1000 N force step, friction on (stick-slip)": RigSetup(p, 1.5, friction=True,
+                                                                     **force)}
+    rows = _rows("\n".join(_section("docs_numbers.md", "## RK4 against Radau")) + "\n\n",
+                 "| case | accuracy (omega h) |")
+    assert len(rows) == 12
+    for case, acc, steps, _, _, stuck in rows:
+        r = simulate(replace(cases[case], accuracy=float(acc)))
+        assert steps == f"{r['substeps'][:-1].mean():.1f}", (case, acc)
+        if stuck != "-":
+            assert stuck.startswith(f"{100 * r['stuck'].mean():.1f} %"), (case, acc)
