@@ -152,7 +152,7 @@ STALE = (
     # docs/identification.md: the pasted family table, one-off figures of older runs
     "[5.86e4, 3.23e5]", "[6.47e4, 5.91e5]", "α1 [1.29, 3.03]", "0.480x", "7.3 N on a",
     "< 3e-4 of the peak", "k = 5 97 %", "hundreds of MPa", "drop to ~60 %",
-    "is for force\n   only",
+    "is for force\n   only", "resonances (100-170 rad/s)", "ones reach 120 dB",
 )
 
 
