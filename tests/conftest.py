@@ -43,3 +43,27 @@ def pytest_collection_modifyitems(config, items):
         group = ("quick_reproduce" if "quick_reproduce" in getattr(item, "fixturenames", ())
                  else item.module.__name__ if item.module is not None else item.nodeid)
         item.add_marker(pytest.mark.xdist_group(group))
+
+
+def capped_substeps(mp: pytest.MonkeyPatch, cap: int) -> None:
+    """Cap the calibration's step doubling at ``cap`` RK4 steps per sample (the search of
+    :func:`hydroqft.ident.calibration.runs.converged_substeps`, default cap 1024).
+
+    For the tests whose property is not the step count's convergence: a stick-slip
+    (open-loop) record doubles up to the default cap, and every fit evaluation then runs
+    at that count. With ``cap`` at least the count the synthetic logs were made at, the
+    fit's model at the true parameters is the log's own model.
+    ``tests/test_calibrate_accuracy.py`` keeps the default cap and asserts the convergence
+    itself."""
+    import functools
+
+    from hydroqft.ident.calibration import problem, runs
+
+    mp.setattr(problem, "converged_substeps",
+               functools.partial(runs.converged_substeps, cap=cap))
+
+
+@pytest.fixture
+def substep_cap(monkeypatch):
+    """:func:`capped_substeps` for one test: ``substep_cap(256)``."""
+    return lambda cap: capped_substeps(monkeypatch, cap)

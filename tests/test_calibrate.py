@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import capped_substeps
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
@@ -29,6 +30,10 @@ NOISY = ActuatorParameters.default().with_overrides(sigma_f=5.0, sigma_x=1e-5)
 #: hidden values, inside Table 4.2 (k_e in [30, 100] kN/m, tau in [20, 40] ms, k_sp in
 #: [1.3e-4, 1.6e-4] m/V)
 HIDDEN = {"k_e": 52e3, "tau": 0.034, "k_sp": 1.52e-4}
+#: RK4 steps per sample of the synthetic logs; the fits below are capped there
+#: (tests/conftest.py capped_substeps: the fit's model at the truth is the log's own;
+#: test_calibrate_accuracy.py asserts the step doubling's convergence at its default cap)
+LOG_SUBSTEPS = 256
 
 
 def synthetic(truth: ActuatorParameters, name: str, experiment: str, duration: float,
@@ -40,7 +45,7 @@ def synthetic(truth: ActuatorParameters, name: str, experiment: str, duration: f
         sig["u"] = np.where(t < 0.05, 0.0, np.where(t < 0.5, 1.2, -1.2))
     stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
                              **kw)
-    res = simulate(record_setup(stub, truth, seed=seed, substeps=256))   # converged log
+    res = simulate(record_setup(stub, truth, seed=seed, substeps=LOG_SUBSTEPS))  # converged
     for c in channels:
         sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
     return CalibrationRecord(name, experiment, t, sig, **kw)
@@ -64,7 +69,9 @@ def truth() -> ActuatorParameters:
 
 @pytest.fixture(scope="module")
 def fitted(truth):
-    return calibrate(records(truth, 0), params=NOISY, fit=list(HIDDEN))
+    with pytest.MonkeyPatch.context() as mp:
+        capped_substeps(mp, LOG_SUBSTEPS)
+        return calibrate(records(truth, 0), params=NOISY, fit=list(HIDDEN))
 
 
 def test_hidden_values_are_inside_table_4_2():
@@ -91,9 +98,10 @@ def test_synthetic_recovery_within_95_percent_intervals(fitted):
     assert np.allclose(np.diag(corr), 1.0) and np.allclose(corr, corr.T)
 
 
-def test_unseen_parameter_is_not_identifiable():
+def test_unseen_parameter_is_not_identifiable(substep_cap):
     """k_s (sensor stiffness) acts only in the full contact model: these records cannot
     determine it, and it is reported without an interval."""
+    substep_cap(LOG_SUBSTEPS)
     recs = records(NOISY.with_overrides(tau=HIDDEN["tau"]), 1)[2:]
     res = calibrate(recs, params=NOISY, fit=["tau", "k_s"])
     lo, hi = res.intervals["tau"]
@@ -194,7 +202,8 @@ def test_clipped_saturated_and_short_records():
 
 
 # ----------------------------------------------------------------------------- CLI
-def test_cli_calibrate_end_to_end(tmp_path, capsys):
+def test_cli_calibrate_end_to_end(tmp_path, capsys, substep_cap):
+    substep_cap(LOG_SUBSTEPS)
     truth = NOISY.with_overrides(tau=HIDDEN["tau"])
     paths = [write_log(tmp_path / f"{r.name}.csv", r) for r in records(truth, 2)[1:]]
     out = tmp_path / "cal"
@@ -249,9 +258,10 @@ def test_block_bootstrap_matches_linear_theory(fitted):
     assert np.allclose(np.var(steps, axis=0), theory, rtol=0.2)
 
 
-def test_bootstrap_and_profile_in_result(truth):
+def test_bootstrap_and_profile_in_result(truth, substep_cap):
     """Bootstrap intervals and the profile of tau: in the result, its table and JSON; the
     profile interval agrees with the Jacobian one where the cost is near quadratic."""
+    substep_cap(LOG_SUBSTEPS)
     res = calibrate(records(truth, 3), params=NOISY, fit=["tau", "k_sp"], bootstrap=200,
                     seed=1, profile=["tau"])
     assert res.bootstrap_draws == 200
@@ -287,9 +297,10 @@ def test_bootstrap_and_profile_in_result(truth):
         calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], profile=["k_e"])
 
 
-def test_flat_profile_is_not_identifiable():
+def test_flat_profile_is_not_identifiable(substep_cap):
     """k_s acts only in the full contact model: its profile over the open-loop record is
     flat (the cost does not change at all), so it is reported as such, without interval."""
+    substep_cap(LOG_SUBSTEPS)
     recs = records(NOISY.with_overrides(tau=HIDDEN["tau"]), 1)[2:]
     res = calibrate(recs, params=NOISY, fit=["tau", "k_s"], profile=1)
     prof = res.profiles["k_s"]
