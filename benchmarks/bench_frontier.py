@@ -1,8 +1,9 @@
 """Frontier of force_nonlinear and position at 200, 500, 1000 Hz: wall times, the table.
 
 Run on demand: ``python benchmarks/bench_frontier.py`` writes benchmarks/frontier_numbers.md
-(target: <= 2 minutes per problem on 2 cores).  The time of one design() of the file's
-structure at 200 Hz is the baseline of the ratios, measured in the same run.
+(target: <= 2 minutes per problem on 2 cores; the rates share ``WORKERS`` processes).
+The time of one design() of the file's structure at 200 Hz is the baseline of the ratios,
+measured in the same run.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from hydroqft.qft import design, load_design
 from hydroqft.qft.frontier import at_rate, frontier
 
 RATES = (200.0, 500.0, 1000.0)
+WORKERS = 2
 HERE = Path(__file__).parent
 
 
@@ -38,7 +40,7 @@ def main() -> None:
         t0 = time.perf_counter()
         design(at_rate(d, 200.0))
         base = time.perf_counter() - t0
-        res = frontier(d, RATES)
+        res = frontier(d, RATES, workers=WORKERS)
         rows.append((name, res.seconds, base))
         lines += [f"## {name}", "", res.table(), ""]
         for m in res.limits:
@@ -51,7 +53,8 @@ def main() -> None:
         lines.append("")
         res.plot().savefig(HERE / f"frontier_{name}.png", dpi=80)
         lines += [f"![{name} frontier](frontier_{name}.png)", ""]
-    lines += ["## Wall times", "", "| problem | frontier s | one design s (baseline) | "
+    lines += ["## Wall times", "", f"The rates shared {WORKERS} processes.", "",
+              "| problem | frontier s | one design s (baseline) | "
               "ratio | target <= 120 s |", "|---|---|---|---|---|"]
     for name, s, base in rows:
         lines.append(f"| {name} | {s:.1f} | {base:.1f} | {s / base:.1f} | "

@@ -94,10 +94,11 @@ def test_frontier_designs_stay_below_the_limit(position):
 
 
 def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeypatch):
-    """Stability asked at |T| <= 1.0 (the file asks 1.4) cannot be kept at 200 Hz; the
-    bisection's answer keeps every margin, the bracket's low end does not. The designs the
-    bisection made (design() is deterministic, so designing again would repeat them) are
-    verified again by analyze() from their controllers alone."""
+    """Stability asked at |T| <= 10^(2/20) = 1.259 (the file asks 1.4) cannot be kept at
+    200 Hz, 1 dB more can; the bisection's answer keeps every margin, the bracket's low
+    end does not. The designs the bisection made (design() is deterministic, so designing
+    again would repeat them) are verified again by analyze() from their controllers
+    alone."""
     import hydroqft.qft.frontier as fr
     from hydroqft.qft import analyze
 
@@ -110,7 +111,7 @@ def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeyp
         return res
 
     monkeypatch.setattr(fr, "design", recording)
-    specs = [dataclasses.replace(s, M=1.0) if s.kind == "stability" else s
+    specs = [dataclasses.replace(s, M=10 ** (2 / 20)) if s.kind == "stability" else s
              for s in position.specs]
     hard = dataclasses.replace(position, specs=tuple(specs))
     r = smallest_relaxation(hard, "stability", 200.0, tol_db=1.0, max_db=4.0, maxiter=40,
@@ -180,3 +181,35 @@ def test_reused_bounds_are_the_computed_ones(position):
     assert not np.array_equal(fresh.specs["sensitivity"].lo, bc.specs["sensitivity"].lo,
                               equal_nan=True)
     assert rf._bounds(a.family, list(a.specs), w) is not ba
+
+
+def test_workers_share_the_rates_and_keep_their_order(position, monkeypatch):
+    """workers=2: the rates run in two processes (forked, so a cheap stand-in for design()
+    set here reaches them) and come back in the rates' order, as a serial run gives."""
+    import os
+    import sys
+    import threading
+
+    import hydroqft.qft.frontier as fr
+
+    if sys.platform != "linux" or threading.active_count() != 1:
+        pytest.skip("the stand-in reaches the workers only through fork")
+
+    def fake(d, fs, st, seed):
+        return fr.FrontierPoint(fs, fr._label(st), {"sensitivity": -fs / 1e3},
+                                {"sensitivity": 0.0}, False, float(os.getpid()))
+
+    monkeypatch.setattr(fr, "_point", fake)
+    rates = (1000.0, 200.0, 500.0)
+    cells = CellSettings(cell_db=2.0, cell_deg=6.0, members=2, every=8)
+    serial = frontier(position, rates, structures=["file", "1/2/0/1"], cells=cells)
+    pooled = frontier(position, rates, structures=["file", "1/2/0/1"], cells=cells,
+                      workers=2)
+    key = [(p.sample_rate, p.structure, p.margins_db) for p in serial.points]
+    assert [(p.sample_rate, p.structure, p.margins_db) for p in pooled.points] == key
+    assert [m.sample_rate for m in pooled.limits] == list(rates)
+    assert pooled.limits == serial.limits
+    assert {p.seconds for p in serial.points} == {float(os.getpid())}
+    assert len({p.seconds for p in pooled.points} - {float(os.getpid())}) == 2
+    with pytest.raises(HydroqftError, match="workers must be an integer >= 1"):
+        frontier(position, rates, workers=0)

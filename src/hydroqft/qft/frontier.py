@@ -357,6 +357,49 @@ class FrontierResult:
 
 
 # -------------------------------------------------------------------------- running
+def _at_one_rate(d, fs: float, sts: tuple, seed, cells) -> tuple:
+    """The limit and the designs of every structure at one rate (bounds reused across
+    the structures: they do not depend on the controller)."""
+    limit = margin_limit(at_rate(d, fs), cells=cells)
+    with reuse_bounds():
+        points = tuple(_point(d, fs, st, seed) for st in sts)
+    return limit, points
+
+
+def _init_worker(parent_pid: int) -> None:
+    """A frontier worker: dies with the parent, leaves Ctrl-C to it."""
+    import signal
+
+    from hydroqft._safety import die_with_parent
+
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _per_rate(d, rates: tuple, sts: tuple, seed, cells, workers: int) -> list:
+    """:func:`_at_one_rate` of every rate, in ``workers`` processes when more than one
+    (fork on Linux with no other thread, else spawn); the results in the rates' order."""
+    workers = min(int(workers), len(rates))
+    if workers <= 1:
+        return [_at_one_rate(d, fs, sts, seed, cells) for fs in rates]
+    import multiprocessing
+    import os
+    import sys
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = "fork" if sys.platform == "linux" and threading.active_count() == 1 else "spawn"
+    with ProcessPoolExecutor(max_workers=workers,
+                             mp_context=multiprocessing.get_context(method),
+                             initializer=_init_worker, initargs=(os.getpid(),)) as pool:
+        # the lowest rate first: its designs take longest
+        order = sorted(range(len(rates)), key=lambda i: rates[i])
+        futures = {i: pool.submit(_at_one_rate, d, rates[i], sts, seed, cells)
+                   for i in order}
+        return [futures[i].result() for i in range(len(rates))]
+
+
 def _point(problem, fs: float, st: ControllerStructure, seed) -> FrontierPoint:
     t0 = time.perf_counter()
     res = design(at_rate(problem, fs, st), seed=seed)
@@ -372,7 +415,7 @@ def _point(problem, fs: float, st: ControllerStructure, seed) -> FrontierPoint:
 
 def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=None,
              relax_rate: float | None = None, seed: int | None = None,
-             cells: CellSettings | None = None) -> FrontierResult:
+             cells: CellSettings | None = None, workers: int = 1) -> FrontierResult:
     """design() per rate and structure, the limit per rate, optionally a relaxation.
 
     Parameters
@@ -391,6 +434,10 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
         design()'s seed (default the problem's).
     cells : CellSettings, optional
         The limit's cover.
+    workers : int
+        Processes the rates are shared among (each rate's designs in one process, its
+        bounds reused across the structures); 1: all here.  The results do not depend on
+        it (design() is deterministic).
 
     Returns
     -------
@@ -405,9 +452,11 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
         parse_structure(s, d.structure) if isinstance(s, str) else s for s in structures)
     if relax is not None:
         relaxed(d, relax, 0.0)                  # one-line error before any design
-    limits = tuple(margin_limit(at_rate(d, fs), cells=cells) for fs in rates)
-    with reuse_bounds():            # the bounds of one rate serve every structure
-        points = tuple(_point(d, fs, st, seed) for fs in rates for st in sts)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise HydroqftError(f"frontier: workers must be an integer >= 1, got {workers!r}")
+    per_rate = _per_rate(d, rates, sts, seed, cells, workers)
+    limits = tuple(lim for lim, _ in per_rate)
+    points = tuple(p for _, pts in per_rate for p in pts)
     rel = ()
     if relax is not None:
         rate = rates[0] if relax_rate is None else float(relax_rate)
