@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import capped_substeps
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
@@ -21,6 +22,11 @@ from hydroqft.studies.commission import STAGES, merge_boxes
 
 RIG_TOML = "[parameters]\nm_a = 15.0\np_s = 12e6\nsigma_f = 5.0\nsigma_x = 1e-5\n"
 TAU = 0.036          # hidden: the rig file says the default 30 ms
+#: the calibration's step doubling capped at 128 RK4 steps per sample (default 1024,
+#: tests/conftest.py capped_substeps): the stages, not the step count's convergence, are
+#: under test here (test_calibrate_accuracy.py asserts that); tau's interval still holds
+#: the truth and excludes the start value
+CAP = 128
 
 
 def _log(truth: ActuatorParameters, name: str, experiment: str, duration: float,
@@ -48,9 +54,11 @@ def rig_and_logs(tmp_path_factory) -> tuple[Path, list[Path]]:
 def commissioned(rig_and_logs, tmp_path_factory) -> tuple[int, Path]:
     rig, logs = rig_and_logs
     out = tmp_path_factory.mktemp("out") / "DIR"
-    code = main(["commission", *map(str, logs), "--config", str(rig), "--out", str(out),
-                 "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4",
-                 "--family-samples", "2"])
+    with pytest.MonkeyPatch.context() as mp:
+        capped_substeps(mp, CAP)
+        code = main(["commission", *map(str, logs), "--config", str(rig), "--out", str(out),
+                     "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4",
+                     "--family-samples", "2"])
     return code, out
 
 
@@ -150,10 +158,11 @@ def test_bad_input_exits_2_and_leaves_no_folder(rig_and_logs, tmp_path, capsys):
     assert "nosuch" in err
 
 
-def test_a_parameter_not_identifiable_keeps_its_start_value(rig_and_logs):
+def test_a_parameter_not_identifiable_keeps_its_start_value(rig_and_logs, substep_cap):
     """k_e (the environment's stiffness) from free-space runs only: no force, no contact,
     so the fit cannot see it (a singular direction); rig.toml keeps the start value
     exactly, whatever value the fit ended at."""
+    substep_cap(CAP)
     import tomllib
 
     from hydroqft.studies.commission import Stage, _calibrate, _check_inputs, _rig_toml
