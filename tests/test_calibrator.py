@@ -76,7 +76,8 @@ def test_init_only_stores_hyperparameters():
         cal.set_params(start=2)
 
 
-def test_fit_returns_self_with_fitted_attributes(open_record):
+def test_fit_returns_self_with_fitted_attributes(open_record, substep_cap):
+    substep_cap(256)        # the log's own step count (conftest); not a convergence test
     cal = Calibrator(["tau"], **SETTINGS)
     assert cal.fit(open_record) is cal
     res = cal.result_
@@ -90,10 +91,12 @@ def test_fit_returns_self_with_fitted_attributes(open_record):
     assert cal.get_params()["starts"] == 2              # the fit leaves them as they were
 
 
-def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record):
+def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record, substep_cap):
     """Two fits of one estimator, a fresh estimator from its get_params(), and
     calibrate() give the same numbers to the bit (Sobol' starts, roughness points,
-    bootstrap and profile all seeded)."""
+    bootstrap and profile all seeded); every fit capped alike at the log's 256 steps per
+    sample (conftest; test_numbers_unchanged_from_the_single_function runs the default)."""
+    substep_cap(256)
     cal = Calibrator(["tau"], **SETTINGS)
     first = cal.fit(open_record).result_
     second = cal.fit(open_record).result_
