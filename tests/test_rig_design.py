@@ -18,6 +18,45 @@ from hydroqft.sweep import PassSpec, run_sweep, sample_metrics
 SAMPLES = 40
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _each_design_once():
+    """Every round-1 design of this module is the same QFT design (the small problem,
+    no extra margin, seed and maxiter alike) in four loops: ``hydroqft.qft.design.design``
+    (deterministic for a given problem and settings) is computed once per distinct
+    (problem, settings), keyed by their pickle with every transfer function as its
+    coefficients (its lazily cached poles and zeros left out); the loops, sweeps and worst
+    cases around it run in full."""
+    import importlib
+    import io
+    import pickle
+
+    from hydroqft.lti import TransferFunction
+
+    class Key(pickle.Pickler):
+        def persistent_id(self, obj):
+            if isinstance(obj, TransferFunction):
+                return ("tf", obj.num_coeffs.tobytes(), obj.den_coeffs.tobytes())
+            return None
+
+    def key_of(*parts) -> bytes:
+        buf = io.BytesIO()
+        Key(buf).dump(parts)
+        return buf.getvalue()
+
+    qd = importlib.import_module("hydroqft.qft.design")   # the module, not hydroqft.qft.design()
+    run, seen = qd.design, {}
+
+    def once(*args, **kw):
+        key = key_of(args, sorted(kw.items()))
+        if key not in seen:
+            seen[key] = run(*args, **kw)
+        return seen[key]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(qd, "design", once)
+        yield seen
+
+
 @pytest.fixture(scope="module")
 def small_position_problem():
     """The quick reproduce's position problem: 8 model-based + 8 experimental members,
