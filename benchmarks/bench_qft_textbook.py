@@ -17,9 +17,10 @@ every template density and seed the automatic design is checked by an independen
 verifier (brute-force closed loops of a dense family on 3000 frequencies, 1e-2..1e4 rad/s,
 and the closed-loop poles of every member) and its high-frequency gain (peak ``|G|`` from
 the nominal crossover to the upper frequency, 1000 rad/s) is compared with the published
-controller's.  Design time: median of 3 runs (wall clock and the process's CPU time, which a
-shared machine inflates less), with a baseline (one verification of the published pair)
-timed in the same run.
+controller's (target: ratio <= 1.00 for every seed and density, each design <= 10 s; the
+last table says where each problem stands).  Design time: median of 3 runs for one case
+(wall clock and the process's CPU time, which a shared machine inflates less), with a
+baseline (one verification of the published pair) timed in the same run.
 
 Run: ``python benchmarks/bench_qft_textbook.py`` (prints a table).
 """
@@ -39,6 +40,9 @@ from hydroqft.qft.specs import InputDisturbance, RobustStability, Sensitivity, T
 from hydroqft.qft.templates import PlantFamily
 
 UPPER = 1000.0
+#: template points per axis (5x5 .. 20x20; qftex1's box has three axes) and seeds
+DENSITIES = (5, 10, 15, 20)
+SEEDS = (0, 1, 2)
 TU = TransferFunction([0.6584, 0.6584 * 30.0], [1.0, 4.0, 19.752])
 TL = TransferFunction([120.0], [1.0, 17.0, 82.0, 120.0])
 W_OUT = TransferFunction([0.02, 0.02 * 64.0, 0.02 * 748.0, 0.02 * 2400.0], [1.0, 14.4, 169.0])
@@ -151,6 +155,7 @@ def main() -> None:
           "hf gain [dB] | vs published | design [s] | design CPU [s] | baseline verify [s] | "
           "template designed / verified on | G |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    summary = []
     for p in (QFTEX2, QFTEX1):
         t0 = time.perf_counter()
         analyze(p.design_problem(5), p.G, p.F)
@@ -161,9 +166,10 @@ def main() -> None:
               f"{min(v for k, v in ref.items() if k != 'max_pole_re'):.3f} | "
               f"{ref['max_pole_re']:.3f} | {hf_ref:.2f} | 1.000 | - | - | {t_base:.3f} | - | "
               f"{p.G} |")
-        for n, seed in ((5, 0), (5, 1), (5, 2), (9, 0), (9, 1), (9, 2)):
+        ratios, longest = [], 0.0
+        for n, seed in itertools.product(DENSITIES, SEEDS):
             times, cpu = [], []
-            for _ in range(3 if (n, seed) == (9, 0) else 1):
+            for _ in range(3 if (n, seed) == (10, 0) else 1):
                 t0, c0 = time.perf_counter(), time.process_time()
                 res = design(p.design_problem(n), seed=seed)
                 times.append(time.perf_counter() - t0)
@@ -176,6 +182,19 @@ def main() -> None:
                   f"{statistics.median(times):.2f} | {statistics.median(cpu):.2f} | "
                   f"{t_base:.3f} | {_plants(res.adequacy['designed_on'])} / "
                   f"{_plants(res.adequacy['verified_on'])} | {res.controller} |", flush=True)
+            ratios.append((10 ** ((hf - hf_ref) / 20), res.ok and worst >= -1e-3
+                           and chk["max_pole_re"] < 0))
+            longest = max(longest, statistics.median(times))
+        summary.append((p.name, ratios, longest))
+    print("\n| problem | designs | all verified | HF gain ratio min / max | spread | "
+          "longest design [s] | ratio <= 1.00 | design <= 10 s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, ratios, longest in summary:
+        r = [x for x, _ in ratios]
+        print(f"| {name} | {len(r)} | {all(ok for _, ok in ratios)} | {min(r):.3f} / "
+              f"{max(r):.3f} | {max(r) / min(r):.3f} | {longest:.2f} | "
+              f"{'met' if max(r) <= 1.0 else 'MISSED'} | "
+              f"{'met' if longest <= 10.0 else 'MISSED'} |")
 
 
 if __name__ == "__main__":

@@ -181,3 +181,75 @@ def test_every_controller_pole_lies_within_the_corner_limit():
     poles = res.G.poles()
     poles = poles[np.abs(poles) > 1e-9]                      # the integrator is not a corner
     assert res.feasible and np.max(np.abs(poles)) <= c_hi * (1.0 + 1e-9)
+
+
+# qftex1 (QFT Toolbox Example 1, docs/qft.md): P = k/((s + a)(s + b)), k in [1, 10],
+# a in [1, 5], b in [20, 30]; |T| <= 1.2; |S| <= 0.02 |W_OUT| for w <= 10; |P S| <= 0.01
+# for w <= 50; published G = 379 (s/42 + 1)/(s^2/247^2 + s/247 + 1)
+W_OUT = TransferFunction([0.02, 0.02 * 64.0, 0.02 * 748.0, 0.02 * 2400.0], [1.0, 14.4, 169.0])
+G_EX1 = TransferFunction([379.0 / 42.0, 379.0], [1.0 / 247.0 ** 2, 1.0 / 247.0, 1.0])
+
+
+def _ex1_plant(k, a, b):
+    return TransferFunction([k], [1.0, a + b, a * b])
+
+
+def _ex1_problem(n):
+    from hydroqft.qft.specs import InputDisturbance, Sensitivity
+
+    family = PlantFamily.from_box(_ex1_plant, {"k": (1.0, 10.0), "a": (1.0, 5.0),
+                                               "b": (20.0, 30.0)}, n=n,
+                                  nominal={"k": 1.0, "a": 1.0, "b": 20.0})
+    specs = [RobustStability(M=1.2, required_margin_db=0.0),
+             Sensitivity(M=W_OUT, w_hi=10.0, required_margin_db=0.0),
+             InputDisturbance(W=0.01, w_hi=50.0, required_margin_db=0.0)]
+    return DesignProblem.from_parts(family, specs, [0.1, 0.5, 1.0, 2.0, 10.0, 15.0, 50.0,
+                                                    100.0],
+                                    {"real_zeros": 1, "complex_poles": 1,
+                                     "upper_frequency": UPPER},
+                                    prefilter_structure="2 real poles", dense_ratio=1.25)
+
+
+def _ex1_brute_force(G, n=11):
+    """Worst margin (dB) of the three specs over an n^3 family on 3000 frequencies and the
+    largest closed-loop pole real part, plain numpy."""
+    w = np.geomspace(1e-2, 1e4, 3000)
+    s = 1j * w
+    g, wo = _resp(G, s), np.abs(_resp(W_OUT, s))
+    worst, max_re = np.inf, -np.inf
+    for k in np.linspace(1.0, 10.0, n):
+        for a in np.linspace(1.0, 5.0, n):
+            for b in np.linspace(20.0, 30.0, n):
+                p = k / ((s + a) * (s + b))
+                S = 1.0 / (1.0 + p * g)
+                m = [1.2 / np.abs(p * g * S), np.where(w <= 10.0, wo / np.abs(S), np.inf),
+                     np.where(w <= 50.0, 0.01 / np.abs(p * S), np.inf)]
+                worst = min(worst, min(float(np.min(20 * np.log10(x))) for x in m))
+                char = np.polyadd(np.polymul([1.0, a + b, a * b], G.den_coeffs),
+                                  k * np.asarray(G.num_coeffs))
+                max_re = max(max_re, float(np.max(np.roots(char).real)))
+    return worst, max_re
+
+
+def test_qftex1_costs_no_more_than_the_published_for_every_template_and_seed():
+    """Issue 25's target (HF gain ratio to the published controller <= 1.00): qftex1 on a
+    5^3 template with two seeds and a 10^3 one; each design meets the specs by the brute
+    force above (the published pair itself keeps 0.014 dB) and costs at most the published
+    controller's high-frequency gain, the three within 1 % of each other."""
+    worst_pub, re_pub = _ex1_brute_force(G_EX1)
+    assert worst_pub > 0 and re_pub < 0
+    w = np.geomspace(1e-2, UPPER, 4000)
+
+    def hf(G):       # peak |G| from the nominal crossover to UPPER, dB
+        g = np.abs(_resp(G, 1j * w))
+        L = np.abs(_resp(_ex1_plant(1.0, 1.0, 20.0), 1j * w)) * g
+        return float(20 * np.log10(g[int(np.flatnonzero(L >= 1.0)[-1]):].max()))
+
+    gains = []
+    for n, seed in ((5, 0), (5, 1), (10, 0)):
+        r = design(_ex1_problem(n), seed=seed)
+        worst, max_re = _ex1_brute_force(r.controller)
+        assert r.ok and worst >= -1e-3 and max_re < 0
+        gains.append(hf(r.controller))
+    assert max(gains) <= hf(G_EX1)
+    assert max(gains) - min(gains) < 20 * np.log10(1.01)
