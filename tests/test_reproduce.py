@@ -230,6 +230,9 @@ def test_failure_in_a_later_step_keeps_earlier_outputs(tmp_path, capsys, monkeyp
         raise RuntimeError("injected failure")
     monkeypatch.setattr(pipeline, "STEPS", tuple(
         dataclasses.replace(s, run=boom) if s.name == "qft" else s for s in pipeline.STEPS))
+    # what a failing step leaves needs no quick-sized families: 2 samples, 1 output each
+    monkeypatch.setitem(pipeline._QUICK, "samples", 2)
+    monkeypatch.setitem(pipeline._QUICK, "outputs", 1)
     out = tmp_path / "out"
     code = main(["reproduce", "--quick", "--out", str(out)])
     assert code == 1
@@ -385,10 +388,14 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
             assert repr(float(v)) in src, (mode, v)
 
 
-def test_user_rig_config_end_to_end(tmp_path, quick_run):
+def test_user_rig_config_end_to_end(tmp_path, quick_run, monkeypatch):
     """The same command designs for another actuator: a lower supply and a stiffer, narrower
     environment range give other families and their own verified designs."""
     _, _, default = quick_run
+    # one design round through the rig per mode: the verdicts asserted here are the LTI
+    # designs' over the user's families (the rig loop's later rounds are
+    # test_designs_are_closed_through_the_rig's and test_rig_design.py's)
+    monkeypatch.setitem(RIG_ROUNDS, True, 1)
     (tmp_path / "box.toml").write_text(
         '[parameters.k_e]\nnominal = 80\nrange = [60, 100]\nunit = "kN/m"\n')
     cfg = tmp_path / "rig.toml"
