@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import platform
+import resource
 import subprocess
 import time
 from datetime import date
@@ -22,6 +23,13 @@ from hydroqft.qft.frontier import at_rate, frontier
 RATES = (200.0, 500.0, 1000.0)
 WORKERS = 2
 HERE = Path(__file__).parent
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished workers."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def main() -> None:
@@ -40,8 +48,9 @@ def main() -> None:
         t0 = time.perf_counter()
         design(at_rate(d, 200.0))
         base = time.perf_counter() - t0
+        c0 = _cpu()
         res = frontier(d, RATES, workers=WORKERS)
-        rows.append((name, res.seconds, base))
+        rows.append((name, res.seconds, base, _cpu() - c0))
         lines += [f"## {name}", "", res.table(), ""]
         for m in res.limits:
             lines.append(f"- limit at {m.sample_rate:g} Hz: least margin over required <= "
@@ -54,10 +63,10 @@ def main() -> None:
         res.plot().savefig(HERE / f"frontier_{name}.png", dpi=80)
         lines += [f"![{name} frontier](frontier_{name}.png)", ""]
     lines += ["## Wall times", "", f"The rates shared {WORKERS} processes.", "",
-              "| problem | frontier s | one design s (baseline) | "
-              "ratio | target <= 120 s |", "|---|---|---|---|---|"]
-    for name, s, base in rows:
-        lines.append(f"| {name} | {s:.1f} | {base:.1f} | {s / base:.1f} | "
+              "| problem | frontier s | CPU s (all processes) | one design s (baseline) | "
+              "ratio | target <= 120 s |", "|---|---|---|---|---|---|"]
+    for name, s, base, cpu in rows:
+        lines.append(f"| {name} | {s:.1f} | {cpu:.1f} | {base:.1f} | {s / base:.1f} | "
                      f"{'met' if s <= 120 else 'MISSED'} |")
     lines.append(f"\nLoad average at the end: {os.getloadavg()[0]:.1f}.")
     text = "\n".join(lines) + "\n"

@@ -24,7 +24,7 @@ from hydroqft.qft.frontier import frontier, smallest_relaxation
 
 HERE = Path(__file__).parent
 RATES = (2000.0,)
-STRUCTURES = ("file", "1/3/2/0", "1/2/1/1")
+STRUCTURES = ("file", "1/3/2/0", "1/2/1/1", "1/2/0/1")
 RELAX = ("sensitivity", "input_disturbance")
 RELAX_RATE = 200.0
 

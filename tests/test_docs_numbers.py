@@ -62,6 +62,7 @@ GENERATED = {
     "benchmarks/commission_results.md": "benchmarks/bench_commission.py",
     "benchmarks/frontier_numbers.md": "benchmarks/bench_frontier.py",
     "benchmarks/family_numbers.md": "benchmarks/family_numbers.py",
+    "benchmarks/force_feasibility.md": "benchmarks/force_feasibility.py",
 }
 
 
