@@ -253,3 +253,33 @@ def test_qftex1_costs_no_more_than_the_published_for_every_template_and_seed():
         gains.append(hf(r.controller))
     assert max(gains) <= hf(G_EX1)
     assert max(gains) - min(gains) < 20 * np.log10(1.01)
+
+
+def test_a_family_too_large_for_a_denser_check_is_designed_on_half_its_grid():
+    """More plants than max_adequacy_plants (here 200 for a 17 x 17 family): designed on
+    the 9 x 9 half grid, every round verified on the 289 plants themselves, which give
+    the verdict; the result meets the specs by brute force and costs at least 6 dB less
+    than the published controller, as the full-grid designs do.  A 9 x 9 family (81
+    plants, 50 allowed) whose 5 x 5 half grid proves too sparse continues on itself."""
+    from hydroqft.qft.refine import RefinementSettings
+
+    assert _family(9).coarsened().grid_counts == {"k": 5, "a": 5}
+    assert _family(2).coarsened() is None
+
+    def run(n, most):
+        problem = DesignProblem.from_parts(_family(n), _specs(), FREQUENCIES, STRUCTURE,
+                                           prefilter_structure="complex poles",
+                                           dense_ratio=1.25)
+        return design(problem, seed=0, settings=RefinementSettings(max_adequacy_plants=most))
+
+    r = run(17, 200)
+    a = r.adequacy
+    assert a["designed_on"]["n_per_axis"] == {"k": 9, "a": 9} and a["refinements"] == 0
+    assert a["verified_on"]["n_per_axis"] == {"k": 17, "a": 17} and a["adequate"]
+    assert len(r.verification.stability.reports) == 289 and r.ok
+    m_stab, m_trk, max_re = _brute_force(r.controller, r.prefilter)
+    assert m_stab >= 0.0 and m_trk >= -1e-4 and max_re < 0
+    assert _hf_gain_db(r.controller) <= _hf_gain_db(G_PUBLISHED) - 6.0
+    sparse = run(9, 50).adequacy
+    assert sparse["designed_on"]["n_per_axis"] == {"k": 9, "a": 9}
+    assert sparse["refinements"] == 1

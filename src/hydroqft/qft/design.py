@@ -186,7 +186,10 @@ def design(design: DesignProblem | str | os.PathLike, *, seed: int | None = None
     :attr:`RefinementSettings.template_gap_db`, the design continues on the denser
     template (bounds, exact checks and verification; at most
     :attr:`RefinementSettings.max_template_refinements` times), and the verdict is the
-    denser template's.
+    denser template's.  A grid family of more plants than
+    :attr:`RefinementSettings.max_adequacy_plants` is designed on about half its points
+    per axis (:meth:`PlantFamily.coarsened`) and every round verified on the family
+    itself, by the same rules (the verdict is the family's).
     :attr:`DesignResult.adequacy` says how dense the template had to be.
 
     The verdict (:attr:`DesignResult.verification`) comes from the dense-grid

@@ -64,7 +64,9 @@ class RefinementSettings:
         twice denser one shows the template too sparse (the design continues on the
         denser one).
     max_adequacy_plants : int
-        Most plants of the denser template a result is verified on.
+        Most plants of the denser template a result is verified on; a grid family of
+        more plants is designed on about half its points per axis
+        (:meth:`~hydroqft.qft.templates.PlantFamily.coarsened`) and verified on itself.
     max_template_refinements : int
         Most template refinements (``n -> 2n - 1`` per axis).
     prefilter_fallback : tuple of str
@@ -338,6 +340,13 @@ class _Refinement:
         self.margin_polish = False  # this round polishes a loop against the required margins
         self.fam = d.family
         self.denser = _denser(self.fam, s.max_adequacy_plants)
+        # a grid too large for a denser adequacy template is designed on about half its
+        # points per axis and every round verified on the family itself (the verdict),
+        # continued on it where the half grid proves too sparse
+        half = d.family.coarsened() if len(d.family) > s.max_adequacy_plants else None
+        self.coarse = half is not None
+        if half is not None:
+            self.fam, self.denser = half, d.family
         self.refinements = 0
         self.x0 = None
         self.rounds: list[DesignRound] = []
@@ -513,7 +522,8 @@ def refine(problem: DesignProblem, settings: RefinementSettings | None = None, *
             F = fit.F
         res = d.verify(G, F, source="design", family=r.fam)
         on_denser = None
-        if r.denser is not None and (res.ok or shaped.feasible):
+        if r.denser is not None and (res.ok or shaped.feasible
+                                     or (r.coarse and r.denser is d.family)):
             on_denser = d.verify(G, F, source="design", family=r.denser)
         verdict = res if on_denser is None else on_denser
         r.rounds.append(DesignRound(rnd, int(r.w_bounds.size), int(r.w_direct.size),

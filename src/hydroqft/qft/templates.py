@@ -271,6 +271,24 @@ class PlantFamily:
         return PlantFamily.from_box(make_tf, ubox, sampling="grid", n=new,
                                     nominal=self.nominal_plant)
 
+    def coarsened(self) -> PlantFamily | None:
+        """The same box on about half the points per axis (``n -> (n + 2) // 2`` for
+        ``n > 2``, whose :meth:`refined` has about ``n`` again; the nominal fixed);
+        ``None`` for a family that is not a grid over a box, or no coarser one.
+
+        Returns
+        -------
+        PlantFamily or None
+        """
+        if self._grid is None:
+            return None
+        make_tf, ubox, ns = self._grid
+        new = [(k + 2) // 2 if k > 2 else k for k in ns]
+        if new == list(ns):
+            return None
+        return PlantFamily.from_box(make_tf, ubox, sampling="grid", n=new,
+                                    nominal=self.nominal_plant)
+
     def mapped(self, fn: Callable[[TransferFunction], TransferFunction],
                nominal: TransferFunction | None = None) -> PlantFamily:
         """The family of ``fn(P)`` for each member ``P``; a grid over a box stays one (its
