@@ -18,6 +18,17 @@ import pytest
 
 from hydroqft._safety import interrupt_handlers
 
+
+@pytest.fixture(autouse=True)
+def _sigint_is_pythons():
+    """SIGINT raises KeyboardInterrupt in this process, as in a terminal: a test run
+    started as a background job of a non-interactive shell inherits SIGINT ignored (and
+    Python keeps it ignored), which would make every interrupt here vanish."""
+    old = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -168,12 +179,20 @@ def test_sigint_while_the_command_starts_is_one_line(tmp_path):
     """A Ctrl-C in the first 0.4 s, while Python imports the command's modules (before the
     CLI's own handling is in place), is one line and exit 130: before the start guard, 0.03 to
     0.12 s after the start printed the traceback of the running import (exit -2). The first
-    ~10 ms are Python's own start (site, locating the package), before any hydroqft code."""
+    ~10 ms (longer on a loaded machine) are Python's own start (site, runpy), before any
+    hydroqft code: an instant that lands there is left out, and at least 3 must count."""
     out = tmp_path / "out"
     out.mkdir()
+    checked = 0
     for delay in np.linspace(0.04, 0.4, 7):
         r = interrupt_reproduce(out, float(delay), timeout=30.0)
+        ours = "hydroqft/__init__.py" in r["stderr"] or "hydroqft/cli" in r["stderr"]
+        if r["code"] == -signal.SIGINT and not ours:
+            continue    # on a loaded machine the signal came in Python's own start (site,
+            #             runpy), before any hydroqft line: CPython's to report
         check_interrupted(r)
+        checked += 1
+    assert checked >= 3
     assert not any(out.iterdir())
 
 
@@ -183,6 +202,7 @@ def test_a_library_import_keeps_pythons_keyboard_interrupt():
     code = ("import signal, hydroqft; "
             "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
     lib = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         preexec_fn=_default_sigint,
                          check=True)
     assert lib.stdout.strip() == "True"
     guard = subprocess.run([sys.executable, "-m", "hydroqft", "--version"],

@@ -190,6 +190,22 @@ def _build_studies(q, s):
     return {"RigDesignResult": rig, "CommissionResult": com, "LinearizedFamily": lin}
 
 
+def _build_frontier():
+    """A FrontierResult assembled from a real limit (position at 200 Hz, coarse cells) and
+    two design points (running design() per structure would take tens of seconds)."""
+    from hydroqft.qft import load_design
+    from hydroqft.qft.frontier import FrontierPoint, FrontierResult, at_rate
+    from hydroqft.qft.frontier_limit import CellSettings, margin_limit
+
+    problem = at_rate(load_design("position"), 200.0)
+    limit = margin_limit(problem, cells=CellSettings(cell_db=2.0, cell_deg=6.0, members=4,
+                                                     every=8))
+    req = {k: 0.5 for k in limit.spec_db}
+    points = tuple(FrontierPoint(200.0, s, {k: v - d for k, v in limit.spec_db.items()}, req,
+                                 d < 1.0, 1.0) for s, d in (("1/3/1/1", 0.7), ("1/2/1/0", 2.0)))
+    return {"FrontierResult": FrontierResult("position", points, (limit,), seconds=2.0)}
+
+
 def _build_reproduce():
     from hydroqft.reproduce.pipeline import ReproduceResult
     from hydroqft.reproduce.steps import (
@@ -226,7 +242,7 @@ def instances():
     out, t0 = {}, time.perf_counter()
     q, s = _build_qft(), _build_sim_and_sweep()
     out.update(q, **s, **_build_ident(), **_build_contact(), **_build_studies(q, s),
-               **_build_reproduce())
+               **_build_reproduce(), **_build_frontier())
     print(f"built in {time.perf_counter() - t0:.1f} s")
     return out
 
@@ -360,7 +376,18 @@ def _reproduce_table(obj, df):
     assert rebounds["thesis_ok"] == (entry.thesis_runs["run"]["rebounds"] == 0)
 
 
-TABLES = {"VerificationResult": _verification, "AnalysisResult": _verification,
+def _frontier(obj, df):
+    rows = df[df["structure"] != "any (limit)"]
+    np.testing.assert_array_equal(rows["over_required_db"],
+                                  [p.over_required_db for p in obj.points])
+    limit = df[df["structure"] == "any (limit)"].iloc[0]
+    assert limit["over_required_db"] == obj.limits[0].uniform_db
+    for name, value in obj.limits[0].spec_db.items():
+        assert limit[f"{name}_db"] == value
+
+
+TABLES = {"FrontierResult": _frontier, "VerificationResult": _verification,
+          "AnalysisResult": _verification,
           "SampledVerification": _verification, "DesignResult": _design,
           "SampledDesignResult": _design, "LoopShapingResult": _loop, "PlantFamily": _plants,
           "SimulationResult": _simulation, "ScenarioResult": _scenario, "SweepResult": _sweep,

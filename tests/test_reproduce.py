@@ -319,8 +319,10 @@ def test_report_renders_from_step_results(tmp_path):
     assert rows["scenarios.fig4.20.thesis.settling_time"]["hydroqft_designed"] is None
     assert rows["scenarios.fig5.7.thesis.peak_velocity"]["hydroqft"] is None
     html = render(tmp_path, run)
+    # steady-state error in its own unit's column: N for a force scenario, mm left empty
     assert ('<td>fig4.20</td><td>force</td><td>thesis G/F</td><td class="num">0.75</td>'
-            '<td class="num">1.5</td><td class="num">0.5</td><td class="num">2</td>') in html
+            '<td class="num">1.5</td><td class="num">0.5</td><td>&ndash;</td>'
+            '<td class="num">2</td>') in html
     summary = run.to_json()
     assert summary["scenarios"]["fig4.20"]["thesis"]["settling_time"] == 0.75
     assert summary["families"]["force"]["ranges"]["alpha_1"] == [2.0e4, 3.0e4]

@@ -182,7 +182,7 @@ def lti_cell(report: Any, missing: str = "not computed in this run") -> VerdictC
                 else float("inf"), default=None)
     why = ("closed loop not stable" if worst is None else
            _margin_text(worst["name"], *spec_margin(worst)) if len(bad) == 1 else
-           f"{len(bad)} of {len(specs)} specs missed, worst "
+           f"{len(bad)} of {len(specs)} specs fail, worst "
            + _margin_text(worst["name"], *spec_margin(worst)))
     return VerdictCell("; ".join(parts), bool(rep.get("satisfied")),
                        "" if rep.get("satisfied") else why)
