@@ -187,9 +187,9 @@ def test_sigint_while_the_command_starts_is_one_line(tmp_path):
     for delay in np.linspace(0.04, 0.4, 7):
         r = interrupt_reproduce(out, float(delay), timeout=30.0)
         ours = "hydroqft/__init__.py" in r["stderr"] or "hydroqft/cli" in r["stderr"]
-        if r["code"] == -signal.SIGINT and not ours:
-            continue    # on a loaded machine the signal came in Python's own start (site,
-            #             runpy), before any hydroqft line: CPython's to report
+        if r["code"] != 130 and not ours:
+            continue    # on a loaded machine the signal came in Python's own start (site:
+            #             exit 1 "Fatal Python error"; runpy: -2), before any hydroqft line
         check_interrupted(r)
         checked += 1
     assert checked >= 3
