@@ -18,31 +18,19 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+from pages import commit as _commit  # noqa: E402
+from pages import md_table as _table  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "qft_numbers.md"
 DESIGNS = ("position", "force_nonlinear", "force_linear")
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
-                              capture_output=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def _table(header: list[str], rows: list[list[object]]) -> list[str]:
-    def cell(x: object) -> str:
-        return str(x).replace("|", "/").replace("\n", " ")
-    return (["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            + ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows])
 
 
 def _m(v, w) -> str:

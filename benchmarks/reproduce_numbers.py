@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,21 +25,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
-                              capture_output=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def _md_table(header: list[str], rows: list[list[object]]) -> list[str]:
-    def cell(x: object) -> str:
-        return str(x).replace("|", "/").replace("\n", " ")
-    return (["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            + ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows])
+from pages import commit as _commit  # noqa: E402
+from pages import md_table as _md_table  # noqa: E402
 
 
 def markdown(res, wall: float, quick: bool) -> str:
