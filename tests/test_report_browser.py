@@ -10,27 +10,13 @@ set; under CI a missing browser fails (``.ci/run`` installs it).
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 
 import numpy as np
 import pytest
+from browser_support import chrome, skip_module_without_browser  # noqa: E402
 
-CHROMEDRIVER = shutil.which("chromedriver")
-CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser",
-                                                        "google-chrome")) if p), None)
-IN_CI = os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
-
-try:
-    import selenium  # noqa: F401
-    HAVE_SELENIUM = True
-except ImportError:
-    HAVE_SELENIUM = False
-
-if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM) and not IN_CI:
-    pytest.skip("headless Chromium, chromedriver or selenium missing (CI installs them)",
-                allow_module_level=True)
+skip_module_without_browser()
 
 #: the gain units the report prints, by mode (the prefilter's gain is dimensionless)
 UNITS = {"force": "V/N", "position": "V/m"}
@@ -39,29 +25,11 @@ UNITS = {"force": "V/N", "position": "V/m"}
 @pytest.fixture(scope="module")
 def page(quick_reproduce):
     """The report of the session's quick run, loaded in headless Chromium."""
-    if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM):
-        pytest.fail("CI is set but chromium/chromedriver/selenium is missing: install "
-                    "chromium chromium-driver (see .ci/run)")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
     code, out, _ = quick_reproduce
     assert code == 0
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-              "--window-size=1200,900", "--no-first-run", "--disable-extensions",
-              "--disable-background-networking", "--disable-component-update",
-              "--disable-sync", "--disable-default-apps"):
-        opts.add_argument(a)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
-    driver.set_page_load_timeout(30)
-    try:
+    with chrome(1200, 900) as driver:
         driver.get((out / "report.html").resolve().as_uri())
         yield driver
-    finally:
-        driver.quit()
 
 
 def _rendered_rows(driver, css: str) -> list[list[tuple[str, str]]]:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -21,45 +20,20 @@ from hydroqft.qft.design import analyze
 from hydroqft.shaper import controller_from_json, controller_from_tf, serve
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-CHROMEDRIVER = shutil.which("chromedriver")
-CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser",
-                                                        "google-chrome")) if p), None)
-IN_CI = os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
 
-try:
-    import selenium  # noqa: F401
-    HAVE_SELENIUM = True
-except ImportError:
-    HAVE_SELENIUM = False
 
-if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM) and not IN_CI:
-    pytest.skip("headless Chromium, chromedriver or selenium missing (CI installs them)",
-                allow_module_level=True)
+from browser_support import chrome, skip_module_without_browser  # noqa: E402
+
+skip_module_without_browser()
 
 
 @pytest.fixture(scope="module")
 def app(tmp_path_factory):
-    if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM):
-        pytest.fail("CI is set but chromium/chromedriver/selenium is missing: install "
-                    "chromium chromium-driver (see .ci/run)")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
     h = serve("force_nonlinear", save_path=tmp_path_factory.mktemp("save") / "shaped.toml")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-              "--window-size=1400,1000", "--no-first-run", "--disable-extensions",
-              "--disable-background-networking", "--disable-component-update",
-              "--disable-sync", "--disable-default-apps", "--metrics-recording-only"):
-        opts.add_argument(a)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
-    driver.set_page_load_timeout(30)
     try:
-        yield h, driver
+        with chrome(extra=("--metrics-recording-only",)) as driver:
+            yield h, driver
     finally:
-        driver.quit()
         h.stop()
 
 

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import shutil
 import time
 import warnings
 from pathlib import Path
@@ -21,6 +19,7 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
+from browser_support import chrome, skip_module_without_browser  # noqa: E402
 
 from hydroqft.lti.discretization import discretize
 from hydroqft.lti.sampled import implementation
@@ -28,44 +27,15 @@ from hydroqft.qft.design import analyze
 from hydroqft.qft.design_file import DATA_DIR, load_design
 from hydroqft.shaper import controller_from_json, serve
 
-CHROMEDRIVER = shutil.which("chromedriver")
-CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser",
-                                                        "google-chrome")) if p), None)
-IN_CI = os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
-try:
-    import selenium  # noqa: F401
-    HAVE_SELENIUM = True
-except ImportError:
-    HAVE_SELENIUM = False
-
-if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM) and not IN_CI:
-    pytest.skip("headless Chromium, chromedriver or selenium missing (CI installs them)",
-                allow_module_level=True)
+skip_module_without_browser()
 
 FORCE = load_design("force_nonlinear")
 
 
 @pytest.fixture(scope="module")
 def driver():
-    if not (CHROMEDRIVER and CHROMIUM and HAVE_SELENIUM):
-        pytest.fail("CI is set but chromium/chromedriver/selenium is missing")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-              "--window-size=1400,1000", "--no-first-run", "--disable-extensions",
-              "--disable-background-networking", "--disable-component-update",
-              "--disable-sync", "--disable-default-apps"):
-        opts.add_argument(a)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    d = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
-    d.set_page_load_timeout(30)
-    try:
+    with chrome() as d:
         yield d
-    finally:
-        d.quit()
 
 
 @pytest.fixture(scope="module")
