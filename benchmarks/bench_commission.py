@@ -42,13 +42,13 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pages import commit as _commit
 
 from hydroqft import ActuatorParameters
 from hydroqft.cli.calibrate import parse_bounds
@@ -193,6 +193,14 @@ def bench_one(act: TestActuator, folder: Path, args: argparse.Namespace) -> dict
                                "estimate": p["estimate"], "interval_95": p["interval_95"]}
                            for s, p in cal.items()},
             "ours": ours, "thesis": thesis}
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def tables(results: list[dict], args: argparse.Namespace) -> str:
