@@ -22,16 +22,18 @@ def _guard_command_start() -> None:
     was running. Nothing is written before that point, so the line is true. A library
     import (a notebook, a script, the tests) keeps Python's own ``KeyboardInterrupt``.
     """
-    import os
-    import signal
+    # the C module, not ``signal``: importing ``signal`` (enum) takes milliseconds, and a
+    # Ctrl-C during it would print the traceback this guard is there to prevent
+    import _signal
+    import os  # already imported by Python's start
 
     argv = getattr(sys, "orig_argv", sys.argv)
     command = os.path.basename(sys.argv[0]) == "hydroqft" or any(
         flag == "-m" and module in ("hydroqft", "hydroqft.cli")
         for flag, module in zip(argv, argv[1:], strict=False))
-    if not command or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    if not command or _signal.getsignal(_signal.SIGINT) is not _signal.default_int_handler:
         return
-    signal.signal(signal.SIGINT, _start_guard)
+    _signal.signal(_signal.SIGINT, _start_guard)
 
 
 def _start_guard(signum, frame):    # noqa: ARG001 (signal handler signature)
