@@ -10,13 +10,16 @@ the force threshold ``f_sw``.  One module per concern:
 * :mod:`~hydroqft.contact.switching`: experiments on the virtual rig, reset
   vs bumpless switching on Table 6.1 (:func:`compare_switching`) and chattering at
   the threshold (:func:`chattering_demo`);
+* :mod:`~hydroqft.contact.confirmation`: hydroqft's contact confirmation (force at or
+  above ``f_sw`` on two samples before the switch: :func:`with_contact_confirmation`);
 * :mod:`~hydroqft.contact.metrics`: per-run metrics, the control jump at
   each switch and Table 6.1's targets with their tolerances
   (:data:`FORCE_TOLERANCE`, :data:`POSITION_TOLERANCE`).
 
-The public names of all three are importable from this package.
+The public names of all four are importable from this package.
 """
 
+from hydroqft.contact.confirmation import HYDROQFT_CONFIRM, with_contact_confirmation
 from hydroqft.contact.metrics import (
     FORCE_TOLERANCE,
     POSITION_TOLERANCE,
@@ -45,6 +48,7 @@ from hydroqft.contact.switching import (
 
 __all__ = [
     "FORCE_TOLERANCE",
+    "HYDROQFT_CONFIRM",
     "POSITION_TOLERANCE",
     "SWITCH_WINDOW",
     "ChatteringDemo",
@@ -63,4 +67,5 @@ __all__ = [
     "position_segments",
     "switch_jumps",
     "thesis_mode_poles",
+    "with_contact_confirmation",
 ]

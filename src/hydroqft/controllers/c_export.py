@@ -100,6 +100,8 @@ typedef struct {{
     hqft_real hysteresis;               /* N */
     hqft_real min_dwell;                /* s */
     int bumpless;                       /* 1: hold the output at a switch; 0: reset */
+    int confirm;                        /* samples in contact before the switch */
+    int above;                          /* samples in a row at or above f_sw - hysteresis */
     hqft_real mode_since;               /* s */
     hqft_real r_x, r_f;                 /* held set-points */
     int rx_set, rf_set;                 /* 0 until the schedule gave one */
@@ -187,6 +189,8 @@ void hqft_contact_init(hqft_contact *c)
     c->hysteresis = {hysteresis!r};
     c->min_dwell = {min_dwell!r};
     c->bumpless = {bumpless};
+    c->confirm = {confirm};
+    c->above = 0;
     c->mode_since = 0;
     c->r_x = 0; c->r_f = 0;
     c->rx_set = 0; c->rf_set = 0;
@@ -201,6 +205,9 @@ hqft_real hqft_contact_step(hqft_contact *c, hqft_real t, int has_x, hqft_real x
     int new_mode;
     if (has_x) {{ c->r_x = x_ref; c->rx_set = 1; }}
     if (has_f) {{ c->r_f = f_ref; c->rf_set = 1; }}
+    /* samples in a row at or above the release level (contact confirmation) */
+    c->above = (f_meas >= c->threshold - (c->hysteresis > 0 ? c->hysteresis : 0))
+               ? c->above + 1 : 0;
     if (!c->started) {{
         c->started = 1;
         c->mode = (has_f && f_meas >= c->threshold) ? HQFT_MODE_FORCE : HQFT_MODE_POSITION;
@@ -210,7 +217,8 @@ hqft_real hqft_contact_step(hqft_contact *c, hqft_real t, int has_x, hqft_real x
     }} else {{
         new_mode = c->mode;
         if (c->mode == HQFT_MODE_POSITION) {{
-            if (has_f && f_meas >= c->threshold) new_mode = HQFT_MODE_FORCE;
+            if (has_f && f_meas >= c->threshold && c->above >= c->confirm)
+                new_mode = HQFT_MODE_FORCE;
         }} else {{
             int wants_free = has_x && (!has_f || f_ref <= c->threshold);
             if (wants_free && f_meas < c->threshold - c->hysteresis
@@ -318,7 +326,7 @@ def export_c(out_dir: str | Path, *, position: LoopDesign | None = None,
              force: LoopDesign | None = None, controllers: ControllerSet | None = None,
              sample_rate: float = 200.0, u_max: float = 3.0, threshold: float = 50.0,
              hysteresis: float = 20.0, min_dwell: float = 0.0, bumpless: bool = False,
-             source: str = "") -> list[Path]:
+             source: str = "", confirm: int = 1) -> list[Path]:
     """Write ``hqft_controllers.h``, ``hqft_controllers.c`` and ``example.c``.
 
     The contact-task controller combines ``position`` and ``force`` with the
@@ -357,6 +365,10 @@ def export_c(out_dir: str | Path, *, position: LoopDesign | None = None,
     source : str, optional
         Where the controllers come from, for the header (default the controllers
         file's ``source``).
+    confirm : int, optional
+        Contact confirmation: samples in a row with the measured force at or above
+        ``threshold - hysteresis``, the last at ``threshold``, before the switch to force
+        control (default 1: the first sample at the threshold, the thesis's switch).
 
     Returns
     -------
@@ -388,8 +400,8 @@ def export_c(out_dir: str | Path, *, position: LoopDesign | None = None,
            "filter_types": FILTER_TYPES, "filter_source": FILTER_SOURCE,
            "u_max": float(u_max), "threshold": float(threshold),
            "hysteresis": float(hysteresis), "min_dwell": float(min_dwell),
-           "bumpless": 1 if bumpless else 0, "mode_position": int(Mode.POSITION),
-           "mode_force": int(Mode.FORCE)}
+           "bumpless": 1 if bumpless else 0, "confirm": int(confirm),
+           "mode_position": int(Mode.POSITION), "mode_force": int(Mode.FORCE)}
     out = Path(out_dir)
     files = {"hqft_controllers.h": HEADER, "hqft_controllers.c": SOURCE, "example.c": EXAMPLE}
     with staged_directory(out) as tmp:

@@ -43,6 +43,9 @@ class CExport:
         Minimum dwell time in a mode.
     bumpless : bool
         Bumpless switching (the new mode's state is initialized from the old).
+    confirm_samples : int
+        Samples at or above the threshold before the switch to force control
+        (hydroqft's contact confirmation, :mod:`hydroqft.contact.confirmation`).
     """
 
     files: tuple[str, ...]
@@ -52,6 +55,7 @@ class CExport:
     hysteresis_n: float
     min_dwell_s: float
     bumpless: bool
+    confirm_samples: int = 1
 
     def to_json(self) -> dict[str, Any]:
         """The export as JSON-ready data.
@@ -60,12 +64,12 @@ class CExport:
         -------
         dict
             ``{files, sample_rate_hz (Hz), u_max_v (V), threshold_n (N),
-            hysteresis_n (N), min_dwell_s (s), bumpless}``.
+            hysteresis_n (N), min_dwell_s (s), bumpless, confirm_samples}``.
         """
         return {"files": list(self.files), "sample_rate_hz": self.sample_rate_hz,
                 "u_max_v": self.u_max_v, "threshold_n": self.threshold_n,
                 "hysteresis_n": self.hysteresis_n, "min_dwell_s": self.min_dwell_s,
-                "bumpless": self.bumpless}
+                "bumpless": self.bumpless, "confirm_samples": self.confirm_samples}
 
 
 @dataclass(frozen=True)
@@ -269,6 +273,7 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
 def _export_c(ctx: Context, tmp: Path) -> CExport:
     """Our designed force/position controllers and the contact switching logic of the
     Table 6.1 scenario as dependency-free C99 (``contact/c/``)."""
+    from hydroqft.contact.confirmation import HYDROQFT_CONFIRM
     from hydroqft.controllers.c_export import LoopDesign, export_c
 
     setup = ctx.scenario("table6.1").runs[0][1]
@@ -278,10 +283,12 @@ def _export_c(ctx: Context, tmp: Path) -> CExport:
                      force=LoopDesign(c["force"]["G"], c["force"]["F"]),
                      sample_rate=pr.sample_rate, u_max=pr.u_max, threshold=sw.threshold,
                      hysteresis=sw.hysteresis, min_dwell=sw.min_dwell, bumpless=sw.bumpless,
+                     confirm=max(HYDROQFT_CONFIRM, sw.confirm),
                      source=ctx.controller_set.source if ctx.controller_set is not None
                      else "hydroqft reproduce (qft/controllers.json)")
     ctx.log("contact task: C99 export of our controllers", 0.0)
     return CExport(files=tuple(f"contact/c/{p.name}" for p in files),
                    sample_rate_hz=float(pr.sample_rate), u_max_v=float(pr.u_max),
                    threshold_n=float(sw.threshold), hysteresis_n=float(sw.hysteresis),
-                   min_dwell_s=float(sw.min_dwell), bumpless=bool(sw.bumpless))
+                   min_dwell_s=float(sw.min_dwell), bumpless=bool(sw.bumpless),
+                   confirm_samples=max(HYDROQFT_CONFIRM, sw.confirm))

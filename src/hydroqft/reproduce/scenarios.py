@@ -374,12 +374,19 @@ def ours_variant(ctx: Context, sc, name: str):
     """The scenario ``sc`` with our controllers, or ``None`` when there are none for it:
     our designs (:func:`_with_ours`), or with ``reproduce --controllers`` the file's
     (``load_scenario(..., controllers=)``, refused at a run whose rate differs) when it
-    holds every mode the scenario uses."""
+    holds every mode the scenario uses; with hydroqft's contact confirmation
+    (:func:`hydroqft.contact.confirmation.with_contact_confirmation`)."""
+    from hydroqft.contact.confirmation import with_contact_confirmation
+
     if ctx.controller_set is None:
-        return _with_ours(sc, ctx.controllers) if ctx.controllers else None
-    if not _modes(sc) <= set(ctx.controller_set.pairs):
+        ours = _with_ours(sc, ctx.controllers) if ctx.controllers else None
+    elif not _modes(sc) <= set(ctx.controller_set.pairs):
         return None
-    return ctx.scenario(name, controllers=ctx.controller_set)
+    else:
+        ours = ctx.scenario(name, controllers=ctx.controller_set)
+    # hydroqft's contact controller confirms contact over two samples (an impact's
+    # one-sample force spike does not switch it; hydroqft.contact.confirmation)
+    return None if ours is None else with_contact_confirmation(ours)
 
 
 def run_pair(ctx: Context, name: str) -> tuple[Any, dict[str, Any]]:

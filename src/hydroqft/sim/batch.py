@@ -78,7 +78,7 @@ def runs_per_call(n_samples: int) -> int:
 @njit(cache=True, error_model="numpy", nogil=True)
 def _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
              fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn, filt,
-             f_sw, hysteresis, min_dwell, bumpless, noise, nidx, cs, out):
+             f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out):
     """Run r of a batch: :func:`hydroqft.sim.loop.run_loop` on its rows, fresh
     controller state (as :func:`hydroqft.sim.loop.new_controller_state`)."""
     for i in range(cs.shape[1]):
@@ -90,15 +90,15 @@ def _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_sample
     m = sup_n[r]
     loop.run_loop(y[r], p[r], sup_t[r, :m], sup_v[r, :m], ext_t, ext_v, n_samples,
                   period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
-                  cb[g], ca[g], cn[g], f_sw, hysteresis, min_dwell, bumpless, u_max[r],
-                  sensor[r], noise[nidx[r]], cs[r], zc, out[r])
+                  cb[g], ca[g], cn[g], f_sw, hysteresis, min_dwell, bumpless, confirm,
+                  u_max[r], sensor[r], noise[nidx[r]], cs[r], zc, out[r])
 
 
 @njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples,
                      period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
-                     cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, noise, nidx,
-                     cs, out):
+                     cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise,
+                     nidx, cs, out):
     """Simulate R runs of ``n_samples`` controller periods, in parallel over the runs.
 
     Run r is :func:`hydroqft.sim.loop.run_loop` on its own rows of the per-run arrays
@@ -144,6 +144,8 @@ def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
         Contact-mode switching (shared).
     bumpless : bool
         Controller state at a switch (shared).
+    confirm : int
+        Samples at or above ``f_sw`` before the switch to force control (shared).
     noise : ndarray, shape (M, n_samples, 5)
         M distinct sensor-noise sequences.
     nidx : ndarray of int, shape (R,)
@@ -156,20 +158,20 @@ def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
     for r in prange(y.shape[0]):
         _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
                  fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn,
-                 filt, f_sw, hysteresis, min_dwell, bumpless, noise, nidx, cs, out)
+                 filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def run_batch_serial(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples,
                      period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
-                     cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, noise, nidx,
-                     cs, out):
+                     cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise,
+                     nidx, cs, out):
     """:func:`run_batch_kernel` on the calling thread only (no thread pool: for pool
     workers, dask tasks and threads other than the main one)."""
     for r in range(y.shape[0]):
         _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
                  fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn,
-                 filt, f_sw, hysteresis, min_dwell, bumpless, noise, nidx, cs, out)
+                 filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out)
 
 
 def _group_key(setup: RigSetup) -> tuple:
@@ -255,7 +257,7 @@ def _run_group(setups: Sequence[RigSetup], shared: _Shared, threads: int) -> lis
                      first.period, int(first.substeps or 0), float(first.accuracy),
                      control_code(first), u_open, seg_t, seg_x, seg_f, cb, ca, cn, filt,
                      float(sw.threshold), float(sw.hysteresis), float(sw.min_dwell),
-                     bool(sw.bumpless), noise, nidx, cs, out)
+                     bool(sw.bumpless), int(sw.confirm), noise, nidx, cs, out)
     wall = (time.perf_counter() - start) / n_runs
     state = out[:, :, [loop.OUT_X, loop.OUT_V, loop.OUT_PI, loop.OUT_PO]]
     finite = np.isfinite(state).all(axis=(1, 2))

@@ -48,12 +48,27 @@ class SwitchingConfig:
     bumpless : bool
         Controller state at a switch: False resets the incoming controller
         (the thesis's plain switch), True sets it to hold the last output.
+    confirm : int
+        Contact confirmation: the switch to force control needs the measured force at
+        least ``threshold`` and, on the ``confirm - 1`` samples before, at least the
+        release level ``threshold - hysteresis`` (default 1: the first sample at the
+        threshold, the thesis's switch). More lets an impact's force spike, with the
+        sensor and environment mass bouncing apart after it, pass in position control
+        (:mod:`hydroqft.contact.confirmation`).
     """
 
     threshold: float = 50.0
     hysteresis: float = 20.0
     min_dwell: float = 0.0
     bumpless: bool = False
+    confirm: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.confirm, bool) or not isinstance(self.confirm, int | np.integer) \
+                or not 1 <= self.confirm <= 1000:
+            raise ScenarioError(f"switching confirm = {self.confirm!r}: give a whole number "
+                                "of samples from 1 (switch at the first sample at the "
+                                "threshold) to 1000")
 
 
 @dataclass(frozen=True)
@@ -277,14 +292,15 @@ class PreparedRun:
         -------
         tuple
             ``(control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn, f_sw (N),
-            hysteresis (N), min_dwell (s), bumpless, u_max (V), sensor, noise)``.
+            hysteresis (N), min_dwell (s), bumpless, confirm (samples), u_max (V), sensor,
+            noise)``.
         """
         s = self.setup
         sw = s.switching
         return (self.control_mode, self.u_open, self.seg_t, self.seg_x, self.seg_f, self.cb,
                 self.ca, self.cn, float(sw.threshold), float(sw.hysteresis),
-                float(sw.min_dwell), bool(sw.bumpless), float(s.params.u_max), self.sensor,
-                self.noise)
+                float(sw.min_dwell), bool(sw.bumpless), int(sw.confirm),
+                float(s.params.u_max), self.sensor, self.noise)
 
 
 def control_code(setup: RigSetup) -> int:

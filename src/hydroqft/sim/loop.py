@@ -7,7 +7,9 @@ Control modes::
     POSITION    u = G_p(F_p r_x - x_m)  (2-DOF loop of Fig. 3.1, position measured by the encoder)
     FORCE       u = G_f(F_f r_f - f_m)  (force measured by the load cell)
     CONTACT     switching controller (6.1)-(6.2): position control in free space, force control
-                once the measured force reaches f_sw while the schedule asks for a force;
+                once the measured force reaches f_sw while the schedule asks for a force (with
+                ``confirm`` > 1 only after confirm - 1 samples at or above f_sw - hysteresis;
+                1, the thesis's switch: at the first sample at f_sw);
                 back to position control when the schedule asks for free-space motion and the
                 measured force has fallen below f_sw - hysteresis (and the force mode has lasted
                 at least min_dwell).
@@ -140,7 +142,8 @@ C_ULAST = 3
 C_SINCE = 4
 C_SWITCHES = 5
 C_SEG = 6
-N_CSTATE = 7
+C_ABOVE = 7     # samples in a row with the measured force at or above f_sw - hysteresis
+N_CSTATE = 8
 
 
 def new_controller_state(n_coeffs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -183,9 +186,12 @@ def _schedule(t, seg_t, seg_x, seg_f, cs):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis, min_dwell, since):
+def _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis, min_dwell, since,
+               above, confirm):
     """The mode of closed-loop sample k: the initial one at k = 0, then (contact task)
-    the switching logic (6.1)-(6.2) from the present mode, entered at time ``since``."""
+    the switching logic (6.1)-(6.2) from the present mode, entered at time ``since``;
+    ``above`` samples in a row (this one included) have measured at least the release
+    level f_sw - hysteresis, and the switch to force control needs ``confirm`` of them."""
     if k == 0:
         if control_mode == POSITION:
             return Mode.POSITION
@@ -194,7 +200,7 @@ def _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis, min_dwell
         return Mode.FORCE if (not math.isnan(sf) and fm >= f_sw) else Mode.POSITION
     if control_mode == CONTACT:
         if mode == Mode.POSITION:
-            if not math.isnan(sf) and fm >= f_sw:
+            if not math.isnan(sf) and fm >= f_sw and above >= confirm:
                 return Mode.FORCE
         else:
             wants_free = not math.isnan(sx) and (math.isnan(sf) or sf <= f_sw)
@@ -231,8 +237,8 @@ def _record(row, t, y, p_s, f_true, xm, fm, pim, pom, psm, u_cmd, u, mode, rfilt
 
 @njit(cache=True, error_model="numpy")
 def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open, seg_t, seg_x,
-                   seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell, bumpless, u_max, sensor,
-                   noise, cs, zc, row):
+                   seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell, bumpless, confirm, u_max,
+                   sensor, noise, cs, zc, row):
     """Sample the sensors, run the schedule, mode logic, prefilter and controller.
 
     For sample k at time t; fills ``row`` (one output record) and returns the
@@ -271,6 +277,9 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
         Minimum time in force mode before switching back.
     bumpless : bool
         Incoming controller set to hold the last output (True) or reset (False).
+    confirm : int
+        Samples in a row at or above ``f_sw - hysteresis``, the last at ``f_sw``, before
+        the switch to force control (1: at the first at ``f_sw``, the thesis's switch).
     u_max : float, V
         Valve input saturation.
     sensor : ndarray, shape (N_SENSOR,)
@@ -307,8 +316,11 @@ def control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
         mode = Mode.OPEN_LOOP
     else:
         mode = int(cs[C_MODE])
+        # samples in a row in contact as the switching logic sees it (at or above the
+        # release level f_sw - hysteresis): the switch to force control needs confirm
+        cs[C_ABOVE] = cs[C_ABOVE] + 1.0 if fm >= f_sw - max(hysteresis, 0.0) else 0.0
         new_mode = _next_mode(k, t, control_mode, mode, sx, sf, fm, f_sw, hysteresis,
-                              min_dwell, cs[C_SINCE])
+                              min_dwell, cs[C_SINCE], cs[C_ABOVE], confirm)
         if k == 0 or new_mode != mode:
             _enter_mode(new_mode, xm, fm, cs[C_ULAST] if k > 0 else 0.0, bumpless, cb, ca, cn,
                         zc)
@@ -362,7 +374,7 @@ def initial_stick(y, p, sup_t, sup_v, ext_t, ext_v):
 def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, accuracy,
              control_mode,
              u_open, seg_t, seg_x, seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell, bumpless,
-             u_max, sensor, noise, cs, zc, out):
+             confirm, u_max, sensor, noise, cs, zc, out):
     """Simulate ``n_samples`` controller periods; ``out`` gets one row per sample.
 
     Parameters
@@ -403,6 +415,9 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
         Minimum time in force mode before switching back.
     bumpless : bool
         Incoming controller set to hold the last output (True) or reset (False).
+    confirm : int
+        Samples in a row at or above ``f_sw - hysteresis``, the last at ``f_sw``, before
+        the switch to force control.
     u_max : float, V
         Valve input saturation.
     sensor : ndarray, shape (N_SENSOR,)
@@ -428,7 +443,7 @@ def run_loop(y, p, sup_t, sup_v, ext_t, ext_v, n_samples, period, fixed_sub, acc
         t = k * period
         u = control_sample(k, t, y, p, sup_t, sup_v, ext_t, ext_v, control_mode, u_open,
                            seg_t, seg_x, seg_f, cb, ca, cn, f_sw, hysteresis, min_dwell,
-                           bumpless, u_max, sensor, noise, cs, zc, out[k])
+                           bumpless, confirm, u_max, sensor, noise, cs, zc, out[k])
         out[k, OUT_STUCK] = 1.0 if stuck else 0.0
         n_sub = fixed_sub
         if n_sub <= 0:

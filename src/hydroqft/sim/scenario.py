@@ -243,6 +243,8 @@ _SWITCHING = Table(Schema({
     "min_dwell": Field(Quantity("s", 0.0, limit("min_dwell").high),
                        doc="minimum time in force mode"),
     "bumpless": Field(Bool(), doc="hold the last output at a switch (false: reset)"),
+    "confirm": Field(Int(1, 1000), doc="samples at or above f_sw before the switch to "
+                     "force control (1: the first)"),
 }))
 
 #: scenario key -> RigSetup field of the [model] table
