@@ -34,6 +34,21 @@ def quick_reproduce_result(quick_reproduce):
     return _RESULTS[-1]
 
 
+def pytest_sessionstart(session):
+    """In an xdist worker: compile the numba kernels into their cache first, one part per
+    worker in parallel (``tests/numba_prewarm.py``), instead of every worker and every CLI
+    subprocess compiling all of them itself on a fresh clone."""
+    workerinput = getattr(session.config, "workerinput", None)
+    if workerinput is None:
+        return
+    from numba_prewarm import prewarm_in_worker
+
+    # the run's shared temporary folder: the workers' base folders are popen-gwK in it
+    run_folder = session.config._tmp_path_factory.getbasetemp().parent
+    prewarm_in_worker(workerinput["workerid"], workerinput["workercount"],
+                      run_folder / "numba-prewarm")
+
+
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``-n 2 --dist loadgroup``, pyproject's addopts) a test module
     runs on one worker, so its module fixtures (designs, sweeps) are computed once; the
