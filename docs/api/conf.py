@@ -218,7 +218,38 @@ class HydroqftModules(SphinxDirective):
         return self.parse_text_to_nodes("\n".join(lines), allow_section_headings=True)
 
 
+def compile_numpydoc_template_once() -> None:
+    """numpydoc (1.11) loads and compiles its docstring template (Jinja) anew for every
+    docstring it renders: about 2700 times in this build, 7 s of its 45. Compile it once
+    per builder and pass it in; the pages are byte-identical. A numpydoc without the
+    functions wrapped here keeps its own behaviour."""
+    import numpydoc.docscrape_sphinx as ds
+    import numpydoc.numpydoc as nd
+
+    original = getattr(nd, "get_doc_object", None)
+    if (original is not ds.get_doc_object or not hasattr(ds, "get_doc_object_orig")
+            or getattr(original, "compiled_template_once", False)):
+        return
+    templates: dict[int, object] = {}
+
+    def get_doc_object(obj, what=None, doc=None, config=None, builder=None):
+        config = {} if config is None else config
+        template = templates.get(id(builder))
+        if template is None:        # numpydoc's own call, which puts the template in config
+            result = original(obj, what=what, doc=doc, config=config, builder=builder)
+            templates[id(builder)] = config["template"]
+            return result
+        return ds.get_doc_object_orig(obj, what=what, doc=doc,
+                                      config={**config, "template": template},
+                                      class_doc=ds.SphinxClassDoc,
+                                      func_doc=ds.SphinxFunctionDoc, obj_doc=ds.SphinxObjDoc)
+
+    get_doc_object.compiled_template_once = True
+    nd.get_doc_object = get_doc_object
+
+
 def setup(app: Sphinx) -> dict[str, bool]:
+    compile_numpydoc_template_once()
     app.add_directive("hydroqft-modules", HydroqftModules)
     app.connect("autodoc-process-docstring", plain_docstring, priority=600)
     return {"parallel_read_safe": True}
