@@ -26,6 +26,11 @@ from hydroqft.qft.specs import spec_names
 from hydroqft.qft.verify import Verifier
 
 COARSE = CellSettings(cell_db=1.0, cell_deg=3.0, members=6, every=4)
+#: the designs' problem: the position file's 108 plants on every 9th (12, the nominal
+#: given apart as in the file), 8 of its 11 design frequencies, 20 iterations, the
+#: structure 1/2/0/1 at 500 Hz (keeps every margin there; the file's 1/3/1/1 at 200 Hz
+#: costs about 5x the design time)
+SMALL_RATE, SMALL_STRUCTURE = 500.0, "1/2/0/1"
 
 
 @pytest.fixture(scope="module")
@@ -33,16 +38,37 @@ def position():
     return load_design("position")
 
 
+def _subset(fam, idx):
+    from hydroqft.qft.templates import PlantFamily
+
+    tfs = fam.transfer_functions
+    nominal = fam.nominal_plant if fam.nominal_index is None else idx.index(fam.nominal_index)
+    return PlantFamily.from_transfer_functions([tfs[i] for i in idx], nominal=nominal)
+
+
 @pytest.fixture(scope="module")
-def limit(position):
-    return margin_limit(at_rate(position, 200.0), cells=COARSE)
+def small(position):
+    """A smaller position problem (the same specs) whose designs take a few seconds."""
+    idx = list(range(0, len(position.family.transfer_functions), 9))
+    specs = tuple(dataclasses.replace(s, disturbance_plant=_subset(s.disturbance_plant, idx))
+                  if getattr(s, "disturbance_plant", None) is not None else s
+                  for s in position.specs)
+    return dataclasses.replace(position, family=_subset(position.family, idx), specs=specs,
+                               omega=position.omega[[0, 2, 3, 5, 7, 8, 9, 10]], maxiter=20,
+                               structure=parse_structure(SMALL_STRUCTURE,
+                                                         position.structure))
 
 
-def test_random_controllers_never_beat_the_limit(position, limit):
+@pytest.fixture(scope="module")
+def limit(small):
+    return margin_limit(at_rate(small, 200.0), cells=COARSE)
+
+
+def test_random_controllers_never_beat_the_limit(small, limit):
     """A second method: 300 random controllers of order up to 3 verified on the sampled
     loop; none keeps more margin than the limit allows (the per-frequency part for any
     controller, the integral part for those whose loops are all stable)."""
-    d = at_rate(position, 200.0)
+    d = at_rate(small, 200.0)
     ver = Verifier(d, sample_rate=200.0)
     names = spec_names(d.specs)
     req = {n: s.required_margin_db for n, s in zip(names, d.specs, strict=True)}
@@ -67,11 +93,11 @@ def test_random_controllers_never_beat_the_limit(position, limit):
     assert stable_seen > 10
 
 
-def test_limit_of_a_tracking_spread_is_the_allowed_spread(position, limit):
+def test_limit_of_a_tracking_spread_is_the_allowed_spread(small, limit):
     """Analytic: the tracking margin is the allowed spread less the loops' spread (>= 0),
     so no controller keeps more than the least allowed spread over the informative
     frequencies, and the cover's bound reaches it within its cells (high gain)."""
-    tr = next(s for s in position.specs if s.is_tracking)
+    tr = next(s for s in small.specs if s.is_tracking)
     w = np.geomspace(1e-3, 0.999 * math.pi * 200, 400)[::COARSE.every]
     info = tr.informative(w) & tr.active(w)
     allowed = 20 * np.log10(tr.weight(w[info]) / tr.lower_weight(w[info]))
@@ -79,26 +105,26 @@ def test_limit_of_a_tracking_spread_is_the_allowed_spread(position, limit):
     assert limit.spec_db["tracking"] >= allowed.min() - 0.05
 
 
-def test_frontier_designs_stay_below_the_limit(position):
-    res = frontier(position, rates=(200.0,), structures=["file"], cells=COARSE)
+def test_frontier_designs_stay_below_the_limit(small):
+    res = frontier(small, rates=(SMALL_RATE,), structures=["file"], cells=COARSE)
     assert res.violations == []
     (p,) = res.points
-    assert p.margins_met and p.structure == "1/3/1/1"
+    assert p.margins_met and p.structure == SMALL_STRUCTURE
     assert p.over_required_db <= res.limits[0].uniform_db
     df = res.to_pandas()
-    assert list(df["structure"]) == ["1/3/1/1", "any (limit)"]
+    assert list(df["structure"]) == [SMALL_STRUCTURE, "any (limit)"]
     assert "FrontierResult(position" in repr(res) and len(repr(res)) < 200
     fig = res.plot()
     assert fig.axes[0].get_xlabel() == "sample rate (Hz)"
-    assert "| 200 | 1/3/1/1 |" in res.table()
+    assert f"| {SMALL_RATE:g} | {SMALL_STRUCTURE} |" in res.table()
 
 
-def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeypatch):
-    """Stability asked at |T| <= 10^(2/20) = 1.259 (the file asks 1.4) cannot be kept at
-    200 Hz, 1 dB more can; the bisection's answer keeps every margin, the bracket's low
-    end does not. The designs the bisection made (design() is deterministic, so designing
-    again would repeat them) are verified again by analyze() from their controllers
-    alone."""
+def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(small, monkeypatch):
+    """Stability asked at |T| <= 10^(1/20) = 1.122 (the file asks 1.4) cannot be kept at
+    500 Hz by the small problem's design, 1 dB more can; the bisection's answer keeps
+    every margin, the bracket's low end does not. The designs the bisection made
+    (design() is deterministic, so designing again would repeat them) are verified again
+    by analyze() from their controllers alone."""
     import hydroqft.qft.frontier as fr
     from hydroqft.qft import analyze
 
@@ -111,10 +137,10 @@ def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeyp
         return res
 
     monkeypatch.setattr(fr, "design", recording)
-    specs = [dataclasses.replace(s, M=10 ** (2 / 20)) if s.kind == "stability" else s
-             for s in position.specs]
-    hard = dataclasses.replace(position, specs=tuple(specs))
-    r = smallest_relaxation(hard, "stability", 200.0, tol_db=1.0, max_db=4.0, maxiter=40,
+    specs = [dataclasses.replace(s, M=10 ** (1 / 20)) if s.kind == "stability" else s
+             for s in small.specs]
+    hard = dataclasses.replace(small, specs=tuple(specs))
+    r = smallest_relaxation(hard, "stability", SMALL_RATE, tol_db=1.0, max_db=4.0,
                             cells=COARSE)
     assert math.isfinite(r.relax_db) and r.relax_db > 0
     assert r.limit_db <= r.relax_db
@@ -122,7 +148,7 @@ def test_relaxation_found_is_feasible_and_a_smaller_one_is_not(position, monkeyp
     assert r.designs == len(made)
 
     def made_at(relax_db):
-        target = relaxed(at_rate(hard, 200.0), "stability", relax_db)
+        target = relaxed(at_rate(hard, SMALL_RATE), "stability", relax_db)
         (res,) = [res for prob, res in made if prob.specs == target.specs]
         return target, res
 
@@ -156,7 +182,7 @@ def test_cli_errors_are_one_line(argv, message, capsys):
     assert message in err and "\n" not in err and "Traceback" not in err
 
 
-def test_reused_bounds_are_the_computed_ones(position):
+def test_reused_bounds_are_the_computed_ones(small):
     """reuse_bounds: two w-plane problems of other structures (built apart, so no object
     is shared) get one bound set, equal bit for bit to a fresh compute_bounds; a relaxed
     spec gets its own; outside the block nothing is kept."""
@@ -164,10 +190,10 @@ def test_reused_bounds_are_the_computed_ones(position):
     from hydroqft.qft.bounds import compute_bounds
     from hydroqft.qft.sampled import w_plane_problem
 
-    a, _ = w_plane_problem(at_rate(position, 200.0))
-    b, _ = w_plane_problem(at_rate(position, 200.0, parse_structure("1/4/2/1",
-                                                                     position.structure)))
-    c, _ = w_plane_problem(relaxed(at_rate(position, 200.0), "sensitivity", 1.0))
+    a, _ = w_plane_problem(at_rate(small, 200.0))
+    b, _ = w_plane_problem(at_rate(small, 200.0, parse_structure("1/4/2/1",
+                                                                  small.structure)))
+    c, _ = w_plane_problem(relaxed(at_rate(small, 200.0), "sensitivity", 1.0))
     w = a.omega[:3]
     with rf.reuse_bounds():
         ba = rf._bounds(a.family, list(a.specs), w)
@@ -183,7 +209,7 @@ def test_reused_bounds_are_the_computed_ones(position):
     assert rf._bounds(a.family, list(a.specs), w) is not ba
 
 
-def test_workers_share_the_rates_and_keep_their_order(position, monkeypatch):
+def test_workers_share_the_rates_and_keep_their_order(small, monkeypatch):
     """workers=2: the rates run in two processes (forked, so a cheap stand-in for design()
     set here reaches them) and come back in the rates' order, as a serial run gives."""
     import os
@@ -201,9 +227,9 @@ def test_workers_share_the_rates_and_keep_their_order(position, monkeypatch):
 
     monkeypatch.setattr(fr, "_point", fake)
     rates = (1000.0, 200.0, 500.0)
-    cells = CellSettings(cell_db=2.0, cell_deg=6.0, members=2, every=8)
-    serial = frontier(position, rates, structures=["file", "1/2/0/1"], cells=cells)
-    pooled = frontier(position, rates, structures=["file", "1/2/0/1"], cells=cells,
+    cells = CellSettings(cell_db=2.0, cell_deg=6.0, members=2, every=16)
+    serial = frontier(small, rates, structures=["file", "1/3/1/1"], cells=cells)
+    pooled = frontier(small, rates, structures=["file", "1/3/1/1"], cells=cells,
                       workers=2)
     key = [(p.sample_rate, p.structure, p.margins_db) for p in serial.points]
     assert [(p.sample_rate, p.structure, p.margins_db) for p in pooled.points] == key
@@ -212,4 +238,4 @@ def test_workers_share_the_rates_and_keep_their_order(position, monkeypatch):
     assert {p.seconds for p in serial.points} == {float(os.getpid())}
     assert len({p.seconds for p in pooled.points} - {float(os.getpid())}) == 2
     with pytest.raises(HydroqftError, match="workers must be an integer >= 1"):
-        frontier(position, rates, workers=0)
+        frontier(small, rates, structures=["file"], workers=0)
