@@ -63,13 +63,15 @@ def test_main_job_writes_plot_data_and_metrics(tmp_path):
     (["simulate", "fig4.20", "--set", "p_s"], "SYMBOL=VALUE"),
     (["simulate", "fig4.20", "--set", "p_s=12 kg"], "p_s"),
 ])
-def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, message):
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, args, message):
+    """In the process (``main``): the exit code and the one line are main's; a separate
+    process's exit and stderr are test_malformed_toml_scenario's."""
     out = tmp_path / "out"
-    proc = run_cli(*args, "--out", str(out))
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
-    assert not out.exists()
+    assert main([*args, "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in captured.err
+    assert captured.out == "" and not out.exists()
 
 
 def test_malformed_toml_scenario(tmp_path):

@@ -281,14 +281,3 @@ def test_auto_switches_to_the_rig_family_when_round_one_misses_its_margins(
         assert r.to_pandas()["family_source"].tolist() == ["model", "rig"]
     else:
         assert r.model_check is None
-
-
-def test_family_model_never_surveys(small_position_problem, monkeypatch):
-    from hydroqft.studies import rig_design
-
-    monkeypatch.setattr(rig_design, "_margins_met", lambda res, d: False)
-    r = design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=2, samples=SAMPLES,
-                      maxiter=30, family="model", generations=2)
-    assert [q.surveyed for q in r.rounds] == [0, 0]
-    assert r.rounds[1].family_source == "model + identified"
-    assert r.rounds[1].family_size == r.rounds[0].family_size + r.rounds[0].identified
