@@ -265,13 +265,16 @@ def test_save_is_loadable_and_analyzed(shaper, tmp_path):
 
 
 def test_save_keeps_a_family_file_reachable(tmp_path):
-    """A design on a family file (relative path) saved elsewhere still loads."""
-    from hydroqft.cli import main
+    """A design on a family file (relative path) saved elsewhere still loads (the file
+    written as ``hydroqft equivalent`` writes it, from three (5.9)-like members)."""
+    from hydroqft.ident.equivalent import FamilyResult
+    from hydroqft.ident.family_file import write_family_file
 
     fam = tmp_path / "fam"
-    assert main(["equivalent", "position", "--samples", "3", "--outputs", "2",
-                 "--out", str(fam), "--json"]) == 0
-    ff = next(fam.glob("*_family.toml"))
+    fam.mkdir()
+    alphas = np.array([[0.8, 0.0, 17.0], [2.0, 0.01, 30.0], [4.0, 0.02, 44.0]])
+    ff = fam / "position_family.toml"
+    write_family_file(ff, FamilyResult("position", alphas, np.full(3, 99.0), [{}, {}, {}]))
     src = Path(load_design("position").path).read_text()
     head, _, rest = src.partition("[plant]")
     rest = rest.split("\n[", 1)[1]
@@ -429,13 +432,14 @@ def test_cli_shape_prints_a_working_url(tmp_path):
     assert "Traceback" not in p.stderr.read()
 
 
-def test_cli_shape_bad_file_is_one_line():
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
-    r = subprocess.run([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "nope.toml",
-                        "--no-browser"], capture_output=True, text=True, env=env, timeout=60)
-    assert r.returncode == 2
-    assert r.stderr.strip().splitlines()[-1].startswith("hydroqft: error:")
-    assert "Traceback" not in r.stderr
+def test_cli_shape_bad_file_is_one_line(capsys):
+    """In process (the subprocess's own start and exit are the test above's)."""
+    from hydroqft.cli import main
+
+    assert main(["qft", "shape", "nope.toml", "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1].startswith("hydroqft: error:")
+    assert "nope.toml" in err and "Traceback" not in err
 
 
 def test_static_files_are_package_data():
@@ -571,14 +575,19 @@ def test_prefilter_rig_sweep_and_export(shaper, tmp_path):
 
 
 # ------------------------------------------------------------------ design through the rig
-def test_rig_design_job_is_design_on_rig():
+def test_rig_design_job_is_design_on_rig(monkeypatch):
     """The page's rig-design job (started over HTTP, tiny budget) keeps the same G/F, pass
     rate, worst case and message as design_on_rig called directly with its arguments; the
-    editor JSON it returns is that controller."""
+    editor JSON it returns is that controller.  The LTI design of the two is made once
+    when their problems are the same to the last coefficient (tests/design_memo.py); the
+    sweeps and worst-case searches run twice."""
     import time
+
+    from design_memo import memo_design
 
     from hydroqft.studies.rig_design import design_on_rig
 
+    memo_design(monkeypatch)
     h = serve("position")
     try:
         assert json.loads(_req(h, "GET", "/api/rigdesign")[1]) == {"state": "idle"}
@@ -611,11 +620,16 @@ def test_rig_design_job_is_design_on_rig():
     assert out["result"]["passed"] == ref.passed
 
 
-def test_rig_design_job_cancels_and_validates(shaper):
+def test_rig_design_job_cancels_and_validates(shaper, monkeypatch):
     """A cancel stops the job at the end of its round (a strict settling limit fails round
-    1, so uncancelled it would go on to round 2); bad requests get a one-line 400."""
+    1, so uncancelled it would go on to round 2); bad requests get a one-line 400.  Round
+    1's LTI design is the one the test above made of the same problem, when it ran in this
+    process (tests/design_memo.py)."""
+    from design_memo import memo_design
+
     from hydroqft.sweep import PassSpec
 
+    memo_design(monkeypatch)
     for body, word in (({"scenario": "nope"}, "scenario"),
                        ({"scenario": "table6.1"}, "fig4.20"),
                        ({"scenario": "fig5.7"}, "fig4.20"),
