@@ -11,11 +11,7 @@ from __future__ import annotations
 
 import http.client
 import json
-import os
-import subprocess
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,7 +27,6 @@ from hydroqft.shaper.rig import RIG_POINTS, ShaperRig
 from hydroqft.sim.scenario import load_scenario
 from hydroqft.sweep import sweep_box
 
-SRC = Path(__file__).resolve().parents[1] / "src"
 #: the user's rig: a stiff environment and a 500 Hz controller
 RIG_TOML = '[parameters]\nk_e = "1000 kN/m"\nf_samp = "500 Hz"\n'
 
@@ -234,11 +229,16 @@ def test_a_design_at_another_rate_is_refused(params):
     assert "\n" not in str(exc.value)
 
 
-def test_rig_design_runs_on_the_users_rig(params):
+def test_rig_design_runs_on_the_users_rig(params, monkeypatch):
     """The page's rig-design job on the user's rig: the same G/F and pass rate as
-    design_on_rig of the design at 500 Hz, fig5.7 on the rig, Table 5.1 about the rig."""
+    design_on_rig of the design at 500 Hz, fig5.7 on the rig, Table 5.1 about the rig.
+    The two share their LTI design when their problems are equal to the last coefficient
+    (tests/design_memo.py); the sweeps and worst-case searches run twice."""
+    from design_memo import memo_design
+
     from hydroqft.studies.rig_design import design_on_rig
 
+    memo_design(monkeypatch)
     h = serve("position", rig=params, rig_name="stiff rig")
     try:
         st, out = _req(h, "POST", "/api/rigdesign",
@@ -262,30 +262,37 @@ def test_rig_design_runs_on_the_users_rig(params):
     assert out["rounds"][0]["pass_rate"] == ref.rounds[0].pass_rate
 
 
-def test_cli_shape_config_and_box(tmp_path):
+def test_cli_shape_config_and_box(tmp_path, capsys, monkeypatch):
     """qft shape --config RIG --box BOX: the rig line and each override line once on
-    stderr, the API's rig; a bad --config is one line, exit 2."""
+    stderr, the URL on stdout, the API's rig; a bad --config is one line, exit 2.  In
+    process: the server is asked while ``main`` waits in it (the subprocess's own start
+    and Ctrl-C are tests/test_shaper.py's test_cli_shape_prints_a_working_url)."""
+    from hydroqft.cli import main
+    from hydroqft.shaper.server import ShaperHandle
+
     (tmp_path / "stiff500.toml").write_text(RIG_TOML)
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
-    p = subprocess.Popen([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "position",
-                          "--config", str(tmp_path / "stiff500.toml"), "--box", "4.2",
-                          "--no-browser", "--save", str(tmp_path / "x.toml")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                         cwd=tmp_path)
-    try:
-        url = p.stdout.readline().split()[-1]
+    seen = {}
+
+    def wait(handle):               # instead of blocking until Ctrl-C: ask the server
+        printed = capsys.readouterr()
+        seen["err"] = printed.err
+        url = printed.out.strip().splitlines()[-1].split()[-1]
         port = int(url.split(":")[2].split("/")[0])
+        assert port == handle.port
         c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
         c.request("GET", "/api/open", headers={"X-Hydroqft-Token": url.split("token=")[1]})
-        body = json.loads(c.getresponse().read())
-        assert body["rig"]["label"] == "stiff500.toml"
-        assert body["rig"]["sample_rate_hz"] == 500.0
-        assert body["rig"]["scenario_boxes"] == {"fig4.20": "table_4_2", "fig5.7": "table_4_2",
-                                                 "table6.1": "table_4_2"}
-    finally:
-        p.terminate()
-        p.wait(timeout=20)
-    err = p.stderr.read()
+        seen["body"] = json.loads(c.getresponse().read())
+        c.close()
+
+    monkeypatch.setattr(ShaperHandle, "wait", wait)
+    assert main(["qft", "shape", "position", "--config", str(tmp_path / "stiff500.toml"),
+                 "--box", "4.2", "--no-browser", "--save", str(tmp_path / "x.toml")]) == 0
+    body = seen["body"]
+    assert body["rig"]["label"] == "stiff500.toml"
+    assert body["rig"]["sample_rate_hz"] == 500.0
+    assert body["rig"]["scenario_boxes"] == {"fig4.20": "table_4_2", "fig5.7": "table_4_2",
+                                             "table6.1": "table_4_2"}
+    err = seen["err"] + capsys.readouterr().err
     assert "Traceback" not in err
     assert "hydroqft: rig: stiff500.toml, f_samp 500 Hz; box table_4_2: k_e [30, 100] " \
            "kN/m" in err
@@ -295,8 +302,8 @@ def test_cli_shape_config_and_box(tmp_path):
     assert lines
     for line in lines:
         assert err.count(f"hydroqft: note: {line}\n") == 1, line
-    r = subprocess.run([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "position",
-                        "--config", str(tmp_path / "nope.toml"), "--no-browser"],
-                       capture_output=True, text=True, env=env, timeout=60)
-    assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert r.stderr.strip().splitlines()[-1].startswith("hydroqft: error:")
+    assert main(["qft", "shape", "position", "--config", str(tmp_path / "nope.toml"),
+                 "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "nope.toml" in err
+    assert err.strip().splitlines()[-1].startswith("hydroqft: error:")
