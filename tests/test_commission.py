@@ -106,6 +106,14 @@ def test_every_file_parses_and_the_rig_is_the_users(commissioned):
             assert checked < 1.0
         else:
             assert designs[mode]["pinned_redesign"]["first_design_spectral_radius"] >= 1.0
+        # the kept F was judged by the sweep's limits on its sampled steps: refit only
+        # where the designed F missed them, never to a worse ratio, and the F kept is it
+        chk = designs[mode]["prefilter_check"]
+        assert chk["step_limit_ratio"] <= chk["step_limit_ratio_designed"]
+        assert chk["refit"] == (chk["step_limit_ratio"] < chk["step_limit_ratio_designed"])
+        if chk["step_limit_ratio_designed"] <= 1.0:
+            assert not chk["refit"]
+        assert (chk["F"] if chk["refit"] else chk["designed_F"]) == designs[mode]["F"]
     assert (summary["stages"]["certificate"]["status"] == "ok") == cert["certified"]
     for f in ("hqft_controllers.h", "hqft_controllers.c", "example.c"):
         assert (out / "c" / f).is_file()

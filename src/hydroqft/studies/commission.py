@@ -411,7 +411,7 @@ def _design_mode(inp: _Inputs, rig: Any, box: Any, fams: dict[str, Any], mode: s
     for line in sc.overrides:
         note(f"commission: note: {line}")
     run = dict(rounds=knobs["rounds"], samples=knobs["samples"], seed=knobs["seed"],
-               workers=knobs["workers"])
+               workers=knobs["workers"], refit_prefilter=True)
     r = design_on_rig(problem, sc, box, **run)
     members = fams[FAMILY_KINDS[mode][3]]
     rho, where = _worst_member(r, members, mode, float(rig.sample_rate))
@@ -445,6 +445,7 @@ def _design_mode(inp: _Inputs, rig: Any, box: Any, fams: dict[str, Any], mode: s
             "passed": r.passed, "pass_rate": kept.pass_rate, "chosen_round": kept.round,
             "rounds": len(r.rounds), "scenario_overrides": list(sc.overrides),
             "linearized_members": len(members.transfer_functions),
+            "prefilter_check": kept.prefilter_check, "lti_ok": kept.lti_ok,
             "max_spectral_radius_on_linearized": rho, "pinned_redesign": pinned,
             "G": str(r.controller.to_normalized()),
             "F": None if r.prefilter is None else str(r.prefilter.to_normalized()),
@@ -649,6 +650,14 @@ def _table(rows: list[dict[str, Any]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+def _refit_cell(check: dict[str, Any] | None) -> str:
+    """The designs table's cell of the prefilter check (studies.rig_prefilter)."""
+    if not check:
+        return "n/a"
+    before, after = check["step_limit_ratio_designed"], check["step_limit_ratio"]
+    return f"yes ({before:.3g} -> {after:.3g})" if check["refit"] else f"no ({before:.3g})"
+
+
 def report_html(result: CommissionResult) -> str:
     """``report.html``: the verdict, then one section per stage with its numbers.
 
@@ -694,6 +703,9 @@ def report_html(result: CommissionResult) -> str:
                                 p["max_spectral_radius_on_linearized"],
                                 "redesigned with them pinned":
                                 (p["pinned_redesign"] or {}).get("kept", "no"),
+                                "F refit to the rig's limits (LTI step ratio)":
+                                _refit_cell(p.get("prefilter_check")),
+                                "LTI specs met": p.get("lti_ok"),
                                 "G(s)": p["G"], "F(s)": p["F"]} for m, p in d.items()]))
         elif s.name == "certificate" and d:
             out.append("<ul>" + "".join(f"<li>{html.escape(str(r))}</li>"

@@ -2,7 +2,12 @@
 
 :func:`design_on_rig` repeats, at most ``rounds`` times:
 
-1. the LTI design (:func:`hydroqft.qft.design.design`) over the current family;
+1. the LTI design (:func:`hydroqft.qft.design.design`) over the current family; its
+   prefilter judged by the sweep's own limits on the sampled loop's steps over that
+   family, and refit in the time domain when they miss (with ``refit_prefilter``,
+   :func:`~hydroqft.studies.rig_prefilter.prefilter_for_rig`: the magnitude band of
+   the tracking spec does not hold the step's overshoot, which an actuator with stiction
+   cannot take back);
 2. a rig sweep of the designed ``G``/``F``: the scenario's first run at ``samples``
    Latin-hypercube points of the box, judged by the sweep's pass/fail limits
    (:class:`~hydroqft.sweep.PassSpec`), then a global worst-case search of
@@ -59,6 +64,12 @@ import numpy as np
 
 from hydroqft._display import fmt, html_table, short_repr
 from hydroqft.errors import HydroqftError
+from hydroqft.studies.rig_identify import (  # noqa: F401 - the rig side, public here too
+    MEASURED,
+    identify_plants,
+    loop_mode,
+    with_controllers,
+)
 from hydroqft.studies.rig_settings import (  # noqa: F401 - the loop's defaults, public here too
     FAMILIES,
     FIT_WINDOW,
@@ -81,8 +92,6 @@ if TYPE_CHECKING:
 __all__ = ["RigCondition", "RigDesignResult", "RigDesignSettings", "RigRound", "design_on_rig",
            "identify_plants", "with_controllers"]
 
-#: measured output of the loop of each control mode (what the rig's sensor gives)
-MEASURED = {"force": "f_meas", "position": "x_meas"}
 
 
 @dataclass(frozen=True)
@@ -174,6 +183,11 @@ class RigRound:
     margins_met : bool or None
         Every spec keeps its own required margin (the design file's, without the extra)
         over this round's family, on the verification grid; ``None`` without a design.
+    prefilter_check : dict or None
+        The LTI steps judged by the sweep's limits and, when they missed, the prefilter
+        refit to them (:func:`~hydroqft.studies.rig_prefilter.prefilter_for_rig`:
+        ``designed_F``, ``step_limit_ratio_designed``, ``refit``, ``step_limit_ratio``,
+        ``tracking_verified``, ...); ``None`` without a prefilter or with the check off.
     design : DesignResult or None
         The LTI design result itself (not in the JSON).
     """
@@ -200,6 +214,7 @@ class RigRound:
     design_seconds: float = 0.0
     extra_margin_db: float = 0.0
     margins_met: bool | None = None
+    prefilter_check: dict | None = None
     design: DesignResult | None = field(default=None, repr=False)
 
     @property
@@ -234,7 +249,7 @@ class RigRound:
             "surveyed": self.surveyed, "family_source": self.family_source,
             "skipped": list(self.skipped), "seconds": self.seconds,
             "design_seconds": self.design_seconds, "extra_margin_db": self.extra_margin_db,
-            "margins_met": self.margins_met})
+            "margins_met": self.margins_met, "prefilter_check": self.prefilter_check})
 
 
 def _tf_json(tf: TransferFunction | None) -> dict[str, Any] | None:
@@ -417,125 +432,6 @@ class RigDesignResult:
         return html_table(self)
 
 
-# ------------------------------------------------------------------ the rig side
-def _mode(scenario: Any) -> str:
-    control = scenario.runs[0][1].control
-    if control not in MEASURED:
-        raise HydroqftError(f"scenario {scenario.name!r} runs {control!r} control; the rig "
-                            "design loop needs a force or position scenario")
-    return control
-
-
-def with_controllers(scenario: Any, G: TransferFunction,
-                     F: TransferFunction | None) -> Any:
-    """The scenario with ``G``/``F`` in place of the controller of its control mode.
-
-    Parameters
-    ----------
-    scenario : str, Path or Scenario
-        A force or position scenario.
-    G : TransferFunction
-        Controller (V/N for force, V/m for position).
-    F : TransferFunction or None
-        Prefilter (unit DC gain; ``None``: none).
-
-    Returns
-    -------
-    Scenario
-        Every run with the mode's controller and prefilter replaced.
-    """
-    from hydroqft.sweep.runner import resolve_scenario
-
-    sc = resolve_scenario(scenario)
-    mode = _mode(sc)
-    runs = []
-    for label, setup in sc.runs:
-        c = dataclasses.replace(setup.controllers, **{mode: G, f"{mode}_prefilter": F})
-        runs.append((label, dataclasses.replace(setup, controllers=c)))
-    return dataclasses.replace(sc, runs=tuple(runs))
-
-
-def _record(scenario: Any, values: Mapping[str, float]) -> Any:
-    """The simulation of the scenario's first run at ``values`` (as a sweep sample)."""
-    from hydroqft.sim.closed_loop import simulate
-    from hydroqft.sim.profiles import Profile
-    from hydroqft.sweep.samplers import SUPPLY_DROP
-
-    _, setup = scenario.runs[0]
-    values = {k: float(v) for k, v in values.items()}
-    drop = values.pop(SUPPLY_DROP, None)
-    params = setup.params.with_overrides(**values)
-    setup = dataclasses.replace(setup, params=params)
-    if drop is not None:
-        p0 = params.supply_pressure
-        setup = dataclasses.replace(setup, supply="profile", supply_profile=Profile(
-            [0.0, setup.duration], [p0, p0 * (1 - drop)]))
-    return simulate(setup)
-
-
-def identify_plants(scenario: Any, conditions: list[Mapping[str, float]], *,
-                    fit_window: float = FIT_WINDOW,
-                    min_fit_percent: float = MIN_FIT_PERCENT) -> tuple[Any, tuple[str, ...]]:
-    """Equivalent plants of the rig at parameter points, from closed-loop runs.
-
-    At each condition the scenario's first run (with the scenario's controllers) is
-    simulated; Golubev's method fits ``a1/((s+a2)(s+a3))`` from the valve voltage
-    ``u`` to the measured output (``f_meas`` in N or ``x_meas`` in m, less its
-    initial value) over the first ``fit_window`` seconds.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A force or position scenario with the controllers of the closed loop.
-    conditions : list of mapping of str to float
-        Parameter points ``{symbol: SI value}``.
-    fit_window : float, s
-        Record length fitted.
-    min_fit_percent : float, %
-        Fits below this are skipped.
-
-    Returns
-    -------
-    family : FamilyResult or None
-        The fitted plants (kind ``"force-experiment"`` or ``"position-experiment"``,
-        N/V or m/V), their conditions; ``None`` when none could be fitted.
-    skipped : tuple of str
-        Per skipped condition, why.
-    """
-    from hydroqft.ident.equivalent import FamilyResult
-    from hydroqft.ident.golubev import GolubevEstimator
-    from hydroqft.sweep.runner import resolve_scenario
-
-    sc = resolve_scenario(scenario)
-    mode = _mode(sc)
-    est = GolubevEstimator(0, 2, form="alpha", window=None)   # the thesis's fit: from rest
-    alphas, fits, conds, skipped = [], [], [], []
-    for k, cond in enumerate(conditions):
-        res = _record(sc, cond)
-        keep = res.t <= fit_window + 1e-9
-        y = np.asarray(res[MEASURED[mode]], dtype=float)
-        try:
-            est.fit(res.t[keep], np.asarray(res["u"])[keep], (y - y[0])[keep])
-        except HydroqftError as exc:
-            skipped.append(f"condition {k + 1}: {exc}")
-            continue
-        a = np.asarray(est.alphas_, dtype=float)
-        fp = float(est.fit_percent_)
-        if not (np.all(np.isfinite(a)) and a[0] > 0 and a[2] > 0):
-            skipped.append(f"condition {k + 1}: fit not of the form (alphas {a.tolist()})")
-            continue
-        if not fp >= min_fit_percent:
-            skipped.append(f"condition {k + 1}: fit {fp:.1f} % < {min_fit_percent:g} %")
-            continue
-        alphas.append(a)
-        fits.append(fp)
-        conds.append(dict(cond))
-    if not alphas:
-        return None, tuple(skipped)
-    return FamilyResult(f"{mode}-experiment", np.array(alphas), np.array(fits), conds), \
-        tuple(skipped)
-
-
 # ------------------------------------------------------------------ the loop
 def _base_plants(d: DesignProblem) -> list:
     """The plants of a design problem without its disturbance pairing."""
@@ -646,7 +542,7 @@ def design_on_rig(design: DesignProblem | str | os.PathLike, scenario: Any, box:
         RigDesignSettings.from_keywords("design_on_rig", **knobs)
     problem = as_design(design)
     base = resolve_scenario(scenario)
-    mode = _mode(base)
+    mode = loop_mode(base)
     _check_output_unit(problem, base, mode)
     b = sweep_box(box)
     state = _LoopState(model=_base_plants(problem), on_rig=s.family == "rig",
@@ -722,17 +618,22 @@ def _one_round(rnd: int, problem: DesignProblem, base: Any, b: Any, state: _Loop
                s: RigDesignSettings) -> RigRound:
     """Round ``rnd``: design, sweep, worst case, and (failing, not last) learning."""
     from hydroqft.qft.design import design as run_design
+    from hydroqft.studies.rig_prefilter import prefilter_for_rig
 
     t0 = time.perf_counter()
     d, plants, source = _round_problem(rnd, problem, state)
     res = run_design(_with_extra_margin(d, state.extra), seed=s.design_seed,
                      maxiter=s.maxiter)
     t_design = time.perf_counter() - t0
+    met, check = _margins_met(res, d), None     # the LTI design's margins, before any refit
+    if s.refit_prefilter:       # judged on the plants of the step, not the pinned ones
+        stepped = plants[:len(plants) - len(state.pinned)]
+        res, check = prefilter_for_rig(res, stepped, base, s.spec, seed=s.seed)
     sc = with_controllers(base, res.controller, res.prefilter)
     table, ratios, wc = _sweep_and_search(sc, b, s)
     failing, pick = _conditions(table, ratios, b.symbols, wc, s.near, s.max_conditions)
-    rr = _round_record(rnd, table, wc, failing, res, d, plants, source, t_design,
-                       state.extra)
+    rr = _round_record(rnd, table, wc, failing, res, plants, source, t_design,
+                       state.extra, met, check)
     if not rr.passed and rnd < s.rounds:
         rr = _learn(rr, sc, b, pick, state, s)
     return dataclasses.replace(rr, seconds=time.perf_counter() - t0)
@@ -754,8 +655,9 @@ def _sweep_and_search(sc: Any, b: Any, s: RigDesignSettings) -> tuple[pd.DataFra
 
 
 def _round_record(rnd: int, table: pd.DataFrame, wc: WorstCase,
-                  failing: list[RigCondition], res: DesignResult, d: DesignProblem, plants: list,
-                  source: str, t_design: float, extra: float) -> RigRound:
+                  failing: list[RigCondition], res: DesignResult, plants: list,
+                  source: str, t_design: float, extra: float, met: bool,
+                  check: dict | None) -> RigRound:
     """The round's figures from its sweep table, worst case and design."""
     settle = table["settling_time"].to_numpy(float) \
         if "settling_time" in table else np.empty(0)
@@ -774,7 +676,8 @@ def _round_record(rnd: int, table: pd.DataFrame, wc: WorstCase,
         worst_case=wc, failing=tuple(failing),
         failed_checks={c: failed.count(c) for c in sorted(set(failed))},
         design_seconds=t_design, extra_margin_db=extra,
-        margins_met=_margins_met(res, d), family_source=source, design=res)
+        margins_met=met, family_source=source, prefilter_check=check,
+        design=res)
 
 
 def _learn(rr: RigRound, sc: Any, b: Any, pick: list[RigCondition], state: _LoopState,
@@ -863,6 +766,16 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
+def _refit_words(r: RigRound) -> str:
+    """The round's prefilter check in words (empty when its F was kept)."""
+    c = r.prefilter_check
+    if not c or not c["refit"]:
+        return ""
+    return (f"; its prefilter refit to the sweep's limits on the sampled steps (worst limit "
+            f"ratio over the family {c['step_limit_ratio_designed']:.3g} -> "
+            f"{c['step_limit_ratio']:.3g}; designed F {c['designed_F']})")
+
+
 def _message(rounds: list[RigRound], chosen: int, problem: DesignProblem, mode: str,
              why: str, check: Mapping[str, float] | None = None) -> str:
     r = rounds[chosen]
@@ -879,12 +792,13 @@ def _message(rounds: list[RigRound], chosen: int, problem: DesignProblem, mode: 
         fam += "; worst margins over the model family: " + ", ".join(
             f"{k} {v:+.2f} dB" + (f" (required {req[k]:g})" if k in req else "")
             for k, v in check.items())
+    fam += _refit_words(r)
     if r.passed:
         return (f"round {r.round} of {len(rounds)} passes the rig: {_pct(r.pass_rate)} of "
                 f"{r.samples} samples and the worst case (limit ratio "
                 f"{r.worst_case.value:.3g}); {fam}"
-                + ("" if r.lti_ok else "; its LTI design misses its specs over the "
-                   "family it was designed on (the verification says by how much)")
+                + ("" if r.lti_ok else "; its pair misses its LTI specs over the family it "
+                   "was designed on (the verification says by how much)")
                 + f"; pass rate vs mean settling: {trade}")
     fails = "; ".join(
         f"{c.source} ({', '.join(c.failed) or 'near'}; ratio {c.limit_ratio:.3g}) at "

@@ -89,6 +89,12 @@ class RigDesignSettings:
         Record length fitted by Golubev's method at each identified condition.
     min_fit_percent : float, %
         Fits below this are skipped (0 to 100).
+    refit_prefilter : bool
+        Judge each round's ``F`` by the sweep's limits on the sampled loop's steps over
+        the round's family (pinned plants left out) and refit it in the time domain when
+        they miss (:func:`hydroqft.studies.rig_prefilter.prefilter_for_rig`); default
+        ``False``: the LTI design's ``F``, as the thesis designs it (``hydroqft
+        commission`` turns it on).
 
     Raises
     ------
@@ -113,6 +119,7 @@ class RigDesignSettings:
     survey: int = SURVEY
     fit_window: float = FIT_WINDOW
     min_fit_percent: float = MIN_FIT_PERCENT
+    refit_prefilter: bool = False
 
     def __post_init__(self) -> None:
         for what in _COUNTS:
@@ -134,6 +141,8 @@ class RigDesignSettings:
             _fail(f"fit_window must be a number of seconds > 0, got {self.fit_window!r}")
         if not (_is_number(self.min_fit_percent) and 0 <= self.min_fit_percent <= 100):
             _fail(f"min_fit_percent must be in [0, 100] %, got {self.min_fit_percent!r}")
+        if not isinstance(self.refit_prefilter, bool):
+            _fail(f"refit_prefilter must be True or False, got {self.refit_prefilter!r}")
         self._check_spec()
 
     def _check_spec(self) -> None:
