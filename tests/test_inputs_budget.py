@@ -181,16 +181,42 @@ def test_line_progress_units_read_as_english():
     assert fam.getvalue().splitlines()[0] == "families: 0/2 families (0.0 %), 0 s elapsed"
 
 
-def test_qft_design_reports_its_rounds_off_a_terminal(capsys):
+def test_qft_design_reports_its_rounds_off_a_terminal(capsys, monkeypatch):
+    """The rounds' progress lines, and the same result without them.  The rounds run on
+    the continuous problem of 8 of the position plants at the file's frequencies (a small
+    search: the rounds' count is what is read); a sampled design's progress goes to the
+    same rounds (design_sampled hands it to refine, checked at the end)."""
+    import dataclasses
+
+    from hydroqft.qft import sampled
     from hydroqft.qft.design import design, load_design, with_family
+    from hydroqft.qft.refine import RefinementSettings
 
     base = load_design("position")
     small = with_family(base, base.family.transfer_functions[:8])
-    result = design(small, progress=True, maxiter=20, refine_rounds=1)
+    cont = dataclasses.replace(small, sample_rate=None, dense_ratio=0.0)
+    s = RefinementSettings(maxiter=20, refine_rounds=1, prefilter_fallback=(),
+                           prefilter_band_points=100)
+    result = design(cont, progress=True, settings=s)
     lines = capsys.readouterr().err.strip().splitlines()
     n = len(result.optimizer.rounds)
+    assert n == 2
     assert lines[0].startswith(f"design {small.name}: 0/2 rounds (0.0 %)")
     assert lines[-1].startswith(f"design {small.name}: {n}/2 round")
-    quiet = design(small, maxiter=20, refine_rounds=1)
+    quiet = design(cont, settings=s)
     assert capsys.readouterr().err == ""
     assert quiet.to_json() == result.to_json()          # progress changes nothing
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def refine(problem, settings, *, progress=False):
+        seen.append((problem.sample_rate, progress, settings.refine_rounds))
+        raise Stop
+
+    monkeypatch.setattr(sampled, "refine", refine)
+    for flag in (True, False):
+        with pytest.raises(Stop):
+            design(small, progress=flag, settings=s)
+    assert seen == [(None, True, 1), (None, False, 1)]   # the w-plane problem's rounds
