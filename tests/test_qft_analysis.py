@@ -151,10 +151,12 @@ def test_verify_matches_independent_dense_evaluation():
     assert res.names == ["stability", "sensitivity", "input_disturbance", "control_effort",
                          "tracking"]
     for spec, ref, chk in zip(specs, refs, res.checks, strict=True):
-        w = _grid_for(spec.w_lo, spec.w_hi)
+        # the grid reaches past every corner and |L| (hydroqft.qft.verify_grid): the
+        # default grid's points in range, and more
+        assert np.isin(_grid_for(spec.w_lo, spec.w_hi), chk.omega).all()
+        w = chk.omega
         m = _independent(plants, G, F, ref, w)
         worst, wf, wk = _worst(m, w)
-        np.testing.assert_allclose(chk.omega, w, rtol=0, atol=0)
         np.testing.assert_allclose(chk.margin_db, m, rtol=1e-9, atol=1e-9)
         assert chk.worst_margin_db == pytest.approx(worst, abs=1e-9)
         assert chk.worst_frequency == wf and chk.worst_plant == wk
@@ -217,7 +219,7 @@ def test_verify_errors_and_empty_range():
         verify([P], 1.0, None, [])
     with pytest.raises(HydroqftError, match="omega"):
         verify([P], 1.0, None, [RobustStability(M=np.array([1.2, 1.3]))])
-    res = verify([P], 1.0, None, [Sensitivity(M=2.0, w_lo=5e3, w_hi=1e4)])
+    res = verify([P], 1.0, None, [Sensitivity(M=2.0, w_lo=5e3, w_hi=1e4)], omega=GRID)
     c = res.checks[0]
     assert c.satisfied and c.n_points == 0 and np.isinf(c.worst_margin_db)
     assert res.to_json()["specs"][0]["worst_margin_db"] is None
@@ -252,7 +254,8 @@ def test_thesis_nonlinear_force_design_against_independent_evaluation():
         return np.minimum(20 * np.log10(_mag(Tu, s) / m), 20 * np.log10(m / _mag(Tl, s)))
 
     for ref, spec, chk in zip([stab, sens, track, track], specs, res.checks, strict=True):
-        w = _grid_for(spec.w_lo, spec.w_hi)
+        assert np.isin(_grid_for(spec.w_lo, spec.w_hi), chk.omega).all()
+        w = chk.omega
         m = _independent(plants, G, F, ref, w)
         worst, wf, wk = _worst(m, w)
         assert chk.worst_margin_db == pytest.approx(worst, abs=1e-9)

@@ -118,8 +118,19 @@ def as_run(res: VerificationResult) -> VerificationResult:
     Returns
     -------
     VerificationResult
+
+    Raises
+    ------
+    HydroqftError
+        A sampled design whose pair cannot be verified on the sampled loop (a pole at or
+        above the Nyquist frequency, which the rig refuses too): never the continuous
+        result in its place.
     """
     sampled = getattr(res, "sampled", None)
+    error = getattr(res, "sampled_error", None)
+    if sampled is None and error is not None:
+        raise HydroqftError(f"design {res.design!r} runs sampled, and its sampled loop "
+                            f"cannot be verified: {error}")
     return res if sampled is None else sampled
 
 

@@ -60,6 +60,18 @@ from hydroqft.qft.sampled_loop import (
 )
 from hydroqft.qft.specs import LoopResponse, Spec, spec_names
 from hydroqft.qft.templates import PlantFamily
+from hydroqft.qft.verify_grid import (
+    END_FALL_DB,
+    W_CEIL,
+    W_FLOOR,
+    Lattice,
+    corner_magnitudes,
+    decades_out,
+    loop_top,
+    probe_frequencies,
+    spec_range,
+    spec_transfer_functions,
+)
 
 __all__ = ["Verifier"]
 
@@ -412,8 +424,14 @@ class Verifier:
         self.band: float | None = None
         self.notes: list[str] = []
         self.intersample_db, self.intersample_frequency = 0.0, math.nan
-        self._grids: list[tuple[np.ndarray, np.ndarray]] = []
-        self._cells: list[_Cell] = []
+        #: the lattice of the grid and the range (rad/s) and lattice indices every
+        #: controller's grid starts from (``None``: a given grid, used as it is)
+        self.lattice: Lattice | None = None
+        self._base_range: tuple[float, float] | None = None
+        self._base_key: tuple[int, int] | None = None
+        self._respond, self._n_plants, self._default_p2 = None, 0, None
+        self._plant_max: dict[float, float] = {}
+        self._cache: dict = {}
         if self.sample_rate is None:
             self._continuous(omega)
         else:
@@ -430,43 +448,129 @@ class Verifier:
         """The design's name (``None`` for a family)."""
         return None if self.problem is None else self.problem.name
 
-    def _add(self, name: str, spec: Spec, w_all: np.ndarray, respond, n_plants: int,
-             default_p2: PlantFamily | None = None) -> None:
+    def _add(self, grids: list, cells: list, name: str, spec: Spec, w_all: np.ndarray,
+             respond, n_plants: int, default_p2: PlantFamily | None = None) -> None:
         """Cache one spec: its grid (shared with specs on the same one), the members'
         responses there (``respond(w)``), its weights."""
         sel = spec.active(w_all)
         w = w_all[sel]
         lower = spec.lower_weight(w_all, sel)
         if w.size == 0:
-            self._cells.append(_Cell(name, spec, w, -1,
-                                     empty=_empty_check(name, spec, w, lower, n_plants)))
+            cells.append(_Cell(name, spec, w, -1,
+                               empty=_empty_check(name, spec, w, lower, n_plants)))
             return
-        key = next((g for g, (wg, _) in enumerate(self._grids)
+        key = next((g for g, (wg, _) in enumerate(grids)
                     if wg.shape == w.shape and np.array_equal(wg, w)), None)
         if key is None:
-            key = len(self._grids)
-            self._grids.append((_readonly(w), _readonly(respond(w))))
-        w = self._grids[key][0]
-        self._cells.append(_Cell(name, _on_grid(spec, w, default_p2), w, key,
-                                 _readonly(spec.weight(w_all, sel)), _readonly(lower),
-                                 _readonly(spec.informative(w_all, sel))))
+            key = len(grids)
+            grids.append((_readonly(w), _readonly(respond(w))))
+        w = grids[key][0]
+        cells.append(_Cell(name, _on_grid(spec, w, default_p2), w, key,
+                           _readonly(spec.weight(w_all, sel)), _readonly(lower),
+                           _readonly(spec.informative(w_all, sel))))
+
+    def _build(self, grid: np.ndarray) -> tuple[list, list]:
+        """The grids and cells of every spec on ``grid`` (each spec's ends added)."""
+        grids: list = []
+        cells: list = []
+        for spec, name in zip(self.specs, spec_names(self.specs), strict=True):
+            w_all = grid if self.user_grid else _with_ends(spec, grid)
+            self._add(grids, cells, name, spec, w_all, self._respond, self._n_plants,
+                      self._default_p2)
+        return grids, cells
+
+    def _prepared(self, key: tuple[int, int] | None) -> tuple[list, list]:
+        """The grids and cells of the lattice range ``key`` (built once, a few kept)."""
+        if key not in self._cache:
+            if len(self._cache) >= 4:
+                self._cache.pop(next(k for k in self._cache if k != self._base_key))
+            grid = self.grid if key is None else self.lattice.points(*key)
+            self._cache[key] = self._build(grid)
+        return self._cache[key]
+
+    def _range_key(self, G: TransferFunction, F: TransferFunction | None
+                   ) -> tuple[int, int] | None:
+        """The lattice range the loop with ``G``/``F`` needs (module
+        :mod:`~hydroqft.qft.verify_grid`), in whole decades; ``None`` on a given grid."""
+        if self._base_key is None:
+            return None
+        lo, hi = spec_range((), corner_magnitudes([G] if F is None else [G, F]),
+                            *self._base_range)
+        if not self.sampled:
+            hi = loop_top(self._plant_max, G, hi)
+        lo, hi = decades_out(lo, hi)
+        k_lo = min(self.lattice.below(lo), self._base_key[0])
+        if self.sampled:
+            return k_lo, self._base_key[1]
+        return k_lo, max(self.lattice.above(hi), self._base_key[1])
+
+    def _extended(self, checks: Sequence[SpecCheck], key: tuple[int, int] | None
+                  ) -> tuple[int, int] | None:
+        """``key`` with an end moved two decades out where a spec's worst margin sits at
+        that end of the grid, still falls there (by more than :data:`END_FALL_DB` over
+        the last decade) and is not yet negative; ``key`` itself when none does.  Beyond
+        the grid a margin is a straight line in ``log omega``
+        (:mod:`~hydroqft.qft.verify_grid`): one that is negative and falls there falls
+        without limit, so the spec fails (its required margin too) and looking further
+        would only move the number.  The sampled loop's top (the Nyquist frequency) never moves."""
+        if key is None:
+            return None
+        lat = self.lattice
+        decade = max(1, round(1.0 / lat.step))
+        w_lo, w_hi = lat.at(key[0]), lat.at(key[1])
+        move_lo = move_hi = False
+        for c in checks:
+            if c.omega.size <= decade or not np.isfinite(c.worst_margin_db):
+                continue
+            m = np.min(c.margin_db, axis=1)
+            i = int(np.argmin(m))
+            if m[i] < 0.0:
+                continue
+            if i == m.size - 1 and c.omega[-1] >= w_hi and not self.sampled:
+                move_hi |= bool(m[-1 - decade] - m[-1] > END_FALL_DB)
+            if i == 0 and c.omega[0] <= w_lo:
+                move_lo |= bool(m[decade] - m[0] > END_FALL_DB)
+        k_lo = min(key[0], max(lat.index(W_FLOOR, up=True), key[0] - 2 * decade)) \
+            if move_lo else key[0]
+        k_hi = max(key[1], min(lat.index(W_CEIL, up=False), key[1] + 2 * decade)) \
+            if move_hi else key[1]
+        return k_lo, k_hi
+
+    def _ranged(self, lattice: Lattice, tfs: list | None, top: bool) -> None:
+        """Set the lattice and the range every controller's grid starts from: past the
+        corners of the members and of the specs' rational functions, over every spec's
+        own range, in whole decades (``top`` False: the top stays the base grid's);
+        continuous, also ``max_k |P_k|`` at the decade points above it."""
+        if self.user_grid or tfs is None:
+            return
+        spec_tfs = [tf for s in self.specs for tf in spec_transfer_functions(s)]
+        lo, hi = spec_range(self.specs, corner_magnitudes([*tfs, *spec_tfs]),
+                            lattice.lo, lattice.hi)
+        self.lattice = lattice
+        self._base_range = (lo, hi if top else lattice.hi)
+        lo, hi = decades_out(lo, hi)
+        self._base_key = (lattice.below(lo), lattice.above(hi) if top else lattice.n - 1)
+        if top:
+            w = probe_frequencies(self._base_range[1])
+            self._plant_max = dict(zip(w.tolist(), np.max(np.abs(self._respond(w)),
+                                                          axis=1).tolist(), strict=True))
 
     def _continuous(self, omega) -> None:
         # a given grid is used as it is; the default one sorted
         grid = np.unique(default_verification_grid()) if omega is None else \
             _user_grid(omega, None)
         self.grid = grid
-        n_p = len(self.family)
-        for spec, name in zip(self.specs, spec_names(self.specs), strict=True):
+        for spec in self.specs:
             if not isinstance(spec, Spec):
                 raise HydroqftError(f"unsupported spec type {type(spec).__name__}; a spec "
                                     "derives from hydroqft.qft.specs.Spec")
             if spec.frequency_aligned and not self.user_grid:
                 raise HydroqftError(f"{spec.kind} has a weight array over frequency; pass "
                                     "omega= with one frequency per value to verify it")
-            w_all = grid if self.user_grid else _with_ends(spec, grid)
-            self._add(name, spec, w_all, self.family.templates, n_p)
         tfs = family_transfer_functions(self.family)
+        self._respond, self._n_plants = self.family.templates, len(self.family)
+        self._ranged(Lattice(float(grid[0]), float(grid[-1]), grid.size), tfs, top=True)
+        self._prepared(self._base_key)
         self.members = None if not self.check_stability or tfs is None else \
             _Members(tfs, continuous=True)
         self.nominal = None if self.problem is None else self.problem.nominal
@@ -497,10 +601,10 @@ class Verifier:
             unique = [Pd.freqresp(w) for Pd in self.members.unique]
             return np.column_stack([unique[i] for i in self.members.index])
 
-        cont = PlantFamily.from_transfer_functions(tfs)
-        for spec, name in zip(self.specs, spec_names(self.specs), strict=True):
-            w_all = grid if self.user_grid else _with_ends(spec, grid)
-            self._add(name, spec, w_all, respond, len(pds), default_p2=cont)
+        self._respond, self._n_plants = respond, len(pds)
+        self._default_p2 = PlantFamily.from_transfer_functions(tfs)
+        self._ranged(Lattice(1e-3, GRID_TOP * wn, GRID_POINTS), tfs, top=False)
+        self._prepared(self._base_key)
         nominal = self.family.nominal_plant if self.problem is None else self.problem.nominal
         self.nominal = disc(nominal)
         h = np.abs((1.0 - np.exp(-1j * grid * T)) / (1j * grid * T))
@@ -521,20 +625,36 @@ class Verifier:
                               f"frequency {wn:.4g} rad/s of the {fs:g} Hz loop")
 
     # ---------------------------------------------------------------- checks
-    def _checks(self, controller, prefilter, check) -> tuple[SpecCheck, ...]:
+    def _checks(self, prepared: tuple[list, list], controller, prefilter, check
+                ) -> tuple[SpecCheck, ...]:
         """Every spec's check, one :class:`LoopResponse` per grid (``controller(w)``,
         ``prefilter(w)`` the controller's and prefilter's responses there)."""
+        grids, cells = prepared
         loops: dict[int, LoopResponse] = {}
         out = []
-        for c in self._cells:
+        for c in cells:
             if c.empty is not None:
                 out.append(c.empty)
                 continue
             if c.grid not in loops:
-                w, plants = self._grids[c.grid]
+                w, plants = grids[c.grid]
                 loops[c.grid] = LoopResponse(w, plants, controller(w), prefilter(w))
             out.append(check(c.name, c.spec, loops[c.grid], c.upper, c.lower, c.informative))
         return tuple(out)
+
+    def _looked(self, G: TransferFunction, F: TransferFunction | None, controller,
+                prefilter, check) -> tuple[SpecCheck, ...]:
+        """The checks on the grid the loop with ``G``/``F`` needs, its ends moved out
+        while a spec's worst margin still falls at one (at most three times)."""
+        key = self._range_key(G, F)
+        checks = self._checks(self._prepared(key), controller, prefilter, check)
+        for _ in range(3):
+            new = self._extended(checks, key)
+            if new == key:
+                break
+            key = new
+            checks = self._checks(self._prepared(key), controller, prefilter, check)
+        return checks
 
     def stability(self, G: TransferFunction) -> FamilyStability | None:
         """The family's closed-loop stability with ``G`` (``None`` without transfer
@@ -589,7 +709,7 @@ class Verifier:
         if self.sampled:
             return self._verify_sampled(G, F, source)
         one = TransferFunction([1.0], [1.0]) if F is None else F
-        checks = self._checks(G.freqresp, one.freqresp, _continuous_check)
+        checks = self._looked(G, F, G.freqresp, one.freqresp, _continuous_check)
         stab = None if self.members is None else continuous_stability(self.members, G)
         nominal = None if self.nominal is None else nominal_stability(self.nominal, G)
         return VerificationResult(checks, stab, controller=G, prefilter=F, nominal=nominal,
@@ -602,8 +722,8 @@ class Verifier:
         Fd = None if F is None else implementation(F, fs, what="prefilter")
         if self.unavailable is not None:
             raise HydroqftError(self.unavailable)
-        checks = self._checks(Gd.freqresp, (lambda w: None) if Fd is None else Fd.freqresp,
-                              sampled_check)
+        checks = self._looked(G, F, Gd.freqresp,
+                              (lambda w: None) if Fd is None else Fd.freqresp, sampled_check)
         notes = corner_notes(G, self.band, "controller")
         return SampledVerification(
             checks, sampled_stability(self.members, Gd), controller=G, prefilter=F,
