@@ -77,9 +77,16 @@ def test_analyze_force_thesis():
     assert all(isinstance(s["worst_margin_db"], float) for s in r["specs"])
 
 
-def test_design_position_is_verified():
+@pytest.fixture(scope="module")
+def position_design():
+    """The shipped position design, made once for the tests that read it (its own file's
+    settings: the shipped design is what they check)."""
+    return design(load_design("position"))
+
+
+def test_design_position_is_verified(position_design):
     d = load_design("position")
-    result = design(d)
+    result = position_design
     r = result.to_json()
     _check_payload(r)
     # the report is the dense-grid verification of the returned G, F
@@ -141,6 +148,27 @@ def test_design_position_is_verified():
                                   result.verification.checks[0].worst_plant_margin_db)
 
 
+def test_shipped_position_design_keeps_the_default_margin(position_design):
+    """The default 0.5 dB still lets the shipped position design be found: bounds
+    tightened by it, and every spec keeps it on the dense verification grid (moved here
+    from tests/test_qft_margins.py to read the same design as the test above)."""
+    r = position_design
+    assert r.ok and r.verification.margins_met and r.margin_shortfall == []
+    for c in r.verification.checks:
+        assert c.required_margin_db == 0.5 and c.informative_margin_db >= 0.5, c.name
+    # every corner of the designed controller and prefilter inside the realizable band
+    band = 0.5 * np.pi * 200.0
+    for tf in (r.controller, r.prefilter):
+        for root in np.concatenate([tf.poles(), tf.zeros()]):
+            assert abs(root) <= band * (1 + 1e-9), (tf, root)
+    d = r.w_problem             # a sampled design's bounds are the w-plane problem's
+    tight = compute_bounds(d.family, [s.tightened() for s in d.specs], r.bounds.omega)
+    np.testing.assert_array_equal(tight.specs["stability"].lo, r.bounds.specs["stability"].lo)
+    # the design is not refinable (a list of loops), and says so
+    assert r.adequacy["refinable"] is False and r.adequacy["refinements"] == 0
+    assert r.to_json()["template"]["adequacy"] == r.adequacy
+
+
 def test_design_force_nonlinear_continuous_meets_all_specs():
     # the continuous problem (no sample rate) with (4.54)'s structure: as before the
     # sampled-data design, it meets every spec (its poles lie beyond the 200 Hz Nyquist
@@ -164,9 +192,18 @@ def test_design_force_nonlinear_sampled_is_reported_infeasible_but_stable():
     # at 200 Hz no controller of the structure meets the force specs (the (4.23) bound at
     # the disturbance resonance, ~94 rad/s, with a 24 dB spread of a1): design() says so,
     # and its best candidate keeps every member stable in z, inside the realizable band,
-    # and beats the thesis's (4.54)/(4.55) on the sampled loop where both fail
-    d = load_design("force_nonlinear")
-    res = design(d)
+    # and beats the thesis's (4.54)/(4.55) on the sampled loop where both fail.  A cheaper
+    # search than the file's (bounds at the file's 25 frequencies only, the quick
+    # reproduce's 30 iterations, no refinement rounds, the file's prefilter structure
+    # only): the verdict, its reason and the candidate's stability and band do not need
+    # the full search, and this candidate still beats the thesis pair by more than 1 dB
+    # (about 4.5, 5 and 3 dB)
+    from hydroqft.qft.refine import RefinementSettings
+
+    d = dataclasses.replace(load_design("force_nonlinear"), dense_ratio=0.0)
+    res = design(d, settings=RefinementSettings(maxiter=30, refine_rounds=0,
+                                                prefilter_fallback=(),
+                                                prefilter_band_points=200))
     v = res.verification
     assert not v.ok and res.infeasibility is not None
     assert res.infeasibility.reason == "loop_not_found"

@@ -148,28 +148,6 @@ def test_design_file_margin_db(tmp_path):
         load_design(path)
 
 
-def test_shipped_position_design_keeps_the_default_margin():
-    """The default 0.5 dB still lets the shipped position design be found: bounds
-    tightened by it, and every spec keeps it on the dense verification grid."""
-    from hydroqft.qft.design import design
-
-    r = design("position")
-    assert r.ok and r.verification.margins_met and r.margin_shortfall == []
-    for c in r.verification.checks:
-        assert c.required_margin_db == 0.5 and c.informative_margin_db >= 0.5, c.name
-    # every corner of the designed controller and prefilter inside the realizable band
-    band = 0.5 * np.pi * 200.0
-    for tf in (r.controller, r.prefilter):
-        for root in np.concatenate([tf.poles(), tf.zeros()]):
-            assert abs(root) <= band * (1 + 1e-9), (tf, root)
-    d = r.w_problem             # a sampled design's bounds are the w-plane problem's
-    tight = compute_bounds(d.family, [s.tightened() for s in d.specs], r.bounds.omega)
-    np.testing.assert_array_equal(tight.specs["stability"].lo, r.bounds.specs["stability"].lo)
-    # the design is not refinable (a list of loops), and says so
-    assert r.adequacy["refinable"] is False and r.adequacy["refinements"] == 0
-    assert r.to_json()["template"]["adequacy"] == r.adequacy
-
-
 def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
     """|T| <= 1.4 with 20 dB to spare is |T| <= 0.14: no loop with an integrator meets it at
     low frequency, so design() designs to the specs as given and reports the margin missed."""
