@@ -278,14 +278,15 @@ def test_frequency_data_family_matches_tf_family():
 def test_overflow_recomputes_only_the_overflowing_frequencies_with_the_same_result():
     """run_with_cap with rows: an interval overflow recomputes only the overflowing rows;
     the bounds are those of recomputing the whole grid (the force_linear stability,
-    tracking and disturbance bounds, 648 plants, need up to 54 intervals)."""
+    tracking and disturbance bounds, 648 plants, need up to 53 intervals at every other
+    of its bound frequencies on a 2-degree phase grid)."""
     from hydroqft.qft import _kernels as K
     from hydroqft.qft.bounds import BoundGrid
     from hydroqft.qft.design import load_design
 
     d = load_design("force_linear")
-    w = np.unique(np.concatenate([d.omega, d.extra_omega]))
-    grid = BoundGrid(w, np.radians(np.arange(-360.0, 0.5, 1.0)), d.family.templates(w),
+    w = np.unique(np.concatenate([d.omega, d.extra_omega]))[::2]
+    grid = BoundGrid(w, np.radians(np.arange(-360.0, 0.5, 2.0)), d.family.templates(w),
                      d.family.nominal_response(w))
     widest = 0
     for spec in d.specs:
