@@ -332,6 +332,18 @@ def _continuous_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarr
                      informative=informative)
 
 
+def _w_plane_tracking(spec: Spec) -> bool:
+    """A tracking spec of a sampled design's w-plane problem (its ``Tl`` read at the true
+    frequency, :class:`~hydroqft.qft.sampled.DewarpedWeight`): checked as the sampled
+    loop checks it, ``Tl`` only where ``|Tl| >= TRACKING_FLOOR``.  Its prefilter in the
+    w-plane falls to zero as ``nu -> inf`` (the Nyquist frequency), where ``Tl`` does not,
+    so a grid that reaches there would otherwise find a lower bound no sampled loop meets
+    and the sampled verdict does not check."""
+    tl = getattr(spec, "Tl", None)
+    return bool(spec.is_tracking and isinstance(tl, TransferFunction)
+                and getattr(tl, "sample_rate", None) is not None)
+
+
 @dataclass(frozen=True, eq=False)
 class _Cell:
     """One spec on its grid: what its check needs besides ``G``/``F``."""
@@ -344,6 +356,7 @@ class _Cell:
     lower: np.ndarray | None = None
     informative: np.ndarray | None = None
     empty: SpecCheck | None = None
+    w_plane: bool = False              # a sampled design's w-plane tracking: floored Tl
 
 
 def _on_grid(spec: Spec, w: np.ndarray, default: PlantFamily | None) -> Spec:
@@ -467,7 +480,8 @@ class Verifier:
         w = grids[key][0]
         cells.append(_Cell(name, _on_grid(spec, w, default_p2), w, key,
                            _readonly(spec.weight(w_all, sel)), _readonly(lower),
-                           _readonly(spec.informative(w_all, sel))))
+                           _readonly(spec.informative(w_all, sel)),
+                           w_plane=_w_plane_tracking(spec)))
 
     def _build(self, grid: np.ndarray) -> tuple[list, list]:
         """The grids and cells of every spec on ``grid`` (each spec's ends added)."""
@@ -639,7 +653,8 @@ class Verifier:
             if c.grid not in loops:
                 w, plants = grids[c.grid]
                 loops[c.grid] = LoopResponse(w, plants, controller(w), prefilter(w))
-            out.append(check(c.name, c.spec, loops[c.grid], c.upper, c.lower, c.informative))
+            out.append((sampled_check if c.w_plane else check)(
+                c.name, c.spec, loops[c.grid], c.upper, c.lower, c.informative))
         return tuple(out)
 
     def _looked(self, G: TransferFunction, F: TransferFunction | None, controller,
