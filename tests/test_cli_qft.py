@@ -42,31 +42,14 @@ def test_qft_bad_file(capsys):
     assert "not found" in capsys.readouterr().err
 
 
-def _small_position_file(folder):
-    """The shipped position file on the 2-point grid (32 plants with the disturbance
-    paths), 7 design frequencies and 40 iterations: a design that still meets every spec
-    where the thesis pair fails three, for the CLI's report and figures (the shipped
-    design itself is tests/test_qft_design.py's)."""
-    import re
-
-    from hydroqft.qft.design_file import DATA_DIR
-
-    text = (DATA_DIR / "position.toml").read_text(encoding="utf-8")
-    for old, new in (("n = 3\n", "n = 2\n"), ("maxiter = 120", "maxiter = 40")):
-        assert old in text
-        text = text.replace(old, new, 1)
-    text = re.sub(r"^frequencies = .*$", "frequencies = [0.01, 0.1, 1, 5, 10, 30, 100]", text,
-                  count=1, flags=re.M)
-    text = re.sub(r"^extra_frequencies = .*$", "extra_frequencies = []", text, count=1,
-                  flags=re.M)
-    path = folder / "position.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
 def test_qft_design_writes_side_by_side_report_and_figures(tmp_path, capsys):
+    """On the cheaper position problem of tests/design_support.py (it meets every spec, the
+    thesis pair fails three): the report, the table and the figures; the shipped design
+    itself is tests/test_qft_design.py's."""
+    from design_support import small_position_file
+
     out_dir = tmp_path / "out"
-    src = _small_position_file(tmp_path)
+    src = small_position_file(tmp_path)
     assert main(["qft", "design", str(src), "--json", "--out", str(out_dir)]) == 0
     out = json.loads(capsys.readouterr().out)
     # the automatic design meets every spec; the thesis pair is reported as verified

@@ -575,20 +575,23 @@ def test_prefilter_rig_sweep_and_export(shaper, tmp_path):
 
 
 # ------------------------------------------------------------------ design through the rig
-def test_rig_design_job_is_design_on_rig(monkeypatch):
+def test_rig_design_job_is_design_on_rig(monkeypatch, tmp_path):
     """The page's rig-design job (started over HTTP, tiny budget) keeps the same G/F, pass
     rate, worst case and message as design_on_rig called directly with its arguments; the
-    editor JSON it returns is that controller.  The LTI design of the two is made once
-    when their problems are the same to the last coefficient (tests/design_memo.py); the
-    sweeps and worst-case searches run twice."""
+    editor JSON it returns is that controller.  On the cheaper position file of
+    tests/design_support.py (served and passed to design_on_rig as the file, each loading
+    it its own way); the LTI design of the two is made once when their problems are the
+    same to the last coefficient (the memo there); the sweeps and worst-case searches run
+    twice."""
     import time
 
-    from design_memo import memo_design
+    from design_support import memo_design, small_position_file
 
     from hydroqft.studies.rig_design import design_on_rig
 
     memo_design(monkeypatch)
-    h = serve("position")
+    path = small_position_file(tmp_path)
+    h = serve(path)
     try:
         assert json.loads(_req(h, "GET", "/api/rigdesign")[1]) == {"state": "idle"}
         st, data = _req(h, "POST", "/api/rigdesign",
@@ -603,7 +606,7 @@ def test_rig_design_job_is_design_on_rig(monkeypatch):
         assert (out["box"], out["done"], out["total"]) == ("5.1", 1, 1)
     finally:
         h.stop()
-    ref = design_on_rig("position", "fig5.7", "5.1", rounds=1, samples=8, seed=0)
+    ref = design_on_rig(path, "fig5.7", "5.1", rounds=1, samples=8, seed=0)
     job = h.rig_design.job.result
     for mine, theirs in ((job.controller, ref.controller), (job.prefilter, ref.prefilter)):
         np.testing.assert_allclose(mine.num_coeffs, theirs.num_coeffs, rtol=1e-12)
@@ -620,12 +623,12 @@ def test_rig_design_job_is_design_on_rig(monkeypatch):
     assert out["result"]["passed"] == ref.passed
 
 
-def test_rig_design_job_cancels_and_validates(shaper, monkeypatch):
+def test_rig_design_job_cancels_and_validates(shaper, monkeypatch, tmp_path):
     """A cancel stops the job at the end of its round (a strict settling limit fails round
-    1, so uncancelled it would go on to round 2); bad requests get a one-line 400.  Round
-    1's LTI design is the one the test above made of the same problem, when it ran in this
-    process (tests/design_memo.py)."""
-    from design_memo import memo_design
+    1, so uncancelled it would go on to round 2); bad requests get a one-line 400.  On the
+    cheaper position file, whose round-1 LTI design is the one the test above made, when
+    it ran in this process (tests/design_support.py)."""
+    from design_support import memo_design, small_position_file
 
     from hydroqft.sweep import PassSpec
 
@@ -641,7 +644,7 @@ def test_rig_design_job_cancels_and_validates(shaper, monkeypatch):
         assert st == 400 and word in _one_line_error(data), (body, data)
     assert shaper.rig_design.job is None
     assert _req(shaper, "GET", "/api/rigdesign/cancel")[0] == 405
-    h = serve("position")
+    h = serve(small_position_file(tmp_path))
     try:
         run = h.rig_design
         run.start("fig5.7", rounds=3, samples=4, spec=PassSpec(settling_time=0.05))

@@ -229,17 +229,19 @@ def test_a_design_at_another_rate_is_refused(params):
     assert "\n" not in str(exc.value)
 
 
-def test_rig_design_runs_on_the_users_rig(params, monkeypatch):
+def test_rig_design_runs_on_the_users_rig(params, monkeypatch, tmp_path):
     """The page's rig-design job on the user's rig: the same G/F and pass rate as
     design_on_rig of the design at 500 Hz, fig5.7 on the rig, Table 5.1 about the rig.
-    The two share their LTI design when their problems are equal to the last coefficient
-    (tests/design_memo.py); the sweeps and worst-case searches run twice."""
-    from design_memo import memo_design
+    On the cheaper position file of tests/design_support.py; the two share their LTI
+    design when their problems are equal to the last coefficient (the memo there); the
+    sweeps and worst-case searches run twice."""
+    from design_support import memo_design, small_position_file
 
     from hydroqft.studies.rig_design import design_on_rig
 
     memo_design(monkeypatch)
-    h = serve("position", rig=params, rig_name="stiff rig")
+    path = small_position_file(tmp_path)
+    h = serve(path, rig=params, rig_name="stiff rig")
     try:
         st, out = _req(h, "POST", "/api/rigdesign",
                        {"scenario": "fig5.7", "rounds": 1, "samples": 4, "seed": 1})
@@ -251,7 +253,7 @@ def test_rig_design_runs_on_the_users_rig(params, monkeypatch):
             ("stiff rig", 500.0, "table_5_1 about the rig")
     finally:
         h.stop()
-    ref = design_on_rig(load_design("position", rig=params),
+    ref = design_on_rig(load_design(path, rig=params),
                         load_scenario("fig5.7", base=params),
                         sweep_box("5.1").centred_on(params), rounds=1, samples=4, seed=1)
     job = h.rig_design.job.result

@@ -9,6 +9,9 @@ frequencies, structures, loop and search settings) and on every keyword, so two 
 share a result only when the design would see exactly the same input: a job that passed
 another problem, rate, seed or margin still gets its own design, and the comparison
 still fails.
+
+:func:`small_position_file` writes a cheaper position problem for the tests whose property
+is not the shipped design's (the CLI's report, the loop shaper's jobs).
 """
 
 from __future__ import annotations
@@ -65,3 +68,32 @@ def memo_design(mp: pytest.MonkeyPatch) -> None:
         return _RESULTS[key]
 
     mp.setattr(qd, "design", design)
+
+
+def small_position_file(folder) -> Any:
+    """The shipped position file on the 2-point grid (32 plants with the disturbance
+    paths), 7 design frequencies and 40 iterations, written to ``folder/position.toml``
+    (the name, and so the output names, stay ``position``): a design that still meets
+    every spec where the thesis pair fails three, made in a few seconds.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    import re
+    from pathlib import Path
+
+    from hydroqft.qft.design_file import DATA_DIR
+
+    text = (DATA_DIR / "position.toml").read_text(encoding="utf-8")
+    for old, new in (("n = 3\n", "n = 2\n"), ("maxiter = 120", "maxiter = 40")):
+        assert old in text
+        text = text.replace(old, new, 1)
+    text = re.sub(r"^frequencies = .*$", "frequencies = [0.01, 0.1, 1, 5, 10, 30, 100]", text,
+                  count=1, flags=re.M)
+    text = re.sub(r"^extra_frequencies = .*$", "extra_frequencies = []", text, count=1,
+                  flags=re.M)
+    path = Path(folder) / "position.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
