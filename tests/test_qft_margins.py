@@ -154,6 +154,7 @@ def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
     import dataclasses
 
     from hydroqft.qft.design import design, with_family
+    from hydroqft.qft.refine import RefinementSettings
 
     base = load_design("position")
     base = dataclasses.replace(base, structure=dataclasses.replace(   # the thesis's (5.20)
@@ -161,9 +162,12 @@ def test_design_falls_back_to_the_specs_when_the_margin_cannot_be_kept():
     small = with_family(base, base.family.transfer_functions[:8])
     specs = tuple(dataclasses.replace(s, required_margin_db=20.0) if s.kind == "stability"
                   else s for s in small.specs)
-    # the continuous design's fallback (the shipped file is sampled at 200 Hz)
-    r = design(dataclasses.replace(small, specs=specs, sample_rate=None), maxiter=20,
-               refine_rounds=1)
+    # the continuous design's fallback (the shipped file is sampled at 200 Hz); the
+    # prefilter held to the file's structure on a 200-point band (the fallback is the
+    # loop's: the same rounds and verdicts as with the default fallbacks)
+    r = design(dataclasses.replace(small, specs=specs, sample_rate=None),
+               settings=RefinementSettings(maxiter=20, refine_rounds=1, prefilter_fallback=(),
+                                           prefilter_band_points=200))
     rounds = r.optimizer.rounds
     assert rounds[0].bounds_tightened and not rounds[0].loop_feasible
     assert not rounds[-1].bounds_tightened
