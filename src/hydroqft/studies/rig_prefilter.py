@@ -10,8 +10,8 @@ stiction a response that overshoots past the settling band can *stick* there whi
 integrator unwinds the valve's dead band, and the settling time is then the unwinding
 time, not the loop's (measured on a 3 kg, 1 kHz test actuator, ``benchmarks/
 bench_commission.py``'s ``small1k``: 2.4 % overshoot, the piston held 0.72 mm above a
-30 mm target for 0.7 s, settling 1.88 s against 1.5 s, while the same loop's linear
-steps settle in 1.25 s).  Hence the rule of :func:`prefilter_for_rig`:
+30 mm target for about 0.8 s, settling 1.88 s against 1.5 s, while the same loop's
+linear steps settle within 1.25 s).  Hence the rule of :func:`prefilter_for_rig`:
 
 * the design's ``G``/``F`` are run as the rig runs them (``F`` and ``G`` Tustin at the
   rig's rate, every member zero-order held with the design's delay), a unit step per
