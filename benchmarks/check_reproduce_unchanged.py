@@ -1,8 +1,11 @@
 """Check that ``hydroqft reproduce`` still writes the reference outputs byte for byte.
 
 The references in ``benchmarks/reference/{quick,full}/`` (``thesis_vs_hydroqft.csv``,
-``qft/controllers.json``) were written by ``hydroqft reproduce [--quick]`` on the
-commit before the 0.3 restructuring (013e932).  A move or merge that changes no
+``qft/controllers.json``) were written by ``hydroqft reproduce [--quick]``: ``full/`` on
+the commit before the 0.3 restructuring (013e932), ``quick/`` again on 7a2e3b9, after the
+verification grid was extended past the loop's corners (issue 25: it moved the kept
+position design; the full reference predates that change, so a full run reports the
+position pair as changed until it is re-recorded).  A move or merge that changes no
 algorithm must leave them byte-identical; this script runs the reproduce, compares
 the files and prints one row per file.
 
