@@ -62,7 +62,7 @@ def _same_result(a, b) -> list[str]:
 # ------------------------------------------------------------------ the estimator contract
 def test_init_only_stores_hyperparameters():
     bad = dict(params="rig.toml", bounds=[1, 2], starts=0, seed=-1, max_nfev=0, workers=0,
-               check="yes", bootstrap=1, profile=-1, loop_sensors=None)
+               check="yes", bootstrap=1, profile=-1, loop_sensors=None, global_points=-1)
     cal = Calibrator("not a list", **bad)               # nothing is checked here
     assert cal.get_params() == {"fit_parameters": "not a list", **bad}
     for key, value in bad.items():
@@ -116,8 +116,11 @@ def test_numbers_unchanged_from_the_single_function(open_record):
     (before: cost 257, 95 % threshold 188): the converged step count (the roughness of the
     unconverged model gone), tau's default range 1-100 ms instead of Table 4.2's
     20-40 ms, the noise scale from the rig's stated sensor noise (chi-square 1.04 per
-    sample); the hidden tau = 0.034 lies in the interval."""
-    res = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
+    sample); the hidden tau = 0.034 lies in the interval.  Pinned without the global stage
+    (``global_points=0``, the fit before it, bit-identical with the batched Jacobian)."""
+    res = Calibrator(["tau", "k_s"], params=NOISY, profile=1, global_points=0
+                     ).fit(open_record).result_
+    glob = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
     assert res.estimates["tau"] == pytest.approx(0.03401736873444357, rel=1e-9)
     assert res.estimates["k_s"] == pytest.approx(100000000.00000018, rel=1e-9)
     assert res.intervals["tau"] == pytest.approx((0.033984842717381586, 0.03404992588131818),
@@ -128,6 +131,12 @@ def test_numbers_unchanged_from_the_single_function(open_record):
     assert res.threshold == pytest.approx(8.633251378777732, rel=1e-9)
     assert res.n_residuals == 241 and res.evaluations == 149 and res.rank == 1
     assert res.verdicts["k_s"].startswith("flat profile")
+    # the global stage (the default) lands in the same basin: no higher cost, tau inside
+    # the pinned interval, k_s flat as before
+    assert glob.cost <= res.cost + 1e-9
+    assert res.intervals["tau"][0] <= glob.estimates["tau"] <= res.intervals["tau"][1]
+    assert glob.intervals["k_s"] is None and glob.verdicts["k_s"].startswith("flat profile")
+    assert glob.notes[0].startswith("global stage: 65 points costed on the coarse model")
 
 
 BAD = [

@@ -10,9 +10,14 @@ from typing import Any
 from hydroqft.cli.common import clean, heartbeat
 from hydroqft.errors import HydroqftError
 
+#: the global stage's default Sobol' points (hydroqft.ident.calibration.optimize's; kept
+#: here so that building the parser imports no numerical module)
+GLOBAL_POINTS = 64
+
 #: ranges of calibrate's counts: (option, low, high, what it is)
 LIMITS = (("starts", 1, 64, "starting points"), ("seed", 0, 2**32 - 1, "seed"),
           ("profile", 0, 32, "profiled parameters"),
+          ("global_points", 0, 4096, "Sobol' points of the global stage (0: none)"),
           ("bootstrap", 0, 5000, "bootstrap replicates (0: none, else 2 or more)"))
 
 
@@ -119,7 +124,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                    enabled=not args.json):
         res = calibrate(logs, params=params, fit=symbols, bounds=bounds or None,
                         starts=args.starts, seed=args.seed, bootstrap=args.bootstrap,
-                        profile=args.profile, loop_sensors=not args.ideal_sensors)
+                        profile=args.profile, loop_sensors=not args.ideal_sensors,
+                        global_points=args.global_points)
     files = res.write(args.out, sources=[Path(p).name for p in args.logs],
                       plot=not args.no_plot) if args.out else []
     if args.json:
@@ -165,8 +171,12 @@ def add_parser(sub: Any) -> None:
                    "a parameter, units accepted (beta=0.3 GPa:1.8 GPa); repeat or separate "
                    "by commas; default: the plausible ranges of docs/calibration.md")
     p.add_argument("--out", help="folder for rig.toml, box.toml, calibration.json/.png")
-    p.add_argument("--starts", type=int, default=1, help="starting points (start values + "
-                   "Sobol' points), default 1")
+    p.add_argument("--starts", type=int, default=1, help="accurate local fits, from the "
+                   "best optima of the global stage (default 1)")
+    p.add_argument("--global-points", type=int, default=GLOBAL_POINTS, help="Sobol' points "
+                   "over the ranges (log-scaled) costed on a coarse model before the local "
+                   f"fit (default {GLOBAL_POINTS}; 0: none, then --starts adds Sobol' "
+                   "starting points)")
     p.add_argument("--seed", type=int, default=0, help="seed of the Sobol' points and the "
                    "bootstrap")
     p.add_argument("--bootstrap", type=int, default=0, help="replicates of the moving-block "

@@ -22,7 +22,7 @@ import numpy as np
 from hydroqft.errors import HydroqftError
 from hydroqft.ident.calibration.bootstrap import bootstrap_intervals
 from hydroqft.ident.calibration.logs import CalibrationRecord
-from hydroqft.ident.calibration.optimize import levenberg_marquardt, multistart
+from hydroqft.ident.calibration.optimize import GLOBAL_POINTS, levenberg_marquardt, search
 from hydroqft.ident.calibration.problem import CalibrationProblem
 from hydroqft.ident.calibration.profile import Profiles, profiled_symbols, run_profiles
 from hydroqft.ident.calibration.result import CalibrationResult, RecordFit
@@ -46,7 +46,7 @@ __all__ = ["Calibrator", "NotFittedError", "calibrate"]
 
 #: the hyperparameters, in the order of :class:`Calibrator`'s signature
 HYPERPARAMETERS = ("fit_parameters", "params", "bounds", "starts", "seed", "max_nfev",
-                   "workers", "check", "bootstrap", "profile", "loop_sensors")
+                   "workers", "check", "bootstrap", "profile", "loop_sensors", "global_points")
 
 
 class NotFittedError(HydroqftError, AttributeError):
@@ -74,7 +74,9 @@ class Calibrator:
         Bounds overriding :func:`~hydroqft.ident.calibration.parameter_bounds`, for
         fitted parameters only.
     starts : int, optional
-        Starting points: the start values plus ``starts - 1`` Sobol' points (default 1).
+        Accurate local fits (default 1): from the ``starts`` best optima of the global
+        stage, or without it (``global_points=0``) from the start values and
+        ``starts - 1`` Sobol' points.
     seed : int, optional
         Seed of the Sobol' points, the roughness points and the bootstrap (>= 0).
     max_nfev : int, optional
@@ -97,6 +99,14 @@ class Calibrator:
         controller fed back dithers valve and friction, which shifts the response: in
         the benchmark's 20 seeds, k_e from noisy force steps is covered by 17 of 20
         intervals with the sensors in the loop, 13 of 19 with ideal sensors.
+    global_points : int, optional
+        Sobol' points of the global stage (default
+        :data:`~hydroqft.ident.calibration.optimize.GLOBAL_POINTS`; 0: none): with the
+        start values they are costed on a coarse model (16 times fewer RK4 steps, every
+        record's runs batched in one compiled call), the
+        :data:`~hydroqft.ident.calibration.optimize.GLOBAL_REFINE` lowest refined on it,
+        and the accurate fit starts from the best; a local fit from the start values
+        alone stops in the basin of the rough stick-slip output error that holds them.
 
     Attributes
     ----------
@@ -123,7 +133,7 @@ class Calibrator:
                  bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 1,
                  seed: int = 0, max_nfev: int = 300, workers: int | None = None,
                  check: bool = True, bootstrap: int = 0, profile: int | Sequence[str] = 0,
-                 loop_sensors: bool = True) -> None:
+                 loop_sensors: bool = True, global_points: int = GLOBAL_POINTS) -> None:
         self.fit_parameters = fit_parameters
         self.params = params
         self.bounds = bounds
@@ -135,6 +145,7 @@ class Calibrator:
         self.bootstrap = bootstrap
         self.profile = profile
         self.loop_sensors = loop_sensors
+        self.global_points = global_points
 
     def __getattr__(self, name: str) -> Any:
         # only reached for attributes that are not set: a fitted one before fit()
@@ -230,8 +241,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
               bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 1,
               seed: int = 0, max_nfev: int = 300, workers: int | None = None,
               check: bool = True, bootstrap: int = 0,
-              profile: int | Sequence[str] = 0, loop_sensors: bool = True
-              ) -> CalibrationResult:
+              profile: int | Sequence[str] = 0, loop_sensors: bool = True,
+              global_points: int = GLOBAL_POINTS) -> CalibrationResult:
     """Fit parameters of the nonlinear model to logged experiments (see
     :mod:`hydroqft.ident.calibration`): ``Calibrator(fit, ...).fit(records).result_``.
 
@@ -257,6 +268,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
         Profile likelihoods: a count, or the symbols.
     loop_sensors : bool, optional
         Closed-loop records run with the rig's sensors in the feedback path.
+    global_points : int, optional
+        Sobol' points of the global stage (0: none).
 
     Every setting but ``records`` and ``fit`` is :class:`Calibrator`'s, with its
     defaults; see there for what each does.
@@ -275,7 +288,8 @@ def calibrate(records: Sequence[CalibrationRecord | str | Path], *,
     """
     return Calibrator(fit, params=params, bounds=bounds, starts=starts, seed=seed,
                       max_nfev=max_nfev, workers=workers, check=check, bootstrap=bootstrap,
-                      profile=profile, loop_sensors=loop_sensors).fit(records).result_
+                      profile=profile, loop_sensors=loop_sensors,
+                      global_points=global_points).fit(records).result_
 
 
 # ----------------------------------------------------------------------- the steps
@@ -284,8 +298,14 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
     """Multi-start fit, uncertainty (with at most one restart), intervals, result."""
     n_workers = s.workers or min(len(recs), os.cpu_count() or 1)
     problem = CalibrationProblem(recs, s.params, s.scales, n_workers, s.loop_sensors)
-    best_z, _, n_starts = multistart(problem, s.z0, s.starts, s.seed, s.max_nfev)
+    best_z, _, n_starts, stage = search(problem, s.z0, starts=s.starts, seed=s.seed,
+                                        max_nfev=s.max_nfev, global_points=s.global_points)
     region, sims, profiles, notes = _uncertainty(problem, best_z, s)
+    if stage is not None:
+        notes.insert(0, f"global stage: {stage.points} points costed on the coarse model "
+                     f"({', '.join(map(str, stage.substeps))} RK4 steps per sample), "
+                     f"{len(stage.starts)} refined on it (lowest coarse cost "
+                     f"{stage.costs[0]:.6g}); {n_starts} accurate local fit(s) from the best")
     scales = list(s.scales)
     intervals = parameter_intervals(scales, region, profiles.profiles)
     notes += _region_notes(region, scales) + _accuracy_notes(problem)

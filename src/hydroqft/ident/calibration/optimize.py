@@ -1,9 +1,12 @@
-"""The calibration's optimizer: a bounded Levenberg-Marquardt on the scaled box, and the
-multi-start over scrambled Sobol' points."""
+"""The calibration's optimizer: a bounded Levenberg-Marquardt on the scaled box, the
+global stage (scrambled Sobol' points costed on a coarse model, the best refined on it)
+and the multi-start over the local fits."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -11,7 +14,19 @@ import numpy as np
 from hydroqft.ident.calibration.problem import jacobian
 from hydroqft.ident.calibration.space import DIFF_STEP
 
-__all__ = ["levenberg_marquardt", "multistart"]
+__all__ = ["COARSE_DIVISOR", "COARSE_MIN_SUBSTEPS", "GLOBAL_POINTS", "GLOBAL_REFINE",
+           "AtSubsteps", "GlobalStage", "coarse_substeps", "global_stage", "levenberg_marquardt",
+           "multistart", "search"]
+
+#: Sobol' points of the global stage by default (the start values come on top)
+GLOBAL_POINTS = 64
+#: the global stage's coarse model runs every record at its converged RK4 step count per
+#: sample divided by this (at least :data:`COARSE_MIN_SUBSTEPS`)
+COARSE_DIVISOR = 16
+#: fewest RK4 steps per sample of the coarse model
+COARSE_MIN_SUBSTEPS = 8
+#: local fits on the coarse model from the lowest points of the global stage
+GLOBAL_REFINE = 4
 
 
 def levenberg_marquardt(problem: Any, z: np.ndarray, max_nfev: int, *,
@@ -118,3 +133,170 @@ def multistart(problem: Any, z0: np.ndarray, starts: int, seed: int, max_nfev: i
         if cs < best_cost:
             best_z, best_cost = zs, cs
     return best_z, best_cost, len(candidates)
+
+
+class AtSubsteps:
+    """A calibration problem at other RK4 step counts per sample (the coarse model).
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The problem.
+    substeps : sequence of int
+        Steps per sample per record.
+    """
+
+    def __init__(self, problem: Any, substeps: Sequence[int]) -> None:
+        self.problem, self.substeps = problem, list(substeps)
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        """Residuals at ``z`` on this model.
+
+        Parameters
+        ----------
+        z : ndarray
+            Scaled parameters.
+
+        Returns
+        -------
+        ndarray, shape (N,), -
+        """
+        return self.problem.residuals_many([z], self.substeps)[0]
+
+    def residuals_many(self, zs: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Residuals at many points on this model (batched runs).
+
+        Parameters
+        ----------
+        zs : sequence of ndarray
+            Scaled parameters.
+
+        Returns
+        -------
+        list of ndarray, shape (N,) each, -
+        """
+        return self.problem.residuals_many(zs, self.substeps)
+
+
+def coarse_substeps(substeps: Sequence[int]) -> list[int]:
+    """The coarse model's step counts: :data:`COARSE_DIVISOR` times fewer, at least
+    :data:`COARSE_MIN_SUBSTEPS` (never more than the fit's own).
+
+    Parameters
+    ----------
+    substeps : sequence of int
+        The fit's converged counts per record.
+
+    Returns
+    -------
+    list of int
+    """
+    return [min(n, max(COARSE_MIN_SUBSTEPS, n // COARSE_DIVISOR)) for n in substeps]
+
+
+@dataclass(frozen=True)
+class GlobalStage:
+    """What the global stage found.
+
+    Attributes
+    ----------
+    starts : list of ndarray
+        The local optima on the coarse model, lowest coarse cost first: the starting
+        points of the accurate local fits.
+    costs : list of float, -
+        Their coarse costs.
+    points : int
+        Points costed (the start values and the Sobol' points).
+    substeps : list of int
+        The coarse model's step counts per record.
+    """
+
+    starts: list[np.ndarray]
+    costs: list[float]
+    points: int
+    substeps: list[int]
+
+
+def global_stage(problem: Any, z0: np.ndarray, points: int, refine: int, seed: int,
+                 max_nfev: int) -> GlobalStage:
+    """Find the basins: cost the start values and ``points`` scrambled Sobol' points of the
+    scaled box (log-uniform in every positive range) on the coarse model, in one batched
+    run per record, then refine the ``refine`` lowest by Levenberg-Marquardt on the same
+    model.
+
+    A local fit from the start values alone stops in whatever basin of the rough
+    stick-slip output error holds them; the coarse model (:func:`coarse_substeps`) keeps
+    the basins' order at a fraction of the cost, and the accurate fit then starts from
+    the best of them.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The residuals (with ``residuals_many``).
+    z0 : ndarray
+        The start values, scaled.
+    points : int
+        Sobol' points (>= 1).
+    refine : int
+        Coarse local fits (>= 1).
+    seed : int
+        Seed of the Sobol' points.
+    max_nfev : int
+        Residual evaluations per coarse local fit.
+
+    Returns
+    -------
+    GlobalStage
+    """
+    from scipy.stats import qmc
+
+    coarse = AtSubsteps(problem, coarse_substeps(problem.substeps))
+    m = max(0, math.ceil(math.log2(points)))
+    cands = [np.asarray(z0, dtype=float)]
+    cands += list(qmc.Sobol(len(z0), scramble=True, seed=seed).random_base2(m)[:points])
+    costs = [float(r @ r) for r in coarse.residuals_many(cands)]
+    order = sorted(range(len(cands)), key=lambda k: (costs[k], k))[:max(refine, 1)]
+    found = [levenberg_marquardt(coarse, cands[k], max_nfev) for k in order]
+    found.sort(key=lambda zc: zc[1])
+    return GlobalStage(starts=[z for z, _ in found], costs=[c for _, c in found],
+                       points=len(cands), substeps=coarse.substeps)
+
+
+def search(problem: Any, z0: np.ndarray, *, starts: int, seed: int, max_nfev: int,
+           global_points: int) -> tuple[np.ndarray, float, int, GlobalStage | None]:
+    """The fit's optimum: the global stage (``global_points`` > 0) and ``starts`` accurate
+    local fits from its best coarse optima; without it, :func:`multistart` from the start
+    values and ``starts - 1`` Sobol' points.
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+        The residuals.
+    z0 : ndarray
+        The start values, scaled.
+    starts : int
+        Accurate local fits.
+    seed : int
+        Seed of the Sobol' points.
+    max_nfev : int
+        Residual evaluations per local fit.
+    global_points : int
+        Sobol' points of the global stage (0: none).
+
+    Returns
+    -------
+    tuple
+        ``(z, cost, accurate local fits run, the global stage or None)``; the first of
+        equal costs wins.
+    """
+    if global_points <= 0:
+        z, cost, n = multistart(problem, z0, starts, seed, max_nfev)
+        return z, cost, n, None
+    stage = global_stage(problem, z0, global_points, max(GLOBAL_REFINE, starts), seed,
+                         max_nfev)
+    best_z, best_cost = None, math.inf
+    for zc in stage.starts[:starts]:
+        zs, cs = levenberg_marquardt(problem, zc, max_nfev)
+        if cs < best_cost:
+            best_z, best_cost = zs, cs
+    return best_z, best_cost, min(starts, len(stage.starts)), stage

@@ -17,6 +17,7 @@ from hydroqft.ident.calibration.runs import (
     converged_substeps,
     noise_scale,
     simulate_record,
+    simulate_record_many,
 )
 from hydroqft.ident.calibration.space import ParameterScale
 from hydroqft.params.actuator import ActuatorParameters
@@ -106,6 +107,76 @@ class CalibrationProblem:
                 return list(pool.map(one, range(len(self.records))))
         return [one(i) for i in range(len(self.records))]
 
+    def outputs_many(self, zs: Sequence[np.ndarray], substeps: Sequence[int] | None = None
+                     ) -> list[list[dict[str, np.ndarray]] | None]:
+        """Model outputs of every record at many points, each record's runs in one batched
+        call of the compiled rig (records in parallel threads).
+
+        Parameters
+        ----------
+        zs : sequence of ndarray
+            Scaled parameters.
+        substeps : sequence of int, optional
+            RK4 steps per sample per record (default: the converged :attr:`substeps`;
+            the global stage passes coarser ones).
+
+        Returns
+        -------
+        list
+            Per point, per record the outputs (as :meth:`outputs`), or None where a
+            record's run failed (diverged, or a parameter set the rig refuses).
+        """
+        steps = self.substeps if substeps is None else list(substeps)
+        rigs: list[ActuatorParameters | None] = []
+        for z in zs:
+            try:
+                rigs.append(self.with_z(z))
+            except HydroqftError:
+                rigs.append(None)
+        good = [k for k, rig in enumerate(rigs) if rig is not None]
+        out: list[list[Any] | None] = [None] * len(rigs)
+        if not good:
+            return out
+
+        # as many points as threads or more: each record's batch spreads its runs over
+        # the threads (the kernel's own prange); fewer: the records run in parallel
+        inner = self.workers if len(good) >= self.workers else 1
+
+        def one(i: int) -> list[Any]:
+            return simulate_record_many(self.records[i], [rigs[k] for k in good],
+                                        substeps=steps[i], loop_sensors=self.loop_sensors,
+                                        threads=inner)
+
+        self.evaluations += len(self.records) * len(good)
+        if inner == 1 and self.workers > 1 and len(self.records) > 1:
+            with ThreadPoolExecutor(self.workers) as pool:
+                per_record = list(pool.map(one, range(len(self.records))))
+        else:
+            per_record = [one(i) for i in range(len(self.records))]
+        for n, k in enumerate(good):
+            sims = [per_record[i][n] for i in range(len(self.records))]
+            out[k] = None if any(isinstance(x, HydroqftError) for x in sims) else sims
+        return out
+
+    def residuals_many(self, zs: Sequence[np.ndarray],
+                       substeps: Sequence[int] | None = None) -> list[np.ndarray]:
+        """Scaled residuals at many points (:meth:`outputs_many`; a failed run gives the
+        penalty of :meth:`residuals`).
+
+        Parameters
+        ----------
+        zs : sequence of ndarray
+            Scaled parameters.
+        substeps : sequence of int, optional
+            RK4 steps per sample per record (default: the converged ones).
+
+        Returns
+        -------
+        list of ndarray, shape (N,) each, -
+        """
+        return [np.full(self.size, 1e3) if sims is None else self.residuals_from(sims)
+                for sims in self.outputs_many(zs, substeps)]
+
     def residuals(self, z: np.ndarray) -> np.ndarray:
         """Scaled residuals at ``z``.
 
@@ -170,18 +241,27 @@ def jacobian(problem: Any, z: np.ndarray, r0: np.ndarray, step: float) -> np.nda
     ndarray, shape (N, p)
     """
     jac = np.zeros((r0.size, z.size))
+    points: list[np.ndarray] = []
+    plan = []
     for j in range(z.size):
-        zp, zm = z.copy(), z.copy()
         hp = min(step, 1.0 - z[j])
         hm = min(step, z[j])
-        zp[j] += hp
-        zm[j] -= hm
-        if hp > 0 and hm > 0:
-            jac[:, j] = (problem.residuals(zp) - problem.residuals(zm)) / (hp + hm)
-        elif hp > 0:
-            jac[:, j] = (problem.residuals(zp) - r0) / hp
-        else:
-            jac[:, j] = (r0 - problem.residuals(zm)) / hm
+        ends = []
+        for h in (hp, -hm):
+            if h != 0:
+                zh = z.copy()
+                zh[j] += h
+                ends.append(len(points))
+                points.append(zh)
+            else:
+                ends.append(None)
+        plan.append((hp, hm, ends))
+    many = getattr(problem, "residuals_many", None)
+    rs = many(points) if many is not None else [problem.residuals(q) for q in points]
+    for j, (hp, hm, (ip, im)) in enumerate(plan):
+        rp = r0 if ip is None else rs[ip]
+        rm = r0 if im is None else rs[im]
+        jac[:, j] = (rp - rm) / (hp + hm)
     return jac
 
 
@@ -214,6 +294,20 @@ class FixedParameter:
         ndarray, shape (p,)
         """
         return np.insert(zs, self.j, self.zj)
+
+    def residuals_many(self, zss: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Residuals at many sets of free coordinates (batched runs).
+
+        Parameters
+        ----------
+        zss : sequence of ndarray, shape (p - 1,) each
+            The free coordinates.
+
+        Returns
+        -------
+        list of ndarray, shape (N,) each, -
+        """
+        return self.problem.residuals_many([self.full(zs) for zs in zss])
 
     def residuals(self, zs: np.ndarray) -> np.ndarray:
         """Residuals at the free coordinates ``zs``.

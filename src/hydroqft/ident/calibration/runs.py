@@ -4,6 +4,7 @@ outputs, and what the records imply before any fit (noise scales, settling times
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -14,9 +15,9 @@ from hydroqft.ident.calibration.logs import CHANNELS, CalibrationRecord, LogErro
 from hydroqft.params.actuator import ActuatorParameters
 
 __all__ = ["MAX_STEPS_PER_RUN", "MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps",
-           "ideal_sensors", "noise_scale", "record_controllers", "record_params",
-           "record_setup",
-           "settling_time", "simulate_record", "virtual_log"]
+           "ideal_sensors", "noise_scale", "record_controllers", "record_outputs",
+           "record_params", "record_setup",
+           "settling_time", "simulate_record", "simulate_record_many", "virtual_log"]
 
 #: accuracy the fit's record simulations must meet: the step doubling stops at the first
 #: n whose difference max |y_n - y_2n| on every fitted channel is at most this fraction of
@@ -198,11 +199,86 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     """
     from hydroqft.sim.closed_loop import simulate
 
+    sensors = loop_sensors and record.experiment != "open_loop"
+    res = simulate(record_setup(record, params, substeps=substeps, seed=0, ideal=not sensors))
+    return record_outputs(record, res, loop_sensors=loop_sensors)
+
+
+def record_outputs(record: CalibrationRecord, res: Any, *, loop_sensors: bool = False
+                   ) -> dict[str, np.ndarray]:
+    """The model outputs of a record from a finished run of its setup.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment (its sample times and output channels).
+    res : hydroqft.sim.result.SimulationResult
+        The run of :func:`record_setup` (ideal sensors, or the rig's in the loop of a
+        closed-loop record with ``loop_sensors``).
+    loop_sensors : bool, optional
+        As :func:`simulate_record`: the true channels of a closed-loop run with the
+        sensors in the loop, else the (ideal) measured ones.
+
+    Returns
+    -------
+    dict of str to ndarray
+        One array per output channel of the record, at its sample times (SI).
+    """
     if loop_sensors and record.experiment != "open_loop":
-        res = simulate(record_setup(record, params, substeps=substeps, seed=0))
         return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
-    res = simulate(record_setup(record, params, substeps=substeps, ideal=True))
     return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
+
+
+def simulate_record_many(record: CalibrationRecord, rigs: Sequence[ActuatorParameters], *,
+                         substeps: int, loop_sensors: bool = False, threads: int = 1
+                         ) -> list[dict[str, np.ndarray] | HydroqftError]:
+    """:func:`simulate_record` of one record at many parameter sets, in one batched call
+    of the compiled rig (:func:`hydroqft.sim.batch.simulate_batch`; bit-identical to
+    one :func:`simulate_record` per set).
+
+    The runs share one setup but for the parameters (controllers, filters, input profile
+    and sensor noise are prepared once), so the kernel takes them in one call.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment.
+    rigs : sequence of ActuatorParameters
+        The parameter sets (before the record's own facts).
+    substeps : int
+        Fixed RK4 steps per sample.
+    loop_sensors : bool, optional
+        As :func:`simulate_record`.
+    threads : int, optional
+        Threads of the compiled kernel (1 off the main thread).
+
+    Returns
+    -------
+    list
+        Per set, the outputs (one array per output channel) or the error the run raised
+        (a diverged run, a parameter set the rig refuses).
+    """
+    from hydroqft.sim.batch import simulate_batch
+
+    sensors = loop_sensors and record.experiment != "open_loop"
+    template = record_setup(record, rigs[0], substeps=substeps, seed=0, ideal=not sensors)
+    out: list[Any] = [None] * len(rigs)
+    setups, where = [], []
+    for k, rig in enumerate(rigs):
+        try:
+            p = record_params(record, rig)
+            setups.append(replace(template, params=p if sensors else ideal_sensors(p)))
+            where.append(k)
+        except HydroqftError as exc:
+            out[k] = exc
+    for k, res in zip(where, simulate_batch(setups, threads=threads), strict=True):
+        if isinstance(res, HydroqftError):
+            out[k] = res
+        elif isinstance(res, Exception):
+            raise res
+        else:
+            out[k] = record_outputs(record, res, loop_sensors=loop_sensors)
+    return out
 
 
 def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,

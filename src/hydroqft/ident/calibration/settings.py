@@ -46,6 +46,8 @@ class CalibrationSettings:
         Profiles: a count, or the symbols.
     loop_sensors : bool
         Closed-loop records run with the rig's sensors in the loop.
+    global_points : int
+        Sobol' points of the global stage (0: none).
     """
 
     params: ActuatorParameters
@@ -59,6 +61,7 @@ class CalibrationSettings:
     bootstrap: int
     profile: int | tuple[str, ...]
     loop_sensors: bool
+    global_points: int = 0
 
     @property
     def z0(self) -> np.ndarray:
@@ -157,13 +160,14 @@ def _profile(profile: Any, symbols: Sequence[str]) -> int | tuple[str, ...]:
 
 def validate_settings(*, fit_parameters: Any, params: Any, bounds: Any, starts: Any,
                       seed: Any, max_nfev: Any, workers: Any, check: Any, bootstrap: Any,
-                      profile: Any, loop_sensors: Any) -> CalibrationSettings:
+                      profile: Any, loop_sensors: Any, global_points: Any = 0
+                      ) -> CalibrationSettings:
     """Check the calibration's hyperparameters and resolve them.
 
     Parameters
     ----------
     fit_parameters, params, bounds, starts, seed, max_nfev, workers, check, bootstrap, \
-profile, loop_sensors
+profile, loop_sensors, global_points
         As :class:`~hydroqft.ident.calibration.Calibrator` takes them.
 
     Returns
@@ -194,6 +198,8 @@ profile, loop_sensors
         _integer("workers", workers, 1, "give 1 or more threads, or None for the CPU count")
     _flag("check", check)
     _flag("loop_sensors", loop_sensors)
+    _integer("global_points", global_points, 0, "give 0 (no global stage) or 1 or more "
+             "Sobol' points (default 64)")
     _integer("bootstrap", bootstrap, 0, "give 0 (none) or 2 or more replicates (20 or "
              "more for a usable interval)")
     if bootstrap == 1:
@@ -202,7 +208,8 @@ profile, loop_sensors
     return CalibrationSettings(
         params=params, symbols=symbols, scales=scales, starts=int(starts), seed=seed,
         max_nfev=int(max_nfev), workers=workers, check=bool(check), bootstrap=int(bootstrap),
-        profile=_profile(profile, symbols), loop_sensors=bool(loop_sensors))
+        profile=_profile(profile, symbols), loop_sensors=bool(loop_sensors),
+        global_points=int(global_points))
 
 
 def prepare_records(records: Any, params: ActuatorParameters, *, check: bool

@@ -3,15 +3,13 @@ resolution of the fit in it (derivative step, rank tolerance, the undetermined l
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
-from typing import Any
 
 from hydroqft.errors import HydroqftError
 from hydroqft.params.actuator import ActuatorParameters, field_by_key
 
-__all__ = ["DIFF_STEP", "NOT_FITTED", "PLAUSIBLE", "RANK_TOL", "UNDETERMINED_SD",
+__all__ = ["DEAD_SHARE", "DIFF_STEP", "NOT_FITTED", "PLAUSIBLE", "RANK_TOL", "UNDETERMINED_SD",
            "ParameterScale", "parameter_bounds"]
 
 #: default fit ranges of the parameters a calibration usually fits, wide enough for
@@ -31,7 +29,34 @@ PLAUSIBLE: dict[str, tuple[str, float, float]] = {
     "d": ("rel", 0.1, 10.0),
     # environment: soft rubber pads to steel structures
     "k_e": ("abs", 5e3, 5e6),
+    # servovalve spool gain: a spool stroke of 0.1 mm at a 10 V rated input (1e-5 m/V) to
+    # 1 mm at 1 V (1e-3 m/V); the thesis's 1.45e-4 and the commissioning actuators'
+    # 0.9e-4 and 2.6e-4 lie well inside
+    "k_sp": ("abs", 1e-5, 1e-3),
+    # orifice area gradient: a partial slot of 1 mm to the full annulus of a 30 mm spool
+    # (pi d = 0.1 m); a 5 mm spool's annulus is 16 mm, the thesis's w 10 mm
+    "w": ("abs", 1e-3, 0.1),
+    # piston areas: the drawing's value to within a factor 2 (effective areas differ
+    # from the nominal by seals, rod and bore tolerances); the upper end is also held
+    # below the area whose stroke would empty the chamber (see parameter_bounds)
+    "A_i": ("rel", 0.5, 2.0),
+    "A_o": ("rel", 0.5, 2.0),
+    # moving mass: piston, rod, sensor, fixtures and entrained oil, a factor 4 either
+    # side of the stated mass
+    "m_a": ("rel", 0.25, 4.0),
+    # supply pressure: 1 MPa (low-pressure hydraulics) to 35 MPa (350 bar, industrial)
+    "p_s": ("abs", 1e6, 35e6),
+    # orifice discharge coefficient: 0.3 (rounded, worn or low-Reynolds ports) to 0.9
+    "c_d": ("abs", 0.3, 0.9),
+    # third-order valve: flapper natural frequency 10 Hz to 500 Hz, damping 0.1 to 2
+    "omega_v": ("abs", 2 * math.pi * 10.0, 2 * math.pi * 500.0),
+    "xi_v": ("abs", 0.1, 2.0),
 }
+
+#: the share of a chamber's volume V_i0 (V_o0) that an area's upper bound leaves at the end
+#: stop: A_i <= (1 - DEAD_SHARE) V_i0 / |x_min| (the rig refuses an area whose stroke
+#: empties the chamber)
+DEAD_SHARE = 0.05
 
 #: parameters that are not physical unknowns of a rig: constants, the controller's rate
 #: and the sensors' specifications (stated, never fitted)
@@ -50,19 +75,13 @@ RANK_TOL = 1e-6
 DIFF_STEP = 0.05
 
 
-@functools.cache
-def _table_4_2() -> Any:
-    from hydroqft.params.uncertainty import load_box
-
-    return load_box("table_4_2")
-
-
 def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, float]:
     """Plausible range (low, high) of a parameter, SI, used as the fit's bounds.
 
     From the field's metadata ``plausible`` when it has one; else :data:`PLAUSIBLE`
-    (physically plausible ranges of beta, tau, C_l, f_c, f_s, d and k_e); else the range
-    of the thesis's Table 4.2 box when the parameter is in it (k_sp, w, A_i, ...); else a
+    (physically plausible ranges of beta, tau, C_l, f_c, f_s, d, k_e, k_sp, w, A_i, A_o,
+    m_a, p_s, c_d, omega_v, xi_v; a piston area's upper end also below the area whose
+    stroke would empty its chamber, leaving :data:`DEAD_SHARE` of its volume); else a
     factor 3 either side of the value in ``params`` (within the field's physical
     limits).
 
@@ -98,10 +117,6 @@ def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, fl
         elif value > 0.0:
             rng = (a * value, b * value)
     if rng is None:
-        box = _table_4_2()
-        if sym in box.symbols:
-            rng = (box[sym].low, box[sym].high)
-    if rng is None:
         if value == 0.0:
             raise HydroqftError(f"parameter {sym}: no plausible range is known and its start "
                                 "value is 0; give a non-zero start value")
@@ -112,6 +127,11 @@ def parameter_bounds(symbol: str, params: ActuatorParameters) -> tuple[float, fl
             hi = min(hi, meta["upper"])
         rng = (lo, hi)
     lo, hi = float(rng[0]), float(rng[1])
+    if sym in ("A_i", "A_o"):
+        stroke = -params.x_min if sym == "A_i" else params.x_max
+        volume = params.volume_blind if sym == "A_i" else params.volume_rod
+        if stroke > 0.0:
+            hi = min(hi, max((1.0 - DEAD_SHARE) * volume / stroke, value))
     if not lo < hi:
         raise HydroqftError(f"parameter {sym}: empty plausible range [{lo:.6g}, {hi:.6g}]")
     return lo, hi

@@ -38,9 +38,9 @@ def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray,
     At ``2 p + 2`` seeded random points of the region ``dz^T cov^+ dz <= radius^2``
     (uniform in the ellipsoid; each coordinate clipped to +-DIFF_STEP/2, where the
     Jacobian's slope holds, and to the box), the cost is compared with
-    ``||r0 + J dz||^2``; what the smooth model does not explain are the jumps of
-    stick/slip decisions at the scale of the confidence region, below which the optimum
-    is not resolved.
+    ``||r0 + J dz||^2`` (the points' runs batched); what the smooth model does not
+    explain are the jumps of stick/slip decisions at the scale of the confidence region,
+    below which the optimum is not resolved.
 
     Parameters
     ----------
@@ -71,12 +71,13 @@ def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray,
     hi = 0.0
     per = {name: 0.0 for name, _, _ in bounds}
     p = z.size
+    points = []
     for _ in range(2 * p + 2):
         g = rng.standard_normal(p)
         u = g / max(float(np.linalg.norm(g)), 1e-300) * rng.random() ** (1.0 / p)
         dz = np.clip(radius * (root @ u), -0.5 * DIFF_STEP, 0.5 * DIFF_STEP)
-        zp = np.clip(z + dz, 0.0, 1.0)
-        r = problem.residuals(zp)
+        points.append(np.clip(z + dz, 0.0, 1.0))
+    for zp, r in zip(points, problem.residuals_many(points), strict=True):
         model = r0 + jac @ (zp - z)
         hi = max(hi, abs(float(r @ r) - float(model @ model)))
         for name, a, b in bounds:
