@@ -72,10 +72,12 @@ def test_w_plane_is_the_inverse_of_tustin_and_matches_on_the_warped_axis():
     assert np.min(np.abs(Pw.zeros() - 2.0 / T)) < 1e-6 * (2.0 / T)
 
 
-def _brute_force_response(P: TransferFunction, w: float, n_periods: int = 40,
+def _brute_force_response(P: TransferFunction, w: float, n_periods: int = 10,
                           delay_steps: int = 0) -> complex:
     """Sampled response of P behind a ZOH to u[k] = cos(w k T), by simulating P finely
-    (``delay_steps`` of T/50: the held input reaches the plant that much later)."""
+    (``delay_steps`` of T/50: the held input reaches the plant that much later).  At least
+    8 s, the second half fitted: P's slowest pole (5 rad/s) leaves e^-20 of the transient
+    there."""
     n = int(max(n_periods * 2 * np.pi / w, 8.0) / T) + 1       # >= 8 s: transient gone
     k = np.arange(n)
     u = np.cos(w * k * T)
