@@ -347,7 +347,9 @@ def test_design_from_python_objects():
                                {"a1": (2e4, 2e5), "a3": (20, 45)}, sampling="grid", n=2)
     assert fam.transfer_functions is not None and len(fam.transfer_functions) == 4
     Tu, Tl = tracking_models(5.0, 1.0)
-    specs = [RobustStability(M=1.4), Sensitivity(M=1.2), Tracking(Tu=Tu, Tl=Tl)]
+    # tracking over the band of the design frequencies (the verification grid reaches far
+    # past the loop's corners, where Tl of lower relative degree than F L is not a spec)
+    specs = [RobustStability(M=1.4), Sensitivity(M=1.2), Tracking(Tu=Tu, Tl=Tl, w_hi=50.0)]
     d = DesignProblem.from_parts(fam, specs, [0.1, 1, 10, 50],
                                  {"integrators": 1, "real_zeros": 2, "complex_poles": 1,
                                   "corner_range": (0.1, 1e4)}, maxiter=40)

@@ -112,7 +112,11 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     r = design(d)
     ad = r.adequacy
     assert ad["refinable"] is True
-    assert ad["verified_on"]["n_plants"] > ad["designed_on"]["n_plants"] >= 25
+    # refined past the 5 x 5 grid: verified on a denser template than the initial one (with
+    # the verification grid past the loop's corners, the 25-plant design fails the 9 x 9
+    # check and is redesigned there, so designed_on and verified_on are both 81)
+    assert ad["verified_on"]["n_plants"] >= ad["designed_on"]["n_plants"] >= 25
+    assert ad["verified_on"]["n_plants"] > 25
     # the verdict's template: the verified-on density, in the s-plane
     n_axis = ad["verified_on"]["n_per_axis"]
     dense = DesignProblem.from_parts(PlantFamily.from_box(plant, box, n=33,

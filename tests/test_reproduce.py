@@ -376,7 +376,7 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
             # the rig-closed loop kept a design that holds on the rig but misses its LTI
             # specs over the family it was designed on: it must say so
             assert rig["passed"] and kept["passed"], rig["message"]
-            assert "misses its specs over the family it was designed on" in rig["message"]
+            assert "misses its LTI specs over the family it was designed on" in rig["message"]
     ce = summary["contact"]["c_export"]
     src = (out / "contact" / "c" / "hqft_controllers.c").read_text()
     assert {"contact/c/hqft_controllers.h", "contact/c/hqft_controllers.c",
