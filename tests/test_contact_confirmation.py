@@ -8,7 +8,6 @@ The kept controllers are those of the full reproduce's reference run
 from __future__ import annotations
 
 import dataclasses
-import math
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,7 +17,7 @@ import pytest
 
 from hydroqft.contact import HYDROQFT_CONFIRM, with_contact_confirmation
 from hydroqft.errors import ScenarioError
-from hydroqft.sim.closed_loop import SwitchingConfig, prepare
+from hydroqft.sim.closed_loop import SwitchingConfig
 from hydroqft.sim.runner import run_scenario
 from hydroqft.sim.scenario import load_scenario
 
@@ -134,7 +133,7 @@ CC = shutil.which("cc") or shutil.which("gcc")
 def test_c_export_confirms_contact_as_the_rig(tmp_path, fig62):
     """The exported C contact controller with confirm = 3, fed the recorded measurements
     of the confirmed full-model run, gives the simulator's u to 1e-12."""
-    from test_c_export import DRIVER, _feed
+    from test_c_export import DRIVER, _feed, _rows
 
     from hydroqft.controllers.c_export import LoopDesign, export_c
 
@@ -148,14 +147,7 @@ def test_c_export_confirms_contact_as_the_rig(tmp_path, fig62):
     exe = tmp_path / "driver"
     subprocess.run([CC, "-std=c99", "-O2", "-ffp-contract=off", str(src / "driver.c"),
                     str(src / "hqft_controllers.c"), "-o", str(exe), "-lm"], check=True)
-    prep = prepare(run.setup)
-    rows = []
-    for k, t in enumerate(run.t):
-        j = int(np.searchsorted(prep.seg_t, t + 1e-12, side="right") - 1)
-        sx, sf = prep.seg_x[j], prep.seg_f[j]
-        rows.append((float(t), int(not math.isnan(sx)), 0.0 if math.isnan(sx) else float(sx),
-                     int(not math.isnan(sf)), 0.0 if math.isnan(sf) else float(sf),
-                     float(run["x_meas"][k]), float(run["f_meas"][k])))
+    rows = _rows(run)
     u_c = _feed(exe, rows)
     assert np.max(np.abs(u_c - run["u"]) / np.maximum(np.abs(run["u"]), 1e-3)) <= 1e-12
     # and without the confirmation the C switches one sample earlier (a different u)
