@@ -68,6 +68,7 @@ def _build_qft():
     from hydroqft.qft import RobustStability, Sensitivity, Tracking, tracking_models
     from hydroqft.qft.design import analyze, design
     from hydroqft.qft.problem import DesignProblem
+    from hydroqft.qft.refine import RefinementSettings
     from hydroqft.qft.sampled import design_sampled
     from hydroqft.qft.templates import PlantFamily
 
@@ -78,7 +79,9 @@ def _build_qft():
     structure = {"integrators": 1, "real_zeros": 2, "complex_poles": 1,
                  "corner_range": (0.1, 1e4)}
     d = DesignProblem.from_parts(fam, specs, [0.1, 1, 10, 50], structure, maxiter=40)
-    res = design(d)
+    # one shaping round, no template refinement: the result's habits (repr, table, plots)
+    # are those of any DesignResult; how design() refines is tests/test_qft_*'s
+    res = design(d, settings=RefinementSettings(refine_rounds=0, max_template_refinements=0))
     # without tracking (no prefilter fit) and one round: a quick, failing sampled design
     sd = design_sampled(DesignProblem.from_parts(fam, specs[:2], [0.1, 1, 10, 50], structure,
                                                  maxiter=20, sample_rate=200.0),
