@@ -73,9 +73,23 @@ def test_controller_coefficients_equal_the_structure(shape):
             np.imag(s)), rtol=1e-9)
 
 
+def _frozen(a):
+    """``a`` read-only, as the loop shaper hands the plant, bounds and phases to
+    :func:`~hydroqft.qft._kernels.loop_population` (so the call below has the signature
+    that the design compiles, found in numba's cache, instead of compiling another)."""
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
 def test_loop_candidate_cost_band_and_polynomial_against_numpy():
-    x = np.array([1.2, 0.5, 1.7, 1.4, 2.7, 0.6])
-    num, den = K.controller_coefficients(x, 2, 1, 1, 1)
+    """:func:`~hydroqft.qft._kernels.loop_candidate` through the compiled population loop
+    the loop shaper calls (a stable candidate and an unstable one): the exact-check points
+    are every point again, so ``G`` is compared everywhere; the characteristic polynomial
+    through Routh's verdict and, for the unstable one, its largest root."""
+    x_bad = np.array([1.2, 0.5, 1.7, 1.4, 2.7, 0.6])      # an unstable loop
+    x = x_bad.copy()
+    x[0] = 0.3                            # 10^-0.9 times the gain: stable
     pn, pd = np.array([20.0]), np.array([1.0, 4.0, 0.0])      # P0 = 20/(s (s + 4))
     w_om = np.array([0.5, 2.0, 10.0])
     w_band = np.geomspace(1.0, 1000.0, 160)
@@ -87,21 +101,28 @@ def test_loop_candidate_cost_band_and_polynomial_against_numpy():
     lo = np.full((3, 73, 1), -100.0)
     hi = np.full((3, 73, 1), np.inf)
     cnt = np.ones((3, 73), dtype=np.int64)
-    char, code, g, m, hf, rms, last = K.loop_candidate(
-        num, den, pn, pd, s_all, 3, 160, p0, lo, hi, cnt, phases, np.arange(3, dtype=np.int64),
-        p0_band, -200.0)
-    ref_char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
-    np.testing.assert_allclose(char, ref_char, rtol=1e-14)
-    assert code == int(_reference_routh(ref_char))
-    gr = np.polyval(num, s_all) / np.polyval(den, s_all)
-    np.testing.assert_allclose(g, gr, rtol=1e-13)
-    L = p0 * gr[:3]
-    np.testing.assert_allclose(m, 20 * np.log10(np.abs(L)) + 100.0, rtol=1e-12)
-    gb = np.abs(gr[3:])
-    i = int(np.flatnonzero(p0_band * gb >= 1.0)[-1])
-    assert last == i
-    assert hf == pytest.approx(20 * np.log10(gb[i:].max()), rel=1e-12)
-    assert rms == pytest.approx(10 * np.log10(np.mean(gb[i:] ** 2)), rel=1e-12)
+    m, max_re, hf, rms, last, g_all = K.loop_population(
+        np.ascontiguousarray(np.stack([x, x_bad], axis=1)), 2, 1, 1, 1, _frozen(pn),
+        _frozen(pd), np.concatenate([s_all, s_all]), 3, 160, p0, _frozen(lo), _frozen(hi),
+        _frozen(cnt), _frozen(phases), np.arange(3, dtype=np.int64), p0_band, -200.0)
+    for c, xc in enumerate((x, x_bad)):
+        num, den = K.controller_coefficients(xc, 2, 1, 1, 1)
+        ref_char = np.polyadd(np.convolve(pd, den), np.convolve(pn, num))
+        stable = _reference_routh(ref_char)
+        assert stable is (c == 0)
+        if stable:
+            assert max_re[c] == -1.0                  # Routh: stable
+        else:
+            assert max_re[c] == pytest.approx(np.roots(ref_char).real.max(), rel=1e-9)
+        gr = np.polyval(num, s_all) / np.polyval(den, s_all)
+        np.testing.assert_allclose(g_all[c], gr, rtol=1e-13)
+        L = p0 * gr[:3]
+        np.testing.assert_allclose(m[c], 20 * np.log10(np.abs(L)) + 100.0, rtol=1e-12)
+        gb = np.abs(gr[3:])
+        i = int(np.flatnonzero(p0_band * gb >= 1.0)[-1])
+        assert last[c] == i
+        assert hf[c] == pytest.approx(20 * np.log10(gb[i:].max()), rel=1e-12)
+        assert rms[c] == pytest.approx(10 * np.log10(np.mean(gb[i:] ** 2)), rel=1e-12)
 
 
 @pytest.mark.parametrize("nz, npole, nc", [(0, 2, 0), (1, 2, 0), (0, 0, 1), (1, 2, 1)])
