@@ -33,7 +33,7 @@ PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
              [["simulate", "fig4.20", "--no-plot"], ["simulate", "table6.1", "--no-plot"],
               ["simulate", "fig2.4", "--no-plot"]]),
     "rest": ([("hydroqft.sim.batch", "run_batch_kernel"),
-              ("hydroqft.qft._kernels", "loop_candidate"),
+              ("hydroqft.qft._kernels", "loop_population"),
               ("hydroqft.ident.golubev", "_foh_recurrence")],
              ["design", ["sweep", "fig5.7", "--samples", "2", "--workers", "1"],
               ["equivalent", "force", "--samples", "2"]]),
