@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import subprocess
@@ -116,18 +117,25 @@ def _ranges_box(act: TestActuator) -> UncertaintyBox:
 
 def make_logs(truth: ActuatorParameters, folder: Path, seed: int = 0,
               open_loop: tuple = ACTUATORS["big500"].open_loop) -> list[Path]:
-    """The 10 logs of the module docstring, written in the log format."""
+    """The 10 logs of the module docstring, written in the log format.
+
+    The logs are the true actuator's: simulated at a converged RK4 step (at most 10 us,
+    the coverage study's; the rig's automatic count is not converged in stick-slip)."""
+    substeps = max(64, math.ceil(1.0 / (truth.sample_rate * 1e-5)))
+
     def square(v1: float, v2: float):
         return lambda t: np.where(t < 0.05, 0.0, np.where(t < 0.5, v1, v2))
 
     recs = [virtual_log(truth, f"force{f}", "force_step", 2.0, ["f"], seed=seed + i,
-                        set_point=float(f), controller="force-nonlinear")
+                        set_point=float(f), controller="force-nonlinear", substeps=substeps)
             for i, f in enumerate((500, 1000, 1500, 800))]
     recs += [virtual_log(truth, f"pos{int(1000 * x)}", "position_step", 1.5, ["x"],
-                         seed=seed + 10 + i, set_point=x, controller="position")
+                         seed=seed + 10 + i, set_point=x, controller="position",
+                         substeps=substeps)
              for i, x in enumerate((0.02, 0.03, -0.04))]
     recs += [virtual_log(truth, f"open{i}", "open_loop", 1.0, ["x"], seed=seed + 20 + i,
-                         volts=square(*v), contact="none", initial_position=x0)
+                         volts=square(*v), contact="none", initial_position=x0,
+                         substeps=substeps)
              for i, (v, x0) in enumerate(open_loop)]
     folder.mkdir(parents=True, exist_ok=True)
     return [write_log(folder / f"{r.name}.csv", r) for r in recs]

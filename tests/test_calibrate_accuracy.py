@@ -3,10 +3,11 @@
 :func:`converged_substeps` picks the RK4 step count by step doubling to
 ``SUBSTEP_TOLERANCE`` of the noise scale; checked here against scipy's Radau at tight
 tolerance (sim/reference.py, the same model with event location for stick-slip) on short
-open-loop runs in stick-slip (0.3 V) and out of it (1.5 V).  In stick-slip the events
-converge to first order only and the doubling stops at its cap (``MAX_SUBSTEPS``) short of
-the tolerance; the difference it reports must still bound the true error.  The rig's automatic count
-is not converged in stick-slip (tens of micrometres in x): the test also shows that.
+open-loop runs in stick-slip (0.3 V) and out of it (1.5 V).  The kernel locates stick-slip
+events inside the step, so the doubling converges in stick-slip too, far below its cap
+(``MAX_SUBSTEPS``; before the events were located it reached the cap short of the
+tolerance); the difference it reports must bound the true error.  The rig's automatic
+count is not converged in stick-slip (tens of micrometres in x): the test also shows that.
 """
 
 from __future__ import annotations
@@ -43,16 +44,13 @@ def _record(volts: float, duration: float) -> CalibrationRecord:
 def test_chosen_step_count_meets_its_accuracy_against_radau(volts):
     rec = _record(volts, 0.3)
     n, err = converged_substeps(rec, RIG, SIGMA)
-    if volts > 1.0:
-        assert err <= SUBSTEP_TOLERANCE
-    else:
-        assert err > SUBSTEP_TOLERANCE and 512 < n <= MAX_SUBSTEPS   # stick-slip: the cap
+    assert err <= SUBSTEP_TOLERANCE and n < MAX_SUBSTEPS // 4
     ref = simulate_reference(record_setup(rec, ideal_sensors(RIG)), rtol=1e-10)
     ref_y = {"x": np.interp(rec.t, ref.t, ref["x"]), "p_i": np.interp(rec.t, ref.t, ref["p_i"])}
     fit = simulate_record(rec, RIG, substeps=n)
     for c in ("x", "p_i"):
-        # first-order convergence: the error of y_n is at most about twice |y_n - y_2n|
-        # (the estimate the fit reports per record is honest)
+        # the error of y_n is at most about twice |y_n - y_2n| (at first order; less at
+        # higher): the estimate the fit reports per record is honest
         assert np.max(np.abs(fit[c] - ref_y[c])) <= 2.0 * err * SIGMA[c], c
     if volts == 0.3:
         # the rig's automatic step count misses by far more in stick-slip

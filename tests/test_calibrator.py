@@ -115,21 +115,23 @@ def test_numbers_unchanged_from_the_single_function(open_record):
     """Pinned numbers of a two-parameter fit with a flat profile, re-recorded in issue 24
     (before: cost 257, 95 % threshold 188): the converged step count (the roughness of the
     unconverged model gone), tau's default range 1-100 ms instead of Table 4.2's
-    20-40 ms, the noise scale from the rig's stated sensor noise (chi-square 1.04 per
-    sample); the hidden tau = 0.034 lies in the interval.  Pinned without the global stage
+    20-40 ms, the noise scale from the rig's stated sensor noise; re-recorded again when
+    the rig located stick-slip events inside the step (cost 249.87 -> 237.64, chi-square
+    0.99 per sample, 40 RK4 steps per sample, 149 -> 75 record simulations); the hidden
+    tau = 0.034 lies in the interval.  Pinned without the global stage
     (``global_points=0``, the fit before it, bit-identical with the batched Jacobian)."""
     res = Calibrator(["tau", "k_s"], params=NOISY, profile=1, global_points=0
                      ).fit(open_record).result_
     glob = Calibrator(["tau", "k_s"], params=NOISY, profile=1).fit(open_record).result_
-    assert res.estimates["tau"] == pytest.approx(0.03401736873444357, rel=1e-9)
+    assert res.estimates["tau"] == pytest.approx(0.034016950466009346, rel=1e-9)
     assert res.estimates["k_s"] == pytest.approx(100000000.00000018, rel=1e-9)
-    assert res.intervals["tau"] == pytest.approx((0.033984842717381586, 0.03404992588131818),
+    assert res.intervals["tau"] == pytest.approx((0.033989347174801586, 0.03404457617429037),
                                                  rel=1e-9)
     assert res.intervals["tau"][0] <= HIDDEN["tau"] <= res.intervals["tau"][1]
     assert res.intervals["k_s"] is None
-    assert res.cost == pytest.approx(249.86824120348763, rel=1e-9)
-    assert res.threshold == pytest.approx(8.633251378777732, rel=1e-9)
-    assert res.n_residuals == 241 and res.evaluations == 149 and res.rank == 1
+    assert res.cost == pytest.approx(237.64226646483965, rel=1e-9)
+    assert res.threshold == pytest.approx(6.220225951254814, rel=1e-9)
+    assert res.n_residuals == 241 and res.evaluations == 75 and res.rank == 1
     assert res.verdicts["k_s"].startswith("flat profile")
     # the global stage (the default) lands in the same basin: no higher cost, tau inside
     # the pinned interval, k_s flat as before

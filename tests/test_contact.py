@@ -202,10 +202,11 @@ def test_bumpless_transfer_keeps_u_continuous_at_the_switches(comparison):
     r_in, r_out = (j["u_jump"] for j in reset.u_jumps)
     b_in, b_out = (j["u_jump"] for j in bump.u_jumps)
     assert r_in == pytest.approx(0.468, abs=0.01)
-    assert r_out == pytest.approx(0.243, abs=0.01)
+    assert r_out == pytest.approx(0.232, abs=0.01)     # 0.243 before events were located
     assert b_in < 0.005 and b_out < 0.01
     assert b_in < 0.02 * r_in and b_out < 0.05 * r_out
-    assert reset.max_u_jump > 2.0 * reset.max_u_step_elsewhere > bump.max_u_jump
+    # the reset jump is the largest step of u (0.464 V; the largest elsewhere 0.235 V)
+    assert reset.max_u_jump > 1.5 * reset.max_u_step_elsewhere > bump.max_u_jump
     with pytest.raises(HydroqftError, match="no variant"):
         comparison.variant("smooth")
 
@@ -223,7 +224,8 @@ def test_hysteresis_or_dwell_remove_chattering_at_a_threshold_setpoint():
     the threshold itself with 5 N rms load-cell noise."""
     d = chattering_demo()
     plain = d.switches(0.0, 0.0)
-    assert plain > 100                         # 150 measured
+    assert plain > 40                          # 88 measured (150 before the rig located
+    #                                            stick-slip events inside the step)
     assert d.switches(20.0, 0.0) == 1          # into force control, and it stays there
     assert d.switches(20.0, 0.5) == 1
     assert 1 < d.switches(0.0, 0.5) <= 2 * int(4.0 / 0.5) + 1     # 15 measured

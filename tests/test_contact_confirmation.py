@@ -2,8 +2,9 @@
 sensor + environment model is the switch landing on an impact spike, not the force loop;
 hydroqft's contact confirmation removes it, the thesis's pair keeps the thesis's switch.
 
-The kept controllers are those of the full reproduce's reference run
-(benchmarks/reference/full/controllers.json), which rebounded once."""
+The kept controllers are those of a full reproduce run (tests/data/
+kept_pair_full_reproduce.json, a copy of benchmarks/reference/full/controllers.json as
+recorded at b7ef847; a copy, so that re-recording the reference does not move the test)."""
 
 from __future__ import annotations
 
@@ -21,8 +22,12 @@ from hydroqft.sim.closed_loop import SwitchingConfig
 from hydroqft.sim.runner import run_scenario
 from hydroqft.sim.scenario import load_scenario
 
-KEPT = Path(__file__).resolve().parents[1] / "benchmarks/reference/full/controllers.json"
+KEPT = Path(__file__).resolve().parent / "data" / "kept_pair_full_reproduce.json"
 FULL = 1        # fig6.2's run with the full sensor + environment model
+#: an environment position where our pair, with the thesis's switch, rebounds (the sample
+#: phase of the impact decides where: over 29.0-31.0 mm in 0.1 mm steps ours rebounds at
+#: 29.0 and 29.3 mm, the thesis's pair at 29.5, 30.1, 30.8 and 31.0 mm)
+X_REBOUND = 0.0290
 
 
 @pytest.fixture(scope="module")
@@ -48,12 +53,12 @@ def test_the_rebound_is_the_switch_on_an_impact_spike(fig62):
     thesis's pair at the same x* switches after the bouncing, its mass also flew off the
     sensor (x_e ahead of x) before its switch."""
     thesis, ours = fig62
-    m, res = _one(ours, FULL)
+    m, res = _one(ours, FULL, x_star=X_REBOUND)
     assert m["rebounds"] == 1
     k = int(np.argmax(res["mode"] == 2))
     fm = res["f_meas"]
     assert fm[k - 1] == 0.0 and fm[k] > 500.0 and res["f"][k + 1] == 0.0
-    m_t, res_t = _one(thesis, FULL)
+    m_t, res_t = _one(thesis, FULL, x_star=X_REBOUND)
     assert m_t["rebounds"] == 0
     kt = int(np.argmax(res_t["mode"] == 2))
     gap = res_t["x"][:kt] - res_t["x_e"][:kt]
@@ -67,7 +72,7 @@ def test_the_force_loop_does_not_decide_the_rebound(fig62):
     thesis, ours = fig62
     ct, co = thesis.runs[FULL][1].controllers, ours.runs[FULL][1].controllers
     mixed = dataclasses.replace(ct, force=co.force, force_prefilter=co.force_prefilter)
-    xs = 0.0290 + 1e-4 * np.array([3, 5, 7, 10, 11, 13, 20])    # includes rebounds of both
+    xs = 0.0290 + 1e-4 * np.array([0, 3, 5, 7, 10, 11, 20])    # includes rebounds of both
     pattern = {name: [_one(thesis, FULL, controllers=c, x_star=x)[0]["rebounds"] for x in xs]
                for name, c in (("thesis", ct), ("mixed", mixed))}
     assert pattern["mixed"] == pattern["thesis"] and sum(pattern["thesis"]) >= 2

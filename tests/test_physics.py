@@ -203,7 +203,11 @@ def test_stribeck_negative_damping_prevents_steady_sliding(ideal: ActuatorParame
     x0 = -0.09 if u > 0 else 0.09
     r = simulate(open_loop(ideal, u, 1.0, initial_position=x0))
     tail = r.t >= 0.8 - 1e-9
-    assert np.std(r["v"][tail]) > 0.05 * abs(v_ref)
+    # the sampled velocity's spread about the mean velocity (displacement over time; the
+    # samples alias the cycles, often catching the piston stuck)
+    t_tail, x_tail = r.t[tail], r["x"][tail]
+    mean_v = (x_tail[-1] - x_tail[0]) / (t_tail[-1] - t_tail[0])
+    assert np.sqrt(np.mean((r["v"][tail] - mean_v) ** 2)) > 0.05 * abs(v_ref)
     # mean progress is still in the commanded direction
     assert np.sign(r["x"][-1] - x0) == np.sign(u)
 

@@ -50,3 +50,34 @@ def dry_friction(v: float, f_applied: float, fc: float, fs: float, cl: float) ->
     if f_applied < -limit:
         return -limit
     return f_applied
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sliding_friction(direction: float, v: float, fc: float, fs: float, cl: float) -> float:
+    """Tustin friction of a piston sliding in a known direction, N.
+
+    ``direction * (f_c + f_s exp(-C_l max(direction v, 0)))``: equal to
+    :func:`dry_friction` wherever ``direction * v >= 0`` and continued at the breakaway
+    level past v = 0, so that an integrator that holds the friction mode over a step (and
+    locates the stop as an event) sees a continuous, bounded vector field where a trial
+    step overshoots the stop (an analytic continuation would grow without bound there).
+
+    Parameters
+    ----------
+    direction : float, -
+        +1 (extending) or -1 (retracting).
+    v : float, m/s
+        Piston velocity.
+    fc : float, N
+        Coulomb friction f_c.
+    fs : float, N
+        Stiction f_s.
+    cl : float, s/m
+        Lubrication coefficient C_l.
+
+    Returns
+    -------
+    float, N
+        The friction force, subtracted from the applied force in (2.1).
+    """
+    return direction * (fc + fs * math.exp(-cl * max(direction * v, 0.0)))

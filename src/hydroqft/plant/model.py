@@ -15,7 +15,7 @@ from numba import njit
 
 from hydroqft.plant.chambers import end_stop_force, pressure_derivatives
 from hydroqft.plant.contact import contact_force
-from hydroqft.plant.friction import dry_friction
+from hydroqft.plant.friction import dry_friction, sliding_friction
 from hydroqft.plant.layout import (
     P_AI,
     P_AO,
@@ -99,8 +99,9 @@ def derivatives(t: float, y, u: float, stuck: bool, p, sup_t, sup_v, ext_t, ext_
         Output: the state derivative, written in place (units of the state per s).
     slide_dir : float, optional, -
         0 (default): dry friction from the velocity and the applied force; +1 or
-        -1: the piston is sliding in that direction (the reference integrator's
-        event handling), so friction takes its sliding value against it.
+        -1: the piston is sliding in that direction (the integrators' event
+        handling), so friction takes its sliding value against it, continued
+        smoothly through v = 0 (:func:`~hydroqft.plant.friction.sliding_friction`).
 
     Returns
     -------
@@ -141,8 +142,7 @@ def derivatives(t: float, y, u: float, stuck: bool, p, sup_t, sup_v, ext_t, ext_
             if slide_dir == 0.0:
                 f_dry = dry_friction(v, f_applied, p[P_FC], p[P_FS], p[P_CL])
             else:
-                f_dry = slide_dir * dry_friction(abs(v) + 1e-300, 0.0, p[P_FC], p[P_FS],
-                                                 p[P_CL])
+                f_dry = sliding_friction(slide_dir, v, p[P_FC], p[P_FS], p[P_CL])
         dy[X] = v
         dy[V] = (f_applied - p[P_D] * v - f_dry) / mass
     dy[PS] = pump_line_derivative(y[PS], q_sup, p) if p[P_SUPPLY] == SUPPLY_PUMP else 0.0

@@ -25,10 +25,12 @@ tight tolerance in free space, in contact, at stall and through stick-slip.
 
 Hybrid events, handled between steps
 ------------------------------------
-* stick-slip: a sliding piston whose velocity reaches or crosses zero in a
-  step is stopped (v = 0 exactly) when the applied force is within the
-  breakaway level f_c + f_s; a stuck piston starts sliding at the first step
-  whose applied force exceeds it.  Event times are resolved to one step.
+* stick-slip: the friction mode (stuck, or sliding one way) is held over each
+  step; a sliding piston whose velocity reaches zero in a step is stopped
+  (v = 0 exactly) at the located instant, and stays stuck when the applied
+  force is within the breakaway level f_c + f_s; a stuck piston starts sliding
+  at the located instant its applied force exceeds it.  Both instants are
+  found by regula falsi on the step's own RK4 solution.
 * cavitation: pressures are projected back to p_cav after each step.
 """
 
@@ -177,18 +179,19 @@ def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp):
-    """One RK4 step in place on y; k1 must hold the derivative at (t, y)."""
+def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, sdir):
+    """One RK4 step in place on y; k1 must hold the derivative at (t, y) in the same
+    friction mode (``stuck``, or sliding in direction ``sdir``; 0 without friction)."""
     n = y.shape[0]
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * k1[i]
-    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k2)
+    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k2, sdir)
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * k2[i]
-    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k3)
+    derivatives(t + 0.5 * h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k3, sdir)
     for i in range(n):
         ytmp[i] = y[i] + h * k3[i]
-    derivatives(t + h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k4)
+    derivatives(t + h, ytmp, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k4, sdir)
     for i in range(n):
         y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     pcav = p[P_PCAV]
@@ -200,15 +203,121 @@ def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp)
         y[PS] = pcav
 
 
+#: regula-falsi (Illinois) iterations that locate a stick-slip event inside a step
+EVENT_ITERATIONS = 6
+
+
 @njit(cache=True, error_model="numpy", inline="always")
+def _slide_start(t, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, scratch):
+    """The sliding direction at (t, y) and k1 in that mode (the piston is not stuck):
+    the velocity's sign, or at v = 0 the applied force's (a breakaway)."""
+    if y[V] > 0.0:
+        sdir = 1.0
+    elif y[V] < 0.0:
+        sdir = -1.0
+    else:
+        f0 = derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, scratch)
+        sdir = 1.0 if f0 >= 0.0 else -1.0
+    derivatives(t, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, sdir)
+    return sdir
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _locate_stop(t, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, ysave,
+                 sdir, v_old, v_end):
+    """Fraction of the step at which a piston sliding in direction ``sdir`` stops.
+
+    The velocity of the sub-step of length theta h from ``ysave`` (k1 at its start) is a
+    smooth function of theta (the mode is held), so regula falsi with the Illinois
+    modification converges on its zero; y is left at the located stop, v = 0.
+    """
+    n = y.shape[0]
+    lo, f_lo = 0.0, sdir * v_old
+    hi, f_hi = 1.0, sdir * v_end
+    theta = f_lo / (f_lo - f_hi)
+    tol = 1e-12 * f_lo
+    side = 0
+    for _ in range(EVENT_ITERATIONS):
+        for i in range(n):
+            y[i] = ysave[i]
+        _rk4(t, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, sdir)
+        f_mid = sdir * y[V]
+        if abs(f_mid) <= tol:
+            break
+        if f_mid > 0.0:
+            lo, f_lo = theta, f_mid
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi, f_hi = theta, f_mid
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        theta = lo + (hi - lo) * f_lo / (f_lo - f_hi)
+    else:
+        for i in range(n):
+            y[i] = ysave[i]
+        _rk4(t, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, sdir)
+    y[V] = 0.0
+    return theta
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _locate_breakaway(t, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
+                      ysave, breakaway, f_start, f_end):
+    """Fraction of the stuck step from ``ysave`` at which |applied force| reaches the
+    breakaway level (regula falsi, Illinois); y is left there, still stuck."""
+    n = y.shape[0]
+    for i in range(n):
+        y[i] = ysave[i]
+    derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+    lo, g_lo = 0.0, abs(f_start) - breakaway
+    hi, g_hi = 1.0, abs(f_end) - breakaway
+    theta = lo + (hi - lo) * g_lo / (g_lo - g_hi)
+    side = 0
+    for _ in range(EVENT_ITERATIONS):
+        for i in range(n):
+            y[i] = ysave[i]
+        _rk4(t, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, 0.0)
+        g_mid = abs(applied_force(t + theta * h, y, u, p, sup_t, sup_v, ext_t, ext_v,
+                                  k4)) - breakaway
+        if abs(g_mid) <= 1e-12 * breakaway:
+            break
+        if g_mid < 0.0:
+            lo, g_lo = theta, g_mid
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+        else:
+            hi, g_hi = theta, g_mid
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+        theta = lo + (hi - lo) * g_lo / (g_lo - g_hi)
+    else:
+        for i in range(n):
+            y[i] = ysave[i]
+        _rk4(t, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, 0.0)
+    return theta
+
+
+@njit(cache=True, error_model="numpy")
 def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
             ysave):
     """Integrate ``n_steps`` RK4 steps of size h from t with constant input u.
 
-    The input is held (zero-order hold); stick-slip and cavitation are handled.
-    Stick events are located inside the step by linear interpolation (of v for a
-    stop, of the applied force for a breakaway) and the step is split there, so
-    event times are second-order accurate in h.
+    The input is held (zero-order hold); stick-slip and cavitation are handled.  The
+    friction mode (stuck, or sliding in one direction with the Tustin law continued
+    smoothly through v = 0) is held over each step, so RK4 integrates a smooth vector
+    field; a stop (v reaching 0) and a breakaway (|applied force| reaching f_c + f_s)
+    are located inside the step by regula falsi on the step's own RK4 solution
+    (:data:`EVENT_ITERATIONS` iterations at most) and the step is split there, so the
+    events do not cost the method its order.
 
     Parameters
     ----------
@@ -242,43 +351,47 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
     f_prev = 0.0
     for j in range(n_steps):
         tj = t + j * h
-        f_app = derivatives(tj, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
-        if stuck and abs(f_app) > breakaway:
-            stuck = False
-            if j > 0 and abs(f_prev) <= breakaway:
-                # breakaway happened inside the previous (stuck) step: redo it split
-                theta = (breakaway - abs(f_prev)) / (abs(f_app) - abs(f_prev))
-                for i in range(n):
-                    y[i] = ysave[i]
-                t_prev = tj - h
-                derivatives(t_prev, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
-                _rk4(t_prev, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v,
-                     k1, k2, k3, k4, ytmp)
-                derivatives(t_prev + theta * h, y, u, False, p, sup_t, sup_v, ext_t, ext_v,
-                            k1)
-                _rk4(t_prev + theta * h, y, (1.0 - theta) * h, u, False, p, sup_t, sup_v,
-                     ext_t, ext_v, k1, k2, k3, k4, ytmp)
-            derivatives(tj, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1)
+        sdir = 0.0
+        if stuck:
+            f_app = derivatives(tj, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+            if abs(f_app) > breakaway:
+                stuck = False
+                if j > 0 and abs(f_prev) <= breakaway:
+                    # breakaway inside the previous (stuck) step: redo it split there
+                    t_prev = tj - h
+                    theta = _locate_breakaway(t_prev, y, h, u, p, sup_t, sup_v, ext_t,
+                                              ext_v, k1, k2, k3, k4, ytmp, ysave,
+                                              breakaway, f_prev, f_app)
+                    t_b = t_prev + theta * h
+                    sd = _slide_start(t_b, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
+                    _rk4(t_b, y, (1.0 - theta) * h, u, False, p, sup_t, sup_v, ext_t,
+                         ext_v, k1, k2, k3, k4, ytmp, sd)
+                sdir = _slide_start(tj, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
+        elif friction:
+            sdir = _slide_start(tj, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
+            f_app = 0.0
+        else:
+            f_app = derivatives(tj, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1)
         for i in range(n):
             ysave[i] = y[i]
         f_prev = f_app
         v_old = y[V]
-        _rk4(tj, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp)
-        if friction and not stuck and v_old != 0.0 and v_old * y[V] <= 0.0:
+        _rk4(tj, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, sdir)
+        if friction and not stuck and sdir * v_old > 0.0 and sdir * y[V] <= 0.0:
             # the piston stopped inside the step: integrate to the stop, then decide
-            theta = v_old / (v_old - y[V])
-            for i in range(n):
-                y[i] = ysave[i]
-            _rk4(tj, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v,
-                 k1, k2, k3, k4, ytmp)
-            y[V] = 0.0
+            theta = _locate_stop(tj, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3,
+                                 k4, ytmp, ysave, sdir, v_old, y[V])
             t_stop = tj + theta * h
-            stuck = abs(applied_force(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)) \
-                <= breakaway
-            derivatives(t_stop, y, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1)
+            f_stop = applied_force(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)
+            stuck = abs(f_stop) <= breakaway
+            if stuck:
+                derivatives(t_stop, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+                sd = 0.0
+            else:
+                sd = _slide_start(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
             _rk4(t_stop, y, (1.0 - theta) * h, u, stuck, p, sup_t, sup_v, ext_t, ext_v,
-                 k1, k2, k3, k4, ytmp)
-            f_prev = breakaway + 1.0    # no breakaway interpolation across a split step
+                 k1, k2, k3, k4, ytmp, sd)
+            f_prev = breakaway + 1.0    # no breakaway location across a split step
     return stuck
 
 

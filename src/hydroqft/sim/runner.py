@@ -19,7 +19,8 @@ Metrics (all SI):
   (prefiltered) velocity and whether the Filippov uniqueness condition of Sec. 6.2.2
   (approach faster than desired, xdot > xdot_d) holds;
 * characterization (``voltages``): ``steady_velocity`` as [voltage, velocity]
-  pairs (Fig. 2.4), velocity averaged over the last quarter of each run, and
+  pairs (Fig. 2.4), the mean velocity (displacement over time) of the last quarter
+  of each run, and
   ``steady_friction`` as [velocity, friction force] pairs from (2.4) (Fig. 2.5).
 """
 
@@ -387,9 +388,14 @@ def run_metrics(res: SimulationResult, envelope: TrackingEnvelope | None = None
     if setup.control == "open_loop":
         tail = t >= 0.75 * t[-1]
         pr = setup.params
-        out["steady_velocity"] = float(np.mean(res["v"][tail]))
-        # large when the piston stick-slips instead of sliding steadily
-        out["velocity_std"] = float(np.std(res["v"][tail]))
+        # the mean velocity is the displacement over the window: in stick-slip the
+        # samples of v alias the cycles (a slip of a few ms between samples stuck)
+        t_tail, x_tail = t[tail], res["x"][tail]
+        mean_v = float((x_tail[-1] - x_tail[0]) / (t_tail[-1] - t_tail[0]))
+        out["steady_velocity"] = mean_v
+        # spread of the sampled velocity about that mean: large when the piston
+        # stick-slips instead of sliding steadily
+        out["velocity_std"] = float(np.sqrt(np.mean((res["v"][tail] - mean_v) ** 2)))
         # (2.4): friction force = p_i A_i - p_o A_o + m_a g in steady free-space motion
         out["steady_friction"] = float(np.mean(res["p_i"][tail] * pr.area_blind
                                                - res["p_o"][tail] * pr.area_rod)
