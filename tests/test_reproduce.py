@@ -346,18 +346,24 @@ def test_a_renamed_step_attribute_fails_loudly(tmp_path):
         render(tmp_path, broken)
 
 
-def test_families_step_is_deterministic(tmp_path):
+def test_families_step_is_deterministic(tmp_path, quick_run, quick_reproduce_result):
+    """Step 1 run again on its own, with the session's quick run's settings, gives that
+    run's families and the same bytes in every file (the quick run is the first of the
+    two runs compared)."""
     from hydroqft.reproduce.config import ReproduceConfig
 
-    def run(name):
-        ctx = Context(out=tmp_path / name, cfg=ReproduceConfig(), quick=True,
-                      progress=False, samples=2, outputs=1, maxiter=5)
-        return families.run_families(ctx).to_json()["families"]
-
-    a, b = run("a"), run("b")
-    assert a == b
-    for f in (tmp_path / "a" / "families").iterdir():
-        assert f.read_bytes() == (tmp_path / "b" / "families" / f.name).read_bytes(), f.name
+    _, out, _ = quick_run
+    info = quick_reproduce_result.run.info
+    assert info.quick and info.config == ReproduceConfig().to_json()
+    ctx = Context(out=tmp_path / "a", cfg=ReproduceConfig(), quick=True, progress=False,
+                  samples=info.samples, outputs=info.outputs, maxiter=info.maxiter)
+    a = families.run_families(ctx).to_json()["families"]
+    assert a == quick_reproduce_result.run.families.to_json()["families"]
+    names = sorted(f.name for f in (tmp_path / "a" / "families").iterdir())
+    assert names == sorted(f.name for f in (out / "families").iterdir()) and names
+    for name in names:
+        assert (tmp_path / "a" / "families" / name).read_bytes() == \
+            (out / "families" / name).read_bytes(), name
 
 
 def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
