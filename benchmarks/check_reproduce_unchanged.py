@@ -5,8 +5,8 @@ The references in ``benchmarks/reference/{quick,full}/`` (``thesis_vs_hydroqft.c
 the commit before the 0.3 restructuring (013e932), ``quick/`` again on 7a2e3b9, after the
 verification grid was extended past the loop's corners (issue 25: it moved the kept
 position design), and again after 4c7cd3c, when the rig located stick-slip events inside
-the RK4 step (the experimental families and both kept pairs moved).  The full reference
-predates both changes unless re-recorded since (see its commit in git log).  A move or merge that changes no
+the RK4 step (the experimental families and both kept pairs moved); ``full/`` was
+re-recorded after that change too.  A move or merge that changes no
 algorithm must leave them byte-identical; this script runs the reproduce, compares
 the files and prints one row per file.
 
