@@ -14,6 +14,7 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -297,10 +298,14 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
          ) -> CalibrationResult:
     """Multi-start fit, uncertainty (with at most one restart), intervals, result."""
     n_workers = s.workers or min(len(recs), os.cpu_count() or 1)
-    problem = CalibrationProblem(recs, s.params, s.scales, n_workers, s.loop_sensors)
-    best_z, _, n_starts, stage = search(problem, s.z0, starts=s.starts, seed=s.seed,
+    everything = CalibrationProblem(recs, s.params, s.scales, n_workers, s.loop_sensors)
+    best_z, _, n_starts, stage = search(everything, s.z0, starts=s.starts, seed=s.seed,
                                         max_nfev=s.max_nfev, global_points=s.global_points)
+    problem, best_z, n_starts, stage, left_note = _leave_out_misfits(
+        everything, best_z, n_starts, stage, s)
     region, sims, profiles, notes = _uncertainty(problem, best_z, s)
+    if left_note:
+        notes.insert(0, left_note)
     if stage is not None:
         notes.insert(0, f"global stage: {stage.points} points costed on the coarse model "
                      f"({', '.join(map(str, stage.substeps))} RK4 steps per sample), "
@@ -322,8 +327,11 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
         correlation=correlation_matrix(region, list(s.symbols), intervals),
         singular_values=region.singular_values, condition_number=region.condition_number,
         rank=region.rank, bounds={sc.symbol: (sc.low, sc.high) for sc in scales},
-        records=_record_fits(problem, sims), cost=region.cost, n_residuals=region.r0.size,
-        evaluations=problem.evaluations, starts=n_starts,
+        records=_all_record_fits(everything, problem, region.z, sims),
+        cost=region.cost, n_residuals=region.r0.size,
+        evaluations=everything.evaluations + (problem.evaluations
+                                              if problem is not everything else 0),
+        starts=n_starts,
         wall_time=time.perf_counter() - t_start, variance_inflation=region.kappa,
         roughness=region.roughness, bootstrap_intervals=boot, bootstrap_draws=s.bootstrap,
         notes=tuple(notes),
@@ -333,6 +341,94 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
         interval_sources=intervals.sources, profiles=profiles.profiles,
         threshold=region.threshold, roughness_by_record=region.roughness_by_record,
         bootstrap_variance_ratio=boot_ratio)
+
+
+#: chi-square per sample above which a record is not fitted to its noise level (issue 24:
+#: "at the noise level" is within 2x of 1)
+MISFIT_CHI2 = 2.0
+#: fall in the other records' chi-square per sample that keeps a refit without a record
+MISFIT_GAIN = 0.5
+
+
+def _chi2_by_record(problem: CalibrationProblem, z: np.ndarray) -> list[float]:
+    """Chi-square per sample of every record of ``problem`` at ``z``."""
+    r = problem.residuals(z)
+    out, start = [], 0
+    for rec in problem.records:
+        size = len(rec.t) * len(rec.outputs)
+        seg = r[start:start + size]
+        start += size
+        out.append(float(seg @ seg) / max(size, 1))
+    return out
+
+
+def _leave_out_misfits(problem: CalibrationProblem, best_z: np.ndarray, n_starts: int,
+                       stage: Any, s: CalibrationSettings) -> tuple[Any, ...]:
+    """Refit without the worst-fitted record while it pulls the fit off the others.
+
+    The output error of a record in stick-slip is a narrow hole in the parameters (a
+    slip a step earlier shifts every later one), flat around it; no search finds the
+    hole, and the lowest cost the search does find can be a wrong basin for the other
+    records too.  So while the worst record is above :data:`MISFIT_CHI2`, it is left out
+    and the fit redone (its own global stage), up to half the records; a refit is kept
+    when it lowers the chi-square per sample of the records it uses by more than
+    :data:`MISFIT_GAIN` (they said something the left-out record overruled).  The
+    records left out stay in the result (``used`` False) with their chi-square at the
+    estimate.
+
+    Returns
+    -------
+    tuple
+        ``(problem, z, starts, stage, note or None)`` of the fit to use.
+    """
+    cur = (problem, best_z, n_starts, stage)
+    if len(problem.records) < 2:
+        return (*cur, None)
+    chi2 = _chi2_by_record(problem, best_z)
+    sizes = [len(r.t) * len(r.outputs) for r in problem.records]
+    left: list[int] = []
+    kept_chi2 = math.nan
+    while len(left) < len(problem.records) // 2:
+        rest = [i for i in range(len(chi2)) if i not in left]
+        worst = max(rest, key=chi2.__getitem__)
+        if chi2[worst] <= MISFIT_CHI2:
+            break
+        rest.remove(worst)
+        before = sum(chi2[i] * sizes[i] for i in rest) / sum(sizes[i] for i in rest)
+        sub = CalibrationProblem([problem.records[i] for i in rest], problem.params,
+                                 problem.scales, problem.workers, problem.loop_sensors)
+        z, _, n, st = search(sub, s.z0, starts=s.starts, seed=s.seed, max_nfev=s.max_nfev,
+                             global_points=s.global_points)
+        problem.evaluations += sub.evaluations
+        sub.evaluations = 0
+        r = sub.residuals(z)
+        after = float(r @ r) / r.size
+        if after > before - MISFIT_GAIN:
+            break
+        left.append(worst)
+        cur, kept_chi2 = (sub, z, n, st), after
+        chi2 = _chi2_by_record(problem, z)
+    if not left:
+        return (*cur, None)
+    names = ", ".join(problem.records[i].name for i in left)
+    return (*cur, f"record(s) {names} left out of the fit: with them the fit missed the "
+            f"other records' noise level, without them their chi-square per sample fell "
+            f"to {kept_chi2:.3g}; a record in stick-slip has an output error too rough to "
+            "fit (a narrow hole in the parameters); its chi-square at the estimate is in "
+            "the records table (used = false)")
+
+
+def _all_record_fits(everything: CalibrationProblem, problem: CalibrationProblem,
+                     z: np.ndarray, sims: Sequence[Mapping[str, np.ndarray]]
+                     ) -> tuple[RecordFit, ...]:
+    """:func:`_record_fits` of every record, the ones the fit left out (``used`` False)
+    simulated at the estimate."""
+    if problem is everything:
+        return _record_fits(problem, sims)
+    fits = {f.name: f for f in _record_fits(problem, sims)}
+    out_sims = everything.outputs(z)
+    all_fits = _record_fits(everything, out_sims)
+    return tuple(fits.get(f.name, replace(f, used=False)) for f in all_fits)
 
 
 def _uncertainty(problem: CalibrationProblem, best_z: np.ndarray, s: CalibrationSettings

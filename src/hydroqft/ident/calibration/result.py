@@ -44,6 +44,9 @@ class RecordFit:
         Fixed RK4 steps per sample of the record's simulations (0: not recorded).
     step_error : float, optional, -
         Their step-doubling difference in units of the noise scale.
+    used : bool, optional
+        Whether the fit used the record (False: left out, not fitted to its noise level
+        by the fit of all records; its outputs are simulated at the estimate).
     """
 
     name: str
@@ -54,6 +57,7 @@ class RecordFit:
     chi2_per_sample: float = math.nan
     substeps: int = 0
     step_error: float = math.nan
+    used: bool = True
 
     @property
     def mean_fit_percent(self) -> float:
@@ -264,7 +268,7 @@ class CalibrationResult:
                 "fit_percent": {r.name: dict(r.fit_percent) for r in self.records},
                 "records": {r.name: {"chi2_per_sample": r.chi2_per_sample,
                                      "substeps": r.substeps,
-                                     "step_error_sigma": r.step_error}
+                                     "step_error_sigma": r.step_error, "used": r.used}
                             for r in self.records},
                 "cost": self.cost, "n_residuals": self.n_residuals,
                 "evaluations": self.evaluations, "starts": self.starts,
