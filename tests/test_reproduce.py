@@ -225,14 +225,28 @@ def test_config_schema(tmp_path):
     assert c.params().to_symbol_dict()["p_s"] == pytest.approx(1200 * 6894.757, rel=1e-6)
 
 
-def test_failure_in_a_later_step_keeps_earlier_outputs(tmp_path, capsys, monkeypatch):
+def test_failure_in_a_later_step_keeps_earlier_outputs(tmp_path, capsys, monkeypatch,
+                                                      quick_run, quick_reproduce_result):
+    """Step 2 fails: step 1's files and the report stay. What a failing step leaves needs
+    no families of its own: step 1 here publishes the session quick run's (its result and
+    files, written through the step's own staged folder)."""
+    import shutil
+
+    from hydroqft._io import staged_directory
+
     def boom(ctx):
         raise RuntimeError("injected failure")
+
+    def same_families(ctx):
+        with staged_directory(ctx.out / "families") as tmp:
+            for f in (quick_run[1] / "families").iterdir():
+                shutil.copyfile(f, tmp / f.name)
+        return quick_reproduce_result.run.families
+
+    steps = {"qft": boom, "families": same_families}
     monkeypatch.setattr(pipeline, "STEPS", tuple(
-        dataclasses.replace(s, run=boom) if s.name == "qft" else s for s in pipeline.STEPS))
-    # what a failing step leaves needs no quick-sized families: 2 samples, 1 output each
-    monkeypatch.setitem(pipeline._QUICK, "samples", 2)
-    monkeypatch.setitem(pipeline._QUICK, "outputs", 1)
+        dataclasses.replace(s, run=steps[s.name]) if s.name in steps else s
+        for s in pipeline.STEPS))
     out = tmp_path / "out"
     code = main(["reproduce", "--quick", "--out", str(out)])
     assert code == 1
