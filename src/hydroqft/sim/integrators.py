@@ -223,71 +223,36 @@ def _slide_start(t, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, scratch):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _locate_stop(t, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, ysave,
-                 sdir, v_old, v_end):
-    """Fraction of the step at which a piston sliding in direction ``sdir`` stops.
+def _locate_event(t, y, h, u, stuck, sdir, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+                  ytmp, ysave, g_start, g_end, tol, breakaway):
+    """Fraction theta of the step from ``ysave`` (k1 at its start, in the step's mode) at
+    which a stick-slip event happens; y is left there.
 
-    The velocity of the sub-step of length theta h from ``ysave`` (k1 at its start) is a
-    smooth function of theta (the mode is held), so regula falsi with the Illinois
-    modification converges on its zero; y is left at the located stop, v = 0.
+    The event function of the sub-step of length theta h is ``sdir * v`` for a piston
+    sliding in direction ``sdir`` (a stop: v = 0 is set exactly) and ``breakaway -
+    |applied force|`` for a stuck one (a breakaway); both fall from ``g_start`` > 0 to
+    ``g_end`` <= 0 over the step and are smooth in theta (the mode is held), so regula
+    falsi with the Illinois modification converges on the zero, to ``|g| <= tol`` or
+    :data:`EVENT_ITERATIONS` iterations.
     """
     n = y.shape[0]
-    lo, f_lo = 0.0, sdir * v_old
-    hi, f_hi = 1.0, sdir * v_end
-    theta = f_lo / (f_lo - f_hi)
-    tol = 1e-12 * f_lo
-    side = 0
-    for _ in range(EVENT_ITERATIONS):
-        for i in range(n):
-            y[i] = ysave[i]
-        _rk4(t, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
-             ytmp, sdir)
-        f_mid = sdir * y[V]
-        if abs(f_mid) <= tol:
-            break
-        if f_mid > 0.0:
-            lo, f_lo = theta, f_mid
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
-        else:
-            hi, f_hi = theta, f_mid
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
-        theta = lo + (hi - lo) * f_lo / (f_lo - f_hi)
-    else:
-        for i in range(n):
-            y[i] = ysave[i]
-        _rk4(t, y, theta * h, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
-             ytmp, sdir)
-    y[V] = 0.0
-    return theta
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _locate_breakaway(t, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
-                      ysave, breakaway, f_start, f_end):
-    """Fraction of the stuck step from ``ysave`` at which |applied force| reaches the
-    breakaway level (regula falsi, Illinois); y is left there, still stuck."""
-    n = y.shape[0]
-    for i in range(n):
-        y[i] = ysave[i]
-    derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
-    lo, g_lo = 0.0, abs(f_start) - breakaway
-    hi, g_hi = 1.0, abs(f_end) - breakaway
+    lo, g_lo = 0.0, g_start
+    hi, g_hi = 1.0, g_end
     theta = lo + (hi - lo) * g_lo / (g_lo - g_hi)
     side = 0
     for _ in range(EVENT_ITERATIONS):
         for i in range(n):
             y[i] = ysave[i]
-        _rk4(t, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
-             ytmp, 0.0)
-        g_mid = abs(applied_force(t + theta * h, y, u, p, sup_t, sup_v, ext_t, ext_v,
-                                  k4)) - breakaway
-        if abs(g_mid) <= 1e-12 * breakaway:
+        _rk4(t, y, theta * h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, sdir)
+        if stuck:
+            g_mid = breakaway - abs(applied_force(t + theta * h, y, u, p, sup_t, sup_v,
+                                                  ext_t, ext_v, k4))
+        else:
+            g_mid = sdir * y[V]
+        if abs(g_mid) <= tol:
             break
-        if g_mid < 0.0:
+        if g_mid > 0.0:
             lo, g_lo = theta, g_mid
             if side == 1:
                 g_hi *= 0.5
@@ -301,8 +266,10 @@ def _locate_breakaway(t, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
     else:
         for i in range(n):
             y[i] = ysave[i]
-        _rk4(t, y, theta * h, u, True, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
-             ytmp, 0.0)
+        _rk4(t, y, theta * h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
+             ytmp, sdir)
+    if not stuck:
+        y[V] = 0.0
     return theta
 
 
@@ -359,9 +326,13 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
                 if j > 0 and abs(f_prev) <= breakaway:
                     # breakaway inside the previous (stuck) step: redo it split there
                     t_prev = tj - h
-                    theta = _locate_breakaway(t_prev, y, h, u, p, sup_t, sup_v, ext_t,
-                                              ext_v, k1, k2, k3, k4, ytmp, ysave,
-                                              breakaway, f_prev, f_app)
+                    for i in range(n):
+                        y[i] = ysave[i]
+                    derivatives(t_prev, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+                    theta = _locate_event(t_prev, y, h, u, True, 0.0, p, sup_t, sup_v,
+                                          ext_t, ext_v, k1, k2, k3, k4, ytmp, ysave,
+                                          breakaway - abs(f_prev), breakaway - abs(f_app),
+                                          1e-12 * breakaway, breakaway)
                     t_b = t_prev + theta * h
                     sd = _slide_start(t_b, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
                     _rk4(t_b, y, (1.0 - theta) * h, u, False, p, sup_t, sup_v, ext_t,
@@ -379,8 +350,9 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
         _rk4(tj, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, sdir)
         if friction and not stuck and sdir * v_old > 0.0 and sdir * y[V] <= 0.0:
             # the piston stopped inside the step: integrate to the stop, then decide
-            theta = _locate_stop(tj, y, h, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3,
-                                 k4, ytmp, ysave, sdir, v_old, y[V])
+            theta = _locate_event(tj, y, h, u, False, sdir, p, sup_t, sup_v, ext_t, ext_v,
+                                  k1, k2, k3, k4, ytmp, ysave, sdir * v_old, sdir * y[V],
+                                  1e-12 * (sdir * v_old), breakaway)
             t_stop = tj + theta * h
             f_stop = applied_force(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)
             stuck = abs(f_stop) <= breakaway
