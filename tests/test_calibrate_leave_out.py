@@ -38,6 +38,10 @@ def test_the_contradicting_record_is_left_out_and_the_others_fit_to_their_noise(
     assert lo <= 0.034 <= hi and not lo <= 0.050 <= hi
     assert any(n.startswith("record(s) c left out of the fit") for n in res.notes)
     assert res.to_json()["records"]["c"]["used"] is False
+    fig = res.plot()
+    titles = [ax.get_title() for ax in fig.axes]
+    marked = {t.split(":")[0] for t in titles if t.endswith("(left out of the fit)")}
+    assert marked == {"c"}
 
 
 def test_consistent_records_are_all_used():

@@ -148,7 +148,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
               f"Delta J {prof.threshold:.4g})")
     print(f"rank {res.rank} of {len(res.symbols)}, condition number "
           f"{res.condition_number:.3g}; fit " + ", ".join(
-              f"{k} {v:.1f} %" for k, v in res.fit_percent.items()))
+              f"{r.name} {r.mean_fit_percent:.1f} %" + ("" if r.used else " (left out)")
+              for r in res.records))
     for note in res.notes:
         print(f"note: {note}")
     for f in files:

@@ -58,7 +58,9 @@ def plot_calibration(result: Any, *, max_records: int = 8,
         ax.plot(rec.t, rec.measured[c] * k, color="k", lw=1.0, label="measured")
         ax.plot(rec.t, rec.fitted[c] * k, color="tab:red", lw=1.0, ls="--", label="model")
         ax.set_ylabel(f"{label} [{unit}]")
-        ax.set_title(f"{rec.name}: fit {rec.fit_percent[c]:.1f} %", fontsize=8)
+        ax.set_title(f"{rec.name}: fit {rec.fit_percent[c]:.1f} %"
+                     + ("" if getattr(rec, "used", True) else " (left out of the fit)"),
+                     fontsize=8)
         ax.legend(fontsize=7, frameon=False)
         axr.plot(rec.t, (rec.measured[c] - rec.fitted[c]) * k, color="tab:blue", lw=0.8)
         axr.axhline(0.0, color="0.6", lw=0.6)
