@@ -350,16 +350,20 @@ MISFIT_CHI2 = 2.0
 MISFIT_GAIN = 0.5
 
 
-def _chi2_by_record(problem: CalibrationProblem, z: np.ndarray) -> list[float]:
-    """Chi-square per sample of every record of ``problem`` at ``z``."""
-    r = problem.residuals(z)
+def _by_record(problem: CalibrationProblem, r: np.ndarray) -> list[np.ndarray]:
+    """The residual vector ``r`` of ``problem`` cut into its records' parts."""
     out, start = [], 0
     for rec in problem.records:
         size = len(rec.t) * len(rec.outputs)
-        seg = r[start:start + size]
+        out.append(r[start:start + size])
         start += size
-        out.append(float(seg @ seg) / max(size, 1))
     return out
+
+
+def _chi2_by_record(problem: CalibrationProblem, z: np.ndarray) -> list[float]:
+    """Chi-square per sample of every record of ``problem`` at ``z``."""
+    return [float(seg @ seg) / max(seg.size, 1)
+            for seg in _by_record(problem, problem.residuals(z))]
 
 
 def _leave_out_misfits(problem: CalibrationProblem, best_z: np.ndarray, n_starts: int,
@@ -510,12 +514,8 @@ def _record_fits(problem: CalibrationProblem,
     """Measured vs fitted outputs, fit percentage, chi-square per sample and step count
     of every record."""
     fits = []
-    r_all = problem.residuals_from(sims)
-    start = 0
-    for i, (rec, sim) in enumerate(zip(problem.records, sims, strict=True)):
-        size = len(rec.t) * len(rec.outputs)
-        seg = r_all[start:start + size]
-        start += size
+    segs = _by_record(problem, problem.residuals_from(sims))
+    for i, (rec, sim, seg) in enumerate(zip(problem.records, sims, segs, strict=True)):
         pct = {}
         for c in rec.outputs:
             y = rec.signals[c]
@@ -523,6 +523,6 @@ def _record_fits(problem: CalibrationProblem,
             pct[c] = 100.0 * (1.0 - float(np.linalg.norm(y - sim[c])) / den) if den > 0 \
                 else math.nan
         fits.append(RecordFit(rec.name, rec.t, dict(rec.signals), sim, pct,
-                              chi2_per_sample=float(seg @ seg) / max(size, 1),
+                              chi2_per_sample=float(seg @ seg) / max(seg.size, 1),
                               substeps=problem.substeps[i], step_error=problem.accuracy[i]))
     return tuple(fits)
