@@ -52,15 +52,25 @@ def subpackages() -> list[str]:
 
 @needs_sphinx
 def test_api_reference_builds_without_warnings(tmp_path: Path) -> None:
-    command = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-               "-d", str(tmp_path / "doctrees"), str(API), str(tmp_path / "html")]
+    # Sphinx's "dummy" builder reads, transforms and resolves every page as the HTML one does
+    # (so missing cross-references, bad directives and numpydoc errors all warn), but writes
+    # no HTML: about a third of the build's time (measured 32.8 s against 47.7 s); what only
+    # the HTML writer could warn about (theme, static paths) is not checked here
+    command = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "dummy",
+               "-d", str(tmp_path / "doctrees"), str(API), str(tmp_path / "out")]
     run = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600,
                          env={**os.environ, "MPLBACKEND": "Agg"})
     assert run.returncode == 0, f"sphinx-build -W failed:\n{run.stdout}\n{run.stderr}"
-    page = (tmp_path / "html" / "plant.html").read_text(encoding="utf-8")
+    import pickle
+
+    from docutils import nodes
+
+    with open(tmp_path / "doctrees" / "plant.doctree", "rb") as fh:
+        page = pickle.load(fh)
+    ids = {i for node in page.findall(nodes.Element) for i in node.get("ids", [])}
     # autodoc really documented the modules (also the numba-compiled functions)
-    assert 'id="hydroqft.plant.orifice.orifice_flow"' in page
-    assert 'id="hydroqft.plant.linearized.operating_point"' in page
+    assert "hydroqft.plant.orifice.orifice_flow" in ids
+    assert "hydroqft.plant.linearized.operating_point" in ids
 
 
 def test_every_subpackage_has_a_reference_page() -> None:
