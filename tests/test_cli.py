@@ -3,17 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 from hydroqft.cli import main
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "hydroqft.cli", *args], capture_output=True,
-                          text=True, cwd=cwd)
 
 
 def test_scenarios_lists_every_builtin(capsys):
@@ -46,8 +39,9 @@ def test_simulate_set_override_with_units(tmp_path, capsys):
 
 
 def test_main_job_writes_plot_data_and_metrics(tmp_path):
-    proc = run_cli("simulate", "table6.1", "--out", str(tmp_path / "t"))
-    assert proc.returncode == 0, proc.stderr
+    """In the process (``main``): the files are the command's; a separate process's start
+    and exit code are test_python_dash_m_runs_the_cli's."""
+    assert main(["simulate", "table6.1", "--out", str(tmp_path / "t")]) == 0
     names = sorted(p.name for p in (tmp_path / "t").iterdir())
     assert names == ["metrics.json", "table6.1.csv", "table6.1.png"]
     m = json.loads((tmp_path / "t" / "metrics.json").read_text())
@@ -74,11 +68,15 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, args, messa
     assert captured.out == "" and not out.exists()
 
 
-def test_malformed_toml_scenario(tmp_path):
+def test_malformed_toml_scenario(tmp_path, capsys):
+    """In the process: a separate process's exit 2 with no traceback is
+    test_python_dash_m_runs_the_cli's."""
     bad = tmp_path / "bad.toml"
     bad.write_text("duration = [\n")
-    proc = run_cli("simulate", str(bad), "--out", str(tmp_path / "o"))
-    assert proc.returncode == 2 and "malformed TOML" in proc.stderr
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "malformed TOML" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
 
 
@@ -89,13 +87,18 @@ def test_python_dash_m_runs_the_cli():
     import sys
     from pathlib import Path
 
+    from hydroqft import __version__
+
     env = dict(os.environ)
     src = str(Path(__file__).resolve().parents[1] / "src")
     env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
-    out = subprocess.run([sys.executable, "-m", "hydroqft", "scenarios"], capture_output=True,
+    # --version: exit 0 with the package's version (the listing of test_scenarios_lists_
+    # every_builtin, in the process, imports the simulator: seconds of a second start)
+    out = subprocess.run([sys.executable, "-m", "hydroqft", "--version"], capture_output=True,
                          text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.splitlines()[0].split()[0] == "fig2.4"
+    assert out.stdout.split() == ["hydroqft", __version__]
     bad = subprocess.run([sys.executable, "-m", "hydroqft", "simulate", "no-such-scenario"],
                          capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().splitlines()[-1].startswith("hydroqft: error: unknown scenario")
