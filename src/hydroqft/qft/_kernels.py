@@ -670,3 +670,42 @@ def prefilter_score(w, x, nz, nc, lo, hi, wide, weight):
                 worst_wide = m
     return worst + weight * worst_wide if any_wide else worst
 
+
+
+@nb.njit(cache=True)
+def prefilter_grid_scores(real, pair, idx, nz, nc, lo, hi, wide, weight):
+    """Scores of the prefilter grid's points (rows of ``idx``, axis indices) from the
+    tables ``real`` ``(n_grid, F)`` (one real corner's dB) and ``pair`` ``(n_grid, n_damp,
+    F)`` (one pair's dB): the compiled twin of ``prefilter._GridScore``, adding the table
+    rows in its order (zeros, then poles, then pairs) so the scores are the same numbers,
+    without a ``(points, F)`` array per term."""
+    n_pts = idx.shape[0]
+    nr = idx.shape[1] - 2 * nc
+    n_f = real.shape[1]
+    any_wide = False
+    for i in range(n_f):
+        if wide[i]:
+            any_wide = True
+    out = np.empty(n_pts)
+    for r in range(n_pts):
+        worst = _INF
+        worst_wide = _INF
+        for i in range(n_f):
+            zs = 0.0
+            for k in range(nz):
+                zs += real[idx[r, k], i]
+            ps = 0.0
+            for k in range(nz, nr):
+                ps += real[idx[r, k], i]
+            f = zs - ps
+            for j in range(nc):
+                f -= pair[idx[r, nr + j], idx[r, nr + nc + j], i]
+            a = f - lo[i]
+            b = hi[i] - f
+            m = a if a < b else b
+            if m < worst:
+                worst = m
+            if wide[i] and m < worst_wide:
+                worst_wide = m
+        out[r] = worst + weight * worst_wide if any_wide else worst
+    return out

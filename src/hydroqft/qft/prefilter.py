@@ -247,7 +247,8 @@ class _GridScore:
 
     def __init__(self, omega, axis, damp, nz: int, nc: int, lo, hi, wide) -> None:
         self.nz, self.nc = nz, nc
-        self.lo, self.hi, self.wide = lo, hi, wide
+        self.lo, self.hi = (np.ascontiguousarray(a, dtype=float) for a in (lo, hi))
+        self.wide = np.ascontiguousarray(wide, dtype=np.bool_)
         self.real = _corner_db(omega, 10.0 ** axis)                      # (n_grid, F)
         wn = (10.0 ** axis)[:, None, None]
         zeta = damp[None, :, None]
@@ -255,23 +256,11 @@ class _GridScore:
         self.pair = 10.0 * np.log10((1.0 - r * r) ** 2 + (2.0 * zeta * r) ** 2)
 
     def __call__(self, idx: np.ndarray) -> np.ndarray:
-        """Scores of the grid points whose axis indices are the rows of ``idx``."""
-        nz, nc = self.nz, self.nc
-        nr = idx.shape[1] - 2 * nc
-        zs = 0.0
-        for k in range(nz):
-            zs = zs + self.real[idx[:, k]]
-        ps = 0.0
-        for k in range(nz, nr):
-            ps = ps + self.real[idx[:, k]]
-        f = zs - ps
-        for j in range(nc):
-            f = f - self.pair[idx[:, nr + j], idx[:, nr + nc + j]]
-        m = np.minimum(f - self.lo, self.hi - f)
-        s = np.min(m, axis=-1)
-        if np.any(self.wide):
-            s = s + CENTERING_WEIGHT * np.min(m[..., self.wide], axis=-1)
-        return s
+        """Scores of the grid points whose axis indices are the rows of ``idx`` (compiled,
+        :func:`hydroqft.qft._kernels.prefilter_grid_scores`)."""
+        return K.prefilter_grid_scores(self.real, self.pair, np.ascontiguousarray(idx),
+                                       self.nz, self.nc, self.lo, self.hi, self.wide,
+                                       CENTERING_WEIGHT)
 
 
 def fit_prefilter(band: PrefilterBand, omega=None, structure: str = "2 real poles", *,
@@ -405,8 +394,7 @@ def _search(w, lo, hi, nz: int, npole: int, nc: int, log_range: tuple[float, flo
         idx = idx[np.all(np.diff(idx[:, nz:nr], axis=1) >= 0, axis=1)]
     mesh = np.column_stack([a[idx[:, k]] for k, a in enumerate(axes)])
     grid_score = _GridScore(w, axis, damp, nz, nc, lo, hi, wide)
-    scores = np.concatenate([grid_score(chunk) for chunk in np.array_split(
-        idx, max(1, idx.shape[0] // 4096))])
+    scores = grid_score(idx)
     best_x, best_s = None, -np.inf
     for j in np.argsort(scores)[::-1][:5]:
         res = minimize(lambda x: -score(clip(x)), mesh[j], method="Nelder-Mead",
