@@ -6,9 +6,6 @@ from __future__ import annotations
 
 import http.client
 import json
-import os
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -408,32 +405,49 @@ def test_api_evaluate_is_analyze(shaper):
     assert len(out["loop"]["markers"]) == 11
 
 
-def test_cli_shape_prints_a_working_url(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
-    p = subprocess.Popen([sys.executable, "-m", "hydroqft.cli", "qft", "shape", "position",
-                          "--no-browser", "--save", str(tmp_path / "x.toml")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                         cwd=tmp_path)
-    try:
-        line = p.stdout.readline()
+def test_cli_shape_prints_a_working_url(tmp_path, capsys, monkeypatch):
+    """``qft shape`` in the process: the URL it prints answers with its token, the design
+    and the save path while ``main`` waits in the server; a SIGTERM there (``Terminated``,
+    what the handler raises) ends it with exit 143, one line and no traceback, and the
+    port is freed.  The real signals of a separate process are tests/test_safety_
+    processes.py's; the one ``python -m hydroqft`` start is tests/test_cli.py's.  On the
+    cheaper position file of tests/design_support.py (its name stays ``position``)."""
+    from design_support import small_position_file
+
+    from hydroqft._safety import Terminated
+    from hydroqft.cli import main
+    from hydroqft.shaper.server import ShaperHandle
+
+    seen = {}
+
+    def wait(handle):               # instead of blocking until a signal: ask the server
+        line = capsys.readouterr().out.strip().splitlines()[-1]
         assert "http://127.0.0.1:" in line and "token=" in line
         url = line.split()[-1]
         port = int(url.split(":")[2].split("/")[0])
-        token = url.split("token=")[1]
         c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-        c.request("GET", "/api/open", headers={"X-Hydroqft-Token": token})
+        c.request("GET", "/api/open", headers={"X-Hydroqft-Token": url.split("token=")[1]})
         r = c.getresponse()
-        body = json.loads(r.read())
-        assert r.status == 200 and body["design"]["name"] == "position"
-        assert body["save_path"] == str(tmp_path / "x.toml")
-    finally:
-        p.terminate()
-        p.wait(timeout=20)
-    assert "Traceback" not in p.stderr.read()
+        seen.update(status=r.status, body=json.loads(r.read()), port=port)
+        c.close()
+        raise Terminated()
+
+    monkeypatch.setattr(ShaperHandle, "wait", wait)
+    path = small_position_file(tmp_path)
+    assert main(["qft", "shape", str(path), "--no-browser",
+                 "--save", str(tmp_path / "x.toml")]) == 143
+    assert seen["status"] == 200 and seen["body"]["design"]["name"] == "position"
+    assert seen["body"]["save_path"] == str(tmp_path / "x.toml")
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "hydroqft: terminated (SIGTERM); nothing half-written"
+    with pytest.raises(OSError):        # stopped: nothing listens on the port any more
+        http.client.HTTPConnection("127.0.0.1", seen["port"], timeout=5).connect()
+    assert not (tmp_path / "x.toml").exists()
 
 
 def test_cli_shape_bad_file_is_one_line(capsys):
-    """In process (the subprocess's own start and exit are the test above's)."""
+    """In process (a separate process's start and exit are tests/test_cli.py's)."""
     from hydroqft.cli import main
 
     assert main(["qft", "shape", "nope.toml", "--no-browser"]) == 2
