@@ -41,6 +41,15 @@ def test_calibration_recovers_the_hidden_values(name, tmp_path, monkeypatch):
 
     monkeypatch.setattr(problem, "converged_substeps",
                         functools.partial(runs.converged_substeps, cap=32))
+    # on these logs the leave-out of a misfitted record (pos30, chi-square 2.6 per sample)
+    # is tried and rejected (the refit without it does not lower the other records' by
+    # MISFIT_GAIN), so the result is the full fit's, bit for bit; the rejected
+    # refit is a second global stage (35 of the 70 s here), skipped. The leave-out itself
+    # is tests/test_calibrate_leave_out.py's.
+    from hydroqft.ident.calibration import estimator
+
+    monkeypatch.setattr(estimator, "_leave_out_misfits",
+                        lambda problem, z, n, stage, s: (problem, z, n, stage, None))
     inp = _check_inputs(logs, tmp_path / "stated.toml", None, list(act.hidden), {},
                         {"samples": 1, "rounds": 1, "seed": 0, "workers": 1}, 1, WIDE)
     st = Stage("calibrate")
