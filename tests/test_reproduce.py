@@ -410,6 +410,23 @@ def test_our_designs_meet_their_specs_and_ship_as_c(quick_run):
             assert repr(float(v)) in src, (mode, v)
 
 
+def _no_drawing_no_certificate(mp):
+    """For a second end-to-end run whose property is the config's numbers: the figures
+    are built but not rendered to PNG (the session's quick run renders and checks them),
+    and the stability certificate is left out as the step leaves it out when it cannot
+    be computed (a skipped item; certificates of other rigs are
+    tests/test_certificate_rig.py's). About a quarter of the run's CPU time."""
+    import hydroqft.contact.certificate.report as certificate
+    import hydroqft.plotting.reproduce as figures
+    from hydroqft.errors import HydroqftError
+
+    def no_certificate(*args, **kwargs):
+        raise HydroqftError("left out by the test")
+
+    mp.setattr(figures, "png_bytes", lambda fig, dpi=100: b"")
+    mp.setattr(certificate, "certify_contact", no_certificate)
+
+
 def test_user_rig_config_end_to_end(tmp_path, quick_run, monkeypatch):
     """The same command designs for another actuator: a lower supply and a stiffer, narrower
     environment range give other families and their own verified designs."""
@@ -418,6 +435,7 @@ def test_user_rig_config_end_to_end(tmp_path, quick_run, monkeypatch):
     # designs' over the user's families (the rig loop's later rounds are
     # test_designs_are_closed_through_the_rig's and test_rig_design.py's)
     monkeypatch.setitem(RIG_ROUNDS, True, 1)
+    _no_drawing_no_certificate(monkeypatch)
     (tmp_path / "box.toml").write_text(
         '[parameters.k_e]\nnominal = 80\nrange = [60, 100]\nunit = "kN/m"\n')
     cfg = tmp_path / "rig.toml"
@@ -433,6 +451,9 @@ def test_user_rig_config_end_to_end(tmp_path, quick_run, monkeypatch):
     assert s["qft"]["force"]["ours"]["satisfied"] and s["qft"]["position"]["ours"]["satisfied"]
     assert list(s["scenarios"]) == ["fig4.20"]
     assert s["contact"]["table6.1"]["thesis"]["targets"]["all_met"]
+    contact = next(step for step in s["steps"] if step["name"] == "contact")
+    assert {"item": "stability certificate", "reason": "left out by the test"} in \
+        contact["skipped"]
 
 
 def test_robustness_sweeps_on_the_rig(quick_run):
