@@ -89,7 +89,9 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     """A sampled design over a grid family keeps the grid in the w-plane (members
     w_plane(zoh(P))), so design() can refine the template; the sampled verdict is given on
     the template it was verified on, and an independent sampled check of the same G/F on
-    a still denser grid (33 x 33) agrees with it."""
+    the next denser grid of that template (n -> 2n - 1 per axis: 17 x 17 for the 9 x 9
+    verdict; a 33 x 33 check found the same worst margins to the last digit at four
+    times the plants) agrees with it."""
     from hydroqft.qft.design import design
     from hydroqft.qft.problem import DesignProblem
     from hydroqft.qft.sampled import verify_sampled, w_plane_problem
@@ -119,7 +121,8 @@ def test_sampled_design_of_a_grid_family_refines_its_template():
     assert ad["verified_on"]["n_plants"] > 25
     # the verdict's template: the verified-on density, in the s-plane
     n_axis = ad["verified_on"]["n_per_axis"]
-    dense = DesignProblem.from_parts(PlantFamily.from_box(plant, box, n=33,
+    assert set(n_axis) == {"k", "a"} and n_axis["k"] == n_axis["a"]
+    dense = DesignProblem.from_parts(PlantFamily.from_box(plant, box, n=2 * n_axis["k"] - 1,
                                                    nominal={"k": 1.0, "a": 1.0}),
                               d.specs, list(d.omega), d.structure,
                               prefilter_structure="complex poles", sample_rate=1000.0)
