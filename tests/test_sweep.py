@@ -274,12 +274,17 @@ def test_dask_local_cluster_matches(reference, tmp_path):
     pd.testing.assert_frame_equal(table, reference)
 
 
-def test_unreachable_scheduler_fails_fast(tmp_path):
+def test_unreachable_scheduler_fails_fast(tmp_path, monkeypatch):
+    """The connection gives up after the runner's timeout (5 s; 0.5 s here: the property
+    is that the timeout is the one used and nothing is written)."""
+    import hydroqft.sweep.runner as runner
+
+    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 0.5)
     out = tmp_path / "never"
     t0 = time.perf_counter()
-    with pytest.raises(HydroqftError, match="cannot reach dask scheduler"):
+    with pytest.raises(HydroqftError, match=r"cannot reach dask scheduler .* 0\.5 s"):
         run_sweep("fig4.20", BOX, 4, scheduler="tcp://127.0.0.1:1", out_dir=out)
-    assert time.perf_counter() - t0 < 10
+    assert time.perf_counter() - t0 < 5
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
 
