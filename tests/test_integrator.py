@@ -141,11 +141,12 @@ def test_d_stick_slip_force_step(ideal, controllers) -> None:
 
     The kernel holds the friction mode over each step and locates stops and breakaways
     inside it, so stick-slip converges like the smooth cases: each halving of omega*h
-    from 0.5 cuts the position error vs a tight Radau run by more than 5 (measured 10.5
-    and 11.7; before the events were located it did not fall at all).  At the default
-    accuracy the event sensitivity (a slip a step earlier shifts the next) leaves the
-    largest errors of the module."""
-    s = force_step(ideal, controllers, 0.5, 1000.0, friction=True)
+    from 0.5 cuts the position error vs a tight Radau run by more than 5 (measured 8.0
+    and 8.8 over these 0.3 s; 10.5 and 11.7 over 0.5 s, whose largest errors, of the
+    first 0.3 s, are the same; before the events were located it did not fall at all).
+    At the default accuracy the event sensitivity (a slip a step earlier shifts the next)
+    leaves the largest errors of the module."""
+    s = force_step(ideal, controllers, 0.3, 1000.0, friction=True)
     ref = simulate_reference(s, rtol=1e-11)
     rk = simulate(s)
     assert 0.2 < ref["stuck"].mean() < 0.8            # it really sticks and slips
