@@ -131,19 +131,31 @@ def finish(proc: subprocess.Popen, timeout: float = 60.0) -> tuple[int, str, str
 def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
     sc = short_scenario(tmp_path, 1.5)
     out = tmp_path / "sw"
-    # enough samples that the first is still running when the second starts (the batched
-    # kernel runs 60 of the 0.3 s runs this test used in well under a second)
-    n = 4000
+    lock = out / LOCK_NAME
+    # the first sweep is stopped (SIGSTOP) once its lock names it, so it is alive and
+    # holding the folder however fast it would run or however slowly the second starts;
+    # a few hundred runs are enough (before: 4000, to outlast the second's start)
+    n = 200
+
+    def lock_names_its_holder() -> bool:
+        with contextlib.suppress(OSError, ValueError):
+            return json.loads(lock.read_text()).get("pid") == first.pid
+        return False
+
     first = cli("sweep", sc, "--samples", str(n), "--seed", "0", "--out", out, "--json")
     try:
-        wait_for(lambda: (out / LOCK_NAME).exists(), what="the first sweep's lock")
+        wait_for(lock_names_its_holder, what="the first sweep's lock")
+        first.send_signal(signal.SIGSTOP)
+        assert first.poll() is None, "the first sweep ended before the second one tried"
         second = cli("sweep", sc, "--samples", "60", "--seed", "1", "--out", out, "--json")
         code, stdout, err = finish(second)
         assert code == 2 and stdout == ""
         lines = messages(err)
         assert len(lines) == 1 and f"pid {first.pid} (sweep, started" in lines[0]
-        assert first.poll() is None, "the first sweep ended before the second one tried"
+        assert first.poll() is None
     finally:
+        with contextlib.suppress(OSError):
+            first.send_signal(signal.SIGCONT)
         code, stdout, err = finish(first, 120)
     assert code == 0, err
     manifest = json.loads((out / "sweep.json").read_text())
@@ -223,7 +235,7 @@ def test_a_killed_reproduce_leaves_the_previous_run_and_the_next_cleans_up(tmp_p
     first = cli("reproduce", "--quick", "--out", out)
     staging = out / f".staging-{first.pid}"
     wait_for(lambda: staging.is_dir() and any(staging.iterdir()), what="the staging folder")
-    time.sleep(1.0)
+    time.sleep(0.3)                  # mid-run: files already staged, none published
     first.kill()
     finish(first)
     assert _files(out) == before                 # old results, old report, nothing new
@@ -264,7 +276,7 @@ def test_ctrl_c_while_reproduce_starts_leaves_the_previous_run(tmp_path):
 def test_ctrl_c_during_the_qft_design_exits_130_in_one_line(tmp_path):
     proc = cli("qft", "design", "force_linear", "--out", tmp_path / "q", cwd=tmp_path)
     assert proc.stderr.readline().startswith("designing")
-    time.sleep(2.0)                  # inside the bounds / loop-shaping maths
+    time.sleep(1.0)                  # inside the bounds / loop-shaping maths (10+ s)
     assert proc.poll() is None
     os.kill(proc.pid, signal.SIGINT)
     code, _, err = finish(proc)
