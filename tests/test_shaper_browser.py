@@ -7,22 +7,14 @@ set; under CI a missing browser fails (``.ci/run`` installs it).
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
+from browser_support import chrome, skip_module_without_browser
 
 from hydroqft.controllers.library import get
 from hydroqft.qft.design import analyze
 from hydroqft.shaper import controller_from_json, controller_from_tf, serve
-
-SRC = Path(__file__).resolve().parents[1] / "src"
-
-
-from browser_support import chrome, skip_module_without_browser  # noqa: E402
 
 skip_module_without_browser()
 
@@ -102,7 +94,7 @@ def _assert_same(dom: dict, ref: dict) -> None:
         assert abs(dom[k] - ref[k]) <= 1e-6, (k, dom[k], ref[k])
 
 
-def test_shape_in_the_browser(app, tmp_path):
+def test_shape_in_the_browser(app, tmp_path, capsys):
     from selenium.webdriver import ActionChains
     from selenium.webdriver.support.ui import Select
 
@@ -181,11 +173,12 @@ def test_shape_in_the_browser(app, tmp_path):
     while d.find_element("id", "save-status").get_attribute("data-path") != str(target):
         assert time.monotonic() < end, "save did not finish"
         time.sleep(0.05)
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
-    r = subprocess.run([sys.executable, "-m", "hydroqft.cli", "qft", "analyze", str(target),
-                        "--json"], capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    # the command in the process (a separate process's start is tests/test_cli.py's)
+    from hydroqft.cli import main
+
+    capsys.readouterr()
+    assert main(["qft", "analyze", str(target), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
     assert out["source"] == "file"
     _assert_same({s["name"]: s["worst_margin_db"] for s in out["specs"]}, m2)
 
