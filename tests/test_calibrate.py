@@ -69,9 +69,12 @@ def truth() -> ActuatorParameters:
 
 @pytest.fixture(scope="module")
 def fitted(truth):
+    """The three hidden values fitted, with 200 bootstrap replicates and tau's profile
+    (test_bootstrap_and_profile_in_result reads them: one fit for both)."""
     with pytest.MonkeyPatch.context() as mp:
         capped_substeps(mp, LOG_SUBSTEPS)
-        return calibrate(records(truth, 0), params=NOISY, fit=list(HIDDEN))
+        return calibrate(records(truth, 0), params=NOISY, fit=list(HIDDEN), bootstrap=200,
+                         seed=1, profile=["tau"])
 
 
 def test_hidden_values_are_inside_table_4_2():
@@ -219,8 +222,10 @@ def test_cli_calibrate_end_to_end(tmp_path, capsys, substep_cap):
     assert "calibrated" in (out / "rig.toml").read_text()
     # the box drives a robustness sweep of a thesis scenario as it is
     capsys.readouterr()
+    # (no --out: the folder's Parquet chunks and plots are test_cli_sweep.py's; the box is
+    # under test here)
     rc = main(["sweep", "fig4.20", "--box", str(out / "box.toml"), "--samples", "2",
-               "--out", str(tmp_path / "sweep"), "--json"])
+               "--json"])
     assert rc == 0
     sweep = json.loads(capsys.readouterr().out)
     assert sweep["samples"] == 2
@@ -258,14 +263,12 @@ def test_block_bootstrap_matches_linear_theory(fitted):
     assert np.allclose(np.var(steps, axis=0), theory, rtol=0.2)
 
 
-def test_bootstrap_and_profile_in_result(truth, substep_cap):
+def test_bootstrap_and_profile_in_result(fitted, truth):
     """Bootstrap intervals and the profile of tau: in the result, its table and JSON; the
     profile interval agrees with the Jacobian one where the cost is near quadratic."""
-    substep_cap(LOG_SUBSTEPS)
-    res = calibrate(records(truth, 3), params=NOISY, fit=["tau", "k_sp"], bootstrap=200,
-                    seed=1, profile=["tau"])
+    res = fitted
     assert res.bootstrap_draws == 200
-    for sym in ("tau", "k_sp"):
+    for sym in HIDDEN:
         lo, hi = res.bootstrap_intervals[sym]
         assert lo < res.estimates[sym] < hi
         # noise resampled with its correlation plus the same roughness term: within a
@@ -291,10 +294,11 @@ def test_bootstrap_and_profile_in_result(truth, substep_cap):
     assert np.array_equal(ax.lines[0].get_xdata(), prof.values)
     assert np.array_equal(ax.lines[0].get_ydata(), prof.cost_increase)
     assert ax.lines[1].get_ydata()[0] == prof.threshold
+    one = records(truth, 3)[2:]
     with pytest.raises(HydroqftError, match="2 or more replicates"):
-        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], bootstrap=1)
+        calibrate(one, params=NOISY, fit=["tau"], bootstrap=1)
     with pytest.raises(HydroqftError, match="profile: k_e is not among"):
-        calibrate(records(truth, 3)[2:], params=NOISY, fit=["tau"], profile=["k_e"])
+        calibrate(one, params=NOISY, fit=["tau"], profile=["k_e"])
 
 
 def test_flat_profile_is_not_identifiable(substep_cap):
