@@ -72,8 +72,12 @@ def small_position_problem():
 
 @pytest.fixture(scope="module")
 def loop(small_position_problem):
+    """One process: the same rounds as with ``workers=2`` (pass rates, worst cases and G
+    alike, measured) without starting process pools inside a test worker (about 0.8 s
+    of CPU, 8.2 s -> 7.4 s); that workers change no result is tests/test_sweep.py's and
+    tests/test_worst_case.py's."""
     return design_on_rig(small_position_problem, "fig5.7", "5.1", rounds=3, samples=SAMPLES,
-                         maxiter=30, workers=2)
+                         maxiter=30, workers=1)
 
 
 def test_round_one_fails_on_the_rig_and_a_later_round_passes(loop):
