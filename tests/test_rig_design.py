@@ -194,8 +194,13 @@ def test_cli_bad_input_is_one_line(argv, needle, capsys):
 
 
 def test_cli_json_and_atomic_outputs(tmp_path, capsys):
+    """On the cheaper position file of tests/design_support.py (its name, and so the
+    output names, stay ``position``): the property is the command's JSON and files."""
+    from design_support import small_position_file
+
     out = tmp_path / "rig"
-    assert main(["qft", "design", "position", "--rig", "fig5.7", "--box", "5.1",
+    src = small_position_file(tmp_path)
+    assert main(["qft", "design", str(src), "--rig", "fig5.7", "--box", "5.1",
                  "--rounds", "1", "--samples", "8", "--workers", "1", "--out", str(out),
                  "--no-plot", "--json"]) == 0
     js = json.loads(capsys.readouterr().out)
