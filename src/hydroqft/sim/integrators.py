@@ -151,6 +151,15 @@ def local_substeps(y, u, p, period, accuracy, stability):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _at_rest(y):
+    """True, as a run-time bool: numba compiles a function once per *literal* bool
+    argument, and :func:`derivatives` called with ``True``, ``False`` and a bool variable
+    was compiled three times, about a third of the rig's compile time; every call here
+    passes a bool variable (this, its negation or ``stuck``), so it is compiled once."""
+    return y.shape[0] > 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
     """Applied force on the piston at rest (v = 0), N.
 
@@ -175,7 +184,7 @@ def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
         Pressure, gravity, contact, external and end-stop forces: what stiction
         must balance.
     """
-    return derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, scratch)
+    return derivatives(t, y, u, _at_rest(y), p, sup_t, sup_v, ext_t, ext_v, scratch, 0.0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -211,18 +220,19 @@ EVENT_ITERATIONS = 6
 def _slide_start(t, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, scratch):
     """The sliding direction at (t, y) and k1 in that mode (the piston is not stuck):
     the velocity's sign, or at v = 0 the applied force's (a breakaway)."""
+    at_rest = _at_rest(y)
     if y[V] > 0.0:
         sdir = 1.0
     elif y[V] < 0.0:
         sdir = -1.0
     else:
-        f0 = derivatives(t, y, u, True, p, sup_t, sup_v, ext_t, ext_v, scratch)
+        f0 = derivatives(t, y, u, at_rest, p, sup_t, sup_v, ext_t, ext_v, scratch, 0.0)
         sdir = 1.0 if f0 >= 0.0 else -1.0
-    derivatives(t, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1, sdir)
+    derivatives(t, y, u, not at_rest, p, sup_t, sup_v, ext_t, ext_v, k1, sdir)
     return sdir
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _locate_event(t, y, h, u, stuck, sdir, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
                   ytmp, ysave, g_start, g_end, tol, breakaway):
     """Fraction theta of the step from ``ysave`` (k1 at its start, in the step's mode) at
@@ -246,8 +256,8 @@ def _locate_event(t, y, h, u, stuck, sdir, p, sup_t, sup_v, ext_t, ext_v, k1, k2
         _rk4(t, y, theta * h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4,
              ytmp, sdir)
         if stuck:
-            g_mid = breakaway - abs(applied_force(t + theta * h, y, u, p, sup_t, sup_v,
-                                                  ext_t, ext_v, k4))
+            g_mid = breakaway - abs(derivatives(t + theta * h, y, u, stuck, p, sup_t, sup_v,
+                                                ext_t, ext_v, k4, 0.0))
         else:
             g_mid = sdir * y[V]
         if abs(g_mid) <= tol:
@@ -315,34 +325,37 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
     friction = p[P_FRICTION] != 0.0
     breakaway = p[P_FC] + p[P_FS]
     n = y.shape[0]
+    at_rest = _at_rest(y)             # True and False as bool variables (see _at_rest)
+    sliding = not at_rest
     f_prev = 0.0
     for j in range(n_steps):
         tj = t + j * h
         sdir = 0.0
         if stuck:
-            f_app = derivatives(tj, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
-            if abs(f_app) > breakaway:
-                stuck = False
+            f_app = derivatives(tj, y, u, at_rest, p, sup_t, sup_v, ext_t, ext_v, k1, 0.0)
+            stuck = abs(f_app) <= breakaway
+            if not stuck:
                 if j > 0 and abs(f_prev) <= breakaway:
                     # breakaway inside the previous (stuck) step: redo it split there
                     t_prev = tj - h
                     for i in range(n):
                         y[i] = ysave[i]
-                    derivatives(t_prev, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
-                    theta = _locate_event(t_prev, y, h, u, True, 0.0, p, sup_t, sup_v,
+                    derivatives(t_prev, y, u, at_rest, p, sup_t, sup_v, ext_t, ext_v, k1,
+                                0.0)
+                    theta = _locate_event(t_prev, y, h, u, at_rest, 0.0, p, sup_t, sup_v,
                                           ext_t, ext_v, k1, k2, k3, k4, ytmp, ysave,
                                           breakaway - abs(f_prev), breakaway - abs(f_app),
                                           1e-12 * breakaway, breakaway)
                     t_b = t_prev + theta * h
                     sd = _slide_start(t_b, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
-                    _rk4(t_b, y, (1.0 - theta) * h, u, False, p, sup_t, sup_v, ext_t,
+                    _rk4(t_b, y, (1.0 - theta) * h, u, sliding, p, sup_t, sup_v, ext_t,
                          ext_v, k1, k2, k3, k4, ytmp, sd)
                 sdir = _slide_start(tj, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
         elif friction:
             sdir = _slide_start(tj, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
             f_app = 0.0
         else:
-            f_app = derivatives(tj, y, u, False, p, sup_t, sup_v, ext_t, ext_v, k1)
+            f_app = derivatives(tj, y, u, sliding, p, sup_t, sup_v, ext_t, ext_v, k1, 0.0)
         for i in range(n):
             ysave[i] = y[i]
         f_prev = f_app
@@ -350,14 +363,14 @@ def advance(t, y, h, n_steps, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k
         _rk4(tj, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, sdir)
         if friction and not stuck and sdir * v_old > 0.0 and sdir * y[V] <= 0.0:
             # the piston stopped inside the step: integrate to the stop, then decide
-            theta = _locate_event(tj, y, h, u, False, sdir, p, sup_t, sup_v, ext_t, ext_v,
+            theta = _locate_event(tj, y, h, u, sliding, sdir, p, sup_t, sup_v, ext_t, ext_v,
                                   k1, k2, k3, k4, ytmp, ysave, sdir * v_old, sdir * y[V],
                                   1e-12 * (sdir * v_old), breakaway)
             t_stop = tj + theta * h
             f_stop = applied_force(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k2)
             stuck = abs(f_stop) <= breakaway
             if stuck:
-                derivatives(t_stop, y, u, True, p, sup_t, sup_v, ext_t, ext_v, k1)
+                derivatives(t_stop, y, u, at_rest, p, sup_t, sup_v, ext_t, ext_v, k1, 0.0)
                 sd = 0.0
             else:
                 sd = _slide_start(t_stop, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, k2)
