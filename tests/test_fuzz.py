@@ -66,8 +66,30 @@ def stubbed():
                          (equivalent, "family_from_records")):
         mp.setattr(module, name, _stub)
     mp.setattr(cli, "build_parser", functools.lru_cache(maxsize=1)(cli.build_parser))
+    mp.setattr(qft, "load_design", _loaded_once(qft.load_design))   # the CLI's (qd.)
     yield
     mp.undo()
+
+
+def _loaded_once(load_design):
+    """``load_design`` remembered per (file, rig) once it has loaded: the flag cases name
+    the same few shipped designs again and again (124 qft cases, 0.1-0.5 s a load, 7.7 of
+    the flag test's 10.5 s), and a shipped file on one rig loads to the same problem each
+    time; a refusal is not remembered (it is raised again by a fresh load). The design
+    files' own validation is test_fuzz_design_files'."""
+    done: dict[tuple, Any] = {}
+
+    def load(path_or_name, *, rig=None):
+        key = (os.fspath(path_or_name), rig)
+        try:
+            return done[key]
+        except KeyError:
+            done[key] = problem = load_design(path_or_name, rig=rig)
+            return problem
+        except TypeError:                # an unhashable rig: no memory
+            return load_design(path_or_name, rig=rig)
+
+    return load
 
 
 def _files(folder: Path) -> set[str]:
