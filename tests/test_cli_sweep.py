@@ -7,7 +7,16 @@ import json
 from hydroqft.cli import main
 
 
-def test_sweep_json_and_files(tmp_path, capsys):
+def test_sweep_json_and_files(tmp_path, capsys, monkeypatch):
+    """The figures are built but not rendered (their PNGs, drawn by the same sweep_main,
+    are tests/test_sweep.py's test_sweep_result_carries_the_table_summary_and_plots):
+    rendering them was about two thirds of this test's time."""
+    from matplotlib.figure import Figure
+
+    def no_render(fig, buf, **kwargs):
+        buf.write(b"png")
+
+    monkeypatch.setattr(Figure, "savefig", no_render)
     out = tmp_path / "sw"
     assert main(["sweep", "fig4.20", "--samples", "8", "--method", "sobol", "--seed", "2",
                  "--out", str(out), "--json"]) == 0
@@ -16,6 +25,8 @@ def test_sweep_json_and_files(tmp_path, capsys):
         assert key in payload
     assert payload["samples"] == 8 and 0.0 <= payload["pass_rate"] <= 1.0
     assert (out / "results.parquet").exists()
+    assert {str(out / n) for n in ("results.parquet", "histograms.png", "pass_fail.png",
+                                   "summary.json")} <= set(payload["files"])
     # resume on a finished sweep recomputes nothing and gives the same summary
     assert main(["sweep", "fig4.20", "--samples", "8", "--method", "sobol", "--seed", "2",
                  "--out", str(out), "--resume", "--json"]) == 0
