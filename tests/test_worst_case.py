@@ -129,7 +129,12 @@ def test_cli_reports_method_evaluations_and_starts(capsys):
     assert js["evaluations"] >= 8 + 2 * 18 and isinstance(js["passed"], bool)
 
 
-def test_cli_seeds_with_a_sweep_on_disk(tmp_path, capsys):
+def test_cli_seeds_with_a_sweep_on_disk(tmp_path, capsys, monkeypatch):
+    """The sweep's figures are built, not rendered (test_sweep.py renders them): the
+    property is the table the search is seeded with."""
+    from matplotlib.figure import Figure
+
+    monkeypatch.setattr(Figure, "savefig", lambda fig, buf, **kwargs: buf.write(b"png"))
     out = tmp_path / "sw"
     assert main(["sweep", "fig5.7", "--box", "5.1", "--samples", "8", "--out", str(out),
                  "--json"]) == 0
