@@ -38,6 +38,19 @@ def open_record():
 SETTINGS = dict(params=NOISY, starts=2, seed=3, bootstrap=20, profile=1)
 
 
+@pytest.fixture(scope="module")
+def fitted_estimator(open_record):
+    """``Calibrator(["tau"], **SETTINGS)`` fitted once (at the log's 256 steps per sample,
+    conftest; not a convergence test): the first fit of both estimator tests."""
+    from conftest import capped_substeps
+
+    cal = Calibrator(["tau"], **SETTINGS)
+    with pytest.MonkeyPatch.context() as mp:
+        capped_substeps(mp, 256)
+        assert cal.fit(open_record) is cal
+    return cal
+
+
 def _same(a, b) -> bool:
     """Exact equality of result fields, NaN equal to NaN, arrays and nested containers."""
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
@@ -76,10 +89,8 @@ def test_init_only_stores_hyperparameters():
         cal.set_params(start=2)
 
 
-def test_fit_returns_self_with_fitted_attributes(open_record, substep_cap):
-    substep_cap(256)        # the log's own step count (conftest); not a convergence test
-    cal = Calibrator(["tau"], **SETTINGS)
-    assert cal.fit(open_record) is cal
+def test_fit_returns_self_with_fitted_attributes(fitted_estimator):
+    cal = fitted_estimator            # fit() returned self (asserted in the fixture)
     res = cal.result_
     assert cal.params_ is res.params
     assert cal.estimates_ == res.estimates and cal.intervals_ == res.intervals
@@ -91,14 +102,15 @@ def test_fit_returns_self_with_fitted_attributes(open_record, substep_cap):
     assert cal.get_params()["starts"] == 2              # the fit leaves them as they were
 
 
-def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record, substep_cap):
+def test_refit_same_seed_identical_and_wrapper_bit_identical(open_record, fitted_estimator,
+                                                             substep_cap):
     """Two fits of one estimator, a fresh estimator from its get_params(), and
     calibrate() give the same numbers to the bit (Sobol' starts, roughness points,
     bootstrap and profile all seeded); every fit capped alike at the log's 256 steps per
     sample (conftest; test_numbers_unchanged_from_the_single_function runs the default)."""
     substep_cap(256)
-    cal = Calibrator(["tau"], **SETTINGS)
-    first = cal.fit(open_record).result_
+    cal = fitted_estimator
+    first = cal.result_
     second = cal.fit(open_record).result_
     assert second is not first
     assert _same_result(first, second) == []
