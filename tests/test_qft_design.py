@@ -172,12 +172,15 @@ def test_shipped_position_design_keeps_the_default_margin(position_design):
 def test_design_force_nonlinear_continuous_meets_all_specs():
     # the continuous problem (no sample rate) with (4.54)'s structure: as before the
     # sampled-data design, it meets every spec (its poles lie beyond the 200 Hz Nyquist
-    # frequency, so the rig would refuse it)
+    # frequency, so the rig would refuse it).  Bounds at the file's 11 frequencies only
+    # (dense_ratio 0): half the design time, and the verdict is still the verification
+    # grid's, checked again below on 4000 points (the same worst margin, +6.7e-8 dB, as
+    # with the file's denser bound grid)
     d = dataclasses.replace(load_design("force_nonlinear"), sample_rate=None,
                             structure=ControllerStructure(integrators=1, real_zeros=2,
                                                           complex_poles=1,
                                                           corner_range=(0.1, 1e4)))
-    r = design(d).to_json()
+    r = design(dataclasses.replace(d, dense_ratio=0.0)).to_json()
     assert r["satisfied"] and r["ok"] and r["nominal_stable"], r["specs"]
     G = TransferFunction(r["controller"]["num"], r["controller"]["den"])
     F = TransferFunction(r["prefilter"]["num"], r["prefilter"]["den"])
