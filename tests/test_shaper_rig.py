@@ -267,8 +267,9 @@ def test_rig_design_runs_on_the_users_rig(params, monkeypatch, tmp_path):
 def test_cli_shape_config_and_box(tmp_path, capsys, monkeypatch):
     """qft shape --config RIG --box BOX: the rig line and each override line once on
     stderr, the URL on stdout, the API's rig; a bad --config is one line, exit 2.  In
-    process: the server is asked while ``main`` waits in it (the subprocess's own start
-    and Ctrl-C are tests/test_shaper.py's test_cli_shape_prints_a_working_url)."""
+    process: the server is asked while ``main`` waits in it (a separate process's start
+    is tests/test_cli.py's; the end on SIGTERM tests/test_shaper.py's
+    test_cli_shape_prints_a_working_url)."""
     from hydroqft.cli import main
     from hydroqft.shaper.server import ShaperHandle
 
