@@ -29,14 +29,18 @@ from pathlib import Path
 #: function name) and the work that compiles it (CLI argument lists; "design" is a small
 #: QFT design in Python)
 PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
-    "loop": ([("hydroqft.sim.loop", "run_loop")],
+    # the rig's kernels (the single-run loop and the batched one share the plant model's
+    # compiled functions, so one process compiles both) against the QFT and Golubev ones:
+    # about 26 and 30 s of CPU on a cold cache, measured; with the batched kernel in the
+    # other part, which runs at the same time, the plant model was compiled twice (15 and
+    # 65 s)
+    "loop": ([("hydroqft.sim.loop", "run_loop"), ("hydroqft.sim.batch", "run_batch_kernel")],
              [["simulate", "fig4.20", "--no-plot"], ["simulate", "table6.1", "--no-plot"],
-              ["simulate", "fig2.4", "--no-plot"]]),
-    "rest": ([("hydroqft.sim.batch", "run_batch_kernel"),
-              ("hydroqft.qft._kernels", "loop_population"),
+              ["simulate", "fig2.4", "--no-plot"],
+              ["sweep", "fig5.7", "--samples", "2", "--workers", "1"]]),
+    "rest": ([("hydroqft.qft._kernels", "loop_population"),
               ("hydroqft.ident.golubev", "_foh_recurrence")],
-             ["design", ["sweep", "fig5.7", "--samples", "2", "--workers", "1"],
-              ["equivalent", "force", "--samples", "2"]]),
+             ["design", ["equivalent", "force", "--samples", "2"]]),
 }
 
 #: how long a worker waits for the other workers' parts, s
