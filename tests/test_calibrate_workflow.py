@@ -44,9 +44,13 @@ Tu = "Tu_4.22a"
 Tl = "Tl_4.22b"
 
 [design]
-frequencies = [1, 5, 10, 30]
+frequencies = [0.5, 1, 2, 5, 10, 20, 30, 50]
 seed = 0
 maxiter = 20
+# bounds at the design frequencies only (the default 1.1 adds dense ones between them):
+# 8.7 s for this command in its own process against 17 s with [1, 5, 10, 30] and the
+# dense ones (both stable over the family; tracking is missed either way)
+dense_ratio = 0
 
 [controller]
 integrators = 1
