@@ -54,13 +54,10 @@ def rig_and_logs(tmp_path_factory) -> tuple[Path, list[Path]]:
 def commissioned(rig_and_logs, tmp_path_factory) -> tuple[int, Path]:
     rig, logs = rig_and_logs
     out = tmp_path_factory.mktemp("out") / "DIR"
-    # two certificate points (Latin hypercube in the 10-symbol box, as 4 were): the dwell
-    # check's cost grows with their square (12.8 s at 4, 5.3 s at 2); the stages' wiring,
-    # not the certificate's coverage, is under test (tests/test_certificate*.py)
     with pytest.MonkeyPatch.context() as mp:
         capped_substeps(mp, CAP)
         code = main(["commission", *map(str, logs), "--config", str(rig), "--out", str(out),
-                     "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "2",
+                     "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4",
                      "--family-samples", "2"])
     return code, out
 
