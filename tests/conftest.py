@@ -3,8 +3,18 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
+
+# One OpenBLAS thread per test process, set before numpy loads in the xdist workers (they
+# inherit this environment, as do the CLI subprocesses the tests start): the suite runs
+# two workers on two cores, and the BLAS calls of the tests are on small matrices (expm
+# and solve of 5 x 5 blocks in the sampled verification), where a second BLAS thread
+# only contends with the other worker. Two test modules run side by side as the two
+# workers do, twice each way: 35.8 / 27.5 s and 53.1 / 42.6 s wall with the default
+# against 27.9 / 14.8 s and 42.5 / 34.5 s with one thread (shared machine).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 @pytest.fixture(scope="session")
