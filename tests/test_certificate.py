@@ -155,6 +155,20 @@ def test_dwell_tight_on_scaled_rotations_with_amplifying_switch():
                               sequences=1, cycles=400) > 1e6
 
 
+def test_periodic_divergence_is_the_spectral_radius_of_every_cycle_matrix():
+    """The batched grid against cycle_matrix's own product, one sequence at a time."""
+    rng = np.random.default_rng(7)
+    Aa, Ab = rng.normal(size=(4, 4)), rng.normal(size=(6, 6))
+    Aa *= 0.95 / np.max(np.abs(np.linalg.eigvals(Aa)))
+    Ab *= 0.97 / np.max(np.abs(np.linalg.eigvals(Ab)))
+    Mab, Mba = rng.normal(size=(6, 4)), rng.normal(size=(4, 6))
+    grid = periodic_divergence(Aa, Ab, Mab, Mba, max_a=7, max_b=11)
+    ref = np.array([[np.max(np.abs(np.linalg.eigvals(cycle_matrix(Aa, Ab, Mab, Mba, ta, tb))))
+                     for tb in range(1, 12)] for ta in range(1, 8)])
+    np.testing.assert_allclose(grid, ref, rtol=1e-10)
+    assert grid.max() > 1.0 > grid.min()        # divergent and contracting cycles both
+
+
 def test_dwell_on_stable_modes_whose_fast_switching_diverges():
     # each mode is stable (spectral radius 0.9), A_b^1 A_a^1 has radius 8.8
     lam, k = 0.9, 3.0
