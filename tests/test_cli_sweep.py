@@ -34,6 +34,17 @@ def test_sweep_json_and_files(tmp_path, capsys, monkeypatch):
     assert again["passed"] == payload["passed"] and again["worst"] == payload["worst"]
 
 
+def test_sweep_no_plot_writes_the_tables_without_figures(tmp_path, capsys):
+    out = tmp_path / "np"
+    assert main(["sweep", "fig4.20", "--samples", "4", "--method", "sobol", "--seed", "2",
+                 "--out", str(out), "--no-plot", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert not list(out.glob("*.png"))
+    assert not any(f.endswith(".png") for f in payload["files"])
+    assert (out / "results.parquet").exists() and (out / "summary.json").exists()
+    assert json.loads((out / "summary.json").read_text())["samples"] == 4
+
+
 def test_sweep_bad_input_exit_2(tmp_path, capsys):
     assert main(["sweep", "fig4.20", "--samples", "0"]) == 2
     assert main(["sweep", "fig4.20", "--samples", "4", "--workers", "0"]) == 2

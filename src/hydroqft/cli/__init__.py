@@ -13,7 +13,7 @@
                        [--starts N] [--bootstrap N] [--profile N] [--ideal-sensors]
                        [--no-plot] [--json]
     hydroqft sweep SCENARIO --samples N [--method lhs] [--workers K | --scheduler ADDR]
-                   [--out DIR] [--resume] [--json]
+                   [--out DIR] [--resume] [--no-plot] [--json]
     hydroqft worst-case SCENARIO --metric NAME [--box 4.2] [--method differential_evolution]
                         [--seed-samples 200 | --start results.parquet] [--workers 2] [--json]
     hydroqft equivalent {force,position,force-disturbance,position-disturbance}

@@ -36,7 +36,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     scenario, box = rig_scenario(args)
     result = sweep_main(scenario, args.samples, args.method, args.seed, args.workers,
                         args.scheduler, args.out, args.resume, args.json, box=box,
-                        metric=args.metric, plots=args.out is not None, **budgets)
+                        metric=args.metric, plots=args.out is not None and not args.no_plot,
+                        **budgets)
     if args.json:
         print(json.dumps(clean(result.to_json()), indent=2))
     else:
@@ -61,6 +62,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--metric", help="metric that ranks the worst sample")
     p.add_argument("--out", help="folder for Parquet chunks, results and plots")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    p.add_argument("--no-plot", action="store_true",
+                   help="with --out: no figures (histograms.png, pass_fail.png)")
     p.add_argument("--max-memory", metavar="SIZE", help="memory budget of the sweep's "
                    "tables, e.g. 8GiB (default 2GiB; see docs/robustness.md)")
     p.add_argument("--max-time", metavar="DURATION", help="budget of the estimated wall "
