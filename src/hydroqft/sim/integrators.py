@@ -154,8 +154,9 @@ def local_substeps(y, u, p, period, accuracy, stability):
 def _at_rest(y):
     """True, as a run-time bool: numba compiles a function once per *literal* bool
     argument, and :func:`derivatives` called with ``True``, ``False`` and a bool variable
-    was compiled three times, about a third of the rig's compile time; every call here
-    passes a bool variable (this, its negation or ``stuck``), so it is compiled once."""
+    was compiled three times (the rig's cold compile took about twice as long); every
+    call here passes a bool variable (this, its negation or ``stuck``), so it is
+    compiled once."""
     return y.shape[0] > 0
 
 
