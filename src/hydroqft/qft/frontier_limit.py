@@ -26,7 +26,7 @@ specs alone; docs/qft.md, section "Frontier", states and proves it.  Two parts:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -99,13 +99,17 @@ class MarginLimit:
     uniform_frequency : float, rad/s
         Where part 1 binds (nan when part 2 decides).
     pointwise_db, integral_db : float, dB
-        The two parts of :attr:`uniform_db`.
+        The per-frequency and Bode-integral parts of :attr:`uniform_db`.
     spec_db : dict
         Per spec name: no controller that keeps every other spec's required margin keeps
         more than this on it (dB; ``-inf``: the others alone cannot be kept).
     spec_frequency : dict
         Per spec name: where the per-frequency part of :attr:`spec_db` binds (rad/s).
     notes : tuple of str
+    spread_db : float, dB
+        The gain-spread integral's part of :attr:`uniform_db`
+        (:mod:`hydroqft.qft.frontier_green`; ``inf``: it proves nothing below the other
+        parts).
     """
 
     sample_rate: float
@@ -116,6 +120,7 @@ class MarginLimit:
     spec_db: dict = field(default_factory=dict)
     spec_frequency: dict = field(default_factory=dict)
     notes: tuple = ()
+    spread_db: float = math.inf
 
     def relaxation_db(self, name: str, required_db: float) -> float:
         """Least relaxation of spec ``name`` (dB) any controller needs, the others kept.
@@ -336,18 +341,67 @@ def margin_limit(problem, *, cells: CellSettings | None = None) -> MarginLimit:
     xs = np.arange(cs.margins_db[0], cs.margins_db[1] + 1e-9, cs.margins_db[2])
     best = {k: np.full(omega.size, np.inf) for k in ["uniform", *names]}
     sig = {k: np.zeros((omega.size, xs.size, p_d.shape[1])) for k in ["uniform", *names]}
+    uniform_keys = np.empty((omega.size, L0c.size + 2))
     for i, w in enumerate(omega):
         bounds = _st_bounds(L0c, rho, p_d[i] / p0[i], cs)
         ub = {j: _spec_upper(problem.specs[j], how, i, w, bounds, p_d[i], p2.get(j))
               for j, how, _ in use}
         act = {j: bool(m[i]) for j, _, m in use}
         for k, key in _keys(ub, req, act, names).items():
+            if k == "uniform":
+                uniform_keys[i] = key
             if k == "uniform" or act[k]:
                 best[k][i] = float(np.max(key))
             thr = xs if k == "uniform" else xs + req[k]
             sig[k][i] = _sigma(key, bounds[1], thr)
     theta = omega / fs
-    return _assemble(problem, fs, omega, theta, xs, req, names, best, sig, rhs, notes)
+    limit = _assemble(problem, fs, omega, theta, xs, req, names, best, sig, rhs, notes)
+    return _with_spread(limit, problem, uniform_keys, theta, xs, cs)
+
+
+def _with_spread(limit: MarginLimit, problem, keys: np.ndarray, theta: np.ndarray,
+                 xs: np.ndarray, cs: CellSettings) -> MarginLimit:
+    """``limit`` with the gain-spread integral's part: the least ``x`` of the grid ``xs``
+    at or below the other parts at which it fails: from there downward in doubling steps,
+    then by bisection (any failing ``x`` is a valid limit, so the search needs no
+    monotonicity)."""
+    from hydroqft.qft.frontier_green import spread_test
+
+    poles = discretize(problem.nominal, problem.sample_rate, "zoh",
+                       delay=problem.delay).poles()
+    if np.any(np.abs(poles) > 1.0 + 1e-9):
+        note = ("gain-spread integral: not used (the sampled nominal plant has poles "
+                "outside the unit circle)")
+        return replace(limit, notes=(*limit.notes, note))
+    mags = np.arange(cs.lo_db + cs.cell_db / 2, cs.hi_db, cs.cell_db)
+    mag_db = np.append(mags - cs.cell_db / 2, mags[-1] + cs.cell_db / 2)
+    phs = np.arange(cs.cell_deg / 2, 360.0, cs.cell_deg)
+    ph_deg = np.append(phs - cs.cell_deg / 2, phs[-1] + cs.cell_deg / 2)
+    hi = int(np.searchsorted(xs, min(limit.uniform_db, xs[-1]), side="right")) - 1
+    if hi < 0:
+        return limit
+
+    def fails(j: int) -> bool:
+        return spread_test(keys, theta, float(xs[j]), mag_db, ph_deg).fails
+
+    if not fails(hi):
+        return limit
+    step = 2                                    # downward in doubling steps, then bisect
+    lo = hi - step
+    while lo >= 0 and fails(lo):
+        hi, step = lo, 2 * step
+        lo = hi - step
+    lo = max(lo, -1)                            # xs[lo] not proven (or below the grid)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fails(mid):
+            hi = mid
+        else:
+            lo = mid
+    spread = float(xs[hi])
+    if spread >= limit.uniform_db:
+        return replace(limit, spread_db=spread)
+    return replace(limit, spread_db=spread, uniform_db=spread, uniform_frequency=math.nan)
 
 
 def _assemble(problem, fs, omega, theta, xs, req, names, best, sig, rhs, notes
