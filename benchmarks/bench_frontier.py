@@ -54,9 +54,9 @@ def main() -> None:
         lines += [f"## {name}", "", res.table(), ""]
         for m in res.limits:
             lines.append(f"- limit at {m.sample_rate:g} Hz: least margin over required <= "
-                         f"{m.uniform_db:+.2f} dB (per frequency {m.pointwise_db:+.2f} at "
-                         f"{m.uniform_frequency:.3g} rad/s, Bode integral "
-                         f"{m.integral_db:+.2f})")
+                         f"{m.uniform_db:+.2f} dB (per frequency {m.pointwise_db:+.2f}, "
+                         f"Bode integral {m.integral_db:+.2f}, gain-spread integral "
+                         f"{m.spread_db:+.2f})")
         lines.append(f"- limit checks against the designs: "
                      f"{'all hold' if not res.violations else res.violations}")
         lines.append("")

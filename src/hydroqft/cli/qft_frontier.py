@@ -53,10 +53,11 @@ def run_frontier(args: argparse.Namespace) -> int:
 def _print(res: Any) -> None:
     print(res.table())
     for m in res.limits:
-        verdict = "possible" if m.uniform_db >= 0 else "IMPOSSIBLE for any controller"
+        verdict = "not ruled out" if m.uniform_db >= 0 else "IMPOSSIBLE for any controller"
         print(f"limit at {m.sample_rate:g} Hz: least margin over required <= "
               f"{m.uniform_db:+.2f} dB (per frequency {m.pointwise_db:+.2f}, Bode integral "
-              f"{m.integral_db:+.2f}): keeping every required margin is {verdict}")
+              f"{m.integral_db:+.2f}, gain-spread integral {m.spread_db:+.2f}): keeping "
+              f"every required margin is {verdict}")
     for r in res.relaxations:
         print(f"relax {r.spec} at {r.sample_rate:g} Hz: design() keeps every margin with "
               f"{r.relax_db:.2f} dB (not with {r.failed_db:.2f} dB); any controller needs "

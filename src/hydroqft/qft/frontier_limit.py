@@ -3,7 +3,7 @@
 The limit is a necessary condition that holds for every LTI controller ``G`` (any
 structure, any order), computed from the members of the family on the sampled loop
 (``P_{d,k}(e^{j omega T})``, the ZOH equivalents the verification uses) and from the
-specs alone; docs/qft.md, section "Frontier", states and proves it.  Two parts:
+specs alone; docs/qft.md, section "Frontier", states and proves it.  Three parts:
 
 1. **Per frequency** (a cover of the controller's value).  At each frequency of the
    sampled verification grid a controller is one complex number ``g = G_d(e^{j omega T})``.
@@ -21,6 +21,12 @@ specs alone; docs/qft.md, section "Frontier", states and proves it.  Two parts:
    above, given the margins asked for; where the bounded integral is below the right-hand
    side, those margins are out of reach.  The integral is summed by the rectangle rule on
    the grid with the larger endpoint value on each interval (the one approximation).
+3. **The gain-spread integral** (:mod:`hydroqft.qft.frontier_green`): the cells that every
+   frequency forbids form a region ``W`` round ``-1`` of the nominal loop's plane; a stable
+   nominal loop that avoids it has ``mean g_W(L0(e^{j theta})) = g_W(0)`` (``g_W`` its
+   Green's function), and the cells allowed at each frequency bound the mean from below.
+   It couples the frequencies (a wide gain spread makes ``W`` tall), for the controllers
+   whose poles lie in the closed unit disc (every structure the engine builds).
 """
 
 from __future__ import annotations
