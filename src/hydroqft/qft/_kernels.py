@@ -200,7 +200,8 @@ def quadratic_bounds(alpha, beta, gamma, theta, phi, active, cap):
     bs = np.sin(theta) * beta
     for f in range(F):
         for p in range(P):
-            m = 0
+            # int64, not the literal 0: _forbidden and _emit_allowed then compile once
+            m = np.int64(0)
             cp = math.cos(phi[p])
             sp = math.sin(phi[p])
             if active[f]:
@@ -224,7 +225,7 @@ def intersect_allowed(los, his, cnts, cap):
     thi = np.empty(S * (c + 1))
     for f in range(F):
         for p in range(P):
-            m = 0
+            m = np.int64(0)         # not the literal 0: see quadratic_bounds
             for s in range(S):
                 n = min(cnts[s, f, p], c)
                 a = -_INF
@@ -424,6 +425,23 @@ def _margin_at(lo, hi, n, x):
     return best
 
 
+@nb.njit(cache=True, inline="always")
+def _search_left(a, v):
+    """``np.searchsorted(a, v)`` (side left, NaN sorted last, the same bisection as
+    numba's), written out: numba's generic one costs about 1 s of compilation."""
+    lo = 0
+    hi = a.size
+    v_nan = math.isnan(v)
+    while lo < hi:
+        mid = lo + ((hi - lo) >> 1)
+        x = a[mid]
+        if x < v or (v_nan and not math.isnan(x)):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @nb.njit(cache=True)
 def bound_margins(lo, hi, cnt, phases, fidx, x, ph, out):
     """Vectorised :meth:`BoundSet.margin_db`: ``out[j]`` for ``|L0| = x[j]`` dB, phase
@@ -440,7 +458,7 @@ def bound_margins(lo, hi, cnt, phases, fidx, x, ph, out):
                 q = p0 if q - p1 > 360.0 - (q - p0) else p1
             else:
                 q = p1
-        k = np.searchsorted(phases, q)
+        k = _search_left(phases, q)
         k = min(max(k, 1), P - 1)
         pa = phases[k - 1]
         pb = phases[k]
@@ -538,12 +556,16 @@ def loop_candidate(num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phase
     cost band, exact checks), the composite-bound margins at the design frequencies
     (``floor`` where ``L0`` is zero or not finite), and the cost band's peak gain (dB),
     mean power (dB) and the index of the last crossover ``|P0 G| >= 1``."""
-    a = _convolve(pd, den)
+    a = _convolve(pd, den)      # pn, pd writable: see loop_population
     b = _convolve(pn, num)
     n = max(a.size, b.size)
     char = np.zeros(n)
-    char[n - a.size:] += a
-    char[n - b.size:] += b
+    # element loops, not slice assignments (those compile numba's shape-mismatch error
+    # with its string formatting, about 2 s on a cold cache): the same additions
+    for i in range(a.size):
+        char[n - a.size + i] += a[i]
+    for i in range(b.size):
+        char[n - b.size + i] += b[i]
     lead = 0
     while lead < n - 1 and char[lead] == 0.0:
         lead += 1
@@ -595,7 +617,14 @@ def loop_candidate(num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phase
 def max_real_root(char, code):
     """The largest real part of the roots of ``char`` for the penalty of an unstable loop:
     ``-1`` (any negative value would do) when Routh's ``code`` says stable, ``-inf`` for
-    a constant, NaN when a coefficient is not finite."""
+    a constant, NaN when a coefficient is not finite.
+
+    The roots are those of ``np.roots(char.astype(complex))`` as numba compiles it (the
+    same companion matrix, built with the same complex operations, and the same
+    ``np.linalg.eigvals``, so the same numbers), and their largest real part is taken as
+    numba's ``np.max`` takes it (the first NaN, else the first of the largest); written
+    out without the slice assignment, ``np.nonzero`` and ``np.hstack`` of numba's
+    ``np.roots``, which cost about 3 s of compilation on a cold cache."""
     if char.size == 1:
         return -_INF
     if code == 1:
@@ -603,7 +632,38 @@ def max_real_root(char, code):
     for v in char:
         if not math.isfinite(v):
             return math.nan
-    return np.max(np.roots(char.astype(np.complex128)).real)
+    p = char.astype(np.complex128)
+    first = -1              # the nonzero span of p: np.roots' trimming of zero padding
+    final = -1
+    for i in range(p.size):
+        if p[i] != 0:
+            if first < 0:
+                first = i
+            final = i
+    if first < 0:           # every coefficient zero: no roots, np.max of nothing
+        raise ValueError("max_real_root: the polynomial is zero")
+    tz = p.size - final - 1             # trailing zeros: roots at the origin
+    n = final - first + 1
+    best = 0.0
+    have = False
+    if n > 1:
+        row = -p[first + 1:final + 1] / p[first]    # the companion matrix's first row
+        a = np.zeros((n - 1, n - 1), dtype=np.complex128)
+        for j in range(n - 1):
+            a[0, j] = row[j]
+        for i in range(1, n - 1):
+            a[i, i - 1] = 1.0
+        roots = np.linalg.eigvals(a)
+        for i in range(roots.size):
+            v = roots[i].real
+            if math.isnan(v):
+                return v
+            if not have or v > best:
+                best = v
+                have = True
+    if tz > 0 and (not have or 0.0 > best):
+        best = 0.0
+    return best
 
 
 @nb.njit(cache=True)
@@ -623,6 +683,10 @@ def loop_population(X, nz, npl, nc, nint, pn, pd, s_all, n_om, n_band, p0, lo, h
     last = np.empty(S, dtype=np.int64)
     gd = np.empty((S, n_d), dtype=np.complex128)
     x = np.empty(X.shape[0])
+    # writable copies of the plant's coefficients (the loop shaper passes them read-only):
+    # _convolve then has the one signature of controller_coefficients' calls
+    pn = pn.copy()
+    pd = pd.copy()
     for c in range(S):
         for i in range(X.shape[0]):
             x[i] = X[i, c]
@@ -630,12 +694,14 @@ def loop_population(X, nz, npl, nc, nint, pn, pd, s_all, n_om, n_band, p0, lo, h
         char, code, g, mc, h, r, la = loop_candidate(
             num, den, pn, pd, s_all, n_om, n_band, p0, lo, hi, cnt, phases, idx, p0_band,
             floor)
-        m[c] = mc
+        for i in range(n_om):       # element loops: see loop_candidate
+            m[c, i] = mc[i]
         max_re[c] = max_real_root(char, code)
         hf[c] = h
         rms[c] = r
         last[c] = la
-        gd[c] = g[n_om + n_band:]
+        for i in range(n_d):
+            gd[c, i] = g[n_om + n_band + i]
     return m, max_re, hf, rms, last, gd
 
 
