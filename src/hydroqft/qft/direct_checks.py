@@ -60,14 +60,16 @@ class DirectChecks:
 
     def _build(self, copies: int):
         """``(omega, plants, [(active, check)])`` for ``copies`` stacked copies of the
-        frequencies (``None`` when a spec cannot be evaluated that way, e.g. a weight
-        given as one value per frequency)."""
+        frequencies (``active`` ``None`` where the spec applies at every one; ``None`` when
+        a spec cannot be evaluated that way, e.g. a weight given as one value per
+        frequency)."""
         w = np.tile(self.omega, copies)
         P = np.tile(self._P, (copies, 1))
         f = None if self._f is None else np.tile(self._f, copies)
         try:
-            return w, P, [(spec.active(w), spec.shaping_check(w, P, f))
-                          for spec in self._specs]
+            acts = [spec.active(w) for spec in self._specs]
+            return w, P, [(None if np.all(act) else act, spec.shaping_check(w, P, f))
+                          for act, spec in zip(acts, self._specs, strict=True)]
         except HydroqftError:
             if copies == 1:
                 raise
@@ -77,12 +79,25 @@ class DirectChecks:
     def _reduce(built, g: np.ndarray) -> np.ndarray:
         w, P, checks = built
         loop = LoopResponse(w, P, g)
-        m = np.full(w.size, np.inf)
+        # a NaN margin counts as -inf; the minimum over the checks active everywhere keeps a
+        # NaN (np.minimum propagates it), replaced once at the end: the same numbers as
+        # replacing each check's NaNs before its minimum (which starts from inf)
+        m, nan_left = None, False
         for act, check in checks:
             v = check(loop)
+            if act is None:
+                m = v if m is None else np.minimum(m, v)
+                nan_left = True
+                continue
             v = np.where(np.isnan(v), -np.inf, v)
+            if m is None:
+                m = np.full(w.size, np.inf)
+            elif nan_left:
+                m, nan_left = np.where(np.isnan(m), -np.inf, m), False
             m = np.where(act, np.minimum(m, v), m)
-        return m
+        if m is None:
+            return np.full(w.size, np.inf)
+        return np.where(np.isnan(m), -np.inf, m) if nan_left else m
 
     def margins(self, g: np.ndarray) -> np.ndarray:
         """Worst margin over plants and specs per frequency.

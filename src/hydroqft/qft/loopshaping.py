@@ -46,6 +46,7 @@ names the design frequency with the worst margin; nothing is raised.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
@@ -693,6 +694,16 @@ class _LoopCost:
             zeta > 1.0, zeta + np.sqrt(np.maximum(zeta * zeta - 1.0, 0.0)), 1.0)
         return np.sum(np.maximum(0.0, np.log10(fast / self.c_hi)), axis=0)
 
+    def _pair_excess_one(self, x) -> float:
+        """:meth:`pair_excess` of one parameter vector ``x`` ``(n_params,)``: the powers,
+        logarithms and the sum on arrays as there; the dampings' factors in floats (the
+        same correctly rounded operations)."""
+        nc, i_wn = self.nc, self.i_wn
+        f = [z + math.sqrt(max(z * z - 1.0, 0.0)) if z > 1.0 else 1.0
+             for z in x[i_wn + nc:].tolist()]
+        fast = 10.0 ** x[i_wn:i_wn + nc] * np.array(f)
+        return float(np.sum(np.maximum(0.0, np.log10(fast / self.c_hi))))
+
     def cost_batch(self, X) -> np.ndarray:
         """The optimiser's cost of every column of ``X`` ``(n_params, S)``."""
         lo_b, hi_b = self.lo_b, self.hi_b
@@ -711,8 +722,34 @@ class _LoopCost:
         return np.where(np.isnan(mr) | ~np.isfinite(c), 1e12, c)
 
     def cost(self, x) -> float:
-        """The cost of one parameter vector."""
-        return float(self.cost_batch(np.asarray(x, dtype=float)[:, None])[0])
+        """The cost of one parameter vector (the Nelder-Mead polish's): :meth:`cost_batch`'s
+        operations on one column, in the same order on the same values, so the same double
+        (tested bit for bit), without the batch's reshapes, temporaries and selections."""
+        x = np.asarray(x, dtype=float)
+        if self.exact_stability or x.shape != self.lo_b.shape:
+            return float(self.cost_batch(x[:, None])[0])
+        xc = np.clip(x, self.lo_b, self.hi_b)
+        self.n_eval += 1
+        m, max_re, hf, rms, _, g_tail = K.loop_population(xc[:, None], *self.kernel_args)
+        m, g, mr, n_d = m[0], g_tail[0], float(max_re[0]), self.n_d
+        if self.direct is not None:
+            dm = self.direct.margins(g[:n_d])
+            m = np.concatenate([m, np.maximum(dm, _MARGIN_FLOOR)])
+        v = np.maximum(0.0, TARGET_DB - m)
+        pen = float(np.sum(v) + np.sum(v * v))
+        if mr < 0.0:
+            pen += 0.0
+        else:
+            mr_f = mr if math.isfinite(mr) else 0.0
+            pen += UNSTABLE + max(0.0, mr_f) / (1.0 + abs(mr_f))
+        cross = 0.0
+        if self.w_cross is not None:
+            with np.errstate(divide="ignore"):
+                lc = 20.0 * np.log10(np.abs(self.p0_cross * g[n_d:]))
+            cross = float(np.max(np.maximum(lc, 0.0)))
+        pen += cross + cross * cross + (self._pair_excess_one(xc) if self.nc else 0.0)
+        c = float(hf[0]) + RMS_WEIGHT * float(rms[0]) + BIG * pen
+        return 1e12 if math.isnan(mr) or not math.isfinite(c) else c
 
     def inside(self, x0):
         """``x0`` checked and moved strictly inside the box (``None`` stays ``None``)."""

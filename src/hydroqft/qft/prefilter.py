@@ -350,6 +350,22 @@ def _band_at(band: PrefilterBand, omega) -> tuple[np.ndarray, np.ndarray, np.nda
     return band.omega[ii], band.lower_db[ii], band.upper_db[ii]
 
 
+def _polish_score(w, lo, hi, wide, nz: int, nc: int, low, high):
+    """The polish's score of one parameter vector ``x`` (``[log z.., log p.., log wn..,
+    zeta..]``) clipped into the box ``[low, high]`` (per parameter): compiled,
+    :func:`hydroqft.qft._kernels.prefilter_score` (the grid search scores from tables,
+    :class:`_GridScore`); band edges ``lo``, ``hi`` (dB) at ``w`` (rad/s), ``wide`` where
+    the centering term applies."""
+    w_c, lo_c, hi_c = (np.ascontiguousarray(a, dtype=float) for a in (w, lo, hi))
+    wide_c = np.ascontiguousarray(wide, dtype=np.bool_)
+
+    def score(x) -> float:
+        return K.prefilter_score(w_c, np.clip(x, low, high), nz, nc, lo_c, hi_c, wide_c,
+                                 CENTERING_WEIGHT)
+
+    return score
+
+
 def _search(w, lo, hi, nz: int, npole: int, nc: int, log_range: tuple[float, float],
             held: bool, n_grid: int) -> np.ndarray:
     """:func:`fit_prefilter`'s best parameters ``[log z.., log p.., log wn.., zeta..]``:
@@ -366,24 +382,11 @@ def _search(w, lo, hi, nz: int, npole: int, nc: int, log_range: tuple[float, flo
 
     dlo, dhi = PREFILTER_DAMPING
     nr = nz + npole
-
-    def clip(x):
-        x = np.array(x, dtype=float)
-        x[..., :nr + nc] = np.clip(x[..., :nr + nc], clo - (0 if held else 1),
-                                   chi + (0 if held else 1))
-        x[..., nr + nc:] = np.clip(x[..., nr + nc:], dlo, dhi)
-        return x
-
-    w_c, lo_c, hi_c = (np.ascontiguousarray(a, dtype=float) for a in (w, lo, hi))
-    wide_c = np.ascontiguousarray(wide, dtype=np.bool_)
-
-    def score(logc) -> float:
-        """The polish's score of one parameter vector (compiled,
-        :func:`hydroqft.qft._kernels.prefilter_score`; the grid search scores from tables,
-        :class:`_GridScore`)."""
-        x = np.ascontiguousarray(logc, dtype=float)
-        return K.prefilter_score(w_c, x, nz, nc, lo_c, hi_c, wide_c, CENTERING_WEIGHT)
-
+    # the polish's box, per parameter: corners (log10) and dampings
+    margin = 0 if held else 1
+    low = np.array([clo - margin] * (nr + nc) + [dlo] * nc)
+    high = np.array([chi + margin] * (nr + nc) + [dhi] * nc)
+    score = _polish_score(w, lo, hi, wide, nz, nc, low, high)
     axis = np.linspace(clo, chi, n_grid)
     damp = np.linspace(dlo, dhi, 6)
     axes = [axis] * (nr + nc) + [damp] * nc
@@ -397,9 +400,9 @@ def _search(w, lo, hi, nz: int, npole: int, nc: int, log_range: tuple[float, flo
     scores = grid_score(idx)
     best_x, best_s = None, -np.inf
     for j in np.argsort(scores)[::-1][:5]:
-        res = minimize(lambda x: -score(clip(x)), mesh[j], method="Nelder-Mead",
+        res = minimize(lambda x: -score(x), mesh[j], method="Nelder-Mead",
                        options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
-        x = clip(res.x)
+        x = np.clip(res.x, low, high)
         s = float(score(x))
         if s < scores[j]:
             x, s = mesh[j], float(scores[j])
