@@ -156,9 +156,13 @@ def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
         Output of every run, filled in place.
     """
     for r in prange(y.shape[0]):
-        _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
-                 fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn,
-                 filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out)
+        # r as int64: with prange's own index (uint64 in the parallel loop, int64 when the
+        # body is first typed) _one_run compiled twice, about 2 s more on a cold cache;
+        # int64 is also run_batch_serial's signature
+        _one_run(np.int64(r), y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v,
+                 n_samples, period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x,
+                 seg_f, cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise,
+                 nidx, cs, out)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
