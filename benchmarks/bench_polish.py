@@ -7,7 +7,8 @@ The loop shaper polishes every differential-evolution result with scipy's Nelder
 (``hydroqft.qft.prefilter._search``: about 32 000 calls).  The single-point paths give the
 same doubles as the batch / first-written formulas (``tests/test_loopshaping_cost.py``);
 this script times them against those baselines, in the same run, on the real cost
-objects of a small design (``tests/numba_prewarm.py::_small_design``, exact checks on):
+objects of a small design (four plants, four frequencies, three specs: the problem of
+``tests/numba_prewarm.py::_small_design`` as it was for issue 27, exact checks on):
 
 * ``cost`` against ``cost_batch`` on one column (what ``cost`` was before issue 27),
   on the polish's last point, with and without the exact checks;
@@ -22,21 +23,16 @@ Usage::
     python benchmarks/bench_polish.py [--repeats N] [--calls N]
 
 Prints one row per item: median microseconds per call over ``--repeats`` (each the mean
-of ``--calls`` calls) and the ratio baseline / new.
+of ``--calls`` calls; baseline and new timed in turn) and the ratio baseline / new.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
 
 NM_OPTIONS = {"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True}
 
@@ -44,8 +40,6 @@ NM_OPTIONS = {"xatol": 1e-7, "fatol": 1e-9, "maxiter": 3000, "adaptive": True}
 def _capture():
     """The cost objects and polish results of the small design, and the prefilter
     searches' arguments."""
-    import numba_prewarm
-
     import hydroqft.qft.loopshaping as LS
     import hydroqft.qft.prefilter as PF
 
@@ -64,31 +58,46 @@ def _capture():
 
     LS._search, PF._search = spy, pf_spy
     try:
-        numba_prewarm._small_design()
+        _small_design()
     finally:
         LS._search, PF._search = search, pf_search
     return shaped, fits
 
 
+def _small_design() -> None:
+    """A four-plant QFT design over four frequencies (two rounds: the second polishes
+    against exact checks)."""
+    from hydroqft.lti.transfer import TransferFunction
+    from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, Tracking, tracking_models
+    from hydroqft.qft.design import design
+    from hydroqft.qft.problem import DesignProblem
+
+    fam = PlantFamily.from_transfer_functions(
+        [TransferFunction([a1], [1.0, a3 + 0.02, 0.02 * a3])
+         for a1 in (2e4, 2e5) for a3 in (20.0, 45.0)])
+    Tu, Tl = tracking_models(5.0, 1.0)
+    specs = [RobustStability(M=1.4), Sensitivity(M=1.2), Tracking(Tu=Tu, Tl=Tl)]
+    design(DesignProblem.from_parts(fam, specs, [0.1, 1, 10, 50],
+                                    {"integrators": 1, "real_zeros": 2, "complex_poles": 1,
+                                     "corner_range": (0.1, 1e4)}, maxiter=40))
+
+
 def _per_call(f, calls: int, repeats: int) -> float:
     """Median over ``repeats`` of the mean time of ``calls`` calls of ``f``, us."""
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(calls):
-            f()
-        times.append((time.perf_counter() - t) / calls * 1e6)
-    return statistics.median(times)
+    return _pair(f, f, calls, repeats)[0]
 
 
-def _once(f, repeats: int) -> float:
-    """Median wall time of ``repeats`` calls of ``f``, ms."""
-    times = []
+def _pair(base, new, calls: int, repeats: int) -> tuple[float, float]:
+    """Medians over ``repeats`` of the mean time of ``calls`` calls of ``base`` and of
+    ``new``, us, the two timed in turn (a shared machine's load falls on both alike)."""
+    times: tuple[list, list] = ([], [])
     for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+        for f, out in ((base, times[0]), (new, times[1])):
+            t = time.perf_counter()
+            for _ in range(calls):
+                f()
+            out.append((time.perf_counter() - t) / calls * 1e6)
+    return statistics.median(times[0]), statistics.median(times[1])
 
 
 def _prefilter_rows(fits, calls, repeats):
@@ -120,14 +129,13 @@ def _prefilter_rows(fits, calls, repeats):
     kernel = _per_call(lambda: K.prefilter_score(w_c, best, nz, nc, lo_c, hi_c, wide_c,
                                                  PF.CENTERING_WEIGHT), calls, repeats)
     return [(f"prefilter objective ({w.size} frequencies; kernel alone {kernel:.1f} us)",
-             _per_call(lambda: -old(best), calls, repeats),
-             _per_call(lambda: -new(best), calls, repeats))]
+             *_pair(lambda: -old(best), lambda: -new(best), calls, repeats))]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--calls", type=int, default=5000)
+    ap.add_argument("--repeats", type=int, default=21)
+    ap.add_argument("--calls", type=int, default=1000)
     args = ap.parse_args(argv)
     from scipy.optimize import minimize
 
@@ -143,18 +151,18 @@ def main(argv=None) -> int:
             return float(lc.cost_batch(np.asarray(x, dtype=float)[:, None])[0])
 
         assert batch(x) == lc.cost(x)
-        rows.append((f"cost, {label}", _per_call(lambda b=batch, x=x: b(x), args.calls,
-                                                  args.repeats),
-                     _per_call(lambda lc=lc, x=x: lc.cost(x), args.calls, args.repeats)))
+        rows.append((f"cost, {label}", *_pair(lambda b=batch, x=x: b(x),
+                                               lambda lc=lc, x=x: lc.cost(x), args.calls,
+                                               args.repeats)))
         start = x + 0.05
         a = minimize(batch, start, method="Nelder-Mead", options=NM_OPTIONS)
         b = minimize(lc.cost, start, method="Nelder-Mead", options=NM_OPTIONS)
         assert np.array_equal(a.x, b.x) and a.nfev == b.nfev
-        rows.append((f"one polish, {label} ({b.nfev} calls), ms",
-                     _once(lambda s=start, f=batch: minimize(f, s, method="Nelder-Mead",
-                                                             options=NM_OPTIONS), args.repeats),
-                     _once(lambda s=start, lc=lc: minimize(lc.cost, s, method="Nelder-Mead",
-                                                           options=NM_OPTIONS), args.repeats)))
+        base_ms, new_ms = _pair(
+            lambda s=start, f=batch: minimize(f, s, method="Nelder-Mead", options=NM_OPTIONS),
+            lambda s=start, f=lc.cost: minimize(f, s, method="Nelder-Mead", options=NM_OPTIONS),
+            1, args.repeats)
+        rows.append((f"one polish, {label} ({b.nfev} calls), ms", base_ms / 1e3, new_ms / 1e3))
     rows += _prefilter_rows(fits, args.calls, args.repeats)
 
     def rosen(x):
@@ -162,8 +170,8 @@ def main(argv=None) -> int:
 
     r = minimize(rosen, np.full(7, -1.2), method="Nelder-Mead", options=NM_OPTIONS)
     xs = np.full(7, -1.2)
-    total = _once(lambda: minimize(rosen, xs, method="Nelder-Mead", options=NM_OPTIONS),
-                  args.repeats) * 1e3
+    total = _per_call(lambda: minimize(rosen, xs, method="Nelder-Mead", options=NM_OPTIONS),
+                      1, args.repeats)
     f_us = _per_call(lambda: rosen(xs), args.calls, args.repeats)
     nm_us = (total - r.nfev * f_us) / r.nit
     print(f"{'item':64s} {'baseline':>10s} {'new':>10s} {'ratio':>7s}")
