@@ -39,10 +39,11 @@ def test_capacity_of_a_square_is_its_closed_form():
                                         rel=5e-4)
 
 
-def _tall_region():
-    """Polar cells of |L| in [-20, 20] dB and phase in [150, 210] deg (1 dB x 3 deg)."""
+def _tall_region(phase0: float = 0.0):
+    """Polar cells of |L| in [-20, 20] dB and phase in [150, 210] deg (1 dB x 3 deg, the
+    phase edges from ``phase0``)."""
     mag_db = np.arange(-30.0, 30.5, 1.0)
-    ph_deg = np.arange(0.0, 360.5, 3.0)
+    ph_deg = np.arange(phase0, phase0 + 360.5, 3.0)
     mc, pc = 0.5 * (mag_db[1:] + mag_db[:-1]), 0.5 * (ph_deg[1:] + ph_deg[:-1])
     mask = ((mc[:, None] > -20) & (mc[:, None] < 20)
             & (pc[None, :] > 150) & (pc[None, :] < 210))
@@ -99,3 +100,30 @@ def test_force_loop_at_200_hz_is_out_of_reach_for_any_controller():
     position = margin_limit(at_rate(load_design("position"), 200.0), cells=coarse)
     assert position.spread_db == math.inf
     assert position.uniform_db == position.pointwise_db > 0.01
+
+
+def test_midpoints_sampled_only_near_the_least_values_give_the_same_numbers(monkeypatch):
+    """The cells' edge midpoints are sampled only where the corners come near a
+    frequency's least value; sampling them on every cell gives the same bound to the last
+    bit (a synthetic family: the tall region forbidden at every frequency, and a
+    performance bound |L0| >= 25 dB at the lowest fifth of the band)."""
+    import hydroqft.qft.frontier_green as fg
+
+    # phase edges at 1.5 + 3k deg: the allowed cell nearest W at 180 deg has its least
+    # g_W at an arc's midpoint, not at a corner
+    _, mask, mag_db, ph_deg = _tall_region(1.5)
+    mc = 0.5 * (mag_db[1:] + mag_db[:-1])
+    theta = np.linspace(0.01, 3.1, 40)
+    keys = np.ones((theta.size, mask.size + 2))
+    keys[:, :mask.size][:, mask.ravel()] = -1.0
+    low = np.repeat(mc < 25.0, ph_deg.size - 1)
+    keys[:8, :mask.size][:, low] = -1.0
+    keys[:8, mask.size] = -1.0                   # the disc round 0 too
+    some = fg.spread_test(keys, theta, 0.0, mag_db, ph_deg)
+    monkeypatch.setattr(fg, "REFINE", (np.inf, 0.0))
+    every = fg.spread_test(keys, theta, 0.0, mag_db, ph_deg)
+    monkeypatch.setattr(fg, "REFINE", (-np.inf, 0.0))
+    corners = fg.spread_test(keys, theta, 0.0, mag_db, ph_deg)
+    assert some.cells == every.cells == int(mask.sum())
+    assert some.mean_lower == every.mean_lower and some.green_at_zero == every.green_at_zero
+    assert 0.0 < every.mean_lower < corners.mean_lower      # the midpoints do matter here

@@ -42,6 +42,10 @@ __all__ = ["Equilibrium", "SpreadTest", "equilibrium", "polar_boundary", "spread
 #: chords per cell arc of ``W``'s boundary (relative sagitta (1.5 deg / 2)^2 / 8 ~ 2e-5;
 #: on the force problem at 200 Hz the capacity moved 4e-4 from 4 chords to 2)
 CHORDS_PER_ARC = 2
+#: cells whose corners' least ``g_W`` is at most ``(1 + REFINE[1]) m + REFINE[0]``, with
+#: ``m`` a frequency's least value over the allowed cells' corners, get their edge
+#: midpoints sampled too
+REFINE = (0.02, 0.0)
 #: a panel farther than this many of its lengths from a point: 2-point Gauss quadrature
 #: (relative error ~ (1/4)^4 / 4320), else the exact integral
 _NEAR = 4.0
@@ -268,11 +272,20 @@ def spread_test(keys: np.ndarray, theta: np.ndarray, x: float, mag_db: np.ndarra
     r_edges = 10.0 ** (mag_db / 20.0)
     ph = np.deg2rad(ph_deg)
     eq = equilibrium(*polar_boundary(W, r_edges, ph))
-    cell_min = _cell_minima(eq, r_edges, ph)
     circle = np.exp(1j * np.linspace(0.0, 2.0 * math.pi, 4 * n_ph + 1))
-    low = np.concatenate([cell_min, [eq.green(r_edges[0] * circle).min(),
-                                     eq.green(r_edges[-1] * circle).min()]])
+    low = np.concatenate([_corner_minima(eq, r_edges, ph),
+                          [eq.green(r_edges[0] * circle).min(),
+                           eq.green(r_edges[-1] * circle).min()]])
     allowed = keys >= x
+    m = np.where(allowed, low[None, :], np.inf).min(axis=1)
+    # the edge midpoints only where a cell's corners come within REFINE of a frequency's
+    # least value: elsewhere a dip between corners (second order in the cell, ~1e-4 off
+    # W for 0.5 dB x 1.5 deg) cannot reach it (test: the same numbers as sampling every
+    # cell's midpoints)
+    near = np.any(allowed[:, :n_cells]
+                  & (low[None, :n_cells] <= (1.0 + REFINE[1]) * m[:, None] + REFINE[0]), axis=0)
+    idx = np.flatnonzero(near)
+    low[idx] = np.minimum(low[idx], _midpoint_minima(eq, r_edges, ph, idx))
     m = np.where(allowed, low[None, :], np.inf).min(axis=1)
     edges = np.concatenate([[0.0], theta, [math.pi]])
     lower = np.concatenate([m[:1], np.minimum(m[:-1], m[1:]), m[-1:]])
@@ -282,21 +295,24 @@ def spread_test(keys: np.ndarray, theta: np.ndarray, x: float, mag_db: np.ndarra
                       green_at_zero=g0, mean_lower=mean)
 
 
-def _cell_minima(eq: Equilibrium, r_edges: np.ndarray, ph: np.ndarray) -> np.ndarray:
-    """Least ``g_W`` on every cell's boundary, sampled at its corners and edge midpoints
-    (``g_W`` is harmonic off ``W``: its least value on a cell is on the cell's boundary)."""
+def _corner_minima(eq: Equilibrium, r_edges: np.ndarray, ph: np.ndarray) -> np.ndarray:
+    """Least ``g_W`` over every cell's four corners (magnitude-major)."""
     nm, n_ph = r_edges.size - 1, ph.size - 1
-    r_half = np.empty(2 * nm + 1)
-    r_half[0::2] = r_edges
-    r_half[1::2] = np.sqrt(r_edges[:-1] * r_edges[1:])
-    p_half = np.linspace(ph[0], ph[-1], 2 * n_ph + 1)[:-1]
-    R, P = np.meshgrid(r_half, p_half, indexing="ij")
-    g = eq.green((R * np.exp(1j * P)).ravel()).reshape(R.shape)
+    R, P = np.meshgrid(r_edges, ph[:-1], indexing="ij")
+    g = eq.green((R * np.exp(1j * P)).ravel()).reshape(nm + 1, n_ph)
     g = np.concatenate([g, g[:, :1]], axis=1)            # phase 360 = phase 0
-    out = np.full((nm, n_ph), np.inf)
-    for di in range(3):
-        for dj in range(3):
-            if di == 1 and dj == 1:
-                continue
-            out = np.minimum(out, g[di:di + 2 * nm:2, dj:dj + 2 * n_ph:2])
-    return out.ravel()
+    return np.minimum(np.minimum(g[:-1, :-1], g[1:, :-1]),
+                      np.minimum(g[:-1, 1:], g[1:, 1:])).ravel()
+
+
+def _midpoint_minima(eq: Equilibrium, r_edges: np.ndarray, ph: np.ndarray,
+                     idx: np.ndarray) -> np.ndarray:
+    """Least ``g_W`` over the four edge midpoints of the cells ``idx``."""
+    n_ph = ph.size - 1
+    i, j = np.divmod(idx, n_ph)
+    r1, r2 = r_edges[i], r_edges[i + 1]
+    p1, p2 = ph[j], ph[j + 1]
+    rm, pm = np.sqrt(r1 * r2), 0.5 * (p1 + p2)
+    z = np.concatenate([rm * np.exp(1j * p1), rm * np.exp(1j * p2), r1 * np.exp(1j * pm),
+                        r2 * np.exp(1j * pm)])
+    return eq.green(z).reshape(4, idx.size).min(axis=0)
