@@ -702,7 +702,7 @@ class _LoopCost:
         f = [z + math.sqrt(max(z * z - 1.0, 0.0)) if z > 1.0 else 1.0
              for z in x[i_wn + nc:].tolist()]
         fast = 10.0 ** x[i_wn:i_wn + nc] * np.array(f)
-        return float(np.sum(np.maximum(0.0, np.log10(fast / self.c_hi))))
+        return float(np.add.reduce(np.maximum(0.0, np.log10(fast / self.c_hi))))
 
     def cost_batch(self, X) -> np.ndarray:
         """The optimiser's cost of every column of ``X`` ``(n_params, S)``."""
@@ -728,7 +728,7 @@ class _LoopCost:
         x = np.asarray(x, dtype=float)
         if self.exact_stability or x.shape != self.lo_b.shape:
             return float(self.cost_batch(x[:, None])[0])
-        xc = np.clip(x, self.lo_b, self.hi_b)
+        xc = x.clip(self.lo_b, self.hi_b)
         self.n_eval += 1
         m, max_re, hf, rms, _, g_tail = K.loop_population(xc[:, None], *self.kernel_args)
         m, g, mr, n_d = m[0], g_tail[0], float(max_re[0]), self.n_d
@@ -736,7 +736,7 @@ class _LoopCost:
             dm = self.direct.margins(g[:n_d])
             m = np.concatenate([m, np.maximum(dm, _MARGIN_FLOOR)])
         v = np.maximum(0.0, TARGET_DB - m)
-        pen = float(np.sum(v) + np.sum(v * v))
+        pen = float(np.add.reduce(v) + np.add.reduce(v * v))     # np.sum's reductions
         if mr < 0.0:
             pen += 0.0
         else:
@@ -746,7 +746,7 @@ class _LoopCost:
         if self.w_cross is not None:
             with np.errstate(divide="ignore"):
                 lc = 20.0 * np.log10(np.abs(self.p0_cross * g[n_d:]))
-            cross = float(np.max(np.maximum(lc, 0.0)))
+            cross = float(np.maximum.reduce(np.maximum(lc, 0.0)))
         pen += cross + cross * cross + (self._pair_excess_one(xc) if self.nc else 0.0)
         c = float(hf[0]) + RMS_WEIGHT * float(rms[0]) + BIG * pen
         return 1e12 if math.isnan(mr) or not math.isfinite(c) else c

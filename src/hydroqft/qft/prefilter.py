@@ -360,7 +360,7 @@ def _polish_score(w, lo, hi, wide, nz: int, nc: int, low, high):
     wide_c = np.ascontiguousarray(wide, dtype=np.bool_)
 
     def score(x) -> float:
-        return K.prefilter_score(w_c, np.clip(x, low, high), nz, nc, lo_c, hi_c, wide_c,
+        return K.prefilter_score(w_c, x.clip(low, high), nz, nc, lo_c, hi_c, wide_c,
                                  CENTERING_WEIGHT)
 
     return score
