@@ -75,25 +75,6 @@ def runs_per_call(n_samples: int) -> int:
     return max(1, min(MAX_BATCH_RUNS, MAX_BATCH_BYTES // per_run))
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
-def _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
-             fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn, filt,
-             f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out):
-    """Run r of a batch: :func:`hydroqft.sim.loop.run_loop` on its rows, fresh
-    controller state (as :func:`hydroqft.sim.loop.new_controller_state`)."""
-    for i in range(cs.shape[1]):
-        cs[r, i] = 0.0
-    cs[r, loop.C_RX] = math.nan
-    cs[r, loop.C_RF] = math.nan
-    zc = np.zeros((4, cb.shape[2]))
-    g = filt[r]
-    m = sup_n[r]
-    loop.run_loop(y[r], p[r], sup_t[r, :m], sup_v[r, :m], ext_t, ext_v, n_samples,
-                  period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
-                  cb[g], ca[g], cn[g], f_sw, hysteresis, min_dwell, bumpless, confirm,
-                  u_max[r], sensor[r], noise[nidx[r]], cs[r], zc, out[r])
-
-
 @njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples,
                      period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
@@ -102,7 +83,11 @@ def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
     """Simulate R runs of ``n_samples`` controller periods, in parallel over the runs.
 
     Run r is :func:`hydroqft.sim.loop.run_loop` on its own rows of the per-run arrays
-    and on the shared ones.
+    and on the shared ones, with fresh controller state (as
+    :func:`hydroqft.sim.loop.new_controller_state`).  The loop body is written out here
+    and in :func:`run_batch_serial` (not a shared compiled helper): each compiled layer
+    around ``run_loop`` costs a second or more on a cold cache, and the helper's prange
+    index compiled it twice (uint64 and int64).
 
     Parameters
     ----------
@@ -156,13 +141,17 @@ def run_batch_kernel(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
         Output of every run, filled in place.
     """
     for r in prange(y.shape[0]):
-        # r as int64: with prange's own index (uint64 in the parallel loop, int64 when the
-        # body is first typed) _one_run compiled twice, about 2 s more on a cold cache;
-        # int64 is also run_batch_serial's signature
-        _one_run(np.int64(r), y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v,
-                 n_samples, period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x,
-                 seg_f, cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise,
-                 nidx, cs, out)
+        for i in range(cs.shape[1]):
+            cs[r, i] = 0.0
+        cs[r, loop.C_RX] = math.nan
+        cs[r, loop.C_RF] = math.nan
+        zc = np.zeros((4, cb.shape[2]))
+        g = filt[r]
+        m = sup_n[r]
+        loop.run_loop(y[r], p[r], sup_t[r, :m], sup_v[r, :m], ext_t, ext_v, n_samples,
+                      period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
+                      cb[g], ca[g], cn[g], f_sw, hysteresis, min_dwell, bumpless, confirm,
+                      u_max[r], sensor[r], noise[nidx[r]], cs[r], zc, out[r])
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -171,11 +160,19 @@ def run_batch_serial(y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_s
                      cb, ca, cn, filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise,
                      nidx, cs, out):
     """:func:`run_batch_kernel` on the calling thread only (no thread pool: for pool
-    workers, dask tasks and threads other than the main one)."""
+    workers, dask tasks and threads other than the main one); the same loop body."""
     for r in range(y.shape[0]):
-        _one_run(r, y, p, sensor, u_max, sup_t, sup_v, sup_n, ext_t, ext_v, n_samples, period,
-                 fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f, cb, ca, cn,
-                 filt, f_sw, hysteresis, min_dwell, bumpless, confirm, noise, nidx, cs, out)
+        for i in range(cs.shape[1]):
+            cs[r, i] = 0.0
+        cs[r, loop.C_RX] = math.nan
+        cs[r, loop.C_RF] = math.nan
+        zc = np.zeros((4, cb.shape[2]))
+        g = filt[r]
+        m = sup_n[r]
+        loop.run_loop(y[r], p[r], sup_t[r, :m], sup_v[r, :m], ext_t, ext_v, n_samples,
+                      period, fixed_sub, accuracy, control_mode, u_open, seg_t, seg_x, seg_f,
+                      cb[g], ca[g], cn[g], f_sw, hysteresis, min_dwell, bumpless, confirm,
+                      u_max[r], sensor[r], noise[nidx[r]], cs[r], zc, out[r])
 
 
 def _group_key(setup: RigSetup) -> tuple:
