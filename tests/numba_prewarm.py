@@ -26,18 +26,18 @@ import time
 from pathlib import Path
 
 #: per part: the kernels whose cache index says whether the part is compiled (module,
-#: function name) and the work that compiles it (CLI argument lists; "design" is a small
-#: QFT design in Python)
+#: function name) and the work that compiles it (CLI argument lists, or the name of a
+#: function of this module: "rig" runs the single-run and the batched rig kernels, "design"
+#: is a small QFT design in Python)
 PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
     # the rig's kernels (the single-run loop and the batched one share the plant model's
-    # compiled functions, so one process compiles both) against the QFT and Golubev ones:
-    # about 26 and 30 s of CPU on a cold cache, measured; with the batched kernel in the
-    # other part, which runs at the same time, the plant model was compiled twice (15 and
-    # 65 s)
+    # compiled functions, so one process compiles both) against the QFT and Golubev ones;
+    # with the batched kernel in the other part, which runs at the same time, the plant
+    # model was compiled twice (15 and 65 s of CPU).  Kernels called in Python, not
+    # through the CLI: the same signatures (every compiled function's cache index lists
+    # the same ones, checked), without the CLI's imports, output files and sweep tables
     "loop": ([("hydroqft.sim.loop", "run_loop"), ("hydroqft.sim.batch", "run_batch_kernel")],
-             [["simulate", "fig4.20", "--no-plot"], ["simulate", "table6.1", "--no-plot"],
-              ["simulate", "fig2.4", "--no-plot"],
-              ["sweep", "fig5.7", "--samples", "2", "--workers", "1"]]),
+             ["rig"]),
     "rest": ([("hydroqft.qft._kernels", "loop_population"),
               ("hydroqft.ident.golubev", "_foh_recurrence")],
              ["design", ["equivalent", "force", "--samples", "2"]]),
@@ -75,9 +75,24 @@ def is_stale(part: str) -> bool:
     return False
 
 
+def _rig() -> None:
+    """Two short runs of the force step, one by the single-run kernel and both by the
+    batched one (``hydroqft.sim.loop.run_loop``, ``hydroqft.sim.batch.run_batch_kernel``
+    and what they call; the serial batched kernel where numba has one thread)."""
+    from dataclasses import replace
+
+    from hydroqft.sim.batch import simulate_batch
+    from hydroqft.sim.closed_loop import simulate
+    from hydroqft.sim.scenario import load_scenario
+
+    setup = replace(load_scenario("fig4.20").runs[0][1], duration=0.05)
+    simulate(setup)
+    simulate_batch([setup, setup])
+
+
 def _small_design() -> None:
-    """A four-plant QFT design over four frequencies: the loop-shaping, bound and
-    prefilter kernels (``hydroqft.qft._kernels``)."""
+    """A four-plant QFT design over four frequencies, one round of few iterations: the
+    loop-shaping, bound and prefilter kernels (``hydroqft.qft._kernels``)."""
     import control
 
     from hydroqft.qft import PlantFamily, RobustStability, Sensitivity, Tracking, tracking_models
@@ -90,7 +105,16 @@ def _small_design() -> None:
     specs = [RobustStability(M=1.4), Sensitivity(M=1.2), Tracking(Tu=Tu, Tl=Tl)]
     design(DesignProblem.from_parts(fam, specs, [0.1, 1, 10, 50],
                                     {"integrators": 1, "real_zeros": 2, "complex_poles": 1,
-                                     "corner_range": (0.1, 1e4)}, maxiter=40))
+                                     "corner_range": (0.1, 1e4)}, maxiter=MAXITER),
+           refine_rounds=REFINE_ROUNDS)
+
+
+#: the small design's optimiser iterations and refinement rounds
+MAXITER = 2
+REFINE_ROUNDS = 0
+
+#: the functions a part's job may name
+JOBS = {"rig": _rig, "design": _small_design}
 
 
 def compile_part(part: str) -> None:
@@ -101,8 +125,8 @@ def compile_part(part: str) -> None:
         for i, job in enumerate(PARTS[part][1]):
             with contextlib.redirect_stdout(io.StringIO()), \
                     contextlib.redirect_stderr(io.StringIO()):
-                if job == "design":
-                    _small_design()
+                if isinstance(job, str):
+                    JOBS[job]()
                 else:
                     main([*job, "--out", str(Path(folder) / str(i))])
 
