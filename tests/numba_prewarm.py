@@ -28,7 +28,7 @@ from pathlib import Path
 #: per part: the kernels whose cache index says whether the part is compiled (module,
 #: function name) and the work that compiles it (CLI argument lists, or the name of a
 #: function of this module: "rig" runs the single-run and the batched rig kernels, "design"
-#: is a small QFT design in Python)
+#: is a small QFT design, "equivalent" one member of a model-based family)
 PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
     # the rig's kernels (the single-run loop and the batched one share the plant model's
     # compiled functions, so one process compiles both) against the QFT and Golubev ones;
@@ -40,7 +40,7 @@ PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
              ["rig"]),
     "rest": ([("hydroqft.qft._kernels", "loop_population"),
               ("hydroqft.ident.golubev", "_foh_recurrence")],
-             ["design", ["equivalent", "force", "--samples", "2"]]),
+             ["design", "equivalent"]),
 }
 
 #: how long a worker waits for the other workers' parts, s
@@ -109,12 +109,21 @@ def _small_design() -> None:
            refine_rounds=REFINE_ROUNDS)
 
 
+def _equivalent() -> None:
+    """One model-based force family member (one inverted output, fitted): the inverse
+    model's RK4 and Golubev's FOH recurrence (``hydroqft.plant.inverse``,
+    ``hydroqft.ident.golubev``)."""
+    from hydroqft.ident.equivalent import model_based_family
+
+    model_based_family("force", samples=1, outputs_per_sample=1)
+
+
 #: the small design's optimiser iterations and refinement rounds
 MAXITER = 2
 REFINE_ROUNDS = 0
 
 #: the functions a part's job may name
-JOBS = {"rig": _rig, "design": _small_design}
+JOBS = {"rig": _rig, "design": _small_design, "equivalent": _equivalent}
 
 
 def compile_part(part: str) -> None:

@@ -95,3 +95,18 @@ def test_bound_kernels_compile_their_callees_once():
         assert fn.signatures
         kinds = {str(arg) for sig in fn.signatures for arg in sig}
         assert not any(k.startswith("Literal") for k in kinds), (fn, fn.signatures)
+
+
+def test_prewarm_parts_name_real_jobs_and_kernels():
+    """Every job of ``tests/numba_prewarm.py`` is a CLI call or one of its functions, and
+    every sentinel kernel has a cache index path (a function of that name in the
+    module): a misspelt job would fail silently in the prewarm's subprocess."""
+    import numba_prewarm as W
+
+    for sentinels, jobs in W.PARTS.values():
+        for module, function in sentinels:
+            path = W._index_path(module, function)
+            assert path is not None and path.name.startswith(
+                f"{module.rsplit('.', 1)[1]}.{function}-"), (module, function)
+        for job in jobs:
+            assert isinstance(job, list) or job in W.JOBS, job
