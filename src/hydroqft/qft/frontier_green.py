@@ -276,7 +276,7 @@ def spread_test(keys: np.ndarray, theta: np.ndarray, x: float, mag_db: np.ndarra
     low = np.concatenate([_corner_minima(eq, r_edges, ph),
                           [eq.green(r_edges[0] * circle).min(),
                            eq.green(r_edges[-1] * circle).min()]])
-    allowed = keys >= x
+    allowed = ~(keys < x)                   # a NaN bound proves nothing: allowed
     m = np.where(allowed, low[None, :], np.inf).min(axis=1)
     # the edge midpoints only where a cell's corners come within REFINE of a frequency's
     # least value: elsewhere a dip between corners (second order in the cell, ~1e-4 off

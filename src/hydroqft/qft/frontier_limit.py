@@ -103,7 +103,7 @@ class MarginLimit:
         (the least over the two parts); below 0: no controller keeps every required
         margin.
     uniform_frequency : float, rad/s
-        Where part 1 binds (nan when part 2 decides).
+        Where part 1 binds (nan when part 2 or 3 decides).
     pointwise_db, integral_db : float, dB
         The per-frequency and Bode-integral parts of :attr:`uniform_db`.
     spec_db : dict
