@@ -127,3 +127,24 @@ def test_midpoints_sampled_only_near_the_least_values_give_the_same_numbers(monk
     assert some.cells == every.cells == int(mask.sum())
     assert some.mean_lower == every.mean_lower and some.green_at_zero == every.green_at_zero
     assert 0.0 < every.mean_lower < corners.mean_lower      # the midpoints do matter here
+
+
+def test_cli_names_the_premises_when_the_gain_spread_integral_decides(capsys):
+    """`qft frontier`'s verdict line: "IMPOSSIBLE for any controller" carries the
+    gain-spread integral's premises when that part decides, and not otherwise."""
+    import types
+
+    from hydroqft.cli.qft_frontier import _print
+
+    def line(**m):
+        lim = types.SimpleNamespace(sample_rate=200.0, **m)
+        _print(types.SimpleNamespace(table=lambda: "", limits=[lim], relaxations=[],
+                                     violations=()))
+        return capsys.readouterr().out
+
+    spread = line(uniform_db=-0.5, pointwise_db=0.52, integral_db=0.75, spread_db=-0.5)
+    assert "IMPOSSIBLE for any controller with its poles in the closed unit disc" in spread
+    pointwise = line(uniform_db=-0.3, pointwise_db=-0.3, integral_db=0.75, spread_db=math.inf)
+    assert "IMPOSSIBLE for any controller\n" in pointwise
+    assert "not ruled out" in line(uniform_db=0.5, pointwise_db=0.52, integral_db=0.75,
+                                   spread_db=0.5)

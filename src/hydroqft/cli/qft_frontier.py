@@ -54,6 +54,9 @@ def _print(res: Any) -> None:
     print(res.table())
     for m in res.limits:
         verdict = "not ruled out" if m.uniform_db >= 0 else "IMPOSSIBLE for any controller"
+        if m.uniform_db < 0 and m.spread_db < min(m.pointwise_db, m.integral_db):
+            verdict += (" with its poles in the closed unit disc and a stable nominal loop "
+                        "(the gain-spread integral's premises, docs/qft.md)")
         print(f"limit at {m.sample_rate:g} Hz: least margin over required <= "
               f"{m.uniform_db:+.2f} dB (per frequency {m.pointwise_db:+.2f}, Bode integral "
               f"{m.integral_db:+.2f}, gain-spread integral {m.spread_db:+.2f}): keeping "
