@@ -173,6 +173,28 @@ class DiscreteTransferFunction:
             return math.copysign(math.inf, bs)
         return bs / as_
 
+    def gain_resolution(self) -> float:
+        """Relative accuracy to which the stored coefficients fix the gain near ``z = 1``.
+
+        Each coefficient is stored to a relative ``eps``, and Horner's rule adds about
+        ``(n+1) eps sum|a|`` more, so ``A(1) = sum(a)`` is known only to
+        ``(n+2) eps sum|a|``; with poles clustered near ``z = 1`` (a slow filter at a
+        high rate) ``|A(1)|`` is small and the gain there is fixed to no better than
+        ``rho = (n+2) eps (sum|a|/|A(1)| + sum|b|/|B(1)|)``.  E.g. a 2-pole prefilter
+        with poles at 6.5 rad/s sampled at 2 kHz: ``A(1) = 1.5e-5``, ``rho = 2.4e-10``.
+
+        Returns
+        -------
+        float, -
+            ``rho``; ``inf`` with a pole or zero at ``z = 1``.
+        """
+        bs, as_ = math.fsum(self.b), math.fsum(self.a)
+        if bs == 0.0 or as_ == 0.0:
+            return math.inf
+        return ((self.order + 2) * EPS
+                * (float(np.sum(np.abs(self.a))) / abs(as_)
+                   + float(np.sum(np.abs(self.b))) / abs(bs)))
+
     def poles(self) -> np.ndarray:
         """Poles: the roots of ``A`` in the z-plane.
 

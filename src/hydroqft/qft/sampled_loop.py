@@ -28,10 +28,10 @@ from hydroqft.qft.checks import (
 from hydroqft.qft.specs import LoopResponse, Spec
 from hydroqft.qft.templates import PlantFamily
 
-__all__ = ["BAND_TOLERANCE", "CANCEL_RTOL", "GRID_POINTS", "GRID_TOP", "TRACKING_FLOOR",
-           "SampledVerification", "characteristic_polynomial", "closed_loop_stability",
+__all__ = ["BAND_TOLERANCE", "CANCEL_RTOL", "GRID_POINTS", "GRID_TOP", "MAX_RESOLUTION_DB",
+           "TRACKING_FLOOR", "SampledVerification", "characteristic_polynomial", "closed_loop_stability",
            "corner_notes", "member_transfer_functions", "realizable_band", "sampled_check",
-           "z_stability_report"]
+           "tracking_resolution_db", "z_stability_report"]
 
 #: points of the default sampled verification grid (1e-3 rad/s .. just below Nyquist)
 GRID_POINTS = 400
@@ -47,6 +47,9 @@ CANCEL_RTOL = 1e-6
 #: corner at the band's top, computed back from the polynomial's roots, scatters by
 #: about eps^(1/k) for a k-fold root (1.5e-8 double, 6e-6 triple)
 BAND_TOLERANCE = 1e-4
+#: dB: the coarsest resolution a tracking band is judged to (1e-6 dB is a relative gain
+#: of 1.2e-7, far below any measurement; :func:`tracking_resolution_db`)
+MAX_RESOLUTION_DB = 1e-6
 
 
 def realizable_band(problem, sample_rate: float | None = None) -> float:
@@ -310,11 +313,17 @@ def corner_notes(G: TransferFunction, band: float | None, what: str = "controlle
 
 
 def sampled_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
-                  lower: np.ndarray | None, informative: np.ndarray) -> SpecCheck:
+                  lower: np.ndarray | None, informative: np.ndarray, *,
+                  resolution_db: float = 0.0) -> SpecCheck:
     """One spec's check of a sampled loop at the frequencies ``loop.omega``.
 
     The lower tracking weight is checked where ``|Tl| >= TRACKING_FLOOR`` only (a Tustin
-    prefilter is zero at the Nyquist frequency); the record keeps the real ``Tl``.
+    prefilter is zero at the Nyquist frequency); the record keeps the real ``Tl``.  A
+    tracking band is judged to ``resolution_db``: near DC it has zero width, and the
+    realized prefilter's coefficients fix its gain there only to
+    :meth:`~hydroqft.lti.discrete.DiscreteTransferFunction.gain_resolution`
+    (:func:`tracking_resolution_db`), so a loop outside the band by less is not told
+    from one inside it.  Every other spec is judged exactly.
 
     Parameters
     ----------
@@ -331,6 +340,9 @@ def sampled_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
     informative : numpy.ndarray of bool
         Where the margin is informative (:meth:`Spec.informative`).
 
+    resolution_db : float, dB
+        The tracking band's resolution (0: exact; ignored for other specs).
+
     Returns
     -------
     SpecCheck
@@ -342,9 +354,33 @@ def sampled_check(name: str, spec: Spec, loop: LoopResponse, upper: np.ndarray,
         margin, side = spec.margin_db(mag, upper, checked)
     i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
     worst = float(margin[i, k])
-    return SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= 0.0),
+    tol = resolution_db if spec.is_tracking else 0.0
+    return SpecCheck(name=name, kind=spec.kind, satisfied=bool(worst >= -tol),
                      worst_margin_db=worst, worst_frequency=float(w[i]), worst_plant=int(k),
                      omega=w, magnitude=mag, upper=upper, lower=lower, margin_db=margin,
                      worst_side=side, required_margin_db=spec.required_margin_db,
                      frequency_margin_db=spec.margin_curve_db(mag, upper, checked),
                      informative=informative)
+
+
+def tracking_resolution_db(prefilter: DiscreteTransferFunction | None) -> float:
+    """The resolution (dB) to which a sampled loop's tracking band is judged.
+
+    Parameters
+    ----------
+    prefilter : DiscreteTransferFunction or None
+        The realized prefilter (``None``: 1, exact).
+
+    Returns
+    -------
+    float, dB
+        ``20 log10(1 + rho)`` of the prefilter's
+        :meth:`~hydroqft.lti.discrete.DiscreteTransferFunction.gain_resolution`, at most
+        :data:`MAX_RESOLUTION_DB` (a filter known worse than that near DC is judged at
+        that resolution, not excused further); 0 without a prefilter.
+    """
+    if prefilter is None:
+        return 0.0
+    rho = prefilter.gain_resolution()
+    return min(20.0 * math.log10(1.0 + rho), MAX_RESOLUTION_DB) if math.isfinite(rho) \
+        else MAX_RESOLUTION_DB

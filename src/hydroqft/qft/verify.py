@@ -25,6 +25,7 @@ one batched eigenvalue call on the very companion matrices :func:`numpy.roots` b
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -56,6 +57,7 @@ from hydroqft.qft.sampled_loop import (
     member_transfer_functions,
     realizable_band,
     sampled_check,
+    tracking_resolution_db,
     z_stability_report,
 )
 from hydroqft.qft.specs import LoopResponse, Spec, spec_names
@@ -737,13 +739,20 @@ class Verifier:
         Fd = None if F is None else implementation(F, fs, what="prefilter")
         if self.unavailable is not None:
             raise HydroqftError(self.unavailable)
+        res = tracking_resolution_db(Fd)
         checks = self._looked(G, F, Gd.freqresp,
-                              (lambda w: None) if Fd is None else Fd.freqresp, sampled_check)
+                              (lambda w: None) if Fd is None else Fd.freqresp,
+                              functools.partial(sampled_check, resolution_db=res))
         notes = corner_notes(G, self.band, "controller")
+        resolved = [f"{c.name}: outside the band by {-c.worst_margin_db:.2g} dB at "
+                    f"{c.worst_frequency:.3g} rad/s, within the realized prefilter's "
+                    f"resolution {res:.2g} dB there (its coefficients fix its DC gain no "
+                    "closer): counted as met" for c in checks
+                    if c.satisfied and c.worst_margin_db < 0.0]
         return SampledVerification(
             checks, sampled_stability(self.members, Gd), controller=G, prefilter=F,
             nominal=closed_loop_stability(Gd, self.nominal), design=self.name, source=source,
             sample_rate=fs, delay=self.delay, controller_d=Gd, prefilter_d=Fd, band=self.band,
-            notes=tuple(notes + self.notes), in_band=not notes,
+            notes=tuple(notes + resolved + self.notes), in_band=not notes,
             intersample_db=self.intersample_db,
             intersample_frequency=self.intersample_frequency)
