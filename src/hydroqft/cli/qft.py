@@ -183,7 +183,10 @@ def _qft_design_on_rig(args: argparse.Namespace) -> int:
         raise HydroqftError("--rig and --box go together: give the rig scenario (e.g. --rig "
                             "fig5.7) and its uncertainty box (e.g. --box 5.1)")
     check_counts(args, "qft design", ("rounds", "samples", "workers", "seed"))
-    scenario = user_scenario(args.rig, config=args.config)
+    from hydroqft.qft.design_file import design_rig
+
+    # the rig swept: --config, else the rig the design file is for, else the default
+    scenario = user_scenario(args.rig, config=args.config or design_rig(args.file))
     mode = scenario.runs[0][1].control
     if args.mode is not None and args.mode != mode:
         raise HydroqftError(f"--mode {args.mode}: --rig {args.rig} runs {mode} control; leave "

@@ -121,7 +121,7 @@ from hydroqft.schema import (
 )
 
 __all__ = ["DATA_DIR", "DESIGN_FILE", "MAX_DESIGN_FREQUENCY", "as_design", "available_designs",
-           "check_design_frequencies", "load_design", "pair_plants"]
+           "check_design_frequencies", "design_rig", "load_design", "pair_plants"]
 
 #: folder of the shipped design files
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -430,6 +430,9 @@ DESIGN_FILE = Schema({
                              "the rig); 0: a continuous design"),
         "delay": Field(Quantity("s", 0.0, limit("[loop] delay").high), default=0.0,
                        doc="computation delay"),
+        "rig": Field(Str(nonempty=True), doc="the actuator the design is for when none is "
+                     "given (--config wins): a built-in rig name or a rig TOML, relative "
+                     "to the file; its f_samp is the rate"),
     })), default={}, doc="the sampled loop [loop]"),
     "controller": Field(Table(Schema({
         **{k: Field(Int(0), doc=f"number of {k.replace('_', ' ')}")
@@ -454,6 +457,58 @@ DESIGN_FILE = Schema({
         "F": Field(TRANSFER_FUNCTION, doc="the design's own prefilter (with G)"),
     })), default={"structure": "2 real poles"}, doc="structure of F"),
 })
+
+
+def _rig_source(name: str, folder: Path, where: Where) -> str:
+    """The ``--config`` of the rig a design file names in ``[loop] rig``: a built-in name
+    as it is, a TOML path relative to the file's folder made whole."""
+    from hydroqft.params.actuator import BUILTIN_RIGS
+
+    if name in BUILTIN_RIGS:
+        return name
+    path = Path(name) if Path(name).is_absolute() else folder / name
+    if not path.is_file():
+        raise where.fail(f"no rig file {name!r} (give a built-in rig: "
+                         f"{', '.join(BUILTIN_RIGS)}, or a TOML path relative to the file)")
+    return str(path)
+
+
+def _file_rig(name: str, folder: Path, where: Where) -> Any:
+    """The rig a design file names in ``[loop] rig`` (:func:`_rig_source`), loaded."""
+    from hydroqft.errors import ParameterFileError
+    from hydroqft.params.actuator import ActuatorParameters
+
+    source = _rig_source(name, folder, where)
+    try:
+        return ActuatorParameters.from_toml(source)
+    except ParameterFileError as exc:
+        raise where.fail(str(exc)) from None
+
+
+def design_rig(path_or_name: str | os.PathLike) -> str | None:
+    """The rig a design file is for (its ``[loop] rig``), as a ``--config`` value.
+
+    Parameters
+    ----------
+    path_or_name : str or os.PathLike
+        A ``.toml`` path or the name of a shipped design.
+
+    Returns
+    -------
+    str or None
+        A built-in rig name or a whole path; None when the file names no rig.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing or malformed, or names a rig file that does not exist.
+    """
+    p = _design_path(path_or_name)
+    loop = read_toml(p, what="design file").get("loop", {})
+    name = loop.get("rig") if isinstance(loop, dict) else None
+    if not isinstance(name, str) or not name:
+        return None
+    return _rig_source(name, p.parent, Where(p.name) / "loop" / "rig")
 
 
 def loop_rate(loop: dict[str, Any], rig: Any, where: Where) -> float | None:
@@ -534,6 +589,17 @@ def _check_bound_work(name: str, plants: int, frequencies: int, specs: int) -> N
                fix="give fewer plants ([plant] n, sampling) or frequencies")
 
 
+def _design_path(path_or_name: str | os.PathLike) -> Path:
+    """The file of a design: the path itself, or the shipped file of a bare name."""
+    p = Path(os.fspath(path_or_name))
+    if not p.suffix and not p.exists():
+        p = DATA_DIR / f"{p.name}.toml"
+    if not p.exists():
+        raise ConfigError(f"design file {path_or_name!s} not found; shipped designs: "
+                          f"{', '.join(available_designs())}")
+    return p
+
+
 def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignProblem:
     """Load a design file by path or by shipped name (e.g. ``"force_nonlinear"``).
 
@@ -543,8 +609,8 @@ def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignPr
         A ``.toml`` path or the name of a shipped design (:func:`available_designs`).
     rig : ActuatorParameters, optional
         The actuator the controller runs on: its ``f_samp`` is the sampled loop's rate
-        (default: the built-in default actuator's).  A ``[loop] sample_rate`` in the file
-        is only checked against it.
+        (default: the file's ``[loop] rig``, else the built-in default actuator).  A
+        ``[loop] sample_rate`` in the file is only checked against it.
 
     Returns
     -------
@@ -558,12 +624,7 @@ def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignPr
         hold together (e.g. a design frequency outside every spec); one line naming the
         file and the key path.
     """
-    p = Path(os.fspath(path_or_name))
-    if not p.suffix and not p.exists():
-        p = DATA_DIR / f"{p.name}.toml"
-    if not p.exists():
-        raise ConfigError(f"design file {path_or_name!s} not found; shipped designs: "
-                          f"{', '.join(available_designs())}")
+    p = _design_path(path_or_name)
     raw = read_toml(p, what="design file")
     where = Where(p.name)
     _check_frequency_counts(p.name, raw)
@@ -588,6 +649,8 @@ def load_design(path_or_name: str | os.PathLike, *, rig: Any = None) -> DesignPr
     _check_bound_work(p.name, len(family), len(des["frequencies"])
                       + len(des["extra_frequencies"]), len(specs))
     loop = values["loop"]
+    if rig is None and "rig" in loop:
+        rig = _file_rig(loop["rig"], p.parent, where / "loop" / "rig")
     rate = loop_rate(loop, rig, where)
     ctrl = dict(values["controller"])
     thesis_g = ctrl.pop("thesis", None)
