@@ -173,6 +173,10 @@ class QftDesigns:
     rig : RigDesignResult or None
         The design loop through the nonlinear rig that gave ``ours``: every round
         (:func:`hydroqft.studies.rig_design.design_on_rig`).
+    limit : MarginLimit or None
+        When ``ours`` misses a required margin (full run only): the limit of what any
+        controller keeps over our family at the rig's rate
+        (:func:`hydroqft.qft.frontier_limit.margin_limit`, docs/qft.md "Frontier").
     """
 
     design_file: str
@@ -185,6 +189,7 @@ class QftDesigns:
     ours_on_thesis_family: Any = None
     nichols: str | None = None
     rig: Any = None
+    limit: Any = None
 
     def reports(self) -> dict[str, Any]:
         """The computed reports by variant (:data:`QFT_VARIANTS` order).
@@ -220,6 +225,13 @@ class QftDesigns:
             out["nichols"] = self.nichols
         if self.rig is not None:
             out["rig"] = self.rig.to_json()
+        if self.limit is not None:
+            lim = self.limit
+            out["limit"] = {"sample_rate_hz": lim.sample_rate,
+                            "least_margin_over_required_db": lim.uniform_db,
+                            "pointwise_db": lim.pointwise_db, "integral_db": lim.integral_db,
+                            "spread_db": lim.spread_db, "spec_db": dict(lim.spec_db),
+                            "notes": list(lim.notes)}
         return out
 
 
@@ -367,7 +379,7 @@ def run_qft(ctx: Context) -> QftStep:
                 thesis_on_our_family=as_run(analyze(d)),
                 thesis_on_thesis_family=as_run(analyze(base)),
                 ours_on_thesis_family=as_run(analyze(base, kept.controller, kept.prefilter)),
-                rig=rig)
+                rig=rig, limit=_limit(ctx, d, ours))
             G, F = ours.controller, ours.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
@@ -474,6 +486,22 @@ def _file_controllers(ctx: Context) -> QftStep:
 
 #: the design loop through the rig: most designs per mode (full, quick)
 RIG_ROUNDS = {False: 4, True: 3}
+
+
+def _limit(ctx: Context, problem: Any, ours: Any) -> Any:
+    """What any controller keeps over our family at the rig's rate, when ours misses a
+    required margin (full run, sampled loop; None otherwise)."""
+    from hydroqft.qft.design import as_run
+    from hydroqft.qft.frontier_limit import margin_limit
+
+    checked = as_run(ours.verification if hasattr(ours, "verification") else ours)
+    if ctx.quick or problem.sample_rate is None or getattr(checked, "margins_met", True):
+        return None
+    t0 = time.perf_counter()
+    lim = margin_limit(problem)
+    ctx.log(f"QFT limit of any controller at {problem.sample_rate:g} Hz: least margin over "
+            f"required <= {lim.uniform_db:+.2f} dB", time.perf_counter() - t0)
+    return lim
 
 
 def _design_on_rig(ctx: Context, mode: str, problem: Any) -> Any:

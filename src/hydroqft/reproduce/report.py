@@ -245,12 +245,35 @@ def _qft(out: Path, run: RunSummary) -> str:
             parts.append(controller_table(run, mode))
         if entry.rig is not None:
             parts.append(_rig_rounds(entry.rig))
+        if getattr(entry, "limit", None) is not None:
+            parts.append(_limit_note(entry))
         if entry.family is None:
             parts.append(_unmet_note(mode, entry))
         parts.append(_img(out, entry.nichols,
                           f"Nichols chart, {mode}: bounds over our family, the thesis's "
                           "L0 = G P0 and ours"))
     return "".join(parts)
+
+
+def _limit_note(entry: Any) -> str:
+    """The limit of any controller over our family, when our design misses a margin."""
+    lim = entry.limit
+    parts = (f"per frequency {lim.pointwise_db:+.2f}, Bode's integral {lim.integral_db:+.2f}, "
+             f"gain-spread integral {lim.spread_db:+.2f} dB")
+    if lim.uniform_db < 0.0:
+        verdict = ("<b>no controller</b> whose poles lie in the closed unit disc (with a "
+                   "stable nominal loop) keeps every required margin at this rate: the "
+                   "specs, the rate or the family must change")
+    else:
+        verdict = ("a controller that keeps them is not ruled out; design() did not find "
+                   "one")
+    return (f'<p class="note">Limit of any controller over our family on the '
+            f"{lim.sample_rate:g} Hz sampled loop (docs/qft.md, &ldquo;Frontier&rdquo;): "
+            f"least margin over the required ones &le; <b>{lim.uniform_db:+.2f} dB</b> "
+            f"({_e(parts)}): {verdict}. At what rate, structure or relaxed spec "
+            f"design() keeps them: <code>hydroqft qft frontier {_e(entry.design_file)} "
+            "--rates 200,500,1000</code> (docs/qft.md shows 4-5 kHz for the thesis's "
+            "family, where the rig does not follow the family).</p>")
 
 
 def _rig_rounds(rig: Any) -> str:
