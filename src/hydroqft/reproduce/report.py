@@ -271,9 +271,10 @@ def _limit_note(entry: Any) -> str:
             f"{lim.sample_rate:g} Hz sampled loop (docs/qft.md, &ldquo;Frontier&rdquo;): "
             f"least margin over the required ones &le; <b>{lim.uniform_db:+.2f} dB</b> "
             f"({_e(parts)}): {verdict}. At what rate, structure or relaxed spec "
-            f"design() keeps them: <code>hydroqft qft frontier {_e(entry.design_file)} "
-            "--rates 200,500,1000</code> (docs/qft.md shows 4-5 kHz for the thesis's "
-            "family, where the rig does not follow the family).</p>")
+            "design() keeps them over the design file's own family: <code>hydroqft qft "
+            f"frontier {_e(entry.design_file)} --rates 200,500,1000</code> (docs/qft.md, "
+            "&ldquo;Frontier&rdquo;: for the thesis's force family at 4-5 kHz, where the "
+            "nonlinear rig does not follow the family).</p>")
 
 
 def _rig_rounds(rig: Any) -> str:
