@@ -26,7 +26,8 @@ def test_the_limit_is_in_the_json_and_the_report():
     assert js["limit"]["sample_rate_hz"] == 200.0 and js["limit"]["spread_db"] == -0.5
     html = _limit_note(e)
     assert "&le; <b>-0.50 dB</b>" in html and "<b>no controller</b>" in html
-    assert "gain-spread integral -0.50 dB" in html
+    assert "gain-spread integral -0.50 dB" in html and "--rates 200,1000,5000" in html
+    assert "gain-spread integral no bound" in _limit_note(_entry(math.inf))
     assert "not ruled out" in _limit_note(_entry(0.3))
     assert "no controller" not in _limit_note(_entry(0.3))
 

@@ -29,9 +29,9 @@ from hydroqft.qft.specs import LoopResponse, Spec
 from hydroqft.qft.templates import PlantFamily
 
 __all__ = ["BAND_TOLERANCE", "CANCEL_RTOL", "GRID_POINTS", "GRID_TOP", "MAX_RESOLUTION_DB",
-           "TRACKING_FLOOR", "SampledVerification", "characteristic_polynomial", "closed_loop_stability",
-           "corner_notes", "member_transfer_functions", "realizable_band", "sampled_check",
-           "tracking_resolution_db", "z_stability_report"]
+           "TRACKING_FLOOR", "SampledVerification", "characteristic_polynomial",
+           "closed_loop_stability", "corner_notes", "member_transfer_functions",
+           "realizable_band", "sampled_check", "tracking_resolution_db", "z_stability_report"]
 
 #: points of the default sampled verification grid (1e-3 rad/s .. just below Nyquist)
 GRID_POINTS = 400

@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -258,8 +259,11 @@ def _qft(out: Path, run: RunSummary) -> str:
 def _limit_note(entry: Any) -> str:
     """The limit of any controller over our family, when our design misses a margin."""
     lim = entry.limit
-    parts = (f"per frequency {lim.pointwise_db:+.2f}, Bode's integral {lim.integral_db:+.2f}, "
-             f"gain-spread integral {lim.spread_db:+.2f} dB")
+    def part(x: float) -> str:
+        return f"{x:+.2f} dB" if math.isfinite(x) else "no bound"
+
+    parts = (f"per frequency {part(lim.pointwise_db)}, Bode's integral "
+             f"{part(lim.integral_db)}, gain-spread integral {part(lim.spread_db)}")
     if lim.uniform_db < 0.0:
         verdict = ("<b>no controller</b> whose poles lie in the closed unit disc (with a "
                    "stable nominal loop) keeps every required margin at this rate: the "
@@ -272,7 +276,8 @@ def _limit_note(entry: Any) -> str:
             f"least margin over the required ones &le; <b>{lim.uniform_db:+.2f} dB</b> "
             f"({_e(parts)}): {verdict}. At what rate, structure or relaxed spec "
             "design() keeps them over the design file's own family: <code>hydroqft qft "
-            f"frontier {_e(entry.design_file)} --rates 200,500,1000</code> (docs/qft.md, "
+            f"frontier {_e(entry.design_file)} --rates {lim.sample_rate:g},1000,5000</code> "
+            "(docs/qft.md, "
             "&ldquo;Frontier&rdquo;: for the thesis's force family at 4-5 kHz, where the "
             "nonlinear rig does not follow the family).</p>")
 
