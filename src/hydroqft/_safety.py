@@ -17,6 +17,8 @@ worker lifetime and interrupt detection.
   ``.<name>.<pid>-*.tmp``).
 * :func:`die_with_parent` makes a worker process exit when its parent does
   (``prctl(PR_SET_PDEATHSIG)`` on Linux, plus a parent-pid watchdog thread everywhere).
+* :class:`Background` runs one independent job in a forked child while the caller goes
+  on (in the caller where fork is unsafe or the child dies).
 * :func:`interrupt_in` finds a ``KeyboardInterrupt`` that a library (numba, scipy) wrapped
   into another exception, so that Ctrl-C is never mistaken for a failure.
 * :func:`interrupt_handlers` turns Ctrl-C and SIGTERM into exceptions at a safe point: when
@@ -54,9 +56,9 @@ try:
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["LOCK_NAME", "OutputLockedError", "Terminated", "canonical", "check_interrupt",
-           "clean_leftovers", "content_sha256", "die_with_parent", "interrupt_handlers",
-           "interrupt_in", "output_lock", "pid_alive", "staged_run"]
+__all__ = ["LOCK_NAME", "Background", "OutputLockedError", "Terminated", "canonical",
+           "check_interrupt", "clean_leftovers", "content_sha256", "die_with_parent",
+           "interrupt_handlers", "interrupt_in", "output_lock", "pid_alive", "staged_run"]
 
 #: Name of the lock file inside a locked output folder.
 LOCK_NAME = ".hydroqft.lock"
@@ -296,6 +298,92 @@ def die_with_parent(parent_pid: int) -> None:
                 os._exit(1)
 
     threading.Thread(target=watch, name="hydroqft-parent-watchdog", daemon=True).start()
+
+
+def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int) -> None:
+    """The forked child of :class:`Background`: ``fn(*args)`` sent back as
+    ``(True, value)`` or ``(False, exception)``; Ctrl-C is the parent's."""
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        out: tuple = (True, fn(*args))
+    except BaseException as exc:   # the parent re-raises it
+        out = (False, exc)
+    try:
+        conn.send(out)
+    except Exception as exc:       # an exception that does not pickle: its line
+        conn.send((False, HydroqftError(f"{type(exc).__name__}: {exc}")))
+    conn.close()
+
+
+class Background:
+    """``fn(*args)`` in a forked child process while the caller goes on.
+
+    For independent, deterministic work (the same inputs give the same result in any
+    process) that would otherwise wait for a core the caller leaves idle.  The child is
+    started only where ``fork`` is safe (Linux, no other thread in the caller: the same
+    rule as the sweep's workers); elsewhere, and when the child dies without a result
+    (killed, out of memory), :meth:`result` runs ``fn`` in the caller instead, so the
+    answer never depends on which way it ran.  The child ignores Ctrl-C (the caller's
+    to handle) and exits with the caller; :meth:`cancel` kills it.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function.
+    *args
+        Its arguments (inherited by the child, not pickled); the result is pickled back.
+    """
+
+    def __init__(self, fn: Any, *args: Any) -> None:
+        self._fn, self._args = fn, args
+        self._proc: Any = None
+        self._conn: Any = None
+        if sys.platform.startswith("linux") and threading.active_count() == 1:
+            import multiprocessing
+
+            ctx = multiprocessing.get_context("fork")
+            recv, send = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_background_child,
+                                     args=(send, fn, args, os.getpid()), daemon=True)
+            self._proc.start()
+            send.close()
+            self._conn = recv
+        #: whether the work was started in a child process
+        self.forked = self._proc is not None
+
+    def result(self) -> Any:
+        """Wait for ``fn(*args)`` and return it (or raise what it raised).
+
+        Returns
+        -------
+        object
+            The function's result.
+        """
+        if self._proc is None:
+            return self._fn(*self._args)
+        try:
+            ok, value = self._conn.recv()
+        except (EOFError, OSError):       # died without a result: do it here
+            self._finish()
+            return self._fn(*self._args)
+        self._finish()
+        if not ok:
+            raise value
+        return value
+
+    def cancel(self) -> None:
+        """Kill the child if it still runs (after an interrupt or a failure)."""
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.kill()
+        self._finish()
+
+    def _finish(self) -> None:
+        if self._proc is not None:
+            self._proc.join(5.0)
+            self._conn.close()
+            self._proc = None
 
 
 # ------------------------------------------------------------------------ locks

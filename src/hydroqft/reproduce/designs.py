@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
-from hydroqft._safety import interrupt_in
+from hydroqft._safety import Background, interrupt_in
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.context import (
     ROBUSTNESS,
@@ -345,14 +345,7 @@ def _write_reports(tmp: Path, prefix: str, designs: QftDesigns) -> None:
 
 
 def run_qft(ctx: Context) -> QftStep:
-    from hydroqft.controllers.library import get
-    from hydroqft.qft.design import (
-        analyze,
-        as_run,
-        available_designs,
-        design,
-        load_design,
-    )
+    from hydroqft.qft.design import available_designs
 
     if ctx.controller_set is not None:
         return _file_controllers(ctx)
@@ -360,6 +353,29 @@ def run_qft(ctx: Context) -> QftStep:
     coeffs: dict[str, ModeCoefficients] = {}
     skipped = []
     seed = ctx.cfg.qft_seed
+    # the full run's design over the thesis's linear family depends on nothing below:
+    # it runs in a second process meanwhile (the same result, docs/reproduce.md)
+    linear = (Background(_linear_design, seed)
+              if not ctx.quick and "force_linear" in available_designs() else None)
+    try:
+        return _run_qft(ctx, designs, coeffs, skipped, seed, linear)
+    finally:
+        if linear is not None:
+            linear.cancel()
+
+
+def _linear_design(seed: int) -> Any:
+    """design() of the shipped force_linear problem (the thesis's Table 4.1 family)."""
+    from hydroqft.qft.design import design, load_design
+
+    return design(load_design("force_linear"), seed=seed)
+
+
+def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int,
+             linear: Background | None) -> QftStep:
+    from hydroqft.controllers.library import get
+    from hydroqft.qft.design import analyze, as_run, available_designs, load_design
+
     with staged_directory(ctx.out / "qft") as tmp:
         for mode, file, kind, dkind in MODES:
             t0 = time.perf_counter()
@@ -406,11 +422,13 @@ def run_qft(ctx: Context) -> QftStep:
             base = load_design("force_linear")
             entry = QftDesigns(design_file="force_linear",
                                thesis_on_thesis_family=as_run(analyze(base)),
-                               ours_on_thesis_family=None if ctx.quick else
-                               design(base, seed=seed))
+                               ours_on_thesis_family=None if linear is None else
+                               linear.result())
             _write_reports(tmp, "force_linear", entry)
             designs["force_linear"] = entry
-            ctx.log("QFT designs: force_linear", time.perf_counter() - t0)
+            ctx.log("QFT designs: force_linear" + (" (designed in a second process "
+                    "meanwhile; the wait)" if linear is not None and linear.forked else ""),
+                    time.perf_counter() - t0)
         else:
             skipped.append({"item": "force_linear", "reason": "design file force_linear is "
                             "not shipped in hydroqft/qft/data"})
