@@ -74,3 +74,34 @@ def test_cancel_kills_a_running_child():
     t0 = time.perf_counter()
     job.cancel()
     assert not proc.is_alive() and time.perf_counter() - t0 < 5.0
+
+
+_BAR = r'''
+import sys, threading, time
+from hydroqft.progress import progress_bar
+for i in progress_bar(range(3), desc="x", unit="u", enabled=True, leave=False):
+    time.sleep(0.02)
+print("THREADS", threading.active_count(), sys.stderr.isatty())
+'''
+
+
+def test_a_terminal_progress_bar_leaves_no_thread_that_would_stop_a_fork():
+    """On a terminal the bar is tqdm's; its monitor thread would make the sweep's workers
+    spawn and Background run in the caller (it did before: 2 threads)."""
+    import pty
+    import sys
+
+    pid, fd = pty.fork()
+    if pid == 0:                                    # the child: stderr is the terminal
+        os.execv(sys.executable, [sys.executable, "-c", _BAR])
+    out = b""
+    while True:
+        try:
+            chunk = os.read(fd, 1024)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.waitpid(pid, 0)
+    assert "THREADS 1 True" in out.decode(errors="replace")

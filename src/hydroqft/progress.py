@@ -176,6 +176,9 @@ def progress_bar(iterable: Iterable | None = None, *, total: int | None = None,
     if getattr(stream, "isatty", lambda: False)():
         from tqdm import tqdm
 
+        # no monitor thread: a process with a second thread cannot fork safely, and the
+        # sweep's workers and hydroqft._safety.Background fork only in one without
+        tqdm.monitor_interval = 0
         return tqdm(iterable, total=total, desc=desc, unit=unit, initial=initial, file=stream,
                     **tqdm_kwargs)
     return LineProgress(iterable, total=total, desc=desc, unit=unit, initial=initial,
