@@ -326,7 +326,11 @@ class Background:
     rule as the sweep's workers); elsewhere, and when the child dies without a result
     (killed, out of memory), :meth:`result` runs ``fn`` in the caller instead, so the
     answer never depends on which way it ran.  The child ignores Ctrl-C (the caller's
-    to handle) and exits with the caller; :meth:`cancel` kills it.
+    to handle) and exits with the caller; :meth:`cancel` kills it.  The job must not
+    enter a numba ``parallel=True`` kernel (:mod:`hydroqft.sim.batch`'s prange): with
+    the ``omp`` threading layer a forked child cannot run one after its parent has
+    (libgomp is not fork-safe), which is also why the sweep's forked workers run the
+    serial kernel.  A QFT design, which simulates nothing, is such a job.
 
     Parameters
     ----------
