@@ -329,8 +329,7 @@ class Background:
     to handle) and exits with the caller; :meth:`cancel` kills it.  The job must not
     enter a numba ``parallel=True`` kernel (:mod:`hydroqft.sim.batch`'s prange): with
     the ``omp`` threading layer a forked child cannot run one after its parent has
-    (libgomp is not fork-safe), which is also why the sweep's forked workers run the
-    serial kernel.  A QFT design, which simulates nothing, is such a job.
+    (libgomp is not fork-safe).  A QFT design, which simulates nothing, is such a job.
 
     Parameters
     ----------
