@@ -40,7 +40,7 @@ from hydroqft.lti._coeffs import (
     strip_leading,
     trailing_zeros,
 )
-from hydroqft.lti.hold import zoh_matrices
+from hydroqft.lti.hold import uniform_step_response, zoh_matrices
 from hydroqft.lti.normalized import NormalizedForm, normalized, normalized_form
 
 __all__ = [
@@ -409,9 +409,10 @@ class TransferFunction(control.TransferFunction):
     def step(self, t: ArrayLike) -> np.ndarray:
         """Unit-step response (step applied at ``t = 0``).
 
-        Uniformly spaced grids use ``scipy.signal.lsim`` (exact zero-order-hold
-        propagation, which is exact for a step; on a grid starting at 0 the result
-        equals ``scipy.signal.step`` bit for bit); other grids are propagated with
+        Uniformly spaced grids use :func:`~hydroqft.lti.hold.uniform_step_response`
+        (``scipy.signal.lsim``'s exact zero-order-hold propagation, exact for a step, bit
+        for bit, its time loop compiled; on a grid starting at 0 the result equals
+        ``scipy.signal.step`` bit for bit); other grids are propagated with
         :func:`hydroqft.lti.zoh_matrices` per interval.
 
         Parameters
@@ -460,9 +461,7 @@ class TransferFunction(control.TransferFunction):
                 x0 = phi(tp[0])[1] if tp[0] > 0 else np.zeros(n)
                 d = np.diff(tp)
                 if tp.size > 2 and d[0] > 0 and np.allclose(d, d[0], rtol=1e-9, atol=0):
-                    _, yp, _ = signal.lsim(
-                        (A, B, C, D), np.ones(tp.size), tp - tp[0], X0=x0, interp=False
-                    )
+                    yp = uniform_step_response(A, B, C, D, tp - tp[0], x0)
                     y[pos] = np.atleast_1d(yp)
                 else:
                     xs = np.empty((tp.size, n))
