@@ -88,7 +88,8 @@ def test_every_generated_page_a_doc_points_to_exists_and_names_its_run():
         path = ROOT / page
         assert path.is_file(), f"{docs} point to {page}, which does not exist"
         text = path.read_text()
-        if page == "benchmarks/reproduce_profile.md":          # a profile, not quoted from
+        if page in ("benchmarks/reproduce_profile.md",         # profiles, not quoted from
+                    "benchmarks/reproduce_profile_full.md"):
             assert re.search(r"\b[0-9a-f]{7}\b", text), page
             continue
         assert page in GENERATED, f"{page} (named by {docs}) is not a known generated page"
