@@ -4,76 +4,66 @@ whichever way it ran."""
 from __future__ import annotations
 
 import os
-import threading
-import time
+import subprocess
+import sys
 
+#: the checks, run in a fresh interpreter: a test process may hold other threads (an xdist
+#: worker after a server test), and Background forks only in a process without any
+_CHECKS = r"""
+import os, sys, threading, time
 import numpy as np
-import pytest
-
 from hydroqft._safety import Background
 from hydroqft.errors import HydroqftError
 
-
-def _work(n: int, parent: int) -> tuple[int, float, bool]:
+def work(n, parent):
     x = np.random.default_rng(n).standard_normal(1000)
     return n, float(np.sum(x * x)), os.getpid() != parent
 
-
-def _fails(parent: int) -> None:
+def fails(parent):
     raise HydroqftError(f"no good (child: {os.getpid() != parent})")
 
-
-def _dies_in_child(parent: int, n: int) -> tuple[int, float, bool]:
+def dies_in_child(parent, n):
     if os.getpid() != parent:
         os._exit(3)                   # killed, out of memory, ...
-    return _work(n, parent)
+    return work(n, parent)
 
-
-def _sleeps() -> None:
+def sleeps():
     time.sleep(60)
 
-
-def test_the_child_returns_what_the_caller_would_compute():
-    me = os.getpid()
-    job = Background(_work, 7, me)
-    assert job.forked
-    n, value, in_child = job.result()
-    assert in_child and n == 7
-    assert value == _work(7, me)[1]                 # bit for bit
-
-
-def test_an_error_in_the_child_is_raised_in_the_caller():
-    job = Background(_fails, os.getpid())
-    with pytest.raises(HydroqftError, match=r"^no good \(child: True\)$"):
-        job.result()
-
-
-def test_a_child_that_dies_is_redone_in_the_caller():
-    me = os.getpid()
-    n, value, in_child = Background(_dies_in_child, me, 5).result()
-    assert not in_child and (n, value) == _work(5, me)[:2]
-
-
-def test_with_another_thread_it_runs_in_the_caller():
-    stop = threading.Event()
-    t = threading.Thread(target=stop.wait)
-    t.start()
-    try:
-        job = Background(_work, 2, os.getpid())
-        assert not job.forked
-        assert job.result()[2] is False
-    finally:
-        stop.set()
-        t.join()
+me = os.getpid()
+assert threading.active_count() == 1
+job = Background(work, 7, me)
+n, value, in_child = job.result()
+print("forked", job.forked, "child", in_child, "same", n == 7 and value == work(7, me)[1])
+try:
+    Background(fails, me).result()
+except HydroqftError as exc:
+    print("raised", str(exc))
+n, value, in_child = Background(dies_in_child, me, 5).result()
+print("redone", not in_child and (n, value) == work(5, me)[:2])
+job = Background(sleeps)
+proc = job._proc
+t0 = time.perf_counter()
+job.cancel()
+print("cancelled", job.forked and not proc.is_alive() and time.perf_counter() - t0 < 5.0)
+stop = threading.Event()
+t = threading.Thread(target=stop.wait)
+t.start()
+job = Background(work, 2, me)
+print("with a thread", job.forked, job.result()[2])
+stop.set()
+t.join()
+"""
 
 
-def test_cancel_kills_a_running_child():
-    job = Background(_sleeps)
-    assert job.forked
-    proc = job._proc
-    t0 = time.perf_counter()
-    job.cancel()
-    assert not proc.is_alive() and time.perf_counter() - t0 < 5.0
+def test_background_forks_returns_raises_redoes_and_cancels():
+    out = subprocess.run([sys.executable, "-c", _CHECKS], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.splitlines()
+    assert out == ["forked True child True same True",     # bit for bit, from the child
+                   "raised no good (child: True)",         # the child's error, re-raised
+                   "redone True",                          # a dead child: done here
+                   "cancelled True",                       # cancel kills a running child
+                   "with a thread False False"]            # another thread: in the caller
 
 
 _BAR = r'''
