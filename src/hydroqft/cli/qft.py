@@ -306,8 +306,8 @@ def add_parser(sub: Any) -> None:
     q.add_argument("--no-plot", action="store_true", help="with --out: no figures")
     q.add_argument("--rig", help="close the loop through the nonlinear rig: a force or "
                    "position scenario (e.g. fig4.20, fig5.7); needs --box")
-    q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.1, 4.2, "
-                   "5.1 or a box TOML)")
+    q.add_argument("--box", help="with --rig: uncertainty box of the rig sweep (4.2, 5.1 "
+                   "or a box TOML of rig parameters)")
     q.add_argument("--config", help="TOML file of actuator parameters (your rig; its f_samp "
                    "is the loop's rate; with --rig the rig swept, e.g. a calibrated rig.toml) "
                    "or a built-in rig name")
@@ -344,7 +344,7 @@ def add_parser(sub: Any) -> None:
     q.add_argument("--config", help="TOML file of actuator parameters (your rig) or a "
                    "built-in rig name: its f_samp is the loop's rate; the rig runs, sweeps, "
                    "rig design and C export use it (default: the built-in default actuator)")
-    q.add_argument("--box", help="uncertainty box of the sweeps and the rig design (4.1, "
-                   "4.2, 5.1 or a box TOML; default: the thesis table of the loop, with "
-                   "--config its relative ranges about your rig's values)")
+    q.add_argument("--box", help="uncertainty box of the sweeps and the rig design (4.2, "
+                   "5.1 or a box TOML of rig parameters; default: the thesis table of the "
+                   "loop, with --config its relative ranges about your rig's values)")
     q.set_defaults(func=cmd_qft)

@@ -55,7 +55,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--method", default="lhs",
                    choices=["sobol", "lhs", "random", "grid", "vertices"])
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML file")
+    p.add_argument("--box", default="4.2", help="uncertainty box of rig parameters: 4.2, "
+                   "5.1 or a TOML file (4.1 holds the linear model's coefficients)")
     add_rig_arguments(p)
     p.add_argument("--workers", type=int, default=1, help="local processes")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")

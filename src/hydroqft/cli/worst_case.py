@@ -81,8 +81,8 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("worst-case", help="search the box for the worst value of a metric")
     p.add_argument("scenario")
     p.add_argument("--metric", required=True)
-    p.add_argument("--box", default="4.2", help="uncertainty box: 4.1, 4.2, 5.1 or a TOML "
-                   "file")
+    p.add_argument("--box", default="4.2", help="uncertainty box of rig parameters: 4.2, 5.1 or a "
+                   "TOML file (4.1 holds the linear model's coefficients)")
     add_rig_arguments(p)
     p.add_argument("--method", default="differential_evolution",
                    choices=["differential_evolution", "multistart"],

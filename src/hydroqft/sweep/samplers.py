@@ -15,6 +15,7 @@ works in the same coordinates.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -67,7 +68,15 @@ def sweep_box(box: BoxLike, names: Iterable[str] | None = None,
                                         f"lost during a run; its range must lie in [0, 1), "
                                         f"got [{iv.low}, {iv.high}]")
                 continue
-            field_by_key(sym)  # ParameterError (a HydroqftError) with a hint if unknown
+            try:
+                field_by_key(sym)
+            except HydroqftError as exc:
+                label = f"box {box}" if isinstance(box, str | os.PathLike) else "the box"
+                linear = (" (Table 4.1's box holds the linear model's coefficients K_s, K_p "
+                          "and C, not rig parameters)" if sym in ("K_s", "K_p", "C") else "")
+                raise HydroqftError(f"{label}: {exc}{linear}; a rig sweep varies rig "
+                                    "parameters: give 4.2, 5.1 or a box TOML of them "
+                                    "(`hydroqft parameters` lists them)") from None
     if names is not None:
         b = b.subset(list(names))
     return b
