@@ -36,6 +36,7 @@ import importlib
 import json
 import multiprocessing
 import os
+import shutil
 import statistics
 import tempfile
 import time
@@ -65,11 +66,28 @@ TIMED = (
 BATCH_KERNELS = ("run_batch_kernel", "run_batch_serial")
 
 
+def _in_child() -> bool:
+    """Whether this process is a ``hydroqft._safety.Background`` child (False for a
+    revision without them)."""
+    try:
+        from hydroqft._safety import in_background
+    except ImportError:
+        return False
+    return in_background()
+
+
 class Profiler:
-    """Timers, log lines and rig-run counts of one reproduce run."""
+    """Timers, log lines and rig-run counts of one reproduce run.
+
+    Work that reproduce runs in a forked ``Background`` child (the certificate, a
+    design) is timed there: its rows go to a file per child, read back at the end, and
+    its rig runs to a counter of their own (not into the parent's steps and lines)."""
 
     def __init__(self) -> None:
         self.runs = multiprocessing.Value("q", 0, lock=True)  # shared with forked workers
+        self.child_runs = multiprocessing.Value("q", 0, lock=True)
+        self.child_dir = Path(tempfile.mkdtemp(prefix="bench_reproduce_"))
+        self._local_runs = 0          # a child's own count (each child has its copy)
         self.stack: list[list[Any]] = []           # [label, path, t0, runs at start]
         self.rows: list[dict[str, Any]] = []       # closed timers
         self.lines: list[dict[str, Any]] = []      # Context.log lines
@@ -124,15 +142,23 @@ class Profiler:
         prof = self
 
         def wrapped(*args: Any, **kwargs: Any) -> Any:
+            child = _in_child()
+            count = (lambda: prof._local_runs) if child else (lambda: prof.runs.value)
             path = " > ".join([*(s[0] for s in prof.stack), label])
-            prof.stack.append([label, path, time.perf_counter(), prof.runs.value])
+            prof.stack.append([label, path, time.perf_counter(), count()])
             try:
                 return f(*args, **kwargs)
             finally:
                 _, p, t0, r0 = prof.stack.pop()
-                prof.rows.append({"step": prof.step, "stage": p,
-                                  "seconds": time.perf_counter() - t0,
-                                  "rig_runs": prof.runs.value - r0})
+                row = {"step": prof.step, "stage": p, "seconds": time.perf_counter() - t0,
+                       "rig_runs": count() - r0}
+                if child:
+                    row.update(step=prof.step or "(before the steps)",
+                               stage="second process > " + p)
+                    with open(prof.child_dir / f"{os.getpid()}.jsonl", "a") as fh:
+                        fh.write(json.dumps(row) + "\n")
+                else:
+                    prof.rows.append(row)
 
         wrapped.__wrapped__ = f
         return wrapped
@@ -142,8 +168,12 @@ class Profiler:
 
         def wrapped(*args: Any, **kwargs: Any) -> Any:
             n = 1 if arg is None else len(args[arg])
-            with prof.runs.get_lock():
-                prof.runs.value += n
+            shared = prof.runs
+            if _in_child():
+                shared = prof.child_runs
+                prof._local_runs += n
+            with shared.get_lock():
+                shared.value += n
             return f(*args, **kwargs)
 
         wrapped.__wrapped__ = f
@@ -197,7 +227,11 @@ def profile_once(quick: bool) -> dict[str, Any]:
             wall = time.perf_counter() - t0
     finally:
         prof.uninstall()
-    return {"quick": quick, "ok": res.ok, "wall_s": wall, "rig_runs": prof.runs.value,
+    for f in sorted(prof.child_dir.glob("*.jsonl")):
+        prof.rows += [json.loads(line) for line in f.read_text().splitlines()]
+    shutil.rmtree(prof.child_dir, ignore_errors=True)
+    return {"quick": quick, "ok": res.ok, "wall_s": wall,
+            "rig_runs": prof.runs.value + prof.child_runs.value,
             "steps": {k: v for k, v in res.timings.items()}, "timers": prof.rows,
             "lines": prof.lines}
 
@@ -275,7 +309,10 @@ def markdown(results: dict[str, dict[str, Any]], before: dict[str, Any] | None,
         out.append("")
     out.append("Stages nest (`a > b`: b inside a); a log line is the step's own progress "
                "line and the rig runs since the previous one. Rig runs are kernel calls "
-               "(one per simulated run, forked workers included).")
+               "(one per simulated run, forked workers included). `second process > ...`: "
+               "work run meanwhile in a forked child (`hydroqft._safety.Background`), "
+               "under the step that started it; its rig runs are in the total, not in "
+               "the parent's rows.")
     return "\n".join(out) + "\n"
 
 

@@ -95,3 +95,47 @@ def test_a_terminal_progress_bar_leaves_no_thread_that_would_stop_a_fork():
         out += chunk
     os.waitpid(pid, 0)
     assert "THREADS 1 True" in out.decode(errors="replace")
+
+
+#: a child that simulates after its parent has entered numba's thread pool
+_RIG_CHECKS = r"""
+import os
+import numpy as np
+from hydroqft._safety import Background, in_background
+from hydroqft.sim.batch import simulate_batch
+from hydroqft.sim.scenario import load_scenario
+from hydroqft.sweep import run_sweep
+
+setup = load_scenario("fig4.20").runs[0][1]
+setups = [setup.__class__(**{**setup.__dict__, "duration": 0.5,
+                             "params": setup.params.with_overrides(f_s=fs)})
+          for fs in (200.0, 300.0, 400.0)]
+
+def batch(parent):
+    res = simulate_batch(setups)            # all threads asked: one in the child
+    return os.getpid() != parent, in_background(), [r["f"] for r in res]
+
+def sweep(parent):
+    r = run_sweep("fig4.20", "4.2", 6, "lhs", seed=0, workers=2, progress=False)
+    return os.getpid() != parent, r.table
+
+me = os.getpid()
+here = batch(me)                           # the parent runs the prange kernel first
+job = Background(batch, me)
+child, flag, there = job.result()
+print("batch", job.forked, child, flag, not in_background(),
+      all(np.array_equal(a, b) for a, b in zip(here[2], there, strict=True)))
+_, table = sweep(me)
+job = Background(sweep, me)
+child, table_child = job.result()
+print("sweep", job.forked, child, table.equals(table_child))
+"""
+
+
+def test_a_background_child_simulates_on_one_thread_with_the_same_results():
+    """After the parent has run the batched kernel's prange, a forked child cannot enter
+    numba's omp pool (numba terminates it): the child's batched runs and sweeps run on
+    its thread (in-process), bit for bit the parent's."""
+    out = subprocess.run([sys.executable, "-c", _RIG_CHECKS], capture_output=True,
+                         text=True, timeout=300, check=True).stdout.splitlines()
+    assert out == ["batch True True True True True", "sweep True True True"]

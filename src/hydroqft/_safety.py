@@ -58,7 +58,8 @@ except ImportError:  # pragma: no cover - Windows
 
 __all__ = ["LOCK_NAME", "Background", "OutputLockedError", "Terminated", "canonical",
            "check_interrupt", "clean_leftovers", "content_sha256", "die_with_parent",
-           "interrupt_handlers", "interrupt_in", "output_lock", "pid_alive", "staged_run"]
+           "in_background", "interrupt_handlers", "interrupt_in", "output_lock", "pid_alive",
+           "staged_run"]
 
 #: Name of the lock file inside a locked output folder.
 LOCK_NAME = ".hydroqft.lock"
@@ -300,9 +301,31 @@ def die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="hydroqft-parent-watchdog", daemon=True).start()
 
 
+#: set in a :class:`Background` child (see :func:`in_background`)
+_IN_BACKGROUND = False
+
+
+def in_background() -> bool:
+    """Whether this process is a :class:`Background` child.
+
+    Such a child must not enter numba's thread pool (a ``parallel=True`` kernel: with
+    the ``omp`` threading layer a forked child cannot run one after its parent has) and
+    has a watchdog thread (so a sweep there would spawn, not fork, its workers): the
+    batched rig kernel (:func:`hydroqft.sim.batch.simulate_batch`) then runs on the
+    calling thread and a sweep's chunks in the process, with the same results.
+
+    Returns
+    -------
+    bool
+    """
+    return _IN_BACKGROUND
+
+
 def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int) -> None:
     """The forked child of :class:`Background`: ``fn(*args)`` sent back as
     ``(True, value)`` or ``(False, exception)``; Ctrl-C is the parent's."""
+    global _IN_BACKGROUND
+    _IN_BACKGROUND = True
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -327,9 +350,10 @@ class Background:
     (killed, out of memory), :meth:`result` runs ``fn`` in the caller instead, so the
     answer never depends on which way it ran.  The child ignores Ctrl-C (the caller's
     to handle) and exits with the caller; :meth:`cancel` kills it.  The job must not
-    enter a numba ``parallel=True`` kernel (:mod:`hydroqft.sim.batch`'s prange): with
-    the ``omp`` threading layer a forked child cannot run one after its parent has
-    (libgomp is not fork-safe).  A QFT design, which simulates nothing, is such a job.
+    enter a numba ``parallel=True`` kernel other than through
+    :func:`hydroqft.sim.batch.simulate_batch` and the sweeps, which run on one thread
+    in the child (:func:`in_background`): with the ``omp`` threading layer a forked
+    child cannot run one after its parent has (libgomp is not fork-safe).
 
     Parameters
     ----------

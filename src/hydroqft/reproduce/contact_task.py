@@ -257,8 +257,10 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
     from hydroqft.contact.certificate.report import certify_contact
 
     t0 = time.perf_counter()
+    job = ctx.ahead.pop("certificate", None)
     try:
-        cert = certify_contact(params=ctx.params, bounce=not ctx.quick)
+        cert = (job.result() if job is not None
+                else certify_contact(params=ctx.params, bounce=not ctx.quick))
     except (HydroqftError, ImportError, np.linalg.LinAlgError) as exc:
         # LinAlgError: a numerical failure of the LMI's linear algebra (the stiff
         # 25 kg / 2000 psi family that raised it is now solved in scaled coordinates,
@@ -266,8 +268,25 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
         skipped.append({"item": "stability certificate", "reason": one_line(exc)})
         return None
     atomic_write_json(tmp / "certificate.json", summary_json_safe(cert.to_json()))
-    ctx.log("contact task: stability certificate", time.perf_counter() - t0)
+    ctx.log("contact task: stability certificate" + (
+        " (computed in a second process meanwhile; the wait)"
+        if job is not None and job.forked else ""), time.perf_counter() - t0)
     return cert
+
+
+def start_ahead(ctx: Context) -> None:
+    """Start the contact-task certificate in a second process as the run begins: it
+    depends only on the rig (the thesis's controllers), so it overlaps the families and
+    the designs; :func:`_certificate` takes its result (the same as computed there)."""
+    from hydroqft._safety import Background
+
+    ctx.ahead["certificate"] = Background(_certify, ctx.params, not ctx.quick)
+
+
+def _certify(params: Any, bounce: bool) -> Any:
+    from hydroqft.contact.certificate.report import certify_contact
+
+    return certify_contact(params=params, bounce=bounce)
 
 
 def _export_c(ctx: Context, tmp: Path) -> CExport:

@@ -62,6 +62,10 @@ class Context:
     notes : list of str
         What the run's boxes and scenarios replace of the rig, each line once (printed on
         stderr when it first appears, shown in the report).
+    ahead : dict
+        Work that depends on nothing the steps compute, started in a second process
+        when the run begins (:class:`~hydroqft._safety.Background`), by name; the step
+        that needs it takes it out (:func:`hydroqft.reproduce.contact_task.start_ahead`).
     """
 
     out: Path
@@ -81,6 +85,7 @@ class Context:
     runs: dict[tuple[str, str], Any] = field(default_factory=dict)
     controller_set: Any = None
     notes: list[str] = field(default_factory=list)
+    ahead: dict[str, Any] = field(default_factory=dict)
     _params: Any = field(default=None, init=False, repr=False)
 
     @property

@@ -377,10 +377,13 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
     from hydroqft.qft.design import analyze, as_run, available_designs, load_design
 
     with staged_directory(ctx.out / "qft") as tmp:
+        problems = {mode: _problems(ctx, file, kind, dkind, mode)
+                    for mode, file, kind, dkind in MODES}
+        rigs = _rig_designs(ctx, problems)
         for mode, file, kind, dkind in MODES:
             t0 = time.perf_counter()
-            base, d, extra, dist = _problems(ctx, file, kind, dkind, mode)
-            rig = _design_on_rig(ctx, mode, d)
+            base, d, extra, dist = problems[mode]
+            rig, rig_s = rigs[mode]
             kept = rig.design
             # a later round designed over another family (grown, or the rig's own) and
             # asked more margin: "ours" is then its G/F checked over our family with the
@@ -416,7 +419,7 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
             designs[mode] = entry
             ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
                     f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
-                    "round(s))", time.perf_counter() - t0)
+                    "round(s))", rig_s + time.perf_counter() - t0)
         if "force_linear" in available_designs():
             t0 = time.perf_counter()
             base = load_design("force_linear")
@@ -436,6 +439,35 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
                        tuple(skipped))
         atomic_write_json(tmp / "controllers.json", step.controllers_json())
     return step
+
+
+#: the mode whose design through the rig runs in a second process (full, quick): the
+#: shorter one on the default rig (benchmarks/reproduce_profile*.md), since the second
+#: process simulates on one thread while this one has the cores
+BACKGROUND_MODE = {False: "position", True: "force"}
+
+
+def _rig_designs(ctx: Context, problems: dict[str, tuple]) -> dict[str, tuple[Any, float]]:
+    """Every mode's design through the rig with its seconds: one of them
+    (:data:`BACKGROUND_MODE`) in a second process meanwhile
+    (:class:`~hydroqft._safety.Background`: the same result), the others here."""
+    other = BACKGROUND_MODE[ctx.quick]
+    job = (Background(_timed_design_on_rig, ctx, other, problems[other][1])
+           if other in problems else None)
+    try:
+        out = {mode: _timed_design_on_rig(ctx, mode, problems[mode][1])
+               for mode in problems if mode != other}
+        if job is not None:
+            out[other] = job.result()
+    finally:
+        if job is not None:
+            job.cancel()
+    return {mode: out[mode] for mode in problems}
+
+
+def _timed_design_on_rig(ctx: Context, mode: str, problem: Any) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    return _design_on_rig(ctx, mode, problem), time.perf_counter() - t0
 
 
 def _problems(ctx: Context, file: str, kind: str, dkind: str, mode: str

@@ -40,7 +40,7 @@ from hydroqft._safety import (
 )
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.config import ReproduceConfig, load_config
-from hydroqft.reproduce.contact_task import ContactStep, run_contact
+from hydroqft.reproduce.contact_task import ContactStep, run_contact, start_ahead
 from hydroqft.reproduce.context import Context, one_line
 from hydroqft.reproduce.designs import QftStep, run_qft
 from hydroqft.reproduce.families import FamiliesStep, run_families
@@ -329,7 +329,13 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
                           steps=[StepStatus(i + 1, s.name, s.title)
                                  for i, s in enumerate(steps)])
             ctx.note(cfg.notes(ctx.params))
-            failed, error = _run_steps(ctx, steps)
+            if any(s.name == "contact" for s in steps):
+                start_ahead(ctx)
+            try:
+                failed, error = _run_steps(ctx, steps)
+            finally:
+                for job in ctx.ahead.values():
+                    job.cancel()
     report = out / "report.html"
     return ReproduceResult(out_dir=out, ok=failed is None, run=_snapshot(ctx),
                            report=report if report.exists() else None, failed_step=failed,

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numba import config, get_num_threads, njit, prange, set_num_threads
 
+from hydroqft._safety import in_background
 from hydroqft.errors import ScenarioError
 from hydroqft.plant import layout as L
 from hydroqft.sim import loop
@@ -286,7 +287,7 @@ def simulate_batch(setups: Sequence[RigSetup], *, threads: int | None = None,
     threads : int, optional
         Threads of the compiled kernel (default: all of numba's, the cores); 1 runs on
         the calling thread without numba's thread pool, as does any call from a thread
-        other than the main one.
+        other than the main one or in a :class:`hydroqft._safety.Background` child.
     max_steps : float, optional
         Budget of each run in RK4 steps (default :data:`hydroqft.sim.cost.MAX_RK4_STEPS`).
     max_memory : float, optional, bytes
@@ -312,8 +313,9 @@ def simulate_batch(setups: Sequence[RigSetup], *, threads: int | None = None,
             continue
         groups.setdefault(_group_key(s), []).append(i)
     before = get_num_threads()
-    if threading.current_thread() is not threading.main_thread():
-        threads = 1     # numba's default thread pool is not safe to share between threads
+    if threading.current_thread() is not threading.main_thread() or in_background():
+        threads = 1     # numba's default thread pool is not safe to share between threads,
+        #                 nor to enter in a forked child after its parent has
     threads = config.NUMBA_NUM_THREADS if threads is None else \
         max(1, min(int(threads), config.NUMBA_NUM_THREADS))
     if threads > 1:

@@ -41,6 +41,7 @@ from hydroqft._safety import (
     clean_leftovers,
     content_sha256,
     die_with_parent,
+    in_background,
     interrupt_in,
     output_lock,
 )
@@ -687,7 +688,7 @@ def _run(job: _Job, chunks: list[Chunk], values: np.ndarray, workers: int, clien
     try:
         if client is not None:
             _execute_dask(job, todo, client, done)
-        elif workers > 1 and len(todo) > 1:
+        elif workers > 1 and len(todo) > 1 and not in_background():
             _execute_processes(job, todo, workers, done, start_method)
         else:
             _execute_inprocess(job, todo, done)
@@ -752,7 +753,8 @@ def run_sweep(scenario: Any, box: BoxLike, n_samples: int | None = 1000, method:
     n_samples, method, seed
         See :func:`hydroqft.sweep.samplers.sample_box` (``grid``: points per axis).
     workers : int
-        1 runs in-process; K > 1 uses K local processes.
+        1 runs in-process; K > 1 uses K local processes (in-process, on one thread, in
+        a :class:`hydroqft._safety.Background` child; the same results).
     scheduler : str or distributed.Client, optional
         Address of a dask.distributed scheduler (``"tcp://host:port"``); an
         unreachable one raises :class:`HydroqftError` within a few seconds, before
