@@ -239,3 +239,47 @@ def test_workers_share_the_rates_and_keep_their_order(small, monkeypatch):
     assert len({p.seconds for p in pooled.points} - {float(os.getpid())}) == 2
     with pytest.raises(HydroqftError, match="workers must be an integer >= 1"):
         frontier(small, rates, structures=["file"], workers=0)
+
+
+def test_several_specs_are_relaxed_together_by_the_same_db(small):
+    """--relax a,b multiplies both bounds by 10^(dB/20) and leaves the other specs; a
+    repeated, empty or unknown name is refused in one line that names it."""
+    from hydroqft.qft.frontier import relax_names
+
+    both = relaxed(small, "sensitivity, input_disturbance", 6.0)
+    names = spec_names(small.specs)
+    w = np.array([1.0, 30.0, 300.0])
+    for old, new, name in zip(small.specs, both.specs, names, strict=True):
+        fld = getattr(old, "weight_field", None)
+        if name in ("sensitivity", "input_disturbance"):
+            a, b = getattr(old, fld), getattr(new, fld)
+            ratio = (b.freqresp(w) / a.freqresp(w) if isinstance(a, TransferFunction)
+                     else np.asarray(b, dtype=float) / np.asarray(a, dtype=float))
+            assert np.allclose(np.abs(ratio), 10 ** (6 / 20), rtol=1e-12)
+        else:
+            assert new == old
+    assert relax_names(["sensitivity"]) == ["sensitivity"]
+    for bad, msg in (("sensitivity,sensitivity", "each once"), ("sensitivity,,", "each once"),
+                     ("sensitivity,noise", "'noise': no such spec")):
+        with pytest.raises(HydroqftError, match=msg):
+            relaxed(small, bad, 1.0)
+
+
+def test_joint_limit_is_where_the_limit_stops_proving_the_margins_out_of_reach(small):
+    """The joint relaxation's lower bound: the limit proves the margins out of reach at
+    it and not 1 dB above it, and a scan of the limit over the relaxations 1 dB apart
+    first stops proving within that bracket."""
+    from hydroqft.qft.frontier import _joint_limit
+
+    specs = [dataclasses.replace(s, M=10 ** (-6 / 20)) if s.kind == "stability" else s
+             for s in small.specs]
+    hard = at_rate(dataclasses.replace(small, specs=tuple(specs)), 200.0)
+    pair = ["stability", "sensitivity"]
+    x = _joint_limit(hard, pair, 1.0, 6.0, COARSE)
+
+    def proved(v):
+        return margin_limit(relaxed(hard, pair, v), cells=COARSE).uniform_db < 0.0
+
+    assert 0.0 < x < 6.0 and proved(x) and not proved(x + 1.0)
+    scan = [v for v in np.arange(0.0, x + 1.5) if not proved(v)]
+    assert scan and x < scan[0] <= x + 1.0 + 1e-9

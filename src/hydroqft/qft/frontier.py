@@ -26,7 +26,7 @@ from hydroqft.qft.refine import reuse_bounds
 from hydroqft.qft.specs import spec_names
 
 __all__ = ["FrontierPoint", "FrontierResult", "Relaxation", "at_rate", "frontier",
-           "parse_rates", "parse_structure", "relaxed", "smallest_relaxation"]
+           "parse_rates", "parse_structure", "relax_names", "relaxed", "smallest_relaxation"]
 
 #: slack of the limit checks against achieved margins (dB; the grids are the same)
 LIMIT_TOL_DB = 1e-6
@@ -140,15 +140,34 @@ def at_rate(problem, sample_rate: float, structure: ControllerStructure | None =
     return dataclasses.replace(problem, sample_rate=float(sample_rate), structure=st)
 
 
-def relaxed(problem, name: str, relax_db: float):
-    """``problem`` with spec ``name``'s bound raised by ``relax_db`` (its weight x
-    ``10^(relax_db/20)``; the required margin kept).
+def relax_names(name) -> list[str]:
+    """The specs of a ``--relax`` value: one name, comma-separated names or a sequence.
+
+    Parameters
+    ----------
+    name : str or sequence of str
+
+    Returns
+    -------
+    list of str
+    """
+    names = [n.strip() for n in name.split(",")] if isinstance(name, str) else list(name)
+    if not names or any(not n for n in names) or len(set(names)) != len(names):
+        raise HydroqftError(f"--relax {name!r}: give spec names, comma-separated, each "
+                            "once (e.g. sensitivity,input_disturbance)")
+    return names
+
+
+def relaxed(problem, name, relax_db: float):
+    """``problem`` with the bound of spec ``name`` (or of each of several) raised by
+    ``relax_db`` (its weight x ``10^(relax_db/20)``; the required margin kept).
 
     Parameters
     ----------
     problem : DesignProblem
-    name : str
-        A spec name (:func:`~hydroqft.qft.specs.spec_names`), e.g. ``"sensitivity"``.
+    name : str or sequence of str
+        A spec name (:func:`~hydroqft.qft.specs.spec_names`), e.g. ``"sensitivity"``, or
+        several (``"sensitivity,input_disturbance"``), relaxed together.
     relax_db : float, dB
         >= 0.
 
@@ -162,19 +181,21 @@ def relaxed(problem, name: str, relax_db: float):
         An unknown spec, a tracking spec or a weight given per design frequency.
     """
     names = spec_names(problem.specs)
-    if name not in names:
-        raise HydroqftError(f"--relax {name!r}: no such spec; use one of {', '.join(names)}")
-    j = names.index(name)
-    spec = problem.specs[j]
-    fld = getattr(spec, "weight_field", None)
-    if fld is None or spec.is_tracking or spec.frequency_aligned:
-        raise HydroqftError(f"--relax {name!r}: only a |f| <= W spec with a scalar or "
-                            "transfer-function weight can be relaxed; pick another spec")
-    k = 10.0 ** (relax_db / 20.0)
-    W = getattr(spec, fld)
-    W = as_transfer_function(W * k, fld) if isinstance(W, TransferFunction) else W * k
     specs = list(problem.specs)
-    specs[j] = dataclasses.replace(spec, **{fld: W})
+    k = 10.0 ** (relax_db / 20.0)
+    for one in relax_names(name):
+        if one not in names:
+            raise HydroqftError(f"--relax {one!r}: no such spec; use one of "
+                                f"{', '.join(names)}")
+        j = names.index(one)
+        spec = specs[j]
+        fld = getattr(spec, "weight_field", None)
+        if fld is None or spec.is_tracking or spec.frequency_aligned:
+            raise HydroqftError(f"--relax {one!r}: only a |f| <= W spec with a scalar or "
+                                "transfer-function weight can be relaxed; pick another spec")
+        W = getattr(spec, fld)
+        W = as_transfer_function(W * k, fld) if isinstance(W, TransferFunction) else W * k
+        specs[j] = dataclasses.replace(spec, **{fld: W})
     return dataclasses.replace(problem, specs=tuple(specs))
 
 
@@ -427,7 +448,8 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
         Default :func:`default_structures` of the file's; strings as
         :func:`parse_structure`.
     relax : str, optional
-        A spec name: also :func:`smallest_relaxation` of it at ``relax_rate``.
+        A spec name, or several comma-separated (relaxed together): also
+        :func:`smallest_relaxation` at ``relax_rate``.
     relax_rate : float, Hz, optional
         Default the first rate.
     seed : int, optional
@@ -476,7 +498,9 @@ def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25
     ----------
     problem : DesignProblem, str or path-like
     spec : str
-        The spec to relax (:func:`relaxed`).
+        The spec to relax (:func:`relaxed`), or several comma-separated, relaxed by the
+        same dB; the limit's lower bound is then the largest joint relaxation that
+        :func:`margin_limit` proves out of reach (to ``tol_db``).
     rate : float, Hz
     tol_db : float, dB
         Width of the final bracket.
@@ -491,10 +515,14 @@ def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25
     Relaxation
     """
     d = at_rate(as_design(problem), rate)
-    req = d.specs[spec_names(d.specs).index(spec)].required_margin_db if \
-        spec in spec_names(d.specs) else 0.0
     relaxed(d, spec, 0.0)
-    limit = margin_limit(d, cells=cells).relaxation_db(spec, req)
+    names = relax_names(spec)
+    spec = ",".join(names)
+    if len(names) == 1:
+        req = d.specs[spec_names(d.specs).index(spec)].required_margin_db
+        limit = margin_limit(d, cells=cells).relaxation_db(spec, req)
+    else:
+        limit = _joint_limit(d, names, tol_db, max_db, cells)
     n = 0
 
     def ok(x: float) -> bool:
@@ -516,3 +544,23 @@ def smallest_relaxation(problem, spec: str, rate: float, *, tol_db: float = 0.25
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return Relaxation(spec, float(rate), hi, lo, limit, n)
+
+
+def _joint_limit(d, names: list[str], tol_db: float, max_db: float,
+                 cells: CellSettings | None) -> float:
+    """The least relaxation of the specs ``names`` together that the limit allows: the
+    largest relaxation (to ``tol_db``) at which :func:`margin_limit` of the relaxed
+    problem still proves the margins out of reach (relaxing more only helps, so a
+    relaxation below it is out of reach for any controller); 0 when none is proved."""
+    def out_of_reach(x: float) -> bool:
+        return margin_limit(relaxed(d, names, x), cells=cells).uniform_db < 0.0
+
+    if not out_of_reach(0.0):
+        return 0.0
+    if out_of_reach(max_db):
+        return float(max_db)
+    lo, hi = 0.0, float(max_db)
+    while hi - lo > tol_db:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if out_of_reach(mid) else (lo, mid)
+    return lo
