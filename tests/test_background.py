@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 #: the checks, run in a fresh interpreter: a test process may hold other threads (an xdist
 #: worker after a server test), and Background forks only in a process without any
 _CHECKS = r"""
@@ -56,9 +58,17 @@ t.join()
 """
 
 
-def test_background_forks_returns_raises_redoes_and_cancels():
-    out = subprocess.run([sys.executable, "-c", _CHECKS], capture_output=True, text=True,
-                         timeout=120, check=True).stdout.splitlines()
+@pytest.fixture(scope="module")
+def checked():
+    """The output lines of :data:`_CHECKS` and then :data:`_RIG_CHECKS`, run in one fresh
+    interpreter (one start and import for both tests)."""
+    return subprocess.run([sys.executable, "-c", _CHECKS + _RIG_CHECKS],
+                          capture_output=True, text=True, timeout=300,
+                          check=True).stdout.splitlines()
+
+
+def test_background_forks_returns_raises_redoes_and_cancels(checked):
+    out = checked[:5]
     assert out == ["forked True child True same True",     # bit for bit, from the child
                    "raised no good (child: True)",         # the child's error, re-raised
                    "redone True",                          # a dead child: done here
@@ -132,10 +142,8 @@ print("sweep", job.forked, child, table.equals(table_child))
 """
 
 
-def test_a_background_child_simulates_on_one_thread_with_the_same_results():
+def test_a_background_child_simulates_on_one_thread_with_the_same_results(checked):
     """After the parent has run the batched kernel's prange, a forked child cannot enter
     numba's omp pool (numba terminates it): the child's batched runs and sweeps run on
     its thread (in-process), bit for bit the parent's."""
-    out = subprocess.run([sys.executable, "-c", _RIG_CHECKS], capture_output=True,
-                         text=True, timeout=300, check=True).stdout.splitlines()
-    assert out == ["batch True True True True True", "sweep True True True"]
+    assert checked[5:] == ["batch True True True True True", "sweep True True True"]
