@@ -254,13 +254,10 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
     the bouncing validation."""
     import numpy as np
 
-    from hydroqft.contact.certificate.report import certify_contact
-
     t0 = time.perf_counter()
     job = ctx.ahead.pop("certificate", None)
     try:
-        cert = (job.result() if job is not None
-                else certify_contact(params=ctx.params, bounce=not ctx.quick))
+        cert = job.result() if job is not None else _certify(ctx.params, not ctx.quick)
     except (HydroqftError, ImportError, np.linalg.LinAlgError) as exc:
         # LinAlgError: a numerical failure of the LMI's linear algebra (the stiff
         # 25 kg / 2000 psi family that raised it is now solved in scaled coordinates,

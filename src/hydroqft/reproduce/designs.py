@@ -452,16 +452,13 @@ def _rig_designs(ctx: Context, problems: dict[str, tuple]) -> dict[str, tuple[An
     (:data:`BACKGROUND_MODE`) in a second process meanwhile
     (:class:`~hydroqft._safety.Background`: the same result), the others here."""
     other = BACKGROUND_MODE[ctx.quick]
-    job = (Background(_timed_design_on_rig, ctx, other, problems[other][1])
-           if other in problems else None)
+    job = Background(_timed_design_on_rig, ctx, other, problems[other][1])
     try:
         out = {mode: _timed_design_on_rig(ctx, mode, problems[mode][1])
                for mode in problems if mode != other}
-        if job is not None:
-            out[other] = job.result()
+        out[other] = job.result()
     finally:
-        if job is not None:
-            job.cancel()
+        job.cancel()
     return {mode: out[mode] for mode in problems}
 
 
