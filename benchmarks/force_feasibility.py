@@ -1,11 +1,22 @@
-"""Where does the sampled force loop keep its margins?  Issue 25, item 2.
+"""Where does the sampled force loop keep its margins at the thesis's 200 Hz?  Issue 25,
+item 2.
 
 Run on demand: ``python benchmarks/force_feasibility.py`` writes
-benchmarks/force_feasibility.md: the frontier of ``force_nonlinear`` at 2000 Hz (the
-200-1000 Hz rows are benchmarks/frontier_numbers.md's), and at 200 Hz the least
-relaxation of each spec that misses its margin there (``smallest_relaxation``, to
-0.25 dB, at most 12 dB) beside the least relaxation the limit proves any controller needs.
-The relaxations run in two processes (one per spec).
+benchmarks/force_feasibility.md (about 5 minutes on 2 cores):
+
+1. the limit of any controller for ``force_nonlinear`` at 200 Hz (``margin_limit``);
+2. the least joint relaxation of tracking, input disturbance and sensitivity with which
+   design() keeps every margin there (``smallest_relaxation``, to 0.25 dB, at most 12 dB),
+   beside the least one the limit proves any controller needs;
+3. the shipped ``force_nonlinear_relaxed`` (those three specs relaxed by hand, 6 / 6 /
+   1 dB): design() over its family, then the design loop through the nonlinear rig
+   (Fig. 4.20 over Table 4.2, as ``hydroqft qft design force_nonlinear_relaxed --rig
+   fig4.20 --box 4.2``);
+4. both files over *our* model family of the default rig (``design_families``, as
+   ``reproduce`` and ``commission`` build it) and the relaxed one through the rig from
+   there (as ``hydroqft commission ... --force force_nonlinear_relaxed`` does on a
+   calibrated rig).
+The 2000-5000 Hz measurements are in docs/qft.md, "Frontier".
 """
 
 from __future__ import annotations
@@ -14,59 +25,111 @@ import os
 import platform
 import subprocess
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 from pathlib import Path
 
 from hydroqft._io import atomic_write_text
+from hydroqft.params.actuator import ActuatorParameters
+from hydroqft.params.uncertainty import load_box
 from hydroqft.qft import load_design
-from hydroqft.qft.frontier import frontier, smallest_relaxation
+from hydroqft.qft.design import design
+from hydroqft.qft.frontier import at_rate, parse_structure, smallest_relaxation
+from hydroqft.qft.frontier_limit import margin_limit
+from hydroqft.qft.specs import spec_names
+from hydroqft.sim.scenario import load_scenario
+from hydroqft.studies.families import design_families, problem_over
+from hydroqft.studies.rig_design import design_on_rig
 
 HERE = Path(__file__).parent
-RATES = (2000.0,)
-STRUCTURES = ("file", "1/3/2/0", "1/2/1/1", "1/2/0/1")
-RELAX = ("sensitivity", "input_disturbance")
-RELAX_RATE = 200.0
+RATE = 200.0
+RELAX = "tracking,input_disturbance,sensitivity"
+RELAX_STRUCTURE = "1/3/2/0"          # the relaxed file's structure
+RIG = dict(rounds=4, samples=400, seed=0, workers=2)
 
 
-def _relax(spec: str):
+def _margins_row(label: str, problem, res, seconds: float) -> str:
+    ver = res.verification
+    cells = [f"{c.informative_margin_db:+.2f}" for c in ver.checks]
+    return (f"| {label} | {' | '.join(cells)} | {'yes' if ver.margins_met else 'no'} | "
+            f"{seconds:.1f} |")
+
+
+def _margins_table(rows: list[str], problem) -> list[str]:
+    names = spec_names(problem.specs)
+    return [f"| design | {' | '.join(names)} | margins met | s |",
+            "|---" * (len(names) + 3) + "|", *rows]
+
+
+def _rig_table(r) -> list[str]:
+    out = ["| round | family | plants | LTI ok | pass | worst Ts s | worst OS % | "
+           "worst case (limit ratio) | s |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in r.to_pandas().itertuples():
+        out.append(f"| {row.round} | {row.family_source} | {row.family_size} | "
+                   f"{'yes' if row.lti_ok else 'no'} | {100 * row.pass_rate:.1f} % | "
+                   f"{row.worst_settling_time:.3f} | {row.worst_overshoot_percent:.2f} | "
+                   f"{'pass' if row.worst_case_passed else 'FAIL'} "
+                   f"{row.worst_case_limit_ratio:.3g} | {row.seconds:.0f} |")
+    out.append("")
+    out.append(f"Passed the rig: **{'yes' if r.passed else 'no'}**; kept "
+               f"G = `{r.design.controller}`, F = `{r.design.prefilter}`.")
+    return out
+
+
+def _timed(f, *a, **kw):
     t0 = time.perf_counter()
-    r = smallest_relaxation(load_design("force_nonlinear"), spec, RELAX_RATE)
-    return r, time.perf_counter() - t0
+    out = f(*a, **kw)
+    return out, time.perf_counter() - t0
 
 
 def main() -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=HERE).stdout.strip()
-    d = load_design("force_nonlinear")
-    t0 = time.perf_counter()
-    res = frontier(d, RATES, STRUCTURES)
-    t_front = time.perf_counter() - t0
-    with ProcessPoolExecutor(max_workers=2) as pool:
-        rel = list(pool.map(_relax, RELAX))
-    lines = ["<!-- generated by benchmarks/force_feasibility.py; do not edit -->",
-             "# force_nonlinear: the rate and the relaxation at which the margins are kept",
-             "", f"Commit {commit}, {date.today()}, {platform.machine()} "
-             f"{platform.system()}, {os.cpu_count()} cores. Margins in dB on the sampled "
-             "loop over the model family (informative, docs/qft.md); 200-1000 Hz: "
-             "[frontier_numbers.md](frontier_numbers.md).", "",
-             f"## Frontier at {', '.join(f'{r:g}' for r in RATES)} Hz ({t_front:.0f} s)", "",
-             res.table(), ""]
-    for m in res.limits:
-        lines.append(f"- limit at {m.sample_rate:g} Hz: least margin over required <= "
-                     f"{m.uniform_db:+.2f} dB")
-    met = [p for p in res.points if p.margins_met]
-    lines += [f"- designs keeping every required margin: "
-              f"{', '.join(f'{p.structure} @ {p.sample_rate:g} Hz' for p in met) or 'none'}",
-              f"- limit checks against the designs: "
-              f"{'all hold' if not res.violations else res.violations}", "",
-              f"## Least relaxation at {RELAX_RATE:g} Hz (the file's structure)", "",
-              "| spec | design() keeps every margin with (dB) | not with (dB) | "
-              "any controller needs >= (dB) | designs | s |", "|---|---|---|---|---|---|"]
-    for r, s in rel:
-        lines.append(f"| {r.spec} | {r.relax_db:.2f} | {r.failed_db:.2f} | "
-                     f"{r.limit_db:.2f} | {r.designs} | {s:.0f} |")
-    lines.append("\n'inf': not within 12 dB (the largest relaxation tried).")
+    base, rel = load_design("force_nonlinear"), load_design("force_nonlinear_relaxed")
+    lim, t_lim = _timed(margin_limit, at_rate(base, RATE))
+    relax, t_relax = _timed(smallest_relaxation, at_rate(
+        base, RATE, parse_structure(RELAX_STRUCTURE, base.structure)), RELAX, RATE)
+    d_rel, t_rel = _timed(design, rel)
+    sc = load_scenario("fig4.20")
+    rig_file, t_rig_file = _timed(design_on_rig, rel, sc, "4.2", **RIG)
+    params = ActuatorParameters.default()
+    fams, t_fams = _timed(design_families, "force", params, load_box("4.2"))
+    ours = {f: problem_over(p, "force", fams, name=f"{p.name}@our-family")
+            for f, p in (("force_nonlinear", base), ("force_nonlinear_relaxed", rel))}
+    d_ours = {f: _timed(design, p) for f, p in ours.items()}
+    rig_ours, t_rig_ours = _timed(design_on_rig, ours["force_nonlinear_relaxed"], sc, "4.2",
+                                  **RIG)
+
+    def part(x: float) -> str:
+        return f"{x:+.2f} dB"
+
+    lines = [
+        "<!-- generated by benchmarks/force_feasibility.py; do not edit -->",
+        f"# The force loop at {RATE:g} Hz: the proof, the relaxation, the rig", "",
+        f"Commit {commit}, {date.today()}, {platform.machine()} {platform.system()}, "
+        f"{os.cpu_count()} cores. Margins in dB on the sampled {RATE:g} Hz loop "
+        "(informative, docs/qft.md), required 0.5 dB each. Rig loops: Fig. 4.20 over "
+        f"Table 4.2, {RIG['samples']} Latin-hypercube samples a round, at most "
+        f"{RIG['rounds']} rounds.", "",
+        f"## 1. No controller keeps force_nonlinear's margins ({t_lim:.0f} s)", "",
+        f"Limit of any controller at {RATE:g} Hz over the file's family: least margin over "
+        f"the required ones <= **{part(lim.uniform_db)}** (per frequency "
+        f"{part(lim.pointwise_db)}, Bode's integral {part(lim.integral_db)}, gain-spread "
+        f"integral {part(lim.spread_db)}; the premises in docs/qft.md, \"Frontier\").", "",
+        f"## 2. The least joint relaxation of {RELAX} ({t_relax:.0f} s)", "",
+        f"With {RELAX_STRUCTURE}, all three by the same x: design() keeps every margin "
+        f"with **{relax.relax_db:.2f} dB** (not with {relax.failed_db:.2f} dB, "
+        f"{relax.designs} designs); any controller needs >= {relax.limit_db:.2f} dB."
+        + (" design() is not monotone in x: the shipped file's unequal split below (6, 6 "
+           f"and 1 dB) is met although {relax.failed_db:.2f} dB of each is not."
+           if d_rel.verification.margins_met and relax.failed_db > 6.0 else ""), "",
+        "## 3. The shipped force_nonlinear_relaxed over its own family", "",
+        *_margins_table([_margins_row("force_nonlinear_relaxed", rel, d_rel, t_rel)], rel),
+        "", f"Through the rig ({t_rig_file:.0f} s):", "", *_rig_table(rig_file), "",
+        f"## 4. Over our model family of the default rig ({t_fams:.0f} s to build)", "",
+        ", ".join(f"{k}: {len(f.transfer_functions)} plants" for k, f in fams.items()) + ".",
+        "", *_margins_table([_margins_row(f, ours[f], *d_ours[f]) for f in ours], rel), "",
+        f"force_nonlinear_relaxed through the rig from our family ({t_rig_ours:.0f} s):", "",
+        *_rig_table(rig_ours)]
     text = "\n".join(lines) + "\n"
     atomic_write_text(HERE / "force_feasibility.md", text)
     print(text)

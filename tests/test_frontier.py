@@ -174,7 +174,6 @@ def test_parsing_errors():
     (["--rates", "fast"], "--rates 'fast'"),
     (["--structures", "1/2/x/0"], "structure '1/2/x/0' unknown"),
     (["--relax", "noise"], "no such spec"),
-    (["--relax", "tracking"], "only a |f| <= W spec"),
 ])
 def test_cli_errors_are_one_line(argv, message, capsys):
     assert main(["qft", "frontier", "position", *argv]) == 2
@@ -284,3 +283,27 @@ def test_joint_limit_is_where_the_limit_stops_proving_the_margins_out_of_reach(s
     # the crossing lies in (x, x + 1]: the scan's first point not proved, in (x, x + 2)
     scan = [v for v in np.arange(0.0, x + 2.0) if not proved(v)]
     assert scan and x < scan[0] < x + 2.0
+
+
+def test_a_relaxed_tracking_band_adds_its_db_to_every_loops_margin(small):
+    """--relax tracking widens the band by x dB, half on each side (Tu x and Tl /
+    10^(x/40)): the spread margin of any closed loops grows by exactly x at every
+    frequency, the band stays centred, and the other specs are left; a weight given per
+    design frequency is refused in one line."""
+    x = 3.0
+    old = next(s for s in small.specs if s.is_tracking)
+    new = next(s for s in relaxed(small, "tracking", x).specs if s.is_tracking)
+    w = np.geomspace(0.1, 300.0, 40)
+    tu, tl = np.abs(old.Tu.freqresp(w)), np.abs(old.Tl.freqresp(w))
+    assert np.allclose(np.abs(new.Tu.freqresp(w)) / tu, 10 ** (x / 40), rtol=1e-12)
+    assert np.allclose(tl / np.abs(new.Tl.freqresp(w)), 10 ** (x / 40), rtol=1e-12)
+    mag = np.random.default_rng(1).uniform(0.5, 1.5, (w.size, 7))
+    gain = (new.margin_curve_db(mag, np.abs(new.Tu.freqresp(w)), np.abs(new.Tl.freqresp(w)))
+            - old.margin_curve_db(mag, tu, tl))
+    assert np.allclose(gain, x, atol=1e-9)
+    others = [s for s in relaxed(small, "tracking", x).specs if not s.is_tracking]
+    assert others == [s for s in small.specs if not s.is_tracking]
+    aligned = tuple(dataclasses.replace(s, M=np.full(small.omega.size, 1.2))
+                    if s.kind == "sensitivity" else s for s in small.specs)
+    with pytest.raises(HydroqftError, match="'sensitivity': only a tracking band or a"):
+        relaxed(dataclasses.replace(small, specs=aligned), "sensitivity", 1.0)

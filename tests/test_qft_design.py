@@ -219,6 +219,38 @@ def test_design_force_nonlinear_sampled_is_reported_infeasible_but_stable():
         assert ours[name] > thesis[name] + 1.0, (name, ours, thesis)
 
 
+def test_shipped_relaxed_force_file_keeps_every_margin_at_200_hz():
+    """force_nonlinear_relaxed is force_nonlinear with the input-disturbance and
+    sensitivity bounds raised by 6 dB and the band 1 dB wider (frontier.relaxed, to the
+    file's four digits), the rest the same; at 200 Hz design() keeps every required
+    margin of it on the sampled loop (force_nonlinear's cannot be kept by any controller
+    there, test_frontier_green), and analyze() of the pair agrees."""
+    from hydroqft.qft.frontier import relaxed
+
+    base, rel = load_design("force_nonlinear"), load_design("force_nonlinear_relaxed")
+    assert rel.sample_rate == base.sample_rate == 200.0
+    assert np.array_equal(rel.omega, base.omega) and rel.structure != base.structure
+    for a, b in zip(rel.family.transfer_functions, base.family.transfer_functions,
+                    strict=True):
+        assert np.array_equal(a.num, b.num) and np.array_equal(a.den, b.den)
+    want = relaxed(relaxed(base, "input_disturbance,sensitivity", 20 * np.log10(2.0)),
+                   "tracking", 1.0)
+    w = np.geomspace(0.01, 600.0, 50)
+    for a, b in zip(rel.specs, want.specs, strict=True):
+        assert a.kind == b.kind and a.required_margin_db == b.required_margin_db == 0.5
+        for fld in ("M", "W", "Tu", "Tl"):
+            x, y = getattr(a, fld, None), getattr(b, fld, None)
+            if hasattr(x, "freqresp"):
+                # the file's four digits of 10^(1/40)
+                assert np.allclose(np.abs(x.freqresp(w)), np.abs(y.freqresp(w)), rtol=5e-5)
+            elif x is not None:
+                assert x == pytest.approx(y, rel=1e-12)
+    res = design(rel)
+    assert res.verification.margins_met
+    again = analyze(rel, res.controller, res.prefilter)
+    assert again.margins_met and again.sampled is not None
+
+
 def test_direct_checks_match_verification():
     from hydroqft.qft.loopshaping import DirectChecks
 

@@ -30,6 +30,12 @@ def test_the_limit_is_in_the_json_and_the_report():
     assert "gain-spread integral no bound" in _limit_note(_entry(math.inf))
     assert "not ruled out" in _limit_note(_entry(0.3))
     assert "no controller" not in _limit_note(_entry(0.3))
+    # the shipped relaxed force file is named, with the commands that run it; a file with
+    # no relaxed version gets no such sentence
+    assert "<code>force_nonlinear_relaxed</code>" in html
+    assert "commission LOGS --force force_nonlinear_relaxed" in html
+    other = QftDesigns(design_file="position", thesis_on_thesis_family=None, limit=e.limit)
+    assert "_relaxed" not in _limit_note(other)
 
 
 def test_the_limit_is_computed_only_where_it_can_say_something():

@@ -283,7 +283,8 @@ def add_parser(sub: Any) -> None:
     qsub = p.add_subparsers(dest="qft_command", parser_class=Parser, required=True)
     q = qsub.add_parser("analyze", help="verify G and F (the file's, or --controller) over "
                         "the family")
-    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, position")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, "
+                   "force_nonlinear_relaxed, position")
     q.add_argument("--controller", help="library controller, e.g. G_4.54")
     q.add_argument("--prefilter", help="library prefilter, e.g. F_4.55")
     q.add_argument("--controllers", metavar="FILE", help="verify this controllers file's pair "
@@ -296,7 +297,7 @@ def add_parser(sub: Any) -> None:
     q = qsub.add_parser("design", help="design G and F automatically, verify them and the "
                         "thesis's pair side by side")
     q.add_argument("file", help="design file (TOML) or shipped name: force_linear, "
-                   "force_nonlinear, position")
+                   "force_nonlinear, force_nonlinear_relaxed, position")
     q.add_argument("--out", help="folder for the JSON report, the table, the figures and "
                    "controllers.json (the designed G/F, for simulate/sweep/export-c "
                    "--controllers)")

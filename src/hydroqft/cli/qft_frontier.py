@@ -73,7 +73,8 @@ def add_frontier_parser(qsub: Any) -> None:
     """Add ``qft frontier`` to the ``qft`` subcommands."""
     q = qsub.add_parser("frontier", help="the performance frontier: margins design() reaches "
                         "per sample rate and structure, beside the limit of any controller")
-    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, position")
+    q.add_argument("file", help="design file (TOML) or shipped name: force_nonlinear, "
+                   "force_nonlinear_relaxed, position")
     q.add_argument("--rates", default="200,500,1000", help="sample rates, Hz, comma-separated "
                    "(default 200,500,1000; the file's delay is kept)")
     q.add_argument("--structures", help="controller structures, comma-separated, each "

@@ -160,7 +160,9 @@ def relax_names(name) -> list[str]:
 
 def relaxed(problem, name, relax_db: float):
     """``problem`` with the bound of spec ``name`` (or of each of several) raised by
-    ``relax_db`` (its weight x ``10^(relax_db/20)``; the required margin kept).
+    ``relax_db``, the required margin kept: a ``|f| <= W`` spec's weight x
+    ``10^(relax_db/20)``; a tracking band widened by ``relax_db`` (``Tu`` x and ``Tl`` /
+    ``10^(relax_db/40)``), so that either spec's margin grows by ``relax_db`` for any loop.
 
     Parameters
     ----------
@@ -178,7 +180,7 @@ def relaxed(problem, name, relax_db: float):
     Raises
     ------
     HydroqftError
-        An unknown spec, a tracking spec or a weight given per design frequency.
+        An unknown spec or a weight given per design frequency.
     """
     names = spec_names(problem.specs)
     specs = list(problem.specs)
@@ -190,13 +192,23 @@ def relaxed(problem, name, relax_db: float):
         j = names.index(one)
         spec = specs[j]
         fld = getattr(spec, "weight_field", None)
-        if fld is None or spec.is_tracking or spec.frequency_aligned:
-            raise HydroqftError(f"--relax {one!r}: only a |f| <= W spec with a scalar or "
-                                "transfer-function weight can be relaxed; pick another spec")
-        W = getattr(spec, fld)
-        W = as_transfer_function(W * k, fld) if isinstance(W, TransferFunction) else W * k
-        specs[j] = dataclasses.replace(spec, **{fld: W})
+        if (fld is None and not spec.is_tracking) or spec.frequency_aligned:
+            raise HydroqftError(f"--relax {one!r}: only a tracking band or a |f| <= W spec "
+                                "with a scalar or transfer-function weight can be relaxed; "
+                                "pick another spec")
+        if spec.is_tracking:
+            half = math.sqrt(k)
+            specs[j] = dataclasses.replace(spec, Tu=_scaled(spec.Tu, half, "Tu"),
+                                           Tl=_scaled(spec.Tl, 1.0 / half, "Tl"))
+        else:
+            specs[j] = dataclasses.replace(spec, **{fld: _scaled(getattr(spec, fld), k, fld)})
     return dataclasses.replace(problem, specs=tuple(specs))
+
+
+def _scaled(weight, k: float, name: str):
+    """A scalar or transfer-function weight times ``k``."""
+    return as_transfer_function(weight * k, name) if isinstance(weight, TransferFunction) \
+        else weight * k
 
 
 # ------------------------------------------------------------------------- results

@@ -279,7 +279,23 @@ def _limit_note(entry: Any) -> str:
             f"frontier {_e(entry.design_file)} --rates {lim.sample_rate:g},1000,5000</code> "
             "(docs/qft.md, "
             "&ldquo;Frontier&rdquo;: for the thesis's force family at 4-5 kHz, where the "
-            "nonlinear rig does not follow the family).</p>")
+            f"nonlinear rig does not follow the family).{_relaxed_note(entry)}</p>")
+
+
+def _relaxed_note(entry: Any) -> str:
+    """Where a relaxed version of the design file is shipped: its name and how to run it."""
+    from hydroqft.qft.design import available_designs
+
+    name = f"{entry.design_file}_relaxed"
+    if name not in available_designs():
+        return ""
+    return (f" A relaxed problem is shipped: <code>{_e(name)}</code> (docs/qft.md, "
+            "&ldquo;Frontier&rdquo;; <code>benchmarks/force_feasibility.md</code>), with "
+            "which design() keeps every margin at 200 Hz over the thesis's family and over "
+            "our family of the default rig; <code>hydroqft qft design "
+            f"{_e(name)} --rig fig4.20 --box 4.2 --config RIG.toml</code> closes it "
+            "through your rig, <code>hydroqft commission LOGS --force "
+            f"{_e(name)}</code> through one calibrated from your logs.")
 
 
 def _rig_rounds(rig: Any) -> str:
