@@ -38,6 +38,22 @@ def test_the_limit_is_in_the_json_and_the_report():
     assert "_relaxed" not in _limit_note(other)
 
 
+def test_the_thesis_familys_limit_follows_ours_in_the_json_and_the_report():
+    """Not ruled out over our family, proved over the thesis's: both verdicts, each with
+    its own number, in the note and in summary.json."""
+    both = QftDesigns(design_file="force_nonlinear", thesis_on_thesis_family=None,
+                      limit=_entry(0.52).limit, thesis_limit=_entry(-0.5).limit)
+    html = _limit_note(both)
+    ours, thesis = html.split("Over the thesis's family")
+    assert "&le; <b>+0.52 dB</b>" in ours and "not ruled out" in ours
+    assert "(force_nonlinear's own)" in thesis and "&le; <b>-0.50 dB</b>" in thesis
+    assert "<b>no controller</b>" in thesis and "<b>no controller</b>" not in ours
+    js = json.loads(json.dumps(both.to_json()))
+    assert js["limit"]["least_margin_over_required_db"] == 0.52
+    assert js["thesis_limit"]["least_margin_over_required_db"] == -0.5
+    assert "thesis_limit" not in _entry(0.3).to_json()
+
+
 def test_the_limit_is_computed_only_where_it_can_say_something():
     met = SimpleNamespace(margins_met=True)
     missed = SimpleNamespace(margins_met=False)

@@ -177,6 +177,9 @@ class QftDesigns:
         When ``ours`` misses a required margin (full run only): the limit of what any
         controller keeps over our family at the rig's rate
         (:func:`hydroqft.qft.frontier_limit.margin_limit`, docs/qft.md "Frontier").
+    thesis_limit : MarginLimit or None
+        With ``limit``, when the kept G/F also misses a margin over the thesis's family:
+        the same limit over the thesis's family.
     """
 
     design_file: str
@@ -190,6 +193,7 @@ class QftDesigns:
     nichols: str | None = None
     rig: Any = None
     limit: Any = None
+    thesis_limit: Any = None
 
     def reports(self) -> dict[str, Any]:
         """The computed reports by variant (:data:`QFT_VARIANTS` order).
@@ -225,9 +229,10 @@ class QftDesigns:
             out["nichols"] = self.nichols
         if self.rig is not None:
             out["rig"] = self.rig.to_json()
-        if self.limit is not None:
-            lim = self.limit
-            out["limit"] = {"sample_rate_hz": lim.sample_rate,
+        for key in ("limit", "thesis_limit"):
+            lim = getattr(self, key)
+            if lim is not None:
+                out[key] = {"sample_rate_hz": lim.sample_rate,
                             "least_margin_over_required_db": lim.uniform_db,
                             "pointwise_db": lim.pointwise_db, "integral_db": lim.integral_db,
                             "spread_db": lim.spread_db, "spec_db": dict(lim.spec_db),
@@ -380,6 +385,7 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
         problems = {mode: _problems(ctx, file, kind, dkind, mode)
                     for mode, file, kind, dkind in MODES}
         rigs = _rig_designs(ctx, problems)
+        thesis_limits: dict[str, Background] = {}
         for mode, file, kind, dkind in MODES:
             t0 = time.perf_counter()
             base, d, extra, dist = problems[mode]
@@ -390,6 +396,10 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
             # file's own margins, the round's own verification "ours_as_designed"
             first = rig.rounds[rig.chosen].round == 1
             ours = kept if first else as_run(analyze(d, kept.controller, kept.prefilter))
+            on_thesis = as_run(analyze(base, kept.controller, kept.prefilter))
+            if _limit_needed(ctx, d, ours) and _limit_needed(ctx, base, on_thesis):
+                # over the thesis's family too, in a second process while ours is computed
+                thesis_limits[mode] = Background(_limit, ctx, base, on_thesis, "the thesis's")
             entry = QftDesigns(
                 design_file=file, family="+".join([kind, *extra]),
                 disturbance_family=dkind if dist is not None else
@@ -397,8 +407,7 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
                 ours=ours, ours_as_designed=None if first else kept,
                 thesis_on_our_family=as_run(analyze(d)),
                 thesis_on_thesis_family=as_run(analyze(base)),
-                ours_on_thesis_family=as_run(analyze(base, kept.controller, kept.prefilter)),
-                rig=rig, limit=_limit(ctx, d, ours))
+                ours_on_thesis_family=on_thesis, rig=rig, limit=_limit(ctx, d, ours))
             G, F = ours.controller, ours.prefilter
             ctx.controllers[mode] = {"G": G, "F": F}
             thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
@@ -420,6 +429,18 @@ def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int
             ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
                     f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
                     "round(s))", rig_s + time.perf_counter() - t0)
+        try:
+            for mode, job in thesis_limits.items():
+                t0 = time.perf_counter()
+                designs[mode] = dataclasses.replace(designs[mode], thesis_limit=job.result())
+                _write_reports(tmp, mode, designs[mode])
+                ctx.log(f"QFT limit over the thesis's family: {mode} (computed meanwhile in "
+                        "a second process; the wait)" if job.forked else
+                        f"QFT limit over the thesis's family: {mode}",
+                        time.perf_counter() - t0)
+        finally:
+            for job in thesis_limits.values():
+                job.cancel()
         if "force_linear" in available_designs():
             t0 = time.perf_counter()
             base = load_design("force_linear")
@@ -535,19 +556,29 @@ def _file_controllers(ctx: Context) -> QftStep:
 RIG_ROUNDS = {False: 4, True: 3}
 
 
-def _limit(ctx: Context, problem: Any, ours: Any) -> Any:
-    """What any controller keeps over our family at the rig's rate, when ours misses a
-    required margin (full run, sampled loop; None otherwise)."""
+def _limit_needed(ctx: Context, problem: Any, ours: Any) -> bool:
+    """Whether :func:`_limit` computes: a full run, a sampled loop, and ``ours`` (a
+    design or its verification) misses a required margin."""
     from hydroqft.qft.design import as_run
-    from hydroqft.qft.frontier_limit import margin_limit
 
     checked = as_run(ours.verification if hasattr(ours, "verification") else ours)
-    if ctx.quick or problem.sample_rate is None or getattr(checked, "margins_met", True):
+    return not (ctx.quick or problem.sample_rate is None
+                or getattr(checked, "margins_met", True))
+
+
+def _limit(ctx: Context, problem: Any, ours: Any, family: str = "our") -> Any:
+    """What any controller keeps over ``problem``'s family (ours, or the thesis's) at
+    the rig's rate, when ours misses a required margin there (:func:`_limit_needed`;
+    None otherwise)."""
+    from hydroqft.qft.frontier_limit import margin_limit
+
+    if not _limit_needed(ctx, problem, ours):
         return None
     t0 = time.perf_counter()
     lim = margin_limit(problem)
-    ctx.log(f"QFT limit of any controller at {problem.sample_rate:g} Hz: least margin over "
-            f"required <= {lim.uniform_db:+.2f} dB", time.perf_counter() - t0)
+    ctx.log(f"QFT limit of any controller over {family} family at {problem.sample_rate:g} "
+            f"Hz: least margin over required <= {lim.uniform_db:+.2f} dB",
+            time.perf_counter() - t0)
     return lim
 
 

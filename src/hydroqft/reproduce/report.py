@@ -257,29 +257,39 @@ def _qft(out: Path, run: RunSummary) -> str:
 
 
 def _limit_note(entry: Any) -> str:
-    """The limit of any controller over our family, when our design misses a margin."""
+    """The limit of any controller over our family, when our design misses a margin, and
+    over the thesis's family when the kept pair misses there too."""
     lim = entry.limit
-    def part(x: float) -> str:
-        return f"{x:+.2f} dB" if math.isfinite(x) else "no bound"
-
-    parts = (f"per frequency {part(lim.pointwise_db)}, Bode's integral "
-             f"{part(lim.integral_db)}, gain-spread integral {part(lim.spread_db)}")
-    if lim.uniform_db < 0.0:
-        verdict = ("<b>no controller</b> whose poles lie in the closed unit disc (with a "
-                   "stable nominal loop) keeps every required margin at this rate: the "
-                   "specs, the rate or the family must change")
-    else:
-        verdict = ("a controller that keeps them is not ruled out; design() did not find "
-                   "one")
+    thesis = getattr(entry, "thesis_limit", None)
+    also = ("" if thesis is None else
+            f" Over the thesis's family ({_e(entry.design_file)}'s own): least margin over "
+            f"the required ones &le; <b>{thesis.uniform_db:+.2f} dB</b> "
+            f"({_e(_limit_parts(thesis))}): {_limit_verdict(thesis)}.")
     return (f'<p class="note">Limit of any controller over our family on the '
             f"{lim.sample_rate:g} Hz sampled loop (docs/qft.md, &ldquo;Frontier&rdquo;): "
             f"least margin over the required ones &le; <b>{lim.uniform_db:+.2f} dB</b> "
-            f"({_e(parts)}): {verdict}. At what rate, structure or relaxed spec "
-            "design() keeps them over the design file's own family: <code>hydroqft qft "
-            f"frontier {_e(entry.design_file)} --rates {lim.sample_rate:g},1000,5000</code> "
-            "(docs/qft.md, "
+            f"({_e(_limit_parts(lim))}): {_limit_verdict(lim)}.{also} At what rate, structure "
+            "or relaxed spec design() keeps them over the design file's own family: "
+            f"<code>hydroqft qft frontier {_e(entry.design_file)} --rates "
+            f"{lim.sample_rate:g},1000,5000</code> (docs/qft.md, "
             "&ldquo;Frontier&rdquo;: for the thesis's force family at 4-5 kHz, where the "
             f"nonlinear rig does not follow the family).{_relaxed_note(entry)}</p>")
+
+
+def _limit_parts(lim: Any) -> str:
+    def part(x: float) -> str:
+        return f"{x:+.2f} dB" if math.isfinite(x) else "no bound"
+
+    return (f"per frequency {part(lim.pointwise_db)}, Bode's integral "
+            f"{part(lim.integral_db)}, gain-spread integral {part(lim.spread_db)}")
+
+
+def _limit_verdict(lim: Any) -> str:
+    if lim.uniform_db < 0.0:
+        return ("<b>no controller</b> whose poles lie in the closed unit disc (with a "
+                "stable nominal loop) keeps every required margin at this rate: the "
+                "specs, the rate or the family must change")
+    return "a controller that keeps them is not ruled out; design() did not find one"
 
 
 def _relaxed_note(entry: Any) -> str:
