@@ -3,7 +3,7 @@
 
 Usage::
 
-    python benchmarks/qft_numbers.py [--designs position force_nonlinear force_linear]
+    python benchmarks/qft_numbers.py [--designs position force_nonlinear ...]
 
 For each shipped design file: the automatic design (``hydroqft qft design NAME``, seed 0)
 and the thesis's pair (``hydroqft qft analyze NAME``), each on the loop the file names
@@ -28,7 +28,7 @@ from pages import commit as _commit  # noqa: E402
 from pages import md_table as _table  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "qft_numbers.md"
-DESIGNS = ("position", "force_nonlinear", "force_linear")
+DESIGNS = ("position", "force_nonlinear", "force_nonlinear_relaxed", "force_linear")
 
 
 
