@@ -49,6 +49,22 @@ def test_tuned_loop_meets_thesis_spec_at_nominal():
     assert m["overshoot_percent"] < 5.0
 
 
+def test_the_batched_gain_search_is_the_run_by_run_one():
+    """The candidate gains run in one batched kernel call per stage: the kept gain's
+    record is simulate()'s of the same run, bit for bit, and every tried gain's figures
+    are those of its own single run."""
+    from hydroqft.ident.experiment import _figures, _setup
+    from hydroqft.sim.closed_loop import simulate
+
+    pr = ActuatorParameters.default().with_overrides(environment_stiffness=2.0e5)
+    tuned = tune_proportional(pr, 600.0, seed=5)
+    pole = default_prefilter_pole(1.0)
+    one = simulate(_setup(pr, 600.0, tuned.kp, pole, 4.0, 5))
+    for ch in ("f", "u", "x"):
+        assert np.array_equal(tuned.result[ch], one[ch]), ch
+    assert _figures(one, 600.0)["settling_time"] == tuned.settling_time
+
+
 def test_default_conditions_are_the_vertices():
     conds = default_conditions(2)
     assert len(conds) == 8

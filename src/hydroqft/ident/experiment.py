@@ -42,7 +42,8 @@ from hydroqft.ident.equivalent import FamilyResult
 from hydroqft.ident.golubev import GolubevEstimator
 from hydroqft.lti import TransferFunction
 from hydroqft.params.actuator import ActuatorParameters
-from hydroqft.sim.closed_loop import Controllers, RigSetup, simulate
+from hydroqft.sim.batch import simulate_batch
+from hydroqft.sim.closed_loop import Controllers, RigSetup
 from hydroqft.sim.metrics import step_metrics
 from hydroqft.sim.profiles import Segment
 from hydroqft.sim.result import SimulationResult
@@ -166,8 +167,9 @@ class TunedLoop:
                 "steady_state_error": self.steady_state_error, "u_peak": self.u_peak}
 
 
-def _run(params: ActuatorParameters, set_point: float, kp: float, pole: float,
-         duration: float, seed: int, kind: str = "force") -> SimulationResult:
+def _setup(params: ActuatorParameters, set_point: float, kp: float, pole: float,
+           duration: float, seed: int, kind: str = "force") -> RigSetup:
+    """The run of one candidate gain."""
     if kind == "force":
         setup = RigSetup(params, duration, control="force",
                          schedule=(Segment(0.0, force=float(set_point)),),
@@ -180,7 +182,7 @@ def _run(params: ActuatorParameters, set_point: float, kp: float, pole: float,
                          controllers=Controllers(position=TransferFunction([kp], [1.0]),
                                                  position_prefilter=prefilter(pole)),
                          seed=seed, name=f"experiment kp={kp:.4g}")
-    return simulate(setup)
+    return setup
 
 
 def _figures(res: SimulationResult, set_point: float, kind: str = "force") -> dict[str, float]:
@@ -251,9 +253,15 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
     prefilter(pole)                                     # validates the pole
     tried: dict[float, tuple[dict[str, float], SimulationResult]] = {}
 
-    def evaluate(kp: float) -> None:
-        if kp not in tried:
-            res = _run(params, set_point, kp, pole, duration, seed, kind)
+    def evaluate(kps) -> None:
+        """Run the gains not tried yet, together (one batched kernel call, the same
+        results as one simulate() each); a run's error is raised in the gains' order."""
+        new = [float(kp) for kp in dict.fromkeys(kps) if float(kp) not in tried]
+        runs = simulate_batch([_setup(params, set_point, kp, pole, duration, seed, kind)
+                               for kp in new])
+        for kp, res in zip(new, runs, strict=True):
+            if isinstance(res, Exception):
+                raise res
             tried[kp] = (_figures(res, set_point, kind), res)
 
     def feasible(kp: float) -> bool:
@@ -271,8 +279,7 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
     kmin, kmax = KP_RANGE[kind]
     n = int(round(math.log10(kmax / kmin) * _COARSE_PER_DECADE)) + 1
     coarse = list(np.geomspace(kmin, kmax, n))
-    for kp in coarse:
-        evaluate(float(kp))
+    evaluate(coarse)
     kp0 = best()
     if kp0 is None:
         raise HydroqftError(f"no proportional gain in [{kmin}, {kmax}] V/{unit} meets "
@@ -280,8 +287,7 @@ def tune_proportional(params: ActuatorParameters, set_point: float,
                             f"set-point {set_point} {unit}")
     i = coarse.index(kp0)
     lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, n - 1)]
-    for kp in np.geomspace(lo, hi, _REFINE_POINTS + 2)[1:-1]:
-        evaluate(float(kp))
+    evaluate(np.geomspace(lo, hi, _REFINE_POINTS + 2)[1:-1])
     kp = best()
     assert kp is not None
     figs, res = tried[kp]
