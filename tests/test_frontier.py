@@ -307,3 +307,43 @@ def test_a_relaxed_tracking_band_adds_its_db_to_every_loops_margin(small):
                     if s.kind == "sensitivity" else s for s in small.specs)
     with pytest.raises(HydroqftError, match="'sensitivity': only a tracking band or a"):
         relaxed(dataclasses.replace(small, specs=aligned), "sensitivity", 1.0)
+
+
+def test_the_relaxation_is_bisected_with_the_first_structure(small, monkeypatch):
+    """frontier(..., structures=[S, ...], relax=...) bisects with S, the structure the
+    user named first (the file's by default); everything else of the problem is kept."""
+    import hydroqft.qft.frontier as fr
+
+    seen = []
+
+    def fake_point(d, fs, st, seed):
+        return fr.FrontierPoint(fs, fr._label(st), {"sensitivity": 1.0},
+                                {"sensitivity": 0.0}, True, 0.0)
+
+    def fake_relax(problem, spec, rate, **kw):
+        seen.append(problem)
+        return fr.Relaxation(spec, rate, 0.0, math.nan, 0.0, 0)
+
+    monkeypatch.setattr(fr, "_point", fake_point)
+    monkeypatch.setattr(fr, "smallest_relaxation", fake_relax)
+    cells = CellSettings(cell_db=2.0, cell_deg=6.0, members=2, every=16)
+    for structures, want in ((["1/3/2/0", "file"], "1/3/2/0"), (None, SMALL_STRUCTURE)):
+        frontier(small, (500.0,), structures=structures, relax="sensitivity", cells=cells)
+        got = seen.pop()
+        assert fr._label(got.structure) == want
+        assert got.specs == small.specs and got.family is small.family
+
+
+def test_default_structures_stay_proper_when_a_complex_pair_is_dropped():
+    """The poorer structure of 1/2/0/1 drops the pair and a zero (1/1/0/0), not only
+    the pair (1/2/0/0 has more zeros than poles: it was refused, so a file of that
+    structure could not run the default frontier)."""
+    from hydroqft.qft.frontier import _label, default_structures
+
+    base = load_design("position").structure
+    got = {s: [_label(x) for x in default_structures(parse_structure(s, base))]
+           for s in ("1/2/0/1", "1/3/1/1", "1/2/1/0", "1/4/0/2")}
+    assert got == {"1/2/0/1": ["1/2/0/1", "1/1/0/0", "1/3/1/1"],
+                   "1/3/1/1": ["1/3/1/1", "1/2/0/1", "1/4/2/1"],
+                   "1/2/1/0": ["1/2/1/0", "1/1/0/0", "1/3/2/0"],
+                   "1/4/0/2": ["1/4/0/2", "1/3/0/1", "1/5/1/2"]}

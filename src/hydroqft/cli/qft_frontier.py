@@ -82,7 +82,7 @@ def add_frontier_parser(qsub: Any) -> None:
                    "(default: the file's, one zero and pole fewer, one more)")
     q.add_argument("--relax", metavar="SPEC", help="also the least relaxation (dB) of this "
                    "spec (or of several, comma-separated, relaxed together) with which "
-                   "design() keeps every margin at the first rate")
+                   "design() keeps every margin at the first rate, with the first structure")
     q.add_argument("--seed", type=int, default=None, help="design()'s seed (default the "
                    "file's)")
     q.add_argument("--config", help="TOML file of actuator parameters (your rig) or a "

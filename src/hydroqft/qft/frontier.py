@@ -98,8 +98,9 @@ def _label(st: ControllerStructure) -> str:
 
 
 def default_structures(base: ControllerStructure) -> tuple[ControllerStructure, ...]:
-    """The file's structure, a poorer one (one real zero and one real pole fewer, or the
-    complex pair dropped) and a richer one (one real zero and one real pole more).
+    """The file's structure, a poorer one (one real zero and one real pole fewer, or a
+    complex pair dropped, with as many zeros fewer as keep it proper) and a richer one
+    (one real zero and one real pole more).
 
     Parameters
     ----------
@@ -114,7 +115,9 @@ def default_structures(base: ControllerStructure) -> tuple[ControllerStructure, 
         out.append(dataclasses.replace(base, real_zeros=base.real_zeros - 1,
                                        real_poles=base.real_poles - 1))
     elif base.complex_poles:
-        out.append(dataclasses.replace(base, complex_poles=base.complex_poles - 1))
+        pairs = base.complex_poles - 1
+        out.append(dataclasses.replace(base, complex_poles=pairs, real_zeros=min(
+            base.real_zeros, base.integrators + base.real_poles + 2 * pairs)))
     out.append(dataclasses.replace(base, real_zeros=base.real_zeros + 1,
                                    real_poles=base.real_poles + 1))
     return tuple(dict.fromkeys(out))
@@ -461,7 +464,8 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
         :func:`parse_structure`.
     relax : str, optional
         A spec name, or several comma-separated (relaxed together): also
-        :func:`smallest_relaxation` at ``relax_rate``.
+        :func:`smallest_relaxation` at ``relax_rate``, with the first of ``structures``
+        (the file's by default).
     relax_rate : float, Hz, optional
         Default the first rate.
     seed : int, optional
@@ -494,7 +498,8 @@ def frontier(problem, rates=(200.0, 500.0, 1000.0), structures=None, *, relax=No
     rel = ()
     if relax is not None:
         rate = rates[0] if relax_rate is None else float(relax_rate)
-        rel = (smallest_relaxation(d, relax, rate, seed=seed, cells=cells),)
+        first = dataclasses.replace(d, structure=sts[0])
+        rel = (smallest_relaxation(first, relax, rate, seed=seed, cells=cells),)
     return FrontierResult(name=d.name, points=points, limits=limits, relaxations=rel,
                           seconds=time.perf_counter() - t0)
 
