@@ -5,10 +5,15 @@ Per draw: hidden beta, f_c, d, tau, f_s and C_l drawn log-uniformly over plausib
 ranges (wider than the thesis's box: beta 0.4-1.6 GPa, f_c 8-80 N, d 150-1000 N s/m,
 tau 12-60 ms, f_s 80-800 N, C_l 15-250 s/m); four logs made by the rig at the hidden
 values with its sensor quantization and noise (sigma_x 10 um, sigma_f 5 N, sigma_p
-20 kPa) and a converged step count (512 RK4 steps per sample): a 20 mm position step, an
-800 N force step, a +-1.6 V square wave (above the stick-slip band) and a 0.5 V run in
-stick-slip, 2 s each at 200 Hz; then the six parameters calibrated from the thesis's
-values with the CLI's default flags (one start, one profile).
+20 kPa) and a converged step count (512 RK4 steps per sample), 2 s each at 200 Hz; then
+the six parameters calibrated from the thesis's values with the CLI's default flags (one
+start, one profile).  The record sets (``--set``):
+
+* ``smooth`` (default): a 20 mm position step, an 800 N force step, a +-1.6 V square
+  wave at 1.3 Hz and a +-3.0 V square wave at 2.6 Hz (both open-loop runs above the
+  stick-slip band, at two velocities about 0.13 and 0.19 m/s);
+* ``stick-slip``: the same with the +-3.0 V run replaced by a 0.5 V open-loop run in
+  stick-slip (50-70 Hz, 3-4 samples per cycle), the set of the earlier studies.
 
 Reported: the share of declared (identifiable) intervals that cover the truth with its
 Clopper-Pearson 95 % interval, overall and per parameter; the share declared
@@ -23,6 +28,7 @@ Usage::
 
     python benchmarks/bench_calibrate_coverage.py [--draws 50] [--workers 2]
                                                   [--out coverage.jsonl] [--seed 24]
+                                                  [--set smooth|stick-slip]
 """
 
 from __future__ import annotations
@@ -58,7 +64,14 @@ def draw_truth(seed: int, k: int) -> dict[str, float]:
             for s, (lo, hi) in DRAW.items()}
 
 
-def make_records(truth, seed: int) -> list:
+#: the open-loop record of each set besides the +-1.6 V square wave: (name, u(t))
+RECORD_SETS = {
+    "smooth": ("fast", lambda t: 3.0 * np.sign(np.sin(2 * np.pi * 2.6 * t + 1e-9))),
+    "stick-slip": ("slow", lambda t: np.where(t < 0.05, 0.0, np.where(t < 1.0, 0.5, -0.5))),
+}
+
+
+def make_records(truth, seed: int, record_set: str = "smooth") -> list:
     """The four logs of a draw, made by the rig at ``truth`` (sensors on, converged)."""
     from hydroqft.ident import CalibrationRecord
     from hydroqft.ident.calibration.logs import CHANNELS
@@ -67,13 +80,13 @@ def make_records(truth, seed: int) -> list:
 
     t = np.arange(401) / 200.0
     square = 1.6 * np.sign(np.sin(2 * np.pi * 1.3 * t + 1e-9))
-    slow = np.where(t < 0.05, 0.0, np.where(t < 1.0, 0.5, -0.5))
+    name4, u4 = RECORD_SETS[record_set]
     specs = [("x20", "position_step", ["x"], {}, dict(set_point=0.02, controller="position")),
              ("f800", "force_step", ["f"], {}, dict(set_point=800.0,
                                                      controller="force-nonlinear")),
              ("square", "open_loop", ["x", "p_i", "p_o"], {"u": square},
               dict(contact="none", initial_position=-0.05)),
-             ("slow", "open_loop", ["x", "p_i", "p_o"], {"u": slow},
+             (name4, "open_loop", ["x", "p_i", "p_o"], {"u": u4(t)},
               dict(contact="none", initial_position=-0.05))]
     recs = []
     for i, (name, exp, chans, sig, kw) in enumerate(specs):
@@ -103,7 +116,7 @@ def chi2_at(problem, params) -> dict[str, float]:
     return out
 
 
-def one_draw(seed: int, k: int) -> dict:
+def one_draw(seed: int, k: int, record_set: str = "smooth") -> dict:
     """Calibrate draw ``k``; everything the summary needs, JSON-ready."""
     from hydroqft.ident.calibration import Calibrator
     from hydroqft.ident.calibration.problem import CalibrationProblem
@@ -111,7 +124,7 @@ def one_draw(seed: int, k: int) -> dict:
     hidden = draw_truth(seed, k)
     rig = _rig()
     truth = rig.with_overrides(**hidden)
-    recs = make_records(truth, seed * 1000 + k)
+    recs = make_records(truth, seed * 1000 + k, record_set)
     t0 = time.perf_counter()
     cal = Calibrator(list(SYMBOLS), params=rig, profile=1, workers=1, seed=k).fit(recs)
     wall = time.perf_counter() - t0
@@ -120,7 +133,7 @@ def one_draw(seed: int, k: int) -> dict:
     from hydroqft.ident.calibration.space import ParameterScale
 
     problem = CalibrationProblem(recs, rig, [ParameterScale(*sc) for sc in scales], 1, True)
-    return {"draw": k, "seed": seed, "truth": hidden, "estimates": res.estimates,
+    return {"draw": k, "seed": seed, "set": record_set, "truth": hidden, "estimates": res.estimates,
             "intervals": {s: (list(v) if v is not None else None)
                           for s, v in res.intervals.items()},
             "identifiable": res.identifiable, "verdicts": res.verdicts,
@@ -143,7 +156,8 @@ def clopper_pearson(k: int, n: int) -> tuple[float, float]:
 def summarize(rows: list[dict]) -> None:
     """Print the coverage table."""
     n = len(rows)
-    print(f"coverage study: {n} draws, six parameters, four records, default flags")
+    print(f"coverage study: {n} draws, six parameters, four records "
+          f"({', '.join(rows[0]['chi2_truth'])}), default flags")
     print(f"{'param':>6} {'declared':>9} {'share':>6} {'cover':>6} {'rate':>6} "
           f"{'CP 95 %':>15} {'hi/lo<=2':>9}")
     tot_k = tot_n = 0
@@ -185,6 +199,8 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=50)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=24)
+    ap.add_argument("--set", default="smooth", choices=sorted(RECORD_SETS),
+                    help="the records of each draw (see the module's docstring)")
     ap.add_argument("--out", default="calibrate_coverage.jsonl",
                     help="JSON lines, one per finished draw (resumed from)")
     args = ap.parse_args()
@@ -194,12 +210,12 @@ def main() -> None:
         for line in out.read_text().splitlines():
             if line.strip():
                 row = json.loads(line)
-                if row["seed"] == args.seed:
+                if row["seed"] == args.seed and row.get("set", "stick-slip") == args.set:
                     done[row["draw"]] = row
     todo = [k for k in range(args.draws) if k not in done]
     print(f"{len(done)} draw(s) done in {out}, {len(todo)} to run on {args.workers} worker(s)")
     with ProcessPoolExecutor(max(args.workers, 1)) as pool, out.open("a") as fh:
-        futures = {k: pool.submit(one_draw, args.seed, k) for k in todo}
+        futures = {k: pool.submit(one_draw, args.seed, k, args.set) for k in todo}
         for k, fut in futures.items():
             row = fut.result()
             done[k] = row
