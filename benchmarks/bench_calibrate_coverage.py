@@ -139,6 +139,8 @@ def one_draw(seed: int, k: int, record_set: str = "smooth") -> dict:
             "identifiable": res.identifiable, "verdicts": res.verdicts,
             "chi2_truth": chi2_at(problem, truth),
             "chi2_fit": {r.name: r.chi2_per_sample for r in res.records},
+            "used": {r.name: r.used for r in res.records},
+            "leverage": {r.name: dict(r.leverage) for r in res.records if r.used},
             "substeps": {r.name: r.substeps for r in res.records},
             "step_error": {r.name: r.step_error for r in res.records},
             "wall_s": wall, "evaluations": res.evaluations, "notes": list(res.notes)}
@@ -188,6 +190,17 @@ def summarize(rows: list[dict]) -> None:
         f"{m} median {statistics.median(r['chi2_fit'][m] for r in rows):.2f}" for m in names))
     print("step counts (median): " + ", ".join(
         f"{m} {statistics.median(r['substeps'][m] for r in rows):.0f}" for m in names))
+    with_lev = [r for r in rows if "leverage" in r]
+    if with_lev:
+        print(f"which record determines which parameter ({len(with_lev)} draws): median over "
+              "the draws that used the record of the standard error without it / with it "
+              "(inf: only it determines the parameter), and the draws that used it")
+        print(f"{'record':>8} {'used':>5}" + "".join(f"{s:>8}" for s in SYMBOLS))
+        for m in names:
+            lev = [r["leverage"][m] for r in with_lev if m in r["leverage"]]
+            med = [statistics.median(math.inf if v.get(s) is None else v[s] for v in lev)
+                   if lev else math.nan for s in SYMBOLS]
+            print(f"{m:>8} {len(lev):>5}" + "".join(f"{v:8.3g}" for v in med))
     print(f"wall time per calibration: median {statistics.median(r['wall_s'] for r in rows):.1f}"
           f" s, max {max(r['wall_s'] for r in rows):.1f} s (one thread each); record "
           "simulations: median "

@@ -10,6 +10,7 @@ reported as not identifiable.  Bad logs get one-line errors naming record and co
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -133,9 +134,30 @@ def test_result_serializes_and_files_load(fitted, tmp_path):
     data = json.loads((tmp_path / "calibration.json").read_text())
     assert data["parameters"]["tau"]["identifiable"] is True
     assert set(data["fit_percent"]) == {"force500", "force1500", "open"}
+    # which record determines which parameter: removing a record's rows never tightens
+    # an estimate (the closed form is test_calibrator's)
+    for name, rec in data["records"].items():
+        assert set(rec["leverage"]) == set(HIDDEN), name
+        assert all(v >= 1.0 - 1e-9 for v in rec["leverage"].values() if v is not None)
+        assert rec["leverage"] == pytest.approx(
+            {s: v if math.isfinite(v) else None for s, v in fitted.records[
+                [r.name for r in fitted.records].index(name)].leverage.items()})
     df = fitted.to_pandas()
     assert list(df.index) == list(HIDDEN)
     assert (df.low_95 <= df.estimate).all() and (df.estimate <= df.high_95).all()
+
+
+def test_cli_table_of_which_record_determines_what(fitted):
+    from hydroqft.cli.calibrate import leverage_lines
+
+    lines = leverage_lines(fitted)
+    assert lines[0].startswith("standard error without the record / with it")
+    assert lines[1].split() == list(HIDDEN)
+    for rec, line in zip(fitted.records, lines[2:], strict=True):
+        name, *values = line.split()
+        assert name == rec.name
+        assert [float(v) for v in values] == pytest.approx(
+            [rec.leverage[s] for s in HIDDEN], rel=5e-3)     # printed to 3 digits
 
 
 # -------------------------------------------------------------------- logs and bad logs

@@ -26,7 +26,7 @@ from hydroqft.ident.calibration.optimize import levenberg_marquardt, multistart
 from hydroqft.ident.calibration.problem import jacobian
 from hydroqft.ident.calibration.settings import validate_settings
 from hydroqft.ident.calibration.space import DIFF_STEP, ParameterScale
-from hydroqft.ident.calibration.uncertainty import correlation_inflation
+from hydroqft.ident.calibration.uncertainty import correlation_inflation, record_leverage
 
 
 @pytest.fixture(scope="module")
@@ -274,3 +274,32 @@ def test_correlation_inflation_of_an_ar1_series():
         r[k] = 0.6 * r[k - 1] + e[k]
     assert correlation_inflation(_One(), r) == pytest.approx(1.6 / 0.4, rel=0.05)
     assert correlation_inflation(_One(), e) == pytest.approx(1.0, abs=0.03)
+
+
+def test_record_leverage_against_the_closed_form_and_a_direct_inverse():
+    # orthogonal columns: sd_j = 1 / sqrt(sum of squares), so the ratios are closed form;
+    # only record 0 sees parameter 1
+    a0, b0, a1 = 3.0, 2.0, 4.0
+    parts = [np.array([[a0, 0.0], [0.0, b0]]), np.array([[a1, 0.0], [0.0, 0.0]])]
+    lev = record_leverage(parts)
+    assert lev[0][0] == pytest.approx(math.hypot(a0, a1) / a1, rel=1e-12)
+    assert lev[0][1] == math.inf
+    assert lev[1][0] == pytest.approx(math.hypot(a0, a1) / a0, rel=1e-12)
+    assert lev[1][1] == pytest.approx(1.0, rel=1e-12)
+    # correlated columns: the ratios of sqrt(diag(inv(J^T J))) computed directly
+    rng = np.random.default_rng(3)
+    parts = [rng.standard_normal((n, 3)) @ np.array([[1, 0.8, 0], [0, 1, 0.5], [0, 0, 1]])
+             for n in (7, 12, 30)]
+
+    def sd(rows):
+        j = np.vstack(rows)
+        return np.sqrt(np.diag(np.linalg.inv(j.T @ j)))
+
+    full = sd(parts)
+    for i, got in enumerate(record_leverage(parts)):
+        want = sd([p for k, p in enumerate(parts) if k != i]) / full
+        assert np.allclose(got, want, rtol=1e-9)
+        assert np.all(got >= 1.0 - 1e-12)      # data removed never tightens an estimate
+    # a parameter no record determines: NaN for every record
+    lev = record_leverage([np.array([[1.0, 0.0]]), np.array([[2.0, 0.0]])])
+    assert all(math.isnan(v[1]) for v in lev)

@@ -150,11 +150,36 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
           f"{res.condition_number:.3g}; fit " + ", ".join(
               f"{r.name} {r.mean_fit_percent:.1f} %" + ("" if r.used else " (left out)")
               for r in res.records))
+    for line in leverage_lines(res):
+        print(line)
     for note in res.notes:
         print(f"note: {note}")
     for f in files:
         print(f"wrote {f}")
     return 0
+
+
+def leverage_lines(res: Any) -> list[str]:
+    """The table of which record determines which parameter (each used record's
+    ``leverage``); none for a single record.
+
+    Parameters
+    ----------
+    res : CalibrationResult
+        The fit.
+
+    Returns
+    -------
+    list of str
+    """
+    used = [r for r in res.records if r.leverage]
+    if len(used) < 2:
+        return []
+    width = max(len(r.name) for r in used)
+    return (["standard error without the record / with it (which record determines what):",
+             " " * (width + 2) + "".join(f"{s:>9}" for s in res.symbols)]
+            + [f"  {r.name:<{width}}" + "".join(f"{r.leverage[s]:>9.3g}" for s in res.symbols)
+               for r in used])
 
 
 def add_parser(sub: Any) -> None:

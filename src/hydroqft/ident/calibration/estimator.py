@@ -40,6 +40,7 @@ from hydroqft.ident.calibration.uncertainty import (
     correlation_matrix,
     jacobian_region,
     parameter_intervals,
+    record_leverage,
 )
 from hydroqft.params.actuator import ActuatorParameters
 
@@ -327,7 +328,9 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
         correlation=correlation_matrix(region, list(s.symbols), intervals),
         singular_values=region.singular_values, condition_number=region.condition_number,
         rank=region.rank, bounds={sc.symbol: (sc.low, sc.high) for sc in scales},
-        records=_all_record_fits(everything, problem, region.z, sims),
+        records=_all_record_fits(everything, problem, region.z, sims,
+                                 symbols=[sc.symbol for sc in scales],
+                                 leverage=record_leverage(_by_record(problem, region.jac))),
         cost=region.cost, n_residuals=region.r0.size,
         evaluations=everything.evaluations + (problem.evaluations
                                               if problem is not everything else 0),
@@ -423,13 +426,17 @@ def _leave_out_misfits(problem: CalibrationProblem, best_z: np.ndarray, n_starts
 
 
 def _all_record_fits(everything: CalibrationProblem, problem: CalibrationProblem,
-                     z: np.ndarray, sims: Sequence[Mapping[str, np.ndarray]]
+                     z: np.ndarray, sims: Sequence[Mapping[str, np.ndarray]], *,
+                     symbols: Sequence[str], leverage: Sequence[np.ndarray]
                      ) -> tuple[RecordFit, ...]:
-    """:func:`_record_fits` of every record, the ones the fit left out (``used`` False)
+    """:func:`_record_fits` of every record with the used ones' ``leverage`` (per record
+    of ``problem``, one ratio per symbol), the ones the fit left out (``used`` False)
     simulated at the estimate."""
+    used = tuple(replace(f, leverage={s: float(v) for s, v in zip(symbols, lev, strict=True)})
+                 for f, lev in zip(_record_fits(problem, sims), leverage, strict=True))
     if problem is everything:
-        return _record_fits(problem, sims)
-    fits = {f.name: f for f in _record_fits(problem, sims)}
+        return used
+    fits = {f.name: f for f in used}
     out_sims = everything.outputs(z)
     all_fits = _record_fits(everything, out_sims)
     return tuple(fits.get(f.name, replace(f, used=False)) for f in all_fits)

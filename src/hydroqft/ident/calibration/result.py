@@ -47,6 +47,11 @@ class RecordFit:
     used : bool, optional
         Whether the fit used the record (False: left out, not fitted to its noise level
         by the fit of all records; its outputs are simulated at the estimate).
+    leverage : mapping of str to float, optional, -
+        Per fitted parameter, its standard error without this record over with it
+        (:func:`~hydroqft.ident.calibration.uncertainty.record_leverage`): 1 where the
+        record adds nothing, inf where only it determines the parameter, NaN where the
+        parameter is undetermined either way; empty for a record the fit left out.
     """
 
     name: str
@@ -58,6 +63,7 @@ class RecordFit:
     substeps: int = 0
     step_error: float = math.nan
     used: bool = True
+    leverage: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def mean_fit_percent(self) -> float:
@@ -268,7 +274,8 @@ class CalibrationResult:
                 "fit_percent": {r.name: dict(r.fit_percent) for r in self.records},
                 "records": {r.name: {"chi2_per_sample": r.chi2_per_sample,
                                      "substeps": r.substeps,
-                                     "step_error_sigma": r.step_error, "used": r.used}
+                                     "step_error_sigma": r.step_error, "used": r.used,
+                                     "leverage": dict(r.leverage)}
                             for r in self.records},
                 "cost": self.cost, "n_residuals": self.n_residuals,
                 "evaluations": self.evaluations, "starts": self.starts,

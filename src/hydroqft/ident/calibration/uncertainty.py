@@ -11,7 +11,7 @@ then over the region it widens to.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +26,64 @@ from hydroqft.ident.calibration.space import (
 )
 
 __all__ = ["JacobianRegion", "ParameterIntervals", "correlation_inflation", "correlation_matrix",
-           "error_roughness", "jacobian_region", "parameter_intervals"]
+           "error_roughness", "jacobian_region", "parameter_intervals", "record_leverage"]
+
+
+def _gauss_newton(jac: np.ndarray, smax: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, list[bool]]:
+    """SVD of a Jacobian and what it determines: ``(singular values, V^T, rank, (J^T J)^+
+    within the rank, whether each parameter lies along a singular direction)``; the rank
+    counts singular values above :data:`RANK_TOL` of ``smax`` (default: the largest)."""
+    p = jac.shape[1]
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    if smax is None:
+        smax = float(sv[0]) if sv.size else 0.0
+    rank = int(np.sum(sv > RANK_TOL * smax)) if smax > 0 else 0
+    inv = np.zeros_like(sv)
+    inv[:rank] = 1.0 / sv[:rank] ** 2
+    unit_cov = (vt.T * inv) @ vt
+    null = vt[rank:] if rank < p else np.zeros((0, p))
+    in_null = [bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1 for j in range(p)]
+    return sv, vt, rank, unit_cov, in_null
+
+
+def record_leverage(jac_parts: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """How much each record determines each parameter: the Gauss-Newton standard error of
+    every parameter from the other records' rows over the one from all rows.
+
+    1 where the record adds nothing to that parameter, large where the others hardly
+    determine it, ``inf`` where without the record it lies along a singular direction
+    (rank counted against the whole Jacobian's largest singular value).  The noise scale
+    cancels in the ratio, so it is a property of the experiments at the estimate.
+
+    Parameters
+    ----------
+    jac_parts : sequence of ndarray, shape (N_i, p) each
+        The scaled Jacobian's rows of each record, in order.
+
+    Returns
+    -------
+    list of ndarray, shape (p,) each, -
+        Per record, the ratio per parameter.
+    """
+    jac = np.vstack(jac_parts)
+    sv, _, _, cov, null = _gauss_newton(jac)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    smax = float(sv[0]) if sv.size else 0.0
+    out = []
+    for i in range(len(jac_parts)):
+        rest = [part for k, part in enumerate(jac_parts) if k != i]
+        if not rest:
+            out.append(np.full(jac.shape[1], math.inf))
+            continue
+        _, _, _, cov_i, null_i = _gauss_newton(np.vstack(rest), smax)
+        sd_i = np.sqrt(np.clip(np.diag(cov_i), 0.0, None))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(sd > 0, sd_i / sd, math.inf)
+        ratio[np.asarray(null_i) & ~np.asarray(null)] = math.inf
+        ratio[np.asarray(null)] = math.nan          # not determined with the record either
+        out.append(ratio)
+    return out
 
 
 def error_roughness(problem: CalibrationProblem, z: np.ndarray, r0: np.ndarray,
@@ -238,14 +295,9 @@ def jacobian_region(problem: CalibrationProblem, z: np.ndarray, seed: int) -> Ja
     n, p = r0.size, z.size
     dof = max(n - p, 1)
     s2 = cost / dof
-    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    smax = float(sv[0]) if sv.size else 0.0
-    rank = int(np.sum(sv > RANK_TOL * smax)) if smax > 0 else 0
-    cond = float(smax / sv[-1]) if sv[-1] > 0 else math.inf
-    inv = np.zeros_like(sv)
-    inv[:rank] = 1.0 / sv[:rank] ** 2
+    sv, vt, rank, unit_cov, in_null = _gauss_newton(jac)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     kappa = correlation_inflation(problem, r0)
-    unit_cov = (vt.T * inv) @ vt
     tq = float(student_t.ppf(0.975, dof))
     # roughness at the scale of the 95 % region: first the noise-only region, then the
     # region it widens to (the larger of the two counts)
@@ -258,9 +310,7 @@ def jacobian_region(problem: CalibrationProblem, z: np.ndarray, seed: int) -> Ja
     # 95 % region: Delta J <= t^2 kappa s^2 (noise) + roughness (jumps of the output error)
     spread = kappa * s2 + rough / tq**2
     cov_z = spread * unit_cov
-    null = vt[rank:] if rank < p else np.zeros((0, p))
     sd_all = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
-    in_null = [bool(null.size) and float(np.max(np.abs(null[:, j]))) > 0.1 for j in range(p)]
     return JacobianRegion(z=z, r0=r0, jac=jac, cost=cost, s2=s2, singular_values=sv, vt=vt,
                           rank=rank, condition_number=cond, kappa=kappa, unit_cov=unit_cov,
                           tq=tq, roughness=rough, roughness_by_record=rough_by_record,
