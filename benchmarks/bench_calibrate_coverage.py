@@ -71,8 +71,10 @@ RECORD_SETS = {
 }
 
 
-def make_records(truth, seed: int, record_set: str = "smooth") -> list:
-    """The four logs of a draw, made by the rig at ``truth`` (sensors on, converged)."""
+def make_records(truth, seed: int, record_set: str = "smooth", drive: str = "controller"
+                 ) -> list:
+    """The four logs of a draw, made by the rig at ``truth`` (sensors on, converged); the
+    closed-loop ones log their valve input u too with ``drive = "logged_u"``."""
     from hydroqft.ident import CalibrationRecord
     from hydroqft.ident.calibration.logs import CHANNELS
     from hydroqft.ident.calibration.runs import record_setup
@@ -81,16 +83,19 @@ def make_records(truth, seed: int, record_set: str = "smooth") -> list:
     t = np.arange(401) / 200.0
     square = 1.6 * np.sign(np.sin(2 * np.pi * 1.3 * t + 1e-9))
     name4, u4 = RECORD_SETS[record_set]
-    specs = [("x20", "position_step", ["x"], {}, dict(set_point=0.02, controller="position")),
-             ("f800", "force_step", ["f"], {}, dict(set_point=800.0,
-                                                     controller="force-nonlinear")),
+    closed = ["u"] if drive == "logged_u" else []
+    specs = [("x20", "position_step", ["x", *closed], {},
+              dict(set_point=0.02, controller="position", drive=drive)),
+             ("f800", "force_step", ["f", *closed], {},
+              dict(set_point=800.0, controller="force-nonlinear", drive=drive)),
              ("square", "open_loop", ["x", "p_i", "p_o"], {"u": square},
               dict(contact="none", initial_position=-0.05)),
              (name4, "open_loop", ["x", "p_i", "p_o"], {"u": u4(t)},
               dict(contact="none", initial_position=-0.05))]
     recs = []
     for i, (name, exp, chans, sig, kw) in enumerate(specs):
-        stub = CalibrationRecord(name, exp, t, {**sig, **{c: 0 * t for c in chans}}, **kw)
+        run_kw = {k: v for k, v in kw.items() if k != "drive"}   # the rig runs its loop
+        stub = CalibrationRecord(name, exp, t, {**sig, **{c: 0 * t for c in chans}}, **run_kw)
         res = simulate(record_setup(stub, truth, seed=seed * 10 + i,
                                     substeps=LOG_SUBSTEPS))
         out = dict(sig)
@@ -116,7 +121,8 @@ def chi2_at(problem, params) -> dict[str, float]:
     return out
 
 
-def one_draw(seed: int, k: int, record_set: str = "smooth") -> dict:
+def one_draw(seed: int, k: int, record_set: str = "smooth", drive: str = "controller"
+             ) -> dict:
     """Calibrate draw ``k``; everything the summary needs, JSON-ready."""
     from hydroqft.ident.calibration import Calibrator
     from hydroqft.ident.calibration.problem import CalibrationProblem
@@ -124,7 +130,7 @@ def one_draw(seed: int, k: int, record_set: str = "smooth") -> dict:
     hidden = draw_truth(seed, k)
     rig = _rig()
     truth = rig.with_overrides(**hidden)
-    recs = make_records(truth, seed * 1000 + k, record_set)
+    recs = make_records(truth, seed * 1000 + k, record_set, drive)
     t0 = time.perf_counter()
     cal = Calibrator(list(SYMBOLS), params=rig, profile=1, workers=1, seed=k).fit(recs)
     wall = time.perf_counter() - t0
@@ -133,7 +139,8 @@ def one_draw(seed: int, k: int, record_set: str = "smooth") -> dict:
     from hydroqft.ident.calibration.space import ParameterScale
 
     problem = CalibrationProblem(recs, rig, [ParameterScale(*sc) for sc in scales], 1, True)
-    return {"draw": k, "seed": seed, "set": record_set, "truth": hidden, "estimates": res.estimates,
+    return {"draw": k, "seed": seed, "set": record_set, "drive": drive,
+            "truth": hidden, "estimates": res.estimates,
             "intervals": {s: (list(v) if v is not None else None)
                           for s, v in res.intervals.items()},
             "identifiable": res.identifiable, "verdicts": res.verdicts,
@@ -214,6 +221,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=24)
     ap.add_argument("--set", default="smooth", choices=sorted(RECORD_SETS),
                     help="the records of each draw (see the module's docstring)")
+    ap.add_argument("--drive", default="controller", choices=("controller", "logged_u"),
+                    help="closed-loop records: simulate the loop, or replay their logged u")
     ap.add_argument("--out", default="calibrate_coverage.jsonl",
                     help="JSON lines, one per finished draw (resumed from)")
     args = ap.parse_args()
@@ -223,12 +232,13 @@ def main() -> None:
         for line in out.read_text().splitlines():
             if line.strip():
                 row = json.loads(line)
-                if row["seed"] == args.seed and row.get("set", "stick-slip") == args.set:
+                if (row["seed"] == args.seed and row.get("set", "stick-slip") == args.set
+                        and row.get("drive", "controller") == args.drive):
                     done[row["draw"]] = row
     todo = [k for k in range(args.draws) if k not in done]
     print(f"{len(done)} draw(s) done in {out}, {len(todo)} to run on {args.workers} worker(s)")
     with ProcessPoolExecutor(max(args.workers, 1)) as pool, out.open("a") as fh:
-        futures = {k: pool.submit(one_draw, args.seed, k, args.set) for k in todo}
+        futures = {k: pool.submit(one_draw, args.seed, k, args.set, args.drive) for k in todo}
         for k, fut in futures.items():
             row = fut.result()
             done[k] = row

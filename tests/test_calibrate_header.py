@@ -103,3 +103,38 @@ def test_controllers_file_runs_the_users_controller(tmp_path):
     assert rec2.controllers_file == str(pos)
     with pytest.raises(LogError, match="has no force controller"):
         simulate_record(rec2, RIG, substeps=4)
+
+
+@pytest.mark.parametrize("exp, set_point, ch, controller", [
+    ("force_step", 800.0, "f", "force-nonlinear"), ("position_step", 0.02, "x", "position")])
+def test_a_closed_loop_record_replays_its_logged_input(tmp_path, exp, set_point, ch,
+                                                       controller):
+    """drive = "logged_u": the model driven open loop by the logged valve input reproduces
+    the closed loop's true output (the log's noise and the dither it fed back included)."""
+    from hydroqft.sim.closed_loop import simulate
+
+    truth = RIG.with_overrides(sigma_f=5.0, sigma_x=1e-5, tau=0.03, f_s=400.0)
+    t = np.arange(401) / 200.0
+    stub = CalibrationRecord("r", exp, t, {ch: 0 * t}, set_point=set_point,
+                             controller=controller)
+    res = simulate(record_setup(stub, truth, seed=3, substeps=64))
+    logged = {ch: np.interp(t, res.t, res[f"{ch}_meas"]), "u": np.interp(t, res.t, res["u"])}
+    rec = CalibrationRecord("r", exp, t, logged, set_point=set_point, drive="logged_u")
+    assert rec.outputs == (ch,) and not rec.closes_loop
+    true = np.interp(t, res.t, res[ch])
+    replay = simulate_record(rec, truth, substeps=64)[ch]
+    np.testing.assert_allclose(replay, true, rtol=0, atol=1e-10 * np.max(np.abs(true)))
+    assert np.max(np.abs(logged[ch] - true)) > 3 * (5.0 if ch == "f" else 1e-5)   # noisy log
+    # the loop simulated with its own noise does not reproduce it sample by sample
+    loop = simulate_record(CalibrationRecord("r", exp, t, logged, set_point=set_point,
+                                             controller=controller), truth, substeps=64,
+                           loop_sensors=True)[ch]
+    assert np.max(np.abs(loop - true)) > 1e3 * np.max(np.abs(replay - true))
+    # the header round trip, and the refusals
+    back = read_log(write_log(tmp_path / "r.csv", rec))
+    assert back.drive == "logged_u" and back.controller is None
+    with pytest.raises(LogError, match="has no column u"):
+        CalibrationRecord("r", exp, t, {ch: logged[ch]}, set_point=set_point,
+                          drive="logged_u")
+    with pytest.raises(LogError, match="drive = 'sometimes'; use one of controller, logged_u"):
+        CalibrationRecord("r", exp, t, logged, set_point=set_point, drive="sometimes")

@@ -48,6 +48,8 @@ __all__ = ["CHANNELS", "EXPERIMENTS", "LOG_HEADER", "CalibrationRecord", "LogErr
 
 #: experiments a record can name
 EXPERIMENTS = ("open_loop", "position_step", "force_step")
+#: how the model of a closed-loop record is driven (``CalibrationRecord.drive``)
+DRIVES = ("controller", "logged_u")
 
 #: log column -> (SI unit, channel of :class:`hydroqft.sim.result.SimulationResult`)
 CHANNELS: dict[str, tuple[str, str]] = {
@@ -80,6 +82,10 @@ LOG_HEADER = Schema({
     "controllers": Field(Str(nonempty=True), doc="closed loop: a controllers file (JSON "
                          "of 'qft design --out'), path relative to the log; instead of "
                          "'controller'"),
+    "drive": Field(Choice(DRIVES), default="controller", doc="closed loop: 'controller' "
+                   "simulates the loop with the record's controller; 'logged_u' drives the "
+                   "model open loop with the logged valve input u (no controller or "
+                   "sensor-noise model needed)"),
 })
 
 #: what the header may also hold: any rig parameter by symbol or field name, with a unit
@@ -130,6 +136,13 @@ class CalibrationRecord:
         applied on top of the rig for this record only.
     controllers_file : str, optional
         A controllers file for a closed-loop record (instead of ``controller``).
+    drive : {"controller", "logged_u"}, optional
+        How the model of a closed-loop record is driven: ``"controller"`` (default)
+        simulates the loop with the record's controller (its sensor noise and
+        quantization as the rig's); ``"logged_u"`` replays the logged valve input ``u``
+        open loop, the direct approach of closed-loop identification: the model sees the
+        input the valve saw, so neither the controller nor the sensor noise it fed back
+        is modelled (``u`` must be logged; ``controller`` is then optional).
     """
 
     name: str
@@ -147,6 +160,7 @@ class CalibrationRecord:
     fit_channels: tuple[str, ...] = ()
     rig: Mapping[str, float] = field(default_factory=dict)
     controllers_file: str | None = None
+    drive: str = "controller"
 
     def __post_init__(self) -> None:
         if self.experiment not in EXPERIMENTS:
@@ -156,12 +170,20 @@ class CalibrationRecord:
         if unknown:
             raise LogError(f"record {self.name}: unknown column(s) {', '.join(unknown)}; "
                            f"columns are t and {', '.join(CHANNELS)}")
+        if self.drive not in DRIVES:
+            raise LogError(f"record {self.name}: drive = '{self.drive}'; use one of "
+                           f"{', '.join(DRIVES)}")
         if self.experiment == "open_loop":
             if "u" not in self.signals:
                 raise LogError(f"record {self.name}: column u: an open-loop record needs the "
                                "valve input u [V]")
-        else:
-            if self.controller is None and self.controllers_file is None:
+        elif self.drive == "logged_u" and "u" not in self.signals:
+            raise LogError(f"record {self.name}: drive = 'logged_u' replays the logged valve "
+                           "input, and the record has no column u [V]; log it or use "
+                           "drive = 'controller'")
+        if self.experiment != "open_loop":
+            if (self.drive == "controller" and self.controller is None
+                    and self.controllers_file is None):
                 raise LogError(f"record {self.name}: a {self.experiment} record needs "
                                "'controller' (e.g. force-nonlinear) or 'controllers' (a "
                                "controllers file) in its header")
@@ -169,12 +191,12 @@ class CalibrationRecord:
                 raise LogError(f"record {self.name}: a {self.experiment} record needs "
                                "'set_point' in its header (e.g. '500 N')")
         for c in self.fit_channels:
-            if c not in self.signals or (c == "u" and self.experiment == "open_loop"):
+            if c not in self.signals or (c == "u" and not self.closes_loop):
                 raise LogError(f"record {self.name}: outputs: '{c}' is not a measured "
                                "output column of this record")
         if not self.outputs:
             raise LogError(f"record {self.name}: no measured output column (x, f, p_i, p_o"
-                           + (")" if self.experiment == "open_loop" else " or u)"))
+                           + (")" if not self.closes_loop else " or u)"))
         if self.valve_order not in (1, 3):
             raise LogError(f"record {self.name}: valve_order = {self.valve_order}; use 1 or 3")
 
@@ -191,12 +213,18 @@ class CalibrationRecord:
         model does not have; name them in ``outputs`` to fit them anyway."""
         if self.fit_channels:
             return tuple(c for c in CHANNELS if c in self.fit_channels)
-        if self.experiment == "open_loop":
+        if not self.closes_loop:
             return tuple(c for c in CHANNELS if c in self.signals and c != "u")
         main = "f" if self.experiment == "force_step" else "x"
         if main in self.signals:
             return (main,)
         return tuple(c for c in CHANNELS if c in self.signals and c != "u")
+
+    @property
+    def closes_loop(self) -> bool:
+        """Whether the model of this record runs the feedback loop (a closed-loop record
+        driven by its controller); False for open loop and ``drive = "logged_u"``."""
+        return self.experiment != "open_loop" and self.drive == "controller"
 
     @property
     def contact_model(self) -> str:
@@ -294,7 +322,8 @@ def read_log(path: str | Path) -> CalibrationRecord:
                              initial_position=meta["initial_position"],
                              valve_order=meta["valve_order"], weight=meta["weight"],
                              units=units, fit_channels=tuple(meta.get("outputs", ())),
-                             rig=facts, controllers_file=_controllers_path(meta, path))
+                             rig=facts, controllers_file=_controllers_path(meta, path),
+                             drive=meta["drive"])
 
 
 def _controllers_path(meta: Mapping[str, object], path: Path) -> str | None:
@@ -388,7 +417,7 @@ def check_record(record: CalibrationRecord, params: ActuatorParameters,
     for key, values in record.signals.items():
         if key == "u":
             over = np.abs(values) > params.u_max * (1 + 1e-9)
-            if record.experiment == "open_loop" and over.any():
+            if not record.closes_loop and over.any():
                 i = int(np.flatnonzero(over)[0])
                 raise LogError(f"record {record.name}: column {col(key)}: saturated: "
                                f"{values[i]:.4g} V at row {i + 1} exceeds u_max = "
@@ -478,6 +507,8 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
         lines.append("# outputs = [" + ", ".join(f'"{c}"' for c in record.fit_channels) + "]")
     if record.controllers_file:
         lines.append(f"# controllers = {json.dumps(str(record.controllers_file))}")
+    if record.drive != "controller":
+        lines.append(f'# drive = "{record.drive}"')
     for sym, value in record.rig.items():
         unit = field_by_key(sym).metadata["unit"]
         lines.append(f"# {sym} = {value!r}" if unit == "1" else f'# {sym} = "{value!r} {unit}"')

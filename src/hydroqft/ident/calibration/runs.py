@@ -158,7 +158,7 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
     common = dict(contact_model=record.contact_model, initial_position=record.initial_position,
                   valve_order=record.valve_order, substeps=substeps, seed=seed,
                   name=record.name)
-    if record.experiment == "open_loop":
+    if not record.closes_loop:        # open loop, or a closed-loop record's logged input
         t = np.append(record.t, max(dur, record.duration) + 1.0)
         u = np.append(record.signals["u"], record.signals["u"][-1])
         return RigSetup(params, dur, control="open_loop", voltage=Profile(t, u), **common)
@@ -199,7 +199,7 @@ def simulate_record(record: CalibrationRecord, params: ActuatorParameters, *,
     """
     from hydroqft.sim.closed_loop import simulate
 
-    sensors = loop_sensors and record.experiment != "open_loop"
+    sensors = loop_sensors and record.closes_loop
     res = simulate(record_setup(record, params, substeps=substeps, seed=0, ideal=not sensors))
     return record_outputs(record, res, loop_sensors=loop_sensors)
 
@@ -224,7 +224,7 @@ def record_outputs(record: CalibrationRecord, res: Any, *, loop_sensors: bool = 
     dict of str to ndarray
         One array per output channel of the record, at its sample times (SI).
     """
-    if loop_sensors and record.experiment != "open_loop":
+    if loop_sensors and record.closes_loop:
         return {c: np.interp(record.t, res.t, res[_TRUE[c]]) for c in record.outputs}
     return {c: np.interp(record.t, res.t, res[CHANNELS[c][1]]) for c in record.outputs}
 
@@ -260,7 +260,7 @@ def simulate_record_many(record: CalibrationRecord, rigs: Sequence[ActuatorParam
     """
     from hydroqft.sim.batch import simulate_batch
 
-    sensors = loop_sensors and record.experiment != "open_loop"
+    sensors = loop_sensors and record.closes_loop
     template = record_setup(record, rigs[0], substeps=substeps, seed=0, ideal=not sensors)
     out: list[Any] = [None] * len(rigs)
     setups, where = [], []
@@ -385,9 +385,9 @@ def settling_time(record: CalibrationRecord, params: ActuatorParameters) -> floa
     -------
     float, s
         The step's settling time (inf: it does not settle); four valve time constants
-        for an open-loop record.
+        for an open-loop record and for one replaying its logged input (``drive``).
     """
-    if record.experiment == "open_loop":
+    if not record.closes_loop:
         return 4.0 * record_params(record, params).valve_time_constant
     from hydroqft.sim.closed_loop import simulate
     from hydroqft.sim.metrics import step_metrics
