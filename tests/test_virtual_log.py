@@ -26,3 +26,15 @@ def test_virtual_log_is_the_rig_sampled_at_its_rate():
     assert 700 < rec.signals["f"][-1] < 900          # it does step to about 800 N
     with pytest.raises(HydroqftError, match="needs volts"):
         virtual_log(truth, "o", "open_loop", 0.2, ["x"], contact="none")
+
+
+def test_a_logged_u_record_is_the_closed_loop_run_with_its_input():
+    truth = ActuatorParameters.default().with_overrides(sigma_f=5.0)
+    kw = dict(set_point=800.0, controller="force-nonlinear")
+    loop = virtual_log(truth, "f", "force_step", 1.0, ["f", "u"], seed=3, **kw)
+    rec = virtual_log(truth, "f", "force_step", 1.0, ["f", "u"], seed=3, drive="logged_u",
+                      **kw)
+    assert rec.drive == "logged_u" and loop.drive == "controller"
+    for c in ("f", "u"):               # the same run of the loop logged, not a replay of 0 V
+        assert np.array_equal(rec.signals[c], loop.signals[c])
+    assert np.ptp(rec.signals["u"]) > 0.1

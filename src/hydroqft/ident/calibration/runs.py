@@ -423,7 +423,9 @@ def virtual_log(truth: ActuatorParameters, name: str, experiment: str, duration:
     substeps : int, optional
         Fixed RK4 steps per sample (default the rig's automatic count).
     **kw
-        The record's header facts (``set_point``, ``controller``, ``contact``, ...).
+        The record's header facts (``set_point``, ``controller``, ``contact``, ...); with
+        ``drive = "logged_u"`` the loop still runs on the rig, and the record replays the
+        logged ``u`` (put ``"u"`` in ``channels``).
 
     Returns
     -------
@@ -439,7 +441,7 @@ def virtual_log(truth: ActuatorParameters, name: str, experiment: str, duration:
             raise HydroqftError(f"virtual_log {name!r}: an open-loop record needs volts(t)")
         sig["u"] = volts(t)
     stub = CalibrationRecord(name, experiment, t, {**sig, **{c: 0 * t for c in channels}},
-                             **kw)
+                             **{**kw, "drive": "controller"})      # the rig runs its loop
     res = simulate(record_setup(stub, truth, seed=seed, substeps=substeps))
     for c in channels:
         sig[c] = np.interp(t, res.t, res[CHANNELS[c][1]])
