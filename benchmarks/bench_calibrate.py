@@ -4,8 +4,8 @@
 Targets (issue 24; before it, issue 15):
 
 * issue 24 (``--six``): six parameters (beta, f_c, d, tau, f_s, C_l) from four records
-  of 2 s (the coverage study's: position step, force step, square wave, stick-slip run),
-  with the intervals of the default flags (one profile), <= 60 s on 2 cores, median of
+  of 2 s (the coverage study's draw 0, its ``--set`` and ``--drive``: by default a
+  position step, a force step and two open-loop square waves), with the intervals of the default flags (one profile), <= 60 s on 2 cores, median of
   ``--repeats``; the baseline in the same run is the same calibration with one thread;
 * issue 15: calibrating 8 parameters from 6 records of 5 s takes <= 60 s on 2 cores;
 * over >= 20 seeds, the 95 % intervals cover the truth at about their nominal rate.
@@ -188,7 +188,7 @@ def coverage(seeds: int, bootstrap: int, profile: int, loop_sensors: bool = True
           f"{statistics.median(times):.2f} s")
 
 
-def speed_six(repeats: int) -> None:
+def speed_six(repeats: int, record_set: str, drive: str) -> None:
     """Issue 24's speed target: six parameters, four records, intervals, 2 threads."""
     import sys
     from pathlib import Path
@@ -199,7 +199,7 @@ def speed_six(repeats: int) -> None:
     from hydroqft.ident.calibration import Calibrator
 
     rig = _rig()
-    recs = make_records(rig.with_overrides(**draw_truth(24, 0)), 24000)
+    recs = make_records(rig.with_overrides(**draw_truth(24, 0)), 24000, record_set, drive)
     rows = []
     for workers in (1, 2):
         times = []
@@ -209,7 +209,8 @@ def speed_six(repeats: int) -> None:
             times.append(time.perf_counter() - t0)
         rows.append((workers, statistics.median(times), cal.result_.evaluations))
     base = rows[0][1]
-    print("six parameters, four records of 2 s, default flags (one profile)")
+    print(f"six parameters, four records of 2 s ({', '.join(r.name for r in recs)}; set "
+          f"{record_set}, drive {drive}), default flags (one profile)")
     print(f"{'threads':>7} {'median s':>9} {'ratio':>6} {'record sims':>12}")
     for workers, med, ev in rows:
         print(f"{workers:>7} {med:9.1f} {med / base:6.2f} {ev:>12}")
@@ -219,6 +220,8 @@ def speed_six(repeats: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--six", action="store_true", help="issue 24's speed run only")
+    ap.add_argument("--set", default="smooth", help="--six: the coverage study's record set")
+    ap.add_argument("--drive", default="controller", help="--six: its closed-loop drive")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--skip-speed", action="store_true")
@@ -232,7 +235,7 @@ def main() -> None:
                     "loop_sensors=False")
     args = ap.parse_args()
     if args.six:
-        speed_six(args.repeats)
+        speed_six(args.repeats, args.set, args.drive)
         return
     if not args.skip_speed:
         speed(args.repeats, args.bootstrap, args.profile)
