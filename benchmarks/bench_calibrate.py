@@ -5,8 +5,9 @@ Targets (issue 24; before it, issue 15):
 
 * issue 24 (``--six``): six parameters (beta, f_c, d, tau, f_s, C_l) from four records
   of 2 s (the coverage study's draw 0, its ``--set`` and ``--drive``: by default a
-  position step, a force step and two open-loop square waves), with the intervals of the default flags (one profile), <= 60 s on 2 cores, median of
-  ``--repeats``; the baseline in the same run is the same calibration with one thread;
+  position step, a force step and two open-loop square waves), with the intervals of
+  the default flags (one profile), <= 60 s on 2 cores, median of ``--repeats``; the
+  baseline in the same run is the same calibration with one thread;
 * issue 15: calibrating 8 parameters from 6 records of 5 s takes <= 60 s on 2 cores;
 * over >= 20 seeds, the 95 % intervals cover the truth at about their nominal rate.
 
