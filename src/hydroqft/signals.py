@@ -160,6 +160,97 @@ class Profile:
             t += period / 2
         return cls.steps(high if start_high else low, steps)
 
+    @classmethod
+    def prbs(cls, low: float, high: float, bit_time: float, duration: float, *,
+             order: int = 0, seed: int = 1) -> Profile:
+        """A pseudo-random binary sequence between low and high: a maximum-length
+        sequence of a linear-feedback shift register, one bit every ``bit_time``.
+
+        The register of ``order`` n (Fibonacci form, feedback taps of a primitive
+        polynomial of degree n) repeats after 2^n - 1 bits, with one more high bit than
+        low ones; its power spectrum follows sinc^2(f bit_time), 3 dB down at about
+        0.44 / bit_time.  ``order`` 0 picks the least n whose period covers
+        ``duration``.
+
+        Parameters
+        ----------
+        low, high : float
+            The two levels, in the quantity's SI unit (Pa, N or V).
+        bit_time : float, s
+            Length of one bit (> 0); a multiple of the rig's sample period keeps the
+            switching on its samples.
+        duration : float, s
+            Length of the sequence (> 0).
+        order : int, optional
+            Register length, 2 to 20 (0: automatic).
+        seed : int, optional
+            Initial register state, 1 to 2^n - 1 (a shift of the same sequence).
+
+        Returns
+        -------
+        Profile
+            The sequence as steps, starting at its first bit's level.
+        """
+        if bit_time <= 0 or duration <= 0:
+            raise ScenarioError("PRBS needs bit_time > 0 and duration > 0")
+        n_bits = int(math.ceil(duration / bit_time - 1e-9))
+        _check_points(2 * n_bits + 1, f"PRBS of {bit_time:g} s bits over {duration:g} s")
+        if order == 0:
+            order = next((n for n in sorted(_PRBS_TAPS) if 2 ** n - 1 >= n_bits), 20)
+        if order not in _PRBS_TAPS:
+            raise ScenarioError(f"PRBS order {order} is not supported; use 2 to 20 (or 0)")
+        if not 1 <= seed < 2 ** order:
+            raise ScenarioError(f"PRBS seed {seed} is not a nonzero state of a {order}-bit "
+                                f"register; use 1 to {2 ** order - 1}")
+        taps = _PRBS_TAPS[order]
+        state, bits = seed, []
+        for _ in range(n_bits):
+            bits.append(state & 1)
+            fb = 0
+            for tap in taps:
+                fb ^= (state >> (order - tap)) & 1
+            state = (state >> 1) | (fb << (order - 1))
+        levels = [high if b else low for b in bits]
+        return cls.steps(levels[0], [(k * bit_time, levels[k]) for k in range(1, n_bits)
+                                     if levels[k] != levels[k - 1]])
+
+    @classmethod
+    def chirp(cls, offset: float, amplitude: float, f0: float, f1: float, duration: float,
+              *, logarithmic: bool = True, points_per_period: int = 32) -> Profile:
+        """A swept sine from f0 to f1 Hz over ``duration``: offset + amplitude
+        sin(phi(t)), the instantaneous frequency rising exponentially (``logarithmic``,
+        equal time per decade) or linearly.
+
+        Parameters
+        ----------
+        offset, amplitude : float
+            Mean and amplitude, in the quantity's SI unit (Pa, N or V).
+        f0, f1 : float, Hz
+            Start and end frequency (> 0, f1 > f0).
+        duration : float, s
+            Length of the sweep (> 0).
+        logarithmic : bool, optional
+            Exponential sweep (default) or linear.
+        points_per_period : int, optional
+            Table points per period at the highest frequency.
+
+        Returns
+        -------
+        Profile
+            The sampled sweep.
+        """
+        if not (0 < f0 < f1) or duration <= 0:
+            raise ScenarioError("chirp needs 0 < f0 < f1 and duration > 0")
+        n = max(2, int(math.ceil(duration * f1 * points_per_period)) + 1)
+        _check_points(n, f"chirp to {f1:g} Hz over {duration:g} s")
+        t = np.linspace(0.0, duration, n)
+        if logarithmic:
+            k = math.log(f1 / f0) / duration
+            phase = 2 * np.pi * f0 * np.expm1(k * t) / k
+        else:
+            phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t ** 2)
+        return cls(t, offset + amplitude * np.sin(phase))
+
     def __call__(self, t: float | np.ndarray) -> np.ndarray:
         """Evaluate (a step at a repeated time takes the later value).
 
@@ -185,6 +276,13 @@ class Profile:
 
 #: most table points a generated profile (sine, square wave) may hold: 1e7 points, 160 MB
 MAX_PROFILE_POINTS = 10_000_000
+
+#: feedback taps of a maximum-length shift register per order (primitive polynomials;
+#: the period 2^n - 1 is checked in tests/test_signals_excitation.py)
+_PRBS_TAPS = {2: (2, 1), 3: (3, 2), 4: (4, 3), 5: (5, 3), 6: (6, 5), 7: (7, 6),
+              8: (8, 6, 5, 4), 9: (9, 5), 10: (10, 7), 11: (11, 9), 12: (12, 11, 10, 4),
+              13: (13, 12, 11, 8), 14: (14, 13, 12, 2), 15: (15, 14), 16: (16, 15, 13, 4),
+              17: (17, 14), 18: (18, 11), 19: (19, 18, 17, 14), 20: (20, 17)}
 
 
 def _check_points(n: float, what: str) -> None:

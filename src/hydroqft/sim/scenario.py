@@ -34,7 +34,7 @@ drawn together as in the thesis's figures.  Example::
     parameters = { k_e = "35 kN/m" }
 
 Profiles (``supply_profile``, ``external_force``, ``voltage``) are tables with
-``kind = "constant" | "steps" | "table" | "sine" | "square"``.
+``kind = "constant" | "steps" | "table" | "sine" | "square" | "prbs" | "chirp"``.
 
 The file is validated by :data:`SCENARIO` (the config schema of
 :mod:`hydroqft.schema`): unknown keys are refused with the nearest valid name,
@@ -225,6 +225,22 @@ def _profile_type(unit: str) -> Either:
             "period": Field(t, required=True, doc="period"),
             "start_high": Field(Bool(), default=True, doc="start at the high level"),
         }),
+        "prbs": Schema({
+            "low": Field(q, required=True, doc="low level"),
+            "high": Field(q, required=True, doc="high level"),
+            "bit_time": Field(t, required=True, doc="length of one bit"),
+            "order": Field(Int(), default=0, doc="shift-register length, 2-20 (0: the "
+                           "least covering the run)"),
+            "seed": Field(Int(), default=1, doc="initial register state"),
+        }),
+        "chirp": Schema({
+            "offset": Field(q, default=0.0, doc="mean value"),
+            "amplitude": Field(q, required=True, doc="amplitude"),
+            "f0": Field(Quantity("Hz"), required=True, doc="start frequency"),
+            "f1": Field(Quantity("Hz"), required=True, doc="end frequency"),
+            "logarithmic": Field(Bool(), default=True, doc="exponential sweep (else "
+                                 "linear)"),
+        }),
     }, default="table"))
 
 
@@ -346,6 +362,12 @@ def _profile(spec: Any, duration: float) -> Profile:
     if kind == "sine":
         return Profile.sine(spec["offset"], spec["amplitude"], spec["frequency"], duration,
                             start=spec["start"])
+    if kind == "prbs":
+        return Profile.prbs(spec["low"], spec["high"], spec["bit_time"], duration,
+                            order=spec["order"], seed=spec["seed"])
+    if kind == "chirp":
+        return Profile.chirp(spec["offset"], spec["amplitude"], spec["f0"], spec["f1"],
+                             duration, logarithmic=spec["logarithmic"])
     return Profile.square(spec["low"], spec["high"], spec["period"], duration,
                           start_high=spec["start_high"])
 
