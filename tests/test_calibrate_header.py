@@ -138,3 +138,36 @@ def test_a_closed_loop_record_replays_its_logged_input(tmp_path, exp, set_point,
                           drive="logged_u")
     with pytest.raises(LogError, match="drive = 'sometimes'; use one of controller, logged_u"):
         CalibrationRecord("r", exp, t, logged, set_point=set_point, drive="sometimes")
+
+
+def test_a_closed_loop_run_of_any_reference_is_replayed_from_its_logged_input(tmp_path):
+    """position_control: a PRBS of position set-points (no single step) under the thesis's
+    position controller, logged with u, read back and replayed."""
+    from hydroqft.controllers.library import PAIRS
+    from hydroqft.signals import Profile
+    from hydroqft.sim.closed_loop import Controllers, RigSetup, simulate
+    from hydroqft.sim.profiles import Segment
+
+    truth = RIG.with_overrides(sigma_x=1e-5, tau=0.03)
+    prbs = Profile.prbs(-0.01, 0.01, 0.1, 2.0, seed=7)
+    starts = np.concatenate([[0.0], prbs.times[1::2]])
+    schedule = tuple(Segment(float(t0), position=float(prbs(t0 + 1e-9))) for t0 in starts)
+    g, f = PAIRS["position"]
+    res = simulate(RigSetup(truth, 2.0, control="position", schedule=schedule,
+                            controllers=Controllers(position=get(g), position_prefilter=get(f)),
+                            contact_model="none", substeps=64, seed=4))
+    t = np.arange(401) / 200.0
+    logged = {"x": np.interp(t, res.t, res["x_meas"]), "u": np.interp(t, res.t, res["u"])}
+    rec = read_log(write_log(tmp_path / "prbs.csv",
+                             CalibrationRecord("prbs", "position_control", t, logged)))
+    assert rec.experiment == "position_control" and rec.drive == "logged_u"
+    assert rec.outputs == ("x",) and rec.set_point is None and rec.controller is None
+    assert "drive" not in (tmp_path / "prbs.csv").read_text()      # its default
+    true = np.interp(t, res.t, res["x"])
+    assert np.ptp(true) > 0.01                  # it followed the PRBS (13 mm of its 20)
+    replay = simulate_record(rec, truth, substeps=64)["x"]
+    np.testing.assert_allclose(replay, true, rtol=0, atol=1e-12)
+    with pytest.raises(LogError, match="has no step set-point to run its loop on"):
+        CalibrationRecord("prbs", "position_control", t, logged, drive="controller")
+    force = CalibrationRecord("fc", "force_control", t, {"f": 0 * t, "u": 0 * t})
+    assert force.outputs == ("f",) and force.contact_model == "lumped"

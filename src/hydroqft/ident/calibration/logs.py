@@ -4,7 +4,7 @@ A log is a CSV file whose leading ``#`` lines are a TOML header naming the exper
 (validated by :data:`LOG_HEADER`), followed by one column per signal, each headed
 ``name [unit]``::
 
-    # experiment = "force_step"        # open_loop | position_step | force_step
+    # experiment = "force_step"        # open_loop | position_step | force_step | ...
     # controller = "force-nonlinear"   # a pair of control/library.py, or e.g. "G_4.54"
     # set_point = "500 N"
     # contact = "lumped"               # none | lumped | full (default: lumped for force)
@@ -47,7 +47,10 @@ __all__ = ["CHANNELS", "EXPERIMENTS", "LOG_HEADER", "CalibrationRecord", "LogErr
            "check_record", "header_fields", "read_log", "write_log"]
 
 #: experiments a record can name
-EXPERIMENTS = ("open_loop", "position_step", "force_step")
+EXPERIMENTS = ("open_loop", "position_step", "force_step", "position_control",
+               "force_control")
+#: closed-loop runs of any reference (PRBS, chirp, sine sweep): the model replays u
+REPLAYED = ("position_control", "force_control")
 #: how the model of a closed-loop record is driven (``CalibrationRecord.drive``)
 DRIVES = ("controller", "logged_u")
 
@@ -60,7 +63,8 @@ CHANNELS: dict[str, tuple[str, str]] = {
     "p_o": ("Pa", "p_o_meas"),
 }
 
-_DEFAULT_CONTACT = {"open_loop": "none", "position_step": "none", "force_step": "lumped"}
+_DEFAULT_CONTACT = {"open_loop": "none", "position_step": "none", "force_step": "lumped",
+                    "position_control": "none", "force_control": "lumped"}
 
 #: the ``#`` header of a log (TOML)
 LOG_HEADER = Schema({
@@ -82,10 +86,11 @@ LOG_HEADER = Schema({
     "controllers": Field(Str(nonempty=True), doc="closed loop: a controllers file (JSON "
                          "of 'qft design --out'), path relative to the log; instead of "
                          "'controller'"),
-    "drive": Field(Choice(DRIVES), default="controller", doc="closed loop: 'controller' "
-                   "simulates the loop with the record's controller; 'logged_u' drives the "
-                   "model open loop with the logged valve input u (no controller or "
-                   "sensor-noise model needed)"),
+    "drive": Field(Choice(DRIVES), doc="closed loop: 'controller' (the steps' default) "
+                   "simulates the loop with the record's controller; 'logged_u' (the only "
+                   "one of position_control and force_control) drives the model open loop "
+                   "with the logged valve input u (no controller or sensor-noise model "
+                   "needed)"),
 })
 
 #: what the header may also hold: any rig parameter by symbol or field name, with a unit
@@ -106,8 +111,11 @@ class CalibrationRecord:
     ----------
     name : str
         Record name used in messages and results.
-    experiment : {"open_loop", "position_step", "force_step"}
-        What was run.
+    experiment : {"open_loop", "position_step", "force_step", "position_control", \
+"force_control"}
+        What was run: the valve driven by the logged ``u``; a step of the position or
+        force loop at t = 0; or a closed-loop run of any reference (PRBS, chirp, sine
+        sweep of the set-point), which the model replays from its logged ``u``.
     t : ndarray, s
         Sample times from 0, increasing.
     signals : mapping of str to ndarray, SI unit of each channel
@@ -137,12 +145,13 @@ class CalibrationRecord:
     controllers_file : str, optional
         A controllers file for a closed-loop record (instead of ``controller``).
     drive : {"controller", "logged_u"}, optional
-        How the model of a closed-loop record is driven: ``"controller"`` (default)
-        simulates the loop with the record's controller (its sensor noise and
+        How the model of a closed-loop record is driven: ``"controller"`` (the default of
+        a step) simulates the loop with the record's controller (its sensor noise and
         quantization as the rig's); ``"logged_u"`` replays the logged valve input ``u``
         open loop, the direct approach of closed-loop identification: the model sees the
         input the valve saw, so neither the controller nor the sensor noise it fed back
-        is modelled (``u`` must be logged; ``controller`` is then optional).
+        is modelled (``u`` must be logged; ``controller`` is then optional; the only
+        drive of ``position_control`` and ``force_control``, and their default).
     """
 
     name: str
@@ -160,7 +169,7 @@ class CalibrationRecord:
     fit_channels: tuple[str, ...] = ()
     rig: Mapping[str, float] = field(default_factory=dict)
     controllers_file: str | None = None
-    drive: str = "controller"
+    drive: str | None = None
 
     def __post_init__(self) -> None:
         if self.experiment not in EXPERIMENTS:
@@ -170,6 +179,9 @@ class CalibrationRecord:
         if unknown:
             raise LogError(f"record {self.name}: unknown column(s) {', '.join(unknown)}; "
                            f"columns are t and {', '.join(CHANNELS)}")
+        if self.drive is None:
+            object.__setattr__(self, "drive", "logged_u" if self.experiment in REPLAYED
+                               else "controller")
         if self.drive not in DRIVES:
             raise LogError(f"record {self.name}: drive = '{self.drive}'; use one of "
                            f"{', '.join(DRIVES)}")
@@ -177,11 +189,15 @@ class CalibrationRecord:
             if "u" not in self.signals:
                 raise LogError(f"record {self.name}: column u: an open-loop record needs the "
                                "valve input u [V]")
+        elif self.experiment in REPLAYED and self.drive != "logged_u":
+            raise LogError(f"record {self.name}: a {self.experiment} record has no step "
+                           "set-point to run its loop on; it replays its logged u (drive = "
+                           "'logged_u', the default)")
         elif self.drive == "logged_u" and "u" not in self.signals:
             raise LogError(f"record {self.name}: drive = 'logged_u' replays the logged valve "
                            "input, and the record has no column u [V]; log it or use "
                            "drive = 'controller'")
-        if self.experiment != "open_loop":
+        if self.closes_loop:
             if (self.drive == "controller" and self.controller is None
                     and self.controllers_file is None):
                 raise LogError(f"record {self.name}: a {self.experiment} record needs "
@@ -215,10 +231,15 @@ class CalibrationRecord:
             return tuple(c for c in CHANNELS if c in self.fit_channels)
         if not self.closes_loop:
             return tuple(c for c in CHANNELS if c in self.signals and c != "u")
-        main = "f" if self.experiment == "force_step" else "x"
+        main = "f" if self.controls_force else "x"
         if main in self.signals:
             return (main,)
         return tuple(c for c in CHANNELS if c in self.signals and c != "u")
+
+    @property
+    def controls_force(self) -> bool:
+        """Whether the record ran the force loop (a force step or force control)."""
+        return self.experiment in ("force_step", "force_control")
 
     @property
     def closes_loop(self) -> bool:
@@ -310,7 +331,7 @@ def read_log(path: str | Path) -> CalibrationRecord:
     t = columns.pop("t")
     set_point = None
     if "set_point" in meta:
-        si = "N" if meta["experiment"] == "force_step" else "m"
+        si = "N" if meta["experiment"] in ("force_step", "force_control") else "m"
         set_point = Quantity(si).read(meta["set_point"], Where(f"{path.name} (header)",
                                                                ("set_point",), LogError))
     rec_t = t - t[0] if t.size and math.isfinite(t[0]) else t
@@ -323,7 +344,7 @@ def read_log(path: str | Path) -> CalibrationRecord:
                              valve_order=meta["valve_order"], weight=meta["weight"],
                              units=units, fit_channels=tuple(meta.get("outputs", ())),
                              rig=facts, controllers_file=_controllers_path(meta, path),
-                             drive=meta["drive"])
+                             drive=meta.get("drive"))
 
 
 def _controllers_path(meta: Mapping[str, object], path: Path) -> str | None:
@@ -444,7 +465,7 @@ def _check_set_point(record: CalibrationRecord, params: ActuatorParameters) -> N
     sp = record.set_point
     if sp is None or record.experiment == "open_loop":
         return
-    if record.experiment == "force_step":
+    if record.controls_force:
         lo, hi, what = -0.5 * params.force_range, 0.5 * params.force_range, "N"
         where = "the load cell's range (force_range)"
     else:
@@ -495,7 +516,7 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
     if record.prefilter:
         lines.append(f'# prefilter = "{record.prefilter}"')
     if record.set_point is not None:
-        unit = "N" if record.experiment == "force_step" else "m"
+        unit = "N" if record.controls_force else "m"
         lines.append(f'# set_point = "{record.set_point!r} {unit}"')
     if record.contact:
         lines.append(f'# contact = "{record.contact}"')
@@ -507,7 +528,7 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
         lines.append("# outputs = [" + ", ".join(f'"{c}"' for c in record.fit_channels) + "]")
     if record.controllers_file:
         lines.append(f"# controllers = {json.dumps(str(record.controllers_file))}")
-    if record.drive != "controller":
+    if record.drive != ("logged_u" if record.experiment in REPLAYED else "controller"):
         lines.append(f'# drive = "{record.drive}"')
     for sym, value in record.rig.items():
         unit = field_by_key(sym).metadata["unit"]
