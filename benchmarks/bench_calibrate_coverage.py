@@ -139,7 +139,9 @@ def one_draw(seed: int, k: int, record_set: str = "smooth", drive: str = "contro
     from hydroqft.ident.calibration.space import ParameterScale
 
     problem = CalibrationProblem(recs, rig, [ParameterScale(*sc) for sc in scales], 1, True)
-    return {"draw": k, "seed": seed, "set": record_set, "drive": drive,
+    from pages import commit
+
+    return {"draw": k, "seed": seed, "set": record_set, "drive": drive, "commit": commit(),
             "truth": hidden, "estimates": res.estimates,
             "intervals": {s: (list(v) if v is not None else None)
                           for s, v in res.intervals.items()},
@@ -162,12 +164,13 @@ def clopper_pearson(k: int, n: int) -> tuple[float, float]:
     return lo, hi
 
 
-def summarize(rows: list[dict]) -> None:
-    """Print the coverage table."""
+def summarize(rows: list[dict]) -> list[str]:
+    """The coverage table's lines."""
     n = len(rows)
-    print(f"coverage study: {n} draws, six parameters, four records "
+    out: list[str] = []
+    out.append(f"coverage study: {n} draws, six parameters, four records "
           f"({', '.join(rows[0]['chi2_truth'])}), default flags")
-    print(f"{'param':>6} {'declared':>9} {'share':>6} {'cover':>6} {'rate':>6} "
+    out.append(f"{'param':>6} {'declared':>9} {'share':>6} {'cover':>6} {'rate':>6} "
           f"{'CP 95 %':>15} {'hi/lo<=2':>9}")
     tot_k = tot_n = 0
     for s in SYMBOLS:
@@ -176,42 +179,45 @@ def summarize(rows: list[dict]) -> None:
         tight = sum(r["intervals"][s][1] <= 2 * r["intervals"][s][0] for r in dec)
         tot_k, tot_n = tot_k + cov, tot_n + len(dec)
         lo, hi = clopper_pearson(cov, len(dec)) if dec else (math.nan, math.nan)
-        print(f"{s:>6} {len(dec):>9} {len(dec) / n:6.2f} {cov:>6} "
+        out.append(f"{s:>6} {len(dec):>9} {len(dec) / n:6.2f} {cov:>6} "
               f"{cov / max(len(dec), 1):6.2f} [{lo:.2f}, {hi:.2f}]{'':>3} {tight:>9}")
     lo, hi = clopper_pearson(tot_k, tot_n) if tot_n else (math.nan, math.nan)
-    print(f"overall: {tot_k}/{tot_n} declared intervals cover the truth = "
+    out.append(f"overall: {tot_k}/{tot_n} declared intervals cover the truth = "
           f"{tot_k / max(tot_n, 1):.2f}, Clopper-Pearson 95 % [{lo:.2f}, {hi:.2f}] "
           "(target >= 0.90)")
     three = sum(sum(r["intervals"][s] is not None
                     and r["intervals"][s][1] <= 2 * r["intervals"][s][0] for s in SYMBOLS) >= 3
                 for r in rows)
-    print(f"draws with >= 3 parameters identifiable within a factor 2: {three}/{n} = "
+    out.append(f"draws with >= 3 parameters identifiable within a factor 2: {three}/{n} = "
           f"{three / n:.2f} (target >= 0.80)")
     names = list(rows[0]["chi2_truth"])
-    print("chi-square per sample at the truth (fit's model; target within [0.5, 2]): "
+    out.append("chi-square per sample at the truth (fit's model; target within [0.5, 2]): "
           + "; ".join(f"{m} median {statistics.median(r['chi2_truth'][m] for r in rows):.2f} "
                       f"max {max(r['chi2_truth'][m] for r in rows):.2f} in-range "
                       f"{sum(0.5 <= r['chi2_truth'][m] <= 2 for r in rows)}/{n}"
                       for m in names))
-    print("chi-square per sample at the estimate: " + "; ".join(
+    out.append("chi-square per sample at the estimate: " + "; ".join(
         f"{m} median {statistics.median(r['chi2_fit'][m] for r in rows):.2f}" for m in names))
-    print("step counts (median): " + ", ".join(
+    out.append("step counts (median): " + ", ".join(
         f"{m} {statistics.median(r['substeps'][m] for r in rows):.0f}" for m in names))
     with_lev = [r for r in rows if "leverage" in r]
     if with_lev:
-        print(f"which record determines which parameter ({len(with_lev)} draws): median over "
+        out.append(f"which record determines which parameter ({len(with_lev)} draws): median over "
               "the draws that used the record of the standard error without it / with it "
               "(inf: only it determines the parameter), and the draws that used it")
-        print(f"{'record':>8} {'used':>5}" + "".join(f"{s:>8}" for s in SYMBOLS))
+        out.append(f"{'record':>8} {'used':>5}" + "".join(f"{s:>8}" for s in SYMBOLS))
         for m in names:
             lev = [r["leverage"][m] for r in with_lev if m in r["leverage"]]
-            med = [statistics.median(math.inf if v.get(s) is None else v[s] for v in lev)
-                   if lev else math.nan for s in SYMBOLS]
-            print(f"{m:>8} {len(lev):>5}" + "".join(f"{v:8.3g}" for v in med))
-    print(f"wall time per calibration: median {statistics.median(r['wall_s'] for r in rows):.1f}"
+            vals = [[math.inf if v.get(s) is None else v[s] for v in lev] for s in SYMBOLS]
+            med = [statistics.median([x for x in xs if not math.isnan(x)] or [math.nan])
+                   for xs in vals]
+            out.append(f"{m:>8} {len(lev):>5}" + "".join(f"{v:8.3g}" for v in med))
+    wall = statistics.median(r["wall_s"] for r in rows)
+    out.append(f"wall time per calibration: median {wall:.1f}"
           f" s, max {max(r['wall_s'] for r in rows):.1f} s (one thread each); record "
           "simulations: median "
           f"{statistics.median(r.get('evaluations', 0) for r in rows):.0f}")
+    return out
 
 
 def main() -> None:
@@ -223,6 +229,7 @@ def main() -> None:
                     help="the records of each draw (see the module's docstring)")
     ap.add_argument("--drive", default="controller", choices=("controller", "logged_u"),
                     help="closed-loop records: simulate the loop, or replay their logged u")
+    ap.add_argument("--md", default=None, help="also write the table as a Markdown page")
     ap.add_argument("--out", default="calibrate_coverage.jsonl",
                     help="JSON lines, one per finished draw (resumed from)")
     args = ap.parse_args()
@@ -247,7 +254,28 @@ def main() -> None:
             print(f"draw {k}: {sum(v is not None for v in row['intervals'].values())} "
                   f"identifiable, {row['wall_s']:.0f} s", flush=True)
     rows = [done[k] for k in sorted(done) if k < args.draws]
-    summarize(rows)
+    lines = summarize(rows)
+    print("\n".join(lines))
+    if args.md:
+        import datetime
+        import os
+        import platform
+
+        from pages import commit
+
+        from hydroqft._io import atomic_write_text
+
+        commits = sorted({r.get("commit", "unknown") for r in rows})
+        atomic_write_text(args.md, "\n".join([
+            "<!-- generated by benchmarks/bench_calibrate_coverage.py; do not edit -->",
+            f"# Calibration coverage study: set {args.set}, drive {args.drive}", "",
+            f"Commit {', '.join(commits)} (the draws; page written at {commit()}), "
+            f"{datetime.date.today().isoformat()}, {platform.machine()} {platform.system()}"
+            f", {os.cpu_count()} cores, {args.workers} worker process(es) of one thread.", "",
+            f"`python benchmarks/bench_calibrate_coverage.py --draws {args.draws} --set "
+            f"{args.set} --drive {args.drive} --seed {args.seed} --out FILE --md PAGE`", "",
+            "```", *lines, "```", ""]))
+        print(f"wrote {args.md}")
 
 
 if __name__ == "__main__":

@@ -63,6 +63,7 @@ GENERATED = {
     "benchmarks/frontier_numbers.md": "benchmarks/bench_frontier.py",
     "benchmarks/family_numbers.md": "benchmarks/family_numbers.py",
     "benchmarks/force_feasibility.md": "benchmarks/force_feasibility.py",
+    "benchmarks/calibrate_coverage_smooth.md": "benchmarks/bench_calibrate_coverage.py",
 }
 
 
@@ -392,3 +393,21 @@ def test_the_integrator_pages_rk4_columns_are_the_current_codes():
         assert steps == f"{r['substeps'][:-1].mean():.1f}", (case, acc)
         if stuck != "-":
             assert stuck.startswith(f"{100 * r['stuck'].mean():.1f} %"), (case, acc)
+
+
+def test_the_calibration_coverage_figures_are_the_generated_pages():
+    """docs/calibration.md quotes the coverage study's overall coverage and its draws with
+    >= 3 parameters within a factor 2 from the pages bench_calibrate_coverage.py --md
+    writes (benchmarks/calibrate_coverage_*.md), to the count."""
+    import re
+
+    text = (ROOT / "docs" / "calibration.md").read_text()
+    pages = sorted((ROOT / "benchmarks").glob("calibrate_coverage_*.md"))
+    assert pages
+    for page in pages:
+        body = page.read_text()
+        k, n = re.search(r"overall: (\d+)/(\d+) declared intervals", body).groups()
+        t, d = re.search(r"within a factor 2: (\d+)/(\d+) =", body).groups()
+        assert f"{k} of {n} declared intervals" in text, page.name
+        assert f"{t} of {d} draws" in text, page.name
+        assert page.name in text, page.name
