@@ -171,3 +171,29 @@ def test_a_closed_loop_run_of_any_reference_is_replayed_from_its_logged_input(tm
         CalibrationRecord("prbs", "position_control", t, logged, drive="controller")
     force = CalibrationRecord("fc", "force_control", t, {"f": 0 * t, "u": 0 * t})
     assert force.outputs == ("f",) and force.contact_model == "lumped"
+
+
+def test_a_run_on_the_pump_supply_is_stated_and_simulated_on_it(tmp_path):
+    """supply = "pump": the record runs on the pump + relief line model (its Q_p, V_s as
+    header facts), as RigSetup(supply="pump") does; the constant supply differs."""
+    from hydroqft.sim.closed_loop import RigSetup, simulate
+
+    t = np.arange(201) / 200.0
+    u = 3.0 * np.sign(np.sin(2 * np.pi * 2.0 * t + 1e-9))
+    rec = CalibrationRecord("pump", "open_loop", t, {"u": u, "p_i": 0 * t}, contact="none",
+                            supply="pump", rig={"Q_p": 2e-4})
+    back = read_log(write_log(tmp_path / "pump.csv", rec))
+    assert back.supply == "pump" and back.rig == {"Q_p": pytest.approx(2e-4)}
+    setup = record_setup(back, RIG, substeps=16, ideal=True)
+    assert setup.supply == "pump" and setup.params.pump_flow == pytest.approx(2e-4)
+    res = simulate(setup)
+    direct = simulate(RigSetup(setup.params, setup.duration, control="open_loop",
+                               voltage=setup.voltage, contact_model="none", supply="pump",
+                               substeps=16))
+    assert np.array_equal(res["p_i"], direct["p_i"])
+    const = simulate_record(CalibrationRecord("c", "open_loop", t, {"u": u, "p_i": 0 * t},
+                                              contact="none"), RIG, substeps=16)["p_i"]
+    pumped = simulate_record(back, RIG, substeps=16)["p_i"]
+    assert np.max(np.abs(pumped - const)) > 1e5          # the line pressure sags: 0.1 MPa+
+    with pytest.raises(LogError, match="supply = 'tank'; use one of constant, pump"):
+        CalibrationRecord("x", "open_loop", t, {"u": u, "x": 0 * t}, supply="tank")

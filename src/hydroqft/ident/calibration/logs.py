@@ -51,6 +51,8 @@ EXPERIMENTS = ("open_loop", "position_step", "force_step", "position_control",
                "force_control")
 #: closed-loop runs of any reference (PRBS, chirp, sine sweep): the model replays u
 REPLAYED = ("position_control", "force_control")
+#: supply models a record can state (``CalibrationRecord.supply``)
+SUPPLIES = ("constant", "pump")
 #: how the model of a closed-loop record is driven (``CalibrationRecord.drive``)
 DRIVES = ("controller", "logged_u")
 
@@ -86,6 +88,9 @@ LOG_HEADER = Schema({
     "controllers": Field(Str(nonempty=True), doc="closed loop: a controllers file (JSON "
                          "of 'qft design --out'), path relative to the log; instead of "
                          "'controller'"),
+    "supply": Field(Choice(SUPPLIES), default="constant", doc="supply model of the run: "
+                    "'constant' (p_s) or 'pump' (the pump + relief line: Q_p, V_s and the "
+                    "relief setting p_s)"),
     "drive": Field(Choice(DRIVES), doc="closed loop: 'controller' (the steps' default) "
                    "simulates the loop with the record's controller; 'logged_u' (the only "
                    "one of position_control and force_control) drives the model open loop "
@@ -144,6 +149,9 @@ class CalibrationRecord:
         applied on top of the rig for this record only.
     controllers_file : str, optional
         A controllers file for a closed-loop record (instead of ``controller``).
+    supply : {"constant", "pump"}, optional
+        Supply model of the run (:class:`hydroqft.sim.closed_loop.RigSetup`'s): the
+        constant supply pressure (default) or the pump + relief line model.
     drive : {"controller", "logged_u"}, optional
         How the model of a closed-loop record is driven: ``"controller"`` (the default of
         a step) simulates the loop with the record's controller (its sensor noise and
@@ -170,6 +178,7 @@ class CalibrationRecord:
     rig: Mapping[str, float] = field(default_factory=dict)
     controllers_file: str | None = None
     drive: str | None = None
+    supply: str = "constant"
 
     def __post_init__(self) -> None:
         if self.experiment not in EXPERIMENTS:
@@ -179,6 +188,9 @@ class CalibrationRecord:
         if unknown:
             raise LogError(f"record {self.name}: unknown column(s) {', '.join(unknown)}; "
                            f"columns are t and {', '.join(CHANNELS)}")
+        if self.supply not in SUPPLIES:
+            raise LogError(f"record {self.name}: supply = '{self.supply}'; use one of "
+                           f"{', '.join(SUPPLIES)}")
         if self.drive is None:
             object.__setattr__(self, "drive", "logged_u" if self.experiment in REPLAYED
                                else "controller")
@@ -344,7 +356,7 @@ def read_log(path: str | Path) -> CalibrationRecord:
                              valve_order=meta["valve_order"], weight=meta["weight"],
                              units=units, fit_channels=tuple(meta.get("outputs", ())),
                              rig=facts, controllers_file=_controllers_path(meta, path),
-                             drive=meta.get("drive"))
+                             drive=meta.get("drive"), supply=meta["supply"])
 
 
 def _controllers_path(meta: Mapping[str, object], path: Path) -> str | None:
@@ -528,6 +540,8 @@ def write_log(path: str | Path, record: CalibrationRecord) -> Path:
         lines.append("# outputs = [" + ", ".join(f'"{c}"' for c in record.fit_channels) + "]")
     if record.controllers_file:
         lines.append(f"# controllers = {json.dumps(str(record.controllers_file))}")
+    if record.supply != "constant":
+        lines.append(f'# supply = "{record.supply}"')
     if record.drive != ("logged_u" if record.experiment in REPLAYED else "controller"):
         lines.append(f'# drive = "{record.drive}"')
     for sym, value in record.rig.items():

@@ -157,7 +157,7 @@ def record_setup(record: CalibrationRecord, params: ActuatorParameters, *,
         params = ideal_sensors(params)
     common = dict(contact_model=record.contact_model, initial_position=record.initial_position,
                   valve_order=record.valve_order, substeps=substeps, seed=seed,
-                  name=record.name)
+                  name=record.name, supply=record.supply)
     if not record.closes_loop:        # open loop, or a closed-loop record's logged input
         t = np.append(record.t, max(dur, record.duration) + 1.0)
         u = np.append(record.signals["u"], record.signals["u"][-1])
