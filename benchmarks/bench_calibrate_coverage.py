@@ -105,12 +105,18 @@ def make_records(truth, seed: int, record_set: str = "smooth", drive: str = "con
     return recs
 
 
-def chi2_at(problem, params) -> dict[str, float]:
-    """Chi-square per sample of every record with the problem's model at ``params``."""
-    from hydroqft.ident.calibration.runs import simulate_record
+def chi2_at(problem, params, substeps) -> dict[str, float]:
+    """Chi-square per sample of every record with the fit's model at ``params``: its
+    noise scales and its final step counts (``substeps``), raised where they are not
+    converged at ``params`` as the fit raises them at its estimate."""
+    from hydroqft.ident.calibration.runs import simulate_record, substeps_at
 
+    steps = []
+    for r, sig, n in zip(problem.records, problem.sigma, substeps, strict=True):
+        more = substeps_at(r, params, n, sig, loop_sensors=problem.loop_sensors)
+        steps.append(n if more is None else more[0])
     sims = [simulate_record(r, params, substeps=n, loop_sensors=problem.loop_sensors)
-            for r, n in zip(problem.records, problem.substeps, strict=True)]
+            for r, n in zip(problem.records, steps, strict=True)]
     r_all = problem.residuals_from(sims)
     out, start = {}, 0
     for rec in problem.records:
@@ -146,7 +152,7 @@ def one_draw(seed: int, k: int, record_set: str = "smooth", drive: str = "contro
             "intervals": {s: (list(v) if v is not None else None)
                           for s, v in res.intervals.items()},
             "identifiable": res.identifiable, "verdicts": res.verdicts,
-            "chi2_truth": chi2_at(problem, truth),
+            "chi2_truth": chi2_at(problem, truth, [r.substeps for r in res.records]),
             "chi2_fit": {r.name: r.chi2_per_sample for r in res.records},
             "used": {r.name: r.used for r in res.records},
             "leverage": {r.name: dict(r.leverage) for r in res.records if r.used},

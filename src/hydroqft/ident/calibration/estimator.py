@@ -27,6 +27,7 @@ from hydroqft.ident.calibration.optimize import GLOBAL_POINTS, levenberg_marquar
 from hydroqft.ident.calibration.problem import CalibrationProblem
 from hydroqft.ident.calibration.profile import Profiles, profiled_symbols, run_profiles
 from hydroqft.ident.calibration.result import CalibrationResult, RecordFit
+from hydroqft.ident.calibration.runs import SUBSTEP_TOLERANCE, substeps_at
 from hydroqft.ident.calibration.settings import (
     CalibrationSettings,
     check_stated,
@@ -304,7 +305,10 @@ def _fit(recs: list[CalibrationRecord], s: CalibrationSettings, t_start: float
                                         max_nfev=s.max_nfev, global_points=s.global_points)
     problem, best_z, n_starts, stage, left_note = _leave_out_misfits(
         everything, best_z, n_starts, stage, s)
+    best_z, step_note = _converged_at_estimate(problem, best_z, s)
     region, sims, profiles, notes = _uncertainty(problem, best_z, s)
+    if step_note:
+        notes.insert(0, step_note)
     if left_note:
         notes.insert(0, left_note)
     if stage is not None:
@@ -442,6 +446,53 @@ def _all_record_fits(everything: CalibrationProblem, problem: CalibrationProblem
     return tuple(fits.get(f.name, replace(f, used=False)) for f in all_fits)
 
 
+#: rounds of the step-count check at the estimate (each a refit where a count rose)
+CONVERGE_ROUNDS = 2
+
+
+def _converged_at_estimate(problem: CalibrationProblem, best_z: np.ndarray,
+                           s: CalibrationSettings) -> tuple[np.ndarray, str | None]:
+    """Step counts converged at the estimate too, not only at the start values.
+
+    The problem's counts were chosen by step doubling at the start values; an estimate
+    far from them (another friction, a softer oil) can need more steps per sample for
+    the same accuracy (a +-1.6 V square wave with a steep Stribeck curve: 36 steps chosen
+    at the thesis's values, chi-square per sample 2.98 at the truth against 0.99
+    converged).  So the doubling is rerun at the estimate; a record whose count rises
+    takes it, and the fit is refined from the estimate on the more accurate model, up to
+    :data:`CONVERGE_ROUNDS` times.  Counts never fall, so the cost only gets more
+    accurate.
+
+    Returns
+    -------
+    tuple
+        ``(z, note or None)``: the estimate (refined where a count rose) and a note
+        naming the records whose counts rose.
+    """
+    z = np.asarray(best_z, dtype=float)
+    raised: dict[str, tuple[int, int]] = {}
+    for _ in range(CONVERGE_ROUNDS):
+        params = problem.with_z(z)
+        rose = False
+        for i, rec in enumerate(problem.records):
+            more = substeps_at(rec, params, problem.substeps[i], problem.sigma[i],
+                               loop_sensors=problem.loop_sensors)
+            if more is not None:
+                raised[rec.name] = (raised.get(rec.name, (problem.substeps[i], 0))[0],
+                                    more[0])
+                problem.substeps[i], problem.accuracy[i] = more
+                rose = True
+        if not rose:
+            break
+        z, _ = levenberg_marquardt(problem, z, s.max_nfev)
+    if not raised:
+        return z, None
+    return z, ("step counts rose at the estimate (step doubling to "
+               f"{SUBSTEP_TOLERANCE} sigma there as at the start values): " + ", ".join(
+                   f"{k} {a} -> {b}" for k, (a, b) in raised.items())
+               + " RK4 steps per sample; the fit was refined on them")
+
+
 def _uncertainty(problem: CalibrationProblem, best_z: np.ndarray, s: CalibrationSettings
                  ) -> tuple[JacobianRegion, list[dict[str, np.ndarray]], Profiles, list[str]]:
     """The Jacobian region, fitted outputs and profiles at the estimate; restarted once
@@ -505,8 +556,6 @@ def _wide_notes(intervals: ParameterIntervals, scales: list[ParameterScale]) -> 
 
 def _accuracy_notes(problem: CalibrationProblem) -> list[str]:
     """A note on records whose step doubling stopped at the cap before the tolerance."""
-    from hydroqft.ident.calibration.runs import SUBSTEP_TOLERANCE
-
     bad = [f"{r.name} {n} steps/sample, {e:.2g} sigma" for r, n, e in
            zip(problem.records, problem.substeps, problem.accuracy, strict=True)
            if e > SUBSTEP_TOLERANCE]

@@ -17,7 +17,8 @@ from hydroqft.params.actuator import ActuatorParameters
 __all__ = ["MAX_STEPS_PER_RUN", "MAX_SUBSTEPS", "SUBSTEP_TOLERANCE", "converged_substeps",
            "ideal_sensors", "noise_scale", "record_controllers", "record_outputs",
            "record_params", "record_setup",
-           "settling_time", "simulate_record", "simulate_record_many", "virtual_log"]
+           "settling_time", "simulate_record", "simulate_record_many", "substeps_at",
+           "virtual_log"]
 
 #: accuracy the fit's record simulations must meet: the step doubling stops at the first
 #: n whose difference max |y_n - y_2n| on every fitted channel is at most this fraction of
@@ -324,10 +325,54 @@ def converged_substeps(record: CalibrationRecord, params: ActuatorParameters,
     y_n = simulate_record(record, params, substeps=n, loop_sensors=loop_sensors)
     while True:
         y_2n = simulate_record(record, params, substeps=2 * n, loop_sensors=loop_sensors)
-        err = max(float(np.max(np.abs(y_2n[c] - y_n[c]))) / sigma[c] for c in record.outputs)
+        err = _sigmas_apart(record, y_n, y_2n, sigma)
         if err <= tolerance or 4 * n > cap:
             return 2 * n, err
         n, y_n = 2 * n, y_2n
+
+
+def _sigmas_apart(record: CalibrationRecord, a: dict[str, np.ndarray],
+                  b: dict[str, np.ndarray], sigma: dict[str, float]) -> float:
+    """Largest difference of two simulations over the record's fitted channels, in
+    units of each channel's noise scale."""
+    return max(float(np.max(np.abs(b[c] - a[c]))) / sigma[c] for c in record.outputs)
+
+
+def substeps_at(record: CalibrationRecord, params: ActuatorParameters, substeps: int,
+                sigma: dict[str, float], *, loop_sensors: bool = False
+                ) -> tuple[int, float] | None:
+    """A step count chosen elsewhere (at the start values), checked at ``params``.
+
+    Its accuracy there is the step-doubling difference between half the count and the
+    count, in units of sigma, as :func:`converged_substeps` states it; within
+    :data:`SUBSTEP_TOLERANCE` the count stands (None), else :func:`converged_substeps` at
+    ``params`` gives the count (never fewer than ``substeps``) and its difference.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The experiment.
+    params : ActuatorParameters
+        The rig where the count is checked.
+    substeps : int
+        The count (>= 2).
+    sigma : dict of str to float, SI unit of each channel
+        Noise scale per fitted channel.
+    loop_sensors : bool, optional
+        As :func:`simulate_record`.
+
+    Returns
+    -------
+    tuple or None
+        ``(count, difference)`` when the count must rise, else None.
+    """
+    half = simulate_record(record, params, substeps=max(1, substeps // 2),
+                           loop_sensors=loop_sensors)
+    full = simulate_record(record, params, substeps=substeps, loop_sensors=loop_sensors)
+    if _sigmas_apart(record, half, full, sigma) <= SUBSTEP_TOLERANCE:
+        return None
+    n, err = converged_substeps(record, params, sigma, loop_sensors=loop_sensors)
+    return (n, err) if n > substeps else None
 
 
 def noise_scale(record: CalibrationRecord, channel: str, params: ActuatorParameters) -> float:
