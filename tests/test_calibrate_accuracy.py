@@ -56,3 +56,28 @@ def test_chosen_step_count_meets_its_accuracy_against_radau(volts):
         # the rig's automatic step count misses by far more in stick-slip
         auto = simulate(record_setup(rec, ideal_sensors(RIG)))
         assert np.max(np.abs(np.interp(rec.t, auto.t, auto["x"]) - ref_y["x"])) > 2 * SIGMA["x"]
+
+
+def test_a_count_chosen_at_the_start_values_is_rechecked_where_the_fit_ends():
+    """substeps_at: a +-1.6 V square wave on a rig with a steep Stribeck curve and soft
+    oil (the coverage study's draw 44) needs more RK4 steps than the thesis rig's values
+    chose; the count it returns meets the tolerance there, one that does stands."""
+    from hydroqft.ident.calibration.runs import substeps_at
+
+    t = np.arange(401) / 200.0
+    u = 1.6 * np.sign(np.sin(2 * np.pi * 1.3 * t + 1e-9))
+    rec = CalibrationRecord("square", "open_loop", t, {"u": u, "x": 0 * t, "p_i": 0 * t},
+                            contact="none", initial_position=-0.05)
+    steep = RIG.with_overrides(beta=4.9e8, f_c=9.0, d=168.0, tau=0.0165, f_s=702.0,
+                               C_l=184.0)
+    start, _ = converged_substeps(rec, RIG, SIGMA)
+    more = substeps_at(rec, steep, start, SIGMA)
+    assert more is not None and more[0] > start
+    n, err = more
+    assert err <= SUBSTEP_TOLERANCE
+    half = simulate_record(rec, steep, substeps=n // 2)
+    full = simulate_record(rec, steep, substeps=n)
+    assert max(np.max(np.abs(full[c] - half[c])) / SIGMA[c] for c in SIGMA) == \
+        pytest.approx(err, rel=1e-12)
+    assert substeps_at(rec, steep, n, SIGMA) is None          # converged: it stands
+    assert substeps_at(rec, RIG, start, SIGMA) is None        # where it was chosen
