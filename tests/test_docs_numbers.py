@@ -64,6 +64,7 @@ GENERATED = {
     "benchmarks/family_numbers.md": "benchmarks/family_numbers.py",
     "benchmarks/force_feasibility.md": "benchmarks/force_feasibility.py",
     "benchmarks/calibrate_coverage_smooth.md": "benchmarks/bench_calibrate_coverage.py",
+    "benchmarks/calibrate_coverage_logged_u.md": "benchmarks/bench_calibrate_coverage.py",
 }
 
 
