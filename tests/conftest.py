@@ -84,8 +84,9 @@ def capped_substeps(mp: pytest.MonkeyPatch, cap: int) -> None:
 
     from hydroqft.ident.calibration import problem, runs
 
-    mp.setattr(problem, "converged_substeps",
-               functools.partial(runs.converged_substeps, cap=cap))
+    capped = functools.partial(runs.converged_substeps, cap=cap)
+    mp.setattr(problem, "converged_substeps", capped)   # the counts at the start values
+    mp.setattr(runs, "converged_substeps", capped)      # their recheck at the estimate
 
 
 @pytest.fixture

@@ -6,13 +6,13 @@ are the benchmark's: docs/commissioning.md)."""
 
 from __future__ import annotations
 
-import functools
 import importlib.util
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import capped_substeps
 
 from hydroqft.ident.calibration.logs import read_log
 from hydroqft.studies.commission import Stage, _calibrate, _check_inputs
@@ -37,10 +37,7 @@ def test_calibration_recovers_the_hidden_values(name, tmp_path, monkeypatch):
     # the calibration's step doubling (issue 24) goes up to 1024 RK4 steps per sample on
     # these 1 kHz records and one fit then takes minutes: capped at 32 here (the benchmark
     # runs the default); the logs themselves are made at the rig's automatic count
-    from hydroqft.ident.calibration import problem, runs
-
-    monkeypatch.setattr(problem, "converged_substeps",
-                        functools.partial(runs.converged_substeps, cap=32))
+    capped_substeps(monkeypatch, 32)     # at the start values and at the estimate
     # on these logs the leave-out of a misfitted record (pos30, chi-square 2.6 per sample)
     # is tried and rejected (the refit without it does not lower the other records' by
     # MISFIT_GAIN), so the result is the full fit's, bit for bit; the rejected
