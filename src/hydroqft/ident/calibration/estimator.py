@@ -478,8 +478,8 @@ def _converged_at_estimate(problem: CalibrationProblem, best_z: np.ndarray,
             more = substeps_at(rec, params, problem.substeps[i], problem.sigma[i],
                                loop_sensors=problem.loop_sensors)
             if more is not None:
-                raised[rec.name] = (raised.get(rec.name, (problem.substeps[i], 0))[0],
-                                    more[0])
+                first = raised.get(rec.name, (problem.substeps[i],))[0]
+                raised[rec.name] = (first, more[0])          # (at the start values, now)
                 problem.substeps[i], problem.accuracy[i] = more
                 rose = True
         if not rose:

@@ -51,6 +51,8 @@ EXPERIMENTS = ("open_loop", "position_step", "force_step", "position_control",
                "force_control")
 #: closed-loop runs of any reference (PRBS, chirp, sine sweep): the model replays u
 REPLAYED = ("position_control", "force_control")
+#: experiments of the force loop (a set-point in N)
+FORCE_EXPERIMENTS = ("force_step", "force_control")
 #: supply models a record can state (``CalibrationRecord.supply``)
 SUPPLIES = ("constant", "pump")
 #: how the model of a closed-loop record is driven (``CalibrationRecord.drive``)
@@ -251,7 +253,7 @@ class CalibrationRecord:
     @property
     def controls_force(self) -> bool:
         """Whether the record ran the force loop (a force step or force control)."""
-        return self.experiment in ("force_step", "force_control")
+        return self.experiment in FORCE_EXPERIMENTS
 
     @property
     def closes_loop(self) -> bool:
@@ -343,7 +345,7 @@ def read_log(path: str | Path) -> CalibrationRecord:
     t = columns.pop("t")
     set_point = None
     if "set_point" in meta:
-        si = "N" if meta["experiment"] in ("force_step", "force_control") else "m"
+        si = "N" if meta["experiment"] in FORCE_EXPERIMENTS else "m"
         set_point = Quantity(si).read(meta["set_point"], Where(f"{path.name} (header)",
                                                                ("set_point",), LogError))
     rec_t = t - t[0] if t.size and math.isfinite(t[0]) else t
