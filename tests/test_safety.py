@@ -91,6 +91,33 @@ def test_output_lock_is_exclusive_named_and_released(tmp_path):
     assert not out.exists()          # created by the lock, empty: removed again
 
 
+def test_a_ctrl_c_while_the_lock_is_taken_leaves_no_lock_file(tmp_path, monkeypatch):
+    """A KeyboardInterrupt after the lock file is open and locked, before output_lock
+    holds it (CI: a Ctrl-C 0.04-0.4 s into a reproduce left the file in its folder),
+    leaves the folder as it was; a file another process holds is not touched."""
+    import hydroqft._safety as S
+
+    def interrupted(command):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(S, "_lock_info", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        with output_lock(tmp_path, "reproduce"):
+            pass
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    held = tmp_path / "held"
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(held)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        S._remove_if_free(held / LOCK_NAME)
+        assert (held / LOCK_NAME).exists()           # its holder still runs
+    finally:
+        proc.communicate("")
+    assert not held.exists()
+
+
 def test_a_stale_lock_file_of_a_dead_process_does_not_block(tmp_path):
     (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": dead_pid(), "command": "sweep",
                                                   "started": 0}))

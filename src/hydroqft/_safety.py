@@ -461,8 +461,12 @@ def _acquire_flock(directory: Path, path: Path, command: str) -> int:
         if not same:  # the holder removed the file between our open and lock: retry
             os.close(fd)
             continue
-        os.ftruncate(fd, 0)
-        os.write(fd, _lock_info(command))
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, _lock_info(command))
+        except BaseException:        # a Ctrl-C here: release (output_lock removes the file)
+            os.close(fd)
+            raise
         return fd
 
 
@@ -531,26 +535,48 @@ def output_lock(directory: str | os.PathLike[str], command: str) -> Iterator[Pat
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK_NAME
+    fd = -1
     try:
-        fd = (_acquire_flock if fcntl is not None else _acquire_excl)(folder, path, command)
-    except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                folder.rmdir()
-        raise
-    with _HELD_GUARD:
-        _HELD[folder] = 1
-    try:
+        try:
+            fd = (_acquire_flock if fcntl is not None else _acquire_excl)(folder, path,
+                                                                         command)
+        except OutputLockedError:
+            raise
+        except BaseException:     # a Ctrl-C while acquiring: leave no lock file behind
+            _remove_if_free(path)
+            raise
+        with _HELD_GUARD:
+            _HELD[folder] = 1
         yield folder
     finally:
-        with _HELD_GUARD:
-            del _HELD[folder]
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
-        os.close(fd)
+        if fd >= 0:
+            with _HELD_GUARD:
+                _HELD.pop(folder, None)
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+            os.close(fd)
         if created:
             with contextlib.suppress(OSError):
                 folder.rmdir()   # only succeeds while empty
+
+
+def _remove_if_free(path: Path) -> None:
+    """Remove a lock file that no process holds (an acquisition cut short by a signal
+    left it); one held by another process, or an ``O_EXCL`` one, stays."""
+    if fcntl is None:
+        return
+    try:
+        fd = os.open(path, os.O_RDWR | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 # --------------------------------------------------------------------- leftovers
