@@ -36,17 +36,14 @@ def test_calibration_recovers_the_hidden_values(name, tmp_path, monkeypatch):
     assert np.allclose(np.diff(rec.t), 1.0 / act.stated["f_samp"])   # the rig's own rate
     # the calibration's step doubling (issue 24) goes up to 1024 RK4 steps per sample on
     # these 1 kHz records and one fit then takes minutes: capped at 32 here (the benchmark
-    # runs the default); the logs themselves are made at the rig's automatic count
+    # runs the default); the logs themselves are made at a converged step (make_logs)
     capped_substeps(monkeypatch, 32)     # at the start values and at the estimate
-    # on these logs the leave-out of a misfitted record (pos30, chi-square 2.6 per sample)
-    # is tried and rejected (the refit without it does not lower the other records' by
-    # MISFIT_GAIN), so the result is the full fit's, bit for bit; the rejected
-    # refit is a second global stage (35 of the 70 s here), skipped. The leave-out itself
-    # is tests/test_calibrate_leave_out.py's.
-    from hydroqft.ident.calibration import estimator
-
-    monkeypatch.setattr(estimator, "_leave_out_misfits",
-                        lambda problem, z, n, stage, s: (problem, z, n, stage, None))
+    # four of the ten logs, one of each kind and two force levels: the same recovery on a
+    # smaller fit (13 s against 33 s, -n 0; k_e's interval [26, 58] kN/m against [23, 69]
+    # from all ten, where the leave-out of pos30 was tried, rejected and stubbed out
+    # here; on these four no record is misfitted, so this is commission's own path)
+    logs = [logs[0], logs[2], logs[4], logs[7]]
+    assert [p.stem for p in logs] == ["force500", "force1500", "pos20", "open0"]
     inp = _check_inputs(logs, tmp_path / "stated.toml", None, list(act.hidden), {},
                         {"samples": 1, "rounds": 1, "seed": 0, "workers": 1}, 1, WIDE)
     st = Stage("calibrate")

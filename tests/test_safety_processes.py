@@ -142,7 +142,8 @@ def test_two_sweeps_into_one_folder_the_second_is_refused(tmp_path):
             return json.loads(lock.read_text()).get("pid") == first.pid
         return False
 
-    first = cli("sweep", sc, "--samples", str(n), "--seed", "0", "--out", out, "--json")
+    first = cli("sweep", sc, "--samples", str(n), "--seed", "0", "--out", out, "--json",
+                "--no-plot")     # the lock is under test, not the figures (test_sweep.py)
     try:
         wait_for(lock_names_its_holder, what="the first sweep's lock")
         first.send_signal(signal.SIGSTOP)
