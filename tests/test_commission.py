@@ -5,12 +5,14 @@ every stage, with tiny settings; and bad input (exit 2, one line, no folder)."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import capped_substeps
 
+import hydroqft.qft
 from hydroqft import ActuatorParameters
 from hydroqft.cli import main
 from hydroqft.controllers.file import read_controllers
@@ -50,6 +52,22 @@ def rig_and_logs(tmp_path_factory) -> tuple[Path, list[Path]]:
     return d / "my_rig.toml", logs
 
 
+def small_designs(folder: Path) -> list[str]:
+    """``--position`` / ``--force`` files: the shipped designs with 30 loop-shaping
+    iterations and bounds at their design frequencies only (the stages' logic is under
+    test, not the designs' quality: the designs stage 17.9 s -> 6.3 s)."""
+    data = Path(hydroqft.qft.__file__).parent / "data"
+    args = []
+    for flag, name in (("--position", "position"), ("--force", "force_nonlinear")):
+        text = (data / f"{name}.toml").read_text()
+        text = re.sub(r"(?m)^maxiter = \d+", "maxiter = 30", text)
+        text = re.sub(r"(?m)^extra_frequencies = \[[^]]*\]", "extra_frequencies = []", text)
+        assert "maxiter = 30" in text and "extra_frequencies = []" in text, name
+        (folder / f"{name}.toml").write_text(text)
+        args += [flag, str(folder / f"{name}.toml")]
+    return args
+
+
 @pytest.fixture(scope="module")
 def commissioned(rig_and_logs, tmp_path_factory) -> tuple[int, Path]:
     rig, logs = rig_and_logs
@@ -58,7 +76,7 @@ def commissioned(rig_and_logs, tmp_path_factory) -> tuple[int, Path]:
         capped_substeps(mp, CAP)
         code = main(["commission", *map(str, logs), "--config", str(rig), "--out", str(out),
                      "--fit", "tau", "--samples", "2", "--rounds", "1", "--cert-points", "4",
-                     "--family-samples", "2"])
+                     "--family-samples", "2", *small_designs(rig.parent)])
     return code, out
 
 
