@@ -188,7 +188,7 @@ def applied_force(t, y, u, p, sup_t, sup_v, ext_t, ext_v, scratch):
     return derivatives(t, y, u, _at_rest(y), p, sup_t, sup_v, ext_t, ext_v, scratch, 0.0)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp, sdir):
     """One RK4 step in place on y; k1 must hold the derivative at (t, y) in the same
     friction mode (``stuck``, or sliding in direction ``sdir``; 0 without friction)."""
@@ -217,7 +217,7 @@ def _rk4(t, y, h, u, stuck, p, sup_t, sup_v, ext_t, ext_v, k1, k2, k3, k4, ytmp,
 EVENT_ITERATIONS = 6
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _slide_start(t, y, u, p, sup_t, sup_v, ext_t, ext_v, k1, scratch):
     """The sliding direction at (t, y) and k1 in that mode (the piston is not stuck):
     the velocity's sign, or at v = 0 the applied force's (a breakaway)."""
