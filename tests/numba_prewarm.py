@@ -31,16 +31,19 @@ from pathlib import Path
 #: is a small QFT design, "equivalent" one member of a model-based family)
 PARTS: dict[str, tuple[list[tuple[str, str]], list[list[str] | str]]] = {
     # the rig's kernels (the single-run loop and the batched one share the plant model's
-    # compiled functions, so one process compiles both) against the QFT and Golubev ones;
-    # with the batched kernel in the other part, which runs at the same time, the plant
-    # model was compiled twice (15 and 65 s of CPU).  Kernels called in Python, not
-    # through the CLI: the same signatures (every compiled function's cache index lists
-    # the same ones, checked), without the CLI's imports, output files and sweep tables
-    "loop": ([("hydroqft.sim.loop", "run_loop"), ("hydroqft.sim.batch", "run_batch_kernel")],
-             ["rig"]),
-    "rest": ([("hydroqft.qft._kernels", "loop_population"),
+    # compiled functions, so one process compiles both) and the inverse model's and
+    # Golubev's, against the QFT ones; with the batched kernel in the other part, which
+    # runs at the same time, the plant model was compiled twice (15 and 65 s of CPU).
+    # Balanced by time on a cold cache, one part alone each (quiet machine): loop 22.5 s,
+    # rest 22.0 s (with the family member in rest: 15.0 and 28.1 s). Kernels called in
+    # Python, not through the CLI: the same signatures (every compiled function's cache
+    # index lists the same ones, checked), without the CLI's imports, output files and
+    # sweep tables
+    "loop": ([("hydroqft.sim.loop", "run_loop"), ("hydroqft.sim.batch", "run_batch_kernel"),
               ("hydroqft.ident.golubev", "_foh_recurrence")],
-             ["design", "equivalent"]),
+             ["rig", "equivalent"]),
+    "rest": ([("hydroqft.qft._kernels", "loop_population")],
+             ["design"]),
 }
 
 #: how long a worker waits for the other workers' parts, s
