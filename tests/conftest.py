@@ -63,11 +63,34 @@ def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``-n 2 --dist loadgroup``, pyproject's addopts) a test module
     runs on one worker, so its module fixtures (designs, sweeps) are computed once; the
     modules that read :func:`quick_reproduce` share one group, so that session run is
-    made once too."""
+    made once too; in a worker the longest groups (:data:`LONGEST_GROUPS_FIRST`) are put
+    first, each group's tests in their order."""
+    groups = {}
     for item in items:
         group = ("quick_reproduce" if "quick_reproduce" in getattr(item, "fixturenames", ())
                  else item.module.__name__ if item.module is not None else item.nodeid)
         item.add_marker(pytest.mark.xdist_group(group))
+        groups[item.nodeid] = group
+    if hasattr(config, "workerinput"):      # the workers' order is the scheduler's
+        rank = {g: i for i, g in enumerate(LONGEST_GROUPS_FIRST)}
+        items.sort(key=lambda it: rank.get(groups[it.nodeid].rsplit(".", 1)[-1],
+                                           len(rank)))
+
+
+#: the test groups that take longest, longest first (seconds on 2 cores, 2026-12-25): under
+#: ``--no-loadscope-reorder`` (pyproject's addopts) xdist hands the groups to the workers in
+#: the collection's order, so these start first and the many short groups fill in at the
+#: end. xdist's default order (most tests first) started the 16 s single-test group of
+#: test_commission_actuators last, and one worker idled 20 s at the end. A stale list only
+#: costs balance, never a result.
+LONGEST_GROUPS_FIRST = (
+    "quick_reproduce",            # the session's quick reproduce (30 s) and its readers
+    "test_docs",                  # the API reference build (34 s)
+    "test_safety_processes", "test_commission", "test_interrupt_gc", "test_qft_textbook",
+    "test_shaper", "test_qft_design", "test_reproduce", "test_commission_actuators",
+    "test_rig_design", "test_calibrate", "test_shaper_browser", "test_fuzz",
+    "test_qft_bounds",
+)
 
 
 def capped_substeps(mp: pytest.MonkeyPatch, cap: int) -> None:
