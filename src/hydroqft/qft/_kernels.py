@@ -714,17 +714,20 @@ def prefilter_score(w, x, nz, nc, lo, hi, wide, weight):
     ``weight`` x the worst margin where ``wide`` (the compiled twin of
     ``prefilter._fdb`` + ``fit_prefilter``'s score)."""
     nr = x.size - 2 * nc
+    corner = np.empty(nr + nc)      # 10^x once per call, not once per frequency (the
+    for j in range(nr + nc):        # same pow of the same double: the same corners)
+        corner[j] = 10.0 ** x[j]
     worst = _INF
     worst_wide = _INF
     any_wide = False
     for i in range(w.size):
         f = 0.0
         for j in range(nr):
-            r = w[i] / 10.0 ** x[j]
+            r = w[i] / corner[j]
             v = 10.0 * math.log10(1.0 + r * r)
             f += v if j < nz else -v
         for j in range(nc):
-            r = w[i] / 10.0 ** x[nr + j]
+            r = w[i] / corner[nr + j]
             zeta = x[nr + nc + j]
             f -= 10.0 * math.log10((1.0 - r * r) ** 2 + (2.0 * zeta * r) ** 2)
         m = min(f - lo[i], hi[i] - f)
