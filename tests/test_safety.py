@@ -118,6 +118,39 @@ def test_a_ctrl_c_while_the_lock_is_taken_leaves_no_lock_file(tmp_path, monkeypa
     assert not held.exists()
 
 
+def test_an_interrupt_inside_numba_or_llvmlite_code_is_retried_not_raised():
+    """A signal whose innermost Python frame is numba's or llvmlite's code (a cached kernel
+    loads through llvmlite's wrappers of LLVM objects on its first call) is delivered again
+    a moment later instead of raising there; in any other code it raises at once. CI saw
+    `qft design` die of SIGSEGV (-11, not 130) on a Ctrl-C 1 s in, when the bound kernels
+    load on a loaded machine."""
+    import signal
+    import types
+
+    import llvmlite
+    import numba
+
+    from hydroqft import _safety as S
+
+    def frame(path: str):
+        return types.SimpleNamespace(f_code=types.SimpleNamespace(co_filename=path))
+
+    try:
+        for package, inside in ((llvmlite, ("binding", "ffi.py")),
+                                (numba, ("core", "dispatcher.py"))):
+            f = frame(os.path.join(os.path.dirname(package.__file__), *inside))
+            assert S._in_numba_glue(f)
+            S._raise_interrupt(signal.SIGINT, f)      # no KeyboardInterrupt: a retry
+            assert S._retry is not None
+            S._cancel_retry()
+        assert not S._in_numba_glue(frame(__file__)) and not S._in_numba_glue(None)
+        with pytest.raises(KeyboardInterrupt):
+            S._raise_interrupt(signal.SIGINT, frame(__file__))
+    finally:
+        S._cancel_retry()
+        S._requested.clear()
+
+
 def test_a_stale_lock_file_of_a_dead_process_does_not_block(tmp_path):
     (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": dead_pid(), "command": "sweep",
                                                   "started": 0}))

@@ -24,7 +24,8 @@ worker lifetime and interrupt detection.
 * :func:`interrupt_handlers` turns Ctrl-C and SIGTERM into exceptions at a safe point: when
   the signal arrives while compiled numba code is calling back into Python (numba's glue
   code, which does not survive an exception raised there: a SystemError or a segmentation
-  fault), raising is retried a few milliseconds later, once control is back in Python;
+  fault) or while llvmlite's wrappers handle LLVM objects (a cached kernel loading),
+  raising is retried a few milliseconds later, once control is back in Python;
   so is an interrupt that landed in a finalizer or a garbage-collector callback, where
   CPython would print it as "Exception ignored" and go on.
 """
@@ -65,7 +66,8 @@ __all__ = ["LOCK_NAME", "Background", "OutputLockedError", "Terminated", "canoni
 LOCK_NAME = ".hydroqft.lock"
 #: Seconds between two checks of the parent pid in a worker.
 WATCHDOG_PERIOD_S = 0.5
-#: Seconds after which an interrupt that arrived inside numba's glue code is raised again.
+#: Seconds after which an interrupt that arrived inside numba's (or llvmlite's) glue code
+#: is raised again.
 INTERRUPT_RETRY_S = 0.01
 
 _PR_SET_PDEATHSIG = 1
@@ -137,13 +139,25 @@ def interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
     return None
 
 
+#: packages whose Python code a raised interrupt must not cut short: numba's glue between
+#: compiled and Python code, and llvmlite's wrappers of LLVM objects (numba loads a cached
+#: kernel through them on its first call; an interrupt raised between two of their calls
+#: left an object half made, and the process died of SIGSEGV instead of exiting 130)
+GLUE_PACKAGES = ("numba", "llvmlite")
+
+
 def _in_numba_glue(frame: Any) -> bool:
-    """Whether the Python frame a signal interrupted is numba's own code."""
-    numba = sys.modules.get("numba")
-    if frame is None or numba is None or not getattr(numba, "__file__", None):
+    """Whether the Python frame a signal interrupted is numba's or llvmlite's own code
+    (:data:`GLUE_PACKAGES`)."""
+    if frame is None:
         return False
-    return os.path.abspath(frame.f_code.co_filename).startswith(
-        os.path.dirname(os.path.abspath(numba.__file__)) + os.sep)
+    filename = os.path.abspath(frame.f_code.co_filename)
+    for name in GLUE_PACKAGES:
+        package = sys.modules.get(name)
+        path = getattr(package, "__file__", None)
+        if path and filename.startswith(os.path.dirname(os.path.abspath(path)) + os.sep):
+            return True
+    return False
 
 
 #: the one pending retry of a signal that landed in numba's glue code (or None)
@@ -229,7 +243,8 @@ def interrupt_handlers() -> Iterator[None]:
 
     While the ``with`` block runs (main thread only; elsewhere it does nothing), SIGINT
     and SIGTERM raise in the main thread as usual, except when they interrupt numba's
-    Python glue code called from compiled code: there raising is retried after
+    Python glue code called from compiled code or llvmlite's (:data:`GLUE_PACKAGES`):
+    there raising is retried after
     :data:`INTERRUPT_RETRY_S`.  A SIGINT that the process ignores (started in the
     background) stays ignored.  The previous handlers are restored on exit.
 
