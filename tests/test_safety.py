@@ -139,11 +139,11 @@ def test_an_interrupt_inside_numba_or_llvmlite_code_is_retried_not_raised():
         for package, inside in ((llvmlite, ("binding", "ffi.py")),
                                 (numba, ("core", "dispatcher.py"))):
             f = frame(os.path.join(os.path.dirname(package.__file__), *inside))
-            assert S._in_numba_glue(f)
+            assert S._in_glue_code(f)
             S._raise_interrupt(signal.SIGINT, f)      # no KeyboardInterrupt: a retry
             assert S._retry is not None
             S._cancel_retry()
-        assert not S._in_numba_glue(frame(__file__)) and not S._in_numba_glue(None)
+        assert not S._in_glue_code(frame(__file__)) and not S._in_glue_code(None)
         with pytest.raises(KeyboardInterrupt):
             S._raise_interrupt(signal.SIGINT, frame(__file__))
     finally:

@@ -146,7 +146,7 @@ def interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
 GLUE_PACKAGES = ("numba", "llvmlite")
 
 
-def _in_numba_glue(frame: Any) -> bool:
+def _in_glue_code(frame: Any) -> bool:
     """Whether the Python frame a signal interrupted is numba's or llvmlite's own code
     (:data:`GLUE_PACKAGES`)."""
     if frame is None:
@@ -160,7 +160,8 @@ def _in_numba_glue(frame: Any) -> bool:
     return False
 
 
-#: the one pending retry of a signal that landed in numba's glue code (or None)
+#: the one pending retry of a signal that landed in glue code (:func:`_in_glue_code`;
+#: or None)
 _retry: threading.Timer | None = None
 #: signals received while :func:`interrupt_handlers` was active (a raised interrupt can be
 #: swallowed by CPython, e.g. inside an ``isinstance`` check or the import machinery)
@@ -227,7 +228,7 @@ _previous_hook: Any = None
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
-    if _in_numba_glue(frame):
+    if _in_glue_code(frame):
         _schedule_retry(signum)
         return
     _cancel_retry()

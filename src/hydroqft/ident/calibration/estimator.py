@@ -470,7 +470,7 @@ def _converged_at_estimate(problem: CalibrationProblem, best_z: np.ndarray,
         naming the records whose counts rose.
     """
     z = np.asarray(best_z, dtype=float)
-    raised: dict[str, tuple[int, int]] = {}
+    start = list(problem.substeps)          # the counts chosen at the start values
     for _ in range(CONVERGE_ROUNDS):
         params = problem.with_z(z)
         rose = False
@@ -478,19 +478,18 @@ def _converged_at_estimate(problem: CalibrationProblem, best_z: np.ndarray,
             more = substeps_at(rec, params, problem.substeps[i], problem.sigma[i],
                                loop_sensors=problem.loop_sensors)
             if more is not None:
-                first = raised.get(rec.name, (problem.substeps[i],))[0]
-                raised[rec.name] = (first, more[0])          # (at the start values, now)
                 problem.substeps[i], problem.accuracy[i] = more
                 rose = True
         if not rose:
             break
         z, _ = levenberg_marquardt(problem, z, s.max_nfev)
+    raised = [f"{rec.name} {a} -> {b}" for rec, a, b in
+              zip(problem.records, start, problem.substeps, strict=True) if b != a]
     if not raised:
         return z, None
     return z, ("step counts rose at the estimate (step doubling to "
-               f"{SUBSTEP_TOLERANCE} sigma there as at the start values): " + ", ".join(
-                   f"{k} {a} -> {b}" for k, (a, b) in raised.items())
-               + " RK4 steps per sample; the fit was refined on them")
+               f"{SUBSTEP_TOLERANCE} sigma there as at the start values): "
+               + ", ".join(raised) + " RK4 steps per sample; the fit was refined on them")
 
 
 def _uncertainty(problem: CalibrationProblem, best_z: np.ndarray, s: CalibrationSettings
