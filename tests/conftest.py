@@ -82,14 +82,16 @@ def pytest_collection_modifyitems(config, items):
 #: the collection's order, so these start first and the many short groups fill in at the
 #: end. xdist's default order (most tests first) started the 16 s single-test group of
 #: test_commission_actuators last, and one worker idled 20 s at the end. A stale list only
-#: costs balance, never a result.
+#: costs balance, never a result. test_safety_processes and test_interrupt_gc (21-30 s) are
+#: left out on purpose: they time a Ctrl-C's stop against 2 s, and first in the run they
+#: share the machine with the reproduce's second process and the Sphinx build (one CI run
+#: stopped in 2.35 s there); in collection order they run in the run's middle.
 LONGEST_GROUPS_FIRST = (
     "quick_reproduce",            # the session's quick reproduce (30 s) and its readers
     "test_docs",                  # the API reference build (34 s)
-    "test_safety_processes", "test_commission", "test_interrupt_gc", "test_qft_textbook",
-    "test_shaper", "test_qft_design", "test_reproduce", "test_commission_actuators",
-    "test_rig_design", "test_calibrate", "test_shaper_browser", "test_fuzz",
-    "test_qft_bounds",
+    "test_commission", "test_qft_textbook", "test_shaper", "test_qft_design",
+    "test_reproduce", "test_commission_actuators", "test_rig_design", "test_calibrate",
+    "test_shaper_browser", "test_fuzz", "test_qft_bounds",
 )
 
 
