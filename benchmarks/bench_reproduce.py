@@ -211,6 +211,15 @@ def _step_tracker(prof: Profiler) -> None:
 
     prof._undo.append((pipeline, "STEPS", pipeline.STEPS))
     pipeline.STEPS = tuple(timed(st) for st in pipeline.STEPS)
+    if hasattr(pipeline, "AHEAD_BEFORE"):     # the work started ahead, under its step
+        start_ahead = pipeline.start_ahead
+
+        def ahead(ctx: Any) -> None:
+            prof.step = ctx.step
+            start_ahead(ctx)
+
+        prof._undo.append((pipeline, "start_ahead", start_ahead))
+        pipeline.start_ahead = ahead
 
 
 def profile_once(quick: bool) -> dict[str, Any]:

@@ -60,9 +60,9 @@ t.join()
 
 @pytest.fixture(scope="module")
 def checked():
-    """The output lines of :data:`_CHECKS` and then :data:`_RIG_CHECKS`, run in one fresh
-    interpreter (one start and import for both tests)."""
-    return subprocess.run([sys.executable, "-c", _CHECKS + _RIG_CHECKS],
+    """The output lines of :data:`_CHECKS`, :data:`_RIG_CHECKS` and :data:`_FIGURE_CHECKS`,
+    run in one fresh interpreter (one start and import for the three tests)."""
+    return subprocess.run([sys.executable, "-c", _CHECKS + _RIG_CHECKS + _FIGURE_CHECKS],
                           capture_output=True, text=True, timeout=300,
                           check=True).stdout.splitlines()
 
@@ -141,9 +141,44 @@ child, table_child = job.result()
 print("sweep", job.forked, child, table.equals(table_child))
 """
 
+#: reproduce's figures drawn in forked children: the same bytes, nothing after a failure
+_FIGURE_CHECKS = r"""
+import pathlib, tempfile
+from hydroqft.plotting.reproduce import png_bytes
+from hydroqft.plotting.rig import plot_steady_velocity
+from hydroqft.reproduce.context import PendingFigures
+
+u = np.linspace(-1.0, 1.0, 9)
+v = 0.1 * u ** 3
+with tempfile.TemporaryDirectory() as d:
+    d = pathlib.Path(d)
+    with PendingFigures() as figs:
+        figs.add(d / "a.png", plot_steady_velocity, u, v, title="t", label="rig")
+        forked = figs._jobs[0][1].forked
+        written_early = (d / "a.png").exists()
+    here = png_bytes(plot_steady_velocity(u, v, title="t", label="rig"))
+    same = (d / "a.png").read_bytes() == here
+    try:
+        with PendingFigures() as figs:
+            figs.add(d / "b.png", plot_steady_velocity, u, v, title="t", label="rig")
+            proc = figs._jobs[0][1]._proc
+            raise KeyError("the step failed")
+    except KeyError:
+        pass
+    print("figures", forked, not written_early, same, not (d / "b.png").exists(),
+          not proc.is_alive())
+"""
+
 
 def test_a_background_child_simulates_on_one_thread_with_the_same_results(checked):
     """After the parent has run the batched kernel's prange, a forked child cannot enter
     numba's omp pool (numba terminates it): the child's batched runs and sweeps run on
     its thread (in-process), bit for bit the parent's."""
-    assert checked[5:] == ["batch True True True True True", "sweep True True True"]
+    assert checked[5:7] == ["batch True True True True True", "sweep True True True"]
+
+
+def test_figures_drawn_in_children_are_the_same_bytes_and_none_after_a_failure(checked):
+    """PendingFigures (reproduce's figures): drawn in a forked child, written only when
+    the block ends, byte for byte the in-process drawing; a block left by an exception
+    writes nothing and kills its children."""
+    assert checked[7:] == ["figures True True True True True"]

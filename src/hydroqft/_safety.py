@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import gc
 import hashlib
 import json
 import math
@@ -337,11 +338,17 @@ def in_background() -> bool:
     return _IN_BACKGROUND
 
 
-def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int) -> None:
+def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int, nice: int) -> None:
     """The forked child of :class:`Background`: ``fn(*args)`` sent back as
     ``(True, value)`` or ``(False, exception)``; Ctrl-C is the parent's."""
     global _IN_BACKGROUND
     _IN_BACKGROUND = True
+    if nice:
+        os.nice(nice)
+    # the inherited objects are the parent's: a collection here would visit them all and
+    # copy every page they sit on (fork's copy-on-write); a figure drawn here took 0.71 s
+    # against 0.58 s with this (median of 8, in a process holding a reproduce's imports)
+    gc.freeze()
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -377,9 +384,13 @@ class Background:
         A module-level function.
     *args
         Its arguments (inherited by the child, not pickled); the result is pickled back.
+    nice : int, keyword only
+        Added to the child's niceness (default 0): work whose result is wanted only later
+        yields its core to the caller when more processes than cores are runnable (a
+        quick reproduce's position design ran at about 0.8x beside three equal children).
     """
 
-    def __init__(self, fn: Any, *args: Any) -> None:
+    def __init__(self, fn: Any, *args: Any, nice: int = 0) -> None:
         self._fn, self._args = fn, args
         self._proc: Any = None
         self._conn: Any = None
@@ -389,7 +400,7 @@ class Background:
             ctx = multiprocessing.get_context("fork")
             recv, send = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(target=_background_child,
-                                     args=(send, fn, args, os.getpid()), daemon=True)
+                                     args=(send, fn, args, os.getpid(), nice), daemon=True)
             self._proc.start()
             send.close()
             self._conn = recv

@@ -14,7 +14,7 @@ from typing import Any
 from hydroqft._io import atomic_write_json, staged_directory
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.config import CONTACT_SCENARIOS
-from hydroqft.reproduce.context import Context, one_line
+from hydroqft.reproduce.context import LATER_NICE, Context, PendingFigures, one_line
 from hydroqft.reproduce.scenarios import ScenarioEntry, ours_label, run_pair, scenario_outputs
 from hydroqft.reproduce.status import summary_json_safe
 
@@ -180,11 +180,12 @@ def run_contact(ctx: Context) -> ContactStep:
     rebounds, filippov = {"thesis": 0, "ours": 0}, {"thesis": True, "ours": True}
     ran = set()
     c_export = None
-    with staged_directory(ctx.out / "contact") as tmp:
+    with staged_directory(ctx.out / "contact") as tmp, PendingFigures() as pending:
         for name in ctx.bar(names, "contact", "scenario"):
             t0 = time.perf_counter()
             sc, results = run_pair(ctx, name)
-            entry = scenario_outputs(tmp, "contact", name, sc, results, ours_label(ctx))
+            entry = scenario_outputs(tmp, "contact", name, sc, results, ours_label(ctx),
+                                     pending)
             targets = {}
             for v, (_, runs) in entry.variants().items():
                 for rm in runs.values():
@@ -272,12 +273,14 @@ def _certificate(ctx: Context, tmp: Path, skipped: list[dict[str, Any]]) -> Any:
 
 
 def start_ahead(ctx: Context) -> None:
-    """Start the contact-task certificate in a second process as the run begins: it
-    depends only on the rig (the thesis's controllers), so it overlaps the families and
-    the designs; :func:`_certificate` takes its result (the same as computed there)."""
+    """Start the contact-task certificate in a second process (before the step that
+    :data:`hydroqft.reproduce.pipeline.AHEAD_BEFORE` names): it depends only on the rig
+    (the thesis's controllers), so it overlaps the families and/or the designs;
+    :func:`_certificate` takes its result (the same as computed there)."""
     from hydroqft._safety import Background
 
-    ctx.ahead["certificate"] = Background(_certify, ctx.params, not ctx.quick)
+    ctx.ahead["certificate"] = Background(_certify, ctx.params, not ctx.quick,
+                                          nice=LATER_NICE)
 
 
 def _certify(params: Any, bounce: bool) -> Any:

@@ -14,7 +14,8 @@ from hydroqft.progress import progress_bar
 from hydroqft.reproduce.config import ReproduceConfig
 from hydroqft.reproduce.status import RunInfo, StepStatus
 
-__all__ = ["DEFAULT_BOXES", "ROBUSTNESS", "Context", "one_line", "robustness_samples"]
+__all__ = ["DEFAULT_BOXES", "LATER_NICE", "ROBUSTNESS", "Context", "PendingFigures",
+           "one_line", "robustness_samples"]
 
 #: robustness sweeps on the nonlinear rig: scenario, family kind (its uncertainty box)
 ROBUSTNESS = (("fig4.20", "force"), ("fig5.7", "position"))
@@ -136,6 +137,61 @@ class Context:
         """A progress bar over ``items`` labelled with the step's position."""
         return progress_bar(items, desc=f"[{self.index}/{len(self.steps)}] {desc}", unit=unit,
                             enabled=self.progress, leave=False)
+
+
+#: niceness added to second processes whose result a later stage takes (figures, the
+#: certificate, the thesis's verifications): the step's own process keeps its core
+LATER_NICE = 10
+
+
+class PendingFigures:
+    """PNG figures drawn in second processes while the step goes on, written when the
+    ``with`` block ends (inside the step's staged folder, before it is moved in place).
+
+    Each :meth:`add` forks a :class:`~hydroqft._safety.Background` child that draws the
+    figure and returns its PNG bytes (:func:`hydroqft.plotting.reproduce.png_bytes`:
+    the same bytes in any process; where no child can be forked it is drawn here when
+    the block ends).  Drawing is the larger part of a quick run's single-process time
+    (bode/overlay figures about 0.3-0.5 s each); the step's next computation overlaps it
+    on the other core.  A block left by an exception kills the children and writes
+    nothing.
+
+    Examples
+    --------
+    >>> with staged_directory(out) as tmp, PendingFigures() as figs:  # doctest: +SKIP
+    ...     figs.add(tmp / "bode.png", figures.bode_family, tfs, "force family")
+    """
+
+    def __init__(self) -> None:
+        self._jobs: list[tuple[Path, Any]] = []
+
+    def add(self, path: Path, draw: Any, *args: Any, **kwargs: Any) -> None:
+        """Draw ``draw(*args, **kwargs)`` (a module-level function returning a matplotlib
+        figure) into ``path`` as PNG, in a second process meanwhile."""
+        from hydroqft._safety import Background
+
+        self._jobs.append((path, Background(_png_of, draw, args, kwargs, nice=LATER_NICE)))
+
+    def __enter__(self) -> PendingFigures:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        from hydroqft._io import atomic_write_bytes
+
+        jobs, self._jobs = self._jobs, []
+        try:
+            if exc_type is None:
+                for path, job in jobs:
+                    atomic_write_bytes(path, job.result())
+        finally:
+            for _, job in jobs:
+                job.cancel()
+
+
+def _png_of(draw: Any, args: tuple, kwargs: dict) -> bytes:
+    from hydroqft.plotting.reproduce import png_bytes
+
+    return png_bytes(draw(*args, **kwargs))
 
 
 def one_line(exc: BaseException) -> str:

@@ -17,6 +17,7 @@ from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json
 from hydroqft._safety import Background, interrupt_in
 from hydroqft.errors import HydroqftError
 from hydroqft.reproduce.context import (
+    LATER_NICE,
     ROBUSTNESS,
     Context,
     one_line,
@@ -379,86 +380,119 @@ def _linear_design(seed: int) -> Any:
 def _run_qft(ctx: Context, designs: dict, coeffs: dict, skipped: list, seed: int,
              linear: Background | None) -> QftStep:
     from hydroqft.controllers.library import get
-    from hydroqft.qft.design import analyze, as_run, available_designs, load_design
 
     with staged_directory(ctx.out / "qft") as tmp:
         problems = {mode: _problems(ctx, file, kind, dkind, mode)
                     for mode, file, kind, dkind in MODES}
-        rigs = _rig_designs(ctx, problems)
-        thesis_limits: dict[str, Background] = {}
-        for mode, file, kind, dkind in MODES:
-            t0 = time.perf_counter()
-            base, d, extra, dist = problems[mode]
-            rig, rig_s = rigs[mode]
-            kept = rig.design
-            # a later round designed over another family (grown, or the rig's own) and
-            # asked more margin: "ours" is then its G/F checked over our family with the
-            # file's own margins, the round's own verification "ours_as_designed"
-            first = rig.rounds[rig.chosen].round == 1
-            ours = kept if first else as_run(analyze(d, kept.controller, kept.prefilter))
-            on_thesis = as_run(analyze(base, kept.controller, kept.prefilter))
-            if _limit_needed(ctx, d, ours) and _limit_needed(ctx, base, on_thesis):
-                # over the thesis's family too, in a second process while ours is computed
-                thesis_limits[mode] = Background(_limit, ctx, base, on_thesis, "the thesis's")
-            entry = QftDesigns(
-                design_file=file, family="+".join([kind, *extra]),
-                disturbance_family=dkind if dist is not None else
-                f"{file} file's (no {dkind} family)",
-                ours=ours, ours_as_designed=None if first else kept,
-                thesis_on_our_family=as_run(analyze(d)),
-                thesis_on_thesis_family=as_run(analyze(base)),
-                ours_on_thesis_family=on_thesis, rig=rig, limit=_limit(ctx, d, ours))
-            G, F = ours.controller, ours.prefilter
-            ctx.controllers[mode] = {"G": G, "F": F}
-            thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
-            coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
-                                            coefficients(thesis_G), coefficients(thesis_F),
-                                            (base.thesis_G, base.thesis_F))
-            _write_reports(tmp, mode, entry)
-            atomic_write_json(tmp / f"{mode}_rig.json", summary_json_safe(rig.to_json()))
-            atomic_write_csv(tmp / f"{mode}_rig_rounds.csv", rig.to_pandas())
-            try:
-                atomic_write_bytes(tmp / f"{mode}_nichols.png", _nichols_png(kept, thesis_G))
-                entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
-            except Exception as exc:  # a figure is not worth failing the step for
-                interrupt = interrupt_in(exc)
-                if interrupt is not None:
-                    raise interrupt from None
-                skipped.append({"item": f"{mode} Nichols chart", "reason": one_line(exc)})
-            designs[mode] = entry
-            ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
-                    f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
-                    "round(s))", rig_s + time.perf_counter() - t0)
+        # the thesis's G/F over both families depend on no design: a second process
+        # verifies them meanwhile (the same results)
+        thesis_job = Background(_thesis_analyses, problems, nice=LATER_NICE)
         try:
-            for mode, job in thesis_limits.items():
-                t0 = time.perf_counter()
-                designs[mode] = dataclasses.replace(designs[mode], thesis_limit=job.result())
-                _write_reports(tmp, mode, designs[mode])
-                ctx.log(f"QFT limit over the thesis's family: {mode} (computed meanwhile in "
-                        "a second process; the wait)" if job.forked else
-                        f"QFT limit over the thesis's family: {mode}",
-                        time.perf_counter() - t0)
+            rigs = _rig_designs(ctx, problems)
+            thesis = thesis_job.result()
         finally:
-            for job in thesis_limits.values():
+            thesis_job.cancel()
+        nichols = {mode: Background(_nichols_png, rigs[mode][0].design,
+                                    get(problems[mode][0].thesis_G), nice=LATER_NICE)
+                   for mode in problems}
+        try:
+            return _qft_entries(ctx, tmp, designs, coeffs, skipped, problems, rigs, thesis,
+                                nichols, linear)
+        finally:
+            for job in nichols.values():
                 job.cancel()
-        if "force_linear" in available_designs():
+
+
+def _thesis_analyses(problems: dict[str, tuple]) -> dict[str, Any]:
+    """The thesis's G/F verified over each mode's family and the thesis's, by mode, and
+    the shipped force_linear problem's (None when not shipped)."""
+    from hydroqft.qft.design import analyze, as_run, available_designs, load_design
+
+    out: dict[str, Any] = {mode: (as_run(analyze(d)), as_run(analyze(base)))
+                           for mode, (base, d, _, _) in problems.items()}
+    out["force_linear"] = (as_run(analyze(load_design("force_linear")))
+                           if "force_linear" in available_designs() else None)
+    return out
+
+
+def _qft_entries(ctx: Context, tmp: Path, designs: dict, coeffs: dict, skipped: list,
+                 problems: dict, rigs: dict, thesis: dict, nichols: dict,
+                 linear: Background | None) -> QftStep:
+    from hydroqft.controllers.library import get
+    from hydroqft.qft.design import analyze, as_run
+
+    thesis_limits: dict[str, Background] = {}
+    for mode, file, kind, dkind in MODES:
+        t0 = time.perf_counter()
+        base, d, extra, dist = problems[mode]
+        rig, rig_s = rigs[mode]
+        kept = rig.design
+        # a later round designed over another family (grown, or the rig's own) and
+        # asked more margin: "ours" is then its G/F checked over our family with the
+        # file's own margins, the round's own verification "ours_as_designed"
+        first = rig.rounds[rig.chosen].round == 1
+        ours = kept if first else as_run(analyze(d, kept.controller, kept.prefilter))
+        on_thesis = as_run(analyze(base, kept.controller, kept.prefilter))
+        if _limit_needed(ctx, d, ours) and _limit_needed(ctx, base, on_thesis):
+            # over the thesis's family too, in a second process while ours is computed
+            thesis_limits[mode] = Background(_limit, ctx, base, on_thesis, "the thesis's")
+        entry = QftDesigns(
+            design_file=file, family="+".join([kind, *extra]),
+            disturbance_family=dkind if dist is not None else
+            f"{file} file's (no {dkind} family)",
+            ours=ours, ours_as_designed=None if first else kept,
+            thesis_on_our_family=thesis[mode][0], thesis_on_thesis_family=thesis[mode][1],
+            ours_on_thesis_family=on_thesis, rig=rig, limit=_limit(ctx, d, ours))
+        G, F = ours.controller, ours.prefilter
+        ctx.controllers[mode] = {"G": G, "F": F}
+        thesis_G, thesis_F = get(base.thesis_G), get(base.thesis_F)
+        coeffs[mode] = ModeCoefficients(coefficients(G), coefficients(F),
+                                        coefficients(thesis_G), coefficients(thesis_F),
+                                        (base.thesis_G, base.thesis_F))
+        _write_reports(tmp, mode, entry)
+        atomic_write_json(tmp / f"{mode}_rig.json", summary_json_safe(rig.to_json()))
+        atomic_write_csv(tmp / f"{mode}_rig_rounds.csv", rig.to_pandas())
+        try:
+            atomic_write_bytes(tmp / f"{mode}_nichols.png", nichols[mode].result())
+            entry = dataclasses.replace(entry, nichols=f"qft/{mode}_nichols.png")
+        except Exception as exc:  # a figure is not worth failing the step for
+            interrupt = interrupt_in(exc)
+            if interrupt is not None:
+                raise interrupt from None
+            skipped.append({"item": f"{mode} Nichols chart", "reason": one_line(exc)})
+        designs[mode] = entry
+        ctx.log(f"QFT designs: {mode} (satisfied: {ours.satisfied}; rig: "
+                f"{'passed' if rig.passed else 'not passed'} in {len(rig.rounds)} "
+                "round(s))", rig_s + time.perf_counter() - t0)
+    try:
+        for mode, job in thesis_limits.items():
             t0 = time.perf_counter()
-            base = load_design("force_linear")
-            entry = QftDesigns(design_file="force_linear",
-                               thesis_on_thesis_family=as_run(analyze(base)),
-                               ours_on_thesis_family=None if linear is None else
-                               linear.result())
-            _write_reports(tmp, "force_linear", entry)
-            designs["force_linear"] = entry
-            ctx.log("QFT designs: force_linear" + (" (designed in a second process "
-                    "meanwhile; the wait)" if linear is not None and linear.forked else ""),
+            designs[mode] = dataclasses.replace(designs[mode], thesis_limit=job.result())
+            _write_reports(tmp, mode, designs[mode])
+            ctx.log(f"QFT limit over the thesis's family: {mode} (computed meanwhile in "
+                    "a second process; the wait)" if job.forked else
+                    f"QFT limit over the thesis's family: {mode}",
                     time.perf_counter() - t0)
-        else:
-            skipped.append({"item": "force_linear", "reason": "design file force_linear is "
-                            "not shipped in hydroqft/qft/data"})
-        step = QftStep(designs, coeffs, {m: dict(c) for m, c in ctx.controllers.items()},
-                       tuple(skipped))
-        atomic_write_json(tmp / "controllers.json", step.controllers_json())
+    finally:
+        for job in thesis_limits.values():
+            job.cancel()
+    if thesis["force_linear"] is not None:
+        t0 = time.perf_counter()
+        entry = QftDesigns(design_file="force_linear",
+                           thesis_on_thesis_family=thesis["force_linear"],
+                           ours_on_thesis_family=None if linear is None else
+                           linear.result())
+        _write_reports(tmp, "force_linear", entry)
+        designs["force_linear"] = entry
+        ctx.log("QFT designs: force_linear" + (" (designed in a second process "
+                "meanwhile; the wait)" if linear is not None and linear.forked else ""),
+                time.perf_counter() - t0)
+    else:
+        skipped.append({"item": "force_linear", "reason": "design file force_linear is "
+                        "not shipped in hydroqft/qft/data"})
+    step = QftStep(designs, coeffs, {m: dict(c) for m, c in ctx.controllers.items()},
+                   tuple(skipped))
+    atomic_write_json(tmp / "controllers.json", step.controllers_json())
     return step
 
 

@@ -10,10 +10,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from hydroqft._io import atomic_write_bytes, atomic_write_json, staged_directory
+from hydroqft._io import atomic_write_json, staged_directory
 from hydroqft.errors import HydroqftError
 from hydroqft.ident.experiment import experiment_conditions
-from hydroqft.reproduce.context import Context, one_line
+from hydroqft.reproduce.context import Context, PendingFigures, one_line
 from hydroqft.reproduce.status import summary_json_safe
 
 if TYPE_CHECKING:
@@ -138,7 +138,7 @@ def run_families(ctx: Context) -> FamiliesStep:
     writer = _family_file_writer()
     out: dict[str, FamilyEntry] = {}
     skipped = []
-    with staged_directory(ctx.out / "families") as tmp:
+    with staged_directory(ctx.out / "families") as tmp, PendingFigures() as pending:
         for kind, optional in ctx.bar(kinds, "families", "family"):
             t0 = time.perf_counter()
             box = ctx.box(kind)
@@ -175,9 +175,9 @@ def run_families(ctx: Context) -> FamiliesStep:
             if writer is not None:
                 writer(tmp / f"{kind}_family.toml", fam)
                 files.append(f"families/{kind}_family.toml")
-            atomic_write_bytes(tmp / f"{kind}_bode.png", figures.png_bytes(
-                figures.bode_family(fam.transfer_functions, f"{kind} family", kind=kind,
-                                    thesis_box=entry.thesis_ranges)))
+            pending.add(tmp / f"{kind}_bode.png", figures.bode_family,
+                        fam.transfer_functions, f"{kind} family", kind=kind,
+                        thesis_box=entry.thesis_ranges)
             files.append(f"families/{kind}_bode.png")
             out[kind] = dataclasses.replace(entry, files=tuple(files))
             ctx.log(f"families: {kind} ({payload['pairs']} models)", time.perf_counter() - t0)

@@ -329,8 +329,6 @@ def reproduce(out_dir: str | Path = "reproduce_out", *, quick: bool = False,
                           steps=[StepStatus(i + 1, s.name, s.title)
                                  for i, s in enumerate(steps)])
             ctx.note(cfg.notes(ctx.params))
-            if any(s.name == "contact" for s in steps):
-                start_ahead(ctx)
             try:
                 failed, error = _run_steps(ctx, steps)
             finally:
@@ -359,6 +357,13 @@ def _with_options(cfg: ReproduceConfig, box: str | Path | None,
     return dataclasses.replace(cfg, controllers=str(controllers)), ctl
 
 
+#: the step before which the contact certificate starts in a second process (full,
+#: quick): the full run's certificate (about 10 s) overlaps everything from the start; the
+#: quick run's (about 3 s) waits for the designs, where the other core idles once the
+#: second process's design is done, and leaves the families' figures that core
+AHEAD_BEFORE = {False: "families", True: "qft"}
+
+
 def _run_steps(ctx: Context, steps: tuple[Step, ...]) -> tuple[str | None, str | None]:
     """Run ``steps`` into ``ctx.out``; the first failed step and its error (or None).
 
@@ -369,6 +374,8 @@ def _run_steps(ctx: Context, steps: tuple[Step, ...]) -> tuple[str | None, str |
         ctx.index, ctx.step = i + 1, step.name
         if failed is not None and step.name != "report":
             continue
+        if step.name == AHEAD_BEFORE[ctx.quick] and any(s.name == "contact" for s in steps):
+            start_ahead(ctx)
         t0 = time.perf_counter()
         try:
             result = step.run(ctx)

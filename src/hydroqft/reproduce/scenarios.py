@@ -7,17 +7,19 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hydroqft._io import atomic_write_bytes, atomic_write_csv, atomic_write_json, staged_directory
+from hydroqft._io import atomic_write_csv, atomic_write_json, staged_directory
 from hydroqft.reproduce.config import QUICK_SCENARIOS
 from hydroqft.reproduce.context import (
     ROBUSTNESS,
     Context,
+    PendingFigures,
     robustness_samples,
 )
 from hydroqft.reproduce.status import summary_json_safe
@@ -424,10 +426,12 @@ LINEAR_DESIGN_NOTE = ("thesis G/F: its linear-model design (4.24)/(4.25); hydroq
 
 
 def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
-                     results: dict[str, Any], ours: str = "hydroqft") -> ScenarioEntry:
+                     results: dict[str, Any], ours: str = "hydroqft",
+                     pending: PendingFigures | None = None) -> ScenarioEntry:
     """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
     entry names them under ``folder_name/name``; ``ours`` labels the run's own controllers
-    in the figure (:func:`ours_label`)."""
+    in the figure (:func:`ours_label`); with ``pending`` the figure is drawn there (in a
+    second process meanwhile), else here."""
     from hydroqft.plotting import reproduce as figures
     from hydroqft.sim.runner import slugify
 
@@ -448,11 +452,11 @@ def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
         atomic_write_json(folder / f"{v}_metrics.json", summary_json_safe(result.metrics))
         files.append(f"{name}/{v}_metrics.json")
     labels = {(ours if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
-    atomic_write_bytes(folder / f"{name}.png", figures.png_bytes(
-        figures.scenario_overlay(sc.title, control, labels, thesis_figure=sc.figure,
-                                 styles={ours: "hydroqft"},
-                                 note=LINEAR_DESIGN_NOTE if sc.figure in LINEAR_DESIGN_FIGURES
-                                 and ours == "hydroqft" and "hydroqft" in results else None)))
+    note = (LINEAR_DESIGN_NOTE if sc.figure in LINEAR_DESIGN_FIGURES and ours == "hydroqft"
+            and "hydroqft" in results else None)
+    with PendingFigures() if pending is None else nullcontext(pending) as figs:
+        figs.add(folder / f"{name}.png", figures.scenario_overlay, sc.title, control, labels,
+                 thesis_figure=sc.figure, styles={ours: "hydroqft"}, note=note)
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
@@ -476,11 +480,12 @@ def _scenario_names(ctx: Context) -> list[str]:
 def run_scenarios(ctx: Context) -> ScenariosStep:
     out: dict[str, ScenarioEntry] = {}
     rows = []
-    with staged_directory(ctx.out / "scenarios") as tmp:
+    with staged_directory(ctx.out / "scenarios") as tmp, PendingFigures() as pending:
         for name in ctx.bar(_scenario_names(ctx), "scenarios", "scenario"):
             t0 = time.perf_counter()
             sc, results = run_pair(ctx, name)
-            entry = scenario_outputs(tmp, "scenarios", name, sc, results, ours_label(ctx))
+            entry = scenario_outputs(tmp, "scenarios", name, sc, results, ours_label(ctx),
+                                     pending)
             out[name] = entry
             for v, (first, _) in entry.variants().items():
                 rows.append({"scenario": name, "controllers": v,
@@ -490,14 +495,14 @@ def run_scenarios(ctx: Context) -> ScenariosStep:
 
         atomic_write_csv(tmp / "metrics.csv", pd.DataFrame(rows))
         robustness = _robustness(ctx, tmp)
-        characterization = _characterization(ctx, tmp)
+        characterization = _characterization(ctx, tmp, pending)
     return ScenariosStep(out, robustness, characterization)
 
 
-def _characterization(ctx: Context, tmp: Path) -> CharacterizationEntry | None:
+def _characterization(ctx: Context, tmp: Path, pending: PendingFigures
+                      ) -> CharacterizationEntry | None:
     """Fig. 2.4 on the virtual rig: steady velocity against valve input (open loop); run
     with the default scenario list only (None when ``[scenarios] names`` is set)."""
-    from hydroqft.plotting import reproduce as figures
     from hydroqft.plotting.rig import plot_steady_velocity
     from hydroqft.sim.runner import run_scenario
 
@@ -512,8 +517,8 @@ def _characterization(ctx: Context, tmp: Path) -> CharacterizationEntry | None:
     atomic_write_csv(tmp / "fig2.4" / "steady_velocity.csv",
                      pd.DataFrame(pairs, columns=["u [V]", "v [m/s]"]))
     u, v = np.array(pairs).T
-    atomic_write_bytes(tmp / "fig2.4" / "fig2.4.png", figures.png_bytes(
-        plot_steady_velocity(u, v, title=sc.title, label="virtual rig")))
+    pending.add(tmp / "fig2.4" / "fig2.4.png", plot_steady_velocity, u, v, title=sc.title,
+                label="virtual rig")
     ctx.log("scenarios: fig2.4 (open-loop characterization)", time.perf_counter() - t0)
     return CharacterizationEntry(name="fig2.4", title=sc.title, figure=sc.figure,
                                  steady_velocity=pairs, plot="scenarios/fig2.4/fig2.4.png",
