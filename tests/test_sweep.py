@@ -264,6 +264,57 @@ def test_process_pool_resubmits_a_chunk_whose_worker_died(scenario, reference, t
     assert "run" in capsys.readouterr().err  # the tqdm bar
 
 
+#: a sweep whose first worker dies holding numba's thread-pool start lock; the checks run
+#: in a fresh interpreter (fork workers need a process without other threads)
+_DIES_HOLDING_NUMBA_LOCK = r"""
+import os, sys
+from pathlib import Path
+import hydroqft.sweep.runner as R
+from numba.np.ufunc import parallel
+from hydroqft.sweep import run_sweep
+
+BOX = {"k_e": (30e3, 100e3), "tau": (0.02, 0.04), "p_s": (3.5e6, 10.3e6)}
+reference = run_sweep("fig4.20", BOX, 6, "lhs", seed=5, chunk_size=2).to_pandas()
+marker = Path(sys.argv[1])
+real = R.batch_metrics
+
+def dies_holding_the_lock(scen, rows, **kw):
+    if not marker.exists():
+        marker.write_text("x")
+        if parallel._backend_init_process_lock is None:
+            parallel._set_init_process_lock()
+        parallel._backend_init_process_lock.acquire()   # as inside get_num_threads
+        os._exit(3)                                      # killed there
+    return real(scen, rows, **kw)
+
+R.batch_metrics = dies_holding_the_lock
+table = run_sweep("fig4.20", BOX, 6, "lhs", seed=5, chunk_size=2, workers=2,
+                  progress=False).to_pandas()
+print("died", marker.exists(), "same", table.equals(reference))
+"""
+
+
+def test_a_worker_killed_inside_numbas_pool_start_does_not_hang_the_sweep(tmp_path):
+    """numba guards the start of its thread pool with one multiprocessing lock for the
+    whole process tree; a worker killed while holding it (a pool breaking while a
+    sibling starts numba, a worker out of memory) used to leave every later worker
+    blocked in it for good: a CI run hung in the test above, the resubmitted chunk's
+    workers waiting there.  Each forked worker now has its own lock
+    (hydroqft._safety.own_numba_init_lock): the chunk is resubmitted and the table is
+    the in-process one."""
+    import subprocess
+    import sys
+
+    try:
+        out = subprocess.run([sys.executable, "-c", _DIES_HOLDING_NUMBA_LOCK,
+                              str(tmp_path / "died")], capture_output=True, text=True,
+                             timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the sweep hung after its worker died holding numba's lock")
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.splitlines()[-1] == "died True same True"
+
+
 def test_dask_local_cluster_matches(reference, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,

@@ -318,6 +318,26 @@ def die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="hydroqft-parent-watchdog", daemon=True).start()
 
 
+def own_numba_init_lock() -> None:
+    """Give this forked child its own lock around the start of numba's thread pool.
+
+    numba guards that start (``get_num_threads``, the first ``parallel=True`` call) with
+    a multiprocessing RLock made once per process tree
+    (``numba.np.ufunc.parallel._backend_init_process_lock``): a forked child inherits
+    that very semaphore.  A child killed while it holds the lock (a sweep worker
+    terminated when its pool broke, a :class:`Background` child cancelled) leaves it
+    held for good, and every later child, and the parent if it had not started its pool,
+    then blocks forever in its first ``get_num_threads``: a CI run hung so in the sweep
+    test whose worker dies, its resubmitted chunks waiting in numba's lock.  With the
+    lock dropped here numba makes the child its own on first use (the same guard within
+    the child; the start it guards is per process).  Call it first thing in a forked
+    child; harmless where numba is not imported.
+    """
+    mod = sys.modules.get("numba.np.ufunc.parallel")
+    if mod is not None and hasattr(mod, "_backend_init_process_lock"):
+        mod._backend_init_process_lock = None
+
+
 #: set in a :class:`Background` child (see :func:`in_background`)
 _IN_BACKGROUND = False
 
@@ -343,6 +363,7 @@ def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int, nice: in
     ``(True, value)`` or ``(False, exception)``; Ctrl-C is the parent's."""
     global _IN_BACKGROUND
     _IN_BACKGROUND = True
+    own_numba_init_lock()
     if nice:
         os.nice(nice)
     # the inherited objects are the parent's: a collection here would visit them all and

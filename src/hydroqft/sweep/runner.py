@@ -44,6 +44,7 @@ from hydroqft._safety import (
     in_background,
     interrupt_in,
     output_lock,
+    own_numba_init_lock,
 )
 from hydroqft.errors import HydroqftError
 from hydroqft.progress import progress_bar
@@ -292,6 +293,7 @@ def _init_worker(job: _Job, parent_pid: int) -> None:
     global _WORKER_JOB
     import signal
 
+    own_numba_init_lock()                            # a sibling may die holding numba's
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent stops the pool
     signal.signal(signal.SIGTERM, signal.SIG_DFL)    # not the parent's handler (fork)
