@@ -338,6 +338,23 @@ def own_numba_init_lock() -> None:
         mod._backend_init_process_lock = None
 
 
+def start_child(parent_pid: int) -> None:
+    """The first steps of a forked worker or child: numba's lock of its own
+    (:func:`own_numba_init_lock`), exit with the parent (:func:`die_with_parent`),
+    Ctrl-C left to the parent (ignored here) and SIGTERM's default action (not the
+    parent's handler, inherited through fork).
+
+    Parameters
+    ----------
+    parent_pid : int
+        Process id of the parent at the time the child was started.
+    """
+    own_numba_init_lock()
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 #: set in a :class:`Background` child (see :func:`in_background`)
 _IN_BACKGROUND = False
 
@@ -363,16 +380,13 @@ def _background_child(conn: Any, fn: Any, args: tuple, parent_pid: int, nice: in
     ``(True, value)`` or ``(False, exception)``; Ctrl-C is the parent's."""
     global _IN_BACKGROUND
     _IN_BACKGROUND = True
-    own_numba_init_lock()
+    start_child(parent_pid)
     if nice:
         os.nice(nice)
     # the inherited objects are the parent's: a collection here would visit them all and
     # copy every page they sit on (fork's copy-on-write); a figure drawn here took 0.71 s
     # against 0.58 s with this (median of 8, in a process holding a reproduce's imports)
     gc.freeze()
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         out: tuple = (True, fn(*args))
     except BaseException as exc:   # the parent re-raises it

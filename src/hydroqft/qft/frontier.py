@@ -403,14 +403,11 @@ def _at_one_rate(d, fs: float, sts: tuple, seed, cells) -> tuple:
 
 
 def _init_worker(parent_pid: int) -> None:
-    """A frontier worker: dies with the parent, leaves Ctrl-C to it."""
-    import signal
+    """A frontier worker: :func:`~hydroqft._safety.start_child` (dies with the parent,
+    leaves Ctrl-C to it, numba's lock of its own)."""
+    from hydroqft._safety import start_child
 
-    from hydroqft._safety import die_with_parent
-
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    start_child(parent_pid)
 
 
 def _per_rate(d, rates: tuple, sts: tuple, seed, cells, workers: int) -> list:

@@ -40,11 +40,10 @@ from hydroqft._io import atomic_write_bytes, atomic_write_json, json_ready
 from hydroqft._safety import (
     clean_leftovers,
     content_sha256,
-    die_with_parent,
     in_background,
     interrupt_in,
     output_lock,
-    own_numba_init_lock,
+    start_child,
 )
 from hydroqft.errors import HydroqftError
 from hydroqft.progress import progress_bar
@@ -289,14 +288,11 @@ _WORKER_JOB: _Job | None = None
 
 
 def _init_worker(job: _Job, parent_pid: int) -> None:
-    """Worker start: die with the parent, leave Ctrl-C and SIGTERM to it, keep the job."""
+    """Worker start (:func:`~hydroqft._safety.start_child`: numba's lock of its own, die
+    with the parent, Ctrl-C and SIGTERM left to it), keep the job."""
     global _WORKER_JOB
-    import signal
 
-    own_numba_init_lock()                            # a sibling may die holding numba's
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent stops the pool
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)    # not the parent's handler (fork)
+    start_child(parent_pid)
     _WORKER_JOB = job
 
 
