@@ -340,11 +340,14 @@ def _child_run(src: str, mode: str, out: Path) -> dict[str, Any]:
     return json.loads(out.read_text())[mode]
 
 
-#: compiles the rig kernels (single and batched) and loads the engines, in a child
-WARM_UP = ("from hydroqft.sweep import run_sweep, worst_case\n"
-           "run_sweep('fig4.20', '4.2', 8, progress=False)\n"
-           "worst_case('fig4.20', '4.2', 'limit_ratio', seed_samples=4, generations=1, "
-           "maxiter=3)\n")
+#: compiles (or loads into numba's cache) every kernel a reproduce run uses, in a child:
+#: one quick run (a warm-up of the sweeps alone left the QFT, identification and
+#: certificate kernels to the first timed run, which took about 35 s against about 20 s
+#: for the revision's later quick runs)
+WARM_UP = ("import tempfile\n"
+           "from hydroqft.reproduce.pipeline import reproduce\n"
+           "with tempfile.TemporaryDirectory() as d:\n"
+           "    reproduce(d + '/out', quick=True, progress=False)\n")
 
 
 def against(args: argparse.Namespace) -> int:
