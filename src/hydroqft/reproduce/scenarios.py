@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Mapping
-from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -426,12 +425,12 @@ LINEAR_DESIGN_NOTE = ("thesis G/F: its linear-model design (4.24)/(4.25); hydroq
 
 
 def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
-                     results: dict[str, Any], ours: str = "hydroqft",
-                     pending: PendingFigures | None = None) -> ScenarioEntry:
-    """Write a scenario's runs (CSV, metrics JSON, overlay figure) under ``tmp/name``; the
-    entry names them under ``folder_name/name``; ``ours`` labels the run's own controllers
-    in the figure (:func:`ours_label`); with ``pending`` the figure is drawn there (in a
-    second process meanwhile), else here."""
+                     results: dict[str, Any], ours: str,
+                     pending: PendingFigures) -> ScenarioEntry:
+    """Write a scenario's runs (CSV, metrics JSON) under ``tmp/name`` and hand its overlay
+    figure to ``pending`` (drawn in a second process meanwhile); the entry names them
+    under ``folder_name/name``; ``ours`` labels the run's own controllers in the figure
+    (:func:`ours_label`)."""
     from hydroqft.plotting import reproduce as figures
     from hydroqft.sim.runner import slugify
 
@@ -454,9 +453,8 @@ def scenario_outputs(tmp: Path, folder_name: str, name: str, sc,
     labels = {(ours if v == "hydroqft" else "thesis G/F"): r for v, r in results.items()}
     note = (LINEAR_DESIGN_NOTE if sc.figure in LINEAR_DESIGN_FIGURES and ours == "hydroqft"
             and "hydroqft" in results else None)
-    with PendingFigures() if pending is None else nullcontext(pending) as figs:
-        figs.add(folder / f"{name}.png", figures.scenario_overlay, sc.title, control, labels,
-                 thesis_figure=sc.figure, styles={ours: "hydroqft"}, note=note)
+    pending.add(folder / f"{name}.png", figures.scenario_overlay, sc.title, control, labels,
+                thesis_figure=sc.figure, styles={ours: "hydroqft"}, note=note)
     files.append(f"{name}/{name}.png")
     entry = summary_json_safe(entry)
     return ScenarioEntry(name=name, title=sc.title, figure=sc.figure, control=control,
